@@ -1,0 +1,70 @@
+"""The ``impctl`` command line.
+
+Subcommands are contributed by the domain modules listed in ``_COMMAND_MODULES``; each has a
+function ``add_commands(subparsers)`` that adds its parsers and sets ``func`` on them, a callable
+``func(args) -> int``. Every :class:`~impctl.errors.ImpctlError` becomes one line on stderr and
+exit status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from impctl._version import __version__
+from impctl.errors import ImpctlError
+
+_COMMAND_MODULES = (
+    "impctl.commands.robots",
+    "impctl.commands.run",
+    "impctl.safe_fall.cli",
+    "impctl.gait.cli",
+    "impctl.iot.cli",
+)
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"impctl: {message} (see '{self.prog} --help')\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Build the argument parser with every available subcommand."""
+    parser = _Parser(
+        prog="impctl",
+        description="Impulsive control of underactuated mechanical systems.",
+    )
+    parser.add_argument("--version", action="version", version=f"impctl {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name in _COMMAND_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name == name or (exc.name and name.startswith(exc.name + ".")):
+                continue  # that domain is not built (yet)
+            raise
+        module.add_commands(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the console script; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except ImpctlError as exc:
+        print(f"impctl: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("impctl: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

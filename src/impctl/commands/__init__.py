@@ -1,0 +1,1 @@
+"""Subcommands of the impctl CLI that are not owned by one domain."""

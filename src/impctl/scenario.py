@@ -1,0 +1,266 @@
+"""Scenario files: one simulation of the seed each, with the seed's reported numbers.
+
+A scenario is a TOML file in ``scenarios/`` (or any path)::
+
+    name = "acrobot_swingup_impulsive"
+    title = "Acrobot swing-up by impulsive energy pumping (Sec. 3.3.3)"
+    runner = "impctl.control.swingup:run_scenario"   # a function inside the impctl package
+    robot = "acrobot"                                # optional, read by the runner
+
+    [params]                  # everything the runner reads; overridable with --set key=value
+    q0 = [-1.5707963, 0.0]
+    v0 = [0.0, 0.0]
+    duration = 10.0
+
+    [expected.swingup_time_s] # one table per checked metric
+    seed = 5.35               # the seed's value
+    rtol = 0.10               # or tol = ... (absolute); or op = "<=" / ">=" / "==" for bounds
+    source = "Sec. 3.3.3.2, Fig. 3.6"
+
+The runner is called as ``runner(params, scenario) -> RunResult`` and returns metrics computed
+by impctl; :func:`check` compares them with ``[expected]``. ``--set`` values are parsed as TOML
+values (``--set duration=5``, ``--set q0=[0.1,0.2]``) and must name an existing key of
+``[params]`` (a dotted key reaches into sub-tables).
+"""
+
+from __future__ import annotations
+
+import copy
+import importlib
+import math
+import sys
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+from impctl._paths import scenarios_dir
+from impctl.errors import ScenarioError
+
+__all__ = [
+    "Scenario",
+    "RunResult",
+    "Check",
+    "load_scenario",
+    "list_scenarios",
+    "apply_overrides",
+    "run_scenario",
+    "check",
+]
+
+
+@dataclass
+class RunResult:
+    """What a scenario runner returns.
+
+    Attributes:
+        metrics: Named results computed by impctl (floats, ints, bools, lists, strings), JSON-able.
+        plot: Optional callable writing the scenario's figure(s) to the given PNG path.
+        animate: Optional callable writing a self-contained meshcat HTML animation to a path.
+        notes: Free-text remarks (e.g. which seed typo was corrected) for the report.
+    """
+
+    metrics: dict[str, Any]
+    plot: Callable[[Path], None] | None = None
+    animate: Callable[[Path], None] | None = None
+    notes: list[str] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class Check:
+    """One seed claim compared with impctl's value."""
+
+    metric: str
+    seed: Any
+    value: Any
+    passed: bool
+    rule: str
+    source: str
+
+    def as_dict(self) -> dict[str, Any]:
+        """Return the check as a JSON-able dictionary."""
+        return {
+            "metric": self.metric,
+            "seed": self.seed,
+            "impctl": self.value,
+            "passed": self.passed,
+            "rule": self.rule,
+            "source": self.source,
+        }
+
+
+@dataclass
+class Scenario:
+    """A parsed scenario file (see the module docstring for the format)."""
+
+    name: str
+    title: str
+    runner: str
+    params: dict[str, Any]
+    expected: dict[str, dict[str, Any]]
+    path: Path | None = None
+    robot: str | None = None
+    raw: dict[str, Any] = field(default_factory=dict)
+
+    def resolve_runner(self) -> Callable[[Mapping[str, Any], Scenario], RunResult]:
+        """Import the runner function named by ``runner``.
+
+        Raises:
+            ScenarioError: If the runner is not ``impctl.<module>:<function>`` or does not exist.
+        """
+        mod_name, _, func_name = self.runner.partition(":")
+        if not mod_name.startswith("impctl.") or not func_name:
+            raise ScenarioError(
+                f"scenario {self.name!r}: runner {self.runner!r} must be "
+                "'impctl.<module>:<function>'"
+            )
+        try:
+            module = importlib.import_module(mod_name)
+        except ModuleNotFoundError as exc:
+            raise ScenarioError(f"scenario {self.name!r}: runner module {mod_name!r} not found") from exc
+        func = getattr(module, func_name, None)
+        if not callable(func):
+            raise ScenarioError(
+                f"scenario {self.name!r}: {mod_name} has no function {func_name!r}"
+            )
+        return func  # type: ignore[no-any-return]
+
+
+def list_scenarios(directory: Path | None = None) -> list[str]:
+    """Return the names of the bundled scenarios, sorted."""
+    d = directory or scenarios_dir()
+    return sorted(p.stem for p in d.glob("*.toml"))
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Load a bundled scenario by name, or a scenario file by path.
+
+    Raises:
+        ScenarioError: Unknown name (the message lists the valid ones) or malformed file.
+    """
+    p = Path(name_or_path)
+    if not (p.suffix == ".toml" and p.is_file()):
+        cand = scenarios_dir() / f"{name_or_path}.toml"
+        if not cand.is_file():
+            names = list_scenarios()
+            raise ScenarioError(
+                f"unknown scenario {str(name_or_path)!r}; bundled scenarios are: "
+                + ", ".join(names)
+            )
+        p = cand
+    try:
+        raw = tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"scenario file {p}: malformed TOML ({exc})") from exc
+    for key in ("runner",):
+        if key not in raw:
+            raise ScenarioError(f"scenario file {p}: missing required key {key!r}")
+    expected = raw.get("expected", {})
+    for metric, spec in expected.items():
+        if not isinstance(spec, dict) or "seed" not in spec or "source" not in spec:
+            raise ScenarioError(
+                f"scenario file {p}: [expected.{metric}] needs 'seed' and 'source'"
+            )
+    return Scenario(
+        name=str(raw.get("name", p.stem)),
+        title=str(raw.get("title", p.stem)),
+        runner=str(raw["runner"]),
+        params=dict(raw.get("params", {})),
+        expected=expected,
+        path=p,
+        robot=raw.get("robot"),
+        raw=raw,
+    )
+
+
+def _parse_value(text: str) -> Any:
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text  # a bare string
+
+
+def apply_overrides(scenario: Scenario, overrides: list[str]) -> Scenario:
+    """Return a copy of ``scenario`` with ``key=value`` overrides applied to ``[params]``.
+
+    Raises:
+        ScenarioError: Malformed override or a key that ``[params]`` does not have.
+    """
+    sc = copy.deepcopy(scenario)
+    for item in overrides:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ScenarioError(f"--set {item!r}: expected key=value")
+        parts = key.split(".")
+        table: dict[str, Any] = sc.params
+        for part in parts[:-1]:
+            sub = table.get(part)
+            if not isinstance(sub, dict):
+                raise ScenarioError(f"--set {key}: {part!r} is not a table of [params]")
+            table = sub
+        if parts[-1] not in table:
+            raise ScenarioError(
+                f"--set {key}: unknown key for scenario {sc.name!r}; keys are: "
+                + ", ".join(sorted(table))
+            )
+        table[parts[-1]] = _parse_value(text.strip())
+    return sc
+
+
+def _isclose(value: Any, seed: Any, spec: Mapping[str, Any]) -> tuple[bool, str]:
+    op = spec.get("op")
+    if isinstance(seed, bool) or isinstance(seed, str):
+        return value == seed, "=="
+    if isinstance(seed, list):
+        tol = float(spec.get("tol", 0.0))
+        rtol = float(spec.get("rtol", 0.0))
+        try:
+            ok = len(value) == len(seed) and all(
+                abs(float(a) - float(b)) <= tol + rtol * abs(float(b)) for a, b in zip(value, seed)
+            )
+        except (TypeError, ValueError):
+            ok = False
+        return ok, f"elementwise |Δ| ≤ {tol} + {rtol}·|seed|"
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        return False, "numeric"
+    s = float(seed)
+    if math.isnan(v):
+        return False, "numeric (impctl gave NaN)"
+    if op == "<=":
+        return v <= s + float(spec.get("tol", 0.0)), f"≤ {s}"
+    if op == ">=":
+        return v >= s - float(spec.get("tol", 0.0)), f"≥ {s}"
+    if "rtol" in spec:
+        r = float(spec["rtol"])
+        return abs(v - s) <= r * abs(s), f"±{100 * r:g} %"
+    t = float(spec.get("tol", 0.0))
+    return abs(v - s) <= t, f"±{t:g}"
+
+
+def check(scenario: Scenario, metrics: Mapping[str, Any]) -> list[Check]:
+    """Compare computed metrics with the scenario's ``[expected]`` table."""
+    out = []
+    for metric, spec in scenario.expected.items():
+        if metric not in metrics:
+            out.append(
+                Check(metric, spec["seed"], None, False, "metric not computed", spec["source"])
+            )
+            continue
+        ok, rule = _isclose(metrics[metric], spec["seed"], spec)
+        out.append(Check(metric, spec["seed"], metrics[metric], bool(ok), rule, spec["source"]))
+    return out
+
+
+def run_scenario(scenario: Scenario) -> tuple[RunResult, list[Check]]:
+    """Run a scenario's runner and check its metrics against the seed."""
+    runner = scenario.resolve_runner()
+    result = runner(scenario.params, scenario)
+    return result, check(scenario, result.metrics)

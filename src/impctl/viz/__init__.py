@@ -1,0 +1,1 @@
+"""Drawing: figures (matplotlib) and browser animations (meshcat); reads Trajectories only."""
