@@ -46,7 +46,7 @@ from impctl.impulse import (
 )
 from impctl.trajectory import ImpulseEvent, LogEntry, Trajectory
 
-__all__ = ["simulate", "integrate_flow", "SimOptions"]
+__all__ = ["simulate", "integrate_flow", "SimOptions", "locate_crossing"]
 
 FloatArray = NDArray[np.float64]
 
@@ -258,7 +258,7 @@ def simulate(
         # ---- locate the crossing ----------------------------------------------------------
         gi = int(hit["i"])  # type: ignore[arg-type]
         guard = guards[gi]
-        t_ev, y_ev = _locate(f, guard, hit, opt, int(direction))
+        t_ev, y_ev = locate_crossing(f, guard, hit, opt)
         t = t_ev
         y = y_ev
         qe, ve = y[:nq].copy(), y[nq:].copy()
@@ -299,8 +299,22 @@ def simulate(
     )
 
 
-def _locate(f, guard: Guard, hit, opt: SimOptions, direction: int) -> tuple[float, FloatArray]:
-    """Illinois iteration on [t_a, t_b] keeping the bracket; returns the post-crossing side."""
+def locate_crossing(f, guard: Guard, hit, opt: SimOptions) -> tuple[float, FloatArray]:
+    """Locate a guard crossing between two accepted steps (either time direction).
+
+    Illinois (modified regula falsi) iteration on [t_a, t_b], each trial state obtained by
+    re-integrating from the last point before the crossing; the bracket is kept, and the
+    returned state is the one just past the crossing (|t_b − t_a| ≤ ``opt.event_tol``).
+
+    Args:
+        f: Right-hand side ``f(t, y)``.
+        guard: The guard that changed sign.
+        hit: Mapping with ``t0, y0`` (before) and ``t1, y1`` (after the crossing).
+        opt: Integrator settings.
+
+    Returns:
+        (t, y) just past the crossing.
+    """
     ta, ya = float(hit["t0"]), np.array(hit["y0"])
     tb, yb = float(hit["t1"]), np.array(hit["y1"])
     n = len(ya) // 2

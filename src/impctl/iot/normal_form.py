@@ -102,8 +102,19 @@ def normal_form(num: npt.ArrayLike, den: npt.ArrayLike) -> NormalForm:
     b_bar = np.vstack([np.zeros((m, 1)), beta1 * bc])
     c_bar = np.hstack([np.zeros((1, m)), cc])
     return NormalForm(
-        beta1=beta1, rho=rho, q=q, A0=a0, B0=b0, C0=c0, Ac=ac, Bc=bc, Cc=cc, gamma=gamma,
-        A=a_bar, B=b_bar, C=c_bar,
+        beta1=beta1,
+        rho=rho,
+        q=np.asarray(q, dtype=np.float64),
+        A0=a0,
+        B0=b0,
+        C0=c0,
+        Ac=ac,
+        Bc=bc,
+        Cc=cc,
+        gamma=np.asarray(gamma, dtype=np.float64),
+        A=a_bar,
+        B=b_bar,
+        C=c_bar,
     )
 
 

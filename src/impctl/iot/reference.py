@@ -21,7 +21,10 @@ __all__ = ["Reference", "SaturatedExponential", "ScaledArctan", "make_reference"
 class Reference(Protocol):
     """A reference trajectory: value and derivatives, and the times where r^{(k)} jumps."""
 
-    breakpoints: tuple[float, ...]
+    @property
+    def breakpoints(self) -> tuple[float, ...]:
+        """Times where a derivative of r jumps."""
+        ...
 
     def derivatives(self, t: float, order: int) -> FloatArray:
         """Return ``[r(t), ṙ(t), …, r^{(order)}(t)]``, shape (order + 1,)."""

@@ -67,7 +67,7 @@ def distinct_pole_residues(
             "(use de_transfer_function_repeated, Sec. 8.3.3)"
         )
     residues = np.polyval(n_arr, poles) / np.polyval(np.polyder(d_arr), poles)
-    return poles, residues
+    return poles, np.asarray(residues, dtype=np.complex128)
 
 
 def de_zero_polynomial(

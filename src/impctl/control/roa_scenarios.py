@@ -1,0 +1,196 @@
+"""Scenario runners of Chapter 4: region-of-attraction enlargement (Secs. 4.4–4.5, Figs. 4.3–4.18).
+
+One runner, :func:`run_roa`, serves every case; the scenario's ``[params]`` say which robot,
+which stabiliser (``stabilizer = "pole_placement" | "controlled_lagrangian" | "ida_pbc"``),
+the equilibrium, poles, constraints, initial state and duration. Each run simulates
+
+* the **baseline**: the stabiliser alone (terminated when V exceeds ``divergence_level``,
+  when a constraint is violated, or when the integrator fails on an unbounded trajectory);
+* the **supervised** system: the same stabiliser under :class:`~impctl.control.roa.RoaSupervisor`.
+
+Metrics: ``V0``, ``Vdot0``, ``n_impulses``, ``impulse_times_s``, ``impulse_labels``,
+``stabilized``, ``baseline_stabilized``, ``baseline_status``, ``constraint_violated``,
+``baseline_constraint_violated``, ``max_constraint``, ``V_final``, ``V_after_first_impulse``,
+and, when the scenario states the seed's window of the later impulses, ``later_impulses_in_window``
+(every impulse after t = 0 inside [lo·(1 − rtol), hi·(1 + rtol)]).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from impctl.control.roa import RoaSupervisor, SearchOptions, StateConstraint
+from impctl.errors import ScenarioError, SimulationError
+from impctl.robot import load_robot
+from impctl.scenario import RunResult, Scenario
+from impctl.simulate import simulate
+from impctl.trajectory import Trajectory
+
+__all__ = ["run_roa", "build_stabilizer", "build_constraints"]
+
+
+def build_stabilizer(robot: Any, params: Mapping[str, Any]) -> Any:
+    """The stabiliser named by ``params["stabilizer"]`` (see the module docstring).
+
+    Raises:
+        ScenarioError: Unknown stabiliser name or missing parameter.
+    """
+    kind = params.get("stabilizer", "pole_placement")
+    if kind == "pole_placement":
+        from impctl.control.lyapunov_linear import LinearLyapunovStabilizer
+
+        try:
+            return LinearLyapunovStabilizer(robot, params["q_eq"], params["poles"])
+        except KeyError as exc:
+            raise ScenarioError(f"pole_placement needs params {exc.args[0]!r}") from exc
+    if kind == "controlled_lagrangian":
+        from impctl.control.controlled_lagrangian import (
+            CartSlopeControlledLagrangian,
+            CartSlopeParameters,
+        )
+
+        return CartSlopeControlledLagrangian(robot, CartSlopeParameters(**params.get("gains", {})))
+    if kind == "ida_pbc":
+        from impctl.control.ida_pbc import BallBeamIdaPbc, BallBeamParameters
+
+        return BallBeamIdaPbc(robot, BallBeamParameters(**params.get("gains", {})))
+    raise ScenarioError(
+        f"unknown stabilizer {kind!r}; valid: pole_placement, controlled_lagrangian, ida_pbc"
+    )
+
+
+def build_constraints(robot: Any, params: Mapping[str, Any]) -> list[StateConstraint]:
+    """|q[coordinate]| − bound ≤ 0 constraints from ``params["constraints"]`` (Eq. 4.31).
+
+    Each entry: ``{name, coordinate, bound, kick_back}`` with ``coordinate`` a joint name of
+    the robot and ``bound`` in rad or m.
+
+    Raises:
+        ScenarioError: Unknown coordinate.
+    """
+    out = []
+    for spec in params.get("constraints", []):
+        coord = spec["coordinate"]
+        if coord not in robot.coordinate_names:
+            raise ScenarioError(
+                f"constraint coordinate {coord!r} unknown; coordinates are: "
+                + ", ".join(robot.coordinate_names)
+            )
+        i = robot.coordinate_names.index(coord)
+        bound = float(spec["bound"])
+        out.append(
+            StateConstraint(
+                str(spec.get("name", coord)),
+                lambda q, v, i=i, b=bound: abs(float(q[i])) - b,
+                hdot=lambda q, v, i=i: math.copysign(1.0, float(q[i])) * float(v[i]),
+                kick_back=bool(spec.get("kick_back", True)),
+            )
+        )
+    return out
+
+
+def _simulate(robot, sup, q0, v0, t_end) -> tuple[Trajectory | None, str]:
+    try:
+        tr = simulate(robot, sup, q0, v0, t_end, rtol=1e-9, atol=1e-9)
+    except SimulationError as exc:  # unbounded trajectory (e.g. singular controller)
+        return None, f"integration failed: {exc}"
+    last = tr.log[-1].label if tr.status == "terminated" and tr.log else ""
+    return tr, tr.status if not last else f"{tr.status} ({last})"
+
+
+def _converged(st, tr: Trajectory | None, tol: float) -> bool:
+    if tr is None or tr.status != "finished":
+        return False
+    q, v = tr.final_state
+    return bool(np.isfinite(st.V(q, v)) and st.V(q, v) <= tol)
+
+
+def _max_h(cons, tr: Trajectory | None) -> float:
+    if tr is None or not cons:
+        return -math.inf
+    return float(max(c.h(q, v) for c in cons for q, v in zip(tr.q, tr.v)))
+
+
+def run_roa(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
+    """Run one Chapter 4 case: baseline and supervised (module docstring lists the metrics)."""
+    robot_name = params.get("robot", scenario.robot)
+    if not robot_name:
+        raise ScenarioError(f"scenario {scenario.name!r} names no robot")
+    robot = load_robot(str(robot_name))
+    st = build_stabilizer(robot, params)
+    cons = build_constraints(robot, params)
+    q0, v0 = robot.check_state(params["q0"], params["v0"])
+    t_end = float(params.get("t_end", 20.0))
+    search = SearchOptions(**params.get("search", {}))
+    common = dict(
+        constraints=cons,
+        options=search,
+        divergence_level=float(params.get("divergence_level", 1e4)),
+        vdot_trigger=float(params.get("vdot_trigger", 0.0)),
+    )
+    base_sup = RoaSupervisor(robot, st, impulses=False, **common)
+    base, base_status = _simulate(robot, base_sup, q0, v0, t_end)
+    sup = RoaSupervisor(robot, st, impulses=True, **common)
+    traj, status = _simulate(robot, sup, q0, v0, t_end)
+    tol_v = float(params.get("stabilized_V_tol", 1e-6))
+    h_tol = 1e-6
+    base_h = _max_h(cons, base)
+    sup_h = _max_h(cons, traj)
+    events = traj.events if traj is not None else []
+    metrics: dict[str, Any] = {
+        "V0": st.V(q0, v0),
+        "Vdot0": st.Vdot(q0, v0),
+        "n_impulses": len(events),
+        "impulse_times_s": [round(e.t, 4) for e in events],
+        "impulse_labels": [e.label for e in events],
+        "stabilized": _converged(st, traj, tol_v) and not sup_h > h_tol,
+        "converged": _converged(st, traj, tol_v),
+        "status": status,
+        "baseline_stabilized": _converged(st, base, tol_v) and not base_h > h_tol,
+        "baseline_status": base_status,
+        "baseline_end_time_s": float(base.t[-1]) if base is not None else None,
+        "V_final": st.V(*traj.final_state) if traj is not None else None,
+        "failed_searches": len(sup.failed_searches),
+    }
+    if cons:
+        metrics["constraint_violated"] = bool(sup_h > h_tol)
+        metrics["baseline_constraint_violated"] = bool(base_h > h_tol)
+        metrics["max_constraint"] = sup_h
+    if events:
+        e0 = events[0]
+        metrics["V_after_first_impulse"] = st.V(e0.q, e0.v_plus)
+        metrics["Vdot_after_first_impulse"] = st.Vdot(e0.q, e0.v_plus)
+        metrics["every_impulse_decreases_V"] = all(
+            st.V(e.q, e.v_plus) < st.V(e.q, e.v_minus) and st.Vdot(e.q, e.v_plus) < 0 for e in events
+        )
+    window = params.get("seed_window_s")
+    if window is not None:
+        lo, hi = float(window[0]), float(window[1])
+        r = float(params.get("window_rtol", 0.10))
+        later = [e.t for e in events if e.t > 1e-3]
+        metrics["later_impulses_in_window"] = bool(later) and all(
+            lo * (1 - r) <= t <= hi * (1 + r) for t in later
+        )
+    notes = list(params.get("notes", []))
+    plane = bool(params.get("velocity_plane", False))
+
+    def plot(path: Path) -> None:
+        from impctl.roa_map import plot_run, plot_velocity_plane, velocity_plane
+
+        plot_run(path, robot, st, traj, base, title=scenario.title, constraints=cons)
+        if plane and events:
+            vp = velocity_plane(robot, st, events[0].q, events[0].v_minus, v_plus=events[0].v_plus)
+            plot_velocity_plane(vp, Path(path).with_name(Path(path).stem + "_velocity_plane.png"))
+
+    def animate(path: Path) -> None:
+        from impctl.viz.animation import animate_trajectory  # type: ignore[import-not-found]
+
+        if traj is not None:
+            animate_trajectory(robot, traj, path)
+
+    return RunResult(metrics=metrics, plot=plot, animate=animate, notes=notes)

@@ -1,0 +1,476 @@
+"""Swing-up phase machines of Chapters 2–3 and the switch into a linear stabiliser.
+
+Coordinates: q = (θ1, θ2), θ1 of link 1 from the horizontal, θ2 relative, counter-clockwise
+positive; hanging (−π/2, 0), upright (π/2, 0) — for both ``urdf/acrobot`` (active θ2) and
+``urdf/pendubot_p2`` (active θ1). Energy: the robot's total energy with the potential zero at
+the hanging equilibrium (sidecar ``[energy] reference_q``), so E_des = E(upright) = 49.05 J for
+the Acrobot of Eq. (3.32) and 5.330 J for the Pendubot P-2 of Eq. (2.1).
+
+A swing-up is a :class:`StagedController`: a list of *stages*, each an object with ``phase``,
+``done``, ``enter(t, q, v)``, ``torque(t, q, v)``, ``guards()``, ``on_guard(name, t, q, v)`` and
+``on_reset_done(t, q, v)`` (the :mod:`impctl.hybrid` controller protocol plus ``enter``/``done``).
+When a stage is done (checked after each event), the next one is entered. Stages:
+
+* :class:`ActiveJointTransfer` — Pendubot step 2 (Sec. 2.2): collocated feedback linearisation
+  of the active joint along a quintic to a target, then an impulsive brake (θ̇1 = 0);
+* :class:`~impctl.control.rest_to_rest.RestToRest` — Secs. 2.2 step 3, 3.3.2 step 2;
+* :class:`~impctl.control.energy_pumping.ImpulsivePumping`, :class:`~.energy_pumping.Release`
+  — Sec. 3.3.3 step 2;
+* :class:`HoldUntilPotentialMax` — holding torque (3.6) until P is maximal (Sec. 3.3.2 step 3);
+* :class:`~impctl.control.xin_kaneda.StorageFunctionSwingUp` — Secs. 3.4.1–3.4.3;
+* :class:`LinearStage` — LQR about the upright equilibrium (:mod:`impctl.control.linear`).
+
+The scenario runners (``run_*``) build these for the scenarios in ``scenarios/`` and compute the
+metrics the seed reports (swing-up time = the time the linear controller is switched in).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from impctl.control.alternate import alternate_torque
+from impctl.control.energy_pumping import ImpulsivePumping, Release, potential_rate
+from impctl.control.holding import holding_torque, torque_for_active_acceleration
+from impctl.control.linear import LinearStateFeedback, equilibrium_torque, linearize, lqr
+from impctl.control.rest_to_rest import RestToRest
+from impctl.control.xin_kaneda import (
+    StorageFunctionSwingUp,
+    StorageGains,
+    capture_measure,
+    singularity_margin,
+    storage_function,
+    theorem_3_4_1_check,
+)
+from impctl.errors import ImpctlError, ScenarioError
+from impctl.hybrid import ActiveVelocityTarget, Guard, Reset, Terminate
+from impctl.robot import load_robot
+from impctl.scenario import RunResult, Scenario
+from impctl.simulate import simulate
+from impctl.trajectory import Trajectory
+
+__all__ = [
+    "StagedController",
+    "ActiveJointTransfer",
+    "HoldUntilPotentialMax",
+    "LinearStage",
+    "upright_lqr",
+    "swingup_metrics",
+    "run_pendubot_p2",
+    "run_acrobot_rest_to_rest",
+    "run_acrobot_impulsive",
+    "run_storage_function",
+]
+
+FloatArray = NDArray[np.float64]
+Q_UP = np.array([np.pi / 2, 0.0])
+
+
+class StagedController:
+    """A controller that runs stages in order (see the module docstring).
+
+    Attributes:
+        transitions: (time, phase entered) for every stage entered, in order.
+    """
+
+    def __init__(self, stages: Sequence[Any]) -> None:
+        if not stages:
+            raise ImpctlError("a StagedController needs at least one stage")
+        self.stages = list(stages)
+        self.i = 0
+        self.transitions: list[tuple[float, str]] = []
+        self._started = False
+
+    @property
+    def stage(self) -> Any:
+        """The current stage."""
+        return self.stages[self.i]
+
+    @property
+    def phase(self) -> str:
+        """The current stage's phase name."""
+        return str(self.stage.phase)
+
+    def start(self, t: float, q: FloatArray, v: FloatArray) -> None:
+        """Enter the first stage (skipping stages that are done on entry)."""
+        self._started = True
+        self._enter(t, q, v)
+
+    def _enter(self, t: float, q: FloatArray, v: FloatArray) -> None:
+        while True:
+            self.transitions.append((float(t), self.phase))
+            self.stage.enter(t, q, v)
+            if not self.stage.done or self.i == len(self.stages) - 1:
+                return
+            self.i += 1
+
+    def time_entered(self, phase_prefix: str) -> float | None:
+        """First time a phase starting with ``phase_prefix`` was entered."""
+        for t, p in self.transitions:
+            if p.startswith(phase_prefix):
+                return t
+        return None
+
+    def torque(self, t: float, q: FloatArray, v: FloatArray) -> FloatArray:
+        """The current stage's torque."""
+        return self.stage.torque(t, q, v)
+
+    def guards(self) -> Sequence[Guard]:
+        """The current stage's guards."""
+        return self.stage.guards()
+
+    def on_guard(self, name: str, t: float, q: FloatArray, v: FloatArray) -> Sequence[Reset]:
+        """Delegate to the current stage."""
+        self._before = self.phase
+        return self.stage.on_guard(name, t, q, v)
+
+    def on_reset_done(self, t: float, q: FloatArray, v: FloatArray) -> None:
+        """Delegate, then advance while stages are done."""
+        before = getattr(self, "_before", self.phase)
+        self.stage.on_reset_done(t, q, v)
+        if self.stage.done and self.i < len(self.stages) - 1:
+            self.i += 1
+            self._enter(t, q, v)
+        elif self.phase != before:
+            self.transitions.append((float(t), self.phase))
+
+
+class ActiveJointTransfer:
+    """Stage: move the active joint to ``target`` along a quintic in ``duration``, then brake.
+
+    Collocated partial feedback linearisation (the active acceleration is imposed with the
+    passive rows free, as in Eq. 3.11): v̇_a = q̈_d + k_d (q̇_d − v_a) + k_p (q_d − q_a). Used for
+    step 2 of the Pendubot algorithm (Sec. 2.2: "drive the first link ... θ̇1 = 0"); the seed
+    does not say how, so this is impctl's choice.
+    """
+
+    phase = "transfer"
+
+    def __init__(self, robot, target: float, duration: float, kp: float = 400.0,
+                 kd: float = 40.0) -> None:
+        if not duration > 0.0:
+            raise ImpctlError(f"transfer duration must be > 0 s, got {duration}")
+        self.robot = robot
+        self.k = int(robot.active_idx[0])
+        self.target, self.T, self.kp, self.kd = float(target), float(duration), kp, kd
+        self.done = False
+        self._t0 = 0.0
+        self._x0 = 0.0
+        self._braked = False
+
+    def enter(self, t: float, q: FloatArray, v: FloatArray) -> None:
+        """Start the quintic from the current active position."""
+        self._t0, self._x0 = float(t), float(q[self.k])
+
+    def _ref(self, t: float) -> tuple[float, float, float]:
+        s = min(max((t - self._t0) / self.T, 0.0), 1.0)
+        d = self.target - self._x0
+        p = 10 * s**3 - 15 * s**4 + 6 * s**5
+        dp = (30 * s**2 - 60 * s**3 + 30 * s**4) / self.T
+        ddp = (60 * s - 180 * s**2 + 120 * s**3) / self.T**2
+        return self._x0 + d * p, d * dp, d * ddp
+
+    def torque(self, t: float, q: FloatArray, v: FloatArray) -> FloatArray:
+        """PFL tracking torque."""
+        x, dx, ddx = self._ref(t)
+        acc = ddx + self.kd * (dx - v[self.k]) + self.kp * (x - q[self.k])
+        return torque_for_active_acceleration(self.robot, q, v, [acc])
+
+    def guards(self) -> Sequence[Guard]:
+        """End of the transfer."""
+        t_end = self._t0 + self.T
+        return [Guard("arrived", lambda t, q, v: t - t_end, +1)]
+
+    def on_guard(self, name: str, t: float, q: FloatArray, v: FloatArray) -> list[Reset]:
+        """Impulsive brake of the residual active velocity."""
+        self._braked = True
+        return [ActiveVelocityTarget([0.0], "brake_transfer")]
+
+    def on_reset_done(self, t: float, q: FloatArray, v: FloatArray) -> None:
+        """Done after the brake."""
+        self.done = self._braked
+
+
+class HoldUntilPotentialMax:
+    """Stage: holding torque (3.6) until the potential energy reaches a local maximum.
+
+    Sec. 3.3.2 step 3: "the first link will behave like a pendulum and reach its configuration
+    with maximum potential energy in finite time ... Invoke the linear controller".
+    """
+
+    phase = "hold"
+
+    def __init__(self, robot) -> None:
+        self.robot = robot
+        self.done = False
+        self._hit = False
+
+    def enter(self, t: float, q: FloatArray, v: FloatArray) -> None:
+        """Nothing to prepare."""
+
+    def torque(self, t: float, q: FloatArray, v: FloatArray) -> FloatArray:
+        """Holding torque."""
+        return holding_torque(self.robot, q, v)
+
+    def guards(self) -> Sequence[Guard]:
+        """Ṗ falling through zero."""
+        r = self.robot
+        return [Guard("potential_max", lambda t, q, v: potential_rate(r, q, v), -1)]
+
+    def on_guard(self, name: str, t: float, q: FloatArray, v: FloatArray) -> list[Reset]:
+        """Switch to the next stage (the linear controller)."""
+        self._hit = True
+        return []
+
+    def on_reset_done(self, t: float, q: FloatArray, v: FloatArray) -> None:
+        """Done at the maximum."""
+        self.done = self._hit
+
+
+def upright_lqr(robot, q_up: ArrayLike = Q_UP, Q: ArrayLike | None = None,
+                R: float = 1.0) -> LinearStateFeedback:
+    """LQR about the upright equilibrium (Secs. 2.2 / 3.3.2 step 1; the seed gives no gains).
+
+    impctl's choice: Q = I (4×4), R = 1, angles wrapped.
+    """
+    qe = np.asarray(q_up, float)
+    A, B = linearize(robot, qe)
+    Qm = np.eye(2 * robot.nv) if Q is None else np.asarray(Q, float)
+    K = lqr(A, B, Qm, np.array([[R]]))
+    return LinearStateFeedback(K, qe, equilibrium_torque(robot, qe),
+                               angle_wrap=tuple(range(robot.nq)))
+
+
+class LinearStage:
+    """Stage: the linear stabiliser (never done)."""
+
+    phase = "linear"
+
+    def __init__(self, feedback: LinearStateFeedback, diverge_at: float = 2.0) -> None:
+        self.feedback = feedback
+        self.diverge_at = float(diverge_at)
+        self.done = False
+
+    def enter(self, t: float, q: FloatArray, v: FloatArray) -> None:
+        """Nothing to prepare."""
+
+    def torque(self, t: float, q: FloatArray, v: FloatArray) -> FloatArray:
+        """τ = τ_eq − K x̃."""
+        return self.feedback(t, q, v)
+
+    def guards(self) -> Sequence[Guard]:
+        """Divergence: the state left the neighbourhood the linear controller is meant for."""
+        qe, lim = self.feedback.q_eq, self.diverge_at
+        return [Guard("diverged", lambda t, q, v: capture_measure(q, v, qe) - lim, +1)]
+
+    def on_guard(self, name: str, t: float, q: FloatArray, v: FloatArray) -> list[Reset]:
+        """Stop the simulation: the linear controller failed."""
+        return [Terminate("linear_diverged")]
+
+    def on_reset_done(self, t: float, q: FloatArray, v: FloatArray) -> None:
+        """Never called."""
+
+
+# ----------------------------------------------------------------------- metrics
+def _wrap(x: FloatArray) -> FloatArray:
+    return (np.asarray(x, float) + np.pi) % (2 * np.pi) - np.pi
+
+
+def swingup_metrics(robot, ctrl: StagedController, traj: Trajectory,
+                    q_up: ArrayLike = Q_UP) -> dict[str, Any]:
+    """Metrics shared by the swing-up scenarios.
+
+    ``swingup_time_s`` is when the linear controller is switched in; ``max_continuous_torque_Nm``
+    is max |τ| over the samples before it, excluding high-gain impulse samples (Sec. 3.3.3.2
+    compares continuous torques); ``stabilized`` is |Δq| < 1e-3 rad and |v| < 1e-3 rad/s at the
+    end of the run.
+    """
+    t_lin = ctrl.time_entered("linear")
+    pre = np.array([(t_lin is None or ti < t_lin) and ph != "impulse"
+                    for ti, ph in zip(traj.t, traj.phase)])
+    tau = np.abs(traj.tau[:, 0])
+    lin = np.array([ph == "linear" for ph in traj.phase])
+    qf, vf = traj.final_state
+    err_q = float(np.max(np.abs(_wrap(qf - np.asarray(q_up)))))
+    err_v = float(np.max(np.abs(vf)))
+    impulses = [e for e in traj.events if e.kind != "disturbance"]
+    out: dict[str, Any] = {
+        "swingup_time_s": t_lin if t_lin is not None else float("nan"),
+        "switched_to_linear": t_lin is not None,
+        "stabilized": bool(t_lin is not None and err_q < 1e-3 and err_v < 1e-3),
+        "final_error_q_rad": err_q,
+        "final_error_v_rad_s": err_v,
+        "max_continuous_torque_Nm": float(tau[pre].max()) if pre.any() else float("nan"),
+        "max_linear_torque_Nm": float(tau[lin].max()) if lin.any() else float("nan"),
+        "n_impulses": len(impulses),
+        "impulse_times_s": [round(e.t, 6) for e in impulses],
+        "impulse_labels": [e.label for e in impulses],
+        "impulse_energy_jumps_J": [round(e.energy_jump, 6) for e in impulses],
+        "max_impulse_peak_torque_Nm": (
+            float(max(e.peak_torque for e in impulses)) if impulses else 0.0),
+        "status": traj.status,
+        "phases": [[round(t, 6), p] for t, p in ctrl.transitions],
+    }
+    if t_lin is not None:
+        i = int(np.argmax(traj.t >= t_lin))
+        out["energy_at_switch_J"] = robot.energy(traj.q[i], traj.v[i])
+        out["potential_at_switch_J"] = robot.potential_energy(traj.q[i])
+        out["state_at_switch"] = [*traj.q[i].tolist(), *traj.v[i].tolist()]
+    return out
+
+
+def _sim(robot, ctrl: StagedController, p: Mapping[str, Any]) -> Trajectory:
+    q0 = np.asarray(p["q0"], float)
+    v0 = np.asarray(p["v0"], float)
+    t0 = float(p.get("t0", 0.0))
+    ctrl.start(t0, *robot.check_state(q0, v0))
+    kw: dict[str, Any] = {"impulses": str(p.get("impulses", "ideal"))}
+    if "gain" in p:
+        kw["gain"] = float(p["gain"])
+    return simulate(robot, ctrl, q0, v0, float(p["t_end"]), t0=t0, **kw)
+
+
+def _plotter(robot, traj: Trajectory, ctrl: StagedController, title: str, E_des: float):
+    def plot(path) -> None:
+        from impctl.viz.figures_swingup import plot_swingup
+
+        plot_swingup(robot, traj, path, title=title, E_des=E_des,
+                     t_switch=ctrl.time_entered("linear"))
+
+    return plot
+
+
+def _animator(robot, traj: Trajectory):
+    def animate(path) -> None:
+        from impctl.viz.animation import animate_trajectory  # written by another engineer
+
+        animate_trajectory(robot, traj, path)
+
+    return animate
+
+
+def _need(p: Mapping[str, Any], *keys: str) -> None:
+    missing = [k for k in keys if k not in p]
+    if missing:
+        raise ScenarioError(f"scenario params lack {', '.join(missing)}")
+
+
+# ----------------------------------------------------------------------- runners
+def run_pendubot_p2(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
+    """Pendubot P-2 swing-up, Sec. 2.2 with α = 0.175 rad (Sec. 2.3, Fig. 2.2)."""
+    _need(params, "q0", "v0", "t_end", "alpha", "delta", "transfer_duration")
+    robot = load_robot(scenario.robot or "pendubot_p2")
+    E_des = robot.energy(Q_UP, np.zeros(2))
+    center = float(Q_UP[robot.active_idx[0]])
+    stages = [
+        ActiveJointTransfer(robot, center, float(params["transfer_duration"])),
+        RestToRest(robot, center, float(params["alpha"]), E_des, float(params["delta"]),
+                   float(params.get("k2_ratio_up", 2.0)), float(params.get("k2_ratio_down", 0.5)),
+                   name="pumping", held_target=bool(params.get("held_target", True))),
+        HoldUntilPotentialMax(robot),
+        LinearStage(upright_lqr(robot)),
+    ]
+    ctrl = StagedController(stages)
+    traj = _sim(robot, ctrl, params)
+    m = swingup_metrics(robot, ctrl, traj)
+    m["E_des_J"] = E_des
+    t_pump = ctrl.time_entered("pumping")
+    m["link1_upright_time_s"] = t_pump
+    starts = stages[1].maneuver_starts
+    m["pumping_start_time_s"] = starts[0] if starts else float("nan")
+    m["n_rest_to_rest"] = stages[1].n_maneuvers
+    brakes = traj.events_labelled("brake")
+    th1 = [e.q[0] for e in brakes]
+    m["link1_oscillation_amplitude_deg"] = (
+        float(np.degrees(max(abs(x - center) for x in th1))) if th1 else 0.0)
+    return RunResult(m, _plotter(robot, traj, ctrl, scenario.title, E_des),
+                     _animator(robot, traj),
+                     notes=["link-1 transfer duration taken from Fig. 2.2 (1.1 s → 3.0 s); "
+                            "k2/m ratios, δ and LQR weights are impctl's choices"])
+
+
+def run_acrobot_rest_to_rest(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
+    """Acrobot swing-up by rest-to-rest maneuvers of link 2, Sec. 3.3.2 (Fig. 3.3)."""
+    _need(params, "q0", "v0", "t_end", "alpha", "delta")
+    robot = load_robot(scenario.robot or "acrobot")
+    E_des = robot.energy(Q_UP, np.zeros(2))
+    rr = RestToRest(robot, 0.0, float(params["alpha"]), E_des, float(params["delta"]),
+                    float(params.get("k2_ratio_up", 2.0)), float(params.get("k2_ratio_down", 0.5)))
+    ctrl = StagedController([rr, HoldUntilPotentialMax(robot), LinearStage(upright_lqr(robot))])
+    traj = _sim(robot, ctrl, params)
+    m = swingup_metrics(robot, ctrl, traj)
+    m["E_des_J"] = E_des
+    m["n_rest_to_rest"] = rr.n_maneuvers
+    m["n_retries"] = rr.n_retries
+    m["initial_energy_J"] = robot.energy(np.asarray(params["q0"], float),
+                                         np.asarray(params["v0"], float))
+    return RunResult(m, _plotter(robot, traj, ctrl, scenario.title, E_des), _animator(robot, traj))
+
+
+def run_acrobot_impulsive(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
+    """Acrobot swing-up by impulsive energy pumping, Sec. 3.3.3 with Eq. (3.34) (Fig. 3.5)."""
+    _need(params, "q0", "v0", "t_end", "lam", "gamma_deg", "alpha_deg", "delta", "v_first")
+    robot = load_robot(scenario.robot or "acrobot")
+    E_des = robot.energy(Q_UP, np.zeros(2))
+    pump = ImpulsivePumping(robot, E_des, float(params["lam"]),
+                            math.radians(float(params["gamma_deg"])), float(params["v_first"]),
+                            between=str(params.get("pumping_torque", "hold")))
+    rr = RestToRest(robot, 0.0, math.radians(float(params["alpha_deg"])), E_des,
+                    float(params["delta"]), float(params.get("k2_ratio_up", 2.0)),
+                    float(params.get("k2_ratio_down", 0.5)))
+    ctrl = StagedController([pump, Release(robot), rr, HoldUntilPotentialMax(robot),
+                             LinearStage(upright_lqr(robot))])
+    traj = _sim(robot, ctrl, params)
+    m = swingup_metrics(robot, ctrl, traj)
+    m["E_des_J"] = E_des
+    pumps = [e for e in traj.events if e.label.startswith("pump")]
+    m["n_pumping_impulses"] = len(pumps)
+    m["energy_after_pumping_J"] = (
+        robot.energy(pumps[-1].q, pumps[-1].v_plus) if pumps else float("nan"))
+    br = traj.events_labelled("brake_potential_max")
+    m["brake_time_s"] = br[0].t if br else float("nan")
+    m["energy_after_brake_J"] = robot.energy(br[0].q, br[0].v_plus) if br else float("nan")
+    t_hold = ctrl.time_entered("hold")
+    m["rest_to_rest_done_time_s"] = t_hold if t_hold is not None else float("nan")
+    m["n_rest_to_rest"] = rr.n_maneuvers
+    return RunResult(m, _plotter(robot, traj, ctrl, scenario.title, E_des), _animator(robot, traj))
+
+
+def run_storage_function(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
+    """Xin–Kaneda (3.38) or alternate (3.69) law, with or without impulses (Figs. 3.6, 3.7)."""
+    _need(params, "q0", "v0", "t_end", "kp", "kd", "ke", "kc", "law", "impulsive",
+          "capture_eps")
+    robot = load_robot(scenario.robot or "acrobot")
+    E_des = robot.energy(Q_UP, np.zeros(2))
+    g = StorageGains(float(params["kp"]), float(params["kd"]), float(params["ke"]),
+                     float(params["kc"]), float(params.get("kc_V", 0.0)))
+    law_name = str(params["law"])
+    if law_name not in ("xin_kaneda", "alternate"):
+        raise ScenarioError(f"law must be 'xin_kaneda' or 'alternate', got {law_name!r}")
+    law = alternate_torque if law_name == "alternate" else None
+    sf = StorageFunctionSwingUp(robot, g, E_des, law=law, impulsive=bool(params["impulsive"]),
+                                capture_eps=float(params["capture_eps"]))
+    ctrl = StagedController([sf, LinearStage(upright_lqr(robot))])
+    traj = _sim(robot, ctrl, params)
+    m = swingup_metrics(robot, ctrl, traj)
+    m["E_des_J"] = E_des
+    q0, v0 = np.asarray(params["q0"], float), np.asarray(params["v0"], float)
+    m["V0"] = storage_function(robot, q0, v0, g, E_des)
+    sm = singularity_margin(robot, g, E_des)
+    m["eq_3_40_kd_min_b"] = sm["kd_min_b"]
+    m["eq_3_40_ke_E_des"] = sm["ke_E_des"]
+    m["eq_3_40_printed_holds"] = sm["printed_holds"]
+    m["denominator_min_exact"] = sm["exact_min"]
+    m["never_singular"] = sm["exact_holds"]
+    if bool(params["impulsive"]) or bool(params.get("theorem_check", False)):
+        chk = theorem_3_4_1_check(robot, g, E_des, q0, v0, law=law)
+        m["omega_equilibria"] = chk.omega
+        m["S2_points"] = chk.S2
+        m["S2_min_V"] = min((p["V"] for p in chk.S2), default=float("inf"))
+        m["S2_empty_below_V0"] = chk.S2_empty_below_V0
+        m["theorem_3_4_1_condition_holds"] = chk.condition_holds
+    return RunResult(m, _plotter(robot, traj, ctrl, scenario.title, E_des), _animator(robot, traj))

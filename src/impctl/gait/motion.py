@@ -1,0 +1,212 @@
+"""The motion of a biped constrained to a gait step, and the torques that produce it.
+
+With the actuated seed coordinates tied to the passive one, q_seed = Φ(s) (Eq. 7.13), the
+passive row of M q̈ + N q̇ + G = S τ (Eq. 7.1; in the URDF's coordinates the passive generalized
+force is zero, which is the sum of the rows of Eq. 7.1 with T of Eq. 7.33 — the seed's
+𝕹/𝔻 of Eq. 7.38) reduces to
+
+    α(s) s̈ + β(s) ṡ² + γ(s) = 0,   α = M_p q',  β = M_p q'' + [N(q, q') q']_p,  γ = G_p,
+
+a linear ODE in z = ṡ²: dz/ds = −2 (β z + γ)/α. impctl integrates it in s (DOP853, rtol 1e-12)
+together with t(s), the actuator work W = ∫ τ^θ ds (Eq. 7.46, with τ^θ = Σ_j τ_j dq_j/ds over the
+actuated URDF joints — the motor angles) and ∫|τ^θ| ds. The step fails if ṡ reaches zero before
+s_f (Fig. 7.3: "θ̇ changes sign before the step is completed"). Torques along the motion are the
+inverse dynamics τ = (M q̈ + h)_active with q̈ = q'' ṡ² + q' s̈ (Figs. 7.4, 7.8, 7.11, 7.14).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.integrate import solve_ivp
+
+from impctl.gait.errors import GaitError
+from impctl.gait.trajectory_family import GaitStep
+from impctl.robot import Robot
+
+__all__ = ["StepMotion", "constrained_motion", "reduced_coefficients"]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass
+class StepMotion:
+    """A step of constrained motion, sampled in s.
+
+    Attributes:
+        completed: True if s reached s_f with ṡ never vanishing.
+        s: Passive coordinate samples [rad], shape (N,).
+        t: Time [s], shape (N,).
+        q, v, a: URDF coordinates, velocities, accelerations, shape (N, nv).
+        q_seed, v_seed: The same in the seed's coordinates.
+        tau: Active (motor) torques, shape (N, na) [N·m].
+        tau_passive: Passive generalized force by inverse dynamics (≈ 0), shape (N,).
+        tau_theta: τ^θ(s) = Σ τ_j dq_j/ds (Eq. 7.46) [N·m], shape (N,).
+        tau_theta_joint: Its per-joint terms τ_j dq_j/ds, shape (N, na) (Eqs. 7.28–7.29).
+        work: W = ∫ τ^θ ds over the step [J] (integrated with the ODE).
+        work_abs: ∫ |τ^θ| ds [J].
+        work_joint: ∫ τ_j dq_j over the step, per actuated joint [J], shape (na,).
+        sdot_i, sdot_f: ṡ at the beginning and end [rad/s].
+        s_end: s where the integration stopped (s_f if completed).
+        duration: Step time [s].
+    """
+
+    completed: bool
+    s: FloatArray
+    t: FloatArray
+    q: FloatArray
+    v: FloatArray
+    a: FloatArray
+    q_seed: FloatArray
+    v_seed: FloatArray
+    tau: FloatArray
+    tau_passive: FloatArray
+    tau_theta: FloatArray
+    tau_theta_joint: FloatArray
+    work: float
+    work_abs: float
+    work_joint: FloatArray
+    sdot_i: float
+    sdot_f: float
+    s_end: float
+    duration: float
+
+
+def _single_passive(robot: Robot) -> int:
+    if len(robot.passive_idx) != 1:
+        raise GaitError(
+            f"gait design needs exactly one passive coordinate (the stance ankle); "
+            f"{robot.name} has {robot.passive_names}"
+        )
+    return int(robot.passive_idx[0])
+
+
+def _urdf_path(robot: Robot, step: GaitStep, s: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+    Ti = robot._seed_T_inv  # q = T⁻¹ (q_seed − c)
+    return (
+        Ti @ (step.phi(s) - robot.seed_c),
+        Ti @ step.dphi(s),
+        Ti @ step.ddphi(s),
+    )
+
+
+def reduced_coefficients(robot: Robot, step: GaitStep, s: float) -> tuple[float, float, float]:
+    """(α, β, γ) of α s̈ + β ṡ² + γ = 0 at s (module docstring)."""
+    p = _single_passive(robot)
+    q, dq, ddq = _urdf_path(robot, step, s)
+    M = robot.mass_matrix(q)
+    G = robot.gravity(q)
+    nq = robot.bias(q, dq) - G  # N(q, q') q'
+    return float(M[p] @ dq), float(M[p] @ ddq + nq[p]), float(G[p])
+
+
+def _state_at(robot: Robot, step: GaitStep, s: float, z: float, sign: float):
+    q, dq, ddq = _urdf_path(robot, step, s)
+    M = robot.mass_matrix(q)
+    G = robot.gravity(q)
+    nq = robot.bias(q, dq) - G
+    p = _single_passive(robot)
+    alpha = float(M[p] @ dq)
+    beta = float(M[p] @ ddq + nq[p])
+    sdd = -(beta * z + G[p]) / alpha
+    sd = sign * math.sqrt(max(z, 0.0))
+    v = dq * sd
+    a = ddq * z + dq * sdd
+    gen = M @ a + z * nq + G  # M q̈ + N(q, q̇) q̇ + G, with N(q, q̇) q̇ = z N(q, q') q'
+    return q, v, a, gen, dq, alpha, sdd
+
+
+def constrained_motion(
+    robot: Robot,
+    step: GaitStep,
+    sdot_i: float,
+    n_samples: int = 401,
+    rtol: float = 1e-12,
+) -> StepMotion:
+    """Integrate the motion of ``robot`` constrained to ``step`` from ṡ(s_i) = sdot_i.
+
+    Args:
+        robot: A robot with one passive coordinate whose seed coordinates start with it.
+        step: The gait step Φ(s).
+        sdot_i: Initial passive velocity [rad/s]; its sign must move s towards s_f.
+        n_samples: Samples in s for the returned arrays.
+        rtol: Relative tolerance of the integration in s.
+
+    Raises:
+        GaitError: Wrong number of coordinates, ṡ_i of the wrong sign, or α(s) = 0 on the way.
+    """
+    if step.n != robot.nv:
+        raise GaitError(f"the step has {step.n} coordinates but {robot.name} has {robot.nv}")
+    direction = math.copysign(1.0, step.s_f - step.s_i)
+    if sdot_i * direction <= 0.0:
+        raise GaitError(
+            f"initial passive velocity {sdot_i} rad/s does not move s from {step.s_i:.4f} "
+            f"towards {step.s_f:.4f}; its sign must be {'+' if direction > 0 else '-'}"
+        )
+    act = robot.active_idx
+
+    def rhs(s: float, y: FloatArray) -> FloatArray:
+        z = y[0]
+        q, v, a, gen, dq, alpha, sdd = _state_at(robot, step, s, z, direction)
+        if abs(alpha) < 1e-12:
+            raise GaitError(f"the reduced dynamics is singular (α = 0) at s = {s:.6f} rad")
+        ttheta_j = gen[act] * dq[act]
+        ttheta = float(np.sum(ttheta_j))
+        zz = max(z, 1e-300)
+        return np.concatenate(
+            ([2.0 * sdd, direction / math.sqrt(zz), ttheta, direction * abs(ttheta)], ttheta_j)
+        )
+
+    def stall(s: float, y: FloatArray) -> float:
+        return y[0] - 1e-10 * sdot_i**2
+
+    stall.terminal = True  # type: ignore[attr-defined]
+    stall.direction = -1  # type: ignore[attr-defined]
+    y0 = np.concatenate(([sdot_i**2, 0.0, 0.0, 0.0], np.zeros(len(act))))
+    sol = solve_ivp(
+        rhs, (step.s_i, step.s_f), y0, method="DOP853", rtol=rtol, atol=1e-14,
+        dense_output=True, events=stall, max_step=abs(step.s_f - step.s_i) / 50.0,
+    )
+    if sol.status == -1:
+        raise GaitError(f"integration of the constrained motion failed: {sol.message}")
+    completed = sol.status == 0
+    s_end = float(sol.t[-1])
+    ss = np.linspace(step.s_i, s_end, n_samples)
+    Y = sol.sol(ss)
+    nv = robot.nv
+    Q, V, A, TAU, TP, TT, TTJ = [], [], [], [], [], [], []
+    for k, s in enumerate(ss):
+        q, v, a, gen, dq, _, _ = _state_at(robot, step, float(s), float(Y[0, k]), direction)
+        Q.append(q)
+        V.append(v)
+        A.append(a)
+        TAU.append(gen[act])
+        TP.append(float(gen[robot.passive_idx[0]]))
+        TTJ.append(gen[act] * dq[act])
+        TT.append(float(np.sum(gen[act] * dq[act])))
+    Q_, V_ = np.array(Q), np.array(V)
+    yend = sol.y[:, -1]
+    return StepMotion(
+        completed=completed,
+        s=ss,
+        t=Y[1],
+        q=Q_,
+        v=V_,
+        a=np.array(A).reshape(-1, nv),
+        q_seed=Q_ @ robot.seed_T.T + robot.seed_c,
+        v_seed=V_ @ robot.seed_T.T,
+        tau=np.array(TAU),
+        tau_passive=np.array(TP),
+        tau_theta=np.array(TT),
+        tau_theta_joint=np.array(TTJ),
+        work=float(yend[2]),
+        work_abs=float(yend[3]),
+        work_joint=np.array(yend[4:]),
+        sdot_i=float(sdot_i),
+        sdot_f=float(direction * math.sqrt(max(yend[0], 0.0))),
+        s_end=s_end,
+        duration=float(yend[1]),
+    )

@@ -1,0 +1,181 @@
+"""``impctl safe-fall plan`` and ``impctl safe-fall run``."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+from impctl._io import read_state_file, write_json
+from impctl.errors import LibraryError
+
+__all__ = ["add_commands"]
+
+
+def _samples(text: str) -> tuple[int, int]:
+    """N (total, split as floor × 16 braking samples) or FLOORxBRAKE."""
+    try:
+        if "x" in text:
+            a, b = text.split("x")
+            out = (int(a), int(b))
+        else:
+            n = int(text)
+            out = (max(1, n // 16), 16)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(
+            f"--samples {text!r}: give a number of solutions (e.g. 2048) or FLOORxBRAKE (128x16)"
+        ) from exc
+    if out[0] < 1 or out[1] < 1:
+        raise argparse.ArgumentTypeError("--samples must be positive")
+    return out
+
+
+def _change(text: str) -> float:
+    try:
+        x = float(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"--change {text!r} is not a number of degrees") from exc
+    if not math.isfinite(x) or not -180.0 < x <= 180.0:
+        raise argparse.ArgumentTypeError(
+            f"--change {text}: the change of fall direction must be in (-180, 180] degrees"
+        )
+    return x
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    """Add ``safe-fall`` with its ``plan`` and ``run`` subcommands."""
+    p = sub.add_parser(
+        "safe-fall",
+        help="safe fall of humanoids (Chapter 5): build libraries, simulate falls",
+        description="Change the fall direction of a humanoid with two sets of impulses (Ch. 5).",
+    )
+    ss = p.add_subparsers(dest="safe_fall_command", metavar="SUBCOMMAND", parser_class=type(p))
+    pl = ss.add_parser(
+        "plan",
+        help="build an offline library (Step A) and write it to LIB (.npz)",
+        description="Build the offline library of states at B (Step A.1–A.3) for a change of "
+        "fall direction, centred on the nominal fall from the initial state; writes LIB (.npz, "
+        "loaded without pickle, with the robot's hash and the parameters in its metadata).",
+    )
+    pl.add_argument("robot", help="bundled robot name or URDF path")
+    pl.add_argument("--change", type=_change, required=True, help="desired change of direction [deg]")
+    pl.add_argument("--out", required=True, type=Path, help="library file to write (.npz)")
+    pl.add_argument("--samples", type=_samples, default=(128, 16),
+                    help="solutions to try: N or FLOORxBRAKE (default 128x16)")
+    pl.add_argument("--workers", type=int, default=None, help="local worker processes (default: 2)")
+    pl.add_argument("--scheduler", default=None, help="Dask scheduler address tcp://HOST:PORT")
+    pl.add_argument("--state", type=Path, help="initial state file (JSON/TOML: q_deg, v_deg_s)")
+    pl.add_argument("--seed", type=int, default=0, help="Sobol seed")
+    pl.set_defaults(func=_plan)
+
+    rn = ss.add_parser(
+        "run",
+        help="simulate the default, baseline and controlled falls",
+        description="Simulate the default fall, the one-brake baseline and the two-impulse-set "
+        "fall from the seed's initial state (or --state). Prints a summary; --json writes the "
+        "metrics, --plot Figs. 5.4–5.6, --animate a self-contained meshcat HTML.",
+    )
+    rn.add_argument("robot", help="bundled robot name or URDF path")
+    g = rn.add_mutually_exclusive_group(required=True)
+    g.add_argument("--library", type=Path, help="library built by 'impctl safe-fall plan'")
+    g.add_argument("--change", type=_change, help="desired change [deg]: builds a default library "
+                   "(cached in the user's cache directory)")
+    rn.add_argument("--state", type=Path, help="initial state file (JSON/TOML: q_deg, v_deg_s)")
+    rn.add_argument("--json", type=Path, dest="json_out", help="write metrics JSON here")
+    rn.add_argument("--plot", type=Path, help="write Figs. 5.4–5.6 as PNG here")
+    rn.add_argument("--animate", type=Path, help="write a browser animation (HTML) here")
+    rn.add_argument("--realisation", choices=("ideal", "high-gain"), default="ideal",
+                    help="impulses as ideal jumps or high-gain torques (Eqs. 4.3–4.5)")
+    rn.add_argument("--gain", type=float, default=1e4, help="high-gain k [1/s] (default 1e4)")
+    rn.add_argument("--no-refine", action="store_true",
+                    help="the seed's algorithm only (no shooting correction)")
+    rn.add_argument("--samples", type=_samples, default=(128, 16),
+                    help="size of the default library (with --change)")
+    rn.add_argument("--workers", type=int, default=None, help="local worker processes")
+    rn.set_defaults(func=_run)
+
+
+def _load(args):
+    from impctl.robot import load_robot
+    from impctl.safe_fall.run import initial_state
+
+    robot = load_robot(args.robot)
+    if args.state is not None:
+        qd, vd = read_state_file(args.state)
+        q0, v0 = initial_state(robot, qd, vd)
+    else:
+        q0, v0 = initial_state(robot)
+    return robot, q0, v0
+
+
+def _plan(args) -> int:
+    from impctl.safe_fall.run import default_library
+
+    robot, q0, v0 = _load(args)
+    lib = default_library(robot, q0, v0, args.change, samples=args.samples, workers=args.workers,
+                          scheduler=args.scheduler, progress=True, cache=False, seed=args.seed)
+    out = lib.save(args.out)
+    m = lib.meta
+    print(f"library {out}: {len(lib)} states at B for {robot.name}, target psi = "
+          f"{m['target_psi_deg']:.2f} deg (change {args.change:+.1f} deg), built in "
+          f"{m['build_seconds']:.1f} s ({len(lib) / max(m['build_seconds'], 1e-9):.0f} solutions/s)")
+    return 0
+
+
+def _summary(m: dict[str, Any]) -> str:
+    lines = [
+        f"robot {m['robot']}: default fall lands at psi = {m['psi_default_deg']:.2f} deg",
+        f"  baseline (one braking set at phi_A): psi = {m['psi_baseline_deg']:.2f} deg "
+        f"(change {m['baseline_change_deg']:+.2f} deg)",
+        f"  two impulse sets: psi = {m['psi_final_deg']:.2f} deg, change "
+        f"{m['change_deg']:+.3f} deg (desired {m['desired_change_deg']:+.1f}, error "
+        f"{m['error_deg']:+.3f} deg)",
+    ]
+    if m.get("library_only_change_deg") is not None:
+        lines.append(f"  seed's algorithm alone (nearest library state): change "
+                     f"{m['library_only_change_deg']:+.2f} deg")
+    for e in m["impulses"]:
+        lines.append(
+            f"  {e['label']} at phi = {e['phi_deg']:.1f} deg: impulses "
+            + ", ".join(f"{x:+.3f}" for x in e["impulse_Nms"]) + " N·m·s; active velocity jumps "
+            + ", ".join(f"{math.degrees(x):+.0f}" for x in e["active_velocity_jump_rad_s"])
+            + " deg/s" + ("  [exceeds URDF velocity limits]" if e["exceeds_velocity_limits"] else "")
+        )
+    lines.append(f"  online decision {m['online_decision_us']:.0f} µs (look-up + Eq. 5.16); "
+                 f"correction {m['refine_ms']:.1f} ms; library of {m['library_size']} states")
+    return "\n".join(lines)
+
+
+def _run(args) -> int:
+    from impctl.safe_fall.library import load_library
+    from impctl.safe_fall.run import run_safe_fall
+
+    robot, q0, v0 = _load(args)
+    lib = load_library(args.library, robot) if args.library else None
+    if lib is not None:
+        qlib = lib.meta.get("q0")
+        if qlib is not None and args.state is None and len(qlib) != robot.nq:
+            raise LibraryError(f"library {args.library} does not fit {robot.name}")
+    run = run_safe_fall(robot, q0, v0, change_deg=args.change, library=lib,
+                        refine=not args.no_refine, realisation=args.realisation, gain=args.gain,
+                        samples=args.samples, workers=args.workers, progress=True)
+    m = run.metrics
+    print(_summary(m))
+    if args.json_out:
+        write_json(args.json_out, m)
+        print(f"wrote {args.json_out}")
+    if args.plot:
+        from impctl.safe_fall.figures import plot_safe_fall
+
+        plot_safe_fall(run, args.plot)
+        print(f"wrote {args.plot}")
+    if args.animate:
+        from impctl.safe_fall.animation import animate_safe_fall
+
+        animate_safe_fall(run, args.animate)
+        print(f"wrote {args.animate}")
+    return 0
+
+

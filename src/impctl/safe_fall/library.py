@@ -1,0 +1,447 @@
+"""Step A of the safe-fall algorithm: the offline library of states at B (Sec. 5.4).
+
+For a target fall direction ψ* (absolute, in the world frame):
+
+A.1  sample *floor configurations* at E — the active joint angles, the free passive angles and
+     the passive velocities; the yaw and tilt joints are solved so that the lean line lies on
+     the floor (φ = φ̄_E) pointing at ψ* — and integrate **backward** with the active joints
+     locked until φ = φ̄_C: the state D;
+A.2  for a range of active velocities θ̇_C, undo the braking impulse, Eq. (5.14):
+     v_p,C = v_p,D − M̂₁⁻¹(q_D) M̂₂(q_D) θ̇_C, v_a,C = θ̇_C (q unchanged): the state C;
+A.3  integrate **backward** in free fall from C until φ = φ̄_A: the state B.
+
+Every B reached this way falls, under the algorithm's second half (free fall to φ̄_C, brake,
+locked to the floor), exactly onto a floor configuration pointing at ψ* (Remark 5.4.1).
+
+Sampling is a scrambled Sobol sequence (seeded, so the library is reproducible) over boxes
+centred on a *nominal* solution: impctl first solves the nominal fall (from the seed's initial
+state, or the user's) by forward shooting (:meth:`SafeFallPlanner.refine`), and samples floor
+states and braking velocities around its floor state and its active velocities at C. The
+library then covers the neighbourhood of the nominal fall — falls from perturbed initial
+states — which is what it is for: answering in microseconds when the fall is detected.
+
+The library is an ``.npz`` file loaded with ``allow_pickle=False``; its metadata (JSON) holds
+the robot's hash (URDF + sidecar + locked joints), the φ̄ angles, the target, the sampling box
+and sizes, and the build time. Loading it for another robot or other parameters is refused.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import brentq
+from scipy.stats import qmc
+
+from impctl.errors import LibraryError
+from impctl.impulse import jump_from_active_velocities, partition
+from impctl.safe_fall.flow import FallFlow
+from impctl.safe_fall.settings import SafeFallSettings, settings_for
+
+__all__ = [
+    "Library",
+    "LibrarySpec",
+    "build_library",
+    "floor_configuration",
+    "load_library",
+    "reference_floor_state",
+]
+
+FloatArray = NDArray[np.float64]
+FORMAT_VERSION = 1
+
+
+@dataclass(frozen=True)
+class LibrarySpec:
+    """What a library is built from (everything that goes into its metadata).
+
+    Attributes:
+        target_psi_deg: Absolute fall direction ψ* at the floor [deg].
+        n_floor: Number of floor configurations sampled at E (step A.1).
+        n_brake: Number of active-velocity samples at C per floor configuration (A.2).
+        centre_q: Reference floor configuration (before rotation to ψ*) [rad].
+        centre_v: Reference floor velocity [rad/s].
+        centre_vC: Centre of the active velocities sampled at C [rad/s] (default zeros).
+        seed: Seed of the scrambled Sobol sequence.
+        rtol: Integrator tolerance of the backward flows.
+    """
+
+    target_psi_deg: float
+    n_floor: int
+    n_brake: int
+    centre_q: tuple[float, ...]
+    centre_v: tuple[float, ...]
+    centre_vC: tuple[float, ...] | None = None
+    seed: int = 0
+    rtol: float = 1e-8
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def floor_configuration(
+    flow: FallFlow,
+    settings: SafeFallSettings,
+    q_guess: FloatArray,
+    psi_target: float,
+) -> FloatArray | None:
+    """Solve the yaw and tilt joints so that φ(q) = φ̄_E and ψ(q) = ψ* (step A.1).
+
+    The tilt joint is found by a bracketed root search of φ = φ̄_E near its guess, then the yaw
+    joint (a rotation about the vertical through the contact) is shifted by ψ* − ψ(q), which
+    rotates the whole robot and leaves φ unchanged. Returns None if no root is bracketed.
+    """
+    robot = flow.robot
+    iy = robot.coordinate_names.index(settings.yaw_joint)
+    it = robot.coordinate_names.index(settings.tilt_joint)
+    phi_E = math.radians(settings.phi_E_deg)
+    q = np.array(q_guess, dtype=float)
+
+    def g(b: float) -> float:
+        q[it] = b
+        return flow.phi(q) - phi_E
+
+    b0 = float(q_guess[it])
+    root = None
+    for width in (0.25, 0.5, 1.0):
+        lo, hi = b0 - width, b0 + width
+        try:
+            if g(lo) * g(hi) < 0:
+                root = brentq(g, lo, hi, xtol=1e-13)
+                break
+        except ValueError:
+            continue
+    if root is None:
+        return None
+    q[it] = root
+    q[iy] += psi_target - flow.psi(q)
+    return q
+
+
+def reference_floor_state(
+    robot, q0: FloatArray, v0: FloatArray, settings: SafeFallSettings | None = None
+) -> tuple[FloatArray, FloatArray]:
+    """Floor state of the one-brake fall: free fall to φ̄_A, brake, locked to φ̄_E."""
+    s = settings or settings_for(robot)
+    flow = FallFlow(robot)
+    a = flow.to_phi(q0, v0, math.radians(s.phi_A_deg), t_max=s.t_max)
+    if a is None:
+        raise LibraryError(f"{robot.name} does not reach phi_A = {s.phi_A_deg} deg from q0")
+    part = partition(robot.mass_matrix(a.q), robot.passive_idx, robot.active_idx)
+    vb = jump_from_active_velocities(part, a.v, np.zeros(robot.na))
+    e = flow.to_phi(a.q, vb, math.radians(s.phi_E_deg), locked=True, t_max=s.t_max)
+    if e is None:
+        raise LibraryError(f"{robot.name} does not reach phi_E = {s.phi_E_deg} deg after braking")
+    return e.q, e.v
+
+
+# ------------------------------------------------------------------------------- the work
+@dataclass(frozen=True)
+class _Job:
+    urdf: str
+    sidecar: str | None
+    locked: tuple[tuple[str, float], ...]
+    settings: dict[str, Any]
+    floor_rows: list[list[float]]
+    brake_rows: list[list[float]]
+    psi_target: float
+    centre_q: list[float]
+    centre_v: list[float]
+    centre_vC: list[float]
+    first_index: int
+    rtol: float
+
+
+def _robot_from_job(job: _Job):
+    from impctl.robot import Robot
+    from impctl.sidecar import load_sidecar
+
+    side = load_sidecar(Path(job.sidecar)) if job.sidecar else None
+    return Robot(Path(job.urdf), side, extra_locked=dict(job.locked))
+
+
+def _solve_chunk(job: _Job) -> dict[str, Any]:
+    """Solve A.1–A.3 for a chunk of floor samples; returns arrays (rows of failures dropped)."""
+    robot = _robot_from_job(job)
+    s = SafeFallSettings(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in job.settings.items()})
+    flow = FallFlow(robot, rtol=job.rtol)
+    n = robot.nv
+    p, a = robot.passive_idx, robot.active_idx
+    iy = robot.coordinate_names.index(s.yaw_joint)
+    it = robot.coordinate_names.index(s.tilt_joint)
+    free_p = [i for i in p if i not in (iy, it)]
+    phi_A, phi_C = math.radians(s.phi_A_deg), math.radians(s.phi_C_deg)
+    cq = np.array(job.centre_q)
+    cv = np.array(job.centre_v)
+    hw_a = math.radians(s.active_angle_halfwidth_deg)
+    hw_fp = math.radians(s.free_passive_halfwidth_deg)
+    hw_pv = math.radians(s.passive_velocity_halfwidth_deg_s)
+    hw_vc = math.radians(s.active_velocity_C_halfwidth_deg_s)
+    out: dict[str, list] = {k: [] for k in ("qB", "vB", "qE", "vE", "vC", "index", "tBE")}
+    brake = np.asarray(job.brake_rows, float)
+    for k, row in enumerate(job.floor_rows):
+        u = np.asarray(row, float)
+        qE = cq.copy()
+        qE[a] += hw_a * (2 * u[: len(a)] - 1)
+        qE[free_p] += hw_fp * (2 * u[len(a) : len(a) + len(free_p)] - 1)
+        vE = np.zeros(n)
+        vE[p] = cv[p] + hw_pv * (2 * u[len(a) + len(free_p) :] - 1)
+        qE = floor_configuration(flow, s, qE, job.psi_target)
+        if qE is None:
+            continue
+        d = flow.to_phi(qE, vE, phi_C, locked=True, backward=True, t_max=s.t_max)
+        if d is None:
+            continue
+        part = partition(robot.mass_matrix(d.q), p, a)
+        for j, ub in enumerate(brake):
+            vCa = np.asarray(job.centre_vC) + hw_vc * (2 * ub - 1)
+            vC = jump_from_active_velocities(part, d.v, vCa)
+            b = flow.to_phi(d.q, vC, phi_A, backward=True, t_max=s.t_max)
+            if b is None:
+                continue
+            out["qB"].append(b.q)
+            out["vB"].append(b.v)
+            out["qE"].append(qE)
+            out["vE"].append(vE)
+            out["vC"].append(vCa)
+            out["index"].append((job.first_index + k) * len(brake) + j)
+            out["tBE"].append(-(b.dt + d.dt))
+    m = len(out["qB"])
+    res = {key: (np.array(val, float).reshape(m, -1) if key != "index" else np.array(val, int))
+           for key, val in out.items()}
+    res["tBE"] = res["tBE"].reshape(-1)
+    return res
+
+
+@dataclass
+class Library:
+    """A safe-fall library: states at B (and where they came from) plus metadata.
+
+    Attributes:
+        qB, vB: States at B, shape (N, n) each.
+        qE, vE: Their floor states, shape (N, n).
+        vC: Active velocities at C (before braking), shape (N, n_a).
+        index: Index of each solution in the Sobol design (for reproducibility checks).
+        tBE: Time from B to the floor [s].
+        meta: Metadata (robot hash, φ̄ angles, target, sampling box and sizes, build time...).
+    """
+
+    qB: FloatArray
+    vB: FloatArray
+    qE: FloatArray
+    vE: FloatArray
+    vC: FloatArray
+    index: NDArray[np.int_]
+    tBE: FloatArray
+    meta: dict[str, Any]
+
+    def __len__(self) -> int:
+        return int(self.qB.shape[0])
+
+    @property
+    def target_psi(self) -> float:
+        """Target fall direction ψ* [rad]."""
+        return math.radians(float(self.meta["target_psi_deg"]))
+
+    def save(self, path: str | Path) -> Path:
+        """Write the library atomically (temp file in the same directory, then rename)."""
+        path = Path(path)
+        if path.suffix != ".npz":
+            path = path.with_suffix(path.suffix + ".npz") if path.suffix else path.with_suffix(".npz")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=".impctl-", suffix=".npz", dir=path.parent)
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                np.savez_compressed(
+                    fh,
+                    qB=self.qB, vB=self.vB, qE=self.qE, vE=self.vE, vC=self.vC,
+                    index=self.index, tBE=self.tBE,
+                    meta=np.array(json.dumps(self.meta, sort_keys=True)),
+                )
+            os.replace(tmp, path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+        return path
+
+
+def load_library(path: str | Path, robot=None, *, expect: dict[str, Any] | None = None) -> Library:
+    """Load a library without unpickling and check it fits ``robot`` (and ``expect``).
+
+    Raises:
+        LibraryError: Missing, corrupt, empty, or built for another robot or other parameters.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise LibraryError(f"library file not found: {path}")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in ("qB", "vB", "qE", "vE", "vC", "index", "tBE", "meta")}
+    except (OSError, ValueError, KeyError) as exc:
+        raise LibraryError(f"{path} is not an impctl safe-fall library ({exc})") from exc
+    try:
+        meta = json.loads(str(arrays.pop("meta")))
+    except json.JSONDecodeError as exc:
+        raise LibraryError(f"{path}: corrupt metadata ({exc})") from exc
+    if meta.get("format") != FORMAT_VERSION:
+        raise LibraryError(f"{path}: library format {meta.get('format')}, expected {FORMAT_VERSION}")
+    lib = Library(meta=meta, **arrays)
+    if len(lib) == 0:
+        raise LibraryError(f"{path}: the library is empty (no state at B was found); rebuild it "
+                           "with more samples or wider sampling ranges")
+    if robot is not None:
+        if meta.get("robot_hash") != robot.description_hash():
+            raise LibraryError(
+                f"{path} was built for robot {meta.get('robot')!r} with another description "
+                f"(hash {str(meta.get('robot_hash'))[:12]}…); {robot.name} has hash "
+                f"{robot.description_hash()[:12]}…: rebuild it with 'impctl safe-fall plan'"
+            )
+        try:
+            current = settings_for(robot).as_dict()
+        except Exception:  # noqa: BLE001 - reported by the planner itself
+            current = None
+        if current is not None:
+            for key in ("phi_A_deg", "phi_C_deg", "phi_E_deg"):
+                if abs(float(meta["settings"][key]) - float(current[key])) > 1e-12:
+                    raise LibraryError(
+                        f"{path} was built with {key} = {meta['settings'][key]}, the robot's "
+                        f"settings say {current[key]}: rebuild the library"
+                    )
+    for key, want in (expect or {}).items():
+        have = meta.get(key)
+        if isinstance(want, float) and isinstance(have, (int, float)):
+            ok = abs(float(have) - want) <= 1e-9
+        else:
+            ok = have == want
+        if not ok:
+            raise LibraryError(f"{path} was built for {key} = {have}, requested {want}: rebuild it")
+    return lib
+
+
+def _progress_printer(total: int) -> Callable[[int], None]:
+    state = {"done": 0, "t0": time.perf_counter()}
+    tty = sys.stderr.isatty()
+
+    def update(k: int) -> None:
+        state["done"] += k
+        d = state["done"]
+        frac = d / total if total else 1.0
+        bar = "#" * int(30 * frac)
+        el = time.perf_counter() - state["t0"]
+        line = f"\rlibrary [{bar:<30}] {d}/{total} floor states  {el:5.1f} s"
+        if tty or d == total:
+            sys.stderr.write(line + ("\n" if d == total else ""))
+            sys.stderr.flush()
+
+    return update
+
+
+def build_library(
+    robot,
+    spec: LibrarySpec,
+    *,
+    workers: int = 1,
+    scheduler: str | None = None,
+    chunk: int = 16,
+    progress: bool | Callable[[int], None] = False,
+) -> Library:
+    """Build a safe-fall library (Step A) with local processes or a Dask cluster.
+
+    Args:
+        robot: The robot (its URDF and sidecar paths are sent to the workers).
+        spec: Target, sample sizes, sampling centre, seed.
+        workers: Local worker processes (1: in this process).
+        scheduler: ``tcp://HOST:PORT`` of a Dask scheduler: the same chunks run there instead.
+        chunk: Floor samples per task.
+        progress: True for a progress bar on stderr, or a callable receiving increments.
+
+    Returns:
+        The library; identical (same rows, same order) whatever ``workers``/``scheduler``.
+    """
+    s = settings_for(robot)
+    if spec.n_floor < 1 or spec.n_brake < 1:
+        raise LibraryError(f"n_floor and n_brake must be ≥ 1, got {spec.n_floor}, {spec.n_brake}")
+    t_start = time.perf_counter()
+    p, a = robot.passive_idx, robot.active_idx
+    d_floor = len(a) + (len(p) - 2) + len(p)
+    floor_u = qmc.Sobol(d_floor, scramble=True, seed=spec.seed).random(spec.n_floor)
+    brake_u = qmc.Sobol(len(a), scramble=True, seed=spec.seed + 1).random(spec.n_brake)
+    jobs = [
+        _Job(
+            urdf=str(robot.urdf_path),
+            sidecar=str(robot.sidecar.path) if robot.sidecar.path else None,
+            locked=tuple(sorted(robot.locked.items())),
+            settings=s.as_dict(),
+            floor_rows=floor_u[i : i + chunk].tolist(),
+            brake_rows=brake_u.tolist(),
+            psi_target=math.radians(spec.target_psi_deg),
+            centre_q=list(spec.centre_q),
+            centre_v=list(spec.centre_v),
+            centre_vC=list(spec.centre_vC) if spec.centre_vC is not None else [0.0] * len(a),
+            first_index=i,
+            rtol=spec.rtol,
+        )
+        for i in range(0, spec.n_floor, chunk)
+    ]
+    update = progress if callable(progress) else (_progress_printer(len(floor_u)) if progress else None)
+    results: list[dict[str, Any]] = []
+    if scheduler:
+        from dask.distributed import Client, as_completed
+
+        with Client(scheduler) as client:
+            futures = client.map(_solve_chunk, jobs, pure=False)
+            order = {f.key: i for i, f in enumerate(futures)}
+            slots: list[dict[str, Any] | None] = [None] * len(jobs)
+            for fut in as_completed(futures):
+                slots[order[fut.key]] = fut.result()
+                if update:
+                    update(len(jobs[order[fut.key]].floor_rows))
+            results = [r for r in slots if r is not None]
+    elif workers > 1:
+        with ProcessPoolExecutor(max_workers=workers) as ex:
+            for job, res in zip(jobs, ex.map(_solve_chunk, jobs)):
+                results.append(res)
+                if update:
+                    update(len(job.floor_rows))
+    else:
+        for job in jobs:
+            results.append(_solve_chunk(job))
+            if update:
+                update(len(job.floor_rows))
+    n = robot.nv
+    cat = {
+        key: (np.concatenate([r[key] for r in results]) if results else np.zeros((0, n)))
+        for key in ("qB", "vB", "qE", "vE", "vC", "index", "tBE")
+    }
+    build_s = time.perf_counter() - t_start
+    meta = {
+        "format": FORMAT_VERSION,
+        "robot": robot.name,
+        "robot_hash": robot.description_hash(),
+        "settings": s.as_dict(),
+        "target_psi_deg": float(spec.target_psi_deg),
+        "n_floor": spec.n_floor,
+        "n_brake": spec.n_brake,
+        "seed": spec.seed,
+        "rtol": spec.rtol,
+        "centre_q": list(spec.centre_q),
+        "centre_v": list(spec.centre_v),
+        "centre_vC": list(spec.centre_vC) if spec.centre_vC is not None else None,
+        "n_solutions": int(len(cat["qB"])),
+        "build_seconds": build_s,
+        "workers": workers,
+        "scheduler": scheduler,
+        "built_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        **spec.extra,
+    }
+    return Library(meta=meta, **cat)  # type: ignore[arg-type]

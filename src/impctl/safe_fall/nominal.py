@@ -1,0 +1,60 @@
+"""The nominal solution a library is centred on (impctl's choice where the seed is silent).
+
+The seed samples "a wide range" of floor states and braking velocities (Sec. 5.5) without
+saying where; impctl centres the boxes on the solution of the nominal fall found by shooting.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from impctl.errors import UnreachableTargetError
+from impctl.safe_fall.online import SafeFallPlanner, wrap_angle
+
+__all__ = ["NominalFall", "nominal_fall", "default_fall_direction"]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class NominalFall:
+    """State at A, the default landing direction, and the shooting solution for a change."""
+
+    q_A: FloatArray
+    v_A: FloatArray
+    psi_default: float
+    psi_target: float
+    q_E: FloatArray
+    v_E: FloatArray
+    v_C_active: FloatArray
+    v_plus: FloatArray
+
+
+def default_fall_direction(robot, q0: FloatArray, v0: FloatArray) -> tuple[float, FloatArray, FloatArray]:
+    """ψ at the floor for the uncontrolled (zero-torque) fall, and the state at φ̄_A."""
+    planner = SafeFallPlanner(robot)
+    a = planner.flow.to_phi(q0, v0, planner.phi_A, t_max=planner.settings.t_max)
+    if a is None:
+        raise UnreachableTargetError(
+            f"{robot.name} does not fall to phi_A = {planner.settings.phi_A_deg} deg from this "
+            "state within t_max; no fall to control"
+        )
+    e = planner.flow.to_phi(a.q, a.v, planner.phi_E, t_max=planner.settings.t_max)
+    if e is None:
+        raise UnreachableTargetError(f"{robot.name}'s default fall does not reach phi_E")
+    return planner.flow.psi(e.q), a.q, a.v
+
+
+def nominal_fall(robot, q0: FloatArray, v0: FloatArray, change_deg: float) -> NominalFall:
+    """Solve the nominal fall for a change of direction (shooting from the state at A)."""
+    planner = SafeFallPlanner(robot)
+    psi_def, qA, vA = default_fall_direction(robot, q0, v0)
+    target = wrap_angle(psi_def + math.radians(change_deg))
+    vp, shot, _, _ = planner.refine(qA, vA, target)
+    return NominalFall(
+        qA, vA, psi_def, target, shot.q_E, shot.v_E, shot.v_C[robot.active_idx], vp
+    )

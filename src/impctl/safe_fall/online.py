@@ -1,0 +1,281 @@
+"""Step B of the safe-fall algorithm (Sec. 5.4) and impctl's shooting correction.
+
+B.1  nearest library state Q̂_B to the current Q_A by the distance of Eq. (5.15),
+     sᵢ = ‖W (Q_A − Q_Bᵢ)‖₂ with W = diag(1 [per rad] for angles, τ [s] for velocities): the
+     seed leaves the scaling of angles against velocities open; impctl's default τ = 0.05 s
+     weighs a 1 rad/s velocity difference like a 0.05 rad (2.9°) angle difference, because
+     the first impulse can set the passive velocities (M̂₂ invertible) but not the angles
+     (Remark 5.4.2). A KD-tree (scipy cKDTree) makes the look-up O(log N).
+B.2  first impulse set, Eq. (5.16): v_a⁺ = v_a,A − M̂₂^#(q_A) M̂₁(q_A)(v̂_p,B − v_p,A);
+B.3  free fall to φ̄_C;  B.4  brake the active joints and hold them locked to the floor.
+
+**Beyond the seed** — :meth:`SafeFallPlanner.refine`: Remark 5.4.3 notes that B.1–B.2 cannot
+land exactly on the target. impctl closes the gap by Newton iterations of forward shooting on
+the active velocities after the first impulse set, v_a⁺ ↦ ψ_E(v_a⁺), warm-started by the
+library's answer; each step is the minimum-norm Newton step −F ∇ψ/‖∇ψ‖² (n_a unknowns, one
+equation) with a finite-difference gradient and backtracking on |ψ_E − ψ*|.
+:meth:`SafeFallPlanner.refine_best` runs it from the library's answer and from "no impulse"
+and keeps the landing solution with the smaller active velocity jump. It either lands within ``tol_deg`` or
+reports the closest direction it reached.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+
+from impctl.errors import LibraryError, StateError, UnreachableTargetError
+from impctl.impulse import jump_from_active_velocities, jump_from_passive_velocities, partition
+from impctl.safe_fall.flow import FallFlow
+from impctl.safe_fall.settings import SafeFallSettings, settings_for
+
+__all__ = ["SafeFallPlanner", "Shot", "Decision", "wrap_angle"]
+
+FloatArray = NDArray[np.float64]
+
+
+def wrap_angle(x: float) -> float:
+    """Wrap an angle to (−π, π]."""
+    return float((x + math.pi) % (2 * math.pi) - math.pi)
+
+
+@dataclass(frozen=True)
+class Shot:
+    """One forward shot of the second half of the algorithm from the post-impulse state at A.
+
+    Attributes:
+        psi_E: Fall direction when φ reaches φ̄_E [rad] (nan if the fall never gets there).
+        q_C, v_C: State at φ̄_C before braking.
+        v_D: Velocity after braking.
+        q_E, v_E: State on the floor.
+        t_C, t_E: Times from A to C and from A to E [s].
+    """
+
+    psi_E: float
+    q_C: FloatArray | None = None
+    v_C: FloatArray | None = None
+    v_D: FloatArray | None = None
+    q_E: FloatArray | None = None
+    v_E: FloatArray | None = None
+    t_C: float = float("nan")
+    t_E: float = float("nan")
+
+    @property
+    def ok(self) -> bool:
+        """Whether the shot reached the floor."""
+        return math.isfinite(self.psi_E)
+
+
+@dataclass
+class Decision:
+    """The online decision at A.
+
+    Attributes:
+        v_plus: Velocity after the first impulse set.
+        library_index: Row of the nearest library state (−1 without a library).
+        distance: Its Eq. (5.15) distance.
+        residual: Eq. (5.12) residual ‖v_p⁺ − v̂_p,B‖.
+        decision_us: Wall time of look-up + impulse computation [µs].
+        refine_ms: Wall time of the shooting correction [ms] (0 if not refined).
+        iterations: Newton iterations of the correction.
+        history_deg: ψ_E after each iteration [deg].
+    """
+
+    v_plus: FloatArray
+    library_index: int
+    distance: float
+    residual: float
+    decision_us: float
+    refine_ms: float = 0.0
+    iterations: int = 0
+    history_deg: list[float] = field(default_factory=list)
+
+
+class SafeFallPlanner:
+    """Online part of the safe-fall algorithm for one robot and (optionally) one library.
+
+    Args:
+        robot: The robot (same description the library was built from).
+        library: A :class:`~impctl.safe_fall.library.Library`, or None (shooting only).
+        velocity_scale: τ of the distance (5.15) [s].
+        settings: Safe-fall settings (default: from the robot's sidecar).
+    """
+
+    def __init__(
+        self,
+        robot,
+        library=None,
+        *,
+        velocity_scale: float = 0.05,
+        settings: SafeFallSettings | None = None,
+    ) -> None:
+        self.robot = robot
+        self.settings = settings or settings_for(robot)
+        self.flow = FallFlow(robot)
+        self.library = library
+        n = robot.nv
+        self.weights = np.concatenate([np.ones(robot.nq), velocity_scale * np.ones(n)])
+        self.tree = None
+        if library is not None:
+            if len(library) == 0:
+                raise LibraryError("the safe-fall library is empty")
+            self.tree = cKDTree(np.hstack([library.qB, library.vB]) * self.weights)
+        self.phi_A = math.radians(self.settings.phi_A_deg)
+        self.phi_C = math.radians(self.settings.phi_C_deg)
+        self.phi_E = math.radians(self.settings.phi_E_deg)
+
+    # ------------------------------------------------------------ Step B.1-B.2
+    def decide(self, q: FloatArray, v: FloatArray) -> Decision:
+        """Nearest library state (5.15) and the first impulse set (5.16)."""
+        if self.tree is None:
+            raise LibraryError("no library: build one with 'impctl safe-fall plan' or use refine")
+        t0 = time.perf_counter()
+        x = np.concatenate([q, v]) * self.weights
+        dist, idx = self.tree.query(x)
+        vB = self.library.vB[idx]
+        part = partition(self.robot.mass_matrix(q), self.robot.passive_idx, self.robot.active_idx)
+        pj = jump_from_passive_velocities(part, v, vB[self.robot.passive_idx])
+        us = (time.perf_counter() - t0) * 1e6
+        return Decision(pj.v_plus, int(idx), float(dist), pj.residual, us)
+
+    # ------------------------------------------------------------ Steps B.3-B.4 as a shot
+    def shoot(self, q_A: FloatArray, v_plus: FloatArray) -> Shot:
+        """Free fall to φ̄_C, brake, locked to φ̄_E; returns the landing direction."""
+        s = self.settings
+        c = self.flow.to_phi(q_A, v_plus, self.phi_C, t_max=s.t_max)
+        if c is None:
+            return Shot(float("nan"))
+        part = partition(self.robot.mass_matrix(c.q), self.robot.passive_idx, self.robot.active_idx)
+        vD = jump_from_active_velocities(part, c.v, np.zeros(self.robot.na))
+        e = self.flow.to_phi(c.q, vD, self.phi_E, locked=True, t_max=s.t_max)
+        if e is None:
+            return Shot(float("nan"), c.q, c.v, vD, t_C=c.dt)
+        return Shot(self.flow.psi(e.q), c.q, c.v, vD, e.q, e.v, c.dt, c.dt + e.dt)
+
+    def refine(
+        self,
+        q_A: FloatArray,
+        v_A: FloatArray,
+        psi_target: float,
+        v_plus0: FloatArray | None = None,
+        *,
+        tol_deg: float = 0.05,
+        max_iter: int = 12,
+        fd_step: float = 1e-4,
+    ) -> tuple[FloatArray, Shot, int, list[float]]:
+        """Newton shooting on v_a⁺ so that ψ_E = ψ* (see the module docstring).
+
+        Args:
+            q_A: Configuration at A.
+            v_A: Velocity at A before the first impulse set.
+            psi_target: ψ* [rad].
+            v_plus0: Warm start (e.g. the library's decision); default: no impulse.
+            tol_deg: Stop when |ψ_E − ψ*| < tol_deg.
+            max_iter: Newton iterations.
+            fd_step: Finite-difference step on v_a⁺ [rad/s].
+
+        Returns:
+            (v_plus, shot, iterations, history of ψ_E in degrees).
+
+        Raises:
+            UnreachableTargetError: No iterate lands within tol_deg (``closest`` attached, deg).
+        """
+        r = self.robot
+        a = r.active_idx
+        part = partition(r.mass_matrix(q_A), r.passive_idx, a)
+        x = np.array(v_A[a] if v_plus0 is None else v_plus0[a], dtype=float)
+
+        def shot_of(xa: FloatArray) -> Shot:
+            return self.shoot(q_A, jump_from_active_velocities(part, v_A, xa))
+
+        best = shot_of(x)
+        if not best.ok:
+            x = np.array(v_A[a], dtype=float)
+            best = shot_of(x)
+        if not best.ok:
+            raise UnreachableTargetError(
+                f"{r.name} does not reach the floor (phi_E) from this state", closest=None
+            )
+        hist = [math.degrees(best.psi_E)]
+        F = wrap_angle(best.psi_E - psi_target)
+        it = 0
+        while abs(math.degrees(F)) >= tol_deg and it < max_iter:
+            it += 1
+            g = np.zeros(len(a))
+            for j in range(len(a)):
+                xp = x.copy()
+                xp[j] += fd_step
+                sp = shot_of(xp)
+                if not sp.ok:
+                    xp[j] -= 2 * fd_step
+                    sp = shot_of(xp)
+                    g[j] = -wrap_angle(sp.psi_E - best.psi_E) / fd_step if sp.ok else 0.0
+                else:
+                    g[j] = wrap_angle(sp.psi_E - best.psi_E) / fd_step
+            gg = float(g @ g)
+            if gg == 0.0:
+                break
+            # minimum-jump Newton step: land on the linearised ψ_E = ψ* surface at the point
+            # closest to "no impulse" (x_ref = v_a,A), so the iteration converges to the
+            # smallest active velocity jump that reaches the target.
+            step = -F * g / gg
+            improved = False
+            lam = 1.0
+            for _ in range(8):
+                xn = x + lam * step
+                sn = shot_of(xn)
+                if sn.ok and abs(wrap_angle(sn.psi_E - psi_target)) < abs(F):
+                    x, best = xn, sn
+                    F = wrap_angle(sn.psi_E - psi_target)
+                    improved = True
+                    break
+                lam *= 0.5
+            hist.append(math.degrees(best.psi_E))
+            if not improved:
+                break
+        if abs(math.degrees(F)) >= tol_deg:
+            raise UnreachableTargetError(
+                f"fall direction {math.degrees(psi_target):.2f} deg not reached: the closest "
+                f"found is {math.degrees(best.psi_E):.2f} deg after {it} Newton iterations",
+                closest=math.degrees(best.psi_E),
+            )
+        return jump_from_active_velocities(part, v_A, x), best, it, hist
+
+    def refine_best(
+        self, q_A: FloatArray, v_A: FloatArray, psi_target: float, v_plus0: FloatArray | None
+    ) -> tuple[FloatArray, Shot, int, list[float]]:
+        """:meth:`refine` from ``v_plus0`` and from no impulse; keep the smaller active jump.
+
+        Raises:
+            UnreachableTargetError: Neither start lands (closest direction attached).
+        """
+        a = self.robot.active_idx
+        found = []
+        closest: list[float] = []
+        for start in ([v_plus0] if v_plus0 is not None else []) + [None]:
+            try:
+                found.append(self.refine(q_A, v_A, psi_target, start))
+            except UnreachableTargetError as exc:
+                if exc.closest is not None:
+                    closest.append(exc.closest)
+        if not found:
+            best = min(closest, key=lambda c: abs(wrap_angle(math.radians(c) - psi_target)),
+                       default=None)
+            raise UnreachableTargetError(
+                f"fall direction {math.degrees(psi_target):.2f} deg not reached"
+                + (f"; the closest found is {best:.2f} deg" if best is not None else ""),
+                closest=best,
+            )
+        return min(found, key=lambda r: float(np.linalg.norm(r[0][a] - v_A[a])))
+
+    def check_state(self, q: FloatArray, v: FloatArray) -> None:
+        """Raise StateError for a non-finite or wrong-length state."""
+        try:
+            self.robot.check_state(q, v)
+        except StateError:
+            raise

@@ -1,0 +1,244 @@
+"""One call that runs the safe-fall experiment of Sec. 5.5 on any robot (CLI, scenario, tests).
+
+It simulates, from the same initial state, the default fall, the one-brake baseline and the
+two-impulse-set algorithm, and returns their trajectories and the metrics the CLI writes
+(``psi_default_deg``, ``psi_final_deg``, ``change_deg``, ``error_deg``, impulses,
+``max_active_velocity_jump``, ``online_decision_us`` ...).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from impctl._paths import cache_dir
+from impctl.errors import LibraryError, StateError, UnreachableTargetError
+from impctl.safe_fall.library import Library, LibrarySpec, build_library, load_library
+from impctl.safe_fall.nominal import default_fall_direction, nominal_fall
+from impctl.safe_fall.online import SafeFallPlanner, wrap_angle
+from impctl.safe_fall.planner import SafeFallController, fall_metrics
+from impctl.safe_fall.settings import settings_for
+from impctl.simulate import simulate
+
+__all__ = ["SafeFallRun", "run_safe_fall", "default_library", "initial_state", "DEFAULT_SAMPLES"]
+
+FloatArray = NDArray[np.float64]
+
+#: Default library size (floor states × braking velocities) for `--change` without a library.
+DEFAULT_SAMPLES = (128, 16)
+
+
+def initial_state(robot, q_deg=None, v_deg_s=None) -> tuple[FloatArray, FloatArray]:
+    """Initial state in the robot's coordinates from seed-coordinate degrees (Eq. 5.18).
+
+    Defaults to the sidecar's ``[safe_fall] q0_deg / v0_deg_s``.
+
+    Raises:
+        StateError: Missing, wrong length or non-finite.
+    """
+    s = settings_for(robot)
+    qd = s.q0_deg if q_deg is None else q_deg
+    vd = s.v0_deg_s if v_deg_s is None else v_deg_s
+    if qd is None or vd is None:
+        raise StateError(
+            f"no initial state for {robot.name}: give --state FILE (q_deg, v_deg_s) or set "
+            "[safe_fall] q0_deg and v0_deg_s in its sidecar"
+        )
+    qs = np.radians(np.asarray(qd, float))
+    vs = np.radians(np.asarray(vd, float))
+    if qs.shape != (robot.nq,) or vs.shape != (robot.nv,):
+        raise StateError(
+            f"state of {robot.name} needs {robot.nq} angles and {robot.nv} velocities "
+            f"({', '.join(robot.seed_coordinates)}), got {qs.size} and {vs.size}"
+        )
+    if not (np.all(np.isfinite(qs)) and np.all(np.isfinite(vs))):
+        raise StateError(f"state of {robot.name} contains NaN or infinity")
+    q, v = robot.from_seed(qs, vs)
+    return robot.check_state(q, v)
+
+
+def _library_key(robot, q0, v0, change_deg: float, samples: tuple[int, int]) -> str:
+    h = hashlib.sha256()
+    h.update(robot.description_hash().encode())
+    h.update(json.dumps([np.round(q0, 12).tolist(), np.round(v0, 12).tolist(), change_deg,
+                         list(samples)]).encode())
+    return h.hexdigest()[:24]
+
+
+def default_library(
+    robot,
+    q0: FloatArray,
+    v0: FloatArray,
+    change_deg: float,
+    *,
+    samples: tuple[int, int] = DEFAULT_SAMPLES,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: bool = False,
+    cache: bool = True,
+    seed: int = 0,
+) -> Library:
+    """Build (or load from the user's cache) the library for a change of direction.
+
+    The sampling boxes are centred on the nominal fall solved by shooting
+    (:func:`~impctl.safe_fall.nominal.nominal_fall`).
+    """
+    path = cache_dir() / "safe_fall" / f"{robot.name}-{_library_key(robot, q0, v0, change_deg, samples)}.npz"
+    if cache and path.is_file():
+        try:
+            return load_library(path, robot)
+        except LibraryError:
+            pass  # stale cache entry: rebuild below
+    nf = nominal_fall(robot, q0, v0, change_deg)
+    spec = LibrarySpec(
+        target_psi_deg=math.degrees(nf.psi_target),
+        n_floor=samples[0],
+        n_brake=samples[1],
+        centre_q=tuple(nf.q_E),
+        centre_v=tuple(nf.v_E),
+        centre_vC=tuple(nf.v_C_active),
+        seed=seed,
+        extra={"change_deg": change_deg, "psi_default_deg": math.degrees(nf.psi_default),
+               "q0": list(map(float, q0)), "v0": list(map(float, v0))},
+    )
+    w = workers if workers is not None else min(2, os.cpu_count() or 1)
+    lib = build_library(robot, spec, workers=w, scheduler=scheduler, progress=progress)
+    if len(lib) == 0:
+        raise LibraryError(
+            f"the library for {robot.name} came out empty: no sampled floor state falls back to "
+            "phi_A; widen the [safe_fall] sampling ranges or raise --samples"
+        )
+    if cache:
+        lib.save(path)
+    return lib
+
+
+@dataclass
+class SafeFallRun:
+    """Trajectories and metrics of the three falls."""
+
+    robot: Any
+    default: Any
+    baseline: Any
+    controlled: Any
+    metrics: dict[str, Any]
+    library: Library | None = None
+    notes: list[str] = field(default_factory=list)
+
+
+def run_safe_fall(
+    robot,
+    q0: FloatArray,
+    v0: FloatArray,
+    *,
+    change_deg: float | None = None,
+    library: Library | None = None,
+    refine: bool = True,
+    realisation: str = "ideal",
+    gain: float = 1e4,
+    samples: tuple[int, int] = DEFAULT_SAMPLES,
+    workers: int | None = None,
+    progress: bool = False,
+    cache: bool = True,
+) -> SafeFallRun:
+    """Simulate the default fall, the baseline and the two-impulse-set algorithm.
+
+    Args:
+        robot: The robot.
+        q0, v0: Initial state (robot coordinates, rad and rad/s).
+        change_deg: Desired change of the fall direction relative to the default fall [deg]
+            (needed unless ``library`` is given; then the library's target is used).
+        library: A library built for this robot; None builds the default one (cached).
+        refine: Apply impctl's shooting correction after the library look-up.
+        realisation: "ideal" or "high-gain" impulses in the simulation.
+        gain: High-gain k [1/s].
+
+    Raises:
+        UnreachableTargetError: The requested direction cannot be reached (closest attached).
+        LibraryError: Empty or stale library.
+        StateError: Bad initial state.
+    """
+    q0, v0 = robot.check_state(q0, v0)
+    if change_deg is not None and not -180.0 < change_deg <= 180.0:
+        raise UnreachableTargetError(
+            f"change of fall direction must be in (-180, 180] deg, got {change_deg}"
+        )
+    if change_deg is None and library is None:
+        raise LibraryError("give a change of direction or a library")
+    opts = {"impulses": realisation, "gain": gain, "rtol": 1e-10, "atol": 1e-10}
+    psi_def, qA, vA = default_fall_direction(robot, q0, v0)
+    if library is None:
+        library = default_library(robot, q0, v0, float(change_deg), samples=samples,
+                                  workers=workers, progress=progress, cache=cache)
+    target = library.target_psi
+    if change_deg is None:
+        change_deg = math.degrees(wrap_angle(target - psi_def))
+    elif abs(wrap_angle(target - psi_def - math.radians(change_deg))) > math.radians(1e-6):
+        raise LibraryError(
+            f"library target psi = {math.degrees(target):.3f} deg, but the default fall lands at "
+            f"{math.degrees(psi_def):.3f} deg and the change requested is {change_deg} deg: "
+            "rebuild the library for this change and initial state"
+        )
+    planner = SafeFallPlanner(robot, library)
+    info: dict[str, Any] = {}
+
+    def decide(q: FloatArray, v: FloatArray) -> FloatArray:
+        d = planner.decide(q, v)
+        info.update(decision_us=d.decision_us, library_index=d.library_index,
+                    library_distance=d.distance, residual=d.residual)
+        vp = d.v_plus
+        shot = planner.shoot(q, vp)
+        info["psi_library_only_deg"] = math.degrees(shot.psi_E) if shot.ok else None
+        if refine:
+            t0 = time.perf_counter()
+            vp, shot, it, hist = planner.refine_best(q, v, target, vp)
+            info.update(refine_ms=(time.perf_counter() - t0) * 1e3, refine_iterations=it,
+                        refine_history_deg=hist)
+        return vp[robot.active_idx]
+
+    default = simulate(robot, SafeFallController(robot, "default"), q0, v0, 10.0, **opts)
+    baseline = simulate(robot, SafeFallController(robot, "baseline"), q0, v0, 10.0, **opts)
+    ctrl = SafeFallController(robot, "two_sets", decide)
+    controlled = simulate(robot, ctrl, q0, v0, 10.0, **opts)
+    md, mb, mc = (fall_metrics(robot, tr) for tr in (default, baseline, controlled))
+    psi_default = md.psi_final_deg
+    achieved = math.degrees(wrap_angle(math.radians(mc.psi_final_deg - psi_default)))
+    metrics: dict[str, Any] = {
+        "robot": robot.name,
+        "psi_default_deg": psi_default,
+        "psi_baseline_deg": mb.psi_final_deg,
+        "baseline_change_deg": math.degrees(wrap_angle(math.radians(mb.psi_final_deg - psi_default))),
+        "psi_final_deg": mc.psi_final_deg,
+        "desired_change_deg": float(change_deg),
+        "change_deg": achieved,
+        "error_deg": achieved - float(change_deg),
+        "library_only_change_deg": (
+            None if info.get("psi_library_only_deg") is None
+            else math.degrees(wrap_angle(math.radians(info["psi_library_only_deg"] - psi_default)))
+        ),
+        "impulses": mc.impulses,
+        "baseline_impulses": mb.impulses,
+        "max_active_velocity_jump": mc.max_active_velocity_jump,
+        "max_active_velocity_jump_deg_s": math.degrees(mc.max_active_velocity_jump),
+        "velocity_limits_rad_s": robot.velocity_limit[robot.active_idx].tolist(),
+        "exceeds_velocity_limits": mc.exceeds_velocity_limits,
+        "online_decision_us": info.get("decision_us"),
+        "refine_ms": info.get("refine_ms", 0.0),
+        "refine_iterations": info.get("refine_iterations", 0),
+        "library_size": len(library),
+        "library_distance": info.get("library_distance"),
+        "t_floor_default_s": md.t_floor,
+        "t_floor_controlled_s": mc.t_floor,
+        "realisation": realisation,
+        "refined": refine,
+    }
+    return SafeFallRun(robot, default, baseline, controlled, metrics, library)

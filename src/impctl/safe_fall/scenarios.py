@@ -1,0 +1,53 @@
+"""Scenario runner for the safe-fall simulation of Sec. 5.5 (``scenarios/safe_fall_*.toml``)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from impctl.robot import load_robot
+from impctl.safe_fall.run import run_safe_fall
+from impctl.scenario import RunResult, Scenario
+
+__all__ = ["run_safe_fall_scenario"]
+
+
+def run_safe_fall_scenario(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
+    """The three falls of Sec. 5.5 from ``q0``/``v0`` (radians, URDF order)."""
+    robot = load_robot(scenario.robot or params.get("robot", "humanoid7"))
+    q0 = np.asarray(params["q0"], float)
+    v0 = np.asarray(params["v0"], float)
+    samples = tuple(int(x) for x in params.get("samples", (128, 16)))
+    run = run_safe_fall(
+        robot, q0, v0, change_deg=float(params["change_deg"]),
+        refine=bool(params.get("refine", True)),
+        realisation=str(params.get("realisation", "ideal")),
+        samples=samples,  # type: ignore[arg-type]
+    )
+    m = dict(run.metrics)
+    m["abs_error_deg"] = abs(m["error_deg"])
+    m["first_set_exceeds_limits"] = bool(m["impulses"][0]["exceeds_velocity_limits"]) if m["impulses"] else False
+    m["baseline_abs_change_deg"] = abs(m["baseline_change_deg"])
+    lo = m.get("library_only_change_deg")
+    m["library_only_error_deg"] = None if lo is None else lo - m["desired_change_deg"]
+
+    def plot(path):
+        from impctl.safe_fall.figures import plot_safe_fall
+
+        plot_safe_fall(run, path)
+
+    def animate(path):
+        from impctl.safe_fall.animation import animate_safe_fall
+
+        animate_safe_fall(run, path)
+
+    notes = [
+        "Figure 5.1 is missing from the seed: humanoid7's geometry is impctl's reconstruction "
+        "(README).",
+        f"seed's algorithm alone (nearest of {m['library_size']} library states, Eqs. 5.15-5.16): "
+        f"change {lo if lo is None else round(lo, 2)} deg; with impctl's shooting correction: "
+        f"{m['change_deg']:.3f} deg.",
+    ]
+    return RunResult(metrics=m, plot=plot, animate=animate, notes=notes)

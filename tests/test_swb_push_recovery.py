@@ -1,0 +1,101 @@
+"""The two simulations of Sec. 6.5 run through their scenario files and report their checks."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from impctl.scenario import load_scenario, run_scenario
+
+DEG = np.pi / 180
+
+
+@pytest.fixture(scope="module")
+def results():
+    out = {}
+    for name in ("swb_push_recovery_1", "swb_push_recovery_2"):
+        sc = load_scenario(name)
+        res, checks = run_scenario(sc)
+        out[name] = (sc, res, {c.metric: c for c in checks})
+    return out
+
+
+@pytest.mark.parametrize("name", ["swb_push_recovery_1", "swb_push_recovery_2"])
+def test_scenario_runs_and_reports_every_check(results, name, tmp_path):
+    sc, res, checks = results[name]
+    assert set(checks) == set(sc.expected)
+    assert all(c.value is not None for c in checks.values())
+    json.dumps(res.metrics)  # JSON-able
+    m = res.metrics
+    assert m["status"] == "finished"
+    assert m["disturbance_times_s"] == [0.0] + [d["t"] for d in sc.params["disturbances"]]
+    assert len(m["swing_leg_braking_impulses"]) == m["steps_negative"] + m["steps_positive"]
+    # every braking impulse is a pure actuator impulse (I1 = 0) at the stance bound
+    for imp in m["swing_leg_braking_impulses"]:
+        assert abs(abs(imp["theta_deg"]) - 11.25) < 1e-5
+    png = tmp_path / f"{name}.png"
+    res.plot(png)
+    assert png.stat().st_size > 10_000
+
+
+def test_sim1_walks_both_ways_and_is_stabilised(results):
+    _, res, checks = results["swb_push_recovery_1"]
+    m = res.metrics
+    assert checks["steps_negative"].passed and checks["steps_positive"].passed
+    # negative steps before the second disturbance, positive ones after it (Sec. 6.5)
+    for t, d in zip(m["step_times_s"], m["step_directions"]):
+        assert d == (-1 if t < 2.0 else 1)
+    assert checks["stabilized"].passed and checks["c4_held"].passed
+
+
+def test_sim2_walks_forward_without_torso_impulses(results):
+    _, res, checks = results["swb_push_recovery_2"]
+    for metric in ("steps_negative", "steps_positive", "torso_braking_count",
+                   "all_steps_at_positive_bound", "c4_held", "stabilized"):
+        assert checks[metric].passed, checks[metric]
+
+
+@pytest.mark.parametrize("name", ["swb_push_recovery_1", "swb_push_recovery_2"])
+def test_linear_controller_time_with_the_outer_leg_in_stance_first(results, name):
+    """With the outer leg standing at t = 0 both seed instants reproduce (6.04 s, 12.3 s)."""
+    _, _, checks = results[name]
+    assert checks["linear_controller_time_s_alternative_start"].passed
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="Seed: linear controller at 6.04 s / 12.3 s. impctl with the inner leg (Table 6.1's "
+    "first row) in stance at t = 0: 4.23 s / 11.60 s; with the outer leg first 6.10 s / "
+    "12.34 s (test above). The seed does not say which leg stands first, nor K_p, K_d, Q, R.",
+)
+@pytest.mark.parametrize("name", ["swb_push_recovery_1", "swb_push_recovery_2"])
+def test_linear_controller_time_inner_leg_first(results, name):
+    _, _, checks = results[name]
+    assert checks["linear_controller_time_s"].passed
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="Seed (Sec. 6.5): in sim 1 the torso reaches its lower bound after the first "
+    "disturbance and its upper bound after the second. impctl (K_p = 100, K_d = 20, not given "
+    "by the seed): max |alpha| = 9.2 deg < gamma = 10 deg, no torso impulse.",
+)
+def test_sim1_torso_reaches_its_bounds(results):
+    _, _, checks = results["swb_push_recovery_1"]
+    assert checks["torso_lower_bound_after_first_disturbance"].passed
+    assert checks["torso_upper_bound_after_second_disturbance"].passed
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="C3 (6.30) is not kept by the algorithm as stated: step 2(b) interchanges the legs "
+    "when theta = beta/2 whatever psi is, so theta_new = theta + psi leaves [-beta/2, beta/2] "
+    "when the symmetric-gait error psi + 2 theta < 0 (sim 1: -13.7 deg at t = 2.23 s, just "
+    "after the second disturbance; sim 2: -15.1 deg).",
+)
+@pytest.mark.parametrize("name", ["swb_push_recovery_1", "swb_push_recovery_2"])
+def test_c3_held(results, name):
+    _, _, checks = results[name]
+    assert checks["c3_held"].passed
