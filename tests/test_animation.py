@@ -15,9 +15,10 @@ import pytest
 import umsgpack
 
 from conftest import cached_robot
+from impctl._paths import example_robot_data_dir
 from impctl.errors import RobotDescriptionError, StateError
 from impctl.hybrid import ActiveVelocityTarget, Guard, ZeroTorque
-from impctl.robot import load_robot
+from impctl.robot import EXAMPLE_ROBOT_DATA, Robot, load_robot
 from impctl.simulate import simulate
 from impctl.trajectory import Trajectory
 from impctl.viz import animation as anim
@@ -54,7 +55,8 @@ def test_packed_and_plain_pages_carry_the_same_commands(acrobot_run, tmp_path: P
     packed = animate_trajectory(robot, traj, tmp_path / "z.html", compress=True)
     a = commands(plain.read_text(encoding="utf-8"))
     b = commands(packed.read_text(encoding="utf-8"))
-    strip = re.compile(r"[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}")  # meshcat gives every object a fresh uuid
+    # meshcat gives every object a fresh uuid
+    strip = re.compile(r"[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}")
     assert len(a) == len(b) > 5
     assert [strip.sub("", repr(x)) for x in a] == [strip.sub("", repr(x)) for x in b]
 
@@ -215,7 +217,8 @@ def test_ghost_lean_line_ground_and_arrows(tmp_path: Path) -> None:
 
 def test_robot_own_meshes_are_embedded(tmp_path: Path) -> None:
     """A URDF whose visuals are package:// STL meshes of example-robot-data (issue 7)."""
-    robot = load_robot("g1_29dof_rev_1_0")
+    # the bare URDF (no sidecar): this test is about geometry, not the safe-fall set-up
+    robot = Robot(example_robot_data_dir() / EXAMPLE_ROBOT_DATA["g1_29dof_rev_1_0"])
     path = animate_robot_pose(robot, robot.neutral(), tmp_path / "g1.html")
     cmds = commands(path.read_text(encoding="utf-8"))
     meshes = [

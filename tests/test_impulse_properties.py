@@ -267,12 +267,6 @@ def test_passive_target_rank_deficient_residual(seed: int) -> None:
     assert pj2.residual <= 1e-10
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="bug: jump_from_passive_velocities cuts small singular values of M̂₂ relative to "
-    "M̂₂'s own largest one (np.linalg.pinv rcond), so a numerically zero M̂₂ (2e-12 on ball_beam) "
-    "is inverted: Δv_a ~ 1e11 while the reported rank is 0",
-)
 @pytest.mark.parametrize("m2", [2e-12, 1e-14])
 def test_passive_target_numerically_zero_m2(m2: float) -> None:
     """Remark 5.3.1 when M̂₂ ≈ 0 (the ball_beam case): no active jump, residual = the request."""
@@ -286,16 +280,7 @@ def test_passive_target_numerically_zero_m2(m2: float) -> None:
     assert pj.residual == pytest.approx(1.0, abs=1e-6)
 
 
-_M2_ZERO_BUG = pytest.mark.xfail(
-    strict=True,
-    reason="bug: ball_beam's M̂₂ = -J_b/R = -2e-12 is inverted by jump_from_passive_velocities "
-    "(see test_passive_target_numerically_zero_m2): Δv_a ~ 1e11, then the integrator fails",
-)
-
-
-@pytest.mark.parametrize(
-    "name", [pytest.param(n, marks=_M2_ZERO_BUG) if n == "ball_beam" else n for n in BUNDLED]
-)
+@pytest.mark.parametrize("name", BUNDLED)
 def test_passive_target_through_simulate(name: str) -> None:
     """PassiveVelocityTarget in ``simulate``: the event reports the Eq. (5.12) residual."""
     robot = _load(name)
@@ -314,8 +299,10 @@ def test_passive_target_through_simulate(name: str) -> None:
     ref = jump_from_passive_velocities(part, ev.v_minus, vp_des)
     np.testing.assert_allclose(ev.v_plus, ref.v_plus, rtol=1e-10, atol=1e-10)
     assert ev.residual == pytest.approx(ref.residual, abs=1e-10)
-    if len(p) <= len(a):
+    if ref.rank == len(p):  # full row rank: the request is met exactly
         assert ev.residual <= 1e-8
+    else:  # e.g. ball_beam, whose M̂₂ is numerically zero: no active jump at all
+        np.testing.assert_allclose(ev.v_plus, ev.v_minus, atol=1e-12)
 
 
 # ---------------------------------------------------------------------------------------------

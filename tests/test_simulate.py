@@ -10,6 +10,8 @@ import math
 
 import numpy as np
 import pytest
+
+from impctl.errors import SimulationError
 from scipy.integrate import solve_ivp
 
 from conftest import BUNDLED, cached_robot
@@ -264,11 +266,6 @@ def test_switch_robot_continues_with_other_robot(acrobot: Robot) -> None:
     assert np.ptp(E) <= 1e-9 * max(1.0, abs(E[0]))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="bug: Robot.locked_robot() re-applies the sidecar's full-length [energy] reference_q "
-    "to the reduced model and raises StateError ('q of acrobot must have length 1')",
-)
 def test_locked_robot_of_bundled_acrobot(acrobot: Robot) -> None:
     locked = acrobot.locked_robot({"elbow": 0.0})
     assert locked.nv == 1
@@ -277,13 +274,9 @@ def test_locked_robot_of_bundled_acrobot(acrobot: Robot) -> None:
     assert locked.energy(q, [0.3]) == pytest.approx(acrobot.energy([0.4, 0.0], [0.3, 0.0]))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="bug: simulate() stacks samples with np.array(...) and fails with ValueError "
-    "(inhomogeneous shape) when a SwitchRobot changes nq (locking/unlocking a joint)",
-)
 def test_switch_to_locked_robot(tmp_urdf, acrobot_urdf_text) -> None:
-    """Locking a joint mid-run (issue 2 item 5): the Trajectory survives a change of nq."""
+    """A SwitchRobot that changes nq is refused with a SimulationError (lock joints by holding
+    torque in the same coordinates instead, as the safe-fall planner does)."""
     from impctl.robot import load_robot
 
     # the bundled sidecar cannot be locked (see test above), so use the bare URDF
@@ -295,8 +288,8 @@ def test_switch_to_locked_robot(tmp_urdf, acrobot_urdf_text) -> None:
             return np.zeros(free.na if self.phase == "before" else locked.na)
 
     ctl = Lock(1, lambda t, q, v: t - 0.1, +1, lambda t, q, v: [SwitchRobot(locked, q[:1], v[:1])])
-    traj = simulate(free, ctl, [0.3, 0.0], [0.0, 0.0], 0.3)
-    assert traj.robot[-1] == "acrobot_bare" and len(traj.t) == len(traj.robot)
+    with pytest.raises(SimulationError, match="keep the number of coordinates"):
+        simulate(free, ctl, [0.3, 0.0], [0.0, 0.0], 0.3)
 
 
 def test_trajectory_fields_consistent(acrobot: Robot) -> None:

@@ -99,3 +99,77 @@ def test_sim1_torso_reaches_its_bounds(results):
 def test_c3_held(results, name):
     _, _, checks = results[name]
     assert checks["c3_held"].passed
+
+
+def test_disturbances_are_velocity_jumps_at_their_instants(results):
+    _, res, _ = results["swb_push_recovery_2"]
+    # the runner's trajectory is not in the metrics: re-run the controller through the runner API
+    from impctl.control.swb_scenarios import simulate_push_recovery
+
+    sc = load_scenario("swb_push_recovery_2")
+    run = simulate_push_recovery(sc.params)
+    dist = [e for e in run.traj.events if e.kind == "disturbance"]
+    assert [e.t for e in dist] == pytest.approx([2.0, 4.0, 6.0, 8.0], abs=1e-9)
+    for e in dist:
+        assert np.allclose(e.v_plus, [-0.5, 6.0, -2.0])  # Eq. (6.34), read as post-jump values
+    assert res.metrics["linear_controller_time_s"] == pytest.approx(
+        run.controller.record.linear_times[-1])
+
+
+def test_torso_braking_in_the_phase_machine():
+    """With softer gains (ω = 7 rad/s) the torso reaches ±γ in sim 1 and is braked (6.29)."""
+    from impctl.control.swb_scenarios import _metrics, simulate_push_recovery
+
+    sc = load_scenario("swb_push_recovery_1")
+    params = dict(sc.params, kp=[49.0, 49.0], kd=[14.0, 14.0], t_end=7.0)
+    run = simulate_push_recovery(params)
+    brakes = run.traj.events_labelled("torso_braking")
+    assert len(brakes) >= 2
+    gamma = 10 * DEG
+    for e in brakes:
+        alpha = e.q[0] + e.q[1] - np.pi
+        assert abs(abs(alpha) - gamma) < 1e-7
+        vp = e.v_plus
+        assert vp[0] + vp[1] == pytest.approx(0.0, abs=1e-9)  # α̇⁺ = 0
+        assert vp[2] == pytest.approx(-2 * vp[0], abs=1e-9)  # ψ̇⁺ = −2θ̇⁺
+        assert abs(e.impulse[0]) < 1e-9  # a pure actuator impulse (Eq. 6.25) ...
+        M = run.robots[_robot_at(run, e.t)].mass_matrix_seed(e.q)
+        assert M[0] @ vp == pytest.approx(M[0] @ e.v_minus, rel=1e-9, abs=1e-9)  # ... M̂₁ q̇ kept
+    m = _metrics(run)
+    assert m["c4_held"]
+    assert m["torso_braking_bounds"][:2] == ["lower", "upper"]
+
+
+def _robot_at(run, t):
+    """Name of the robot in stance at time t (before any reset at t)."""
+    i = int(np.searchsorted(run.traj.t, t))
+    return run.traj.robot[max(i - 1, 0)]
+
+
+def test_hip_is_continuous_across_leg_interchanges():
+    from impctl.control.swb_scenarios import simulate_push_recovery
+
+    sc = load_scenario("swb_push_recovery_1")
+    run = simulate_push_recovery(dict(sc.params, t_end=3.0))
+    x = run.hip_positions()
+    jumps = np.abs(np.diff(x))[np.diff(run.traj.t) == 0.0]  # resets happen at one instant
+    assert jumps.size >= 5 and jumps.max() < 1e-12
+    # walking in the negative theta direction moves the hip towards +x (x_hip = -R theta)
+    i2 = int(np.searchsorted(run.traj.t, 2.0))
+    assert x[i2] > x[0] + 0.2
+
+
+def test_controller_refuses_high_gain_impulses():
+    from impctl.control.swb_scenarios import simulate_push_recovery
+    from impctl.errors import SimulationError
+    from impctl.simulate import simulate
+
+    sc = load_scenario("swb_push_recovery_1")
+    run = simulate_push_recovery(dict(sc.params, t_end=0.01))
+    ctrl = run.controller
+    robot = run.robots["swb_ch6"]
+    q0, v0 = np.asarray(sc.params["q0"]), np.asarray(sc.params["v0"])
+    with pytest.raises(SimulationError, match="ideal"):
+        simulate(robot, type(ctrl)(run.robots, "swb_ch6", beta=run.beta, alpha_mag=5 * DEG,
+                                   gamma=run.gamma, gains=ctrl.gains, lqr=run.lqr),
+                 q0, v0, 1.0, impulses="high-gain", gain=1e3)

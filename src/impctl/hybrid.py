@@ -44,8 +44,9 @@ class Guard:
     Attributes:
         name: Passed back to ``controller.on_guard``.
         fn: Scalar guard function.
-        direction: +1 fires only on − → +, −1 only on + → −, 0 on both (in the direction of
-            time integration).
+        direction: +1 fires only on − → + in forward time, −1 only on + → −, 0 on both. In
+            backward integration the roles swap (a +1 guard fires on + → − as time runs
+            backward), so one guard serves forward and backward runs alike.
     """
 
     name: str

@@ -118,14 +118,20 @@ def jump_from_passive_velocities(
         part: Blocks of M.
         v_minus: Pre-impulse velocity, shape (n,).
         v_passive_des: Desired passive velocities, shape (n_p,).
-        rcond: Relative cut-off for small singular values of M̂₂.
+        rcond: Singular values of M̂₂ below rcond·max(1, max|M|) count as zero.
     """
     vm = np.asarray(v_minus, dtype=float)
     dvp = np.asarray(v_passive_des, dtype=float) - vm[part.passive]
-    dva = -np.linalg.pinv(part.M2, rcond=rcond) @ (part.M1 @ dvp)
+    # one absolute cut-off, relative to the scale of M, for both the inverse and the rank: a
+    # numerically zero M̂₂ (e.g. 1e-12) is treated as zero, not inverted
+    tol = rcond * max(1.0, float(np.abs(part.M).max()))
+    U, sv, Vt = np.linalg.svd(part.M2, full_matrices=False)
+    keep = sv > tol
+    pinv = (Vt[keep].T / sv[keep]) @ U[:, keep].T
+    dva = -pinv @ (part.M1 @ dvp)
     v_plus = jump_from_active_velocities(part, vm, vm[part.active] + dva)
     res = float(np.linalg.norm(v_plus[part.passive] - np.asarray(v_passive_des, float)))
-    rank = int(np.linalg.matrix_rank(part.M2, tol=rcond * max(1.0, np.abs(part.M2).max())))
+    rank = int(np.count_nonzero(keep))
     return PassiveJump(v_plus, res, rank)
 
 

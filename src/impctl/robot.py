@@ -264,9 +264,16 @@ class Robot:
             model.getFrameId(self.contact_frame) if self.contact_frame is not None else None
         )
         ref = self.sidecar.energy_reference_q
-        self.energy_reference_q = self.neutral() if ref is None else self._vec(ref, self.nq, "q")
         self._U0 = 0.0
-        self._U0 = self.potential_energy(self.energy_reference_q)
+        if ref is not None and locked and len(ref) != self.nq:
+            # the reference is given for the unlocked robot: evaluate it on the full model
+            self._U0 = self._full_model_potential(ref)
+            self.energy_reference_q = self.neutral()
+        else:
+            self.energy_reference_q = (
+                self.neutral() if ref is None else self._vec(ref, self.nq, "q")
+            )
+            self._U0 = self.potential_energy(self.energy_reference_q)
         n = self.nv
         T = self.sidecar.seed_T
         self.seed_T: FloatArray = np.eye(n) if T is None else np.asarray(T, dtype=float)
@@ -280,6 +287,21 @@ class Robot:
         self.velocity_limit = self._per_coordinate(model.velocityLimit)
         self.effort_limit = self._per_coordinate(model.effortLimit)
         self.lower_limit, self.upper_limit = self._position_limits()
+
+    def _full_model_potential(self, ref) -> float:
+        full = self.full_model
+        mimic = {m.joint for m in self._read_mimics(self._xml, [str(n) for n in full.names[1:]])}
+        names = [str(full.names[j]) for j in range(1, full.njoints)
+                 if str(full.names[j]) not in mimic]
+        if len(ref) != len(names):
+            raise SidecarError(f"{self._sc_where()}: [energy] reference_q needs {len(names)} values")
+        qf = pin.neutral(full)
+        values = dict(zip(names, ref))
+        for m in self._read_mimics(self._xml, [str(n) for n in full.names[1:]]):
+            values[m.joint] = m.multiplier * values[m.master] + m.offset
+        for jn, val in values.items():
+            qf[full.joints[full.getJointId(jn)].idx_q] = float(val)
+        return float(pin.computePotentialEnergy(full, full.createData(), qf))
 
     # ------------------------------------------------------------------ construction helpers
     def _sc_where(self) -> str:

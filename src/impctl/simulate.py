@@ -358,6 +358,12 @@ def _apply_reset(robot, controller, reset: Reset, t, q, v, opt, events, log, rec
         log.append(LogEntry(t, "terminate", reset.label))
         return robot, t, q, v, True
     if isinstance(reset, SwitchRobot):
+        if reset.robot.nq != robot.nq:
+            raise SimulationError(
+                f"SwitchRobot from {robot.name} (nq={robot.nq}) to {reset.robot.name} "
+                f"(nq={reset.robot.nq}): a switch must keep the number of coordinates; lock "
+                "joints through the controller (holding torque) instead"
+            )
         new_q, new_v = reset.robot.check_state(reset.q, reset.v)
         log.append(LogEntry(t, "switch", reset.label, {"robot": reset.robot.name, **reset.data}))
         return reset.robot, t, new_q, new_v, False

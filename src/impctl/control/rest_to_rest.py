@@ -58,7 +58,9 @@ def braking_torque(robot, q: FloatArray, v: FloatArray, k1: float) -> float:
     return velocity_change_torque(robot, q, v, 0.0, k1)
 
 
-def impulse_energy_change(robot, q: FloatArray, v_active_minus: float, v_active_des: float) -> float:
+def impulse_energy_change(
+    robot, q: FloatArray, v_active_minus: float, v_active_des: float
+) -> float:
     """ΔE of Eq. (3.23): ½ (q1q2 − q3²C2²)/(q1+q2+2q3C2) (v_des² − v⁻²) for the Acrobot [J]."""
     return 0.5 * effective_inertia(robot, q) * (v_active_des**2 - v_active_minus**2)
 

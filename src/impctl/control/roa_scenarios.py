@@ -151,7 +151,8 @@ def run_roa(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
         "stabilized": _converged(st, traj, tol_v) and not sup_h > h_tol,
         "converged": _converged(st, traj, tol_v),
         "status": status,
-        "baseline_stabilized": _converged(st, base, tol_v) and not base_h > h_tol,
+        "baseline_stabilized": _converged(st, base, tol_v)
+        and not (base_h > h_tol or base_sup.violations),
         "baseline_status": base_status,
         "baseline_end_time_s": float(base.t[-1]) if base is not None else None,
         "V_final": st.V(*traj.final_state) if traj is not None else None,
@@ -159,7 +160,7 @@ def run_roa(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
     }
     if cons:
         metrics["constraint_violated"] = bool(sup_h > h_tol)
-        metrics["baseline_constraint_violated"] = bool(base_h > h_tol)
+        metrics["baseline_constraint_violated"] = bool(base_h > h_tol or base_sup.violations)
         metrics["max_constraint"] = sup_h
     if events:
         e0 = events[0]

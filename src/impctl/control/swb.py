@@ -36,9 +36,10 @@ from impctl.control.symmetric_gait import (
     symmetric_gait_torque,
     torso_angle,
 )
-from impctl.errors import ImpctlError
+from impctl.errors import ImpctlError, SimulationError
 from impctl.hybrid import ActiveVelocityTarget, Guard, Reset, SwitchRobot, VelocityJump
 from impctl.impulse import jump_from_active_velocities, partition
+from impctl.robot import Robot
 
 __all__ = [
     "INTERCHANGE_P",
@@ -188,7 +189,7 @@ class UprightLQR:
 
 
 def design_upright_lqr(
-    robot, Q: ArrayLike, R: ArrayLike, eta: float, alpha_des_v0: float
+    robot: Robot, Q: ArrayLike, R: ArrayLike, eta: float, alpha_des_v0: float
 ) -> UprightLQR:
     """Step 1 of Sec. 6.4: linearise at (0, π, 0), LQR, V = Xᵀ S X and V₀.
 
@@ -230,6 +231,15 @@ class Disturbance:
             raise ImpctlError(f"disturbance mode must be 'v_plus' or 'dv', got {self.mode!r}")
 
 
+def _time_guard(t_d: float):
+    """Guard function t − t_d (a disturbance instant)."""
+
+    def g(t: float, q: FloatArray, v: FloatArray) -> float:
+        return t - t_d
+
+    return g
+
+
 @dataclass
 class _Record:
     """What the controller logs for the metrics (in addition to the Trajectory)."""
@@ -250,6 +260,9 @@ class PushRecoveryController:
     leg is braked (6.28) and the legs interchanged (6.7) onto the swapped robot (step 2b); at
     α = ±γ (C₄) the torso is braked (6.29, step 2c); when V ≤ V₀ and C₃, C₄ hold the linear
     controller takes over (step 2d → 3). A disturbance (velocity jump) returns to step 2.
+    Braking impulses are requested as ideal jumps (simulate with ``impulses="ideal"``); the
+    high-gain torques of Eqs. (6.20)/(6.21) are :func:`swing_leg_braking_torque` and
+    :func:`torso_braking_torque`.
 
     Args:
         robots: The two SWB robots by name; each robot's sidecar ``[gait] interchange_robot``
@@ -265,7 +278,7 @@ class PushRecoveryController:
 
     def __init__(
         self,
-        robots: Mapping[str, object],
+        robots: Mapping[str, Robot],
         start: str,
         *,
         beta: float,
@@ -278,7 +291,7 @@ class PushRecoveryController:
         if start not in robots:
             raise ImpctlError(f"unknown start robot {start!r}; robots are: {', '.join(robots)}")
         for name, rb in robots.items():
-            other = rb.sidecar.tables.get("gait", {}).get("interchange_robot")  # type: ignore[attr-defined]
+            other = rb.sidecar.tables.get("gait", {}).get("interchange_robot")
             if other not in robots or name not in lqr:
                 raise ImpctlError(
                     f"robot {name}: [gait] interchange_robot must name one of {', '.join(robots)} "
@@ -295,6 +308,7 @@ class PushRecoveryController:
         self.phase = "symmetric_gait"
         self.alpha_des = 0.0
         self.record = _Record()
+        self._expected_after_reset: float | None = None
 
     # ------------------------------------------------------------------ helpers
     def _seed(self, q: FloatArray, v: FloatArray):
@@ -302,11 +316,11 @@ class PushRecoveryController:
 
     def value(self, q: FloatArray, v: FloatArray) -> float:
         """Lyapunov function V of the robot currently in stance (step 1c)."""
-        return self.lqr[self.robot.name].value(q, v)  # type: ignore[attr-defined]
+        return self.lqr[self.robot.name].value(q, v)
 
     def constraints_hold(self, q: FloatArray, tol: float = 1e-9) -> bool:
         """C₃ (6.30) and C₄ (6.31)."""
-        qs, _ = self.robot.to_seed(q)  # type: ignore[attr-defined]
+        qs, _ = self.robot.to_seed(q)
         return abs(qs[0]) <= self.beta / 2 + tol and abs(torso_angle(qs)) <= self.gamma + tol
 
     def _gait_torque(self, q: FloatArray, v: FloatArray, alpha_des: float) -> FloatArray:
@@ -320,10 +334,10 @@ class PushRecoveryController:
         s = math.copysign(1.0, vs[0]) if vs[0] != 0.0 else 0.0
         if s == 0.0:
             tau = self._gait_torque(q, v, 0.0)
-            gen = np.zeros(self.robot.nv)  # type: ignore[attr-defined]
-            gen[self.robot.active_idx] = tau  # type: ignore[attr-defined]
-            acc = self.robot.forward_dynamics(q, v, gen)  # type: ignore[attr-defined]
-            acc_s = self.robot.seed_T @ acc  # type: ignore[attr-defined]
+            gen = np.zeros(self.robot.nv)
+            gen[self.robot.active_idx] = tau
+            acc = self.robot.forward_dynamics(q, v, gen)
+            acc_s = self.robot.seed_T @ acc
             s = math.copysign(1.0, acc_s[0]) if acc_s[0] != 0.0 else 1.0
         new = -s * self.alpha_mag
         if new != self.alpha_des:
@@ -334,7 +348,7 @@ class PushRecoveryController:
     def torque(self, t: float, q: FloatArray, v: FloatArray) -> FloatArray:
         """Active torques: Eq. (6.15) in step 2, the LQR in step 3 [N·m]."""
         if self.phase == "linear":
-            return self.lqr[self.robot.name].feedback(t, q, v)  # type: ignore[attr-defined]
+            return self.lqr[self.robot.name].feedback(t, q, v)
         return self._gait_torque(q, v, self.alpha_des)
 
     def start(self, t: float, q: FloatArray, v: FloatArray) -> None:
@@ -345,13 +359,12 @@ class PushRecoveryController:
     def guards(self) -> Sequence[Guard]:
         """Disturbance instants always; the bounds, θ̇ = 0 and V = V₀ in step 2."""
         out = [
-            Guard(f"disturbance_{k}", (lambda tt, q, v, td=d.t: tt - td), +1)
-            for k, d in enumerate(self.disturbances)
+            Guard(f"disturbance_{k}", _time_guard(d.t), +1) for k, d in enumerate(self.disturbances)
         ]
         if self.phase != "symmetric_gait":
             return out
         rb = self.robot
-        T, c = rb.seed_T, rb.seed_c  # type: ignore[attr-defined]
+        T, c = rb.seed_T, rb.seed_c
         half = self.beta / 2
 
         def theta(q):
@@ -360,7 +373,7 @@ class PushRecoveryController:
         def alpha(q):
             return float((T[0] + T[1]) @ q + c[0] + c[1] - np.pi)
 
-        V0 = self.lqr[rb.name].V0  # type: ignore[attr-defined]
+        V0 = self.lqr[rb.name].V0
         out += [
             Guard("stance_bound_pos", lambda t, q, v: theta(q) - half, +1),
             Guard("stance_bound_neg", lambda t, q, v: theta(q) + half, -1),
@@ -378,11 +391,11 @@ class PushRecoveryController:
         if name.startswith("disturbance_"):
             d = self.disturbances[int(name.split("_")[1])]
             self.record.disturbances.append(t)
-            _, vs = rb.to_seed(q, v)  # type: ignore[attr-defined]
+            _, vs = rb.to_seed(q, v)
             vs_new = np.asarray(d.velocity, float) + (vs if d.mode == "dv" else 0.0)
-            _, v_new = rb.from_seed(rb.to_seed(q)[0], vs_new)  # type: ignore[attr-defined]
+            _, v_new = rb.from_seed(rb.to_seed(q)[0], vs_new)
             self.phase = "symmetric_gait"
-            return [VelocityJump(v_plus=v_new, label="disturbance")]
+            return [VelocityJump(v_plus=v_new.tolist(), label="disturbance")]
         if name in ("theta_dot_up", "theta_dot_down"):
             new = (-1.0 if name == "theta_dot_up" else 1.0) * self.alpha_mag
             if new != self.alpha_des:
@@ -397,25 +410,26 @@ class PushRecoveryController:
         qs, vs, M, _ = self._seed(q, v)
         if name.startswith("torso_bound"):
             vs_plus = torso_braking_velocity(M, vs)
-            _, v_plus = rb.from_seed(qs, vs_plus)  # type: ignore[attr-defined]
+            _, v_plus = rb.from_seed(qs, vs_plus)
             self.record.torso_brakes.append((t, 1 if name.endswith("pos") else -1))
-            return [ActiveVelocityTarget(v_plus[rb.active_idx], label="torso_braking")]  # type: ignore[attr-defined]
+            return [ActiveVelocityTarget(v_plus[rb.active_idx], label="torso_braking")]
         if name.startswith("stance_bound"):
             vs_plus = swing_leg_braking_velocity(M, vs)
-            _, v_plus = rb.from_seed(qs, vs_plus)  # type: ignore[attr-defined]
-            va = v_plus[rb.active_idx]  # type: ignore[attr-defined]
-            part = partition(rb.mass_matrix(q), rb.passive_idx, rb.active_idx)  # type: ignore[attr-defined]
+            _, v_plus = rb.from_seed(qs, vs_plus)
+            va = v_plus[rb.active_idx]
+            part = partition(rb.mass_matrix(q), rb.passive_idx, rb.active_idx)
             v_jump = jump_from_active_velocities(part, v, va)  # the simulator's jump (5.11)
-            qs_j, vs_j = rb.to_seed(q, v_jump)  # type: ignore[attr-defined]
+            qs_j, vs_j = rb.to_seed(q, v_jump)
             qn_s, vn_s = interchange(qs_j, vs_j)
-            other = self.robots[rb.sidecar.tables["gait"]["interchange_robot"]]  # type: ignore[attr-defined]
-            qn, vn = other.from_seed(qn_s, vn_s)  # type: ignore[attr-defined]
+            other = self.robots[rb.sidecar.tables["gait"]["interchange_robot"]]
+            qn, vn = other.from_seed(qn_s, vn_s)
             direction = 1 if name.endswith("pos") else -1
-            self.record.steps.append((t, direction, other.name))  # type: ignore[attr-defined]
+            self.record.steps.append((t, direction, other.name))
             self.robot = other
+            self._expected_after_reset = t
             return [
                 ActiveVelocityTarget(va, label="swing_leg_braking"),
-                SwitchRobot(other, qn, vn, label="leg_interchange",
+                SwitchRobot(other, qn.tolist(), vn.tolist(), label="leg_interchange",
                             data={"direction": direction}),
             ]
         raise ImpctlError(f"unknown guard {name!r} in phase {self.phase!r}")
@@ -423,14 +437,25 @@ class PushRecoveryController:
     def _maybe_capture(self, t: float, q: FloatArray, v: FloatArray) -> None:
         if (
             self.phase == "symmetric_gait"
-            and self.value(q, v) <= self.lqr[self.robot.name].V0  # type: ignore[attr-defined]
+            and self.value(q, v) <= self.lqr[self.robot.name].V0
             and self.constraints_hold(q)
         ):
             self.phase = "linear"
             self.record.linear_times.append(t)
 
     def on_reset_done(self, t: float, q: FloatArray, v: FloatArray) -> None:
-        """After a jump: re-evaluate α_des (step 2a) and the capture test (step 2d)."""
+        """After a jump: re-evaluate α_des (step 2a) and the capture test (step 2d).
+
+        Raises:
+            SimulationError: If the leg interchange did not start from the ideal braking jump
+                (the simulator must realise impulses ``"ideal"``).
+        """
+        expected, self._expected_after_reset = self._expected_after_reset, None
+        if expected is not None and t != expected:  # a high-gain impulse has taken time
+            raise SimulationError(
+                "PushRecoveryController needs impulses='ideal': the leg interchange state is "
+                "computed from the ideal swing-leg braking jump (6.28)"
+            )
         if self.phase == "symmetric_gait":
             self._set_alpha_des(t, q, v)
             self._maybe_capture(t, q, v)

@@ -28,7 +28,12 @@ from impctl.scenario import RunResult, Scenario
 from impctl.simulate import simulate
 from impctl.trajectory import Trajectory
 
-__all__ = ["run_swb_push_recovery", "simulate_push_recovery", "PushRecoveryRun", "plot_push_recovery"]
+__all__ = [
+    "run_swb_push_recovery",
+    "simulate_push_recovery",
+    "PushRecoveryRun",
+    "plot_push_recovery",
+]
 
 DEG = math.pi / 180.0
 
@@ -55,6 +60,23 @@ class PushRecoveryRun:
             qs.append(a)
             vs.append(b)
         return np.array(qs), np.array(vs)
+
+
+    def hip_positions(self) -> np.ndarray:
+        """Continuous hip abscissa [m] of every sample (the world x of the rolling hip).
+
+        Each robot's ``<mimic>`` gives x = −R θ for its own stance leg; at a leg interchange θ
+        jumps by ψ, so the offset is carried on to keep the hip where it was.
+        """
+        R = float(next(iter(self.robots.values())).sidecar.tables["gait"]["R"])
+        qs, _ = self.seed_arrays()
+        x = np.empty(len(qs))
+        offset = 0.0
+        for i, th in enumerate(qs[:, 0]):
+            if i and self.traj.robot[i] != self.traj.robot[i - 1]:
+                offset += R * (th - qs[i - 1, 0])
+            x[i] = -R * th + offset
+        return x
 
 
 def _get(params: Mapping[str, Any], key: str) -> Any:
@@ -169,6 +191,7 @@ def _metrics(run: PushRecoveryRun) -> dict[str, Any]:
         "max_abs_theta_deg": float(np.max(np.abs(theta)) / DEG),
         "max_abs_alpha_deg": float(np.max(np.abs(alpha)) / DEG),
         "V0": {n: lqr.V0 for n, lqr in run.lqr.items()},
+        "hip_displacement_m": float(run.hip_positions()[-1] - run.hip_positions()[0]),
         "V_capture": V_capture,
         "V_end": V_end,
         "stabilized": stabilized,

@@ -225,7 +225,8 @@ def omega_equilibria(
 
     def F(x: FloatArray) -> FloatArray:
         G = robot.gravity(x)
-        return np.array([G[p], g.kp * (x[a] - center) + g.ke * (robot.potential_energy(x) - E_des) * G[a]])
+        Et = robot.potential_energy(x) - E_des
+        return np.array([G[p], g.kp * (x[a] - center) + g.ke * Et * G[a]])
 
     sols: list[FloatArray] = []
     for s1 in np.linspace(-np.pi, np.pi, grid, endpoint=False):

@@ -7,7 +7,7 @@
 Both run forward or backward in time until φ(q) = φ_target (Eq. 5.4), using DOP853 with the
 crossing located on the cubic Hermite interpolant of the last step and the state there
 obtained by one re-integration (so it lies on the trajectory; φ there equals the target to the
-interpolant's accuracy, ~1e-9 rad). A branch whose φ exceeds ``phi_abort`` (through the floor)
+interpolant's accuracy, then polished by one Newton step in time). A branch whose φ exceeds ``phi_abort`` (through the floor)
 is abandoned. These are the hot loops of the
 library build, so they call Pinocchio directly on the robot's model.
 """
@@ -209,8 +209,18 @@ class FallFlow:
         r2.set_initial_value(hit["y0"], hit["t0"])
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)
-            y_ev = r2.integrate(t_ev) if t_ev != hit["t0"] else hit["y0"]
-        return FlowResult(float(t_ev), np.array(y_ev[:n]), np.array(y_ev[n:]))
+            y_ev = np.array(r2.integrate(t_ev)) if t_ev != hit["t0"] else np.array(hit["y0"])
+            # one Newton step in time polishes the interpolant's root: |φ − φ*| ~ 1e-12
+            g = phi(y_ev[:n]) - phi_target
+            eps = 1e-7
+            dphi = (phi(y_ev[:n] + eps * y_ev[n:]) - phi(y_ev[:n])) / eps
+            if dphi != 0.0 and g != 0.0:
+                dt = -g / dphi
+                if abs(dt) < abs(hit["t1"] - hit["t0"]):
+                    r2.set_initial_value(y_ev, t_ev)
+                    y_ev = np.array(r2.integrate(t_ev + dt))
+                    t_ev += dt
+        return FlowResult(float(t_ev), y_ev[:n].copy(), y_ev[n:].copy())
 
     @staticmethod
     def _hermite_root(f, phi, phi_target, hit, n) -> float:

@@ -56,7 +56,7 @@ def _path(p: str) -> McPath:
     return McPath(tuple(e for e in p.split("/") if e))
 
 
-def to_local_camera(p: Sequence[float]) -> list[float]:
+def to_local_camera(p: Sequence[float] | NDArray[np.float64]) -> list[float]:
     """World (z up) point → the frame of meshcat's ``/Cameras/default/rotated`` (y up).
 
     The viewer rotates that group by +90° about x, so local (x, y, z) is world (x, −z, y).
@@ -118,7 +118,7 @@ class Scene:
         path: str,
         prop: str,
         jstype: str,
-        frames: Sequence[float],
+        frames: Sequence[float] | NDArray[np.float64],
         values: Sequence[Any],
     ) -> None:
         """Add an animation track of the object at ``path``.

@@ -634,7 +634,7 @@ def animate_frames(
     lo, hi = all_pts.min(axis=0), all_pts.max(axis=0)
     centre = (lo + hi) / 2
     if markers.ground is not None:
-        g = float(markers.ground)
+        z_ground = float(markers.ground)
         half = 1.6 * radius
         scene.set_object(
             "/meshcat/markers/ground",
@@ -642,7 +642,7 @@ def animate_frames(
             _material(GROUND_COLOR, 0.55),
         )
         M = np.eye(4)
-        M[:3, 3] = [centre[0], centre[1], g - 0.002 * radius]
+        M[:3, 3] = [centre[0], centre[1], z_ground - 0.002 * radius]
         scene.set_transform("/meshcat/markers/ground", M)
     shift = np.eye(4)
     shift[:3, 3] = -centre

@@ -9,8 +9,15 @@ import numpy as np
 __all__ = ["plot_swingup"]
 
 
-def plot_swingup(robot, traj, path: Path | str, *, title: str = "", E_des: float | None = None,
-                 t_switch: float | None = None) -> None:
+def plot_swingup(
+    robot,
+    traj,
+    path: Path | str,
+    *,
+    title: str = "",
+    E_des: float | None = None,
+    t_switch: float | None = None,
+) -> None:
     """Write a 4-panel PNG: θ1, θ2; velocities; torque; total and potential energy.
 
     Impulse times are marked with dotted lines, the switch to the linear controller dashed.
