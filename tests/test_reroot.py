@@ -20,13 +20,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from impctl._paths import example_robot_data_dir
+from impctl._paths import example_robot_data_dir, urdf_dir
 from impctl.errors import RobotDescriptionError, RobotNotFoundError
 from impctl.impulse import impulse_vector, jump_from_active_velocities, partition
 from impctl.reroot import load_rerooted, regularise_point_masses, reroot_urdf
 from impctl.robot import EXAMPLE_ROBOT_DATA
 from impctl.sidecar import load_sidecar
-from impctl._paths import urdf_dir
 
 pytestmark = pytest.mark.skipif(
     example_robot_data_dir() is None, reason="example-robot-data is not installed"
@@ -113,7 +112,9 @@ def test_contact_point_fixed_and_phi_spans_the_null_space(full_pair: Pair) -> No
     assert np.linalg.matrix_rank(Phi, tol=1e-6) == p.rr.nv
     np.testing.assert_allclose(Jc @ Phi, 0.0, atol=1e-8)
     # joint velocities are carried over unchanged (axes flipped, angles keep their sign)
-    np.testing.assert_allclose(Phi[6:, 3:], np.eye(p.rr.nv - 3), atol=1e-8)
+    perm = np.zeros((p.ff.nv - 6, p.rr.nv))
+    perm[np.arange(len(p.rr_idx)), p.rr_idx] = 1.0
+    np.testing.assert_allclose(Phi[6:], perm, atol=1e-8)
 
 
 def test_mass_matrix_and_gravity_are_the_projected_free_flyer_ones(full_pair: Pair) -> None:
@@ -140,7 +141,9 @@ def test_forward_dynamics_equal_the_contact_constrained_free_flyer(full_pair: Pa
     q = p.random_q(rng)
     v = rng.uniform(-1.0, 1.0, p.rr.nv)
     tau_j = rng.uniform(-5.0, 5.0, p.rr.nv - 3)
-    a_r = pin.aba(p.rr, p.rd, q, v, np.concatenate([np.zeros(3), tau_j]))
+    tau_r = np.zeros(p.rr.nv)
+    tau_r[p.rr_idx] = tau_j  # tau_j in the free-flyer's joint order
+    a_r = pin.aba(p.rr, p.rd, q, v, tau_r)
     qf = p.q_ff(q)
     vf = p.phi(q) @ v
     Mf = pin.crba(p.ff, p.fd, qf)
@@ -154,7 +157,7 @@ def test_forward_dynamics_equal_the_contact_constrained_free_flyer(full_pair: Pa
     rhs = np.concatenate([np.concatenate([np.zeros(6), tau_j]) - hf, -drift.linear])
     a_f = np.linalg.solve(K, rhs)[:n]
     # joint accelerations and the foot's spatial acceleration agree
-    np.testing.assert_allclose(a_r[3:], a_f[6:], rtol=1e-6, atol=1e-6 * np.abs(a_r).max())
+    np.testing.assert_allclose(a_r[p.rr_idx], a_f[6:], rtol=1e-6, atol=1e-6 * np.abs(a_r).max())
     pin.forwardKinematics(p.rr, p.rd, q, v, a_r)
     pin.forwardKinematics(p.ff, p.fd, qf, vf, a_f)
     acc_r = pin.getFrameAcceleration(p.rr, p.rd, p.foot_r, pin.LOCAL_WORLD_ALIGNED).vector
@@ -182,7 +185,8 @@ def test_impulse_response_eq_5_11_agrees_with_the_free_flyer_contact_impulse(nam
     Mf = np.triu(Mf) + np.triu(Mf, 1).T
     Jc = p.contact_jacobian(qf)
     n, na = p.ff.nv, robot.na
-    act_f = [6 + i - 3 for i in robot.active_idx]  # active joints in the free-flyer velocity
+    # active joints in the free-flyer velocity
+    act_f = [6 + p.rr_idx.index(i) for i in robot.active_idx]
     S = np.zeros((n, na))
     S[act_f, np.arange(na)] = 1.0
     sel = np.zeros((na, n))
@@ -220,3 +224,39 @@ def test_rerooted_robot_stands_on_its_contact_point(name: str) -> None:
     com = robot.com(q)
     assert 0.5 < com[2] < 1.2
     assert abs(com[0]) < 0.2 and abs(com[1]) < 0.2
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_rerooted_urdf_keeps_every_visual_and_its_meshes_resolve(name: str) -> None:
+    from impctl.reroot import rerooted_urdf_path
+    from impctl.viz._urdf_visuals import read_visuals
+
+    src = example_robot_data_dir() / EXAMPLE_ROBOT_DATA[name]
+    path = rerooted_urdf_path(name)
+    assert path.stat().st_size < 1_000_000
+    new = read_visuals(path.read_text(), path)  # raises if a mesh does not resolve
+    old = read_visuals(src.read_text(), src)
+    assert len(new) == len(old) > 0
+    assert all(v.mesh is None or v.mesh.is_file() for v in new)
+
+
+def test_visuals_sit_where_they_sat_on_the_floating_base(full_pair: Pair) -> None:
+    """World pose of every visual (link placement × visual origin) is the same in both models."""
+    from impctl.viz._urdf_visuals import read_visuals
+
+    p = full_pair
+    name = next(n for n in ROBOTS if (example_robot_data_dir() / EXAMPLE_ROBOT_DATA[n])
+                .read_text().find(f'"{p.foot}"') >= 0)
+    src = example_robot_data_dir() / EXAMPLE_ROBOT_DATA[name]
+    text = src.read_text()
+    new = read_visuals(reroot_urdf(text, p.foot, p.offset), src)
+    old = read_visuals(text, src)
+    q = p.random_q(np.random.default_rng(5))
+    qf = p.q_ff(q)
+    pin.framesForwardKinematics(p.rr, p.rd, q)
+    pin.framesForwardKinematics(p.ff, p.fd, qf)
+    for vn, vo in zip(new, old):
+        assert vn.link == vo.link
+        Xn = p.rd.oMf[p.rr.getFrameId(vn.link)].homogeneous @ vn.origin
+        Xo = p.fd.oMf[p.ff.getFrameId(vo.link)].homogeneous @ vo.origin
+        np.testing.assert_allclose(Xn, Xo, atol=1e-9)

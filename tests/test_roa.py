@@ -30,7 +30,9 @@ ROA_SCENARIOS = [
 
 #: Seed claims that do not reproduce (the evidence is in the report and the scenario notes).
 KNOWN_FINDINGS: dict[str, dict[str, str]] = {
-    "roa_rolling_acrobot_2": {"n_impulses": "impctl needs 4 impulses (t = 0.015 ... 1.43 s), seed 3"},
+    "roa_rolling_acrobot_2": {
+        "n_impulses": "impctl needs 4 impulses (t = 0.015 ... 1.43 s), seed 3",
+    },
     "roa_rolling_acrobot_3": {
         "constraint_violated": "at theta1 = eta1 (t = 0.43 s) no impulse has V+ < V- and "
         "dtheta1+ < 0 (V- is the minimum of V on the impulse line); theta1 overshoots by 2.8 deg",
@@ -201,7 +203,9 @@ def test_ball_beam_printed_V_admits_no_decreasing_control() -> None:
     vd_tau0 = st.Vdot(q, v_star)
     a0 = robot.forward_dynamics(q, v_star, np.zeros(2))
     a1 = robot.forward_dynamics(q, v_star, robot.S[:, 0] * 5.0)
-    gv = np.array([(st.V(q, v_star + eps * e) - st.V(q, v_star - eps * e)) / (2 * eps) for e in np.eye(2)])
+    gv = np.array(
+        [(st.V(q, v_star + eps * e) - st.V(q, v_star - eps * e)) / (2 * eps) for e in np.eye(2)]
+    )
     assert abs(gv @ (a1 - a0)) < 1e-6  # τ has no effect on V̇ here
     assert vd_tau0 > 1e-3
 
@@ -216,11 +220,14 @@ def test_roa_map_local_processes() -> None:
         "t_end": 6.0,
     }
     x_base = [math.pi / 2, 0.0, 0.0, 0.0]
-    sl = roa_slice(spec, x_base, (0, 1), (math.pi / 2 - 0.01, math.radians(95)), (0.0, 0.1),
-                   n=(2, 2), workers=2, batch=1, progress=lambda d, t: None)
+    sl = roa_slice(
+        spec, x_base, (0, 1), (math.pi / 2 - 0.01, math.radians(95)), (0.0, math.radians(5)),
+        n=(2, 2), workers=2, batch=1, progress=lambda d, t: None,
+    )
     assert sl.baseline.shape == (2, 2)
     assert sl.baseline[0, 0] and sl.supervised[0, 0]  # near the equilibrium both converge
-    assert sl.supervised[0, 1] and not sl.baseline[0, 1]  # (95°, 0°): only with impulses
+    # (95°, 5°) is the seed's first Acrobot case (Sec. 4.4.2.2): only with impulses
+    assert sl.supervised[1, 1] and not sl.baseline[1, 1]
     vol = roa_volume(spec, [math.pi / 2 - 0.2, -0.2, 0, 0], [math.pi / 2 + 0.2, 0.2, 0, 0], n=4,
                      workers=2, batch=2, progress=lambda d, t: None)
     assert vol.n == 4 and 0.0 <= vol.baseline_fraction <= vol.supervised_fraction <= 1.0
@@ -239,7 +246,7 @@ def test_roa_map_dask_local_cluster() -> None:
         "t_end": 4.0,
     }
     with distributed.LocalCluster(
-        n_workers=1, processes=False, host="127.0.0.1", dashboard_address=None
+        n_workers=1, processes=False, host="127.0.0.1", protocol="tcp://", dashboard_address=None
     ) as cluster:
         vol = roa_volume(spec, [math.pi / 2 - 0.05, 0, 0, 0], [math.pi / 2 + 0.05, 0, 0, 0], n=2,
                          scheduler=cluster.scheduler_address, batch=1, progress=lambda d, t: None)

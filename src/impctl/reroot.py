@@ -156,7 +156,9 @@ def reroot_urdf(
     reserved = {contact_frame, "world"} | {n for n, _ in EULER_JOINTS}
     clash = reserved & (set(links) | {str(j.get("name")) for j in joints})
     if clash:
-        raise RobotDescriptionError(f"cannot re-root: the URDF already uses the name(s) {sorted(clash)}")
+        raise RobotDescriptionError(
+            f"cannot re-root: the URDF already uses the reserved name(s) {sorted(clash)}"
+        )
     parent_joint = {str(j.find("child").get("link")): j for j in joints}
     # path of joints from the foot up to the original root
     path: list[ET.Element] = []
@@ -251,7 +253,8 @@ def _erd(name: str) -> tuple[Path, Path]:
 
     if name not in EXAMPLE_ROBOT_DATA:
         raise RobotNotFoundError(
-            f"unknown example-robot-data robot {name!r}; known: {', '.join(sorted(EXAMPLE_ROBOT_DATA))}"
+            f"unknown example-robot-data robot {name!r}; known: "
+            + ", ".join(sorted(EXAMPLE_ROBOT_DATA))
         )
     base = example_robot_data_dir()
     if base is None:
@@ -267,7 +270,8 @@ def rerooted_urdf_path(name: str) -> Path:
 
     The foot and contact point come from the sidecar ``urdf/example_robot_data/<name>.toml``
     (``[contact] frame, link, offset``). The file name carries the content hash, so a changed
-    sidecar or URDF gives a new file; it is written atomically (temporary file + rename).
+    sidecar or URDF gives a new file (``<cache>/reroot/<hash>/<name>.urdf``); it is written
+    atomically (temporary file + rename).
 
     Raises:
         RobotNotFoundError: Unknown name, example-robot-data missing, no sidecar.
@@ -292,8 +296,8 @@ def rerooted_urdf_path(name: str) -> Path:
         source=f"example-robot-data {EXAMPLE_ROBOT_DATA[name]}",
     )
     digest = hashlib.sha256(text.encode()).hexdigest()[:16]
-    out_dir = cache_dir() / "reroot"
-    out = out_dir / f"{name}-{digest}.urdf"
+    out_dir = cache_dir() / "reroot" / digest
+    out = out_dir / f"{name}.urdf"  # stem = robot name, as load_robot names robots
     if not out.is_file():
         out_dir.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=out_dir, suffix=".urdf.tmp")

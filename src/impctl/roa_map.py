@@ -213,7 +213,9 @@ def _case(spec: dict[str, Any]):
     return _CACHE[key]
 
 
-def evaluate_states(spec: dict[str, Any], states: Sequence[Sequence[float]]) -> list[tuple[bool, bool]]:
+def evaluate_states(
+    spec: dict[str, Any], states: Sequence[Sequence[float]]
+) -> list[tuple[bool, bool]]:
     """For each initial state (q, q̇ concatenated): (baseline stabilised, supervised stabilised).
 
     Picklable top-level function: the unit of work of the process pool and of Dask.
@@ -273,7 +275,9 @@ def _run_batches(
     done = 0
     if scheduler is not None:
         if not str(scheduler).startswith(("tcp://", "inproc://", "tls://")):
-            raise RoaMapError(f"scheduler must be an address like tcp://host:port, got {scheduler!r}")
+            raise RoaMapError(
+                f"scheduler must be an address like tcp://host:port, got {scheduler!r}"
+            )
         from dask.distributed import Client, as_completed
 
         with Client(scheduler) as client:
@@ -371,7 +375,9 @@ def roa_slice(
     B, A = np.meshgrid(b, a, indexing="ij")
     states[:, axes[0]] = A.ravel()
     states[:, axes[1]] = B.ravel()
-    res = _run_batches(spec, states, workers=workers, scheduler=scheduler, batch=batch, progress=progress)
+    res = _run_batches(
+        spec, states, workers=workers, scheduler=scheduler, batch=batch, progress=progress
+    )
     base = np.array([r[0] for r in res]).reshape(n[1], n[0])
     sup = np.array([r[1] for r in res]).reshape(n[1], n[0])
     return RoaSlice(tuple(axes), a, b, xb, base, sup, time.perf_counter() - t0)  # type: ignore[arg-type]
@@ -457,7 +463,9 @@ def roa_volume(
     t0 = time.perf_counter()
     rng = np.random.default_rng(seed)
     states = rng.uniform(lo, hi, (n, lo.size))
-    res = _run_batches(spec, states, workers=workers, scheduler=scheduler, batch=batch, progress=progress)
+    res = _run_batches(
+        spec, states, workers=workers, scheduler=scheduler, batch=batch, progress=progress
+    )
     kb = sum(r[0] for r in res)
     ks = sum(r[1] for r in res)
     cb, cs = wilson_interval(kb, n), wilson_interval(ks, n)

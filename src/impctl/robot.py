@@ -494,7 +494,8 @@ class Robot:
 
     def kinetic_energy(self, q: FloatArray, v: FloatArray) -> float:
         """½ vᵀ M v [J]."""
-        return float(0.5 * v @ self.mass_matrix(q) @ v)
+        va = np.asarray(v, dtype=float)
+        return float(0.5 * va @ self.mass_matrix(np.asarray(q, dtype=float)) @ va)
 
     def potential_energy(self, q: FloatArray) -> float:
         """Gravitational potential energy, zero at the sidecar's ``energy.reference_q`` [J]."""

@@ -90,7 +90,7 @@ class CartSlopeControlledLagrangian:
         return float(qs[0]), float(vs[0]), float(qs[1]), float(vs[1])
 
     def y(self, phi: float, s: float) -> float:
-        """y of Eq. (4.38)."""
+        """Y of Eq. (4.38)."""
         p = self.p
         k = p.kappa + (p.rho - 1.0) / p.rho
         return s + self.bet / self.gam * k * (math.sin(phi - p.psi) + math.sin(p.psi))

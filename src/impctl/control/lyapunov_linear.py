@@ -30,7 +30,7 @@ FloatArray = NDArray[np.float64]
 
 
 class LinearLyapunovStabilizer:
-    """τ = τ_eq − K X with V = Xᵀ P X (Eqs. 4.19–4.20), a :class:`~impctl.control.roa.LyapunovStabilizer`.
+    """τ = τ_eq − K X with V = Xᵀ P X (Eqs. 4.19–4.20); a ROA ``LyapunovStabilizer``.
 
     Args:
         robot: The :class:`~impctl.robot.Robot`.

@@ -58,11 +58,17 @@ class RoaConfigError(ImpctlError, ValueError):
 class LyapunovStabilizer(Protocol):
     """A stabilising controller with a Lyapunov function V (Sec. 4.3, step 1)."""
 
-    def torque(self, t: float, q: FloatArray, v: FloatArray) -> FloatArray: ...
+    def torque(self, t: float, q: FloatArray, v: FloatArray) -> FloatArray:
+        """Continuous active torques τ, shape (n_a,)."""
+        ...
 
-    def V(self, q: FloatArray, v: FloatArray) -> float: ...  # noqa: N802 - the seed's symbol
+    def V(self, q: FloatArray, v: FloatArray) -> float:  # noqa: N802 - the seed's symbol
+        """The Lyapunov function at (q, q̇)."""
+        ...
 
-    def Vdot(self, q: FloatArray, v: FloatArray) -> float: ...  # noqa: N802
+    def Vdot(self, q: FloatArray, v: FloatArray) -> float:  # noqa: N802
+        """V̇ along the closed loop without impulses."""
+        ...
 
 
 def vdot_numeric(

@@ -167,7 +167,8 @@ def run_roa(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
         metrics["V_after_first_impulse"] = st.V(e0.q, e0.v_plus)
         metrics["Vdot_after_first_impulse"] = st.Vdot(e0.q, e0.v_plus)
         metrics["every_impulse_decreases_V"] = all(
-            st.V(e.q, e.v_plus) < st.V(e.q, e.v_minus) and st.Vdot(e.q, e.v_plus) < 0 for e in events
+            st.V(e.q, e.v_plus) < st.V(e.q, e.v_minus) and st.Vdot(e.q, e.v_plus) < 0
+            for e in events
         )
     window = params.get("seed_window_s")
     if window is not None:

@@ -155,17 +155,14 @@ def constrained_motion(
             raise GaitError(f"the reduced dynamics is singular (α = 0) at s = {s:.6f} rad")
         ttheta_j = gen[act] * dq[act]
         ttheta = float(np.sum(ttheta_j))
-        zz = max(z, 1e-300)
-        return np.concatenate(
-            ([2.0 * sdd, direction / math.sqrt(zz), ttheta, direction * abs(ttheta)], ttheta_j)
-        )
+        return np.concatenate(([2.0 * sdd, ttheta, direction * abs(ttheta)], ttheta_j))
 
     def stall(s: float, y: FloatArray) -> float:
-        return y[0] - 1e-10 * sdot_i**2
+        return y[0]  # ṡ² = 0: the passive velocity changes sign (Fig. 7.3)
 
     stall.terminal = True  # type: ignore[attr-defined]
     stall.direction = -1  # type: ignore[attr-defined]
-    y0 = np.concatenate(([sdot_i**2, 0.0, 0.0, 0.0], np.zeros(len(act))))
+    y0 = np.concatenate(([sdot_i**2, 0.0, 0.0], np.zeros(len(act))))
     sol = solve_ivp(
         rhs, (step.s_i, step.s_f), y0, method="DOP853", rtol=rtol, atol=1e-14,
         dense_output=True, events=stall, max_step=abs(step.s_f - step.s_i) / 50.0,
@@ -176,6 +173,7 @@ def constrained_motion(
     s_end = float(sol.t[-1])
     ss = np.linspace(step.s_i, s_end, n_samples)
     Y = sol.sol(ss)
+    times = _times(sol, step.s_i, ss, direction)
     nv = robot.nv
     Q, V, A, TAU, TP, TT, TTJ = [], [], [], [], [], [], []
     for k, s in enumerate(ss):
@@ -192,7 +190,7 @@ def constrained_motion(
     return StepMotion(
         completed=completed,
         s=ss,
-        t=Y[1],
+        t=times,
         q=Q_,
         v=V_,
         a=np.array(A).reshape(-1, nv),
@@ -202,11 +200,27 @@ def constrained_motion(
         tau_passive=np.array(TP),
         tau_theta=np.array(TT),
         tau_theta_joint=np.array(TTJ),
-        work=float(yend[2]),
-        work_abs=float(yend[3]),
-        work_joint=np.array(yend[4:]),
+        work=float(yend[1]),
+        work_abs=float(yend[2]),
+        work_joint=np.array(yend[3:]),
         sdot_i=float(sdot_i),
         sdot_f=float(direction * math.sqrt(max(yend[0], 0.0))),
         s_end=s_end,
-        duration=float(yend[1]),
+        duration=float(times[-1]),
     )
+
+
+def _times(sol, s_i: float, ss: FloatArray, direction: float) -> FloatArray:
+    """t(s) = ∫ |ds| / ṡ by Gauss–Legendre quadrature between samples (ṡ = √z).
+
+    The integrand 1/√z is singular only where z → 0, i.e. at the end of a failed step, where
+    the quadrature stays finite (t is then the time to the stall, a lower bound).
+    """
+    x, w = np.polynomial.legendre.leggauss(16)
+    out = np.zeros(len(ss))
+    for k in range(1, len(ss)):
+        a, b = ss[k - 1], ss[k]
+        nodes = 0.5 * (b - a) * x + 0.5 * (a + b)
+        z = np.maximum(sol.sol(nodes)[0], 1e-300)
+        out[k] = out[k - 1] + 0.5 * abs(b - a) * float(np.sum(w / np.sqrt(z)))
+    return out
