@@ -422,6 +422,8 @@ class Robot:
     # ------------------------------------------------------------------ coordinate maps
     def full_q(self, q: FloatArray) -> FloatArray:
         """Configuration of the Pinocchio model (mimic joints filled in)."""
+        if type(q) is not np.ndarray:
+            q = np.asarray(q, dtype=float)
         return self.J_mimic @ q + self.c_mimic if self._has_mimic else q
 
     def full_v(self, v: FloatArray) -> FloatArray:
