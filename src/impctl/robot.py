@@ -74,7 +74,11 @@ def _resolve(spec: str | Path) -> tuple[Path, Path | None]:
         if base is None:
             raise RobotNotFoundError(f"robot {s!r} needs example-robot-data, which is not installed")
         side = urdf_dir() / "example_robot_data" / f"{s}.toml"
-        return base / EXAMPLE_ROBOT_DATA[s], side if side.is_file() else None
+        if side.is_file():  # re-rooted at the contact given in the sidecar (impctl.reroot)
+            from impctl.reroot import rerooted_urdf_path
+
+            return rerooted_urdf_path(s), side
+        return base / EXAMPLE_ROBOT_DATA[s], None
     valid = ", ".join(bundled_robots() + sorted(EXAMPLE_ROBOT_DATA))
     raise RobotNotFoundError(f"unknown robot {s!r}: not a URDF path; known robots are: {valid}")
 
