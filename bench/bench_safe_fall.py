@@ -30,11 +30,21 @@ from impctl.safe_fall.run import initial_state
 
 def _grow(lib: Library, n: int, rng) -> Library:
     reps = int(math.ceil(n / len(lib)))
+
     def rep(a, scale):
         out = np.repeat(a, reps, axis=0)[:n]
         return out + scale * rng.standard_normal(out.shape) if scale else out
-    return Library(rep(lib.qB, 0.02), rep(lib.vB, 0.2), rep(lib.qE, 0), rep(lib.vE, 0),
-                   rep(lib.vC, 0), np.arange(n), rep(lib.tBE, 0), dict(lib.meta))
+
+    return Library(
+        rep(lib.qB, 0.02),
+        rep(lib.vB, 0.2),
+        rep(lib.qE, 0),
+        rep(lib.vE, 0),
+        rep(lib.vC, 0),
+        np.arange(n),
+        rep(lib.tBE, 0),
+        dict(lib.meta),
+    )
 
 
 def main() -> None:
@@ -46,8 +56,14 @@ def main() -> None:
     robot = load_robot("humanoid7")
     q0, v0 = initial_state(robot)
     nf = nominal_fall(robot, q0, v0, 20.0)
-    spec = LibrarySpec(math.degrees(nf.psi_target), args.build[0], args.build[1],
-                       tuple(nf.q_E), tuple(nf.v_E), tuple(nf.v_C_active))
+    spec = LibrarySpec(
+        math.degrees(nf.psi_target),
+        args.build[0],
+        args.build[1],
+        tuple(nf.q_E),
+        tuple(nf.v_E),
+        tuple(nf.v_C_active),
+    )
     print("== library build throughput (humanoid7, +20 deg) ==")
     base = None
     for w in (1, 2):
@@ -57,9 +73,11 @@ def main() -> None:
         attempts = spec.n_floor * spec.n_brake
         rate = len(lib) / el
         base = base or rate
-        print(f"workers={w}: {len(lib)} solutions of {attempts} attempts in {el:.2f} s = "
-              f"{rate:.0f} solutions/s ({attempts / el:.0f} attempts/s); ratio vs 1 worker "
-              f"{rate / base:.2f}")
+        print(
+            f"workers={w}: {len(lib)} solutions of {attempts} attempts in {el:.2f} s = "
+            f"{rate:.0f} solutions/s ({attempts / el:.0f} attempts/s); ratio vs 1 worker "
+            f"{rate / base:.2f}"
+        )
     rng = np.random.default_rng(0)
     print("\n== online decision latency (look-up + Eq. 5.16) ==")
     for n in args.sizes:
@@ -68,12 +86,16 @@ def main() -> None:
         planner = SafeFallPlanner(robot, big)
         _, peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
-        lib_bytes = sum(getattr(big, k).nbytes for k in ("qB", "vB", "qE", "vE", "vC", "index", "tBE"))
+        lib_bytes = sum(
+            getattr(big, k).nbytes for k in ("qB", "vB", "qE", "vE", "vC", "index", "tBE")
+        )
         # queries: the nominal state at A perturbed (a family of falls), plus 10 % far queries
         qs = []
         for i in range(args.queries):
             s = 0.02 if i % 10 else 0.5
-            qs.append((nf.q_A + s * rng.standard_normal(6), nf.v_A + 10 * s * rng.standard_normal(6)))
+            qs.append(
+                (nf.q_A + s * rng.standard_normal(6), nf.v_A + 10 * s * rng.standard_normal(6))
+            )
         for q, v in qs[:50]:
             planner.decide(q, v)
         lat = np.array([planner.decide(q, v).decision_us for q, v in qs])
@@ -86,9 +108,11 @@ def main() -> None:
             t_lin.append((time.perf_counter() - t0) * 1e6)
         p50, p99 = np.percentile(lat, [50, 99])
         l50 = float(np.median(t_lin))
-        print(f"N={n:>7}: p50 {p50:7.1f} µs  p99 {p99:7.1f} µs  (linear scan p50 {l50:8.1f} µs, "
-              f"ratio {l50 / p50:6.1f}x)  library {lib_bytes / 1e6:.1f} MB, peak alloc while "
-              f"indexing {peak / 1e6:.1f} MB")
+        print(
+            f"N={n:>7}: p50 {p50:7.1f} µs  p99 {p99:7.1f} µs  (linear scan p50 {l50:8.1f} µs, "
+            f"ratio {l50 / p50:6.1f}x)  library {lib_bytes / 1e6:.1f} MB, peak alloc while "
+            f"indexing {peak / 1e6:.1f} MB"
+        )
 
 
 if __name__ == "__main__":

@@ -40,8 +40,15 @@ def nominal(robot, state):
 
 @pytest.fixture(scope="module")
 def small_library(robot, nominal):
-    spec = LibrarySpec(math.degrees(nominal.psi_target), 8, 4, tuple(nominal.q_E),
-                       tuple(nominal.v_E), tuple(nominal.v_C_active), seed=3)
+    spec = LibrarySpec(
+        math.degrees(nominal.psi_target),
+        8,
+        4,
+        tuple(nominal.q_E),
+        tuple(nominal.v_E),
+        tuple(nominal.v_C_active),
+        seed=3,
+    )
     return build_library(robot, spec, workers=1)
 
 
@@ -115,17 +122,27 @@ def test_library_roundtrip_and_refusals(robot, small_library, tmp_path):
     bad.write_bytes(b"not a zip")
     with pytest.raises(LibraryError, match="not an impctl"):
         load_library(bad, robot)
-    empty = type(small_library)(**{k: getattr(small_library, k)[:0] for k in
-                                   ("qB", "vB", "qE", "vE", "vC", "index", "tBE")},
-                                meta=dict(small_library.meta))
+    empty = type(small_library)(
+        **{
+            k: getattr(small_library, k)[:0] for k in ("qB", "vB", "qE", "vE", "vC", "index", "tBE")
+        },
+        meta=dict(small_library.meta),
+    )
     pe = empty.save(tmp_path / "empty.npz")
     with pytest.raises(LibraryError, match="empty"):
         load_library(pe, robot)
 
 
 def test_library_is_reproducible_with_two_processes(robot, nominal, small_library):
-    spec = LibrarySpec(math.degrees(nominal.psi_target), 8, 4, tuple(nominal.q_E),
-                       tuple(nominal.v_E), tuple(nominal.v_C_active), seed=3)
+    spec = LibrarySpec(
+        math.degrees(nominal.psi_target),
+        8,
+        4,
+        tuple(nominal.q_E),
+        tuple(nominal.v_E),
+        tuple(nominal.v_C_active),
+        seed=3,
+    )
     lib2 = build_library(robot, spec, workers=2, chunk=3)
     np.testing.assert_array_equal(lib2.index, small_library.index)
     np.testing.assert_allclose(lib2.qB, small_library.qB, rtol=0, atol=0)
@@ -133,10 +150,18 @@ def test_library_is_reproducible_with_two_processes(robot, nominal, small_librar
 
 def test_library_on_dask_localcluster_equals_local(robot, nominal, small_library):
     distributed = pytest.importorskip("dask.distributed")
-    spec = LibrarySpec(math.degrees(nominal.psi_target), 8, 4, tuple(nominal.q_E),
-                       tuple(nominal.v_E), tuple(nominal.v_C_active), seed=3)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  host="127.0.0.1", dashboard_address=None) as cluster:
+    spec = LibrarySpec(
+        math.degrees(nominal.psi_target),
+        8,
+        4,
+        tuple(nominal.q_E),
+        tuple(nominal.v_E),
+        tuple(nominal.v_C_active),
+        seed=3,
+    )
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+    ) as cluster:
         assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
         lib = build_library(robot, spec, scheduler=cluster.scheduler_address, chunk=3)
     np.testing.assert_array_equal(lib.index, small_library.index)
@@ -151,8 +176,9 @@ def test_decision_keeps_passive_momentum(robot, state, small_library):
     M = robot.mass_matrix(a.q)
     np.testing.assert_allclose(M[robot.passive_idx] @ (d.v_plus - a.v), 0.0, atol=1e-9)
     # M̂₂ has full rank here, so Eq. (5.12) reaches the library's passive velocities exactly
-    np.testing.assert_allclose(d.v_plus[robot.passive_idx],
-                               small_library.vB[d.library_index][robot.passive_idx], atol=1e-9)
+    np.testing.assert_allclose(
+        d.v_plus[robot.passive_idx], small_library.vB[d.library_index][robot.passive_idx], atol=1e-9
+    )
     assert d.residual < 1e-9
 
 
@@ -170,8 +196,15 @@ def test_two_impulse_sets_reach_the_change(robot, state, change):
 
 def test_high_gain_realisation_close_to_ideal(robot, state):
     ideal = run_safe_fall(robot, *state, change_deg=20.0, samples=(8, 4), cache=False)
-    hg = run_safe_fall(robot, *state, change_deg=20.0, samples=(8, 4), cache=False,
-                       realisation="high-gain", gain=1e5)
+    hg = run_safe_fall(
+        robot,
+        *state,
+        change_deg=20.0,
+        samples=(8, 4),
+        cache=False,
+        realisation="high-gain",
+        gain=1e5,
+    )
     assert hg.metrics["impulses"][0]["kind"] == "high-gain"
     assert hg.metrics["impulses"][0]["peak_torque_Nm"] > 0
     assert abs(hg.metrics["psi_final_deg"] - ideal.metrics["psi_final_deg"]) < 2.0
@@ -203,7 +236,9 @@ def test_cli_bad_inputs(tmp_path, capsys):
     assert main(["safe-fall", "run", "humanoid7", "--change", "200"]) == 2
     assert "(-180, 180]" in _one_line_error(capsys)
     nan = tmp_path / "nan.json"
-    nan.write_text(json.dumps({"q_deg": [float("nan")] * 6, "v_deg_s": [0] * 6}).replace("NaN", "NaN"))
+    nan.write_text(
+        json.dumps({"q_deg": [float("nan")] * 6, "v_deg_s": [0] * 6}).replace("NaN", "NaN")
+    )
     assert main(["safe-fall", "run", "humanoid7", "--change", "20", "--state", str(nan)]) == 2
     assert "NaN" in _one_line_error(capsys)
     assert main(["safe-fall", "run", "acrobot", "--change", "20"]) == 2
@@ -220,16 +255,53 @@ def test_cli_bad_inputs(tmp_path, capsys):
 
 def test_cli_plan_and_run_with_library(tmp_path, capsys):
     lib = tmp_path / "lib.npz"
-    assert main(["safe-fall", "plan", "humanoid7", "--change", "20", "--out", str(lib),
-                 "--samples", "8x4", "--workers", "1"]) == 0
+    assert (
+        main(
+            [
+                "safe-fall",
+                "plan",
+                "humanoid7",
+                "--change",
+                "20",
+                "--out",
+                str(lib),
+                "--samples",
+                "8x4",
+                "--workers",
+                "1",
+            ]
+        )
+        == 0
+    )
     assert lib.is_file()
     out = tmp_path / "m.json"
     png = tmp_path / "f.png"
-    assert main(["safe-fall", "run", "humanoid7", "--library", str(lib), "--json", str(out),
-                 "--plot", str(png)]) == 0
+    assert (
+        main(
+            [
+                "safe-fall",
+                "run",
+                "humanoid7",
+                "--library",
+                str(lib),
+                "--json",
+                str(out),
+                "--plot",
+                str(png),
+            ]
+        )
+        == 0
+    )
     m = json.loads(out.read_text())
-    for key in ("psi_default_deg", "psi_final_deg", "change_deg", "error_deg", "impulses",
-                "max_active_velocity_jump", "online_decision_us"):
+    for key in (
+        "psi_default_deg",
+        "psi_final_deg",
+        "change_deg",
+        "error_deg",
+        "impulses",
+        "max_active_velocity_jump",
+        "online_decision_us",
+    ):
         assert key in m
     assert abs(m["error_deg"]) < 1.0
     assert png.stat().st_size > 10_000

@@ -18,7 +18,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-from impctl.errors import ImpctlError, StateError
+from impctl.errors import StateError
 
 __all__ = ["atomic_write", "write_json", "read_state_file", "jsonable"]
 
@@ -66,7 +66,11 @@ def jsonable(x: Any) -> Any:
 def write_json(path: str | Path, data: Any) -> Path:
     """Write JSON atomically."""
     text = json.dumps(jsonable(data), indent=2, sort_keys=False)
-    return atomic_write(path, lambda p: p.write_text(text + "\n", encoding="utf-8"))
+
+    def _write(p: Path) -> None:
+        p.write_text(text + "\n", encoding="utf-8")
+
+    return atomic_write(path, _write)
 
 
 def read_state_file(path: str | Path) -> tuple[list[float], list[float]]:
@@ -91,5 +95,3 @@ def read_state_file(path: str | Path) -> tuple[list[float], list[float]]:
     except (TypeError, ValueError) as exc:
         raise StateError(f"state file {p}: q_deg and v_deg_s must be lists of numbers") from exc
     return q, v
-
-

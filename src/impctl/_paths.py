@@ -1,5 +1,8 @@
-"""Where bundled data lives: the repository's ``urdf/`` and ``scenarios/`` in a checkout or an
-editable install, ``impctl/_data/`` in a wheel."""
+"""Where bundled data lives.
+
+The repository's ``urdf/`` and ``scenarios/`` in a checkout or an editable install,
+``impctl/_data/`` in a wheel.
+"""
 
 from __future__ import annotations
 

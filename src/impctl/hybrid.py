@@ -109,11 +109,17 @@ class Controller(Protocol):
 
     phase: str
 
-    def torque(self, t: float, q: FloatArray, v: FloatArray) -> FloatArray: ...
+    def torque(self, t: float, q: FloatArray, v: FloatArray) -> FloatArray:
+        """Active torques τ, shape (n_a,)."""
+        ...
 
-    def guards(self) -> Sequence[Guard]: ...
+    def guards(self) -> Sequence[Guard]:
+        """Guards active in the current phase."""
+        ...
 
-    def on_guard(self, name: str, t: float, q: FloatArray, v: FloatArray) -> Sequence[Reset]: ...
+    def on_guard(self, name: str, t: float, q: FloatArray, v: FloatArray) -> Sequence[Reset]:
+        """Resets requested when guard ``name`` fires."""
+        ...
 
 
 class ZeroTorque:

@@ -57,7 +57,7 @@ class Partition:
     @property
     def coupling(self) -> FloatArray:
         """−M̂₁⁻¹ M̂₂: passive velocity change per unit active velocity change (Eq. 5.11)."""
-        return -np.linalg.solve(self.M1, self.M2)
+        return np.asarray(-np.linalg.solve(self.M1, self.M2), dtype=np.float64)
 
 
 def partition(M: ArrayLike, passive: ArrayLike, active: ArrayLike) -> Partition:

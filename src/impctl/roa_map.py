@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,7 +44,14 @@ __all__ = [
     "RoaVolume",
     "roa_volume",
     "wilson_interval",
+    "enlargement_interval_delta",
+    "enlargement_interval_bootstrap",
     "evaluate_states",
+    "spec_from_scenario",
+    "MapSetup",
+    "MAP_SETUPS",
+    "map_setup",
+    "plot_roa_map",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -213,6 +220,42 @@ def _case(spec: dict[str, Any]):
     return _CACHE[key]
 
 
+class _StopWhenConverged:
+    """Delegate to the supervisor; terminate once V ≤ tol (the run is then counted stabilised).
+
+    V ≤ ``stabilized_V_tol`` is the same test :func:`evaluate_states` applies at ``t_end``; the
+    small sublevel set lies inside the linear stabiliser's region of attraction (V̇ < 0 there),
+    so stopping early does not change the verdict and saves most of the integration time.
+    """
+
+    def __init__(self, sup: Any, st: Any, tol: float) -> None:
+        self.sup, self.st, self.tol = sup, st, float(tol)
+
+    @property
+    def phase(self) -> str:
+        return str(self.sup.phase)
+
+    def torque(self, t: float, q: FloatArray, v: FloatArray) -> FloatArray:
+        return self.sup.torque(t, q, v)
+
+    def guards(self) -> list[Any]:
+        from impctl.hybrid import Guard
+
+        st, tol = self.st, self.tol
+        return [*self.sup.guards(), Guard("converged", lambda t, q, v: st.V(q, v) - tol, -1)]
+
+    def on_guard(self, name: str, t: float, q: FloatArray, v: FloatArray) -> list[Any]:
+        from impctl.hybrid import Terminate
+
+        if name == "converged":
+            return [Terminate("converged")]
+        return list(self.sup.on_guard(name, t, q, v))
+
+    def on_reset_done(self, t: float, q: FloatArray, v: FloatArray) -> None:
+        if hasattr(self.sup, "on_reset_done"):
+            self.sup.on_reset_done(t, q, v)
+
+
 def evaluate_states(
     spec: dict[str, Any], states: Sequence[Sequence[float]]
 ) -> list[tuple[bool, bool]]:
@@ -238,12 +281,15 @@ def evaluate_states(
                 options=SearchOptions(**spec.get("search", {})),
                 divergence_level=float(spec.get("divergence_level", 1e4)),
             )
+            ctrl = _StopWhenConverged(sup, st, tol)
             try:
-                tr = simulate(robot, sup, x[:n], x[n:], t_end, rtol=1e-8, atol=1e-8)
+                tr = simulate(robot, ctrl, x[:n], x[n:], t_end, rtol=1e-8, atol=1e-8)
             except SimulationError:
                 res.append(False)
                 continue
-            ok = tr.status == "finished" and st.V(*tr.final_state) <= tol
+            done = tr.status == "finished" or (
+                tr.status == "terminated" and bool(tr.log) and tr.log[-1].label == "converged")
+            ok = done and st.V(*tr.final_state) <= tol
             if ok and cons:
                 ok = max(c.h(q, v) for c in cons for q, v in zip(tr.q, tr.v)) <= 1e-6
             res.append(bool(ok))
@@ -394,6 +440,56 @@ def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple[float
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
+def enlargement_interval_delta(
+    k_base: int, k_sup: int, k_both: int, n: int, z: float = 1.959963984540054
+) -> tuple[float, float]:
+    """95 % interval of the enlargement R = p_s / p_b by the delta method on log R (paired).
+
+    Baseline and supervised outcomes are measured on the *same* samples, so the two
+    proportions are correlated: Var(log R̂) ≈ (1 − p_s)/(n p_s) + (1 − p_b)/(n p_b)
+    − 2 (p_sb − p_s p_b)/(n p_s p_b), with p_sb the fraction stabilised by both.
+
+    Returns:
+        (lo, hi); (nan, nan) when a count is zero (the ratio or its log is undefined).
+    """
+    if n <= 0:
+        raise RoaMapError("a confidence interval needs n > 0 samples")
+    if k_base == 0 or k_sup == 0:
+        return math.nan, math.nan
+    pb, ps, pbs = k_base / n, k_sup / n, k_both / n
+    var = (1 - ps) / (n * ps) + (1 - pb) / (n * pb) - 2 * (pbs - ps * pb) / (n * ps * pb)
+    se = math.sqrt(max(var, 0.0))
+    r = ps / pb
+    return r * math.exp(-z * se), r * math.exp(z * se)
+
+
+def enlargement_interval_bootstrap(
+    outcomes: NDArray[np.bool_], n_boot: int = 4000, seed: int = 0, level: float = 0.95
+) -> tuple[float, float]:
+    """Paired percentile-bootstrap interval of R = p_s / p_b (rows resampled together).
+
+    Args:
+        outcomes: Shape (n, 2): (baseline stabilised, supervised stabilised) per sample.
+        n_boot: Bootstrap replicates.
+        seed: Seed of :func:`numpy.random.default_rng`.
+        level: Coverage.
+
+    Returns:
+        (lo, hi); replicates with no baseline success count as R = ∞.
+    """
+    o = np.asarray(outcomes, bool)
+    if o.ndim != 2 or o.shape[1] != 2 or o.shape[0] == 0:
+        raise RoaMapError(f"outcomes must have shape (n > 0, 2), got {o.shape}")
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, o.shape[0], (n_boot, o.shape[0]))
+    kb = o[idx, 0].sum(axis=1).astype(float)
+    ks = o[idx, 1].sum(axis=1).astype(float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.where(kb > 0, ks / np.where(kb > 0, kb, 1.0), np.inf)
+    a = (1 - level) / 2
+    return float(np.quantile(r, a)), float(np.quantile(r, 1 - a))
+
+
 @dataclass
 class RoaVolume:
     """Monte-Carlo ROA volume over a box of initial states.
@@ -407,6 +503,12 @@ class RoaVolume:
         enlargement: supervised / baseline fraction (inf if the baseline has none).
         enlargement_ci: Conservative interval (lower/upper of the two Wilson intervals).
         elapsed_s: Wall time.
+        both_fraction: Fraction stabilised by both.
+        enlargement_ci_delta: Paired delta-method 95 % interval
+            (:func:`enlargement_interval_delta`).
+        enlargement_ci_bootstrap: Paired bootstrap 95 % interval.
+        outcomes: Shape (n, 2) booleans (baseline, supervised) per sample.
+        states: Shape (n, 2 n_v) sampled initial states.
     """
 
     box_lo: FloatArray
@@ -420,6 +522,11 @@ class RoaVolume:
     enlargement: float
     enlargement_ci: tuple[float, float]
     elapsed_s: float
+    both_fraction: float = math.nan
+    enlargement_ci_delta: tuple[float, float] = (math.nan, math.nan)
+    enlargement_ci_bootstrap: tuple[float, float] = (math.nan, math.nan)
+    outcomes: NDArray[np.bool_] | None = None
+    states: FloatArray | None = None
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-able summary."""
@@ -435,6 +542,9 @@ class RoaVolume:
             "supervised_volume": self.supervised_fraction * self.box_volume,
             "enlargement": self.enlargement,
             "enlargement_ci95": list(self.enlargement_ci),
+            "enlargement_ci95_delta": list(self.enlargement_ci_delta),
+            "enlargement_ci95_bootstrap": list(self.enlargement_ci_bootstrap),
+            "both_fraction": self.both_fraction,
             "elapsed_s": self.elapsed_s,
         }
 
@@ -466,10 +576,172 @@ def roa_volume(
     res = _run_batches(
         spec, states, workers=workers, scheduler=scheduler, batch=batch, progress=progress
     )
-    kb = sum(r[0] for r in res)
-    ks = sum(r[1] for r in res)
+    out = np.array(res, bool).reshape(n, 2)
+    kb = int(out[:, 0].sum())
+    ks = int(out[:, 1].sum())
+    k11 = int((out[:, 0] & out[:, 1]).sum())
     cb, cs = wilson_interval(kb, n), wilson_interval(ks, n)
     enl = ks / kb if kb else math.inf
     enl_ci = (cs[0] / cb[1] if cb[1] > 0 else math.inf, cs[1] / cb[0] if cb[0] > 0 else math.inf)
     vol = float(np.prod(np.where(hi > lo, hi - lo, 1.0)))
-    return RoaVolume(lo, hi, n, kb / n, ks / n, cb, cs, vol, enl, enl_ci, time.perf_counter() - t0)
+    return RoaVolume(
+        lo, hi, n, kb / n, ks / n, cb, cs, vol, enl, enl_ci, time.perf_counter() - t0,
+        both_fraction=k11 / n,
+        enlargement_ci_delta=enlargement_interval_delta(kb, ks, k11, n),
+        enlargement_ci_bootstrap=enlargement_interval_bootstrap(out, seed=seed),
+        outcomes=out, states=states,
+    )
+
+
+# ----------------------------------------------------------------------------- set-ups
+def spec_from_scenario(name_or_path: str, **overrides: Any) -> dict[str, Any]:
+    """The picklable case ``spec`` of a Chapter 4 scenario (``roa_*``): robot, params, t_end.
+
+    Raises:
+        RoaMapError: The scenario's runner is not :func:`~impctl.control.roa_scenarios.run_roa`.
+    """
+    from impctl.scenario import load_scenario
+
+    sc = load_scenario(name_or_path)
+    if not str(sc.runner).endswith(":run_roa"):
+        raise RoaMapError(
+            f"scenario {sc.name!r} is not a region-of-attraction case (runner {sc.runner}); "
+            "use a roa_* scenario"
+        )
+    p = dict(sc.params)
+    spec: dict[str, Any] = {
+        "robot": str(p.get("robot", sc.robot)),
+        "params": p,
+        "t_end": float(p.get("t_end", 20.0)),
+        "divergence_level": float(p.get("divergence_level", 1e4)),
+        "stabilized_V_tol": float(p.get("stabilized_V_tol", 1e-6)),
+        "scenario": sc.name,
+    }
+    if "search" in p:
+        spec["search"] = dict(p["search"])
+    spec.update(overrides)
+    return spec
+
+
+@dataclass(frozen=True)
+class MapSetup:
+    """The stated box and slice of a ROA map (offsets from the equilibrium (q_eq, 0)).
+
+    Attributes:
+        scenario: The ``roa_*`` scenario giving robot, stabiliser and Ω.
+        half_width: Half-widths of the Monte-Carlo box in x = (q, q̇) about (q_eq, 0).
+        slice_axes: The two varied components of the slice (2, 3: the velocity plane of Fig. 4.4).
+        slice_half_width: Half-widths of the slice's two ranges about the base state.
+        slice_base: "initial" (the scenario's (q0, v0)) or "equilibrium".
+        labels: Axis labels of the slice.
+    """
+
+    scenario: str
+    half_width: tuple[float, ...]
+    slice_axes: tuple[int, int] = (2, 3)
+    slice_half_width: tuple[float, float] = (3.0, 3.0)
+    slice_base: str = "initial"
+    labels: tuple[str, str] = ("dθ1/dt [rad/s]", "dθ2/dt [rad/s]")
+
+    def box(self, spec: Mapping[str, Any]) -> tuple[FloatArray, FloatArray]:
+        """(lo, hi) of the Monte-Carlo box."""
+        q_eq = np.asarray(spec["params"]["q_eq"], float)
+        c = np.concatenate([q_eq, np.zeros(q_eq.size)])
+        hw = np.asarray(self.half_width, float)
+        return c - hw, c + hw
+
+    def base(self, spec: Mapping[str, Any]) -> FloatArray:
+        """The fixed state of the slice."""
+        p = spec["params"]
+        if self.slice_base == "equilibrium":
+            return np.concatenate([np.asarray(p["q_eq"], float), np.zeros(len(p["q_eq"]))])
+        return np.concatenate([np.asarray(p["q0"], float), np.asarray(p["v0"], float)])
+
+    def ranges(self, spec: Mapping[str, Any]) -> tuple[tuple[float, float], tuple[float, float]]:
+        """The slice's two ranges."""
+        xb = self.base(spec)
+        i, j = self.slice_axes
+        a, b = self.slice_half_width
+        return (xb[i] - a, xb[i] + a), (xb[j] - b, xb[j] + b)
+
+
+#: impctl's stated boxes (the seed states none): ±0.2 rad in each angle and ±1 rad/s (Pendubot)
+#: or ±0.25 rad and ±1.5 rad/s (Acrobot) about the upright equilibrium; slices in the velocity
+#: plane at the scenario's initial configuration, like Fig. 4.4.
+MAP_SETUPS: dict[str, MapSetup] = {
+    "roa_pendubot_1": MapSetup("roa_pendubot_1", (0.2, 0.2, 1.0, 1.0),
+                               slice_half_width=(2.0, 2.0)),
+    "roa_acrobot_1": MapSetup("roa_acrobot_1", (0.25, 0.25, 1.5, 1.5),
+                              slice_half_width=(3.0, 3.0)),
+}
+
+
+def map_setup(name: str, spec: Mapping[str, Any]) -> MapSetup:
+    """The stated set-up of ``name``, or a default: ±0.2 in each q, ±1 in each q̇."""
+    if name in MAP_SETUPS:
+        return MAP_SETUPS[name]
+    nv = len(spec["params"]["q_eq"])
+    return MapSetup(name, (0.2,) * nv + (1.0,) * nv, slice_axes=(nv, nv + 1) if nv >= 2 else (0, 1),
+                    slice_half_width=(2.0, 2.0), labels=("x_a", "x_b"))
+
+
+def plot_roa_map(
+    path: Path,
+    sl: RoaSlice | None,
+    vol: RoaVolume | None,
+    *,
+    spec: Mapping[str, Any] | None = None,
+    labels: Sequence[str] = ("x_a", "x_b"),
+    title: str = "",
+) -> None:
+    """Slice maps (baseline, supervised; V̇ = 0 overlaid on a velocity-plane slice, as in
+    Fig. 4.4) and the Monte-Carlo fractions with their 95 % intervals."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n_pan = (2 if sl is not None else 0) + (1 if vol is not None else 0)
+    if n_pan == 0:
+        raise RoaMapError("nothing to plot: give a slice and/or a volume")
+    fig, axs = plt.subplots(1, n_pan, figsize=(4.6 * n_pan, 4.3), squeeze=False)
+    ax_list = list(axs[0])
+    if sl is not None:
+        vd = None
+        nq = sl.x_base.size // 2
+        if spec is not None and all(i >= nq for i in sl.axes):
+            _, st, _ = _case(dict(spec))
+            vd = np.empty((sl.b.size, sl.a.size))
+            for i, bv in enumerate(sl.b):
+                for j, av in enumerate(sl.a):
+                    x = sl.x_base.copy()
+                    x[sl.axes[0]], x[sl.axes[1]] = av, bv
+                    vd[i, j] = st.Vdot(x[:nq], x[nq:])
+        for ax, m, ttl in zip(ax_list[:2], (sl.baseline, sl.supervised),
+                              ("stabiliser alone", "with impulsive supervisor")):
+            ax.pcolormesh(sl.a, sl.b, m.astype(float), shading="nearest", vmin=0, vmax=1,
+                          cmap="RdYlGn")
+            if vd is not None:
+                ax.contour(sl.a, sl.b, vd, levels=[0.0], colors="k", linestyles="--",
+                           linewidths=0.8)
+            ax.plot(sl.x_base[sl.axes[0]], sl.x_base[sl.axes[1]], "k*", ms=9)
+            ax.set_title(f"{ttl}: {m.mean():.1%} of grid", fontsize=9)
+            ax.set_xlabel(labels[0])
+            ax.set_ylabel(labels[1])
+    if vol is not None:
+        ax = ax_list[-1]
+        fr = [vol.baseline_fraction, vol.supervised_fraction]
+        ci = [vol.baseline_ci, vol.supervised_ci]
+        err = np.array([[f - c[0] for f, c in zip(fr, ci)], [c[1] - f for f, c in zip(fr, ci)]])
+        ax.bar([0, 1], fr, yerr=err, color=["C1", "C2"], capsize=6)
+        ax.set_xticks([0, 1], ["alone", "supervised"])
+        ax.set_ylim(0, 1)
+        lo, hi = vol.enlargement_ci_delta
+        ax.set_title(f"Monte Carlo, n = {vol.n}: enlargement {vol.enlargement:.2f} "
+                     f"[{lo:.2f}, {hi:.2f}]", fontsize=9)
+        ax.set_ylabel("stabilised fraction of the box (95 % Wilson CI)")
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)

@@ -72,7 +72,9 @@ def _resolve(spec: str | Path) -> tuple[Path, Path | None]:
     if s in EXAMPLE_ROBOT_DATA:
         base = example_robot_data_dir()
         if base is None:
-            raise RobotNotFoundError(f"robot {s!r} needs example-robot-data, which is not installed")
+            raise RobotNotFoundError(
+                f"robot {s!r} needs example-robot-data, which is not installed"
+            )
         side = urdf_dir() / "example_robot_data" / f"{s}.toml"
         if side.is_file():  # re-rooted at the contact given in the sidecar (impctl.reroot)
             from impctl.reroot import rerooted_urdf_path
@@ -164,7 +166,9 @@ class Robot:
             else:
                 full = pin.buildModelFromXML(self.urdf_text, mimic=False)
         except (RuntimeError, ValueError) as exc:
-            raise RobotDescriptionError(f"{where}: Pinocchio cannot build the model ({exc})") from exc
+            raise RobotDescriptionError(
+                f"{where}: Pinocchio cannot build the model ({exc})"
+            ) from exc
         self.full_model = full
         joint_names = [str(n) for n in full.names[1:]]
         self._urdf_joint_names = joint_names
@@ -185,7 +189,9 @@ class Robot:
             for jn, val in locked.items():
                 jid = full.getJointId(jn)
                 if full.joints[jid].nq != 1:
-                    raise SidecarError(f"{self._sc_where()}: only 1-dof joints can be locked ({jn!r})")
+                    raise SidecarError(
+                        f"{self._sc_where()}: only 1-dof joints can be locked ({jn!r})"
+                    )
                 q_ref[full.joints[jid].idx_q] = val
                 ids.append(jid)
             self.model = pin.buildReducedModel(full, ids, q_ref)
@@ -250,9 +256,7 @@ class Robot:
         if self.free_flyer:
             passive = sorted(set(passive) | set(range(6)))
         self.passive_idx = np.array(sorted(passive), dtype=int)
-        self.active_idx = np.array(
-            [i for i in range(self.nv) if i not in set(passive)], dtype=int
-        )
+        self.active_idx = np.array([i for i in range(self.nv) if i not in set(passive)], dtype=int)
         self.S = np.zeros((self.nv, len(self.active_idx)))
         self.S[self.active_idx, np.arange(len(self.active_idx))] = 1.0
 
@@ -295,10 +299,13 @@ class Robot:
     def _full_model_potential(self, ref) -> float:
         full = self.full_model
         mimic = {m.joint for m in self._read_mimics(self._xml, [str(n) for n in full.names[1:]])}
-        names = [str(full.names[j]) for j in range(1, full.njoints)
-                 if str(full.names[j]) not in mimic]
+        names = [
+            str(full.names[j]) for j in range(1, full.njoints) if str(full.names[j]) not in mimic
+        ]
         if len(ref) != len(names):
-            raise SidecarError(f"{self._sc_where()}: [energy] reference_q needs {len(names)} values")
+            raise SidecarError(
+                f"{self._sc_where()}: [energy] reference_q needs {len(names)} values"
+            )
         qf = pin.neutral(full)
         values = dict(zip(names, ref))
         for m in self._read_mimics(self._xml, [str(n) for n in full.names[1:]]):
@@ -400,7 +407,9 @@ class Robot:
         h.update(repr(sorted(self.locked.items())).encode())
         return h.hexdigest()
 
-    def check_state(self, q: ArrayLike, v: ArrayLike | None = None) -> tuple[FloatArray, FloatArray]:
+    def check_state(
+        self, q: ArrayLike, v: ArrayLike | None = None
+    ) -> tuple[FloatArray, FloatArray]:
         """Validate and convert a state.
 
         Raises:
@@ -454,7 +463,7 @@ class Robot:
         return Ti.T @ self.mass_matrix(q) @ Ti
 
     def bias_seed(self, q: FloatArray, v: FloatArray) -> FloatArray:
-        """h in the seed's coordinates, T⁻ᵀ h (N q̇ + G of the seed's equations)."""
+        """H in the seed's coordinates, T⁻ᵀ h (N q̇ + G of the seed's equations)."""
         return self._seed_T_inv.T @ self.bias(q, v)
 
     def gravity_seed(self, q: FloatArray) -> FloatArray:
@@ -490,7 +499,7 @@ class Robot:
         if not self._has_mimic:
             return np.array(pin.aba(self.model, self.data, q, v, tau))
         M = self.mass_matrix(q)
-        return np.linalg.solve(M, tau - self.bias(q, v))
+        return np.asarray(np.linalg.solve(M, tau - self.bias(q, v)), dtype=np.float64)
 
     def inverse_dynamics(self, q: FloatArray, v: FloatArray, a: FloatArray) -> FloatArray:
         """Generalized forces M a + h."""
@@ -523,7 +532,9 @@ class Robot:
         """
         if not self.model.existFrame(frame):
             frames = [str(f.name) for f in self.model.frames]
-            raise SidecarError(f"unknown frame {frame!r} of {self.name}; frames are: {', '.join(frames)}")
+            raise SidecarError(
+                f"unknown frame {frame!r} of {self.name}; frames are: {', '.join(frames)}"
+            )
         return int(self.model.getFrameId(frame))
 
     def frame_placement(self, q: FloatArray, frame: str | int) -> pin.SE3:

@@ -122,12 +122,12 @@ class Scenario:
         try:
             module = importlib.import_module(mod_name)
         except ModuleNotFoundError as exc:
-            raise ScenarioError(f"scenario {self.name!r}: runner module {mod_name!r} not found") from exc
+            raise ScenarioError(
+                f"scenario {self.name!r}: runner module {mod_name!r} not found"
+            ) from exc
         func = getattr(module, func_name, None)
         if not callable(func):
-            raise ScenarioError(
-                f"scenario {self.name!r}: {mod_name} has no function {func_name!r}"
-            )
+            raise ScenarioError(f"scenario {self.name!r}: {mod_name} has no function {func_name!r}")
         return func  # type: ignore[no-any-return]
 
 
@@ -163,9 +163,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     expected = raw.get("expected", {})
     for metric, spec in expected.items():
         if not isinstance(spec, dict) or "seed" not in spec or "source" not in spec:
-            raise ScenarioError(
-                f"scenario file {p}: [expected.{metric}] needs 'seed' and 'source'"
-            )
+            raise ScenarioError(f"scenario file {p}: [expected.{metric}] needs 'seed' and 'source'")
     return Scenario(
         name=str(raw.get("name", p.stem)),
         title=str(raw.get("title", p.stem)),

@@ -188,7 +188,8 @@ def simulate(
         v0: Initial velocity, shape (nv,).
         t_end: Final time [s]; ``t_end < t0`` integrates backward in time.
         t0: Initial time [s].
-        options: Integrator settings; keyword ``overrides`` replace single fields.
+        options: Integrator settings.
+        **overrides: Single :class:`SimOptions` fields replacing those of ``options``.
 
     Returns:
         The :class:`~impctl.trajectory.Trajectory`.
@@ -256,7 +257,7 @@ def simulate(
                 rec.add(t, y, controller.torque(t, y[:nq], y[nq:]), phase, rname)
             break
         # ---- locate the crossing ----------------------------------------------------------
-        gi = int(hit["i"])  # type: ignore[arg-type]
+        gi = int(hit["i"])  # type: ignore[call-overload]
         guard = guards[gi]
         t_ev, y_ev = locate_crossing(f, guard, hit, opt)
         t = t_ev
@@ -272,7 +273,9 @@ def simulate(
         resets = list(controller.on_guard(guard.name, t, qe, ve))
         stop = False
         for reset in resets:
-            out = _apply_reset(robot, controller, reset, t, qe, ve, opt, events, log, rec, direction)
+            out = _apply_reset(
+                robot, controller, reset, t, qe, ve, opt, events, log, rec, direction
+            )
             robot, t, qe, ve, stop_now = out
             stop = stop or stop_now
             if stop:
@@ -377,8 +380,16 @@ def _apply_reset(robot, controller, reset: Reset, t, q, v, opt, events, log, rec
             raise SimulationError("VelocityJump needs v_plus or dv")
         robot.check_state(q, vp)
         events.append(
-            ImpulseEvent(t, reset.label, q.copy(), v.copy(), vp, M @ (vp - v),
-                         energy_jump(M, v, vp), kind="disturbance")
+            ImpulseEvent(
+                t,
+                reset.label,
+                q.copy(),
+                v.copy(),
+                vp,
+                M @ (vp - v),
+                energy_jump(M, v, vp),
+                kind="disturbance",
+            )
         )
         log.append(LogEntry(t, "jump", reset.label))
         return robot, t, q, vp, False
@@ -397,8 +408,17 @@ def _apply_reset(robot, controller, reset: Reset, t, q, v, opt, events, log, rec
     if opt.impulses == "ideal":
         vp = jump_from_active_velocities(part, v, va_des)
         events.append(
-            ImpulseEvent(t, label, q.copy(), v.copy(), vp, M @ (vp - v),
-                         energy_jump(M, v, vp), kind="ideal", residual=residual)
+            ImpulseEvent(
+                t,
+                label,
+                q.copy(),
+                v.copy(),
+                vp,
+                M @ (vp - v),
+                energy_jump(M, v, vp),
+                kind="ideal",
+                residual=residual,
+            )
         )
         log.append(LogEntry(t, "impulse", label))
         return robot, t, q, vp, False
@@ -406,9 +426,19 @@ def _apply_reset(robot, controller, reset: Reset, t, q, v, opt, events, log, rec
     t1, q1, v1, peak, n_in = _high_gain(robot, t, q, v, va_des, opt, rec, controller, direction)
     M1 = robot.mass_matrix(q1)
     events.append(
-        ImpulseEvent(t, label, q.copy(), v.copy(), v1.copy(), M @ (v1 - v),
-                     energy_jump(M1, v, v1), kind="high-gain", duration=abs(t1 - t),
-                     peak_torque=peak, residual=residual)
+        ImpulseEvent(
+            t,
+            label,
+            q.copy(),
+            v.copy(),
+            v1.copy(),
+            M @ (v1 - v),
+            energy_jump(M1, v, v1),
+            kind="high-gain",
+            duration=abs(t1 - t),
+            peak_torque=peak,
+            residual=residual,
+        )
     )
     log.append(LogEntry(t, "impulse", label, {"samples": n_in}))
     return robot, t1, q1, v1, False
@@ -427,7 +457,9 @@ def _high_gain(robot, t, q, v, va_des, opt: SimOptions, rec, controller, directi
         acc = np.empty(robot.nv)
         acc[act] = -k * (v_[act] - va_des)
         if len(pas):
-            acc[pas] = -np.linalg.solve(M[np.ix_(pas, pas)], M[np.ix_(pas, act)] @ acc[act] + h[pas])
+            acc[pas] = -np.linalg.solve(
+                M[np.ix_(pas, pas)], M[np.ix_(pas, act)] @ acc[act] + h[pas]
+            )
         tau = M[act, :] @ acc + h[act]
         return tau, acc
 

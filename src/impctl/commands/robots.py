@@ -6,6 +6,8 @@ import argparse
 import json
 import math
 
+from typing import Any
+
 import numpy as np
 
 from impctl._io import jsonable
@@ -16,9 +18,11 @@ __all__ = ["add_commands"]
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
     """Add ``robots`` and ``inspect``."""
-    p = sub.add_parser("robots", help="list the bundled robots",
-                       description="List the bundled robots: dofs, passive/active joints, source "
-                       "in the seed.")
+    p = sub.add_parser(
+        "robots",
+        help="list the bundled robots",
+        description="List the bundled robots: dofs, passive/active joints, source in the seed.",
+    )
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=_robots)
     i = sub.add_parser(
@@ -37,20 +41,32 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
 def _robots(args) -> int:
     from impctl.robot import EXAMPLE_ROBOT_DATA, bundled_robots, load_robot
 
-    rows = []
+    rows: list[dict[str, Any]] = []
     for name in bundled_robots():
         r = load_robot(name)
-        rows.append({"name": name, "nv": r.nv, "passive": r.passive_names, "active": r.active_names,
-                     "locked": sorted(r.locked), "source": r.sidecar.source})
+        rows.append(
+            {
+                "name": name,
+                "nv": r.nv,
+                "passive": r.passive_names,
+                "active": r.active_names,
+                "locked": sorted(r.locked),
+                "source": r.sidecar.source,
+            }
+        )
     if args.json:
-        print(json.dumps({"robots": rows, "example_robot_data": sorted(EXAMPLE_ROBOT_DATA)}, indent=2))
+        print(
+            json.dumps({"robots": rows, "example_robot_data": sorted(EXAMPLE_ROBOT_DATA)}, indent=2)
+        )
         return 0
     w = max(len(r["name"]) for r in rows) if rows else 4
     print(f"{'robot':<{w}}  dof  passive / active (locked)  — source in the seed")
-    for r in rows:
-        locked = f" (locked: {', '.join(r['locked'])})" if r["locked"] else ""
-        print(f"{r['name']:<{w}}  {r['nv']:>3}  {', '.join(r['passive'])} / "
-              f"{', '.join(r['active'])}{locked}  — {r['source']}")
+    for row in rows:
+        locked = f" (locked: {', '.join(row['locked'])})" if row["locked"] else ""
+        print(
+            f"{row['name']:<{w}}  {row['nv']:>3}  {', '.join(row['passive'])} / "
+            f"{', '.join(row['active'])}{locked}  — {row['source']}"
+        )
     print("also by name from example-robot-data: " + ", ".join(sorted(EXAMPLE_ROBOT_DATA)))
     return 0
 
@@ -69,7 +85,8 @@ def inspect_robot(robot, q=None, v=None) -> dict:
         "coordinates": robot.coordinate_names,
         "passive": robot.passive_names,
         "active": robot.active_names,
-        "q": q0, "v": v0,
+        "q": q0,
+        "v": v0,
         "mass_matrix": M,
         "bias": robot.bias(q0, v0),
         "gravity": robot.gravity(q0),
@@ -95,26 +112,37 @@ def _inspect(args) -> int:
 
     robot = load_robot(args.robot)
     if args.q is not None and len(args.q) != robot.nq:
-        raise StateError(f"--q needs {robot.nq} values ({', '.join(robot.coordinate_names)}), "
-                         f"got {len(args.q)}")
+        raise StateError(
+            f"--q needs {robot.nq} values ({', '.join(robot.coordinate_names)}), got {len(args.q)}"
+        )
     if args.v is not None and len(args.v) != robot.nv:
-        raise StateError(f"--v needs {robot.nv} values ({', '.join(robot.coordinate_names)}), "
-                         f"got {len(args.v)}")
+        raise StateError(
+            f"--v needs {robot.nv} values ({', '.join(robot.coordinate_names)}), got {len(args.v)}"
+        )
     d = inspect_robot(robot, args.q, args.v)
     if args.json:
         print(json.dumps(jsonable(d), indent=2))
         return 0
     np.set_printoptions(precision=5, suppress=True, linewidth=120)
-    print(f"{d['robot']}: coordinates {d['coordinates']}; passive {d['passive']}, active {d['active']}")
+    print(
+        f"{d['robot']}: coordinates {d['coordinates']}; "
+        f"passive {d['passive']}, active {d['active']}"
+    )
     print(f"q = {np.asarray(d['q'])}\nv = {np.asarray(d['v'])}")
     print(f"M(q) (CRBA) =\n{d['mass_matrix']}")
     print(f"h(q, v) = N v + G = {d['bias']}\nG(q) = {d['gravity']}")
-    print(f"energy: kinetic {d['kinetic_energy']:.6g} J, potential {d['potential_energy']:.6g} J, "
-          f"total {d['energy']:.6g} J")
+    print(
+        f"energy: kinetic {d['kinetic_energy']:.6g} J, potential {d['potential_energy']:.6g} J, "
+        f"total {d['energy']:.6g} J"
+    )
     print(f"centre of mass {d['com']} m, total mass {d['total_mass']:.4g} kg")
     if "lean_line_deg" in d:
-        print(f"lean line (Eq. 5.4): phi = {d['lean_line_deg']['phi']:.4f} deg, "
-              f"psi = {d['lean_line_deg']['psi']:.4f} deg")
-    print(f"impulse partition (Eqs. 5.8-5.13): M1 =\n{d['M1_passive_passive']}\nM2 =\n"
-          f"{d['M2_passive_active']} (rank {d['M2_rank']})")
+        print(
+            f"lean line (Eq. 5.4): phi = {d['lean_line_deg']['phi']:.4f} deg, "
+            f"psi = {d['lean_line_deg']['psi']:.4f} deg"
+        )
+    print(
+        f"impulse partition (Eqs. 5.8-5.13): M1 =\n{d['M1_passive_passive']}\nM2 =\n"
+        f"{d['M2_passive_active']} (rank {d['M2_rank']})"
+    )
     return 0

@@ -19,22 +19,31 @@ __all__ = ["add_commands", "run_one", "format_checks"]
 def add_commands(sub: argparse._SubParsersAction) -> None:
     """Add ``run`` and ``reproduce``."""
     p = sub.add_parser(
-        "run", help="run one scenario of the seed and compare with the seed's numbers",
+        "run",
+        help="run one scenario of the seed and compare with the seed's numbers",
         description="Run a scenario (bundled name or .toml path), print a seed-vs-impctl table; "
         "--json writes {scenario, metrics, checks}, --plot a PNG figure, --animate an HTML "
-        "animation.")
+        "animation.",
+    )
     p.add_argument("scenario")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a [params] key (TOML value), e.g. --set 'q0=[0.1, 0]'")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a [params] key (TOML value), e.g. --set 'q0=[0.1, 0]'",
+    )
     p.add_argument("--json", type=Path, dest="json_out")
     p.add_argument("--plot", type=Path)
     p.add_argument("--animate", type=Path)
     p.add_argument("--list", action="store_true", help="list the bundled scenarios and exit")
     p.set_defaults(func=_run)
     r = sub.add_parser(
-        "reproduce", help="run many scenarios and write DIR/report.md and DIR/report.json",
+        "reproduce",
+        help="run many scenarios and write DIR/report.md and DIR/report.json",
         description="Run scenarios in parallel (progress on stderr) and write DIR/report.md, "
-        "DIR/report.json and DIR/<scenario>.png figures.")
+        "DIR/report.json and DIR/<scenario>.png figures.",
+    )
     r.add_argument("names", nargs="*", help="scenario names (default with --all: every one)")
     r.add_argument("--all", action="store_true", help="every bundled scenario")
     r.add_argument("--out", type=Path, required=True, help="output directory")
@@ -47,18 +56,23 @@ def format_checks(name: str, checks) -> str:
     """A seed-vs-impctl table."""
     lines = [f"{name}", f"  {'metric':<34} {'seed':>14} {'impctl':>14}  {'rule':<22} ok  source"]
     for c in checks:
+
         def fmt(x: Any) -> str:
             if isinstance(x, float):
                 return f"{x:.6g}"
             s = str(x)
             return s if len(s) <= 14 else s[:13] + "…"
-        lines.append(f"  {c.metric:<34} {fmt(c.seed):>14} {fmt(c.value):>14}  {c.rule:<22} "
-                     f"{'✓' if c.passed else '✗'}   {c.source}")
+
+        lines.append(
+            f"  {c.metric:<34} {fmt(c.seed):>14} {fmt(c.value):>14}  {c.rule:<22} "
+            f"{'✓' if c.passed else '✗'}   {c.source}"
+        )
     return "\n".join(lines)
 
 
-def run_one(name: str, overrides: list[str] | None = None, out_dir: str | None = None,
-            figures: bool = True) -> dict[str, Any]:
+def run_one(
+    name: str, overrides: list[str] | None = None, out_dir: str | None = None, figures: bool = True
+) -> dict[str, Any]:
     """Run one scenario; returns the JSON record (and writes its figure into out_dir)."""
     from impctl.scenario import apply_overrides, load_scenario, run_scenario
 
@@ -102,8 +116,14 @@ def _run(args) -> int:
     for n in result.notes:
         print(f"  note: {n}")
     if args.json_out:
-        write_json(args.json_out, {"scenario": sc.name, "metrics": result.metrics,
-                                   "checks": [c.as_dict() for c in checks]})
+        write_json(
+            args.json_out,
+            {
+                "scenario": sc.name,
+                "metrics": result.metrics,
+                "checks": [c.as_dict() for c in checks],
+            },
+        )
         print(f"wrote {args.json_out}")
     if args.plot:
         if result.plot is None:
@@ -126,8 +146,12 @@ def _worker(name: str, out: str, figures: bool) -> dict[str, Any]:
     except ImpctlError as exc:
         return {"scenario": name, "error": str(exc), "checks": [], "metrics": {}}
     except Exception as exc:  # noqa: BLE001 - one failing scenario must not hide the others
-        return {"scenario": name, "error": f"{type(exc).__name__}: {exc}", "checks": [],
-                "metrics": {}}
+        return {
+            "scenario": name,
+            "error": f"{type(exc).__name__}: {exc}",
+            "checks": [],
+            "metrics": {},
+        }
 
 
 def _reproduce(args) -> int:
@@ -139,7 +163,9 @@ def _reproduce(args) -> int:
     known = set(list_scenarios())
     for n in names:
         if n not in known and not n.endswith(".toml"):
-            raise ScenarioError(f"unknown scenario {n!r}; bundled scenarios are: " + ", ".join(sorted(known)))
+            raise ScenarioError(
+                f"unknown scenario {n!r}; bundled scenarios are: " + ", ".join(sorted(known))
+            )
     args.out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     records: dict[str, dict[str, Any]] = {}
@@ -149,36 +175,57 @@ def _reproduce(args) -> int:
             rec = fut.result()
             records[futs[fut]] = rec
             ok = "error" not in rec and all(c["passed"] for c in rec["checks"])
-            sys.stderr.write(f"[{k}/{len(names)}] {futs[fut]}: {'ok' if ok else 'FINDING'} "
-                             f"({rec.get('seconds', 0):.1f} s)\n")
+            sys.stderr.write(
+                f"[{k}/{len(names)}] {futs[fut]}: {'ok' if ok else 'FINDING'} "
+                f"({rec.get('seconds', 0):.1f} s)\n"
+            )
     wall = time.perf_counter() - t0
     ordered = [records[n] for n in names]
     n_checks = sum(len(r["checks"]) for r in ordered)
     n_pass = sum(c["passed"] for r in ordered for c in r["checks"])
-    report = {"wall_seconds": wall, "scenarios": ordered, "checks_passed": n_pass,
-              "checks_total": n_checks}
+    report = {
+        "wall_seconds": wall,
+        "scenarios": ordered,
+        "checks_passed": n_pass,
+        "checks_total": n_checks,
+    }
     write_json(args.out / "report.json", report)
-    lines = ["# impctl reproduce: seed vs. impctl", "",
-             f"{len(names)} scenarios, {n_pass}/{n_checks} checks within tolerance, "
-             f"{wall:.1f} s wall time on {args.workers} workers.", ""]
+    lines = [
+        "# impctl reproduce: seed vs. impctl",
+        "",
+        f"{len(names)} scenarios, {n_pass}/{n_checks} checks within tolerance, "
+        f"{wall:.1f} s wall time on {args.workers} workers.",
+        "",
+    ]
     for r in ordered:
         lines.append(f"## {r['scenario']}" + (f" — {r.get('title', '')}" if r.get("title") else ""))
         if "error" in r:
             lines += ["", f"**error**: {r['error']}", ""]
             continue
-        lines += ["", "| metric | seed | impctl | rule | ok | source |", "|---|---|---|---|---|---|"]
+        lines += [
+            "",
+            "| metric | seed | impctl | rule | ok | source |",
+            "|---|---|---|---|---|---|",
+        ]
         for c in r["checks"]:
-            lines.append(f"| {c['metric']} | {c['seed']} | {_short(c['impctl'])} | {c['rule']} | "
-                         f"{'✓' if c['passed'] else '✗ finding'} | {c['source']} |")
+            lines.append(
+                f"| {c['metric']} | {c['seed']} | {_short(c['impctl'])} | {c['rule']} | "
+                f"{'✓' if c['passed'] else '✗ finding'} | {c['source']} |"
+            )
         for n in r.get("notes", []):
             lines.append(f"\n> {n}")
         if r.get("figure"):
             lines.append(f"\n![{r['scenario']}]({r['figure']})")
         lines.append("")
     text = "\n".join(lines) + "\n"
-    atomic_write(args.out / "report.md", lambda p: p.write_text(text, encoding="utf-8"))
-    print(f"{n_pass}/{n_checks} checks within tolerance; wrote {args.out / 'report.md'} "
-          f"and report.json ({wall:.1f} s)")
+    def _write(p: Path) -> None:
+        p.write_text(text, encoding="utf-8")
+
+    atomic_write(args.out / "report.md", _write)
+    print(
+        f"{n_pass}/{n_checks} checks within tolerance; wrote {args.out / 'report.md'} "
+        f"and report.json ({wall:.1f} s)"
+    )
     return 0
 
 

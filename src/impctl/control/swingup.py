@@ -315,6 +315,14 @@ def swingup_metrics(robot, ctrl: StagedController, traj: Trajectory,
         "status": traj.status,
         "phases": [[round(t, 6), p] for t, p in ctrl.transitions],
     }
+    realised = getattr(ctrl, "realised_impulses", None)
+    if realised is not None:  # impulses = "saturated": realised inside the controller
+        out["n_impulses"] = len(realised)
+        out["impulse_times_s"] = [round(r.t, 6) for r in realised]
+        out["impulse_labels"] = [r.label for r in realised]
+        out["max_impulse_peak_torque_Nm"] = max((r.peak_torque for r in realised), default=0.0)
+        out["max_impulse_duration_s"] = max((r.duration for r in realised), default=0.0)
+        out["n_impulse_timeouts"] = sum(r.timed_out for r in realised)
     if t_lin is not None:
         i = int(np.argmax(traj.t >= t_lin))
         out["energy_at_switch_J"] = robot.energy(traj.q[i], traj.v[i])
@@ -328,7 +336,19 @@ def _sim(robot, ctrl: StagedController, p: Mapping[str, Any]) -> Trajectory:
     v0 = np.asarray(p["v0"], float)
     t0 = float(p.get("t0", 0.0))
     ctrl.start(t0, *robot.check_state(q0, v0))
-    kw: dict[str, Any] = {"impulses": str(p.get("impulses", "ideal"))}
+    mode = str(p.get("impulses", "ideal"))
+    if mode == "saturated":
+        # impulses realised inside the controller, torque capped (impctl.control.sweeps)
+        from impctl.control.sweeps import SaturatedImpulses
+
+        wrapped = SaturatedImpulses(
+            robot, ctrl, cap=float(p.get("impulse_cap_Nm", math.inf)),
+            gain=float(p.get("gain", 1e4)), tol=float(p.get("impulse_tol", 1e-3)),
+            timeout=float(p.get("impulse_timeout_s", 1.0)))
+        traj = simulate(robot, wrapped, q0, v0, float(p["t_end"]), t0=t0)
+        ctrl.realised_impulses = wrapped.records  # type: ignore[attr-defined]
+        return traj
+    kw: dict[str, Any] = {"impulses": mode}
     if "gain" in p:
         kw["gain"] = float(p["gain"])
     return simulate(robot, ctrl, q0, v0, float(p["t_end"]), t0=t0, **kw)

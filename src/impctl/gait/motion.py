@@ -38,6 +38,8 @@ class StepMotion:
 
     Attributes:
         completed: True if s reached s_f with ṡ never vanishing.
+        singular: True if the step stopped where α(s) = 0 (the passive row cannot be solved
+            for s̈; the constraint cannot be imposed there).
         s: Passive coordinate samples [rad], shape (N,).
         t: Time [s], shape (N,).
         q, v, a: URDF coordinates, velocities, accelerations, shape (N, nv).
@@ -55,6 +57,7 @@ class StepMotion:
     """
 
     completed: bool
+    singular: bool
     s: FloatArray
     t: FloatArray
     q: FloatArray
@@ -151,8 +154,6 @@ def constrained_motion(
     def rhs(s: float, y: FloatArray) -> FloatArray:
         z = y[0]
         q, v, a, gen, dq, alpha, sdd = _state_at(robot, step, s, z, direction)
-        if abs(alpha) < 1e-12:
-            raise GaitError(f"the reduced dynamics is singular (α = 0) at s = {s:.6f} rad")
         ttheta_j = gen[act] * dq[act]
         ttheta = float(np.sum(ttheta_j))
         return np.concatenate(([2.0 * sdd, ttheta, direction * abs(ttheta)], ttheta_j))
@@ -160,16 +161,21 @@ def constrained_motion(
     def stall(s: float, y: FloatArray) -> float:
         return y[0]  # ṡ² = 0: the passive velocity changes sign (Fig. 7.3)
 
+    def singular(s: float, y: FloatArray) -> float:
+        return reduced_coefficients(robot, step, s)[0]  # α = 0: s̈ unbounded
+
     stall.terminal = True  # type: ignore[attr-defined]
     stall.direction = -1  # type: ignore[attr-defined]
+    singular.terminal = True  # type: ignore[attr-defined]
     y0 = np.concatenate(([sdot_i**2, 0.0, 0.0], np.zeros(len(act))))
     sol = solve_ivp(
         rhs, (step.s_i, step.s_f), y0, method="DOP853", rtol=rtol, atol=1e-14,
-        dense_output=True, events=stall, max_step=abs(step.s_f - step.s_i) / 50.0,
+        dense_output=True, events=(stall, singular), max_step=abs(step.s_f - step.s_i) / 50.0,
     )
     if sol.status == -1:
         raise GaitError(f"integration of the constrained motion failed: {sol.message}")
     completed = sol.status == 0
+    is_singular = bool(sol.status == 1 and len(sol.t_events[1]) > 0)
     s_end = float(sol.t[-1])
     ss = np.linspace(step.s_i, s_end, n_samples)
     Y = sol.sol(ss)
@@ -189,6 +195,7 @@ def constrained_motion(
     yend = sol.y[:, -1]
     return StepMotion(
         completed=completed,
+        singular=is_singular,
         s=ss,
         t=times,
         q=Q_,

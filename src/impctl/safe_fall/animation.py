@@ -1,5 +1,8 @@
-"""Browser animation of a safe fall: the controlled fall, the default fall as a ghost, the
-impulse instants, the lean line, the ground and the desired direction."""
+"""Browser animation of a safe fall.
+
+The controlled fall, the default fall as a ghost, the impulse instants, the lean line, the
+ground and the desired direction.
+"""
 
 from __future__ import annotations
 
@@ -22,7 +25,16 @@ def animate_safe_fall(run, path: str | Path) -> Path:
         reference_psi=math.radians(m["psi_default_deg"]),
     )
     ghost = Ghost(run.robot, run.default, opacity=0.3, label="default fall")
-    title = (f"{run.robot.name}: fall direction changed by {m['change_deg']:.2f}° "
-             f"(desired {m['desired_change_deg']:.1f}°); ghost: default fall")
-    return animate_trajectory(run.robot, run.controlled, path, ghosts=[ghost], markers=markers,
-                              title=title, label="two impulse sets")
+    title = (
+        f"{run.robot.name}: fall direction changed by {m['change_deg']:.2f}° "
+        f"(desired {m['desired_change_deg']:.1f}°); ghost: default fall"
+    )
+    return animate_trajectory(
+        run.robot,
+        run.controlled,
+        path,
+        ghosts=[ghost],
+        markers=markers,
+        title=title,
+        label="two impulse sets",
+    )

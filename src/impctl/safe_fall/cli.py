@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -60,10 +59,16 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         "loaded without pickle, with the robot's hash and the parameters in its metadata).",
     )
     pl.add_argument("robot", help="bundled robot name or URDF path")
-    pl.add_argument("--change", type=_change, required=True, help="desired change of direction [deg]")
+    pl.add_argument(
+        "--change", type=_change, required=True, help="desired change of direction [deg]"
+    )
     pl.add_argument("--out", required=True, type=Path, help="library file to write (.npz)")
-    pl.add_argument("--samples", type=_samples, default=(128, 16),
-                    help="solutions to try: N or FLOORxBRAKE (default 128x16)")
+    pl.add_argument(
+        "--samples",
+        type=_samples,
+        default=(128, 16),
+        help="solutions to try: N or FLOORxBRAKE (default 128x16)",
+    )
     pl.add_argument("--workers", type=int, default=None, help="local worker processes (default: 2)")
     pl.add_argument("--scheduler", default=None, help="Dask scheduler address tcp://HOST:PORT")
     pl.add_argument("--state", type=Path, help="initial state file (JSON/TOML: q_deg, v_deg_s)")
@@ -80,19 +85,34 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     rn.add_argument("robot", help="bundled robot name or URDF path")
     g = rn.add_mutually_exclusive_group(required=True)
     g.add_argument("--library", type=Path, help="library built by 'impctl safe-fall plan'")
-    g.add_argument("--change", type=_change, help="desired change [deg]: builds a default library "
-                   "(cached in the user's cache directory)")
+    g.add_argument(
+        "--change",
+        type=_change,
+        help="desired change [deg]: builds a default library "
+        "(cached in the user's cache directory)",
+    )
     rn.add_argument("--state", type=Path, help="initial state file (JSON/TOML: q_deg, v_deg_s)")
     rn.add_argument("--json", type=Path, dest="json_out", help="write metrics JSON here")
     rn.add_argument("--plot", type=Path, help="write Figs. 5.4–5.6 as PNG here")
     rn.add_argument("--animate", type=Path, help="write a browser animation (HTML) here")
-    rn.add_argument("--realisation", choices=("ideal", "high-gain"), default="ideal",
-                    help="impulses as ideal jumps or high-gain torques (Eqs. 4.3–4.5)")
+    rn.add_argument(
+        "--realisation",
+        choices=("ideal", "high-gain"),
+        default="ideal",
+        help="impulses as ideal jumps or high-gain torques (Eqs. 4.3–4.5)",
+    )
     rn.add_argument("--gain", type=float, default=1e4, help="high-gain k [1/s] (default 1e4)")
-    rn.add_argument("--no-refine", action="store_true",
-                    help="the seed's algorithm only (no shooting correction)")
-    rn.add_argument("--samples", type=_samples, default=(128, 16),
-                    help="size of the default library (with --change)")
+    rn.add_argument(
+        "--no-refine",
+        action="store_true",
+        help="the seed's algorithm only (no shooting correction)",
+    )
+    rn.add_argument(
+        "--samples",
+        type=_samples,
+        default=(128, 16),
+        help="size of the default library (with --change)",
+    )
     rn.add_argument("--workers", type=int, default=None, help="local worker processes")
     rn.set_defaults(func=_run)
 
@@ -114,13 +134,25 @@ def _plan(args) -> int:
     from impctl.safe_fall.run import default_library
 
     robot, q0, v0 = _load(args)
-    lib = default_library(robot, q0, v0, args.change, samples=args.samples, workers=args.workers,
-                          scheduler=args.scheduler, progress=True, cache=False, seed=args.seed)
+    lib = default_library(
+        robot,
+        q0,
+        v0,
+        args.change,
+        samples=args.samples,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        progress=True,
+        cache=False,
+        seed=args.seed,
+    )
     out = lib.save(args.out)
     m = lib.meta
-    print(f"library {out}: {len(lib)} states at B for {robot.name}, target psi = "
-          f"{m['target_psi_deg']:.2f} deg (change {args.change:+.1f} deg), built in "
-          f"{m['build_seconds']:.1f} s ({len(lib) / max(m['build_seconds'], 1e-9):.0f} solutions/s)")
+    print(
+        f"library {out}: {len(lib)} states at B for {robot.name}, target psi = "
+        f"{m['target_psi_deg']:.2f} deg (change {args.change:+.1f} deg), built in "
+        f"{m['build_seconds']:.1f} s ({len(lib) / max(m['build_seconds'], 1e-9):.0f} solutions/s)"
+    )
     return 0
 
 
@@ -134,17 +166,23 @@ def _summary(m: dict[str, Any]) -> str:
         f"{m['error_deg']:+.3f} deg)",
     ]
     if m.get("library_only_change_deg") is not None:
-        lines.append(f"  seed's algorithm alone (nearest library state): change "
-                     f"{m['library_only_change_deg']:+.2f} deg")
+        lines.append(
+            f"  seed's algorithm alone (nearest library state): change "
+            f"{m['library_only_change_deg']:+.2f} deg"
+        )
     for e in m["impulses"]:
         lines.append(
             f"  {e['label']} at phi = {e['phi_deg']:.1f} deg: impulses "
-            + ", ".join(f"{x:+.3f}" for x in e["impulse_Nms"]) + " N·m·s; active velocity jumps "
+            + ", ".join(f"{x:+.3f}" for x in e["impulse_Nms"])
+            + " N·m·s; active velocity jumps "
             + ", ".join(f"{math.degrees(x):+.0f}" for x in e["active_velocity_jump_rad_s"])
-            + " deg/s" + ("  [exceeds URDF velocity limits]" if e["exceeds_velocity_limits"] else "")
+            + " deg/s"
+            + ("  [exceeds URDF velocity limits]" if e["exceeds_velocity_limits"] else "")
         )
-    lines.append(f"  online decision {m['online_decision_us']:.0f} µs (look-up + Eq. 5.16); "
-                 f"correction {m['refine_ms']:.1f} ms; library of {m['library_size']} states")
+    lines.append(
+        f"  online decision {m['online_decision_us']:.0f} µs (look-up + Eq. 5.16); "
+        f"correction {m['refine_ms']:.1f} ms; library of {m['library_size']} states"
+    )
     return "\n".join(lines)
 
 
@@ -158,9 +196,19 @@ def _run(args) -> int:
         qlib = lib.meta.get("q0")
         if qlib is not None and args.state is None and len(qlib) != robot.nq:
             raise LibraryError(f"library {args.library} does not fit {robot.name}")
-    run = run_safe_fall(robot, q0, v0, change_deg=args.change, library=lib,
-                        refine=not args.no_refine, realisation=args.realisation, gain=args.gain,
-                        samples=args.samples, workers=args.workers, progress=True)
+    run = run_safe_fall(
+        robot,
+        q0,
+        v0,
+        change_deg=args.change,
+        library=lib,
+        refine=not args.no_refine,
+        realisation=args.realisation,
+        gain=args.gain,
+        samples=args.samples,
+        workers=args.workers,
+        progress=True,
+    )
     m = run.metrics
     print(_summary(m))
     if args.json_out:
@@ -177,5 +225,3 @@ def _run(args) -> int:
         animate_safe_fall(run, args.animate)
         print(f"wrote {args.animate}")
     return 0
-
-

@@ -1,6 +1,8 @@
-"""Figures like Figs. 5.4 (joint angles and velocities), 5.5 (lean-line angles) and 5.6
-(impulses) of the seed: the controlled fall solid, the one-brake baseline dashed, the default
-fall dotted."""
+"""Figures like Figs. 5.4, 5.5 and 5.6 of the seed.
+
+Joint angles and velocities (5.4), lean-line angles (5.5) and impulses (5.6): the controlled
+fall solid, the one-brake baseline dashed, the default fall dotted.
+"""
 
 from __future__ import annotations
 
@@ -26,8 +28,11 @@ def plot_safe_fall(run, path: str | Path) -> Path:
     flow = FallFlow(robot)
     names = robot.seed_coordinates
     fig, axes = plt.subplots(4, 3, figsize=(14, 13))
-    styles = (("two impulse sets", run.controlled, "-"), ("baseline (brake at φ̄_A)", run.baseline, "--"),
-              ("default fall", run.default, ":"))
+    styles = (
+        ("two impulse sets", run.controlled, "-"),
+        ("baseline (brake at φ̄_A)", run.baseline, "--"),
+        ("default fall", run.default, ":"),
+    )
     for label, tr, ls in styles:
         qs = np.array([robot.to_seed(q, v)[0] for q, v in zip(tr.q, tr.v)])
         vs = np.array([robot.to_seed(q, v)[1] for q, v in zip(tr.q, tr.v)])

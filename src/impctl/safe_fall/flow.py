@@ -5,11 +5,11 @@
   passive coordinates move: M̂₁ v̇_p = −h_p(q, v) with v_a = 0 (D → E, and step A.1).
 
 Both run forward or backward in time until φ(q) = φ_target (Eq. 5.4), using DOP853 with the
-crossing located on the cubic Hermite interpolant of the last step and the state there
-obtained by one re-integration (so it lies on the trajectory; φ there equals the target to the
-interpolant's accuracy, then polished by one Newton step in time). A branch whose φ exceeds ``phi_abort`` (through the floor)
-is abandoned. These are the hot loops of the
-library build, so they call Pinocchio directly on the robot's model.
+crossing located on the cubic Hermite interpolant of the last step; the state there is
+obtained by one re-integration (so it lies on the trajectory) and polished by one Newton step
+in time. A branch whose φ exceeds ``phi_abort`` (through the floor) is abandoned, and so is one
+that turns back (|φ − φ_target| grows 5° above its smallest value). These are the hot loops of
+the library build, so they call Pinocchio directly on the robot's model.
 """
 
 from __future__ import annotations
@@ -23,7 +23,6 @@ import pinocchio as pin
 from numpy.typing import NDArray
 from scipy.integrate import ode
 from scipy.optimize import brentq
-
 
 __all__ = ["FallFlow", "FlowResult"]
 
@@ -88,9 +87,10 @@ class FallFlow:
     def rhs_free(self, t: float, y: FloatArray) -> FloatArray:
         """ẏ of the free fall (zero torque)."""
         n = self.n
-        q, v = y[:n], y[n:]
-        a = pin.aba(self.model, self.data, q, v, self._zero)
-        return np.concatenate([v, a])
+        out = np.empty(2 * n)
+        out[:n] = y[n:]
+        out[n:] = pin.aba(self.model, self.data, y[:n], y[n:], self._zero)
+        return out
 
     def rhs_locked(self, t: float, y: FloatArray) -> FloatArray:
         """ẏ with the active joints locked (v_a = 0, v̇_a = 0)."""
@@ -145,10 +145,13 @@ class FallFlow:
         zero = np.zeros(len(p))
         c0 = self._c0
 
+        m = len(p)
+
         def rhs(t: float, y: FloatArray) -> FloatArray:
-            m = len(p)
-            a = pin.aba(red, rdata, y[:m], y[m:], zero)
-            return np.concatenate([y[m:], a])
+            out = np.empty(2 * m)
+            out[:m] = y[m:]
+            out[m:] = pin.aba(red, rdata, y[:m], y[m:], zero)
+            return out
 
         def phi_red(qr: FloatArray) -> float:
             com = pin.centerOfMass(red, rdata, qr)

@@ -33,7 +33,7 @@ import os
 import sys
 import tempfile
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -84,7 +84,7 @@ class LibrarySpec:
     centre_v: tuple[float, ...]
     centre_vC: tuple[float, ...] | None = None
     seed: int = 0
-    rtol: float = 1e-8
+    rtol: float = 1e-7
     extra: dict[str, Any] = field(default_factory=dict)
 
 
@@ -133,7 +133,7 @@ def reference_floor_state(
     """Floor state of the one-brake fall: free fall to φ̄_A, brake, locked to φ̄_E."""
     s = settings or settings_for(robot)
     flow = FallFlow(robot)
-    a = flow.to_phi(q0, v0, math.radians(s.phi_A_deg), t_max=s.t_max)
+    a = flow.to_phi(q0, v0, math.radians(s.phi_A_deg), t_max=s.t_detect)
     if a is None:
         raise LibraryError(f"{robot.name} does not reach phi_A = {s.phi_A_deg} deg from q0")
     part = partition(robot.mass_matrix(a.q), robot.passive_idx, robot.active_idx)
@@ -172,8 +172,11 @@ def _robot_from_job(job: _Job):
 def _solve_chunk(job: _Job) -> dict[str, Any]:
     """Solve A.1–A.3 for a chunk of floor samples; returns arrays (rows of failures dropped)."""
     robot = _robot_from_job(job)
-    s = SafeFallSettings(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in job.settings.items()})
-    flow = FallFlow(robot, rtol=job.rtol)
+    fields: dict[str, Any] = {
+        k: (tuple(v) if isinstance(v, list) else v) for k, v in job.settings.items()
+    }
+    s = SafeFallSettings(**fields)
+    flow = FallFlow(robot, rtol=job.rtol, max_step=0.05)
     n = robot.nv
     p, a = robot.passive_idx, robot.active_idx
     iy = robot.coordinate_names.index(s.yaw_joint)
@@ -216,8 +219,10 @@ def _solve_chunk(job: _Job) -> dict[str, Any]:
             out["index"].append((job.first_index + k) * len(brake) + j)
             out["tBE"].append(-(b.dt + d.dt))
     m = len(out["qB"])
-    res = {key: (np.array(val, float).reshape(m, -1) if key != "index" else np.array(val, int))
-           for key, val in out.items()}
+    res = {
+        key: (np.array(val, float).reshape(m, -1) if key != "index" else np.array(val, int))
+        for key, val in out.items()
+    }
     res["tBE"] = res["tBE"].reshape(-1)
     return res
 
@@ -256,15 +261,22 @@ class Library:
         """Write the library atomically (temp file in the same directory, then rename)."""
         path = Path(path)
         if path.suffix != ".npz":
-            path = path.with_suffix(path.suffix + ".npz") if path.suffix else path.with_suffix(".npz")
+            path = (
+                path.with_suffix(path.suffix + ".npz") if path.suffix else path.with_suffix(".npz")
+            )
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=".impctl-", suffix=".npz", dir=path.parent)
         try:
             with os.fdopen(fd, "wb") as fh:
                 np.savez_compressed(
                     fh,
-                    qB=self.qB, vB=self.vB, qE=self.qE, vE=self.vE, vC=self.vC,
-                    index=self.index, tBE=self.tBE,
+                    qB=self.qB,
+                    vB=self.vB,
+                    qE=self.qE,
+                    vE=self.vE,
+                    vC=self.vC,
+                    index=self.index,
+                    tBE=self.tBE,
                     meta=np.array(json.dumps(self.meta, sort_keys=True)),
                 )
             os.replace(tmp, path)
@@ -294,11 +306,15 @@ def load_library(path: str | Path, robot=None, *, expect: dict[str, Any] | None 
     except json.JSONDecodeError as exc:
         raise LibraryError(f"{path}: corrupt metadata ({exc})") from exc
     if meta.get("format") != FORMAT_VERSION:
-        raise LibraryError(f"{path}: library format {meta.get('format')}, expected {FORMAT_VERSION}")
+        raise LibraryError(
+            f"{path}: library format {meta.get('format')}, expected {FORMAT_VERSION}"
+        )
     lib = Library(meta=meta, **arrays)
     if len(lib) == 0:
-        raise LibraryError(f"{path}: the library is empty (no state at B was found); rebuild it "
-                           "with more samples or wider sampling ranges")
+        raise LibraryError(
+            f"{path}: the library is empty (no state at B was found); rebuild it "
+            "with more samples or wider sampling ranges"
+        )
     if robot is not None:
         if meta.get("robot_hash") != robot.description_hash():
             raise LibraryError(
@@ -393,7 +409,9 @@ def build_library(
         )
         for i in range(0, spec.n_floor, chunk)
     ]
-    update = progress if callable(progress) else (_progress_printer(len(floor_u)) if progress else None)
+    update = (
+        progress if callable(progress) else (_progress_printer(len(floor_u)) if progress else None)
+    )
     results: list[dict[str, Any]] = []
     if scheduler:
         from dask.distributed import Client, as_completed

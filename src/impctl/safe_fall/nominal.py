@@ -34,14 +34,16 @@ class NominalFall:
     v_plus: FloatArray
 
 
-def default_fall_direction(robot, q0: FloatArray, v0: FloatArray) -> tuple[float, FloatArray, FloatArray]:
+def default_fall_direction(
+    robot, q0: FloatArray, v0: FloatArray
+) -> tuple[float, FloatArray, FloatArray]:
     """ψ at the floor for the uncontrolled (zero-torque) fall, and the state at φ̄_A."""
     planner = SafeFallPlanner(robot)
-    a = planner.flow.to_phi(q0, v0, planner.phi_A, t_max=planner.settings.t_max)
+    a = planner.flow.to_phi(q0, v0, planner.phi_A, t_max=planner.settings.t_detect)
     if a is None:
         raise UnreachableTargetError(
             f"{robot.name} does not fall to phi_A = {planner.settings.phi_A_deg} deg from this "
-            "state within t_max; no fall to control"
+            "state within t_detect; no fall to control"
         )
     e = planner.flow.to_phi(a.q, a.v, planner.phi_E, t_max=planner.settings.t_max)
     if e is None:
@@ -55,6 +57,6 @@ def nominal_fall(robot, q0: FloatArray, v0: FloatArray, change_deg: float) -> No
     psi_def, qA, vA = default_fall_direction(robot, q0, v0)
     target = wrap_angle(psi_def + math.radians(change_deg))
     vp, shot, _, _ = planner.refine(qA, vA, target)
-    return NominalFall(
-        qA, vA, psi_def, target, shot.q_E, shot.v_E, shot.v_C[robot.active_idx], vp
-    )
+    if shot.q_E is None or shot.v_E is None or shot.v_C is None:
+        raise UnreachableTargetError(f"{robot.name}: the nominal fall does not reach the floor")
+    return NominalFall(qA, vA, psi_def, target, shot.q_E, shot.v_E, shot.v_C[robot.active_idx], vp)

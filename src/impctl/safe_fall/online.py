@@ -1,11 +1,19 @@
 """Step B of the safe-fall algorithm (Sec. 5.4) and impctl's shooting correction.
 
-B.1  nearest library state Q̂_B to the current Q_A by the distance of Eq. (5.15),
-     sᵢ = ‖W (Q_A − Q_Bᵢ)‖₂ with W = diag(1 [per rad] for angles, τ [s] for velocities): the
-     seed leaves the scaling of angles against velocities open; impctl's default τ = 0.05 s
-     weighs a 1 rad/s velocity difference like a 0.05 rad (2.9°) angle difference, because
-     the first impulse can set the passive velocities (M̂₂ invertible) but not the angles
-     (Remark 5.4.2). A KD-tree (scipy cKDTree) makes the look-up O(log N).
+B.1  nearest library state Q̂_B to the current Q_A. Two metrics:
+
+     * ``metric="seed"`` — Eq. (5.15), sᵢ = ‖W (Q_A − Q_Bᵢ)‖₂ with W = diag(1 [per rad] for
+       angles, τ [s] for velocities) (the seed leaves the scaling open; τ = 0.05 s weighs
+       1 rad/s like 0.05 rad). It compares the *pre*-impulse velocities at A with the
+       *post*-impulse ones at B, i.e. it penalises exactly what the first impulse set is meant
+       to change, so with large impulses every query is far from the library;
+     * ``metric="invariant"`` (impctl's default) — the same norm on what an impulse cannot
+       change (Eqs. 5.6–5.9): the angles q and the *locked-equivalent passive velocity*
+       u_p = v_p + M̂₁⁻¹(q) M̂₂(q) v_a, the passive velocity the body would have if the active
+       joints were braked. An impulse leaves (q, u_p) unchanged, so if Q_A and a library state
+       share (q, u_p), Eq. (5.16) lands exactly on it.
+
+     A KD-tree (scipy cKDTree, optionally approximate) makes the look-up O(log N).
 B.2  first impulse set, Eq. (5.16): v_a⁺ = v_a,A − M̂₂^#(q_A) M̂₁(q_A)(v̂_p,B − v_p,A);
 B.3  free fall to φ̄_C;  B.4  brake the active joints and hold them locked to the floor.
 
@@ -15,8 +23,8 @@ the active velocities after the first impulse set, v_a⁺ ↦ ψ_E(v_a⁺), warm
 library's answer; each step is the minimum-norm Newton step −F ∇ψ/‖∇ψ‖² (n_a unknowns, one
 equation) with a finite-difference gradient and backtracking on |ψ_E − ψ*|.
 :meth:`SafeFallPlanner.refine_best` runs it from the library's answer and from "no impulse"
-and keeps the landing solution with the smaller active velocity jump. It either lands within ``tol_deg`` or
-reports the closest direction it reached.
+and keeps the landing solution with the smaller active velocity jump. It either lands within
+``tol_deg`` or reports the closest direction it reached.
 """
 
 from __future__ import annotations
@@ -104,6 +112,10 @@ class SafeFallPlanner:
         library: A :class:`~impctl.safe_fall.library.Library`, or None (shooting only).
         velocity_scale: τ of the distance (5.15) [s].
         settings: Safe-fall settings (default: from the robot's sidecar).
+        approx_eps: KD-tree approximation: the state returned is within (1 + eps) of the
+            nearest distance (0: exact). Queries far from the library are what make the exact
+            search slow (PERF-ANCHORS); the shooting correction makes the exact choice moot.
+        metric: "invariant" (default) or "seed" (Eq. 5.15), see the module docstring.
     """
 
     def __init__(
@@ -113,35 +125,81 @@ class SafeFallPlanner:
         *,
         velocity_scale: float = 0.05,
         settings: SafeFallSettings | None = None,
+        approx_eps: float = 1.0,
+        metric: str = "invariant",
     ) -> None:
         self.robot = robot
         self.settings = settings or settings_for(robot)
         self.flow = FallFlow(robot)
         self.library = library
+        self.approx_eps = float(approx_eps)
+        self._p = np.asarray(robot.passive_idx)
+        self._a = np.asarray(robot.active_idx)
         n = robot.nv
-        self.weights = np.concatenate([np.ones(robot.nq), velocity_scale * np.ones(n)])
+        if metric not in ("invariant", "seed"):
+            raise ValueError(f"metric must be 'invariant' or 'seed', got {metric!r}")
+        self.metric = metric
+        nk = n if metric == "seed" else len(self._p)
+        self.weights = np.concatenate([np.ones(robot.nq), velocity_scale * np.ones(nk)])
         self.tree = None
         if library is not None:
             if len(library) == 0:
                 raise LibraryError("the safe-fall library is empty")
-            self.tree = cKDTree(np.hstack([library.qB, library.vB]) * self.weights)
+            keys = np.array([self.key(q, v) for q, v in zip(library.qB, library.vB)])
+            self.tree = cKDTree(keys, balanced_tree=True, compact_nodes=True)
         self.phi_A = math.radians(self.settings.phi_A_deg)
         self.phi_C = math.radians(self.settings.phi_C_deg)
         self.phi_E = math.radians(self.settings.phi_E_deg)
 
     # ------------------------------------------------------------ Step B.1-B.2
+    def locked_equivalent_velocity(self, q: FloatArray, v: FloatArray, M=None) -> FloatArray:
+        """u_p = v_p + M̂₁⁻¹ M̂₂ v_a: invariant under active impulses (Eqs. 5.8–5.9)."""
+        M = self.robot.mass_matrix(q) if M is None else M
+        p, a = self._p, self._a
+        return v[p] + np.linalg.solve(M[np.ix_(p, p)], M[np.ix_(p, a)] @ v[a])
+
+    def key(self, q: FloatArray, v: FloatArray, M=None) -> FloatArray:
+        """The scaled point of a state in the look-up space of the chosen metric."""
+        if self.metric == "seed":
+            return np.concatenate([q, v]) * self.weights
+        return np.concatenate([q, self.locked_equivalent_velocity(q, v, M)]) * self.weights
+
     def decide(self, q: FloatArray, v: FloatArray) -> Decision:
         """Nearest library state (5.15) and the first impulse set (5.16)."""
         if self.tree is None:
             raise LibraryError("no library: build one with 'impctl safe-fall plan' or use refine")
         t0 = time.perf_counter()
-        x = np.concatenate([q, v]) * self.weights
-        dist, idx = self.tree.query(x)
-        vB = self.library.vB[idx]
-        part = partition(self.robot.mass_matrix(q), self.robot.passive_idx, self.robot.active_idx)
-        pj = jump_from_passive_velocities(part, v, vB[self.robot.passive_idx])
+        M = self.robot.mass_matrix(q)
+        dist, idx = self.tree.query(self.key(q, v, M), eps=self.approx_eps)
+        p, a = self._p, self._a
+        vBp = self.library.vB[idx][p]
+        M1 = M[np.ix_(p, p)]
+        M2 = M[np.ix_(p, a)]
+        rhs = M1 @ (vBp - v[p])
+        v_plus = None
+        residual = 0.0
+        if M2.shape[0] == M2.shape[1]:
+            # Eq. (5.16) with M̂₂ square: M̂₂^# = M̂₂⁻¹ when it is well conditioned
+            try:
+                dva = -np.linalg.solve(M2, rhs)
+                if (
+                    np.all(np.isfinite(dva))
+                    and np.linalg.norm(M2 @ dva + rhs) <= 1e-9 * (1.0 + np.linalg.norm(rhs))
+                    and np.linalg.cond(M2) < 1e10
+                ):
+                    v_plus = v.copy()
+                    v_plus[a] += dva
+                    v_plus[p] += np.linalg.solve(M1, -M2 @ dva)
+            except np.linalg.LinAlgError:
+                v_plus = None
+        if v_plus is None:  # general case: pseudo-inverse with the reported residual
+            part = partition(M, p, a)
+            pj = jump_from_passive_velocities(part, v, vBp)
+            v_plus, residual = pj.v_plus, pj.residual
+        else:
+            residual = float(np.linalg.norm(v_plus[p] - vBp))
         us = (time.perf_counter() - t0) * 1e6
-        return Decision(pj.v_plus, int(idx), float(dist), pj.residual, us)
+        return Decision(v_plus, int(idx), float(dist), residual, us)
 
     # ------------------------------------------------------------ Steps B.3-B.4 as a shot
     def shoot(self, q_A: FloatArray, v_plus: FloatArray) -> Shot:
@@ -264,8 +322,9 @@ class SafeFallPlanner:
                 if exc.closest is not None:
                     closest.append(exc.closest)
         if not found:
-            best = min(closest, key=lambda c: abs(wrap_angle(math.radians(c) - psi_target)),
-                       default=None)
+            best = min(
+                closest, key=lambda c: abs(wrap_angle(math.radians(c) - psi_target)), default=None
+            )
             raise UnreachableTargetError(
                 f"fall direction {math.degrees(psi_target):.2f} deg not reached"
                 + (f"; the closest found is {best:.2f} deg" if best is not None else ""),

@@ -14,7 +14,6 @@ import math
 import os
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -27,7 +26,7 @@ from impctl.safe_fall.nominal import default_fall_direction, nominal_fall
 from impctl.safe_fall.online import SafeFallPlanner, wrap_angle
 from impctl.safe_fall.planner import SafeFallController, fall_metrics
 from impctl.safe_fall.settings import settings_for
-from impctl.simulate import simulate
+from impctl.simulate import SimOptions, simulate
 
 __all__ = ["SafeFallRun", "run_safe_fall", "default_library", "initial_state", "DEFAULT_SAMPLES"]
 
@@ -69,8 +68,11 @@ def initial_state(robot, q_deg=None, v_deg_s=None) -> tuple[FloatArray, FloatArr
 def _library_key(robot, q0, v0, change_deg: float, samples: tuple[int, int]) -> str:
     h = hashlib.sha256()
     h.update(robot.description_hash().encode())
-    h.update(json.dumps([np.round(q0, 12).tolist(), np.round(v0, 12).tolist(), change_deg,
-                         list(samples)]).encode())
+    h.update(
+        json.dumps(
+            [np.round(q0, 12).tolist(), np.round(v0, 12).tolist(), change_deg, list(samples)]
+        ).encode()
+    )
     return h.hexdigest()[:24]
 
 
@@ -92,7 +94,11 @@ def default_library(
     The sampling boxes are centred on the nominal fall solved by shooting
     (:func:`~impctl.safe_fall.nominal.nominal_fall`).
     """
-    path = cache_dir() / "safe_fall" / f"{robot.name}-{_library_key(robot, q0, v0, change_deg, samples)}.npz"
+    path = (
+        cache_dir()
+        / "safe_fall"
+        / f"{robot.name}-{_library_key(robot, q0, v0, change_deg, samples)}.npz"
+    )
     if cache and path.is_file():
         try:
             return load_library(path, robot)
@@ -107,8 +113,12 @@ def default_library(
         centre_v=tuple(nf.v_E),
         centre_vC=tuple(nf.v_C_active),
         seed=seed,
-        extra={"change_deg": change_deg, "psi_default_deg": math.degrees(nf.psi_default),
-               "q0": list(map(float, q0)), "v0": list(map(float, v0))},
+        extra={
+            "change_deg": change_deg,
+            "psi_default_deg": math.degrees(nf.psi_default),
+            "q0": list(map(float, q0)),
+            "v0": list(map(float, v0)),
+        },
     )
     w = workers if workers is not None else min(2, os.cpu_count() or 1)
     lib = build_library(robot, spec, workers=w, scheduler=scheduler, progress=progress)
@@ -154,13 +164,18 @@ def run_safe_fall(
 
     Args:
         robot: The robot.
-        q0, v0: Initial state (robot coordinates, rad and rad/s).
+        q0: Initial configuration (robot coordinates) [rad].
+        v0: Initial velocity [rad/s].
         change_deg: Desired change of the fall direction relative to the default fall [deg]
             (needed unless ``library`` is given; then the library's target is used).
         library: A library built for this robot; None builds the default one (cached).
         refine: Apply impctl's shooting correction after the library look-up.
         realisation: "ideal" or "high-gain" impulses in the simulation.
         gain: High-gain k [1/s].
+        samples: Size of the default library (floor states, braking velocities).
+        workers: Worker processes for the default library (default: up to 2).
+        progress: Progress bar on stderr while building.
+        cache: Reuse / store the default library in the user's cache directory.
 
     Raises:
         UnreachableTargetError: The requested direction cannot be reached (closest attached).
@@ -174,11 +189,19 @@ def run_safe_fall(
         )
     if change_deg is None and library is None:
         raise LibraryError("give a change of direction or a library")
-    opts = {"impulses": realisation, "gain": gain, "rtol": 1e-10, "atol": 1e-10}
+    opts = SimOptions(impulses=realisation, gain=gain, rtol=1e-10, atol=1e-10)
     psi_def, qA, vA = default_fall_direction(robot, q0, v0)
     if library is None:
-        library = default_library(robot, q0, v0, float(change_deg), samples=samples,
-                                  workers=workers, progress=progress, cache=cache)
+        library = default_library(
+            robot,
+            q0,
+            v0,
+            float(change_deg or 0.0),
+            samples=samples,
+            workers=workers,
+            progress=progress,
+            cache=cache,
+        )
     target = library.target_psi
     if change_deg is None:
         change_deg = math.degrees(wrap_angle(target - psi_def))
@@ -193,22 +216,29 @@ def run_safe_fall(
 
     def decide(q: FloatArray, v: FloatArray) -> FloatArray:
         d = planner.decide(q, v)
-        info.update(decision_us=d.decision_us, library_index=d.library_index,
-                    library_distance=d.distance, residual=d.residual)
+        info.update(
+            decision_us=d.decision_us,
+            library_index=d.library_index,
+            library_distance=d.distance,
+            residual=d.residual,
+        )
         vp = d.v_plus
         shot = planner.shoot(q, vp)
         info["psi_library_only_deg"] = math.degrees(shot.psi_E) if shot.ok else None
         if refine:
             t0 = time.perf_counter()
             vp, shot, it, hist = planner.refine_best(q, v, target, vp)
-            info.update(refine_ms=(time.perf_counter() - t0) * 1e3, refine_iterations=it,
-                        refine_history_deg=hist)
+            info.update(
+                refine_ms=(time.perf_counter() - t0) * 1e3,
+                refine_iterations=it,
+                refine_history_deg=hist,
+            )
         return vp[robot.active_idx]
 
-    default = simulate(robot, SafeFallController(robot, "default"), q0, v0, 10.0, **opts)
-    baseline = simulate(robot, SafeFallController(robot, "baseline"), q0, v0, 10.0, **opts)
+    default = simulate(robot, SafeFallController(robot, "default"), q0, v0, 10.0, options=opts)
+    baseline = simulate(robot, SafeFallController(robot, "baseline"), q0, v0, 10.0, options=opts)
     ctrl = SafeFallController(robot, "two_sets", decide)
-    controlled = simulate(robot, ctrl, q0, v0, 10.0, **opts)
+    controlled = simulate(robot, ctrl, q0, v0, 10.0, options=opts)
     md, mb, mc = (fall_metrics(robot, tr) for tr in (default, baseline, controlled))
     psi_default = md.psi_final_deg
     achieved = math.degrees(wrap_angle(math.radians(mc.psi_final_deg - psi_default)))
@@ -216,13 +246,16 @@ def run_safe_fall(
         "robot": robot.name,
         "psi_default_deg": psi_default,
         "psi_baseline_deg": mb.psi_final_deg,
-        "baseline_change_deg": math.degrees(wrap_angle(math.radians(mb.psi_final_deg - psi_default))),
+        "baseline_change_deg": math.degrees(
+            wrap_angle(math.radians(mb.psi_final_deg - psi_default))
+        ),
         "psi_final_deg": mc.psi_final_deg,
         "desired_change_deg": float(change_deg),
         "change_deg": achieved,
         "error_deg": achieved - float(change_deg),
         "library_only_change_deg": (
-            None if info.get("psi_library_only_deg") is None
+            None
+            if info.get("psi_library_only_deg") is None
             else math.degrees(wrap_angle(math.radians(info["psi_library_only_deg"] - psi_default)))
         ),
         "impulses": mc.impulses,

@@ -21,14 +21,19 @@ def run_safe_fall_scenario(params: Mapping[str, Any], scenario: Scenario) -> Run
     v0 = np.asarray(params["v0"], float)
     samples = tuple(int(x) for x in params.get("samples", (128, 16)))
     run = run_safe_fall(
-        robot, q0, v0, change_deg=float(params["change_deg"]),
+        robot,
+        q0,
+        v0,
+        change_deg=float(params["change_deg"]),
         refine=bool(params.get("refine", True)),
         realisation=str(params.get("realisation", "ideal")),
         samples=samples,  # type: ignore[arg-type]
     )
     m = dict(run.metrics)
     m["abs_error_deg"] = abs(m["error_deg"])
-    m["first_set_exceeds_limits"] = bool(m["impulses"][0]["exceeds_velocity_limits"]) if m["impulses"] else False
+    m["first_set_exceeds_limits"] = (
+        bool(m["impulses"][0]["exceeds_velocity_limits"]) if m["impulses"] else False
+    )
     m["baseline_abs_change_deg"] = abs(m["baseline_change_deg"])
     lo = m.get("library_only_change_deg")
     m["library_only_error_deg"] = None if lo is None else lo - m["desired_change_deg"]

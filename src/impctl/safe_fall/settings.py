@@ -15,6 +15,8 @@ Read from the robot sidecar's ``[safe_fall]`` table; every key is optional::
     free_passive_halfwidth_deg = 30.0
     passive_velocity_halfwidth_deg_s = 120.0
     active_velocity_C_halfwidth_deg_s = 400.0
+    t_max = 0.5                 # longest segment A->C, C->E (and backward) [s]
+    t_detect = 10.0             # longest time from the initial state to phi_A [s]
 """
 
 from __future__ import annotations
@@ -41,7 +43,8 @@ class SafeFallSettings:
     free_passive_halfwidth_deg: float = 30.0
     passive_velocity_halfwidth_deg_s: float = 120.0
     active_velocity_C_halfwidth_deg_s: float = 400.0
-    t_max: float = 1.5
+    t_max: float = 0.5
+    t_detect: float = 10.0
 
     def as_dict(self) -> dict:
         """JSON-able dictionary (for library metadata)."""
@@ -57,7 +60,7 @@ def settings_for(robot) -> SafeFallSettings:
     if robot.contact_frame is None:
         raise SidecarError(
             f"robot {robot.name} has no contact frame: the safe-fall planner needs the point the "
-            "robot pivots on; set [contact] frame = \"<frame>\" in its sidecar"
+            'robot pivots on; set [contact] frame = "<frame>" in its sidecar'
         )
     raw = dict(robot.sidecar.tables.get("safe_fall", {}))
     valid = set(SafeFallSettings.__dataclass_fields__)

@@ -1,0 +1,670 @@
+"""The first impulse set chosen within the robot's joint velocity limits and a torque budget.
+
+Eq. (5.12) picks the first impulse set by a plain pseudo-inverse, and the shooting correction
+of :meth:`~impctl.safe_fall.online.SafeFallPlanner.refine` by an unconstrained Newton
+iteration; neither looks at the URDF's limits (Remark 5.5.1 only checks them afterwards).
+Here the active velocities after the first set, x = v_a⁺ (n_a unknowns; the passive ones follow
+from Eq. 5.11), are chosen subject to
+
+* **velocity after the first set**: |x_j| ≤ v̄_j, v̄ = ``robot.velocity_limit[robot.active_idx]``;
+* **velocity at C** (before the braking set): |v_a,C,j(x)| ≤ v̄_j — the braking set jumps the
+  active velocities from v_a,C to 0 (Step B.4), so this keeps the braking jump within the
+  limits too (the free fall between A and C can make the active joints *faster*);
+* **peak-torque budget** of the first set: |Ī_j| ≤ c · τ̄_j · Δt with Ī = M̄ (v⁺ − v⁻)
+  (Eq. 5.13), τ̄ = ``robot.effort_limit[robot.active_idx]``, c = ``torque_factor`` (default
+  10) and Δt = ``impulse_duration`` (default 0.02 s): an impulse of magnitude c τ̄ Δt is what
+  a rectangular torque pulse of c times the rated effort delivers in Δt. The same budget is
+  applied to the braking set at C (``limit_braking=True``), whose impulse depends on x through
+  the state at C.
+
+Only the end points of the free fall A → C are constrained (the active velocities in between
+are not sampled). Methods:
+
+* :func:`plan_within_limits` — a sequential quadratic programme on the shooting function
+  ψ_E(x) (finite-difference Jacobian of ψ_E, v_a,C and the braking impulse, forward steps of
+  1e-4 rad/s as in :meth:`SafeFallPlanner.refine`): each step is the minimum-norm step onto
+  the linearised surface ψ_E = ψ* subject to the linearised limits (a small QP solved by
+  ``scipy.optimize.minimize(method="SLSQP")``; when the limits are inactive it is exactly
+  the Newton step −F ∇ψ/‖∇ψ‖² of ``refine``, so both give the same answer), with backtracking
+  on the merit |ψ_E − ψ*| [deg] + 100 · Σ max(0, ratio − 1). If that does not land, the
+  reachable range is computed; a target outside it raises
+  :class:`~impctl.errors.UnreachableTargetError` with ``closest`` at the range's edge, a target
+  inside it is found by bisection on the segment between the two range end points (whose
+  first-set constraints are linear, hence convex).
+* :func:`reachable_range` — min and max of ψ_E − ψ_ref subject to all the limits, by SLSQP
+  from ``starts`` starting points (no impulse clipped into the velocity box, then, seeded and
+  alternating, impulses uniform in the budget box mapped to velocities by Eq. 5.13 and
+  velocities uniform in the velocity box), keeping the best feasible optimum of each side.
+  A local method: the range is an inner estimate that can grow with more starts.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import minimize
+
+from impctl.errors import StateError, UnreachableTargetError
+from impctl.impulse import impulse_vector, jump_from_active_velocities, partition
+from impctl.safe_fall.online import SafeFallPlanner, Shot, wrap_angle
+
+__all__ = [
+    "WithinLimitsResult",
+    "ReachableRange",
+    "plan_within_limits",
+    "reachable_range",
+    "reachable_range_detail",
+    "limit_ratios",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: Default peak-torque multiple c of the effort limits.
+TORQUE_FACTOR = 10.0
+#: Default impulse duration Δt [s] of the torque budget c · τ̄ · Δt.
+IMPULSE_DURATION = 0.02
+#: Feasibility tolerance on the limit ratios (|value| / limit ≤ 1 + FEAS_TOL).
+FEAS_TOL = 1e-6
+_MERIT_WEIGHT = 100.0  # deg of direction error per unit of limit-ratio excess
+
+
+@dataclass
+class WithinLimitsResult:
+    """The first impulse set chosen within the limits.
+
+    Attributes:
+        v_plus: Velocity after the first impulse set, shape (n,).
+        shot: The forward shot from it (ψ_E, state at C, after braking, on the floor).
+        psi_deg: Achieved fall direction ψ_E [deg].
+        error_deg: ψ_E − ψ* [deg] (wrapped).
+        ratios: Largest |value| / limit of each constraint group: ``post_impulse`` (|v_a⁺|/v̄),
+            ``at_C`` (|v_a,C|/v̄ = braking jump / v̄), ``impulse`` (|Ī|/budget of the first set),
+            ``braking_impulse`` (|Ī| at C / budget).
+        iterations: SQP iterations (plus bisection steps, if used).
+        feasible: Every limit holds (ratios ≤ 1 + 1e-6) and |error| < tol.
+        method: "sqp" or "sqp+bisection".
+        impulse: Active impulses of the first set Ī [N·m·s].
+        impulse_budget: c · τ̄ · Δt [N·m·s].
+        range_deg: The reachable range of ψ_E − ψ_ref [deg], if it was computed.
+    """
+
+    v_plus: FloatArray
+    shot: Shot
+    psi_deg: float
+    error_deg: float
+    ratios: dict[str, float]
+    iterations: int
+    feasible: bool
+    method: str = "sqp"
+    impulse: FloatArray | None = None
+    impulse_budget: FloatArray | None = None
+    range_deg: tuple[float, float] | None = None
+    history_deg: list[float] = field(default_factory=list)
+
+    @property
+    def max_ratio(self) -> float:
+        """Largest limit ratio over all groups."""
+        return max(self.ratios.values())
+
+
+@dataclass
+class ReachableRange:
+    """Range of ψ_E − ψ_ref reachable within the limits, with its end points.
+
+    Attributes:
+        min_change_deg, max_change_deg: The range [deg].
+        x_min, x_max: Active velocities after the first set at the two ends.
+        psi_ref_deg: ψ_ref [deg] (the default fall from A unless given).
+        evaluations: Number of forward shots used.
+        method: Description of the method.
+    """
+
+    min_change_deg: float
+    max_change_deg: float
+    x_min: FloatArray
+    x_max: FloatArray
+    psi_ref_deg: float
+    evaluations: int
+    method: str
+
+
+class _Problem:
+    """Shooting function and limits of one state at A (shots cached by x)."""
+
+    def __init__(
+        self,
+        planner: SafeFallPlanner,
+        q_A: FloatArray,
+        v_A: FloatArray,
+        torque_factor: float,
+        impulse_duration: float,
+        limit_braking: bool,
+        fd_step: float = 1e-4,
+    ) -> None:
+        r = planner.robot
+        if not (torque_factor > 0 and impulse_duration > 0):
+            raise StateError(
+                f"torque_factor and impulse_duration must be > 0, got {torque_factor} and "
+                f"{impulse_duration}"
+            )
+        self.planner = planner
+        self.robot = r
+        self.q_A = np.asarray(q_A, float)
+        self.v_A = np.asarray(v_A, float)
+        self.a = np.asarray(r.active_idx)
+        self.na = len(self.a)
+        self.vlim = np.asarray(r.velocity_limit[self.a], float)
+        self.budget = torque_factor * np.asarray(r.effort_limit[self.a], float) * impulse_duration
+        if not (np.all(self.vlim > 0) and np.all(self.budget > 0)):
+            raise StateError(
+                f"{r.name}: every active joint needs a positive URDF velocity and effort limit "
+                f"(velocity {self.vlim.tolist()}, effort {r.effort_limit[self.a].tolist()})"
+            )
+        self.limit_braking = limit_braking
+        self.fd_step = fd_step
+        self.part = partition(r.mass_matrix(self.q_A), r.passive_idx, self.a)
+        self.xA = self.v_A[self.a].copy()
+        # Ī(x) = A_imp (x − x_A): Eq. (5.13) with v⁺ from Eq. (5.11), linear in x
+        self.A_imp = np.column_stack(
+            [
+                impulse_vector(
+                    self.part,
+                    self.v_A,
+                    jump_from_active_velocities(self.part, self.v_A, self.xA + e),
+                )
+                for e in np.eye(self.na)
+            ]
+        )
+        self._cache: dict[bytes, tuple[Shot, FloatArray | None]] = {}
+        self.evaluations = 0
+
+    # -------------------------------------------------------------- evaluation
+    def v_plus(self, x: FloatArray) -> FloatArray:
+        return jump_from_active_velocities(self.part, self.v_A, x)
+
+    def evaluate(self, x: FloatArray) -> tuple[Shot, FloatArray | None]:
+        """Shot from x and y = [ψ_E, v_a,C (n_a), Ī_brake (n_a)] (None if it fails)."""
+        key = np.asarray(x, float).tobytes()
+        hit = self._cache.get(key)
+        if hit is not None:
+            return hit
+        self.evaluations += 1
+        shot = self.planner.shoot(self.q_A, self.v_plus(x))
+        if not shot.ok:
+            out: tuple[Shot, FloatArray | None] = (shot, None)
+        else:
+            pc = partition(self.robot.mass_matrix(shot.q_C), self.robot.passive_idx, self.a)
+            ib = impulse_vector(pc, shot.v_C, shot.v_D)
+            out = (shot, np.concatenate([[shot.psi_E], shot.v_C[self.a], ib]))
+        self._cache[key] = out
+        return out
+
+    def jacobian(self, x: FloatArray, y: FloatArray) -> FloatArray:
+        """Forward-difference Jacobian of y (ψ_E wrapped around y[0]); as in refine."""
+        J = np.zeros((len(y), self.na))
+        for j in range(self.na):
+            xp = np.array(x, float)
+            xp[j] += self.fd_step
+            _, yp = self.evaluate(xp)
+            sign = 1.0
+            if yp is None:
+                xp[j] -= 2 * self.fd_step
+                _, yp = self.evaluate(xp)
+                sign = -1.0
+            if yp is None:
+                continue
+            d = yp - y
+            d[0] = wrap_angle(yp[0] - y[0])
+            J[:, j] = sign * d / self.fd_step
+        return J
+
+    # -------------------------------------------------------------- constraints
+    def ratios(self, x: FloatArray, y: FloatArray | None) -> dict[str, float]:
+        """Largest |value| / limit per constraint group (inf where the shot failed)."""
+        na = self.na
+        imp = self.A_imp @ (np.asarray(x, float) - self.xA)
+        out = {
+            "post_impulse": float(np.max(np.abs(x) / self.vlim)),
+            "impulse": float(np.max(np.abs(imp) / self.budget)),
+            "at_C": math.inf,
+            "braking_impulse": math.inf,
+        }
+        if y is not None:
+            out["at_C"] = float(np.max(np.abs(y[1 : 1 + na]) / self.vlim))
+            out["braking_impulse"] = float(np.max(np.abs(y[1 + na :]) / self.budget))
+        return out
+
+    def violation(self, x: FloatArray, y: FloatArray | None) -> float:
+        """Σ over constrained groups of max(0, ratio − 1) (inf if the shot failed)."""
+        r = self.ratios(x, y)
+        keys = ["post_impulse", "impulse", "at_C"] + (
+            ["braking_impulse"] if self.limit_braking else []
+        )
+        return float(sum(max(0.0, r[k] - 1.0) for k in keys))
+
+    def feasible(self, x: FloatArray, y: FloatArray | None) -> bool:
+        return y is not None and self.violation(x, y) <= FEAS_TOL
+
+    def lin_ineq(
+        self, x: FloatArray, y: FloatArray, J: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """(G, h) with G s + h ≥ 0 the linearised nonlinear + linear constraints at x (step s)."""
+        na = self.na
+        rows_G = []
+        rows_h = []
+        imp = self.A_imp @ (x - self.xA)
+        for val, jac, lim in (
+            (imp, self.A_imp, self.budget),
+            (y[1 : 1 + na], J[1 : 1 + na], self.vlim),
+        ) + (((y[1 + na :], J[1 + na :], self.budget),) if self.limit_braking else ()):
+            rows_G += [-jac / lim[:, None], jac / lim[:, None]]
+            rows_h += [1.0 - val / lim, 1.0 + val / lim]
+        return np.vstack(rows_G), np.concatenate(rows_h)
+
+    def box(self) -> list[tuple[float, float]]:
+        return [(-float(v), float(v)) for v in self.vlim]
+
+    def clip(self, x: FloatArray) -> FloatArray:
+        return np.clip(np.asarray(x, float), -self.vlim, self.vlim)
+
+
+def _qp_step(
+    prob: _Problem, x: FloatArray, y: FloatArray, J: FloatArray, F: float
+) -> FloatArray | None:
+    """Minimum-norm step onto the linearised ψ_E = ψ* within the linearised limits.
+
+    Falls back to the step that minimises the linearised |ψ_E − ψ*| within the limits when the
+    surface cannot be reached. Returns None if the QP fails.
+    """
+    g = J[0]
+    gg = float(g @ g)
+    if gg == 0.0:
+        return None
+    G, h = prob.lin_ineq(x, y, J)
+    lo = -prob.vlim - x
+    hi = prob.vlim - x
+    s_newton = -F * g / gg
+    if (
+        np.all(s_newton >= lo - 1e-12)
+        and np.all(s_newton <= hi + 1e-12)
+        and np.all(G @ s_newton + h >= -1e-12)
+    ):
+        return s_newton  # limits inactive: exactly the Newton step of SafeFallPlanner.refine
+    bounds = list(zip(lo, hi))
+    ineq = {"type": "ineq", "fun": lambda s: G @ s + h, "jac": lambda s: G}
+    s0 = np.clip(np.zeros_like(x), lo, hi)
+    res = minimize(
+        lambda s: float(s @ s),
+        s0,
+        jac=lambda s: 2 * s,
+        method="SLSQP",
+        bounds=bounds,
+        constraints=[
+            {"type": "eq", "fun": lambda s: np.array([g @ s + F]), "jac": lambda s: g[None, :]},
+            ineq,
+        ],
+        options={"maxiter": 100, "ftol": 1e-14},
+    )
+    if res.success and abs(g @ res.x + F) < 1e-6 * max(1.0, abs(F)):
+        return np.clip(res.x, lo, hi)
+    # target surface not reachable within the linearised limits: get as close as possible
+    scale = 1.0 / gg
+    res = minimize(
+        lambda s: float((g @ s + F) ** 2 / (F * F + 1e-30) + 1e-8 * scale * (s @ s)),
+        s0,
+        jac=lambda s: 2 * (g @ s + F) * g / (F * F + 1e-30) + 2e-8 * scale * s,
+        method="SLSQP",
+        bounds=bounds,
+        constraints=[ineq],
+        options={"maxiter": 100, "ftol": 1e-14},
+    )
+    if not np.all(np.isfinite(res.x)):
+        return None
+    return np.clip(res.x, lo, hi)
+
+
+def _sqp(
+    prob: _Problem, x0: FloatArray, psi_target: float, tol_deg: float, max_iter: int
+) -> tuple[FloatArray, FloatArray | None, int, list[float]]:
+    """SQP iterations from x0; returns the best iterate by the merit function."""
+    x = prob.clip(x0)
+    _, y = prob.evaluate(x)
+    if y is None:
+        return x, None, 0, []
+
+    def merit(xx: FloatArray, yy: FloatArray | None) -> float:
+        if yy is None:
+            return math.inf
+        return abs(math.degrees(wrap_angle(yy[0] - psi_target))) + _MERIT_WEIGHT * prob.violation(
+            xx, yy
+        )
+
+    hist = [math.degrees(y[0])]
+    m = merit(x, y)
+    it = 0
+    while it < max_iter:
+        F = wrap_angle(y[0] - psi_target)
+        if abs(math.degrees(F)) < tol_deg and prob.feasible(x, y):
+            break
+        it += 1
+        J = prob.jacobian(x, y)
+        s = _qp_step(prob, x, y, J, F)
+        if s is None:
+            break
+        improved = False
+        lam = 1.0
+        for _ in range(8):
+            xn = prob.clip(x + lam * s)
+            _, yn = prob.evaluate(xn)
+            mn = merit(xn, yn)
+            if mn < m:
+                x, y, m = xn, yn, mn
+                improved = True
+                break
+            lam *= 0.5
+        hist.append(math.degrees(y[0]))
+        if not improved:
+            break
+    return x, y, it, hist
+
+
+def _result(
+    prob: _Problem,
+    x: FloatArray,
+    psi_target: float,
+    tol_deg: float,
+    it: int,
+    method: str,
+    hist: list[float],
+    rng: tuple[float, float] | None = None,
+) -> WithinLimitsResult:
+    shot, y = prob.evaluate(x)
+    psi = math.degrees(shot.psi_E) if shot.ok else math.nan
+    err = math.degrees(wrap_angle(shot.psi_E - psi_target)) if shot.ok else math.nan
+    ok = prob.feasible(x, y) and abs(err) < tol_deg
+    return WithinLimitsResult(
+        prob.v_plus(x),
+        shot,
+        psi,
+        err,
+        prob.ratios(x, y),
+        it,
+        bool(ok),
+        method,
+        prob.A_imp @ (x - prob.xA),
+        prob.budget.copy(),
+        rng,
+        hist,
+    )
+
+
+def _psi_reference(planner: SafeFallPlanner, q_A: FloatArray, v_A: FloatArray) -> float:
+    """ψ of the default (zero-torque) fall from A to φ̄_E [rad]."""
+    e = planner.flow.to_phi(q_A, v_A, planner.phi_E, t_max=planner.settings.t_max)
+    if e is None:
+        raise UnreachableTargetError(
+            f"{planner.robot.name}'s default fall from this state does not reach phi_E",
+            closest=None,
+        )
+    return planner.flow.psi(e.q)
+
+
+def _range(prob: _Problem, psi_ref: float, starts: int, seed: int, max_iter: int) -> ReachableRange:
+    rng = np.random.default_rng(seed)
+    x_starts = [prob.clip(prob.xA)]
+    for k in range(max(0, starts - 1)):
+        if k % 2 == 0:
+            # impulses uniform in the torque budget box, mapped to velocities by Eq. (5.13)
+            imp = rng.uniform(-prob.budget, prob.budget)
+            x_starts.append(prob.clip(prob.xA + np.linalg.lstsq(prob.A_imp, imp, rcond=None)[0]))
+        else:
+            x_starts.append(rng.uniform(-prob.vlim, prob.vlim))
+    na = prob.na
+    best: dict[int, tuple[float, FloatArray]] = {}
+    for sign in (+1, -1):  # +1: maximise the change, −1: minimise it
+
+        def fun(x: FloatArray, sign: int = sign) -> float:
+            _, y = prob.evaluate(x)
+            return 1e3 if y is None else -sign * math.degrees(wrap_angle(y[0] - psi_ref))
+
+        def jac(x: FloatArray, sign: int = sign) -> FloatArray:
+            _, y = prob.evaluate(x)
+            if y is None:
+                return np.zeros(na)
+            return -sign * math.degrees(1.0) * prob.jacobian(x, y)[0]
+
+        def cons(x: FloatArray) -> FloatArray:
+            _, y = prob.evaluate(x)
+            if y is None:
+                return -np.ones(4 * na + (2 * na if prob.limit_braking else 0))
+            G, h = prob.lin_ineq(x, y, np.zeros((len(y), na)))
+            return h
+
+        def cons_jac(x: FloatArray) -> FloatArray:
+            _, y = prob.evaluate(x)
+            if y is None:
+                return np.zeros((4 * na + (2 * na if prob.limit_braking else 0), na))
+            G, _ = prob.lin_ineq(x, y, prob.jacobian(x, y))
+            return G
+
+        for x0 in x_starts:
+            res = minimize(
+                fun,
+                x0,
+                jac=jac,
+                method="SLSQP",
+                bounds=prob.box(),
+                constraints=[{"type": "ineq", "fun": cons, "jac": cons_jac}],
+                options={"maxiter": max_iter, "ftol": 1e-9},
+            )
+            # SLSQP may stop at an infeasible point: also consider the best feasible point seen
+            for x in (prob.clip(res.x), prob.clip(x0)):
+                _, y = prob.evaluate(x)
+                if not prob.feasible(x, y):
+                    continue
+                val = sign * math.degrees(wrap_angle(y[0] - psi_ref))
+                if sign not in best or val > best[sign][0]:
+                    best[sign] = (val, x)
+    if +1 not in best:
+        raise UnreachableTargetError(
+            f"{prob.robot.name}: no first impulse set found that keeps the active velocities at "
+            "A and C within the URDF velocity limits and the impulses within the torque budget "
+            f"(tried {starts} starts); raise torque_factor or impulse_duration",
+            closest=None,
+        )
+    return ReachableRange(
+        -best[-1][0],
+        best[+1][0],
+        best[-1][1],
+        best[+1][1],
+        math.degrees(psi_ref),
+        prob.evaluations,
+        f"SLSQP max/min of psi_E - psi_ref from {starts} starts (no impulse clipped, then "
+        f"random impulses in the budget box / velocities in the limit box, seed {seed}), "
+        "finite-difference gradients",
+    )
+
+
+def reachable_range_detail(
+    planner: SafeFallPlanner,
+    q_A: FloatArray,
+    v_A: FloatArray,
+    *,
+    psi_reference: float | None = None,
+    torque_factor: float = TORQUE_FACTOR,
+    impulse_duration: float = IMPULSE_DURATION,
+    limit_braking: bool = True,
+    starts: int = 4,
+    seed: int = 0,
+    max_iter: int = 40,
+) -> ReachableRange:
+    """:func:`reachable_range` with the end points and the method.
+
+    Raises:
+        UnreachableTargetError: No feasible first impulse set was found.
+    """
+    prob = _Problem(planner, q_A, v_A, torque_factor, impulse_duration, limit_braking)
+    psi_ref = _psi_reference(planner, q_A, v_A) if psi_reference is None else psi_reference
+    return _range(prob, psi_ref, starts, seed, max_iter)
+
+
+def reachable_range(
+    planner: SafeFallPlanner,
+    q_A: FloatArray,
+    v_A: FloatArray,
+    **kwargs: Any,
+) -> tuple[float, float]:
+    """Range of direction changes ψ_E − ψ_ref reachable within the limits [deg].
+
+    Maximises and minimises ψ_E(v_a⁺) − ψ_ref subject to all limits of the module docstring by
+    SLSQP from several starts (see :func:`reachable_range_detail` for the keywords:
+    ``psi_reference`` (default: the zero-torque fall from A), ``torque_factor``,
+    ``impulse_duration``, ``limit_braking``, ``starts``, ``seed``, ``max_iter``). Being a local
+    method, the range is an inner estimate.
+
+    Returns:
+        (min_change_deg, max_change_deg).
+
+    Raises:
+        UnreachableTargetError: No feasible first impulse set was found.
+    """
+    r = reachable_range_detail(planner, q_A, v_A, **kwargs)
+    return r.min_change_deg, r.max_change_deg
+
+
+def plan_within_limits(
+    planner: SafeFallPlanner,
+    q_A: FloatArray,
+    v_A: FloatArray,
+    psi_target: float,
+    *,
+    torque_factor: float = TORQUE_FACTOR,
+    impulse_duration: float = IMPULSE_DURATION,
+    tol_deg: float = 0.5,
+    starts: int = 4,
+    v_plus0: FloatArray | None = None,
+    limit_braking: bool = True,
+    psi_reference: float | None = None,
+    max_iter: int = 20,
+    seed: int = 0,
+) -> WithinLimitsResult:
+    """First impulse set at A that lands at ψ* within the velocity limits and torque budget.
+
+    Args:
+        planner: The planner (robot, settings, flows).
+        q_A, v_A: State at A (before the first set).
+        psi_target: ψ* [rad].
+        torque_factor: c of the impulse budget |Ī_j| ≤ c τ̄_j Δt (default 10).
+        impulse_duration: Δt [s] of the budget (default 0.02 s).
+        tol_deg: Landing tolerance |ψ_E − ψ*| [deg].
+        starts: SLSQP starts of the reachable-range computation (used only if the SQP from
+            ``v_plus0`` and from no impulse does not land).
+        v_plus0: Optional warm start (e.g. the library's decision, Eq. 5.16).
+        limit_braking: Also keep the braking set's impulse within the budget.
+        psi_reference: ψ_ref [rad] of the changes in messages (default: zero-torque fall from A).
+        max_iter: SQP iterations per start.
+        seed: Seed of the random starts.
+
+    Returns:
+        A feasible :class:`WithinLimitsResult` (``feasible`` is True).
+
+    Raises:
+        UnreachableTargetError: ψ* is outside the range reachable within the limits; ``closest``
+            is the nearest reachable ψ_E [deg] (the range's edge), ``closest_change`` that
+            edge as a change from ψ_ref [deg] and ``range_deg`` the range.
+    """
+    prob = _Problem(planner, q_A, v_A, torque_factor, impulse_duration, limit_braking)
+    best: WithinLimitsResult | None = None
+    total_it = 0
+    x_starts = [prob.clip(np.asarray(v_plus0, float)[prob.a])] if v_plus0 is not None else []
+    x_starts.append(prob.clip(prob.xA))
+    for x0 in x_starts:
+        x, y, it, hist = _sqp(prob, x0, psi_target, tol_deg, max_iter)
+        total_it += it
+        if y is None:
+            continue
+        res = _result(prob, x, psi_target, tol_deg, total_it, "sqp", hist)
+        if res.feasible:
+            return res
+        if best is None or (prob.feasible(x, y) and abs(res.error_deg) < abs(best.error_deg)):
+            best = res
+    psi_ref = _psi_reference(planner, q_A, v_A) if psi_reference is None else psi_reference
+    rr = _range(prob, psi_ref, starts, seed, 40)
+    lo, hi = rr.min_change_deg, rr.max_change_deg
+    want = math.degrees(wrap_angle(psi_target - psi_ref))
+    if not lo - tol_deg < want < hi + tol_deg:
+        edge = hi if want >= hi else lo
+        exc = UnreachableTargetError(
+            f"fall direction change {want:.2f} deg is outside the range reachable within the "
+            f"joint limits, [{lo:.2f}, {hi:.2f}] deg (torque budget {torque_factor:g} x effort "
+            f"x {impulse_duration:g} s); the closest is {edge:.2f} deg",
+            closest=math.degrees(psi_ref) + edge,
+        )
+        exc.closest_change = edge  # type: ignore[attr-defined]
+        exc.range_deg = (lo, hi)  # type: ignore[attr-defined]
+        raise exc
+    # inside the range: bisection on the segment x_min → x_max (ψ_E continuous along it)
+    a_, b_ = 0.0, 1.0
+
+    def ch(t: float) -> tuple[FloatArray, float | None]:
+        x = (1 - t) * rr.x_min + t * rr.x_max
+        _, y = prob.evaluate(x)
+        return x, None if y is None else math.degrees(wrap_angle(y[0] - psi_ref))
+
+    fa, fb = lo - want, hi - want
+    x_mid = rr.x_min if abs(fa) < abs(fb) else rr.x_max
+    n_bis = 0
+    for n_bis in range(1, 41):
+        t = 0.5 * (a_ + b_)
+        x_mid, c = ch(t)
+        if c is None:
+            break
+        fc = c - want
+        if abs(fc) < 0.25 * tol_deg:
+            break
+        if (fc < 0) == (fa < 0):
+            a_, fa = t, fc
+        else:
+            b_, fb = t, fc
+    res = _result(prob, x_mid, psi_target, tol_deg, total_it + n_bis, "sqp+bisection", [], (lo, hi))
+    if res.feasible:
+        return res
+    # the segment left the nonlinear limits at C: polish with the SQP from the bisection point
+    x, y, it, hist = _sqp(prob, x_mid, psi_target, tol_deg, max_iter)
+    res = _result(
+        prob, x, psi_target, tol_deg, total_it + n_bis + it, "sqp+bisection", hist, (lo, hi)
+    )
+    if res.feasible:
+        return res
+    closest = best if best is not None else res
+    exc = UnreachableTargetError(
+        f"fall direction change {want:.2f} deg lies in the estimated reachable range "
+        f"[{lo:.2f}, {hi:.2f}] deg but no feasible first impulse set landing within {tol_deg} deg "
+        f"was found; the closest is {closest.psi_deg - math.degrees(psi_ref):.2f} deg",
+        closest=closest.psi_deg,
+    )
+    exc.closest_change = closest.psi_deg - math.degrees(psi_ref)  # type: ignore[attr-defined]
+    exc.range_deg = (lo, hi)  # type: ignore[attr-defined]
+    raise exc
+
+
+def limit_ratios(
+    planner: SafeFallPlanner,
+    q_A: FloatArray,
+    v_A: FloatArray,
+    v_plus: FloatArray,
+    *,
+    torque_factor: float = TORQUE_FACTOR,
+    impulse_duration: float = IMPULSE_DURATION,
+) -> dict[str, float]:
+    """Limit ratios (see :attr:`WithinLimitsResult.ratios`) of any first impulse set, e.g. the
+    unconstrained Newton answer of :meth:`SafeFallPlanner.refine`.
+    """
+    prob = _Problem(planner, q_A, v_A, torque_factor, impulse_duration, True)
+    x = np.asarray(v_plus, float)[prob.a]
+    _, y = prob.evaluate(x)
+    return prob.ratios(x, y)
