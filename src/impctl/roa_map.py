@@ -487,7 +487,8 @@ def enlargement_interval_bootstrap(
     with np.errstate(divide="ignore", invalid="ignore"):
         r = np.where(kb > 0, ks / np.where(kb > 0, kb, 1.0), np.inf)
     a = (1 - level) / 2
-    return float(np.quantile(r, a)), float(np.quantile(r, 1 - a))
+    return (float(np.quantile(r, a, method="inverted_cdf")),
+            float(np.quantile(r, 1 - a, method="inverted_cdf")))
 
 
 @dataclass
@@ -694,8 +695,11 @@ def plot_roa_map(
     labels: Sequence[str] = ("x_a", "x_b"),
     title: str = "",
 ) -> None:
-    """Slice maps (baseline, supervised; V̇ = 0 overlaid on a velocity-plane slice, as in
-    Fig. 4.4) and the Monte-Carlo fractions with their 95 % intervals."""
+    """Slice maps and Monte-Carlo fractions with their 95 % intervals.
+
+    The slice panels show baseline and supervised outcomes; on a velocity-plane slice the
+    curve V̇ = 0 is overlaid (dashed), as in Fig. 4.4.
+    """
     import matplotlib
 
     matplotlib.use("Agg")

@@ -327,11 +327,15 @@ def load_library(path: str | Path, robot=None, *, expect: dict[str, Any] | None 
         except Exception:  # noqa: BLE001 - reported by the planner itself
             current = None
         if current is not None:
-            for key in ("phi_A_deg", "phi_C_deg", "phi_E_deg"):
-                if abs(float(meta["settings"][key]) - float(current[key])) > 1e-12:
+            built = meta.get("settings", {})
+            for key, want in current.items():
+                have = built.get(key)
+                if isinstance(want, tuple):
+                    have = tuple(have) if isinstance(have, list) else have
+                if have != want:
                     raise LibraryError(
-                        f"{path} was built with {key} = {meta['settings'][key]}, the robot's "
-                        f"settings say {current[key]}: rebuild the library"
+                        f"{path} was built with {key} = {have}, the robot's settings say "
+                        f"{want}: rebuild the library"
                     )
     for key, want in (expect or {}).items():
         have = meta.get(key)

@@ -68,6 +68,7 @@ def initial_state(robot, q_deg=None, v_deg_s=None) -> tuple[FloatArray, FloatArr
 def _library_key(robot, q0, v0, change_deg: float, samples: tuple[int, int]) -> str:
     h = hashlib.sha256()
     h.update(robot.description_hash().encode())
+    h.update(json.dumps(settings_for(robot).as_dict(), sort_keys=True).encode())
     h.update(
         json.dumps(
             [np.round(q0, 12).tolist(), np.round(v0, 12).tolist(), change_deg, list(samples)]

@@ -10,11 +10,14 @@ Read from the robot sidecar's ``[safe_fall]`` table; every key is optional::
     tilt_joint = "beta"         # the passive joint solved for phi = phi_E at the floor
     q0_deg = [...]              # default initial state, seed coordinates (Eq. 5.18)
     v0_deg_s = [...]
-    # library sampling box (Step A): half-widths around the default fall's floor state
-    active_angle_halfwidth_deg = 60.0
-    free_passive_halfwidth_deg = 30.0
-    passive_velocity_halfwidth_deg_s = 120.0
-    active_velocity_C_halfwidth_deg_s = 400.0
+    # library sampling box (Step A): half-widths around the nominal solution's floor state
+    # and its active velocities at C. Measured (bench/README.md): 60/30/120/400 leaves the
+    # seed's algorithm alone 8-12 deg off on humanoid7; 15/10/30/100 brings it within 1 deg
+    # of a +20 deg request and raises the share of samples that fall back to phi_A.
+    active_angle_halfwidth_deg = 15.0
+    free_passive_halfwidth_deg = 10.0
+    passive_velocity_halfwidth_deg_s = 30.0
+    active_velocity_C_halfwidth_deg_s = 100.0
     t_max = 0.5                 # longest segment A->C, C->E (and backward) [s]
     t_detect = 10.0             # longest time from the initial state to phi_A [s]
 """
@@ -39,10 +42,10 @@ class SafeFallSettings:
     tilt_joint: str = "beta"
     q0_deg: tuple[float, ...] | None = None
     v0_deg_s: tuple[float, ...] | None = None
-    active_angle_halfwidth_deg: float = 60.0
-    free_passive_halfwidth_deg: float = 30.0
-    passive_velocity_halfwidth_deg_s: float = 120.0
-    active_velocity_C_halfwidth_deg_s: float = 400.0
+    active_angle_halfwidth_deg: float = 15.0
+    free_passive_halfwidth_deg: float = 10.0
+    passive_velocity_halfwidth_deg_s: float = 30.0
+    active_velocity_C_halfwidth_deg_s: float = 100.0
     t_max: float = 0.5
     t_detect: float = 10.0
 

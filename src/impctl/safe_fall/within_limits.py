@@ -143,6 +143,7 @@ class _Problem:
         torque_factor: float,
         impulse_duration: float,
         limit_braking: bool,
+        velocity_limit: FloatArray | None = None,
         fd_step: float = 1e-4,
     ) -> None:
         r = planner.robot
@@ -157,7 +158,14 @@ class _Problem:
         self.v_A = np.asarray(v_A, float)
         self.a = np.asarray(r.active_idx)
         self.na = len(self.a)
-        self.vlim = np.asarray(r.velocity_limit[self.a], float)
+        self.vlim = np.asarray(
+            r.velocity_limit[self.a] if velocity_limit is None else velocity_limit, float
+        ).reshape(-1)
+        if self.vlim.shape != (self.na,):
+            raise StateError(
+                f"velocity_limit needs {self.na} values (one per active joint), "
+                f"got {self.vlim.size}"
+            )
         self.budget = torque_factor * np.asarray(r.effort_limit[self.a], float) * impulse_duration
         if not (np.all(self.vlim > 0) and np.all(self.budget > 0)):
             raise StateError(
@@ -498,16 +506,20 @@ def reachable_range_detail(
     torque_factor: float = TORQUE_FACTOR,
     impulse_duration: float = IMPULSE_DURATION,
     limit_braking: bool = True,
+    velocity_limit: FloatArray | None = None,
     starts: int = 4,
     seed: int = 0,
     max_iter: int = 40,
 ) -> ReachableRange:
     """:func:`reachable_range` with the end points and the method.
 
+    ``velocity_limit`` overrides the URDF's limits of the active joints [rad/s].
+
     Raises:
         UnreachableTargetError: No feasible first impulse set was found.
     """
-    prob = _Problem(planner, q_A, v_A, torque_factor, impulse_duration, limit_braking)
+    prob = _Problem(planner, q_A, v_A, torque_factor, impulse_duration, limit_braking,
+                    velocity_limit)
     psi_ref = _psi_reference(planner, q_A, v_A) if psi_reference is None else psi_reference
     return _range(prob, psi_ref, starts, seed, max_iter)
 
@@ -548,6 +560,7 @@ def plan_within_limits(
     starts: int = 4,
     v_plus0: FloatArray | None = None,
     limit_braking: bool = True,
+    velocity_limit: FloatArray | None = None,
     psi_reference: float | None = None,
     max_iter: int = 20,
     seed: int = 0,
@@ -556,7 +569,8 @@ def plan_within_limits(
 
     Args:
         planner: The planner (robot, settings, flows).
-        q_A, v_A: State at A (before the first set).
+        q_A: Configuration at A.
+        v_A: Velocity at A (before the first set).
         psi_target: ψ* [rad].
         torque_factor: c of the impulse budget |Ī_j| ≤ c τ̄_j Δt (default 10).
         impulse_duration: Δt [s] of the budget (default 0.02 s).
@@ -565,6 +579,7 @@ def plan_within_limits(
             ``v_plus0`` and from no impulse does not land).
         v_plus0: Optional warm start (e.g. the library's decision, Eq. 5.16).
         limit_braking: Also keep the braking set's impulse within the budget.
+        velocity_limit: Override of the URDF's velocity limits of the active joints [rad/s].
         psi_reference: ψ_ref [rad] of the changes in messages (default: zero-torque fall from A).
         max_iter: SQP iterations per start.
         seed: Seed of the random starts.
@@ -577,7 +592,8 @@ def plan_within_limits(
             is the nearest reachable ψ_E [deg] (the range's edge), ``closest_change`` that
             edge as a change from ψ_ref [deg] and ``range_deg`` the range.
     """
-    prob = _Problem(planner, q_A, v_A, torque_factor, impulse_duration, limit_braking)
+    prob = _Problem(planner, q_A, v_A, torque_factor, impulse_duration, limit_braking,
+                    velocity_limit)
     best: WithinLimitsResult | None = None
     total_it = 0
     x_starts = [prob.clip(np.asarray(v_plus0, float)[prob.a])] if v_plus0 is not None else []
@@ -618,7 +634,8 @@ def plan_within_limits(
     fa, fb = lo - want, hi - want
     x_mid = rr.x_min if abs(fa) < abs(fb) else rr.x_max
     n_bis = 0
-    for n_bis in range(1, 41):
+    while min(abs(fa), abs(fb)) >= tol_deg and n_bis < 40:  # fa < 0 < fb here
+        n_bis += 1
         t = 0.5 * (a_ + b_)
         x_mid, c = ch(t)
         if c is None:
@@ -626,7 +643,7 @@ def plan_within_limits(
         fc = c - want
         if abs(fc) < 0.25 * tol_deg:
             break
-        if (fc < 0) == (fa < 0):
+        if fc < 0:
             a_, fa = t, fc
         else:
             b_, fb = t, fc
@@ -660,11 +677,13 @@ def limit_ratios(
     *,
     torque_factor: float = TORQUE_FACTOR,
     impulse_duration: float = IMPULSE_DURATION,
+    velocity_limit: FloatArray | None = None,
 ) -> dict[str, float]:
-    """Limit ratios (see :attr:`WithinLimitsResult.ratios`) of any first impulse set, e.g. the
-    unconstrained Newton answer of :meth:`SafeFallPlanner.refine`.
+    """Limit ratios (see :attr:`WithinLimitsResult.ratios`) of any first impulse set.
+
+    E.g. of the unconstrained Newton answer of :meth:`SafeFallPlanner.refine`.
     """
-    prob = _Problem(planner, q_A, v_A, torque_factor, impulse_duration, True)
+    prob = _Problem(planner, q_A, v_A, torque_factor, impulse_duration, True, velocity_limit)
     x = np.asarray(v_plus, float)[prob.a]
     _, y = prob.evaluate(x)
     return prob.ratios(x, y)

@@ -1,0 +1,187 @@
+"""``impctl roa-map ROBOT_OR_SCENARIO``: region of attraction with and without impulses.
+
+Beyond the seed (Ch. 4): a 2-D slice (by default the velocity plane at the scenario's initial
+configuration, like Fig. 4.4) and a Monte-Carlo volume over a stated box of initial states,
+with Wilson 95 % intervals and the enlargement factor (paired delta-method and bootstrap
+intervals). Parallel local processes (``--workers``) or a Dask scheduler (``--scheduler``);
+progress on stderr.
+
+    impctl roa-map pendubot --grid 21 --samples 300 --json out.json --plot out.png
+    impctl roa-map roa_acrobot_1 --box 0.25,0.25,1.5,1.5 --scheduler tcp://127.0.0.1:8786
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+from typing import Any
+
+import tomllib
+
+from impctl._io import write_json
+from impctl.errors import ImpctlError
+
+__all__ = ["add_commands", "resolve_case", "roa_map"]
+
+
+class RoaCliError(ImpctlError, ValueError):
+    """Bad ``roa-map`` arguments (unknown robot/scenario, malformed box)."""
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    """Add ``roa-map``."""
+    p = sub.add_parser(
+        "roa-map", help="ROA slice and Monte-Carlo volume with/without the impulsive supervisor",
+        description="Estimate the region of attraction of a Chapter 4 case with and without the "
+        "impulsive supervisor: a grid slice (default: velocity plane at the initial q, like "
+        "Fig. 4.4) and a Monte-Carlo volume with 95 % intervals and the enlargement factor.")
+    p.add_argument("case", metavar="ROBOT_OR_SCENARIO",
+                   help="a roa_* scenario name/path, or a robot (pendubot, acrobot, acrobot_roa, "
+                   "...): its first roa_<robot> scenario")
+    p.add_argument("--grid", type=int, default=21, help="slice grid N×N (0: no slice)")
+    p.add_argument("--samples", type=int, default=200, help="Monte-Carlo samples (0: none)")
+    p.add_argument("--box", default=None,
+                   help="half-widths of the box about (q_eq, 0), 2·n_v comma-separated numbers "
+                   "(default: the stated set-up of the case)")
+    p.add_argument("--slice-half-width", default=None, metavar="A,B",
+                   help="half-widths of the slice's two ranges about the base state")
+    p.add_argument("--t-end", type=float, default=None, help="simulated time per state [s]")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
+                   help="local processes (0: in this process)")
+    p.add_argument("--scheduler", default=None, metavar="ADDR",
+                   help="Dask scheduler address (tcp://host:port) instead of local processes")
+    p.add_argument("--json", type=Path, dest="json_out")
+    p.add_argument("--plot", type=Path)
+    p.set_defaults(func=_cmd)
+
+
+def resolve_case(case: str) -> str:
+    """Scenario name for a robot or scenario argument.
+
+    Raises:
+        RoaCliError: No roa_* scenario matches.
+    """
+    from impctl._paths import scenarios_dir
+
+    sdir = Path(scenarios_dir())
+    if case.endswith(".toml") or (sdir / f"{case}.toml").exists():
+        return case
+    found = []
+    for f in sorted(sdir.glob("roa_*.toml")):
+        with open(f, "rb") as fh:
+            d = tomllib.load(fh)
+        robot = str(d.get("params", {}).get("robot", d.get("robot", "")))
+        if case in (robot, robot.removesuffix("_roa")):
+            found.append(f.stem)
+    if not found:
+        names = sorted(f.stem for f in sdir.glob("roa_*.toml"))
+        raise RoaCliError(f"no region-of-attraction case for {case!r}; scenarios: "
+                          + ", ".join(names))
+    return found[0]
+
+
+def _floats(text: str | None, what: str, n: int | None = None) -> tuple[float, ...] | None:
+    if text is None:
+        return None
+    try:
+        vals = tuple(float(x) for x in text.split(",") if x.strip())
+    except ValueError as exc:
+        raise RoaCliError(f"{what} must be comma-separated numbers, got {text!r}") from exc
+    if (n is not None and len(vals) != n) or any(v < 0 for v in vals):
+        raise RoaCliError(f"{what} needs {n} non-negative numbers, got {text!r}")
+    return vals
+
+
+def roa_map(
+    case: str,
+    *,
+    grid: int = 21,
+    samples: int = 200,
+    box: tuple[float, ...] | None = None,
+    slice_half_width: tuple[float, float] | None = None,
+    t_end: float | None = None,
+    seed: int = 0,
+    workers: int | None = 2,
+    scheduler: str | None = None,
+    plot: Path | None = None,
+    progress: Any = None,
+) -> dict[str, Any]:
+    """Slice and volume of one case; returns a JSON-able summary (the CLI's ``--json``).
+
+    Raises:
+        RoaCliError: Bad box length or grid/sample count.
+    """
+    import dataclasses
+
+    from impctl.roa_map import map_setup, plot_roa_map, roa_slice, roa_volume, spec_from_scenario
+
+    if grid < 0 or samples < 0:
+        raise RoaCliError(f"--grid and --samples must be >= 0, got {grid}, {samples}")
+    name = resolve_case(case)
+    spec = spec_from_scenario(name)
+    if t_end is not None:
+        spec["t_end"] = float(t_end)
+    setup = map_setup(Path(name).stem, spec)
+    nx = 2 * len(spec["params"]["q_eq"])
+    if box is not None:
+        if len(box) != nx:
+            raise RoaCliError(f"--box needs {nx} half-widths (q then q̇), got {len(box)}")
+        setup = dataclasses.replace(setup, half_width=tuple(box))
+    if slice_half_width is not None:
+        setup = dataclasses.replace(setup, slice_half_width=tuple(slice_half_width))
+    out: dict[str, Any] = {"scenario": spec["scenario"], "robot": spec["robot"],
+                           "t_end_s": spec["t_end"], "stabilized_V_tol": spec["stabilized_V_tol"]}
+    sl = vol = None
+    if grid > 0:
+        ra, rb = setup.ranges(spec)
+        sl = roa_slice(spec, setup.base(spec), setup.slice_axes, ra, rb, (grid, grid),
+                       workers=workers, scheduler=scheduler, progress=progress)
+        out["slice"] = {
+            "axes": list(sl.axes), "labels": list(setup.labels), "x_base": sl.x_base.tolist(),
+            "a": sl.a.tolist(), "b": sl.b.tolist(),
+            "baseline_fraction": float(sl.baseline.mean()),
+            "supervised_fraction": float(sl.supervised.mean()),
+            "baseline": sl.baseline.astype(int).tolist(),
+            "supervised": sl.supervised.astype(int).tolist(), "elapsed_s": sl.elapsed_s,
+        }
+    if samples > 0:
+        lo, hi = setup.box(spec)
+        vol = roa_volume(spec, lo, hi, samples, seed=seed, workers=workers,
+                         scheduler=scheduler, progress=progress)
+        out["volume"] = {"half_width": list(setup.half_width), **vol.as_dict()}
+    if plot is not None:
+        plot_roa_map(plot, sl, vol, spec=spec, labels=setup.labels,
+                     title=f"{spec['scenario']}: region of attraction, alone vs. supervised")
+    return out
+
+
+def _cmd(args: argparse.Namespace) -> int:
+    box = _floats(args.box, "--box")
+    shw = _floats(args.slice_half_width, "--slice-half-width", 2)
+    res = roa_map(args.case, grid=args.grid, samples=args.samples, box=box,
+                  slice_half_width=shw, t_end=args.t_end, seed=args.seed,  # type: ignore[arg-type]
+                  workers=args.workers, scheduler=args.scheduler, plot=args.plot)
+    print(f"{res['scenario']} ({res['robot']})")
+    if "slice" in res:
+        s = res["slice"]
+        print(f"  slice {len(s['a'])}×{len(s['b'])} over {s['labels']}: stabilised "
+              f"{s['baseline_fraction']:.1%} alone, {s['supervised_fraction']:.1%} supervised "
+              f"({s['elapsed_s']:.1f} s)")
+    if "volume" in res:
+        v = res["volume"]
+        print(f"  box ±{v['half_width']} about (q_eq, 0), n = {v['n']}:")
+        print(f"    alone      {v['baseline_fraction']:.3f}  95 % CI {_ci(v['baseline_ci95'])}")
+        print(f"    supervised {v['supervised_fraction']:.3f}  95 % CI "
+              f"{_ci(v['supervised_ci95'])}")
+        print(f"    enlargement {v['enlargement']:.3f}  95 % CI {_ci(v['enlargement_ci95_delta'])}"
+              f" (delta), {_ci(v['enlargement_ci95_bootstrap'])} (bootstrap)  "
+              f"({v['elapsed_s']:.1f} s)")
+    if args.json_out:
+        write_json(args.json_out, res)
+    return 0
+
+
+def _ci(c: list[float]) -> str:
+    return f"[{c[0]:.3f}, {c[1]:.3f}]"

@@ -1,0 +1,128 @@
+"""The first impulse set within joint velocity limits and a torque budget (impctl.safe_fall.within_limits).
+
+On the re-rooted Unitree G1 from its sidecar's push, at φ̄_A of the default fall:
+
+* the answer for a target inside the reachable range lands within tol and respects every limit
+  (checked independently of the module: Eq. 5.11/5.13 and a fresh forward shot);
+* a target outside the range raises UnreachableTargetError with ``closest`` at the range's edge;
+* with huge limits the constrained SQP is the unconstrained Newton correction of
+  SafeFallPlanner.refine (same iterates, so the same first impulse set).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from impctl._paths import example_robot_data_dir
+from impctl.errors import StateError, UnreachableTargetError
+from impctl.impulse import impulse_vector, jump_from_active_velocities, partition
+from impctl.safe_fall.nominal import default_fall_direction
+from impctl.safe_fall.online import SafeFallPlanner
+from impctl.safe_fall.run import initial_state
+from impctl.safe_fall.within_limits import limit_ratios, plan_within_limits, reachable_range_detail
+
+pytestmark = pytest.mark.skipif(
+    example_robot_data_dir() is None, reason="example-robot-data is not installed"
+)
+
+C, DT = 10.0, 0.02
+
+
+@pytest.fixture(scope="module")
+def g1():
+    from impctl.robot import load_robot
+
+    robot = load_robot("g1_29dof_rev_1_0")
+    q0, v0 = initial_state(robot)
+    psi_def, qA, vA = default_fall_direction(robot, q0, v0)
+    return robot, SafeFallPlanner(robot), psi_def, qA, vA
+
+
+@pytest.fixture(scope="module")
+def g1_range(g1):
+    robot, planner, psi_def, qA, vA = g1
+    return reachable_range_detail(planner, qA, vA, starts=2, torque_factor=C, impulse_duration=DT)
+
+
+def _check_limits(robot, planner, qA, vA, v_plus) -> None:
+    a = robot.active_idx
+    vlim = robot.velocity_limit[a]
+    budget = C * robot.effort_limit[a] * DT
+    tol = 1e-6
+    part = partition(robot.mass_matrix(qA), robot.passive_idx, a)
+    # Eq. (5.11): the passive velocities follow from the active ones
+    np.testing.assert_allclose(
+        v_plus, jump_from_active_velocities(part, vA, v_plus[a]), rtol=0, atol=1e-12
+    )
+    assert np.all(np.abs(v_plus[a]) <= vlim * (1 + tol))
+    assert np.all(np.abs(impulse_vector(part, vA, v_plus)) <= budget * (1 + tol))
+    shot = planner.shoot(qA, v_plus)
+    assert shot.ok
+    assert np.all(np.abs(shot.v_C[a]) <= vlim * (1 + tol))  # braking jump v_a,C → 0
+    pc = partition(robot.mass_matrix(shot.q_C), robot.passive_idx, a)
+    assert np.all(np.abs(impulse_vector(pc, shot.v_C, shot.v_D)) <= budget * (1 + tol))
+
+
+def test_range_brackets_no_impulse_and_is_nontrivial(g1, g1_range) -> None:
+    robot, planner, psi_def, qA, vA = g1
+    rr = g1_range
+    assert rr.min_change_deg < -1.0 < 1.0 < rr.max_change_deg
+    assert rr.psi_ref_deg == pytest.approx(math.degrees(psi_def), abs=1e-9)
+    for x in (rr.x_min, rr.x_max):
+        _check_limits(robot, planner, qA, vA, jump_from_active_velocities(
+            partition(robot.mass_matrix(qA), robot.passive_idx, robot.active_idx), vA, x))
+
+
+def test_target_inside_the_range_is_reached_within_limits(g1, g1_range) -> None:
+    robot, planner, psi_def, qA, vA = g1
+    want = 0.6 * g1_range.max_change_deg
+    res = plan_within_limits(planner, qA, vA, psi_def + math.radians(want), tol_deg=0.5,
+                             torque_factor=C, impulse_duration=DT, starts=2)
+    assert res.feasible
+    assert abs(res.psi_deg - math.degrees(psi_def) - want) < 0.5
+    assert abs(res.error_deg) < 0.5
+    assert res.max_ratio <= 1 + 1e-6
+    _check_limits(robot, planner, qA, vA, res.v_plus)
+    # an independent shot lands where the result says
+    assert math.degrees(planner.shoot(qA, res.v_plus).psi_E) == pytest.approx(res.psi_deg, abs=1e-9)
+
+
+@pytest.mark.parametrize("side", [+1, -1])
+def test_target_outside_the_range_raises_with_the_edge(g1, g1_range, side) -> None:
+    robot, planner, psi_def, qA, vA = g1
+    edge = g1_range.max_change_deg if side > 0 else g1_range.min_change_deg
+    target = psi_def + math.radians(edge + side * 5.0)
+    with pytest.raises(UnreachableTargetError) as ei:
+        plan_within_limits(planner, qA, vA, target, torque_factor=C, impulse_duration=DT,
+                           starts=2)
+    exc = ei.value
+    assert exc.closest_change == pytest.approx(edge, abs=1e-6)
+    assert exc.closest == pytest.approx(math.degrees(psi_def) + edge, abs=1e-6)
+    assert "outside the range reachable within the joint limits" in str(exc)
+
+
+def test_huge_limits_equal_the_unconstrained_newton_correction(g1) -> None:
+    robot, planner, psi_def, qA, vA = g1
+    target = psi_def + math.radians(10.0)
+    vp_newton, shot_n, it_n, _ = planner.refine(qA, vA, target, tol_deg=0.05, max_iter=12)
+    res = plan_within_limits(planner, qA, vA, target, tol_deg=0.05, max_iter=12,
+                             torque_factor=1e9, velocity_limit=np.full(robot.na, 1e9),
+                             starts=1)
+    assert res.feasible and res.method == "sqp"
+    assert res.iterations == it_n
+    np.testing.assert_allclose(res.v_plus, vp_newton, rtol=0, atol=1e-12)
+    assert res.psi_deg == pytest.approx(math.degrees(shot_n.psi_E), abs=1e-12)
+    # ... while the same first impulse set violates G1's real torque budget
+    r = limit_ratios(planner, qA, vA, vp_newton, torque_factor=C, impulse_duration=DT)
+    assert max(r.values()) > 1.0
+
+
+def test_bad_budget_is_refused(g1) -> None:
+    robot, planner, psi_def, qA, vA = g1
+    with pytest.raises(StateError, match="torque_factor"):
+        plan_within_limits(planner, qA, vA, psi_def, torque_factor=0.0)
+    with pytest.raises(StateError, match="velocity_limit"):
+        plan_within_limits(planner, qA, vA, psi_def, velocity_limit=np.ones(2))
