@@ -99,21 +99,23 @@ def main() -> None:
         for q, v in qs[:50]:
             planner.decide(q, v)
         lat = np.array([planner.decide(q, v).decision_us for q, v in qs])
-        X = np.hstack([big.qB, big.vB]) * planner.weights
+        exact = SafeFallPlanner(robot, big, approx_eps=0.0)
+        lat_exact = np.array([exact.decide(q, v).decision_us for q, v in qs])
+        X = planner.tree.data
         t_lin = []
         for q, v in qs[:200]:
             t0 = time.perf_counter()
-            x = np.concatenate([q, v]) * planner.weights
+            x = planner.key(q, v)
             int(np.argmin(((X - x) ** 2).sum(axis=1)))
             t_lin.append((time.perf_counter() - t0) * 1e6)
         p50, p99 = np.percentile(lat, [50, 99])
+        e50, e99 = np.percentile(lat_exact, [50, 99])
         l50 = float(np.median(t_lin))
         print(
-            f"N={n:>7}: p50 {p50:7.1f} µs  p99 {p99:7.1f} µs  (linear scan p50 {l50:8.1f} µs, "
-            f"ratio {l50 / p50:6.1f}x)  library {lib_bytes / 1e6:.1f} MB, peak alloc while "
-            f"indexing {peak / 1e6:.1f} MB"
+            f"N={n:>7}: eps=1 p50 {p50:6.1f} µs p99 {p99:7.1f} µs | exact p50 {e50:6.1f} µs "
+            f"p99 {e99:7.1f} µs | linear scan p50 {l50:8.1f} µs (ratio {l50 / p50:5.1f}x) | "
+            f"library {lib_bytes / 1e6:.1f} MB, peak alloc while indexing {peak / 1e6:.1f} MB"
         )
-
 
 if __name__ == "__main__":
     main()

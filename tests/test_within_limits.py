@@ -1,4 +1,4 @@
-"""The first impulse set within joint velocity limits and a torque budget (impctl.safe_fall.within_limits).
+"""The first impulse set within joint velocity limits and a torque budget (within_limits).
 
 On the re-rooted Unitree G1 from its sidecar's push, at φ̄_A of the default fall:
 

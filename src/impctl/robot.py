@@ -199,6 +199,8 @@ class Robot:
             self.model = full
         self.data = self.model.createData()
         model = self.model
+        self._tril = np.tril_indices(model.nv, -1)
+        self._tril_T = (self._tril[1], self._tril[0])
 
         # ---- coordinates, mimic map -------------------------------------------------------
         self.mimics = self._read_mimics(xml, [str(n) for n in model.names[1:]])
@@ -474,7 +476,7 @@ class Robot:
     def mass_matrix(self, q: FloatArray) -> FloatArray:
         """Joint-space inertia matrix M(q) by CRBA, symmetric, shape (nv, nv)."""
         M = pin.crba(self.model, self.data, self.full_q(q))
-        M = np.triu(M) + np.triu(M, 1).T
+        M[self._tril] = M[self._tril_T]  # CRBA fills the upper triangle only
         if self._has_mimic:
             return self.J_mimic.T @ M @ self.J_mimic
         return M

@@ -68,7 +68,8 @@ class RealisedImpulse:
         t: Start time [s].
         label: The wrapped controller's reset label.
         duration: Length of the ``"impulse"`` phase [s].
-        peak_torque: Largest |τ| applied during it [N·m] (≤ cap).
+        peak_torque: Largest |τ| evaluated during it [N·m] (≤ cap; includes the integrator's
+            trial stages — the metrics use the recorded samples instead).
         v_active_des: Requested active velocity [rad/s].
         final_error: max |v_a − v_a,des| at its end [rad/s].
         timed_out: Whether it ended by ``timeout`` rather than by reaching ``tol``.
@@ -214,8 +215,8 @@ def _run(name: str, update: Mapping[str, Any]) -> dict[str, Any]:
 
 
 _KEYS = ("swingup_time_s", "stabilized", "max_impulse_peak_torque_Nm", "max_continuous_torque_Nm",
-         "n_impulses", "n_impulse_timeouts", "max_impulse_duration_s", "status", "error",
-         "wall_s")
+         "n_impulses", "n_impulse_timeouts", "max_impulse_duration_s", "energy_at_switch_J",
+         "E_des_J", "status", "error", "wall_s")
 
 
 def _pick(m: Mapping[str, Any]) -> dict[str, Any]:
@@ -296,7 +297,8 @@ def peak_torque_sweep(
 def format_cap_table(rows: Sequence[Mapping[str, Any]]) -> str:
     """Markdown table of :func:`peak_torque_sweep` rows."""
     lines = ["| scenario | impulses | cap | swing-up time [s] | stabilised | peak τ [N·m] | "
-             "max continuous τ [N·m] | timeouts |", "|---|---|---|---|---|---|---|---|"]
+             "max continuous τ [N·m] | E at switch − E_des [J] | timeouts |",
+             "|---|---|---|---|---|---|---|---|---|"]
 
     def f(x: Any, fmt: str = "{:.3f}") -> str:
         if x is None:
@@ -308,16 +310,22 @@ def format_cap_table(rows: Sequence[Mapping[str, Any]]) -> str:
         return fmt.format(x) if isinstance(x, (int, float)) else str(x)
 
     for r in rows:
+        e, ed = r.get("energy_at_switch_J"), r.get("E_des_J")
+        de = f"{e - ed:+.4f}" if isinstance(e, float) and isinstance(ed, float) else "—"
         cap = "—" if r["mode"] != "saturated" else (
             "∞" if r["factor"] == math.inf else f"{r['factor']:g}×τ_c = {r['cap_Nm']:.1f} N·m")
         lines.append(
             f"| {r['scenario']} | {r['mode']} | {cap} | {f(r.get('swingup_time_s'))} | "
-            f"{r.get('stabilized', r.get('error', '—'))} | "
+            f"{r.get('stabilized', _short(r.get('error', '—')))} | "
             f"{f(r.get('max_impulse_peak_torque_Nm'), '{:.1f}')} | "
-            f"{f(r.get('max_continuous_torque_Nm'), '{:.2f}')} | "
+            f"{f(r.get('max_continuous_torque_Nm'), '{:.2f}')} | {de} | "
             f"{f(r.get('n_impulse_timeouts'), '{:d}')} |"
         )
     return "\n".join(lines)
+
+
+def _short(err: str) -> str:
+    return "error: " + err.split(":")[0] + (" (integration failed)" if "failed" in err else "")
 
 
 # ----------------------------------------------------------------------------- tuning

@@ -320,7 +320,8 @@ def swingup_metrics(robot, ctrl: StagedController, traj: Trajectory,
         out["n_impulses"] = len(realised)
         out["impulse_times_s"] = [round(r.t, 6) for r in realised]
         out["impulse_labels"] = [r.label for r in realised]
-        out["max_impulse_peak_torque_Nm"] = max((r.peak_torque for r in realised), default=0.0)
+        imp = np.array([ph == "impulse" for ph in traj.phase])
+        out["max_impulse_peak_torque_Nm"] = float(tau[imp].max()) if imp.any() else 0.0
         out["max_impulse_duration_s"] = max((r.duration for r in realised), default=0.0)
         out["n_impulse_timeouts"] = sum(r.timed_out for r in realised)
     if t_lin is not None:

@@ -135,6 +135,8 @@ class SafeFallPlanner:
         self.approx_eps = float(approx_eps)
         self._p = np.asarray(robot.passive_idx)
         self._a = np.asarray(robot.active_idx)
+        self._pp = np.ix_(self._p, self._p)
+        self._pa = np.ix_(self._p, self._a)
         n = robot.nv
         if metric not in ("invariant", "seed"):
             raise ValueError(f"metric must be 'invariant' or 'seed', got {metric!r}")
@@ -169,23 +171,26 @@ class SafeFallPlanner:
         if self.tree is None:
             raise LibraryError("no library: build one with 'impctl safe-fall plan' or use refine")
         t0 = time.perf_counter()
-        M = self.robot.mass_matrix(q)
-        dist, idx = self.tree.query(self.key(q, v, M), eps=self.approx_eps)
         p, a = self._p, self._a
+        M = self.robot.mass_matrix(q)
+        M1 = M[self._pp]
+        M2 = M[self._pa]
+        if self.metric == "seed":
+            key = np.concatenate([q, v]) * self.weights
+        else:
+            u = v[p] + np.linalg.solve(M1, M2 @ v[a])
+            key = np.concatenate([q, u]) * self.weights
+        dist, idx = self.tree.query(key, eps=self.approx_eps)
         vBp = self.library.vB[idx][p]
-        M1 = M[np.ix_(p, p)]
-        M2 = M[np.ix_(p, a)]
         rhs = M1 @ (vBp - v[p])
         v_plus = None
-        residual = 0.0
         if M2.shape[0] == M2.shape[1]:
-            # Eq. (5.16) with M̂₂ square: M̂₂^# = M̂₂⁻¹ when it is well conditioned
+            # Eq. (5.16) with M̂₂ square and invertible: M̂₂^# = M̂₂⁻¹; accepted only if the
+            # solve is accurate (otherwise the SVD path below handles a singular M̂₂)
             try:
                 dva = -np.linalg.solve(M2, rhs)
-                if (
-                    np.all(np.isfinite(dva))
-                    and np.linalg.norm(M2 @ dva + rhs) <= 1e-9 * (1.0 + np.linalg.norm(rhs))
-                    and np.linalg.cond(M2) < 1e10
+                if np.all(np.isfinite(dva)) and np.linalg.norm(M2 @ dva + rhs) <= 1e-9 * (
+                    1.0 + np.linalg.norm(rhs)
                 ):
                     v_plus = v.copy()
                     v_plus[a] += dva
@@ -193,8 +198,7 @@ class SafeFallPlanner:
             except np.linalg.LinAlgError:
                 v_plus = None
         if v_plus is None:  # general case: pseudo-inverse with the reported residual
-            part = partition(M, p, a)
-            pj = jump_from_passive_velocities(part, v, vBp)
+            pj = jump_from_passive_velocities(partition(M, p, a), v, vBp)
             v_plus, residual = pj.v_plus, pj.residual
         else:
             residual = float(np.linalg.norm(v_plus[p] - vBp))
