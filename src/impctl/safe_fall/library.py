@@ -219,11 +219,12 @@ def _solve_chunk(job: _Job) -> dict[str, Any]:
             out["index"].append((job.first_index + k) * len(brake) + j)
             out["tBE"].append(-(b.dt + d.dt))
     m = len(out["qB"])
-    res = {
-        key: (np.array(val, float).reshape(m, -1) if key != "index" else np.array(val, int))
-        for key, val in out.items()
+    width = {"qB": n, "vB": n, "qE": n, "vE": n, "vC": len(a)}
+    res: dict[str, Any] = {
+        key: np.array(out[key], float).reshape(m, w) for key, w in width.items()
     }
-    res["tBE"] = res["tBE"].reshape(-1)
+    res["index"] = np.array(out["index"], dtype=int).reshape(m)
+    res["tBE"] = np.array(out["tBE"], dtype=float).reshape(m)
     return res
 
 

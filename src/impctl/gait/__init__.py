@@ -1,0 +1,31 @@
+"""Energy-conserving gaits for point-foot passive-ankle planar bipeds (Chapter 7 of the seed).
+
+* :mod:`~impctl.gait.trajectory_family` — the family (7.13) with sinusoidal odd parts;
+* :mod:`~impctl.gait.motion` — motion constrained to a step, torques by inverse dynamics;
+* :mod:`~impctl.gait.conditions` — the sufficient conditions (7.2)–(7.4);
+* :mod:`~impctl.gait.solve` — free parameters from the boundary conditions (7.36, 7.41–7.54);
+* :mod:`~impctl.gait.impact` — the touchdown contact impulse;
+* :mod:`~impctl.gait.five_dof`, :mod:`~impctl.gait.swb_gait`, :mod:`~impctl.gait.three_link` —
+  the case studies of Secs. 7.3–7.5; :mod:`~impctl.gait.scenarios` — scenario runners.
+"""
+
+from impctl.gait.conditions import ConditionReport, check_step
+from impctl.gait.errors import GaitError
+from impctl.gait.motion import StepMotion, constrained_motion
+from impctl.gait.solve import GaitDesign, design_one_step, design_two_step
+from impctl.gait.trajectory_family import GaitStep, SinusoidalJoint, five_dof_step, swb_step
+
+__all__ = [
+    "ConditionReport",
+    "GaitDesign",
+    "GaitError",
+    "GaitStep",
+    "SinusoidalJoint",
+    "StepMotion",
+    "check_step",
+    "constrained_motion",
+    "design_one_step",
+    "design_two_step",
+    "five_dof_step",
+    "swb_step",
+]

@@ -1,0 +1,115 @@
+"""``impctl gait design ROBOT [options] [--json OUT]``: design an energy-conserving gait.
+
+With no options the seed's choices are used: Eq. (7.45) for ``biped5`` (one-step gait),
+Eq. (7.57) for ``biped5_dissimilar`` (two-step gait), Sec. 7.3.1.4 for ``swb_ch7``. The command
+prints the gait parameters and the residuals of the sufficient conditions (7.2)–(7.4) and
+writes them as JSON (atomically) with ``--json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from impctl.gait.design import DesignOptions, design_for_robot
+from impctl.gait.errors import GaitError
+from impctl.robot import load_robot
+
+__all__ = ["add_commands", "write_json_atomic"]
+
+_OPTION_KEYS = ("beta_deg", "a2", "a3", "a4", "C", "cv", "A", "sdot_deg")
+
+
+def write_json_atomic(data: Any, path: Path) -> None:
+    """Write JSON to ``path`` through a temporary file in the same folder and os.replace.
+
+    Raises:
+        GaitError: The folder does not exist or is not writable.
+    """
+    path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise GaitError(f"cannot write {path}: folder {folder} does not exist")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=folder)
+    except OSError as exc:
+        raise GaitError(f"cannot write {path}: {exc.strerror}") from exc
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            json.dump(data, fh, indent=2, default=float)
+            fh.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _fmt(x: Any) -> str:
+    return f"{x: .6f}" if isinstance(x, float) else str(x)
+
+
+def _run(args: argparse.Namespace) -> int:
+    values = {k: getattr(args, k) for k in _OPTION_KEYS if getattr(args, k) is not None}
+    for k, v in values.items():
+        if not math.isfinite(v):
+            raise GaitError(f"--{k.replace('_', '-')} must be a finite number, got {v}")
+    robot = load_robot(args.robot)
+    report = design_for_robot(robot, DesignOptions(kind=args.kind, values=values))
+    print(f"{report['robot']}: {report['kind']} energy-conserving gait")
+    print("parameters:")
+    for k, v in report["parameters"].items():
+        extra = f"   (= {v / math.pi:.4f} pi)" if k.startswith("beta") else ""
+        print(f"  {k:10s} {_fmt(v)}{extra}")
+    res = report["residuals"]
+    for k, r in enumerate(res if isinstance(res, list) else [res], start=1):
+        print(f"condition residuals, step {k}:")
+        for name in ("eq_7_2_potential_rad", "eq_7_3_kinetic_rad_s", "eq_7_4_no_impact_m_s",
+                     "energy_difference_J", "touchdown_height_m"):
+            print(f"  {name:24s} {r[name]:.3e}")
+    if "metrics" in report:
+        m = report["metrics"]
+        print(f"zero work: {m['zero_work']}, no impact: {m['no_impact']}, "
+              f"no scuffing: {m['no_scuffing']}, C_mt = {m['c_mt']:.2e}")
+    if args.json is not None:
+        write_json_atomic(report, Path(args.json))
+        print(f"wrote {args.json}")
+    return 0
+
+
+def add_commands(subparsers: Any) -> None:
+    """Add ``gait design`` to the impctl command line."""
+    gait = subparsers.add_parser("gait", help="energy-conserving gaits (Chapter 7)")
+    sub = gait.add_subparsers(dest="gait_command", metavar="COMMAND", parser_class=type(gait))
+    p = sub.add_parser(
+        "design",
+        help="design a gait and print its parameters and condition residuals",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("robot", metavar="ROBOT", help="bundled robot name or URDF path")
+    p.add_argument("--kind", choices=("one_step", "two_step", "swb"), default=None,
+                   help="gait kind (default: the seed's for this robot)")
+    p.add_argument("--beta-deg", dest="beta_deg", type=float, help="step angle beta [deg]")
+    p.add_argument("--a2", type=float, help="a2 (Eq. 7.44/7.47)")
+    p.add_argument("--a3", type=float, help="a3")
+    p.add_argument("--a4", type=float, help="a4 (two-step gaits)")
+    p.add_argument("--C", dest="C", type=float, help="torso amplitude C")
+    p.add_argument("--cv", type=float, help="c_v of Eq. (7.49) (two-step gaits)")
+    p.add_argument("--A", dest="A", type=float, help="SWB torso amplitude A (Eq. 7.26)")
+    p.add_argument("--sdot-deg", dest="sdot_deg", type=float,
+                   help="initial stance-ankle velocity [deg/s]")
+    p.add_argument("--json", metavar="OUT", default=None, help="write the report as JSON to OUT")
+    p.set_defaults(func=_run)
+
+    def _no_sub(args: argparse.Namespace) -> int:
+        gait.print_help()
+        return 2
+
+    gait.set_defaults(func=_no_sub)
+
+
