@@ -32,13 +32,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from impctl.errors import UnreachableTargetError
 from impctl.robot import load_robot
 from impctl.safe_fall.nominal import default_fall_direction
 from impctl.safe_fall.online import SafeFallPlanner, wrap_angle
 from impctl.safe_fall.planner import SafeFallController, fall_metrics
-from impctl.safe_fall.run import SafeFallRun, default_library, initial_state
+from impctl.safe_fall.run import default_library, initial_state
 from impctl.safe_fall.settings import settings_for
 from impctl.safe_fall.within_limits import (
     IMPULSE_DURATION,
@@ -221,15 +222,75 @@ def report_robot(name: str, starts: int, samples: tuple[int, int], animate: bool
         ws.psi_deg - math.degrees(psi_def))
     # ------------------------------------------------------------ animation
     if animate:
-        from impctl.safe_fall.animation import animate_safe_fall
+        from impctl.viz.animation import Ghost, Markers, animate_trajectory
 
-        metrics = {"psi_default_deg": md.psi_final_deg, "desired_change_deg": REQUEST_DEG,
-                   "change_deg": change_sim}
-        run = SafeFallRun(robot, default, baseline, controlled, metrics)
-        path = animate_safe_fall(run, OUT / f"{name}_fall.html")
+        # as impctl.safe_fall.animation.animate_safe_fall, with a bounding-box ghost
+        markers = Markers(impulses=True, lean_line=True, ground=0.0,
+                          desired_psi=psi_def + math.radians(REQUEST_DEG), reference_psi=psi_def)
+        title = (f"{name}: fall direction changed by {change_sim:.2f}° within joint limits "
+                 f"(requested {REQUEST_DEG:+.0f}°, reachable {rr.min_change_deg:+.1f}..."
+                 f"{rr.max_change_deg:+.1f}°); ghost (boxes): default fall")
+        path = animate_trajectory(
+            robot, controlled, OUT / f"{name}_fall.html",
+            ghosts=[Ghost(box_ghost(robot), default, opacity=0.3, label="default fall")],
+            markers=markers, title=title, label="two impulse sets within limits")
         out["animation"] = {"path": str(path.relative_to(OUT.parents[1])),
                             "bytes": path.stat().st_size}
     return out
+
+
+def _stl_bounds(path: Path) -> tuple[np.ndarray, np.ndarray] | None:
+    """(min, max) vertex of a binary STL file, or None for an ASCII/unreadable one."""
+    data = path.read_bytes()
+    if len(data) < 84:
+        return None
+    n = int(np.frombuffer(data, "<u4", 1, 80)[0])
+    if len(data) != 84 + 50 * n or n == 0:
+        return None
+    tri = np.frombuffer(data, np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")]),
+                        n, 84)
+    v = tri["v"].reshape(-1, 3).astype(float)
+    return v.min(axis=0), v.max(axis=0)
+
+
+def box_ghost(robot):
+    """The robot with every STL visual replaced by its bounding box (a light ghost).
+
+    The default fall is drawn as a ghost next to the controlled one; drawing it with the full
+    meshes would store every mesh twice (G1: 18 MB instead of 9.5 MB), so the ghost is the
+    same model with each mesh's axis-aligned bounding box as its visual.
+    """
+    import copy
+    import xml.etree.ElementTree as ET
+
+    from impctl.viz._urdf_visuals import resolve_mesh
+
+    root = ET.fromstring(robot.urdf_text)
+    for link in root.iter("link"):
+        for vis in link.findall("visual"):
+            geom = vis.find("geometry")
+            mesh = None if geom is None else geom.find("mesh")
+            if mesh is None:
+                continue
+            path = resolve_mesh(str(mesh.get("filename", "")), robot.urdf_path)
+            b = _stl_bounds(path) if path.suffix.lower() == ".stl" else None
+            if b is None:
+                link.remove(vis)
+                continue
+            scale = np.array([float(x) for x in (mesh.get("scale") or "1 1 1").split()])
+            lo, hi = b[0] * scale, b[1] * scale
+            org = vis.find("origin")
+            if org is None:
+                org = ET.SubElement(vis, "origin")
+            xyz = np.array([float(x) for x in (org.get("xyz") or "0 0 0").split()])
+            rpy = [float(x) for x in (org.get("rpy") or "0 0 0").split()]
+            R = pin.rpy.rpyToMatrix(*rpy)
+            org.set("xyz", " ".join(f"{x:.6g}" for x in xyz + R @ (0.5 * (lo + hi))))
+            geom.remove(mesh)
+            ET.SubElement(geom, "box", size=" ".join(f"{x:.6g}" for x in np.maximum(hi - lo, 1e-3)))
+    ghost = copy.copy(robot)
+    ghost.urdf_text = ET.tostring(root, encoding="unicode")
+    return ghost
 
 
 def jump_rr(planner, qA, vA, rr, change_deg):

@@ -29,9 +29,7 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import sys
-import tempfile
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
@@ -44,6 +42,7 @@ from numpy.typing import NDArray
 from scipy.optimize import brentq
 from scipy.stats import qmc
 
+from impctl._io import atomic_write
 from impctl.errors import LibraryError
 from impctl.impulse import jump_from_active_velocities, partition
 from impctl.safe_fall.flow import FallFlow
@@ -265,10 +264,9 @@ class Library:
             path = (
                 path.with_suffix(path.suffix + ".npz") if path.suffix else path.with_suffix(".npz")
             )
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=".impctl-", suffix=".npz", dir=path.parent)
-        try:
-            with os.fdopen(fd, "wb") as fh:
+
+        def write(tmp: Path) -> None:
+            with open(tmp, "wb") as fh:
                 np.savez_compressed(
                     fh,
                     qB=self.qB,
@@ -280,13 +278,8 @@ class Library:
                     tBE=self.tBE,
                     meta=np.array(json.dumps(self.meta, sort_keys=True)),
                 )
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
-        return path
 
+        return atomic_write(path, write)
 
 def load_library(path: str | Path, robot=None, *, expect: dict[str, Any] | None = None) -> Library:
     """Load a library without unpickling and check it fits ``robot`` (and ``expect``).

@@ -6,7 +6,9 @@ iteration; neither looks at the URDF's limits (Remark 5.5.1 only checks them aft
 Here the active velocities after the first set, x = v_a⁺ (n_a unknowns; the passive ones follow
 from Eq. 5.11), are chosen subject to
 
-* **velocity after the first set**: |x_j| ≤ v̄_j, v̄ = ``robot.velocity_limit[robot.active_idx]``;
+* **velocity after the first set**: |x_j| ≤ v̄_j, v̄ = ``robot.velocity_limit[robot.active_idx]``,
+  and its jump |x_j − v_a,A,j| ≤ v̄_j (``limit_first_jump``, as
+  :func:`~impctl.safe_fall.planner.fall_metrics` flags a jump larger than the limit too);
 * **velocity at C** (before the braking set): |v_a,C,j(x)| ≤ v̄_j — the braking set jumps the
   active velocities from v_a,C to 0 (Step B.4), so this keeps the braking jump within the
   limits too (the free fall between A and C can make the active joints *faster*);
@@ -18,7 +20,9 @@ from Eq. 5.11), are chosen subject to
   the state at C.
 
 Only the end points of the free fall A → C are constrained (the active velocities in between
-are not sampled). Methods:
+are not sampled). All limits are enforced with a relative ``margin`` (default 1e-3) so that the
+simulated fall, whose state at C differs from the planner's shot by the integrators'
+tolerances, stays within them. Methods:
 
 * :func:`plan_within_limits` — a sequential quadratic programme on the shooting function
   ψ_E(x) (finite-difference Jacobian of ψ_E, v_a,C and the braking impulse, forward steps of
@@ -82,6 +86,7 @@ class WithinLimitsResult:
         psi_deg: Achieved fall direction ψ_E [deg].
         error_deg: ψ_E − ψ* [deg] (wrapped).
         ratios: Largest |value| / limit of each constraint group: ``post_impulse`` (|v_a⁺|/v̄),
+            ``first_jump`` (|v_a⁺ − v_a⁻|/v̄),
             ``at_C`` (|v_a,C|/v̄ = braking jump / v̄), ``impulse`` (|Ī|/budget of the first set),
             ``braking_impulse`` (|Ī| at C / budget).
         iterations: SQP iterations (plus bisection steps, if used).
@@ -144,6 +149,8 @@ class _Problem:
         impulse_duration: float,
         limit_braking: bool,
         velocity_limit: FloatArray | None = None,
+        margin: float = 0.0,
+        limit_first_jump: bool = True,
         fd_step: float = 1e-4,
     ) -> None:
         r = planner.robot
@@ -158,24 +165,41 @@ class _Problem:
         self.v_A = np.asarray(v_A, float)
         self.a = np.asarray(r.active_idx)
         self.na = len(self.a)
-        self.vlim = np.asarray(
+        self.vlim_true = np.asarray(
             r.velocity_limit[self.a] if velocity_limit is None else velocity_limit, float
         ).reshape(-1)
+        if not 0.0 <= margin < 1.0:
+            raise StateError(f"margin must be in [0, 1), got {margin}")
+        self.vlim = self.vlim_true * (1.0 - margin)
         if self.vlim.shape != (self.na,):
             raise StateError(
                 f"velocity_limit needs {self.na} values (one per active joint), "
                 f"got {self.vlim.size}"
             )
-        self.budget = torque_factor * np.asarray(r.effort_limit[self.a], float) * impulse_duration
+        self.budget_true = (
+            torque_factor * np.asarray(r.effort_limit[self.a], float) * impulse_duration
+        )
+        self.budget = self.budget_true * (1.0 - margin)
         if not (np.all(self.vlim > 0) and np.all(self.budget > 0)):
             raise StateError(
                 f"{r.name}: every active joint needs a positive URDF velocity and effort limit "
                 f"(velocity {self.vlim.tolist()}, effort {r.effort_limit[self.a].tolist()})"
             )
         self.limit_braking = limit_braking
+        self.limit_first_jump = limit_first_jump
         self.fd_step = fd_step
         self.part = partition(r.mass_matrix(self.q_A), r.passive_idx, self.a)
         self.xA = self.v_A[self.a].copy()
+        # box of x: |x| ≤ v̄ and, with limit_first_jump, |x − x_A| ≤ v̄ (the jump of the first set)
+        self.lo, self.hi = -self.vlim.copy(), self.vlim.copy()
+        if limit_first_jump:
+            self.lo = np.maximum(self.lo, self.xA - self.vlim)
+            self.hi = np.minimum(self.hi, self.xA + self.vlim)
+            if np.any(self.lo > self.hi):
+                raise UnreachableTargetError(
+                    f"{r.name}: an active velocity at A exceeds twice its limit "
+                    f"({np.round(self.xA, 3).tolist()} vs {np.round(self.vlim, 3).tolist()} "
+                    "rad/s): no first impulse set within the limits", closest=None)
         # Ī(x) = A_imp (x − x_A): Eq. (5.13) with v⁺ from Eq. (5.11), linear in x
         self.A_imp = np.column_stack(
             [
@@ -231,27 +255,34 @@ class _Problem:
         return J
 
     # -------------------------------------------------------------- constraints
-    def ratios(self, x: FloatArray, y: FloatArray | None) -> dict[str, float]:
-        """Largest |value| / limit per constraint group (inf where the shot failed)."""
+    def ratios(self, x: FloatArray, y: FloatArray | None, true: bool = True) -> dict[str, float]:
+        """Largest |value| / limit per constraint group (inf where the shot failed).
+
+        ``true``: relative to the URDF limits and budget; else to the ones constrained (with
+        the margin).
+        """
         na = self.na
-        imp = self.A_imp @ (np.asarray(x, float) - self.xA)
+        vl, bu = (self.vlim_true, self.budget_true) if true else (self.vlim, self.budget)
+        x = np.asarray(x, float)
+        imp = self.A_imp @ (x - self.xA)
         out = {
-            "post_impulse": float(np.max(np.abs(x) / self.vlim)),
-            "impulse": float(np.max(np.abs(imp) / self.budget)),
+            "post_impulse": float(np.max(np.abs(x) / vl)),
+            "first_jump": float(np.max(np.abs(x - self.xA) / vl)),
+            "impulse": float(np.max(np.abs(imp) / bu)),
             "at_C": math.inf,
             "braking_impulse": math.inf,
         }
         if y is not None:
-            out["at_C"] = float(np.max(np.abs(y[1 : 1 + na]) / self.vlim))
-            out["braking_impulse"] = float(np.max(np.abs(y[1 + na :]) / self.budget))
+            out["at_C"] = float(np.max(np.abs(y[1 : 1 + na]) / vl))
+            out["braking_impulse"] = float(np.max(np.abs(y[1 + na :]) / bu))
         return out
 
     def violation(self, x: FloatArray, y: FloatArray | None) -> float:
         """Σ over constrained groups of max(0, ratio − 1) (inf if the shot failed)."""
-        r = self.ratios(x, y)
-        keys = ["post_impulse", "impulse", "at_C"] + (
-            ["braking_impulse"] if self.limit_braking else []
-        )
+        r = self.ratios(x, y, true=False)
+        keys = ["post_impulse", "impulse", "at_C"]
+        keys += ["braking_impulse"] if self.limit_braking else []
+        keys += ["first_jump"] if self.limit_first_jump else []
         return float(sum(max(0.0, r[k] - 1.0) for k in keys))
 
     def feasible(self, x: FloatArray, y: FloatArray | None) -> bool:
@@ -274,10 +305,10 @@ class _Problem:
         return np.vstack(rows_G), np.concatenate(rows_h)
 
     def box(self) -> list[tuple[float, float]]:
-        return [(-float(v), float(v)) for v in self.vlim]
+        return [(float(lo), float(hi)) for lo, hi in zip(self.lo, self.hi)]
 
     def clip(self, x: FloatArray) -> FloatArray:
-        return np.clip(np.asarray(x, float), -self.vlim, self.vlim)
+        return np.clip(np.asarray(x, float), self.lo, self.hi)
 
 
 def _qp_step(
@@ -293,8 +324,8 @@ def _qp_step(
     if gg == 0.0:
         return None
     G, h = prob.lin_ineq(x, y, J)
-    lo = -prob.vlim - x
-    hi = prob.vlim - x
+    lo = prob.lo - x
+    hi = prob.hi - x
     s_newton = -F * g / gg
     if (
         np.all(s_newton >= lo - 1e-12)
@@ -430,7 +461,7 @@ def _range(prob: _Problem, psi_ref: float, starts: int, seed: int, max_iter: int
             imp = rng.uniform(-prob.budget, prob.budget)
             x_starts.append(prob.clip(prob.xA + np.linalg.lstsq(prob.A_imp, imp, rcond=None)[0]))
         else:
-            x_starts.append(rng.uniform(-prob.vlim, prob.vlim))
+            x_starts.append(rng.uniform(prob.lo, prob.hi))
     na = prob.na
     best: dict[int, tuple[float, FloatArray]] = {}
     for sign in (+1, -1):  # +1: maximise the change, −1: minimise it
@@ -507,19 +538,22 @@ def reachable_range_detail(
     impulse_duration: float = IMPULSE_DURATION,
     limit_braking: bool = True,
     velocity_limit: FloatArray | None = None,
+    margin: float = 1e-3,
+    limit_first_jump: bool = True,
     starts: int = 4,
     seed: int = 0,
     max_iter: int = 40,
 ) -> ReachableRange:
     """:func:`reachable_range` with the end points and the method.
 
-    ``velocity_limit`` overrides the URDF's limits of the active joints [rad/s].
+    ``velocity_limit`` overrides the URDF's limits of the active joints [rad/s]; the other
+    keywords are those of :func:`plan_within_limits`.
 
     Raises:
         UnreachableTargetError: No feasible first impulse set was found.
     """
     prob = _Problem(planner, q_A, v_A, torque_factor, impulse_duration, limit_braking,
-                    velocity_limit)
+                    velocity_limit, margin, limit_first_jump)
     psi_ref = _psi_reference(planner, q_A, v_A) if psi_reference is None else psi_reference
     return _range(prob, psi_ref, starts, seed, max_iter)
 
@@ -561,6 +595,8 @@ def plan_within_limits(
     v_plus0: FloatArray | None = None,
     limit_braking: bool = True,
     velocity_limit: FloatArray | None = None,
+    margin: float = 1e-3,
+    limit_first_jump: bool = True,
     psi_reference: float | None = None,
     max_iter: int = 20,
     seed: int = 0,
@@ -580,6 +616,12 @@ def plan_within_limits(
         v_plus0: Optional warm start (e.g. the library's decision, Eq. 5.16).
         limit_braking: Also keep the braking set's impulse within the budget.
         velocity_limit: Override of the URDF's velocity limits of the active joints [rad/s].
+        margin: The limits and budgets are enforced as (1 − margin) times their value, so that
+            the simulated fall (whose state at C differs from the planner's shot by the
+            integrators' tolerances) stays within them; ratios are reported against the
+            full values.
+        limit_first_jump: Also bound the jump of the first set, |v_a⁺ − v_a⁻| ≤ v̄ (as
+            :func:`~impctl.safe_fall.planner.fall_metrics` checks jumps and values).
         psi_reference: ψ_ref [rad] of the changes in messages (default: zero-torque fall from A).
         max_iter: SQP iterations per start.
         seed: Seed of the random starts.
@@ -593,7 +635,7 @@ def plan_within_limits(
             edge as a change from ψ_ref [deg] and ``range_deg`` the range.
     """
     prob = _Problem(planner, q_A, v_A, torque_factor, impulse_duration, limit_braking,
-                    velocity_limit)
+                    velocity_limit, margin, limit_first_jump)
     best: WithinLimitsResult | None = None
     total_it = 0
     x_starts = [prob.clip(np.asarray(v_plus0, float)[prob.a])] if v_plus0 is not None else []
