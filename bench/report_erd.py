@@ -23,6 +23,7 @@ Writes ``viz/erd/report.md`` and ``viz/erd/report.json``. Run:
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import math
 import os
@@ -62,6 +63,9 @@ def _r(x: float, n: int = 3) -> float:
 def _latency(planner: SafeFallPlanner, qA, vA, n: int, seed: int) -> dict[str, float]:
     """decide() (KD-tree look-up + Eq. 5.16) on states near A: 1° and 5°/s perturbations."""
     rng = np.random.default_rng(seed)
+    for _ in range(200):  # warm-up
+        planner.decide(qA, vA)
+    gc.collect()
     us = []
     for _ in range(n):
         q = qA + np.radians(rng.normal(0.0, 1.0, qA.shape))

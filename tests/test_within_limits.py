@@ -58,6 +58,7 @@ def _check_limits(robot, planner, qA, vA, v_plus) -> None:
         v_plus, jump_from_active_velocities(part, vA, v_plus[a]), rtol=0, atol=1e-12
     )
     assert np.all(np.abs(v_plus[a]) <= vlim * (1 + tol))
+    assert np.all(np.abs(v_plus[a] - vA[a]) <= vlim * (1 + tol))  # the first set's jump
     assert np.all(np.abs(impulse_vector(part, vA, v_plus)) <= budget * (1 + tol))
     shot = planner.shoot(qA, v_plus)
     assert shot.ok

@@ -25,7 +25,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         "--json writes {scenario, metrics, checks}, --plot a PNG figure, --animate an HTML "
         "animation.",
     )
-    p.add_argument("scenario")
+    p.add_argument("scenario", nargs="?", help="scenario name or .toml path")
     p.add_argument(
         "--set",
         action="append",
@@ -108,6 +108,8 @@ def _run(args) -> int:
         return 0
     from impctl.scenario import apply_overrides, load_scenario, run_scenario
 
+    if args.scenario is None:
+        raise ScenarioError("give a scenario name; bundled: " + ", ".join(list_scenarios()))
     sc = load_scenario(args.scenario)
     sc = apply_overrides(sc, args.set)
     result, checks = run_scenario(sc)
