@@ -72,8 +72,9 @@ def _latency(planner: SafeFallPlanner, qA, vA, n: int, seed: int) -> dict[str, f
         v = vA + np.radians(rng.normal(0.0, 5.0, vA.shape))
         us.append(planner.decide(q, v).decision_us)
     a = np.asarray(us)
-    return {"p50_us": _r(np.percentile(a, 50), 1), "p99_us": _r(np.percentile(a, 99), 1),
-            "queries": n}
+    return {"p50_us": _r(np.percentile(a, 50), 1), "p90_us": _r(np.percentile(a, 90), 1),
+            "p99_us": _r(np.percentile(a, 99), 1), "queries": n,
+            "load_average_1min": _r(os.getloadavg()[0], 2), "cpus": os.cpu_count()}
 
 
 def report_robot(name: str, starts: int, samples: tuple[int, int], animate: bool) -> dict[str, Any]:
@@ -126,7 +127,7 @@ def report_robot(name: str, starts: int, samples: tuple[int, int], animate: bool
         # plan 0.1° inside the edge, so that the state at A of the simulation (equal to the
         # one here up to the integrator's tolerance) still has the target in range
         edge = float(exc.closest_change)  # type: ignore[attr-defined]
-        plan_change = edge - math.copysign(0.1, edge)
+        plan_change = edge - math.copysign(0.1, REQUEST_DEG - edge)
         wl = plan_within_limits(planner, qA, vA, psi_def + math.radians(plan_change),
                                 starts=starts, v_plus0=jump_rr(planner, qA, vA, rr, plan_change))
     req["plan_time_s"] = _r(time.perf_counter() - t0, 2)
@@ -224,6 +225,17 @@ def report_robot(name: str, starts: int, samples: tuple[int, int], animate: bool
     out["library"]["within_limits_from_library_ms"] = _r((time.perf_counter() - t0) * 1e3, 1)
     out["library"]["within_limits_from_library_change_deg"] = _r(
         ws.psi_deg - math.degrees(psi_def))
+    out["library"]["within_limits_from_library_method"] = ws.method
+    # the same online step for a target in the middle of the reachable range
+    mid = 0.5 * (rr.min_change_deg + rr.max_change_deg)
+    t0 = time.perf_counter()
+    wm = plan_within_limits(planner, qA, vA, psi_def + math.radians(mid), starts=starts,
+                            v_plus0=d.v_plus)
+    out["library"]["mid_range_target_deg"] = _r(mid)
+    out["library"]["mid_range_within_limits_ms"] = _r((time.perf_counter() - t0) * 1e3, 1)
+    out["library"]["mid_range_within_limits_change_deg"] = _r(wm.psi_deg - math.degrees(psi_def))
+    out["library"]["mid_range_within_limits_method"] = wm.method
+    out["load_average_1min"] = _r(os.getloadavg()[0], 2)
     # ------------------------------------------------------------ animation
     if animate:
         from impctl.viz.animation import Ghost, Markers, animate_trajectory
@@ -358,12 +370,17 @@ def _markdown(rows: list[dict[str, Any]]) -> str:
         L += ["",
               f"* **library**: {lib['size']} states ({lib['samples'][0]}×{lib['samples'][1]} "
               f"samples) built in {lib['build_time_s']} s on {lib['workers']} workers; online "
-              f"decision (look-up + Eq. 5.16) p50 {lib['latency']['p50_us']} µs, p99 "
-              f"{lib['latency']['p99_us']} µs over {lib['latency']['queries']} perturbed states; "
+              f"decision (look-up + Eq. 5.16) p50 {lib['latency']['p50_us']} µs, p90 "
+              f"{lib['latency']['p90_us']} µs, p99 {lib['latency']['p99_us']} µs over "
+              f"{lib['latency']['queries']} perturbed states (load average "
+              f"{lib['latency']['load_average_1min']} on {lib['latency']['cpus']} CPUs); "
               f"library-only change {lib['library_only_change_deg']}° (ratios "
               f"{lib['library_only_limit_ratios']}); within-limits correction from the "
               f"library's answer: {lib['within_limits_from_library_change_deg']}° in "
-              f"{lib['within_limits_from_library_ms']} ms"]
+              f"{lib['within_limits_from_library_ms']} ms "
+              f"({lib['within_limits_from_library_method']}); for the mid-range target "
+              f"{lib['mid_range_target_deg']}°: {lib['mid_range_within_limits_change_deg']}° in "
+              f"{lib['mid_range_within_limits_ms']} ms ({lib['mid_range_within_limits_method']})"]
         if "animation" in o:
             mb = o["animation"]["bytes"] / 1e6
             L.append(f"* animation: `{o['animation']['path']}` ({mb:.2f} MB)")

@@ -127,3 +127,52 @@ def test_bad_budget_is_refused(g1) -> None:
         plan_within_limits(planner, qA, vA, psi_def, torque_factor=0.0)
     with pytest.raises(StateError, match="velocity_limit"):
         plan_within_limits(planner, qA, vA, psi_def, velocity_limit=np.ones(2))
+
+
+def test_simulated_fall_with_a_library_and_the_within_limits_set_stays_within_limits(g1) -> None:
+    """End to end: library look-up (5.15–5.16), within-limits first set, simulated fall."""
+    from impctl.safe_fall.planner import SafeFallController, fall_metrics
+    from impctl.safe_fall.run import default_library
+    from impctl.simulate import simulate
+
+    robot, planner, psi_def, qA, vA = g1
+    q0, v0 = initial_state(robot)
+    change = 5.0
+    lib = default_library(robot, q0, v0, change, samples=(16, 4), workers=1, cache=False)
+    lp = SafeFallPlanner(robot, lib)
+    target = psi_def + math.radians(change)
+    found = []
+
+    def decide(q, v):
+        d = lp.decide(q, v)
+        res = plan_within_limits(lp, q, v, target, v_plus0=d.v_plus, starts=2,
+                                 torque_factor=C, impulse_duration=DT)
+        found.append(res)
+        return res.v_plus[robot.active_idx]
+
+    opts = {"impulses": "ideal", "rtol": 1e-10, "atol": 1e-10}
+    default = simulate(robot, SafeFallController(robot, "default"), q0, v0, 10.0, **opts)
+    tr = simulate(robot, SafeFallController(robot, "two_sets", decide), q0, v0, 10.0, **opts)
+    md, mc = fall_metrics(robot, default), fall_metrics(robot, tr)
+    assert [e["label"] for e in mc.impulses] == ["first set", "braking set"]
+    assert len(found) == 1 and found[0].feasible
+    assert abs(mc.psi_final_deg - md.psi_final_deg - change) < 0.5 + 1e-3
+    assert mc.exceeds_velocity_limits is False  # values and jumps of both sets, as Remark 5.5.1
+    budget = C * robot.effort_limit[robot.active_idx] * DT
+    for e in mc.impulses:
+        assert np.all(np.abs(e["impulse_Nms"]) <= budget * (1 + 1e-6))
+
+
+def test_a_precomputed_range_gives_the_same_answers_without_recomputing_it(g1, g1_range) -> None:
+    robot, planner, psi_def, qA, vA = g1
+    edge = g1_range.max_change_deg
+    with pytest.raises(UnreachableTargetError) as ei:
+        plan_within_limits(planner, qA, vA, psi_def + math.radians(edge + 5.0),
+                           reachable=g1_range, torque_factor=C, impulse_duration=DT)
+    assert ei.value.closest_change == pytest.approx(edge, abs=1e-12)
+    # just inside the edge: the SQP from no impulse does not get there, the bisection does
+    want = edge - 0.3
+    res = plan_within_limits(planner, qA, vA, psi_def + math.radians(want), reachable=g1_range,
+                             torque_factor=C, impulse_duration=DT)
+    assert res.feasible and abs(res.psi_deg - math.degrees(psi_def) - want) < 0.5
+    _check_limits(robot, planner, qA, vA, res.v_plus)

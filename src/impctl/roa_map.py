@@ -15,7 +15,10 @@ default; with ``scheduler="tcp://host:port"`` the same batches go through
 
 A case is a plain, picklable ``spec`` dict: ``robot``, the stabiliser's ``params`` (as in a
 scenario's ``[params]``: ``stabilizer``, ``q_eq``, ``poles``, ``gains``, ``constraints``),
-``t_end``, ``divergence_level``, ``stabilized_V_tol``.
+``t_end``, ``divergence_level``, ``stabilized_V_tol`` (a run is stabilised once V ≤ this;
+it is then stopped early), optionally ``search`` (:class:`~impctl.control.roa.SearchOptions`)
+and ``max_step`` (the integrator's largest step, 0.01 s by default as in
+:func:`~impctl.simulate.simulate`).
 """
 
 from __future__ import annotations
@@ -52,6 +55,7 @@ __all__ = [
     "MAP_SETUPS",
     "map_setup",
     "plot_roa_map",
+    "sublevel_check",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -271,6 +275,7 @@ def evaluate_states(
     n = robot.nv
     t_end = float(spec.get("t_end", 10.0))
     tol = float(spec.get("stabilized_V_tol", 1e-6))
+    max_step = float(spec.get("max_step", 0.01))
     out = []
     for x in states:
         x = np.asarray(x, float)
@@ -283,7 +288,8 @@ def evaluate_states(
             )
             ctrl = _StopWhenConverged(sup, st, tol)
             try:
-                tr = simulate(robot, ctrl, x[:n], x[n:], t_end, rtol=1e-8, atol=1e-8)
+                tr = simulate(robot, ctrl, x[:n], x[n:], t_end, rtol=1e-8, atol=1e-8,
+                              max_step=max_step)
             except SimulationError:
                 res.append(False)
                 continue
@@ -749,3 +755,32 @@ def plot_roa_map(
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
+
+
+def sublevel_check(spec: Mapping[str, Any], level: float, n: int = 2000, seed: int = 0) -> dict:
+    """Whether V̇ < 0 on the level set V = ``level`` (justifies stopping once V ≤ level).
+
+    Samples ``n`` random directions X of the state error about (q_eq, 0), scales each so that
+    V = level (V is quadratic near the equilibrium; refined by two secant steps), and
+    evaluates V̇ there along the closed loop without impulses.
+
+    Returns:
+        {"level", "n", "fraction_Vdot_negative", "max_Vdot_over_V"}.
+    """
+    robot, st, _ = _case(dict(spec))
+    q_eq = np.asarray(spec["params"]["q_eq"], float)
+    nq = q_eq.size
+    rng = np.random.default_rng(seed)
+    worst, neg = -math.inf, 0
+    for d in rng.normal(size=(n, 2 * nq)):
+        s = 1e-3
+        for _ in range(3):
+            x = s * d
+            val = st.V(q_eq + x[:nq], x[nq:])
+            s *= math.sqrt(level / val) if val > 0 else 1.0
+        x = s * d
+        q, v = q_eq + x[:nq], x[nq:]
+        r = st.Vdot(q, v) / st.V(q, v)
+        worst = max(worst, r)
+        neg += r < 0
+    return {"level": level, "n": n, "fraction_Vdot_negative": neg / n, "max_Vdot_over_V": worst}

@@ -598,6 +598,7 @@ def plan_within_limits(
     margin: float = 1e-3,
     limit_first_jump: bool = True,
     psi_reference: float | None = None,
+    reachable: ReachableRange | None = None,
     max_iter: int = 20,
     seed: int = 0,
 ) -> WithinLimitsResult:
@@ -623,6 +624,10 @@ def plan_within_limits(
         limit_first_jump: Also bound the jump of the first set, |v_a⁺ − v_a⁻| ≤ v̄ (as
             :func:`~impctl.safe_fall.planner.fall_metrics` checks jumps and values).
         psi_reference: ψ_ref [rad] of the changes in messages (default: zero-torque fall from A).
+        reachable: A range computed beforehand (e.g. offline, by :func:`reachable_range_detail`
+            at the nominal state at A, with the same limits): used instead of computing it
+            online when the SQP does not land, which takes seconds; its end points warm-start
+            the bisection.
         max_iter: SQP iterations per start.
         seed: Seed of the random starts.
 
@@ -650,8 +655,12 @@ def plan_within_limits(
             return res
         if best is None or (prob.feasible(x, y) and abs(res.error_deg) < abs(best.error_deg)):
             best = res
-    psi_ref = _psi_reference(planner, q_A, v_A) if psi_reference is None else psi_reference
-    rr = _range(prob, psi_ref, starts, seed, 40)
+    if reachable is not None:
+        rr = reachable
+        psi_ref = math.radians(rr.psi_ref_deg)
+    else:
+        psi_ref = _psi_reference(planner, q_A, v_A) if psi_reference is None else psi_reference
+        rr = _range(prob, psi_ref, starts, seed, 40)
     lo, hi = rr.min_change_deg, rr.max_change_deg
     want = math.degrees(wrap_angle(psi_target - psi_ref))
     if not lo - tol_deg < want < hi + tol_deg:
