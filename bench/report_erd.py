@@ -226,6 +226,14 @@ def report_robot(name: str, starts: int, samples: tuple[int, int], animate: bool
     out["library"]["within_limits_from_library_change_deg"] = _r(
         ws.psi_deg - math.degrees(psi_def))
     out["library"]["within_limits_from_library_method"] = ws.method
+    # ... and with the reachable range computed offline (at the nominal state at A)
+    t0 = time.perf_counter()
+    wr = plan_within_limits(planner, qA, vA, psi_plan, starts=starts, v_plus0=d.v_plus,
+                            reachable=rr)
+    out["library"]["within_limits_offline_range_ms"] = _r((time.perf_counter() - t0) * 1e3, 1)
+    out["library"]["within_limits_offline_range_change_deg"] = _r(
+        wr.psi_deg - math.degrees(psi_def))
+    out["library"]["within_limits_offline_range_method"] = wr.method
     # the same online step for a target in the middle of the reachable range
     mid = 0.5 * (rr.min_change_deg + rr.max_change_deg)
     t0 = time.perf_counter()
@@ -378,7 +386,10 @@ def _markdown(rows: list[dict[str, Any]]) -> str:
               f"{lib['library_only_limit_ratios']}); within-limits correction from the "
               f"library's answer: {lib['within_limits_from_library_change_deg']}° in "
               f"{lib['within_limits_from_library_ms']} ms "
-              f"({lib['within_limits_from_library_method']}); for the mid-range target "
+              f"({lib['within_limits_from_library_method']}), with the range computed offline "
+              f"{lib['within_limits_offline_range_change_deg']}° in "
+              f"{lib['within_limits_offline_range_ms']} ms "
+              f"({lib['within_limits_offline_range_method']}); for the mid-range target "
               f"{lib['mid_range_target_deg']}°: {lib['mid_range_within_limits_change_deg']}° in "
               f"{lib['mid_range_within_limits_ms']} ms ({lib['mid_range_within_limits_method']})"]
         if "animation" in o:

@@ -2,7 +2,7 @@
 
 Run on demand (not a test; ≤ 10 min on 2 cores with the defaults)::
 
-    PYTHONPATH=src python bench/roa_maps.py [--grid 15] [--samples 200] [--workers 2]
+    PYTHONPATH=src python bench/roa_maps.py [--grid 11] [--samples 200] [--workers 2]
         [--scheduler tcp://host:port] [--out viz/gallery]
 
 For ``roa_pendubot_1`` and ``roa_acrobot_1`` (robot, pole-placement stabiliser, V = XᵀPX of
@@ -54,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     )
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--grid", type=int, default=15)
+    ap.add_argument("--grid", type=int, default=11)
     ap.add_argument("--samples", type=int, default=200)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--scheduler", default=None)

@@ -10,11 +10,10 @@ import math
 
 import numpy as np
 import pytest
-
-from impctl.errors import SimulationError
 from scipy.integrate import solve_ivp
 
 from conftest import BUNDLED, cached_robot
+from impctl.errors import SimulationError
 from impctl.hybrid import (
     ActiveVelocityTarget,
     Guard,

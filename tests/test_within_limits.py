@@ -170,8 +170,8 @@ def test_a_precomputed_range_gives_the_same_answers_without_recomputing_it(g1, g
         plan_within_limits(planner, qA, vA, psi_def + math.radians(edge + 5.0),
                            reachable=g1_range, torque_factor=C, impulse_duration=DT)
     assert ei.value.closest_change == pytest.approx(edge, abs=1e-12)
-    # just inside the edge: the SQP from no impulse does not get there, the bisection does
-    want = edge - 0.3
+    # inside the range, 1.5° from the edge (the range's end points are extra SQP starts)
+    want = edge - 1.5
     res = plan_within_limits(planner, qA, vA, psi_def + math.radians(want), reachable=g1_range,
                              torque_factor=C, impulse_duration=DT)
     assert res.feasible and abs(res.psi_deg - math.degrees(psi_def) - want) < 0.5

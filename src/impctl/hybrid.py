@@ -107,7 +107,10 @@ class Terminate(Reset):
 class Controller(Protocol):
     """What the simulator needs from a controller (see the module docstring)."""
 
-    phase: str
+    @property
+    def phase(self) -> str:
+        """Name of the current phase (recorded in the Trajectory)."""
+        ...
 
     def torque(self, t: float, q: FloatArray, v: FloatArray) -> FloatArray:
         """Active torques τ, shape (n_a,)."""

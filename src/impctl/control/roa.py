@@ -224,12 +224,20 @@ def search_impulse(
     if na == 1:
         grid = np.linspace(-opt.max_jump, opt.max_jump, opt.n_grid)
         step = grid[1] - grid[0]
+        d0 = D[:, 0]
         for _ in range(2):
-            for sv in grid:
-                s = np.array([sv])
+            # The grid point of least V⁺ that is feasible: V⁺ first (cheap) for every point,
+            # then V̇⁺ and ḣ⁺ in increasing order of V⁺ (stable order: ties go to the lower
+            # grid index, as a plain scan with "<" would choose).
+            Vps = np.array([float(stabilizer.V(q, vm + d0 * sv)) for sv in grid])
+            for j in np.argsort(Vps, kind="stable"):
+                if not Vps[j] < V0 or (best is not None and not Vps[j] < best[0]):
+                    break
+                s = np.array([grid[j]])
                 Vp, ok, Vdp = evaluate(s)
-                if ok and (best is None or Vp < best[0]):
+                if ok:
                     best = (Vp, s, Vdp)
+                    break
             if best is None:
                 break
             c0 = float(best[1][0])

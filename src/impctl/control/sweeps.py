@@ -341,21 +341,25 @@ def _trial(x: tuple[float, float, float, float]) -> dict[str, Any]:
 
 
 def tune_impulsive_pumping(
-    n_trials: int = 48,
+    n_trials: int = 96,
     seed: int = 0,
     workers: int = 2,
     *,
+    n_refine: int = 32,
     bounds: Mapping[str, tuple[float, float]] | None = None,
     include_seed_point: bool = True,
     progress: Callable[[int, int], None] | None = None,
 ) -> dict[str, Any]:
     """Seeded random search of (λ, γ, α, first impulse) for the fastest swing-up, τ_c ≤ 12.5 N·m.
 
-    Admissible trials: stabilised and max continuous torque ≤ 12.5 N·m (Sec. 3.3.3.2).
+    Runs ``acrobot_swingup_impulsive`` (ideal impulses) at each point. Admissible trials:
+    stabilised and max continuous torque ≤ 12.5 N·m (Sec. 3.3.3.2).
 
     Args:
-        n_trials: Random trials (plus the seed's point (2.5, 60°, 5°, 3 rad/s) if
-            ``include_seed_point``).
+        n_trials: Random trials, uniform in ``bounds`` (plus the seed's point (2.5, 60°, 5°,
+            3 rad/s) if ``include_seed_point``).
+        n_refine: Second-stage trials: Gaussian perturbations (σ = 10 % of each range) of the
+            best admissible first-stage trial.
         seed: Seed of :func:`numpy.random.default_rng`.
         workers: Processes.
         bounds: Ranges of ``lam``, ``gamma_deg``, ``alpha_deg``, ``v_first``.
@@ -380,8 +384,24 @@ def tune_impulsive_pumping(
         xs.insert(0, (2.5, 60.0, 5.0, 3.0))
     t0 = time.perf_counter()
     trials = _pool_map(_trial, xs, workers, progress)
-    ok = [t for t in trials if t.get("stabilized")
-          and t.get("max_continuous_torque_Nm", math.inf) <= TORQUE_LIMIT_NM]
+
+    def admissible(ts: list[dict[str, Any]]) -> list[dict[str, Any]]:
+        return [t for t in ts if t.get("stabilized")
+                and t.get("max_continuous_torque_Nm", math.inf) <= TORQUE_LIMIT_NM]
+
+    ok = admissible(trials)
+    if ok and n_refine > 0:  # stage 2: Gaussian perturbations (10 % of each range) of the best
+        b0 = min(ok, key=lambda t: t["swingup_time_s"])
+        xr = []
+        for _ in range(n_refine):
+            xr.append(tuple(
+                round(float(np.clip(b0[k] + 0.1 * (b[k][1] - b[k][0]) * rng.normal(), *b[k])), 3)
+                for k in keys))
+        refined = _pool_map(_trial, xr, workers, progress)
+        for t in refined:
+            t["stage"] = "refine"
+        trials += refined
+        ok = admissible(trials)
     best = min(ok, key=lambda t: t["swingup_time_s"]) if ok else None
     return {"best": best, "seed_point": trials[0] if include_seed_point else None,
             "trials": trials, "n_admissible": len(ok), "seed_time_s": SEED_TIME_S,

@@ -22,6 +22,11 @@ When a stage is done (checked after each event), the next one is entered. Stages
 
 The scenario runners (``run_*``) build these for the scenarios in ``scenarios/`` and compute the
 metrics the seed reports (swing-up time = the time the linear controller is switched in).
+``params["impulses"]`` is ``"ideal"`` or ``"high-gain"`` (the simulator's realisations) or
+``"saturated"``: every impulse realised inside the controller by
+:class:`~impctl.control.sweeps.SaturatedImpulses` with ``impulse_cap_Nm`` (default ∞), ``gain``,
+``impulse_tol`` [rad/s] and ``impulse_timeout_s`` (beyond the seed: Chapter 2's peak-torque
+argument).
 """
 
 from __future__ import annotations

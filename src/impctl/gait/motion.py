@@ -172,10 +172,11 @@ def constrained_motion(
         rhs, (step.s_i, step.s_f), y0, method="DOP853", rtol=rtol, atol=1e-14,
         dense_output=True, events=(stall, singular), max_step=abs(step.s_f - step.s_i) / 50.0,
     )
-    if sol.status == -1:
-        raise GaitError(f"integration of the constrained motion failed: {sol.message}")
     completed = sol.status == 0
-    is_singular = bool(sol.status == 1 and len(sol.t_events[1]) > 0)
+    # status −1: the step size collapsed, i.e. s̈ grows without bound (α → 0): singular too
+    is_singular = bool(sol.status == -1 or (sol.status == 1 and len(sol.t_events[1]) > 0))
+    if len(sol.t) < 2:
+        raise GaitError(f"the constrained motion cannot start at s = {step.s_i}: {sol.message}")
     s_end = float(sol.t[-1])
     ss = np.linspace(step.s_i, s_end, n_samples)
     Y = sol.sol(ss)

@@ -108,6 +108,25 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         help="the seed's algorithm only (no shooting correction)",
     )
     rn.add_argument(
+        "--within-limits",
+        action="store_true",
+        help="choose the first impulse set within the URDF velocity limits (after it, its jump, "
+        "at the braking set) and the torque budget |impulse| <= c x effort x dt of both sets "
+        "(bounded SQP); exit 2 with the reachable range if the change is outside it",
+    )
+    rn.add_argument(
+        "--torque-factor",
+        type=float,
+        default=10.0,
+        help="c of the torque budget of --within-limits (default 10)",
+    )
+    rn.add_argument(
+        "--impulse-duration",
+        type=float,
+        default=0.02,
+        help="dt [s] of the torque budget of --within-limits (default 0.02)",
+    )
+    rn.add_argument(
         "--samples",
         type=_samples,
         default=(128, 16),
@@ -190,6 +209,8 @@ def _run(args) -> int:
     from impctl.safe_fall.library import load_library
     from impctl.safe_fall.run import run_safe_fall
 
+    if args.within_limits and args.no_refine:
+        raise LibraryError("--within-limits and --no-refine exclude each other: pick one")
     robot, q0, v0 = _load(args)
     lib = load_library(args.library, robot) if args.library else None
     if lib is not None:
@@ -208,6 +229,9 @@ def _run(args) -> int:
         samples=args.samples,
         workers=args.workers,
         progress=True,
+        within_limits=args.within_limits,
+        torque_factor=args.torque_factor,
+        impulse_duration=args.impulse_duration,
     )
     m = run.metrics
     print(_summary(m))

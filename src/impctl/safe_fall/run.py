@@ -26,6 +26,7 @@ from impctl.safe_fall.nominal import default_fall_direction, nominal_fall
 from impctl.safe_fall.online import SafeFallPlanner, wrap_angle
 from impctl.safe_fall.planner import SafeFallController, fall_metrics
 from impctl.safe_fall.settings import settings_for
+from impctl.safe_fall.within_limits import plan_within_limits
 from impctl.simulate import SimOptions, simulate
 
 __all__ = ["SafeFallRun", "run_safe_fall", "default_library", "initial_state", "DEFAULT_SAMPLES"]
@@ -160,6 +161,9 @@ def run_safe_fall(
     workers: int | None = None,
     progress: bool = False,
     cache: bool = True,
+    within_limits: bool = False,
+    torque_factor: float = 10.0,
+    impulse_duration: float = 0.02,
 ) -> SafeFallRun:
     """Simulate the default fall, the baseline and the two-impulse-set algorithm.
 
@@ -177,6 +181,12 @@ def run_safe_fall(
         workers: Worker processes for the default library (default: up to 2).
         progress: Progress bar on stderr while building.
         cache: Reuse / store the default library in the user's cache directory.
+        within_limits: Choose the first impulse set within the URDF's velocity limits and the
+            torque budget |Ī| ≤ torque_factor · effort · impulse_duration
+            (:func:`~impctl.safe_fall.within_limits.plan_within_limits`, warm-started by the
+            library's answer) instead of the unconstrained shooting correction.
+        torque_factor: c of the torque budget (with ``within_limits``).
+        impulse_duration: Δt [s] of the torque budget (with ``within_limits``).
 
     Raises:
         UnreachableTargetError: The requested direction cannot be reached (closest attached).
@@ -192,6 +202,21 @@ def run_safe_fall(
         raise LibraryError("give a change of direction or a library")
     opts = SimOptions(impulses=realisation, gain=gain, rtol=1e-10, atol=1e-10)
     psi_def, qA, vA = default_fall_direction(robot, q0, v0)
+    wl_opts = {
+        "torque_factor": torque_factor,
+        "impulse_duration": impulse_duration,
+        "psi_reference": psi_def,
+    }
+    if within_limits and change_deg is not None:
+        # refuse a target outside the range reachable within the limits before building a
+        # library (whose nominal fall uses the unconstrained Newton correction)
+        plan_within_limits(
+            SafeFallPlanner(robot),
+            qA,
+            vA,
+            wrap_angle(psi_def + math.radians(change_deg)),
+            **wl_opts,
+        )
     if library is None:
         library = default_library(
             robot,
@@ -226,7 +251,18 @@ def run_safe_fall(
         vp = d.v_plus
         shot = planner.shoot(q, vp)
         info["psi_library_only_deg"] = math.degrees(shot.psi_E) if shot.ok else None
-        if refine:
+        if within_limits:
+            t0 = time.perf_counter()
+            wl = plan_within_limits(planner, q, v, target, v_plus0=vp, **wl_opts)
+            vp = wl.v_plus
+            info.update(
+                refine_ms=(time.perf_counter() - t0) * 1e3,
+                refine_iterations=wl.iterations,
+                refine_history_deg=wl.history_deg,
+                limit_ratios=wl.ratios,
+                within_limits_method=wl.method,
+            )
+        elif refine:
             t0 = time.perf_counter()
             vp, shot, it, hist = planner.refine_best(q, v, target, vp)
             info.update(
@@ -274,5 +310,9 @@ def run_safe_fall(
         "t_floor_controlled_s": mc.t_floor,
         "realisation": realisation,
         "refined": refine,
+        "within_limits": within_limits,
+        "torque_factor": torque_factor if within_limits else None,
+        "impulse_duration_s": impulse_duration if within_limits else None,
+        "limit_ratios": info.get("limit_ratios"),
     }
     return SafeFallRun(robot, default, baseline, controlled, metrics, library)

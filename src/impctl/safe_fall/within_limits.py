@@ -33,8 +33,9 @@ tolerances, stays within them. Methods:
   on the merit |ψ_E − ψ*| [deg] + 100 · Σ max(0, ratio − 1). If that does not land, the
   reachable range is computed; a target outside it raises
   :class:`~impctl.errors.UnreachableTargetError` with ``closest`` at the range's edge, a target
-  inside it is found by bisection on the segment between the two range end points (whose
-  first-set constraints are linear, hence convex).
+  inside it is found by bisection on the segment between the two range end points, then
+  polished by the SQP (the first-set constraints are linear, hence convex along the segment;
+  those at C are not, so a bisection point can violate them).
 * :func:`reachable_range` — min and max of ψ_E − ψ_ref subject to all the limits, by SLSQP
   from ``starts`` starting points (no impulse clipped into the velocity box, then, seeded and
   alternating, impulses uniform in the budget box mapped to velocities by Eq. 5.13 and
@@ -614,7 +615,9 @@ def plan_within_limits(
         tol_deg: Landing tolerance |ψ_E − ψ*| [deg].
         starts: SLSQP starts of the reachable-range computation (used only if the SQP from
             ``v_plus0`` and from no impulse does not land).
-        v_plus0: Optional warm start (e.g. the library's decision, Eq. 5.16).
+        v_plus0: Optional warm start (e.g. the library's decision, Eq. 5.16). The SQP runs
+            from the starts (v_plus0, no impulse, the ends of ``reachable``) in the order of
+            how near their shot lands to ψ*.
         limit_braking: Also keep the braking set's impulse within the budget.
         velocity_limit: Override of the URDF's velocity limits of the active joints [rad/s].
         margin: The limits and budgets are enforced as (1 − margin) times their value, so that
@@ -626,8 +629,8 @@ def plan_within_limits(
         psi_reference: ψ_ref [rad] of the changes in messages (default: zero-torque fall from A).
         reachable: A range computed beforehand (e.g. offline, by :func:`reachable_range_detail`
             at the nominal state at A, with the same limits): used instead of computing it
-            online when the SQP does not land, which takes seconds; its end points warm-start
-            the bisection.
+            online when the SQP does not land, which takes seconds; its end points are extra
+            SQP starts and bracket the bisection.
         max_iter: SQP iterations per start.
         seed: Seed of the random starts.
 
@@ -645,6 +648,15 @@ def plan_within_limits(
     total_it = 0
     x_starts = [prob.clip(np.asarray(v_plus0, float)[prob.a])] if v_plus0 is not None else []
     x_starts.append(prob.clip(prob.xA))
+    if reachable is not None:
+        x_starts += [prob.clip(reachable.x_min), prob.clip(reachable.x_max)]
+    if len(x_starts) > 1:
+        # the start that lands nearest the target (one shot each, cached) goes first
+        def miss(x0: FloatArray) -> float:
+            _, y0 = prob.evaluate(x0)
+            return math.inf if y0 is None else abs(wrap_angle(y0[0] - psi_target))
+
+        x_starts.sort(key=miss)
     for x0 in x_starts:
         x, y, it, hist = _sqp(prob, x0, psi_target, tol_deg, max_iter)
         total_it += it
