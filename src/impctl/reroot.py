@@ -59,6 +59,14 @@ FloatArray = NDArray[np.float64]
 EULER_JOINTS = (("alpha", "0 0 1"), ("beta", "1 0 0"), ("gamma", "0 0 1"))
 
 
+
+def _sub(el: ET.Element, tag: str) -> ET.Element:
+    """The child element ``tag`` of ``el``, or RobotDescriptionError naming what is missing."""
+    found = el.find(tag)
+    if found is None:
+        raise RobotDescriptionError(f"<{el.tag} name={el.get('name')!r}> has no <{tag}> element")
+    return found
+
 def _fmt(x: FloatArray) -> str:
     return " ".join(f"{float(v):.12g}" if abs(v) > 1e-15 else "0" for v in x)
 
@@ -93,7 +101,7 @@ def _regularise(robot: ET.Element, radius: float) -> list[str]:
         inertial = link.find("inertial")
         if inertial is None or inertial.find("mass") is None:
             continue
-        mass = float(inertial.find("mass").get("value", "0"))
+        mass = float(_sub(inertial, "mass").get("value", "0"))
         el = inertial.find("inertia")
         keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
         if mass > 0 and (el is None or all(float(el.get(k, "0")) == 0.0 for k in keys)):
@@ -159,7 +167,7 @@ def reroot_urdf(
         raise RobotDescriptionError(
             f"cannot re-root: the URDF already uses the reserved name(s) {sorted(clash)}"
         )
-    parent_joint = {str(j.find("child").get("link")): j for j in joints}
+    parent_joint = {str(_sub(j, "child").get("link")): j for j in joints}
     # path of joints from the foot up to the original root
     path: list[ET.Element] = []
     link = foot_link
@@ -170,7 +178,7 @@ def reroot_urdf(
                 f"cannot re-root through mimic joint {j.get('name')!r}; pick another foot link"
             )
         path.append(j)
-        link = str(j.find("parent").get("link"))
+        link = str(_sub(j, "parent").get("link"))
 
     # neutral-pose orientation of the foot (the tree's zero configuration, root at identity)
     model = pin.buildModelFromXML(text, mimic=False)
@@ -181,7 +189,7 @@ def reroot_urdf(
     # moved link frames F (pose of the new link frame in the old one)
     F: dict[str, pin.SE3] = {}
     for j in path:
-        F[str(j.find("parent").get("link"))] = _origin_se3(j.find("origin"))
+        F[str(_sub(j, "parent").get("link"))] = _origin_se3(j.find("origin"))
     F[foot_link] = pin.SE3.Identity()
     for name, X in F.items():
         if name != foot_link:
@@ -190,18 +198,18 @@ def reroot_urdf(
     for j in joints:
         if id(j) in on_path:
             continue
-        parent = str(j.find("parent").get("link"))
+        parent = str(_sub(j, "parent").get("link"))
         if parent in F:
             _set_origin(j, F[parent].inverse() * _origin_se3(j.find("origin")))
     for j in path:
-        p_el, c_el = j.find("parent"), j.find("child")
+        p_el, c_el = _sub(j, "parent"), _sub(j, "child")
         P, C = str(p_el.get("link")), str(c_el.get("link"))
         p_el.set("link", C)
         c_el.set("link", P)
         _set_origin(j, F[C].inverse())
         ax = j.find("axis")
         if j.get("type") != "fixed":
-            a = np.array([float(s) for s in (ax.get("xyz") if ax is not None else "1 0 0").split()])
+            a = np.array([float(s) for s in str(ax.get("xyz", "1 0 0") if ax is not None else "1 0 0").split()])
             if ax is None:
                 ax = ET.SubElement(j, "axis")
             ax.set("xyz", _fmt(-a))

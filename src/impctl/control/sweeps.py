@@ -341,11 +341,11 @@ def _trial(x: tuple[float, float, float, float]) -> dict[str, Any]:
 
 
 def tune_impulsive_pumping(
-    n_trials: int = 96,
+    n_trials: int = 256,
     seed: int = 0,
     workers: int = 2,
     *,
-    n_refine: int = 32,
+    n_refine: int = 96,
     bounds: Mapping[str, tuple[float, float]] | None = None,
     include_seed_point: bool = True,
     progress: Callable[[int, int], None] | None = None,
@@ -358,8 +358,9 @@ def tune_impulsive_pumping(
     Args:
         n_trials: Random trials, uniform in ``bounds`` (plus the seed's point (2.5, 60°, 5°,
             3 rad/s) if ``include_seed_point``).
-        n_refine: Second-stage trials: Gaussian perturbations (σ = 10 % of each range) of the
-            best admissible first-stage trial.
+        n_refine: Second-stage trials, in two rounds: Gaussian perturbations (σ = 10 % of each
+            range) of the best admissible trial so far (while there is none, of the
+            stabilised trial with the least continuous torque).
         seed: Seed of :func:`numpy.random.default_rng`.
         workers: Processes.
         bounds: Ranges of ``lam``, ``gamma_deg``, ``alpha_deg``, ``v_first``.
@@ -373,8 +374,8 @@ def tune_impulsive_pumping(
     Raises:
         SweepError: n_trials < 1 or an empty range.
     """
-    b = {"lam": (1.2, 3.5), "gamma_deg": (20.0, 90.0), "alpha_deg": (2.0, 12.0),
-         "v_first": (1.0, 6.0), **(bounds or {})}
+    b = {"lam": (1.2, 4.0), "gamma_deg": (20.0, 90.0), "alpha_deg": (2.0, 12.0),
+         "v_first": (1.0, 8.0), **(bounds or {})}
     if n_trials < 1 or any(not hi > lo for lo, hi in b.values()):
         raise SweepError(f"tuning needs n_trials >= 1 and ranges lo < hi; got {n_trials}, {b}")
     rng = np.random.default_rng(seed)
@@ -389,19 +390,27 @@ def tune_impulsive_pumping(
         return [t for t in ts if t.get("stabilized")
                 and t.get("max_continuous_torque_Nm", math.inf) <= TORQUE_LIMIT_NM]
 
-    ok = admissible(trials)
-    if ok and n_refine > 0:  # stage 2: Gaussian perturbations (10 % of each range) of the best
-        b0 = min(ok, key=lambda t: t["swingup_time_s"])
-        xr = []
-        for _ in range(n_refine):
-            xr.append(tuple(
-                round(float(np.clip(b0[k] + 0.1 * (b[k][1] - b[k][0]) * rng.normal(), *b[k])), 3)
-                for k in keys))
+    def centre(ts: list[dict[str, Any]]) -> dict[str, Any] | None:
+        ok_ = admissible(ts)
+        if ok_:
+            return min(ok_, key=lambda t: t["swingup_time_s"])
+        st = [t for t in ts if t.get("stabilized")]  # none admissible: least torque excess
+        return min(st, key=lambda t: t["max_continuous_torque_Nm"]) if st else None
+
+    # stage 2: two rounds of Gaussian perturbations (σ = 10 % of each range) of the current
+    # best admissible trial (or, while there is none, of the stabilised one of least torque)
+    for rnd in range(2 if n_refine > 0 else 0):
+        b0 = centre(trials)
+        if b0 is None:
+            break
+        xr = [tuple(round(float(np.clip(b0[k] + 0.1 * (b[k][1] - b[k][0]) * rng.normal(),
+                                        *b[k])), 3) for k in keys)
+              for _ in range(n_refine // 2 + (n_refine % 2 if rnd == 0 else 0))]
         refined = _pool_map(_trial, xr, workers, progress)
         for t in refined:
-            t["stage"] = "refine"
+            t["stage"] = f"refine{rnd + 1}"
         trials += refined
-        ok = admissible(trials)
+    ok = admissible(trials)
     best = min(ok, key=lambda t: t["swingup_time_s"]) if ok else None
     return {"best": best, "seed_point": trials[0] if include_seed_point else None,
             "trials": trials, "n_admissible": len(ok), "seed_time_s": SEED_TIME_S,

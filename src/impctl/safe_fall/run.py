@@ -202,7 +202,7 @@ def run_safe_fall(
         raise LibraryError("give a change of direction or a library")
     opts = SimOptions(impulses=realisation, gain=gain, rtol=1e-10, atol=1e-10)
     psi_def, qA, vA = default_fall_direction(robot, q0, v0)
-    wl_opts = {
+    wl_opts: dict[str, Any] = {
         "torque_factor": torque_factor,
         "impulse_duration": impulse_duration,
         "psi_reference": psi_def,
