@@ -20,10 +20,20 @@ N_STATES = 60
 RTOL = 1e-9
 
 # Table 7.2 (similar legs) and Table 7.3, 1st-step labelling (dissimilar legs): (l, d, m, I).
-TABLE_7_2 = [(0.6, 0.3, 2.0, 0.06), (0.4, 0.2, 2.0, 0.027), (0.6, 0.3, 4.0, 0.12),
-             (0.4, 0.2, 2.0, 0.027), (0.6, 0.3, 2.0, 0.06)]
-TABLE_7_3 = [(0.6, 0.3, 2.0, 0.06), (0.4, 0.2, 2.0, 0.027), (0.6, 0.3, 4.0, 0.12),
-             (0.6, 0.3, 2.0, 0.06), (0.4, 0.2, 2.0, 0.027)]
+TABLE_7_2 = [
+    (0.6, 0.3, 2.0, 0.06),
+    (0.4, 0.2, 2.0, 0.027),
+    (0.6, 0.3, 4.0, 0.12),
+    (0.4, 0.2, 2.0, 0.027),
+    (0.6, 0.3, 2.0, 0.06),
+]
+TABLE_7_3 = [
+    (0.6, 0.3, 2.0, 0.06),
+    (0.4, 0.2, 2.0, 0.027),
+    (0.6, 0.3, 4.0, 0.12),
+    (0.6, 0.3, 2.0, 0.06),
+    (0.4, 0.2, 2.0, 0.027),
+]
 BIPEDS = {"biped5": TABLE_7_2, "biped5_dissimilar": TABLE_7_3}
 
 
@@ -55,7 +65,9 @@ def appendix_c(th, thd, table, printed=frozenset()):
     else:
         M[3, 3] = inertia[3] + d[3] ** 2 * m[3]
     if "M44" in printed:
-        M[4, 4] = inertia[4] + d[4] ** 2 * m[4] * l[4] ** 2 * m[5]  # printed: "I4 + d4^2 m4 l4^2 m5"
+        M[4, 4] = (
+            inertia[4] + d[4] ** 2 * m[4] * l[4] ** 2 * m[5]
+        )  # printed: "I4 + d4^2 m4 l4^2 m5"
     else:
         M[4, 4] = inertia[4] + d[4] ** 2 * m[4] + l[4] ** 2 * m[5]
     M[4, 5] = d[5] * l[4] * m[5] * c(4, 5)
@@ -152,7 +164,9 @@ def appendix_b(q, qd):
     thd, phd, psd = qd
     M = np.zeros((3, 3))
     M[0, 0] = (
-        it + ist + isw
+        it
+        + ist
+        + isw
         + mt * (dt**2 + lt**2 + R**2 + 2 * R * (dt - lt) * math.cos(th + ph) - 2 * dt * lt)
         + mst * (dst**2 + 2 * R * (R + (dst - R) * math.cos(th) - dst))
         + msw * (dsw**2 + 2 * R * (R + (dsw - R) * math.cos(th + ps) - dsw))
@@ -171,7 +185,8 @@ def appendix_b(q, qd):
     N[0, 2] = msw * R * (R - dsw) * math.sin(th + ps) * (thd + psd)
     G = G_ACC * np.array(
         [
-            mt * (lt - dt) * math.sin(th + ph) + mst * (R - dst) * math.sin(th)
+            mt * (lt - dt) * math.sin(th + ph)
+            + mst * (R - dst) * math.sin(th)
             + msw * (R - dsw) * math.sin(th + ps),
             mt * (lt - dt) * math.sin(th + ph),
             msw * (R - dsw) * math.sin(th + ps),

@@ -3,7 +3,9 @@
 ``scenarios/swb_push_recovery_1.toml`` (Eqs. 6.32–6.33, Fig. 6.3) and
 ``scenarios/swb_push_recovery_2.toml`` (Eqs. 6.34–6.35, Fig. 6.4) both call
 :func:`run_swb_push_recovery`. The disturbance at t = 0 is the initial velocity ``v0`` (the
-simulation starts at 0⁺); later ones are :class:`~impctl.hybrid.VelocityJump` resets.
+simulation starts at 0⁺); later ones are :class:`~impctl.hybrid.VelocityJump` resets. The
+runner's ``animate`` callable writes the browser animation of
+:mod:`impctl.control.swb_animation` (``impctl run swb_push_recovery_1 --animate OUT.html``).
 """
 
 from __future__ import annotations
@@ -282,4 +284,9 @@ def run_swb_push_recovery(params: Mapping[str, Any], scenario: Scenario) -> RunR
     def plot(path: Path) -> None:
         plot_push_recovery(run, Path(path), scenario.title)
 
-    return RunResult(metrics=metrics, plot=plot, animate=None, notes=notes)
+    def animate(path: Path) -> None:
+        from impctl.control.swb_animation import animate_push_recovery
+
+        animate_push_recovery(run, Path(path), title=scenario.title)
+
+    return RunResult(metrics=metrics, plot=plot, animate=animate, notes=notes)

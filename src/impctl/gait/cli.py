@@ -68,13 +68,20 @@ def _run(args: argparse.Namespace) -> int:
     res = report["residuals"]
     for k, r in enumerate(res if isinstance(res, list) else [res], start=1):
         print(f"condition residuals, step {k}:")
-        for name in ("eq_7_2_potential_rad", "eq_7_3_kinetic_rad_s", "eq_7_4_no_impact_m_s",
-                     "energy_difference_J", "touchdown_height_m"):
+        for name in (
+            "eq_7_2_potential_rad",
+            "eq_7_3_kinetic_rad_s",
+            "eq_7_4_no_impact_m_s",
+            "energy_difference_J",
+            "touchdown_height_m",
+        ):
             print(f"  {name:24s} {r[name]:.3e}")
     if "metrics" in report:
         m = report["metrics"]
-        print(f"zero work: {m['zero_work']}, no impact: {m['no_impact']}, "
-              f"no scuffing: {m['no_scuffing']}, C_mt = {m['c_mt']:.2e}")
+        print(
+            f"zero work: {m['zero_work']}, no impact: {m['no_impact']}, "
+            f"no scuffing: {m['no_scuffing']}, C_mt = {m['c_mt']:.2e}"
+        )
     if args.json is not None:
         write_json_atomic(report, Path(args.json))
         print(f"wrote {args.json}")
@@ -92,8 +99,12 @@ def add_commands(subparsers: Any) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("robot", metavar="ROBOT", help="bundled robot name or URDF path")
-    p.add_argument("--kind", choices=("one_step", "two_step", "swb"), default=None,
-                   help="gait kind (default: the seed's for this robot)")
+    p.add_argument(
+        "--kind",
+        choices=("one_step", "two_step", "swb"),
+        default=None,
+        help="gait kind (default: the seed's for this robot)",
+    )
     p.add_argument("--beta-deg", dest="beta_deg", type=float, help="step angle beta [deg]")
     p.add_argument("--a2", type=float, help="a2 (Eq. 7.44/7.47)")
     p.add_argument("--a3", type=float, help="a3")
@@ -101,8 +112,9 @@ def add_commands(subparsers: Any) -> None:
     p.add_argument("--C", dest="C", type=float, help="torso amplitude C")
     p.add_argument("--cv", type=float, help="c_v of Eq. (7.49) (two-step gaits)")
     p.add_argument("--A", dest="A", type=float, help="SWB torso amplitude A (Eq. 7.26)")
-    p.add_argument("--sdot-deg", dest="sdot_deg", type=float,
-                   help="initial stance-ankle velocity [deg/s]")
+    p.add_argument(
+        "--sdot-deg", dest="sdot_deg", type=float, help="initial stance-ankle velocity [deg/s]"
+    )
     p.add_argument("--json", metavar="OUT", default=None, help="write the report as JSON to OUT")
     p.set_defaults(func=_run)
 
@@ -111,5 +123,3 @@ def add_commands(subparsers: Any) -> None:
         return 2
 
     gait.set_defaults(func=_no_sub)
-
-

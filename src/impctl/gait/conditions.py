@@ -15,7 +15,6 @@ be on the ground at the end of the step).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -139,8 +138,10 @@ def check_step(
 
     Args:
         robot: The biped, fixed at its stance foot.
-        q_i, v_i: State at the beginning of the step.
-        q_f, v_f: State at the end of the step (just before touchdown).
+        q_i: Configuration at the beginning of the step.
+        v_i: Velocities at the beginning of the step.
+        q_f: Configuration at the end of the step (just before touchdown).
+        v_f: Velocities at the end of the step.
         frame: Swing-foot frame (default: sidecar ``[gait] swing_foot_frame``).
         radius: Foot arc radius centred at ``frame`` (default: ``[gait] foot_radius`` or 0).
 

@@ -73,7 +73,8 @@ def design_for_robot(robot: Robot, options: DesignOptions | None = None) -> dict
     for k, v in opts.values.items():
         if k not in vals:
             raise GaitError(
-                f"option {k!r} does not apply to a {kind} gait; options are: {', '.join(sorted(vals))}"
+                f"option {k!r} does not apply to a {kind} gait; "
+                f"options are: {', '.join(sorted(vals))}"
             )
         vals[k] = float(v)
     beta = math.radians(vals["beta_deg"])
@@ -81,23 +82,40 @@ def design_for_robot(robot: Robot, options: DesignOptions | None = None) -> dict
     if fam == "swb":
         m, cond = swb_gait_step(robot, vals["A"], sdot, beta)
         return {
-            "robot": robot.name, "kind": kind, "inputs": vals,
-            "parameters": {"beta": beta, "A": vals["A"], "a1": -1.0, "B": 2 * math.pi / beta,
-                           "a2": 0.0, "C": -beta, "D": math.pi / beta},
+            "robot": robot.name,
+            "kind": kind,
+            "inputs": vals,
+            "parameters": {
+                "beta": beta,
+                "A": vals["A"],
+                "a1": -1.0,
+                "B": 2 * math.pi / beta,
+                "a2": 0.0,
+                "C": -beta,
+                "D": math.pi / beta,
+            },
             "residuals": cond.as_dict(),
-            "work_J": m.work_joint.tolist(), "work_abs_J": m.work_abs,
+            "work_J": m.work_joint.tolist(),
+            "work_abs_J": m.work_abs,
         }
     if kind == "one_step":
         design = design_one_step(robot, beta, vals["a2"], vals["a3"], vals["C"])
     else:
-        robot2 = interchanged_robot(robot) if robot.sidecar.tables.get("gait", {}).get("interchange") else robot
+        robot2 = (
+            interchanged_robot(robot)
+            if robot.sidecar.tables.get("gait", {}).get("interchange")
+            else robot
+        )
         design = design_two_step(
             robot, robot2, beta, vals["a2"], vals["a3"], vals["a4"], vals["C"], vals["cv"]
         )
     ev = evaluate_gait(design, sdot)
     params = {k: float(v) for k, v in design.parameters().items()}
     out: dict[str, Any] = {
-        "robot": robot.name, "kind": kind, "inputs": vals, "parameters": params,
+        "robot": robot.name,
+        "kind": kind,
+        "inputs": vals,
+        "parameters": params,
         "residuals": [s.conditions.as_dict() for s in ev.steps],
         "metrics": ev.metrics(),
     }

@@ -8,5 +8,8 @@ __all__ = ["GaitError"]
 
 
 class GaitError(ImpctlError, ValueError):
-    """A gait cannot be designed or evaluated: bad parameters, unknown robot family, or a
-    boundary-value problem without a solution (the message says which and what is valid)."""
+    """A gait cannot be designed or evaluated.
+
+    Bad parameters, an unknown robot family, or a boundary-value problem without a solution;
+    the message says which and what is valid.
+    """

@@ -80,9 +80,7 @@ class GaitEvaluation:
 
     def metrics(self) -> dict[str, Any]:
         """JSON-able metrics (per step with suffix _1, _2)."""
-        out: dict[str, Any] = {
-            k: float(v) for k, v in self.design.parameters().items()
-        }
+        out: dict[str, Any] = {k: float(v) for k, v in self.design.parameters().items()}
         out["beta_hat_over_pi"] = out["beta_hat"] / math.pi if "beta_hat" in out else None
         if out["beta_hat_over_pi"] is None:
             del out["beta_hat_over_pi"]
@@ -160,10 +158,10 @@ def interchanged_robot(robot: Robot) -> Robot:
         for c in sw_children:
             sw.remove(c)
         for c in sw_children:
-            _shift_z(c, lambda z: L_sw + z)
+            _shift_z(c, lambda z, L=L_sw: L + z)
             st.append(c)
         for c in st_children:
-            _shift_z(c, lambda z: z - L_st)
+            _shift_z(c, lambda z, L=L_st: z - L)
             sw.append(c)
         _set_z(j_st, L_sw)
         _set_z(j_sw, -L_st)
@@ -189,9 +187,7 @@ def _set_z(joint: ET.Element, z: float) -> None:
 
 
 def _clearance(robot: Robot, m: StepMotion) -> tuple[float, float, FloatArray]:
-    heights = np.array(
-        [swing_contact_point(robot, q, v)[0][1] for q, v in zip(m.q, m.v)]
-    )
+    heights = np.array([swing_contact_point(robot, q, v)[0][1] for q, v in zip(m.q, m.v)])
     half = abs(m.s[0])
     mid = np.abs(m.s) <= 0.9 * half
     interior = heights[1:-1]
@@ -248,7 +244,9 @@ def evaluate_gait(design: GaitDesign, sdot_i: float, n_samples: int = 401) -> Ga
         total_len += abs(step_len)
     weight = mass * G_ACC
     return GaitEvaluation(
-        design, evals, c_mt=total_work / (weight * total_len),
+        design,
+        evals,
+        c_mt=total_work / (weight * total_len),
         c_mt_absolute=total_abs / (weight * total_len),
     )
 
@@ -288,7 +286,9 @@ def plot_gait(evaluation: GaitEvaluation, path: Path, title: str = "") -> None:
         m = ev.motion
         robot = evaluation.design.robots[k]
         for j, name in enumerate(robot.active_names):
-            axes[0].plot(t0 + m.t, m.tau[:, j], color=f"C{j}", label=f"τ{j + 2} ({name})" if k == 0 else None)
+            axes[0].plot(
+                t0 + m.t, m.tau[:, j], color=f"C{j}", label=f"τ{j + 2} ({name})" if k == 0 else None
+            )
         axes[1].plot(m.s, m.tau_theta, label=f"step {k + 1}: ∫ = {m.work:.1e} J")
         for q in m.q[:: max(1, len(m.q) // 8)]:
             for a, b in _segments(robot, q):

@@ -26,7 +26,7 @@ __all__ = ["ImpactResult", "touchdown_impact"]
 
 FloatArray = NDArray[np.float64]
 
-_EXTENDED: dict[int, tuple[pin.Model, pin.Data]] = {}
+_EXTENDED: dict[str, tuple[pin.Model, pin.Data]] = {}
 
 
 @dataclass
@@ -52,7 +52,7 @@ class ImpactResult:
 
 
 def _extended(robot: Robot) -> tuple[pin.Model, pin.Data]:
-    key = id(robot)
+    key = robot.description_hash()  # same URDF, sidecar and locks: same extended model
     if key not in _EXTENDED:
         if robot.mimics or robot.locked or robot.free_flyer:
             raise GaitError(

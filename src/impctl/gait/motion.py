@@ -161,16 +161,28 @@ def constrained_motion(
     def stall(s: float, y: FloatArray) -> float:
         return y[0]  # ṡ² = 0: the passive velocity changes sign (Fig. 7.3)
 
+    alpha_i = reduced_coefficients(robot, step, step.s_i)[0]
+    if abs(alpha_i) < 1e-9:
+        raise GaitError(f"the reduced dynamics is singular (α = 0) at s_i = {step.s_i} rad")
+
     def singular(s: float, y: FloatArray) -> float:
-        return reduced_coefficients(robot, step, s)[0]  # α = 0: s̈ unbounded
+        # α → 0 makes s̈ unbounded; stop when |α| falls to 1e-3 of its initial value
+        return reduced_coefficients(robot, step, s)[0] / alpha_i - 1e-3
 
     stall.terminal = True  # type: ignore[attr-defined]
     stall.direction = -1  # type: ignore[attr-defined]
     singular.terminal = True  # type: ignore[attr-defined]
     y0 = np.concatenate(([sdot_i**2, 0.0, 0.0], np.zeros(len(act))))
     sol = solve_ivp(
-        rhs, (step.s_i, step.s_f), y0, method="DOP853", rtol=rtol, atol=1e-14,
-        dense_output=True, events=(stall, singular), max_step=abs(step.s_f - step.s_i) / 50.0,
+        rhs,
+        (step.s_i, step.s_f),
+        y0,
+        method="DOP853",
+        rtol=rtol,
+        atol=1e-14,
+        dense_output=True,
+        events=(stall, singular),
+        max_step=abs(step.s_f - step.s_i) / 50.0,
     )
     completed = sol.status == 0
     # status −1: the step size collapsed, i.e. s̈ grows without bound (α → 0): singular too

@@ -1,6 +1,8 @@
-"""Scenario runners for Chapter 7 (``scenarios/swb_gait.toml``, ``biped3_no_gait.toml``,
-``biped5_gait_one_step.toml``, ``biped5_gait_two_step.toml``,
-``biped5_dissimilar_gait_two_step.toml``)."""
+"""Scenario runners for Chapter 7.
+
+``scenarios/swb_gait.toml``, ``biped3_no_gait.toml``, ``biped5_gait_one_step.toml``,
+``biped5_gait_two_step.toml``, ``biped5_dissimilar_gait_two_step.toml``.
+"""
 
 from __future__ import annotations
 
@@ -14,7 +16,13 @@ import numpy as np
 from impctl.errors import ScenarioError
 from impctl.gait.five_dof import evaluate_gait, interchanged_robot, plot_gait
 from impctl.gait.solve import design_one_step, design_two_step
-from impctl.gait.swb_gait import amplitude_sweep, critical_amplitude, plot_swb, swb_gait_step, with_com
+from impctl.gait.swb_gait import (
+    amplitude_sweep,
+    critical_amplitude,
+    plot_swb,
+    swb_gait_step,
+    with_com,
+)
 from impctl.gait.three_link import no_gait_evidence
 from impctl.robot import load_robot
 from impctl.scenario import RunResult, Scenario
@@ -56,8 +64,12 @@ def run_swb_gait(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
     m, cond = swb_gait_step(robot, float(_get(params, "gait_A")), thd, beta)
     res = cond.max_residuals()
     ratios = np.abs(m.work_joint) / np.maximum(
-        [float(np.trapezoid(np.abs(m.tau_theta_joint[:, j]), np.abs(m.s - m.s[0])))
-         for j in range(m.tau.shape[1])], 1e-300)
+        [
+            float(np.trapezoid(np.abs(m.tau_theta_joint[:, j]), np.abs(m.s - m.s[0])))
+            for j in range(m.tau.shape[1])
+        ],
+        1e-300,
+    )
     metrics.update(
         work_W2_J=float(m.work_joint[0]),
         work_W3_J=float(m.work_joint[1]),
@@ -74,7 +86,8 @@ def run_swb_gait(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
         plot_swb(sweep, m, path)
 
     notes = [
-        "Appendix B with Table 7.1 puts the torso COM l_t - d_t = 0.150 m from the hip; with it the "
+        "Appendix B with Table 7.1 puts the torso COM l_t - d_t = 0.150 m from the hip; "
+        "with it the "
         f"step fails only above A = {metrics['critical_A']:.4f} (seed: between 0.06 and 0.08). "
         f"With the COM d_t = {d_t} m from the hip the threshold is "
         f"{metrics['critical_A_torso_com_at_d_t']:.4f}, inside the seed's bracket.",
@@ -108,8 +121,11 @@ def run_biped3_no_gait(params: Mapping[str, Any], scenario: Scenario) -> RunResu
         ax.plot(L, m0, label="COM margin, this step (start)")
         ax.plot(L, m1, label="COM margin, next step (after interchange)")
         ax.axhline(0.0, color="k", lw=0.5)
-        ax.set(xlabel="torso lean at the start [deg]", ylabel="COM ahead of stance foot [m]",
-               title="Point-foot three-link biped: no two consecutive steps (Sec. 7.3.2)")
+        ax.set(
+            xlabel="torso lean at the start [deg]",
+            ylabel="COM ahead of stance foot [m]",
+            title="Point-foot three-link biped: no two consecutive steps (Sec. 7.3.2)",
+        )
         ax.legend()
         fig.tight_layout()
         fig.savefig(path, dpi=110)
@@ -125,12 +141,24 @@ def run_five_dof_gait(params: Mapping[str, Any], scenario: Scenario) -> RunResul
     beta = math.radians(float(_get(params, "beta_deg")))
     sdot = math.radians(float(_get(params, "sdot_i_deg_s")))
     if kind == "one_step":
-        design = design_one_step(robot, beta, float(params["a2"]), float(params["a3"]), float(params["C"]))
+        design = design_one_step(
+            robot, beta, float(params["a2"]), float(params["a3"]), float(params["C"])
+        )
     elif kind == "two_step":
-        robot2 = interchanged_robot(robot) if bool(_get(params, "interchange_parameters", False)) else robot
+        robot2 = (
+            interchanged_robot(robot)
+            if bool(_get(params, "interchange_parameters", False))
+            else robot
+        )
         design = design_two_step(
-            robot, robot2, beta, float(params["a2"]), float(params["a3"]), float(params["a4"]),
-            float(params["C"]), float(_get(params, "c_v")),
+            robot,
+            robot2,
+            beta,
+            float(params["a2"]),
+            float(params["a3"]),
+            float(params["a4"]),
+            float(params["C"]),
+            float(_get(params, "c_v")),
         )
     else:
         raise ScenarioError(f"kind must be 'one_step' or 'two_step', got {kind!r}")

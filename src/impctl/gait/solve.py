@@ -122,9 +122,8 @@ def solve_a5_G_on_ground(
     if not c_v > 0:
         raise GaitError(f"c_v of Eq. (7.49) must be > 0, got {c_v}")
     s = beta / 2.0 if theta1_i is None else theta1_i
-    w = 2.0 * math.pi / beta
+    # θⁱ does not depend on 𝒜, 𝒞, ℰ: their sinusoids sin(2π/β · β/2) = sin(π) vanish there
     seed_q = np.array([s, a2 * s, a3 * s, a4 * s + math.pi, 0.0])
-    seed_q[1] += 0.0 * math.sin(w * s)  # sin(2π/β · β/2) = 0: 𝒜, 𝒞, ℰ drop out of θⁱ
     t5 = _theta5_on_ground(robot, seed_q, frame)
     H = h_factor * math.pi / beta
     A = np.array([[s, math.sin(H * s)], [1.0, H * math.cos(-H * s)]])
@@ -220,7 +219,11 @@ def design_two_step(
     Args:
         robot: The biped for the first step.
         robot2: The biped for the second step (legs interchanged; default ``robot``).
-        beta, a2, a3, a4, C: The first step's free parameters.
+        beta: Step angle β of the first step [rad].
+        a2: Linear coefficient of θ2 (first step).
+        a3: Linear coefficient of θ3 (torso).
+        a4: Linear coefficient of θ4.
+        C: Torso amplitude 𝒞.
         c_v: Velocity ratio of Eq. (7.49).
 
     Raises:
@@ -238,7 +241,9 @@ def design_two_step(
     qf, vf = interchange_seed(st1.phi(st1.s_f), st1.dphi(st1.s_f))  # vf per unit ṡ1
     beta_h = 2.0 * qf[0]  # (7.51)
     if not 0.0 < beta_h < math.pi:
-        raise GaitError(f"Eq. (7.51) gives a second step angle beta_hat = {beta_h:.4f} rad, not in (0, pi)")
+        raise GaitError(
+            f"Eq. (7.51) gives a second step angle beta_hat = {beta_h:.4f} rad, not in (0, pi)"
+        )
     s2 = beta_h / 2.0
     w2 = 2.0 * math.pi / beta_h
     # velocities of step 2 per unit ṡ2 = c_v ṡ1
@@ -252,7 +257,9 @@ def design_two_step(
     a5h, Gh = np.linalg.solve(M, [qf[4] - math.pi, d2[4]])  # (7.54)
 
     def make2(x: FloatArray) -> GaitStep:
-        return five_dof_step(beta_h, a2h, a3h, a4h, float(a5h), float(x[0]), Ch, float(x[1]), float(Gh))
+        return five_dof_step(
+            beta_h, a2h, a3h, a4h, float(a5h), float(x[0]), Ch, float(x[1]), float(Gh)
+        )
 
     Ah, Eh = solve_no_impact(robot2, make2, np.array([A, E]))
     st2 = make2(np.array([Ah, Eh]))

@@ -23,7 +23,14 @@ from impctl.gait.motion import StepMotion, constrained_motion
 from impctl.gait.trajectory_family import swb_step
 from impctl.robot import Robot
 
-__all__ = ["SweepPoint", "amplitude_sweep", "critical_amplitude", "swb_gait_step", "with_com", "plot_swb"]
+__all__ = [
+    "SweepPoint",
+    "amplitude_sweep",
+    "critical_amplitude",
+    "swb_gait_step",
+    "with_com",
+    "plot_swb",
+]
 
 
 @dataclass
@@ -58,13 +65,20 @@ def amplitude_sweep(
     """Constrained motion of one SWB step for each torso amplitude 𝒜 (Fig. 7.3)."""
     b = _beta(robot, beta)
     return [
-        SweepPoint(float(A), constrained_motion(robot, swb_step(b, float(A)), thetadot_i, n_samples))
+        SweepPoint(
+            float(A), constrained_motion(robot, swb_step(b, float(A)), thetadot_i, n_samples)
+        )
         for A in amplitudes
     ]
 
 
 def critical_amplitude(
-    robot: Robot, thetadot_i: float, lo: float, hi: float, beta: float | None = None, tol: float = 1e-5
+    robot: Robot,
+    thetadot_i: float,
+    lo: float,
+    hi: float,
+    beta: float | None = None,
+    tol: float = 1e-5,
 ) -> float:
     """The 𝒜 above which the step fails, by bisection on [lo, hi] (lo succeeds, hi fails).
 
@@ -128,14 +142,20 @@ def plot_swb(sweep: list[SweepPoint], gait: StepMotion, path: Path) -> None:
     fig, ax = plt.subplots(3, 1, figsize=(7, 10))
     for p in sweep:
         m = p.motion
-        ax[0].plot(np.degrees(m.s), np.degrees(m.v[:, 0]),
-                   label=f"A = {p.A:.2f} ({'steps' if p.completed else 'fails'})")
+        ax[0].plot(
+            np.degrees(m.s),
+            np.degrees(m.v[:, 0]),
+            label=f"A = {p.A:.2f} ({'steps' if p.completed else 'fails'})",
+        )
     ax[0].set(xlabel="θ [deg]", ylabel="θ̇ [deg/s]", title="Phase portraits (cf. Fig. 7.3)")
     ax[0].legend(fontsize=7)
     for j in range(gait.tau.shape[1]):
         ax[1].plot(gait.t, gait.tau[:, j], label=f"τ{j + 2}")
-        ax[2].plot(np.degrees(gait.s), gait.tau_theta_joint[:, j],
-                   label=f"τ{j + 2}^θ, W = {gait.work_joint[j]:.1e} J")
+        ax[2].plot(
+            np.degrees(gait.s),
+            gait.tau_theta_joint[:, j],
+            label=f"τ{j + 2}^θ, W = {gait.work_joint[j]:.1e} J",
+        )
     ax[1].set(xlabel="t [s]", ylabel="torque [N·m] (cf. Fig. 7.4)")
     ax[2].set(xlabel="θ [deg]", ylabel="τ^θ [N·m] (cf. Fig. 7.5)")
     ax[1].legend()

@@ -72,7 +72,9 @@ def no_gait_evidence(
     condition (7.2) turns it into −lean at the end). Walking direction: θ increasing, the hip
     moving towards −x.
     """
-    sv = np.array([np.linalg.svd(no_impact_matrix(robot, b), compute_uv=False).min() for b in betas])
+    sv = np.array(
+        [np.linalg.svd(no_impact_matrix(robot, b), compute_uv=False).min() for b in betas]
+    )
     fw, back, m0, m1 = [], [], [], []
     foot = robot.sidecar.tables.get("gait", {}).get("swing_foot_frame", "swing_foot")
     for lean in leans:

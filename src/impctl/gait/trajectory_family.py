@@ -92,9 +92,7 @@ class GaitStep:
     def is_odd_plus_constant(self, n_samples: int = 41) -> float:
         """Largest |θ_j(s) + θ_j(−s) − 2 b_j| on [−|s_i|, |s_i|] (zero for Eq. 7.13)."""
         s = np.linspace(-abs(self.s_i), abs(self.s_i), n_samples)
-        return float(
-            max(abs(j.value(x) + j.value(-x) - 2 * j.b) for j in self.joints for x in s)
-        )
+        return float(max(abs(j.value(x) + j.value(-x) - 2 * j.b) for j in self.joints for x in s))
 
 
 def five_dof_step(
@@ -115,8 +113,14 @@ def five_dof_step(
 
     Args:
         beta: Step angle β [rad] (θ₁ⁱ = −θ₁ᶠ = β/2).
-        a2, a3, a4, a5: Linear coefficients.
-        A, C, E, G: Sinusoid amplitudes of θ₂, θ₃, θ₄, θ₅ [rad].
+        a2: Linear coefficient of θ₂.
+        a3: Linear coefficient of θ₃.
+        a4: Linear coefficient of θ₄.
+        a5: Linear coefficient of θ₅.
+        A: Amplitude of θ₂'s sinusoid [rad].
+        C: Amplitude of θ₃'s sinusoid [rad].
+        E: Amplitude of θ₄'s sinusoid [rad].
+        G: Amplitude of θ₅'s sinusoid [rad].
         h_factor: H = h_factor · π/β (2.5 in the seed).
 
     Raises:
