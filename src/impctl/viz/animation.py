@@ -602,6 +602,9 @@ def animate_frames(
             i = min(int(round(rel * fps)), n - 1)
             nm = qnames[i]
             p = _contact_or_com(table[nm], rq[i])
+            if w_frames is not None:  # the root's world placement applies to markers too
+                W = w_frames[i]
+                p = W[:3, :3] @ p + W[:3, 3]
             path_k = f"/meshcat/markers/impulse{k}"
             scene.set_object(path_k, mc_geom.Sphere(0.06 * radius), _material(IMPULSE_COLOR, 0.85))
             M = np.eye(4)
