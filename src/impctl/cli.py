@@ -19,6 +19,8 @@ from impctl.errors import ImpctlError
 _COMMAND_MODULES = (
     "impctl.commands.robots",
     "impctl.commands.run",
+    "impctl.commands.roa",
+    "impctl.commands.sweeps",
     "impctl.safe_fall.cli",
     "impctl.gait.cli",
     "impctl.iot.cli",

@@ -89,7 +89,9 @@ def _peak(args: argparse.Namespace) -> int:
 def _tune(args: argparse.Namespace) -> int:
     from impctl.control.sweeps import tune_impulsive_pumping
 
-    res = tune_impulsive_pumping(args.trials, args.seed, args.workers, progress=_progress("tuning"))
+    res = tune_impulsive_pumping(
+        args.trials, args.seed, args.workers, n_refine=args.refine, progress=_progress("tuning")
+    )
     b, s0 = res["best"], res["seed_point"]
     if s0:
         print(
