@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "Guard",
@@ -65,7 +65,7 @@ class ActiveVelocityTarget(Reset):
     Realised ideally (instantaneous jump) or by high-gain torques, as the simulator is told.
     """
 
-    v_active: Sequence[float]
+    v_active: ArrayLike
     label: str = "impulse"
 
 
@@ -73,7 +73,7 @@ class ActiveVelocityTarget(Reset):
 class PassiveVelocityTarget(Reset):
     """Impulse aiming the passive velocities at ``v_passive`` (Eq. 5.12, 5.16)."""
 
-    v_passive: Sequence[float]
+    v_passive: ArrayLike
     label: str = "impulse"
 
 
@@ -81,8 +81,8 @@ class PassiveVelocityTarget(Reset):
 class VelocityJump(Reset):
     """An arbitrary velocity jump (a disturbance), ``v⁺ = v_plus`` or ``v⁺ = v⁻ + dv``."""
 
-    v_plus: Sequence[float] | None = None
-    dv: Sequence[float] | None = None
+    v_plus: ArrayLike | None = None
+    dv: ArrayLike | None = None
     label: str = "disturbance"
 
 
@@ -91,8 +91,8 @@ class SwitchRobot(Reset):
     """Continue with another robot and state (leg interchange, parameter swap, relabelling)."""
 
     robot: Any
-    q: Sequence[float]
-    v: Sequence[float]
+    q: ArrayLike
+    v: ArrayLike
     label: str = "switch"
     data: dict[str, Any] = field(default_factory=dict)
 

@@ -84,15 +84,15 @@ class SafeFallController:
             return [Terminate("floor")]
         if name == "phi_A" and self.mode == "baseline":
             self.phase = "locked"
-            return [ActiveVelocityTarget(np.zeros(self.robot.na).tolist(), "brake at A")]
+            return [ActiveVelocityTarget(np.zeros(self.robot.na), "brake at A")]
         if name == "phi_A":
             assert self.decide is not None
             va = self.decide(q, v)
             self.phase = "free fall"
-            return [ActiveVelocityTarget(np.asarray(va, float).tolist(), "first set")]
+            return [ActiveVelocityTarget(np.asarray(va, float), "first set")]
         if name == "phi_C":
             self.phase = "locked"
-            return [ActiveVelocityTarget(np.zeros(self.robot.na).tolist(), "braking set")]
+            return [ActiveVelocityTarget(np.zeros(self.robot.na), "braking set")]
         return []
 
 
