@@ -209,7 +209,8 @@ def reroot_urdf(
         _set_origin(j, F[C].inverse())
         ax = j.find("axis")
         if j.get("type") != "fixed":
-            a = np.array([float(s) for s in str(ax.get("xyz", "1 0 0") if ax is not None else "1 0 0").split()])
+            xyz = str(ax.get("xyz", "1 0 0") if ax is not None else "1 0 0")
+            a = np.array([float(s) for s in xyz.split()])
             if ax is None:
                 ax = ET.SubElement(j, "axis")
             ax.set("xyz", _fmt(-a))

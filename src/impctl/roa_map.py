@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from impctl.errors import ImpctlError
 
@@ -150,10 +150,10 @@ def plot_velocity_plane(vp: VelocityPlane, path: Path) -> None:
     )
     ax.plot(vp.line[:, 0], vp.line[:, 1], "k-", lw=1, label="impulse line (4.13)")
     ax.plot(*vp.v_minus, "ko")
-    ax.annotate("A", vp.v_minus, xytext=(5, 5), textcoords="offset points")
+    ax.annotate("A", vp.v_minus, xytext=(5, 5), textcoords="offset points")  # type: ignore[arg-type]
     if vp.v_plus is not None:
         ax.plot(*vp.v_plus, "ks")
-        ax.annotate("B", vp.v_plus, xytext=(5, 5), textcoords="offset points")
+        ax.annotate("B", vp.v_plus, xytext=(5, 5), textcoords="offset points")  # type: ignore[arg-type]
     ax.set_xlim(vp.v1[0], vp.v1[-1])
     ax.set_ylim(vp.v2[0], vp.v2[-1])
     ax.set_xlabel(f"d{vp.names[0]}/dt [rad/s]")
@@ -277,8 +277,8 @@ def evaluate_states(
     tol = float(spec.get("stabilized_V_tol", 1e-6))
     max_step = float(spec.get("max_step", 0.01))
     out = []
-    for x in states:
-        x = np.asarray(x, float)
+    for x_in in states:
+        x = np.asarray(x_in, float)
         res = []
         for imp in (False, True):
             sup = RoaSupervisor(
@@ -399,7 +399,7 @@ class RoaSlice:
 
 def roa_slice(
     spec: dict[str, Any],
-    x_base: Sequence[float],
+    x_base: ArrayLike,
     axes: tuple[int, int],
     a_range: tuple[float, float],
     b_range: tuple[float, float],
@@ -558,8 +558,8 @@ class RoaVolume:
 
 def roa_volume(
     spec: dict[str, Any],
-    box_lo: Sequence[float],
-    box_hi: Sequence[float],
+    box_lo: ArrayLike,
+    box_hi: ArrayLike,
     n: int = 200,
     *,
     seed: int = 0,

@@ -130,7 +130,8 @@ def roa_map(
             raise RoaCliError(f"--box needs {nx} half-widths (q then q̇), got {len(box)}")
         setup = dataclasses.replace(setup, half_width=tuple(box))
     if slice_half_width is not None:
-        setup = dataclasses.replace(setup, slice_half_width=tuple(slice_half_width))
+        hw_a, hw_b = slice_half_width
+        setup = dataclasses.replace(setup, slice_half_width=(hw_a, hw_b))
     out: dict[str, Any] = {"scenario": spec["scenario"], "robot": spec["robot"],
                            "t_end_s": spec["t_end"], "stabilized_V_tol": spec["stabilized_V_tol"]}
     sl = vol = None

@@ -125,6 +125,11 @@ class StateConstraint:
         return float((self.h(q + eps * v, v) - self.h(q - eps * v, v)) / (2 * eps))
 
 
+def _constraint_guard(c: StateConstraint) -> Callable[[float, FloatArray, FloatArray], float]:
+    """Guard function ``(t, q, v) -> c.h(q, v)`` bound to this constraint."""
+    return lambda t, q, v: c.h(q, v)
+
+
 @dataclass(frozen=True)
 class SearchOptions:
     """Settings of the search over the reachable post-impulse velocities.
@@ -377,7 +382,7 @@ class RoaSupervisor:
         if self.use_region:
             gs.append(Guard("region", lambda t, q, v: self.region_margin(q, v), +1))
         for c in self.constraints:
-            gs.append(Guard(f"constraint:{c.name}", lambda t, q, v, c=c: c.h(q, v), +1))
+            gs.append(Guard(f"constraint:{c.name}", _constraint_guard(c), +1))
         if math.isfinite(self.divergence_level):
             lvl = self.divergence_level
             gs.append(Guard("diverged", lambda t, q, v: st.V(q, v) - lvl, +1))

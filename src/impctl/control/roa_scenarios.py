@@ -18,11 +18,12 @@ and, when the scenario states the seed's window of the later impulses, ``later_i
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from impctl.control.roa import RoaSupervisor, SearchOptions, StateConstraint
 from impctl.errors import ScenarioError, SimulationError
@@ -64,6 +65,19 @@ def build_stabilizer(robot: Any, params: Mapping[str, Any]) -> Any:
     )
 
 
+_ConstraintFn = Callable[[NDArray[np.float64], NDArray[np.float64]], float]
+
+
+def _abs_coordinate_h(i: int, bound: float) -> _ConstraintFn:
+    """h(q, q̇) = |q_i| − bound."""
+    return lambda q, v: abs(float(q[i])) - bound
+
+
+def _abs_coordinate_hdot(i: int) -> _ConstraintFn:
+    """ḣ(q, q̇) = sign(q_i) q̇_i of :func:`_abs_coordinate_h`."""
+    return lambda q, v: math.copysign(1.0, float(q[i])) * float(v[i])
+
+
 def build_constraints(robot: Any, params: Mapping[str, Any]) -> list[StateConstraint]:
     """|q[coordinate]| − bound ≤ 0 constraints from ``params["constraints"]`` (Eq. 4.31).
 
@@ -86,8 +100,8 @@ def build_constraints(robot: Any, params: Mapping[str, Any]) -> list[StateConstr
         out.append(
             StateConstraint(
                 str(spec.get("name", coord)),
-                lambda q, v, i=i, b=bound: abs(float(q[i])) - b,
-                hdot=lambda q, v, i=i: math.copysign(1.0, float(q[i])) * float(v[i]),
+                _abs_coordinate_h(i, bound),
+                hdot=_abs_coordinate_hdot(i),
                 kick_back=bool(spec.get("kick_back", True)),
             )
         )
@@ -127,7 +141,7 @@ def run_roa(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
     q0, v0 = robot.check_state(params["q0"], params["v0"])
     t_end = float(params.get("t_end", 20.0))
     search = SearchOptions(**params.get("search", {}))
-    common = dict(
+    common: dict[str, Any] = dict(
         constraints=cons,
         options=search,
         divergence_level=float(params.get("divergence_level", 1e4)),

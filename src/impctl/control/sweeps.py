@@ -181,7 +181,9 @@ class SaturatedImpulses:
             out.append(r)
         return out
 
-    def _active_target(self, r: Reset, q: FloatArray, v: FloatArray) -> FloatArray:
+    def _active_target(
+        self, r: ActiveVelocityTarget | PassiveVelocityTarget, q: FloatArray, v: FloatArray
+    ) -> FloatArray:
         if isinstance(r, ActiveVelocityTarget):
             return np.asarray(r.v_active, float).reshape(-1)
         from impctl.impulse import jump_from_passive_velocities, partition

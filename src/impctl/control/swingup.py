@@ -392,7 +392,7 @@ def run_pendubot_p2(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
     robot = load_robot(scenario.robot or "pendubot_p2")
     E_des = robot.energy(Q_UP, np.zeros(2))
     center = float(Q_UP[robot.active_idx[0]])
-    stages = [
+    stages: list[Any] = [
         ActiveJointTransfer(robot, center, float(params["transfer_duration"])),
         RestToRest(robot, center, float(params["alpha"]), E_des, float(params["delta"]),
                    float(params.get("k2_ratio_up", 2.0)), float(params.get("k2_ratio_down", 0.5)),

@@ -66,8 +66,8 @@ def _run(args: argparse.Namespace) -> int:
         extra = f"   (= {v / math.pi:.4f} pi)" if k.startswith("beta") else ""
         print(f"  {k:10s} {_fmt(v)}{extra}")
     res = report["residuals"]
-    for k, r in enumerate(res if isinstance(res, list) else [res], start=1):
-        print(f"condition residuals, step {k}:")
+    for step, r in enumerate(res if isinstance(res, list) else [res], start=1):
+        print(f"condition residuals, step {step}:")
         for name in (
             "eq_7_2_potential_rad",
             "eq_7_3_kinetic_rad_s",

@@ -138,7 +138,7 @@ def interchanged_robot(robot: Robot) -> Robot:
         raise GaitError(f"robot {robot.name} has no [gait] interchange link pairs in its sidecar")
     root = ET.fromstring(robot.urdf_text)
     links = {ln.get("name"): ln for ln in root.iter("link")}
-    child_joint = {}
+    child_joint: dict[str | None, ET.Element] = {}
     for j in root.iter("joint"):
         child_joint.setdefault(j.find("parent").get("link"), j)  # type: ignore[union-attr]
     for st_name, sw_name in pairs:

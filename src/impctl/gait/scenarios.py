@@ -176,4 +176,10 @@ def run_five_dof_gait(params: Mapping[str, Any], scenario: Scenario) -> RunResul
     def plot(path: Path) -> None:
         plot_gait(ev, path, scenario.title)
 
-    return RunResult(metrics=metrics, plot=plot, notes=notes)
+    def animate(path: Path) -> None:
+        from impctl.gait.animation import animate_design
+
+        # four steps (two cycles of a two-step gait), the stance foot advancing each step
+        animate_design(design, sdot, path, n_steps=4, title=scenario.title)
+
+    return RunResult(metrics=metrics, plot=plot, animate=animate, notes=notes)

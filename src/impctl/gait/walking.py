@@ -116,7 +116,9 @@ def _desired(robot: Robot, step: GaitStep, s: float) -> tuple[FloatArray, FloatA
     return Ti @ (step.phi(s) - robot.seed_c), Ti @ step.dphi(s), Ti @ step.ddphi(s)
 
 
-def gait_initial_state(robot: Robot, step: GaitStep, sdot_i: float) -> tuple[FloatArray, FloatArray]:
+def gait_initial_state(
+    robot: Robot, step: GaitStep, sdot_i: float
+) -> tuple[FloatArray, FloatArray]:
     """(q, q̇) at the start of ``step`` with stance-ankle velocity ``sdot_i`` (URDF coordinates)."""
     q, dq, _ = _desired(robot, step, step.s_i)
     return q, dq * sdot_i
@@ -134,8 +136,10 @@ class VirtualConstraintController:
 
     def __init__(self, model: Robot, step: GaitStep, omega: float = 30.0, zeta: float = 1.0):
         if len(model.passive_idx) != 1:
-            raise GaitError(f"virtual constraints need one passive joint; {model.name} has "
-                            f"{model.passive_names}")
+            raise GaitError(
+                f"virtual constraints need one passive joint; {model.name} has "
+                f"{model.passive_names}"
+            )
         self.model = model
         self.step = step
         self.kp = omega**2
@@ -187,8 +191,11 @@ class StepRecord:
         energy_start, energy_touchdown: Plant mechanical energy [J].
         net_work: Actuator work over the step, energy balance [J].
         impact: The plastic impact.
+        sdot_minus: θ̇1 just before touchdown [rad/s].
         max_tracking_error: max |y| over the step [rad].
-        min_mid_height: Smallest swing-foot height between lift-off and the armed phase [m].
+        min_mid_height: Smallest swing-foot height away from the step's ends (5 % margins) [m].
+        positive_work: Σ_j ∫ max(τ_j q̇_j, 0) dt from the samples [J].
+        absolute_work: Σ_j ∫ |τ_j q̇_j| dt from the samples [J].
     """
 
     index: int
@@ -202,6 +209,7 @@ class StepRecord:
     energy_touchdown: float
     net_work: float
     impact: ImpactResult
+    sdot_minus: float = 0.0
     max_tracking_error: float = 0.0
     min_mid_height: float = math.inf
     positive_work: float = 0.0
@@ -291,7 +299,9 @@ class WalkingSystem:
             Guard("fall", lambda t, q, v: self._hip_height(q) - self.hip_min, -1),
         ]
         if self.phase == "swing":
-            out.append(Guard("arm", lambda t, q, v: sgn * (ctrl.phase_variable(q, v)[0] - s_arm), 1))
+            out.append(
+                Guard("arm", lambda t, q, v: sgn * (ctrl.phase_variable(q, v)[0] - s_arm), 1)
+            )
         else:
             out.append(Guard("touchdown", lambda t, q, v: self._touchdown_fn(q, v), -1))
         return out
@@ -335,6 +345,7 @@ class WalkingSystem:
                 energy_touchdown=e_td,
                 net_work=e_td - self.e_start,
                 impact=imp,
+                sdot_minus=float(self.ctrl.phase_variable(q, v)[1]),
             )
         )
         qs, vs = plant.to_seed(q, imp.v_plus)
@@ -413,28 +424,32 @@ class WalkResult:
             "impact_loss_total_J": float(sum(losses)),
             "impact_loss_max_J": float(max(losses, default=0.0)),
             "impact_loss_last_J": float(losses[-1]) if losses else 0.0,
-            "max_tracking_error_rad": float(max((r.max_tracking_error for r in self.steps),
-                                                default=0.0)),
-            "max_touchdown_height_m": float(max((abs(r.touchdown_height) for r in self.steps),
-                                                default=0.0)),
-            "min_mid_step_height_m": float(min((r.min_mid_height for r in self.steps),
-                                               default=0.0)),
-            "max_impact_impulse_Ns": float(max((np.max(np.abs(r.impact.impulse))
-                                                for r in self.steps), default=0.0)),
-            "old_stance_foot_lifts_off": bool(all(r.impact.base_velocity_plus[1] >= -1e-9
-                                                 for r in self.steps)),
+            "max_tracking_error_rad": float(
+                max((r.max_tracking_error for r in self.steps), default=0.0)
+            ),
+            "touchdowns_by_angle": sum(r.touchdown_by == "angle" for r in self.steps),
+            "max_touchdown_height_m": float(
+                max((abs(r.touchdown_height) for r in self.steps), default=0.0)
+            ),
+            "min_mid_step_height_m": float(
+                min((r.min_mid_height for r in self.steps), default=0.0)
+            ),
+            "max_impact_impulse_Ns": float(
+                max((np.max(np.abs(r.impact.impulse)) for r in self.steps), default=0.0)
+            ),
+            "old_stance_foot_lifts_off": bool(
+                all(r.impact.base_velocity_plus[1] >= -1e-9 for r in self.steps)
+            ),
             "step_time_s_last": (self.steps[-1].t_touchdown - self.steps[-1].t_start)
-            if self.steps else 0.0,
-            "thetadot_f_deg_s_last": float(math.degrees(self._last_sdot())),
+            if self.steps
+            else 0.0,
+            "thetadot_f_deg_s_first": float(math.degrees(self.steps[0].sdot_minus))
+            if self.steps
+            else 0.0,
+            "thetadot_f_deg_s_last": float(math.degrees(self.steps[-1].sdot_minus))
+            if self.steps
+            else 0.0,
         }
-
-    def _last_sdot(self) -> float:
-        if not self.steps:
-            return 0.0
-        tr = self.traj
-        i = int(np.searchsorted(tr.t, self.steps[-1].t_touchdown)) - 1
-        i = max(0, min(i, len(tr.t) - 1))
-        return float(self.system.ctrls[0]._Ts @ tr.v[i])
 
     def step_slices(self) -> list[slice]:
         """Sample ranges of the trajectory belonging to each completed step (flow only)."""
@@ -447,8 +462,9 @@ class WalkResult:
         return out
 
 
-def sampled_power(traj: Trajectory, robots: dict[str, Robot], sl: slice) -> tuple[FloatArray,
-                                                                                  FloatArray]:
+def sampled_power(
+    traj: Trajectory, robots: dict[str, Robot], sl: slice
+) -> tuple[FloatArray, FloatArray]:
     """(t, per-joint motor power τ_j q̇_j) on the samples ``sl`` of a walking trajectory."""
     t = traj.t[sl]
     P = []
@@ -475,7 +491,8 @@ def walk(
         sdot_i: Initial stance-ankle velocity [rad/s].
         n_steps: Steps to walk.
         plants: Simulated bipeds per step of the cycle (default: the design's robots).
-        omega, zeta: Output error dynamics.
+        omega: Natural frequency of the output error dynamics [rad/s].
+        zeta: Its damping ratio.
         max_step: Integrator step bound [s] (also the sampling of the recorded trajectory).
         t_max: Time limit [s] (default 3 s per step).
 

@@ -53,7 +53,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import minimize
 
-from impctl.errors import StateError, UnreachableTargetError
+from impctl.errors import SimulationError, StateError, UnreachableTargetError
 from impctl.impulse import impulse_vector, jump_from_active_velocities, partition
 from impctl.safe_fall.online import SafeFallPlanner, Shot, wrap_angle
 
@@ -230,6 +230,8 @@ class _Problem:
         if not shot.ok:
             out: tuple[Shot, FloatArray | None] = (shot, None)
         else:
+            if shot.q_C is None or shot.v_C is None or shot.v_D is None:
+                raise SimulationError("a shot reached the floor without its braking state at C")
             pc = partition(self.robot.mass_matrix(shot.q_C), self.robot.passive_idx, self.a)
             ib = impulse_vector(pc, shot.v_C, shot.v_D)
             out = (shot, np.concatenate([[shot.psi_E], shot.v_C[self.a], ib]))
@@ -401,7 +403,7 @@ def _sqp(
             xn = prob.clip(x + lam * s)
             _, yn = prob.evaluate(xn)
             mn = merit(xn, yn)
-            if mn < m:
+            if yn is not None and mn < m:  # merit(xn, None) is inf, never < m
                 x, y, m = xn, yn, mn
                 improved = True
                 break
@@ -504,7 +506,7 @@ def _range(prob: _Problem, psi_ref: float, starts: int, seed: int, max_iter: int
             # SLSQP may stop at an infeasible point: also consider the best feasible point seen
             for x in (prob.clip(res.x), prob.clip(x0)):
                 _, y = prob.evaluate(x)
-                if not prob.feasible(x, y):
+                if y is None or not prob.feasible(x, y):
                     continue
                 val = sign * math.degrees(wrap_angle(y[0] - psi_ref))
                 if sign not in best or val > best[sign][0]:
