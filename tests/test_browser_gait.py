@@ -11,9 +11,9 @@ import time
 from pathlib import Path
 
 import pytest
-from tests.test_browser import _need_chromium, changed_fraction, open_page, scene_area
 
 from impctl.cli import main
+from tests.test_browser import _need_chromium, changed_fraction, open_page, scene_area
 
 pytestmark = pytest.mark.browser
 
