@@ -171,3 +171,21 @@ def test_bad_state(acrobot, q, v, match) -> None:
 def test_bad_state_is_a_value_error(acrobot) -> None:
     with pytest.raises(ValueError):
         acrobot.check_state(np.full(2, np.nan))
+
+
+@pytest.mark.parametrize(
+    "name, nv, mass", [("talos_reduced", 38, 90.27), ("g1_29dof_rev_1_0", 35, 33.34)]
+)
+def test_example_robot_data_with_free_flyer_root(name: str, nv: int, mass: float) -> None:
+    """Talos and G1 load as floating-base robots: 6 passive root dofs, M positive definite."""
+    from impctl.robot import load_robot
+
+    r = load_robot(name, free_flyer=True)
+    assert r.nv == nv and r.nq == nv + 1
+    assert list(r.passive_idx) == list(range(6))
+    assert r.total_mass == pytest.approx(mass, abs=0.01)
+    q = r.neutral()
+    M = r.mass_matrix(q)
+    assert np.linalg.eigvalsh(M).min() > 0
+    # the root block's mass entries equal the total mass (translation rows of a free flyer)
+    assert M[0, 0] == pytest.approx(r.total_mass, rel=1e-12)

@@ -66,6 +66,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ImpctlError as exc:
         print(f"impctl: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # e.g. `impctl inspect ... | head`
+        import os
+
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 0
     except KeyboardInterrupt:
         print("impctl: interrupted", file=sys.stderr)
         return 130

@@ -572,7 +572,11 @@ class Robot:
 
 
 def load_robot(
-    spec: str | Path, *, sidecar: str | Path | None = None, locked: dict[str, float] | None = None
+    spec: str | Path,
+    *,
+    sidecar: str | Path | None = None,
+    locked: dict[str, float] | None = None,
+    free_flyer: bool = False,
 ) -> Robot:
     """Load a robot by bundled name, example-robot-data name, or URDF path.
 
@@ -580,12 +584,38 @@ def load_robot(
         spec: ``"acrobot"``, ``"talos_reduced"`` or ``"path/to/robot.urdf"``.
         sidecar: Sidecar path overriding the one next to the URDF.
         locked: Extra joints to lock at given values [rad or m].
+        free_flyer: Load the URDF as it is with a free-flyer root joint (6 passive dofs), with
+            no sidecar — e.g. Talos or G1 as floating-base robots. By default an
+            example-robot-data humanoid with a sidecar is re-rooted at its foot contact
+            (:mod:`impctl.reroot`).
 
     Raises:
         RobotNotFoundError: Unknown name or missing file (lists the known robots).
         RobotDescriptionError: Malformed or physically invalid URDF.
         SidecarError: Sidecar naming unknown joints or frames.
     """
+    if free_flyer:
+        s = str(spec)
+        base = example_robot_data_dir()
+        if s in EXAMPLE_ROBOT_DATA and base is not None:
+            urdf = base / EXAMPLE_ROBOT_DATA[s]
+        else:
+            urdf, _ = _resolve(spec)
+        from impctl.reroot import regularise_point_masses
+
+        text = regularise_point_masses(urdf.read_text(encoding="utf-8"))
+        if text != urdf.read_text(encoding="utf-8"):
+            from impctl._paths import cache_dir
+
+            out = cache_dir() / "free_flyer" / hashlib.sha256(text.encode()).hexdigest()[:16]
+            out.mkdir(parents=True, exist_ok=True)
+            target = out / urdf.name
+            if not target.is_file():
+                from impctl._io import atomic_write
+
+                atomic_write(target, lambda p: p.write_text(text, encoding="utf-8"))
+            urdf = target
+        return Robot(urdf, Sidecar(root="free_flyer"), extra_locked=locked)
     urdf, side = _resolve(spec)
     if sidecar is not None:
         side = Path(sidecar)

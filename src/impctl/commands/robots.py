@@ -34,6 +34,11 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     i.add_argument("--q", type=float, nargs="+", help="configuration [rad/m] (default neutral)")
     i.add_argument("--v", type=float, nargs="+", help="velocity [rad/s] (default zero)")
     i.add_argument("--json", action="store_true", help="print JSON")
+    i.add_argument(
+        "--free-flyer",
+        action="store_true",
+        help="load the URDF with a free-flyer root (e.g. Talos, G1 as floating base)",
+    )
     i.set_defaults(func=_inspect)
 
 
@@ -109,7 +114,7 @@ def inspect_robot(robot, q=None, v=None) -> dict:
 def _inspect(args) -> int:
     from impctl.robot import load_robot
 
-    robot = load_robot(args.robot)
+    robot = load_robot(args.robot, free_flyer=args.free_flyer)
     if args.q is not None and len(args.q) != robot.nq:
         raise StateError(
             f"--q needs {robot.nq} values ({', '.join(robot.coordinate_names)}), got {len(args.q)}"

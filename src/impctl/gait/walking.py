@@ -63,6 +63,10 @@ from impctl.trajectory import Trajectory
 
 __all__ = [
     "VirtualConstraintController",
+    "PointFootContact",
+    "RollingArcContact",
+    "contact_model",
+    "sampled_power",
     "WalkingSystem",
     "StepRecord",
     "WalkResult",
@@ -122,6 +126,120 @@ def gait_initial_state(
     """(q, q̇) at the start of ``step`` with stance-ankle velocity ``sdot_i`` (URDF coordinates)."""
     q, dq, _ = _desired(robot, step, step.s_i)
     return q, dq * sdot_i
+
+
+class PointFootContact:
+    """Touchdown of a point-foot biped (the five-dof biped): module docstring.
+
+    Guard min(h, ℓ (s − s_f) sgn(s_i − s_f)); plastic impact :func:`~impctl.gait.impact.
+    touchdown_impact`; relabelling :func:`~impctl.gait.solve.interchange_seed`; the stance foot
+    advances to the swing foot.
+    """
+
+    name = "point foot"
+    fall_height = 0.5  #: the COM below this height [m]: the biped has fallen
+    foot_guard = True  #: the guard includes the swing-foot height
+
+    def height(self, plant: Robot, q: FloatArray) -> float:
+        """Swing-foot height [m]."""
+        return float(swing_contact_point(plant, q, np.zeros_like(q))[0][1])
+
+    def touchdown_fn(self, plant: Robot, step: GaitStep, s: float, q: FloatArray) -> float:
+        """Guard function (fires + → −)."""
+        return min(self.height(plant, q), math.copysign(1.0, step.s_i - step.s_f) * (s - step.s_f))
+
+    def impact(self, plant: Robot, q: FloatArray, v: FloatArray) -> ImpactResult:
+        """The plastic impact at the swing foot."""
+        return touchdown_impact(plant, q, v)
+
+    def interchange(
+        self, plant: Robot, nxt: Robot, q: FloatArray, v: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """The post-impact state relabelled for the next step, in ``nxt``'s coordinates."""
+        qs, vs = plant.to_seed(q, v)
+        qn_s, vn_s = interchange_seed(qs, vs)
+        return nxt.from_seed(qn_s, vn_s)
+
+    def step_length(self, plant: Robot, q: FloatArray, nxt: Robot, qn: FloatArray) -> float:
+        """World x by which the model's root (the stance foot) advances [m]."""
+        return float(swing_contact_point(plant, q, np.zeros_like(q))[0][0])
+
+
+class RollingArcContact(PointFootContact):
+    """Touchdown of the Synthetic-Wheel Biped (Sec. 7.3.1): arc feet rolling without slip.
+
+    The hip stays at height R (both arcs are centred at it), so the swing arc's lowest point is
+    always at ground level; the step ends when the stance arc runs out, at s = s_f = β/2 (the
+    guard is the stance angle alone). At that instant the swing arc starts to roll: a plastic
+    impact makes its contact point's horizontal velocity zero (the old stance arc is released),
+
+        M_e (q̇_e⁺ − q̇_e⁻) = J_cᵀ λ,   J_c q̇_e⁺ = 0,
+
+    on the model with the rolling joint x free (q_e = (x, θ, φ, ψ)); with ψ̇ᶠ = 0 (Eq. 7.17) the
+    impulse vanishes. Leg interchange (seed coordinates of Eq. 7.14): θ⁺ = θ + ψ (the old
+    swing leg becomes the stance leg), φ⁺ = φ − ψ (torso relative to it), ψ⁺ = −ψ.
+    """
+
+    name = "rolling arc feet"
+    fall_height = -math.inf  # the hip cannot fall in this model
+    foot_guard = False
+
+    def touchdown_fn(self, plant: Robot, step: GaitStep, s: float, q: FloatArray) -> float:
+        """Guard function: the stance arc's end, s − s_f (fires + → −)."""
+        return math.copysign(1.0, step.s_i - step.s_f) * (s - step.s_f)
+
+    def impact(self, plant: Robot, q: FloatArray, v: FloatArray) -> ImpactResult:
+        """The plastic rolling impact of the swing arc (class docstring)."""
+        import pinocchio as pin
+
+        model, data = plant.model, plant.data
+        table = plant.sidecar.tables.get("gait", {})
+        R = float(table.get("foot_radius", 0.0))
+        fid = model.getFrameId(str(table.get("swing_foot_frame")))
+        qe, ve = plant.full_q(q), plant.full_v(v)
+        M = pin.crba(model, data, qe)
+        M = np.triu(M) + np.triu(M, 1).T
+        J6 = pin.computeFrameJacobian(model, data, qe, fid, pin.LOCAL_WORLD_ALIGNED)
+        # x velocity of the arc's lowest point, R below the frame origin: v_x + ω_y (−R)
+        Jc = (J6[0] - R * J6[4]).reshape(1, -1)
+        n = model.nv
+        K = np.zeros((n + 1, n + 1))
+        K[:n, :n] = M
+        K[:n, n:] = -Jc.T
+        K[n:, :n] = Jc
+        sol = np.linalg.solve(K, np.concatenate((M @ ve, [0.0])))
+        vp = sol[:n]
+        v_plus = vp[1:] if plant.mimics else vp
+        # slip velocity of the released stance arc: ẋ⁺ − (−R θ̇⁺)
+        slip = float(vp[0] - plant.full_v(v_plus)[0])
+        return ImpactResult(
+            v_plus=np.array(v_plus),
+            base_velocity_plus=np.array([slip, 0.0]),
+            impulse=np.array([float(sol[n]), 0.0]),
+            foot_velocity_minus=np.array([float(Jc[0] @ ve), 0.0]),
+            energy_loss=float(0.5 * ve @ M @ ve - 0.5 * vp @ M @ vp),
+            velocity_change=float(np.max(np.abs(np.array(v_plus) - v))),
+        )
+
+    def interchange(
+        self, plant: Robot, nxt: Robot, q: FloatArray, v: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """(θ, φ, ψ) → (θ + ψ, φ − ψ, −ψ), velocities alike (seed coordinates)."""
+        qs, vs = plant.to_seed(q, v)
+        P = np.array([[1.0, 0.0, 1.0], [0.0, 1.0, -1.0], [0.0, 0.0, -1.0]])
+        return nxt.from_seed(P @ qs, P @ vs)
+
+    def step_length(self, plant: Robot, q: FloatArray, nxt: Robot, qn: FloatArray) -> float:
+        """World shift keeping the hip in place across the relabelling [m]."""
+        return float(
+            plant.frame_placement(q, "hip").translation[0]
+            - nxt.frame_placement(qn, "hip").translation[0]
+        )
+
+
+def contact_model(robot: Robot) -> PointFootContact:
+    """The touchdown model for a biped: rolling arc feet if it has a rolling (mimic) joint."""
+    return RollingArcContact() if robot.mimics else PointFootContact()
 
 
 class VirtualConstraintController:
@@ -229,7 +347,8 @@ class WalkingSystem:
         n_steps: Steps to walk before terminating.
         omega, zeta: Controller gains.
         arm_fraction: The touchdown guard is armed at s = s_mid + arm_fraction (s_f − s_mid).
-        hip_min: Terminate (fall) if the centre of mass drops below this height [m].
+        hip_min: Terminate (fall) if the centre of mass drops below this height [m] (default:
+            the contact model's ``fall_height``).
     """
 
     def __init__(
@@ -240,7 +359,7 @@ class WalkingSystem:
         omega: float = 30.0,
         zeta: float = 1.0,
         arm_fraction: float = 0.5,
-        hip_min: float = 0.5,
+        hip_min: float | None = None,
     ) -> None:
         if len(plants) != len(design.robots):
             raise GaitError(f"{len(plants)} plants for a {len(design.robots)}-step gait")
@@ -252,7 +371,8 @@ class WalkingSystem:
             for r, st in zip(design.robots, design.steps)
         ]
         self.arm_fraction = arm_fraction
-        self.hip_min = hip_min
+        self.contact = contact_model(plants[0])
+        self.hip_min = self.contact.fall_height if hip_min is None else hip_min
         self.k = 0  # step counter
         self.phase = "swing"
         self.records: list[StepRecord] = []
@@ -284,9 +404,6 @@ class WalkingSystem:
         """Torques of the current step's controller."""
         return self.ctrl.torque(t, q, v)
 
-    def _height(self, q: FloatArray) -> float:
-        return float(swing_contact_point(self.plant, q, np.zeros_like(q))[0][1])
-
     def guards(self) -> list[Guard]:
         """Arming (swing) or touchdown (landing) guard, plus stall and fall guards."""
         st = self.ctrl.step
@@ -311,9 +428,8 @@ class WalkingSystem:
         return float(self.plant.com(q)[2])
 
     def _touchdown_fn(self, q: FloatArray, v: FloatArray) -> float:
-        st = self.ctrl.step
         s, _ = self.ctrl.phase_variable(q, v)
-        return min(self._height(q), math.copysign(1.0, st.s_i - st.s_f) * (s - st.s_f))
+        return self.contact.touchdown_fn(self.plant, self.ctrl.step, s, q)
 
     def on_guard(self, name: str, t: float, q: FloatArray, v: FloatArray) -> list[Reset]:
         """Arm the touchdown guard; at touchdown, impact + interchange (+ stop after n_steps)."""
@@ -326,12 +442,14 @@ class WalkingSystem:
         # touchdown
         plant = self.plant
         st = self.ctrl.step
-        s, _ = self.ctrl.phase_variable(q, v)
-        p, _ = swing_contact_point(plant, q, v)
-        h = float(p[1])
-        by = "foot" if h <= math.copysign(1.0, st.s_i - st.s_f) * (s - st.s_f) else "angle"
-        imp = touchdown_impact(plant, q, v)
+        s, sd = self.ctrl.phase_variable(q, v)
+        h = self.contact.height(plant, q)
+        angle = math.copysign(1.0, st.s_i - st.s_f) * (s - st.s_f)
+        by = "foot" if self.contact.foot_guard and h <= angle else "angle"
+        imp = self.contact.impact(plant, q, v)
         e_td = plant.energy(q, v)
+        nxt = self.plants[(self.k + 1) % len(self.design.steps)]
+        qn, vn = self.contact.interchange(plant, nxt, q, imp.v_plus)
         self.records.append(
             StepRecord(
                 index=self.k,
@@ -340,20 +458,16 @@ class WalkingSystem:
                 touchdown_by=by,
                 touchdown_height=h,
                 touchdown_theta1=s,
-                step_length=float(p[0]),
+                step_length=self.contact.step_length(plant, q, nxt, qn),
                 energy_start=self.e_start,
                 energy_touchdown=e_td,
                 net_work=e_td - self.e_start,
                 impact=imp,
-                sdot_minus=float(self.ctrl.phase_variable(q, v)[1]),
+                sdot_minus=sd,
             )
         )
-        qs, vs = plant.to_seed(q, imp.v_plus)
-        qn_s, vn_s = interchange_seed(qs, vs)
         self.k += 1
         self.phase = "swing"
-        nxt = self.plant
-        qn, vn = nxt.from_seed(qn_s, vn_s)
         self.t_start = t
         self.e_start = nxt.energy(qn, vn)
         resets: list[Reset] = [
@@ -529,8 +643,7 @@ def walk(
             if abs(s - st.s_i) > 0.05 * abs(st.s_f - st.s_i) and abs(s - st.s_f) > 0.05 * abs(
                 st.s_f - st.s_i
             ):
-                plant = robots[traj.robot[k]]
-                hmid.append(float(swing_contact_point(plant, traj.q[k], traj.v[k])[0][1]))
+                hmid.append(sys_.contact.height(robots[traj.robot[k]], traj.q[k]))
         rec.max_tracking_error = max(errs) if errs else 0.0
         rec.min_mid_height = min(hmid) if hmid else math.inf
     return res

@@ -1,10 +1,13 @@
-"""Scenario runner for closed-loop walking (beyond the seed): biped5_walking_closed_loop.
+"""Scenario runners for closed-loop walking (beyond the seed).
 
-The five-dof biped tracks its one-step energy-conserving gait (Eq. 7.45) under the
-virtual-constraint controller of :mod:`impctl.gait.walking`, with plastic impacts at touchdown,
-for ``n_steps`` steps: once with the nominal plant, once with the link masses × ``mass_factor``
-(the controller keeps the nominal model), and once more with the mass error at the lower gain
-``omega_low`` to show how the sensitivity depends on the tracking bandwidth.
+``scenarios/biped5_walking_closed_loop.toml``: the five-dof biped tracks its one-step
+energy-conserving gait (Eq. 7.45) under the virtual-constraint controller of
+:mod:`impctl.gait.walking`, with plastic impacts at touchdown, for ``n_steps`` steps: once with
+the nominal plant, once with the link masses × ``mass_factor`` (the controller keeps the nominal
+model), and once more with the mass error at the lower gain ``omega_low`` to show how the
+sensitivity depends on the tracking bandwidth.
+``scenarios/swb_walking_closed_loop.toml``: the same for the Synthetic-Wheel Biped on its gait
+(7.26)–(7.27), with the rolling impact of :class:`impctl.gait.walking.RollingArcContact`.
 """
 
 from __future__ import annotations
@@ -18,12 +21,13 @@ import numpy as np
 
 from impctl.errors import ScenarioError
 from impctl.gait.motion import constrained_motion
-from impctl.gait.solve import design_one_step
+from impctl.gait.solve import GaitDesign, design_one_step
+from impctl.gait.trajectory_family import swb_step
 from impctl.gait.walking import G_ACC, WalkResult, perturbed_masses, sampled_power, walk
 from impctl.robot import load_robot
 from impctl.scenario import RunResult, Scenario
 
-__all__ = ["run_biped5_walking", "plot_walks", "trajectory_work"]
+__all__ = ["run_biped5_walking", "run_swb_walking", "plot_walks", "trajectory_work"]
 
 
 def _get(params: Mapping[str, Any], key: str) -> Any:
@@ -86,14 +90,10 @@ def plot_walks(walks: dict[str, WalkResult], path: Path, title: str = "") -> Non
     plt.close(fig)
 
 
-def run_biped5_walking(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
-    """Closed-loop walking of the five-dof biped on its Eq. (7.45) gait (module docstring)."""
-    robot = load_robot(scenario.robot or "biped5")
-    beta = math.radians(float(_get(params, "beta_deg")))
-    design = design_one_step(
-        robot, beta, float(_get(params, "a2")), float(_get(params, "a3")), float(_get(params, "C"))
-    )
-    sdot = math.radians(float(_get(params, "sdot_i_deg_s")))
+def _walks(
+    robot, design, sdot: float, params: Mapping[str, Any]
+) -> tuple[dict[str, Any], dict[str, WalkResult], list[str]]:
+    """Nominal, mass-error and low-gain mass-error walks; their metrics and notes."""
     n = int(_get(params, "n_steps"))
     omega = float(_get(params, "omega"))
     zeta = float(_get(params, "zeta"))
@@ -128,33 +128,33 @@ def run_biped5_walking(params: Mapping[str, Any], scenario: Scenario) -> RunResu
         "Eq. (1.1) defines C_mt with the net mechanical energy required by the gait "
         "(regeneration allowed); cost_of_transport is that, from the energy balance of each "
         "step. The positive-work (Srinivasan-Ruina) and absolute-work (Hobbelen-Wisse) "
-        f"variants are {metrics['cost_of_transport_positive_work']:.3f} and "
-        f"{metrics['cost_of_transport_absolute_work']:.3f}: the zero-work gait moves energy "
+        f"variants are {metrics['cost_of_transport_positive_work']:.3g} and "
+        f"{metrics['cost_of_transport_absolute_work']:.3g}: the zero-work gait moves energy "
         "between the joints, the actuators' net work is zero but their positive work is not.",
-        "The designed swing foot lands tangentially (h = h' = 0 at theta1_f, Eq. 7.4) and "
-        "grazes the ground at theta1 = 0; the touchdown guard is armed after theta1 passes "
-        "-beta/4 and fires at the first zero of min(h, theta1 - theta1_f).",
         f"Link masses x {factor:g} ({pct} error, inertias unchanged), controller nominal: at "
         f"omega = {omega:g} rad/s {metrics['steps_completed_mass_error']} steps "
-        f"({metrics['stop_reason_mass_error']}), at omega = {omega_low:g} rad/s "
+        f"({metrics['stop_reason_mass_error']}, C_mt = "
+        f"{metrics['cost_of_transport_mass_error']:.3g}), at omega = {omega_low:g} rad/s "
         f"{metrics['steps_completed_mass_error_omega_low']} steps "
-        f"({metrics['stop_reason_mass_error_omega_low']}). On the perturbed plant the "
+        f"({metrics['stop_reason_mass_error_omega_low']}, C_mt = "
+        f"{metrics['cost_of_transport_mass_error_omega_low']:.3g}). On the perturbed plant the "
         "constrained motion itself still does no net work (|W|/W_abs = "
-        f"{metrics['zero_dynamics_work_ratio_mass_error']:.1e}): the loss comes from the "
-        "tracking error the model error leaves, the actuators absorbing energy every step "
-        "(theta1_dot at touchdown falls step by step).",
+        f"{metrics['zero_dynamics_work_ratio_mass_error']:.1e}): the losses come from the "
+        "tracking error the model error leaves (the actuators absorb energy every step).",
     ]
+    walks = {
+        f"nominal, ω = {omega:g}": nominal,
+        f"masses × {factor:g}, ω = {omega:g}": perturbed,
+        f"masses × {factor:g}, ω = {omega_low:g}": low,
+    }
+    return metrics, walks, notes
+
+
+def _result(robot, metrics, walks, notes, scenario: Scenario, n: int) -> RunResult:
+    nominal = next(iter(walks.values()))
 
     def plot(path: Path) -> None:
-        plot_walks(
-            {
-                f"nominal, ω = {omega:g}": nominal,
-                f"masses × {factor:g}, ω = {omega:g}": perturbed,
-                f"masses × {factor:g}, ω = {omega_low:g}": low,
-            },
-            path,
-            scenario.title,
-        )
+        plot_walks(walks, path, scenario.title)
 
     def animate(path: Path) -> None:
         from impctl.gait.animation import animate_walk
@@ -162,3 +162,40 @@ def run_biped5_walking(params: Mapping[str, Any], scenario: Scenario) -> RunResu
         animate_walk(nominal, path, f"{robot.name}: closed-loop walk, {n} steps")
 
     return RunResult(metrics=metrics, plot=plot, animate=animate, notes=notes)
+
+
+def run_biped5_walking(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
+    """Closed-loop walking of the five-dof biped on its Eq. (7.45) gait (module docstring)."""
+    robot = load_robot(scenario.robot or "biped5")
+    beta = math.radians(float(_get(params, "beta_deg")))
+    design = design_one_step(
+        robot, beta, float(_get(params, "a2")), float(_get(params, "a3")), float(_get(params, "C"))
+    )
+    sdot = math.radians(float(_get(params, "sdot_i_deg_s")))
+    metrics, walks, notes = _walks(robot, design, sdot, params)
+    notes.insert(
+        1,
+        "The designed swing foot lands tangentially (h = h' = 0 at theta1_f, Eq. 7.4) and "
+        "grazes the ground at theta1 = 0; the touchdown guard is armed after theta1 passes "
+        "-beta/4 and fires at the first zero of min(h, theta1 - theta1_f).",
+    )
+    return _result(robot, metrics, walks, notes, scenario, int(params["n_steps"]))
+
+
+def run_swb_walking(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
+    """Closed-loop walking of the SWB on its gait (7.26)–(7.27) with rolling impacts."""
+    robot = load_robot(scenario.robot or "swb_ch7")
+    beta = math.radians(float(_get(params, "beta_deg")))
+    step = swb_step(beta, float(_get(params, "A")))
+    design = GaitDesign("swb", [step], [robot])
+    sdot = math.radians(float(_get(params, "thetadot_i_deg_s")))
+    metrics, walks, notes = _walks(robot, design, sdot, params)
+    metrics.pop("old_stance_foot_lifts_off", None)  # both arcs stay on the ground
+    metrics.pop("min_mid_step_height_m", None)  # the swing arc's lowest point is at z = 0
+    notes.insert(
+        1,
+        "Touchdown = the stance arc's end (theta = beta/2); the swing arc, whose lowest point is "
+        "always on the ground, starts rolling through a plastic impact on its contact point "
+        "(RollingArcContact), zero when psi_dot^f = 0 (Eq. 7.17).",
+    )
+    return _result(robot, metrics, walks, notes, scenario, int(params["n_steps"]))
