@@ -11,12 +11,14 @@ import pytest
 from impctl.gait.errors import GaitError
 from impctl.gait.impact import touchdown_impact
 from impctl.gait.motion import constrained_motion
-from impctl.gait.solve import design_one_step
-from impctl.gait.walking import G_ACC, WalkResult, perturbed_masses, walk
+from impctl.gait.solve import GaitDesign, design_one_step
+from impctl.gait.trajectory_family import swb_step
+from impctl.gait.walking import G_ACC, RollingArcContact, WalkResult, perturbed_masses, walk
 from impctl.robot import load_robot
 from impctl.scenario import load_scenario, run_scenario
 
 SDOT = math.radians(-100.0)  # Sec. 7.4.4
+R_SWB = 0.635  # SWB arc-foot radius, Table 7.1
 
 
 @pytest.fixture(scope="module")
@@ -160,11 +162,58 @@ def test_cost_of_transport_recomputed_from_the_trajectory(heavy: WalkResult) -> 
     assert cot == pytest.approx(heavy.cost_of_transport(), rel=0.02)
 
 
-def test_scenario_checks_pass() -> None:
-    sc = load_scenario("biped5_walking_closed_loop")
-    result, checks = run_scenario(sc)
+@pytest.mark.parametrize("name", ["biped5_walking_closed_loop", "swb_walking_closed_loop"])
+def test_scenario_checks_pass(name: str) -> None:
+    result, checks = run_scenario(load_scenario(name))
     assert all(c.passed for c in checks), [c for c in checks if not c.passed]
     m = result.metrics
-    assert m["steps_completed_mass_error_omega_low"] < 10  # the low-gain controller stalls
     assert m["zero_dynamics_work_ratio_mass_error"] < 1e-9
+    # Eq. (1.1)'s work: energy balance vs quadrature of the recorded power
+    assert m["work_balance_residual_J"] < 1e-5 * m["absolute_work_J"]
+    if name.startswith("biped5"):
+        assert m["steps_completed_mass_error_omega_low"] < 10  # the low-gain controller stalls
     assert result.plot is not None and result.animate is not None
+
+
+# ---- Synthetic-Wheel Biped: rolling arc feet ----------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def swb():
+    return load_robot("swb_ch7")
+
+
+def test_swb_walk_completes_ten_steps_without_impacts(swb) -> None:
+    step = swb_step(math.radians(22.5), 0.0)  # Eqs. (7.26)-(7.27), A = 0 (Figs. 7.4-7.5)
+    res = walk(GaitDesign("swb", [step], [swb]), math.radians(45.0), n_steps=10, omega=120.0)
+    assert res.steps_completed == 10
+    assert max(res.impact_losses()) < 1e-12  # psi_dot^f = 0 (Eq. 7.17): no impact
+    assert abs(res.cost_of_transport()) < 1e-9
+    assert res.distance == pytest.approx(10 * R_SWB * math.radians(22.5), rel=1e-6)  # rolls R beta
+
+
+def test_swb_rolling_impact_stops_the_new_contact(swb) -> None:
+    """Off the gait: the new rolling arc's contact point stops, momentum about it is kept."""
+    step = swb_step(math.radians(22.5), 0.0)
+    m = constrained_motion(swb, step, math.radians(45.0), n_samples=21)
+    contact = RollingArcContact()
+    rng = np.random.default_rng(7)
+    model, data = swb.model, swb.data
+    for _ in range(5):
+        q, v = m.q[-1], m.v[-1] + 0.5 * rng.standard_normal(3)
+        imp = contact.impact(swb, q, v)
+        assert imp.energy_loss > 0.0
+        qn, vn = contact.interchange(swb, swb, q, imp.v_plus)
+        x_dot_plus = imp.base_velocity_plus[0] + swb.full_v(imp.v_plus)[0]
+        # the hip moves on continuously: the relabelled (rolling) model reproduces ẋ⁺
+        assert swb.full_v(vn)[0] == pytest.approx(x_dot_plus, abs=1e-10)
+        qe = swb.full_q(q)
+        ve_m = swb.full_v(v)
+        ve_p = np.concatenate(([x_dot_plus], imp.v_plus))
+        hip = swb.frame_placement(q, "hip").translation
+        point = hip - np.array([0.0, 0.0, R_SWB])
+        L_m = _angular_momentum_about(model, data, qe, ve_m, point)
+        L_p = _angular_momentum_about(model, data, qe, ve_p, point)
+        assert L_p == pytest.approx(L_m, abs=1e-10 * max(1.0, abs(L_m)))
+        # the energy after the relabelling is the post-impact kinetic energy
+        assert swb.energy(qn, vn) == pytest.approx(swb.energy(q, v) - imp.energy_loss, abs=1e-10)

@@ -11,9 +11,11 @@ from impctl.errors import ImpctlError
 from impctl.hybrid import (
     ActiveVelocityTarget,
     Guard,
+    LockJoints,
     PassiveVelocityTarget,
     SwitchRobot,
     Terminate,
+    UnlockJoints,
     VelocityJump,
     ZeroTorque,
 )
@@ -51,6 +53,8 @@ __all__ = [
     "PassiveVelocityTarget",
     "VelocityJump",
     "SwitchRobot",
+    "LockJoints",
+    "UnlockJoints",
     "Terminate",
     "ZeroTorque",
 ]

@@ -29,6 +29,8 @@ __all__ = [
     "PassiveVelocityTarget",
     "VelocityJump",
     "SwitchRobot",
+    "LockJoints",
+    "UnlockJoints",
     "Terminate",
     "Controller",
     "ZeroTorque",
@@ -95,6 +97,28 @@ class SwitchRobot(Reset):
     v: ArrayLike
     label: str = "switch"
     data: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class LockJoints(Reset):
+    """Lock coordinates (a brake / locking mechanism, Sec. 5.4 step B.4).
+
+    If they move, an ideal braking impulse on exactly those coordinates stops them first
+    (Eq. 5.11 with the locked set in the role of the active one); afterwards the flow keeps
+    ``v[i] ≡ 0`` for every locked index ``i`` — the constraint torque replaces the controller's
+    torque there. Indices are coordinate indices of ``v``; names are accepted too.
+    """
+
+    joints: tuple[int | str, ...]
+    label: str = "lock"
+
+
+@dataclass(frozen=True)
+class UnlockJoints(Reset):
+    """Release coordinates locked by :class:`LockJoints` (all of them if ``joints`` is empty)."""
+
+    joints: tuple[int | str, ...] = ()
+    label: str = "unlock"
 
 
 @dataclass(frozen=True)

@@ -14,6 +14,11 @@ Impulses requested by a controller (:class:`~impctl.hybrid.ActiveVelocityTarget`
 jump by Eq. (5.11)/(5.12) — or by the high-gain torque of Eqs. (3.11), (4.3)–(4.5),
 ``v̇_a = −k (v_a − v_a,des)``, integrated for the duration ``ln(1/settle)/k`` with its duration
 and peak torque recorded; as ``k → ∞`` the high-gain result converges to the ideal one.
+
+:class:`~impctl.hybrid.LockJoints` / :class:`~impctl.hybrid.UnlockJoints` lock and release
+coordinates: a lock brakes them by an ideal impulse on exactly those rows, then the flow keeps
+them at rest (M_ff v̇_f = (S τ − h)_f on the free coordinates f), so the number of coordinates
+never changes; a SwitchRobot that would change it is refused.
 """
 
 from __future__ import annotations
@@ -32,6 +37,8 @@ from impctl.hybrid import (
     ActiveVelocityTarget,
     Controller,
     Guard,
+    LockJoints,
+    UnlockJoints,
     PassiveVelocityTarget,
     Reset,
     SwitchRobot,
@@ -78,13 +85,33 @@ class SimOptions:
     nsteps: int = 10_000_000
 
 
-def _rhs_factory(robot, torque: Callable[[float, FloatArray, FloatArray], FloatArray]):
+def _rhs_factory(
+    robot,
+    torque: Callable[[float, FloatArray, FloatArray], FloatArray],
+    locked: frozenset[int] = frozenset(),
+):
     n = robot.nv
     nq = robot.nq
     act = robot.active_idx
     gen = np.zeros(n)
     fd = robot.forward_dynamics
     out = np.empty(nq + n)
+    if locked:
+        free = np.array([i for i in range(n) if i not in locked], dtype=int)
+        ff = np.ix_(free, free)
+
+        def f_locked(t: float, y: FloatArray) -> FloatArray:
+            q = y[:nq]
+            v = y[nq:]
+            gen[act] = torque(t, q, v)
+            M = robot.mass_matrix(q)
+            h = robot.bias(q, v)
+            out[:nq] = v
+            out[nq:] = 0.0
+            out[nq + free] = np.linalg.solve(M[ff], gen[free] - h[free])
+            return out
+
+        return f_locked
 
     def f(t: float, y: FloatArray) -> FloatArray:
         q = y[:nq]
@@ -214,12 +241,13 @@ def simulate(
     y = np.concatenate([q, v])
     n_events = 0
     status = "finished"
+    locked: set[int] = set()
     rec.add(t, y, controller.torque(t, q, v), controller.phase, robot.name)
 
     while (t_end - t) * direction > 0:
         nq = robot.nq
         guards: Sequence[Guard] = tuple(controller.guards())
-        f = _rhs_factory(robot, controller.torque)
+        f = _rhs_factory(robot, controller.torque, frozenset(locked))
         g_prev = [g.fn(t, y[:nq], y[nq:]) for g in guards]
         hit: dict[str, object] = {}
         last = {"t": t, "y": y.copy()}
@@ -273,6 +301,9 @@ def simulate(
         resets = list(controller.on_guard(guard.name, t, qe, ve))
         stop = False
         for reset in resets:
+            if isinstance(reset, (LockJoints, UnlockJoints)):
+                ve = _lock(robot, reset, t, qe, ve, locked, events, log)
+                continue
             out = _apply_reset(
                 robot, controller, reset, t, qe, ve, opt, events, log, rec, direction
             )
@@ -353,6 +384,47 @@ def locate_crossing(f, guard: Guard, hit, opt: SimOptions) -> tuple[float, Float
                 gb *= 0.5
             side = 1
     return tb, yb
+
+
+def _lock(robot, reset, t, q, v, locked: set[int], events, log) -> FloatArray:
+    """Apply LockJoints / UnlockJoints; returns the (possibly braked) velocity."""
+    idx = []
+    for j in reset.joints:
+        if isinstance(j, str):
+            if j not in robot.coordinate_names:
+                raise SimulationError(
+                    f"cannot lock {j!r}: coordinates are {', '.join(robot.coordinate_names)}"
+                )
+            idx.append(robot.coordinate_names.index(j))
+        else:
+            idx.append(int(j))
+    if isinstance(reset, UnlockJoints):
+        for i in idx or list(locked):
+            locked.discard(i)
+        log.append(LogEntry(t, "unlock", reset.label, {"joints": idx}))
+        return v
+    new = sorted(set(idx))
+    vp = v
+    if np.any(v[new] != 0.0):
+        M = robot.mass_matrix(q)
+        others = [i for i in range(robot.nv) if i not in new]
+        part = partition(M, others, new)
+        vp = jump_from_active_velocities(part, v, np.zeros(len(new)))
+        events.append(
+            ImpulseEvent(
+                t,
+                reset.label,
+                q.copy(),
+                v.copy(),
+                vp,
+                M @ (vp - v),
+                energy_jump(M, v, vp),
+                kind="lock",
+            )
+        )
+    locked.update(new)
+    log.append(LogEntry(t, "lock", reset.label, {"joints": new}))
+    return vp
 
 
 def _apply_reset(robot, controller, reset: Reset, t, q, v, opt, events, log, rec, direction):

@@ -26,7 +26,7 @@ class ImpulseEvent:
         impulse: Generalized impulse M(q)(v⁺ − v⁻), shape (nv,) [N·m·s]; zero on passive
             rows for an actuator impulse, non-zero for a disturbance.
         energy_jump: Change of kinetic energy [J].
-        kind: "ideal", "high-gain" or "disturbance".
+        kind: "ideal", "high-gain", "disturbance" or "lock" (a LockJoints brake).
         duration: Duration of a high-gain realisation [s] (0 for ideal).
         peak_torque: Peak |τ| during a high-gain realisation [N·m] (inf for ideal).
         residual: Eq. (5.12) residual for passive-velocity targets (0 otherwise).

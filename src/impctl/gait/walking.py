@@ -534,6 +534,7 @@ class WalkResult:
             "cost_of_transport_positive_work": self.cost_of_transport_positive(),
             "cost_of_transport_absolute_work": self.cost_of_transport_absolute(),
             "net_work_J": self.net_work,
+            "absolute_work_J": float(sum(r.absolute_work for r in self.steps)),
             "distance_m": self.distance,
             "impact_loss_total_J": float(sum(losses)),
             "impact_loss_max_J": float(max(losses, default=0.0)),
