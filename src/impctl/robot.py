@@ -613,7 +613,10 @@ def load_robot(
             if not target.is_file():
                 from impctl._io import atomic_write
 
-                atomic_write(target, lambda p: p.write_text(text, encoding="utf-8"))
+                def _write(p: Path) -> None:
+                    p.write_text(text, encoding="utf-8")
+
+                atomic_write(target, _write)
             urdf = target
         return Robot(urdf, Sidecar(root="free_flyer"), extra_locked=locked)
     urdf, side = _resolve(spec)

@@ -38,11 +38,11 @@ from impctl.hybrid import (
     Controller,
     Guard,
     LockJoints,
-    UnlockJoints,
     PassiveVelocityTarget,
     Reset,
     SwitchRobot,
     Terminate,
+    UnlockJoints,
     VelocityJump,
 )
 from impctl.impulse import (
