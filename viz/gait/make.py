@@ -13,7 +13,9 @@ and prints the scenario's checks:
 * ``biped5_gait_two_step`` and ``biped5_dissimilar_gait_two_step`` — two cycles (four steps) of
   the two-step gaits (Eqs. 7.55–7.58);
 * ``biped5_walking_closed_loop`` — ten steps in closed loop (virtual-constraint controller,
-  plastic impacts, beyond the seed; the figure also shows the 1 % mass-error walks).
+  plastic impacts, beyond the seed; the figure also shows the 1 % mass-error walks);
+* ``swb_walking_closed_loop`` — the Synthetic-Wheel Biped, ten steps in closed loop on its
+  gait (7.26)–(7.27), rolling impacts.
 
 Each page must stay below 3 MB.
 """
@@ -33,6 +35,7 @@ SCENARIOS = [
     "biped5_gait_two_step",
     "biped5_dissimilar_gait_two_step",
     "biped5_walking_closed_loop",
+    "swb_walking_closed_loop",
 ]
 MAX_HTML_BYTES = 3_000_000
 

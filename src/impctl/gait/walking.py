@@ -28,10 +28,12 @@ error; it is reported as ``touchdown_height``).
 **Impact and interchange.** At the guard the plant's plastic impact gives q̇⁺ (the swing foot
 stops, the old stance foot is released, assumption A1); the state is relabelled with
 :func:`impctl.gait.solve.interchange_seed` and the simulation continues on the next step's plant
-(:class:`~impctl.hybrid.SwitchRobot`).
+(:class:`~impctl.hybrid.SwitchRobot`). This is :class:`PointFootContact`; the Synthetic-Wheel
+Biped's arc feet use :class:`RollingArcContact` (touchdown at the stance arc's end, rolling
+impact of the swing arc, its own relabelling); :func:`contact_model` picks one per robot.
 
 **Cost of transport.** Eq. (1.1) of the seed defines C_mt = Σ_i ∫ τ_i θ̇_i dt / (m g d) — the
-*net* mechanical energy required by the gait (regeneration allowed, Sec. 1.x discussion of
+*net* mechanical energy required by the gait (regeneration allowed, Sec. 1.6, after discussing
 [84, 85]); the motor power is Σ τ_j q̇_j over the actuated (relative) joints. impctl computes the
 net work of each step exactly from the energy balance W_k = E(end of flow) − E(start) (the
 passive ankle does no work) and reports also the positive-work (Srinivasan–Ruina) and
