@@ -21,7 +21,9 @@ written atomically (temporary file in the same folder, then ``os.replace``).
 
 from __future__ import annotations
 
+import io
 import math
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -42,6 +44,7 @@ __all__ = [
     "Markers",
     "Ghost",
     "AnimationError",
+    "MeshDecimationError",
     "animate_trajectory",
     "animate_frames",
     "animate_robot_pose",
@@ -110,6 +113,10 @@ class Ghost:
     color: int = GHOST_COLOR
     opacity: float = 0.35
     label: str = "ghost"
+
+
+class MeshDecimationError(ImpctlError, ImportError):
+    """Mesh decimation (``mesh_max_faces=``) was requested but ``fast-simplification`` is absent."""
 
 
 # ------------------------------------------------------------------------- resampling
@@ -200,7 +207,71 @@ def _mesh_geometry(path: Path) -> Any:
     return mc_geom.MeshGeometry(path.read_text(encoding="utf-8", errors="replace"), fmt)
 
 
-def _geometry(v: Visual) -> tuple[Any, FloatArray]:
+def _check_mesh_max_faces(mesh_max_faces: int | None) -> int | None:
+    """Validate ``mesh_max_faces`` and, when set, that the decimation backend is importable."""
+    if mesh_max_faces is None:
+        return None
+    if isinstance(mesh_max_faces, bool) or not isinstance(mesh_max_faces, (int, np.integer)) or (
+        mesh_max_faces < 4
+    ):
+        raise AnimationError(
+            f"mesh_max_faces must be an integer ≥ 4 (or None for the meshes as they are), "
+            f"got {mesh_max_faces!r}"
+        )
+    try:
+        import fast_simplification  # noqa: F401
+    except ImportError as exc:
+        raise MeshDecimationError(
+            "mesh_max_faces needs the optional package fast-simplification; "
+            'install it with: pip install "impctl[viz]"'
+        ) from exc
+    return int(mesh_max_faces)
+
+
+@lru_cache(maxsize=256)
+def _decimated_geometry(path: Path, max_faces: int) -> Any:
+    """Meshcat geometry of the mesh at ``path`` with at most ``max_faces`` triangles.
+
+    A mesh within the budget is embedded as it is (:func:`_mesh_geometry`); a larger one is
+    loaded with trimesh (duplicate vertices merged), simplified by quadric edge collapse
+    (``fast_simplification``) and embedded as binary STL bytes. A file trimesh cannot read as
+    one triangle mesh (e.g. a DAE without pycollada) is embedded unchanged, with a warning.
+    Cached per (path, max_faces): a mesh shared by several visuals or by a ghost is decimated
+    once.
+    """
+    import fast_simplification
+    import trimesh
+
+    try:
+        mesh = trimesh.load(str(path), force="mesh")
+        faces = np.asarray(mesh.faces)
+        verts = np.asarray(mesh.vertices, dtype=np.float64)
+    except Exception as exc:  # noqa: BLE001 - any loader failure: keep the original mesh
+        warnings.warn(
+            f"{path}: cannot decimate ({type(exc).__name__}: {exc}); embedding it unchanged",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+        return _mesh_geometry(path)
+    n = len(faces)
+    if n <= max_faces or len(verts) == 0:
+        return _mesh_geometry(path)
+    target = max_faces
+    v, f = verts, faces
+    for _ in range(6):
+        reduction = min(max(1.0 - target / n, 0.0), 0.999)
+        v, f = fast_simplification.simplify(verts, faces.astype(np.int32), reduction)[:2]
+        if len(f) <= max_faces:
+            break
+        target = max(1, int(target * 0.9 * max_faces / len(f)))
+    if len(f) > max_faces:  # pragma: no cover - quadric decimation reaches its target
+        f = f[:max_faces]
+    out = trimesh.Trimesh(vertices=v, faces=f, process=False)
+    data = out.export(file_type="stl")
+    return mc_geom.StlMeshGeometry.from_stream(io.BytesIO(bytes(data)))
+
+
+def _geometry(v: Visual, mesh_max_faces: int | None = None) -> tuple[Any, FloatArray]:
     """Meshcat geometry and its intrinsic transform (applied after the visual origin)."""
     if v.kind == "box":
         return mc_geom.Box(list(v.size)), np.eye(4)
@@ -210,6 +281,8 @@ def _geometry(v: Visual) -> tuple[Any, FloatArray]:
         return mc_geom.Cylinder(v.size[1], v.size[0]), _Y_TO_Z
     if v.mesh is None:  # pragma: no cover - read_visuals guarantees a file for meshes
         raise AnimationError(f"visual of link {v.link!r} has no mesh file")
+    if mesh_max_faces is not None:
+        return _decimated_geometry(v.mesh, mesh_max_faces), np.diag([*v.size, 1.0])
     return _mesh_geometry(v.mesh), np.diag([*v.size, 1.0])
 
 
@@ -243,6 +316,7 @@ class _Drawing:
         prefix: str,
         color: int | None,
         opacity: float,
+        mesh_max_faces: int | None = None,
     ) -> None:
         self.robot = robot
         self.prefix = prefix
@@ -258,7 +332,7 @@ class _Drawing:
             if v.link not in seen:
                 seen.add(v.link)
                 self.links.append((v.link, int(model.getFrameId(v.link, pin.BODY))))
-            geom, intrinsic = _geometry(v)
+            geom, intrinsic = _geometry(v, mesh_max_faces)
             box = _local_corners(v)
             if box is not None:
                 corners = (v.origin[:3, :3] @ box.T).T + v.origin[:3, 3]
@@ -366,6 +440,7 @@ def _draw_motion(
     opacity: float,
     world: Sequence[FloatArray] | None,
     origins: list[FloatArray],
+    mesh_max_faces: int | None = None,
 ) -> list[FloatArray]:
     """Draw every robot that appears in ``names``.
 
@@ -377,7 +452,7 @@ def _draw_motion(
     for name in present:
         robot = robots[name]
         sub = prefix if len(present) == 1 else f"{prefix}/{name}"
-        drawing = _Drawing(scene, robot, sub, color, opacity)
+        drawing = _Drawing(scene, robot, sub, color, opacity, mesh_max_faces)
         mask = np.array([n == name for n in names])
         fill = _hold_fill(mask)
         q_r = [qs[i] for i in fill]
@@ -463,6 +538,7 @@ def animate_frames(
     autoplay: bool = True,
     loop: bool = True,
     compress: bool | None = None,
+    mesh_max_faces: int | None = None,
 ) -> Path:
     """Write a browser animation of configurations ``q`` at times ``t``.
 
@@ -491,16 +567,22 @@ def animate_frames(
         loop: Repeat endlessly (otherwise play once).
         compress: gzip the scene inside the page (``None``: when it exceeds 1 MB, e.g. robots
             with STL meshes); the browser unpacks it with ``DecompressionStream``.
+        mesh_max_faces: Decimate every mesh with more triangles than this (quadric edge
+            collapse, needs ``pip install "impctl[viz]"``) before embedding it, to keep pages
+            of mesh-heavy robots small; ``None`` embeds the mesh files as they are.
 
     Returns:
         ``path`` as a :class:`~pathlib.Path`.
 
     Raises:
-        AnimationError: Bad fps, opacity or shapes, or a robot name not given in ``robots``.
+        AnimationError: Bad fps, opacity, shapes or ``mesh_max_faces``, or a robot name not
+            given in ``robots``.
+        MeshDecimationError: ``mesh_max_faces`` set but fast-simplification not installed.
         StateError: NaN or infinity in the samples.
         RobotDescriptionError: A visual's mesh file is missing or of an unsupported format.
     """
     fps = _check_fps(fps)
+    mesh_max_faces = _check_mesh_max_faces(mesh_max_faces)
     markers = markers or Markers()
     ta = np.asarray(t, dtype=float).reshape(-1)
     qa = np.atleast_2d(np.asarray(q, dtype=float))
@@ -542,7 +624,7 @@ def animate_frames(
         w_frames = [w_sorted[int(min(max(i, 0), len(w_sorted) - 1))] for i in idx]
     origins: list[FloatArray] = []
     points = _draw_motion(scene, table, qs, qnames, frames, "/meshcat/robot", color, 1.0,
-                          w_frames, origins)  # fmt: skip
+                          w_frames, origins, mesh_max_faces)  # fmt: skip
     legend = [(_css(color if color is not None else _main_color(robot)), label or robot.name)]
 
     for k, (g, (gt, gq, gn)) in enumerate(zip(ghost_list, ghost_data)):
@@ -559,6 +641,7 @@ def animate_frames(
             g.opacity,
             None,
             origins,
+            mesh_max_faces,
         )
         legend.append((_css(g.color, max(g.opacity, 0.6)), g.label))
 
@@ -695,6 +778,7 @@ def animate_trajectory(
     autoplay: bool = True,
     loop: bool = True,
     compress: bool | None = None,
+    mesh_max_faces: int | None = None,
 ) -> Path:
     """Write a self-contained HTML animation of a simulated trajectory (meshcat static export).
 
@@ -714,12 +798,15 @@ def animate_trajectory(
         autoplay: Start playing on load.
         loop: Repeat endlessly.
         compress: gzip the scene inside the page (``None``: above 1 MB).
+        mesh_max_faces: Decimate meshes to at most this many triangles before embedding them
+            (needs ``pip install "impctl[viz]"``); ``None``: embed the mesh files as they are.
 
     Returns:
         The written file.
 
     Raises:
-        AnimationError, StateError, RobotDescriptionError: see :func:`animate_frames`.
+        AnimationError, MeshDecimationError, StateError, RobotDescriptionError: see
+            :func:`animate_frames`.
     """
     return animate_frames(
         robot,
@@ -738,6 +825,7 @@ def animate_trajectory(
         autoplay=autoplay,
         loop=loop,
         compress=compress,
+        mesh_max_faces=mesh_max_faces,
     )
 
 
@@ -749,6 +837,7 @@ def animate_robot_pose(
     markers: Markers | None = None,
     title: str | None = None,
     color: int | None = None,
+    mesh_max_faces: int | None = None,
 ) -> Path:
     """Write a still, interactive 3-D view of one configuration (same page as the animations).
 
@@ -759,17 +848,21 @@ def animate_robot_pose(
         markers: Lean line, ground, direction arrows (impulse flashes do not apply).
         title: Page title.
         color: One colour for the robot instead of its URDF materials.
+        mesh_max_faces: Decimate meshes to at most this many triangles (see
+            :func:`animate_frames`).
 
     Returns:
         The written file.
 
     Raises:
         StateError: ``q`` of the wrong length or not finite.
+        AnimationError, MeshDecimationError: a bad or unsatisfiable ``mesh_max_faces``.
     """
     qa, _ = robot.check_state(q)
     return animate_frames(
-        robot, [0.0], qa[None, :], path, markers=markers, title=title, color=color
-    )
+        robot, [0.0], qa[None, :], path, markers=markers, title=title, color=color,
+        mesh_max_faces=mesh_max_faces,
+    )  # fmt: skip
 
 
 # ------------------------------------------------------------------------- helpers
