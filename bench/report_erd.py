@@ -53,6 +53,8 @@ from impctl.simulate import simulate
 
 ROBOTS = ("talos_reduced", "g1_29dof_rev_1_0")
 OUT = Path(__file__).resolve().parents[1] / "viz" / "erd"
+#: Triangles per embedded mesh (quadric decimation; keeps each page < 3.5 MB).
+MESH_MAX_FACES = 2000
 REQUEST_DEG = 20.0
 
 
@@ -257,7 +259,8 @@ def report_robot(name: str, starts: int, samples: tuple[int, int], animate: bool
         path = animate_trajectory(
             robot, controlled, OUT / f"{name}_fall.html",
             ghosts=[Ghost(box_ghost(robot), default, opacity=0.3, label="default fall")],
-            markers=markers, title=title, label="two impulse sets within limits")
+            markers=markers, title=title, label="two impulse sets within limits",
+            mesh_max_faces=MESH_MAX_FACES)
         out["animation"] = {"path": str(path.relative_to(OUT.parents[1])),
                             "bytes": path.stat().st_size}
     return out

@@ -279,3 +279,47 @@ def test_existing_file_survives_a_failed_export(acrobot_run, tmp_path: Path, mon
         animate_trajectory(robot, traj, out)
     assert out.read_text(encoding="utf-8") == "old"
     assert [p.name for p in tmp_path.iterdir()] == ["keep.html"]
+
+
+def _stl_faces(geometry: dict) -> int:
+    """Triangles of an embedded binary STL (the count in its header; checked against length)."""
+    data = geometry["data"]
+    raw = data.data if isinstance(data, umsgpack.Ext) else bytes(data)
+    n = int.from_bytes(raw[80:84], "little")
+    assert len(raw) == 84 + 50 * n
+    return n
+
+
+def test_mesh_decimation_shrinks_the_page_and_caps_faces(tmp_path: Path) -> None:
+    pytest.importorskip("fast_simplification")
+    robot = Robot(example_robot_data_dir() / EXAMPLE_ROBOT_DATA["g1_29dof_rev_1_0"])
+    full = animate_robot_pose(robot, robot.neutral(), tmp_path / "full.html")
+    small = animate_robot_pose(robot, robot.neutral(), tmp_path / "small.html", mesh_max_faces=2000)
+    assert small.stat().st_size < 0.5 * full.stat().st_size
+    cmds = commands(small.read_text(encoding="utf-8"))
+    geoms = [
+        c["object"]["geometries"][0]
+        for c in cmds
+        if c["type"] == "set_object" and c["object"]["geometries"][0]["type"] == "_meshfile"
+    ]
+    # every visual is still the robot's own mesh, each at most 2000 triangles
+    assert len(geoms) == robot.urdf_text.count("<visual") > 20
+    faces = [_stl_faces(g) for g in geoms]
+    assert all(g["format"] == "stl" for g in geoms)
+    assert max(faces) <= 2000 and min(faces) > 50
+    # the animation path takes the same option (a two-frame motion)
+    q0 = robot.neutral()
+    moving = animate_frames(
+        robot, [0.0, 0.1], [q0, q0], tmp_path / "anim.html", mesh_max_faces=2000
+    )
+    assert moving.stat().st_size < 0.5 * full.stat().st_size
+
+
+def test_mesh_decimation_options(acrobot_run, tmp_path: Path, monkeypatch) -> None:
+    robot, traj = acrobot_run
+    with pytest.raises(AnimationError, match="mesh_max_faces"):
+        animate_trajectory(robot, traj, tmp_path / "x.html", mesh_max_faces=0)
+    monkeypatch.setitem(__import__("sys").modules, "fast_simplification", None)
+    with pytest.raises(anim.MeshDecimationError, match=r'pip install "impctl\[viz\]"'):
+        animate_trajectory(robot, traj, tmp_path / "x.html", mesh_max_faces=500)
+    assert not (tmp_path / "x.html").exists()

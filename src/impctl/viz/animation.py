@@ -211,8 +211,10 @@ def _check_mesh_max_faces(mesh_max_faces: int | None) -> int | None:
     """Validate ``mesh_max_faces`` and, when set, that the decimation backend is importable."""
     if mesh_max_faces is None:
         return None
-    if isinstance(mesh_max_faces, bool) or not isinstance(mesh_max_faces, (int, np.integer)) or (
-        mesh_max_faces < 4
+    if (
+        isinstance(mesh_max_faces, bool)
+        or not isinstance(mesh_max_faces, (int, np.integer))
+        or (mesh_max_faces < 4)
     ):
         raise AnimationError(
             f"mesh_max_faces must be an integer ≥ 4 (or None for the meshes as they are), "
@@ -228,24 +230,60 @@ def _check_mesh_max_faces(mesh_max_faces: int | None) -> int | None:
     return int(mesh_max_faces)
 
 
+def _weld(verts: FloatArray, faces: NDArray[np.int_], tol: float):
+    """Merge vertices closer than about ``tol`` (grid snapping); drop degenerate/repeated faces."""
+    keys = np.round(verts / tol).astype(np.int64)
+    _, first, inv = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    f = inv.reshape(-1)[faces]
+    f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])]
+    if len(f):
+        f = f[np.unique(np.sort(f, axis=1), axis=0, return_index=True)[1]]
+    return verts[first], f
+
+
+def _decimate(verts: FloatArray, faces: NDArray[np.int_], max_faces: int):
+    """At most ``max_faces`` triangles approximating the mesh (quadric edge collapse).
+
+    STL files are triangle soups whose copies of one vertex differ in the last digits, and
+    collapses stop at the resulting seams; so vertices are first welded at 0.1 % of the mesh
+    size (then 0.2 %, 0.4 %... while the simplifier cannot reach the budget).
+    """
+    import fast_simplification
+
+    size = float(np.linalg.norm(np.ptp(verts, axis=0))) or 1.0
+    tol = 1e-3 * size
+    v, f = verts, faces
+    for _ in range(12):
+        wv, wf = _weld(verts, faces, tol)
+        if len(wf) <= max_faces:
+            return wv, wf
+        reduction = min(1.0 - max_faces / len(wf), 0.999)
+        v, f = fast_simplification.simplify(wv, wf.astype(np.int32), reduction)[:2]
+        if 0 < len(f) <= max_faces:
+            return np.asarray(v, dtype=float), np.asarray(f)
+        tol *= 2.0
+    raise AnimationError(  # pragma: no cover - welding at 4 times the mesh size leaves nothing
+        f"cannot decimate a mesh of {len(faces)} triangles to {max_faces}"
+    )
+
+
 @lru_cache(maxsize=256)
 def _decimated_geometry(path: Path, max_faces: int) -> Any:
     """Meshcat geometry of the mesh at ``path`` with at most ``max_faces`` triangles.
 
     A mesh within the budget is embedded as it is (:func:`_mesh_geometry`); a larger one is
-    loaded with trimesh (duplicate vertices merged), simplified by quadric edge collapse
-    (``fast_simplification``) and embedded as binary STL bytes. A file trimesh cannot read as
-    one triangle mesh (e.g. a DAE without pycollada) is embedded unchanged, with a warning.
-    Cached per (path, max_faces): a mesh shared by several visuals or by a ghost is decimated
-    once.
+    loaded with trimesh, simplified by quadric edge collapse (``fast_simplification``, see
+    :func:`_decimate`) and embedded as binary STL bytes. A file trimesh cannot read as one
+    triangle mesh (e.g. a DAE without pycollada) is embedded unchanged, with a warning.
+    Cached per (path, max_faces): a mesh shared by several visuals, robots or ghosts is
+    decimated once.
     """
-    import fast_simplification
     import trimesh
 
     try:
-        mesh = trimesh.load(str(path), force="mesh")
-        faces = np.asarray(mesh.faces)
-        verts = np.asarray(mesh.vertices, dtype=np.float64)
+        mesh: Any = trimesh.load(str(path), force="mesh")
+        faces = np.asarray(mesh.faces, dtype=np.int64).reshape(-1, 3)
+        verts = np.asarray(mesh.vertices, dtype=np.float64).reshape(-1, 3)
     except Exception as exc:  # noqa: BLE001 - any loader failure: keep the original mesh
         warnings.warn(
             f"{path}: cannot decimate ({type(exc).__name__}: {exc}); embedding it unchanged",
@@ -253,21 +291,10 @@ def _decimated_geometry(path: Path, max_faces: int) -> Any:
             stacklevel=2,
         )
         return _mesh_geometry(path)
-    n = len(faces)
-    if n <= max_faces or len(verts) == 0:
+    if len(faces) <= max_faces or len(verts) == 0:
         return _mesh_geometry(path)
-    target = max_faces
-    v, f = verts, faces
-    for _ in range(6):
-        reduction = min(max(1.0 - target / n, 0.0), 0.999)
-        v, f = fast_simplification.simplify(verts, faces.astype(np.int32), reduction)[:2]
-        if len(f) <= max_faces:
-            break
-        target = max(1, int(target * 0.9 * max_faces / len(f)))
-    if len(f) > max_faces:  # pragma: no cover - quadric decimation reaches its target
-        f = f[:max_faces]
-    out = trimesh.Trimesh(vertices=v, faces=f, process=False)
-    data = out.export(file_type="stl")
+    v, f = _decimate(verts, faces, max_faces)
+    data: Any = trimesh.Trimesh(vertices=v, faces=f, process=False).export(file_type="stl")
     return mc_geom.StlMeshGeometry.from_stream(io.BytesIO(bytes(data)))
 
 
