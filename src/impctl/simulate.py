@@ -386,6 +386,16 @@ def locate_crossing(f, guard: Guard, hit, opt: SimOptions) -> tuple[float, Float
     return tb, yb
 
 
+def _event(t, label, q, v_minus, v_plus, M, kind, M_energy=None, **extra) -> ImpulseEvent:
+    """An ImpulseEvent with the generalized impulse M (v⁺ − v⁻) and the kinetic-energy jump."""
+    v_plus = np.array(v_plus, dtype=float)
+    M_e = M if M_energy is None else M_energy
+    return ImpulseEvent(
+        t, label, q.copy(), v_minus.copy(), v_plus, M @ (v_plus - v_minus),
+        energy_jump(M_e, v_minus, v_plus), kind=kind, **extra,
+    )  # fmt: skip
+
+
 def _lock(robot, reset, t, q, v, locked: set[int], events, log) -> FloatArray:
     """Apply LockJoints / UnlockJoints; returns the (possibly braked) velocity."""
     idx = []
@@ -410,18 +420,7 @@ def _lock(robot, reset, t, q, v, locked: set[int], events, log) -> FloatArray:
         others = [i for i in range(robot.nv) if i not in new]
         part = partition(M, others, new)
         vp = jump_from_active_velocities(part, v, np.zeros(len(new)))
-        events.append(
-            ImpulseEvent(
-                t,
-                reset.label,
-                q.copy(),
-                v.copy(),
-                vp,
-                M @ (vp - v),
-                energy_jump(M, v, vp),
-                kind="lock",
-            )
-        )
+        events.append(_event(t, reset.label, q, v, vp, M, "lock"))
     locked.update(new)
     log.append(LogEntry(t, "lock", reset.label, {"joints": new}))
     return vp
@@ -451,18 +450,7 @@ def _apply_reset(robot, controller, reset: Reset, t, q, v, opt, events, log, rec
         else:
             raise SimulationError("VelocityJump needs v_plus or dv")
         robot.check_state(q, vp)
-        events.append(
-            ImpulseEvent(
-                t,
-                reset.label,
-                q.copy(),
-                v.copy(),
-                vp,
-                M @ (vp - v),
-                energy_jump(M, v, vp),
-                kind="disturbance",
-            )
-        )
+        events.append(_event(t, reset.label, q, v, vp, M, "disturbance"))
         log.append(LogEntry(t, "jump", reset.label))
         return robot, t, q, vp, False
     part = partition(M, robot.passive_idx, robot.active_idx)
@@ -479,39 +467,16 @@ def _apply_reset(robot, controller, reset: Reset, t, q, v, opt, events, log, rec
         raise SimulationError(f"unknown reset {reset!r}")
     if opt.impulses == "ideal":
         vp = jump_from_active_velocities(part, v, va_des)
-        events.append(
-            ImpulseEvent(
-                t,
-                label,
-                q.copy(),
-                v.copy(),
-                vp,
-                M @ (vp - v),
-                energy_jump(M, v, vp),
-                kind="ideal",
-                residual=residual,
-            )
-        )
+        events.append(_event(t, label, q, v, vp, M, "ideal", residual=residual))
         log.append(LogEntry(t, "impulse", label))
         return robot, t, q, vp, False
     # ---- high-gain realisation, Eqs. (3.11), (4.3)-(4.5) ---------------------------------
     t1, q1, v1, peak, n_in = _high_gain(robot, t, q, v, va_des, opt, rec, controller, direction)
     M1 = robot.mass_matrix(q1)
     events.append(
-        ImpulseEvent(
-            t,
-            label,
-            q.copy(),
-            v.copy(),
-            v1.copy(),
-            M @ (v1 - v),
-            energy_jump(M1, v, v1),
-            kind="high-gain",
-            duration=abs(t1 - t),
-            peak_torque=peak,
-            residual=residual,
-        )
-    )
+        _event(t, label, q, v, v1, M, "high-gain", M_energy=M1, duration=abs(t1 - t),
+               peak_torque=peak, residual=residual)
+    )  # fmt: skip
     log.append(LogEntry(t, "impulse", label, {"samples": n_in}))
     return robot, t1, q1, v1, False
 
