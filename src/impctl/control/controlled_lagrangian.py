@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from impctl.control.roa import vdot_numeric
+from impctl.control.roa import SeedCoordinateStabilizer
 
 __all__ = ["CartSlopeParameters", "CartSlopeControlledLagrangian"]
 
@@ -65,7 +65,7 @@ class CartSlopeParameters:
     g: float = 9.81
 
 
-class CartSlopeControlledLagrangian:
+class CartSlopeControlledLagrangian(SeedCoordinateStabilizer):
     """Eqs. (4.37)–(4.40) as a :class:`~impctl.control.roa.LyapunovStabilizer`.
 
     Args:
@@ -85,10 +85,6 @@ class CartSlopeControlledLagrangian:
         self._u_seed = np.array([0.0, 1.0])
 
     # ------------------------------------------------------------------ seed-coordinate core
-    def _seed(self, q: FloatArray, v: FloatArray) -> tuple[float, float, float, float]:
-        qs, vs = self.robot.to_seed(q, v)
-        return float(qs[0]), float(vs[0]), float(qs[1]), float(vs[1])
-
     def y(self, phi: float, s: float) -> float:
         """Y of Eq. (4.38)."""
         p = self.p
@@ -107,6 +103,10 @@ class CartSlopeControlledLagrangian:
         num += -B * dH_ds + B * p.c * gm * ydot
         den = a - b**2 / gm * (p.kappa + 1.0) * cc**2
         return -gm * p.g * math.sin(p.psi) + num / den
+
+    def seed_input(self, x1: float, dx1: float, x2: float, dx2: float) -> float:
+        """The cart force of Eq. (4.37), (φ, φ̇, s, ṡ) → F [N]."""
+        return self.force(x1, dx1, x2, dx2)
 
     def V_seed(self, phi: float, dphi: float, s: float, ds: float) -> float:  # noqa: N802
         """Eq. (4.39) with the −½ α φ̇² correction (module docstring)."""
@@ -128,20 +128,6 @@ class CartSlopeControlledLagrangian:
         )
 
     # ------------------------------------------------------------------ the protocol
-    def torque(self, t: float, q: FloatArray, v: FloatArray) -> FloatArray:
-        """Active generalized force (the cart force F), shape (1,) [N]."""
-        F = self.force(*self._seed(q, v))
-        gen = self.robot.seed_T.T @ (self._u_seed * F)  # seed forces → robot coordinates
-        return gen[self.robot.active_idx]
-
-    def V(self, q: FloatArray, v: FloatArray) -> float:  # noqa: N802
-        """Lyapunov function, Eq. (4.39)."""
-        return self.V_seed(*self._seed(q, v))
-
-    def Vdot(self, q: FloatArray, v: FloatArray) -> float:  # noqa: N802
-        """V̇ along the closed loop (central differences of V)."""
-        return vdot_numeric(self.robot, self.V, self.torque, q, v)
-
     def region_margin(self, q: FloatArray, v: FloatArray) -> float:
         """V − c̄: > 0 outside Ω_c̄ of Eq. (4.40)."""
         return self.V(q, v) - self.p.c_bar

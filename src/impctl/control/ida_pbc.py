@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from impctl.control.roa import vdot_numeric
+from impctl.control.roa import SeedCoordinateStabilizer
 
 __all__ = ["BallBeamParameters", "BallBeamIdaPbc"]
 
@@ -41,17 +41,13 @@ class BallBeamParameters:
     g: float = 9.81
 
 
-class BallBeamIdaPbc:
+class BallBeamIdaPbc(SeedCoordinateStabilizer):
     """Eqs. (4.46)–(4.51) as a :class:`~impctl.control.roa.LyapunovStabilizer`."""
 
     def __init__(self, robot: Any, params: BallBeamParameters | None = None) -> None:
         self.robot = robot
         self.p = params or BallBeamParameters()
         self._u_seed = np.array([0.0, 1.0])  # τ acts on θ (Eq. 4.43)
-
-    def _seed(self, q: FloatArray, v: FloatArray) -> tuple[float, float, float, float]:
-        qs, vs = self.robot.to_seed(q, v)
-        return float(qs[0]), float(vs[0]), float(qs[1]), float(vs[1])
 
     def momenta(self, r: float, dr: float, dth: float) -> tuple[float, float]:
         """(p₁, p₂) = (ṙ, (L² + r²) θ̇), Eq. (4.47)."""
@@ -72,6 +68,10 @@ class BallBeamIdaPbc:
             + kv / s2 * (p1 - p2 * math.sqrt(2.0 / s2))
         )
 
+    def seed_input(self, x1: float, dx1: float, x2: float, dx2: float) -> float:
+        """The beam torque of Eq. (4.46), (r, ṙ, θ, θ̇) → τ [N·m]."""
+        return self.tau(x1, dx1, x2, dx2)
+
     def V_seed(self, r: float, dr: float, th: float, dth: float) -> float:  # noqa: N802
         """Desired Hamiltonian, Eqs. (4.49)–(4.50)."""
         L, kp, g = self.p.L, self.p.kp, self.p.g
@@ -88,20 +88,6 @@ class BallBeamIdaPbc:
         return self.p.kp * self.p.g / (8.0 * (2.0 * self.p.kp + self.p.g))
 
     # ------------------------------------------------------------------ the protocol
-    def torque(self, t: float, q: FloatArray, v: FloatArray) -> FloatArray:
-        """Active torque on the beam, shape (1,) [N·m]."""
-        u = self.tau(*self._seed(q, v))
-        gen = self.robot.seed_T.T @ (self._u_seed * u)
-        return gen[self.robot.active_idx]
-
-    def V(self, q: FloatArray, v: FloatArray) -> float:  # noqa: N802
-        """V of Eq. (4.49)."""
-        return self.V_seed(*self._seed(q, v))
-
-    def Vdot(self, q: FloatArray, v: FloatArray) -> float:  # noqa: N802
-        """V̇ along the closed loop (central differences of V)."""
-        return vdot_numeric(self.robot, self.V, self.torque, q, v)
-
     def region_margin(self, q: FloatArray, v: FloatArray) -> float:
         """V − k_p g/(8(2k_p + g)): > 0 outside Ω̄ (Eq. 4.51)."""
         return self.V(q, v) - self.region_level

@@ -100,6 +100,44 @@ def vdot_numeric(
     return float(out)
 
 
+class SeedCoordinateStabilizer:
+    """Base of the nonlinear stabilisers of Sec. 4.5, written in the seed's two coordinates.
+
+    Subclasses set ``robot`` and ``_u_seed`` (the seed coordinate the input acts on) and define
+    ``seed_input(x1, ẋ1, x2, ẋ2)`` and ``V_seed(x1, ẋ1, x2, ẋ2)``; this class maps them to the
+    :class:`LyapunovStabilizer` protocol in the robot's coordinates.
+    """
+
+    robot: Any
+    _u_seed: FloatArray
+
+    def _seed(self, q: FloatArray, v: FloatArray) -> tuple[float, float, float, float]:
+        qs, vs = self.robot.to_seed(q, v)
+        return float(qs[0]), float(vs[0]), float(qs[1]), float(vs[1])
+
+    def seed_input(self, x1: float, dx1: float, x2: float, dx2: float) -> float:
+        """The control input in the seed's coordinates."""
+        raise NotImplementedError
+
+    def V_seed(self, x1: float, dx1: float, x2: float, dx2: float) -> float:  # noqa: N802
+        """The Lyapunov function in the seed's coordinates."""
+        raise NotImplementedError
+
+    def torque(self, t: float, q: FloatArray, v: FloatArray) -> FloatArray:
+        """Active generalized force, shape (n_a,): the seed input mapped by Tᵀ."""
+        u = self.seed_input(*self._seed(q, v))
+        gen = self.robot.seed_T.T @ (self._u_seed * u)  # seed forces → robot coordinates
+        return np.asarray(gen[self.robot.active_idx], dtype=float)
+
+    def V(self, q: FloatArray, v: FloatArray) -> float:  # noqa: N802
+        """The Lyapunov function at (q, q̇)."""
+        return self.V_seed(*self._seed(q, v))
+
+    def Vdot(self, q: FloatArray, v: FloatArray) -> float:  # noqa: N802
+        """V̇ along the closed loop (central differences of V)."""
+        return vdot_numeric(self.robot, self.V, self.torque, q, v)
+
+
 @dataclass(frozen=True)
 class StateConstraint:
     """A state constraint h(q, q̇) ≤ 0 (Eq. 4.31, Sec. 4.5.1.3, Eq. 4.51's |r| ≤ L).
@@ -325,9 +363,7 @@ class RoaSupervisor:
         t0: float = 0.0,
     ) -> None:
         if not isinstance(stabilizer, LyapunovStabilizer):
-            raise RoaConfigError(
-                "stabilizer must provide torque(t, q, v), V(q, v) and Vdot(q, v)"
-            )
+            raise RoaConfigError("stabilizer must provide torque(t, q, v), V(q, v) and Vdot(q, v)")
         if retry_interval <= 0:
             raise RoaConfigError(f"retry_interval must be > 0 s, got {retry_interval}")
         self.robot = robot
