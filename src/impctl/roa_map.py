@@ -135,12 +135,10 @@ def velocity_plane(
 
 def plot_velocity_plane(vp: VelocityPlane, path: Path) -> None:
     """Draw Fig. 4.4: V = V0 (solid), V̇ = 0 (dashed), impulse line, A → B."""
-    import matplotlib
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6, 5))
+    fig = Figure(figsize=(6, 5))
+    ax = fig.subplots()
     V0 = vp.V0
     ax.contour(vp.v1, vp.v2, vp.V, levels=[V0], colors="C0")
     ax.contour(vp.v1, vp.v2, vp.Vdot, levels=[0.0], colors="C3", linestyles="--")
@@ -162,19 +160,16 @@ def plot_velocity_plane(vp: VelocityPlane, path: Path) -> None:
     ax.legend(loc="lower right", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def plot_run(
     path: Path, robot: Any, st: Any, traj: Any, base: Any, *, title: str = "", constraints=()
 ) -> None:
     """Figs. 4.3, 4.5–4.7, 4.9–4.12, 4.14–4.15, 4.17–4.18: q, q̇, V, V̇, τ and impulses."""
-    import matplotlib
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axs = plt.subplots(5, 1, figsize=(8, 11), sharex=True)
+    fig = Figure(figsize=(8, 11))
+    axs = fig.subplots(5, 1, sharex=True)
     if traj is not None:
         t = traj.t
         for k, name in enumerate(robot.coordinate_names):
@@ -199,7 +194,6 @@ def plot_run(
     axs[0].set_title(title)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
-    plt.close(fig)
 
 
 # ----------------------------------------------------------------------------- workers
@@ -381,12 +375,10 @@ class RoaSlice:
 
     def plot(self, path: Path, labels: Sequence[str] = ("x_a", "x_b")) -> None:
         """Draw both maps side by side."""
-        import matplotlib
+        from matplotlib.figure import Figure
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig, axs = plt.subplots(1, 2, figsize=(10, 4.5), sharey=True)
+        fig = Figure(figsize=(10, 4.5))
+        axs = fig.subplots(1, 2, sharey=True)
         for ax, m, ttl in zip(axs, (self.baseline, self.supervised), ("baseline", "supervised")):
             ax.pcolormesh(self.a, self.b, m.astype(float), shading="nearest", vmin=0, vmax=1)
             ax.set_title(f"{ttl}: {m.mean():.1%} stabilised")
@@ -394,7 +386,6 @@ class RoaSlice:
         axs[0].set_ylabel(labels[1])
         fig.tight_layout()
         fig.savefig(path, dpi=100)
-        plt.close(fig)
 
 
 def roa_slice(
@@ -706,15 +697,13 @@ def plot_roa_map(
     The slice panels show baseline and supervised outcomes; on a velocity-plane slice the
     curve V̇ = 0 is overlaid (dashed), as in Fig. 4.4.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     n_pan = (2 if sl is not None else 0) + (1 if vol is not None else 0)
     if n_pan == 0:
         raise RoaMapError("nothing to plot: give a slice and/or a volume")
-    fig, axs = plt.subplots(1, n_pan, figsize=(4.6 * n_pan, 4.3), squeeze=False)
+    fig = Figure(figsize=(4.6 * n_pan, 4.3))
+    axs = fig.subplots(1, n_pan, squeeze=False)
     ax_list = list(axs[0])
     if sl is not None:
         vd = None
@@ -754,7 +743,6 @@ def plot_roa_map(
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
-    plt.close(fig)
 
 
 def sublevel_check(spec: Mapping[str, Any], level: float, n: int = 2000, seed: int = 0) -> dict:

@@ -205,15 +205,13 @@ def _metrics(run: PushRecoveryRun) -> dict[str, Any]:
 
 def plot_push_recovery(run: PushRecoveryRun, path: Path, title: str = "") -> None:
     """Draw a figure like Figs. 6.3/6.4: angles, velocities and torques against time."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     tr = run.traj
     qs, vs = run.seed_arrays()
     alpha = qs[:, 0] + qs[:, 1] - np.pi
-    fig, ax = plt.subplots(5, 1, figsize=(8, 12), sharex=True)
+    fig = Figure(figsize=(8, 12))
+    ax = fig.subplots(5, 1, sharex=True)
     ax[0].plot(tr.t, qs[:, 0], label=r"$\theta$")
     ax[0].plot(tr.t, qs[:, 2], "--", label=r"$\psi$")
     for s in (1, -1):
@@ -254,7 +252,6 @@ def plot_push_recovery(run: PushRecoveryRun, path: Path, title: str = "") -> Non
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def run_swb_push_recovery(params: Mapping[str, Any], scenario: Scenario) -> RunResult:

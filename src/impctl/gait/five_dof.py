@@ -274,12 +274,10 @@ def _segments(robot: Robot, q: FloatArray) -> list[tuple[FloatArray, FloatArray]
 
 def plot_gait(evaluation: GaitEvaluation, path: Path, title: str = "") -> None:
     """Torques (Figs. 7.8/7.11/7.14), τ^θ (7.9/7.12/7.15) and stick figures (7.10/7.13/7.16)."""
-    import matplotlib
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(3, 1, figsize=(8, 11))
+    fig = Figure(figsize=(8, 11))
+    axes = fig.subplots(3, 1)
     t0 = 0.0
     x0 = 0.0
     for k, ev in enumerate(evaluation.steps):
@@ -305,4 +303,3 @@ def plot_gait(evaluation: GaitEvaluation, path: Path, title: str = "") -> None:
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)

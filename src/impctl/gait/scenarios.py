@@ -111,12 +111,10 @@ def run_biped3_no_gait(params: Mapping[str, Any], scenario: Scenario) -> RunResu
     }
 
     def plot(path: Path) -> None:
-        import matplotlib
+        from matplotlib.figure import Figure
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig, ax = plt.subplots(figsize=(7, 4))
+        fig = Figure(figsize=(7, 4))
+        ax = fig.subplots()
         L = np.degrees(ev.torso_leans)
         ax.plot(L, m0, label="COM margin, this step (start)")
         ax.plot(L, m1, label="COM margin, next step (after interchange)")
@@ -129,7 +127,6 @@ def run_biped3_no_gait(params: Mapping[str, Any], scenario: Scenario) -> RunResu
         ax.legend()
         fig.tight_layout()
         fig.savefig(path, dpi=110)
-        plt.close(fig)
 
     return RunResult(metrics=metrics, plot=plot)
 

@@ -134,12 +134,10 @@ def with_com(robot: Robot, link: str, xyz: Sequence[float]) -> Robot:
 
 def plot_swb(sweep: list[SweepPoint], gait: StepMotion, path: Path) -> None:
     """Phase portraits (Fig. 7.3), torques (Fig. 7.4) and generalized torques (Fig. 7.5)."""
-    import matplotlib
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(3, 1, figsize=(7, 10))
+    fig = Figure(figsize=(7, 10))
+    ax = fig.subplots(3, 1)
     for p in sweep:
         m = p.motion
         ax[0].plot(
@@ -162,4 +160,3 @@ def plot_swb(sweep: list[SweepPoint], gait: StepMotion, path: Path) -> None:
     ax[2].legend()
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)

@@ -58,12 +58,10 @@ def _per_step(res: WalkResult) -> dict[str, list[float]]:
 
 def plot_walks(walks: dict[str, WalkResult], path: Path, title: str = "") -> None:
     """C_mt per step, impact losses, tracking errors and θ̇1 at touchdown, per walk."""
-    import matplotlib
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(2, 2, figsize=(11, 7))
+    fig = Figure(figsize=(11, 7))
+    axes = fig.subplots(2, 2)
     for c, (label, res) in enumerate(walks.items()):
         d = _per_step(res)
         n = np.arange(1, len(res.steps) + 1)
@@ -87,7 +85,6 @@ def plot_walks(walks: dict[str, WalkResult], path: Path, title: str = "") -> Non
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def _walks(

@@ -106,13 +106,11 @@ def run_example_8_2_1(params: Mapping[str, Any], scenario: Scenario) -> RunResul
     }
 
     def plot(png: Path) -> None:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        from matplotlib.figure import Figure
 
         n = a.shape[0]
-        fig, axes = plt.subplots(n + 1, 1, figsize=(7, 2.0 * (n + 1)), sharex=True)
+        fig = Figure(figsize=(7, 2.0 * (n + 1)))
+        axes = fig.subplots(n + 1, 1, sharex=True)
         for i in range(n):
             axes[i].plot(sw.t, sw.x[:, i], "-", label="switched input")
             axes[i].plot(dee.t, dee.x[:, i], "--", label="DE")
@@ -128,7 +126,6 @@ def run_example_8_2_1(params: Mapping[str, Any], scenario: Scenario) -> RunResul
         fig.suptitle("Example 8.2.1 (Fig. 8.2): states match at t = jδ")
         fig.tight_layout()
         fig.savefig(png, dpi=110)
-        plt.close(fig)
 
     notes = [
         f"(8.9) is a rounded realisation (2.45 ≈ √6); its DE zeros are "
@@ -178,12 +175,10 @@ def run_table_8_1(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
         metrics["row3_printed_poles_de_zeros_im"] = _im(de_p.zeros)
 
     def plot(png: Path) -> None:
-        import matplotlib
+        from matplotlib.figure import Figure
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig, axes = plt.subplots(1, len(results), figsize=(4 * len(results), 3.6))
+        fig = Figure(figsize=(4 * len(results), 3.6))
+        axes = fig.subplots(1, len(results))
         for ax, (k, (z, pl, de)) in zip(np.atleast_1d(axes), enumerate(results, start=1)):
             ax.plot(pl.real, pl.imag, "kx", ms=8, label="poles")
             ax.plot(z.real, z.imag, "ro", mfc="none", label="plant zeros")
@@ -197,7 +192,6 @@ def run_table_8_1(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
         fig.suptitle("Table 8.1: zero shift of NMP systems with repeated poles")
         fig.tight_layout()
         fig.savefig(png, dpi=110)
-        plt.close(fig)
 
     return RunResult(metrics=metrics, plot=plot,
                      notes=["row 3 uses pole -10 (SEED-GUIDE erratum); the printed +10 is "
@@ -209,12 +203,10 @@ def run_table_8_1(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
 
 def _iot_plot(sim: IOTSimulation, title: str) -> Any:
     def plot(png: Path) -> None:
-        import matplotlib
+        from matplotlib.figure import Figure
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig, axes = plt.subplots(3, 1, figsize=(7, 7.5), sharex=True)
+        fig = Figure(figsize=(7, 7.5))
+        axes = fig.subplots(3, 1, sharex=True)
         axes[0].plot(sim.t, sim.y, "-", label="y(t)")
         axes[0].plot(sim.t, sim.r, "--", label="r(t)")
         axes[0].plot(sim.t_switch, sim.y_switch, "k.", ms=4, label="y(jδ)")
@@ -235,7 +227,6 @@ def _iot_plot(sim: IOTSimulation, title: str) -> Any:
         fig.suptitle(title)
         fig.tight_layout()
         fig.savefig(png, dpi=110)
-        plt.close(fig)
 
     return plot
 

@@ -19,15 +19,13 @@ __all__ = ["plot_safe_fall"]
 
 def plot_safe_fall(run, path: str | Path) -> Path:
     """Write a 3-panel-row PNG with Figs. 5.4–5.6 for a :class:`SafeFallRun`."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     robot = run.robot
     flow = FallFlow(robot)
     names = robot.seed_coordinates
-    fig, axes = plt.subplots(4, 3, figsize=(14, 13))
+    fig = Figure(figsize=(14, 13))
+    axes = fig.subplots(4, 3)
     styles = (
         ("two impulse sets", run.controlled, "-"),
         ("baseline (brake at φ̄_A)", run.baseline, "--"),
@@ -70,5 +68,4 @@ def plot_safe_fall(run, path: str | Path) -> Path:
     )
     fig.tight_layout()
     out = atomic_write(path, lambda p: fig.savefig(p, dpi=80, format="png"))
-    plt.close(fig)
     return out

@@ -22,12 +22,10 @@ def plot_swingup(
 
     Impulse times are marked with dotted lines, the switch to the linear controller dashed.
     """
-    import matplotlib
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
+    fig = Figure(figsize=(8, 9))
+    ax = fig.subplots(4, 1, sharex=True)
     t = traj.t
     names = traj.coordinate_names
     for i, n in enumerate(names):
@@ -55,4 +53,3 @@ def plot_swingup(
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
