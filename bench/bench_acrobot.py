@@ -1,4 +1,4 @@
-"""Benchmark: closed-loop Acrobot, 10 s simulated, impctl vs SciPy vs MuJoCo (issue 2, item 8).
+"""Benchmark: closed-loop Acrobot, 10 s simulated, impctl vs SciPy vs MuJoCo.
 
 Run on demand (not a test)::
 

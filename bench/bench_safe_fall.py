@@ -1,4 +1,4 @@
-"""Safe-fall performance (issue 3, item 7): online decision latency and library throughput.
+"""Safe-fall performance: online decision latency and library throughput.
 
 Run on demand: ``PYTHONPATH=src python bench/bench_safe_fall.py [--sizes 1000 10000 100000]``.
 

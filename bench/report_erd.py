@@ -1,4 +1,4 @@
-"""Per-robot safe-fall report for the example-robot-data humanoids (issue 7, item 4).
+"""Per-robot safe-fall report for the example-robot-data humanoids.
 
 For ``talos_reduced`` and ``g1_29dof_rev_1_0`` (re-rooted at the left toe, :mod:`impctl.reroot`):
 

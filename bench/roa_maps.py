@@ -1,4 +1,4 @@
-"""ROA maps of the Pendubot and the Acrobot, with and without the impulsive supervisor (issue 4).
+"""ROA maps of the Pendubot and the Acrobot, with and without the impulsive supervisor.
 
 Run on demand (not a test; ≤ 10 min on 2 cores with the defaults)::
 

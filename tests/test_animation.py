@@ -216,7 +216,7 @@ def test_ghost_lean_line_ground_and_arrows(tmp_path: Path) -> None:
 
 
 def test_robot_own_meshes_are_embedded(tmp_path: Path) -> None:
-    """A URDF whose visuals are package:// STL meshes of example-robot-data (issue 7)."""
+    """A URDF whose visuals are package:// STL meshes of example-robot-data."""
     # the bare URDF (no sidecar): this test is about geometry, not the safe-fall set-up
     robot = Robot(example_robot_data_dir() / EXAMPLE_ROBOT_DATA["g1_29dof_rev_1_0"])
     path = animate_robot_pose(robot, robot.neutral(), tmp_path / "g1.html")

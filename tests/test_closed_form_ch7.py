@@ -1,6 +1,6 @@
 """Pinocchio on the Chapter 7 URDFs equals the seed's closed forms (Appendices B and C).
 
-Appendix C is tested in its corrected form (SEED-GUIDE): M(3,3) = I3 + d3² m3,
+Appendix C is tested in its corrected form (typesetting errors of the seed): M(3,3) = I3 + d3² m3,
 M(4,4) = I4 + d4² m4 + l4² m5, N(2,5) = d5 l2 m5 sin(θ2 − θ5) θ̇5 and
 G(2) = −g [d2 m2 + l2 (m3 + m4 + m5)] sin θ2. Each erratum has its own test: the printed entry
 disagrees with Pinocchio, the corrected one agrees.

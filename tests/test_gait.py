@@ -47,7 +47,7 @@ def one_step_eval(one_step):
 def test_a5_G_closed_form_and_erratum():
     a5, G = solve_a5_G_symmetric(math.pi / 4)
     assert a5 == pytest.approx(-1.683, abs=5e-4)
-    assert G == pytest.approx(-0.379, abs=5e-4)  # Eq. (7.45) prints -0.739 (SEED-GUIDE)
+    assert G == pytest.approx(-0.379, abs=5e-4)  # Eq. (7.45) prints -0.739 (a transposition)
     assert abs(G - (-0.739)) > 0.3
 
 

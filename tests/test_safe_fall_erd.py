@@ -5,7 +5,7 @@ and pitch and both shoulder pitches active, from its sidecar's push (10° forwar
 the default fall, the one-brake baseline and the two-impulse-set algorithm (Sec. 5.4) with a
 small library (32 floor states × 8 braking velocities). A +10° change of the fall direction is
 reached within the URDF's joint velocity limits; +20° is not reached by the planner's Newton
-shooting from this push (closest about +15.6°, see the report of issue 7), so it is not asserted.
+shooting from this push (closest about +15.6°, see bench/report_erd.py), so it is not asserted.
 """
 
 from __future__ import annotations

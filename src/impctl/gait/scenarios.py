@@ -163,7 +163,7 @@ def run_five_dof_gait(params: Mapping[str, Any], scenario: Scenario) -> RunResul
     metrics = ev.metrics()
     notes = []
     if kind == "one_step":
-        notes.append("G from (7.41)/(7.43); Eq. (7.45) prints -0.739 (transposition, SEED-GUIDE).")
+        notes.append("G from (7.41)/(7.43); Eq. (7.45) prints -0.739 (a transposition).")
     notes.append(
         "Every gait of the family (7.40) has Phi(0) = (0, 0, 0, pi, pi): at theta1 = 0 both legs "
         "are straight and together, so with l1 + l2 = l4 + l5 the swing foot touches the ground "

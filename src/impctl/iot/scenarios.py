@@ -194,7 +194,7 @@ def run_table_8_1(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
         fig.savefig(png, dpi=110)
 
     return RunResult(metrics=metrics, plot=plot,
-                     notes=["row 3 uses pole -10 (SEED-GUIDE erratum); the printed +10 is "
+                     notes=["row 3 uses pole -10 (erratum); the printed +10 is "
                             "reported as row3_printed_poles_*"])
 
 
