@@ -6,30 +6,79 @@ computed from the block partition of the mass matrix (:mod:`impctl.impulse`); co
 :class:`Trajectory`.
 """
 
+import importlib
+from typing import TYPE_CHECKING, Any
+
 from impctl._version import __version__
-from impctl.errors import ImpctlError
-from impctl.hybrid import (
-    ActiveVelocityTarget,
-    Guard,
-    LockJoints,
-    PassiveVelocityTarget,
-    SwitchRobot,
-    Terminate,
-    UnlockJoints,
-    VelocityJump,
-    ZeroTorque,
-)
-from impctl.impulse import (
-    energy_jump,
-    impulse_line,
-    impulse_vector,
-    jump_from_active_velocities,
-    jump_from_passive_velocities,
-    partition,
-)
-from impctl.robot import Robot, bundled_robots, load_robot
-from impctl.simulate import SimOptions, integrate_flow, simulate
-from impctl.trajectory import ImpulseEvent, Trajectory
+
+# Public names are imported on first use (PEP 562), so that ``import impctl`` and the command
+# line's ``--help``/``--version`` stay fast: Pinocchio and SciPy load only when needed.
+_LAZY = {
+    "ImpctlError": "impctl.errors",
+    "ActiveVelocityTarget": "impctl.hybrid",
+    "Guard": "impctl.hybrid",
+    "LockJoints": "impctl.hybrid",
+    "PassiveVelocityTarget": "impctl.hybrid",
+    "SwitchRobot": "impctl.hybrid",
+    "Terminate": "impctl.hybrid",
+    "UnlockJoints": "impctl.hybrid",
+    "VelocityJump": "impctl.hybrid",
+    "ZeroTorque": "impctl.hybrid",
+    "energy_jump": "impctl.impulse",
+    "impulse_line": "impctl.impulse",
+    "impulse_vector": "impctl.impulse",
+    "jump_from_active_velocities": "impctl.impulse",
+    "jump_from_passive_velocities": "impctl.impulse",
+    "partition": "impctl.impulse",
+    "Robot": "impctl.robot",
+    "bundled_robots": "impctl.robot",
+    "load_robot": "impctl.robot",
+    "SimOptions": "impctl.simulate",
+    "integrate_flow": "impctl.simulate",
+    "simulate": "impctl.simulate",
+    "ImpulseEvent": "impctl.trajectory",
+    "Trajectory": "impctl.trajectory",
+}
+
+if TYPE_CHECKING:  # pragma: no cover
+    from impctl.errors import ImpctlError
+    from impctl.hybrid import (
+        ActiveVelocityTarget,
+        Guard,
+        LockJoints,
+        PassiveVelocityTarget,
+        SwitchRobot,
+        Terminate,
+        UnlockJoints,
+        VelocityJump,
+        ZeroTorque,
+    )
+    from impctl.impulse import (
+        energy_jump,
+        impulse_line,
+        impulse_vector,
+        jump_from_active_velocities,
+        jump_from_passive_velocities,
+        partition,
+    )
+    from impctl.robot import Robot, bundled_robots, load_robot
+    from impctl.simulate import SimOptions, integrate_flow, simulate
+    from impctl.trajectory import ImpulseEvent, Trajectory
+
+
+def __getattr__(name: str) -> Any:
+    """Import a public name on first use."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'impctl' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __all__ = [
     "__version__",

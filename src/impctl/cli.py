@@ -53,6 +53,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
+    args_list = list(sys.argv[1:] if argv is None else argv)
+    if args_list == ["--version"]:  # answered before the subcommands (and their imports) load
+        print(f"impctl {__version__}")
+        return 0
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
