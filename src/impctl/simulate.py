@@ -4,10 +4,14 @@ Integrator (chosen by measurement, see ``bench/bench_acrobot.py`` and the README
 Fortran DOP853 through :class:`scipy.integrate.ode`, whose step loop runs in Fortran and calls
 back into Python only for the right-hand side and once per accepted step (``solout``). Guards
 are evaluated at every accepted step; ``max_step`` (default 0.01 s) bounds the step so that a
-guard cannot cross twice unseen. A sign change is located by a bracketing Illinois iteration that
-re-integrates from the last accepted step, to ``event_tol`` (default 1e-10 s); the state
-returned is the one just *past* the crossing, so the guard cannot fire again at the restart.
-The integrator is restarted after every reset.
+guard cannot cross twice unseen. A sign change is located by
+:func:`impctl.events.locate_crossing` (Illinois iteration, the side of a trial decided by the
+crossing's direction), each trial state
+obtained by re-integrating from the last point known to lie before the crossing, to
+``event_tol`` (default 1e-10 s). The state returned is the one just *past* the crossing — or
+exactly on it, when a trial lands on g = 0 — so the guard cannot fire again at the restart (a
+crossing needs a strictly signed value before it, :func:`impctl.events.crossed`). The
+integrator is restarted after every reset.
 
 Impulses requested by a controller (:class:`~impctl.hybrid.ActiveVelocityTarget`,
 :class:`~impctl.hybrid.PassiveVelocityTarget`) are realised either ideally — an instantaneous
@@ -33,6 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import ode
 
 from impctl.errors import SimulationError
+from impctl.events import crossed, locate_crossing
 from impctl.hybrid import (
     ActiveVelocityTarget,
     Controller,
@@ -53,7 +58,7 @@ from impctl.impulse import (
 )
 from impctl.trajectory import ImpulseEvent, LogEntry, Trajectory
 
-__all__ = ["simulate", "integrate_flow", "SimOptions", "locate_crossing"]
+__all__ = ["simulate", "integrate_flow", "SimOptions"]
 
 FloatArray = NDArray[np.float64]
 
@@ -167,14 +172,6 @@ def integrate_flow(
     return y[: robot.nq], y[robot.nq :]
 
 
-def _crossed(g0: float, g1: float, direction: int) -> bool:
-    if direction >= 0 and g0 < 0.0 <= g1:
-        return True
-    if direction <= 0 and g0 > 0.0 >= g1:
-        return True
-    return False
-
-
 class _Recorder:
     def __init__(self) -> None:
         self.t: list[float] = []
@@ -260,7 +257,7 @@ def simulate(
             qs, vs = ys[:nq], ys[nq:]
             for i, g in enumerate(guards):
                 gv = g.fn(ts, qs, vs)
-                if _crossed(g_prev[i], gv, g.direction * int(direction)):
+                if crossed(g_prev[i], gv, g.direction * int(direction)):
                     hit.update(i=i, t0=last["t"], y0=last["y"], t1=ts, y1=np.array(ys))
                     return -1
                 if gv != 0.0:
@@ -287,7 +284,7 @@ def simulate(
         # ---- locate the crossing ----------------------------------------------------------
         gi = int(hit["i"])  # type: ignore[call-overload]
         guard = guards[gi]
-        t_ev, y_ev = locate_crossing(f, guard, hit, opt)
+        t_ev, y_ev = _locate(f, guard, hit, opt, direction)
         t = t_ev
         y = y_ev
         qe, ve = y[:nq].copy(), y[nq:].copy()
@@ -333,57 +330,41 @@ def simulate(
     )
 
 
-def locate_crossing(f, guard: Guard, hit, opt: SimOptions) -> tuple[float, FloatArray]:
+def _locate(f, guard: Guard, hit, opt: SimOptions, direction: float) -> tuple[float, FloatArray]:
     """Locate a guard crossing between two accepted steps (either time direction).
 
-    Illinois (modified regula falsi) iteration on [t_a, t_b], each trial state obtained by
-    re-integrating from the last point before the crossing; the bracket is kept, and the
-    returned state is the one just past the crossing (|t_b − t_a| ≤ ``opt.event_tol``).
+    Each trial state is re-integrated from the latest point already known to precede it in
+    the direction of integration, which inside the bracket is always the last point before
+    the crossing.
 
     Args:
         f: Right-hand side ``f(t, y)``.
         guard: The guard that changed sign.
         hit: Mapping with ``t0, y0`` (before) and ``t1, y1`` (after the crossing).
-        opt: Integrator settings.
+        opt: Integrator settings (``event_tol`` is the width of the final bracket).
+        direction: +1.0 forward, −1.0 backward in time.
 
     Returns:
-        (t, y) just past the crossing.
+        (t, y) exactly on the crossing or just past it (within ``opt.event_tol``).
     """
     ta, ya = float(hit["t0"]), np.array(hit["y0"])
     tb, yb = float(hit["t1"]), np.array(hit["y1"])
     n = len(ya) // 2
+    known: list[tuple[float, FloatArray]] = [(ta, ya)]
+
+    def state_at(tt: float) -> FloatArray:
+        t_base, y_base = max(
+            (p for p in known if (tt - p[0]) * direction >= 0.0), key=lambda p: p[0] * direction
+        )
+        y = _integrate_to(f, t_base, y_base, tt, opt)
+        known.append((tt, y))
+        return y
 
     def gval(tt: float, yy: FloatArray) -> float:
         return float(guard.fn(tt, yy[:n], yy[n:]))
 
-    t_base, y_base = ta, ya
-    ga, gb = gval(ta, ya), gval(tb, yb)
-    side = 0
-    for _ in range(100):
-        if abs(tb - ta) <= opt.event_tol:
-            break
-        if ga == gb:
-            tm = 0.5 * (ta + tb)
-        else:
-            tm = tb - gb * (tb - ta) / (gb - ga)
-            lo, hi = min(ta, tb), max(ta, tb)
-            span = hi - lo
-            if not (lo + 1e-3 * span < tm < hi - 1e-3 * span):
-                tm = 0.5 * (ta + tb)
-        ym = _integrate_to(f, t_base, y_base, tm, opt)
-        gm = gval(tm, ym)
-        if (gm >= 0.0) == (gb >= 0.0) and gm != 0.0 or gm == 0.0:
-            tb, yb, gb = tm, ym, gm
-            if side == -1:
-                ga *= 0.5
-            side = -1
-        else:
-            ta, ya, ga = tm, ym, gm
-            t_base, y_base = ta, ya
-            if side == 1:
-                gb *= 0.5
-            side = 1
-    return tb, yb
+    c = locate_crossing(gval, state_at, ta, tb, state_before=ya, state_after=yb, tol=opt.event_tol)
+    return c.t, c.state
 
 
 def _event(t, label, q, v_minus, v_plus, M, kind, M_energy=None, **extra) -> ImpulseEvent:

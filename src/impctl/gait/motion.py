@@ -7,11 +7,12 @@ force is zero, which is the sum of the rows of Eq. 7.1 with T of Eq. 7.33 — th
 
     α(s) s̈ + β(s) ṡ² + γ(s) = 0,   α = M_p q',  β = M_p q'' + [N(q, q') q']_p,  γ = G_p,
 
-a linear ODE in z = ṡ²: dz/ds = −2 (β z + γ)/α. impctl integrates it in s (DOP853, rtol 1e-12)
-together with t(s), the actuator work W = ∫ τ^θ ds (Eq. 7.46, with τ^θ = Σ_j τ_j dq_j/ds over the
-actuated URDF joints — the motor angles) and ∫|τ^θ| ds. The step fails if ṡ reaches zero before
-s_f (Fig. 7.3: "θ̇ changes sign before the step is completed"). Torques along the motion are the
-inverse dynamics τ = (M q̈ + h)_active with q̈ = q'' ṡ² + q' s̈ (Figs. 7.4, 7.8, 7.11, 7.14).
+a linear ODE in z = ṡ²: dz/ds = −2 (β z + γ)/α. impctl integrates it in s (DOP853, rtol 1e-12;
+the stall and singularity events are located on each step's dense output by
+:func:`impctl.events.locate_crossing`) together with t(s), the actuator work W = ∫ τ^θ ds
+(Eq. 7.46, with τ^θ = Σ_j τ_j dq_j/ds over the actuated URDF joints — the motor angles) and
+∫|τ^θ| ds. The step fails if ṡ reaches zero before s_f (Fig. 7.3: "θ̇ changes sign before the
+step is completed"). Torques along the motion are the inverse dynamics τ = (M q̈ + h)_active with q̈ = q'' ṡ² + q' s̈ (Figs. 7.4, 7.8, 7.11, 7.14).
 """
 
 from __future__ import annotations
@@ -21,8 +22,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.integrate import solve_ivp
+from scipy.integrate import DOP853, OdeSolution
 
+from impctl.events import crossed, locate_crossing
 from impctl.gait.errors import GaitError
 from impctl.gait.trajectory_family import GaitStep
 from impctl.robot import Robot
@@ -169,30 +171,20 @@ def constrained_motion(
         # α → 0 makes s̈ unbounded; stop when |α| falls to 1e-3 of its initial value
         return reduced_coefficients(robot, step, s)[0] / alpha_i - 1e-3
 
-    stall.terminal = True  # type: ignore[attr-defined]
-    stall.direction = -1  # type: ignore[attr-defined]
-    singular.terminal = True  # type: ignore[attr-defined]
     y0 = np.concatenate(([sdot_i**2, 0.0, 0.0], np.zeros(len(act))))
-    sol = solve_ivp(
-        rhs,
-        (step.s_i, step.s_f),
-        y0,
-        method="DOP853",
-        rtol=rtol,
-        atol=1e-14,
-        dense_output=True,
-        events=(stall, singular),
+    sol = _integrate_until(
+        rhs, step.s_i, y0, step.s_f, ((stall, -1), (singular, 0)), rtol=rtol, atol=1e-14,
         max_step=abs(step.s_f - step.s_i) / 50.0,
-    )
+    )  # fmt: skip
     completed = sol.status == 0
     # status −1: the step size collapsed, i.e. s̈ grows without bound (α → 0): singular too
-    is_singular = bool(sol.status == -1 or (sol.status == 1 and len(sol.t_events[1]) > 0))
-    if len(sol.t) < 2:
+    is_singular = bool(sol.status == -1 or sol.event == 1)
+    if sol.sol is None:
         raise GaitError(f"the constrained motion cannot start at s = {step.s_i}: {sol.message}")
     s_end = float(sol.t[-1])
     ss = np.linspace(step.s_i, s_end, n_samples)
     Y = sol.sol(ss)
-    times = _times(sol, step.s_i, ss, direction)
+    times = _times(sol.sol, ss)
     nv = robot.nv
     Q, V, A, TAU, TP, TT, TTJ = [], [], [], [], [], [], []
     for k, s in enumerate(ss):
@@ -230,7 +222,67 @@ def constrained_motion(
     )
 
 
-def _times(sol, s_i: float, ss: FloatArray, direction: float) -> FloatArray:
+@dataclass
+class _Integration:
+    """What :func:`_integrate_until` returns (the fields of ``solve_ivp``'s result it needs)."""
+
+    t: FloatArray
+    y: FloatArray
+    sol: OdeSolution | None  # None if not a single step was accepted
+    status: int  # 0: reached the end, 1: stopped at an event, −1: integrator failure
+    event: int | None  # index of the event that stopped it
+    message: str
+
+
+def _integrate_until(rhs, t0: float, y0: FloatArray, t_bound: float, events, **options):
+    """DOP853 from t0 towards t_bound, stopped at the first event (guard, direction) crossed.
+
+    Guards are checked after every accepted step; a crossing is located on that step's dense
+    output by :func:`impctl.events.locate_crossing` (direction in integration order, as in
+    :func:`impctl.events.crossed`), and the state returned there is the dense output's.
+    """
+    solver = DOP853(rhs, t0, y0, t_bound, **options)
+    tol = 4.0 * float(np.finfo(float).eps)  # as SciPy's own event location
+    ts, ys, dense = [float(t0)], [np.array(y0, dtype=float)], []
+    g_prev = [float(g(t0, y0)) for g, _ in events]
+    status, event, message = None, None, "the integration reached its end"
+    while status is None:
+        message = solver.step() or message
+        if solver.status == "failed":
+            status = -1
+            break
+        t_old, t_new = float(solver.t_old), float(solver.t)
+        seg = solver.dense_output()
+        g_new = [float(g(t_new, solver.y)) for g, _ in events]
+        first = None
+        for k, (g, d) in enumerate(events):
+            if crossed(g_prev[k], g_new[k], d):
+                c = locate_crossing(
+                    g, seg, t_old, t_new, state_before=ys[-1], state_after=solver.y,
+                    g_before=g_prev[k], g_after=g_new[k], tol=tol * (1.0 + abs(t_new)),
+                )  # fmt: skip
+                if first is None or (c.t - first[1].t) * (t_new - t_old) < 0:
+                    first = (k, c)
+        dense.append(seg)  # on failure nothing is appended: the failed step is not accepted
+        if first is not None:
+            status, event = 1, first[0]
+            ts.append(first[1].t)
+            ys.append(np.asarray(first[1].state, dtype=float))
+            message = "a termination event occurred"
+            break
+        ts.append(t_new)
+        ys.append(np.array(solver.y))
+        g_prev = g_new
+        if solver.status == "finished":
+            status = 0
+    t_arr = np.array(ts)
+    return _Integration(
+        t=t_arr, y=np.array(ys).T, sol=OdeSolution(t_arr, dense) if dense else None,
+        status=status, event=event, message=message,
+    )  # fmt: skip
+
+
+def _times(sol: OdeSolution, ss: FloatArray) -> FloatArray:
     """t(s) = ∫ |ds| / ṡ by Gauss–Legendre quadrature between samples (ṡ = √z).
 
     The integrand 1/√z is singular only where z → 0, i.e. at the end of a failed step, where
@@ -241,6 +293,6 @@ def _times(sol, s_i: float, ss: FloatArray, direction: float) -> FloatArray:
     for k in range(1, len(ss)):
         a, b = ss[k - 1], ss[k]
         nodes = 0.5 * (b - a) * x + 0.5 * (a + b)
-        z = np.maximum(sol.sol(nodes)[0], 1e-300)
+        z = np.maximum(sol(nodes)[0], 1e-300)
         out[k] = out[k - 1] + 0.5 * abs(b - a) * float(np.sum(w / np.sqrt(z)))
     return out

@@ -5,11 +5,12 @@
   passive coordinates move: M̂₁ v̇_p = −h_p(q, v) with v_a = 0 (D → E, and step A.1).
 
 Both run forward or backward in time until φ(q) = φ_target (Eq. 5.4), using DOP853 with the
-crossing located on the cubic Hermite interpolant of the last step; the state there is
-obtained by one re-integration (so it lies on the trajectory) and polished by one Newton step
-in time. A branch whose φ exceeds ``phi_abort`` (through the floor) is abandoned, and so is one
-that turns back (|φ − φ_target| grows 5° above its smallest value). These are the hot loops of
-the library build, so they call Pinocchio directly on the robot's model.
+crossing located by :func:`impctl.events.locate_crossing` on the cubic Hermite interpolant of
+q over the last step; the state there is obtained by one re-integration (so it lies on the
+trajectory) and polished by one Newton step in time. A branch whose φ exceeds ``phi_abort``
+(through the floor) is abandoned, and so is one that turns back (|φ − φ_target| grows 5°
+above its smallest value). These are the hot loops of the library build, so they call
+Pinocchio directly on the robot's model.
 """
 
 from __future__ import annotations
@@ -22,7 +23,8 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 from scipy.integrate import ode
-from scipy.optimize import brentq
+
+from impctl.events import crossed, locate_crossing
 
 __all__ = ["FallFlow", "FlowResult"]
 
@@ -186,8 +188,9 @@ class FallFlow:
                 return 0
             ph = phi(ys[:n])
             gv = ph - phi_target
-            if (last["g"] < 0.0) != (gv < 0.0) or gv == 0.0:
-                hit.update(t0=last["t"], y0=last["y"], t1=ts, y1=np.array(ys))
+            if crossed(last["g"], gv):
+                hit.update(t0=last["t"], y0=last["y"], g0=last["g"])
+                hit.update(t1=ts, y1=np.array(ys), g1=gv)
                 return -1
             if ph > phi_abort:  # through the floor: this branch is not a fall
                 return -1
@@ -207,7 +210,7 @@ class FallFlow:
             r.integrate(sgn * t_max)
         if not hit:
             return None
-        t_ev = self._hermite_root(f, phi, phi_target, hit, n)
+        t_ev = self._crossing_time(phi, phi_target, hit, n)
         r2 = ode(f).set_integrator("dop853", rtol=self.rtol, atol=self.rtol, nsteps=100000)
         r2.set_initial_value(hit["y0"], hit["t0"])
         with warnings.catch_warnings():
@@ -226,8 +229,18 @@ class FallFlow:
         return FlowResult(float(t_ev), y_ev[:n].copy(), y_ev[n:].copy())
 
     @staticmethod
-    def _hermite_root(f, phi, phi_target, hit, n) -> float:
-        """Root of φ on the cubic Hermite interpolant of q between two accepted steps."""
+    def _crossing_time(phi, phi_target: float, hit, n: int) -> float:
+        """Time where φ = φ_target on the cubic Hermite interpolant of q over the last step.
+
+        Args:
+            phi: Lean angle φ(q) [rad].
+            phi_target: Target lean angle [rad].
+            hit: Mapping with ``t0, y0`` (last step before the crossing) and ``t1, y1``.
+            n: Number of coordinates.
+
+        Returns:
+            The located time [s], within 1e-13 s past the interpolant's root (or on it).
+        """
         t0, t1 = float(hit["t0"]), float(hit["t1"])
         y0, y1 = hit["y0"], hit["y1"]
         q0, q1, v0, v1 = y0[:n], y1[:n], y0[n:], y1[n:]
@@ -241,12 +254,11 @@ class FallFlow:
             h11 = s**3 - s**2
             return h00 * q0 + h10 * h * v0 + h01 * q1 + h11 * h * v1
 
-        def g(t: float) -> float:
-            return phi(qh(t)) - phi_target
+        def g(t: float, q: FloatArray) -> float:
+            return phi(q) - phi_target
 
-        ga, gb = g(t0), g(t1)
-        if ga == 0.0:
-            return t0
-        if ga * gb > 0:  # the interpolant missed the crossing: fall back to the step end
-            return t1
-        return float(brentq(g, min(t0, t1), max(t0, t1), xtol=1e-13, rtol=1e-13))
+        c = locate_crossing(
+            g, qh, t0, t1, state_before=q0, state_after=q1, g_before=hit.get("g0"),
+            g_after=hit.get("g1"), tol=1e-13,
+        )  # fmt: skip
+        return c.t
