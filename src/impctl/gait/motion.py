@@ -12,7 +12,8 @@ the stall and singularity events are located on each step's dense output by
 :func:`impctl.events.locate_crossing`) together with t(s), the actuator work W = ∫ τ^θ ds
 (Eq. 7.46, with τ^θ = Σ_j τ_j dq_j/ds over the actuated URDF joints — the motor angles) and
 ∫|τ^θ| ds. The step fails if ṡ reaches zero before s_f (Fig. 7.3: "θ̇ changes sign before the
-step is completed"). Torques along the motion are the inverse dynamics τ = (M q̈ + h)_active with q̈ = q'' ṡ² + q' s̈ (Figs. 7.4, 7.8, 7.11, 7.14).
+step is completed"). Torques along the motion are the inverse dynamics τ = (M q̈ + h)_active
+with q̈ = q'' ṡ² + q' s̈ (Figs. 7.4, 7.8, 7.11, 7.14).
 """
 
 from __future__ import annotations
