@@ -50,16 +50,22 @@ def test_secant_trial_exactly_on_the_root_ends_the_search(sign: float, reverse: 
     assert c.t == 0.25 and c.exact and c.g == 0.0 and c.state == 0.25
 
 
-def test_falling_time_guard_in_simulate(acrobot: Robot) -> None:
-    """simulate() locates a falling guard g = 0.25 − t at t = 0.25 (and a rising one alike)."""
+@pytest.mark.parametrize("t_end", [1.0, -1.0])
+def test_falling_time_guard_in_simulate(acrobot: Robot, t_end: float) -> None:
+    """simulate() locates g = 0.25 − t at t = 0.25 (and t − 0.25 alike), forward, and their
+    mirror images at t = −0.25 backward in time (where t + 0.25 falls as time runs back)."""
     q0, v0 = np.array([-1.2, 0.4]), np.zeros(2)
+    r = math.copysign(0.25, t_end)
     for name, fn, d in (
-        ("falling", lambda t, q, v: 0.25 - t, -1),
-        ("rising", lambda t, q, v: t - 0.25, +1),
+        ("falling", lambda t, q, v: r - t, -1),
+        ("rising", lambda t, q, v: t - r, +1),
     ):
-        traj = simulate(acrobot, ZeroTorque(1, [Guard(name, fn, d)]), q0, v0, 1.0, max_step=0.5)
+        ctl = ZeroTorque(1, [Guard(name, fn, d)])
+        traj = simulate(acrobot, ctl, q0, v0, t_end, max_step=0.5)
         assert traj.status == "terminated"
-        assert abs(traj.log[0].t - 0.25) <= 1e-10, (name, traj.log[0].t)
+        assert abs(traj.log[0].t - r) <= 1e-10, (name, traj.log[0].t)
+        # on or past the crossing, in the order of integration
+        assert fn(traj.t[-1], traj.q[-1], traj.v[-1]) * d * t_end >= 0.0
 
 
 # ------------------------------------------------------------------------------ properties
