@@ -69,12 +69,33 @@ def test_saturated_impulse_holds_cap_and_reaches_target():
     assert 0.7 < rec.duration / (m * 2.0 / cap) < 1.3
 
 
+_IDEAL_VS_SATURATED: dict[str, dict] = {}
+
+
+def _ideal_and_saturated() -> tuple[dict, dict]:
+    if not _IDEAL_VS_SATURATED:
+        _IDEAL_VS_SATURATED["ideal"] = _run("acrobot_swingup_impulsive", {"impulses": "ideal"})
+        _IDEAL_VS_SATURATED["sat"] = _run("acrobot_swingup_impulsive", {
+            "impulses": "saturated", "impulse_cap_Nm": math.inf})
+    return _IDEAL_VS_SATURATED["ideal"], _IDEAL_VS_SATURATED["sat"]
+
+
 def test_unbounded_cap_approaches_ideal_swingup():
-    ideal = _run("acrobot_swingup_impulsive", {"impulses": "ideal"})
-    sat = _run("acrobot_swingup_impulsive", {"impulses": "saturated",
-                                             "impulse_cap_Nm": math.inf})
+    """Pumping impulses and the brake at the potential maximum (the first four) match."""
+    ideal, sat = _ideal_and_saturated()
     assert sat["n_impulse_timeouts"] == 0
     assert sat["max_impulse_duration_s"] < 2e-3
+    assert sat["impulse_labels"][:4] == ideal["impulse_labels"][:4]
+    assert sat["impulse_times_s"][:4] == pytest.approx(ideal["impulse_times_s"][:4], rel=0.01)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "the swing-up time is discontinuous near the ideal run: after the rest-to-rest brake at "
+    "t = 6.60 s, |E - E_des| is 0.10017 J (ideal) vs 0.09983 J (high gain k = 1e6) against "
+    "delta = 0.1 J, so the ideal run needs two more maneuvers: 8.036 s (8 maneuvers; k = 1e7 "
+    "gives 8.036 s too) vs 7.790 s (6; k = 1e5, 1e6, and the saturated k = 1e4 run: 7.778 s)"))
+def test_unbounded_cap_swingup_time_matches_ideal():
+    ideal, sat = _ideal_and_saturated()
     assert sat["swingup_time_s"] == pytest.approx(ideal["swingup_time_s"], rel=0.01)
 
 
