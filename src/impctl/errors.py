@@ -64,3 +64,7 @@ class UnreachableTargetError(ImpctlError, ValueError):
 
 class SystemDescriptionError(ImpctlError, ValueError):
     """A linear system description is improper, not SISO, or has invalid parameters."""
+
+
+class RobotModelWarning(UserWarning):
+    """A URDF was modelled with an assumption the user should know (e.g. a regularised inertia)."""

@@ -18,15 +18,18 @@ re-rooted robot has the *same* joint values as the floating-base one, and joint 
 over unchanged. At ``alpha = beta = gamma = 0`` the robot stands as in its URDF's zero pose,
 the contact point at the world origin.
 
-A sidecar names the foot and the contact point in its ``[contact]`` table::
+A sidecar names the foot and the contact point in its ``[contact]`` table, and
+:class:`~impctl.robot.Robot` then re-roots *any* URDF (a path or an example-robot-data name)
+when it loads it::
 
     [contact]
-    frame = "foot_contact"          # the frame created at the contact point
-    link = "left_sole_link"         # the stance foot link
-    offset = [0.10, 0.0, 0.0]       # the contact point in that link's frame [m]
+    frame = "foot_contact"          # the frame created at the contact point (default)
+    link = "left_sole_link"         # the stance foot link: re-root here
+    offset = [0.10, 0.0, 0.0]       # the contact point in that link's frame [m] (default 0)
 
-:func:`load_rerooted` builds the re-rooted URDF of an example-robot-data robot, writes it to
-the user's cache directory (keyed by its content), and loads it with its sidecar.
+A URDF that already has a link named ``frame`` is taken as re-rooted and loaded as it is.
+:func:`rerooted_urdf_path` writes the re-rooted URDF of an example-robot-data robot to the
+user's cache directory (keyed by its content), e.g. for other tools.
 """
 
 from __future__ import annotations
@@ -43,9 +46,10 @@ from numpy.typing import NDArray
 
 from impctl._paths import cache_dir, example_robot_data_dir, urdf_dir
 from impctl.errors import RobotDescriptionError, RobotNotFoundError, SidecarError
-from impctl.sidecar import load_sidecar
+from impctl.sidecar import Sidecar, load_sidecar
 
 __all__ = [
+    "contact_offset",
     "reroot_urdf",
     "regularise_point_masses",
     "rerooted_urdf_path",
@@ -59,6 +63,25 @@ FloatArray = NDArray[np.float64]
 EULER_JOINTS = (("alpha", "0 0 1"), ("beta", "1 0 0"), ("gamma", "0 0 1"))
 
 
+def contact_offset(sidecar: Sidecar) -> FloatArray:
+    """The sidecar's ``[contact] offset`` [m], shape (3,) (default: the link's origin).
+
+    Raises:
+        SidecarError: Not a list of three finite numbers.
+    """
+    off = sidecar.tables.get("contact", {}).get("offset", [0.0, 0.0, 0.0])
+    where = f"sidecar {sidecar.path}" if sidecar.path else "sidecar"
+    try:
+        a = np.asarray(off, dtype=float)
+    except (TypeError, ValueError):
+        a = np.zeros(0)
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise SidecarError(
+            f"{where}: [contact] offset must be three finite numbers [x, y, z] in metres "
+            f"(the contact point in the stance link's frame), got {off!r}"
+        )
+    return np.asarray(a, dtype=np.float64)
+
 
 def _sub(el: ET.Element, tag: str) -> ET.Element:
     """The child element ``tag`` of ``el``, or RobotDescriptionError naming what is missing."""
@@ -66,6 +89,7 @@ def _sub(el: ET.Element, tag: str) -> ET.Element:
     if found is None:
         raise RobotDescriptionError(f"<{el.tag} name={el.get('name')!r}> has no <{tag}> element")
     return found
+
 
 def _fmt(x: FloatArray) -> str:
     return " ".join(f"{float(v):.12g}" if abs(v) > 1e-15 else "0" for v in x)
@@ -258,52 +282,45 @@ def reroot_urdf(
 
 
 def _erd(name: str) -> tuple[Path, Path]:
-    from impctl.robot import EXAMPLE_ROBOT_DATA
+    from impctl.robot import example_robot_data_urdfs
 
-    if name not in EXAMPLE_ROBOT_DATA:
-        raise RobotNotFoundError(
-            f"unknown example-robot-data robot {name!r}; known: "
-            + ", ".join(sorted(EXAMPLE_ROBOT_DATA))
-        )
-    base = example_robot_data_dir()
-    if base is None:
+    if example_robot_data_dir() is None:
         raise RobotNotFoundError(f"robot {name!r} needs example-robot-data, which is not installed")
+    urdfs = example_robot_data_urdfs()
     side = urdf_dir() / "example_robot_data" / f"{name}.toml"
-    if not side.is_file():
-        raise RobotNotFoundError(f"robot {name!r} has no sidecar {side}")
-    return base / EXAMPLE_ROBOT_DATA[name], side
+    if name not in urdfs or not side.is_file():
+        known = sorted(p.stem for p in (urdf_dir() / "example_robot_data").glob("*.toml"))
+        raise RobotNotFoundError(
+            f"example-robot-data robot {name!r} has no bundled sidecar; known: "
+            + ", ".join(known)
+            + " (write one for any URDF with `impctl robot init URDF --stance LINK`)"
+        )
+    return urdfs[name], side
 
 
 def rerooted_urdf_path(name: str) -> Path:
     """Path of the re-rooted URDF of an example-robot-data robot (built into the cache on demand).
 
     The foot and contact point come from the sidecar ``urdf/example_robot_data/<name>.toml``
-    (``[contact] frame, link, offset``). The file name carries the content hash, so a changed
+    (``[contact] frame, link, offset``); the text is the one :class:`~impctl.robot.Robot`
+    builds when it loads the robot. The file name carries the content hash, so a changed
     sidecar or URDF gives a new file (``<cache>/reroot/<hash>/<name>.urdf``); it is written
     atomically (temporary file + rename).
 
     Raises:
         RobotNotFoundError: Unknown name, example-robot-data missing, no sidecar.
-        SidecarError: ``[contact]`` lacks ``link`` or ``offset``.
+        SidecarError: ``[contact]`` lacks ``link`` or has a malformed ``offset``.
     """
-    from impctl.robot import EXAMPLE_ROBOT_DATA
+    from impctl.robot import Robot
 
     src, side = _erd(name)
     sc = load_sidecar(side)
-    contact = sc.tables.get("contact", {})
-    link, off = contact.get("link"), contact.get("offset")
-    if not isinstance(link, str) or not (isinstance(off, list) and len(off) == 3):
+    if not isinstance(sc.tables.get("contact", {}).get("link"), str):
         raise SidecarError(
-            f"sidecar {side}: re-rooting needs [contact] link = \"<foot link>\" and "
+            f'sidecar {side}: re-rooting needs [contact] link = "<foot link>" and '
             "offset = [x, y, z] (contact point in that link's frame, m)"
         )
-    text = reroot_urdf(
-        src.read_text(encoding="utf-8"),
-        link,
-        off,
-        contact_frame=sc.contact_frame or "foot_contact",
-        source=f"example-robot-data {EXAMPLE_ROBOT_DATA[name]}",
-    )
+    text = Robot(src, sc, name=name).urdf_text
     digest = hashlib.sha256(text.encode()).hexdigest()[:16]
     out_dir = cache_dir() / "reroot" / digest
     out = out_dir / f"{name}.urdf"  # stem = robot name, as load_robot names robots
@@ -317,10 +334,12 @@ def rerooted_urdf_path(name: str) -> Path:
 
 
 def load_rerooted(name: str, *, locked: dict[str, float] | None = None):
-    """Load an example-robot-data humanoid re-rooted at its sidecar's contact point.
+    """Load an example-robot-data humanoid re-rooted at its bundled sidecar's contact point.
+
+    Same as ``load_robot(name, locked=locked)``; kept for the robots with a bundled sidecar.
 
     Args:
-        name: ``"talos_reduced"`` or ``"g1_29dof_rev_1_0"``.
+        name: ``"talos_reduced"``, ``"g1_29dof_rev_1_0"``, ``"romeo"``, …
         locked: Extra joints to lock [rad].
 
     Returns:
@@ -328,5 +347,5 @@ def load_rerooted(name: str, *, locked: dict[str, float] | None = None):
     """
     from impctl.robot import Robot
 
-    _, side = _erd(name)
-    return Robot(rerooted_urdf_path(name), load_sidecar(side), name=name, extra_locked=locked)
+    src, side = _erd(name)
+    return Robot(src, load_sidecar(side), name=name, extra_locked=locked)

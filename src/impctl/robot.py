@@ -26,6 +26,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from impctl import _urdf_checks
 from impctl._paths import example_robot_data_dir, urdf_dir
 from impctl.errors import RobotDescriptionError, RobotNotFoundError, SidecarError, StateError
 from impctl.sidecar import Sidecar, load_sidecar
@@ -51,6 +52,23 @@ class MimicCoupling:
     offset: float
 
 
+def example_robot_data_urdfs() -> dict[str, Path]:
+    """Every URDF of the installed example-robot-data by name (file stem), e.g. ``"romeo"``.
+
+    Names found in two packages (e.g. ``anymal``) are left out; use their path. Empty when
+    example-robot-data is not installed.
+    """
+    base = example_robot_data_dir()
+    if base is None:
+        return {}
+    found: dict[str, list[Path]] = {}
+    for p in sorted(base.glob("*/*/*.urdf")):
+        found.setdefault(p.stem, []).append(p)
+    for name, rel in EXAMPLE_ROBOT_DATA.items():
+        found[name] = [base / rel]
+    return {k: v[0] for k, v in found.items() if len(v) == 1}
+
+
 def bundled_robots() -> list[str]:
     """Names of the robots shipped in ``urdf/``, sorted."""
     return sorted(p.stem for p in urdf_dir().glob("*.urdf"))
@@ -69,20 +87,19 @@ def _resolve(spec: str | Path) -> tuple[Path, Path | None]:
     if bundled.is_file():
         side = bundled.with_suffix(".toml")
         return bundled, side if side.is_file() else None
-    if s in EXAMPLE_ROBOT_DATA:
-        base = example_robot_data_dir()
-        if base is None:
-            raise RobotNotFoundError(
-                f"robot {s!r} needs example-robot-data, which is not installed"
-            )
+    if s in EXAMPLE_ROBOT_DATA and example_robot_data_dir() is None:
+        raise RobotNotFoundError(f"robot {s!r} needs example-robot-data, which is not installed")
+    erd = example_robot_data_urdfs()
+    if s in erd:
+        # a bundled sidecar re-roots it at the contact it names ([contact] link)
         side = urdf_dir() / "example_robot_data" / f"{s}.toml"
-        if side.is_file():  # re-rooted at the contact given in the sidecar (impctl.reroot)
-            from impctl.reroot import rerooted_urdf_path
-
-            return rerooted_urdf_path(s), side
-        return base / EXAMPLE_ROBOT_DATA[s], None
+        return erd[s], side if side.is_file() else None
     valid = ", ".join(bundled_robots() + sorted(EXAMPLE_ROBOT_DATA))
-    raise RobotNotFoundError(f"unknown robot {s!r}: not a URDF path; known robots are: {valid}")
+    more = f"; or any of the {len(erd)} URDFs of example-robot-data by name" if erd else ""
+    raise RobotNotFoundError(
+        f"unknown robot {s!r}: not a URDF path; known robots are: {valid}{more} "
+        "(`impctl robots --json` lists them)"
+    )
 
 
 def _parse_urdf(text: str, where: str) -> ET.Element:
@@ -95,34 +112,61 @@ def _parse_urdf(text: str, where: str) -> ET.Element:
     return root
 
 
-def _check_inertias(root: ET.Element, where: str) -> None:
-    for link in root.iter("link"):
-        inertial = link.find("inertial")
-        if inertial is None:
-            continue
-        mass_el = inertial.find("mass")
-        mass = float(mass_el.get("value", "0")) if mass_el is not None else 0.0
-        if not math.isfinite(mass) or mass < 0:
+def _check_tree(root: ET.Element, where: str) -> None:
+    """Refuse kinematic loops (a link that is the child of two joints) and dangling joints."""
+    links = {str(lk.get("name")) for lk in root.findall("link")}
+    parent_of: dict[str, str] = {}
+    for j in root.findall("joint"):
+        p, c = j.find("parent"), j.find("child")
+        if p is None or c is None:
             raise RobotDescriptionError(
-                f"{where}: link {link.get('name')!r} has mass {mass}; a mass must be ≥ 0"
+                f"{where}: joint {j.get('name')!r} needs a <parent> and a <child>"
             )
-        el = inertial.find("inertia")
-        if el is None:
-            continue
-        g = {k: float(el.get(k, "0")) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
-        inertia = np.array(
-            [
-                [g["ixx"], g["ixy"], g["ixz"]],
-                [g["ixy"], g["iyy"], g["iyz"]],
-                [g["ixz"], g["iyz"], g["izz"]],
-            ]
-        )
-        eig = np.linalg.eigvalsh(inertia)
-        if not np.all(np.isfinite(eig)) or eig.min() < -1e-12 or (mass > 0 and eig.min() <= 0):
+        for el in (p, c):
+            if el.get("link") not in links:
+                raise RobotDescriptionError(
+                    f"{where}: joint {j.get('name')!r} names unknown link {el.get('link')!r}"
+                )
+        child = str(c.get("link"))
+        if child in parent_of:
             raise RobotDescriptionError(
-                f"{where}: link {link.get('name')!r} inertia is not positive definite "
-                f"(eigenvalues {np.round(eig, 9).tolist()}); a massive link needs all > 0"
+                f"{where}: kinematic loop: link {child!r} is the child of joints "
+                f"{parent_of[child]!r} and {j.get('name')!r}; a URDF must describe a tree"
             )
+        parent_of[child] = str(j.get("name"))
+
+
+def _mimic_table(root: ET.Element, where: str) -> dict[str, tuple[str, float, float]]:
+    """``{follower: (leader, multiplier, offset)}`` of the URDF's ``<mimic>`` tags."""
+    out: dict[str, tuple[str, float, float]] = {}
+    names = {str(j.get("name")) for j in root.findall("joint")}
+    for j in root.findall("joint"):
+        m = j.find("mimic")
+        if m is None:
+            continue
+        jn, leader = str(j.get("name")), str(m.get("joint", ""))
+        if leader == jn:
+            raise RobotDescriptionError(
+                f"{where}: joint {jn!r} mimics itself; <mimic joint=...> must name another joint"
+            )
+        if leader not in names:
+            raise RobotDescriptionError(f"{where}: joint {jn!r} mimics unknown joint {leader!r}")
+        try:
+            mult, off = float(m.get("multiplier", "1")), float(m.get("offset", "0"))
+        except ValueError as exc:
+            raise RobotDescriptionError(
+                f"{where}: joint {jn!r}: <mimic> multiplier and offset must be numbers"
+            ) from exc
+        if not (math.isfinite(mult) and math.isfinite(off)):
+            raise RobotDescriptionError(f"{where}: joint {jn!r}: <mimic> values must be finite")
+        out[jn] = (leader, mult, off)
+    for jn, (leader, _, _) in out.items():
+        if leader in out:
+            raise RobotDescriptionError(
+                f"{where}: joint {jn!r} mimics {leader!r}, which itself mimics "
+                f"{out[leader][0]!r}; chains of <mimic> are not supported"
+            )
+    return out
 
 
 class Robot:
@@ -153,11 +197,49 @@ class Robot:
         self.sidecar = sidecar or Sidecar()
         where = str(self.urdf_path)
         try:
-            self.urdf_text = self.urdf_path.read_text(encoding="utf-8")
+            raw = self.urdf_path.read_bytes()
         except OSError as exc:
             raise RobotNotFoundError(f"cannot read URDF {where}: {exc.strerror}") from exc
-        xml = _parse_urdf(self.urdf_text, where)
-        _check_inertias(xml, where)
+        text = _urdf_checks.decode_urdf(raw, where)
+        xml = _parse_urdf(text, where)
+        _check_tree(xml, where)
+        regularised = _urdf_checks.check_inertials(xml, where)
+        self.warnings: list[str] = []
+        self.rerooted = False
+        contact = self.sidecar.tables.get("contact", {})
+        frame = self.sidecar.contact_frame or "foot_contact"
+        if "link" in contact and xml.find(f"link[@name='{frame}']") is None:
+            from impctl.reroot import contact_offset, reroot_urdf
+
+            text = reroot_urdf(
+                ET.tostring(xml, encoding="unicode"),
+                str(contact["link"]),
+                contact_offset(self.sidecar),
+                contact_frame=frame,
+                source=self._source_label(),
+            )
+            xml = _parse_urdf(text, where)
+            self.rerooted = True
+            if self.sidecar.contact_frame is None:
+                self.sidecar.contact_frame = frame
+        elif regularised:
+            text = '<?xml version="1.0"?>\n' + ET.tostring(xml, encoding="unicode") + "\n"
+        if regularised:
+            self._warn(
+                f"{where}: link(s) {', '.join(regularised)} have mass but a (near-)zero inertia "
+                f"(every entry <= {_urdf_checks.POINT_MASS_INERTIA:g} kg·m²): given the inertia "
+                f"of a solid sphere of radius {_urdf_checks.POINT_MASS_RADIUS:g} m"
+            )
+        floating = _urdf_checks.floating_root(xml)
+        if floating is not None and not self.rerooted and self.sidecar.root != "free_flyer":
+            self._warn(
+                f"{where}: root link {floating!r} carries the legs of a floating-base robot but "
+                "is modelled as bolted to the world; re-root it at a foot with [contact] link = "
+                '"<foot link>" in the sidecar (`impctl robot init URDF --stance LINK` writes '
+                "one), or load it with --free-flyer"
+            )
+        self.urdf_text = text
+        mimic_table = _mimic_table(xml, where)
         self.name = name or self.urdf_path.stem
         self._xml = xml
         try:
@@ -169,6 +251,9 @@ class Robot:
             raise RobotDescriptionError(
                 f"{where}: Pinocchio cannot build the model ({exc})"
             ) from exc
+        _urdf_checks.check_model_mass(
+            xml, float(sum(inertia.mass for inertia in full.inertias)), where
+        )
         self.full_model = full
         joint_names = [str(n) for n in full.names[1:]]
         self._urdf_joint_names = joint_names
@@ -176,13 +261,17 @@ class Robot:
         # ---- locking (reduced model) -------------------------------------------------------
         locked = dict(self.sidecar.locked)
         locked.update(extra_locked or {})
-        self.locked = locked
         for jn in locked:
             if jn not in joint_names:
                 raise SidecarError(
                     f"{self._sc_where()}: locked joint {jn!r} is not a joint of {self.name}; "
                     f"joints are: {', '.join(joint_names)}"
                 )
+        # a locked leader holds its <mimic> followers too (q_f = multiplier q_l + offset)
+        for follower, (leader, mult, off) in mimic_table.items():
+            if leader in locked and follower not in locked and follower in joint_names:
+                locked[follower] = mult * locked[leader] + off
+        self.locked = locked
         if locked:
             q_ref = pin.neutral(full)
             ids = []
@@ -242,8 +331,18 @@ class Robot:
 
         # ---- passive / active --------------------------------------------------------------
         passive_joints = self.sidecar.passive
+        if passive_joints is None and self.rerooted:
+            from impctl.reroot import EULER_JOINTS
+
+            passive_joints = [jn for jn, _ in EULER_JOINTS]
         if passive_joints is None:
-            passive_joints = self._zero_effort_joints(xml, mimic_names)
+            passive_joints = self._zero_effort_joints(xml, mimic_names | set(locked))
+            if passive_joints and self.sidecar.path is None:
+                self._warn(
+                    f"{where}: no sidecar, so the zero-effort joints {', '.join(passive_joints)} "
+                    "are taken as the passive joints; name them with [joints] passive = [...] "
+                    "in a sidecar to choose"
+                )
         for jn in passive_joints:
             if jn not in names and not any(n.startswith(jn + "_") for n in names):
                 raise SidecarError(
@@ -317,6 +416,19 @@ class Robot:
         return float(pin.computePotentialEnergy(full, full.createData(), qf))
 
     # ------------------------------------------------------------------ construction helpers
+    def _warn(self, message: str) -> None:
+        self.warnings.append(message)
+        _urdf_checks.warn(message)
+
+    def _source_label(self) -> str:
+        base = example_robot_data_dir()
+        if base is not None:
+            try:
+                return f"example-robot-data {self.urdf_path.resolve().relative_to(base.resolve())}"
+            except ValueError:
+                pass
+        return self.urdf_path.name
+
     def _sc_where(self) -> str:
         return f"sidecar {self.sidecar.path}" if self.sidecar.path else f"robot {self.name}"
 
