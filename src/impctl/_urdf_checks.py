@@ -50,8 +50,18 @@ _KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
 _DECL = re.compile(rb"^\s*<\?xml[^>]*encoding\s*=\s*[\"']([A-Za-z0-9._-]+)[\"']")
 
 
+_ISSUED: set[str] = set()
+
+
 def warn(message: str) -> None:
-    """Issue a :class:`~impctl.errors.RobotModelWarning` (the CLI prints it as one line)."""
+    """Issue a :class:`~impctl.errors.RobotModelWarning` once per message and process.
+
+    The CLI prints it as one line; a robot loaded again (e.g. with more joints locked) does not
+    repeat it.
+    """
+    if message in _ISSUED:
+        return
+    _ISSUED.add(message)
     warnings.warn(message, RobotModelWarning, stacklevel=3)
 
 

@@ -24,6 +24,7 @@ _COMMAND_MODULES = (
     "impctl.safe_fall.cli",
     "impctl.gait.cli",
     "impctl.iot.cli",
+    "impctl.commands.robot_init",
 )
 
 
@@ -51,8 +52,16 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001
+    """Warnings as one line, ``impctl: warning: ...`` (no source line)."""
+    print(f"impctl: warning: {message}", file=file or sys.stderr)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
+    import warnings
+
+    warnings.showwarning = _show_warning
     parser = build_parser()
     try:
         args = parser.parse_args(argv)

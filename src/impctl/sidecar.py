@@ -12,6 +12,8 @@ A sidecar sits next to its URDF (``robot.urdf`` → ``robot.toml``) and every ke
 
     [contact]
     frame = "foot_contact"              # the frame the robot pivots on / stands on
+    link = "left_sole_link"             # re-root the URDF at this link (impctl.reroot)
+    offset = [0.1, 0.0, 0.0]            # contact point in that link's frame [m] (default 0)
 
     [energy]
     reference_q = [0.0, 0.0]            # potential energy is zero here (default: all zeros)
@@ -24,7 +26,8 @@ A sidecar sits next to its URDF (``robot.urdf`` → ``robot.toml``) and every ke
     [safe_fall]                         # planner settings (Chapter 5), read by impctl.safe_fall
     phi_A_deg = 30.0
 
-Unknown joint or frame names raise :class:`~impctl.errors.SidecarError` listing the valid ones.
+The full reference, every key with its default, is ``docs/sidecar.md``. Unknown joint or frame
+names raise :class:`~impctl.errors.SidecarError` listing the valid ones.
 """
 
 from __future__ import annotations
@@ -97,6 +100,19 @@ def load_sidecar(path: Path | None) -> Sidecar:
     root = raw.get("root", {}).get("joint", "fixed")
     if root not in ("fixed", "free_flyer"):
         raise SidecarError(f"sidecar {path}: [root] joint must be 'fixed' or 'free_flyer'")
+    safe_fall = raw.get("safe_fall", {})
+    if not isinstance(safe_fall, dict):
+        raise SidecarError(f"sidecar {path}: [safe_fall] must be a table")
+    for key in ("phi_A_deg", "phi_C_deg", "phi_E_deg"):
+        val = safe_fall.get(key, 0.0)
+        if isinstance(val, bool) or not isinstance(val, (int, float)) or val != val:
+            raise SidecarError(f"sidecar {path}: [safe_fall] {key} must be a number [deg]")
+    contact = raw.get("contact", {})
+    if not isinstance(contact, dict):
+        raise SidecarError(f"sidecar {path}: [contact] must be a table")
+    for key in ("frame", "link"):
+        if key in contact and not (isinstance(contact[key], str) and contact[key]):
+            raise SidecarError(f"sidecar {path}: [contact] {key} must be a non-empty string")
     try:
         locked_f = {str(k): float(v) for k, v in locked.items()}
     except (TypeError, ValueError) as exc:

@@ -197,10 +197,17 @@ class _Problem:
             self.lo = np.maximum(self.lo, self.xA - self.vlim)
             self.hi = np.minimum(self.hi, self.xA + self.vlim)
             if np.any(self.lo > self.hi):
+                bad = [
+                    f"{r.active_names[k]} {self.xA[k]:+.3f} rad/s (limit {self.vlim[k]:.3f})"
+                    for k in np.flatnonzero(self.lo > self.hi)
+                ]
                 raise UnreachableTargetError(
-                    f"{r.name}: an active velocity at A exceeds twice its limit "
-                    f"({np.round(self.xA, 3).tolist()} vs {np.round(self.vlim, 3).tolist()} "
-                    "rad/s): no first impulse set within the limits", closest=None)
+                    f"{r.name}: at phi_A the default fall already moves {', '.join(bad)} faster "
+                    "than twice the URDF velocity limit, so no first impulse set of one limit's "
+                    "jump brings it within the limit; make other joints active (impctl robot init "
+                    "URDF --stance LINK --active J1,J2,...) or run without --within-limits",
+                    closest=None,
+                )
         # Ī(x) = A_imp (x − x_A): Eq. (5.13) with v⁺ from Eq. (5.11), linear in x
         self.A_imp = np.column_stack(
             [
@@ -515,7 +522,7 @@ def _range(prob: _Problem, psi_ref: float, starts: int, seed: int, max_iter: int
         raise UnreachableTargetError(
             f"{prob.robot.name}: no first impulse set found that keeps the active velocities at "
             "A and C within the URDF velocity limits and the impulses within the torque budget "
-            f"(tried {starts} starts); raise torque_factor or impulse_duration",
+            f"(tried {starts} starts); raise --torque-factor or --impulse-duration",
             closest=None,
         )
     return ReachableRange(
@@ -681,8 +688,10 @@ def plan_within_limits(
         edge = hi if want >= hi else lo
         exc = UnreachableTargetError(
             f"fall direction change {want:.2f} deg is outside the range reachable within the "
-            f"joint limits, [{lo:.2f}, {hi:.2f}] deg (torque budget {torque_factor:g} x effort "
-            f"x {impulse_duration:g} s); the closest is {edge:.2f} deg",
+            f"joint limits, [{lo:.2f}, {hi:.2f}] deg (torque budget --torque-factor "
+            f"{torque_factor:g} x effort x --impulse-duration {impulse_duration:g} s); the "
+            f"closest is {edge:.2f} deg: ask for --change in that range, or raise "
+            "--torque-factor or --impulse-duration",
             closest=math.degrees(psi_ref) + edge,
         )
         exc.closest_change = edge  # type: ignore[attr-defined]
@@ -726,7 +735,8 @@ def plan_within_limits(
     exc = UnreachableTargetError(
         f"fall direction change {want:.2f} deg lies in the estimated reachable range "
         f"[{lo:.2f}, {hi:.2f}] deg but no feasible first impulse set landing within {tol_deg} deg "
-        f"was found; the closest is {closest.psi_deg - math.degrees(psi_ref):.2f} deg",
+        f"was found; the closest is {closest.psi_deg - math.degrees(psi_ref):.2f} deg (raise "
+        "--torque-factor or --impulse-duration, or ask for a smaller --change)",
         closest=closest.psi_deg,
     )
     exc.closest_change = closest.psi_deg - math.degrees(psi_ref)  # type: ignore[attr-defined]

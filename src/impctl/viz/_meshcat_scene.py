@@ -97,6 +97,10 @@ class Scene:
         self._blobs: list[bytes] = []
         self._anim = mc_anim.Animation(default_framerate=self.fps)
         self.n_tracks = 0
+        #: Mesh files embedded in the page, as (URI as the URDF wrote it, size in bytes).
+        self.embedded: dict[str, int] = {}
+        #: Meshes the URDF named that were not embedded, as (URI, reason).
+        self.refused: dict[str, str] = {}
 
     # ---------------------------------------------------------------- commands
     def _send(self, command: Any) -> None:
@@ -189,8 +193,31 @@ class Scene:
             f"{html.escape(label)}</div>"
             for c, label in legend
         )
-        info = json.dumps({"duration": duration, "fps": self.fps, "frames": n_frames, "t0": t0})
+        info = json.dumps(
+            {
+                "duration": duration,
+                "fps": self.fps,
+                "frames": n_frames,
+                "t0": t0,
+                "embedded": sorted(self.embedded),
+                "refused": sorted(self.refused),
+            }
+        )
+        files = "".join(
+            f"<li>{html.escape(uri)} ({size} bytes)</li>"
+            for uri, size in sorted(self.embedded.items())
+        ) + "".join(
+            f"<li>not embedded: {html.escape(uri)} ({html.escape(why)})</li>"
+            for uri, why in sorted(self.refused.items())
+        )
         return _TEMPLATE.format(
+            files=(
+                f'<details id="impctl-files"><summary>{len(self.embedded)} mesh files embedded'
+                f"{f', {len(self.refused)} refused' if self.refused else ''}</summary>"
+                f"<ul>{files}</ul></details>"
+                if files
+                else ""
+            ),
             title=html.escape(title),
             viewer_js=js,
             commands=cmds,
@@ -212,6 +239,9 @@ body {{ margin: 0; }}
   font: 13px/1.45 sans-serif; color: #fff; background: rgba(0, 0, 0, 0.45);
   border-radius: 4px; pointer-events: none; }}
 #impctl-overlay .title {{ font-weight: bold; }}
+#impctl-files {{ position: absolute; right: 10px; bottom: 10px; max-height: 40vh; overflow: auto;
+  font: 11px/1.3 sans-serif; color: #fff; background: rgba(0, 0, 0, 0.45); padding: 4px 8px;
+  border-radius: 4px; }}
 #impctl-overlay .sw {{ display: inline-block; width: 10px; height: 10px; margin-right: 6px;
   border-radius: 2px; }}
 </style>
@@ -219,6 +249,7 @@ body {{ margin: 0; }}
 <body>
 <div id="meshcat-pane"></div>
 <div id="impctl-overlay"><div class="title">{title}</div>{legend}<div id="impctl-clock"></div></div>
+{files}
 <script>
 {viewer_js}
 </script>

@@ -1,10 +1,25 @@
 """The ``<visual>`` elements of a URDF, read per link, with mesh files resolved on disk.
 
 Only what a browser view needs: the shape (box, cylinder, sphere, or a mesh file with its scale),
-its placement in the link frame, and its colour. Mesh URIs ``package://PKG/rest`` are looked up
-against example-robot-data's install (``share/PKG/rest`` and ``robots/PKG/rest``, see
-:func:`impctl._paths.example_robot_data_dir`) and the folders above the URDF; ``file://`` and
-relative paths against the URDF's folder.
+its placement in the link frame, and its colour.
+
+**Which mesh files are read** (their bytes end up inside an HTML page a user may share, so a
+URDF must not be able to name any file of the machine):
+
+* ``package://PKG/rest`` is looked up in example-robot-data's install (``share/PKG``,
+  ``robots/PKG``, see :func:`impctl._paths.example_robot_data_dir`) and in the folders named
+  ``PKG`` above the URDF's folder; the file must lie inside that ``PKG`` folder.
+* A relative path starts from the *mesh folder* (the URDF's folder, or the sidecar's
+  ``[viz] mesh_dir``) and must stay inside the *package tree*: the mesh folder, or its parent
+  when the mesh folder is named ``urdf`` or ``robots`` (the usual ``PKG/urdf`` + ``PKG/meshes``).
+* Absolute paths and ``file://`` URIs are refused, and so is any ``..`` component.
+* "Inside" is decided on the real path, after symlinks are resolved: a symlink out of the tree is
+  refused.
+* The file must parse as its format (binary or ASCII STL, COLLADA XML, Wavefront OBJ) and be at
+  most :data:`MAX_MESH_BYTES`.
+
+A refused mesh is not drawn: :func:`read_visuals_checked` returns it with the reason, and the
+animation page lists every embedded file and every refused one.
 """
 
 from __future__ import annotations
@@ -20,12 +35,22 @@ from numpy.typing import NDArray
 from impctl._paths import example_robot_data_dir
 from impctl.errors import RobotDescriptionError
 
-__all__ = ["Visual", "read_visuals", "resolve_mesh"]
+__all__ = [
+    "Visual",
+    "MeshRefused",
+    "MAX_MESH_BYTES",
+    "read_visuals",
+    "read_visuals_checked",
+    "resolve_mesh",
+]
 
 FloatArray = NDArray[np.float64]
 
 #: Colour of a visual whose URDF gives none (a light steel blue).
 DEFAULT_RGBA = (0.69, 0.77, 0.87, 1.0)
+
+#: Largest mesh file embedded in a page [bytes].
+MAX_MESH_BYTES = 64 * 2**20
 
 #: Mesh formats the meshcat viewer can parse (file suffix → meshcat format name).
 MESH_FORMATS = {".stl": "stl", ".dae": "dae", ".obj": "obj"}
@@ -88,57 +113,126 @@ def _rgba(material: ET.Element | None, named: dict[str, tuple[float, ...]], wher
     return DEFAULT_RGBA
 
 
-def resolve_mesh(uri: str, urdf_path: Path) -> Path:
-    """Find the file a URDF mesh URI names.
+class MeshRefused(Exception):
+    """A mesh URI breaks the package-tree rule or its file is not a mesh (not drawn)."""
+
+
+def _inside(path: Path, root: Path) -> bool:
+    try:
+        path.resolve().relative_to(root.resolve())
+    except ValueError:
+        return False
+    return True
+
+
+def _check_mesh_file(path: Path, uri: str) -> None:
+    suffix = path.suffix.lower()
+    if suffix not in MESH_FORMATS:
+        raise MeshRefused(
+            f"mesh {uri!r}: format {suffix!r} is not supported; use one of "
+            + ", ".join(sorted(MESH_FORMATS))
+        )
+    size = path.stat().st_size
+    if size > MAX_MESH_BYTES:
+        raise MeshRefused(f"mesh {uri!r}: {size} bytes, above {MAX_MESH_BYTES}")
+    with path.open("rb") as fh:
+        head = fh.read(4096)
+    fmt = MESH_FORMATS[suffix]
+    ok = False
+    if fmt == "stl":
+        if head[:5].lower() == b"solid" and b"facet" in head:
+            ok = True
+        elif size >= 84:
+            n = int.from_bytes(head[80:84], "little")
+            ok = n > 0 and size == 84 + 50 * n
+    elif fmt == "dae":
+        ok = b"<COLLADA" in head or b"<collada" in head
+    elif fmt == "obj":
+        try:
+            text = head.decode("ascii")
+        except UnicodeDecodeError:
+            text = ""
+        lines = [ln.split(maxsplit=1)[0] for ln in text.splitlines() if ln.strip()]
+        known = {"v", "vt", "vn", "f", "o", "g", "s", "usemtl", "mtllib", "#", "l", "vp"}
+        ok = bool(lines) and "v" in lines and all(w in known or w.startswith("#") for w in lines)
+    if not ok:
+        raise MeshRefused(f"mesh {uri!r}: {path.name} does not parse as {fmt.upper()}")
+
+
+def resolve_mesh(uri: str, urdf_path: Path, mesh_dir: Path | None = None) -> Path:
+    """Find the file a URDF mesh URI names, by the package-tree rule of the module docstring.
 
     Args:
-        uri: ``package://PKG/rest``, ``file:///abs/path`` or a path relative to the URDF.
+        uri: ``package://PKG/rest`` or a relative path.
         urdf_path: The URDF file the URI comes from.
+        mesh_dir: Folder relative paths start from (default: the URDF's folder).
 
     Returns:
-        The existing file.
+        The existing file (not yet checked to be a mesh: see :func:`read_visuals_checked`).
 
     Raises:
+        MeshRefused: An absolute path, ``file://``, ``..``, or a file outside its tree.
         RobotDescriptionError: No candidate exists (the message lists where it looked).
     """
-    candidates: list[Path] = []
-    base = urdf_path.resolve().parent
+    base = (mesh_dir or urdf_path.parent).resolve()
+    candidates: list[tuple[Path, Path]] = []  # (file, the tree it must lie in)
+    if uri.startswith("file://") or Path(uri).is_absolute():
+        raise MeshRefused(f"mesh {uri!r}: absolute paths and file:// URIs are not embedded")
     if uri.startswith("package://"):
         rest = uri[len("package://") :]
         pkg, _, sub = rest.partition("/")
+        if not pkg or ".." in Path(rest).parts:
+            raise MeshRefused(f"mesh {uri!r}: '..' is not allowed in a mesh URI")
         erd = example_robot_data_dir()
         if erd is not None:
-            candidates += [erd.parent.parent / rest, erd / rest, erd.parent / sub]
+            for root in (erd.parent.parent / pkg, erd / pkg, erd.parent / pkg):
+                candidates.append((root / sub, root))
         for up in [base, *base.parents]:
             if up.name == pkg:
-                candidates.append(up / sub)
-            candidates.append(up / rest)
-    elif uri.startswith("file://"):
-        candidates.append(Path(uri[len("file://") :]))
+                candidates.append((up / sub, up))
+            candidates.append((up / rest, up / pkg))
     else:
-        p = Path(uri)
-        candidates.append(p if p.is_absolute() else base / p)
-    for c in candidates:
+        if ".." in Path(uri).parts:
+            raise MeshRefused(f"mesh {uri!r}: '..' is not allowed in a mesh URI")
+        tree = base.parent if base.name in ("urdf", "robots") else base
+        candidates.append((base / uri, tree))
+        if tree != base:
+            candidates.append((tree / uri, tree))
+    for c, tree in candidates:
         if c.is_file():
-            return c
-    tried = ", ".join(str(c) for c in candidates[:4])
+            if not _inside(c, tree):
+                raise MeshRefused(f"mesh {uri!r}: {c} leads outside its package tree {tree}")
+            return c.resolve()
+    tried = ", ".join(str(c) for c, _ in candidates[:4])
     raise RobotDescriptionError(f"{urdf_path}: mesh {uri!r} not found (looked at {tried})")
 
 
-def read_visuals(urdf_text: str, urdf_path: Path) -> list[Visual]:
-    """Parse every link's ``<visual>`` elements.
+def read_visuals(urdf_text: str, urdf_path: Path, mesh_dir: Path | None = None) -> list[Visual]:
+    """Parse every link's ``<visual>`` elements; refused meshes are left out.
+
+    See :func:`read_visuals_checked` (this returns its first element).
+    """
+    return read_visuals_checked(urdf_text, urdf_path, mesh_dir)[0]
+
+
+def read_visuals_checked(
+    urdf_text: str, urdf_path: Path, mesh_dir: Path | None = None
+) -> tuple[list[Visual], list[tuple[str, str]]]:
+    """Parse every link's ``<visual>`` elements and check every mesh file.
 
     Args:
         urdf_text: The URDF's XML.
         urdf_path: Its file (for relative mesh paths and messages).
+        mesh_dir: Folder relative mesh paths start from (default: the URDF's folder).
 
     Returns:
-        The visuals in document order.
+        The visuals in document order (without the refused meshes), and the refused meshes as
+        (URI, reason) pairs.
 
     Raises:
-        RobotDescriptionError: Malformed numbers, an unknown geometry, a missing mesh file, or a
-            mesh format the viewer cannot read.
+        RobotDescriptionError: Malformed numbers, an unknown geometry, or a missing mesh file.
     """
+    refused: list[tuple[str, str]] = []
     where = str(urdf_path)
     try:
         root = ET.fromstring(urdf_text)
@@ -169,15 +263,16 @@ def read_visuals(urdf_text: str, urdf_path: Path) -> list[Visual]:
                 size = (float(shape.get("radius", "0")),)
             elif shape.tag == "mesh":
                 size = _floats(shape.get("scale"), 3, 1.0, w)
-                mesh = resolve_mesh(str(shape.get("filename", "")), urdf_path)
-                if mesh.suffix.lower() not in MESH_FORMATS:
-                    raise RobotDescriptionError(
-                        f"{w}: mesh format {mesh.suffix!r} is not supported; "
-                        f"use one of {', '.join(sorted(MESH_FORMATS))}"
-                    )
+                uri = str(shape.get("filename", ""))
+                try:
+                    mesh = resolve_mesh(uri, urdf_path, mesh_dir)
+                    _check_mesh_file(mesh, uri)
+                except MeshRefused as exc:
+                    refused.append((uri, str(exc)))
+                    continue
             else:
                 raise RobotDescriptionError(
                     f"{w}: unknown geometry <{shape.tag}>; valid: box, cylinder, sphere, mesh"
                 )
             out.append(Visual(lname, shape.tag, origin, size, mesh, tuple(rgba)))  # type: ignore[arg-type]
-    return out
+    return out, refused

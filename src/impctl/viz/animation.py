@@ -24,6 +24,7 @@ from __future__ import annotations
 import io
 import math
 import warnings
+import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -34,11 +35,17 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-from impctl.errors import ImpctlError, StateError
+from impctl.errors import ImpctlError, RobotDescriptionError, RobotModelWarning, StateError
 from impctl.robot import Robot
 from impctl.trajectory import Trajectory
 from impctl.viz._meshcat_scene import Scene, mc_geom, to_local_camera, write_atomic
-from impctl.viz._urdf_visuals import MESH_FORMATS, Visual, read_visuals
+from impctl.viz._urdf_visuals import (
+    MESH_FORMATS,
+    MeshRefused,
+    Visual,
+    read_visuals_checked,
+    resolve_mesh,
+)
 
 __all__ = [
     "Markers",
@@ -328,9 +335,42 @@ def _material(color: int, opacity: float) -> Any:
     )
 
 
+def _mesh_dir(robot: Robot) -> Path | None:
+    """The sidecar's ``[viz] mesh_dir`` (relative to the sidecar's folder), or None."""
+    d = robot.sidecar.tables.get("viz", {}).get("mesh_dir")
+    if d is None:
+        return None
+    p = Path(str(d))
+    if not p.is_absolute() and robot.sidecar.path is not None:
+        p = robot.sidecar.path.parent / p
+    return p
+
+
 @lru_cache(maxsize=32)
-def _visuals_of(urdf_path: Path, urdf_text: str) -> tuple[Visual, ...]:
-    return tuple(read_visuals(urdf_text, urdf_path))
+def _checked_visuals(
+    urdf_path: Path, urdf_text: str, mesh_dir: Path | None
+) -> tuple[tuple[Visual, ...], tuple[tuple[str, str], ...], tuple[tuple[Path, str], ...]]:
+    """Visuals, refused meshes (URI, reason) and embedded meshes (file, URI)."""
+    visuals, refused = read_visuals_checked(urdf_text, urdf_path, mesh_dir)
+    root = ET.fromstring(urdf_text)
+    uris = [str(m.get("filename", "")) for m in root.iter("mesh")]
+    files = []
+    for uri in dict.fromkeys(uris):
+        if uri in dict(refused):
+            continue
+        try:
+            files.append((resolve_mesh(uri, urdf_path, mesh_dir), uri))
+        except (MeshRefused, RobotDescriptionError):
+            continue
+    for _uri, why in refused:
+        warnings.warn(f"{urdf_path}: {why}; not drawn", RobotModelWarning, stacklevel=3)
+    return tuple(visuals), tuple(refused), tuple(files)
+
+
+def _visuals_of(
+    urdf_path: Path, urdf_text: str, mesh_dir: Path | None = None
+) -> tuple[Visual, ...]:
+    return _checked_visuals(urdf_path, urdf_text, mesh_dir)[0]
 
 
 class _Drawing:
@@ -348,7 +388,14 @@ class _Drawing:
         self.robot = robot
         self.prefix = prefix
         self.data = robot.model.createData()
-        visuals = _visuals_of(robot.urdf_path, robot.urdf_text)
+        visuals, refused, files = _checked_visuals(
+            robot.urdf_path, robot.urdf_text, _mesh_dir(robot)
+        )
+        used = {v.mesh for v in visuals if v.mesh is not None}
+        for f, uri in files:
+            if f in used:
+                scene.embedded[uri] = f.stat().st_size
+        scene.refused.update(dict(refused))
         model = robot.model
         self.links: list[tuple[str, int]] = []
         self.corners: dict[str, FloatArray] = {}
@@ -909,7 +956,7 @@ def _as_ghost(g: Ghost | tuple) -> Ghost:
 
 def _main_color(robot: Robot) -> int:
     """Legend colour of a robot drawn in its URDF colours: its first visual's."""
-    visuals = _visuals_of(robot.urdf_path, robot.urdf_text)
+    visuals = _visuals_of(robot.urdf_path, robot.urdf_text, _mesh_dir(robot))
     return _rgb_int(visuals[0].rgba) if visuals else _rgb_int((0.69, 0.77, 0.87))
 
 
