@@ -140,10 +140,16 @@ class DevTools:
             self.proc.wait(timeout=10)
 
 
-def open_page(exe: str, html: Path, profile: Path) -> DevTools:
-    """Start Chromium, open ``html`` and wait until its scene is loaded."""
+def open_page(exe: str, html: Path, profile: Path, enable: tuple[str, ...] = ()) -> DevTools:
+    """Start Chromium, open ``html`` and wait until its scene is loaded.
+
+    ``enable`` names more DevTools domains to enable first (e.g. ``"Runtime"``, ``"Log"``, whose
+    events then collect in ``dt.events``).
+    """
     dt = DevTools(exe, profile)
     try:
+        for domain in enable:
+            dt.call(f"{domain}.enable")
         dt.call("Page.enable")
         dt.call("Page.navigate", url=html.resolve().as_uri())
         dt.wait_for("window.impctl !== undefined && window.impctl.loaded === true")

@@ -206,11 +206,54 @@ def _robot_table(robot: Robot, extra: Mapping[str, Robot] | None, names: list[st
 
 
 # ------------------------------------------------------------------------- geometry
+#: Rotations taking a COLLADA document's up axis to +z.
+_UP_TO_Z = {
+    "Y_UP": np.array([[1.0, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]]),
+    "X_UP": np.array([[0.0, 0, -1, 0], [0, 1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 1]]),
+}
+
+
+def _collada_up_axis(path: Path) -> str:
+    """The ``<up_axis>`` of a COLLADA file's asset (``Z_UP`` when absent)."""
+    with path.open("rb") as fh:
+        head = fh.read(8192).decode("utf-8", errors="replace")
+    start = head.find("<up_axis>")
+    if start < 0:
+        return "Z_UP"
+    return head[start + 9 : head.find("</up_axis>", start)].strip()
+
+
 @lru_cache(maxsize=256)
 def _mesh_geometry(path: Path) -> Any:
+    """Meshcat geometry of a mesh file.
+
+    COLLADA files are converted to one binary STL triangle mesh (trimesh + pycollada, the
+    document's node transforms applied): the viewer's own COLLADA path merges the document's
+    geometries and fails on files whose geometries carry different vertex attributes (iCub's
+    meshes), leaving the whole page without a scene. Without trimesh the file is embedded as it
+    is.
+    """
     fmt = MESH_FORMATS[path.suffix.lower()]
     if fmt == "stl":
         return mc_geom.StlMeshGeometry.from_file(str(path))
+    if fmt == "dae":
+        try:
+            import trimesh
+
+            mesh: Any = trimesh.load(str(path), force="mesh")
+            up = _collada_up_axis(path)
+            if up in _UP_TO_Z:  # trimesh ignores <up_axis>; URDF viewers apply it
+                mesh.apply_transform(_UP_TO_Z[up])
+            if len(mesh.faces):
+                data: Any = mesh.export(file_type="stl")
+                return mc_geom.StlMeshGeometry.from_stream(io.BytesIO(bytes(data)))
+        except Exception as exc:  # noqa: BLE001 - any loader failure: embed the file itself
+            warnings.warn(
+                f"{path}: cannot convert to STL ({type(exc).__name__}: {exc}); embedding it as "
+                "COLLADA",
+                RuntimeWarning,
+                stacklevel=2,
+            )
     return mc_geom.MeshGeometry(path.read_text(encoding="utf-8", errors="replace"), fmt)
 
 
