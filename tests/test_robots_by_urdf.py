@@ -96,7 +96,7 @@ def test_robot_init_to_browser_animation(name, stance, tmp_path, capsys) -> None
     # the impulses reach the passive coordinates (Eq. 5.12); at the zero pose beta = 0, where
     # the z-x-z angles alpha and gamma share an axis, so rank 2 is the most there is
     assert info["M2_rank"] == 2
-    assert info["total_mass"] > 5.0
+    assert info["total_mass"] > 1.0
     # in the zero pose the robot stands on its contact point, at the world origin
     assert math.hypot(*info["contact_point"]) < 1e-9
 

@@ -103,6 +103,11 @@ def _resolve(spec: str | Path) -> tuple[Path, Path | None]:
 
 
 def _parse_urdf(text: str, where: str) -> ET.Element:
+    if "<!ENTITY" in text or "<!DOCTYPE" in text:
+        raise RobotDescriptionError(
+            f"{where}: the URDF declares a DOCTYPE or XML entities; a URDF needs neither "
+            "(entity expansion is refused)"
+        )
     try:
         root = ET.fromstring(text)
     except ET.ParseError as exc:
