@@ -137,7 +137,9 @@ def test_model_mass_is_cross_checked() -> None:
 
 
 def test_self_mimic_chains_and_loops_are_one_line(tmp_path, capsys) -> None:
-    self_mimic = BIPED.replace('<axis xyz="1 0 0"/>', '<axis xyz="1 0 0"/><mimic joint="rhip_roll"/>')
+    self_mimic = BIPED.replace(
+        '<axis xyz="1 0 0"/>', '<axis xyz="1 0 0"/><mimic joint="rhip_roll"/>'
+    )
     p = _write(tmp_path, self_mimic, name="selfmimic")
     assert main(["inspect", str(p)]) == 2
     assert "mimics itself" in _one_line(capsys)
@@ -161,7 +163,8 @@ def test_latin1_urdf_is_decoded_by_its_declaration_or_refused(tmp_path, capsys) 
 
 
 def test_coinciding_tilt_angles_are_one_line(tmp_path, capsys) -> None:
-    text = (urdf_dir() / "humanoid7.toml").read_text().replace("phi_C_deg = 70.0", "phi_C_deg = 30.0")
+    text = (urdf_dir() / "humanoid7.toml").read_text()
+    text = text.replace("phi_C_deg = 70.0", "phi_C_deg = 30.0")
     p = _write(tmp_path, (urdf_dir() / "humanoid7.urdf").read_text(), name="h7", side=text)
     assert main(["safe-fall", "run", str(p), "--change", "5", "--samples", "8x2"]) == 2
     assert "phi_A < phi_C < phi_E" in _one_line(capsys)
