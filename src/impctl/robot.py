@@ -20,6 +20,7 @@ import math
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -174,6 +175,43 @@ def _mimic_table(root: ET.Element, where: str) -> dict[str, tuple[str, float, fl
     return out
 
 
+@lru_cache(maxsize=16)
+def _prepare_urdf(
+    raw: bytes,
+    where: str,
+    link: str | None,
+    offset: tuple[float, ...],
+    frame: str,
+    source: str,
+) -> tuple[str, bool, tuple[str, ...]]:
+    """Decode, check, regularise and (with a contact ``link``) re-root a URDF's bytes.
+
+    Returns:
+        The URDF text to build the model from, whether it was re-rooted, and the point-mass
+        links that were regularised. Cached: :meth:`Robot.locked_robot` and repeated loads of
+        one robot do the work once.
+    """
+    text = _urdf_checks.decode_urdf(raw, where)
+    xml = _parse_urdf(text, where)
+    _check_tree(xml, where)
+    regularised = _urdf_checks.check_inertials(xml, where)
+    rerooted = False
+    if link is not None and xml.find(f"link[@name='{frame}']") is None:
+        from impctl.reroot import reroot_urdf
+
+        text = reroot_urdf(
+            ET.tostring(xml, encoding="unicode"),
+            link,
+            np.array(offset, dtype=float),
+            contact_frame=frame,
+            source=source,
+        )
+        rerooted = True
+    elif regularised:
+        text = '<?xml version="1.0"?>\n' + ET.tostring(xml, encoding="unicode") + "\n"
+    return text, rerooted, tuple(regularised)
+
+
 class Robot:
     """A robot: Pinocchio model and data plus impctl's derived structure.
 
@@ -205,30 +243,21 @@ class Robot:
             raw = self.urdf_path.read_bytes()
         except OSError as exc:
             raise RobotNotFoundError(f"cannot read URDF {where}: {exc.strerror}") from exc
-        text = _urdf_checks.decode_urdf(raw, where)
-        xml = _parse_urdf(text, where)
-        _check_tree(xml, where)
-        regularised = _urdf_checks.check_inertials(xml, where)
-        self.warnings: list[str] = []
-        self.rerooted = False
         contact = self.sidecar.tables.get("contact", {})
         frame = self.sidecar.contact_frame or "foot_contact"
-        if "link" in contact and xml.find(f"link[@name='{frame}']") is None:
-            from impctl.reroot import contact_offset, reroot_urdf
+        link = contact.get("link")
+        offset: tuple[float, ...] = ()
+        if link is not None:
+            from impctl.reroot import contact_offset
 
-            text = reroot_urdf(
-                ET.tostring(xml, encoding="unicode"),
-                str(contact["link"]),
-                contact_offset(self.sidecar),
-                contact_frame=frame,
-                source=self._source_label(),
-            )
-            xml = _parse_urdf(text, where)
-            self.rerooted = True
-            if self.sidecar.contact_frame is None:
-                self.sidecar.contact_frame = frame
-        elif regularised:
-            text = '<?xml version="1.0"?>\n' + ET.tostring(xml, encoding="unicode") + "\n"
+            offset = tuple(float(x) for x in contact_offset(self.sidecar))
+        text, self.rerooted, regularised = _prepare_urdf(
+            raw, where, None if link is None else str(link), offset, frame, self._source_label()
+        )
+        xml = _parse_urdf(text, where)
+        self.warnings: list[str] = []
+        if self.rerooted and self.sidecar.contact_frame is None:
+            self.sidecar.contact_frame = frame
         if regularised:
             self._warn(
                 f"{where}: link(s) {', '.join(regularised)} have mass but a (near-)zero inertia "
