@@ -96,10 +96,13 @@ def _resolve(spec: str | Path) -> tuple[Path, Path | None]:
         side = urdf_dir() / "example_robot_data" / f"{s}.toml"
         return erd[s], side if side.is_file() else None
     valid = ", ".join(bundled_robots() + sorted(EXAMPLE_ROBOT_DATA))
-    more = f"; or any of the {len(erd)} URDFs of example-robot-data by name" if erd else ""
+    more = (
+        f"; or any of the {len(erd)} URDFs of example-robot-data by file stem (e.g. romeo)"
+        if erd
+        else ""
+    )
     raise RobotNotFoundError(
-        f"unknown robot {s!r}: not a URDF path; known robots are: {valid}{more} "
-        "(`impctl robots --json` lists them)"
+        f"unknown robot {s!r}: not a URDF path; known robots are: {valid}{more}"
     )
 
 
