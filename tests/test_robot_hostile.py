@@ -251,8 +251,9 @@ STL = (
     [
         ("/etc/passwd.stl", None, "absolute paths"),
         ("file:///etc/hostname.stl", None, "absolute paths and file://"),
-        ("../secret.stl", "outside", "'..' is not allowed"),
-        ("package://pkg/../../secret.stl", None, "'..' is not allowed"),
+        ("../secret.stl", None, "leads outside its package tree"),
+        ("package://pkg/../secret.stl", None, "leads outside its package tree"),
+        ("meshes/../../secret.stl", None, "leads outside its package tree"),
         ("meshes/leak.stl", "symlink", "outside its package tree"),
         ("meshes/fake.stl", "fake", "does not parse as STL"),
         ("meshes/fake.dae", "fakedae", "does not parse as DAE"),
@@ -286,7 +287,7 @@ def test_mesh_inside_the_package_tree_is_embedded_and_listed(tmp_path) -> None:
     (pkg / "meshes").mkdir()
     (pkg / "meshes" / "arm.stl").write_bytes(STL)
     (pkg / "meshes" / "bad.stl").write_text("hello")
-    text = MESHED.replace("{uri}", "meshes/arm.stl").replace(
+    text = MESHED.replace("{uri}", "../meshes/arm.stl").replace(
         '<link name="rleg">',
         '<link name="rleg"><visual><geometry><mesh filename="meshes/bad.stl"/></geometry>'
         "</visual>",
@@ -300,7 +301,7 @@ def test_mesh_inside_the_package_tree_is_embedded_and_listed(tmp_path) -> None:
     with pytest.warns(RobotModelWarning, match="bad.stl does not parse as STL"):
         html = animate_trajectory(robot, traj, tmp_path / "a.html").read_text()
     assert "1 mesh files embedded, 1 refused" in html
-    assert "meshes/arm.stl (134 bytes)" in html
+    assert "../meshes/arm.stl (134 bytes)" in html  # '..' that stays inside pkg/
     assert "not embedded: meshes/bad.stl" in html
     assert str(tmp_path) not in html  # no absolute path of the machine in the page
 

@@ -12,8 +12,9 @@ URDF must not be able to name any file of the machine):
 * A relative path starts from the *mesh folder* (the URDF's folder, or the sidecar's
   ``[viz] mesh_dir``) and must stay inside the *package tree*: the mesh folder, or its parent
   when the mesh folder is named ``urdf`` or ``robots`` (the usual ``PKG/urdf`` + ``PKG/meshes``).
-* Absolute paths and ``file://`` URIs are refused, and so is any ``..`` component.
-* "Inside" is decided on the real path, after symlinks are resolved: a symlink out of the tree is
+* Absolute paths and ``file://`` URIs are refused.
+* "Inside" is decided on the real path, after ``..`` and symlinks are resolved: ``../meshes/x.stl``
+  from ``PKG/urdf`` is inside ``PKG``; a ``..`` or a symlink that leads out of the tree is
   refused.
 * The file must parse as its format (binary or ASCII STL, COLLADA XML, Wavefront OBJ) and be at
   most :data:`MAX_MESH_BYTES`.
@@ -171,7 +172,8 @@ def resolve_mesh(uri: str, urdf_path: Path, mesh_dir: Path | None = None) -> Pat
         The existing file (not yet checked to be a mesh: see :func:`read_visuals_checked`).
 
     Raises:
-        MeshRefused: An absolute path, ``file://``, ``..``, or a file outside its tree.
+        MeshRefused: An absolute path, ``file://``, or a file outside its tree (after ``..`` and
+            symlinks are resolved).
         RobotDescriptionError: No candidate exists (the message lists where it looked).
     """
     base = (mesh_dir or urdf_path.parent).resolve()
@@ -181,8 +183,8 @@ def resolve_mesh(uri: str, urdf_path: Path, mesh_dir: Path | None = None) -> Pat
     if uri.startswith("package://"):
         rest = uri[len("package://") :]
         pkg, _, sub = rest.partition("/")
-        if not pkg or ".." in Path(rest).parts:
-            raise MeshRefused(f"mesh {uri!r}: '..' is not allowed in a mesh URI")
+        if not pkg or pkg == "..":
+            raise MeshRefused(f"mesh {uri!r}: package:// needs a package name")
         erd = example_robot_data_dir()
         if erd is not None:
             for root in (erd.parent.parent / pkg, erd / pkg, erd.parent / pkg):
@@ -192,8 +194,6 @@ def resolve_mesh(uri: str, urdf_path: Path, mesh_dir: Path | None = None) -> Pat
                 candidates.append((up / sub, up))
             candidates.append((up / rest, up / pkg))
     else:
-        if ".." in Path(uri).parts:
-            raise MeshRefused(f"mesh {uri!r}: '..' is not allowed in a mesh URI")
         tree = base.parent if base.name in ("urdf", "robots") else base
         candidates.append((base / uri, tree))
         if tree != base:
