@@ -36,10 +36,15 @@ __all__ = ["Robot", "load_robot", "bundled_robots", "MimicCoupling"]
 
 FloatArray = NDArray[np.float64]
 
-#: example-robot-data robots known by name (relative to its ``robots/`` folder).
+#: example-robot-data robots with a bundled sidecar (``urdf/example_robot_data/<name>.toml``),
+#: relative to its ``robots/`` folder. Any other URDF of example-robot-data loads by its file
+#: stem too (:func:`example_robot_data_urdfs`), without a sidecar.
 EXAMPLE_ROBOT_DATA = {
     "talos_reduced": "talos_data/robots/talos_reduced.urdf",
     "g1_29dof_rev_1_0": "g1_description/urdf/g1_29dof_rev_1_0.urdf",
+    "romeo": "romeo_description/urdf/romeo.urdf",
+    "icub_reduced": "icub_description/robots/icub_reduced.urdf",
+    "bolt": "bolt_description/robots/bolt.urdf",
 }
 
 
