@@ -313,3 +313,21 @@ def test_xml_entity_expansion_is_refused(tmp_path) -> None:
     ).replace('<robot name="toy">', '<robot name="&b;">')
     with pytest.raises(RobotDescriptionError, match="entity expansion is refused"):
         Robot(_write(tmp_path, bomb, name="bomb"))
+
+
+def test_robot_init_away_from_the_meshes_keeps_them_resolvable(tmp_path, capsys) -> None:
+    from impctl.viz.animation import _checked_visuals, _mesh_dir
+
+    pkg = tmp_path / "pkg"
+    (pkg / "urdf").mkdir(parents=True)
+    (pkg / "meshes").mkdir()
+    (pkg / "meshes" / "arm.stl").write_bytes(STL)
+    src = _write(pkg / "urdf", MESHED.replace("{uri}", "../meshes/arm.stl"), name="meshy")
+    out = tmp_path / "elsewhere"
+    assert main(["robot", "init", str(src), "--stance", "lfoot", "--out", str(out)]) == 0
+    side = load_sidecar(out / "meshy.toml")
+    assert side.tables["viz"]["mesh_dir"] == str((pkg / "urdf").resolve())
+    robot = load_robot(out / "meshy.urdf")
+    visuals, refused, files = _checked_visuals(robot.urdf_path, robot.urdf_text, _mesh_dir(robot))
+    assert refused == () and [f.name for f, _ in files] == ["arm.stl"]
+    assert [v.mesh.name for v in visuals if v.mesh is not None] == ["arm.stl"]

@@ -13,6 +13,7 @@ smallest z (the sole) and mid y. The default push tilts the robot 10° forward o
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import shutil
 import tempfile
@@ -328,7 +329,7 @@ def sidecar_text(
     def fmt(x: float) -> str:
         return f"{x:.6g}"
 
-    lock_items = ", ".join(f"{k} = {fmt(v)}" for k, v in locked.items())
+    lock_items = ", ".join(f"{json.dumps(k)} = {fmt(v)}" for k, v in locked.items())
     lines = [
         f"# Sidecar of {urdf.name}, written by `impctl robot init` (format: docs/sidecar.md).",
         f"# Re-rooted at {stance}: passive z-x-z Euler joints alpha, beta, gamma at the contact",
@@ -336,8 +337,10 @@ def sidecar_text(
         "# locked (at zero, or its nearest limit), <mimic> followers with their leaders.",
         "",
         "[robot]",
-        f'source = "{urdf.name} (URDF inertias and limits); sidecar by impctl robot init"',
-        f'description = "{urdf.stem} re-rooted at {stance}; active: {", ".join(active)}"',
+        "source = "
+        + json.dumps(f"{urdf.name} (URDF inertias and limits); sidecar by impctl robot init"),
+        "description = "
+        + json.dumps(f"{urdf.stem} re-rooted at {stance}; active: " + ", ".join(active)),
         "",
         "[joints]",
         'passive = ["alpha", "beta", "gamma"]',
@@ -354,7 +357,7 @@ def sidecar_text(
         "[contact]",
         'frame = "foot_contact"',
         f"# {source}; forward = the root's x axis in the zero pose",
-        f'link = "{stance}"',
+        f"link = {json.dumps(stance)}",
         f"offset = [{', '.join(fmt(float(x)) for x in offset)}]",
         "",
         "[safe_fall]",
@@ -445,8 +448,7 @@ def init_robot(
         else:
             shutil.copyfile(src, t_urdf)
         t_side.write_text(text, encoding="utf-8")
-        robot = Robot(t_urdf, load_sidecar(t_side), name=stem)  # must load as written
-        summary["robot"] = robot
+        Robot(t_urdf, load_sidecar(t_side), name=stem)  # must load as written
         if not same:
             os.replace(t_urdf, urdf_out)
         os.replace(t_side, side_out)
