@@ -331,3 +331,26 @@ def test_robot_init_away_from_the_meshes_keeps_them_resolvable(tmp_path, capsys)
     visuals, refused, files = _checked_visuals(robot.urdf_path, robot.urdf_text, _mesh_dir(robot))
     assert refused == () and [f.name for f, _ in files] == ["arm.stl"]
     assert [v.mesh.name for v in visuals if v.mesh is not None] == ["arm.stl"]
+
+
+@need_erd
+def test_every_example_robot_data_urdf_loads_or_fails_in_one_line() -> None:
+    """The 69 URDFs of example-robot-data: a Robot, or an ImpctlError — never another crash."""
+    import warnings
+
+    from impctl.errors import ImpctlError
+
+    loaded, refused, crashed = 0, [], []
+    for p in sorted(ERD.glob("*/*/*.urdf")):
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RobotModelWarning)
+                Robot(p)
+            loaded += 1
+        except ImpctlError as exc:
+            assert "\n" not in str(exc)
+            refused.append(p.name)
+        except Exception as exc:  # noqa: BLE001 - what the test is looking for
+            crashed.append(f"{p.name}: {type(exc).__name__}: {exc}")
+    assert not crashed, crashed
+    assert loaded >= 50  # Talos, G1, Romeo, iCub, Bolt, arms, quadrupeds, ...

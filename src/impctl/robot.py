@@ -204,7 +204,7 @@ def _prepare_urdf(
     _check_tree(xml, where)
     regularised = _urdf_checks.check_inertials(xml, where)
     rerooted = False
-    if link is not None and xml.find(f"link[@name='{frame}']") is None:
+    if link is not None and not any(lk.get("name") == frame for lk in xml.iter("link")):
         from impctl.reroot import reroot_urdf
 
         text = reroot_urdf(
