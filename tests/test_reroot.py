@@ -208,7 +208,7 @@ def test_reroot_errors_name_what_is_valid() -> None:
     text = (example_robot_data_dir() / EXAMPLE_ROBOT_DATA["g1_29dof_rev_1_0"]).read_text()
     with pytest.raises(RobotDescriptionError, match="not a link of the URDF; links are: .*pelvis"):
         reroot_urdf(text, "left_foot", [0.0, 0.0, 0.0])
-    with pytest.raises(RobotNotFoundError, match="known: g1_29dof_rev_1_0, .*talos_reduced"):
+    with pytest.raises(RobotNotFoundError, match="known: .*g1_29dof_rev_1_0, .*talos_reduced"):
         load_rerooted("talos")
 
 

@@ -354,3 +354,14 @@ def test_every_example_robot_data_urdf_loads_or_fails_in_one_line() -> None:
             crashed.append(f"{p.name}: {type(exc).__name__}: {exc}")
     assert not crashed, crashed
     assert loaded >= 50  # Talos, G1, Romeo, iCub, Bolt, arms, quadrupeds, ...
+
+
+def test_tiny_positive_definite_inertia_is_kept(tmp_path) -> None:
+    """A deliberate near-point mass (PD, 1e-13 kg·m²) is not a point mass to regularise."""
+    text = BIPED.replace('<mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01"',
+                         '<mass value="1"/><inertia ixx="1e-13" iyy="1e-13" izz="1e-13"')
+    robot = Robot(_write(tmp_path, text, name="tiny"), load_sidecar(None))
+    assert not [w for w in robot.warnings if "inertia" in w]
+    fid = robot.model.getFrameId("arm")
+    inertia = robot.model.inertias[robot.model.frames[fid].parentJoint].inertia
+    assert np.allclose(np.diag(inertia), 1e-13, rtol=1e-9, atol=0)

@@ -7,12 +7,13 @@
   ``<origin>`` and finite ``<inertia>`` entries; urdfdom silently drops a malformed one (the link
   becomes massless), so impctl refuses it and, after Pinocchio has built the model, compares the
   URDF's total mass with the model's (:func:`check_model_mass`).
-* **Point masses.** A link with mass > 0 whose inertia tensor has every entry at most
-  :data:`POINT_MASS_INERTIA` = 1e-12 kg·m² in magnitude (exact zeros, or rounding noise such as
-  iCub's ``ixz = 2.4e-35``) is a point mass; Pinocchio's dynamics need a positive-definite
-  inertia, so it gets the inertia of a solid sphere of radius :data:`POINT_MASS_RADIUS` = 1 cm
-  (2/5 m r²) and a warning names each such link. Any other inertia that is not positive definite
-  is an error.
+* **Point masses.** A link with mass > 0 whose inertia tensor is not positive definite and has
+  every entry at most :data:`POINT_MASS_INERTIA` = 1e-12 kg·m² in magnitude (exact zeros, or
+  rounding noise such as iCub's ``ixz = 2.4e-35``) is a point mass; Pinocchio's dynamics need a
+  positive-definite inertia, so it gets the inertia of a solid sphere of radius
+  :data:`POINT_MASS_RADIUS` = 1 cm (2/5 m r²) and a warning names each such link. A tiny but
+  positive-definite inertia is kept as written (e.g. a ball modelled as a point, 1e-13 kg·m²);
+  any other inertia that is not positive definite is an error.
 * **Floating roots.** A tree whose root body (the root link and what is welded to it) has mass
   and carries two or more moving subtrees (legs) is a floating-base robot; loaded without a
   contact it is modelled as bolted to the world, and a warning names the sidecar key that fixes
@@ -156,14 +157,6 @@ def check_inertials(root: ET.Element, where: str) -> list[str]:
                     )
         el = inertial.find("inertia")
         g = {k: 0.0 for k in _KEYS} if el is None else {k: _number(el, k, "0", w) for k in _KEYS}
-        if mass > 0 and max(abs(x) for x in g.values()) <= POINT_MASS_INERTIA:
-            if el is None:
-                el = ET.SubElement(inertial, "inertia")
-            i = 0.4 * mass * POINT_MASS_RADIUS**2
-            for k in _KEYS:
-                el.set(k, f"{i:.12g}" if k in ("ixx", "iyy", "izz") else "0")
-            changed.append(str(link.get("name")))
-            continue
         inertia = np.array(
             [
                 [g["ixx"], g["ixy"], g["ixz"]],
@@ -172,6 +165,15 @@ def check_inertials(root: ET.Element, where: str) -> list[str]:
             ]
         )
         eig = np.linalg.eigvalsh(inertia)
+        tiny = max(abs(x) for x in g.values()) <= POINT_MASS_INERTIA
+        if mass > 0 and tiny and eig.min() <= 0:
+            if el is None:
+                el = ET.SubElement(inertial, "inertia")
+            i = 0.4 * mass * POINT_MASS_RADIUS**2
+            for k in _KEYS:
+                el.set(k, f"{i:.12g}" if k in ("ixx", "iyy", "izz") else "0")
+            changed.append(str(link.get("name")))
+            continue
         if eig.min() < -1e-12 or (mass > 0 and eig.min() <= 0):
             raise RobotDescriptionError(
                 f"{w}: inertia is not positive definite (eigenvalues "

@@ -269,8 +269,9 @@ class Robot:
         if regularised:
             self._warn(
                 f"{where}: link(s) {', '.join(regularised)} have mass but a (near-)zero inertia "
-                f"(every entry <= {_urdf_checks.POINT_MASS_INERTIA:g} kg·m²): given the inertia "
-                f"of a solid sphere of radius {_urdf_checks.POINT_MASS_RADIUS:g} m"
+                f"(not positive definite, every entry <= {_urdf_checks.POINT_MASS_INERTIA:g} "
+                f"kg·m²): given the inertia of a solid sphere of radius "
+                f"{_urdf_checks.POINT_MASS_RADIUS:g} m"
             )
         floating = _urdf_checks.floating_root(xml)
         if floating is not None and not self.rerooted and self.sidecar.root != "free_flyer":
