@@ -365,3 +365,15 @@ def test_tiny_positive_definite_inertia_is_kept(tmp_path) -> None:
     fid = robot.model.getFrameId("arm")
     inertia = robot.model.inertias[robot.model.frames[fid].parentJoint].inertia
     assert np.allclose(np.diag(inertia), 1e-13, rtol=1e-9, atol=0)
+
+
+@need_erd
+def test_robot_init_warns_when_the_zero_pose_does_not_stand(tmp_path) -> None:
+    """example-robot-data's `human` is drawn lying (y up): the default push cannot start a fall."""
+    from impctl.commands.robot_init import init_robot
+
+    with pytest.warns(RobotModelWarning, match=r"does not stand on left_foot: its lean line is 8"):
+        _, _, summary = init_robot("human", "left_foot", tmp_path)
+    assert summary["lean_deg"] > 80.0
+    _, _, summary = init_robot("bolt", "FL_LOWER_LEG", tmp_path)
+    assert summary["lean_deg"] < 20.0

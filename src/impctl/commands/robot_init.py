@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import shutil
 import tempfile
@@ -36,6 +37,10 @@ _MOVING = ("revolute", "continuous", "prismatic")
 #: impulses of Eq. (5.11) jump active velocities by hundreds of deg/s, and a slow joint (Romeo's
 #: hip yaw, 0.32 rad/s) leaves --within-limits nothing to work with.
 MIN_ACTIVE_VELOCITY = 1.0
+
+#: Above this lean-line angle in the URDF's zero pose [deg] the robot is not standing on its
+#: stance foot (e.g. a model drawn lying, y up): ``robot init`` warns.
+STANDING_LEAN_DEG = 20.0
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
@@ -448,7 +453,17 @@ def init_robot(
         else:
             shutil.copyfile(src, t_urdf)
         t_side.write_text(text, encoding="utf-8")
-        Robot(t_urdf, load_sidecar(t_side), name=stem)  # must load as written
+        robot = Robot(t_urdf, load_sidecar(t_side), name=stem)  # must load as written
+        phi, _ = robot.lean_line_angles(robot.neutral())
+        summary["lean_deg"] = math.degrees(phi)
+        if math.degrees(phi) > STANDING_LEAN_DEG:
+            from impctl._urdf_checks import warn
+
+            warn(
+                f"{src}: in the URDF's zero pose the robot does not stand on {stance}: its lean "
+                f"line is {math.degrees(phi):.1f} deg from the vertical (+z taken as up), so the "
+                "default push does not start a fall; set [safe_fall] q0_deg to a standing pose"
+            )
         if not same:
             os.replace(t_urdf, urdf_out)
         os.replace(t_side, side_out)
