@@ -210,7 +210,7 @@ def test_robot_init_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys, e
     import re
 
     assert re.search(match, _one_line(capsys))
-    assert not out.exists() or not any(out.iterdir())
+    assert not out.exists()
 
 
 def test_robot_init_refuses_fixed_or_mimic_active_and_existing_files(tmp_path, capsys) -> None:
@@ -225,6 +225,13 @@ def test_robot_init_refuses_fixed_or_mimic_active_and_existing_files(tmp_path, c
     capsys.readouterr()
     assert main(["robot", "init", str(src), "--stance", "lfoot", "--out", str(out)]) == 2
     assert "exists; pass --force" in _one_line(capsys)
+    (tmp_path / "file").write_text("x")
+    assert main(["robot", "init", str(src), "--stance", "lfoot", "--out", str(tmp_path / "file")
+                 ]) == 2
+    assert "not a folder" in _one_line(capsys)
+    assert main(["robot", "init", str(src), "--stance", "lfoot", "--out",
+                 str(tmp_path / "file" / "sub")]) == 2
+    assert "cannot write there" in _one_line(capsys)
 
 
 @need_erd

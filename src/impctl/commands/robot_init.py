@@ -444,8 +444,13 @@ def init_robot(
     if not same and src.resolve().parent != out.resolve() and _has_relative_meshes(src):
         mesh_dir = src.resolve().parent
     text, summary = sidecar_text(src, stance, active, offset, mesh_dir=mesh_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=out, prefix=".robot-init-"))
+    created = not out.exists()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(dir=out, prefix=".robot-init-"))
+    except OSError as exc:
+        raise SidecarError(f"--out {out}: cannot write there ({exc.strerror})") from exc
+    done = False
     try:
         t_urdf, t_side = tmp / f"{stem}.urdf", tmp / f"{stem}.toml"
         if same:
@@ -467,8 +472,13 @@ def init_robot(
         if not same:
             os.replace(t_urdf, urdf_out)
         os.replace(t_side, side_out)
+        done = True
+    except OSError as exc:
+        raise SidecarError(f"--out {out}: cannot write there ({exc.strerror})") from exc
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+        if created and not done:
+            shutil.rmtree(out, ignore_errors=True)
     return urdf_out, side_out, summary
 
 
