@@ -72,7 +72,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     i.add_argument(
         "--offset",
         metavar="X,Y,Z",
-        help="contact point in the stance link's frame [m] (default: front edge of the sole)",
+        help="contact point in the stance link's frame [m] (default: front edge of the sole); "
+        "write --offset=-0.1,0,0 when the first value is negative",
     )
     i.add_argument(
         "--out", type=Path, default=Path("."), help="output folder (default: the current one)"
