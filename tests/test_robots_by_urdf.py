@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import math
 import time
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
@@ -116,5 +117,8 @@ def test_robot_init_to_browser_animation(name, stance, tmp_path, capsys) -> None
         assert "range" in err or "faster than twice" in err, err
     meshes = check_page(exe, html, tmp_path / "profile")
     assert meshes["n"] >= 5
+    # every mesh of these URDFs lies in its package and parses: all embedded, none refused
     page = html.read_text(encoding="utf-8")
-    assert "mesh files embedded" in page or "geometry" not in page
+    root = ET.fromstring(urdf.read_text(encoding="utf-8"))
+    n_meshes = len({m.get("filename") for m in root.iterfind(".//visual/geometry/mesh")})
+    assert f"{n_meshes} mesh files embedded</summary>" in page
