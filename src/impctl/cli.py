@@ -24,6 +24,7 @@ _COMMAND_MODULES = (
     "impctl.safe_fall.cli",
     "impctl.gait.cli",
     "impctl.iot.cli",
+    "impctl.commands.robot_init",
 )
 
 
@@ -51,12 +52,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001
+    """Warnings as one line, ``impctl: warning: ...`` (no source line)."""
+    print(f"impctl: warning: {message}", file=file or sys.stderr)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
     args_list = list(sys.argv[1:] if argv is None else argv)
     if args_list == ["--version"]:  # answered before the subcommands (and their imports) load
         print(f"impctl {__version__}")
         return 0
+    import warnings
+
+    warnings.showwarning = _show_warning
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
