@@ -1,0 +1,577 @@
+"""Validation of a planned safe fall in MuJoCo: a real foot on a real floor.
+
+The planner (Sec. 5.4) assumes a fixed pivot and ideal impulses. :func:`validate_safe_fall`
+plans the fall with :func:`~impctl.safe_fall.run.run_safe_fall` and replays its two impulse
+sets on the floating-base contact model of :mod:`~impctl.safe_fall.mujoco_model`:
+
+* the MuJoCo run starts from the planner's initial state, placed so the stance foot's lowest
+  point (the pivot edge) touches the floor;
+* the instants are the planner's: the first set when the lean angle φ (Eq. 5.4, the lean
+  line from the pivot site to the centre of mass) reaches φ̄_A, the braking set at φ̄_C, the
+  active joints locked from there to φ̄_E (Eq. 5.17);
+* the first set drives the active joints to the planner's post-impulse velocities v̂_a⁺, the
+  braking set to zero, realised
+
+  - ``"ideal"``: ``qvel`` edited once — the active velocities jump, the free body's velocity
+    jumps so that its generalized momentum is unchanged (Eq. 5.9 on the floating base,
+    Δv_f = −M_ff⁻¹ M_fa Δv_a), and MuJoCo resolves the contact in the following steps;
+  - ``"high-gain"``: torque pulses v̇_a = −k (v_a − v̂_a) (Eqs. 4.3–4.5), the computed torque
+    of the point-foot model clipped to the URDF effort limits, until the velocity error is
+    below 0.1 % of its start (k is capped at 1/(2 Δt) for the step Δt of the simulation);
+
+* measured per run: ψ at φ̄_E (same definition as the planner), the change from the planner's
+  default fall and from MuJoCo's own default fall, the error to the request, the slip of the
+  pivot (horizontal displacement of the pivot site) [m], lift-off of the stance foot (no
+  foot–floor contact for 2 ms or more), and the first other body whose collision geometry
+  reaches the floor.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from impctl.errors import UnreachableTargetError
+from impctl.safe_fall.mujoco_model import (
+    ContactModel,
+    build_contact_model,
+    stance_lowest_point,
+    stance_points,
+)
+from impctl.safe_fall.online import wrap_angle
+from impctl.safe_fall.settings import settings_for
+
+__all__ = [
+    "ContactRun",
+    "Validation",
+    "simulate_contact",
+    "support_pivot",
+    "rerooted_at_support",
+    "validate_safe_fall",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: Remaining fraction of the velocity error that ends a high-gain pulse.
+SETTLE = 1e-3
+#: Longest high-gain pulse [s].
+MAX_PULSE = 0.3
+#: Foot without floor contact for this long counts as lift-off [s].
+LIFT_OFF_TIME = 2e-3
+#: Sampling interval of the recorded motion (animation) [s].
+RECORD_DT = 1.0 / 120.0
+
+
+@dataclass
+class ContactRun:
+    """One fall simulated in MuJoCo.
+
+    Attributes:
+        label: "default", "ideal" or "high-gain".
+        t: Recorded times [s]; q: robot configurations (N, nq); offset: pivot offset (N, 3).
+        reached_phi_E: Whether φ reached φ̄_E within the time limit.
+        psi_E_deg: ψ at φ̄_E (or at the end) [deg]; phi_end_deg: φ there [deg].
+        t_E: Time of φ̄_E (or of the end) [s].
+        slip_m: Horizontal displacement of the pivot at φ̄_E [m]; max_slip_m: its maximum.
+        lift_off: Whether the stance foot left the floor; lift_off_t: when [s];
+            lift_off_phi_deg: φ then [deg].
+        slip_onset_phi_deg: φ when the pivot had slid 1 mm (None if never) [deg].
+        first_touch: First other link whose geometry reached the floor (None if none);
+            first_touch_t, first_touch_phi_deg: when, and φ then.
+        impulses: Per impulse set: instant, φ, target and achieved active velocities,
+            duration, peak torque, whether the effort limit was reached.
+    """
+
+    label: str
+    t: FloatArray
+    q: FloatArray
+    offset: FloatArray
+    reached_phi_E: bool
+    psi_E_deg: float
+    phi_end_deg: float
+    t_E: float
+    slip_m: float
+    max_slip_m: float
+    lift_off: bool
+    lift_off_t: float | None
+    lift_off_phi_deg: float | None
+    slip_onset_phi_deg: float | None
+    first_touch: str | None
+    first_touch_t: float | None
+    first_touch_phi_deg: float | None
+    impulses: list[dict[str, Any]] = field(default_factory=list)
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-able summary (without the recorded motion)."""
+        return {
+            "reached_phi_E": self.reached_phi_E,
+            "psi_E_deg": self.psi_E_deg,
+            "phi_end_deg": self.phi_end_deg,
+            "t_E_s": self.t_E,
+            "slip_m": self.slip_m,
+            "max_slip_m": self.max_slip_m,
+            "lift_off": self.lift_off,
+            "lift_off_t_s": self.lift_off_t,
+            "lift_off_phi_deg": self.lift_off_phi_deg,
+            "slip_onset_phi_deg": self.slip_onset_phi_deg,
+            "first_touch": self.first_touch,
+            "first_touch_t_s": self.first_touch_t,
+            "first_touch_phi_deg": self.first_touch_phi_deg,
+            "impulses": self.impulses,
+        }
+
+
+def _robot_v(cm: ContactModel, data: mujoco.MjData, q: FloatArray) -> FloatArray:
+    """Robot velocity (Euler rates, active rates) of the MuJoCo state at configuration q."""
+    r = cm.robot
+    a, b = q[r.passive_idx[0]], q[r.passive_idx[1]]
+    R = data.xmat[cm.root_body].reshape(3, 3)
+    w = R @ data.qvel[3:6]
+    E = np.array(
+        [
+            [0.0, math.cos(a), math.sin(a) * math.sin(b)],
+            [0.0, math.sin(a), -math.cos(a) * math.sin(b)],
+            [1.0, 0.0, math.cos(b)],
+        ]
+    )
+    v = np.zeros(r.nv)
+    v[r.passive_idx] = np.linalg.solve(E, w)
+    v[r.active_idx] = data.qvel[cm.active_dof]
+    return v
+
+
+def _ideal_jump(cm: ContactModel, data: mujoco.MjData, va_des: FloatArray) -> None:
+    """Set the active velocities; the free body keeps its generalized momentum (Eq. 5.9)."""
+    m = cm.model
+    M = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, data, M)
+    dof = cm.active_dof
+    dva = np.asarray(va_des, float) - data.qvel[dof]
+    dvf = -np.linalg.solve(M[:6, :6], M[:6][:, dof] @ dva)
+    data.qvel[:6] += dvf
+    data.qvel[dof] += dva
+
+
+def _pulse_torque(
+    cm: ContactModel, data: mujoco.MjData, va_des: FloatArray, k: float
+) -> FloatArray:
+    """Computed torque of v̇_a = −k (v_a − v̂_a) on the point-foot model (Eqs. 4.3–4.5)."""
+    r = cm.robot
+    q, _ = cm.robot_q(data)
+    v = _robot_v(cm, data, q)
+    act, pas = r.active_idx, r.passive_idx
+    M = r.mass_matrix(q)
+    h = r.bias(q, v)
+    acc = np.empty(r.nv)
+    acc[act] = -k * (v[act] - va_des)
+    acc[pas] = -np.linalg.solve(M[np.ix_(pas, pas)], M[np.ix_(pas, act)] @ acc[act] + h[pas])
+    return np.asarray(M[act, :] @ acc + h[act])
+
+
+def simulate_contact(
+    cm: ContactModel,
+    q0: FloatArray,
+    v0: FloatArray,
+    first_set: FloatArray | None,
+    *,
+    realisation: str = "ideal",
+    gain: float = 1e4,
+    t_max: float = 5.0,
+) -> ContactRun:
+    """Simulate one fall on the floor (see the module docstring).
+
+    Args:
+        cm: The contact model.
+        q0: Planner's initial configuration (robot coordinates) [rad].
+        v0: Planner's initial velocity [rad/s].
+        first_set: Active velocities after the first impulse set [rad/s]; None: the default
+            fall (no impulses, no locking).
+        realisation: "ideal" or "high-gain".
+        gain: k of the high-gain realisation [1/s].
+        t_max: Longest simulated time [s].
+
+    Returns:
+        The run's measurements and its recorded motion.
+    """
+    if realisation not in ("ideal", "high-gain"):
+        raise ValueError(f"realisation must be 'ideal' or 'high-gain', got {realisation!r}")
+    r = cm.robot
+    s = settings_for(r)
+    phi_A, phi_C, phi_E = (math.radians(x) for x in (s.phi_A_deg, s.phi_C_deg, s.phi_E_deg))
+    m = cm.model
+    d = mujoco.MjData(m)
+    cm.z_shift = 0.0
+    cm.set_state(d, q0, v0)
+    cm.z_shift = -stance_lowest_point(cm, d)
+    cm.set_state(d, q0, v0)
+    dt = m.opt.timestep
+    k = min(float(gain), 0.5 / dt)
+    effort = np.asarray(r.effort_limit[r.active_idx], dtype=np.float64).copy()
+    effort[effort <= 0] = np.inf
+    pivot0 = np.array(d.site_xpos[cm.pivot_site])
+    stance = set(cm.stance_geoms)
+    detectors = list(cm.detector_geoms)
+
+    phase = "standing" if first_set is not None else "default"
+    pulse: dict[str, Any] | None = None
+    impulses: list[dict[str, Any]] = []
+    ts, qs, offs = [], [], []
+    next_rec = 0.0
+    max_slip = 0.0
+    no_contact_since: float | None = None
+    lift_off_t: float | None = None
+    lift_off_phi: float | None = None
+    no_contact_phi = 0.0
+    slip_phi: float | None = None
+    touch: tuple[str, float, float] | None = None
+    phi, psi = cm.lean_angles(d)
+    steps = int(round(t_max / dt))
+    reached = False
+
+    def begin(label: str, target: FloatArray) -> None:
+        nonlocal pulse
+        rec = {
+            "label": label,
+            "t": float(d.time),
+            "phi_deg": math.degrees(phi),
+            "target_rad_s": np.asarray(target, float).tolist(),
+            "before_rad_s": d.qvel[cm.active_dof].tolist(),
+        }
+        if realisation == "ideal":
+            _ideal_jump(cm, d, target)
+            rec.update(duration_s=0.0, peak_torque_Nm=None, effort_saturated=False)
+            rec["achieved_rad_s"] = d.qvel[cm.active_dof].tolist()
+            impulses.append(rec)
+            if label == "braking set":
+                lock()
+        else:
+            err0 = float(np.max(np.abs(d.qvel[cm.active_dof] - target)))
+            pulse = {"rec": rec, "target": np.asarray(target, float), "err0": err0, "peak": 0.0,
+                     "sat": False, "t0": float(d.time)}  # fmt: skip
+
+    def lock() -> None:
+        for i, eq in enumerate(cm.active_eq):
+            m.eq_data[eq, :5] = [d.qpos[cm.active_qpos[i]], 0, 0, 0, 0]
+        d.eq_active[cm.active_eq] = 1
+        d.ctrl[:] = 0.0
+
+    for step in range(steps + 1):
+        # ---- measurements of the current state
+        if d.time >= next_rec - 1e-12:
+            q, off = cm.robot_q(d)
+            ts.append(float(d.time))
+            qs.append(q)
+            offs.append(off)
+            next_rec += RECORD_DT
+        slip = float(np.hypot(*(d.site_xpos[cm.pivot_site][:2] - pivot0[:2])))
+        max_slip = max(max_slip, slip)
+        if slip_phi is None and slip > 1e-3:
+            slip_phi = math.degrees(phi)
+        in_contact = any(
+            (d.contact.geom1[i] in stance) or (d.contact.geom2[i] in stance) for i in range(d.ncon)
+        )
+        if in_contact:
+            no_contact_since = None
+        elif lift_off_t is None:
+            if no_contact_since is None:
+                no_contact_since, no_contact_phi = float(d.time), math.degrees(phi)
+            if d.time - no_contact_since >= LIFT_OFF_TIME:
+                lift_off_t, lift_off_phi = no_contact_since, no_contact_phi
+        if touch is None and step % 5 == 0:
+            for g, link in detectors:
+                if mujoco.mj_geomDistance(m, d, cm.floor_geom, g, 0.05, None) < 0.0:
+                    touch = (link, float(d.time), math.degrees(phi))
+                    break
+        # ---- phase machine on φ (Eq. 5.17)
+        if phi >= phi_E:
+            reached = True
+            break
+        if pulse is None:
+            if phase == "standing" and phi >= phi_A:
+                assert first_set is not None
+                phase = "free fall"
+                begin("first set", first_set)
+            elif phase == "free fall" and phi >= phi_C:
+                phase = "locked"
+                begin("braking set", np.zeros(len(cm.active_dof)))
+        if pulse is not None:
+            err = d.qvel[cm.active_dof] - pulse["target"]
+            if float(np.max(np.abs(err))) <= SETTLE * max(pulse["err0"], 1e-12) or (
+                d.time - pulse["t0"] >= MAX_PULSE
+            ):
+                rec = pulse["rec"]
+                rec.update(
+                    duration_s=float(d.time - pulse["t0"]),
+                    peak_torque_Nm=pulse["peak"],
+                    effort_saturated=pulse["sat"],
+                    achieved_rad_s=d.qvel[cm.active_dof].tolist(),
+                )
+                impulses.append(rec)
+                d.ctrl[:] = 0.0
+                if rec["label"] == "braking set":
+                    lock()
+                pulse = None
+            else:
+                tau = _pulse_torque(cm, d, pulse["target"], k)
+                sat = bool(np.any(np.abs(tau) > effort))
+                tau = np.clip(tau, -effort, effort)
+                pulse["peak"] = max(pulse["peak"], float(np.max(np.abs(tau))))
+                pulse["sat"] = pulse["sat"] or sat
+                d.ctrl[:] = tau
+        if step == steps:
+            break
+        mujoco.mj_step(m, d)
+        phi, psi = cm.lean_angles(d)
+
+    q, off = cm.robot_q(d)
+    ts.append(float(d.time))
+    qs.append(q)
+    offs.append(off)
+    slip = float(np.hypot(*(d.site_xpos[cm.pivot_site][:2] - pivot0[:2])))
+    return ContactRun(
+        label="default" if first_set is None else realisation,
+        t=np.array(ts),
+        q=np.array(qs),
+        offset=np.array(offs),
+        reached_phi_E=reached,
+        psi_E_deg=math.degrees(psi),
+        phi_end_deg=math.degrees(phi),
+        t_E=float(d.time),
+        slip_m=slip,
+        max_slip_m=max_slip,
+        lift_off=lift_off_t is not None,
+        lift_off_t=lift_off_t,
+        lift_off_phi_deg=lift_off_phi,
+        slip_onset_phi_deg=slip_phi,
+        first_touch=None if touch is None else touch[0],
+        first_touch_t=None if touch is None else touch[1],
+        first_touch_phi_deg=None if touch is None else touch[2],
+        impulses=impulses,
+    )
+
+
+def support_pivot(cm: ContactModel, q0: FloatArray, v0: FloatArray) -> tuple[FloatArray, float]:
+    """The point the foot pivots about at the start: the support polygon's point nearest the COM.
+
+    The robot is placed at (q0, v0) on the floor; the stance geometry's contact points span the
+    support polygon. A fall starts with the centre of mass outside it, and the foot tips over
+    the polygon's point closest to the COM's ground projection — a corner when the COM lies
+    beside the pivot edge. The planner's pivot should be that point.
+
+    Returns:
+        (point, distance): the support point in the world [m] (z at the floor) and its
+        horizontal distance from the planner's pivot [m].
+    """
+    m = cm.model
+    d = mujoco.MjData(m)
+    cm.z_shift = 0.0
+    cm.set_state(d, q0, v0)
+    cm.z_shift = -stance_lowest_point(cm, d)
+    cm.set_state(d, q0, v0)
+    allp = stance_points(cm, d)
+    pts = [p[:2] for p in allp if p[2] < 1e-4]
+    pivot = np.array(d.site_xpos[cm.pivot_site])
+    if not pts:
+        return pivot, 0.0
+    P = np.unique(np.round(np.array(pts), 9), axis=0)
+    c = np.array(d.subtree_com[0][:2])
+    best, best_d = P[0], math.inf
+    segs = [(P[i], P[j]) for i in range(len(P)) for j in range(i, len(P))]
+    for a, b in segs:  # nearest point of the polygon's edges (and vertices) to the COM
+        ab = b - a
+        t = 0.0 if float(ab @ ab) == 0.0 else float(np.clip((c - a) @ ab / (ab @ ab), 0, 1))
+        x = a + t * ab
+        dist = float(np.linalg.norm(c - x))
+        if dist < best_d:
+            best, best_d = x, dist
+    point = np.array([best[0], best[1], 0.0])
+    return point, float(np.linalg.norm(point[:2] - pivot[:2]))
+
+
+def rerooted_at_support(robot, cm: ContactModel, q0: FloatArray, v0: FloatArray):
+    """The robot re-rooted at its support pivot (:func:`support_pivot`), or None.
+
+    Only robots that impctl re-roots from example-robot-data (a sidecar ``[contact] link``
+    and ``offset``) can be moved; the others, or a pivot already within 1 mm, give None. The
+    same joint values describe the same pose when the pivot moves along the edge the foot
+    stands on, so the initial state is unchanged.
+    """
+    from impctl.reroot import _erd, reroot_urdf
+    from impctl.robot import EXAMPLE_ROBOT_DATA, Robot
+    from impctl.sidecar import load_sidecar
+
+    point, dist = support_pivot(cm, q0, v0)
+    contact = robot.sidecar.tables.get("contact", {})
+    if dist < 1e-3 or robot.name not in EXAMPLE_ROBOT_DATA or "offset" not in contact:
+        return None
+    link = str(contact["link"])
+    oMf = robot.frame_placement(q0, link)
+    offset = oMf.actInv(point - np.array([0.0, 0.0, cm.z_shift]))
+    src, side = _erd(robot.name)
+    text = reroot_urdf(
+        src.read_text(encoding="utf-8"),
+        link,
+        offset,
+        contact_frame=robot.contact_frame or "foot_contact",
+        source=f"example-robot-data {EXAMPLE_ROBOT_DATA[robot.name]}, pivot at the support point",
+    )
+    import hashlib
+
+    from impctl._io import atomic_write
+    from impctl._paths import cache_dir
+
+    out = cache_dir() / "reroot" / hashlib.sha256(text.encode()).hexdigest()[:16]
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"{robot.name}.urdf"
+
+    def _write(p: Path) -> None:
+        p.write_text(text, encoding="utf-8")
+
+    if not path.is_file():
+        atomic_write(path, _write)
+    sc = load_sidecar(side)
+    sc.tables.setdefault("contact", {})["offset"] = [float(x) for x in offset]
+    return Robot(path, sc, name=robot.name)
+
+
+@dataclass
+class Validation:
+    """A planned fall and its MuJoCo replays."""
+
+    robot: Any
+    plan: Any  # SafeFallRun
+    contact: ContactModel
+    default: ContactRun
+    runs: dict[str, ContactRun]
+    metrics: dict[str, Any]
+
+
+def validate_safe_fall(
+    robot,
+    q0: FloatArray,
+    v0: FloatArray,
+    *,
+    change_deg: float | None = None,
+    library=None,
+    within_limits: bool = False,
+    friction: float = 0.8,
+    realisations: tuple[str, ...] = ("ideal", "high-gain"),
+    gain: float = 1e4,
+    t_max: float = 5.0,
+    pivot: str = "support",
+    **plan_kwargs: Any,
+) -> Validation:
+    """Plan a safe fall (point-foot model) and replay it on a floor in MuJoCo.
+
+    Args:
+        robot: The robot (passive ``alpha, beta, gamma`` at the contact point).
+        q0: Initial configuration (robot coordinates) [rad].
+        v0: Initial velocity [rad/s].
+        change_deg: Requested change of the fall direction [deg] (or ``library``).
+        library: A library built by ``impctl safe-fall plan``.
+        within_limits: Plan the first impulse set within the URDF limits.
+        friction: Coulomb friction μ of the foot–floor contact (> 0).
+        realisations: Which impulse realisations to replay.
+        gain: High-gain k [1/s].
+        t_max: Longest MuJoCo fall [s].
+        pivot: "support" — plan about the point the foot really tips over
+            (:func:`rerooted_at_support`, for re-rooted example-robot-data robots) — or
+            "sidecar" — the sidecar's contact point as it is.
+        **plan_kwargs: Passed to :func:`~impctl.safe_fall.run.run_safe_fall`.
+
+    Raises:
+        ContactModelError: Friction ≤ 0, no stance-foot collision geometry.
+        UnreachableTargetError: The request is outside the reachable range.
+    """
+    from impctl.safe_fall.run import run_safe_fall
+
+    if pivot not in ("support", "sidecar"):
+        raise ValueError(f"pivot must be 'support' or 'sidecar', got {pivot!r}")
+    t0 = time.perf_counter()
+    cm = build_contact_model(robot, friction)
+    support, moved = support_pivot(cm, q0, v0)
+    rerooted = False
+    if pivot == "support":
+        moved_robot = rerooted_at_support(robot, cm, q0, v0)
+        if moved_robot is not None:
+            robot, rerooted = moved_robot, True
+            cm = build_contact_model(robot, friction)
+    t_model = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    plan = run_safe_fall(
+        robot,
+        q0,
+        v0,
+        change_deg=change_deg,
+        library=library,
+        within_limits=within_limits,
+        **plan_kwargs,
+    )
+    t_plan = time.perf_counter() - t0
+    pm = plan.metrics
+    first = [e for e in plan.controlled.events if e.label == "first set"]
+    if not first:
+        raise UnreachableTargetError(f"the planned fall of {robot.name} has no first impulse set")
+    va_plus = np.array(first[0].v_plus[robot.active_idx], float)
+    t0 = time.perf_counter()
+    default = simulate_contact(cm, q0, v0, None, t_max=t_max)
+    runs = {
+        rz: simulate_contact(cm, q0, v0, va_plus, realisation=rz, gain=gain, t_max=t_max)
+        for rz in realisations
+    }
+    t_contact = time.perf_counter() - t0
+    psi_def = pm["psi_default_deg"]
+    desired = pm["desired_change_deg"]
+
+    def change(psi: float, ref: float) -> float:
+        return math.degrees(wrap_angle(math.radians(psi - ref)))
+
+    per_run: dict[str, Any] = {}
+    for rz, run in runs.items():
+        ach = change(run.psi_E_deg, psi_def)
+        per_run[rz] = {
+            **run.as_dict(),
+            "change_deg": ach,
+            "change_from_contact_default_deg": change(run.psi_E_deg, default.psi_E_deg),
+            "error_deg": ach - desired,
+            "difference_to_plan_deg": ach - pm["change_deg"],
+        }
+    metrics: dict[str, Any] = {
+        "robot": robot.name,
+        "friction": friction,
+        "desired_change_deg": desired,
+        "within_limits": within_limits,
+        "pivot": {
+            "mode": pivot,
+            "support_point_distance_m": moved,
+            "rerooted_at_support": rerooted,
+            "contact_offset": robot.sidecar.tables.get("contact", {}).get("offset"),
+        },
+        "planned": {
+            "psi_default_deg": psi_def,
+            "psi_final_deg": pm["psi_final_deg"],
+            "change_deg": pm["change_deg"],
+            "error_deg": pm["error_deg"],
+            "first_set_active_velocities_rad_s": va_plus.tolist(),
+            "impulses": pm["impulses"],
+        },
+        "contact_default": {
+            **default.as_dict(),
+            "difference_to_planned_default_deg": change(default.psi_E_deg, psi_def),
+        },
+        "contact": per_run,
+        "seconds": {
+            "contact_model": t_model,
+            "plan": t_plan,
+            "contact_runs": t_contact,
+            "validation": t_model + t_contact,
+        },
+    }
+    return Validation(robot, plan, cm, default, runs, metrics)
