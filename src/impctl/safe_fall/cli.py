@@ -134,6 +134,122 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     )
     rn.add_argument("--workers", type=int, default=None, help="local worker processes")
     rn.set_defaults(func=_run)
+    _add_validate(ss)
+
+
+def _friction(text: str) -> float:
+    try:
+        x = float(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"--friction {text!r} is not a number") from exc
+    if not math.isfinite(x) or x <= 0.0:
+        raise argparse.ArgumentTypeError(
+            f"--friction {text}: the friction coefficient must be a finite number > 0"
+        )
+    return x
+
+
+def _add_validate(ss) -> None:
+    """``impctl safe-fall validate``: the planned fall replayed on a floor in MuJoCo."""
+    va = ss.add_parser(
+        "validate",
+        help="replay a planned fall on a floor in MuJoCo (real foot, friction, lift-off)",
+        description="Plan a fall (point-foot model) and replay its two impulse sets on a "
+        "floating-base MuJoCo model whose stance foot stands on a floor (its collision "
+        "geometry; a box sole for meshes), as ideal velocity jumps and as torque pulses within "
+        "the URDF effort limits. Prints planned vs achieved change of direction, slip, "
+        "lift-off and the first body on the floor; --json writes them, --animate the MuJoCo "
+        "fall beside the planner's.",
+    )
+    va.add_argument("robot", help="bundled robot name or URDF path")
+    g = va.add_mutually_exclusive_group(required=True)
+    g.add_argument("--change", type=_change, help="desired change of direction [deg]")
+    g.add_argument("--library", type=Path, help="library built by 'impctl safe-fall plan'")
+    va.add_argument(
+        "--within-limits",
+        action="store_true",
+        help="plan the first impulse set within the URDF velocity limits and torque budget",
+    )
+    va.add_argument(
+        "--friction", type=_friction, default=0.8, help="foot-floor friction (default 0.8)"
+    )
+    va.add_argument(
+        "--pivot",
+        choices=("support", "sidecar"),
+        default="support",
+        help="plan about the point the foot tips over (default) or the sidecar's contact point",
+    )
+    va.add_argument(
+        "--realisation",
+        choices=("both", "ideal", "high-gain"),
+        default="both",
+        help="impulse realisations to replay (default both)",
+    )
+    va.add_argument("--state", type=Path, help="initial state file (JSON/TOML: q_deg, v_deg_s)")
+    va.add_argument("--json", type=Path, dest="json_out", help="write the measurements here")
+    va.add_argument("--animate", type=Path, help="write the MuJoCo and planned falls (HTML)")
+    va.add_argument("--workers", type=int, default=None, help="local worker processes")
+    va.set_defaults(func=_validate)
+
+
+def _validate_summary(m: dict[str, Any]) -> str:
+    p = m["planned"]
+    lines = [
+        f"robot {m['robot']} (friction {m['friction']:g}): planned change "
+        f"{p['change_deg']:+.2f} deg (desired {m['desired_change_deg']:+.1f})",
+    ]
+    cd = m["contact_default"]
+    lines.append(
+        f"  MuJoCo default fall: psi differs from the planned default by "
+        f"{cd['difference_to_planned_default_deg']:+.2f} deg"
+    )
+    for rz, x in m["contact"].items():
+        lift = f"at phi = {x['lift_off_phi_deg']:.1f} deg" if x["lift_off"] else "no"
+        lines.append(
+            f"  {rz}: achieved {x['change_deg']:+.2f} deg (error {x['error_deg']:+.2f}, "
+            f"vs plan {x['difference_to_plan_deg']:+.2f}); slip {x['slip_m'] * 1e3:.0f} mm; "
+            f"lift-off {lift}; first on the floor: {x['first_touch'] or 'none'}"
+        )
+    pc = m["planned_contact"]
+    if pc["holds_until_phi_deg"] is not None:
+        lines.append(
+            f"  point-foot reaction leaves the friction cone at phi = "
+            f"{pc['holds_until_phi_deg']:.1f} deg: {pc['reason']}"
+        )
+    lines.append(
+        f"  validation {m['seconds']['validation']:.2f} s (plan {m['seconds']['plan']:.2f} s)"
+    )
+    return "\n".join(lines)
+
+
+def _validate(args) -> int:
+    from impctl.safe_fall.library import load_library
+    from impctl.safe_fall.validate import animate_validation, validate_safe_fall
+
+    robot, q0, v0 = _load(args)
+    lib = load_library(args.library, robot) if args.library else None
+    rz = ("ideal", "high-gain") if args.realisation == "both" else (args.realisation,)
+    val = validate_safe_fall(
+        robot,
+        q0,
+        v0,
+        change_deg=args.change,
+        library=lib,
+        within_limits=args.within_limits,
+        friction=args.friction,
+        realisations=rz,
+        pivot=args.pivot,
+        workers=args.workers,
+        progress=True,
+    )
+    print(_validate_summary(val.metrics))
+    if args.json_out:
+        write_json(args.json_out, val.metrics)
+        print(f"wrote {args.json_out}")
+    if args.animate:
+        animate_validation(val, args.animate)
+        print(f"wrote {args.animate}")
+    return 0
 
 
 def _load(args):

@@ -55,6 +55,7 @@ __all__ = [
     "support_pivot",
     "rerooted_at_support",
     "validate_safe_fall",
+    "animate_validation",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -533,6 +534,10 @@ def validate_safe_fall(
     def change(psi: float, ref: float) -> float:
         return math.degrees(wrap_angle(math.radians(psi - ref)))
 
+    from impctl.safe_fall.contact_check import ground_reaction, impulse_reactions
+
+    holds, why = ground_reaction(robot, plan.controlled).holds_until(friction)
+    holds_def, why_def = ground_reaction(robot, plan.default).holds_until(friction)
     per_run: dict[str, Any] = {}
     for rz, run in runs.items():
         ach = change(run.psi_E_deg, psi_def)
@@ -562,6 +567,13 @@ def validate_safe_fall(
             "first_set_active_velocities_rad_s": va_plus.tolist(),
             "impulses": pm["impulses"],
         },
+        "planned_contact": {
+            "holds_until_phi_deg": holds,
+            "reason": why,
+            "default_holds_until_phi_deg": holds_def,
+            "default_reason": why_def,
+            "impulse_reactions": impulse_reactions(robot, plan.controlled),
+        },
         "contact_default": {
             **default.as_dict(),
             "difference_to_planned_default_deg": change(default.psi_E_deg, psi_def),
@@ -575,3 +587,53 @@ def validate_safe_fall(
         },
     }
     return Validation(robot, plan, cm, default, runs, metrics)
+
+
+def animate_validation(val: Validation, path: str | Path, label: str | None = None) -> Path:
+    """Browser animation: the MuJoCo fall (solid) beside the planner's fall (ghost).
+
+    Args:
+        val: A validation.
+        path: Output HTML file.
+        label: Which MuJoCo run to show ("ideal", "high-gain"; default: the first).
+
+    Returns:
+        The written file.
+    """
+    from impctl.viz.animation import Ghost, Markers, animate_frames
+
+    name = label or next(iter(val.runs))
+    run = val.runs[name]
+    m = val.metrics
+    world = []
+    for off in run.offset:
+        W = np.eye(4)
+        W[:3, 3] = off
+        world.append(W)
+    psi_def = m["planned"]["psi_default_deg"]
+    markers = Markers(
+        impulses=True,
+        lean_line=True,
+        ground=0.0,
+        desired_psi=math.radians(psi_def + m["desired_change_deg"]),
+        reference_psi=math.radians(psi_def),
+    )
+    events = [e["t"] for e in run.impulses]
+    x = m["contact"][name]
+    title = (
+        f"{val.robot.name} on a floor (MuJoCo, {name} impulses, friction {m['friction']:g}): "
+        f"change {x['change_deg']:+.1f}° vs planned {m['planned']['change_deg']:+.1f}°; "
+        "ghost: the planner's point-foot fall"
+    )
+    return animate_frames(
+        val.robot,
+        run.t,
+        run.q,
+        path,
+        world=world,
+        ghosts=[Ghost(val.robot, val.plan.controlled, opacity=0.3, label="planned (point foot)")],
+        markers=markers,
+        events=events,
+        title=title,
+        label=f"MuJoCo ({name})",
+    )
