@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from impctl._io import read_state_file, write_json
-from impctl.errors import LibraryError
+from impctl.errors import ImpctlError, LibraryError
 
 __all__ = ["add_commands"]
 
@@ -222,7 +222,17 @@ def _validate_summary(m: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+class ContactEngineMissingError(ImpctlError, ImportError):
+    """``impctl safe-fall validate`` needs MuJoCo, which is not installed."""
+
+
 def _validate(args) -> int:
+    try:
+        import mujoco  # noqa: F401
+    except ImportError as exc:
+        raise ContactEngineMissingError(
+            "safe-fall validate needs MuJoCo: pip install 'impctl[validate]'"
+        ) from exc
     from impctl.safe_fall.library import load_library
     from impctl.safe_fall.validate import animate_validation, validate_safe_fall
 

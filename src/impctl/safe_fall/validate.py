@@ -66,6 +66,8 @@ SETTLE = 1e-3
 MAX_PULSE = 0.3
 #: Foot without floor contact for this long counts as lift-off [s].
 LIFT_OFF_TIME = 2e-3
+#: Sliding speed of the pivot that marks the onset of slip [m/s].
+SLIP_SPEED = 0.02
 #: Sampling interval of the recorded motion (animation) [s].
 RECORD_DT = 1.0 / 120.0
 
@@ -83,7 +85,7 @@ class ContactRun:
         slip_m: Horizontal displacement of the pivot at φ̄_E [m]; max_slip_m: its maximum.
         lift_off: Whether the stance foot left the floor; lift_off_t: when [s];
             lift_off_phi_deg: φ then [deg].
-        slip_onset_phi_deg: φ when the pivot had slid 1 mm (None if never) [deg].
+        slip_onset_phi_deg: φ when the pivot first slides faster than 2 cm/s (None: never) [deg].
         first_touch: First other link whose geometry reached the floor (None if none);
             first_touch_t, first_touch_phi_deg: when, and φ then.
         impulses: Per impulse set: instant, φ, target and achieved active velocities,
@@ -231,6 +233,7 @@ def simulate_contact(
     lift_off_phi: float | None = None
     no_contact_phi = 0.0
     slip_phi: float | None = None
+    last_xy = np.array(pivot0[:2])
     touch: tuple[str, float, float] | None = None
     phi, psi = cm.lean_angles(d)
     steps = int(round(t_max / dt))
@@ -273,8 +276,10 @@ def simulate_contact(
             next_rec += RECORD_DT
         slip = float(np.hypot(*(d.site_xpos[cm.pivot_site][:2] - pivot0[:2])))
         max_slip = max(max_slip, slip)
-        if slip_phi is None and slip > 1e-3:
+        pxy = np.array(d.site_xpos[cm.pivot_site][:2])
+        if slip_phi is None and step > 0 and np.hypot(*(pxy - last_xy)) > SLIP_SPEED * dt:
             slip_phi = math.degrees(phi)
+        last_xy = pxy
         in_contact = any(
             (d.contact.geom1[i] in stance) or (d.contact.geom2[i] in stance) for i in range(d.ncon)
         )

@@ -1,0 +1,212 @@
+"""The MuJoCo validation of planned safe falls: the contact model, its maps, its measurements."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+mujoco = pytest.importorskip("mujoco")
+
+from conftest import cached_robot  # noqa: E402
+from impctl.cli import main  # noqa: E402
+from impctl.errors import ImpctlError  # noqa: E402
+from impctl.robot import load_robot  # noqa: E402
+from impctl.safe_fall.contact_check import ground_reaction, impulse_reactions  # noqa: E402
+from impctl.safe_fall.flow import FallFlow  # noqa: E402
+from impctl.safe_fall.mujoco_model import (  # noqa: E402
+    ContactModelError,
+    build_contact_model,
+    euler_zxz,
+    stance_lowest_point,
+)
+from impctl.safe_fall.planner import SafeFallController  # noqa: E402
+from impctl.safe_fall.run import initial_state  # noqa: E402
+from impctl.safe_fall.validate import _ideal_jump, simulate_contact  # noqa: E402
+from impctl.simulate import SimOptions, simulate  # noqa: E402
+
+
+def _rz(a: float) -> np.ndarray:
+    return np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1]])
+
+
+def _rx(a: float) -> np.ndarray:
+    return np.array([[1, 0, 0], [0, math.cos(a), -math.sin(a)], [0, math.sin(a), math.cos(a)]])
+
+
+def test_euler_zxz_inverts_eq_5_2():
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        a, c = rng.uniform(-math.pi, math.pi, 2)
+        b = rng.uniform(0.01, math.pi - 0.01)
+        got = euler_zxz(_rz(a) @ _rx(b) @ _rz(c))
+        assert np.allclose(got, (a, b, c), atol=1e-9)
+
+
+@pytest.mark.parametrize("name", ["humanoid7_foot", "talos_reduced"])
+def test_contact_model_has_the_planners_mass_com_and_pose(name):
+    robot = cached_robot(name)
+    cm = build_contact_model(robot)
+    d = mujoco.MjData(cm.model)
+    q, v = initial_state(robot)
+    rng = np.random.default_rng(0)
+    q = q + rng.normal(0, 0.2, q.shape)  # any configuration, not only the seed's
+    cm.set_state(d, q, v)
+    assert cm.model.body_subtreemass[0] == pytest.approx(robot.total_mass, rel=1e-6)
+    assert np.allclose(d.subtree_com[0], robot.com(q), atol=1e-9)
+    assert np.allclose(cm.lean_angles(d), robot.lean_line_angles(q), atol=1e-9)
+    qq, off = cm.robot_q(d)  # Euler angles may come back on the other branch (β < 0)
+    assert np.allclose(robot.com(qq) + off, d.subtree_com[0], atol=1e-9)
+    assert np.allclose(qq[robot.active_idx], q[robot.active_idx])
+
+
+def test_ideal_jump_keeps_the_free_bodys_momentum():
+    robot = cached_robot("humanoid7_foot")
+    cm = build_contact_model(robot)
+    d = mujoco.MjData(cm.model)
+    q, v = initial_state(robot)
+    cm.set_state(d, q, v)
+    M = np.zeros((cm.model.nv, cm.model.nv))
+    mujoco.mj_fullM(cm.model, d, M)
+    p_before = M[:6] @ d.qvel
+    target = np.array([-3.0, 2.0, 1.5])
+    _ideal_jump(cm, d, target)
+    assert np.allclose(d.qvel[cm.active_dof], target)
+    assert np.allclose(M[:6] @ d.qvel, p_before, atol=1e-10)
+
+
+def test_rough_floor_reproduces_the_point_foot_fall():
+    """While the point-foot reaction stays in the friction cone, MuJoCo's fall is the planner's.
+
+    φ(t) agrees; ψ only where the foot need not spin: the toe edge resists the yaw that the
+    point foot lets the body keep (a yaw rate of 10 deg/s turns ψ by ~1 deg less on the edge).
+    """
+    robot = cached_robot("humanoid7_foot")
+    mu = 5.0
+    # a fall with a yaw rate: not symmetric, psi drifts
+    q0, v0 = initial_state(robot, [80.0, 12.0, 0.0, -10.0, 0.0, 0.0], [10.0, 5.0, 0.0, 0, 0, 0])
+    tr = simulate(
+        robot, SafeFallController(robot, "default"), q0, v0, 5.0, options=SimOptions(rtol=1e-10)
+    )
+    holds, _ = ground_reaction(robot, tr).holds_until(mu)
+    assert holds is not None and holds > 45.0
+    run = simulate_contact(build_contact_model(robot, friction=mu), q0, v0, None)
+    for phi_event in (run.slip_onset_phi_deg, run.lift_off_phi_deg):
+        assert phi_event is None or phi_event > holds - 5.0
+    flow = FallFlow(robot)
+    checked = 0
+    for t, q in zip(run.t[:-1], run.q[:-1]):
+        i = int(np.argmin(np.abs(tr.t - t)))
+        if abs(tr.t[i] - t) > 2e-3 or math.degrees(flow.phi(tr.q[i])) > 45.0:
+            continue
+        phi_p = robot.lean_line_angles(tr.q[i])[0]
+        phi_m = robot.lean_line_angles(q)[0]
+        assert abs(math.degrees(phi_p - phi_m)) < 0.5
+        checked += 1
+    assert checked > 30
+    # the seed's initial state (Eq. 5.18): the reaction never leaves the cone, nothing slips
+    q0, v0 = initial_state(robot)
+    tr = simulate(robot, SafeFallController(robot, "default"), q0, v0, 5.0)
+    assert ground_reaction(robot, tr).holds_until(mu) == (None, None)
+    run = simulate_contact(build_contact_model(robot, friction=mu), q0, v0, None)
+    assert run.reached_phi_E and not run.lift_off and run.slip_m < 2e-3
+    assert run.t_E == pytest.approx(tr.t[-1], abs=0.01)
+    assert run.psi_E_deg == pytest.approx(
+        math.degrees(robot.lean_line_angles(tr.q[-1])[1]), abs=0.1
+    )
+
+
+def test_smooth_floor_slips_where_the_ground_reaction_leaves_the_cone():
+    robot = cached_robot("humanoid7_foot")
+    q0, v0 = initial_state(robot)
+    tr = simulate(robot, SafeFallController(robot, "default"), q0, v0, 5.0)
+    phi_slip, why = ground_reaction(robot, tr).holds_until(0.5)
+    assert phi_slip is not None and "slip" in str(why)
+    run = simulate_contact(build_contact_model(robot, friction=0.5), q0, v0, None)
+    assert run.slip_onset_phi_deg is not None
+    # no slip before the cone is left; sliding reaches 2 cm/s a few degrees later
+    assert 0.0 <= run.slip_onset_phi_deg - phi_slip < 4.0
+
+
+def test_ground_reaction_is_mass_times_com_acceleration():
+    """F = m (c̈ − g), checked by finite differences of the centre-of-mass velocity."""
+    robot = cached_robot("humanoid7_foot")
+    q0, v0 = initial_state(robot)
+    tr = simulate(robot, SafeFallController(robot, "default"), q0, v0, 5.0)
+    gr = ground_reaction(robot, tr)
+    flow = FallFlow(robot)
+    m, d = robot.model, robot.model.createData()
+    k = len(tr.t) // 2
+    q, v = tr.q[k], tr.v[k]
+    a = flow.rhs_free(0.0, np.concatenate([q, v]))[robot.nv :]
+    eps = 1e-6
+    pin.centerOfMass(m, d, q, v)
+    c0 = np.array(d.vcom[0])
+    pin.centerOfMass(m, d, q + eps * v, v + eps * a)
+    acc = (np.array(d.vcom[0]) - c0) / eps
+    assert np.allclose(gr.force[k], robot.total_mass * (acc - m.gravity.linear), atol=1e-3)
+    assert gr.force[0][2] == pytest.approx(robot.total_mass * 9.81, rel=0.05)
+
+
+def test_impulse_reaction_of_an_internal_impulse_is_the_momentum_change():
+    robot = cached_robot("humanoid7_foot")
+    q0, v0 = initial_state(robot)
+
+    def decide(q, v):
+        return np.array([1.0, -2.0, 0.5])
+
+    tr = simulate(robot, SafeFallController(robot, "two_sets", decide), q0, v0, 5.0)
+    out = impulse_reactions(robot, tr)
+    assert [o["label"] for o in out] == ["first set", "braking set"]
+    e = tr.events[0]
+    J = pin.jacobianCenterOfMass(robot.model, robot.model.createData(), e.q)
+    lam = robot.total_mass * J @ (e.v_plus - e.v_minus)
+    assert np.allclose(out[0]["impulse_Ns"], lam, atol=1e-9)
+
+
+def test_stance_foot_sits_on_the_floor():
+    robot = cached_robot("g1_29dof_rev_1_0")
+    cm = build_contact_model(robot)
+    q0, v0 = initial_state(robot)
+    run = simulate_contact(cm, q0, v0, None, t_max=0.01)
+    d = mujoco.MjData(cm.model)
+    cm.set_state(d, q0, v0)
+    # the foot's lowest point on the floor: the contact point lifted by the spheres' radius part
+    assert stance_lowest_point(cm, d) == pytest.approx(0.0, abs=1e-12)
+    assert 0.0 < cm.z_shift < 0.005
+    assert len(run.t) >= 2
+
+
+def test_bad_input_is_one_line_exit_2(capsys):
+    with pytest.raises(ContactModelError, match="friction"):
+        build_contact_model(cached_robot("humanoid7_foot"), friction=0.0)
+    with pytest.raises(ContactModelError, match="collision"):
+        build_contact_model(load_robot("humanoid7"))
+    for argv in (
+        ["safe-fall", "validate", "humanoid7", "--change", "10"],
+        ["safe-fall", "validate", "humanoid7_foot", "--change", "10", "--friction", "-0.1"],
+        ["safe-fall", "validate", "humanoid7_foot", "--change", "10", "--friction", "nan"],
+    ):
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.count("\n") == 0 and err.startswith("impctl:")
+    assert issubclass(ContactModelError, ImpctlError) and issubclass(ContactModelError, ValueError)
+
+
+@pytest.mark.slow
+def test_validate_cli_writes_measurements(tmp_path, capsys):
+    out = tmp_path / "v.json"
+    assert main(["safe-fall", "validate", "humanoid7_foot", "--change", "10", "--json",
+                 str(out), "--realisation", "ideal"]) == 0  # fmt: skip
+    m = json.loads(out.read_text())
+    assert m["planned"]["change_deg"] == pytest.approx(10.0, abs=0.1)
+    x = m["contact"]["ideal"]
+    psi_def = m["planned"]["psi_default_deg"]
+    change = (x["psi_E_deg"] - psi_def + 180.0) % 360.0 - 180.0
+    assert x["change_deg"] == pytest.approx(change, abs=1e-9)
+    assert x["error_deg"] == pytest.approx(change - 10.0, abs=1e-9)
+    assert x["slip_m"] >= 0.0 and x["max_slip_m"] >= x["slip_m"]
+    assert m["seconds"]["validation"] < 5.0
