@@ -89,7 +89,8 @@ class ContactRun:
         first_touch: First other link whose geometry reached the floor (None if none);
             first_touch_t, first_touch_phi_deg: when, and φ then.
         impulses: Per impulse set: instant, φ, target and achieved active velocities,
-            duration, peak torque, whether the effort limit was reached.
+            duration, peak torque, whether the effort limit was reached, whether the pulse
+            reached its target (``completed``; a first pulse still on at φ̄_C is cut there).
     """
 
     label: str
@@ -250,7 +251,7 @@ def simulate_contact(
         }
         if realisation == "ideal":
             _ideal_jump(cm, d, target)
-            rec.update(duration_s=0.0, peak_torque_Nm=None, effort_saturated=False)
+            rec.update(duration_s=0.0, peak_torque_Nm=None, effort_saturated=False, completed=True)
             rec["achieved_rad_s"] = d.qvel[cm.active_dof].tolist()
             impulses.append(rec)
             if label == "braking set":
@@ -259,6 +260,24 @@ def simulate_contact(
             err0 = float(np.max(np.abs(d.qvel[cm.active_dof] - target)))
             pulse = {"rec": rec, "target": np.asarray(target, float), "err0": err0, "peak": 0.0,
                      "sat": False, "t0": float(d.time)}  # fmt: skip
+
+    def finish(completed: bool) -> None:
+        """End the running pulse (``completed``: its velocity target was reached)."""
+        nonlocal pulse
+        assert pulse is not None
+        rec = pulse["rec"]
+        rec.update(
+            duration_s=float(d.time - pulse["t0"]),
+            peak_torque_Nm=pulse["peak"],
+            effort_saturated=pulse["sat"],
+            completed=completed,
+            achieved_rad_s=d.qvel[cm.active_dof].tolist(),
+        )
+        impulses.append(rec)
+        d.ctrl[:] = 0.0
+        if rec["label"] == "braking set":
+            lock()
+        pulse = None
 
     def lock() -> None:
         for i, eq in enumerate(cm.active_eq):
@@ -299,6 +318,8 @@ def simulate_contact(
         if phi >= phi_E:
             reached = True
             break
+        if pulse is not None and phase == "free fall" and phi >= phi_C:
+            finish(completed=False)  # the first pulse is still on at φ̄_C: brake now
         if pulse is None:
             if phase == "standing" and phi >= phi_A:
                 assert first_set is not None
@@ -312,18 +333,7 @@ def simulate_contact(
             if float(np.max(np.abs(err))) <= SETTLE * max(pulse["err0"], 1e-12) or (
                 d.time - pulse["t0"] >= MAX_PULSE
             ):
-                rec = pulse["rec"]
-                rec.update(
-                    duration_s=float(d.time - pulse["t0"]),
-                    peak_torque_Nm=pulse["peak"],
-                    effort_saturated=pulse["sat"],
-                    achieved_rad_s=d.qvel[cm.active_dof].tolist(),
-                )
-                impulses.append(rec)
-                d.ctrl[:] = 0.0
-                if rec["label"] == "braking set":
-                    lock()
-                pulse = None
+                finish(completed=float(np.max(np.abs(err))) <= SETTLE * max(pulse["err0"], 1e-12))
             else:
                 tau = _pulse_torque(cm, d, pulse["target"], k)
                 sat = bool(np.any(np.abs(tau) > effort))
@@ -336,6 +346,8 @@ def simulate_contact(
         mujoco.mj_step(m, d)
         phi, psi = cm.lean_angles(d)
 
+    if pulse is not None:
+        finish(completed=False)  # on the floor before the pulse ended
     q, off = cm.robot_q(d)
     ts.append(float(d.time))
     qs.append(q)
