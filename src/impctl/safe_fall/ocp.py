@@ -1,0 +1,242 @@
+"""Torque-limited optimal control of the safe-fall task: the baseline for the impulse sets.
+
+The same task as the two impulse sets of Sec. 5.4, posed as an optimal control problem on the
+same point-foot model: from the state at φ̄_A, choose the active torques τ(t) within the URDF
+effort limits, the active velocities staying within the URDF velocity limits, to change the
+fall direction ψ at φ̄_E (Eqs. 5.4, 5.17) — to a target, or as far as possible either way.
+
+Transcription (direct single shooting): τ is piecewise constant on ``n_knots`` equal intervals
+of the horizon (default: the zero-torque fall's time from φ̄_A to φ̄_E), zero after it; the fall
+is integrated by RK4 with a fixed step until φ = φ̄_E (crossing interpolated linearly), so ψ_E
+is a smooth function of the knots. SciPy's SLSQP solves it with forward-difference gradients,
+the torque limits as bounds and the velocity limits as inequality constraints on the largest
+|v_a| of each torque interval (and of the rest of the fall). Crocoddyl (box-FDDP) would be the natural solver in this ecosystem, but
+``pip install crocoddyl`` pulls example-robot-data 5 over the installed 6; no other maintained
+optimal-control package installs beside Pinocchio 4.1 without changing it, hence SciPy.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+from scipy.optimize import minimize
+
+from impctl.errors import UnreachableTargetError
+from impctl.safe_fall.online import wrap_angle
+from impctl.safe_fall.settings import settings_for
+
+__all__ = ["OcpResult", "FallOCP"]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class OcpResult:
+    """One solved optimal-control problem.
+
+    Attributes:
+        change_deg: ψ_E − ψ_ref reached [deg].
+        torques: Knot torques, shape (n_knots, n_a) [N·m].
+        t_E: Time from φ̄_A to φ̄_E [s].
+        impulse_Nms: ∫|τ| dt per joint [N·m·s] (compare with the impulse sets' impulses).
+        work_J: Positive mechanical work of the motors ∫ max(τ·v_a, 0) dt [J].
+        max_torque_ratio: max |τ| / effort; max_velocity_ratio: max |v_a| / velocity limit.
+        solve_seconds: Wall time of the solve [s]; rollouts: simulated falls used.
+        success: SLSQP's flag; message: its message.
+    """
+
+    change_deg: float
+    torques: FloatArray
+    t_E: float
+    impulse_Nms: FloatArray
+    work_J: float
+    max_torque_ratio: float
+    max_velocity_ratio: float
+    solve_seconds: float
+    rollouts: int
+    success: bool
+    message: str
+
+
+class FallOCP:
+    """The torque-limited safe-fall OCP from a state at φ̄_A (see the module docstring).
+
+    Args:
+        robot: The point-foot robot (passive contact joints, active joints with effort limits).
+        q_A: Configuration at φ̄_A [rad].
+        v_A: Velocity at φ̄_A [rad/s].
+        n_knots: Number of torque intervals.
+        horizon: Length of the torque horizon [s] (default: the zero-torque fall from A to E).
+        dt: RK4 step [s].
+    """
+
+    def __init__(
+        self,
+        robot,
+        q_A: FloatArray,
+        v_A: FloatArray,
+        *,
+        n_knots: int = 8,
+        horizon: float | None = None,
+        dt: float = 2e-3,
+    ) -> None:
+        self.robot = robot
+        self.model = robot.model
+        self.data = robot.model.createData()
+        self.q_A = np.asarray(q_A, float)
+        self.v_A = np.asarray(v_A, float)
+        self.a = np.asarray(robot.active_idx)
+        self.na = len(self.a)
+        self.effort = np.asarray(robot.effort_limit[self.a], float)
+        self.vel = np.asarray(robot.velocity_limit[self.a], float)
+        if np.any(self.effort <= 0):
+            raise UnreachableTargetError(f"{robot.name}: an active joint has no effort limit")
+        s = settings_for(robot)
+        self.phi_E = math.radians(s.phi_E_deg)
+        self.t_max = 3.0
+        self.dt = float(dt)
+        self.n_knots = int(n_knots)
+        self._c0 = robot.contact_point(robot.neutral())
+        self.rollouts = 0
+        zero = self.rollout(np.zeros(self.n_knots * self.na), horizon=math.inf)
+        if not math.isfinite(zero[0]):
+            raise UnreachableTargetError(f"{robot.name} does not reach phi_E from this state")
+        self.psi_ref = zero[0]
+        self.horizon = zero[1] if horizon is None else float(horizon)
+
+    def _angles(self, q: FloatArray) -> tuple[float, float]:
+        com = pin.centerOfMass(self.model, self.data, q)
+        r = com - self._c0
+        return math.atan2(math.hypot(r[0], r[1]), r[2]), math.atan2(r[1], r[0])
+
+    def rollout(
+        self, u: FloatArray, horizon: float | None = None
+    ) -> tuple[float, float, FloatArray, FloatArray, float]:
+        """Simulate the fall under the knot torques ``u`` (flattened (n_knots, n_a)).
+
+        Returns:
+            (ψ_E [rad] (nan if φ̄_E is not reached), t_E [s], active velocities at every step
+            (k, n_a), ∫|τ| dt per joint [N·m·s], positive work [J]).
+        """
+        self.rollouts += 1
+        T = self.horizon if horizon is None else horizon
+        U = np.asarray(u, float).reshape(self.n_knots, self.na)
+        n = self.robot.nv
+        q, v = self.q_A.copy(), self.v_A.copy()
+        h = self.dt
+        tau_full = np.zeros(n)
+        model, data = self.model, self.data
+        vs = []
+        imp = np.zeros(self.na)
+        work = 0.0
+        phi_prev, psi_prev = self._angles(q)
+        t = 0.0
+        while t < self.t_max:
+            k = int(t / T * self.n_knots) if t < T else -1
+            tau_full[:] = 0.0
+            if k >= 0:
+                tau_full[self.a] = U[min(k, self.n_knots - 1)]
+
+            def f(qq: FloatArray, vv: FloatArray) -> FloatArray:
+                return pin.aba(model, data, qq, vv, tau_full)
+
+            a1 = f(q, v)
+            a2 = f(q + 0.5 * h * v, v + 0.5 * h * a1)
+            a3 = f(q + 0.5 * h * (v + 0.5 * h * a1), v + 0.5 * h * a2)
+            a4 = f(q + h * (v + 0.5 * h * a2), v + h * a3)
+            tau_a = tau_full[self.a]
+            imp += np.abs(tau_a) * h
+            work += max(float(tau_a @ v[self.a]), 0.0) * h
+            q = q + h * v + h * h / 6.0 * (a1 + a2 + a3)
+            v = v + h / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
+            t += h
+            vs.append(v[self.a].copy())
+            phi, psi = self._angles(q)
+            if phi >= self.phi_E:
+                s = (self.phi_E - phi_prev) / (phi - phi_prev)
+                dpsi = wrap_angle(psi - psi_prev)
+                return psi_prev + s * dpsi, t - h + s * h, np.array(vs), imp, work
+            phi_prev, psi_prev = phi, psi
+        return math.nan, math.nan, np.array(vs), imp, work
+
+    def solve(
+        self,
+        *,
+        target_change_deg: float | None = None,
+        direction: int = +1,
+        effort_weight: float = 1e-4,
+        max_iter: int = 60,
+    ) -> OcpResult:
+        """Solve for a target change (tracking) or the extreme change in ``direction``.
+
+        Args:
+            target_change_deg: ψ_E − ψ_ref to reach [deg]; None: maximise direction · change.
+            direction: +1 or −1 (without a target).
+            effort_weight: Weight of the normalised ∑(τ/τ_max)² of the tracking cost.
+            max_iter: SLSQP iterations.
+        """
+        t0 = time.perf_counter()
+        n0 = self.rollouts
+        scale = np.tile(self.effort, self.n_knots)
+        memo: dict[bytes, tuple] = {}
+
+        def run(x: FloatArray) -> tuple:
+            key = x.tobytes()
+            if key not in memo:
+                memo.clear() if len(memo) > 512 else None
+                memo[key] = self.rollout(x * scale)
+            return memo[key]
+
+        def change_deg(x: FloatArray) -> float:
+            psi = run(x)[0]
+            return math.degrees(wrap_angle(psi - self.psi_ref)) if math.isfinite(psi) else math.nan
+
+        def cost(x: FloatArray) -> float:
+            c = change_deg(x)
+            if not math.isfinite(c):
+                return 1e6
+            if target_change_deg is None:
+                return -direction * c
+            return (c - target_change_deg) ** 2 + effort_weight * float(x @ x)
+
+        def vel_cons(x: FloatArray) -> FloatArray:
+            # the largest |v_a| / limit in each torque interval and after the horizon
+            ratio = np.abs(run(x)[2]) / self.vel
+            peaks = [c.max(axis=0) for c in np.array_split(ratio, self.n_knots + 1) if len(c)]
+            out = np.ones((self.n_knots + 1, self.na))
+            out[: len(peaks)] = 1.0 - np.array(peaks)
+            return out.ravel()
+
+        x0 = np.zeros(self.n_knots * self.na)
+        res = minimize(
+            cost,
+            x0,
+            method="SLSQP",
+            bounds=[(-1.0, 1.0)] * len(x0),
+            constraints=[{"type": "ineq", "fun": vel_cons}],
+            options={"maxiter": max_iter, "eps": 1e-4, "ftol": 1e-8},
+        )
+        x = np.clip(res.x, -1.0, 1.0)
+        psi, tE, vs, imp, work = run(x)
+        return OcpResult(
+            change_deg=change_deg(x),
+            torques=(x * scale).reshape(self.n_knots, self.na),
+            t_E=float(tE),
+            impulse_Nms=imp,
+            work_J=float(work),
+            max_torque_ratio=float(np.max(np.abs(x))) if len(x) else 0.0,
+            max_velocity_ratio=float(np.max(np.abs(vs) / self.vel)) if len(vs) else 0.0,
+            solve_seconds=time.perf_counter() - t0,
+            rollouts=self.rollouts - n0,
+            success=bool(res.success),
+            message=str(res.message),
+        )
+
+    def reachable_range(self, **kwargs) -> tuple[OcpResult, OcpResult]:
+        """The extreme changes either way within the limits (local optima: an inner estimate)."""
+        return self.solve(direction=-1, **kwargs), self.solve(direction=+1, **kwargs)
