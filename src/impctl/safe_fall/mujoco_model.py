@@ -229,13 +229,15 @@ class ContactModel:
         return math.atan2(math.hypot(rv[0], rv[1]), rv[2]), math.atan2(rv[1], rv[0])
 
 
-def build_contact_model(robot, friction: float = 0.8) -> ContactModel:
+def build_contact_model(robot, friction: float = 0.8, *, detectors: bool = True) -> ContactModel:
     """Build the floating-base MuJoCo model of a safe-fall robot (see the module docstring).
 
     Args:
         robot: A :class:`~impctl.robot.Robot` with passive ``alpha, beta, gamma`` at its
             contact point (humanoid7, a re-rooted example-robot-data humanoid).
         friction: Coulomb friction μ of the foot–floor contact (> 0).
+        detectors: Include the touch detectors (the other links' collision geometry; their
+            meshes' convex hulls dominate the build time).
 
     Raises:
         ContactModelError: μ ≤ 0 or not finite, the robot lacks the Euler joints, a non-revolute
@@ -327,6 +329,8 @@ def build_contact_model(robot, friction: float = 0.8) -> ContactModel:
         X = fr.placement * c.origin
         body = bodies[int(fr.parentJoint)]
         is_stance = c.link in foot_links
+        if not (is_stance or detectors):
+            continue
         gname = f"{'stance' if is_stance else 'detect'}_{c.link}_{k}"
         kw: dict = {}
         if c.kind == "mesh":

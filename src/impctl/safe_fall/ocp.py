@@ -10,9 +10,11 @@ of the horizon (default: the zero-torque fall's time from φ̄_A to φ̄_E), zer
 is integrated by RK4 with a fixed step until φ = φ̄_E (crossing interpolated linearly), so ψ_E
 is a smooth function of the knots. SciPy's SLSQP solves it with forward-difference gradients,
 the torque limits as bounds and the velocity limits as inequality constraints on the largest
-|v_a| of each torque interval (and of the rest of the fall). Crocoddyl (box-FDDP) would be the natural solver in this ecosystem, but
-``pip install crocoddyl`` pulls example-robot-data 5 over the installed 6; no other maintained
-optimal-control package installs beside Pinocchio 4.1 without changing it, hence SciPy.
+|v_a| of each torque interval (and of the rest of the fall).
+
+Solver: Crocoddyl (box-FDDP) would be the natural choice in this ecosystem, but
+``pip install crocoddyl`` (3.2.1) would replace the installed example-robot-data 6 by 5, so
+it is not a dependency; SciPy's SLSQP is the fallback, with no extra dependency.
 """
 
 from __future__ import annotations

@@ -513,14 +513,14 @@ def validate_safe_fall(
     if pivot not in ("support", "sidecar"):
         raise ValueError(f"pivot must be 'support' or 'sidecar', got {pivot!r}")
     t0 = time.perf_counter()
-    cm = build_contact_model(robot, friction)
+    cm = build_contact_model(robot, friction, detectors=False)
     support, moved = support_pivot(cm, q0, v0)
     rerooted = False
     if pivot == "support":
         moved_robot = rerooted_at_support(robot, cm, q0, v0)
         if moved_robot is not None:
             robot, rerooted = moved_robot, True
-            cm = build_contact_model(robot, friction)
+    cm = build_contact_model(robot, friction)
     t_model = time.perf_counter() - t0
     t0 = time.perf_counter()
     plan = run_safe_fall(
