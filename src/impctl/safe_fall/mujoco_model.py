@@ -319,7 +319,7 @@ def build_contact_model(robot, friction: float = 0.8, *, detectors: bool = True)
         bodies[jid] = b
 
     stance_names: list[str] = []
-    detectors: list[tuple[str, str]] = []
+    detector_names: list[tuple[str, str]] = []
     for k, c in enumerate(cols):
         if not m.existFrame(c.link, pin.BODY):
             continue
@@ -361,7 +361,7 @@ def build_contact_model(robot, friction: float = 0.8, *, detectors: bool = True)
             stance_names.append(gname)
         else:
             g.contype, g.conaffinity = 0, 0
-            detectors.append((gname, c.link))
+            detector_names.append((gname, c.link))
 
     cf = m.frames[m.getFrameId(robot.contact_frame)]
     if int(cf.parentJoint) < gid:
@@ -395,7 +395,7 @@ def build_contact_model(robot, friction: float = 0.8, *, detectors: bool = True)
         root_body=int(mm.body(f"j_{names[gid]}").id),
         pivot_site=int(mm.site("pivot").id),
         stance_geoms=[int(mm.geom(n).id) for n in stance_names],
-        detector_geoms=[(int(mm.geom(n).id), link) for n, link in detectors],
+        detector_geoms=[(int(mm.geom(n).id), link) for n, link in detector_names],
         active_qpos=qpos,
         active_dof=dof,
         active_eq=eqs,
