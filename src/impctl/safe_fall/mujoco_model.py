@@ -10,10 +10,10 @@ through its collision geometry:
 * the body tree, joint placements, axes and inertias are copied from the Pinocchio model
   (one MuJoCo body per Pinocchio joint, so a locked chain is one rigid body as in the
   planner); joint damping, friction and armature are zero, as in the planner's dynamics;
-* the **stance foot** is the URDF link named by the sidecar's ``[contact] link`` (default:
-  the link ``gamma`` carries) and every link fixed to it; its ``<collision>`` primitives are
-  kept, a mesh is replaced by its bounding box (a box sole); these geoms alone touch the floor,
-  with Coulomb friction μ (elliptic cone);
+* the **stance foot** is the URDF link named by the sidecar's ``[contact] stance_link`` or
+  ``link`` (default: the link ``gamma`` carries) and every link fixed to it; its
+  ``<collision>`` primitives are kept, a mesh is replaced by its bounding box (a box sole);
+  these geoms alone touch the floor, with Coulomb friction μ (elliptic cone);
 * every other ``<collision>`` of the robot is a *touch detector* (no contact force): the
   validation reports the first body whose geometry reaches the floor, while the fall itself
   continues to φ̄_E as in the planner;
@@ -256,7 +256,7 @@ def build_contact_model(robot, friction: float = 0.8, *, detectors: bool = True)
     gid = m.getJointId("gamma")
     xml = robot._xml  # parsed URDF (the robot keeps it)
     contact = robot.sidecar.tables.get("contact", {})
-    foot = contact.get("link")
+    foot = contact.get("stance_link", contact.get("link"))
     if foot is None:
         for j in xml.findall("joint"):
             if j.get("name") == "gamma":

@@ -28,6 +28,8 @@ sets on the floating-base contact model of :mod:`~impctl.safe_fall.mujoco_model`
 
 from __future__ import annotations
 
+import copy
+import hashlib
 import math
 import time
 from dataclasses import dataclass, field
@@ -416,23 +418,28 @@ def support_pivot(cm: ContactModel, q0: FloatArray, v0: FloatArray) -> tuple[Flo
 def rerooted_at_support(robot, cm: ContactModel, q0: FloatArray, v0: FloatArray):
     """The robot re-rooted at its support pivot (:func:`support_pivot`), or None.
 
-    Only robots that impctl re-roots from example-robot-data (a sidecar ``[contact] link``
-    and ``offset``) can be moved; the others, or a pivot already within 1 mm, give None. The
+    Robots re-rooted at a sidecar ``[contact] link`` and ``offset`` are re-rooted again with the
+    offset of the support point; the others, or a pivot already within 1 mm, give None. The
     same joint values describe the same pose when the pivot moves along the edge the foot
     stands on, so the initial state is unchanged.
     """
     from impctl.reroot import _erd, reroot_urdf
     from impctl.robot import EXAMPLE_ROBOT_DATA, Robot
-    from impctl.sidecar import load_sidecar
 
     point, dist = support_pivot(cm, q0, v0)
     contact = robot.sidecar.tables.get("contact", {})
-    if dist < 1e-3 or robot.name not in EXAMPLE_ROBOT_DATA or "offset" not in contact:
+    if dist < 1e-3 or "link" not in contact:
         return None
     link = str(contact["link"])
     oMf = robot.frame_placement(q0, link)
-    offset = oMf.actInv(point - np.array([0.0, 0.0, cm.z_shift]))
-    src, side = _erd(robot.name)
+    offset = [float(x) for x in oMf.actInv(point - np.array([0.0, 0.0, cm.z_shift]))]
+    sc = copy.deepcopy(robot.sidecar)
+    sc.tables.setdefault("contact", {})["offset"] = offset
+    if getattr(robot, "rerooted", False):  # the Robot re-roots its URDF at [contact] itself
+        return Robot(robot.urdf_path, sc, name=robot.name)
+    if robot.name not in EXAMPLE_ROBOT_DATA:
+        return None
+    src, _ = _erd(robot.name)
     text = reroot_urdf(
         src.read_text(encoding="utf-8"),
         link,
@@ -440,13 +447,10 @@ def rerooted_at_support(robot, cm: ContactModel, q0: FloatArray, v0: FloatArray)
         contact_frame=robot.contact_frame or "foot_contact",
         source=f"example-robot-data {EXAMPLE_ROBOT_DATA[robot.name]}, pivot at the support point",
     )
-    import hashlib
-
     from impctl._io import atomic_write
     from impctl._paths import cache_dir
 
     out = cache_dir() / "reroot" / hashlib.sha256(text.encode()).hexdigest()[:16]
-    out.mkdir(parents=True, exist_ok=True)
     path = out / f"{robot.name}.urdf"
 
     def _write(p: Path) -> None:
@@ -454,8 +458,6 @@ def rerooted_at_support(robot, cm: ContactModel, q0: FloatArray, v0: FloatArray)
 
     if not path.is_file():
         atomic_write(path, _write)
-    sc = load_sidecar(side)
-    sc.tables.setdefault("contact", {})["offset"] = [float(x) for x in offset]
     return Robot(path, sc, name=robot.name)
 
 
