@@ -24,6 +24,7 @@ from __future__ import annotations
 import io
 import math
 import warnings
+import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -34,11 +35,17 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-from impctl.errors import ImpctlError, StateError
+from impctl.errors import ImpctlError, RobotDescriptionError, RobotModelWarning, StateError
 from impctl.robot import Robot
 from impctl.trajectory import Trajectory
 from impctl.viz._meshcat_scene import Scene, mc_geom, to_local_camera, write_atomic
-from impctl.viz._urdf_visuals import MESH_FORMATS, Visual, read_visuals
+from impctl.viz._urdf_visuals import (
+    MESH_FORMATS,
+    MeshRefused,
+    Visual,
+    read_visuals_checked,
+    resolve_mesh,
+)
 
 __all__ = [
     "Markers",
@@ -199,11 +206,54 @@ def _robot_table(robot: Robot, extra: Mapping[str, Robot] | None, names: list[st
 
 
 # ------------------------------------------------------------------------- geometry
+#: Rotations taking a COLLADA document's up axis to +z.
+_UP_TO_Z = {
+    "Y_UP": np.array([[1.0, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]]),
+    "X_UP": np.array([[0.0, 0, -1, 0], [0, 1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 1]]),
+}
+
+
+def _collada_up_axis(path: Path) -> str:
+    """The ``<up_axis>`` of a COLLADA file's asset (``Z_UP`` when absent)."""
+    with path.open("rb") as fh:
+        head = fh.read(8192).decode("utf-8", errors="replace")
+    start = head.find("<up_axis>")
+    if start < 0:
+        return "Z_UP"
+    return head[start + 9 : head.find("</up_axis>", start)].strip()
+
+
 @lru_cache(maxsize=256)
 def _mesh_geometry(path: Path) -> Any:
+    """Meshcat geometry of a mesh file.
+
+    COLLADA files are converted to one binary STL triangle mesh (trimesh + pycollada, the
+    document's node transforms applied): the viewer's own COLLADA path merges the document's
+    geometries and fails on files whose geometries carry different vertex attributes (iCub's
+    meshes), leaving the whole page without a scene. Without trimesh the file is embedded as it
+    is.
+    """
     fmt = MESH_FORMATS[path.suffix.lower()]
     if fmt == "stl":
         return mc_geom.StlMeshGeometry.from_file(str(path))
+    if fmt == "dae":
+        try:
+            import trimesh
+
+            mesh: Any = trimesh.load(str(path), force="mesh")
+            up = _collada_up_axis(path)
+            if up in _UP_TO_Z:  # trimesh ignores <up_axis>; URDF viewers apply it
+                mesh.apply_transform(_UP_TO_Z[up])
+            if len(mesh.faces):
+                data: Any = mesh.export(file_type="stl")
+                return mc_geom.StlMeshGeometry.from_stream(io.BytesIO(bytes(data)))
+        except Exception as exc:  # noqa: BLE001 - any loader failure: embed the file itself
+            warnings.warn(
+                f"{path}: cannot convert to STL ({type(exc).__name__}: {exc}); embedding it as "
+                "COLLADA",
+                RuntimeWarning,
+                stacklevel=2,
+            )
     return mc_geom.MeshGeometry(path.read_text(encoding="utf-8", errors="replace"), fmt)
 
 
@@ -328,9 +378,42 @@ def _material(color: int, opacity: float) -> Any:
     )
 
 
+def _mesh_dir(robot: Robot) -> Path | None:
+    """The sidecar's ``[viz] mesh_dir`` (relative to the sidecar's folder), or None."""
+    d = robot.sidecar.tables.get("viz", {}).get("mesh_dir")
+    if d is None:
+        return None
+    p = Path(str(d))
+    if not p.is_absolute() and robot.sidecar.path is not None:
+        p = robot.sidecar.path.parent / p
+    return p
+
+
 @lru_cache(maxsize=32)
-def _visuals_of(urdf_path: Path, urdf_text: str) -> tuple[Visual, ...]:
-    return tuple(read_visuals(urdf_text, urdf_path))
+def _checked_visuals(
+    urdf_path: Path, urdf_text: str, mesh_dir: Path | None
+) -> tuple[tuple[Visual, ...], tuple[tuple[str, str], ...], tuple[tuple[Path, str], ...]]:
+    """Visuals, refused meshes (URI, reason) and embedded meshes (file, URI)."""
+    visuals, refused = read_visuals_checked(urdf_text, urdf_path, mesh_dir)
+    root = ET.fromstring(urdf_text)
+    uris = [str(m.get("filename", "")) for m in root.iter("mesh")]
+    files = []
+    for uri in dict.fromkeys(uris):
+        if uri in dict(refused):
+            continue
+        try:
+            files.append((resolve_mesh(uri, urdf_path, mesh_dir), uri))
+        except (MeshRefused, RobotDescriptionError):
+            continue
+    for _uri, why in refused:
+        warnings.warn(f"{urdf_path}: {why}; not drawn", RobotModelWarning, stacklevel=3)
+    return tuple(visuals), tuple(refused), tuple(files)
+
+
+def _visuals_of(
+    urdf_path: Path, urdf_text: str, mesh_dir: Path | None = None
+) -> tuple[Visual, ...]:
+    return _checked_visuals(urdf_path, urdf_text, mesh_dir)[0]
 
 
 class _Drawing:
@@ -348,7 +431,14 @@ class _Drawing:
         self.robot = robot
         self.prefix = prefix
         self.data = robot.model.createData()
-        visuals = _visuals_of(robot.urdf_path, robot.urdf_text)
+        visuals, refused, files = _checked_visuals(
+            robot.urdf_path, robot.urdf_text, _mesh_dir(robot)
+        )
+        used = {v.mesh for v in visuals if v.mesh is not None}
+        for f, uri in files:
+            if f in used:
+                scene.embedded[uri] = f.stat().st_size
+        scene.refused.update(dict(refused))
         model = robot.model
         self.links: list[tuple[str, int]] = []
         self.corners: dict[str, FloatArray] = {}
@@ -909,7 +999,7 @@ def _as_ghost(g: Ghost | tuple) -> Ghost:
 
 def _main_color(robot: Robot) -> int:
     """Legend colour of a robot drawn in its URDF colours: its first visual's."""
-    visuals = _visuals_of(robot.urdf_path, robot.urdf_text)
+    visuals = _visuals_of(robot.urdf_path, robot.urdf_text, _mesh_dir(robot))
     return _rgb_int(visuals[0].rgba) if visuals else _rgb_int((0.69, 0.77, 0.87))
 
 
