@@ -121,17 +121,27 @@ def _collisions(xml: ET.Element, urdf_path: Path) -> list[_Collision]:
 
 
 def _mesh_vertices(path: Path) -> FloatArray | None:
-    """Vertices of a binary STL mesh (None for other formats)."""
-    if path.suffix.lower() != ".stl":
-        return None
+    """Vertices of a mesh file: binary STL directly, other formats through coal's loader.
+
+    Returns None for a file neither can read.
+    """
     data = path.read_bytes()
-    if len(data) < 84 or data[:5].lower() == b"solid" and b"facet" in data[:400]:
+    binary_stl = path.suffix.lower() == ".stl" and not (
+        data[:5].lower() == b"solid" and b"facet" in data[:400]
+    )
+    if binary_stl and len(data) >= 84:
+        n = int(np.frombuffer(data, dtype="<u4", count=1, offset=80)[0])
+        if n > 0 and len(data) >= 84 + 50 * n:
+            rec = np.frombuffer(data, dtype=np.uint8, count=50 * n, offset=84).reshape(n, 50)
+            return rec[:, 12:48].copy().view("<f4").reshape(-1, 3).astype(float)
+    try:
+        import coal  # Pinocchio's collision library (assimp inside)
+
+        mesh = coal.MeshLoader().load(str(path), np.ones(3))
+        verts = np.asarray(mesh.vertices(), dtype=float)
+    except Exception:  # noqa: BLE001 - any loader failure: the mesh is not usable
         return None
-    n = int(np.frombuffer(data, dtype="<u4", count=1, offset=80)[0])
-    if n == 0 or len(data) < 84 + 50 * n:
-        return None
-    rec = np.frombuffer(data, dtype=np.uint8, count=50 * n, offset=84).reshape(n, 50)
-    return rec[:, 12:48].copy().view("<f4").reshape(-1, 3).astype(float)
+    return verts if verts.ndim == 2 and len(verts) else None
 
 
 def _fixed_component(xml: ET.Element, link: str) -> set[str]:
@@ -363,6 +373,11 @@ def build_contact_model(robot, friction: float = 0.8, *, detectors: bool = True)
             g.contype, g.conaffinity = 0, 0
             detector_names.append((gname, c.link))
 
+    if not stance_names:
+        raise ContactModelError(
+            f"{robot.name}: the collision geometry of the stance foot {foot!r} could not be "
+            "read (meshes must be files MuJoCo or coal can load); give it a <box> sole"
+        )
     cf = m.frames[m.getFrameId(robot.contact_frame)]
     if int(cf.parentJoint) < gid:
         pivot_X = pin.SE3.Identity()  # the contact frame hangs on the world: the gamma origin
