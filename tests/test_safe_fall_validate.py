@@ -169,7 +169,7 @@ def test_impulse_reaction_of_an_internal_impulse_is_the_momentum_change():
 
 def test_stance_foot_sits_on_the_floor():
     robot = cached_robot("g1_29dof_rev_1_0")
-    cm = build_contact_model(robot)
+    cm = build_contact_model(robot, detectors=False)
     q0, v0 = initial_state(robot)
     run = simulate_contact(cm, q0, v0, None, t_max=0.01)
     d = mujoco.MjData(cm.model)
@@ -210,3 +210,23 @@ def test_validate_cli_writes_measurements(tmp_path, capsys):
     assert x["error_deg"] == pytest.approx(change - 10.0, abs=1e-9)
     assert x["slip_m"] >= 0.0 and x["max_slip_m"] >= x["slip_m"]
     assert m["seconds"]["validation"] < 5.0
+
+
+def test_support_pivot_is_the_sole_corner_the_robot_tips_over():
+    """G1 stands over its left toe edge with the COM to the right: it tips over the corner."""
+    from impctl.safe_fall.validate import rerooted_at_support, support_pivot
+
+    robot = cached_robot("g1_29dof_rev_1_0")
+    q0, v0 = initial_state(robot)
+    cm = build_contact_model(robot, detectors=False)
+    point, dist = support_pivot(cm, q0, v0)
+    assert dist == pytest.approx(0.03, abs=1e-3)  # the toe spheres are at y = ±0.03 m
+    moved = rerooted_at_support(robot, cm, q0, v0)
+    assert moved is not None
+    # same joint values, same pose: only the origin moved to the support point
+    assert np.allclose(moved.com(q0) + point, robot.com(q0), atol=2e-3)
+    cm2 = build_contact_model(moved, detectors=False)
+    assert support_pivot(cm2, q0, v0)[1] < 1e-6
+    h7 = cached_robot("humanoid7_foot")
+    q, v = initial_state(h7)
+    assert support_pivot(build_contact_model(h7), q, v)[1] < 1e-9
