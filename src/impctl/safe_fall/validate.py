@@ -40,7 +40,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from impctl.errors import UnreachableTargetError
+from impctl.errors import LibraryError, UnreachableTargetError
 from impctl.safe_fall.mujoco_model import (
     ContactModel,
     build_contact_model,
@@ -521,6 +521,12 @@ def validate_safe_fall(
     if pivot == "support":
         moved_robot = rerooted_at_support(robot, cm, q0, v0)
         if moved_robot is not None:
+            if library is not None:
+                raise LibraryError(
+                    f"the library was built for {robot.name} pivoting at its sidecar's contact "
+                    f"point, but the foot tips over a point {moved * 1e3:.0f} mm away: validate "
+                    "with --pivot sidecar, or with --change to plan about the support point"
+                )
             robot, rerooted = moved_robot, True
     cm = build_contact_model(robot, friction)
     t_model = time.perf_counter() - t0
