@@ -509,6 +509,8 @@ def validate_safe_fall(
     Raises:
         ContactModelError: Friction ≤ 0, no stance-foot collision geometry.
         UnreachableTargetError: The request is outside the reachable range.
+        LibraryError: ``library`` was built for the sidecar's pivot, but the support pivot
+            differs (use ``pivot="sidecar"``).
     """
     from impctl.safe_fall.run import run_safe_fall
 
