@@ -63,7 +63,8 @@ def test_contact_model_has_the_planners_mass_com_and_pose(name):
     assert np.allclose(qq[robot.active_idx], q[robot.active_idx])
 
 
-def test_ideal_jump_keeps_the_free_bodys_momentum():
+def test_ideal_jump_is_an_actuator_impulse_on_the_floating_base():
+    """Δqvel = M⁻¹ S Ī: the free body's momentum is kept, the active rows change by Ī (5.13)."""
     robot = cached_robot("humanoid7_foot")
     cm = build_contact_model(robot)
     d = mujoco.MjData(cm.model)
@@ -71,11 +72,18 @@ def test_ideal_jump_keeps_the_free_bodys_momentum():
     cm.set_state(d, q, v)
     M = np.zeros((cm.model.nv, cm.model.nv))
     mujoco.mj_fullM(cm.model, d, M)
-    p_before = M[:6] @ d.qvel
+    before = d.qvel.copy()
     target = np.array([-3.0, 2.0, 1.5])
-    _ideal_jump(cm, d, target)
-    assert np.allclose(d.qvel[cm.active_dof], target)
-    assert np.allclose(M[:6] @ d.qvel, p_before, atol=1e-10)
+    impulse = _ideal_jump(cm, d, target)
+    dp = M @ (d.qvel - before)
+    assert np.allclose(dp[:6], 0.0, atol=1e-10)
+    assert np.allclose(dp[cm.active_dof], impulse, atol=1e-10)
+    # Ī is Eq. (5.13) of the point-foot model: with the pivot held it gives exactly the target
+    from impctl.impulse import jump_from_active_velocities, partition
+
+    part = partition(robot.mass_matrix(q), robot.passive_idx, robot.active_idx)
+    vp = jump_from_active_velocities(part, v, target)
+    assert np.allclose(impulse, (robot.mass_matrix(q) @ (vp - v))[robot.active_idx])
 
 
 def test_rough_floor_reproduces_the_point_foot_fall():
@@ -230,3 +238,20 @@ def test_support_pivot_is_the_sole_corner_the_robot_tips_over():
     h7 = cached_robot("humanoid7_foot")
     q, v = initial_state(h7)
     assert support_pivot(build_contact_model(h7), q, v)[1] < 1e-9
+
+
+def test_pinned_pivot_replay_reproduces_the_planned_change():
+    """With the pivot held bilaterally, MuJoCo's replay of a planned fall lands as planned."""
+    from impctl.safe_fall.nominal import default_fall_direction
+    from impctl.safe_fall.online import SafeFallPlanner, wrap_angle
+
+    robot = cached_robot("humanoid7_foot")
+    q0, v0 = initial_state(robot)
+    psi_def, qA, vA = default_fall_direction(robot, q0, v0)
+    cm = build_contact_model(robot, detectors=False, pinned=True)
+    for change in (10.0, -10.0):
+        vp, shot, _, _ = SafeFallPlanner(robot).refine(qA, vA, psi_def + math.radians(change))
+        run = simulate_contact(cm, q0, v0, vp[robot.active_idx], realisation="ideal")
+        achieved = math.degrees(wrap_angle(math.radians(run.psi_E_deg) - psi_def))
+        assert run.reached_phi_E and run.slip_m < 1e-3  # the pin gives way ~2 cm, then holds
+        assert abs(achieved - math.degrees(wrap_angle(shot.psi_E - psi_def))) < 1.0

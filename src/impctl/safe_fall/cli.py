@@ -210,6 +210,11 @@ def _validate_summary(m: dict[str, Any]) -> str:
             f"vs plan {x['difference_to_plan_deg']:+.2f}); slip {x['slip_m'] * 1e3:.0f} mm; "
             f"lift-off {lift}; first on the floor: {x['first_touch'] or 'none'}"
         )
+    pp = m["pinned_pivot_ideal"]
+    lines.append(
+        f"  reference, pivot pinned to the floor (ideal): {pp['change_deg']:+.2f} deg "
+        f"(vs plan {pp['difference_to_plan_deg']:+.2f})"
+    )
     pc = m["planned_contact"]
     if pc["holds_until_phi_deg"] is not None:
         lines.append(

@@ -45,6 +45,8 @@ FloatArray = NDArray[np.float64]
 #: Floor contact: time constant and damping ratio of MuJoCo's contact spring (solref) [s, -].
 #: 4 ms with the 0.2 ms step keeps the pivot within ~1 mm of the floor under a falling robot.
 CONTACT_SOLREF = (0.004, 1.0)
+#: Time constant of the joint locks and of the pivot pin (``pinned``) [s].
+PIN_SOLREF = 2e-3
 #: Step of the contact simulation [s].
 TIMESTEP = 2e-4
 
@@ -180,6 +182,7 @@ class ContactModel:
         active_qpos, active_dof: qpos / dof address of each active coordinate.
         active_eq: Equality (lock) id of each active coordinate.
         floor_geom: The floor plane.
+        pin_eq: The equality holding the pivot to the world (−1 unless ``pinned``).
         z_shift: Height added to the planner's placement so the stance foot's lowest point is
             on the floor [m].
     """
@@ -196,6 +199,7 @@ class ContactModel:
     active_eq: NDArray[np.int_]
     floor_geom: int
     z_shift: float = 0.0
+    pin_eq: int = -1
 
     def set_state(self, data: mujoco.MjData, q: FloatArray, v: FloatArray) -> None:
         """Place the robot at the planner's state (q, v) (robot coordinates, pivot at rest).
@@ -218,6 +222,10 @@ class ContactModel:
         data.qvel[self.active_dof] = v[a]
         data.eq_active[:] = 0
         mujoco.mj_forward(self.model, data)
+        if self.pin_eq >= 0:  # hold the pivot where it stands now
+            self.model.eq_data[self.pin_eq, 3:6] = data.site_xpos[self.pivot_site]
+            data.eq_active[self.pin_eq] = 1
+            mujoco.mj_forward(self.model, data)
 
     def robot_q(self, data: mujoco.MjData) -> tuple[FloatArray, FloatArray]:
         """The planner's configuration of the current MuJoCo state and the pivot's offset.
@@ -239,7 +247,9 @@ class ContactModel:
         return math.atan2(math.hypot(rv[0], rv[1]), rv[2]), math.atan2(rv[1], rv[0])
 
 
-def build_contact_model(robot, friction: float = 0.8, *, detectors: bool = True) -> ContactModel:
+def build_contact_model(
+    robot, friction: float = 0.8, *, detectors: bool = True, pinned: bool = False
+) -> ContactModel:
     """Build the floating-base MuJoCo model of a safe-fall robot (see the module docstring).
 
     Args:
@@ -248,6 +258,9 @@ def build_contact_model(robot, friction: float = 0.8, *, detectors: bool = True)
         friction: Coulomb friction μ of the foot–floor contact (> 0).
         detectors: Include the touch detectors (the other links' collision geometry; their
             meshes' convex hulls dominate the build time).
+        pinned: Hold the pivot point to the world by a ball-joint equality (bilateral, no slip)
+            and take the stance foot off the floor: the planner's point foot in MuJoCo, the
+            reference that isolates what the unilateral frictional contact changes.
 
     Raises:
         ContactModelError: μ ≤ 0 or not finite, the robot lacks the Euler joints, a non-revolute
@@ -364,7 +377,10 @@ def build_contact_model(robot, friction: float = 0.8, *, detectors: bool = True)
             kw = {"type": mujoco.mjtGeom.mjGEOM_CYLINDER, "size": [c.size[0], c.size[1] / 2, 0]}
         g = body.add_geom(name=gname, pos=X.translation, quat=_quat_wxyz(X.rotation), **kw)
         g.mass = 0.0
-        if is_stance:
+        if is_stance and pinned:
+            g.contype, g.conaffinity = 0, 0
+            stance_names.append(gname)
+        elif is_stance:
             g.contype, g.conaffinity, g.condim = 2, 1, 3
             g.friction = [float(friction), 0.0, 0.0]
             g.solref = list(CONTACT_SOLREF)
@@ -384,6 +400,16 @@ def build_contact_model(robot, friction: float = 0.8, *, detectors: bool = True)
     else:
         pivot_X = cf.placement
     bodies[gid].add_site(name="pivot", pos=pivot_X.translation)
+    if pinned:
+        pin_eq = spec.add_equality(
+            name="pivot_pin",
+            type=mujoco.mjtEq.mjEQ_CONNECT,
+            objtype=mujoco.mjtObj.mjOBJ_BODY,
+            name1=f"j_{names[gid]}",
+            name2="world",
+        )
+        pin_eq.data[:3] = np.asarray(pivot_X.translation, float)
+        pin_eq.solref = [PIN_SOLREF, 1.0]
 
     active_names = [robot.coordinate_names[i] for i in robot.active_idx]
     for jn in active_names:
@@ -397,7 +423,7 @@ def build_contact_model(robot, friction: float = 0.8, *, detectors: bool = True)
             act.ctrlrange = [-lim, lim]
         eq = spec.add_equality(name=f"lock_{jn}", type=mujoco.mjtEq.mjEQ_JOINT, name1=jn)
         eq.active = False
-        eq.solref = [0.002, 1.0]
+        eq.solref = [PIN_SOLREF, 1.0]
 
     mm = spec.compile()
     qpos = np.array([mm.jnt_qposadr[mm.joint(n).id] for n in active_names], dtype=int)
@@ -415,6 +441,7 @@ def build_contact_model(robot, friction: float = 0.8, *, detectors: bool = True)
         active_dof=dof,
         active_eq=eqs,
         floor_geom=int(mm.geom("floor").id),
+        pin_eq=int(mm.equality("pivot_pin").id) if pinned else -1,
     )
     return cm
 

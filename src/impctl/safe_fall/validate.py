@@ -12,9 +12,10 @@ sets on the floating-base contact model of :mod:`~impctl.safe_fall.mujoco_model`
 * the first set drives the active joints to the planner's post-impulse velocities v̂_a⁺, the
   braking set to zero, realised
 
-  - ``"ideal"``: ``qvel`` edited once — the active velocities jump, the free body's velocity
-    jumps so that its generalized momentum is unchanged (Eq. 5.9 on the floating base,
-    Δv_f = −M_ff⁻¹ M_fa Δv_a), and MuJoCo resolves the contact in the following steps;
+  - ``"ideal"``: ``qvel`` edited once by the actuator impulse Ī of Eqs. (5.11)/(5.13) that
+    takes the point-foot model from the current state to the target (Δqvel = M⁻¹ S Ī on the
+    floating base); MuJoCo resolves the contact in the following steps — the floor supplies
+    the pivot impulse the planner assumes only if it can (it pushes, within friction);
   - ``"high-gain"``: torque pulses v̇_a = −k (v_a − v̂_a) (Eqs. 4.3–4.5), the computed torque
     of the point-foot model clipped to the URDF effort limits, until the velocity error is
     below 0.1 % of its start (k is capped at 1/(2 Δt) for the step Δt of the simulation);
@@ -153,16 +154,32 @@ def _robot_v(cm: ContactModel, data: mujoco.MjData, q: FloatArray) -> FloatArray
     return v
 
 
-def _ideal_jump(cm: ContactModel, data: mujoco.MjData, va_des: FloatArray) -> None:
-    """Set the active velocities; the free body keeps its generalized momentum (Eq. 5.9)."""
+def _ideal_jump(cm: ContactModel, data: mujoco.MjData, va_des: FloatArray) -> FloatArray:
+    """Apply the actuator impulse of Eqs. (5.11)/(5.13) at the current state; return it.
+
+    The impulse Ī (active rows only) is the one that takes the point-foot model from the
+    current state to the active velocities ``va_des``. It is applied to the floating-base
+    model as a generalized impulse, Δqvel = M⁻¹ S Ī, with the contact left to MuJoCo: if the
+    floor supplies the pivot impulse the planner assumes, the active velocities land on
+    ``va_des``; if not (the floor cannot pull, friction is finite), they do not.
+    """
+    from impctl.impulse import jump_from_active_velocities, partition
+
+    r = cm.robot
+    q, _ = cm.robot_q(data)
+    v = _robot_v(cm, data, q)
+    M_pf = r.mass_matrix(q)
+    v_plus = jump_from_active_velocities(
+        partition(M_pf, r.passive_idx, r.active_idx), v, np.asarray(va_des, float)
+    )
+    impulse = (M_pf @ (v_plus - v))[r.active_idx]  # [N·m·s], Eq. (5.13)
     m = cm.model
     M = np.zeros((m.nv, m.nv))
     mujoco.mj_fullM(m, data, M)
-    dof = cm.active_dof
-    dva = np.asarray(va_des, float) - data.qvel[dof]
-    dvf = -np.linalg.solve(M[:6, :6], M[:6][:, dof] @ dva)
-    data.qvel[:6] += dvf
-    data.qvel[dof] += dva
+    gen = np.zeros(m.nv)
+    gen[cm.active_dof] = impulse
+    data.qvel[:] += np.linalg.solve(M, gen)
+    return np.asarray(impulse)
 
 
 def _pulse_torque(
@@ -252,7 +269,7 @@ def simulate_contact(
             "before_rad_s": d.qvel[cm.active_dof].tolist(),
         }
         if realisation == "ideal":
-            _ideal_jump(cm, d, target)
+            rec["impulse_Nms"] = _ideal_jump(cm, d, target).tolist()
             rec.update(duration_s=0.0, peak_torque_Nm=None, effort_saturated=False, completed=True)
             rec["achieved_rad_s"] = d.qvel[cm.active_dof].tolist()
             impulses.append(rec)
@@ -554,6 +571,9 @@ def validate_safe_fall(
         rz: simulate_contact(cm, q0, v0, va_plus, realisation=rz, gain=gain, t_max=t_max)
         for rz in realisations
     }
+    # reference: the same replay with the pivot pinned (bilateral, no slip), ideal impulses
+    cm_pin = build_contact_model(robot, friction, detectors=False, pinned=True)
+    pinned = simulate_contact(cm_pin, q0, v0, va_plus, realisation="ideal", t_max=t_max)
     t_contact = time.perf_counter() - t0
     psi_def = pm["psi_default_deg"]
     desired = pm["desired_change_deg"]
@@ -606,6 +626,11 @@ def validate_safe_fall(
             "difference_to_planned_default_deg": change(default.psi_E_deg, psi_def),
         },
         "contact": per_run,
+        "pinned_pivot_ideal": {
+            "change_deg": change(pinned.psi_E_deg, psi_def),
+            "difference_to_plan_deg": change(pinned.psi_E_deg, psi_def) - pm["change_deg"],
+            "reached_phi_E": pinned.reached_phi_E,
+        },
         "seconds": {
             "contact_model": t_model,
             "plan": t_plan,
