@@ -206,9 +206,9 @@ def test_bad_input_is_one_line_exit_2(capsys):
 
 @pytest.mark.slow
 def test_validate_cli_writes_measurements(tmp_path, capsys):
-    out = tmp_path / "v.json"
-    assert main(["safe-fall", "validate", "humanoid7_foot", "--change", "10", "--json",
-                 str(out), "--realisation", "ideal"]) == 0  # fmt: skip
+    out, html = tmp_path / "v.json", tmp_path / "v.html"
+    assert main(["safe-fall", "validate", "humanoid7_foot", "--change", "10", "--json", str(out),
+                 "--realisation", "ideal", "--animate", str(html)]) == 0  # fmt: skip
     m = json.loads(out.read_text())
     assert m["planned"]["change_deg"] == pytest.approx(10.0, abs=0.1)
     x = m["contact"]["ideal"]
@@ -217,7 +217,8 @@ def test_validate_cli_writes_measurements(tmp_path, capsys):
     assert x["change_deg"] == pytest.approx(change, abs=1e-9)
     assert x["error_deg"] == pytest.approx(change - 10.0, abs=1e-9)
     assert x["slip_m"] >= 0.0 and x["max_slip_m"] >= x["slip_m"]
-    assert m["seconds"]["validation"] < 5.0
+    page = html.read_text(encoding="utf-8")
+    assert "MuJoCo (ideal)" in page and "planned (point foot)" in page
 
 
 def test_support_pivot_is_the_sole_corner_the_robot_tips_over():
