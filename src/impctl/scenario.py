@@ -17,6 +17,15 @@ A scenario is a TOML file in ``scenarios/`` (or any path)::
     rtol = 0.10               # or tol = ... (absolute); or op = "<=" / ">=" / "==" for bounds
     source = "Sec. 3.3.3.2, Fig. 3.6"
 
+    [findings.swingup_time_s]  # a seed claim that does not reproduce, recorded in one place
+    reason = "the printed pumping sequence is not reachable from the stated algorithm"
+    evidence = "tests/test_swingup_scenarios.py::test_acrobot_impulsive_pumping"
+    reading = "pumping_torque = 'hold'"   # optional: the reading under which it was measured
+
+A finding must name a metric of ``[expected]``; the check of that metric then carries the
+finding's reason. A failing check without a finding is a failure of impctl (``impctl run``
+exits 1); a finding whose check passes is *stale* (the tests require it to be removed).
+
 The runner is called as ``runner(params, scenario) -> RunResult`` and returns metrics computed
 by impctl; :func:`check` compares them with ``[expected]``. ``--set`` values are parsed as TOML
 values (``--set duration=5``, ``--set q0=[0.1,0.2]``) and must name an existing key of
@@ -51,6 +60,8 @@ __all__ = [
     "apply_overrides",
     "run_scenario",
     "check",
+    "unexplained_failures",
+    "stale_findings",
 ]
 
 
@@ -81,9 +92,15 @@ class Check:
     passed: bool
     rule: str
     source: str
+    finding: dict[str, str] | None = None
+
+    @property
+    def explained(self) -> bool:
+        """True if the check holds, or fails as a finding recorded in the scenario file."""
+        return self.passed or self.finding is not None
 
     def as_dict(self) -> dict[str, Any]:
-        """Return the check as a JSON-able dictionary."""
+        """Return the check as a JSON-able dictionary (``finding`` is null or its table)."""
         return {
             "metric": self.metric,
             "seed": self.seed,
@@ -91,6 +108,7 @@ class Check:
             "passed": self.passed,
             "rule": self.rule,
             "source": self.source,
+            "finding": None if self.finding is None else dict(self.finding),
         }
 
 
@@ -106,6 +124,7 @@ class Scenario:
     path: Path | None = None
     robot: str | None = None
     raw: dict[str, Any] = field(default_factory=dict)
+    findings: dict[str, dict[str, str]] = field(default_factory=dict)
 
     def resolve_runner(self) -> Callable[[Mapping[str, Any], Scenario], RunResult]:
         """Import the runner function named by ``runner``.
@@ -164,6 +183,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     for metric, spec in expected.items():
         if not isinstance(spec, dict) or "seed" not in spec or "source" not in spec:
             raise ScenarioError(f"scenario file {p}: [expected.{metric}] needs 'seed' and 'source'")
+    findings = _parse_findings(p, raw.get("findings", {}), expected)
     return Scenario(
         name=str(raw.get("name", p.stem)),
         title=str(raw.get("title", p.stem)),
@@ -173,7 +193,38 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         path=p,
         robot=raw.get("robot"),
         raw=raw,
+        findings=findings,
     )
+
+
+def _parse_findings(
+    path: Path, table: Any, expected: Mapping[str, Any]
+) -> dict[str, dict[str, str]]:
+    """Validate ``[findings.<metric>]`` tables: an expected metric, a reason and an evidence."""
+    if not isinstance(table, dict):
+        raise ScenarioError(f"scenario file {path}: [findings] must be a table of tables")
+    out: dict[str, dict[str, str]] = {}
+    for metric, spec in table.items():
+        if metric not in expected:
+            raise ScenarioError(
+                f"scenario file {path}: [findings.{metric}] names no [expected] metric; "
+                "expected metrics are: " + ", ".join(sorted(expected))
+            )
+        if not isinstance(spec, dict):
+            raise ScenarioError(f"scenario file {path}: [findings.{metric}] must be a table")
+        for key in ("reason", "evidence"):
+            if not isinstance(spec.get(key), str) or not spec[key].strip():
+                raise ScenarioError(
+                    f"scenario file {path}: [findings.{metric}] needs a non-empty string {key!r}"
+                )
+        bad = [k for k, v in spec.items() if not isinstance(v, str)]
+        if bad:
+            raise ScenarioError(
+                f"scenario file {path}: [findings.{metric}] fields must be strings: "
+                + ", ".join(bad)
+            )
+        out[metric] = {str(k): str(v) for k, v in spec.items()}
+    return out
 
 
 def _parse_value(text: str) -> Any:
@@ -247,14 +298,35 @@ def check(scenario: Scenario, metrics: Mapping[str, Any]) -> list[Check]:
     """Compare computed metrics with the scenario's ``[expected]`` table."""
     out = []
     for metric, spec in scenario.expected.items():
+        finding = scenario.findings.get(metric)
         if metric not in metrics:
             out.append(
-                Check(metric, spec["seed"], None, False, "metric not computed", spec["source"])
+                Check(
+                    metric,
+                    spec["seed"],
+                    None,
+                    False,
+                    "metric not computed",
+                    spec["source"],
+                    finding,
+                )
             )
             continue
         ok, rule = _isclose(metrics[metric], spec["seed"], spec)
-        out.append(Check(metric, spec["seed"], metrics[metric], bool(ok), rule, spec["source"]))
+        out.append(
+            Check(metric, spec["seed"], metrics[metric], bool(ok), rule, spec["source"], finding)
+        )
     return out
+
+
+def unexplained_failures(checks: list[Check]) -> list[Check]:
+    """The checks that fail without a recorded finding (each one a failure of impctl)."""
+    return [c for c in checks if not c.explained]
+
+
+def stale_findings(checks: list[Check]) -> list[Check]:
+    """The checks recorded as findings that hold now (the finding should be removed)."""
+    return [c for c in checks if c.passed and c.finding is not None]
 
 
 def run_scenario(scenario: Scenario) -> tuple[RunResult, list[Check]]:

@@ -6,14 +6,18 @@ import argparse
 import os
 import sys
 import time
+from collections.abc import Mapping
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from impctl._io import atomic_write, jsonable, write_json
 from impctl.errors import ImpctlError, ScenarioError
 
-__all__ = ["add_commands", "run_one", "format_checks"]
+if TYPE_CHECKING:
+    from impctl.scenario import Check
+
+__all__ = ["add_commands", "run_one", "format_checks", "record_status"]
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
@@ -52,8 +56,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     r.set_defaults(func=_reproduce)
 
 
-def format_checks(name: str, checks) -> str:
-    """A seed-vs-impctl table."""
+def format_checks(name: str, checks: list[Check]) -> str:
+    """A seed-vs-impctl table; a miss shows as ``finding`` (recorded) or ``FAIL`` (not)."""
     lines = [f"{name}", f"  {'metric':<34} {'seed':>14} {'impctl':>14}  {'rule':<22} ok  source"]
     for c in checks:
 
@@ -65,9 +69,15 @@ def format_checks(name: str, checks) -> str:
 
         lines.append(
             f"  {c.metric:<34} {fmt(c.seed):>14} {fmt(c.value):>14}  {c.rule:<22} "
-            f"{'✓' if c.passed else '✗'}   {c.source}"
+            f"{_mark(c.passed, c.finding is not None)}   {c.source}"
         )
     return "\n".join(lines)
+
+
+def _mark(passed: bool, finding: bool) -> str:
+    if passed:
+        return "✓" if not finding else "✓ (stale finding)"
+    return "✗ finding" if finding else "✗ FAIL"
 
 
 def run_one(
@@ -100,21 +110,45 @@ def run_one(
     return rec
 
 
-def _run(args) -> int:
+def _run(args: argparse.Namespace) -> int:
     from impctl.scenario import list_scenarios
 
     if args.list:
         print("\n".join(list_scenarios()))
         return 0
-    from impctl.scenario import apply_overrides, load_scenario, run_scenario
+    from impctl.scenario import apply_overrides, check, load_scenario, unexplained_failures
 
     if args.scenario is None:
         raise ScenarioError("give a scenario name; bundled: " + ", ".join(list_scenarios()))
     sc = load_scenario(args.scenario)
     sc = apply_overrides(sc, args.set)
-    result, checks = run_scenario(sc)
+    # A scenario that cannot run (missing runner, a runner that crashes) is a failure (exit 1),
+    # not bad input of the user (exit 2): one line, no traceback.
+    try:
+        runner = sc.resolve_runner()
+    except ScenarioError as exc:
+        print(f"impctl: scenario {sc.name} cannot run: {exc}", file=sys.stderr)
+        return 1
+    try:
+        result = runner(sc.params, sc)
+    except ImpctlError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - a crashing runner is reported as a failed run
+        print(
+            f"impctl: scenario {sc.name} cannot run: runner {sc.runner} raised "
+            f"{type(exc).__name__}: {exc}",
+            file=sys.stderr,
+        )
+        return 1
+    checks = check(sc, result.metrics)
     print(f"{sc.title}")
     print(format_checks(sc.name, checks))
+    for c in checks:
+        if c.finding is not None and not c.passed:
+            ev = c.finding["evidence"]
+            print(f"  finding {c.metric}: {c.finding['reason']} (evidence: {ev})")
+        elif c.finding is not None:
+            print(f"  stale finding {c.metric}: the check holds now; remove the finding")
     for n in result.notes:
         print(f"  note: {n}")
     if args.json_out:
@@ -137,6 +171,14 @@ def _run(args) -> int:
             raise ScenarioError(f"scenario {sc.name} has no animation")
         result.animate(args.animate)
         print(f"wrote {args.animate}")
+    failed = unexplained_failures(checks)
+    if failed:
+        print(
+            f"impctl: {len(failed)} check(s) of {sc.name} fail without a recorded finding: "
+            + ", ".join(c.metric for c in failed),
+            file=sys.stderr,
+        )
+        return 1
     return 0
 
 
@@ -156,7 +198,22 @@ def _worker(name: str, out: str, figures: bool) -> dict[str, Any]:
         }
 
 
-def _reproduce(args) -> int:
+def record_status(rec: Mapping[str, Any]) -> str:
+    """``"error"`` (could not run), ``"fail"`` (a miss without a finding), ``"findings"``, ``"ok"``.
+
+    A scenario without any check counts as ``"error"``: "0/0 checks" proves nothing.
+    """
+    if "error" in rec or not rec.get("checks"):
+        return "error"
+    checks = rec["checks"]
+    if any(not c["passed"] and not c.get("finding") for c in checks):
+        return "fail"
+    if any(not c["passed"] for c in checks):
+        return "findings"
+    return "ok"
+
+
+def _reproduce(args: argparse.Namespace) -> int:
     from impctl.scenario import list_scenarios
 
     names = list_scenarios() if args.all else list(args.names)
@@ -175,34 +232,76 @@ def _reproduce(args) -> int:
         futs = {ex.submit(_worker, n, str(args.out), not args.no_figures): n for n in names}
         for k, fut in enumerate(as_completed(futs), 1):
             rec = fut.result()
+            rec["status"] = record_status(rec)
             records[futs[fut]] = rec
-            ok = "error" not in rec and all(c["passed"] for c in rec["checks"])
             sys.stderr.write(
-                f"[{k}/{len(names)}] {futs[fut]}: {'ok' if ok else 'FINDING'} "
+                f"[{k}/{len(names)}] {futs[fut]}: {rec['status']} "
                 f"({rec.get('seconds', 0):.1f} s)\n"
             )
     wall = time.perf_counter() - t0
     ordered = [records[n] for n in names]
     n_checks = sum(len(r["checks"]) for r in ordered)
     n_pass = sum(c["passed"] for r in ordered for c in r["checks"])
+    n_find = sum(1 for r in ordered for c in r["checks"] if not c["passed"] and c.get("finding"))
+    failing = [r["scenario"] for r in ordered if r["status"] in ("fail", "error")]
     report = {
         "wall_seconds": wall,
         "scenarios": ordered,
         "checks_passed": n_pass,
         "checks_total": n_checks,
+        "checks_findings": n_find,
+        "checks_unexplained": n_checks - n_pass - n_find,
+        "scenarios_failed": failing,
     }
     write_json(args.out / "report.json", report)
+    text = _report_markdown(ordered, n_pass, n_checks, n_find, failing, wall, args.workers)
+
+    def _write(p: Path) -> None:
+        p.write_text(text, encoding="utf-8")
+
+    atomic_write(args.out / "report.md", _write)
+    print(
+        f"{n_pass}/{n_checks} checks within tolerance, {n_find} recorded findings, "
+        f"{len(failing)} scenario(s) failing; wrote {args.out / 'report.md'} "
+        f"and report.json ({wall:.1f} s)"
+    )
+    if failing:
+        print("impctl: failing scenarios: " + ", ".join(failing), file=sys.stderr)
+        return 1
+    return 0
+
+
+def _report_markdown(
+    ordered: list[dict[str, Any]],
+    n_pass: int,
+    n_checks: int,
+    n_find: int,
+    failing: list[str],
+    wall: float,
+    workers: int,
+) -> str:
+    """report.md: the seed-vs-impctl table of every scenario and every miss with its reason."""
     lines = [
         "# impctl reproduce: seed vs. impctl",
         "",
-        f"{len(names)} scenarios, {n_pass}/{n_checks} checks within tolerance, "
-        f"{wall:.1f} s wall time on {args.workers} workers.",
+        f"{len(ordered)} scenarios, {n_pass}/{n_checks} checks within tolerance, "
+        f"{n_find} misses recorded as findings, {n_checks - n_pass - n_find} unexplained; "
+        f"{len(failing)} scenario(s) failing"
+        + (f" ({', '.join(failing)})" if failing else "")
+        + f"; {wall:.1f} s wall time on {workers} workers.",
+        "",
+        "A *finding* is a seed claim that impctl does not reproduce, recorded with its reason and "
+        "the test that proves it in the scenario file (`[findings.<metric>]`). A miss without a "
+        "finding (`✗ FAIL`) fails `impctl run` and `impctl reproduce`.",
         "",
     ]
     for r in ordered:
         lines.append(f"## {r['scenario']}" + (f" — {r.get('title', '')}" if r.get("title") else ""))
         if "error" in r:
-            lines += ["", f"**error**: {r['error']}", ""]
+            lines += ["", f"**cannot run** (a failure): {r['error']}", ""]
+            continue
+        if not r["checks"]:
+            lines += ["", "**no checks** (a failure: nothing is compared with the seed)", ""]
             continue
         lines += [
             "",
@@ -212,23 +311,32 @@ def _reproduce(args) -> int:
         for c in r["checks"]:
             lines.append(
                 f"| {c['metric']} | {c['seed']} | {_short(c['impctl'])} | {c['rule']} | "
-                f"{'✓' if c['passed'] else '✗ finding'} | {c['source']} |"
+                f"{_mark(c['passed'], bool(c.get('finding')))} | {c['source']} |"
             )
+        misses = [c for c in r["checks"] if not c["passed"]]
+        if misses:
+            lines += ["", "Misses:", ""]
+            for c in misses:
+                f = c.get("finding")
+                if f:
+                    extra = "".join(
+                        f"; {k}: {v}" for k, v in f.items() if k not in ("reason", "evidence")
+                    )
+                    lines.append(
+                        f"- `{c['metric']}` (finding): {f['reason']}{extra} "
+                        f"(evidence: `{f['evidence']}`)"
+                    )
+                else:
+                    lines.append(f"- `{c['metric']}` **FAIL**: no finding recorded for this miss")
+        stale = [c for c in r["checks"] if c["passed"] and c.get("finding")]
+        for c in stale:
+            lines.append(f"- `{c['metric']}`: recorded as a finding but holds now (stale)")
         for n in r.get("notes", []):
             lines.append(f"\n> {n}")
         if r.get("figure"):
             lines.append(f"\n![{r['scenario']}]({r['figure']})")
         lines.append("")
-    text = "\n".join(lines) + "\n"
-    def _write(p: Path) -> None:
-        p.write_text(text, encoding="utf-8")
-
-    atomic_write(args.out / "report.md", _write)
-    print(
-        f"{n_pass}/{n_checks} checks within tolerance; wrote {args.out / 'report.md'} "
-        f"and report.json ({wall:.1f} s)"
-    )
-    return 0
+    return "\n".join(lines) + "\n"
 
 
 def _short(x: Any) -> str:
