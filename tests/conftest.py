@@ -62,3 +62,24 @@ def acrobot_urdf_text() -> str:
 def acrobot() -> Robot:
     """The bundled Acrobot (Eq. 3.32)."""
     return cached_robot("acrobot")
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _temporary_cache(tmp_path_factory: pytest.TempPathFactory):
+    """Point impctl's cache (``XDG_CACHE_HOME``) at a temporary directory for the whole session.
+
+    Tests never read or write the user's ``~/.cache/impctl``; the variable is inherited by the
+    subprocesses of CLI tests too.
+    """
+    cache = tmp_path_factory.mktemp("xdg-cache")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("XDG_CACHE_HOME", str(cache))
+        yield cache
+
+
+@functools.cache
+def bundled_scenario_run(name: str):
+    """Run a bundled scenario once per session: ``(RunResult, list[Check])``, shared by modules."""
+    from impctl.scenario import load_scenario, run_scenario
+
+    return run_scenario(load_scenario(name))
