@@ -107,22 +107,20 @@ def test_dissimilar_design_reproduces_eq_7_57_7_58():
     assert p["beta_hat"] / math.pi == pytest.approx(0.353, abs=1e-3)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "Eqs. (7.56)/(7.58) print C_hat = -0.293 / -0.671, but (7.52) with the printed "
-        "a3, C, beta, beta_hat gives -0.281 / -0.686 (torso velocity continuity); all other "
-        "second-step parameters reproduce to 1e-3"
-    ),
-)
 @pytest.mark.parametrize(
-    "name,a4,C,printed",
-    [("biped5", -1.5, -0.5, -0.293), ("biped5_dissimilar", -0.8, -0.55, -0.671)],
+    "name,a4,C,derived,printed",
+    [
+        ("biped5", -1.5, -0.5, -0.281, -0.293),
+        ("biped5_dissimilar", -0.8, -0.55, -0.686, -0.671),
+    ],
 )
-def test_printed_C_hat(name, a4, C, printed):
+def test_C_hat_follows_from_eq_7_52(name, a4, C, derived, printed):
+    """(7.52) with the printed a3, C, beta, beta_hat gives C_hat = -0.281 / -0.686, not the
+    printed -0.293 / -0.671 of (7.56)/(7.58) (a finding of the two-step gait scenarios)."""
     r = load_robot(name)
     p = design_two_step(r, interchanged_robot(r), a4=a4, C=C).parameters()
-    assert p["C_hat"] == pytest.approx(printed, abs=1e-3)
+    assert p["C_hat"] == pytest.approx(derived, abs=1e-3)
+    assert abs(p["C_hat"] - printed) > 1e-2
 
 
 def test_interchanged_robot(biped5):
@@ -227,19 +225,9 @@ def test_two_step_gaits_zero_work_no_impact():
     assert abs(metrics["c_mt"]) < 1e-9
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "Secs. 7.4.4/7.5.3/7.5.4 say the swing leg does not scuff the ground, but every gait of "
-        "(7.40) has Phi(0) = (0, 0, 0, pi, pi) (straight legs together) and l1 + l2 = l4 + l5, so "
-        "the swing foot is exactly on the ground at theta1 = 0 while moving horizontally"
-    ),
-)
-def test_seed_claim_no_scuffing(one_step_eval):
-    assert one_step_eval.metrics()["no_scuffing"]
-
-
-def test_swing_foot_grazes_at_mid_step(biped5, one_step):
+def test_swing_foot_grazes_at_mid_step(biped5, one_step, one_step_eval):
+    """Phi(0) = (0, 0, 0, pi, pi): the swing foot is on the ground, moving (the seed: no scuff)."""
+    assert not one_step_eval.metrics()["no_scuffing"]
     st = one_step.steps[0]
     q, v = biped5.from_seed(st.phi(0.0), st.dphi(0.0) * SDOT)
     p, vel = swing_contact_point(biped5, q, v)
@@ -257,22 +245,14 @@ def test_swb_sweep_claim():
     ).completed
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "Fig. 7.3: A = 0.10 and 0.08 fail; with Table 7.1 in Appendix B (torso COM l_t - d_t = "
-        "0.150 m from the hip) impctl finds they complete (threshold A* = 0.1450); only with the "
-        "torso COM d_t = 0.307 m from the hip does the threshold (0.0778) fall in (0.06, 0.08)"
-    ),
-)
-def test_swb_seed_claim_A_010_fails():
+def test_swb_appendix_b_torso_com_steps_at_A_010():
+    """Fig. 7.3 says A = 0.10 fails; with Appendix B's torso COM (0.150 m) it completes."""
     r = load_robot("swb_ch7")
-    assert not constrained_motion(
-        r, swb_step(math.radians(22.5), 0.10), math.radians(45), 5
-    ).completed
+    assert constrained_motion(r, swb_step(math.radians(22.5), 0.10), math.radians(45), 5).completed
 
 
 def test_swb_whatif_torso_com_reproduces_fig_7_3():
+    """With the torso COM 0.307 m from the hip, A = 0.10 and 0.08 fail and A <= 0.06 steps."""
     alt = with_com(load_robot("swb_ch7"), "torso_link", (0.0, 0.0, -0.307))
     res = {
         A: constrained_motion(alt, swb_step(math.radians(22.5), A), math.radians(45), 5).completed

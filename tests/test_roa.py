@@ -7,11 +7,12 @@ import math
 import numpy as np
 import pytest
 
+from conftest import bundled_scenario_run
 from impctl.control.lyapunov_linear import LinearLyapunovStabilizer
 from impctl.control.roa import RoaSupervisor, SearchOptions, StateConstraint, search_impulse
 from impctl.impulse import impulse_line, partition
 from impctl.robot import load_robot
-from impctl.scenario import load_scenario, run_scenario
+from impctl.scenario import load_scenario
 
 ROA_SCENARIOS = [
     "roa_pendubot_1",
@@ -27,33 +28,6 @@ ROA_SCENARIOS = [
     "roa_ball_beam_1",
     "roa_ball_beam_2",
 ]
-
-#: Seed claims that do not reproduce (the evidence is in the report and the scenario notes).
-KNOWN_FINDINGS: dict[str, dict[str, str]] = {
-    "roa_rolling_acrobot_2": {
-        "n_impulses": "impctl needs 4 impulses (t = 0.015 ... 1.43 s), seed 3",
-    },
-    "roa_rolling_acrobot_3": {
-        "constraint_violated": "at theta1 = eta1 (t = 0.43 s) no impulse has V+ < V- and "
-        "dtheta1+ < 0 (V- is the minimum of V on the impulse line); theta1 overshoots by 2.8 deg",
-        "stabilized": "converges, but only after violating the bound",
-    },
-    "roa_rolling_acrobot_4": {
-        "constraint_violated": "same as _3: no admissible kick-back impulse at theta1 = -eta1",
-        "stabilized": "converges, but only after violating the bound",
-        "n_impulses": "the kick-back impulse is never admissible: 1 impulse, seed 2",
-    },
-    "roa_ball_beam_1": {
-        "V0": "Eqs. (4.47)-(4.50) as printed give 1.694 (seed 1.113)",
-        "Vdot0": "printed Eq. (4.46) gives -3.126 (seed -2.439)",
-    },
-    "roa_ball_beam_2": {
-        "V0": "printed equations give 0.907 (seed 0.689; 0.6886 if p2 = dtheta)",
-        "Vdot0": "printed equations give -2.332 (seed -1.98)",
-        "n_impulses": "V rises again outside Omega (printed IDA-PBC has dV/dt > 0): 2 impulses",
-    },
-}
-
 
 @pytest.fixture(scope="module")
 def pendubot_case():
@@ -127,17 +101,16 @@ def scenario_results():
     """Run every Chapter 4 scenario once (≈ 30 s in total)."""
     out = {}
     for name in ROA_SCENARIOS:
-        res, checks = run_scenario(load_scenario(name))
-        out[name] = (res, checks)
+        out[name] = bundled_scenario_run(name)
     return out
 
 
 @pytest.mark.parametrize("name", ROA_SCENARIOS)
 def test_scenario_checks(name: str, scenario_results) -> None:
-    """Every check passes, except the documented findings, which must fail (strict)."""
+    """Every check passes, except the scenario file's findings, which must fail (strict)."""
     res, checks = scenario_results[name]
     assert checks, f"{name} has no [expected] checks"
-    known = KNOWN_FINDINGS.get(name, {})
+    known = load_scenario(name).findings
     report = {c.metric: (c.seed, c.value, c.passed) for c in checks}
     for c in checks:
         if c.metric in known:

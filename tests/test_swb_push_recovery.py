@@ -7,7 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from impctl.scenario import load_scenario, run_scenario
+from conftest import bundled_scenario_run
+from impctl.scenario import load_scenario
 
 DEG = np.pi / 180
 
@@ -17,7 +18,7 @@ def results():
     out = {}
     for name in ("swb_push_recovery_1", "swb_push_recovery_2"):
         sc = load_scenario(name)
-        res, checks = run_scenario(sc)
+        res, checks = bundled_scenario_run(name)
         out[name] = (sc, res, {c.metric: c for c in checks})
     return out
 
@@ -64,41 +65,27 @@ def test_linear_controller_time_with_the_outer_leg_in_stance_first(results, name
     assert checks["linear_controller_time_s_alternative_start"].passed
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="Seed: linear controller at 6.04 s / 12.3 s. impctl with the inner leg (Table 6.1's "
-    "first row) in stance at t = 0: 4.23 s / 11.60 s; with the outer leg first 6.10 s / "
-    "12.34 s (test above). The seed does not say which leg stands first, nor K_p, K_d, Q, R.",
-)
+def test_sim1_torso_stays_inside_its_bounds(results):
+    """With K_p = 100, K_d = 20 the torso never reaches gamma = 10 deg (the seed: it reaches both
+    bounds), so no torso braking impulse is applied."""
+    sc, res, checks = results["swb_push_recovery_1"]
+    m = res.metrics
+    assert m["max_abs_alpha_deg"] < sc.params["gamma_deg"]
+    assert m["torso_braking_count"] == 0
+    assert not checks["torso_lower_bound_after_first_disturbance"].passed
+
+
 @pytest.mark.parametrize("name", ["swb_push_recovery_1", "swb_push_recovery_2"])
-def test_linear_controller_time_inner_leg_first(results, name):
-    _, _, checks = results[name]
-    assert checks["linear_controller_time_s"].passed
-
-
-@pytest.mark.xfail(
-    strict=True,
-    reason="Seed (Sec. 6.5): in sim 1 the torso reaches its lower bound after the first "
-    "disturbance and its upper bound after the second. impctl (K_p = 100, K_d = 20, not given "
-    "by the seed): max |alpha| = 9.2 deg < gamma = 10 deg, no torso impulse.",
-)
-def test_sim1_torso_reaches_its_bounds(results):
-    _, _, checks = results["swb_push_recovery_1"]
-    assert checks["torso_lower_bound_after_first_disturbance"].passed
-    assert checks["torso_upper_bound_after_second_disturbance"].passed
-
-
-@pytest.mark.xfail(
-    strict=True,
-    reason="C3 (6.30) is not kept by the algorithm as stated: step 2(b) interchanges the legs "
-    "when theta = beta/2 whatever psi is, so theta_new = theta + psi leaves [-beta/2, beta/2] "
-    "when the symmetric-gait error psi + 2 theta < 0 (sim 1: -13.7 deg at t = 2.23 s, just "
-    "after the second disturbance; sim 2: -15.1 deg).",
-)
-@pytest.mark.parametrize("name", ["swb_push_recovery_1", "swb_push_recovery_2"])
-def test_c3_held(results, name):
-    _, _, checks = results[name]
-    assert checks["c3_held"].passed
+def test_c3_is_broken_just_after_a_disturbance(results, name):
+    """Step 2(b) interchanges at theta = beta/2 whatever psi is: C3 (6.30) breaks right after a
+    disturbance, when psi + 2 theta < 0 (the seed's figures keep C3)."""
+    sc, res, checks = results[name]
+    m = res.metrics
+    t = m["c3_first_violation_s"]
+    assert t is not None and not checks["c3_held"].passed
+    since = [t - d for d in m["disturbance_times_s"] if d <= t]
+    assert 0.0 < min(since) < 0.5
+    assert m["max_abs_theta_deg"] > 11.25  # |theta| exceeded beta/2 = 11.25 deg
 
 
 def test_disturbances_are_velocity_jumps_at_their_instants(results):

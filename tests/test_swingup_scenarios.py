@@ -1,22 +1,22 @@
-"""Each swing-up scenario runs and its checks are reported; seed claims that do not reproduce
-are strict xfails with the evidence."""
+"""Each swing-up scenario runs and its checks are reported.
+
+Seed claims that do not reproduce are findings of the scenario files; the tests here are their
+evidence (they assert what impctl measures instead).
+"""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
+from conftest import bundled_scenario_run
 from impctl.scenario import load_scenario, run_scenario
 
 NAMES = ["pendubot_p2_swingup", "acrobot_swingup_rest_to_rest", "acrobot_swingup_impulsive",
          "acrobot_xin_kaneda", "acrobot_xin_kaneda_impulsive", "acrobot_alternate_impulsive"]
 
-_cache: dict[str, tuple] = {}
-
-
 def _run(name):
-    if name not in _cache:
-        _cache[name] = run_scenario(load_scenario(name))
-    return _cache[name]
+    return bundled_scenario_run(name)
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -61,13 +61,17 @@ def test_xin_kaneda_impulsive_time_and_stability():
     assert m["n_impulses"] > 0
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "Appendix A for Eq. (3.65) does not reproduce: S2 has two points (pre-images of the folded "
-    "equilibria θ2 = ±2.909 rad, which satisfy A.1) with V = 714.2 < V(x0) = 1185.5 and "
-    "θ̇2·θ2⁽³⁾ = −16.0 < 0, so condition (3.64) fails; the seed says S2 is empty"))
-def test_xin_kaneda_impulsive_theorem_check():
+def test_xin_kaneda_impulsive_S2_has_points_below_V0():
+    """Appendix A for (3.65): S2 is not empty below V(x0), and (3.64) fails there (finding)."""
     m, c = _checks("acrobot_xin_kaneda_impulsive")
-    assert c["S2_empty_below_V0"].passed and c["theorem_3_4_1_condition_holds"].passed
+    assert m["V0"] == pytest.approx(1185.5, abs=0.1)
+    below = [p for p in m["S2_points"] if p["below_V0"]]
+    assert len(below) == 2
+    for p in below:
+        assert p["V"] == pytest.approx(714.18, abs=0.01) and p["V"] < m["V0"]
+        assert abs(p["q"][1]) == pytest.approx(2.909, abs=1e-3)  # the folded equilibria
+        assert p["va_qa3"] == pytest.approx(-15.98, abs=0.01)  # θ̇2·θ2⁽³⁾ < 0: (3.64) fails
+    assert not c["S2_empty_below_V0"].passed and not c["theorem_3_4_1_condition_holds"].passed
 
 
 def test_alternate_theorem_check():
@@ -75,22 +79,26 @@ def test_alternate_theorem_check():
     assert c["S2_empty_below_V0"].passed and c["theorem_3_4_1_condition_holds"].passed
 
 
-@pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
-    "Sec. 3.4.3.2 (7.33 s, ≈15 N·m) does not reproduce with the gains (3.71): E creeps to "
-    "E_des (47.7 J at 20 s); see the scenario metrics for the measured time and torque"))
-def test_alternate_reproduces_seed_time():
+def test_alternate_never_captures():
+    """(3.69) with (3.71): E stays below E_des, no hand-over to the linear controller (finding)."""
     m, c = _checks("acrobot_alternate_impulsive")
-    assert c["swingup_time_s"].passed and c["max_continuous_torque_Nm"].passed
+    assert m["status"] == "finished" and not m["switched_to_linear"] and not m["stabilized"]
+    assert m["swingup_time_s"] is None or np.isnan(m["swingup_time_s"])
+    assert m["max_continuous_torque_Nm"] > 15.0 * 1.1
+    assert m["S2_empty_below_V0"]  # the alternate law's Appendix A check holds (unlike D)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "Sec. 3.3.3.2 does not reproduce: with the torque between pumping impulses unstated, τ = 0 "
-    "stalls (elbow max 28.6° < γ = 60°) and the holding choice gives 3 pumping impulses, not 5, "
-    "and a brake at ≈1.2 s, not 2.42 s"))
-def test_acrobot_impulsive_reproduces_timeline():
+def test_acrobot_impulsive_pumping_under_hold():
+    """Sec. 3.3.3.2 under 'hold' (θ̈2 = 0 between impulses): 3 pumping impulses, not 5.
+
+    The first impulse sets θ̇2 = 3 rad/s at t = 0; each later one fires when |θ2| = γ = 60°.
+    Three suffice to exceed E_des, and the brake follows at about 1.2 s (seed 2.42 s).
+    """
     m, c = _checks("acrobot_swingup_impulsive")
-    assert c["n_pumping_impulses"].passed and c["brake_time_s"].passed
+    assert m["n_pumping_impulses"] == 3
+    assert m["energy_after_pumping_J"] > m["E_des_J"]
+    assert 1.1 < m["brake_time_s"] < 1.3
+    assert not c["n_pumping_impulses"].passed and not c["brake_time_s"].passed
 
 
 def test_acrobot_impulsive_swings_up_from_hanging():

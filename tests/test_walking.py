@@ -8,6 +8,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from conftest import bundled_scenario_run
 from impctl.gait.errors import GaitError
 from impctl.gait.impact import touchdown_impact
 from impctl.gait.motion import constrained_motion
@@ -15,7 +16,6 @@ from impctl.gait.solve import GaitDesign, design_one_step
 from impctl.gait.trajectory_family import swb_step
 from impctl.gait.walking import G_ACC, RollingArcContact, WalkResult, perturbed_masses, walk
 from impctl.robot import load_robot
-from impctl.scenario import load_scenario, run_scenario
 
 SDOT = math.radians(-100.0)  # Sec. 7.4.4
 R_SWB = 0.635  # SWB arc-foot radius, Table 7.1
@@ -164,7 +164,7 @@ def test_cost_of_transport_recomputed_from_the_trajectory(heavy: WalkResult) -> 
 
 @pytest.mark.parametrize("name", ["biped5_walking_closed_loop", "swb_walking_closed_loop"])
 def test_scenario_checks_pass(name: str) -> None:
-    result, checks = run_scenario(load_scenario(name))
+    result, checks = bundled_scenario_run(name)
     assert all(c.passed for c in checks), [c for c in checks if not c.passed]
     m = result.metrics
     assert m["zero_dynamics_work_ratio_mass_error"] < 1e-9
