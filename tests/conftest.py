@@ -78,8 +78,12 @@ def _temporary_cache(tmp_path_factory: pytest.TempPathFactory):
 
 
 @functools.cache
-def bundled_scenario_run(name: str):
-    """Run a bundled scenario once per session: ``(RunResult, list[Check])``, shared by modules."""
-    from impctl.scenario import load_scenario, run_scenario
+def bundled_scenario_run(name: str, variant: str | None = None):
+    """Run a bundled scenario (or one of its variants) once per session, shared by modules.
 
-    return run_scenario(load_scenario(name))
+    Returns ``(RunResult, list[Check])``.
+    """
+    from impctl.scenario import load_scenario, run_scenario, with_variant
+
+    sc = load_scenario(name)
+    return run_scenario(sc if variant is None else with_variant(sc, variant))

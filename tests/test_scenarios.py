@@ -18,7 +18,13 @@ from conftest import bundled_scenario_run
 from impctl._paths import cache_dir, scenarios_dir
 from impctl.cli import main
 from impctl.errors import ScenarioError
-from impctl.scenario import list_scenarios, load_scenario, stale_findings, unexplained_failures
+from impctl.scenario import (
+    list_scenarios,
+    load_scenario,
+    stale_findings,
+    unexplained_failures,
+    with_variant,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 NAMES = list_scenarios()
@@ -156,6 +162,45 @@ def test_reproduce_lists_every_miss_with_its_reason(tmp_path: Path, capsys) -> N
     bad = _copy(tmp_path, lambda t: t.replace("seed = -7.137", "seed = -7.5", 1), name="bad")
     assert main(["reproduce", name, str(bad), "--out", str(out), "--no-figures"]) == 1
     assert "**FAIL**" in (out / "report.md").read_text(encoding="utf-8")
+
+
+@pytest.mark.parametrize("name", [n for n in NAMES if load_scenario(n).variants])
+def test_variants_override_declared_params(name: str) -> None:
+    """A variant changes keys of [params], carries no findings, and is named in its copy."""
+    sc = load_scenario(name)
+    for v, spec in sc.variants.items():
+        alt = with_variant(sc, v)
+        assert alt.variant == v and alt.findings == {}
+        assert any(alt.params[k] != sc.params[k] for k in spec["params"]), (name, v)
+        assert len(spec["description"]) > 20
+
+
+def test_unknown_variant_is_bad_input(tmp_path: Path, capsys) -> None:
+    with pytest.raises(ScenarioError, match="variants are: zero_torque"):
+        with_variant(load_scenario("acrobot_swingup_impulsive"), "nope")
+    assert main(["run", "acrobot_swingup_impulsive", "--variant", "nope"]) == 2
+    p = _copy(
+        tmp_path,
+        lambda t: t + '\n[variants.x]\ndescription = "d"\nparams = { no_such_key = 1 }\n',
+    )
+    with pytest.raises(ScenarioError, match="unknown \\[params\\] keys no_such_key"):
+        load_scenario(p)
+
+
+def test_reproduce_reports_variants_beside_the_default(tmp_path: Path, capsys) -> None:
+    """The zero-torque reading of Sec. 3.3.3.2 stalls after one impulse; shown, not gated."""
+    out = tmp_path / "rep"
+    name = "acrobot_swingup_impulsive"
+    assert main(["reproduce", name, "--out", str(out), "--workers", "1", "--no-figures"]) == 0
+    md = (out / "report.md").read_text(encoding="utf-8")
+    assert "**Alternative reading `zero_torque`**" in md
+    rep = json.loads((out / "report.json").read_text(encoding="utf-8"))
+    (vr,) = rep["scenarios"][0]["variant_runs"]
+    assert vr["variant"] == "zero_torque" and vr["metrics"]["n_pumping_impulses"] == 1
+    assert not vr["metrics"]["stabilized"]
+    assert rep["checks_total"] == len(load_scenario(name).expected)  # defaults only
+    assert main(["run", name, "--variant", "zero_torque"]) == 0
+    assert "variant zero_torque" in capsys.readouterr().out
 
 
 def test_tests_use_a_temporary_cache(_temporary_cache: Path) -> None:

@@ -22,9 +22,17 @@ A scenario is a TOML file in ``scenarios/`` (or any path)::
     evidence = "tests/test_swingup_scenarios.py::test_acrobot_impulsive_pumping"
     reading = "pumping_torque = 'hold'"   # optional: the reading under which it was measured
 
+    [variants.zero_torque]    # an alternative reading, one parameter away from the default
+    description = "tau = 0 between pumping impulses (the seed does not state the torque)"
+    params = { pumping_torque = "zero" }
+
 A finding must name a metric of ``[expected]``; the check of that metric then carries the
 finding's reason. A failing check without a finding is a failure of impctl (``impctl run``
 exits 1); a finding whose check passes is *stale* (the tests require it to be removed).
+
+A *variant* overrides keys of ``[params]`` (``impctl run NAME --variant V``); ``impctl reproduce``
+runs every variant beside the default and reports its checks next to the default's. A variant is
+an alternative reading where the seed is silent: its misses are shown, they do not fail the run.
 
 The runner is called as ``runner(params, scenario) -> RunResult`` and returns metrics computed
 by impctl; :func:`check` compares them with ``[expected]``. ``--set`` values are parsed as TOML
@@ -62,6 +70,7 @@ __all__ = [
     "check",
     "unexplained_failures",
     "stale_findings",
+    "with_variant",
 ]
 
 
@@ -125,6 +134,8 @@ class Scenario:
     robot: str | None = None
     raw: dict[str, Any] = field(default_factory=dict)
     findings: dict[str, dict[str, str]] = field(default_factory=dict)
+    variants: dict[str, dict[str, Any]] = field(default_factory=dict)
+    variant: str | None = None
 
     def resolve_runner(self) -> Callable[[Mapping[str, Any], Scenario], RunResult]:
         """Import the runner function named by ``runner``.
@@ -184,17 +195,67 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         if not isinstance(spec, dict) or "seed" not in spec or "source" not in spec:
             raise ScenarioError(f"scenario file {p}: [expected.{metric}] needs 'seed' and 'source'")
     findings = _parse_findings(p, raw.get("findings", {}), expected)
+    params = dict(raw.get("params", {}))
+    variants = _parse_variants(p, raw.get("variants", {}), params)
     return Scenario(
         name=str(raw.get("name", p.stem)),
         title=str(raw.get("title", p.stem)),
         runner=str(raw["runner"]),
-        params=dict(raw.get("params", {})),
+        params=params,
         expected=expected,
         path=p,
         robot=raw.get("robot"),
         raw=raw,
         findings=findings,
+        variants=variants,
     )
+
+
+def _parse_variants(path: Path, table: Any, params: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
+    """Validate ``[variants.<name>]``: a description and overrides of existing ``[params]`` keys."""
+    if not isinstance(table, dict):
+        raise ScenarioError(f"scenario file {path}: [variants] must be a table of tables")
+    out: dict[str, dict[str, Any]] = {}
+    for name, spec in table.items():
+        if not isinstance(spec, dict) or not isinstance(spec.get("description"), str):
+            raise ScenarioError(
+                f"scenario file {path}: [variants.{name}] needs a string 'description'"
+            )
+        over = spec.get("params")
+        if not isinstance(over, dict) or not over:
+            raise ScenarioError(
+                f"scenario file {path}: [variants.{name}] needs a non-empty table 'params'"
+            )
+        unknown = sorted(set(over) - set(params))
+        if unknown:
+            raise ScenarioError(
+                f"scenario file {path}: [variants.{name}] overrides unknown [params] keys "
+                + ", ".join(unknown)
+                + "; keys are: "
+                + ", ".join(sorted(params))
+            )
+        out[name] = dict(spec)
+    return out
+
+
+def with_variant(scenario: Scenario, name: str) -> Scenario:
+    """Return a copy of ``scenario`` with the ``[variants.<name>]`` overrides applied.
+
+    The copy carries no findings: a variant's misses are reported, not explained or gated.
+
+    Raises:
+        ScenarioError: If the scenario has no variant of that name (the message lists them).
+    """
+    if name not in scenario.variants:
+        valid = ", ".join(sorted(scenario.variants)) or "none"
+        raise ScenarioError(
+            f"scenario {scenario.name!r} has no variant {name!r}; variants are: {valid}"
+        )
+    sc = copy.deepcopy(scenario)
+    sc.params.update(copy.deepcopy(scenario.variants[name]["params"]))
+    sc.findings = {}
+    sc.variant = name
+    return sc
 
 
 def _parse_findings(

@@ -37,6 +37,11 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         metavar="KEY=VALUE",
         help="override a [params] key (TOML value), e.g. --set 'q0=[0.1, 0]'",
     )
+    p.add_argument(
+        "--variant",
+        metavar="NAME",
+        help="run the scenario's [variants.NAME] reading (its misses are reported, exit 0)",
+    )
     p.add_argument("--json", type=Path, dest="json_out")
     p.add_argument("--plot", type=Path)
     p.add_argument("--animate", type=Path)
@@ -45,8 +50,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     r = sub.add_parser(
         "reproduce",
         help="run many scenarios and write DIR/report.md and DIR/report.json",
-        description="Run scenarios in parallel (progress on stderr) and write DIR/report.md, "
-        "DIR/report.json and DIR/<scenario>.png figures.",
+        description="Run scenarios and their [variants] in parallel (progress on stderr) and "
+        "write DIR/report.md, DIR/report.json and DIR/<scenario>.png figures. Exit 1 if a "
+        "check of a default reading fails without a recorded finding or a scenario cannot run.",
     )
     r.add_argument("names", nargs="*", help="scenario names (default with --all: every one)")
     r.add_argument("--all", action="store_true", help="every bundled scenario")
@@ -81,12 +87,22 @@ def _mark(passed: bool, finding: bool) -> str:
 
 
 def run_one(
-    name: str, overrides: list[str] | None = None, out_dir: str | None = None, figures: bool = True
+    name: str,
+    overrides: list[str] | None = None,
+    out_dir: str | None = None,
+    figures: bool = True,
+    variant: str | None = None,
 ) -> dict[str, Any]:
-    """Run one scenario; returns the JSON record (and writes its figure into out_dir)."""
-    from impctl.scenario import apply_overrides, load_scenario, run_scenario
+    """Run one scenario (or one of its variants); returns the JSON record.
+
+    The figure is written into ``out_dir`` (default readings only).
+    """
+    from impctl.scenario import apply_overrides, load_scenario, run_scenario, with_variant
 
     sc = load_scenario(name)
+    if variant is not None:
+        sc = with_variant(sc, variant)
+        figures = False
     if overrides:
         sc = apply_overrides(sc, overrides)
     t0 = time.perf_counter()
@@ -99,6 +115,11 @@ def run_one(
         "notes": result.notes,
         "seconds": time.perf_counter() - t0,
     }
+    if variant is not None:
+        rec["variant"] = variant
+        rec["description"] = sc.variants[variant]["description"]
+    else:
+        rec["variants"] = sorted(sc.variants)
     if out_dir and figures and result.plot is not None:
         png = Path(out_dir) / f"{sc.name}.png"
         try:
@@ -116,11 +137,19 @@ def _run(args: argparse.Namespace) -> int:
     if args.list:
         print("\n".join(list_scenarios()))
         return 0
-    from impctl.scenario import apply_overrides, check, load_scenario, unexplained_failures
+    from impctl.scenario import (
+        apply_overrides,
+        check,
+        load_scenario,
+        unexplained_failures,
+        with_variant,
+    )
 
     if args.scenario is None:
         raise ScenarioError("give a scenario name; bundled: " + ", ".join(list_scenarios()))
     sc = load_scenario(args.scenario)
+    if args.variant is not None:
+        sc = with_variant(sc, args.variant)
     sc = apply_overrides(sc, args.set)
     # A scenario that cannot run (missing runner, a runner that crashes) is a failure (exit 1),
     # not bad input of the user (exit 2): one line, no traceback.
@@ -141,7 +170,10 @@ def _run(args: argparse.Namespace) -> int:
         )
         return 1
     checks = check(sc, result.metrics)
-    print(f"{sc.title}")
+    if sc.variant is not None:
+        print(f"{sc.title}, variant {sc.variant}: {sc.variants[sc.variant]['description']}")
+    else:
+        print(f"{sc.title}")
     print(format_checks(sc.name, checks))
     for c in checks:
         if c.finding is not None and not c.passed:
@@ -172,6 +204,11 @@ def _run(args: argparse.Namespace) -> int:
         result.animate(args.animate)
         print(f"wrote {args.animate}")
     failed = unexplained_failures(checks)
+    if sc.variant is not None:
+        if failed:
+            print(f"  variant {sc.variant} misses (an alternative reading, not gated): "
+                  + ", ".join(c.metric for c in failed))
+        return 0
     if failed:
         print(
             f"impctl: {len(failed)} check(s) of {sc.name} fail without a recorded finding: "
@@ -182,9 +219,9 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _worker(name: str, out: str, figures: bool) -> dict[str, Any]:
+def _worker(name: str, out: str, figures: bool, variant: str | None = None) -> dict[str, Any]:
     try:
-        rec = run_one(name, out_dir=out, figures=figures)
+        rec = run_one(name, out_dir=out, figures=figures, variant=variant)
         rec.pop("_checks", None)
         return rec
     except ImpctlError as exc:
@@ -196,6 +233,15 @@ def _worker(name: str, out: str, figures: bool) -> dict[str, Any]:
             "checks": [],
             "metrics": {},
         }
+
+
+def _variants_of(name: str) -> list[str]:
+    from impctl.scenario import load_scenario
+
+    try:
+        return sorted(load_scenario(name).variants)
+    except ImpctlError:
+        return []  # the default run reports the error
 
 
 def record_status(rec: Mapping[str, Any]) -> str:
@@ -227,19 +273,26 @@ def _reproduce(args: argparse.Namespace) -> int:
             )
     args.out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    records: dict[str, dict[str, Any]] = {}
+    records: dict[tuple[str, str | None], dict[str, Any]] = {}
+    jobs: list[tuple[str, str | None]] = [(n, None) for n in names]
+    jobs += [(n, v) for n in names for v in _variants_of(n)]
     with ProcessPoolExecutor(max_workers=max(1, args.workers)) as ex:
-        futs = {ex.submit(_worker, n, str(args.out), not args.no_figures): n for n in names}
+        futs = {
+            ex.submit(_worker, n, str(args.out), not args.no_figures, v): (n, v) for n, v in jobs
+        }
         for k, fut in enumerate(as_completed(futs), 1):
             rec = fut.result()
             rec["status"] = record_status(rec)
-            records[futs[fut]] = rec
+            n, v = futs[fut]
+            records[(n, v)] = rec
+            label = n if v is None else f"{n} [variant {v}]"
             sys.stderr.write(
-                f"[{k}/{len(names)}] {futs[fut]}: {rec['status']} "
-                f"({rec.get('seconds', 0):.1f} s)\n"
+                f"[{k}/{len(jobs)}] {label}: {rec['status']} ({rec.get('seconds', 0):.1f} s)\n"
             )
     wall = time.perf_counter() - t0
-    ordered = [records[n] for n in names]
+    ordered = [records[(n, None)] for n in names]
+    for r, n in zip(ordered, names):
+        r["variant_runs"] = [records[(m, v)] for m, v in jobs if v is not None and m == n]
     n_checks = sum(len(r["checks"]) for r in ordered)
     n_pass = sum(c["passed"] for r in ordered for c in r["checks"])
     n_find = sum(1 for r in ordered for c in r["checks"] if not c["passed"] and c.get("finding"))
@@ -333,10 +386,40 @@ def _report_markdown(
             lines.append(f"- `{c['metric']}`: recorded as a finding but holds now (stale)")
         for n in r.get("notes", []):
             lines.append(f"\n> {n}")
+        for vr in r.get("variant_runs", []):
+            lines += _variant_markdown(r, vr)
         if r.get("figure"):
             lines.append(f"\n![{r['scenario']}]({r['figure']})")
         lines.append("")
     return "\n".join(lines) + "\n"
+
+
+def _variant_markdown(default: Mapping[str, Any], vr: Mapping[str, Any]) -> list[str]:
+    """The checks of one alternative reading, beside the default's outcome."""
+    name = vr.get("variant") or "?"
+    lines = ["", f"**Alternative reading `{name}`**: {vr.get('description', '')}"]
+    if "error" in vr:
+        return lines + ["", f"cannot run: {vr['error']}"]
+    base = {c["metric"]: c for c in default.get("checks", [])}
+    lines += [
+        "",
+        "| metric | seed | impctl (variant) | ok (variant) | impctl (default) | ok (default) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for c in vr["checks"]:
+        d = base.get(c["metric"], {})
+        lines.append(
+            f"| {c['metric']} | {c['seed']} | {_short(c['impctl'])} | "
+            f"{'✓' if c['passed'] else '✗'} | {_short(d.get('impctl'))} | "
+            f"{'✓' if d.get('passed') else '✗'} |"
+        )
+    n_v = sum(c["passed"] for c in vr["checks"])
+    n_d = sum(c["passed"] for c in default.get("checks", []))
+    lines.append(
+        f"\n{n_v}/{len(vr['checks'])} checks within tolerance with `{name}`, "
+        f"{n_d}/{len(default.get('checks', []))} with the default reading."
+    )
+    return lines
 
 
 def _short(x: Any) -> str:
