@@ -45,9 +45,12 @@ def test_sim1_walks_both_ways_and_is_stabilised(results):
     _, res, checks = results["swb_push_recovery_1"]
     m = res.metrics
     assert checks["steps_negative"].passed and checks["steps_positive"].passed
-    # negative steps before the second disturbance, positive ones after it (Sec. 6.5)
-    for t, d in zip(m["step_times_s"], m["step_directions"]):
-        assert d == (-1 if t < 2.0 else 1)
+    # negative steps before the second disturbance, positive ones right after it (Sec. 6.5);
+    # with the outer leg first one more negative step follows at 5.4 s, before the hand-over
+    steps = list(zip(m["step_times_s"], m["step_directions"]))
+    assert all(d == -1 for t, d in steps if t < 2.0)
+    after = [d for t, d in steps if t >= 2.0]
+    assert after[:3] == [1, 1, 1]
     assert checks["stabilized"].passed and checks["c4_held"].passed
 
 
@@ -59,20 +62,35 @@ def test_sim2_walks_forward_without_torso_impulses(results):
 
 
 @pytest.mark.parametrize("name", ["swb_push_recovery_1", "swb_push_recovery_2"])
-def test_linear_controller_time_with_the_outer_leg_in_stance_first(results, name):
-    """With the outer leg standing at t = 0 both seed instants reproduce (6.04 s, 12.3 s)."""
-    _, _, checks = results[name]
-    assert checks["linear_controller_time_s_alternative_start"].passed
+def test_linear_controller_time_depends_on_the_leg_in_stance_first(results, name):
+    """Outer leg first (the default) reproduces 6.04 s / 12.3 s; the inner leg first does not."""
+    sc, res, checks = results[name]
+    assert sc.params["start_robot"] == "swb_ch6_swapped"
+    assert checks["linear_controller_time_s"].passed
+    alt = res.metrics["linear_controller_time_s_alternative_start"]
+    assert res.metrics["alternative_start_robot"] == "swb_ch6"
+    assert alt < 0.95 * checks["linear_controller_time_s"].seed
+    assert not checks["linear_controller_time_s_alternative_start"].passed
+    # the variant inner_leg_first is the same run with the roles swapped
+    vres, _ = bundled_scenario_run(name, "inner_leg_first")
+    assert vres.metrics["linear_controller_time_s"] == pytest.approx(alt, rel=1e-9)
 
 
-def test_sim1_torso_stays_inside_its_bounds(results):
-    """With K_p = 100, K_d = 20 the torso never reaches gamma = 10 deg (the seed: it reaches both
-    bounds), so no torso braking impulse is applied."""
+def test_sim1_torso_bounds_depend_on_the_gains(results):
+    """K_p = 100, K_d = 20: the torso stays inside gamma = 10 deg (no torso impulse); with
+    K_p = 49, K_d = 14 it reaches both bounds as Sec. 6.5 says, but the hand-over is early."""
     sc, res, checks = results["swb_push_recovery_1"]
     m = res.metrics
     assert m["max_abs_alpha_deg"] < sc.params["gamma_deg"]
     assert m["torso_braking_count"] == 0
     assert not checks["torso_lower_bound_after_first_disturbance"].passed
+    vres, vchecks = bundled_scenario_run("swb_push_recovery_1", "torso_gains_49_14")
+    vc = {c.metric: c for c in vchecks}
+    assert vc["torso_lower_bound_after_first_disturbance"].passed
+    assert vc["torso_upper_bound_after_second_disturbance"].passed
+    assert vres.metrics["torso_braking_count"] >= 2
+    assert vres.metrics["max_abs_alpha_deg"] == pytest.approx(sc.params["gamma_deg"], abs=1e-6)
+    assert not vc["linear_controller_time_s"].passed
 
 
 @pytest.mark.parametrize("name", ["swb_push_recovery_1", "swb_push_recovery_2"])
