@@ -261,6 +261,20 @@ def test_swb_whatif_torso_com_reproduces_fig_7_3():
     assert res == {0.10: False, 0.08: False, 0.06: True, 0.0: True}
 
 
+def test_swb_gait_variant_torso_com_at_d_t():
+    """The scenario's variant (COM 0.307 m from the hip) reproduces every check of Fig. 7.3; the
+    default (Appendix B as printed) misses exactly the threshold checks (its findings)."""
+    from conftest import bundled_scenario_run
+
+    _, vchecks = bundled_scenario_run("swb_gait", "torso_com_at_d_t")
+    assert all(c.passed for c in vchecks), [c for c in vchecks if not c.passed]
+    res, checks = bundled_scenario_run("swb_gait")
+    missed = {c.metric for c in checks if not c.passed}
+    assert missed == {"completes_step_A_0_10", "completes_step_A_0_08", "critical_A"}
+    assert res.metrics["critical_A"] == pytest.approx(0.145, abs=1e-3)
+    assert res.metrics["critical_A_torso_com_at_d_t"] == pytest.approx(0.0778, abs=1e-3)
+
+
 def test_three_link_impossibility():
     ev = no_gait_evidence(load_robot("biped3_pointfoot"))
     assert np.all(ev.min_singular_values > 1e-3)  # (7.31) forces theta_dot^f = 0

@@ -45,6 +45,16 @@ def _tag(A: float) -> str:
 def run_swb_gait(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
     """SWB gait (7.26–7.27): the 𝒜 sweep of Fig. 7.3 and the zero-work gait of Figs. 7.4–7.5."""
     robot = load_robot(scenario.robot or "swb_ch7")
+    # Torso COM: "appendix_b" = the URDF (Appendix B with Table 7.1: l_t - d_t from the hip), or
+    # a distance from the hip [m] (d_t = 0.307 m is the reading that reproduces Fig. 7.3).
+    com = params.get("torso_com_from_hip", "appendix_b")
+    if com != "appendix_b":
+        if isinstance(com, bool) or not isinstance(com, (int, float)) or not 0.0 < com < 1.0:
+            raise ScenarioError(
+                f"swb_gait: torso_com_from_hip must be 'appendix_b' or a distance in (0, 1) m, "
+                f"got {com!r}"
+            )
+        robot = with_com(robot, "torso_link", (0.0, 0.0, -float(com)))
     beta = math.radians(float(_get(params, "beta_deg")))
     if abs(math.radians(float(_get(params, "theta_i_deg"))) + beta / 2.0) > 1e-12:
         raise ScenarioError("swb_gait: theta_i_deg must be -beta_deg/2 (Eq. 7.24)")
@@ -85,10 +95,14 @@ def run_swb_gait(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
     def plot(path: Path) -> None:
         plot_swb(sweep, m, path)
 
+    here = (
+        "Appendix B with Table 7.1 (torso COM l_t - d_t = 0.150 m from the hip)"
+        if com == "appendix_b"
+        else f"the torso COM {float(com)} m from the hip"
+    )
     notes = [
-        "Appendix B with Table 7.1 puts the torso COM l_t - d_t = 0.150 m from the hip; "
-        "with it the "
-        f"step fails only above A = {metrics['critical_A']:.4f} (seed: between 0.06 and 0.08). "
+        f"This run uses {here}: the step fails only above A = {metrics['critical_A']:.4f} "
+        "(seed: between 0.06 and 0.08). "
         f"With the COM d_t = {d_t} m from the hip the threshold is "
         f"{metrics['critical_A_torso_com_at_d_t']:.4f}, inside the seed's bracket.",
     ]
