@@ -75,6 +75,52 @@ def test_search_reports_infeasible_kick_back() -> None:
     assert search_impulse(robot, st, q, v).feasible
 
 
+def test_kick_back_segment_of_the_impulse_line() -> None:
+    """Rolling case 3 at theta1 = eta1: V⁻ is not the minimum of V on the impulse line, but
+    every point with V⁺ < V⁻ still moves the foot outwards (θ̇1⁺ > 0), so (4.14) fails."""
+    robot = load_robot("rolling_acrobot_sim")
+    st = LinearLyapunovStabilizer(robot, [0.0, math.pi], [-1.0, -1.5, -2.0, -2.5])
+    q = np.array([math.radians(15.0), 2.9654191])
+    vm = np.array([0.2443303, -0.47975785])
+    part = partition(robot.mass_matrix(q), robot.passive_idx, robot.active_idx)
+    _, D = impulse_line(part, vm)
+    s = np.linspace(-2.0, 2.0, 40001)
+    vp = vm[None, :] + s[:, None] * D[:, 0][None, :]
+    V = np.array([st.V(q, v) for v in vp])
+    Vm = st.V(q, vm)
+    assert Vm == pytest.approx(0.2894, abs=1e-4)
+    assert V.min() == pytest.approx(0.2871, abs=1e-4) and V.min() < Vm
+    lower = vp[V < Vm]
+    assert len(lower) > 100
+    assert lower[:, 0].min() > 0.16  # θ̇1⁺ > 0 on the whole V⁺ < V⁻ segment
+    assert D[0, 0] / D[1, 0] == pytest.approx(-0.331, abs=1e-3)
+
+
+def test_rolling_case_4_count_does_not_depend_on_the_retry_interval() -> None:
+    """1 impulse (seed 2) with the search repeated every 10 ms (default) or 50 ms (variant)."""
+    res, checks = bundled_scenario_run("roa_rolling_acrobot_4")
+    vres, _ = bundled_scenario_run("roa_rolling_acrobot_4", "retry_0_05")
+    assert load_scenario("roa_rolling_acrobot_4").params["retry_interval"] == 0.01
+    assert res.metrics["n_impulses"] == vres.metrics["n_impulses"] == 1
+    assert res.metrics["failed_searches"] > vres.metrics["failed_searches"] > 0
+    assert res.metrics["constraint_violated"] and vres.metrics["constraint_violated"]
+
+
+def test_ball_beam_seed_numbers_use_velocities_in_V() -> None:  # noqa: N802
+    """The seed's V0/V̇0 of Sec. 4.5.2.3 are Eq. (4.49) with P = (θ̇, ṙ), not (4.47)'s momenta."""
+    want = {"roa_ball_beam_1": 1.113, "roa_ball_beam_2": 0.689}
+    for name, V0 in want.items():
+        res, _ = bundled_scenario_run(name)
+        vres, _ = bundled_scenario_run(name, "v_with_velocities")
+        assert abs(res.metrics["V0"] - V0) > 0.2 * V0  # the printed momenta: far off
+        assert vres.metrics["V0"] == pytest.approx(V0, rel=2e-3)
+        assert vres.metrics["n_impulses"] == 1 and vres.metrics["stabilized"]
+    m1 = bundled_scenario_run("roa_ball_beam_1", "v_with_velocities")[0].metrics
+    m2 = bundled_scenario_run("roa_ball_beam_2", "v_with_velocities")[0].metrics
+    assert m1["Vdot0"] == pytest.approx(-2.439, abs=1e-3)
+    assert m2["Vdot0"] == pytest.approx(-1.897, abs=1e-3)  # seed -1.98: not explained
+
+
 def test_supervisor_is_a_hybrid_controller(pendubot_case) -> None:
     """Guards on V̇, the scheduled first check, resets are ActiveVelocityTarget."""
     from impctl.hybrid import ActiveVelocityTarget

@@ -13,6 +13,10 @@ M_d = [[√2/√(L²+r²), 1], [1, √(2(L²+r²))]], V_d = g(1 − cos θ) + k_
 its square (a typo: it is V_d's term).
 
 Computed in the seed's coordinates (r, θ) (Eq. 4.43) through the robot's ``[seed]`` map.
+
+``hamiltonian_momenta = "velocities"`` evaluates V with P = (θ̇, ṙ) in place of the momenta of
+(4.47) (the torque keeps (4.47)): the reading under which the seed's printed V0 and V̇0 of the
+ball and beam come out (1.114 / −2.439 and 0.689); the default is Eq. (4.47) as printed.
 """
 
 from __future__ import annotations
@@ -24,7 +28,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from impctl.control.roa import SeedCoordinateStabilizer
+from impctl.control.roa import RoaConfigError, SeedCoordinateStabilizer
 
 __all__ = ["BallBeamParameters", "BallBeamIdaPbc"]
 
@@ -39,6 +43,15 @@ class BallBeamParameters:
     kp: float = 1.0
     kv: float = 2.0
     g: float = 9.81
+    hamiltonian_momenta: str = "eq_4_47"
+
+    def __post_init__(self) -> None:
+        """Validate the reading of P in V (Eq. 4.49)."""
+        if self.hamiltonian_momenta not in ("eq_4_47", "velocities"):
+            raise RoaConfigError(
+                f"hamiltonian_momenta must be 'eq_4_47' or 'velocities', "
+                f"got {self.hamiltonian_momenta!r}"
+            )
 
 
 class BallBeamIdaPbc(SeedCoordinateStabilizer):
@@ -76,7 +89,10 @@ class BallBeamIdaPbc(SeedCoordinateStabilizer):
         """Desired Hamiltonian, Eqs. (4.49)–(4.50)."""
         L, kp, g = self.p.L, self.p.kp, self.p.g
         s = math.sqrt(L**2 + r**2)
-        p1, p2 = self.momenta(r, dr, dth)
+        if self.p.hamiltonian_momenta == "velocities":
+            p1, p2 = dth, dr  # P = (θ̇, ṙ): the reading that gives the seed's V0, V̇0
+        else:
+            p1, p2 = self.momenta(r, dr, dth)
         # M_d⁻¹ (det M_d = 1): [[√2 s, −1], [−1, √2/s]]
         kin = 0.5 * (math.sqrt(2.0) * s * p1**2 - 2.0 * p1 * p2 + math.sqrt(2.0) / s * p2**2)
         e = th - math.asinh(r / L) / math.sqrt(2.0)

@@ -146,6 +146,7 @@ def run_roa(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
         options=search,
         divergence_level=float(params.get("divergence_level", 1e4)),
         vdot_trigger=float(params.get("vdot_trigger", 0.0)),
+        retry_interval=float(params.get("retry_interval", 0.05)),  # [s], Remark 4.3.1
     )
     base_sup = RoaSupervisor(robot, st, impulses=False, **common)
     base, base_status = _simulate(robot, base_sup, q0, v0, t_end)
