@@ -92,12 +92,16 @@ def test_acrobot_impulsive_pumping_under_hold():
     """Sec. 3.3.3.2 under 'hold' (θ̈2 = 0 between impulses): 3 pumping impulses, not 5.
 
     The first impulse sets θ̇2 = 3 rad/s at t = 0; each later one fires when |θ2| = γ = 60°.
-    Three suffice to exceed E_des, and the brake follows at about 1.2 s (seed 2.42 s).
+    Three suffice to exceed E_des, and the brake follows at 1.173 s (seed 2.42 s); the energy
+    after braking then needs 8 rest-to-rest maneuvers (seed 1) and the hand-over is at 8.04 s.
     """
     m, c = _checks("acrobot_swingup_impulsive")
     assert m["n_pumping_impulses"] == 3
+    assert m["energy_after_pumping_J"] == pytest.approx(76.49, abs=0.01)
     assert m["energy_after_pumping_J"] > m["E_des_J"]
-    assert 1.1 < m["brake_time_s"] < 1.3
+    assert m["brake_time_s"] == pytest.approx(1.1727, abs=1e-3)
+    assert m["n_rest_to_rest"] == 8
+    assert m["swingup_time_s"] == pytest.approx(8.036, abs=1e-2)
     assert not c["n_pumping_impulses"].passed and not c["brake_time_s"].passed
 
 
