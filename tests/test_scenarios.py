@@ -203,6 +203,19 @@ def test_reproduce_reports_variants_beside_the_default(tmp_path: Path, capsys) -
     assert "variant zero_torque" in capsys.readouterr().out
 
 
+def test_variant_that_cannot_run_fails_reproduce(tmp_path: Path, capsys) -> None:
+    p = _copy(
+        tmp_path,
+        lambda t: t + '\n[variants.broken]\ndescription = "a delta the runner refuses"\n'
+        'params = { delta = "soon" }\n',
+    )
+    out = tmp_path / "rep"
+    assert main(["reproduce", str(p), "--out", str(out), "--workers", "1", "--no-figures"]) == 1
+    rep = json.loads((out / "report.json").read_text(encoding="utf-8"))
+    assert rep["scenarios_failed"] == [f"{p} [variant broken]"]
+    assert rep["scenarios"][0]["status"] == "ok"
+
+
 def test_tests_use_a_temporary_cache(_temporary_cache: Path) -> None:
     assert cache_dir() == _temporary_cache / "impctl"
     assert Path.home() / ".cache" not in cache_dir().parents

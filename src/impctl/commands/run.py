@@ -206,8 +206,10 @@ def _run(args: argparse.Namespace) -> int:
     failed = unexplained_failures(checks)
     if sc.variant is not None:
         if failed:
-            print(f"  variant {sc.variant} misses (an alternative reading, not gated): "
-                  + ", ".join(c.metric for c in failed))
+            print(
+                f"  variant {sc.variant} misses (an alternative reading, not gated): "
+                + ", ".join(c.metric for c in failed)
+            )
         return 0
     if failed:
         print(
@@ -285,9 +287,14 @@ def _reproduce(args: argparse.Namespace) -> int:
             rec["status"] = record_status(rec)
             n, v = futs[fut]
             records[(n, v)] = rec
-            label = n if v is None else f"{n} [variant {v}]"
+            if v is None:
+                label, state = n, rec["status"]
+            else:  # an alternative reading: its misses are reported, not gated
+                n_ok = sum(c["passed"] for c in rec["checks"])
+                label = f"{n} [variant {v}]"
+                state = "error" if "error" in rec else f"{n_ok}/{len(rec['checks'])} checks"
             sys.stderr.write(
-                f"[{k}/{len(jobs)}] {label}: {rec['status']} ({rec.get('seconds', 0):.1f} s)\n"
+                f"[{k}/{len(jobs)}] {label}: {state} ({rec.get('seconds', 0):.1f} s)\n"
             )
     wall = time.perf_counter() - t0
     ordered = [records[(n, None)] for n in names]
@@ -297,6 +304,10 @@ def _reproduce(args: argparse.Namespace) -> int:
     n_pass = sum(c["passed"] for r in ordered for c in r["checks"])
     n_find = sum(1 for r in ordered for c in r["checks"] if not c["passed"] and c.get("finding"))
     failing = [r["scenario"] for r in ordered if r["status"] in ("fail", "error")]
+    # a variant's misses are not gated, but a variant that cannot run is a failure
+    failing += [
+        f"{n} [variant {v}]" for n, v in jobs if v is not None and "error" in records[(n, v)]
+    ]
     report = {
         "wall_seconds": wall,
         "scenarios": ordered,
