@@ -81,10 +81,13 @@ def _check_page(html: Path, run, profile: Path, moments: tuple[float, float]) ->
         heights = np.array([d[2] for d in drawn])
         assert np.ptp(heights) < 1e-6  # the hip stays at height R above the ground
         assert np.max(np.abs(x_ref - x_ref[0])) > 0.2, "the biped should travel along the ground"
-        # ---- leg interchange: another robot group, stance leg now the other (outer) leg
+        # ---- leg interchange: another robot group, stance leg now the other leg (the scenarios
+        # start with the outer leg in stance, robot swb_ch6_swapped)
+        start_outer = tr.robot[0] == "swb_ch6_swapped"
+        first, second = ("outer", "inner") if start_outer else ("inner", "outer")
         assert drawn[0][0] != drawn[1][0]
-        assert drawn[0][4] == _hex(LEG_COLORS["inner"])
-        assert drawn[1][4] == _hex(LEG_COLORS["outer"])
+        assert drawn[0][4] == _hex(LEG_COLORS[first])
+        assert drawn[1][4] == _hex(LEG_COLORS[second])
         # ---- it plays by itself
         dt.js("viewer.animator.play(); 0")
         dt.wait_for("viewer.animator.playing")
