@@ -4,11 +4,12 @@ import math
 import numpy as np
 import pytest
 
+from conftest import bundled_scenario_run
 from impctl.cli import main
 from impctl.errors import ImpctlError, SystemDescriptionError
 from impctl.iot import discrete_equivalent, discrete_equivalent_tf, search_switching_parameters
 from impctl.iot._validate import tf_to_state_space
-from impctl.scenario import check, load_scenario
+from impctl.scenario import load_scenario
 
 
 @pytest.mark.parametrize(
@@ -119,9 +120,9 @@ def test_scenarios_reproduce_the_seed(name, tmp_path):
     assert sc.runner.startswith("impctl.iot.scenarios:")
     for spec in sc.expected.values():
         assert any(k in spec["source"] for k in ("Eq.", "Table", "Fig.", "Sec."))
-    result = sc.resolve_runner()(sc.params, sc)
+    result, checks = bundled_scenario_run(name)  # one run per session, shared
     json.dumps(result.metrics)
-    failed = [c for c in check(sc, result.metrics) if not c.passed]
+    failed = [c for c in checks if not c.passed]
     assert not failed, failed
     if name in ("iot_example_8_2_1", "iot_nmp_stable"):
         png = tmp_path / "fig.png"
