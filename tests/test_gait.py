@@ -322,7 +322,9 @@ def test_scenarios_run(name, tmp_path):
 
 
 def test_swb_scenario(tmp_path):
-    res, checks = run_scenario(load_scenario("swb_gait"))
+    from conftest import bundled_scenario_run
+
+    res, checks = bundled_scenario_run("swb_gait")
     failed = {c.metric for c in checks if not c.passed}
     assert failed == {"completes_step_A_0_10", "completes_step_A_0_08", "critical_A"}
     assert 0.06 < res.metrics["critical_A_torso_com_at_d_t"] < 0.08
