@@ -27,7 +27,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         help="run one scenario of the seed and compare with the seed's numbers",
         description="Run a scenario (bundled name or .toml path), print a seed-vs-impctl table; "
         "--json writes {scenario, metrics, checks}, --plot a PNG figure, --animate an HTML "
-        "animation.",
+        "animation. Exit 0 when every check holds or misses as a finding recorded in the "
+        "scenario file, 1 when a check misses without one or the scenario cannot run, 2 for bad "
+        "input.",
     )
     p.add_argument("scenario", nargs="?", help="scenario name or .toml path")
     p.add_argument(
