@@ -62,3 +62,28 @@ def acrobot_urdf_text() -> str:
 def acrobot() -> Robot:
     """The bundled Acrobot (Eq. 3.32)."""
     return cached_robot("acrobot")
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _temporary_cache(tmp_path_factory: pytest.TempPathFactory):
+    """Point impctl's cache (``XDG_CACHE_HOME``) at a temporary directory for the whole session.
+
+    Tests never read or write the user's ``~/.cache/impctl``; the variable is inherited by the
+    subprocesses of CLI tests too.
+    """
+    cache = tmp_path_factory.mktemp("xdg-cache")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("XDG_CACHE_HOME", str(cache))
+        yield cache
+
+
+@functools.cache
+def bundled_scenario_run(name: str, variant: str | None = None):
+    """Run a bundled scenario (or one of its variants) once per session, shared by modules.
+
+    Returns ``(RunResult, list[Check])``.
+    """
+    from impctl.scenario import load_scenario, run_scenario, with_variant
+
+    sc = load_scenario(name)
+    return run_scenario(sc if variant is None else with_variant(sc, variant))

@@ -166,7 +166,7 @@ def main(argv: list[str] | None = None) -> int:
     md = ["# impctl gallery: Chapters 2–4 (swing-up, region-of-attraction enlargement)", "",
           "Regenerate with `PYTHONPATH=src python viz/make_gallery.py`. Each figure is shown next "
           "to the seed's claims and impctl's computed values (✓ within the stated tolerance, "
-          "✗ a finding: see the scenario's notes and the lead's report).", "",
+          "✗ a finding: see the scenario's findings).", "",
           f"{len(names)} scenarios, {n_p}/{n_c} checks pass; wall time {wall:.0f} s "
           f"({a.workers} workers).", "", "Animations (open in a browser):", ""]
     for n, html in ANIMATIONS.items():
