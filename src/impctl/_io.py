@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
+import stat
 import sys
 import tempfile
 from collections.abc import Callable
@@ -18,31 +20,178 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-from impctl.errors import StateError
+from impctl.errors import ImpctlError, OutputPathError, StateError
 
-__all__ = ["atomic_write", "write_json", "read_state_file", "jsonable"]
+__all__ = [
+    "atomic_write",
+    "check_output_path",
+    "safe_name",
+    "write_json",
+    "read_state_file",
+    "jsonable",
+]
 
 
-def atomic_write(path: str | Path, writer: Callable[[Path], None]) -> Path:
+#: Longest file-name component and path accepted for an output (POSIX NAME_MAX, PATH_MAX).
+NAME_MAX = 255
+PATH_MAX = 4096
+
+
+def check_output_path(path: str | Path, what: str = "output") -> Path:
+    """Check an output path against impctl's one rule for every writer, before any work.
+
+    The rule (JSON, PNG, HTML, NPZ, report files alike):
+
+    * missing parent directories are created when the file is written (and removed again if
+      the write fails); a parent that exists but is not a directory is refused;
+    * an existing directory, socket or block device is refused; an existing regular file is
+      replaced atomically (temporary file beside it, then rename), so a reader never sees a
+      half-written file and Ctrl-C leaves the old file and no temporary behind;
+    * an existing character device or FIFO (``/dev/null``, ``/dev/stdout``, a named pipe) is
+      written through, never replaced;
+    * a symbolic link is followed: its target is written by the rules above, the link itself
+      stays a link (a dangling link's target is created);
+    * empty names, names longer than 255 bytes per component or 4096 in total are refused.
+
+    Args:
+        path: The output path given by the user.
+        what: How the message names it (e.g. ``"--json"``).
+
+    Returns:
+        The path to write (symbolic links resolved).
+
+    Raises:
+        OutputPathError: One line naming the path and what is wrong with it.
+    """
+    text = os.fspath(path)
+    if not text.strip():
+        raise OutputPathError(f"{what}: empty path; give a file name")
+    if "\0" in text:
+        raise OutputPathError(f"{what}: path contains a NUL byte")
+    raw = os.fsencode(text)
+    if len(raw) > PATH_MAX or any(len(c) > NAME_MAX for c in raw.split(b"/")):
+        raise OutputPathError(
+            f"{what}: path too long ({len(raw)} bytes; at most {NAME_MAX} per name and "
+            f"{PATH_MAX} in total)"
+        )
+    if text.endswith(os.sep):
+        raise OutputPathError(f"{what} {text}: names a directory; give a file name")
+    p = Path(text)
+    try:
+        if p.is_symlink():
+            p = Path(os.path.realpath(p))
+        if p.exists():
+            mode = p.stat().st_mode
+            if stat.S_ISDIR(mode):
+                raise OutputPathError(f"{what} {text}: is a directory; give a file name")
+            if not (stat.S_ISREG(mode) or stat.S_ISCHR(mode) or stat.S_ISFIFO(mode)):
+                raise OutputPathError(
+                    f"{what} {text}: not a regular file, character device or FIFO"
+                )
+            if not os.access(p, os.W_OK):
+                raise OutputPathError(f"{what} {text}: not writable")
+            if stat.S_ISREG(mode) and not os.access(p.parent, os.W_OK | os.X_OK):
+                raise OutputPathError(f"{what} {text}: directory {p.parent} is not writable")
+            return p
+        parent = p.parent
+        while not parent.exists():
+            if parent.is_symlink():
+                raise OutputPathError(f"{what} {text}: {parent} is a dangling symbolic link")
+            parent = parent.parent
+        if not parent.is_dir():
+            raise OutputPathError(f"{what} {text}: {parent} is not a directory")
+        if not os.access(parent, os.W_OK | os.X_OK):
+            raise OutputPathError(f"{what} {text}: directory {parent} is not writable")
+    except OSError as exc:
+        raise OutputPathError(f"{what} {text}: {exc.strerror or exc}") from exc
+    return p
+
+
+def _make_parents(parent: Path) -> list[Path]:
+    """Create missing directories; return the ones created (deepest last)."""
+    missing = []
+    d = parent
+    while not d.exists():
+        missing.append(d)
+        d = d.parent
+    for d in reversed(missing):
+        d.mkdir()
+    return list(reversed(missing))
+
+
+def _write_through(target: Path, writer: Callable[[Path], object], what: str) -> None:
+    """Write into a character device or FIFO: render to a temporary file, then stream it."""
+    flags = os.O_WRONLY | (os.O_NONBLOCK if stat.S_ISFIFO(target.stat().st_mode) else 0)
+    try:
+        fd = os.open(target, flags)
+    except OSError as exc:
+        raise OutputPathError(f"{what} {target}: cannot open ({exc.strerror})") from exc
+    try:
+        os.set_blocking(fd, True)
+        with tempfile.TemporaryDirectory(prefix="impctl-") as d:
+            tmp = Path(d) / f"out{target.suffix}"
+            writer(tmp)
+            with open(tmp, "rb") as src:
+                while chunk := src.read(1 << 16):
+                    os.write(fd, chunk)
+    finally:
+        os.close(fd)
+
+
+def atomic_write(path: str | Path, writer: Callable[[Path], object], what: str = "output") -> Path:
     """Call ``writer(tmp)`` on a temporary file beside ``path`` and rename it into place.
 
-    Nothing is left behind if ``writer`` fails: no half-written file.
+    Follows the output-path rule of :func:`check_output_path`: missing parents are created
+    (and removed again on failure), character devices and FIFOs are written through, symbolic
+    links are followed. Nothing is left behind if ``writer`` fails or the user presses Ctrl-C:
+    no half-written file, no temporary, no new directory.
+
+    Raises:
+        OutputPathError: The path breaks the rule, or the file system refuses the write (full
+            disk, permissions, read-only file system).
     """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
+    target = check_output_path(path, what)
+    if target.exists() and not target.is_file():
+        _write_through(target, writer, what)
+        return Path(path)
     try:
+        created = _make_parents(target.parent)
+    except OSError as exc:
+        raise OutputPathError(f"{what} {path}: cannot create {target.parent} "
+                              f"({exc.strerror})") from exc
+    tmp = None
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name[:200]}.", suffix=target.suffix[:20],
+                                   dir=target.parent)
+        os.close(fd)
         writer(Path(tmp))
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
+        os.replace(tmp, target)
+    except BaseException as exc:
+        if tmp is not None and os.path.exists(tmp):
             os.unlink(tmp)
+        for d in reversed(created):
+            try:
+                d.rmdir()
+            except OSError:
+                pass
+        if isinstance(exc, OSError) and not isinstance(exc, ImpctlError):
+            raise OutputPathError(f"{what} {path}: cannot write ({exc.strerror or exc})") from exc
         raise
-    return path
+    return Path(path)
+
+
+def safe_name(name: str) -> str:
+    """A file name made from untrusted text (a scenario's ``name``): one path component.
+
+    Separators, ``..``, leading dots, control characters and anything but letters, digits,
+    ``-``, ``_`` and ``.`` become ``_``; the result is at most 100 characters and never empty.
+    """
+    out = re.sub(r"[^A-Za-z0-9._-]", "_", name)
+    out = out.lstrip(".") or "_"
+    return out[:100]
 
 
 def jsonable(x: Any) -> Any:
@@ -63,14 +212,14 @@ def jsonable(x: Any) -> Any:
     return x
 
 
-def write_json(path: str | Path, data: Any) -> Path:
-    """Write JSON atomically."""
+def write_json(path: str | Path, data: Any, what: str = "output") -> Path:
+    """Write JSON atomically (:func:`atomic_write`)."""
     text = json.dumps(jsonable(data), indent=2, sort_keys=False)
 
     def _write(p: Path) -> None:
         p.write_text(text + "\n", encoding="utf-8")
 
-    return atomic_write(path, _write)
+    return atomic_write(path, _write, what)
 
 
 def read_state_file(path: str | Path) -> tuple[list[float], list[float]]:
@@ -82,16 +231,37 @@ def read_state_file(path: str | Path) -> tuple[list[float], list[float]]:
     p = Path(path)
     if not p.is_file():
         raise StateError(f"state file not found: {p}")
-    text = p.read_text(encoding="utf-8")
+    if p.stat().st_size > 1 << 20:
+        raise StateError(f"state file {p}: larger than 1 MiB; a state file holds two short lists")
+    try:
+        text = p.read_bytes().decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise StateError(
+            f"state file {p}: not UTF-8 text (byte {exc.start}); save it as UTF-8"
+        ) from exc
+    except OSError as exc:
+        raise StateError(f"state file {p}: cannot read ({exc.strerror})") from exc
     try:
         data = tomllib.loads(text) if p.suffix == ".toml" else json.loads(text)
-    except (ValueError, tomllib.TOMLDecodeError) as exc:
+    except (ValueError, RecursionError, tomllib.TOMLDecodeError) as exc:
         raise StateError(f"state file {p}: cannot parse ({exc})") from exc
     if not isinstance(data, dict) or "q_deg" not in data or "v_deg_s" not in data:
         raise StateError(f"state file {p}: needs keys 'q_deg' and 'v_deg_s' (lists of numbers)")
-    try:
-        q = [float(x) for x in data["q_deg"]]
-        v = [float(x) for x in data["v_deg_s"]]
-    except (TypeError, ValueError) as exc:
-        raise StateError(f"state file {p}: q_deg and v_deg_s must be lists of numbers") from exc
-    return q, v
+    out = []
+    for key in ("q_deg", "v_deg_s"):
+        vals = data[key]
+        if not isinstance(vals, list) or not all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) for x in vals
+        ):
+            raise StateError(
+                f"state file {p}: {key} must be a list of numbers, got {_short_repr(vals)}"
+            )
+        if not all(math.isfinite(float(x)) for x in vals):
+            raise StateError(f"state file {p}: {key} contains NaN or infinity")
+        out.append([float(x) for x in vals])
+    return out[0], out[1]
+
+
+def _short_repr(x: Any) -> str:
+    s = repr(x)
+    return s if len(s) <= 40 else s[:37] + "..."

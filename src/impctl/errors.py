@@ -19,6 +19,7 @@ __all__ = [
     "LibraryError",
     "UnreachableTargetError",
     "SystemDescriptionError",
+    "OutputPathError",
 ]
 
 
@@ -64,3 +65,7 @@ class UnreachableTargetError(ImpctlError, ValueError):
 
 class SystemDescriptionError(ImpctlError, ValueError):
     """A linear system description is improper, not SISO, or has invalid parameters."""
+
+
+class OutputPathError(ImpctlError, ValueError):
+    """An output path cannot be written (a directory, a missing device, too long, not writable)."""

@@ -19,8 +19,10 @@ A scenario is a TOML file in ``scenarios/`` (or any path)::
 
 The runner is called as ``runner(params, scenario) -> RunResult`` and returns metrics computed
 by impctl; :func:`check` compares them with ``[expected]``. ``--set`` values are parsed as TOML
-values (``--set duration=5``, ``--set q0=[0.1,0.2]``) and must name an existing key of
-``[params]`` (a dotted key reaches into sub-tables).
+values (``--set duration=5``, ``--set q0=[0.1,0.2]``) and must name a key of ``[params]`` or one
+the runner declares (a dotted key reaches into sub-tables). Every runner declares its parameters
+(name, type, length, range, unit, default) in :mod:`impctl.params`; ``[params]`` and the
+overrides are checked against that declaration before the runner starts.
 """
 
 from __future__ import annotations
@@ -51,6 +53,7 @@ __all__ = [
     "apply_overrides",
     "run_scenario",
     "check",
+    "validate_params",
 ]
 
 
@@ -160,7 +163,17 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     for key in ("runner",):
         if key not in raw:
             raise ScenarioError(f"scenario file {p}: missing required key {key!r}")
+    for key in ("name", "title", "runner", "robot"):
+        if key in raw and not isinstance(raw[key], str):
+            raise ScenarioError(f"scenario file {p}: {key!r} must be a string, got "
+                                f"{type(raw[key]).__name__}")
+    if "params" in raw and not isinstance(raw["params"], dict):
+        raise ScenarioError(f"scenario file {p}: [params] must be a table, got "
+                            f"{type(raw['params']).__name__}")
     expected = raw.get("expected", {})
+    if not isinstance(expected, dict):
+        raise ScenarioError(f"scenario file {p}: [expected] must be a table of "
+                            f"[expected.<metric>] tables, got {type(expected).__name__}")
     for metric, spec in expected.items():
         if not isinstance(spec, dict) or "seed" not in spec or "source" not in spec:
             raise ScenarioError(f"scenario file {p}: [expected.{metric}] needs 'seed' and 'source'")
@@ -202,13 +215,36 @@ def apply_overrides(scenario: Scenario, overrides: list[str]) -> Scenario:
             if not isinstance(sub, dict):
                 raise ScenarioError(f"--set {key}: {part!r} is not a table of [params]")
             table = sub
-        if parts[-1] not in table:
+        declared = _declared_names(sc) if len(parts) == 1 else set()
+        if parts[-1] not in table and parts[-1] not in declared:
             raise ScenarioError(
                 f"--set {key}: unknown key for scenario {sc.name!r}; keys are: "
-                + ", ".join(sorted(table))
+                + ", ".join(sorted(set(table) | declared))
             )
         table[parts[-1]] = _parse_value(text.strip())
+    validate_params(sc)
     return sc
+
+
+def _declared_names(sc: Scenario) -> set[str]:
+    from impctl.params import declaration_for
+
+    decl = declaration_for(sc.runner)
+    return {p.name for p in decl} if decl else set()
+
+
+def validate_params(scenario: Scenario) -> None:
+    """Check ``[params]`` against the runner's declaration (:mod:`impctl.params`).
+
+    Raises:
+        ScenarioError: One line naming the first key that is unknown, missing, of the wrong
+            type or out of its declared range. Runners that declare nothing are not checked.
+    """
+    from impctl.params import declaration_for, validate
+
+    decl = declaration_for(scenario.runner)
+    if decl is not None:
+        validate(scenario.params, decl, scenario.name)
 
 
 def _isclose(value: Any, seed: Any, spec: Mapping[str, Any]) -> tuple[bool, str]:
@@ -260,5 +296,6 @@ def check(scenario: Scenario, metrics: Mapping[str, Any]) -> list[Check]:
 def run_scenario(scenario: Scenario) -> tuple[RunResult, list[Check]]:
     """Run a scenario's runner and check its metrics against the seed."""
     runner = scenario.resolve_runner()
+    validate_params(scenario)
     result = runner(scenario.params, scenario)
     return result, check(scenario, result.metrics)

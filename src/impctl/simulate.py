@@ -72,6 +72,8 @@ class SimOptions:
         settle: Remaining fraction of the velocity error at the end of a high-gain impulse.
         max_events: Maximum number of events before giving up (Zeno protection).
         nsteps: Maximum number of internal steps per integrator call.
+        max_samples: Step budget of one run: most accepted steps recorded in the Trajectory
+            (bounds its time and memory; about 100 bytes per step and coordinate).
     """
 
     rtol: float = 1e-10
@@ -83,6 +85,7 @@ class SimOptions:
     settle: float = 1e-6
     max_events: int = 100_000
     nsteps: int = 10_000_000
+    max_samples: int = 1_000_000
 
 
 def _rhs_factory(
@@ -223,7 +226,8 @@ def simulate(
 
     Raises:
         StateError: Initial state of the wrong length or not finite.
-        SimulationError: Integrator failure or more than ``max_events`` events.
+        SimulationError: Integrator failure, more than ``max_events`` events, or more than
+            ``max_samples`` steps (the step budget).
     """
     opt = options or SimOptions()
     if overrides:
@@ -255,6 +259,9 @@ def simulate(
         rname = robot.name
 
         def solout(ts: float, ys: FloatArray) -> int:
+            if len(rec.t) >= opt.max_samples:  # step budget (see SimOptions.max_samples)
+                hit.update(budget=ts)
+                return -1
             if ts == last["t"]:
                 return 0
             qs, vs = ys[:nq], ys[nq:]
@@ -274,6 +281,11 @@ def simulate(
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)
             r.integrate(t_end)
+        if "budget" in hit:
+            raise SimulationError(
+                f"step budget exceeded: {opt.max_samples} steps by t = {hit['budget']:g} s of "
+                f"t_end = {t_end:g} s; shorten the run or raise SimOptions.max_samples"
+            )
         if not hit:
             if not r.successful():
                 raise SimulationError(

@@ -10,8 +10,8 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
-from impctl._io import atomic_write, jsonable, write_json
-from impctl.errors import ImpctlError, ScenarioError
+from impctl._io import atomic_write, check_output_path, jsonable, safe_name, write_json
+from impctl.errors import ImpctlError, OutputPathError, ScenarioError
 
 __all__ = ["add_commands", "run_one", "format_checks"]
 
@@ -37,6 +37,11 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--plot", type=Path)
     p.add_argument("--animate", type=Path)
     p.add_argument("--list", action="store_true", help="list the bundled scenarios and exit")
+    p.add_argument(
+        "--help-params",
+        action="store_true",
+        help="list the scenario's declared parameters (type, unit, valid range, value) and exit",
+    )
     p.set_defaults(func=_run)
     r = sub.add_parser(
         "reproduce",
@@ -47,7 +52,12 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     r.add_argument("names", nargs="*", help="scenario names (default with --all: every one)")
     r.add_argument("--all", action="store_true", help="every bundled scenario")
     r.add_argument("--out", type=Path, required=True, help="output directory")
-    r.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
+    r.add_argument(
+        "--workers",
+        type=int,
+        default=min(2, os.cpu_count() or 1),
+        help="worker processes, 1 or more (at most the machine's cores are started)",
+    )
     r.add_argument("--no-figures", action="store_true")
     r.set_defaults(func=_reproduce)
 
@@ -90,9 +100,9 @@ def run_one(
         "seconds": time.perf_counter() - t0,
     }
     if out_dir and figures and result.plot is not None:
-        png = Path(out_dir) / f"{sc.name}.png"
+        png = Path(out_dir) / f"{safe_name(sc.name)}.png"  # never outside out_dir
         try:
-            result.plot(png)
+            atomic_write(png, result.plot, "figure")
             rec["figure"] = png.name
         except Exception as exc:  # noqa: BLE001 - a figure must not sink the report
             rec["figure_error"] = f"{type(exc).__name__}: {exc}"
@@ -111,7 +121,20 @@ def _run(args) -> int:
     if args.scenario is None:
         raise ScenarioError("give a scenario name; bundled: " + ", ".join(list_scenarios()))
     sc = load_scenario(args.scenario)
+    if args.help_params:
+        from impctl.params import declaration_for, format_params
+
+        decl = declaration_for(sc.runner)
+        if decl is None:
+            raise ScenarioError(f"scenario {sc.name!r}: runner {sc.runner} declares no parameters")
+        print(f"{sc.name}: parameters of {sc.runner} (value: this scenario's, else the default)")
+        print(format_params(decl, sc.params))
+        return 0
     sc = apply_overrides(sc, args.set)
+    for flag, path in (("--json", args.json_out), ("--plot", args.plot),
+                       ("--animate", args.animate)):
+        if path is not None:
+            check_output_path(path, flag)  # refuse a bad path before the run, not after
     result, checks = run_scenario(sc)
     print(f"{sc.title}")
     print(format_checks(sc.name, checks))
@@ -125,17 +148,18 @@ def _run(args) -> int:
                 "metrics": result.metrics,
                 "checks": [c.as_dict() for c in checks],
             },
+            "--json",
         )
         print(f"wrote {args.json_out}")
     if args.plot:
         if result.plot is None:
             raise ScenarioError(f"scenario {sc.name} has no figure")
-        result.plot(args.plot)
+        atomic_write(args.plot, result.plot, "--plot")
         print(f"wrote {args.plot}")
     if args.animate:
         if result.animate is None:
             raise ScenarioError(f"scenario {sc.name} has no animation")
-        result.animate(args.animate)
+        atomic_write(args.animate, result.animate, "--animate")
         print(f"wrote {args.animate}")
     return 0
 
@@ -168,10 +192,13 @@ def _reproduce(args) -> int:
             raise ScenarioError(
                 f"unknown scenario {n!r}; bundled scenarios are: " + ", ".join(sorted(known))
             )
-    args.out.mkdir(parents=True, exist_ok=True)
+    if args.workers < 1:
+        raise ScenarioError(f"--workers {args.workers}: give 1 or more worker processes")
+    workers = min(args.workers, os.cpu_count() or 1, len(names))
+    _output_dir(args.out)
     t0 = time.perf_counter()
     records: dict[str, dict[str, Any]] = {}
-    with ProcessPoolExecutor(max_workers=max(1, args.workers)) as ex:
+    with ProcessPoolExecutor(max_workers=workers) as ex:
         futs = {ex.submit(_worker, n, str(args.out), not args.no_figures): n for n in names}
         for k, fut in enumerate(as_completed(futs), 1):
             rec = fut.result()
@@ -191,12 +218,12 @@ def _reproduce(args) -> int:
         "checks_passed": n_pass,
         "checks_total": n_checks,
     }
-    write_json(args.out / "report.json", report)
+    write_json(args.out / "report.json", report, "--out")
     lines = [
         "# impctl reproduce: seed vs. impctl",
         "",
         f"{len(names)} scenarios, {n_pass}/{n_checks} checks within tolerance, "
-        f"{wall:.1f} s wall time on {args.workers} workers.",
+        f"{wall:.1f} s wall time on {workers} workers.",
         "",
     ]
     for r in ordered:
@@ -223,12 +250,30 @@ def _reproduce(args) -> int:
     def _write(p: Path) -> None:
         p.write_text(text, encoding="utf-8")
 
-    atomic_write(args.out / "report.md", _write)
+    atomic_write(args.out / "report.md", _write, "--out")
     print(
         f"{n_pass}/{n_checks} checks within tolerance; wrote {args.out / 'report.md'} "
         f"and report.json ({wall:.1f} s)"
     )
     return 0
+
+
+def _output_dir(out: Path) -> None:
+    """Create the report directory ``--out`` (one missing level at a time) or refuse it."""
+    text = str(out)
+    if not text.strip():
+        raise OutputPathError("--out: empty path; give a directory")
+    if out.is_dir():
+        probe = out / "report.json"
+        check_output_path(probe, "--out")
+        return
+    if out.exists() or out.is_symlink():
+        raise OutputPathError(f"--out {text}: exists and is not a directory")
+    check_output_path(out, "--out")  # parent chain, length, permissions
+    try:
+        out.mkdir(parents=True)
+    except OSError as exc:
+        raise OutputPathError(f"--out {text}: cannot create ({exc.strerror})") from exc
 
 
 def _short(x: Any) -> str:

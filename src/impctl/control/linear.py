@@ -14,6 +14,8 @@ import scipy.linalg
 import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 
+from impctl.errors import ScenarioError
+
 __all__ = [
     "linearize",
     "lqr",
@@ -71,8 +73,21 @@ def lqr(A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike) -> FloatArray:
 
 
 def place(A: ArrayLike, B: ArrayLike, poles: ArrayLike) -> FloatArray:
-    """State-feedback gain K placing the eigenvalues of A − B K (Eq. 4.19)."""
-    res = scipy.signal.place_poles(np.asarray(A, float), np.asarray(B, float), np.asarray(poles))
+    """State-feedback gain K placing the eigenvalues of A − B K (Eq. 4.19).
+
+    Raises:
+        ScenarioError: Not one pole per state, a pole repeated more often than B's rank, or a
+            system that is not controllable enough to place them.
+    """
+    A_, B_, p_ = np.asarray(A, float), np.asarray(B, float), np.asarray(poles)
+    if p_.ndim != 1 or p_.size != A_.shape[0]:
+        raise ScenarioError(
+            f"pole placement needs {A_.shape[0]} poles (one per state), got {p_.size}"
+        )
+    try:
+        res = scipy.signal.place_poles(A_, B_, p_)
+    except ValueError as exc:  # repeated poles beyond rank(B), complex poles not in pairs...
+        raise ScenarioError(f"pole placement failed for poles {p_.tolist()}: {exc}") from exc
     return np.asarray(res.gain_matrix, float)
 
 

@@ -210,3 +210,58 @@ def run_roa(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
             animate_trajectory(robot, traj, path)
 
     return RunResult(metrics=metrics, plot=plot, animate=animate, notes=notes)
+
+
+# ----------------------------------------------------------------- declared [params] (run_roa)
+def _roa_params() -> tuple[Any, ...]:
+    from impctl.params import NOTES, Param, duration_param, q0_param, v0_param
+
+    pos: dict[str, Any] = {"lo": 0.0, "lo_open": True}
+    return (
+        Param("robot", "str", doc="bundled robot name or URDF path (default: the file's robot)"),
+        Param("stabilizer", "str", default="pole_placement",
+              choices=("pole_placement", "controlled_lagrangian", "ida_pbc"),
+              doc="stabilising controller with a Lyapunov function (Secs. 4.3-4.5)"),
+        q0_param(required=True), v0_param(required=True),
+        Param("q_eq", "floats", unit="rad or m", length=(1, 64), lo=-100.0, hi=100.0,
+              doc="equilibrium of pole_placement (Eqs. 4.19-4.20)"),
+        Param("poles", "floats", unit="1/s", length=(2, 128), lo=-1000.0, hi=0.0, hi_open=True,
+              doc="closed-loop poles of pole_placement, 2 nv of them (Eq. 4.19)"),
+        Param("gains", "table", doc="plant/controller constants of the Sec. 4.5 stabilisers",
+              fields=tuple(Param(k, "float", lo=-1e3, hi=1e3) for k in (
+                  "m", "M", "l", "psi", "kappa", "rho", "eps", "c", "c_bar", "g", "L", "kp",
+                  "kv"))),
+        duration_param(default=20.0),
+        Param("divergence_level", "float", default=1e4, lo=0.0, lo_open=True, hi=1e12,
+              doc="V above which a run counts as diverged"),
+        Param("vdot_trigger", "float", default=0.0, lo=-1e6, hi=1e6,
+              doc="apply an impulse when dV/dt >= this (Eq. 4.12)"),
+        Param("stabilized_V_tol", "float", default=1e-6, **pos, hi=1e6,
+              doc="final V below which the run counts as stabilised"),
+        Param("search", "table", doc="search over the post-impulse velocities (Eq. 4.14)",
+              fields=(
+                  Param("max_jump", "float", unit="rad/s", **pos, hi=1e3, default=20.0),
+                  Param("n_grid", "int", lo=3, hi=100_000, default=801),
+                  Param("vdot_margin", "float", lo=0.0, hi=1e6, default=1e-6),
+                  Param("hdot_margin", "float", lo=0.0, hi=1e6, default=1e-6),
+                  Param("min_decrease", "float", lo=0.0, hi=1.0, default=1e-3),
+                  Param("seed", "int", lo=0, hi=2**32 - 1, default=4),
+              )),
+        Param("seed_window_s", "floats", unit="s", length=2, lo=0.0, hi=1000.0,
+              doc="time window of the seed's impulses (Fig. 4.x)"),
+        Param("window_rtol", "float", default=0.1, lo=0.0, hi=10.0,
+              doc="relative tolerance of seed_window_s"),
+        Param("velocity_plane", "bool", default=False, doc="add the Fig. 4.4 velocity-plane plot"),
+        Param("constraints", "tables", length=(0, 16), doc="state constraints |q_i| <= bound "
+              "(Eq. 4.31)", fields=(
+                  Param("name", "str"),
+                  Param("coordinate", "str", required=True, doc="joint name"),
+                  Param("bound", "float", unit="rad or m", required=True, **pos, hi=100.0),
+                  Param("kick_back", "bool", default=True),
+              )),
+        NOTES,
+    )
+
+
+#: Declared ``[params]`` of the runners of this module (see :mod:`impctl.params`).
+SCENARIO_PARAMS = {"run_roa": _roa_params()}

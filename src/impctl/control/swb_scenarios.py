@@ -290,3 +290,48 @@ def run_swb_push_recovery(params: Mapping[str, Any], scenario: Scenario) -> RunR
         animate_push_recovery(run, Path(path), title=scenario.title)
 
     return RunResult(metrics=metrics, plot=plot, animate=animate, notes=notes)
+
+
+# ------------------------------------------------------------------ declared [params]
+def _declared() -> dict[str, tuple[Any, ...]]:
+    from impctl.params import Param, duration_param, q0_param, v0_param
+
+    pos: dict[str, Any] = {"lo": 0.0, "lo_open": True}
+    return {
+        "run_swb_push_recovery": (
+            Param("start_robot", "str", default="swb_ch6", doc="robot in stance at t = 0"),
+            Param("compare_start_robot", "str", doc="repeat the run with this robot first"),
+            q0_param(length=3, required=True), v0_param(length=3, required=True),
+            Param("disturbance_mode", "str", choices=("v_plus", "dv"), default="v_plus",
+                  doc="disturbances set (v_plus) or add to (dv) the velocities"),
+            Param("disturbances", "tables", length=(0, 100), doc="velocity disturbances "
+                  "(Eqs. 6.32, 6.34)", fields=(
+                      Param("t", "float", unit="s", lo=0.0, hi=1000.0, required=True),
+                      Param("velocity", "floats", unit="rad/s", length=3, lo=-100.0, hi=100.0,
+                            required=True),
+                  )),
+            Param("eta_over_beta", "float", **pos, hi=1.0, required=True,
+                  doc="η/β (Eqs. 6.33, 6.35)"),
+            Param("alpha_des_deg", "float", unit="deg", lo=0.0, hi=90.0, required=True,
+                  doc="|α_des| (Eq. 6.33)"),
+            Param("gamma_deg", "float", unit="deg", **pos, hi=90.0, required=True,
+                  doc="γ (Eq. 6.33)"),
+            Param("kp", "floats", length=2, **pos, hi=1e5, required=True,
+                  doc="K_p of Eq. (6.15)"),
+            Param("kd", "floats", length=2, **pos, hi=1e5, required=True,
+                  doc="K_d of Eq. (6.15)"),
+            Param("lqr_q_diag", "floats", length=6, lo=0.0, hi=1e6, required=True,
+                  doc="LQR state weights Q"),
+            Param("lqr_r_diag", "floats", length=2, **pos, hi=1e6, required=True,
+                  doc="LQR input weights R"),
+            Param("v0_alpha_des_sign", "float", lo=-1.0, hi=1.0, default=-1.0,
+                  doc="sign of α_des in X0"),
+            duration_param(required=True),
+            Param("rtol", "float", lo=1e-13, hi=1e-3, default=1e-9, doc="integrator rtol"),
+            Param("atol", "float", lo=1e-13, hi=1e-3, default=1e-9, doc="integrator atol"),
+        ),
+    }
+
+
+#: Declared ``[params]`` of the runners of this module (see :mod:`impctl.params`).
+SCENARIO_PARAMS = _declared()

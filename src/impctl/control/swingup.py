@@ -500,3 +500,80 @@ def run_storage_function(params: Mapping[str, Any], scenario: Scenario) -> RunRe
         m["S2_empty_below_V0"] = chk.S2_empty_below_V0
         m["theorem_3_4_1_condition_holds"] = chk.condition_holds
     return RunResult(m, _plotter(robot, traj, ctrl, scenario.title, E_des), _animator(robot, traj))
+
+
+# ------------------------------------------------------------------ declared [params]
+def _declared() -> dict[str, tuple[Any, ...]]:
+    from impctl.params import Param, duration_param, gain_param, q0_param, v0_param
+
+    pos: dict[str, Any] = {"lo": 0.0, "lo_open": True}
+    common = (
+        q0_param(length=2, required=True), v0_param(length=2, required=True),
+        duration_param(required=True),
+        Param("t0", "float", unit="s", lo=-1000.0, hi=1000.0, default=0.0,
+              doc="time origin of the run"),
+        Param("impulses", "str", default="ideal", choices=("ideal", "high-gain", "saturated"),
+              doc="impulse realisation: ideal jumps, high-gain torques, capped torques"),
+        gain_param(default=1e4),
+        Param("impulse_cap_Nm", "float", unit="N·m", **pos, hi=1e6,
+              doc="peak-torque cap of impulses = 'saturated'"),
+        Param("impulse_tol", "float", unit="rad/s", **pos, hi=10.0, default=1e-3,
+              doc="velocity tolerance ending a 'saturated' impulse"),
+        Param("impulse_timeout_s", "float", unit="s", **pos, hi=10.0, default=1.0,
+              doc="longest 'saturated' impulse"),
+    )
+    ratios = (
+        Param("k2_ratio_up", "float", default=2.0, **pos, hi=100.0,
+              doc="k2 = ratio·max m when adding energy (Eqs. 3.30-3.31)"),
+        Param("k2_ratio_down", "float", default=0.5, **pos, hi=100.0,
+              doc="k2 = ratio·min m when removing energy (Eqs. 3.30-3.31)"),
+    )
+    delta = Param("delta", "float", unit="J", **pos, hi=100.0, required=True,
+                  doc="energy band of the rest-to-rest maneuvers (Sec. 3.3.2)")
+    storage = (
+        Param("kp", "float", **pos, hi=1e4, required=True, doc="k_p of Eq. (3.38)"),
+        Param("kd", "float", **pos, hi=1e4, required=True, doc="k_d of Eq. (3.38)"),
+        Param("ke", "float", **pos, hi=1e4, required=True, doc="k_e of Eq. (3.38)"),
+        Param("kc", "float", lo=0.0, hi=1e4, required=True, doc="k_c of Eq. (3.38)"),
+        Param("kc_V", "float", lo=0.0, hi=1e4, default=0.0,
+              doc="k_c = kc/(1 + kc_V V(x)) (Eq. 3.65)"),
+        Param("law", "str", choices=("xin_kaneda", "alternate"), required=True,
+              doc="Eq. (3.38) or Eq. (3.69)"),
+        Param("impulsive", "bool", required=True, doc="add impulsive braking (Sec. 3.4)"),
+        Param("theorem_check", "bool", default=False, doc="evaluate Theorem 3.4.1's sets"),
+        Param("capture_eps", "float", **pos, hi=10.0, required=True,
+              doc="switch to LQR below this distance from upright"),
+    )
+    return {
+        "run_pendubot_p2": common + ratios + (
+            Param("alpha", "float", unit="rad", **pos, hi=1.5, required=True,
+                  doc="half-width of the rest-to-rest range (Sec. 2.3)"),
+            delta,
+            Param("transfer_duration", "float", unit="s", **pos, hi=100.0, required=True,
+                  doc="duration of step 2, link 1 to upright (Sec. 2.2)"),
+            Param("held_target", "bool", default=True,
+                  doc="regulate E to the highest potential reachable with link 1 held"),
+        ),
+        "run_acrobot_rest_to_rest": common + ratios + (
+            Param("alpha", "float", unit="rad", **pos, hi=1.5, required=True,
+                  doc="half-width of the rest-to-rest range (Sec. 3.3.2.2)"),
+            delta,
+        ),
+        "run_acrobot_impulsive": common + ratios + (
+            Param("lam", "float", **pos, hi=100.0, required=True, doc="λ of Eq. (3.34)"),
+            delta,
+            Param("gamma_deg", "float", unit="deg", **pos, hi=180.0, required=True,
+                  doc="γ of Eq. (3.34)"),
+            Param("alpha_deg", "float", unit="deg", **pos, hi=90.0, required=True,
+                  doc="α of Eq. (3.34)"),
+            Param("v_first", "float", unit="rad/s", lo=-100.0, hi=100.0, required=True,
+                  doc="elbow velocity after the first impulse (Sec. 3.3.3.2)"),
+            Param("pumping_torque", "str", choices=("hold", "zero"), default="hold",
+                  doc="torque between pumping impulses"),
+        ),
+        "run_storage_function": common + storage,
+    }
+
+
+#: Declared ``[params]`` of the runners of this module (see :mod:`impctl.params`).
+SCENARIO_PARAMS = _declared()

@@ -11,11 +11,10 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
+from impctl._io import atomic_write, check_output_path
 from impctl.gait.design import DesignOptions, design_for_robot
 from impctl.gait.errors import GaitError
 from impctl.robot import load_robot
@@ -26,27 +25,13 @@ _OPTION_KEYS = ("beta_deg", "a2", "a3", "a4", "C", "cv", "A", "sdot_deg")
 
 
 def write_json_atomic(data: Any, path: Path) -> None:
-    """Write JSON to ``path`` through a temporary file in the same folder and os.replace.
+    """Write JSON to ``path`` by impctl's output-path rule (:func:`impctl._io.atomic_write`).
 
     Raises:
-        GaitError: The folder does not exist or is not writable.
+        OutputPathError: The path cannot be written (a directory, under a file, too long...).
     """
-    path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise GaitError(f"cannot write {path}: folder {folder} does not exist")
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=folder)
-    except OSError as exc:
-        raise GaitError(f"cannot write {path}: {exc.strerror}") from exc
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            json.dump(data, fh, indent=2, default=float)
-            fh.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    text = json.dumps(data, indent=2, default=float) + "\n"
+    atomic_write(path, lambda p: p.write_text(text, encoding="utf-8"), "--json")
 
 
 def _fmt(x: Any) -> str:
@@ -58,6 +43,8 @@ def _run(args: argparse.Namespace) -> int:
     for k, v in values.items():
         if not math.isfinite(v):
             raise GaitError(f"--{k.replace('_', '-')} must be a finite number, got {v}")
+    if args.json is not None:
+        check_output_path(args.json, "--json")
     robot = load_robot(args.robot)
     report = design_for_robot(robot, DesignOptions(kind=args.kind, values=values))
     print(f"{report['robot']}: {report['kind']} energy-conserving gait")

@@ -183,3 +183,50 @@ def run_five_dof_gait(params: Mapping[str, Any], scenario: Scenario) -> RunResul
         animate_design(design, sdot, path, n_steps=4, title=scenario.title)
 
     return RunResult(metrics=metrics, plot=plot, animate=animate, notes=notes)
+
+
+# ------------------------------------------------------------------ declared [params]
+def _declared() -> dict[str, tuple[Any, ...]]:
+    from impctl.params import Param
+
+    pos: dict[str, Any] = {"lo": 0.0, "lo_open": True}
+    beta = Param("beta_deg", "float", unit="deg", **pos, hi=180.0, required=True,
+                 doc="step angle β (Tables 7.1-7.3)")
+    sdot = Param("sdot_i_deg_s", "float", unit="deg/s", lo=-3600.0, hi=3600.0, required=True,
+                 doc="initial stance-ankle velocity (Secs. 7.4.4, 7.5.3)")
+    coef: dict[str, Any] = {"lo": -100.0, "hi": 100.0}
+    return {
+        "run_swb_gait": (
+            beta,
+            Param("theta_i_deg", "float", unit="deg", lo=-180.0, hi=180.0, required=True,
+                  doc="θ^i = -β/2 (Eq. 7.24)"),
+            Param("thetadot_i_deg_s", "float", unit="deg/s", lo=-3600.0, hi=3600.0,
+                  required=True, doc="initial θ̇ (Sec. 7.3.1.4)"),
+            Param("amplitudes", "floats", length=(1, 50), lo=-1.0, hi=1.0, required=True,
+                  doc="torso amplitudes A of the Fig. 7.3 sweep"),
+            Param("gait_A", "float", lo=-1.0, hi=1.0, required=True,
+                  doc="A of the zero-work gait (Figs. 7.4-7.5)"),
+            Param("critical_bracket", "floats", length=2, lo=-1.0, hi=1.0, required=True,
+                  doc="bisection bracket of the failure threshold of A"),
+            Param("whatif_torso_com_from_hip", "float", unit="m", **pos, hi=10.0, required=True,
+                  doc="what-if torso COM distance from the hip"),
+        ),
+        "run_biped3_no_gait": (beta,),
+        "run_five_dof_gait": (
+            Param("kind", "str", choices=("one_step", "two_step"), required=True,
+                  doc="one-step (7.44) or two-step (7.47) gait"),
+            beta,
+            Param("a2", "float", **coef, required=True, doc="a2 (Eqs. 7.44/7.47)"),
+            Param("a3", "float", **coef, required=True, doc="a3 (Eqs. 7.44/7.47)"),
+            Param("a4", "float", **coef, doc="a4 (two-step gaits, Eq. 7.47)"),
+            Param("C", "float", **coef, required=True, doc="torso amplitude C"),
+            Param("c_v", "float", **coef, doc="c_v of Eq. (7.49) (two-step gaits)"),
+            Param("interchange_parameters", "bool", default=False,
+                  doc="the legs exchange their parameters (Table 7.3)"),
+            sdot,
+        ),
+    }
+
+
+#: Declared ``[params]`` of the runners of this module (see :mod:`impctl.params`).
+SCENARIO_PARAMS = _declared()

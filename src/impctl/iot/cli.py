@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import tempfile
+import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from impctl._io import atomic_write, check_output_path
+from impctl.errors import SystemDescriptionError
 from impctl.iot._validate import tf_to_state_space
 from impctl.iot.discrete_equivalent import discrete_equivalent_tf
 from impctl.iot.search import search_switching_parameters
@@ -19,18 +20,9 @@ __all__ = ["add_commands", "write_json_atomic"]
 
 
 def write_json_atomic(path: str | Path, data: Any) -> None:
-    """Write ``data`` as JSON to ``path`` atomically (temp file in the same directory, replace)."""
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            json.dump(data, fh, indent=2)
-            fh.write("\n")
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    """Write ``data`` as JSON to ``path`` by impctl's output-path rule (``_io.atomic_write``)."""
+    text = json.dumps(data, indent=2) + "\n"
+    atomic_write(path, lambda p: p.write_text(text, encoding="utf-8"), "--json")
 
 
 def _fmt_zeros(zeros: np.ndarray) -> str:
@@ -42,6 +34,7 @@ def _fmt_zeros(zeros: np.ndarray) -> str:
 
 
 def _cmd_de(args: argparse.Namespace) -> int:
+    _check_common(args)
     de = discrete_equivalent_tf(args.num, args.den, args.delta, args.p)
     data = {
         "delta": de.delta,
@@ -67,7 +60,46 @@ def _cmd_de(args: argparse.Namespace) -> int:
     return 0
 
 
+#: Longest polynomial (degree + 1) the Chapter 8 commands accept.
+MAX_POLY_LENGTH = 13
+#: Largest grid size per axis of ``iot search``.
+MAX_GRID = 500
+
+
+def _check_common(args: argparse.Namespace) -> None:
+    """Refuse unbounded or meaningless input before any computation (one line each)."""
+    for flag, coeffs in (("--num", args.num), ("--den", args.den)):
+        if len(coeffs) > MAX_POLY_LENGTH:
+            raise SystemDescriptionError(
+                f"{flag}: {len(coeffs)} coefficients; at most {MAX_POLY_LENGTH} (degree 12)")
+        if not all(math.isfinite(x) and abs(x) <= 1e12 for x in coeffs):
+            raise SystemDescriptionError(f"{flag}: coefficients must be finite, |c| <= 1e12")
+    if args.json:
+        check_output_path(args.json, "--json")
+
+
+def _check_search(args: argparse.Namespace) -> None:
+    _check_common(args)
+    for flag, n in (("--delta-n", args.delta_n), ("--p-n", args.p_n)):
+        if not 1 <= n <= MAX_GRID:
+            raise SystemDescriptionError(f"{flag} {n}: give a grid size from 1 to {MAX_GRID}")
+    for flag, x in (("--delta-min", args.delta_min), ("--delta-max", args.delta_max),
+                    ("--p-min", args.p_min), ("--p-max", args.p_max), ("--margin", args.margin)):
+        if not math.isfinite(x):
+            raise SystemDescriptionError(f"{flag} {x}: must be a finite number")
+    if not 0 < args.delta_min <= args.delta_max <= 100.0:
+        raise SystemDescriptionError(
+            f"--delta-min {args.delta_min:g}, --delta-max {args.delta_max:g}: need "
+            "0 < delta-min <= delta-max <= 100 [s]")
+    if not 0 < args.p_min <= args.p_max < 1:
+        raise SystemDescriptionError(
+            f"--p-min {args.p_min:g}, --p-max {args.p_max:g}: need 0 < p-min <= p-max < 1")
+    if args.margin < 0:
+        raise SystemDescriptionError(f"--margin {args.margin:g}: must be >= 0 [1/s]")
+
+
 def _cmd_search(args: argparse.Namespace) -> int:
+    _check_search(args)
     a, b, c = tf_to_state_space(args.num, args.den)
     res = search_switching_parameters(
         a, b, c,

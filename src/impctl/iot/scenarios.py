@@ -313,3 +313,79 @@ def run_iot(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
     notes.append("Theorem 8.4.1(b) holds as e_o = ē_o − ē_ya with ē_ya = ȳ − ȳ_a of Lemma 8.4.1")
     title = str(params.get("title", scenario.title))
     return RunResult(metrics=metrics, plot=_iot_plot(sim, title), notes=notes + search.notes)
+
+
+# ------------------------------------------------------------------ declared [params]
+#: Longest polynomial (degree + 1) accepted by the Chapter 8 runners.
+MAX_POLY_LENGTH = 13
+
+
+def _declared() -> dict[str, tuple[Any, ...]]:
+    from impctl.params import Param, duration_param
+
+    pos: dict[str, Any] = {"lo": 0.0, "lo_open": True}
+    poly: dict[str, Any] = {"length": (1, MAX_POLY_LENGTH), "lo": -1e6, "hi": 1e6, "required": True}
+    cplx: dict[str, Any] = {"length": (1, MAX_POLY_LENGTH - 1), "lo": -1e4, "hi": 1e4}
+    delta = Param("delta", "float", unit="s", **pos, hi=100.0, required=True,
+                  doc="switching period δ")
+    p = Param("p", "float", **pos, hi=1.0, hi_open=True, required=True, doc="duty fraction p")
+    return {
+        "run_example_8_2_1": (
+            Param("A", "matrix", length=(1, MAX_POLY_LENGTH - 1), lo=-1e6, hi=1e6,
+                  required=True, doc="state matrix (Eq. 8.9)"),
+            Param("B", "floats", length=(1, MAX_POLY_LENGTH - 1), lo=-1e6, hi=1e6,
+                  required=True, doc="input vector (Eq. 8.9)"),
+            Param("C", "floats", length=(1, MAX_POLY_LENGTH - 1), lo=-1e6, hi=1e6,
+                  required=True, doc="output vector (Eq. 8.9)"),
+            Param("num", "floats", **poly, doc="numerator of G(s), highest power first"),
+            Param("den", "floats", **poly, doc="denominator of G(s), highest power first"),
+            Param("M", "float", **pos, hi=1e6, required=True, doc="input amplitude (Eq. 8.10)"),
+            delta, p,
+            Param("x0", "floats", length=(1, MAX_POLY_LENGTH - 1), lo=-1e6, hi=1e6,
+                  doc="initial state (default rest)"),
+            Param("periods", "int", lo=1, hi=10_000, default=10, doc="periods simulated"),
+            Param("samples_per_segment", "int", lo=2, hi=10_000, default=20,
+                  doc="samples per constant-input segment"),
+        ),
+        "run_table_8_1": (
+            Param("rows", "tables", length=(1, 20), required=True,
+                  doc="the rows of Table 8.1", fields=(
+                      Param("zeros", "complex", **cplx, required=True, doc="[re, im] pairs"),
+                      Param("poles", "complex", **cplx, required=True, doc="[re, im] pairs"),
+                      delta, p,
+                  )),
+            Param("row3_printed_poles", "complex", **cplx,
+                  doc="the printed (erroneous) poles of row 3"),
+        ),
+        "run_iot": (
+            Param("num", "floats", **poly, doc="plant numerator, highest power first"),
+            Param("den", "floats", **poly, doc="plant denominator, highest power first"),
+            delta, p,
+            Param("stabilise", "bool", default=False, doc="pre-stabilise (Remark 8.4.2)"),
+            Param("stabilising_poles", "complex", **cplx, doc="poles of the pre-stabiliser"),
+            Param("tracking_poles", "complex", **cplx, required=True,
+                  doc="poles of A_c - B_c K (Eq. 8.32)"),
+            duration_param("t_final", doc="simulated time", required=True),
+            Param("t_transient", "float", unit="s", lo=0.0, hi=1000.0, default=0.0,
+                  doc="time excluded from the tracking-error metrics"),
+            Param("reference", "table", required=True, doc="reference r(t) (Eqs. 8.51, 8.55)",
+                  fields=(
+                      Param("kind", "str", choices=("saturated_exp", "arctan"), required=True),
+                      Param("t_sat", "float", unit="s", **pos, hi=1000.0, default=3.0),
+                      Param("amplitude", "float", lo=-1e6, hi=1e6, default=5.0),
+                  )),
+            Param("search", "table", doc="grid of the (δ, p) search (Sec. 8.3)", fields=(
+                Param("delta_min", "float", unit="s", **pos, hi=100.0, default=0.05),
+                Param("delta_max", "float", unit="s", **pos, hi=100.0, default=2.0),
+                Param("delta_n", "int", lo=1, hi=500, default=40),
+                Param("p_min", "float", **pos, hi=1.0, hi_open=True, default=0.05),
+                Param("p_max", "float", **pos, hi=1.0, hi_open=True, default=0.95),
+                Param("p_n", "int", lo=1, hi=500, default=19),
+            )),
+            Param("title", "str", doc="figure title"),
+        ),
+    }
+
+
+#: Declared ``[params]`` of the runners of this module (see :mod:`impctl.params`).
+SCENARIO_PARAMS = _declared()

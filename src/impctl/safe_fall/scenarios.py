@@ -56,3 +56,27 @@ def run_safe_fall_scenario(params: Mapping[str, Any], scenario: Scenario) -> Run
         f"{m['change_deg']:.3f} deg.",
     ]
     return RunResult(metrics=m, plot=plot, animate=animate, notes=notes)
+
+
+# ------------------------------------------------------------------ declared [params]
+def _declared() -> dict[str, tuple[Any, ...]]:
+    from impctl.params import Param, q0_param, v0_param
+
+    return {
+        "run_safe_fall_scenario": (
+            Param("robot", "str", default="humanoid7", doc="robot (when the file names none)"),
+            q0_param(required=True, doc="initial configuration [rad], URDF order (Eq. 5.18)"),
+            v0_param(required=True, doc="initial velocity [rad/s], URDF order (Eq. 5.18)"),
+            Param("change_deg", "float", unit="deg", lo=-180.0, hi=180.0, required=True,
+                  doc="desired change of the fall direction (Sec. 5.5)"),
+            Param("samples", "ints", length=2, lo=1, hi=4096, default=[128, 16],
+                  doc="library size: floor states × braking velocities (integers)"),
+            Param("refine", "bool", default=True, doc="impctl's shooting correction"),
+            Param("realisation", "str", choices=("ideal", "high-gain"), default="ideal",
+                  doc="impulses as ideal jumps or high-gain torques"),
+        ),
+    }
+
+
+#: Declared ``[params]`` of the runners of this module (see :mod:`impctl.params`).
+SCENARIO_PARAMS = _declared()
