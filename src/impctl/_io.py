@@ -6,6 +6,7 @@ import json
 import math
 import os
 import re
+import shutil
 import stat
 import sys
 import tempfile
@@ -141,6 +142,9 @@ def _write_through(target: Path, writer: Callable[[Path], object], what: str) ->
 def atomic_write(path: str | Path, writer: Callable[[Path], object], what: str = "output") -> Path:
     """Call ``writer(tmp)`` on a temporary file beside ``path`` and rename it into place.
 
+    ``tmp`` has the target's file name inside a private hidden directory beside the target;
+    files the writer puts next to ``tmp`` (companion figures) are moved beside the target too.
+
     Follows the output-path rule of :func:`check_output_path`: missing parents are created
     (and removed again on failure), character devices and FIFOs are written through, symbolic
     links are followed. Nothing is left behind if ``writer`` fails or the user presses Ctrl-C:
@@ -159,19 +163,26 @@ def atomic_write(path: str | Path, writer: Callable[[Path], object], what: str =
     except OSError as exc:
         raise OutputPathError(f"{what} {path}: cannot create {target.parent} "
                               f"({exc.strerror})") from exc
-    tmp = None
+    tmpdir = None
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name[:200]}.", suffix=target.suffix[:20],
-                                   dir=target.parent)
-        os.close(fd)
-        writer(Path(tmp))
+        # A private directory beside the target holds the file under its final name, so a
+        # writer that also writes companions (``<stem>_velocity_plane.png``) names them right.
+        tmpdir = tempfile.mkdtemp(prefix=f".{target.name[:200]}.", suffix=".tmp",
+                                  dir=target.parent)
+        tmp = Path(tmpdir) / target.name
+        writer(tmp)
+        if not tmp.is_file():
+            raise OutputPathError(f"{what} {path}: the writer produced no file")
         umask = os.umask(0)
         os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, target)
+        for f in sorted(Path(tmpdir).iterdir(), key=lambda f: f.name == target.name):
+            if f.is_file():
+                os.chmod(f, 0o666 & ~umask)
+                os.replace(f, target.parent / f.name)  # the target itself last
+        os.rmdir(tmpdir)
     except BaseException as exc:
-        if tmp is not None and os.path.exists(tmp):
-            os.unlink(tmp)
+        if tmpdir is not None:
+            shutil.rmtree(tmpdir, ignore_errors=True)
         for d in reversed(created):
             try:
                 d.rmdir()

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 from collections.abc import Sequence
 
@@ -27,7 +28,15 @@ _COMMAND_MODULES = (
 )
 
 
+#: A negative number, also with an exponent or as -inf/-nan (a value, never an option).
+_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.I)
+
+
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs) -> None:  # type: ignore[no-untyped-def]
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NEGATIVE_NUMBER  # `--change -1e-9` is a value
+
     def error(self, message: str) -> None:  # type: ignore[override]
         self.exit(2, f"impctl: {message} (see '{self.prog} --help')\n")
 

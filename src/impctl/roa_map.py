@@ -616,6 +616,8 @@ def spec_from_scenario(name_or_path: str, **overrides: Any) -> dict[str, Any]:
             "use a roa_* scenario"
         )
     p = dict(sc.params)
+    if "q_eq" not in p:  # Sec. 4.5 stabilisers: the equilibrium is the seed's origin
+        p["q_eq"] = (seed_origin(str(p.get("robot", sc.robot))) + 0.0).tolist()
     spec: dict[str, Any] = {
         "robot": str(p.get("robot", sc.robot)),
         "params": p,
@@ -628,6 +630,18 @@ def spec_from_scenario(name_or_path: str, **overrides: Any) -> dict[str, Any]:
         spec["search"] = dict(p["search"])
     spec.update(overrides)
     return spec
+
+
+def seed_origin(robot_name: str) -> FloatArray:
+    """The configuration whose seed coordinates are zero, q = T⁻¹(−c) (q_seed = T q + c).
+
+    The controlled-Lagrangian (Eqs. 4.37–4.40) and IDA-PBC (Eqs. 4.46–4.51) stabilisers are
+    written in the seed's coordinates about their origin; this is their equilibrium (q_eq).
+    """
+    from impctl.robot import load_robot
+
+    robot = load_robot(robot_name)
+    return np.asarray(np.linalg.solve(robot.seed_T, -np.asarray(robot.seed_c, float)), float)
 
 
 @dataclass(frozen=True)

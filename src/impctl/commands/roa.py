@@ -19,8 +19,13 @@ from typing import Any
 
 import tomllib
 
-from impctl._io import write_json
+from impctl._cli_types import bounded_float, bounded_int
+from impctl._io import atomic_write, check_output_path, write_json
 from impctl.errors import ImpctlError
+
+#: Largest slice grid (N×N states) and Monte-Carlo sample count of ``roa-map``.
+MAX_GRID = 201
+MAX_SAMPLES = 100_000
 
 __all__ = ["add_commands", "resolve_case", "roa_map"]
 
@@ -39,17 +44,21 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("case", metavar="ROBOT_OR_SCENARIO",
                    help="a roa_* scenario name/path, or a robot (pendubot, acrobot, acrobot_roa, "
                    "...): its first roa_<robot> scenario")
-    p.add_argument("--grid", type=int, default=21, help="slice grid N×N (0: no slice)")
-    p.add_argument("--samples", type=int, default=200, help="Monte-Carlo samples (0: none)")
+    p.add_argument("--grid", type=bounded_int(0, MAX_GRID), default=21,
+                   help=f"slice grid N×N, N ≤ {MAX_GRID} (0: no slice)")
+    p.add_argument("--samples", type=bounded_int(0, MAX_SAMPLES), default=200,
+                   help=f"Monte-Carlo samples, ≤ {MAX_SAMPLES} (0: none)")
     p.add_argument("--box", default=None,
                    help="half-widths of the box about (q_eq, 0), 2·n_v comma-separated numbers "
                    "(default: the stated set-up of the case)")
     p.add_argument("--slice-half-width", default=None, metavar="A,B",
                    help="half-widths of the slice's two ranges about the base state")
-    p.add_argument("--t-end", type=float, default=None, help="simulated time per state [s]")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
-                   help="local processes (0: in this process)")
+    p.add_argument("--t-end", type=bounded_float(0.0, 1000.0, lo_open=True, unit="s"),
+                   default=None, help="simulated time per state, (0, 1000] [s]")
+    p.add_argument("--seed", type=bounded_int(0, 2**32 - 1), default=0)
+    p.add_argument("--workers", type=bounded_int(0, 1024), default=min(2, os.cpu_count() or 1),
+                   help="local processes (0: in this process; at most the machine's cores "
+                   "are started)")
     p.add_argument("--scheduler", default=None, metavar="ADDR",
                    help="Dask scheduler address (tcp://host:port) instead of local processes")
     p.add_argument("--json", type=Path, dest="json_out")
@@ -89,8 +98,8 @@ def _floats(text: str | None, what: str, n: int | None = None) -> tuple[float, .
         vals = tuple(float(x) for x in text.split(",") if x.strip())
     except ValueError as exc:
         raise RoaCliError(f"{what} must be comma-separated numbers, got {text!r}") from exc
-    if (n is not None and len(vals) != n) or any(v < 0 for v in vals):
-        raise RoaCliError(f"{what} needs {n} non-negative numbers, got {text!r}")
+    if (n is not None and len(vals) != n) or not all(0 <= v <= 1e3 for v in vals):
+        raise RoaCliError(f"{what} needs {n or 'the'} finite numbers in [0, 1000], got {text!r}")
     return vals
 
 
@@ -153,12 +162,21 @@ def roa_map(
                          scheduler=scheduler, progress=progress)
         out["volume"] = {"half_width": list(setup.half_width), **vol.as_dict()}
     if plot is not None:
-        plot_roa_map(plot, sl, vol, spec=spec, labels=setup.labels,
-                     title=f"{spec['scenario']}: region of attraction, alone vs. supervised")
+        title = f"{spec['scenario']}: region of attraction, alone vs. supervised"
+        atomic_write(plot, lambda p: plot_roa_map(p, sl, vol, spec=spec, labels=setup.labels,
+                                                  title=title), "--plot")
     return out
 
 
 def _cmd(args: argparse.Namespace) -> int:
+    if args.grid == 0 and args.samples == 0:
+        raise RoaCliError("--grid 0 and --samples 0: nothing to compute; give a slice, a volume "
+                          "or both")
+    for flag, path in (("--json", args.json_out), ("--plot", args.plot)):
+        if path is not None:
+            check_output_path(path, flag)  # refuse a bad path before the map, not after
+    if args.scheduler is None:
+        args.workers = min(args.workers, os.cpu_count() or 1)
     box = _floats(args.box, "--box")
     shw = _floats(args.slice_half_width, "--slice-half-width", 2)
     res = roa_map(args.case, grid=args.grid, samples=args.samples, box=box,

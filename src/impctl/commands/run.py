@@ -10,6 +10,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
+from impctl._cli_types import bounded_int
 from impctl._io import atomic_write, check_output_path, jsonable, safe_name, write_json
 from impctl.errors import ImpctlError, OutputPathError, ScenarioError
 
@@ -54,7 +55,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--out", type=Path, required=True, help="output directory")
     r.add_argument(
         "--workers",
-        type=int,
+        type=bounded_int(1, 1024),
         default=min(2, os.cpu_count() or 1),
         help="worker processes, 1 or more (at most the machine's cores are started)",
     )

@@ -14,8 +14,12 @@ import os
 import sys
 from pathlib import Path
 
-from impctl._io import write_json
+from impctl._cli_types import bounded_float, bounded_int
+from impctl._io import check_output_path, write_json
 from impctl.errors import ImpctlError
+
+#: Largest number of random trials of ``sweep tune`` (each is one swing-up simulation).
+MAX_TRIALS = 100_000
 
 __all__ = ["add_commands"]
 
@@ -50,15 +54,17 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         default="1000,100,30,10",
         help="caps as multiples of the ideal run's max continuous torque",
     )
-    pk.add_argument("--gain", type=float, default=1e4, help="high-gain k [1/s]")
-    pk.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
+    pk.add_argument("--gain", type=bounded_float(1.0, 1e6, unit="1/s"), default=1e4,
+                    help="high-gain k [1/s], 1 to 1e6")
+    pk.add_argument("--workers", type=bounded_int(1, 1024), default=min(2, os.cpu_count() or 1))
     pk.add_argument("--json", type=Path, dest="json_out")
     pk.set_defaults(func=_peak)
     tu = s.add_parser("tune", help="search λ, γ, α, v_first for the fastest Acrobot swing-up")
-    tu.add_argument("--trials", type=int, default=256)
-    tu.add_argument("--refine", type=int, default=96, help="second-stage trials near the best")
-    tu.add_argument("--seed", type=int, default=0)
-    tu.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
+    tu.add_argument("--trials", type=bounded_int(1, MAX_TRIALS), default=256)
+    tu.add_argument("--refine", type=bounded_int(0, MAX_TRIALS), default=96,
+                    help="second-stage trials near the best")
+    tu.add_argument("--seed", type=bounded_int(0, 2**32 - 1), default=0)
+    tu.add_argument("--workers", type=bounded_int(1, 1024), default=min(2, os.cpu_count() or 1))
     tu.add_argument("--json", type=Path, dest="json_out")
     tu.set_defaults(func=_tune)
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
@@ -73,6 +79,13 @@ def _peak(args: argparse.Namespace) -> int:
         raise SweepCliError(
             f"--factors must be comma-separated numbers, got {args.factors!r}"
         ) from exc
+    if not factors or len(factors) > 100 or not all(0 < f <= 1e6 for f in factors):
+        raise SweepCliError(
+            f"--factors {args.factors!r}: give 1 to 100 comma-separated numbers in (0, 1e6]"
+        )
+    if args.json_out is not None:
+        check_output_path(args.json_out, "--json")
+    args.workers = min(args.workers, os.cpu_count() or 1)
     rows = peak_torque_sweep(
         args.names or SWINGUP_SCENARIOS,
         factors,
@@ -88,6 +101,10 @@ def _peak(args: argparse.Namespace) -> int:
 
 def _tune(args: argparse.Namespace) -> int:
     from impctl.control.sweeps import tune_impulsive_pumping
+
+    if args.json_out is not None:
+        check_output_path(args.json_out, "--json")
+    args.workers = min(args.workers, os.cpu_count() or 1)
 
     res = tune_impulsive_pumping(
         args.trials, args.seed, args.workers, n_refine=args.refine, progress=_progress("tuning")

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from pathlib import Path
 from typing import Any
 
-from impctl._io import read_state_file, write_json
+from impctl._io import atomic_write, check_output_path, read_state_file, write_json
 from impctl.errors import LibraryError
 
 __all__ = ["add_commands"]
@@ -28,7 +29,31 @@ def _samples(text: str) -> tuple[int, int]:
         ) from exc
     if out[0] < 1 or out[1] < 1:
         raise argparse.ArgumentTypeError("--samples must be positive")
+    if out[0] * out[1] > MAX_SAMPLES:
+        raise argparse.ArgumentTypeError(
+            f"--samples {text}: at most {MAX_SAMPLES} solutions (e.g. 4096x256)"
+        )
     return out
+
+
+#: Largest library (floor states × braking velocities) the command line builds.
+MAX_SAMPLES = 1 << 20
+#: Below this high-gain k [1/s] the impulse lasts longer than ~14 ms (ln 1e6 / k): warned.
+LOW_GAIN = 1000.0
+#: Largest high-gain k [1/s] accepted (the integrator's step shrinks as 1/k).
+MAX_GAIN = 1e7
+
+
+def _gain(text: str) -> float:
+    try:
+        k = float(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"--gain {text!r} is not a number [1/s]") from exc
+    if not math.isfinite(k) or not 0.0 < k <= MAX_GAIN:
+        raise argparse.ArgumentTypeError(
+            f"{text}: the high-gain k must be in (0, {MAX_GAIN:g}] [1/s]"
+        )
+    return k
 
 
 def _change(text: str) -> float:
@@ -101,7 +126,13 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         default="ideal",
         help="impulses as ideal jumps or high-gain torques (Eqs. 4.3–4.5)",
     )
-    rn.add_argument("--gain", type=float, default=1e4, help="high-gain k [1/s] (default 1e4)")
+    rn.add_argument(
+        "--gain",
+        type=_gain,
+        default=1e4,
+        help="high-gain k [1/s] in (0, 1e7] (default 1e4; below 1000 the impulse is not short "
+        "against the fall and a warning is printed)",
+    )
     rn.add_argument(
         "--no-refine",
         action="store_true",
@@ -152,6 +183,7 @@ def _load(args):
 def _plan(args) -> int:
     from impctl.safe_fall.run import default_library
 
+    check_output_path(args.out, "--out")  # refuse a bad path before the build, not after
     robot, q0, v0 = _load(args)
     lib = default_library(
         robot,
@@ -211,6 +243,16 @@ def _run(args) -> int:
 
     if args.within_limits and args.no_refine:
         raise LibraryError("--within-limits and --no-refine exclude each other: pick one")
+    for flag, path in (("--json", args.json_out), ("--plot", args.plot),
+                       ("--animate", args.animate)):
+        if path is not None:
+            check_output_path(path, flag)  # refuse a bad path before the run, not after
+    if args.realisation == "high-gain" and args.gain < LOW_GAIN:
+        sys.stderr.write(
+            f"impctl: warning: --gain {args.gain:g} 1/s makes each impulse last about "
+            f"{math.log(1e6) / args.gain:.2g} s (ln 1e6 / k), not short against the fall; "
+            f"the result is far from the ideal impulses (use k >= {LOW_GAIN:g})\n"
+        )
     robot, q0, v0 = _load(args)
     lib = load_library(args.library, robot) if args.library else None
     if lib is not None:
@@ -246,6 +288,6 @@ def _run(args) -> int:
     if args.animate:
         from impctl.safe_fall.animation import animate_safe_fall
 
-        animate_safe_fall(run, args.animate)
+        atomic_write(args.animate, lambda p: animate_safe_fall(run, p), "--animate")
         print(f"wrote {args.animate}")
     return 0

@@ -1,0 +1,59 @@
+"""Argument types of the command line: numbers that are finite and inside a stated range.
+
+``argparse`` calls them on the text of one option; a bad value becomes argparse's one-line
+error (exit status 2) naming the option, the value and the valid range.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Callable
+
+__all__ = ["bounded_float", "bounded_int"]
+
+
+def _range(lo: float | None, hi: float | None, lo_open: bool) -> str:
+    left = "" if lo is None else f"{lo:g} {'<' if lo_open else '≤'} "
+    right = "" if hi is None else f" ≤ {hi:g}"
+    return f"{left}x{right}"
+
+
+def bounded_float(
+    lo: float | None = None, hi: float | None = None, *, lo_open: bool = False, unit: str = ""
+) -> Callable[[str], float]:
+    """A finite float with ``lo ≤ x ≤ hi`` (``lo < x`` if ``lo_open``)."""
+
+    def parse(text: str) -> float:
+        try:
+            x = float(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from exc
+        bad = not math.isfinite(x) or (lo is not None and (x < lo or (lo_open and x == lo)))
+        if bad or (hi is not None and x > hi):
+            u = f" [{unit}]" if unit else ""
+            raise argparse.ArgumentTypeError(
+                f"{text}: give a finite number with {_range(lo, hi, lo_open)}{u}"
+            )
+        return x
+
+    parse.__name__ = "number"
+    return parse
+
+
+def bounded_int(lo: int | None = None, hi: int | None = None) -> Callable[[str], int]:
+    """An integer with ``lo ≤ n ≤ hi`` (decimal digits only: ``1e3`` and ``0x10`` are refused)."""
+
+    def parse(text: str) -> int:
+        try:
+            n = int(text, 10)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from exc
+        if (lo is not None and n < lo) or (hi is not None and n > hi):
+            raise argparse.ArgumentTypeError(
+                f"{text}: give an integer with {_range(lo, hi, False)}"
+            )
+        return n
+
+    parse.__name__ = "integer"
+    return parse
