@@ -233,11 +233,16 @@ def write_json(path: str | Path, data: Any, what: str = "output") -> Path:
     return atomic_write(path, _write, what)
 
 
+#: Largest |angle| [deg] or |angular velocity| [deg/s] a state file may hold.
+MAX_STATE_DEG = 1e5
+
+
 def read_state_file(path: str | Path) -> tuple[list[float], list[float]]:
     """Read ``q_deg`` and ``v_deg_s`` from a JSON or TOML file (Eq. 5.18 units).
 
     Raises:
-        StateError: Missing file, unparsable, or missing keys.
+        StateError: Missing, larger than 1 MiB, not UTF-8, unparsable, missing keys, or values
+            that are not lists of finite numbers within ±:data:`MAX_STATE_DEG`.
     """
     p = Path(path)
     if not p.is_file():
@@ -269,6 +274,10 @@ def read_state_file(path: str | Path) -> tuple[list[float], list[float]]:
             )
         if not all(math.isfinite(float(x)) for x in vals):
             raise StateError(f"state file {p}: {key} contains NaN or infinity")
+        if not all(abs(float(x)) <= MAX_STATE_DEG for x in vals):
+            raise StateError(
+                f"state file {p}: {key} has a value beyond ±{MAX_STATE_DEG:g} (degrees or deg/s)"
+            )
         out.append([float(x) for x in vals])
     return out[0], out[1]
 

@@ -59,6 +59,10 @@ def bundled_robots() -> list[str]:
 def _resolve(spec: str | Path) -> tuple[Path, Path | None]:
     """Return (urdf path, sidecar path or None) for a bundled name, an e-r-d name or a path."""
     s = str(spec)
+    if len(s) > 4096 or any(len(c.encode()) > 255 for c in s.split("/")) or "\0" in s:
+        raise RobotNotFoundError(
+            f"robot {s[:40]!r}...: name or path too long (at most 255 bytes per file name)"
+        )
     p = Path(s)
     if p.suffix.lower() == ".urdf" or p.exists():
         if not p.is_file():

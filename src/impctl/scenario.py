@@ -157,8 +157,16 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
             )
         p = cand
     try:
-        raw = tomllib.loads(p.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
+        if p.stat().st_size > 1 << 20:
+            raise ScenarioError(f"scenario file {p}: larger than 1 MiB")
+        raw = tomllib.loads(p.read_bytes().decode("utf-8-sig"))
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(
+            f"scenario file {p}: not UTF-8 text (byte {exc.start}); save it as UTF-8"
+        ) from exc
+    except OSError as exc:
+        raise ScenarioError(f"scenario file {p}: cannot read ({exc.strerror})") from exc
+    except (tomllib.TOMLDecodeError, RecursionError) as exc:
         raise ScenarioError(f"scenario file {p}: malformed TOML ({exc})") from exc
     for key in ("runner",):
         if key not in raw:
@@ -298,4 +306,9 @@ def run_scenario(scenario: Scenario) -> tuple[RunResult, list[Check]]:
     runner = scenario.resolve_runner()
     validate_params(scenario)
     result = runner(scenario.params, scenario)
+    if not isinstance(result, RunResult):
+        raise ScenarioError(
+            f"scenario {scenario.name!r}: {scenario.runner} is not a scenario runner "
+            f"(it returned {type(result).__name__}, not a RunResult)"
+        )
     return result, check(scenario, result.metrics)

@@ -22,6 +22,9 @@ from impctl.robot import load_robot
 __all__ = ["add_commands", "write_json_atomic"]
 
 _OPTION_KEYS = ("beta_deg", "a2", "a3", "a4", "C", "cv", "A", "sdot_deg")
+#: Accepted ranges of the options (the others: ±100): a step angle of 0.01° to 180°, an initial
+#: ankle velocity within ±3600 deg/s.
+_RANGES = {"beta_deg": (0.01, 180.0), "sdot_deg": (-3600.0, 3600.0)}
 
 
 def write_json_atomic(data: Any, path: Path) -> None:
@@ -43,6 +46,10 @@ def _run(args: argparse.Namespace) -> int:
     for k, v in values.items():
         if not math.isfinite(v):
             raise GaitError(f"--{k.replace('_', '-')} must be a finite number, got {v}")
+        lo, hi = _RANGES.get(k, (-100.0, 100.0))
+        if not lo <= v <= hi:
+            raise GaitError(f"--{k.replace('_', '-')} {v:g} is out of range; valid: "
+                            f"{lo:g} to {hi:g}")
     if args.json is not None:
         check_output_path(args.json, "--json")
     robot = load_robot(args.robot)
