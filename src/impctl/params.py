@@ -65,6 +65,7 @@ class Param:
         length: Exact list length, or ``(min, max)``; for ``matrix``, the number of rows.
         choices: Allowed strings (``str``) or None.
         fields: Declared keys of a ``table`` or of each entry of ``tables``.
+        inf_ok: ``+inf`` is also accepted (e.g. "no cap"), besides the finite range.
     """
 
     name: str
@@ -80,6 +81,7 @@ class Param:
     length: int | tuple[int, int] | None = None
     choices: tuple[str, ...] | None = None
     fields: tuple[Param, ...] = field(default_factory=tuple)
+    inf_ok: bool = False
 
     def __post_init__(self) -> None:
         if self.kind not in _KINDS:
@@ -97,6 +99,8 @@ class Param:
         if self.hi is not None:
             parts.append(f" {'<' if self.hi_open else '≤'} {self.hi:g}")
         text = "".join(parts) if (self.lo is not None or self.hi is not None) else "finite"
+        if self.inf_ok:
+            text += " or inf"
         if self.kind in ("bool", "str", "strings", "table", "tables", "any"):
             return ""
         return text
@@ -192,6 +196,8 @@ class Param:
                                 + (f" ({self.range_text()})" if self.range_text() else ""))
         if integer and not isinstance(x, int):
             raise ScenarioError(f"{where} = {_show(x)}: expected {want}")
+        if self.inf_ok and x == math.inf:
+            return
         if isinstance(x, float) and not math.isfinite(x):
             raise ScenarioError(f"{where} = {_show(x)}: expected a finite number")
         xf = float(x)
