@@ -373,7 +373,8 @@ def test_cli_two_step_and_errors(tmp_path, capsys):
     assert json.loads(out.read_text())["beta_hat_over_pi"] == pytest.approx(0.172, abs=1e-3)
     assert main(["gait", "design", "biped3_pointfoot"]) == 2
     assert main(["gait", "design", "biped5", "--cv", "2"]) == 2
-    assert main(["gait", "design", "biped5", "--json", str(tmp_path / "no" / "x.json")]) == 2
+    (tmp_path / "afile").write_text("x")  # a path under a file (missing folders are created)
+    assert main(["gait", "design", "biped5", "--json", str(tmp_path / "afile" / "x.json")]) == 2
     assert main(["gait", "design", "nonexistent_robot"]) == 2
     err = capsys.readouterr().err
     assert "Traceback" not in err and err.count("impctl:") == 4
