@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 import pytest
@@ -109,9 +110,15 @@ def _scenario_file(tmp_path: Path, body: str) -> Path:
         ("name = 3\n", "'name' must be a string"),
         ("[params]\nq0 = [0.1, 0.0]\nv0 = [0.0, 0.0]\nwho = 1\n", "unknown parameter 'who'"),
         ("[params]\nv0 = [0.0, 0.0]\n", "required parameter 'q0'"),
+        ('[expected.V0]\nseed = 1.0\nsource = "x"\nrtol = "abc"\n', "rtol = 'abc'"),
+        ('[expected.V0]\nseed = 1.0\nsource = "x"\ntol = nan\n', "finite number >= 0"),
+        ('[expected.V0]\nseed = 1.0\nsource = "x"\nop = "<"\n', "valid: '<='"),
+        ('[expected.V0]\nseed = {a = 1}\nsource = "x"\n', "seed must be"),
+        ("[[[\n", "malformed TOML"),
     ],
 )
 def test_malformed_scenario_files_give_one_line(tmp_path, body, needle, capsys):
+    """Wrong structure in the file: one line, before the runner is imported."""
     path = _scenario_file(tmp_path, body)
     assert main(["run", str(path)]) == 2
     err = _one_line(capsys)
@@ -152,6 +159,24 @@ def test_open_bounds_exclude_their_endpoint():
         with pytest.raises(ScenarioError, match="out of range"):
             validate({"x": bad}, (p,), "s")
     validate({"x": 0.5}, (p,), "s")
+
+
+def test_a_utf16_scenario_file_gives_one_line(tmp_path, capsys):
+    p = _scenario_file(tmp_path, "")
+    p.write_text(p.read_text(encoding="utf-8"), encoding="utf-16")
+    assert main(["run", str(p)]) == 2
+    assert "not UTF-8" in _one_line(capsys)
+
+
+@pytest.mark.parametrize(
+    "runner", ["impctl.scenario:list_scenarios", "impctl.cli:main", "impctl.commands.run:run_one",
+               "impctl.iot.scenarios:_get", "impctl._io:atomic_write"])
+def test_a_function_that_is_not_a_runner_is_refused(tmp_path, runner, capsys):
+    p = tmp_path / "x.toml"
+    p.write_text(f'runner = "{runner}"\n', encoding="utf-8")
+    assert main(["run", str(p)]) == 2
+    assert "not a scenario runner" in _one_line(capsys)
+    assert os.listdir(tmp_path) == ["x.toml"]
 
 
 def test_wrong_number_of_poles_is_one_line_not_a_scipy_traceback(capsys):

@@ -113,8 +113,13 @@ class Scenario:
     def resolve_runner(self) -> Callable[[Mapping[str, Any], Scenario], RunResult]:
         """Import the runner function named by ``runner``.
 
+        A runner is a function declared in its module's ``SCENARIO_PARAMS``
+        (:mod:`impctl.params`), or a ``run*`` function of an ``impctl.*scenarios`` module taking
+        ``(params, scenario)``: a scenario file cannot call any other impctl function.
+
         Raises:
-            ScenarioError: If the runner is not ``impctl.<module>:<function>`` or does not exist.
+            ScenarioError: If the runner is not ``impctl.<module>:<function>``, does not exist,
+                or is not a scenario runner.
         """
         mod_name, _, func_name = self.runner.partition(":")
         if not mod_name.startswith("impctl.") or not func_name:
@@ -131,7 +136,32 @@ class Scenario:
         func = getattr(module, func_name, None)
         if not callable(func):
             raise ScenarioError(f"scenario {self.name!r}: {mod_name} has no function {func_name!r}")
+        declared = getattr(module, "SCENARIO_PARAMS", None)
+        if not (isinstance(declared, Mapping) and func_name in declared) and not (
+            mod_name.endswith("scenarios") and func_name.startswith("run")
+            and _takes_two_arguments(func)
+        ):
+            # a scenario file must not call an arbitrary impctl function with its [params]
+            raise ScenarioError(
+                f"scenario {self.name!r}: {self.runner} is not a scenario runner (runners are "
+                "declared in their module's SCENARIO_PARAMS, or are run_* functions of an "
+                "impctl.*scenarios module)"
+            )
         return func  # type: ignore[no-any-return]
+
+
+def _takes_two_arguments(func: Callable[..., Any]) -> bool:
+    import inspect
+
+    try:
+        sig = inspect.signature(func)
+    except (TypeError, ValueError):
+        return False
+    try:
+        sig.bind(None, None)
+    except TypeError:
+        return False
+    return True
 
 
 def list_scenarios(directory: Path | None = None) -> list[str]:
@@ -185,6 +215,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     for metric, spec in expected.items():
         if not isinstance(spec, dict) or "seed" not in spec or "source" not in spec:
             raise ScenarioError(f"scenario file {p}: [expected.{metric}] needs 'seed' and 'source'")
+        _check_expectation(p, str(metric), spec)
     return Scenario(
         name=str(raw.get("name", p.stem)),
         title=str(raw.get("title", p.stem)),
@@ -195,6 +226,28 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         robot=raw.get("robot"),
         raw=raw,
     )
+
+
+def _check_expectation(p: Path, metric: str, spec: Mapping[str, Any]) -> None:
+    """``tol``/``rtol`` finite and ≥ 0, ``op`` one of <=, >=, ==, ``seed`` a value to compare."""
+    where = f"scenario file {p}: [expected.{metric}]"
+    for key in ("tol", "rtol"):
+        if key in spec:
+            x = spec[key]
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not (
+                math.isfinite(x) and x >= 0
+            ):
+                raise ScenarioError(f"{where}: {key} = {x!r} must be a finite number >= 0")
+    if "op" in spec and spec["op"] not in ("<=", ">=", "=="):
+        raise ScenarioError(f"{where}: op = {spec['op']!r}; valid: '<=', '>=', '=='")
+    seed = spec["seed"]
+    ok_scalar = isinstance(seed, (bool, str, int, float))
+    ok_list = isinstance(seed, list) and all(
+        isinstance(v, (int, float)) and not isinstance(v, bool) for v in seed
+    )
+    if not (ok_scalar or ok_list):
+        raise ScenarioError(f"{where}: seed must be a number, a string, a boolean or a list of "
+                            f"numbers, got {type(seed).__name__}")
 
 
 def _parse_value(text: str) -> Any:
