@@ -119,6 +119,16 @@ def test_a_character_device_is_written_through_never_replaced(tmp_path, capsys):
     assert set(os.listdir(tmp_path)) == {"null"}
 
 
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="no /dev/full")
+def test_a_full_device_gives_one_line(capsys):
+    with pytest.raises(OutputPathError, match="cannot write"):
+        write_json("/dev/full", {"a": 1})
+    assert main(["iot", "de", "--num", "1", "--den", "1", "2", "--delta", "1", "--p", "0.5",
+                 "--json", "/dev/full"]) == 2
+    assert "No space left" in _one_line(capsys)
+    assert stat.S_ISCHR(os.stat("/dev/full").st_mode)
+
+
 def test_check_output_path_accepts_devices_and_new_files(tmp_path):
     assert check_output_path("/dev/null") == Path("/dev/null")
     assert check_output_path(tmp_path / "new" / "x.png") == tmp_path / "new" / "x.png"

@@ -156,7 +156,10 @@ def atomic_write(path: str | Path, writer: Callable[[Path], object], what: str =
     """
     target = check_output_path(path, what)
     if target.exists() and not target.is_file():
-        _write_through(target, writer, what)
+        try:
+            _write_through(target, writer, what)
+        except OSError as exc:  # e.g. /dev/full
+            raise OutputPathError(f"{what} {path}: cannot write ({exc.strerror or exc})") from exc
         return Path(path)
     try:
         created = _make_parents(target.parent)
