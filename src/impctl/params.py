@@ -274,6 +274,8 @@ def declaration_for(runner: str) -> tuple[Param, ...] | None:
 def _value_text(v: Any) -> str:
     if v is None:
         return "—"
+    if isinstance(v, bool):
+        return "true" if v else "false"
     s = repr(v) if isinstance(v, str) else str(v).replace("'", '"')
     return s if len(s) <= 48 else s[:45] + "..."
 
@@ -289,13 +291,17 @@ def _rows(decl: Sequence[Param], prefix: str = "") -> list[tuple[Param, str]]:
 
 def format_params(decl: Sequence[Param], values: Mapping[str, Any] | None = None) -> str:
     """The declaration as a plain-text table (``impctl run SCEN --help-params``)."""
-    lines = [f"{'parameter':<28} {'type':<14} {'unit':<8} {'valid':<24} {'value':<20} meaning"]
+    rows = []
     for p, name in _rows(decl):
         v = (values or {}).get(name, p.default) if "." not in name else p.default
         req = " (required)" if p.required else ""
-        lines.append(f"{name:<28} {p.type_text():<14} {p.unit:<8} {p.range_text():<24} "
-                     f"{_value_text(v):<20} {p.doc}{req}")
-    return "\n".join(lines)
+        rows.append((name, p.type_text(), p.unit, p.range_text(), _value_text(v), p.doc + req))
+    head = ("parameter", "type", "unit", "valid", "value", "meaning")
+    widths = [max(len(r[i]) for r in [head, *rows]) for i in range(5)]
+    lines = []
+    for r in [head, *rows]:
+        lines.append("  ".join(c.ljust(w) for c, w in zip(r[:5], widths)) + "  " + r[5])
+    return "\n".join(line.rstrip() for line in lines)
 
 
 def markdown(runners: Mapping[str, Sequence[Param]], used_by: Mapping[str, list[str]]) -> str:
