@@ -103,6 +103,7 @@ CORPUS = [
     ["run", "roa_pendubot_1", "--plot", "afile/sub/out.png"],
     ["run", "roa_pendubot_1", "--json", "n" * 300 + ".json"],
     ["reproduce", "roa_pendubot_1", "--out", "afile"],
+    ["reproduce", "roa_pendubot_1", "--out", ""],
     ["reproduce", "roa_pendubot_1", "--out", "x", "--workers", "1000000"],
     ["iot", "de", "--num", "1", "--den", *["1"] * 100, "--delta", "1", "--p", "0.5"],
     ["iot", "search", "--num", "1", "--den", "1", "2", "--delta-n", "0"],

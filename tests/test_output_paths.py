@@ -6,6 +6,7 @@ import json
 import os
 import stat
 import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -86,11 +87,23 @@ def test_a_fifo_is_written_through_not_replaced(tmp_path):
     reader_ready = threading.Event()
 
     def read() -> None:
-        fd = os.open(fifo, os.O_RDONLY | os.O_NONBLOCK)
+        fd = os.open(fifo, os.O_RDONLY | os.O_NONBLOCK)  # a reader before the writer opens
         reader_ready.set()
-        os.set_blocking(fd, True)
-        with os.fdopen(fd, "rb") as fh:
-            got.append(fh.read())
+        data, deadline = b"", time.monotonic() + 10
+        while time.monotonic() < deadline:
+            try:
+                chunk = os.read(fd, 1 << 16)
+            except BlockingIOError:  # a writer is connected, no data yet
+                time.sleep(0.005)
+                continue
+            if chunk:
+                data += chunk
+            elif data:  # end of file after the data: the writer closed
+                break
+            else:  # no writer yet
+                time.sleep(0.005)
+        os.close(fd)
+        got.append(data)
 
     t = threading.Thread(target=read)
     t.start()

@@ -9,8 +9,9 @@ from __future__ import annotations
 import argparse
 import math
 from collections.abc import Callable
+from pathlib import Path
 
-__all__ = ["bounded_float", "bounded_int"]
+__all__ = ["bounded_float", "bounded_int", "output_path"]
 
 
 def _range(lo: float | None, hi: float | None, lo_open: bool) -> str:
@@ -57,3 +58,10 @@ def bounded_int(lo: int | None = None, hi: int | None = None) -> Callable[[str],
 
     parse.__name__ = "integer"
     return parse
+
+
+def output_path(text: str) -> Path:
+    """An output path given on the command line: not empty (``Path("")`` would mean ``.``)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("empty path; give a file or directory name")
+    return Path(text)

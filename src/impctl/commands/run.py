@@ -10,7 +10,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
-from impctl._cli_types import bounded_int
+from impctl._cli_types import bounded_int, output_path
 from impctl._io import atomic_write, check_output_path, jsonable, safe_name, write_json
 from impctl.errors import ImpctlError, OutputPathError, ScenarioError
 
@@ -34,9 +34,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         metavar="KEY=VALUE",
         help="override a [params] key (TOML value), e.g. --set 'q0=[0.1, 0]'",
     )
-    p.add_argument("--json", type=Path, dest="json_out")
-    p.add_argument("--plot", type=Path)
-    p.add_argument("--animate", type=Path)
+    p.add_argument("--json", type=output_path, dest="json_out")
+    p.add_argument("--plot", type=output_path)
+    p.add_argument("--animate", type=output_path)
     p.add_argument("--list", action="store_true", help="list the bundled scenarios and exit")
     p.add_argument(
         "--help-params",
@@ -52,7 +52,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     )
     r.add_argument("names", nargs="*", help="scenario names (default with --all: every one)")
     r.add_argument("--all", action="store_true", help="every bundled scenario")
-    r.add_argument("--out", type=Path, required=True, help="output directory")
+    r.add_argument("--out", type=output_path, required=True, help="output directory")
     r.add_argument(
         "--workers",
         type=bounded_int(1, 1024),
