@@ -19,6 +19,7 @@ __all__ = [
     "LibraryError",
     "UnreachableTargetError",
     "SystemDescriptionError",
+    "OutputPathError",
 ]
 
 
@@ -68,3 +69,5 @@ class SystemDescriptionError(ImpctlError, ValueError):
 
 class RobotModelWarning(UserWarning):
     """A URDF was modelled with an assumption the user should know (e.g. a regularised inertia)."""
+class OutputPathError(ImpctlError, ValueError):
+    """An output path cannot be written (a directory, a missing device, too long, not writable)."""

@@ -36,8 +36,10 @@ an alternative reading where the seed is silent: its misses are shown, they do n
 
 The runner is called as ``runner(params, scenario) -> RunResult`` and returns metrics computed
 by impctl; :func:`check` compares them with ``[expected]``. ``--set`` values are parsed as TOML
-values (``--set duration=5``, ``--set q0=[0.1,0.2]``) and must name an existing key of
-``[params]`` (a dotted key reaches into sub-tables).
+values (``--set duration=5``, ``--set q0=[0.1,0.2]``) and must name a key of ``[params]`` or one
+the runner declares (a dotted key reaches into sub-tables). Every runner declares its parameters
+(name, type, length, range, unit, default) in :mod:`impctl.params`; ``[params]`` and the
+overrides are checked against that declaration before the runner starts.
 """
 
 from __future__ import annotations
@@ -71,6 +73,7 @@ __all__ = [
     "unexplained_failures",
     "stale_findings",
     "with_variant",
+    "validate_params",
 ]
 
 
@@ -140,8 +143,13 @@ class Scenario:
     def resolve_runner(self) -> Callable[[Mapping[str, Any], Scenario], RunResult]:
         """Import the runner function named by ``runner``.
 
+        A runner is a function declared in its module's ``SCENARIO_PARAMS``
+        (:mod:`impctl.params`), or a ``run*`` function of an ``impctl.*scenarios`` module taking
+        ``(params, scenario)``: a scenario file cannot call any other impctl function.
+
         Raises:
-            ScenarioError: If the runner is not ``impctl.<module>:<function>`` or does not exist.
+            ScenarioError: If the runner is not ``impctl.<module>:<function>``, does not exist,
+                or is not a scenario runner.
         """
         mod_name, _, func_name = self.runner.partition(":")
         if not mod_name.startswith("impctl.") or not func_name:
@@ -158,7 +166,32 @@ class Scenario:
         func = getattr(module, func_name, None)
         if not callable(func):
             raise ScenarioError(f"scenario {self.name!r}: {mod_name} has no function {func_name!r}")
+        declared = getattr(module, "SCENARIO_PARAMS", None)
+        if not (isinstance(declared, Mapping) and func_name in declared) and not (
+            mod_name.endswith("scenarios") and func_name.startswith("run")
+            and _takes_two_arguments(func)
+        ):
+            # a scenario file must not call an arbitrary impctl function with its [params]
+            raise ScenarioError(
+                f"scenario {self.name!r}: {self.runner} is not a scenario runner (runners are "
+                "declared in their module's SCENARIO_PARAMS, or are run_* functions of an "
+                "impctl.*scenarios module)"
+            )
         return func  # type: ignore[no-any-return]
+
+
+def _takes_two_arguments(func: Callable[..., Any]) -> bool:
+    import inspect
+
+    try:
+        sig = inspect.signature(func)
+    except (TypeError, ValueError):
+        return False
+    try:
+        sig.bind(None, None)
+    except TypeError:
+        return False
+    return True
 
 
 def list_scenarios(directory: Path | None = None) -> list[str]:
@@ -184,16 +217,35 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
             )
         p = cand
     try:
-        raw = tomllib.loads(p.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
+        if p.stat().st_size > 1 << 20:
+            raise ScenarioError(f"scenario file {p}: larger than 1 MiB")
+        raw = tomllib.loads(p.read_bytes().decode("utf-8-sig"))
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(
+            f"scenario file {p}: not UTF-8 text (byte {exc.start}); save it as UTF-8"
+        ) from exc
+    except OSError as exc:
+        raise ScenarioError(f"scenario file {p}: cannot read ({exc.strerror})") from exc
+    except (tomllib.TOMLDecodeError, RecursionError) as exc:
         raise ScenarioError(f"scenario file {p}: malformed TOML ({exc})") from exc
     for key in ("runner",):
         if key not in raw:
             raise ScenarioError(f"scenario file {p}: missing required key {key!r}")
+    for key in ("name", "title", "runner", "robot"):
+        if key in raw and not isinstance(raw[key], str):
+            raise ScenarioError(f"scenario file {p}: {key!r} must be a string, got "
+                                f"{type(raw[key]).__name__}")
+    if "params" in raw and not isinstance(raw["params"], dict):
+        raise ScenarioError(f"scenario file {p}: [params] must be a table, got "
+                            f"{type(raw['params']).__name__}")
     expected = raw.get("expected", {})
+    if not isinstance(expected, dict):
+        raise ScenarioError(f"scenario file {p}: [expected] must be a table of "
+                            f"[expected.<metric>] tables, got {type(expected).__name__}")
     for metric, spec in expected.items():
         if not isinstance(spec, dict) or "seed" not in spec or "source" not in spec:
             raise ScenarioError(f"scenario file {p}: [expected.{metric}] needs 'seed' and 'source'")
+        _check_expectation(p, str(metric), spec)
     findings = _parse_findings(p, raw.get("findings", {}), expected)
     params = dict(raw.get("params", {}))
     variants = _parse_variants(p, raw.get("variants", {}), params)
@@ -288,6 +340,28 @@ def _parse_findings(
     return out
 
 
+def _check_expectation(p: Path, metric: str, spec: Mapping[str, Any]) -> None:
+    """``tol``/``rtol`` finite and ≥ 0, ``op`` one of <=, >=, ==, ``seed`` a value to compare."""
+    where = f"scenario file {p}: [expected.{metric}]"
+    for key in ("tol", "rtol"):
+        if key in spec:
+            x = spec[key]
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not (
+                math.isfinite(x) and x >= 0
+            ):
+                raise ScenarioError(f"{where}: {key} = {x!r} must be a finite number >= 0")
+    if "op" in spec and spec["op"] not in ("<=", ">=", "=="):
+        raise ScenarioError(f"{where}: op = {spec['op']!r}; valid: '<=', '>=', '=='")
+    seed = spec["seed"]
+    ok_scalar = isinstance(seed, (bool, str, int, float))
+    ok_list = isinstance(seed, list) and all(
+        isinstance(v, (int, float)) and not isinstance(v, bool) for v in seed
+    )
+    if not (ok_scalar or ok_list):
+        raise ScenarioError(f"{where}: seed must be a number, a string, a boolean or a list of "
+                            f"numbers, got {type(seed).__name__}")
+
+
 def _parse_value(text: str) -> Any:
     try:
         return tomllib.loads(f"v = {text}")["v"]
@@ -314,13 +388,36 @@ def apply_overrides(scenario: Scenario, overrides: list[str]) -> Scenario:
             if not isinstance(sub, dict):
                 raise ScenarioError(f"--set {key}: {part!r} is not a table of [params]")
             table = sub
-        if parts[-1] not in table:
+        declared = _declared_names(sc) if len(parts) == 1 else set()
+        if parts[-1] not in table and parts[-1] not in declared:
             raise ScenarioError(
                 f"--set {key}: unknown key for scenario {sc.name!r}; keys are: "
-                + ", ".join(sorted(table))
+                + ", ".join(sorted(set(table) | declared))
             )
         table[parts[-1]] = _parse_value(text.strip())
+    validate_params(sc)
     return sc
+
+
+def _declared_names(sc: Scenario) -> set[str]:
+    from impctl.params import declaration_for
+
+    decl = declaration_for(sc.runner)
+    return {p.name for p in decl} if decl else set()
+
+
+def validate_params(scenario: Scenario) -> None:
+    """Check ``[params]`` against the runner's declaration (:mod:`impctl.params`).
+
+    Raises:
+        ScenarioError: One line naming the first key that is unknown, missing, of the wrong
+            type or out of its declared range. Runners that declare nothing are not checked.
+    """
+    from impctl.params import declaration_for, validate
+
+    decl = declaration_for(scenario.runner)
+    if decl is not None:
+        validate(scenario.params, decl, scenario.name)
 
 
 def _isclose(value: Any, seed: Any, spec: Mapping[str, Any]) -> tuple[bool, str]:
@@ -393,5 +490,11 @@ def stale_findings(checks: list[Check]) -> list[Check]:
 def run_scenario(scenario: Scenario) -> tuple[RunResult, list[Check]]:
     """Run a scenario's runner and check its metrics against the seed."""
     runner = scenario.resolve_runner()
+    validate_params(scenario)
     result = runner(scenario.params, scenario)
+    if not isinstance(result, RunResult):
+        raise ScenarioError(
+            f"scenario {scenario.name!r}: {scenario.runner} is not a scenario runner "
+            f"(it returned {type(result).__name__}, not a RunResult)"
+        )
     return result, check(scenario, result.metrics)

@@ -11,8 +11,9 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from impctl._io import atomic_write, jsonable, write_json
-from impctl.errors import ImpctlError, ScenarioError
+from impctl._cli_types import bounded_int, output_path
+from impctl._io import atomic_write, check_output_path, jsonable, safe_name, write_json
+from impctl.errors import ImpctlError, OutputPathError, ScenarioError
 
 if TYPE_CHECKING:
     from impctl.scenario import Check
@@ -44,10 +45,15 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         metavar="NAME",
         help="run the scenario's [variants.NAME] reading (its misses are reported, exit 0)",
     )
-    p.add_argument("--json", type=Path, dest="json_out")
-    p.add_argument("--plot", type=Path)
-    p.add_argument("--animate", type=Path)
+    p.add_argument("--json", type=output_path, dest="json_out")
+    p.add_argument("--plot", type=output_path)
+    p.add_argument("--animate", type=output_path)
     p.add_argument("--list", action="store_true", help="list the bundled scenarios and exit")
+    p.add_argument(
+        "--help-params",
+        action="store_true",
+        help="list the scenario's declared parameters (type, unit, valid range, value) and exit",
+    )
     p.set_defaults(func=_run)
     r = sub.add_parser(
         "reproduce",
@@ -58,8 +64,13 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     )
     r.add_argument("names", nargs="*", help="scenario names (default with --all: every one)")
     r.add_argument("--all", action="store_true", help="every bundled scenario")
-    r.add_argument("--out", type=Path, required=True, help="output directory")
-    r.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
+    r.add_argument("--out", type=output_path, required=True, help="output directory")
+    r.add_argument(
+        "--workers",
+        type=bounded_int(1, 1024),
+        default=min(2, os.cpu_count() or 1),
+        help="worker processes, 1 or more (at most the machine's cores are started)",
+    )
     r.add_argument("--no-figures", action="store_true")
     r.set_defaults(func=_reproduce)
 
@@ -123,9 +134,9 @@ def run_one(
     else:
         rec["variants"] = sorted(sc.variants)
     if out_dir and figures and result.plot is not None:
-        png = Path(out_dir) / f"{sc.name}.png"
+        png = Path(out_dir) / f"{safe_name(sc.name)}.png"  # never outside out_dir
         try:
-            result.plot(png)
+            atomic_write(png, result.plot, "figure")
             rec["figure"] = png.name
         except Exception as exc:  # noqa: BLE001 - a figure must not sink the report
             rec["figure_error"] = f"{type(exc).__name__}: {exc}"
@@ -140,19 +151,34 @@ def _run(args: argparse.Namespace) -> int:
         print("\n".join(list_scenarios()))
         return 0
     from impctl.scenario import (
+        RunResult,
         apply_overrides,
         check,
         load_scenario,
         unexplained_failures,
+        validate_params,
         with_variant,
     )
 
     if args.scenario is None:
         raise ScenarioError("give a scenario name; bundled: " + ", ".join(list_scenarios()))
     sc = load_scenario(args.scenario)
+    if args.help_params:
+        from impctl.params import declaration_for, format_params
+
+        decl = declaration_for(sc.runner)
+        if decl is None:
+            raise ScenarioError(f"scenario {sc.name!r}: runner {sc.runner} declares no parameters")
+        print(f"{sc.name}: parameters of {sc.runner} (value: this scenario's, else the default)")
+        print(format_params(decl, sc.params))
+        return 0
     if args.variant is not None:
         sc = with_variant(sc, args.variant)
     sc = apply_overrides(sc, args.set)
+    for flag, path in (("--json", args.json_out), ("--plot", args.plot),
+                       ("--animate", args.animate)):
+        if path is not None:
+            check_output_path(path, flag)  # refuse a bad path before the run, not after
     # A scenario that cannot run (missing runner, a runner that crashes) is a failure (exit 1),
     # not bad input of the user (exit 2): one line, no traceback.
     try:
@@ -160,6 +186,7 @@ def _run(args: argparse.Namespace) -> int:
     except ScenarioError as exc:
         print(f"impctl: scenario {sc.name} cannot run: {exc}", file=sys.stderr)
         return 1
+    validate_params(sc)
     try:
         result = runner(sc.params, sc)
     except ImpctlError:
@@ -168,6 +195,13 @@ def _run(args: argparse.Namespace) -> int:
         print(
             f"impctl: scenario {sc.name} cannot run: runner {sc.runner} raised "
             f"{type(exc).__name__}: {exc}",
+            file=sys.stderr,
+        )
+        return 1
+    if not isinstance(result, RunResult):
+        print(
+            f"impctl: scenario {sc.name} cannot run: {sc.runner} is not a scenario runner "
+            f"(it returned {type(result).__name__}, not a RunResult)",
             file=sys.stderr,
         )
         return 1
@@ -193,17 +227,18 @@ def _run(args: argparse.Namespace) -> int:
                 "metrics": result.metrics,
                 "checks": [c.as_dict() for c in checks],
             },
+            "--json",
         )
         print(f"wrote {args.json_out}")
     if args.plot:
         if result.plot is None:
             raise ScenarioError(f"scenario {sc.name} has no figure")
-        result.plot(args.plot)
+        atomic_write(args.plot, result.plot, "--plot")
         print(f"wrote {args.plot}")
     if args.animate:
         if result.animate is None:
             raise ScenarioError(f"scenario {sc.name} has no animation")
-        result.animate(args.animate)
+        atomic_write(args.animate, result.animate, "--animate")
         print(f"wrote {args.animate}")
     failed = unexplained_failures(checks)
     if sc.variant is not None:
@@ -275,12 +310,15 @@ def _reproduce(args: argparse.Namespace) -> int:
             raise ScenarioError(
                 f"unknown scenario {n!r}; bundled scenarios are: " + ", ".join(sorted(known))
             )
-    args.out.mkdir(parents=True, exist_ok=True)
+    if args.workers < 1:
+        raise ScenarioError(f"--workers {args.workers}: give 1 or more worker processes")
+    workers = min(args.workers, os.cpu_count() or 1, len(names))
+    _output_dir(args.out)
     t0 = time.perf_counter()
     records: dict[tuple[str, str | None], dict[str, Any]] = {}
     jobs: list[tuple[str, str | None]] = [(n, None) for n in names]
     jobs += [(n, v) for n in names for v in _variants_of(n)]
-    with ProcessPoolExecutor(max_workers=max(1, args.workers)) as ex:
+    with ProcessPoolExecutor(max_workers=workers) as ex:
         futs = {
             ex.submit(_worker, n, str(args.out), not args.no_figures, v): (n, v) for n, v in jobs
         }
@@ -319,13 +357,13 @@ def _reproduce(args: argparse.Namespace) -> int:
         "checks_unexplained": n_checks - n_pass - n_find,
         "scenarios_failed": failing,
     }
-    write_json(args.out / "report.json", report)
-    text = _report_markdown(ordered, n_pass, n_checks, n_find, failing, wall, args.workers)
+    write_json(args.out / "report.json", report, "--out")
+    text = _report_markdown(ordered, n_pass, n_checks, n_find, failing, wall, workers)
 
     def _write(p: Path) -> None:
         p.write_text(text, encoding="utf-8")
 
-    atomic_write(args.out / "report.md", _write)
+    atomic_write(args.out / "report.md", _write, "--out")
     print(
         f"{n_pass}/{n_checks} checks within tolerance, {n_find} recorded findings, "
         f"{len(failing)} scenario(s) failing; wrote {args.out / 'report.md'} "
@@ -433,6 +471,24 @@ def _variant_markdown(default: Mapping[str, Any], vr: Mapping[str, Any]) -> list
         f"{n_d}/{len(default.get('checks', []))} with the default reading."
     )
     return lines
+
+
+def _output_dir(out: Path) -> None:
+    """Create the report directory ``--out`` (one missing level at a time) or refuse it."""
+    text = str(out)
+    if not text.strip():
+        raise OutputPathError("--out: empty path; give a directory")
+    if out.is_dir():
+        probe = out / "report.json"
+        check_output_path(probe, "--out")
+        return
+    if out.exists() or out.is_symlink():
+        raise OutputPathError(f"--out {text}: exists and is not a directory")
+    check_output_path(out, "--out")  # parent chain, length, permissions
+    try:
+        out.mkdir(parents=True)
+    except OSError as exc:
+        raise OutputPathError(f"--out {text}: cannot create ({exc.strerror})") from exc
 
 
 def _short(x: Any) -> str:
