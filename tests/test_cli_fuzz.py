@@ -70,15 +70,20 @@ def check_invocation(argv: list[str], scratch: Path) -> None:
         pytest.fail(f"impctl {' '.join(argv)} raised {type(exc).__name__}: {exc}")
     assert code in (0, 1, 2), (argv, code, err[-500:])
     assert "Traceback (most recent call last)" not in err, (argv, err[-2000:])
-    if code != 0:
+    if code == 2:  # bad input writes nothing (exit 1 is a run whose checks fail: it reports)
         assert _tree(scratch) == before, (argv, sorted(_tree(scratch) - before))
-        if code == 2 and err.strip():
+        if err.strip():
             assert err.strip().splitlines()[-1].startswith("impctl: "), (argv, err[-500:])
 
 
 @pytest.mark.slow
-@settings(max_examples=300, deadline=None, derandomize=True, database=None,
-          suppress_health_check=[HealthCheck.too_slow])
+@settings(
+    max_examples=300,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow],
+)
 @given(st.randoms(use_true_random=False))
 def test_fuzzed_command_lines_never_crash(rnd: random.Random) -> None:
     with tempfile.TemporaryDirectory(prefix="impctl-fuzz-") as d:

@@ -174,7 +174,7 @@ def test_a_utf16_scenario_file_gives_one_line(tmp_path, capsys):
 def test_a_function_that_is_not_a_runner_is_refused(tmp_path, runner, capsys):
     p = tmp_path / "x.toml"
     p.write_text(f'runner = "{runner}"\n', encoding="utf-8")
-    assert main(["run", str(p)]) == 2
+    assert main(["run", str(p)]) == 1  # a scenario that cannot run: one line, exit 1
     assert "not a scenario runner" in _one_line(capsys)
     assert os.listdir(tmp_path) == ["x.toml"]
 

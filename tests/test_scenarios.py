@@ -130,15 +130,16 @@ def test_missing_runner_makes_run_and_reproduce_exit_1(tmp_path: Path, capsys) -
     assert "cannot run" in (out / "report.md").read_text(encoding="utf-8")
 
 
-def test_raising_runner_makes_run_and_reproduce_exit_1(tmp_path: Path, capsys) -> None:
-    # a function of the package that raises a TypeError when called as a runner
-    p = _copy(
-        tmp_path,
-        lambda t: t.replace(
-            "impctl.iot.scenarios:run_example_8_2_1", "impctl.scenario:load_scenario"
-        ),
-        name="raising",
-    )
+def test_raising_runner_makes_run_and_reproduce_exit_1(tmp_path: Path, capsys, monkeypatch) -> None:
+    # a declared runner that crashes (a bug, not bad input); the pool's workers are forked, so
+    # they see the patched runner too
+    import impctl.iot.scenarios as iot_scenarios
+
+    def crash(params, scenario):
+        raise TypeError("planted crash")
+
+    monkeypatch.setattr(iot_scenarios, "run_example_8_2_1", crash)
+    p = _copy(tmp_path, name="raising")
     assert main(["run", str(p)]) == 1
     assert "TypeError" in capsys.readouterr().err
     out = tmp_path / "rep"
@@ -206,8 +207,10 @@ def test_reproduce_reports_variants_beside_the_default(tmp_path: Path, capsys) -
 def test_variant_that_cannot_run_fails_reproduce(tmp_path: Path, capsys) -> None:
     p = _copy(
         tmp_path,
-        lambda t: t + '\n[variants.broken]\ndescription = "a delta the runner refuses"\n'
-        'params = { delta = "soon" }\n',
+        lambda t: (
+            t + '\n[variants.broken]\ndescription = "a delta the runner refuses"\n'
+            'params = { delta = "soon" }\n'
+        ),
     )
     out = tmp_path / "rep"
     assert main(["reproduce", str(p), "--out", str(out), "--workers", "1", "--no-figures"]) == 1

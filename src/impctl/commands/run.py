@@ -310,6 +310,10 @@ def _reproduce(args: argparse.Namespace) -> int:
             raise ScenarioError(
                 f"unknown scenario {n!r}; bundled scenarios are: " + ", ".join(sorted(known))
             )
+    from impctl.scenario import load_scenario
+
+    for n in names:  # a malformed scenario file is bad input (exit 2), refused before any run
+        load_scenario(n)
     if args.workers < 1:
         raise ScenarioError(f"--workers {args.workers}: give 1 or more worker processes")
     workers = min(args.workers, os.cpu_count() or 1, len(names))

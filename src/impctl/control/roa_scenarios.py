@@ -231,7 +231,13 @@ def _roa_params() -> tuple[Any, ...]:
         Param("gains", "table", doc="plant/controller constants of the Sec. 4.5 stabilisers",
               fields=tuple(Param(k, "float", lo=-1e3, hi=1e3) for k in (
                   "m", "M", "l", "psi", "kappa", "rho", "eps", "c", "c_bar", "g", "L", "kp",
-                  "kv"))),
+                  "kv")) + (
+                  Param("hamiltonian_momenta", "str", default="eq_4_47",
+                        choices=("eq_4_47", "velocities"),
+                        doc="momenta in V of the ball and beam (Eq. 4.47, or the velocities that "
+                        "reproduce the seed's printed V0)"),)),
+        Param("retry_interval", "float", unit="s", default=0.05, **pos, hi=10.0,
+              doc="period of repeated impulse searches while a trigger holds (Remark 4.3.1)"),
         duration_param(default=20.0),
         Param("divergence_level", "float", default=1e4, lo=0.0, lo_open=True, hi=1e12,
               doc="V above which a run counts as diverged"),

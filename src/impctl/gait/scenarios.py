@@ -221,6 +221,9 @@ def _declared() -> dict[str, tuple[Any, ...]]:
                   doc="bisection bracket of the failure threshold of A"),
             Param("whatif_torso_com_from_hip", "float", unit="m", **pos, hi=10.0, required=True,
                   doc="what-if torso COM distance from the hip"),
+            Param("torso_com_from_hip", "any", unit="m", default="appendix_b",
+                  doc="torso COM distance from the hip: 'appendix_b' (Appendix B with Table 7.1) "
+                  "or a distance in (0, 1) m"),
         ),
         "run_biped3_no_gait": (beta,),
         "run_five_dof_gait": (
