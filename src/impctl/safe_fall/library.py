@@ -45,7 +45,8 @@ from scipy.stats import qmc
 from impctl._io import atomic_write
 from impctl.errors import LibraryError
 from impctl.impulse import jump_from_active_velocities, partition
-from impctl.safe_fall.flow import FallFlow
+from impctl.safe_fall._batch_flow import free_fall_to_phi_batch
+from impctl.safe_fall.flow import FallFlow, FlowResult
 from impctl.safe_fall.settings import SafeFallSettings, settings_for
 
 __all__ = [
@@ -73,7 +74,8 @@ class LibrarySpec:
         centre_v: Reference floor velocity [rad/s].
         centre_vC: Centre of the active velocities sampled at C [rad/s] (default zeros).
         seed: Seed of the scrambled Sobol sequence.
-        rtol: Integrator tolerance of the backward flows.
+        rtol: Integrator tolerance of the backward flows (1e-8: the batch integrator's landing
+            error is then below the one-at-a-time integrator's at 1e-7; ``bench/README.md``).
     """
 
     target_psi_deg: float
@@ -83,7 +85,7 @@ class LibrarySpec:
     centre_v: tuple[float, ...]
     centre_vC: tuple[float, ...] | None = None
     seed: int = 0
-    rtol: float = 1e-7
+    rtol: float = 1e-8
     extra: dict[str, Any] = field(default_factory=dict)
 
 
@@ -158,6 +160,7 @@ class _Job:
     centre_vC: list[float]
     first_index: int
     rtol: float
+    method: str = "batch"
 
 
 def _robot_from_job(job: _Job):
@@ -190,6 +193,10 @@ def _solve_chunk(job: _Job) -> dict[str, Any]:
     hw_vc = math.radians(s.active_velocity_C_halfwidth_deg_s)
     out: dict[str, list] = {k: [] for k in ("qB", "vB", "qE", "vE", "vC", "index", "tBE")}
     brake = np.asarray(job.brake_rows, float)
+    vCa_all = np.asarray(job.centre_vC) + hw_vc * (2 * brake - 1)
+    # A.1 and A.2 per floor sample; A.3 for all braked states of the chunk at once
+    starts: list[tuple[int, int, FloatArray, FloatArray, FlowResult]] = []
+    braked: list[FloatArray] = []
     for k, row in enumerate(job.floor_rows):
         u = np.asarray(row, float)
         qE = cq.copy()
@@ -204,24 +211,39 @@ def _solve_chunk(job: _Job) -> dict[str, Any]:
         if d is None:
             continue
         part = partition(robot.mass_matrix(d.q), p, a)
-        for j, ub in enumerate(brake):
-            vCa = np.asarray(job.centre_vC) + hw_vc * (2 * ub - 1)
-            vC = jump_from_active_velocities(part, d.v, vCa)
-            b = flow.to_phi(d.q, vC, phi_A, backward=True, t_max=s.t_max)
-            if b is None:
-                continue
-            out["qB"].append(b.q)
-            out["vB"].append(b.v)
-            out["qE"].append(qE)
-            out["vE"].append(vE)
-            out["vC"].append(vCa)
-            out["index"].append((job.first_index + k) * len(brake) + j)
-            out["tBE"].append(-(b.dt + d.dt))
+        for j in range(len(brake)):
+            starts.append((k, j, qE, vE, d))
+            braked.append(jump_from_active_velocities(part, d.v, vCa_all[j]))
+    ends: list[FlowResult | None]
+    if job.method == "batch":
+        ends = free_fall_to_phi_batch(
+            flow,
+            np.array([d.q for (_, _, _, _, d) in starts], float).reshape(-1, n),
+            np.array(braked, float).reshape(-1, n),
+            phi_A,
+            backward=True,
+            t_max=s.t_max,
+            rtol=job.rtol,
+            max_step=0.05,
+        )
+    else:  # one state at a time through FallFlow.to_phi (the reference)
+        ends = [
+            flow.to_phi(d.q, vC, phi_A, backward=True, t_max=s.t_max)
+            for (_, _, _, _, d), vC in zip(starts, braked)
+        ]
+    for (k, j, qE, vE, d), b in zip(starts, ends):
+        if b is None:
+            continue
+        out["qB"].append(b.q)
+        out["vB"].append(b.v)
+        out["qE"].append(qE)
+        out["vE"].append(vE)
+        out["vC"].append(vCa_all[j])
+        out["index"].append((job.first_index + k) * len(brake) + j)
+        out["tBE"].append(-(b.dt + d.dt))
     m = len(out["qB"])
     width = {"qB": n, "vB": n, "qE": n, "vE": n, "vC": len(a)}
-    res: dict[str, Any] = {
-        key: np.array(out[key], float).reshape(m, w) for key, w in width.items()
-    }
+    res: dict[str, Any] = {key: np.array(out[key], float).reshape(m, w) for key, w in width.items()}
     res["index"] = np.array(out["index"], dtype=int).reshape(m)
     res["tBE"] = np.array(out["tBE"], dtype=float).reshape(m)
     return res
@@ -280,6 +302,7 @@ class Library:
                 )
 
         return atomic_write(path, write)
+
 
 def load_library(path: str | Path, robot=None, *, expect: dict[str, Any] | None = None) -> Library:
     """Load a library without unpickling and check it fits ``robot`` (and ``expect``).
@@ -368,6 +391,7 @@ def build_library(
     scheduler: str | None = None,
     chunk: int = 16,
     progress: bool | Callable[[int], None] = False,
+    method: str = "batch",
 ) -> Library:
     """Build a safe-fall library (Step A) with local processes or a Dask cluster.
 
@@ -378,6 +402,9 @@ def build_library(
         scheduler: ``tcp://HOST:PORT`` of a Dask scheduler: the same chunks run there instead.
         chunk: Floor samples per task.
         progress: True for a progress bar on stderr, or a callable receiving increments.
+        method: ``"batch"`` integrates the braked states of a chunk together (A.3,
+            :func:`~impctl.safe_fall._batch_flow.free_fall_to_phi_batch`); ``"scalar"`` one at a
+            time through :meth:`FallFlow.to_phi` (the reference the benchmark compares with).
 
     Returns:
         The library; identical (same rows, same order) whatever ``workers``/``scheduler``.
@@ -385,6 +412,8 @@ def build_library(
     s = settings_for(robot)
     if spec.n_floor < 1 or spec.n_brake < 1:
         raise LibraryError(f"n_floor and n_brake must be ≥ 1, got {spec.n_floor}, {spec.n_brake}")
+    if method not in ("batch", "scalar"):
+        raise LibraryError(f"unknown library build method {method!r}; valid: batch, scalar")
     t_start = time.perf_counter()
     p, a = robot.passive_idx, robot.active_idx
     d_floor = len(a) + (len(p) - 2) + len(p)
@@ -404,6 +433,7 @@ def build_library(
             centre_vC=list(spec.centre_vC) if spec.centre_vC is not None else [0.0] * len(a),
             first_index=i,
             rtol=spec.rtol,
+            method=method,
         )
         for i in range(0, spec.n_floor, chunk)
     ]
@@ -450,6 +480,7 @@ def build_library(
         "n_brake": spec.n_brake,
         "seed": spec.seed,
         "rtol": spec.rtol,
+        "method": method,
         "centre_q": list(spec.centre_q),
         "centre_v": list(spec.centre_v),
         "centre_vC": list(spec.centre_vC) if spec.centre_vC is not None else None,
