@@ -19,6 +19,8 @@ __all__ = [
     "LibraryError",
     "UnreachableTargetError",
     "SystemDescriptionError",
+    "ParallelError",
+    "SchedulerError",
 ]
 
 
@@ -64,3 +66,11 @@ class UnreachableTargetError(ImpctlError, ValueError):
 
 class SystemDescriptionError(ImpctlError, ValueError):
     """A linear system description is improper, not SISO, or has invalid parameters."""
+
+
+class ParallelError(ImpctlError, ValueError):
+    """A worker count or a Dask scheduler address is invalid (the valid range is named)."""
+
+
+class SchedulerError(ImpctlError, ConnectionError):
+    """A Dask scheduler cannot be reached, or its cluster was lost during a run."""

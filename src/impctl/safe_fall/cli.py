@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -149,9 +150,22 @@ def _load(args):
     return robot, q0, v0
 
 
+def _workers(args, scheduler: str | None = None) -> int:
+    """``--workers`` checked and capped at the machine's cores (one line on stderr if capped)."""
+    from impctl._parallel import parse_scheduler, resolve_workers
+
+    if scheduler is not None:
+        parse_scheduler(scheduler)
+    workers, note = resolve_workers(args.workers, scheduler=scheduler)
+    if note:
+        print(f"impctl: {note}", file=sys.stderr)
+    return workers
+
+
 def _plan(args) -> int:
     from impctl.safe_fall.run import default_library
 
+    workers = _workers(args, args.scheduler)
     robot, q0, v0 = _load(args)
     lib = default_library(
         robot,
@@ -159,7 +173,7 @@ def _plan(args) -> int:
         v0,
         args.change,
         samples=args.samples,
-        workers=args.workers,
+        workers=workers,
         scheduler=args.scheduler,
         progress=True,
         cache=False,
@@ -227,7 +241,7 @@ def _run(args) -> int:
         realisation=args.realisation,
         gain=args.gain,
         samples=args.samples,
-        workers=args.workers,
+        workers=_workers(args),
         progress=True,
         within_limits=args.within_limits,
         torque_factor=args.torque_factor,

@@ -31,8 +31,8 @@ import json
 import math
 import sys
 import time
+import warnings
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -43,6 +43,7 @@ from scipy.optimize import brentq
 from scipy.stats import qmc
 
 from impctl._io import atomic_write
+from impctl._parallel import dask_client, process_pool, resolve_workers
 from impctl.errors import LibraryError
 from impctl.impulse import jump_from_active_velocities, partition
 from impctl.safe_fall._batch_flow import free_fall_to_phi_batch
@@ -398,8 +399,11 @@ def build_library(
     Args:
         robot: The robot (its URDF and sidecar paths are sent to the workers).
         spec: Target, sample sizes, sampling centre, seed.
-        workers: Local worker processes (1: in this process).
+        workers: Local worker processes (1: in this process; capped at the machine's cores, with
+            a warning, unless a scheduler is given). They exit when this process dies.
         scheduler: ``tcp://HOST:PORT`` of a Dask scheduler: the same chunks run there instead.
+            A malformed address raises :class:`~impctl.errors.ParallelError` at once, an
+            unreachable one :class:`~impctl.errors.SchedulerError` within seconds.
         chunk: Floor samples per task.
         progress: True for a progress bar on stderr, or a callable receiving increments.
         method: ``"batch"`` integrates the braked states of a chunk together (A.3,
@@ -412,6 +416,9 @@ def build_library(
     s = settings_for(robot)
     if spec.n_floor < 1 or spec.n_brake < 1:
         raise LibraryError(f"n_floor and n_brake must be ≥ 1, got {spec.n_floor}, {spec.n_brake}")
+    workers, note = resolve_workers(workers, scheduler=scheduler)
+    if note:
+        warnings.warn(note, RuntimeWarning, stacklevel=2)
     if method not in ("batch", "scalar"):
         raise LibraryError(f"unknown library build method {method!r}; valid: batch, scalar")
     t_start = time.perf_counter()
@@ -442,9 +449,9 @@ def build_library(
     )
     results: list[dict[str, Any]] = []
     if scheduler:
-        from dask.distributed import Client, as_completed
+        from dask.distributed import as_completed
 
-        with Client(scheduler) as client:
+        with dask_client(scheduler) as client:
             futures = client.map(_solve_chunk, jobs, pure=False)
             order = {f.key: i for i, f in enumerate(futures)}
             slots: list[dict[str, Any] | None] = [None] * len(jobs)
@@ -454,7 +461,7 @@ def build_library(
                     update(len(jobs[order[fut.key]].floor_rows))
             results = [r for r in slots if r is not None]
     elif workers > 1:
-        with ProcessPoolExecutor(max_workers=workers) as ex:
+        with process_pool(workers) as ex:
             for job, res in zip(jobs, ex.map(_solve_chunk, jobs)):
                 results.append(res)
                 if update:
