@@ -10,9 +10,10 @@ dynamics. Each state keeps its own time, step size and error control, so a state
 not depend on which other states share its batch.
 
 The lean angle is checked after every accepted step, as in :meth:`FallFlow.to_phi`; on the step
-where it crosses the target, the step's 7th-order dense output (three more stages) gives the
-state as a polynomial in time, the crossing is located on it, and the state there is read from
-the same polynomial — no re-integration. A state whose φ exceeds ``phi_abort`` (through the
+where it crosses the target (:func:`impctl.events.crossed`), the step's 7th-order dense output
+(three more stages) gives the state as a polynomial in time, the crossing is located on it by
+:func:`impctl.events.locate_crossing`, and the state there is read from the same polynomial —
+no re-integration. A state whose φ exceeds ``phi_abort`` (through the
 floor), or turns back (|φ − φ*| grows 5° above its smallest value), or does not cross within
 ``t_max``, gives None, as with :meth:`FallFlow.to_phi`.
 """
@@ -25,6 +26,7 @@ from numpy.polynomial import Polynomial
 from numpy.typing import NDArray
 from scipy.integrate._ivp import dop853_coefficients as _dop
 
+from impctl.events import crossed, locate_crossing
 from impctl.safe_fall.flow import FallFlow, FlowResult
 
 __all__ = ["free_fall_to_phi_batch"]
@@ -224,7 +226,7 @@ def free_fall_to_phi_batch(
         ja = np.flatnonzero(acc)
         ph = np.array([phi(y_new[j, :n]) for j in ja])
         g_acc = ph - phi_target
-        cross = ((g[ja] < 0.0) != (g_acc < 0.0)) | (g_acc == 0.0)
+        cross = np.array([crossed(a, b) for a, b in zip(g[ja], g_acc)], dtype=bool)
         gone = ~cross & (
             (ph > flow.phi_abort)  # through the floor: this branch is not a fall
             | (np.abs(g_acc) > best[ja] + flow.turn_back)  # turned back
@@ -235,7 +237,16 @@ def free_fall_to_phi_batch(
             for j, res in zip(
                 jc,
                 _crossings(
-                    f, phi, phi_target, Kc[:, jc], y[jc], y_new[jc], t[jc] - h[jc], h[jc], g[jc]
+                    f,
+                    phi,
+                    phi_target,
+                    Kc[:, jc],
+                    y[jc],
+                    y_new[jc],
+                    t[jc] - h[jc],
+                    h[jc],
+                    g[jc],
+                    g_acc[cross],
                 ),
             ):
                 results[idx[j]] = res
@@ -262,6 +273,7 @@ def _crossings(
     t_old: FloatArray,
     h: FloatArray,
     g_old: FloatArray,
+    g_new: FloatArray,
 ) -> list[FlowResult]:
     """Crossings of φ = φ* inside one step each, on the steps' dense output (SciPy's DOP853).
 
@@ -275,12 +287,13 @@ def _crossings(
         t_old: Start times of the steps [s], shape (m,).
         h: Signed sizes of the steps [s], shape (m,).
         g_old: φ − φ* at the start of the steps, shape (m,).
+        g_new: φ − φ* at the end of the steps, shape (m,).
 
     Returns:
-        The time and state of each crossing, read from the step's dense output.
+        The time and state of each crossing, located by :func:`impctl.events.locate_crossing`
+        on the step's dense output (in the step's own variable x = (t − t₀)/h ∈ [0, 1], to
+        1e-14) and read from it.
     """
-    from scipy.optimize import brentq
-
     m, k = y_old.shape
     n = k // 2
     hc = h[:, None]
@@ -297,15 +310,20 @@ def _crossings(
     for i in range(m):
         Pi, yi = _P @ F[:, i, :], y_old[i]  # y(x) = y_old + Σ x^j Pi[j], shape (9, 2n)
 
-        def gx(x: float, Pi=Pi, yi=yi) -> float:
-            return phi(yi[:n] + (x**_POW) @ Pi[:, :n]) - phi_target
+        def state_at(x: float, Pi=Pi, yi=yi) -> FloatArray:
+            return yi + (x**_POW) @ Pi
 
-        g1 = gx(1.0)
-        if g1 == 0.0 or (g1 < 0.0) == (g_old[i] < 0.0):  # rounding at the step's end
-            x = 1.0
-            ys = y_new[i]
-        else:
-            x = float(brentq(gx, 0.0, 1.0, xtol=1e-14, rtol=4 * np.finfo(float).eps))
-            ys = yi + (x**_POW) @ Pi
-        out.append(FlowResult(float(t_old[i] + x * h[i]), ys[:n].copy(), ys[n:].copy()))
+        c = locate_crossing(
+            lambda x, y: phi(y[:n]) - phi_target,
+            state_at,
+            0.0,
+            1.0,
+            state_before=yi,
+            state_after=y_new[i],
+            g_before=float(g_old[i]),
+            g_after=float(g_new[i]),
+            tol=1e-14,
+        )
+        ys = c.state
+        out.append(FlowResult(float(t_old[i] + c.t * h[i]), ys[:n].copy(), ys[n:].copy()))
     return out
