@@ -3,7 +3,7 @@
 Step A.3 of the safe-fall algorithm (Sec. 5.4) integrates every braked state C backward in free
 fall until φ = φ̄_A (Eq. 5.4). The states of one library chunk share the robot, the target angle
 and the direction of time, so impctl integrates them *together*: one Dormand–Prince 8(5,3)
-method (DOP853, the coefficients of :mod:`scipy.integrate`, Hairer's step-size control) whose
+method (DOP853, the coefficients of :mod:`scipy.integrate`, Hairer's PI step-size control) whose
 stages are evaluated for the whole batch at once — numpy over the batch for the Runge–Kutta
 algebra, Pinocchio's ABA (``pin.abaInParallel`` over a :class:`pinocchio.ModelPool`) for the
 dynamics. Each state keeps its own time, step size and error control, so a state's solution does
@@ -42,6 +42,11 @@ _D = _dop.D
 _A_EXTRA = _dop.A[_NS + 1 :]
 _SAFETY, _MIN_FACTOR, _MAX_FACTOR = 0.9, 0.2, 10.0
 _EXPONENT = -1.0 / 8.0  # error estimator of order 7
+# PI step-size control, h_new = h·0.9·err^(−1/8 + 0.75β)·err_old^β (Hairer's DOPRI5/DOP853
+# codes; β = 0 is SciPy's plain controller). Measured on the humanoid7 library build
+# (bench/README.md): β = 0.04 rejects fewer steps, 9 % fewer right-hand sides at equal rtol,
+# with a smaller landing error; β = 0.06 already oscillates (33 % more right-hand sides).
+_BETA = 0.04
 
 
 def _dense_basis() -> FloatArray:
@@ -157,7 +162,7 @@ def free_fall_to_phi_batch(
     *,
     backward: bool = False,
     t_max: float = 3.0,
-    rtol: float = 1e-7,
+    rtol: float = 2e-8,
     max_step: float = 0.05,
     dynamics: _BatchDynamics | None = None,
 ) -> list[FlowResult | None]:
@@ -200,6 +205,7 @@ def free_fall_to_phi_batch(
     fy = f(y)
     h_abs = _initial_step(f, y, fy, sgn, t_max, max_step, rtol)
     rejected = np.zeros(idx.size, dtype=bool)
+    err_old = np.full(idx.size, 1e-4)
     n_k = _NS + 1 + len(_A_EXTRA)  # stages of a step, and of its dense output
     while idx.size:
         mb = idx.size
@@ -217,7 +223,9 @@ def free_fall_to_phi_batch(
         acc = err < 1.0
         with np.errstate(divide="ignore"):
             grow = np.where(err == 0.0, _MAX_FACTOR, _SAFETY * err**_EXPONENT)
-        factor = np.where(acc, np.minimum(_MAX_FACTOR, grow), np.maximum(_MIN_FACTOR, grow))
+            pi = _SAFETY * err ** (_EXPONENT + 0.75 * _BETA) * err_old**_BETA if _BETA else grow
+        factor = np.where(acc, np.minimum(_MAX_FACTOR, pi), np.maximum(_MIN_FACTOR, grow))
+        err_old = np.where(acc, np.maximum(err, 1e-4), err_old)
         factor = np.where(acc & rejected, np.minimum(1.0, factor), factor)
         min_step = 10 * np.abs(np.nextafter(t, sgn * np.inf) - t)
         done = ~acc & (h_abs * factor < min_step)  # step size underflow: give up on the state
@@ -258,7 +266,7 @@ def free_fall_to_phi_batch(
         h_abs = h_abs * factor
         keep = ~done
         if not keep.all():
-            idx, rejected = idx[keep], rejected[keep]
+            idx, rejected, err_old = idx[keep], rejected[keep], err_old[keep]
             y, fy, g, best, t, h_abs = (a[keep] for a in (y, fy, g, best, t, h_abs))
     return results
 

@@ -75,8 +75,9 @@ class LibrarySpec:
         centre_v: Reference floor velocity [rad/s].
         centre_vC: Centre of the active velocities sampled at C [rad/s] (default zeros).
         seed: Seed of the scrambled Sobol sequence.
-        rtol: Integrator tolerance of the backward flows (1e-8: the batch integrator's landing
-            error is then below the one-at-a-time integrator's at 1e-7; ``bench/README.md``).
+        rtol: Integrator tolerance of the backward flows (2e-8: chosen by the measured landing
+            error, which is then below the one-at-a-time integrator's at 1e-7;
+            ``bench/README.md``).
     """
 
     target_psi_deg: float
@@ -86,7 +87,7 @@ class LibrarySpec:
     centre_v: tuple[float, ...]
     centre_vC: tuple[float, ...] | None = None
     seed: int = 0
-    rtol: float = 1e-8
+    rtol: float = 2e-8
     extra: dict[str, Any] = field(default_factory=dict)
 
 
