@@ -143,7 +143,7 @@ def _free_port() -> int:
 
 
 @contextlib.contextmanager
-def _dask_pair(nworkers: int) -> Iterator[str]:
+def _dask_pair(nworkers: int) -> Iterator[tuple[str, int]]:
     """A ``dask scheduler`` and a ``dask worker`` with ``nworkers`` processes on loopback."""
     from dask.distributed import Client
 
@@ -189,7 +189,7 @@ def _dask_pair(nworkers: int) -> Iterator[str]:
                 if time.monotonic() > deadline:
                     raise
                 time.sleep(0.5)
-        yield addr
+        yield addr, procs[1].pid
     finally:
         for p in reversed(procs):
             p.terminate()
@@ -205,22 +205,32 @@ def dask_scaling(robot, spec: LibrarySpec, repeats: int) -> None:
     print(f"\n== Dask: dask scheduler + dask worker on 127.0.0.1, {spec.n_floor}x{spec.n_brake} ==")
     print(f"(load average at start {os.getloadavg()[0]:.1f}; {os.cpu_count()} cores)")
     local = build_library(robot, spec, workers=1)
+    import psutil
+
     rates = {}
     for nw in (1, 2):
-        with _dask_pair(nw) as addr:
+        with _dask_pair(nw) as (addr, nanny_pid):
             build_library(robot, spec, scheduler=addr)  # warm-up (imports on the workers)
-            times = []
+            tree = psutil.Process(nanny_pid)
+
+            def worker_cpu(tree=tree) -> float:
+                procs = [tree, *tree.children(recursive=True)]
+                return sum(sum(p.cpu_times()[:2]) for p in procs)
+
+            times, cpus = [], []
             for _ in range(repeats):
-                t0 = time.perf_counter()
+                c0, t0 = worker_cpu(), time.perf_counter()
                 lib = build_library(robot, spec, scheduler=addr)
                 times.append(time.perf_counter() - t0)
+                cpus.append(worker_cpu() - c0)
             same = np.array_equal(lib.qB, local.qB) and np.array_equal(lib.index, local.index)
             med = float(np.median(times))
             rates[nw] = len(lib) / med
             print(
                 f"dask worker --nworkers {nw}: {len(lib)} solutions in {med:.2f} s (median of "
                 f"{repeats}) = {rates[nw]:.0f} solutions/s; ratio vs 1 worker "
-                f"{rates[nw] / rates[1]:.2f}; identical to the local build: {same}"
+                f"{rates[nw] / rates[1]:.2f}; {len(lib) / float(np.median(cpus)):.0f} solutions "
+                f"per worker CPU-s; identical to the local build: {same}"
             )
 
 
