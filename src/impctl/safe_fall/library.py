@@ -305,7 +305,6 @@ class Library:
 
         return atomic_write(path, write)
 
-
 def load_library(path: str | Path, robot=None, *, expect: dict[str, Any] | None = None) -> Library:
     """Load a library without unpickling and check it fits ``robot`` (and ``expect``).
 
@@ -450,9 +449,9 @@ def build_library(
     )
     results: list[dict[str, Any]] = []
     if scheduler:
-        from dask.distributed import as_completed
-
         with dask_client(scheduler) as client:
+            from dask.distributed import as_completed
+
             futures = client.map(_solve_chunk, jobs, pure=False)
             order = {f.key: i for i, f in enumerate(futures)}
             slots: list[dict[str, Any] | None] = [None] * len(jobs)
