@@ -9,7 +9,8 @@ same code path. This module holds the rules both share:
 * a local worker exits by itself within a fraction of a second when its parent dies, even by
   ``kill -9`` (a parent-death check in the worker, :func:`exit_with_parent`), so a killed run
   leaves no orphan processes;
-* a scheduler address is ``tcp://HOST:PORT`` or ``tls://HOST:PORT``; a malformed one is refused
+* a scheduler address is ``tcp://HOST:PORT`` or ``tls://HOST:PORT`` (or an in-process
+  ``inproc://`` one); a malformed one is refused
   at once and an unreachable one within ``connect_timeout`` seconds, each with one line
   (:class:`~impctl.errors.ParallelError`, :class:`~impctl.errors.SchedulerError`).
 """
@@ -105,11 +106,16 @@ def process_pool(workers: int) -> ProcessPoolExecutor:
 def parse_scheduler(address: Any) -> tuple[str, str, int]:
     """Check a Dask scheduler address; returns ``(scheme, host, port)``.
 
+    ``inproc://…`` (a scheduler in this very process, e.g. ``LocalCluster(processes=False)``)
+    is accepted as it is, with port 0.
+
     Raises:
         ParallelError: Not of the form ``tcp://HOST:PORT`` or ``tls://HOST:PORT`` with a port in
             1…65535.
     """
     text = str(address).strip() if isinstance(address, str) else None
+    if text and text.startswith("inproc://") and len(text) > len("inproc://"):
+        return "inproc", text[len("inproc://") :], 0  # a scheduler inside this process
     m = _ADDRESS.match(text) if text else None
     if m is None or not 1 <= int(m.group(3)) <= 65535:
         raise ParallelError(
@@ -175,7 +181,7 @@ def dask_client(
                 f"cannot reach the Dask scheduler at {address} ({reason}); start one with "
                 "'dask scheduler' and workers with 'dask worker ADDRESS', or check the address"
             ) from exc
-    failure = _probe(address, timeout)
+    failure = _probe(address, timeout) if scheme != "inproc" else None
     if failure is not None:
         raise SchedulerError(
             f"{address} does not answer as a Dask scheduler within {timeout:g} s ({failure})"

@@ -27,7 +27,6 @@ import math
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -330,9 +329,11 @@ def _run_batches(
             raise RoaMapError(
                 f"scheduler must be an address like tcp://host:port, got {scheduler!r}"
             )
-        from dask.distributed import Client, as_completed
+        from impctl._parallel import dask_client
 
-        with Client(scheduler) as client:
+        with dask_client(scheduler) as client:
+            from dask.distributed import as_completed
+
             futs = client.map(evaluate_states, [spec] * len(chunks), chunks, pure=False)
             index = {f.key: i for i, f in enumerate(futs)}
             for fut in as_completed(futs):
@@ -348,7 +349,10 @@ def _run_batches(
     else:
         from concurrent.futures import as_completed as cf_completed
 
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        from impctl._parallel import machine_cores, process_pool, resolve_workers
+
+        n_proc = resolve_workers(workers, default=machine_cores())[0]  # at most the cores
+        with process_pool(n_proc) as pool:
             futs = {pool.submit(evaluate_states, spec, ch): i for i, ch in enumerate(chunks)}
             for fut in cf_completed(futs):
                 i = futs[fut]
