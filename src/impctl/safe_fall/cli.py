@@ -70,8 +70,18 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         default=(128, 16),
         help="solutions to try: N or FLOORxBRAKE (default 128x16)",
     )
-    pl.add_argument("--workers", type=int, default=None, help="local worker processes (default: 2)")
-    pl.add_argument("--scheduler", default=None, help="Dask scheduler address tcp://HOST:PORT")
+    pl.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="local worker processes (default: 2; at most the machine's cores)",
+    )
+    pl.add_argument(
+        "--scheduler",
+        default=None,
+        help="Dask scheduler address tcp://HOST:PORT (start one with 'dask scheduler' and "
+        "'dask worker ADDRESS'); the library is the same as a local build",
+    )
     pl.add_argument("--state", type=Path, help="initial state file (JSON/TOML: q_deg, v_deg_s)")
     pl.add_argument("--seed", type=int, default=0, help="Sobol seed")
     pl.set_defaults(func=_plan)
