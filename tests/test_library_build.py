@@ -157,6 +157,12 @@ def test_batch_library_lands_on_target_and_equals_scalar_rows(robot, spec):
         np.testing.assert_allclose(e.q, lib.qE[i], atol=1e-6)
     with pytest.raises(Exception, match="valid: batch, scalar"):
         build_library(robot, spec, method="rk4")
+    # the chunk size (the batch) changes nothing, bit for bit
+    for chunk in (1, 5):
+        other = build_library(robot, spec, chunk=chunk)
+        assert np.array_equal(other.qB, lib.qB) and np.array_equal(other.vB, lib.vB)
+    with pytest.raises(Exception, match="chunk must be >= 1"):
+        build_library(robot, spec, chunk=0)
 
 
 # ----------------------------------------------------------------------------- workers

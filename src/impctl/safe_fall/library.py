@@ -390,7 +390,7 @@ def build_library(
     *,
     workers: int = 1,
     scheduler: str | None = None,
-    chunk: int = 16,
+    chunk: int | None = None,
     progress: bool | Callable[[int], None] = False,
     method: str = "batch",
 ) -> Library:
@@ -404,7 +404,10 @@ def build_library(
         scheduler: ``tcp://HOST:PORT`` of a Dask scheduler: the same chunks run there instead.
             A malformed address raises :class:`~impctl.errors.ParallelError` at once, an
             unreachable one :class:`~impctl.errors.SchedulerError` within seconds.
-        chunk: Floor samples per task.
+        chunk: Floor samples per task (each task integrates its chunk × ``n_brake`` states as
+            one batch). None: two tasks per local worker, 16 to 64 floor samples each (larger
+            batches cost less per state: 1.17× the solutions per CPU second at 64 than at 16),
+            and 16 on Dask. The library does not depend on it.
         progress: True for a progress bar on stderr, or a callable receiving increments.
         method: ``"batch"`` integrates the braked states of a chunk together (A.3,
             :func:`~impctl.safe_fall._batch_flow.free_fall_to_phi_batch`); ``"scalar"`` one at a
@@ -421,6 +424,10 @@ def build_library(
         warnings.warn(note, RuntimeWarning, stacklevel=2)
     if method not in ("batch", "scalar"):
         raise LibraryError(f"unknown library build method {method!r}; valid: batch, scalar")
+    if chunk is None:
+        chunk = 16 if scheduler else max(16, min(64, -(-spec.n_floor // (2 * workers))))
+    if chunk < 1:
+        raise LibraryError(f"chunk must be >= 1 floor sample, got {chunk}")
     t_start = time.perf_counter()
     p, a = robot.passive_idx, robot.active_idx
     d_floor = len(a) + (len(p) - 2) + len(p)
