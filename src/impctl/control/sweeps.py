@@ -24,7 +24,7 @@ import copy
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from dataclasses import dataclass
 from typing import Any
 
@@ -240,7 +240,9 @@ def _pool_map(fn: Callable[[Any], dict[str, Any]], jobs: list[Any], workers: int
             if progress:
                 progress(i + 1, len(jobs))
         return [o for o in out if o is not None]
-    with ProcessPoolExecutor(max_workers=workers) as ex:
+    from impctl._parallel import process_pool, resolve_workers
+
+    with process_pool(resolve_workers(workers)[0]) as ex:  # at most the cores; die with us
         futs = {ex.submit(fn, j): i for i, j in enumerate(jobs)}
         for n_done, fut in enumerate(as_completed(futs), 1):
             out[futs[fut]] = fut.result()
