@@ -148,7 +148,9 @@ def atomic_write(path: str | Path, writer: Callable[[Path], object], what: str =
     Follows the output-path rule of :func:`check_output_path`: missing parents are created
     (and removed again on failure), character devices and FIFOs are written through, symbolic
     links are followed. Nothing is left behind if ``writer`` fails or the user presses Ctrl-C:
-    no half-written file, no temporary, no new directory.
+    no half-written file, no temporary, no new directory. The temporary directory is locked
+    (``flock``) until its file is renamed, and temporaries of earlier writes to ``path`` that no
+    process holds any more (a run killed during its save, even by SIGKILL) are removed first.
 
     Raises:
         OutputPathError: The path breaks the rule, or the file system refuses the write (full
@@ -166,12 +168,16 @@ def atomic_write(path: str | Path, writer: Callable[[Path], object], what: str =
     except OSError as exc:
         raise OutputPathError(f"{what} {path}: cannot create {target.parent} "
                               f"({exc.strerror})") from exc
+    remove_stale_temporaries(target)
     tmpdir = None
+    lock_fd = -1
     try:
         # A private directory beside the target holds the file under its final name, so a
         # writer that also writes companions (``<stem>_velocity_plane.png``) names them right.
         tmpdir = tempfile.mkdtemp(prefix=f".{target.name[:200]}.", suffix=".tmp",
                                   dir=target.parent)
+        lock_fd = os.open(tmpdir, os.O_RDONLY)
+        _lock(lock_fd)  # held until the rename: a live temporary is never taken for stale
         tmp = Path(tmpdir) / target.name
         writer(tmp)
         if not tmp.is_file():
@@ -194,6 +200,9 @@ def atomic_write(path: str | Path, writer: Callable[[Path], object], what: str =
         if isinstance(exc, OSError) and not isinstance(exc, ImpctlError):
             raise OutputPathError(f"{what} {path}: cannot write ({exc.strerror or exc})") from exc
         raise
+    finally:
+        if lock_fd >= 0:
+            os.close(lock_fd)
     return Path(path)
 
 
@@ -288,3 +297,54 @@ def read_state_file(path: str | Path) -> tuple[list[float], list[float]]:
 def _short_repr(x: Any) -> str:
     s = repr(x)
     return s if len(s) <= 40 else s[:37] + "..."
+
+
+def _lock(fd: int, *, wait: bool = True) -> bool:
+    """Exclusive advisory lock on an open file or directory; False if not taken."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX: no locks, no stale-file detection
+        return False
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX if wait else fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        return False
+    return True
+
+
+def _temporary_pattern(path: Path) -> re.Pattern[str]:
+    return re.compile(rf"^\.{re.escape(path.name[:200])}\.[A-Za-z0-9_]{{8}}\.tmp$")
+
+
+def remove_stale_temporaries(path: str | Path) -> list[Path]:
+    """Remove the temporaries that :func:`atomic_write` left beside ``path`` in killed runs.
+
+    A temporary of ``path`` is a hidden directory ``.<name>.<8 characters>.tmp``
+    (``tempfile.mkdtemp``); a live writer holds a lock on it until its file is renamed, so one
+    that can be locked belongs to no running process and is deleted. Symbolic links and other
+    files are never touched.
+
+    Returns:
+        The temporaries removed.
+    """
+    path = Path(path)
+    pattern = _temporary_pattern(path)
+    removed: list[Path] = []
+    try:
+        entries = list(os.scandir(path.parent))
+    except OSError:
+        return removed
+    for entry in entries:
+        if not pattern.match(entry.name) or not entry.is_dir(follow_symlinks=False):
+            continue
+        try:
+            fd = os.open(entry.path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
+        except OSError:
+            continue
+        try:
+            if _lock(fd, wait=False):
+                shutil.rmtree(entry.path, ignore_errors=True)
+                removed.append(Path(entry.path))
+        finally:
+            os.close(fd)
+    return removed

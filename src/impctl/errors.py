@@ -20,6 +20,8 @@ __all__ = [
     "UnreachableTargetError",
     "SystemDescriptionError",
     "OutputPathError",
+    "ParallelError",
+    "SchedulerError",
 ]
 
 
@@ -71,3 +73,9 @@ class RobotModelWarning(UserWarning):
     """A URDF was modelled with an assumption the user should know (e.g. a regularised inertia)."""
 class OutputPathError(ImpctlError, ValueError):
     """An output path cannot be written (a directory, a missing device, too long, not writable)."""
+class ParallelError(ImpctlError, ValueError):
+    """A worker count or a Dask scheduler address is invalid (the valid range is named)."""
+
+
+class SchedulerError(ImpctlError, ConnectionError):
+    """A Dask scheduler cannot be reached, or its cluster was lost during a run."""

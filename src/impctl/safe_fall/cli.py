@@ -94,8 +94,18 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         default=(128, 16),
         help="solutions to try: N or FLOORxBRAKE (default 128x16)",
     )
-    pl.add_argument("--workers", type=int, default=None, help="local worker processes (default: 2)")
-    pl.add_argument("--scheduler", default=None, help="Dask scheduler address tcp://HOST:PORT")
+    pl.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="local worker processes (default: 2; at most the machine's cores)",
+    )
+    pl.add_argument(
+        "--scheduler",
+        default=None,
+        help="Dask scheduler address tcp://HOST:PORT (start one with 'dask scheduler' and "
+        "'dask worker ADDRESS'); the library is the same as a local build",
+    )
     pl.add_argument("--state", type=Path, help="initial state file (JSON/TOML: q_deg, v_deg_s)")
     pl.add_argument("--seed", type=int, default=0, help="Sobol seed")
     pl.set_defaults(func=_plan)
@@ -311,10 +321,23 @@ def _load(args):
     return robot, q0, v0
 
 
+def _workers(args, scheduler: str | None = None) -> int:
+    """``--workers`` checked and capped at the machine's cores (one line on stderr if capped)."""
+    from impctl._parallel import parse_scheduler, resolve_workers
+
+    if scheduler is not None:
+        parse_scheduler(scheduler)
+    workers, note = resolve_workers(args.workers, scheduler=scheduler)
+    if note:
+        print(f"impctl: {note}", file=sys.stderr)
+    return workers
+
+
 def _plan(args) -> int:
     from impctl.safe_fall.run import default_library
 
     check_output_path(args.out, "--out")  # refuse a bad path before the build, not after
+    workers = _workers(args, args.scheduler)
     robot, q0, v0 = _load(args)
     lib = default_library(
         robot,
@@ -322,7 +345,7 @@ def _plan(args) -> int:
         v0,
         args.change,
         samples=args.samples,
-        workers=args.workers,
+        workers=workers,
         scheduler=args.scheduler,
         progress=True,
         cache=False,
@@ -400,7 +423,7 @@ def _run(args) -> int:
         realisation=args.realisation,
         gain=args.gain,
         samples=args.samples,
-        workers=args.workers,
+        workers=_workers(args),
         progress=True,
         within_limits=args.within_limits,
         torque_factor=args.torque_factor,
