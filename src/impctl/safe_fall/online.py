@@ -157,8 +157,11 @@ class SafeFallPlanner:
     def locked_equivalent_velocity(self, q: FloatArray, v: FloatArray, M=None) -> FloatArray:
         """u_p = v_p + M̂₁⁻¹ M̂₂ v_a: invariant under active impulses (Eqs. 5.8–5.9)."""
         M = self.robot.mass_matrix(q) if M is None else M
-        p, a = self._p, self._a
-        return v[p] + np.linalg.solve(M[np.ix_(p, p)], M[np.ix_(p, a)] @ v[a])
+        return self._u_p(M[self._pp], M[self._pa], v)
+
+    def _u_p(self, M1: FloatArray, M2: FloatArray, v: FloatArray) -> FloatArray:
+        """u_p = v_p + M̂₁⁻¹ M̂₂ v_a from the blocks (the one place it is computed)."""
+        return v[self._p] + np.linalg.solve(M1, M2 @ v[self._a])
 
     def key(self, q: FloatArray, v: FloatArray, M=None) -> FloatArray:
         """The scaled point of a state in the look-up space of the chosen metric."""
@@ -178,8 +181,7 @@ class SafeFallPlanner:
         if self.metric == "seed":
             key = np.concatenate([q, v]) * self.weights
         else:
-            u = v[p] + np.linalg.solve(M1, M2 @ v[a])
-            key = np.concatenate([q, u]) * self.weights
+            key = np.concatenate([q, self._u_p(M1, M2, v)]) * self.weights
         dist, idx = self.tree.query(key, eps=self.approx_eps)
         vBp = self.library.vB[idx][p]
         rhs = M1 @ (vBp - v[p])

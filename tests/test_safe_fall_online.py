@@ -1,0 +1,131 @@
+"""The seed's online step (Step B.1–B.2) under test, without the shooting correction.
+
+Every check here is computed independently of :mod:`impctl.safe_fall.online`: the distances by
+a brute-force scan written from Eq. (5.15), the locked-equivalent velocity from its definition
+(the passive velocity left after an ideal impulse brakes every active joint, Eq. 5.11 with
+θ̇_a⁺ = 0), the first impulse set from Eq. (5.12).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from impctl.impulse import jump_from_active_velocities, partition
+from impctl.robot import load_robot
+from impctl.safe_fall.library import Library
+from impctl.safe_fall.online import SafeFallPlanner
+from impctl.safe_fall.run import initial_state
+
+TAU = 0.05  # [s] velocity weight of the planner's default distance
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_robot("humanoid7")
+
+
+@pytest.fixture(scope="module")
+def state_A(robot):
+    planner = SafeFallPlanner(robot)
+    a = planner.flow.to_phi(*initial_state(robot), planner.phi_A)
+    return a.q, a.v
+
+
+def _synthetic_library(robot, q, v, n: int, seed: int) -> Library:
+    """States scattered around (q, v): the look-up only reads qB and vB."""
+    rng = np.random.default_rng(seed)
+    nv = robot.nv
+    qB = q + 0.05 * rng.standard_normal((n, nv))
+    vB = v + 2.0 * rng.standard_normal((n, nv))
+    z = np.zeros((n, nv))
+    return Library(qB, vB, z, z, z[:, : robot.na], np.arange(n), np.zeros(n), {})
+
+
+def _u_p_by_definition(robot, q, v):
+    """Passive velocity after an ideal impulse that brakes every active joint (Eq. 5.11)."""
+    part = partition(robot.mass_matrix(q), robot.passive_idx, robot.active_idx)
+    return jump_from_active_velocities(part, v, np.zeros(robot.na))[robot.passive_idx]
+
+
+def _brute_force(robot, lib, q, v, metric):
+    if metric == "seed":  # Eq. (5.15): s_i = ||W (Q_A - Q_B,i)||, W = diag(1, tau)
+        dq = lib.qB - q
+        dv = lib.vB - v
+    else:  # the same norm on the impulse invariants (q, u_p)
+        dq = lib.qB - q
+        u = _u_p_by_definition(robot, q, v)
+        uB = np.array([_u_p_by_definition(robot, a, b) for a, b in zip(lib.qB, lib.vB)])
+        dv = uB - u
+    return np.sqrt((dq**2).sum(axis=1) + TAU**2 * (dv**2).sum(axis=1))
+
+
+def _queries(robot, q, v, n, seed):
+    rng = np.random.default_rng(seed)
+    return [
+        (q + 0.05 * rng.standard_normal(robot.nv), v + 2.0 * rng.standard_normal(robot.nv))
+        for _ in range(n)
+    ]
+
+
+@pytest.mark.parametrize("metric", ["seed", "invariant"])
+def test_nearest_state_is_the_brute_force_minimum(robot, state_A, metric):
+    """Exact look-up = argmin of the brute-force scan; reported distance = that row's."""
+    lib = _synthetic_library(robot, *state_A, 300, seed=1)
+    exact = SafeFallPlanner(robot, lib, metric=metric, approx_eps=0.0, velocity_scale=TAU)
+    approx = SafeFallPlanner(robot, lib, metric=metric, velocity_scale=TAU)
+    angle_only_differs = 0
+    for q, v in _queries(robot, *state_A, 40, seed=2):
+        s = _brute_force(robot, lib, q, v, metric)
+        d = exact.decide(q, v)
+        assert d.library_index == int(np.argmin(s))
+        assert d.distance == pytest.approx(float(s.min()), rel=1e-9)
+        # the approximate tree returns a row within (1 + eps) of the nearest, and its distance
+        da = approx.decide(q, v)
+        assert da.distance == pytest.approx(float(s[da.library_index]), rel=1e-9)
+        assert s[da.library_index] <= (1.0 + approx.approx_eps) * s.min() * (1 + 1e-12)
+        angle_only_differs += int(np.argmin(((lib.qB - q) ** 2).sum(axis=1)) != np.argmin(s))
+    # the velocities matter for these queries: a metric without them picks other rows
+    assert angle_only_differs >= 10
+
+
+def test_locked_equivalent_velocity_is_its_definition(robot, state_A):
+    planner = SafeFallPlanner(robot)
+    for q, v in _queries(robot, *state_A, 10, seed=3):
+        np.testing.assert_allclose(
+            planner.locked_equivalent_velocity(q, v), _u_p_by_definition(robot, q, v), atol=1e-12
+        )
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    dv=st.lists(st.floats(-20.0, 20.0), min_size=3, max_size=3),
+    seed=st.integers(0, 2**16),
+)
+def test_locked_equivalent_velocity_is_impulse_invariant(robot, state_A, dv, seed):
+    """Any active impulse (Eq. 5.11) leaves u_p and so the invariant key unchanged."""
+    planner = SafeFallPlanner(robot)
+    q, v = _queries(robot, *state_A, 1, seed)[0]
+    part = partition(robot.mass_matrix(q), robot.passive_idx, robot.active_idx)
+    v_plus = jump_from_active_velocities(part, v, v[robot.active_idx] + np.asarray(dv))
+    u0 = planner.locked_equivalent_velocity(q, v)
+    np.testing.assert_allclose(planner.locked_equivalent_velocity(q, v_plus), u0, atol=1e-9)
+    np.testing.assert_allclose(planner.key(q, v_plus), planner.key(q, v), atol=1e-9)
+
+
+@pytest.mark.parametrize("metric", ["seed", "invariant"])
+def test_first_impulse_set_reaches_the_chosen_row(robot, state_A, metric):
+    """Eq. (5.16): after the set, the passive velocities are the chosen row's, momentum kept."""
+    lib = _synthetic_library(robot, *state_A, 50, seed=4)
+    planner = SafeFallPlanner(robot, lib, metric=metric, approx_eps=0.0)
+    p = robot.passive_idx
+    for q, v in _queries(robot, *state_A, 5, seed=5):
+        d = planner.decide(q, v)
+        M = robot.mass_matrix(q)
+        np.testing.assert_allclose(M[p] @ (d.v_plus - v), 0.0, atol=1e-9)
+        np.testing.assert_allclose(d.v_plus[p], lib.vB[d.library_index][p], atol=1e-9)
+        assert math.isclose(d.residual, 0.0, abs_tol=1e-9)
