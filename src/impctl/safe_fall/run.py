@@ -20,8 +20,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from impctl._paths import cache_dir
+from impctl._version import __version__
 from impctl.errors import LibraryError, StateError, UnreachableTargetError
-from impctl.safe_fall.library import Library, LibrarySpec, build_library, load_library
+from impctl.safe_fall.library import (
+    FORMAT_VERSION,
+    Library,
+    LibrarySpec,
+    build_library,
+    load_library,
+)
 from impctl.safe_fall.nominal import default_fall_direction, nominal_fall
 from impctl.safe_fall.online import SafeFallPlanner, wrap_angle
 from impctl.safe_fall.planner import SafeFallController, fall_metrics
@@ -67,7 +74,9 @@ def initial_state(robot, q_deg=None, v_deg_s=None) -> tuple[FloatArray, FloatArr
 
 
 def _library_key(robot, q0, v0, change_deg: float, samples: tuple[int, int]) -> str:
+    """Cache key: package version, library format, robot, settings, state, request, size."""
     h = hashlib.sha256()
+    h.update(f"impctl {__version__} library format {FORMAT_VERSION}\0".encode())
     h.update(robot.description_hash().encode())
     h.update(json.dumps(settings_for(robot).as_dict(), sort_keys=True).encode())
     h.update(
