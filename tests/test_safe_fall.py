@@ -170,7 +170,7 @@ def test_library_on_dask_localcluster_equals_local(robot, nominal, small_library
 
 
 def test_decision_keeps_passive_momentum(robot, state, small_library):
-    planner = SafeFallPlanner(robot, small_library)
+    planner = SafeFallPlanner(robot, small_library, lookup="nearest")
     a = planner.flow.to_phi(*state, planner.phi_A)
     d = planner.decide(a.q, a.v)
     M = robot.mass_matrix(a.q)

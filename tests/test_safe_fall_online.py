@@ -43,7 +43,9 @@ def _synthetic_library(robot, q, v, n: int, seed: int) -> Library:
     qB = q + 0.05 * rng.standard_normal((n, nv))
     vB = v + 2.0 * rng.standard_normal((n, nv))
     z = np.zeros((n, nv))
-    return Library(qB, vB, z, z, z[:, : robot.na], np.arange(n), np.zeros(n), {})
+    return Library(
+        qB, vB, z, z, z[:, : robot.na], np.arange(n), np.zeros(n), {"target_psi_deg": 0.0}
+    )
 
 
 def _u_p_by_definition(robot, q, v):
@@ -76,8 +78,10 @@ def _queries(robot, q, v, n, seed):
 def test_nearest_state_is_the_brute_force_minimum(robot, state_A, metric):
     """Exact look-up = argmin of the brute-force scan; reported distance = that row's."""
     lib = _synthetic_library(robot, *state_A, 300, seed=1)
-    exact = SafeFallPlanner(robot, lib, metric=metric, approx_eps=0.0, velocity_scale=TAU)
-    approx = SafeFallPlanner(robot, lib, metric=metric, velocity_scale=TAU)
+    exact = SafeFallPlanner(
+        robot, lib, metric=metric, approx_eps=0.0, velocity_scale=TAU, lookup="nearest"
+    )
+    approx = SafeFallPlanner(robot, lib, metric=metric, velocity_scale=TAU, lookup="nearest")
     angle_only_differs = 0
     for q, v in _queries(robot, *state_A, 40, seed=2):
         s = _brute_force(robot, lib, q, v, metric)
@@ -121,7 +125,7 @@ def test_locked_equivalent_velocity_is_impulse_invariant(robot, state_A, dv, see
 def test_first_impulse_set_reaches_the_chosen_row(robot, state_A, metric):
     """Eq. (5.16): after the set, the passive velocities are the chosen row's, momentum kept."""
     lib = _synthetic_library(robot, *state_A, 50, seed=4)
-    planner = SafeFallPlanner(robot, lib, metric=metric, approx_eps=0.0)
+    planner = SafeFallPlanner(robot, lib, metric=metric, approx_eps=0.0, lookup="nearest")
     p = robot.passive_idx
     for q, v in _queries(robot, *state_A, 5, seed=5):
         d = planner.decide(q, v)

@@ -59,8 +59,22 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         "loaded without pickle, with the robot's hash and the parameters in its metadata).",
     )
     pl.add_argument("robot", help="bundled robot name or URDF path")
+    pg = pl.add_mutually_exclusive_group(required=True)
+    pg.add_argument("--change", type=_change, help="desired change of direction [deg]")
+    pg.add_argument(
+        "--range",
+        type=_change,
+        nargs=2,
+        metavar=("LO", "HI"),
+        dest="change_range",
+        help="one library serving every change in [LO, HI] deg (the request is chosen at "
+        "decision time by 'safe-fall run --library LIB --change X'); prints its coverage",
+    )
     pl.add_argument(
-        "--change", type=_change, required=True, help="desired change of direction [deg]"
+        "--step",
+        type=_change,
+        default=5.0,
+        help="spacing of the built changes of --range [deg] (default 5)",
     )
     pl.add_argument("--out", required=True, type=Path, help="library file to write (.npz)")
     pl.add_argument(
@@ -83,13 +97,12 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         "metrics, --plot Figs. 5.4–5.6, --animate a self-contained meshcat HTML.",
     )
     rn.add_argument("robot", help="bundled robot name or URDF path")
-    g = rn.add_mutually_exclusive_group(required=True)
-    g.add_argument("--library", type=Path, help="library built by 'impctl safe-fall plan'")
-    g.add_argument(
+    rn.add_argument("--library", type=Path, help="library built by 'impctl safe-fall plan'")
+    rn.add_argument(
         "--change",
         type=_change,
-        help="desired change [deg]: builds a default library "
-        "(cached in the user's cache directory)",
+        help="desired change [deg]: builds a default library (cached in the user's cache "
+        "directory), or picks the request from a --range library",
     )
     rn.add_argument("--state", type=Path, help="initial state file (JSON/TOML: q_deg, v_deg_s)")
     rn.add_argument("--json", type=Path, dest="json_out", help="write metrics JSON here")
@@ -105,7 +118,14 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     rn.add_argument(
         "--no-refine",
         action="store_true",
-        help="the seed's algorithm only (no shooting correction)",
+        help="the library's answer only (no shooting correction)",
+    )
+    rn.add_argument(
+        "--lookup",
+        choices=("planes", "nearest"),
+        default="planes",
+        help="library look-up: 'planes' (impctl: tangent planes of the library, default) or "
+        "'nearest' (the seed's Step B.1-B.2: nearest state and Eq. 5.16)",
     )
     rn.add_argument(
         "--within-limits",
@@ -149,10 +169,43 @@ def _load(args):
     return robot, q0, v0
 
 
+def _plan_range(args, robot, q0, v0) -> int:
+    from impctl.safe_fall.run import range_library
+
+    lo, hi = args.change_range
+    lib = range_library(
+        robot,
+        q0,
+        v0,
+        lo,
+        hi,
+        step_deg=args.step,
+        samples=args.samples,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        progress=True,
+        seed=args.seed,
+    )
+    out = lib.save(args.out)
+    m = lib.meta
+    cov = m["coverage"]
+    built = [c for c in cov if c["states"] > 0]
+    print(
+        f"library {out}: {len(lib)} states at B for {robot.name}, changes {lo:+.1f} to "
+        f"{hi:+.1f} deg: {len(built)} of {len(cov)} built, in {m['build_seconds']:.1f} s"
+    )
+    for c in cov:
+        why = f"  ({c['reason']})" if c["states"] == 0 else ""
+        print(f"  change {c['change_deg']:+7.2f} deg: {c['states']:6d} states{why}")
+    return 0
+
+
 def _plan(args) -> int:
     from impctl.safe_fall.run import default_library
 
     robot, q0, v0 = _load(args)
+    if args.change_range is not None:
+        return _plan_range(args, robot, q0, v0)
     lib = default_library(
         robot,
         q0,
@@ -175,6 +228,10 @@ def _plan(args) -> int:
     return 0
 
 
+def _deg(x: float | None) -> str:
+    return "no landing" if x is None else f"{x:+.2f} deg"
+
+
 def _summary(m: dict[str, Any]) -> str:
     lines = [
         f"robot {m['robot']}: default fall lands at psi = {m['psi_default_deg']:.2f} deg",
@@ -186,8 +243,10 @@ def _summary(m: dict[str, Any]) -> str:
     ]
     if m.get("library_only_change_deg") is not None:
         lines.append(
-            f"  seed's algorithm alone (nearest library state): change "
-            f"{m['library_only_change_deg']:+.2f} deg"
+            f"  library alone, no correction ({m.get('library_only_lookup')} look-up): change "
+            f"{m['library_only_change_deg']:+.2f} deg; the seed's Step B.1-B.2 (nearest by "
+            f"Eq. 5.15): {_deg(m.get('seed_metric_change_deg'))}; nearest in impctl's "
+            f"invariant metric: {_deg(m.get('nearest_invariant_change_deg'))}"
         )
     for e in m["impulses"]:
         lines.append(
@@ -211,6 +270,8 @@ def _run(args) -> int:
 
     if args.within_limits and args.no_refine:
         raise LibraryError("--within-limits and --no-refine exclude each other: pick one")
+    if args.library is None and args.change is None:
+        raise LibraryError("give --library LIB, --change DEG, or both (for a range library)")
     robot, q0, v0 = _load(args)
     lib = load_library(args.library, robot) if args.library else None
     if lib is not None:
@@ -232,6 +293,7 @@ def _run(args) -> int:
         within_limits=args.within_limits,
         torque_factor=args.torque_factor,
         impulse_duration=args.impulse_duration,
+        lookup=args.lookup,
     )
     m = run.metrics
     print(_summary(m))

@@ -27,7 +27,6 @@ and sizes, and the build time. Loading it for another robot or other parameters 
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 import time
@@ -46,6 +45,7 @@ from impctl._io import atomic_write
 from impctl.errors import LibraryError
 from impctl.impulse import jump_from_active_velocities, partition
 from impctl.safe_fall.flow import FallFlow
+from impctl.safe_fall.libfile import FORMAT_VERSION, MAX_LIBRARY_BYTES, read_library_file
 from impctl.safe_fall.settings import SafeFallSettings, settings_for
 
 __all__ = [
@@ -58,7 +58,6 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
-FORMAT_VERSION = 1
 
 
 @dataclass(frozen=True)
@@ -238,6 +237,8 @@ class Library:
         index: Index of each solution in the Sobol design (for reproducibility checks).
         tBE: Time from B to the floor [s].
         meta: Metadata (robot hash, φ̄ angles, target, sampling box and sizes, build time...).
+        psiE: Landing direction of each state [rad], shape (N,): the target for a library of
+            one direction (the default), each row's own target for a range library.
     """
 
     qB: FloatArray
@@ -248,9 +249,19 @@ class Library:
     index: NDArray[np.int_]
     tBE: FloatArray
     meta: dict[str, Any]
+    psiE: FloatArray | None = None
+
+    def __post_init__(self) -> None:
+        if self.psiE is None:
+            self.psiE = np.full(len(self.qB), math.radians(float(self.meta["target_psi_deg"])))
 
     def __len__(self) -> int:
         return int(self.qB.shape[0])
+
+    @property
+    def is_range(self) -> bool:
+        """Whether the library serves a range of requested directions (one ψ_E per state)."""
+        return self.meta.get("psi_range_deg") is not None
 
     @property
     def target_psi(self) -> float:
@@ -266,43 +277,51 @@ class Library:
             )
 
         def write(tmp: Path) -> None:
+            from impctl.safe_fall.libfile import write_library_file
+
+            arrays = {k: getattr(self, k) for k in ("qB", "vB", "qE", "vE", "vC", "index", "tBE")}
+            arrays["psiE"] = self.psiE
             with open(tmp, "wb") as fh:
-                np.savez_compressed(
-                    fh,
-                    qB=self.qB,
-                    vB=self.vB,
-                    qE=self.qE,
-                    vE=self.vE,
-                    vC=self.vC,
-                    index=self.index,
-                    tBE=self.tBE,
-                    meta=np.array(json.dumps(self.meta, sort_keys=True)),
-                )
+                write_library_file(fh, arrays, self.meta)
 
         return atomic_write(path, write)
 
-def load_library(path: str | Path, robot=None, *, expect: dict[str, Any] | None = None) -> Library:
-    """Load a library without unpickling and check it fits ``robot`` (and ``expect``).
+
+def load_library(
+    path: str | Path,
+    robot=None,
+    *,
+    expect: dict[str, Any] | None = None,
+    max_bytes: int = MAX_LIBRARY_BYTES,
+) -> Library:
+    """Load a library that distrusts its file, and check it fits ``robot`` (and ``expect``).
+
+    The file is verified before use (:mod:`~impctl.safe_fall.libfile`: members, sizes and
+    ``.npy`` headers against the metadata before any array is read, a size cap, CRC, the hash
+    of arrays and metadata, finiteness); then the robot's description hash, its ``nv``/``na``
+    and its safe-fall settings are compared with the library's.
+
+    Args:
+        path: The ``.npz`` file.
+        robot: The robot it must have been built for (None: no robot checks).
+        expect: Metadata values it must have (e.g. ``{"target_psi_deg": 20.0}``).
+        max_bytes: Cap on the uncompressed size [bytes].
 
     Raises:
-        LibraryError: Missing, corrupt, empty, or built for another robot or other parameters.
+        LibraryError: Missing, corrupt, edited, oversized, empty, or built for another robot
+            or other parameters (one line naming the mismatch).
     """
     path = Path(path)
     if not path.is_file():
         raise LibraryError(f"library file not found: {path}")
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            arrays = {k: z[k] for k in ("qB", "vB", "qE", "vE", "vC", "index", "tBE", "meta")}
-    except (OSError, ValueError, KeyError) as exc:
-        raise LibraryError(f"{path} is not an impctl safe-fall library ({exc})") from exc
-    try:
-        meta = json.loads(str(arrays.pop("meta")))
-    except json.JSONDecodeError as exc:
-        raise LibraryError(f"{path}: corrupt metadata ({exc})") from exc
-    if meta.get("format") != FORMAT_VERSION:
-        raise LibraryError(
-            f"{path}: library format {meta.get('format')}, expected {FORMAT_VERSION}"
-        )
+    arrays, meta = read_library_file(path, max_bytes=max_bytes)
+    meta.pop("arrays", None)
+    for key in ("target_psi_deg",):
+        val = meta.get(key)
+        if not isinstance(val, (int, float)) or not math.isfinite(val):
+            raise LibraryError(f"{path}: metadata {key} = {val!r} is not a finite number")
+    if not isinstance(meta.get("settings", {}), dict):
+        raise LibraryError(f"{path}: metadata settings is not a table")
     lib = Library(meta=meta, **arrays)
     if len(lib) == 0:
         raise LibraryError(
@@ -310,6 +329,12 @@ def load_library(path: str | Path, robot=None, *, expect: dict[str, Any] | None 
             "with more samples or wider sampling ranges"
         )
     if robot is not None:
+        if (meta.get("nv"), meta.get("na")) != (robot.nv, robot.na):
+            raise LibraryError(
+                f"{path} was built for robot {meta.get('robot')!r} with {meta.get('nv')} "
+                f"coordinates ({meta.get('na')} active); {robot.name} has {robot.nv} "
+                f"({robot.na} active): rebuild it with 'impctl safe-fall plan'"
+            )
         if meta.get("robot_hash") != robot.description_hash():
             raise LibraryError(
                 f"{path} was built for robot {meta.get('robot')!r} with another description "

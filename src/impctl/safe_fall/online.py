@@ -40,6 +40,12 @@ from scipy.spatial import cKDTree
 from impctl.errors import LibraryError, StateError, UnreachableTargetError
 from impctl.impulse import jump_from_active_velocities, jump_from_passive_velocities, partition
 from impctl.safe_fall.flow import FallFlow
+from impctl.safe_fall.lookup import (
+    DEFAULT_NEIGHBOURS,
+    LocalPlanes,
+    fit_local_planes,
+    invariant_features,
+)
 from impctl.safe_fall.settings import SafeFallSettings, settings_for
 
 __all__ = ["SafeFallPlanner", "Shot", "Decision", "wrap_angle"]
@@ -87,7 +93,8 @@ class Decision:
         v_plus: Velocity after the first impulse set.
         library_index: Row of the nearest library state (−1 without a library).
         distance: Its Eq. (5.15) distance.
-        residual: Eq. (5.12) residual ‖v_p⁺ − v̂_p,B‖.
+        residual: Seed's step: Eq. (5.12) residual ‖v_p⁺ − v̂_p,B‖; tangent planes: the
+            passive-momentum residual ‖M̂₁Δv_p + M̂₂Δv_a‖ (zero up to rounding).
         decision_us: Wall time of look-up + impulse computation [µs].
         refine_ms: Wall time of the shooting correction [ms] (0 if not refined).
         iterations: Newton iterations of the correction.
@@ -104,6 +111,24 @@ class Decision:
     history_deg: list[float] = field(default_factory=list)
 
 
+@dataclass
+class _Sheet:
+    """The library states of one built direction ψ_E: their rows, tree and tangent planes."""
+
+    psi: float
+    rows: NDArray[np.int_]
+    tree: cKDTree | None = None  # None: the only sheet (the planner's tree serves it)
+    planes: LocalPlanes | None = None
+
+    def nearest(self, full_tree: cKDTree, key: FloatArray, eps: float) -> tuple[float, int]:
+        """(distance, library row) of the nearest state of this sheet."""
+        if self.tree is None:
+            d, i = full_tree.query(key, eps=eps)
+            return float(d), int(i)
+        d, i = self.tree.query(key, eps=eps)
+        return float(d), int(self.rows[int(i)])
+
+
 class SafeFallPlanner:
     """Online part of the safe-fall algorithm for one robot and (optionally) one library.
 
@@ -116,6 +141,10 @@ class SafeFallPlanner:
             nearest distance (0: exact). Queries far from the library are what make the exact
             search slow (PERF-ANCHORS); the shooting correction makes the exact choice moot.
         metric: "invariant" (default) or "seed" (Eq. 5.15), see the module docstring.
+        lookup: "planes" (default: impctl's tangent-plane solve on the library,
+            :mod:`~impctl.safe_fall.lookup`, started from the nearest state) or "nearest"
+            (the seed's Step B.1–B.2: nearest state and Eq. 5.16).
+        neighbours: Neighbours of each tangent-plane fit (``lookup="planes"``).
     """
 
     def __init__(
@@ -127,6 +156,8 @@ class SafeFallPlanner:
         settings: SafeFallSettings | None = None,
         approx_eps: float = 1.0,
         metric: str = "invariant",
+        lookup: str = "planes",
+        neighbours: int = DEFAULT_NEIGHBOURS,
     ) -> None:
         self.robot = robot
         self.settings = settings or settings_for(robot)
@@ -140,15 +171,45 @@ class SafeFallPlanner:
         n = robot.nv
         if metric not in ("invariant", "seed"):
             raise ValueError(f"metric must be 'invariant' or 'seed', got {metric!r}")
+        if lookup not in ("planes", "nearest"):
+            raise ValueError(f"lookup must be 'planes' or 'nearest', got {lookup!r}")
         self.metric = metric
+        self.lookup = lookup
         nk = n if metric == "seed" else len(self._p)
         self.weights = np.concatenate([np.ones(robot.nq), velocity_scale * np.ones(nk)])
         self.tree = None
+        self._sheets: list[_Sheet] = []
+        self.psi_range: tuple[float, float] | None = None
         if library is not None:
             if len(library) == 0:
                 raise LibraryError("the safe-fall library is empty")
             keys = np.array([self.key(q, v) for q, v in zip(library.qB, library.vB)])
             self.tree = cKDTree(keys, balanced_tree=True, compact_nodes=True)
+            psi = np.asarray(library.psiE, dtype=float)
+            self._psi_centre = float(np.mean(psi))
+            targets, which = np.unique(np.round(psi, 9), return_inverse=True)
+            if len(targets) > 1:
+                self.psi_range = (float(targets[0]), float(targets[-1]))
+            z = invariant_features(robot, library.qB, library.vB) if lookup == "planes" else None
+            for j, t in enumerate(targets):
+                rows = np.flatnonzero(which == j)
+                sheet = _Sheet(float(t), rows, cKDTree(keys[rows]) if len(targets) > 1 else None)
+                if z is not None:
+                    if len(rows) <= z.shape[1] + 1:
+                        raise LibraryError(
+                            f"the library has {len(rows)} states for psi = "
+                            f"{math.degrees(t):.2f} deg; the tangent-plane look-up needs more "
+                            f"than {z.shape[1] + 1}: rebuild it with more samples or use the "
+                            "seed's nearest-state step"
+                        )
+                    scale = np.concatenate(
+                        [np.ones(robot.nq), velocity_scale * np.ones(z.shape[1] - robot.nq)]
+                    )
+                    na = len(self._a)
+                    sheet.planes = fit_local_planes(
+                        z[rows], scale, slice(z.shape[1] - na, z.shape[1]), neighbours
+                    )
+                self._sheets.append(sheet)
         self.phi_A = math.radians(self.settings.phi_A_deg)
         self.phi_C = math.radians(self.settings.phi_C_deg)
         self.phi_E = math.radians(self.settings.phi_E_deg)
@@ -169,23 +230,101 @@ class SafeFallPlanner:
             return np.concatenate([q, v]) * self.weights
         return np.concatenate([q, self.locked_equivalent_velocity(q, v, M)]) * self.weights
 
-    def decide(self, q: FloatArray, v: FloatArray) -> Decision:
-        """Nearest library state (5.15) and the first impulse set (5.16)."""
+    def request(self, psi_target: float | None) -> float | None:
+        """The request ψ* in the library's own branch of angles [rad] (None: the library's).
+
+        Raises:
+            LibraryError: The library was built for another direction, or does not cover it.
+        """
+        lib = self.library
+        if lib is None:
+            return psi_target
+        if self.psi_range is None:
+            t = self._sheets[0].psi
+            if psi_target is not None and abs(wrap_angle(psi_target - t)) > 1e-9:
+                raise LibraryError(
+                    f"the library was built for psi = {math.degrees(t):.3f} deg, "
+                    f"requested {math.degrees(psi_target):.3f} deg: build a range library "
+                    "('impctl safe-fall plan ... --range LO HI') or one for this direction"
+                )
+            return t
+        if psi_target is None:
+            raise LibraryError("this library serves a range of directions: give the request")
+        lo, hi = self.psi_range
+        x = self._psi_centre + wrap_angle(psi_target - self._psi_centre)
+        if not lo - 1e-9 <= x <= hi + 1e-9:
+            raise LibraryError(
+                f"requested psi = {math.degrees(psi_target):.3f} deg is outside the directions "
+                f"the library covers, [{math.degrees(lo):.3f}, {math.degrees(hi):.3f}] deg"
+            )
+        return x
+
+    def _bracket(self, psi_req: float | None) -> list[tuple[_Sheet, float]]:
+        """The sheets (one per built direction) around the request, with blending weights."""
+        sh = self._sheets
+        if len(sh) == 1 or psi_req is None:
+            return [(sh[0], 1.0)]
+        ts = [x.psi for x in sh]
+        j = int(np.searchsorted(ts, psi_req))
+        if j <= 0:
+            return [(sh[0], 1.0)]
+        if j >= len(sh):
+            return [(sh[-1], 1.0)]
+        t = (psi_req - ts[j - 1]) / (ts[j] - ts[j - 1])
+        return [(sh[j - 1], 1.0 - t), (sh[j], t)]
+
+    def decide(self, q: FloatArray, v: FloatArray, psi_target: float | None = None) -> Decision:
+        """First impulse set at A: the seed's B.1–B.2 or impctl's tangent-plane look-up.
+
+        ``lookup="nearest"``: nearest library state (Eq. 5.15, in the chosen metric) and
+        Eq. (5.16). ``lookup="planes"``: the same nearest state starts the tangent-plane solve
+        of :mod:`~impctl.safe_fall.lookup`; either way the jump keeps the passive momentum
+        (Eq. 5.11) exactly.
+
+        Args:
+            q: Configuration at A.
+            v: Velocity at A (before the set).
+            psi_target: Requested direction ψ* [rad]; needed for a range library, optional
+                (and checked) for a library of one direction.
+
+        Raises:
+            LibraryError: No library, or the request is not one the library serves.
+        """
         if self.tree is None:
             raise LibraryError("no library: build one with 'impctl safe-fall plan' or use refine")
         t0 = time.perf_counter()
+        psi_req = self.request(psi_target)
         p, a = self._p, self._a
         M = self.robot.mass_matrix(q)
         M1 = M[self._pp]
         M2 = M[self._pa]
-        if self.metric == "seed":
-            key = np.concatenate([q, v]) * self.weights
-        else:
-            key = np.concatenate([q, self._u_p(M1, M2, v)]) * self.weights
-        dist, idx = self.tree.query(key, eps=self.approx_eps)
+        u = self._u_p(M1, M2, v)
+        key = np.concatenate([q, v if self.metric == "seed" else u]) * self.weights
+        sheets = self._bracket(psi_req)
+        if self.lookup == "planes":
+            # the tangent-plane solve on each bracketing sheet (one direction each), blended
+            # linearly in the request between them
+            va = np.zeros(len(a))
+            dist, idx = math.inf, -1
+            for sheet, weight in sheets:
+                d_j, i_j = sheet.nearest(self.tree, key, self.approx_eps)
+                x0 = np.concatenate([q, u, self.library.vB[i_j][a]])
+                x, _ = sheet.planes.solve(x0, eps=self.approx_eps)  # type: ignore[union-attr]
+                va += weight * x[len(x) - len(a) :]
+                if d_j < dist:
+                    dist, idx = d_j, i_j
+            vp = np.empty_like(v)
+            vp[a] = va
+            vp[p] = u - np.linalg.solve(M1, M2 @ va)  # Eq. (5.11): M̂₁v_p + M̂₂v_a kept
+            residual = float(np.linalg.norm(M1 @ (vp[p] - v[p]) + M2 @ (va - v[a])))
+            us = (time.perf_counter() - t0) * 1e6
+            return Decision(vp, idx, float(dist), residual, us)
+        # the seed's step: the nearest state of the sheet closest to the request
+        sheet = max(sheets, key=lambda sw: sw[1])[0]
+        dist, idx = sheet.nearest(self.tree, key, self.approx_eps)
         vBp = self.library.vB[idx][p]
         rhs = M1 @ (vBp - v[p])
-        v_plus = None
+        v_plus: FloatArray | None = None
         if M2.shape[0] == M2.shape[1]:
             # Eq. (5.16) with M̂₂ square and invertible: M̂₂^# = M̂₂⁻¹; accepted only if the
             # solve is accurate (otherwise the SVD path below handles a singular M̂₂)
@@ -205,7 +344,7 @@ class SafeFallPlanner:
         else:
             residual = float(np.linalg.norm(v_plus[p] - vBp))
         us = (time.perf_counter() - t0) * 1e6
-        return Decision(v_plus, int(idx), float(dist), residual, us)
+        return Decision(v_plus, idx, float(dist), residual, us)
 
     # ------------------------------------------------------------ Steps B.3-B.4 as a shot
     def shoot(self, q_A: FloatArray, v_plus: FloatArray) -> Shot:

@@ -13,6 +13,7 @@ import json
 import math
 import os
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -21,7 +22,7 @@ from numpy.typing import NDArray
 
 from impctl._paths import cache_dir
 from impctl._version import __version__
-from impctl.errors import LibraryError, StateError, UnreachableTargetError
+from impctl.errors import ImpctlError, LibraryError, StateError, UnreachableTargetError
 from impctl.safe_fall.library import (
     FORMAT_VERSION,
     Library,
@@ -36,7 +37,14 @@ from impctl.safe_fall.settings import settings_for
 from impctl.safe_fall.within_limits import plan_within_limits
 from impctl.simulate import SimOptions, simulate
 
-__all__ = ["SafeFallRun", "run_safe_fall", "default_library", "initial_state", "DEFAULT_SAMPLES"]
+__all__ = [
+    "SafeFallRun",
+    "run_safe_fall",
+    "default_library",
+    "range_library",
+    "initial_state",
+    "DEFAULT_SAMPLES",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -110,11 +118,19 @@ def default_library(
         / "safe_fall"
         / f"{robot.name}-{_library_key(robot, q0, v0, change_deg, samples)}.npz"
     )
-    if cache and path.is_file():
+    try:
+        cached = cache and path.is_file()
+    except OSError:  # e.g. an unreadable cache directory: bypass it
+        cached = False
+    if cached:
         try:
             return load_library(path, robot)
-        except LibraryError:
-            pass  # stale cache entry: rebuild below
+        except LibraryError as exc:  # damaged or stale entry: heal it (rebuild, replace)
+            warnings.warn(
+                f"ignoring the cached library {path} ({exc}); rebuilding it",
+                RuntimeWarning,
+                stacklevel=2,
+            )
     nf = nominal_fall(robot, q0, v0, change_deg)
     spec = LibrarySpec(
         target_psi_deg=math.degrees(nf.psi_target),
@@ -139,8 +155,148 @@ def default_library(
             "phi_A; widen the [safe_fall] sampling ranges or raise --samples"
         )
     if cache:
-        lib.save(path)
+        try:
+            lib.save(path)
+        except (OSError, ImpctlError) as exc:  # read-only or invalid cache dir: keep the result
+            warnings.warn(
+                f"cannot write the library cache {path} ({exc}); "
+                "the library is used without caching it",
+                RuntimeWarning,
+                stacklevel=2,
+            )
     return lib
+
+
+def range_library(
+    robot,
+    q0: FloatArray,
+    v0: FloatArray,
+    change_lo_deg: float,
+    change_hi_deg: float,
+    *,
+    step_deg: float = 5.0,
+    samples: tuple[int, int] = (64, 16),
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: bool = False,
+    seed: int = 0,
+) -> Library:
+    """One library serving every change of direction in [lo, hi] (impctl, beyond the seed).
+
+    The requested changes lo, lo + step, …, hi each get their nominal fall and a library of
+    ``samples`` centred on it (Step A, as :func:`default_library`); the union carries each
+    state's landing direction (``psiE``), so the tangent-plane look-up
+    (:mod:`~impctl.safe_fall.lookup`) interpolates between them and the online step picks the
+    request at decision time. ``meta["coverage"]`` lists, per change, the states found (0 and
+    the reason where the change is unreachable from the initial state).
+
+    Raises:
+        LibraryError: The range is empty or inverted, or no change in it could be built.
+    """
+    if not (
+        math.isfinite(change_lo_deg) and math.isfinite(change_hi_deg) and math.isfinite(step_deg)
+    ):
+        raise LibraryError("--range and its step must be finite numbers of degrees")
+    if not -180.0 < change_lo_deg < change_hi_deg <= 180.0 or step_deg <= 0.0:
+        raise LibraryError(
+            f"range of changes [{change_lo_deg}, {change_hi_deg}] deg (step {step_deg}): need "
+            "-180 < LO < HI <= 180 and a positive step"
+        )
+    n_steps = int(math.ceil((change_hi_deg - change_lo_deg) / step_deg - 1e-9))
+    if n_steps > 360:
+        raise LibraryError(f"--range with step {step_deg} deg makes {n_steps} libraries (max 360)")
+    span = change_hi_deg - change_lo_deg
+    changes = [change_lo_deg + span * k / n_steps for k in range(n_steps + 1)]
+    w = workers if workers is not None else min(2, os.cpu_count() or 1)
+    parts: list[Library] = []
+    coverage: list[dict[str, Any]] = []
+    psi_default = None
+    for k, ch in enumerate(changes):
+        try:
+            nf = nominal_fall(robot, q0, v0, ch)
+        except UnreachableTargetError as exc:
+            coverage.append({"change_deg": ch, "states": 0, "reason": str(exc)})
+            continue
+        psi_default = math.degrees(nf.psi_default)
+        spec = LibrarySpec(
+            target_psi_deg=math.degrees(nf.psi_target),
+            n_floor=samples[0],
+            n_brake=samples[1],
+            centre_q=tuple(nf.q_E),
+            centre_v=tuple(nf.v_E),
+            centre_vC=tuple(nf.v_C_active),
+            seed=seed,
+        )
+        lib = build_library(robot, spec, workers=w, scheduler=scheduler, progress=progress)
+        lib.index = lib.index + k * samples[0] * samples[1]
+        coverage.append({"change_deg": ch, "states": len(lib)})
+        if len(lib):
+            parts.append(lib)
+    if not parts or psi_default is None:
+        raise LibraryError(
+            f"no change in [{change_lo_deg}, {change_hi_deg}] deg could be built for {robot.name}"
+            + (f": {coverage[0].get('reason')}" if coverage else "")
+        )
+    psi = np.concatenate([p.psiE for p in parts])  # type: ignore[misc]
+    centre = float(np.mean(psi))
+    psi = centre + np.array([wrap_angle(x - centre) for x in psi])
+    meta = dict(parts[0].meta)
+    for key in ("target_psi_deg", "centre_q", "centre_v", "centre_vC", "build_seconds"):
+        meta.pop(key, None)
+    meta.update(
+        target_psi_deg=math.degrees(centre),
+        psi_range_deg=[math.degrees(float(psi.min())), math.degrees(float(psi.max()))],
+        change_range_deg=[change_lo_deg, change_hi_deg],
+        change_step_deg=(change_hi_deg - change_lo_deg) / n_steps,
+        psi_default_deg=psi_default,
+        coverage=coverage,
+        n_solutions=int(len(psi)),
+        build_seconds=float(sum(p.meta["build_seconds"] for p in parts)),
+        q0=list(map(float, q0)),
+        v0=list(map(float, v0)),
+    )
+    cat = {
+        key: np.concatenate([getattr(p, key) for p in parts])
+        for key in ("qB", "vB", "qE", "vE", "vC", "index", "tBE")
+    }
+    return Library(meta=meta, psiE=psi, **cat)
+
+
+def _check_initial_state(library: Library, q0: FloatArray, v0: FloatArray) -> None:
+    """Refuse a library built from another initial state (its target is relative to it).
+
+    Raises:
+        LibraryError: The library's recorded q0/v0 differ from this run's.
+    """
+    lq, lv = library.meta.get("q0"), library.meta.get("v0")
+    if lq is None or lv is None:
+        return
+    try:
+        lq_a = np.asarray(lq, dtype=float)
+        lv_a = np.asarray(lv, dtype=float)
+        same = (
+            lq_a.shape == q0.shape
+            and lv_a.shape == v0.shape
+            and bool(np.all(np.abs(lq_a - q0) <= 1e-9))
+            and bool(np.all(np.abs(lv_a - v0) <= 1e-9))
+        )
+    except (TypeError, ValueError):
+        same = False
+    if not same:
+        raise LibraryError(
+            "the library was built from another initial state (q0 = "
+            + ", ".join(f"{math.degrees(float(x)):.3f}" for x in np.ravel(np.asarray(lq, float)))
+            + " deg); this run starts at "
+            + ", ".join(f"{math.degrees(float(x)):.3f}" for x in q0)
+            + " deg: build a library for this state ('impctl safe-fall plan ... --state FILE')"
+        )
+
+
+def _change_of(psi_deg: float | None, psi_default_deg: float) -> float | None:
+    """Change of direction [deg] of a landing direction relative to the default fall."""
+    if psi_deg is None:
+        return None
+    return math.degrees(wrap_angle(math.radians(psi_deg - psi_default_deg)))
 
 
 @dataclass
@@ -173,6 +329,7 @@ def run_safe_fall(
     within_limits: bool = False,
     torque_factor: float = 10.0,
     impulse_duration: float = 0.02,
+    lookup: str = "planes",
 ) -> SafeFallRun:
     """Simulate the default fall, the baseline and the two-impulse-set algorithm.
 
@@ -196,6 +353,10 @@ def run_safe_fall(
             library's answer) instead of the unconstrained shooting correction.
         torque_factor: c of the torque budget (with ``within_limits``).
         impulse_duration: Δt [s] of the torque budget (with ``within_limits``).
+        lookup: The library look-up before any correction: "planes" (impctl's tangent-plane
+            solve) or "nearest" (the seed's Step B.1–B.2). The metrics also report the seed's
+            Eq. (5.15) nearest state (``seed_metric_change_deg``) and the nearest state in the
+            invariant metric (``nearest_invariant_change_deg``), each without correction.
 
     Raises:
         UnreachableTargetError: The requested direction cannot be reached (closest attached).
@@ -237,20 +398,40 @@ def run_safe_fall(
             progress=progress,
             cache=cache,
         )
-    target = library.target_psi
-    if change_deg is None:
+    _check_initial_state(library, q0, v0)
+    if library.is_range:
+        if change_deg is None:
+            raise LibraryError(
+                "this library serves a range of changes "
+                f"{library.meta.get('change_range_deg')} deg: give the change (--change)"
+            )
+        target = wrap_angle(psi_def + math.radians(change_deg))
+    elif change_deg is None:
+        target = library.target_psi
         change_deg = math.degrees(wrap_angle(target - psi_def))
-    elif abs(wrap_angle(target - psi_def - math.radians(change_deg))) > math.radians(1e-6):
+    elif abs(wrap_angle(library.target_psi - psi_def - math.radians(change_deg))) > math.radians(
+        1e-6
+    ):
         raise LibraryError(
-            f"library target psi = {math.degrees(target):.3f} deg, but the default fall lands at "
+            f"library target psi = {math.degrees(library.target_psi):.3f} deg, but the default "
+            f"fall lands at "
             f"{math.degrees(psi_def):.3f} deg and the change requested is {change_deg} deg: "
             "rebuild the library for this change and initial state"
         )
-    planner = SafeFallPlanner(robot, library)
+    else:
+        target = library.target_psi
+    planner = SafeFallPlanner(robot, library, lookup=lookup)
+    planner.request(target)  # a request the library does not serve: one line, before anything
     info: dict[str, Any] = {}
 
     def decide(q: FloatArray, v: FloatArray) -> FloatArray:
-        d = planner.decide(q, v)
+        d = planner.decide(q, v, target)
+        # the seed's own Step B.1-B.2 (nearest state, Eq. 5.15 distance, Eq. 5.16) and the
+        # nearest state in impctl's invariant metric, reported beside the chosen look-up
+        for name, metric in (("seed_metric", "seed"), ("nearest_invariant", "invariant")):
+            other = SafeFallPlanner(robot, library, metric=metric, lookup="nearest")
+            so = other.shoot(q, other.decide(q, v, target).v_plus)
+            info[f"psi_{name}_deg"] = math.degrees(so.psi_E) if so.ok else None
         info.update(
             decision_us=d.decision_us,
             library_index=d.library_index,
@@ -299,10 +480,11 @@ def run_safe_fall(
         "desired_change_deg": float(change_deg),
         "change_deg": achieved,
         "error_deg": achieved - float(change_deg),
-        "library_only_change_deg": (
-            None
-            if info.get("psi_library_only_deg") is None
-            else math.degrees(wrap_angle(math.radians(info["psi_library_only_deg"] - psi_default)))
+        "library_only_change_deg": _change_of(info.get("psi_library_only_deg"), psi_default),
+        "library_only_lookup": lookup,
+        "seed_metric_change_deg": _change_of(info.get("psi_seed_metric_deg"), psi_default),
+        "nearest_invariant_change_deg": _change_of(
+            info.get("psi_nearest_invariant_deg"), psi_default
         ),
         "impulses": mc.impulses,
         "baseline_impulses": mb.impulses,

@@ -14,6 +14,10 @@ from impctl.scenario import RunResult, Scenario
 __all__ = ["run_safe_fall_scenario"]
 
 
+def _round(x: float | None) -> float | None:
+    return None if x is None else round(x, 2)
+
+
 def run_safe_fall_scenario(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
     """The three falls of Sec. 5.5 from ``q0``/``v0`` (radians, URDF order)."""
     robot = load_robot(scenario.robot or params.get("robot", "humanoid7"))
@@ -51,8 +55,11 @@ def run_safe_fall_scenario(params: Mapping[str, Any], scenario: Scenario) -> Run
     notes = [
         "Figure 5.1 is missing from the seed: humanoid7's geometry is impctl's reconstruction "
         "(README).",
-        f"seed's algorithm alone (nearest of {m['library_size']} library states, Eqs. 5.15-5.16): "
-        f"change {lo if lo is None else round(lo, 2)} deg; with impctl's shooting correction: "
-        f"{m['change_deg']:.3f} deg.",
+        f"library alone, no correction ({m['library_size']} states, impctl's tangent-plane "
+        f"look-up in the invariants (q, u_p), narrowed sampling box): change "
+        f"{lo if lo is None else round(lo, 2)} deg; the seed's Step B.1-B.2 (nearest state by "
+        f"Eq. 5.15, Eq. 5.16): {_round(m.get('seed_metric_change_deg'))} deg; nearest state "
+        f"in the invariant metric: {_round(m.get('nearest_invariant_change_deg'))} deg; with "
+        f"impctl's shooting correction: {m['change_deg']:.3f} deg.",
     ]
     return RunResult(metrics=m, plot=plot, animate=animate, notes=notes)

@@ -1,0 +1,159 @@
+"""Accurate library look-up: local tangent planes of the landing manifold (beyond the seed).
+
+The seed's Step B.1 takes the nearest library state and Eq. (5.16) copies its passive
+velocities; the gap between Q_A and that state is what lands the fall off target
+(Remark 5.4.3). impctl instead uses the library as samples of a manifold and solves on it.
+
+Coordinates. A state at A is written in the impulse invariants of Eqs. (5.6)–(5.9) plus the
+active velocities, z = (q, u_p, v_a) with u_p = v_p + M̂₁⁻¹M̂₂ v_a, and, for a library serving
+a range of requests, its landing direction ψ_E: x = (z, ψ_E). An active impulse moves only v_a
+(q and u_p are invariant), and maps back to v⁺ exactly on the passive momentum (Eq. 5.11):
+v_p⁺ = u_p − M̂₁⁻¹M̂₂ v_a⁺.
+
+The landing manifold. The library's states all lie on φ(q) = φ̄_A and each lands at its ψ_E,
+so they sample a manifold of codimension 2 in x-space (one normal for φ = φ̄_A, one for
+"lands at ψ_E"). At each library state impctl fits, once, the tangent plane from its k nearest
+neighbours (the two smallest principal directions of the scaled, centred neighbours are its
+normals N_i, 2 × d) and the minimum-norm solve of N_i on the v_a block (a 3 × 2 pseudo-inverse).
+
+Online. Start from the seed's nearest state in (q, u_p[, ψ]) and its v_a; then, a few times:
+take the library state nearest to the current x, and move v_a by the minimum-norm step that puts
+x on that state's tangent plane, with q, u_p fixed to the query's and ψ_E to the request. Every
+step is a KD-tree query and two small matrix products: O(log N) and a few µs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+
+__all__ = ["LocalPlanes", "fit_local_planes", "invariant_features"]
+
+FloatArray = NDArray[np.float64]
+
+#: Neighbours of each tangent-plane fit, Gaussian-weighted. Measured on humanoid7 with the
+#: default libraries (about 2,000 states), requests −30…+30°: 32 unweighted give up to 1.1°
+#: errors, 128 weighted ≤ 0.94° (bench/README.md). Libraries come in groups of states sharing a
+#: floor state, so few neighbours may span only two or three groups.
+DEFAULT_NEIGHBOURS = 128
+
+
+def invariant_features(robot, q: FloatArray, v: FloatArray) -> FloatArray:
+    """Invariant features z = (q, u_p, v_a) of states (rows), u_p = v_p + M̂₁⁻¹M̂₂ v_a (Eqs. 5.8–5.9).
+
+    Args:
+        robot: The robot.
+        q: Configurations, shape (N, n).
+        v: Velocities, shape (N, n).
+
+    Returns:
+        Shape (N, n + n_p + n_a).
+    """
+    p = np.asarray(robot.passive_idx)
+    a = np.asarray(robot.active_idx)
+    out = np.empty((len(q), robot.nq + len(p) + len(a)))
+    for i, (qi, vi) in enumerate(zip(q, v)):
+        M = robot.mass_matrix(qi)
+        u = vi[p] + np.linalg.solve(M[np.ix_(p, p)], M[np.ix_(p, a)] @ vi[a])
+        out[i] = np.concatenate([qi, u, vi[a]])
+    return out
+
+
+@dataclass
+class LocalPlanes:
+    """Tangent planes of the landing manifold at every library state.
+
+    Attributes:
+        x: Library points in x = (q, u_p, v_a[, ψ_E]), shape (N, d).
+        scale: Per-coordinate scale of the distances, shape (d,) (1 per rad, τ [s] per rad/s).
+        centre: Centre of each plane (mean of the neighbours), shape (N, d).
+        normals: Two unit normals of each plane in scaled coordinates, shape (N, 2, d).
+        solve_va: Minimum-norm solve of the normals on the v_a block, shape (N, n_a, 2).
+        va: Slice of x holding v_a.
+        k: Neighbours per fit.
+    """
+
+    x: FloatArray
+    scale: FloatArray
+    centre: FloatArray
+    normals: FloatArray
+    solve_va: FloatArray
+    va: slice
+    k: int
+
+    def __post_init__(self) -> None:
+        self.tree = cKDTree(self.x * self.scale, balanced_tree=True, compact_nodes=True)
+
+    def nbytes(self) -> int:
+        """Memory of the arrays [bytes] (the KD-tree adds about 2 × x)."""
+        return int(sum(a.nbytes for a in (self.x, self.centre, self.normals, self.solve_va)))
+
+    def solve(
+        self, x0: FloatArray, iterations: int = 3, eps: float = 0.0
+    ) -> tuple[FloatArray, int]:
+        """Move the v_a block of ``x0`` onto the manifold (q, u_p, ψ_E kept).
+
+        Args:
+            x0: Start point, shape (d,): the query's q and u_p, a first v_a, the request ψ_E.
+            iterations: Plane projections (each one nearest-state query).
+            eps: KD-tree approximation (0: exact).
+
+        Returns:
+            (x on the manifold, index of the last library state used).
+        """
+        x = np.array(x0, dtype=float)
+        s = self.scale
+        idx = -1
+        for _ in range(iterations):
+            _, i = self.tree.query(x * s, eps=eps)
+            i = int(i)
+            r = self.normals[i] @ ((x - self.centre[i]) * s)
+            x[self.va] -= self.solve_va[i] @ r
+            if i == idx:
+                break
+            idx = i
+        return x, idx
+
+
+def fit_local_planes(
+    x: FloatArray, scale: FloatArray, va: slice, k: int = DEFAULT_NEIGHBOURS
+) -> LocalPlanes:
+    """Fit the tangent plane at every library point from its ``k`` nearest neighbours.
+
+    Args:
+        x: Library points, shape (N, d) (N > d).
+        scale: Coordinate scales, shape (d,).
+        va: Slice of the v_a block.
+        k: Neighbours per fit (clipped to N).
+
+    Returns:
+        The planes (a vectorised SVD over all points; O(N k d²)).
+    """
+    n, d = x.shape
+    k = int(min(k, n))
+    xs = x * scale
+    tree = cKDTree(xs)
+    centre_s = np.empty((n, d))
+    normals = np.empty((n, 2, d))
+    block = max(1, 2_000_000 // (k * d))  # rows per vectorised SVD (bounded memory)
+    for lo in range(0, n, block):
+        hi = min(n, lo + block)
+        dist, nb = tree.query(xs[lo:hi], k=k)
+        nb = np.asarray(nb).reshape(hi - lo, k)
+        dist = np.asarray(dist).reshape(hi - lo, k)
+        # Gaussian weights on the distance (bandwidth: the median neighbour distance), so the
+        # plane is that of the point's own neighbourhood rather than of its farthest neighbours
+        h = np.median(dist, axis=1, keepdims=True)
+        wt = np.exp(-((dist / np.where(h > 0, h, 1.0)) ** 2))
+        pts = xs[nb]  # (rows, k, d)
+        c = (wt[:, :, None] * pts).sum(axis=1) / wt.sum(axis=1)[:, None]
+        dev = (pts - c[:, None, :]) * np.sqrt(wt)[:, :, None]
+        _, _, vt = np.linalg.svd(dev, full_matrices=False)
+        centre_s[lo:hi] = c
+        normals[lo:hi] = vt[:, -2:, :]  # the two smallest principal directions
+    a = normals[:, :, va] * scale[va]  # ∂(N·(x s))/∂v_a, (N, 2, n_a)
+    solve_va = np.asarray(np.linalg.pinv(a, rcond=1e-10), dtype=np.float64)  # (N, n_a, 2)
+    return LocalPlanes(x, scale, centre_s / scale, normals, solve_va, va, k)
