@@ -160,6 +160,8 @@ def read_library_file(
     try:
         with zipfile.ZipFile(path) as z:
             return _read_zip(z, path, max_bytes)
+    except LibraryError:
+        raise
     except zipfile.BadZipFile as exc:
         raise LibraryError(
             f"{path} is not an impctl safe-fall library or is damaged ({exc})"
