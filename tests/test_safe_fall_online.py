@@ -15,11 +15,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from impctl.errors import LibraryError
 from impctl.impulse import jump_from_active_velocities, partition
 from impctl.robot import load_robot
 from impctl.safe_fall.library import Library
-from impctl.safe_fall.online import SafeFallPlanner
-from impctl.safe_fall.run import initial_state
+from impctl.safe_fall.nominal import default_fall_direction
+from impctl.safe_fall.online import SafeFallPlanner, wrap_angle
+from impctl.safe_fall.run import initial_state, range_library, run_safe_fall
 
 TAU = 0.05  # [s] velocity weight of the planner's default distance
 
@@ -133,3 +135,81 @@ def test_first_impulse_set_reaches_the_chosen_row(robot, state_A, metric):
         np.testing.assert_allclose(M[p] @ (d.v_plus - v), 0.0, atol=1e-9)
         np.testing.assert_allclose(d.v_plus[p], lib.vB[d.library_index][p], atol=1e-9)
         assert math.isclose(d.residual, 0.0, abs_tol=1e-9)
+
+
+# ------------------------------------------------ impctl's tangent-plane look-up, range libraries
+
+
+@pytest.fixture(scope="module")
+def seed_state(robot):
+    return initial_state(robot)
+
+
+@pytest.fixture(scope="module")
+def range_lib(robot, seed_state):
+    return range_library(
+        robot, *seed_state, -10.0, 10.0, step_deg=10.0, samples=(32, 16), workers=1
+    )
+
+
+def test_range_library_coverage_and_refusals(robot, range_lib):
+    cov = range_lib.meta["coverage"]
+    assert [c["change_deg"] for c in cov] == [-10.0, 0.0, 10.0]
+    assert all(c["states"] > 0 for c in cov) and sum(c["states"] for c in cov) == len(range_lib)
+    assert range_lib.is_range and len(np.unique(range_lib.psiE)) == 3
+    planner = SafeFallPlanner(robot, range_lib)
+    lo, hi = planner.psi_range
+    assert math.degrees(hi - lo) == pytest.approx(20.0, abs=1e-6)
+    with pytest.raises(LibraryError, match="outside the directions"):
+        planner.request(hi + math.radians(1.0))
+    with pytest.raises(LibraryError, match="give the request"):
+        planner.request(None)
+
+
+@pytest.mark.parametrize("change", [-10.0, -4.0, 3.0, 10.0])
+def test_planes_land_within_a_degree_without_correction(robot, seed_state, range_lib, change):
+    """Issue's bar for the look-up alone: < 1 deg; the seed's nearest step is reported too."""
+    psi_def, qA, vA = default_fall_direction(robot, *seed_state)
+    target = wrap_angle(psi_def + math.radians(change))
+    planes = SafeFallPlanner(robot, range_lib)
+    d = planes.decide(qA, vA, target)
+    # exact on the passive momentum (Eq. 5.11), q untouched
+    M = robot.mass_matrix(qA)
+    np.testing.assert_allclose(M[robot.passive_idx] @ (d.v_plus - vA), 0.0, atol=1e-10)
+    shot = planes.shoot(qA, d.v_plus)
+    assert shot.ok
+    assert abs(math.degrees(wrap_angle(shot.psi_E - target))) < 1.0
+
+
+def test_no_refine_known_cases(robot, seed_state):
+    """--no-refine of the seed's state: the simulated fall is the library's answer, pinned.
+
+    Values measured with 32x8-state libraries; the simulated controlled fall must land where
+    the planner's own shot says (the look-up's answer, nothing corrected).
+    """
+    got = {}
+    for change in (20.0, -12.0):
+        for lookup in ("nearest", "planes"):
+            m = run_safe_fall(
+                robot,
+                *seed_state,
+                change_deg=change,
+                refine=False,
+                lookup=lookup,
+                samples=(32, 8),
+                cache=False,
+                workers=1,
+            ).metrics
+            assert m["change_deg"] == pytest.approx(m["library_only_change_deg"], abs=1e-5)
+            got[change, lookup] = m["change_deg"]
+            got[change, "seed"] = m["seed_metric_change_deg"]
+    want = {
+        (20.0, "nearest"): 25.676,
+        (-12.0, "nearest"): -11.307,
+        (20.0, "planes"): 19.489,
+        (-12.0, "planes"): -11.475,
+        (20.0, "seed"): 22.414,
+        (-12.0, "seed"): -20.002,
+    }
+    for k, v in want.items():
+        assert got[k] == pytest.approx(v, abs=0.02), (k, got[k])
