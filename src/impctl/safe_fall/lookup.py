@@ -40,6 +40,10 @@ FloatArray = NDArray[np.float64]
 #: floor state, so few neighbours may span only two or three groups.
 DEFAULT_NEIGHBOURS = 128
 
+#: Plane projections per decision (the first on the plane of the seed's nearest state, each
+#: further one after a nearest-state query at the current point).
+PROJECTIONS = 2
+
 
 def invariant_features(robot, q: FloatArray, v: FloatArray) -> FloatArray:
     """Invariant features z = (q, u_p, v_a) of states (rows), u_p = v_p + M̂₁⁻¹M̂₂ v_a (Eqs. 5.8–5.9).
@@ -92,13 +96,15 @@ class LocalPlanes:
         return int(sum(a.nbytes for a in (self.x, self.centre, self.normals, self.solve_va)))
 
     def solve(
-        self, x0: FloatArray, iterations: int = 3, eps: float = 0.0
+        self, x0: FloatArray, start: int, iterations: int = PROJECTIONS, eps: float = 0.0
     ) -> tuple[FloatArray, int]:
         """Move the v_a block of ``x0`` onto the manifold (q, u_p, ψ_E kept).
 
         Args:
             x0: Start point, shape (d,): the query's q and u_p, a first v_a, the request ψ_E.
-            iterations: Plane projections (each one nearest-state query).
+            start: Row whose plane is used first (the nearest state of the seed's step).
+            iterations: Plane projections; each after the first re-selects the nearest state
+                of the current point (one KD-tree query).
             eps: KD-tree approximation (0: exact).
 
         Returns:
@@ -106,16 +112,16 @@ class LocalPlanes:
         """
         x = np.array(x0, dtype=float)
         s = self.scale
-        idx = -1
-        for _ in range(iterations):
-            _, i = self.tree.query(x * s, eps=eps)
-            i = int(i)
+        i = int(start)
+        for k in range(iterations):
+            if k > 0:
+                _, j = self.tree.query(x * s, eps=eps)
+                if int(j) == i:
+                    break
+                i = int(j)
             r = self.normals[i] @ ((x - self.centre[i]) * s)
             x[self.va] -= self.solve_va[i] @ r
-            if i == idx:
-                break
-            idx = i
-        return x, idx
+        return x, i
 
 
 def fit_local_planes(

@@ -42,6 +42,7 @@ from impctl.impulse import jump_from_active_velocities, jump_from_passive_veloci
 from impctl.safe_fall.flow import FallFlow
 from impctl.safe_fall.lookup import (
     DEFAULT_NEIGHBOURS,
+    PROJECTIONS,
     LocalPlanes,
     fit_local_planes,
     invariant_features,
@@ -145,6 +146,7 @@ class SafeFallPlanner:
             :mod:`~impctl.safe_fall.lookup`, started from the nearest state) or "nearest"
             (the seed's Step B.1–B.2: nearest state and Eq. 5.16).
         neighbours: Neighbours of each tangent-plane fit (``lookup="planes"``).
+        projections: Plane projections per decision (``lookup="planes"``).
     """
 
     def __init__(
@@ -158,6 +160,7 @@ class SafeFallPlanner:
         metric: str = "invariant",
         lookup: str = "planes",
         neighbours: int = DEFAULT_NEIGHBOURS,
+        projections: int = PROJECTIONS,
     ) -> None:
         self.robot = robot
         self.settings = settings or settings_for(robot)
@@ -175,6 +178,7 @@ class SafeFallPlanner:
             raise ValueError(f"lookup must be 'planes' or 'nearest', got {lookup!r}")
         self.metric = metric
         self.lookup = lookup
+        self.projections = int(projections)
         nk = n if metric == "seed" else len(self._p)
         self.weights = np.concatenate([np.ones(robot.nq), velocity_scale * np.ones(nk)])
         self.tree = None
@@ -309,7 +313,10 @@ class SafeFallPlanner:
             for sheet, weight in sheets:
                 d_j, i_j = sheet.nearest(self.tree, key, self.approx_eps)
                 x0 = np.concatenate([q, u, self.library.vB[i_j][a]])
-                x, _ = sheet.planes.solve(x0, eps=self.approx_eps)  # type: ignore[union-attr]
+                loc = int(np.searchsorted(sheet.rows, i_j)) if sheet.tree is not None else i_j
+                x, _ = sheet.planes.solve(  # type: ignore[union-attr]
+                    x0, loc, self.projections, eps=self.approx_eps
+                )
                 va += weight * x[len(x) - len(a) :]
                 if d_j < dist:
                     dist, idx = d_j, i_j

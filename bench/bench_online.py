@@ -1,0 +1,107 @@
+"""Online safe-fall decision: latency of the tangent-plane look-up vs. the seed's nearest step.
+
+Run on demand: ``PYTHONPATH=src python bench/bench_online.py [--sizes 100000 1000000]``.
+
+For each library size N, in the same run and on the same queries (90 % near the nominal fall's
+state at A, 10 % far, as ``bench_safe_fall.py``):
+
+* baseline: the seed's step (nearest state in the invariant metric, approximate KD-tree
+  eps = 1, + Eq. 5.16) — the current default before the tangent planes;
+* impctl's tangent-plane look-up (``lookup="planes"``), exact and approximate (eps = 1);
+
+p50/p99 of the decision time (look-up + first impulse set, as ``Decision.decision_us``), the
+ratio to the baseline, and the memory per state (library arrays, planes and trees, measured by
+tracemalloc while the planner is built). Large libraries replicate a built one with small
+perturbations (the look-up cost depends on size and geometry, not on how points were made).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+import tracemalloc
+
+import numpy as np
+
+from impctl.robot import load_robot
+from impctl.safe_fall.library import Library
+from impctl.safe_fall.nominal import default_fall_direction
+from impctl.safe_fall.online import SafeFallPlanner
+from impctl.safe_fall.run import default_library, initial_state
+
+
+def _grow(lib: Library, n: int, rng: np.random.Generator) -> Library:
+    reps = int(math.ceil(n / len(lib)))
+
+    def rep(a: np.ndarray, scale: float) -> np.ndarray:
+        out = np.repeat(a, reps, axis=0)[:n]
+        return out + scale * rng.standard_normal(out.shape) if scale else out
+
+    return Library(
+        rep(lib.qB, 0.02),
+        rep(lib.vB, 0.2),
+        rep(lib.qE, 0),
+        rep(lib.vE, 0),
+        rep(lib.vC, 0),
+        np.arange(n),
+        rep(lib.tBE, 0),
+        dict(lib.meta),
+    )
+
+
+def _build(robot, lib: Library, **kw) -> tuple[SafeFallPlanner, float, float]:
+    tracemalloc.start()
+    t0 = time.perf_counter()
+    planner = SafeFallPlanner(robot, lib, **kw)
+    el = time.perf_counter() - t0
+    cur, _ = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    return planner, el, cur
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--sizes", type=int, nargs="+", default=[100_000, 1_000_000])
+    ap.add_argument("--queries", type=int, default=3000)
+    args = ap.parse_args()
+    robot = load_robot("humanoid7")
+    q0, v0 = initial_state(robot)
+    base = default_library(robot, q0, v0, 20.0, workers=2)
+    _, qA, vA = default_fall_direction(robot, q0, v0)
+    rng = np.random.default_rng(0)
+    qs = []
+    for i in range(args.queries):
+        s = 0.02 if i % 10 else 0.5  # 90 % near, 10 % far
+        qs.append((qA + s * rng.standard_normal(6), vA + 10 * s * rng.standard_normal(6)))
+    print(f"library of {len(base)} states grown to each N; {args.queries} queries, 10 % far")
+    for n in args.sizes:
+        big = _grow(base, n, rng)
+        lib_bytes = sum(
+            getattr(big, k).nbytes for k in ("qB", "vB", "qE", "vE", "vC", "index", "tBE", "psiE")
+        )
+        rows = []
+        for label, kw in (
+            ("seed's step (nearest, eps=1)  [baseline]", {"lookup": "nearest"}),
+            ("tangent planes, eps=1", {"lookup": "planes"}),
+            ("tangent planes, exact", {"lookup": "planes", "approx_eps": 0.0}),
+        ):
+            planner, build_s, mem = _build(robot, big, **kw)
+            for q, v in qs[:100]:  # warm-up
+                planner.decide(q, v)
+            lat = np.array([planner.decide(q, v).decision_us for q, v in qs])
+            p50, p99 = np.percentile(lat, [50, 99])
+            rows.append((label, p50, p99, build_s, mem))
+            del planner
+        b50, b99 = rows[0][1], rows[0][2]
+        print(f"\nN = {n}: library arrays {lib_bytes / n:.0f} B/state")
+        for label, p50, p99, build_s, mem in rows:
+            print(
+                f"  {label:<42} p50 {p50:6.1f} µs  p99 {p99:6.1f} µs  (x{p50 / b50:4.2f} / "
+                f"x{p99 / b99:4.2f} of baseline)  index {mem / n:5.0f} B/state, built in "
+                f"{build_s:5.1f} s"
+            )
+
+
+if __name__ == "__main__":
+    main()
