@@ -64,6 +64,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--sizes", type=int, nargs="+", default=[100_000, 1_000_000])
     ap.add_argument("--queries", type=int, default=3000)
+    ap.add_argument("--exact", action="store_true", help="also the exact KD-tree search")
     args = ap.parse_args()
     robot = load_robot("humanoid7")
     q0, v0 = initial_state(robot)
@@ -81,16 +82,22 @@ def main() -> None:
             getattr(big, k).nbytes for k in ("qB", "vB", "qE", "vE", "vC", "index", "tBE", "psiE")
         )
         rows = []
-        for label, kw in (
+        variants: list[tuple[str, dict]] = [
             ("seed's step (nearest, eps=1)  [baseline]", {"lookup": "nearest"}),
             ("tangent planes, eps=1", {"lookup": "planes"}),
-            ("tangent planes, exact", {"lookup": "planes", "approx_eps": 0.0}),
-        ):
+        ]
+        if args.exact:
+            variants.append(("tangent planes, exact", {"lookup": "planes", "approx_eps": 0.0}))
+        for label, kw in variants:
             planner, build_s, mem = _build(robot, big, **kw)
             for q, v in qs[:100]:  # warm-up
                 planner.decide(q, v)
-            lat = np.array([planner.decide(q, v).decision_us for q, v in qs])
+            ds = [planner.decide(q, v) for q, v in qs]
+            lat = np.array([d.decision_us for d in ds])
             p50, p99 = np.percentile(lat, [50, 99])
+            far = np.array([not d.in_region for d in ds])
+            if far.any():
+                print(f"  ({label}: {far.mean():.0%} of the queries outside the library's region)")
             rows.append((label, p50, p99, build_s, mem))
             del planner
         b50, b99 = rows[0][1], rows[0][2]

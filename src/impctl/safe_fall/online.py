@@ -53,6 +53,11 @@ __all__ = ["SafeFallPlanner", "Shot", "Decision", "wrap_angle"]
 
 FloatArray = NDArray[np.float64]
 
+#: The library's region around a state: the distance to its REGION_NEIGHBOURS-th neighbour.
+REGION_NEIGHBOURS = 64
+#: Size of the coarse subsample that answers queries outside the region.
+COARSE_STATES = 1024
+
 
 def wrap_angle(x: float) -> float:
     """Wrap an angle to (−π, π]."""
@@ -100,6 +105,8 @@ class Decision:
         refine_ms: Wall time of the shooting correction [ms] (0 if not refined).
         iterations: Newton iterations of the correction.
         history_deg: ψ_E after each iteration [deg].
+        in_region: Whether a library state was near (see ``_Sheet``); False: the answer is that
+            of a coarse nearest state, outside the library's region.
     """
 
     v_plus: FloatArray
@@ -110,24 +117,50 @@ class Decision:
     refine_ms: float = 0.0
     iterations: int = 0
     history_deg: list[float] = field(default_factory=list)
+    in_region: bool = True
 
 
 @dataclass
 class _Sheet:
-    """The library states of one built direction ψ_E: their rows, tree and tangent planes."""
+    """The library states of one built direction ψ_E: their rows, trees and tangent planes.
+
+    With an approximate search (eps > 0), for the tangent-plane look-up, a query first looks
+    only within ``radius`` (the
+    distance of the :data:`REGION_NEIGHBOURS`-th neighbour of a typical library state): a
+    query with no state that close is outside the library's region, and rather than the slow
+    full search of a far point (what sets the p99 latency) it takes the nearest of a coarse
+    subsample (``coarse``, at most :data:`COARSE_STATES` states).
+    """
 
     psi: float
     rows: NDArray[np.int_]
-    tree: cKDTree | None = None  # None: the only sheet (the planner's tree serves it)
+    keys: FloatArray
+    tree: cKDTree
     planes: LocalPlanes | None = None
 
-    def nearest(self, full_tree: cKDTree, key: FloatArray, eps: float) -> tuple[float, int]:
-        """(distance, library row) of the nearest state of this sheet."""
-        if self.tree is None:
-            d, i = full_tree.query(key, eps=eps)
-            return float(d), int(i)
-        d, i = self.tree.query(key, eps=eps)
-        return float(d), int(self.rows[int(i)])
+    def __post_init__(self) -> None:
+        n = len(self.rows)
+        step = max(1, n // COARSE_STATES)
+        self._coarse_rows = np.arange(0, n, step)
+        self.coarse = cKDTree(self.keys[self._coarse_rows])
+        probe = self.keys[np.arange(0, n, max(1, n // 256))]
+        k = min(REGION_NEIGHBOURS, n)
+        d, _ = self.tree.query(probe, k=k)
+        self.radius = float(np.median(np.asarray(d).reshape(len(probe), k)[:, -1]))
+
+    def nearest(self, key: FloatArray, eps: float, bounded: bool = True) -> tuple[float, int, bool]:
+        """(distance, library row, inside the region) of the nearest state of this sheet.
+
+        ``bounded=False``: the plain (approximate) nearest state, wherever it is.
+        """
+        if eps > 0.0 and bounded:
+            d, i = self.tree.query(key, eps=eps, distance_upper_bound=self.radius)
+            if not math.isfinite(d):
+                d, i = self.coarse.query(key)
+                return float(d), int(self.rows[self._coarse_rows[int(i)]]), False
+        else:
+            d, i = self.tree.query(key, eps=eps)
+        return float(d), int(self.rows[int(i)]), True
 
 
 class SafeFallPlanner:
@@ -197,7 +230,8 @@ class SafeFallPlanner:
             z = invariant_features(robot, library.qB, library.vB) if lookup == "planes" else None
             for j, t in enumerate(targets):
                 rows = np.flatnonzero(which == j)
-                sheet = _Sheet(float(t), rows, cKDTree(keys[rows]) if len(targets) > 1 else None)
+                tree = cKDTree(keys[rows]) if len(targets) > 1 else self.tree
+                sheet = _Sheet(float(t), rows, keys[rows], tree)
                 if z is not None:
                     if len(rows) <= z.shape[1] + 1:
                         raise LibraryError(
@@ -310,13 +344,15 @@ class SafeFallPlanner:
             # linearly in the request between them
             va = np.zeros(len(a))
             dist, idx = math.inf, -1
+            in_region = True
             for sheet, weight in sheets:
-                d_j, i_j = sheet.nearest(self.tree, key, self.approx_eps)
+                d_j, i_j, inside = sheet.nearest(key, self.approx_eps)
                 x0 = np.concatenate([q, u, self.library.vB[i_j][a]])
-                loc = int(np.searchsorted(sheet.rows, i_j)) if sheet.tree is not None else i_j
+                loc = int(np.searchsorted(sheet.rows, i_j))
                 x, _ = sheet.planes.solve(  # type: ignore[union-attr]
-                    x0, loc, self.projections, eps=self.approx_eps
+                    x0, loc, self.projections if inside else 1, eps=self.approx_eps
                 )
+                in_region = in_region and inside
                 va += weight * x[len(x) - len(a) :]
                 if d_j < dist:
                     dist, idx = d_j, i_j
@@ -325,10 +361,10 @@ class SafeFallPlanner:
             vp[p] = u - np.linalg.solve(M1, M2 @ va)  # Eq. (5.11): M̂₁v_p + M̂₂v_a kept
             residual = float(np.linalg.norm(M1 @ (vp[p] - v[p]) + M2 @ (va - v[a])))
             us = (time.perf_counter() - t0) * 1e6
-            return Decision(vp, idx, float(dist), residual, us)
+            return Decision(vp, idx, float(dist), residual, us, in_region=in_region)
         # the seed's step: the nearest state of the sheet closest to the request
         sheet = max(sheets, key=lambda sw: sw[1])[0]
-        dist, idx = sheet.nearest(self.tree, key, self.approx_eps)
+        dist, idx, in_region = sheet.nearest(key, self.approx_eps, bounded=False)
         vBp = self.library.vB[idx][p]
         rhs = M1 @ (vBp - v[p])
         v_plus: FloatArray | None = None
@@ -351,7 +387,7 @@ class SafeFallPlanner:
         else:
             residual = float(np.linalg.norm(v_plus[p] - vBp))
         us = (time.perf_counter() - t0) * 1e6
-        return Decision(v_plus, idx, float(dist), residual, us)
+        return Decision(v_plus, idx, float(dist), residual, us, in_region=in_region)
 
     # ------------------------------------------------------------ Steps B.3-B.4 as a shot
     def shoot(self, q_A: FloatArray, v_plus: FloatArray) -> Shot:
