@@ -7,12 +7,15 @@ state at A, 10 % far, as ``bench_safe_fall.py``):
 
 * baseline: the seed's step (nearest state in the invariant metric, approximate KD-tree
   eps = 1, + Eq. 5.16) — the current default before the tangent planes;
-* impctl's tangent-plane look-up (``lookup="planes"``), exact and approximate (eps = 1);
+* impctl's tangent-plane look-up (``lookup="planes"``), approximate (eps = 1), and with
+  ``--exact`` the exact search;
 
-p50/p99 of the decision time (look-up + first impulse set, as ``Decision.decision_us``), the
-ratio to the baseline, and the memory per state (library arrays, planes and trees, measured by
-tracemalloc while the planner is built). Large libraries replicate a built one with small
-perturbations (the look-up cost depends on size and geometry, not on how points were made).
+p50/p99 of the decision time (look-up + first impulse set): wall time as
+``Decision.decision_us``, and the thread's CPU time (``time.thread_time_ns``), which a loaded
+machine does not inflate by descheduling; the ratios to the baseline, and the memory per
+state (library arrays, planes and trees, measured by tracemalloc while the planner is built).
+Large libraries replicate a built one with small perturbations (the look-up cost depends on
+size and geometry, not on how the points were made).
 """
 
 from __future__ import annotations
@@ -92,21 +95,26 @@ def main() -> None:
             planner, build_s, mem = _build(robot, big, **kw)
             for q, v in qs[:100]:  # warm-up
                 planner.decide(q, v)
-            ds = [planner.decide(q, v) for q, v in qs]
+            ds, cpu = [], []
+            for q, v in qs:
+                c0 = time.thread_time_ns()
+                ds.append(planner.decide(q, v))
+                cpu.append((time.thread_time_ns() - c0) / 1e3)
             lat = np.array([d.decision_us for d in ds])
             p50, p99 = np.percentile(lat, [50, 99])
+            c50, c99 = np.percentile(cpu, [50, 99])
             far = np.array([not d.in_region for d in ds])
             if far.any():
                 print(f"  ({label}: {far.mean():.0%} of the queries outside the library's region)")
-            rows.append((label, p50, p99, build_s, mem))
+            rows.append((label, p50, p99, c50, c99, build_s, mem))
             del planner
-        b50, b99 = rows[0][1], rows[0][2]
+        b50, b99, bc50, bc99 = rows[0][1:5]
         print(f"\nN = {n}: library arrays {lib_bytes / n:.0f} B/state")
-        for label, p50, p99, build_s, mem in rows:
+        for label, p50, p99, c50, c99, build_s, mem in rows:
             print(
-                f"  {label:<42} p50 {p50:6.1f} µs  p99 {p99:6.1f} µs  (x{p50 / b50:4.2f} / "
-                f"x{p99 / b99:4.2f} of baseline)  index {mem / n:5.0f} B/state, built in "
-                f"{build_s:5.1f} s"
+                f"  {label:<42} wall p50 {p50:6.1f} p99 {p99:7.1f} µs (x{p50 / b50:4.2f} / "
+                f"x{p99 / b99:4.2f}) | CPU p50 {c50:6.1f} p99 {c99:6.1f} µs (x{c50 / bc50:4.2f} / "
+                f"x{c99 / bc99:4.2f}) | index {mem / n:4.0f} B/state, built in {build_s:5.1f} s"
             )
 
 
