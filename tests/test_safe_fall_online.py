@@ -8,6 +8,7 @@ a brute-force scan written from Eq. (5.15), the locked-equivalent velocity from 
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -213,3 +214,25 @@ def test_no_refine_known_cases(robot, seed_state):
     }
     for k, v in want.items():
         assert got[k] == pytest.approx(v, abs=0.02), (k, got[k])
+
+
+def test_cli_plan_range_and_run_at_decision_time(tmp_path, capsys):
+    from impctl.cli import main
+
+    lib = tmp_path / "range.npz"
+    args = ["safe-fall", "plan", "humanoid7", "--range", "-10", "10", "--step", "10"]
+    assert main([*args, "--samples", "16x8", "--workers", "1", "--out", str(lib)]) == 0
+    out = capsys.readouterr().out
+    assert "3 of 3 built" in out and "change  +10.00 deg" in out
+    js = tmp_path / "m.json"
+    run = ["safe-fall", "run", "humanoid7", "--library", str(lib), "--no-refine"]
+    assert main([*run, "--change", "4", "--json", str(js)]) == 0
+    capsys.readouterr()
+    m = json.loads(js.read_text())
+    assert m["desired_change_deg"] == 4.0 and m["library_only_lookup"] == "planes"
+    assert m["change_deg"] == pytest.approx(m["library_only_change_deg"], abs=1e-5)
+    assert main(run) == 2  # a range library needs the request
+    assert "give the change" in capsys.readouterr().err
+    assert main([*run, "--change", "25"]) == 2  # outside what it covers
+    err = capsys.readouterr().err.strip()
+    assert "outside the directions the library covers" in err and "\n" not in err
