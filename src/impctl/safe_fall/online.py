@@ -107,6 +107,8 @@ class Decision:
         history_deg: ψ_E after each iteration [deg].
         in_region: Whether a library state was near (see ``_Sheet``); False: the answer is that
             of a coarse nearest state, outside the library's region.
+        lookup: The look-up that answered: "planes" or "nearest" (the seed's step; also the
+            answer of "planes" on a library with too few states per direction for a fit).
     """
 
     v_plus: FloatArray
@@ -118,6 +120,7 @@ class Decision:
     iterations: int = 0
     history_deg: list[float] = field(default_factory=list)
     in_region: bool = True
+    lookup: str = "nearest"
 
 
 @dataclass
@@ -177,7 +180,8 @@ class SafeFallPlanner:
         metric: "invariant" (default) or "seed" (Eq. 5.15), see the module docstring.
         lookup: "planes" (default: impctl's tangent-plane solve on the library,
             :mod:`~impctl.safe_fall.lookup`, started from the nearest state) or "nearest"
-            (the seed's Step B.1–B.2: nearest state and Eq. 5.16).
+            (the seed's Step B.1–B.2: nearest state and Eq. 5.16). A library with no more
+            states per direction than the dimension of the fit answers with the seed's step.
         neighbours: Neighbours of each tangent-plane fit (``lookup="planes"``).
         projections: Plane projections per decision (``lookup="planes"``).
     """
@@ -232,14 +236,9 @@ class SafeFallPlanner:
                 rows = np.flatnonzero(which == j)
                 tree = cKDTree(keys[rows]) if len(targets) > 1 else self.tree
                 sheet = _Sheet(float(t), rows, keys[rows], tree)
-                if z is not None:
-                    if len(rows) <= z.shape[1] + 1:
-                        raise LibraryError(
-                            f"the library has {len(rows)} states for psi = "
-                            f"{math.degrees(t):.2f} deg; the tangent-plane look-up needs more "
-                            f"than {z.shape[1] + 1}: rebuild it with more samples or use the "
-                            "seed's nearest-state step"
-                        )
+                # a sheet with too few states for a plane fit (fewer than the dimension)
+                # answers with the seed's nearest-state step
+                if z is not None and len(rows) > z.shape[1] + 1:
                     scale = np.concatenate(
                         [np.ones(robot.nq), velocity_scale * np.ones(z.shape[1] - robot.nq)]
                     )
@@ -339,7 +338,7 @@ class SafeFallPlanner:
         u = self._u_p(M1, M2, v)
         key = np.concatenate([q, v if self.metric == "seed" else u]) * self.weights
         sheets = self._bracket(psi_req)
-        if self.lookup == "planes":
+        if all(sh.planes is not None for sh, _ in sheets):
             # the tangent-plane solve on each bracketing sheet (one direction each), blended
             # linearly in the request between them
             va = np.zeros(len(a))
@@ -361,7 +360,9 @@ class SafeFallPlanner:
             vp[p] = u - np.linalg.solve(M1, M2 @ va)  # Eq. (5.11): M̂₁v_p + M̂₂v_a kept
             residual = float(np.linalg.norm(M1 @ (vp[p] - v[p]) + M2 @ (va - v[a])))
             us = (time.perf_counter() - t0) * 1e6
-            return Decision(vp, idx, float(dist), residual, us, in_region=in_region)
+            return Decision(
+                vp, idx, float(dist), residual, us, in_region=in_region, lookup="planes"
+            )
         # the seed's step: the nearest state of the sheet closest to the request
         sheet = max(sheets, key=lambda sw: sw[1])[0]
         dist, idx, in_region = sheet.nearest(key, self.approx_eps, bounded=False)
@@ -387,7 +388,9 @@ class SafeFallPlanner:
         else:
             residual = float(np.linalg.norm(v_plus[p] - vBp))
         us = (time.perf_counter() - t0) * 1e6
-        return Decision(v_plus, idx, float(dist), residual, us, in_region=in_region)
+        return Decision(
+            v_plus, idx, float(dist), residual, us, in_region=in_region, lookup="nearest"
+        )
 
     # ------------------------------------------------------------ Steps B.3-B.4 as a shot
     def shoot(self, q_A: FloatArray, v_plus: FloatArray) -> Shot:

@@ -426,6 +426,7 @@ def run_safe_fall(
 
     def decide(q: FloatArray, v: FloatArray) -> FloatArray:
         d = planner.decide(q, v, target)
+        info["lookup_used"] = d.lookup
         # the seed's own Step B.1-B.2 (nearest state, Eq. 5.15 distance, Eq. 5.16) and the
         # nearest state in impctl's invariant metric, reported beside the chosen look-up
         for name, metric in (("seed_metric", "seed"), ("nearest_invariant", "invariant")):
@@ -481,7 +482,7 @@ def run_safe_fall(
         "change_deg": achieved,
         "error_deg": achieved - float(change_deg),
         "library_only_change_deg": _change_of(info.get("psi_library_only_deg"), psi_default),
-        "library_only_lookup": lookup,
+        "library_only_lookup": info.get("lookup_used", lookup),
         "seed_metric_change_deg": _change_of(info.get("psi_seed_metric_deg"), psi_default),
         "nearest_invariant_change_deg": _change_of(
             info.get("psi_nearest_invariant_deg"), psi_default
