@@ -258,7 +258,7 @@ def _summary(m: dict[str, Any]) -> str:
             + ("  [exceeds URDF velocity limits]" if e["exceeds_velocity_limits"] else "")
         )
     lines.append(
-        f"  online decision {m['online_decision_us']:.0f} µs (look-up + Eq. 5.16); "
+        f"  online decision {m['online_decision_us']:.0f} µs (look-up + first impulse set); "
         f"correction {m['refine_ms']:.1f} ms; library of {m['library_size']} states"
     )
     return "\n".join(lines)
