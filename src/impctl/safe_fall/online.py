@@ -40,11 +40,23 @@ from scipy.spatial import cKDTree
 from impctl.errors import LibraryError, StateError, UnreachableTargetError
 from impctl.impulse import jump_from_active_velocities, jump_from_passive_velocities, partition
 from impctl.safe_fall.flow import FallFlow
+from impctl.safe_fall.lookup import (
+    DEFAULT_NEIGHBOURS,
+    PROJECTIONS,
+    LocalPlanes,
+    fit_local_planes,
+    invariant_features,
+)
 from impctl.safe_fall.settings import SafeFallSettings, settings_for
 
 __all__ = ["SafeFallPlanner", "Shot", "Decision", "wrap_angle"]
 
 FloatArray = NDArray[np.float64]
+
+#: The library's region around a state: the distance to its REGION_NEIGHBOURS-th neighbour.
+REGION_NEIGHBOURS = 64
+#: Size of the coarse subsample that answers queries outside the region.
+COARSE_STATES = 1024
 
 
 def wrap_angle(x: float) -> float:
@@ -87,11 +99,16 @@ class Decision:
         v_plus: Velocity after the first impulse set.
         library_index: Row of the nearest library state (−1 without a library).
         distance: Its Eq. (5.15) distance.
-        residual: Eq. (5.12) residual ‖v_p⁺ − v̂_p,B‖.
+        residual: Seed's step: Eq. (5.12) residual ‖v_p⁺ − v̂_p,B‖; tangent planes: the
+            passive-momentum residual ‖M̂₁Δv_p + M̂₂Δv_a‖ (zero up to rounding).
         decision_us: Wall time of look-up + impulse computation [µs].
         refine_ms: Wall time of the shooting correction [ms] (0 if not refined).
         iterations: Newton iterations of the correction.
         history_deg: ψ_E after each iteration [deg].
+        in_region: Whether a library state was near (see ``_Sheet``); False: the answer is that
+            of a coarse nearest state, outside the library's region.
+        lookup: The look-up that answered: "planes" or "nearest" (the seed's step; also the
+            answer of "planes" on a library with too few states per direction for a fit).
     """
 
     v_plus: FloatArray
@@ -102,6 +119,51 @@ class Decision:
     refine_ms: float = 0.0
     iterations: int = 0
     history_deg: list[float] = field(default_factory=list)
+    in_region: bool = True
+    lookup: str = "nearest"
+
+
+@dataclass
+class _Sheet:
+    """The library states of one built direction ψ_E: their rows, trees and tangent planes.
+
+    With an approximate search (eps > 0), for the tangent-plane look-up, a query first looks
+    only within ``radius`` (the
+    distance of the :data:`REGION_NEIGHBOURS`-th neighbour of a typical library state): a
+    query with no state that close is outside the library's region, and rather than the slow
+    full search of a far point (what sets the p99 latency) it takes the nearest of a coarse
+    subsample (``coarse``, at most :data:`COARSE_STATES` states).
+    """
+
+    psi: float
+    rows: NDArray[np.int_]
+    keys: FloatArray
+    tree: cKDTree
+    planes: LocalPlanes | None = None
+
+    def __post_init__(self) -> None:
+        n = len(self.rows)
+        step = max(1, n // COARSE_STATES)
+        self._coarse_rows = np.arange(0, n, step)
+        self.coarse = cKDTree(self.keys[self._coarse_rows])
+        probe = self.keys[np.arange(0, n, max(1, n // 256))]
+        k = min(REGION_NEIGHBOURS, n)
+        d, _ = self.tree.query(probe, k=k)
+        self.radius = float(np.median(np.asarray(d).reshape(len(probe), k)[:, -1]))
+
+    def nearest(self, key: FloatArray, eps: float, bounded: bool = True) -> tuple[float, int, bool]:
+        """(distance, library row, inside the region) of the nearest state of this sheet.
+
+        ``bounded=False``: the plain (approximate) nearest state, wherever it is.
+        """
+        if eps > 0.0 and bounded:
+            d, i = self.tree.query(key, eps=eps, distance_upper_bound=self.radius)
+            if not math.isfinite(d):
+                d, i = self.coarse.query(key)
+                return float(d), int(self.rows[self._coarse_rows[int(i)]]), False
+        else:
+            d, i = self.tree.query(key, eps=eps)
+        return float(d), int(self.rows[int(i)]), True
 
 
 class SafeFallPlanner:
@@ -116,6 +178,12 @@ class SafeFallPlanner:
             nearest distance (0: exact). Queries far from the library are what make the exact
             search slow (PERF-ANCHORS); the shooting correction makes the exact choice moot.
         metric: "invariant" (default) or "seed" (Eq. 5.15), see the module docstring.
+        lookup: "planes" (default: impctl's tangent-plane solve on the library,
+            :mod:`~impctl.safe_fall.lookup`, started from the nearest state) or "nearest"
+            (the seed's Step B.1–B.2: nearest state and Eq. 5.16). A library with no more
+            states per direction than the dimension of the fit answers with the seed's step.
+        neighbours: Neighbours of each tangent-plane fit (``lookup="planes"``).
+        projections: Plane projections per decision (``lookup="planes"``).
     """
 
     def __init__(
@@ -127,6 +195,9 @@ class SafeFallPlanner:
         settings: SafeFallSettings | None = None,
         approx_eps: float = 1.0,
         metric: str = "invariant",
+        lookup: str = "planes",
+        neighbours: int = DEFAULT_NEIGHBOURS,
+        projections: int = PROJECTIONS,
     ) -> None:
         self.robot = robot
         self.settings = settings or settings_for(robot)
@@ -140,15 +211,42 @@ class SafeFallPlanner:
         n = robot.nv
         if metric not in ("invariant", "seed"):
             raise ValueError(f"metric must be 'invariant' or 'seed', got {metric!r}")
+        if lookup not in ("planes", "nearest"):
+            raise ValueError(f"lookup must be 'planes' or 'nearest', got {lookup!r}")
         self.metric = metric
+        self.lookup = lookup
+        self.projections = int(projections)
         nk = n if metric == "seed" else len(self._p)
         self.weights = np.concatenate([np.ones(robot.nq), velocity_scale * np.ones(nk)])
         self.tree = None
+        self._sheets: list[_Sheet] = []
+        self.psi_range: tuple[float, float] | None = None
         if library is not None:
             if len(library) == 0:
                 raise LibraryError("the safe-fall library is empty")
             keys = np.array([self.key(q, v) for q, v in zip(library.qB, library.vB)])
             self.tree = cKDTree(keys, balanced_tree=True, compact_nodes=True)
+            psi = np.asarray(library.psiE, dtype=float)
+            self._psi_centre = float(np.mean(psi))
+            targets, which = np.unique(np.round(psi, 9), return_inverse=True)
+            if len(targets) > 1:
+                self.psi_range = (float(targets[0]), float(targets[-1]))
+            z = invariant_features(robot, library.qB, library.vB) if lookup == "planes" else None
+            for j, t in enumerate(targets):
+                rows = np.flatnonzero(which == j)
+                tree = cKDTree(keys[rows]) if len(targets) > 1 else self.tree
+                sheet = _Sheet(float(t), rows, keys[rows], tree)
+                # a sheet with too few states for a plane fit (fewer than the dimension)
+                # answers with the seed's nearest-state step
+                if z is not None and len(rows) > z.shape[1] + 1:
+                    scale = np.concatenate(
+                        [np.ones(robot.nq), velocity_scale * np.ones(z.shape[1] - robot.nq)]
+                    )
+                    na = len(self._a)
+                    sheet.planes = fit_local_planes(
+                        z[rows], scale, slice(z.shape[1] - na, z.shape[1]), neighbours
+                    )
+                self._sheets.append(sheet)
         self.phi_A = math.radians(self.settings.phi_A_deg)
         self.phi_C = math.radians(self.settings.phi_C_deg)
         self.phi_E = math.radians(self.settings.phi_E_deg)
@@ -157,8 +255,11 @@ class SafeFallPlanner:
     def locked_equivalent_velocity(self, q: FloatArray, v: FloatArray, M=None) -> FloatArray:
         """u_p = v_p + M̂₁⁻¹ M̂₂ v_a: invariant under active impulses (Eqs. 5.8–5.9)."""
         M = self.robot.mass_matrix(q) if M is None else M
-        p, a = self._p, self._a
-        return v[p] + np.linalg.solve(M[np.ix_(p, p)], M[np.ix_(p, a)] @ v[a])
+        return self._u_p(M[self._pp], M[self._pa], v)
+
+    def _u_p(self, M1: FloatArray, M2: FloatArray, v: FloatArray) -> FloatArray:
+        """u_p = v_p + M̂₁⁻¹ M̂₂ v_a from the blocks (the one place it is computed)."""
+        return v[self._p] + np.linalg.solve(M1, M2 @ v[self._a])
 
     def key(self, q: FloatArray, v: FloatArray, M=None) -> FloatArray:
         """The scaled point of a state in the look-up space of the chosen metric."""
@@ -166,24 +267,108 @@ class SafeFallPlanner:
             return np.concatenate([q, v]) * self.weights
         return np.concatenate([q, self.locked_equivalent_velocity(q, v, M)]) * self.weights
 
-    def decide(self, q: FloatArray, v: FloatArray) -> Decision:
-        """Nearest library state (5.15) and the first impulse set (5.16)."""
+    def request(self, psi_target: float | None) -> float | None:
+        """The request ψ* in the library's own branch of angles [rad] (None: the library's).
+
+        Raises:
+            LibraryError: The library was built for another direction, or does not cover it.
+        """
+        lib = self.library
+        if lib is None:
+            return psi_target
+        if self.psi_range is None:
+            t = self._sheets[0].psi
+            if psi_target is not None and abs(wrap_angle(psi_target - t)) > 1e-9:
+                raise LibraryError(
+                    f"the library was built for psi = {math.degrees(t):.3f} deg, "
+                    f"requested {math.degrees(psi_target):.3f} deg: build a range library "
+                    "('impctl safe-fall plan ... --range LO HI') or one for this direction"
+                )
+            return t
+        if psi_target is None:
+            raise LibraryError("this library serves a range of directions: give the request")
+        lo, hi = self.psi_range
+        x = self._psi_centre + wrap_angle(psi_target - self._psi_centre)
+        if not lo - 1e-9 <= x <= hi + 1e-9:
+            raise LibraryError(
+                f"requested psi = {math.degrees(psi_target):.3f} deg is outside the directions "
+                f"the library covers, [{math.degrees(lo):.3f}, {math.degrees(hi):.3f}] deg"
+            )
+        return x
+
+    def _bracket(self, psi_req: float | None) -> list[tuple[_Sheet, float]]:
+        """The sheets (one per built direction) around the request, with blending weights."""
+        sh = self._sheets
+        if len(sh) == 1 or psi_req is None:
+            return [(sh[0], 1.0)]
+        ts = [x.psi for x in sh]
+        j = int(np.searchsorted(ts, psi_req))
+        if j <= 0:
+            return [(sh[0], 1.0)]
+        if j >= len(sh):
+            return [(sh[-1], 1.0)]
+        t = (psi_req - ts[j - 1]) / (ts[j] - ts[j - 1])
+        return [(sh[j - 1], 1.0 - t), (sh[j], t)]
+
+    def decide(self, q: FloatArray, v: FloatArray, psi_target: float | None = None) -> Decision:
+        """First impulse set at A: the seed's B.1–B.2 or impctl's tangent-plane look-up.
+
+        ``lookup="nearest"``: nearest library state (Eq. 5.15, in the chosen metric) and
+        Eq. (5.16). ``lookup="planes"``: the same nearest state starts the tangent-plane solve
+        of :mod:`~impctl.safe_fall.lookup`; either way the jump keeps the passive momentum
+        (Eq. 5.11) exactly.
+
+        Args:
+            q: Configuration at A.
+            v: Velocity at A (before the set).
+            psi_target: Requested direction ψ* [rad]; needed for a range library, optional
+                (and checked) for a library of one direction.
+
+        Raises:
+            LibraryError: No library, or the request is not one the library serves.
+        """
         if self.tree is None:
             raise LibraryError("no library: build one with 'impctl safe-fall plan' or use refine")
         t0 = time.perf_counter()
+        psi_req = self.request(psi_target)
         p, a = self._p, self._a
         M = self.robot.mass_matrix(q)
         M1 = M[self._pp]
         M2 = M[self._pa]
-        if self.metric == "seed":
-            key = np.concatenate([q, v]) * self.weights
-        else:
-            u = v[p] + np.linalg.solve(M1, M2 @ v[a])
-            key = np.concatenate([q, u]) * self.weights
-        dist, idx = self.tree.query(key, eps=self.approx_eps)
+        u = self._u_p(M1, M2, v)
+        key = np.concatenate([q, v if self.metric == "seed" else u]) * self.weights
+        sheets = self._bracket(psi_req)
+        if all(sh.planes is not None for sh, _ in sheets):
+            # the tangent-plane solve on each bracketing sheet (one direction each), blended
+            # linearly in the request between them
+            va = np.zeros(len(a))
+            dist, idx = math.inf, -1
+            in_region = True
+            for sheet, weight in sheets:
+                d_j, i_j, inside = sheet.nearest(key, self.approx_eps)
+                x0 = np.concatenate([q, u, self.library.vB[i_j][a]])
+                loc = int(np.searchsorted(sheet.rows, i_j))
+                x, _ = sheet.planes.solve(  # type: ignore[union-attr]
+                    x0, loc, self.projections if inside else 1, eps=self.approx_eps
+                )
+                in_region = in_region and inside
+                va += weight * x[len(x) - len(a) :]
+                if d_j < dist:
+                    dist, idx = d_j, i_j
+            vp = np.empty_like(v)
+            vp[a] = va
+            vp[p] = u - np.linalg.solve(M1, M2 @ va)  # Eq. (5.11): M̂₁v_p + M̂₂v_a kept
+            residual = float(np.linalg.norm(M1 @ (vp[p] - v[p]) + M2 @ (va - v[a])))
+            us = (time.perf_counter() - t0) * 1e6
+            return Decision(
+                vp, idx, float(dist), residual, us, in_region=in_region, lookup="planes"
+            )
+        # the seed's step: the nearest state of the sheet closest to the request
+        sheet = max(sheets, key=lambda sw: sw[1])[0]
+        dist, idx, in_region = sheet.nearest(key, self.approx_eps, bounded=False)
         vBp = self.library.vB[idx][p]
         rhs = M1 @ (vBp - v[p])
-        v_plus = None
+        v_plus: FloatArray | None = None
         if M2.shape[0] == M2.shape[1]:
             # Eq. (5.16) with M̂₂ square and invertible: M̂₂^# = M̂₂⁻¹; accepted only if the
             # solve is accurate (otherwise the SVD path below handles a singular M̂₂)
@@ -203,7 +388,9 @@ class SafeFallPlanner:
         else:
             residual = float(np.linalg.norm(v_plus[p] - vBp))
         us = (time.perf_counter() - t0) * 1e6
-        return Decision(v_plus, int(idx), float(dist), residual, us)
+        return Decision(
+            v_plus, idx, float(dist), residual, us, in_region=in_region, lookup="nearest"
+        )
 
     # ------------------------------------------------------------ Steps B.3-B.4 as a shot
     def shoot(self, q_A: FloatArray, v_plus: FloatArray) -> Shot:
