@@ -333,7 +333,8 @@ def test_kill_during_save_then_next_run_cleans_up(tmp_path, capsys):
             time.sleep(60)
         np.savez_compressed = slow
         z = np.zeros((1, 6))
-        lib = Library(z, z, z, z, np.zeros((1, 3)), np.zeros(1, int), np.zeros(1), {{}})
+        lib = Library(z, z, z, z, np.zeros((1, 3)), np.zeros(1, int), np.zeros(1),
+                      {{"target_psi_deg": 0.0}})
         lib.save({str(out)!r})
         """
     )
