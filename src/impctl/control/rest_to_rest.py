@@ -248,7 +248,12 @@ class RestToRest:
 
     # ---------------------------------------------------------------- stage protocol
     def enter(self, t: float, q: FloatArray, v: FloatArray) -> None:
-        """Start holding (or finish at once if already at rest with |E − E_des| < δ)."""
+        """Start holding (or finish at once if already at rest with |E − E_des| < δ).
+
+        Re-entrant: a robust hand-over that refuses the linear controller comes back here.
+        """
+        self.done = False
+        self._braked = ""
         if self._within(q, v) and abs(v[self.k]) < 1e-9:
             self.done = True
             return

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -69,6 +70,9 @@ __all__ = [
     "run_acrobot_rest_to_rest",
     "run_acrobot_impulsive",
     "run_storage_function",
+    "SwingUp",
+    "build_swingup",
+    "ControllerNotStartedError",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -113,6 +117,25 @@ class StagedController:
                 return
             self.i += 1
 
+    def _need_start(self) -> None:
+        if not self._started:
+            raise ControllerNotStartedError(
+                "StagedController was not started: call start(t0, q0, v0) before simulating "
+                "(it enters the first stage, e.g. schedules the first impulse), or drive it "
+                "with impctl.policy(...), which starts it on the first call"
+            )
+
+    def goto(self, index: int, t: float, q: FloatArray, v: FloatArray) -> None:
+        """Re-enter stage ``index`` (a robust hand-over falling back to regulation).
+
+        Raises:
+            ImpctlError: ``index`` is not a stage index.
+        """
+        if not 0 <= index < len(self.stages):
+            raise ImpctlError(f"stage index {index} out of range 0..{len(self.stages) - 1}")
+        self.i = int(index)
+        self._enter(t, q, v)
+
     def time_entered(self, phase_prefix: str) -> float | None:
         """First time a phase starting with ``phase_prefix`` was entered."""
         for t, p in self.transitions:
@@ -120,12 +143,29 @@ class StagedController:
                 return t
         return None
 
+    def last_time_entered(self, phase_prefix: str) -> float | None:
+        """Last time a phase starting with ``phase_prefix`` was entered."""
+        for t, p in reversed(self.transitions):
+            if p.startswith(phase_prefix):
+                return t
+        return None
+
     def torque(self, t: float, q: FloatArray, v: FloatArray) -> FloatArray:
-        """The current stage's torque."""
+        """The current stage's torque.
+
+        Raises:
+            ControllerNotStartedError: :meth:`start` was not called.
+        """
+        self._need_start()
         return self.stage.torque(t, q, v)
 
     def guards(self) -> Sequence[Guard]:
-        """The current stage's guards."""
+        """The current stage's guards.
+
+        Raises:
+            ControllerNotStartedError: :meth:`start` was not called.
+        """
+        self._need_start()
         return self.stage.guards()
 
     def on_guard(self, name: str, t: float, q: FloatArray, v: FloatArray) -> Sequence[Reset]:
@@ -137,11 +177,19 @@ class StagedController:
         """Delegate, then advance while stages are done."""
         before = getattr(self, "_before", self.phase)
         self.stage.on_reset_done(t, q, v)
-        if self.stage.done and self.i < len(self.stages) - 1:
+        back = getattr(self.stage, "fallback", None)
+        if self.stage.done and back is not None:  # hand-over refused: back to regulation
+            self.stage.fallback = None
+            self.goto(int(back), t, q, v)
+        elif self.stage.done and self.i < len(self.stages) - 1:
             self.i += 1
             self._enter(t, q, v)
         elif self.phase != before:
             self.transitions.append((float(t), self.phase))
+
+
+class ControllerNotStartedError(ImpctlError, RuntimeError):
+    """A :class:`StagedController` was used before :meth:`StagedController.start`."""
 
 
 class ActiveJointTransfer:
@@ -215,7 +263,9 @@ class HoldUntilPotentialMax:
         self._hit = False
 
     def enter(self, t: float, q: FloatArray, v: FloatArray) -> None:
-        """Nothing to prepare."""
+        """Nothing to prepare (re-entrant: a refused hand-over may come back here)."""
+        self.done = False
+        self._hit = False
 
     def torque(self, t: float, q: FloatArray, v: FloatArray) -> FloatArray:
         """Holding torque."""
@@ -289,12 +339,13 @@ def swingup_metrics(robot, ctrl: StagedController, traj: Trajectory,
                     q_up: ArrayLike = Q_UP) -> dict[str, Any]:
     """Metrics shared by the swing-up scenarios.
 
-    ``swingup_time_s`` is when the linear controller is switched in; ``max_continuous_torque_Nm``
+    ``swingup_time_s`` is when the linear controller is switched in (the last time, if a
+    robust hand-over left and re-entered it); ``max_continuous_torque_Nm``
     is max |τ| over the samples before it, excluding high-gain impulse samples (Sec. 3.3.3.2
     compares continuous torques); ``stabilized`` is |Δq| < 1e-3 rad and |v| < 1e-3 rad/s at the
     end of the run.
     """
-    t_lin = ctrl.time_entered("linear")
+    t_lin = ctrl.last_time_entered("linear")
     pre = np.array([(t_lin is None or ti < t_lin) and ph != "impulse"
                     for ti, ph in zip(traj.t, traj.phase)])
     tau = np.abs(traj.tau[:, 0])
@@ -385,9 +436,59 @@ def _need(p: Mapping[str, Any], *keys: str) -> None:
         raise ScenarioError(f"scenario params lack {', '.join(missing)}")
 
 
-# ----------------------------------------------------------------------- runners
-def run_pendubot_p2(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
-    """Pendubot P-2 swing-up, Sec. 2.2 with α = 0.175 rad (Sec. 2.3, Fig. 2.2)."""
+# ----------------------------------------------------------------------- builders
+@dataclass
+class SwingUp:
+    """A scenario's swing-up controller, built without simulating (see :func:`build_swingup`).
+
+    Attributes:
+        robot: The :class:`~impctl.robot.Robot` the controller is designed on.
+        controller: The hybrid controller (a :class:`StagedController`, or a
+            :class:`~impctl.control.handover.RoaHandover` around one).
+        staged: The :class:`StagedController` itself.
+        stages: The stages by role (``"pump"``, ``"rest_to_rest"``, ``"storage"`` ...).
+        params: The scenario parameters used.
+        E_des: Desired energy [J].
+    """
+
+    robot: Any
+    controller: Any
+    staged: StagedController
+    stages: dict[str, Any]
+    params: dict[str, Any]
+    E_des: float
+
+    @property
+    def q0(self) -> FloatArray:
+        """Initial configuration of the scenario."""
+        return np.asarray(self.params["q0"], float)
+
+    @property
+    def v0(self) -> FloatArray:
+        """Initial velocity of the scenario."""
+        return np.asarray(self.params["v0"], float)
+
+
+HANDOVERS = ("seed", "roa")
+
+
+def _handover(robot, staged: StagedController, p: Mapping[str, Any], regulate_from: int):
+    mode = str(p.get("handover", "seed"))
+    if mode not in HANDOVERS:
+        raise ScenarioError(f"handover must be one of {', '.join(HANDOVERS)}, got {mode!r}")
+    if mode == "seed":
+        return staged
+    from impctl.control.handover import RoaHandover, upright_roa
+
+    roa = upright_roa(robot, staged.stages[-1].feedback,
+                      torque_limit=float(p.get("torque_limit", math.inf)),
+                      enter_fraction=float(p.get("enter_fraction", 0.5)),
+                      method=str(p.get("roa_method", "simulation")))
+    return RoaHandover(staged, roa, regulate_from, robot=robot,
+                       rollout=bool(p.get("rollout", True)))
+
+
+def _build_pendubot_p2(params: Mapping[str, Any], scenario: Scenario) -> SwingUp:
     _need(params, "q0", "v0", "t_end", "alpha", "delta", "transfer_duration")
     robot = load_robot(scenario.robot or "pendubot_p2")
     E_des = robot.energy(Q_UP, np.zeros(2))
@@ -400,17 +501,109 @@ def run_pendubot_p2(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
         HoldUntilPotentialMax(robot),
         LinearStage(upright_lqr(robot)),
     ]
-    ctrl = StagedController(stages)
+    staged = StagedController(stages)
+    return SwingUp(robot, _handover(robot, staged, params, 1), staged,
+                   {"transfer": stages[0], "rest_to_rest": stages[1]}, dict(params), E_des)
+
+
+def _build_acrobot_rest_to_rest(params: Mapping[str, Any], scenario: Scenario) -> SwingUp:
+    _need(params, "q0", "v0", "t_end", "alpha", "delta")
+    robot = load_robot(scenario.robot or "acrobot")
+    E_des = robot.energy(Q_UP, np.zeros(2))
+    rr = RestToRest(robot, 0.0, float(params["alpha"]), E_des, float(params["delta"]),
+                    float(params.get("k2_ratio_up", 2.0)), float(params.get("k2_ratio_down", 0.5)))
+    staged = StagedController([rr, HoldUntilPotentialMax(robot), LinearStage(upright_lqr(robot))])
+    return SwingUp(robot, _handover(robot, staged, params, 0), staged, {"rest_to_rest": rr},
+                   dict(params), E_des)
+
+
+def _build_acrobot_impulsive(params: Mapping[str, Any], scenario: Scenario) -> SwingUp:
+    _need(params, "q0", "v0", "t_end", "lam", "gamma_deg", "alpha_deg", "delta", "v_first")
+    robot = load_robot(scenario.robot or "acrobot")
+    E_des = robot.energy(Q_UP, np.zeros(2))
+    pump = ImpulsivePumping(robot, E_des, float(params["lam"]),
+                            math.radians(float(params["gamma_deg"])), float(params["v_first"]),
+                            between=str(params.get("pumping_torque", "hold")))
+    rr = RestToRest(robot, 0.0, math.radians(float(params["alpha_deg"])), E_des,
+                    float(params["delta"]), float(params.get("k2_ratio_up", 2.0)),
+                    float(params.get("k2_ratio_down", 0.5)))
+    staged = StagedController([pump, Release(robot), rr, HoldUntilPotentialMax(robot),
+                               LinearStage(upright_lqr(robot))])
+    return SwingUp(robot, _handover(robot, staged, params, 2), staged,
+                   {"pump": pump, "rest_to_rest": rr}, dict(params), E_des)
+
+
+def _storage_parts(params: Mapping[str, Any]) -> tuple[StorageGains, Any]:
+    g = StorageGains(float(params["kp"]), float(params["kd"]), float(params["ke"]),
+                     float(params["kc"]), float(params.get("kc_V", 0.0)))
+    law_name = str(params["law"])
+    if law_name not in ("xin_kaneda", "alternate"):
+        raise ScenarioError(f"law must be 'xin_kaneda' or 'alternate', got {law_name!r}")
+    return g, (alternate_torque if law_name == "alternate" else None)
+
+
+def _build_storage_function(params: Mapping[str, Any], scenario: Scenario) -> SwingUp:
+    _need(params, "q0", "v0", "t_end", "kp", "kd", "ke", "kc", "law", "impulsive",
+          "capture_eps")
+    robot = load_robot(scenario.robot or "acrobot")
+    E_des = robot.energy(Q_UP, np.zeros(2))
+    g, law = _storage_parts(params)
+    sf = StorageFunctionSwingUp(robot, g, E_des, law=law, impulsive=bool(params["impulsive"]),
+                                capture_eps=float(params["capture_eps"]))
+    staged = StagedController([sf, LinearStage(upright_lqr(robot))])
+    return SwingUp(robot, _handover(robot, staged, params, 0), staged, {"storage": sf},
+                   dict(params), E_des)
+
+
+_BUILDERS = {
+    "run_pendubot_p2": _build_pendubot_p2,
+    "run_acrobot_rest_to_rest": _build_acrobot_rest_to_rest,
+    "run_acrobot_impulsive": _build_acrobot_impulsive,
+    "run_storage_function": _build_storage_function,
+}
+
+
+def build_swingup(scenario: Scenario | str, **overrides: Any) -> SwingUp:
+    """The controller of a swing-up scenario, not started and not simulated.
+
+    Args:
+        scenario: A :class:`~impctl.scenario.Scenario` or a scenario name/path (one of the
+            swing-ups of Chs. 2–3, runner ``impctl.control.swingup:run_*``).
+        **overrides: Scenario parameters to replace, plus ``handover="seed"|"roa"``,
+            ``torque_limit`` [N·m] (used to verify the ROA) and ``enter_fraction``.
+
+    Raises:
+        ScenarioError: Not a swing-up scenario, or bad parameters.
+    """
+    from impctl.scenario import load_scenario
+
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    mod, _, fn = sc.runner.partition(":")
+    if mod != __name__ or fn not in _BUILDERS:
+        raise ScenarioError(
+            f"scenario {sc.name!r} is not a swing-up (runner {sc.runner!r}); swing-up runners "
+            f"are {', '.join(f'{__name__}:{k}' for k in _BUILDERS)}"
+        )
+    params = {**sc.params, **overrides}
+    return _BUILDERS[fn](params, sc)
+
+
+# ----------------------------------------------------------------------- runners
+def run_pendubot_p2(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
+    """Pendubot P-2 swing-up, Sec. 2.2 with α = 0.175 rad (Sec. 2.3, Fig. 2.2)."""
+    su = _build_pendubot_p2(params, scenario)
+    robot, ctrl, E_des, rr = su.robot, su.controller, su.E_des, su.stages["rest_to_rest"]
     traj = _sim(robot, ctrl, params)
     m = swingup_metrics(robot, ctrl, traj)
     m["E_des_J"] = E_des
+    center = float(Q_UP[robot.active_idx[0]])
     t_pump = ctrl.time_entered("pumping")
     m["link1_upright_time_s"] = t_pump
-    starts = stages[1].maneuver_starts
+    starts = rr.maneuver_starts
     m["pumping_start_time_s"] = starts[0] if starts else float("nan")
-    m["n_rest_to_rest"] = stages[1].n_maneuvers
-    brakes = traj.events_labelled("brake")
-    th1 = [e.q[0] for e in brakes]
+    m["n_rest_to_rest"] = rr.n_maneuvers
+    brakes = _impulse_events(ctrl, traj, "brake")
+    th1 = [q[0] for _, q in brakes]
     m["link1_oscillation_amplitude_deg"] = (
         float(np.degrees(max(abs(x - center) for x in th1))) if th1 else 0.0)
     return RunResult(m, _plotter(robot, traj, ctrl, scenario.title, E_des),
@@ -419,14 +612,44 @@ def run_pendubot_p2(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
                             "k2/m ratios, δ and LQR weights are impctl's choices"])
 
 
+def _impulse_events(ctrl, traj: Trajectory, label: str,
+                    prefix: bool = False) -> list[tuple[float, FloatArray]]:
+    """(time, q) of the impulses labelled ``label`` (or starting with it), however realised.
+
+    Ideal and high-gain impulses are Trajectory events; saturated ones are realised inside the
+    controller (``ctrl.realised_impulses``), and q is read from the trajectory at their start.
+    """
+    def match(lb: str) -> bool:
+        return lb.startswith(label) if prefix else lb == label
+
+    realised = getattr(ctrl, "realised_impulses", None)
+    if realised is None:
+        return [(e.t, np.asarray(e.q, float)) for e in traj.events if match(e.label)]
+    out = []
+    for r in realised:
+        if match(r.label):
+            i = min(int(np.searchsorted(traj.t, r.t)), len(traj.t) - 1)
+            out.append((float(r.t), np.asarray(traj.q[i], float)))
+    return out
+
+
+def _state_after(traj: Trajectory, ctrl, label: str) -> tuple[FloatArray, FloatArray] | None:
+    """State right after the first impulse ``label`` (ideal: v⁺; saturated: end of phase)."""
+    realised = getattr(ctrl, "realised_impulses", None)
+    if realised is None:
+        ev = traj.events_labelled(label)
+        return (np.asarray(ev[0].q, float), np.asarray(ev[0].v_plus, float)) if ev else None
+    for r in realised:
+        if r.label == label:
+            i = min(int(np.searchsorted(traj.t, r.t + r.duration)), len(traj.t) - 1)
+            return np.asarray(traj.q[i], float), np.asarray(traj.v[i], float)
+    return None
+
+
 def run_acrobot_rest_to_rest(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
     """Acrobot swing-up by rest-to-rest maneuvers of link 2, Sec. 3.3.2 (Fig. 3.3)."""
-    _need(params, "q0", "v0", "t_end", "alpha", "delta")
-    robot = load_robot(scenario.robot or "acrobot")
-    E_des = robot.energy(Q_UP, np.zeros(2))
-    rr = RestToRest(robot, 0.0, float(params["alpha"]), E_des, float(params["delta"]),
-                    float(params.get("k2_ratio_up", 2.0)), float(params.get("k2_ratio_down", 0.5)))
-    ctrl = StagedController([rr, HoldUntilPotentialMax(robot), LinearStage(upright_lqr(robot))])
+    su = _build_acrobot_rest_to_rest(params, scenario)
+    robot, ctrl, E_des, rr = su.robot, su.controller, su.E_des, su.stages["rest_to_rest"]
     traj = _sim(robot, ctrl, params)
     m = swingup_metrics(robot, ctrl, traj)
     m["E_des_J"] = E_des
@@ -439,27 +662,30 @@ def run_acrobot_rest_to_rest(params: Mapping[str, Any], scenario: Scenario) -> R
 
 def run_acrobot_impulsive(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
     """Acrobot swing-up by impulsive energy pumping, Sec. 3.3.3 with Eq. (3.34) (Fig. 3.5)."""
-    _need(params, "q0", "v0", "t_end", "lam", "gamma_deg", "alpha_deg", "delta", "v_first")
-    robot = load_robot(scenario.robot or "acrobot")
-    E_des = robot.energy(Q_UP, np.zeros(2))
-    pump = ImpulsivePumping(robot, E_des, float(params["lam"]),
-                            math.radians(float(params["gamma_deg"])), float(params["v_first"]),
-                            between=str(params.get("pumping_torque", "hold")))
-    rr = RestToRest(robot, 0.0, math.radians(float(params["alpha_deg"])), E_des,
-                    float(params["delta"]), float(params.get("k2_ratio_up", 2.0)),
-                    float(params.get("k2_ratio_down", 0.5)))
-    ctrl = StagedController([pump, Release(robot), rr, HoldUntilPotentialMax(robot),
-                             LinearStage(upright_lqr(robot))])
+    su = _build_acrobot_impulsive(params, scenario)
+    robot, ctrl, E_des, rr = su.robot, su.controller, su.E_des, su.stages["rest_to_rest"]
     traj = _sim(robot, ctrl, params)
     m = swingup_metrics(robot, ctrl, traj)
     m["E_des_J"] = E_des
-    pumps = [e for e in traj.events if e.label.startswith("pump")]
+    pumps = _impulse_events(ctrl, traj, "pump", prefix=True)
     m["n_pumping_impulses"] = len(pumps)
-    m["energy_after_pumping_J"] = (
-        robot.energy(pumps[-1].q, pumps[-1].v_plus) if pumps else float("nan"))
-    br = traj.events_labelled("brake_potential_max")
-    m["brake_time_s"] = br[0].t if br else float("nan")
-    m["energy_after_brake_J"] = robot.energy(br[0].q, br[0].v_plus) if br else float("nan")
+    realised = getattr(ctrl, "realised_impulses", None)
+    if realised is None:
+        ev = [e for e in traj.events if e.label.startswith("pump")]
+        m["energy_after_pumping_J"] = (
+            robot.energy(ev[-1].q, ev[-1].v_plus) if ev else float("nan"))
+    else:
+        last = [r for r in realised if r.label.startswith("pump")]
+        if last:
+            i = min(int(np.searchsorted(traj.t, last[-1].t + last[-1].duration)),
+                    len(traj.t) - 1)
+            m["energy_after_pumping_J"] = robot.energy(traj.q[i], traj.v[i])
+        else:
+            m["energy_after_pumping_J"] = float("nan")
+    br = _impulse_events(ctrl, traj, "brake_potential_max")
+    m["brake_time_s"] = br[0][0] if br else float("nan")
+    after = _state_after(traj, ctrl, "brake_potential_max")
+    m["energy_after_brake_J"] = robot.energy(*after) if after else float("nan")
     t_hold = ctrl.time_entered("hold")
     m["rest_to_rest_done_time_s"] = t_hold if t_hold is not None else float("nan")
     m["n_rest_to_rest"] = rr.n_maneuvers
@@ -468,19 +694,9 @@ def run_acrobot_impulsive(params: Mapping[str, Any], scenario: Scenario) -> RunR
 
 def run_storage_function(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
     """Xin–Kaneda (3.38) or alternate (3.69) law, with or without impulses (Figs. 3.6, 3.7)."""
-    _need(params, "q0", "v0", "t_end", "kp", "kd", "ke", "kc", "law", "impulsive",
-          "capture_eps")
-    robot = load_robot(scenario.robot or "acrobot")
-    E_des = robot.energy(Q_UP, np.zeros(2))
-    g = StorageGains(float(params["kp"]), float(params["kd"]), float(params["ke"]),
-                     float(params["kc"]), float(params.get("kc_V", 0.0)))
-    law_name = str(params["law"])
-    if law_name not in ("xin_kaneda", "alternate"):
-        raise ScenarioError(f"law must be 'xin_kaneda' or 'alternate', got {law_name!r}")
-    law = alternate_torque if law_name == "alternate" else None
-    sf = StorageFunctionSwingUp(robot, g, E_des, law=law, impulsive=bool(params["impulsive"]),
-                                capture_eps=float(params["capture_eps"]))
-    ctrl = StagedController([sf, LinearStage(upright_lqr(robot))])
+    su = _build_storage_function(params, scenario)
+    robot, ctrl, E_des = su.robot, su.controller, su.E_des
+    g, law = _storage_parts(params)
     traj = _sim(robot, ctrl, params)
     m = swingup_metrics(robot, ctrl, traj)
     m["E_des_J"] = E_des

@@ -176,7 +176,9 @@ class StorageFunctionSwingUp:
         self._captured = False
 
     def enter(self, t: float, q: FloatArray, v: FloatArray) -> None:
-        """Nothing to prepare."""
+        """Nothing to prepare (re-entrant: a refused hand-over may come back here)."""
+        self.done = False
+        self._captured = False
 
     def tau_c(self, q: FloatArray, v: FloatArray) -> float:
         """The continuous law."""
