@@ -27,6 +27,7 @@ from impctl.impulse import (
     jump_from_passive_velocities,
     partition,
 )
+from impctl.policies import Policy, policy, scenario_controller
 from impctl.robot import Robot, bundled_robots, load_robot
 from impctl.simulate import SimOptions, integrate_flow, simulate
 from impctl.trajectory import ImpulseEvent, Trajectory
@@ -57,4 +58,7 @@ __all__ = [
     "UnlockJoints",
     "Terminate",
     "ZeroTorque",
+    "Policy",
+    "policy",
+    "scenario_controller",
 ]

@@ -77,7 +77,7 @@ class UprightRoa:
 
     @property
     def enter_level(self) -> float:
-        """fraction · c."""
+        """Fraction · c."""
         return self.enter_fraction * self.level
 
 
@@ -100,7 +100,7 @@ def verified_level(
     n_check: int = 2000,
     seed: int = 0,
 ) -> float:
-    """The largest sampled level c with V̇ < 0 on Ω_c \\ {0} (Sec. 4.3's ROA estimate).
+    """The largest sampled level c with V̇ < 0 on Ω_c without 0 (Sec. 4.3's ROA estimate).
 
     Along ``n_rays`` random directions the first level with V̇ ≥ 0 is located on a geometric
     grid of 160 levels from 1e-4 to 1e4 and refined by bisection; c is the minimum over the
@@ -404,8 +404,11 @@ class RoaHandover:
         self._check_switch(t, q, v)
 
     def accepts(self, q: FloatArray, v: FloatArray) -> bool:
-        """Whether (q, v) is a safe hand-over state: inside Ω_c, or (``rollout``) shown by a
-        simulation of the nominal linear loop to converge (the membership test of Sec. 4.4)."""
+        """Whether (q, v) is a safe hand-over state.
+
+        Inside Ω_c, or (``rollout``) shown by a simulation of the nominal linear loop to
+        converge (the membership test of Sec. 4.4).
+        """
         if self.roa.V(q, v) <= self.roa.level:
             return True
         if not self.rollout:
