@@ -99,6 +99,7 @@ class Policy:
     Attributes:
         impulses: The realised pulses, in order.
         events: (t, guard name, phase before) of every event fired.
+        params: The scenario parameters (empty for a controller given directly).
         terminated: The controller asked to stop (e.g. the linear controller diverged); the
             policy then outputs zero torque.
 
@@ -129,6 +130,7 @@ class Policy:
         self.timeout = float(impulse_timeout)
         self.unwrap_angles = bool(unwrap_angles)
         self._angles = np.asarray(_revolute_indices(robot), dtype=int)
+        self.params: dict[str, Any] = {}
         self.reset()
 
     # ---------------------------------------------------------------- public
@@ -383,8 +385,10 @@ def policy(scenario_or_controller: Any, **overrides: Any) -> Policy:
                 return ctrl
             return scenario_controller(sc, **params).controller
 
-        robot = first.robot
-        return Policy(robot, factory, **opts)
+        robot, sc_params = first.robot, dict(first.params)
+        pol = Policy(robot, factory, **opts)
+        pol.params = sc_params
+        return pol
     if overrides:
         raise PolicyError(
             f"unknown policy options {', '.join(sorted(overrides))}; options are: "

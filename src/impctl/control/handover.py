@@ -19,6 +19,10 @@ diverges. Chapter 4's tool decides the switch instead:
   (from any regulation stage), refuses the swing-up's own switch when V > c, and leaves the
   linear stage for the regulation stage ``regulate_from`` when V rises above c (hysteresis:
   enter at a fraction of c, leave at c). Outside Ω_c the swing-up keeps pumping/regulating.
+  Because Ω_c of a quadratic V is small next to the simulated region of attraction, a state
+  outside Ω_c is also accepted (``rollout``) when a simulation of the nominal linear loop from
+  it converges — tested at the swing-up's own switch and, every ``probe_interval`` s, while
+  V < ``probe_factor`` · c.
 """
 
 from __future__ import annotations
@@ -317,14 +321,20 @@ class RoaHandover:
             accept the state if a simulation of the nominal linear loop from it converges
             within ``rollout_horizon`` s (V falls by 1e6) — Ω_c of a quadratic V is small for
             the Acrobot, the simulated region of attraction is not.
+        probe_factor: While regulating with V < probe_factor · c, probe the rollout test
+            every ``probe_interval`` s and enter the linear controller when it passes
+            (0: never probe).
+        probe_interval: Time between probes [s].
 
     Attributes:
         n_refused: Switches of the swing-up itself refused because V > c.
         n_exits: Times the state left Ω_c under the linear controller.
+        n_probe_accepts: Hand-overs decided by a probe.
     """
 
     def __init__(self, staged: Any, roa: UprightRoa, regulate_from: int, *, robot: Any = None,
-                 rollout: bool = True, rollout_horizon: float = 6.0) -> None:
+                 rollout: bool = True, rollout_horizon: float = 4.0,
+                 probe_factor: float = 10.0, probe_interval: float = 0.1) -> None:
         if not 0 <= regulate_from < len(staged.stages) - 1:
             raise HandoverError(
                 f"regulate_from must name a stage before the linear one (0..."
@@ -336,6 +346,16 @@ class RoaHandover:
         self.robot = robot
         self.rollout = bool(rollout and robot is not None)
         self.rollout_horizon = float(rollout_horizon)
+        if probe_factor < 0 or not probe_interval > 0:
+            raise HandoverError(
+                f"probe_factor must be ≥ 0 and probe_interval > 0 s, got {probe_factor}, "
+                f"{probe_interval}"
+            )
+        self.probe_factor = float(probe_factor)
+        self.probe_interval = float(probe_interval)
+        self.n_probe_accepts = 0
+        self._exit_level = roa.level
+        self._t_probe = -1e9  # [s] first probe as soon as V < probe_factor · c
         self.n_refused = 0
         self.n_exits = 0
         self._pending = ""
@@ -378,15 +398,29 @@ class RoaHandover:
         """Wrapped guards plus V falling below fraction · c (regulating) or rising above c."""
         V = self.roa.V
         if self.in_linear:
-            c = self.roa.level
+            c = self._exit_level
             return [Guard("roa_exit", lambda t, q, v: V(q, v) - c, +1)]
         ce = self.roa.enter_level
-        return [*self.staged.guards(), Guard("roa_enter", lambda t, q, v: ce - V(q, v), +1)]
+        gs = [*self.staged.guards(), Guard("roa_enter", lambda t, q, v: ce - V(q, v), +1)]
+        if self.rollout and self.probe_factor > 0:
+            lv, tn = self.probe_factor * self.roa.level, self._t_probe
+
+            def probe(t: float, q: FloatArray, v: FloatArray) -> float:
+                return t - tn if V(q, v) < lv else -1.0
+
+            gs.append(Guard("roa_probe", probe, +1))
+        return gs
 
     def on_guard(self, name: str, t: float, q: FloatArray, v: FloatArray) -> Sequence[Reset]:
         """Hand-over events here; every other guard goes to the wrapped controller."""
         if name in ("roa_enter", "roa_exit"):
             self._pending = name
+            return []
+        if name == "roa_probe":
+            self._t_probe = t + self.probe_interval
+            if self.accepts(q, v):
+                self.n_probe_accepts += 1
+                self._pending = "roa_enter"
             return []
         return self.staged.on_guard(name, t, q, v)
 
@@ -394,14 +428,25 @@ class RoaHandover:
         """Apply a pending hand-over, else delegate and check the swing-up's own switch."""
         pending, self._pending = self._pending, ""
         if pending == "roa_enter":
+            self._set_exit(q, v)
             self.staged.goto(self._last, t, q, v)
             return
         if pending == "roa_exit":
             self.n_exits += 1
             self.staged.goto(self.regulate_from, t, q, v)
             return
+        was_linear = self.in_linear
         self.staged.on_reset_done(t, q, v)
         self._check_switch(t, q, v)
+        if self.in_linear and not was_linear:
+            self._set_exit(q, v)
+
+    def _set_exit(self, q: FloatArray, v: FloatArray) -> None:
+        """Leave the linear stage above max(c, 2 V(entry)).
+
+        A state accepted by a rollout outside Ω_c must still be able to trigger the exit.
+        """
+        self._exit_level = max(self.roa.level, 2.0 * self.roa.V(q, v))
 
     def accepts(self, q: FloatArray, v: FloatArray) -> bool:
         """Whether (q, v) is a safe hand-over state.
