@@ -24,6 +24,7 @@ _COMMAND_MODULES = (
     "impctl.safe_fall.cli",
     "impctl.gait.cli",
     "impctl.iot.cli",
+    "impctl.commands.robustness",
 )
 
 

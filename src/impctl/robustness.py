@@ -196,9 +196,10 @@ def robustness_run(
         if not near:
             ok_since[0] = None
             return False
-        if ok_since[0] is None:
-            ok_since[0] = t
-        return t - ok_since[0] >= 1.0
+        since = ok_since[0]
+        if since is None:
+            ok_since[0] = since = t
+        return t - since >= 1.0
 
     res = run_loop(plant, pol, np.asarray(params["q0"], float), np.asarray(params["v0"], float),
                    t_stop, control_period=period, t0=t0, angle_noise=angle_noise, rng=rng,

@@ -1,0 +1,111 @@
+"""``impctl robustness``: swing-up success under model error, noise and sampled control.
+
+* ``impctl robustness SCENARIO [SCENARIO ...] [--runs N] [--periods 1,2,5] [--handover roa]
+  [--workers N | --scheduler ADDR] [--json OUT] [--markdown OUT]`` prints the table of
+  :func:`impctl.robustness.robustness_table` (``all`` = every swing-up of Chs. 2–3) and writes
+  it, with every run, as JSON and/or Markdown.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+from pathlib import Path
+
+from impctl.errors import ImpctlError
+
+__all__ = ["add_commands"]
+
+
+class RobustnessCliError(ImpctlError, ValueError):
+    """Malformed ``impctl robustness`` arguments."""
+
+
+def _progress(done: int, total: int) -> None:
+    sys.stderr.write(f"\rrobustness: {done}/{total} runs")
+    if done == total:
+        sys.stderr.write("\n")
+    sys.stderr.flush()
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    """Add ``robustness``."""
+    from impctl.robustness import CASES
+
+    p = sub.add_parser(
+        "robustness",
+        help="swing-up success rate with ±5 %% link parameters, noise, ZOH control",
+        description="Run each swing-up as a policy in a fixed-step loop on plants with link "
+        "parameters perturbed by ±5 %%, angle noise σ = 0.002 rad, control held over 1, 2 and "
+        "5 ms, torques limited to 10 × the seed's continuous torque; print success rate, "
+        "swing-up time and peak torque. Writes nothing unless --json/--markdown is given. "
+        f"Scenarios: {', '.join(CASES)}, or 'all'.",
+    )
+    p.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="swing-up scenario or 'all'")
+    p.add_argument("--runs", default="50", help="perturbed runs per cell (default 50)")
+    p.add_argument("--periods", default="1,2,5", help="control periods in ms (default 1,2,5)")
+    p.add_argument("--handover", default="roa", choices=("roa", "seed"),
+                   help="robust ROA hand-over (default) or the seed's switch")
+    p.add_argument("--seed", default="0", help="seed of the first run (default 0)")
+    p.add_argument("--workers", default=str(min(2, os.cpu_count() or 1)),
+                   help="local processes (default min(2, cores); 1: in this process)")
+    p.add_argument("--scheduler", default=None, metavar="ADDR",
+                   help="Dask scheduler address (tcp://host:port) instead of local processes")
+    p.add_argument("--json", type=Path, dest="json_out", help="write the rows and every run")
+    p.add_argument("--markdown", type=Path, dest="md_out", help="write the Markdown table")
+    p.set_defaults(func=_run)
+
+
+def _int(text: str, what: str, lo: int) -> int:
+    try:
+        val = int(text)
+    except ValueError:
+        raise RobustnessCliError(f"{what} must be an integer ≥ {lo}, got {text!r}") from None
+    if val < lo:
+        raise RobustnessCliError(f"{what} must be an integer ≥ {lo}, got {text!r}")
+    return val
+
+
+def _run(args: argparse.Namespace) -> int:
+    from impctl._io import write_json
+    from impctl.robustness import CASES, format_table, robustness_table
+
+    names = list(CASES) if args.scenarios == ["all"] else list(args.scenarios)
+    bad = [n for n in names if n not in CASES]
+    if bad:
+        raise RobustnessCliError(
+            f"unknown swing-up {bad[0]!r}; valid: {', '.join(CASES)} or 'all'"
+        )
+    runs = _int(args.runs, "--runs", 1)
+    seed = _int(args.seed, "--seed", 0)
+    workers = _int(args.workers, "--workers", 1)
+    try:
+        periods = [float(x) * 1e-3 for x in str(args.periods).split(",") if x.strip()]
+    except ValueError:
+        raise RobustnessCliError(
+            f"--periods must be comma-separated milliseconds > 0, got {args.periods!r}"
+        ) from None
+    if not periods or any(not (p > 0 and math.isfinite(p)) for p in periods):
+        raise RobustnessCliError(
+            f"--periods must be comma-separated milliseconds > 0, got {args.periods!r}"
+        )
+    for out in (args.json_out, args.md_out):
+        if out is not None and not Path(out).parent.is_dir():
+            raise RobustnessCliError(f"output directory does not exist: {Path(out).parent}")
+    rows = robustness_table(names, runs=runs, periods=periods, handover=args.handover,
+                            seed=seed, workers=workers, scheduler=args.scheduler,
+                            progress=_progress)
+    table = format_table(rows)
+    print(table)
+    if args.json_out is not None:
+        write_json(args.json_out, {"rows": rows, "runs": runs, "handover": args.handover})
+    if args.md_out is not None:
+        from impctl._io import atomic_write
+
+        def _write(p: Path) -> None:
+            p.write_text(table + "\n", encoding="utf-8")
+
+        atomic_write(Path(args.md_out), _write)
+    return 0
