@@ -169,8 +169,8 @@ def verified_level(
 
 
 def _converges(robot: Any, fb: LinearStateFeedback, P: FloatArray, x0: FloatArray,
-               limit: float, horizon: float) -> bool:
-    """Whether the closed loop from x̃0 reaches V < 1e-6 · V(x̃0) within ``horizon`` s."""
+               limit: float, horizon: float, drop: float = 1e-4) -> bool:
+    """Whether the closed loop from x̃0 reaches V < drop · V(x̃0) within ``horizon`` s."""
     from scipy.integrate import odeint
 
     n = robot.nv
@@ -183,13 +183,13 @@ def _converges(robot: Any, fb: LinearStateFeedback, P: FloatArray, x0: FloatArra
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # a diverging loop makes odeint complain: not converged
-        xs, info = odeint(f, x0, np.linspace(0.0, horizon, 9), rtol=1e-7, atol=1e-9,
-                          mxstep=20000, full_output=True)
+        xs, info = odeint(f, x0, np.linspace(0.0, horizon, 9), rtol=1e-6, atol=1e-8,
+                          mxstep=5000, full_output=True)
     if info.get("message") != "Integration successful." or not np.all(np.isfinite(xs)):
         return False
     err = np.array([fb.error(fb.q_eq + x[:n], x[n:]) for x in xs])
     Vs = np.einsum("ij,jk,ik->i", err, P, err)
-    return bool(Vs[-1] < 1e-6 * V0 and np.max(Vs) < 1e3 * max(V0, 1.0))
+    return bool(Vs[-1] < drop * V0 and np.max(Vs) < 1e3 * max(V0, 1.0))
 
 
 def simulated_level(
@@ -319,7 +319,7 @@ class RoaHandover:
         robot: The controller's model; needed for ``rollout``.
         rollout: At the swing-up's own switch (potential maximum, capture) outside Ω_c,
             accept the state if a simulation of the nominal linear loop from it converges
-            within ``rollout_horizon`` s (V falls by 1e6) — Ω_c of a quadratic V is small for
+            within ``rollout_horizon`` s (V falls by 1e4) — Ω_c of a quadratic V is small for
             the Acrobot, the simulated region of attraction is not.
         probe_factor: While regulating with V < probe_factor · c, probe the rollout test
             every ``probe_interval`` s and enter the linear controller when it passes
@@ -333,8 +333,8 @@ class RoaHandover:
     """
 
     def __init__(self, staged: Any, roa: UprightRoa, regulate_from: int, *, robot: Any = None,
-                 rollout: bool = True, rollout_horizon: float = 4.0,
-                 probe_factor: float = 10.0, probe_interval: float = 0.1) -> None:
+                 rollout: bool = True, rollout_horizon: float = 3.0,
+                 probe_factor: float = 10.0, probe_interval: float = 0.25) -> None:
         if not 0 <= regulate_from < len(staged.stages) - 1:
             raise HandoverError(
                 f"regulate_from must name a stage before the linear one (0..."
@@ -459,8 +459,8 @@ class RoaHandover:
         if not self.rollout:
             return False
         fb = self.roa.feedback
-        return _converges(self.robot, fb, self.roa.P,
-                          fb.error(q, v), self.roa.torque_limit, self.rollout_horizon)
+        return _converges(self.robot, fb, self.roa.P, fb.error(q, v), self.roa.torque_limit,
+                          self.rollout_horizon, drop=1e-4)
 
     def _check_switch(self, t: float, q: FloatArray, v: FloatArray) -> None:
         if self.in_linear and not self.accepts(q, v):
