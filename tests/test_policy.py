@@ -213,3 +213,84 @@ def test_perturbed_urdf_stays_within_five_percent(seed):
         if nz.any():
             r = xb[nz] / xa[nz]
             assert np.allclose(r, r[0]) and 0.95 <= r[0] <= 1.05
+
+
+# ----------------------------------------------------------------------- robust hand-over
+def test_vdot_level_is_verified_and_nearly_largest(acrobot):
+    """V̇ < 0 on fresh samples of Ω_c (Eqs. 4.19–4.20), and V̇ ≥ 0 somewhere below 2c."""
+    from impctl.control.handover import _vdot, upright_roa
+    from impctl.control.swingup import upright_lqr
+
+    fb = upright_lqr(acrobot)
+    roa = upright_roa(acrobot, fb, method="vdot")
+    rng = np.random.default_rng(123)
+    L = np.linalg.cholesky(roa.P)
+    inv_t = np.linalg.inv(L).T
+    worst_inside, found_outside = -math.inf, False
+    for z in rng.normal(size=(400, 4)):
+        d = inv_t @ (z / np.linalg.norm(z))
+        worst_inside = max(worst_inside, _vdot(acrobot, fb, roa.P, math.sqrt(roa.level) * d,
+                                               math.inf))
+        for s in (1.2, 1.5, 2.0):
+            if _vdot(acrobot, fb, roa.P, math.sqrt(s * roa.level) * d, math.inf) >= 0.0:
+                found_outside = True
+    assert worst_inside < 0.0
+    assert found_outside
+
+
+def test_saturated_impulses_are_reported():
+    """Impulses realised inside the controller count as pumping impulses and brakes."""
+    from impctl.control.swingup import run_acrobot_impulsive
+    from impctl.scenario import load_scenario
+
+    sc = load_scenario("acrobot_swingup_impulsive")
+    m = run_acrobot_impulsive({**sc.params, "impulses": "saturated", "impulse_cap_Nm": 125.0,
+                               "t_end": 3.0}, sc).metrics
+    assert m["n_pumping_impulses"] >= 2
+    assert math.isfinite(m["brake_time_s"]) and 0.0 < m["brake_time_s"] < 3.0
+    assert math.isfinite(m["energy_after_brake_J"])
+    assert m["max_impulse_peak_torque_Nm"] <= 125.0 + 1e-9
+
+
+@pytest.mark.slow
+def test_roa_handover_rescues_high_gain_impulses():
+    """Acrobot B with k = 1e4 impulses: the seed's switch diverges, the ROA hand-over holds."""
+    from impctl.control.swingup import run_acrobot_impulsive
+    from impctl.scenario import load_scenario
+
+    sc = load_scenario("acrobot_swingup_impulsive")
+    base = {**sc.params, "impulses": "high-gain", "gain": 1e4}
+    seed = run_acrobot_impulsive(base, sc).metrics
+    assert seed["status"] == "terminated" and not seed["stabilized"]
+    roa = run_acrobot_impulsive({**base, "handover": "roa"}, sc).metrics
+    assert roa["stabilized"]
+    # and as a policy at 1 ms ZOH with pulses saturated at 125 N·m (nominal plant)
+    pol = impctl.policy("acrobot_swingup_impulsive", handover="roa", torque_limit=125.0)
+    res = run_loop(pol.robot, pol, np.array(sc.params["q0"]), np.array(sc.params["v0"]),
+                   10.0, control_period=1e-3)
+    dq = (res.q[-1] - np.array([np.pi / 2, 0.0]) + np.pi) % (2 * np.pi) - np.pi
+    assert pol.phase == "linear" and np.max(np.abs(dq)) < 1e-2
+    assert np.max(np.abs(res.tau)) <= 125.0 + 1e-9
+
+
+@pytest.mark.slow
+def test_robustness_table_small():
+    from impctl.robustness import format_table, robustness_table
+
+    rows = robustness_table(["acrobot_swingup_impulsive"], runs=2, periods=[2e-3])
+    (row,) = rows
+    assert row["runs"] == 2 and len(row["results"]) == 2
+    assert [r["seed"] for r in row["results"]] == [0, 1]
+    assert 0.0 <= row["success_rate"] <= 1.0
+    assert all(r["peak_torque_Nm"] <= 125.0 + 1e-9 for r in row["results"])
+    assert "Acrobot B" in format_table(rows)
+
+
+def test_robustness_cli_bad_input(capsys):
+    from impctl.cli import main
+
+    assert main(["robustness", "acrobot_nope"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "unknown swing-up" in err[0]
+    assert main(["robustness", "acrobot_xin_kaneda", "--runs", "-3"]) == 2
+    assert main(["robustness", "acrobot_xin_kaneda", "--periods", "0"]) == 2

@@ -108,8 +108,10 @@ def verified_level(
 
     Along ``n_rays`` random directions the first level with V̇ ≥ 0 is located on a geometric
     grid of 160 levels from 1e-4 to 1e4 and refined by bisection; c is the minimum over the
-    rays. Then ``n_check`` further states sampled uniformly in the ellipsoid Ω_c are checked;
-    if any has V̇ ≥ 0, c is shrunk by 10 % and the check repeated.
+    rays. Then ``n_check`` further states (half on the boundary V = c, half uniform inside)
+    are checked; if any has V̇ ≥ 0, c is shrunk by 10 % and the check repeated. The level
+    returned is 0.8 × the one that passed: a margin for thin sets of directions that no
+    sample hit (a fresh set of 400 boundary samples found V̇ > 0 without it).
 
     Args:
         robot: The :class:`~impctl.robot.Robot` (the model the controller is designed on).
@@ -161,9 +163,10 @@ def verified_level(
         z = rng.normal(size=(n_check, dim))
         z /= np.linalg.norm(z, axis=1, keepdims=True)
         r = rng.uniform(size=(n_check, 1)) ** (1.0 / dim)
+        r[: n_check // 2] = 1.0  # half on the boundary V = c, where V̇ ≥ 0 first appears
         pts = (math.sqrt(c) * r * z) @ Linv_t.T
         if all(_vdot(robot, feedback, P, x, torque_limit) < 0.0 for x in pts):
-            return float(c)
+            return float(0.8 * c)  # margin for directions no sample hit
         c *= 0.9
     raise HandoverError("no level of V passes the sampled check V̇ < 0")
 
