@@ -9,6 +9,9 @@ gives D⁺V = −k_c v_a v̇_a (3.67), ≤ 0 outside ρ(x) (3.68); substituting 
 
     τ_c = −(k_p (q_a − c) + (k_d + k_c) a)/((k_d + k_c) b + k_e (E − E_des))      (3.69)
 
+Angle convention: as Eq. (3.38), the continuous (unwrapped) active angle (the k_p term counts
+turns); :class:`impctl.policies.Policy` unwraps sampled angles.
+
 The impulses are those of Eq. (3.47) on ρ(x), as in Sec. 3.4.2: use
 ``StorageFunctionSwingUp(..., law=alternate_torque, impulsive=True)``.
 """

@@ -14,6 +14,11 @@ effective inertia m = 1/b,
 
 Energy is the robot's total energy :meth:`~impctl.robot.Robot.energy` (potential zero at the
 hanging equilibrium, sidecar ``reference_q``), so E_des = 49.05 J for the Acrobot (3.32).
+
+Angle convention: the torques (3.11), (3.12), (3.31) and the energies are 2π-periodic in every
+angle (any convention); :class:`RestToRest` compares the active angle with the bounds of its
+interval, re-centred on entry to the copy nearest the current angle, so within a stage it needs
+a continuous angle (:class:`impctl.policies.Policy` unwraps sampled angles).
 """
 
 from __future__ import annotations

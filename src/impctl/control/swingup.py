@@ -20,6 +20,15 @@ When a stage is done (checked after each event), the next one is entered. Stages
 * :class:`~impctl.control.xin_kaneda.StorageFunctionSwingUp` — Secs. 3.4.1–3.4.3;
 * :class:`LinearStage` — LQR about the upright equilibrium (:mod:`impctl.control.linear`).
 
+Angle conventions: :class:`LinearStage` wraps its error (any convention); the holding torque
+and :class:`HoldUntilPotentialMax` are 2π-periodic; :class:`ActiveJointTransfer`, the
+pumping bounds ±γ and the rest-to-rest interval need a continuous active angle, as do the
+storage-function laws (:mod:`impctl.control.xin_kaneda`). :class:`impctl.policies.Policy`
+unwraps sampled angles, so callers may wrap or not. ``params["handover"] = "roa"`` replaces
+the seed's switches by the verified region-of-attraction rule of
+:mod:`impctl.control.handover`; :func:`build_swingup` returns a scenario's controller without
+simulating.
+
 The scenario runners (``run_*``) build these for the scenarios in ``scenarios/`` and compute the
 metrics the seed reports (swing-up time = the time the linear controller is switched in).
 ``params["impulses"]`` is ``"ideal"`` or ``"high-gain"`` (the simulator's realisations) or

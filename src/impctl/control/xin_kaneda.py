@@ -21,6 +21,14 @@ denominator — the seed prints q1q1):
   τ_i = −m v_a⁻ with m the effective inertia; ΔV of Eq. (3.54) ≤ 0;
 * Appendix A / Theorem 3.4.1: :func:`theorem_3_4_1_check` finds Ω (A.1–A.2), S₂ (A.3–A.4),
   compares V on S₂ with V(x0) and checks v_a·q_a⁽³⁾ ≥ 0 (3.64) where V ≤ V(x0).
+
+Angle convention: the laws expect the **continuous (unwrapped) active angle** q_a — V and the
+k_p (q_a − c) term count turns of the elbow, so the same physical state with q_a wrapped to
+[−π, π) gives a torque different by 2π k_p/(k_d b + k_e (E − E_des)) (up to ≈217 N·m along the
+Xin–Kaneda swing-up of Eq. 3.65). No wrap-invariant form exists without changing the law (it
+would jump at q_a = c ± π); :class:`impctl.policies.Policy` unwraps the samples it is given,
+which makes the policy independent of the caller's convention. θ1 enters only through E and
+a, b, which are 2π-periodic.
 """
 
 from __future__ import annotations
