@@ -285,8 +285,8 @@ def upright_roa(
         enter_fraction: Hand-over enters the linear controller below fraction · c.
         method: ``"simulation"`` (:func:`simulated_level`, default) or ``"vdot"``
             (:func:`verified_level`: V̇ < 0 on Ω_c; sound for the nominal continuous loop but
-            far smaller — 0.17 against the simulated level for the Acrobot of Eq. 3.32,
-            because P of Eq. 4.20 is ill-conditioned, eigenvalues 0.03 … 2.2e3).
+            far smaller — 0.137 against 0.72 (simulated, 125 N·m) for the Acrobot of
+            Eq. 3.32, because P of Eq. 4.20 is ill-conditioned, eigenvalues 0.03 … 2.2e3).
         seed: Seed of the samples.
 
     Raises:
