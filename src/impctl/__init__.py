@@ -38,6 +38,9 @@ _LAZY = {
     "simulate": "impctl.simulate",
     "ImpulseEvent": "impctl.trajectory",
     "Trajectory": "impctl.trajectory",
+    "Policy": "impctl.policies",
+    "policy": "impctl.policies",
+    "scenario_controller": "impctl.policies",
 }
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -61,6 +64,7 @@ if TYPE_CHECKING:  # pragma: no cover
         jump_from_passive_velocities,
         partition,
     )
+    from impctl.policies import Policy, policy, scenario_controller
     from impctl.robot import Robot, bundled_robots, load_robot
     from impctl.simulate import SimOptions, integrate_flow, simulate
     from impctl.trajectory import ImpulseEvent, Trajectory
@@ -106,4 +110,7 @@ __all__ = [
     "UnlockJoints",
     "Terminate",
     "ZeroTorque",
+    "Policy",
+    "policy",
+    "scenario_controller",
 ]

@@ -26,6 +26,7 @@ _COMMAND_MODULES = (
     "impctl.gait.cli",
     "impctl.iot.cli",
     "impctl.commands.robot_init",
+    "impctl.commands.robustness",
 )
 
 
