@@ -746,6 +746,17 @@ def _declared() -> dict[str, tuple[Any, ...]]:
               doc="velocity tolerance ending a 'saturated' impulse"),
         Param("impulse_timeout_s", "float", unit="s", **pos, hi=10.0, default=1.0,
               doc="longest 'saturated' impulse"),
+        Param("handover", "str", default="seed", choices=("seed", "roa"),
+              doc="switch to the linear controller by the seed's rule or only inside its "
+              "verified region of attraction (Ch. 4)"),
+        Param("torque_limit", "float", unit="N·m", **pos, hi=1e6, inf_ok=True,
+              doc="effort limit used to verify the linear controller's region of attraction"),
+        Param("enter_fraction", "float", **pos, hi=1.0, default=0.5,
+              doc="enter the linear controller when V < enter_fraction·c"),
+        Param("roa_method", "str", default="simulation", choices=("simulation", "vdot"),
+              doc="how the level c of the region of attraction is estimated"),
+        Param("rollout", "bool", default=True,
+              doc="also enter when a rollout of the nominal linear loop converges"),
     )
     ratios = (
         Param("k2_ratio_up", "float", default=2.0, **pos, hi=100.0,
