@@ -10,14 +10,22 @@
 from __future__ import annotations
 
 import functools
+import os
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import settings
 
 from impctl._paths import urdf_dir
 from impctl.robot import Robot, bundled_robots, load_robot
+
+# CI runs the property tests derandomized: a red CI run is then reproducible on any machine
+# (locally hypothesis explores new examples each run, and keeps failures in .hypothesis/).
+settings.register_profile("ci", derandomize=True, database=None)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 #: Bundled robot names, read once at collection (a directory listing: cannot fail on a bad URDF).
 BUNDLED = bundled_robots()

@@ -33,7 +33,10 @@ def test_zero_polynomial_eqs_8_19_to_8_21_equal_direct_computation(poles, seed, 
     z2 = de_zero_polynomial_expanded(pol, c, delta, p)
     de = discrete_equivalent_tf(num, den, delta, p)
     direct = np.concatenate([np.zeros(lam.size - de.num.size), de.num])
-    scale = np.max(np.abs(direct))
+    # The residue forms (8.19)-(8.21) sum terms of the size of the residues c_i, which grow as
+    # poles come close (e.g. -7 and -7.25): their rounding error scales with max |c_i|, not with
+    # the result.
+    scale = max(np.max(np.abs(direct)), float(np.max(np.abs(c))))
     np.testing.assert_allclose(z1.real, direct, atol=1e-8 * scale)
     np.testing.assert_allclose(z2.real, direct, atol=1e-8 * scale)
     np.testing.assert_allclose(z1.imag, 0, atol=1e-8 * scale)

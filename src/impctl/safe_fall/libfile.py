@@ -23,6 +23,7 @@ from __future__ import annotations
 import hashlib
 import json
 import zipfile
+import zlib
 from pathlib import Path
 from typing import Any
 
@@ -162,7 +163,7 @@ def read_library_file(
             return _read_zip(z, path, max_bytes)
     except LibraryError:
         raise
-    except zipfile.BadZipFile as exc:
+    except (zipfile.BadZipFile, zlib.error) as exc:  # a bit flip may break the deflate stream
         raise LibraryError(
             f"{path} is not an impctl safe-fall library or is damaged ({exc})"
         ) from exc
