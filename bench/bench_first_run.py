@@ -56,7 +56,7 @@ lib = run_mod.default_library(robot, q0, v0, 20.0, workers=2, cache=False)
 mark("nominal fall + library")
 run = run_mod.run_safe_fall(robot, q0, v0, library=lib)
 mark("three falls")
-from impctl.safe_fall.animation import animate_safe_fall
+from impctl.runners.safe_fall_animation import animate_safe_fall
 animate_safe_fall(run, sys.argv[3])
 mark("animation (+ meshcat import)")
 print(json.dumps({"marks": marks, "n": len(lib)}))

@@ -1,6 +1,7 @@
 """Per-robot safe-fall report for the example-robot-data humanoids.
 
-For ``talos_reduced`` and ``g1_29dof_rev_1_0`` (re-rooted at the left toe, :mod:`impctl.reroot`):
+For ``talos_reduced`` and ``g1_29dof_rev_1_0`` (re-rooted at the left toe,
+:mod:`impctl.robot.reroot`):
 
 * the default fall direction from the push stated in the sidecar (``[safe_fall] q0_deg,
   v0_deg_s``), ψ at φ̄_E of the zero-torque fall;
@@ -250,7 +251,7 @@ def report_robot(name: str, starts: int, samples: tuple[int, int], animate: bool
     if animate:
         from impctl.viz.animation import Ghost, Markers, animate_trajectory
 
-        # as impctl.safe_fall.animation.animate_safe_fall, with a bounding-box ghost
+        # as impctl.runners.safe_fall_animation.animate_safe_fall, with a bounding-box ghost
         markers = Markers(impulses=True, lean_line=True, ground=0.0,
                           desired_psi=psi_def + math.radians(REQUEST_DEG), reference_psi=psi_def)
         title = (f"{name}: fall direction changed by {change_sim:.2f}° within joint limits "
@@ -290,7 +291,7 @@ def box_ghost(robot):
     import copy
     import xml.etree.ElementTree as ET
 
-    from impctl.viz._urdf_visuals import resolve_mesh
+    from impctl.robot._urdf_visuals import resolve_mesh
 
     root = ET.fromstring(robot.urdf_text)
     for link in root.iter("link"):

@@ -44,14 +44,9 @@ V_TOL = 1e-3
 def main(argv: list[str] | None = None) -> int:
     """Run both cases and write the outputs."""
     from impctl._io import write_json
-    from impctl.roa_map import (
-        map_setup,
-        plot_roa_map,
-        roa_slice,
-        roa_volume,
-        spec_from_scenario,
-        sublevel_check,
-    )
+    from impctl.roa.figures import plot_roa_map
+    from impctl.roa.maps import roa_slice, roa_volume, sublevel_check
+    from impctl.runners.roa_map import map_setup, spec_from_scenario
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--grid", type=int, default=11)

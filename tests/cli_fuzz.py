@@ -54,27 +54,27 @@ def bad_path(rng: random.Random, tmp: Path, suffix: str) -> str:
 
 
 BAD_FILES = [
-    'runner = "impctl.control.roa_scenarios:run_roa"\nparams = "x"\n',
-    'runner = "impctl.control.roa_scenarios:run_roa"\nexpected = [1, 2]\n',
+    'runner = "impctl.runners.roa:run_roa"\nparams = "x"\n',
+    'runner = "impctl.runners.roa:run_roa"\nexpected = [1, 2]\n',
     'runner = "os:system"\n',
     'runner = "impctl.os:system"\n',
     'runner = "impctl.cli:main"\n[params]\nx = 1\n',
     'runner = 5\n',
-    'name = "../../x"\nrunner = "impctl.iot.scenarios:run_table_8_1"\n[params]\nrows = []\n',
-    'runner = "impctl.iot.scenarios:run_iot"\n[params]\nnum = [1]\nden = [1, 2]\n',
-    'runner = "impctl.control.roa_scenarios:run_roa"\n[params]\nq0 = [0.1, 0]\n'
+    'name = "../../x"\nrunner = "impctl.runners.iot:run_table_8_1"\n[params]\nrows = []\n',
+    'runner = "impctl.runners.iot:run_iot"\n[params]\nnum = [1]\nden = [1, 2]\n',
+    'runner = "impctl.runners.roa:run_roa"\n[params]\nq0 = [0.1, 0]\n'
     'v0 = [0, 0]\nrobot = "nope"\n',
-    'runner = "impctl.control.roa_scenarios:run_roa"\n[params]\nq0 = [0.1, 0, 3]\n'
+    'runner = "impctl.runners.roa:run_roa"\n[params]\nq0 = [0.1, 0, 3]\n'
     'v0 = [0, 0]\nrobot = "pendubot"\nq_eq = [1.57, 0]\npoles = [-1, -2, -3, -4]\n'
     't_end = 0.1\n',
-    'runner = "impctl.control.roa_scenarios:run_roa"\n[params]\nq0 = [0.1, 0]\n'
+    'runner = "impctl.runners.roa:run_roa"\n[params]\nq0 = [0.1, 0]\n'
     'v0 = [0, 0]\nrobot = "pendubot"\nstabilizer = "pole_placement"\nt_end = 0.1\n',
-    'runner = "impctl.control.roa_scenarios:run_roa"\n[params]\nq0 = [0.1, 0]\n'
+    'runner = "impctl.runners.roa:run_roa"\n[params]\nq0 = [0.1, 0]\n'
     'v0 = [0, 0]\nrobot = "pendubot"\nq_eq = [1.57, 0]\npoles = [-1, -1, -1, -1]\n'
     't_end = 0.1\n',
-    'runner = "impctl.control.roa_scenarios:run_roa"\n[expected.x]\nseed = 1\n',
+    'runner = "impctl.runners.roa:run_roa"\n[expected.x]\nseed = 1\n',
     '[[[',
-    'runner = "impctl.gait.scenarios:run_biped3_no_gait"\n[params]\nbeta_deg = 1e-300\n',
+    'runner = "impctl.runners.gait:run_biped3_no_gait"\n[params]\nbeta_deg = 1e-300\n',
 ]
 
 

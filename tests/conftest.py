@@ -91,7 +91,7 @@ def bundled_scenario_run(name: str, variant: str | None = None):
 
     Returns ``(RunResult, list[Check])``.
     """
-    from impctl.scenario import load_scenario, run_scenario, with_variant
+    from impctl.runners.scenario import load_scenario, run_scenario, with_variant
 
     sc = load_scenario(name)
     return run_scenario(sc if variant is None else with_variant(sc, variant))

@@ -16,7 +16,7 @@ import umsgpack
 
 from conftest import cached_robot
 from impctl._paths import example_robot_data_dir
-from impctl.errors import RobotDescriptionError, StateError
+from impctl.errors import AnimationError, RobotDescriptionError, StateError
 from impctl.hybrid import ActiveVelocityTarget, Guard, ZeroTorque
 from impctl.robot import EXAMPLE_ROBOT_DATA, Robot, load_robot
 from impctl.simulate import simulate
@@ -24,7 +24,6 @@ from impctl.trajectory import Trajectory
 from impctl.viz import animation as anim
 from impctl.viz._meshcat_scene import viewer_js_path
 from impctl.viz.animation import (
-    AnimationError,
     Ghost,
     Markers,
     animate_frames,

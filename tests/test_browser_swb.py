@@ -2,7 +2,7 @@
 
 Uses the DevTools driver of ``tests/test_browser.py``. ``swb_push_recovery_1`` is exported the
 way ``impctl run swb_push_recovery_1 --animate OUT`` does; ``swb_push_recovery_2`` through
-:func:`impctl.control.swb_animation.animate_push_recovery`. In the browser, paused and seeked:
+:func:`impctl.runners.swb_animation.animate_push_recovery`. In the browser, paused and seeked:
 
 * the page is not blank and two moments differ; playing advances the clock;
 * the biped rolls along the ground: the drawn hip (origin of the visible ``stance_leg`` link)
@@ -21,9 +21,9 @@ import numpy as np
 import pytest
 
 from impctl.cli import main
-from impctl.control.swb_animation import LEG_COLORS, display_robot, stance_segments
-from impctl.control.swb_scenarios import simulate_push_recovery
-from impctl.scenario import load_scenario
+from impctl.runners.scenario import load_scenario
+from impctl.runners.swb_animation import LEG_COLORS, display_robot, stance_segments
+from impctl.swb.push_recovery import simulate_push_recovery
 from tests.test_browser import _need_chromium, changed_fraction, open_page, scene_area
 
 R_HIP = 0.635  # Table 6.1: foot radius = leg length = hip height
@@ -113,7 +113,7 @@ def test_push_recovery_1_cli_animation(tmp_path: Path) -> None:
 @pytest.mark.browser
 def test_push_recovery_2_animation(tmp_path: Path) -> None:
     """The five-push recovery (Eqs. 6.34–6.35) walks several metres; the page stays < 3 MB."""
-    from impctl.control.swb_animation import animate_push_recovery
+    from impctl.runners.swb_animation import animate_push_recovery
 
     t0 = time.monotonic()
     run = simulate_push_recovery(load_scenario("swb_push_recovery_2").params)

@@ -106,7 +106,7 @@ def test_eq_3_39_erratum_b_has_q1q2_in_denominator():
     The printed (q1+q2+2q3C2)/(q1q1 − q3²C2²) differs (q1 = 1.333 ≠ q2 = 1.33 for Eq. 3.32),
     so the check is sharp: the printed form misses by more than 1e-4 relative at every state.
     """
-    from impctl.control.holding import active_acceleration_affine
+    from impctl.swingup.holding import active_acceleration_affine
 
     robot = load_robot("acrobot")
     q1, q2, q3, _, _ = qs(ACROBOT)

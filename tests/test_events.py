@@ -15,8 +15,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import brentq
 
-from impctl.errors import ImpctlError
-from impctl.events import Crossing, EventLocationError, crossed, locate_crossing
+from impctl.errors import EventLocationError, ImpctlError
+from impctl.events import Crossing, crossed, locate_crossing
 from impctl.hybrid import Guard, ZeroTorque
 from impctl.robot import Robot
 from impctl.simulate import simulate
@@ -254,7 +254,7 @@ def test_ideal_pumping_fires_where_the_elbow_reaches_gamma() -> None:
     """Sec. 3.3.3.2 with ideal impulses, holding torque: the pumping impulses fire at 0, then at
     θ2 = +γ and −γ (γ = 60°), i.e. at 0, 0.349066 and 0.628319 s (only the pumping part is
     simulated: its later numbers are checked by the scenario)."""
-    from impctl.scenario import apply_overrides, load_scenario, run_scenario
+    from impctl.runners.scenario import apply_overrides, load_scenario, run_scenario
 
     sc = apply_overrides(
         load_scenario("acrobot_swingup_impulsive"),

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from impctl.cli import main
+from impctl.errors import GaitError
 from impctl.gait.conditions import check_step, swing_contact_point
-from impctl.gait.errors import GaitError
 from impctl.gait.five_dof import evaluate_gait, interchanged_robot
 from impctl.gait.impact import touchdown_impact
 from impctl.gait.motion import constrained_motion
@@ -23,7 +23,7 @@ from impctl.gait.swb_gait import swb_gait_step, with_com
 from impctl.gait.three_link import no_gait_evidence
 from impctl.gait.trajectory_family import GaitStep, SinusoidalJoint, five_dof_step, swb_step
 from impctl.robot import load_robot
-from impctl.scenario import load_scenario, run_scenario
+from impctl.runners.scenario import load_scenario, run_scenario
 
 SDOT = math.radians(-100.0)
 

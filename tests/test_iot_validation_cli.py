@@ -9,7 +9,7 @@ from impctl.cli import main
 from impctl.errors import ImpctlError, SystemDescriptionError
 from impctl.iot import discrete_equivalent, discrete_equivalent_tf, search_switching_parameters
 from impctl.iot._validate import tf_to_state_space
-from impctl.scenario import load_scenario
+from impctl.runners.scenario import load_scenario
 
 
 @pytest.mark.parametrize(
@@ -117,7 +117,7 @@ SCENARIOS = ["iot_example_8_2_1", "iot_table_8_1", "iot_nmp_stable", "iot_nmp_un
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_scenarios_reproduce_the_seed(name, tmp_path):
     sc = load_scenario(name)
-    assert sc.runner.startswith("impctl.iot.scenarios:")
+    assert sc.runner.startswith("impctl.runners.iot:")
     for spec in sc.expected.values():
         assert any(k in spec["source"] for k in ("Eq.", "Table", "Fig.", "Sec."))
     result, checks = bundled_scenario_run(name)  # one run per session, shared

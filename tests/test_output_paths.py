@@ -291,7 +291,8 @@ def test_roa_map_works_for_the_sec_4_5_stabilisers(case, tmp_path, capsys):
 def test_the_sec_4_5_equilibrium_is_the_seed_origin():
     import numpy as np
 
-    from impctl.roa_map import _case, _run_batches, spec_from_scenario
+    from impctl.roa.maps import _case, _run_batches
+    from impctl.runners.roa_map import spec_from_scenario
 
     spec = spec_from_scenario("roa_cart_slope_1", t_end=3.0)
     robot, st, _ = _case(dict(spec))

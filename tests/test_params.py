@@ -12,8 +12,9 @@ from hypothesis import strategies as st
 
 from impctl.cli import main
 from impctl.errors import ScenarioError, SimulationError
-from impctl.params import Param, _all_declarations, declaration_for, markdown, validate
-from impctl.scenario import apply_overrides, list_scenarios, load_scenario, validate_params
+from impctl.runners.params import Param, declaration_for, markdown, validate
+from impctl.runners.params_doc import _all_declarations
+from impctl.runners.scenario import apply_overrides, list_scenarios, load_scenario, validate_params
 
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "scenario-parameters.md"
 
@@ -40,7 +41,7 @@ def test_every_bundled_scenario_is_declared_and_valid(name):
 
 def test_docs_page_is_generated_from_the_declarations():
     assert DOCS.read_text(encoding="utf-8") == markdown(*_all_declarations()), (
-        "regenerate: python -m impctl.params > docs/scenario-parameters.md"
+        "regenerate: python -m impctl.runners.params_doc > docs/scenario-parameters.md"
     )
 
 
@@ -98,7 +99,7 @@ def test_help_params_lists_every_declared_key(capsys):
 
 def _scenario_file(tmp_path: Path, body: str) -> Path:
     p = tmp_path / "bad.toml"
-    p.write_text('runner = "impctl.control.roa_scenarios:run_roa"\n' + body, encoding="utf-8")
+    p.write_text('runner = "impctl.runners.roa:run_roa"\n' + body, encoding="utf-8")
     return p
 
 
@@ -169,8 +170,8 @@ def test_a_utf16_scenario_file_gives_one_line(tmp_path, capsys):
 
 
 @pytest.mark.parametrize(
-    "runner", ["impctl.scenario:list_scenarios", "impctl.cli:main", "impctl.commands.run:run_one",
-               "impctl.iot.scenarios:_get", "impctl._io:atomic_write"])
+    "runner", ["impctl.runners.scenario:list_scenarios", "impctl.cli:main", "impctl.commands.run:run_one",  # noqa: E501
+               "impctl.runners.iot:_get", "impctl._io:atomic_write"])
 def test_a_function_that_is_not_a_runner_is_refused(tmp_path, runner, capsys):
     p = tmp_path / "x.toml"
     p.write_text(f'runner = "{runner}"\n', encoding="utf-8")

@@ -10,13 +10,21 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import impctl
-from impctl.control.swingup import ControllerNotStartedError, StagedController, build_swingup
-from impctl.errors import ImpctlError, ScenarioError, StateError
+from impctl.errors import (
+    ControllerNotStartedError,
+    ImpctlError,
+    LoopError,
+    PolicyError,
+    ScenarioError,
+    StateError,
+)
 from impctl.hybrid import ActiveVelocityTarget, Guard, VelocityJump
 from impctl.impulse import jump_from_active_velocities, partition
-from impctl.loop import LoopError, run_loop
-from impctl.policies import Policy, PolicyError
+from impctl.loop import run_loop
+from impctl.policies import Policy
 from impctl.robot import load_robot
+from impctl.runners.swingup import build_swingup
+from impctl.swingup.staged import StagedController
 
 
 @pytest.fixture(scope="module")
@@ -218,8 +226,8 @@ def test_perturbed_urdf_stays_within_five_percent(seed):
 # ----------------------------------------------------------------------- robust hand-over
 def test_vdot_level_is_verified_and_nearly_largest(acrobot):
     """V̇ < 0 on fresh samples of Ω_c (Eqs. 4.19–4.20), and V̇ ≥ 0 somewhere below 2c."""
-    from impctl.control.handover import _vdot, upright_roa
-    from impctl.control.swingup import upright_lqr
+    from impctl.swingup.handover import _vdot, upright_roa
+    from impctl.swingup.staged import upright_lqr
 
     fb = upright_lqr(acrobot)
     roa = upright_roa(acrobot, fb, method="vdot")
@@ -240,8 +248,8 @@ def test_vdot_level_is_verified_and_nearly_largest(acrobot):
 
 def test_saturated_impulses_are_reported():
     """Impulses realised inside the controller count as pumping impulses and brakes."""
-    from impctl.control.swingup import run_acrobot_impulsive
-    from impctl.scenario import load_scenario
+    from impctl.runners.scenario import load_scenario
+    from impctl.runners.swingup import run_acrobot_impulsive
 
     sc = load_scenario("acrobot_swingup_impulsive")
     m = run_acrobot_impulsive({**sc.params, "impulses": "saturated", "impulse_cap_Nm": 125.0,
@@ -255,8 +263,8 @@ def test_saturated_impulses_are_reported():
 @pytest.mark.slow
 def test_roa_handover_rescues_high_gain_impulses():
     """Acrobot B with k = 1e4 impulses: the seed's switch diverges, the ROA hand-over holds."""
-    from impctl.control.swingup import run_acrobot_impulsive
-    from impctl.scenario import load_scenario
+    from impctl.runners.scenario import load_scenario
+    from impctl.runners.swingup import run_acrobot_impulsive
 
     sc = load_scenario("acrobot_swingup_impulsive")
     base = {**sc.params, "impulses": "high-gain", "gain": 1e4}

@@ -1,6 +1,6 @@
 """Re-rooted example-robot-data humanoids equal the floating base with a fixed contact point.
 
-The re-rooted model (:mod:`impctl.reroot`) has coordinates ``alpha, beta, gamma`` (z-x-z Euler
+The re-rooted model (:mod:`impctl.robot.reroot`) has coordinates ``alpha, beta, gamma`` (z-x-z Euler
 angles at the contact, Eq. 5.2) plus the joint angles. The reference is the original URDF with
 a free-flyer root and the contact point held fixed (a 3-d constraint). Let ``Φ(q)`` map a
 re-rooted velocity to the free-flyer velocity (columns: a basis of the velocities that keep
@@ -23,9 +23,10 @@ import pytest
 from impctl._paths import example_robot_data_dir, urdf_dir
 from impctl.errors import RobotDescriptionError, RobotNotFoundError
 from impctl.impulse import impulse_vector, jump_from_active_velocities, partition
-from impctl.reroot import load_rerooted, regularise_point_masses, reroot_urdf
 from impctl.robot import EXAMPLE_ROBOT_DATA
-from impctl.sidecar import load_sidecar
+from impctl.robot.loading import load_rerooted
+from impctl.robot.reroot import regularise_point_masses, reroot_urdf
+from impctl.robot.sidecar import load_sidecar
 
 pytestmark = pytest.mark.skipif(
     example_robot_data_dir() is None, reason="example-robot-data is not installed"
@@ -228,8 +229,8 @@ def test_rerooted_robot_stands_on_its_contact_point(name: str) -> None:
 
 @pytest.mark.parametrize("name", ROBOTS)
 def test_rerooted_urdf_keeps_every_visual_and_its_meshes_resolve(name: str) -> None:
-    from impctl.reroot import rerooted_urdf_path
-    from impctl.viz._urdf_visuals import read_visuals
+    from impctl.robot._urdf_visuals import read_visuals
+    from impctl.robot.loading import rerooted_urdf_path
 
     src = example_robot_data_dir() / EXAMPLE_ROBOT_DATA[name]
     path = rerooted_urdf_path(name)
@@ -242,7 +243,7 @@ def test_rerooted_urdf_keeps_every_visual_and_its_meshes_resolve(name: str) -> N
 
 def test_visuals_sit_where_they_sat_on_the_floating_base(full_pair: Pair) -> None:
     """World pose of every visual (link placement × visual origin) is the same in both models."""
-    from impctl.viz._urdf_visuals import read_visuals
+    from impctl.robot._urdf_visuals import read_visuals
 
     p = full_pair
     name = next(n for n in ROBOTS if (example_robot_data_dir() / EXAMPLE_ROBOT_DATA[n])

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from conftest import bundled_scenario_run
-from impctl.control.lyapunov_linear import LinearLyapunovStabilizer
-from impctl.control.roa import RoaSupervisor, SearchOptions, StateConstraint, search_impulse
 from impctl.impulse import impulse_line, partition
+from impctl.roa.lyapunov_linear import LinearLyapunovStabilizer
+from impctl.roa.supervisor import RoaSupervisor, SearchOptions, StateConstraint, search_impulse
 from impctl.robot import load_robot
-from impctl.scenario import load_scenario
+from impctl.runners.scenario import load_scenario
 
 ROA_SCENARIOS = [
     "roa_pendubot_1",
@@ -203,7 +203,7 @@ def test_rolling_acrobot_printed_d2_does_not_reproduce_V0() -> None:
 
 def test_ball_beam_printed_V_admits_no_decreasing_control() -> None:
     """Where ∂V/∂q̇·M⁻¹S = 0 the torque cannot affect V̇, and V̇ > 0 there (finding)."""
-    from impctl.control.ida_pbc import BallBeamIdaPbc
+    from impctl.roa.ida_pbc import BallBeamIdaPbc
 
     robot = load_robot("ball_beam")
     st = BallBeamIdaPbc(robot)
@@ -231,7 +231,8 @@ def test_ball_beam_printed_V_admits_no_decreasing_control() -> None:
 
 def test_roa_map_local_processes() -> None:
     """A tiny slice and a tiny Monte-Carlo volume, in local processes."""
-    from impctl.roa_map import roa_slice, roa_volume, wilson_interval
+    from impctl.roa.maps import roa_slice, roa_volume
+    from impctl.roa.statistics import wilson_interval
 
     spec = {
         "robot": "acrobot_roa",
@@ -257,7 +258,7 @@ def test_roa_map_local_processes() -> None:
 def test_roa_map_dask_local_cluster() -> None:
     """The same path through dask.distributed.Client(scheduler).map on a LocalCluster."""
     distributed = pytest.importorskip("dask.distributed")
-    from impctl.roa_map import roa_volume
+    from impctl.roa.maps import roa_volume
 
     spec = {
         "robot": "acrobot_roa",

@@ -9,18 +9,14 @@ import math
 import numpy as np
 import pytest
 
-from impctl.roa_map import (
-    RoaMapError,
+from impctl.errors import RoaMapError
+from impctl.roa.maps import evaluate_states, roa_slice, roa_volume, sublevel_check
+from impctl.roa.statistics import (
     enlargement_interval_bootstrap,
     enlargement_interval_delta,
-    evaluate_states,
-    map_setup,
-    roa_slice,
-    roa_volume,
-    spec_from_scenario,
-    sublevel_check,
     wilson_interval,
 )
+from impctl.runners.roa_map import map_setup, spec_from_scenario
 
 
 @pytest.fixture(scope="module")
@@ -145,7 +141,8 @@ def test_cli_roa_map(tmp_path, capsys):
 
 
 def test_cli_bad_input():
-    from impctl.commands.roa import RoaCliError, resolve_case
+    from impctl.commands.roa import resolve_case
+    from impctl.errors import RoaCliError
 
     assert resolve_case("acrobot") == "roa_acrobot_1"
     with pytest.raises(RoaCliError, match="no region-of-attraction case"):

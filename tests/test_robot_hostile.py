@@ -17,8 +17,8 @@ from impctl._paths import example_robot_data_dir, urdf_dir
 from impctl.cli import main
 from impctl.errors import RobotDescriptionError, RobotModelWarning, SidecarError
 from impctl.robot import Robot, load_robot
-from impctl.sidecar import load_sidecar
-from impctl.viz._urdf_visuals import read_visuals_checked
+from impctl.robot._urdf_visuals import read_visuals_checked
+from impctl.robot.sidecar import load_sidecar
 
 ERD = example_robot_data_dir()
 need_erd = pytest.mark.skipif(ERD is None, reason="needs example-robot-data")

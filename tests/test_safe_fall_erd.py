@@ -1,6 +1,6 @@
 """The safe-fall planner of humanoid7 runs unchanged on a re-rooted example-robot-data robot.
 
-Unitree G1 (``g1_29dof_rev_1_0``), re-rooted at the left toe (:mod:`impctl.reroot`), waist yaw
+Unitree G1 (``g1_29dof_rev_1_0``), re-rooted at the left toe (:mod:`impctl.robot.reroot`), waist yaw
 and pitch and both shoulder pitches active, from its sidecar's push (10° forward lean, 5°/s):
 the default fall, the one-brake baseline and the two-impulse-set algorithm (Sec. 5.4) with a
 small library (32 floor states × 8 braking velocities). A +10° change of the fall direction is
@@ -15,7 +15,7 @@ import math
 import pytest
 
 from impctl._paths import example_robot_data_dir
-from impctl.reroot import load_rerooted
+from impctl.robot.loading import load_rerooted
 from impctl.safe_fall.run import initial_state, run_safe_fall
 
 pytestmark = pytest.mark.skipif(

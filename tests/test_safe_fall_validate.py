@@ -13,12 +13,14 @@ mujoco = pytest.importorskip("mujoco")
 
 from conftest import cached_robot  # noqa: E402
 from impctl.cli import main  # noqa: E402
-from impctl.errors import ImpctlError  # noqa: E402
+from impctl.errors import (  # noqa: E402
+    ContactModelError,  # noqa: E402
+    ImpctlError,  # noqa: E402
+)
 from impctl.robot import load_robot  # noqa: E402
 from impctl.safe_fall.contact_check import ground_reaction, impulse_reactions  # noqa: E402
 from impctl.safe_fall.flow import FallFlow  # noqa: E402
 from impctl.safe_fall.mujoco_model import (  # noqa: E402
-    ContactModelError,
     build_contact_model,
     euler_zxz,
     stance_lowest_point,

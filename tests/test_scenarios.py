@@ -18,7 +18,7 @@ from conftest import bundled_scenario_run
 from impctl._paths import cache_dir, scenarios_dir
 from impctl.cli import main
 from impctl.errors import ScenarioError
-from impctl.scenario import (
+from impctl.runners.scenario import (
     list_scenarios,
     load_scenario,
     stale_findings,
@@ -118,7 +118,7 @@ def test_finding_for_an_unknown_metric_is_bad_input(tmp_path: Path) -> None:
 def test_missing_runner_makes_run_and_reproduce_exit_1(tmp_path: Path, capsys) -> None:
     p = _copy(
         tmp_path,
-        lambda t: t.replace("impctl.iot.scenarios:run_example_8_2_1", "impctl.iot.scenarios:gone"),
+        lambda t: t.replace("impctl.runners.iot:run_example_8_2_1", "impctl.runners.iot:gone"),
         name="no_runner",
     )
     assert main(["run", str(p)]) == 1
@@ -133,7 +133,7 @@ def test_missing_runner_makes_run_and_reproduce_exit_1(tmp_path: Path, capsys) -
 def test_raising_runner_makes_run_and_reproduce_exit_1(tmp_path: Path, capsys, monkeypatch) -> None:
     # a declared runner that crashes (a bug, not bad input); the pool's workers are forked, so
     # they see the patched runner too
-    import impctl.iot.scenarios as iot_scenarios
+    import impctl.runners.iot as iot_scenarios
 
     def crash(params, scenario):
         raise TypeError("planted crash")

@@ -38,8 +38,8 @@ def test_ball_beam_Vdot0_of_the_first_simulation_also_uses_the_swapped_momentum(
     """V̇ along the closed loop of Eq. (4.46) on impctl's ball_beam: the printed −2.439 is the
     derivative of the swapped V (−2.4390), not of Eq. (4.49) (−3.126). (For the second
     simulation the swapped V gives −1.897 against the printed −1.98: closer, not equal.)"""
-    from impctl.control.ida_pbc import BallBeamIdaPbc
-    from impctl.control.roa import vdot_numeric
+    from impctl.roa.ida_pbc import BallBeamIdaPbc
+    from impctl.roa.supervisor import vdot_numeric
     from impctl.robot import load_robot
 
     robot = load_robot("ball_beam")

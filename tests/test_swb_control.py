@@ -6,8 +6,12 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from impctl.control.linear import linearize
-from impctl.control.swb import (
+from impctl.errors import ImpctlError
+from impctl.impulse import jump_from_active_velocities, partition
+from impctl.linear import linearize
+from impctl.robot import load_robot
+from impctl.simulate import integrate_flow
+from impctl.swb.controller import (
     INTERCHANGE_P,
     design_upright_lqr,
     interchange,
@@ -18,7 +22,7 @@ from impctl.control.swb import (
     torso_braking_torque,
     torso_braking_velocity,
 )
-from impctl.control.symmetric_gait import (
+from impctl.swb.symmetric_gait import (
     OUTPUT_MATRIX,
     SymmetricGaitGains,
     gait_output_rates,
@@ -27,10 +31,6 @@ from impctl.control.symmetric_gait import (
     reduced_dynamics,
     symmetric_gait_torque,
 )
-from impctl.errors import ImpctlError
-from impctl.impulse import jump_from_active_velocities, partition
-from impctl.robot import load_robot
-from impctl.simulate import integrate_flow
 
 DEG = np.pi / 180
 BETA = 22.5 * DEG  # Table 6.1

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from conftest import bundled_scenario_run
-from impctl.scenario import load_scenario
+from impctl.runners.scenario import load_scenario
 
 DEG = np.pi / 180
 
@@ -109,7 +109,7 @@ def test_c3_is_broken_just_after_a_disturbance(results, name):
 def test_disturbances_are_velocity_jumps_at_their_instants(results):
     _, res, _ = results["swb_push_recovery_2"]
     # the runner's trajectory is not in the metrics: re-run the controller through the runner API
-    from impctl.control.swb_scenarios import simulate_push_recovery
+    from impctl.swb.push_recovery import simulate_push_recovery
 
     sc = load_scenario("swb_push_recovery_2")
     run = simulate_push_recovery(sc.params)
@@ -123,7 +123,8 @@ def test_disturbances_are_velocity_jumps_at_their_instants(results):
 
 def test_torso_braking_in_the_phase_machine():
     """With softer gains (ω = 7 rad/s) the torso reaches ±γ in sim 1 and is braked (6.29)."""
-    from impctl.control.swb_scenarios import _metrics, simulate_push_recovery
+    from impctl.runners.swb import _metrics
+    from impctl.swb.push_recovery import simulate_push_recovery
 
     sc = load_scenario("swb_push_recovery_1")
     params = dict(sc.params, kp=[49.0, 49.0], kd=[14.0, 14.0], t_end=7.0)
@@ -152,7 +153,7 @@ def _robot_at(run, t):
 
 
 def test_hip_is_continuous_across_leg_interchanges():
-    from impctl.control.swb_scenarios import simulate_push_recovery
+    from impctl.swb.push_recovery import simulate_push_recovery
 
     sc = load_scenario("swb_push_recovery_1")
     run = simulate_push_recovery(dict(sc.params, t_end=3.0))
@@ -165,9 +166,9 @@ def test_hip_is_continuous_across_leg_interchanges():
 
 
 def test_controller_refuses_high_gain_impulses():
-    from impctl.control.swb_scenarios import simulate_push_recovery
     from impctl.errors import SimulationError
     from impctl.simulate import simulate
+    from impctl.swb.push_recovery import simulate_push_recovery
 
     sc = load_scenario("swb_push_recovery_1")
     run = simulate_push_recovery(dict(sc.params, t_end=0.01))

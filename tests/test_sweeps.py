@@ -9,18 +9,18 @@ import math
 import numpy as np
 import pytest
 
-from impctl.control.holding import effective_inertia
-from impctl.control.sweeps import (
+from impctl.errors import SweepError
+from impctl.hybrid import ActiveVelocityTarget, Guard
+from impctl.robot import load_robot
+from impctl.runners.sweeps import (
     SaturatedImpulses,
-    SweepError,
     _run,
     format_cap_table,
     peak_torque_sweep,
     tune_impulsive_pumping,
 )
-from impctl.hybrid import ActiveVelocityTarget, Guard
-from impctl.robot import load_robot
 from impctl.simulate import simulate
+from impctl.swingup.holding import effective_inertia
 
 
 class _KickOnce:
@@ -145,7 +145,8 @@ def test_tuning_includes_seed_point():
 
 
 def test_cli_sweep_parser(tmp_path, capsys):
-    from impctl.commands.sweeps import SweepCliError, add_commands
+    from impctl.commands.sweeps import add_commands
+    from impctl.errors import SweepCliError
 
     p = argparse.ArgumentParser()
     add_commands(p.add_subparsers())

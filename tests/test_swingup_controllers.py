@@ -7,20 +7,20 @@ import math
 import numpy as np
 import pytest
 
-from impctl.control.energy_pumping import ImpulsivePumping
-from impctl.control.holding import effective_inertia, holding_torque
-from impctl.control.rest_to_rest import (
+from impctl.hybrid import ZeroTorque
+from impctl.impulse import energy_jump, jump_from_active_velocities, partition
+from impctl.robot import load_robot
+from impctl.simulate import simulate
+from impctl.swingup.energy_pumping import ImpulsivePumping
+from impctl.swingup.holding import effective_inertia, holding_torque
+from impctl.swingup.rest_to_rest import (
     braking_energy_change,
     braking_torque,
     impulse_energy_change,
     rest_to_rest_torque,
 )
-from impctl.control.swingup import StagedController
-from impctl.control.xin_kaneda import StorageGains, omega_equilibria, singularity_margin
-from impctl.hybrid import ZeroTorque
-from impctl.impulse import energy_jump, jump_from_active_velocities, partition
-from impctl.robot import load_robot
-from impctl.simulate import simulate
+from impctl.swingup.staged import StagedController
+from impctl.swingup.xin_kaneda import StorageGains, omega_equilibria, singularity_margin
 
 G = 9.81
 Q = dict(q1=1.333, q2=1.33, q3=1.0, q4=1.5, q5=1.0)  # Eq. (3.4) with Eq. (3.32)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from conftest import bundled_scenario_run
-from impctl.scenario import load_scenario, run_scenario
+from impctl.runners.scenario import load_scenario, run_scenario
 
 NAMES = ["pendubot_p2_swingup", "acrobot_swingup_rest_to_rest", "acrobot_swingup_impulsive",
          "acrobot_xin_kaneda", "acrobot_xin_kaneda_impulsive", "acrobot_alternate_impulsive"]
@@ -46,7 +46,7 @@ def test_xin_kaneda_continuous_reproduces():
 
 def test_xin_kaneda_baseline_fails_from_hanging():
     """Footnote 1 of Sec. 3.3.3.2: (−π/2, 0, 0, 0) 'cannot be handled by' [3]."""
-    from impctl.scenario import apply_overrides
+    from impctl.runners.scenario import apply_overrides
 
     sc = apply_overrides(load_scenario("acrobot_xin_kaneda"),
                          ["q0=[-1.5707963267948966, 0.0]", "t_end=10.0"])

@@ -9,7 +9,7 @@ import pinocchio as pin
 import pytest
 
 from conftest import bundled_scenario_run
-from impctl.gait.errors import GaitError
+from impctl.errors import GaitError
 from impctl.gait.impact import touchdown_impact
 from impctl.gait.motion import constrained_motion
 from impctl.gait.solve import GaitDesign, design_one_step

@@ -40,13 +40,13 @@ MAX_HTML_BYTES = 3_000_000
 
 def chapter_scenarios() -> list[str]:
     """The Chapter 2–4 scenario names (the seed's simulations)."""
-    from impctl.scenario import list_scenarios
+    from impctl.runners.scenario import list_scenarios
 
     return [n for n in list_scenarios() if n.startswith(("pendubot_", "acrobot_", "roa_"))]
 
 
 def _one(name: str, out: str, animations: bool) -> dict[str, Any]:
-    from impctl.scenario import load_scenario, run_scenario
+    from impctl.runners.scenario import load_scenario, run_scenario
 
     t0 = time.perf_counter()
     rec: dict[str, Any] = {"scenario": name, "figures": []}
@@ -99,14 +99,14 @@ def _beyond(out: Path) -> list[str]:
         md.append("")
     sweep = out / "peak_torque_sweep.json"
     if sweep.exists():
-        from impctl.control.sweeps import format_cap_table
+        from impctl.runners.sweeps import format_cap_table
 
         rows = json.loads(sweep.read_text())["rows"]
         for r in rows:  # JSON wrote ∞ as null
             if r.get("mode") == "saturated" and r.get("factor") is None:
                 r["factor"] = float("inf")
         md += ["### Realisable impulses: saturated high-gain impulses under a peak-torque cap", "",
-               "Each impulse realised inside the controller (`impctl.control.sweeps."
+               "Each impulse realised inside the controller (`impctl.runners.sweeps."
                "SaturatedImpulses`): τ = clip(high-gain τ of Eq. 3.11/4.3, ±cap) until "
                "|v_a − v_a,des| < 1e-3 rad/s (timeout 1 s); τ_c = max continuous torque of the "
                "ideal run. `impctl sweep peak-torque --json peak_torque_sweep.json`.", "",
@@ -156,7 +156,7 @@ def main(argv: list[str] | None = None) -> int:
             sys.stderr.write(f"[{k}/{len(names)}] {futs[fut]} ({r.get('seconds', 0):.1f} s)\n")
     if a.beyond:
         from impctl._io import write_json
-        from impctl.control.sweeps import peak_torque_sweep, tune_impulsive_pumping
+        from impctl.runners.sweeps import peak_torque_sweep, tune_impulsive_pumping
 
         write_json(out / "peak_torque_sweep.json", {"rows": peak_torque_sweep(workers=a.workers)})
         write_json(out / "tuning.json", tune_impulsive_pumping(workers=a.workers))

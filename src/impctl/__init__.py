@@ -65,7 +65,9 @@ if TYPE_CHECKING:  # pragma: no cover
         partition,
     )
     from impctl.policies import Policy, policy, scenario_controller
-    from impctl.robot import Robot, bundled_robots, load_robot
+    from impctl.robot.loading import load_robot
+    from impctl.robot.model import Robot
+    from impctl.robot.sources import bundled_robots
     from impctl.simulate import SimOptions, integrate_flow, simulate
     from impctl.trajectory import ImpulseEvent, Trajectory
 

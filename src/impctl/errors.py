@@ -22,6 +22,24 @@ __all__ = [
     "OutputPathError",
     "ParallelError",
     "SchedulerError",
+    "RoaConfigError",
+    "RoaMapError",
+    "ControllerNotStartedError",
+    "HandoverError",
+    "SweepError",
+    "GaitError",
+    "EventLocationError",
+    "AnimationError",
+    "MeshDecimationError",
+    "RoaCliError",
+    "SweepCliError",
+    "RobustnessCliError",
+    "LoopError",
+    "PolicyError",
+    "RobustnessError",
+    "ContactEngineMissingError",
+    "ContactModelError",
+    "RobotModelWarning",
 ]
 
 
@@ -79,3 +97,75 @@ class ParallelError(ImpctlError, ValueError):
 
 class SchedulerError(ImpctlError, ConnectionError):
     """A Dask scheduler cannot be reached, or its cluster was lost during a run."""
+
+
+class RoaConfigError(ImpctlError, ValueError):
+    """A supervisor or search option is out of range."""
+
+
+class RoaMapError(ImpctlError, ValueError):
+    """Bad arguments to a ROA map (box, grid size, scheduler address)."""
+
+
+class ControllerNotStartedError(ImpctlError, RuntimeError):
+    """A :class:`StagedController` was used before :meth:`StagedController.start`."""
+
+
+class HandoverError(ImpctlError, ValueError):
+    """A hand-over option is out of range (fraction, level, stage index)."""
+
+
+class SweepError(ImpctlError, ValueError):
+    """Bad sweep or saturated-impulse arguments (cap, gain, tolerance, factors)."""
+
+
+class GaitError(ImpctlError, ValueError):
+    """A gait cannot be designed or evaluated.
+
+    Bad parameters, an unknown robot family, or a boundary-value problem without a solution;
+    the message says which and what is valid.
+    """
+
+
+class EventLocationError(ImpctlError, ValueError):
+    """The guard does not change sign on the bracket, or is not finite there."""
+
+
+class AnimationError(ImpctlError, ValueError):
+    """An animation request is malformed (no frames, bad fps or opacity, mismatched shapes)."""
+
+
+class MeshDecimationError(ImpctlError, ImportError):
+    """Mesh decimation (``mesh_max_faces=``) was requested but ``fast-simplification`` is absent."""
+
+
+class RoaCliError(ImpctlError, ValueError):
+    """Bad ``roa-map`` arguments (unknown robot/scenario, malformed box)."""
+
+
+class SweepCliError(ImpctlError, ValueError):
+    """Malformed sweep command-line arguments."""
+
+
+class RobustnessCliError(ImpctlError, ValueError):
+    """Malformed ``impctl robustness`` arguments."""
+
+
+class LoopError(ImpctlError, ValueError):
+    """A loop option is out of range."""
+
+
+class PolicyError(ImpctlError, ValueError):
+    """A policy option is out of range, or the controller asks for a reset no torque realises."""
+
+
+class RobustnessError(ImpctlError, ValueError):
+    """A robustness option is out of range or names an unknown case."""
+
+
+class ContactEngineMissingError(ImpctlError, ImportError):
+    """``impctl safe-fall validate`` needs MuJoCo, which is not installed."""
+
+
+class ContactModelError(ImpctlError, ValueError):
+    """The robot cannot be put on a floor (no stance-foot collision geometry, bad friction)."""

@@ -32,15 +32,15 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Generic, TypeVar
 
-from impctl.errors import ImpctlError
+from impctl.errors import EventLocationError
 
-__all__ = ["Crossing", "EventLocationError", "crossed", "locate_crossing"]
+__all__ = [
+    "Crossing",
+    "crossed",
+    "locate_crossing",
+]
 
 S = TypeVar("S")
-
-
-class EventLocationError(ImpctlError, ValueError):
-    """The guard does not change sign on the bracket, or is not finite there."""
 
 
 @dataclass(frozen=True)

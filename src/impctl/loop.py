@@ -3,7 +3,7 @@
 ``run_loop(robot, policy, q0, v0, t_end, control_period=1e-3)`` samples the state every
 ``control_period`` seconds (optionally with Gaussian noise on the measured angles), asks the
 policy for a torque and holds it constant over the period (zero-order hold) while the plant —
-any :class:`~impctl.robot.Robot`, e.g. one with perturbed link parameters — is integrated by
+any :class:`~impctl.robot.model.Robot`, e.g. one with perturbed link parameters — is integrated by
 RK4 or semi-implicit (symplectic) Euler with ``substeps`` steps per period. Nothing here
 locates events: the policy sees only the samples. The policy is anything with
 ``get_control_output(x, t) -> tau`` (generalized torques, shape (nv,)).
@@ -19,16 +19,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from impctl.errors import ImpctlError
+from impctl.errors import LoopError
 
-__all__ = ["LoopError", "LoopResult", "run_loop", "METHODS"]
+__all__ = [
+    "LoopResult",
+    "run_loop",
+    "METHODS",
+]
 
 FloatArray = NDArray[np.float64]
 METHODS = ("rk4", "euler")
-
-
-class LoopError(ImpctlError, ValueError):
-    """A loop option is out of range."""
 
 
 @dataclass
@@ -76,7 +76,7 @@ def run_loop(
     """Drive ``policy`` on ``robot`` with the control held over each period.
 
     Args:
-        robot: The plant (:class:`~impctl.robot.Robot`).
+        robot: The plant (:class:`~impctl.robot.model.Robot`).
         policy: Object with ``get_control_output(x, t)`` returning torques, shape (nv,).
         q0: Initial configuration, shape (nq,) [rad].
         v0: Initial velocity, shape (nv,) [rad/s].

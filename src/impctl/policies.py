@@ -1,5 +1,7 @@
 """Controllers as policies for any simulator or hardware loop: ``get_control_output(x, t)``.
 
+Over 400 lines: it was over the limit when the tree was restructured; not yet split.
+
 impctl's controllers are hybrid: their switches (pumping → rest-to-rest → linear) and impulse
 requests happen in guard callbacks that :func:`impctl.simulate` locates exactly. A
 :class:`Policy` runs the same controller on the bare samples a caller gives it (the convention
@@ -39,7 +41,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from impctl.errors import ImpctlError, StateError
+from impctl.errors import PolicyError, StateError
 from impctl.hybrid import (
     ActiveVelocityTarget,
     PassiveVelocityTarget,
@@ -47,17 +49,18 @@ from impctl.hybrid import (
     Terminate,
 )
 
-__all__ = ["PolicyError", "PolicyImpulse", "Policy", "policy", "scenario_controller"]
+__all__ = [
+    "PolicyImpulse",
+    "Policy",
+    "policy",
+    "scenario_controller",
+]
 
 FloatArray = NDArray[np.float64]
 
 #: Options of :func:`policy` that configure the policy rather than the scenario.
 POLICY_OPTIONS = ("impulse_gain", "torque_limit", "impulse_tol", "impulse_timeout",
                   "unwrap_angles")
-
-
-class PolicyError(ImpctlError, ValueError):
-    """A policy option is out of range, or the controller asks for a reset no torque realises."""
 
 
 @dataclass(frozen=True)
@@ -87,7 +90,7 @@ class Policy:
     """A hybrid controller as ``get_control_output(x, t) -> tau`` (module docstring).
 
     Args:
-        robot: The :class:`~impctl.robot.Robot` the controller is designed on.
+        robot: The :class:`~impctl.robot.model.Robot` the controller is designed on.
         factory: Builds a fresh controller (called now and by :meth:`reset`).
         impulse_gain: k of the pulse law [1/s] (Eqs. 3.11, 4.3).
         torque_limit: Symmetric effort limit of every actuator [N·m]; pulses and continuous
@@ -304,7 +307,7 @@ class Policy:
         self._apply(queued, t, q, v)
 
     def _pulse_torque(self, q: FloatArray, v: FloatArray) -> FloatArray:
-        from impctl.control.holding import torque_for_active_acceleration
+        from impctl.swingup.holding import torque_for_active_acceleration
 
         assert self._target is not None
         k = self.gain if self._dt is None else min(self.gain, 1.0 / self._dt)
@@ -333,16 +336,16 @@ def _revolute_indices(robot: Any) -> list[int]:
 
 
 def scenario_controller(scenario: Any, **overrides: Any) -> Any:
-    """The controller of a swing-up scenario (:class:`~impctl.control.swingup.SwingUp`).
+    """The controller of a swing-up scenario (:class:`~impctl.runners.swingup.SwingUp`).
 
     Args:
-        scenario: Scenario name, path or :class:`~impctl.scenario.Scenario`.
+        scenario: Scenario name, path or :class:`~impctl.runners.scenario.Scenario`.
         **overrides: Scenario parameters (e.g. ``handover="roa"``, ``torque_limit=125``).
 
     Raises:
         ScenarioError: Not a swing-up scenario, or bad parameters.
     """
-    from impctl.control.swingup import build_swingup
+    from impctl.runners.swingup import build_swingup
 
     return build_swingup(scenario, **overrides)
 
@@ -352,7 +355,7 @@ def policy(scenario_or_controller: Any, **overrides: Any) -> Policy:
 
     Args:
         scenario_or_controller: A swing-up scenario (name, path or
-            :class:`~impctl.scenario.Scenario`); or a ``(robot, controller)`` pair / a
+            :class:`~impctl.runners.scenario.Scenario`); or a ``(robot, controller)`` pair / a
             controller with a ``robot`` attribute — any :mod:`impctl.hybrid` controller
             (with ``start(t, q, v)`` if it has one); :meth:`Policy.reset` then cannot rebuild
             it, so pass a zero-argument factory in place of the controller to make
@@ -368,7 +371,7 @@ def policy(scenario_or_controller: Any, **overrides: Any) -> Policy:
         ScenarioError: Bad scenario or scenario parameter.
     """
     opts = {k: overrides.pop(k) for k in list(overrides) if k in POLICY_OPTIONS}
-    from impctl.scenario import Scenario
+    from impctl.runners.scenario import Scenario
 
     if isinstance(scenario_or_controller, (str, Scenario)) or hasattr(
             scenario_or_controller, "__fspath__"):
@@ -408,4 +411,3 @@ def policy(scenario_or_controller: Any, **overrides: Any) -> Policy:
     if all(hasattr(ctrl, a) for a in ("torque", "guards", "on_guard")):
         return Policy(robot, lambda: ctrl, **opts)
     return Policy(robot, ctrl, **opts)  # a factory
-

@@ -12,7 +12,7 @@ in the fixed-step loop :func:`impctl.loop.run_loop` on a *perturbed* plant:
   at the effort limit: ten times the maximum continuous torque the seed reports for the
   scenario (Sec. 2.3: the peak torque of a motor is two to ten times its continuous torque);
   where the seed reports none (Pendubot P-2, Acrobot A) see :data:`CASES`;
-* the robust hand-over of :mod:`impctl.control.handover` (``handover="roa"``) or the seed's.
+* the robust hand-over of :mod:`impctl.swingup.handover` (``handover="roa"``) or the seed's.
 
 A run succeeds when the true state stays within 0.05 rad (angles wrapped) and 0.5 rad/s of
 upright for 1 s under the linear controller before the scenario's ``t_end``. Reported per
@@ -32,10 +32,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from impctl.errors import ImpctlError
+from impctl.errors import RobustnessError
 
 __all__ = [
-    "RobustnessError",
     "Case",
     "CASES",
     "perturbed_urdf",
@@ -46,10 +45,6 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 Q_UP = np.array([np.pi / 2, 0.0])
-
-
-class RobustnessError(ImpctlError, ValueError):
-    """A robustness option is out of range or names an unknown case."""
 
 
 @dataclass(frozen=True)
@@ -142,7 +137,7 @@ def perturbed_urdf(text: str, rng: np.random.Generator, rel: float = REL_PARAM) 
 
 
 def _plant(robot: Any, rng: np.random.Generator, tmp: Path, rel: float) -> Any:
-    from impctl.robot import load_robot
+    from impctl.robot.loading import load_robot
 
     text = perturbed_urdf(robot.urdf_text, rng, rel)
     path = tmp / f"{robot.name}.urdf"
@@ -343,4 +338,3 @@ def format_table(rows: Sequence[Mapping[str, Any]]) -> str:
             f"{r['peak_torque_max_Nm']:.1f} | {r['torque_limit_Nm']:g} |"
         )
     return "\n".join(lines)
-

@@ -1,5 +1,8 @@
 """The hybrid simulator: continuous flow under a controller, guards, resets, both time directions.
 
+Over 400 lines: the hybrid simulator's event loop (flows, guards, resets, both time directions) is
+one unit.
+
 Integrator (chosen by measurement, see ``bench/bench_acrobot.py`` and the README): SciPy's
 Fortran DOP853 through :class:`scipy.integrate.ode`, whose step loop runs in Fortran and calls
 back into Python only for the right-hand side and once per accepted step (``solout``). Guards
@@ -209,7 +212,7 @@ def simulate(
     """Simulate the hybrid system from (q0, v0) at ``t0`` to ``t_end`` (forward or backward).
 
     Args:
-        robot: A :class:`~impctl.robot.Robot` (nq == nv).
+        robot: A :class:`~impctl.robot.model.Robot` (nq == nv).
         controller: See :mod:`impctl.hybrid`.
         q0: Initial configuration, shape (nq,) [rad or m].
         v0: Initial velocity, shape (nv,).

@@ -42,7 +42,7 @@ MAX_HTML_BYTES = 3_000_000
 
 def make(name: str, out: Path) -> list[str]:
     """Run scenario ``name``, write its page and figure; return report lines."""
-    from impctl.scenario import load_scenario, run_scenario
+    from impctl.runners.scenario import load_scenario, run_scenario
 
     t0 = time.perf_counter()
     sc = load_scenario(name)

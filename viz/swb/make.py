@@ -6,7 +6,7 @@ One command::
 
 For ``swb_push_recovery_1`` (Eqs. 6.32–6.33, Fig. 6.3) and ``swb_push_recovery_2``
 (Eqs. 6.34–6.35, Fig. 6.4) it runs the scenario and calls its callables: ``OUT/<name>.html``
-(``RunResult.animate``, :func:`impctl.control.swb_animation.animate_push_recovery`: the biped
+(``RunResult.animate``, :func:`impctl.runners.swb_animation.animate_push_recovery`: the biped
 rolling along the ground, inner/outer legs coloured so the leg interchanges show, red flashes at
 the disturbances and braking impulses) and ``OUT/<name>.png`` (``RunResult.plot``, angles,
 velocities, torques and impulses like Figs. 6.3/6.4). Each page must stay below 3 MB.
@@ -28,7 +28,7 @@ MAX_HTML_BYTES = 3_000_000
 
 def main(argv: list[str] | None = None) -> int:
     """Run both scenarios, write their pages and figures; 1 if a page is too large."""
-    from impctl.scenario import load_scenario, run_scenario
+    from impctl.runners.scenario import load_scenario, run_scenario
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=ROOT / "viz" / "swb")

@@ -21,17 +21,17 @@ import tomllib
 
 from impctl._cli_types import bounded_float, bounded_int
 from impctl._io import atomic_write, check_output_path, write_json
-from impctl.errors import ImpctlError
+from impctl.errors import RoaCliError
 
 #: Largest slice grid (N×N states) and Monte-Carlo sample count of ``roa-map``.
 MAX_GRID = 201
 MAX_SAMPLES = 100_000
 
-__all__ = ["add_commands", "resolve_case", "roa_map"]
-
-
-class RoaCliError(ImpctlError, ValueError):
-    """Bad ``roa-map`` arguments (unknown robot/scenario, malformed box)."""
+__all__ = [
+    "add_commands",
+    "resolve_case",
+    "roa_map",
+]
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
@@ -124,7 +124,9 @@ def roa_map(
     """
     import dataclasses
 
-    from impctl.roa_map import map_setup, plot_roa_map, roa_slice, roa_volume, spec_from_scenario
+    from impctl.roa.figures import plot_roa_map
+    from impctl.roa.maps import roa_slice, roa_volume
+    from impctl.runners.roa_map import map_setup, spec_from_scenario
 
     if grid < 0 or samples < 0:
         raise RoaCliError(f"--grid and --samples must be >= 0, got {grid}, {samples}")

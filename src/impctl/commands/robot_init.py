@@ -1,5 +1,7 @@
 """``impctl robot init``: a starting sidecar that re-roots a URDF at a stance foot.
 
+Over 400 lines: it was over the limit when the tree was restructured; not yet split.
+
 The sidecar it writes (format: ``docs/sidecar.md``) makes the URDF the seed's Sec. 5.2 model:
 three passive z-x-z Euler joints ``alpha, beta, gamma`` at a contact point of the stance foot,
 the named active joints, every other joint locked at zero (or at its nearest limit when zero is
@@ -84,7 +86,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
 
 
 def _resolve_urdf(spec: str) -> Path:
-    from impctl.robot import example_robot_data_urdfs
+    from impctl.robot.sources import example_robot_data_urdfs
 
     p = Path(spec)
     if p.is_file():
@@ -127,7 +129,7 @@ def _geometry_points(geom: ET.Element, urdf: Path, mesh_base: Path) -> FloatArra
     elif shape.tag == "sphere":
         half = np.full(3, float(shape.get("radius", "0")))
     elif shape.tag == "mesh":
-        from impctl.viz._urdf_visuals import MeshRefused, resolve_mesh
+        from impctl.robot._urdf_visuals import MeshRefused, resolve_mesh
 
         try:
             path = resolve_mesh(str(shape.get("filename", "")), urdf, mesh_base)
@@ -263,7 +265,7 @@ def sidecar_text(
             follower.
     """
     from impctl import _urdf_checks
-    from impctl.robot import _check_tree, _mimic_table, _parse_urdf
+    from impctl.robot.model import _check_tree, _mimic_table, _parse_urdf
 
     where = str(urdf)
     text = _urdf_checks.decode_urdf(urdf.read_bytes(), where)
@@ -417,7 +419,7 @@ def init_robot(
     """Copy a URDF to ``out`` and write its starting sidecar; check both load.
 
     Nothing is written when anything fails (the files are built in a temporary folder inside
-    ``out`` and moved into place only after :class:`~impctl.robot.Robot` has loaded them).
+    ``out`` and moved into place only after :class:`~impctl.robot.model.Robot` has loaded them).
 
     Returns:
         (URDF copy, sidecar, summary).
@@ -426,8 +428,8 @@ def init_robot(
         RobotNotFoundError: Unknown URDF.
         SidecarError: Bad stance link or active joints, or the files exist (without ``force``).
     """
-    from impctl.robot import Robot
-    from impctl.sidecar import load_sidecar
+    from impctl.robot.model import Robot
+    from impctl.robot.sidecar import load_sidecar
 
     src = _resolve_urdf(spec)
     stem = name or src.stem

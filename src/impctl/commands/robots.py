@@ -43,7 +43,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
 
 
 def _robots(args) -> int:
-    from impctl.robot import EXAMPLE_ROBOT_DATA, bundled_robots, load_robot
+    from impctl.robot.loading import load_robot
+    from impctl.robot.sources import EXAMPLE_ROBOT_DATA, bundled_robots
 
     rows: list[dict[str, Any]] = []
     for name in bundled_robots():
@@ -112,7 +113,7 @@ def inspect_robot(robot, q=None, v=None) -> dict:
 
 
 def _inspect(args) -> int:
-    from impctl.robot import load_robot
+    from impctl.robot.loading import load_robot
 
     robot = load_robot(args.robot, free_flyer=args.free_flyer)
     if args.q is not None and len(args.q) != robot.nq:

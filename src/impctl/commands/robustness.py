@@ -14,13 +14,11 @@ import os
 import sys
 from pathlib import Path
 
-from impctl.errors import ImpctlError
+from impctl.errors import RobustnessCliError
 
-__all__ = ["add_commands"]
-
-
-class RobustnessCliError(ImpctlError, ValueError):
-    """Malformed ``impctl robustness`` arguments."""
+__all__ = [
+    "add_commands",
+]
 
 
 def _progress(done: int, total: int) -> None:

@@ -1,4 +1,7 @@
-"""``impctl run SCENARIO`` and ``impctl reproduce``: the seed's simulations, seed vs. impctl."""
+"""``impctl run SCENARIO`` and ``impctl reproduce``: the seed's simulations, seed vs. impctl.
+
+Over 400 lines: it was over the limit when the tree was restructured; not yet split.
+"""
 
 from __future__ import annotations
 
@@ -16,7 +19,7 @@ from impctl._io import atomic_write, check_output_path, jsonable, safe_name, wri
 from impctl.errors import ImpctlError, OutputPathError, ScenarioError
 
 if TYPE_CHECKING:
-    from impctl.scenario import Check
+    from impctl.runners.scenario import Check
 
 __all__ = ["add_commands", "run_one", "format_checks", "record_status"]
 
@@ -110,7 +113,7 @@ def run_one(
 
     The figure is written into ``out_dir`` (default readings only).
     """
-    from impctl.scenario import apply_overrides, load_scenario, run_scenario, with_variant
+    from impctl.runners.scenario import apply_overrides, load_scenario, run_scenario, with_variant
 
     sc = load_scenario(name)
     if variant is not None:
@@ -145,12 +148,12 @@ def run_one(
 
 
 def _run(args: argparse.Namespace) -> int:
-    from impctl.scenario import list_scenarios
+    from impctl.runners.scenario import list_scenarios
 
     if args.list:
         print("\n".join(list_scenarios()))
         return 0
-    from impctl.scenario import (
+    from impctl.runners.scenario import (
         RunResult,
         apply_overrides,
         check,
@@ -164,7 +167,7 @@ def _run(args: argparse.Namespace) -> int:
         raise ScenarioError("give a scenario name; bundled: " + ", ".join(list_scenarios()))
     sc = load_scenario(args.scenario)
     if args.help_params:
-        from impctl.params import declaration_for, format_params
+        from impctl.runners.params import declaration_for, format_params
 
         decl = declaration_for(sc.runner)
         if decl is None:
@@ -275,7 +278,7 @@ def _worker(name: str, out: str, figures: bool, variant: str | None = None) -> d
 
 
 def _variants_of(name: str) -> list[str]:
-    from impctl.scenario import load_scenario
+    from impctl.runners.scenario import load_scenario
 
     try:
         return sorted(load_scenario(name).variants)
@@ -299,7 +302,7 @@ def record_status(rec: Mapping[str, Any]) -> str:
 
 
 def _reproduce(args: argparse.Namespace) -> int:
-    from impctl.scenario import list_scenarios
+    from impctl.runners.scenario import list_scenarios
 
     names = list_scenarios() if args.all else list(args.names)
     if not names:
@@ -310,7 +313,7 @@ def _reproduce(args: argparse.Namespace) -> int:
             raise ScenarioError(
                 f"unknown scenario {n!r}; bundled scenarios are: " + ", ".join(sorted(known))
             )
-    from impctl.scenario import load_scenario
+    from impctl.runners.scenario import load_scenario
 
     for n in names:  # a malformed scenario file is bad input (exit 2), refused before any run
         load_scenario(n)

@@ -1,9 +1,9 @@
 """``impctl sweep peak-torque|tune``: realisable impulses and Sec. 3.3.3 tuning (beyond the seed).
 
 * ``impctl sweep peak-torque [NAMES...] [--factors 1000,100,30,10] [--workers N] [--json OUT]``
-  prints the cap table of :func:`impctl.control.sweeps.peak_torque_sweep`;
+  prints the cap table of :func:`impctl.runners.sweeps.peak_torque_sweep`;
 * ``impctl sweep tune [--trials N] [--seed S] [--workers N] [--json OUT]`` runs
-  :func:`impctl.control.sweeps.tune_impulsive_pumping` and prints the best admissible trial vs.
+  :func:`impctl.runners.sweeps.tune_impulsive_pumping` and prints the best admissible trial vs.
   the seed's 5.35 s.
 """
 
@@ -16,16 +16,14 @@ from pathlib import Path
 
 from impctl._cli_types import bounded_float, bounded_int
 from impctl._io import check_output_path, write_json
-from impctl.errors import ImpctlError
+from impctl.errors import SweepCliError
 
 #: Largest number of random trials of ``sweep tune`` (each is one swing-up simulation).
 MAX_TRIALS = 100_000
 
-__all__ = ["add_commands"]
-
-
-class SweepCliError(ImpctlError, ValueError):
-    """Malformed sweep command-line arguments."""
+__all__ = [
+    "add_commands",
+]
 
 
 def _progress(what: str):
@@ -71,7 +69,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
 
 
 def _peak(args: argparse.Namespace) -> int:
-    from impctl.control.sweeps import SWINGUP_SCENARIOS, format_cap_table, peak_torque_sweep
+    from impctl.runners.sweeps import SWINGUP_SCENARIOS, format_cap_table, peak_torque_sweep
 
     try:
         factors = [float(x) for x in str(args.factors).split(",") if x.strip()]
@@ -100,7 +98,7 @@ def _peak(args: argparse.Namespace) -> int:
 
 
 def _tune(args: argparse.Namespace) -> int:
-    from impctl.control.sweeps import tune_impulsive_pumping
+    from impctl.runners.sweeps import tune_impulsive_pumping
 
     if args.json_out is not None:
         check_output_path(args.json_out, "--json")

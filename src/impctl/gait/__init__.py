@@ -6,11 +6,11 @@
 * :mod:`~impctl.gait.solve` — free parameters from the boundary conditions (7.36, 7.41–7.54);
 * :mod:`~impctl.gait.impact` — the touchdown contact impulse;
 * :mod:`~impctl.gait.five_dof`, :mod:`~impctl.gait.swb_gait`, :mod:`~impctl.gait.three_link` —
-  the case studies of Secs. 7.3–7.5; :mod:`~impctl.gait.scenarios` — scenario runners.
+  the case studies of Secs. 7.3–7.5; :mod:`~impctl.runners.gait` — scenario runners.
 """
 
+from impctl.errors import GaitError
 from impctl.gait.conditions import ConditionReport, check_step
-from impctl.gait.errors import GaitError
 from impctl.gait.motion import StepMotion, constrained_motion
 from impctl.gait.solve import GaitDesign, design_one_step, design_two_step
 from impctl.gait.trajectory_family import GaitStep, SinusoidalJoint, five_dof_step, swb_step

@@ -15,9 +15,9 @@ from pathlib import Path
 from typing import Any
 
 from impctl._io import atomic_write, check_output_path
+from impctl.errors import GaitError
 from impctl.gait.design import DesignOptions, design_for_robot
-from impctl.gait.errors import GaitError
-from impctl.robot import load_robot
+from impctl.robot.loading import load_robot
 
 __all__ = ["add_commands", "write_json_atomic"]
 

@@ -21,8 +21,8 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-from impctl.gait.errors import GaitError
-from impctl.robot import Robot
+from impctl.errors import GaitError
+from impctl.robot.model import Robot
 
 __all__ = ["ConditionReport", "check_step", "swing_contact_point", "wrap_angle"]
 

@@ -6,11 +6,11 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from impctl.gait.errors import GaitError
+from impctl.errors import GaitError
 from impctl.gait.five_dof import evaluate_gait, interchanged_robot
 from impctl.gait.solve import design_one_step, design_two_step
 from impctl.gait.swb_gait import swb_gait_step
-from impctl.robot import Robot
+from impctl.robot.model import Robot
 
 __all__ = ["DesignOptions", "DEFAULTS", "design_for_robot"]
 

@@ -30,12 +30,12 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import simpson
 
+from impctl.errors import GaitError
 from impctl.gait.conditions import ConditionReport, check_step, swing_contact_point, wrap_angle
-from impctl.gait.errors import GaitError
 from impctl.gait.impact import ImpactResult, touchdown_impact
 from impctl.gait.motion import StepMotion, constrained_motion
 from impctl.gait.solve import GaitDesign, interchange_seed
-from impctl.robot import Robot
+from impctl.robot.model import Robot
 
 __all__ = [
     "StepEvaluation",

@@ -19,8 +19,8 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from impctl.gait.errors import GaitError
-from impctl.robot import Robot
+from impctl.errors import GaitError
+from impctl.robot.model import Robot
 
 __all__ = ["ImpactResult", "touchdown_impact"]
 

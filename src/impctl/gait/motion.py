@@ -25,10 +25,10 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import DOP853, OdeSolution
 
+from impctl.errors import GaitError
 from impctl.events import crossed, locate_crossing
-from impctl.gait.errors import GaitError
 from impctl.gait.trajectory_family import GaitStep
-from impctl.robot import Robot
+from impctl.robot.model import Robot
 
 __all__ = ["StepMotion", "constrained_motion", "reduced_coefficients"]
 

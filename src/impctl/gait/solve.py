@@ -21,10 +21,10 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import brentq
 
+from impctl.errors import GaitError
 from impctl.gait.conditions import swing_contact_point
-from impctl.gait.errors import GaitError
 from impctl.gait.trajectory_family import GaitStep, five_dof_step
-from impctl.robot import Robot
+from impctl.robot.model import Robot
 
 __all__ = [
     "GaitDesign",

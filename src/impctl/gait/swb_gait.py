@@ -17,11 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
+from impctl.errors import GaitError
 from impctl.gait.conditions import ConditionReport, check_step
-from impctl.gait.errors import GaitError
 from impctl.gait.motion import StepMotion, constrained_motion
 from impctl.gait.trajectory_family import swb_step
-from impctl.robot import Robot
+from impctl.robot.model import Robot
 
 __all__ = [
     "SweepPoint",

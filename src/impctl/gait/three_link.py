@@ -23,7 +23,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from impctl.robot import Robot
+from impctl.robot.model import Robot
 
 __all__ = ["NoGaitEvidence", "no_impact_matrix", "no_gait_evidence"]
 

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from impctl.gait.errors import GaitError
+from impctl.errors import GaitError
 
 __all__ = ["SinusoidalJoint", "GaitStep", "five_dof_step", "swb_step"]
 

@@ -1,5 +1,7 @@
 """Closed-loop walking: a biped tracking its energy-conserving gait, with real impacts.
 
+Over 400 lines: the closed-loop walking controller of Sec. 7.6 with its phase machine is one unit.
+
 Beyond the seed (its Ch. 7 gaits are open-loop designs): the biped of a
 :class:`~impctl.gait.solve.GaitDesign` is simulated by :func:`impctl.simulate.simulate` under a
 virtual-constraint controller, with a rigid plastic impact (:mod:`impctl.gait.impact`) at each
@@ -53,13 +55,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from impctl.errors import GaitError
 from impctl.gait.conditions import swing_contact_point
-from impctl.gait.errors import GaitError
 from impctl.gait.impact import ImpactResult, touchdown_impact
 from impctl.gait.solve import GaitDesign, interchange_seed
 from impctl.gait.trajectory_family import GaitStep
 from impctl.hybrid import Guard, Reset, SwitchRobot, Terminate, VelocityJump
-from impctl.robot import Robot
+from impctl.robot.model import Robot
 from impctl.simulate import simulate
 from impctl.trajectory import Trajectory
 

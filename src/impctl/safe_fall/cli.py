@@ -1,4 +1,7 @@
-"""``impctl safe-fall plan`` and ``impctl safe-fall run``."""
+"""``impctl safe-fall plan`` and ``impctl safe-fall run``.
+
+Over 400 lines: it was over the limit when the tree was restructured; not yet split.
+"""
 
 from __future__ import annotations
 
@@ -9,9 +12,11 @@ from pathlib import Path
 from typing import Any
 
 from impctl._io import atomic_write, check_output_path, read_state_file, write_json
-from impctl.errors import ImpctlError, LibraryError
+from impctl.errors import ContactEngineMissingError, LibraryError
 
-__all__ = ["add_commands"]
+__all__ = [
+    "add_commands",
+]
 
 
 def _samples(text: str) -> tuple[int, int]:
@@ -288,10 +293,6 @@ def _validate_summary(m: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-class ContactEngineMissingError(ImpctlError, ImportError):
-    """``impctl safe-fall validate`` needs MuJoCo, which is not installed."""
-
-
 def _validate(args) -> int:
     try:
         import mujoco  # noqa: F401
@@ -299,8 +300,9 @@ def _validate(args) -> int:
         raise ContactEngineMissingError(
             "safe-fall validate needs MuJoCo: pip install 'impctl[validate]'"
         ) from exc
+    from impctl.runners.safe_fall_animation import animate_validation
     from impctl.safe_fall.library import load_library
-    from impctl.safe_fall.validate import animate_validation, validate_safe_fall
+    from impctl.safe_fall.validate import validate_safe_fall
 
     robot, q0, v0 = _load(args)
     lib = load_library(args.library, robot) if args.library else None
@@ -329,7 +331,7 @@ def _validate(args) -> int:
 
 
 def _load(args):
-    from impctl.robot import load_robot
+    from impctl.robot.loading import load_robot
     from impctl.safe_fall.run import initial_state
 
     robot = load_robot(args.robot)
@@ -502,7 +504,7 @@ def _run(args) -> int:
         plot_safe_fall(run, args.plot)
         print(f"wrote {args.plot}")
     if args.animate:
-        from impctl.safe_fall.animation import animate_safe_fall
+        from impctl.runners.safe_fall_animation import animate_safe_fall
 
         atomic_write(args.animate, lambda p: animate_safe_fall(run, p), "--animate")
         print(f"wrote {args.animate}")

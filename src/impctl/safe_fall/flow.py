@@ -44,7 +44,8 @@ class FallFlow:
     """Free and locked fall of a fixed-contact robot, stopped at a lean angle.
 
     Args:
-        robot: A :class:`~impctl.robot.Robot` with a contact frame and nq == nv, no mimic joints.
+        robot: A :class:`~impctl.robot.model.Robot` with a contact frame and nq == nv, no mimic
+        joints.
         rtol: Relative tolerance of DOP853 (absolute tolerance equal).
         max_step: Largest step [s] (guards are checked once per step).
     """

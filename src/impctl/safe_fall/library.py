@@ -1,5 +1,7 @@
 """Step A of the safe-fall algorithm: the offline library of states at B (Sec. 5.4).
 
+Over 400 lines: building, hashing and loading a library belong together.
+
 For a target fall direction ψ* (absolute, in the world frame):
 
 A.1  sample *floor configurations* at E — the active joint angles, the free passive angles and
@@ -165,8 +167,8 @@ class _Job:
 
 
 def _robot_from_job(job: _Job):
-    from impctl.robot import Robot
-    from impctl.sidecar import load_sidecar
+    from impctl.robot.model import Robot
+    from impctl.robot.sidecar import load_sidecar
 
     side = load_sidecar(Path(job.sidecar)) if job.sidecar else None
     return Robot(Path(job.urdf), side, extra_locked=dict(job.locked))

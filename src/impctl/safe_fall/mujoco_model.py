@@ -1,5 +1,7 @@
 """The safe-fall robot as a floating-base MuJoCo model with a foot–floor contact.
 
+Over 400 lines: it was over the limit when the tree was restructured; not yet split.
+
 The planner (Sec. 5.2) models the stance foot as a fixed pivot: three passive z-x-z Euler
 angles ``alpha, beta, gamma`` at the contact point (Eq. 5.2). :func:`build_contact_model`
 turns the same Pinocchio model (URDF inertias, locked joints removed) into a MuJoCo model in
@@ -36,9 +38,13 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from impctl.errors import ImpctlError
+from impctl.errors import ContactModelError
 
-__all__ = ["ContactModel", "ContactModelError", "build_contact_model", "euler_zxz"]
+__all__ = [
+    "ContactModel",
+    "build_contact_model",
+    "euler_zxz",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -49,10 +55,6 @@ CONTACT_SOLREF = (0.004, 1.0)
 PIN_SOLREF = 2e-3
 #: Step of the contact simulation [s].
 TIMESTEP = 2e-4
-
-
-class ContactModelError(ImpctlError, ValueError):
-    """The robot cannot be put on a floor (no stance-foot collision geometry, bad friction)."""
 
 
 def euler_zxz(R: FloatArray) -> tuple[float, float, float]:
@@ -97,7 +99,7 @@ class _Collision:
 
 
 def _collisions(xml: ET.Element, urdf_path: Path) -> list[_Collision]:
-    from impctl.viz._urdf_visuals import resolve_mesh
+    from impctl.robot._urdf_visuals import resolve_mesh
 
     out = []
     for link in xml.findall("link"):
@@ -253,7 +255,7 @@ def build_contact_model(
     """Build the floating-base MuJoCo model of a safe-fall robot (see the module docstring).
 
     Args:
-        robot: A :class:`~impctl.robot.Robot` with passive ``alpha, beta, gamma`` at its
+        robot: A :class:`~impctl.robot.model.Robot` with passive ``alpha, beta, gamma`` at its
             contact point (humanoid7, a re-rooted example-robot-data humanoid).
         friction: Coulomb friction μ of the foot–floor contact (> 0).
         detectors: Include the touch detectors (the other links' collision geometry; their

@@ -1,5 +1,7 @@
 """Step B of the safe-fall algorithm (Sec. 5.4) and impctl's shooting correction.
 
+Over 400 lines: it was over the limit when the tree was restructured; not yet split.
+
 B.1  nearest library state Q̂_B to the current Q_A. Two metrics:
 
      * ``metric="seed"`` — Eq. (5.15), sᵢ = ‖W (Q_A − Q_Bᵢ)‖₂ with W = diag(1 [per rad] for

@@ -1,5 +1,7 @@
 """One call that runs the safe-fall experiment of Sec. 5.5 on any robot (CLI, scenario, tests).
 
+Over 400 lines: it was over the limit when the tree was restructured; not yet split.
+
 It simulates, from the same initial state, the default fall, the one-brake baseline and the
 two-impulse-set algorithm, and returns their trajectories and the metrics the CLI writes
 (``psi_default_deg``, ``psi_final_deg``, ``change_deg``, ``error_deg``, impulses,

@@ -1,5 +1,7 @@
 """Validation of a planned safe fall in MuJoCo: a real foot on a real floor.
 
+Over 400 lines: it was over the limit when the tree was restructured; not yet split.
+
 The planner (Sec. 5.4) assumes a fixed pivot and ideal impulses. :func:`validate_safe_fall`
 plans the fall with :func:`~impctl.safe_fall.run.run_safe_fall` and replays its two impulse
 sets on the floating-base contact model of :mod:`~impctl.safe_fall.mujoco_model`:
@@ -58,7 +60,6 @@ __all__ = [
     "support_pivot",
     "rerooted_at_support",
     "validate_safe_fall",
-    "animate_validation",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -440,8 +441,10 @@ def rerooted_at_support(robot, cm: ContactModel, q0: FloatArray, v0: FloatArray)
     same joint values describe the same pose when the pivot moves along the edge the foot
     stands on, so the initial state is unchanged.
     """
-    from impctl.reroot import _erd, reroot_urdf
-    from impctl.robot import EXAMPLE_ROBOT_DATA, Robot
+    from impctl.robot.loading import _erd
+    from impctl.robot.model import Robot
+    from impctl.robot.reroot import reroot_urdf
+    from impctl.robot.sources import EXAMPLE_ROBOT_DATA
 
     point, dist = support_pivot(cm, q0, v0)
     contact = robot.sidecar.tables.get("contact", {})
@@ -639,53 +642,3 @@ def validate_safe_fall(
         },
     }
     return Validation(robot, plan, cm, default, runs, metrics)
-
-
-def animate_validation(val: Validation, path: str | Path, label: str | None = None) -> Path:
-    """Browser animation: the MuJoCo fall (solid) beside the planner's fall (ghost).
-
-    Args:
-        val: A validation.
-        path: Output HTML file.
-        label: Which MuJoCo run to show ("ideal", "high-gain"; default: the first).
-
-    Returns:
-        The written file.
-    """
-    from impctl.viz.animation import Ghost, Markers, animate_frames
-
-    name = label or next(iter(val.runs))
-    run = val.runs[name]
-    m = val.metrics
-    world = []
-    for off in run.offset:
-        W = np.eye(4)
-        W[:3, 3] = off
-        world.append(W)
-    psi_def = m["planned"]["psi_default_deg"]
-    markers = Markers(
-        impulses=True,
-        lean_line=True,
-        ground=0.0,
-        desired_psi=math.radians(psi_def + m["desired_change_deg"]),
-        reference_psi=math.radians(psi_def),
-    )
-    events = [e["t"] for e in run.impulses]
-    x = m["contact"][name]
-    title = (
-        f"{val.robot.name} on a floor (MuJoCo, {name} impulses, friction {m['friction']:g}): "
-        f"change {x['change_deg']:+.1f}° vs planned {m['planned']['change_deg']:+.1f}°; "
-        "ghost: the planner's point-foot fall"
-    )
-    return animate_frames(
-        val.robot,
-        run.t,
-        run.q,
-        path,
-        world=world,
-        ghosts=[Ghost(val.robot, val.plan.controlled, opacity=0.3, label="planned (point foot)")],
-        markers=markers,
-        events=events,
-        title=title,
-        label=f"MuJoCo ({name})",
-    )

@@ -1,5 +1,8 @@
 """The first impulse set chosen within the robot's joint velocity limits and a torque budget.
 
+Over 400 lines: the within-limits optimisation and its hand-written SQP share their state; it goes
+when the SQP is replaced by a maintained solver.
+
 Eq. (5.12) picks the first impulse set by a plain pseudo-inverse, and the shooting correction
 of :meth:`~impctl.safe_fall.online.SafeFallPlanner.refine` by an unconstrained Newton
 iteration; neither looks at the URDF's limits (Remark 5.5.1 only checks them afterwards).

@@ -1,7 +1,10 @@
 """Browser animations: a Trajectory as one self-contained meshcat HTML file.
 
+Over 400 lines: the meshcat scene, its recording and the HTML export are one pipeline; splitting it
+is planned with the gallery generator.
+
 The robot is drawn from its URDF ``<visual>`` elements (box, cylinder, sphere, STL/DAE/OBJ
-meshes; :mod:`impctl.viz._urdf_visuals`), each link placed by Pinocchio forward kinematics at its
+meshes; :mod:`impctl.robot._urdf_visuals`), each link placed by Pinocchio forward kinematics at its
 BODY frame. The trajectory is resampled on a uniform grid of ``fps`` frames per second — linear
 interpolation on the configuration manifold (``pin.interpolate``) inside a flow, the post-reset
 sample at a reset, no interpolation across a robot switch — and every link becomes a meshcat
@@ -35,23 +38,27 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-from impctl.errors import ImpctlError, RobotDescriptionError, RobotModelWarning, StateError
-from impctl.robot import Robot
-from impctl.trajectory import Trajectory
-from impctl.viz._meshcat_scene import Scene, mc_geom, to_local_camera, write_atomic
-from impctl.viz._urdf_visuals import (
+from impctl.errors import (
+    AnimationError,
+    MeshDecimationError,
+    RobotDescriptionError,
+    RobotModelWarning,
+    StateError,
+)
+from impctl.robot._urdf_visuals import (
     MESH_FORMATS,
     MeshRefused,
     Visual,
     read_visuals_checked,
     resolve_mesh,
 )
+from impctl.robot.model import Robot
+from impctl.trajectory import Trajectory
+from impctl.viz._meshcat_scene import Scene, mc_geom, to_local_camera, write_atomic
 
 __all__ = [
     "Markers",
     "Ghost",
-    "AnimationError",
-    "MeshDecimationError",
     "animate_trajectory",
     "animate_frames",
     "animate_robot_pose",
@@ -69,10 +76,6 @@ GROUND_COLOR = 0x8C8C8C
 
 #: Rotation taking three.js's cylinder axis (+y) to URDF's (+z): +90° about x.
 _Y_TO_Z = np.array([[1.0, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]])
-
-
-class AnimationError(ImpctlError, ValueError):
-    """An animation request is malformed (no frames, bad fps or opacity, mismatched shapes)."""
 
 
 @dataclass(frozen=True)
@@ -120,10 +123,6 @@ class Ghost:
     color: int = GHOST_COLOR
     opacity: float = 0.35
     label: str = "ghost"
-
-
-class MeshDecimationError(ImpctlError, ImportError):
-    """Mesh decimation (``mesh_max_faces=``) was requested but ``fast-simplification`` is absent."""
 
 
 # ------------------------------------------------------------------------- resampling

@@ -1,0 +1,149 @@
+"""Impulsive energy pumping of the Acrobot, Sec. 3.3.3 (Eq. 3.33), robot-agnostic.
+
+Stages (see :mod:`impctl.runners.swingup` for how stages are chained):
+
+* :class:`ImpulsivePumping` — if the active joint starts at rest, a first impulse sets
+  v_a = v_first (Eq. 3.11 with v_a,des ≠ 0; ΔE > 0 by 3.24); then, with τ = 0, each time the
+  active coordinate reaches a bound of [c − γ, c + γ] from inside, an impulse sets
+  v_a⁺ = −λ v_a⁻ (λ > 1, Eq. 3.33), raising E by ½ m (λ² − 1) v_a⁻² (3.23). Done as soon as
+  E ≥ E_des after an impulse.
+* :class:`Release` — τ = 0 (E constant) until the potential energy P reaches a local maximum
+  (Ṗ = G(q)·v falls through 0, P̈ < 0), then an impulsive brake v_a⁺ = 0 (3.12, loss 3.25).
+
+Energies are the robot's (:meth:`~impctl.robot.model.Robot.energy`, potential zero at hanging;
+E_des = 49.05 J for Eq. 3.32). For the Acrobot c = 0 and the active coordinate is θ2.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from impctl.errors import ImpctlError
+from impctl.hybrid import ActiveVelocityTarget, Guard, Reset
+from impctl.swingup.holding import holding_torque
+
+__all__ = ["ImpulsivePumping", "Release", "potential_rate"]
+
+FloatArray = NDArray[np.float64]
+
+
+def potential_rate(robot, q: FloatArray, v: FloatArray) -> float:
+    """Ṗ = ∂P/∂q · q̇ = G(q)·v [W] (G of Eq. 3.3 is the gradient of P)."""
+    return float(robot.gravity(q) @ v)
+
+
+class ImpulsivePumping:
+    """Stage: impulses at ±γ with v_a⁺ = −λ v_a⁻ until E ≥ E_des (Sec. 3.3.3.1, step 2).
+
+    Args:
+        robot: One-actuator robot.
+        E_des: Desired energy [J].
+        lam: λ > 1 of Eq. (3.33).
+        gamma: γ [rad].
+        v_first: Active velocity after the first impulse when the joint starts at rest [rad/s].
+        center: Middle of the interval [rad] (0 for the Acrobot's θ2).
+        between: Torque between impulses — the seed does not state it. ``"zero"`` (τ = 0):
+            from hanging with v_first = 3 rad/s the free elbow turns back at |θ2| = 28.6° and
+            never reaches γ = 60°, so pumping stalls after the first impulse. ``"hold"``
+            (impctl's default): v̇_a = 0 (Eq. 3.5's holding condition, the torque of 3.6
+            generalised to v_a ≠ 0), so the joint coasts to the bound at constant velocity.
+    """
+
+    phase = "pumping"
+
+    def __init__(
+        self,
+        robot,
+        E_des: float,
+        lam: float,
+        gamma: float,
+        v_first: float,
+        center: float = 0.0,
+        between: str = "hold",
+    ) -> None:
+        if between not in ("zero", "hold"):
+            raise ImpctlError(f"between must be 'zero' or 'hold', got {between!r}")
+        self.between = between
+        if not lam > 1.0:
+            raise ImpctlError(f"λ must be > 1 (Eq. 3.33), got {lam}")
+        if not gamma > 0.0:
+            raise ImpctlError(f"γ must be > 0, got {gamma}")
+        self.robot = robot
+        self.k = int(robot.active_idx[0])
+        self.E_des, self.lam, self.gamma = float(E_des), float(lam), float(gamma)
+        self.v_first, self.center = float(v_first), float(center)
+        self.done = False
+        self._kick_at: float | None = None
+        self.n_impulses = 0
+
+    def enter(self, t: float, q: FloatArray, v: FloatArray) -> None:
+        """Schedule the first impulse (immediately) if the active joint is at rest."""
+        self._kick_at = t + 1e-9 if abs(v[self.k]) < 1e-12 else None
+        if self.robot.energy(q, v) >= self.E_des:
+            self.done = True
+
+    def torque(self, t: float, q: FloatArray, v: FloatArray) -> FloatArray:
+        """Torque between impulses: zero or v̇_a = 0 (see ``between``)."""
+        if self.between == "hold":
+            return holding_torque(self.robot, q, v)
+        return np.zeros(1)
+
+    def guards(self) -> Sequence[Guard]:
+        """First impulse (time), or a bound of [c − γ, c + γ] reached from inside."""
+        k, c, g = self.k, self.center, self.gamma
+        if self._kick_at is not None:
+            t_k = self._kick_at
+            return [Guard("first", lambda t, q, v: t - t_k, +1)]
+        return [
+            Guard("upper", lambda t, q, v: q[k] - (c + g), +1),
+            Guard("lower", lambda t, q, v: q[k] - (c - g), -1),
+        ]
+
+    def on_guard(self, name: str, t: float, q: FloatArray, v: FloatArray) -> list[Reset]:
+        """Impulse to v_first (first) or to −λ v_a⁻ (Eq. 3.33)."""
+        self.n_impulses += 1
+        if name == "first":
+            self._kick_at = None
+            return [ActiveVelocityTarget([self.v_first], "pump_first")]
+        return [ActiveVelocityTarget([-self.lam * float(v[self.k])], "pump")]
+
+    def on_reset_done(self, t: float, q: FloatArray, v: FloatArray) -> None:
+        """Done once E ≥ E_des."""
+        if self.robot.energy(q, v) >= self.E_des:
+            self.done = True
+
+
+class Release:
+    """Stage: free swing (τ = 0) until P is maximal (Ṗ = 0, P̈ < 0), then brake (Sec. 3.3.3.1)."""
+
+    phase = "release"
+
+    def __init__(self, robot) -> None:
+        self.robot = robot
+        self.k = int(robot.active_idx[0])
+        self.done = False
+        self._braked = False
+
+    def enter(self, t: float, q: FloatArray, v: FloatArray) -> None:
+        """Nothing to prepare."""
+
+    def torque(self, t: float, q: FloatArray, v: FloatArray) -> FloatArray:
+        """τ = 0: the joint is free."""
+        return np.zeros(1)
+
+    def guards(self) -> Sequence[Guard]:
+        """Ṗ falling through zero: a local maximum of the potential energy."""
+        r = self.robot
+        return [Guard("potential_max", lambda t, q, v: potential_rate(r, q, v), -1)]
+
+    def on_guard(self, name: str, t: float, q: FloatArray, v: FloatArray) -> list[Reset]:
+        """Impulsive brake of the active joint (3.12)."""
+        self._braked = True
+        return [ActiveVelocityTarget([0.0], "brake_potential_max")]
+
+    def on_reset_done(self, t: float, q: FloatArray, v: FloatArray) -> None:
+        """Done after the brake."""
+        self.done = self._braked

@@ -1,0 +1,309 @@
+"""Impulsive velocity change, braking and rest-to-rest maneuvers, Eqs. (3.11)–(3.31).
+
+Robot-agnostic for one actuator (Acrobot: link 2 in [−α, α], Sec. 3.3.1; Pendubot: link 1 in
+[π/2 − α, π/2 + α], Sec. 2.2): with v̇_a = a + b τ (:mod:`impctl.swingup.holding`) and the
+effective inertia m = 1/b,
+
+* high-gain velocity change (3.11): τ = (v̇_a,des − a)/b with v̇_a,des = −k1 (v_a − v_a,des);
+  braking (3.12) is v_a,des = 0. In simulation these are requested as
+  :class:`~impctl.hybrid.ActiveVelocityTarget` resets, realised ideally or by the simulator's
+  high-gain mode (the same law);
+* energy jump of an impulse (3.23): ΔE = ½ m (v_a,des² − v_a⁻²); braking (3.25): −½ m v_a⁻²;
+* rest-to-rest torque (3.27)/(3.31): τ_c = k2 v̇_a ⇔ τ_c = k2 a/(1 − k2 b);
+  energy change per maneuver (3.29): ΔE = ½ (k2 − m) v_a⁻², so k2 > m adds energy (3.30).
+
+Energy is the robot's total energy :meth:`~impctl.robot.model.Robot.energy` (potential zero at the
+hanging equilibrium, sidecar ``reference_q``), so E_des = 49.05 J for the Acrobot (3.32).
+
+Angle convention: the torques (3.11), (3.12), (3.31) and the energies are 2π-periodic in every
+angle (any convention); :class:`RestToRest` compares the active angle with the bounds of its
+interval, re-centred on entry to the copy nearest the current angle, so within a stage it needs
+a continuous angle (:class:`impctl.policies.Policy` unwraps sampled angles).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from impctl.errors import ImpctlError
+from impctl.hybrid import ActiveVelocityTarget, Guard, Reset
+from impctl.swingup.holding import (
+    active_acceleration_affine,
+    effective_inertia,
+    holding_torque,
+)
+
+__all__ = [
+    "velocity_change_torque",
+    "braking_torque",
+    "impulse_energy_change",
+    "braking_energy_change",
+    "rest_to_rest_torque",
+    "maneuver_energy_change",
+    "RestToRest",
+]
+
+FloatArray = NDArray[np.float64]
+
+
+def velocity_change_torque(
+    robot, q: FloatArray, v: FloatArray, v_active_des: float, k1: float
+) -> float:
+    """High-gain torque of Eq. (3.11): v̇_a = −k1 (v_a − v_a,des) [N·m]."""
+    a, b = active_acceleration_affine(robot, q, v)
+    va = float(v[robot.active_idx[0]])
+    return (-k1 * (va - v_active_des) - a) / b
+
+
+def braking_torque(robot, q: FloatArray, v: FloatArray, k1: float) -> float:
+    """Impulsive braking torque of Eq. (3.12) (Eq. 3.11 with v_a,des = 0) [N·m]."""
+    return velocity_change_torque(robot, q, v, 0.0, k1)
+
+
+def impulse_energy_change(
+    robot, q: FloatArray, v_active_minus: float, v_active_des: float
+) -> float:
+    """ΔE of Eq. (3.23): ½ (q1q2 − q3²C2²)/(q1+q2+2q3C2) (v_des² − v⁻²) for the Acrobot [J]."""
+    return 0.5 * effective_inertia(robot, q) * (v_active_des**2 - v_active_minus**2)
+
+
+def braking_energy_change(robot, q: FloatArray, v_active_minus: float) -> float:
+    """ΔE of Eq. (3.25), the energy lost by impulsive braking [J] (≤ 0)."""
+    return impulse_energy_change(robot, q, v_active_minus, 0.0)
+
+
+def rest_to_rest_torque(robot, q: FloatArray, v: FloatArray, k2: float) -> float:
+    """τ_c = k2 v̇_a written explicitly, Eq. (3.31): k2 h2/(q1q2 − q3²C2² − k2(q1+q2+2q3C2)).
+
+    Raises:
+        ImpctlError: k2 equals the effective inertia (the singular case excluded by 3.30).
+    """
+    a, b = active_acceleration_affine(robot, q, v)
+    den = 1.0 - k2 * b
+    if abs(den) < 1e-12:
+        raise ImpctlError(f"k2 = {k2:g} equals the effective inertia 1/b; choose k2 ≠ {1 / b:g}")
+    return k2 * a / den
+
+
+def maneuver_energy_change(robot, q: FloatArray, v_active_minus: float, k2: float) -> float:
+    """ΔE of one rest-to-rest maneuver, Eq. (3.29): ½ (k2 − m) v_a⁻² [J]."""
+    return 0.5 * (k2 - effective_inertia(robot, q)) * v_active_minus**2
+
+
+class RestToRest:
+    """Stage: regulate E to E_des by rest-to-rest maneuvers of the active joint (Secs. 2.2, 3.3.2).
+
+    Sub-phases: ``hold`` (holding torque 3.6, waiting until τ_c of 3.31 moves the joint the
+    desired way: τ_c > τ_h for positive motion, Remark 3.3.1) and ``maneuver`` (τ_c until the
+    joint reaches the far bound of [c − α, c + α], then an impulsive brake, 3.12). The gain is
+    k2 = ratio_up·m (E < E_des) or ratio_down·m (E > E_des), m the effective inertia at the
+    start of the maneuver, so the sign of ΔE follows Eq. (3.30). Done when, after a brake,
+    |E − E_des| < δ. If the joint starts outside the interval, the first maneuver brakes at the
+    bound it enters by ("it will be brought inside by the first rest-to-rest maneuver").
+    A maneuver whose joint velocity returns to zero before the bound is braked there (no energy
+    change) and the next maneuver goes the other way.
+
+    Args:
+        robot: One-actuator robot.
+        center: c, the middle of the interval [rad] (Acrobot 0, Pendubot π/2).
+        alpha: α, the half-width [rad].
+        E_des: Desired energy [J].
+        delta: δ [J].
+        ratio_up: k2/m when adding energy (> 1).
+        ratio_down: k2/m when removing energy (in (0, 1)).
+        energy: Energy function (q, v) → E [J]; default ``robot.energy``.
+        held_target: Regulate E to the highest potential energy reachable with the active
+            joint held where it is (Sec. 2.2: "the energy of the second link ≈ E_des"), instead
+            of to E_des; used for the Pendubot, whose link 1 rests up to α off upright.
+    """
+
+    def __init__(
+        self,
+        robot,
+        center: float,
+        alpha: float,
+        E_des: float,
+        delta: float,
+        ratio_up: float = 2.0,
+        ratio_down: float = 0.5,
+        energy: Callable[[FloatArray, FloatArray], float] | None = None,
+        name: str = "rest_to_rest",
+        held_target: bool = False,
+    ) -> None:
+        self.held_target = bool(held_target)
+        if not ratio_up > 1.0 or not 0.0 < ratio_down < 1.0:
+            raise ImpctlError(
+                f"ratio_up must be > 1 and ratio_down in (0, 1) (Eq. 3.30); "
+                f"got {ratio_up}, {ratio_down}"
+            )
+        self.robot = robot
+        self.k = int(robot.active_idx[0])
+        self.center, self.alpha = float(center), float(alpha)
+        self.E_des, self.delta = float(E_des), float(delta)
+        self.ratio_up, self.ratio_down = float(ratio_up), float(ratio_down)
+        self.energy = energy or robot.energy
+        self.name = name
+        self.sub = "hold"
+        self.direction = 0
+        self.target = 0.0
+        self.k2 = 0.0
+        self.done = False
+        self.n_maneuvers = 0
+        self.n_retries = 0
+        self._braked = ""
+        self.maneuver_starts: list[float] = []
+
+    @property
+    def phase(self) -> str:
+        """``<name>:hold`` or ``<name>:maneuver``."""
+        return f"{self.name}:{self.sub}"
+
+    # ---------------------------------------------------------------- decisions
+    def _k2(self, q: FloatArray, v: FloatArray) -> float:
+        """k2 = ratio_up · max m or ratio_down · min m over the maneuver's range (3.30, 3.31).
+
+        m (the effective inertia) is sampled for the active coordinate between its current
+        value and the target and the passive coordinates over a full turn, so 1 − k2 b keeps its
+        sign during the maneuver and Eq. (3.31) is never singular.
+        """
+        up = self.energy(q, v) < self._target_energy(q)
+        ms = []
+        qq = np.array(q, float)
+        for xa in np.linspace(float(q[self.k]), self.target, 7):
+            for xp in np.linspace(-np.pi, np.pi, 37):
+                qq[self.k] = xa
+                qq[self.robot.passive_idx] = xp
+                ms.append(effective_inertia(self.robot, qq))
+        return self.ratio_up * max(ms) if up else self.ratio_down * min(ms)
+
+    def _acc_c(self, q: FloatArray, v: FloatArray) -> float:
+        """Active acceleration under τ_c: v̇_a = a/(1 − k2 b)."""
+        a, b = active_acceleration_affine(self.robot, q, v)
+        return a / (1.0 - self.k2 * b)
+
+    def _plan(self, q: FloatArray, v: FloatArray) -> None:
+        """Choose direction and target bound for the next maneuver (at rest)."""
+        lo, hi = self.center - self.alpha, self.center + self.alpha
+        x = float(q[self.k])
+        tol = 1e-7
+        if x < lo - tol:
+            self.direction, self.target = 1, lo
+        elif x > hi + tol:
+            self.direction, self.target = -1, hi
+        else:
+            if x <= lo + tol:
+                d = 1
+            elif x >= hi - tol:
+                d = -1
+            elif self.direction == 0:
+                # at rest v̇_a = a/(1 − k2 b): against a when adding energy (k2 b > 1), with a
+                # when removing it; start at once in the direction τ_c moves the joint
+                a, _ = active_acceleration_affine(self.robot, q, v)
+                up = self.energy(q, v) < self._target_energy(q)
+                d = 1 if (a >= 0.0) != up else -1
+            else:
+                d = self.direction
+            self.direction = d
+            self.target = hi if d > 0 else lo
+        self.k2 = self._k2(q, v)
+
+    def _target_energy(self, q: FloatArray) -> float:
+        """E_des, or with ``held_target`` the highest potential with the active joint held."""
+        if not self.held_target:
+            return self.E_des
+        from scipy.optimize import minimize_scalar
+
+        p = int(self.robot.passive_idx[0])
+        qq = np.array(q, float)
+
+        def neg_p(x: float) -> float:
+            qq[p] = x
+            return -self.robot.potential_energy(qq)
+
+        xs = np.linspace(-np.pi, np.pi, 73)
+        x0 = xs[int(np.argmin([neg_p(x) for x in xs]))]
+        res = minimize_scalar(neg_p, bounds=(x0 - 0.1, x0 + 0.1), method="bounded",
+                              options={"xatol": 1e-10})
+        return float(-res.fun)
+
+    def _within(self, q: FloatArray, v: FloatArray) -> bool:
+        return abs(self.energy(q, v) - self._target_energy(q)) < self.delta
+
+    def _enter_hold(self, t: float, q: FloatArray, v: FloatArray, reverse: bool = False) -> None:
+        lo, hi = self.center - self.alpha, self.center + self.alpha
+        if reverse:  # braked at a bound: head for the other one
+            reached = self.target
+            self.target = lo if reached == hi else hi
+            self.direction = 1 if self.target > reached else -1
+            self.k2 = self._k2(q, v)
+        elif self.direction != 0 and lo <= float(q[self.k]) <= hi:
+            # the joint stopped inside the interval: try the other way
+            self.direction = -self.direction
+            self.target = hi if self.direction > 0 else lo
+            self.k2 = self._k2(q, v)
+        else:
+            self._plan(q, v)
+        self.sub = "hold"
+        if self.direction * self._acc_c(q, v) > 0.0:
+            self.sub = "maneuver"
+            self.maneuver_starts.append(float(t))
+
+    # ---------------------------------------------------------------- stage protocol
+    def enter(self, t: float, q: FloatArray, v: FloatArray) -> None:
+        """Start holding (or finish at once if already at rest with |E − E_des| < δ).
+
+        Re-entrant: a robust hand-over that refuses the linear controller comes back here.
+        """
+        self.done = False
+        self._braked = ""
+        if self._within(q, v) and abs(v[self.k]) < 1e-9:
+            self.done = True
+            return
+        # the active angle may have wound round: use the copy of the interval nearest to it
+        turns = round((float(q[self.k]) - self.center) / (2 * np.pi))
+        self.center += 2 * np.pi * turns
+        self.direction = 0
+        self._enter_hold(t, q, v)
+
+    def torque(self, t: float, q: FloatArray, v: FloatArray) -> FloatArray:
+        """Holding torque (3.6) or rest-to-rest torque (3.31)."""
+        if self.sub == "maneuver":
+            return np.array([rest_to_rest_torque(self.robot, q, v, self.k2)])
+        return holding_torque(self.robot, q, v)
+
+    def guards(self) -> Sequence[Guard]:
+        """Start of a maneuver (hold) or bound reached / velocity reversed (maneuver)."""
+        d, k = self.direction, self.k
+        if self.sub == "hold":
+            return [Guard("start", lambda t, q, v: d * self._acc_c(q, v), +1)]
+        tgt = self.target
+        return [
+            Guard("bound", lambda t, q, v: d * (q[k] - tgt), +1),
+            Guard("reversed", lambda t, q, v: d * v[k], -1),
+        ]
+
+    def on_guard(self, name: str, t: float, q: FloatArray, v: FloatArray) -> list[Reset]:
+        """Brake at the bound (3.12); start the maneuver when τ_c moves the joint the right way."""
+        if name == "start":
+            self.sub = "maneuver"
+            self.maneuver_starts.append(float(t))
+            return []
+        self._braked = name
+        if name == "bound":
+            self.n_maneuvers += 1
+            return [ActiveVelocityTarget([0.0], "brake")]
+        self.n_retries += 1
+        return [ActiveVelocityTarget([0.0], "brake_reversed")]
+
+    def on_reset_done(self, t: float, q: FloatArray, v: FloatArray) -> None:
+        """After a brake: done if |E − E_des| < δ, else hold for the next maneuver."""
+        braked, self._braked = self._braked, ""
+        if not braked:
+            return
+        if self._within(q, v):
+            self.done = True
+            return
+        self._enter_hold(t, q, v, reverse=braked == "bound")

@@ -1,0 +1,262 @@
+"""The import graph of impctl: two floors, no circles, modules of a readable size.
+
+The graph is built with :mod:`ast` from every ``import`` and ``from ... import`` in
+``src/impctl`` (module level and inside functions, ``TYPE_CHECKING`` blocks included) and every
+``importlib.import_module("impctl...")`` string. ``from pkg import name`` counts as an import of
+``pkg.name`` when that is a module, else of ``pkg``.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+
+#: The runner floor: scenario runners, sweeps, maps' set-ups and the command line.
+RUNNER_PREFIXES = ("impctl.runners", "impctl.commands")
+RUNNER_MODULES = {"impctl.cli", "impctl.__main__"}
+
+#: Modules allowed over SIZE_LIMIT lines; each states the reason in its docstring's first
+#: paragraph ("Over 400 lines: ...").
+SIZE_LIMIT = 400
+BIG_MODULES = {
+    "impctl.commands.robot_init": (
+        'it was over the limit when the tree was restructured; not yet split'
+    ),
+    "impctl.commands.run": (
+        'it was over the limit when the tree was restructured; not yet split'
+    ),
+    "impctl.gait.walking": (
+        'the closed-loop walking controller of Sec. 7.6 with its phase machine is one unit'
+    ),
+    "impctl.policies": (
+        'it was over the limit when the tree was restructured; not yet split'
+    ),
+    "impctl.roa.maps": (
+        'slices, volumes and their parallel execution share one batch runner'
+    ),
+    "impctl.roa.supervisor": (
+        "the supervisor's impulse search and its options are one unit"
+    ),
+    "impctl.robot.model": (
+        "the Robot wrapper's constructor still carries the seed's coordinate maps; they "
+        'become a separate adapter'
+    ),
+    "impctl.runners.scenario": (
+        'it was over the limit when the tree was restructured; not yet split'
+    ),
+    "impctl.runners.sweeps": (
+        'the sweep runners share their grid and cap handling'
+    ),
+    "impctl.runners.swingup": (
+        'the Chapter 2-3 scenario runners share their set-up helpers'
+    ),
+    "impctl.safe_fall.cli": (
+        'it was over the limit when the tree was restructured; not yet split'
+    ),
+    "impctl.safe_fall.library": (
+        'building, hashing and loading a library belong together'
+    ),
+    "impctl.safe_fall.mujoco_model": (
+        'it was over the limit when the tree was restructured; not yet split'
+    ),
+    "impctl.safe_fall.online": (
+        'it was over the limit when the tree was restructured; not yet split'
+    ),
+    "impctl.safe_fall.run": (
+        'it was over the limit when the tree was restructured; not yet split'
+    ),
+    "impctl.safe_fall.validate": (
+        'it was over the limit when the tree was restructured; not yet split'
+    ),
+    "impctl.safe_fall.within_limits": (
+        'the within-limits optimisation and its hand-written SQP share their state; it goes '
+        'when the SQP is replaced by a maintained solver'
+    ),
+    "impctl.simulate": (
+        "the hybrid simulator's event loop (flows, guards, resets, both time directions) is "
+        'one unit'
+    ),
+    "impctl.swb.controller": (
+        "the push-recovery controller's phase machine is one unit"
+    ),
+    "impctl.swingup.handover": (
+        'it was over the limit when the tree was restructured; not yet split'
+    ),
+    "impctl.viz.animation": (
+        'the meshcat scene, its recording and the HTML export are one pipeline; splitting it '
+        'is planned with the gallery generator'
+    ),
+}
+
+#: Library modules allowed to import the runner floor, with the reason.
+UPWARD_EXCEPTIONS = {
+    "impctl.policies": (
+        "policy(scenario_name) builds that scenario's swing-up controller through the "
+        'scenario runner (a function-level import; a controller object needs none)'
+    ),
+}
+
+
+def _modules() -> dict[str, tuple[Path, bool]]:
+    out = {}
+    for p in sorted((SRC / "impctl").rglob("*.py")):
+        parts = list(p.relative_to(SRC).with_suffix("").parts)
+        is_pkg = parts[-1] == "__init__"
+        if is_pkg:
+            parts = parts[:-1]
+        out[".".join(parts)] = (p, is_pkg)
+    return out
+
+
+MODULES = _modules()
+
+
+def _resolve(name: str) -> str | None:
+    while name and name not in MODULES:
+        name = name.rpartition(".")[0]
+    return name or None
+
+
+def _imports(mod: str) -> set[str]:
+    path, is_pkg = MODULES[mod]
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    pkg = mod if is_pkg else mod.rpartition(".")[0]
+    deps: set[str | None] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            deps |= {_resolve(a.name) for a in node.names if a.name.startswith("impctl")}
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                parts = pkg.split(".")
+                base = ".".join(parts[: len(parts) - node.level + 1] + ([base] if base else []))
+            if not base.startswith("impctl"):
+                continue
+            for a in node.names:
+                full = f"{base}.{a.name}"
+                deps.add(full if full in MODULES else _resolve(base))
+        elif (
+            isinstance(node, ast.Call)
+            and getattr(node.func, "attr", getattr(node.func, "id", None)) == "import_module"
+            and node.args
+            and isinstance(node.args[0], ast.Constant)
+            and str(node.args[0].value).startswith("impctl")
+        ):
+            deps.add(_resolve(str(node.args[0].value)))
+    deps.discard(None)
+    deps.discard(mod)
+    return {d for d in deps if d is not None}
+
+
+GRAPH = {m: _imports(m) for m in MODULES}
+
+
+def _is_runner(mod: str) -> bool:
+    return (
+        mod in RUNNER_MODULES
+        or mod.startswith(RUNNER_PREFIXES)
+        or mod.endswith(".cli")  # a package's argparse wiring
+    )
+
+
+def _sccs(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Tarjan's strongly connected components."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on: set[str] = set()
+    out: list[list[str]] = []
+    counter = [0]
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = counter[0]
+        counter[0] += 1
+        stack.append(v)
+        on.add(v)
+        for w in graph.get(v, ()):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            out.append(sorted(comp))
+
+    for v in graph:
+        if v not in index:
+            visit(v)
+    return out
+
+
+def _parents(mod: str) -> set[str]:
+    parts = mod.split(".")
+    return {".".join(parts[:i]) for i in range(1, len(parts))}
+
+
+def test_the_graph_sees_function_level_imports():
+    # a guard that the graph is not trivially empty (simulate builds Trajectories)
+    assert "impctl.trajectory" in GRAPH["impctl.simulate"]
+    assert sum(len(d) for d in GRAPH.values()) > 100
+    assert any(_is_runner(m) for m in GRAPH)
+
+
+def test_no_import_cycles():
+    # a package's __init__ importing its own submodules is not a circle between concepts
+    graph = {m: {d for d in deps if d not in _parents(m)} for m, deps in GRAPH.items()}
+    cycles = [c for c in _sccs(graph) if len(c) > 1]
+    assert not cycles, f"import cycles: {cycles}"
+
+
+def test_sccs_finds_a_planted_cycle():
+    assert [c for c in _sccs({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) if len(c) > 1] == [
+        ["a", "b", "c"]
+    ]
+
+
+@pytest.mark.parametrize("mod", sorted(m for m in MODULES if not _is_runner(m)))
+def test_library_floor_imports_neither_runners_nor_viz(mod):
+    bad = sorted(d for d in GRAPH[mod] if _is_runner(d) and mod not in UPWARD_EXCEPTIONS)
+    if not mod.startswith("impctl.viz") and mod != "impctl":
+        bad += sorted(d for d in GRAPH[mod] if d == "impctl.viz" or d.startswith("impctl.viz."))
+    assert not bad, f"{mod} (library floor) imports {bad}"
+
+
+def test_module_sizes():
+    over = {}
+    for mod, (path, _) in MODULES.items():
+        n = len(path.read_text(encoding="utf-8").splitlines())
+        if n > SIZE_LIMIT:
+            over[mod] = n
+    unlisted = sorted(m for m in over if m not in BIG_MODULES)
+    assert not unlisted, f"over {SIZE_LIMIT} lines without a stated reason: {unlisted}"
+    for mod in over:
+        doc = ast.get_docstring(ast.parse(MODULES[mod][0].read_text(encoding="utf-8"))) or ""
+        head = "\n\n".join(doc.split("\n\n")[:2])  # the summary line and the paragraph after it
+        assert "Over 400 lines" in head, f"{mod}: reason not at the top of its docstring"
+
+
+def test_every_impctl_error_lives_in_errors():
+    trees = {m: ast.parse(p.read_text(encoding="utf-8")) for m, (p, _) in MODULES.items()}
+    names = {n.name for n in trees["impctl.errors"].body if isinstance(n, ast.ClassDef)}
+    assert "ImpctlError" in names
+    found = []
+    for mod, tree in trees.items():
+        if mod == "impctl.errors":
+            continue
+        for node in tree.body:
+            if isinstance(node, ast.ClassDef) and any(
+                (getattr(b, "id", None) or getattr(b, "attr", None)) in names for b in node.bases
+            ):
+                found.append(f"{mod}.{node.name}")
+    assert not found, f"ImpctlError classes outside impctl.errors: {found}"
