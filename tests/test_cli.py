@@ -90,3 +90,20 @@ def test_bad_inputs_one_line_exit_2(tmp_path, capsys):
     assert "key=value" in _one_line(capsys)
     assert main(["no-such-command"]) == 2
     _one_line(capsys)
+
+
+def test_help_and_version_do_not_load_the_dynamics_stack():
+    """``impctl --help``/``--version`` stay fast: no SciPy, Pinocchio, meshcat or matplotlib."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "from impctl.cli import build_parser\n"
+        "build_parser().format_help()\n"
+        "heavy = sorted({m.split('.')[0] for m in sys.modules} & "
+        "{'scipy', 'pinocchio', 'meshcat', 'matplotlib', 'mujoco', 'dask'})\n"
+        "print(','.join(heavy))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "", f"--help imports {out.stdout.strip()}"

@@ -22,10 +22,13 @@ import shutil
 import tempfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pinocchio as pin
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pinocchio as pin
 
 from impctl.errors import RobotDescriptionError, RobotNotFoundError, SidecarError
 
@@ -109,6 +112,8 @@ def _floats(text: str, what: str) -> FloatArray:
 
 
 def _origin(el: ET.Element | None) -> pin.SE3:
+    import pinocchio as pin
+
     if el is None:
         return pin.SE3.Identity()
     xyz = np.array([float(s) for s in el.get("xyz", "0 0 0").split()])
@@ -168,6 +173,8 @@ def sole_front_edge(
     Raises:
         RobotDescriptionError: The stance foot (with the links welded to it) has no geometry.
     """
+    import pinocchio as pin
+
     links = {str(lk.get("name")): lk for lk in root.findall("link")}
     # the stance link plus the links welded to it by fixed joints, placed in its frame
     placed: dict[str, pin.SE3] = {stance: pin.SE3.Identity()}
@@ -264,6 +271,8 @@ def sidecar_text(
         SidecarError: Unknown stance link, an active joint that is unknown, fixed or a mimic
             follower.
     """
+    import pinocchio as pin
+
     from impctl import _urdf_checks
     from impctl.robot.model import _check_tree, _mimic_table, _parse_urdf
 

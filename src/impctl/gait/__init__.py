@@ -9,11 +9,46 @@
   the case studies of Secs. 7.3–7.5; :mod:`~impctl.runners.gait` — scenario runners.
 """
 
-from impctl.errors import GaitError
-from impctl.gait.conditions import ConditionReport, check_step
-from impctl.gait.motion import StepMotion, constrained_motion
-from impctl.gait.solve import GaitDesign, design_one_step, design_two_step
-from impctl.gait.trajectory_family import GaitStep, SinusoidalJoint, five_dof_step, swb_step
+import importlib
+from typing import TYPE_CHECKING, Any
+
+# Public names are imported on first use (PEP 562): the command line's --help stays fast.
+_LAZY = {
+    "GaitError": "impctl.errors",
+    "ConditionReport": "impctl.gait.conditions",
+    "check_step": "impctl.gait.conditions",
+    "StepMotion": "impctl.gait.motion",
+    "constrained_motion": "impctl.gait.motion",
+    "GaitDesign": "impctl.gait.solve",
+    "design_one_step": "impctl.gait.solve",
+    "design_two_step": "impctl.gait.solve",
+    "GaitStep": "impctl.gait.trajectory_family",
+    "SinusoidalJoint": "impctl.gait.trajectory_family",
+    "five_dof_step": "impctl.gait.trajectory_family",
+    "swb_step": "impctl.gait.trajectory_family",
+}
+
+if TYPE_CHECKING:  # pragma: no cover
+    from impctl.errors import GaitError
+    from impctl.gait.conditions import ConditionReport, check_step
+    from impctl.gait.motion import StepMotion, constrained_motion
+    from impctl.gait.solve import GaitDesign, design_one_step, design_two_step
+    from impctl.gait.trajectory_family import GaitStep, SinusoidalJoint, five_dof_step, swb_step
+
+
+def __getattr__(name: str) -> Any:
+    """Import a public name on first use."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __all__ = [
     "ConditionReport",

@@ -16,8 +16,6 @@ from typing import Any
 
 from impctl._io import atomic_write, check_output_path
 from impctl.errors import GaitError
-from impctl.gait.design import DesignOptions, design_for_robot
-from impctl.robot.loading import load_robot
 
 __all__ = ["add_commands", "write_json_atomic"]
 
@@ -42,14 +40,18 @@ def _fmt(x: Any) -> str:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from impctl.gait.design import DesignOptions, design_for_robot
+    from impctl.robot.loading import load_robot
+
     values = {k: getattr(args, k) for k in _OPTION_KEYS if getattr(args, k) is not None}
     for k, v in values.items():
         if not math.isfinite(v):
             raise GaitError(f"--{k.replace('_', '-')} must be a finite number, got {v}")
         lo, hi = _RANGES.get(k, (-100.0, 100.0))
         if not lo <= v <= hi:
-            raise GaitError(f"--{k.replace('_', '-')} {v:g} is out of range; valid: "
-                            f"{lo:g} to {hi:g}")
+            raise GaitError(
+                f"--{k.replace('_', '-')} {v:g} is out of range; valid: {lo:g} to {hi:g}"
+            )
     if args.json is not None:
         check_output_path(args.json, "--json")
     robot = load_robot(args.robot)

@@ -8,35 +8,95 @@ Modules: :mod:`~impctl.iot.discrete_equivalent` (Eq. (8.7)), :mod:`~impctl.iot.z
 (Eq. (8.2)), :mod:`~impctl.iot.compare` (ZOH sampling zeros, ref. [142]).
 """
 
-from impctl.iot.compare import ZohComparison, compare_zoh_de, euler_frobenius_zeros, zoh_zeros
-from impctl.iot.discrete_equivalent import (
-    DiscreteEquivalent,
-    de_input_matrix,
-    discrete_equivalent,
-    discrete_equivalent_tf,
-    switching_gain,
-    transfer_function,
-)
-from impctl.iot.normal_form import NormalForm, normal_form, normal_form_transform
-from impctl.iot.reference import SaturatedExponential, ScaledArctan
-from impctl.iot.search import SwitchingSearch, averaging_error_factor, search_switching_parameters
-from impctl.iot.stabilise import is_stabilisable, pole_placement_gain
-from impctl.iot.switched_input import piecewise_constant_response, switched_input
-from impctl.iot.tracking import (
-    IOTDesign,
-    IOTSimulation,
-    design_iot,
-    mp_tracking_control,
-    simulate_iot,
-)
-from impctl.iot.zero_shift import (
-    SecondOrderConditions,
-    de_transfer_function_repeated,
-    de_zero_polynomial,
-    de_zero_polynomial_expanded,
-    distinct_pole_residues,
-    second_order_conditions,
-)
+import importlib
+from typing import TYPE_CHECKING, Any
+
+# Public names are imported on first use (PEP 562): the command line's --help stays fast.
+_LAZY = {
+    "ZohComparison": "impctl.iot.compare",
+    "compare_zoh_de": "impctl.iot.compare",
+    "euler_frobenius_zeros": "impctl.iot.compare",
+    "zoh_zeros": "impctl.iot.compare",
+    "DiscreteEquivalent": "impctl.iot.discrete_equivalent",
+    "de_input_matrix": "impctl.iot.discrete_equivalent",
+    "discrete_equivalent": "impctl.iot.discrete_equivalent",
+    "discrete_equivalent_tf": "impctl.iot.discrete_equivalent",
+    "switching_gain": "impctl.iot.discrete_equivalent",
+    "transfer_function": "impctl.iot.discrete_equivalent",
+    "NormalForm": "impctl.iot.normal_form",
+    "normal_form": "impctl.iot.normal_form",
+    "normal_form_transform": "impctl.iot.normal_form",
+    "SaturatedExponential": "impctl.iot.reference",
+    "ScaledArctan": "impctl.iot.reference",
+    "SwitchingSearch": "impctl.iot.search",
+    "averaging_error_factor": "impctl.iot.search",
+    "search_switching_parameters": "impctl.iot.search",
+    "is_stabilisable": "impctl.iot.stabilise",
+    "pole_placement_gain": "impctl.iot.stabilise",
+    "piecewise_constant_response": "impctl.iot.switched_input",
+    "switched_input": "impctl.iot.switched_input",
+    "IOTDesign": "impctl.iot.tracking",
+    "IOTSimulation": "impctl.iot.tracking",
+    "design_iot": "impctl.iot.tracking",
+    "mp_tracking_control": "impctl.iot.tracking",
+    "simulate_iot": "impctl.iot.tracking",
+    "SecondOrderConditions": "impctl.iot.zero_shift",
+    "de_transfer_function_repeated": "impctl.iot.zero_shift",
+    "de_zero_polynomial": "impctl.iot.zero_shift",
+    "de_zero_polynomial_expanded": "impctl.iot.zero_shift",
+    "distinct_pole_residues": "impctl.iot.zero_shift",
+    "second_order_conditions": "impctl.iot.zero_shift",
+}
+
+if TYPE_CHECKING:  # pragma: no cover
+    from impctl.iot.compare import ZohComparison, compare_zoh_de, euler_frobenius_zeros, zoh_zeros
+    from impctl.iot.discrete_equivalent import (
+        DiscreteEquivalent,
+        de_input_matrix,
+        discrete_equivalent,
+        discrete_equivalent_tf,
+        switching_gain,
+        transfer_function,
+    )
+    from impctl.iot.normal_form import NormalForm, normal_form, normal_form_transform
+    from impctl.iot.reference import SaturatedExponential, ScaledArctan
+    from impctl.iot.search import (
+        SwitchingSearch,
+        averaging_error_factor,
+        search_switching_parameters,
+    )
+    from impctl.iot.stabilise import is_stabilisable, pole_placement_gain
+    from impctl.iot.switched_input import piecewise_constant_response, switched_input
+    from impctl.iot.tracking import (
+        IOTDesign,
+        IOTSimulation,
+        design_iot,
+        mp_tracking_control,
+        simulate_iot,
+    )
+    from impctl.iot.zero_shift import (
+        SecondOrderConditions,
+        de_transfer_function_repeated,
+        de_zero_polynomial,
+        de_zero_polynomial_expanded,
+        distinct_pole_residues,
+        second_order_conditions,
+    )
+
+
+def __getattr__(name: str) -> Any:
+    """Import a public name on first use."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __all__ = [
     "DiscreteEquivalent",
