@@ -320,3 +320,14 @@ def test_trajectory_fields_consistent(acrobot: Robot) -> None:
     d = traj.as_dict()
     assert len(d["t"]) == N and d["events"][0]["label"] == "kick"
     assert d["events"][0]["peak_torque"] is None  # ideal impulse: infinite peak, JSON null
+
+
+def test_misspelt_option_names_the_valid_ones():
+    from impctl.errors import SimulationError
+    from impctl.hybrid import ZeroTorque
+    from impctl.robot import load_robot
+    from impctl.simulate import simulate
+
+    robot = load_robot("acrobot")
+    with pytest.raises(SimulationError, match=r"unknown option\(s\) rtoll; options are: .*rtol"):
+        simulate(robot, ZeroTorque(1), [0.1, 0.0], [0.0, 0.0], 0.1, rtoll=1e-9)

@@ -231,6 +231,12 @@ def simulate(
     """
     opt = options or SimOptions()
     if overrides:
+        unknown = sorted(set(overrides) - set(opt.__dict__))
+        if unknown:
+            raise SimulationError(
+                f"simulate: unknown option(s) {', '.join(unknown)}; options are: "
+                + ", ".join(sorted(opt.__dict__))
+            )
         opt = SimOptions(**{**opt.__dict__, **overrides})
     if opt.impulses not in ("ideal", "high-gain"):
         raise SimulationError(f"impulses must be 'ideal' or 'high-gain', got {opt.impulses!r}")
