@@ -96,7 +96,45 @@ def random_argv(rng: random.Random, tmp: Path, cheap: bool = False) -> list[str]
     does seconds of valid work (the suite's budget).
     """
     cmd = rng.choice(["robots", "inspect", "run", "reproduce", "roa-map", "sweep", "safe-fall",
-                      "gait", "iot", "help", "run-help"])
+                      "gait", "iot", "help", "run-help", "robot-init", "validate", "robustness",
+                      "plan-range"])
+    if cmd == "robot-init":  # every draw has a bad URDF, stance, active list or output path
+        urdf = rng.choice(["nope", "", str(tmp / "afile.urdf"), "n" * 300, "acrobot"])
+        if urdf == str(tmp / "afile.urdf"):
+            (tmp / "afile.urdf").write_text(rng.choice(["<robot>", "not xml", "<robot name='x'/>"]))
+        argv = ["robot", "init", urdf, "--stance", rng.choice(["nope", "", "link2", "a" * 300])]
+        if rng.random() < 0.5:
+            argv += ["--active", rng.choice(["", ",", "nope", "elbow,elbow", "shoulder"])]
+        if rng.random() < 0.5:
+            argv += ["--offset", rng.choice(["1,2", "nan,0,0", "a,b,c", "1e308,0,0"])]
+        if rng.random() < 0.5:
+            argv += ["--out", bad_path(rng, tmp, "")]
+        return argv
+    if cmd == "validate":  # a bad friction, change or robot in every draw
+        argv = ["safe-fall", "validate", rng.choice(["humanoid7", "nope", "acrobot", ""])]
+        argv += ["--change", rng.choice(["nan", "1e308", "-1e-9", "x", "200"])]
+        argv += ["--friction", rng.choice(["0", "-1", "nan", "inf", "x", "0.8"])]
+        if rng.random() < 0.3:
+            argv += ["--json", bad_path(rng, tmp, ".json")]
+        return argv
+    if cmd == "robustness":  # a bad count, period, scenario or output in every draw
+        argv = ["robustness", rng.choice(["acrobot_xin_kaneda", "nope", "", "roa_pendubot_1"])]
+        argv += ["--runs", rng.choice(["0", "-1", "1e9", "x"])]
+        if rng.random() < 0.5:
+            argv += ["--periods", rng.choice(["", "0", "-1", "nan", "a,b", "1e9"])]
+        if rng.random() < 0.3:
+            argv += ["--workers", rng.choice(["0", "-1", "1e6", "x"])]
+        if rng.random() < 0.3:
+            argv += ["--json", bad_path(rng, tmp, ".json")]
+        return argv
+    if cmd == "plan-range":  # an empty, reversed, non-finite or huge range
+        lo, hi = rng.choice([("5", "-5"), ("nan", "1"), ("-1e308", "1e308"), ("x", "1"),
+                             ("0", "0"), ("-400", "400")])
+        argv = ["safe-fall", "plan", "humanoid7", "--range", lo, hi, "--out",
+                str(tmp / "lib.npz"), "--samples", "4x2"]
+        if rng.random() < 0.5:
+            argv += ["--step", rng.choice(["0", "-5", "nan", "1e-9", "x"])]
+        return argv
     if cmd == "reproduce" and rng.random() < 0.3:
         return ["reproduce", bad_scenario_file(rng, tmp), "--out", str(tmp / "rep"),
                 "--workers", "1", "--no-figures"] + (["--set"] if rng.random() < 0.1 else [])

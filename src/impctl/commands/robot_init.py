@@ -92,8 +92,13 @@ def _resolve_urdf(spec: str) -> Path:
     from impctl.robot.sources import example_robot_data_urdfs
 
     p = Path(spec)
-    if p.is_file():
-        return p
+    try:
+        if p.is_file():
+            return p
+    except OSError as exc:  # e.g. a name too long for the file system
+        raise RobotNotFoundError(
+            f"URDF {spec[:60]!r}...: not a usable path ({exc.strerror})"
+        ) from exc
     urdfs = example_robot_data_urdfs()
     if spec in urdfs:
         return urdfs[spec]
@@ -407,7 +412,10 @@ def sidecar_text(
 
 def _has_relative_meshes(urdf: Path) -> bool:
     text = urdf.read_text(encoding="utf-8", errors="replace")
-    root = ET.fromstring(text)
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError:
+        return False  # not XML: the URDF checks that follow say what is wrong, in one line
     for m in root.iter("mesh"):
         fn = str(m.get("filename", ""))
         if not fn.startswith(("package://", "file://", "/")):
@@ -444,17 +452,20 @@ def init_robot(
     stem = name or src.stem
     if not stem or "/" in stem or stem.startswith("."):
         raise SidecarError(f"--name {stem!r}: give a plain file stem")
-    if out.exists() and not out.is_dir():
-        raise SidecarError(f"--out {out}: not a folder")
-    urdf_out, side_out = out / f"{stem}.urdf", out / f"{stem}.toml"
-    same = urdf_out.exists() and urdf_out.resolve() == src.resolve()
-    if not force:
-        for p in [side_out] if same else [urdf_out, side_out]:
-            if p.exists():
-                raise SidecarError(f"{p} exists; pass --force to replace it")
-    mesh_dir = None
-    if not same and src.resolve().parent != out.resolve() and _has_relative_meshes(src):
-        mesh_dir = src.resolve().parent
+    try:
+        if out.exists() and not out.is_dir():
+            raise SidecarError(f"--out {out}: not a folder")
+        urdf_out, side_out = out / f"{stem}.urdf", out / f"{stem}.toml"
+        same = urdf_out.exists() and urdf_out.resolve() == src.resolve()
+        if not force:
+            for p in [side_out] if same else [urdf_out, side_out]:
+                if p.exists():
+                    raise SidecarError(f"{p} exists; pass --force to replace it")
+        mesh_dir = None
+        if not same and src.resolve().parent != out.resolve() and _has_relative_meshes(src):
+            mesh_dir = src.resolve().parent
+    except OSError as exc:  # e.g. a name too long, a path under a file
+        raise SidecarError(f"--out {str(out)[:80]}: not a usable folder ({exc.strerror})") from exc
     text, summary = sidecar_text(src, stance, active, offset, mesh_dir=mesh_dir)
     created = not out.exists()
     try:

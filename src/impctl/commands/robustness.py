@@ -36,7 +36,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         "robustness",
         help="swing-up success rate with ±5 %% link parameters, noise, ZOH control",
         description="Run each swing-up as a policy in a fixed-step loop on plants with link "
-        "parameters perturbed by ±5 %%, angle noise σ = 0.002 rad, control held over 1, 2 and "
+        "parameters perturbed by ±5 %, angle noise σ = 0.002 rad, control held over 1, 2 and "
         "5 ms, torques limited to 10 × the seed's continuous torque; print success rate, "
         "swing-up time and peak torque. Writes nothing unless --json/--markdown is given. "
         f"Scenarios: {', '.join(CASES)}, or 'all'.",
