@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from impctl.cli import main
-from tests.test_browser import _need_chromium, changed_fraction, open_page, scene_area
+from tests.browser_utils import _need_chromium, changed_fraction, open_page, scene_area
 
 pytestmark = pytest.mark.browser
 

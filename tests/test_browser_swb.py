@@ -24,7 +24,7 @@ from impctl.cli import main
 from impctl.runners.scenario import load_scenario
 from impctl.runners.swb_animation import LEG_COLORS, display_robot, stance_segments
 from impctl.swb.push_recovery import simulate_push_recovery
-from tests.test_browser import _need_chromium, changed_fraction, open_page, scene_area
+from tests.browser_utils import _need_chromium, changed_fraction, open_page, scene_area
 
 R_HIP = 0.635  # Table 6.1: foot radius = leg length = hip height
 

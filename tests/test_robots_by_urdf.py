@@ -19,7 +19,7 @@ import pytest
 
 from impctl._paths import example_robot_data_dir
 from impctl.cli import main
-from tests.test_browser import _need_chromium, open_page, scene_area
+from tests.browser_utils import _need_chromium, open_page, scene_area
 
 pytestmark = [
     pytest.mark.skipif(example_robot_data_dir() is None, reason="needs example-robot-data"),
