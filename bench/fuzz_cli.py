@@ -8,7 +8,8 @@ Every invocation runs ``impctl.cli.main(argv)`` in a forked child (the parent im
 once, so an invocation costs milliseconds, not an interpreter start) inside its own empty
 scratch directory, with its own process group so that worker pools die with it. It records the
 exit code, whether stderr holds a Python traceback, whether the run exceeded ``--timeout``, and
-whether a failed run (exit != 0) left a file behind. The command lines come from
+whether a refused run (exit 2, bad input) left a file behind (exit 1 is a run whose checks
+fail: it writes its report). The command lines come from
 ``tests/cli_fuzz.py`` (the generator of the fuzz test).
 """
 
@@ -99,7 +100,7 @@ def run_one(argv: list[str], tmp: Path, timeout: float) -> dict:
         if frames:
             f, line, fn = frames[-1]
             site = f"{Path(f).name}:{line} {fn}: {exc_line[:80]}"
-    left = sorted(_snapshot(tmp) - before) if (code not in (0, None)) else []
+    left = sorted(_snapshot(tmp) - before) if code == 2 else []  # bad input writes nothing
     return {"argv": argv, "code": code, "timed_out": timed_out, "traceback": tb, "site": site,
             "left_behind": left, "seconds": seconds,
             "stderr_tail": stderr.strip().splitlines()[-1][:200] if stderr.strip() else ""}

@@ -302,3 +302,11 @@ def test_the_sec_4_5_equilibrium_is_the_seed_origin():
     x = np.concatenate([q_eq + 0.01, np.zeros(2)])  # a state close to it is stabilised
     assert _run_batches(spec, np.array([x]), workers=0, scheduler=None, batch=1,
                         progress=None) == [(True, True)]
+
+
+def test_library_to_dev_null_is_written_through_not_renamed(capsys):
+    from impctl.cli import main
+
+    assert main(["safe-fall", "plan", "humanoid7", "--change", "10", "--samples", "4x2",
+                 "--workers", "1", "--out", "/dev/null"]) == 0
+    assert not Path("/dev/null.npz").exists() and Path("/dev/null").is_char_device()

@@ -297,7 +297,8 @@ class Library:
     def save(self, path: str | Path) -> Path:
         """Write the library atomically (temp file in the same directory, then rename)."""
         path = Path(path)
-        if path.suffix != ".npz":
+        device = path.exists() and not path.is_file()  # /dev/null, a FIFO: written through
+        if path.suffix != ".npz" and not device:
             path = (
                 path.with_suffix(path.suffix + ".npz") if path.suffix else path.with_suffix(".npz")
             )
