@@ -24,16 +24,16 @@ RUNNER_MODULES = {"impctl.cli", "impctl.__main__"}
 SIZE_LIMIT = 400
 BIG_MODULES = {
     "impctl.commands.robot_init": (
-        'it was over the limit when the tree was restructured; not yet split'
+        "robot init: foot geometry, joint choice and a checked sidecar written atomically"
     ),
     "impctl.commands.run": (
-        'it was over the limit when the tree was restructured; not yet split'
+        "run and reproduce with its report writer (to move to runners/report.py)"
     ),
     "impctl.gait.walking": (
         'the closed-loop walking controller of Sec. 7.6 with its phase machine is one unit'
     ),
     "impctl.policies": (
-        'it was over the limit when the tree was restructured; not yet split'
+        "the Policy's per-call state machine (events, pulses, unwrapping) is one unit"
     ),
     "impctl.roa.maps": (
         'slices, volumes and their parallel execution share one batch runner'
@@ -46,7 +46,7 @@ BIG_MODULES = {
         'become a separate adapter'
     ),
     "impctl.runners.scenario": (
-        'it was over the limit when the tree was restructured; not yet split'
+        "the scenario file format is one schema and its validation"
     ),
     "impctl.runners.sweeps": (
         'the sweep runners share their grid and cap handling'
@@ -55,22 +55,22 @@ BIG_MODULES = {
         'the Chapter 2-3 scenario runners share their set-up helpers'
     ),
     "impctl.safe_fall.cli": (
-        'it was over the limit when the tree was restructured; not yet split'
+        "parsers and summaries of plan, run and validate; to split per subcommand"
     ),
     "impctl.safe_fall.library": (
         'building, hashing and loading a library belong together'
     ),
     "impctl.safe_fall.mujoco_model": (
-        'it was over the limit when the tree was restructured; not yet split'
+        "the URDF-to-MuJoCo translation is one builder with its geometry helpers"
     ),
     "impctl.safe_fall.online": (
-        'it was over the limit when the tree was restructured; not yet split'
+        "the online step and its records share the planner's precomputed state"
     ),
     "impctl.safe_fall.run": (
-        'it was over the limit when the tree was restructured; not yet split'
+        "single and range libraries and the end-to-end run share the library keys"
     ),
     "impctl.safe_fall.validate": (
-        'it was over the limit when the tree was restructured; not yet split'
+        "one contact-engine replay plus the support-pivot re-rooting it needs"
     ),
     "impctl.safe_fall.within_limits": (
         'the within-limits optimisation and its hand-written SQP share their state; it goes '
@@ -84,7 +84,7 @@ BIG_MODULES = {
         "the push-recovery controller's phase machine is one unit"
     ),
     "impctl.swingup.handover": (
-        'it was over the limit when the tree was restructured; not yet split'
+        "the ROA-verified hand-over (levels, rollouts, switching) is one rule"
     ),
     "impctl.viz.animation": (
         'the meshcat scene, its recording and the HTML export are one pipeline; splitting it '

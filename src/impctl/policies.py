@@ -1,6 +1,8 @@
 """Controllers as policies for any simulator or hardware loop: ``get_control_output(x, t)``.
 
-Over 400 lines: it was over the limit when the tree was restructured; not yet split.
+Over 400 lines: the Policy's event tracking, impulse realisation (high-gain and saturated
+pulses) and angle unwrapping share one per-call state machine; `scenario_controller`/`policy`
+are thin constructors around it.
 
 impctl's controllers are hybrid: their switches (pumping → rest-to-rest → linear) and impulse
 requests happen in guard callbacks that :func:`impctl.simulate` locates exactly. A

@@ -1,6 +1,7 @@
 """``impctl robot init``: a starting sidecar that re-roots a URDF at a stance foot.
 
-Over 400 lines: it was over the limit when the tree was restructured; not yet split.
+Over 400 lines: `robot init` reads the stance foot's geometry, chooses joints and writes a
+checked sidecar atomically; the geometry helpers are to move to `robot/`.
 
 The sidecar it writes (format: ``docs/sidecar.md``) makes the URDF the seed's Sec. 5.2 model:
 three passive z-x-z Euler joints ``alpha, beta, gamma`` at a contact point of the stance foot,

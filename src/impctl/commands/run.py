@@ -1,6 +1,7 @@
 """``impctl run SCENARIO`` and ``impctl reproduce``: the seed's simulations, seed vs. impctl.
 
-Over 400 lines: it was over the limit when the tree was restructured; not yet split.
+Over 400 lines: `impctl run` and `impctl reproduce` with its report writer; the report writer
+(`_report_markdown`, `_variant_markdown`) is to move to `runners/report.py`.
 """
 
 from __future__ import annotations

@@ -1,6 +1,7 @@
 """Scenario files: one simulation of the seed each, with the seed's reported numbers.
 
-Over 400 lines: it was over the limit when the tree was restructured; not yet split.
+Over 400 lines: the scenario file format (load, findings, variants, expectations, overrides,
+checks) is one schema and its validation.
 
 A scenario is a TOML file in ``scenarios/`` (or any path)::
 

@@ -1,6 +1,7 @@
 """``impctl safe-fall plan`` and ``impctl safe-fall run``.
 
-Over 400 lines: it was over the limit when the tree was restructured; not yet split.
+Over 400 lines: the argument parsers and printed summaries of `plan`, `run` and `validate`; to
+split per subcommand (plan/run vs. validate).
 """
 
 from __future__ import annotations

@@ -1,6 +1,7 @@
 """The safe-fall robot as a floating-base MuJoCo model with a foot–floor contact.
 
-Over 400 lines: it was over the limit when the tree was restructured; not yet split.
+Over 400 lines: the URDF-to-MuJoCo translation (free joint on the stance foot, collision shapes,
+box soles for meshes, actuators within effort limits) is one builder with its geometry helpers.
 
 The planner (Sec. 5.2) models the stance foot as a fixed pivot: three passive z-x-z Euler
 angles ``alpha, beta, gamma`` at the contact point (Eq. 5.2). :func:`build_contact_model`

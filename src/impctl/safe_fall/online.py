@@ -1,6 +1,7 @@
 """Step B of the safe-fall algorithm (Sec. 5.4) and impctl's shooting correction.
 
-Over 400 lines: it was over the limit when the tree was restructured; not yet split.
+Over 400 lines: the online step (Step B: look-up, Eq. 5.16, shooting correction) and its
+`Decision`/`Shot` records share the planner's precomputed state.
 
 B.1  nearest library state Q̂_B to the current Q_A. Two metrics:
 

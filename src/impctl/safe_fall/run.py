@@ -1,6 +1,7 @@
 """One call that runs the safe-fall experiment of Sec. 5.5 on any robot (CLI, scenario, tests).
 
-Over 400 lines: it was over the limit when the tree was restructured; not yet split.
+Over 400 lines: single-request and range libraries (cache, initial-state checks) and the
+end-to-end run share the library keys; the library cache is to move to its own module.
 
 It simulates, from the same initial state, the default fall, the one-brake baseline and the
 two-impulse-set algorithm, and returns their trajectories and the metrics the CLI writes

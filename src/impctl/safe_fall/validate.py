@@ -1,6 +1,8 @@
 """Validation of a planned safe fall in MuJoCo: a real foot on a real floor.
 
-Over 400 lines: it was over the limit when the tree was restructured; not yet split.
+Over 400 lines: one contact-engine replay (`simulate_contact`: impulse instants, ideal jumps and
+torque pulses, slip and lift-off measurement) plus the support-pivot re-rooting it needs; the
+pivot part is to move beside `robot.reroot`.
 
 The planner (Sec. 5.4) assumes a fixed pivot and ideal impulses. :func:`validate_safe_fall`
 plans the fall with :func:`~impctl.safe_fall.run.run_safe_fall` and replays its two impulse

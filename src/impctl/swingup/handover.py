@@ -1,6 +1,7 @@
 """Robust hand-over to the linear stabiliser: switch only inside its verified ROA estimate.
 
-Over 400 lines: it was over the limit when the tree was restructured; not yet split.
+Over 400 lines: the ROA-verified hand-over: level estimates by V̇ and by simulation, rollout
+checks and the switching controller are one rule (Ch. 4 applied to Ch. 2-3).
 
 The swing-ups of Chapters 2–3 switch to the linear controller at an exact event of the ideal
 hybrid system (the potential-energy maximum of Sec. 3.3.2 step 3, or a capture measure for the
