@@ -2,13 +2,15 @@
 
 The robot is a URDF (+ TOML sidecar) loaded through Pinocchio (:class:`Robot`); impulses are
 computed from the block partition of the mass matrix (:mod:`impctl.impulse`); controllers
-(:mod:`impctl.control`) run in the hybrid simulator (:func:`simulate`) and produce a
-:class:`Trajectory`.
+(:mod:`impctl.swingup`, :mod:`impctl.roa`, :mod:`impctl.safe_fall`, :mod:`impctl.swb`,
+:mod:`impctl.gait`) run in the hybrid simulator (:func:`simulate`) and produce a
+:class:`Trajectory`; :func:`policy` runs a controller in any other loop. The layers:
+``docs/architecture.md``.
 """
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
+from impctl._lazy import lazy_names
 from impctl._version import __version__
 
 # Public names are imported on first use (PEP 562), so that ``import impctl`` and the command
@@ -72,18 +74,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from impctl.trajectory import ImpulseEvent, Trajectory
 
 
-def __getattr__(name: str) -> Any:
-    """Import a public name on first use."""
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'impctl' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+__getattr__, __dir__ = lazy_names(__name__, globals(), _LAZY)
 
 
 __all__ = [

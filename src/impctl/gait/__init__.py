@@ -9,8 +9,9 @@
   the case studies of Secs. 7.3–7.5; :mod:`~impctl.runners.gait` — scenario runners.
 """
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from impctl._lazy import lazy_names
 
 # Public names are imported on first use (PEP 562): the command line's --help stays fast.
 _LAZY = {
@@ -36,18 +37,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from impctl.gait.trajectory_family import GaitStep, SinusoidalJoint, five_dof_step, swb_step
 
 
-def __getattr__(name: str) -> Any:
-    """Import a public name on first use."""
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+__getattr__, __dir__ = lazy_names(__name__, globals(), _LAZY)
 
 
 __all__ = [

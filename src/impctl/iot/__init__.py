@@ -8,8 +8,9 @@ Modules: :mod:`~impctl.iot.discrete_equivalent` (Eq. (8.7)), :mod:`~impctl.iot.z
 (Eq. (8.2)), :mod:`~impctl.iot.compare` (ZOH sampling zeros, ref. [142]).
 """
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from impctl._lazy import lazy_names
 
 # Public names are imported on first use (PEP 562): the command line's --help stays fast.
 _LAZY = {
@@ -84,18 +85,7 @@ if TYPE_CHECKING:  # pragma: no cover
     )
 
 
-def __getattr__(name: str) -> Any:
-    """Import a public name on first use."""
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+__getattr__, __dir__ = lazy_names(__name__, globals(), _LAZY)
 
 
 __all__ = [

@@ -7,7 +7,7 @@ Notation (used across impctl): ``q`` and ``v`` are the robot's *independent* coo
 velocities, in the order of :attr:`Robot.coordinate_names`; ``nq``/``nv`` their sizes. Joints
 declared ``<mimic>`` in the URDF (rolling contact) are not coordinates: impctl builds the
 Pinocchio model without mimic support and maps ``q_full = J q + c`` with a constant ``J``, so
-``M = Jᵀ M_full J`` and ``h = Jᵀ h_full`` exactly (DESIGN.md: Pinocchio 4.1's own mimic support
+``M = Jᵀ M_full J`` and ``h = Jᵀ h_full`` exactly (Pinocchio 4.1's own mimic support
 rejects ABA/energies and returns a wrong Coriolis matrix). Joints listed in ``[joints] locked``
 are removed with :func:`pinocchio.buildReducedModel`.
 

@@ -179,7 +179,8 @@ class SafeFallPlanner:
         settings: Safe-fall settings (default: from the robot's sidecar).
         approx_eps: KD-tree approximation: the state returned is within (1 + eps) of the
             nearest distance (0: exact). Queries far from the library are what make the exact
-            search slow (PERF-ANCHORS); the shooting correction makes the exact choice moot.
+            search slow (measured in bench/bench_online.py); the shooting correction makes the
+            exact choice moot.
         metric: "invariant" (default) or "seed" (Eq. 5.15), see the module docstring.
         lookup: "planes" (default: impctl's tangent-plane solve on the library,
             :mod:`~impctl.safe_fall.lookup`, started from the nearest state) or "nearest"
