@@ -98,6 +98,20 @@ def _library_key(robot, q0, v0, change_deg: float, samples: tuple[int, int]) -> 
     return h.hexdigest()[:24]
 
 
+def _spec_around(nf, samples: tuple[int, int], seed: int, extra=None) -> LibrarySpec:
+    """The Step A sampling of a library centred on the nominal fall ``nf`` (A.1-A.3)."""
+    return LibrarySpec(
+        target_psi_deg=math.degrees(nf.psi_target),
+        n_floor=samples[0],
+        n_brake=samples[1],
+        centre_q=tuple(nf.q_E),
+        centre_v=tuple(nf.v_E),
+        centre_vC=tuple(nf.v_C_active),
+        seed=seed,
+        extra=dict(extra or {}),
+    )
+
+
 def default_library(
     robot,
     q0: FloatArray,
@@ -135,14 +149,10 @@ def default_library(
                 stacklevel=2,
             )
     nf = nominal_fall(robot, q0, v0, change_deg)
-    spec = LibrarySpec(
-        target_psi_deg=math.degrees(nf.psi_target),
-        n_floor=samples[0],
-        n_brake=samples[1],
-        centre_q=tuple(nf.q_E),
-        centre_v=tuple(nf.v_E),
-        centre_vC=tuple(nf.v_C_active),
-        seed=seed,
+    spec = _spec_around(
+        nf,
+        samples,
+        seed,
         extra={
             "change_deg": change_deg,
             "psi_default_deg": math.degrees(nf.psi_default),
@@ -221,15 +231,7 @@ def range_library(
             coverage.append({"change_deg": ch, "states": 0, "reason": str(exc)})
             continue
         psi_default = math.degrees(nf.psi_default)
-        spec = LibrarySpec(
-            target_psi_deg=math.degrees(nf.psi_target),
-            n_floor=samples[0],
-            n_brake=samples[1],
-            centre_q=tuple(nf.q_E),
-            centre_v=tuple(nf.v_E),
-            centre_vC=tuple(nf.v_C_active),
-            seed=seed,
-        )
+        spec = _spec_around(nf, samples, seed)
         lib = build_library(robot, spec, workers=w, scheduler=scheduler, progress=progress)
         lib.index = lib.index + k * samples[0] * samples[1]
         coverage.append({"change_deg": ch, "states": len(lib)})
