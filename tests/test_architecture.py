@@ -260,3 +260,21 @@ def test_every_impctl_error_lives_in_errors():
             ):
                 found.append(f"{mod}.{node.name}")
     assert not found, f"ImpctlError classes outside impctl.errors: {found}"
+
+
+def test_lazy_public_names_survive_their_same_named_submodules():
+    """``impctl.simulate`` stays the function and ``impctl.iot.normal_form`` the function once
+    their submodules are imported (as with eager imports in ``__init__``)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import impctl.simulate, impctl.iot.normal_form, impctl.iot.switched_input\n"
+        "import impctl, impctl.iot\n"
+        "print(callable(impctl.simulate), callable(impctl.iot.normal_form), "
+        "callable(impctl.iot.switched_input))\n"
+        "from impctl.iot import normal_form\n"
+        "print(type(normal_form).__name__)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["True", "True", "True", "function"]
