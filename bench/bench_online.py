@@ -21,36 +21,17 @@ size and geometry, not on how the points were made).
 from __future__ import annotations
 
 import argparse
-import math
 import time
 import tracemalloc
 
 import numpy as np
+from bench_safe_fall import _grow  # the same enlarged library as the safe-fall bench
 
 from impctl.robot import load_robot
 from impctl.safe_fall.library import Library
 from impctl.safe_fall.nominal import default_fall_direction
 from impctl.safe_fall.online import SafeFallPlanner
 from impctl.safe_fall.run import default_library, initial_state
-
-
-def _grow(lib: Library, n: int, rng: np.random.Generator) -> Library:
-    reps = int(math.ceil(n / len(lib)))
-
-    def rep(a: np.ndarray, scale: float) -> np.ndarray:
-        out = np.repeat(a, reps, axis=0)[:n]
-        return out + scale * rng.standard_normal(out.shape) if scale else out
-
-    return Library(
-        rep(lib.qB, 0.02),
-        rep(lib.vB, 0.2),
-        rep(lib.qE, 0),
-        rep(lib.vE, 0),
-        rep(lib.vC, 0),
-        np.arange(n),
-        rep(lib.tBE, 0),
-        dict(lib.meta),
-    )
 
 
 def _build(robot, lib: Library, **kw) -> tuple[SafeFallPlanner, float, float]:

@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -50,6 +49,7 @@ from impctl.hybrid import (
     Reset,
     Terminate,
 )
+from impctl.trajectory import RealisedImpulse
 
 __all__ = [
     "PolicyImpulse",
@@ -65,27 +65,8 @@ POLICY_OPTIONS = ("impulse_gain", "torque_limit", "impulse_tol", "impulse_timeou
                   "unwrap_angles")
 
 
-@dataclass(frozen=True)
-class PolicyImpulse:
-    """One impulse realised by a :class:`Policy` as a torque pulse.
-
-    Attributes:
-        t: Time of the call that started it [s].
-        label: The controller's label (e.g. ``"pump"``, ``"brake"``).
-        duration: Time until the call that ended it [s].
-        peak_torque: Largest |τ| commanded during it [N·m].
-        v_active_des: Requested active velocity [rad/s].
-        final_error: max |v_a − v_a,des| at its end [rad/s].
-        timed_out: Ended by ``impulse_timeout`` rather than by ``impulse_tol``.
-    """
-
-    t: float
-    label: str
-    duration: float
-    peak_torque: float
-    v_active_des: tuple[float, ...]
-    final_error: float
-    timed_out: bool
+#: One impulse realised by a :class:`Policy` (kept as a name of this module).
+PolicyImpulse = RealisedImpulse
 
 
 class Policy:

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["Trajectory", "ImpulseEvent", "LogEntry"]
+__all__ = ["Trajectory", "ImpulseEvent", "LogEntry", "RealisedImpulse"]
 
 FloatArray = NDArray[np.float64]
 
@@ -139,3 +139,30 @@ class Trajectory:
             "events": [e.as_dict() for e in self.events],
             "log": [{"t": e.t, "kind": e.kind, "label": e.label} for e in self.log],
         }
+
+
+@dataclass(frozen=True)
+class RealisedImpulse:
+    """One impulse realised as a finite torque pulse (high-gain, Eq. (3.11), or saturated).
+
+    Written by the controllers that turn an impulse request into torque themselves — a
+    :class:`~impctl.policies.Policy` and the saturated-impulse wrapper of the sweeps.
+
+    Attributes:
+        t: Start time [s].
+        label: The controller's reset label (e.g. ``"pump"``, ``"brake"``).
+        duration: Length of the pulse [s].
+        peak_torque: Largest |τ| commanded during it [N·m] (within the cap; when an integrator
+            evaluates the controller, its trial stages are included).
+        v_active_des: Requested active velocity [rad/s].
+        final_error: max |v_a − v_a,des| at its end [rad/s].
+        timed_out: Whether it ended by its timeout rather than by reaching its tolerance.
+    """
+
+    t: float
+    label: str
+    duration: float
+    peak_torque: float
+    v_active_des: tuple[float, ...]
+    final_error: float
+    timed_out: bool

@@ -27,7 +27,6 @@ import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import as_completed
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -35,6 +34,7 @@ from numpy.typing import NDArray
 
 from impctl.errors import SweepError
 from impctl.hybrid import ActiveVelocityTarget, Guard, PassiveVelocityTarget, Reset
+from impctl.trajectory import RealisedImpulse
 
 __all__ = [
     "RealisedImpulse",
@@ -56,29 +56,6 @@ SWINGUP_SCENARIOS: tuple[str, ...] = (
     "acrobot_alternate_impulsive",
 )
 
-
-@dataclass(frozen=True)
-class RealisedImpulse:
-    """One impulse realised by :class:`SaturatedImpulses`.
-
-    Attributes:
-        t: Start time [s].
-        label: The wrapped controller's reset label.
-        duration: Length of the ``"impulse"`` phase [s].
-        peak_torque: Largest |τ| evaluated during it [N·m] (≤ cap; includes the integrator's
-            trial stages — the metrics use the recorded samples instead).
-        v_active_des: Requested active velocity [rad/s].
-        final_error: max |v_a − v_a,des| at its end [rad/s].
-        timed_out: Whether it ended by ``timeout`` rather than by reaching ``tol``.
-    """
-
-    t: float
-    label: str
-    duration: float
-    peak_torque: float
-    v_active_des: tuple[float, ...]
-    final_error: float
-    timed_out: bool
 
 
 class SaturatedImpulses:

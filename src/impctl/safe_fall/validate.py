@@ -201,6 +201,16 @@ def _pulse_torque(
     return np.asarray(M[act, :] @ acc + h[act])
 
 
+def _placed_on_floor(cm: ContactModel, q0: FloatArray, v0: FloatArray) -> mujoco.MjData:
+    """MuJoCo data at the planner's state, shifted so the stance foot's lowest point is at z = 0."""
+    d = mujoco.MjData(cm.model)
+    cm.z_shift = 0.0
+    cm.set_state(d, q0, v0)
+    cm.z_shift = -stance_lowest_point(cm, d)
+    cm.set_state(d, q0, v0)
+    return d
+
+
 def simulate_contact(
     cm: ContactModel,
     q0: FloatArray,
@@ -232,11 +242,7 @@ def simulate_contact(
     s = settings_for(r)
     phi_A, phi_C, phi_E = (math.radians(x) for x in (s.phi_A_deg, s.phi_C_deg, s.phi_E_deg))
     m = cm.model
-    d = mujoco.MjData(m)
-    cm.z_shift = 0.0
-    cm.set_state(d, q0, v0)
-    cm.z_shift = -stance_lowest_point(cm, d)
-    cm.set_state(d, q0, v0)
+    d = _placed_on_floor(cm, q0, v0)
     dt = m.opt.timestep
     k = min(float(gain), 0.5 / dt)
     effort = np.asarray(r.effort_limit[r.active_idx], dtype=np.float64).copy()
@@ -409,12 +415,7 @@ def support_pivot(cm: ContactModel, q0: FloatArray, v0: FloatArray) -> tuple[Flo
         (point, distance): the support point in the world [m] (z at the floor) and its
         horizontal distance from the planner's pivot [m].
     """
-    m = cm.model
-    d = mujoco.MjData(m)
-    cm.z_shift = 0.0
-    cm.set_state(d, q0, v0)
-    cm.z_shift = -stance_lowest_point(cm, d)
-    cm.set_state(d, q0, v0)
+    d = _placed_on_floor(cm, q0, v0)
     allp = stance_points(cm, d)
     pts = [p[:2] for p in allp if p[2] < 1e-4]
     pivot = np.array(d.site_xpos[cm.pivot_site])
