@@ -278,3 +278,20 @@ def test_lazy_public_names_survive_their_same_named_submodules():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["True", "True", "True", "function"]
+
+
+def test_lazy_packages_pickle_by_reference():
+    """A lazy package pickles as a plain module does, by name: Dask pickles the result of
+    ``client.run(lambda: __import__("impctl.safe_fall"))`` (the top-level package) and the
+    globals of functions it ships by value."""
+    import pickle
+
+    import cloudpickle
+
+    import impctl
+    import impctl.gait
+    import impctl.iot
+
+    for package in (impctl, impctl.gait, impctl.iot):
+        assert pickle.loads(pickle.dumps(package)) is package
+        assert pickle.loads(cloudpickle.dumps(package)) is package

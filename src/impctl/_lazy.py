@@ -49,5 +49,10 @@ def lazy_names(
                 value = getattr(value, attr)  # the public name, not its same-named submodule
             super().__setattr__(attr, value)
 
+        def __reduce__(self) -> tuple[Any, tuple[str]]:
+            # By reference, as for a plain module: Dask returns ``__import__("impctl")`` results
+            # and pickles functions' globals, and this class is local to ``lazy_names``.
+            return importlib.import_module, (self.__name__,)
+
     mod.__class__ = _Package
     return __getattr__, __dir__
