@@ -14,6 +14,7 @@ from impctl.roa.maps import evaluate_states, roa_slice, roa_volume, sublevel_che
 from impctl.roa.statistics import (
     enlargement_interval_bootstrap,
     enlargement_interval_delta,
+    enlargement_ratio,
     wilson_interval,
 )
 from impctl.runners.roa_map import map_setup, spec_from_scenario
@@ -150,3 +151,21 @@ def test_cli_bad_input():
     args = _parser().parse_args(["roa-map", "pendubot", "--box", "0.1,0.1", "--workers", "0"])
     with pytest.raises(RoaCliError, match="needs 4 half-widths"):
         args.func(args)
+
+
+def test_enlargement_ratio_is_undefined_when_neither_controller_stabilises():
+    """0/0 is not an infinite gain: nan, which the command line reports as undefined."""
+    assert enlargement_ratio(4, 10) == 2.5
+    assert enlargement_ratio(0, 3) == math.inf
+    assert math.isnan(enlargement_ratio(0, 0))
+    assert enlargement_ratio(5, 0) == 0.0
+
+
+def test_cli_says_undefined_when_no_sample_is_stabilised(capsys):
+    """A box far outside both regions: the command line says so instead of printing inf."""
+    args = _parser().parse_args(["roa-map", "pendubot", "--grid", "0", "--samples", "4",
+                                 "--box", "3,3,30,30", "--t-end", "0.5", "--workers", "0"])
+    assert args.func(args) == 0
+    out = capsys.readouterr().out
+    assert "enlargement undefined: neither controller stabilised any sample" in out
+    assert "inf" not in out

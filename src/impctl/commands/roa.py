@@ -13,6 +13,7 @@ progress on stderr.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 from pathlib import Path
 from typing import Any
@@ -196,9 +197,13 @@ def _cmd(args: argparse.Namespace) -> int:
         print(f"    alone      {v['baseline_fraction']:.3f}  95 % CI {_ci(v['baseline_ci95'])}")
         print(f"    supervised {v['supervised_fraction']:.3f}  95 % CI "
               f"{_ci(v['supervised_ci95'])}")
-        print(f"    enlargement {v['enlargement']:.3f}  95 % CI {_ci(v['enlargement_ci95_delta'])}"
-              f" (delta), {_ci(v['enlargement_ci95_bootstrap'])} (bootstrap)  "
-              f"({v['elapsed_s']:.1f} s)")
+        if v["enlargement"] is None or math.isnan(v["enlargement"]):
+            print("    enlargement undefined: neither controller stabilised any sample in the box"
+                  f"  ({v['elapsed_s']:.1f} s)")
+        else:
+            print(f"    enlargement {v['enlargement']:.3f}  95 % CI "
+                  f"{_ci(v['enlargement_ci95_delta'])} (delta), "
+                  f"{_ci(v['enlargement_ci95_bootstrap'])} (bootstrap)  ({v['elapsed_s']:.1f} s)")
     if args.json_out:
         write_json(args.json_out, res)
     return 0

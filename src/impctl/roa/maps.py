@@ -40,6 +40,7 @@ from impctl.errors import RoaMapError
 from impctl.roa.statistics import (
     enlargement_interval_bootstrap,
     enlargement_interval_delta,
+    enlargement_ratio,
     wilson_interval,
 )
 
@@ -370,7 +371,8 @@ class RoaVolume:
         baseline_fraction, supervised_fraction: Stabilised fractions.
         baseline_ci, supervised_ci: Wilson 95 % intervals.
         box_volume: Volume of the box.
-        enlargement: supervised / baseline fraction (inf if the baseline has none).
+        enlargement: supervised / baseline fraction (inf if only the baseline has none, nan
+            if neither stabilises any sample).
         enlargement_ci: Conservative interval (lower/upper of the two Wilson intervals).
         elapsed_s: Wall time.
         both_fraction: Fraction stabilised by both.
@@ -451,7 +453,7 @@ def roa_volume(
     ks = int(out[:, 1].sum())
     k11 = int((out[:, 0] & out[:, 1]).sum())
     cb, cs = wilson_interval(kb, n), wilson_interval(ks, n)
-    enl = ks / kb if kb else math.inf
+    enl = enlargement_ratio(kb, ks)
     enl_ci = (cs[0] / cb[1] if cb[1] > 0 else math.inf, cs[1] / cb[0] if cb[0] > 0 else math.inf)
     vol = float(np.prod(np.where(hi > lo, hi - lo, 1.0)))
     return RoaVolume(

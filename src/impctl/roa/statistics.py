@@ -11,6 +11,7 @@ from impctl.errors import RoaMapError
 
 __all__ = [
     "wilson_interval",
+    "enlargement_ratio",
     "enlargement_interval_delta",
     "enlargement_interval_bootstrap",
 ]
@@ -25,6 +26,17 @@ def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple[float
     centre = (p + z * z / (2 * n)) / den
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
     return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def enlargement_ratio(k_base: int, k_sup: int) -> float:
+    """Enlargement R = k_sup / k_base of the stabilised counts on the same samples.
+
+    ``inf`` when only the supervised controller stabilises any sample; ``nan`` when neither does
+    (0/0: the box says nothing about the ratio, and reporting ``inf`` would claim a gain).
+    """
+    if k_base:
+        return k_sup / k_base
+    return math.inf if k_sup else math.nan
 
 
 def enlargement_interval_delta(
