@@ -295,3 +295,122 @@ def test_lazy_packages_pickle_by_reference():
     for package in (impctl, impctl.gait, impctl.iot):
         assert pickle.loads(pickle.dumps(package)) is package
         assert pickle.loads(cloudpickle.dumps(package)) is package
+
+
+# ------------------------------------------------------------------ declared fields
+def _foreign_attr_ignores(source: str) -> list[tuple[int, str]]:
+    """Assignments to an attribute of an object other than ``self``/``cls`` that silence mypy's
+    ``attr-defined`` (an attribute attached after the fact instead of declared)."""
+    lines = source.splitlines()
+    out = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Assign):
+            targets = node.targets
+        elif isinstance(node, (ast.AnnAssign, ast.AugAssign)):
+            targets = [node.target]
+        else:
+            continue
+        for t in targets:
+            for el in t.elts if isinstance(t, ast.Tuple) else [t]:
+                if not isinstance(el, ast.Attribute):
+                    continue
+                if isinstance(el.value, ast.Name) and el.value.id in ("self", "cls"):
+                    continue
+                line = "\n".join(lines[node.lineno - 1 : (node.end_lineno or node.lineno)])
+                if "type: ignore[attr-defined]" in line:
+                    out.append((node.lineno, ast.unparse(el)))
+    return out
+
+
+def _error_attributes_attached(source: str, error_names: set[str]) -> list[tuple[int, str]]:
+    """Attributes set on an impctl error after it was built (``exc = XError(...); exc.a = ...``
+    or ``except XError as exc: exc.a = ...``)."""
+    out = []
+    for fn in ast.walk(ast.parse(source)):
+        if not isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Module)):
+            continue
+        bound: set[str] = set()
+        for node in ast.walk(fn):
+            if (
+                isinstance(node, ast.Assign)
+                and isinstance(node.value, ast.Call)
+                and getattr(node.value.func, "id", getattr(node.value.func, "attr", None))
+                in error_names
+            ):
+                bound |= {t.id for t in node.targets if isinstance(t, ast.Name)}
+            elif isinstance(node, ast.ExceptHandler) and node.name:
+                bound.add(node.name)
+        for node in ast.walk(fn):
+            if isinstance(node, (ast.Assign, ast.AugAssign, ast.AnnAssign)):
+                targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+                for t in targets:
+                    if (
+                        isinstance(t, ast.Attribute)
+                        and isinstance(t.value, ast.Name)
+                        and t.value.id in bound
+                    ):
+                        out.append((node.lineno, ast.unparse(t)))
+    return sorted(set(out))
+
+
+def _error_names() -> set[str]:
+    tree = ast.parse(MODULES["impctl.errors"][0].read_text(encoding="utf-8"))
+    return {n.name for n in tree.body if isinstance(n, ast.ClassDef)}
+
+
+def test_attribute_checks_find_planted_cases():
+    planted = (
+        "def f(ctrl):\n"
+        "    ctrl.records = []  # type: ignore[attr-defined]\n"
+        "    self.ok = 1  # type: ignore[attr-defined]\n"
+        "    exc = UnreachableTargetError('m')\n"
+        "    exc.closest_change = 1.0\n"
+        "    try:\n"
+        "        pass\n"
+        "    except ValueError as err:\n"
+        "        err.extra = 2\n"
+    )
+    assert _foreign_attr_ignores(planted) == [(2, "ctrl.records")]
+    assert _error_attributes_attached(planted, {"UnreachableTargetError"}) == [
+        (5, "exc.closest_change"),
+        (9, "err.extra"),
+    ]
+
+
+def test_no_attribute_is_attached_to_a_foreign_object():
+    found = {
+        mod: hits
+        for mod, (path, _) in MODULES.items()
+        if (hits := _foreign_attr_ignores(path.read_text(encoding="utf-8")))
+    }
+    assert not found, f"attributes attached after the fact (declare them): {found}"
+
+
+def test_errors_carry_their_data_as_declared_fields():
+    names = _error_names()
+    found = {
+        mod: hits
+        for mod, (path, _) in MODULES.items()
+        if (hits := _error_attributes_attached(path.read_text(encoding="utf-8"), names))
+    }
+    assert not found, f"data attached to an error after it was raised or built: {found}"
+    # every extra constructor parameter of an error class is a field, documented as one
+    tree = ast.parse(MODULES["impctl.errors"][0].read_text(encoding="utf-8"))
+    for cls in (n for n in tree.body if isinstance(n, ast.ClassDef)):
+        init = next(
+            (f for f in cls.body if isinstance(f, ast.FunctionDef) and f.name == "__init__"), None
+        )
+        if init is None:
+            continue
+        params = [a.arg for a in init.args.args[2:] + init.args.kwonlyargs]
+        assigned = {
+            t.attr
+            for node in ast.walk(init)
+            if isinstance(node, ast.Assign)
+            for t in node.targets
+            if isinstance(t, ast.Attribute) and getattr(t.value, "id", None) == "self"
+        }
+        doc = ast.get_docstring(cls) or ""
+        assert set(params) <= assigned, f"{cls.name}: parameters {params} not all fields"
+        for p in params:
+            assert f"{p}:" in doc.split("Attributes:")[-1], f"{cls.name}.{p} undocumented"

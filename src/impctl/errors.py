@@ -76,11 +76,27 @@ class LibraryError(ImpctlError, ValueError):
 
 
 class UnreachableTargetError(ImpctlError, ValueError):
-    """A requested target (e.g. a fall direction) cannot be reached; the closest one is attached."""
+    """A requested target (e.g. a fall direction) cannot be reached; the closest one is attached.
 
-    def __init__(self, message: str, closest: float | None = None) -> None:
+    Attributes:
+        closest: The closest reachable target (e.g. the fall direction ψ_E [deg]), if known.
+        closest_change: The closest reachable change of the target from its reference
+            (e.g. the fall direction change [deg]), if known.
+        range_deg: The reachable range ``(low, high)`` of that change [deg], if known.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        closest: float | None = None,
+        *,
+        closest_change: float | None = None,
+        range_deg: tuple[float, float] | None = None,
+    ) -> None:
         super().__init__(message)
         self.closest = closest
+        self.closest_change = closest_change
+        self.range_deg = range_deg
 
 
 class SystemDescriptionError(ImpctlError, ValueError):
@@ -89,8 +105,12 @@ class SystemDescriptionError(ImpctlError, ValueError):
 
 class RobotModelWarning(UserWarning):
     """A URDF was modelled with an assumption the user should know (e.g. a regularised inertia)."""
+
+
 class OutputPathError(ImpctlError, ValueError):
     """An output path cannot be written (a directory, a missing device, too long, not writable)."""
+
+
 class ParallelError(ImpctlError, ValueError):
     """A worker count or a Dask scheduler address is invalid (the valid range is named)."""
 

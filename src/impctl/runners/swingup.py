@@ -73,7 +73,7 @@ from impctl.swingup.xin_kaneda import (
     storage_function,
     theorem_3_4_1_check,
 )
-from impctl.trajectory import Trajectory
+from impctl.trajectory import RealisedImpulse, Trajectory
 
 __all__ = [
     "swingup_metrics",
@@ -89,8 +89,12 @@ FloatArray = NDArray[np.float64]
 
 
 def swingup_metrics(robot, ctrl: StagedController, traj: Trajectory,
-                    q_up: ArrayLike = Q_UP) -> dict[str, Any]:
+                    q_up: ArrayLike = Q_UP,
+                    realised: list[RealisedImpulse] | None = None) -> dict[str, Any]:
     """Metrics shared by the swing-up scenarios.
+
+    ``realised`` are the impulses realised inside the controller (``impulses = "saturated"``,
+    returned by the simulation); without them the impulses are the Trajectory's events.
 
     ``swingup_time_s`` is when the linear controller is switched in (the last time, if a
     robust hand-over left and re-entered it); ``max_continuous_torque_Nm``
@@ -124,7 +128,6 @@ def swingup_metrics(robot, ctrl: StagedController, traj: Trajectory,
         "status": traj.status,
         "phases": [[round(t, 6), p] for t, p in ctrl.transitions],
     }
-    realised = getattr(ctrl, "realised_impulses", None)
     if realised is not None:  # impulses = "saturated": realised inside the controller
         out["n_impulses"] = len(realised)
         out["impulse_times_s"] = [round(r.t, 6) for r in realised]
@@ -141,7 +144,10 @@ def swingup_metrics(robot, ctrl: StagedController, traj: Trajectory,
     return out
 
 
-def _sim(robot, ctrl: StagedController, p: Mapping[str, Any]) -> Trajectory:
+def _sim(
+    robot, ctrl: StagedController, p: Mapping[str, Any]
+) -> tuple[Trajectory, list[RealisedImpulse] | None]:
+    """The scenario's simulation and, for ``impulses = "saturated"``, the realised impulses."""
     q0 = np.asarray(p["q0"], float)
     v0 = np.asarray(p["v0"], float)
     t0 = float(p.get("t0", 0.0))
@@ -156,12 +162,11 @@ def _sim(robot, ctrl: StagedController, p: Mapping[str, Any]) -> Trajectory:
             gain=float(p.get("gain", 1e4)), tol=float(p.get("impulse_tol", 1e-3)),
             timeout=float(p.get("impulse_timeout_s", 1.0)))
         traj = simulate(robot, wrapped, q0, v0, float(p["t_end"]), t0=t0)
-        ctrl.realised_impulses = wrapped.records  # type: ignore[attr-defined]
-        return traj
+        return traj, wrapped.records
     kw: dict[str, Any] = {"impulses": mode}
     if "gain" in p:
         kw["gain"] = float(p["gain"])
-    return simulate(robot, ctrl, q0, v0, float(p["t_end"]), t0=t0, **kw)
+    return simulate(robot, ctrl, q0, v0, float(p["t_end"]), t0=t0, **kw), None
 
 
 def _plotter(robot, traj: Trajectory, ctrl: StagedController, title: str, E_des: float):
@@ -346,8 +351,8 @@ def run_pendubot_p2(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
     """Pendubot P-2 swing-up, Sec. 2.2 with α = 0.175 rad (Sec. 2.3, Fig. 2.2)."""
     su = _build_pendubot_p2(params, scenario)
     robot, ctrl, E_des, rr = su.robot, su.controller, su.E_des, su.stages["rest_to_rest"]
-    traj = _sim(robot, ctrl, params)
-    m = swingup_metrics(robot, ctrl, traj)
+    traj, realised = _sim(robot, ctrl, params)
+    m = swingup_metrics(robot, ctrl, traj, realised=realised)
     m["E_des_J"] = E_des
     center = float(Q_UP[robot.active_idx[0]])
     t_pump = ctrl.time_entered("pumping")
@@ -355,7 +360,7 @@ def run_pendubot_p2(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
     starts = rr.maneuver_starts
     m["pumping_start_time_s"] = starts[0] if starts else float("nan")
     m["n_rest_to_rest"] = rr.n_maneuvers
-    brakes = _impulse_events(ctrl, traj, "brake")
+    brakes = _impulse_events(realised, traj, "brake")
     th1 = [q[0] for _, q in brakes]
     m["link1_oscillation_amplitude_deg"] = (
         float(np.degrees(max(abs(x - center) for x in th1))) if th1 else 0.0)
@@ -365,17 +370,17 @@ def run_pendubot_p2(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
                             "k2/m ratios, δ and LQR weights are impctl's choices"])
 
 
-def _impulse_events(ctrl, traj: Trajectory, label: str,
+def _impulse_events(realised: list[RealisedImpulse] | None, traj: Trajectory, label: str,
                     prefix: bool = False) -> list[tuple[float, FloatArray]]:
     """(time, q) of the impulses labelled ``label`` (or starting with it), however realised.
 
     Ideal and high-gain impulses are Trajectory events; saturated ones are realised inside the
-    controller (``ctrl.realised_impulses``), and q is read from the trajectory at their start.
+    controller (``realised``, returned by :func:`_sim`), and q is read from the trajectory at
+    their start.
     """
     def match(lb: str) -> bool:
         return lb.startswith(label) if prefix else lb == label
 
-    realised = getattr(ctrl, "realised_impulses", None)
     if realised is None:
         return [(e.t, np.asarray(e.q, float)) for e in traj.events if match(e.label)]
     out = []
@@ -386,9 +391,9 @@ def _impulse_events(ctrl, traj: Trajectory, label: str,
     return out
 
 
-def _state_after(traj: Trajectory, ctrl, label: str) -> tuple[FloatArray, FloatArray] | None:
+def _state_after(traj: Trajectory, realised: list[RealisedImpulse] | None,
+                 label: str) -> tuple[FloatArray, FloatArray] | None:
     """State right after the first impulse ``label`` (ideal: v⁺; saturated: end of phase)."""
-    realised = getattr(ctrl, "realised_impulses", None)
     if realised is None:
         ev = traj.events_labelled(label)
         return (np.asarray(ev[0].q, float), np.asarray(ev[0].v_plus, float)) if ev else None
@@ -403,8 +408,8 @@ def run_acrobot_rest_to_rest(params: Mapping[str, Any], scenario: Scenario) -> R
     """Acrobot swing-up by rest-to-rest maneuvers of link 2, Sec. 3.3.2 (Fig. 3.3)."""
     su = _build_acrobot_rest_to_rest(params, scenario)
     robot, ctrl, E_des, rr = su.robot, su.controller, su.E_des, su.stages["rest_to_rest"]
-    traj = _sim(robot, ctrl, params)
-    m = swingup_metrics(robot, ctrl, traj)
+    traj, realised = _sim(robot, ctrl, params)
+    m = swingup_metrics(robot, ctrl, traj, realised=realised)
     m["E_des_J"] = E_des
     m["n_rest_to_rest"] = rr.n_maneuvers
     m["n_retries"] = rr.n_retries
@@ -417,12 +422,11 @@ def run_acrobot_impulsive(params: Mapping[str, Any], scenario: Scenario) -> RunR
     """Acrobot swing-up by impulsive energy pumping, Sec. 3.3.3 with Eq. (3.34) (Fig. 3.5)."""
     su = _build_acrobot_impulsive(params, scenario)
     robot, ctrl, E_des, rr = su.robot, su.controller, su.E_des, su.stages["rest_to_rest"]
-    traj = _sim(robot, ctrl, params)
-    m = swingup_metrics(robot, ctrl, traj)
+    traj, realised = _sim(robot, ctrl, params)
+    m = swingup_metrics(robot, ctrl, traj, realised=realised)
     m["E_des_J"] = E_des
-    pumps = _impulse_events(ctrl, traj, "pump", prefix=True)
+    pumps = _impulse_events(realised, traj, "pump", prefix=True)
     m["n_pumping_impulses"] = len(pumps)
-    realised = getattr(ctrl, "realised_impulses", None)
     if realised is None:
         ev = [e for e in traj.events if e.label.startswith("pump")]
         m["energy_after_pumping_J"] = (
@@ -435,9 +439,9 @@ def run_acrobot_impulsive(params: Mapping[str, Any], scenario: Scenario) -> RunR
             m["energy_after_pumping_J"] = robot.energy(traj.q[i], traj.v[i])
         else:
             m["energy_after_pumping_J"] = float("nan")
-    br = _impulse_events(ctrl, traj, "brake_potential_max")
+    br = _impulse_events(realised, traj, "brake_potential_max")
     m["brake_time_s"] = br[0][0] if br else float("nan")
-    after = _state_after(traj, ctrl, "brake_potential_max")
+    after = _state_after(traj, realised, "brake_potential_max")
     m["energy_after_brake_J"] = robot.energy(*after) if after else float("nan")
     t_hold = ctrl.time_entered("hold")
     m["rest_to_rest_done_time_s"] = t_hold if t_hold is not None else float("nan")
@@ -450,8 +454,8 @@ def run_storage_function(params: Mapping[str, Any], scenario: Scenario) -> RunRe
     su = _build_storage_function(params, scenario)
     robot, ctrl, E_des = su.robot, su.controller, su.E_des
     g, law = _storage_parts(params)
-    traj = _sim(robot, ctrl, params)
-    m = swingup_metrics(robot, ctrl, traj)
+    traj, realised = _sim(robot, ctrl, params)
+    m = swingup_metrics(robot, ctrl, traj, realised=realised)
     m["E_des_J"] = E_des
     q0, v0 = np.asarray(params["q0"], float), np.asarray(params["v0"], float)
     m["V0"] = storage_function(robot, q0, v0, g, E_des)

@@ -696,9 +696,9 @@ def plan_within_limits(
             f"closest is {edge:.2f} deg: ask for --change in that range, or raise "
             "--torque-factor or --impulse-duration",
             closest=math.degrees(psi_ref) + edge,
+            closest_change=edge,
+            range_deg=(lo, hi),
         )
-        exc.closest_change = edge  # type: ignore[attr-defined]
-        exc.range_deg = (lo, hi)  # type: ignore[attr-defined]
         raise exc
     # inside the range: bisection on the segment x_min → x_max (ψ_E continuous along it)
     a_, b_ = 0.0, 1.0
@@ -741,9 +741,9 @@ def plan_within_limits(
         f"was found; the closest is {closest.psi_deg - math.degrees(psi_ref):.2f} deg (raise "
         "--torque-factor or --impulse-duration, or ask for a smaller --change)",
         closest=closest.psi_deg,
+        closest_change=closest.psi_deg - math.degrees(psi_ref),
+        range_deg=(lo, hi),
     )
-    exc.closest_change = closest.psi_deg - math.degrees(psi_ref)  # type: ignore[attr-defined]
-    exc.range_deg = (lo, hi)  # type: ignore[attr-defined]
     raise exc
 
 
