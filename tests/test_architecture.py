@@ -26,9 +26,6 @@ BIG_MODULES = {
     "impctl.commands.robot_init": (
         "robot init: foot geometry, joint choice and a checked sidecar written atomically"
     ),
-    "impctl.commands.run": (
-        "run and reproduce with its report writer (to move to runners/report.py)"
-    ),
     "impctl.gait.walking": (
         'the closed-loop walking controller of Sec. 7.6 with its phase machine is one unit'
     ),
@@ -40,10 +37,6 @@ BIG_MODULES = {
     ),
     "impctl.roa.supervisor": (
         "the supervisor's impulse search and its options are one unit"
-    ),
-    "impctl.robot.model": (
-        "the Robot wrapper's constructor still carries the seed's coordinate maps; they "
-        'become a separate adapter'
     ),
     "impctl.runners.scenario": (
         "the scenario file format is one schema and its validation"
@@ -414,3 +407,63 @@ def test_errors_carry_their_data_as_declared_fields():
         assert set(params) <= assigned, f"{cls.name}: parameters {params} not all fields"
         for p in params:
             assert f"{p}:" in doc.split("Attributes:")[-1], f"{cls.name}.{p} undocumented"
+
+
+# ------------------------------------------------------------------ typed robot parameters
+#: Modules whose ``robot`` parameters are not annotated yet, with the reason. Annotating them
+#: (``robot: Robot`` under ``TYPE_CHECKING``) makes mypy check their bodies against Robot.
+UNTYPED_ROBOT_MODULES = {
+    m: "changed concurrently; annotate once that change has landed"
+    for m in (
+        "impctl.safe_fall.cli",
+        "impctl.safe_fall.contact_check",
+        "impctl.safe_fall.flow",
+        "impctl.safe_fall.library",
+        "impctl.safe_fall.lookup",
+        "impctl.safe_fall.mujoco_model",
+        "impctl.safe_fall.nominal",
+        "impctl.safe_fall.ocp",
+        "impctl.safe_fall.online",
+        "impctl.safe_fall.planner",
+        "impctl.safe_fall.run",
+        "impctl.safe_fall.settings",
+        "impctl.safe_fall.validate",
+        "impctl.runners.swingup",
+        "impctl.swingup.alternate",
+        "impctl.swingup.energy_pumping",
+        "impctl.swingup.holding",
+        "impctl.swingup.rest_to_rest",
+        "impctl.swingup.staged",
+        "impctl.swingup.xin_kaneda",
+    )
+}
+
+
+def _untyped_robot_params(source: str) -> list[str]:
+    out = []
+    for n in ast.walk(ast.parse(source)):
+        if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            a = n.args
+            out += [
+                f"{n.name}:{n.lineno}"
+                for arg in a.posonlyargs + a.args + a.kwonlyargs
+                if arg.arg == "robot" and arg.annotation is None
+            ]
+    return out
+
+
+def test_robot_parameters_are_annotated():
+    assert _untyped_robot_params("def f(robot, q): pass\ndef g(robot: Robot): pass") == ["f:1"]
+    found = {
+        mod: hits
+        for mod, (path, _) in MODULES.items()
+        if mod not in UNTYPED_ROBOT_MODULES
+        and (hits := _untyped_robot_params(path.read_text(encoding="utf-8")))
+    }
+    assert not found, f"unannotated robot parameters: {found}"
+    done = [
+        m
+        for m in UNTYPED_ROBOT_MODULES
+        if not _untyped_robot_params(MODULES[m][0].read_text(encoding="utf-8"))
+    ]
+    assert not done, f"annotated now, drop from UNTYPED_ROBOT_MODULES: {done}"

@@ -8,6 +8,7 @@ The state is x = (q − q_eq, v) and the input the active torques τ (shape n_a)
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.linalg
@@ -15,6 +16,9 @@ import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 
 from impctl.errors import ScenarioError
+
+if TYPE_CHECKING:
+    from impctl.robot.model import Robot
 
 __all__ = [
     "linearize",
@@ -28,14 +32,14 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 
 
-def equilibrium_torque(robot, q_eq: ArrayLike) -> FloatArray:
+def equilibrium_torque(robot: Robot, q_eq: ArrayLike) -> FloatArray:
     """Active torques holding q_eq at rest (least squares on S τ = G(q_eq))."""
     g = robot.gravity(np.asarray(q_eq, float))
-    return np.linalg.lstsq(robot.S, g, rcond=None)[0]
+    return np.asarray(np.linalg.lstsq(robot.S, g, rcond=None)[0], dtype=np.float64)
 
 
 def linearize(
-    robot, q_eq: ArrayLike, tau_eq: ArrayLike | None = None, eps: float = 1e-6
+    robot: Robot, q_eq: ArrayLike, tau_eq: ArrayLike | None = None, eps: float = 1e-6
 ) -> tuple[FloatArray, FloatArray]:
     """Linearise ẋ = f(x, τ) about (q_eq, 0, τ_eq) by central finite differences.
 

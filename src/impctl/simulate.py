@@ -34,6 +34,7 @@ import math
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -60,6 +61,9 @@ from impctl.impulse import (
     partition,
 )
 from impctl.trajectory import ImpulseEvent, LogEntry, Trajectory
+
+if TYPE_CHECKING:
+    from impctl.robot.model import Robot
 
 __all__ = ["simulate", "integrate_flow", "SimOptions"]
 
@@ -97,7 +101,7 @@ class SimOptions:
 
 
 def _rhs_factory(
-    robot,
+    robot: Robot,
     torque: Callable[[float, FloatArray, FloatArray], FloatArray],
     locked: frozenset[int] = frozenset(),
 ):
@@ -162,7 +166,7 @@ def _integrate_to(f, t0: float, y0: FloatArray, t1: float, opt: SimOptions) -> F
 
 
 def integrate_flow(
-    robot,
+    robot: Robot,
     torque: Callable[[float, FloatArray, FloatArray], FloatArray],
     q0: ArrayLike,
     v0: ArrayLike,
@@ -199,7 +203,7 @@ class _Recorder:
 
 
 def simulate(
-    robot,
+    robot: Robot,
     controller: Controller,
     q0: ArrayLike,
     v0: ArrayLike,
@@ -398,7 +402,7 @@ def _event(t, label, q, v_minus, v_plus, M, kind, M_energy=None, **extra) -> Imp
     )  # fmt: skip
 
 
-def _lock(robot, reset, t, q, v, locked: set[int], events, log) -> FloatArray:
+def _lock(robot: Robot, reset, t, q, v, locked: set[int], events, log) -> FloatArray:
     """Apply LockJoints / UnlockJoints; returns the (possibly braked) velocity."""
     idx = []
     for j in reset.joints:
@@ -428,7 +432,7 @@ def _lock(robot, reset, t, q, v, locked: set[int], events, log) -> FloatArray:
     return vp
 
 
-def _apply_reset(robot, controller, reset: Reset, t, q, v, opt, events, log, rec, direction):
+def _apply_reset(robot: Robot, controller, reset: Reset, t, q, v, opt, events, log, rec, direction):
     """Apply one reset; returns (robot, t, q, v, stop)."""
     if isinstance(reset, Terminate):
         log.append(LogEntry(t, "terminate", reset.label))
@@ -483,7 +487,7 @@ def _apply_reset(robot, controller, reset: Reset, t, q, v, opt, events, log, rec
     return robot, t1, q1, v1, False
 
 
-def _high_gain(robot, t, q, v, va_des, opt: SimOptions, rec, controller, direction):
+def _high_gain(robot: Robot, t, q, v, va_des, opt: SimOptions, rec, controller, direction):
     """Integrate v̇_a = −k(v_a − v_a,des) with the passive rows free; return end state."""
     k = float(opt.gain)
     act, pas = robot.active_idx, robot.passive_idx

@@ -280,13 +280,13 @@ def sidecar_text(
     import pinocchio as pin
 
     from impctl import _urdf_checks
-    from impctl.robot.model import _check_tree, _mimic_table, _parse_urdf
+    from impctl.robot.urdf_xml import check_tree, mimic_table, parse_urdf
 
     where = str(urdf)
     text = _urdf_checks.decode_urdf(urdf.read_bytes(), where)
-    root = _parse_urdf(text, where)
-    _check_tree(root, where)
-    mimic = _mimic_table(root, where)
+    root = parse_urdf(text, where)
+    check_tree(root, where)
+    mimic = mimic_table(root, where)
     links = [str(lk.get("name")) for lk in root.findall("link")]
     if stance not in links:
         raise SidecarError(

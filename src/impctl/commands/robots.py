@@ -5,12 +5,15 @@ from __future__ import annotations
 import argparse
 import json
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from impctl._io import jsonable
 from impctl.errors import StateError
+
+if TYPE_CHECKING:
+    from impctl.robot.model import Robot
 
 __all__ = ["add_commands"]
 
@@ -76,7 +79,7 @@ def _robots(args) -> int:
     return 0
 
 
-def inspect_robot(robot, q=None, v=None) -> dict:
+def inspect_robot(robot: Robot, q=None, v=None) -> dict:
     """The dictionary ``impctl inspect`` prints (JSON-able)."""
     from impctl.impulse import partition
 

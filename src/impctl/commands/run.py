@@ -1,7 +1,7 @@
 """``impctl run SCENARIO`` and ``impctl reproduce``: the seed's simulations, seed vs. impctl.
 
-Over 400 lines: `impctl run` and `impctl reproduce` with its report writer; the report writer
-(`_report_markdown`, `_variant_markdown`) is to move to `runners/report.py`.
+The report (the seed-vs-impctl tables, report.json and report.md) is written by
+:mod:`impctl.runners.report`.
 """
 
 from __future__ import annotations
@@ -10,17 +10,14 @@ import argparse
 import os
 import sys
 import time
-from collections.abc import Mapping
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from impctl._cli_types import bounded_int, output_path
 from impctl._io import atomic_write, check_output_path, jsonable, safe_name, write_json
 from impctl.errors import ImpctlError, OutputPathError, ScenarioError
-
-if TYPE_CHECKING:
-    from impctl.runners.scenario import Check
+from impctl.runners.report import format_checks, record_status, report_markdown, summary
 
 __all__ = ["add_commands", "run_one", "format_checks", "record_status"]
 
@@ -77,30 +74,6 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     )
     r.add_argument("--no-figures", action="store_true")
     r.set_defaults(func=_reproduce)
-
-
-def format_checks(name: str, checks: list[Check]) -> str:
-    """A seed-vs-impctl table; a miss shows as ``finding`` (recorded) or ``FAIL`` (not)."""
-    lines = [f"{name}", f"  {'metric':<34} {'seed':>14} {'impctl':>14}  {'rule':<22} ok  source"]
-    for c in checks:
-
-        def fmt(x: Any) -> str:
-            if isinstance(x, float):
-                return f"{x:.6g}"
-            s = str(x)
-            return s if len(s) <= 14 else s[:13] + "…"
-
-        lines.append(
-            f"  {c.metric:<34} {fmt(c.seed):>14} {fmt(c.value):>14}  {c.rule:<22} "
-            f"{_mark(c.passed, c.finding is not None)}   {c.source}"
-        )
-    return "\n".join(lines)
-
-
-def _mark(passed: bool, finding: bool) -> str:
-    if passed:
-        return "✓" if not finding else "✓ (stale finding)"
-    return "✗ finding" if finding else "✗ FAIL"
 
 
 def run_one(
@@ -179,8 +152,11 @@ def _run(args: argparse.Namespace) -> int:
     if args.variant is not None:
         sc = with_variant(sc, args.variant)
     sc = apply_overrides(sc, args.set)
-    for flag, path in (("--json", args.json_out), ("--plot", args.plot),
-                       ("--animate", args.animate)):
+    for flag, path in (
+        ("--json", args.json_out),
+        ("--plot", args.plot),
+        ("--animate", args.animate),
+    ):
         if path is not None:
             check_output_path(path, flag)  # refuse a bad path before the run, not after
     # A scenario that cannot run (missing runner, a runner that crashes) is a failure (exit 1),
@@ -287,21 +263,6 @@ def _variants_of(name: str) -> list[str]:
         return []  # the default run reports the error
 
 
-def record_status(rec: Mapping[str, Any]) -> str:
-    """``"error"`` (could not run), ``"fail"`` (a miss without a finding), ``"findings"``, ``"ok"``.
-
-    A scenario without any check counts as ``"error"``: "0/0 checks" proves nothing.
-    """
-    if "error" in rec or not rec.get("checks"):
-        return "error"
-    checks = rec["checks"]
-    if any(not c["passed"] and not c.get("finding") for c in checks):
-        return "fail"
-    if any(not c["passed"] for c in checks):
-        return "findings"
-    return "ok"
-
-
 def _reproduce(args: argparse.Namespace) -> int:
     from impctl.runners.scenario import list_scenarios
 
@@ -348,25 +309,13 @@ def _reproduce(args: argparse.Namespace) -> int:
     ordered = [records[(n, None)] for n in names]
     for r, n in zip(ordered, names):
         r["variant_runs"] = [records[(m, v)] for m, v in jobs if v is not None and m == n]
-    n_checks = sum(len(r["checks"]) for r in ordered)
-    n_pass = sum(c["passed"] for r in ordered for c in r["checks"])
-    n_find = sum(1 for r in ordered for c in r["checks"] if not c["passed"] and c.get("finding"))
-    failing = [r["scenario"] for r in ordered if r["status"] in ("fail", "error")]
     # a variant's misses are not gated, but a variant that cannot run is a failure
-    failing += [
-        f"{n} [variant {v}]" for n, v in jobs if v is not None and "error" in records[(n, v)]
-    ]
-    report = {
-        "wall_seconds": wall,
-        "scenarios": ordered,
-        "checks_passed": n_pass,
-        "checks_total": n_checks,
-        "checks_findings": n_find,
-        "checks_unexplained": n_checks - n_pass - n_find,
-        "scenarios_failed": failing,
-    }
+    broken = [f"{n} [variant {v}]" for n, v in jobs if v is not None and "error" in records[(n, v)]]
+    report = summary(ordered, broken, wall)
     write_json(args.out / "report.json", report, "--out")
-    text = _report_markdown(ordered, n_pass, n_checks, n_find, failing, wall, workers)
+    text = report_markdown(ordered, report, workers)
+    n_pass, n_checks = report["checks_passed"], report["checks_total"]
+    n_find, failing = report["checks_findings"], report["scenarios_failed"]
 
     def _write(p: Path) -> None:
         p.write_text(text, encoding="utf-8")
@@ -381,104 +330,6 @@ def _reproduce(args: argparse.Namespace) -> int:
         print("impctl: failing scenarios: " + ", ".join(failing), file=sys.stderr)
         return 1
     return 0
-
-
-def _report_markdown(
-    ordered: list[dict[str, Any]],
-    n_pass: int,
-    n_checks: int,
-    n_find: int,
-    failing: list[str],
-    wall: float,
-    workers: int,
-) -> str:
-    """report.md: the seed-vs-impctl table of every scenario and every miss with its reason."""
-    lines = [
-        "# impctl reproduce: seed vs. impctl",
-        "",
-        f"{len(ordered)} scenarios, {n_pass}/{n_checks} checks within tolerance, "
-        f"{n_find} misses recorded as findings, {n_checks - n_pass - n_find} unexplained; "
-        f"{len(failing)} scenario(s) failing"
-        + (f" ({', '.join(failing)})" if failing else "")
-        + f"; {wall:.1f} s wall time on {workers} workers.",
-        "",
-        "A *finding* is a seed claim that impctl does not reproduce, recorded with its reason and "
-        "the test that proves it in the scenario file (`[findings.<metric>]`). A miss without a "
-        "finding (`✗ FAIL`) fails `impctl run` and `impctl reproduce`.",
-        "",
-    ]
-    for r in ordered:
-        lines.append(f"## {r['scenario']}" + (f" — {r.get('title', '')}" if r.get("title") else ""))
-        if "error" in r:
-            lines += ["", f"**cannot run** (a failure): {r['error']}", ""]
-            continue
-        if not r["checks"]:
-            lines += ["", "**no checks** (a failure: nothing is compared with the seed)", ""]
-            continue
-        lines += [
-            "",
-            "| metric | seed | impctl | rule | ok | source |",
-            "|---|---|---|---|---|---|",
-        ]
-        for c in r["checks"]:
-            lines.append(
-                f"| {c['metric']} | {c['seed']} | {_short(c['impctl'])} | {c['rule']} | "
-                f"{_mark(c['passed'], bool(c.get('finding')))} | {c['source']} |"
-            )
-        misses = [c for c in r["checks"] if not c["passed"]]
-        if misses:
-            lines += ["", "Misses:", ""]
-            for c in misses:
-                f = c.get("finding")
-                if f:
-                    extra = "".join(
-                        f"; {k}: {v}" for k, v in f.items() if k not in ("reason", "evidence")
-                    )
-                    lines.append(
-                        f"- `{c['metric']}` (finding): {f['reason']}{extra} "
-                        f"(evidence: `{f['evidence']}`)"
-                    )
-                else:
-                    lines.append(f"- `{c['metric']}` **FAIL**: no finding recorded for this miss")
-        stale = [c for c in r["checks"] if c["passed"] and c.get("finding")]
-        for c in stale:
-            lines.append(f"- `{c['metric']}`: recorded as a finding but holds now (stale)")
-        for n in r.get("notes", []):
-            lines.append(f"\n> {n}")
-        for vr in r.get("variant_runs", []):
-            lines += _variant_markdown(r, vr)
-        if r.get("figure"):
-            lines.append(f"\n![{r['scenario']}]({r['figure']})")
-        lines.append("")
-    return "\n".join(lines) + "\n"
-
-
-def _variant_markdown(default: Mapping[str, Any], vr: Mapping[str, Any]) -> list[str]:
-    """The checks of one alternative reading, beside the default's outcome."""
-    name = vr.get("variant") or "?"
-    lines = ["", f"**Alternative reading `{name}`**: {vr.get('description', '')}"]
-    if "error" in vr:
-        return lines + ["", f"cannot run: {vr['error']}"]
-    base = {c["metric"]: c for c in default.get("checks", [])}
-    lines += [
-        "",
-        "| metric | seed | impctl (variant) | ok (variant) | impctl (default) | ok (default) |",
-        "|---|---|---|---|---|---|",
-    ]
-    for c in vr["checks"]:
-        d = base.get(c["metric"], {})
-        lines.append(
-            f"| {c['metric']} | {c['seed']} | {_short(c['impctl'])} | "
-            f"{'✓' if c['passed'] else '✗'} | {_short(d.get('impctl'))} | "
-            f"{'✓' if d.get('passed') else '✗'} |"
-        )
-    n_v = sum(c["passed"] for c in vr["checks"])
-    n_d = sum(c["passed"] for c in default.get("checks", []))
-    lines.append(
-        f"\n{n_v}/{len(vr['checks'])} checks within tolerance with `{name}`, "
-        f"{n_d}/{len(default.get('checks', []))} with the default reading."
-    )
-    return lines
 
 
 def _output_dir(out: Path) -> None:
@@ -497,10 +348,3 @@ def _output_dir(out: Path) -> None:
         out.mkdir(parents=True)
     except OSError as exc:
         raise OutputPathError(f"--out {text}: cannot create ({exc.strerror})") from exc
-
-
-def _short(x: Any) -> str:
-    if isinstance(x, float):
-        return f"{x:.6g}"
-    s = str(x)
-    return s if len(s) < 60 else s[:57] + "…"

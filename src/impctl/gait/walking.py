@@ -296,7 +296,7 @@ class VirtualConstraintController:
         Minv_S = np.linalg.solve(M, self._S)
         Minv_h = np.linalg.solve(M, h)
         rhs = H @ Minv_h + ddqd[a] * sd**2 - self.kp * y - self.kd * yd
-        return np.linalg.solve(H @ Minv_S, rhs)
+        return np.asarray(np.linalg.solve(H @ Minv_S, rhs), dtype=np.float64)
 
 
 @dataclass

@@ -4,6 +4,9 @@
 * :mod:`~impctl.robot.loading` — :func:`load_robot` by bundled name, example-robot-data
   name or URDF path;
 * :mod:`~impctl.robot.sources` — where bundled and example-robot-data URDFs come from;
+* :mod:`~impctl.robot.urdf_xml` — parsing, checking and preparing a URDF's XML;
+* :mod:`~impctl.robot.structure` — locked joints, the mimic map, passive and active coordinates;
+* :mod:`~impctl.robot.seed_coordinates` — the seed's coordinates ``q_seed = T q + c``;
 * :mod:`~impctl.robot.sidecar` — the TOML sidecar (passive joints, seed map, contact);
 * :mod:`~impctl.robot.reroot` — re-rooting a URDF at a foot contact point.
 """

@@ -1,15 +1,15 @@
 """The one wrapper around Pinocchio: a robot described by a URDF and its TOML sidecar.
 
-Over 400 lines: the Robot wrapper's constructor still carries the seed's coordinate maps; they
-become a separate adapter.
-
 Notation (used across impctl): ``q`` and ``v`` are the robot's *independent* coordinates and
 velocities, in the order of :attr:`Robot.coordinate_names`; ``nq``/``nv`` their sizes. Joints
 declared ``<mimic>`` in the URDF (rolling contact) are not coordinates: impctl builds the
 Pinocchio model without mimic support and maps ``q_full = J q + c`` with a constant ``J``, so
 ``M = Jᵀ M_full J`` and ``h = Jᵀ h_full`` exactly (Pinocchio 4.1's own mimic support
 rejects ABA/energies and returns a wrong Coriolis matrix). Joints listed in ``[joints] locked``
-are removed with :func:`pinocchio.buildReducedModel`.
+are removed with :func:`pinocchio.buildReducedModel`. The construction steps live in
+:mod:`impctl.robot.urdf_xml` (parsing, checks, preparation) and :mod:`impctl.robot.structure`
+(locking, coordinates, actuation); the seed's coordinates ``q_seed = T q + c`` are the adapter
+:class:`~impctl.robot.seed_coordinates.SeedCoordinates` (``robot.seed_map``).
 
 The equations of motion are ``M(q) v̇ + h(q, v) = S τ`` with ``h = N(q, v) v + G(q)``
 (Eq. 5.1 and its planar counterparts 3.1, 4.1), ``S`` the actuation matrix selecting the active
@@ -20,10 +20,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-import xml.etree.ElementTree as ET
-from collections.abc import Sequence
-from dataclasses import dataclass
-from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -31,9 +27,11 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from impctl import _urdf_checks
-from impctl._paths import example_robot_data_dir
-from impctl.errors import RobotDescriptionError, RobotNotFoundError, SidecarError, StateError
+from impctl.errors import RobotDescriptionError, SidecarError, StateError
+from impctl.robot import structure, urdf_xml
+from impctl.robot.seed_coordinates import SeedCoordinates
 from impctl.robot.sidecar import Sidecar
+from impctl.robot.urdf_xml import MimicCoupling
 
 __all__ = [
     "Robot",
@@ -41,125 +39,6 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
-
-
-@dataclass(frozen=True)
-class MimicCoupling:
-    """``q[joint] = multiplier * q[master] + offset`` from a URDF ``<mimic>`` tag."""
-
-    joint: str
-    master: str
-    multiplier: float
-    offset: float
-
-
-def _parse_urdf(text: str, where: str) -> ET.Element:
-    if "<!ENTITY" in text or "<!DOCTYPE" in text:
-        raise RobotDescriptionError(
-            f"{where}: the URDF declares a DOCTYPE or XML entities; a URDF needs neither "
-            "(entity expansion is refused)"
-        )
-    try:
-        root = ET.fromstring(text)
-    except ET.ParseError as exc:
-        raise RobotDescriptionError(f"{where}: malformed XML ({exc})") from exc
-    if root.tag != "robot":
-        raise RobotDescriptionError(f"{where}: root element is <{root.tag}>, expected <robot>")
-    return root
-
-
-def _check_tree(root: ET.Element, where: str) -> None:
-    """Refuse kinematic loops (a link that is the child of two joints) and dangling joints."""
-    links = {str(lk.get("name")) for lk in root.findall("link")}
-    parent_of: dict[str, str] = {}
-    for j in root.findall("joint"):
-        p, c = j.find("parent"), j.find("child")
-        if p is None or c is None:
-            raise RobotDescriptionError(
-                f"{where}: joint {j.get('name')!r} needs a <parent> and a <child>"
-            )
-        for el in (p, c):
-            if el.get("link") not in links:
-                raise RobotDescriptionError(
-                    f"{where}: joint {j.get('name')!r} names unknown link {el.get('link')!r}"
-                )
-        child = str(c.get("link"))
-        if child in parent_of:
-            raise RobotDescriptionError(
-                f"{where}: kinematic loop: link {child!r} is the child of joints "
-                f"{parent_of[child]!r} and {j.get('name')!r}; a URDF must describe a tree"
-            )
-        parent_of[child] = str(j.get("name"))
-
-
-def _mimic_table(root: ET.Element, where: str) -> dict[str, tuple[str, float, float]]:
-    """``{follower: (leader, multiplier, offset)}`` of the URDF's ``<mimic>`` tags."""
-    out: dict[str, tuple[str, float, float]] = {}
-    names = {str(j.get("name")) for j in root.findall("joint")}
-    for j in root.findall("joint"):
-        m = j.find("mimic")
-        if m is None:
-            continue
-        jn, leader = str(j.get("name")), str(m.get("joint", ""))
-        if leader == jn:
-            raise RobotDescriptionError(
-                f"{where}: joint {jn!r} mimics itself; <mimic joint=...> must name another joint"
-            )
-        if leader not in names:
-            raise RobotDescriptionError(f"{where}: joint {jn!r} mimics unknown joint {leader!r}")
-        try:
-            mult, off = float(m.get("multiplier", "1")), float(m.get("offset", "0"))
-        except ValueError as exc:
-            raise RobotDescriptionError(
-                f"{where}: joint {jn!r}: <mimic> multiplier and offset must be numbers"
-            ) from exc
-        if not (math.isfinite(mult) and math.isfinite(off)):
-            raise RobotDescriptionError(f"{where}: joint {jn!r}: <mimic> values must be finite")
-        out[jn] = (leader, mult, off)
-    for jn, (leader, _, _) in out.items():
-        if leader in out:
-            raise RobotDescriptionError(
-                f"{where}: joint {jn!r} mimics {leader!r}, which itself mimics "
-                f"{out[leader][0]!r}; chains of <mimic> are not supported"
-            )
-    return out
-
-
-@lru_cache(maxsize=16)
-def _prepare_urdf(
-    raw: bytes,
-    where: str,
-    link: str | None,
-    offset: tuple[float, ...],
-    frame: str,
-    source: str,
-) -> tuple[str, bool, tuple[str, ...]]:
-    """Decode, check, regularise and (with a contact ``link``) re-root a URDF's bytes.
-
-    Returns:
-        The URDF text to build the model from, whether it was re-rooted, and the point-mass
-        links that were regularised. Cached: :meth:`Robot.locked_robot` and repeated loads of
-        one robot do the work once.
-    """
-    text = _urdf_checks.decode_urdf(raw, where)
-    xml = _parse_urdf(text, where)
-    _check_tree(xml, where)
-    regularised = _urdf_checks.check_inertials(xml, where)
-    rerooted = False
-    if link is not None and not any(lk.get("name") == frame for lk in xml.iter("link")):
-        from impctl.robot.reroot import reroot_urdf
-
-        text = reroot_urdf(
-            ET.tostring(xml, encoding="unicode"),
-            link,
-            np.array(offset, dtype=float),
-            contact_frame=frame,
-            source=source,
-        )
-        rerooted = True
-    elif regularised:
-        text = '<?xml version="1.0"?>\n' + ET.tostring(xml, encoding="unicode") + "\n"
-    return text, rerooted, tuple(regularised)
 
 
 class Robot:
@@ -176,6 +55,7 @@ class Robot:
         active_idx: Indices of active (actuated) coordinates in ``v`` (sorted).
         S: Actuation matrix, shape (nv, na): generalized force = S @ τ.
         sidecar: The parsed sidecar.
+        seed_map: The seed's coordinates ``q_seed = T q + c`` (identity without ``[seed]``).
     """
 
     def __init__(
@@ -189,10 +69,6 @@ class Robot:
         self.urdf_path = Path(urdf_path)
         self.sidecar = sidecar or Sidecar()
         where = str(self.urdf_path)
-        try:
-            raw = self.urdf_path.read_bytes()
-        except OSError as exc:
-            raise RobotNotFoundError(f"cannot read URDF {where}: {exc.strerror}") from exc
         contact = self.sidecar.tables.get("contact", {})
         frame = self.sidecar.contact_frame or "foot_contact"
         link = contact.get("link")
@@ -201,30 +77,20 @@ class Robot:
             from impctl.robot.reroot import contact_offset
 
             offset = tuple(float(x) for x in contact_offset(self.sidecar))
-        text, self.rerooted, regularised = _prepare_urdf(
-            raw, where, None if link is None else str(link), offset, frame, self._source_label()
+        text, xml, self.rerooted, messages = urdf_xml.read_urdf(
+            self.urdf_path,
+            None if link is None else str(link),
+            offset,
+            frame,
+            free_flyer=self.sidecar.root == "free_flyer",
         )
-        xml = _parse_urdf(text, where)
         self.warnings: list[str] = []
         if self.rerooted and self.sidecar.contact_frame is None:
             self.sidecar.contact_frame = frame
-        if regularised:
-            self._warn(
-                f"{where}: link(s) {', '.join(regularised)} have mass but a (near-)zero inertia "
-                f"(not positive definite, every entry <= {_urdf_checks.POINT_MASS_INERTIA:g} "
-                f"kg·m²): given the inertia of a solid sphere of radius "
-                f"{_urdf_checks.POINT_MASS_RADIUS:g} m"
-            )
-        floating = _urdf_checks.floating_root(xml)
-        if floating is not None and not self.rerooted and self.sidecar.root != "free_flyer":
-            self._warn(
-                f"{where}: root link {floating!r} carries the legs of a floating-base robot but "
-                "is modelled as bolted to the world; re-root it at a foot with [contact] link = "
-                '"<foot link>" in the sidecar (`impctl robot init URDF --stance LINK` writes '
-                "one), or load it with --free-flyer"
-            )
+        for message in messages:
+            self._warn(message)
         self.urdf_text = text
-        mimic_table = _mimic_table(xml, where)
+        mimics_of = urdf_xml.mimic_table(xml, where)
         self.name = name or self.urdf_path.stem
         self._xml = xml
         try:
@@ -240,79 +106,28 @@ class Robot:
             xml, float(sum(inertia.mass for inertia in full.inertias)), where
         )
         self.full_model = full
-        joint_names = [str(n) for n in full.names[1:]]
-        self._urdf_joint_names = joint_names
-
-        # ---- locking (reduced model) -------------------------------------------------------
+        self._urdf_joint_names = [str(n) for n in full.names[1:]]
         locked = dict(self.sidecar.locked)
         locked.update(extra_locked or {})
-        for jn in locked:
-            if jn not in joint_names:
-                raise SidecarError(
-                    f"{self._sc_where()}: locked joint {jn!r} is not a joint of {self.name}; "
-                    f"joints are: {', '.join(joint_names)}"
-                )
-        # a locked leader holds its <mimic> followers too (q_f = multiplier q_l + offset)
-        for follower, (leader, mult, off) in mimic_table.items():
-            if leader in locked and follower not in locked and follower in joint_names:
-                locked[follower] = mult * locked[leader] + off
-        self.locked = locked
-        if locked:
-            q_ref = pin.neutral(full)
-            ids = []
-            for jn, val in locked.items():
-                jid = full.getJointId(jn)
-                if full.joints[jid].nq != 1:
-                    raise SidecarError(
-                        f"{self._sc_where()}: only 1-dof joints can be locked ({jn!r})"
-                    )
-                q_ref[full.joints[jid].idx_q] = val
-                ids.append(jid)
-            self.model = pin.buildReducedModel(full, ids, q_ref)
-        else:
-            self.model = full
+        self.model, self.locked = structure.lock_joints(
+            full, locked, mimics_of, robot_name=self.name, where=self._sc_where()
+        )
         self.data = self.model.createData()
         model = self.model
         self._tril = np.tril_indices(model.nv, -1)
         self._tril_T = (self._tril[1], self._tril[0])
 
         # ---- coordinates, mimic map -------------------------------------------------------
-        self.mimics = self._read_mimics(xml, [str(n) for n in model.names[1:]])
+        self.mimics = urdf_xml.read_mimics(xml, [str(n) for n in model.names[1:]])
         mimic_names = {m.joint for m in self.mimics}
         self.free_flyer = self.sidecar.root == "free_flyer"
-        if self.mimics and model.nq != model.nv:
-            raise RobotDescriptionError(
-                f"{where}: <mimic> joints are supported only on models with nq == nv"
-            )
-        names: list[str] = []
-        full_idx: list[int] = []  # index in the model's v of each independent coordinate
-        for jid in range(1, model.njoints):
-            jn = str(model.names[jid])
-            jm = model.joints[jid]
-            if jn in mimic_names:
-                continue
-            if jm.nv == 1:
-                names.append(jn)
-                full_idx.append(jm.idx_v)
-            else:
-                for k in range(jm.nv):
-                    names.append(f"{jn}_{k}")
-                    full_idx.append(jm.idx_v + k)
+        names, self.J_mimic, self.c_mimic = structure.independent_coordinates(
+            model, self.mimics, where
+        )
         self.coordinate_names = names
         self.nv = len(names)
         self.nq = model.nq - (model.nv - self.nv)
         self._has_mimic = bool(self.mimics)
-        J = np.zeros((model.nv, self.nv))
-        c = np.zeros(model.nv)
-        for i, k in enumerate(full_idx):
-            J[k, i] = 1.0
-        for m in self.mimics:
-            jk = model.joints[model.getJointId(m.joint)].idx_v
-            mk = model.joints[model.getJointId(m.master)].idx_v
-            J[jk, full_idx.index(mk)] = m.multiplier
-            c[jk] = m.offset
-        self.J_mimic: FloatArray = J
-        self.c_mimic: FloatArray = c
 
         # ---- passive / active --------------------------------------------------------------
         passive_joints = self.sidecar.passive
@@ -321,149 +136,53 @@ class Robot:
 
             passive_joints = [jn for jn, _ in EULER_JOINTS]
         if passive_joints is None:
-            passive_joints = self._zero_effort_joints(xml, mimic_names | set(locked))
+            passive_joints = urdf_xml.zero_effort_joints(xml, mimic_names | set(self.locked))
             if passive_joints and self.sidecar.path is None:
                 self._warn(
                     f"{where}: no sidecar, so the zero-effort joints {', '.join(passive_joints)} "
                     "are taken as the passive joints; name them with [joints] passive = [...] "
                     "in a sidecar to choose"
                 )
-        for jn in passive_joints:
-            if jn not in names and not any(n.startswith(jn + "_") for n in names):
-                raise SidecarError(
-                    f"{self._sc_where()}: passive joint {jn!r} is not a coordinate of "
-                    f"{self.name}; coordinates are: {', '.join(names)}"
-                )
-        passive = [
-            i
-            for i, n in enumerate(names)
-            if n in passive_joints or any(n.startswith(p + "_") for p in passive_joints)
-        ]
-        if self.free_flyer:
-            passive = sorted(set(passive) | set(range(6)))
-        self.passive_idx = np.array(sorted(passive), dtype=int)
-        self.active_idx = np.array([i for i in range(self.nv) if i not in set(passive)], dtype=int)
-        self.S = np.zeros((self.nv, len(self.active_idx)))
-        self.S[self.active_idx, np.arange(len(self.active_idx))] = 1.0
+        self.passive_idx, self.active_idx, self.S = structure.actuation(
+            names,
+            passive_joints,
+            free_flyer=self.free_flyer,
+            robot_name=self.name,
+            where=self._sc_where(),
+        )
 
         # ---- contact frame, energy reference, seed map -------------------------------------
         self.contact_frame = self.sidecar.contact_frame
-        if self.contact_frame is not None and not model.existFrame(self.contact_frame):
-            frames = [str(f.name) for f in model.frames]
-            raise SidecarError(
-                f"{self._sc_where()}: contact frame {self.contact_frame!r} not found; "
-                f"frames are: {', '.join(frames)}"
-            )
-        self._contact_fid = (
-            model.getFrameId(self.contact_frame) if self.contact_frame is not None else None
-        )
+        self._contact_fid = structure.contact_frame_id(model, self.contact_frame, self._sc_where())
         ref = self.sidecar.energy_reference_q
         self._U0 = 0.0
-        if ref is not None and locked and len(ref) != self.nq:
+        if ref is not None and self.locked and len(ref) != self.nq:
             # the reference is given for the unlocked robot: evaluate it on the full model
-            self._U0 = self._full_model_potential(ref)
+            self._U0 = structure.full_model_potential(full, xml, ref, self._sc_where())
             self.energy_reference_q = self.neutral()
         else:
             self.energy_reference_q = (
                 self.neutral() if ref is None else self._vec(ref, self.nq, "q")
             )
             self._U0 = self.potential_energy(self.energy_reference_q)
-        n = self.nv
-        T = self.sidecar.seed_T
-        self.seed_T: FloatArray = np.eye(n) if T is None else np.asarray(T, dtype=float)
-        self.seed_c: FloatArray = (
-            np.zeros(n) if self.sidecar.seed_c is None else np.asarray(self.sidecar.seed_c, float)
+        sc = self.sidecar
+        self.seed_map = SeedCoordinates.from_sidecar(
+            sc.seed_T, sc.seed_c, sc.seed_coordinates, names, where=self._sc_where()
         )
-        if self.seed_T.shape != (n, n) or self.seed_c.shape != (n,):
-            raise SidecarError(f"{self._sc_where()}: [seed] T must be {n}x{n} and c of length {n}")
-        self.seed_coordinates = self.sidecar.seed_coordinates or list(names)
-        self._seed_T_inv = np.linalg.inv(self.seed_T)
-        self.velocity_limit = self._per_coordinate(model.velocityLimit)
-        self.effort_limit = self._per_coordinate(model.effortLimit)
-        self.lower_limit, self.upper_limit = self._position_limits()
-
-    def _full_model_potential(self, ref) -> float:
-        full = self.full_model
-        mimic = {m.joint for m in self._read_mimics(self._xml, [str(n) for n in full.names[1:]])}
-        names = [
-            str(full.names[j]) for j in range(1, full.njoints) if str(full.names[j]) not in mimic
-        ]
-        if len(ref) != len(names):
-            raise SidecarError(
-                f"{self._sc_where()}: [energy] reference_q needs {len(names)} values"
-            )
-        qf = pin.neutral(full)
-        values = dict(zip(names, ref))
-        for m in self._read_mimics(self._xml, [str(n) for n in full.names[1:]]):
-            values[m.joint] = m.multiplier * values[m.master] + m.offset
-        for jn, val in values.items():
-            qf[full.joints[full.getJointId(jn)].idx_q] = float(val)
-        return float(pin.computePotentialEnergy(full, full.createData(), qf))
+        per_coordinate = structure.per_coordinate
+        self.velocity_limit = per_coordinate(model.velocityLimit, model, self.J_mimic, self.nv)
+        self.effort_limit = per_coordinate(model.effortLimit, model, self.J_mimic, self.nv)
+        self.lower_limit, self.upper_limit = structure.position_limits(
+            model, self.J_mimic, self.nv, self.nq
+        )
 
     # ------------------------------------------------------------------ construction helpers
     def _warn(self, message: str) -> None:
         self.warnings.append(message)
         _urdf_checks.warn(message)
 
-    def _source_label(self) -> str:
-        base = example_robot_data_dir()
-        if base is not None:
-            try:
-                return f"example-robot-data {self.urdf_path.resolve().relative_to(base.resolve())}"
-            except ValueError:
-                pass
-        return self.urdf_path.name
-
     def _sc_where(self) -> str:
         return f"sidecar {self.sidecar.path}" if self.sidecar.path else f"robot {self.name}"
-
-    @staticmethod
-    def _read_mimics(xml: ET.Element, present: Sequence[str]) -> list[MimicCoupling]:
-        out = []
-        for j in xml.iter("joint"):
-            m = j.find("mimic")
-            if m is None or j.get("name") not in present:
-                continue
-            master = m.get("joint", "")
-            if master not in present:
-                raise RobotDescriptionError(
-                    f"joint {j.get('name')!r} mimics unknown joint {master!r}"
-                )
-            out.append(
-                MimicCoupling(
-                    str(j.get("name")),
-                    master,
-                    float(m.get("multiplier", "1")),
-                    float(m.get("offset", "0")),
-                )
-            )
-        return out
-
-    @staticmethod
-    def _zero_effort_joints(xml: ET.Element, skip: set[str]) -> list[str]:
-        out = []
-        for j in xml.iter("joint"):
-            if j.get("type") in ("fixed", None) or j.get("name") in skip:
-                continue
-            lim = j.find("limit")
-            if lim is not None and float(lim.get("effort", "1")) == 0.0:
-                out.append(str(j.get("name")))
-        return out
-
-    def _per_coordinate(self, full: FloatArray) -> FloatArray:
-        full = np.asarray(full, dtype=float)
-        if self.model.nq == self.model.nv:
-            idx = np.argmax(self.J_mimic != 0, axis=0) if self.nv else np.zeros(0, int)
-            return full[idx] if full.shape[0] == self.model.nv else np.full(self.nv, np.inf)
-        return np.full(self.nv, np.inf)
-
-    def _position_limits(self) -> tuple[FloatArray, FloatArray]:
-        lo = np.asarray(self.model.lowerPositionLimit, float)
-        hi = np.asarray(self.model.upperPositionLimit, float)
-        if self.model.nq == self.model.nv:
-            idx = np.argmax(self.J_mimic != 0, axis=0) if self.nv else np.zeros(0, int)
-            return lo[idx], hi[idx]
-        return np.full(self.nq, -np.inf), np.full(self.nq, np.inf)
 
     def _vec(self, x: ArrayLike, n: int, what: str) -> FloatArray:
         a = np.asarray(x, dtype=float).reshape(-1)
@@ -520,10 +239,7 @@ class Robot:
 
     def neutral(self) -> FloatArray:
         """Neutral configuration (zeros for joint-space robots)."""
-        qf = pin.neutral(self.model)
-        if self._has_mimic or self.model.nq == self.model.nv:
-            return np.zeros(self.nq) if self._has_mimic else np.asarray(qf, float)
-        return np.asarray(qf, float)
+        return np.zeros(self.nq) if self._has_mimic else np.asarray(pin.neutral(self.model), float)
 
     def locked_robot(self, joints: dict[str, float]) -> Robot:
         """Return a new Robot with extra joints locked at the given values [rad]."""
@@ -542,32 +258,46 @@ class Robot:
         """Velocity of the Pinocchio model (mimic joints filled in)."""
         return self.J_mimic @ v if self._has_mimic else v
 
+    @property
+    def seed_T(self) -> FloatArray:
+        """``T`` of the seed's coordinates ``q_seed = T q + c``."""
+        return self.seed_map.T
+
+    @property
+    def seed_c(self) -> FloatArray:
+        """``c`` of the seed's coordinates ``q_seed = T q + c`` [rad or m]."""
+        return self.seed_map.c
+
+    @property
+    def _seed_T_inv(self) -> FloatArray:
+        return self.seed_map.T_inv
+
+    @property
+    def seed_coordinates(self) -> list[str]:
+        """Names of the seed's coordinates."""
+        return self.seed_map.names
+
     def to_seed(self, q: ArrayLike, v: ArrayLike | None = None) -> tuple[FloatArray, FloatArray]:
         """Map (q, v) to the seed's coordinates: q_s = T q + c, v_s = T v."""
-        qa = np.asarray(q, float)
-        va = np.zeros(self.nv) if v is None else np.asarray(v, float)
-        return self.seed_T @ qa + self.seed_c, self.seed_T @ va
+        return self.seed_map.to_seed(q, v)
 
     def from_seed(
         self, q_seed: ArrayLike, v_seed: ArrayLike | None = None
     ) -> tuple[FloatArray, FloatArray]:
         """Inverse of :meth:`to_seed`."""
-        qs = np.asarray(q_seed, float)
-        vs = np.zeros(self.nv) if v_seed is None else np.asarray(v_seed, float)
-        return self._seed_T_inv @ (qs - self.seed_c), self._seed_T_inv @ vs
+        return self.seed_map.from_seed(q_seed, v_seed)
 
     def mass_matrix_seed(self, q: FloatArray) -> FloatArray:
         """M in the seed's coordinates, T⁻ᵀ M T⁻¹."""
-        Ti = self._seed_T_inv
-        return Ti.T @ self.mass_matrix(q) @ Ti
+        return self.seed_map.mass_matrix(self.mass_matrix(q))
 
     def bias_seed(self, q: FloatArray, v: FloatArray) -> FloatArray:
         """H in the seed's coordinates, T⁻ᵀ h (N q̇ + G of the seed's equations)."""
-        return self._seed_T_inv.T @ self.bias(q, v)
+        return self.seed_map.force(self.bias(q, v))
 
     def gravity_seed(self, q: FloatArray) -> FloatArray:
         """G in the seed's coordinates, T⁻ᵀ G."""
-        return self._seed_T_inv.T @ self.gravity(q)
+        return self.seed_map.force(self.gravity(q))
 
     # ------------------------------------------------------------------ dynamics
     def mass_matrix(self, q: FloatArray) -> FloatArray:

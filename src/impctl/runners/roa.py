@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -33,12 +33,15 @@ from impctl.runners.scenario import RunResult, Scenario
 from impctl.simulate import simulate
 from impctl.trajectory import Trajectory
 
+if TYPE_CHECKING:
+    from impctl.robot.model import Robot
+
 __all__ = [
     "run_roa",
 ]
 
 
-def _simulate(robot, sup, q0, v0, t_end) -> tuple[Trajectory | None, str]:
+def _simulate(robot: Robot, sup, q0, v0, t_end) -> tuple[Trajectory | None, str]:
     try:
         tr = simulate(robot, sup, q0, v0, t_end, rtol=1e-9, atol=1e-9)
     except SimulationError as exc:  # unbounded trajectory (e.g. singular controller)

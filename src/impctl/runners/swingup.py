@@ -45,7 +45,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -75,6 +75,9 @@ from impctl.swingup.xin_kaneda import (
 )
 from impctl.trajectory import RealisedImpulse, Trajectory
 
+if TYPE_CHECKING:
+    from impctl.robot.model import Robot
+
 __all__ = [
     "swingup_metrics",
     "run_pendubot_p2",
@@ -88,7 +91,7 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 
 
-def swingup_metrics(robot, ctrl: StagedController, traj: Trajectory,
+def swingup_metrics(robot: Robot, ctrl: StagedController, traj: Trajectory,
                     q_up: ArrayLike = Q_UP,
                     realised: list[RealisedImpulse] | None = None) -> dict[str, Any]:
     """Metrics shared by the swing-up scenarios.
@@ -145,7 +148,7 @@ def swingup_metrics(robot, ctrl: StagedController, traj: Trajectory,
 
 
 def _sim(
-    robot, ctrl: StagedController, p: Mapping[str, Any]
+    robot: Robot, ctrl: StagedController, p: Mapping[str, Any]
 ) -> tuple[Trajectory, list[RealisedImpulse] | None]:
     """The scenario's simulation and, for ``impulses = "saturated"``, the realised impulses."""
     q0 = np.asarray(p["q0"], float)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -26,6 +26,9 @@ from impctl.gait.trajectory_family import swb_step
 from impctl.gait.walking import G_ACC, WalkResult, perturbed_masses, sampled_power, walk
 from impctl.robot.loading import load_robot
 from impctl.runners.scenario import RunResult, Scenario
+
+if TYPE_CHECKING:
+    from impctl.robot.model import Robot
 
 __all__ = ["run_biped5_walking", "run_swb_walking", "plot_walks", "trajectory_work"]
 
@@ -88,7 +91,7 @@ def plot_walks(walks: dict[str, WalkResult], path: Path, title: str = "") -> Non
 
 
 def _walks(
-    robot, design, sdot: float, params: Mapping[str, Any]
+    robot: Robot, design, sdot: float, params: Mapping[str, Any]
 ) -> tuple[dict[str, Any], dict[str, WalkResult], list[str]]:
     """Nominal, mass-error and low-gain mass-error walks; their metrics and notes."""
     n = int(_get(params, "n_steps"))
@@ -147,7 +150,7 @@ def _walks(
     return metrics, walks, notes
 
 
-def _result(robot, metrics, walks, notes, scenario: Scenario, n: int) -> RunResult:
+def _result(robot: Robot, metrics, walks, notes, scenario: Scenario, n: int) -> RunResult:
     nominal = next(iter(walks.values()))
 
     def plot(path: Path) -> None:

@@ -22,11 +22,15 @@ Everything here works in the seed's coordinates (θ, φ, ψ) of Eq. (6.2); a
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from impctl.errors import ImpctlError
+
+if TYPE_CHECKING:
+    from impctl.robot.model import Robot
 
 __all__ = [
     "E_JACOBIAN",
@@ -132,14 +136,15 @@ def symmetric_gait_torque(
     return h_hat + M_hat @ a_des
 
 
-def seed_state(robot, q: FloatArray, v: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray,
-                                                            FloatArray]:
+def seed_state(
+    robot: Robot, q: FloatArray, v: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """(q_seed, v_seed, M_seed, h_seed) of a robot state (sidecar map q_seed = T q + c)."""
     qs, vs = robot.to_seed(q, v)
     return qs, vs, robot.mass_matrix_seed(q), robot.bias_seed(q, v)
 
 
-def generalized_force_from_seed(robot, tau_seed: ArrayLike) -> FloatArray:
+def generalized_force_from_seed(robot: Robot, tau_seed: ArrayLike) -> FloatArray:
     """Active torques τ of the robot for seed-coordinate torques (τ2, τ3) on (φ, ψ).
 
     The seed's generalized force is T_s = (0, τ2, τ3) (Eq. 6.2); the robot's is Tᵀ T_s.

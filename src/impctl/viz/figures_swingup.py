@@ -3,14 +3,18 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from impctl.robot.model import Robot
 
 __all__ = ["plot_swingup"]
 
 
 def plot_swingup(
-    robot,
+    robot: Robot,
     traj,
     path: Path | str,
     *,
