@@ -77,7 +77,7 @@ def main(argv: list[str] | None = None) -> int:
         sl = roa_slice(spec, setup.base(spec), setup.slice_axes, ra, rb, (a.grid, a.grid),
                        workers=a.workers, scheduler=a.scheduler)
         lo, hi = setup.box(spec)
-        vol = roa_volume(spec, lo, hi, a.samples, seed=a.seed, workers=a.workers,
+        vol = roa_volume(spec, lo, hi, a.samples, rng_seed=a.seed, workers=a.workers,
                          scheduler=a.scheduler)
         png = a.out / f"roa_map_{name}.png"
         plot_roa_map(png, sl, vol, spec=spec, labels=setup.labels,

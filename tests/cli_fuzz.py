@@ -177,8 +177,9 @@ def random_argv(rng: random.Random, tmp: Path, cheap: bool = False) -> list[str]
         return argv
     if cmd == "roa-map":
         argv = ["roa-map", rng.choice(SCENARIOS[:4] + ROBOTS[:3] + ["nope"])]
-        opts = {"--grid": _num, "--samples": _num, "--t-end": _num, "--seed": _num,
-                "--workers": _num}
+        # --seed: the deprecated spelling of --rng-seed
+        opts = {"--grid": _num, "--samples": _num, "--t-end": _num, "--rng-seed": _num,
+                "--seed": _num, "--workers": _num}
         chosen = rng.sample(sorted(opts), rng.randint(1, 3))
         for o in chosen:
             argv += [o, _num(rng)]
@@ -196,7 +197,7 @@ def random_argv(rng: random.Random, tmp: Path, cheap: bool = False) -> list[str]
                                                               "a,b"]),
                     "--gain", _num(rng)]
         return ["sweep", action, "--trials", rng.choice(["0", "-1", "1e9", "x", "1e6"]),
-                "--refine", _num(rng)]
+                "--refine", _num(rng), "--rng-seed", rng.choice(["-1", "x", "1e3", "4294967296"])]
     if cmd == "safe-fall":
         sub = rng.choice(["plan", "run"])
         if sub == "plan":

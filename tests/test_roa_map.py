@@ -51,9 +51,9 @@ def test_enlargement_bootstrap_brackets_estimate():
     sup = base | (rng.random(300) < 0.3)
     o = np.c_[base, sup]
     r = sup.sum() / base.sum()
-    lo, hi = enlargement_interval_bootstrap(o, n_boot=2000, seed=1)
+    lo, hi = enlargement_interval_bootstrap(o, n_boot=2000, rng_seed=1)
     assert lo < r < hi
-    assert (lo, hi) == enlargement_interval_bootstrap(o, n_boot=2000, seed=1)
+    assert (lo, hi) == enlargement_interval_bootstrap(o, n_boot=2000, rng_seed=1)
     with pytest.raises(RoaMapError):
         enlargement_interval_bootstrap(np.zeros((0, 2), bool))
 
@@ -73,7 +73,7 @@ def test_volume_tiny_box(pendubot_spec):
     setup = map_setup("roa_pendubot_1", pendubot_spec)
     lo, hi = setup.box(pendubot_spec)
     calls = []
-    vol = roa_volume(pendubot_spec, lo, hi, 4, seed=2, workers=0,
+    vol = roa_volume(pendubot_spec, lo, hi, 4, rng_seed=2, workers=0,
                      progress=lambda d, t: calls.append((d, t)))
     assert vol.outcomes.shape == (4, 2)
     assert vol.baseline_fraction == vol.outcomes[:, 0].mean()
@@ -110,9 +110,9 @@ def test_dask_path_matches_local(pendubot_spec):
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
                                   dashboard_address=None) as cluster:
         vol = roa_volume(pendubot_spec, [1.4, 0.0, -0.5, -0.1], [1.5, 0.1, 0.2, 0.3], 2,
-                         seed=7, scheduler=cluster.scheduler_address, batch=1,
+                         rng_seed=7, scheduler=cluster.scheduler_address, batch=1,
                          progress=lambda d, t: None)
-    ref = roa_volume(pendubot_spec, [1.4, 0.0, -0.5, -0.1], [1.5, 0.1, 0.2, 0.3], 2, seed=7,
+    ref = roa_volume(pendubot_spec, [1.4, 0.0, -0.5, -0.1], [1.5, 0.1, 0.2, 0.3], 2, rng_seed=7,
                      workers=0, progress=lambda d, t: None)
     assert np.array_equal(vol.outcomes, ref.outcomes)
     assert len(local) == 2

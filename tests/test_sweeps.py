@@ -131,7 +131,7 @@ def test_peak_torque_sweep_one_scenario():
 
 
 def test_tuning_includes_seed_point():
-    res = tune_impulsive_pumping(1, seed=0, workers=1, n_refine=0)
+    res = tune_impulsive_pumping(1, rng_seed=0, workers=1, n_refine=0)
     assert len(res["trials"]) == 2
     s0 = res["seed_point"]
     assert (s0["lam"], s0["gamma_deg"], s0["alpha_deg"], s0["v_first"]) == (2.5, 60.0, 5.0, 3.0)

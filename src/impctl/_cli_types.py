@@ -8,10 +8,12 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
-__all__ = ["bounded_float", "bounded_int", "output_path"]
+__all__ = ["bounded_float", "bounded_int", "output_path", "add_rng_seed"]
 
 
 def _range(lo: float | None, hi: float | None, lo_open: bool) -> str:
@@ -65,3 +67,41 @@ def output_path(text: str) -> Path:
     if not text.strip():
         raise argparse.ArgumentTypeError("empty path; give a file or directory name")
     return Path(text)
+
+
+class _DeprecatedAlias(argparse.Action):
+    """An old spelling of an option: stores into the new option's dest and says so on stderr."""
+
+    def __init__(self, option_strings: list[str], dest: str, *, new: str, **kwargs: Any) -> None:
+        self.new = new
+        super().__init__(option_strings, dest, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        sys.stderr.write(f"impctl: {option_string} is deprecated; use {self.new}\n")
+        setattr(namespace, self.dest, values)
+
+
+def add_rng_seed(
+    parser: argparse.ArgumentParser,
+    *,
+    type: Callable[[str], Any] = str,
+    default: Any = 0,
+    help: str = "seed of the random number generator (default 0)",
+    dest: str = "rng_seed",
+) -> None:
+    """Add ``--rng-seed N`` and its deprecated spelling ``--seed N`` (hidden; same ``dest``).
+
+    In impctl "seed" names the dissertation; a random-number seed is ``--rng-seed``. ``--seed``
+    keeps old command lines working for one release and prints a deprecation line on stderr.
+    """
+    parser.add_argument("--rng-seed", dest=dest, type=type, default=default, metavar="N", help=help)
+    parser.add_argument(
+        "--seed",
+        dest=dest,
+        type=type,
+        default=argparse.SUPPRESS,
+        help=argparse.SUPPRESS,
+        metavar="N",
+        action=_DeprecatedAlias,
+        new="--rng-seed",
+    )

@@ -19,7 +19,7 @@ from typing import Any
 
 import tomllib
 
-from impctl._cli_types import bounded_float, bounded_int
+from impctl._cli_types import add_rng_seed, bounded_float, bounded_int
 from impctl._io import atomic_write, check_output_path, write_json
 from impctl.errors import RoaCliError
 
@@ -55,7 +55,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    help="half-widths of the slice's two ranges about the base state")
     p.add_argument("--t-end", type=bounded_float(0.0, 1000.0, lo_open=True, unit="s"),
                    default=None, help="simulated time per state, (0, 1000] [s]")
-    p.add_argument("--seed", type=bounded_int(0, 2**32 - 1), default=0)
+    add_rng_seed(p, type=bounded_int(0, 2**32 - 1), help="seed of the Monte-Carlo samples")
     p.add_argument("--workers", type=bounded_int(0, 1024), default=min(2, os.cpu_count() or 1),
                    help="local processes (0: in this process; at most the machine's cores "
                    "are started)")
@@ -111,7 +111,7 @@ def roa_map(
     box: tuple[float, ...] | None = None,
     slice_half_width: tuple[float, float] | None = None,
     t_end: float | None = None,
-    seed: int = 0,
+    rng_seed: int = 0,
     workers: int | None = 2,
     scheduler: str | None = None,
     plot: Path | None = None,
@@ -160,7 +160,7 @@ def roa_map(
         }
     if samples > 0:
         lo, hi = setup.box(spec)
-        vol = roa_volume(spec, lo, hi, samples, seed=seed, workers=workers,
+        vol = roa_volume(spec, lo, hi, samples, rng_seed=rng_seed, workers=workers,
                          scheduler=scheduler, progress=progress)
         out["volume"] = {"half_width": list(setup.half_width), **vol.as_dict()}
     if plot is not None:
@@ -182,7 +182,7 @@ def _cmd(args: argparse.Namespace) -> int:
     box = _floats(args.box, "--box")
     shw = _floats(args.slice_half_width, "--slice-half-width", 2)
     res = roa_map(args.case, grid=args.grid, samples=args.samples, box=box,
-                  slice_half_width=shw, t_end=args.t_end, seed=args.seed,  # type: ignore[arg-type]
+                  slice_half_width=shw, t_end=args.t_end, rng_seed=args.rng_seed,  # type: ignore[arg-type]
                   workers=args.workers, scheduler=args.scheduler, plot=args.plot)
     print(f"{res['scenario']} ({res['robot']})")
     if "slice" in res:

@@ -14,6 +14,7 @@ import os
 import sys
 from pathlib import Path
 
+from impctl._cli_types import add_rng_seed
 from impctl.errors import RobustnessCliError
 
 __all__ = [
@@ -46,7 +47,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--periods", default="1,2,5", help="control periods in ms (default 1,2,5)")
     p.add_argument("--handover", default="roa", choices=("roa", "seed"),
                    help="robust ROA hand-over (default) or the seed's switch")
-    p.add_argument("--seed", default="0", help="seed of the first run (default 0)")
+    add_rng_seed(p, default="0", help="seed of the first run (default 0)", dest="seed")
     p.add_argument("--workers", default=str(min(2, os.cpu_count() or 1)),
                    help="local processes (default min(2, cores); 1: in this process)")
     p.add_argument("--scheduler", default=None, metavar="ADDR",
@@ -77,7 +78,7 @@ def _run(args: argparse.Namespace) -> int:
             f"unknown swing-up {bad[0]!r}; valid: {', '.join(CASES)} or 'all'"
         )
     runs = _int(args.runs, "--runs", 1)
-    seed = _int(args.seed, "--seed", 0)
+    seed = _int(args.seed, "--rng-seed", 0)
     workers = _int(args.workers, "--workers", 1)
     try:
         periods = [float(x) * 1e-3 for x in str(args.periods).split(",") if x.strip()]

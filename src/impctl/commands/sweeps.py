@@ -2,7 +2,7 @@
 
 * ``impctl sweep peak-torque [NAMES...] [--factors 1000,100,30,10] [--workers N] [--json OUT]``
   prints the cap table of :func:`impctl.runners.sweeps.peak_torque_sweep`;
-* ``impctl sweep tune [--trials N] [--seed S] [--workers N] [--json OUT]`` runs
+* ``impctl sweep tune [--trials N] [--rng-seed N] [--workers N] [--json OUT]`` runs
   :func:`impctl.runners.sweeps.tune_impulsive_pumping` and prints the best admissible trial vs.
   the seed's 5.35 s.
 """
@@ -14,7 +14,7 @@ import os
 import sys
 from pathlib import Path
 
-from impctl._cli_types import bounded_float, bounded_int
+from impctl._cli_types import add_rng_seed, bounded_float, bounded_int
 from impctl._io import check_output_path, write_json
 from impctl.errors import SweepCliError
 
@@ -61,7 +61,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     tu.add_argument("--trials", type=bounded_int(1, MAX_TRIALS), default=256)
     tu.add_argument("--refine", type=bounded_int(0, MAX_TRIALS), default=96,
                     help="second-stage trials near the best")
-    tu.add_argument("--seed", type=bounded_int(0, 2**32 - 1), default=0)
+    add_rng_seed(tu, type=bounded_int(0, 2**32 - 1), help="seed of the random trials (default 0)")
     tu.add_argument("--workers", type=bounded_int(1, 1024), default=min(2, os.cpu_count() or 1))
     tu.add_argument("--json", type=Path, dest="json_out")
     tu.set_defaults(func=_tune)
@@ -105,7 +105,7 @@ def _tune(args: argparse.Namespace) -> int:
     args.workers = min(args.workers, os.cpu_count() or 1)
 
     res = tune_impulsive_pumping(
-        args.trials, args.seed, args.workers, n_refine=args.refine, progress=_progress("tuning")
+        args.trials, args.rng_seed, args.workers, n_refine=args.refine, progress=_progress("tuning")
     )
     b, s0 = res["best"], res["seed_point"]
     if s0:

@@ -425,7 +425,7 @@ def roa_volume(
     box_hi: ArrayLike,
     n: int = 200,
     *,
-    seed: int = 0,
+    rng_seed: int = 0,
     workers: int | None = None,
     scheduler: str | None = None,
     batch: int = 8,
@@ -441,7 +441,7 @@ def roa_volume(
     if lo.shape != hi.shape or np.any(hi < lo) or n < 1:
         raise RoaMapError("box_hi must be ≥ box_lo componentwise (same length) and n ≥ 1")
     t0 = time.perf_counter()
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(rng_seed)
     states = rng.uniform(lo, hi, (n, lo.size))
     res = _run_batches(
         spec, states, workers=workers, scheduler=scheduler, batch=batch, progress=progress
@@ -458,7 +458,7 @@ def roa_volume(
         lo, hi, n, kb / n, ks / n, cb, cs, vol, enl, enl_ci, time.perf_counter() - t0,
         both_fraction=k11 / n,
         enlargement_ci_delta=enlargement_interval_delta(kb, ks, k11, n),
-        enlargement_ci_bootstrap=enlargement_interval_bootstrap(out, seed=seed),
+        enlargement_ci_bootstrap=enlargement_interval_bootstrap(out, rng_seed=rng_seed),
         outcomes=out, states=states,
     )
 
@@ -475,7 +475,9 @@ def seed_origin(robot_name: str) -> FloatArray:
     return np.asarray(np.linalg.solve(robot.seed_T, -np.asarray(robot.seed_c, float)), float)
 
 
-def sublevel_check(spec: Mapping[str, Any], level: float, n: int = 2000, seed: int = 0) -> dict:
+def sublevel_check(
+    spec: Mapping[str, Any], level: float, n: int = 2000, rng_seed: int = 0
+) -> dict:
     """Whether V̇ < 0 on the level set V = ``level`` (justifies stopping once V ≤ level).
 
     Samples ``n`` random directions X of the state error about (q_eq, 0), scales each so that
@@ -488,7 +490,7 @@ def sublevel_check(spec: Mapping[str, Any], level: float, n: int = 2000, seed: i
     robot, st, _ = _case(dict(spec))
     q_eq = np.asarray(spec["params"]["q_eq"], float)
     nq = q_eq.size
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(rng_seed)
     worst, neg = -math.inf, 0
     for d in rng.normal(size=(n, 2 * nq)):
         s = 1e-3

@@ -51,14 +51,14 @@ def enlargement_interval_delta(
 
 
 def enlargement_interval_bootstrap(
-    outcomes: NDArray[np.bool_], n_boot: int = 4000, seed: int = 0, level: float = 0.95
+    outcomes: NDArray[np.bool_], n_boot: int = 4000, rng_seed: int = 0, level: float = 0.95
 ) -> tuple[float, float]:
     """Paired percentile-bootstrap interval of R = p_s / p_b (rows resampled together).
 
     Args:
         outcomes: Shape (n, 2): (baseline stabilised, supervised stabilised) per sample.
         n_boot: Bootstrap replicates.
-        seed: Seed of :func:`numpy.random.default_rng`.
+        rng_seed: Seed of :func:`numpy.random.default_rng`.
         level: Coverage.
 
     Returns:
@@ -67,7 +67,7 @@ def enlargement_interval_bootstrap(
     o = np.asarray(outcomes, bool)
     if o.ndim != 2 or o.shape[1] != 2 or o.shape[0] == 0:
         raise RoaMapError(f"outcomes must have shape (n > 0, 2), got {o.shape}")
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(rng_seed)
     idx = rng.integers(0, o.shape[0], (n_boot, o.shape[0]))
     kb = o[idx, 0].sum(axis=1).astype(float)
     ks = o[idx, 1].sum(axis=1).astype(float)

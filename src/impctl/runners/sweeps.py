@@ -320,7 +320,7 @@ def _trial(x: tuple[float, float, float, float]) -> dict[str, Any]:
 
 def tune_impulsive_pumping(
     n_trials: int = 256,
-    seed: int = 0,
+    rng_seed: int = 0,
     workers: int = 2,
     *,
     n_refine: int = 96,
@@ -339,7 +339,7 @@ def tune_impulsive_pumping(
         n_refine: Second-stage trials, in two rounds: Gaussian perturbations (σ = 10 % of each
             range) of the best admissible trial so far (while there is none, of the
             stabilised trial with the least continuous torque).
-        seed: Seed of :func:`numpy.random.default_rng`.
+        rng_seed: Seed of :func:`numpy.random.default_rng`.
         workers: Processes.
         bounds: Ranges of ``lam``, ``gamma_deg``, ``alpha_deg``, ``v_first``.
         include_seed_point: Also evaluate Eq. (3.34)'s parameters.
@@ -356,7 +356,7 @@ def tune_impulsive_pumping(
          "v_first": (1.0, 8.0), **(bounds or {})}
     if n_trials < 1 or any(not hi > lo for lo, hi in b.values()):
         raise SweepError(f"tuning needs n_trials >= 1 and ranges lo < hi; got {n_trials}, {b}")
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(rng_seed)
     keys = ("lam", "gamma_deg", "alpha_deg", "v_first")
     xs = [tuple(round(float(rng.uniform(*b[k])), 3) for k in keys) for _ in range(n_trials)]
     if include_seed_point:

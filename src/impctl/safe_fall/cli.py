@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from impctl._cli_types import add_rng_seed
 from impctl._io import atomic_write, check_output_path, read_state_file, write_json
 from impctl.errors import ContactEngineMissingError, LibraryError
 
@@ -127,7 +128,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         "'dask worker ADDRESS'); the library is the same as a local build",
     )
     pl.add_argument("--state", type=Path, help="initial state file (JSON/TOML: q_deg, v_deg_s)")
-    pl.add_argument("--seed", type=int, default=0, help="Sobol seed")
+    add_rng_seed(pl, type=int, help="seed of the scrambled Sobol samples (default 0)", dest="seed")
     pl.set_defaults(func=_plan)
 
     rn = ss.add_parser(
