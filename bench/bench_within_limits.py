@@ -11,7 +11,9 @@ This bench solves the same problem, from the same start (no impulse, x = v_a⁻ 
 the box), on the same shooting function, finite-difference Jacobian and constraints (one
 ``_Problem`` per solver, so no solver reuses another's shots), with
 
-* ``sqp``: the hand-written SQP;
+* ``sqp``: the hand-written SQP with the planner's tolerance (0.5 deg);
+* ``sqp-tight``: the same SQP asked for 1e-3 deg, the accuracy the SciPy solvers reach (they
+  solve ψ_E = ψ* to convergence), so that time and agreement compare like with like;
 * ``slsqp``: ``scipy.optimize.minimize(method="SLSQP")`` on
   min ½‖x − x₀‖² s.t. ψ_E(x) − ψ* = 0 [deg], the limits h(x) ≥ 0, the box;
 * ``trust-constr``: the same NLP with ``method="trust-constr"``.
@@ -19,9 +21,11 @@ the box), on the same shooting function, finite-difference Jacobian and constrai
 The adapter lives here (it imports the module's private ``_Problem`` and ``_sqp``); the planner
 itself is unchanged. Printed per request: CPU time (``time.process_time``), iterations, shots
 (forward simulations to the floor; Jacobians included, ``na`` shots each), the landing error,
-the largest limit ratio, success (every limit holds and |error| < tol) and agreement with the
-SQP (‖x − x_sqp‖ and the ψ_E difference); then per robot and overall the ratio of each solver's
-CPU time and shots to the SQP's in the same run.
+the largest limit ratio, success (every limit holds and |error| < 0.5 deg), the step ‖x − x₀‖
+(the objective: smaller is the better answer to the NLP) and agreement with ``sqp-tight``
+(‖x − x_tight‖ and the ψ_E difference); then per robot and overall the ratio of each solver's
+CPU time and shots to the SQP's in the same run. The problem is underdetermined (n_a unknowns,
+one equation), so different solvers may land at different, equally valid x.
 
 Run: ``PYTHONPATH=src python bench/bench_within_limits.py [--robots NAME ...] [--changes DEG ...]``
 (about 2–4 min on 2 cores; Talos and G1 need example-robot-data).
@@ -47,13 +51,19 @@ from impctl.safe_fall.within_limits import (
     TORQUE_FACTOR,
     _Problem,
     _sqp,
+    reachable_range_detail,
 )
 
 ROBOTS = ("humanoid7", "talos_reduced", "g1_29dof_rev_1_0")
-CHANGES_DEG = (-10.0, -5.0, 5.0, 10.0)
+#: Requests at these fractions of the way through the reachable range, lower to upper edge
+#: (the range need not contain 0: Talos's fall without impulses breaks a velocity limit at C).
+FRACTIONS = (0.15, 0.4, 0.6, 0.85)
 TOL_DEG = 0.5
 MAX_ITER = 20  # plan_within_limits' default SQP iterations per start
 MARGIN = 1e-3  # plan_within_limits' default
+#: The SQP asked for the accuracy the SciPy solvers reach (they solve ψ_E = ψ* to convergence).
+TIGHT_TOL_DEG = 1e-3
+METHODS = ("sqp", "sqp-tight", "slsqp", "trust-constr")
 
 
 def _problem(planner, qA, vA) -> _Problem:
@@ -139,18 +149,21 @@ def _outcome(prob: _Problem, x, psi_target: float) -> dict[str, Any]:
 
 def solve_all(planner, qA, vA, psi_target: float) -> dict[str, dict[str, Any]]:
     out: dict[str, dict[str, Any]] = {}
-    for method in ("sqp", "slsqp", "trust-constr"):
+    for method in METHODS:
         prob = _problem(planner, qA, vA)
         x0 = prob.clip(prob.xA)
         t0 = time.process_time()
         try:
             if method == "sqp":
                 x, _, it, _ = _sqp(prob, x0, psi_target, TOL_DEG, MAX_ITER)
+            elif method == "sqp-tight":
+                x, _, it, _ = _sqp(prob, x0, psi_target, TIGHT_TOL_DEG, MAX_ITER)
             else:
                 res, it = _scipy(method, prob, x0, psi_target)
                 x = res.x
             cpu = time.process_time() - t0
             rec = _outcome(prob, x, psi_target)
+            rec["step"] = float(np.linalg.norm(rec["x"] - x0))
             rec.update(cpu_s=cpu, iterations=it, shots=prob.evaluations, failure=None)
         except Exception as exc:  # noqa: BLE001 - a solver failure is a result of the bench
             rec = {
@@ -161,10 +174,11 @@ def solve_all(planner, qA, vA, psi_target: float) -> dict[str, dict[str, Any]]:
                 "error_deg": math.nan,
                 "max_ratio": math.nan,
                 "x": None,
+                "step": math.nan,
                 "failure": f"{type(exc).__name__}: {exc}",
             }
         out[method] = rec
-    ref = out["sqp"]
+    ref = out["sqp-tight"]  # agreement at the accuracy the SciPy solvers reach
     for rec in out.values():
         if rec["x"] is None or ref["x"] is None:
             rec["dx"] = rec["dpsi_deg"] = math.nan
@@ -181,15 +195,16 @@ def main() -> None:
         "--changes",
         nargs="+",
         type=float,
-        default=list(CHANGES_DEG),
-        help="requested direction changes from the default fall [deg]",
+        default=None,
+        help="requested direction changes from the default fall [deg] (default: 15, 40, 60 and "
+        "85 %% of the way through the range reachable within the limits)",
     )
     a = ap.parse_args()
     print(
         f"load average {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores); CPU time per solve; "
         f"tol {TOL_DEG} deg, torque factor {TORQUE_FACTOR:g}, impulse {IMPULSE_DURATION:g} s"
     )
-    totals: dict[str, list[float]] = {m: [0.0, 0.0, 0, 0] for m in ("sqp", "slsqp", "trust-constr")}
+    totals: dict[str, list[float]] = {m: [0.0, 0.0, 0, 0] for m in METHODS}
     for name in a.robots:
         try:
             robot = load_robot(name)
@@ -199,19 +214,27 @@ def main() -> None:
         q0, v0 = initial_state(robot)
         psi_def, qA, vA = default_fall_direction(robot, q0, v0)
         planner = SafeFallPlanner(robot)
-        print(f"\n{name} (na = {robot.na}, default psi_E {math.degrees(psi_def):.2f} deg)")
+        t0 = time.process_time()
+        rr = reachable_range_detail(planner, qA, vA, starts=2)
+        lo, hi = rr.min_change_deg, rr.max_change_deg
+        print(
+            f"\n{name} (na = {robot.na}, default psi_E {math.degrees(psi_def):.2f} deg; reachable "
+            f"change [{lo:+.2f}, {hi:+.2f}] deg, {time.process_time() - t0:.1f} s CPU)"
+        )
+        changes = a.changes or [lo + f * (hi - lo) for f in FRACTIONS]
         print(
             f"  {'change':>7} {'solver':<13} {'cpu s':>7} {'iter':>5} {'shots':>6} "
-            f"{'err deg':>8} {'ratio':>6} {'ok':>3} {'|dx| vs sqp':>12} {'dpsi':>7}  failure"
+            f"{'err deg':>9} {'ratio':>6} {'ok':>3} {'|x-x0|':>7} {'|dx|':>9} {'dpsi':>7}  failure"
         )
         per: dict[str, list[float]] = {m: [0.0, 0.0] for m in totals}
-        for ch in a.changes:
+        for ch in changes:
             res = solve_all(planner, qA, vA, psi_def + math.radians(ch))
             for m, r in res.items():
                 print(
                     f"  {ch:+7.1f} {m:<13} {r['cpu_s']:7.3f} {r['iterations']:5d} "
-                    f"{r['shots']:6d} {r['error_deg']:+8.3f} {r['max_ratio']:6.3f} "
-                    f"{'yes' if r['ok'] else 'NO':>3} {r['dx']:12.2e} {r['dpsi_deg']:+7.3f}  "
+                    f"{r['shots']:6d} {r['error_deg']:+9.4f} {r['max_ratio']:6.3f} "
+                    f"{'yes' if r['ok'] else 'NO':>3} {r['step']:7.3f} {r['dx']:9.2e} "
+                    f"{r['dpsi_deg']:+7.3f}  "
                     f"{r['failure'] or ''}"
                 )
                 per[m][0] += r["cpu_s"]
@@ -225,7 +248,7 @@ def main() -> None:
             "  ratio vs sqp (CPU, shots): "
             + ", ".join(
                 f"{m} {per[m][0] / base[0]:.2f}x / {per[m][1] / max(base[1], 1):.2f}x"
-                for m in ("slsqp", "trust-constr")
+                for m in METHODS[1:]
             )
         )
     base = totals["sqp"]
