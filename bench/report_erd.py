@@ -125,11 +125,11 @@ def report_robot(name: str, starts: int, samples: tuple[int, int], animate: bool
         plan_change = REQUEST_DEG
     except UnreachableTargetError as exc:
         req["within_limits"] = "unreachable"
-        req["closest_change_deg"] = _r(exc.closest_change)  # type: ignore[attr-defined]
+        req["closest_change_deg"] = _r(exc.closest_change)
         req["message"] = str(exc)
         # plan 0.1° inside the edge, so that the state at A of the simulation (equal to the
         # one here up to the integrator's tolerance) still has the target in range
-        edge = float(exc.closest_change)  # type: ignore[attr-defined]
+        edge = float(exc.closest_change)
         plan_change = edge - math.copysign(0.1, REQUEST_DEG - edge)
         wl = plan_within_limits(planner, qA, vA, psi_def + math.radians(plan_change),
                                 starts=starts, v_plus0=jump_rr(planner, qA, vA, rr, plan_change))

@@ -102,7 +102,10 @@ class SeedCoordinates:
         return self.T_inv.T @ M @ self.T_inv
 
     def force(self, f: FloatArray) -> FloatArray:
-        """A generalized force, impulse, bias or gravity in the seed's coordinates, ``T⁻ᵀ f``."""
+        """A generalized force, impulse, bias or gravity in the seed's coordinates, ``T⁻ᵀ f``.
+
+        ``f`` may be a matrix of such columns: ``force(S)`` is the seed's actuation matrix.
+        """
         return self.T_inv.T @ f
 
     def force_from_seed(self, f_seed: FloatArray) -> FloatArray:
