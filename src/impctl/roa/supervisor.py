@@ -177,7 +177,7 @@ class SearchOptions:
         hdot_margin: Required ḣ(q, q̇⁺) ≤ −hdot_margin at an active constraint.
         min_decrease: Required relative decrease (V⁻ − V⁺)/V⁻ of a retry impulse while the
             state stays outside Ω with V̇ < 0 (avoids chattering of vanishing impulses).
-        seed: Seed of the random samples for more than one actuator.
+        rng_seed: Seed of the random samples for more than one actuator.
     """
 
     max_jump: float = 20.0
@@ -185,7 +185,7 @@ class SearchOptions:
     vdot_margin: float = 1e-6
     hdot_margin: float = 1e-6
     min_decrease: float = 1e-3
-    seed: int = 4
+    rng_seed: int = 4
 
     def __post_init__(self) -> None:
         if not (self.max_jump > 0 and self.n_grid >= 3 and self.vdot_margin >= 0):
@@ -296,7 +296,7 @@ def _search_subspace(evaluate, na: int, opt: SearchOptions):
     """Random samples of the n_a-dimensional box, then SLSQP from the best feasible one."""
     from scipy.optimize import minimize
 
-    rng = np.random.default_rng(opt.seed)
+    rng = np.random.default_rng(opt.rng_seed)
     best = None
     for s in rng.uniform(-opt.max_jump, opt.max_jump, (opt.n_grid, na)):
         Vp, ok, Vdp = evaluate(s)
