@@ -4,6 +4,11 @@ Format (version 2). A zip archive of uncompressed-header ``.npy`` members, defla
 
 * ``qB, vB, qE, vE`` float64 (N, n); ``vC`` float64 (N, n_a); ``tBE, psiE`` float64 (N,);
   ``index`` int64 (N,);
+* optionally the look-up's tangent planes (:mod:`~impctl.safe_fall.lookup`), one per state, all
+  or none: ``planes_centre`` float64 (N, 2n), ``planes_normals`` float64 (N, 2, 2n),
+  ``planes_solve`` float64 (N, n_a, 2), with ``planes`` in the metadata (the neighbours per fit
+  and the velocity scale τ they were fitted with); a file without them is read as before and
+  its planes are fitted when the planner is made;
 * ``meta``: uint8 (bytes of a UTF-8 JSON object) with, besides the build parameters,
   ``format``, ``impctl_version``, ``nv``, ``na``, ``n_solutions``, ``arrays`` (shape and dtype
   of every member) and ``sha256`` (of the metadata without that key and of every array's
@@ -22,6 +27,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import zipfile
 import zlib
 from pathlib import Path
@@ -34,6 +40,7 @@ from impctl.errors import LibraryError
 __all__ = [
     "ARRAYS",
     "FORMAT_VERSION",
+    "PLANE_ARRAYS",
     "MAX_LIBRARY_BYTES",
     "MAX_RATIO",
     "read_library_file",
@@ -44,6 +51,8 @@ __all__ = [
 FORMAT_VERSION = 2
 #: Arrays of a library file, in hashing order.
 ARRAYS = ("qB", "vB", "qE", "vE", "vC", "index", "tBE", "psiE")
+#: Optional arrays of the tangent planes, all or none, hashed after :data:`ARRAYS`.
+PLANE_ARRAYS = ("planes_centre", "planes_normals", "planes_solve")
 #: Largest uncompressed size of a library file accepted by default [bytes] (1 GiB: about
 #: 4.5 million states of a six-dof robot).
 MAX_LIBRARY_BYTES = 1 << 30
@@ -61,7 +70,18 @@ def _widths(name: str, nv: int, na: int) -> tuple[int, ...]:
         return (nv,)
     if name == "vC":
         return (na,)
+    if name == "planes_centre":  # x = (q, u_p, v_a): nq + n_p + n_a = 2 nv (nq == nv)
+        return (2 * nv,)
+    if name == "planes_normals":
+        return (2, 2 * nv)
+    if name == "planes_solve":
+        return (na, 2)
     return ()
+
+
+def _names(arrays: dict[str, Any]) -> tuple[str, ...]:
+    """The members of a library: :data:`ARRAYS`, and :data:`PLANE_ARRAYS` if it has planes."""
+    return ARRAYS + (PLANE_ARRAYS if PLANE_ARRAYS[0] in arrays else ())
 
 
 def digest(arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> str:
@@ -69,7 +89,7 @@ def digest(arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> str:
     h = hashlib.sha256()
     body = {k: v for k, v in meta.items() if k != "sha256"}
     h.update(json.dumps(body, sort_keys=True).encode())
-    for name in ARRAYS:
+    for name in _names(arrays):
         a = np.ascontiguousarray(arrays[name])
         h.update(f"\0{name}{a.shape}{a.dtype.str}\0".encode())
         h.update(a.tobytes())
@@ -77,11 +97,18 @@ def digest(arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> str:
 
 
 def write_library_file(fh: Any, arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> None:
-    """Write the arrays and the metadata (completed with sizes, dtypes and hash) to ``fh``."""
+    """Write the arrays and the metadata (completed with sizes, dtypes and hash) to ``fh``.
+
+    The plane arrays are written if ``arrays`` has them (all three, with ``meta["planes"]``).
+    """
     from impctl._version import __version__
 
+    if any(k in arrays for k in PLANE_ARRAYS) and not (
+        all(k in arrays for k in PLANE_ARRAYS) and isinstance(meta.get("planes"), dict)
+    ):
+        raise ValueError("tangent planes need all of PLANE_ARRAYS and meta['planes']")
     out = {}
-    for name in ARRAYS:
+    for name in _names(arrays):
         a = np.asarray(arrays[name], dtype=_DTYPES.get(name, "<f8"))
         out[name] = np.ascontiguousarray(a)
     m = dict(meta)
@@ -176,6 +203,9 @@ def _read_zip(
 ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     infos = {i.filename: i for i in z.infolist()}
     want = {f"{k}.npy" for k in (*ARRAYS, "meta")}
+    with_planes = want | {f"{k}.npy" for k in PLANE_ARRAYS}
+    if set(infos) == with_planes:
+        want = with_planes
     if set(infos) != want:
         if "meta.npy" in infos and set(infos) == want - {"psiE.npy"}:
             raise LibraryError(
@@ -227,8 +257,24 @@ def _read_zip(
         raise LibraryError(f"{path}: metadata lacks the array sizes ({exc})") from exc
     if n < 0 or nv < 1 or na < 0 or na > nv:
         raise LibraryError(f"{path}: metadata sizes N={n}, nv={nv}, na={na} are invalid")
+    names = ARRAYS + (PLANE_ARRAYS if want == with_planes else ())
+    planes = meta.get("planes")
+    if (planes is not None) != (want == with_planes) or (
+        planes is not None
+        and not (
+            isinstance(planes, dict)
+            and isinstance(planes.get("neighbours"), int)
+            and isinstance(planes.get("velocity_scale"), (int, float))
+            and math.isfinite(planes["velocity_scale"])
+        )
+    ):
+        raise LibraryError(
+            f"{path}: metadata planes = {planes!r} does not describe the plane arrays "
+            f"({'present' if want == with_planes else 'absent'}); expected "
+            "{'neighbours': int, 'velocity_scale': number} with them, nothing without"
+        )
     arrays: dict[str, np.ndarray] = {}
-    for name in ARRAYS:
+    for name in names:
         shape = (n, *_widths(name, nv, na))
         dt = _DTYPES.get(name, "<f8")
         if not isinstance(spec, dict) or spec.get(name) != {"shape": list(shape), "dtype": dt}:
@@ -243,7 +289,7 @@ def _read_zip(
             f"{path}: the arrays or metadata do not match the library's hash (edited or "
             "damaged): rebuild it"
         )
-    for name in ARRAYS:
+    for name in names:
         if name != "index" and not np.all(np.isfinite(arrays[name])):
             raise LibraryError(f"{path}: {name} contains NaN or infinity")
     return arrays, meta

@@ -265,6 +265,9 @@ class Library:
         meta: Metadata (robot hash, φ̄ angles, target, sampling box and sizes, build time...).
         psiE: Landing direction of each state [rad], shape (N,): the target for a library of
             one direction (the default), each row's own target for a range library.
+        planes: The look-up's tangent planes, one per state (``centre``, ``normals``,
+            ``solve`` and the ``neighbours`` and ``velocity_scale`` of the fit; see
+            :func:`impctl.safe_fall.online.attach_planes`), or None; saved with the library.
     """
 
     qB: FloatArray
@@ -276,6 +279,7 @@ class Library:
     tBE: FloatArray
     meta: dict[str, Any]
     psiE: FloatArray | None = None
+    planes: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
         if self.psiE is None:
@@ -308,8 +312,13 @@ class Library:
 
             arrays = {k: getattr(self, k) for k in ("qB", "vB", "qE", "vE", "vC", "index", "tBE")}
             arrays["psiE"] = self.psiE
+            meta = dict(self.meta)
+            if self.planes is not None:
+                for k in ("centre", "normals", "solve"):
+                    arrays[f"planes_{k}"] = self.planes[k]
+                meta["planes"] = {k: self.planes[k] for k in ("neighbours", "velocity_scale")}
             with open(tmp, "wb") as fh:
-                write_library_file(fh, arrays, self.meta)
+                write_library_file(fh, arrays, meta)
 
         return atomic_write(path, write)
 
@@ -349,7 +358,14 @@ def load_library(
             raise LibraryError(f"{path}: metadata {key} = {val!r} is not a finite number")
     if not isinstance(meta.get("settings", {}), dict):
         raise LibraryError(f"{path}: metadata settings is not a table")
-    lib = Library(meta=meta, **arrays)
+    planes = meta.pop("planes", None)
+    if planes is not None:  # checked by the reader: the arrays are there, sizes and hash hold
+        planes = {
+            **{k: arrays.pop(f"planes_{k}") for k in ("centre", "normals", "solve")},
+            "neighbours": int(planes["neighbours"]),
+            "velocity_scale": float(planes["velocity_scale"]),
+        }
+    lib = Library(meta=meta, planes=planes, **arrays)
     if len(lib) == 0:
         raise LibraryError(
             f"{path}: the library is empty (no state at B was found); rebuild it "

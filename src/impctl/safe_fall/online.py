@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.linalg import lapack
 from scipy.spatial import cKDTree
 
 from impctl.errors import LibraryError, StateError, UnreachableTargetError
@@ -52,7 +53,7 @@ from impctl.safe_fall.lookup import (
 )
 from impctl.safe_fall.settings import SafeFallSettings, settings_for
 
-__all__ = ["SafeFallPlanner", "Shot", "Decision", "wrap_angle"]
+__all__ = ["SafeFallPlanner", "Shot", "Decision", "attach_planes", "wrap_angle"]
 
 FloatArray = NDArray[np.float64]
 
@@ -60,6 +61,62 @@ FloatArray = NDArray[np.float64]
 REGION_NEIGHBOURS = 64
 #: Size of the coarse subsample that answers queries outside the region.
 COARSE_STATES = 1024
+
+
+def _as_slice(idx: NDArray[np.int_]) -> slice | NDArray[np.int_]:
+    """``idx`` as a slice if it is a contiguous increasing range (same elements), else itself."""
+    if len(idx) and np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx))):
+        return slice(int(idx[0]), int(idx[0]) + len(idx))
+    return idx
+
+
+def _solve(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Solve a x = b by LAPACK's LU (dgesv, as ``np.linalg.solve``, at a fifth of its cost).
+
+    Raises:
+        numpy.linalg.LinAlgError: ``a`` is singular.
+    """
+    _, _, x, info = lapack.dgesv(a, b)
+    if info != 0:
+        raise np.linalg.LinAlgError("singular matrix")
+    return x
+
+
+def _stored_planes(library, velocity_scale: float, neighbours: int, d: int) -> dict | None:
+    """The library's own tangent planes if they were fitted as the planner would fit them."""
+    pl = getattr(library, "planes", None)
+    if pl is None:
+        return None
+    n, na = len(library), library.vC.shape[1]
+    ok = (
+        pl.get("neighbours") == neighbours
+        and pl.get("velocity_scale") == velocity_scale
+        and np.shape(pl.get("centre")) == (n, d)
+        and np.shape(pl.get("normals")) == (n, 2, d)
+        and np.shape(pl.get("solve")) == (n, na, 2)
+    )
+    return pl if ok else None
+
+
+def attach_planes(robot, library, velocity_scale: float = 0.05, neighbours: int = 0) -> bool:
+    """Fit the look-up's tangent planes of ``library`` and keep them in it (saved with it).
+
+    Fitting is what makes a planner slow to start on a large library (about 0.2 s CPU for
+    2,000 states, O(N)); a library that carries its planes starts without refitting.
+
+    Args:
+        robot: The robot the library was built for.
+        library: The library (its ``planes`` are set, unless it already has some).
+        velocity_scale: τ of the planner's distance [s].
+        neighbours: Neighbours per fit (0: the planner's default).
+
+    Returns:
+        Whether the library now carries planes for these parameters (False for a library with
+        too few states per direction for a fit).
+    """
+    k = neighbours or DEFAULT_NEIGHBOURS
+    SafeFallPlanner(robot, library, velocity_scale=velocity_scale, neighbours=k)
+    return _stored_planes(library, velocity_scale, k, robot.nq + robot.nv) is not None
 
 
 def wrap_angle(x: float) -> float:
@@ -153,6 +210,9 @@ class _Sheet:
         k = min(REGION_NEIGHBOURS, n)
         d, _ = self.tree.query(probe, k=k)
         self.radius = float(np.median(np.asarray(d).reshape(len(probe), k)[:, -1]))
+        #: Position of each library row in this sheet (−1: another sheet's row).
+        self.local = np.full(int(self.rows.max()) + 1 if n else 0, -1, dtype=np.intp)
+        self.local[self.rows] = np.arange(n)
 
     def nearest(self, key: FloatArray, eps: float, bounded: bool = True) -> tuple[float, int, bool]:
         """(distance, library row, inside the region) of the nearest state of this sheet.
@@ -212,6 +272,9 @@ class SafeFallPlanner:
         self._a = np.asarray(robot.active_idx)
         self._pp = np.ix_(self._p, self._p)
         self._pa = np.ix_(self._p, self._a)
+        # the decision's hot path indexes by slices where the blocks are contiguous (views,
+        # not copies by fancy indexing)
+        self._ps, self._as = _as_slice(self._p), _as_slice(self._a)
         n = robot.nv
         if metric not in ("invariant", "seed"):
             raise ValueError(f"metric must be 'invariant' or 'seed', got {metric!r}")
@@ -228,29 +291,61 @@ class SafeFallPlanner:
         if library is not None:
             if len(library) == 0:
                 raise LibraryError("the safe-fall library is empty")
-            keys = np.array([self.key(q, v) for q, v in zip(library.qB, library.vB)])
+            z = None
+            if lookup == "planes" or metric == "invariant":
+                z = invariant_features(robot, library.qB, library.vB)
+            if metric == "invariant":  # (q, u_p): the same numbers as self.key, row by row
+                keys = z[:, : robot.nq + len(self._p)] * self.weights  # type: ignore[index]
+            else:
+                keys = np.array([self.key(q, v) for q, v in zip(library.qB, library.vB)])
             self.tree = cKDTree(keys, balanced_tree=True, compact_nodes=True)
             psi = np.asarray(library.psiE, dtype=float)
             self._psi_centre = float(np.mean(psi))
             targets, which = np.unique(np.round(psi, 9), return_inverse=True)
             if len(targets) > 1:
                 self.psi_range = (float(targets[0]), float(targets[-1]))
-            z = invariant_features(robot, library.qB, library.vB) if lookup == "planes" else None
+            stored = _stored_planes(library, velocity_scale, neighbours, robot.nq + n)
+            fitted: dict[str, FloatArray] = {}
             for j, t in enumerate(targets):
                 rows = np.flatnonzero(which == j)
                 tree = cKDTree(keys[rows]) if len(targets) > 1 else self.tree
                 sheet = _Sheet(float(t), rows, keys[rows], tree)
                 # a sheet with too few states for a plane fit (fewer than the dimension)
                 # answers with the seed's nearest-state step
-                if z is not None and len(rows) > z.shape[1] + 1:
+                if lookup == "planes" and z is not None and len(rows) > z.shape[1] + 1:
+                    d = z.shape[1]
                     scale = np.concatenate(
-                        [np.ones(robot.nq), velocity_scale * np.ones(z.shape[1] - robot.nq)]
+                        [np.ones(robot.nq), velocity_scale * np.ones(d - robot.nq)]
                     )
-                    na = len(self._a)
-                    sheet.planes = fit_local_planes(
-                        z[rows], scale, slice(z.shape[1] - na, z.shape[1]), neighbours
-                    )
+                    va = slice(d - len(self._a), d)
+                    whole = len(targets) == 1  # rows = all, in order: arrays shared, not copied
+                    if stored is not None:  # the library file's planes: no refit
+                        c, nr, sv = (
+                            stored[k] if whole else stored[k][rows]
+                            for k in ("centre", "normals", "solve")
+                        )
+                        k_fit = min(neighbours, len(rows))
+                        sheet.planes = LocalPlanes(z[rows], scale, c, nr, sv, va, k_fit)
+                    else:
+                        sheet.planes = fit_local_planes(z[rows], scale, va, neighbours)
+                        for k, a in (
+                            ("centre", sheet.planes.centre),
+                            ("normals", sheet.planes.normals),
+                            ("solve", sheet.planes.solve_va),
+                        ):
+                            if whole:
+                                fitted[k] = a
+                            else:
+                                out = fitted.setdefault(k, np.empty((len(library), *a.shape[1:])))
+                                out[rows] = a
                 self._sheets.append(sheet)
+            if stored is None and fitted and all(sh.planes is not None for sh in self._sheets):
+                if library.planes is None:  # kept with the library (saved with it)
+                    library.planes = {
+                        **fitted,
+                        "neighbours": int(neighbours),
+                        "velocity_scale": float(velocity_scale),
+                    }
         self.phi_A = math.radians(self.settings.phi_A_deg)
         self.phi_C = math.radians(self.settings.phi_C_deg)
         self.phi_E = math.radians(self.settings.phi_E_deg)
@@ -337,36 +432,13 @@ class SafeFallPlanner:
         psi_req = self.request(psi_target)
         p, a = self._p, self._a
         M = self.robot.mass_matrix(q)
+        sheets = self._bracket(psi_req)
+        if all(sh.planes is not None for sh, _ in sheets):
+            return self._decide_planes(q, v, M, sheets, t0)
         M1 = M[self._pp]
         M2 = M[self._pa]
         u = self._u_p(M1, M2, v)
         key = np.concatenate([q, v if self.metric == "seed" else u]) * self.weights
-        sheets = self._bracket(psi_req)
-        if all(sh.planes is not None for sh, _ in sheets):
-            # the tangent-plane solve on each bracketing sheet (one direction each), blended
-            # linearly in the request between them
-            va = np.zeros(len(a))
-            dist, idx = math.inf, -1
-            in_region = True
-            for sheet, weight in sheets:
-                d_j, i_j, inside = sheet.nearest(key, self.approx_eps)
-                x0 = np.concatenate([q, u, self.library.vB[i_j][a]])
-                loc = int(np.searchsorted(sheet.rows, i_j))
-                x, _ = sheet.planes.solve(  # type: ignore[union-attr]
-                    x0, loc, self.projections if inside else 1, eps=self.approx_eps
-                )
-                in_region = in_region and inside
-                va += weight * x[len(x) - len(a) :]
-                if d_j < dist:
-                    dist, idx = d_j, i_j
-            vp = np.empty_like(v)
-            vp[a] = va
-            vp[p] = u - np.linalg.solve(M1, M2 @ va)  # Eq. (5.11): M̂₁v_p + M̂₂v_a kept
-            residual = float(np.linalg.norm(M1 @ (vp[p] - v[p]) + M2 @ (va - v[a])))
-            us = (time.perf_counter() - t0) * 1e6
-            return Decision(
-                vp, idx, float(dist), residual, us, in_region=in_region, lookup="planes"
-            )
         # the seed's step: the nearest state of the sheet closest to the request
         sheet = max(sheets, key=lambda sw: sw[1])[0]
         dist, idx, in_region = sheet.nearest(key, self.approx_eps, bounded=False)
@@ -395,6 +467,47 @@ class SafeFallPlanner:
         return Decision(
             v_plus, idx, float(dist), residual, us, in_region=in_region, lookup="nearest"
         )
+
+    def _decide_planes(
+        self, q: FloatArray, v: FloatArray, M: FloatArray, sheets: list, t0: float
+    ) -> Decision:
+        """The tangent-plane solve on each bracketing sheet, blended linearly in the request.
+
+        The hot path of :meth:`decide`: the blocks of M by slices, the two solves with M̂₁ by
+        LAPACK directly (the same LU as ``np.linalg.solve``: the answer is bit-identical to
+        the general path's, at about 18 µs less per decision (bench_online.py)).
+        """
+        ps, as_ = self._ps, self._as
+        M1 = M[ps, ps] if isinstance(ps, slice) else M[self._pp]
+        M2 = M[ps, as_] if isinstance(ps, slice) and isinstance(as_, slice) else M[self._pa]
+        vp_, va_ = v[ps], v[as_]
+        u = vp_ + _solve(M1, M2 @ va_)  # u_p, Eqs. (5.8)–(5.9)
+        key = np.concatenate([q, v if self.metric == "seed" else u]) * self.weights
+        vB = self.library.vB  # type: ignore[union-attr]
+        va = np.zeros(len(self._a))
+        dist, idx = math.inf, -1
+        in_region = True
+        eps = self.approx_eps
+        for sheet, weight in sheets:
+            d_j, i_j, inside = sheet.nearest(key, eps)
+            x0 = np.concatenate([q, u, vB[i_j, as_]])
+            x, _ = sheet.planes.solve(  # type: ignore[union-attr]
+                x0, int(sheet.local[i_j]), self.projections if inside else 1, eps=eps
+            )
+            in_region = in_region and inside
+            if weight == 1.0:
+                va = x[len(x) - len(va) :]
+            else:
+                va += weight * x[len(x) - len(va) :]
+            if d_j < dist:
+                dist, idx = d_j, i_j
+        vp = np.empty_like(v)
+        vp[as_] = va
+        vp[ps] = u - _solve(M1, M2 @ va)  # Eq. (5.11): M̂₁v_p + M̂₂v_a kept
+        r = M1 @ (vp[ps] - vp_) + M2 @ (va - va_)
+        residual = math.sqrt(float(r @ r))
+        us = (time.perf_counter() - t0) * 1e6
+        return Decision(vp, idx, float(dist), residual, us, in_region=in_region, lookup="planes")
 
     # ------------------------------------------------------------ Steps B.3-B.4 as a shot
     def shoot(self, q_A: FloatArray, v_plus: FloatArray) -> Shot:

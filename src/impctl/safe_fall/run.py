@@ -34,7 +34,7 @@ from impctl.safe_fall.library import (
     load_library,
 )
 from impctl.safe_fall.nominal import default_fall_direction, nominal_fall
-from impctl.safe_fall.online import SafeFallPlanner, wrap_angle
+from impctl.safe_fall.online import SafeFallPlanner, attach_planes, wrap_angle
 from impctl.safe_fall.planner import SafeFallController, fall_metrics
 from impctl.safe_fall.settings import settings_for
 from impctl.safe_fall.within_limits import plan_within_limits
@@ -167,6 +167,7 @@ def default_library(
             f"the library for {robot.name} came out empty: no sampled floor state falls back to "
             "phi_A; widen the [safe_fall] sampling ranges or raise --samples"
         )
+    attach_planes(robot, lib)  # the look-up's tangent planes travel with the library
     if cache:
         try:
             lib.save(path)
@@ -264,7 +265,11 @@ def range_library(
         key: np.concatenate([getattr(p, key) for p in parts])
         for key in ("qB", "vB", "qE", "vE", "vC", "index", "tBE")
     }
-    return Library(meta=meta, psiE=psi, **cat)
+    lib = Library(
+        cat["qB"], cat["vB"], cat["qE"], cat["vE"], cat["vC"], cat["index"], cat["tBE"], meta, psi
+    )
+    attach_planes(robot, lib)  # the look-up's tangent planes travel with the library
+    return lib
 
 
 def _check_initial_state(library: Library, q0: FloatArray, v0: FloatArray) -> None:
