@@ -14,6 +14,11 @@ p50/p99 of the decision time (look-up + first impulse set): wall time as
 ``Decision.decision_us``, and the thread's CPU time (``time.thread_time_ns``), which a loaded
 machine does not inflate by descheduling; the ratios to the baseline, and the memory per
 state (library arrays, planes and trees, measured by tracemalloc while the planner is built).
+``--repeats R`` also prints the p50/p99 over queries of each query's fastest of R passes (CPU):
+the cost of the query itself, without the interruptions a loaded machine adds.
+
+The planes are fitted when the first planner is made and kept with the library (as a library
+file keeps them); the start of a planner from a library that carries its planes is timed too.
 Large libraries replicate a built one with small perturbations (the look-up cost depends on
 size and geometry, not on how the points were made).
 """
@@ -21,6 +26,7 @@ size and geometry, not on how the points were made).
 from __future__ import annotations
 
 import argparse
+import os
 import time
 import tracemalloc
 
@@ -44,11 +50,17 @@ def _build(robot, lib: Library, **kw) -> tuple[SafeFallPlanner, float, float]:
     return planner, el, cur
 
 
+def load() -> float:
+    """The 1-minute load average."""
+    return os.getloadavg()[0]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--sizes", type=int, nargs="+", default=[100_000, 1_000_000])
     ap.add_argument("--queries", type=int, default=3000)
     ap.add_argument("--exact", action="store_true", help="also the exact KD-tree search")
+    ap.add_argument("--repeats", type=int, default=1, help="passes over the queries (min)")
     args = ap.parse_args()
     robot = load_robot("humanoid7")
     q0, v0 = initial_state(robot)
@@ -76,27 +88,40 @@ def main() -> None:
             planner, build_s, mem = _build(robot, big, **kw)
             for q, v in qs[:100]:  # warm-up
                 planner.decide(q, v)
-            ds, cpu = [], []
-            for q, v in qs:
-                c0 = time.thread_time_ns()
-                ds.append(planner.decide(q, v))
-                cpu.append((time.thread_time_ns() - c0) / 1e3)
+            ds, cpu = [], np.full((args.repeats, len(qs)), np.inf)
+            for r in range(args.repeats):
+                for k, (q, v) in enumerate(qs):
+                    c0 = time.thread_time_ns()
+                    d = planner.decide(q, v)
+                    cpu[r, k] = (time.thread_time_ns() - c0) / 1e3
+                    if r == 0:
+                        ds.append(d)
             lat = np.array([d.decision_us for d in ds])
             p50, p99 = np.percentile(lat, [50, 99])
-            c50, c99 = np.percentile(cpu, [50, 99])
+            c50, c99 = np.percentile(cpu[0], [50, 99])
+            m50, m99 = np.percentile(cpu.min(axis=0), [50, 99])
             far = np.array([not d.in_region for d in ds])
             if far.any():
                 print(f"  ({label}: {far.mean():.0%} of the queries outside the library's region)")
-            rows.append((label, p50, p99, c50, c99, build_s, mem))
+            rows.append((label, p50, p99, c50, c99, build_s, mem, m50, m99))
             del planner
+        t0 = time.process_time()
+        SafeFallPlanner(robot, big)  # the planes are the library's now: no refit
+        start_s = time.process_time() - t0
         b50, b99, bc50, bc99 = rows[0][1:5]
-        print(f"\nN = {n}: library arrays {lib_bytes / n:.0f} B/state")
-        for label, p50, p99, c50, c99, build_s, mem in rows:
+        print(f"\nN = {n}: library arrays {lib_bytes / n:.0f} B/state (load average {load():.1f})")
+        for label, p50, p99, c50, c99, build_s, mem, m50, m99 in rows:
             print(
                 f"  {label:<42} wall p50 {p50:6.1f} p99 {p99:7.1f} µs (x{p50 / b50:4.2f} / "
                 f"x{p99 / b99:4.2f}) | CPU p50 {c50:6.1f} p99 {c99:6.1f} µs (x{c50 / bc50:4.2f} / "
                 f"x{c99 / bc99:4.2f}) | index {mem / n:4.0f} B/state, built in {build_s:5.1f} s"
             )
+            if args.repeats > 1:
+                print(
+                    f"  {'':<42} fastest of {args.repeats} passes: "
+                    f"CPU p50 {m50:6.1f} p99 {m99:6.1f} µs"
+                )
+        print(f"  planner start from a library carrying its planes: {start_s:.1f} s CPU (no refit)")
 
 
 if __name__ == "__main__":
