@@ -228,3 +228,14 @@ def test_plane_shapes_are_checked_before_reading(planes_file):
     _write(planes_file, m2)
     with pytest.raises(LibraryError, match="planes_solve"):
         load_library(planes_file)
+
+
+def test_invariant_features_are_their_formula(robot):
+    """z = (q, u_p, v_a), u_p = v_p + M̂₁⁻¹M̂₂ v_a (Eqs. 5.8–5.9), the same numbers bit for bit."""
+    lib = _library(robot, 30, 8)
+    z = online.invariant_features(robot, lib.qB, lib.vB)
+    p, a = np.asarray(robot.passive_idx), np.asarray(robot.active_idx)
+    for zi, q, v in zip(z, lib.qB, lib.vB):
+        M = robot.mass_matrix(q)
+        u = v[p] + np.linalg.solve(M[np.ix_(p, p)], M[np.ix_(p, a)] @ v[a])
+        np.testing.assert_array_equal(zi, np.concatenate([q, u, v[a]]))
