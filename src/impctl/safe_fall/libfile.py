@@ -54,7 +54,7 @@ ARRAYS = ("qB", "vB", "qE", "vE", "vC", "index", "tBE", "psiE")
 #: Optional arrays of the tangent planes, all or none, hashed after :data:`ARRAYS`.
 PLANE_ARRAYS = ("planes_centre", "planes_normals", "planes_solve")
 #: Largest uncompressed size of a library file accepted by default [bytes] (1 GiB: about
-#: 4.5 million states of a six-dof robot).
+#: 4.5 million states of a six-dof robot, 1.8 million with their tangent planes).
 MAX_LIBRARY_BYTES = 1 << 30
 #: Largest metadata member [bytes].
 MAX_META_BYTES = 1 << 20
