@@ -199,7 +199,11 @@ def test_bad_input_is_one_line_exit_2(capsys):
         ["safe-fall", "validate", "humanoid7", "--change", "10"],
         ["safe-fall", "validate", "humanoid7_foot", "--change", "10", "--friction", "-0.1"],
         ["safe-fall", "validate", "humanoid7_foot", "--change", "10", "--friction", "nan"],
-    ):
+        ["safe-fall", "validate", "humanoid7_foot", "--change", "10", "--contact-feasible",
+         "--friction", "0"],
+        ["safe-fall", "validate", "humanoid7_foot", "--change", "10", "--contact-feasible",
+         "--contact-until", "20"],
+    ):  # fmt: skip
         assert main(argv) == 2
         err = capsys.readouterr().err.strip()
         assert err.count("\n") == 0 and err.startswith("impctl:")
@@ -258,3 +262,13 @@ def test_pinned_pivot_replay_reproduces_the_planned_change():
         achieved = math.degrees(wrap_angle(math.radians(run.psi_E_deg) - psi_def))
         assert run.reached_phi_E and run.slip_m < 1e-3  # the pin gives way ~2 cm, then holds
         assert abs(achieved - math.degrees(wrap_angle(shot.psi_E - psi_def))) < 1.0
+
+
+def test_contact_feasible_request_outside_its_range_is_one_line_exit_2(capsys):
+    """+30 deg on humanoid7_foot cannot stay in the mu = 0.8 cone up to phi = 31 deg."""
+    argv = ["safe-fall", "validate", "humanoid7_foot", "--change", "30", "--contact-feasible",
+            "--contact-until", "31"]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and err.startswith("impctl:")
+    assert "friction cone of mu = 0.8" in err and "outside the range" in err

@@ -176,3 +176,129 @@ def test_a_precomputed_range_gives_the_same_answers_without_recomputing_it(g1, g
                              torque_factor=C, impulse_duration=DT)
     assert res.feasible and abs(res.psi_deg - math.degrees(psi_def) - want) < 0.5
     _check_limits(robot, planner, qA, vA, res.v_plus)
+
+
+# ---------------------------------------------------------------- contact-feasible first sets
+MU = 0.8
+UNBOUNDED = {
+    "velocity_limit": np.full(3, 1e3),
+    "torque_factor": 1e6,
+    "limit_braking": False,
+    "limit_first_jump": False,
+}
+
+
+def _floating_base_pivot_impulse(robot, q, impulse):
+    """Λ of the KKT solve on the point-foot model mounted on a free translation of its pivot."""
+    import pinocchio as pin
+
+    m0 = pin.Model()
+    jid = m0.addJoint(0, pin.JointModelTranslation(), pin.SE3.Identity(), "pivot_xyz")
+    fid = m0.addFrame(pin.Frame("pivot", jid, 0, pin.SE3.Identity(), pin.FrameType.OP_FRAME))
+    fb = pin.appendModel(m0, robot.model, fid, pin.SE3.Identity())
+    n = fb.nv
+    M = pin.crba(fb, fb.createData(), np.concatenate([np.zeros(3), q]))
+    M = np.triu(M) + np.triu(M, 1).T
+    gen = np.zeros(n)
+    gen[3 + np.asarray(robot.active_idx)] = impulse  # actuator impulse S Ī
+    Jp = np.zeros((3, n))
+    Jp[:, :3] = np.eye(3)  # the pivot moves with the translation only
+    K = np.block([[M, -Jp.T], [Jp, np.zeros((3, 3))]])
+    sol = np.linalg.solve(K, np.concatenate([gen, np.zeros(3)]))
+    return sol[n:], sol[3:n]
+
+
+@pytest.mark.parametrize("name", ["humanoid7_foot", "g1_29dof_rev_1_0"])
+def test_pivot_impulse_is_the_floating_base_contact_impulse(name) -> None:
+    """Λ = m J_c Δv (and its linear map in v_a⁺) equals the KKT contact impulse to 1e-8."""
+    from conftest import cached_robot
+    from impctl.safe_fall.contact_check import pivot_impulse, pivot_impulse_map
+
+    robot = cached_robot(name)
+    q0, v0 = initial_state(robot)
+    _, qA, vA = default_fall_direction(robot, q0, v0)
+    rng = np.random.default_rng(7)
+    a = robot.active_idx
+    part = partition(robot.mass_matrix(qA), robot.passive_idx, a)
+    P = pivot_impulse_map(robot, qA, vA)
+    for _ in range(3):
+        xa = vA[a] + rng.normal(0.0, 1.0, len(a))
+        vp = jump_from_active_velocities(part, vA, xa)
+        imp = impulse_vector(part, vA, vp)  # Eq. (5.13)
+        lam_fb, dv_fb = _floating_base_pivot_impulse(robot, qA, imp)
+        scale = max(1.0, float(np.max(np.abs(lam_fb))))
+        assert np.max(np.abs(dv_fb - (vp - vA))) < 1e-8 * max(1.0, float(np.max(np.abs(vp))))
+        assert np.max(np.abs(pivot_impulse(robot, qA, vA, vp) - lam_fb)) < 1e-8 * scale
+        assert np.max(np.abs(P @ (xa - vA[a]) - lam_fb)) < 1e-8 * scale
+        assert abs(lam_fb[2]) > 1e-3  # not a trivially zero impulse
+
+
+@pytest.fixture(scope="module")
+def h7():
+    from conftest import cached_robot
+
+    robot = cached_robot("humanoid7_foot")
+    q0, v0 = initial_state(robot)
+    psi_def, qA, vA = default_fall_direction(robot, q0, v0)
+    return robot, SafeFallPlanner(robot), psi_def, qA, vA, q0, v0
+
+
+def test_contact_feasible_plan_keeps_the_pivot_in_the_cone_and_the_plain_one_does_not(h7) -> None:
+    """humanoid7_foot, +10 deg, mu = 0.8 up to phi = 40 deg, checked on the simulated fall."""
+    from impctl.safe_fall.contact_check import (
+        ground_reaction,
+        impulse_reactions,
+        reaction_force,
+        required_friction,
+        sampled_shot,
+    )
+    from impctl.safe_fall.planner import SafeFallController
+    from impctl.safe_fall.within_limits import ContactLimits
+    from impctl.simulate import SimOptions, simulate
+
+    robot, planner, psi_def, qA, vA, q0, v0 = h7
+    target = psi_def + math.radians(10.0)
+    until = 40.0
+    res = plan_within_limits(
+        planner, qA, vA, target, contact=ContactLimits(MU, until_deg=until), **UNBOUNDED
+    )
+    assert res.feasible and abs(res.error_deg) < 0.5
+    vp_plain, _, _, _ = planner.refine(qA, vA, target)
+    opts = SimOptions(rtol=1e-10, atol=1e-10)
+    for vp, physical in ((res.v_plus, True), (vp_plain, False)):
+        ctrl = SafeFallController(robot, "two_sets", lambda q, v, vp=vp: vp[robot.active_idx])
+        tr = simulate(robot, ctrl, q0, v0, 5.0, options=opts)
+        first = impulse_reactions(robot, tr)[0]
+        gr = ground_reaction(robot, tr)
+        after = [
+            i
+            for i in range(len(tr.t))
+            if tr.phase[i] == "free fall" and gr.phi_deg[i] <= until
+        ]
+        assert len(after) > 5  # the simulator's own steps
+        worst = max(float(gr.friction_ratio[i]) for i in after)
+        # and a grid ten times finer than the planner's 2.5 deg
+        ss = sampled_shot(planner, qA, vp, np.radians(np.arange(30.25, until, 0.25)))
+        fine = [
+            required_friction(reaction_force(robot, planner.flow, q, v, lk))
+            for p, q, v, lk in zip(ss.phi, ss.q, ss.v, ss.locked)
+            if p <= math.radians(until)
+        ]
+        assert len(fine) == 40
+        worst = max(worst, *fine)
+        if physical:
+            assert first["vertical_Ns"] > 0 and first["friction_ratio"] <= MU
+            assert worst <= MU
+        else:  # the point-foot plan needs the floor to pull at the first set
+            assert first["vertical_Ns"] < 0
+
+
+def test_contact_limits_refuse_bad_friction_and_windows(h7) -> None:
+    from impctl.safe_fall.within_limits import ContactLimits
+
+    robot, planner, psi_def, qA, vA, _, _ = h7
+    for bad in (ContactLimits(0.0), ContactLimits(-0.5), ContactLimits(float("nan"))):
+        with pytest.raises(StateError, match="friction"):
+            limit_ratios(planner, qA, vA, vA, contact=bad)
+    with pytest.raises(StateError, match="contact-until"):
+        limit_ratios(planner, qA, vA, vA, contact=ContactLimits(MU, until_deg=20.0))

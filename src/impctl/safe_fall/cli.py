@@ -241,6 +241,21 @@ def _add_validate(ss) -> None:
         "--friction", type=_friction, default=0.8, help="foot-floor friction (default 0.8)"
     )
     va.add_argument(
+        "--contact-feasible",
+        action="store_true",
+        help="plan the first impulse set so that the pivot's impulses and its force up to "
+        "--contact-until stay inside the friction cone of --friction (a foot that only pushes "
+        "and does not slip); exit 2 with the contact-feasible range if the change is outside it",
+    )
+    va.add_argument(
+        "--contact-until",
+        type=float,
+        default=None,
+        metavar="DEG",
+        help="lean angle [deg] up to which --contact-feasible keeps the fall in the cone "
+        "(default phi_C)",
+    )
+    va.add_argument(
         "--pivot",
         choices=("support", "sidecar"),
         default="support",
@@ -282,6 +297,13 @@ def _validate_summary(m: dict[str, Any]) -> str:
         f"  reference, pivot pinned to the floor (ideal): {pp['change_deg']:+.2f} deg "
         f"(vs plan {pp['difference_to_plan_deg']:+.2f})"
     )
+    cf = m.get("contact_feasible_plan")
+    if cf is not None:
+        need = ", ".join(f"{k} {v:.2f}" for k, v in cf["required_friction"].items())
+        lines.append(
+            f"  contact-feasible plan up to phi = {cf['until_deg']:.1f} deg: required "
+            f"friction {need} (mu {cf['friction']:g}, margin {cf['margin']:g})"
+        )
     pc = m["planned_contact"]
     if pc["holds_until_phi_deg"] is not None:
         lines.append(
@@ -318,8 +340,9 @@ def _validate(args) -> int:
         friction=args.friction,
         realisations=rz,
         pivot=args.pivot,
-        workers=args.workers,
-        progress=True,
+        contact_feasible=args.contact_feasible,
+        contact_until_deg=args.contact_until,
+        **({} if args.contact_feasible else {"workers": args.workers, "progress": True}),
     )
     print(_validate_summary(val.metrics))
     if args.json_out:

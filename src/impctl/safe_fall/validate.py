@@ -484,6 +484,111 @@ def rerooted_at_support(robot, cm: ContactModel, q0: FloatArray, v0: FloatArray)
     return Robot(path, sc, name=robot.name)
 
 
+#: Velocity limit [rad/s] and torque factor standing for "no joint limits" in a contact-feasible
+#: plan without ``within_limits`` (only the friction cone constrains the first set).
+UNBOUNDED_VELOCITY = 1e3
+UNBOUNDED_TORQUE_FACTOR = 1e6
+
+
+def plan_contact_feasible(
+    robot,
+    q0: FloatArray,
+    v0: FloatArray,
+    change_deg: float,
+    *,
+    friction: float,
+    within_limits: bool = False,
+    until_deg: float | None = None,
+    torque_factor: float = 10.0,
+    impulse_duration: float = 0.02,
+) -> tuple[Any, dict[str, Any]]:
+    """A fall planned so that a foot with friction μ can carry it (no library needed).
+
+    The first impulse set at φ̄_A is chosen by
+    :func:`~impctl.safe_fall.within_limits.plan_within_limits` with
+    :class:`~impctl.safe_fall.within_limits.ContactLimits` (the pivot's impulses and its force
+    up to ``until_deg``, default φ̄_C, inside the cone of μ), within the URDF limits and the
+    torque budget if ``within_limits``, else with the joint limits lifted (velocity
+    1000 rad/s, torque factor 10⁶): the friction cone is then the only constraint besides the
+    target. The fall is then simulated like :func:`~impctl.safe_fall.run.run_safe_fall`'s
+    (ideal impulses), the decision re-solved at the simulated state at A from the plan.
+
+    Returns:
+        (plan, info): a :class:`~impctl.safe_fall.run.SafeFallRun` (its ``baseline`` is the
+        default fall) and the plan's contact record (limit ratios, required friction, samples).
+
+    Raises:
+        UnreachableTargetError: No contact-feasible first set lands at the request; the message
+            gives the contact-feasible reachable range.
+    """
+    from impctl.safe_fall.nominal import default_fall_direction
+    from impctl.safe_fall.online import SafeFallPlanner
+    from impctl.safe_fall.planner import SafeFallController, fall_metrics
+    from impctl.safe_fall.run import SafeFallRun
+    from impctl.safe_fall.within_limits import ContactLimits, plan_within_limits
+    from impctl.simulate import SimOptions, simulate
+
+    contact = ContactLimits(float(friction), until_deg=until_deg)
+    contact.check()
+    psi_def, qA, vA = default_fall_direction(robot, q0, v0)
+    target = wrap_angle(psi_def + math.radians(change_deg))
+    planner = SafeFallPlanner(robot)
+    kw: dict[str, Any] = {"contact": contact, "psi_reference": psi_def}
+    if within_limits:
+        kw.update(torque_factor=torque_factor, impulse_duration=impulse_duration)
+    else:
+        kw.update(
+            velocity_limit=np.full(robot.na, UNBOUNDED_VELOCITY),
+            torque_factor=UNBOUNDED_TORQUE_FACTOR,
+            limit_braking=False,
+            limit_first_jump=False,
+        )
+    t0 = time.perf_counter()
+    wl = plan_within_limits(planner, qA, vA, target, **kw)
+    t_plan = time.perf_counter() - t0
+    info: dict[str, Any] = {}
+
+    def decide(q: FloatArray, v: FloatArray) -> FloatArray:
+        res = plan_within_limits(planner, q, v, target, v_plus0=wl.v_plus, **kw)
+        info["result"] = res
+        return np.asarray(res.v_plus[robot.active_idx])
+
+    opts = SimOptions(impulses="ideal", rtol=1e-10, atol=1e-10)
+    default = simulate(robot, SafeFallController(robot, "default"), q0, v0, 10.0, options=opts)
+    ctrl = SafeFallController(robot, "two_sets", decide)
+    controlled = simulate(robot, ctrl, q0, v0, 10.0, options=opts)
+    md, mc = fall_metrics(robot, default), fall_metrics(robot, controlled)
+    achieved = math.degrees(wrap_angle(math.radians(mc.psi_final_deg - md.psi_final_deg)))
+    res = info.get("result", wl)
+    metrics = {
+        "robot": robot.name,
+        "psi_default_deg": md.psi_final_deg,
+        "psi_final_deg": mc.psi_final_deg,
+        "desired_change_deg": float(change_deg),
+        "change_deg": achieved,
+        "error_deg": achieved - float(change_deg),
+        "impulses": mc.impulses,
+        "exceeds_velocity_limits": mc.exceeds_velocity_limits,
+        "within_limits": within_limits,
+    }
+    record = {
+        "friction": contact.friction,
+        "until_deg": math.degrees(planner.phi_C) if until_deg is None else float(until_deg),
+        "margin": contact.margin,
+        "step_deg": contact.step_deg,
+        "joint_limits": within_limits,
+        "ratios": res.ratios,
+        "required_friction": {
+            k.removeprefix("contact_"): v * contact.friction
+            for k, v in res.ratios.items()
+            if k.startswith("contact_")
+        },
+        "method": res.method,
+        "plan_seconds": t_plan,
+    }
+    return SafeFallRun(robot, default, default, controlled, metrics), record
+
+
 @dataclass
 class Validation:
     """A planned fall and its MuJoCo replays."""
@@ -509,6 +614,8 @@ def validate_safe_fall(
     gain: float = 1e4,
     t_max: float = 5.0,
     pivot: str = "support",
+    contact_feasible: bool = False,
+    contact_until_deg: float | None = None,
     **plan_kwargs: Any,
 ) -> Validation:
     """Plan a safe fall (point-foot model) and replay it on a floor in MuJoCo.
@@ -527,7 +634,12 @@ def validate_safe_fall(
         pivot: "support" — plan about the point the foot really tips over
             (:func:`rerooted_at_support`, for re-rooted example-robot-data robots) — or
             "sidecar" — the sidecar's contact point as it is.
-        **plan_kwargs: Passed to :func:`~impctl.safe_fall.run.run_safe_fall`.
+        contact_feasible: Plan with :func:`plan_contact_feasible` (the pivot's impulses and
+            force inside the friction cone of ``friction`` up to ``contact_until_deg``, default
+            φ̄_C) instead of :func:`~impctl.safe_fall.run.run_safe_fall`; needs ``change_deg``.
+        contact_until_deg: Lean angle up to which a contact-feasible plan stays in the cone.
+        **plan_kwargs: Passed to :func:`~impctl.safe_fall.run.run_safe_fall` (with
+            ``contact_feasible``: ``torque_factor`` and ``impulse_duration`` only).
 
     Raises:
         ContactModelError: Friction ≤ 0, no stance-foot collision geometry.
@@ -556,15 +668,36 @@ def validate_safe_fall(
     cm = build_contact_model(robot, friction)
     t_model = time.perf_counter() - t0
     t0 = time.perf_counter()
-    plan = run_safe_fall(
-        robot,
-        q0,
-        v0,
-        change_deg=change_deg,
-        library=library,
-        within_limits=within_limits,
-        **plan_kwargs,
-    )
+    contact_record: dict[str, Any] | None = None
+    if contact_feasible:
+        if change_deg is None or library is not None:
+            raise LibraryError(
+                "a contact-feasible plan is made for a change of direction (--change), "
+                "not from a library"
+            )
+        opts = {
+            k: plan_kwargs[k] for k in ("torque_factor", "impulse_duration") if k in plan_kwargs
+        }
+        plan, contact_record = plan_contact_feasible(
+            robot,
+            q0,
+            v0,
+            change_deg,
+            friction=friction,
+            within_limits=within_limits,
+            until_deg=contact_until_deg,
+            **opts,
+        )
+    else:
+        plan = run_safe_fall(
+            robot,
+            q0,
+            v0,
+            change_deg=change_deg,
+            library=library,
+            within_limits=within_limits,
+            **plan_kwargs,
+        )
     t_plan = time.perf_counter() - t0
     pm = plan.metrics
     first = [e for e in plan.controlled.events if e.label == "first set"]
@@ -620,6 +753,7 @@ def validate_safe_fall(
             "first_set_active_velocities_rad_s": va_plus.tolist(),
             "impulses": pm["impulses"],
         },
+        "contact_feasible_plan": contact_record,
         "planned_contact": {
             "holds_until_phi_deg": holds,
             "reason": why,

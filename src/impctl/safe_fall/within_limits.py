@@ -58,9 +58,17 @@ from scipy.optimize import minimize
 
 from impctl.errors import SimulationError, StateError, UnreachableTargetError
 from impctl.impulse import impulse_vector, jump_from_active_velocities, partition
+from impctl.safe_fall.contact_check import (
+    cone_rows,
+    pivot_impulse_map,
+    reaction_force,
+    required_friction,
+    sampled_shot,
+)
 from impctl.safe_fall.online import SafeFallPlanner, Shot, wrap_angle
 
 __all__ = [
+    "ContactLimits",
     "WithinLimitsResult",
     "ReachableRange",
     "plan_within_limits",
@@ -78,6 +86,48 @@ IMPULSE_DURATION = 0.02
 #: Feasibility tolerance on the limit ratios (|value| / limit ≤ 1 + FEAS_TOL).
 FEAS_TOL = 1e-6
 _MERIT_WEIGHT = 100.0  # deg of direction error per unit of limit-ratio excess
+
+
+@dataclass(frozen=True)
+class ContactLimits:
+    """The friction-cone constraints of a contact-feasible plan (a unilateral, Coulomb pivot).
+
+    Constrained to lie in the pyramid inscribed in the cone ‖f_xy‖ ≤ μ (1 − margin) f_z
+    (``facets`` faces, :func:`~impctl.safe_fall.contact_check.cone_rows`):
+
+    * the pivot impulse of the first set, Λ_A = P (v_a⁺ − v_a⁻) (linear in the unknowns,
+      :func:`~impctl.safe_fall.contact_check.pivot_impulse_map`);
+    * the pivot impulse of the braking set, if φ̄_C ≤ ``until_deg``;
+    * the pivot force F = m (c̈ − g) right after the first set and at lean angles every
+      ``step_deg`` up to ``until_deg`` (default φ̄_C) along the planned fall.
+
+    Attributes:
+        friction: Coulomb friction μ of the foot on the floor (> 0).
+        until_deg: Lean angle up to which the fall must stay in the cone [deg] (None: φ̄_C).
+        step_deg: Spacing of the sampled lean angles [deg].
+        margin: Relative friction margin (the cone of μ (1 − margin) is used).
+        facets: Faces of the inscribed pyramid.
+    """
+
+    friction: float
+    until_deg: float | None = None
+    step_deg: float = 2.5
+    margin: float = 0.05
+    facets: int = 16
+
+    def check(self) -> None:
+        """Refuse μ ≤ 0 (or not finite), a margin outside [0, 1), a step ≤ 0, < 3 facets."""
+        if not (math.isfinite(self.friction) and self.friction > 0.0):
+            raise StateError(
+                f"friction must be a finite number > 0 (Coulomb mu), got {self.friction}"
+            )
+        if not 0.0 <= self.margin < 1.0:
+            raise StateError(f"friction margin must be in [0, 1), got {self.margin}")
+        if not (self.step_deg > 0.0 and self.facets >= 3):
+            raise StateError(
+                f"contact sampling step must be > 0 deg and facets >= 3, got {self.step_deg} "
+                f"and {self.facets}"
+            )
 
 
 @dataclass
@@ -156,6 +206,7 @@ class _Problem:
         margin: float = 0.0,
         limit_first_jump: bool = True,
         fd_step: float = 1e-4,
+        contact: ContactLimits | None = None,
     ) -> None:
         r = planner.robot
         if not (torque_factor > 0 and impulse_duration > 0):
@@ -224,6 +275,32 @@ class _Problem:
         )
         self._cache: dict[bytes, tuple[Shot, FloatArray | None]] = {}
         self.evaluations = 0
+        self.contact = contact
+        if contact is not None:
+            contact.check()
+            s = planner.settings
+            until_deg = contact.until_deg if contact.until_deg is not None else s.phi_C_deg
+            until = math.radians(until_deg)
+            if not planner.phi_A < until <= planner.phi_E:
+                raise StateError(
+                    f"the lean angle up to which the fall must stay in the friction cone "
+                    f"(--contact-until) must be in (phi_A, phi_E] = ({s.phi_A_deg:g}, "
+                    f"{s.phi_E_deg:g}] deg, got {math.degrees(until):g}"
+                )
+            step = math.radians(contact.step_deg)
+            k = max(1, int(math.ceil((until - planner.phi_A) / step - 1e-9)))
+            grid = planner.phi_A + (until - planner.phi_A) * np.arange(1, k + 1) / k
+            # φ̄_C itself is the braking instant, not a sample of either flow
+            self.phis = np.array([p for p in grid if abs(p - planner.phi_C) > 1e-9])
+            self.until = until
+            self.brake_in_window = planner.phi_C <= until + 1e-12
+            self.n_samples = 1 + len(self.phis)  # + the state right after the first set
+            mu_eff = contact.friction * (1.0 - contact.margin)
+            self.cone = cone_rows(mu_eff, contact.facets)
+            self.P = pivot_impulse_map(r, self.q_A, self.v_A)  # Λ_A = P (x − x_A)
+            self.w_force = r.total_mass * 9.81  # [N] scale of the force excess
+            self.w_impulse = r.total_mass * 1.0  # [N·s] scale of the impulse excess (1 m/s)
+            self.sample_phi_deg: list[float] = []
 
     # -------------------------------------------------------------- evaluation
     def v_plus(self, x: FloatArray) -> FloatArray:
@@ -236,7 +313,22 @@ class _Problem:
         if hit is not None:
             return hit
         self.evaluations += 1
-        shot = self.planner.shoot(self.q_A, self.v_plus(x))
+        extra: list[FloatArray] = []
+        if self.contact is None:
+            shot = self.planner.shoot(self.q_A, self.v_plus(x))
+        else:
+            ss = sampled_shot(self.planner, self.q_A, self.v_plus(x), self.phis)
+            shot = Shot(ss.psi_E, ss.q_C, ss.v_C, ss.v_D, ss.q_E, ss.v_E, ss.t_C, ss.t_E)
+            if shot.ok:
+                if self.brake_in_window:
+                    assert ss.braking_impulse is not None
+                    extra.append(ss.braking_impulse)
+                keep = [i for i, p in enumerate(ss.phi) if p <= self.until + 1e-12]
+                self.sample_phi_deg = [math.degrees(ss.phi[i]) for i in keep]
+                extra += [
+                    reaction_force(self.robot, self.planner.flow, ss.q[i], ss.v[i], ss.locked[i])
+                    for i in keep
+                ]
         if not shot.ok:
             out: tuple[Shot, FloatArray | None] = (shot, None)
         else:
@@ -244,7 +336,7 @@ class _Problem:
                 raise SimulationError("a shot reached the floor without its braking state at C")
             pc = partition(self.robot.mass_matrix(shot.q_C), self.robot.passive_idx, self.a)
             ib = impulse_vector(pc, shot.v_C, shot.v_D)
-            out = (shot, np.concatenate([[shot.psi_E], shot.v_C[self.a], ib]))
+            out = (shot, np.concatenate([[shot.psi_E], shot.v_C[self.a], ib, *extra]))
         self._cache[key] = out
         return out
 
@@ -287,8 +379,56 @@ class _Problem:
         }
         if y is not None:
             out["at_C"] = float(np.max(np.abs(y[1 : 1 + na]) / vl))
-            out["braking_impulse"] = float(np.max(np.abs(y[1 + na :]) / bu))
+            out["braking_impulse"] = float(np.max(np.abs(y[1 + na : 1 + 2 * na]) / bu))
+        if self.contact is not None:
+            mu = self.contact.friction
+            out["contact_first_set"] = required_friction(self.P @ (x - self.xA)) / mu
+            out["contact_braking"] = math.inf if self.brake_in_window else 0.0
+            out["contact_path"] = math.inf
+            if y is not None:
+                lam, forces = self._contact_parts(y)
+                if lam is not None:
+                    out["contact_braking"] = required_friction(lam) / mu
+                out["contact_path"] = max(required_friction(f) / mu for f in forces)
         return out
+
+    # -------------------------------------------------------------- contact (friction cone)
+    def _contact_parts(self, y: FloatArray) -> tuple[FloatArray | None, FloatArray]:
+        """(Λ of the braking set or None, sampled forces (K, 3)) from y."""
+        o = 1 + 2 * self.na
+        lam = None
+        if self.brake_in_window:
+            lam, o = y[o : o + 3], o + 3
+        return lam, y[o:].reshape(-1, 3)
+
+    def _contact_vectors(
+        self, x: FloatArray, y: FloatArray, J: FloatArray
+    ) -> list[tuple[FloatArray, FloatArray, float]]:
+        """(vector, its Jacobian in x, scale) of every constrained pivot impulse and force."""
+        out = [(self.P @ (x - self.xA), self.P, self.w_impulse)]
+        o = 1 + 2 * self.na
+        if self.brake_in_window:
+            out.append((y[o : o + 3], J[o : o + 3], self.w_impulse))
+            o += 3
+        for k in range(self.n_samples):
+            i = o + 3 * k
+            out.append((y[i : i + 3], J[i : i + 3], self.w_force))
+        return out
+
+    def contact_excess(self, x: FloatArray, y: FloatArray) -> float:
+        """Σ over the constrained vectors of their largest pyramid-facet violation / scale."""
+        zero = np.zeros((len(y), self.na))
+        tot = 0.0
+        for f, _, w in self._contact_vectors(x, y, zero):
+            tot += max(0.0, -float(np.min(self.cone @ f)) / w)
+        return tot
+
+    def n_ineq(self) -> int:
+        """Number of rows of :meth:`lin_ineq`."""
+        n = 4 * self.na + (2 * self.na if self.limit_braking else 0)
+        if self.contact is not None:
+            n += len(self.cone) * (1 + int(self.brake_in_window) + self.n_samples)
+        return n
 
     def violation(self, x: FloatArray, y: FloatArray | None) -> float:
         """Σ over constrained groups of max(0, ratio − 1) (inf if the shot failed)."""
@@ -296,25 +436,35 @@ class _Problem:
         keys = ["post_impulse", "impulse", "at_C"]
         keys += ["braking_impulse"] if self.limit_braking else []
         keys += ["first_jump"] if self.limit_first_jump else []
-        return float(sum(max(0.0, r[k] - 1.0) for k in keys))
+        out = float(sum(max(0.0, r[k] - 1.0) for k in keys))
+        if self.contact is not None:
+            out += math.inf if y is None else self.contact_excess(x, y)
+        return out
 
     def feasible(self, x: FloatArray, y: FloatArray | None) -> bool:
         return y is not None and self.violation(x, y) <= FEAS_TOL
 
     def lin_ineq(
-        self, x: FloatArray, y: FloatArray, J: FloatArray
+        self, x: FloatArray, y: FloatArray, J: FloatArray, contact_rows: bool = True
     ) -> tuple[FloatArray, FloatArray]:
-        """(G, h) with G s + h ≥ 0 the linearised nonlinear + linear constraints at x (step s)."""
+        """(G, h) with G s + h ≥ 0 the linearised nonlinear + linear constraints at x (step s).
+
+        ``contact_rows=False`` leaves out the friction-cone rows (the joint limits only).
+        """
         na = self.na
         rows_G = []
         rows_h = []
         imp = self.A_imp @ (x - self.xA)
-        for val, jac, lim in (
-            (imp, self.A_imp, self.budget),
-            (y[1 : 1 + na], J[1 : 1 + na], self.vlim),
-        ) + (((y[1 + na :], J[1 + na :], self.budget),) if self.limit_braking else ()):
+        groups = [(imp, self.A_imp, self.budget), (y[1 : 1 + na], J[1 : 1 + na], self.vlim)]
+        if self.limit_braking:
+            groups.append((y[1 + na : 1 + 2 * na], J[1 + na : 1 + 2 * na], self.budget))
+        for val, jac, lim in groups:
             rows_G += [-jac / lim[:, None], jac / lim[:, None]]
             rows_h += [1.0 - val / lim, 1.0 + val / lim]
+        if self.contact is not None and contact_rows:
+            for f, jf, w in self._contact_vectors(x, y, J):
+                rows_G.append(self.cone @ jf / w)
+                rows_h.append(self.cone @ f / w)
         return np.vstack(rows_G), np.concatenate(rows_h)
 
     def box(self) -> list[tuple[float, float]]:
@@ -322,6 +472,11 @@ class _Problem:
 
     def clip(self, x: FloatArray) -> FloatArray:
         return np.clip(np.asarray(x, float), self.lo, self.hi)
+
+
+def _limited(prob: _Problem) -> bool:
+    """Whether the joint limits are real (not lifted to 1000 rad/s for a contact-only plan)."""
+    return bool(np.all(prob.vlim_true < 1e3))
 
 
 def _qp_step(
@@ -492,14 +647,14 @@ def _range(prob: _Problem, psi_ref: float, starts: int, seed: int, max_iter: int
         def cons(x: FloatArray) -> FloatArray:
             _, y = prob.evaluate(x)
             if y is None:
-                return -np.ones(4 * na + (2 * na if prob.limit_braking else 0))
+                return -np.ones(prob.n_ineq())
             G, h = prob.lin_ineq(x, y, np.zeros((len(y), na)))
             return h
 
         def cons_jac(x: FloatArray) -> FloatArray:
             _, y = prob.evaluate(x)
             if y is None:
-                return np.zeros((4 * na + (2 * na if prob.limit_braking else 0), na))
+                return np.zeros((prob.n_ineq(), na))
             G, _ = prob.lin_ineq(x, y, prob.jacobian(x, y))
             return G
 
@@ -522,6 +677,15 @@ def _range(prob: _Problem, psi_ref: float, starts: int, seed: int, max_iter: int
                 if sign not in best or val > best[sign][0]:
                     best[sign] = (val, x)
     if +1 not in best:
+        if prob.contact is not None:
+            raise UnreachableTargetError(
+                f"{prob.robot.name}: no first impulse set found that keeps the joint limits and "
+                f"the pivot's impulses and force up to phi = {math.degrees(prob.until):.1f} deg "
+                f"inside the friction cone of mu = {prob.contact.friction:g} (tried {starts} "
+                "starts); raise the friction, or lower the lean angle the fall must stay "
+                "physical to",
+                closest=None,
+            )
         raise UnreachableTargetError(
             f"{prob.robot.name}: no first impulse set found that keeps the active velocities at "
             "A and C within the URDF velocity limits and the impulses within the torque budget "
@@ -556,6 +720,7 @@ def reachable_range_detail(
     starts: int = 4,
     seed: int = 0,
     max_iter: int = 40,
+    contact: ContactLimits | None = None,
 ) -> ReachableRange:
     """:func:`reachable_range` with the end points and the method.
 
@@ -565,8 +730,18 @@ def reachable_range_detail(
     Raises:
         UnreachableTargetError: No feasible first impulse set was found.
     """
-    prob = _Problem(planner, q_A, v_A, torque_factor, impulse_duration, limit_braking,
-                    velocity_limit, margin, limit_first_jump)
+    prob = _Problem(
+        planner,
+        q_A,
+        v_A,
+        torque_factor,
+        impulse_duration,
+        limit_braking,
+        velocity_limit,
+        margin,
+        limit_first_jump,
+        contact=contact,
+    )
     psi_ref = _psi_reference(planner, q_A, v_A) if psi_reference is None else psi_reference
     return _range(prob, psi_ref, starts, seed, max_iter)
 
@@ -614,6 +789,7 @@ def plan_within_limits(
     reachable: ReachableRange | None = None,
     max_iter: int = 20,
     seed: int = 0,
+    contact: ContactLimits | None = None,
 ) -> WithinLimitsResult:
     """First impulse set at A that lands at ψ* within the velocity limits and torque budget.
 
@@ -645,6 +821,8 @@ def plan_within_limits(
             SQP starts and bracket the bisection.
         max_iter: SQP iterations per start.
         seed: Seed of the random starts.
+        contact: Also keep the pivot's impulses and force along the fall inside the friction
+            cone (:class:`ContactLimits`): a plan a real foot with friction μ can carry.
 
     Returns:
         A feasible :class:`WithinLimitsResult` (``feasible`` is True).
@@ -654,8 +832,18 @@ def plan_within_limits(
             is the nearest reachable ψ_E [deg] (the range's edge), ``closest_change`` that
             edge as a change from ψ_ref [deg] and ``range_deg`` the range.
     """
-    prob = _Problem(planner, q_A, v_A, torque_factor, impulse_duration, limit_braking,
-                    velocity_limit, margin, limit_first_jump)
+    prob = _Problem(
+        planner,
+        q_A,
+        v_A,
+        torque_factor,
+        impulse_duration,
+        limit_braking,
+        velocity_limit,
+        margin,
+        limit_first_jump,
+        contact=contact,
+    )
     best: WithinLimitsResult | None = None
     total_it = 0
     x_starts = [prob.clip(np.asarray(v_plus0, float)[prob.a])] if v_plus0 is not None else []
@@ -689,14 +877,24 @@ def plan_within_limits(
     want = math.degrees(wrap_angle(psi_target - psi_ref))
     if not lo - tol_deg < want < hi + tol_deg:
         edge = hi if want >= hi else lo
-        exc = UnreachableTargetError(
-            f"fall direction change {want:.2f} deg is outside the range reachable within the "
-            f"joint limits, [{lo:.2f}, {hi:.2f}] deg (torque budget --torque-factor "
-            f"{torque_factor:g} x effort x --impulse-duration {impulse_duration:g} s); the "
-            f"closest is {edge:.2f} deg: ask for --change in that range, or raise "
-            "--torque-factor or --impulse-duration",
-            closest=math.degrees(psi_ref) + edge,
-        )
+        if prob.contact is None:
+            msg = (
+                f"fall direction change {want:.2f} deg is outside the range reachable within "
+                f"the joint limits, [{lo:.2f}, {hi:.2f}] deg (torque budget --torque-factor "
+                f"{torque_factor:g} x effort x --impulse-duration {impulse_duration:g} s); the "
+                f"closest is {edge:.2f} deg: ask for --change in that range, or raise "
+                "--torque-factor or --impulse-duration"
+            )
+        else:
+            msg = (
+                f"fall direction change {want:.2f} deg is outside the range reachable with the "
+                f"pivot's impulses and force up to phi = {math.degrees(prob.until):.1f} deg "
+                f"inside the friction cone of mu = {prob.contact.friction:g}"
+                f"{' and the joint limits' if _limited(prob) else ''}, [{lo:.2f}, {hi:.2f}] deg "
+                f"(an inner estimate); the closest is {edge:.2f} deg: ask for --change in that "
+                "range, or lower --contact-until or raise --friction"
+            )
+        exc = UnreachableTargetError(msg, closest=math.degrees(psi_ref) + edge)
         exc.closest_change = edge  # type: ignore[attr-defined]
         exc.range_deg = (lo, hi)  # type: ignore[attr-defined]
         raise exc
@@ -756,12 +954,146 @@ def limit_ratios(
     torque_factor: float = TORQUE_FACTOR,
     impulse_duration: float = IMPULSE_DURATION,
     velocity_limit: FloatArray | None = None,
+    contact: ContactLimits | None = None,
 ) -> dict[str, float]:
     """Limit ratios (see :attr:`WithinLimitsResult.ratios`) of any first impulse set.
 
-    E.g. of the unconstrained Newton answer of :meth:`SafeFallPlanner.refine`.
+    E.g. of the unconstrained Newton answer of :meth:`SafeFallPlanner.refine`; with
+    ``contact``, also its friction ratios (required μ / μ) of the pivot impulses and force.
     """
-    prob = _Problem(planner, q_A, v_A, torque_factor, impulse_duration, True, velocity_limit)
+    prob = _Problem(
+        planner, q_A, v_A, torque_factor, impulse_duration, True, velocity_limit, contact=contact
+    )
     x = np.asarray(v_plus, float)[prob.a]
     _, y = prob.evaluate(x)
     return prob.ratios(x, y)
+
+
+@dataclass
+class FrictionNeed:
+    """The smallest friction for which a first impulse set keeps the fall in the cone.
+
+    Attributes:
+        friction: min over the first sets (within the limits, landing at ψ* if given) of the
+            largest required μ = ‖f_xy‖ / f_z of the pivot's impulses and sampled forces.
+        v_plus: The first set attaining it.
+        psi_deg: Its ψ_E [deg].
+        per_sample: Required μ at each sampled lean angle of that plan, (φ [deg], μ).
+        first_set, braking: Required μ of its first and braking pivot impulses.
+        success: SLSQP's flag; message: its message.
+    """
+
+    friction: float
+    v_plus: FloatArray
+    psi_deg: float
+    per_sample: list[tuple[float, float]]
+    first_set: float
+    braking: float | None
+    success: bool
+    message: str
+
+
+def min_required_friction(
+    planner: SafeFallPlanner,
+    q_A: FloatArray,
+    v_A: FloatArray,
+    psi_target: float | None = None,
+    *,
+    contact: ContactLimits,
+    x0: FloatArray | None = None,
+    torque_factor: float = TORQUE_FACTOR,
+    impulse_duration: float = IMPULSE_DURATION,
+    margin: float = 1e-3,
+    tol_deg: float = 0.5,
+    max_iter: int = 60,
+) -> FrictionNeed:
+    """Smallest μ a first impulse set needs to keep the fall physical up to ``until_deg``.
+
+    Minimises t over (v_a⁺, t) subject to every constrained pivot impulse and sampled force
+    lying in the pyramid of friction t (:class:`ContactLimits`, its ``friction`` only sets the
+    reported ratios), the joint limits and torque budgets of :func:`plan_within_limits`, and,
+    if ``psi_target`` is given, |ψ_E − ψ*| ≤ ``tol_deg``. SLSQP from ``x0`` (default: no
+    impulse), finite-difference gradients: a local minimum, so an upper bound of the need.
+    """
+    prob = _Problem(planner, q_A, v_A, torque_factor, impulse_duration, True, None, margin,
+                    True, contact=contact)  # fmt: skip
+    na = prob.na
+    cphi = math.cos(math.pi / contact.facets)
+    base = cone_rows(0.0, contact.facets)  # the f_xy part of every facet
+    tol = math.radians(tol_deg)
+
+    def parts(z: FloatArray) -> tuple[FloatArray, FloatArray | None]:
+        x = prob.clip(z[:na])
+        return x, prob.evaluate(x)[1]
+
+    def cons(z: FloatArray) -> FloatArray:
+        x, y = parts(z)
+        if y is None:
+            return -np.ones(prob.n_ineq() + (2 if psi_target is not None else 0))
+        prob_rows: list[FloatArray] = []
+        G, h = prob.lin_ineq(x, y, np.zeros((len(y), na)), contact_rows=False)
+        prob_rows.append(h)
+        for f, _, w in prob._contact_vectors(x, y, np.zeros((len(y), na))):
+            prob_rows.append((base @ f + cphi * z[na] * f[2]) / w)
+        if psi_target is not None:
+            e = wrap_angle(y[0] - psi_target)
+            prob_rows.append(np.array([tol - e, tol + e]) / tol)
+        return np.concatenate(prob_rows)
+
+    def cons_jac(z: FloatArray) -> FloatArray:
+        x, y = parts(z)
+        if y is None:
+            return np.zeros((len(cons(z)), na + 1))
+        J = prob.jacobian(x, y)
+        G, _ = prob.lin_ineq(x, y, J, contact_rows=False)
+        rows = [np.hstack([G, np.zeros((len(G), 1))])]
+        for f, jf, w in prob._contact_vectors(x, y, J):
+            gx = (base @ jf) / w
+            gx[:, :] += cphi * z[na] * jf[2][None, :] / w
+            rows.append(np.hstack([gx, (cphi * f[2] / w) * np.ones((len(base), 1))]))
+        if psi_target is not None:
+            rows.append(np.array([np.r_[-J[0], 0.0], np.r_[J[0], 0.0]]) / tol)
+        return np.vstack(rows)
+
+    xs = prob.clip(prob.xA if x0 is None else np.asarray(x0, float)[prob.a])
+    _, y0 = prob.evaluate(xs)
+    if y0 is None:
+        raise UnreachableTargetError(
+            f"{prob.robot.name}: the fall from this first impulse set does not reach phi_E",
+            closest=None,
+        )
+    t0 = max(
+        min(required_friction(f), 50.0)
+        for f, _, _ in prob._contact_vectors(xs, y0, np.zeros((len(y0), na)))
+    )
+    res = minimize(
+        lambda z: float(z[na]),
+        np.r_[xs, t0],
+        jac=lambda z: np.r_[np.zeros(na), 1.0],
+        method="SLSQP",
+        bounds=prob.box() + [(0.0, 100.0)],
+        constraints=[{"type": "ineq", "fun": cons, "jac": cons_jac}],
+        options={"maxiter": max_iter, "ftol": 1e-8},
+    )
+    x = prob.clip(res.x[:na])
+    shot, y = prob.evaluate(x)
+    if y is None:
+        raise SimulationError("the friction-need optimum does not reach the floor")
+    lam, forces = prob._contact_parts(y)
+    per = [(p, required_friction(f)) for p, f in zip(prob.sample_phi_deg, forces)]
+    first = required_friction(prob.P @ (x - prob.xA))
+    brake = None if lam is None else required_friction(lam)
+    need = max([first] + ([brake] if brake is not None else []) + [m for _, m in per])
+    feasible_ok = res.success and (
+        psi_target is None or abs(wrap_angle(y[0] - psi_target)) <= tol * 1.001
+    )
+    return FrictionNeed(
+        need,
+        prob.v_plus(x),
+        math.degrees(shot.psi_E),
+        per,
+        first,
+        brake,
+        bool(feasible_ok),
+        str(res.message),
+    )
