@@ -272,3 +272,77 @@ def test_contact_feasible_request_outside_its_range_is_one_line_exit_2(capsys):
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and err.startswith("impctl:")
     assert "friction cone of mu = 0.8" in err and "outside the range" in err
+
+
+def _sole_heights(robot, sole, traj, after_t):
+    """Lowest height of the sole's points above the floor at every step after ``after_t``."""
+    d = robot.model.createData()
+    pts = np.array(sole["sole_points"])
+    out = []
+    for t, q in zip(traj.t, traj.q):
+        if t <= after_t:
+            continue
+        pin.forwardKinematics(robot.model, d, q)
+        M = d.oMi[sole["sole_joint"]]
+        out.append(float(np.min((pts @ M.rotation.T + M.translation)[:, 2]) - sole["floor_z"]))
+    return np.array(out)
+
+
+def test_robot_pivoting_at_the_edge_end_is_the_same_pose_moved():
+    """Same joint values, same orientation; the body moves by −R_foot(q) c (c: the new pivot)."""
+    from impctl.safe_fall.contact_plan import edge_ends, robot_pivoting_at
+
+    robot = cached_robot("humanoid7_foot")
+    q0, v0 = initial_state(robot)
+    cm = build_contact_model(robot, detectors=False)
+    ends = edge_ends(cm, q0, v0)
+    assert ends is not None and np.allclose(np.sort(np.abs(ends[:, 1])), [0.1, 0.1], atol=1e-9)
+    end = robot_pivoting_at(robot, cm, ends[0], q0)
+    jid = robot.model.getJointId("gamma")
+    d = robot.model.createData()
+    pin.forwardKinematics(robot.model, d, q0)
+    c = d.oMi[jid].actInv(ends[0])  # the end in the foot's frame
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        q = q0 + rng.normal(0.0, 0.3, q0.shape)
+        pin.forwardKinematics(robot.model, d, q)
+        R = d.oMi[jid].rotation
+        assert np.allclose(end.com(q), robot.com(q) - R @ c, atol=1e-9)
+    assert end.total_mass == pytest.approx(robot.total_mass, rel=1e-12)
+
+
+def test_point_foot_plan_turns_the_sole_through_the_floor_the_edge_end_plan_does_not():
+    """+5 deg on humanoid7_foot: the plain plan puts the sole under the floor; the
+    contact-feasible plan (mu = 2.5 to phi_C, pivot at the toe edge's end) keeps it above and
+    its pivot force in the cone, on every step of the simulated fall."""
+    from impctl.safe_fall.contact_plan import plan_contact_feasible, sole_of
+    from impctl.safe_fall.nominal import default_fall_direction
+    from impctl.safe_fall.online import SafeFallPlanner
+
+    robot = cached_robot("humanoid7_foot")
+    q0, v0 = initial_state(robot)
+    mu = 2.5
+    psi_def, qA, vA = default_fall_direction(robot, q0, v0)
+    vp, _, _, _ = SafeFallPlanner(robot).refine(qA, vA, psi_def + math.radians(5.0))
+    ctrl = SafeFallController(robot, "two_sets", lambda q, v: vp[robot.active_idx])
+    plain = simulate(robot, ctrl, q0, v0, 5.0, options=SimOptions(rtol=1e-10))
+    t_A = plain.events[0].t
+    sole = sole_of(build_contact_model(robot, detectors=False), q0, v0)
+    assert np.min(_sole_heights(robot, sole, plain, t_A)) < -0.01  # > 1 cm through the floor
+    plan, end, rec = plan_contact_feasible(
+        robot, q0, v0, 5.0, friction=mu, pivot="edge-end"
+    )
+    assert rec["pivot"].startswith("edge end") and end is not robot
+    assert abs(plan.metrics["change_deg"] - 5.0) < 0.5
+    tr = plan.controlled
+    t_A = tr.events[0].t
+    sole_end = sole_of(build_contact_model(end, detectors=False), q0, v0)
+    heights = _sole_heights(end, sole_end, tr, t_A)
+    phi = np.array([math.degrees(FallFlow(end).phi(q)) for q, t in zip(tr.q, tr.t) if t > t_A])
+    upto_C = phi <= 70.0
+    assert upto_C.sum() > 10
+    # the planner samples every 2.5 deg; between its samples the sole may dip by < 1 mm
+    assert np.min(heights[upto_C]) > -1e-3
+    gr = ground_reaction(end, tr)
+    after = [i for i in range(len(tr.t)) if tr.t[i] > t_A and gr.phi_deg[i] <= 70.0]
+    assert max(float(gr.friction_ratio[i]) for i in after) <= mu

@@ -248,6 +248,14 @@ def _add_validate(ss) -> None:
         "and does not slip); exit 2 with the contact-feasible range if the change is outside it",
     )
     va.add_argument(
+        "--contact-pivot",
+        choices=("edge-end", "point"),
+        default="edge-end",
+        help="with --contact-feasible: pivot from phi_A on about the end of the sole's edge the "
+        "foot rolls onto, the sole kept above the floor (default), or about the robot's "
+        "contact point throughout",
+    )
+    va.add_argument(
         "--contact-until",
         type=float,
         default=None,
@@ -263,9 +271,11 @@ def _add_validate(ss) -> None:
     )
     va.add_argument(
         "--realisation",
-        choices=("both", "ideal", "high-gain"),
-        default="both",
-        help="impulse realisations to replay (default both)",
+        choices=("all", "both", "ideal", "rigid", "high-gain"),
+        default="all",
+        help="impulse realisations to replay: ideal (velocity jump, the floor's impulse left "
+        "to MuJoCo), rigid (the floor's impulse solved as a rigid frictional impact), "
+        "high-gain (torque pulses); both = ideal and high-gain; default all",
     )
     va.add_argument("--state", type=Path, help="initial state file (JSON/TOML: q_deg, v_deg_s)")
     va.add_argument("--json", type=Path, dest="json_out", help="write the measurements here")
@@ -293,16 +303,19 @@ def _validate_summary(m: dict[str, Any]) -> str:
             f"lift-off {lift}; first on the floor: {x['first_touch'] or 'none'}"
         )
     pp = m["pinned_pivot_ideal"]
-    lines.append(
-        f"  reference, pivot pinned to the floor (ideal): {pp['change_deg']:+.2f} deg "
-        f"(vs plan {pp['difference_to_plan_deg']:+.2f})"
-    )
+    if pp is not None:
+        lines.append(
+            f"  reference, pivot pinned to the floor (ideal): {pp['change_deg']:+.2f} deg "
+            f"(vs plan {pp['difference_to_plan_deg']:+.2f})"
+        )
     cf = m.get("contact_feasible_plan")
     if cf is not None:
         need = ", ".join(f"{k} {v:.2f}" for k, v in cf["required_friction"].items())
+        sole = cf.get("sole_clearance_m")
         lines.append(
-            f"  contact-feasible plan up to phi = {cf['until_deg']:.1f} deg: required "
-            f"friction {need} (mu {cf['friction']:g}, margin {cf['margin']:g})"
+            f"  contact-feasible plan up to phi = {cf['until_deg']:.1f} deg, pivot {cf['pivot']}: "
+            f"required friction {need} (mu {cf['friction']:g}, margin {cf['margin']:g})"
+            + ("" if sole is None else f"; sole {sole * 1e3:+.1f} mm above the floor at least")
         )
     pc = m["planned_contact"]
     if pc["holds_until_phi_deg"] is not None:
@@ -329,7 +342,10 @@ def _validate(args) -> int:
 
     robot, q0, v0 = _load(args)
     lib = load_library(args.library, robot) if args.library else None
-    rz = ("ideal", "high-gain") if args.realisation == "both" else (args.realisation,)
+    rz = {
+        "all": ("ideal", "rigid", "high-gain"),
+        "both": ("ideal", "high-gain"),
+    }.get(args.realisation, (args.realisation,))
     val = validate_safe_fall(
         robot,
         q0,
@@ -342,6 +358,7 @@ def _validate(args) -> int:
         pivot=args.pivot,
         contact_feasible=args.contact_feasible,
         contact_until_deg=args.contact_until,
+        contact_pivot=args.contact_pivot,
         **({} if args.contact_feasible else {"workers": args.workers, "progress": True}),
     )
     print(_validate_summary(val.metrics))

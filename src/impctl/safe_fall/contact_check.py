@@ -76,9 +76,16 @@ class GroundReaction:
     force: FloatArray
     friction_ratio: FloatArray
 
-    def holds_until(self, mu: float) -> tuple[float | None, str | None]:
-        """First φ [deg] where a foot with friction μ no longer holds, and why (None: never)."""
+    def holds_until(
+        self, mu: float, after_t: float | None = None
+    ) -> tuple[float | None, str | None]:
+        """First φ [deg] where a foot with friction μ no longer holds, and why (None: never).
+
+        ``after_t``: only samples after this time [s] (e.g. those after the first set).
+        """
         for i in range(len(self.t)):
+            if after_t is not None and self.t[i] <= after_t:
+                continue
             if self.force[i, 2] <= 0.0:
                 return float(self.phi_deg[i]), "lift-off (the pivot would have to pull)"
             if self.friction_ratio[i] > mu:

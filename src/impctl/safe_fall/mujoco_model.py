@@ -45,6 +45,7 @@ __all__ = [
     "ContactModel",
     "build_contact_model",
     "euler_zxz",
+    "placed_on_floor",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -479,3 +480,13 @@ def stance_points(cm: ContactModel, data: mujoco.MjData) -> FloatArray:
 def stance_lowest_point(cm: ContactModel, data: mujoco.MjData) -> float:
     """Height of the lowest point of the stance foot's geometry [m]."""
     return float(np.min(stance_points(cm, data)[:, 2]))
+
+
+def placed_on_floor(cm: ContactModel, q0: FloatArray, v0: FloatArray) -> mujoco.MjData:
+    """MuJoCo data at the planner's state, shifted so the stance foot's lowest point is at z = 0."""
+    d = mujoco.MjData(cm.model)
+    cm.z_shift = 0.0
+    cm.set_state(d, q0, v0)
+    cm.z_shift = -stance_lowest_point(cm, d)
+    cm.set_state(d, q0, v0)
+    return d

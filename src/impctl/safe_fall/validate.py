@@ -20,6 +20,10 @@ sets on the floating-base contact model of :mod:`~impctl.safe_fall.mujoco_model`
     takes the point-foot model from the current state to the target (Δqvel = M⁻¹ S Ī on the
     floating base); MuJoCo resolves the contact in the following steps — the floor supplies
     the pivot impulse the planner assumes only if it can (it pushes, within friction);
+  - ``"rigid"``: the same actuator impulse with the floor's impulse at the instant solved as
+    a rigid inelastic impact with Coulomb friction at the stance contacts
+    (:func:`_rigid_jump`): the planner's ideal impulse on a rigid floor, without MuJoCo's soft
+    contact resolving it over the next steps;
   - ``"high-gain"``: torque pulses v̇_a = −k (v_a − v̂_a) (Eqs. 4.3–4.5), the computed torque
     of the point-foot model clipped to the URDF effort limits, until the velocity error is
     below 0.1 % of its start (k is capped at 1/(2 Δt) for the step Δt of the simulation);
@@ -33,12 +37,9 @@ sets on the floating-base contact model of :mod:`~impctl.safe_fall.mujoco_model`
 
 from __future__ import annotations
 
-import copy
-import hashlib
 import math
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import mujoco
@@ -46,10 +47,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from impctl.errors import LibraryError, UnreachableTargetError
+from impctl.safe_fall.foot_pivot import rerooted_with_offset
 from impctl.safe_fall.mujoco_model import (
     ContactModel,
     build_contact_model,
-    stance_lowest_point,
+    placed_on_floor,
     stance_points,
 )
 from impctl.safe_fall.online import wrap_angle
@@ -76,6 +78,8 @@ LIFT_OFF_TIME = 2e-3
 SLIP_SPEED = 0.02
 #: Sampling interval of the recorded motion (animation) [s].
 RECORD_DT = 1.0 / 120.0
+#: Edges of the friction pyramid of the rigid impact (``"rigid"`` realisation).
+PYRAMID = 16
 
 
 @dataclass
@@ -83,7 +87,7 @@ class ContactRun:
     """One fall simulated in MuJoCo.
 
     Attributes:
-        label: "default", "ideal" or "high-gain".
+        label: "default", "ideal", "rigid" or "high-gain".
         t: Recorded times [s]; q: robot configurations (N, nq); offset: pivot offset (N, 3).
         reached_phi_E: Whether φ reached φ̄_E within the time limit.
         psi_E_deg: ψ at φ̄_E (or at the end) [deg]; phi_end_deg: φ there [deg].
@@ -185,6 +189,65 @@ def _ideal_jump(cm: ContactModel, data: mujoco.MjData, va_des: FloatArray) -> Fl
     return np.asarray(impulse)
 
 
+def _rigid_jump(cm: ContactModel, data: mujoco.MjData, va_des: FloatArray) -> FloatArray:
+    """The actuator impulse of :func:`_ideal_jump` with the floor's impulse solved rigidly.
+
+    At the instant of the set, the stance foot's contact points (MuJoCo's current contacts on
+    the stance geoms) take impulses Λ_i from a rigid, inelastic floor with Coulomb friction:
+
+    1. sticking: the loaded points held, J v⁺ = 0 with v⁺ = v_free + M⁻¹ Jᵀ Λ,
+       v_free = v⁻ + M⁻¹ S Ī (least-norm Λ of the Delassus system J M⁻¹ Jᵀ Λ = −J v_free);
+       points whose Λ_n < 0 would have to pull: the most negative one is let go (it lifts)
+       and the rest solved again;
+    2. if a held point's Λ leaves the cone ‖Λ_t‖ ≤ μ Λ_n, the impact slides: Λ_i in the
+       friction pyramid (``PYRAMID`` edges on the cone) of least kinetic energy after the
+       impact (Anitescu's convex form), a bounded least-squares problem.
+
+    A plan whose pivot impulse is inside the cone is realised exactly as planned by step 1
+    (the pivot held, the other points lifting). MuJoCo continues from v⁺.
+    """
+    from scipy.optimize import lsq_linear
+
+    impulse = _ideal_jump(cm, data, va_des)  # v_free: the actuator impulse, no floor yet
+    m = cm.model
+    stance = set(cm.stance_geoms)
+    jac = []
+    for i in range(data.ncon):
+        c = data.contact[i]
+        if c.geom1 in stance or c.geom2 in stance:
+            body = int(m.geom_bodyid[c.geom1 if c.geom1 in stance else c.geom2])
+            jp = np.zeros((3, m.nv))
+            mujoco.mj_jac(m, data, jp, None, np.array(c.pos), body)
+            jac.append(jp)
+    if not jac:
+        return impulse
+    M = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, data, M)
+    Minv = np.linalg.inv(M)
+    v_free = np.array(data.qvel)
+    mu = cm.friction
+    held = list(range(len(jac)))
+    while held:
+        J = np.vstack([jac[k] for k in held])
+        lam = -np.linalg.pinv(J @ Minv @ J.T, rcond=1e-10) @ (J @ v_free)
+        lam3 = lam.reshape(-1, 3)
+        worst = int(np.argmin(lam3[:, 2]))
+        if lam3[worst, 2] < 0.0:
+            held.pop(worst)
+            continue
+        if np.all(np.hypot(lam3[:, 0], lam3[:, 1]) <= mu * lam3[:, 2] + 1e-12):
+            data.qvel[:] = v_free + Minv @ (J.T @ lam)
+            return impulse
+        break
+    th = 2 * math.pi * np.arange(PYRAMID) / PYRAMID
+    D = np.vstack([mu * np.cos(th), mu * np.sin(th), np.ones(PYRAMID)])  # (3, K)
+    A = np.hstack([jp.T @ D for jp in jac])  # generalized impulse of each pyramid edge
+    L = np.linalg.cholesky(M)
+    sol = lsq_linear(np.linalg.solve(L, A), -(L.T @ v_free), bounds=(0.0, np.inf), tol=1e-12)
+    data.qvel[:] = v_free + Minv @ (A @ sol.x)
+    return impulse
+
+
 def _pulse_torque(
     cm: ContactModel, data: mujoco.MjData, va_des: FloatArray, k: float
 ) -> FloatArray:
@@ -199,16 +262,6 @@ def _pulse_torque(
     acc[act] = -k * (v[act] - va_des)
     acc[pas] = -np.linalg.solve(M[np.ix_(pas, pas)], M[np.ix_(pas, act)] @ acc[act] + h[pas])
     return np.asarray(M[act, :] @ acc + h[act])
-
-
-def _placed_on_floor(cm: ContactModel, q0: FloatArray, v0: FloatArray) -> mujoco.MjData:
-    """MuJoCo data at the planner's state, shifted so the stance foot's lowest point is at z = 0."""
-    d = mujoco.MjData(cm.model)
-    cm.z_shift = 0.0
-    cm.set_state(d, q0, v0)
-    cm.z_shift = -stance_lowest_point(cm, d)
-    cm.set_state(d, q0, v0)
-    return d
 
 
 def simulate_contact(
@@ -229,20 +282,22 @@ def simulate_contact(
         v0: Planner's initial velocity [rad/s].
         first_set: Active velocities after the first impulse set [rad/s]; None: the default
             fall (no impulses, no locking).
-        realisation: "ideal" or "high-gain".
+        realisation: "ideal", "rigid" (:func:`_rigid_jump`) or "high-gain".
         gain: k of the high-gain realisation [1/s].
         t_max: Longest simulated time [s].
 
     Returns:
         The run's measurements and its recorded motion.
     """
-    if realisation not in ("ideal", "high-gain"):
-        raise ValueError(f"realisation must be 'ideal' or 'high-gain', got {realisation!r}")
+    if realisation not in ("ideal", "rigid", "high-gain"):
+        raise ValueError(
+            f"realisation must be 'ideal', 'rigid' or 'high-gain', got {realisation!r}"
+        )
     r = cm.robot
     s = settings_for(r)
     phi_A, phi_C, phi_E = (math.radians(x) for x in (s.phi_A_deg, s.phi_C_deg, s.phi_E_deg))
     m = cm.model
-    d = _placed_on_floor(cm, q0, v0)
+    d = placed_on_floor(cm, q0, v0)
     dt = m.opt.timestep
     k = min(float(gain), 0.5 / dt)
     effort = np.asarray(r.effort_limit[r.active_idx], dtype=np.float64).copy()
@@ -277,8 +332,9 @@ def simulate_contact(
             "target_rad_s": np.asarray(target, float).tolist(),
             "before_rad_s": d.qvel[cm.active_dof].tolist(),
         }
-        if realisation == "ideal":
-            rec["impulse_Nms"] = _ideal_jump(cm, d, target).tolist()
+        if realisation in ("ideal", "rigid"):
+            jump = _ideal_jump if realisation == "ideal" else _rigid_jump
+            rec["impulse_Nms"] = jump(cm, d, target).tolist()
             rec.update(duration_s=0.0, peak_torque_Nm=None, effort_saturated=False, completed=True)
             rec["achieved_rad_s"] = d.qvel[cm.active_dof].tolist()
             impulses.append(rec)
@@ -415,7 +471,7 @@ def support_pivot(cm: ContactModel, q0: FloatArray, v0: FloatArray) -> tuple[Flo
         (point, distance): the support point in the world [m] (z at the floor) and its
         horizontal distance from the planner's pivot [m].
     """
-    d = _placed_on_floor(cm, q0, v0)
+    d = placed_on_floor(cm, q0, v0)
     allp = stance_points(cm, d)
     pts = [p[:2] for p in allp if p[2] < 1e-4]
     pivot = np.array(d.site_xpos[cm.pivot_site])
@@ -444,11 +500,6 @@ def rerooted_at_support(robot, cm: ContactModel, q0: FloatArray, v0: FloatArray)
     same joint values describe the same pose when the pivot moves along the edge the foot
     stands on, so the initial state is unchanged.
     """
-    from impctl.robot.loading import _erd
-    from impctl.robot.model import Robot
-    from impctl.robot.reroot import reroot_urdf
-    from impctl.robot.sources import EXAMPLE_ROBOT_DATA
-
     point, dist = support_pivot(cm, q0, v0)
     contact = robot.sidecar.tables.get("contact", {})
     if dist < 1e-3 or "link" not in contact:
@@ -456,137 +507,7 @@ def rerooted_at_support(robot, cm: ContactModel, q0: FloatArray, v0: FloatArray)
     link = str(contact["link"])
     oMf = robot.frame_placement(q0, link)
     offset = [float(x) for x in oMf.actInv(point - np.array([0.0, 0.0, cm.z_shift]))]
-    sc = copy.deepcopy(robot.sidecar)
-    sc.tables.setdefault("contact", {})["offset"] = offset
-    if getattr(robot, "rerooted", False):  # the Robot re-roots its URDF at [contact] itself
-        return Robot(robot.urdf_path, sc, name=robot.name)
-    if robot.name not in EXAMPLE_ROBOT_DATA:
-        return None
-    src, _ = _erd(robot.name)
-    text = reroot_urdf(
-        src.read_text(encoding="utf-8"),
-        link,
-        offset,
-        contact_frame=robot.contact_frame or "foot_contact",
-        source=f"example-robot-data {EXAMPLE_ROBOT_DATA[robot.name]}, pivot at the support point",
-    )
-    from impctl._io import atomic_write
-    from impctl._paths import cache_dir
-
-    out = cache_dir() / "reroot" / hashlib.sha256(text.encode()).hexdigest()[:16]
-    path = out / f"{robot.name}.urdf"
-
-    def _write(p: Path) -> None:
-        p.write_text(text, encoding="utf-8")
-
-    if not path.is_file():
-        atomic_write(path, _write)
-    return Robot(path, sc, name=robot.name)
-
-
-#: Velocity limit [rad/s] and torque factor standing for "no joint limits" in a contact-feasible
-#: plan without ``within_limits`` (only the friction cone constrains the first set).
-UNBOUNDED_VELOCITY = 1e3
-UNBOUNDED_TORQUE_FACTOR = 1e6
-
-
-def plan_contact_feasible(
-    robot,
-    q0: FloatArray,
-    v0: FloatArray,
-    change_deg: float,
-    *,
-    friction: float,
-    within_limits: bool = False,
-    until_deg: float | None = None,
-    torque_factor: float = 10.0,
-    impulse_duration: float = 0.02,
-) -> tuple[Any, dict[str, Any]]:
-    """A fall planned so that a foot with friction μ can carry it (no library needed).
-
-    The first impulse set at φ̄_A is chosen by
-    :func:`~impctl.safe_fall.within_limits.plan_within_limits` with
-    :class:`~impctl.safe_fall.within_limits.ContactLimits` (the pivot's impulses and its force
-    up to ``until_deg``, default φ̄_C, inside the cone of μ), within the URDF limits and the
-    torque budget if ``within_limits``, else with the joint limits lifted (velocity
-    1000 rad/s, torque factor 10⁶): the friction cone is then the only constraint besides the
-    target. The fall is then simulated like :func:`~impctl.safe_fall.run.run_safe_fall`'s
-    (ideal impulses), the decision re-solved at the simulated state at A from the plan.
-
-    Returns:
-        (plan, info): a :class:`~impctl.safe_fall.run.SafeFallRun` (its ``baseline`` is the
-        default fall) and the plan's contact record (limit ratios, required friction, samples).
-
-    Raises:
-        UnreachableTargetError: No contact-feasible first set lands at the request; the message
-            gives the contact-feasible reachable range.
-    """
-    from impctl.safe_fall.nominal import default_fall_direction
-    from impctl.safe_fall.online import SafeFallPlanner
-    from impctl.safe_fall.planner import SafeFallController, fall_metrics
-    from impctl.safe_fall.run import SafeFallRun
-    from impctl.safe_fall.within_limits import ContactLimits, plan_within_limits
-    from impctl.simulate import SimOptions, simulate
-
-    contact = ContactLimits(float(friction), until_deg=until_deg)
-    contact.check()
-    psi_def, qA, vA = default_fall_direction(robot, q0, v0)
-    target = wrap_angle(psi_def + math.radians(change_deg))
-    planner = SafeFallPlanner(robot)
-    kw: dict[str, Any] = {"contact": contact, "psi_reference": psi_def}
-    if within_limits:
-        kw.update(torque_factor=torque_factor, impulse_duration=impulse_duration)
-    else:
-        kw.update(
-            velocity_limit=np.full(robot.na, UNBOUNDED_VELOCITY),
-            torque_factor=UNBOUNDED_TORQUE_FACTOR,
-            limit_braking=False,
-            limit_first_jump=False,
-        )
-    t0 = time.perf_counter()
-    wl = plan_within_limits(planner, qA, vA, target, **kw)
-    t_plan = time.perf_counter() - t0
-    info: dict[str, Any] = {}
-
-    def decide(q: FloatArray, v: FloatArray) -> FloatArray:
-        res = plan_within_limits(planner, q, v, target, v_plus0=wl.v_plus, **kw)
-        info["result"] = res
-        return np.asarray(res.v_plus[robot.active_idx])
-
-    opts = SimOptions(impulses="ideal", rtol=1e-10, atol=1e-10)
-    default = simulate(robot, SafeFallController(robot, "default"), q0, v0, 10.0, options=opts)
-    ctrl = SafeFallController(robot, "two_sets", decide)
-    controlled = simulate(robot, ctrl, q0, v0, 10.0, options=opts)
-    md, mc = fall_metrics(robot, default), fall_metrics(robot, controlled)
-    achieved = math.degrees(wrap_angle(math.radians(mc.psi_final_deg - md.psi_final_deg)))
-    res = info.get("result", wl)
-    metrics = {
-        "robot": robot.name,
-        "psi_default_deg": md.psi_final_deg,
-        "psi_final_deg": mc.psi_final_deg,
-        "desired_change_deg": float(change_deg),
-        "change_deg": achieved,
-        "error_deg": achieved - float(change_deg),
-        "impulses": mc.impulses,
-        "exceeds_velocity_limits": mc.exceeds_velocity_limits,
-        "within_limits": within_limits,
-    }
-    record = {
-        "friction": contact.friction,
-        "until_deg": math.degrees(planner.phi_C) if until_deg is None else float(until_deg),
-        "margin": contact.margin,
-        "step_deg": contact.step_deg,
-        "joint_limits": within_limits,
-        "ratios": res.ratios,
-        "required_friction": {
-            k.removeprefix("contact_"): v * contact.friction
-            for k, v in res.ratios.items()
-            if k.startswith("contact_")
-        },
-        "method": res.method,
-        "plan_seconds": t_plan,
-    }
-    return SafeFallRun(robot, default, default, controlled, metrics), record
+    return rerooted_with_offset(robot, offset)
 
 
 @dataclass
@@ -610,12 +531,14 @@ def validate_safe_fall(
     library=None,
     within_limits: bool = False,
     friction: float = 0.8,
-    realisations: tuple[str, ...] = ("ideal", "high-gain"),
+    realisations: tuple[str, ...] = ("ideal", "rigid", "high-gain"),
     gain: float = 1e4,
     t_max: float = 5.0,
     pivot: str = "support",
     contact_feasible: bool = False,
     contact_until_deg: float | None = None,
+    contact_sole: bool = True,
+    contact_pivot: str = "edge-end",
     **plan_kwargs: Any,
 ) -> Validation:
     """Plan a safe fall (point-foot model) and replay it on a floor in MuJoCo.
@@ -634,10 +557,15 @@ def validate_safe_fall(
         pivot: "support" — plan about the point the foot really tips over
             (:func:`rerooted_at_support`, for re-rooted example-robot-data robots) — or
             "sidecar" — the sidecar's contact point as it is.
-        contact_feasible: Plan with :func:`plan_contact_feasible` (the pivot's impulses and
-            force inside the friction cone of ``friction`` up to ``contact_until_deg``, default
-            φ̄_C) instead of :func:`~impctl.safe_fall.run.run_safe_fall`; needs ``change_deg``.
+        contact_feasible: Plan with
+            :func:`~impctl.safe_fall.contact_plan.plan_contact_feasible` (the pivot's impulses
+            and force inside the friction cone of ``friction`` up to ``contact_until_deg``,
+            default φ̄_C) instead of :func:`~impctl.safe_fall.run.run_safe_fall`; needs
+            ``change_deg``.
         contact_until_deg: Lean angle up to which a contact-feasible plan stays in the cone.
+        contact_sole: A contact-feasible plan also keeps the stance sole above the floor.
+        contact_pivot: "edge-end" (a contact-feasible plan pivots from φ̄_A on about the end
+            of the edge the foot rolls onto; the MuJoCo pivot site is there) or "point".
         **plan_kwargs: Passed to :func:`~impctl.safe_fall.run.run_safe_fall` (with
             ``contact_feasible``: ``torque_factor`` and ``impulse_duration`` only).
 
@@ -675,10 +603,12 @@ def validate_safe_fall(
                 "a contact-feasible plan is made for a change of direction (--change), "
                 "not from a library"
             )
+        from impctl.safe_fall.contact_plan import plan_contact_feasible
+
         opts = {
             k: plan_kwargs[k] for k in ("torque_factor", "impulse_duration") if k in plan_kwargs
         }
-        plan, contact_record = plan_contact_feasible(
+        plan, robot_after, contact_record = plan_contact_feasible(
             robot,
             q0,
             v0,
@@ -686,8 +616,14 @@ def validate_safe_fall(
             friction=friction,
             within_limits=within_limits,
             until_deg=contact_until_deg,
+            sole=contact_sole,
+            pivot=contact_pivot,
+            cm=cm,
             **opts,
         )
+        if robot_after is not robot:  # replay about the pivot the plan uses after A
+            robot = robot_after
+            cm = build_contact_model(robot, friction)
     else:
         plan = run_safe_fall(
             robot,
@@ -710,9 +646,12 @@ def validate_safe_fall(
         rz: simulate_contact(cm, q0, v0, va_plus, realisation=rz, gain=gain, t_max=t_max)
         for rz in realisations
     }
-    # reference: the same replay with the pivot pinned (bilateral, no slip), ideal impulses
-    cm_pin = build_contact_model(robot, friction, detectors=False, pinned=True)
-    pinned = simulate_contact(cm_pin, q0, v0, va_plus, realisation="ideal", t_max=t_max)
+    # reference: the same replay with the pivot pinned (bilateral, no slip), ideal impulses;
+    # not for a plan that moves its pivot to the edge's end at A (one pin is not that model)
+    pinned: ContactRun | None = None
+    if not (contact_record and str(contact_record.get("pivot", "")).startswith("edge end")):
+        cm_pin = build_contact_model(robot, friction, detectors=False, pinned=True)
+        pinned = simulate_contact(cm_pin, q0, v0, va_plus, realisation="ideal", t_max=t_max)
     t_contact = time.perf_counter() - t0
     psi_def = pm["psi_default_deg"]
     desired = pm["desired_change_deg"]
@@ -722,7 +661,8 @@ def validate_safe_fall(
 
     from impctl.safe_fall.contact_check import ground_reaction, impulse_reactions
 
-    holds, why = ground_reaction(robot, plan.controlled).holds_until(friction)
+    # from the first set on (the fall before it is the default fall's, reported beside)
+    holds, why = ground_reaction(robot, plan.controlled).holds_until(friction, first[0].t)
     holds_def, why_def = ground_reaction(robot, plan.default).holds_until(friction)
     per_run: dict[str, Any] = {}
     for rz, run in runs.items():
@@ -766,7 +706,9 @@ def validate_safe_fall(
             "difference_to_planned_default_deg": change(default.psi_E_deg, psi_def),
         },
         "contact": per_run,
-        "pinned_pivot_ideal": {
+        "pinned_pivot_ideal": None
+        if pinned is None
+        else {
             "change_deg": change(pinned.psi_E_deg, psi_def),
             "difference_to_plan_deg": change(pinned.psi_E_deg, psi_def) - pm["change_deg"],
             "reached_phi_E": pinned.reached_phi_E,

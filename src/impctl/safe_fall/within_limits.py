@@ -53,6 +53,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 from numpy.typing import NDArray
 from scipy.optimize import minimize
 
@@ -107,6 +108,12 @@ class ContactLimits:
         step_deg: Spacing of the sampled lean angles [deg].
         margin: Relative friction margin (the cone of μ (1 − margin) is used).
         facets: Faces of the inscribed pyramid.
+        sole_joint, sole_points, floor_z: The stance sole: points of its collision geometry
+            in the frame of Pinocchio joint ``sole_joint`` [m] and the floor's height in the
+            planner's world [m]. Given, the sole must stay above the floor, z ≥ ``floor_z``,
+            at every sample: a finite foot cannot rotate through the floor about the point
+            foot's pivot, it rolls onto an edge or corner instead (points at the pivot stay
+            at z = 0 and are harmless).
     """
 
     friction: float
@@ -114,6 +121,9 @@ class ContactLimits:
     step_deg: float = 2.5
     margin: float = 0.05
     facets: int = 16
+    sole_joint: int | None = None
+    sole_points: tuple[tuple[float, float, float], ...] = ()
+    floor_z: float = 0.0
 
     def check(self) -> None:
         """Refuse μ ≤ 0 (or not finite), a margin outside [0, 1), a step ≤ 0, < 3 facets."""
@@ -149,6 +159,10 @@ class WithinLimitsResult:
         impulse: Active impulses of the first set Ī [N·m·s].
         impulse_budget: c · τ̄ · Δt [N·m·s].
         range_deg: The reachable range of ψ_E − ψ_ref [deg], if it was computed.
+        history_deg: ψ_E after each SQP iteration [deg].
+        contact_info: With :class:`ContactLimits`: the required friction of the first and
+            braking pivot impulses and the largest along the sampled fall (``path``), the
+            sampled lean angles [deg] and the sole's lowest height above the floor [m].
     """
 
     v_plus: FloatArray
@@ -163,6 +177,7 @@ class WithinLimitsResult:
     impulse_budget: FloatArray | None = None
     range_deg: tuple[float, float] | None = None
     history_deg: list[float] = field(default_factory=list)
+    contact_info: dict[str, Any] | None = None
 
     @property
     def max_ratio(self) -> float:
@@ -301,6 +316,10 @@ class _Problem:
             self.w_force = r.total_mass * 9.81  # [N] scale of the force excess
             self.w_impulse = r.total_mass * 1.0  # [N·s] scale of the impulse excess (1 m/s)
             self.sample_phi_deg: list[float] = []
+            self.sole = np.asarray(contact.sole_points, float).reshape(-1, 3)
+            self.n_sole = len(self.sole) if contact.sole_joint is not None else 0
+            self._kin = planner.flow.model.createData()
+            self.w_height = 0.01  # [m] scale of the sole's penetration
 
     # -------------------------------------------------------------- evaluation
     def v_plus(self, x: FloatArray) -> FloatArray:
@@ -329,6 +348,7 @@ class _Problem:
                     reaction_force(self.robot, self.planner.flow, ss.q[i], ss.v[i], ss.locked[i])
                     for i in keep
                 ]
+                extra += [self.sole_heights(ss.q[i]) for i in keep]
         if not shot.ok:
             out: tuple[Shot, FloatArray | None] = (shot, None)
         else:
@@ -393,13 +413,32 @@ class _Problem:
         return out
 
     # -------------------------------------------------------------- contact (friction cone)
+    def sole_heights(self, q: FloatArray) -> FloatArray:
+        """Height of each sole point above the floor at q [m] (empty without a sole)."""
+        if self.n_sole == 0:
+            return np.zeros(0)
+        assert self.contact is not None and self.contact.sole_joint is not None
+        pin.forwardKinematics(self.planner.flow.model, self._kin, q)
+        M = self._kin.oMi[self.contact.sole_joint]
+        return np.asarray((self.sole @ M.rotation.T + M.translation)[:, 2] - self.contact.floor_z)
+
     def _contact_parts(self, y: FloatArray) -> tuple[FloatArray | None, FloatArray]:
         """(Λ of the braking set or None, sampled forces (K, 3)) from y."""
         o = 1 + 2 * self.na
         lam = None
         if self.brake_in_window:
             lam, o = y[o : o + 3], o + 3
-        return lam, y[o:].reshape(-1, 3)
+        return lam, y[o : o + 3 * self.n_samples].reshape(-1, 3)
+
+    def _heights(self, y: FloatArray, J: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Sampled sole heights (K · n_sole) and their Jacobian rows from y and J."""
+        n = self.n_samples * self.n_sole
+        return y[len(y) - n :], J[len(y) - n :]
+
+    def sole_clearance(self, y: FloatArray) -> float:
+        """Lowest sampled height of the sole above the floor [m] (inf without a sole)."""
+        h, _ = self._heights(y, np.zeros((len(y), 0)))
+        return float(np.min(h)) if len(h) else math.inf
 
     def _contact_vectors(
         self, x: FloatArray, y: FloatArray, J: FloatArray
@@ -421,6 +460,8 @@ class _Problem:
         tot = 0.0
         for f, _, w in self._contact_vectors(x, y, zero):
             tot += max(0.0, -float(np.min(self.cone @ f)) / w)
+        if self.n_sole:
+            tot += max(0.0, -self.sole_clearance(y)) / self.w_height
         return tot
 
     def n_ineq(self) -> int:
@@ -428,6 +469,7 @@ class _Problem:
         n = 4 * self.na + (2 * self.na if self.limit_braking else 0)
         if self.contact is not None:
             n += len(self.cone) * (1 + int(self.brake_in_window) + self.n_samples)
+            n += self.n_samples * self.n_sole
         return n
 
     def violation(self, x: FloatArray, y: FloatArray | None) -> float:
@@ -465,6 +507,10 @@ class _Problem:
             for f, jf, w in self._contact_vectors(x, y, J):
                 rows_G.append(self.cone @ jf / w)
                 rows_h.append(self.cone @ f / w)
+        if self.contact is not None and self.n_sole:
+            h, jh = self._heights(y, J)
+            rows_G.append(jh / self.w_height)
+            rows_h.append(h / self.w_height)
         return np.vstack(rows_G), np.concatenate(rows_h)
 
     def box(self) -> list[tuple[float, float]]:
@@ -475,8 +521,8 @@ class _Problem:
 
 
 def _limited(prob: _Problem) -> bool:
-    """Whether the joint limits are real (not lifted to 1000 rad/s for a contact-only plan)."""
-    return bool(np.all(prob.vlim_true < 1e3))
+    """Whether the joint limits are the URDF's (not lifted for a contact-only plan)."""
+    return bool(np.all(prob.vlim_true <= prob.robot.velocity_limit[prob.a] * (1 + 1e-12)))
 
 
 def _qp_step(
@@ -593,6 +639,17 @@ def _result(
     psi = math.degrees(shot.psi_E) if shot.ok else math.nan
     err = math.degrees(wrap_angle(shot.psi_E - psi_target)) if shot.ok else math.nan
     ok = prob.feasible(x, y) and abs(err) < tol_deg
+    info = None
+    if prob.contact is not None and y is not None:
+        mu = prob.contact.friction
+        r = prob.ratios(x, y)
+        info = {
+            "required_friction": {
+                k.removeprefix("contact_"): v * mu for k, v in r.items() if k.startswith("contact_")
+            },
+            "sample_phi_deg": list(prob.sample_phi_deg),
+            "sole_clearance_m": prob.sole_clearance(y) if prob.n_sole else None,
+        }
     return WithinLimitsResult(
         prob.v_plus(x),
         shot,
@@ -606,6 +663,7 @@ def _result(
         prob.budget.copy(),
         rng,
         hist,
+        info,
     )
 
 
@@ -676,6 +734,17 @@ def _range(prob: _Problem, psi_ref: float, starts: int, seed: int, max_iter: int
                 val = sign * math.degrees(wrap_angle(y[0] - psi_ref))
                 if sign not in best or val > best[sign][0]:
                     best[sign] = (val, x)
+    if prob.contact is not None:
+        # with the friction cone SLSQP often ends infeasible (its line search stalls at the
+        # cone's apex): every shot it took is a real fall, so keep the best feasible one
+        for key, (_, y) in list(prob._cache.items()):
+            x = np.frombuffer(key, dtype=float).copy()
+            if y is None or not prob.feasible(x, y):
+                continue
+            ch = math.degrees(wrap_angle(y[0] - psi_ref))
+            for sign in (+1, -1):
+                if sign not in best or sign * ch > best[sign][0]:
+                    best[sign] = (sign * ch, x)
     if +1 not in best:
         if prob.contact is not None:
             raise UnreachableTargetError(
@@ -1035,6 +1104,7 @@ def min_required_friction(
         prob_rows.append(h)
         for f, _, w in prob._contact_vectors(x, y, np.zeros((len(y), na))):
             prob_rows.append((base @ f + cphi * z[na] * f[2]) / w)
+        prob_rows.append(prob._heights(y, np.zeros((len(y), na)))[0] / prob.w_height)
         if psi_target is not None:
             e = wrap_angle(y[0] - psi_target)
             prob_rows.append(np.array([tol - e, tol + e]) / tol)
@@ -1051,6 +1121,8 @@ def min_required_friction(
             gx = (base @ jf) / w
             gx[:, :] += cphi * z[na] * jf[2][None, :] / w
             rows.append(np.hstack([gx, (cphi * f[2] / w) * np.ones((len(base), 1))]))
+        jh = prob._heights(y, J)[1] / prob.w_height
+        rows.append(np.hstack([jh, np.zeros((len(jh), 1))]))
         if psi_target is not None:
             rows.append(np.array([np.r_[-J[0], 0.0], np.r_[J[0], 0.0]]) / tol)
         return np.vstack(rows)

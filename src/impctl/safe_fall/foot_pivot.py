@@ -1,0 +1,143 @@
+"""Moving the planner's pivot on a finite foot: the ends of the edge it stands on.
+
+A foot standing on the edge of its sole rolls onto one end of it when the fall turns
+(:mod:`~impctl.safe_fall.contact_plan`). Here: the ends of that edge in MuJoCo's contact model
+(:func:`edge_ends`), and the robot with its passive Euler joints (Eq. 5.2) moved to a point of
+its foot (:func:`robot_pivoting_at`, :func:`rerooted_with_offset`). The same joint values give
+the same pose up to a translation, so a state carries over.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from impctl.safe_fall.mujoco_model import ContactModel, placed_on_floor, stance_points
+
+__all__ = ["ON_FLOOR", "edge_ends", "robot_pivoting_at", "rerooted_with_offset"]
+
+FloatArray = NDArray[np.float64]
+
+#: Points of the sole within this of the floor are on it [m].
+ON_FLOOR = 1e-4
+
+
+def edge_ends(cm: ContactModel, q: FloatArray, v: FloatArray) -> FloatArray | None:
+    """The two ends of the edge the foot stands on at (q, v), world points (2, 3) [m], or None.
+
+    The sole's points on the floor (within :data:`ON_FLOOR`); their extremes along the
+    principal direction. None if they span less than 1 cm (the foot stands on a point).
+    """
+    d = placed_on_floor(cm, q, v)
+    pts = stance_points(cm, d)
+    on = pts[pts[:, 2] < ON_FLOOR]
+    if len(on) < 2:
+        return None
+    xy = on[:, :2] - on[:, :2].mean(axis=0)
+    _, _, vt = np.linalg.svd(xy, full_matrices=False)
+    s = xy @ vt[0]
+    a, b = on[int(np.argmin(s))], on[int(np.argmax(s))]
+    if float(np.hypot(*(a[:2] - b[:2]))) < 0.01:
+        return None
+    out = np.array([a, b], float)
+    out[:, 2] = 0.0
+    return out
+
+
+def _cached_urdf(text: str, name: str) -> Path:
+    from impctl._io import atomic_write
+    from impctl._paths import cache_dir
+
+    path = cache_dir() / "reroot" / hashlib.sha256(text.encode()).hexdigest()[:16] / f"{name}.urdf"
+
+    def _write(p: Path) -> None:
+        p.write_text(text, encoding="utf-8")
+
+    if not path.is_file():
+        atomic_write(path, _write)
+    return path
+
+
+def _shift_foot(text: str, foot: str, c: FloatArray) -> str:
+    """URDF text with the contents of link ``foot`` moved by −c in its frame."""
+    root = ET.fromstring(text)
+
+    def shift(el: ET.Element) -> None:
+        org = el.find("origin")
+        if org is None:
+            org = ET.SubElement(el, "origin")
+        xyz = [float(x) for x in (org.get("xyz") or "0 0 0").split()]
+        org.set("xyz", " ".join(f"{x - ci:.12g}" for x, ci in zip(xyz, c)))
+
+    for link in root.findall("link"):
+        if link.get("name") == foot:
+            for tag in ("visual", "collision", "inertial"):
+                for el in link.findall(tag):
+                    shift(el)
+    for j in root.findall("joint"):
+        p = j.find("parent")
+        if p is not None and p.get("link") == foot:
+            shift(j)
+    return ET.tostring(root, encoding="unicode")
+
+
+def robot_pivoting_at(robot, cm: ContactModel, point: FloatArray, q: FloatArray):
+    """The robot with its passive Euler joints at the world point ``point`` of its foot at q.
+
+    Example-robot-data robots re-rooted at a sidecar ``[contact] link`` are re-rooted there
+    (:func:`rerooted_with_offset`); a URDF that carries the
+    Euler joints itself (humanoid7_foot) gets the contents of the joint ``gamma``'s child link
+    moved so the point sits at the joints. Same joint values, same pose up to a translation.
+    """
+    from impctl.robot.model import Robot
+
+    contact = robot.sidecar.tables.get("contact", {})
+    if "link" in contact:
+        oMf = robot.frame_placement(q, str(contact["link"]))
+        offset = [float(x) for x in oMf.actInv(point - np.array([0.0, 0.0, cm.z_shift]))]
+        return rerooted_with_offset(robot, offset)
+    jid = robot.model.getJointId("gamma")
+    data = robot.model.createData()
+    pin.forwardKinematics(robot.model, data, np.asarray(q, float))
+    c = np.asarray(data.oMi[jid].actInv(point - np.array([0.0, 0.0, cm.z_shift])), float)
+    xml = robot._xml
+    foot = None
+    for j in xml.findall("joint"):
+        if j.get("name") == "gamma":
+            child = j.find("child")
+            foot = None if child is None else child.get("link")
+    if foot is None:
+        return None
+    text = _shift_foot(robot.urdf_path.read_text(encoding="utf-8"), str(foot), c)
+    return Robot(_cached_urdf(text, robot.name), copy.deepcopy(robot.sidecar), name=robot.name)
+
+
+def rerooted_with_offset(robot, offset: list[float]):
+    """The robot re-rooted at its sidecar's ``[contact] link`` with another ``offset`` [m]."""
+    from impctl.robot.loading import _erd
+    from impctl.robot.model import Robot
+    from impctl.robot.reroot import reroot_urdf
+    from impctl.robot.sources import EXAMPLE_ROBOT_DATA
+
+    link = str(robot.sidecar.tables["contact"]["link"])
+    sc = copy.deepcopy(robot.sidecar)
+    sc.tables.setdefault("contact", {})["offset"] = offset
+    if getattr(robot, "rerooted", False):  # the Robot re-roots its URDF at [contact] itself
+        return Robot(robot.urdf_path, sc, name=robot.name)
+    if robot.name not in EXAMPLE_ROBOT_DATA:
+        return None
+    src, _ = _erd(robot.name)
+    text = reroot_urdf(
+        src.read_text(encoding="utf-8"),
+        link,
+        offset,
+        contact_frame=robot.contact_frame or "foot_contact",
+        source=f"example-robot-data {EXAMPLE_ROBOT_DATA[robot.name]}, pivot at the support point",
+    )
+    return Robot(_cached_urdf(text, robot.name), sc, name=robot.name)
