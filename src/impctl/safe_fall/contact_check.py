@@ -186,8 +186,13 @@ def reaction_force(robot, flow: FallFlow, q: FloatArray, v: FloatArray, locked: 
 
 
 def required_friction(f: FloatArray) -> float:
-    """Smallest μ whose cone holds the force or impulse f: ‖f_xy‖ / f_z (inf if f_z ≤ 0)."""
-    return float(math.hypot(f[0], f[1]) / f[2]) if f[2] > 0 else math.inf
+    """Smallest μ whose cone holds the force or impulse f: ‖f_xy‖ / f_z (inf if f_z ≤ 0).
+
+    A zero f (no impulse) is the cone's apex: 0.
+    """
+    if f[2] > 0:
+        return float(math.hypot(f[0], f[1]) / f[2])
+    return 0.0 if not np.any(f) else math.inf
 
 
 def cone_rows(mu: float, facets: int = 16) -> FloatArray:

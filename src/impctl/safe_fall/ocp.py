@@ -9,8 +9,15 @@ Transcription (direct single shooting): τ is piecewise constant on ``n_knots`` 
 of the horizon (default: the zero-torque fall's time from φ̄_A to φ̄_E), zero after it; the fall
 is integrated by RK4 with a fixed step until φ = φ̄_E (crossing interpolated linearly), so ψ_E
 is a smooth function of the knots. SciPy's SLSQP solves it with forward-difference gradients,
-the torque limits as bounds and the velocity limits as inequality constraints on the largest
-|v_a| of each torque interval (and of the rest of the fall).
+the torque limits as bounds and the velocity limits as inequality constraints on a smooth
+upper bound of the largest |v_a| / v̄ of each torque interval (and of the rest of the fall):
+the Kreisselmeier–Steinhauser aggregate KS_ρ(r) = max r + ln Σ exp(ρ (r − max r)) / ρ, ρ = 200,
+which exceeds the maximum by at most ln(N)/ρ (< 2.5 % for the N ≤ 150 steps of an interval). A
+plain maximum has a kink wherever the step holding it changes, and SLSQP's line search stalled
+on it (humanoid7: "Iteration limit reached" after 60 and 300 iterations at the same ψ). The
+result reports SLSQP's status and the first-order (KKT) residual at its answer: the largest
+component of ∇f − Jᵀλ not held by an active torque bound (λ: SLSQP's multipliers, J by forward
+differences).
 
 Solver: Crocoddyl (box-FDDP) would be the natural choice in this ecosystem, but
 ``pip install crocoddyl`` (3.2.1) would replace the installed example-robot-data 6 by 5, so
@@ -50,6 +57,8 @@ class OcpResult:
         max_torque_ratio: max |τ| / effort; max_velocity_ratio: max |v_a| / velocity limit.
         solve_seconds: Wall time of the solve [s]; rollouts: simulated falls used.
         success: SLSQP's flag; message: its message.
+        iterations: SLSQP iterations; kkt_residual: first-order residual (module docstring)
+            [deg per normalised torque].
     """
 
     change_deg: float
@@ -63,6 +72,18 @@ class OcpResult:
     rollouts: int
     success: bool
     message: str
+    iterations: int = 0
+    kkt_residual: float = math.nan
+
+
+#: Sharpness ρ of the KS aggregate of the velocity ratios.
+KS_RHO = 200.0
+
+
+def _ks(r: FloatArray) -> float:
+    """Kreisselmeier–Steinhauser smooth maximum of r (≥ max r, ≤ max r + ln(len r)/ρ)."""
+    m = float(np.max(r))
+    return m + math.log(float(np.sum(np.exp(KS_RHO * (r - m))))) / KS_RHO
 
 
 class FallOCP:
@@ -172,7 +193,9 @@ class FallOCP:
         target_change_deg: float | None = None,
         direction: int = +1,
         effort_weight: float = 1e-4,
-        max_iter: int = 60,
+        max_iter: int = 100,
+        ftol: float = 1e-6,
+        x0: FloatArray | None = None,
     ) -> OcpResult:
         """Solve for a target change (tracking) or the extreme change in ``direction``.
 
@@ -181,6 +204,9 @@ class FallOCP:
             direction: +1 or −1 (without a target).
             effort_weight: Weight of the normalised ∑(τ/τ_max)² of the tracking cost.
             max_iter: SLSQP iterations.
+            ftol: SLSQP's tolerance on the cost [deg or deg²].
+            x0: Start, knot torques / effort limits (n_knots · n_a values in [−1, 1]);
+                default zero (e.g. :meth:`impulse_start` warm-starts from an impulse set).
         """
         t0 = time.perf_counter()
         n0 = self.rollouts
@@ -206,24 +232,31 @@ class FallOCP:
                 return -direction * c
             return (c - target_change_deg) ** 2 + effort_weight * float(x @ x)
 
+        # the steps of each torque interval (fixed: the step and the horizon are), the rest after
+        per = self.horizon / self.n_knots
+
         def vel_cons(x: FloatArray) -> FloatArray:
-            # the largest |v_a| / limit in each torque interval and after the horizon
             ratio = np.abs(run(x)[2]) / self.vel
-            peaks = [c.max(axis=0) for c in np.array_split(ratio, self.n_knots + 1) if len(c)]
+            k = np.minimum(((np.arange(len(ratio)) + 1) * self.dt / per).astype(int), self.n_knots)
             out = np.ones((self.n_knots + 1, self.na))
-            out[: len(peaks)] = 1.0 - np.array(peaks)
+            for i in range(self.n_knots + 1):
+                sel = ratio[k == i]
+                if len(sel):
+                    out[i] = [1.0 - _ks(sel[:, j]) for j in range(self.na)]
             return out.ravel()
 
-        x0 = np.zeros(self.n_knots * self.na)
+        xs = np.zeros(self.n_knots * self.na) if x0 is None else np.clip(np.asarray(x0), -1, 1)
+        eps = 1e-4
         res = minimize(
             cost,
-            x0,
+            xs,
             method="SLSQP",
-            bounds=[(-1.0, 1.0)] * len(x0),
+            bounds=[(-1.0, 1.0)] * len(xs),
             constraints=[{"type": "ineq", "fun": vel_cons}],
-            options={"maxiter": max_iter, "eps": 1e-4, "ftol": 1e-8},
+            options={"maxiter": max_iter, "eps": eps, "ftol": ftol},
         )
         x = np.clip(res.x, -1.0, 1.0)
+        kkt = self._kkt(cost, vel_cons, x, res, eps)
         psi, tE, vs, imp, work = run(x)
         return OcpResult(
             change_deg=change_deg(x),
@@ -237,7 +270,41 @@ class FallOCP:
             rollouts=self.rollouts - n0,
             success=bool(res.success),
             message=str(res.message),
+            iterations=int(res.nit),
+            kkt_residual=kkt,
         )
+
+    @staticmethod
+    def _kkt(cost, cons, x: FloatArray, res, eps: float) -> float:
+        """Largest stationarity residual ∇f − Jᵀλ off the active torque bounds (FD, SLSQP's λ)."""
+        mult = getattr(res, "multipliers", None)
+        if isinstance(mult, dict):
+            mult = mult.get("ineq")
+        lam = np.asarray([] if mult is None else mult, float).reshape(-1)
+        f0, g0 = cost(x), cons(x)
+        grad = np.zeros(len(x))
+        J = np.zeros((len(g0), len(x)))
+        for j in range(len(x)):
+            xp = x.copy()
+            h = eps if xp[j] + eps <= 1.0 else -eps
+            xp[j] += h
+            grad[j] = (cost(xp) - f0) / h
+            J[:, j] = (cons(xp) - g0) / h
+        r = grad - (J.T @ lam if len(lam) == len(g0) else 0.0)
+        r = np.where(x >= 1.0 - 1e-9, np.maximum(r, 0.0), r)  # −∇f may push out of an active bound
+        r = np.where(x <= -1.0 + 1e-9, np.minimum(r, 0.0), r)
+        return float(np.max(np.abs(r))) if len(r) else 0.0
+
+    def impulse_start(self, impulse: FloatArray) -> FloatArray:
+        """Knot torques (normalised) of an impulse Ī spread over the first torque interval.
+
+        τ = Ī / (horizon / n_knots), clipped to the effort limits: the warm start from the
+        first impulse set of the two-set algorithm.
+        """
+        tau = np.asarray(impulse, float) / (self.horizon / self.n_knots)
+        x = np.zeros((self.n_knots, self.na))
+        x[0] = np.clip(tau / self.effort, -1.0, 1.0)
+        return x.ravel()
 
     def reachable_range(self, **kwargs) -> tuple[OcpResult, OcpResult]:
         """The extreme changes either way within the limits (local optima: an inner estimate)."""

@@ -748,11 +748,13 @@ def _range(prob: _Problem, psi_ref: float, starts: int, seed: int, max_iter: int
     if +1 not in best:
         if prob.contact is not None:
             raise UnreachableTargetError(
-                f"{prob.robot.name}: no first impulse set found that keeps the joint limits and "
-                f"the pivot's impulses and force up to phi = {math.degrees(prob.until):.1f} deg "
-                f"inside the friction cone of mu = {prob.contact.friction:g} (tried {starts} "
-                "starts); raise the friction, or lower the lean angle the fall must stay "
-                "physical to",
+                f"{prob.robot.name}: no first impulse set found that keeps "
+                f"{'the joint limits, ' if _limited(prob) else ''}the pivot's impulses and "
+                f"force up to phi = {math.degrees(prob.until):.1f} deg inside the friction cone "
+                f"of mu = {prob.contact.friction:g}"
+                f"{' and the sole above the floor' if prob.n_sole else ''} (tried {starts} "
+                "starts); raise --friction, or lower --contact-until (the lean angle the fall "
+                "must stay physical to)",
                 closest=None,
             )
         raise UnreachableTargetError(
@@ -959,7 +961,8 @@ def plan_within_limits(
                 f"fall direction change {want:.2f} deg is outside the range reachable with the "
                 f"pivot's impulses and force up to phi = {math.degrees(prob.until):.1f} deg "
                 f"inside the friction cone of mu = {prob.contact.friction:g}"
-                f"{' and the joint limits' if _limited(prob) else ''}, [{lo:.2f}, {hi:.2f}] deg "
+                f"{' and the joint limits' if _limited(prob) else ''}"
+                f"{', the sole above the floor' if prob.n_sole else ''}, [{lo:.2f}, {hi:.2f}] deg "
                 f"(an inner estimate); the closest is {edge:.2f} deg: ask for --change in that "
                 "range, or lower --contact-until or raise --friction"
             )
