@@ -80,6 +80,8 @@ SLIP_SPEED = 0.02
 RECORD_DT = 1.0 / 120.0
 #: Edges of the friction pyramid of the rigid impact (``"rigid"`` realisation).
 PYRAMID = 16
+#: Largest number of contact points whose stick/lift modes the rigid impact enumerates.
+MAX_MODE_POINTS = 8
 
 
 @dataclass
@@ -195,13 +197,14 @@ def _rigid_jump(cm: ContactModel, data: mujoco.MjData, va_des: FloatArray) -> Fl
     At the instant of the set, the stance foot's contact points (MuJoCo's current contacts on
     the stance geoms) take impulses Λ_i from a rigid, inelastic floor with Coulomb friction:
 
-    1. sticking: the loaded points held, J v⁺ = 0 with v⁺ = v_free + M⁻¹ Jᵀ Λ,
-       v_free = v⁻ + M⁻¹ S Ī (least-norm Λ of the Delassus system J M⁻¹ Jᵀ Λ = −J v_free);
-       points whose Λ_n < 0 would have to pull: the most negative one is let go (it lifts)
-       and the rest solved again;
-    2. if a held point's Λ leaves the cone ‖Λ_t‖ ≤ μ Λ_n, the impact slides: Λ_i in the
-       friction pyramid (``PYRAMID`` edges on the cone) of least kinetic energy after the
-       impact (Anitescu's convex form), a bounded least-squares problem.
+    1. stick or lift: for the subsets of the points, largest first, the held points' impulses
+       from J v⁺ = 0 with v⁺ = v_free + M⁻¹ Jᵀ Λ, v_free = v⁻ + M⁻¹ S Ī (least-norm Λ of the
+       Delassus system); the first subset whose Λ all lie in the cone (Λ_n ≥ 0,
+       ‖Λ_t‖ ≤ μ Λ_n) and whose released points do not move into the floor is the impact
+       (points of one subset stick, the others lift);
+    2. if none does, the impact slides: Λ_i in the friction pyramid (``PYRAMID`` edges on the
+       cone) of least kinetic energy after the impact (Anitescu's convex form), a bounded
+       least-squares problem.
 
     A plan whose pivot impulse is inside the cone is realised exactly as planned by step 1
     (the pivot held, the other points lifting). MuJoCo continues from v⁺.
@@ -226,19 +229,23 @@ def _rigid_jump(cm: ContactModel, data: mujoco.MjData, va_des: FloatArray) -> Fl
     Minv = np.linalg.inv(M)
     v_free = np.array(data.qvel)
     mu = cm.friction
-    held = list(range(len(jac)))
-    while held:
-        J = np.vstack([jac[k] for k in held])
-        lam = -np.linalg.pinv(J @ Minv @ J.T, rcond=1e-10) @ (J @ v_free)
-        lam3 = lam.reshape(-1, 3)
-        worst = int(np.argmin(lam3[:, 2]))
-        if lam3[worst, 2] < 0.0:
-            held.pop(worst)
-            continue
-        if np.all(np.hypot(lam3[:, 0], lam3[:, 1]) <= mu * lam3[:, 2] + 1e-12):
-            data.qvel[:] = v_free + Minv @ (J.T @ lam)
+    from itertools import combinations
+
+    n = len(jac)
+    for size in range(min(n, MAX_MODE_POINTS), 0, -1):
+        for held in combinations(range(n), size):
+            J = np.vstack([jac[k] for k in held])
+            lam = -np.linalg.pinv(J @ Minv @ J.T, rcond=1e-10) @ (J @ v_free)
+            lam3 = lam.reshape(-1, 3)
+            if np.any(lam3[:, 2] < -1e-12) or np.any(
+                np.hypot(lam3[:, 0], lam3[:, 1]) > mu * lam3[:, 2] + 1e-12
+            ):
+                continue
+            v_plus = v_free + Minv @ (J.T @ lam)
+            if any(float((jac[k] @ v_plus)[2]) < -1e-9 for k in range(n) if k not in held):
+                continue  # a released point would move into the floor
+            data.qvel[:] = v_plus
             return impulse
-        break
     th = 2 * math.pi * np.arange(PYRAMID) / PYRAMID
     D = np.vstack([mu * np.cos(th), mu * np.sin(th), np.ones(PYRAMID)])  # (3, K)
     A = np.hstack([jp.T @ D for jp in jac])  # generalized impulse of each pyramid edge
