@@ -256,6 +256,14 @@ def _add_validate(ss) -> None:
         "contact point throughout",
     )
     va.add_argument(
+        "--sole-lift",
+        type=float,
+        default=0.0,
+        metavar="MM",
+        help="with --contact-feasible: height [mm] the sole away from the pivot must keep from "
+        "the second sample on, so the foot clearly rolls onto its pivot (default 0)",
+    )
+    va.add_argument(
         "--contact-until",
         type=float,
         default=None,
@@ -359,6 +367,7 @@ def _validate(args) -> int:
         contact_feasible=args.contact_feasible,
         contact_until_deg=args.contact_until,
         contact_pivot=args.contact_pivot,
+        contact_sole_lift=args.sole_lift * 1e-3,
         **({} if args.contact_feasible else {"workers": args.workers, "progress": True}),
     )
     print(_validate_summary(val.metrics))

@@ -142,6 +142,7 @@ def plan_contact_feasible(
     torque_factor: float = 10.0,
     impulse_duration: float = 0.02,
     sole: bool = True,
+    sole_lift: float = 0.0,
     pivot: str = "point",
     cm: ContactModel | None = None,
 ) -> tuple[Any, Any, dict[str, Any]]:
@@ -167,6 +168,8 @@ def plan_contact_feasible(
         torque_factor: c of the torque budget (with ``within_limits``).
         impulse_duration: Δt of the torque budget [s] (with ``within_limits``).
         sole: Keep the stance sole above the floor.
+        sole_lift: Height [m] the sole away from the pivot must keep after the first sample
+            (:class:`~impctl.safe_fall.within_limits.ContactLimits`).
         pivot: "point" (the robot's pivot throughout) or "edge-end" (module docstring).
         cm: The contact model of ``robot`` (built if None).
 
@@ -226,8 +229,9 @@ def plan_contact_feasible(
             res, kw, t_plan = _plan(
                 r_p, qA, vA, psi_def, change_deg, friction, within_limits, until_deg,
                 torque_factor, impulse_duration,
-                sole_of(cm if r_p is robot else build_contact_model(r_p, friction, detectors=False),
-                        q0, v0) if sole else None,
+                {**sole_of(cm if r_p is robot else build_contact_model(r_p, friction,
+                                                                        detectors=False),
+                           q0, v0), "sole_lift": float(sole_lift)} if sole else None,
             )  # fmt: skip
         except UnreachableTargetError as exc:
             failures.append(f"{label}: {exc}")
@@ -323,6 +327,7 @@ def _record(res, contact, within_limits, sole, label, t_plan, planner) -> dict[s
         "step_deg": contact.step_deg,
         "joint_limits": within_limits,
         "sole_constrained": sole,
+        "sole_lift_m": contact.sole_lift,
         "pivot": label,
         "ratios": res.ratios,
         "required_friction": info.get("required_friction"),

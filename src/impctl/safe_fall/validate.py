@@ -546,6 +546,7 @@ def validate_safe_fall(
     contact_until_deg: float | None = None,
     contact_sole: bool = True,
     contact_pivot: str = "edge-end",
+    contact_sole_lift: float = 0.0,
     **plan_kwargs: Any,
 ) -> Validation:
     """Plan a safe fall (point-foot model) and replay it on a floor in MuJoCo.
@@ -573,6 +574,8 @@ def validate_safe_fall(
         contact_sole: A contact-feasible plan also keeps the stance sole above the floor.
         contact_pivot: "edge-end" (a contact-feasible plan pivots from φ̄_A on about the end
             of the edge the foot rolls onto; the MuJoCo pivot site is there) or "point".
+        contact_sole_lift: Height [m] the sole away from the pivot must keep after the first
+            sample (the foot clearly rolls onto its pivot).
         **plan_kwargs: Passed to :func:`~impctl.safe_fall.run.run_safe_fall` (with
             ``contact_feasible``: ``torque_factor`` and ``impulse_duration`` only).
 
@@ -625,6 +628,7 @@ def validate_safe_fall(
             until_deg=contact_until_deg,
             sole=contact_sole,
             pivot=contact_pivot,
+            sole_lift=contact_sole_lift,
             cm=cm,
             **opts,
         )

@@ -114,6 +114,10 @@ class ContactLimits:
             at every sample: a finite foot cannot rotate through the floor about the point
             foot's pivot, it rolls onto an edge or corner instead (points at the pivot stay
             at z = 0 and are harmless).
+        sole_lift: Height [m] the sole's points away from the pivot (over 1 mm from it) must
+            keep from the second sample on: the foot must clearly roll onto its pivot rather
+            than stay on the edge of the hinge mode, where a real contact may roll back onto
+            the other end (0: only above the floor).
     """
 
     friction: float
@@ -124,6 +128,7 @@ class ContactLimits:
     sole_joint: int | None = None
     sole_points: tuple[tuple[float, float, float], ...] = ()
     floor_z: float = 0.0
+    sole_lift: float = 0.0
 
     def check(self) -> None:
         """Refuse μ ≤ 0 (or not finite), a margin outside [0, 1), a step ≤ 0, < 3 facets."""
@@ -320,6 +325,10 @@ class _Problem:
             self.n_sole = len(self.sole) if contact.sole_joint is not None else 0
             self._kin = planner.flow.model.createData()
             self.w_height = 0.01  # [m] scale of the sole's penetration
+            away = np.linalg.norm(self.sole, axis=1) > 1e-3  # the pivot is the joint's origin
+            target = np.tile(np.where(away, contact.sole_lift, 0.0), (self.n_samples, 1))
+            target[0] = 0.0  # right after the first set the sole has not moved yet
+            self.sole_target = target.ravel() if self.n_sole else np.zeros(0)
 
     # -------------------------------------------------------------- evaluation
     def v_plus(self, x: FloatArray) -> FloatArray:
@@ -461,7 +470,8 @@ class _Problem:
         for f, _, w in self._contact_vectors(x, y, zero):
             tot += max(0.0, -float(np.min(self.cone @ f)) / w)
         if self.n_sole:
-            tot += max(0.0, -self.sole_clearance(y)) / self.w_height
+            h, _ = self._heights(y, np.zeros((len(y), 0)))
+            tot += max(0.0, -float(np.min(h - self.sole_target))) / self.w_height
         return tot
 
     def n_ineq(self) -> int:
@@ -510,7 +520,7 @@ class _Problem:
         if self.contact is not None and self.n_sole:
             h, jh = self._heights(y, J)
             rows_G.append(jh / self.w_height)
-            rows_h.append(h / self.w_height)
+            rows_h.append((h - self.sole_target) / self.w_height)
         return np.vstack(rows_G), np.concatenate(rows_h)
 
     def box(self) -> list[tuple[float, float]]:
@@ -1107,7 +1117,8 @@ def min_required_friction(
         prob_rows.append(h)
         for f, _, w in prob._contact_vectors(x, y, np.zeros((len(y), na))):
             prob_rows.append((base @ f + cphi * z[na] * f[2]) / w)
-        prob_rows.append(prob._heights(y, np.zeros((len(y), na)))[0] / prob.w_height)
+        h = prob._heights(y, np.zeros((len(y), na)))[0]
+        prob_rows.append((h - prob.sole_target) / prob.w_height if prob.n_sole else h)
         if psi_target is not None:
             e = wrap_angle(y[0] - psi_target)
             prob_rows.append(np.array([tol - e, tol + e]) / tol)
