@@ -242,6 +242,37 @@ def _add_validate(ss) -> None:
         "--friction", type=_friction, default=0.8, help="foot-floor friction (default 0.8)"
     )
     va.add_argument(
+        "--contact-feasible",
+        action="store_true",
+        help="plan the first impulse set so that the pivot's impulses and its force up to "
+        "--contact-until stay inside the friction cone of --friction (a foot that only pushes "
+        "and does not slip); exit 2 with the contact-feasible range if the change is outside it",
+    )
+    va.add_argument(
+        "--contact-pivot",
+        choices=("edge-end", "point"),
+        default="edge-end",
+        help="with --contact-feasible: pivot from phi_A on about the end of the sole's edge the "
+        "foot rolls onto, the sole kept above the floor (default), or about the robot's "
+        "contact point throughout",
+    )
+    va.add_argument(
+        "--sole-lift",
+        type=float,
+        default=0.0,
+        metavar="MM",
+        help="with --contact-feasible: height [mm] the sole away from the pivot must keep from "
+        "the second sample on, so the foot clearly rolls onto its pivot (default 0)",
+    )
+    va.add_argument(
+        "--contact-until",
+        type=float,
+        default=None,
+        metavar="DEG",
+        help="lean angle [deg] up to which --contact-feasible keeps the fall in the cone "
+        "(default phi_C)",
+    )
+    va.add_argument(
         "--pivot",
         choices=("support", "sidecar"),
         default="support",
@@ -249,9 +280,11 @@ def _add_validate(ss) -> None:
     )
     va.add_argument(
         "--realisation",
-        choices=("both", "ideal", "high-gain"),
-        default="both",
-        help="impulse realisations to replay (default both)",
+        choices=("all", "both", "ideal", "rigid", "high-gain"),
+        default="all",
+        help="impulse realisations to replay: ideal (velocity jump, the floor's impulse left "
+        "to MuJoCo), rigid (the floor's impulse solved as a rigid frictional impact), "
+        "high-gain (torque pulses); both = ideal and high-gain; default all",
     )
     va.add_argument("--state", type=Path, help="initial state file (JSON/TOML: q_deg, v_deg_s)")
     va.add_argument("--json", type=Path, dest="json_out", help="write the measurements here")
@@ -279,10 +312,20 @@ def _validate_summary(m: dict[str, Any]) -> str:
             f"lift-off {lift}; first on the floor: {x['first_touch'] or 'none'}"
         )
     pp = m["pinned_pivot_ideal"]
-    lines.append(
-        f"  reference, pivot pinned to the floor (ideal): {pp['change_deg']:+.2f} deg "
-        f"(vs plan {pp['difference_to_plan_deg']:+.2f})"
-    )
+    if pp is not None:
+        lines.append(
+            f"  reference, pivot pinned to the floor (ideal): {pp['change_deg']:+.2f} deg "
+            f"(vs plan {pp['difference_to_plan_deg']:+.2f})"
+        )
+    cf = m.get("contact_feasible_plan")
+    if cf is not None:
+        need = ", ".join(f"{k} {v:.2f}" for k, v in cf["required_friction"].items())
+        sole = cf.get("sole_clearance_m")
+        lines.append(
+            f"  contact-feasible plan up to phi = {cf['until_deg']:.1f} deg, pivot {cf['pivot']}: "
+            f"required friction {need} (mu {cf['friction']:g}, margin {cf['margin']:g})"
+            + ("" if sole is None else f"; sole {sole * 1e3:+.1f} mm above the floor at least")
+        )
     pc = m["planned_contact"]
     if pc["holds_until_phi_deg"] is not None:
         lines.append(
@@ -308,7 +351,10 @@ def _validate(args) -> int:
 
     robot, q0, v0 = _load(args)
     lib = load_library(args.library, robot) if args.library else None
-    rz = ("ideal", "high-gain") if args.realisation == "both" else (args.realisation,)
+    rz = {
+        "all": ("ideal", "rigid", "high-gain"),
+        "both": ("ideal", "high-gain"),
+    }.get(args.realisation, (args.realisation,))
     val = validate_safe_fall(
         robot,
         q0,
@@ -319,8 +365,11 @@ def _validate(args) -> int:
         friction=args.friction,
         realisations=rz,
         pivot=args.pivot,
-        workers=args.workers,
-        progress=True,
+        contact_feasible=args.contact_feasible,
+        contact_until_deg=args.contact_until,
+        contact_pivot=args.contact_pivot,
+        contact_sole_lift=args.sole_lift * 1e-3,
+        **({} if args.contact_feasible else {"workers": args.workers, "progress": True}),
     )
     print(_validate_summary(val.metrics))
     if args.json_out:
