@@ -417,6 +417,8 @@ UNTYPED_ROBOT_MODULES = {
     for m in (
         "impctl.safe_fall.cli",
         "impctl.safe_fall.contact_check",
+        "impctl.safe_fall.contact_plan",
+        "impctl.safe_fall.foot_pivot",
         "impctl.safe_fall.flow",
         "impctl.safe_fall.library",
         "impctl.safe_fall.lookup",
