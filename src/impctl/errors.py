@@ -17,6 +17,8 @@ __all__ = [
     "ScenarioError",
     "SimulationError",
     "LibraryError",
+    "RegionError",
+    "OutsideRegionError",
     "UnreachableTargetError",
     "SystemDescriptionError",
     "OutputPathError",
@@ -73,6 +75,22 @@ class SimulationError(ImpctlError, RuntimeError):
 
 class LibraryError(ImpctlError, ValueError):
     """A safe-fall library is empty, stale (built for another robot or parameters) or corrupt."""
+
+
+class RegionError(LibraryError):
+    """A library's region of initial states is declared wrongly (negative, NaN, too large)."""
+
+
+class OutsideRegionError(LibraryError):
+    """A state lies outside the region of initial states a library was built for.
+
+    Attributes:
+        excess: Largest |x − centre| / half-width over the coordinates (> 1 outside).
+    """
+
+    def __init__(self, message: str, excess: float) -> None:
+        super().__init__(message)
+        self.excess = excess
 
 
 class UnreachableTargetError(ImpctlError, ValueError):

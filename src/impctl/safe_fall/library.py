@@ -50,11 +50,13 @@ from impctl.impulse import jump_from_active_velocities, partition
 from impctl.safe_fall._batch_flow import free_fall_to_phi_batch
 from impctl.safe_fall.flow import FallFlow, FlowResult
 from impctl.safe_fall.libfile import FORMAT_VERSION, MAX_LIBRARY_BYTES, read_library_file
+from impctl.safe_fall.region import region_from_meta
 from impctl.safe_fall.settings import SafeFallSettings, settings_for
 
 __all__ = [
     "Library",
     "LibrarySpec",
+    "build_libraries",
     "build_library",
     "floor_configuration",
     "load_library",
@@ -79,6 +81,10 @@ class LibrarySpec:
         rtol: Integrator tolerance of the backward flows (2e-8: chosen by the measured landing
             error, which is then below the one-at-a-time integrator's at 1e-7;
             ``bench/README.md``).
+        halfwidths: Half-widths of the sampling box (active angles [deg], free passive angles
+            [deg], passive velocities at E [deg/s], active velocities at C [deg/s]); None: the
+            robot's ``[safe_fall]`` settings. Region libraries use a box fitted to the spread of
+            their nominal falls.
     """
 
     target_psi_deg: float
@@ -90,6 +96,7 @@ class LibrarySpec:
     seed: int = 0
     rtol: float = 2e-8
     extra: dict[str, Any] = field(default_factory=dict)
+    halfwidths: tuple[float, float, float, float] | None = None
 
 
 def floor_configuration(
@@ -164,6 +171,21 @@ class _Job:
     first_index: int
     rtol: float
     method: str = "batch"
+    halfwidths: tuple[float, float, float, float] | None = None
+
+
+def _halfwidths(
+    s: SafeFallSettings, override: tuple[float, float, float, float] | None
+) -> tuple[float, float, float, float]:
+    """The sampling box's half-widths [deg, deg, deg/s, deg/s]: the override or the settings'."""
+    if override is not None:
+        return override
+    return (
+        s.active_angle_halfwidth_deg,
+        s.free_passive_halfwidth_deg,
+        s.passive_velocity_halfwidth_deg_s,
+        s.active_velocity_C_halfwidth_deg_s,
+    )
 
 
 def _robot_from_job(job: _Job):
@@ -190,10 +212,7 @@ def _solve_chunk(job: _Job) -> dict[str, Any]:
     phi_A, phi_C = math.radians(s.phi_A_deg), math.radians(s.phi_C_deg)
     cq = np.array(job.centre_q)
     cv = np.array(job.centre_v)
-    hw_a = math.radians(s.active_angle_halfwidth_deg)
-    hw_fp = math.radians(s.free_passive_halfwidth_deg)
-    hw_pv = math.radians(s.passive_velocity_halfwidth_deg_s)
-    hw_vc = math.radians(s.active_velocity_C_halfwidth_deg_s)
+    hw_a, hw_fp, hw_pv, hw_vc = (math.radians(x) for x in _halfwidths(s, job.halfwidths))
     out: dict[str, list] = {k: [] for k in ("qB", "vB", "qE", "vE", "vC", "index", "tBE")}
     brake = np.asarray(job.brake_rows, float)
     vCa_all = np.asarray(job.centre_vC) + hw_vc * (2 * brake - 1)
@@ -290,6 +309,15 @@ class Library:
         return self.meta.get("psi_range_deg") is not None
 
     @property
+    def region(self):
+        """The region of initial states it serves (None: built from one initial state).
+
+        A :class:`~impctl.safe_fall.region.RegionEnvelope`, checked as the loader does.
+        """
+        nv = int(self.qB.shape[1])
+        return region_from_meta(self.meta, nv, nv, nv - int(self.vC.shape[1]))
+
+    @property
     def target_psi(self) -> float:
         """Target fall direction ψ* [rad]."""
         return math.radians(float(self.meta["target_psi_deg"]))
@@ -350,6 +378,8 @@ def load_library(
     if not isinstance(meta.get("settings", {}), dict):
         raise LibraryError(f"{path}: metadata settings is not a table")
     lib = Library(meta=meta, **arrays)
+    nv = int(lib.qB.shape[1])
+    region_from_meta(meta, nv, nv, nv - int(lib.vC.shape[1]))  # a malformed region: refused
     if len(lib) == 0:
         raise LibraryError(
             f"{path}: the library is empty (no state at B was found); rebuild it "
@@ -444,43 +474,91 @@ def build_library(
     Returns:
         The library; identical (same rows, same order) whatever ``workers``/``scheduler``.
     """
+    return build_libraries(
+        robot,
+        [spec],
+        workers=workers,
+        scheduler=scheduler,
+        chunk=chunk,
+        progress=progress,
+        method=method,
+    )[0]
+
+
+def build_libraries(
+    robot,
+    specs: list[LibrarySpec],
+    *,
+    workers: int = 1,
+    scheduler: str | None = None,
+    chunk: int | None = None,
+    progress: bool | Callable[[int], None] = False,
+    method: str = "batch",
+) -> list[Library]:
+    """:func:`build_library` for several specs at once: one pool (or cluster) for all chunks.
+
+    A region library has one spec per (initial state, direction), hundreds of small libraries;
+    one pool for all of them avoids starting workers hundreds of times. Each library is the one
+    :func:`build_library` returns for its spec (``build_seconds`` is the whole set's wall time,
+    shared in proportion to the floor samples).
+    """
     s = settings_for(robot)
-    if spec.n_floor < 1 or spec.n_brake < 1:
-        raise LibraryError(f"n_floor and n_brake must be ≥ 1, got {spec.n_floor}, {spec.n_brake}")
+    for spec in specs:
+        if spec.n_floor < 1 or spec.n_brake < 1:
+            raise LibraryError(
+                f"n_floor and n_brake must be ≥ 1, got {spec.n_floor}, {spec.n_brake}"
+            )
+        if spec.halfwidths is not None and (
+            len(spec.halfwidths) != 4
+            or not all(math.isfinite(x) and x >= 0.0 for x in spec.halfwidths)
+        ):
+            raise LibraryError(
+                f"sampling half-widths {spec.halfwidths}: need 4 finite numbers >= 0 "
+                "(active angles, free passive angles [deg], velocities [deg/s], at C [deg/s])"
+            )
     workers, note = resolve_workers(workers, scheduler=scheduler)
     if note:
         warnings.warn(note, RuntimeWarning, stacklevel=2)
     if method not in ("batch", "scalar"):
         raise LibraryError(f"unknown library build method {method!r}; valid: batch, scalar")
-    if chunk is None:
-        chunk = 16 if scheduler else max(16, min(64, -(-spec.n_floor // (2 * workers))))
-    if chunk < 1:
+    if chunk is not None and chunk < 1:
         raise LibraryError(f"chunk must be >= 1 floor sample, got {chunk}")
     t_start = time.perf_counter()
     p, a = robot.passive_idx, robot.active_idx
     d_floor = len(a) + (len(p) - 2) + len(p)
-    floor_u = qmc.Sobol(d_floor, scramble=True, seed=spec.seed).random(spec.n_floor)
-    brake_u = qmc.Sobol(len(a), scramble=True, seed=spec.seed + 1).random(spec.n_brake)
-    jobs = [
-        _Job(
-            urdf=str(robot.urdf_path),
-            sidecar=str(robot.sidecar.path) if robot.sidecar.path else None,
-            locked=tuple(sorted(robot.locked.items())),
-            settings=s.as_dict(),
-            floor_rows=floor_u[i : i + chunk].tolist(),
-            brake_rows=brake_u.tolist(),
-            psi_target=math.radians(spec.target_psi_deg),
-            centre_q=list(spec.centre_q),
-            centre_v=list(spec.centre_v),
-            centre_vC=list(spec.centre_vC) if spec.centre_vC is not None else [0.0] * len(a),
-            first_index=i,
-            rtol=spec.rtol,
-            method=method,
-        )
-        for i in range(0, spec.n_floor, chunk)
-    ]
+    jobs: list[_Job] = []
+    owner: list[int] = []
+    for which, spec in enumerate(specs):
+        ch = chunk
+        if ch is None:
+            ch = 16 if scheduler else max(16, min(64, -(-spec.n_floor // (2 * workers))))
+        floor_u = qmc.Sobol(d_floor, scramble=True, seed=spec.seed).random(spec.n_floor)
+        brake_u = qmc.Sobol(len(a), scramble=True, seed=spec.seed + 1).random(spec.n_brake)
+        for i in range(0, spec.n_floor, ch):
+            jobs.append(
+                _Job(
+                    urdf=str(robot.urdf_path),
+                    sidecar=str(robot.sidecar.path) if robot.sidecar.path else None,
+                    locked=tuple(sorted(robot.locked.items())),
+                    settings=s.as_dict(),
+                    floor_rows=floor_u[i : i + ch].tolist(),
+                    brake_rows=brake_u.tolist(),
+                    psi_target=math.radians(spec.target_psi_deg),
+                    centre_q=list(spec.centre_q),
+                    centre_v=list(spec.centre_v),
+                    centre_vC=(
+                        list(spec.centre_vC) if spec.centre_vC is not None else [0.0] * len(a)
+                    ),
+                    first_index=i,
+                    rtol=spec.rtol,
+                    method=method,
+                    halfwidths=spec.halfwidths,
+                )
+            )
+            owner.append(which)
+    total_floor = sum(spec.n_floor for spec in specs)
     update = (
-        progress if callable(progress) else (_progress_printer(len(floor_u)) if progress else None)
+        progress if callable(progress) else (_progress_printer(total_floor) if progress else None)
     )
     results: list[dict[str, Any]] = []
     if scheduler:
@@ -506,31 +584,36 @@ def build_library(
             results.append(_solve_chunk(job))
             if update:
                 update(len(job.floor_rows))
-    n = robot.nv
-    cat = {
-        key: (np.concatenate([r[key] for r in results]) if results else np.zeros((0, n)))
-        for key in ("qB", "vB", "qE", "vE", "vC", "index", "tBE")
-    }
     build_s = time.perf_counter() - t_start
-    meta = {
-        "format": FORMAT_VERSION,
-        "robot": robot.name,
-        "robot_hash": robot.description_hash(),
-        "settings": s.as_dict(),
-        "target_psi_deg": float(spec.target_psi_deg),
-        "n_floor": spec.n_floor,
-        "n_brake": spec.n_brake,
-        "seed": spec.seed,
-        "rtol": spec.rtol,
-        "method": method,
-        "centre_q": list(spec.centre_q),
-        "centre_v": list(spec.centre_v),
-        "centre_vC": list(spec.centre_vC) if spec.centre_vC is not None else None,
-        "n_solutions": int(len(cat["qB"])),
-        "build_seconds": build_s,
-        "workers": workers,
-        "scheduler": scheduler,
-        "built_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-        **spec.extra,
-    }
-    return Library(meta=meta, **cat)  # type: ignore[arg-type]
+    n = robot.nv
+    libs: list[Library] = []
+    for which, spec in enumerate(specs):
+        mine = [r for r, o in zip(results, owner) if o == which]
+        cat = {
+            key: (np.concatenate([r[key] for r in mine]) if mine else np.zeros((0, n)))
+            for key in ("qB", "vB", "qE", "vE", "vC", "index", "tBE")
+        }
+        meta = {
+            "format": FORMAT_VERSION,
+            "robot": robot.name,
+            "robot_hash": robot.description_hash(),
+            "settings": s.as_dict(),
+            "target_psi_deg": float(spec.target_psi_deg),
+            "n_floor": spec.n_floor,
+            "n_brake": spec.n_brake,
+            "seed": spec.seed,
+            "rtol": spec.rtol,
+            "method": method,
+            "centre_q": list(spec.centre_q),
+            "centre_v": list(spec.centre_v),
+            "centre_vC": list(spec.centre_vC) if spec.centre_vC is not None else None,
+            "halfwidths": list(_halfwidths(s, spec.halfwidths)),
+            "n_solutions": int(len(cat["qB"])),
+            "build_seconds": build_s * spec.n_floor / max(total_floor, 1),
+            "workers": workers,
+            "scheduler": scheduler,
+            "built_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+            **spec.extra,
+        }
+        libs.append(Library(meta=meta, **cat))  # type: ignore[arg-type]
+    return libs

@@ -108,8 +108,10 @@ class Decision:
         refine_ms: Wall time of the shooting correction [ms] (0 if not refined).
         iterations: Newton iterations of the correction.
         history_deg: ψ_E after each iteration [deg].
-        in_region: Whether a library state was near (see ``_Sheet``); False: the answer is that
-            of a coarse nearest state, outside the library's region.
+        in_region: Whether a library state was near (see ``_Sheet``) and, for a library built
+            over a region of initial states, whether (q, u_p) is inside the region's envelope
+            at A (:mod:`~impctl.safe_fall.region`); False: the state is outside the library's
+            region and the answer may be far off.
         lookup: The look-up that answered: "planes" or "nearest" (the seed's step; also the
             answer of "planes" on a library with too few states per direction for a fit).
     """
@@ -225,6 +227,7 @@ class SafeFallPlanner:
         self.tree = None
         self._sheets: list[_Sheet] = []
         self.psi_range: tuple[float, float] | None = None
+        self._envelope = library.region if library is not None else None
         if library is not None:
             if len(library) == 0:
                 raise LibraryError("the safe-fall library is empty")
@@ -341,6 +344,7 @@ class SafeFallPlanner:
         M2 = M[self._pa]
         u = self._u_p(M1, M2, v)
         key = np.concatenate([q, v if self.metric == "seed" else u]) * self.weights
+        in_envelope = self._envelope is None or self._envelope.contains_at_A(np.concatenate([q, u]))
         sheets = self._bracket(psi_req)
         if all(sh.planes is not None for sh, _ in sheets):
             # the tangent-plane solve on each bracketing sheet (one direction each), blended
@@ -365,7 +369,13 @@ class SafeFallPlanner:
             residual = float(np.linalg.norm(M1 @ (vp[p] - v[p]) + M2 @ (va - v[a])))
             us = (time.perf_counter() - t0) * 1e6
             return Decision(
-                vp, idx, float(dist), residual, us, in_region=in_region, lookup="planes"
+                vp,
+                idx,
+                float(dist),
+                residual,
+                us,
+                in_region=in_region and in_envelope,
+                lookup="planes",
             )
         # the seed's step: the nearest state of the sheet closest to the request
         sheet = max(sheets, key=lambda sw: sw[1])[0]
@@ -393,7 +403,13 @@ class SafeFallPlanner:
             residual = float(np.linalg.norm(v_plus[p] - vBp))
         us = (time.perf_counter() - t0) * 1e6
         return Decision(
-            v_plus, idx, float(dist), residual, us, in_region=in_region, lookup="nearest"
+            v_plus,
+            idx,
+            float(dist),
+            residual,
+            us,
+            in_region=in_region and in_envelope,
+            lookup="nearest",
         )
 
     # ------------------------------------------------------------ Steps B.3-B.4 as a shot

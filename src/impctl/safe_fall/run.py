@@ -1,7 +1,7 @@
 """One call that runs the safe-fall experiment of Sec. 5.5 on any robot (CLI, scenario, tests).
 
-Over 400 lines: single-request and range libraries (cache, initial-state checks) and the
-end-to-end run share the library keys; the library cache is to move to its own module.
+Over 400 lines: single-request, range and region libraries (cache, initial-state checks) and
+the end-to-end run share the library keys; the library builders are to move to their own module.
 
 It simulates, from the same initial state, the default fall, the one-brake baseline and the
 two-impulse-set algorithm, and returns their trajectories and the metrics the CLI writes
@@ -30,12 +30,16 @@ from impctl.safe_fall.library import (
     FORMAT_VERSION,
     Library,
     LibrarySpec,
+    _halfwidths,
+    build_libraries,
     build_library,
     load_library,
 )
+from impctl.safe_fall.lookup import invariant_features
 from impctl.safe_fall.nominal import default_fall_direction, nominal_fall
 from impctl.safe_fall.online import SafeFallPlanner, wrap_angle
 from impctl.safe_fall.planner import SafeFallController, fall_metrics
+from impctl.safe_fall.region import InitialRegion, RegionEnvelope, region_from_meta
 from impctl.safe_fall.settings import settings_for
 from impctl.safe_fall.within_limits import plan_within_limits
 from impctl.simulate import SimOptions, simulate
@@ -45,6 +49,7 @@ __all__ = [
     "run_safe_fall",
     "default_library",
     "range_library",
+    "region_library",
     "initial_state",
     "DEFAULT_SAMPLES",
 ]
@@ -193,6 +198,7 @@ def range_library(
     scheduler: str | None = None,
     progress: bool = False,
     seed: int = 0,
+    region: InitialRegion | None = None,
 ) -> Library:
     """One library serving every change of direction in [lo, hi] (impctl, beyond the seed).
 
@@ -202,6 +208,9 @@ def range_library(
     (:mod:`~impctl.safe_fall.lookup`) interpolates between them and the online step picks the
     request at decision time. ``meta["coverage"]`` lists, per change, the states found (0 and
     the reason where the change is unreachable from the initial state).
+
+    With ``region``, the library serves the changes from every initial state of the region
+    instead (:func:`region_library`).
 
     Raises:
         LibraryError: The range is empty or inverted, or no change in it could be built.
@@ -218,9 +227,24 @@ def range_library(
     n_steps = int(math.ceil((change_hi_deg - change_lo_deg) / step_deg - 1e-9))
     if n_steps > 360:
         raise LibraryError(f"--range with step {step_deg} deg makes {n_steps} libraries (max 360)")
+    w = workers if workers is not None else min(2, os.cpu_count() or 1)
+    if region is not None:
+        return region_library(
+            robot,
+            q0,
+            v0,
+            change_lo_deg,
+            change_hi_deg,
+            region,
+            step_deg=step_deg,
+            samples=samples,
+            workers=w,
+            scheduler=scheduler,
+            progress=progress,
+            seed=seed,
+        )
     span = change_hi_deg - change_lo_deg
     changes = [change_lo_deg + span * k / n_steps for k in range(n_steps + 1)]
-    w = workers if workers is not None else min(2, os.cpu_count() or 1)
     parts: list[Library] = []
     coverage: list[dict[str, Any]] = []
     psi_default = None
@@ -267,12 +291,176 @@ def range_library(
     return Library(meta=meta, psiE=psi, **cat)
 
 
+def region_library(
+    robot,
+    q0: FloatArray,
+    v0: FloatArray,
+    change_lo_deg: float,
+    change_hi_deg: float,
+    region: InitialRegion,
+    *,
+    step_deg: float = 5.0,
+    samples: tuple[int, int] = (64, 8),
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: bool = False,
+    seed: int = 0,
+) -> Library:
+    """A range library over a region of initial states (:mod:`~impctl.safe_fall.region`).
+
+    The region's ``n_states`` initial states (centre first) each fall to φ̄_A. The built
+    directions are absolute, ψ_j on a grid of spacing ≤ ``step_deg`` from
+    min ψ_default + lo to max ψ_default + hi over the sampled states, so that every change in
+    [lo, hi] from every sampled state is a direction the library serves. For each ψ_j and each
+    initial state the nominal fall is solved by shooting from its state at A (warm-started by
+    the centre's solution for ψ_j, then from no impulse), and Step A samples ``samples``
+    solutions around it in a box ``region.box_scale`` times the robot's half-widths. The
+    states of one ψ_j form one sheet of the look-up, whatever initial state they come from.
+
+    ``meta["coverage"]`` lists, per built direction, the initial states whose nominal fall was
+    solved and the states found; ``meta["region"]`` the box and the envelope at A;
+    ``meta["changes_covered_deg"]`` the changes served from every sampled initial state.
+
+    Raises:
+        LibraryError: The centre does not fall, or no direction could be built.
+    """
+    t0 = time.perf_counter()
+    planner = SafeFallPlanner(robot)
+    starts = region.sample(q0, v0, seed)
+    falls: list[tuple[float, FloatArray, FloatArray]] = []
+    for k, (q, v) in enumerate(starts):
+        try:
+            q, v = robot.check_state(q, v)
+            falls.append(default_fall_direction(robot, q, v))
+        except (UnreachableTargetError, StateError) as exc:
+            if k == 0:
+                raise LibraryError(f"the region's centre does not fall: {exc}") from exc
+    psi_c = falls[0][0]
+    rel = np.array([wrap_angle(f[0] - psi_c) for f in falls])
+    abs_lo = psi_c + float(rel.min()) + math.radians(change_lo_deg)
+    abs_hi = psi_c + float(rel.max()) + math.radians(change_hi_deg)
+    n_t = int(math.ceil(math.degrees(abs_hi - abs_lo) / step_deg - 1e-9))
+    if n_t > 360:
+        raise LibraryError(f"the region needs {n_t} built directions (max 360): a larger --step")
+    targets = [abs_lo + (abs_hi - abs_lo) * j / n_t for j in range(n_t + 1)]
+    s = settings_for(robot)
+    box = tuple(region.box_scale * x for x in _halfwidths(s, None))
+    a = robot.active_idx
+    specs: list[LibrarySpec] = []
+    coverage: list[dict[str, Any]] = []
+    solved_by: list[list[int]] = []
+    for t in targets:
+        warm = None
+        done: list[int] = []
+        for k, (_, qA, vA) in enumerate(falls):
+            shot = None
+            tries: list[FloatArray | None] = [warm] if warm is not None else []
+            for start in tries + [None]:
+                try:
+                    vp, shot, _, _ = planner.refine(qA, vA, t, start)
+                    break
+                except UnreachableTargetError:
+                    shot = None
+            if shot is None or shot.q_E is None or shot.v_E is None or shot.v_C is None:
+                continue
+            if k == 0:
+                warm = vp
+            done.append(k)
+            specs.append(
+                LibrarySpec(
+                    target_psi_deg=math.degrees(t),
+                    n_floor=samples[0],
+                    n_brake=samples[1],
+                    centre_q=tuple(shot.q_E),
+                    centre_v=tuple(shot.v_E),
+                    centre_vC=tuple(shot.v_C[a]),
+                    seed=seed + 2 * k,
+                    halfwidths=box,  # type: ignore[arg-type]
+                )
+            )
+        solved_by.append(done)
+        coverage.append(
+            {
+                "psi_deg": math.degrees(t),
+                "change_deg": math.degrees(t - psi_c),
+                "initial_states": len(done),
+                "states": 0,
+            }
+        )
+    nominal_s = time.perf_counter() - t0
+    libs = build_libraries(
+        robot, specs, workers=workers or 1, scheduler=scheduler, progress=progress
+    )
+    parts: list[Library] = []
+    i = 0
+    per = samples[0] * samples[1]
+    for j, done in enumerate(solved_by):
+        for _ in done:
+            lib = libs[i]
+            lib.index = lib.index + i * per
+            coverage[j]["states"] += len(lib)
+            if len(lib):
+                parts.append(lib)
+            i += 1
+    if not parts:
+        raise LibraryError(
+            f"no direction for the changes [{change_lo_deg}, {change_hi_deg}] deg could be "
+            f"built over the region for {robot.name}"
+        )
+    # the changes served from every sampled initial state: the built directions (with states)
+    # around its own default direction
+    built = [c["psi_deg"] for c in coverage if c["states"] > 0]
+    psi_lo, psi_hi = math.radians(min(built)), math.radians(max(built))
+    cov_lo = max(math.degrees(psi_lo - psi_c - r) for r in rel)
+    cov_hi = min(math.degrees(psi_hi - psi_c - r) for r in rel)
+    n_p = len(robot.passive_idx)
+    z = invariant_features(robot, np.array([f[1] for f in falls]), np.array([f[2] for f in falls]))
+    envelope = RegionEnvelope.from_states_at_A(region, q0, v0, z[:, : robot.nq + n_p])
+    psi = np.concatenate([p.psiE for p in parts])  # type: ignore[misc]
+    meta = dict(parts[0].meta)
+    for key in ("target_psi_deg", "centre_q", "centre_v", "centre_vC", "build_seconds", "seed"):
+        meta.pop(key, None)
+    build_s = time.perf_counter() - t0 - nominal_s
+    meta.update(
+        target_psi_deg=math.degrees(float(np.mean(psi))),
+        psi_range_deg=[math.degrees(float(psi.min())), math.degrees(float(psi.max()))],
+        change_range_deg=[change_lo_deg, change_hi_deg],
+        change_step_deg=math.degrees(abs_hi - abs_lo) / n_t,
+        changes_covered_deg=[cov_lo, cov_hi],
+        psi_default_deg=math.degrees(psi_c),
+        psi_default_spread_deg=[math.degrees(float(rel.min())), math.degrees(float(rel.max()))],
+        coverage=coverage,
+        region=envelope.to_meta(),
+        initial_states_falling=len(falls),
+        seed=seed,
+        n_solutions=int(len(psi)),
+        nominal_seconds=nominal_s,
+        build_seconds=build_s,
+        q0=list(map(float, q0)),
+        v0=list(map(float, v0)),
+    )
+    cat = {
+        key: np.concatenate([getattr(p, key) for p in parts])
+        for key in ("qB", "vB", "qE", "vE", "vC", "index", "tBE")
+    }
+    return Library(meta=meta, psiE=psi, **cat)
+
+
 def _check_initial_state(library: Library, q0: FloatArray, v0: FloatArray) -> None:
     """Refuse a library built from another initial state (its target is relative to it).
 
+    A region library accepts every initial state inside its box.
+
     Raises:
         LibraryError: The library's recorded q0/v0 differ from this run's.
+        OutsideRegionError: Outside a region library's box.
     """
+    env = region_from_meta(
+        library.meta, len(q0), len(v0), len(library.vB[0]) - int(library.vC.shape[1])
+    )
+    if env is not None:
+        env.check_initial(q0, v0)
+        return
     lq, lv = library.meta.get("q0"), library.meta.get("v0")
     if lq is None or lv is None:
         return
