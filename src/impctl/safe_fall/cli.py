@@ -62,6 +62,14 @@ def _gain(text: str) -> float:
     return k
 
 
+def _number(text: str) -> float:
+    """A float (NaN and infinities are refused later, in one line naming the option)."""
+    try:
+        return float(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from exc
+
+
 def _change(text: str) -> float:
     try:
         x = float(text)
@@ -107,12 +115,44 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         default=5.0,
         help="spacing of the built changes of --range [deg] (default 5)",
     )
+    pl.add_argument(
+        "--region-deg",
+        type=_number,
+        default=None,
+        metavar="DEG",
+        help="with --range: serve every initial state within +-DEG of the initial state on "
+        "every angle (robot coordinates); Step A is sampled around the nominal falls of "
+        "--region-states initial states of the box; runs from outside it are refused",
+    )
+    pl.add_argument(
+        "--region-deg-s",
+        type=_number,
+        default=None,
+        metavar="DEG_S",
+        help="half-width of the region on every velocity [deg/s] (default 2.5 x --region-deg)",
+    )
+    pl.add_argument(
+        "--region-states",
+        type=int,
+        default=64,
+        metavar="K",
+        help="initial states sampled in the region (the centre and K-1 Sobol points; default 64)",
+    )
+    pl.add_argument(
+        "--region-box",
+        type=_number,
+        default=0.5,
+        metavar="F",
+        help="Step A's sampling box around each nominal fall of a region library, as a "
+        "fraction in (0, 1] of the robot's [safe_fall] half-widths (default 0.5)",
+    )
     pl.add_argument("--out", required=True, type=Path, help="library file to write (.npz)")
     pl.add_argument(
         "--samples",
         type=_samples,
-        default=(128, 16),
-        help="solutions to try: N or FLOORxBRAKE (default 128x16)",
+        default=None,
+        help="solutions to try: N or FLOORxBRAKE (default 128x16; per nominal fall of a "
+        "region library: 64x8)",
     )
     pl.add_argument(
         "--workers",
@@ -356,10 +396,30 @@ def _workers(args, scheduler: str | None = None) -> int:
     return workers
 
 
-def _plan_range(args, robot, q0, v0, workers: int) -> int:
+def _region(args):
+    """The --region-* options as an InitialRegion (None without --region-deg).
+
+    Raises:
+        RegionError: A bad value, or a region option without --region-deg / --range.
+    """
+    from impctl.errors import RegionError
+    from impctl.safe_fall.region import InitialRegion
+
+    if args.region_deg is None:
+        if args.region_deg_s is not None:
+            raise RegionError("--region-deg-s needs --region-deg (the half-width on the angles)")
+        return None
+    if args.change_range is None:
+        raise RegionError("--region-deg needs --range LO HI (a region library serves a range)")
+    vs = 2.5 * args.region_deg if args.region_deg_s is None else args.region_deg_s
+    return InitialRegion(args.region_deg, vs, args.region_states, args.region_box)
+
+
+def _plan_range(args, robot, q0, v0, workers: int, region) -> int:
     from impctl.safe_fall.run import range_library
 
     lo, hi = args.change_range
+    default = (128, 16) if region is None else (64, 8)
     lib = range_library(
         robot,
         q0,
@@ -367,23 +427,49 @@ def _plan_range(args, robot, q0, v0, workers: int) -> int:
         lo,
         hi,
         step_deg=args.step,
-        samples=args.samples,
+        samples=args.samples or default,
         workers=workers,
         scheduler=args.scheduler,
         progress=True,
         seed=args.seed,
+        region=region,
     )
     out = lib.save(args.out)
     m = lib.meta
     cov = m["coverage"]
     built = [c for c in cov if c["states"] > 0]
+    if region is None:
+        print(
+            f"library {out}: {len(lib)} states at B for {robot.name}, changes {lo:+.1f} to "
+            f"{hi:+.1f} deg: {len(built)} of {len(cov)} built, in {m['build_seconds']:.1f} s"
+        )
+        for c in cov:
+            why = f"  ({c['reason']})" if c["states"] == 0 else ""
+            print(f"  change {c['change_deg']:+7.2f} deg: {c['states']:6d} states{why}")
+        return 0
+    cl, ch = m["changes_covered_deg"]
+    sl, sh = m["psi_default_spread_deg"]
     print(
-        f"library {out}: {len(lib)} states at B for {robot.name}, changes {lo:+.1f} to "
-        f"{hi:+.1f} deg: {len(built)} of {len(cov)} built, in {m['build_seconds']:.1f} s"
+        f"library {out}: {len(lib)} states at B for {robot.name} over the region q0 +- "
+        f"{region.q_halfwidth_deg:g} deg, v0 +- {region.v_halfwidth_deg_s:g} deg/s "
+        f"({m['initial_states_falling']} of {region.n_states} sampled initial states fall); "
+        f"changes {cl:+.2f} to {ch:+.2f} deg covered from every one "
+        f"(requested {lo:+.1f} to {hi:+.1f}); built in {m['build_seconds']:.1f} s "
+        f"({len(lib) / max(m['build_seconds'], 1e-9):.0f} solutions/s) after "
+        f"{m['nominal_seconds']:.1f} s of nominal falls"
     )
+    print(f"  default fall direction over the region: {sl:+.2f} to {sh:+.2f} deg from the centre's")
     for c in cov:
-        why = f"  ({c['reason']})" if c["states"] == 0 else ""
-        print(f"  change {c['change_deg']:+7.2f} deg: {c['states']:6d} states{why}")
+        print(
+            f"  direction {c['change_deg']:+7.2f} deg from the centre's default: "
+            f"{c['initial_states']:4d} nominal falls, {c['states']:7d} states"
+        )
+    if cl > lo + 1e-6 or ch < hi - 1e-6:
+        print(
+            f"impctl: warning: changes {lo:+.1f} to {hi:+.1f} deg are not all covered from every "
+            f"initial state of the region (only {cl:+.2f} to {ch:+.2f})",
+            file=sys.stderr,
+        )
     return 0
 
 
@@ -391,16 +477,17 @@ def _plan(args) -> int:
     from impctl.safe_fall.run import default_library
 
     check_output_path(args.out, "--out")  # refuse a bad path before the build, not after
+    region = _region(args)  # bad region options: one line, before any build
     workers = _workers(args, args.scheduler)
     robot, q0, v0 = _load(args)
     if args.change_range is not None:
-        return _plan_range(args, robot, q0, v0, workers)
+        return _plan_range(args, robot, q0, v0, workers, region)
     lib = default_library(
         robot,
         q0,
         v0,
         args.change,
-        samples=args.samples,
+        samples=args.samples or (128, 16),
         workers=workers,
         scheduler=args.scheduler,
         progress=True,
@@ -446,6 +533,11 @@ def _summary(m: dict[str, Any]) -> str:
             + " deg/s"
             + ("  [exceeds URDF velocity limits]" if e["exceeds_velocity_limits"] else "")
         )
+    if m.get("decision_in_region") is False:
+        lines.append(
+            "  warning: the state at A is outside the library's region; its answer may be far "
+            "off (the correction, if on, still aims at the request)"
+        )
     lines.append(
         f"  online decision {m['online_decision_us']:.0f} µs (look-up + first impulse set); "
         f"correction {m['refine_ms']:.1f} ms; library of {m['library_size']} states"
@@ -459,8 +551,11 @@ def _run(args) -> int:
 
     if args.within_limits and args.no_refine:
         raise LibraryError("--within-limits and --no-refine exclude each other: pick one")
-    for flag, path in (("--json", args.json_out), ("--plot", args.plot),
-                       ("--animate", args.animate)):
+    for flag, path in (
+        ("--json", args.json_out),
+        ("--plot", args.plot),
+        ("--animate", args.animate),
+    ):
         if path is not None:
             check_output_path(path, flag)  # refuse a bad path before the run, not after
     if args.realisation == "high-gain" and args.gain < LOW_GAIN:

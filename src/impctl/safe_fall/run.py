@@ -627,6 +627,7 @@ def run_safe_fall(
             so = other.shoot(q, other.decide(q, v, target).v_plus)
             info[f"psi_{name}_deg"] = math.degrees(so.psi_E) if so.ok else None
         info.update(
+            decision_in_region=d.in_region,
             decision_us=d.decision_us,
             library_index=d.library_index,
             library_distance=d.distance,
@@ -687,6 +688,7 @@ def run_safe_fall(
         "velocity_limits_rad_s": robot.velocity_limit[robot.active_idx].tolist(),
         "exceeds_velocity_limits": mc.exceeds_velocity_limits,
         "online_decision_us": info.get("decision_us"),
+        "decision_in_region": info.get("decision_in_region"),
         "refine_ms": info.get("refine_ms", 0.0),
         "refine_iterations": info.get("refine_iterations", 0),
         "library_size": len(library),

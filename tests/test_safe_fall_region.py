@@ -1,0 +1,207 @@
+"""Safe-fall libraries over a region of initial states (:mod:`impctl.safe_fall.region`).
+
+One small region library of humanoid7 (8 initial states of q0 ± 2°, v0 ± 5°/s, changes −5…5°,
+8 × 4 solutions per nominal fall, about 1 200 states) serves every test: its region survives
+the library file, it lands a fall from inside the region where a single-state library of more
+states misses, decisions and runs from outside the region are flagged or refused, and bad
+region options are refused in one line.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import zipfile
+
+import numpy as np
+import pytest
+
+from impctl.cli import main
+from impctl.errors import LibraryError, OutsideRegionError, RegionError
+from impctl.robot import load_robot
+from impctl.safe_fall.libfile import write_library_file
+from impctl.safe_fall.library import load_library
+from impctl.safe_fall.nominal import default_fall_direction
+from impctl.safe_fall.online import SafeFallPlanner, wrap_angle
+from impctl.safe_fall.region import ENVELOPE_MARGIN, InitialRegion
+from impctl.safe_fall.run import initial_state, range_library, run_safe_fall
+
+SPAN = 2.0  # [deg] half-width of the region on the angles (2.5 × on the velocities [deg/s])
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_robot("humanoid7")
+
+
+@pytest.fixture(scope="module")
+def centre(robot):
+    return initial_state(robot)
+
+
+@pytest.fixture(scope="module")
+def region_lib(robot, centre):
+    q0, v0 = centre
+    region = InitialRegion(SPAN, 2.5 * SPAN, n_states=8)
+    return range_library(robot, q0, v0, -5.0, 5.0, step_deg=5.0, samples=(8, 4), region=region)
+
+
+def _error_deg(planner, qA, vA, target):
+    d = planner.decide(qA, vA, target)
+    shot = planner.shoot(qA, d.v_plus)
+    assert shot.ok
+    return abs(math.degrees(wrap_angle(shot.psi_E - target))), d
+
+
+def test_region_round_trips_through_the_library_file(robot, centre, region_lib, tmp_path):
+    path = region_lib.save(tmp_path / "region.npz")
+    lib = load_library(path, robot)
+    env = lib.region
+    assert env is not None and region_lib.region is not None
+    assert env.region == InitialRegion(SPAN, 2.5 * SPAN, n_states=8)
+    np.testing.assert_array_equal(env.q0, centre[0])
+    np.testing.assert_array_equal(env.v0, centre[1])
+    np.testing.assert_array_equal(env.lo, region_lib.region.lo)
+    np.testing.assert_array_equal(env.hi, region_lib.region.hi)
+    # the envelope at A holds the sampled states' invariants with the declared margin: the
+    # centre's state at A is inside it
+    _, qA, vA = default_fall_direction(robot, *centre)
+    planner = SafeFallPlanner(robot, lib)
+    z = np.concatenate([qA, planner.locked_equivalent_velocity(qA, vA)])
+    assert env.contains_at_A(z)
+    assert ENVELOPE_MARGIN > 0
+    # every sampled initial state fell, and each direction has states from several of them
+    assert lib.meta["initial_states_falling"] == 8
+    assert all(c["initial_states"] >= 2 and c["states"] > 0 for c in lib.meta["coverage"])
+    lo, hi = lib.meta["changes_covered_deg"]
+    assert lo <= -5.0 + 1e-9 and hi >= 5.0 - 1e-9
+
+
+def _rewrite_meta(src, dst, **region_changes):
+    """Copy a library file with its region metadata changed (and a valid hash)."""
+    with zipfile.ZipFile(src) as z:
+        arrays = {n[:-4]: np.load(io.BytesIO(z.read(n))) for n in z.namelist()}
+    meta = __import__("json").loads(arrays.pop("meta").tobytes())
+    meta["region"] = dict(meta["region"], **region_changes)
+    with open(dst, "wb") as fh:
+        write_library_file(fh, arrays, meta)
+
+
+@pytest.mark.parametrize(
+    "change",
+    [
+        {"q_halfwidth_deg": -1.0},
+        {"v_halfwidth_deg_s": float("nan")},
+        {"n_states": 0},
+        {"envelope_lo": [0.0] * 3},
+        {"q0": "nope"},
+    ],
+)
+def test_malformed_region_metadata_is_refused_in_one_line(robot, region_lib, tmp_path, change):
+    src = region_lib.save(tmp_path / "ok.npz")
+    bad = tmp_path / "bad.npz"
+    _rewrite_meta(src, bad, **change)
+    with pytest.raises(LibraryError, match="region") as exc:
+        load_library(bad, robot)
+    assert "\n" not in str(exc.value)
+
+
+def test_region_library_meets_a_bound_a_single_state_library_misses(robot, centre, region_lib):
+    """From a state inside the region, the region library lands within 1° without the
+    correction; the single-state range library (more states: 64 × 8 per change over the robot's
+    whole sampling box, one nominal fall per change from the centre) is 5° off: its states are
+    sparse near this state's fall (nearest 0.126 vs 0.087 in the look-up metric). Measured
+    (not asserted): 0.62° vs 5.12°; the region library's centre alone, in the same half box,
+    lands 0.03° here but leaves 5 of 30 random requests from the region unserved (their
+    directions are outside the ones built from the centre) — bench/README.md."""
+    q0, v0 = centre
+    single = range_library(robot, q0, v0, -5.0, 5.0, step_deg=5.0, samples=(64, 8))
+    assert len(single) > len(region_lib)
+    rng = np.random.default_rng(3)
+    for _ in range(9):  # the 9th state of this draw (inside the region by construction)
+        q = q0 + np.radians(rng.uniform(-SPAN, SPAN, robot.nq))
+        v = v0 + np.radians(rng.uniform(-2.5 * SPAN, 2.5 * SPAN, robot.nv))
+        psi_d, qA, vA = default_fall_direction(robot, q, v)
+        target = wrap_angle(psi_d + math.radians(rng.uniform(-5.0, 5.0)))
+    assert region_lib.region.region.excess(q0, v0, q, v) <= 1.0
+    e_region, d_region = _error_deg(SafeFallPlanner(robot, region_lib), qA, vA, target)
+    e_single, _ = _error_deg(SafeFallPlanner(robot, single), qA, vA, target)
+    assert d_region.in_region
+    assert e_region < 1.0
+    assert e_single > 1.0
+    # the passive momentum is kept exactly by the region library's decision (Eq. 5.11)
+    M = robot.mass_matrix(qA)
+    p, a = robot.passive_idx, robot.active_idx
+    dv = d_region.v_plus - vA
+    assert np.linalg.norm(M[np.ix_(p, p)] @ dv[p] + M[np.ix_(p, a)] @ dv[a]) < 1e-9
+
+
+def test_states_outside_the_region_are_flagged_and_runs_refused(robot, centre, region_lib):
+    q0, v0 = centre
+    planner = SafeFallPlanner(robot, region_lib)
+    psi_c, qA, vA = default_fall_direction(robot, q0, v0)
+    assert planner.decide(qA, vA, psi_c).in_region
+    # an initial state 5 half-widths off on the hip: its state at A is off the envelope
+    q = q0.copy()
+    q[robot.coordinate_names.index("hip")] += math.radians(5 * SPAN)
+    psi_d, qa, va = default_fall_direction(robot, q, v0)
+    d = planner.decide(qa, va, planner.request(psi_d) or psi_d)
+    assert not d.in_region
+    with pytest.raises(OutsideRegionError, match="outside the library's region") as exc:
+        run_safe_fall(robot, q, v0, change_deg=0.0, library=region_lib, refine=False)
+    assert exc.value.excess == pytest.approx(5.0, rel=1e-6)
+    assert "\n" not in str(exc.value)
+
+
+def test_run_from_inside_the_region_is_accepted(robot, centre, region_lib):
+    q0, v0 = centre
+    q = q0 + np.radians(0.5 * SPAN)
+    run = run_safe_fall(robot, q, v0, change_deg=3.0, library=region_lib, refine=False)
+    assert run.metrics["decision_in_region"] is True
+    assert abs(run.metrics["error_deg"]) < 1.0
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"q_halfwidth_deg": -1.0, "v_halfwidth_deg_s": 1.0}, "--region-deg"),
+        ({"q_halfwidth_deg": float("nan"), "v_halfwidth_deg_s": 1.0}, "--region-deg"),
+        ({"q_halfwidth_deg": 1e6, "v_halfwidth_deg_s": 1.0}, "--region-deg"),
+        ({"q_halfwidth_deg": 1.0, "v_halfwidth_deg_s": float("inf")}, "--region-deg-s"),
+        ({"q_halfwidth_deg": 1.0, "v_halfwidth_deg_s": 1.0, "n_states": 0}, "--region-states"),
+        ({"q_halfwidth_deg": 1.0, "v_halfwidth_deg_s": 1.0, "box_scale": 2.0}, "box scale"),
+    ],
+)
+def test_bad_region_values_raise_region_error(kwargs, match):
+    with pytest.raises(RegionError, match=match):
+        InitialRegion(**kwargs)
+
+
+@pytest.mark.parametrize(
+    "extra",
+    [
+        ["--region-deg", "-1"],
+        ["--region-deg", "nan"],
+        ["--region-deg", "1e9"],
+        ["--region-deg", "1", "--region-deg-s", "-2"],
+        ["--region-deg", "1", "--region-states", "0"],
+        ["--region-deg-s", "3"],
+    ],
+)
+def test_cli_refuses_bad_region_options_in_one_line(tmp_path, capsys, extra):
+    out = tmp_path / "lib.npz"
+    code = main(["safe-fall", "plan", "humanoid7", "--range", "-5", "5", "--out", str(out), *extra])
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert err.startswith("impctl: ") and "\n" not in err and "region" in err
+    assert not out.exists()
+
+
+def test_cli_region_needs_a_range(tmp_path, capsys):
+    out = tmp_path / "lib.npz"
+    code = main(
+        ["safe-fall", "plan", "humanoid7", "--change", "5", "--region-deg", "1", "--out", str(out)]
+    )
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "--range" in err and "\n" not in err
+    assert not out.exists()
