@@ -498,7 +498,9 @@ def build_libraries(
     """:func:`build_library` for several specs at once: one pool (or cluster) for all chunks.
 
     A region library has one spec per (initial state, direction), hundreds of small libraries;
-    one pool for all of them avoids starting workers hundreds of times. Each library is the one
+    one pool for all of them avoids starting workers hundreds of times, and with at least two
+    specs per worker each task is one spec's chunk of up to 64 floor samples (the cheaper
+    batches) unless ``chunk`` says otherwise. Each library is the one
     :func:`build_library` returns for its spec (``build_seconds`` is the whole set's wall time,
     shared in proportion to the floor samples).
     """
@@ -530,7 +532,9 @@ def build_libraries(
     owner: list[int] = []
     for which, spec in enumerate(specs):
         ch = chunk
-        if ch is None:
+        if ch is None and len(specs) >= 2 * workers and not scheduler:
+            ch = min(64, spec.n_floor)  # enough tasks already: the larger batches
+        elif ch is None:
             ch = 16 if scheduler else max(16, min(64, -(-spec.n_floor // (2 * workers))))
         floor_u = qmc.Sobol(d_floor, scramble=True, seed=spec.seed).random(spec.n_floor)
         brake_u = qmc.Sobol(len(a), scramble=True, seed=spec.seed + 1).random(spec.n_brake)

@@ -14,9 +14,10 @@ built direction (Step A sampled around each, in a box ``box_scale`` times the ro
 ``[safe_fall]`` half-widths), so every state at A reached from the region has library states
 from a nearby nominal fall.
 
-The library file keeps the region (:meth:`InitialRegion.to_meta`) and the *envelope at A*: the
-bounding box of the impulse invariants (q, u_p) (Eqs. 5.6–5.9) of the sampled initial states'
-states at A, widened by :data:`ENVELOPE_MARGIN` of its extent on each side. A decision whose
+The library file keeps the region (:meth:`InitialRegion.to_meta`) and the *envelope at A*: a
+box on the impulse invariants (q, u_p) (Eqs. 5.6–5.9) at A holding the sampled initial states'
+states at A and the box's linearised image (:func:`linear_extent`), widened by
+:data:`ENVELOPE_MARGIN` of its extent on each side. A decision whose
 (q, u_p) falls outside the envelope is flagged (``Decision.in_region = False``); a run from an
 initial state outside the box is refused (:class:`~impctl.errors.OutsideRegionError`).
 """
@@ -34,6 +35,7 @@ from impctl.errors import LibraryError, OutsideRegionError, RegionError
 
 __all__ = [
     "ENVELOPE_MARGIN",
+    "linear_extent",
     "MAX_Q_HALFWIDTH_DEG",
     "MAX_V_HALFWIDTH_DEG_S",
     "InitialRegion",
@@ -120,6 +122,12 @@ class InitialRegion:
                 )
         return out
 
+    def offsets(self, q0c: FloatArray, v0c: FloatArray, q: FloatArray, v: FloatArray) -> FloatArray:
+        """(q − q0c, v − v0c) in half-widths (in [−1, 1] inside the box)."""
+        dq = np.degrees(np.asarray(q, float) - q0c) / self.q_halfwidth_deg
+        dv = np.degrees(np.asarray(v, float) - v0c) / self.v_halfwidth_deg_s
+        return np.concatenate([dq, dv])
+
     def excess(self, q0c: FloatArray, v0c: FloatArray, q: FloatArray, v: FloatArray) -> float:
         """The largest |x − centre| / half-width over the coordinates (≤ 1: inside the box)."""
         dq = np.degrees(np.abs(np.asarray(q, float) - q0c)) / self.q_halfwidth_deg
@@ -166,11 +174,28 @@ class RegionEnvelope:
 
     @classmethod
     def from_states_at_A(
-        cls, region: InitialRegion, q0: FloatArray, v0: FloatArray, z: FloatArray
+        cls,
+        region: InitialRegion,
+        q0: FloatArray,
+        v0: FloatArray,
+        z: FloatArray,
+        offsets: FloatArray | None = None,
     ) -> RegionEnvelope:
-        """Envelope of the invariants ``z`` (rows (q, u_p) at A) widened by the margin."""
-        z = np.asarray(z, float)
-        lo, hi = z.min(axis=0), z.max(axis=0)
+        """Envelope of the invariants ``z`` (rows (q, u_p) at A) of the sampled initial states.
+
+        Args:
+            region: The box.
+            q0: Its centre's angles [rad].
+            v0: Its centre's velocities [rad/s].
+            z: (q, u_p) at A of the sampled initial states, shape (K, d).
+            offsets: Their offsets from the centre in half-widths, shape (K, 2n) (in [−1, 1]).
+                With more samples than 2n + 1, z is fitted linearly on them and the envelope
+                also holds the box's whole linearised image: centre ± Σⱼ|Jᵢⱼ| + the largest
+                residual, per coordinate (the sampled states alone miss corners of the box).
+
+        The bounds are widened by :data:`ENVELOPE_MARGIN` of their extent on each side.
+        """
+        lo, hi = linear_extent(z, offsets)
         w = ENVELOPE_MARGIN * (hi - lo)
         return cls(region, np.asarray(q0, float), np.asarray(v0, float), lo - w, hi + w)
 
@@ -191,6 +216,26 @@ class RegionEnvelope:
             "envelope_lo": self.lo.tolist(),
             "envelope_hi": self.hi.tolist(),
         }
+
+
+def linear_extent(y: FloatArray, offsets: FloatArray | None) -> tuple[FloatArray, FloatArray]:
+    """Bounds of ``y`` (rows: samples) over the box, from the samples and their linear fit.
+
+    The samples' own bounds, widened (with more samples than ``offsets`` has columns + 1) to
+    the bounds of the least-squares affine fit y ≈ c + J·δ over the whole box |δ| ≤ 1
+    (c ± Σⱼ|Jᵢⱼ|), plus the fit's largest residual.
+    """
+    y = np.asarray(y, float)
+    y2 = y.reshape(len(y), -1)
+    lo, hi = y2.min(axis=0), y2.max(axis=0)
+    if offsets is not None and len(y2) > offsets.shape[1] + 1:
+        A = np.hstack([np.ones((len(y2), 1)), np.asarray(offsets, float)])
+        coef, *_ = np.linalg.lstsq(A, y2, rcond=None)
+        res = np.abs(y2 - A @ coef).max(axis=0)
+        half = np.abs(coef[1:]).sum(axis=0) + res
+        lo = np.minimum(lo, coef[0] - half)
+        hi = np.maximum(hi, coef[0] + half)
+    return lo.reshape(y.shape[1:]), hi.reshape(y.shape[1:])
 
 
 def region_from_meta(meta: dict[str, Any], nq: int, nv: int, n_p: int) -> RegionEnvelope | None:

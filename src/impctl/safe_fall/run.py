@@ -39,7 +39,12 @@ from impctl.safe_fall.lookup import invariant_features
 from impctl.safe_fall.nominal import default_fall_direction, nominal_fall
 from impctl.safe_fall.online import SafeFallPlanner, wrap_angle
 from impctl.safe_fall.planner import SafeFallController, fall_metrics
-from impctl.safe_fall.region import InitialRegion, RegionEnvelope, region_from_meta
+from impctl.safe_fall.region import (
+    InitialRegion,
+    RegionEnvelope,
+    linear_extent,
+    region_from_meta,
+)
 from impctl.safe_fall.settings import settings_for
 from impctl.safe_fall.within_limits import plan_within_limits
 from impctl.simulate import SimOptions, simulate
@@ -319,7 +324,8 @@ def region_library(
 
     ``meta["coverage"]`` lists, per built direction, the initial states whose nominal fall was
     solved and the states found; ``meta["region"]`` the box and the envelope at A;
-    ``meta["changes_covered_deg"]`` the changes served from every sampled initial state.
+    ``meta["changes_covered_deg"]`` the changes served from every initial state of the box
+    (by the default directions' extent over the box: the samples' and their linear fit's).
 
     Raises:
         LibraryError: The centre does not fall, or no direction could be built.
@@ -328,17 +334,23 @@ def region_library(
     planner = SafeFallPlanner(robot)
     starts = region.sample(q0, v0, seed)
     falls: list[tuple[float, FloatArray, FloatArray]] = []
+    starts_ok: list[tuple[FloatArray, FloatArray]] = []
     for k, (q, v) in enumerate(starts):
         try:
             q, v = robot.check_state(q, v)
             falls.append(default_fall_direction(robot, q, v))
+            starts_ok.append((q, v))
         except (UnreachableTargetError, StateError) as exc:
             if k == 0:
                 raise LibraryError(f"the region's centre does not fall: {exc}") from exc
     psi_c = falls[0][0]
     rel = np.array([wrap_angle(f[0] - psi_c) for f in falls])
-    abs_lo = psi_c + float(rel.min()) + math.radians(change_lo_deg)
-    abs_hi = psi_c + float(rel.max()) + math.radians(change_hi_deg)
+    offsets = np.array([region.offsets(q0, v0, q, v) for q, v in starts_ok])
+    # the default direction over the whole box (samples and their linear fit), so that the
+    # changes from initial states between the samples are served too
+    rel_lo, rel_hi = (float(x) for x in linear_extent(rel, offsets))
+    abs_lo = psi_c + rel_lo + math.radians(change_lo_deg)
+    abs_hi = psi_c + rel_hi + math.radians(change_hi_deg)
     n_t = int(math.ceil(math.degrees(abs_hi - abs_lo) / step_deg - 1e-9))
     if n_t > 360:
         raise LibraryError(f"the region needs {n_t} built directions (max 360): a larger --step")
@@ -407,15 +419,15 @@ def region_library(
             f"no direction for the changes [{change_lo_deg}, {change_hi_deg}] deg could be "
             f"built over the region for {robot.name}"
         )
-    # the changes served from every sampled initial state: the built directions (with states)
-    # around its own default direction
+    # the changes served from every initial state of the box: the built directions (with
+    # states) around its default direction, whose extent over the box is [rel_lo, rel_hi]
     built = [c["psi_deg"] for c in coverage if c["states"] > 0]
     psi_lo, psi_hi = math.radians(min(built)), math.radians(max(built))
-    cov_lo = max(math.degrees(psi_lo - psi_c - r) for r in rel)
-    cov_hi = min(math.degrees(psi_hi - psi_c - r) for r in rel)
+    cov_lo = math.degrees(psi_lo - psi_c - rel_lo)
+    cov_hi = math.degrees(psi_hi - psi_c - rel_hi)
     n_p = len(robot.passive_idx)
     z = invariant_features(robot, np.array([f[1] for f in falls]), np.array([f[2] for f in falls]))
-    envelope = RegionEnvelope.from_states_at_A(region, q0, v0, z[:, : robot.nq + n_p])
+    envelope = RegionEnvelope.from_states_at_A(region, q0, v0, z[:, : robot.nq + n_p], offsets)
     psi = np.concatenate([p.psiE for p in parts])  # type: ignore[misc]
     meta = dict(parts[0].meta)
     for key in ("target_psi_deg", "centre_q", "centre_v", "centre_vC", "build_seconds", "seed"):
@@ -428,7 +440,7 @@ def region_library(
         change_step_deg=math.degrees(abs_hi - abs_lo) / n_t,
         changes_covered_deg=[cov_lo, cov_hi],
         psi_default_deg=math.degrees(psi_c),
-        psi_default_spread_deg=[math.degrees(float(rel.min())), math.degrees(float(rel.max()))],
+        psi_default_spread_deg=[math.degrees(rel_lo), math.degrees(rel_hi)],
         coverage=coverage,
         region=envelope.to_meta(),
         initial_states_falling=len(falls),
