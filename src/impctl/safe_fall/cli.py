@@ -453,7 +453,7 @@ def _plan_range(args, robot, q0, v0, workers: int, region) -> int:
         f"library {out}: {len(lib)} states at B for {robot.name} over the region q0 +- "
         f"{region.q_halfwidth_deg:g} deg, v0 +- {region.v_halfwidth_deg_s:g} deg/s "
         f"({m['initial_states_falling']} of {region.n_states} sampled initial states fall); "
-        f"changes {cl:+.2f} to {ch:+.2f} deg covered from every one "
+        f"changes {cl:+.2f} to {ch:+.2f} deg covered from every initial state of the box "
         f"(requested {lo:+.1f} to {hi:+.1f}); built in {m['build_seconds']:.1f} s "
         f"({len(lib) / max(m['build_seconds'], 1e-9):.0f} solutions/s) after "
         f"{m['nominal_seconds']:.1f} s of nominal falls"
