@@ -205,3 +205,29 @@ def test_cli_region_needs_a_range(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert code == 2 and "--range" in err and "\n" not in err
     assert not out.exists()
+
+
+def test_many_specs_in_one_pool_give_each_spec_its_own_library(robot, centre):
+    """build_libraries (one task per spec chunk of up to 64 floor samples) returns, row for
+    row, what build_library (chunks of 16) returns for each spec, half-widths included."""
+    from dataclasses import replace
+
+    from impctl.safe_fall.library import build_libraries, build_library
+    from impctl.safe_fall.nominal import nominal_fall
+    from impctl.safe_fall.run import _spec_around
+
+    nf = nominal_fall(robot, *centre, 10.0)
+    specs = [
+        replace(_spec_around(nf, (32, 4), seed), halfwidths=(7.5, 5.0, 15.0, 50.0))
+        for seed in (0, 2, 4)
+    ]
+    many = build_libraries(robot, specs, workers=1)
+    for spec, lib in zip(specs, many):
+        one = build_library(robot, spec, workers=1)
+        assert len(lib) == len(one) > 0
+        for key in ("qB", "vB", "qE", "vE", "vC", "index", "tBE"):
+            np.testing.assert_array_equal(getattr(lib, key), getattr(one, key))
+        assert lib.meta["halfwidths"] == [7.5, 5.0, 15.0, 50.0]
+        # the floor states lie in the half-width box around the nominal fall's
+        a = robot.active_idx
+        assert np.all(np.abs(np.degrees(lib.qE[:, a] - np.asarray(nf.q_E)[a])) <= 7.5 + 1e-9)
