@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from impctl._parallel import process_pool
 from impctl._paths import cache_dir
 from impctl._version import __version__
 from impctl.errors import ImpctlError, LibraryError, StateError, UnreachableTargetError
@@ -357,35 +358,56 @@ def region_library(
     targets = [abs_lo + (abs_hi - abs_lo) * j / n_t for j in range(n_t + 1)]
     s = settings_for(robot)
     box = tuple(region.box_scale * x for x in _halfwidths(s, None))
-    a = robot.active_idx
     specs: list[LibrarySpec] = []
     coverage: list[dict[str, Any]] = []
     solved_by: list[list[int]] = []
+    # the centre's nominal fall per direction (from no impulse), then every other initial
+    # state's, warm-started by it (in worker processes: the shooting is most of the work)
+    warm: list[list[float] | None] = []
     for t in targets:
-        warm = None
+        try:
+            warm.append(planner.refine(falls[0][1], falls[0][2], t)[0].tolist())
+        except UnreachableTargetError:
+            warm.append(None)
+    w = max(1, workers or 1)
+    others = list(range(1, len(falls)))
+    per_task = max(1, -(-len(others) // (4 * w)))
+    jobs = [
+        _NominalJob(
+            urdf=str(robot.urdf_path),
+            sidecar=str(robot.sidecar.path) if robot.sidecar.path else None,
+            locked=tuple(sorted(robot.locked.items())),
+            states=[(falls[k][1].tolist(), falls[k][2].tolist()) for k in others[i : i + per_task]],
+            targets=list(targets),
+            warm=warm,
+        )
+        for i in range(0, len(others), per_task)
+    ]
+    centre_job = _NominalJob("", None, (), [], list(targets), warm)
+    solved: list[list[tuple[list[float], list[float], list[float]] | None]]
+    solved = [_solve_nominals(centre_job, robot, [(falls[0][1], falls[0][2])])[0]]
+    if w > 1 and len(jobs) > 1:
+        with process_pool(min(w, len(jobs))) as ex:
+            for res in ex.map(_solve_nominals, jobs):
+                solved.extend(res)
+    else:
+        for job in jobs:
+            solved.extend(_solve_nominals(job, robot))
+    for j, t in enumerate(targets):
         done: list[int] = []
-        for k, (_, qA, vA) in enumerate(falls):
-            shot = None
-            tries: list[FloatArray | None] = [warm] if warm is not None else []
-            for start in tries + [None]:
-                try:
-                    vp, shot, _, _ = planner.refine(qA, vA, t, start)
-                    break
-                except UnreachableTargetError:
-                    shot = None
-            if shot is None or shot.q_E is None or shot.v_E is None or shot.v_C is None:
+        for k, rows in enumerate(solved):
+            sol = rows[j]
+            if sol is None:
                 continue
-            if k == 0:
-                warm = vp
             done.append(k)
             specs.append(
                 LibrarySpec(
                     target_psi_deg=math.degrees(t),
                     n_floor=samples[0],
                     n_brake=samples[1],
-                    centre_q=tuple(shot.q_E),
-                    centre_v=tuple(shot.v_E),
-                    centre_vC=tuple(shot.v_C[a]),
+                    centre_q=tuple(sol[0]),
+                    centre_v=tuple(sol[1]),
+                    centre_vC=tuple(sol[2]),
                     seed=seed + 2 * k,
                     halfwidths=box,  # type: ignore[arg-type]
                 )
@@ -456,6 +478,53 @@ def region_library(
         for key in ("qB", "vB", "qE", "vE", "vC", "index", "tBE")
     }
     return Library(meta=meta, psiE=psi, **cat)
+
+
+@dataclass(frozen=True)
+class _NominalJob:
+    """Nominal falls of some initial states of a region, for every built direction."""
+
+    urdf: str
+    sidecar: str | None
+    locked: tuple[tuple[str, float], ...]
+    states: list[tuple[list[float], list[float]]]  # (q, v) at A
+    targets: list[float]  # [rad]
+    warm: list[list[float] | None]  # the centre's v⁺ per target (warm start)
+
+
+def _solve_nominals(
+    job: _NominalJob, robot=None, states=None
+) -> list[list[tuple[list[float], list[float], list[float]] | None]]:
+    """Per state and target: the nominal fall's (q_E, v_E, active v_C), or None (unreachable).
+
+    Shooting (:meth:`SafeFallPlanner.refine`) from the state at A, warm-started by the
+    centre's solution for the target, then from no impulse.
+    """
+    if robot is None:
+        from impctl.safe_fall.library import _robot_from_job
+
+        robot = _robot_from_job(job)  # type: ignore[arg-type]
+    planner = SafeFallPlanner(robot)
+    a = robot.active_idx
+    out = []
+    for qA, vA in states if states is not None else job.states:
+        qA, vA = np.asarray(qA, float), np.asarray(vA, float)
+        rows: list[tuple[list[float], list[float], list[float]] | None] = []
+        for t, w in zip(job.targets, job.warm):
+            shot = None
+            tries = ([np.asarray(w, float)] if w is not None else []) + [None]
+            for start in tries:
+                try:
+                    _, shot, _, _ = planner.refine(qA, vA, t, start)
+                    break
+                except UnreachableTargetError:
+                    shot = None
+            if shot is None or shot.q_E is None or shot.v_E is None or shot.v_C is None:
+                rows.append(None)
+            else:
+                rows.append((shot.q_E.tolist(), shot.v_E.tolist(), shot.v_C[a].tolist()))
+        out.append(rows)
+    return out
 
 
 def _check_initial_state(library: Library, q0: FloatArray, v0: FloatArray) -> None:
