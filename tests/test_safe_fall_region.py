@@ -231,3 +231,44 @@ def test_many_specs_in_one_pool_give_each_spec_its_own_library(robot, centre):
         # the floor states lie in the half-width box around the nominal fall's
         a = robot.active_idx
         assert np.all(np.abs(np.degrees(lib.qE[:, a] - np.asarray(nf.q_E)[a])) <= 7.5 + 1e-9)
+
+
+def _synthetic(n: int, nv: int = 6, na: int = 3, psi: float = 0.1):
+    from impctl.safe_fall.library import Library
+
+    rng = np.random.default_rng(0)
+    x = rng.standard_normal((n, nv))
+    return Library(
+        x,
+        x + 1,
+        x + 2,
+        x + 3,
+        x[:, :na],
+        np.arange(n),
+        rng.uniform(0.3, 0.5, n),
+        {"target_psi_deg": 5.0},
+        psiE=np.full(n, psi),
+    )
+
+
+def test_large_library_with_few_directions_loads_and_a_psie_bomb_is_refused(tmp_path):
+    """psiE of a region library (220,000 states, 14 directions) deflates over 600×: it is
+    bounded by qB's size, not by the deflate ratio; a psiE larger than qB is refused."""
+    lib = _synthetic(140_000)  # psiE: 1.1 MB of one value
+    path = lib.save(tmp_path / "big.npz")
+    with zipfile.ZipFile(path) as z:
+        info = z.getinfo("psiE.npy")
+        assert info.file_size > (1 << 20) and info.file_size > 200 * info.compress_size
+    back = load_library(path)
+    np.testing.assert_array_equal(back.psiE, lib.psiE)
+    # a psiE member of 64 MiB of zeros (deflating to ~64 kB): larger than qB, refused from the
+    # directory
+    with zipfile.ZipFile(path) as z:
+        members = {n: z.read(n) for n in z.namelist()}
+    members["psiE.npy"] = b"\0" * (64 << 20)
+    bomb = tmp_path / "bomb.npz"
+    with zipfile.ZipFile(bomb, "w", zipfile.ZIP_DEFLATED) as z:
+        for name, data in members.items():
+            z.writestr(name, data)
+    with pytest.raises(LibraryError, match="larger than qB"):
+        load_library(bomb)

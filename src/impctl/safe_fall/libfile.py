@@ -5,14 +5,16 @@ Format (version 2). A zip archive of uncompressed-header ``.npy`` members, defla
 * ``qB, vB, qE, vE`` float64 (N, n); ``vC`` float64 (N, n_a); ``tBE, psiE`` float64 (N,);
   ``index`` int64 (N,);
 * ``meta``: uint8 (bytes of a UTF-8 JSON object) with, besides the build parameters,
-  ``format``, ``impctl_version``, ``nv``, ``na``, ``n_solutions``, ``arrays`` (shape and dtype
+  ``format``, ``impctl_version``, ``nv``, ``na``, ``n_solutions``, a region library's
+  ``region`` (:mod:`~impctl.safe_fall.region`), ``arrays`` (shape and dtype
   of every member) and ``sha256`` (of the metadata without that key and of every array's
   name, shape, dtype and bytes).
 
 Reading, before any array is allocated: the zip directory must list exactly these members; each
 member's declared size must be the one its ``.npy`` header and the metadata imply, the total
 below ``max_bytes`` and the compression ratio below :data:`MAX_RATIO` (a bomb of compressed zeros
-is refused from the directory alone); the ``.npy`` headers are parsed by numpy's header reader
+is refused from the directory alone; ``psiE``, a few distinct values by construction, may not
+be larger than ``qB`` instead); the ``.npy`` headers are parsed by numpy's header reader
 (``allow_pickle`` never arises: object dtypes are refused). Then the CRC (zipfile), the hash,
 and finiteness. The hash detects damage and edits, not a forger who recomputes it: libraries
 are data, never code, so a forged one can at worst be a wrong library for the same robot.
@@ -53,6 +55,10 @@ MAX_META_BYTES = 1 << 20
 MAX_RATIO = 200.0
 
 _DTYPES = {"index": "<i8"}
+#: Members exempt from the deflate-ratio check: ``psiE`` holds one value per built direction
+#: (a region library of 220,000 states has 14; it deflates over 600×). Each is one column of
+#: N rows, so it may not be larger than ``qB.npy`` (N × nv, ratio-checked).
+_REPEATING = frozenset({"psiE.npy"})
 _NPY_MAGIC = b"\x93NUMPY"
 
 
@@ -194,7 +200,14 @@ def _read_zip(
             f"{path}: {total} bytes uncompressed, more than the cap of {max_bytes} bytes"
         )
     for i in infos.values():
-        if i.file_size > (1 << 20) and i.file_size > MAX_RATIO * max(i.compress_size, 1):
+        if i.filename in _REPEATING:
+            # a few distinct values by construction: bounded by qB's size instead (N × nv)
+            if i.file_size > (1 << 20) and i.file_size > infos["qB.npy"].file_size:
+                raise LibraryError(
+                    f"{path}: member {i.filename} of {i.file_size} bytes is larger than qB.npy "
+                    f"({infos['qB.npy'].file_size}): refused"
+                )
+        elif i.file_size > (1 << 20) and i.file_size > MAX_RATIO * max(i.compress_size, 1):
             raise LibraryError(
                 f"{path}: member {i.filename} inflates {i.compress_size} bytes to "
                 f"{i.file_size} (ratio over {MAX_RATIO:.0f}): refused as a decompression bomb"
