@@ -44,6 +44,9 @@ DEFAULT_NEIGHBOURS = 128
 #: further one after a nearest-state query at the current point).
 PROJECTIONS = 2
 
+#: Planes whose steps :meth:`LocalPlanes.solve_median` takes the median of.
+MEDIAN_PLANES = 8
+
 
 def invariant_features(robot, q: FloatArray, v: FloatArray) -> FloatArray:
     """Invariant features z = (q, u_p, v_a) of states (rows), u_p = v_p + M̂₁⁻¹M̂₂ v_a (Eqs. 5.8–5.9).
@@ -121,6 +124,39 @@ class LocalPlanes:
                 i = int(j)
             r = self.normals[i] @ ((x - self.centre[i]) * s)
             x[self.va] -= self.solve_va[i] @ r
+        return x, i
+
+    def solve_median(
+        self,
+        x0: FloatArray,
+        iterations: int = PROJECTIONS,
+        m: int = MEDIAN_PLANES,
+        eps: float = 0.0,
+    ) -> tuple[FloatArray, int]:
+        """:meth:`solve` robust to a bad plane: the median of the ``m`` nearest states' steps.
+
+        Each projection takes the ``m`` library states nearest to the current point (one
+        KD-tree query), projects v_a onto each one's tangent plane (minimum norm, as
+        :meth:`solve`) and moves v_a to the coordinate-wise median of the ``m`` results. A
+        single ill-conditioned plane (a normal nearly orthogonal to the v_a block, whose
+        minimum-norm step is huge) no longer decides the answer: measured on a region
+        library, such a plane moved v_a by 3 500 deg/s and landed 16 deg off while the nearest
+        state was at a third of the typical neighbour distance (bench/README.md).
+
+        Returns:
+            (x on the manifold, index of the nearest library state of the last projection).
+        """
+        x = np.array(x0, dtype=float)
+        s = self.scale
+        m = int(min(m, len(self.x)))
+        i = -1
+        for _ in range(iterations):
+            _, nb = self.tree.query(x * s, k=m, eps=eps)
+            nb = np.atleast_1d(nb)
+            r = np.einsum("kij,kj->ki", self.normals[nb], (x - self.centre[nb]) * s)
+            steps = np.einsum("kaj,kj->ka", self.solve_va[nb], r)
+            x[self.va] -= np.median(steps, axis=0)
+            i = int(nb[0])
         return x, i
 
 

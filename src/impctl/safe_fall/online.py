@@ -45,6 +45,7 @@ from impctl.impulse import jump_from_active_velocities, jump_from_passive_veloci
 from impctl.safe_fall.flow import FallFlow
 from impctl.safe_fall.lookup import (
     DEFAULT_NEIGHBOURS,
+    MEDIAN_PLANES,
     PROJECTIONS,
     LocalPlanes,
     fit_local_planes,
@@ -190,6 +191,9 @@ class SafeFallPlanner:
             states per direction than the dimension of the fit answers with the seed's step.
         neighbours: Neighbours of each tangent-plane fit (``lookup="planes"``).
         projections: Plane projections per decision (``lookup="planes"``).
+        median_planes: Each projection moves v_a by the median of the steps onto the planes
+            of this many nearest states (:meth:`~impctl.safe_fall.lookup.LocalPlanes.
+            solve_median`); 1: the nearest state's plane alone (``lookup="planes"``).
     """
 
     def __init__(
@@ -204,6 +208,7 @@ class SafeFallPlanner:
         lookup: str = "planes",
         neighbours: int = DEFAULT_NEIGHBOURS,
         projections: int = PROJECTIONS,
+        median_planes: int = MEDIAN_PLANES,
     ) -> None:
         self.robot = robot
         self.settings = settings or settings_for(robot)
@@ -222,6 +227,7 @@ class SafeFallPlanner:
         self.metric = metric
         self.lookup = lookup
         self.projections = int(projections)
+        self.median_planes = int(median_planes)
         nk = n if metric == "seed" else len(self._p)
         self.weights = np.concatenate([np.ones(robot.nq), velocity_scale * np.ones(nk)])
         self.tree = None
@@ -356,9 +362,15 @@ class SafeFallPlanner:
                 d_j, i_j, inside = sheet.nearest(key, self.approx_eps)
                 x0 = np.concatenate([q, u, self.library.vB[i_j][a]])
                 loc = int(np.searchsorted(sheet.rows, i_j))
-                x, _ = sheet.planes.solve(  # type: ignore[union-attr]
-                    x0, loc, self.projections if inside else 1, eps=self.approx_eps
-                )
+                n_proj = self.projections if inside else 1
+                if self.median_planes > 1:  # robust to one bad plane (lookup.solve_median)
+                    x, _ = sheet.planes.solve_median(  # type: ignore[union-attr]
+                        x0, n_proj, self.median_planes, eps=self.approx_eps
+                    )
+                else:
+                    x, _ = sheet.planes.solve(  # type: ignore[union-attr]
+                        x0, loc, n_proj, eps=self.approx_eps
+                    )
                 in_region = in_region and inside
                 va += weight * x[len(x) - len(a) :]
                 if d_j < dist:
