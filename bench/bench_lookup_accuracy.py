@@ -3,7 +3,7 @@
 Run on demand (builds range libraries: minutes to tens of minutes on 2 cores)::
 
     PYTHONPATH=src python bench/bench_lookup_accuracy.py [--samples 128x16] [--region 0.5 2]
-        [--region-states 64] [--region-samples 64x8] [--queries 60]
+        [--region-states 64] [--region-samples 64x8] [--queries 60] [--save DIR | --load DIR]
 
 humanoid7, changes −30…30° (step 5°). In one run:
 
@@ -16,7 +16,8 @@ humanoid7, changes −30…30° (step 5°). In one run:
 Printed: |ψ_E − ψ*| [deg] of the tangent-plane look-up alone (no correction) from the seed's
 initial state (every change −30…30 step 2.5), and from random initial states uniform in each
 region with a random change uniform in −30…30 — the same queries for the single-state library,
-the region library and the region library followed by impctl's correction; then how many
+the region library (each with the default median of 8 planes' steps and with one plane,
+``median_planes=1``) and the region library followed by impctl's correction; then how many
 queries from outside the region (1.5×, 3× its half-widths) the decision flags as outside.
 Queries a library does not serve (its directions do not cover the request) are counted apart.
 """
@@ -33,6 +34,7 @@ import numpy as np
 
 from impctl.errors import ImpctlError
 from impctl.robot import load_robot
+from impctl.safe_fall.library import load_library
 from impctl.safe_fall.nominal import default_fall_direction
 from impctl.safe_fall.online import SafeFallPlanner, wrap_angle
 from impctl.safe_fall.region import InitialRegion
@@ -89,6 +91,9 @@ def main() -> None:
     ap.add_argument("--outside", type=int, default=30, help="queries per outside factor")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--save", default=None, help="directory to write the region libraries to")
+    ap.add_argument(
+        "--load", default=None, help="directory of region libraries written by --save (no build)"
+    )
     args = ap.parse_args()
     nf, nb = (int(x) for x in args.samples.split("x"))
     rf, rb = (int(x) for x in args.region_samples.split("x"))
@@ -105,26 +110,32 @@ def main() -> None:
         f"({len(single) / (c1 - c0):.0f} solutions per CPU s, nominal falls included)"
     )
     p_single = SafeFallPlanner(robot, single)
+    p_single1 = SafeFallPlanner(robot, single, median_planes=1)
     psi_def, qA, vA = default_fall_direction(robot, q0, v0)
     for span in args.region:
         region = InitialRegion(span, 2.5 * span, args.region_states, args.box_scale)
         c0, w0 = _cpu(), time.perf_counter()
-        lib = range_library(
-            robot,
-            q0,
-            v0,
-            -30.0,
-            30.0,
-            step_deg=5.0,
-            samples=(rf, rb),
-            workers=args.workers,
-            region=region,
-        )
+        if args.load:
+            lib = load_library(os.path.join(args.load, f"region-{span:g}.npz"), robot)
+            region = lib.region.region
+        else:
+            lib = range_library(
+                robot,
+                q0,
+                v0,
+                -30.0,
+                30.0,
+                step_deg=5.0,
+                samples=(rf, rb),
+                workers=args.workers,
+                region=region,
+            )
         c1, w1 = _cpu(), time.perf_counter()
         if args.save:
             lib.save(os.path.join(args.save, f"region-{span:g}.npz"))
         m = lib.meta
         p_region = SafeFallPlanner(robot, lib)
+        p_region1 = SafeFallPlanner(robot, lib, median_planes=1)
         c2 = _cpu()
         print(
             f"\nregion q0 ± {span} deg, v0 ± {2.5 * span} deg/s: {len(lib)} states from "
@@ -133,11 +144,13 @@ def main() -> None:
             f"{m['psi_default_spread_deg'][1]:+.2f} deg), changes covered from every sampled "
             f"state {m['changes_covered_deg'][0]:+.2f} … {m['changes_covered_deg'][1]:+.2f} deg"
         )
-        print(
-            f"  build {c1 - c0:.1f} CPU s ({w1 - w0:.1f} s wall, nominal falls "
-            f"{m['nominal_seconds']:.1f} s wall): {len(lib) / (c1 - c0):.0f} solutions per CPU "
-            f"s; planner (tangent planes) {c2 - c1:.1f} CPU s; load {os.getloadavg()}"
-        )
+        if not args.load:
+            print(
+                f"  build {c1 - c0:.1f} CPU s ({w1 - w0:.1f} s wall, nominal falls "
+                f"{m['nominal_seconds']:.1f} s wall): {len(lib) / (c1 - c0):.0f} solutions per "
+                f"CPU s; load {os.getloadavg()}"
+            )
+        print(f"  two planners (tangent planes) {c2 - c1:.1f} CPU s")
         solved = [c["initial_states"] for c in m["coverage"]]
         print(f"  nominal falls solved per direction: min {min(solved)} max {max(solved)}")
         ep, en = [], []
@@ -151,7 +164,7 @@ def main() -> None:
         _stats("single-state library", en)
         _stats("region library", ep)
         rng = np.random.default_rng(1)
-        es, er, ec = [], [], []
+        es, es1, er, er1, ec = [], [], [], [], []
         skip_s = skip_r = 0
         flagged_in = 0
         while len(er) + skip_r < args.queries:
@@ -166,12 +179,14 @@ def main() -> None:
                 skip_r += 1
                 continue
             er.append(r[0])
+            er1.append(_err(p_region1, qa, va, t)[0])  # type: ignore[index]
             flagged_in += int(not r[2].in_region)
             s = _err(p_single, qa, va, t)
             if s is None:
                 skip_s += 1
             else:
                 es.append(s[0])
+                es1.append(_err(p_single1, qa, va, t)[0])  # type: ignore[index]
             try:
                 _, shot, _, _ = p_region.refine_best(qa, va, t, r[1])
                 ec.append(abs(math.degrees(wrap_angle(shot.psi_E - t))))
@@ -181,7 +196,9 @@ def main() -> None:
             f"  random initial states inside the region, random change in -30...30 deg "
             f"({len(er) + skip_r} queries):"
         )
+        _stats("single-state, one plane", es1, skip_s)
         _stats("single-state library", es, skip_s)
+        _stats("region, one plane", er1, skip_r)
         _stats("region library", er, skip_r)
         _stats("region + correction", ec, skip_r)
         print(f"  inside queries flagged outside the region: {flagged_in} of {len(er)}")
