@@ -16,8 +16,9 @@ humanoid7, changes −30…30° (step 5°). In one run:
 Printed: |ψ_E − ψ*| [deg] of the tangent-plane look-up alone (no correction) from the seed's
 initial state (every change −30…30 step 2.5), and from random initial states uniform in each
 region with a random change uniform in −30…30 — the same queries for the single-state library,
-the region library (each with the default median of 8 planes' steps and with one plane,
-``median_planes=1``) and the region library followed by impctl's correction; then how many
+the region library (each with the median of 8 planes' steps, the region library's default,
+and with one plane, the single-state library's) and the region library followed by impctl's
+correction; then how many
 queries from outside the region (1.5×, 3× its half-widths) the decision flags as outside.
 Queries a library does not serve (its directions do not cover the request) are counted apart.
 """
@@ -109,8 +110,8 @@ def main() -> None:
         f"single-state library: {len(single)} states, {c1 - c0:.1f} CPU s "
         f"({len(single) / (c1 - c0):.0f} solutions per CPU s, nominal falls included)"
     )
-    p_single = SafeFallPlanner(robot, single)
-    p_single1 = SafeFallPlanner(robot, single, median_planes=1)
+    p_single = SafeFallPlanner(robot, single, median_planes=8)
+    p_single1 = SafeFallPlanner(robot, single)  # the default for it: one plane
     psi_def, qA, vA = default_fall_direction(robot, q0, v0)
     for span in args.region:
         region = InitialRegion(span, 2.5 * span, args.region_states, args.box_scale)
@@ -157,12 +158,12 @@ def main() -> None:
         for ch in np.arange(-30.0, 30.0 + 1e-9, 2.5):
             t = wrap_angle(psi_def + math.radians(ch))
             r = _err(p_region, qA, vA, t)
-            s = _err(p_single, qA, vA, t)
+            s = _err(p_single1, qA, vA, t)
             ep.append(r[0] if r else math.nan)
             en.append(s[0] if s else math.nan)
-        print("  seed's initial state, changes -30...30 step 2.5 deg (no correction):")
-        _stats("single-state library", en)
-        _stats("region library", ep)
+        print("  seed's initial state, changes -30...30 step 2.5 deg (no correction, defaults):")
+        _stats("single-state, one plane", en)
+        _stats("region, median 8", ep)
         rng = np.random.default_rng(1)
         es, es1, er, er1, ec = [], [], [], [], []
         skip_s = skip_r = 0
@@ -197,9 +198,9 @@ def main() -> None:
             f"({len(er) + skip_r} queries):"
         )
         _stats("single-state, one plane", es1, skip_s)
-        _stats("single-state library", es, skip_s)
+        _stats("single-state, median 8", es, skip_s)
         _stats("region, one plane", er1, skip_r)
-        _stats("region library", er, skip_r)
+        _stats("region, median 8", er, skip_r)
         _stats("region + correction", ec, skip_r)
         print(f"  inside queries flagged outside the region: {flagged_in} of {len(er)}")
         for factor in (1.5, 3.0):

@@ -207,8 +207,8 @@ def test_no_refine_known_cases(robot, seed_state):
     want = {
         (20.0, "nearest"): 25.676,
         (-12.0, "nearest"): -11.307,
-        (20.0, "planes"): 19.565,  # the median of 8 planes' steps (19.489 with one plane)
-        (-12.0, "planes"): -11.459,  # (-11.475 with one plane)
+        (20.0, "planes"): 19.489,
+        (-12.0, "planes"): -11.475,
         (20.0, "seed"): 22.414,
         (-12.0, "seed"): -20.002,
     }

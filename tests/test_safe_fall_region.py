@@ -47,9 +47,11 @@ def region_lib(robot, centre):
 
 
 def _error_deg(planner, qA, vA, target):
+    """|ψ_E − ψ*| [deg] of the look-up alone (inf: the fall does not reach the floor)."""
     d = planner.decide(qA, vA, target)
     shot = planner.shoot(qA, d.v_plus)
-    assert shot.ok
+    if not shot.ok:
+        return math.inf, d
     return abs(math.degrees(wrap_angle(shot.psi_E - target))), d
 
 
@@ -111,8 +113,10 @@ def test_region_library_meets_a_bound_a_single_state_library_misses(robot, centr
     library (about 1 250 states) serves more requests than the single-state range library
     (1 536 states: 64 × 8 per change over the robot's whole sampling box, from the centre's
     falls only) and lands within 1° without the correction on at least 90 % of them; the
-    single-state library on at most 75 % (measured: 27 of 29 vs 18 of 27; 3 of its 30 requests
-    are directions it was not built for). Draw 25: 0.72° vs 2.76°."""
+    single-state library on at most 75 % (measured with the default look-ups, the median of 8
+    planes for the region library and one plane for the single-state one: 28 of 29 vs 14 of
+    27, two of them not reaching the floor; 3 of its 30 requests are directions it was not
+    built for). Draw 25: 0.72° vs 32°."""
     q0, v0 = centre
     single = range_library(robot, q0, v0, -5.0, 5.0, step_deg=5.0, samples=(64, 8))
     assert len(single) > len(region_lib)

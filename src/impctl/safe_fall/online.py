@@ -193,7 +193,12 @@ class SafeFallPlanner:
         projections: Plane projections per decision (``lookup="planes"``).
         median_planes: Each projection moves v_a by the median of the steps onto the planes
             of this many nearest states (:meth:`~impctl.safe_fall.lookup.LocalPlanes.
-            solve_median`); 1: the nearest state's plane alone (``lookup="planes"``).
+            solve_median`); 1: the nearest state's plane alone (``lookup="planes"``). None:
+            :data:`~impctl.safe_fall.lookup.MEDIAN_PLANES` for a library built over a region of
+            initial states, 1 otherwise (measured in bench/README.md: the median removes the
+            bad-plane outliers of region libraries, whose directions hold many tight clusters
+            of states, and is worse on a single-state library from the seed's state, max
+            1.63° against 0.94°).
     """
 
     def __init__(
@@ -208,7 +213,7 @@ class SafeFallPlanner:
         lookup: str = "planes",
         neighbours: int = DEFAULT_NEIGHBOURS,
         projections: int = PROJECTIONS,
-        median_planes: int = MEDIAN_PLANES,
+        median_planes: int | None = None,
     ) -> None:
         self.robot = robot
         self.settings = settings or settings_for(robot)
@@ -227,6 +232,8 @@ class SafeFallPlanner:
         self.metric = metric
         self.lookup = lookup
         self.projections = int(projections)
+        if median_planes is None:  # measured: helps region libraries, not single-state ones
+            median_planes = MEDIAN_PLANES if library is not None and library.region else 1
         self.median_planes = int(median_planes)
         nk = n if metric == "seed" else len(self._p)
         self.weights = np.concatenate([np.ones(robot.nq), velocity_scale * np.ones(nk)])
