@@ -46,6 +46,7 @@ from impctl.impulse import jump_from_active_velocities, jump_from_passive_veloci
 from impctl.safe_fall.flow import FallFlow
 from impctl.safe_fall.lookup import (
     DEFAULT_NEIGHBOURS,
+    MEDIAN_PLANES,
     PROJECTIONS,
     LocalPlanes,
     fit_local_planes,
@@ -165,8 +166,10 @@ class Decision:
         refine_ms: Wall time of the shooting correction [ms] (0 if not refined).
         iterations: Newton iterations of the correction.
         history_deg: ψ_E after each iteration [deg].
-        in_region: Whether a library state was near (see ``_Sheet``); False: the answer is that
-            of a coarse nearest state, outside the library's region.
+        in_region: Whether a library state was near (see ``_Sheet``) and, for a library built
+            over a region of initial states, whether (q, u_p) is inside the region's envelope
+            at A (:mod:`~impctl.safe_fall.region`); False: the state is outside the library's
+            region and the answer may be far off.
         lookup: The look-up that answered: "planes" or "nearest" (the seed's step; also the
             answer of "planes" on a library with too few states per direction for a fit).
     """
@@ -248,6 +251,14 @@ class SafeFallPlanner:
             states per direction than the dimension of the fit answers with the seed's step.
         neighbours: Neighbours of each tangent-plane fit (``lookup="planes"``).
         projections: Plane projections per decision (``lookup="planes"``).
+        median_planes: Each projection moves v_a by the median of the steps onto the planes
+            of this many nearest states (:meth:`~impctl.safe_fall.lookup.LocalPlanes.
+            solve_median`); 1: the nearest state's plane alone (``lookup="planes"``). None:
+            :data:`~impctl.safe_fall.lookup.MEDIAN_PLANES` for a library built over a region of
+            initial states, 1 otherwise (measured in bench/README.md: the median removes the
+            bad-plane outliers of region libraries, whose directions hold many tight clusters
+            of states, and is worse on a single-state library from the seed's state, max
+            1.63° against 0.94°).
     """
 
     def __init__(
@@ -262,6 +273,7 @@ class SafeFallPlanner:
         lookup: str = "planes",
         neighbours: int = DEFAULT_NEIGHBOURS,
         projections: int = PROJECTIONS,
+        median_planes: int | None = None,
     ) -> None:
         self.robot = robot
         self.settings = settings or settings_for(robot)
@@ -283,11 +295,15 @@ class SafeFallPlanner:
         self.metric = metric
         self.lookup = lookup
         self.projections = int(projections)
+        if median_planes is None:  # measured: helps region libraries, not single-state ones
+            median_planes = MEDIAN_PLANES if library is not None and library.region else 1
+        self.median_planes = int(median_planes)
         nk = n if metric == "seed" else len(self._p)
         self.weights = np.concatenate([np.ones(robot.nq), velocity_scale * np.ones(nk)])
         self.tree = None
         self._sheets: list[_Sheet] = []
         self.psi_range: tuple[float, float] | None = None
+        self._envelope = library.region if library is not None else None
         if library is not None:
             if len(library) == 0:
                 raise LibraryError("the safe-fall library is empty")
@@ -439,6 +455,7 @@ class SafeFallPlanner:
         M2 = M[self._pa]
         u = self._u_p(M1, M2, v)
         key = np.concatenate([q, v if self.metric == "seed" else u]) * self.weights
+        in_envelope = self._envelope is None or self._envelope.contains_at_A(np.concatenate([q, u]))
         # the seed's step: the nearest state of the sheet closest to the request
         sheet = max(sheets, key=lambda sw: sw[1])[0]
         dist, idx, in_region = sheet.nearest(key, self.approx_eps, bounded=False)
@@ -465,7 +482,13 @@ class SafeFallPlanner:
             residual = float(np.linalg.norm(v_plus[p] - vBp))
         us = (time.perf_counter() - t0) * 1e6
         return Decision(
-            v_plus, idx, float(dist), residual, us, in_region=in_region, lookup="nearest"
+            v_plus,
+            idx,
+            float(dist),
+            residual,
+            us,
+            in_region=in_region and in_envelope,
+            lookup="nearest",
         )
 
     def _decide_planes(
@@ -483,6 +506,7 @@ class SafeFallPlanner:
         vp_, va_ = v[ps], v[as_]
         u = vp_ + _solve(M1, M2 @ va_)  # u_p, Eqs. (5.8)–(5.9)
         key = np.concatenate([q, v if self.metric == "seed" else u]) * self.weights
+        in_envelope = self._envelope is None or self._envelope.contains_at_A(np.concatenate([q, u]))
         vB = self.library.vB  # type: ignore[union-attr]
         va = np.zeros(len(self._a))
         dist, idx = math.inf, -1
@@ -491,9 +515,15 @@ class SafeFallPlanner:
         for sheet, weight in sheets:
             d_j, i_j, inside = sheet.nearest(key, eps)
             x0 = np.concatenate([q, u, vB[i_j, as_]])
-            x, _ = sheet.planes.solve(  # type: ignore[union-attr]
-                x0, int(sheet.local[i_j]), self.projections if inside else 1, eps=eps
-            )
+            n_proj = self.projections if inside else 1
+            if self.median_planes > 1:  # robust to one bad plane (lookup.solve_median)
+                x, _ = sheet.planes.solve_median(  # type: ignore[union-attr]
+                    x0, n_proj, self.median_planes, eps=eps
+                )
+            else:
+                x, _ = sheet.planes.solve(  # type: ignore[union-attr]
+                    x0, int(sheet.local[i_j]), n_proj, eps=eps
+                )
             in_region = in_region and inside
             if weight == 1.0:
                 va = x[len(x) - len(va) :]
@@ -507,7 +537,9 @@ class SafeFallPlanner:
         r = M1 @ (vp[ps] - vp_) + M2 @ (va - va_)
         residual = math.sqrt(float(r @ r))
         us = (time.perf_counter() - t0) * 1e6
-        return Decision(vp, idx, float(dist), residual, us, in_region=in_region, lookup="planes")
+        return Decision(
+            vp, idx, float(dist), residual, us, in_region=in_region and in_envelope, lookup="planes"
+        )
 
     # ------------------------------------------------------------ Steps B.3-B.4 as a shot
     def shoot(self, q_A: FloatArray, v_plus: FloatArray) -> Shot:
