@@ -415,21 +415,6 @@ def test_errors_carry_their_data_as_declared_fields():
 UNTYPED_ROBOT_MODULES = {
     m: "changed concurrently; annotate once that change has landed"
     for m in (
-        "impctl.safe_fall.cli",
-        "impctl.safe_fall.contact_check",
-        "impctl.safe_fall.contact_plan",
-        "impctl.safe_fall.foot_pivot",
-        "impctl.safe_fall.flow",
-        "impctl.safe_fall.library",
-        "impctl.safe_fall.lookup",
-        "impctl.safe_fall.mujoco_model",
-        "impctl.safe_fall.nominal",
-        "impctl.safe_fall.ocp",
-        "impctl.safe_fall.online",
-        "impctl.safe_fall.planner",
-        "impctl.safe_fall.run",
-        "impctl.safe_fall.settings",
-        "impctl.safe_fall.validate",
         "impctl.runners.swingup",
         "impctl.swingup.alternate",
         "impctl.swingup.energy_pumping",

@@ -10,11 +10,14 @@ import argparse
 import math
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from impctl._cli_types import add_rng_seed
 from impctl._io import atomic_write, check_output_path, read_state_file, write_json
 from impctl.errors import ContactEngineMissingError, LibraryError
+
+if TYPE_CHECKING:
+    from impctl.robot import Robot
 
 __all__ = [
     "add_commands",
@@ -465,7 +468,7 @@ def _region(args):
     return InitialRegion(args.region_deg, vs, args.region_states, args.region_box)
 
 
-def _plan_range(args, robot, q0, v0, workers: int, region) -> int:
+def _plan_range(args, robot: Robot, q0, v0, workers: int, region) -> int:
     from impctl.safe_fall.run import range_library
 
     lo, hi = args.change_range

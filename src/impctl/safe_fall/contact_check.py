@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
@@ -44,6 +44,9 @@ from numpy.typing import NDArray
 
 from impctl.impulse import jump_from_active_velocities, partition
 from impctl.safe_fall.flow import FallFlow
+
+if TYPE_CHECKING:
+    from impctl.robot import Robot
 
 __all__ = [
     "GroundReaction",
@@ -93,7 +96,7 @@ class GroundReaction:
         return None, None
 
 
-def ground_reaction(robot, traj) -> GroundReaction:
+def ground_reaction(robot: Robot, traj) -> GroundReaction:
     """Reaction force of the pivot along a simulated safe fall (free or locked phases).
 
     Args:
@@ -125,7 +128,7 @@ def ground_reaction(robot, traj) -> GroundReaction:
     return GroundReaction(np.asarray(traj.t, float), phi, F, ratio)
 
 
-def impulse_reactions(robot, traj) -> list[dict[str, Any]]:
+def impulse_reactions(robot: Robot, traj) -> list[dict[str, Any]]:
     """The pivot's impulse Λ = m (ċ⁺ − ċ⁻) at each impulse event of a fall [N·s].
 
     Returns:
@@ -152,14 +155,16 @@ def impulse_reactions(robot, traj) -> list[dict[str, Any]]:
     return out
 
 
-def pivot_impulse(robot, q: FloatArray, v_minus: FloatArray, v_plus: FloatArray) -> FloatArray:
+def pivot_impulse(
+    robot: Robot, q: FloatArray, v_minus: FloatArray, v_plus: FloatArray
+) -> FloatArray:
     """The pivot's impulse Λ = m J_c(q) (v⁺ − v⁻) of an impulse set [N·s] (module docstring)."""
     model = robot.model
     J = pin.jacobianCenterOfMass(model, model.createData(), np.asarray(q, float))
     return np.asarray(robot.total_mass * J @ (np.asarray(v_plus) - np.asarray(v_minus)))
 
 
-def pivot_impulse_map(robot, q: FloatArray, v_minus: FloatArray) -> FloatArray:
+def pivot_impulse_map(robot: Robot, q: FloatArray, v_minus: FloatArray) -> FloatArray:
     """P with Λ = P (v_a⁺ − v_a⁻) for the first set at (q, v⁻), shape (3, n_a) [N·s/(rad/s)].
 
     The columns are Λ of unit jumps of each active velocity (Eq. 5.11), so the map is exact.
@@ -174,7 +179,9 @@ def pivot_impulse_map(robot, q: FloatArray, v_minus: FloatArray) -> FloatArray:
     return np.column_stack(cols)
 
 
-def reaction_force(robot, flow: FallFlow, q: FloatArray, v: FloatArray, locked: bool) -> FloatArray:
+def reaction_force(
+    robot: Robot, flow: FallFlow, q: FloatArray, v: FloatArray, locked: bool
+) -> FloatArray:
     """The pivot's force F = m (c̈ − g) at one state of the free or locked flow [N]."""
     y = np.concatenate([q, v])
     a = (flow.rhs_locked if locked else flow.rhs_free)(0.0, y)[robot.nv :]

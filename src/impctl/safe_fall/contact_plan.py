@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
@@ -41,6 +41,9 @@ from impctl.safe_fall.mujoco_model import (
     stance_points,
 )
 from impctl.safe_fall.online import wrap_angle
+
+if TYPE_CHECKING:
+    from impctl.robot import Robot
 
 __all__ = [
     "LIFTED_VELOCITY_FACTOR",
@@ -90,7 +93,7 @@ def sole_of(cm: ContactModel, q0: FloatArray, v0: FloatArray) -> dict[str, Any]:
 class _StopAtA:
     """The standing phase of a fall, stopped where a lean angle reaches φ̄_A."""
 
-    def __init__(self, robot, phi) -> None:
+    def __init__(self, robot: Robot, phi) -> None:
         from impctl.safe_fall.settings import settings_for
 
         self.robot = robot
@@ -131,7 +134,7 @@ def _concat(pre, post, first_event):
 
 
 def plan_contact_feasible(
-    robot,
+    robot: Robot,
     q0: FloatArray,
     v0: FloatArray,
     change_deg: float,
@@ -255,7 +258,7 @@ def _to_phi_of(flow, phi, q, v, target: float, t_max: float):
     return None if r is None else (r.q, r.v)
 
 
-def _plan(robot, qA, vA, psi_def, change_deg, friction, within_limits, until_deg,
+def _plan(robot: Robot, qA, vA, psi_def, change_deg, friction, within_limits, until_deg,
           torque_factor, impulse_duration, sole):  # fmt: skip
     from impctl.safe_fall.online import SafeFallPlanner
     from impctl.safe_fall.within_limits import ContactLimits, plan_within_limits
@@ -280,7 +283,7 @@ def _plan(robot, qA, vA, psi_def, change_deg, friction, within_limits, until_deg
     return res, kw, time.perf_counter() - t0
 
 
-def _simulate(robot, r_p, flow_p, q0, v0, qA, vA, res, kw, psi_def, change_deg):
+def _simulate(robot: Robot, r_p, flow_p, q0, v0, qA, vA, res, kw, psi_def, change_deg):
     from impctl.impulse import energy_jump
     from impctl.safe_fall.planner import SafeFallController, fall_metrics
     from impctl.safe_fall.run import SafeFallRun

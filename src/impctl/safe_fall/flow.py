@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -25,6 +26,9 @@ from numpy.typing import NDArray
 from scipy.integrate import ode
 
 from impctl.events import crossed, locate_crossing
+
+if TYPE_CHECKING:
+    from impctl.robot import Robot
 
 __all__ = ["FallFlow", "FlowResult"]
 
@@ -51,7 +55,7 @@ class FallFlow:
     """
 
     def __init__(
-        self, robot, rtol: float = 1e-9, max_step: float = 0.02, phi_abort_deg: float = 100.0
+        self, robot: Robot, rtol: float = 1e-9, max_step: float = 0.02, phi_abort_deg: float = 100.0
     ) -> None:
         self.robot = robot
         self.model = robot.model
@@ -65,6 +69,7 @@ class FallFlow:
         self.turn_back = math.radians(5.0)
         self._zero = np.zeros(self.n)
         self._c0 = robot.contact_point(robot.neutral())
+        assert robot.contact_frame is not None  # contact_point() above raised otherwise
         fid = robot.frame_id(robot.contact_frame)
         self._contact_fixed = robot.model.frames[fid].parentJoint == 0
         self._active_joint_ids = [

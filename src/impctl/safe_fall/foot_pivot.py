@@ -13,12 +13,16 @@ import copy
 import hashlib
 import xml.etree.ElementTree as ET
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
 from impctl.safe_fall.mujoco_model import ContactModel, placed_on_floor, stance_points
+
+if TYPE_CHECKING:
+    from impctl.robot import Robot
 
 __all__ = ["ON_FLOOR", "edge_ends", "robot_pivoting_at", "rerooted_with_offset"]
 
@@ -87,7 +91,7 @@ def _shift_foot(text: str, foot: str, c: FloatArray) -> str:
     return ET.tostring(root, encoding="unicode")
 
 
-def robot_pivoting_at(robot, cm: ContactModel, point: FloatArray, q: FloatArray):
+def robot_pivoting_at(robot: Robot, cm: ContactModel, point: FloatArray, q: FloatArray):
     """The robot with its passive Euler joints at the world point ``point`` of its foot at q.
 
     Example-robot-data robots re-rooted at a sidecar ``[contact] link`` are re-rooted there
@@ -118,7 +122,7 @@ def robot_pivoting_at(robot, cm: ContactModel, point: FloatArray, q: FloatArray)
     return Robot(_cached_urdf(text, robot.name), copy.deepcopy(robot.sidecar), name=robot.name)
 
 
-def rerooted_with_offset(robot, offset: list[float]):
+def rerooted_with_offset(robot: Robot, offset: list[float]):
     """The robot re-rooted at its sidecar's ``[contact] link`` with another ``offset`` [m]."""
     from impctl.robot.loading import _erd
     from impctl.robot.model import Robot

@@ -36,7 +36,7 @@ import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -52,6 +52,9 @@ from impctl.safe_fall.flow import FallFlow, FlowResult
 from impctl.safe_fall.libfile import FORMAT_VERSION, MAX_LIBRARY_BYTES, read_library_file
 from impctl.safe_fall.region import region_from_meta
 from impctl.safe_fall.settings import SafeFallSettings, settings_for
+
+if TYPE_CHECKING:
+    from impctl.robot import Robot
 
 __all__ = [
     "Library",
@@ -139,7 +142,7 @@ def floor_configuration(
 
 
 def reference_floor_state(
-    robot, q0: FloatArray, v0: FloatArray, settings: SafeFallSettings | None = None
+    robot: Robot, q0: FloatArray, v0: FloatArray, settings: SafeFallSettings | None = None
 ) -> tuple[FloatArray, FloatArray]:
     """Floor state of the one-brake fall: free fall to φ̄_A, brake, locked to φ̄_E."""
     s = settings or settings_for(robot)
@@ -353,7 +356,7 @@ class Library:
 
 def load_library(
     path: str | Path,
-    robot=None,
+    robot: Robot | None = None,
     *,
     expect: dict[str, Any] | None = None,
     max_bytes: int = MAX_LIBRARY_BYTES,
@@ -459,7 +462,7 @@ def _progress_printer(total: int) -> Callable[[int], None]:
 
 
 def build_library(
-    robot,
+    robot: Robot,
     spec: LibrarySpec,
     *,
     workers: int = 1,
@@ -502,7 +505,7 @@ def build_library(
 
 
 def build_libraries(
-    robot,
+    robot: Robot,
     specs: list[LibrarySpec],
     *,
     workers: int = 1,

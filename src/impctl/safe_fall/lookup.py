@@ -27,12 +27,15 @@ step is a KD-tree query and two small matrix products: O(log N) and a few µs.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import lapack
 from scipy.spatial import cKDTree
+
+if TYPE_CHECKING:
+    from impctl.robot import Robot
 
 __all__ = ["LocalPlanes", "fit_local_planes", "invariant_features"]
 
@@ -52,7 +55,7 @@ PROJECTIONS = 2
 MEDIAN_PLANES = 8
 
 
-def invariant_features(robot, q: FloatArray, v: FloatArray) -> FloatArray:
+def invariant_features(robot: Robot, q: FloatArray, v: FloatArray) -> FloatArray:
     """Invariant features z = (q, u_p, v_a) of states (rows), u_p = v_p + M̂₁⁻¹M̂₂ v_a (Eqs. 5.8–5.9).
 
     Args:

@@ -32,7 +32,7 @@ import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
@@ -40,6 +40,9 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from impctl.errors import ContactModelError
+
+if TYPE_CHECKING:
+    from impctl.robot import Robot
 
 __all__ = [
     "ContactModel",
@@ -252,7 +255,7 @@ class ContactModel:
 
 
 def build_contact_model(
-    robot, friction: float = 0.8, *, detectors: bool = True, pinned: bool = False
+    robot: Robot, friction: float = 0.8, *, detectors: bool = True, pinned: bool = False
 ) -> ContactModel:
     """Build the floating-base MuJoCo model of a safe-fall robot (see the module docstring).
 
@@ -285,9 +288,9 @@ def build_contact_model(
     contact = robot.sidecar.tables.get("contact", {})
     foot = contact.get("stance_link", contact.get("link"))
     if foot is None:
-        for j in xml.findall("joint"):
-            if j.get("name") == "gamma":
-                child = j.find("child")
+        for joint in xml.findall("joint"):
+            if joint.get("name") == "gamma":
+                child = joint.find("child")
                 foot = None if child is None else child.get("link")
     foot_links = _fixed_component(xml, str(foot))
     cols = _collisions(xml, robot.urdf_path)

@@ -8,12 +8,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from impctl.errors import UnreachableTargetError
 from impctl.safe_fall.online import SafeFallPlanner, wrap_angle
+
+if TYPE_CHECKING:
+    from impctl.robot import Robot
 
 __all__ = ["NominalFall", "nominal_fall", "default_fall_direction"]
 
@@ -35,7 +39,7 @@ class NominalFall:
 
 
 def default_fall_direction(
-    robot, q0: FloatArray, v0: FloatArray
+    robot: Robot, q0: FloatArray, v0: FloatArray
 ) -> tuple[float, FloatArray, FloatArray]:
     """ψ at the floor for the uncontrolled (zero-torque) fall, and the state at φ̄_A."""
     planner = SafeFallPlanner(robot)
@@ -51,7 +55,7 @@ def default_fall_direction(
     return planner.flow.psi(e.q), a.q, a.v
 
 
-def nominal_fall(robot, q0: FloatArray, v0: FloatArray, change_deg: float) -> NominalFall:
+def nominal_fall(robot: Robot, q0: FloatArray, v0: FloatArray, change_deg: float) -> NominalFall:
     """Solve the nominal fall for a change of direction (shooting from the state at A)."""
     planner = SafeFallPlanner(robot)
     psi_def, qA, vA = default_fall_direction(robot, q0, v0)

@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -38,6 +39,9 @@ from scipy.optimize import minimize
 from impctl.errors import UnreachableTargetError
 from impctl.safe_fall.online import wrap_angle
 from impctl.safe_fall.settings import settings_for
+
+if TYPE_CHECKING:
+    from impctl.robot import Robot
 
 __all__ = ["OcpResult", "FallOCP"]
 
@@ -100,7 +104,7 @@ class FallOCP:
 
     def __init__(
         self,
-        robot,
+        robot: Robot,
         q_A: FloatArray,
         v_A: FloatArray,
         *,

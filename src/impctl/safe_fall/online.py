@@ -35,6 +35,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -53,6 +54,9 @@ from impctl.safe_fall.lookup import (
     invariant_features,
 )
 from impctl.safe_fall.settings import SafeFallSettings, settings_for
+
+if TYPE_CHECKING:
+    from impctl.robot import Robot
 
 __all__ = ["SafeFallPlanner", "Shot", "Decision", "attach_planes", "wrap_angle"]
 
@@ -99,7 +103,7 @@ def _stored_planes(library, velocity_scale: float, neighbours: int, d: int) -> d
     return pl if ok else None
 
 
-def attach_planes(robot, library, velocity_scale: float = 0.05, neighbours: int = 0) -> bool:
+def attach_planes(robot: Robot, library, velocity_scale: float = 0.05, neighbours: int = 0) -> bool:
     """Fit the look-up's tangent planes of ``library`` and keep them in it (saved with it).
 
     Fitting is what makes a planner slow to start on a large library (about 0.2 s CPU for
@@ -263,7 +267,7 @@ class SafeFallPlanner:
 
     def __init__(
         self,
-        robot,
+        robot: Robot,
         library=None,
         *,
         velocity_scale: float = 0.05,

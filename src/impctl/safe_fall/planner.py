@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,6 +23,9 @@ from numpy.typing import NDArray
 from impctl.hybrid import ActiveVelocityTarget, Guard, Reset, Terminate
 from impctl.safe_fall.flow import FallFlow
 from impctl.safe_fall.settings import settings_for
+
+if TYPE_CHECKING:
+    from impctl.robot import Robot
 
 __all__ = ["SafeFallController", "fall_metrics"]
 
@@ -40,7 +43,7 @@ class SafeFallController:
 
     def __init__(
         self,
-        robot,
+        robot: Robot,
         mode: str = "two_sets",
         decide: Callable[[FloatArray, FloatArray], FloatArray] | None = None,
     ) -> None:
@@ -107,7 +110,7 @@ class FallMetrics:
     exceeds_velocity_limits: bool = False
 
 
-def fall_metrics(robot, traj) -> FallMetrics:
+def fall_metrics(robot: Robot, traj) -> FallMetrics:
     """ψ at the floor, impulse vectors, active velocity jumps vs. the URDF's velocity limits."""
     flow = FallFlow(robot)
     q_end = traj.q[-1]

@@ -18,7 +18,7 @@ import os
 import time
 import warnings
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -50,6 +50,9 @@ from impctl.safe_fall.settings import settings_for
 from impctl.safe_fall.within_limits import plan_within_limits
 from impctl.simulate import SimOptions, simulate
 
+if TYPE_CHECKING:
+    from impctl.robot import Robot
+
 __all__ = [
     "SafeFallRun",
     "run_safe_fall",
@@ -66,7 +69,7 @@ FloatArray = NDArray[np.float64]
 DEFAULT_SAMPLES = (128, 16)
 
 
-def initial_state(robot, q_deg=None, v_deg_s=None) -> tuple[FloatArray, FloatArray]:
+def initial_state(robot: Robot, q_deg=None, v_deg_s=None) -> tuple[FloatArray, FloatArray]:
     """Initial state in the robot's coordinates from seed-coordinate degrees (Eq. 5.18).
 
     Defaults to the sidecar's ``[safe_fall] q0_deg / v0_deg_s``.
@@ -95,7 +98,7 @@ def initial_state(robot, q_deg=None, v_deg_s=None) -> tuple[FloatArray, FloatArr
     return robot.check_state(q, v)
 
 
-def _library_key(robot, q0, v0, change_deg: float, samples: tuple[int, int]) -> str:
+def _library_key(robot: Robot, q0, v0, change_deg: float, samples: tuple[int, int]) -> str:
     """Cache key: package version, library format, robot, settings, state, request, size."""
     h = hashlib.sha256()
     h.update(f"impctl {__version__} library format {FORMAT_VERSION}\0".encode())
@@ -124,7 +127,7 @@ def _spec_around(nf, samples: tuple[int, int], seed: int, extra=None) -> Library
 
 
 def default_library(
-    robot,
+    robot: Robot,
     q0: FloatArray,
     v0: FloatArray,
     change_deg: float,
@@ -193,7 +196,7 @@ def default_library(
 
 
 def range_library(
-    robot,
+    robot: Robot,
     q0: FloatArray,
     v0: FloatArray,
     change_lo_deg: float,
@@ -305,7 +308,7 @@ def range_library(
 
 
 def region_library(
-    robot,
+    robot: Robot,
     q0: FloatArray,
     v0: FloatArray,
     change_lo_deg: float,
@@ -500,7 +503,7 @@ class _NominalJob:
 
 
 def _solve_nominals(
-    job: _NominalJob, robot=None, states=None
+    job: _NominalJob, robot: Robot | None = None, states=None
 ) -> list[list[tuple[list[float], list[float], list[float]] | None]]:
     """Per state and target: the nominal fall's (q_E, v_E, active v_C), or None (unreachable).
 
@@ -594,7 +597,7 @@ class SafeFallRun:
 
 
 def run_safe_fall(
-    robot,
+    robot: Robot,
     q0: FloatArray,
     v0: FloatArray,
     *,

@@ -25,8 +25,12 @@ Read from the robot sidecar's ``[safe_fall]`` table; every key is optional::
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING
 
 from impctl.errors import SidecarError
+
+if TYPE_CHECKING:
+    from impctl.robot import Robot
 
 __all__ = ["SafeFallSettings", "settings_for"]
 
@@ -54,7 +58,7 @@ class SafeFallSettings:
         return asdict(self)
 
 
-def settings_for(robot) -> SafeFallSettings:
+def settings_for(robot: Robot) -> SafeFallSettings:
     """The robot's safe-fall settings from its sidecar.
 
     Raises:

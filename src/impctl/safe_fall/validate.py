@@ -40,7 +40,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
@@ -56,6 +56,9 @@ from impctl.safe_fall.mujoco_model import (
 )
 from impctl.safe_fall.online import wrap_angle
 from impctl.safe_fall.settings import settings_for
+
+if TYPE_CHECKING:
+    from impctl.robot import Robot
 
 __all__ = [
     "ContactRun",
@@ -499,7 +502,7 @@ def support_pivot(cm: ContactModel, q0: FloatArray, v0: FloatArray) -> tuple[Flo
     return point, float(np.linalg.norm(point[:2] - pivot[:2]))
 
 
-def rerooted_at_support(robot, cm: ContactModel, q0: FloatArray, v0: FloatArray):
+def rerooted_at_support(robot: Robot, cm: ContactModel, q0: FloatArray, v0: FloatArray):
     """The robot re-rooted at its support pivot (:func:`support_pivot`), or None.
 
     Robots re-rooted at a sidecar ``[contact] link`` and ``offset`` are re-rooted again with the
@@ -530,7 +533,7 @@ class Validation:
 
 
 def validate_safe_fall(
-    robot,
+    robot: Robot,
     q0: FloatArray,
     v0: FloatArray,
     *,
