@@ -137,6 +137,8 @@ class Policy:
         self._t_start = 0.0
         self._peak = 0.0
         self._queued: list[Reset] = []
+        self._tau_prev: FloatArray | None = None
+        self._observe = getattr(self.controller, "observe", None)
 
     @property
     def phase(self) -> str:
@@ -168,6 +170,13 @@ class Policy:
             if t > self._t_prev:
                 self._dt = t - self._t_prev
         self._t_prev = t
+        if self._observe is not None:
+            self._observe(t, q, v, self._tau_prev)
+        tau = self._control(t, q, v)
+        self._tau_prev = tau
+        return tau
+
+    def _control(self, t: float, q: FloatArray, v: FloatArray) -> FloatArray:
         if not self._started:
             self._started = True
             if hasattr(self.controller, "start"):

@@ -152,6 +152,7 @@ def robustness_run(
     seed: int,
     *,
     handover: str = "roa",
+    adapt: str = "none",
     rel: float = REL_PARAM,
     angle_noise: float = ANGLE_NOISE,
     gain: float = IMPULSE_GAIN,
@@ -177,7 +178,8 @@ def robustness_run(
     case = CASES[scenario]
     limit = case.torque_limit if torque_limit is None else float(torque_limit)
     rng = np.random.default_rng(seed)
-    pol = policy(scenario, handover=handover, torque_limit=limit, impulse_gain=gain)
+    pol = policy(scenario, handover=handover, adapt=adapt, torque_limit=limit,
+                 impulse_gain=gain)
     params = pol.params
     t0 = float(params.get("t0", 0.0))
     t_stop = float(params["t_end"]) if t_end is None else float(t_end)
@@ -215,8 +217,8 @@ def robustness_run(
     }
 
 
-def _runs(args: list[tuple[str, float, int, str]]) -> list[dict[str, Any]]:
-    return [robustness_run(s, p, k, handover=h) for s, p, k, h in args]
+def _runs(args: list[tuple[str, float, int, str, str]]) -> list[dict[str, Any]]:
+    return [robustness_run(s, p, k, handover=h, adapt=a) for s, p, k, h, a in args]
 
 
 def robustness_table(
@@ -225,6 +227,7 @@ def robustness_table(
     runs: int = 50,
     periods: Sequence[float] = PERIODS_S,
     handover: str = "roa",
+    adapt: str = "none",
     seed: int = 0,
     workers: int = 1,
     scheduler: str | None = None,
@@ -253,7 +256,7 @@ def robustness_table(
     if any(not p > 0 for p in periods):
         raise RobustnessError(f"control periods must be > 0 s, got {list(periods)}")
     cells = [(s, float(p)) for s in scenarios for p in periods]
-    jobs = [[(s, p, seed + k, handover) for k in range(runs)] for s, p in cells]
+    jobs = [[(s, p, seed + k, handover, adapt) for k in range(runs)] for s, p in cells]
     total = len(cells) * runs
     done = 0
     results: list[list[dict[str, Any]] | None] = [None] * len(cells)
@@ -294,11 +297,12 @@ def robustness_table(
         results[i] = sorted(parts[i], key=lambda r: r["seed"])
     rows = []
     for (s, p), res in zip(cells, results):
-        rows.append(_row(s, p, res or [], handover))
+        rows.append(_row(s, p, res or [], handover, adapt))
     return rows
 
 
-def _row(scenario: str, period: float, res: list[dict[str, Any]], handover: str) -> dict[str, Any]:
+def _row(scenario: str, period: float, res: list[dict[str, Any]], handover: str,
+         adapt: str = "none") -> dict[str, Any]:
     ok = [r for r in res if r["success"]]
     times = np.array([r["swingup_time_s"] for r in ok], float)
     peaks = np.array([r["peak_torque_Nm"] for r in res], float)
@@ -319,6 +323,7 @@ def _row(scenario: str, period: float, res: list[dict[str, Any]], handover: str)
         "peak_torque_max_Nm": stat(peaks, np.max),
         "torque_limit_Nm": CASES[scenario].torque_limit,
         "handover": handover,
+        "adapt": adapt,
         "results": res,
     }
 

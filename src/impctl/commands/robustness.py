@@ -46,6 +46,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--periods", default="1,2,5", help="control periods in ms (default 1,2,5)")
     p.add_argument("--handover", default="roa", choices=("roa", "seed"),
                    help="robust ROA hand-over (default) or the seed's switch")
+    p.add_argument("--adapt", default="none",
+                   choices=("none", "apex", "identify", "identify+apex"),
+                   help="energy adaptation of the swing-up (default none: the seed's laws)")
     p.add_argument("--seed", default="0", help="seed of the first run (default 0)")
     p.add_argument("--workers", default=str(min(2, os.cpu_count() or 1)),
                    help="local processes (default min(2, cores); 1: in this process)")
@@ -93,12 +96,13 @@ def _run(args: argparse.Namespace) -> int:
         if out is not None and not Path(out).parent.is_dir():
             raise RobustnessCliError(f"output directory does not exist: {Path(out).parent}")
     rows = robustness_table(names, runs=runs, periods=periods, handover=args.handover,
-                            seed=seed, workers=workers, scheduler=args.scheduler,
+                            adapt=args.adapt, seed=seed, workers=workers, scheduler=args.scheduler,
                             progress=_progress)
     table = format_table(rows)
     print(table)
     if args.json_out is not None:
-        write_json(args.json_out, {"rows": rows, "runs": runs, "handover": args.handover})
+        write_json(args.json_out, {"rows": rows, "runs": runs, "handover": args.handover,
+                                   "adapt": args.adapt})
     if args.md_out is not None:
         from impctl._io import atomic_write
 

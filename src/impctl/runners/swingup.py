@@ -226,6 +226,19 @@ HANDOVERS = ("seed", "roa")
 
 
 def _handover(robot, staged: StagedController, p: Mapping[str, Any], regulate_from: int):
+    ctrl = _roa_handover(robot, staged, p, regulate_from)
+    adapt = str(p.get("adapt", "none"))
+    from impctl.swingup.adapt import ADAPT_MODES, EnergyAdaptation
+
+    if adapt not in ADAPT_MODES:
+        raise ScenarioError(f"adapt must be one of {', '.join(ADAPT_MODES)}, got {adapt!r}")
+    if adapt == "none":
+        return ctrl
+    return EnergyAdaptation(ctrl, staged, robot, mode=adapt,
+                            gain=float(p.get("apex_gain", 1.0)))
+
+
+def _roa_handover(robot, staged: StagedController, p: Mapping[str, Any], regulate_from: int):
     mode = str(p.get("handover", "seed"))
     if mode not in HANDOVERS:
         raise ScenarioError(f"handover must be one of {', '.join(HANDOVERS)}, got {mode!r}")
@@ -501,6 +514,11 @@ def _declared() -> dict[str, tuple[Any, ...]]:
               doc="how the level c of the region of attraction is estimated"),
         Param("rollout", "bool", default=True,
               doc="also enter when a rollout of the nominal linear loop converges"),
+        Param("adapt", "str", default="none", choices=("none", "apex", "identify", "identify+apex"),
+              doc="as a policy: correct the energy target at passive apexes ('apex'), after "
+              "identifying the energy from the samples ('identify')"),
+        Param("apex_gain", "float", **pos, hi=1.99, default=1.0,
+              doc="fraction of the apex energy deficit added to the target per apex"),
     )
     ratios = (
         Param("k2_ratio_up", "float", default=2.0, **pos, hi=100.0,

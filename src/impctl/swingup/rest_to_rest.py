@@ -134,6 +134,7 @@ class RestToRest:
         held_target: bool = False,
     ) -> None:
         self.held_target = bool(held_target)
+        self.target_offset = 0.0  # [J] added to the target (impctl.swingup.adapt)
         if not ratio_up > 1.0 or not 0.0 < ratio_down < 1.0:
             raise ImpctlError(
                 f"ratio_up must be > 1 and ratio_down in (0, 1) (Eq. 3.30); "
@@ -213,7 +214,7 @@ class RestToRest:
     def _target_energy(self, q: FloatArray) -> float:
         """E_des, or with ``held_target`` the highest potential with the active joint held."""
         if not self.held_target:
-            return self.E_des
+            return self.E_des + self.target_offset
         from scipy.optimize import minimize_scalar
 
         p = int(self.robot.passive_idx[0])
@@ -227,7 +228,7 @@ class RestToRest:
         x0 = xs[int(np.argmin([neg_p(x) for x in xs]))]
         res = minimize_scalar(neg_p, bounds=(x0 - 0.1, x0 + 0.1), method="bounded",
                               options={"xatol": 1e-10})
-        return float(-res.fun)
+        return float(-res.fun) + self.target_offset
 
     def _within(self, q: FloatArray, v: FloatArray) -> bool:
         return abs(self.energy(q, v) - self._target_energy(q)) < self.delta
