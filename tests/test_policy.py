@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -260,17 +261,21 @@ def test_saturated_impulses_are_reported():
     assert m["max_impulse_peak_torque_Nm"] <= 125.0 + 1e-9
 
 
-@pytest.mark.slow
 def test_roa_handover_rescues_high_gain_impulses():
-    """Acrobot B with k = 1e4 impulses: the seed's switch diverges, the ROA hand-over holds."""
+    """Acrobot B with k = 1e4 impulses: the seed's switch diverges, the ROA hand-over holds.
+
+    One ROA level (125 N·m, the policy's limit) serves the simulator runs and the policy; the
+    horizons end once the seed's switch has diverged (7.80 s) and the hand-over's linear
+    controller has converged (|Δq|, |v| < 1e-3).
+    """
     from impctl.runners.scenario import load_scenario
     from impctl.runners.swingup import run_acrobot_impulsive
 
     sc = load_scenario("acrobot_swingup_impulsive")
-    base = {**sc.params, "impulses": "high-gain", "gain": 1e4}
-    seed = run_acrobot_impulsive(base, sc).metrics
+    base = {**sc.params, "impulses": "high-gain", "gain": 1e4, "torque_limit": 125.0}
+    seed = run_acrobot_impulsive({**base, "t_end": 9.0}, sc).metrics
     assert seed["status"] == "terminated" and not seed["stabilized"]
-    roa = run_acrobot_impulsive({**base, "handover": "roa"}, sc).metrics
+    roa = run_acrobot_impulsive({**base, "handover": "roa", "t_end": 10.0}, sc).metrics
     assert roa["stabilized"]
     # and as a policy at 1 ms ZOH with pulses saturated at 125 N·m (nominal plant)
     pol = impctl.policy("acrobot_swingup_impulsive", handover="roa", torque_limit=125.0)
@@ -302,3 +307,22 @@ def test_robustness_cli_bad_input(capsys):
     assert len(err) == 1 and "unknown swing-up" in err[0]
     assert main(["robustness", "acrobot_xin_kaneda", "--runs", "-3"]) == 2
     assert main(["robustness", "acrobot_xin_kaneda", "--periods", "0"]) == 2
+
+
+def test_robustness_table_on_a_dask_local_cluster_matches_local_runs():
+    """``scheduler=`` sends the same runs to a real Dask scheduler on 127.0.0.1 (TCP)."""
+    distributed = pytest.importorskip("dask.distributed")
+    from impctl.robustness import robustness_table
+
+    kw = {"runs": 2, "periods": [5e-3]}
+    local = robustness_table(["acrobot_swingup_impulsive"], **kw)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  host="127.0.0.1", protocol="tcp", dashboard_address=None) \
+            as cluster:
+        assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
+        remote = robustness_table(["acrobot_swingup_impulsive"],
+                                  scheduler=cluster.scheduler_address, **kw)
+    (a,), (b,) = local, remote
+    assert b["runs"] == 2 and [r["seed"] for r in b["results"]] == [0, 1]
+    # every run identical (JSON, so that NaN swing-up times of failed runs compare equal)
+    assert json.dumps(a["results"], sort_keys=True) == json.dumps(b["results"], sort_keys=True)
