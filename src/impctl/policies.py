@@ -29,6 +29,10 @@ of RealAIGym's controllers):
   and V count turns of the elbow. The linear controllers wrap the error themselves; energies,
   holding and rest-to-rest torques are 2π-periodic.
 
+* **observations**: a controller with ``observe(t, q, v, tau)`` is given every sample (after
+  unwrapping) with the torque held since the previous one, before its guards are evaluated —
+  the hook of the adaptive swing-ups (``adapt=``, :mod:`impctl.swingup.adapt`).
+
 :func:`policy` builds one from a swing-up scenario name (``impctl.policy("acrobot_xin_kaneda",
 impulse_gain=1e4)``) or wraps a controller object. The policy never calls impctl's simulator.
 """

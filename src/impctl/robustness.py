@@ -12,7 +12,9 @@ in the fixed-step loop :func:`impctl.loop.run_loop` on a *perturbed* plant:
   at the effort limit: ten times the maximum continuous torque the seed reports for the
   scenario (Sec. 2.3: the peak torque of a motor is two to ten times its continuous torque);
   where the seed reports none (Pendubot P-2, Acrobot A) see :data:`CASES`;
-* the robust hand-over of :mod:`impctl.swingup.handover` (``handover="roa"``) or the seed's.
+* the robust hand-over of :mod:`impctl.swingup.handover` (``handover="roa"``) or the seed's;
+* the seed's energy laws (``adapt="none"``) or their adaptation to the plant
+  (:mod:`impctl.swingup.adapt`: ``"identify"``, ``"apex"``, ``"identify+apex"``).
 
 A run succeeds when the true state stays within 0.05 rad (angles wrapped) and 0.5 rad/s of
 upright for 1 s under the linear controller before the scenario's ``t_end``. Reported per

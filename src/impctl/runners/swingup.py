@@ -28,7 +28,9 @@ pumping bounds ±γ and the rest-to-rest interval need a continuous active angle
 storage-function laws (:mod:`impctl.swingup.xin_kaneda`). :class:`impctl.policies.Policy`
 unwraps sampled angles, so callers may wrap or not. ``params["handover"] = "roa"`` replaces
 the seed's switches by the verified region-of-attraction rule of
-:mod:`impctl.swingup.handover`; :func:`build_swingup` returns a scenario's controller without
+:mod:`impctl.swingup.handover`; ``params["adapt"]`` (``"identify"``, ``"apex"``,
+``"identify+apex"``) wraps the controller in :class:`~impctl.swingup.adapt.EnergyAdaptation`
+(active when driven as a policy); :func:`build_swingup` returns a scenario's controller without
 simulating.
 
 The scenario runners (``run_*``) build these for the scenarios in ``scenarios/`` and compute the
