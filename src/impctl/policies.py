@@ -29,6 +29,10 @@ of RealAIGym's controllers):
   and V count turns of the elbow. The linear controllers wrap the error themselves; energies,
   holding and rest-to-rest torques are 2π-periodic.
 
+* **observations**: a controller with ``observe(t, q, v, tau)`` is given every sample (after
+  unwrapping) with the torque held since the previous one, before its guards are evaluated —
+  the hook of the adaptive swing-ups (``adapt=``, :mod:`impctl.swingup.adapt`).
+
 :func:`policy` builds one from a swing-up scenario name (``impctl.policy("acrobot_xin_kaneda",
 impulse_gain=1e4)``) or wraps a controller object. The policy never calls impctl's simulator.
 """
@@ -137,6 +141,8 @@ class Policy:
         self._t_start = 0.0
         self._peak = 0.0
         self._queued: list[Reset] = []
+        self._tau_prev: FloatArray | None = None
+        self._observe = getattr(self.controller, "observe", None)
 
     @property
     def phase(self) -> str:
@@ -168,6 +174,13 @@ class Policy:
             if t > self._t_prev:
                 self._dt = t - self._t_prev
         self._t_prev = t
+        if self._observe is not None:
+            self._observe(t, q, v, self._tau_prev)
+        tau = self._control(t, q, v)
+        self._tau_prev = tau
+        return tau
+
+    def _control(self, t: float, q: FloatArray, v: FloatArray) -> FloatArray:
         if not self._started:
             self._started = True
             if hasattr(self.controller, "start"):

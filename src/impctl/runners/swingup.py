@@ -28,7 +28,9 @@ pumping bounds ±γ and the rest-to-rest interval need a continuous active angle
 storage-function laws (:mod:`impctl.swingup.xin_kaneda`). :class:`impctl.policies.Policy`
 unwraps sampled angles, so callers may wrap or not. ``params["handover"] = "roa"`` replaces
 the seed's switches by the verified region-of-attraction rule of
-:mod:`impctl.swingup.handover`; :func:`build_swingup` returns a scenario's controller without
+:mod:`impctl.swingup.handover`; ``params["adapt"]`` (``"identify"``, ``"apex"``,
+``"identify+apex"``) wraps the controller in :class:`~impctl.swingup.adapt.EnergyAdaptation`
+(active when driven as a policy); :func:`build_swingup` returns a scenario's controller without
 simulating.
 
 The scenario runners (``run_*``) build these for the scenarios in ``scenarios/`` and compute the
@@ -234,6 +236,19 @@ HANDOVERS = ("seed", "roa")
 
 
 def _handover(robot, staged: StagedController, p: Mapping[str, Any], regulate_from: int):
+    ctrl = _roa_handover(robot, staged, p, regulate_from)
+    adapt = str(p.get("adapt", "none"))
+    from impctl.swingup.adapt import ADAPT_MODES, EnergyAdaptation
+
+    if adapt not in ADAPT_MODES:
+        raise ScenarioError(f"adapt must be one of {', '.join(ADAPT_MODES)}, got {adapt!r}")
+    if adapt == "none":
+        return ctrl
+    return EnergyAdaptation(ctrl, staged, robot, mode=adapt,
+                            gain=float(p.get("apex_gain", 1.0)))
+
+
+def _roa_handover(robot, staged: StagedController, p: Mapping[str, Any], regulate_from: int):
     mode = str(p.get("handover", "seed"))
     if mode not in HANDOVERS:
         raise ScenarioError(f"handover must be one of {', '.join(HANDOVERS)}, got {mode!r}")
@@ -508,6 +523,11 @@ def _declared() -> dict[str, tuple[Any, ...]]:
               doc="how the level c of the region of attraction is estimated"),
         Param("rollout", "bool", default=True,
               doc="also enter when a rollout of the nominal linear loop converges"),
+        Param("adapt", "str", default="none", choices=("none", "apex", "identify", "identify+apex"),
+              doc="as a policy: correct the energy target at passive apexes ('apex'), after "
+              "identifying the energy from the samples ('identify')"),
+        Param("apex_gain", "float", **pos, hi=1.99, default=1.0,
+              doc="fraction of the apex energy deficit added to the target per apex"),
     )
     ratios = (
         Param("k2_ratio_up", "float", default=2.0, **pos, hi=100.0,
