@@ -412,18 +412,8 @@ def test_errors_carry_their_data_as_declared_fields():
 # ------------------------------------------------------------------ typed robot parameters
 #: Modules whose ``robot`` parameters are not annotated yet, with the reason. Annotating them
 #: (``robot: Robot`` under ``TYPE_CHECKING``) makes mypy check their bodies against Robot.
-UNTYPED_ROBOT_MODULES = {
-    m: "changed concurrently; annotate once that change has landed"
-    for m in (
-        "impctl.runners.swingup",
-        "impctl.swingup.alternate",
-        "impctl.swingup.energy_pumping",
-        "impctl.swingup.holding",
-        "impctl.swingup.rest_to_rest",
-        "impctl.swingup.staged",
-        "impctl.swingup.xin_kaneda",
-    )
-}
+#: Modules allowed to leave a ``robot`` parameter unannotated, with the reason (none now).
+UNTYPED_ROBOT_MODULES: dict[str, str] = {}
 
 
 def _untyped_robot_params(source: str) -> list[str]:

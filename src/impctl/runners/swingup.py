@@ -174,7 +174,7 @@ def _sim(
     return simulate(robot, ctrl, q0, v0, float(p["t_end"]), t0=t0, **kw), None
 
 
-def _plotter(robot, traj: Trajectory, ctrl: StagedController, title: str, E_des: float):
+def _plotter(robot: Robot, traj: Trajectory, ctrl: StagedController, title: str, E_des: float):
     def plot(path) -> None:
         from impctl.viz.figures_swingup import plot_swingup
 
@@ -184,7 +184,7 @@ def _plotter(robot, traj: Trajectory, ctrl: StagedController, title: str, E_des:
     return plot
 
 
-def _animator(robot, traj: Trajectory):
+def _animator(robot: Robot, traj: Trajectory):
     def animate(path) -> None:
         from impctl.viz.animation import animate_trajectory  # written by another engineer
 
@@ -235,7 +235,7 @@ class SwingUp:
 HANDOVERS = ("seed", "roa")
 
 
-def _handover(robot, staged: StagedController, p: Mapping[str, Any], regulate_from: int):
+def _handover(robot: Robot, staged: StagedController, p: Mapping[str, Any], regulate_from: int):
     ctrl = _roa_handover(robot, staged, p, regulate_from)
     adapt = str(p.get("adapt", "none"))
     from impctl.swingup.adapt import ADAPT_MODES, EnergyAdaptation
@@ -248,7 +248,7 @@ def _handover(robot, staged: StagedController, p: Mapping[str, Any], regulate_fr
                             gain=float(p.get("apex_gain", 1.0)))
 
 
-def _roa_handover(robot, staged: StagedController, p: Mapping[str, Any], regulate_from: int):
+def _roa_handover(robot: Robot, staged: StagedController, p: Mapping[str, Any], regulate_from: int):
     mode = str(p.get("handover", "seed"))
     if mode not in HANDOVERS:
         raise ScenarioError(f"handover must be one of {', '.join(HANDOVERS)}, got {mode!r}")

@@ -18,11 +18,16 @@ The impulses are those of Eq. (3.47) on ρ(x), as in Sec. 3.4.2: use
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numpy.typing import NDArray
 
 from impctl.swingup.holding import active_acceleration_affine
 from impctl.swingup.xin_kaneda import StorageGains, _denominator_check, storage_function
+
+if TYPE_CHECKING:
+    from impctl.robot import Robot
 
 __all__ = ["alternate_torque"]
 
@@ -30,7 +35,7 @@ FloatArray = NDArray[np.float64]
 
 
 def alternate_torque(
-    robot, q: FloatArray, v: FloatArray, g: StorageGains, E_des: float, center: float = 0.0
+    robot: Robot, q: FloatArray, v: FloatArray, g: StorageGains, E_des: float, center: float = 0.0
 ) -> float:
     """τ_c of Eq. (3.69) [N·m] (k_c may depend on V as in :class:`StorageGains`)."""
     k = int(robot.active_idx[0])

@@ -17,6 +17,7 @@ E_des = 49.05 J for Eq. 3.32). For the Acrobot c = 0 and the active coordinate i
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -25,12 +26,15 @@ from impctl.errors import ImpctlError
 from impctl.hybrid import ActiveVelocityTarget, Guard, Reset
 from impctl.swingup.holding import holding_torque
 
+if TYPE_CHECKING:
+    from impctl.robot import Robot
+
 __all__ = ["ImpulsivePumping", "Release", "potential_rate"]
 
 FloatArray = NDArray[np.float64]
 
 
-def potential_rate(robot, q: FloatArray, v: FloatArray) -> float:
+def potential_rate(robot: Robot, q: FloatArray, v: FloatArray) -> float:
     """Ṗ = ∂P/∂q · q̇ = G(q)·v [W] (G of Eq. 3.3 is the gradient of P)."""
     return float(robot.gravity(q) @ v)
 
@@ -56,7 +60,7 @@ class ImpulsivePumping:
 
     def __init__(
         self,
-        robot,
+        robot: Robot,
         E_des: float,
         lam: float,
         gamma: float,
@@ -121,7 +125,7 @@ class Release:
 
     phase = "release"
 
-    def __init__(self, robot) -> None:
+    def __init__(self, robot: Robot) -> None:
         self.robot = robot
         self.k = int(robot.active_idx[0])
         self.done = False

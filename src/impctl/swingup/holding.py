@@ -22,10 +22,15 @@ the energy jumps (3.23), (3.25), the rest-to-rest gain bound (3.30) and the impu
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from impctl.errors import ImpctlError
+
+if TYPE_CHECKING:
+    from impctl.robot import Robot
 
 __all__ = [
     "active_acceleration_affine",
@@ -38,7 +43,7 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 
 
-def _single(robot) -> None:
+def _single(robot: Robot) -> None:
     if robot.na != 1 or len(robot.passive_idx) == 0:
         raise ImpctlError(
             f"robot {robot.name} has {robot.na} actuators and {len(robot.passive_idx)} passive "
@@ -46,7 +51,7 @@ def _single(robot) -> None:
         )
 
 
-def active_acceleration_affine(robot, q: FloatArray, v: FloatArray) -> tuple[float, float]:
+def active_acceleration_affine(robot: Robot, q: FloatArray, v: FloatArray) -> tuple[float, float]:
     """(a, b) with v̇_a = a + b τ for a one-actuator robot, Eqs. (3.8), (3.39).
 
     Args:
@@ -68,7 +73,7 @@ def active_acceleration_affine(robot, q: FloatArray, v: FloatArray) -> tuple[flo
     return float(-(Minv @ h)[k]), float(Minv[k, k])
 
 
-def effective_inertia(robot, q: FloatArray) -> float:
+def effective_inertia(robot: Robot, q: FloatArray) -> float:
     """1/b = (q1q2 − q3²C2²)/(q1 + q2 + 2q3C2) for the Acrobot, Eqs. (3.23), (3.30) [kg·m²]."""
     _single(robot)
     M = robot.mass_matrix(q)
@@ -77,7 +82,7 @@ def effective_inertia(robot, q: FloatArray) -> float:
 
 
 def torque_for_active_acceleration(
-    robot, q: FloatArray, v: FloatArray, a_des: ArrayLike
+    robot: Robot, q: FloatArray, v: FloatArray, a_des: ArrayLike
 ) -> FloatArray:
     """Active torque giving v̇_a = a_des with the passive rows free (Eqs. 3.5, 3.11, 4.3).
 
@@ -93,7 +98,7 @@ def torque_for_active_acceleration(
     return M[a, :] @ acc + h[a]
 
 
-def holding_torque(robot, q: FloatArray, v: FloatArray) -> FloatArray:
+def holding_torque(robot: Robot, q: FloatArray, v: FloatArray) -> FloatArray:
     """Torque keeping the active joints at constant velocity (at rest: fixed), Eq. (3.6).
 
     For the Acrobot with θ̇2 = 0 this is
@@ -105,7 +110,7 @@ def holding_torque(robot, q: FloatArray, v: FloatArray) -> FloatArray:
     return torque_for_active_acceleration(robot, q, v, np.zeros(robot.na))
 
 
-def active_acceleration(robot, q: FloatArray, v: FloatArray, tau: ArrayLike) -> FloatArray:
+def active_acceleration(robot: Robot, q: FloatArray, v: FloatArray, tau: ArrayLike) -> FloatArray:
     """Active accelerations v̇_a under the active torques τ, shape (na,) [rad/s²]."""
     return robot.forward_dynamics(q, v, robot.S @ np.asarray(tau, float).reshape(-1))[
         robot.active_idx

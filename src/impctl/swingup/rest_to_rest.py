@@ -24,6 +24,7 @@ a continuous angle (:class:`impctl.policies.Policy` unwraps sampled angles).
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -35,6 +36,9 @@ from impctl.swingup.holding import (
     effective_inertia,
     holding_torque,
 )
+
+if TYPE_CHECKING:
+    from impctl.robot import Robot
 
 __all__ = [
     "velocity_change_torque",
@@ -50,7 +54,7 @@ FloatArray = NDArray[np.float64]
 
 
 def velocity_change_torque(
-    robot, q: FloatArray, v: FloatArray, v_active_des: float, k1: float
+    robot: Robot, q: FloatArray, v: FloatArray, v_active_des: float, k1: float
 ) -> float:
     """High-gain torque of Eq. (3.11): v̇_a = −k1 (v_a − v_a,des) [N·m]."""
     a, b = active_acceleration_affine(robot, q, v)
@@ -58,24 +62,24 @@ def velocity_change_torque(
     return (-k1 * (va - v_active_des) - a) / b
 
 
-def braking_torque(robot, q: FloatArray, v: FloatArray, k1: float) -> float:
+def braking_torque(robot: Robot, q: FloatArray, v: FloatArray, k1: float) -> float:
     """Impulsive braking torque of Eq. (3.12) (Eq. 3.11 with v_a,des = 0) [N·m]."""
     return velocity_change_torque(robot, q, v, 0.0, k1)
 
 
 def impulse_energy_change(
-    robot, q: FloatArray, v_active_minus: float, v_active_des: float
+    robot: Robot, q: FloatArray, v_active_minus: float, v_active_des: float
 ) -> float:
     """ΔE of Eq. (3.23): ½ (q1q2 − q3²C2²)/(q1+q2+2q3C2) (v_des² − v⁻²) for the Acrobot [J]."""
     return 0.5 * effective_inertia(robot, q) * (v_active_des**2 - v_active_minus**2)
 
 
-def braking_energy_change(robot, q: FloatArray, v_active_minus: float) -> float:
+def braking_energy_change(robot: Robot, q: FloatArray, v_active_minus: float) -> float:
     """ΔE of Eq. (3.25), the energy lost by impulsive braking [J] (≤ 0)."""
     return impulse_energy_change(robot, q, v_active_minus, 0.0)
 
 
-def rest_to_rest_torque(robot, q: FloatArray, v: FloatArray, k2: float) -> float:
+def rest_to_rest_torque(robot: Robot, q: FloatArray, v: FloatArray, k2: float) -> float:
     """τ_c = k2 v̇_a written explicitly, Eq. (3.31): k2 h2/(q1q2 − q3²C2² − k2(q1+q2+2q3C2)).
 
     Raises:
@@ -88,7 +92,7 @@ def rest_to_rest_torque(robot, q: FloatArray, v: FloatArray, k2: float) -> float
     return k2 * a / den
 
 
-def maneuver_energy_change(robot, q: FloatArray, v_active_minus: float, k2: float) -> float:
+def maneuver_energy_change(robot: Robot, q: FloatArray, v_active_minus: float, k2: float) -> float:
     """ΔE of one rest-to-rest maneuver, Eq. (3.29): ½ (k2 − m) v_a⁻² [J]."""
     return 0.5 * (k2 - effective_inertia(robot, q)) * v_active_minus**2
 
@@ -122,7 +126,7 @@ class RestToRest:
 
     def __init__(
         self,
-        robot,
+        robot: Robot,
         center: float,
         alpha: float,
         E_des: float,

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -16,6 +16,9 @@ from impctl.swingup.holding import holding_torque, torque_for_active_acceleratio
 from impctl.swingup.xin_kaneda import (
     capture_measure,
 )
+
+if TYPE_CHECKING:
+    from impctl.robot import Robot
 
 __all__ = [
     "StagedController",
@@ -151,7 +154,7 @@ class ActiveJointTransfer:
 
     phase = "transfer"
 
-    def __init__(self, robot, target: float, duration: float, kp: float = 400.0,
+    def __init__(self, robot: Robot, target: float, duration: float, kp: float = 400.0,
                  kd: float = 40.0) -> None:
         if not duration > 0.0:
             raise ImpctlError(f"transfer duration must be > 0 s, got {duration}")
@@ -205,7 +208,7 @@ class HoldUntilPotentialMax:
 
     phase = "hold"
 
-    def __init__(self, robot) -> None:
+    def __init__(self, robot: Robot) -> None:
         self.robot = robot
         self.done = False
         self._hit = False
@@ -234,7 +237,7 @@ class HoldUntilPotentialMax:
         self.done = self._hit
 
 
-def upright_lqr(robot, q_up: ArrayLike = Q_UP, Q: ArrayLike | None = None,
+def upright_lqr(robot: Robot, q_up: ArrayLike = Q_UP, Q: ArrayLike | None = None,
                 R: float = 1.0) -> LinearStateFeedback:
     """LQR about the upright equilibrium (Secs. 2.2 / 3.3.2 step 1; the seed gives no gains).
 

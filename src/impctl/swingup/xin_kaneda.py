@@ -35,7 +35,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -44,6 +44,9 @@ from scipy.optimize import brentq, fsolve
 from impctl.errors import ImpctlError
 from impctl.hybrid import ActiveVelocityTarget, Guard, Reset
 from impctl.swingup.holding import active_acceleration_affine
+
+if TYPE_CHECKING:
+    from impctl.robot import Robot
 
 __all__ = [
     "StorageGains",
@@ -82,7 +85,7 @@ class StorageGains:
 
 
 def storage_function(
-    robot, q: FloatArray, v: FloatArray, g: StorageGains, E_des: float, center: float = 0.0
+    robot: Robot, q: FloatArray, v: FloatArray, g: StorageGains, E_des: float, center: float = 0.0
 ) -> float:
     """V of Eq. (3.37) [J·(1/J)... as printed: ½(k_p e² + k_d v_a² + k_e (E − E_des)²)]."""
     k = int(robot.active_idx[0])
@@ -100,7 +103,7 @@ def _denominator_check(den: float) -> None:
 
 
 def xin_kaneda_torque(
-    robot, q: FloatArray, v: FloatArray, g: StorageGains, E_des: float, center: float = 0.0
+    robot: Robot, q: FloatArray, v: FloatArray, g: StorageGains, E_des: float, center: float = 0.0
 ) -> float:
     """Continuous control of Eqs. (3.38), (3.42) [N·m]."""
     k = int(robot.active_idx[0])
@@ -112,7 +115,9 @@ def xin_kaneda_torque(
     return -(g.kp * (float(q[k]) - center) + g.kd * a + kc * float(v[k])) / den
 
 
-def singularity_margin(robot, g: StorageGains, E_des: float, n: int = 181) -> dict[str, float]:
+def singularity_margin(
+    robot: Robot, g: StorageGains, E_des: float, n: int = 181
+) -> dict[str, float]:
     """The printed condition (3.40) and the exact one, on a grid of configurations.
 
     Returns:
@@ -162,7 +167,7 @@ class StorageFunctionSwingUp:
 
     def __init__(
         self,
-        robot,
+        robot: Robot,
         gains: StorageGains,
         E_des: float,
         *,
@@ -223,7 +228,7 @@ class StorageFunctionSwingUp:
 
 # ----------------------------------------------------------------------- Appendix A
 def omega_equilibria(
-    robot, g: StorageGains, E_des: float, center: float = 0.0, grid: int = 25
+    robot: Robot, g: StorageGains, E_des: float, center: float = 0.0, grid: int = 25
 ) -> list[FloatArray]:
     """Closed-loop equilibria (q̄, 0) of the storage-function laws other than the goal (Ω, 3.44).
 
@@ -273,7 +278,7 @@ class TheoremCheck:
 
 
 def theorem_3_4_1_check(
-    robot,
+    robot: Robot,
     g: StorageGains,
     E_des: float,
     q0: ArrayLike,
@@ -304,7 +309,8 @@ def theorem_3_4_1_check(
         M = robot.mass_matrix(qb)
         v = np.zeros(robot.nv)
         v[a] = va
-        v[p] = -np.linalg.solve(M[np.ix_(p, p)], M[np.ix_(p, [a])] @ np.array([va]))
+        pi = np.asarray(p, dtype=np.intp)
+        v[pi] = -np.linalg.solve(M[np.ix_(pi, pi)], M[pi, a] * va)
         return v
 
     def acc_a(qb: FloatArray, v: FloatArray) -> float:
@@ -323,19 +329,29 @@ def theorem_3_4_1_check(
         for i in range(len(grid) - 1):
             x0_, x1_ = grid[i], grid[i + 1]
             if vals[i] == 0.0 or vals[i] * vals[i + 1] < 0.0:
-                r = x0_ if vals[i] == 0.0 else brentq(
-                    lambda s, qb=qb: acc_a(qb, vel(qb, s)), x0_, x1_, xtol=1e-12)
+                r = (
+                    x0_
+                    if vals[i] == 0.0
+                    else brentq(lambda s, qb=qb: acc_a(qb, vel(qb, s)), x0_, x1_, xtol=1e-12)
+                )
                 if abs(r) < 1e-6:
                     continue
                 v = vel(qb, r)
                 Vm = storage_function(robot, qb, v, g, E_des, center)
                 f = flow(qb, v)
                 h = 1e-6
-                x3 = (acc_a(qb + h * f[: robot.nq], v + h * f[robot.nq:])
-                      - acc_a(qb - h * f[: robot.nq], v - h * f[robot.nq:])) / (2 * h)
+                x3 = (
+                    acc_a(qb + h * f[: robot.nq], v + h * f[robot.nq :])
+                    - acc_a(qb - h * f[: robot.nq], v - h * f[robot.nq :])
+                ) / (2 * h)
                 cond = float(v[a] * x3)
-                pt = {"q": qb.tolist(), "v_minus": v.tolist(), "V": Vm,
-                      "below_V0": bool(Vm <= V0), "va_qa3": cond}
+                pt = {
+                    "q": qb.tolist(),
+                    "v_minus": v.tolist(),
+                    "V": Vm,
+                    "below_V0": bool(Vm <= V0),
+                    "va_qa3": cond,
+                }
                 out.S2.append(pt)
                 if Vm <= V0:
                     out.S2_empty_below_V0 = False
