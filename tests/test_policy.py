@@ -326,3 +326,16 @@ def test_robustness_table_on_a_dask_local_cluster_matches_local_runs():
     assert b["runs"] == 2 and [r["seed"] for r in b["results"]] == [0, 1]
     # every run identical (JSON, so that NaN swing-up times of failed runs compare equal)
     assert json.dumps(a["results"], sort_keys=True) == json.dumps(b["results"], sort_keys=True)
+
+
+def test_perturbed_urdf_refuses_entities_and_bad_xml():
+    """The perturbation parses through the robot loader's guard: no entity expansion."""
+    from impctl.errors import RobustnessError
+    from impctl.robustness import perturbed_urdf
+
+    rng = np.random.default_rng(0)
+    bomb = '<!DOCTYPE r [<!ENTITY a "aaaa">]><robot name="x">&a;</robot>'
+    with pytest.raises(RobustnessError, match="DOCTYPE or XML entities"):
+        perturbed_urdf(bomb, rng)
+    with pytest.raises(RobustnessError, match="malformed XML"):
+        perturbed_urdf("<robot", rng)

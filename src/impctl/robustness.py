@@ -34,7 +34,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from impctl.errors import RobustnessError
+from impctl.errors import RobotDescriptionError, RobustnessError
+from impctl.robot.urdf_xml import parse_urdf
 
 __all__ = [
     "Case",
@@ -107,9 +108,9 @@ def perturbed_urdf(text: str, rng: np.random.Generator, rel: float = REL_PARAM) 
     if not 0.0 <= rel < 1.0:
         raise RobustnessError(f"relative perturbation must be in [0, 1), got {rel}")
     try:
-        root = ET.fromstring(text)
-    except ET.ParseError as exc:
-        raise RobustnessError(f"cannot parse URDF: {exc}") from exc
+        root = parse_urdf(text, "URDF to perturb")  # DOCTYPEs and entities refused
+    except RobotDescriptionError as exc:
+        raise RobustnessError(str(exc)) from exc
 
     def f() -> float:
         return float(rng.uniform(1.0 - rel, 1.0 + rel))
