@@ -293,7 +293,7 @@ def test_robustness_table_small():
     rows = robustness_table(["acrobot_swingup_impulsive"], runs=2, periods=[2e-3])
     (row,) = rows
     assert row["runs"] == 2 and len(row["results"]) == 2
-    assert [r["seed"] for r in row["results"]] == [0, 1]
+    assert [r["rng_seed"] for r in row["results"]] == [0, 1]
     assert 0.0 <= row["success_rate"] <= 1.0
     assert all(r["peak_torque_Nm"] <= 125.0 + 1e-9 for r in row["results"])
     assert "Acrobot B" in format_table(rows)
@@ -323,7 +323,7 @@ def test_robustness_table_on_a_dask_local_cluster_matches_local_runs():
         remote = robustness_table(["acrobot_swingup_impulsive"],
                                   scheduler=cluster.scheduler_address, **kw)
     (a,), (b,) = local, remote
-    assert b["runs"] == 2 and [r["seed"] for r in b["results"]] == [0, 1]
+    assert b["runs"] == 2 and [r["rng_seed"] for r in b["results"]] == [0, 1]
     # every run identical (JSON, so that NaN swing-up times of failed runs compare equal)
     assert json.dumps(a["results"], sort_keys=True) == json.dumps(b["results"], sort_keys=True)
 

@@ -152,7 +152,7 @@ def _plant(robot: Any, rng: np.random.Generator, tmp: Path, rel: float) -> Any:
 def robustness_run(
     scenario: str,
     period: float,
-    seed: int,
+    rng_seed: int,
     *,
     handover: str = "roa",
     adapt: str = "none",
@@ -165,7 +165,7 @@ def robustness_run(
     """One perturbed run (module docstring); JSON-able result.
 
     Returns:
-        ``{"scenario", "period_s", "seed", "success", "swingup_time_s", "peak_torque_Nm",
+        ``{"scenario", "period_s", "rng_seed", "success", "swingup_time_s", "peak_torque_Nm",
         "n_impulses", "status", "phase"}``.
 
     Raises:
@@ -180,7 +180,7 @@ def robustness_run(
         raise RobustnessError(f"control period must be > 0 s, got {period}")
     case = CASES[scenario]
     limit = case.torque_limit if torque_limit is None else float(torque_limit)
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(rng_seed)
     pol = policy(scenario, handover=handover, adapt=adapt, torque_limit=limit,
                  impulse_gain=gain)
     params = pol.params
@@ -210,7 +210,7 @@ def robustness_run(
     return {
         "scenario": scenario,
         "period_s": period,
-        "seed": seed,
+        "rng_seed": rng_seed,
         "success": bool(success),
         "swingup_time_s": float(t_lin) if (success and t_lin is not None) else float("nan"),
         "peak_torque_Nm": float(np.max(np.abs(res.tau))) if len(res.tau) else 0.0,
@@ -231,7 +231,7 @@ def robustness_table(
     periods: Sequence[float] = PERIODS_S,
     handover: str = "roa",
     adapt: str = "none",
-    seed: int = 0,
+    rng_seed: int = 0,
     workers: int = 1,
     scheduler: str | None = None,
     progress: Callable[[int, int], None] | None = None,
@@ -240,7 +240,7 @@ def robustness_table(
 
     Runs go to local processes (``workers`` > 1), the calling process (``workers`` ≤ 1), or
     a Dask scheduler (``scheduler="tcp://host:port"``), in batches of one (scenario, period)
-    cell; run k of a cell uses seed ``seed + k`` (the same plants in every cell).
+    cell; run k of a cell uses RNG seed ``rng_seed + k`` (the same plants in every cell).
 
     Returns:
         One row per (scenario, period): ``scenario``, ``label``, ``period_ms``, ``runs``,
@@ -259,7 +259,7 @@ def robustness_table(
     if any(not p > 0 for p in periods):
         raise RobustnessError(f"control periods must be > 0 s, got {list(periods)}")
     cells = [(s, float(p)) for s in scenarios for p in periods]
-    jobs = [[(s, p, seed + k, handover, adapt) for k in range(runs)] for s, p in cells]
+    jobs = [[(s, p, rng_seed + k, handover, adapt) for k in range(runs)] for s, p in cells]
     total = len(cells) * runs
     done = 0
     results: list[list[dict[str, Any]] | None] = [None] * len(cells)
@@ -297,7 +297,7 @@ def robustness_table(
             for f in cf_completed(futmap):
                 collect(futmap[f], f.result())
     for i in parts:
-        results[i] = sorted(parts[i], key=lambda r: r["seed"])
+        results[i] = sorted(parts[i], key=lambda r: r["rng_seed"])
     rows = []
     for (s, p), res in zip(cells, results):
         rows.append(_row(s, p, res or [], handover, adapt))

@@ -97,8 +97,8 @@ def _run(args: argparse.Namespace) -> int:
         if out is not None and not Path(out).parent.is_dir():
             raise RobustnessCliError(f"output directory does not exist: {Path(out).parent}")
     rows = robustness_table(names, runs=runs, periods=periods, handover=args.handover,
-                            adapt=args.adapt, seed=seed, workers=workers, scheduler=args.scheduler,
-                            progress=_progress)
+                            adapt=args.adapt, rng_seed=seed, workers=workers,
+                            scheduler=args.scheduler, progress=_progress)
     table = format_table(rows)
     print(table)
     if args.json_out is not None:

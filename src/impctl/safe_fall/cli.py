@@ -484,7 +484,7 @@ def _plan_range(args, robot: Robot, q0, v0, workers: int, region) -> int:
         workers=workers,
         scheduler=args.scheduler,
         progress=True,
-        seed=args.seed,
+        rng_seed=args.seed,
         region=region,
     )
     out = lib.save(args.out)
@@ -545,7 +545,7 @@ def _plan(args) -> int:
         scheduler=args.scheduler,
         progress=True,
         cache=False,
-        seed=args.seed,
+        rng_seed=args.seed,
     )
     out = lib.save(args.out)
     m = lib.meta

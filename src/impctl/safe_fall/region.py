@@ -101,7 +101,7 @@ class InitialRegion:
         object.__setattr__(self, "n_states", int(self.n_states))
 
     def sample(
-        self, q0: FloatArray, v0: FloatArray, seed: int = 0
+        self, q0: FloatArray, v0: FloatArray, rng_seed: int = 0
     ) -> list[tuple[FloatArray, FloatArray]]:
         """The centre (q0, v0) and ``n_states − 1`` scrambled-Sobol initial states of the box."""
         from scipy.stats import qmc
@@ -109,7 +109,7 @@ class InitialRegion:
         out = [(np.array(q0, float), np.array(v0, float))]
         if self.n_states > 1:
             m = 1 << (self.n_states - 2).bit_length()  # a power of 2 (Sobol's balance), ≥ n − 1
-            u = qmc.Sobol(len(q0) + len(v0), scramble=True, seed=seed + 7).random(m)
+            u = qmc.Sobol(len(q0) + len(v0), scramble=True, seed=rng_seed + 7).random(m)
             u = u[: self.n_states - 1]
             hq = math.radians(self.q_halfwidth_deg)
             hv = math.radians(self.v_halfwidth_deg_s)

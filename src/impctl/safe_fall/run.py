@@ -112,7 +112,7 @@ def _library_key(robot: Robot, q0, v0, change_deg: float, samples: tuple[int, in
     return h.hexdigest()[:24]
 
 
-def _spec_around(nf, samples: tuple[int, int], seed: int, extra=None) -> LibrarySpec:
+def _spec_around(nf, samples: tuple[int, int], rng_seed: int, extra=None) -> LibrarySpec:
     """The Step A sampling of a library centred on the nominal fall ``nf`` (A.1-A.3)."""
     return LibrarySpec(
         target_psi_deg=math.degrees(nf.psi_target),
@@ -121,7 +121,7 @@ def _spec_around(nf, samples: tuple[int, int], seed: int, extra=None) -> Library
         centre_q=tuple(nf.q_E),
         centre_v=tuple(nf.v_E),
         centre_vC=tuple(nf.v_C_active),
-        seed=seed,
+        seed=rng_seed,
         extra=dict(extra or {}),
     )
 
@@ -137,7 +137,7 @@ def default_library(
     scheduler: str | None = None,
     progress: bool = False,
     cache: bool = True,
-    seed: int = 0,
+    rng_seed: int = 0,
 ) -> Library:
     """Build (or load from the user's cache) the library for a change of direction.
 
@@ -166,7 +166,7 @@ def default_library(
     spec = _spec_around(
         nf,
         samples,
-        seed,
+        rng_seed,
         extra={
             "change_deg": change_deg,
             "psi_default_deg": math.degrees(nf.psi_default),
@@ -207,7 +207,7 @@ def range_library(
     workers: int | None = None,
     scheduler: str | None = None,
     progress: bool = False,
-    seed: int = 0,
+    rng_seed: int = 0,
     region: InitialRegion | None = None,
 ) -> Library:
     """One library serving every change of direction in [lo, hi] (impctl, beyond the seed).
@@ -251,7 +251,7 @@ def range_library(
             workers=w,
             scheduler=scheduler,
             progress=progress,
-            seed=seed,
+            rng_seed=rng_seed,
         )
         attach_planes(robot, lib)  # the look-up's tangent planes travel with the library
         return lib
@@ -267,7 +267,7 @@ def range_library(
             coverage.append({"change_deg": ch, "states": 0, "reason": str(exc)})
             continue
         psi_default = math.degrees(nf.psi_default)
-        spec = _spec_around(nf, samples, seed)
+        spec = _spec_around(nf, samples, rng_seed)
         lib = build_library(robot, spec, workers=w, scheduler=scheduler, progress=progress)
         lib.index = lib.index + k * samples[0] * samples[1]
         coverage.append({"change_deg": ch, "states": len(lib)})
@@ -320,7 +320,7 @@ def region_library(
     workers: int | None = None,
     scheduler: str | None = None,
     progress: bool = False,
-    seed: int = 0,
+    rng_seed: int = 0,
 ) -> Library:
     """A range library over a region of initial states (:mod:`~impctl.safe_fall.region`).
 
@@ -343,7 +343,7 @@ def region_library(
     """
     t0 = time.perf_counter()
     planner = SafeFallPlanner(robot)
-    starts = region.sample(q0, v0, seed)
+    starts = region.sample(q0, v0, rng_seed)
     falls: list[tuple[float, FloatArray, FloatArray]] = []
     starts_ok: list[tuple[FloatArray, FloatArray]] = []
     for k, (q, v) in enumerate(starts):
@@ -418,7 +418,7 @@ def region_library(
                     centre_q=tuple(sol[0]),
                     centre_v=tuple(sol[1]),
                     centre_vC=tuple(sol[2]),
-                    seed=seed + 2 * k,
+                    seed=rng_seed + 2 * k,
                     halfwidths=box,  # type: ignore[arg-type]
                 )
             )
@@ -476,7 +476,7 @@ def region_library(
         coverage=coverage,
         region=envelope.to_meta(),
         initial_states_falling=len(falls),
-        seed=seed,
+        seed=rng_seed,
         n_solutions=int(len(psi)),
         nominal_seconds=nominal_s,
         build_seconds=build_s,

@@ -688,8 +688,10 @@ def _psi_reference(planner: SafeFallPlanner, q_A: FloatArray, v_A: FloatArray) -
     return planner.flow.psi(e.q)
 
 
-def _range(prob: _Problem, psi_ref: float, starts: int, seed: int, max_iter: int) -> ReachableRange:
-    rng = np.random.default_rng(seed)
+def _range(
+    prob: _Problem, psi_ref: float, starts: int, rng_seed: int, max_iter: int
+) -> ReachableRange:
+    rng = np.random.default_rng(rng_seed)
     x_starts = [prob.clip(prob.xA)]
     for k in range(max(0, starts - 1)):
         if k % 2 == 0:
@@ -781,7 +783,7 @@ def _range(prob: _Problem, psi_ref: float, starts: int, seed: int, max_iter: int
         math.degrees(psi_ref),
         prob.evaluations,
         f"SLSQP max/min of psi_E - psi_ref from {starts} starts (no impulse clipped, then "
-        f"random impulses in the budget box / velocities in the limit box, seed {seed}), "
+        f"random impulses in the budget box / velocities in the limit box, rng_seed {rng_seed}), "
         "finite-difference gradients",
     )
 
@@ -799,7 +801,7 @@ def reachable_range_detail(
     margin: float = 1e-3,
     limit_first_jump: bool = True,
     starts: int = 4,
-    seed: int = 0,
+    rng_seed: int = 0,
     max_iter: int = 40,
     contact: ContactLimits | None = None,
 ) -> ReachableRange:
@@ -824,7 +826,7 @@ def reachable_range_detail(
         contact=contact,
     )
     psi_ref = _psi_reference(planner, q_A, v_A) if psi_reference is None else psi_reference
-    return _range(prob, psi_ref, starts, seed, max_iter)
+    return _range(prob, psi_ref, starts, rng_seed, max_iter)
 
 
 def reachable_range(
@@ -838,7 +840,7 @@ def reachable_range(
     Maximises and minimises ψ_E(v_a⁺) − ψ_ref subject to all limits of the module docstring by
     SLSQP from several starts (see :func:`reachable_range_detail` for the keywords:
     ``psi_reference`` (default: the zero-torque fall from A), ``torque_factor``,
-    ``impulse_duration``, ``limit_braking``, ``starts``, ``seed``, ``max_iter``). Being a local
+    ``impulse_duration``, ``limit_braking``, ``starts``, ``rng_seed``, ``max_iter``). Being a local
     method, the range is an inner estimate.
 
     Returns:
@@ -869,7 +871,7 @@ def plan_within_limits(
     psi_reference: float | None = None,
     reachable: ReachableRange | None = None,
     max_iter: int = 20,
-    seed: int = 0,
+    rng_seed: int = 0,
     contact: ContactLimits | None = None,
 ) -> WithinLimitsResult:
     """First impulse set at A that lands at ψ* within the velocity limits and torque budget.
@@ -901,7 +903,7 @@ def plan_within_limits(
             online when the SQP does not land, which takes seconds; its end points are extra
             SQP starts and bracket the bisection.
         max_iter: SQP iterations per start.
-        seed: Seed of the random starts.
+        rng_seed: Seed of the random starts.
         contact: Also keep the pivot's impulses and force along the fall inside the friction
             cone (:class:`ContactLimits`): a plan a real foot with friction μ can carry.
 
@@ -953,7 +955,7 @@ def plan_within_limits(
         psi_ref = math.radians(rr.psi_ref_deg)
     else:
         psi_ref = _psi_reference(planner, q_A, v_A) if psi_reference is None else psi_reference
-        rr = _range(prob, psi_ref, starts, seed, 40)
+        rr = _range(prob, psi_ref, starts, rng_seed, 40)
     lo, hi = rr.min_change_deg, rr.max_change_deg
     want = math.degrees(wrap_angle(psi_target - psi_ref))
     if not lo - tol_deg < want < hi + tol_deg:

@@ -100,7 +100,7 @@ def verified_level(
     torque_limit: float = math.inf,
     n_rays: int = 200,
     n_check: int = 2000,
-    seed: int = 0,
+    rng_seed: int = 0,
 ) -> float:
     """The largest sampled level c with V̇ < 0 on Ω_c without 0 (Sec. 4.3's ROA estimate).
 
@@ -118,7 +118,7 @@ def verified_level(
         torque_limit: Symmetric saturation of the linear torque in the check [N·m].
         n_rays: Rays of the first pass.
         n_check: Samples of the verification pass.
-        seed: Seed of ``np.random.default_rng``.
+        rng_seed: Seed of ``np.random.default_rng``.
 
     Returns:
         c > 0.
@@ -133,7 +133,7 @@ def verified_level(
         raise HandoverError("the Lyapunov matrix P is not positive definite") from exc
     if not torque_limit > 0:
         raise HandoverError(f"torque_limit must be > 0, got {torque_limit}")
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(rng_seed)
     dim = P.shape[0]
     Linv_t = np.linalg.inv(L).T  # x = L⁻ᵀ z has V = |z|²
     levels = np.geomspace(1e-4, 1e4, 160)
@@ -202,7 +202,7 @@ def simulated_level(
     horizon: float = 6.0,
     n_rays: int = 64,
     n_check: int = 200,
-    seed: int = 0,
+    rng_seed: int = 0,
 ) -> float:
     """The largest sampled level c with Ω_c inside the simulated region of attraction.
 
@@ -224,7 +224,7 @@ def simulated_level(
         L = np.linalg.cholesky(P)
     except np.linalg.LinAlgError as exc:
         raise HandoverError("the Lyapunov matrix P is not positive definite") from exc
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(rng_seed)
     dim = P.shape[0]
     Linv_t = np.linalg.inv(L).T
     levels = np.geomspace(1e-3, 1e4, 29)
@@ -272,7 +272,7 @@ def upright_roa(
     torque_limit: float = math.inf,
     enter_fraction: float = 0.5,
     method: str = "simulation",
-    seed: int = 0,
+    rng_seed: int = 0,
 ) -> UprightRoa:
     """Ω_c of ``feedback`` with P from Eq. (4.20), Q = I.
 
@@ -285,7 +285,7 @@ def upright_roa(
             (:func:`verified_level`: V̇ < 0 on Ω_c; sound for the nominal continuous loop but
             far smaller — 0.137 against 0.72 (simulated, 125 N·m) for the Acrobot of
             Eq. 3.32, because P of Eq. 4.20 is ill-conditioned, eigenvalues 0.03 … 2.2e3).
-        seed: Seed of the samples.
+        rng_seed: Seed of the samples.
 
     Raises:
         HandoverError: ``enter_fraction`` not in (0, 1], unknown method, or no level verifies.
@@ -298,13 +298,13 @@ def upright_roa(
         raise HandoverError(f"torque_limit must be > 0, got {torque_limit}")
     A, B = linearize(robot, feedback.q_eq, feedback.tau_eq)
     P = lyapunov_matrix(A - B @ feedback.K, np.eye(A.shape[0]))
-    key = (robot.description_hash(), feedback.K.tobytes(), float(torque_limit), method, seed)
+    key = (robot.description_hash(), feedback.K.tobytes(), float(torque_limit), method, rng_seed)
     if key in _LEVELS:
         return UprightRoa(feedback, P, _LEVELS[key], float(enter_fraction), float(torque_limit))
     if method == "vdot":
-        c = verified_level(robot, feedback, P, torque_limit=torque_limit, seed=seed)
+        c = verified_level(robot, feedback, P, torque_limit=torque_limit, rng_seed=rng_seed)
     else:
-        c = simulated_level(robot, feedback, P, torque_limit=torque_limit, seed=seed)
+        c = simulated_level(robot, feedback, P, torque_limit=torque_limit, rng_seed=rng_seed)
     _LEVELS[key] = c
     return UprightRoa(feedback, P, c, float(enter_fraction), float(torque_limit))
 

@@ -49,7 +49,9 @@ def planar_energy_features(q: FloatArray, v: FloatArray) -> FloatArray:
     )
 
 
-def nominal_energy_parameters(robot: Any, n: int = 64, seed: int = 0) -> tuple[FloatArray, float]:
+def nominal_energy_parameters(
+    robot: Any, n: int = 64, rng_seed: int = 0
+) -> tuple[FloatArray, float]:
     """p_n with φᵀ p_n + const = robot.energy, fitted on random states; (p_n, max residual [J]).
 
     Raises:
@@ -61,7 +63,7 @@ def nominal_energy_parameters(robot: Any, n: int = 64, seed: int = 0) -> tuple[F
             f"energy identification needs a planar two-revolute chain (nq = nv = 2); robot "
             f"{robot.name} has nq = {robot.nq}, nv = {robot.nv}"
         )
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(rng_seed)
     rows, rhs = [], []
     for _ in range(n):
         q = rng.uniform(-np.pi, np.pi, 2)
