@@ -47,9 +47,6 @@ BIG_MODULES = {
     "impctl.runners.swingup": (
         'the Chapter 2-3 scenario runners share their set-up helpers'
     ),
-    "impctl.safe_fall.cli": (
-        "parsers and summaries of plan, run and validate; to split per subcommand"
-    ),
     "impctl.safe_fall.library": (
         'building, hashing and loading a library belong together'
     ),
@@ -152,7 +149,7 @@ def _is_runner(mod: str) -> bool:
     return (
         mod in RUNNER_MODULES
         or mod.startswith(RUNNER_PREFIXES)
-        or mod.endswith(".cli")  # a package's argparse wiring
+        or mod.endswith((".cli", "_cli"))  # a package's argparse wiring and its handlers
     )
 
 

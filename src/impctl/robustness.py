@@ -35,7 +35,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from impctl.errors import RobotDescriptionError, RobustnessError
-from impctl.robot.urdf_xml import parse_urdf
 
 __all__ = [
     "Case",
@@ -107,6 +106,8 @@ def perturbed_urdf(text: str, rng: np.random.Generator, rel: float = REL_PARAM) 
     """
     if not 0.0 <= rel < 1.0:
         raise RobustnessError(f"relative perturbation must be in [0, 1), got {rel}")
+    from impctl.robot.urdf_xml import parse_urdf  # (impctl.robot loads Pinocchio)
+
     try:
         root = parse_urdf(text, "URDF to perturb")  # DOCTYPEs and entities refused
     except RobotDescriptionError as exc:

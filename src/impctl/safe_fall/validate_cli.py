@@ -1,0 +1,188 @@
+"""``impctl safe-fall validate``: the planned fall replayed in MuJoCo on a real foot."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+from typing import Any
+
+from impctl._io import write_json
+from impctl.errors import ContactEngineMissingError
+from impctl.safe_fall.common_cli import _change, _load
+
+
+def _friction(text: str) -> float:
+    try:
+        x = float(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"--friction {text!r} is not a number") from exc
+    if not math.isfinite(x) or x <= 0.0:
+        raise argparse.ArgumentTypeError(
+            f"--friction {text}: the friction coefficient must be a finite number > 0"
+        )
+    return x
+
+
+def _add_validate(ss) -> None:
+    """``impctl safe-fall validate``: the planned fall replayed on a floor in MuJoCo."""
+    va = ss.add_parser(
+        "validate",
+        help="replay a planned fall on a floor in MuJoCo (real foot, friction, lift-off)",
+        description="Plan a fall (point-foot model) and replay its two impulse sets on a "
+        "floating-base MuJoCo model whose stance foot stands on a floor (its collision "
+        "geometry; a box sole for meshes), as ideal velocity jumps and as torque pulses within "
+        "the URDF effort limits. Prints planned vs achieved change of direction, slip, "
+        "lift-off and the first body on the floor; --json writes them, --animate the MuJoCo "
+        "fall beside the planner's.",
+    )
+    va.add_argument("robot", help="bundled robot name or URDF path")
+    g = va.add_mutually_exclusive_group(required=True)
+    g.add_argument("--change", type=_change, help="desired change of direction [deg]")
+    g.add_argument("--library", type=Path, help="library built by 'impctl safe-fall plan'")
+    va.add_argument(
+        "--within-limits",
+        action="store_true",
+        help="plan the first impulse set within the URDF velocity limits and torque budget",
+    )
+    va.add_argument(
+        "--friction", type=_friction, default=0.8, help="foot-floor friction (default 0.8)"
+    )
+    va.add_argument(
+        "--contact-feasible",
+        action="store_true",
+        help="plan the first impulse set so that the pivot's impulses and its force up to "
+        "--contact-until stay inside the friction cone of --friction (a foot that only pushes "
+        "and does not slip); exit 2 with the contact-feasible range if the change is outside it",
+    )
+    va.add_argument(
+        "--contact-pivot",
+        choices=("edge-end", "point"),
+        default="edge-end",
+        help="with --contact-feasible: pivot from phi_A on about the end of the sole's edge the "
+        "foot rolls onto, the sole kept above the floor (default), or about the robot's "
+        "contact point throughout",
+    )
+    va.add_argument(
+        "--sole-lift",
+        type=float,
+        default=0.0,
+        metavar="MM",
+        help="with --contact-feasible: height [mm] the sole away from the pivot must keep from "
+        "the second sample on, so the foot clearly rolls onto its pivot (default 0)",
+    )
+    va.add_argument(
+        "--contact-until",
+        type=float,
+        default=None,
+        metavar="DEG",
+        help="lean angle [deg] up to which --contact-feasible keeps the fall in the cone "
+        "(default phi_C)",
+    )
+    va.add_argument(
+        "--pivot",
+        choices=("support", "sidecar"),
+        default="support",
+        help="plan about the point the foot tips over (default) or the sidecar's contact point",
+    )
+    va.add_argument(
+        "--realisation",
+        choices=("all", "both", "ideal", "rigid", "high-gain"),
+        default="all",
+        help="impulse realisations to replay: ideal (velocity jump, the floor's impulse left "
+        "to MuJoCo), rigid (the floor's impulse solved as a rigid frictional impact), "
+        "high-gain (torque pulses); both = ideal and high-gain; default all",
+    )
+    va.add_argument("--state", type=Path, help="initial state file (JSON/TOML: q_deg, v_deg_s)")
+    va.add_argument("--json", type=Path, dest="json_out", help="write the measurements here")
+    va.add_argument("--animate", type=Path, help="write the MuJoCo and planned falls (HTML)")
+    va.add_argument("--workers", type=int, default=None, help="local worker processes")
+    va.set_defaults(func=_validate)
+
+
+def _validate_summary(m: dict[str, Any]) -> str:
+    p = m["planned"]
+    lines = [
+        f"robot {m['robot']} (friction {m['friction']:g}): planned change "
+        f"{p['change_deg']:+.2f} deg (desired {m['desired_change_deg']:+.1f})",
+    ]
+    cd = m["contact_default"]
+    lines.append(
+        f"  MuJoCo default fall: psi differs from the planned default by "
+        f"{cd['difference_to_planned_default_deg']:+.2f} deg"
+    )
+    for rz, x in m["contact"].items():
+        lift = f"at phi = {x['lift_off_phi_deg']:.1f} deg" if x["lift_off"] else "no"
+        lines.append(
+            f"  {rz}: achieved {x['change_deg']:+.2f} deg (error {x['error_deg']:+.2f}, "
+            f"vs plan {x['difference_to_plan_deg']:+.2f}); slip {x['slip_m'] * 1e3:.0f} mm; "
+            f"lift-off {lift}; first on the floor: {x['first_touch'] or 'none'}"
+        )
+    pp = m["pinned_pivot_ideal"]
+    if pp is not None:
+        lines.append(
+            f"  reference, pivot pinned to the floor (ideal): {pp['change_deg']:+.2f} deg "
+            f"(vs plan {pp['difference_to_plan_deg']:+.2f})"
+        )
+    cf = m.get("contact_feasible_plan")
+    if cf is not None:
+        need = ", ".join(f"{k} {v:.2f}" for k, v in cf["required_friction"].items())
+        sole = cf.get("sole_clearance_m")
+        lines.append(
+            f"  contact-feasible plan up to phi = {cf['until_deg']:.1f} deg, pivot {cf['pivot']}: "
+            f"required friction {need} (mu {cf['friction']:g}, margin {cf['margin']:g})"
+            + ("" if sole is None else f"; sole {sole * 1e3:+.1f} mm above the floor at least")
+        )
+    pc = m["planned_contact"]
+    if pc["holds_until_phi_deg"] is not None:
+        lines.append(
+            f"  point-foot reaction leaves the friction cone at phi = "
+            f"{pc['holds_until_phi_deg']:.1f} deg: {pc['reason']}"
+        )
+    lines.append(
+        f"  validation {m['seconds']['validation']:.2f} s (plan {m['seconds']['plan']:.2f} s)"
+    )
+    return "\n".join(lines)
+
+
+def _validate(args) -> int:
+    try:
+        import mujoco  # noqa: F401
+    except ImportError as exc:
+        raise ContactEngineMissingError(
+            "safe-fall validate needs MuJoCo: pip install 'impctl[validate]'"
+        ) from exc
+    from impctl.runners.safe_fall_animation import animate_validation
+    from impctl.safe_fall.library import load_library
+    from impctl.safe_fall.validate import validate_safe_fall
+
+    robot, q0, v0 = _load(args)
+    lib = load_library(args.library, robot) if args.library else None
+    rz = {
+        "all": ("ideal", "rigid", "high-gain"),
+        "both": ("ideal", "high-gain"),
+    }.get(args.realisation, (args.realisation,))
+    val = validate_safe_fall(
+        robot,
+        q0,
+        v0,
+        change_deg=args.change,
+        library=lib,
+        within_limits=args.within_limits,
+        friction=args.friction,
+        realisations=rz,
+        pivot=args.pivot,
+        contact_feasible=args.contact_feasible,
+        contact_until_deg=args.contact_until,
+        contact_pivot=args.contact_pivot,
+        contact_sole_lift=args.sole_lift * 1e-3,
+        **({} if args.contact_feasible else {"workers": args.workers, "progress": True}),
+    )
+    print(_validate_summary(val.metrics))
+    if args.json_out:
+        write_json(args.json_out, val.metrics)
+        print(f"wrote {args.json_out}")
+    if args.animate:
+        animate_validation(val, args.animate)
+        print(f"wrote {args.animate}")
+    return 0
