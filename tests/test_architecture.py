@@ -56,15 +56,15 @@ BIG_MODULES = {
     "impctl.safe_fall.online": (
         "the online step and its records share the planner's precomputed state"
     ),
-    "impctl.safe_fall.run": (
-        "single and range libraries and the end-to-end run share the library keys"
+    "impctl.safe_fall.builders": (
+        "the three library builders share the cache key, the spec and the worker pool"
     ),
     "impctl.safe_fall.validate": (
         "one contact-engine replay plus the support-pivot re-rooting it needs"
     ),
     "impctl.safe_fall.within_limits": (
-        'the within-limits optimisation and its hand-written SQP share their state; it goes '
-        'when the SQP is replaced by a maintained solver'
+        "the within-limits problem and its hand-written SQP (measured faster than SciPy's "
+        "SLSQP) share one cached shooting state"
     ),
     "impctl.simulate": (
         "the hybrid simulator's event loop (flows, guards, resets, both time directions) is "

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import impctl.safe_fall.builders as sf_builders
 import impctl.safe_fall.run as sf_run
 from impctl.cli import main
 from impctl.errors import LibraryError
@@ -29,17 +30,17 @@ def robot():
 
 def test_cache_key_has_package_and_format_version(robot, monkeypatch):
     q0, v0 = initial_state(robot)
-    key = sf_run._library_key(robot, q0, v0, 20.0, (8, 4))
-    assert key == sf_run._library_key(robot, q0, v0, 20.0, (8, 4))
-    monkeypatch.setattr(sf_run, "__version__", "0.0.0-other")
-    assert sf_run._library_key(robot, q0, v0, 20.0, (8, 4)) != key
+    key = sf_builders._library_key(robot, q0, v0, 20.0, (8, 4))
+    assert key == sf_builders._library_key(robot, q0, v0, 20.0, (8, 4))
+    monkeypatch.setattr(sf_builders, "__version__", "0.0.0-other")
+    assert sf_builders._library_key(robot, q0, v0, 20.0, (8, 4)) != key
     monkeypatch.undo()
-    monkeypatch.setattr(sf_run, "FORMAT_VERSION", sf_run.FORMAT_VERSION + 1)
-    assert sf_run._library_key(robot, q0, v0, 20.0, (8, 4)) != key
+    monkeypatch.setattr(sf_builders, "FORMAT_VERSION", sf_builders.FORMAT_VERSION + 1)
+    assert sf_builders._library_key(robot, q0, v0, 20.0, (8, 4)) != key
     monkeypatch.undo()
     v1 = np.array(v0)
     v1[1] += 1e-6
-    assert sf_run._library_key(robot, q0, v1, 20.0, (8, 4)) != key
+    assert sf_builders._library_key(robot, q0, v1, 20.0, (8, 4)) != key
 
 
 # ------------------------------------------------------------------ distrustful loading

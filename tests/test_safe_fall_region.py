@@ -229,9 +229,9 @@ def test_many_specs_in_one_pool_give_each_spec_its_own_library(robot, centre):
     row, what build_library (chunks of 16) returns for each spec, half-widths included."""
     from dataclasses import replace
 
+    from impctl.safe_fall.builders import _spec_around
     from impctl.safe_fall.library import build_libraries, build_library
     from impctl.safe_fall.nominal import nominal_fall
-    from impctl.safe_fall.run import _spec_around
 
     nf = nominal_fall(robot, *centre, 10.0)
     specs = [

@@ -1,7 +1,9 @@
 """The first impulse set chosen within the robot's joint velocity limits and a torque budget.
 
-Over 400 lines: the within-limits optimisation and its hand-written SQP share their state; it goes
-when the SQP is replaced by a maintained solver.
+Over 400 lines: the within-limits problem (velocity limits, torque budget, contact constraints)
+and its hand-written SQP share one cached shooting state. The SQP is kept because it is measured
+faster than SciPy's SLSQP (3.9x less CPU) and trust-constr (15x) on the same problems, all
+solving every request (bench/bench_within_limits.py).
 
 Eq. (5.12) picks the first impulse set by a plain pseudo-inverse, and the shooting correction
 of :meth:`~impctl.safe_fall.online.SafeFallPlanner.refine` by an unconstrained Newton
