@@ -84,21 +84,35 @@ def make_rhs(robot: Robot) -> Callable[[float, np.ndarray], np.ndarray]:
 # ---------------------------------------------------------------------------------- runners
 def run_impctl(robot: Robot, rtol: float, atol: float | None = None) -> np.ndarray:
     traj = simulate(
-        robot, PDController(), Q0, V0, T_END, rtol=rtol, atol=rtol if atol is None else atol,
+        robot,
+        PDController(),
+        Q0,
+        V0,
+        T_END,
+        rtol=rtol,
+        atol=rtol if atol is None else atol,
         max_step=T_END,
     )
     return np.r_[traj.q[-1], traj.v[-1]]
 
 
 def run_solve_ivp(robot: Robot, method="RK45", rtol=1e-8, atol=1e-10) -> np.ndarray:
-    sol = solve_ivp(make_rhs(robot), (0.0, T_END), np.r_[Q0, V0], method=method, rtol=rtol,
-                    atol=atol)
+    sol = solve_ivp(
+        make_rhs(robot), (0.0, T_END), np.r_[Q0, V0], method=method, rtol=rtol, atol=atol
+    )
     return sol.y[:, -1]
 
 
 def run_odeint(robot: Robot, rtol=1e-8, atol=1e-10) -> np.ndarray:
-    y = odeint(make_rhs(robot), np.r_[Q0, V0], [0.0, T_END], tfirst=True, rtol=rtol, atol=atol,
-               mxstep=1_000_000)
+    y = odeint(
+        make_rhs(robot),
+        np.r_[Q0, V0],
+        [0.0, T_END],
+        tfirst=True,
+        rtol=rtol,
+        atol=atol,
+        mxstep=1_000_000,
+    )
     return y[-1]
 
 
@@ -183,8 +197,10 @@ def check_models(robot: Robot, model) -> float:
     mujoco.mj_fullM(model, data, M)
     dM = float(np.abs(M - robot.mass_matrix(q)).max())
     dh = float(np.abs(data.qfrc_bias - robot.bias(q, v)).max())
-    print(f"model check at q = {q}, v = {v}: max|M_mj - M_pin| = {dM:.1e}, "
-          f"max|h_mj - h_pin| = {dh:.1e}, gravity {model.opt.gravity}")
+    print(
+        f"model check at q = {q}, v = {v}: max|M_mj - M_pin| = {dM:.1e}, "
+        f"max|h_mj - h_pin| = {dh:.1e}, gravity {model.opt.gravity}"
+    )
     return max(dM, dh)
 
 
@@ -234,8 +250,7 @@ def count_rhs(robot: Robot, rtol: float) -> tuple[int, int]:
 
     robot.forward_dynamics = counting  # type: ignore[method-assign]
     try:
-        traj = simulate(robot, PDController(), Q0, V0, T_END, rtol=rtol, atol=rtol,
-                        max_step=T_END)
+        traj = simulate(robot, PDController(), Q0, V0, T_END, rtol=rtol, atol=rtol, max_step=T_END)
     finally:
         del robot.forward_dynamics
     return n[0], len(traj.t)
@@ -247,8 +262,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--profile", action="store_true", help="cProfile impctl's simulate")
     args = ap.parse_args(argv)
     robot = load_robot("acrobot")
-    print(f"closed-loop Acrobot, {T_END:g} s, PD on the elbow (kp {KP}, kd {KD}, "
-          f"θ2* {TH2_REF}), x0 = {np.r_[Q0, V0].round(4).tolist()}, median of {args.repeats}")
+    print(
+        f"closed-loop Acrobot, {T_END:g} s, PD on the elbow (kp {KP}, kd {KD}, "
+        f"θ2* {TH2_REF}), x0 = {np.r_[Q0, V0].round(4).tolist()}, median of {args.repeats}"
+    )
 
     f = make_rhs(robot)
     ref = solve_ivp(f, (0, T_END), np.r_[Q0, V0], method="DOP853", rtol=1e-13, atol=1e-13).y[:, -1]
@@ -269,8 +286,10 @@ def main(argv: list[str] | None = None) -> int:
         (f"impctl simulate (DOP853, rtol {IMPCTL_RTOL:g})", lambda: run_impctl(robot, IMPCTL_RTOL)),
         ("impctl simulate (DOP853, rtol 1e-10)", lambda: run_impctl(robot, 1e-10)),
         ("solve_ivp RK45 (rtol 1e-8, atol 1e-10)", lambda: run_solve_ivp(robot)),
-        ("solve_ivp DOP853 (rtol 1e-10, atol 1e-10)",
-         lambda: run_solve_ivp(robot, "DOP853", 1e-10, 1e-10)),
+        (
+            "solve_ivp DOP853 (rtol 1e-10, atol 1e-10)",
+            lambda: run_solve_ivp(robot, "DOP853", 1e-10, 1e-10),
+        ),
         ("odeint LSODA (rtol 1e-8, atol 1e-10)", lambda: run_odeint(robot)),
         ("python RK4 1 kHz, ZOH", lambda: run_python_rk4_zoh(robot)),
     ]
@@ -287,22 +306,31 @@ def main(argv: list[str] | None = None) -> int:
         ratio = f"{t / t_mj:10.2f}" if t_mj else f"{'-':>10}"
         print(f"{name:44} {1e3 * t:10.2f} {ratio} {np.linalg.norm(y - ref):12.2e}")
     if model is not None:
-        print(f"MuJoCo vs Python RK4 with the same ZOH: {np.linalg.norm(y_mj - ref_rk4):.2e} "
-              "(same model, same algorithm)")
-        print(f"MuJoCo vs the exact ZOH solution: {np.linalg.norm(y_mj - ref_zoh):.2e} "
-              "(its RK4 truncation error at 1 kHz)")
-        print(f"the ZOH itself moves the final state by {np.linalg.norm(ref_zoh - ref):.2e} "
-              "(exact ZOH vs exact continuous PD)")
+        print(
+            f"MuJoCo vs Python RK4 with the same ZOH: {np.linalg.norm(y_mj - ref_rk4):.2e} "
+            "(same model, same algorithm)"
+        )
+        print(
+            f"MuJoCo vs the exact ZOH solution: {np.linalg.norm(y_mj - ref_zoh):.2e} "
+            "(its RK4 truncation error at 1 kHz)"
+        )
+        print(
+            f"the ZOH itself moves the final state by {np.linalg.norm(ref_zoh - ref):.2e} "
+            "(exact ZOH vs exact continuous PD)"
+        )
 
     print("\nimpctl accuracy/speed trade-off (atol = rtol, max_step = 10 s):")
-    print(f"{'rtol':>8} {'median ms':>10} {'vs MuJoCo':>10} {'|y - y_ref|':>12} {'RHS evals':>10}"
-          f" {'samples':>8}")
+    print(
+        f"{'rtol':>8} {'median ms':>10} {'vs MuJoCo':>10} {'|y - y_ref|':>12} {'RHS evals':>10}"
+        f" {'samples':>8}"
+    )
     for rtol in (1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12):
         t, y = timed(lambda rtol=rtol: run_impctl(robot, rtol), max(3, args.repeats // 2))
         nf, ns = count_rhs(robot, rtol)
         ratio = f"{t / t_mj:10.2f}" if t_mj else f"{'-':>10}"
-        print(f"{rtol:8.0e} {1e3 * t:10.2f} {ratio} {np.linalg.norm(y - ref):12.2e} {nf:10d}"
-              f" {ns:8d}")
+        print(
+            f"{rtol:8.0e} {1e3 * t:10.2f} {ratio} {np.linalg.norm(y - ref):12.2e} {nf:10d} {ns:8d}"
+        )
 
     if args.profile:
         print(f"\ncProfile of one impctl run (rtol {IMPCTL_RTOL:g}), by own time:")

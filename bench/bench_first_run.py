@@ -43,13 +43,14 @@ impctl.cli.build_parser()
 mark("imports")
 from impctl.robot import load_robot
 from impctl.safe_fall.library import build_library
+import impctl.safe_fall.builders as builders
 import impctl.safe_fall.run as run_mod
 method, rtol = sys.argv[1], float(sys.argv[2])
-real = run_mod.build_library
+real = builders.build_library
 def patched(robot, spec, **kw):
     from dataclasses import replace
     return real(robot, replace(spec, rtol=rtol), method=method, **kw)
-run_mod.build_library = patched
+builders.build_library = patched
 robot = load_robot("humanoid7")
 q0, v0 = run_mod.initial_state(robot)
 lib = run_mod.default_library(robot, q0, v0, 20.0, workers=2, cache=False)

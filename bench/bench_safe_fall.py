@@ -117,5 +117,6 @@ def main() -> None:
             f"library {lib_bytes / 1e6:.1f} MB, peak alloc while indexing {peak / 1e6:.1f} MB"
         )
 
+
 if __name__ == "__main__":
     main()

@@ -101,9 +101,16 @@ def run_one(argv: list[str], tmp: Path, timeout: float) -> dict:
             f, line, fn = frames[-1]
             site = f"{Path(f).name}:{line} {fn}: {exc_line[:80]}"
     left = sorted(_snapshot(tmp) - before) if code == 2 else []  # bad input writes nothing
-    return {"argv": argv, "code": code, "timed_out": timed_out, "traceback": tb, "site": site,
-            "left_behind": left, "seconds": seconds,
-            "stderr_tail": stderr.strip().splitlines()[-1][:200] if stderr.strip() else ""}
+    return {
+        "argv": argv,
+        "code": code,
+        "timed_out": timed_out,
+        "traceback": tb,
+        "site": site,
+        "left_behind": left,
+        "seconds": seconds,
+        "stderr_tail": stderr.strip().splitlines()[-1][:200] if stderr.strip() else "",
+    }
 
 
 def main() -> int:
@@ -138,15 +145,18 @@ def main() -> int:
                 log.write(json.dumps(rec) + "\n")
                 log.flush()
             if (i + 1) % 100 == 0:
-                sys.stderr.write(f"[{i + 1}/{args.n}] tracebacks {n_tb}, timeouts {n_to}, "
-                                 f"left-behind {n_left}\n")
+                sys.stderr.write(
+                    f"[{i + 1}/{args.n}] tracebacks {n_tb}, timeouts {n_to}, left-behind {n_left}\n"
+                )
     finally:
         shutil.rmtree(root, ignore_errors=True)
     wall = time.perf_counter() - t_start
     print(f"{args.n} invocations in {wall:.0f} s (timeout {args.timeout:g} s, seed {args.seed})")
     print("exit codes:", dict(sorted(codes.items())))
-    print(f"tracebacks: {n_tb} from {len(sites)} distinct sites; timeouts: {n_to}; "
-          f"failed runs leaving files: {n_left}")
+    print(
+        f"tracebacks: {n_tb} from {len(sites)} distinct sites; timeouts: {n_to}; "
+        f"failed runs leaving files: {n_left}"
+    )
     for s, k in sites.most_common():
         print(f"  {k:5d}  {s}")
     return 0

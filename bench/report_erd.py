@@ -75,9 +75,14 @@ def _latency(planner: SafeFallPlanner, qA, vA, n: int, seed: int) -> dict[str, f
         v = vA + np.radians(rng.normal(0.0, 5.0, vA.shape))
         us.append(planner.decide(q, v).decision_us)
     a = np.asarray(us)
-    return {"p50_us": _r(np.percentile(a, 50), 1), "p90_us": _r(np.percentile(a, 90), 1),
-            "p99_us": _r(np.percentile(a, 99), 1), "queries": n,
-            "load_average_1min": _r(os.getloadavg()[0], 2), "cpus": os.cpu_count()}
+    return {
+        "p50_us": _r(np.percentile(a, 50), 1),
+        "p90_us": _r(np.percentile(a, 90), 1),
+        "p99_us": _r(np.percentile(a, 99), 1),
+        "queries": n,
+        "load_average_1min": _r(os.getloadavg()[0], 2),
+        "cpus": os.cpu_count(),
+    }
 
 
 def report_robot(name: str, starts: int, samples: tuple[int, int], animate: bool) -> dict[str, Any]:
@@ -111,8 +116,9 @@ def report_robot(name: str, starts: int, samples: tuple[int, int], animate: bool
     out["range_time_s"] = _r(time.perf_counter() - t0, 2)
     out["range_shots"] = rr.evaluations
     t0 = time.perf_counter()
-    rv = reachable_range_detail(planner, qA, vA, starts=starts, torque_factor=1e9,
-                                limit_braking=False)
+    rv = reachable_range_detail(
+        planner, qA, vA, starts=starts, torque_factor=1e9, limit_braking=False
+    )
     out["range_velocity_limits_only_deg"] = [_r(rv.min_change_deg), _r(rv.max_change_deg)]
     out["range_velocity_limits_only_time_s"] = _r(time.perf_counter() - t0, 2)
     # ------------------------------------------------------------ +20° request
@@ -131,8 +137,14 @@ def report_robot(name: str, starts: int, samples: tuple[int, int], animate: bool
         # one here up to the integrator's tolerance) still has the target in range
         edge = float(exc.closest_change)
         plan_change = edge - math.copysign(0.1, REQUEST_DEG - edge)
-        wl = plan_within_limits(planner, qA, vA, psi_def + math.radians(plan_change),
-                                starts=starts, v_plus0=jump_rr(planner, qA, vA, rr, plan_change))
+        wl = plan_within_limits(
+            planner,
+            qA,
+            vA,
+            psi_def + math.radians(plan_change),
+            starts=starts,
+            v_plus0=jump_rr(planner, qA, vA, rr, plan_change),
+        )
     req["plan_time_s"] = _r(time.perf_counter() - t0, 2)
     req["within_limits_change_deg"] = _r(wl.psi_deg - math.degrees(psi_def))
     req["within_limits_error_deg"] = _r(wl.psi_deg - math.degrees(psi_def) - REQUEST_DEG)
@@ -152,8 +164,9 @@ def report_robot(name: str, starts: int, samples: tuple[int, int], animate: bool
     except UnreachableTargetError as exc:
         req["unconstrained"] = {
             "reached": False,
-            "closest_change_deg": None if exc.closest is None else _r(
-                math.degrees(wrap_angle(math.radians(exc.closest) - psi_def))),
+            "closest_change_deg": None
+            if exc.closest is None
+            else _r(math.degrees(wrap_angle(math.radians(exc.closest) - psi_def))),
             "message": str(exc),
         }
     out["request_plus20"] = req
@@ -170,23 +183,26 @@ def report_robot(name: str, starts: int, samples: tuple[int, int], animate: bool
 
     default = simulate(robot, SafeFallController(robot, "default"), q0, v0, 10.0, **opts)
     baseline = simulate(robot, SafeFallController(robot, "baseline"), q0, v0, 10.0, **opts)
-    controlled = simulate(robot, SafeFallController(robot, "two_sets", decide), q0, v0, 10.0,
-                          **opts)
+    controlled = simulate(
+        robot, SafeFallController(robot, "two_sets", decide), q0, v0, 10.0, **opts
+    )
     md, mb, mc = (fall_metrics(robot, tr) for tr in (default, baseline, controlled))
     jumps = []
     for ev in mc.impulses:
         j = np.asarray(ev["active_velocity_jump_rad_s"])
         after = np.asarray(ev["active_velocity_after_rad_s"])
-        jumps.append({
-            "label": ev["label"],
-            "phi_deg": _r(ev["phi_deg"], 2),
-            "jump_rad_s": np.round(j, 3).tolist(),
-            "after_rad_s": np.round(after, 3).tolist(),
-            "jump_over_limit": np.round(np.abs(j) / vlim, 3).tolist(),
-            "after_over_limit": np.round(np.abs(after) / vlim, 3).tolist(),
-            "impulse_Nms": np.round(ev["impulse_Nms"], 3).tolist(),
-            "exceeds_velocity_limits": ev["exceeds_velocity_limits"],
-        })
+        jumps.append(
+            {
+                "label": ev["label"],
+                "phi_deg": _r(ev["phi_deg"], 2),
+                "jump_rad_s": np.round(j, 3).tolist(),
+                "after_rad_s": np.round(after, 3).tolist(),
+                "jump_over_limit": np.round(np.abs(j) / vlim, 3).tolist(),
+                "after_over_limit": np.round(np.abs(after) / vlim, 3).tolist(),
+                "impulse_Nms": np.round(ev["impulse_Nms"], 3).tolist(),
+                "exceeds_velocity_limits": ev["exceeds_velocity_limits"],
+            }
+        )
     change_sim = math.degrees(wrap_angle(math.radians(mc.psi_final_deg - md.psi_final_deg)))
     out["simulated_within_limits_fall"] = {
         "planned_change_deg": _r(plan_change),
@@ -204,8 +220,15 @@ def report_robot(name: str, starts: int, samples: tuple[int, int], animate: bool
     }
     # ------------------------------------------------------------ library + latency
     t0 = time.perf_counter()
-    lib = default_library(robot, q0, v0, plan_change, samples=samples,
-                          workers=min(2, os.cpu_count() or 1), cache=False)
+    lib = default_library(
+        robot,
+        q0,
+        v0,
+        plan_change,
+        samples=samples,
+        workers=min(2, os.cpu_count() or 1),
+        cache=False,
+    )
     build_s = time.perf_counter() - t0
     lp = SafeFallPlanner(robot, lib)
     lp.decide(qA, vA)  # warm-up
@@ -220,28 +243,32 @@ def report_robot(name: str, starts: int, samples: tuple[int, int], animate: bool
     d = lp.decide(qA, vA)
     shot_lib = lp.shoot(qA, d.v_plus)
     out["library"]["library_only_change_deg"] = (
-        _r(math.degrees(wrap_angle(shot_lib.psi_E - psi_def))) if shot_lib.ok else None)
+        _r(math.degrees(wrap_angle(shot_lib.psi_E - psi_def))) if shot_lib.ok else None
+    )
     out["library"]["library_only_limit_ratios"] = {
-        k: _r(v) for k, v in limit_ratios(planner, qA, vA, d.v_plus).items()}
+        k: _r(v) for k, v in limit_ratios(planner, qA, vA, d.v_plus).items()
+    }
     t0 = time.perf_counter()
     ws = plan_within_limits(planner, qA, vA, psi_plan, starts=starts, v_plus0=d.v_plus)
     out["library"]["within_limits_from_library_ms"] = _r((time.perf_counter() - t0) * 1e3, 1)
-    out["library"]["within_limits_from_library_change_deg"] = _r(
-        ws.psi_deg - math.degrees(psi_def))
+    out["library"]["within_limits_from_library_change_deg"] = _r(ws.psi_deg - math.degrees(psi_def))
     out["library"]["within_limits_from_library_method"] = ws.method
     # ... and with the reachable range computed offline (at the nominal state at A)
     t0 = time.perf_counter()
-    wr = plan_within_limits(planner, qA, vA, psi_plan, starts=starts, v_plus0=d.v_plus,
-                            reachable=rr)
+    wr = plan_within_limits(
+        planner, qA, vA, psi_plan, starts=starts, v_plus0=d.v_plus, reachable=rr
+    )
     out["library"]["within_limits_offline_range_ms"] = _r((time.perf_counter() - t0) * 1e3, 1)
     out["library"]["within_limits_offline_range_change_deg"] = _r(
-        wr.psi_deg - math.degrees(psi_def))
+        wr.psi_deg - math.degrees(psi_def)
+    )
     out["library"]["within_limits_offline_range_method"] = wr.method
     # the same online step for a target in the middle of the reachable range
     mid = 0.5 * (rr.min_change_deg + rr.max_change_deg)
     t0 = time.perf_counter()
-    wm = plan_within_limits(planner, qA, vA, psi_def + math.radians(mid), starts=starts,
-                            v_plus0=d.v_plus)
+    wm = plan_within_limits(
+        planner, qA, vA, psi_def + math.radians(mid), starts=starts, v_plus0=d.v_plus
+    )
     out["library"]["mid_range_target_deg"] = _r(mid)
     out["library"]["mid_range_within_limits_ms"] = _r((time.perf_counter() - t0) * 1e3, 1)
     out["library"]["mid_range_within_limits_change_deg"] = _r(wm.psi_deg - math.degrees(psi_def))
@@ -252,18 +279,32 @@ def report_robot(name: str, starts: int, samples: tuple[int, int], animate: bool
         from impctl.viz.animation import Ghost, Markers, animate_trajectory
 
         # as impctl.runners.safe_fall_animation.animate_safe_fall, with a bounding-box ghost
-        markers = Markers(impulses=True, lean_line=True, ground=0.0,
-                          desired_psi=psi_def + math.radians(REQUEST_DEG), reference_psi=psi_def)
-        title = (f"{name}: fall direction changed by {change_sim:.2f}° within joint limits "
-                 f"(requested {REQUEST_DEG:+.0f}°, reachable {rr.min_change_deg:+.1f}..."
-                 f"{rr.max_change_deg:+.1f}°); ghost (boxes): default fall")
+        markers = Markers(
+            impulses=True,
+            lean_line=True,
+            ground=0.0,
+            desired_psi=psi_def + math.radians(REQUEST_DEG),
+            reference_psi=psi_def,
+        )
+        title = (
+            f"{name}: fall direction changed by {change_sim:.2f}° within joint limits "
+            f"(requested {REQUEST_DEG:+.0f}°, reachable {rr.min_change_deg:+.1f}..."
+            f"{rr.max_change_deg:+.1f}°); ghost (boxes): default fall"
+        )
         path = animate_trajectory(
-            robot, controlled, OUT / f"{name}_fall.html",
+            robot,
+            controlled,
+            OUT / f"{name}_fall.html",
             ghosts=[Ghost(box_ghost(robot), default, opacity=0.3, label="default fall")],
-            markers=markers, title=title, label="two impulse sets within limits",
-            mesh_max_faces=MESH_MAX_FACES)
-        out["animation"] = {"path": str(path.relative_to(OUT.parents[1])),
-                            "bytes": path.stat().st_size}
+            markers=markers,
+            title=title,
+            label="two impulse sets within limits",
+            mesh_max_faces=MESH_MAX_FACES,
+        )
+        out["animation"] = {
+            "path": str(path.relative_to(OUT.parents[1])),
+            "bytes": path.stat().st_size,
+        }
     return out
 
 
@@ -275,8 +316,9 @@ def _stl_bounds(path: Path) -> tuple[np.ndarray, np.ndarray] | None:
     n = int(np.frombuffer(data, "<u4", 1, 80)[0])
     if len(data) != 84 + 50 * n or n == 0:
         return None
-    tri = np.frombuffer(data, np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")]),
-                        n, 84)
+    tri = np.frombuffer(
+        data, np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")]), n, 84
+    )
     v = tri["v"].reshape(-1, 3).astype(float)
     return v.min(axis=0), v.max(axis=0)
 
@@ -332,70 +374,94 @@ def jump_rr(planner, qA, vA, rr, change_deg):
 
 
 def _markdown(rows: list[dict[str, Any]]) -> str:
-    L = ["# Safe fall of the example-robot-data humanoids within joint limits", "",
-         "Generated by `PYTHONPATH=src python bench/report_erd.py` (all numbers computed). "
-         f"Limits: URDF velocity limits on the active velocities after the first impulse set "
-         f"and at C (= the braking jump); impulse budget |Ī_j| ≤ c·τ̄_j·Δt with c = "
-         f"{TORQUE_FACTOR:g}, Δt = {IMPULSE_DURATION:g} s, for both impulse sets. "
-         "φ̄_A/φ̄_C/φ̄_E and the push are the sidecars' `[safe_fall]` values.", ""]
+    L = [
+        "# Safe fall of the example-robot-data humanoids within joint limits",
+        "",
+        "Generated by `PYTHONPATH=src python bench/report_erd.py` (all numbers computed). "
+        f"Limits: URDF velocity limits on the active velocities after the first impulse set "
+        f"and at C (= the braking jump); impulse budget |Ī_j| ≤ c·τ̄_j·Δt with c = "
+        f"{TORQUE_FACTOR:g}, Δt = {IMPULSE_DURATION:g} s, for both impulse sets. "
+        "φ̄_A/φ̄_C/φ̄_E and the push are the sidecars' `[safe_fall]` values.",
+        "",
+    ]
     for o in rows:
         req = o["request_plus20"]
         sim = o["simulated_within_limits_fall"]
         lib = o["library"]
-        L += [f"## {o['robot']}", "",
-              f"* active joints: {', '.join(o['active_joints'])}; velocity limits "
-              f"{o['velocity_limits_rad_s']} rad/s; impulse budget "
-              f"{[round(x, 2) for x in o['impulse_budget_Nms']]} N·m·s",
-              f"* push (seed coordinates): q0 = {o['push']['q0_deg']}°, "
-              f"q̇0 = {o['push']['v0_deg_s']}°/s",
-              f"* **default fall direction** ψ = {o['psi_default_deg']}° "
-              f"(limit ratios of 'no impulse': {o['no_impulse_limit_ratios']})",
-              f"* **reachable range within limits**: {o['range_within_limits_deg']}° "
-              f"({o['range_time_s']} s, {o['range_shots']} shots; {o['range_method']}); "
-              f"velocity limits only: {o['range_velocity_limits_only_deg']}°"]
+        L += [
+            f"## {o['robot']}",
+            "",
+            f"* active joints: {', '.join(o['active_joints'])}; velocity limits "
+            f"{o['velocity_limits_rad_s']} rad/s; impulse budget "
+            f"{[round(x, 2) for x in o['impulse_budget_Nms']]} N·m·s",
+            f"* push (seed coordinates): q0 = {o['push']['q0_deg']}°, "
+            f"q̇0 = {o['push']['v0_deg_s']}°/s",
+            f"* **default fall direction** ψ = {o['psi_default_deg']}° "
+            f"(limit ratios of 'no impulse': {o['no_impulse_limit_ratios']})",
+            f"* **reachable range within limits**: {o['range_within_limits_deg']}° "
+            f"({o['range_time_s']} s, {o['range_shots']} shots; {o['range_method']}); "
+            f"velocity limits only: {o['range_velocity_limits_only_deg']}°",
+        ]
         if req["within_limits"] == "reached":
-            L.append(f"* **+20° request**: reached within limits, change "
-                     f"{req['within_limits_change_deg']}° (error "
-                     f"{req['within_limits_error_deg']}°), ratios {req['within_limits_ratios']}")
+            L.append(
+                f"* **+20° request**: reached within limits, change "
+                f"{req['within_limits_change_deg']}° (error "
+                f"{req['within_limits_error_deg']}°), ratios {req['within_limits_ratios']}"
+            )
         else:
-            L.append(f"* **+20° request**: not reachable within limits; closest "
-                     f"{req['closest_change_deg']}° (error {req['within_limits_error_deg']}°), "
-                     f"ratios there {req['within_limits_ratios']}")
+            L.append(
+                f"* **+20° request**: not reachable within limits; closest "
+                f"{req['closest_change_deg']}° (error {req['within_limits_error_deg']}°), "
+                f"ratios there {req['within_limits_ratios']}"
+            )
         un = req["unconstrained"]
         if un["reached"]:
-            L.append(f"* unconstrained Newton (`refine`): change {un['change_deg']}° in "
-                     f"{un['iterations']} iterations, limit ratios {un['limit_ratios']}")
+            L.append(
+                f"* unconstrained Newton (`refine`): change {un['change_deg']}° in "
+                f"{un['iterations']} iterations, limit ratios {un['limit_ratios']}"
+            )
         else:
-            L.append(f"* unconstrained Newton (`refine`): not reached, closest "
-                     f"{un['closest_change_deg']}°")
-        L.append(f"* **simulated within-limits fall** (planned change "
-                 f"{sim['planned_change_deg']}°): change {sim['change_deg']}° "
-                 f"(vs plan {sim['error_vs_plan_deg']}°, vs +20° "
-                 f"{sim['error_vs_request_deg']}°); exceeds velocity limits: "
-                 f"{sim['exceeds_velocity_limits']}; online within-limits plan "
-                 f"{sim['online_within_limits_plan_ms']} ms (warm start)")
-        L += ["", "| impulse set | φ [°] | Δv_a [rad/s] | |Δv_a|/v̄ | |v_a⁺|/v̄ | Ī [N·m·s] |",
-              "|---|---|---|---|---|---|"]
+            L.append(
+                f"* unconstrained Newton (`refine`): not reached, closest "
+                f"{un['closest_change_deg']}°"
+            )
+        L.append(
+            f"* **simulated within-limits fall** (planned change "
+            f"{sim['planned_change_deg']}°): change {sim['change_deg']}° "
+            f"(vs plan {sim['error_vs_plan_deg']}°, vs +20° "
+            f"{sim['error_vs_request_deg']}°); exceeds velocity limits: "
+            f"{sim['exceeds_velocity_limits']}; online within-limits plan "
+            f"{sim['online_within_limits_plan_ms']} ms (warm start)"
+        )
+        L += [
+            "",
+            "| impulse set | φ [°] | Δv_a [rad/s] | |Δv_a|/v̄ | |v_a⁺|/v̄ | Ī [N·m·s] |",
+            "|---|---|---|---|---|---|",
+        ]
         for j in sim["impulse_sets"]:
-            L.append(f"| {j['label']} | {j['phi_deg']} | {j['jump_rad_s']} | "
-                     f"{j['jump_over_limit']} | {j['after_over_limit']} | {j['impulse_Nms']} |")
-        L += ["",
-              f"* **library**: {lib['size']} states ({lib['samples'][0]}×{lib['samples'][1]} "
-              f"samples) built in {lib['build_time_s']} s on {lib['workers']} workers; online "
-              f"decision (look-up + Eq. 5.16) p50 {lib['latency']['p50_us']} µs, p90 "
-              f"{lib['latency']['p90_us']} µs, p99 {lib['latency']['p99_us']} µs over "
-              f"{lib['latency']['queries']} perturbed states (load average "
-              f"{lib['latency']['load_average_1min']} on {lib['latency']['cpus']} CPUs); "
-              f"library-only change {lib['library_only_change_deg']}° (ratios "
-              f"{lib['library_only_limit_ratios']}); within-limits correction from the "
-              f"library's answer: {lib['within_limits_from_library_change_deg']}° in "
-              f"{lib['within_limits_from_library_ms']} ms "
-              f"({lib['within_limits_from_library_method']}), with the range computed offline "
-              f"{lib['within_limits_offline_range_change_deg']}° in "
-              f"{lib['within_limits_offline_range_ms']} ms "
-              f"({lib['within_limits_offline_range_method']}); for the mid-range target "
-              f"{lib['mid_range_target_deg']}°: {lib['mid_range_within_limits_change_deg']}° in "
-              f"{lib['mid_range_within_limits_ms']} ms ({lib['mid_range_within_limits_method']})"]
+            L.append(
+                f"| {j['label']} | {j['phi_deg']} | {j['jump_rad_s']} | "
+                f"{j['jump_over_limit']} | {j['after_over_limit']} | {j['impulse_Nms']} |"
+            )
+        L += [
+            "",
+            f"* **library**: {lib['size']} states ({lib['samples'][0]}×{lib['samples'][1]} "
+            f"samples) built in {lib['build_time_s']} s on {lib['workers']} workers; online "
+            f"decision (look-up + Eq. 5.16) p50 {lib['latency']['p50_us']} µs, p90 "
+            f"{lib['latency']['p90_us']} µs, p99 {lib['latency']['p99_us']} µs over "
+            f"{lib['latency']['queries']} perturbed states (load average "
+            f"{lib['latency']['load_average_1min']} on {lib['latency']['cpus']} CPUs); "
+            f"library-only change {lib['library_only_change_deg']}° (ratios "
+            f"{lib['library_only_limit_ratios']}); within-limits correction from the "
+            f"library's answer: {lib['within_limits_from_library_change_deg']}° in "
+            f"{lib['within_limits_from_library_ms']} ms "
+            f"({lib['within_limits_from_library_method']}), with the range computed offline "
+            f"{lib['within_limits_offline_range_change_deg']}° in "
+            f"{lib['within_limits_offline_range_ms']} ms "
+            f"({lib['within_limits_offline_range_method']}); for the mid-range target "
+            f"{lib['mid_range_target_deg']}°: {lib['mid_range_within_limits_change_deg']}° in "
+            f"{lib['mid_range_within_limits_ms']} ms ({lib['mid_range_within_limits_method']})",
+        ]
         if "animation" in o:
             mb = o["animation"]["bytes"] / 1e6
             L.append(f"* animation: `{o['animation']['path']}` ({mb:.2f} MB)")

@@ -13,24 +13,113 @@ import random
 from pathlib import Path
 
 SCENARIOS = [
-    "roa_pendubot_1", "roa_ball_beam_1", "roa_cart_slope_2", "roa_rolling_acrobot_3",
-    "acrobot_xin_kaneda", "acrobot_swingup_impulsive", "acrobot_swingup_rest_to_rest",
-    "pendubot_p2_swingup", "acrobot_alternate_impulsive", "biped5_gait_one_step",
-    "biped5_gait_two_step", "biped3_no_gait", "biped5_walking_closed_loop", "swb_gait",
-    "swb_push_recovery_1", "swb_walking_closed_loop", "iot_table_8_1", "iot_example_8_2_1",
-    "iot_nmp_stable", "iot_nmp_unstable", "safe_fall_humanoid7",
+    "roa_pendubot_1",
+    "roa_ball_beam_1",
+    "roa_cart_slope_2",
+    "roa_rolling_acrobot_3",
+    "acrobot_xin_kaneda",
+    "acrobot_swingup_impulsive",
+    "acrobot_swingup_rest_to_rest",
+    "pendubot_p2_swingup",
+    "acrobot_alternate_impulsive",
+    "biped5_gait_one_step",
+    "biped5_gait_two_step",
+    "biped3_no_gait",
+    "biped5_walking_closed_loop",
+    "swb_gait",
+    "swb_push_recovery_1",
+    "swb_walking_closed_loop",
+    "iot_table_8_1",
+    "iot_example_8_2_1",
+    "iot_nmp_stable",
+    "iot_nmp_unstable",
+    "safe_fall_humanoid7",
 ]
-ROBOTS = ["acrobot", "pendubot", "ball_beam", "cart_pendulum_slope", "biped5", "humanoid7",
-          "swb_ch7", "rolling_acrobot_sim"]
-KEYS = ["t_end", "q0", "v0", "gain", "poles", "samples", "a2", "rows", "delta", "p", "kp",
-        "alpha", "beta_deg", "n_steps", "omega", "change_deg", "search.delta_n", "num", "den",
-        "amplitudes", "critical_bracket", "disturbances", "constraints", "tracking_poles",
-        "stabilizer", "robot", "reference", "sdot_i_deg_s", "periods", "nokey", "q_eq",
-        "samples_per_segment", "C", "kind", "impulses", "divergence_level", "alpha_deg"]
-BAD_NUMBERS = ["1e308", "inf", "-inf", "nan", "1e9", "-1e9", "0", "-0", "-1", "1e-320", "090000",
-               "", "abc", "0x10", "1_000", "1e6", "-1e-9", "3.5", "-7", "2e4", "1j", "[]", "{}",
-               "'x'", "true", "[1e308, 1e308]", "[1, 2, 3, 4, 5, 6, 7, 8]", "[[1, 2]]",
-               "[1e6, 1e6]", '""', "[nan, 0]", "[0, 0]", "{a = 1}", "[1]"]
+ROBOTS = [
+    "acrobot",
+    "pendubot",
+    "ball_beam",
+    "cart_pendulum_slope",
+    "biped5",
+    "humanoid7",
+    "swb_ch7",
+    "rolling_acrobot_sim",
+]
+KEYS = [
+    "t_end",
+    "q0",
+    "v0",
+    "gain",
+    "poles",
+    "samples",
+    "a2",
+    "rows",
+    "delta",
+    "p",
+    "kp",
+    "alpha",
+    "beta_deg",
+    "n_steps",
+    "omega",
+    "change_deg",
+    "search.delta_n",
+    "num",
+    "den",
+    "amplitudes",
+    "critical_bracket",
+    "disturbances",
+    "constraints",
+    "tracking_poles",
+    "stabilizer",
+    "robot",
+    "reference",
+    "sdot_i_deg_s",
+    "periods",
+    "nokey",
+    "q_eq",
+    "samples_per_segment",
+    "C",
+    "kind",
+    "impulses",
+    "divergence_level",
+    "alpha_deg",
+]
+BAD_NUMBERS = [
+    "1e308",
+    "inf",
+    "-inf",
+    "nan",
+    "1e9",
+    "-1e9",
+    "0",
+    "-0",
+    "-1",
+    "1e-320",
+    "090000",
+    "",
+    "abc",
+    "0x10",
+    "1_000",
+    "1e6",
+    "-1e-9",
+    "3.5",
+    "-7",
+    "2e4",
+    "1j",
+    "[]",
+    "{}",
+    "'x'",
+    "true",
+    "[1e308, 1e308]",
+    "[1, 2, 3, 4, 5, 6, 7, 8]",
+    "[[1, 2]]",
+    "[1e6, 1e6]",
+    '""',
+    "[nan, 0]",
+    "[0, 0]",
+    "{a = 1}",
+    "[1]",
+]
 GOOD_NUMBERS = ["0.1", "1", "2", "10", "-0.5", "0.3", "5", "45"]
 
 
@@ -45,12 +134,21 @@ def bad_path(rng: random.Random, tmp: Path, suffix: str) -> str:
     link = tmp / "devnull_link"
     if not link.is_symlink():
         link.symlink_to("/dev/null")
-    return rng.choice([
-        "", str(tmp / "adir"), str(tmp / "afile" / f"x{suffix}"),
-        str(tmp / "missing" / f"x{suffix}"),
-        str(tmp / ("n" * 300 + suffix)), str(link), str(tmp / "adir") + "/",
-        str(tmp / f"ok{suffix}"), "/proc/version", "-", str(tmp / "missing" / "deep" / "x"),
-    ])
+    return rng.choice(
+        [
+            "",
+            str(tmp / "adir"),
+            str(tmp / "afile" / f"x{suffix}"),
+            str(tmp / "missing" / f"x{suffix}"),
+            str(tmp / ("n" * 300 + suffix)),
+            str(link),
+            str(tmp / "adir") + "/",
+            str(tmp / f"ok{suffix}"),
+            "/proc/version",
+            "-",
+            str(tmp / "missing" / "deep" / "x"),
+        ]
+    )
 
 
 BAD_FILES = [
@@ -59,21 +157,20 @@ BAD_FILES = [
     'runner = "os:system"\n',
     'runner = "impctl.os:system"\n',
     'runner = "impctl.cli:main"\n[params]\nx = 1\n',
-    'runner = 5\n',
+    "runner = 5\n",
     'name = "../../x"\nrunner = "impctl.runners.iot:run_table_8_1"\n[params]\nrows = []\n',
     'runner = "impctl.runners.iot:run_iot"\n[params]\nnum = [1]\nden = [1, 2]\n',
-    'runner = "impctl.runners.roa:run_roa"\n[params]\nq0 = [0.1, 0]\n'
-    'v0 = [0, 0]\nrobot = "nope"\n',
+    'runner = "impctl.runners.roa:run_roa"\n[params]\nq0 = [0.1, 0]\nv0 = [0, 0]\nrobot = "nope"\n',
     'runner = "impctl.runners.roa:run_roa"\n[params]\nq0 = [0.1, 0, 3]\n'
     'v0 = [0, 0]\nrobot = "pendubot"\nq_eq = [1.57, 0]\npoles = [-1, -2, -3, -4]\n'
-    't_end = 0.1\n',
+    "t_end = 0.1\n",
     'runner = "impctl.runners.roa:run_roa"\n[params]\nq0 = [0.1, 0]\n'
     'v0 = [0, 0]\nrobot = "pendubot"\nstabilizer = "pole_placement"\nt_end = 0.1\n',
     'runner = "impctl.runners.roa:run_roa"\n[params]\nq0 = [0.1, 0]\n'
     'v0 = [0, 0]\nrobot = "pendubot"\nq_eq = [1.57, 0]\npoles = [-1, -1, -1, -1]\n'
-    't_end = 0.1\n',
+    "t_end = 0.1\n",
     'runner = "impctl.runners.roa:run_roa"\n[expected.x]\nseed = 1\n',
-    '[[[',
+    "[[[",
     'runner = "impctl.runners.gait:run_biped3_no_gait"\n[params]\nbeta_deg = 1e-300\n',
 ]
 
@@ -95,9 +192,25 @@ def random_argv(rng: random.Random, tmp: Path, cheap: bool = False) -> list[str]
     With ``cheap``, ``iot search`` always carries a bad grid, so that no drawn command line
     does seconds of valid work (the suite's budget).
     """
-    cmd = rng.choice(["robots", "inspect", "run", "reproduce", "roa-map", "sweep", "safe-fall",
-                      "gait", "iot", "help", "run-help", "robot-init", "validate", "robustness",
-                      "plan-range"])
+    cmd = rng.choice(
+        [
+            "robots",
+            "inspect",
+            "run",
+            "reproduce",
+            "roa-map",
+            "sweep",
+            "safe-fall",
+            "gait",
+            "iot",
+            "help",
+            "run-help",
+            "robot-init",
+            "validate",
+            "robustness",
+            "plan-range",
+        ]
+    )
     if cmd == "robot-init":  # every draw has a bad URDF, stance, active list or output path
         urdf = rng.choice(["nope", "", str(tmp / "afile.urdf"), "n" * 300, "acrobot"])
         if urdf == str(tmp / "afile.urdf"):
@@ -128,16 +241,41 @@ def random_argv(rng: random.Random, tmp: Path, cheap: bool = False) -> list[str]
             argv += ["--json", bad_path(rng, tmp, ".json")]
         return argv
     if cmd == "plan-range":  # an empty, reversed, non-finite or huge range
-        lo, hi = rng.choice([("5", "-5"), ("nan", "1"), ("-1e308", "1e308"), ("x", "1"),
-                             ("0", "0"), ("-400", "400")])
-        argv = ["safe-fall", "plan", "humanoid7", "--range", lo, hi, "--out",
-                str(tmp / "lib.npz"), "--samples", "4x2"]
+        lo, hi = rng.choice(
+            [
+                ("5", "-5"),
+                ("nan", "1"),
+                ("-1e308", "1e308"),
+                ("x", "1"),
+                ("0", "0"),
+                ("-400", "400"),
+            ]
+        )
+        argv = [
+            "safe-fall",
+            "plan",
+            "humanoid7",
+            "--range",
+            lo,
+            hi,
+            "--out",
+            str(tmp / "lib.npz"),
+            "--samples",
+            "4x2",
+        ]
         if rng.random() < 0.5:
             argv += ["--step", rng.choice(["0", "-5", "nan", "1e-9", "x"])]
         return argv
     if cmd == "reproduce" and rng.random() < 0.3:
-        return ["reproduce", bad_scenario_file(rng, tmp), "--out", str(tmp / "rep"),
-                "--workers", "1", "--no-figures"] + (["--set"] if rng.random() < 0.1 else [])
+        return [
+            "reproduce",
+            bad_scenario_file(rng, tmp),
+            "--out",
+            str(tmp / "rep"),
+            "--workers",
+            "1",
+            "--no-figures",
+        ] + (["--set"] if rng.random() < 0.1 else [])
     if cmd == "robots":
         return ["robots"] + (["--json"] if rng.random() < 0.5 else [])
     if cmd == "help":
@@ -163,13 +301,19 @@ def random_argv(rng: random.Random, tmp: Path, cheap: bool = False) -> list[str]
         for _ in range(rng.randint(1, 3)):
             bad += ["--set", f"{rng.choice(KEYS)}={_num(rng)}"]
         if rng.random() < 0.3:
-            bad += [rng.choice(["--json", "--plot", "--animate"]),
-                    bad_path(rng, tmp, rng.choice([".json", ".png", ".html"]))]
+            bad += [
+                rng.choice(["--json", "--plot", "--animate"]),
+                bad_path(rng, tmp, rng.choice([".json", ".png", ".html"])),
+            ]
             bad += ["--set", "t_end=-1"] if rng.random() < 0.5 else ["--set", "t_end=1e9"]
         return argv + bad
     if cmd == "reproduce":
-        argv = ["reproduce", rng.choice(SCENARIOS + ["../../x", "nope"]), "--out",
-                bad_path(rng, tmp, "")]
+        argv = [
+            "reproduce",
+            rng.choice(SCENARIOS + ["../../x", "nope"]),
+            "--out",
+            bad_path(rng, tmp, ""),
+        ]
         if rng.random() < 0.5:
             argv += ["--workers", _num(rng)]
         if "--workers" not in argv or rng.random() < 0.5:
@@ -178,13 +322,23 @@ def random_argv(rng: random.Random, tmp: Path, cheap: bool = False) -> list[str]
     if cmd == "roa-map":
         argv = ["roa-map", rng.choice(SCENARIOS[:4] + ROBOTS[:3] + ["nope"])]
         # --seed: the deprecated spelling of --rng-seed
-        opts = {"--grid": _num, "--samples": _num, "--t-end": _num, "--rng-seed": _num,
-                "--seed": _num, "--workers": _num}
+        opts = {
+            "--grid": _num,
+            "--samples": _num,
+            "--t-end": _num,
+            "--rng-seed": _num,
+            "--seed": _num,
+            "--workers": _num,
+        }
         chosen = rng.sample(sorted(opts), rng.randint(1, 3))
         for o in chosen:
             argv += [o, _num(rng)]
-        argv += ["--samples", rng.choice(["0", "-1", "1e9", "abc"]), "--grid",
-                 rng.choice(["0", "-3", "1e6", "x"])]
+        argv += [
+            "--samples",
+            rng.choice(["0", "-1", "1e9", "abc"]),
+            "--grid",
+            rng.choice(["0", "-3", "1e6", "x"]),
+        ]
         if rng.random() < 0.3:
             argv += ["--box", rng.choice(["1,2", "", "nan,1,1,1", "1,1,1,1e308", "a,b"])]
         if rng.random() < 0.2:
@@ -193,16 +347,28 @@ def random_argv(rng: random.Random, tmp: Path, cheap: bool = False) -> list[str]
     if cmd == "sweep":
         action = rng.choice(["peak-torque", "tune"])
         if action == "peak-torque":
-            return ["sweep", action, "--factors", rng.choice(["", "0", "-1,2", "nan", "1e308",
-                                                              "a,b"]),
-                    "--gain", _num(rng)]
-        return ["sweep", action, "--trials", rng.choice(["0", "-1", "1e9", "x", "1e6"]),
-                "--refine", _num(rng), "--rng-seed", rng.choice(["-1", "x", "1e3", "4294967296"])]
+            return [
+                "sweep",
+                action,
+                "--factors",
+                rng.choice(["", "0", "-1,2", "nan", "1e308", "a,b"]),
+                "--gain",
+                _num(rng),
+            ]
+        return [
+            "sweep",
+            action,
+            "--trials",
+            rng.choice(["0", "-1", "1e9", "x", "1e6"]),
+            "--refine",
+            _num(rng),
+            "--rng-seed",
+            rng.choice(["-1", "x", "1e3", "4294967296"]),
+        ]
     if cmd == "safe-fall":
         sub = rng.choice(["plan", "run"])
         if sub == "plan":
-            argv = ["safe-fall", "plan", "--change", _num(rng), "--out",
-                    bad_path(rng, tmp, ".npz")]
+            argv = ["safe-fall", "plan", "--change", _num(rng), "--out", bad_path(rng, tmp, ".npz")]
             argv += ["--samples", rng.choice(["0", "-1", "0x16", "128x0", "1e9", "x", "", "10x"])]
             return argv
         st = tmp / "state.json"
@@ -210,23 +376,41 @@ def random_argv(rng: random.Random, tmp: Path, cheap: bool = False) -> list[str]
         if choice < 0.3:
             st.write_text('{"q_deg": "090000", "v_deg_s": [0,5,0,0,0,0]}')
         elif choice < 0.5:
-            st.write_text('{"q_deg": [90,10,0,-10,0,0], "v_deg_s": [0,5,0,0,0,0]}',
-                          encoding="utf-16")
+            st.write_text(
+                '{"q_deg": [90,10,0,-10,0,0], "v_deg_s": [0,5,0,0,0,0]}', encoding="utf-16"
+            )
         elif choice < 0.7:
             st.write_text('{"q_deg": [90,10,0], "v_deg_s": [nan]}')
         else:
             st.write_text("q_deg = [1e308, 0, 0, 0, 0, 0]\nv_deg_s = [0, 0, 0, 0, 0, 0]\n")
-        argv = ["safe-fall", "run", "--state", str(st), "--change", _num(rng),
-                "--samples", rng.choice(["0", "4x2", "-3"])]
+        argv = [
+            "safe-fall",
+            "run",
+            "--state",
+            str(st),
+            "--change",
+            _num(rng),
+            "--samples",
+            rng.choice(["0", "4x2", "-3"]),
+        ]
         if rng.random() < 0.4:
-            argv += ["--gain", rng.choice(["-1", "1", "0", "nan", "1e308"]), "--realisation",
-                     "high-gain"]
+            argv += [
+                "--gain",
+                rng.choice(["-1", "1", "0", "nan", "1e308"]),
+                "--realisation",
+                "high-gain",
+            ]
         return argv
     if cmd == "gait":
-        argv = ["gait", "design", rng.choice(["biped5", "swb_ch7", "biped5_dissimilar", "nope",
-                                              "acrobot"])]
-        for o in rng.sample(["--beta-deg", "--a2", "--a3", "--a4", "--C", "--cv", "--A",
-                             "--sdot-deg"], rng.randint(0, 3)):
+        argv = [
+            "gait",
+            "design",
+            rng.choice(["biped5", "swb_ch7", "biped5_dissimilar", "nope", "acrobot"]),
+        ]
+        for o in rng.sample(
+            ["--beta-deg", "--a2", "--a3", "--a4", "--C", "--cv", "--A", "--sdot-deg"],
+            rng.randint(0, 3),
+        ):
             argv += [o, _num(rng)]
         if rng.random() < 0.2:
             argv += ["--json", bad_path(rng, tmp, ".json")]
@@ -239,8 +423,10 @@ def random_argv(rng: random.Random, tmp: Path, cheap: bool = False) -> list[str]
     if sub == "de":
         argv += ["--delta", _num(rng, good), "--p", _num(rng, good)]
     else:
-        for o in rng.sample(["--delta-min", "--delta-max", "--delta-n", "--p-min", "--p-max",
-                             "--p-n", "--margin"], rng.randint(1, 4)):
+        for o in rng.sample(
+            ["--delta-min", "--delta-max", "--delta-n", "--p-min", "--p-max", "--p-n", "--margin"],
+            rng.randint(1, 4),
+        ):
             argv += [o, rng.choice(["0", "1e9", "-1", "3", "0.5", "nan"])]
         if cheap:
             argv += [rng.choice(["--delta-n", "--p-n"]), rng.choice(["0", "-1", "1000000"])]

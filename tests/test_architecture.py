@@ -27,29 +27,17 @@ BIG_MODULES = {
         "robot init: foot geometry, joint choice and a checked sidecar written atomically"
     ),
     "impctl.gait.walking": (
-        'the closed-loop walking controller of Sec. 7.6 with its phase machine is one unit'
+        "the closed-loop walking controller of Sec. 7.6 with its phase machine is one unit"
     ),
     "impctl.policies": (
         "the Policy's per-call state machine (events, pulses, unwrapping) is one unit"
     ),
-    "impctl.roa.maps": (
-        'slices, volumes and their parallel execution share one batch runner'
-    ),
-    "impctl.roa.supervisor": (
-        "the supervisor's impulse search and its options are one unit"
-    ),
-    "impctl.runners.scenario": (
-        "the scenario file format is one schema and its validation"
-    ),
-    "impctl.runners.sweeps": (
-        'the sweep runners share their grid and cap handling'
-    ),
-    "impctl.runners.swingup": (
-        'the Chapter 2-3 scenario runners share their set-up helpers'
-    ),
-    "impctl.safe_fall.library": (
-        'building, hashing and loading a library belong together'
-    ),
+    "impctl.roa.maps": ("slices, volumes and their parallel execution share one batch runner"),
+    "impctl.roa.supervisor": ("the supervisor's impulse search and its options are one unit"),
+    "impctl.runners.scenario": ("the scenario file format is one schema and its validation"),
+    "impctl.runners.sweeps": ("the sweep runners share their grid and cap handling"),
+    "impctl.runners.swingup": ("the Chapter 2-3 scenario runners share their set-up helpers"),
+    "impctl.safe_fall.library": ("building, hashing and loading a library belong together"),
     "impctl.safe_fall.mujoco_model": (
         "the URDF-to-MuJoCo translation is one builder with its geometry helpers"
     ),
@@ -68,17 +56,15 @@ BIG_MODULES = {
     ),
     "impctl.simulate": (
         "the hybrid simulator's event loop (flows, guards, resets, both time directions) is "
-        'one unit'
+        "one unit"
     ),
-    "impctl.swb.controller": (
-        "the push-recovery controller's phase machine is one unit"
-    ),
+    "impctl.swb.controller": ("the push-recovery controller's phase machine is one unit"),
     "impctl.swingup.handover": (
         "the ROA-verified hand-over (levels, rollouts, switching) is one rule"
     ),
     "impctl.viz.animation": (
-        'the meshcat scene, its recording and the HTML export are one pipeline; splitting it '
-        'is planned with the gallery generator'
+        "the meshcat scene, its recording and the HTML export are one pipeline; splitting it "
+        "is planned with the gallery generator"
     ),
 }
 
@@ -86,7 +72,7 @@ BIG_MODULES = {
 UPWARD_EXCEPTIONS = {
     "impctl.policies": (
         "policy(scenario_name) builds that scenario's swing-up controller through the "
-        'scenario runner (a function-level import; a controller object needs none)'
+        "scenario runner (a function-level import; a controller object needs none)"
     ),
 }
 

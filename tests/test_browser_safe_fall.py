@@ -21,8 +21,22 @@ pytestmark = pytest.mark.browser
 def test_safe_fall_animation_renders_and_plays(tmp_path: Path) -> None:
     exe = _need_chromium()
     html = tmp_path / "fall.html"
-    assert main(["safe-fall", "run", "humanoid7", "--change", "20", "--samples", "16x4",
-                 "--animate", str(html)]) == 0
+    assert (
+        main(
+            [
+                "safe-fall",
+                "run",
+                "humanoid7",
+                "--change",
+                "20",
+                "--samples",
+                "16x4",
+                "--animate",
+                str(html),
+            ]
+        )
+        == 0
+    )
     assert html.stat().st_size > 100_000
     dt = open_page(exe, html, tmp_path / "profile")
     try:

@@ -48,8 +48,24 @@ def test_readme_command_runs(cmd, tmp_path, monkeypatch, capsys):
     if argv[0] == "safe-fall" and "--samples" in argv:  # keep the suite fast
         argv[argv.index("--samples") + 1] = "512"
     if argv[:2] == ["safe-fall", "run"] and "--library" in argv and not Path("lib.npz").exists():
-        assert main(["safe-fall", "plan", "humanoid7", "--change", "20", "--out", "lib.npz",
-                     "--samples", "256", "--workers", "1"]) == 0
+        assert (
+            main(
+                [
+                    "safe-fall",
+                    "plan",
+                    "humanoid7",
+                    "--change",
+                    "20",
+                    "--out",
+                    "lib.npz",
+                    "--samples",
+                    "256",
+                    "--workers",
+                    "1",
+                ]
+            )
+            == 0
+        )
     assert main(argv) == 0, capsys.readouterr().err
     for flag in ("--animate", "--json", "--plot", "--out"):
         if flag in argv:

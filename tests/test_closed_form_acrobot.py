@@ -14,8 +14,9 @@ from impctl.robot import load_robot
 
 G = 9.81
 ACROBOT = dict(m1=1.0, l1=1.0, d1=0.5, I1=0.083, m2=1.0, l2=2.0, d2=1.0, I2=0.33)  # Eq. (3.32)
-P2 = dict(m1=1.0367, l1=0.1508, d1=0.1206, I1=0.0031,
-          m2=0.5549, l2=0.2667, d2=0.1135, I2=0.0035)  # Eq. (2.1)
+P2 = dict(
+    m1=1.0367, l1=0.1508, d1=0.1206, I1=0.0031, m2=0.5549, l2=0.2667, d2=0.1135, I2=0.0035
+)  # Eq. (2.1)
 
 
 def qs(p):
@@ -64,8 +65,11 @@ def states(n=60, seed=0):
 
 @pytest.mark.parametrize(
     "name, params, form",
-    [("acrobot", ACROBOT, closed_form), ("pendubot_p2", P2, closed_form),
-     ("pendubot_p2", P2, closed_form_pendubot_416)],
+    [
+        ("acrobot", ACROBOT, closed_form),
+        ("pendubot_p2", P2, closed_form),
+        ("pendubot_p2", P2, closed_form_pendubot_416),
+    ],
 )
 def test_pinocchio_matches_closed_form(name, params, form):
     robot = load_robot(name)
@@ -88,10 +92,16 @@ def test_acrobot_h1_h2_eq_3_9_3_10():
         C1, C2, S2 = np.cos(th[0]), np.cos(th[1]), np.sin(th[1])
         C12 = np.cos(th[0] + th[1])
         w = dth[0] + dth[1]
-        h1 = q2 * q3 * w**2 * S2 + q3**2 * dth[0] ** 2 * S2 * C2 + G * (
-            q3 * q5 * C2 * C12 - q2 * q4 * C1)
-        h2 = (-(w**2) * (q2 * q3 + q3**2 * C2) * S2 - (q1 + q3 * C2) * q3 * dth[0] ** 2 * S2
-              - G * (q3 * q5 * C2 * C12 - (q2 + q3 * C2) * q4 * C1 + q1 * q5 * C12))
+        h1 = (
+            q2 * q3 * w**2 * S2
+            + q3**2 * dth[0] ** 2 * S2 * C2
+            + G * (q3 * q5 * C2 * C12 - q2 * q4 * C1)
+        )
+        h2 = (
+            -(w**2) * (q2 * q3 + q3**2 * C2) * S2
+            - (q1 + q3 * C2) * q3 * dth[0] ** 2 * S2
+            - G * (q3 * q5 * C2 * C12 - (q2 + q3 * C2) * q4 * C1 + q1 * q5 * C12)
+        )
         det = q1 * q2 - q3**2 * C2**2
         tau2 = rng.uniform(-20, 20)
         acc = np.array([-(q2 + q3 * C2) * tau2 + h1, (q1 + q2 + 2 * q3 * C2) * tau2 + h2]) / det

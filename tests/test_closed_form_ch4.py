@@ -72,9 +72,7 @@ def rolling_acrobot_closed(q: np.ndarray, qd: np.ndarray):
     dth1, dth2 = qd
     C1, S1 = math.cos(th1), math.sin(th1)
     C12, S12 = math.cos(th1 + th2), math.sin(th1 + th2)
-    M = np.array(
-        [[g1 + g2 - 2 * g3 * C1 - 2 * g4 * C12, g2 - g4 * C12], [g2 - g4 * C12, g2]]
-    )
+    M = np.array([[g1 + g2 - 2 * g3 * C1 - 2 * g4 * C12, g2 - g4 * C12], [g2 - g4 * C12, g2]])
     N = np.array(
         [
             [(g3 * S1 + g4 * S12) * dth1 + 2 * g4 * S12 * dth2, g4 * S12 * dth2],

@@ -35,7 +35,9 @@ def appendix_b(q, qd, st, sw):
     c_ts, s_ts = math.cos(th + ps), math.sin(th + ps)
     M = np.zeros((3, 3))
     M[0, 0] = (
-        It + Ist + Isw
+        It
+        + Ist
+        + Isw
         + mt * (dt**2 + lt**2 + R**2 + 2 * R * (dt - lt) * c_tp - 2 * dt * lt)
         + mst * (dst**2 + 2 * R * (R + (dst - R) * math.cos(th) - dst))
         + msw * (dsw**2 + 2 * R * (R + (dsw - R) * c_ts - dsw))
@@ -78,8 +80,9 @@ def test_pinocchio_equals_appendix_b(name, stance, swing):
     rng = np.random.default_rng(6)
     worst = 0.0
     for _ in range(60):
-        q_seed = np.array([rng.uniform(-0.5, 0.5), rng.uniform(np.pi - 1, np.pi + 1),
-                           rng.uniform(-1.0, 1.0)])
+        q_seed = np.array(
+            [rng.uniform(-0.5, 0.5), rng.uniform(np.pi - 1, np.pi + 1), rng.uniform(-1.0, 1.0)]
+        )
         v_seed = rng.normal(0.0, 2.0, 3)
         q, v = robot.from_seed(q_seed, v_seed)
         M_cf, Nqd_cf, G_cf = appendix_b(q_seed, v_seed, stance, swing)

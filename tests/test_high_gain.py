@@ -123,21 +123,35 @@ def table(acrobot: Robot):
     slope_q3 = float(np.polyfit(ks[1:], np.log10([r["err_q"] for r in rows[1:]]), 1)[0])
     slope_p = float(np.polyfit(ks, np.log10([r["peak"] for r in rows]), 1)[0])
     print("\nhigh-gain impulse vs ideal jump (Acrobot, θ̇2 → 3 rad/s, settle 1e-6)")
-    print(f"{'k [1/s]':>9} {'|v_hg - v_id|':>14} {'|q_hg - q_id|':>14} {'duration [s]':>13}"
-          f" {'peak |τ| [N m]':>15} {'peak*duration':>14}")
+    print(
+        f"{'k [1/s]':>9} {'|v_hg - v_id|':>14} {'|q_hg - q_id|':>14} {'duration [s]':>13}"
+        f" {'peak |τ| [N m]':>15} {'peak*duration':>14}"
+    )
     for r in rows:
-        print(f"{r['k']:9.0e} {r['err_v']:14.3e} {r['err_q']:14.3e} {r['duration']:13.3e}"
-              f" {r['peak']:15.4e} {r['peak'] * r['duration']:14.4f}")
+        print(
+            f"{r['k']:9.0e} {r['err_v']:14.3e} {r['err_q']:14.3e} {r['duration']:13.3e}"
+            f" {r['peak']:15.4e} {r['peak'] * r['duration']:14.4f}"
+        )
     ev_ = np.log10([r["err_v"] for r in rows])
     local = [float(-(ev_[i + 1] - ev_[i]) / (ks[i + 1] - ks[i])) for i in range(len(rows) - 1)]
-    print(f"log-log slopes (fit over all k): velocity error {slope_v:.3f}, position error "
-          f"{slope_q:.3f}, peak torque {slope_p:.3f}")
-    print(f"log-log slopes (fit over k >= 1e3): velocity error {slope_v3:.3f}, position error "
-          f"{slope_q3:.3f}")
-    print("local convergence rates of the velocity error: "
-          + ", ".join(f"{r:.3f}" for r in local))
-    return {"rows": rows, "slope_v": slope_v, "slope_q": slope_q, "slope_p": slope_p,
-            "slope_v3": slope_v3, "slope_q3": slope_q3, "local": local}
+    print(
+        f"log-log slopes (fit over all k): velocity error {slope_v:.3f}, position error "
+        f"{slope_q:.3f}, peak torque {slope_p:.3f}"
+    )
+    print(
+        f"log-log slopes (fit over k >= 1e3): velocity error {slope_v3:.3f}, position error "
+        f"{slope_q3:.3f}"
+    )
+    print("local convergence rates of the velocity error: " + ", ".join(f"{r:.3f}" for r in local))
+    return {
+        "rows": rows,
+        "slope_v": slope_v,
+        "slope_q": slope_q,
+        "slope_p": slope_p,
+        "slope_v3": slope_v3,
+        "slope_q3": slope_q3,
+        "local": local,
+    }
 
 
 def test_convergence_rate_is_one(table) -> None:

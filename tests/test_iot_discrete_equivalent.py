@@ -58,10 +58,22 @@ def test_fig_8_2_state_match_against_solve_ivp():
     x_de = np.zeros(3)
     errs, between = [], []
     for lo, hi, on in _segments(periods, DELTA, P):
-        s1 = solve_ivp(lambda t, x, on=on: A @ x + B.ravel() * M * on, (lo, hi), x_sw,
-                       method="DOP853", rtol=1e-13, atol=1e-15)
-        s2 = solve_ivp(lambda t, x: A @ x + b_bar.ravel() * M, (lo, hi), x_de,
-                       method="DOP853", rtol=1e-13, atol=1e-15)
+        s1 = solve_ivp(
+            lambda t, x, on=on: A @ x + B.ravel() * M * on,
+            (lo, hi),
+            x_sw,
+            method="DOP853",
+            rtol=1e-13,
+            atol=1e-15,
+        )
+        s2 = solve_ivp(
+            lambda t, x: A @ x + b_bar.ravel() * M,
+            (lo, hi),
+            x_de,
+            method="DOP853",
+            rtol=1e-13,
+            atol=1e-15,
+        )
         x_sw, x_de = s1.y[:, -1], s2.y[:, -1]
         (errs if on == 0.0 else between).append(np.linalg.norm(x_sw - x_de))
     assert max(errs) < 1e-9

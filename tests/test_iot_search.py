@@ -11,15 +11,20 @@ from impctl.iot import (
 from impctl.iot._validate import tf_to_state_space
 from impctl.iot.stabilise import is_stabilisable, mirrored_poles, pole_placement_gain
 
-STABLE = ([10.0, -10.0, 0.0], np.poly([-1, -1, -10]))            # Eq. (8.50)
+STABLE = ([10.0, -10.0, 0.0], np.poly([-1, -1, -10]))  # Eq. (8.50)
 UNSTABLE = ([1.0, -15.0, 1.0, -15.0], np.real(np.poly([1, 2, -1 + 2j, -1 - 2j])))  # Eq. (8.54)
 
 
 @pytest.fixture(scope="module")
 def stable_search():
     a, b, c = tf_to_state_space(*STABLE)
-    return a, b, c, search_switching_parameters(
-        a, b, c, deltas=np.linspace(0.1, 2.0, 20), ps=np.linspace(0.05, 0.95, 10)
+    return (
+        a,
+        b,
+        c,
+        search_switching_parameters(
+            a, b, c, deltas=np.linspace(0.1, 2.0, 20), ps=np.linspace(0.05, 0.95, 10)
+        ),
     )
 
 
@@ -68,8 +73,9 @@ def test_unstable_plant_needs_stabilisation():
     k = pole_placement_gain(a, b, [-1, -2, -1 + 2j, -1 - 2j])
     res = search_switching_parameters(a, b, c, deltas=[0.5], ps=[0.7], K=k)
     assert res.feasible[0, 0]
-    res2 = search_switching_parameters(a, b, c, deltas=np.linspace(0.2, 1, 5), ps=[0.5, 0.7],
-                                       stabilise=True)
+    res2 = search_switching_parameters(
+        a, b, c, deltas=np.linspace(0.2, 1, 5), ps=[0.5, 0.7], stabilise=True
+    )
     assert res2.notes and res2.feasible.any()
 
 

@@ -95,8 +95,12 @@ def test_larger_gain_shrinks_the_mp_error():
     a, b, c = tf_to_state_space(*STABLE)
     e = []
     for w in (2.0, 20.0):
-        sim = simulate_iot(design_iot(a, b, c, 0.75, 0.75, [-w]), SaturatedExponential(), 3.0,
-                           samples_per_interval=10)
+        sim = simulate_iot(
+            design_iot(a, b, c, 0.75, 0.75, [-w]),
+            SaturatedExponential(),
+            3.0,
+            samples_per_interval=10,
+        )
         e.append(np.max(np.abs(sim.e_mp)))
     assert e[1] < 1e-3 * e[0]  # Remark 8.4.1(b)
 
@@ -129,8 +133,9 @@ def test_design_rejects_nmp_de_and_unstable_plant():
     a, b, c = tf_to_state_space(*STABLE)
     with pytest.raises(SystemDescriptionError, match="not minimum phase"):
         design_iot(a, b, c, 0.01, 0.5, [-10.0])
-    au, bu, cu = tf_to_state_space([1.0, -15.0, 1.0, -15.0],
-                                   np.real(np.poly([1, 2, -1 + 2j, -1 - 2j])))
+    au, bu, cu = tf_to_state_space(
+        [1.0, -15.0, 1.0, -15.0], np.real(np.poly([1, 2, -1 + 2j, -1 - 2j]))
+    )
     with pytest.raises(SystemDescriptionError, match="not Hurwitz"):
         design_iot(au, bu, cu, 0.5, 0.7, [-10.0])
     with pytest.raises(SystemDescriptionError, match="tracking poles"):

@@ -57,8 +57,27 @@ def test_no_demp_raises_specific_error():
 
 def test_cli_de_prints_and_writes_json(tmp_path, capsys):
     out = tmp_path / "sub" / "de.json"
-    rc = main(["iot", "de", "--num", "10", "-10", "0", "--den", "1", "12", "21", "10",
-               "--delta", "0.75", "--p", "0.75", "--json", str(out)])
+    rc = main(
+        [
+            "iot",
+            "de",
+            "--num",
+            "10",
+            "-10",
+            "0",
+            "--den",
+            "1",
+            "12",
+            "21",
+            "10",
+            "--delta",
+            "0.75",
+            "--p",
+            "0.75",
+            "--json",
+            str(out),
+        ]
+    )
     assert rc == 0
     data = json.loads(out.read_text())
     assert set(data) >= {"B_bar", "zeros", "gain", "minimum_phase"}
@@ -72,8 +91,10 @@ def test_cli_de_prints_and_writes_json(tmp_path, capsys):
 @pytest.mark.parametrize(
     "argv,match",
     [
-        (["--num", "1", "2", "3", "--den", "1", "2", "--delta", "1", "--p", "0.5"],
-         "strictly proper"),
+        (
+            ["--num", "1", "2", "3", "--den", "1", "2", "--delta", "1", "--p", "0.5"],
+            "strictly proper",
+        ),
         (["--num", "1", "--den", "1", "2", "--delta", "0", "--p", "0.5"], "delta"),
         (["--num", "1", "--den", "1", "2", "--delta", "1", "--p", "1.5"], "open interval"),
     ],
@@ -88,9 +109,34 @@ def test_cli_de_errors_exit_2_with_one_line(argv, match, capsys):
 
 def test_cli_search(tmp_path, capsys):
     out = tmp_path / "s.json"
-    rc = main(["iot", "search", "--num", "1", "-15", "1", "-15", "--den", "1", "-1", "1", "-11",
-               "10", "--stabilise", "--delta-min", "0.2", "--delta-max", "1.0", "--delta-n", "5",
-               "--p-n", "5", "--json", str(out)])
+    rc = main(
+        [
+            "iot",
+            "search",
+            "--num",
+            "1",
+            "-15",
+            "1",
+            "-15",
+            "--den",
+            "1",
+            "-1",
+            "1",
+            "-11",
+            "10",
+            "--stabilise",
+            "--delta-min",
+            "0.2",
+            "--delta-max",
+            "1.0",
+            "--delta-n",
+            "5",
+            "--p-n",
+            "5",
+            "--json",
+            str(out),
+        ]
+    )
     assert rc == 0
     data = json.loads(out.read_text())
     assert data["n_feasible"] > 0 and data["regions"] and data["tradeoff"]
@@ -98,8 +144,25 @@ def test_cli_search(tmp_path, capsys):
 
 
 def test_cli_search_no_demp_exit_2(capsys):
-    rc = main(["iot", "search", "--num", "1", "-1", "--den", "1", "3", "2",
-               "--delta-min", "0.001", "--delta-max", "0.002", "--delta-n", "2"])
+    rc = main(
+        [
+            "iot",
+            "search",
+            "--num",
+            "1",
+            "-1",
+            "--den",
+            "1",
+            "3",
+            "2",
+            "--delta-min",
+            "0.001",
+            "--delta-max",
+            "0.002",
+            "--delta-n",
+            "2",
+        ]
+    )
     assert rc == 2
     err = capsys.readouterr().err
     assert "no DEMP" in err and err.count("\n") == 1

@@ -48,8 +48,12 @@ def test_distinct_pole_residues_rejects_repeated_poles():
 
 
 @settings(max_examples=50, deadline=None)
-@given(l1=st.floats(-20, -0.01), gap=st.floats(0.01, 10), delta=st.floats(0.05, 3),
-       p=st.floats(0.02, 0.98))
+@given(
+    l1=st.floats(-20, -0.01),
+    gap=st.floats(0.01, 10),
+    delta=st.floats(0.05, 3),
+    p=st.floats(0.02, 0.98),
+)
 def test_lemma_8_3_1_h_is_increasing_on_negative_reals(l1, gap, delta, p):
     h1, h2 = switching_gain([l1, l1 - gap], delta, p).real
     assert h2 < h1
@@ -57,8 +61,12 @@ def test_lemma_8_3_1_h_is_increasing_on_negative_reals(l1, gap, delta, p):
 
 
 params = dict(
-    l1=st.floats(-5, -0.1), gap=st.floats(0.1, 10), c1=st.floats(-10, 10), c2=st.floats(-10, 10),
-    delta=st.floats(0.05, 3), p=st.floats(0.05, 0.95),
+    l1=st.floats(-5, -0.1),
+    gap=st.floats(0.1, 10),
+    c1=st.floats(-10, 10),
+    c2=st.floats(-10, 10),
+    delta=st.floats(0.05, 3),
+    p=st.floats(0.05, 0.95),
 )
 
 
@@ -148,5 +156,5 @@ def test_repeated_formula_reduces_to_eq_8_18_for_simple_poles():
     num, den = [1.0, -2.0], np.poly([-1.0, -3.0, -4.0])
     b_j, a_j = de_transfer_function_repeated(num, den, 0.6, 0.4)
     de = discrete_equivalent_tf(num, den, 0.6, 0.4)
-    np.testing.assert_allclose(b_j[-de.num.size:], de.num, rtol=1e-8)
+    np.testing.assert_allclose(b_j[-de.num.size :], de.num, rtol=1e-8)
     np.testing.assert_allclose(a_j, de.den, rtol=1e-10)

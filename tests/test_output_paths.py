@@ -126,8 +126,26 @@ def test_a_fifo_without_reader_is_refused_not_waited_for(tmp_path):
 def test_a_character_device_is_written_through_never_replaced(tmp_path, capsys):
     dev = tmp_path / "null"
     os.mknod(dev, 0o666 | stat.S_IFCHR, os.makedev(1, 3))  # a private /dev/null
-    assert main(["iot", "de", "--num", "1", "--den", "1", "2", "--delta", "1", "--p", "0.5",
-                 "--json", str(dev)]) == 0
+    assert (
+        main(
+            [
+                "iot",
+                "de",
+                "--num",
+                "1",
+                "--den",
+                "1",
+                "2",
+                "--delta",
+                "1",
+                "--p",
+                "0.5",
+                "--json",
+                str(dev),
+            ]
+        )
+        == 0
+    )
     assert stat.S_ISCHR(dev.stat().st_mode)
     assert set(os.listdir(tmp_path)) == {"null"}
 
@@ -136,8 +154,26 @@ def test_a_character_device_is_written_through_never_replaced(tmp_path, capsys):
 def test_a_full_device_gives_one_line(capsys):
     with pytest.raises(OutputPathError, match="cannot write"):
         write_json("/dev/full", {"a": 1})
-    assert main(["iot", "de", "--num", "1", "--den", "1", "2", "--delta", "1", "--p", "0.5",
-                 "--json", "/dev/full"]) == 2
+    assert (
+        main(
+            [
+                "iot",
+                "de",
+                "--num",
+                "1",
+                "--den",
+                "1",
+                "2",
+                "--delta",
+                "1",
+                "--p",
+                "0.5",
+                "--json",
+                "/dev/full",
+            ]
+        )
+        == 2
+    )
     assert "No space left" in _one_line(capsys)
     assert stat.S_ISCHR(os.stat("/dev/full").st_mode)
 
@@ -149,8 +185,14 @@ def test_check_output_path_accepts_devices_and_new_files(tmp_path):
 
 @pytest.mark.parametrize(
     ("name", "expected"),
-    [("../../x", "_.._x"), ("/etc/passwd", "_etc_passwd"), ("..", "_"), ("", "_"),
-     ("ok_name-1.2", "ok_name-1.2"), ("a\x00b\nc", "a_b_c")],
+    [
+        ("../../x", "_.._x"),
+        ("/etc/passwd", "_etc_passwd"),
+        ("..", "_"),
+        ("", "_"),
+        ("ok_name-1.2", "ok_name-1.2"),
+        ("a\x00b\nc", "a_b_c"),
+    ],
 )
 def test_safe_name_is_one_harmless_component(name, expected):
     out = safe_name(name)
@@ -203,8 +245,7 @@ def test_bad_output_paths_are_refused_before_any_work(tmp_path, argv, capsys):
 @pytest.mark.parametrize(
     ("content", "encoding", "needle"),
     [
-        ('{"q_deg": [90, 10, 0, -10, 0, 0], "v_deg_s": [0, 5, 0, 0, 0, 0]}', "utf-16",
-         "not UTF-8"),
+        ('{"q_deg": [90, 10, 0, -10, 0, 0], "v_deg_s": [0, 5, 0, 0, 0, 0]}', "utf-16", "not UTF-8"),
         ('{"q_deg": "090000", "v_deg_s": [0, 5, 0, 0, 0, 0]}', "utf-8", "list of numbers"),
         ('{"q_deg": [90, NaN, 0, 0, 0, 0], "v_deg_s": [0, 5, 0, 0, 0, 0]}', "utf-8", "NaN"),
         ('{"q_deg": [true, 1, 0, 0, 0, 0], "v_deg_s": [0, 5, 0, 0, 0, 0]}', "utf-8", "numbers"),
@@ -222,35 +263,71 @@ def test_state_files_are_read_strictly(tmp_path, content, encoding, needle, caps
 
 def test_a_utf8_bom_state_file_is_read(tmp_path):
     p = tmp_path / "state.json"
-    p.write_text('{"q_deg": [90, 10, 0, -10, 0, 0], "v_deg_s": [0, 5, 0, 0, 0, 0]}',
-                 encoding="utf-8-sig")
+    p.write_text(
+        '{"q_deg": [90, 10, 0, -10, 0, 0], "v_deg_s": [0, 5, 0, 0, 0, 0]}', encoding="utf-8-sig"
+    )
     assert read_state_file(p)[0][0] == 90.0
 
 
 # ----------------------------------------------------------------- numbers on the CLI
 def test_negative_numbers_with_exponents_are_values(capsys):
-    assert main(["iot", "de", "--num", "1", "-1e-1", "--den", "1", "3", "2", "--delta",
-                 "0.5", "--p", "0.5"]) == 0
+    assert (
+        main(
+            [
+                "iot",
+                "de",
+                "--num",
+                "1",
+                "-1e-1",
+                "--den",
+                "1",
+                "3",
+                "2",
+                "--delta",
+                "0.5",
+                "--p",
+                "0.5",
+            ]
+        )
+        == 0
+    )
     assert "zeros" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize(
     "argv",
     [
-        ["safe-fall", "run", "humanoid7", "--change", "-1e-9", "--gain", "-1",
-         "--realisation", "high-gain"],
+        [
+            "safe-fall",
+            "run",
+            "humanoid7",
+            "--change",
+            "-1e-9",
+            "--gain",
+            "-1",
+            "--realisation",
+            "high-gain",
+        ],
         ["safe-fall", "run", "humanoid7", "--change", "20", "--gain", "nan"],
         ["safe-fall", "run", "humanoid7", "--change", "20", "--gain", "1e308"],
-        ["safe-fall", "plan", "humanoid7", "--change", "20", "--out", "x.npz", "--samples",
-         "100000x100000"],
+        [
+            "safe-fall",
+            "plan",
+            "humanoid7",
+            "--change",
+            "20",
+            "--out",
+            "x.npz",
+            "--samples",
+            "100000x100000",
+        ],
         ["roa-map", "roa_pendubot_1", "--samples", "0", "--grid", "0"],
         ["roa-map", "roa_pendubot_1", "--grid", "1e6"],
         ["roa-map", "roa_pendubot_1", "--t-end", "inf"],
         ["roa-map", "roa_pendubot_1", "--box", "nan,1,1,1"],
         ["iot", "search", "--num", "1", "--den", "1", "2", "--delta-n", "0"],
         ["iot", "search", "--num", "1", "--den", "1", "2", "--p-n", "100000000"],
-        ["iot", "search", "--num", "1", "--den", "1", "2", "--delta-min", "2", "--delta-max",
-         "1"],
+        ["iot", "search", "--num", "1", "--den", "1", "2", "--delta-min", "2", "--delta-max", "1"],
         ["iot", "de", "--num", "1", "--den", *["1"] * 100, "--delta", "1", "--p", "0.5"],
         ["sweep", "tune", "--trials", "0"],
         ["sweep", "peak-torque", "--factors", "1e308"],
@@ -272,8 +349,22 @@ def test_a_low_high_gain_is_warned_about(capsys, monkeypatch):
         raise KeyboardInterrupt  # the warning comes before any work
 
     monkeypatch.setattr(sf_run, "run_safe_fall", stop)
-    assert main(["safe-fall", "run", "humanoid7", "--change", "20", "--realisation",
-                 "high-gain", "--gain", "1"]) == 130
+    assert (
+        main(
+            [
+                "safe-fall",
+                "run",
+                "humanoid7",
+                "--change",
+                "20",
+                "--realisation",
+                "high-gain",
+                "--gain",
+                "1",
+            ]
+        )
+        == 130
+    )
     err = capsys.readouterr().err
     assert "warning: --gain 1 1/s" in err and "14 s" in err
 
@@ -282,8 +373,25 @@ def test_a_low_high_gain_is_warned_about(capsys, monkeypatch):
 @pytest.mark.parametrize("case", ["roa_ball_beam_1", "roa_cart_slope_1"])
 def test_roa_map_works_for_the_sec_4_5_stabilisers(case, tmp_path, capsys):
     out = tmp_path / "m.json"
-    assert main(["roa-map", case, "--grid", "2", "--samples", "0", "--t-end", "0.5",
-                 "--workers", "0", "--json", str(out)]) == 0
+    assert (
+        main(
+            [
+                "roa-map",
+                case,
+                "--grid",
+                "2",
+                "--samples",
+                "0",
+                "--t-end",
+                "0.5",
+                "--workers",
+                "0",
+                "--json",
+                str(out),
+            ]
+        )
+        == 0
+    )
     res = json.loads(out.read_text())
     assert len(res["slice"]["baseline"]) == 2
 
@@ -300,13 +408,30 @@ def test_the_sec_4_5_equilibrium_is_the_seed_origin():
     qs, _ = robot.to_seed(q_eq, np.zeros_like(q_eq))
     assert np.allclose(qs, 0.0) and st.V(q_eq, np.zeros(2)) == pytest.approx(0.0, abs=1e-12)
     x = np.concatenate([q_eq + 0.01, np.zeros(2)])  # a state close to it is stabilised
-    assert _run_batches(spec, np.array([x]), workers=0, scheduler=None, batch=1,
-                        progress=None) == [(True, True)]
+    assert _run_batches(spec, np.array([x]), workers=0, scheduler=None, batch=1, progress=None) == [
+        (True, True)
+    ]
 
 
 def test_library_to_dev_null_is_written_through_not_renamed(capsys):
     from impctl.cli import main
 
-    assert main(["safe-fall", "plan", "humanoid7", "--change", "10", "--samples", "4x2",
-                 "--workers", "1", "--out", "/dev/null"]) == 0
+    assert (
+        main(
+            [
+                "safe-fall",
+                "plan",
+                "humanoid7",
+                "--change",
+                "10",
+                "--samples",
+                "4x2",
+                "--workers",
+                "1",
+                "--out",
+                "/dev/null",
+            ]
+        )
+        == 0
+    )
     assert not Path("/dev/null.npz").exists() and Path("/dev/null").is_char_device()

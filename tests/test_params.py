@@ -147,8 +147,14 @@ def test_a_number_is_accepted_exactly_when_it_is_finite_and_in_range(lo, width, 
 
 
 @settings(max_examples=100, deadline=None)
-@given(value=st.one_of(st.text(max_size=5), st.booleans(), st.lists(st.integers(), max_size=3),
-                       st.dictionaries(st.text(max_size=3), st.integers(), max_size=2)))
+@given(
+    value=st.one_of(
+        st.text(max_size=5),
+        st.booleans(),
+        st.lists(st.integers(), max_size=3),
+        st.dictionaries(st.text(max_size=3), st.integers(), max_size=2),
+    )
+)
 def test_non_numbers_are_never_accepted_as_numbers(value):
     with pytest.raises(ScenarioError):
         validate({"x": value}, (Param("x", "float", lo=0.0, hi=1.0),), "s")
@@ -170,8 +176,15 @@ def test_a_utf16_scenario_file_gives_one_line(tmp_path, capsys):
 
 
 @pytest.mark.parametrize(
-    "runner", ["impctl.runners.scenario:list_scenarios", "impctl.cli:main", "impctl.commands.run:run_one",  # noqa: E501
-               "impctl.runners.iot:_get", "impctl._io:atomic_write"])
+    "runner",
+    [
+        "impctl.runners.scenario:list_scenarios",
+        "impctl.cli:main",
+        "impctl.commands.run:run_one",  # noqa: E501
+        "impctl.runners.iot:_get",
+        "impctl._io:atomic_write",
+    ],
+)
 def test_a_function_that_is_not_a_runner_is_refused(tmp_path, runner, capsys):
     p = tmp_path / "x.toml"
     p.write_text(f'runner = "{runner}"\n', encoding="utf-8")

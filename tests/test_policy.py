@@ -238,8 +238,9 @@ def test_vdot_level_is_verified_and_nearly_largest(acrobot):
     worst_inside, found_outside = -math.inf, False
     for z in rng.normal(size=(400, 4)):
         d = inv_t @ (z / np.linalg.norm(z))
-        worst_inside = max(worst_inside, _vdot(acrobot, fb, roa.P, math.sqrt(roa.level) * d,
-                                               math.inf))
+        worst_inside = max(
+            worst_inside, _vdot(acrobot, fb, roa.P, math.sqrt(roa.level) * d, math.inf)
+        )
         for s in (1.2, 1.5, 2.0):
             if _vdot(acrobot, fb, roa.P, math.sqrt(s * roa.level) * d, math.inf) >= 0.0:
                 found_outside = True
@@ -253,8 +254,9 @@ def test_saturated_impulses_are_reported():
     from impctl.runners.swingup import run_acrobot_impulsive
 
     sc = load_scenario("acrobot_swingup_impulsive")
-    m = run_acrobot_impulsive({**sc.params, "impulses": "saturated", "impulse_cap_Nm": 125.0,
-                               "t_end": 3.0}, sc).metrics
+    m = run_acrobot_impulsive(
+        {**sc.params, "impulses": "saturated", "impulse_cap_Nm": 125.0, "t_end": 3.0}, sc
+    ).metrics
     assert m["n_pumping_impulses"] >= 2
     assert math.isfinite(m["brake_time_s"]) and 0.0 < m["brake_time_s"] < 3.0
     assert math.isfinite(m["energy_after_brake_J"])
@@ -279,8 +281,14 @@ def test_roa_handover_rescues_high_gain_impulses():
     assert roa["stabilized"]
     # and as a policy at 1 ms ZOH with pulses saturated at 125 N·m (nominal plant)
     pol = impctl.policy("acrobot_swingup_impulsive", handover="roa", torque_limit=125.0)
-    res = run_loop(pol.robot, pol, np.array(sc.params["q0"]), np.array(sc.params["v0"]),
-                   10.0, control_period=1e-3)
+    res = run_loop(
+        pol.robot,
+        pol,
+        np.array(sc.params["q0"]),
+        np.array(sc.params["v0"]),
+        10.0,
+        control_period=1e-3,
+    )
     dq = (res.q[-1] - np.array([np.pi / 2, 0.0]) + np.pi) % (2 * np.pi) - np.pi
     assert pol.phase == "linear" and np.max(np.abs(dq)) < 1e-2
     assert np.max(np.abs(res.tau)) <= 125.0 + 1e-9
@@ -316,12 +324,18 @@ def test_robustness_table_on_a_dask_local_cluster_matches_local_runs():
 
     kw = {"runs": 2, "periods": [5e-3]}
     local = robustness_table(["acrobot_swingup_impulsive"], **kw)
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
-                                  host="127.0.0.1", protocol="tcp", dashboard_address=None) \
-            as cluster:
+    with distributed.LocalCluster(
+        n_workers=1,
+        threads_per_worker=1,
+        processes=False,
+        host="127.0.0.1",
+        protocol="tcp",
+        dashboard_address=None,
+    ) as cluster:
         assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
-        remote = robustness_table(["acrobot_swingup_impulsive"],
-                                  scheduler=cluster.scheduler_address, **kw)
+        remote = robustness_table(
+            ["acrobot_swingup_impulsive"], scheduler=cluster.scheduler_address, **kw
+        )
     (a,), (b,) = local, remote
     assert b["runs"] == 2 and [r["rng_seed"] for r in b["results"]] == [0, 1]
     # every run identical (JSON, so that NaN swing-up times of failed runs compare equal)

@@ -44,8 +44,9 @@ class Pair:
         self.foot, self.offset = c["link"], np.array(c["offset"], float)
         text = (example_robot_data_dir() / EXAMPLE_ROBOT_DATA[name]).read_text()
         rr = pin.buildModelFromXML(reroot_urdf(text, self.foot, self.offset), mimic=False)
-        ff = pin.buildModelFromXML(regularise_point_masses(text), pin.JointModelFreeFlyer(),
-                                   mimic=False)
+        ff = pin.buildModelFromXML(
+            regularise_point_masses(text), pin.JointModelFreeFlyer(), mimic=False
+        )
         if locked:
             rr = pin.buildReducedModel(rr, [rr.getJointId(j) for j in locked], pin.neutral(rr))
             ff = pin.buildReducedModel(ff, [ff.getJointId(j) for j in locked], pin.neutral(ff))
@@ -57,8 +58,13 @@ class Pair:
         # the contact point as a frame of the free-flyer model
         fr = ff.frames[self.foot_f]
         self.contact_f = ff.addFrame(
-            pin.Frame("contact", fr.parentJoint, self.foot_f,
-                      fr.placement * pin.SE3(np.eye(3), self.offset), pin.FrameType.OP_FRAME)
+            pin.Frame(
+                "contact",
+                fr.parentJoint,
+                self.foot_f,
+                fr.placement * pin.SE3(np.eye(3), self.offset),
+                pin.FrameType.OP_FRAME,
+            )
         )
         self.fd = ff.createData()
 
@@ -105,8 +111,9 @@ def test_contact_point_fixed_and_phi_spans_the_null_space(full_pair: Pair) -> No
     qf = p.q_ff(q)
     pin.framesForwardKinematics(p.ff, p.fd, qf)
     np.testing.assert_allclose(p.fd.oMf[p.contact_f].translation, 0.0, atol=1e-12)
-    np.testing.assert_allclose(pin.centerOfMass(p.ff, p.fd, qf),
-                               pin.centerOfMass(p.rr, p.rd, q), atol=1e-12)
+    np.testing.assert_allclose(
+        pin.centerOfMass(p.ff, p.fd, qf), pin.centerOfMass(p.rr, p.rd, q), atol=1e-12
+    )
     Phi = p.phi(q)
     Jc = p.contact_jacobian(qf)
     assert p.ff.nv - 3 == p.rr.nv
@@ -193,14 +200,16 @@ def test_impulse_response_eq_5_11_agrees_with_the_free_flyer_contact_impulse(nam
     sel = np.zeros((na, n))
     sel[np.arange(na), act_f] = 1.0
     # unknowns [v⁺ (n), τ̂ (na), λ (3)]
-    K = np.block([
-        [Mf, -S, -Jc.T],
-        [Jc, np.zeros((3, na)), np.zeros((3, 3))],
-        [sel, np.zeros((na, na)), np.zeros((na, 3))],
-    ])
+    K = np.block(
+        [
+            [Mf, -S, -Jc.T],
+            [Jc, np.zeros((3, na)), np.zeros((3, 3))],
+            [sel, np.zeros((na, na)), np.zeros((na, 3))],
+        ]
+    )
     vf_minus = Phi @ v_minus
     sol = np.linalg.solve(K, np.concatenate([Mf @ vf_minus, np.zeros(3), va_des]))
-    vf_plus, tau_f = sol[:n], sol[n:n + na]
+    vf_plus, tau_f = sol[:n], sol[n : n + na]
     np.testing.assert_allclose(Phi @ v_plus, vf_plus, atol=1e-7 * np.abs(vf_plus).max())
     np.testing.assert_allclose(tau_hat, tau_f, atol=1e-7 * np.abs(tau_f).max())
 
@@ -246,8 +255,11 @@ def test_visuals_sit_where_they_sat_on_the_floating_base(full_pair: Pair) -> Non
     from impctl.robot._urdf_visuals import read_visuals
 
     p = full_pair
-    name = next(n for n in ROBOTS if (example_robot_data_dir() / EXAMPLE_ROBOT_DATA[n])
-                .read_text().find(f'"{p.foot}"') >= 0)
+    name = next(
+        n
+        for n in ROBOTS
+        if (example_robot_data_dir() / EXAMPLE_ROBOT_DATA[n]).read_text().find(f'"{p.foot}"') >= 0
+    )
     src = example_robot_data_dir() / EXAMPLE_ROBOT_DATA[name]
     text = src.read_text()
     new = read_visuals(reroot_urdf(text, p.foot, p.offset), src)

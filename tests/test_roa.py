@@ -29,6 +29,7 @@ ROA_SCENARIOS = [
     "roa_ball_beam_2",
 ]
 
+
 @pytest.fixture(scope="module")
 def pendubot_case():
     """Pendubot of Sec. 4.4.1 with the pole-placement stabiliser and the first initial state."""
@@ -241,15 +242,29 @@ def test_roa_map_local_processes() -> None:
     }
     x_base = [math.pi / 2, 0.0, 0.0, 0.0]
     sl = roa_slice(
-        spec, x_base, (0, 1), (math.pi / 2 - 0.01, math.radians(95)), (0.0, math.radians(5)),
-        n=(2, 2), workers=2, batch=1, progress=lambda d, t: None,
+        spec,
+        x_base,
+        (0, 1),
+        (math.pi / 2 - 0.01, math.radians(95)),
+        (0.0, math.radians(5)),
+        n=(2, 2),
+        workers=2,
+        batch=1,
+        progress=lambda d, t: None,
     )
     assert sl.baseline.shape == (2, 2)
     assert sl.baseline[0, 0] and sl.supervised[0, 0]  # near the equilibrium both converge
     # (95°, 5°) is the seed's first Acrobot case (Sec. 4.4.2.2): only with impulses
     assert sl.supervised[1, 1] and not sl.baseline[1, 1]
-    vol = roa_volume(spec, [math.pi / 2 - 0.2, -0.2, 0, 0], [math.pi / 2 + 0.2, 0.2, 0, 0], n=4,
-                     workers=2, batch=2, progress=lambda d, t: None)
+    vol = roa_volume(
+        spec,
+        [math.pi / 2 - 0.2, -0.2, 0, 0],
+        [math.pi / 2 + 0.2, 0.2, 0, 0],
+        n=4,
+        workers=2,
+        batch=2,
+        progress=lambda d, t: None,
+    )
     assert vol.n == 4 and 0.0 <= vol.baseline_fraction <= vol.supervised_fraction <= 1.0
     lo, hi = wilson_interval(0, 10)
     assert lo == 0.0 and hi == pytest.approx(3.8414588 / (10 + 3.8414588), rel=1e-6)
@@ -268,6 +283,13 @@ def test_roa_map_dask_local_cluster() -> None:
     with distributed.LocalCluster(
         n_workers=1, processes=False, host="127.0.0.1", protocol="tcp://", dashboard_address=None
     ) as cluster:
-        vol = roa_volume(spec, [math.pi / 2 - 0.05, 0, 0, 0], [math.pi / 2 + 0.05, 0, 0, 0], n=2,
-                         scheduler=cluster.scheduler_address, batch=1, progress=lambda d, t: None)
+        vol = roa_volume(
+            spec,
+            [math.pi / 2 - 0.05, 0, 0, 0],
+            [math.pi / 2 + 0.05, 0, 0, 0],
+            n=2,
+            scheduler=cluster.scheduler_address,
+            batch=1,
+            progress=lambda d, t: None,
+        )
     assert vol.baseline_fraction == 1.0 and vol.supervised_fraction == 1.0

@@ -74,12 +74,15 @@ def test_volume_tiny_box(pendubot_spec):
     setup = map_setup("roa_pendubot_1", pendubot_spec)
     lo, hi = setup.box(pendubot_spec)
     calls = []
-    vol = roa_volume(pendubot_spec, lo, hi, 4, rng_seed=2, workers=0,
-                     progress=lambda d, t: calls.append((d, t)))
+    vol = roa_volume(
+        pendubot_spec, lo, hi, 4, rng_seed=2, workers=0, progress=lambda d, t: calls.append((d, t))
+    )
     assert vol.outcomes.shape == (4, 2)
     assert vol.baseline_fraction == vol.outcomes[:, 0].mean()
-    for f, (a, b) in ((vol.baseline_fraction, vol.baseline_ci),
-                      (vol.supervised_fraction, vol.supervised_ci)):
+    for f, (a, b) in (
+        (vol.baseline_fraction, vol.baseline_ci),
+        (vol.supervised_fraction, vol.supervised_ci),
+    ):
         assert a <= f <= b
     assert calls[-1] == (4, 4)
     assert vol.box_volume == pytest.approx(np.prod(hi - lo))
@@ -91,8 +94,16 @@ def test_volume_tiny_box(pendubot_spec):
 
 def test_slice_shapes_and_errors(pendubot_spec):
     setup = map_setup("roa_pendubot_1", pendubot_spec)
-    sl = roa_slice(pendubot_spec, setup.base(pendubot_spec), (2, 3), (-0.6, -0.3), (0.1, 0.2),
-                   (2, 1), workers=0, progress=lambda d, t: None)
+    sl = roa_slice(
+        pendubot_spec,
+        setup.base(pendubot_spec),
+        (2, 3),
+        (-0.6, -0.3),
+        (0.1, 0.2),
+        (2, 1),
+        workers=0,
+        progress=lambda d, t: None,
+    )
     assert sl.baseline.shape == (1, 2) and sl.supervised.shape == (1, 2)
     with pytest.raises(RoaMapError):
         roa_slice(pendubot_spec, setup.base(pendubot_spec), (2, 2), (0, 1), (0, 1))
@@ -108,13 +119,28 @@ def test_dask_path_matches_local(pendubot_spec):
     distributed = pytest.importorskip("dask.distributed")
     states = [[1.5, 0.05, 0.2, -0.1], [1.45, 0.1, -0.5, 0.3]]
     local = evaluate_states(pendubot_spec, states)
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
-                                  dashboard_address=None) as cluster:
-        vol = roa_volume(pendubot_spec, [1.4, 0.0, -0.5, -0.1], [1.5, 0.1, 0.2, 0.3], 2,
-                         rng_seed=7, scheduler=cluster.scheduler_address, batch=1,
-                         progress=lambda d, t: None)
-    ref = roa_volume(pendubot_spec, [1.4, 0.0, -0.5, -0.1], [1.5, 0.1, 0.2, 0.3], 2, rng_seed=7,
-                     workers=0, progress=lambda d, t: None)
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as cluster:
+        vol = roa_volume(
+            pendubot_spec,
+            [1.4, 0.0, -0.5, -0.1],
+            [1.5, 0.1, 0.2, 0.3],
+            2,
+            rng_seed=7,
+            scheduler=cluster.scheduler_address,
+            batch=1,
+            progress=lambda d, t: None,
+        )
+    ref = roa_volume(
+        pendubot_spec,
+        [1.4, 0.0, -0.5, -0.1],
+        [1.5, 0.1, 0.2, 0.3],
+        2,
+        rng_seed=7,
+        workers=0,
+        progress=lambda d, t: None,
+    )
     assert np.array_equal(vol.outcomes, ref.outcomes)
     assert len(local) == 2
 
@@ -130,9 +156,24 @@ def _parser():
 def test_cli_roa_map(tmp_path, capsys):
     out = tmp_path / "m.json"
     png = tmp_path / "m.png"
-    args = _parser().parse_args(["roa-map", "pendubot", "--grid", "2", "--samples", "2",
-                                 "--workers", "0", "--slice-half-width", "0.2,0.2",
-                                 "--json", str(out), "--plot", str(png)])
+    args = _parser().parse_args(
+        [
+            "roa-map",
+            "pendubot",
+            "--grid",
+            "2",
+            "--samples",
+            "2",
+            "--workers",
+            "0",
+            "--slice-half-width",
+            "0.2,0.2",
+            "--json",
+            str(out),
+            "--plot",
+            str(png),
+        ]
+    )
     assert args.func(args) == 0
     d = json.loads(out.read_text())
     assert d["scenario"] == "roa_pendubot_1"
@@ -163,8 +204,22 @@ def test_enlargement_ratio_is_undefined_when_neither_controller_stabilises():
 
 def test_cli_says_undefined_when_no_sample_is_stabilised(capsys):
     """A box far outside both regions: the command line says so instead of printing inf."""
-    args = _parser().parse_args(["roa-map", "pendubot", "--grid", "0", "--samples", "4",
-                                 "--box", "3,3,30,30", "--t-end", "0.5", "--workers", "0"])
+    args = _parser().parse_args(
+        [
+            "roa-map",
+            "pendubot",
+            "--grid",
+            "0",
+            "--samples",
+            "4",
+            "--box",
+            "3,3,30,30",
+            "--t-end",
+            "0.5",
+            "--workers",
+            "0",
+        ]
+    )
     assert args.func(args) == 0
     out = capsys.readouterr().out
     assert "enlargement undefined: neither controller stabilised any sample" in out

@@ -91,17 +91,20 @@ def test_floating_root_without_contact_warns_naming_the_key(tmp_path) -> None:
 
 
 def test_zero_effort_default_passive_warns(tmp_path) -> None:
-    text = BIPED.replace('effort="100" velocity="10"/></joint>\n  <joint name="rhip"',
-                         'effort="0" velocity="10"/></joint>\n  <joint name="rhip"')
+    text = BIPED.replace(
+        'effort="100" velocity="10"/></joint>\n  <joint name="rhip"',
+        'effort="0" velocity="10"/></joint>\n  <joint name="rhip"',
+    )
     with pytest.warns(RobotModelWarning, match="zero-effort joints lknee"):
         robot = load_robot(_write(tmp_path, text))
     assert robot.passive_names == ["lknee"]
 
 
 def test_near_zero_inertia_is_regularised_with_a_warning_naming_the_link(tmp_path) -> None:
-    text = BIPED.replace('<mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01"\n    ixy="0"'
-                         ' ixz="0"', '<mass value="1"/><inertia ixx="0" iyy="0" izz="0"\n    '
-                         'ixy="0" ixz="2.4e-35"')
+    text = BIPED.replace(
+        '<mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01"\n    ixy="0" ixz="0"',
+        '<mass value="1"/><inertia ixx="0" iyy="0" izz="0"\n    ixy="0" ixz="2.4e-35"',
+    )
     assert "2.4e-35" in text
     with pytest.warns(RobotModelWarning, match=r"link\(s\) arm have mass but a \(near-\)zero"):
         robot = load_robot(_write(tmp_path, text, name="toy_pm"))
@@ -115,8 +118,13 @@ def test_near_zero_inertia_is_regularised_with_a_warning_naming_the_link(tmp_pat
     [
         (('<mass value="1"/>', "<mass/>"), "no 'value'"),
         (('<mass value="1"/>', '<mass value="nan"/>'), "not finite"),
-        (('<origin xyz="0 0 -0.25"/><mass value="2"/>', '<origin xyz="0 nan 0"/><mass value="2"/>'),
-         "not three finite numbers"),
+        (
+            (
+                '<origin xyz="0 0 -0.25"/><mass value="2"/>',
+                '<origin xyz="0 nan 0"/><mass value="2"/>',
+            ),
+            "not three finite numbers",
+        ),
         (('<mass value="1"/>', '<mass value="-1"/>'), "must be ≥ 0"),
     ],
 )
@@ -214,23 +222,52 @@ def test_robot_init_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys, e
 
 
 def test_robot_init_refuses_fixed_or_mimic_active_and_existing_files(tmp_path, capsys) -> None:
-    text = BIPED.replace('type="revolute"><parent link="pelvis"/><child link="arm"/>',
-                         'type="fixed"><parent link="pelvis"/><child link="arm"/>')
+    text = BIPED.replace(
+        'type="revolute"><parent link="pelvis"/><child link="arm"/>',
+        'type="fixed"><parent link="pelvis"/><child link="arm"/>',
+    )
     src = _write(tmp_path, text, name="src")
     out = tmp_path / "out"
-    assert main(["robot", "init", str(src), "--stance", "lfoot", "--active", "rhip_roll",
-                 "--out", str(out)]) == 2
+    assert (
+        main(
+            [
+                "robot",
+                "init",
+                str(src),
+                "--stance",
+                "lfoot",
+                "--active",
+                "rhip_roll",
+                "--out",
+                str(out),
+            ]
+        )
+        == 2
+    )
     assert "is a fixed joint; moving joints are" in _one_line(capsys)
     assert main(["robot", "init", str(src), "--stance", "lfoot", "--out", str(out)]) == 0
     capsys.readouterr()
     assert main(["robot", "init", str(src), "--stance", "lfoot", "--out", str(out)]) == 2
     assert "exists; pass --force" in _one_line(capsys)
     (tmp_path / "file").write_text("x")
-    assert main(["robot", "init", str(src), "--stance", "lfoot", "--out", str(tmp_path / "file")
-                 ]) == 2
+    assert (
+        main(["robot", "init", str(src), "--stance", "lfoot", "--out", str(tmp_path / "file")]) == 2
+    )
     assert "not a folder" in _one_line(capsys)
-    assert main(["robot", "init", str(src), "--stance", "lfoot", "--out",
-                 str(tmp_path / "file" / "sub")]) == 2
+    assert (
+        main(
+            [
+                "robot",
+                "init",
+                str(src),
+                "--stance",
+                "lfoot",
+                "--out",
+                str(tmp_path / "file" / "sub"),
+            ]
+        )
+        == 2
+    )
     assert "cannot write there" in _one_line(capsys)
 
 
@@ -248,8 +285,11 @@ MESHED = BIPED.replace(
 )
 
 STL = (
-    b"\0" * 80 + (1).to_bytes(4, "little") + np.zeros(3, "<f4").tobytes()
-    + np.array([0, 0, 0, 1, 0, 0, 0, 1, 0], "<f4").tobytes() + b"\0\0"
+    b"\0" * 80
+    + (1).to_bytes(4, "little")
+    + np.zeros(3, "<f4").tobytes()
+    + np.array([0, 0, 0, 1, 0, 0, 0, 1, 0], "<f4").tobytes()
+    + b"\0\0"
 )
 
 
@@ -296,8 +336,7 @@ def test_mesh_inside_the_package_tree_is_embedded_and_listed(tmp_path) -> None:
     (pkg / "meshes" / "bad.stl").write_text("hello")
     text = MESHED.replace("{uri}", "../meshes/arm.stl").replace(
         '<link name="rleg">',
-        '<link name="rleg"><visual><geometry><mesh filename="meshes/bad.stl"/></geometry>'
-        "</visual>",
+        '<link name="rleg"><visual><geometry><mesh filename="meshes/bad.stl"/></geometry></visual>',
     )
     side = '[contact]\nlink = "lfoot"\n'
     urdf = _write(pkg / "urdf", text, name="meshy", side=side)
@@ -365,8 +404,10 @@ def test_every_example_robot_data_urdf_loads_or_fails_in_one_line() -> None:
 
 def test_tiny_positive_definite_inertia_is_kept(tmp_path) -> None:
     """A deliberate near-point mass (PD, 1e-13 kg·m²) is not a point mass to regularise."""
-    text = BIPED.replace('<mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01"',
-                         '<mass value="1"/><inertia ixx="1e-13" iyy="1e-13" izz="1e-13"')
+    text = BIPED.replace(
+        '<mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01"',
+        '<mass value="1"/><inertia ixx="1e-13" iyy="1e-13" izz="1e-13"',
+    )
     robot = Robot(_write(tmp_path, text, name="tiny"), load_sidecar(None))
     assert not [w for w in robot.warnings if "inertia" in w]
     fid = robot.model.getFrameId("arm")

@@ -329,9 +329,7 @@ def test_point_foot_plan_turns_the_sole_through_the_floor_the_edge_end_plan_does
     t_A = plain.events[0].t
     sole = sole_of(build_contact_model(robot, detectors=False), q0, v0)
     assert np.min(_sole_heights(robot, sole, plain, t_A)) < -0.01  # > 1 cm through the floor
-    plan, end, rec = plan_contact_feasible(
-        robot, q0, v0, 5.0, friction=mu, pivot="edge-end"
-    )
+    plan, end, rec = plan_contact_feasible(robot, q0, v0, 5.0, friction=mu, pivot="edge-end")
     assert rec["pivot"].startswith("edge end") and end is not robot
     assert abs(plan.metrics["change_deg"] - 5.0) < 0.5
     tr = plan.controlled

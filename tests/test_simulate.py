@@ -149,8 +149,14 @@ def test_guard_location_matches_dense_output_root(acrobot: Robot) -> None:
 
     ev.terminal, ev.direction = True, -1
     ref = solve_ivp(
-        _reference_rhs(acrobot), (0, 5.0), np.r_[q0, v0], method="DOP853", rtol=1e-13,
-        atol=1e-13, events=ev, dense_output=True,
+        _reference_rhs(acrobot),
+        (0, 5.0),
+        np.r_[q0, v0],
+        method="DOP853",
+        rtol=1e-13,
+        atol=1e-13,
+        events=ev,
+        dense_output=True,
     )
     (t_ref,) = ref.t_events[0]
     assert traj.status == "terminated"
@@ -188,8 +194,13 @@ def test_guard_direction_honoured(acrobot: Robot, direction: int, t_end: float) 
 
     ev.terminal, ev.direction = True, direction * math.copysign(1.0, t_end)
     ref = solve_ivp(
-        _reference_rhs(acrobot), (0, t_end), np.r_[q0, v0], method="DOP853", rtol=1e-13,
-        atol=1e-13, events=ev,
+        _reference_rhs(acrobot),
+        (0, t_end),
+        np.r_[q0, v0],
+        method="DOP853",
+        rtol=1e-13,
+        atol=1e-13,
+        events=ev,
     )
     assert len(ref.t_events[0]) == 1, "the reference must see a crossing in this window"
     assert traj.status == "terminated"
@@ -236,7 +247,12 @@ def test_velocity_jump_is_a_disturbance(acrobot: Robot) -> None:
     assert abs(e1.impulse[acrobot.passive_idx[0]]) > 1e-3
     # the flow after the jump is the free flow from (q, v⁺)
     qf, vf = integrate_flow(
-        acrobot, lambda t, q, v: np.zeros(1), e2.q, e2.v_plus, 1.0, t0=t_ev,
+        acrobot,
+        lambda t, q, v: np.zeros(1),
+        e2.q,
+        e2.v_plus,
+        1.0,
+        t0=t_ev,
     )
     np.testing.assert_allclose(np.r_[traj.final_state], np.r_[qf, vf], atol=1e-8)
 

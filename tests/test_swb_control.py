@@ -42,8 +42,13 @@ def robots():
 
 
 def _random_state(rng):
-    q = np.array([rng.uniform(-BETA / 2, BETA / 2), np.pi + rng.uniform(-0.4, 0.4),
-                  rng.uniform(-2 * BETA, 2 * BETA)])
+    q = np.array(
+        [
+            rng.uniform(-BETA / 2, BETA / 2),
+            np.pi + rng.uniform(-0.4, 0.4),
+            rng.uniform(-2 * BETA, 2 * BETA),
+        ]
+    )
     return q, rng.normal(0.0, 1.5, 3)
 
 
@@ -73,8 +78,11 @@ def test_interchange_is_a_relabelling_of_the_same_body(robots):
     for _ in range(20):
         q, _ = _random_state(rng)
         qn, _ = interchange(q, np.zeros(3))
-        for a, b in (("stance_leg", "swing_leg"), ("swing_leg", "stance_leg"),
-                     ("torso_link", "torso_link")):
+        for a, b in (
+            ("stance_leg", "swing_leg"),
+            ("swing_leg", "stance_leg"),
+            ("torso_link", "torso_link"),
+        ):
             Ra = old.frame_placement(q, a).rotation
             Rb = new.frame_placement(qn, b).rotation
             assert np.allclose(Ra, Rb, atol=1e-12)
@@ -163,14 +171,19 @@ def test_high_gain_braking_converges_to_the_ideal_jump(robots, which):
     q0 = np.array([0.15, np.pi - 0.1, -0.25])
     v0 = np.array([0.8, -0.6, -1.7])
     M0 = robot.mass_matrix_seed(q0)
-    ideal = swing_leg_braking_velocity(M0, v0) if which == "swing" else torso_braking_velocity(
-        M0, v0)
+    ideal = (
+        swing_leg_braking_velocity(M0, v0) if which == "swing" else torso_braking_velocity(M0, v0)
+    )
     errs = []
     for k in (1e2, 1e3, 1e4):
+
         def torque(t, q, v, k=k):
             M, h = robot.mass_matrix_seed(q), robot.bias_seed(q, v)
-            tau = (swing_leg_braking_torque(M, h, v, k) if which == "swing"
-                   else torso_braking_torque(M, h, v, k, k))
+            tau = (
+                swing_leg_braking_torque(M, h, v, k)
+                if which == "swing"
+                else torso_braking_torque(M, h, v, k, k)
+            )
             return generalized_force_from_seed(robot, tau)
 
         _, v1 = integrate_flow(robot, torque, q0, v0, np.log(1e8) / k)
@@ -196,13 +209,15 @@ def test_feedback_linearisation_gives_eq_6_16(robots):
             want = -(np.array(gains.kd) * yd + np.array(gains.kp) * y)
             assert np.allclose(OUTPUT_MATRIX @ a, want, rtol=1e-9, atol=1e-9)
             # the seed's reduced route (6.12)-(6.15) equals the direct output inversion
-            assert np.allclose(tau, output_acceleration_torque(M, h, OUTPUT_MATRIX, want),
-                               rtol=1e-9, atol=1e-9)
+            assert np.allclose(
+                tau, output_acceleration_torque(M, h, OUTPUT_MATRIX, want), rtol=1e-9, atol=1e-9
+            )
             # the θ-row of (6.12) carries no torque: θ̈ from it matches the dynamics
             _, _, row = reduced_dynamics(M, h)
             yddot = OUTPUT_MATRIX @ a
-            assert a[0] == pytest.approx(-(row[1] * yddot[0] + row[2] * yddot[1] + row[3]) /
-                                         row[0], rel=1e-9, abs=1e-9)
+            assert a[0] == pytest.approx(
+                -(row[1] * yddot[0] + row[2] * yddot[1] + row[3]) / row[0], rel=1e-9, abs=1e-9
+            )
 
 
 def test_feedback_linearisation_keeps_the_symmetric_gait(robots):
@@ -213,8 +228,9 @@ def test_feedback_linearisation_keeps_the_symmetric_gait(robots):
 
     def torque(t, q, v):
         M, h = robot.mass_matrix_seed(q), robot.bias_seed(q, v)
-        return generalized_force_from_seed(robot, symmetric_gait_torque(M, h, q, v, alpha_des,
-                                                                        gains))
+        return generalized_force_from_seed(
+            robot, symmetric_gait_torque(M, h, q, v, alpha_des, gains)
+        )
 
     th, thd = 0.05, 0.3
     q0 = np.array([th, np.pi + alpha_des - th, -2 * th])

@@ -56,8 +56,14 @@ def test_sim1_walks_both_ways_and_is_stabilised(results):
 
 def test_sim2_walks_forward_without_torso_impulses(results):
     _, res, checks = results["swb_push_recovery_2"]
-    for metric in ("steps_negative", "steps_positive", "torso_braking_count",
-                   "all_steps_at_positive_bound", "c4_held", "stabilized"):
+    for metric in (
+        "steps_negative",
+        "steps_positive",
+        "torso_braking_count",
+        "all_steps_at_positive_bound",
+        "c4_held",
+        "stabilized",
+    ):
         assert checks[metric].passed, checks[metric]
 
 
@@ -118,7 +124,8 @@ def test_disturbances_are_velocity_jumps_at_their_instants(results):
     for e in dist:
         assert np.allclose(e.v_plus, [-0.5, 6.0, -2.0])  # Eq. (6.34), read as post-jump values
     assert res.metrics["linear_controller_time_s"] == pytest.approx(
-        run.controller.record.linear_times[-1])
+        run.controller.record.linear_times[-1]
+    )
 
 
 def test_torso_braking_in_the_phase_machine():
@@ -176,6 +183,20 @@ def test_controller_refuses_high_gain_impulses():
     robot = run.robots["swb_ch6"]
     q0, v0 = np.asarray(sc.params["q0"]), np.asarray(sc.params["v0"])
     with pytest.raises(SimulationError, match="ideal"):
-        simulate(robot, type(ctrl)(run.robots, "swb_ch6", beta=run.beta, alpha_mag=5 * DEG,
-                                   gamma=run.gamma, gains=ctrl.gains, lqr=run.lqr),
-                 q0, v0, 1.0, impulses="high-gain", gain=1e3)
+        simulate(
+            robot,
+            type(ctrl)(
+                run.robots,
+                "swb_ch6",
+                beta=run.beta,
+                alpha_mag=5 * DEG,
+                gamma=run.gamma,
+                gains=ctrl.gains,
+                lqr=run.lqr,
+            ),
+            q0,
+            v0,
+            1.0,
+            impulses="high-gain",
+            gain=1e3,
+        )

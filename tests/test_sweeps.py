@@ -75,8 +75,9 @@ _IDEAL_VS_SATURATED: dict[str, dict] = {}
 def _ideal_and_saturated() -> tuple[dict, dict]:
     if not _IDEAL_VS_SATURATED:
         _IDEAL_VS_SATURATED["ideal"] = _run("acrobot_swingup_impulsive", {"impulses": "ideal"})
-        _IDEAL_VS_SATURATED["sat"] = _run("acrobot_swingup_impulsive", {
-            "impulses": "saturated", "impulse_cap_Nm": math.inf})
+        _IDEAL_VS_SATURATED["sat"] = _run(
+            "acrobot_swingup_impulsive", {"impulses": "saturated", "impulse_cap_Nm": math.inf}
+        )
     return _IDEAL_VS_SATURATED["ideal"], _IDEAL_VS_SATURATED["sat"]
 
 
@@ -89,11 +90,15 @@ def test_unbounded_cap_approaches_ideal_swingup():
     assert sat["impulse_times_s"][:4] == pytest.approx(ideal["impulse_times_s"][:4], rel=0.01)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "the swing-up time is discontinuous near the ideal run: after the rest-to-rest brake at "
-    "t = 6.60 s, |E - E_des| is 0.10017 J (ideal) vs 0.09983 J (high gain k = 1e6) against "
-    "delta = 0.1 J, so the ideal run needs two more maneuvers: 8.036 s (8 maneuvers; k = 1e7 "
-    "gives 8.036 s too) vs 7.790 s (6; k = 1e5, 1e6, and the saturated k = 1e4 run: 7.778 s)"))
+@pytest.mark.xfail(
+    strict=True,
+    reason=(
+        "the swing-up time is discontinuous near the ideal run: after the rest-to-rest brake at "
+        "t = 6.60 s, |E - E_des| is 0.10017 J (ideal) vs 0.09983 J (high gain k = 1e6) against "
+        "delta = 0.1 J, so the ideal run needs two more maneuvers: 8.036 s (8 maneuvers; k = 1e7 "
+        "gives 8.036 s too) vs 7.790 s (6; k = 1e5, 1e6, and the saturated k = 1e4 run: 7.778 s)"
+    ),
+)
 def test_unbounded_cap_swingup_time_matches_ideal():
     ideal, sat = _ideal_and_saturated()
     assert sat["swingup_time_s"] == pytest.approx(ideal["swingup_time_s"], rel=0.01)
@@ -140,8 +145,10 @@ def test_tuning_includes_seed_point():
     if res["best"] is not None:
         assert res["best"]["max_continuous_torque_Nm"] <= 12.5
     assert res["n_admissible"] == sum(
-        1 for t in res["trials"]
-        if t.get("stabilized") and t.get("max_continuous_torque_Nm", math.inf) <= 12.5)
+        1
+        for t in res["trials"]
+        if t.get("stabilized") and t.get("max_continuous_torque_Nm", math.inf) <= 12.5
+    )
 
 
 def test_cli_sweep_parser(tmp_path, capsys):
@@ -154,8 +161,9 @@ def test_cli_sweep_parser(tmp_path, capsys):
     with pytest.raises(SweepCliError):
         args.func(args)
     out = tmp_path / "t.json"
-    args = p.parse_args(["sweep", "tune", "--trials", "1", "--refine", "0", "--workers", "1",
-                         "--json", str(out)])
+    args = p.parse_args(
+        ["sweep", "tune", "--trials", "1", "--refine", "0", "--workers", "1", "--json", str(out)]
+    )
     assert args.func(args) == 0
     assert "seed point" in capsys.readouterr().out
     assert len(json.loads(out.read_text())["trials"]) == 2

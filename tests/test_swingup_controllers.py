@@ -65,12 +65,14 @@ def test_holding_torque_equals_eq_3_6(acrobot):
         w1 = rng.uniform(-4, 4)
         C1, C2, S2, C12 = np.cos(t1), np.cos(t2), np.sin(t2), np.cos(t1 + t2)
         tau = Q["q3"] * S2 * w1**2 + G / (Q["q1"] + Q["q2"] + 2 * Q["q3"] * C2) * (
-            (Q["q1"] + Q["q3"] * C2) * Q["q5"] * C12 - (Q["q2"] + Q["q3"] * C2) * Q["q4"] * C1)
+            (Q["q1"] + Q["q3"] * C2) * Q["q5"] * C12 - (Q["q2"] + Q["q3"] * C2) * Q["q4"] * C1
+        )
         got = holding_torque(acrobot, np.array([t1, t2]), np.array([w1, 0.0]))[0]
         assert got == pytest.approx(tau, rel=1e-9, abs=1e-9)
         # braking torque (3.12) at rest equals the holding torque (Sec. 3.2.3)
         assert braking_torque(acrobot, np.array([t1, t2]), np.array([w1, 0.0]), 1e4) == (
-            pytest.approx(tau, rel=1e-9, abs=1e-9))
+            pytest.approx(tau, rel=1e-9, abs=1e-9)
+        )
 
 
 def test_impulse_energy_jump_equals_eq_3_23_and_3_25(acrobot):
@@ -86,14 +88,17 @@ def test_impulse_energy_jump_equals_eq_3_23_and_3_25(acrobot):
         vp = jump_from_active_velocities(part, vm, [vdes])
         dE = energy_jump(part.M, vm, vp)
         assert dE == pytest.approx(0.5 * fac * (vdes**2 - vm[1] ** 2), rel=1e-9, abs=1e-12)
-        assert impulse_energy_change(acrobot, q, vm[1], vdes) == pytest.approx(dE, rel=1e-9,
-                                                                               abs=1e-12)
+        assert impulse_energy_change(acrobot, q, vm[1], vdes) == pytest.approx(
+            dE, rel=1e-9, abs=1e-12
+        )
         vb = jump_from_active_velocities(part, vm, [0.0])
         assert braking_energy_change(acrobot, q, vm[1]) == pytest.approx(
-            energy_jump(part.M, vm, vb), rel=1e-9, abs=1e-12)
+            energy_jump(part.M, vm, vb), rel=1e-9, abs=1e-12
+        )
         # Eq. (3.19): passive velocity after the impulse
         t1p = vm[0] - (Q["q2"] + Q["q3"] * C2) / (Q["q1"] + Q["q2"] + 2 * Q["q3"] * C2) * (
-            vdes - vm[1])
+            vdes - vm[1]
+        )
         assert vp[0] == pytest.approx(t1p, rel=1e-9, abs=1e-12)
 
 

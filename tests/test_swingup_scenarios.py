@@ -12,8 +12,15 @@ import pytest
 from conftest import bundled_scenario_run
 from impctl.runners.scenario import load_scenario, run_scenario
 
-NAMES = ["pendubot_p2_swingup", "acrobot_swingup_rest_to_rest", "acrobot_swingup_impulsive",
-         "acrobot_xin_kaneda", "acrobot_xin_kaneda_impulsive", "acrobot_alternate_impulsive"]
+NAMES = [
+    "pendubot_p2_swingup",
+    "acrobot_swingup_rest_to_rest",
+    "acrobot_swingup_impulsive",
+    "acrobot_xin_kaneda",
+    "acrobot_xin_kaneda_impulsive",
+    "acrobot_alternate_impulsive",
+]
+
 
 def _run(name):
     return bundled_scenario_run(name)
@@ -48,8 +55,9 @@ def test_xin_kaneda_baseline_fails_from_hanging():
     """Footnote 1 of Sec. 3.3.3.2: (−π/2, 0, 0, 0) 'cannot be handled by' [3]."""
     from impctl.runners.scenario import apply_overrides
 
-    sc = apply_overrides(load_scenario("acrobot_xin_kaneda"),
-                         ["q0=[-1.5707963267948966, 0.0]", "t_end=10.0"])
+    sc = apply_overrides(
+        load_scenario("acrobot_xin_kaneda"), ["q0=[-1.5707963267948966, 0.0]", "t_end=10.0"]
+    )
     res, _ = run_scenario(sc)
     assert not res.metrics["switched_to_linear"]
     assert res.metrics["max_continuous_torque_Nm"] < 1e-6  # it never leaves the equilibrium

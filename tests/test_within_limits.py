@@ -73,15 +73,30 @@ def test_range_brackets_no_impulse_and_is_nontrivial(g1, g1_range) -> None:
     assert rr.min_change_deg < -1.0 < 1.0 < rr.max_change_deg
     assert rr.psi_ref_deg == pytest.approx(math.degrees(psi_def), abs=1e-9)
     for x in (rr.x_min, rr.x_max):
-        _check_limits(robot, planner, qA, vA, jump_from_active_velocities(
-            partition(robot.mass_matrix(qA), robot.passive_idx, robot.active_idx), vA, x))
+        _check_limits(
+            robot,
+            planner,
+            qA,
+            vA,
+            jump_from_active_velocities(
+                partition(robot.mass_matrix(qA), robot.passive_idx, robot.active_idx), vA, x
+            ),
+        )
 
 
 def test_target_inside_the_range_is_reached_within_limits(g1, g1_range) -> None:
     robot, planner, psi_def, qA, vA = g1
     want = 0.6 * g1_range.max_change_deg
-    res = plan_within_limits(planner, qA, vA, psi_def + math.radians(want), tol_deg=0.5,
-                             torque_factor=C, impulse_duration=DT, starts=2)
+    res = plan_within_limits(
+        planner,
+        qA,
+        vA,
+        psi_def + math.radians(want),
+        tol_deg=0.5,
+        torque_factor=C,
+        impulse_duration=DT,
+        starts=2,
+    )
     assert res.feasible
     assert abs(res.psi_deg - math.degrees(psi_def) - want) < 0.5
     assert abs(res.error_deg) < 0.5
@@ -97,8 +112,7 @@ def test_target_outside_the_range_raises_with_the_edge(g1, g1_range, side) -> No
     edge = g1_range.max_change_deg if side > 0 else g1_range.min_change_deg
     target = psi_def + math.radians(edge + side * 5.0)
     with pytest.raises(UnreachableTargetError) as ei:
-        plan_within_limits(planner, qA, vA, target, torque_factor=C, impulse_duration=DT,
-                           starts=2)
+        plan_within_limits(planner, qA, vA, target, torque_factor=C, impulse_duration=DT, starts=2)
     exc = ei.value
     assert exc.closest_change == pytest.approx(edge, abs=1e-6)
     assert exc.closest == pytest.approx(math.degrees(psi_def) + edge, abs=1e-6)
@@ -109,9 +123,17 @@ def test_huge_limits_equal_the_unconstrained_newton_correction(g1) -> None:
     robot, planner, psi_def, qA, vA = g1
     target = psi_def + math.radians(10.0)
     vp_newton, shot_n, it_n, _ = planner.refine(qA, vA, target, tol_deg=0.05, max_iter=12)
-    res = plan_within_limits(planner, qA, vA, target, tol_deg=0.05, max_iter=12,
-                             torque_factor=1e9, velocity_limit=np.full(robot.na, 1e9),
-                             starts=1)
+    res = plan_within_limits(
+        planner,
+        qA,
+        vA,
+        target,
+        tol_deg=0.05,
+        max_iter=12,
+        torque_factor=1e9,
+        velocity_limit=np.full(robot.na, 1e9),
+        starts=1,
+    )
     assert res.feasible and res.method == "sqp"
     assert res.iterations == it_n
     np.testing.assert_allclose(res.v_plus, vp_newton, rtol=0, atol=1e-12)
@@ -145,8 +167,9 @@ def test_simulated_fall_with_a_library_and_the_within_limits_set_stays_within_li
 
     def decide(q, v):
         d = lp.decide(q, v)
-        res = plan_within_limits(lp, q, v, target, v_plus0=d.v_plus, starts=2,
-                                 torque_factor=C, impulse_duration=DT)
+        res = plan_within_limits(
+            lp, q, v, target, v_plus0=d.v_plus, starts=2, torque_factor=C, impulse_duration=DT
+        )
         found.append(res)
         return res.v_plus[robot.active_idx]
 
@@ -167,13 +190,27 @@ def test_a_precomputed_range_gives_the_same_answers_without_recomputing_it(g1, g
     robot, planner, psi_def, qA, vA = g1
     edge = g1_range.max_change_deg
     with pytest.raises(UnreachableTargetError) as ei:
-        plan_within_limits(planner, qA, vA, psi_def + math.radians(edge + 5.0),
-                           reachable=g1_range, torque_factor=C, impulse_duration=DT)
+        plan_within_limits(
+            planner,
+            qA,
+            vA,
+            psi_def + math.radians(edge + 5.0),
+            reachable=g1_range,
+            torque_factor=C,
+            impulse_duration=DT,
+        )
     assert ei.value.closest_change == pytest.approx(edge, abs=1e-12)
     # inside the range, 1.5° from the edge (the range's end points are extra SQP starts)
     want = edge - 1.5
-    res = plan_within_limits(planner, qA, vA, psi_def + math.radians(want), reachable=g1_range,
-                             torque_factor=C, impulse_duration=DT)
+    res = plan_within_limits(
+        planner,
+        qA,
+        vA,
+        psi_def + math.radians(want),
+        reachable=g1_range,
+        torque_factor=C,
+        impulse_duration=DT,
+    )
     assert res.feasible and abs(res.psi_deg - math.degrees(psi_def) - want) < 0.5
     _check_limits(robot, planner, qA, vA, res.v_plus)
 
@@ -271,9 +308,7 @@ def test_contact_feasible_plan_keeps_the_pivot_in_the_cone_and_the_plain_one_doe
         first = impulse_reactions(robot, tr)[0]
         gr = ground_reaction(robot, tr)
         after = [
-            i
-            for i in range(len(tr.t))
-            if tr.phase[i] == "free fall" and gr.phi_deg[i] <= until
+            i for i in range(len(tr.t)) if tr.phase[i] == "free fall" and gr.phi_deg[i] <= until
         ]
         assert len(after) > 5  # the simulator's own steps
         worst = max(float(gr.friction_ratio[i]) for i in after)

@@ -63,8 +63,11 @@ def _one(name: str, out: str, animations: bool) -> dict[str, Any]:
     if res.plot is not None:
         try:
             res.plot(png)
-            rec["figures"] = sorted(p.name for p in Path(out).glob(f"{name}*.png")
-                                    if p.name == png.name or p.stem == f"{name}_velocity_plane")
+            rec["figures"] = sorted(
+                p.name
+                for p in Path(out).glob(f"{name}*.png")
+                if p.name == png.name or p.stem == f"{name}_velocity_plane"
+            )
         except Exception as exc:  # noqa: BLE001 - a figure must not sink the page
             rec["figure_error"] = f"{type(exc).__name__}: {exc}"
     if animations and name in ANIMATIONS and res.animate is not None:
@@ -105,28 +108,41 @@ def _beyond(out: Path) -> list[str]:
         for r in rows:  # JSON wrote ∞ as null
             if r.get("mode") == "saturated" and r.get("factor") is None:
                 r["factor"] = float("inf")
-        md += ["### Realisable impulses: saturated high-gain impulses under a peak-torque cap", "",
-               "Each impulse realised inside the controller (`impctl.runners.sweeps."
-               "SaturatedImpulses`): τ = clip(high-gain τ of Eq. 3.11/4.3, ±cap) until "
-               "|v_a − v_a,des| < 1e-3 rad/s (timeout 1 s); τ_c = max continuous torque of the "
-               "ideal run. `impctl sweep peak-torque --json peak_torque_sweep.json`.", "",
-               format_cap_table(rows), ""]
+        md += [
+            "### Realisable impulses: saturated high-gain impulses under a peak-torque cap",
+            "",
+            "Each impulse realised inside the controller (`impctl.runners.sweeps."
+            "SaturatedImpulses`): τ = clip(high-gain τ of Eq. 3.11/4.3, ±cap) until "
+            "|v_a − v_a,des| < 1e-3 rad/s (timeout 1 s); τ_c = max continuous torque of the "
+            "ideal run. `impctl sweep peak-torque --json peak_torque_sweep.json`.",
+            "",
+            format_cap_table(rows),
+            "",
+        ]
     tune = out / "tuning.json"
     if tune.exists():
         t = json.loads(tune.read_text())
         b, s0 = t.get("best"), t.get("seed_point")
-        md += ["### Tuning of Sec. 3.3.3 (λ, γ, α, first impulse)", "",
-               f"Random search, {len(t['trials'])} trials ({t['n_admissible']} admissible: "
-               f"stabilised, max continuous torque ≤ {t['torque_limit_Nm']} N·m), "
-               f"{t['wall_s']:.0f} s. Seed's result: {t['seed_time_s']} s.", ""]
+        md += [
+            "### Tuning of Sec. 3.3.3 (λ, γ, α, first impulse)",
+            "",
+            f"Random search, {len(t['trials'])} trials ({t['n_admissible']} admissible: "
+            f"stabilised, max continuous torque ≤ {t['torque_limit_Nm']} N·m), "
+            f"{t['wall_s']:.0f} s. Seed's result: {t['seed_time_s']} s.",
+            "",
+        ]
         if s0:
-            md.append(f"* Eq. (3.34) point (2.5, 60°, 5°, 3 rad/s) in impctl: "
-                      f"{_fmt(s0.get('swingup_time_s'))} s, τ_c = "
-                      f"{_fmt(s0.get('max_continuous_torque_Nm'))} N·m.")
+            md.append(
+                f"* Eq. (3.34) point (2.5, 60°, 5°, 3 rad/s) in impctl: "
+                f"{_fmt(s0.get('swingup_time_s'))} s, τ_c = "
+                f"{_fmt(s0.get('max_continuous_torque_Nm'))} N·m."
+            )
         if b:
-            md.append(f"* Best: λ = {b['lam']}, γ = {b['gamma_deg']}°, α = {b['alpha_deg']}°, "
-                      f"first impulse {b['v_first']} rad/s → **{b['swingup_time_s']:.3f} s**, "
-                      f"τ_c = {b['max_continuous_torque_Nm']:.2f} N·m.")
+            md.append(
+                f"* Best: λ = {b['lam']}, γ = {b['gamma_deg']}°, α = {b['alpha_deg']}°, "
+                f"first impulse {b['v_first']} rad/s → **{b['swingup_time_s']:.3f} s**, "
+                f"τ_c = {b['max_continuous_torque_Nm']:.2f} N·m."
+            )
         else:
             md.append("* No admissible trial.")
         md.append("")
@@ -139,8 +155,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=ROOT / "viz" / "gallery")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--no-animations", action="store_true")
-    ap.add_argument("--beyond", action="store_true",
-                    help="also recompute the peak-torque sweep and the tuning")
+    ap.add_argument(
+        "--beyond", action="store_true", help="also recompute the peak-torque sweep and the tuning"
+    )
     ap.add_argument("names", nargs="*", help="subset of scenarios (default: all of Chs. 2-4)")
     a = ap.parse_args(argv)
     out: Path = a.out
@@ -163,12 +180,19 @@ def main(argv: list[str] | None = None) -> int:
     wall = time.perf_counter() - t0
     n_c = sum(len(r.get("checks", [])) for r in recs.values())
     n_p = sum(c["passed"] for r in recs.values() for c in r.get("checks", []))
-    md = ["# impctl gallery: Chapters 2–4 (swing-up, region-of-attraction enlargement)", "",
-          "Regenerate with `PYTHONPATH=src python viz/make_gallery.py`. Each figure is shown next "
-          "to the seed's claims and impctl's computed values (✓ within the stated tolerance, "
-          "✗ a finding: see the scenario's findings).", "",
-          f"{len(names)} scenarios, {n_p}/{n_c} checks pass; wall time {wall:.0f} s "
-          f"({a.workers} workers).", "", "Animations (open in a browser):", ""]
+    md = [
+        "# impctl gallery: Chapters 2–4 (swing-up, region-of-attraction enlargement)",
+        "",
+        "Regenerate with `PYTHONPATH=src python viz/make_gallery.py`. Each figure is shown next "
+        "to the seed's claims and impctl's computed values (✓ within the stated tolerance, "
+        "✗ a finding: see the scenario's findings).",
+        "",
+        f"{len(names)} scenarios, {n_p}/{n_c} checks pass; wall time {wall:.0f} s "
+        f"({a.workers} workers).",
+        "",
+        "Animations (open in a browser):",
+        "",
+    ]
     for n, html in ANIMATIONS.items():
         r = recs.get(n, {})
         if "animation" in r:
@@ -188,17 +212,20 @@ def main(argv: list[str] | None = None) -> int:
             md += [f"figure failed: {r['figure_error']}", ""]
         md += ["| claim | seed | impctl | rule | ok | source |", "|---|---|---|---|---|---|"]
         for c in r["checks"]:
-            md.append(f"| {c['metric']} | {_fmt(c['seed'])} | {_fmt(c['impctl'])} | {c['rule']} "
-                      f"| {'✓' if c['passed'] else '✗'} | {c['source']} |")
+            md.append(
+                f"| {c['metric']} | {_fmt(c['seed'])} | {_fmt(c['impctl'])} | {c['rule']} "
+                f"| {'✓' if c['passed'] else '✗'} | {c['source']} |"
+            )
         for note in r.get("notes", []):
             md.append(f"\n> note: {note}")
         md.append("")
     md += _beyond(out)
     (out / "index.md").write_text("\n".join(md) + "\n", encoding="utf-8")
-    big = [r["animation"] for r in recs.values()
-           if r.get("animation_bytes", 0) > MAX_HTML_BYTES]
-    print(f"wrote {out / 'index.md'}: {len(names)} scenarios, {n_p}/{n_c} checks pass, "
-          f"{wall:.0f} s" + (f"; animations over 3 MB: {big}" if big else ""))
+    big = [r["animation"] for r in recs.values() if r.get("animation_bytes", 0) > MAX_HTML_BYTES]
+    print(
+        f"wrote {out / 'index.md'}: {len(names)} scenarios, {n_p}/{n_c} checks pass, "
+        f"{wall:.0f} s" + (f"; animations over 3 MB: {big}" if big else "")
+    )
     return 1 if big else 0
 
 

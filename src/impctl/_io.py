@@ -166,16 +166,16 @@ def atomic_write(path: str | Path, writer: Callable[[Path], object], what: str =
     try:
         created = _make_parents(target.parent)
     except OSError as exc:
-        raise OutputPathError(f"{what} {path}: cannot create {target.parent} "
-                              f"({exc.strerror})") from exc
+        raise OutputPathError(
+            f"{what} {path}: cannot create {target.parent} ({exc.strerror})"
+        ) from exc
     remove_stale_temporaries(target)
     tmpdir = None
     lock_fd = -1
     try:
         # A private directory beside the target holds the file under its final name, so a
         # writer that also writes companions (``<stem>_velocity_plane.png``) names them right.
-        tmpdir = tempfile.mkdtemp(prefix=f".{target.name[:200]}.", suffix=".tmp",
-                                  dir=target.parent)
+        tmpdir = tempfile.mkdtemp(prefix=f".{target.name[:200]}.", suffix=".tmp", dir=target.parent)
         lock_fd = os.open(tmpdir, os.O_RDONLY)
         _lock(lock_fd)  # held until the rename: a live temporary is never taken for stale
         tmp = Path(tmpdir) / target.name

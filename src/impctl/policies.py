@@ -65,8 +65,7 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 
 #: Options of :func:`policy` that configure the policy rather than the scenario.
-POLICY_OPTIONS = ("impulse_gain", "torque_limit", "impulse_tol", "impulse_timeout",
-                  "unwrap_angles")
+POLICY_OPTIONS = ("impulse_gain", "torque_limit", "impulse_tol", "impulse_timeout", "unwrap_angles")
 
 
 #: One impulse realised by a :class:`Policy` (kept as a name of this module).
@@ -108,8 +107,12 @@ class Policy:
         impulse_timeout: float = 0.2,
         unwrap_angles: bool = True,
     ) -> None:
-        for name, val in (("impulse_gain", impulse_gain), ("torque_limit", torque_limit),
-                          ("impulse_tol", impulse_tol), ("impulse_timeout", impulse_timeout)):
+        for name, val in (
+            ("impulse_gain", impulse_gain),
+            ("torque_limit", torque_limit),
+            ("impulse_tol", impulse_tol),
+            ("impulse_timeout", impulse_timeout),
+        ):
             if not (isinstance(val, (int, float)) and val > 0):
                 raise PolicyError(f"{name} must be a number > 0, got {val!r}")
         self.robot = robot
@@ -214,7 +217,7 @@ class Policy:
             )
         if not np.all(np.isfinite(arr)):
             raise StateError("x contains NaN or infinity")
-        q, v = arr[: self.robot.nq].copy(), arr[self.robot.nq:].copy()
+        q, v = arr[: self.robot.nq].copy(), arr[self.robot.nq :].copy()
         if self.unwrap_angles and self._q_prev is not None and self._angles.size:
             i = self._angles
             q[i] = q[i] - 2 * np.pi * np.round((q[i] - self._q_prev[i]) / (2 * np.pi))
@@ -223,8 +226,7 @@ class Policy:
 
     # ---------------------------------------------------------------- events
     def _guard_values(self, t: float, q: FloatArray, v: FloatArray) -> dict[str, tuple[float, int]]:
-        return {g.name: (float(g.fn(t, q, v)), int(g.direction))
-                for g in self.controller.guards()}
+        return {g.name: (float(g.fn(t, q, v)), int(g.direction)) for g in self.controller.guards()}
 
     def _remember(self, t: float, q: FloatArray, v: FloatArray) -> None:
         self._memory = {k: val for k, (val, _) in self._guard_values(t, q, v).items()}
@@ -263,7 +265,7 @@ class Policy:
                 self._label = r.label
                 self._t_start = t
                 self._peak = 0.0
-                self._queued = resets[i + 1:]
+                self._queued = resets[i + 1 :]
                 return
             raise PolicyError(
                 f"the controller requested {type(r).__name__} ({getattr(r, 'label', '')}); a "
@@ -295,9 +297,17 @@ class Policy:
     def _finish_pulse(self, t: float, q: FloatArray, v: FloatArray) -> None:
         assert self._target is not None
         err = self._pulse_error(v)
-        self.impulses.append(PolicyImpulse(
-            self._t_start, self._label, t - self._t_start, self._peak,
-            tuple(self._target.tolist()), err, err >= self.tol))
+        self.impulses.append(
+            PolicyImpulse(
+                self._t_start,
+                self._label,
+                t - self._t_start,
+                self._peak,
+                tuple(self._target.tolist()),
+                err,
+                err >= self.tol,
+            )
+        )
         self._target = None
         queued, self._queued = self._queued, []
         self._apply(queued, t, q, v)
@@ -317,8 +327,11 @@ class Policy:
             tau = np.clip(self._pulse_torque(q, v), -self.torque_limit, self.torque_limit)
             self._peak = max(self._peak, float(np.max(np.abs(tau))))
         else:
-            tau = np.clip(np.asarray(self.controller.torque(t, q, v), float).reshape(-1),
-                          -self.torque_limit, self.torque_limit)
+            tau = np.clip(
+                np.asarray(self.controller.torque(t, q, v), float).reshape(-1),
+                -self.torque_limit,
+                self.torque_limit,
+            )
         return np.asarray(self.robot.S @ tau, float)
 
 
@@ -327,8 +340,11 @@ def _revolute_indices(robot: Any) -> list[int]:
     model = robot.model
     if model.nq != robot.nq:  # projected coordinates (mimic joints): no 1-to-1 joint map
         return []
-    return [int(model.joints[j].idx_q) for j in range(1, model.njoints)
-            if model.joints[j].nq == 1 and model.joints[j].shortname().startswith("JointModelR")]
+    return [
+        int(model.joints[j].idx_q)
+        for j in range(1, model.njoints)
+        if model.joints[j].nq == 1 and model.joints[j].shortname().startswith("JointModelR")
+    ]
 
 
 def scenario_controller(scenario: Any, **overrides: Any) -> Any:
@@ -370,7 +386,8 @@ def policy(scenario_or_controller: Any, **overrides: Any) -> Policy:
     from impctl.runners.scenario import Scenario
 
     if isinstance(scenario_or_controller, (str, Scenario)) or hasattr(
-            scenario_or_controller, "__fspath__"):
+        scenario_or_controller, "__fspath__"
+    ):
         sc = scenario_or_controller
         params: Mapping[str, Any] = dict(overrides)
         if "torque_limit" in opts:
@@ -398,8 +415,11 @@ def policy(scenario_or_controller: Any, **overrides: Any) -> Policy:
         robot, ctrl = obj
     else:
         robot, ctrl = getattr(obj, "robot", None), obj
-    if robot is None or not all(hasattr(ctrl, a) for a in ("torque", "guards", "on_guard")) \
-            and not callable(ctrl):
+    if (
+        robot is None
+        or not all(hasattr(ctrl, a) for a in ("torque", "guards", "on_guard"))
+        and not callable(ctrl)
+    ):
         raise PolicyError(
             "policy() needs a swing-up scenario name, a Scenario, (robot, controller) or a "
             "controller with a robot attribute (torque, guards, on_guard)"

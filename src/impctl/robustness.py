@@ -69,24 +69,39 @@ class Case:
 #: The swing-ups of Chs. 2–3 with their effort limits (10 × the seed's continuous torque).
 CASES: dict[str, Case] = {
     "pendubot_p2_swingup": Case(
-        "Pendubot P-2 (Sec. 2.2)", "pendubot_p2_swingup", 30.0,
+        "Pendubot P-2 (Sec. 2.2)",
+        "pendubot_p2_swingup",
+        30.0,
         "the seed prints no torque for the P-2: 10 × impctl's ideal-run maximum continuous "
-        "torque (3.06 N·m)"),
+        "torque (3.06 N·m)",
+    ),
     "acrobot_swingup_rest_to_rest": Case(
-        "Acrobot A rest-to-rest (3.3.2)", "acrobot_swingup_rest_to_rest", 125.0,
-        "seed prints no torque for A; that of B (same robot and rest-to-rest law): 10 × 12.5"),
+        "Acrobot A rest-to-rest (3.3.2)",
+        "acrobot_swingup_rest_to_rest",
+        125.0,
+        "seed prints no torque for A; that of B (same robot and rest-to-rest law): 10 × 12.5",
+    ),
     "acrobot_swingup_impulsive": Case(
-        "Acrobot B impulsive pumping (3.3.3)", "acrobot_swingup_impulsive", 125.0,
-        "10 × 12.5 N·m (Sec. 3.3.3.2)"),
+        "Acrobot B impulsive pumping (3.3.3)",
+        "acrobot_swingup_impulsive",
+        125.0,
+        "10 × 12.5 N·m (Sec. 3.3.3.2)",
+    ),
     "acrobot_xin_kaneda": Case(
-        "Acrobot C Xin–Kaneda (baseline)", "acrobot_xin_kaneda", 200.0,
-        "10 × 20 N·m (Sec. 3.3.3.2)"),
+        "Acrobot C Xin–Kaneda (baseline)", "acrobot_xin_kaneda", 200.0, "10 × 20 N·m (Sec. 3.3.3.2)"
+    ),
     "acrobot_xin_kaneda_impulsive": Case(
-        "Acrobot D Xin–Kaneda + braking (3.4.2)", "acrobot_xin_kaneda_impulsive", 200.0,
-        "10 × 20 N·m, the continuous law of C"),
+        "Acrobot D Xin–Kaneda + braking (3.4.2)",
+        "acrobot_xin_kaneda_impulsive",
+        200.0,
+        "10 × 20 N·m, the continuous law of C",
+    ),
     "acrobot_alternate_impulsive": Case(
-        "Acrobot E alternate law + braking (3.4.3)", "acrobot_alternate_impulsive", 150.0,
-        "10 × 15 N·m (Sec. 3.4.3.2)"),
+        "Acrobot E alternate law + braking (3.4.3)",
+        "acrobot_alternate_impulsive",
+        150.0,
+        "10 × 15 N·m (Sec. 3.4.3.2)",
+    ),
 }
 
 PERIODS_S: tuple[float, ...] = (1e-3, 2e-3, 5e-3)
@@ -182,8 +197,7 @@ def robustness_run(
     case = CASES[scenario]
     limit = case.torque_limit if torque_limit is None else float(torque_limit)
     rng = np.random.default_rng(rng_seed)
-    pol = policy(scenario, handover=handover, adapt=adapt, torque_limit=limit,
-                 impulse_gain=gain)
+    pol = policy(scenario, handover=handover, adapt=adapt, torque_limit=limit, impulse_gain=gain)
     params = pol.params
     t0 = float(params.get("t0", 0.0))
     t_stop = float(params["t_end"]) if t_end is None else float(t_end)
@@ -202,9 +216,18 @@ def robustness_run(
             ok_since[0] = since = t
         return t - since >= 1.0
 
-    res = run_loop(plant, pol, np.asarray(params["q0"], float), np.asarray(params["v0"], float),
-                   t_stop, control_period=period, t0=t0, angle_noise=angle_noise, rng=rng,
-                   stop=settled)
+    res = run_loop(
+        plant,
+        pol,
+        np.asarray(params["q0"], float),
+        np.asarray(params["v0"], float),
+        t_stop,
+        control_period=period,
+        t0=t0,
+        angle_noise=angle_noise,
+        rng=rng,
+        stop=settled,
+    )
     ctrl = pol.controller
     t_lin = ctrl.last_time_entered("linear") if hasattr(ctrl, "last_time_entered") else None
     success = res.status == "stopped"
@@ -265,7 +288,7 @@ def robustness_table(
     done = 0
     results: list[list[dict[str, Any]] | None] = [None] * len(cells)
     # batches of at most 10 runs keep the progress bar moving
-    batches = [(i, job[j:j + 10]) for i, job in enumerate(jobs) for j in range(0, runs, 10)]
+    batches = [(i, job[j : j + 10]) for i, job in enumerate(jobs) for j in range(0, runs, 10)]
     parts: dict[int, list[dict[str, Any]]] = {i: [] for i in range(len(cells))}
 
     def collect(i: int, out: list[dict[str, Any]]) -> None:
@@ -278,7 +301,8 @@ def robustness_table(
     if scheduler is not None:
         if not str(scheduler).startswith(("tcp://", "inproc://", "tls://")):
             raise RobustnessError(
-                f"scheduler must be an address like tcp://127.0.0.1:8786, got {scheduler!r}")
+                f"scheduler must be an address like tcp://127.0.0.1:8786, got {scheduler!r}"
+            )
         from dask.distributed import Client, as_completed
 
         with Client(scheduler) as client:
@@ -305,8 +329,9 @@ def robustness_table(
     return rows
 
 
-def _row(scenario: str, period: float, res: list[dict[str, Any]], handover: str,
-         adapt: str = "none") -> dict[str, Any]:
+def _row(
+    scenario: str, period: float, res: list[dict[str, Any]], handover: str, adapt: str = "none"
+) -> dict[str, Any]:
     ok = [r for r in res if r["success"]]
     times = np.array([r["swingup_time_s"] for r in ok], float)
     peaks = np.array([r["peak_torque_Nm"] for r in res], float)

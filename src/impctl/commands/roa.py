@@ -38,30 +38,61 @@ __all__ = [
 def add_commands(sub: argparse._SubParsersAction) -> None:
     """Add ``roa-map``."""
     p = sub.add_parser(
-        "roa-map", help="ROA slice and Monte-Carlo volume with/without the impulsive supervisor",
+        "roa-map",
+        help="ROA slice and Monte-Carlo volume with/without the impulsive supervisor",
         description="Estimate the region of attraction of a Chapter 4 case with and without the "
         "impulsive supervisor: a grid slice (default: velocity plane at the initial q, like "
-        "Fig. 4.4) and a Monte-Carlo volume with 95 % intervals and the enlargement factor.")
-    p.add_argument("case", metavar="ROBOT_OR_SCENARIO",
-                   help="a roa_* scenario name/path, or a robot (pendubot, acrobot, acrobot_roa, "
-                   "...): its first roa_<robot> scenario")
-    p.add_argument("--grid", type=bounded_int(0, MAX_GRID), default=21,
-                   help=f"slice grid N×N, N ≤ {MAX_GRID} (0: no slice)")
-    p.add_argument("--samples", type=bounded_int(0, MAX_SAMPLES), default=200,
-                   help=f"Monte-Carlo samples, ≤ {MAX_SAMPLES} (0: none)")
-    p.add_argument("--box", default=None,
-                   help="half-widths of the box about (q_eq, 0), 2·n_v comma-separated numbers "
-                   "(default: the stated set-up of the case)")
-    p.add_argument("--slice-half-width", default=None, metavar="A,B",
-                   help="half-widths of the slice's two ranges about the base state")
-    p.add_argument("--t-end", type=bounded_float(0.0, 1000.0, lo_open=True, unit="s"),
-                   default=None, help="simulated time per state, (0, 1000] [s]")
+        "Fig. 4.4) and a Monte-Carlo volume with 95 % intervals and the enlargement factor.",
+    )
+    p.add_argument(
+        "case",
+        metavar="ROBOT_OR_SCENARIO",
+        help="a roa_* scenario name/path, or a robot (pendubot, acrobot, acrobot_roa, "
+        "...): its first roa_<robot> scenario",
+    )
+    p.add_argument(
+        "--grid",
+        type=bounded_int(0, MAX_GRID),
+        default=21,
+        help=f"slice grid N×N, N ≤ {MAX_GRID} (0: no slice)",
+    )
+    p.add_argument(
+        "--samples",
+        type=bounded_int(0, MAX_SAMPLES),
+        default=200,
+        help=f"Monte-Carlo samples, ≤ {MAX_SAMPLES} (0: none)",
+    )
+    p.add_argument(
+        "--box",
+        default=None,
+        help="half-widths of the box about (q_eq, 0), 2·n_v comma-separated numbers "
+        "(default: the stated set-up of the case)",
+    )
+    p.add_argument(
+        "--slice-half-width",
+        default=None,
+        metavar="A,B",
+        help="half-widths of the slice's two ranges about the base state",
+    )
+    p.add_argument(
+        "--t-end",
+        type=bounded_float(0.0, 1000.0, lo_open=True, unit="s"),
+        default=None,
+        help="simulated time per state, (0, 1000] [s]",
+    )
     add_rng_seed(p, type=bounded_int(0, 2**32 - 1), help="seed of the Monte-Carlo samples")
-    p.add_argument("--workers", type=bounded_int(0, 1024), default=min(2, os.cpu_count() or 1),
-                   help="local processes (0: in this process; at most the machine's cores "
-                   "are started)")
-    p.add_argument("--scheduler", default=None, metavar="ADDR",
-                   help="Dask scheduler address (tcp://host:port) instead of local processes")
+    p.add_argument(
+        "--workers",
+        type=bounded_int(0, 1024),
+        default=min(2, os.cpu_count() or 1),
+        help="local processes (0: in this process; at most the machine's cores are started)",
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDR",
+        help="Dask scheduler address (tcp://host:port) instead of local processes",
+    )
     p.add_argument("--json", type=Path, dest="json_out")
     p.add_argument("--plot", type=Path)
     p.set_defaults(func=_cmd)
@@ -87,8 +118,9 @@ def resolve_case(case: str) -> str:
             found.append(f.stem)
     if not found:
         names = sorted(f.stem for f in sdir.glob("roa_*.toml"))
-        raise RoaCliError(f"no region-of-attraction case for {case!r}; scenarios: "
-                          + ", ".join(names))
+        raise RoaCliError(
+            f"no region-of-attraction case for {case!r}; scenarios: " + ", ".join(names)
+        )
     return found[0]
 
 
@@ -144,66 +176,110 @@ def roa_map(
     if slice_half_width is not None:
         hw_a, hw_b = slice_half_width
         setup = dataclasses.replace(setup, slice_half_width=(hw_a, hw_b))
-    out: dict[str, Any] = {"scenario": spec["scenario"], "robot": spec["robot"],
-                           "t_end_s": spec["t_end"], "stabilized_V_tol": spec["stabilized_V_tol"]}
+    out: dict[str, Any] = {
+        "scenario": spec["scenario"],
+        "robot": spec["robot"],
+        "t_end_s": spec["t_end"],
+        "stabilized_V_tol": spec["stabilized_V_tol"],
+    }
     sl = vol = None
     if grid > 0:
         ra, rb = setup.ranges(spec)
-        sl = roa_slice(spec, setup.base(spec), setup.slice_axes, ra, rb, (grid, grid),
-                       workers=workers, scheduler=scheduler, progress=progress)
+        sl = roa_slice(
+            spec,
+            setup.base(spec),
+            setup.slice_axes,
+            ra,
+            rb,
+            (grid, grid),
+            workers=workers,
+            scheduler=scheduler,
+            progress=progress,
+        )
         out["slice"] = {
-            "axes": list(sl.axes), "labels": list(setup.labels), "x_base": sl.x_base.tolist(),
-            "a": sl.a.tolist(), "b": sl.b.tolist(),
+            "axes": list(sl.axes),
+            "labels": list(setup.labels),
+            "x_base": sl.x_base.tolist(),
+            "a": sl.a.tolist(),
+            "b": sl.b.tolist(),
             "baseline_fraction": float(sl.baseline.mean()),
             "supervised_fraction": float(sl.supervised.mean()),
             "baseline": sl.baseline.astype(int).tolist(),
-            "supervised": sl.supervised.astype(int).tolist(), "elapsed_s": sl.elapsed_s,
+            "supervised": sl.supervised.astype(int).tolist(),
+            "elapsed_s": sl.elapsed_s,
         }
     if samples > 0:
         lo, hi = setup.box(spec)
-        vol = roa_volume(spec, lo, hi, samples, rng_seed=rng_seed, workers=workers,
-                         scheduler=scheduler, progress=progress)
+        vol = roa_volume(
+            spec,
+            lo,
+            hi,
+            samples,
+            rng_seed=rng_seed,
+            workers=workers,
+            scheduler=scheduler,
+            progress=progress,
+        )
         out["volume"] = {"half_width": list(setup.half_width), **vol.as_dict()}
     if plot is not None:
         title = f"{spec['scenario']}: region of attraction, alone vs. supervised"
-        atomic_write(plot, lambda p: plot_roa_map(p, sl, vol, spec=spec, labels=setup.labels,
-                                                  title=title), "--plot")
+        atomic_write(
+            plot,
+            lambda p: plot_roa_map(p, sl, vol, spec=spec, labels=setup.labels, title=title),
+            "--plot",
+        )
     return out
 
 
 def _cmd(args: argparse.Namespace) -> int:
     if args.grid == 0 and args.samples == 0:
-        raise RoaCliError("--grid 0 and --samples 0: nothing to compute; give a slice, a volume "
-                          "or both")
+        raise RoaCliError(
+            "--grid 0 and --samples 0: nothing to compute; give a slice, a volume or both"
+        )
     for flag, path in (("--json", args.json_out), ("--plot", args.plot)):
         if path is not None:
             check_output_path(path, flag)  # refuse a bad path before the map, not after
     if args.scheduler is None:
         args.workers = min(args.workers, os.cpu_count() or 1)
     box = _floats(args.box, "--box")
-    shw = _floats(args.slice_half_width, "--slice-half-width", 2)
-    res = roa_map(args.case, grid=args.grid, samples=args.samples, box=box,
-                  slice_half_width=shw, t_end=args.t_end, rng_seed=args.rng_seed,  # type: ignore[arg-type]
-                  workers=args.workers, scheduler=args.scheduler, plot=args.plot)
+    shw_ = _floats(args.slice_half_width, "--slice-half-width", 2)
+    shw = None if shw_ is None else (shw_[0], shw_[1])  # two numbers, checked by _floats
+    res = roa_map(
+        args.case,
+        grid=args.grid,
+        samples=args.samples,
+        box=box,
+        slice_half_width=shw,
+        t_end=args.t_end,
+        rng_seed=args.rng_seed,  # type: ignore[arg-type]
+        workers=args.workers,
+        scheduler=args.scheduler,
+        plot=args.plot,
+    )
     print(f"{res['scenario']} ({res['robot']})")
     if "slice" in res:
         s = res["slice"]
-        print(f"  slice {len(s['a'])}×{len(s['b'])} over {s['labels']}: stabilised "
-              f"{s['baseline_fraction']:.1%} alone, {s['supervised_fraction']:.1%} supervised "
-              f"({s['elapsed_s']:.1f} s)")
+        print(
+            f"  slice {len(s['a'])}×{len(s['b'])} over {s['labels']}: stabilised "
+            f"{s['baseline_fraction']:.1%} alone, {s['supervised_fraction']:.1%} supervised "
+            f"({s['elapsed_s']:.1f} s)"
+        )
     if "volume" in res:
         v = res["volume"]
         print(f"  box ±{v['half_width']} about (q_eq, 0), n = {v['n']}:")
         print(f"    alone      {v['baseline_fraction']:.3f}  95 % CI {_ci(v['baseline_ci95'])}")
-        print(f"    supervised {v['supervised_fraction']:.3f}  95 % CI "
-              f"{_ci(v['supervised_ci95'])}")
+        print(f"    supervised {v['supervised_fraction']:.3f}  95 % CI {_ci(v['supervised_ci95'])}")
         if v["enlargement"] is None or math.isnan(v["enlargement"]):
-            print("    enlargement undefined: neither controller stabilised any sample in the box"
-                  f"  ({v['elapsed_s']:.1f} s)")
+            print(
+                "    enlargement undefined: neither controller stabilised any sample in the box"
+                f"  ({v['elapsed_s']:.1f} s)"
+            )
         else:
-            print(f"    enlargement {v['enlargement']:.3f}  95 % CI "
-                  f"{_ci(v['enlargement_ci95_delta'])} (delta), "
-                  f"{_ci(v['enlargement_ci95_bootstrap'])} (bootstrap)  ({v['elapsed_s']:.1f} s)")
+            print(
+                f"    enlargement {v['enlargement']:.3f}  95 % CI "
+                f"{_ci(v['enlargement_ci95_delta'])} (delta), "
+                f"{_ci(v['enlargement_ci95_bootstrap'])} (bootstrap)  ({v['elapsed_s']:.1f} s)"
+            )
     if args.json_out:
         write_json(args.json_out, res)
     return 0

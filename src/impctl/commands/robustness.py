@@ -45,16 +45,30 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="swing-up scenario or 'all'")
     p.add_argument("--runs", default="50", help="perturbed runs per cell (default 50)")
     p.add_argument("--periods", default="1,2,5", help="control periods in ms (default 1,2,5)")
-    p.add_argument("--handover", default="roa", choices=("roa", "seed"),
-                   help="robust ROA hand-over (default) or the seed's switch")
-    p.add_argument("--adapt", default="none",
-                   choices=("none", "apex", "identify", "identify+apex"),
-                   help="energy adaptation of the swing-up (default none: the seed's laws)")
+    p.add_argument(
+        "--handover",
+        default="roa",
+        choices=("roa", "seed"),
+        help="robust ROA hand-over (default) or the seed's switch",
+    )
+    p.add_argument(
+        "--adapt",
+        default="none",
+        choices=("none", "apex", "identify", "identify+apex"),
+        help="energy adaptation of the swing-up (default none: the seed's laws)",
+    )
     add_rng_seed(p, default="0", help="seed of the first run (default 0)", dest="seed")
-    p.add_argument("--workers", default=str(min(2, os.cpu_count() or 1)),
-                   help="local processes (default min(2, cores); 1: in this process)")
-    p.add_argument("--scheduler", default=None, metavar="ADDR",
-                   help="Dask scheduler address (tcp://host:port) instead of local processes")
+    p.add_argument(
+        "--workers",
+        default=str(min(2, os.cpu_count() or 1)),
+        help="local processes (default min(2, cores); 1: in this process)",
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDR",
+        help="Dask scheduler address (tcp://host:port) instead of local processes",
+    )
     p.add_argument("--json", type=Path, dest="json_out", help="write the rows and every run")
     p.add_argument("--markdown", type=Path, dest="md_out", help="write the Markdown table")
     p.set_defaults(func=_run)
@@ -77,9 +91,7 @@ def _run(args: argparse.Namespace) -> int:
     names = list(CASES) if args.scenarios == ["all"] else list(args.scenarios)
     bad = [n for n in names if n not in CASES]
     if bad:
-        raise RobustnessCliError(
-            f"unknown swing-up {bad[0]!r}; valid: {', '.join(CASES)} or 'all'"
-        )
+        raise RobustnessCliError(f"unknown swing-up {bad[0]!r}; valid: {', '.join(CASES)} or 'all'")
     runs = _int(args.runs, "--runs", 1)
     seed = _int(args.seed, "--rng-seed", 0)
     workers = _int(args.workers, "--workers", 1)
@@ -96,14 +108,24 @@ def _run(args: argparse.Namespace) -> int:
     for out in (args.json_out, args.md_out):
         if out is not None and not Path(out).parent.is_dir():
             raise RobustnessCliError(f"output directory does not exist: {Path(out).parent}")
-    rows = robustness_table(names, runs=runs, periods=periods, handover=args.handover,
-                            adapt=args.adapt, rng_seed=seed, workers=workers,
-                            scheduler=args.scheduler, progress=_progress)
+    rows = robustness_table(
+        names,
+        runs=runs,
+        periods=periods,
+        handover=args.handover,
+        adapt=args.adapt,
+        rng_seed=seed,
+        workers=workers,
+        scheduler=args.scheduler,
+        progress=_progress,
+    )
     table = format_table(rows)
     print(table)
     if args.json_out is not None:
-        write_json(args.json_out, {"rows": rows, "runs": runs, "handover": args.handover,
-                                   "adapt": args.adapt})
+        write_json(
+            args.json_out,
+            {"rows": rows, "runs": runs, "handover": args.handover, "adapt": args.adapt},
+        )
     if args.md_out is not None:
         from impctl._io import atomic_write
 

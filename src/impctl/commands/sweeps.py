@@ -52,15 +52,23 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         default="1000,100,30,10",
         help="caps as multiples of the ideal run's max continuous torque",
     )
-    pk.add_argument("--gain", type=bounded_float(1.0, 1e6, unit="1/s"), default=1e4,
-                    help="high-gain k [1/s], 1 to 1e6")
+    pk.add_argument(
+        "--gain",
+        type=bounded_float(1.0, 1e6, unit="1/s"),
+        default=1e4,
+        help="high-gain k [1/s], 1 to 1e6",
+    )
     pk.add_argument("--workers", type=bounded_int(1, 1024), default=min(2, os.cpu_count() or 1))
     pk.add_argument("--json", type=Path, dest="json_out")
     pk.set_defaults(func=_peak)
     tu = s.add_parser("tune", help="search λ, γ, α, v_first for the fastest Acrobot swing-up")
     tu.add_argument("--trials", type=bounded_int(1, MAX_TRIALS), default=256)
-    tu.add_argument("--refine", type=bounded_int(0, MAX_TRIALS), default=96,
-                    help="second-stage trials near the best")
+    tu.add_argument(
+        "--refine",
+        type=bounded_int(0, MAX_TRIALS),
+        default=96,
+        help="second-stage trials near the best",
+    )
     add_rng_seed(tu, type=bounded_int(0, 2**32 - 1), help="seed of the random trials (default 0)")
     tu.add_argument("--workers", type=bounded_int(1, 1024), default=min(2, os.cpu_count() or 1))
     tu.add_argument("--json", type=Path, dest="json_out")

@@ -60,13 +60,9 @@ def as_siso_state_space(
     if c.ndim == 1:
         c = c.reshape(1, -1)
     if b.shape != (n, 1):
-        raise SystemDescriptionError(
-            f"system must be SISO: B has shape {b.shape}; need ({n}, 1)"
-        )
+        raise SystemDescriptionError(f"system must be SISO: B has shape {b.shape}; need ({n}, 1)")
     if c.shape != (1, n):
-        raise SystemDescriptionError(
-            f"system must be SISO: C has shape {c.shape}; need (1, {n})"
-        )
+        raise SystemDescriptionError(f"system must be SISO: C has shape {c.shape}; need (1, {n})")
     for name, m in (("A", a), ("B", b), ("C", c)):
         if not np.all(np.isfinite(m)):
             raise SystemDescriptionError(f"{name} contains NaN or infinity; entries must be finite")

@@ -44,9 +44,7 @@ def euler_frobenius_zeros(rho: int) -> ComplexArray:
     return _sorted(np.roots(coeffs))
 
 
-def zoh_zeros(
-    A: npt.ArrayLike, B: npt.ArrayLike, C: npt.ArrayLike, delta: float
-) -> ComplexArray:
+def zoh_zeros(A: npt.ArrayLike, B: npt.ArrayLike, C: npt.ArrayLike, delta: float) -> ComplexArray:
     """z-plane zeros of the ZOH discretisation (``cont2discrete(..., method="zoh")``).
 
     Args:
@@ -126,8 +124,9 @@ def compare_zoh_de(
     )
 
 
-def _num_degree(a: npt.NDArray[np.float64], b: npt.NDArray[np.float64],
-                c: npt.NDArray[np.float64]) -> int:
+def _num_degree(
+    a: npt.NDArray[np.float64], b: npt.NDArray[np.float64], c: npt.NDArray[np.float64]
+) -> int:
     """Degree of the plant's numerator (n − ρ), from the Markov parameters C A^k B."""
     n = a.shape[0]
     v = b.ravel()

@@ -84,9 +84,7 @@ def integrated_exponential(A: npt.ArrayLike, t: float) -> tuple[FloatArray, Floa
     return e[:n, :n], e[:n, n:]
 
 
-def de_input_matrix(
-    A: npt.ArrayLike, B: npt.ArrayLike, delta: float, p: float
-) -> FloatArray:
+def de_input_matrix(A: npt.ArrayLike, B: npt.ArrayLike, delta: float, p: float) -> FloatArray:
     """Input matrix ``B̄`` of the DE system, Eq. (8.7).
 
     Computed as ``B̄ = Φ(δ)⁻¹ e^{A(1−p)δ} Φ(pδ) B`` with ``Φ(t) = ∫₀ᵗ e^{Aτ}dτ``, which equals

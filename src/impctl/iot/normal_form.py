@@ -151,10 +151,9 @@ def normal_form_transform(
         )
     t = _ctrb(nf.A, nf.B) @ np.linalg.inv(ctrb)
     scale = max(1.0, float(np.max(np.abs(nf.A))))
-    if (
-        np.max(np.abs(t @ a - nf.A @ t)) > 1e-6 * scale * max(1.0, float(np.max(np.abs(t))))
-        or np.max(np.abs(c - nf.C @ t)) > 1e-6 * max(1.0, float(np.max(np.abs(c))))
-    ):
+    if np.max(np.abs(t @ a - nf.A @ t)) > 1e-6 * scale * max(
+        1.0, float(np.max(np.abs(t)))
+    ) or np.max(np.abs(c - nf.C @ t)) > 1e-6 * max(1.0, float(np.max(np.abs(c)))):
         raise SystemDescriptionError(
             "the realisation and the normal form differ (non-minimal DE system); "
             "cancel common pole-zero factors first"

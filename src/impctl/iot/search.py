@@ -123,8 +123,15 @@ class SwitchingSearch:
     K: FloatArray
     notes: list[str] = field(default_factory=list)
 
-    def is_feasible(self, delta: float, p: float, A: FloatArray, B: FloatArray,
-                    C: FloatArray, margin: float = 0.0) -> bool:
+    def is_feasible(
+        self,
+        delta: float,
+        p: float,
+        A: FloatArray,
+        B: FloatArray,
+        C: FloatArray,
+        margin: float = 0.0,
+    ) -> bool:
         """Direct check of one point off the grid (plant already pre-stabilised by K)."""
         de = _de(A - B @ self.K, B, C, delta, p)
         return bool(de.max_zero_real_part() < -margin)
@@ -272,12 +279,24 @@ def search_switching_parameters(
         if feasible[i].any():
             j = int(np.nanargmin(factor[i]))
             per_delta.append(
-                TradeoffPoint(float(dv), float(p_grid[j]), float(1.0 / dv),
-                              float(factor[i, j]), zeros_at[(i, j)])
+                TradeoffPoint(
+                    float(dv),
+                    float(p_grid[j]),
+                    float(1.0 / dv),
+                    float(factor[i, j]),
+                    zeros_at[(i, j)],
+                )
             )
     return SwitchingSearch(
-        deltas=d_grid, ps=p_grid, max_zero_real=max_re, feasible=feasible,
-        error_factor=factor, regions=regions, tradeoff=_pareto(per_delta), K=k, notes=notes,
+        deltas=d_grid,
+        ps=p_grid,
+        max_zero_real=max_re,
+        feasible=feasible,
+        error_factor=factor,
+        regions=regions,
+        tradeoff=_pareto(per_delta),
+        K=k,
+        notes=notes,
     )
 
 

@@ -160,8 +160,7 @@ def design_iot(
     poles = np.asarray(tracking_poles, dtype=complex).ravel()
     if poles.size != nf.rho or np.any(poles.real >= 0.0):
         raise SystemDescriptionError(
-            f"need {nf.rho} tracking poles (relative degree) in the open LHP; got "
-            f"{poles.tolist()}"
+            f"need {nf.rho} tracking poles (relative degree) in the open LHP; got {poles.tolist()}"
         )
     t = normal_form_transform(a_s, de.B_bar, c, nf)
     return IOTDesign(a, b, c, k, de, nf, t, chain_gain(poles))
@@ -253,16 +252,17 @@ def _mp_interval(
     grid = np.linspace(t0, t1, n_plot + 1)
     u_grid = np.zeros_like(grid)
     for lo, hi in zip(cuts[:-1], cuts[1:]):
-        sol = solve_ivp(rhs, (lo, hi), z, method="DOP853", rtol=1e-10, atol=1e-12,
-                        dense_output=True)
+        sol = solve_ivp(
+            rhs, (lo, hi), z, method="DOP853", rtol=1e-10, atol=1e-12, dense_output=True
+        )
         if not sol.success:
-            raise SimulationError(f"MP closed-loop integration failed on [{lo:g}, {hi:g}]: "
-                                  f"{sol.message}")
+            raise SimulationError(
+                f"MP closed-loop integration failed on [{lo:g}, {hi:g}]: {sol.message}"
+            )
         sel = (grid >= lo) & (grid <= hi)
         for i in np.flatnonzero(sel):
             zi = sol.sol(grid[i])
-            u_grid[i] = mp_tracking_control(nf, kb, zi[:-1],
-                                            reference.derivatives(grid[i], nf.rho))
+            u_grid[i] = mp_tracking_control(nf, kb, zi[:-1], reference.derivatives(grid[i], nf.rho))
         z = sol.y[:, -1]
     return float(z[-1] / delta), z[:-1], grid, u_grid
 
@@ -319,8 +319,12 @@ def simulate_iot(
         r1 = reference.derivatives(t0 + delta, 0)[0]
         e_mp.append(y_mp - r1)
         e_avg.append(y_mp - y_a)
-        seg_t = np.concatenate([t0 + np.arange(n_on) * p * delta / n_on,
-                                t0 + p * delta + np.arange(n_off) * (1 - p) * delta / n_off])
+        seg_t = np.concatenate(
+            [
+                t0 + np.arange(n_on) * p * delta / n_on,
+                t0 + p * delta + np.arange(n_off) * (1 - p) * delta / n_off,
+            ]
+        )
         for i, ti in enumerate(seg_t):
             ts.append(ti)
             xs.append(x.copy())
@@ -345,8 +349,18 @@ def simulate_iot(
     r_sw = np.array([reference.derivatives(t, 0)[0] for t in t_sw_arr])
     del t_inv
     return IOTSimulation(
-        t=t_arr, y=y_arr, r=r_arr, u=u_arr, u_bar=np.asarray(ubs), x=x_arr, eta=eta,
-        t_switch=t_sw_arr, y_switch=np.asarray(y_sw), r_switch=r_sw,
-        u_avg=np.asarray(u_avg), e_mp=np.asarray(e_mp), e_avg=np.asarray(e_avg),
+        t=t_arr,
+        y=y_arr,
+        r=r_arr,
+        u=u_arr,
+        u_bar=np.asarray(ubs),
+        x=x_arr,
+        eta=eta,
+        t_switch=t_sw_arr,
+        y_switch=np.asarray(y_sw),
+        r_switch=r_sw,
+        u_avg=np.asarray(u_avg),
+        e_mp=np.asarray(e_mp),
+        e_avg=np.asarray(e_avg),
         preview=delta,
     )

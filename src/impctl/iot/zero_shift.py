@@ -122,10 +122,14 @@ def de_zero_polynomial_expanded(
         total = 0.0 + 0.0j
         for i in range(n):
             others = [lam[j] for j in range(n) if j != i]
-            sym = sum(
-                (np.prod(comb) for comb in itertools.combinations(others, m - 1)),
-                start=0.0 + 0.0j,
-            ) if m > 1 else 1.0
+            sym = (
+                sum(
+                    (np.prod(comb) for comb in itertools.combinations(others, m - 1)),
+                    start=0.0 + 0.0j,
+                )
+                if m > 1
+                else 1.0
+            )
             total += sym * c[i] * h[i]
         b[m - 1] = (-1) ** (m - 1) * total
     return b

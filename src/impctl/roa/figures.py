@@ -28,8 +28,12 @@ def plot_velocity_plane(vp: VelocityPlane, path: Path) -> None:
     ax.contour(vp.v1, vp.v2, vp.V, levels=[V0], colors="C0")
     ax.contour(vp.v1, vp.v2, vp.Vdot, levels=[0.0], colors="C3", linestyles="--")
     ax.contourf(
-        vp.v1, vp.v2, ((vp.V < V0) & (vp.Vdot < 0)).astype(float), levels=[0.5, 1.5],
-        colors=["C2"], alpha=0.25,
+        vp.v1,
+        vp.v2,
+        ((vp.V < V0) & (vp.Vdot < 0)).astype(float),
+        levels=[0.5, 1.5],
+        colors=["C2"],
+        alpha=0.25,
     )
     ax.plot(vp.line[:, 0], vp.line[:, 1], "k-", lw=1, label="impulse line (4.13)")
     ax.plot(*vp.v_minus, "ko")
@@ -114,13 +118,18 @@ def plot_roa_map(
                     x = sl.x_base.copy()
                     x[sl.axes[0]], x[sl.axes[1]] = av, bv
                     vd[i, j] = st.Vdot(x[:nq], x[nq:])
-        for ax, m, ttl in zip(ax_list[:2], (sl.baseline, sl.supervised),
-                              ("stabiliser alone", "with impulsive supervisor")):
-            ax.pcolormesh(sl.a, sl.b, m.astype(float), shading="nearest", vmin=0, vmax=1,
-                          cmap="RdYlGn")
+        for ax, m, ttl in zip(
+            ax_list[:2],
+            (sl.baseline, sl.supervised),
+            ("stabiliser alone", "with impulsive supervisor"),
+        ):
+            ax.pcolormesh(
+                sl.a, sl.b, m.astype(float), shading="nearest", vmin=0, vmax=1, cmap="RdYlGn"
+            )
             if vd is not None:
-                ax.contour(sl.a, sl.b, vd, levels=[0.0], colors="k", linestyles="--",
-                           linewidths=0.8)
+                ax.contour(
+                    sl.a, sl.b, vd, levels=[0.0], colors="k", linestyles="--", linewidths=0.8
+                )
             ax.plot(sl.x_base[sl.axes[0]], sl.x_base[sl.axes[1]], "k*", ms=9)
             ax.set_title(f"{ttl}: {m.mean():.1%} of grid", fontsize=9)
             ax.set_xlabel(labels[0])
@@ -134,8 +143,10 @@ def plot_roa_map(
         ax.set_xticks([0, 1], ["alone", "supervised"])
         ax.set_ylim(0, 1)
         lo, hi = vol.enlargement_ci_delta
-        ax.set_title(f"Monte Carlo, n = {vol.n}: enlargement {vol.enlargement:.2f} "
-                     f"[{lo:.2f}, {hi:.2f}]", fontsize=9)
+        ax.set_title(
+            f"Monte Carlo, n = {vol.n}: enlargement {vol.enlargement:.2f} [{lo:.2f}, {hi:.2f}]",
+            fontsize=9,
+        )
         ax.set_ylabel("stabilised fraction of the box (95 % Wilson CI)")
     if title:
         fig.suptitle(title, fontsize=10)

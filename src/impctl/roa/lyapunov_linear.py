@@ -45,7 +45,11 @@ class LinearLyapunovStabilizer:
     """
 
     def __init__(
-        self, robot: Any, q_eq: ArrayLike, poles: ArrayLike, Q: ArrayLike | None = None  # noqa: N803
+        self,
+        robot: Any,
+        q_eq: ArrayLike,
+        poles: ArrayLike,
+        Q: ArrayLike | None = None,  # noqa: N803
     ) -> None:
         self.robot = robot
         self.q_eq = np.asarray(q_eq, float)

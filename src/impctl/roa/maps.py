@@ -206,19 +206,24 @@ def evaluate_states(
         res = []
         for imp in (False, True):
             sup = RoaSupervisor(
-                robot, st, constraints=cons, impulses=imp,
+                robot,
+                st,
+                constraints=cons,
+                impulses=imp,
                 options=SearchOptions(**spec.get("search", {})),
                 divergence_level=float(spec.get("divergence_level", 1e4)),
             )
             ctrl = _StopWhenConverged(sup, st, tol)
             try:
-                tr = simulate(robot, ctrl, x[:n], x[n:], t_end, rtol=1e-8, atol=1e-8,
-                              max_step=max_step)
+                tr = simulate(
+                    robot, ctrl, x[:n], x[n:], t_end, rtol=1e-8, atol=1e-8, max_step=max_step
+                )
             except SimulationError:
                 res.append(False)
                 continue
             done = tr.status == "finished" or (
-                tr.status == "terminated" and bool(tr.log) and tr.log[-1].label == "converged")
+                tr.status == "terminated" and bool(tr.log) and tr.log[-1].label == "converged"
+            )
             ok = done and st.V(*tr.final_state) <= tol
             if ok and cons:
                 ok = max(c.h(q, v) for c in cons for q, v in zip(tr.q, tr.v)) <= 1e-6
@@ -457,11 +462,22 @@ def roa_volume(
     enl_ci = (cs[0] / cb[1] if cb[1] > 0 else math.inf, cs[1] / cb[0] if cb[0] > 0 else math.inf)
     vol = float(np.prod(np.where(hi > lo, hi - lo, 1.0)))
     return RoaVolume(
-        lo, hi, n, kb / n, ks / n, cb, cs, vol, enl, enl_ci, time.perf_counter() - t0,
+        lo,
+        hi,
+        n,
+        kb / n,
+        ks / n,
+        cb,
+        cs,
+        vol,
+        enl,
+        enl_ci,
+        time.perf_counter() - t0,
         both_fraction=k11 / n,
         enlargement_ci_delta=enlargement_interval_delta(kb, ks, k11, n),
         enlargement_ci_bootstrap=enlargement_interval_bootstrap(out, rng_seed=rng_seed),
-        outcomes=out, states=states,
+        outcomes=out,
+        states=states,
     )
 
 
@@ -477,9 +493,7 @@ def seed_origin(robot_name: str) -> FloatArray:
     return np.asarray(np.linalg.solve(robot.seed_T, -np.asarray(robot.seed_c, float)), float)
 
 
-def sublevel_check(
-    spec: Mapping[str, Any], level: float, n: int = 2000, rng_seed: int = 0
-) -> dict:
+def sublevel_check(spec: Mapping[str, Any], level: float, n: int = 2000, rng_seed: int = 0) -> dict:
     """Whether V̇ < 0 on the level set V = ``level`` (justifies stopping once V ≤ level).
 
     Samples ``n`` random directions X of the state error about (q_eq, 0), scales each so that

@@ -86,5 +86,7 @@ def enlargement_interval_bootstrap(
     with np.errstate(divide="ignore", invalid="ignore"):
         r = np.where(kb > 0, ks / np.where(kb > 0, kb, 1.0), np.inf)
     a = (1 - level) / 2
-    return (float(np.quantile(r, a, method="inverted_cdf")),
-            float(np.quantile(r, 1 - a, method="inverted_cdf")))
+    return (
+        float(np.quantile(r, a, method="inverted_cdf")),
+        float(np.quantile(r, 1 - a, method="inverted_cdf")),
+    )

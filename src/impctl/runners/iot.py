@@ -83,8 +83,9 @@ def run_example_8_2_1(params: Mapping[str, Any], scenario: Scenario) -> RunResul
     periods = int(params.get("periods", 10))
     sps = int(params.get("samples_per_segment", 20))
     x0 = np.asarray(params.get("x0", [0.0] * a.shape[0]), dtype=float)
-    breaks = np.sort(np.concatenate([np.arange(periods + 1) * delta,
-                                     np.arange(periods) * delta + p * delta]))
+    breaks = np.sort(
+        np.concatenate([np.arange(periods + 1) * delta, np.arange(periods) * delta + p * delta])
+    )
     vals = np.tile([amp, 0.0], periods)
     sw = piecewise_constant_response(a, b, x0, breaks, vals, sps)
     dee = piecewise_constant_response(a, de.B_bar, x0, breaks, np.full(vals.size, amp), sps)
@@ -193,9 +194,13 @@ def run_table_8_1(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
         fig.tight_layout()
         fig.savefig(png, dpi=110)
 
-    return RunResult(metrics=metrics, plot=plot,
-                     notes=["row 3 uses pole -10 (erratum); the printed +10 is "
-                            "reported as row3_printed_poles_*"])
+    return RunResult(
+        metrics=metrics,
+        plot=plot,
+        notes=[
+            "row 3 uses pole -10 (erratum); the printed +10 is reported as row3_printed_poles_*"
+        ],
+    )
 
 
 # --------------------------------------------------------------------------- Sec. 8.5
@@ -261,11 +266,17 @@ def run_iot(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
     identity = np.abs(sim.switch_error[1:] - (sim.e_mp - sim.e_avg))
     srch = dict(params.get("search", {}))
     search = search_switching_parameters(
-        a, b, c,
-        deltas=np.linspace(float(srch.get("delta_min", 0.05)), float(srch.get("delta_max", 2.0)),
-                           int(srch.get("delta_n", 40))),
-        ps=np.linspace(float(srch.get("p_min", 0.05)), float(srch.get("p_max", 0.95)),
-                       int(srch.get("p_n", 19))),
+        a,
+        b,
+        c,
+        deltas=np.linspace(
+            float(srch.get("delta_min", 0.05)),
+            float(srch.get("delta_max", 2.0)),
+            int(srch.get("delta_n", 40)),
+        ),
+        ps=np.linspace(
+            float(srch.get("p_min", 0.05)), float(srch.get("p_max", 0.95)), int(srch.get("p_n", 19))
+        ),
         K=design.K,
     )
     zoh = compare_zoh_de(a - b @ design.K, b, c, delta, p)
@@ -317,62 +328,131 @@ def _declared() -> dict[str, tuple[Any, ...]]:
     pos: dict[str, Any] = {"lo": 0.0, "lo_open": True}
     poly: dict[str, Any] = {"length": (1, MAX_POLY_LENGTH), "lo": -1e6, "hi": 1e6, "required": True}
     cplx: dict[str, Any] = {"length": (1, MAX_POLY_LENGTH - 1), "lo": -1e4, "hi": 1e4}
-    delta = Param("delta", "float", unit="s", **pos, hi=100.0, required=True,
-                  doc="switching period δ")
+    delta = Param(
+        "delta", "float", unit="s", **pos, hi=100.0, required=True, doc="switching period δ"
+    )
     p = Param("p", "float", **pos, hi=1.0, hi_open=True, required=True, doc="duty fraction p")
     return {
         "run_example_8_2_1": (
-            Param("A", "matrix", length=(1, MAX_POLY_LENGTH - 1), lo=-1e6, hi=1e6,
-                  required=True, doc="state matrix (Eq. 8.9)"),
-            Param("B", "floats", length=(1, MAX_POLY_LENGTH - 1), lo=-1e6, hi=1e6,
-                  required=True, doc="input vector (Eq. 8.9)"),
-            Param("C", "floats", length=(1, MAX_POLY_LENGTH - 1), lo=-1e6, hi=1e6,
-                  required=True, doc="output vector (Eq. 8.9)"),
+            Param(
+                "A",
+                "matrix",
+                length=(1, MAX_POLY_LENGTH - 1),
+                lo=-1e6,
+                hi=1e6,
+                required=True,
+                doc="state matrix (Eq. 8.9)",
+            ),
+            Param(
+                "B",
+                "floats",
+                length=(1, MAX_POLY_LENGTH - 1),
+                lo=-1e6,
+                hi=1e6,
+                required=True,
+                doc="input vector (Eq. 8.9)",
+            ),
+            Param(
+                "C",
+                "floats",
+                length=(1, MAX_POLY_LENGTH - 1),
+                lo=-1e6,
+                hi=1e6,
+                required=True,
+                doc="output vector (Eq. 8.9)",
+            ),
             Param("num", "floats", **poly, doc="numerator of G(s), highest power first"),
             Param("den", "floats", **poly, doc="denominator of G(s), highest power first"),
             Param("M", "float", **pos, hi=1e6, required=True, doc="input amplitude (Eq. 8.10)"),
-            delta, p,
-            Param("x0", "floats", length=(1, MAX_POLY_LENGTH - 1), lo=-1e6, hi=1e6,
-                  doc="initial state (default rest)"),
+            delta,
+            p,
+            Param(
+                "x0",
+                "floats",
+                length=(1, MAX_POLY_LENGTH - 1),
+                lo=-1e6,
+                hi=1e6,
+                doc="initial state (default rest)",
+            ),
             Param("periods", "int", lo=1, hi=10_000, default=10, doc="periods simulated"),
-            Param("samples_per_segment", "int", lo=2, hi=10_000, default=20,
-                  doc="samples per constant-input segment"),
+            Param(
+                "samples_per_segment",
+                "int",
+                lo=2,
+                hi=10_000,
+                default=20,
+                doc="samples per constant-input segment",
+            ),
         ),
         "run_table_8_1": (
-            Param("rows", "tables", length=(1, 20), required=True,
-                  doc="the rows of Table 8.1", fields=(
-                      Param("zeros", "complex", **cplx, required=True, doc="[re, im] pairs"),
-                      Param("poles", "complex", **cplx, required=True, doc="[re, im] pairs"),
-                      delta, p,
-                  )),
-            Param("row3_printed_poles", "complex", **cplx,
-                  doc="the printed (erroneous) poles of row 3"),
+            Param(
+                "rows",
+                "tables",
+                length=(1, 20),
+                required=True,
+                doc="the rows of Table 8.1",
+                fields=(
+                    Param("zeros", "complex", **cplx, required=True, doc="[re, im] pairs"),
+                    Param("poles", "complex", **cplx, required=True, doc="[re, im] pairs"),
+                    delta,
+                    p,
+                ),
+            ),
+            Param(
+                "row3_printed_poles",
+                "complex",
+                **cplx,
+                doc="the printed (erroneous) poles of row 3",
+            ),
         ),
         "run_iot": (
             Param("num", "floats", **poly, doc="plant numerator, highest power first"),
             Param("den", "floats", **poly, doc="plant denominator, highest power first"),
-            delta, p,
+            delta,
+            p,
             Param("stabilise", "bool", default=False, doc="pre-stabilise (Remark 8.4.2)"),
             Param("stabilising_poles", "complex", **cplx, doc="poles of the pre-stabiliser"),
-            Param("tracking_poles", "complex", **cplx, required=True,
-                  doc="poles of A_c - B_c K (Eq. 8.32)"),
+            Param(
+                "tracking_poles",
+                "complex",
+                **cplx,
+                required=True,
+                doc="poles of A_c - B_c K (Eq. 8.32)",
+            ),
             duration_param("t_final", doc="simulated time", required=True),
-            Param("t_transient", "float", unit="s", lo=0.0, hi=1000.0, default=0.0,
-                  doc="time excluded from the tracking-error metrics"),
-            Param("reference", "table", required=True, doc="reference r(t) (Eqs. 8.51, 8.55)",
-                  fields=(
-                      Param("kind", "str", choices=("saturated_exp", "arctan"), required=True),
-                      Param("t_sat", "float", unit="s", **pos, hi=1000.0, default=3.0),
-                      Param("amplitude", "float", lo=-1e6, hi=1e6, default=5.0),
-                  )),
-            Param("search", "table", doc="grid of the (δ, p) search (Sec. 8.3)", fields=(
-                Param("delta_min", "float", unit="s", **pos, hi=100.0, default=0.05),
-                Param("delta_max", "float", unit="s", **pos, hi=100.0, default=2.0),
-                Param("delta_n", "int", lo=1, hi=500, default=40),
-                Param("p_min", "float", **pos, hi=1.0, hi_open=True, default=0.05),
-                Param("p_max", "float", **pos, hi=1.0, hi_open=True, default=0.95),
-                Param("p_n", "int", lo=1, hi=500, default=19),
-            )),
+            Param(
+                "t_transient",
+                "float",
+                unit="s",
+                lo=0.0,
+                hi=1000.0,
+                default=0.0,
+                doc="time excluded from the tracking-error metrics",
+            ),
+            Param(
+                "reference",
+                "table",
+                required=True,
+                doc="reference r(t) (Eqs. 8.51, 8.55)",
+                fields=(
+                    Param("kind", "str", choices=("saturated_exp", "arctan"), required=True),
+                    Param("t_sat", "float", unit="s", **pos, hi=1000.0, default=3.0),
+                    Param("amplitude", "float", lo=-1e6, hi=1e6, default=5.0),
+                ),
+            ),
+            Param(
+                "search",
+                "table",
+                doc="grid of the (δ, p) search (Sec. 8.3)",
+                fields=(
+                    Param("delta_min", "float", unit="s", **pos, hi=100.0, default=0.05),
+                    Param("delta_max", "float", unit="s", **pos, hi=100.0, default=2.0),
+                    Param("delta_n", "int", lo=1, hi=500, default=40),
+                    Param("p_min", "float", **pos, hi=1.0, hi_open=True, default=0.05),
+                    Param("p_max", "float", **pos, hi=1.0, hi_open=True, default=0.95),
+                    Param("p_n", "int", lo=1, hi=500, default=19),
+                ),
+            ),
             Param("title", "str", doc="figure title"),
         ),
     }

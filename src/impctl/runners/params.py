@@ -48,8 +48,20 @@ __all__ = [
     "markdown",
 ]
 
-_KINDS = ("float", "int", "bool", "str", "floats", "ints", "matrix", "complex", "strings", "table",
-          "tables", "any")
+_KINDS = (
+    "float",
+    "int",
+    "bool",
+    "str",
+    "floats",
+    "ints",
+    "matrix",
+    "complex",
+    "strings",
+    "table",
+    "tables",
+    "any",
+)
 
 
 @dataclass(frozen=True)
@@ -139,8 +151,10 @@ class Param:
                 raise ScenarioError(f"{where} = {_show(value)}: expected true or false")
         elif k == "str":
             if not isinstance(value, str):
-                raise ScenarioError(f"{where} = {_show(value)}: expected a string"
-                                    + (f" ({self.range_text()})" if self.choices else ""))
+                raise ScenarioError(
+                    f"{where} = {_show(value)}: expected a string"
+                    + (f" ({self.range_text()})" if self.choices else "")
+                )
             if self.choices and value not in self.choices:
                 raise ScenarioError(f"{where} = {value!r}: expected {self.range_text()}")
             if len(value) > 200:
@@ -163,7 +177,8 @@ class Param:
             for i, pair in enumerate(value):
                 if not isinstance(pair, list) or len(pair) != 2:
                     raise ScenarioError(
-                        f"{where}[{i}] = {_show(pair)}: expected a pair [re, im] of numbers")
+                        f"{where}[{i}] = {_show(pair)}: expected a pair [re, im] of numbers"
+                    )
                 for j, x in enumerate(pair):
                     self._number(x, f"{where}[{i}][{j}]", integer=False)
         elif k == "matrix":
@@ -173,8 +188,10 @@ class Param:
                 if not isinstance(row, list) or not row:
                     raise ScenarioError(f"{where}[{i}] = {_show(row)}: expected a row of numbers")
                 if width is not None and len(row) != width:
-                    raise ScenarioError(f"{where}: rows of equal length expected "
-                                        f"(row 0 has {width}, row {i} has {len(row)})")
+                    raise ScenarioError(
+                        f"{where}: rows of equal length expected "
+                        f"(row 0 has {width}, row {i} has {len(row)})"
+                    )
                 width = len(row)
                 for j, x in enumerate(row):
                     self._number(x, f"{where}[{i}][{j}]", integer=False)
@@ -193,13 +210,16 @@ class Param:
             raise ScenarioError(f"{where}: {n} entries given, {self.length} expected")
         if isinstance(self.length, tuple) and not self.length[0] <= n <= self.length[1]:
             raise ScenarioError(
-                f"{where}: {n} entries given, {self.length[0]} to {self.length[1]} expected")
+                f"{where}: {n} entries given, {self.length[0]} to {self.length[1]} expected"
+            )
 
     def _number(self, x: Any, where: str, integer: bool) -> None:
         want = "an integer" if integer else "a number"
         if isinstance(x, bool) or not isinstance(x, (int, float)):
-            raise ScenarioError(f"{where} = {_show(x)}: expected {want}"
-                                + (f" ({self.range_text()})" if self.range_text() else ""))
+            raise ScenarioError(
+                f"{where} = {_show(x)}: expected {want}"
+                + (f" ({self.range_text()})" if self.range_text() else "")
+            )
         if integer and not isinstance(x, int):
             raise ScenarioError(f"{where} = {_show(x)}: expected {want}")
         if self.inf_ok and x == math.inf:
@@ -207,14 +227,14 @@ class Param:
         if isinstance(x, float) and not math.isfinite(x):
             raise ScenarioError(f"{where} = {_show(x)}: expected a finite number")
         xf = float(x)
-        bad = (
-            (self.lo is not None and (xf < self.lo or (self.lo_open and xf == self.lo)))
-            or (self.hi is not None and (xf > self.hi or (self.hi_open and xf == self.hi)))
+        bad = (self.lo is not None and (xf < self.lo or (self.lo_open and xf == self.lo))) or (
+            self.hi is not None and (xf > self.hi or (self.hi_open and xf == self.hi))
         )
         if bad:
             unit = f" [{self.unit}]" if self.unit else ""
-            raise ScenarioError(f"{where} = {_show(x)} is out of range; valid: "
-                                f"{self.range_text()}{unit}")
+            raise ScenarioError(
+                f"{where} = {_show(x)} is out of range; valid: {self.range_text()}{unit}"
+            )
 
 
 def _show(x: Any) -> str:
@@ -225,13 +245,16 @@ def _show(x: Any) -> str:
 def check_table(value: Any, fields: Sequence[Param], where: str) -> None:
     """Check a (sub-)table against its declared fields (unknown and missing keys included)."""
     if not isinstance(value, dict):
-        raise ScenarioError(f"{where} = {_show(value)}: expected a table with keys "
-                            + ", ".join(f.name for f in fields))
+        raise ScenarioError(
+            f"{where} = {_show(value)}: expected a table with keys "
+            + ", ".join(f.name for f in fields)
+        )
     decl = {f.name: f for f in fields}
     for key, v in value.items():
         if key not in decl:
-            raise ScenarioError(f"{where}: unknown key {key!r}; keys are: "
-                                + ", ".join(sorted(decl)))
+            raise ScenarioError(
+                f"{where}: unknown key {key!r}; keys are: " + ", ".join(sorted(decl))
+            )
         decl[key].check(v, f"{where}.{key}")
     for f in fields:
         if f.required and f.name not in value:
@@ -250,12 +273,16 @@ def validate(params: Mapping[str, Any], decl: Sequence[Param], scenario: str) ->
         if key not in decl_map:
             raise ScenarioError(
                 f"scenario {scenario!r}: unknown parameter {key!r}; parameters are: "
-                + ", ".join(sorted(decl_map)) + " (see --help-params)")
+                + ", ".join(sorted(decl_map))
+                + " (see --help-params)"
+            )
         decl_map[key].check(value, f"scenario {scenario!r}: parameter {key!r}")
     for p in decl:
         if p.required and p.name not in params:
-            raise ScenarioError(f"scenario {scenario!r}: required parameter {p.name!r} is "
-                                "missing (see --help-params)")
+            raise ScenarioError(
+                f"scenario {scenario!r}: required parameter {p.name!r} is "
+                "missing (see --help-params)"
+            )
 
 
 def declaration_for(runner: str) -> tuple[Param, ...] | None:
@@ -332,15 +359,19 @@ def markdown(runners: Mapping[str, Sequence[Param]], used_by: Mapping[str, list[
         out += [f"## `{runner}`", ""]
         if used_by.get(runner):
             out += ["Scenarios: " + ", ".join(f"`{s}`" for s in used_by[runner]), ""]
-        out += ["| parameter | type | unit | valid | default | meaning |",
-                "|---|---|---|---|---|---|"]
+        out += [
+            "| parameter | type | unit | valid | default | meaning |",
+            "|---|---|---|---|---|---|",
+        ]
         for p, name in _rows(decl):
             req = " **required**" if p.required else ""
             rng = p.range_text().replace("|", "\\|")
             dflt = _value_text(p.default) if p.default is not None else ""
-            out.append(f"| `{name}` | {p.type_text()} | {p.unit.replace('|', '/')} | {rng} | "
-                       f"{dflt.replace('|', '/')} | "
-                       f"{p.doc}{req} |")
+            out.append(
+                f"| `{name}` | {p.type_text()} | {p.unit.replace('|', '/')} | {rng} | "
+                f"{dflt.replace('|', '/')} | "
+                f"{p.doc}{req} |"
+            )
         out.append("")
     return "\n".join(out)
 
@@ -371,8 +402,15 @@ def duration_param(name: str = "t_end", doc: str = "simulated time", **kw: Any) 
 
 def gain_param(**kw: Any) -> Param:
     """``gain``: the high-gain impulse realisation's k [1/s] (Eqs. 3.11, 4.3–4.5)."""
-    return Param("gain", "float", unit="1/s", lo=1.0, hi=1e6,
-                 doc="k of the high-gain impulse realisation (Eqs. 3.11, 4.3-4.5)", **kw)
+    return Param(
+        "gain",
+        "float",
+        unit="1/s",
+        lo=1.0,
+        hi=1e6,
+        doc="k of the high-gain impulse realisation (Eqs. 3.11, 4.3-4.5)",
+        **kw,
+    )
 
 
 NOTES = Param("notes", "strings", length=(0, 20), doc="remarks copied into the report")

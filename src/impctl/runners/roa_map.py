@@ -100,10 +100,8 @@ class MapSetup:
 #: or ±0.25 rad and ±1.5 rad/s (Acrobot) about the upright equilibrium; slices in the velocity
 #: plane at the scenario's initial configuration, like Fig. 4.4.
 MAP_SETUPS: dict[str, MapSetup] = {
-    "roa_pendubot_1": MapSetup("roa_pendubot_1", (0.2, 0.2, 1.0, 1.0),
-                               slice_half_width=(2.0, 2.0)),
-    "roa_acrobot_1": MapSetup("roa_acrobot_1", (0.25, 0.25, 1.5, 1.5),
-                              slice_half_width=(3.0, 3.0)),
+    "roa_pendubot_1": MapSetup("roa_pendubot_1", (0.2, 0.2, 1.0, 1.0), slice_half_width=(2.0, 2.0)),
+    "roa_acrobot_1": MapSetup("roa_acrobot_1", (0.25, 0.25, 1.5, 1.5), slice_half_width=(3.0, 3.0)),
 }
 
 
@@ -112,5 +110,10 @@ def map_setup(name: str, spec: Mapping[str, Any]) -> MapSetup:
     if name in MAP_SETUPS:
         return MAP_SETUPS[name]
     nv = len(spec["params"]["q_eq"])
-    return MapSetup(name, (0.2,) * nv + (1.0,) * nv, slice_axes=(nv, nv + 1) if nv >= 2 else (0, 1),
-                    slice_half_width=(2.0, 2.0), labels=("x_a", "x_b"))
+    return MapSetup(
+        name,
+        (0.2,) * nv + (1.0,) * nv,
+        slice_axes=(nv, nv + 1) if nv >= 2 else (0, 1),
+        slice_half_width=(2.0, 2.0),
+        labels=("x_a", "x_b"),
+    )

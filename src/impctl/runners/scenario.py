@@ -172,7 +172,8 @@ class Scenario:
             raise ScenarioError(f"scenario {self.name!r}: {mod_name} has no function {func_name!r}")
         declared = getattr(module, "SCENARIO_PARAMS", None)
         if not (isinstance(declared, Mapping) and func_name in declared) and not (
-            mod_name.endswith("scenarios") and func_name.startswith("run")
+            mod_name.endswith("scenarios")
+            and func_name.startswith("run")
             and _takes_two_arguments(func)
         ):
             # a scenario file must not call an arbitrary impctl function with its [params]
@@ -237,15 +238,19 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
             raise ScenarioError(f"scenario file {p}: missing required key {key!r}")
     for key in ("name", "title", "runner", "robot"):
         if key in raw and not isinstance(raw[key], str):
-            raise ScenarioError(f"scenario file {p}: {key!r} must be a string, got "
-                                f"{type(raw[key]).__name__}")
+            raise ScenarioError(
+                f"scenario file {p}: {key!r} must be a string, got {type(raw[key]).__name__}"
+            )
     if "params" in raw and not isinstance(raw["params"], dict):
-        raise ScenarioError(f"scenario file {p}: [params] must be a table, got "
-                            f"{type(raw['params']).__name__}")
+        raise ScenarioError(
+            f"scenario file {p}: [params] must be a table, got {type(raw['params']).__name__}"
+        )
     expected = raw.get("expected", {})
     if not isinstance(expected, dict):
-        raise ScenarioError(f"scenario file {p}: [expected] must be a table of "
-                            f"[expected.<metric>] tables, got {type(expected).__name__}")
+        raise ScenarioError(
+            f"scenario file {p}: [expected] must be a table of "
+            f"[expected.<metric>] tables, got {type(expected).__name__}"
+        )
     for metric, spec in expected.items():
         if not isinstance(spec, dict) or "seed" not in spec or "source" not in spec:
             raise ScenarioError(f"scenario file {p}: [expected.{metric}] needs 'seed' and 'source'")
@@ -350,8 +355,10 @@ def _check_expectation(p: Path, metric: str, spec: Mapping[str, Any]) -> None:
     for key in ("tol", "rtol"):
         if key in spec:
             x = spec[key]
-            if isinstance(x, bool) or not isinstance(x, (int, float)) or not (
-                math.isfinite(x) and x >= 0
+            if (
+                isinstance(x, bool)
+                or not isinstance(x, (int, float))
+                or not (math.isfinite(x) and x >= 0)
             ):
                 raise ScenarioError(f"{where}: {key} = {x!r} must be a finite number >= 0")
     if "op" in spec and spec["op"] not in ("<=", ">=", "=="):
@@ -362,8 +369,10 @@ def _check_expectation(p: Path, metric: str, spec: Mapping[str, Any]) -> None:
         isinstance(v, (int, float)) and not isinstance(v, bool) for v in seed
     )
     if not (ok_scalar or ok_list):
-        raise ScenarioError(f"{where}: seed must be a number, a string, a boolean or a list of "
-                            f"numbers, got {type(seed).__name__}")
+        raise ScenarioError(
+            f"{where}: seed must be a number, a string, a boolean or a list of "
+            f"numbers, got {type(seed).__name__}"
+        )
 
 
 def _parse_value(text: str) -> Any:

@@ -39,8 +39,12 @@ def _metrics(run: PushRecoveryRun) -> dict[str, Any]:
     last_dist = dist_times[-1]
     lin_after = [t for t in rec.linear_times if t >= last_dist]
     brakes = [
-        {"t": e.t, "I2": float(e.impulse[1]), "I3": float(e.impulse[2]),
-         "theta_deg": float(run.robots[tr.robot[0]].to_seed(e.q)[0][0] / DEG)}  # shared map
+        {
+            "t": e.t,
+            "I2": float(e.impulse[1]),
+            "I3": float(e.impulse[2]),
+            "theta_deg": float(run.robots[tr.robot[0]].to_seed(e.q)[0][0] / DEG),
+        }  # shared map
         for e in tr.events_labelled("swing_leg_braking")
     ]
     torso = [
@@ -63,11 +67,11 @@ def _metrics(run: PushRecoveryRun) -> dict[str, Any]:
     V_capture = None
     if tr.phase[-1] == "linear" and lin_after:
         seg = lin_mask & (tr.t >= lin_after[-1])
-        V = np.array([run.lqr[r].value(q, v) for q, v, r, s in
-                      zip(tr.q, tr.v, tr.robot, seg) if s])
+        V = np.array([run.lqr[r].value(q, v) for q, v, r, s in zip(tr.q, tr.v, tr.robot, seg) if s])
         V_capture = float(V[0])
         stabilized = bool(
-            np.all(np.diff(V) <= 1e-9 * V_capture) and V_end <= 0.05 * V_capture
+            np.all(np.diff(V) <= 1e-9 * V_capture)
+            and V_end <= 0.05 * V_capture
             and not np.any(c3_bad & seg)
         )
     steps = rec.steps
@@ -197,31 +201,76 @@ def _declared() -> dict[str, tuple[Any, ...]]:
         "run_swb_push_recovery": (
             Param("start_robot", "str", default="swb_ch6", doc="robot in stance at t = 0"),
             Param("compare_start_robot", "str", doc="repeat the run with this robot first"),
-            q0_param(length=3, required=True), v0_param(length=3, required=True),
-            Param("disturbance_mode", "str", choices=("v_plus", "dv"), default="v_plus",
-                  doc="disturbances set (v_plus) or add to (dv) the velocities"),
-            Param("disturbances", "tables", length=(0, 100), doc="velocity disturbances "
-                  "(Eqs. 6.32, 6.34)", fields=(
-                      Param("t", "float", unit="s", lo=0.0, hi=1000.0, required=True),
-                      Param("velocity", "floats", unit="rad/s", length=3, lo=-100.0, hi=100.0,
-                            required=True),
-                  )),
-            Param("eta_over_beta", "float", **pos, hi=1.0, required=True,
-                  doc="η/β (Eqs. 6.33, 6.35)"),
-            Param("alpha_des_deg", "float", unit="deg", lo=0.0, hi=90.0, required=True,
-                  doc="|α_des| (Eq. 6.33)"),
-            Param("gamma_deg", "float", unit="deg", **pos, hi=90.0, required=True,
-                  doc="γ (Eq. 6.33)"),
-            Param("kp", "floats", length=2, **pos, hi=1e5, required=True,
-                  doc="K_p of Eq. (6.15)"),
-            Param("kd", "floats", length=2, **pos, hi=1e5, required=True,
-                  doc="K_d of Eq. (6.15)"),
-            Param("lqr_q_diag", "floats", length=6, lo=0.0, hi=1e6, required=True,
-                  doc="LQR state weights Q"),
-            Param("lqr_r_diag", "floats", length=2, **pos, hi=1e6, required=True,
-                  doc="LQR input weights R"),
-            Param("v0_alpha_des_sign", "float", lo=-1.0, hi=1.0, default=-1.0,
-                  doc="sign of α_des in X0"),
+            q0_param(length=3, required=True),
+            v0_param(length=3, required=True),
+            Param(
+                "disturbance_mode",
+                "str",
+                choices=("v_plus", "dv"),
+                default="v_plus",
+                doc="disturbances set (v_plus) or add to (dv) the velocities",
+            ),
+            Param(
+                "disturbances",
+                "tables",
+                length=(0, 100),
+                doc="velocity disturbances (Eqs. 6.32, 6.34)",
+                fields=(
+                    Param("t", "float", unit="s", lo=0.0, hi=1000.0, required=True),
+                    Param(
+                        "velocity",
+                        "floats",
+                        unit="rad/s",
+                        length=3,
+                        lo=-100.0,
+                        hi=100.0,
+                        required=True,
+                    ),
+                ),
+            ),
+            Param(
+                "eta_over_beta", "float", **pos, hi=1.0, required=True, doc="η/β (Eqs. 6.33, 6.35)"
+            ),
+            Param(
+                "alpha_des_deg",
+                "float",
+                unit="deg",
+                lo=0.0,
+                hi=90.0,
+                required=True,
+                doc="|α_des| (Eq. 6.33)",
+            ),
+            Param(
+                "gamma_deg", "float", unit="deg", **pos, hi=90.0, required=True, doc="γ (Eq. 6.33)"
+            ),
+            Param("kp", "floats", length=2, **pos, hi=1e5, required=True, doc="K_p of Eq. (6.15)"),
+            Param("kd", "floats", length=2, **pos, hi=1e5, required=True, doc="K_d of Eq. (6.15)"),
+            Param(
+                "lqr_q_diag",
+                "floats",
+                length=6,
+                lo=0.0,
+                hi=1e6,
+                required=True,
+                doc="LQR state weights Q",
+            ),
+            Param(
+                "lqr_r_diag",
+                "floats",
+                length=2,
+                **pos,
+                hi=1e6,
+                required=True,
+                doc="LQR input weights R",
+            ),
+            Param(
+                "v0_alpha_des_sign",
+                "float",
+                lo=-1.0,
+                hi=1.0,
+                default=-1.0,
+                doc="sign of α_des in X0",
+            ),
             duration_param(required=True),
             Param("rtol", "float", lo=1e-13, hi=1e-3, default=1e-9, doc="integrator rtol"),
             Param("atol", "float", lo=1e-13, hi=1e-3, default=1e-9, doc="integrator atol"),

@@ -57,7 +57,6 @@ SWINGUP_SCENARIOS: tuple[str, ...] = (
 )
 
 
-
 class SaturatedImpulses:
     """A controller wrapper realising impulses by a saturated high-gain torque (module doc).
 
@@ -73,8 +72,16 @@ class SaturatedImpulses:
         SweepError: cap, gain, tol or timeout not positive.
     """
 
-    def __init__(self, robot: Any, inner: Any, *, cap: float = math.inf, gain: float = 1e4,
-                 tol: float = 1e-3, timeout: float = 1.0) -> None:
+    def __init__(
+        self,
+        robot: Any,
+        inner: Any,
+        *,
+        cap: float = math.inf,
+        gain: float = 1e4,
+        tol: float = 1e-3,
+        timeout: float = 1.0,
+    ) -> None:
         if not (cap > 0 and gain > 0 and tol > 0 and timeout > 0):
             raise SweepError(
                 f"saturated impulses need cap, gain, tol, timeout > 0; got cap={cap}, "
@@ -82,8 +89,12 @@ class SaturatedImpulses:
             )
         self.robot = robot
         self.inner = inner
-        self.cap, self.gain, self.tol, self.timeout = float(cap), float(gain), float(tol), \
-            float(timeout)
+        self.cap, self.gain, self.tol, self.timeout = (
+            float(cap),
+            float(gain),
+            float(tol),
+            float(timeout),
+        )
         self.records: list[RealisedImpulse] = []
         self._target: FloatArray | None = None
         self._label = ""
@@ -128,10 +139,17 @@ class SaturatedImpulses:
     def on_guard(self, name: str, t: float, q: FloatArray, v: FloatArray) -> Sequence[Reset]:
         """End a running impulse, or start one for the inner controller's velocity target."""
         if self._target is not None:
-            self.records.append(RealisedImpulse(
-                self._t_start, self._label, t - self._t_start, self._peak,
-                tuple(self._target.tolist()), self._error(v), name == "impulse_timeout",
-            ))
+            self.records.append(
+                RealisedImpulse(
+                    self._t_start,
+                    self._label,
+                    t - self._t_start,
+                    self._peak,
+                    tuple(self._target.tolist()),
+                    self._error(v),
+                    name == "impulse_timeout",
+                )
+            )
             self._target = None
             queued, self._queued = self._queued, []
             return self._pass(queued, t, q, v)
@@ -149,7 +167,7 @@ class SaturatedImpulses:
                 self._label = r.label
                 self._t_start = float(t)
                 self._peak = 0.0
-                self._queued = resets[i + 1:]
+                self._queued = resets[i + 1 :]
                 self._defer = True
                 return out
             out.append(r)
@@ -190,9 +208,20 @@ def _run(name: str, update: Mapping[str, Any]) -> dict[str, Any]:
     return {**res.metrics, "wall_s": time.perf_counter() - t0}
 
 
-_KEYS = ("swingup_time_s", "stabilized", "max_impulse_peak_torque_Nm", "max_continuous_torque_Nm",
-         "n_impulses", "n_impulse_timeouts", "max_impulse_duration_s", "energy_at_switch_J",
-         "E_des_J", "status", "error", "wall_s")
+_KEYS = (
+    "swingup_time_s",
+    "stabilized",
+    "max_impulse_peak_torque_Nm",
+    "max_continuous_torque_Nm",
+    "n_impulses",
+    "n_impulse_timeouts",
+    "max_impulse_duration_s",
+    "energy_at_switch_J",
+    "E_des_J",
+    "status",
+    "error",
+    "wall_s",
+)
 
 
 def _pick(m: Mapping[str, Any]) -> dict[str, Any]:
@@ -201,12 +230,21 @@ def _pick(m: Mapping[str, Any]) -> dict[str, Any]:
 
 def _cap_job(job: tuple[str, str, float | None, dict[str, Any]]) -> dict[str, Any]:
     name, mode, factor, upd = job
-    return {"scenario": name, "mode": mode, "factor": factor,
-            "cap_Nm": upd.get("impulse_cap_Nm"), **_pick(_run(name, upd))}
+    return {
+        "scenario": name,
+        "mode": mode,
+        "factor": factor,
+        "cap_Nm": upd.get("impulse_cap_Nm"),
+        **_pick(_run(name, upd)),
+    }
 
 
-def _pool_map(fn: Callable[[Any], dict[str, Any]], jobs: list[Any], workers: int,
-              progress: Callable[[int, int], None] | None) -> list[dict[str, Any]]:
+def _pool_map(
+    fn: Callable[[Any], dict[str, Any]],
+    jobs: list[Any],
+    workers: int,
+    progress: Callable[[int, int], None] | None,
+) -> list[dict[str, Any]]:
     out: list[dict[str, Any] | None] = [None] * len(jobs)
     if workers <= 1:
         for i, j in enumerate(jobs):
@@ -251,11 +289,11 @@ def peak_torque_sweep(
     """
     if any(not f > 0 for f in factors):
         raise SweepError(f"cap factors must be > 0 (multiples of τ_c), got {list(factors)}")
-    ideal = _pool_map(_cap_job, [(n, "ideal", None, {"impulses": "ideal"}) for n in names],
-                      workers, None)
+    ideal = _pool_map(
+        _cap_job, [(n, "ideal", None, {"impulses": "ideal"}) for n in names], workers, None
+    )
     jobs: list[tuple[str, str, float | None, dict[str, Any]]] = []
-    sat = {"impulses": "saturated", "gain": gain, "impulse_tol": tol,
-           "impulse_timeout_s": timeout}
+    sat = {"impulses": "saturated", "gain": gain, "impulse_tol": tol, "impulse_timeout_s": timeout}
     for row in ideal:
         n = row["scenario"]
         tau_c = float(row.get("max_continuous_torque_Nm", math.nan))
@@ -274,9 +312,11 @@ def peak_torque_sweep(
 
 def format_cap_table(rows: Sequence[Mapping[str, Any]]) -> str:
     """Markdown table of :func:`peak_torque_sweep` rows."""
-    lines = ["| scenario | impulses | cap | swing-up time [s] | stabilised | peak τ [N·m] | "
-             "max continuous τ [N·m] | E at switch − E_des [J] | timeouts |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| scenario | impulses | cap | swing-up time [s] | stabilised | peak τ [N·m] | "
+        "max continuous τ [N·m] | E at switch − E_des [J] | timeouts |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
 
     def f(x: Any, fmt: str = "{:.3f}") -> str:
         if x is None:
@@ -290,8 +330,13 @@ def format_cap_table(rows: Sequence[Mapping[str, Any]]) -> str:
     for r in rows:
         e, ed = r.get("energy_at_switch_J"), r.get("E_des_J")
         de = f"{e - ed:+.4f}" if isinstance(e, float) and isinstance(ed, float) else "—"
-        cap = "—" if r["mode"] != "saturated" else (
-            "∞" if r["factor"] == math.inf else f"{r['factor']:g}×τ_c = {r['cap_Nm']:.1f} N·m")
+        cap = (
+            "—"
+            if r["mode"] != "saturated"
+            else (
+                "∞" if r["factor"] == math.inf else f"{r['factor']:g}×τ_c = {r['cap_Nm']:.1f} N·m"
+            )
+        )
         lines.append(
             f"| {r['scenario']} | {r['mode']} | {cap} | {f(r.get('swingup_time_s'))} | "
             f"{r.get('stabilized', _short(r.get('error', '—')))} | "
@@ -313,8 +358,10 @@ TORQUE_LIMIT_NM = 12.5
 
 def _trial(x: tuple[float, float, float, float]) -> dict[str, Any]:
     lam, gamma, alpha, v1 = x
-    m = _run("acrobot_swingup_impulsive", {"lam": lam, "gamma_deg": gamma, "alpha_deg": alpha,
-                                           "v_first": v1})
+    m = _run(
+        "acrobot_swingup_impulsive",
+        {"lam": lam, "gamma_deg": gamma, "alpha_deg": alpha, "v_first": v1},
+    )
     return {"lam": lam, "gamma_deg": gamma, "alpha_deg": alpha, "v_first": v1, **_pick(m)}
 
 
@@ -352,8 +399,13 @@ def tune_impulsive_pumping(
     Raises:
         SweepError: n_trials < 1 or an empty range.
     """
-    b = {"lam": (1.2, 4.0), "gamma_deg": (20.0, 90.0), "alpha_deg": (2.0, 12.0),
-         "v_first": (1.0, 8.0), **(bounds or {})}
+    b = {
+        "lam": (1.2, 4.0),
+        "gamma_deg": (20.0, 90.0),
+        "alpha_deg": (2.0, 12.0),
+        "v_first": (1.0, 8.0),
+        **(bounds or {}),
+    }
     if n_trials < 1 or any(not hi > lo for lo, hi in b.values()):
         raise SweepError(f"tuning needs n_trials >= 1 and ranges lo < hi; got {n_trials}, {b}")
     rng = np.random.default_rng(rng_seed)
@@ -365,8 +417,12 @@ def tune_impulsive_pumping(
     trials = _pool_map(_trial, xs, workers, progress)
 
     def admissible(ts: list[dict[str, Any]]) -> list[dict[str, Any]]:
-        return [t for t in ts if t.get("stabilized")
-                and t.get("max_continuous_torque_Nm", math.inf) <= TORQUE_LIMIT_NM]
+        return [
+            t
+            for t in ts
+            if t.get("stabilized")
+            and t.get("max_continuous_torque_Nm", math.inf) <= TORQUE_LIMIT_NM
+        ]
 
     def centre(ts: list[dict[str, Any]]) -> dict[str, Any] | None:
         ok_ = admissible(ts)
@@ -381,15 +437,25 @@ def tune_impulsive_pumping(
         b0 = centre(trials)
         if b0 is None:
             break
-        xr = [tuple(round(float(np.clip(b0[k] + 0.1 * (b[k][1] - b[k][0]) * rng.normal(),
-                                        *b[k])), 3) for k in keys)
-              for _ in range(n_refine // 2 + (n_refine % 2 if rnd == 0 else 0))]
+        xr = [
+            tuple(
+                round(float(np.clip(b0[k] + 0.1 * (b[k][1] - b[k][0]) * rng.normal(), *b[k])), 3)
+                for k in keys
+            )
+            for _ in range(n_refine // 2 + (n_refine % 2 if rnd == 0 else 0))
+        ]
         refined = _pool_map(_trial, xr, workers, progress)
         for t in refined:
             t["stage"] = f"refine{rnd + 1}"
         trials += refined
     ok = admissible(trials)
     best = min(ok, key=lambda t: t["swingup_time_s"]) if ok else None
-    return {"best": best, "seed_point": trials[0] if include_seed_point else None,
-            "trials": trials, "n_admissible": len(ok), "seed_time_s": SEED_TIME_S,
-            "torque_limit_Nm": TORQUE_LIMIT_NM, "wall_s": time.perf_counter() - t0}
+    return {
+        "best": best,
+        "seed_point": trials[0] if include_seed_point else None,
+        "trials": trials,
+        "n_admissible": len(ok),
+        "seed_time_s": SEED_TIME_S,
+        "torque_limit_Nm": TORQUE_LIMIT_NM,
+        "wall_s": time.perf_counter() - t0,
+    }

@@ -93,9 +93,13 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 
 
-def swingup_metrics(robot: Robot, ctrl: StagedController, traj: Trajectory,
-                    q_up: ArrayLike = Q_UP,
-                    realised: list[RealisedImpulse] | None = None) -> dict[str, Any]:
+def swingup_metrics(
+    robot: Robot,
+    ctrl: StagedController,
+    traj: Trajectory,
+    q_up: ArrayLike = Q_UP,
+    realised: list[RealisedImpulse] | None = None,
+) -> dict[str, Any]:
     """Metrics shared by the swing-up scenarios.
 
     ``realised`` are the impulses realised inside the controller (``impulses = "saturated"``,
@@ -108,8 +112,9 @@ def swingup_metrics(robot: Robot, ctrl: StagedController, traj: Trajectory,
     end of the run.
     """
     t_lin = ctrl.last_time_entered("linear")
-    pre = np.array([(t_lin is None or ti < t_lin) and ph != "impulse"
-                    for ti, ph in zip(traj.t, traj.phase)])
+    pre = np.array(
+        [(t_lin is None or ti < t_lin) and ph != "impulse" for ti, ph in zip(traj.t, traj.phase)]
+    )
     tau = np.abs(traj.tau[:, 0])
     lin = np.array([ph == "linear" for ph in traj.phase])
     qf, vf = traj.final_state
@@ -129,7 +134,8 @@ def swingup_metrics(robot: Robot, ctrl: StagedController, traj: Trajectory,
         "impulse_labels": [e.label for e in impulses],
         "impulse_energy_jumps_J": [round(e.energy_jump, 6) for e in impulses],
         "max_impulse_peak_torque_Nm": (
-            float(max(e.peak_torque for e in impulses)) if impulses else 0.0),
+            float(max(e.peak_torque for e in impulses)) if impulses else 0.0
+        ),
         "status": traj.status,
         "phases": [[round(t, 6), p] for t, p in ctrl.transitions],
     }
@@ -163,9 +169,13 @@ def _sim(
         from impctl.runners.sweeps import SaturatedImpulses
 
         wrapped = SaturatedImpulses(
-            robot, ctrl, cap=float(p.get("impulse_cap_Nm", math.inf)),
-            gain=float(p.get("gain", 1e4)), tol=float(p.get("impulse_tol", 1e-3)),
-            timeout=float(p.get("impulse_timeout_s", 1.0)))
+            robot,
+            ctrl,
+            cap=float(p.get("impulse_cap_Nm", math.inf)),
+            gain=float(p.get("gain", 1e4)),
+            tol=float(p.get("impulse_tol", 1e-3)),
+            timeout=float(p.get("impulse_timeout_s", 1.0)),
+        )
         traj = simulate(robot, wrapped, q0, v0, float(p["t_end"]), t0=t0)
         return traj, wrapped.records
     kw: dict[str, Any] = {"impulses": mode}
@@ -178,8 +188,9 @@ def _plotter(robot: Robot, traj: Trajectory, ctrl: StagedController, title: str,
     def plot(path) -> None:
         from impctl.viz.figures_swingup import plot_swingup
 
-        plot_swingup(robot, traj, path, title=title, E_des=E_des,
-                     t_switch=ctrl.time_entered("linear"))
+        plot_swingup(
+            robot, traj, path, title=title, E_des=E_des, t_switch=ctrl.time_entered("linear")
+        )
 
     return plot
 
@@ -244,8 +255,7 @@ def _handover(robot: Robot, staged: StagedController, p: Mapping[str, Any], regu
         raise ScenarioError(f"adapt must be one of {', '.join(ADAPT_MODES)}, got {adapt!r}")
     if adapt == "none":
         return ctrl
-    return EnergyAdaptation(ctrl, staged, robot, mode=adapt,
-                            gain=float(p.get("apex_gain", 1.0)))
+    return EnergyAdaptation(ctrl, staged, robot, mode=adapt, gain=float(p.get("apex_gain", 1.0)))
 
 
 def _roa_handover(robot: Robot, staged: StagedController, p: Mapping[str, Any], regulate_from: int):
@@ -256,12 +266,16 @@ def _roa_handover(robot: Robot, staged: StagedController, p: Mapping[str, Any], 
         return staged
     from impctl.swingup.handover import RoaHandover, upright_roa
 
-    roa = upright_roa(robot, staged.stages[-1].feedback,
-                      torque_limit=float(p.get("torque_limit", math.inf)),
-                      enter_fraction=float(p.get("enter_fraction", 0.5)),
-                      method=str(p.get("roa_method", "simulation")))
-    return RoaHandover(staged, roa, regulate_from, robot=robot,
-                       rollout=bool(p.get("rollout", True)))
+    roa = upright_roa(
+        robot,
+        staged.stages[-1].feedback,
+        torque_limit=float(p.get("torque_limit", math.inf)),
+        enter_fraction=float(p.get("enter_fraction", 0.5)),
+        method=str(p.get("roa_method", "simulation")),
+    )
+    return RoaHandover(
+        staged, roa, regulate_from, robot=robot, rollout=bool(p.get("rollout", True))
+    )
 
 
 def _build_pendubot_p2(params: Mapping[str, Any], scenario: Scenario) -> SwingUp:
@@ -271,47 +285,97 @@ def _build_pendubot_p2(params: Mapping[str, Any], scenario: Scenario) -> SwingUp
     center = float(Q_UP[robot.active_idx[0]])
     stages: list[Any] = [
         ActiveJointTransfer(robot, center, float(params["transfer_duration"])),
-        RestToRest(robot, center, float(params["alpha"]), E_des, float(params["delta"]),
-                   float(params.get("k2_ratio_up", 2.0)), float(params.get("k2_ratio_down", 0.5)),
-                   name="pumping", held_target=bool(params.get("held_target", True))),
+        RestToRest(
+            robot,
+            center,
+            float(params["alpha"]),
+            E_des,
+            float(params["delta"]),
+            float(params.get("k2_ratio_up", 2.0)),
+            float(params.get("k2_ratio_down", 0.5)),
+            name="pumping",
+            held_target=bool(params.get("held_target", True)),
+        ),
         HoldUntilPotentialMax(robot),
         LinearStage(upright_lqr(robot)),
     ]
     staged = StagedController(stages)
-    return SwingUp(robot, _handover(robot, staged, params, 1), staged,
-                   {"transfer": stages[0], "rest_to_rest": stages[1]}, dict(params), E_des)
+    return SwingUp(
+        robot,
+        _handover(robot, staged, params, 1),
+        staged,
+        {"transfer": stages[0], "rest_to_rest": stages[1]},
+        dict(params),
+        E_des,
+    )
 
 
 def _build_acrobot_rest_to_rest(params: Mapping[str, Any], scenario: Scenario) -> SwingUp:
     _need(params, "q0", "v0", "t_end", "alpha", "delta")
     robot = load_robot(scenario.robot or "acrobot")
     E_des = robot.energy(Q_UP, np.zeros(2))
-    rr = RestToRest(robot, 0.0, float(params["alpha"]), E_des, float(params["delta"]),
-                    float(params.get("k2_ratio_up", 2.0)), float(params.get("k2_ratio_down", 0.5)))
+    rr = RestToRest(
+        robot,
+        0.0,
+        float(params["alpha"]),
+        E_des,
+        float(params["delta"]),
+        float(params.get("k2_ratio_up", 2.0)),
+        float(params.get("k2_ratio_down", 0.5)),
+    )
     staged = StagedController([rr, HoldUntilPotentialMax(robot), LinearStage(upright_lqr(robot))])
-    return SwingUp(robot, _handover(robot, staged, params, 0), staged, {"rest_to_rest": rr},
-                   dict(params), E_des)
+    return SwingUp(
+        robot,
+        _handover(robot, staged, params, 0),
+        staged,
+        {"rest_to_rest": rr},
+        dict(params),
+        E_des,
+    )
 
 
 def _build_acrobot_impulsive(params: Mapping[str, Any], scenario: Scenario) -> SwingUp:
     _need(params, "q0", "v0", "t_end", "lam", "gamma_deg", "alpha_deg", "delta", "v_first")
     robot = load_robot(scenario.robot or "acrobot")
     E_des = robot.energy(Q_UP, np.zeros(2))
-    pump = ImpulsivePumping(robot, E_des, float(params["lam"]),
-                            math.radians(float(params["gamma_deg"])), float(params["v_first"]),
-                            between=str(params.get("pumping_torque", "hold")))
-    rr = RestToRest(robot, 0.0, math.radians(float(params["alpha_deg"])), E_des,
-                    float(params["delta"]), float(params.get("k2_ratio_up", 2.0)),
-                    float(params.get("k2_ratio_down", 0.5)))
-    staged = StagedController([pump, Release(robot), rr, HoldUntilPotentialMax(robot),
-                               LinearStage(upright_lqr(robot))])
-    return SwingUp(robot, _handover(robot, staged, params, 2), staged,
-                   {"pump": pump, "rest_to_rest": rr}, dict(params), E_des)
+    pump = ImpulsivePumping(
+        robot,
+        E_des,
+        float(params["lam"]),
+        math.radians(float(params["gamma_deg"])),
+        float(params["v_first"]),
+        between=str(params.get("pumping_torque", "hold")),
+    )
+    rr = RestToRest(
+        robot,
+        0.0,
+        math.radians(float(params["alpha_deg"])),
+        E_des,
+        float(params["delta"]),
+        float(params.get("k2_ratio_up", 2.0)),
+        float(params.get("k2_ratio_down", 0.5)),
+    )
+    staged = StagedController(
+        [pump, Release(robot), rr, HoldUntilPotentialMax(robot), LinearStage(upright_lqr(robot))]
+    )
+    return SwingUp(
+        robot,
+        _handover(robot, staged, params, 2),
+        staged,
+        {"pump": pump, "rest_to_rest": rr},
+        dict(params),
+        E_des,
+    )
 
 
 def _storage_parts(params: Mapping[str, Any]) -> tuple[StorageGains, Any]:
-    g = StorageGains(float(params["kp"]), float(params["kd"]), float(params["ke"]),
-                     float(params["kc"]), float(params.get("kc_V", 0.0)))
+    g = StorageGains(
+        float(params["kp"]),
+        float(params["kd"]),
+        float(params["ke"]),
+        float(params["kc"]),
+        float(params.get("kc_V", 0.0)),
+    )
     law_name = str(params["law"])
     if law_name not in ("xin_kaneda", "alternate"):
         raise ScenarioError(f"law must be 'xin_kaneda' or 'alternate', got {law_name!r}")
@@ -319,16 +383,22 @@ def _storage_parts(params: Mapping[str, Any]) -> tuple[StorageGains, Any]:
 
 
 def _build_storage_function(params: Mapping[str, Any], scenario: Scenario) -> SwingUp:
-    _need(params, "q0", "v0", "t_end", "kp", "kd", "ke", "kc", "law", "impulsive",
-          "capture_eps")
+    _need(params, "q0", "v0", "t_end", "kp", "kd", "ke", "kc", "law", "impulsive", "capture_eps")
     robot = load_robot(scenario.robot or "acrobot")
     E_des = robot.energy(Q_UP, np.zeros(2))
     g, law = _storage_parts(params)
-    sf = StorageFunctionSwingUp(robot, g, E_des, law=law, impulsive=bool(params["impulsive"]),
-                                capture_eps=float(params["capture_eps"]))
+    sf = StorageFunctionSwingUp(
+        robot,
+        g,
+        E_des,
+        law=law,
+        impulsive=bool(params["impulsive"]),
+        capture_eps=float(params["capture_eps"]),
+    )
     staged = StagedController([sf, LinearStage(upright_lqr(robot))])
-    return SwingUp(robot, _handover(robot, staged, params, 0), staged, {"storage": sf},
-                   dict(params), E_des)
+    return SwingUp(
+        robot, _handover(robot, staged, params, 0), staged, {"storage": sf}, dict(params), E_des
+    )
 
 
 _BUILDERS = {
@@ -381,21 +451,29 @@ def run_pendubot_p2(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
     brakes = _impulse_events(realised, traj, "brake")
     th1 = [q[0] for _, q in brakes]
     m["link1_oscillation_amplitude_deg"] = (
-        float(np.degrees(max(abs(x - center) for x in th1))) if th1 else 0.0)
-    return RunResult(m, _plotter(robot, traj, ctrl, scenario.title, E_des),
-                     _animator(robot, traj),
-                     notes=["link-1 transfer duration taken from Fig. 2.2 (1.1 s → 3.0 s); "
-                            "k2/m ratios, δ and LQR weights are impctl's choices"])
+        float(np.degrees(max(abs(x - center) for x in th1))) if th1 else 0.0
+    )
+    return RunResult(
+        m,
+        _plotter(robot, traj, ctrl, scenario.title, E_des),
+        _animator(robot, traj),
+        notes=[
+            "link-1 transfer duration taken from Fig. 2.2 (1.1 s → 3.0 s); "
+            "k2/m ratios, δ and LQR weights are impctl's choices"
+        ],
+    )
 
 
-def _impulse_events(realised: list[RealisedImpulse] | None, traj: Trajectory, label: str,
-                    prefix: bool = False) -> list[tuple[float, FloatArray]]:
+def _impulse_events(
+    realised: list[RealisedImpulse] | None, traj: Trajectory, label: str, prefix: bool = False
+) -> list[tuple[float, FloatArray]]:
     """(time, q) of the impulses labelled ``label`` (or starting with it), however realised.
 
     Ideal and high-gain impulses are Trajectory events; saturated ones are realised inside the
     controller (``realised``, returned by :func:`_sim`), and q is read from the trajectory at
     their start.
     """
+
     def match(lb: str) -> bool:
         return lb.startswith(label) if prefix else lb == label
 
@@ -409,8 +487,9 @@ def _impulse_events(realised: list[RealisedImpulse] | None, traj: Trajectory, la
     return out
 
 
-def _state_after(traj: Trajectory, realised: list[RealisedImpulse] | None,
-                 label: str) -> tuple[FloatArray, FloatArray] | None:
+def _state_after(
+    traj: Trajectory, realised: list[RealisedImpulse] | None, label: str
+) -> tuple[FloatArray, FloatArray] | None:
     """State right after the first impulse ``label`` (ideal: v⁺; saturated: end of phase)."""
     if realised is None:
         ev = traj.events_labelled(label)
@@ -431,8 +510,9 @@ def run_acrobot_rest_to_rest(params: Mapping[str, Any], scenario: Scenario) -> R
     m["E_des_J"] = E_des
     m["n_rest_to_rest"] = rr.n_maneuvers
     m["n_retries"] = rr.n_retries
-    m["initial_energy_J"] = robot.energy(np.asarray(params["q0"], float),
-                                         np.asarray(params["v0"], float))
+    m["initial_energy_J"] = robot.energy(
+        np.asarray(params["q0"], float), np.asarray(params["v0"], float)
+    )
     return RunResult(m, _plotter(robot, traj, ctrl, scenario.title, E_des), _animator(robot, traj))
 
 
@@ -447,13 +527,11 @@ def run_acrobot_impulsive(params: Mapping[str, Any], scenario: Scenario) -> RunR
     m["n_pumping_impulses"] = len(pumps)
     if realised is None:
         ev = [e for e in traj.events if e.label.startswith("pump")]
-        m["energy_after_pumping_J"] = (
-            robot.energy(ev[-1].q, ev[-1].v_plus) if ev else float("nan"))
+        m["energy_after_pumping_J"] = robot.energy(ev[-1].q, ev[-1].v_plus) if ev else float("nan")
     else:
         last = [r for r in realised if r.label.startswith("pump")]
         if last:
-            i = min(int(np.searchsorted(traj.t, last[-1].t + last[-1].duration)),
-                    len(traj.t) - 1)
+            i = min(int(np.searchsorted(traj.t, last[-1].t + last[-1].duration)), len(traj.t) - 1)
             m["energy_after_pumping_J"] = robot.energy(traj.q[i], traj.v[i])
         else:
             m["energy_after_pumping_J"] = float("nan")
@@ -499,84 +577,244 @@ def _declared() -> dict[str, tuple[Any, ...]]:
 
     pos: dict[str, Any] = {"lo": 0.0, "lo_open": True}
     common = (
-        q0_param(length=2, required=True), v0_param(length=2, required=True),
+        q0_param(length=2, required=True),
+        v0_param(length=2, required=True),
         duration_param(required=True),
-        Param("t0", "float", unit="s", lo=-1000.0, hi=1000.0, default=0.0,
-              doc="time origin of the run"),
-        Param("impulses", "str", default="ideal", choices=("ideal", "high-gain", "saturated"),
-              doc="impulse realisation: ideal jumps, high-gain torques, capped torques"),
+        Param(
+            "t0",
+            "float",
+            unit="s",
+            lo=-1000.0,
+            hi=1000.0,
+            default=0.0,
+            doc="time origin of the run",
+        ),
+        Param(
+            "impulses",
+            "str",
+            default="ideal",
+            choices=("ideal", "high-gain", "saturated"),
+            doc="impulse realisation: ideal jumps, high-gain torques, capped torques",
+        ),
         gain_param(default=1e4),
-        Param("impulse_cap_Nm", "float", unit="N·m", **pos, hi=1e6, inf_ok=True,
-              doc="peak-torque cap of impulses = 'saturated' (inf: no cap)"),
-        Param("impulse_tol", "float", unit="rad/s", **pos, hi=10.0, default=1e-3,
-              doc="velocity tolerance ending a 'saturated' impulse"),
-        Param("impulse_timeout_s", "float", unit="s", **pos, hi=10.0, default=1.0,
-              doc="longest 'saturated' impulse"),
-        Param("handover", "str", default="seed", choices=("seed", "roa"),
-              doc="switch to the linear controller by the seed's rule or only inside its "
-              "verified region of attraction (Ch. 4)"),
-        Param("torque_limit", "float", unit="N·m", **pos, hi=1e6, inf_ok=True,
-              doc="effort limit used to verify the linear controller's region of attraction"),
-        Param("enter_fraction", "float", **pos, hi=1.0, default=0.5,
-              doc="enter the linear controller when V < enter_fraction·c"),
-        Param("roa_method", "str", default="simulation", choices=("simulation", "vdot"),
-              doc="how the level c of the region of attraction is estimated"),
-        Param("rollout", "bool", default=True,
-              doc="also enter when a rollout of the nominal linear loop converges"),
-        Param("adapt", "str", default="none", choices=("none", "apex", "identify", "identify+apex"),
-              doc="as a policy: correct the energy target at passive apexes ('apex'), after "
-              "identifying the energy from the samples ('identify')"),
-        Param("apex_gain", "float", **pos, hi=1.99, default=1.0,
-              doc="fraction of the apex energy deficit added to the target per apex"),
+        Param(
+            "impulse_cap_Nm",
+            "float",
+            unit="N·m",
+            **pos,
+            hi=1e6,
+            inf_ok=True,
+            doc="peak-torque cap of impulses = 'saturated' (inf: no cap)",
+        ),
+        Param(
+            "impulse_tol",
+            "float",
+            unit="rad/s",
+            **pos,
+            hi=10.0,
+            default=1e-3,
+            doc="velocity tolerance ending a 'saturated' impulse",
+        ),
+        Param(
+            "impulse_timeout_s",
+            "float",
+            unit="s",
+            **pos,
+            hi=10.0,
+            default=1.0,
+            doc="longest 'saturated' impulse",
+        ),
+        Param(
+            "handover",
+            "str",
+            default="seed",
+            choices=("seed", "roa"),
+            doc="switch to the linear controller by the seed's rule or only inside its "
+            "verified region of attraction (Ch. 4)",
+        ),
+        Param(
+            "torque_limit",
+            "float",
+            unit="N·m",
+            **pos,
+            hi=1e6,
+            inf_ok=True,
+            doc="effort limit used to verify the linear controller's region of attraction",
+        ),
+        Param(
+            "enter_fraction",
+            "float",
+            **pos,
+            hi=1.0,
+            default=0.5,
+            doc="enter the linear controller when V < enter_fraction·c",
+        ),
+        Param(
+            "roa_method",
+            "str",
+            default="simulation",
+            choices=("simulation", "vdot"),
+            doc="how the level c of the region of attraction is estimated",
+        ),
+        Param(
+            "rollout",
+            "bool",
+            default=True,
+            doc="also enter when a rollout of the nominal linear loop converges",
+        ),
+        Param(
+            "adapt",
+            "str",
+            default="none",
+            choices=("none", "apex", "identify", "identify+apex"),
+            doc="as a policy: correct the energy target at passive apexes ('apex'), after "
+            "identifying the energy from the samples ('identify')",
+        ),
+        Param(
+            "apex_gain",
+            "float",
+            **pos,
+            hi=1.99,
+            default=1.0,
+            doc="fraction of the apex energy deficit added to the target per apex",
+        ),
     )
     ratios = (
-        Param("k2_ratio_up", "float", default=2.0, **pos, hi=100.0,
-              doc="k2 = ratio·max m when adding energy (Eqs. 3.30-3.31)"),
-        Param("k2_ratio_down", "float", default=0.5, **pos, hi=100.0,
-              doc="k2 = ratio·min m when removing energy (Eqs. 3.30-3.31)"),
+        Param(
+            "k2_ratio_up",
+            "float",
+            default=2.0,
+            **pos,
+            hi=100.0,
+            doc="k2 = ratio·max m when adding energy (Eqs. 3.30-3.31)",
+        ),
+        Param(
+            "k2_ratio_down",
+            "float",
+            default=0.5,
+            **pos,
+            hi=100.0,
+            doc="k2 = ratio·min m when removing energy (Eqs. 3.30-3.31)",
+        ),
     )
-    delta = Param("delta", "float", unit="J", **pos, hi=100.0, required=True,
-                  doc="energy band of the rest-to-rest maneuvers (Sec. 3.3.2)")
+    delta = Param(
+        "delta",
+        "float",
+        unit="J",
+        **pos,
+        hi=100.0,
+        required=True,
+        doc="energy band of the rest-to-rest maneuvers (Sec. 3.3.2)",
+    )
     storage = (
         Param("kp", "float", **pos, hi=1e4, required=True, doc="k_p of Eq. (3.38)"),
         Param("kd", "float", **pos, hi=1e4, required=True, doc="k_d of Eq. (3.38)"),
         Param("ke", "float", **pos, hi=1e4, required=True, doc="k_e of Eq. (3.38)"),
         Param("kc", "float", lo=0.0, hi=1e4, required=True, doc="k_c of Eq. (3.38)"),
-        Param("kc_V", "float", lo=0.0, hi=1e4, default=0.0,
-              doc="k_c = kc/(1 + kc_V V(x)) (Eq. 3.65)"),
-        Param("law", "str", choices=("xin_kaneda", "alternate"), required=True,
-              doc="Eq. (3.38) or Eq. (3.69)"),
+        Param(
+            "kc_V", "float", lo=0.0, hi=1e4, default=0.0, doc="k_c = kc/(1 + kc_V V(x)) (Eq. 3.65)"
+        ),
+        Param(
+            "law",
+            "str",
+            choices=("xin_kaneda", "alternate"),
+            required=True,
+            doc="Eq. (3.38) or Eq. (3.69)",
+        ),
         Param("impulsive", "bool", required=True, doc="add impulsive braking (Sec. 3.4)"),
         Param("theorem_check", "bool", default=False, doc="evaluate Theorem 3.4.1's sets"),
-        Param("capture_eps", "float", **pos, hi=10.0, required=True,
-              doc="switch to LQR below this distance from upright"),
+        Param(
+            "capture_eps",
+            "float",
+            **pos,
+            hi=10.0,
+            required=True,
+            doc="switch to LQR below this distance from upright",
+        ),
     )
     return {
-        "run_pendubot_p2": common + ratios + (
-            Param("alpha", "float", unit="rad", **pos, hi=1.5, required=True,
-                  doc="half-width of the rest-to-rest range (Sec. 2.3)"),
+        "run_pendubot_p2": common
+        + ratios
+        + (
+            Param(
+                "alpha",
+                "float",
+                unit="rad",
+                **pos,
+                hi=1.5,
+                required=True,
+                doc="half-width of the rest-to-rest range (Sec. 2.3)",
+            ),
             delta,
-            Param("transfer_duration", "float", unit="s", **pos, hi=100.0, required=True,
-                  doc="duration of step 2, link 1 to upright (Sec. 2.2)"),
-            Param("held_target", "bool", default=True,
-                  doc="regulate E to the highest potential reachable with link 1 held"),
+            Param(
+                "transfer_duration",
+                "float",
+                unit="s",
+                **pos,
+                hi=100.0,
+                required=True,
+                doc="duration of step 2, link 1 to upright (Sec. 2.2)",
+            ),
+            Param(
+                "held_target",
+                "bool",
+                default=True,
+                doc="regulate E to the highest potential reachable with link 1 held",
+            ),
         ),
-        "run_acrobot_rest_to_rest": common + ratios + (
-            Param("alpha", "float", unit="rad", **pos, hi=1.5, required=True,
-                  doc="half-width of the rest-to-rest range (Sec. 3.3.2.2)"),
+        "run_acrobot_rest_to_rest": common
+        + ratios
+        + (
+            Param(
+                "alpha",
+                "float",
+                unit="rad",
+                **pos,
+                hi=1.5,
+                required=True,
+                doc="half-width of the rest-to-rest range (Sec. 3.3.2.2)",
+            ),
             delta,
         ),
-        "run_acrobot_impulsive": common + ratios + (
+        "run_acrobot_impulsive": common
+        + ratios
+        + (
             Param("lam", "float", **pos, hi=100.0, required=True, doc="λ of Eq. (3.34)"),
             delta,
-            Param("gamma_deg", "float", unit="deg", **pos, hi=180.0, required=True,
-                  doc="γ of Eq. (3.34)"),
-            Param("alpha_deg", "float", unit="deg", **pos, hi=90.0, required=True,
-                  doc="α of Eq. (3.34)"),
-            Param("v_first", "float", unit="rad/s", lo=-100.0, hi=100.0, required=True,
-                  doc="elbow velocity after the first impulse (Sec. 3.3.3.2)"),
-            Param("pumping_torque", "str", choices=("hold", "zero"), default="hold",
-                  doc="torque between pumping impulses"),
+            Param(
+                "gamma_deg",
+                "float",
+                unit="deg",
+                **pos,
+                hi=180.0,
+                required=True,
+                doc="γ of Eq. (3.34)",
+            ),
+            Param(
+                "alpha_deg",
+                "float",
+                unit="deg",
+                **pos,
+                hi=90.0,
+                required=True,
+                doc="α of Eq. (3.34)",
+            ),
+            Param(
+                "v_first",
+                "float",
+                unit="rad/s",
+                lo=-100.0,
+                hi=100.0,
+                required=True,
+                doc="elbow velocity after the first impulse (Sec. 3.3.3.2)",
+            ),
+            Param(
+                "pumping_torque",
+                "str",
+                choices=("hold", "zero"),
+                default="hold",
+                doc="torque between pumping impulses",
+            ),
         ),
         "run_storage_function": common + storage,
     }

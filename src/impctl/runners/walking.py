@@ -208,16 +208,37 @@ def _declared() -> dict[str, tuple[Any, ...]]:
     pos: dict[str, Any] = {"lo": 0.0, "lo_open": True}
     loop = (
         Param("n_steps", "int", lo=1, hi=200, required=True, doc="steps walked"),
-        Param("omega", "float", unit="rad/s", **pos, hi=1e3, required=True,
-              doc="natural frequency of the virtual-constraint error dynamics"),
+        Param(
+            "omega",
+            "float",
+            unit="rad/s",
+            **pos,
+            hi=1e3,
+            required=True,
+            doc="natural frequency of the virtual-constraint error dynamics",
+        ),
         Param("zeta", "float", **pos, hi=10.0, required=True, doc="damping ratio"),
-        Param("mass_factor", "float", lo=0.5, hi=2.0, required=True,
-              doc="plant link masses × this factor (model error)"),
-        Param("omega_low", "float", unit="rad/s", **pos, hi=1e3, required=True,
-              doc="a lower tracking bandwidth with the same model error"),
+        Param(
+            "mass_factor",
+            "float",
+            lo=0.5,
+            hi=2.0,
+            required=True,
+            doc="plant link masses × this factor (model error)",
+        ),
+        Param(
+            "omega_low",
+            "float",
+            unit="rad/s",
+            **pos,
+            hi=1e3,
+            required=True,
+            doc="a lower tracking bandwidth with the same model error",
+        ),
     )
-    beta = Param("beta_deg", "float", unit="deg", **pos, hi=180.0, required=True,
-                 doc="step angle β")
+    beta = Param(
+        "beta_deg", "float", unit="deg", **pos, hi=180.0, required=True, doc="step angle β"
+    )
     coef: dict[str, Any] = {"lo": -100.0, "hi": 100.0, "required": True}
     return {
         "run_biped5_walking": (
@@ -225,16 +246,38 @@ def _declared() -> dict[str, tuple[Any, ...]]:
             Param("a2", "float", **coef, doc="a2 (Eq. 7.45)"),
             Param("a3", "float", **coef, doc="a3 (Eq. 7.45)"),
             Param("C", "float", **coef, doc="torso amplitude C (Eq. 7.45)"),
-            Param("sdot_i_deg_s", "float", unit="deg/s", lo=-3600.0, hi=3600.0, required=True,
-                  doc="initial stance-ankle velocity (Sec. 7.4.4)"),
-        ) + loop,
+            Param(
+                "sdot_i_deg_s",
+                "float",
+                unit="deg/s",
+                lo=-3600.0,
+                hi=3600.0,
+                required=True,
+                doc="initial stance-ankle velocity (Sec. 7.4.4)",
+            ),
+        )
+        + loop,
         "run_swb_walking": (
             beta,
-            Param("A", "float", lo=-1.0, hi=1.0, required=True,
-                  doc="torso amplitude of the gait (Eq. 7.26)"),
-            Param("thetadot_i_deg_s", "float", unit="deg/s", lo=-3600.0, hi=3600.0,
-                  required=True, doc="initial θ̇ (Sec. 7.3.1.4)"),
-        ) + loop,
+            Param(
+                "A",
+                "float",
+                lo=-1.0,
+                hi=1.0,
+                required=True,
+                doc="torso amplitude of the gait (Eq. 7.26)",
+            ),
+            Param(
+                "thetadot_i_deg_s",
+                "float",
+                unit="deg/s",
+                lo=-3600.0,
+                hi=3600.0,
+                required=True,
+                doc="initial θ̇ (Sec. 7.3.1.4)",
+            ),
+        )
+        + loop,
     }
 
 

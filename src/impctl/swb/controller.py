@@ -431,8 +431,13 @@ class PushRecoveryController:
             self._expected_after_reset = t
             return [
                 ActiveVelocityTarget(va, label="swing_leg_braking"),
-                SwitchRobot(other, qn.tolist(), vn.tolist(), label="leg_interchange",
-                            data={"direction": direction}),
+                SwitchRobot(
+                    other,
+                    qn.tolist(),
+                    vn.tolist(),
+                    label="leg_interchange",
+                    data={"direction": direction},
+                ),
             ]
         raise ImpctlError(f"unknown guard {name!r} in phase {self.phase!r}")
 

@@ -32,9 +32,16 @@ DEG = math.pi / 180.0
 class PushRecoveryRun:
     """One simulated push recovery: trajectory, controller record and settings."""
 
-    def __init__(self, traj: Trajectory, controller: PushRecoveryController, robots: dict,
-                 lqr: dict[str, UprightLQR], params: Mapping[str, Any], beta: float,
-                 gamma: float) -> None:
+    def __init__(
+        self,
+        traj: Trajectory,
+        controller: PushRecoveryController,
+        robots: dict,
+        lqr: dict[str, UprightLQR],
+        params: Mapping[str, Any],
+        beta: float,
+        gamma: float,
+    ) -> None:
         self.traj = traj
         self.controller = controller
         self.robots = robots
@@ -51,7 +58,6 @@ class PushRecoveryRun:
             qs.append(a)
             vs.append(b)
         return np.array(qs), np.array(vs)
-
 
     def hip_positions(self) -> np.ndarray:
         """Continuous hip abscissa [m] of every sample (the world x of the rolling hip).
@@ -76,8 +82,9 @@ def _get(params: Mapping[str, Any], key: str) -> Any:
     return params[key]
 
 
-def simulate_push_recovery(params: Mapping[str, Any], start_robot: str | None = None
-                           ) -> PushRecoveryRun:
+def simulate_push_recovery(
+    params: Mapping[str, Any], start_robot: str | None = None
+) -> PushRecoveryRun:
     """Run the algorithm of Sec. 6.4 with the scenario's parameters.
 
     Raises:
@@ -107,11 +114,26 @@ def simulate_push_recovery(params: Mapping[str, Any], start_robot: str | None = 
         Disturbance(float(d["t"]), tuple(float(x) for x in d["velocity"]), mode)  # type: ignore[arg-type]
         for d in params.get("disturbances", [])
     ]
-    ctrl = PushRecoveryController(robots, start, beta=beta, alpha_mag=alpha_mag, gamma=gamma,
-                                  gains=gains, lqr=lqr, disturbances=dist)
+    ctrl = PushRecoveryController(
+        robots,
+        start,
+        beta=beta,
+        alpha_mag=alpha_mag,
+        gamma=gamma,
+        gains=gains,
+        lqr=lqr,
+        disturbances=dist,
+    )
     q0 = np.asarray(_get(params, "q0"), float)
     v0 = np.asarray(_get(params, "v0"), float)
     ctrl.start(0.0, q0, v0)
-    traj = simulate(first, ctrl, q0, v0, float(_get(params, "t_end")),
-                    rtol=float(params.get("rtol", 1e-9)), atol=float(params.get("atol", 1e-9)))
+    traj = simulate(
+        first,
+        ctrl,
+        q0,
+        v0,
+        float(_get(params, "t_end")),
+        rtol=float(params.get("rtol", 1e-9)),
+        atol=float(params.get("atol", 1e-9)),
+    )
     return PushRecoveryRun(traj, ctrl, robots, lqr, params, beta, gamma)

@@ -83,8 +83,7 @@ class UprightRoa:
         return self.enter_fraction * self.level
 
 
-def _vdot(robot: Any, fb: LinearStateFeedback, P: FloatArray, x: FloatArray,
-          limit: float) -> float:
+def _vdot(robot: Any, fb: LinearStateFeedback, P: FloatArray, x: FloatArray, limit: float) -> float:
     n = robot.nv
     q, v = fb.q_eq + x[:n], x[n:]
     tau = np.clip(fb(0.0, q, v), -limit, limit)
@@ -169,8 +168,15 @@ def verified_level(
     raise HandoverError("no level of V passes the sampled check V̇ < 0")
 
 
-def _converges(robot: Any, fb: LinearStateFeedback, P: FloatArray, x0: FloatArray,
-               limit: float, horizon: float, drop: float = 1e-4) -> bool:
+def _converges(
+    robot: Any,
+    fb: LinearStateFeedback,
+    P: FloatArray,
+    x0: FloatArray,
+    limit: float,
+    horizon: float,
+    drop: float = 1e-4,
+) -> bool:
     """Whether the closed loop from x̃0 reaches V < drop · V(x̃0) within ``horizon`` s."""
     from scipy.integrate import odeint
 
@@ -184,8 +190,9 @@ def _converges(robot: Any, fb: LinearStateFeedback, P: FloatArray, x0: FloatArra
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # a diverging loop makes odeint complain: not converged
-        xs, info = odeint(f, x0, np.linspace(0.0, horizon, 9), rtol=1e-6, atol=1e-8,
-                          mxstep=5000, full_output=True)
+        xs, info = odeint(
+            f, x0, np.linspace(0.0, horizon, 9), rtol=1e-6, atol=1e-8, mxstep=5000, full_output=True
+        )
     if info.get("message") != "Integration successful." or not np.all(np.isfinite(xs)):
         return False
     err = np.array([fb.error(fb.q_eq + x[:n], x[n:]) for x in xs])
@@ -333,9 +340,18 @@ class RoaHandover:
         n_probe_accepts: Hand-overs decided by a probe.
     """
 
-    def __init__(self, staged: Any, roa: UprightRoa, regulate_from: int, *, robot: Any = None,
-                 rollout: bool = True, rollout_horizon: float = 3.0,
-                 probe_factor: float = 10.0, probe_interval: float = 0.25) -> None:
+    def __init__(
+        self,
+        staged: Any,
+        roa: UprightRoa,
+        regulate_from: int,
+        *,
+        robot: Any = None,
+        rollout: bool = True,
+        rollout_horizon: float = 3.0,
+        probe_factor: float = 10.0,
+        probe_interval: float = 0.25,
+    ) -> None:
         if not 0 <= regulate_from < len(staged.stages) - 1:
             raise HandoverError(
                 f"regulate_from must name a stage before the linear one (0..."
@@ -460,8 +476,15 @@ class RoaHandover:
         if not self.rollout:
             return False
         fb = self.roa.feedback
-        return _converges(self.robot, fb, self.roa.P, fb.error(q, v), self.roa.torque_limit,
-                          self.rollout_horizon, drop=1e-4)
+        return _converges(
+            self.robot,
+            fb,
+            self.roa.P,
+            fb.error(q, v),
+            self.roa.torque_limit,
+            self.rollout_horizon,
+            drop=1e-4,
+        )
 
     def _check_switch(self, t: float, q: FloatArray, v: FloatArray) -> None:
         if self.in_linear and not self.accepts(q, v):

@@ -230,8 +230,9 @@ class RestToRest:
 
         xs = np.linspace(-np.pi, np.pi, 73)
         x0 = xs[int(np.argmin([neg_p(x) for x in xs]))]
-        res = minimize_scalar(neg_p, bounds=(x0 - 0.1, x0 + 0.1), method="bounded",
-                              options={"xatol": 1e-10})
+        res = minimize_scalar(
+            neg_p, bounds=(x0 - 0.1, x0 + 0.1), method="bounded", options={"xatol": 1e-10}
+        )
         return float(-res.fun) + self.target_offset
 
     def _within(self, q: FloatArray, v: FloatArray) -> bool:

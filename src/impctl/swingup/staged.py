@@ -154,8 +154,9 @@ class ActiveJointTransfer:
 
     phase = "transfer"
 
-    def __init__(self, robot: Robot, target: float, duration: float, kp: float = 400.0,
-                 kd: float = 40.0) -> None:
+    def __init__(
+        self, robot: Robot, target: float, duration: float, kp: float = 400.0, kd: float = 40.0
+    ) -> None:
         if not duration > 0.0:
             raise ImpctlError(f"transfer duration must be > 0 s, got {duration}")
         self.robot = robot
@@ -237,8 +238,9 @@ class HoldUntilPotentialMax:
         self.done = self._hit
 
 
-def upright_lqr(robot: Robot, q_up: ArrayLike = Q_UP, Q: ArrayLike | None = None,
-                R: float = 1.0) -> LinearStateFeedback:
+def upright_lqr(
+    robot: Robot, q_up: ArrayLike = Q_UP, Q: ArrayLike | None = None, R: float = 1.0
+) -> LinearStateFeedback:
     """LQR about the upright equilibrium (Secs. 2.2 / 3.3.2 step 1; the seed gives no gains).
 
     impctl's choice: Q = I (4×4), R = 1, angles wrapped.
@@ -247,8 +249,9 @@ def upright_lqr(robot: Robot, q_up: ArrayLike = Q_UP, Q: ArrayLike | None = None
     A, B = linearize(robot, qe)
     Qm = np.eye(2 * robot.nv) if Q is None else np.asarray(Q, float)
     K = lqr(A, B, Qm, np.array([[R]]))
-    return LinearStateFeedback(K, qe, equilibrium_torque(robot, qe),
-                               angle_wrap=tuple(range(robot.nq)))
+    return LinearStateFeedback(
+        K, qe, equilibrium_torque(robot, qe), angle_wrap=tuple(range(robot.nq))
+    )
 
 
 class LinearStage:
