@@ -23,6 +23,8 @@ RUNNER_MODULES = {"impctl.cli", "impctl.__main__"}
 #: paragraph ("Over 400 lines: ...").
 SIZE_LIMIT = 400
 BIG_MODULES = {
+    "impctl.runners.iot": "one runner per Chapter 8 simulation, sharing the example plant",
+    "impctl.runners.params": "parameter declarations, their validation and lookup: one schema",
     "impctl.commands.robot_init": (
         "robot init: foot geometry, joint choice and a checked sidecar written atomically"
     ),
@@ -48,7 +50,7 @@ BIG_MODULES = {
         "the three library builders share the cache key, the spec and the worker pool"
     ),
     "impctl.safe_fall.validate": (
-        "one contact-engine replay plus the support-pivot re-rooting it needs"
+        "one contact-engine replay and the validation that drives it share the contact model"
     ),
     "impctl.safe_fall.within_limits": (
         "the within-limits problem and its hand-written SQP (measured faster than SciPy's "

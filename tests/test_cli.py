@@ -109,7 +109,7 @@ def test_bad_inputs_one_line_exit_2(tmp_path, capsys):
 
 
 def test_help_and_version_do_not_load_the_dynamics_stack():
-    """``impctl --help``/``--version`` stay fast: no SciPy, Pinocchio, meshcat or matplotlib."""
+    """``impctl --help``/``--version`` stay fast: no NumPy, SciPy, Pinocchio, meshcat, ..."""
     import subprocess
     import sys
 
@@ -118,7 +118,7 @@ def test_help_and_version_do_not_load_the_dynamics_stack():
         "from impctl.cli import build_parser\n"
         "build_parser().format_help()\n"
         "heavy = sorted({m.split('.')[0] for m in sys.modules} & "
-        "{'scipy', 'pinocchio', 'meshcat', 'matplotlib', 'mujoco', 'dask'})\n"
+        "{'numpy', 'scipy', 'pinocchio', 'meshcat', 'matplotlib', 'mujoco', 'dask'})\n"
         "print(','.join(heavy))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

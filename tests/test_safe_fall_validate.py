@@ -229,7 +229,7 @@ def test_validate_cli_writes_measurements(tmp_path, capsys):
 
 def test_support_pivot_is_the_sole_corner_the_robot_tips_over():
     """G1 stands over its left toe edge with the COM to the right: it tips over the corner."""
-    from impctl.safe_fall.validate import rerooted_at_support, support_pivot
+    from impctl.safe_fall.foot_pivot import rerooted_at_support, support_pivot
 
     robot = cached_robot("g1_29dof_rev_1_0")
     q0, v0 = initial_state(robot)

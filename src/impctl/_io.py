@@ -14,8 +14,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
@@ -219,6 +217,8 @@ def safe_name(name: str) -> str:
 
 def jsonable(x: Any) -> Any:
     """Convert numpy scalars/arrays (and non-finite floats → None) for JSON."""
+    import numpy as np  # on first use: ``impctl --help`` imports this module
+
     if isinstance(x, dict):
         return {str(k): jsonable(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):

@@ -1,7 +1,8 @@
 """``impctl robot init``: a starting sidecar that re-roots a URDF at a stance foot.
 
-Over 400 lines: `robot init` reads the stance foot's geometry, chooses joints and writes a
-checked sidecar atomically; the geometry helpers are to move to `robot/`.
+Over 400 lines: `robot init` chooses the stance foot's contact point (from
+:mod:`impctl.robot.foot_geometry`) and the joints, and writes a checked sidecar atomically; the
+sidecar text and its checks are one unit.
 
 The sidecar it writes (format: ``docs/sidecar.md``) makes the URDF the seed's Sec. 5.2 model:
 three passive z-x-z Euler joints ``alpha, beta, gamma`` at a contact point of the stance foot,
@@ -25,17 +26,16 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import numpy as np
-from numpy.typing import NDArray
-
 if TYPE_CHECKING:  # pragma: no cover
-    import pinocchio as pin
+    import numpy as np
+    from numpy.typing import NDArray
 
-from impctl.errors import RobotDescriptionError, RobotNotFoundError, SidecarError
+    FloatArray = NDArray[np.float64]
+
+from impctl.errors import RobotNotFoundError, SidecarError
 
 __all__ = ["add_commands", "init_robot", "sidecar_text"]
 
-FloatArray = NDArray[np.float64]
 
 _MOVING = ("revolute", "continuous", "prismatic")
 
@@ -108,6 +108,8 @@ def _resolve_urdf(spec: str) -> Path:
 
 
 def _floats(text: str, what: str) -> FloatArray:
+    import numpy as np
+
     try:
         a = np.array([float(s) for s in text.split(",")], dtype=float)
     except ValueError as exc:
@@ -115,110 +117,6 @@ def _floats(text: str, what: str) -> FloatArray:
     if a.shape != (3,) or not np.all(np.isfinite(a)):
         raise SidecarError(f"{what} {text!r}: expected three finite comma-separated numbers")
     return a
-
-
-def _origin(el: ET.Element | None) -> pin.SE3:
-    import pinocchio as pin
-
-    if el is None:
-        return pin.SE3.Identity()
-    xyz = np.array([float(s) for s in el.get("xyz", "0 0 0").split()])
-    rpy = np.array([float(s) for s in el.get("rpy", "0 0 0").split()])
-    return pin.SE3(pin.rpy.rpyToMatrix(rpy), xyz)
-
-
-def _geometry_points(geom: ET.Element, urdf: Path, mesh_base: Path) -> FloatArray | None:
-    """Corner points of a geometry's bounding box in its own frame, or None."""
-    shape = geom[0] if len(geom) else None
-    if shape is None:
-        return None
-    if shape.tag == "box":
-        half = np.array([float(s) for s in shape.get("size", "0 0 0").split()]) / 2
-    elif shape.tag == "cylinder":
-        r, h = float(shape.get("radius", "0")), float(shape.get("length", "0"))
-        half = np.array([r, r, h / 2])
-    elif shape.tag == "sphere":
-        half = np.full(3, float(shape.get("radius", "0")))
-    elif shape.tag == "mesh":
-        from impctl.robot._urdf_visuals import MeshRefused, resolve_mesh
-
-        try:
-            path = resolve_mesh(str(shape.get("filename", "")), urdf, mesh_base)
-            import trimesh
-
-            mesh = trimesh.load(path, force="mesh")
-            lo, hi = np.asarray(mesh.bounds[0], float), np.asarray(mesh.bounds[1], float)
-        except (RobotDescriptionError, MeshRefused, ImportError, ValueError, OSError, IndexError):
-            return None
-        scale = np.array([float(s) for s in shape.get("scale", "1 1 1").split()])
-        c = np.array(
-            [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
-        )
-        return c * scale
-    else:
-        return None
-    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
-    return signs * half
-
-
-def sole_front_edge(
-    root: ET.Element, stance: str, urdf: Path, R_foot: FloatArray, mesh_base: Path
-) -> tuple[FloatArray, str]:
-    """Contact point on the stance foot's front sole edge, in the stance link's frame [m].
-
-    Args:
-        root: The parsed URDF.
-        stance: The stance link.
-        urdf: The URDF file (mesh look-up).
-        R_foot: Orientation of the stance link in the root's frame at the zero pose.
-        mesh_base: Folder relative mesh paths start from.
-
-    Returns:
-        The offset and which geometry it came from ("collision" or "visual").
-
-    Raises:
-        RobotDescriptionError: The stance foot (with the links welded to it) has no geometry.
-    """
-    import pinocchio as pin
-
-    links = {str(lk.get("name")): lk for lk in root.findall("link")}
-    # the stance link plus the links welded to it by fixed joints, placed in its frame
-    placed: dict[str, pin.SE3] = {stance: pin.SE3.Identity()}
-    grew = True
-    while grew:
-        grew = False
-        for j in root.findall("joint"):
-            if j.get("type") != "fixed":
-                continue
-            p, c = str(j.find("parent").get("link")), str(j.find("child").get("link"))  # type: ignore[union-attr]
-            X = _origin(j.find("origin"))
-            if p in placed and c not in placed:
-                placed[c] = placed[p] * X
-                grew = True
-            elif c in placed and p not in placed:
-                placed[p] = placed[c] * X.inverse()
-                grew = True
-    for tag in ("collision", "visual"):
-        pts = []
-        for name, X in placed.items():
-            for el in links[name].findall(tag):
-                geom = el.find("geometry")
-                if geom is None:
-                    continue
-                corners = _geometry_points(geom, urdf, mesh_base)
-                if corners is None:
-                    continue
-                Y = X * _origin(el.find("origin"))
-                pts.append(corners @ Y.rotation.T + Y.translation)
-        if pts:
-            P = np.vstack(pts) @ np.asarray(R_foot).T  # root-aligned frame at the foot
-            lo, hi = P.min(axis=0), P.max(axis=0)
-            point = np.array([hi[0], 0.5 * (lo[1] + hi[1]), lo[2]])
-            return np.asarray(np.asarray(R_foot).T @ point, dtype=np.float64), tag
-    raise RobotDescriptionError(
-        f"stance link {stance!r} has no collision or visual geometry to find its sole; "
-        "give the contact point with --offset X,Y,Z (metres, in that link's frame)"
-    )
 
 
 def _default_active(root: ET.Element, stance_path: set[str], mimic: set[str]) -> list[str]:
@@ -277,6 +175,7 @@ def sidecar_text(
         SidecarError: Unknown stance link, an active joint that is unknown, fixed or a mimic
             follower.
     """
+    import numpy as np
     import pinocchio as pin
 
     from impctl import _urdf_checks
@@ -343,6 +242,8 @@ def sidecar_text(
     base = mesh_dir or urdf.resolve().parent
     source = "given with --offset"
     if offset is None:
+        from impctl.robot.foot_geometry import sole_front_edge  # (impctl.robot loads Pinocchio)
+
         offset, tag = sole_front_edge(root, stance, urdf, R_foot, base)
         source = f"middle of the front edge of the sole, from the {tag} geometry's bounding box"
     n = 3 + len(active)
@@ -507,6 +408,8 @@ def init_robot(
 
 
 def _init(args) -> int:
+    import numpy as np
+
     active = None
     if args.active is not None:
         active = [s.strip() for s in args.active.split(",") if s.strip()]

@@ -7,8 +7,6 @@ import json
 import math
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
 from impctl._io import jsonable
 from impctl.errors import StateError
 
@@ -81,6 +79,8 @@ def _robots(args) -> int:
 
 def inspect_robot(robot: Robot, q=None, v=None) -> dict:
     """The dictionary ``impctl inspect`` prints (JSON-able)."""
+    import numpy as np
+
     from impctl.impulse import partition
 
     q0 = robot.neutral() if q is None else q
@@ -116,6 +116,8 @@ def inspect_robot(robot: Robot, q=None, v=None) -> dict:
 
 
 def _inspect(args) -> int:
+    import numpy as np
+
     from impctl.robot.loading import load_robot
 
     robot = load_robot(args.robot, free_flyer=args.free_flyer)

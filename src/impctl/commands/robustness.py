@@ -31,7 +31,7 @@ def _progress(done: int, total: int) -> None:
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
     """Add ``robustness``."""
-    from impctl.robustness import CASES
+    from impctl.robustness_cases import CASES
 
     p = sub.add_parser(
         "robustness",

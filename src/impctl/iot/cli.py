@@ -6,12 +6,13 @@ import argparse
 import json
 import math
 from pathlib import Path
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from impctl._io import atomic_write, check_output_path
 from impctl.errors import SystemDescriptionError
+
+if TYPE_CHECKING:
+    import numpy as np
 
 __all__ = ["add_commands", "write_json_atomic"]
 
@@ -31,6 +32,8 @@ def _fmt_zeros(zeros: np.ndarray) -> str:
 
 
 def _cmd_de(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from impctl.iot.discrete_equivalent import discrete_equivalent_tf
 
     _check_common(args)
@@ -106,6 +109,8 @@ def _check_search(args: argparse.Namespace) -> None:
 
 
 def _cmd_search(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from impctl.iot._validate import tf_to_state_space
     from impctl.iot.search import search_switching_parameters
 

@@ -1,5 +1,8 @@
 """Scenario runners for Chapter 8 (Example 8.2.1, Table 8.1, Eqs. (8.50)–(8.56)).
 
+Over 400 lines: one runner per Chapter 8 simulation with their parameter declarations; they
+share the example plant and its tracking set-up.
+
 Every runner takes ``(params, scenario)`` and returns a :class:`~impctl.runners.scenario.RunResult`
 whose metrics are computed here; the seed's values live only in the scenario files.
 """

@@ -1,5 +1,8 @@
 """Declared scenario parameters: one table per runner, checked before anything runs.
 
+Over 400 lines: the declaration type, its validation of TOML values and ``--set`` overrides, and
+the lookup of every runner's declarations are one schema.
+
 Every scenario runner declares the ``[params]`` keys it reads once, next to the runner, as a
 tuple of :class:`Param` in its module's ``SCENARIO_PARAMS`` mapping (runner function name →
 declaration)::

@@ -1,8 +1,8 @@
 """Validation of a planned safe fall in MuJoCo: a real foot on a real floor.
 
-Over 400 lines: one contact-engine replay (`simulate_contact`: impulse instants, ideal jumps and
-torque pulses, slip and lift-off measurement) plus the support-pivot re-rooting it needs; the
-pivot part is to move beside `robot.reroot`.
+Over 400 lines: one contact-engine replay (`simulate_contact`: impulse instants, ideal jumps,
+rigid impacts and torque pulses, slip and lift-off measurement) and the validation that drives it
+share the contact model's state.
 
 The planner (Sec. 5.4) assumes a fixed pivot and ideal impulses. :func:`validate_safe_fall`
 plans the fall with :func:`~impctl.safe_fall.run.run_safe_fall` and replays its two impulse
@@ -47,12 +47,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from impctl.errors import LibraryError, UnreachableTargetError
-from impctl.safe_fall.foot_pivot import rerooted_with_offset
+from impctl.safe_fall.foot_pivot import rerooted_at_support, support_pivot
 from impctl.safe_fall.mujoco_model import (
     ContactModel,
     build_contact_model,
     placed_on_floor,
-    stance_points,
 )
 from impctl.safe_fall.online import wrap_angle
 from impctl.safe_fall.settings import settings_for
@@ -467,57 +466,6 @@ def simulate_contact(
         first_touch_phi_deg=None if touch is None else touch[2],
         impulses=impulses,
     )
-
-
-def support_pivot(cm: ContactModel, q0: FloatArray, v0: FloatArray) -> tuple[FloatArray, float]:
-    """The point the foot pivots about at the start: the support polygon's point nearest the COM.
-
-    The robot is placed at (q0, v0) on the floor; the stance geometry's contact points span the
-    support polygon. A fall starts with the centre of mass outside it, and the foot tips over
-    the polygon's point closest to the COM's ground projection — a corner when the COM lies
-    beside the pivot edge. The planner's pivot should be that point.
-
-    Returns:
-        (point, distance): the support point in the world [m] (z at the floor) and its
-        horizontal distance from the planner's pivot [m].
-    """
-    d = placed_on_floor(cm, q0, v0)
-    allp = stance_points(cm, d)
-    pts = [p[:2] for p in allp if p[2] < 1e-4]
-    pivot = np.array(d.site_xpos[cm.pivot_site])
-    if not pts:
-        return pivot, 0.0
-    P = np.unique(np.round(np.array(pts), 9), axis=0)
-    c = np.array(d.subtree_com[0][:2])
-    best, best_d = P[0], math.inf
-    segs = [(P[i], P[j]) for i in range(len(P)) for j in range(i, len(P))]
-    for a, b in segs:  # nearest point of the polygon's edges (and vertices) to the COM
-        ab = b - a
-        t = 0.0 if float(ab @ ab) == 0.0 else float(np.clip((c - a) @ ab / (ab @ ab), 0, 1))
-        x = a + t * ab
-        dist = float(np.linalg.norm(c - x))
-        if dist < best_d:
-            best, best_d = x, dist
-    point = np.array([best[0], best[1], 0.0])
-    return point, float(np.linalg.norm(point[:2] - pivot[:2]))
-
-
-def rerooted_at_support(robot: Robot, cm: ContactModel, q0: FloatArray, v0: FloatArray):
-    """The robot re-rooted at its support pivot (:func:`support_pivot`), or None.
-
-    Robots re-rooted at a sidecar ``[contact] link`` and ``offset`` are re-rooted again with the
-    offset of the support point; the others, or a pivot already within 1 mm, give None. The
-    same joint values describe the same pose when the pivot moves along the edge the foot
-    stands on, so the initial state is unchanged.
-    """
-    point, dist = support_pivot(cm, q0, v0)
-    contact = robot.sidecar.tables.get("contact", {})
-    if dist < 1e-3 or "link" not in contact:
-        return None
-    link = str(contact["link"])
-    oMf = robot.frame_placement(q0, link)
-    offset = [float(x) for x in oMf.actInv(point - np.array([0.0, 0.0, cm.z_shift]))]
-    return rerooted_with_offset(robot, offset)
 
 
 @dataclass

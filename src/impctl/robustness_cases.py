@@ -1,0 +1,64 @@
+"""The swing-ups of the robustness study and their effort limits.
+
+No numerical imports: the command line lists them in its help.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Case:
+    """One swing-up of the table.
+
+    Attributes:
+        label: Row label.
+        scenario: Scenario name.
+        torque_limit: Effort limit [N·m].
+        limit_source: Where the limit comes from.
+    """
+
+    label: str
+    scenario: str
+    torque_limit: float
+    limit_source: str
+
+
+#: The swing-ups of Chs. 2–3 with their effort limits (10 × the seed's continuous torque).
+CASES: dict[str, Case] = {
+    "pendubot_p2_swingup": Case(
+        "Pendubot P-2 (Sec. 2.2)",
+        "pendubot_p2_swingup",
+        30.0,
+        "the seed prints no torque for the P-2: 10 × impctl's ideal-run maximum continuous "
+        "torque (3.06 N·m)",
+    ),
+    "acrobot_swingup_rest_to_rest": Case(
+        "Acrobot A rest-to-rest (3.3.2)",
+        "acrobot_swingup_rest_to_rest",
+        125.0,
+        "seed prints no torque for A; that of B (same robot and rest-to-rest law): 10 × 12.5",
+    ),
+    "acrobot_swingup_impulsive": Case(
+        "Acrobot B impulsive pumping (3.3.3)",
+        "acrobot_swingup_impulsive",
+        125.0,
+        "10 × 12.5 N·m (Sec. 3.3.3.2)",
+    ),
+    "acrobot_xin_kaneda": Case(
+        "Acrobot C Xin–Kaneda (baseline)", "acrobot_xin_kaneda", 200.0, "10 × 20 N·m (Sec. 3.3.3.2)"
+    ),
+    "acrobot_xin_kaneda_impulsive": Case(
+        "Acrobot D Xin–Kaneda + braking (3.4.2)",
+        "acrobot_xin_kaneda_impulsive",
+        200.0,
+        "10 × 20 N·m, the continuous law of C",
+    ),
+    "acrobot_alternate_impulsive": Case(
+        "Acrobot E alternate law + braking (3.4.3)",
+        "acrobot_alternate_impulsive",
+        150.0,
+        "10 × 15 N·m (Sec. 3.4.3.2)",
+    ),
+}
