@@ -65,8 +65,7 @@ BIG_MODULES = {
         "the ROA-verified hand-over (levels, rollouts, switching) is one rule"
     ),
     "impctl.viz.animation": (
-        "the meshcat scene, its recording and the HTML export are one pipeline; splitting it "
-        "is planned with the gallery generator"
+        "the meshcat scene, its animation tracks and the HTML export: one pipeline, one frame grid"
     ),
 }
 

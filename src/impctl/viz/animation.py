@@ -1,7 +1,7 @@
 """Browser animations: a Trajectory as one self-contained meshcat HTML file.
 
-Over 400 lines: the meshcat scene, its recording and the HTML export are one pipeline; splitting it
-is planned with the gallery generator.
+Over 400 lines: the meshcat scene (robots, ghosts, markers, framing), its recording as animation
+tracks and the self-contained HTML export are one pipeline over one frame grid.
 
 The robot is drawn from its URDF ``<visual>`` elements (box, cylinder, sphere, STL/DAE/OBJ
 meshes; :mod:`impctl.robot._urdf_visuals`), each link placed by Pinocchio forward kinematics at its
@@ -635,6 +635,103 @@ def _event_frames(t_event: float, flash: float, fps: float, n: int) -> tuple[lis
 
 
 # ------------------------------------------------------------------------- public API
+def _draw_impulses(
+    scene,
+    events,
+    table,
+    qnames,
+    rq,
+    w_frames,
+    t_start: float,
+    duration: float,
+    fps: float,
+    flash: float,
+    radius: float,
+    n: int,
+) -> tuple[str, str]:
+    """A sphere at the contact point (or COM) that flashes at each impulse instant; its legend.
+
+    ``n`` frames at ``fps``; ``qnames[i]`` and ``rq[i]`` are frame i's robot and configuration.
+    """
+    for k, te in enumerate(sorted(events)):
+        rel = float(te) - t_start
+        if not (0.0 <= rel <= duration + 1e-9):
+            continue
+        i = min(int(round(rel * fps)), n - 1)
+        nm = qnames[i]
+        p = _contact_or_com(table[nm], rq[i])
+        if w_frames is not None:  # the root's world placement applies to markers too
+            W = w_frames[i]
+            p = W[:3, :3] @ p + W[:3, 3]
+        path_k = f"/meshcat/markers/impulse{k}"
+        scene.set_object(path_k, mc_geom.Sphere(0.06 * radius), _material(IMPULSE_COLOR, 0.85))
+        M = np.eye(4)
+        M[:3, 3] = p
+        scene.set_transform(path_k, M)
+        fr, vals = _event_frames(rel, flash, fps, n)
+        scene.track(path_k, "visible", "boolean", fr, vals)
+    return (_css(IMPULSE_COLOR), f"impulse ({len(events)})")
+
+
+def _draw_directions(scene, markers, robot0, q0, radius: float) -> list[tuple[str, str]]:
+    """The desired and reference fall directions as arrows on the ground; their legend rows."""
+    rows: list[tuple[str, str]] = []
+    if markers.arrow_origin is not None:
+        origin = np.asarray(markers.arrow_origin, dtype=float)
+    elif _has_contact(robot0):
+        origin = robot0.contact_point(q0)
+    else:
+        origin = np.zeros(3)
+    if markers.ground is not None:
+        origin = np.array([origin[0], origin[1], markers.ground])
+    length = markers.arrow_length or 0.6 * radius
+    for key, psi, col, text in (
+        ("desired", markers.desired_psi, DESIRED_COLOR, "desired direction ψ"),
+        ("reference", markers.reference_psi, REFERENCE_COLOR, "reference direction ψ"),
+    ):
+        if psi is not None:
+            lift = np.array([0.0, 0.0, 0.004 * radius])
+            _arrow(scene, f"/meshcat/markers/{key}", origin + lift, float(psi), length, col)
+            rows.append((_css(col), f"{text} = {math.degrees(float(psi)):.1f}°"))
+    return rows
+
+
+def _frame_scene(scene, all_pts, origins, radius: float, ground: float | None) -> None:
+    """Centre the scene at the world origin (the orbit target), the ground; place the camera."""
+    lo, hi = all_pts.min(axis=0), all_pts.max(axis=0)
+    centre = (lo + hi) / 2
+    if ground is not None:
+        z_ground = float(ground)
+        half = 1.6 * radius
+        scene.set_object(
+            "/meshcat/markers/ground",
+            mc_geom.Box([2 * half, 2 * half, 0.002 * radius]),
+            _material(GROUND_COLOR, 0.55),
+        )
+        M = np.eye(4)
+        M[:3, 3] = [centre[0], centre[1], z_ground - 0.002 * radius]
+        scene.set_transform("/meshcat/markers/ground", M)
+    shift = np.eye(4)
+    shift[:3, 3] = -centre
+    scene.set_transform("/meshcat", shift)
+    grid = shift.copy()
+    grid[2, 3] = (ground if ground is not None else 0.0) - centre[2]
+    scene.set_transform("/Grid", grid)
+    scene.set_property("/Grid", "visible", ground is not None)
+    scene.set_property("/Axes", "visible", False)
+    # a planar robot (the house style: motion in the world x-z plane) is seen from −y
+    o = np.vstack(origins) if origins else all_pts
+    o_span = o.max(axis=0) - o.min(axis=0)
+    planar = o_span[1] < 1e-6 + 0.02 * max(float(np.max(o_span)), 1e-9)
+    view = np.array([0.0, -1.0, 0.12]) if planar else np.array([0.75, -1.2, 0.6])
+    view /= np.linalg.norm(view)
+    # the bounding sphere fits the 75° vertical field of view of meshcat's camera
+    distance = 1.15 * radius / math.sin(math.radians(75.0) / 2) + 0.05
+    scene.set_property(
+        "/Cameras/default/rotated/<object>", "position", to_local_camera(distance * view)
+    )
+
+
 def animate_frames(
     robot: Robot,
     t: ArrayLike,
@@ -793,78 +890,26 @@ def animate_frames(
 
     radius = _scene_radius(points)
     if markers.impulses and events and n > 1:
-        t_start = float(t_sorted[0])
-        for k, te in enumerate(sorted(events)):
-            rel = float(te) - t_start
-            if not (0.0 <= rel <= duration + 1e-9):
-                continue
-            i = min(int(round(rel * fps)), n - 1)
-            nm = qnames[i]
-            p = _contact_or_com(table[nm], rq[i])
-            if w_frames is not None:  # the root's world placement applies to markers too
-                W = w_frames[i]
-                p = W[:3, :3] @ p + W[:3, 3]
-            path_k = f"/meshcat/markers/impulse{k}"
-            scene.set_object(path_k, mc_geom.Sphere(0.06 * radius), _material(IMPULSE_COLOR, 0.85))
-            M = np.eye(4)
-            M[:3, 3] = p
-            scene.set_transform(path_k, M)
-            fr, vals = _event_frames(rel, markers.flash, fps, n)
-            scene.track(path_k, "visible", "boolean", fr, vals)
-        legend.append((_css(IMPULSE_COLOR), f"impulse ({len(events)})"))
+        legend.append(
+            _draw_impulses(
+                scene,
+                events,
+                table,
+                qnames,
+                rq,
+                w_frames,
+                float(t_sorted[0]),
+                duration,
+                fps,
+                markers.flash,
+                radius,
+                n,
+            )
+        )
 
     all_pts = np.vstack(points) if points else np.zeros((1, 3))
-    if markers.arrow_origin is not None:
-        origin = np.asarray(markers.arrow_origin, dtype=float)
-    elif _has_contact(table[qnames[0]]):
-        origin = table[qnames[0]].contact_point(rq[0])
-    else:
-        origin = np.zeros(3)
-    if markers.ground is not None:
-        origin = np.array([origin[0], origin[1], markers.ground])
-    length = markers.arrow_length or 0.6 * radius
-    for key, psi, col, text in (
-        ("desired", markers.desired_psi, DESIRED_COLOR, "desired direction ψ"),
-        ("reference", markers.reference_psi, REFERENCE_COLOR, "reference direction ψ"),
-    ):
-        if psi is not None:
-            lift = np.array([0.0, 0.0, 0.004 * radius])
-            _arrow(scene, f"/meshcat/markers/{key}", origin + lift, float(psi), length, col)
-            legend.append((_css(col), f"{text} = {math.degrees(float(psi)):.1f}°"))
-
-    # ---- framing: centre the scene at the world origin (the orbit target), place the camera
-    lo, hi = all_pts.min(axis=0), all_pts.max(axis=0)
-    centre = (lo + hi) / 2
-    if markers.ground is not None:
-        z_ground = float(markers.ground)
-        half = 1.6 * radius
-        scene.set_object(
-            "/meshcat/markers/ground",
-            mc_geom.Box([2 * half, 2 * half, 0.002 * radius]),
-            _material(GROUND_COLOR, 0.55),
-        )
-        M = np.eye(4)
-        M[:3, 3] = [centre[0], centre[1], z_ground - 0.002 * radius]
-        scene.set_transform("/meshcat/markers/ground", M)
-    shift = np.eye(4)
-    shift[:3, 3] = -centre
-    scene.set_transform("/meshcat", shift)
-    grid = shift.copy()
-    grid[2, 3] = (markers.ground if markers.ground is not None else 0.0) - centre[2]
-    scene.set_transform("/Grid", grid)
-    scene.set_property("/Grid", "visible", markers.ground is not None)
-    scene.set_property("/Axes", "visible", False)
-    # a planar robot (the house style: motion in the world x-z plane) is seen from −y
-    o = np.vstack(origins) if origins else all_pts
-    o_span = o.max(axis=0) - o.min(axis=0)
-    planar = o_span[1] < 1e-6 + 0.02 * max(float(np.max(o_span)), 1e-9)
-    view = np.array([0.0, -1.0, 0.12]) if planar else np.array([0.75, -1.2, 0.6])
-    view /= np.linalg.norm(view)
-    # the bounding sphere fits the 75° vertical field of view of meshcat's camera
-    distance = 1.15 * radius / math.sin(math.radians(75.0) / 2) + 0.05
-    scene.set_property(
-        "/Cameras/default/rotated/<object>", "position", to_local_camera(distance * view)
-    )
+    legend += _draw_directions(scene, markers, table[qnames[0]], rq[0], radius)
+    _frame_scene(scene, all_pts, origins, radius, markers.ground)
 
     html = scene.to_html(
         title=title or robot.name,
