@@ -425,3 +425,20 @@ def test_robot_init_warns_when_the_zero_pose_does_not_stand(tmp_path) -> None:
     assert summary["lean_deg"] > 80.0
     _, _, summary = init_robot("bolt", "FL_LOWER_LEG", tmp_path)
     assert summary["lean_deg"] < 20.0
+
+
+def test_robot_init_names_the_mesh_it_could_not_read(tmp_path) -> None:
+    """A sole that is only an unreadable mesh: the message says the mesh could not be read,
+    not that the foot has no geometry."""
+    from impctl.commands.robot_init import init_robot
+    from impctl.errors import RobotDescriptionError
+
+    (tmp_path / "sole.stl").write_bytes(b"not a mesh at all")
+    text = BIPED.replace(
+        '<geometry><box size="0.2 0.1 0.04"/></geometry>',
+        '<geometry><mesh filename="sole.stl"/></geometry>',
+    )
+    urdf = _write(tmp_path, text, name="unreadable_sole")
+    with pytest.raises(RobotDescriptionError, match=r"none of its meshes could be read.*sole\.stl"):
+        init_robot(str(urdf), "lfoot", tmp_path / "out")
+    assert not (tmp_path / "out").exists()

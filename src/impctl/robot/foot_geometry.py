@@ -32,8 +32,13 @@ def _origin(el: ET.Element | None) -> pin.SE3:
     return pin.SE3(pin.rpy.rpyToMatrix(rpy), xyz)
 
 
-def _geometry_points(geom: ET.Element, urdf: Path, mesh_base: Path) -> FloatArray | None:
-    """Corner points of a geometry's bounding box in its own frame, or None."""
+def _geometry_points(
+    geom: ET.Element, urdf: Path, mesh_base: Path, unread: list[str] | None = None
+) -> FloatArray | None:
+    """Corner points of a geometry's bounding box in its own frame, or None.
+
+    A mesh that cannot be read gives None and, with ``unread``, the reason appended to it.
+    """
     shape = geom[0] if len(geom) else None
     if shape is None:
         return None
@@ -52,8 +57,19 @@ def _geometry_points(geom: ET.Element, urdf: Path, mesh_base: Path) -> FloatArra
             import trimesh
 
             mesh = trimesh.load(path, force="mesh")
+            if mesh.bounds is None:  # trimesh's answer to an empty or unparsable file
+                raise ValueError("no vertices: empty or not a mesh")
             lo, hi = np.asarray(mesh.bounds[0], float), np.asarray(mesh.bounds[1], float)
-        except (RobotDescriptionError, MeshRefused, ImportError, ValueError, OSError, IndexError):
+        except (
+            RobotDescriptionError,
+            MeshRefused,
+            ImportError,
+            ValueError,
+            OSError,
+            IndexError,
+        ) as exc:
+            if unread is not None:
+                unread.append(f"{shape.get('filename', '')} ({exc})")
             return None
         scale = np.array([float(s) for s in shape.get("scale", "1 1 1").split()])
         c = np.array(
@@ -103,6 +119,7 @@ def sole_front_edge(
             elif c in placed and p not in placed:
                 placed[p] = placed[c] * X.inverse()
                 grew = True
+    unread: list[str] = []
     for tag in ("collision", "visual"):
         pts = []
         for name, X in placed.items():
@@ -110,7 +127,7 @@ def sole_front_edge(
                 geom = el.find("geometry")
                 if geom is None:
                     continue
-                corners = _geometry_points(geom, urdf, mesh_base)
+                corners = _geometry_points(geom, urdf, mesh_base, unread)
                 if corners is None:
                     continue
                 Y = X * _origin(el.find("origin"))
@@ -120,6 +137,12 @@ def sole_front_edge(
             lo, hi = P.min(axis=0), P.max(axis=0)
             point = np.array([hi[0], 0.5 * (lo[1] + hi[1]), lo[2]])
             return np.asarray(np.asarray(R_foot).T @ point, dtype=np.float64), tag
+    if unread:
+        raise RobotDescriptionError(
+            f"stance link {stance!r}: none of its meshes could be read to find its sole "
+            f"({len(unread)} unread; first: {unread[0]}); give the contact point with "
+            "--offset X,Y,Z (metres, in that link's frame)"
+        )
     raise RobotDescriptionError(
         f"stance link {stance!r} has no collision or visual geometry to find its sole; "
         "give the contact point with --offset X,Y,Z (metres, in that link's frame)"
