@@ -15,21 +15,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from impctl.errors import RobotDescriptionError
+from impctl.robot.reroot import _origin_se3
 
 if TYPE_CHECKING:  # pragma: no cover
     import pinocchio as pin
 
 FloatArray = NDArray[np.float64]
-
-
-def _origin(el: ET.Element | None) -> pin.SE3:
-    import pinocchio as pin
-
-    if el is None:
-        return pin.SE3.Identity()
-    xyz = np.array([float(s) for s in el.get("xyz", "0 0 0").split()])
-    rpy = np.array([float(s) for s in el.get("rpy", "0 0 0").split()])
-    return pin.SE3(pin.rpy.rpyToMatrix(rpy), xyz)
 
 
 def _geometry_points(
@@ -112,7 +103,7 @@ def sole_front_edge(
             if j.get("type") != "fixed":
                 continue
             p, c = str(j.find("parent").get("link")), str(j.find("child").get("link"))  # type: ignore[union-attr]
-            X = _origin(j.find("origin"))
+            X = _origin_se3(j.find("origin"))
             if p in placed and c not in placed:
                 placed[c] = placed[p] * X
                 grew = True
@@ -130,7 +121,7 @@ def sole_front_edge(
                 corners = _geometry_points(geom, urdf, mesh_base, unread)
                 if corners is None:
                     continue
-                Y = X * _origin(el.find("origin"))
+                Y = X * _origin_se3(el.find("origin"))
                 pts.append(corners @ Y.rotation.T + Y.translation)
         if pts:
             P = np.vstack(pts) @ np.asarray(R_foot).T  # root-aligned frame at the foot
