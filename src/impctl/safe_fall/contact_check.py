@@ -172,8 +172,12 @@ def pivot_impulse_map(robot: Robot, q: FloatArray, v_minus: FloatArray) -> Float
     part = partition(robot.mass_matrix(q), robot.passive_idx, robot.active_idx)
     vm = np.asarray(v_minus, float)
     xa = vm[robot.active_idx]
-    cols = [
-        pivot_impulse(robot, q, vm, jump_from_active_velocities(part, vm, xa + e))
+    model = robot.model
+    mJ = robot.total_mass * pin.jacobianCenterOfMass(
+        model, model.createData(), np.asarray(q, float)
+    )
+    cols = [  # pivot_impulse of each unit jump, with the COM Jacobian evaluated once
+        np.asarray(mJ @ (np.asarray(jump_from_active_velocities(part, vm, xa + e)) - vm))
         for e in np.eye(robot.na)
     ]
     return np.column_stack(cols)
