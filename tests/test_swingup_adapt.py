@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import impctl
-from impctl.errors import ImpctlError, ScenarioError
+from impctl.errors import AdaptationError, ScenarioError
 from impctl.loop import run_loop
 from impctl.robot import load_robot
 from impctl.robustness import _plant
@@ -49,7 +49,7 @@ def test_identified_model_with_nominal_parameters_is_pinocchios(name):
 
 
 def test_energy_identification_needs_a_planar_two_revolute_chain():
-    with pytest.raises(ImpctlError, match="planar two-revolute"):
+    with pytest.raises(AdaptationError, match="planar two-revolute"):
         nominal_energy_parameters(load_robot("ball_beam"))
 
 

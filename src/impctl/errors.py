@@ -38,6 +38,7 @@ __all__ = [
     "RobustnessCliError",
     "LoopError",
     "PolicyError",
+    "AdaptationError",
     "RobustnessError",
     "ContactEngineMissingError",
     "ContactModelError",
@@ -195,6 +196,10 @@ class LoopError(ImpctlError, ValueError):
 
 class PolicyError(ImpctlError, ValueError):
     """A policy option is out of range, or the controller asks for a reset no torque realises."""
+
+
+class AdaptationError(ImpctlError, ValueError):
+    """Energy identification or adaptation cannot apply: not a 2R chain, or a bad option."""
 
 
 class RobustnessError(ImpctlError, ValueError):

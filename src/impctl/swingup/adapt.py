@@ -53,7 +53,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from impctl.errors import ImpctlError
+from impctl.errors import AdaptationError
 from impctl.hybrid import Guard, Reset
 from impctl.swingup.identify import EnergyIdentifier, IdentifiedModel, nominal_energy_parameters
 
@@ -91,8 +91,8 @@ class EnergyAdaptation:
         identifier: The :class:`EnergyIdentifier` (``mode="identify"``), else None.
 
     Raises:
-        ImpctlError: Unknown mode, κ not in (0, 2), d_max ≤ 0, or (``identify``) a robot that is
-            not a planar two-revolute chain.
+        AdaptationError: Unknown mode, κ not in (0, 2), d_max ≤ 0, or (``identify``) a robot
+            that is not a planar two-revolute chain.
     """
 
     def __init__(
@@ -109,18 +109,18 @@ class EnergyAdaptation:
         min_interval: float = 0.25,
     ) -> None:
         if mode not in ADAPT_MODES[1:]:
-            raise ImpctlError(
+            raise AdaptationError(
                 f"adapt mode must be one of {', '.join(ADAPT_MODES[1:])}, got {mode!r}"
             )
         if not 0.0 < gain < 2.0:
-            raise ImpctlError(f"apex gain κ must be in (0, 2), got {gain}")
+            raise AdaptationError(f"apex gain κ must be in (0, 2), got {gain}")
         self.inner, self.staged, self.robot, self.mode = inner, staged, robot, mode
         self.q_up = np.asarray(q_up, float)
         self.gain = float(gain)
         self.E_des_nominal = float(robot.energy(self.q_up, np.zeros(robot.nv)))
         self.d_max = 0.1 * self.E_des_nominal if d_max is None else float(d_max)
         if not self.d_max > 0:
-            raise ImpctlError(f"d_max must be > 0 J, got {self.d_max}")
+            raise AdaptationError(f"d_max must be > 0 J, got {self.d_max}")
         self.p_passive = int(robot.passive_idx[0])
         self.identifier: EnergyIdentifier | None = None
         self.model: Any = robot

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from impctl.errors import ImpctlError
+from impctl.errors import AdaptationError
 
 __all__ = [
     "N_FEATURES",
@@ -55,11 +55,11 @@ def nominal_energy_parameters(
     """p_n with φᵀ p_n + const = robot.energy, fitted on random states; (p_n, max residual [J]).
 
     Raises:
-        ImpctlError: The robot is not a planar chain of two revolute joints (residual > 1e-6 J:
+        AdaptationError: The robot is not a planar chain of two revolute joints (residual > 1e-6 J:
             its energy is not of the form of :func:`planar_energy_features`).
     """
     if robot.nq != 2 or robot.nv != 2:
-        raise ImpctlError(
+        raise AdaptationError(
             f"energy identification needs a planar two-revolute chain (nq = nv = 2); robot "
             f"{robot.name} has nq = {robot.nq}, nv = {robot.nv}"
         )
@@ -74,7 +74,7 @@ def nominal_energy_parameters(
     sol, *_ = np.linalg.lstsq(A, b, rcond=None)
     resid = float(np.max(np.abs(A @ sol - b)))
     if resid > 1e-6:
-        raise ImpctlError(
+        raise AdaptationError(
             f"robot {robot.name}: energy is not that of a planar two-revolute chain (fit "
             f"residual {resid:.3g} J); energy identification needs such a chain"
         )
@@ -106,7 +106,7 @@ class EnergyIdentifier:
         refit_every: int = 20,
     ) -> None:
         if not (prior_rel > 0 and noise_J > 0 and refit_every >= 1):
-            raise ImpctlError(
+            raise AdaptationError(
                 f"prior_rel and noise_J must be > 0 and refit_every ≥ 1, got {prior_rel}, "
                 f"{noise_J}, {refit_every}"
             )
