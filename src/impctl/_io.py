@@ -217,22 +217,25 @@ def safe_name(name: str) -> str:
 
 def jsonable(x: Any) -> Any:
     """Convert numpy scalars/arrays (and non-finite floats → None) for JSON."""
-    import numpy as np  # on first use: ``impctl --help`` imports this module
+    import numpy as np  # on first use (``impctl --help`` imports this module), once per call
 
-    if isinstance(x, dict):
-        return {str(k): jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return jsonable(x.tolist())
-    if isinstance(x, (np.floating, float)):
-        f = float(x)
-        return f if math.isfinite(f) else None
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, np.bool_):
-        return bool(x)
-    return x
+    def conv(x: Any) -> Any:
+        if isinstance(x, dict):
+            return {str(k): conv(v) for k, v in x.items()}
+        if isinstance(x, (list, tuple)):
+            return [conv(v) for v in x]
+        if isinstance(x, np.ndarray):
+            return conv(x.tolist())
+        if isinstance(x, (np.floating, float)):
+            f = float(x)
+            return f if math.isfinite(f) else None
+        if isinstance(x, (np.integer,)):
+            return int(x)
+        if isinstance(x, np.bool_):
+            return bool(x)
+        return x
+
+    return conv(x)
 
 
 def write_json(path: str | Path, data: Any, what: str = "output") -> Path:
