@@ -7,15 +7,19 @@ state at A, 10 % far, as ``bench_safe_fall.py``):
 
 * baseline: the seed's step (nearest state in the invariant metric, approximate KD-tree
   eps = 1, + Eq. 5.16) — the current default before the tangent planes;
-* impctl's tangent-plane look-up (``lookup="planes"``), approximate (eps = 1), and with
-  ``--exact`` the exact search;
+* impctl's tangent-plane look-up (``lookup="planes"``), approximate (eps = 1), on SciPy's
+  ``cKDTree`` and on the compiled tree (:mod:`impctl.safe_fall.kdtree`, the default from
+  20 000 states per direction), and with ``--exact`` the exact search on both;
 
 p50/p99 of the decision time (look-up + first impulse set): wall time as
 ``Decision.decision_us``, and the thread's CPU time (``time.thread_time_ns``), which a loaded
 machine does not inflate by descheduling; the ratios to the baseline, and the memory per
 state (library arrays, planes and trees, measured by tracemalloc while the planner is built).
-``--repeats R`` also prints the p50/p99 over queries of each query's fastest of R passes (CPU):
-the cost of the query itself, without the interruptions a loaded machine adds.
+The machine's own interruptions (gaps in a tight timer loop, per second and their median) are
+printed first: a decision of T µs is hit by one with probability ≈ rate × T, which sets how much
+of a one-pass p99 is the machine's. ``--repeats R`` also prints the p50/p99 over queries of
+each query's fastest of R passes (CPU): the cost of the query itself, without the
+interruptions a loaded machine adds.
 
 The planes are fitted when the first planner is made and kept with the library (as a library
 file keeps them); the start of a planner from a library that carries its planes is timed too.
@@ -55,6 +59,19 @@ def load() -> float:
     return os.getloadavg()[0]
 
 
+def interruptions(seconds: float = 1.0) -> tuple[float, float]:
+    """(gaps > 5 µs per second, their median [µs]) in a tight timer loop: the machine's own
+    interruptions (timer ticks, the hypervisor), which a one-pass p99 cannot avoid."""
+    pc = time.perf_counter_ns
+    t = [pc()]
+    end = t[0] + int(seconds * 1e9)
+    while t[-1] < end:
+        t.append(pc())
+    d = np.diff(np.asarray(t))
+    gaps = d[d > 5000]
+    return len(gaps) / seconds, float(np.median(gaps) / 1e3) if len(gaps) else 0.0
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--sizes", type=int, nargs="+", default=[100_000, 1_000_000])
@@ -72,6 +89,8 @@ def main() -> None:
         s = 0.02 if i % 10 else 0.5  # 90 % near, 10 % far
         qs.append((qA + s * rng.standard_normal(6), vA + 10 * s * rng.standard_normal(6)))
     print(f"library of {len(base)} states grown to each N; {args.queries} queries, 10 % far")
+    rate, gap = interruptions()
+    print(f"this machine's interruptions: {rate:.0f} per s of median {gap:.1f} µs")
     for n in args.sizes:
         big = _grow(base, n, rng)
         lib_bytes = sum(
@@ -79,11 +98,15 @@ def main() -> None:
         )
         rows = []
         variants: list[tuple[str, dict]] = [
-            ("seed's step (nearest, eps=1)  [baseline]", {"lookup": "nearest"}),
-            ("tangent planes, eps=1", {"lookup": "planes"}),
+            ("seed's step (nearest, eps=1)  [baseline]", {"lookup": "nearest", "index": "scipy"}),
+            ("tangent planes, eps=1, SciPy tree", {"lookup": "planes", "index": "scipy"}),
+            ("tangent planes, eps=1, compiled", {"lookup": "planes", "index": "compiled"}),
         ]
         if args.exact:
-            variants.append(("tangent planes, exact", {"lookup": "planes", "approx_eps": 0.0}))
+            variants.append(("tangent planes, exact, SciPy", {"approx_eps": 0.0, "index": "scipy"}))
+            variants.append(
+                ("tangent planes, exact, compiled", {"approx_eps": 0.0, "index": "compiled"})
+            )
         for label, kw in variants:
             planner, build_s, mem = _build(robot, big, **kw)
             for q, v in qs[:100]:  # warm-up

@@ -114,7 +114,18 @@ class LocalPlanes:
     k: int
 
     def __post_init__(self) -> None:
-        self.tree = cKDTree(self.x * self.scale, balanced_tree=True, compact_nodes=True)
+        self._tree: Any = None
+
+    @property
+    def tree(self) -> Any:
+        """KD-tree of the scaled points (SciPy's, built on first use, unless one was set)."""
+        if self._tree is None:
+            self._tree = cKDTree(self.x * self.scale, balanced_tree=True, compact_nodes=True)
+        return self._tree
+
+    @tree.setter
+    def tree(self, tree: Any) -> None:
+        self._tree = tree
 
     def nbytes(self) -> int:
         """Memory of the arrays [bytes] (the KD-tree adds about 2 × x)."""

@@ -35,7 +35,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,6 +45,11 @@ from scipy.spatial import cKDTree
 from impctl.errors import LibraryError, StateError, UnreachableTargetError
 from impctl.impulse import jump_from_active_velocities, jump_from_passive_velocities, partition
 from impctl.safe_fall.flow import FallFlow
+from impctl.safe_fall.kdtree import (
+    COMPILED_INDEX_MIN_STATES,
+    CompiledKDTree,
+    compiled_index_available,
+)
 from impctl.safe_fall.lookup import (
     DEFAULT_NEIGHBOURS,
     MEDIAN_PLANES,
@@ -85,6 +90,13 @@ def _solve(a: FloatArray, b: FloatArray) -> FloatArray:
     if info != 0:
         raise np.linalg.LinAlgError("singular matrix")
     return x
+
+
+def _use_compiled(index: str, n: int) -> bool:
+    """Whether a direction of ``n`` states gets the compiled KD-tree."""
+    if index == "compiled":
+        return True
+    return index == "auto" and n >= COMPILED_INDEX_MIN_STATES and compiled_index_available()
 
 
 def _stored_planes(library, velocity_scale: float, neighbours: int, d: int) -> dict | None:
@@ -205,7 +217,7 @@ class _Sheet:
     psi: float
     rows: NDArray[np.int_]
     keys: FloatArray
-    tree: cKDTree
+    tree: Any
     planes: LocalPlanes | None = None
 
     def __post_init__(self) -> None:
@@ -263,6 +275,12 @@ class SafeFallPlanner:
             bad-plane outliers of region libraries, whose directions hold many tight clusters
             of states, and is worse on a single-state library from the seed's state, max
             1.63° against 0.94°).
+        index: KD-tree of the decision's queries: "scipy" (``cKDTree``), "compiled"
+            (:class:`~impctl.safe_fall.kdtree.CompiledKDTree`, needs Numba: the same search at
+            about a twelfth of the call overhead, bench/bench_online.py) or "auto" (default:
+            compiled for directions of at least
+            :data:`~impctl.safe_fall.kdtree.COMPILED_INDEX_MIN_STATES` states when Numba
+            imports).
     """
 
     def __init__(
@@ -278,6 +296,7 @@ class SafeFallPlanner:
         neighbours: int = DEFAULT_NEIGHBOURS,
         projections: int = PROJECTIONS,
         median_planes: int | None = None,
+        index: str = "auto",
     ) -> None:
         self.robot = robot
         self.settings = settings or settings_for(robot)
@@ -296,6 +315,10 @@ class SafeFallPlanner:
             raise ValueError(f"metric must be 'invariant' or 'seed', got {metric!r}")
         if lookup not in ("planes", "nearest"):
             raise ValueError(f"lookup must be 'planes' or 'nearest', got {lookup!r}")
+        if index not in ("auto", "scipy", "compiled"):
+            raise ValueError(f"index must be 'auto', 'scipy' or 'compiled', got {index!r}")
+        if index == "compiled" and not compiled_index_available():
+            raise LibraryError("index='compiled' needs Numba (pip install numba); or index='scipy'")
         self.metric = metric
         self.lookup = lookup
         self.projections = int(projections)
@@ -358,6 +381,10 @@ class SafeFallPlanner:
                             else:
                                 out = fitted.setdefault(k, np.empty((len(library), *a.shape[1:])))
                                 out[rows] = a
+                if _use_compiled(index, len(rows)):  # the decision's queries, compiled
+                    sheet.tree = CompiledKDTree(sheet.keys)
+                    if sheet.planes is not None:
+                        sheet.planes.tree = CompiledKDTree(sheet.planes.x * sheet.planes.scale)
                 self._sheets.append(sheet)
             if stored is None and fitted and all(sh.planes is not None for sh in self._sheets):
                 if library.planes is None:  # kept with the library (saved with it)

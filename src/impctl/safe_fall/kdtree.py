@@ -1,0 +1,218 @@
+"""A compiled KD-tree for the online decision's single-point queries (beyond the seed).
+
+The decision (:meth:`~impctl.safe_fall.online.SafeFallPlanner.decide`) makes one or two
+nearest-state queries of one point each. SciPy's ``cKDTree.query`` spends about 12 µs of its
+own per call before it searches (argument checks, broadcasting, output arrays) — measured,
+half of the decision's time on the tree queries; this tree answers the same query, compiled by
+Numba, for about 1 µs of call overhead (``bench/bench_online.py``).
+
+Semantics are those of ``cKDTree.query`` for one point: the ``k`` nearest points in the
+Euclidean norm, sorted; with ``eps > 0`` the j-th returned point is no farther than (1 + eps)
+times the true j-th nearest (a node is skipped when its box is that much farther than the
+current k-th best); with ``distance_upper_bound`` no point at or beyond it is returned, and a
+missing neighbour is reported as distance ``inf`` and index ``n`` (the number of points). The
+exact search (``eps = 0``) returns the same points as SciPy's (up to ties); an approximate one
+may return another point within the same guarantee, since the two trees split differently.
+
+The tree is built in NumPy (median splits on the widest coordinate, leaves of at most
+``leafsize`` points, a bounding box per node); only the query is compiled. Numba caches the
+compiled query on disk (``cache=True``), so its compile time (about a second) is paid once per
+machine; :data:`COMPILED_INDEX_MIN_STATES` keeps small libraries — for which the planner starts
+in well under a second — on SciPy's tree.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["CompiledKDTree", "COMPILED_INDEX_MIN_STATES", "compiled_index_available"]
+
+FloatArray = NDArray[np.float64]
+
+#: Libraries with at least this many states per direction get the compiled tree when
+#: ``index="auto"``: above it the planner's own start (invariants of every state, the planes'
+#: trees) already takes a second or more, the compile is paid once per machine, and the
+#: decision's p99 is what matters (bench/README.md).
+COMPILED_INDEX_MIN_STATES = 20_000
+
+_QUERY: Any = None
+
+
+def compiled_index_available() -> bool:
+    """Whether Numba imports (the compiled tree needs it)."""
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _compile() -> Any:
+    """The compiled query (built on first use; Numba caches it on disk)."""
+    global _QUERY
+    if _QUERY is not None:
+        return _QUERY
+    import numba
+
+    def query(data, perm, lo, hi, child, start, x, k, eps_factor, bound2, out_d, out_i):
+        n, d = data.shape
+        for j in range(k):
+            out_d[j] = bound2
+            out_i[j] = n
+        stack_node = np.empty(256, dtype=np.int64)
+        stack_dist = np.empty(256, dtype=np.float64)
+        box = np.empty(2)
+        stack_node[0] = 0  # the root, always searched
+        stack_dist[0] = 0.0
+        sp = 1
+        while sp > 0:
+            sp -= 1
+            node = stack_node[sp]
+            if stack_dist[sp] >= out_d[k - 1]:
+                continue
+            left = child[node, 0]
+            if left < 0:  # leaf
+                for r in range(start[node], child[node, 1]):
+                    s = 0.0
+                    worst = out_d[k - 1]
+                    for c in range(d):
+                        t = data[r, c] - x[c]
+                        s += t * t
+                        if s >= worst:
+                            break
+                    if s < worst:
+                        j = k - 1
+                        while j > 0 and out_d[j - 1] > s:
+                            out_d[j] = out_d[j - 1]
+                            out_i[j] = out_i[j - 1]
+                            j -= 1
+                        out_d[j] = s
+                        out_i[j] = perm[r]
+                continue
+            for side in range(2):  # squared distance of x to each child's box
+                node_c = left + side
+                acc = 0.0
+                for c in range(d):
+                    t = lo[node_c, c] - x[c]
+                    if t > 0.0:
+                        acc += t * t
+                    else:
+                        t = x[c] - hi[node_c, c]
+                        if t > 0.0:
+                            acc += t * t
+                box[side] = acc
+            # the nearer child is popped first and pruned exactly; the farther one is pruned
+            # with the (1 + eps) factor (as SciPy's search)
+            near = 0 if box[0] <= box[1] else 1
+            stack_node[sp] = left + 1 - near
+            stack_dist[sp] = box[1 - near] * eps_factor
+            stack_node[sp + 1] = left + near
+            stack_dist[sp + 1] = box[near]
+            sp += 2
+        for j in range(k):
+            out_d[j] = math.sqrt(out_d[j]) if out_i[j] < n else np.inf
+
+    try:  # cached on disk next to this module (or in Numba's user cache directory)
+        compiled = numba.njit(cache=True, nogil=True)(query)
+    except RuntimeError:  # no writable cache location: compile in memory
+        compiled = numba.njit(nogil=True)(query)
+    _QUERY = compiled
+    return compiled
+
+
+class CompiledKDTree:
+    """KD-tree over ``points`` (N, d) answering ``cKDTree.query`` for one point, compiled.
+
+    Args:
+        points: The points, shape (N, d).
+        leafsize: Most points per leaf.
+    """
+
+    def __init__(self, points: FloatArray, leafsize: int = 16) -> None:
+        pts = np.ascontiguousarray(points, dtype=np.float64)
+        if pts.ndim != 2 or len(pts) == 0:
+            raise ValueError(f"points must be a non-empty (N, d) array, got shape {pts.shape}")
+        self.n, self.m = pts.shape
+        order = np.arange(self.n)
+        # nodes in breadth-first order of creation, children adjacent (left, left + 1)
+        los: list[FloatArray] = []
+        his: list[FloatArray] = []
+        child: list[list[int]] = []  # [left, -1] inner; [-1, end] leaf (start in `start`)
+        start: list[int] = []
+        spans = [(0, self.n)]
+        los.append(pts.min(axis=0))
+        his.append(pts.max(axis=0))
+        child.append([0, 0])
+        start.append(0)
+        q = 0
+        while q < len(spans):
+            a, b = spans[q]
+            if b - a <= leafsize:
+                child[q] = [-1, b]
+                start[q] = a
+                q += 1
+                continue
+            sub = pts[order[a:b]]
+            dim = int(np.argmax(his[q] - los[q]))
+            mid = (b - a) // 2
+            part = np.argpartition(sub[:, dim], mid)
+            order[a:b] = order[a:b][part]
+            for lo_, hi_ in ((a, a + mid), (a + mid, b)):
+                block = pts[order[lo_:hi_]]
+                spans.append((lo_, hi_))
+                los.append(block.min(axis=0))
+                his.append(block.max(axis=0))
+                child.append([0, 0])
+                start.append(lo_)
+            child[q] = [len(spans) - 2, -1]
+            start[q] = a
+            q += 1
+        self._data = np.ascontiguousarray(pts[order])
+        self._perm = order.astype(np.int64)
+        self._lo = np.ascontiguousarray(los)
+        self._hi = np.ascontiguousarray(his)
+        self._child = np.asarray(child, dtype=np.int64)
+        self._start = np.asarray(start + [self.n], dtype=np.int64)
+        self._query = _compile()
+        self.query(self._data[0])  # compiles (or loads from the cache) now, not on a decision
+
+    @property
+    def nbytes(self) -> int:
+        """Memory of the tree's arrays [bytes]."""
+        return int(
+            sum(a.nbytes for a in (self._data, self._perm, self._lo, self._hi, self._child))
+            + self._start.nbytes
+        )
+
+    def query(
+        self,
+        x: FloatArray,
+        k: int = 1,
+        eps: float = 0.0,
+        distance_upper_bound: float = math.inf,
+    ) -> tuple[Any, Any]:
+        """(distance, index) of the nearest point (``k = 1``) or arrays of the ``k`` nearest."""
+        out_d = np.empty(k)
+        out_i = np.empty(k, dtype=np.int64)
+        b = float(distance_upper_bound)
+        self._query(
+            self._data,
+            self._perm,
+            self._lo,
+            self._hi,
+            self._child,
+            self._start,
+            np.ascontiguousarray(x, dtype=np.float64),
+            int(k),
+            (1.0 + eps) ** 2,
+            b * b if math.isfinite(b) else math.inf,
+            out_d,
+            out_i,
+        )
+        if k == 1:
+            return float(out_d[0]), int(out_i[0])
+        return out_d, out_i
