@@ -4,7 +4,7 @@ Run on demand (builds range libraries: minutes to tens of minutes on 2 cores)::
 
     PYTHONPATH=src python bench/bench_lookup_accuracy.py [--samples 128x16] [--region 0.5 2]
         [--region-states 64] [--region-samples 64x8] [--queries 60] [--save DIR | --load DIR]
-        [--index auto|scipy|compiled]
+        [--index auto|scipy|compiled] [--eps E]
 
 humanoid7, changes −30…30° (step 5°). In one run:
 
@@ -95,6 +95,7 @@ def main() -> None:
     ap.add_argument(
         "--index", default="auto", choices=("auto", "scipy", "compiled"), help="planners' KD-tree"
     )
+    ap.add_argument("--eps", type=float, default=1.0, help="KD-tree approximation (0: exact)")
     ap.add_argument("--save", default=None, help="directory to write the region libraries to")
     ap.add_argument(
         "--load", default=None, help="directory of region libraries written by --save (no build)"
@@ -114,8 +115,12 @@ def main() -> None:
         f"single-state library: {len(single)} states, {c1 - c0:.1f} CPU s "
         f"({len(single) / (c1 - c0):.0f} solutions per CPU s, nominal falls included)"
     )
-    p_single = SafeFallPlanner(robot, single, median_planes=8, index=args.index)
-    p_single1 = SafeFallPlanner(robot, single, index=args.index)  # the default for it: one plane
+    p_single = SafeFallPlanner(
+        robot, single, median_planes=8, index=args.index, approx_eps=args.eps
+    )
+    p_single1 = SafeFallPlanner(
+        robot, single, index=args.index, approx_eps=args.eps
+    )  # the default for it: one plane
     psi_def, qA, vA = default_fall_direction(robot, q0, v0)
     for span in args.region:
         region = InitialRegion(span, 2.5 * span, args.region_states, args.box_scale)
@@ -139,8 +144,10 @@ def main() -> None:
         if args.save:
             lib.save(os.path.join(args.save, f"region-{span:g}.npz"))
         m = lib.meta
-        p_region = SafeFallPlanner(robot, lib, index=args.index)
-        p_region1 = SafeFallPlanner(robot, lib, median_planes=1, index=args.index)
+        p_region = SafeFallPlanner(robot, lib, index=args.index, approx_eps=args.eps)
+        p_region1 = SafeFallPlanner(
+            robot, lib, median_planes=1, index=args.index, approx_eps=args.eps
+        )
         c2 = _cpu()
         print(
             f"\nregion q0 ± {span} deg, v0 ± {2.5 * span} deg/s: {len(lib)} states from "

@@ -3,7 +3,8 @@
 The exact search must return SciPy's neighbours (distances equal; indices equal up to ties);
 the approximate one must keep cKDTree's guarantee (the j-th point within (1 + eps) of the true
 j-th nearest) and, with a distance bound, return only true distances below the bound. A
-planner with the compiled tree and the exact search decides bit for bit as with SciPy's.
+planner with the compiled tree and the exact search picks the same states as with SciPy's, and
+the same impulses up to rounding (the compiled projections sum in another order).
 """
 
 from __future__ import annotations
@@ -120,7 +121,8 @@ def test_planner_with_the_compiled_tree_decides_as_with_scipys():
         assert not isinstance(a._sheets[0].tree, CompiledKDTree)
         for q, v in queries:
             da, db = a.decide(q, v), b.decide(q, v)
-            assert np.array_equal(da.v_plus, db.v_plus)
+            # the same states; the compiled projections sum in another order (rounding only)
+            np.testing.assert_allclose(db.v_plus, da.v_plus, rtol=1e-10, atol=1e-10)
             assert da.library_index == db.library_index and da.in_region == db.in_region
 
 
@@ -144,3 +146,15 @@ def test_index_choice_is_checked(monkeypatch):
     monkeypatch.setattr(online, "COMPILED_INDEX_MIN_STATES", 10)
     assert not isinstance(SafeFallPlanner(robot, lib)._sheets[0].tree, CompiledKDTree)
     assert kdtree.COMPILED_INDEX_MIN_STATES >= 1000
+
+
+def test_approximate_bounded_search_finds_a_point_within_the_bound():
+    """With eps > 0, a query with a point inside the bound always gets one (region test)."""
+    rng = np.random.default_rng(11)
+    x = rng.standard_normal((3000, 9)) * np.linspace(0.1, 2.0, 9)
+    ours = CompiledKDTree(x)
+    for q in rng.standard_normal((300, 9)) * 1.2:
+        nearest = float(np.min(np.linalg.norm(x - q, axis=1)))
+        for bound in (nearest * 1.01, nearest * 1.5):
+            d, i = ours.query(q, eps=1.0, distance_upper_bound=bound)
+            assert i < len(x) and d < bound

@@ -10,7 +10,10 @@ Semantics are those of ``cKDTree.query`` for one point: the ``k`` nearest points
 Euclidean norm, sorted; with ``eps > 0`` the j-th returned point is no farther than (1 + eps)
 times the true j-th nearest (a node is skipped when its box is that much farther than the
 current k-th best); with ``distance_upper_bound`` no point at or beyond it is returned, and a
-missing neighbour is reported as distance ``inf`` and index ``n`` (the number of points). The
+missing neighbour is reported as distance ``inf`` and index ``n`` (the number of points).
+Unlike SciPy's, the approximate search prunes against the bound exactly until it holds k
+points: if any point lies within the bound, one is returned (the planner's "inside the
+region" test does not depend on the approximation). The
 exact search (``eps = 0``) returns the same points as SciPy's (up to ties); an approximate one
 may return another point within the same guarantee, since the two trees split differently.
 
@@ -52,76 +55,13 @@ def compiled_index_available() -> bool:
 
 
 def _compile() -> Any:
-    """The compiled query (built on first use; Numba caches it on disk)."""
+    """The compiled query (Numba is imported, and the kernel compiled or loaded, on first use)."""
     global _QUERY
-    if _QUERY is not None:
-        return _QUERY
-    import numba
+    if _QUERY is None:
+        from impctl.safe_fall._kernels import knn_query
 
-    def query(data, perm, lo, hi, child, start, x, k, eps_factor, bound2, out_d, out_i):
-        n, d = data.shape
-        for j in range(k):
-            out_d[j] = bound2
-            out_i[j] = n
-        stack_node = np.empty(256, dtype=np.int64)
-        stack_dist = np.empty(256, dtype=np.float64)
-        box = np.empty(2)
-        stack_node[0] = 0  # the root, always searched
-        stack_dist[0] = 0.0
-        sp = 1
-        while sp > 0:
-            sp -= 1
-            node = stack_node[sp]
-            if stack_dist[sp] >= out_d[k - 1]:
-                continue
-            left = child[node, 0]
-            if left < 0:  # leaf
-                for r in range(start[node], child[node, 1]):
-                    s = 0.0
-                    worst = out_d[k - 1]
-                    for c in range(d):
-                        t = data[r, c] - x[c]
-                        s += t * t
-                        if s >= worst:
-                            break
-                    if s < worst:
-                        j = k - 1
-                        while j > 0 and out_d[j - 1] > s:
-                            out_d[j] = out_d[j - 1]
-                            out_i[j] = out_i[j - 1]
-                            j -= 1
-                        out_d[j] = s
-                        out_i[j] = perm[r]
-                continue
-            for side in range(2):  # squared distance of x to each child's box
-                node_c = left + side
-                acc = 0.0
-                for c in range(d):
-                    t = lo[node_c, c] - x[c]
-                    if t > 0.0:
-                        acc += t * t
-                    else:
-                        t = x[c] - hi[node_c, c]
-                        if t > 0.0:
-                            acc += t * t
-                box[side] = acc
-            # the nearer child is popped first and pruned exactly; the farther one is pruned
-            # with the (1 + eps) factor (as SciPy's search)
-            near = 0 if box[0] <= box[1] else 1
-            stack_node[sp] = left + 1 - near
-            stack_dist[sp] = box[1 - near] * eps_factor
-            stack_node[sp + 1] = left + near
-            stack_dist[sp + 1] = box[near]
-            sp += 2
-        for j in range(k):
-            out_d[j] = math.sqrt(out_d[j]) if out_i[j] < n else np.inf
-
-    try:  # cached on disk next to this module (or in Numba's user cache directory)
-        compiled = numba.njit(cache=True, nogil=True)(query)
-    except RuntimeError:  # no writable cache location: compile in memory
-        compiled = numba.njit(nogil=True)(query)
-    _QUERY = compiled
-    return compiled
+        _QUERY = knn_query
+    return _QUERY
 
 
 class CompiledKDTree:
@@ -179,6 +119,11 @@ class CompiledKDTree:
         self._start = np.asarray(start + [self.n], dtype=np.int64)
         self._query = _compile()
         self.query(self._data[0])  # compiles (or loads from the cache) now, not on a decision
+
+    @property
+    def arrays(self) -> tuple[Any, ...]:
+        """The tree's arrays in the order the kernels take them (data … node starts)."""
+        return (self._data, self._perm, self._lo, self._hi, self._child, self._start)
 
     @property
     def nbytes(self) -> int:

@@ -34,6 +34,8 @@ from numpy.typing import NDArray
 from scipy.linalg import lapack
 from scipy.spatial import cKDTree
 
+from impctl.safe_fall.kdtree import CompiledKDTree
+
 if TYPE_CHECKING:
     from impctl.robot import Robot
 
@@ -147,6 +149,26 @@ class LocalPlanes:
             (x on the manifold, index of the last library state used).
         """
         x = np.array(x0, dtype=float)
+        tree = self.tree
+        if isinstance(tree, CompiledKDTree) and self.va.step in (None, 1):
+            from impctl.safe_fall._kernels import project_planes
+
+            i = project_planes(
+                x,
+                int(start),
+                int(iterations),
+                self.scale,
+                int(self.va.start),
+                self.normals,
+                self.centre,
+                self.solve_va,
+                *tree.arrays,
+                (1.0 + eps) ** 2,
+                np.empty(len(x)),
+                np.empty(1),
+                np.empty(1, dtype=np.int64),
+            )
+            return x, int(i)
         s = self.scale
         i = int(start)
         for k in range(iterations):

@@ -233,6 +233,13 @@ class _Sheet:
         self.local = np.full(int(self.rows.max()) + 1 if n else 0, -1, dtype=np.intp)
         self.local[self.rows] = np.arange(n)
 
+    def compile_trees(self) -> None:
+        """Answer the decision's queries (look-up, coarse, planes) with compiled KD-trees."""
+        self.tree = CompiledKDTree(self.keys)
+        self.coarse = CompiledKDTree(self.keys[self._coarse_rows])
+        if self.planes is not None:
+            self.planes.tree = CompiledKDTree(self.planes.x * self.planes.scale)
+
     def nearest(self, key: FloatArray, eps: float, bounded: bool = True) -> tuple[float, int, bool]:
         """(distance, library row, inside the region) of the nearest state of this sheet.
 
@@ -381,10 +388,8 @@ class SafeFallPlanner:
                             else:
                                 out = fitted.setdefault(k, np.empty((len(library), *a.shape[1:])))
                                 out[rows] = a
-                if _use_compiled(index, len(rows)):  # the decision's queries, compiled
-                    sheet.tree = CompiledKDTree(sheet.keys)
-                    if sheet.planes is not None:
-                        sheet.planes.tree = CompiledKDTree(sheet.planes.x * sheet.planes.scale)
+                if _use_compiled(index, len(rows)):
+                    sheet.compile_trees()
                 self._sheets.append(sheet)
             if stored is None and fitted and all(sh.planes is not None for sh in self._sheets):
                 if library.planes is None:  # kept with the library (saved with it)
