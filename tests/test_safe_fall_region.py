@@ -203,6 +203,7 @@ def test_bad_region_values_raise_region_error(kwargs, match):
         ["--region-deg", "1", "--region-deg-s", "-2"],
         ["--region-deg", "1", "--region-states", "0"],
         ["--region-deg-s", "3"],
+        ["--check", "4"],  # the held-out check measures a region library
     ],
 )
 def test_cli_refuses_bad_region_options_in_one_line(tmp_path, capsys, extra):
@@ -289,3 +290,58 @@ def test_large_library_with_few_directions_loads_and_a_psie_bomb_is_refused(tmp_
             z.writestr(name, data)
     with pytest.raises(LibraryError, match="larger than qB"):
         load_library(bomb)
+
+
+def test_held_out_check_measures_the_look_up_on_fresh_states(robot, centre, region_lib):
+    """The check's errors are the look-up's own (recomputed here) on states of the box."""
+    from impctl.safe_fall.accuracy import held_out_accuracy, held_out_summary
+
+    planner = SafeFallPlanner(robot, region_lib)
+    h = held_out_accuracy(robot, region_lib, queries=6, rng_seed=3, planner=planner)
+    assert h["queries"] == 6 and 1 <= h["measured"] <= 6 and h["rng_seed"] == 3
+    assert len(h["errors_deg"]) == h["measured"] - h["no_landing"]
+    e = np.asarray(h["errors_deg"])
+    assert h["max_deg"] == pytest.approx(e.max()) and h["p50_deg"] == pytest.approx(np.median(e))
+    assert h["share_below_1_deg"] == pytest.approx(np.sum(e < 1.0) / h["measured"])
+    # the first draw, redone by hand: same state, same request, same error
+    env = region_lib.region
+    rng = np.random.default_rng(3)
+    hq, hv = math.radians(SPAN), math.radians(2.5 * SPAN)
+    q = env.q0 + rng.uniform(-hq, hq, len(env.q0))
+    v = env.v0 + rng.uniform(-hv, hv, len(env.v0))
+    lo, hi = region_lib.meta["changes_covered_deg"]
+    change = rng.uniform(lo, hi)
+    psi_d, qA, vA = default_fall_direction(robot, q, v)
+    err, _ = _error_deg(planner, qA, vA, wrap_angle(psi_d + math.radians(change)))
+    assert err == pytest.approx(h["errors_deg"][0], abs=1e-12)
+    # the same draws give the same result; other draws, other states
+    assert held_out_accuracy(robot, region_lib, 6, rng_seed=3, planner=planner) == h
+    assert held_out_accuracy(robot, region_lib, 6, rng_seed=4, planner=planner) != h
+    line = held_out_summary(h)
+    assert "\n" not in line and "without the correction" in line and "< 1 deg" in line
+
+
+def test_held_out_check_needs_a_region_library(robot, centre):
+    from impctl.safe_fall.accuracy import held_out_accuracy
+    from impctl.safe_fall.run import default_library
+
+    q0, v0 = centre
+    lib = default_library(robot, q0, v0, 10.0, samples=(8, 4), cache=False)
+    with pytest.raises(LibraryError, match="needs a region library"):
+        held_out_accuracy(robot, lib)
+
+
+def test_cli_region_plan_reports_and_keeps_its_held_out_check(tmp_path, capsys, robot):
+    out = tmp_path / "region.npz"
+    code = main(
+        [
+            "safe-fall", "plan", "humanoid7", "--range", "-5", "5", "--region-deg", "1",
+            "--region-states", "4", "--samples", "8x4", "--check", "3", "--workers", "1",
+            "--out", str(out),
+        ]
+    )  # fmt: skip
+    text = capsys.readouterr().out
+    assert code == 0
+    assert "held-out check, look-up without the correction" in text
+    h = load_library(out, robot).meta["held_out"]
+    assert h["queries"] == 3 and h["measured"] >= 1

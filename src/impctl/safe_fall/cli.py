@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from impctl._cli_types import add_rng_seed
+from impctl._cli_types import add_rng_seed, bounded_int
 from impctl.safe_fall.common_cli import _change, _gain, _number, _samples
 from impctl.safe_fall.plan_cli import _plan
 from impctl.safe_fall.run_cli import _run
@@ -83,6 +83,15 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         metavar="F",
         help="Step A's sampling box around each nominal fall of a region library, as a "
         "fraction in (0, 1] of the robot's [safe_fall] half-widths (default 0.5)",
+    )
+    pl.add_argument(
+        "--check",
+        type=bounded_int(0, 10_000),
+        default=None,
+        metavar="N",
+        help="with --region-deg: measure the look-up without the correction on N held-out "
+        "random initial states of the region and random changes; printed and kept in the "
+        "library file (default 40; 0: skip)",
     )
     pl.add_argument("--out", required=True, type=Path, help="library file to write (.npz)")
     pl.add_argument(

@@ -11,6 +11,9 @@ if TYPE_CHECKING:
     from impctl.robot import Robot
 from impctl.safe_fall.common_cli import _load, _workers
 
+#: Held-out queries of a region library's accuracy check (``--check``).
+DEFAULT_CHECK = 40
+
 
 def _region(args):
     """The --region-* options as an InitialRegion (None without --region-deg).
@@ -24,6 +27,8 @@ def _region(args):
     if args.region_deg is None:
         if args.region_deg_s is not None:
             raise RegionError("--region-deg-s needs --region-deg (the half-width on the angles)")
+        if getattr(args, "check", None) is not None:
+            raise RegionError("--check needs --region-deg (it measures a region library)")
         return None
     if args.change_range is None:
         raise RegionError("--region-deg needs --range LO HI (a region library serves a range)")
@@ -50,6 +55,11 @@ def _plan_range(args, robot: Robot, q0, v0, workers: int, region) -> int:
         rng_seed=args.seed,
         region=region,
     )
+    n_check = DEFAULT_CHECK if args.check is None else args.check
+    if region is not None and n_check > 0:
+        from impctl.safe_fall.accuracy import held_out_accuracy
+
+        lib.meta["held_out"] = held_out_accuracy(robot, lib, n_check, rng_seed=args.seed)
     out = lib.save(args.out)
     m = lib.meta
     cov = m["coverage"]
@@ -80,6 +90,10 @@ def _plan_range(args, robot: Robot, q0, v0, workers: int, region) -> int:
             f"  direction {c['change_deg']:+7.2f} deg from the centre's default: "
             f"{c['initial_states']:4d} nominal falls, {c['states']:7d} states"
         )
+    if "held_out" in m:
+        from impctl.safe_fall.accuracy import held_out_summary
+
+        print("  " + held_out_summary(m["held_out"]))
     if cl > lo + 1e-6 or ch < hi - 1e-6:
         print(
             f"impctl: warning: changes {lo:+.1f} to {hi:+.1f} deg are not all covered from every "
