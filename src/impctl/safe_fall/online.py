@@ -390,6 +390,8 @@ class SafeFallPlanner:
                                 out[rows] = a
                 if _use_compiled(index, len(rows)):
                     sheet.compile_trees()
+                elif sheet.planes is not None:
+                    _ = sheet.planes.tree  # SciPy's, built now rather than on the first decision
                 self._sheets.append(sheet)
             if stored is None and fitted and all(sh.planes is not None for sh in self._sheets):
                 if library.planes is None:  # kept with the library (saved with it)
