@@ -125,7 +125,18 @@ def main() -> None:
             m50, m99 = np.percentile(cpu.min(axis=0), [50, 99])
             far = np.array([not d.in_region for d in ds])
             if far.any():
-                print(f"  ({label}: {far.mean():.0%} of the queries outside the library's region)")
+                split = ""
+                if (~far).sum() >= 10 and far.sum() >= 10:  # the two paths' own wall p50/p99
+                    a50, a99 = np.percentile(lat[~far], [50, 99])
+                    f50, f99 = np.percentile(lat[far], [50, 99])
+                    split = (
+                        f"; inside p50 {a50:.1f} p99 {a99:.1f} µs ({(~far).sum()} queries), "
+                        f"outside p50 {f50:.1f} p99 {f99:.1f} µs"
+                    )
+                print(
+                    f"  ({label}: {far.mean():.0%} of the queries outside the library's "
+                    f"region{split})"
+                )
             rows.append((label, p50, p99, c50, c99, build_s, mem, m50, m99))
             del planner
         t0 = time.process_time()

@@ -95,6 +95,7 @@ def project_planes(
     x,
     start,
     iterations,
+    points,
     scale,
     va0,
     normals,
@@ -113,19 +114,26 @@ def project_planes(
 ):
     """:meth:`~impctl.safe_fall.lookup.LocalPlanes.solve` on ``x`` in place, compiled.
 
-    Each projection after the first re-selects the nearest state of the scaled point (one
-    :func:`knn_query`, unbounded) and stops if it is the same; returns the last state used.
+    Each projection after the first re-selects the nearest state of the scaled point and
+    stops if it is the same; returns the last state used. The re-selection's query is bounded
+    by the distance of the current state i (``points``: the unscaled library points): no
+    state outside that ball can be nearer than i, so an exact search returns the same state
+    as an unbounded one, an approximate one never a state farther than i, and a point far
+    from the library no longer makes the search visit most of the tree.
     """
     d = x.shape[0]
     na = solve_va.shape[1]
     i = start
     for it in range(iterations):
         if it > 0:
+            di = 0.0
             for c in range(d):
                 xs[c] = x[c] * scale[c]
-            knn_query(data, perm, lo, hi, child, tstart, xs, 1, eps_factor, np.inf, out_d, out_i)
+                t = (x[c] - points[i, c]) * scale[c]
+                di += t * t
+            knn_query(data, perm, lo, hi, child, tstart, xs, 1, eps_factor, di, out_d, out_i)
             j = out_i[0]
-            if j == i:
+            if j >= data.shape[0] or j == i:  # no state nearer than i
                 break
             i = j
         r0 = 0.0

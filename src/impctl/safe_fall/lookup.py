@@ -157,6 +157,7 @@ class LocalPlanes:
                 x,
                 int(start),
                 int(iterations),
+                self.x,
                 self.scale,
                 int(self.va.start),
                 self.normals,
