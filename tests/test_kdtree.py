@@ -158,3 +158,17 @@ def test_approximate_bounded_search_finds_a_point_within_the_bound():
         for bound in (nearest * 1.01, nearest * 1.5):
             d, i = ours.query(q, eps=1.0, distance_upper_bound=bound)
             assert i < len(x) and d < bound
+
+
+def test_compiled_median_projections_keep_the_exact_answer(monkeypatch):
+    """The bounded queries of the median projections return the unbounded exact answer."""
+    robot = load_robot("humanoid7")
+    lib, q0, v0 = _scattered(robot, 800)
+    rng = np.random.default_rng(9)
+    a = SafeFallPlanner(robot, lib, approx_eps=0.0, index="scipy", median_planes=8)
+    b = SafeFallPlanner(robot, lib, approx_eps=0.0, index="compiled", median_planes=8)
+    for s in [1.0] * 15 + [10.0] * 5:
+        q = q0 + s * 0.05 * rng.standard_normal(robot.nv)
+        v = v0 + s * rng.standard_normal(robot.nv)
+        da, db = a.decide(q, v), b.decide(q, v)
+        np.testing.assert_allclose(db.v_plus, da.v_plus, rtol=1e-10, atol=1e-10)

@@ -239,3 +239,12 @@ def test_invariant_features_are_their_formula(robot):
         M = robot.mass_matrix(q)
         u = v[p] + np.linalg.solve(M[np.ix_(p, p)], M[np.ix_(p, a)] @ v[a])
         np.testing.assert_array_equal(zi, np.concatenate([q, u, v[a]]))
+
+
+def test_median_of_the_plane_steps_is_numpys_bit_for_bit():
+    from impctl.safe_fall.lookup import _median
+
+    rng = np.random.default_rng(4)
+    for _ in range(500):
+        a = rng.standard_normal((int(rng.integers(1, 17)), int(rng.integers(1, 5)))) * 10.0
+        assert np.array_equal(_median(a), np.median(a, axis=0))

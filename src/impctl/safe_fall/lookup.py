@@ -26,6 +26,7 @@ step is a KD-tree query and two small matrix products: O(log N) and a few µs.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -199,6 +200,11 @@ class LocalPlanes:
         library, such a plane moved v_a by 3 500 deg/s and landed 16 deg off while the nearest
         state was at a third of the typical neighbour distance (bench/README.md).
 
+        On the compiled tree each query after the first is bounded by the distance of the
+        farthest of the previous ``m`` states (they are all within it, so the ``m`` nearest
+        are too: the exact answer is unchanged, and a point far from the library does not make
+        the search visit most of the tree).
+
         Returns:
             (x on the manifold, index of the nearest library state of the last projection).
         """
@@ -206,14 +212,27 @@ class LocalPlanes:
         s = self.scale
         m = int(min(m, len(self.x)))
         i = -1
-        for _ in range(iterations):
-            _, nb = self.tree.query(x * s, k=m, eps=eps)
+        compiled = isinstance(self.tree, CompiledKDTree)
+        bound = math.inf
+        nb = np.empty(0, dtype=np.intp)
+        for k in range(iterations):
+            if compiled and k > 0:  # the m nearest lie within the farthest previous one's ball
+                far = float(np.max(np.linalg.norm((x - self.x[nb]) * s, axis=1)))
+                bound = far * (1.0 + 1e-9) + 1e-300
+            _, nb = self.tree.query(x * s, k=m, eps=eps, distance_upper_bound=bound)
             nb = np.atleast_1d(nb)
             r = np.einsum("kij,kj->ki", self.normals[nb], (x - self.centre[nb]) * s)
             steps = np.einsum("kaj,kj->ka", self.solve_va[nb], r)
-            x[self.va] -= np.median(steps, axis=0)
+            x[self.va] -= _median(steps)
             i = int(nb[0])
         return x, i
+
+
+def _median(a: FloatArray) -> FloatArray:
+    """``np.median(a, axis=0)`` bit for bit (finite ``a``), at a sixth of its call overhead."""
+    s = np.sort(a, axis=0)
+    m = len(s)
+    return s[m // 2] if m % 2 else (s[m // 2 - 1] + s[m // 2]) * 0.5
 
 
 def fit_local_planes(
