@@ -23,8 +23,11 @@ interruptions a loaded machine adds.
 
 The planes are fitted when the first planner is made and kept with the library (as a library
 file keeps them); the start of a planner from a library that carries its planes is timed too.
-Large libraries replicate a built one with small perturbations (the look-up cost depends on
-size and geometry, not on how the points were made).
+``--region-library LIB`` instead times the decision on a saved region library from random
+states of its own region with random requests (the seed's step, and the median planes on
+SciPy's and on the compiled tree). Large libraries replicate a built one with small
+perturbations (the look-up cost depends on size and geometry, not on how the points were
+made).
 """
 
 from __future__ import annotations
@@ -72,13 +75,72 @@ def interruptions(seconds: float = 1.0) -> tuple[float, float]:
     return len(gaps) / seconds, float(np.median(gaps) / 1e3) if len(gaps) else 0.0
 
 
+def region_latency(path: str, queries: int, repeats: int) -> None:
+    """Decision latency on a saved region library, from random states of its own region."""
+    import math
+
+    from impctl.errors import ImpctlError
+    from impctl.safe_fall.library import load_library
+
+    robot = load_robot("humanoid7")
+    lib = load_library(path, robot)
+    env = lib.region
+    if env is None:
+        raise SystemExit(f"{path}: not a region library")
+    lo, hi = lib.meta["changes_covered_deg"]
+    hq, hv = math.radians(env.region.q_halfwidth_deg), math.radians(env.region.v_halfwidth_deg_s)
+    rng = np.random.default_rng(2)
+    qs = []
+    while len(qs) < queries:
+        q = env.q0 + rng.uniform(-hq, hq, len(env.q0))
+        v = env.v0 + rng.uniform(-hv, hv, len(env.v0))
+        try:
+            psi, qa, va = default_fall_direction(robot, q, v)
+        except ImpctlError:
+            continue
+        qs.append((qa, va, psi + math.radians(rng.uniform(lo, hi))))
+    sizes = [len(sh.rows) for sh in SafeFallPlanner(robot, lib, lookup="nearest")._sheets]
+    print(
+        f"region library {path}: {len(lib)} states, {len(sizes)} directions of "
+        f"{min(sizes)}–{max(sizes)} states; {queries} random states of its region, random "
+        f"changes in {lo:+.1f}…{hi:+.1f} deg (load average {load():.1f})"
+    )
+    for label, kw in (
+        ("seed's step, SciPy tree [baseline]", {"lookup": "nearest", "index": "scipy"}),
+        ("median planes, SciPy tree", {"index": "scipy"}),
+        ("median planes, compiled", {"index": "compiled"}),
+    ):
+        planner = SafeFallPlanner(robot, lib, **kw)
+        for qa, va, t in qs[:20]:
+            planner.decide(qa, va, t)
+        lat = np.full((repeats, len(qs)), np.inf)
+        for r in range(repeats):
+            for k, (qa, va, t) in enumerate(qs):
+                lat[r, k] = planner.decide(qa, va, t).decision_us
+        p50, p99 = np.percentile(lat[0], [50, 99])
+        m50, m99 = np.percentile(lat.min(axis=0), [50, 99])
+        print(
+            f"  {label:<36} wall p50 {p50:7.1f} p99 {p99:8.1f} µs | fastest of {repeats}: "
+            f"p50 {m50:7.1f} p99 {m99:8.1f} µs"
+        )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
+    ap.add_argument(
+        "--region-library",
+        default=None,
+        metavar="LIB",
+        help="instead: the decision on this saved region library (humanoid7), from its region",
+    )
     ap.add_argument("--sizes", type=int, nargs="+", default=[100_000, 1_000_000])
     ap.add_argument("--queries", type=int, default=3000)
     ap.add_argument("--exact", action="store_true", help="also the exact KD-tree search")
     ap.add_argument("--repeats", type=int, default=1, help="passes over the queries (min)")
     args = ap.parse_args()
+    if args.region_library:
+        region_latency(args.region_library, min(args.queries, 500), max(args.repeats, 1))
+        return
     robot = load_robot("humanoid7")
     q0, v0 = initial_state(robot)
     base = default_library(robot, q0, v0, 20.0, workers=2)
