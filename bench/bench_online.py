@@ -9,7 +9,7 @@ state at A, 10 % far, as ``bench_safe_fall.py``):
   eps = 1, + Eq. 5.16) — the current default before the tangent planes;
 * impctl's tangent-plane look-up (``lookup="planes"``), approximate (eps = 1), on SciPy's
   ``cKDTree`` and on the compiled tree (:mod:`impctl.safe_fall.kdtree`, the default from
-  20 000 states per direction), and with ``--exact`` the exact search on both;
+  10 000 states per direction), and with ``--exact`` the exact search on both;
 
 p50/p99 of the decision time (look-up + first impulse set): wall time as
 ``Decision.decision_us``, and the thread's CPU time (``time.thread_time_ns``), which a loaded

@@ -17,9 +17,9 @@ region" test does not depend on the approximation). The
 exact search (``eps = 0``) returns the same points as SciPy's (up to ties); an approximate one
 may return another point within the same guarantee, since the two trees split differently.
 
-The tree is built in NumPy (median splits on the widest coordinate, leaves of at most
-``leafsize`` points, a bounding box per node); only the query is compiled. Numba caches the
-compiled query on disk (``cache=True``), so its compile time (about a second) is paid once per
+The tree is built by a compiled kernel too (median splits on the widest coordinate of the
+node's box, leaves of at most ``leafsize`` points, a bounding box per node). Numba caches the
+compiled kernels on disk (``cache=True``), so their compile time (about 5 s) is paid once per
 machine; :data:`COMPILED_INDEX_MIN_STATES` keeps small libraries — for which the planner starts
 in well under a second — on SciPy's tree.
 """
@@ -38,9 +38,11 @@ FloatArray = NDArray[np.float64]
 
 #: Libraries with at least this many states per direction get the compiled tree when
 #: ``index="auto"``: above it the planner's own start (invariants of every state, the planes'
-#: trees) already takes a second or more, the compile is paid once per machine, and the
-#: decision's p99 is what matters (bench/README.md).
-COMPILED_INDEX_MIN_STATES = 20_000
+#: trees) already takes a second or more (2.9 s for a 220 001-state region library of 14
+#: directions), importing Numba and loading the cached kernels adds 0.8 s, and the compiled
+#: look-up halves a region library's decision (bench/README.md). The README's libraries
+#: (about 2 000 states per direction) stay on SciPy's tree and never import Numba.
+COMPILED_INDEX_MIN_STATES = 10_000
 
 _QUERY: Any = None
 
@@ -77,46 +79,21 @@ class CompiledKDTree:
         if pts.ndim != 2 or len(pts) == 0:
             raise ValueError(f"points must be a non-empty (N, d) array, got shape {pts.shape}")
         self.n, self.m = pts.shape
-        order = np.arange(self.n)
-        # nodes in breadth-first order of creation, children adjacent (left, left + 1)
-        los: list[FloatArray] = []
-        his: list[FloatArray] = []
-        child: list[list[int]] = []  # [left, -1] inner; [-1, end] leaf (start in `start`)
-        start: list[int] = []
-        spans = [(0, self.n)]
-        los.append(pts.min(axis=0))
-        his.append(pts.max(axis=0))
-        child.append([0, 0])
-        start.append(0)
-        q = 0
-        while q < len(spans):
-            a, b = spans[q]
-            if b - a <= leafsize:
-                child[q] = [-1, b]
-                start[q] = a
-                q += 1
-                continue
-            sub = pts[order[a:b]]
-            dim = int(np.argmax(his[q] - los[q]))
-            mid = (b - a) // 2
-            part = np.argpartition(sub[:, dim], mid)
-            order[a:b] = order[a:b][part]
-            for lo_, hi_ in ((a, a + mid), (a + mid, b)):
-                block = pts[order[lo_:hi_]]
-                spans.append((lo_, hi_))
-                los.append(block.min(axis=0))
-                his.append(block.max(axis=0))
-                child.append([0, 0])
-                start.append(lo_)
-            child[q] = [len(spans) - 2, -1]
-            start[q] = a
-            q += 1
+        from impctl.safe_fall._kernels import build_tree
+
+        cap = 4 * (self.n // max(1, leafsize)) + 8  # ≥ the nodes of any median-split tree
+        order = np.arange(self.n, dtype=np.int64)
+        lo = np.empty((cap, self.m))
+        hi = np.empty((cap, self.m))
+        child = np.empty((cap, 2), dtype=np.int64)
+        start = np.empty(cap + 1, dtype=np.int64)
+        nodes = int(build_tree(pts, int(leafsize), order, lo, hi, child, start))
         self._data = np.ascontiguousarray(pts[order])
-        self._perm = order.astype(np.int64)
-        self._lo = np.ascontiguousarray(los)
-        self._hi = np.ascontiguousarray(his)
-        self._child = np.asarray(child, dtype=np.int64)
-        self._start = np.asarray(start + [self.n], dtype=np.int64)
+        self._perm = order
+        self._lo = np.ascontiguousarray(lo[:nodes])
+        self._hi = np.ascontiguousarray(hi[:nodes])
+        self._child = np.ascontiguousarray(child[:nodes])
+        self._start = np.ascontiguousarray(start[: nodes + 1])
         self._query = _compile()
         self.query(self._data[0])  # compiles (or loads from the cache) now, not on a decision
 

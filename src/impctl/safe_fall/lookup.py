@@ -130,6 +130,12 @@ class LocalPlanes:
     def tree(self, tree: Any) -> None:
         self._tree = tree
 
+    def _kernel_args(self, tree: CompiledKDTree, eps: float, d: int, k: int = 1) -> tuple:
+        """The projection kernels' common arguments (planes, v_a offset, tree, eps, buffers)."""
+        planes = (self.x, self.scale, self.normals, self.centre, self.solve_va)
+        buffers = (np.empty(d), np.empty(k), np.empty(k, dtype=np.int64))
+        return (planes, int(self.va.start), tree.arrays, (1.0 + eps) ** 2, *buffers)
+
     def nbytes(self) -> int:
         """Memory of the arrays [bytes] (the KD-tree adds about 2 × x)."""
         return int(sum(a.nbytes for a in (self.x, self.centre, self.normals, self.solve_va)))
@@ -155,20 +161,7 @@ class LocalPlanes:
             from impctl.safe_fall._kernels import project_planes
 
             i = project_planes(
-                x,
-                int(start),
-                int(iterations),
-                self.x,
-                self.scale,
-                int(self.va.start),
-                self.normals,
-                self.centre,
-                self.solve_va,
-                *tree.arrays,
-                (1.0 + eps) ** 2,
-                np.empty(len(x)),
-                np.empty(1),
-                np.empty(1, dtype=np.int64),
+                x, int(start), int(iterations), *self._kernel_args(tree, eps, len(x))
             )
             return x, int(i)
         s = self.scale
@@ -213,6 +206,17 @@ class LocalPlanes:
         m = int(min(m, len(self.x)))
         i = -1
         compiled = isinstance(self.tree, CompiledKDTree)
+        if compiled and self.va.step in (None, 1):  # the whole loop in one compiled call
+            from impctl.safe_fall._kernels import project_median
+
+            i = project_median(
+                x,
+                int(iterations),
+                m,
+                *self._kernel_args(self.tree, eps, len(x), m),
+                np.empty((m, self.solve_va.shape[1])),
+            )
+            return x, int(i)
         bound = math.inf
         nb = np.empty(0, dtype=np.intp)
         for k in range(iterations):
