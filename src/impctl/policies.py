@@ -65,7 +65,17 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 
 #: Options of :func:`policy` that configure the policy rather than the scenario.
-POLICY_OPTIONS = ("impulse_gain", "torque_limit", "impulse_tol", "impulse_timeout", "unwrap_angles")
+POLICY_OPTIONS = (
+    "impulse_gain",
+    "torque_limit",
+    "impulse_tol",
+    "impulse_timeout",
+    "impulse_end",
+    "unwrap_angles",
+)
+#: When a pulse ends: ``"tol"`` (|v_a − v_a,des| < tol, or the timeout) or ``"settled"``
+#: (also as soon as the unsaturated law stops halving the error: its floor on this plant).
+IMPULSE_ENDS = ("tol", "settled")
 
 
 #: One impulse realised by a :class:`Policy` (kept as a name of this module).
@@ -83,6 +93,13 @@ class Policy:
             torques are clipped to it (∞: none).
         impulse_tol: End of a pulse when max |v_a − v_a,des| < tol [rad/s].
         impulse_timeout: Longest pulse [s].
+        impulse_end: ``"tol"``: a pulse ends at ``impulse_tol`` or the timeout. ``"settled"``:
+            it also ends when, unsaturated, the error of a sample is not below half the
+            previous one's. The dead-beat law on a plant that differs from the model settles
+            at |v_a − v_a,des| ≈ Δt·|δv̇_a| (δv̇_a the model's acceleration error; 0.009 rad/s
+            for the Acrobot's elbow at 14 rad/s, ±5 % links, 1 ms), above a 1e-3 tolerance;
+            held there until the timeout the pulse keeps v_a constant against the dynamics
+            and does work (−33 J in 0.07 s on one perturbed Acrobot).
         unwrap_angles: Unwrap revolute coordinates between calls.
 
     Attributes:
@@ -105,8 +122,14 @@ class Policy:
         torque_limit: float = math.inf,
         impulse_tol: float = 1e-3,
         impulse_timeout: float = 0.2,
+        impulse_end: str = "tol",
         unwrap_angles: bool = True,
     ) -> None:
+        if impulse_end not in IMPULSE_ENDS:
+            raise PolicyError(
+                f"impulse_end must be one of {', '.join(IMPULSE_ENDS)}, got {impulse_end!r}"
+            )
+        self.impulse_end = impulse_end
         for name, val in (
             ("impulse_gain", impulse_gain),
             ("torque_limit", torque_limit),
@@ -145,6 +168,8 @@ class Policy:
         self._peak = 0.0
         self._queued: list[Reset] = []
         self._tau_prev: FloatArray | None = None
+        self._err_prev = math.inf
+        self._saturated = True
         self._observe = getattr(self.controller, "observe", None)
 
     @property
@@ -265,6 +290,8 @@ class Policy:
                 self._label = r.label
                 self._t_start = t
                 self._peak = 0.0
+                self._err_prev = math.inf
+                self._saturated = True
                 self._queued = resets[i + 1 :]
                 return
             raise PolicyError(
@@ -292,7 +319,11 @@ class Policy:
         return float(np.max(np.abs(v[self.robot.active_idx] - self._target)))
 
     def _pulse_over(self, t: float, v: FloatArray) -> bool:
-        return self._pulse_error(v) < self.tol or t - self._t_start >= self.timeout
+        err = self._pulse_error(v)
+        prev, self._err_prev = self._err_prev, err
+        if err < self.tol or t - self._t_start >= self.timeout:
+            return True
+        return self.impulse_end == "settled" and not self._saturated and err >= 0.5 * prev
 
     def _finish_pulse(self, t: float, q: FloatArray, v: FloatArray) -> None:
         assert self._target is not None
@@ -324,7 +355,9 @@ class Policy:
         if self.terminated:
             return np.zeros(self.robot.nv)
         if self._target is not None:
-            tau = np.clip(self._pulse_torque(q, v), -self.torque_limit, self.torque_limit)
+            raw = self._pulse_torque(q, v)
+            tau = np.clip(raw, -self.torque_limit, self.torque_limit)
+            self._saturated = bool(np.any(tau != raw))
             self._peak = max(self._peak, float(np.max(np.abs(tau))))
         else:
             tau = np.clip(
@@ -373,9 +406,10 @@ def policy(scenario_or_controller: Any, **overrides: Any) -> Policy:
             it, so pass a zero-argument factory in place of the controller to make
             ``reset`` start afresh.
         **overrides: The policy options ``impulse_gain``, ``torque_limit``, ``impulse_tol``,
-            ``impulse_timeout``, ``unwrap_angles``; for a scenario, every other keyword is a
-            scenario parameter (``handover="roa"``, ``alpha_deg=4`` ...). ``torque_limit`` is
-            also passed to the scenario (it bounds the linear torque in the ROA check).
+            ``impulse_timeout``, ``impulse_end``, ``unwrap_angles``; for a scenario, every
+            other keyword is a scenario parameter (``handover="roa"``, ``alpha_deg=4`` ...).
+            ``torque_limit`` is also passed to the scenario (it bounds the linear torque in
+            the ROA check).
 
     Raises:
         PolicyError: Bad policy option, or an object that is neither a scenario nor a
