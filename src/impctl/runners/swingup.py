@@ -246,8 +246,14 @@ class SwingUp:
 HANDOVERS = ("seed", "roa")
 
 
-def _handover(robot: Robot, staged: StagedController, p: Mapping[str, Any], regulate_from: int):
-    ctrl = _roa_handover(robot, staged, p, regulate_from)
+def _handover(
+    robot: Robot,
+    staged: StagedController,
+    p: Mapping[str, Any],
+    regulate_from: int,
+    restart_from: int | None = None,
+):
+    ctrl = _roa_handover(robot, staged, p, regulate_from, restart_from)
     adapt = str(p.get("adapt", "none"))
     from impctl.swingup.adapt import ADAPT_MODES, EnergyAdaptation
 
@@ -258,7 +264,13 @@ def _handover(robot: Robot, staged: StagedController, p: Mapping[str, Any], regu
     return EnergyAdaptation(ctrl, staged, robot, mode=adapt, gain=float(p.get("apex_gain", 1.0)))
 
 
-def _roa_handover(robot: Robot, staged: StagedController, p: Mapping[str, Any], regulate_from: int):
+def _roa_handover(
+    robot: Robot,
+    staged: StagedController,
+    p: Mapping[str, Any],
+    regulate_from: int,
+    restart_from: int | None = None,
+):
     mode = str(p.get("handover", "seed"))
     if mode not in HANDOVERS:
         raise ScenarioError(f"handover must be one of {', '.join(HANDOVERS)}, got {mode!r}")
@@ -274,8 +286,56 @@ def _roa_handover(robot: Robot, staged: StagedController, p: Mapping[str, Any], 
         method=str(p.get("roa_method", "simulation")),
     )
     return RoaHandover(
-        staged, roa, regulate_from, robot=robot, rollout=bool(p.get("rollout", True))
+        staged,
+        roa,
+        regulate_from,
+        robot=robot,
+        rollout=bool(p.get("rollout", True)),
+        restart_from=restart_from,
     )
+
+
+#: (k_p, k_d) of ``hold="feedback"`` [1/s², 1/s]: ω_n = 20 rad/s, critically damped (the gains
+#: of :class:`~impctl.swingup.staged.ActiveJointTransfer`).
+HOLD_GAINS = (400.0, 40.0)
+HOLDS = ("seed", "feedback")
+#: How the storage-function swing-ups end: the seed's capture (``"storage"``) or, once the law
+#: stalls short of E_des, rest-to-rest regulation with deficit strokes (``"rest_to_rest"``).
+FINISHES = ("storage", "rest_to_rest")
+
+
+def _hold_gains(p: Mapping[str, Any]) -> tuple[float, float] | None:
+    mode = str(p.get("hold", "seed"))
+    if mode not in HOLDS:
+        raise ScenarioError(f"hold must be one of {', '.join(HOLDS)}, got {mode!r}")
+    return HOLD_GAINS if mode == "feedback" else None
+
+
+def _opt(p: Mapping[str, Any], key: str) -> float | None:
+    x = p.get(key)
+    return None if x is None else float(x)
+
+
+def _opt_deg(p: Mapping[str, Any]) -> float | None:
+    x = p.get("alpha_max_deg")
+    return None if x is None else math.radians(float(x))
+
+
+def _rr_options(p: Mapping[str, Any], alpha: float, alpha_max: float | None) -> dict[str, Any]:
+    """Keyword arguments of :class:`RestToRest` beyond the seed's (hold, stroke)."""
+    from impctl.swingup.rest_to_rest import STROKES
+
+    stroke = str(p.get("stroke", "fixed"))
+    if stroke not in STROKES:
+        raise ScenarioError(f"stroke must be one of {', '.join(STROKES)}, got {stroke!r}")
+    if alpha_max is not None and not alpha_max >= alpha:
+        raise ScenarioError(f"alpha_max must be ≥ alpha, got {alpha_max} < {alpha}")
+    return {
+        "hold_gains": _hold_gains(p),
+        "stroke": stroke,
+        "alpha_max": alpha_max if stroke == "deficit" else None,
+        "torque_limit": float(p.get("torque_limit", math.inf)),
+    }
 
 
 def _build_pendubot_p2(params: Mapping[str, Any], scenario: Scenario) -> SwingUp:
@@ -295,8 +355,9 @@ def _build_pendubot_p2(params: Mapping[str, Any], scenario: Scenario) -> SwingUp
             float(params.get("k2_ratio_down", 0.5)),
             name="pumping",
             held_target=bool(params.get("held_target", True)),
+            **_rr_options(params, float(params["alpha"]), _opt(params, "alpha_max")),
         ),
-        HoldUntilPotentialMax(robot),
+        HoldUntilPotentialMax(robot, _hold_gains(params)),
         LinearStage(upright_lqr(robot)),
     ]
     staged = StagedController(stages)
@@ -322,8 +383,11 @@ def _build_acrobot_rest_to_rest(params: Mapping[str, Any], scenario: Scenario) -
         float(params["delta"]),
         float(params.get("k2_ratio_up", 2.0)),
         float(params.get("k2_ratio_down", 0.5)),
+        **_rr_options(params, float(params["alpha"]), _opt(params, "alpha_max")),
     )
-    staged = StagedController([rr, HoldUntilPotentialMax(robot), LinearStage(upright_lqr(robot))])
+    staged = StagedController(
+        [rr, HoldUntilPotentialMax(robot, _hold_gains(params)), LinearStage(upright_lqr(robot))]
+    )
     return SwingUp(
         robot,
         _handover(robot, staged, params, 0),
@@ -354,10 +418,10 @@ def _build_acrobot_impulsive(params: Mapping[str, Any], scenario: Scenario) -> S
         float(params["delta"]),
         float(params.get("k2_ratio_up", 2.0)),
         float(params.get("k2_ratio_down", 0.5)),
+        **_rr_options(params, math.radians(float(params["alpha_deg"])), _opt_deg(params)),
     )
-    staged = StagedController(
-        [pump, Release(robot), rr, HoldUntilPotentialMax(robot), LinearStage(upright_lqr(robot))]
-    )
+    hold = HoldUntilPotentialMax(robot, _hold_gains(params))
+    staged = StagedController([pump, Release(robot), rr, hold, LinearStage(upright_lqr(robot))])
     return SwingUp(
         robot,
         _handover(robot, staged, params, 2),
@@ -387,6 +451,9 @@ def _build_storage_function(params: Mapping[str, Any], scenario: Scenario) -> Sw
     robot = load_robot(scenario.robot or "acrobot")
     E_des = robot.energy(Q_UP, np.zeros(2))
     g, law = _storage_parts(params)
+    finish = str(params.get("finish", "storage"))
+    if finish not in FINISHES:
+        raise ScenarioError(f"finish must be one of {', '.join(FINISHES)}, got {finish!r}")
     sf = StorageFunctionSwingUp(
         robot,
         g,
@@ -394,10 +461,42 @@ def _build_storage_function(params: Mapping[str, Any], scenario: Scenario) -> Sw
         law=law,
         impulsive=bool(params["impulsive"]),
         capture_eps=float(params["capture_eps"]),
+        stall_exit=finish == "rest_to_rest",
+        stall_band=float(params.get("finish_band", 0.2)),
     )
-    staged = StagedController([sf, LinearStage(upright_lqr(robot))])
+    if finish == "storage":
+        staged = StagedController([sf, LinearStage(upright_lqr(robot))])
+        return SwingUp(
+            robot,
+            _handover(robot, staged, params, 0),
+            staged,
+            {"storage": sf},
+            dict(params),
+            E_des,
+        )
+    # the storage law until it stalls, then Sec. 3.3.3's regulation (deficit strokes, held
+    # joint) and the potential maximum; a refused hand-over returns to the regulation
+    alpha = math.radians(float(params.get("finish_alpha_deg", 5.0)))
+    rr = RestToRest(
+        robot,
+        0.0,
+        alpha,
+        E_des,
+        float(params.get("finish_delta", 0.1)),
+        hold_gains=HOLD_GAINS,
+        stroke="deficit",
+        alpha_max=math.radians(float(params.get("finish_alpha_max_deg", 30.0))),
+        torque_limit=float(params.get("torque_limit", math.inf)),
+    )
+    stages = [sf, rr, HoldUntilPotentialMax(robot, HOLD_GAINS), LinearStage(upright_lqr(robot))]
+    staged = StagedController(stages)
     return SwingUp(
-        robot, _handover(robot, staged, params, 0), staged, {"storage": sf}, dict(params), E_des
+        robot,
+        _handover(robot, staged, params, 1, restart_from=0),
+        staged,
+        {"storage": sf, "rest_to_rest": rr},
+        dict(params),
+        E_des,
     )
 
 
@@ -679,7 +778,26 @@ def _declared() -> dict[str, tuple[Any, ...]]:
             doc="fraction of the apex energy deficit added to the target per apex",
         ),
     )
-    ratios = (
+    regulation = (
+        Param(
+            "hold",
+            "str",
+            default="seed",
+            choices=("seed", "feedback"),
+            doc="hold the active joint by Eq. (3.6) as printed, or by Eq. (3.6) plus feedback "
+            "about where it rests (k_p = 400, k_d = 40), which holds it on a plant that "
+            "differs from the model",
+        ),
+        Param(
+            "stroke",
+            "str",
+            default="fixed",
+            choices=("fixed", "deficit"),
+            doc="rest-to-rest maneuvers to the far bound (seed), or started where the torque "
+            "moves the joint now and ended where the predicted energy meets the target",
+        ),
+    )
+    ratios = regulation + (
         Param(
             "k2_ratio_up",
             "float",
@@ -724,6 +842,50 @@ def _declared() -> dict[str, tuple[Any, ...]]:
         Param("impulsive", "bool", required=True, doc="add impulsive braking (Sec. 3.4)"),
         Param("theorem_check", "bool", default=False, doc="evaluate Theorem 3.4.1's sets"),
         Param(
+            "finish",
+            "str",
+            choices=("storage", "rest_to_rest"),
+            default="storage",
+            doc="end by the storage law's capture (seed), or, once the law stalls short of "
+            "E_des, by rest-to-rest regulation with deficit strokes and a held joint",
+        ),
+        Param(
+            "finish_alpha_deg",
+            "float",
+            unit="deg",
+            **pos,
+            hi=90.0,
+            default=5.0,
+            doc="finish = 'rest_to_rest': alpha of the regulation (Eq. 3.34)",
+        ),
+        Param(
+            "finish_alpha_max_deg",
+            "float",
+            unit="deg",
+            **pos,
+            hi=90.0,
+            default=30.0,
+            doc="finish = 'rest_to_rest': largest half-width of the deficit strokes",
+        ),
+        Param(
+            "finish_band",
+            "float",
+            **pos,
+            hi=1.0,
+            default=0.2,
+            doc="finish = 'rest_to_rest': hand over once the storage law stalls with "
+            "|E_des - E| below this fraction of E_des",
+        ),
+        Param(
+            "finish_delta",
+            "float",
+            unit="J",
+            **pos,
+            hi=100.0,
+            default=0.1,
+            doc="finish = 'rest_to_rest': energy band of the regulation (Eq. 3.34)",
+        ),
+        Param(
             "capture_eps",
             "float",
             **pos,
@@ -746,6 +908,15 @@ def _declared() -> dict[str, tuple[Any, ...]]:
                 doc="half-width of the rest-to-rest range (Sec. 2.3)",
             ),
             delta,
+            Param(
+                "alpha_max",
+                "float",
+                unit="rad",
+                **pos,
+                hi=1.5,
+                doc="stroke = 'deficit': half-width of the range the maneuvers may use "
+                "(default alpha)",
+            ),
             Param(
                 "transfer_duration",
                 "float",
@@ -774,6 +945,15 @@ def _declared() -> dict[str, tuple[Any, ...]]:
                 required=True,
                 doc="half-width of the rest-to-rest range (Sec. 3.3.2.2)",
             ),
+            Param(
+                "alpha_max",
+                "float",
+                unit="rad",
+                **pos,
+                hi=1.5,
+                doc="stroke = 'deficit': half-width of the range the maneuvers may use "
+                "(default alpha)",
+            ),
             delta,
         ),
         "run_acrobot_impulsive": common
@@ -798,6 +978,15 @@ def _declared() -> dict[str, tuple[Any, ...]]:
                 hi=90.0,
                 required=True,
                 doc="α of Eq. (3.34)",
+            ),
+            Param(
+                "alpha_max_deg",
+                "float",
+                unit="deg",
+                **pos,
+                hi=90.0,
+                doc="stroke = 'deficit': half-width of the range the maneuvers may use "
+                "(default alpha_deg)",
             ),
             Param(
                 "v_first",

@@ -333,6 +333,11 @@ class RoaHandover:
             every ``probe_interval`` s and enter the linear controller when it passes
             (0: never probe).
         probe_interval: Time between probes [s].
+        restart_from: Stage index re-entered instead of ``regulate_from`` when, at a fall-back,
+            the regulation stage's energy is more than ``restart_deficit`` (relative) from its
+            target: a regulation meant for small deficits (rest-to-rest) hands a large one
+            back to the swing-up law (None: always ``regulate_from``).
+        restart_deficit: See ``restart_from``.
 
     Attributes:
         n_refused: Switches of the swing-up itself refused because V > c.
@@ -351,7 +356,12 @@ class RoaHandover:
         rollout_horizon: float = 3.0,
         probe_factor: float = 10.0,
         probe_interval: float = 0.25,
+        restart_from: int | None = None,
+        restart_deficit: float = 0.1,
     ) -> None:
+        self.restart_from = restart_from
+        self.restart_deficit = float(restart_deficit)
+        self.n_restarts = 0
         if not 0 <= regulate_from < len(staged.stages) - 1:
             raise HandoverError(
                 f"regulate_from must name a stage before the linear one (0..."
@@ -450,7 +460,7 @@ class RoaHandover:
             return
         if pending == "roa_exit":
             self.n_exits += 1
-            self.staged.goto(self.regulate_from, t, q, v)
+            self._fall_back(t, q, v)
             return
         was_linear = self.in_linear
         self.staged.on_reset_done(t, q, v)
@@ -489,4 +499,16 @@ class RoaHandover:
     def _check_switch(self, t: float, q: FloatArray, v: FloatArray) -> None:
         if self.in_linear and not self.accepts(q, v):
             self.n_refused += 1
-            self.staged.goto(self.regulate_from, t, q, v)
+            self._fall_back(t, q, v)
+
+    def _fall_back(self, t: float, q: FloatArray, v: FloatArray) -> None:
+        """Back to ``regulate_from`` (or ``restart_from`` for a large energy deficit)."""
+        index = self.regulate_from
+        if self.restart_from is not None:
+            st = self.staged.stages[self.regulate_from]
+            target = st._target_energy(q) if hasattr(st, "_target_energy") else st.E_des
+            energy = st.energy if hasattr(st, "energy") else st.robot.energy
+            if abs(target - float(energy(q, v))) > self.restart_deficit * abs(target):
+                index = self.restart_from
+                self.n_restarts += 1
+        self.staged.goto(index, t, q, v)

@@ -37,6 +37,7 @@ __all__ = [
     "effective_inertia",
     "torque_for_active_acceleration",
     "holding_torque",
+    "held_torque",
     "active_acceleration",
 ]
 
@@ -108,6 +109,30 @@ def holding_torque(robot: Robot, q: FloatArray, v: FloatArray) -> FloatArray:
         τ, shape (na,) [N·m].
     """
     return torque_for_active_acceleration(robot, q, v, np.zeros(robot.na))
+
+
+def held_torque(
+    robot: Robot,
+    q: FloatArray,
+    v: FloatArray,
+    anchor: float,
+    gains: tuple[float, float] | None,
+) -> FloatArray:
+    """The holding torque (3.6), or with ``gains = (k_p, k_d)`` the same law held by feedback.
+
+    Eq. (3.6) imposes v̇_a = 0 through the *model's* a(q, v), b(q); on a plant that differs
+    from the model the held joint drifts (the residual active acceleration integrates twice)
+    and, with it, the energy. With gains it imposes v̇_a = −k_d v_a − k_p (q_a − anchor)
+    instead: the same torque at the anchor at rest, and the joint returns to the anchor on
+    any plant. A joint at rest does no work (Ė = θ̇_a τ), so holding it this way keeps the
+    energy as the seed's hold does on the exact model. ``gains=None``: Eq. (3.6).
+    """
+    if gains is None:
+        return holding_torque(robot, q, v)
+    kp, kd = gains
+    k = int(robot.active_idx[0])
+    acc = -kd * float(v[k]) - kp * (float(q[k]) - anchor)
+    return torque_for_active_acceleration(robot, q, v, [acc])
 
 
 def active_acceleration(robot: Robot, q: FloatArray, v: FloatArray, tau: ArrayLike) -> FloatArray:

@@ -34,7 +34,7 @@ from impctl.hybrid import ActiveVelocityTarget, Guard, Reset
 from impctl.swingup.holding import (
     active_acceleration_affine,
     effective_inertia,
-    holding_torque,
+    held_torque,
 )
 
 if TYPE_CHECKING:
@@ -47,8 +47,15 @@ __all__ = [
     "braking_energy_change",
     "rest_to_rest_torque",
     "maneuver_energy_change",
+    "predict_maneuver",
+    "STROKES",
     "RestToRest",
 ]
+
+#: How a rest-to-rest maneuver's end is chosen: the seed's far bound of [c − α, c + α]
+#: (``"fixed"``) or the point where the predicted energy after the brake meets the target
+#: (``"deficit"``, within [c − α_max, c + α_max]).
+STROKES = ("fixed", "deficit")
 
 FloatArray = NDArray[np.float64]
 
@@ -97,6 +104,62 @@ def maneuver_energy_change(robot: Robot, q: FloatArray, v_active_minus: float, k
     return 0.5 * (k2 - effective_inertia(robot, q)) * v_active_minus**2
 
 
+def predict_maneuver(
+    robot: Robot,
+    energy: Callable[[FloatArray, FloatArray], float],
+    q: FloatArray,
+    v: FloatArray,
+    k2: float,
+    direction: int,
+    x_far: float,
+    *,
+    torque_limit: float = float("inf"),
+    dt: float = 2e-3,
+    t_max: float = 3.0,
+) -> tuple[FloatArray, FloatArray]:
+    """One rest-to-rest maneuver (τ_c of Eq. 3.31) simulated on ``robot`` from (q, v).
+
+    RK4 with step ``dt`` until the active coordinate passes ``x_far`` in ``direction``, its
+    velocity reverses, |τ_c| exceeds ``torque_limit`` or ``t_max`` elapses. Along the way the
+    energy an ideal brake (3.12) would leave is recorded: E(q, v) − ½ m v_a² (Eq. 3.25).
+
+    Returns:
+        (x_a, E_after_brake) at the start and after every step, shapes (N,) [rad], [J].
+    """
+    k = int(robot.active_idx[0])
+    S = np.asarray(robot.S, float)
+    d = 1.0 if direction > 0 else -1.0
+
+    def after_brake(qq: FloatArray, vv: FloatArray) -> float:
+        return float(energy(qq, vv)) - 0.5 * effective_inertia(robot, qq) * float(vv[k]) ** 2
+
+    def f(qq: FloatArray, vv: FloatArray) -> tuple[FloatArray, FloatArray] | None:
+        tau = rest_to_rest_torque(robot, qq, vv, k2)
+        if not abs(tau) <= torque_limit:
+            return None
+        return vv, np.asarray(robot.forward_dynamics(qq, vv, S @ np.array([tau])), float)
+
+    qc, vc = np.array(q, float), np.array(v, float)
+    x0 = float(qc[k])
+    xs, es = [x0], [after_brake(qc, vc)]
+    for _ in range(int(t_max / dt)):
+        k1 = f(qc, vc)
+        k2_ = None if k1 is None else f(qc + 0.5 * dt * k1[0], vc + 0.5 * dt * k1[1])
+        k3 = None if k2_ is None else f(qc + 0.5 * dt * k2_[0], vc + 0.5 * dt * k2_[1])
+        k4 = None if k3 is None else f(qc + dt * k3[0], vc + dt * k3[1])
+        if k1 is None or k2_ is None or k3 is None or k4 is None:
+            break  # the torque would saturate: stop the maneuver before
+        qc = qc + dt / 6.0 * (k1[0] + 2 * k2_[0] + 2 * k3[0] + k4[0])
+        vc = vc + dt / 6.0 * (k1[1] + 2 * k2_[1] + 2 * k3[1] + k4[1])
+        if not (np.all(np.isfinite(qc)) and np.all(np.isfinite(vc))):
+            break
+        xs.append(float(qc[k]))
+        es.append(after_brake(qc, vc))
+        if d * (qc[k] - x_far) >= 0.0 or (d * vc[k] < 0.0 and d * (qc[k] - x0) > 0.0):
+            break
+    return np.array(xs), np.array(es)
+
+
 class RestToRest:
     """Stage: regulate E to E_des by rest-to-rest maneuvers of the active joint (Secs. 2.2, 3.3.2).
 
@@ -122,6 +185,16 @@ class RestToRest:
         held_target: Regulate E to the highest potential energy reachable with the active
             joint held where it is (Sec. 2.2: "the energy of the second link ≈ E_des"), instead
             of to E_des; used for the Pendubot, whose link 1 rests up to α off upright.
+        hold_gains: (k_p, k_d) holding the joint by feedback about where it came to rest
+            (:func:`~impctl.swingup.holding.held_torque`); None: Eq. (3.6) as printed.
+        stroke: ``"fixed"`` (the seed: every maneuver runs to the far bound of
+            [c − α, c + α]) or ``"deficit"``: each maneuver starts in the direction τ_c moves
+            the joint now (if there is room, else it waits as the seed does) and ends where
+            the energy after the brake, predicted by simulating the maneuver on ``robot``
+            (:func:`predict_maneuver`), meets the target — within [c − α_max, c + α_max],
+            at least ``0.2 α`` long and before |τ_c| would exceed ``torque_limit``.
+        alpha_max: α_max of ``stroke="deficit"`` [rad] (default α).
+        torque_limit: Effort limit the ``"deficit"`` prediction respects [N·m].
     """
 
     def __init__(
@@ -136,7 +209,24 @@ class RestToRest:
         energy: Callable[[FloatArray, FloatArray], float] | None = None,
         name: str = "rest_to_rest",
         held_target: bool = False,
+        hold_gains: tuple[float, float] | None = None,
+        stroke: str = "fixed",
+        alpha_max: float | None = None,
+        torque_limit: float = float("inf"),
     ) -> None:
+        if stroke not in STROKES:
+            raise ImpctlError(f"stroke must be one of {', '.join(STROKES)}, got {stroke!r}")
+        self.stroke = stroke
+        self.alpha_max = float(alpha) if alpha_max is None else float(alpha_max)
+        if not self.alpha_max >= float(alpha) > 0.0:
+            raise ImpctlError(f"need α_max ≥ α > 0, got α = {alpha}, α_max = {self.alpha_max}")
+        self.torque_limit = float(torque_limit)
+        self.min_stroke = 0.2 * float(alpha)
+        self.hold_gains = (
+            None if hold_gains is None else (float(hold_gains[0]), float(hold_gains[1]))
+        )
+        self._anchor = 0.0
+        self.strokes: list[tuple[float, float, float]] = []  # (t, stroke [rad], predicted ΔE)
         self.held_target = bool(held_target)
         self.target_offset = 0.0  # [J] added to the target (impctl.swingup.adapt)
         if not ratio_up > 1.0 or not 0.0 < ratio_down < 1.0:
@@ -177,7 +267,11 @@ class RestToRest:
         up = self.energy(q, v) < self._target_energy(q)
         ms = []
         qq = np.array(q, float)
-        for xa in np.linspace(float(q[self.k]), self.target, 7):
+        a0, a1 = float(q[self.k]), self.target
+        if self.stroke == "deficit":  # the end is chosen later: cover the whole interval
+            a0 = min(a0, self.center - self.alpha_max)
+            a1 = max(a1, self.center + self.alpha_max)
+        for xa in np.linspace(a0, a1, 7):
             for xp in np.linspace(-np.pi, np.pi, 37):
                 qq[self.k] = xa
                 qq[self.robot.passive_idx] = xp
@@ -236,9 +330,77 @@ class RestToRest:
         return float(-res.fun) + self.target_offset
 
     def _within(self, q: FloatArray, v: FloatArray) -> bool:
-        return abs(self.energy(q, v) - self._target_energy(q)) < self.delta
+        if abs(self.energy(q, v) - self._target_energy(q)) >= self.delta:
+            return False
+        # stroke="deficit" may rest up to α_max off c: done only back in [c − α, c + α]
+        # (with a margin of α/2 for the brake's overshoot of a bound)
+        return self.stroke != "deficit" or abs(float(q[self.k]) - self.center) <= 1.5 * self.alpha
+
+    def _plan_deficit(self, q: FloatArray, v: FloatArray) -> None:
+        """``stroke="deficit"``: head where τ_c moves the joint now if there is room."""
+        lo, hi = self.center - self.alpha_max, self.center + self.alpha_max
+        x = float(q[self.k])
+        self.target = hi
+        self.k2 = self._k2(q, v)
+        want = 1 if self._acc_c(q, v) > 0.0 else -1
+        room = hi - x if want > 0 else x - lo
+        d = want if room >= self.min_stroke else -want
+        if abs(self.energy(q, v) - self._target_energy(q)) < self.delta:
+            d = 1 if x < self.center else -1  # energy right, joint off c (_within): go back
+        if x < lo:
+            d = 1
+        elif x > hi:
+            d = -1
+        self.direction = d
+        self.target = hi if d > 0 else lo
+
+    def _size_stroke(self, t: float, q: FloatArray, v: FloatArray) -> None:
+        """``stroke="deficit"``: end the maneuver where the predicted energy meets the target."""
+        if self.stroke != "deficit":
+            return
+        lo, hi = self.center - self.alpha_max, self.center + self.alpha_max
+        d = self.direction
+        far = hi if d > 0 else lo
+        e_t = self._target_energy(q)
+        xs, es = predict_maneuver(
+            self.robot, self.energy, q, v, self.k2, d, far, torque_limit=self.torque_limit
+        )
+        x0 = float(q[self.k])
+        inner = (self.center - self.alpha, self.center + self.alpha)
+        xs, es = xs[1:], es[1:]
+        if xs.size == 0:
+            x_end, de = x0 + d * self.min_stroke, 0.0
+        else:
+            sign = 1.0 if self.energy(q, v) < e_t else -1.0
+            reached = sign * (es - e_t) >= 0.0
+            ins = (xs >= inner[0]) & (xs <= inner[1])
+            if reached.any() and ins.any():
+                # the target is met on the way: end inside [c − α, c + α] (the seed's interval,
+                # so the link can reach the upright) where the energy is closest to it
+                j = int(np.argmin(np.where(ins, np.abs(es - e_t), np.inf)))
+            elif reached.any():
+                j = int(np.argmax(reached))
+            else:  # short of the target all the way: the whole stroke
+                j = len(xs) - 1
+            x_end, de = float(xs[j]), float(es[j] - self.energy(q, v))
+        x_end = d * max(d * x_end, d * x0 + self.min_stroke)
+        # within [c − α_max, c + α_max]; from outside, brought inside (Sec. 3.3.3.1)
+        self.target = float(np.clip(x_end, lo, hi))
+        self.strokes.append((float(t), abs(self.target - x0), de))
+
+    def _start_maneuver(self, t: float, q: FloatArray, v: FloatArray) -> None:
+        self.sub = "maneuver"
+        self.maneuver_starts.append(float(t))
+        self._size_stroke(t, q, v)
 
     def _enter_hold(self, t: float, q: FloatArray, v: FloatArray, reverse: bool = False) -> None:
+        self._anchor = float(q[self.k])
+        if self.stroke == "deficit":
+            self._plan_deficit(q, v)
+            self.sub = "hold"
+            if self.direction * self._acc_c(q, v) > 0.0:
+                self._start_maneuver(t, q, v)
+            return
         lo, hi = self.center - self.alpha, self.center + self.alpha
         if reverse:  # braked at a bound: head for the other one
             reached = self.target
@@ -254,8 +416,7 @@ class RestToRest:
             self._plan(q, v)
         self.sub = "hold"
         if self.direction * self._acc_c(q, v) > 0.0:
-            self.sub = "maneuver"
-            self.maneuver_starts.append(float(t))
+            self._start_maneuver(t, q, v)
 
     # ---------------------------------------------------------------- stage protocol
     def enter(self, t: float, q: FloatArray, v: FloatArray) -> None:
@@ -278,7 +439,7 @@ class RestToRest:
         """Holding torque (3.6) or rest-to-rest torque (3.31)."""
         if self.sub == "maneuver":
             return np.array([rest_to_rest_torque(self.robot, q, v, self.k2)])
-        return holding_torque(self.robot, q, v)
+        return held_torque(self.robot, q, v, self._anchor, self.hold_gains)
 
     def guards(self) -> Sequence[Guard]:
         """Start of a maneuver (hold) or bound reached / velocity reversed (maneuver)."""
@@ -294,8 +455,7 @@ class RestToRest:
     def on_guard(self, name: str, t: float, q: FloatArray, v: FloatArray) -> list[Reset]:
         """Brake at the bound (3.12); start the maneuver when τ_c moves the joint the right way."""
         if name == "start":
-            self.sub = "maneuver"
-            self.maneuver_starts.append(float(t))
+            self._start_maneuver(t, q, v)
             return []
         self._braked = name
         if name == "bound":

@@ -12,7 +12,7 @@ from impctl.errors import ControllerNotStartedError, ImpctlError
 from impctl.hybrid import ActiveVelocityTarget, Guard, Reset, Terminate
 from impctl.linear import LinearStateFeedback, equilibrium_torque, linearize, lqr
 from impctl.swingup.energy_pumping import potential_rate
-from impctl.swingup.holding import holding_torque, torque_for_active_acceleration
+from impctl.swingup.holding import held_torque, torque_for_active_acceleration
 from impctl.swingup.xin_kaneda import (
     capture_measure,
 )
@@ -205,23 +205,31 @@ class HoldUntilPotentialMax:
 
     Sec. 3.3.2 step 3: "the first link will behave like a pendulum and reach its configuration
     with maximum potential energy in finite time ... Invoke the linear controller".
+
+    Args:
+        robot: One-actuator robot.
+        hold_gains: (k_p, k_d) holding the active joint by feedback about where it is on
+            entry (:func:`~impctl.swingup.holding.held_torque`); None: Eq. (3.6) as printed.
     """
 
     phase = "hold"
 
-    def __init__(self, robot: Robot) -> None:
+    def __init__(self, robot: Robot, hold_gains: tuple[float, float] | None = None) -> None:
         self.robot = robot
+        self.hold_gains = hold_gains
         self.done = False
         self._hit = False
+        self._anchor = 0.0
 
     def enter(self, t: float, q: FloatArray, v: FloatArray) -> None:
-        """Nothing to prepare (re-entrant: a refused hand-over may come back here)."""
+        """Anchor the hold (re-entrant: a refused hand-over may come back here)."""
         self.done = False
         self._hit = False
+        self._anchor = float(q[int(self.robot.active_idx[0])])
 
     def torque(self, t: float, q: FloatArray, v: FloatArray) -> FloatArray:
         """Holding torque."""
-        return holding_torque(self.robot, q, v)
+        return held_torque(self.robot, q, v, self._anchor, self.hold_gains)
 
     def guards(self) -> Sequence[Guard]:
         """Ṗ falling through zero."""

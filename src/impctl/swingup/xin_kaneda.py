@@ -163,6 +163,13 @@ class StorageFunctionSwingUp:
         q_up: Upright configuration.
         capture_eps: The stage ends when :func:`capture_measure` < capture_eps.
         center: Desired active coordinate [rad].
+        stall_exit: Also end the stage when the law has stalled short of the target: at an
+            apex of the passive link (its velocity changes sign; events closer than 0.25 s
+            are ignored) the deficit d = E_des − E is within ``stall_band`` · E_des and
+            changed by less than ½|d| since the previous apex (V̇ = −k_c v_a² of Eq. 3.41
+            vanishes on such a swing). A following stage (e.g. rest-to-rest regulation) then
+            closes d.
+        stall_band: See ``stall_exit`` (relative to E_des).
     """
 
     def __init__(
@@ -176,7 +183,15 @@ class StorageFunctionSwingUp:
         q_up: ArrayLike = (np.pi / 2, 0.0),
         capture_eps: float = 0.2,
         center: float = 0.0,
+        stall_exit: bool = False,
+        stall_band: float = 0.1,
     ) -> None:
+        self.stall_exit = bool(stall_exit)
+        self.stall_band = float(stall_band)
+        self.stalls: list[tuple[float, float]] = []  # (t, deficit) when the stage stalled
+        self._d_prev: float | None = None
+        self._t_apex = -np.inf
+        self._stalled = False
         self.robot, self.gains, self.E_des = robot, gains, float(E_des)
         self.law = law or xin_kaneda_torque
         self.impulsive = impulsive
@@ -192,6 +207,8 @@ class StorageFunctionSwingUp:
         """Nothing to prepare (re-entrant: a refused hand-over may come back here)."""
         self.done = False
         self._captured = False
+        self._stalled = False
+        self._d_prev = None
 
     def tau_c(self, q: FloatArray, v: FloatArray) -> float:
         """The continuous law."""
@@ -212,18 +229,30 @@ class StorageFunctionSwingUp:
         gs = [Guard("capture", lambda t, q, v: eps - capture_measure(q, v, qu), +1)]
         if self.impulsive:
             gs.append(Guard("rho", lambda t, q, v: float(v[k]) * self.active_acc(q, v), -1))
+        if self.stall_exit:
+            p = int(self.robot.passive_idx[0])
+            gs.append(Guard("passive_apex", lambda t, q, v: float(v[p]), 0))
         return gs
 
     def on_guard(self, name: str, t: float, q: FloatArray, v: FloatArray) -> list[Reset]:
         """Brake (3.47) on ρ; finish on capture."""
         if name == "rho":
             return [ActiveVelocityTarget([0.0], "rho_brake")]
+        if name == "passive_apex":
+            if t - self._t_apex >= 0.25:
+                self._t_apex = float(t)
+                d = self.E_des - float(self.robot.energy(q, v))
+                prev, self._d_prev = self._d_prev, d
+                if prev is not None and abs(d) < 0.1 * self.E_des and abs(d - prev) < 0.5 * abs(d):
+                    self._stalled = True
+                    self.stalls.append((float(t), d))
+            return []
         self._captured = True
         return []
 
     def on_reset_done(self, t: float, q: FloatArray, v: FloatArray) -> None:
-        """Done once captured."""
-        self.done = self._captured
+        """Done once captured (or, with ``stall_exit``, stalled)."""
+        self.done = self._captured or self._stalled
 
 
 # ----------------------------------------------------------------------- Appendix A
