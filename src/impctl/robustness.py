@@ -122,8 +122,12 @@ def robustness_run(
     gain: float = IMPULSE_GAIN,
     torque_limit: float | None = None,
     t_end: float | None = None,
+    options: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """One perturbed run (module docstring); JSON-able result.
+
+    ``options``: further scenario parameters or policy options for :func:`impctl.policy`
+    (e.g. the levers of ``docs/policies.md``: ``{"stroke": "deficit", "hold": "feedback"}``).
 
     Returns:
         ``{"scenario", "period_s", "rng_seed", "success", "swingup_time_s", "peak_torque_Nm",
@@ -142,7 +146,18 @@ def robustness_run(
     case = CASES[scenario]
     limit = case.torque_limit if torque_limit is None else float(torque_limit)
     rng = np.random.default_rng(rng_seed)
-    pol = policy(scenario, handover=handover, adapt=adapt, torque_limit=limit, impulse_gain=gain)
+    extra = dict(options or {})
+    for key in ("handover", "adapt", "torque_limit", "impulse_gain"):
+        if key in extra:
+            raise RobustnessError(f"option {key!r} has its own argument; do not pass it in options")
+    pol = policy(
+        scenario,
+        handover=handover,
+        adapt=adapt,
+        torque_limit=limit,
+        impulse_gain=gain,
+        **extra,
+    )
     params = pol.params
     t0 = float(params.get("t0", 0.0))
     t_stop = float(params["t_end"]) if t_end is None else float(t_end)
@@ -189,8 +204,10 @@ def robustness_run(
     }
 
 
-def _runs(args: list[tuple[str, float, int, str, str]]) -> list[dict[str, Any]]:
-    return [robustness_run(s, p, k, handover=h, adapt=a) for s, p, k, h, a in args]
+def _runs(
+    args: list[tuple[str, float, int, str, str, dict[str, Any] | None]],
+) -> list[dict[str, Any]]:
+    return [robustness_run(s, p, k, handover=h, adapt=a, options=o) for s, p, k, h, a, o in args]
 
 
 def robustness_table(
@@ -204,12 +221,15 @@ def robustness_table(
     workers: int = 1,
     scheduler: str | None = None,
     progress: Callable[[int, int], None] | None = None,
+    options: Mapping[str, Any] | None = None,
 ) -> list[dict[str, Any]]:
     """Success rate, swing-up time and peak torque per (scenario, period), over ``runs`` runs.
 
     Runs go to local processes (``workers`` > 1), the calling process (``workers`` ≤ 1), or
     a Dask scheduler (``scheduler="tcp://host:port"``), in batches of one (scenario, period)
     cell; run k of a cell uses RNG seed ``rng_seed + k`` (the same plants in every cell).
+
+    ``options`` go to every run (:func:`robustness_run`).
 
     Returns:
         One row per (scenario, period): ``scenario``, ``label``, ``period_ms``, ``runs``,
@@ -228,7 +248,8 @@ def robustness_table(
     if any(not p > 0 for p in periods):
         raise RobustnessError(f"control periods must be > 0 s, got {list(periods)}")
     cells = [(s, float(p)) for s in scenarios for p in periods]
-    jobs = [[(s, p, rng_seed + k, handover, adapt) for k in range(runs)] for s, p in cells]
+    opts = dict(options) if options else None
+    jobs = [[(s, p, rng_seed + k, handover, adapt, opts) for k in range(runs)] for s, p in cells]
     total = len(cells) * runs
     done = 0
     results: list[list[dict[str, Any]] | None] = [None] * len(cells)
@@ -270,12 +291,17 @@ def robustness_table(
         results[i] = sorted(parts[i], key=lambda r: r["rng_seed"])
     rows = []
     for (s, p), res in zip(cells, results):
-        rows.append(_row(s, p, res or [], handover, adapt))
+        rows.append(_row(s, p, res or [], handover, adapt, opts))
     return rows
 
 
 def _row(
-    scenario: str, period: float, res: list[dict[str, Any]], handover: str, adapt: str = "none"
+    scenario: str,
+    period: float,
+    res: list[dict[str, Any]],
+    handover: str,
+    adapt: str = "none",
+    options: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     ok = [r for r in res if r["success"]]
     times = np.array([r["swingup_time_s"] for r in ok], float)
@@ -298,6 +324,7 @@ def _row(
         "torque_limit_Nm": CASES[scenario].torque_limit,
         "handover": handover,
         "adapt": adapt,
+        "options": dict(options or {}),
         "results": res,
     }
 

@@ -1,7 +1,8 @@
 """``impctl robustness``: swing-up success under model error, noise and sampled control.
 
 * ``impctl robustness SCENARIO [SCENARIO ...] [--runs N] [--periods 1,2,5] [--handover roa]
-  [--workers N | --scheduler ADDR] [--json OUT] [--markdown OUT]`` prints the table of
+  [--adapt MODE] [--set KEY=VALUE ...] [--workers N | --scheduler ADDR] [--json OUT]
+  [--markdown OUT]`` prints the table of
   :func:`impctl.robustness.robustness_table` (``all`` = every swing-up of Chs. 2–3) and writes
   it, with every run, as JSON and/or Markdown.
 """
@@ -57,6 +58,15 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         choices=("none", "apex", "identify", "identify+apex"),
         help="energy adaptation of the swing-up (default none: the seed's laws)",
     )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        dest="options",
+        help="scenario parameter or policy option for every run, e.g. --set stroke=deficit "
+        "(repeatable; numbers and true/false are converted)",
+    )
     add_rng_seed(p, default="0", help="seed of the first run (default 0)", dest="seed")
     p.add_argument(
         "--workers",
@@ -84,6 +94,24 @@ def _int(text: str, what: str, lo: int) -> int:
     return val
 
 
+def _options(items: list[str]) -> dict[str, object]:
+    out: dict[str, object] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise RobustnessCliError(f"--set needs KEY=VALUE, got {item!r}")
+        val: object = text
+        if text.lower() in ("true", "false"):
+            val = text.lower() == "true"
+        else:
+            try:
+                val = float(text)
+            except ValueError:
+                pass
+        out[key.strip()] = val
+    return out
+
+
 def _run(args: argparse.Namespace) -> int:
     from impctl._io import write_json
     from impctl.robustness import CASES, format_table, robustness_table
@@ -93,6 +121,7 @@ def _run(args: argparse.Namespace) -> int:
     if bad:
         raise RobustnessCliError(f"unknown swing-up {bad[0]!r}; valid: {', '.join(CASES)} or 'all'")
     runs = _int(args.runs, "--runs", 1)
+    options = _options(list(args.options))
     seed = _int(args.seed, "--rng-seed", 0)
     workers = _int(args.workers, "--workers", 1)
     try:
@@ -118,13 +147,20 @@ def _run(args: argparse.Namespace) -> int:
         workers=workers,
         scheduler=args.scheduler,
         progress=_progress,
+        options=options,
     )
     table = format_table(rows)
     print(table)
     if args.json_out is not None:
         write_json(
             args.json_out,
-            {"rows": rows, "runs": runs, "handover": args.handover, "adapt": args.adapt},
+            {
+                "rows": rows,
+                "runs": runs,
+                "handover": args.handover,
+                "adapt": args.adapt,
+                "options": options,
+            },
         )
     if args.md_out is not None:
         from impctl._io import atomic_write
