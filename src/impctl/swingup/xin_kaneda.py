@@ -243,7 +243,11 @@ class StorageFunctionSwingUp:
                 self._t_apex = float(t)
                 d = self.E_des - float(self.robot.energy(q, v))
                 prev, self._d_prev = self._d_prev, d
-                if prev is not None and abs(d) < 0.1 * self.E_des and abs(d - prev) < 0.5 * abs(d):
+                if (
+                    prev is not None
+                    and abs(d) < self.stall_band * self.E_des
+                    and abs(d - prev) < 0.5 * abs(d)
+                ):
                     self._stalled = True
                     self.stalls.append((float(t), d))
             return []
