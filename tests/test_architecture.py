@@ -39,6 +39,10 @@ BIG_MODULES = {
     "impctl.runners.scenario": ("the scenario file format is one schema and its validation"),
     "impctl.runners.sweeps": ("the sweep runners share their grid and cap handling"),
     "impctl.runners.swingup": ("the Chapter 2-3 scenario runners share their set-up helpers"),
+    "impctl.swingup.rest_to_rest": (
+        "the rest-to-rest stage: the seed's and the deficit stroke rule share one hold/brake "
+        "state machine"
+    ),
     "impctl.safe_fall.library": ("building, hashing and loading a library belong together"),
     "impctl.safe_fall.mujoco_model": (
         "the URDF-to-MuJoCo translation is one builder with its geometry helpers"

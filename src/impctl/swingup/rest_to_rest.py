@@ -1,5 +1,8 @@
 """Impulsive velocity change, braking and rest-to-rest maneuvers, Eqs. (3.11)–(3.31).
 
+Over 400 lines: the rest-to-rest stage with the seed's stroke rule and the deficit rule
+(``stroke="deficit"``, its maneuver prediction) is one hold/maneuver/brake state machine.
+
 Robot-agnostic for one actuator (Acrobot: link 2 in [−α, α], Sec. 3.3.1; Pendubot: link 1 in
 [π/2 − α, π/2 + α], Sec. 2.2): with v̇_a = a + b τ (:mod:`impctl.swingup.holding`) and the
 effective inertia m = 1/b,
