@@ -203,3 +203,17 @@ def test_pendubot_deficit_strokes_rescue_a_run_the_held_joint_alone_does_not():
     deficit = {**base, "stroke": "deficit", "alpha_max": 0.35}
     on = robustness_run("pendubot_p2_swingup", 1e-3, 4, options=deficit, **kw)
     assert on["success"] and on["peak_torque_Nm"] <= 30.0 + 1e-9
+
+
+def test_rollout_model_identified_gives_the_hand_over_the_identified_plant():
+    from impctl.errors import AdaptationError
+    from impctl.swingup.identify import IdentifiedModel
+
+    kw = {"handover": "roa", "torque_limit": 125.0, "adapt": "identify+apex"}
+    nominal = build_swingup("acrobot_swingup_impulsive", **kw).controller
+    ident = build_swingup("acrobot_swingup_impulsive", rollout_model="identified", **kw)
+    assert not isinstance(nominal.inner.robot, IdentifiedModel)
+    assert ident.controller.inner.robot is ident.controller.model  # updated as p̂ is
+    assert isinstance(ident.controller.model, IdentifiedModel)
+    with pytest.raises(AdaptationError, match="rollout_model"):
+        build_swingup("acrobot_swingup_impulsive", rollout_model="plant", **kw)

@@ -261,7 +261,14 @@ def _handover(
         raise ScenarioError(f"adapt must be one of {', '.join(ADAPT_MODES)}, got {adapt!r}")
     if adapt == "none":
         return ctrl
-    return EnergyAdaptation(ctrl, staged, robot, mode=adapt, gain=float(p.get("apex_gain", 1.0)))
+    return EnergyAdaptation(
+        ctrl,
+        staged,
+        robot,
+        mode=adapt,
+        gain=float(p.get("apex_gain", 1.0)),
+        rollout_model=str(p.get("rollout_model", "nominal")),
+    )
 
 
 def _roa_handover(
@@ -768,6 +775,14 @@ def _declared() -> dict[str, tuple[Any, ...]]:
             choices=("none", "apex", "identify", "identify+apex"),
             doc="as a policy: correct the energy target at passive apexes ('apex'), after "
             "identifying the energy from the samples ('identify')",
+        ),
+        Param(
+            "rollout_model",
+            "str",
+            default="nominal",
+            choices=("nominal", "identified"),
+            doc="with adapt = 'identify...': run the hand-over's rollout test on the nominal "
+            "or the identified model",
         ),
         Param(
             "apex_gain",

@@ -84,6 +84,8 @@ class EnergyAdaptation:
         q_up: Upright configuration.
         gain: κ of the apex rule (1: the whole deficit per apex).
         d_max: Largest |deficit| the apex rule acts on [J] (default 0.1 E_des: ±5 % links).
+        rollout_model: ``"identified"`` (with identification): the ROA hand-over's rollout
+            test simulates the identified model instead of the nominal one.
 
     Attributes:
         offset: Current correction of the energy target [J].
@@ -91,8 +93,8 @@ class EnergyAdaptation:
         identifier: The :class:`EnergyIdentifier` (``mode="identify"``), else None.
 
     Raises:
-        AdaptationError: Unknown mode, κ not in (0, 2), d_max ≤ 0, or (``identify``) a robot
-            that is not a planar two-revolute chain.
+        AdaptationError: Unknown mode or rollout model, κ not in (0, 2), d_max ≤ 0, or
+            (``identify``) a robot that is not a planar two-revolute chain.
     """
 
     def __init__(
@@ -107,6 +109,7 @@ class EnergyAdaptation:
         d_max: float | None = None,
         stall: float = 0.5,
         min_interval: float = 0.25,
+        rollout_model: str = "nominal",
     ) -> None:
         if mode not in ADAPT_MODES[1:]:
             raise AdaptationError(
@@ -114,6 +117,10 @@ class EnergyAdaptation:
             )
         if not 0.0 < gain < 2.0:
             raise AdaptationError(f"apex gain κ must be in (0, 2), got {gain}")
+        if rollout_model not in ("nominal", "identified"):
+            raise AdaptationError(
+                f"rollout_model must be 'nominal' or 'identified', got {rollout_model!r}"
+            )
         self.inner, self.staged, self.robot, self.mode = inner, staged, robot, mode
         self.q_up = np.asarray(q_up, float)
         self.gain = float(gain)
@@ -130,6 +137,8 @@ class EnergyAdaptation:
             self.identifier = EnergyIdentifier(p_n)
             self.model = IdentifiedModel(robot, p_n)
             self._install_model()
+            if rollout_model == "identified" and hasattr(inner, "roa"):
+                inner.robot = self.model  # the hand-over's rollouts run on the identified plant
         self.offset = 0.0
         self.apexes: list[tuple[float, float, bool]] = []
         self._vp_prev: float | None = None
