@@ -217,3 +217,10 @@ def test_rollout_model_identified_gives_the_hand_over_the_identified_plant():
     assert isinstance(ident.controller.model, IdentifiedModel)
     with pytest.raises(AdaptationError, match="rollout_model"):
         build_swingup("acrobot_swingup_impulsive", rollout_model="plant", **kw)
+
+
+def test_robustness_cli_set_needs_key_value(capsys):
+    from impctl.cli import main
+
+    assert main(["robustness", "acrobot_xin_kaneda", "--runs", "1", "--set", "finish"]) == 2
+    assert "KEY=VALUE" in capsys.readouterr().err
