@@ -839,6 +839,14 @@ def _declared() -> dict[str, tuple[Any, ...]]:
         required=True,
         doc="energy band of the rest-to-rest maneuvers (Sec. 3.3.2)",
     )
+    alpha_max = Param(
+        "alpha_max",
+        "float",
+        unit="rad",
+        **pos,
+        hi=1.5,
+        doc="stroke = 'deficit': half-width of the range the maneuvers may use (default alpha)",
+    )
     storage = (
         Param("kp", "float", **pos, hi=1e4, required=True, doc="k_p of Eq. (3.38)"),
         Param("kd", "float", **pos, hi=1e4, required=True, doc="k_d of Eq. (3.38)"),
@@ -923,15 +931,7 @@ def _declared() -> dict[str, tuple[Any, ...]]:
                 doc="half-width of the rest-to-rest range (Sec. 2.3)",
             ),
             delta,
-            Param(
-                "alpha_max",
-                "float",
-                unit="rad",
-                **pos,
-                hi=1.5,
-                doc="stroke = 'deficit': half-width of the range the maneuvers may use "
-                "(default alpha)",
-            ),
+            alpha_max,
             Param(
                 "transfer_duration",
                 "float",
@@ -960,15 +960,7 @@ def _declared() -> dict[str, tuple[Any, ...]]:
                 required=True,
                 doc="half-width of the rest-to-rest range (Sec. 3.3.2.2)",
             ),
-            Param(
-                "alpha_max",
-                "float",
-                unit="rad",
-                **pos,
-                hi=1.5,
-                doc="stroke = 'deficit': half-width of the range the maneuvers may use "
-                "(default alpha)",
-            ),
+            alpha_max,
             delta,
         ),
         "run_acrobot_impulsive": common

@@ -44,8 +44,6 @@ FloatArray = NDArray[np.float64]
 #: (about 2 000 states per direction) stay on SciPy's tree and never import Numba.
 COMPILED_INDEX_MIN_STATES = 10_000
 
-_QUERY: Any = None
-
 
 def compiled_index_available() -> bool:
     """Whether Numba imports (the compiled tree needs it)."""
@@ -54,16 +52,6 @@ def compiled_index_available() -> bool:
     except ImportError:
         return False
     return True
-
-
-def _compile() -> Any:
-    """The compiled query (Numba is imported, and the kernel compiled or loaded, on first use)."""
-    global _QUERY
-    if _QUERY is None:
-        from impctl.safe_fall._kernels import knn_query
-
-        _QUERY = knn_query
-    return _QUERY
 
 
 class CompiledKDTree:
@@ -79,7 +67,7 @@ class CompiledKDTree:
         if pts.ndim != 2 or len(pts) == 0:
             raise ValueError(f"points must be a non-empty (N, d) array, got shape {pts.shape}")
         self.n, self.m = pts.shape
-        from impctl.safe_fall._kernels import build_tree
+        from impctl.safe_fall._kernels import build_tree, knn_query
 
         cap = 4 * (self.n // max(1, leafsize)) + 8  # ≥ the nodes of any median-split tree
         order = np.arange(self.n, dtype=np.int64)
@@ -94,21 +82,15 @@ class CompiledKDTree:
         self._hi = np.ascontiguousarray(hi[:nodes])
         self._child = np.ascontiguousarray(child[:nodes])
         self._start = np.ascontiguousarray(start[: nodes + 1])
-        self._query = _compile()
+        #: The tree's arrays in the order the kernels take them (data … node starts).
+        self.arrays = (self._data, self._perm, self._lo, self._hi, self._child, self._start)
+        self._query = knn_query
         self.query(self._data[0])  # compiles (or loads from the cache) now, not on a decision
-
-    @property
-    def arrays(self) -> tuple[Any, ...]:
-        """The tree's arrays in the order the kernels take them (data … node starts)."""
-        return (self._data, self._perm, self._lo, self._hi, self._child, self._start)
 
     @property
     def nbytes(self) -> int:
         """Memory of the tree's arrays [bytes]."""
-        return int(
-            sum(a.nbytes for a in (self._data, self._perm, self._lo, self._hi, self._child))
-            + self._start.nbytes
-        )
+        return int(sum(a.nbytes for a in self.arrays))
 
     def query(
         self,
@@ -122,12 +104,7 @@ class CompiledKDTree:
         out_i = np.empty(k, dtype=np.int64)
         b = float(distance_upper_bound)
         self._query(
-            self._data,
-            self._perm,
-            self._lo,
-            self._hi,
-            self._child,
-            self._start,
+            *self.arrays,
             np.ascontiguousarray(x, dtype=np.float64),
             int(k),
             (1.0 + eps) ** 2,

@@ -26,7 +26,6 @@ step is a KD-tree query and two small matrix products: O(log N) and a few µs.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -193,10 +192,10 @@ class LocalPlanes:
         library, such a plane moved v_a by 3 500 deg/s and landed 16 deg off while the nearest
         state was at a third of the typical neighbour distance (bench/README.md).
 
-        On the compiled tree each query after the first is bounded by the distance of the
-        farthest of the previous ``m`` states (they are all within it, so the ``m`` nearest
-        are too: the exact answer is unchanged, and a point far from the library does not make
-        the search visit most of the tree).
+        On the compiled tree the loop is one compiled call, whose queries after the first are
+        bounded by the distance of the farthest of the previous ``m`` states (they are all
+        within it, so the ``m`` nearest are too: the exact answer is unchanged, and a point far
+        from the library does not make the search visit most of the tree).
 
         Returns:
             (x on the manifold, index of the nearest library state of the last projection).
@@ -205,9 +204,8 @@ class LocalPlanes:
         s = self.scale
         m = int(min(m, len(self.x)))
         i = -1
-        compiled = isinstance(self.tree, CompiledKDTree)
-        if compiled and self.va.step in (None, 1):  # the whole loop in one compiled call
-            from impctl.safe_fall._kernels import project_median
+        if isinstance(self.tree, CompiledKDTree) and self.va.step in (None, 1):
+            from impctl.safe_fall._kernels import project_median  # the loop in one call
 
             i = project_median(
                 x,
@@ -217,13 +215,8 @@ class LocalPlanes:
                 np.empty((m, self.solve_va.shape[1])),
             )
             return x, int(i)
-        bound = math.inf
-        nb = np.empty(0, dtype=np.intp)
-        for k in range(iterations):
-            if compiled and k > 0:  # the m nearest lie within the farthest previous one's ball
-                far = float(np.max(np.linalg.norm((x - self.x[nb]) * s, axis=1)))
-                bound = far * (1.0 + 1e-9) + 1e-300
-            _, nb = self.tree.query(x * s, k=m, eps=eps, distance_upper_bound=bound)
+        for _ in range(iterations):
+            _, nb = self.tree.query(x * s, k=m, eps=eps)
             nb = np.atleast_1d(nb)
             r = np.einsum("kij,kj->ki", self.normals[nb], (x - self.centre[nb]) * s)
             steps = np.einsum("kaj,kj->ka", self.solve_va[nb], r)
