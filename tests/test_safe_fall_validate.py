@@ -264,6 +264,43 @@ def test_pinned_pivot_replay_reproduces_the_planned_change():
         assert abs(achieved - math.degrees(wrap_angle(shot.psi_E - psi_def))) < 1.0
 
 
+def test_pinned_replay_converges_at_first_order_in_the_pin_time_constant():
+    """The pinned replay's miss is the soft pin giving way: halving its time constant halves it.
+
+    humanoid7_foot +20 deg (the largest impulse sets): 2.59, 1.70, 1.04 deg at 2, 1, 0.5 ms
+    measured; with the step a tenth of the time constant, the miss falls by a factor 1.5–2.5 per
+    halving and is under 1.1 deg at 0.5 ms (0.34 deg at 0.125 ms).
+    """
+    from impctl.safe_fall.nominal import default_fall_direction
+    from impctl.safe_fall.online import SafeFallPlanner, wrap_angle
+
+    robot = cached_robot("humanoid7_foot")
+    q0, v0 = initial_state(robot)
+    psi_def, qA, vA = default_fall_direction(robot, q0, v0)
+    vp, shot, _, _ = SafeFallPlanner(robot).refine(qA, vA, psi_def + math.radians(20.0))
+    planned = math.degrees(wrap_angle(shot.psi_E - psi_def))
+    miss = []
+    for tc in (2e-3, 1e-3, 5e-4):
+        cm = build_contact_model(
+            robot, detectors=False, pinned=True, pin_time_constant=tc, timestep=tc / 10
+        )
+        run = simulate_contact(cm, q0, v0, vp[robot.active_idx], realisation="ideal")
+        achieved = math.degrees(wrap_angle(math.radians(run.psi_E_deg) - psi_def))
+        miss.append(abs(achieved - planned))
+    assert miss[0] > 1.5  # the default pin (2 ms) gives way: the miss is real, not noise
+    for coarse, fine in zip(miss, miss[1:]):
+        assert 1.4 < coarse / fine < 2.6, miss
+    assert miss[-1] < 1.1
+
+
+def test_contact_model_refuses_a_non_positive_time_constant_or_step():
+    robot = cached_robot("humanoid7_foot")
+    with pytest.raises(ContactModelError, match="pin time constant"):
+        build_contact_model(robot, detectors=False, pin_time_constant=0.0)
+    with pytest.raises(ContactModelError, match="timestep"):
+        build_contact_model(robot, detectors=False, timestep=math.nan)
+
+
 def test_contact_feasible_request_outside_its_range_is_one_line_exit_2(capsys):
     """+30 deg on humanoid7_foot cannot stay in the mu = 0.8 cone up to phi = 31 deg."""
     argv = ["safe-fall", "validate", "humanoid7_foot", "--change", "30", "--contact-feasible",

@@ -255,7 +255,13 @@ class ContactModel:
 
 
 def build_contact_model(
-    robot: Robot, friction: float = 0.8, *, detectors: bool = True, pinned: bool = False
+    robot: Robot,
+    friction: float = 0.8,
+    *,
+    detectors: bool = True,
+    pinned: bool = False,
+    pin_time_constant: float = PIN_SOLREF,
+    timestep: float = TIMESTEP,
 ) -> ContactModel:
     """Build the floating-base MuJoCo model of a safe-fall robot (see the module docstring).
 
@@ -268,6 +274,10 @@ def build_contact_model(
         pinned: Hold the pivot point to the world by a ball-joint equality (bilateral, no slip)
             and take the stance foot off the floor: the planner's point foot in MuJoCo, the
             reference that isolates what the unilateral frictional contact changes.
+        pin_time_constant: Time constant of the pivot pin and the joint locks [s]. The pinned
+            replay of a plan converges to the plan at first order in it (the soft pin gives
+            way under the impulse sets before it holds).
+        timestep: Step of the simulation [s] (keep it ≤ a tenth of the time constants).
 
     Raises:
         ContactModelError: μ ≤ 0 or not finite, the robot lacks the Euler joints, a non-revolute
@@ -275,6 +285,9 @@ def build_contact_model(
     """
     if not (isinstance(friction, (int, float)) and math.isfinite(friction) and friction > 0):
         raise ContactModelError(f"friction must be a finite number > 0, got {friction}")
+    for what, value in (("pin time constant", pin_time_constant), ("timestep", timestep)):
+        if not (math.isfinite(value) and value > 0):
+            raise ContactModelError(f"the {what} must be a finite number > 0 [s], got {value}")
     m = robot.model
     names = [str(n) for n in m.names]
     for j in ("alpha", "beta", "gamma"):
@@ -307,7 +320,7 @@ def build_contact_model(
     spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
     spec.compiler.boundmass = 1e-7
     spec.compiler.boundinertia = 1e-10
-    spec.option.timestep = TIMESTEP
+    spec.option.timestep = float(timestep)
     spec.option.gravity = np.array(m.gravity.linear, float)
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
@@ -416,7 +429,7 @@ def build_contact_model(
             name2="world",
         )
         pin_eq.data[:3] = np.asarray(pivot_X.translation, float)
-        pin_eq.solref = [PIN_SOLREF, 1.0]
+        pin_eq.solref = [float(pin_time_constant), 1.0]
 
     active_names = [robot.coordinate_names[i] for i in robot.active_idx]
     for jn in active_names:
@@ -430,7 +443,7 @@ def build_contact_model(
             act.ctrlrange = [-lim, lim]
         eq = spec.add_equality(name=f"lock_{jn}", type=mujoco.mjtEq.mjEQ_JOINT, name1=jn)
         eq.active = False
-        eq.solref = [PIN_SOLREF, 1.0]
+        eq.solref = [float(pin_time_constant), 1.0]
 
     mm = spec.compile()
     qpos = np.array([mm.jnt_qposadr[mm.joint(n).id] for n in active_names], dtype=int)
