@@ -381,3 +381,17 @@ def test_point_foot_plan_turns_the_sole_through_the_floor_the_edge_end_plan_does
     gr = ground_reaction(end, tr)
     after = [i for i in range(len(tr.t)) if tr.t[i] > t_A and gr.phi_deg[i] <= 70.0]
     assert max(float(gr.friction_ratio[i]) for i in after) <= mu
+
+
+def test_validate_pin_ms_sets_the_reference_pin_and_refuses_zero(tmp_path, capsys):
+    out = tmp_path / "v.json"
+    argv = ["safe-fall", "validate", "humanoid7_foot", "--change", "10", "--realisation",
+            "ideal", "--pin-ms", "0.5", "--json", str(out)]  # fmt: skip
+    assert main(argv) == 0
+    pinned = json.loads(out.read_text())["pinned_pivot_ideal"]
+    assert pinned["pin_time_constant_s"] == pytest.approx(5e-4)
+    assert abs(pinned["difference_to_plan_deg"]) < 0.1  # 0.037 deg measured at 0.5 ms
+    capsys.readouterr()
+    assert main(argv[:-4] + ["--pin-ms", "0"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "--pin-ms" in err and "> 0 ms" in err

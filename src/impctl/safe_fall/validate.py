@@ -49,6 +49,8 @@ from numpy.typing import NDArray
 from impctl.errors import LibraryError, UnreachableTargetError
 from impctl.safe_fall.foot_pivot import rerooted_at_support, support_pivot
 from impctl.safe_fall.mujoco_model import (
+    PIN_SOLREF,
+    TIMESTEP,
     ContactModel,
     build_contact_model,
     placed_on_floor,
@@ -498,6 +500,7 @@ def validate_safe_fall(
     contact_sole: bool = True,
     contact_pivot: str = "edge-end",
     contact_sole_lift: float = 0.0,
+    pin_time_constant: float = PIN_SOLREF,
     **plan_kwargs: Any,
 ) -> Validation:
     """Plan a safe fall (point-foot model) and replay it on a floor in MuJoCo.
@@ -612,7 +615,14 @@ def validate_safe_fall(
     # not for a plan that moves its pivot to the edge's end at A (one pin is not that model)
     pinned: ContactRun | None = None
     if not (contact_record and str(contact_record.get("pivot", "")).startswith("edge end")):
-        cm_pin = build_contact_model(robot, friction, detectors=False, pinned=True)
+        cm_pin = build_contact_model(
+            robot,
+            friction,
+            detectors=False,
+            pinned=True,
+            pin_time_constant=pin_time_constant,
+            timestep=min(TIMESTEP, pin_time_constant / 10.0),
+        )
         pinned = simulate_contact(cm_pin, q0, v0, va_plus, realisation="ideal", t_max=t_max)
     t_contact = time.perf_counter() - t0
     psi_def = pm["psi_default_deg"]
@@ -674,6 +684,7 @@ def validate_safe_fall(
             "change_deg": change(pinned.psi_E_deg, psi_def),
             "difference_to_plan_deg": change(pinned.psi_E_deg, psi_def) - pm["change_deg"],
             "reached_phi_E": pinned.reached_phi_E,
+            "pin_time_constant_s": pin_time_constant,
         },
         "seconds": {
             "contact_model": t_model,

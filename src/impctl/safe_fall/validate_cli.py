@@ -24,6 +24,16 @@ def _friction(text: str) -> float:
     return x
 
 
+def _positive_ms(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"--pin-ms {text!r} is not a number") from exc
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"--pin-ms {text}: the time constant must be > 0 ms")
+    return value
+
+
 def _add_validate(ss) -> None:
     """``impctl safe-fall validate``: the planned fall replayed on a floor in MuJoCo."""
     va = ss.add_parser(
@@ -80,6 +90,14 @@ def _add_validate(ss) -> None:
         "(default phi_C)",
     )
     va.add_argument(
+        "--pin-ms",
+        type=_positive_ms,
+        default=2.0,
+        metavar="MS",
+        help="time constant [ms] of the pinned-pivot reference's pin (and joint locks); its "
+        "miss converges at first order in it (default 2)",
+    )
+    va.add_argument(
         "--pivot",
         choices=("support", "sidecar"),
         default="support",
@@ -121,7 +139,8 @@ def _validate_summary(m: dict[str, Any]) -> str:
     pp = m["pinned_pivot_ideal"]
     if pp is not None:
         lines.append(
-            f"  reference, pivot pinned to the floor (ideal): {pp['change_deg']:+.2f} deg "
+            f"  reference, pivot pinned to the floor (ideal, pin "
+            f"{pp['pin_time_constant_s'] * 1e3:g} ms): {pp['change_deg']:+.2f} deg "
             f"(vs plan {pp['difference_to_plan_deg']:+.2f})"
         )
     cf = m.get("contact_feasible_plan")
@@ -176,6 +195,7 @@ def _validate(args) -> int:
         contact_until_deg=args.contact_until,
         contact_pivot=args.contact_pivot,
         contact_sole_lift=args.sole_lift * 1e-3,
+        pin_time_constant=args.pin_ms * 1e-3,
         **({} if args.contact_feasible else {"workers": args.workers, "progress": True}),
     )
     print(_validate_summary(val.metrics))
