@@ -530,6 +530,8 @@ def validate_safe_fall(
             of the edge the foot rolls onto; the MuJoCo pivot site is there) or "point".
         contact_sole_lift: Height [m] the sole away from the pivot must keep after the first
             sample (the foot clearly rolls onto its pivot).
+        pin_time_constant: Time constant of the pinned-pivot reference's pin and joint locks
+            [s]; its step is a tenth of it (at most the contact model's step).
         **plan_kwargs: Passed to :func:`~impctl.safe_fall.run.run_safe_fall` (with
             ``contact_feasible``: ``torque_factor`` and ``impulse_duration`` only).
 
