@@ -42,6 +42,8 @@ __all__ = [
     "RobustnessError",
     "ContactEngineMissingError",
     "ContactModelError",
+    "OcpSolverError",
+    "OcpSolverMissingError",
     "RobotModelWarning",
 ]
 
@@ -212,3 +214,11 @@ class ContactEngineMissingError(ImpctlError, ImportError):
 
 class ContactModelError(ImpctlError, ValueError):
     """The robot cannot be put on a floor (no stance-foot collision geometry, bad friction)."""
+
+
+class OcpSolverError(ImpctlError, ValueError):
+    """An unknown optimal-control solver was asked for (the valid names are given)."""
+
+
+class OcpSolverMissingError(OcpSolverError, ImportError):
+    """The Crocoddyl OCP solver was asked for but ``import crocoddyl`` fails (install named)."""

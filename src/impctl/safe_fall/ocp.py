@@ -19,9 +19,12 @@ result reports SLSQP's status and the first-order (KKT) residual at its answer: 
 component of ∇f − Jᵀλ not held by an active torque bound (λ: SLSQP's multipliers, J by forward
 differences).
 
-Solver: Crocoddyl (box-FDDP) would be the natural choice in this ecosystem, but
-``pip install crocoddyl`` (3.2.1) would replace the installed example-robot-data 6 by 5, so
-it is not a dependency; SciPy's SLSQP is the fallback, with no extra dependency.
+Solvers (``FallOCP(..., solver=)``): ``"crocoddyl"`` poses the task for Crocoddyl's box-FDDP
+(:mod:`impctl.safe_fall.ocp_crocoddyl`, an optional extra: ``pip install crocoddyl`` 3.2.1 would
+replace example-robot-data 6 by 5, so it is installed with ``--no-deps``); ``"slsqp"`` is the
+transcription above, with no extra dependency; ``"auto"`` (default) takes Crocoddyl when it
+imports and SLSQP otherwise. Both report the change measured by the same event-based replay,
+:meth:`FallOCP.rollout`.
 """
 
 from __future__ import annotations
@@ -43,7 +46,7 @@ from impctl.safe_fall.settings import settings_for
 if TYPE_CHECKING:
     from impctl.robot import Robot
 
-__all__ = ["OcpResult", "FallOCP"]
+__all__ = ["OcpResult", "FallOCP", "fall_angles", "SOLVERS"]
 
 FloatArray = NDArray[np.float64]
 
@@ -61,8 +64,11 @@ class OcpResult:
         max_torque_ratio: max |τ| / effort; max_velocity_ratio: max |v_a| / velocity limit.
         solve_seconds: Wall time of the solve [s]; rollouts: simulated falls used.
         success: SLSQP's flag; message: its message.
-        iterations: SLSQP iterations; kkt_residual: first-order residual (module docstring)
-            [deg per normalised torque].
+        iterations: Solver iterations; kkt_residual: first-order residual (SLSQP: module
+            docstring, deg per normalised torque; Crocoddyl: its stopping criterion).
+        solver: ``"slsqp"`` or ``"crocoddyl"``.
+        predicted_change_deg: The change the solver's own transcription predicts (Crocoddyl:
+            ψ(q_T) at the end of its horizon; SLSQP: the replay itself) [deg].
     """
 
     change_deg: float
@@ -78,6 +84,34 @@ class OcpResult:
     message: str
     iterations: int = 0
     kkt_residual: float = math.nan
+    solver: str = "slsqp"
+    predicted_change_deg: float = math.nan
+
+
+#: The OCP solvers ``FallOCP(solver=...)`` accepts.
+SOLVERS = ("auto", "crocoddyl", "slsqp")
+
+
+def fall_angles(
+    model: pin.Model, data: pin.Data, q: FloatArray, c0: FloatArray, *, gradient: bool = False
+) -> tuple[float, float] | tuple[float, float, FloatArray, FloatArray]:
+    """Lean angle φ and fall direction ψ of the COM about the pivot c0 (Eqs. 5.4, 5.17).
+
+    With r = c(q) − c0: φ = atan2(‖r_xy‖, r_z), ψ = atan2(r_y, r_x). With ``gradient``, also
+    ∂φ/∂q and ∂ψ/∂q (shape (nv,)) from J = ``pin.jacobianCenterOfMass``:
+    ∂ψ = (r_x J_y − r_y J_x) / ‖r_xy‖², ∂φ = (r_z ∂ρ − ρ J_z) / ‖r‖², ∂ρ = (r_x J_x + r_y J_y) / ρ.
+    """
+    if not gradient:
+        r = pin.centerOfMass(model, data, q) - c0
+        return math.atan2(math.hypot(r[0], r[1]), r[2]), math.atan2(r[1], r[0])
+    J = pin.jacobianCenterOfMass(model, data, q)
+    r = data.com[0] - c0
+    rho2 = r[0] ** 2 + r[1] ** 2
+    rho = math.sqrt(rho2)
+    dpsi = (r[0] * J[1] - r[1] * J[0]) / rho2
+    drho = (r[0] * J[0] + r[1] * J[1]) / rho
+    dphi = (r[2] * drho - rho * J[2]) / (rho2 + r[2] ** 2)
+    return math.atan2(rho, r[2]), math.atan2(r[1], r[0]), dphi, dpsi
 
 
 #: Sharpness ρ of the KS aggregate of the velocity ratios.
@@ -100,6 +134,13 @@ class FallOCP:
         n_knots: Number of torque intervals.
         horizon: Length of the torque horizon [s] (default: the zero-torque fall from A to E).
         dt: RK4 step [s].
+        solver: ``"auto"`` (Crocoddyl's box-FDDP if ``import crocoddyl`` works, else SLSQP with
+            a one-line note on stderr), ``"crocoddyl"`` or ``"slsqp"`` (module docstring).
+
+    Raises:
+        OcpSolverMissingError: ``solver="crocoddyl"`` and Crocoddyl does not import.
+        UnreachableTargetError: An active joint has no effort limit, or the zero-torque fall
+            does not reach φ̄_E.
     """
 
     def __init__(
@@ -111,7 +152,11 @@ class FallOCP:
         n_knots: int = 8,
         horizon: float | None = None,
         dt: float = 2e-3,
+        solver: str = "auto",
     ) -> None:
+        from impctl.safe_fall.ocp_crocoddyl import resolve_solver
+
+        self.solver = resolve_solver(solver)
         self.robot = robot
         self.model = robot.model
         self.data = robot.model.createData()
@@ -137,14 +182,22 @@ class FallOCP:
         self.horizon = zero[1] if horizon is None else float(horizon)
 
     def _angles(self, q: FloatArray) -> tuple[float, float]:
-        com = pin.centerOfMass(self.model, self.data, q)
-        r = com - self._c0
-        return math.atan2(math.hypot(r[0], r[1]), r[2]), math.atan2(r[1], r[0])
+        return fall_angles(self.model, self.data, q, self._c0)  # type: ignore[return-value]
 
     def rollout(
-        self, u: FloatArray, horizon: float | None = None
+        self,
+        u: FloatArray,
+        horizon: float | None = None,
+        *,
+        n_knots: int | None = None,
+        dt: float | None = None,
     ) -> tuple[float, float, FloatArray, FloatArray, float]:
         """Simulate the fall under the knot torques ``u`` (flattened (n_knots, n_a)).
+
+        Each RK4 step holds the torque of the interval its midpoint lies in (zero from the
+        horizon on), so a replay whose step divides the interval applies every interval
+        exactly. ``n_knots`` and ``dt`` override the instance's (e.g. the replay of
+        Crocoddyl's per-node torques).
 
         Returns:
             (ψ_E [rad] (nan if φ̄_E is not reached), t_E [s], active velocities at every step
@@ -152,10 +205,11 @@ class FallOCP:
         """
         self.rollouts += 1
         T = self.horizon if horizon is None else horizon
-        U = np.asarray(u, float).reshape(self.n_knots, self.na)
+        nk = self.n_knots if n_knots is None else int(n_knots)
+        U = np.asarray(u, float).reshape(nk, self.na)
         n = self.robot.nv
         q, v = self.q_A.copy(), self.v_A.copy()
-        h = self.dt
+        h = self.dt if dt is None else float(dt)
         tau_full = np.zeros(n)
         model, data = self.model, self.data
         vs = []
@@ -163,11 +217,13 @@ class FallOCP:
         work = 0.0
         phi_prev, psi_prev = self._angles(q)
         t = 0.0
+        i = 0
         while t < self.t_max:
-            k = int(t / T * self.n_knots) if t < T else -1
+            mid = (i + 0.5) * h
+            k = int(mid / T * nk) if mid < T else -1
             tau_full[:] = 0.0
             if k >= 0:
-                tau_full[self.a] = U[min(k, self.n_knots - 1)]
+                tau_full[self.a] = U[min(k, nk - 1)]
 
             def f(qq: FloatArray, vv: FloatArray) -> FloatArray:
                 return pin.aba(model, data, qq, vv, tau_full)
@@ -181,7 +237,8 @@ class FallOCP:
             work += max(float(tau_a @ v[self.a]), 0.0) * h
             q = q + h * v + h * h / 6.0 * (a1 + a2 + a3)
             v = v + h / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
-            t += h
+            i += 1
+            t = i * h
             vs.append(v[self.a].copy())
             phi, psi = self._angles(q)
             if phi >= self.phi_E:
@@ -200,6 +257,7 @@ class FallOCP:
         max_iter: int = 100,
         ftol: float = 1e-6,
         x0: FloatArray | None = None,
+        **options,
     ) -> OcpResult:
         """Solve for a target change (tracking) or the extreme change in ``direction``.
 
@@ -207,11 +265,40 @@ class FallOCP:
             target_change_deg: ψ_E − ψ_ref to reach [deg]; None: maximise direction · change.
             direction: +1 or −1 (without a target).
             effort_weight: Weight of the normalised ∑(τ/τ_max)² of the tracking cost.
-            max_iter: SLSQP iterations.
-            ftol: SLSQP's tolerance on the cost [deg or deg²].
+            max_iter: Solver iterations (Crocoddyl: per solve of its weight continuation).
+            ftol: SLSQP's tolerance on the cost [deg or deg²] (SLSQP only).
             x0: Start, knot torques / effort limits (n_knots · n_a values in [−1, 1]);
                 default zero (e.g. :meth:`impulse_start` warm-starts from an impulse set).
+                Crocoddyl takes it as the start of its per-node controls, each knot's value
+                held over its nodes.
+            options: Keywords of :meth:`~impctl.safe_fall.ocp_crocoddyl.CrocoddylFallOCP.solve`
+                (Crocoddyl only; e.g. ``nodes``, ``integrator``).
         """
+        if self.solver == "crocoddyl":
+            from impctl.safe_fall.ocp_crocoddyl import CrocoddylFallOCP
+
+            ctor = {k: options.pop(k) for k in ("nodes", "integrator") if k in options}
+            return CrocoddylFallOCP(self, **ctor).solve(
+                target_change_deg=target_change_deg,
+                direction=direction,
+                effort_weight=effort_weight,
+                max_iter=max_iter,
+                x0=x0,
+                **options,
+            )
+        if options:
+            raise TypeError(f"SLSQP takes no option(s) {', '.join(sorted(options))}")
+        return self._solve_slsqp(target_change_deg, direction, effort_weight, max_iter, ftol, x0)
+
+    def _solve_slsqp(
+        self,
+        target_change_deg: float | None,
+        direction: int,
+        effort_weight: float,
+        max_iter: int,
+        ftol: float,
+        x0: FloatArray | None,
+    ) -> OcpResult:
         t0 = time.perf_counter()
         n0 = self.rollouts
         scale = np.tile(self.effort, self.n_knots)
@@ -276,6 +363,8 @@ class FallOCP:
             message=str(res.message),
             iterations=int(res.nit),
             kkt_residual=kkt,
+            solver="slsqp",
+            predicted_change_deg=change_deg(x),
         )
 
     @staticmethod

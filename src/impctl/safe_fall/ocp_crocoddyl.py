@@ -1,0 +1,457 @@
+"""The safe-fall OCP (:mod:`impctl.safe_fall.ocp`) posed for Crocoddyl's box-FDDP.
+
+The task is :class:`~impctl.safe_fall.ocp.FallOCP`'s: from the state at φ̄_A, active torques
+within the URDF effort limits and active velocities within the URDF velocity limits change the
+fall direction ψ at φ̄_E (Eqs. 5.4, 5.17). Transcription (multiple shooting):
+
+* N nodes of Δt = T/N on the torque horizon T = ``FallOCP.horizon`` (the zero-torque fall's
+  A → E time), one control per node, then a coast of zero-torque nodes (controls boxed to 0)
+  up to the replay's event time t_E (a fixed point: re-posed after each solve until the end of
+  the coast is within ``coast_tol`` of t_E), so the terminal node *is* the event φ = φ̄_E;
+* dynamics and costs: :func:`solver_types`' ``FallDynamics``, a Python
+  ``DifferentialActionModelAbstract`` on a ``StateVector`` (nq = nv: the point-foot model's
+  joints are all revolute), q̈ = ``pin.aba``(q, v, S u), S selecting ``robot.active_idx``
+  (the three passive Euler joints of the pivot get no torque and have no control), with
+  ``pin.computeABADerivatives``; integrated by Crocoddyl's RK4 (``IntegratedActionModelRK``)
+  or explicit Euler. Crocoddyl's own ``DifferentialActionModelFreeFwdDynamics`` is *not* used:
+  the 3.2.1 wheels beside pin 4.1 compute q̈ without gravity (:func:`dynamics_consistent`);
+* control box = ± ``robot.effort_limit`` (box-FDDP's projected Newton step);
+* velocity limits as a soft quadratic barrier ½ w_b Σ ((|v_a| − (1 − margin) v̄)₊ / v̄)² at every
+  node, w_b raised ×10 (warm-started) until the replay keeps max |v_a|/v̄ ≤ 1 + ``velocity_tol``
+  or w_b reaches ``barrier_max``;
+* terminal cost ½ (180/π)² [wrap(ψ(q) − ψ*)² + w_φ (φ(q) − φ̄_E)²] (deg²), ψ, φ and their
+  exact gradients from ``pin.jacobianCenterOfMass`` (:func:`~impctl.safe_fall.ocp.fall_angles`),
+  Gauss–Newton Hessian; running cost ½ w_u Σ (τ/τ̄)² with w_u = 2 ``effort_weight`` n_knots / T,
+  the same regularisation as SLSQP's ``effort_weight`` Σ over its knots.
+
+What is *reported* is always the event-based replay of :meth:`FallOCP.rollout` (torques held per
+node, zero after the horizon, RK4 with a step that divides Δt, until φ = φ̄_E), as SLSQP's. A
+tracking miss of the replay is removed by shifting the tracked target and re-solving from the
+last answer (``corrections`` times at most). A range end is a far target ψ_ref ± ``far_deg``
+tracked within the box and the barrier (the quadratic's gradient is nearly constant there:
+almost a linear terminal cost). More controls than SLSQP's 8 knots (one per ~5 ms): the
+optimum can be larger.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import sys
+import time
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from impctl.errors import OcpSolverError, OcpSolverMissingError
+from impctl.safe_fall.ocp import SOLVERS, OcpResult, fall_angles
+from impctl.safe_fall.online import wrap_angle
+
+if TYPE_CHECKING:
+    from impctl.safe_fall.ocp import FallOCP
+
+__all__ = [
+    "CROCODDYL_INSTALL",
+    "CrocoddylFallOCP",
+    "crocoddyl_available",
+    "import_crocoddyl",
+    "resolve_solver",
+    "solver_types",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: The install command of the optional solver (``--no-deps``: its dependency
+#: example-robot-data-loaders would replace example-robot-data 6 by 5).
+CROCODDYL_INSTALL = "python -m pip install --no-deps crocoddyl==3.2.1 libcrocoddyl==3.2.1"
+
+_DEG2 = math.degrees(1.0) ** 2
+
+
+def crocoddyl_available() -> bool:
+    """True when ``import crocoddyl`` works."""
+    try:
+        import crocoddyl  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def import_crocoddyl() -> Any:
+    """The ``crocoddyl`` module; :class:`~impctl.errors.OcpSolverMissingError` names the install."""
+    try:
+        import crocoddyl
+    except ImportError as exc:
+        raise OcpSolverMissingError(
+            f"the Crocoddyl OCP solver is not installed: {CROCODDYL_INSTALL} "
+            "(or use --solver slsqp)"
+        ) from exc
+    return crocoddyl
+
+
+def resolve_solver(name: str) -> str:
+    """``"crocoddyl"`` or ``"slsqp"`` for a requested solver (``"auto"``: Crocoddyl if it imports).
+
+    Raises:
+        OcpSolverError: Not one of :data:`~impctl.safe_fall.ocp.SOLVERS`.
+        OcpSolverMissingError: ``"crocoddyl"`` without Crocoddyl installed.
+    """
+    if name not in SOLVERS:
+        raise OcpSolverError(f"unknown OCP solver {name!r}: use one of {', '.join(SOLVERS)}")
+    if name == "crocoddyl":
+        import_crocoddyl()
+        return name
+    if name == "auto":
+        if crocoddyl_available():
+            return "crocoddyl"
+        sys.stderr.write(
+            "impctl: note: Crocoddyl is not installed, the OCP uses SciPy's SLSQP "
+            f"({CROCODDYL_INSTALL})\n"
+        )
+        return "slsqp"
+    return name
+
+
+def dynamics_consistent(model: pin.Model) -> float:
+    """Largest |q̈| difference of Crocoddyl's compiled forward dynamics against ``pin.aba`` [rad/s²].
+
+    The check that keeps this module off Crocoddyl's compiled multibody code: the 3.2.1 wheels,
+    installed with ``--no-deps`` beside pin 4.1, are built against other Pinocchio headers and
+    read pin 4.1's model without its gravity (q̈ = 0 for a body at rest); ``pin.aba`` agrees
+    with M⁻¹(τ − h) from ``pin.crba`` and ``pin.rnea``.
+    """
+    cr = import_crocoddyl()
+    state = cr.StateMultibody(model)
+    dam = cr.DifferentialActionModelFreeFwdDynamics(
+        state, cr.ActuationModelFull(state), cr.CostModelSum(state, model.nv)
+    )
+    dd = dam.createData()
+    data = model.createData()
+    q = pin.neutral(model)
+    dam.calc(dd, np.concatenate([q, np.zeros(model.nv)]), np.zeros(model.nv))
+    a = pin.aba(model, data, q, np.zeros(model.nv), np.zeros(model.nv))
+    return float(np.max(np.abs(np.asarray(dd.xout) - a)))
+
+
+@functools.lru_cache(maxsize=1)
+def solver_types() -> type:
+    """The differential action model class, defined once Crocoddyl is imported."""
+    crocoddyl = import_crocoddyl()
+    base: Any = crocoddyl.DifferentialActionModelAbstract
+
+    class FallDynamics(base):
+        """ẍ of the point-foot fall and the OCP's costs, in Python Pinocchio (module docstring).
+
+        Running (``terminal=False``): q̈ = ABA(q, v, S u) with S selecting the active joints
+        (the passive pivot joints get no torque and have no control) and
+        ℓ = ½ w_u Σ (u/τ̄)² + ½ w_b Σ ((|v_a| − b)₊ / v̄)², b = (1 − margin) v̄.
+        Terminal: ℓ = ½ (180/π)² [wrap(ψ(q) − ψ*)² + w_φ (φ(q) − φ̄_E)²] + ½ w_bT Σ (…)₊²,
+        ψ, φ and their gradients from :func:`~impctl.safe_fall.ocp.fall_angles` (Eqs. 5.4,
+        5.17), Gauss–Newton Hessians.
+        """
+
+        def __init__(
+            self,
+            task: FallOCP,
+            *,
+            terminal: bool,
+            effort_weight: float,
+            barrier_weight: float,
+            margin: float,
+            psi_target: float = 0.0,
+            phi_weight: float = 0.0,
+        ) -> None:
+            m = task.model
+            super().__init__(crocoddyl.StateVector(m.nq + m.nv), task.na, 1)
+            self.model, self.pdata = m, m.createData()
+            self.nq, self.nv = m.nq, m.nv
+            self.active = np.asarray(task.a, int)
+            self.effort, self.vel = task.effort, task.vel
+            self.bound = (1.0 - margin) * task.vel
+            self.c0 = task._c0
+            self.phi_E = task.phi_E
+            self.terminal = terminal
+            self.w_u, self.w_b = effort_weight, barrier_weight
+            self.psi_target, self.w_phi = float(psi_target), phi_weight
+            self.u_lb, self.u_ub = -task.effort.copy(), task.effort.copy()
+
+        def _tau(self, u: FloatArray | None) -> FloatArray:
+            tau = np.zeros(self.nv)
+            if u is not None and not self.terminal:
+                tau[self.active] = u
+            return tau
+
+        def _excess(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
+            va = x[self.nq + self.active]
+            return np.maximum(np.abs(va) - self.bound, 0.0) / self.vel, np.sign(va)
+
+        def _angles(self, x: FloatArray, gradient: bool) -> Any:
+            return fall_angles(self.model, self.pdata, x[: self.nq], self.c0, gradient=gradient)
+
+        def calc(self, data: Any, x: FloatArray, u: FloatArray | None = None) -> None:
+            q, v = x[: self.nq], x[self.nq :]
+            data.xout[:] = pin.aba(self.model, self.pdata, q, v, self._tau(u))
+            e, _ = self._excess(x)
+            cost = 0.5 * self.w_b * float(e @ e)
+            if self.terminal:
+                phi, psi = self._angles(x, False)
+                r_psi = wrap_angle(psi - self.psi_target)
+                cost += 0.5 * _DEG2 * (r_psi**2 + self.w_phi * (phi - self.phi_E) ** 2)
+            elif u is not None:
+                cost += 0.5 * self.w_u * float(np.sum((u / self.effort) ** 2))
+            data.cost = cost
+
+        def calcDiff(self, data: Any, x: FloatArray, u: FloatArray | None = None) -> None:
+            q, v = x[: self.nq], x[self.nq :]
+            nq, nv = self.nq, self.nv
+            ddq_dq, ddq_dv, minv = pin.computeABADerivatives(
+                self.model, self.pdata, q, v, self._tau(u)
+            )
+            minv = np.triu(minv) + np.triu(minv, 1).T
+            data.Fx[:, :nv] = ddq_dq
+            data.Fx[:, nv:] = ddq_dv
+            data.Fu[:, :] = minv[:, self.active]
+            e, sgn = self._excess(x)
+            Lx = np.zeros(nq + nv)
+            Lxx = np.zeros((nq + nv, nq + nv))
+            iv = nq + self.active
+            Lx[iv] = self.w_b * e * sgn / self.vel
+            Lxx[iv, iv] = self.w_b * (e > 0) / self.vel**2
+            if self.terminal:
+                phi, psi, dphi, dpsi = self._angles(x, True)
+                r_psi = wrap_angle(psi - self.psi_target)
+                r_phi = phi - self.phi_E
+                Lx[:nq] += _DEG2 * (r_psi * dpsi + self.w_phi * r_phi * dphi)
+                Lxx[:nq, :nq] += _DEG2 * (np.outer(dpsi, dpsi) + self.w_phi * np.outer(dphi, dphi))
+                data.Lu[:] = 0.0
+                data.Luu[:, :] = 0.0
+            elif u is not None:
+                data.Lu[:] = self.w_u * u / self.effort**2
+                data.Luu[:, :] = np.diag(self.w_u / self.effort**2)
+            data.Lx[:] = Lx
+            data.Lxx[:, :] = Lxx
+            data.Lxu[:, :] = 0.0
+
+    return FallDynamics
+
+
+class CrocoddylFallOCP:
+    """The task of a :class:`~impctl.safe_fall.ocp.FallOCP` on Crocoddyl (module docstring).
+
+    Args:
+        task: The task (robot, state at φ̄_A, horizon, ψ_ref, the replay).
+        nodes: Shooting nodes N of the torque horizon (default: one per ~5 ms, at least 8).
+        integrator: ``"rk4"`` or ``"euler"``.
+    """
+
+    def __init__(self, task: FallOCP, *, nodes: int | None = None, integrator: str = "rk4") -> None:
+        if integrator not in ("rk4", "euler"):
+            raise OcpSolverError(f"unknown integrator {integrator!r}: use rk4 or euler")
+        self.crocoddyl = import_crocoddyl()
+        if task.model.nq != task.model.nv:
+            raise OcpSolverError(
+                f"{task.robot.name}: the Crocoddyl OCP needs a model with nq = nv (revolute and "
+                f"prismatic joints only), this one has nq = {task.model.nq}, nv = "
+                f"{task.model.nv}: use --solver slsqp"
+            )
+        self.task = task
+        self.T = float(task.horizon)
+        self.N = max(8, round(self.T / 0.005)) if nodes is None else int(nodes)
+        if self.N < 1:
+            raise OcpSolverError(f"nodes must be >= 1, got {self.N}")
+        self.node_dt = self.T / self.N
+        # replay step: the largest that divides the node interval and is <= the task's step
+        self.substeps = max(1, math.ceil(self.node_dt / task.dt - 1e-9))
+        self.replay_dt = self.node_dt / self.substeps
+        self.integrator = integrator
+
+    def _problem(
+        self,
+        psi_target: float,
+        effort_weight: float,
+        barrier_weight: float,
+        phi_weight: float,
+        margin: float,
+        coast: tuple[int, float],
+    ) -> Any:
+        cr = self.crocoddyl
+        task = self.task
+        Dynamics = solver_types()
+        # SLSQP's effort_weight Σ over n_knots of (τ/τ̄)² as an integral: × n_knots / T, and
+        # ½ w in the model's cost
+        w_u = 2.0 * effort_weight * task.n_knots / self.T
+
+        def integrated(dam: Any, dt: float) -> Any:
+            if self.integrator == "rk4":
+                return cr.IntegratedActionModelRK(dam, cr.RKType.four, dt)
+            return cr.IntegratedActionModelEuler(dam, dt)
+
+        run = integrated(
+            Dynamics(
+                task,
+                terminal=False,
+                effort_weight=w_u,
+                barrier_weight=barrier_weight,
+                margin=margin,
+            ),
+            self.node_dt,
+        )
+        run.u_lb, run.u_ub = -task.effort.copy(), task.effort.copy()
+        models = [run] * self.N
+        if coast[0] > 0:
+            free = integrated(
+                Dynamics(
+                    task,
+                    terminal=False,
+                    effort_weight=0.0,
+                    barrier_weight=barrier_weight,
+                    margin=margin,
+                ),
+                coast[1],
+            )
+            free.u_lb, free.u_ub = np.zeros(task.na), np.zeros(task.na)
+            models += [free] * coast[0]
+        end = Dynamics(
+            task,
+            terminal=True,
+            effort_weight=0.0,
+            barrier_weight=barrier_weight * self.node_dt,
+            margin=margin,
+            psi_target=psi_target,
+            phi_weight=phi_weight,
+        )
+        x0 = np.concatenate([task.q_A, task.v_A])
+        return cr.ShootingProblem(x0, models, integrated(end, 0.0))
+
+    def _coast(self, t_end: float) -> tuple[int, float]:
+        """(nodes, step) of the zero-torque coast from the horizon T to ``t_end``."""
+        if t_end <= self.T + 1e-9:
+            return 0, 0.0
+        n_c = max(1, math.ceil((t_end - self.T) / self.node_dt - 1e-9))
+        return n_c, (t_end - self.T) / n_c
+
+    def replay(self, us: FloatArray) -> tuple[float, float, FloatArray, FloatArray, float]:
+        """:meth:`FallOCP.rollout` of per-node torques ``us`` (N, n_a): the measured fall."""
+        return self.task.rollout(np.asarray(us, float).ravel(), n_knots=self.N, dt=self.replay_dt)
+
+    def solve(
+        self,
+        *,
+        target_change_deg: float | None = None,
+        direction: int = +1,
+        effort_weight: float = 1e-4,
+        max_iter: int = 100,
+        x0: FloatArray | None = None,
+        phi_weight: float = 100.0,
+        far_deg: float = 60.0,
+        margin: float = 0.005,
+        velocity_tol: float = 0.01,
+        barrier_start: float = 1e2,
+        barrier_max: float = 1e8,
+        corrections: int = 4,
+        tol_deg: float = 0.02,
+        coast_tol: float = 2e-4,
+        max_solves: int = 20,
+    ) -> OcpResult:
+        """Box-FDDP for a target change (tracking) or the extreme change in ``direction``.
+
+        Args:
+            target_change_deg: ψ_E − ψ_ref to reach [deg]; None: the extreme in ``direction``.
+            direction: +1 or −1 (without a target).
+            effort_weight: Torque regularisation (the same meaning as SLSQP's, module docstring).
+            max_iter: Box-FDDP iterations per solve.
+            x0: Start, normalised knot torques (n_knots · n_a) held over their nodes.
+            phi_weight: Weight of (φ(q_T) − φ̄_E)² relative to (ψ_T − ψ*)².
+            far_deg: Distance of the far target of a range end from ψ_ref [deg].
+            margin: The barrier starts at (1 − margin) v̄.
+            velocity_tol: Accepted replayed max |v_a|/v̄ − 1 (the barrier is soft).
+            barrier_start: First barrier weight w_b.
+            barrier_max: Largest barrier weight w_b.
+            corrections: Re-solves with the target shifted by the replay's miss (tracking).
+            tol_deg: The miss below which no correction is made [deg].
+            coast_tol: Accepted |t_E − end of the coast| [s].
+            max_solves: Box-FDDP solves at most (coast, barrier and target updates).
+        """
+        t0, c0 = time.perf_counter(), time.process_time()
+        task = self.task
+        n0 = task.rollouts
+        cr = self.crocoddyl
+        if x0 is None:
+            us = [np.zeros(task.na) for _ in range(self.N)]
+        else:
+            knots = np.clip(np.asarray(x0, float), -1, 1).reshape(task.n_knots, task.na)
+            node_knot = np.minimum(
+                ((np.arange(self.N) + 0.5) / self.N * task.n_knots).astype(int), task.n_knots - 1
+            )
+            us = [knots[k] * task.effort for k in node_knot]
+        if target_change_deg is None:
+            aim = direction * far_deg
+            corrections = 0
+        else:
+            aim = float(target_change_deg)
+        w_bar = barrier_start
+        total_it = 0
+        converged = False
+        stop = math.nan
+        coast = (0, 0.0)
+        solves = 0
+        while True:
+            problem = self._problem(
+                task.psi_ref + math.radians(aim), effort_weight, w_bar, phi_weight, margin, coast
+            )
+            solver = cr.SolverBoxFDDP(problem)
+            uu = us[: self.N] + [np.zeros(task.na)] * coast[0]
+            xs = problem.rollout(uu)
+            converged = bool(solver.solve(list(xs), uu, max_iter, True, 1e-9))
+            solves += 1
+            total_it += solver.iter
+            stop = float(solver.stop)
+            us = [np.array(u) for u in solver.us][: self.N]
+            psi, tE, vs, imp, work = self.replay(np.array(us))
+            vmax = float(np.max(np.abs(vs) / task.vel)) if len(vs) else 0.0
+            if solves >= max_solves or not math.isfinite(psi):
+                break
+            again = False
+            # the coast after the torque horizon: to the replay's event (fixed point)
+            t_end = self.T + coast[0] * coast[1]
+            if abs(max(tE, self.T) - t_end) > coast_tol:
+                coast = self._coast(max(tE, self.T))
+                again = True
+            if vmax > 1.0 + velocity_tol and w_bar < barrier_max:
+                w_bar = min(10.0 * w_bar, barrier_max)
+                again = True
+            if corrections > 0 and target_change_deg is not None:
+                miss = math.degrees(wrap_angle(psi - task.psi_ref)) - target_change_deg
+                if abs(miss) > tol_deg:
+                    aim -= miss
+                    corrections -= 1
+                    again = True
+            if not again:
+                break
+        qT = np.asarray(solver.xs[-1])[: task.model.nq]
+        predicted = math.degrees(wrap_angle(task._angles(qT)[1] - task.psi_ref))
+        U = np.array(us)
+        change = math.degrees(wrap_angle(psi - task.psi_ref)) if math.isfinite(psi) else math.nan
+        return OcpResult(
+            change_deg=change,
+            torques=U,
+            t_E=float(tE),
+            impulse_Nms=imp,
+            work_J=float(work),
+            max_torque_ratio=float(np.max(np.abs(U) / task.effort)) if U.size else 0.0,
+            max_velocity_ratio=vmax,
+            solve_seconds=time.perf_counter() - t0,
+            rollouts=task.rollouts - n0,
+            success=converged,
+            message=(
+                f"box-FDDP {'converged' if converged else 'stopped'} (stop {stop:.2e}, "
+                f"th_stop {solver.th_stop:.0e}); barrier weight {w_bar:.0e}; {self.N} nodes "
+                f"{self.integrator}; CPU {time.process_time() - c0:.2f} s"
+            ),
+            iterations=int(total_it),
+            kkt_residual=stop,
+            solver="crocoddyl",
+            predicted_change_deg=predicted,
+        )
