@@ -1,7 +1,7 @@
-"""``impctl safe-fall``: the argument parsers of ``plan``, ``run`` and ``validate``.
+"""``impctl safe-fall``: the argument parsers of ``plan``, ``run``, ``validate`` and ``ocp``.
 
-The handlers live in one module per subcommand (``plan_cli``, ``run_cli``, ``validate_cli``),
-their shared argument types in ``common_cli``.
+The handlers live in one module per subcommand (``plan_cli``, ``run_cli``, ``validate_cli``,
+``ocp_cli``), their shared argument types in ``common_cli``.
 """
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ from pathlib import Path
 
 from impctl._cli_types import add_rng_seed, bounded_int
 from impctl.safe_fall.common_cli import _change, _gain, _number, _samples
+from impctl.safe_fall.ocp_cli import _add_ocp
 from impctl.safe_fall.plan_cli import _plan
 from impctl.safe_fall.run_cli import _run
 from impctl.safe_fall.validate_cli import _add_validate
@@ -189,3 +190,4 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     rn.add_argument("--workers", type=int, default=None, help="local worker processes")
     rn.set_defaults(func=_run)
     _add_validate(ss)
+    _add_ocp(ss)

@@ -17,15 +17,17 @@ fall direction ψ at φ̄_E (Eqs. 5.4, 5.17). Transcription (multiple shooting):
   the 3.2.1 wheels beside pin 4.1 compute q̈ without gravity (:func:`dynamics_consistent`);
 * control box = ± ``robot.effort_limit`` (box-FDDP's projected Newton step);
 * velocity limits as a soft quadratic barrier ½ w_b Σ ((|v_a| − (1 − margin) v̄)₊ / v̄)² at every
-  node, w_b raised ×10 (warm-started) until the replay keeps max |v_a|/v̄ ≤ 1 + ``velocity_tol``
-  or w_b reaches ``barrier_max``;
+  node, w_b raised ×10 (warm-started) until the replay keeps max |v_a|/v̄ ≤ 1 + ``velocity_tol``;
+  at ``barrier_max`` the nodes hold the bound but the replay's peak lies between them, so the
+  node interval is halved (up to ``refine`` × N), then the bound tightened;
 * terminal cost ½ (180/π)² [wrap(ψ(q) − ψ*)² + w_φ (φ(q) − φ̄_E)²] (deg²), ψ, φ and their
   exact gradients from ``pin.jacobianCenterOfMass`` (:func:`~impctl.safe_fall.ocp.fall_angles`),
   Gauss–Newton Hessian; running cost ½ w_u Σ (τ/τ̄)² with w_u = 2 ``effort_weight`` n_knots / T,
   the same regularisation as SLSQP's ``effort_weight`` Σ over its knots.
 
 What is *reported* is always the event-based replay of :meth:`FallOCP.rollout` (torques held per
-node, zero after the horizon, RK4 with a step that divides Δt, until φ = φ̄_E), as SLSQP's. A
+node, zero after the horizon, RK4 with a step that divides Δt, until φ = φ̄_E), as SLSQP's; of
+the solves of the continuation, the best replay within the velocity tolerance is returned. A
 tracking miss of the replay is removed by shifting the tracked target and re-solving from the
 last answer (``corrections`` times at most). A range end is a far target ψ_ref ± ``far_deg``
 tracked within the box and the barrier (the quadratic's gradient is nearly constant there:
@@ -194,7 +196,8 @@ def solver_types() -> type:
             q, v = x[: self.nq], x[self.nq :]
             data.xout[:] = pin.aba(self.model, self.pdata, q, v, self._tau(u))
             e, _ = self._excess(x)
-            cost = 0.5 * self.w_b * float(e @ e)
+            with np.errstate(over="ignore", invalid="ignore"):  # a diverged trial: cost inf
+                cost = 0.5 * self.w_b * float(e @ e)
             if self.terminal:
                 phi, psi = self._angles(x, False)
                 r_psi = wrap_angle(psi - self.psi_target)
@@ -212,7 +215,7 @@ def solver_types() -> type:
             minv = np.triu(minv) + np.triu(minv, 1).T
             data.Fx[:, :nv] = ddq_dq
             data.Fx[:, nv:] = ddq_dv
-            data.Fu[:, :] = minv[:, self.active]
+            data.Fu[:, :] = 0.0 if self.terminal else minv[:, self.active]
             e, sgn = self._excess(x)
             Lx = np.zeros(nq + nv)
             Lxx = np.zeros((nq + nv, nq + nv))
@@ -258,14 +261,18 @@ class CrocoddylFallOCP:
             )
         self.task = task
         self.T = float(task.horizon)
-        self.N = max(8, round(self.T / 0.005)) if nodes is None else int(nodes)
-        if self.N < 1:
-            raise OcpSolverError(f"nodes must be >= 1, got {self.N}")
-        self.node_dt = self.T / self.N
-        # replay step: the largest that divides the node interval and is <= the task's step
-        self.substeps = max(1, math.ceil(self.node_dt / task.dt - 1e-9))
-        self.replay_dt = self.node_dt / self.substeps
+        n = max(8, round(self.T / 0.005)) if nodes is None else int(nodes)
+        if n < 1:
+            raise OcpSolverError(f"nodes must be >= 1, got {n}")
+        self._set_nodes(n)
         self.integrator = integrator
+
+    def _set_nodes(self, n: int) -> None:
+        self.N = n
+        self.node_dt = self.T / n
+        # replay step: the largest that divides the node interval and is <= the task's step
+        self.substeps = max(1, math.ceil(self.node_dt / self.task.dt - 1e-9))
+        self.replay_dt = self.node_dt / self.substeps
 
     def _problem(
         self,
@@ -348,12 +355,14 @@ class CrocoddylFallOCP:
         far_deg: float = 60.0,
         margin: float = 0.005,
         velocity_tol: float = 0.01,
-        barrier_start: float = 1e2,
-        barrier_max: float = 1e8,
+        barrier_start: float = 1e3,
+        barrier_max: float = 1e6,
         corrections: int = 4,
         tol_deg: float = 0.02,
         coast_tol: float = 2e-4,
-        max_solves: int = 20,
+        max_coast: int = 3,
+        refine: int = 4,
+        max_solves: int = 12,
     ) -> OcpResult:
         """Box-FDDP for a target change (tracking) or the extreme change in ``direction``.
 
@@ -372,6 +381,11 @@ class CrocoddylFallOCP:
             corrections: Re-solves with the target shifted by the replay's miss (tracking).
             tol_deg: The miss below which no correction is made [deg].
             coast_tol: Accepted |t_E − end of the coast| [s].
+            max_coast: Re-posings of the coast at most (a longer fall turns ψ further, so the
+                fixed point creeps; each replay is kept if it is better).
+            refine: The node interval may be halved until N is ``refine`` times the first N
+                when the replay exceeds the velocity limits at the largest barrier weight; then
+                the barrier's bound is tightened by the excess (at most by 20 %).
             max_solves: Box-FDDP solves at most (coast, barrier and target updates).
         """
         t0, c0 = time.perf_counter(), time.process_time()
@@ -392,47 +406,82 @@ class CrocoddylFallOCP:
         else:
             aim = float(target_change_deg)
         w_bar = barrier_start
+        n_first = self.N
         total_it = 0
-        converged = False
-        stop = math.nan
         coast = (0, 0.0)
-        solves = 0
-        while True:
+        coast_updates = 0
+        best: tuple[float, dict[str, Any]] | None = None
+        last: dict[str, Any] = {}
+        for _ in range(max_solves):
             problem = self._problem(
                 task.psi_ref + math.radians(aim), effort_weight, w_bar, phi_weight, margin, coast
             )
             solver = cr.SolverBoxFDDP(problem)
             uu = us[: self.N] + [np.zeros(task.na)] * coast[0]
-            xs = problem.rollout(uu)
-            converged = bool(solver.solve(list(xs), uu, max_iter, True, 1e-9))
-            solves += 1
+            converged = bool(solver.solve(list(problem.rollout(uu)), uu, max_iter, True, 1e-9))
             total_it += solver.iter
-            stop = float(solver.stop)
             us = [np.array(u) for u in solver.us][: self.N]
             psi, tE, vs, imp, work = self.replay(np.array(us))
             vmax = float(np.max(np.abs(vs) / task.vel)) if len(vs) else 0.0
-            if solves >= max_solves or not math.isfinite(psi):
-                break
+            qT = np.asarray(solver.xs[-1])[: task.model.nq]
+            last = {
+                "us": np.array(us),
+                "replay": (psi, tE, imp, work, vmax),
+                "converged": converged,
+                "stop": float(solver.stop),
+                "th_stop": float(solver.th_stop),
+                "w_bar": w_bar,
+                "margin": margin,
+                "predicted": math.degrees(wrap_angle(task._angles(qT)[1] - task.psi_ref)),
+            }
+            if not math.isfinite(psi):  # the replay never reaches φ̄_E: too violent a fall
+                if w_bar >= barrier_max:
+                    break
+                w_bar = min(10.0 * w_bar, barrier_max)
+                us = [np.zeros(task.na) for _ in range(self.N)]
+                continue
+            change = math.degrees(wrap_angle(psi - task.psi_ref))
+            if vmax <= 1.0 + velocity_tol:  # every replay is a real fall: keep the best one
+                score = (
+                    direction * change
+                    if target_change_deg is None
+                    else -abs(change - target_change_deg)
+                )
+                if best is None or score > best[0]:
+                    best = (score, last)
             again = False
             # the coast after the torque horizon: to the replay's event (fixed point)
-            t_end = self.T + coast[0] * coast[1]
-            if abs(max(tE, self.T) - t_end) > coast_tol:
+            if (
+                coast_updates < max_coast
+                and abs(max(tE, self.T) - self.T - coast[0] * coast[1]) > coast_tol
+            ):
                 coast = self._coast(max(tE, self.T))
+                coast_updates += 1
                 again = True
-            if vmax > 1.0 + velocity_tol and w_bar < barrier_max:
-                w_bar = min(10.0 * w_bar, barrier_max)
+            if vmax > 1.0 + velocity_tol:
+                if w_bar < barrier_max:
+                    w_bar = min(10.0 * w_bar, barrier_max)
+                elif self.N < refine * n_first:
+                    # the barrier holds at the nodes, the peak lies between them (or the node's
+                    # RK4 step is too coarse at that speed): halve the node interval
+                    us = [u for u in us for _ in range(2)]
+                    t_end = self.T + coast[0] * coast[1]
+                    self._set_nodes(2 * self.N)
+                    coast = self._coast(t_end)
+                else:
+                    margin = min(margin + (vmax - 1.0), 0.2)
                 again = True
             if corrections > 0 and target_change_deg is not None:
-                miss = math.degrees(wrap_angle(psi - task.psi_ref)) - target_change_deg
+                miss = change - target_change_deg
                 if abs(miss) > tol_deg:
                     aim -= miss
                     corrections -= 1
                     again = True
             if not again:
                 break
-        qT = np.asarray(solver.xs[-1])[: task.model.nq]
-        predicted = math.degrees(wrap_angle(task._angles(qT)[1] - task.psi_ref))
-        U = np.array(us)
+        pick = last if best is None else best[1]
+        psi, tE, imp, work, vmax = pick["replay"]
+        U = pick["us"]
         change = math.degrees(wrap_angle(psi - task.psi_ref)) if math.isfinite(psi) else math.nan
         return OcpResult(
             change_deg=change,
@@ -444,14 +493,15 @@ class CrocoddylFallOCP:
             max_velocity_ratio=vmax,
             solve_seconds=time.perf_counter() - t0,
             rollouts=task.rollouts - n0,
-            success=converged,
+            success=pick["converged"],
             message=(
-                f"box-FDDP {'converged' if converged else 'stopped'} (stop {stop:.2e}, "
-                f"th_stop {solver.th_stop:.0e}); barrier weight {w_bar:.0e}; {self.N} nodes "
+                f"box-FDDP {'converged' if pick['converged'] else 'stopped'} (stop "
+                f"{pick['stop']:.2e}, th_stop {pick['th_stop']:.0e}); barrier weight "
+                f"{pick['w_bar']:.0e}, margin {pick['margin']:.3f}; {self.N} nodes "
                 f"{self.integrator}; CPU {time.process_time() - c0:.2f} s"
             ),
             iterations=int(total_it),
-            kkt_residual=stop,
+            kkt_residual=pick["stop"],
             solver="crocoddyl",
-            predicted_change_deg=predicted,
+            predicted_change_deg=pick["predicted"],
         )

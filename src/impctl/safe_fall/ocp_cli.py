@@ -1,0 +1,182 @@
+"""``impctl safe-fall ocp``: the torque-limited OCP baseline against two impulse sets within limits.
+
+Per robot, from the default fall's state at φ̄_A: the change of fall direction reachable within
+the URDF limits by the OCP (:class:`~impctl.safe_fall.ocp.FallOCP`) and by two impulse sets
+(:func:`~impctl.safe_fall.within_limits.reachable_range_detail`, the torque budget of
+``--within-limits``), then a tracked request (``--change``, default the middle of the impulse
+range) planned both ways: torque and energy used, and the planning CPU time of each.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from impctl._io import check_output_path, write_json
+from impctl.errors import UnreachableTargetError
+from impctl.safe_fall.common_cli import _change, _load
+
+
+def _add_ocp(ss) -> None:
+    """``impctl safe-fall ocp``: the OCP baseline's range, torque and time vs the impulse sets."""
+    oc = ss.add_parser(
+        "ocp",
+        help="the torque-limited optimal-control baseline vs two impulse sets within limits",
+        description="From the default fall's state at phi_A, compare the optimal-control "
+        "baseline (active torques within the URDF effort limits, velocities within the URDF "
+        "limits, Crocoddyl's box-FDDP or SciPy's SLSQP) with two impulse sets within the same "
+        "limits (implied --within-limits): the reachable change of fall direction, the torque "
+        "and energy of a tracked request and the planning time.",
+    )
+    oc.add_argument("robot", help="bundled robot name or URDF path")
+    g = oc.add_mutually_exclusive_group()
+    g.add_argument(
+        "--change",
+        type=_change,
+        help="the request to track [deg] (default: the middle of the impulse sets' range); "
+        "exit 2 if outside either range",
+    )
+    g.add_argument(
+        "--range", action="store_true", help="only the two reachable ranges (no tracked request)"
+    )
+    oc.add_argument(
+        "--solver",
+        choices=("auto", "crocoddyl", "slsqp"),
+        default="auto",
+        help="OCP solver: Crocoddyl's box-FDDP, SciPy's SLSQP, or auto (Crocoddyl if it is "
+        "installed; default)",
+    )
+    oc.add_argument("--state", type=Path, help="initial state file (JSON/TOML: q_deg, v_deg_s)")
+    oc.add_argument("--json", type=Path, dest="json_out", help="write the measurements here")
+    oc.set_defaults(func=_ocp)
+
+
+def _timed(f, *args, **kwargs) -> tuple[Any, float]:
+    c0 = time.process_time()
+    out = f(*args, **kwargs)
+    return out, time.process_time() - c0
+
+
+def _ocp_entry(r) -> dict[str, Any]:
+    return {
+        "change_deg": r.change_deg,
+        "predicted_change_deg": r.predicted_change_deg,
+        "impulse_Nms": [float(x) for x in r.impulse_Nms],
+        "work_J": r.work_J,
+        "max_torque_ratio": r.max_torque_ratio,
+        "max_velocity_ratio": r.max_velocity_ratio,
+        "iterations": r.iterations,
+        "converged": r.success,
+        "first_order": r.kkt_residual,
+        "message": r.message,
+        "wall_s": r.solve_seconds,
+    }
+
+
+def _outside(want: float, rng: tuple[float, float], whose: str) -> None:
+    raise UnreachableTargetError(
+        f"fall direction change {want:.2f} deg is outside the {whose} range within the limits, "
+        f"[{rng[0]:.2f}, {rng[1]:.2f}] deg: ask for --change in it",
+        closest_change=min(max(want, rng[0]), rng[1]),
+        range_deg=rng,
+    )
+
+
+def ocp_comparison(robot, q0, v0, *, change: float | None, ranges_only: bool, solver: str):
+    """The measurements of ``impctl safe-fall ocp`` (module docstring) as a JSON-able dict.
+
+    Raises:
+        UnreachableTargetError: The request is outside the OCP's or the impulse sets' range.
+    """
+    from impctl.safe_fall.nominal import default_fall_direction
+    from impctl.safe_fall.ocp import FallOCP
+    from impctl.safe_fall.online import SafeFallPlanner, wrap_angle
+    from impctl.safe_fall.within_limits import plan_within_limits, reachable_range_detail
+
+    psi_def, qA, vA = default_fall_direction(robot, q0, v0)
+    planner = SafeFallPlanner(robot)
+    rr, t_rr = _timed(reachable_range_detail, planner, qA, vA)
+    if change is not None and not rr.min_change_deg <= change <= rr.max_change_deg:
+        _outside(change, (rr.min_change_deg, rr.max_change_deg), "two impulse sets'")
+    ocp = FallOCP(robot, qA, vA, solver=solver)
+    (lo, hi), t_range = _timed(ocp.reachable_range)
+    m: dict[str, Any] = {
+        "robot": robot.name,
+        "solver": ocp.solver,
+        "psi_default_deg": math.degrees(psi_def),
+        "impulse_sets": {
+            "range_deg": [rr.min_change_deg, rr.max_change_deg],
+            "range_cpu_s": t_rr,
+        },
+        "ocp": {
+            "range_deg": [lo.change_deg, hi.change_deg],
+            "range_cpu_s": t_range,
+            "min": _ocp_entry(lo),
+            "max": _ocp_entry(hi),
+        },
+        "request_deg": None,
+    }
+    if ranges_only:
+        return m
+    want = 0.5 * (rr.min_change_deg + rr.max_change_deg) if change is None else change
+    if not lo.change_deg <= want <= hi.change_deg:
+        _outside(want, (lo.change_deg, hi.change_deg), "OCP's")
+    target = wrap_angle(psi_def + math.radians(want))
+    wl, t_wl = _timed(plan_within_limits, planner, qA, vA, target)
+    tr, t_tr = _timed(ocp.solve, target_change_deg=want)
+    m["request_deg"] = want
+    m["impulse_sets"]["tracked"] = {
+        "change_deg": wl.psi_deg - math.degrees(psi_def),
+        "first_set_impulse_Nms": [float(x) for x in np.abs(wl.impulse)],
+        "limit_ratios": wl.ratios,
+        "method": wl.method,
+        "cpu_s": t_wl,
+    }
+    m["ocp"]["tracked"] = {**_ocp_entry(tr), "cpu_s": t_tr}
+    return m
+
+
+def _summary(m: dict[str, Any]) -> str:
+    imp, oc = m["impulse_sets"], m["ocp"]
+    lines = [
+        f"robot {m['robot']}: default fall lands at psi = {m['psi_default_deg']:.2f} deg; "
+        f"OCP solver {m['solver']}",
+        f"  reachable change within the limits: two impulse sets [{imp['range_deg'][0]:+.2f}, "
+        f"{imp['range_deg'][1]:+.2f}] deg ({imp['range_cpu_s']:.2f} s CPU), OCP "
+        f"[{oc['range_deg'][0]:+.2f}, {oc['range_deg'][1]:+.2f}] deg "
+        f"({oc['range_cpu_s']:.2f} s CPU; max |v|/limit {oc['min']['max_velocity_ratio']:.3f} / "
+        f"{oc['max']['max_velocity_ratio']:.3f})",
+    ]
+    if m["request_deg"] is not None:
+        t, o = imp["tracked"], oc["tracked"]
+        lines += [
+            f"  request {m['request_deg']:+.2f} deg: impulse sets {t['change_deg']:+.2f} deg, "
+            "first set |I| "
+            + ", ".join(f"{x:.2f}" for x in t["first_set_impulse_Nms"])
+            + f" N·m·s, planned in {t['cpu_s']:.2f} s CPU",
+            f"    OCP {o['change_deg']:+.2f} deg, integral |tau| dt "
+            + ", ".join(f"{x:.2f}" for x in o["impulse_Nms"])
+            + f" N·m·s, positive work {o['work_J']:.1f} J, max |tau|/effort "
+            f"{o['max_torque_ratio']:.2f}, max |v|/limit {o['max_velocity_ratio']:.3f}, "
+            f"{o['iterations']} iterations ({'converged' if o['converged'] else 'not converged'}"
+            f"), solved in {o['cpu_s']:.2f} s CPU",
+        ]
+    return "\n".join(lines)
+
+
+def _ocp(args) -> int:
+    if args.json_out is not None:
+        check_output_path(args.json_out, "--json")
+    robot, q0, v0 = _load(args)
+    m = ocp_comparison(
+        robot, q0, v0, change=args.change, ranges_only=args.range, solver=args.solver
+    )
+    print(_summary(m))
+    if args.json_out:
+        write_json(args.json_out, m)
+        print(f"wrote {args.json_out}")
+    return 0

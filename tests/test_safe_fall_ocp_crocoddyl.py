@@ -1,0 +1,168 @@
+"""The OCP baseline on Crocoddyl's box-FDDP (impctl.safe_fall.ocp_crocoddyl) and its command."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from conftest import cached_robot
+from impctl.errors import OcpSolverError, OcpSolverMissingError
+from impctl.safe_fall import ocp_crocoddyl
+from impctl.safe_fall.ocp import FallOCP, fall_angles
+
+needs_crocoddyl = pytest.mark.skipif(
+    not ocp_crocoddyl.crocoddyl_available(), reason="crocoddyl is not installed"
+)
+
+
+def _state_at_A(name):
+    from impctl.safe_fall.nominal import default_fall_direction
+    from impctl.safe_fall.run import initial_state
+
+    robot = cached_robot(name)
+    q0, v0 = initial_state(robot)
+    _, qA, vA = default_fall_direction(robot, q0, v0)
+    return robot, qA, vA
+
+
+def test_fall_angle_gradients_match_finite_differences():
+    robot, qA, _ = _state_at_A("humanoid7_foot")
+    model, data = robot.model, robot.model.createData()
+    c0 = robot.contact_point(robot.neutral())
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        q = qA + rng.normal(0.0, 0.2, robot.nq)
+        phi, psi, dphi, dpsi = fall_angles(model, data, q, c0, gradient=True)
+        assert (phi, psi) == pytest.approx(fall_angles(model, data, q, c0), abs=1e-14)
+        h = 1e-6
+        for j in range(robot.nv):
+            e = np.zeros(robot.nv)
+            e[j] = h
+            p1, s1 = fall_angles(model, data, q + e, c0)
+            p0, s0 = fall_angles(model, data, q - e, c0)
+            assert dphi[j] == pytest.approx((p1 - p0) / (2 * h), abs=1e-7)
+            assert dpsi[j] == pytest.approx((s1 - s0) / (2 * h), abs=1e-7)
+
+
+def test_an_unknown_solver_and_a_missing_crocoddyl_are_one_line_errors(monkeypatch, capsys):
+    with pytest.raises(OcpSolverError, match="use one of auto, crocoddyl, slsqp"):
+        ocp_crocoddyl.resolve_solver("ipopt")
+    monkeypatch.setitem(sys.modules, "crocoddyl", None)  # import crocoddyl -> ImportError
+    with pytest.raises(OcpSolverMissingError) as exc:
+        ocp_crocoddyl.resolve_solver("crocoddyl")
+    assert ocp_crocoddyl.CROCODDYL_INSTALL in str(exc.value) and "\n" not in str(exc.value)
+    assert ocp_crocoddyl.resolve_solver("auto") == "slsqp"
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "SLSQP" in err
+
+
+@needs_crocoddyl
+def test_the_differential_model_is_pinocchio_aba_with_gravity_and_exact_derivatives():
+    robot, qA, vA = _state_at_A("humanoid7_foot")
+    task = FallOCP(robot, qA, vA, solver="crocoddyl")
+    Dyn = ocp_crocoddyl.solver_types()
+    rng = np.random.default_rng(5)
+    model, data = robot.model, robot.model.createData()
+    for terminal in (False, True):
+        dam = Dyn(task, terminal=terminal, effort_weight=0.3, barrier_weight=50.0, margin=0.0,
+                  psi_target=task.psi_ref + 0.1, phi_weight=2.0)  # fmt: skip
+        dd = dam.createData()
+        # fast enough that the velocity barrier is active on some joints
+        x = np.concatenate([qA, vA + rng.normal(0.0, 6.0, robot.nv)])
+        u = rng.uniform(-1, 1, robot.na) * task.effort
+        dam.calc(dd, x, u)
+        dam.calcDiff(dd, x, u)
+        tau = np.zeros(robot.nv)
+        if not terminal:
+            tau[robot.active_idx] = u
+        M = pin.crba(model, data, x[: robot.nq])
+        M = np.triu(M) + np.triu(M, 1).T
+        h = pin.rnea(model, data, x[: robot.nq], x[robot.nq :], np.zeros(robot.nv))
+        assert np.allclose(dd.xout, np.linalg.solve(M, tau - h), atol=1e-8)
+        eps = 1e-6
+        for j in range(len(x)):
+            dx = np.zeros(len(x))
+            dx[j] = eps
+            d1, d0 = dam.createData(), dam.createData()
+            dam.calc(d1, x + dx, u)
+            dam.calc(d0, x - dx, u)
+            fd = (np.asarray(d1.xout) - np.asarray(d0.xout)) / (2 * eps)
+            assert np.allclose(np.asarray(dd.Fx)[:, j], fd, rtol=1e-4, atol=1e-4)
+            assert dd.Lx[j] == pytest.approx((d1.cost - d0.cost) / (2 * eps), rel=1e-4, abs=1e-4)
+        for j in range(robot.na):
+            du = np.zeros(robot.na)
+            du[j] = eps
+            d1, d0 = dam.createData(), dam.createData()
+            dam.calc(d1, x, u + du)
+            dam.calc(d0, x, u - du)
+            fd = (np.asarray(d1.xout) - np.asarray(d0.xout)) / (2 * eps)
+            assert np.allclose(np.asarray(dd.Fu)[:, j], fd, rtol=1e-4, atol=1e-6)
+    # at rest the fall accelerates (gravity), which Crocoddyl's compiled dynamics may not show
+    dam.calc(dd, np.concatenate([qA, np.zeros(robot.nv)]), np.zeros(robot.na))
+    assert np.max(np.abs(dd.xout)) > 1.0
+
+
+@needs_crocoddyl
+def test_crocoddyl_and_slsqp_track_the_same_change_within_the_box_and_the_replay_is_reported():
+    robot, qA, vA = _state_at_A("humanoid7_foot")
+    croc = FallOCP(robot, qA, vA, solver="crocoddyl")
+    r = croc.solve(target_change_deg=2.0)
+    s = FallOCP(robot, qA, vA, solver="slsqp").solve(target_change_deg=2.0, max_iter=40)
+    assert r.solver == "crocoddyl" and s.solver == "slsqp" and r.success
+    assert r.change_deg == pytest.approx(2.0, abs=0.05)
+    assert s.change_deg == pytest.approx(r.change_deg, abs=0.1)
+    # the box holds for every node; the soft velocity barrier within its tolerance
+    assert np.all(np.abs(r.torques) <= croc.effort * (1 + 1e-9))
+    assert r.max_torque_ratio <= 1.0 + 1e-9 and r.max_velocity_ratio <= 1.01
+    # what is reported is the event-based replay of the returned torques
+    c = ocp_crocoddyl.CrocoddylFallOCP(croc)
+    psi, tE, vs, imp, work = c.replay(r.torques)
+    assert math.degrees(psi - croc.psi_ref) == pytest.approx(r.change_deg, abs=1e-9)
+    assert tE == pytest.approx(r.t_E) and np.allclose(imp, r.impulse_Nms)
+    assert work == pytest.approx(r.work_J)
+    # RK4 nodes agree with the finer replay; the prediction is the event's ψ
+    assert r.predicted_change_deg == pytest.approx(r.change_deg, abs=0.05)
+
+
+@needs_crocoddyl
+def test_tracking_is_robot_agnostic_on_another_urdf():
+    """iCub (example-robot-data): 4 active joints, its own limits; two requests either way."""
+    robot, qA, vA = _state_at_A("icub_reduced")
+    ocp = FallOCP(robot, qA, vA, solver="crocoddyl")
+    for want in (-2.0, 1.0):
+        t = ocp.solve(target_change_deg=want)
+        assert t.change_deg == pytest.approx(want, abs=0.05) and t.torques.shape[1] == 4
+        assert np.all(np.abs(t.torques) <= ocp.effort * (1 + 1e-9))
+        assert t.max_velocity_ratio <= 1.01 and t.impulse_Nms.shape == (4,)
+
+
+def test_safe_fall_ocp_refuses_conflicting_options_and_unknown_robots(capsys):
+    from impctl.cli import main
+
+    assert main(["safe-fall", "ocp", "humanoid7_foot", "--change", "1", "--range"]) == 2
+    assert main(["safe-fall", "ocp", "no_such_robot_xyz"]) == 2
+    assert main(["safe-fall", "ocp", "humanoid7_foot", "--solver", "ipopt"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 3 and all(line.startswith("impctl: ") for line in err)
+
+
+@needs_crocoddyl
+def test_safe_fall_ocp_writes_both_ranges_and_refuses_a_request_outside(tmp_path, capsys):
+    from impctl.cli import main
+
+    out = tmp_path / "ocp.json"
+    assert main(["safe-fall", "ocp", "humanoid7_foot", "--range", "--json", str(out)]) == 0
+    m = json.loads(out.read_text())
+    (ilo, ihi), (olo, ohi) = m["impulse_sets"]["range_deg"], m["ocp"]["range_deg"]
+    assert m["solver"] == "crocoddyl" and m["request_deg"] is None
+    assert olo < ilo < 0 < ihi < ohi  # the torques act over the whole fall
+    assert m["ocp"]["max"]["max_velocity_ratio"] <= 1.01
+    capsys.readouterr()
+    assert main(["safe-fall", "ocp", "humanoid7_foot", "--change", "30"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "outside the two impulse sets' range" in err
