@@ -351,7 +351,7 @@ class CrocoddylFallOCP:
         effort_weight: float = 1e-4,
         max_iter: int = 100,
         x0: FloatArray | None = None,
-        phi_weight: float = 100.0,
+        phi_weight: float | None = None,
         far_deg: float = 60.0,
         margin: float = 0.005,
         velocity_tol: float = 0.01,
@@ -372,7 +372,13 @@ class CrocoddylFallOCP:
             effort_weight: Torque regularisation (the same meaning as SLSQP's, module docstring).
             max_iter: Box-FDDP iterations per solve.
             x0: Start, normalised knot torques (n_knots · n_a) held over their nodes.
-            phi_weight: Weight of (φ(q_T) − φ̄_E)² relative to (ψ_T − ψ*)².
+            phi_weight: Weight w_φ of (φ(q_T) − φ̄_E)² relative to (ψ_T − ψ*)². Default: 100
+                for a range end, whose far target is otherwise reached by a terminal node past
+                the event (the predicted ψ_T then overstates the replay: G1 +13.95° predicted,
+                +12.30° replayed with 1, +19.49° replayed with 100), and 1 for tracking, whose
+                target correction absorbs the prediction's error while a strong pin holds the
+                event at the horizon's end (Talos −2.67° requested: about −2.6° reached with
+                100, −2.67° with 1).
             far_deg: Distance of the far target of a range end from ψ_ref [deg].
             margin: The barrier starts at (1 − margin) v̄.
             velocity_tol: Accepted replayed max |v_a|/v̄ − 1 (the barrier is soft).
@@ -405,6 +411,8 @@ class CrocoddylFallOCP:
             corrections = 0
         else:
             aim = float(target_change_deg)
+        if phi_weight is None:
+            phi_weight = 100.0 if target_change_deg is None else 1.0
         w_bar = barrier_start
         n_first = self.N
         total_it = 0
