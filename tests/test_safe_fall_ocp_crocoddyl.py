@@ -12,11 +12,12 @@ import pytest
 
 from conftest import cached_robot
 from impctl.errors import OcpSolverError, OcpSolverMissingError
-from impctl.safe_fall import ocp_crocoddyl
-from impctl.safe_fall.ocp import FallOCP, fall_angles
+from impctl.safe_fall import ocp_common, ocp_crocoddyl, ocp_dynamics
+from impctl.safe_fall.ocp import FallOCP
+from impctl.safe_fall.ocp_common import fall_angles
 
 needs_crocoddyl = pytest.mark.skipif(
-    not ocp_crocoddyl.crocoddyl_available(), reason="crocoddyl is not installed"
+    not ocp_common.crocoddyl_available(), reason="crocoddyl is not installed"
 )
 
 
@@ -51,12 +52,12 @@ def test_fall_angle_gradients_match_finite_differences():
 
 def test_an_unknown_solver_and_a_missing_crocoddyl_are_one_line_errors(monkeypatch, capsys):
     with pytest.raises(OcpSolverError, match="use one of auto, crocoddyl, slsqp"):
-        ocp_crocoddyl.resolve_solver("ipopt")
+        ocp_common.resolve_solver("ipopt")
     monkeypatch.setitem(sys.modules, "crocoddyl", None)  # import crocoddyl -> ImportError
     with pytest.raises(OcpSolverMissingError) as exc:
-        ocp_crocoddyl.resolve_solver("crocoddyl")
-    assert ocp_crocoddyl.CROCODDYL_INSTALL in str(exc.value) and "\n" not in str(exc.value)
-    assert ocp_crocoddyl.resolve_solver("auto") == "slsqp"
+        ocp_common.resolve_solver("crocoddyl")
+    assert ocp_common.CROCODDYL_INSTALL in str(exc.value) and "\n" not in str(exc.value)
+    assert ocp_common.resolve_solver("auto") == "slsqp"
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "SLSQP" in err
 
@@ -65,7 +66,7 @@ def test_an_unknown_solver_and_a_missing_crocoddyl_are_one_line_errors(monkeypat
 def test_the_differential_model_is_pinocchio_aba_with_gravity_and_exact_derivatives():
     robot, qA, vA = _state_at_A("humanoid7_foot")
     task = FallOCP(robot, qA, vA, solver="crocoddyl")
-    Dyn = ocp_crocoddyl.solver_types()
+    Dyn = ocp_dynamics.solver_types()
     rng = np.random.default_rng(5)
     model, data = robot.model, robot.model.createData()
     for terminal in (False, True):

@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -40,78 +39,16 @@ from numpy.typing import NDArray
 from scipy.optimize import minimize
 
 from impctl.errors import UnreachableTargetError
+from impctl.safe_fall.ocp_common import OcpResult, fall_angles, resolve_solver
 from impctl.safe_fall.online import wrap_angle
 from impctl.safe_fall.settings import settings_for
 
 if TYPE_CHECKING:
     from impctl.robot import Robot
 
-__all__ = ["OcpResult", "FallOCP", "fall_angles", "SOLVERS"]
+__all__ = ["OcpResult", "FallOCP"]
 
 FloatArray = NDArray[np.float64]
-
-
-@dataclass(frozen=True)
-class OcpResult:
-    """One solved optimal-control problem.
-
-    Attributes:
-        change_deg: ψ_E − ψ_ref reached [deg].
-        torques: Knot torques, shape (n_knots, n_a) [N·m].
-        t_E: Time from φ̄_A to φ̄_E [s].
-        impulse_Nms: ∫|τ| dt per joint [N·m·s] (compare with the impulse sets' impulses).
-        work_J: Positive mechanical work of the motors ∫ max(τ·v_a, 0) dt [J].
-        max_torque_ratio: max |τ| / effort; max_velocity_ratio: max |v_a| / velocity limit.
-        solve_seconds: Wall time of the solve [s]; rollouts: simulated falls used.
-        success: SLSQP's flag; message: its message.
-        iterations: Solver iterations; kkt_residual: first-order residual (SLSQP: module
-            docstring, deg per normalised torque; Crocoddyl: its stopping criterion).
-        solver: ``"slsqp"`` or ``"crocoddyl"``.
-        predicted_change_deg: The change the solver's own transcription predicts (Crocoddyl:
-            ψ(q_T) at the end of its horizon; SLSQP: the replay itself) [deg].
-    """
-
-    change_deg: float
-    torques: FloatArray
-    t_E: float
-    impulse_Nms: FloatArray
-    work_J: float
-    max_torque_ratio: float
-    max_velocity_ratio: float
-    solve_seconds: float
-    rollouts: int
-    success: bool
-    message: str
-    iterations: int = 0
-    kkt_residual: float = math.nan
-    solver: str = "slsqp"
-    predicted_change_deg: float = math.nan
-
-
-#: The OCP solvers ``FallOCP(solver=...)`` accepts.
-SOLVERS = ("auto", "crocoddyl", "slsqp")
-
-
-def fall_angles(
-    model: pin.Model, data: pin.Data, q: FloatArray, c0: FloatArray, *, gradient: bool = False
-) -> tuple[float, float] | tuple[float, float, FloatArray, FloatArray]:
-    """Lean angle φ and fall direction ψ of the COM about the pivot c0 (Eqs. 5.4, 5.17).
-
-    With r = c(q) − c0: φ = atan2(‖r_xy‖, r_z), ψ = atan2(r_y, r_x). With ``gradient``, also
-    ∂φ/∂q and ∂ψ/∂q (shape (nv,)) from J = ``pin.jacobianCenterOfMass``:
-    ∂ψ = (r_x J_y − r_y J_x) / ‖r_xy‖², ∂φ = (r_z ∂ρ − ρ J_z) / ‖r‖², ∂ρ = (r_x J_x + r_y J_y) / ρ.
-    """
-    if not gradient:
-        r = pin.centerOfMass(model, data, q) - c0
-        return math.atan2(math.hypot(r[0], r[1]), r[2]), math.atan2(r[1], r[0])
-    J = pin.jacobianCenterOfMass(model, data, q)
-    r = data.com[0] - c0
-    rho2 = r[0] ** 2 + r[1] ** 2
-    rho = math.sqrt(rho2)
-    dpsi = (r[0] * J[1] - r[1] * J[0]) / rho2
-    drho = (r[0] * J[0] + r[1] * J[1]) / rho
-    dphi = (r[2] * drho - rho * J[2]) / (rho2 + r[2] ** 2)
-    return math.atan2(rho, r[2]), math.atan2(r[1], r[0]), dphi, dpsi
 
 
 #: Sharpness ρ of the KS aggregate of the velocity ratios.
@@ -154,8 +91,6 @@ class FallOCP:
         dt: float = 2e-3,
         solver: str = "auto",
     ) -> None:
-        from impctl.safe_fall.ocp_crocoddyl import resolve_solver
-
         self.solver = resolve_solver(solver)
         self.robot = robot
         self.model = robot.model
@@ -173,7 +108,7 @@ class FallOCP:
         self.t_max = 3.0
         self.dt = float(dt)
         self.n_knots = int(n_knots)
-        self._c0 = robot.contact_point(robot.neutral())
+        self.c0 = robot.contact_point(robot.neutral())
         self.rollouts = 0
         zero = self.rollout(np.zeros(self.n_knots * self.na), horizon=math.inf)
         if not math.isfinite(zero[0]):
@@ -181,8 +116,9 @@ class FallOCP:
         self.psi_ref = zero[0]
         self.horizon = zero[1] if horizon is None else float(horizon)
 
-    def _angles(self, q: FloatArray) -> tuple[float, float]:
-        return fall_angles(self.model, self.data, q, self._c0)  # type: ignore[return-value]
+    def angles(self, q: FloatArray) -> tuple[float, float]:
+        """(φ, ψ) of a configuration about the pivot (Eqs. 5.4, 5.17) [rad]."""
+        return fall_angles(self.model, self.data, q, self.c0)  # type: ignore[return-value]
 
     def rollout(
         self,
@@ -215,7 +151,7 @@ class FallOCP:
         vs = []
         imp = np.zeros(self.na)
         work = 0.0
-        phi_prev, psi_prev = self._angles(q)
+        phi_prev, psi_prev = self.angles(q)
         t = 0.0
         i = 0
         while t < self.t_max:
@@ -240,7 +176,7 @@ class FallOCP:
             i += 1
             t = i * h
             vs.append(v[self.a].copy())
-            phi, psi = self._angles(q)
+            phi, psi = self.angles(q)
             if phi >= self.phi_E:
                 s = (self.phi_E - phi_prev) / (phi - phi_prev)
                 dpsi = wrap_angle(psi - psi_prev)

@@ -12,13 +12,16 @@ from __future__ import annotations
 import math
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from impctl._io import check_output_path, write_json
 from impctl.errors import UnreachableTargetError
 from impctl.safe_fall.common_cli import _change, _load
+
+if TYPE_CHECKING:
+    from impctl.robot import Robot
 
 
 def _add_ocp(ss) -> None:
@@ -86,7 +89,9 @@ def _outside(want: float, rng: tuple[float, float], whose: str) -> None:
     )
 
 
-def ocp_comparison(robot, q0, v0, *, change: float | None, ranges_only: bool, solver: str):
+def ocp_comparison(
+    robot: Robot, q0, v0, *, change: float | None, ranges_only: bool, solver: str
+) -> dict[str, Any]:
     """The measurements of ``impctl safe-fall ocp`` (module docstring) as a JSON-able dict.
 
     Raises:

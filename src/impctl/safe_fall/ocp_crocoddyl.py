@@ -8,20 +8,22 @@ fall direction ψ at φ̄_E (Eqs. 5.4, 5.17). Transcription (multiple shooting):
   A → E time), one control per node, then a coast of zero-torque nodes (controls boxed to 0)
   up to the replay's event time t_E (a fixed point: re-posed after each solve until the end of
   the coast is within ``coast_tol`` of t_E), so the terminal node *is* the event φ = φ̄_E;
-* dynamics and costs: :func:`solver_types`' ``FallDynamics``, a Python
-  ``DifferentialActionModelAbstract`` on a ``StateVector`` (nq = nv: the point-foot model's
+* dynamics and costs: ``FallDynamics`` (:func:`~impctl.safe_fall.ocp_dynamics.solver_types`),
+  a Python ``DifferentialActionModelAbstract`` on a ``StateVector`` (nq = nv: the point-foot model's
   joints are all revolute), q̈ = ``pin.aba``(q, v, S u), S selecting ``robot.active_idx``
   (the three passive Euler joints of the pivot get no torque and have no control), with
   ``pin.computeABADerivatives``; integrated by Crocoddyl's RK4 (``IntegratedActionModelRK``)
   or explicit Euler. Crocoddyl's own ``DifferentialActionModelFreeFwdDynamics`` is *not* used:
-  the 3.2.1 wheels beside pin 4.1 compute q̈ without gravity (:func:`dynamics_consistent`);
+  the 3.2.1 wheels beside pin 4.1 compute q̈ without gravity
+  (:func:`~impctl.safe_fall.ocp_dynamics.dynamics_consistent`);
 * control box = ± ``robot.effort_limit`` (box-FDDP's projected Newton step);
 * velocity limits as a soft quadratic barrier ½ w_b Σ ((|v_a| − (1 − margin) v̄)₊ / v̄)² at every
   node, w_b raised ×10 (warm-started) until the replay keeps max |v_a|/v̄ ≤ 1 + ``velocity_tol``;
   at ``barrier_max`` the nodes hold the bound but the replay's peak lies between them, so the
   node interval is halved (up to ``refine`` × N), then the bound tightened;
 * terminal cost ½ (180/π)² [wrap(ψ(q) − ψ*)² + w_φ (φ(q) − φ̄_E)²] (deg²), ψ, φ and their
-  exact gradients from ``pin.jacobianCenterOfMass`` (:func:`~impctl.safe_fall.ocp.fall_angles`),
+  exact gradients from ``pin.jacobianCenterOfMass``
+  (:func:`~impctl.safe_fall.ocp_common.fall_angles`),
   Gauss–Newton Hessian; running cost ½ w_u Σ (τ/τ̄)² with w_u = 2 ``effort_weight`` n_knots / T,
   the same regularisation as SLSQP's ``effort_weight`` Σ over its knots.
 
@@ -37,207 +39,21 @@ optimum can be larger.
 
 from __future__ import annotations
 
-import functools
 import math
-import sys
 import time
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
-import pinocchio as pin
 from numpy.typing import NDArray
 
-from impctl.errors import OcpSolverError, OcpSolverMissingError
-from impctl.safe_fall.ocp import SOLVERS, OcpResult, fall_angles
+from impctl.errors import OcpSolverError
+from impctl.safe_fall.ocp_common import FallTask, OcpResult, import_crocoddyl
+from impctl.safe_fall.ocp_dynamics import solver_types
 from impctl.safe_fall.online import wrap_angle
 
-if TYPE_CHECKING:
-    from impctl.safe_fall.ocp import FallOCP
-
-__all__ = [
-    "CROCODDYL_INSTALL",
-    "CrocoddylFallOCP",
-    "crocoddyl_available",
-    "import_crocoddyl",
-    "resolve_solver",
-    "solver_types",
-]
+__all__ = ["CrocoddylFallOCP"]
 
 FloatArray = NDArray[np.float64]
-
-#: The install command of the optional solver (``--no-deps``: its dependency
-#: example-robot-data-loaders would replace example-robot-data 6 by 5).
-CROCODDYL_INSTALL = "python -m pip install --no-deps crocoddyl==3.2.1 libcrocoddyl==3.2.1"
-
-_DEG2 = math.degrees(1.0) ** 2
-
-
-def crocoddyl_available() -> bool:
-    """True when ``import crocoddyl`` works."""
-    try:
-        import crocoddyl  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
-def import_crocoddyl() -> Any:
-    """The ``crocoddyl`` module; :class:`~impctl.errors.OcpSolverMissingError` names the install."""
-    try:
-        import crocoddyl
-    except ImportError as exc:
-        raise OcpSolverMissingError(
-            f"the Crocoddyl OCP solver is not installed: {CROCODDYL_INSTALL} "
-            "(or use --solver slsqp)"
-        ) from exc
-    return crocoddyl
-
-
-def resolve_solver(name: str) -> str:
-    """``"crocoddyl"`` or ``"slsqp"`` for a requested solver (``"auto"``: Crocoddyl if it imports).
-
-    Raises:
-        OcpSolverError: Not one of :data:`~impctl.safe_fall.ocp.SOLVERS`.
-        OcpSolverMissingError: ``"crocoddyl"`` without Crocoddyl installed.
-    """
-    if name not in SOLVERS:
-        raise OcpSolverError(f"unknown OCP solver {name!r}: use one of {', '.join(SOLVERS)}")
-    if name == "crocoddyl":
-        import_crocoddyl()
-        return name
-    if name == "auto":
-        if crocoddyl_available():
-            return "crocoddyl"
-        sys.stderr.write(
-            "impctl: note: Crocoddyl is not installed, the OCP uses SciPy's SLSQP "
-            f"({CROCODDYL_INSTALL})\n"
-        )
-        return "slsqp"
-    return name
-
-
-def dynamics_consistent(model: pin.Model) -> float:
-    """Largest |q̈| difference of Crocoddyl's compiled forward dynamics against ``pin.aba`` [rad/s²].
-
-    The check that keeps this module off Crocoddyl's compiled multibody code: the 3.2.1 wheels,
-    installed with ``--no-deps`` beside pin 4.1, are built against other Pinocchio headers and
-    read pin 4.1's model without its gravity (q̈ = 0 for a body at rest); ``pin.aba`` agrees
-    with M⁻¹(τ − h) from ``pin.crba`` and ``pin.rnea``.
-    """
-    cr = import_crocoddyl()
-    state = cr.StateMultibody(model)
-    dam = cr.DifferentialActionModelFreeFwdDynamics(
-        state, cr.ActuationModelFull(state), cr.CostModelSum(state, model.nv)
-    )
-    dd = dam.createData()
-    data = model.createData()
-    q = pin.neutral(model)
-    dam.calc(dd, np.concatenate([q, np.zeros(model.nv)]), np.zeros(model.nv))
-    a = pin.aba(model, data, q, np.zeros(model.nv), np.zeros(model.nv))
-    return float(np.max(np.abs(np.asarray(dd.xout) - a)))
-
-
-@functools.lru_cache(maxsize=1)
-def solver_types() -> type:
-    """The differential action model class, defined once Crocoddyl is imported."""
-    crocoddyl = import_crocoddyl()
-    base: Any = crocoddyl.DifferentialActionModelAbstract
-
-    class FallDynamics(base):
-        """ẍ of the point-foot fall and the OCP's costs, in Python Pinocchio (module docstring).
-
-        Running (``terminal=False``): q̈ = ABA(q, v, S u) with S selecting the active joints
-        (the passive pivot joints get no torque and have no control) and
-        ℓ = ½ w_u Σ (u/τ̄)² + ½ w_b Σ ((|v_a| − b)₊ / v̄)², b = (1 − margin) v̄.
-        Terminal: ℓ = ½ (180/π)² [wrap(ψ(q) − ψ*)² + w_φ (φ(q) − φ̄_E)²] + ½ w_bT Σ (…)₊²,
-        ψ, φ and their gradients from :func:`~impctl.safe_fall.ocp.fall_angles` (Eqs. 5.4,
-        5.17), Gauss–Newton Hessians.
-        """
-
-        def __init__(
-            self,
-            task: FallOCP,
-            *,
-            terminal: bool,
-            effort_weight: float,
-            barrier_weight: float,
-            margin: float,
-            psi_target: float = 0.0,
-            phi_weight: float = 0.0,
-        ) -> None:
-            m = task.model
-            super().__init__(crocoddyl.StateVector(m.nq + m.nv), task.na, 1)
-            self.model, self.pdata = m, m.createData()
-            self.nq, self.nv = m.nq, m.nv
-            self.active = np.asarray(task.a, int)
-            self.effort, self.vel = task.effort, task.vel
-            self.bound = (1.0 - margin) * task.vel
-            self.c0 = task._c0
-            self.phi_E = task.phi_E
-            self.terminal = terminal
-            self.w_u, self.w_b = effort_weight, barrier_weight
-            self.psi_target, self.w_phi = float(psi_target), phi_weight
-            self.u_lb, self.u_ub = -task.effort.copy(), task.effort.copy()
-
-        def _tau(self, u: FloatArray | None) -> FloatArray:
-            tau = np.zeros(self.nv)
-            if u is not None and not self.terminal:
-                tau[self.active] = u
-            return tau
-
-        def _excess(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
-            va = x[self.nq + self.active]
-            return np.maximum(np.abs(va) - self.bound, 0.0) / self.vel, np.sign(va)
-
-        def _angles(self, x: FloatArray, gradient: bool) -> Any:
-            return fall_angles(self.model, self.pdata, x[: self.nq], self.c0, gradient=gradient)
-
-        def calc(self, data: Any, x: FloatArray, u: FloatArray | None = None) -> None:
-            q, v = x[: self.nq], x[self.nq :]
-            data.xout[:] = pin.aba(self.model, self.pdata, q, v, self._tau(u))
-            e, _ = self._excess(x)
-            with np.errstate(over="ignore", invalid="ignore"):  # a diverged trial: cost inf
-                cost = 0.5 * self.w_b * float(e @ e)
-            if self.terminal:
-                phi, psi = self._angles(x, False)
-                r_psi = wrap_angle(psi - self.psi_target)
-                cost += 0.5 * _DEG2 * (r_psi**2 + self.w_phi * (phi - self.phi_E) ** 2)
-            elif u is not None:
-                cost += 0.5 * self.w_u * float(np.sum((u / self.effort) ** 2))
-            data.cost = cost
-
-        def calcDiff(self, data: Any, x: FloatArray, u: FloatArray | None = None) -> None:
-            q, v = x[: self.nq], x[self.nq :]
-            nq, nv = self.nq, self.nv
-            ddq_dq, ddq_dv, minv = pin.computeABADerivatives(
-                self.model, self.pdata, q, v, self._tau(u)
-            )
-            minv = np.triu(minv) + np.triu(minv, 1).T
-            data.Fx[:, :nv] = ddq_dq
-            data.Fx[:, nv:] = ddq_dv
-            data.Fu[:, :] = 0.0 if self.terminal else minv[:, self.active]
-            e, sgn = self._excess(x)
-            Lx = np.zeros(nq + nv)
-            Lxx = np.zeros((nq + nv, nq + nv))
-            iv = nq + self.active
-            Lx[iv] = self.w_b * e * sgn / self.vel
-            Lxx[iv, iv] = self.w_b * (e > 0) / self.vel**2
-            if self.terminal:
-                phi, psi, dphi, dpsi = self._angles(x, True)
-                r_psi = wrap_angle(psi - self.psi_target)
-                r_phi = phi - self.phi_E
-                Lx[:nq] += _DEG2 * (r_psi * dpsi + self.w_phi * r_phi * dphi)
-                Lxx[:nq, :nq] += _DEG2 * (np.outer(dpsi, dpsi) + self.w_phi * np.outer(dphi, dphi))
-                data.Lu[:] = 0.0
-                data.Luu[:, :] = 0.0
-            elif u is not None:
-                data.Lu[:] = self.w_u * u / self.effort**2
-                data.Luu[:, :] = np.diag(self.w_u / self.effort**2)
-            data.Lx[:] = Lx
-            data.Lxx[:, :] = Lxx
-            data.Lxu[:, :] = 0.0
-
-    return FallDynamics
 
 
 class CrocoddylFallOCP:
@@ -249,7 +65,9 @@ class CrocoddylFallOCP:
         integrator: ``"rk4"`` or ``"euler"``.
     """
 
-    def __init__(self, task: FallOCP, *, nodes: int | None = None, integrator: str = "rk4") -> None:
+    def __init__(
+        self, task: FallTask, *, nodes: int | None = None, integrator: str = "rk4"
+    ) -> None:
         if integrator not in ("rk4", "euler"):
             raise OcpSolverError(f"unknown integrator {integrator!r}: use rk4 or euler")
         self.crocoddyl = import_crocoddyl()
@@ -440,7 +258,7 @@ class CrocoddylFallOCP:
                 "th_stop": float(solver.th_stop),
                 "w_bar": w_bar,
                 "margin": margin,
-                "predicted": math.degrees(wrap_angle(task._angles(qT)[1] - task.psi_ref)),
+                "predicted": math.degrees(wrap_angle(task.angles(qT)[1] - task.psi_ref)),
             }
             if not math.isfinite(psi):  # the replay never reaches φ̄_E: too violent a fall
                 if w_bar >= barrier_max:
