@@ -14,8 +14,6 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
 from impctl._io import check_output_path, write_json
 from impctl.errors import UnreachableTargetError
 from impctl.safe_fall.common_cli import _change, _load
@@ -97,6 +95,8 @@ def ocp_comparison(
     Raises:
         UnreachableTargetError: The request is outside the OCP's or the impulse sets' range.
     """
+    import numpy as np
+
     from impctl.safe_fall.nominal import default_fall_direction
     from impctl.safe_fall.ocp import FallOCP
     from impctl.safe_fall.online import SafeFallPlanner, wrap_angle
