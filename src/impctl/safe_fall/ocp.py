@@ -19,16 +19,18 @@ result reports SLSQP's status and the first-order (KKT) residual at its answer: 
 component of ∇f − Jᵀλ not held by an active torque bound (λ: SLSQP's multipliers, J by forward
 differences).
 
-Solver: Crocoddyl (box-FDDP) would be the natural choice in this ecosystem, but
-``pip install crocoddyl`` (3.2.1) would replace the installed example-robot-data 6 by 5, so
-it is not a dependency; SciPy's SLSQP is the fallback, with no extra dependency.
+Solvers (``FallOCP(..., solver=)``): ``"crocoddyl"`` poses the task for Crocoddyl's box-FDDP
+(:mod:`impctl.safe_fall.ocp_crocoddyl`, an optional extra: ``pip install crocoddyl`` 3.2.1 would
+replace example-robot-data 6 by 5, so it is installed with ``--no-deps``); ``"slsqp"`` is the
+transcription above, with no extra dependency; ``"auto"`` (default) takes Crocoddyl when it
+imports and SLSQP otherwise. Both report the change measured by the same event-based replay,
+:meth:`FallOCP.rollout`.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -37,6 +39,7 @@ from numpy.typing import NDArray
 from scipy.optimize import minimize
 
 from impctl.errors import UnreachableTargetError
+from impctl.safe_fall.ocp_common import OcpResult, fall_angles, resolve_solver
 from impctl.safe_fall.online import wrap_angle
 from impctl.safe_fall.settings import settings_for
 
@@ -46,38 +49,6 @@ if TYPE_CHECKING:
 __all__ = ["OcpResult", "FallOCP"]
 
 FloatArray = NDArray[np.float64]
-
-
-@dataclass(frozen=True)
-class OcpResult:
-    """One solved optimal-control problem.
-
-    Attributes:
-        change_deg: ψ_E − ψ_ref reached [deg].
-        torques: Knot torques, shape (n_knots, n_a) [N·m].
-        t_E: Time from φ̄_A to φ̄_E [s].
-        impulse_Nms: ∫|τ| dt per joint [N·m·s] (compare with the impulse sets' impulses).
-        work_J: Positive mechanical work of the motors ∫ max(τ·v_a, 0) dt [J].
-        max_torque_ratio: max |τ| / effort; max_velocity_ratio: max |v_a| / velocity limit.
-        solve_seconds: Wall time of the solve [s]; rollouts: simulated falls used.
-        success: SLSQP's flag; message: its message.
-        iterations: SLSQP iterations; kkt_residual: first-order residual (module docstring)
-            [deg per normalised torque].
-    """
-
-    change_deg: float
-    torques: FloatArray
-    t_E: float
-    impulse_Nms: FloatArray
-    work_J: float
-    max_torque_ratio: float
-    max_velocity_ratio: float
-    solve_seconds: float
-    rollouts: int
-    success: bool
-    message: str
-    iterations: int = 0
-    kkt_residual: float = math.nan
 
 
 #: Sharpness ρ of the KS aggregate of the velocity ratios.
@@ -100,6 +71,13 @@ class FallOCP:
         n_knots: Number of torque intervals.
         horizon: Length of the torque horizon [s] (default: the zero-torque fall from A to E).
         dt: RK4 step [s].
+        solver: ``"auto"`` (Crocoddyl's box-FDDP if ``import crocoddyl`` works, else SLSQP with
+            a one-line note on stderr), ``"crocoddyl"`` or ``"slsqp"`` (module docstring).
+
+    Raises:
+        OcpSolverMissingError: ``solver="crocoddyl"`` and Crocoddyl does not import.
+        UnreachableTargetError: An active joint has no effort limit, or the zero-torque fall
+            does not reach φ̄_E.
     """
 
     def __init__(
@@ -111,7 +89,9 @@ class FallOCP:
         n_knots: int = 8,
         horizon: float | None = None,
         dt: float = 2e-3,
+        solver: str = "auto",
     ) -> None:
+        self.solver = resolve_solver(solver)
         self.robot = robot
         self.model = robot.model
         self.data = robot.model.createData()
@@ -128,7 +108,7 @@ class FallOCP:
         self.t_max = 3.0
         self.dt = float(dt)
         self.n_knots = int(n_knots)
-        self._c0 = robot.contact_point(robot.neutral())
+        self.c0 = robot.contact_point(robot.neutral())
         self.rollouts = 0
         zero = self.rollout(np.zeros(self.n_knots * self.na), horizon=math.inf)
         if not math.isfinite(zero[0]):
@@ -136,15 +116,24 @@ class FallOCP:
         self.psi_ref = zero[0]
         self.horizon = zero[1] if horizon is None else float(horizon)
 
-    def _angles(self, q: FloatArray) -> tuple[float, float]:
-        com = pin.centerOfMass(self.model, self.data, q)
-        r = com - self._c0
-        return math.atan2(math.hypot(r[0], r[1]), r[2]), math.atan2(r[1], r[0])
+    def angles(self, q: FloatArray) -> tuple[float, float]:
+        """(φ, ψ) of a configuration about the pivot (Eqs. 5.4, 5.17) [rad]."""
+        return fall_angles(self.model, self.data, q, self.c0)  # type: ignore[return-value]
 
     def rollout(
-        self, u: FloatArray, horizon: float | None = None
+        self,
+        u: FloatArray,
+        horizon: float | None = None,
+        *,
+        n_knots: int | None = None,
+        dt: float | None = None,
     ) -> tuple[float, float, FloatArray, FloatArray, float]:
         """Simulate the fall under the knot torques ``u`` (flattened (n_knots, n_a)).
+
+        Each RK4 step holds the torque of the interval its midpoint lies in (zero from the
+        horizon on), so a replay whose step divides the interval applies every interval
+        exactly. ``n_knots`` and ``dt`` override the instance's (e.g. the replay of
+        Crocoddyl's per-node torques).
 
         Returns:
             (ψ_E [rad] (nan if φ̄_E is not reached), t_E [s], active velocities at every step
@@ -152,22 +141,25 @@ class FallOCP:
         """
         self.rollouts += 1
         T = self.horizon if horizon is None else horizon
-        U = np.asarray(u, float).reshape(self.n_knots, self.na)
+        nk = self.n_knots if n_knots is None else int(n_knots)
+        U = np.asarray(u, float).reshape(nk, self.na)
         n = self.robot.nv
         q, v = self.q_A.copy(), self.v_A.copy()
-        h = self.dt
+        h = self.dt if dt is None else float(dt)
         tau_full = np.zeros(n)
         model, data = self.model, self.data
         vs = []
         imp = np.zeros(self.na)
         work = 0.0
-        phi_prev, psi_prev = self._angles(q)
+        phi_prev, psi_prev = self.angles(q)
         t = 0.0
+        i = 0
         while t < self.t_max:
-            k = int(t / T * self.n_knots) if t < T else -1
+            mid = (i + 0.5) * h
+            k = int(mid / T * nk) if mid < T else -1
             tau_full[:] = 0.0
             if k >= 0:
-                tau_full[self.a] = U[min(k, self.n_knots - 1)]
+                tau_full[self.a] = U[min(k, nk - 1)]
 
             def f(qq: FloatArray, vv: FloatArray) -> FloatArray:
                 return pin.aba(model, data, qq, vv, tau_full)
@@ -181,9 +173,10 @@ class FallOCP:
             work += max(float(tau_a @ v[self.a]), 0.0) * h
             q = q + h * v + h * h / 6.0 * (a1 + a2 + a3)
             v = v + h / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
-            t += h
+            i += 1
+            t = i * h
             vs.append(v[self.a].copy())
-            phi, psi = self._angles(q)
+            phi, psi = self.angles(q)
             if phi >= self.phi_E:
                 s = (self.phi_E - phi_prev) / (phi - phi_prev)
                 dpsi = wrap_angle(psi - psi_prev)
@@ -200,6 +193,7 @@ class FallOCP:
         max_iter: int = 100,
         ftol: float = 1e-6,
         x0: FloatArray | None = None,
+        **options,
     ) -> OcpResult:
         """Solve for a target change (tracking) or the extreme change in ``direction``.
 
@@ -207,11 +201,40 @@ class FallOCP:
             target_change_deg: ψ_E − ψ_ref to reach [deg]; None: maximise direction · change.
             direction: +1 or −1 (without a target).
             effort_weight: Weight of the normalised ∑(τ/τ_max)² of the tracking cost.
-            max_iter: SLSQP iterations.
-            ftol: SLSQP's tolerance on the cost [deg or deg²].
+            max_iter: Solver iterations (Crocoddyl: per solve of its weight continuation).
+            ftol: SLSQP's tolerance on the cost [deg or deg²] (SLSQP only).
             x0: Start, knot torques / effort limits (n_knots · n_a values in [−1, 1]);
                 default zero (e.g. :meth:`impulse_start` warm-starts from an impulse set).
+                Crocoddyl takes it as the start of its per-node controls, each knot's value
+                held over its nodes.
+            options: Keywords of :meth:`~impctl.safe_fall.ocp_crocoddyl.CrocoddylFallOCP.solve`
+                (Crocoddyl only; e.g. ``nodes``, ``integrator``).
         """
+        if self.solver == "crocoddyl":
+            from impctl.safe_fall.ocp_crocoddyl import CrocoddylFallOCP
+
+            ctor = {k: options.pop(k) for k in ("nodes", "integrator") if k in options}
+            return CrocoddylFallOCP(self, **ctor).solve(
+                target_change_deg=target_change_deg,
+                direction=direction,
+                effort_weight=effort_weight,
+                max_iter=max_iter,
+                x0=x0,
+                **options,
+            )
+        if options:
+            raise TypeError(f"SLSQP takes no option(s) {', '.join(sorted(options))}")
+        return self._solve_slsqp(target_change_deg, direction, effort_weight, max_iter, ftol, x0)
+
+    def _solve_slsqp(
+        self,
+        target_change_deg: float | None,
+        direction: int,
+        effort_weight: float,
+        max_iter: int,
+        ftol: float,
+        x0: FloatArray | None,
+    ) -> OcpResult:
         t0 = time.perf_counter()
         n0 = self.rollouts
         scale = np.tile(self.effort, self.n_knots)
@@ -276,6 +299,8 @@ class FallOCP:
             message=str(res.message),
             iterations=int(res.nit),
             kkt_residual=kkt,
+            solver="slsqp",
+            predicted_change_deg=change_deg(x),
         )
 
     @staticmethod
