@@ -301,8 +301,11 @@ def test_cli_plan_and_run_with_library(tmp_path, capsys):
         "impulses",
         "max_active_velocity_jump",
         "online_decision_us",
+        "online_decision_warm_us",
     ):
         assert key in m
     assert abs(m["error_deg"]) < 1.0
+    # the first call runs on cold caches; the repeats time the same decision again
+    assert 0.0 < m["online_decision_warm_us"] < 10 * m["online_decision_us"]
     assert png.stat().st_size > 10_000
     assert not list(Path(tmp_path).glob(".*"))  # no temporary files left

@@ -5,7 +5,8 @@ The libraries it uses come from :mod:`~impctl.safe_fall.builders` (re-exported h
 It simulates, from the same initial state, the default fall, the one-brake baseline and the
 two-impulse-set algorithm, and returns their trajectories and the metrics the CLI writes
 (``psi_default_deg``, ``psi_final_deg``, ``change_deg``, ``error_deg``, impulses,
-``max_active_velocity_jump``, ``online_decision_us`` ...).
+``max_active_velocity_jump``, ``online_decision_us`` (the first call) and
+``online_decision_warm_us`` (the median of repeats) ...).
 """
 
 from __future__ import annotations
@@ -52,6 +53,10 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
+
+#: Repeats of the online decision timed after the first call (``online_decision_warm_us``):
+#: the first call runs on cold caches and costs 5-10 times the steady state.
+WARM_REPEATS = 25
 
 
 def initial_state(robot: Robot, q_deg=None, v_deg_s=None) -> tuple[FloatArray, FloatArray]:
@@ -263,9 +268,12 @@ def run_safe_fall(
             other = SafeFallPlanner(robot, library, metric=metric, lookup="nearest")
             so = other.shoot(q, other.decide(q, v, target).v_plus)
             info[f"psi_{name}_deg"] = math.degrees(so.psi_E) if so.ok else None
+        # the first call pays for cold caches; the steady state is the median of repeats
+        warm = [planner.decide(q, v, target).decision_us for _ in range(WARM_REPEATS)]
         info.update(
             decision_in_region=d.in_region,
             decision_us=d.decision_us,
+            decision_warm_us=float(np.median(warm)),
             library_index=d.library_index,
             library_distance=d.distance,
             residual=d.residual,
@@ -325,6 +333,7 @@ def run_safe_fall(
         "velocity_limits_rad_s": robot.velocity_limit[robot.active_idx].tolist(),
         "exceeds_velocity_limits": mc.exceeds_velocity_limits,
         "online_decision_us": info.get("decision_us"),
+        "online_decision_warm_us": info.get("decision_warm_us"),
         "decision_in_region": info.get("decision_in_region"),
         "refine_ms": info.get("refine_ms", 0.0),
         "refine_iterations": info.get("refine_iterations", 0),

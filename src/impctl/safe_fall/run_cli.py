@@ -46,7 +46,8 @@ def _summary(m: dict[str, Any]) -> str:
             "off (the correction, if on, still aims at the request)"
         )
     lines.append(
-        f"  online decision {m['online_decision_us']:.0f} µs (look-up + first impulse set); "
+        f"  online decision {m['online_decision_us']:.0f} µs (look-up + first impulse set; "
+        f"first call, {m['online_decision_warm_us']:.0f} µs repeated); "
         f"correction {m['refine_ms']:.1f} ms; library of {m['library_size']} states"
     )
     return "\n".join(lines)
