@@ -321,6 +321,17 @@ def test_held_out_check_measures_the_look_up_on_fresh_states(robot, centre, regi
     assert "\n" not in line and "without the correction" in line and "< 1 deg" in line
 
 
+def test_held_out_warning_below_the_share_and_not_otherwise():
+    from impctl.safe_fall.accuracy import HELD_OUT_MIN_SHARE, held_out_warning
+
+    base = {"queries": 40, "measured": 40, "no_landing": 0}
+    low = held_out_warning({**base, "share_below_1_deg": HELD_OUT_MIN_SHARE - 0.01})
+    assert low is not None and "\n" not in low and "94.0%" in low and "--region-deg" in low
+    assert held_out_warning({**base, "share_below_1_deg": HELD_OUT_MIN_SHARE}) is None
+    assert held_out_warning({**base, "share_below_1_deg": 1.0}) is None
+    assert held_out_warning({**base, "measured": 0, "share_below_1_deg": None}) is None
+
+
 def test_held_out_check_needs_a_region_library(robot, centre):
     from impctl.safe_fall.accuracy import held_out_accuracy
     from impctl.safe_fall.run import default_library

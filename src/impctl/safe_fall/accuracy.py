@@ -25,7 +25,11 @@ if TYPE_CHECKING:
     from impctl.robot import Robot
     from impctl.safe_fall.library import Library
 
-__all__ = ["held_out_accuracy", "held_out_summary"]
+__all__ = ["HELD_OUT_MIN_SHARE", "held_out_accuracy", "held_out_summary", "held_out_warning"]
+
+#: Share of held-out falls the look-up alone should land within 1 deg of the request; below it
+#: ``safe-fall plan`` warns (the correction still aims at the request).
+HELD_OUT_MIN_SHARE = 0.95
 
 
 def held_out_accuracy(
@@ -121,4 +125,19 @@ def held_out_summary(h: dict[str, Any]) -> str:
     return (
         f"{head}: |error| p50 {h['p50_deg']:.3f}, p90 {h['p90_deg']:.3f}, max "
         f"{h['max_deg']:.3f} deg; {h['share_below_1_deg']:.1%} < 1 deg{miss}"
+    )
+
+
+def held_out_warning(h: dict[str, Any]) -> str | None:
+    """A warning if the look-up alone lands within 1 deg for less than :data:`HELD_OUT_MIN_SHARE`.
+
+    None when the check measured nothing (the summary says why) or the share is high enough.
+    """
+    share = h.get("share_below_1_deg")
+    if not h.get("measured") or share is None or share >= HELD_OUT_MIN_SHARE:
+        return None
+    return (
+        f"the look-up alone lands within 1 deg for only {share:.1%} of the held-out falls "
+        f"(< {HELD_OUT_MIN_SHARE:.0%}); keep the correction on (safe-fall run's default) or "
+        "build with a smaller --region-deg or more --region-states"
     )

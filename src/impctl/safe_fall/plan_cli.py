@@ -91,9 +91,12 @@ def _plan_range(args, robot: Robot, q0, v0, workers: int, region) -> int:
             f"{c['initial_states']:4d} nominal falls, {c['states']:7d} states"
         )
     if "held_out" in m:
-        from impctl.safe_fall.accuracy import held_out_summary
+        from impctl.safe_fall.accuracy import held_out_summary, held_out_warning
 
         print("  " + held_out_summary(m["held_out"]))
+        warn = held_out_warning(m["held_out"])
+        if warn:
+            print(f"impctl: warning: {warn}", file=sys.stderr)
     if cl > lo + 1e-6 or ch < hi - 1e-6:
         print(
             f"impctl: warning: changes {lo:+.1f} to {hi:+.1f} deg are not all covered from every "
