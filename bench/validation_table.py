@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
 from pathlib import Path
@@ -105,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
         out.append({"robot": r[0], "friction": r[1], "change_deg": r[2], "within": r[3], **m})
     if args.json:
         args.json.write_text(json.dumps(out, indent=1, default=lambda o: None) + "\n")
-    return 0 if all(math.isfinite(o.get("friction", math.nan)) for o in out) else 1
+    return 1 if any("error" in o for o in out) else 0
 
 
 if __name__ == "__main__":
