@@ -388,6 +388,10 @@ def test_validate_pin_ms_sets_the_reference_pin_and_refuses_zero(tmp_path, capsy
     argv = ["safe-fall", "validate", "humanoid7_foot", "--change", "10", "--realisation",
             "ideal", "--pin-ms", "0.5", "--json", str(out)]  # fmt: skip
     assert main(argv) == 0
+    text = capsys.readouterr().out
+    # the first set of the +10 deg plan needs Lambda_z = -10.0 N·s: the floor would have to pull
+    line = next(x for x in text.splitlines() if "pivot impulses the plan needs" in x)
+    assert "first set Lambda_z -10.0 N·s (the floor would have to pull)" in line
     pinned = json.loads(out.read_text())["pinned_pivot_ideal"]
     assert pinned["pin_time_constant_s"] == pytest.approx(5e-4)
     assert abs(pinned["difference_to_plan_deg"]) < 0.1  # 0.037 deg measured at 0.5 ms

@@ -153,6 +153,17 @@ def _validate_summary(m: dict[str, Any]) -> str:
             + ("" if sole is None else f"; sole {sole * 1e3:+.1f} mm above the floor at least")
         )
     pc = m["planned_contact"]
+    sets = []
+    for r in pc["impulse_reactions"]:
+        if r["vertical_Ns"] <= 0.0:
+            why = "the floor would have to pull"
+        elif r["friction_ratio"] > m["friction"]:
+            why = f"needs friction {r['friction_ratio']:.2f}"
+        else:
+            why = "inside the cone"
+        sets.append(f"{r['label']} Lambda_z {r['vertical_Ns']:+.1f} N·s ({why})")
+    if sets:
+        lines.append("  pivot impulses the plan needs: " + "; ".join(sets))
     if pc["holds_until_phi_deg"] is not None:
         lines.append(
             f"  point-foot reaction leaves the friction cone at phi = "
