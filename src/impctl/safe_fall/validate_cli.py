@@ -12,26 +12,23 @@ from impctl.errors import ContactEngineMissingError
 from impctl.safe_fall.common_cli import _change, _load
 
 
-def _friction(text: str) -> float:
-    try:
-        x = float(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"--friction {text!r} is not a number") from exc
-    if not math.isfinite(x) or x <= 0.0:
-        raise argparse.ArgumentTypeError(
-            f"--friction {text}: the friction coefficient must be a finite number > 0"
-        )
-    return x
+def _positive(flag: str, what: str):
+    """An argparse type: a finite number > 0, else one line naming ``flag`` and ``what``."""
+
+    def parse(text: str) -> float:
+        try:
+            x = float(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(f"{flag} {text!r} is not a number") from exc
+        if not math.isfinite(x) or x <= 0.0:
+            raise argparse.ArgumentTypeError(f"{flag} {text}: {what}")
+        return x
+
+    return parse
 
 
-def _positive_ms(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"--pin-ms {text!r} is not a number") from exc
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"--pin-ms {text}: the time constant must be > 0 ms")
-    return value
+_friction = _positive("--friction", "the friction coefficient must be a finite number > 0")
+_positive_ms = _positive("--pin-ms", "the time constant must be > 0 ms")
 
 
 def _add_validate(ss) -> None:
