@@ -27,7 +27,8 @@ from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
-from impctl.errors import ParallelError, SchedulerError
+from impctl._optional import require
+from impctl.errors import DaskMissingError, ParallelError, SchedulerError
 
 __all__ = [
     "machine_cores",
@@ -165,13 +166,8 @@ def dask_client(
         SchedulerError: Unreachable scheduler, or the cluster failed during the run.
     """
     scheme, host, port = parse_scheduler(address)
-    try:
-        from dask.distributed import Client, KilledWorker
-    except ImportError as exc:
-        raise ParallelError(
-            f"--scheduler needs dask.distributed ({exc}); install it with "
-            "pip install 'impctl[dist]'"
-        ) from exc
+    require("distributed", "--scheduler", error=DaskMissingError)
+    from dask.distributed import Client, KilledWorker
     if scheme == "tcp":
         try:
             socket.create_connection((host, port), timeout=connect_timeout).close()

@@ -40,6 +40,8 @@ __all__ = [
     "PolicyError",
     "AdaptationError",
     "RobustnessError",
+    "MissingExtraError",
+    "DaskMissingError",
     "ContactEngineMissingError",
     "ContactModelError",
     "OcpSolverError",
@@ -208,7 +210,15 @@ class RobustnessError(ImpctlError, ValueError):
     """A robustness option is out of range or names an unknown case."""
 
 
-class ContactEngineMissingError(ImpctlError, ImportError):
+class MissingExtraError(ImpctlError, ImportError):
+    """A feature needs an optional extra that is not installed (the install command named)."""
+
+
+class DaskMissingError(ParallelError, MissingExtraError):
+    """``--scheduler`` needs Dask distributed, which is not installed."""
+
+
+class ContactEngineMissingError(MissingExtraError):
     """``impctl safe-fall validate`` needs MuJoCo, which is not installed."""
 
 
@@ -220,5 +230,5 @@ class OcpSolverError(ImpctlError, ValueError):
     """An unknown optimal-control solver was asked for (the valid names are given)."""
 
 
-class OcpSolverMissingError(OcpSolverError, ImportError):
+class OcpSolverMissingError(OcpSolverError, MissingExtraError):
     """The Crocoddyl OCP solver was asked for but ``import crocoddyl`` fails (install named)."""

@@ -8,10 +8,12 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from impctl.safe_fall.validate import Validation
+if TYPE_CHECKING:  # MuJoCo is an optional extra: only the validation's page needs it
+    from impctl.safe_fall.validate import Validation
 
 __all__ = [
     "animate_safe_fall",

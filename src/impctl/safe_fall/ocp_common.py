@@ -130,9 +130,9 @@ class FallTask(Protocol):
         ...
 
 
-#: The install command of the optional solver (``--no-deps``: its dependency
-#: example-robot-data-loaders would replace example-robot-data 6 by 5).
-CROCODDYL_INSTALL = "python -m pip install --no-deps crocoddyl==3.2.1 libcrocoddyl==3.2.1"
+#: The install command of the optional solver: the ``ocp`` extra pins Crocoddyl beside the
+#: libpinocchio its compiled libraries were built against.
+CROCODDYL_INSTALL = "pip install 'impctl[ocp]'"
 
 
 def crocoddyl_available() -> bool:

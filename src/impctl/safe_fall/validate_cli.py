@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from impctl._io import write_json
+from impctl._optional import require
 from impctl.errors import ContactEngineMissingError
 from impctl.safe_fall.common_cli import _change, _load
 
@@ -173,12 +174,7 @@ def _validate_summary(m: dict[str, Any]) -> str:
 
 
 def _validate(args) -> int:
-    try:
-        import mujoco  # noqa: F401
-    except ImportError as exc:
-        raise ContactEngineMissingError(
-            "safe-fall validate needs MuJoCo: pip install 'impctl[validate]'"
-        ) from exc
+    require("mujoco", "safe-fall validate", error=ContactEngineMissingError)
     from impctl.runners.safe_fall_animation import animate_validation
     from impctl.safe_fall.library import load_library
     from impctl.safe_fall.validate import validate_safe_fall
