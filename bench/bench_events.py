@@ -30,10 +30,10 @@ from scipy.optimize import brentq
 
 from impctl.impulse import jump_from_active_velocities, partition
 from impctl.robot import load_robot
-from impctl.safe_fall.flow import FallFlow, FlowResult
-from impctl.safe_fall.nominal import nominal_fall
+from impctl.safe_fall.point_foot.flow import FallFlow, FlowResult
+from impctl.safe_fall.point_foot.nominal import nominal_fall
+from impctl.safe_fall.point_foot.settings import SafeFallSettings
 from impctl.safe_fall.run import initial_state
-from impctl.safe_fall.settings import SafeFallSettings
 
 
 class BrentqFallFlow(FallFlow):

@@ -42,8 +42,8 @@ import impctl.cli
 impctl.cli.build_parser()
 mark("imports")
 from impctl.robot import load_robot
-from impctl.safe_fall.library import build_library
-import impctl.safe_fall.builders as builders
+from impctl.safe_fall.library.offline import build_library
+import impctl.safe_fall.library.builders as builders
 import impctl.safe_fall.run as run_mod
 method, rtol = sys.argv[1], float(sys.argv[2])
 real = builders.build_library

@@ -41,9 +41,9 @@ import numpy as np
 
 from impctl.impulse import jump_from_active_velocities, partition
 from impctl.robot import load_robot
-from impctl.safe_fall.flow import FallFlow
-from impctl.safe_fall.library import Library, LibrarySpec, build_library
-from impctl.safe_fall.nominal import nominal_fall
+from impctl.safe_fall.library.offline import Library, LibrarySpec, build_library
+from impctl.safe_fall.point_foot.flow import FallFlow
+from impctl.safe_fall.point_foot.nominal import nominal_fall
 from impctl.safe_fall.run import initial_state
 
 BUILDS = (  # (label, method, rtol, workers)
@@ -183,7 +183,9 @@ def _dask_pair(nworkers: int) -> Iterator[tuple[str, int]]:
             try:
                 with Client(addr, timeout=5) as client:
                     client.wait_for_workers(nworkers, timeout=max(1.0, deadline - time.monotonic()))
-                    client.run(lambda: __import__("impctl.safe_fall.library"))  # warm imports
+                    client.run(
+                        lambda: __import__("impctl.safe_fall.library.offline")
+                    )  # warm imports
                 break
             except OSError:
                 if time.monotonic() > deadline:

@@ -36,10 +36,10 @@ import numpy as np
 
 from impctl.errors import ImpctlError
 from impctl.robot import load_robot
-from impctl.safe_fall.library import load_library
-from impctl.safe_fall.nominal import default_fall_direction
-from impctl.safe_fall.online import SafeFallPlanner, wrap_angle
-from impctl.safe_fall.region import InitialRegion
+from impctl.safe_fall.library.offline import load_library
+from impctl.safe_fall.library.region import InitialRegion
+from impctl.safe_fall.point_foot.nominal import default_fall_direction
+from impctl.safe_fall.point_foot.online import SafeFallPlanner, wrap_angle
 from impctl.safe_fall.run import initial_state, range_library
 
 

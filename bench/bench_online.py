@@ -8,7 +8,7 @@ state at A, 10 % far, as ``bench_safe_fall.py``):
 * baseline: the seed's step (nearest state in the invariant metric, approximate KD-tree
   eps = 1, + Eq. 5.16) — the current default before the tangent planes;
 * impctl's tangent-plane look-up (``lookup="planes"``), approximate (eps = 1), on SciPy's
-  ``cKDTree`` and on the compiled tree (:mod:`impctl.safe_fall.kdtree`, the default from
+  ``cKDTree`` and on the compiled tree (:mod:`impctl.safe_fall.point_foot.kdtree`, the default from
   10 000 states per direction), and with ``--exact`` the exact search on both;
 
 p50/p99 of the decision time (look-up + first impulse set): wall time as
@@ -41,9 +41,9 @@ import numpy as np
 from bench_safe_fall import _grow  # the same enlarged library as the safe-fall bench
 
 from impctl.robot import load_robot
-from impctl.safe_fall.library import Library
-from impctl.safe_fall.nominal import default_fall_direction
-from impctl.safe_fall.online import SafeFallPlanner
+from impctl.safe_fall.library.offline import Library
+from impctl.safe_fall.point_foot.nominal import default_fall_direction
+from impctl.safe_fall.point_foot.online import SafeFallPlanner
 from impctl.safe_fall.run import default_library, initial_state
 
 
@@ -80,7 +80,7 @@ def region_latency(path: str, queries: int, repeats: int) -> None:
     import math
 
     from impctl.errors import ImpctlError
-    from impctl.safe_fall.library import load_library
+    from impctl.safe_fall.library.offline import load_library
 
     robot = load_robot("humanoid7")
     lib = load_library(path, robot)

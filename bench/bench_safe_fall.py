@@ -22,9 +22,9 @@ import tracemalloc
 import numpy as np
 
 from impctl.robot import load_robot
-from impctl.safe_fall.library import Library, LibrarySpec, build_library
-from impctl.safe_fall.nominal import nominal_fall
-from impctl.safe_fall.online import SafeFallPlanner
+from impctl.safe_fall.library.offline import Library, LibrarySpec, build_library
+from impctl.safe_fall.point_foot.nominal import nominal_fall
+from impctl.safe_fall.point_foot.online import SafeFallPlanner
 from impctl.safe_fall.run import initial_state
 
 

@@ -1,6 +1,6 @@
 """The within-limits planner's problem: hand-written SQP vs. SciPy SLSQP and trust-constr.
 
-:func:`impctl.safe_fall.within_limits.plan_within_limits` lands the fall direction ψ_E at a
+:func:`impctl.safe_fall.limits.within_limits.plan_within_limits` lands the fall direction ψ_E at a
 target ψ* by choosing the active velocities after the first impulse set, x = v_a⁺, within
 the URDF velocity limits (after the first set and at C) and the torque budget c · τ̄ · Δt of
 both impulse sets. Its first stage is a hand-written SQP (``_sqp``): minimum-norm steps onto
@@ -43,16 +43,16 @@ import numpy as np
 from scipy.optimize import Bounds, NonlinearConstraint, minimize
 
 from impctl.robot import load_robot
-from impctl.safe_fall.nominal import default_fall_direction
-from impctl.safe_fall.online import SafeFallPlanner, wrap_angle
-from impctl.safe_fall.run import initial_state
-from impctl.safe_fall.within_limits import (
+from impctl.safe_fall.limits.within_limits import (
     IMPULSE_DURATION,
     TORQUE_FACTOR,
     _Problem,
     _sqp,
     reachable_range_detail,
 )
+from impctl.safe_fall.point_foot.nominal import default_fall_direction
+from impctl.safe_fall.point_foot.online import SafeFallPlanner, wrap_angle
+from impctl.safe_fall.run import initial_state
 
 ROBOTS = ("humanoid7", "talos_reduced", "g1_29dof_rev_1_0")
 #: Requests at these fractions of the way through the reachable range, lower to upper edge

@@ -6,7 +6,7 @@ For ``talos_reduced`` and ``g1_29dof_rev_1_0`` (re-rooted at the left toe,
 * the default fall direction from the push stated in the sidecar (``[safe_fall] q0_deg,
   v0_deg_s``), ψ at φ̄_E of the zero-torque fall;
 * the range of direction changes reachable within limits
-  (:func:`impctl.safe_fall.within_limits.reachable_range_detail`: URDF velocity limits after
+  (:func:`impctl.safe_fall.limits.within_limits.reachable_range_detail`: URDF velocity limits after
   the first set and at C, impulses ≤ c · effort · Δt with c = 10, Δt = 0.02 s for both sets),
   and for comparison with the velocity limits only (no torque budget);
 * a +20° request: within limits if reachable, else the closest reachable change, and the
@@ -38,18 +38,18 @@ import pinocchio as pin
 
 from impctl.errors import UnreachableTargetError
 from impctl.robot import load_robot
-from impctl.safe_fall.nominal import default_fall_direction
-from impctl.safe_fall.online import SafeFallPlanner, wrap_angle
-from impctl.safe_fall.planner import SafeFallController, fall_metrics
-from impctl.safe_fall.run import default_library, initial_state
-from impctl.safe_fall.settings import settings_for
-from impctl.safe_fall.within_limits import (
+from impctl.safe_fall.limits.within_limits import (
     IMPULSE_DURATION,
     TORQUE_FACTOR,
     limit_ratios,
     plan_within_limits,
     reachable_range_detail,
 )
+from impctl.safe_fall.point_foot.nominal import default_fall_direction
+from impctl.safe_fall.point_foot.online import SafeFallPlanner, wrap_angle
+from impctl.safe_fall.point_foot.planner import SafeFallController, fall_metrics
+from impctl.safe_fall.point_foot.settings import settings_for
+from impctl.safe_fall.run import default_library, initial_state
 from impctl.simulate import simulate
 
 ROBOTS = ("talos_reduced", "g1_29dof_rev_1_0")

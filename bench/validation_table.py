@@ -1,6 +1,6 @@
 """The planned-vs-achieved table of the MuJoCo validation (docs/validation.md), recomputed.
 
-Every row is one ``impctl.safe_fall.validate.validate_safe_fall`` call (the same as
+Every row is one ``impctl.safe_fall.floor.validate.validate_safe_fall`` call (the same as
 ``impctl safe-fall validate ROBOT --change C [--within-limits] [--friction MU]``): the plan on
 the point-foot model, its replay with ideal jumps, the rigid impact and torque pulses on a
 floor, and the reference with the pivot pinned. Prints a Markdown table (one line per row as
@@ -19,8 +19,8 @@ from pathlib import Path
 
 from impctl.errors import ImpctlError
 from impctl.robot import load_robot
+from impctl.safe_fall.floor.validate import validate_safe_fall
 from impctl.safe_fall.run import initial_state
-from impctl.safe_fall.validate import validate_safe_fall
 
 #: (robot, friction, request [deg], within limits) — the rows of docs/validation.md.
 ROWS = [

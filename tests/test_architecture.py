@@ -43,20 +43,20 @@ BIG_MODULES = {
         "the rest-to-rest stage: the seed's and the deficit stroke rule share one hold/brake "
         "state machine"
     ),
-    "impctl.safe_fall.library": ("building, hashing and loading a library belong together"),
-    "impctl.safe_fall.mujoco_model": (
+    "impctl.safe_fall.library.offline": ("building, hashing and loading a library belong together"),
+    "impctl.safe_fall.floor.mujoco_model": (
         "the URDF-to-MuJoCo translation is one builder with its geometry helpers"
     ),
-    "impctl.safe_fall.online": (
+    "impctl.safe_fall.point_foot.online": (
         "the online step and its records share the planner's precomputed state"
     ),
-    "impctl.safe_fall.builders": (
+    "impctl.safe_fall.library.builders": (
         "the three library builders share the cache key, the spec and the worker pool"
     ),
-    "impctl.safe_fall.validate": (
+    "impctl.safe_fall.floor.validate": (
         "one contact-engine replay and the validation that drives it share the contact model"
     ),
-    "impctl.safe_fall.within_limits": (
+    "impctl.safe_fall.limits.within_limits": (
         "the within-limits problem and its hand-written SQP (measured faster than SciPy's "
         "SLSQP) share one cached shooting state"
     ),
@@ -137,11 +137,7 @@ GRAPH = {m: _imports(m) for m in MODULES}
 
 
 def _is_runner(mod: str) -> bool:
-    return (
-        mod in RUNNER_MODULES
-        or mod.startswith(RUNNER_PREFIXES)
-        or mod.endswith((".cli", "_cli"))  # a package's argparse wiring and its handlers
-    )
+    return mod in RUNNER_MODULES or mod.startswith(RUNNER_PREFIXES)
 
 
 def _sccs(graph: dict[str, set[str]]) -> list[list[str]]:

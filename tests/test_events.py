@@ -236,7 +236,7 @@ def test_gait_integration_stops_at_the_stall() -> None:
 def test_fall_flow_stops_on_the_lean_angle(backward: bool) -> None:
     """FallFlow.to_phi: φ at the returned state equals the target (forward and backward)."""
     from conftest import cached_robot
-    from impctl.safe_fall.flow import FallFlow
+    from impctl.safe_fall.point_foot.flow import FallFlow
 
     robot = cached_robot("humanoid7")
     flow = FallFlow(robot, rtol=1e-11)

@@ -17,12 +17,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial import cKDTree
 
-import impctl.safe_fall.kdtree as kdtree
-import impctl.safe_fall.online as online
+import impctl.safe_fall.point_foot.kdtree as kdtree
+import impctl.safe_fall.point_foot.online as online
 from impctl.errors import LibraryError
 from impctl.robot import load_robot
-from impctl.safe_fall.kdtree import CompiledKDTree
-from impctl.safe_fall.online import SafeFallPlanner
+from impctl.safe_fall.point_foot.kdtree import CompiledKDTree
+from impctl.safe_fall.point_foot.online import SafeFallPlanner
 
 pytest.importorskip("numba")
 
@@ -92,7 +92,7 @@ def test_bad_points_are_refused():
 
 
 def _scattered(robot, n: int):
-    from impctl.safe_fall.library import Library
+    from impctl.safe_fall.library.offline import Library
     from impctl.safe_fall.run import initial_state
 
     q0, v0 = initial_state(robot)

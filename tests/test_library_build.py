@@ -22,10 +22,10 @@ from impctl.cli import main
 from impctl.errors import ParallelError, SchedulerError
 from impctl.impulse import jump_from_active_velocities, partition
 from impctl.robot import load_robot
-from impctl.safe_fall._batch_flow import free_fall_to_phi_batch
-from impctl.safe_fall.flow import FallFlow
-from impctl.safe_fall.library import LibrarySpec, build_library
-from impctl.safe_fall.nominal import nominal_fall
+from impctl.safe_fall.library.offline import LibrarySpec, build_library
+from impctl.safe_fall.point_foot._batch_flow import free_fall_to_phi_batch
+from impctl.safe_fall.point_foot.flow import FallFlow
+from impctl.safe_fall.point_foot.nominal import nominal_fall
 from impctl.safe_fall.run import initial_state
 
 SRC = Path(__file__).resolve().parents[1] / "src"
@@ -324,7 +324,7 @@ def test_kill_during_save_then_next_run_cleans_up(tmp_path, capsys):
     script = textwrap.dedent(
         f"""
         import time, numpy as np
-        from impctl.safe_fall.library import Library
+        from impctl.safe_fall.library.offline import Library
         real = np.savez_compressed
         def slow(fh, **arrays):
             fh.write(b"PK partial")

@@ -9,7 +9,7 @@ import pytest
 
 from impctl.hybrid import Guard, LockJoints, UnlockJoints, ZeroTorque
 from impctl.robot import load_robot
-from impctl.safe_fall.flow import FallFlow
+from impctl.safe_fall.point_foot.flow import FallFlow
 from impctl.simulate import simulate
 
 

@@ -67,7 +67,7 @@ def test_the_blocker_catches_a_real_import(tmp_path):
     """The check can fail: a module that does import MuJoCo is caught."""
     env, log = _blocked_env(tmp_path)
     r = subprocess.run(
-        [sys.executable, "-c", "import impctl.safe_fall.mujoco_model"],
+        [sys.executable, "-c", "import impctl.safe_fall.floor.mujoco_model"],
         env=env,
         capture_output=True,
         text=True,

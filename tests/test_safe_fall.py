@@ -14,12 +14,12 @@ from impctl.errors import LibraryError, SidecarError, StateError, UnreachableTar
 from impctl.hybrid import ZeroTorque
 from impctl.impulse import partition
 from impctl.robot import load_robot
-from impctl.safe_fall.flow import FallFlow
-from impctl.safe_fall.library import LibrarySpec, build_library, load_library
-from impctl.safe_fall.nominal import nominal_fall
-from impctl.safe_fall.online import SafeFallPlanner, wrap_angle
+from impctl.safe_fall.library.offline import LibrarySpec, build_library, load_library
+from impctl.safe_fall.point_foot.flow import FallFlow
+from impctl.safe_fall.point_foot.nominal import nominal_fall
+from impctl.safe_fall.point_foot.online import SafeFallPlanner, wrap_angle
+from impctl.safe_fall.point_foot.settings import settings_for
 from impctl.safe_fall.run import initial_state, run_safe_fall
-from impctl.safe_fall.settings import settings_for
 from impctl.simulate import simulate
 
 

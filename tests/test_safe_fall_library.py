@@ -12,14 +12,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import impctl.safe_fall.builders as sf_builders
+import impctl.safe_fall.library.builders as sf_builders
 import impctl.safe_fall.run as sf_run
 from impctl.cli import main
 from impctl.errors import LibraryError
 from impctl.robot import load_robot
-from impctl.safe_fall.libfile import digest
-from impctl.safe_fall.library import Library, LibrarySpec, build_library, load_library
-from impctl.safe_fall.nominal import nominal_fall
+from impctl.safe_fall.library.libfile import digest
+from impctl.safe_fall.library.offline import Library, LibrarySpec, build_library, load_library
+from impctl.safe_fall.point_foot.nominal import nominal_fall
 from impctl.safe_fall.run import initial_state
 
 

@@ -1,4 +1,5 @@
-"""The torque-limited OCP baseline (impctl.safe_fall.ocp): its smooth velocity bound and a solve."""
+"""The torque-limited OCP baseline (impctl.safe_fall.ocp.problem): its smooth velocity bound and a
+solve."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from impctl.safe_fall.ocp import KS_RHO, FallOCP, _ks
+from impctl.safe_fall.ocp.problem import KS_RHO, FallOCP, _ks
 
 
 def test_ks_bound_lies_between_the_maximum_and_its_log_margin():
@@ -39,7 +40,7 @@ def test_kkt_residual_vanishes_at_a_constrained_optimum_and_not_elsewhere():
 
 def test_impulse_start_spreads_an_impulse_over_the_first_interval_within_effort():
     from conftest import cached_robot
-    from impctl.safe_fall.nominal import default_fall_direction
+    from impctl.safe_fall.point_foot.nominal import default_fall_direction
     from impctl.safe_fall.run import initial_state
 
     robot = cached_robot("humanoid7_foot")

@@ -1,4 +1,4 @@
-"""The OCP baseline on Crocoddyl's box-FDDP (impctl.safe_fall.ocp_crocoddyl) and its command."""
+"""The OCP baseline on Crocoddyl's box-FDDP (impctl.safe_fall.ocp.box_fddp) and its command."""
 
 from __future__ import annotations
 
@@ -12,9 +12,11 @@ import pytest
 
 from conftest import cached_robot
 from impctl.errors import OcpSolverError, OcpSolverMissingError
-from impctl.safe_fall import ocp_common, ocp_crocoddyl, ocp_dynamics
-from impctl.safe_fall.ocp import FallOCP
-from impctl.safe_fall.ocp_common import fall_angles
+from impctl.safe_fall.ocp import box_fddp as ocp_crocoddyl
+from impctl.safe_fall.ocp import common as ocp_common
+from impctl.safe_fall.ocp import dynamics as ocp_dynamics
+from impctl.safe_fall.ocp.common import fall_angles
+from impctl.safe_fall.ocp.problem import FallOCP
 
 needs_crocoddyl = pytest.mark.skipif(
     not ocp_common.crocoddyl_available(), reason="crocoddyl is not installed"
@@ -22,7 +24,7 @@ needs_crocoddyl = pytest.mark.skipif(
 
 
 def _state_at_A(name):
-    from impctl.safe_fall.nominal import default_fall_direction
+    from impctl.safe_fall.point_foot.nominal import default_fall_direction
     from impctl.safe_fall.run import initial_state
 
     robot = cached_robot(name)

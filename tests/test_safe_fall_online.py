@@ -1,6 +1,7 @@
 """The seed's online step (Step B.1–B.2) under test, without the shooting correction.
 
-Every check here is computed independently of :mod:`impctl.safe_fall.online`: the distances by
+Every check here is computed independently of :mod:`impctl.safe_fall.point_foot.online`: the
+distances by
 a brute-force scan written from Eq. (5.15), the locked-equivalent velocity from its definition
 (the passive velocity left after an ideal impulse brakes every active joint, Eq. 5.11 with
 θ̇_a⁺ = 0), the first impulse set from Eq. (5.12).
@@ -19,9 +20,9 @@ from hypothesis import strategies as st
 from impctl.errors import LibraryError
 from impctl.impulse import jump_from_active_velocities, partition
 from impctl.robot import load_robot
-from impctl.safe_fall.library import Library
-from impctl.safe_fall.nominal import default_fall_direction
-from impctl.safe_fall.online import SafeFallPlanner, wrap_angle
+from impctl.safe_fall.library.offline import Library
+from impctl.safe_fall.point_foot.nominal import default_fall_direction
+from impctl.safe_fall.point_foot.online import SafeFallPlanner, wrap_angle
 from impctl.safe_fall.run import initial_state, range_library, run_safe_fall
 
 TAU = 0.05  # [s] velocity weight of the planner's default distance

@@ -15,12 +15,12 @@ import zipfile
 import numpy as np
 import pytest
 
-import impctl.safe_fall.online as online
+import impctl.safe_fall.point_foot.online as online
 from impctl.errors import LibraryError
 from impctl.robot import load_robot
-from impctl.safe_fall.libfile import ARRAYS, PLANE_ARRAYS, digest
-from impctl.safe_fall.library import Library, load_library
-from impctl.safe_fall.online import SafeFallPlanner, attach_planes
+from impctl.safe_fall.library.libfile import ARRAYS, PLANE_ARRAYS, digest
+from impctl.safe_fall.library.offline import Library, load_library
+from impctl.safe_fall.point_foot.online import SafeFallPlanner, attach_planes
 from impctl.safe_fall.run import initial_state
 
 
@@ -242,7 +242,7 @@ def test_invariant_features_are_their_formula(robot):
 
 
 def test_median_of_the_plane_steps_is_numpys_bit_for_bit():
-    from impctl.safe_fall.lookup import _median
+    from impctl.safe_fall.point_foot.lookup import _median
 
     rng = np.random.default_rng(4)
     for _ in range(500):

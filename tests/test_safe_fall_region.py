@@ -1,4 +1,4 @@
-"""Safe-fall libraries over a region of initial states (:mod:`impctl.safe_fall.region`).
+"""Safe-fall libraries over a region of initial states (:mod:`impctl.safe_fall.library.region`).
 
 One small region library of humanoid7 (8 initial states of q0 ± 2°, v0 ± 5°/s, changes −5…5°,
 8 × 4 solutions per nominal fall, about 1 200 states) serves every test: its region survives
@@ -19,11 +19,11 @@ import pytest
 from impctl.cli import main
 from impctl.errors import LibraryError, OutsideRegionError, RegionError
 from impctl.robot import load_robot
-from impctl.safe_fall.libfile import write_library_file
-from impctl.safe_fall.library import load_library
-from impctl.safe_fall.nominal import default_fall_direction
-from impctl.safe_fall.online import SafeFallPlanner, wrap_angle
-from impctl.safe_fall.region import ENVELOPE_MARGIN, InitialRegion
+from impctl.safe_fall.library.libfile import write_library_file
+from impctl.safe_fall.library.offline import load_library
+from impctl.safe_fall.library.region import ENVELOPE_MARGIN, InitialRegion
+from impctl.safe_fall.point_foot.nominal import default_fall_direction
+from impctl.safe_fall.point_foot.online import SafeFallPlanner, wrap_angle
 from impctl.safe_fall.run import initial_state, range_library, run_safe_fall
 
 SPAN = 2.0  # [deg] half-width of the region on the angles (2.5 × on the velocities [deg/s])
@@ -230,9 +230,9 @@ def test_many_specs_in_one_pool_give_each_spec_its_own_library(robot, centre):
     row, what build_library (chunks of 16) returns for each spec, half-widths included."""
     from dataclasses import replace
 
-    from impctl.safe_fall.builders import _spec_around
-    from impctl.safe_fall.library import build_libraries, build_library
-    from impctl.safe_fall.nominal import nominal_fall
+    from impctl.safe_fall.library.builders import _spec_around
+    from impctl.safe_fall.library.offline import build_libraries, build_library
+    from impctl.safe_fall.point_foot.nominal import nominal_fall
 
     nf = nominal_fall(robot, *centre, 10.0)
     specs = [
@@ -252,7 +252,7 @@ def test_many_specs_in_one_pool_give_each_spec_its_own_library(robot, centre):
 
 
 def _synthetic(n: int, nv: int = 6, na: int = 3, psi: float = 0.1):
-    from impctl.safe_fall.library import Library
+    from impctl.safe_fall.library.offline import Library
 
     rng = np.random.default_rng(0)
     x = rng.standard_normal((n, nv))
@@ -294,7 +294,7 @@ def test_large_library_with_few_directions_loads_and_a_psie_bomb_is_refused(tmp_
 
 def test_held_out_check_measures_the_look_up_on_fresh_states(robot, centre, region_lib):
     """The check's errors are the look-up's own (recomputed here) on states of the box."""
-    from impctl.safe_fall.accuracy import held_out_accuracy, held_out_summary
+    from impctl.safe_fall.library.accuracy import held_out_accuracy, held_out_summary
 
     planner = SafeFallPlanner(robot, region_lib)
     h = held_out_accuracy(robot, region_lib, queries=6, rng_seed=3, planner=planner)
@@ -322,7 +322,7 @@ def test_held_out_check_measures_the_look_up_on_fresh_states(robot, centre, regi
 
 
 def test_held_out_warning_below_the_share_and_not_otherwise():
-    from impctl.safe_fall.accuracy import HELD_OUT_MIN_SHARE, held_out_warning
+    from impctl.safe_fall.library.accuracy import HELD_OUT_MIN_SHARE, held_out_warning
 
     base = {"queries": 40, "measured": 40, "no_landing": 0}
     low = held_out_warning({**base, "share_below_1_deg": HELD_OUT_MIN_SHARE - 0.01})
@@ -333,7 +333,7 @@ def test_held_out_warning_below_the_share_and_not_otherwise():
 
 
 def test_held_out_check_needs_a_region_library(robot, centre):
-    from impctl.safe_fall.accuracy import held_out_accuracy
+    from impctl.safe_fall.library.accuracy import held_out_accuracy
     from impctl.safe_fall.run import default_library
 
     q0, v0 = centre

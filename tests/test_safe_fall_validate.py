@@ -18,16 +18,16 @@ from impctl.errors import (  # noqa: E402
     ImpctlError,  # noqa: E402
 )
 from impctl.robot import load_robot  # noqa: E402
-from impctl.safe_fall.contact_check import ground_reaction, impulse_reactions  # noqa: E402
-from impctl.safe_fall.flow import FallFlow  # noqa: E402
-from impctl.safe_fall.mujoco_model import (  # noqa: E402
+from impctl.safe_fall.floor.mujoco_model import (  # noqa: E402
     build_contact_model,
     euler_zxz,
     stance_lowest_point,
 )
-from impctl.safe_fall.planner import SafeFallController  # noqa: E402
+from impctl.safe_fall.floor.validate import _ideal_jump, simulate_contact  # noqa: E402
+from impctl.safe_fall.limits.contact_check import ground_reaction, impulse_reactions  # noqa: E402
+from impctl.safe_fall.point_foot.flow import FallFlow  # noqa: E402
+from impctl.safe_fall.point_foot.planner import SafeFallController  # noqa: E402
 from impctl.safe_fall.run import initial_state  # noqa: E402
-from impctl.safe_fall.validate import _ideal_jump, simulate_contact  # noqa: E402
 from impctl.simulate import SimOptions, simulate  # noqa: E402
 
 
@@ -229,7 +229,7 @@ def test_validate_cli_writes_measurements(tmp_path, capsys):
 
 def test_support_pivot_is_the_sole_corner_the_robot_tips_over():
     """G1 stands over its left toe edge with the COM to the right: it tips over the corner."""
-    from impctl.safe_fall.foot_pivot import rerooted_at_support, support_pivot
+    from impctl.safe_fall.floor.foot_pivot import rerooted_at_support, support_pivot
 
     robot = cached_robot("g1_29dof_rev_1_0")
     q0, v0 = initial_state(robot)
@@ -249,8 +249,8 @@ def test_support_pivot_is_the_sole_corner_the_robot_tips_over():
 
 def test_pinned_pivot_replay_reproduces_the_planned_change():
     """With the pivot held bilaterally, MuJoCo's replay of a planned fall lands as planned."""
-    from impctl.safe_fall.nominal import default_fall_direction
-    from impctl.safe_fall.online import SafeFallPlanner, wrap_angle
+    from impctl.safe_fall.point_foot.nominal import default_fall_direction
+    from impctl.safe_fall.point_foot.online import SafeFallPlanner, wrap_angle
 
     robot = cached_robot("humanoid7_foot")
     q0, v0 = initial_state(robot)
@@ -271,8 +271,8 @@ def test_pinned_replay_converges_at_first_order_in_the_pin_time_constant():
     measured; with the step a tenth of the time constant, the miss falls by a factor 1.5–2.5 per
     halving and is under 1.1 deg at 0.5 ms (0.34 deg at 0.125 ms).
     """
-    from impctl.safe_fall.nominal import default_fall_direction
-    from impctl.safe_fall.online import SafeFallPlanner, wrap_angle
+    from impctl.safe_fall.point_foot.nominal import default_fall_direction
+    from impctl.safe_fall.point_foot.online import SafeFallPlanner, wrap_angle
 
     robot = cached_robot("humanoid7_foot")
     q0, v0 = initial_state(robot)
@@ -327,7 +327,7 @@ def _sole_heights(robot, sole, traj, after_t):
 
 def test_robot_pivoting_at_the_edge_end_is_the_same_pose_moved():
     """Same joint values, same orientation; the body moves by −R_foot(q) c (c: the new pivot)."""
-    from impctl.safe_fall.contact_plan import edge_ends, robot_pivoting_at
+    from impctl.safe_fall.floor.contact_plan import edge_ends, robot_pivoting_at
 
     robot = cached_robot("humanoid7_foot")
     q0, v0 = initial_state(robot)
@@ -352,9 +352,9 @@ def test_point_foot_plan_turns_the_sole_through_the_floor_the_edge_end_plan_does
     """+5 deg on humanoid7_foot: the plain plan puts the sole under the floor; the
     contact-feasible plan (mu = 2.5 to phi_C, pivot at the toe edge's end) keeps it above and
     its pivot force in the cone, on every step of the simulated fall."""
-    from impctl.safe_fall.contact_plan import plan_contact_feasible, sole_of
-    from impctl.safe_fall.nominal import default_fall_direction
-    from impctl.safe_fall.online import SafeFallPlanner
+    from impctl.safe_fall.floor.contact_plan import plan_contact_feasible, sole_of
+    from impctl.safe_fall.point_foot.nominal import default_fall_direction
+    from impctl.safe_fall.point_foot.online import SafeFallPlanner
 
     robot = cached_robot("humanoid7_foot")
     q0, v0 = initial_state(robot)

@@ -19,10 +19,14 @@ import pytest
 from impctl._paths import example_robot_data_dir
 from impctl.errors import StateError, UnreachableTargetError
 from impctl.impulse import impulse_vector, jump_from_active_velocities, partition
-from impctl.safe_fall.nominal import default_fall_direction
-from impctl.safe_fall.online import SafeFallPlanner
+from impctl.safe_fall.limits.within_limits import (
+    limit_ratios,
+    plan_within_limits,
+    reachable_range_detail,
+)
+from impctl.safe_fall.point_foot.nominal import default_fall_direction
+from impctl.safe_fall.point_foot.online import SafeFallPlanner
 from impctl.safe_fall.run import initial_state
-from impctl.safe_fall.within_limits import limit_ratios, plan_within_limits, reachable_range_detail
 
 pytestmark = pytest.mark.skipif(
     example_robot_data_dir() is None, reason="example-robot-data is not installed"
@@ -153,7 +157,7 @@ def test_bad_budget_is_refused(g1) -> None:
 
 def test_simulated_fall_with_a_library_and_the_within_limits_set_stays_within_limits(g1) -> None:
     """End to end: library look-up (5.15–5.16), within-limits first set, simulated fall."""
-    from impctl.safe_fall.planner import SafeFallController, fall_metrics
+    from impctl.safe_fall.point_foot.planner import SafeFallController, fall_metrics
     from impctl.safe_fall.run import default_library
     from impctl.simulate import simulate
 
@@ -249,7 +253,7 @@ def _floating_base_pivot_impulse(robot, q, impulse):
 def test_pivot_impulse_is_the_floating_base_contact_impulse(name) -> None:
     """Λ = m J_c Δv (and its linear map in v_a⁺) equals the KKT contact impulse to 1e-8."""
     from conftest import cached_robot
-    from impctl.safe_fall.contact_check import pivot_impulse, pivot_impulse_map
+    from impctl.safe_fall.limits.contact_check import pivot_impulse, pivot_impulse_map
 
     robot = cached_robot(name)
     q0, v0 = initial_state(robot)
@@ -282,15 +286,15 @@ def h7():
 
 def test_contact_feasible_plan_keeps_the_pivot_in_the_cone_and_the_plain_one_does_not(h7) -> None:
     """humanoid7_foot, +10 deg, mu = 0.8 up to phi = 40 deg, checked on the simulated fall."""
-    from impctl.safe_fall.contact_check import (
+    from impctl.safe_fall.limits.contact_check import (
         ground_reaction,
         impulse_reactions,
         reaction_force,
         required_friction,
         sampled_shot,
     )
-    from impctl.safe_fall.planner import SafeFallController
-    from impctl.safe_fall.within_limits import ContactLimits
+    from impctl.safe_fall.limits.within_limits import ContactLimits
+    from impctl.safe_fall.point_foot.planner import SafeFallController
     from impctl.simulate import SimOptions, simulate
 
     robot, planner, psi_def, qA, vA, q0, v0 = h7
@@ -329,7 +333,7 @@ def test_contact_feasible_plan_keeps_the_pivot_in_the_cone_and_the_plain_one_doe
 
 
 def test_contact_limits_refuse_bad_friction_and_windows(h7) -> None:
-    from impctl.safe_fall.within_limits import ContactLimits
+    from impctl.safe_fall.limits.within_limits import ContactLimits
 
     robot, planner, psi_def, qA, vA, _, _ = h7
     for bad in (ContactLimits(0.0), ContactLimits(-0.5), ContactLimits(float("nan"))):
@@ -340,7 +344,7 @@ def test_contact_limits_refuse_bad_friction_and_windows(h7) -> None:
 
 
 def test_sole_lift_applies_away_from_the_pivot_from_the_second_sample_on(h7) -> None:
-    from impctl.safe_fall.within_limits import ContactLimits, _Problem
+    from impctl.safe_fall.limits.within_limits import ContactLimits, _Problem
 
     robot, planner, _, qA, vA, _, _ = h7
     pts = ((0.0, 0.0, 0.0), (0.2, 0.0, 0.0), (0.0, 0.3, 0.0))  # the pivot and two others

@@ -168,6 +168,7 @@ def dask_client(
     scheme, host, port = parse_scheduler(address)
     require("distributed", "--scheduler", error=DaskMissingError)
     from dask.distributed import Client, KilledWorker
+
     if scheme == "tcp":
         try:
             socket.create_connection((host, port), timeout=connect_timeout).close()

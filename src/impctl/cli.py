@@ -22,9 +22,9 @@ _COMMAND_MODULES = (
     "impctl.commands.run",
     "impctl.commands.roa",
     "impctl.commands.sweeps",
-    "impctl.safe_fall.cli",
-    "impctl.gait.cli",
-    "impctl.iot.cli",
+    "impctl.commands.safe_fall",
+    "impctl.commands.gait",
+    "impctl.commands.iot",
     "impctl.commands.robot_init",
     "impctl.commands.robustness",
 )

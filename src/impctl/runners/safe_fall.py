@@ -43,7 +43,7 @@ def run_safe_fall_scenario(params: Mapping[str, Any], scenario: Scenario) -> Run
     m["library_only_error_deg"] = None if lo is None else lo - m["desired_change_deg"]
 
     def plot(path):
-        from impctl.safe_fall.figures import plot_safe_fall
+        from impctl.safe_fall.point_foot.figures import plot_safe_fall
 
         plot_safe_fall(run, path)
 

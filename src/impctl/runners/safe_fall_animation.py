@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:  # MuJoCo is an optional extra: only the validation's page needs it
-    from impctl.safe_fall.validate import Validation
+    from impctl.safe_fall.floor.validate import Validation
 
 __all__ = [
     "animate_safe_fall",

@@ -1,6 +1,6 @@
 """One call that runs the safe-fall experiment of Sec. 5.5 on any robot (CLI, scenario, tests).
 
-The libraries it uses come from :mod:`~impctl.safe_fall.builders` (re-exported here).
+The libraries it uses come from :mod:`~impctl.safe_fall.library.builders` (re-exported here).
 
 It simulates, from the same initial state, the default fall, the one-brake baseline and the
 two-impulse-set algorithm, and returns their trajectories and the metrics the CLI writes
@@ -20,22 +20,22 @@ import numpy as np
 from numpy.typing import NDArray
 
 from impctl.errors import LibraryError, StateError, UnreachableTargetError
-from impctl.safe_fall.library import (
+from impctl.safe_fall.library.offline import (
     Library,
 )
-from impctl.safe_fall.nominal import default_fall_direction
-from impctl.safe_fall.online import SafeFallPlanner, wrap_angle
-from impctl.safe_fall.planner import SafeFallController, fall_metrics
-from impctl.safe_fall.region import (
+from impctl.safe_fall.library.region import (
     region_from_meta,
 )
-from impctl.safe_fall.settings import settings_for
-from impctl.safe_fall.within_limits import plan_within_limits
+from impctl.safe_fall.limits.within_limits import plan_within_limits
+from impctl.safe_fall.point_foot.nominal import default_fall_direction
+from impctl.safe_fall.point_foot.online import SafeFallPlanner, wrap_angle
+from impctl.safe_fall.point_foot.planner import SafeFallController, fall_metrics
+from impctl.safe_fall.point_foot.settings import settings_for
 from impctl.simulate import SimOptions, simulate
 
 if TYPE_CHECKING:
     from impctl.robot import Robot
-from impctl.safe_fall.builders import (
+from impctl.safe_fall.library.builders import (
     DEFAULT_SAMPLES,
     default_library,
     range_library,
@@ -184,7 +184,7 @@ def run_safe_fall(
         cache: Reuse / store the default library in the user's cache directory.
         within_limits: Choose the first impulse set within the URDF's velocity limits and the
             torque budget |Ī| ≤ torque_factor · effort · impulse_duration
-            (:func:`~impctl.safe_fall.within_limits.plan_within_limits`, warm-started by the
+            (:func:`~impctl.safe_fall.limits.within_limits.plan_within_limits`, warm-started by the
             library's answer) instead of the unconstrained shooting correction.
         torque_factor: c of the torque budget (with ``within_limits``).
         impulse_duration: Δt [s] of the torque budget (with ``within_limits``).

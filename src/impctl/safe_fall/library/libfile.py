@@ -4,14 +4,15 @@ Format (version 2). A zip archive of uncompressed-header ``.npy`` members, defla
 
 * ``qB, vB, qE, vE`` float64 (N, n); ``vC`` float64 (N, n_a); ``tBE, psiE`` float64 (N,);
   ``index`` int64 (N,);
-* optionally the look-up's tangent planes (:mod:`~impctl.safe_fall.lookup`), one per state, all
+* optionally the look-up's tangent planes (:mod:`~impctl.safe_fall.point_foot.lookup`), one per
+  state, all
   or none: ``planes_centre`` float64 (N, 2n), ``planes_normals`` float64 (N, 2, 2n),
   ``planes_solve`` float64 (N, n_a, 2), with ``planes`` in the metadata (the neighbours per fit
   and the velocity scale τ they were fitted with); a file without them is read as before and
   its planes are fitted when the planner is made;
 * ``meta``: uint8 (bytes of a UTF-8 JSON object) with, besides the build parameters,
   ``format``, ``impctl_version``, ``nv``, ``na``, ``n_solutions``, a region library's
-  ``region`` (:mod:`~impctl.safe_fall.region`), ``arrays`` (shape and dtype
+  ``region`` (:mod:`~impctl.safe_fall.library.region`), ``arrays`` (shape and dtype
   of every member) and ``sha256`` (of the metadata without that key and of every array's
   name, shape, dtype and bytes).
 

@@ -1,6 +1,6 @@
 """A compiled KD-tree for the online decision's single-point queries (beyond the seed).
 
-The decision (:meth:`~impctl.safe_fall.online.SafeFallPlanner.decide`) makes one or two
+The decision (:meth:`~impctl.safe_fall.point_foot.online.SafeFallPlanner.decide`) makes one or two
 nearest-state queries of one point each. SciPy's ``cKDTree.query`` spends about 12 µs of its
 own per call before it searches (argument checks, broadcasting, output arrays) — measured,
 half of the decision's time on the tree queries; this tree answers the same query, compiled by
@@ -67,7 +67,7 @@ class CompiledKDTree:
         if pts.ndim != 2 or len(pts) == 0:
             raise ValueError(f"points must be a non-empty (N, d) array, got shape {pts.shape}")
         self.n, self.m = pts.shape
-        from impctl.safe_fall._kernels import build_tree, knn_query
+        from impctl.safe_fall.point_foot._kernels import build_tree, knn_query
 
         cap = 4 * (self.n // max(1, leafsize)) + 8  # ≥ the nodes of any median-split tree
         order = np.arange(self.n, dtype=np.int64)

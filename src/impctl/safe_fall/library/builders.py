@@ -6,8 +6,10 @@ and the worker pool; the region builder's nominal-fall jobs run in that pool.
 A library for one request is cached; a range library serves every change in [LO, HI]; a region
 library serves them from every initial state of a box.
 
-Each is the offline Step A of Sec. 5.4 (:func:`~impctl.safe_fall.library.build_library`) around
-nominal falls solved by shooting (:mod:`~impctl.safe_fall.nominal`); the cache key covers the
+Each is the offline Step A of Sec. 5.4 (:func:`~impctl.safe_fall.library.offline.build_library`)
+around
+nominal falls solved by shooting (:mod:`~impctl.safe_fall.point_foot.nominal`); the cache key
+covers the
 robot, its settings, the initial state, the request, the sample sizes, the library format and
 the impctl version.
 """
@@ -30,7 +32,7 @@ from impctl._parallel import process_pool
 from impctl._paths import cache_dir
 from impctl._version import __version__
 from impctl.errors import ImpctlError, LibraryError, StateError, UnreachableTargetError
-from impctl.safe_fall.library import (
+from impctl.safe_fall.library.offline import (
     FORMAT_VERSION,
     Library,
     LibrarySpec,
@@ -39,15 +41,15 @@ from impctl.safe_fall.library import (
     build_library,
     load_library,
 )
-from impctl.safe_fall.lookup import invariant_features
-from impctl.safe_fall.nominal import default_fall_direction, nominal_fall
-from impctl.safe_fall.online import SafeFallPlanner, attach_planes, wrap_angle
-from impctl.safe_fall.region import (
+from impctl.safe_fall.library.region import (
     InitialRegion,
     RegionEnvelope,
     linear_extent,
 )
-from impctl.safe_fall.settings import settings_for
+from impctl.safe_fall.point_foot.lookup import invariant_features
+from impctl.safe_fall.point_foot.nominal import default_fall_direction, nominal_fall
+from impctl.safe_fall.point_foot.online import SafeFallPlanner, attach_planes, wrap_angle
+from impctl.safe_fall.point_foot.settings import settings_for
 
 if TYPE_CHECKING:
     from impctl.robot import Robot
@@ -103,7 +105,7 @@ def default_library(
     """Build (or load from the user's cache) the library for a change of direction.
 
     The sampling boxes are centred on the nominal fall solved by shooting
-    (:func:`~impctl.safe_fall.nominal.nominal_fall`).
+    (:func:`~impctl.safe_fall.point_foot.nominal.nominal_fall`).
     """
     path = (
         cache_dir()
@@ -176,7 +178,8 @@ def range_library(
     The requested changes lo, lo + step, …, hi each get their nominal fall and a library of
     ``samples`` centred on it (Step A, as :func:`default_library`); the union carries each
     state's landing direction (``psiE``), so the tangent-plane look-up
-    (:mod:`~impctl.safe_fall.lookup`) interpolates between them and the online step picks the
+    (:mod:`~impctl.safe_fall.point_foot.lookup`) interpolates between them and the online step
+    picks the
     request at decision time. ``meta["coverage"]`` lists, per change, the states found (0 and
     the reason where the change is unreachable from the initial state).
 
@@ -283,7 +286,7 @@ def region_library(
     progress: bool = False,
     rng_seed: int = 0,
 ) -> Library:
-    """A range library over a region of initial states (:mod:`~impctl.safe_fall.region`).
+    """A range library over a region of initial states (:mod:`~impctl.safe_fall.library.region`).
 
     The region's ``n_states`` initial states (centre first) each fall to φ̄_A. The built
     directions are absolute, ψ_j on a grid of spacing ≤ ``step_deg`` from
@@ -472,7 +475,7 @@ def _solve_nominals(
     centre's solution for the target, then from no impulse.
     """
     if robot is None:
-        from impctl.safe_fall.library import _robot_from_job
+        from impctl.safe_fall.library.offline import _robot_from_job
 
         robot = _robot_from_job(job)  # type: ignore[arg-type]
     planner = SafeFallPlanner(robot)

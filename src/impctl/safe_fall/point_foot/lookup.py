@@ -15,7 +15,8 @@ so they sample a manifold of codimension 2 in x-space (one normal for φ = φ̄_
 "lands at ψ_E"). At each library state impctl fits, once, the tangent plane from its k nearest
 neighbours (the two smallest principal directions of the scaled, centred neighbours are its
 normals N_i, 2 × d) and the minimum-norm solve of N_i on the v_a block (a 3 × 2 pseudo-inverse).
-The fitted planes travel with the library (its file keeps them, :mod:`~impctl.safe_fall.libfile`),
+The fitted planes travel with the library (its file keeps them,
+:mod:`~impctl.safe_fall.library.libfile`),
 so a planner starts without refitting.
 
 Online. Start from the seed's nearest state in (q, u_p[, ψ]) and its v_a; then, a few times:
@@ -34,7 +35,7 @@ from numpy.typing import NDArray
 from scipy.linalg import lapack
 from scipy.spatial import cKDTree
 
-from impctl.safe_fall.kdtree import CompiledKDTree
+from impctl.safe_fall.point_foot.kdtree import CompiledKDTree
 
 if TYPE_CHECKING:
     from impctl.robot import Robot
@@ -157,7 +158,7 @@ class LocalPlanes:
         x = np.array(x0, dtype=float)
         tree = self.tree
         if isinstance(tree, CompiledKDTree) and self.va.step in (None, 1):
-            from impctl.safe_fall._kernels import project_planes
+            from impctl.safe_fall.point_foot._kernels import project_planes
 
             i = project_planes(
                 x, int(start), int(iterations), *self._kernel_args(tree, eps, len(x))
@@ -205,7 +206,7 @@ class LocalPlanes:
         m = int(min(m, len(self.x)))
         i = -1
         if isinstance(self.tree, CompiledKDTree) and self.va.step in (None, 1):
-            from impctl.safe_fall._kernels import project_median  # the loop in one call
+            from impctl.safe_fall.point_foot._kernels import project_median  # the loop in one call
 
             i = project_median(
                 x,

@@ -1,6 +1,6 @@
-"""The safe-fall OCP (:mod:`impctl.safe_fall.ocp`) posed for Crocoddyl's box-FDDP.
+"""The safe-fall OCP (:mod:`impctl.safe_fall.ocp.problem`) posed for Crocoddyl's box-FDDP.
 
-The task is :class:`~impctl.safe_fall.ocp.FallOCP`'s: from the state at φ̄_A, active torques
+The task is :class:`~impctl.safe_fall.ocp.problem.FallOCP`'s: from the state at φ̄_A, active torques
 within the URDF effort limits and active velocities within the URDF velocity limits change the
 fall direction ψ at φ̄_E (Eqs. 5.4, 5.17). Transcription (multiple shooting):
 
@@ -8,14 +8,14 @@ fall direction ψ at φ̄_E (Eqs. 5.4, 5.17). Transcription (multiple shooting):
   A → E time), one control per node, then a coast of zero-torque nodes (controls boxed to 0)
   up to the replay's event time t_E (a fixed point: re-posed after each solve until the end of
   the coast is within ``coast_tol`` of t_E), so the terminal node *is* the event φ = φ̄_E;
-* dynamics and costs: ``FallDynamics`` (:func:`~impctl.safe_fall.ocp_dynamics.solver_types`),
+* dynamics and costs: ``FallDynamics`` (:func:`~impctl.safe_fall.ocp.dynamics.solver_types`),
   a Python ``DifferentialActionModelAbstract`` on a ``StateVector`` (nq = nv: the point-foot model's
   joints are all revolute), q̈ = ``pin.aba``(q, v, S u), S selecting ``robot.active_idx``
   (the three passive Euler joints of the pivot get no torque and have no control), with
   ``pin.computeABADerivatives``; integrated by Crocoddyl's RK4 (``IntegratedActionModelRK``)
   or explicit Euler. Crocoddyl's own ``DifferentialActionModelFreeFwdDynamics`` is *not* used:
   the 3.2.1 wheels beside pin 4.1 compute q̈ without gravity
-  (:func:`~impctl.safe_fall.ocp_dynamics.dynamics_consistent`);
+  (:func:`~impctl.safe_fall.ocp.dynamics.dynamics_consistent`);
 * control box = ± ``robot.effort_limit`` (box-FDDP's projected Newton step);
 * velocity limits as a soft quadratic barrier ½ w_b Σ ((|v_a| − (1 − margin) v̄)₊ / v̄)² at every
   node, w_b raised ×10 (warm-started) until the replay keeps max |v_a|/v̄ ≤ 1 + ``velocity_tol``;
@@ -23,7 +23,7 @@ fall direction ψ at φ̄_E (Eqs. 5.4, 5.17). Transcription (multiple shooting):
   node interval is halved (up to ``refine`` × N), then the bound tightened;
 * terminal cost ½ (180/π)² [wrap(ψ(q) − ψ*)² + w_φ (φ(q) − φ̄_E)²] (deg²), ψ, φ and their
   exact gradients from ``pin.jacobianCenterOfMass``
-  (:func:`~impctl.safe_fall.ocp_common.fall_angles`),
+  (:func:`~impctl.safe_fall.ocp.common.fall_angles`),
   Gauss–Newton Hessian; running cost ½ w_u Σ (τ/τ̄)² with w_u = 2 ``effort_weight`` n_knots / T,
   the same regularisation as SLSQP's ``effort_weight`` Σ over its knots.
 
@@ -47,9 +47,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from impctl.errors import OcpSolverError
-from impctl.safe_fall.ocp_common import FallTask, OcpResult, import_crocoddyl
-from impctl.safe_fall.ocp_dynamics import solver_types
-from impctl.safe_fall.online import wrap_angle
+from impctl.safe_fall.ocp.common import FallTask, OcpResult, import_crocoddyl
+from impctl.safe_fall.ocp.dynamics import solver_types
+from impctl.safe_fall.point_foot.online import wrap_angle
 
 __all__ = ["CrocoddylFallOCP"]
 
@@ -57,7 +57,7 @@ FloatArray = NDArray[np.float64]
 
 
 class CrocoddylFallOCP:
-    """The task of a :class:`~impctl.safe_fall.ocp.FallOCP` on Crocoddyl (module docstring).
+    """The task of a :class:`~impctl.safe_fall.ocp.problem.FallOCP` on Crocoddyl (module docstring).
 
     Args:
         task: The task (robot, state at φ̄_A, horizon, ψ_ref, the replay).

@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from impctl.errors import UnreachableTargetError
-from impctl.safe_fall.online import SafeFallPlanner, wrap_angle
+from impctl.safe_fall.point_foot.online import SafeFallPlanner, wrap_angle
 
 if TYPE_CHECKING:
     from impctl.robot import Robot

@@ -9,7 +9,7 @@ from impctl._io import check_output_path
 
 if TYPE_CHECKING:
     from impctl.robot import Robot
-from impctl.safe_fall.common_cli import _load, _workers
+from impctl.commands.safe_fall.common import _load, _workers
 
 #: Held-out queries of a region library's accuracy check (``--check``).
 DEFAULT_CHECK = 40
@@ -22,7 +22,7 @@ def _region(args):
         RegionError: A bad value, or a region option without --region-deg / --range.
     """
     from impctl.errors import RegionError
-    from impctl.safe_fall.region import InitialRegion
+    from impctl.safe_fall.library.region import InitialRegion
 
     if args.region_deg is None:
         if args.region_deg_s is not None:
@@ -57,7 +57,7 @@ def _plan_range(args, robot: Robot, q0, v0, workers: int, region) -> int:
     )
     n_check = DEFAULT_CHECK if args.check is None else args.check
     if region is not None and n_check > 0:
-        from impctl.safe_fall.accuracy import held_out_accuracy
+        from impctl.safe_fall.library.accuracy import held_out_accuracy
 
         lib.meta["held_out"] = held_out_accuracy(robot, lib, n_check, rng_seed=args.seed)
     out = lib.save(args.out)
@@ -91,7 +91,7 @@ def _plan_range(args, robot: Robot, q0, v0, workers: int, region) -> int:
             f"{c['initial_states']:4d} nominal falls, {c['states']:7d} states"
         )
     if "held_out" in m:
-        from impctl.safe_fall.accuracy import held_out_summary, held_out_warning
+        from impctl.safe_fall.library.accuracy import held_out_summary, held_out_warning
 
         print("  " + held_out_summary(m["held_out"]))
         warn = held_out_warning(m["held_out"])

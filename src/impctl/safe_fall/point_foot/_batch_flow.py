@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 from scipy.integrate._ivp import dop853_coefficients as _dop
 
 from impctl.events import crossed, locate_crossing
-from impctl.safe_fall.flow import FallFlow, FlowResult
+from impctl.safe_fall.point_foot.flow import FallFlow, FlowResult
 
 __all__ = ["free_fall_to_phi_batch"]
 

@@ -10,7 +10,7 @@ must supply follows from the planned trajectory alone:
 * at an impulse set, Λ = m (ċ⁺ − ċ⁻) [N·s] (the active impulses are internal, Eq. 5.13).
 
 The contact holds while F_z ≥ 0 and ‖F_xy‖ ≤ μ F_z (and likewise for Λ). This is the
-friction-cone check the contact validation (:mod:`~impctl.safe_fall.validate`) motivates; it
+friction-cone check the contact validation (:mod:`~impctl.safe_fall.floor.validate`) motivates; it
 predicts where a real foot lifts off or slips without a contact simulation.
 
 The pivot impulse of an impulse set follows from the momentum balance alone. On the
@@ -29,7 +29,7 @@ floating-base KKT solve.
 
 :func:`sampled_shot` is the planner's shot (free fall A → C, braking set, locked C → E) that
 also stops at a grid of lean angles, so the reaction can be constrained along the fall
-(:mod:`~impctl.safe_fall.within_limits`, ``friction``).
+(:mod:`~impctl.safe_fall.limits.within_limits`, ``friction``).
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from impctl.impulse import jump_from_active_velocities, partition
-from impctl.safe_fall.flow import FallFlow
+from impctl.safe_fall.point_foot.flow import FallFlow
 
 if TYPE_CHECKING:
     from impctl.robot import Robot
@@ -224,7 +224,7 @@ class SampledShot:
 
     Attributes:
         psi_E: ψ at φ̄_E [rad] (nan if the fall did not get there).
-        q_C, v_C, v_D, q_E, v_E, t_C, t_E: As in :class:`~impctl.safe_fall.online.Shot`.
+        q_C, v_C, v_D, q_E, v_E, t_C, t_E: As in :class:`~impctl.safe_fall.point_foot.online.Shot`.
         phi: Lean angles of the samples [rad]; q, v: states there; locked: phase of each.
         braking_impulse: The pivot's impulse of the braking set [N·s] (None if not reached).
     """

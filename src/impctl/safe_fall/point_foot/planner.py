@@ -21,8 +21,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from impctl.hybrid import ActiveVelocityTarget, Guard, Reset, Terminate
-from impctl.safe_fall.flow import FallFlow
-from impctl.safe_fall.settings import settings_for
+from impctl.safe_fall.point_foot.flow import FallFlow
+from impctl.safe_fall.point_foot.settings import settings_for
 
 if TYPE_CHECKING:
     from impctl.robot import Robot

@@ -47,11 +47,11 @@ from impctl._io import atomic_write
 from impctl._parallel import dask_client, process_pool, resolve_workers
 from impctl.errors import LibraryError
 from impctl.impulse import jump_from_active_velocities, partition
-from impctl.safe_fall._batch_flow import free_fall_to_phi_batch
-from impctl.safe_fall.flow import FallFlow, FlowResult
-from impctl.safe_fall.libfile import FORMAT_VERSION, MAX_LIBRARY_BYTES, read_library_file
-from impctl.safe_fall.region import region_from_meta
-from impctl.safe_fall.settings import SafeFallSettings, settings_for
+from impctl.safe_fall.library.libfile import FORMAT_VERSION, MAX_LIBRARY_BYTES, read_library_file
+from impctl.safe_fall.library.region import region_from_meta
+from impctl.safe_fall.point_foot._batch_flow import free_fall_to_phi_batch
+from impctl.safe_fall.point_foot.flow import FallFlow, FlowResult
+from impctl.safe_fall.point_foot.settings import SafeFallSettings, settings_for
 
 if TYPE_CHECKING:
     from impctl.robot import Robot
@@ -289,7 +289,8 @@ class Library:
             one direction (the default), each row's own target for a range library.
         planes: The look-up's tangent planes, one per state (``centre``, ``normals``,
             ``solve`` and the ``neighbours`` and ``velocity_scale`` of the fit; see
-            :func:`impctl.safe_fall.online.attach_planes`), or None; saved with the library.
+            :func:`impctl.safe_fall.point_foot.online.attach_planes`), or None; saved with the
+            library.
     """
 
     qB: FloatArray
@@ -319,7 +320,7 @@ class Library:
     def region(self):
         """The region of initial states it serves (None: built from one initial state).
 
-        A :class:`~impctl.safe_fall.region.RegionEnvelope`, checked as the loader does.
+        A :class:`~impctl.safe_fall.library.region.RegionEnvelope`, checked as the loader does.
         """
         nv = int(self.qB.shape[1])
         return region_from_meta(self.meta, nv, nv, nv - int(self.vC.shape[1]))
@@ -339,7 +340,7 @@ class Library:
             )
 
         def write(tmp: Path) -> None:
-            from impctl.safe_fall.libfile import write_library_file
+            from impctl.safe_fall.library.libfile import write_library_file
 
             arrays = {k: getattr(self, k) for k in ("qB", "vB", "qE", "vE", "vC", "index", "tBE")}
             arrays["psiE"] = self.psiE
@@ -363,7 +364,7 @@ def load_library(
 ) -> Library:
     """Load a library that distrusts its file, and check it fits ``robot`` (and ``expect``).
 
-    The file is verified before use (:mod:`~impctl.safe_fall.libfile`: members, sizes and
+    The file is verified before use (:mod:`~impctl.safe_fall.library.libfile`: members, sizes and
     ``.npy`` headers against the metadata before any array is read, a size cap, CRC, the hash
     of arrays and metadata, finiteness); then the robot's description hash, its ``nv``/``na``
     and its safe-fall settings are compared with the library's.
@@ -487,7 +488,8 @@ def build_library(
             and 16 on Dask. The library does not depend on it.
         progress: True for a progress bar on stderr, or a callable receiving increments.
         method: ``"batch"`` integrates the braked states of a chunk together (A.3,
-            :func:`~impctl.safe_fall._batch_flow.free_fall_to_phi_batch`); ``"scalar"`` one at a
+            :func:`~impctl.safe_fall.point_foot._batch_flow.free_fall_to_phi_batch`); ``"scalar"``
+            one at a
             time through :meth:`FallFlow.to_phi` (the reference the benchmark compares with).
 
     Returns:

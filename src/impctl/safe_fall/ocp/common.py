@@ -1,7 +1,7 @@
 """What the safe-fall OCP's two solvers share (SLSQP in ``ocp``, box-FDDP in ``ocp_crocoddyl``).
 
 The result of a solve, the fall angles φ and ψ with their gradients (Eqs. 5.4, 5.17), the task
-a solver works on (:class:`FallTask`, implemented by :class:`~impctl.safe_fall.ocp.FallOCP`)
+a solver works on (:class:`FallTask`, implemented by :class:`~impctl.safe_fall.ocp.problem.FallOCP`)
 and the choice of the solver (Crocoddyl is optional).
 """
 
@@ -96,7 +96,7 @@ def fall_angles(
 
 
 class FallTask(Protocol):
-    """The OCP's task as a solver sees it (:class:`~impctl.safe_fall.ocp.FallOCP`)."""
+    """The OCP's task as a solver sees it (:class:`~impctl.safe_fall.ocp.problem.FallOCP`)."""
 
     robot: Any
     model: pin.Model

@@ -1,7 +1,7 @@
 """Moving the planner's pivot on a finite foot: the ends of the edge it stands on.
 
 A foot standing on the edge of its sole rolls onto one end of it when the fall turns
-(:mod:`~impctl.safe_fall.contact_plan`). Here: the ends of that edge in MuJoCo's contact model
+(:mod:`~impctl.safe_fall.floor.contact_plan`). Here: the ends of that edge in MuJoCo's contact model
 (:func:`edge_ends`), and the robot with its passive Euler joints (Eq. 5.2) moved to a point of
 its foot (:func:`robot_pivoting_at`, :func:`rerooted_with_offset`). The same joint values give
 the same pose up to a translation, so a state carries over.
@@ -20,7 +20,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from impctl.safe_fall.mujoco_model import ContactModel, placed_on_floor, stance_points
+from impctl.safe_fall.floor.mujoco_model import ContactModel, placed_on_floor, stance_points
 
 if TYPE_CHECKING:
     from impctl.robot import Robot

@@ -6,7 +6,7 @@ share the contact model's state.
 
 The planner (Sec. 5.4) assumes a fixed pivot and ideal impulses. :func:`validate_safe_fall`
 plans the fall with :func:`~impctl.safe_fall.run.run_safe_fall` and replays its two impulse
-sets on the floating-base contact model of :mod:`~impctl.safe_fall.mujoco_model`:
+sets on the floating-base contact model of :mod:`~impctl.safe_fall.floor.mujoco_model`:
 
 * the MuJoCo run starts from the planner's initial state, placed so the stance foot's lowest
   point (the pivot edge) touches the floor;
@@ -47,16 +47,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from impctl.errors import LibraryError, UnreachableTargetError
-from impctl.safe_fall.foot_pivot import rerooted_at_support, support_pivot
-from impctl.safe_fall.mujoco_model import (
+from impctl.safe_fall.floor.foot_pivot import rerooted_at_support, support_pivot
+from impctl.safe_fall.floor.mujoco_model import (
     PIN_SOLREF,
     TIMESTEP,
     ContactModel,
     build_contact_model,
     placed_on_floor,
 )
-from impctl.safe_fall.online import wrap_angle
-from impctl.safe_fall.settings import settings_for
+from impctl.safe_fall.point_foot.online import wrap_angle
+from impctl.safe_fall.point_foot.settings import settings_for
 
 if TYPE_CHECKING:
     from impctl.robot import Robot
@@ -520,7 +520,7 @@ def validate_safe_fall(
             (:func:`rerooted_at_support`, for re-rooted example-robot-data robots) — or
             "sidecar" — the sidecar's contact point as it is.
         contact_feasible: Plan with
-            :func:`~impctl.safe_fall.contact_plan.plan_contact_feasible` (the pivot's impulses
+            :func:`~impctl.safe_fall.floor.contact_plan.plan_contact_feasible` (the pivot's impulses
             and force inside the friction cone of ``friction`` up to ``contact_until_deg``,
             default φ̄_C) instead of :func:`~impctl.safe_fall.run.run_safe_fall`; needs
             ``change_deg``.
@@ -569,7 +569,7 @@ def validate_safe_fall(
                 "a contact-feasible plan is made for a change of direction (--change), "
                 "not from a library"
             )
-        from impctl.safe_fall.contact_plan import plan_contact_feasible
+        from impctl.safe_fall.floor.contact_plan import plan_contact_feasible
 
         opts = {
             k: plan_kwargs[k] for k in ("torque_factor", "impulse_duration") if k in plan_kwargs
@@ -633,7 +633,7 @@ def validate_safe_fall(
     def change(psi: float, ref: float) -> float:
         return math.degrees(wrap_angle(math.radians(psi - ref)))
 
-    from impctl.safe_fall.contact_check import ground_reaction, impulse_reactions
+    from impctl.safe_fall.limits.contact_check import ground_reaction, impulse_reactions
 
     # from the first set on (the fall before it is the default fall's, reported beside)
     holds, why = ground_reaction(robot, plan.controlled).holds_until(friction, first[0].t)

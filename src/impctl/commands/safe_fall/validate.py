@@ -9,8 +9,8 @@ from typing import Any
 
 from impctl._io import write_json
 from impctl._optional import require
+from impctl.commands.safe_fall.common import _change, _load
 from impctl.errors import ContactEngineMissingError
-from impctl.safe_fall.common_cli import _change, _load
 
 
 def _positive(flag: str, what: str):
@@ -176,8 +176,8 @@ def _validate_summary(m: dict[str, Any]) -> str:
 def _validate(args) -> int:
     require("mujoco", "safe-fall validate", error=ContactEngineMissingError)
     from impctl.runners.safe_fall_animation import animate_validation
-    from impctl.safe_fall.library import load_library
-    from impctl.safe_fall.validate import validate_safe_fall
+    from impctl.safe_fall.floor.validate import validate_safe_fall
+    from impctl.safe_fall.library.offline import load_library
 
     robot, q0, v0 = _load(args)
     lib = load_library(args.library, robot) if args.library else None

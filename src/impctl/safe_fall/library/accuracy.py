@@ -1,6 +1,6 @@
 """A region library's own accuracy: the look-up alone on held-out initial states (beyond the seed).
 
-A library over a region of initial states (:mod:`~impctl.safe_fall.region`) is built from
+A library over a region of initial states (:mod:`~impctl.safe_fall.library.region`) is built from
 ``n_states`` sampled initial states; a user's state is any state of the box. How far the
 look-up alone (Step B without impctl's shooting correction) lands from the request on such a
 state is what decides whether the correction is needed, so the library measures it: random
@@ -23,7 +23,7 @@ from impctl.errors import ImpctlError, LibraryError
 
 if TYPE_CHECKING:
     from impctl.robot import Robot
-    from impctl.safe_fall.library import Library
+    from impctl.safe_fall.library.offline import Library
 
 __all__ = ["HELD_OUT_MIN_SHARE", "held_out_accuracy", "held_out_summary", "held_out_warning"]
 
@@ -46,7 +46,8 @@ def held_out_accuracy(
         library: A region library (``library.region`` set).
         queries: Random (initial state, change) pairs to try.
         rng_seed: Seed of the draws.
-        planner: The :class:`~impctl.safe_fall.online.SafeFallPlanner` to measure (default:
+        planner: The :class:`~impctl.safe_fall.point_foot.online.SafeFallPlanner` to measure
+        (default:
             one with the library's defaults).
 
     Returns:
@@ -59,8 +60,8 @@ def held_out_accuracy(
     Raises:
         LibraryError: The library has no region, or ``queries`` < 1.
     """
-    from impctl.safe_fall.nominal import default_fall_direction
-    from impctl.safe_fall.online import SafeFallPlanner, wrap_angle
+    from impctl.safe_fall.point_foot.nominal import default_fall_direction
+    from impctl.safe_fall.point_foot.online import SafeFallPlanner, wrap_angle
 
     env = library.region
     if env is None:

@@ -7,8 +7,8 @@ import sys
 from typing import Any
 
 from impctl._io import atomic_write, check_output_path, write_json
+from impctl.commands.safe_fall.common import LOW_GAIN, _load, _workers
 from impctl.errors import LibraryError
-from impctl.safe_fall.common_cli import LOW_GAIN, _load, _workers
 
 
 def _deg(x: float | None) -> str:
@@ -54,7 +54,7 @@ def _summary(m: dict[str, Any]) -> str:
 
 
 def _run(args) -> int:
-    from impctl.safe_fall.library import load_library
+    from impctl.safe_fall.library.offline import load_library
     from impctl.safe_fall.run import run_safe_fall
 
     if args.within_limits and args.no_refine:
@@ -103,7 +103,7 @@ def _run(args) -> int:
         write_json(args.json_out, m)
         print(f"wrote {args.json_out}")
     if args.plot:
-        from impctl.safe_fall.figures import plot_safe_fall
+        from impctl.safe_fall.point_foot.figures import plot_safe_fall
 
         plot_safe_fall(run, args.plot)
         print(f"wrote {args.plot}")

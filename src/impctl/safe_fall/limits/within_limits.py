@@ -6,14 +6,14 @@ faster than SciPy's SLSQP (3.9x less CPU) and trust-constr (15x) on the same pro
 solving every request (bench/bench_within_limits.py).
 
 Eq. (5.12) picks the first impulse set by a plain pseudo-inverse, and the shooting correction
-of :meth:`~impctl.safe_fall.online.SafeFallPlanner.refine` by an unconstrained Newton
+of :meth:`~impctl.safe_fall.point_foot.online.SafeFallPlanner.refine` by an unconstrained Newton
 iteration; neither looks at the URDF's limits (Remark 5.5.1 only checks them afterwards).
 Here the active velocities after the first set, x = v_a⁺ (n_a unknowns; the passive ones follow
 from Eq. 5.11), are chosen subject to
 
 * **velocity after the first set**: |x_j| ≤ v̄_j, v̄ = ``robot.velocity_limit[robot.active_idx]``,
   and its jump |x_j − v_a,A,j| ≤ v̄_j (``limit_first_jump``, as
-  :func:`~impctl.safe_fall.planner.fall_metrics` flags a jump larger than the limit too);
+  :func:`~impctl.safe_fall.point_foot.planner.fall_metrics` flags a jump larger than the limit too);
 * **velocity at C** (before the braking set): |v_a,C,j(x)| ≤ v̄_j — the braking set jumps the
   active velocities from v_a,C to 0 (Step B.4), so this keeps the braking jump within the
   limits too (the free fall between A and C can make the active joints *faster*);
@@ -61,14 +61,14 @@ from scipy.optimize import minimize
 
 from impctl.errors import SimulationError, StateError, UnreachableTargetError
 from impctl.impulse import impulse_vector, jump_from_active_velocities, partition
-from impctl.safe_fall.contact_check import (
+from impctl.safe_fall.limits.contact_check import (
     cone_rows,
     pivot_impulse_map,
     reaction_force,
     required_friction,
     sampled_shot,
 )
-from impctl.safe_fall.online import SafeFallPlanner, Shot, wrap_angle
+from impctl.safe_fall.point_foot.online import SafeFallPlanner, Shot, wrap_angle
 
 __all__ = [
     "ContactLimits",
@@ -96,10 +96,10 @@ class ContactLimits:
     """The friction-cone constraints of a contact-feasible plan (a unilateral, Coulomb pivot).
 
     Constrained to lie in the pyramid inscribed in the cone ‖f_xy‖ ≤ μ (1 − margin) f_z
-    (``facets`` faces, :func:`~impctl.safe_fall.contact_check.cone_rows`):
+    (``facets`` faces, :func:`~impctl.safe_fall.limits.contact_check.cone_rows`):
 
     * the pivot impulse of the first set, Λ_A = P (v_a⁺ − v_a⁻) (linear in the unknowns,
-      :func:`~impctl.safe_fall.contact_check.pivot_impulse_map`);
+      :func:`~impctl.safe_fall.limits.contact_check.pivot_impulse_map`);
     * the pivot impulse of the braking set, if φ̄_C ≤ ``until_deg``;
     * the pivot force F = m (c̈ − g) right after the first set and at lean angles every
       ``step_deg`` up to ``until_deg`` (default φ̄_C) along the planned fall.
@@ -898,7 +898,7 @@ def plan_within_limits(
             integrators' tolerances) stays within them; ratios are reported against the
             full values.
         limit_first_jump: Also bound the jump of the first set, |v_a⁺ − v_a⁻| ≤ v̄ (as
-            :func:`~impctl.safe_fall.planner.fall_metrics` checks jumps and values).
+            :func:`~impctl.safe_fall.point_foot.planner.fall_metrics` checks jumps and values).
         psi_reference: ψ_ref [rad] of the changes in messages (default: zero-torque fall from A).
         reachable: A range computed beforehand (e.g. offline, by :func:`reachable_range_detail`
             at the nominal state at A, with the same limits): used instead of computing it

@@ -1,7 +1,8 @@
 """Numba kernels of the online decision: the compiled KD-tree query and plane projections.
 
-Imported on first use only (by :mod:`~impctl.safe_fall.kdtree` and
-:mod:`~impctl.safe_fall.lookup`), since importing Numba costs a few tenths of a second. Each
+Imported on first use only (by :mod:`~impctl.safe_fall.point_foot.kdtree` and
+:mod:`~impctl.safe_fall.point_foot.lookup`), since importing Numba costs a few tenths of a second.
+Each
 kernel is compiled on its first call and cached on disk (next to this module, or in Numba's
 user cache directory; in memory where neither is writable).
 """
@@ -104,11 +105,12 @@ def plane_residual(x, i, scale, normals, centre):
 
 @_jit
 def project_planes(x, start, iterations, planes, va0, tree, eps_factor, xs, out_d, out_i):
-    """:meth:`~impctl.safe_fall.lookup.LocalPlanes.solve` on ``x`` in place, compiled.
+    """:meth:`~impctl.safe_fall.point_foot.lookup.LocalPlanes.solve` on ``x`` in place, compiled.
 
     ``planes``: (points, scale, normals, centre, solve_va) of the
-    :class:`~impctl.safe_fall.lookup.LocalPlanes`; ``tree``: the
-    :class:`~impctl.safe_fall.kdtree.CompiledKDTree`'s arrays. Each projection after the first
+    :class:`~impctl.safe_fall.point_foot.lookup.LocalPlanes`; ``tree``: the
+    :class:`~impctl.safe_fall.point_foot.kdtree.CompiledKDTree`'s arrays. Each projection after the
+    first
     re-selects the nearest state of the scaled point and
     stops if it is the same; returns the last state used. The re-selection's query is bounded
     by the distance of the current state i (``points``: the unscaled library points): no
@@ -141,7 +143,7 @@ def project_planes(x, start, iterations, planes, va0, tree, eps_factor, xs, out_
 
 @_jit
 def project_median(x, iterations, m, planes, va0, tree, eps_factor, xs, out_d, out_i, steps):
-    """:meth:`~impctl.safe_fall.lookup.LocalPlanes.solve_median` on ``x`` in place, compiled.
+    """Compiled :meth:`~impctl.safe_fall.point_foot.lookup.LocalPlanes.solve_median` (in place).
 
     Each projection takes the ``m`` states nearest to the scaled point (after the first,
     bounded by the farthest of the previous ``m``: they are all inside that ball, so the

@@ -1,8 +1,8 @@
 """``impctl safe-fall ocp``: the torque-limited OCP baseline against two impulse sets within limits.
 
 Per robot, from the default fall's state at φ̄_A: the change of fall direction reachable within
-the URDF limits by the OCP (:class:`~impctl.safe_fall.ocp.FallOCP`) and by two impulse sets
-(:func:`~impctl.safe_fall.within_limits.reachable_range_detail`, the torque budget of
+the URDF limits by the OCP (:class:`~impctl.safe_fall.ocp.problem.FallOCP`) and by two impulse sets
+(:func:`~impctl.safe_fall.limits.within_limits.reachable_range_detail`, the torque budget of
 ``--within-limits``), then a tracked request (``--change``, default the middle of the impulse
 range) planned both ways: torque and energy used, and the planning CPU time of each.
 """
@@ -15,8 +15,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from impctl._io import check_output_path, write_json
+from impctl.commands.safe_fall.common import _change, _load
 from impctl.errors import UnreachableTargetError
-from impctl.safe_fall.common_cli import _change, _load
 
 if TYPE_CHECKING:
     from impctl.robot import Robot
@@ -97,10 +97,10 @@ def ocp_comparison(
     """
     import numpy as np
 
-    from impctl.safe_fall.nominal import default_fall_direction
-    from impctl.safe_fall.ocp import FallOCP
-    from impctl.safe_fall.online import SafeFallPlanner, wrap_angle
-    from impctl.safe_fall.within_limits import plan_within_limits, reachable_range_detail
+    from impctl.safe_fall.limits.within_limits import plan_within_limits, reachable_range_detail
+    from impctl.safe_fall.ocp.problem import FallOCP
+    from impctl.safe_fall.point_foot.nominal import default_fall_direction
+    from impctl.safe_fall.point_foot.online import SafeFallPlanner, wrap_angle
 
     psi_def, qA, vA = default_fall_direction(robot, q0, v0)
     planner = SafeFallPlanner(robot)

@@ -11,12 +11,12 @@ floor by phi_E).
 :func:`plan_contact_feasible` plans a fall the floor can carry:
 
 * the pivot impulses and the pivot force along the fall stay inside the friction cone up to a
-  lean angle (:class:`~impctl.safe_fall.within_limits.ContactLimits`);
+  lean angle (:class:`~impctl.safe_fall.limits.within_limits.ContactLimits`);
 * with ``sole``, the sole's points stay above the floor at every sample (:func:`sole_of`);
 * with ``pivot="edge-end"``, the fall to φ̄_A is the hinge about the edge (the point-foot model
   about the edge's middle: both ends at rest) and from φ̄_A on the robot pivots about one end of
-  the edge (:func:`~impctl.safe_fall.foot_pivot.edge_ends`,
-  :func:`~impctl.safe_fall.foot_pivot.robot_pivoting_at`; the same joint values give the same
+  the edge (:func:`~impctl.safe_fall.floor.foot_pivot.edge_ends`,
+  :func:`~impctl.safe_fall.floor.foot_pivot.robot_pivoting_at`; the same joint values give the same
   pose up to a translation along the edge, so the state at A carries over). Both ends are tried
   and the feasible plan is kept. φ and ψ are measured from that end (the MuJoCo replay's pivot
   site is there too), the default fall's ψ included.
@@ -33,14 +33,14 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from impctl.errors import UnreachableTargetError
-from impctl.safe_fall.foot_pivot import edge_ends, robot_pivoting_at
-from impctl.safe_fall.mujoco_model import (
+from impctl.safe_fall.floor.foot_pivot import edge_ends, robot_pivoting_at
+from impctl.safe_fall.floor.mujoco_model import (
     ContactModel,
     build_contact_model,
     placed_on_floor,
     stance_points,
 )
-from impctl.safe_fall.online import wrap_angle
+from impctl.safe_fall.point_foot.online import wrap_angle
 
 if TYPE_CHECKING:
     from impctl.robot import Robot
@@ -66,10 +66,10 @@ SOLE_HEIGHT = 0.1
 
 
 def sole_of(cm: ContactModel, q0: FloatArray, v0: FloatArray) -> dict[str, Any]:
-    """The stance sole for :class:`~impctl.safe_fall.within_limits.ContactLimits`.
+    """The stance sole for :class:`~impctl.safe_fall.limits.within_limits.ContactLimits`.
 
     The points of the stance geometry that can touch the floor
-    (:func:`~impctl.safe_fall.mujoco_model.stance_points`: box corners, sphere bottoms,
+    (:func:`~impctl.safe_fall.floor.mujoco_model.stance_points`: box corners, sphere bottoms,
     cylinder rims) no higher than :data:`SOLE_HEIGHT` with the robot placed at (q0, v0),
     expressed in the frame of the joint ``gamma`` (the foot's body), and the floor's height in
     the planner's world (−z_shift).
@@ -94,7 +94,7 @@ class _StopAtA:
     """The standing phase of a fall, stopped where a lean angle reaches φ̄_A."""
 
     def __init__(self, robot: Robot, phi) -> None:
-        from impctl.safe_fall.settings import settings_for
+        from impctl.safe_fall.point_foot.settings import settings_for
 
         self.robot = robot
         self.phi = phi
@@ -152,8 +152,9 @@ def plan_contact_feasible(
     """A fall planned so that a foot with friction μ can carry it (no library needed).
 
     The first impulse set at φ̄_A is chosen by
-    :func:`~impctl.safe_fall.within_limits.plan_within_limits` with
-    :class:`~impctl.safe_fall.within_limits.ContactLimits` (the pivot's impulses and its force
+    :func:`~impctl.safe_fall.limits.within_limits.plan_within_limits` with
+    :class:`~impctl.safe_fall.limits.within_limits.ContactLimits` (the pivot's impulses and its
+    force
     up to ``until_deg``, default φ̄_C, inside the cone of μ; with ``sole`` the sole above the
     floor), within the URDF limits and the torque budget if ``within_limits``, else with the
     joint limits lifted (:data:`LIFTED_VELOCITY_FACTOR`, :data:`UNBOUNDED_TORQUE_FACTOR`).
@@ -172,7 +173,7 @@ def plan_contact_feasible(
         impulse_duration: Δt of the torque budget [s] (with ``within_limits``).
         sole: Keep the stance sole above the floor.
         sole_lift: Height [m] the sole away from the pivot must keep after the first sample
-            (:class:`~impctl.safe_fall.within_limits.ContactLimits`).
+            (:class:`~impctl.safe_fall.limits.within_limits.ContactLimits`).
         pivot: "point" (the robot's pivot throughout) or "edge-end" (module docstring).
         cm: The contact model of ``robot`` (built if None).
 
@@ -186,9 +187,9 @@ def plan_contact_feasible(
             gives the contact-feasible reachable range (of each edge end).
         ContactModelError: Friction ≤ 0, no stance-foot collision geometry.
     """
-    from impctl.safe_fall.flow import FallFlow
-    from impctl.safe_fall.online import SafeFallPlanner
-    from impctl.safe_fall.within_limits import ContactLimits
+    from impctl.safe_fall.limits.within_limits import ContactLimits
+    from impctl.safe_fall.point_foot.flow import FallFlow
+    from impctl.safe_fall.point_foot.online import SafeFallPlanner
 
     if pivot not in ("point", "edge-end"):
         raise ValueError(f"pivot must be 'point' or 'edge-end', got {pivot!r}")
@@ -260,8 +261,8 @@ def _to_phi_of(flow, phi, q, v, target: float, t_max: float):
 
 def _plan(robot: Robot, qA, vA, psi_def, change_deg, friction, within_limits, until_deg,
           torque_factor, impulse_duration, sole):  # fmt: skip
-    from impctl.safe_fall.online import SafeFallPlanner
-    from impctl.safe_fall.within_limits import ContactLimits, plan_within_limits
+    from impctl.safe_fall.limits.within_limits import ContactLimits, plan_within_limits
+    from impctl.safe_fall.point_foot.online import SafeFallPlanner
 
     contact = ContactLimits(float(friction), until_deg=until_deg, **(sole or {}))
     planner = SafeFallPlanner(robot)
@@ -285,7 +286,7 @@ def _plan(robot: Robot, qA, vA, psi_def, change_deg, friction, within_limits, un
 
 def _simulate(robot: Robot, r_p, flow_p, q0, v0, qA, vA, res, kw, psi_def, change_deg):
     from impctl.impulse import energy_jump
-    from impctl.safe_fall.planner import SafeFallController, fall_metrics
+    from impctl.safe_fall.point_foot.planner import SafeFallController, fall_metrics
     from impctl.safe_fall.run import SafeFallRun
     from impctl.simulate import SimOptions, simulate
     from impctl.trajectory import ImpulseEvent

@@ -14,8 +14,8 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from impctl.safe_fall.ocp_common import FallTask, fall_angles, import_crocoddyl
-from impctl.safe_fall.online import wrap_angle
+from impctl.safe_fall.ocp.common import FallTask, fall_angles, import_crocoddyl
+from impctl.safe_fall.point_foot.online import wrap_angle
 
 __all__ = ["dynamics_consistent", "solver_types"]
 
@@ -59,7 +59,7 @@ def solver_types() -> type:
         (the passive pivot joints get no torque and have no control) and
         ℓ = ½ w_u Σ (u/τ̄)² + ½ w_b Σ ((|v_a| − b)₊ / v̄)², b = (1 − margin) v̄.
         Terminal: ℓ = ½ (180/π)² [wrap(ψ(q) − ψ*)² + w_φ (φ(q) − φ̄_E)²] + ½ w_bT Σ (…)₊²,
-        ψ, φ and their gradients from :func:`~impctl.safe_fall.ocp_common.fall_angles` (Eqs. 5.4,
+        ψ, φ and their gradients from :func:`~impctl.safe_fall.ocp.common.fall_angles` (Eqs. 5.4,
         5.17), Gauss–Newton Hessians.
         """
 

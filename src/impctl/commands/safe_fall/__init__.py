@@ -10,11 +10,11 @@ import argparse
 from pathlib import Path
 
 from impctl._cli_types import add_rng_seed, bounded_int
-from impctl.safe_fall.common_cli import _change, _gain, _number, _samples
-from impctl.safe_fall.ocp_cli import _add_ocp
-from impctl.safe_fall.plan_cli import _plan
-from impctl.safe_fall.run_cli import _run
-from impctl.safe_fall.validate_cli import _add_validate
+from impctl.commands.safe_fall.common import _change, _gain, _number, _samples
+from impctl.commands.safe_fall.ocp import _add_ocp
+from impctl.commands.safe_fall.plan import _plan
+from impctl.commands.safe_fall.run import _run
+from impctl.commands.safe_fall.validate import _add_validate
 
 __all__ = [
     "add_commands",

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from impctl._io import atomic_write
-from impctl.safe_fall.flow import FallFlow
+from impctl.safe_fall.point_foot.flow import FallFlow
 
 __all__ = ["plot_safe_fall"]
 

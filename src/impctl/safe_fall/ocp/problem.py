@@ -20,7 +20,7 @@ component of ∇f − Jᵀλ not held by an active torque bound (λ: SLSQP's mul
 differences).
 
 Solvers (``FallOCP(..., solver=)``): ``"crocoddyl"`` poses the task for Crocoddyl's box-FDDP
-(:mod:`impctl.safe_fall.ocp_crocoddyl`, an optional extra: ``pip install crocoddyl`` 3.2.1 would
+(:mod:`impctl.safe_fall.ocp.box_fddp`, an optional extra: ``pip install crocoddyl`` 3.2.1 would
 replace example-robot-data 6 by 5, so it is installed with ``--no-deps``); ``"slsqp"`` is the
 transcription above, with no extra dependency; ``"auto"`` (default) takes Crocoddyl when it
 imports and SLSQP otherwise. Both report the change measured by the same event-based replay,
@@ -39,9 +39,9 @@ from numpy.typing import NDArray
 from scipy.optimize import minimize
 
 from impctl.errors import UnreachableTargetError
-from impctl.safe_fall.ocp_common import OcpResult, fall_angles, resolve_solver
-from impctl.safe_fall.online import wrap_angle
-from impctl.safe_fall.settings import settings_for
+from impctl.safe_fall.ocp.common import OcpResult, fall_angles, resolve_solver
+from impctl.safe_fall.point_foot.online import wrap_angle
+from impctl.safe_fall.point_foot.settings import settings_for
 
 if TYPE_CHECKING:
     from impctl.robot import Robot
@@ -207,11 +207,11 @@ class FallOCP:
                 default zero (e.g. :meth:`impulse_start` warm-starts from an impulse set).
                 Crocoddyl takes it as the start of its per-node controls, each knot's value
                 held over its nodes.
-            options: Keywords of :meth:`~impctl.safe_fall.ocp_crocoddyl.CrocoddylFallOCP.solve`
+            options: Keywords of :meth:`~impctl.safe_fall.ocp.box_fddp.CrocoddylFallOCP.solve`
                 (Crocoddyl only; e.g. ``nodes``, ``integrator``).
         """
         if self.solver == "crocoddyl":
-            from impctl.safe_fall.ocp_crocoddyl import CrocoddylFallOCP
+            from impctl.safe_fall.ocp.box_fddp import CrocoddylFallOCP
 
             ctor = {k: options.pop(k) for k in ("nodes", "integrator") if k in options}
             return CrocoddylFallOCP(self, **ctor).solve(

@@ -44,13 +44,13 @@ from scipy.spatial import cKDTree
 
 from impctl.errors import LibraryError, StateError, UnreachableTargetError
 from impctl.impulse import jump_from_active_velocities, jump_from_passive_velocities, partition
-from impctl.safe_fall.flow import FallFlow
-from impctl.safe_fall.kdtree import (
+from impctl.safe_fall.point_foot.flow import FallFlow
+from impctl.safe_fall.point_foot.kdtree import (
     COMPILED_INDEX_MIN_STATES,
     CompiledKDTree,
     compiled_index_available,
 )
-from impctl.safe_fall.lookup import (
+from impctl.safe_fall.point_foot.lookup import (
     DEFAULT_NEIGHBOURS,
     MEDIAN_PLANES,
     PROJECTIONS,
@@ -58,7 +58,7 @@ from impctl.safe_fall.lookup import (
     fit_local_planes,
     invariant_features,
 )
-from impctl.safe_fall.settings import SafeFallSettings, settings_for
+from impctl.safe_fall.point_foot.settings import SafeFallSettings, settings_for
 
 if TYPE_CHECKING:
     from impctl.robot import Robot
@@ -184,7 +184,8 @@ class Decision:
         history_deg: ψ_E after each iteration [deg].
         in_region: Whether a library state was near (see ``_Sheet``) and, for a library built
             over a region of initial states, whether (q, u_p) is inside the region's envelope
-            at A (:mod:`~impctl.safe_fall.region`); False: the state is outside the library's
+            at A (:mod:`~impctl.safe_fall.library.region`); False: the state is outside the
+            library's
             region and the answer may be far off.
         lookup: The look-up that answered: "planes" or "nearest" (the seed's step; also the
             answer of "planes" on a library with too few states per direction for a fit).
@@ -260,7 +261,7 @@ class SafeFallPlanner:
 
     Args:
         robot: The robot (same description the library was built from).
-        library: A :class:`~impctl.safe_fall.library.Library`, or None (shooting only).
+        library: A :class:`~impctl.safe_fall.library.offline.Library`, or None (shooting only).
         velocity_scale: τ of the distance (5.15) [s].
         settings: Safe-fall settings (default: from the robot's sidecar).
         approx_eps: KD-tree approximation: the state returned is within (1 + eps) of the
@@ -269,24 +270,26 @@ class SafeFallPlanner:
             exact choice moot.
         metric: "invariant" (default) or "seed" (Eq. 5.15), see the module docstring.
         lookup: "planes" (default: impctl's tangent-plane solve on the library,
-            :mod:`~impctl.safe_fall.lookup`, started from the nearest state) or "nearest"
+            :mod:`~impctl.safe_fall.point_foot.lookup`, started from the nearest state) or "nearest"
             (the seed's Step B.1–B.2: nearest state and Eq. 5.16). A library with no more
             states per direction than the dimension of the fit answers with the seed's step.
         neighbours: Neighbours of each tangent-plane fit (``lookup="planes"``).
         projections: Plane projections per decision (``lookup="planes"``).
         median_planes: Each projection moves v_a by the median of the steps onto the planes
-            of this many nearest states (:meth:`~impctl.safe_fall.lookup.LocalPlanes.
+            of this many nearest states (:meth:`~impctl.safe_fall.point_foot.lookup.LocalPlanes.
             solve_median`); 1: the nearest state's plane alone (``lookup="planes"``). None:
-            :data:`~impctl.safe_fall.lookup.MEDIAN_PLANES` for a library built over a region of
+            :data:`~impctl.safe_fall.point_foot.lookup.MEDIAN_PLANES` for a library built over a
+            region of
             initial states, 1 otherwise (measured in bench/README.md: the median removes the
             bad-plane outliers of region libraries, whose directions hold many tight clusters
             of states, and is worse on a single-state library from the seed's state, max
             1.63° against 0.94°).
         index: KD-tree of the decision's queries: "scipy" (``cKDTree``), "compiled"
-            (:class:`~impctl.safe_fall.kdtree.CompiledKDTree`, needs Numba: the same search at
+            (:class:`~impctl.safe_fall.point_foot.kdtree.CompiledKDTree`, needs Numba: the same
+            search at
             about a twelfth of the call overhead, bench/bench_online.py) or "auto" (default:
             compiled for directions of at least
-            :data:`~impctl.safe_fall.kdtree.COMPILED_INDEX_MIN_STATES` states when Numba
+            :data:`~impctl.safe_fall.point_foot.kdtree.COMPILED_INDEX_MIN_STATES` states when Numba
             imports).
     """
 
@@ -468,7 +471,8 @@ class SafeFallPlanner:
 
         ``lookup="nearest"``: nearest library state (Eq. 5.15, in the chosen metric) and
         Eq. (5.16). ``lookup="planes"``: the same nearest state starts the tangent-plane solve
-        of :mod:`~impctl.safe_fall.lookup`; either way the jump keeps the passive momentum
+        of :mod:`~impctl.safe_fall.point_foot.lookup`; either way the jump keeps the passive
+        momentum
         (Eq. 5.11) exactly.
 
         Args:
