@@ -20,6 +20,11 @@ through its collision geometry:
 * every other ``<collision>`` of the robot is a *touch detector* (no contact force): the
   validation reports the first body whose geometry reaches the floor, while the fall itself
   continues to φ̄_E as in the planner;
+* with ``every_body_pushes=True`` (the floor planner's model) there are no touch detectors:
+  every collision geom pushes on the floor with friction μ, the soles are the foot's collision
+  primitives or a thin box fitted to the bottom of its mesh, a second foot at the sole's height
+  in the neutral pose stands too (double support), and sensors record each non-foot geom's
+  floor contact, the centre of mass and the pivot for the landing measure (:mod:`.landing`);
 * each active joint has a motor (torque, limited to the URDF effort) and a joint equality,
   inactive until the active joints are locked after the braking set;
 * a site at the contact point (the planner's pivot) measures φ and ψ exactly as Eq. (5.4):
@@ -29,9 +34,7 @@ through its collision geometry:
 from __future__ import annotations
 
 import math
-import xml.etree.ElementTree as ET
-from dataclasses import dataclass
-from pathlib import Path
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import mujoco
@@ -40,6 +43,9 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from impctl.errors import ContactModelError
+from impctl.safe_fall.floor._soles import fit_sole, shape_points, up_in_link
+from impctl.safe_fall.floor._soles import foot_links as foot_links_of
+from impctl.safe_fall.floor._urdf_shapes import _collisions, _fixed_component, _mesh_vertices
 
 if TYPE_CHECKING:
     from impctl.robot import Robot
@@ -77,103 +83,6 @@ def _quat_wxyz(R: FloatArray) -> list[float]:
     return [float(w), float(x), float(y), float(z)]
 
 
-def _floats(text: str | None, n: int, default: float) -> FloatArray:
-    if text is None:
-        return np.full(n, default)
-    vals = [float(s) for s in text.split()]
-    if len(vals) != n:
-        raise ContactModelError(f"expected {n} numbers, got {text!r}")
-    return np.array(vals)
-
-
-def _origin(el: ET.Element | None) -> pin.SE3:
-    if el is None:
-        return pin.SE3.Identity()
-    xyz = _floats(el.get("xyz"), 3, 0.0)
-    rpy = _floats(el.get("rpy"), 3, 0.0)
-    return pin.SE3(pin.rpy.rpyToMatrix(rpy), xyz)
-
-
-@dataclass(frozen=True)
-class _Collision:
-    link: str
-    kind: str  # box, sphere, cylinder, mesh
-    size: tuple[float, ...]
-    origin: pin.SE3
-    mesh: Path | None = None
-
-
-def _collisions(xml: ET.Element, urdf_path: Path) -> list[_Collision]:
-    from impctl.robot._urdf_visuals import resolve_mesh
-
-    out = []
-    for link in xml.findall("link"):
-        name = str(link.get("name"))
-        for c in link.findall("collision"):
-            g = c.find("geometry")
-            if g is None or len(g) == 0:
-                continue
-            shape = g[0]
-            org = _origin(c.find("origin"))
-            if shape.tag == "box":
-                out.append(_Collision(name, "box", tuple(_floats(shape.get("size"), 3, 0.0)), org))
-            elif shape.tag == "sphere":
-                out.append(_Collision(name, "sphere", (float(shape.get("radius", 0)),), org))
-            elif shape.tag == "cylinder":
-                size = (float(shape.get("radius", 0)), float(shape.get("length", 0)))
-                out.append(_Collision(name, "cylinder", size, org))
-            elif shape.tag == "mesh":
-                path = resolve_mesh(str(shape.get("filename")), urdf_path)
-                scale = tuple(_floats(shape.get("scale"), 3, 1.0))
-                out.append(_Collision(name, "mesh", scale, org, path))
-    return out
-
-
-def _mesh_vertices(path: Path) -> FloatArray | None:
-    """Vertices of a mesh file: binary STL directly, other formats through coal's loader.
-
-    Returns None for a file neither can read.
-    """
-    data = path.read_bytes()
-    binary_stl = path.suffix.lower() == ".stl" and not (
-        data[:5].lower() == b"solid" and b"facet" in data[:400]
-    )
-    if binary_stl and len(data) >= 84:
-        n = int(np.frombuffer(data, dtype="<u4", count=1, offset=80)[0])
-        if n > 0 and len(data) >= 84 + 50 * n:
-            rec = np.frombuffer(data, dtype=np.uint8, count=50 * n, offset=84).reshape(n, 50)
-            return rec[:, 12:48].copy().view("<f4").reshape(-1, 3).astype(float)
-    try:
-        import coal  # Pinocchio's collision library (assimp inside)
-
-        mesh = coal.MeshLoader().load(str(path), np.ones(3))
-        verts = np.asarray(mesh.vertices(), dtype=float)
-    except Exception:  # noqa: BLE001 - any loader failure: the mesh is not usable
-        return None
-    return verts if verts.ndim == 2 and len(verts) else None
-
-
-def _fixed_component(xml: ET.Element, link: str) -> set[str]:
-    """``link`` and every link joined to it by URDF fixed joints."""
-    adj: dict[str, set[str]] = {}
-    for j in xml.findall("joint"):
-        if j.get("type") != "fixed":
-            continue
-        p, c = j.find("parent"), j.find("child")
-        if p is None or c is None:
-            continue
-        a, b = str(p.get("link")), str(c.get("link"))
-        adj.setdefault(a, set()).add(b)
-        adj.setdefault(b, set()).add(a)
-    seen, todo = {link}, [link]
-    while todo:
-        for nb in adj.get(todo.pop(), ()):
-            if nb not in seen:
-                seen.add(nb)
-                todo.append(nb)
-    return seen
-
-
 @dataclass
 class ContactModel:
     """A MuJoCo model of a safe-fall robot on a floor, with the maps to the planner's state.
@@ -190,6 +99,17 @@ class ContactModel:
         active_eq: Equality (lock) id of each active coordinate.
         floor_geom: The floor plane.
         pin_eq: The equality holding the pivot to the world (−1 unless ``pinned``).
+        every_body_pushes: Whether every collision geom has contact forces (the floor planner's
+            model) rather than only the stance foot (the validation's touch detectors).
+        foot_links: Links whose geometry is a foot: the stance sole and, in double support,
+            the other foot (only with ``every_body_pushes``).
+        foot_geoms, body_geoms: Pushing geoms of the feet and of every other body, with their
+            URDF link names (only with ``every_body_pushes``).
+        body_sensors: Per body geom, the address in ``sensordata`` of its floor-contact sensor
+            (found, then the net force of its floor contacts in the world frame) [-, N].
+        com_sensor: Address in ``sensordata`` of the centre of mass (3 numbers); the pivot
+            site's position follows it (3 numbers).
+        soles: Per sole geom: link, kind (``primitive`` or ``fitted``), half sizes [m].
         z_shift: Height added to the planner's placement so the stance foot's lowest point is
             on the floor [m].
     """
@@ -207,6 +127,13 @@ class ContactModel:
     floor_geom: int
     z_shift: float = 0.0
     pin_eq: int = -1
+    every_body_pushes: bool = False
+    foot_links: tuple[str, ...] = ()
+    foot_geoms: list[tuple[int, str]] = field(default_factory=list)
+    body_geoms: list[tuple[int, str]] = field(default_factory=list)
+    body_sensors: NDArray[np.int_] = field(default_factory=lambda: np.zeros(0, dtype=int))
+    com_sensor: int = -1
+    soles: list[dict[str, Any]] = field(default_factory=list)
 
     def set_state(self, data: mujoco.MjData, q: FloatArray, v: FloatArray) -> None:
         """Place the robot at the planner's state (q, v) (robot coordinates, pivot at rest).
@@ -259,6 +186,7 @@ def build_contact_model(
     friction: float = 0.8,
     *,
     detectors: bool = True,
+    every_body_pushes: bool = False,
     pinned: bool = False,
     pin_time_constant: float = PIN_SOLREF,
     timestep: float = TIMESTEP,
@@ -271,6 +199,13 @@ def build_contact_model(
         friction: Coulomb friction μ of the foot–floor contact (> 0).
         detectors: Include the touch detectors (the other links' collision geometry; their
             meshes' convex hulls dominate the build time).
+        every_body_pushes: Give every collision geom contact forces (the floor planner's
+            model): the soles are the stance foot's collision primitives or a box fitted to the
+            bottom of its mesh (:mod:`._soles`), a second foot standing at the same height in
+            the neutral pose stands on the floor too (double support), links fixed to the foot
+            that do not reach the floor push as ordinary bodies, and each non-foot geom gets a
+            floor-contact sensor for the landing measure (:mod:`.landing`). Overrides
+            ``detectors``; not with ``pinned``.
         pinned: Hold the pivot point to the world by a ball-joint equality (bilateral, no slip)
             and take the stance foot off the floor: the planner's point foot in MuJoCo, the
             reference that isolates what the unilateral frictional contact changes.
@@ -308,6 +243,19 @@ def build_contact_model(
     foot_links = _fixed_component(xml, str(foot))
     cols = _collisions(xml, robot.urdf_path)
     stance = [c for c in cols if c.link in foot_links]
+    if every_body_pushes and pinned:
+        raise ContactModelError("every_body_pushes and pinned exclude each other: choose one")
+    verts_of = [
+        None if c.kind != "mesh" or c.mesh is None else _mesh_vertices(c.mesh) for c in cols
+    ]
+    verts_of = [
+        v if v is None else v * np.asarray(c.size) for v, c in zip(verts_of, cols, strict=True)
+    ]
+    support_links: set[str] = set()
+    if every_body_pushes:
+        pts = [shape_points(c.kind, c.size, v) for c, v in zip(cols, verts_of, strict=True)]
+        sole_links, support_links = foot_links_of(robot, cols, pts, foot_links)
+        foot_links = sole_links
     if not stance:
         raise ContactModelError(
             f"{robot.name}: the stance foot {foot!r} (and the links fixed to it) has no "
@@ -363,6 +311,9 @@ def build_contact_model(
 
     stance_names: list[str] = []
     detector_names: list[tuple[str, str]] = []
+    foot_names: list[tuple[str, str]] = []
+    body_names: list[tuple[str, str]] = []
+    soles: list[dict[str, Any]] = []
     for k, c in enumerate(cols):
         if not m.existFrame(c.link, pin.BODY):
             continue
@@ -372,16 +323,22 @@ def build_contact_model(
         X = fr.placement * c.origin
         body = bodies[int(fr.parentJoint)]
         is_stance = c.link in foot_links
-        if not (is_stance or detectors):
+        is_foot = is_stance or c.link in support_links
+        if not (is_stance or detectors or every_body_pushes):
             continue
-        gname = f"{'stance' if is_stance else 'detect'}_{c.link}_{k}"
+        role = "stance" if is_stance else "support" if is_foot else "body"
+        gname = f"{role if every_body_pushes else 'stance' if is_stance else 'detect'}_{c.link}_{k}"
         kw: dict = {}
         if c.kind == "mesh":
-            verts = None if c.mesh is None else _mesh_vertices(c.mesh)
+            verts = verts_of[k]
             if verts is None:
                 continue  # only binary STL meshes are read; others are not collision-checked
-            verts = verts * np.asarray(c.size)
-            if is_stance:  # a box sole: the mesh's bounding box
+            if every_body_pushes and is_foot:  # a thin sole fitted to the mesh's bottom
+                sole = fit_sole(verts, c.origin, up_in_link(robot, c.link))
+                X = fr.placement * sole.placement  # the sole is in the link frame
+                kw = {"type": mujoco.mjtGeom.mjGEOM_BOX, "size": sole.half_size}
+                soles.append({"link": c.link, "kind": "fitted", "half_size": sole.half_size})
+            elif is_stance:  # a box sole: the mesh's bounding box
                 lo, hi = verts.min(axis=0), verts.max(axis=0)
                 X = X * pin.SE3(np.eye(3), (lo + hi) / 2)
                 kw = {"type": mujoco.mjtGeom.mjGEOM_BOX, "size": (hi - lo) / 2}
@@ -397,7 +354,19 @@ def build_contact_model(
             kw = {"type": mujoco.mjtGeom.mjGEOM_CYLINDER, "size": [c.size[0], c.size[1] / 2, 0]}
         g = body.add_geom(name=gname, pos=X.translation, quat=_quat_wxyz(X.rotation), **kw)
         g.mass = 0.0
-        if is_stance and pinned:
+        if every_body_pushes and c.kind != "mesh" and is_foot:
+            soles.append({"link": c.link, "kind": "primitive", "half_size": np.asarray(kw["size"])})
+        if every_body_pushes:
+            g.contype, g.conaffinity, g.condim = 2, 1, 3
+            g.friction = [float(friction), 0.0, 0.0]
+            g.solref = list(CONTACT_SOLREF)
+            if is_foot:
+                foot_names.append((gname, c.link))
+                if is_stance or c.link in support_links:
+                    stance_names.append(gname)
+            else:
+                body_names.append((gname, c.link))
+        elif is_stance and pinned:
             g.contype, g.conaffinity = 0, 0
             stance_names.append(gname)
         elif is_stance:
@@ -445,6 +414,34 @@ def build_contact_model(
         eq.active = False
         eq.solref = [float(pin_time_constant), 1.0]
 
+    for gname, _link in body_names:  # the landing measure's floor-contact sensors
+        sens = spec.add_sensor(
+            name=f"floor_{gname}",
+            type=mujoco.mjtSensor.mjSENS_CONTACT,
+            objtype=mujoco.mjtObj.mjOBJ_GEOM,
+            objname=gname,
+            reftype=mujoco.mjtObj.mjOBJ_GEOM,
+            refname="floor",
+        )
+        # data: found, force (normal, two tangential); one contact, the largest force
+        sens.intprm[0] = (1 << int(mujoco.mjtConDataField.mjCONDATA_FOUND)) | (
+            1 << int(mujoco.mjtConDataField.mjCONDATA_FORCE)
+        )
+        sens.intprm[1] = 3  # reduce: netforce (all contacts of the geom as one net force)
+        sens.intprm[2] = 1  # num
+    if every_body_pushes:
+        spec.add_sensor(
+            name="com",
+            type=mujoco.mjtSensor.mjSENS_SUBTREECOM,
+            objtype=mujoco.mjtObj.mjOBJ_BODY,
+            objname="world",
+        )
+        spec.add_sensor(
+            name="pivot",
+            type=mujoco.mjtSensor.mjSENS_FRAMEPOS,
+            objtype=mujoco.mjtObj.mjOBJ_SITE,
+            objname="pivot",
+        )
     mm = spec.compile()
     qpos = np.array([mm.jnt_qposadr[mm.joint(n).id] for n in active_names], dtype=int)
     dof = np.array([mm.jnt_dofadr[mm.joint(n).id] for n in active_names], dtype=int)
@@ -462,6 +459,15 @@ def build_contact_model(
         active_eq=eqs,
         floor_geom=int(mm.geom("floor").id),
         pin_eq=int(mm.equality("pivot_pin").id) if pinned else -1,
+        every_body_pushes=every_body_pushes,
+        foot_links=tuple(sorted(foot_links | support_links)) if every_body_pushes else (),
+        foot_geoms=[(int(mm.geom(n).id), link) for n, link in foot_names],
+        body_geoms=[(int(mm.geom(n).id), link) for n, link in body_names],
+        body_sensors=np.array(
+            [mm.sensor_adr[mm.sensor(f"floor_{n}").id] for n, _ in body_names], dtype=int
+        ),
+        com_sensor=int(mm.sensor_adr[mm.sensor("com").id]) if every_body_pushes else -1,
+        soles=soles,
     )
     return cm
 
