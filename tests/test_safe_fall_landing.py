@@ -1,4 +1,4 @@
-"""The floor model in which every body pushes, and the landing measure at the first non-foot impact."""
+"""The floor model in which every body pushes; the landing at the first non-foot impact."""
 
 from __future__ import annotations
 

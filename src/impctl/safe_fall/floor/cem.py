@@ -1,0 +1,161 @@
+"""Searches over torque-knot profiles for a landing direction: the cross-entropy method (CEM).
+
+The cost of a profile u (knots as effort fractions, :mod:`.profiles`) for a goal is
+
+* **a direction** ψ*: |wrap(ψ_L(u) − ψ*)| [rad];
+* **an extreme** (the reachable range's edge on side s = ±1): −s · wrap(ψ_L(u) − ψ_L,0),
+
+plus :data:`VIOLATION_WEIGHT` times the worst excess over the URDF's position [rad] and velocity
+[rad/s] limits before the landing, and :data:`NO_LANDING_COST` if the fall does not land within
+the horizon (or the engine diverged). The CEM samples a population from a Gaussian over the
+knots (clipped to the effort limits), keeps the elite fraction, and refits mean and standard
+deviation (smoothed); the best feasible profile seen is returned. :func:`random_search` draws the
+same number of profiles uniformly in a box of the same initial spread: the baseline the CEM is
+measured against (``bench/bench_floor_planner.py``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from impctl.safe_fall.floor.profiles import FloorRollouts
+
+__all__ = ["SearchResult", "cem_search", "random_search"]
+
+FloatArray = NDArray[np.float64]
+
+#: Cost per radian (or rad/s) of limit excess [rad of direction per rad].
+VIOLATION_WEIGHT = 10.0
+#: Cost of a fall that does not land within the horizon [rad].
+NO_LANDING_COST = 10.0
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """The best profile of a search.
+
+    Attributes:
+        knots: Best knots (effort fractions), shape (n_a, K).
+        psi: Its landing direction [rad]; change: ψ_L − ψ_L,0 wrapped [rad].
+        feasible: Within the position and velocity limits before the landing.
+        cost: Its cost; rollouts: profiles rolled out; history: best cost per iteration.
+    """
+
+    knots: FloatArray
+    psi: float
+    change: float
+    feasible: bool
+    cost: float
+    rollouts: int
+    history: tuple[float, ...]
+
+
+def _wrap(x: FloatArray) -> FloatArray:
+    return (np.asarray(x) + np.pi) % (2 * np.pi) - np.pi
+
+
+def costs(
+    fr: FloorRollouts, psi: FloatArray, violation: FloatArray, goal: tuple[str, float]
+) -> FloatArray:
+    """Cost of each rollout for ``goal`` = ("direction", ψ*) or ("extreme", ±1)."""
+    kind, value = goal
+    change = _wrap(psi - fr.psi_default)
+    c = np.abs(_wrap(psi - value)) if kind == "direction" else -value * change
+    c = c + VIOLATION_WEIGHT * violation
+    return np.where(np.isfinite(c), c, NO_LANDING_COST)
+
+
+def _best(fr: FloorRollouts, X: FloatArray, psi: FloatArray, viol: FloatArray, c: FloatArray,
+          best: tuple[float, FloatArray, float, float] | None):  # fmt: skip
+    i = int(np.argmin(c))
+    if best is None or c[i] < best[0]:
+        return float(c[i]), X[i].copy(), float(psi[i]), float(viol[i])
+    return best
+
+
+def _result(fr: FloorRollouts, best, n: int, history: list[float]) -> SearchResult:
+    cost, knots, psi, viol = best
+    change = float(_wrap(psi - fr.psi_default)) if math.isfinite(psi) else math.nan
+    return SearchResult(knots, psi, change, viol == 0.0, cost, n, tuple(history))
+
+
+def cem_search(
+    fr: FloorRollouts,
+    goal: tuple[str, float],
+    *,
+    population: int = 48,
+    elites: int = 8,
+    iterations: int = 10,
+    sigma: float = 0.15,
+    smoothing: float = 0.7,
+    mean: FloatArray | None = None,
+    rng_seed: int = 0,
+    tolerance: float | None = None,
+) -> SearchResult:
+    """Cross-entropy search over the knots of ``fr`` for ``goal`` (see the module docstring).
+
+    Args:
+        fr: Rollouts from the detection state.
+        goal: ("direction", ψ* [rad]) or ("extreme", +1 | −1).
+        population: Profiles per iteration.
+        elites: Profiles kept to refit the Gaussian.
+        iterations: Iterations (the budget is population × iterations rollouts).
+        sigma: Initial standard deviation (knot units).
+        smoothing: Weight of the new fit against the previous mean and deviation.
+        mean: Initial mean knots, shape (n_a, K) (default zero: the default fall).
+        rng_seed: Random-number seed.
+        tolerance: Stop once a feasible profile's direction cost is below it [rad].
+
+    Returns:
+        The best profile found.
+    """
+    rng = np.random.default_rng(rng_seed)
+    shape = (len(fr.effort), fr.knots)
+    mu = np.zeros(shape) if mean is None else np.asarray(mean, float).copy()
+    sd = np.full(shape, float(sigma))
+    best = None
+    history: list[float] = []
+    n = 0
+    for _ in range(iterations):
+        X = np.clip(mu + sd * rng.standard_normal((population, *shape)), -1.0, 1.0)
+        X[0] = mu  # the current mean is always evaluated
+        b = fr.run(X)
+        n += population
+        c = costs(fr, b.psi, b.violation, goal)
+        best = _best(fr, X, b.psi, b.violation, c, best)
+        history.append(best[0])
+        order = np.argsort(c)[:elites]
+        mu = smoothing * X[order].mean(axis=0) + (1 - smoothing) * mu
+        sd = smoothing * X[order].std(axis=0) + (1 - smoothing) * sd + 1e-3
+        if tolerance is not None and best[3] == 0.0 and best[0] < tolerance:
+            break
+    return _result(fr, best, n, history)
+
+
+def random_search(
+    fr: FloorRollouts,
+    goal: tuple[str, float],
+    *,
+    rollouts: int = 480,
+    spread: float = 0.3,
+    batch: int = 48,
+    rng_seed: int = 0,
+) -> SearchResult:
+    """Uniform random profiles in [−spread, spread] (effort fractions): the CEM's baseline."""
+    rng = np.random.default_rng(rng_seed)
+    shape = (len(fr.effort), fr.knots)
+    best = None
+    history: list[float] = []
+    n = 0
+    while n < rollouts:
+        X = rng.uniform(-spread, spread, (min(batch, rollouts - n), *shape))
+        b = fr.run(X)
+        n += len(X)
+        c = costs(fr, b.psi, b.violation, goal)
+        best = _best(fr, X, b.psi, b.violation, c, best)
+        history.append(best[0])
+    return _result(fr, best, n, history)
