@@ -5,12 +5,15 @@ sampled around the robot's ``[safe_fall]`` initial state (uniform in a box of
 :data:`STATE_BOX` half-widths on the passive angles and velocities, ``rng_seed``); at each, the
 CEM (:mod:`.cem`) finds the profiles u₊ and u₋ that turn the landing direction (:mod:`.landing`)
 furthest to either side within the URDF's limits, and the family u(s) = s·u₊ (s ≥ 0),
-|s|·u₋ (s < 0) is rolled out at :data:`SCALES` scales: the achieved change Δψ_L(s) from the
-state's own default fall, and whether each stays within the limits.
+|s|·u₋ (s < 0) is rolled out at :data:`SCALES` scales: the achieved change Δψ_L(s) of the
+landing direction from the state's lean direction ψ₀ (Eq. 5.4 at detection; the default fall's
+own landing direction, which a limp robot reaches erratically, is stored beside), and whether
+each stays within the limits.
 
 Online (:meth:`FloorLibrary.decide`): the nearest library state (angles [rad] and velocities
-times :data:`VELOCITY_WEIGHT` [s]), then the scale whose tabulated change is the request
-(linear interpolation on the feasible, monotone part of that state's curve) — a look-up, no
+times :data:`VELOCITY_WEIGHT` [s]) whose curve serves the request, and the scale whose tabulated
+change is the request (linear interpolation between neighbouring feasible scales no more than
+:data:`GAP_DEG` apart: the landing jumps where another body lands first) — a look-up, no
 rollout. :meth:`FloorLibrary.refine` optionally corrects the scale by secant steps on rollouts
 from the actual state (its time is reported).
 
@@ -25,6 +28,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import time
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -52,12 +56,16 @@ FloatArray = NDArray[np.float64]
 #: (α: heading of the lean, β: lean, γ) and passive velocities [rad/s].
 STATE_BOX = {"angle": math.radians(2.0), "alpha": math.radians(10.0), "rate": math.radians(5.0)}
 #: Scales of the family u(s) tabulated per library state.
-SCALES = np.linspace(-1.0, 1.0, 21)
+SCALES = np.linspace(-1.0, 1.0, 81)
+#: Largest change between neighbouring tabulated scales that is interpolated [deg].
+GAP_DEG = 2.0
+#: Share of the library states that must serve a change for it to be in the measured range.
+COVERAGE = 0.5
 #: Weight of velocities in the look-up distance [s].
 VELOCITY_WEIGHT = 0.1
 #: Members of a floor library file.
 MEMBERS = ("q", "v", "u_plus", "u_minus", "scales", "change", "feasible", "psi_default",
-           "t_default", "torque_scale")  # fmt: skip
+           "t_default", "psi_reference", "torque_scale")  # fmt: skip
 #: Largest uncompressed floor library accepted [bytes].
 MAX_BYTES = 1 << 28
 
@@ -86,63 +94,88 @@ class FloorLibrary:
     arrays: dict[str, np.ndarray]
     meta: dict[str, Any] = field(default_factory=dict)
 
+    def segments(self, i: int) -> list[tuple[float, float, float, float]]:
+        """Hole-free pieces of library state i's curve: (s₀, s₁, Δψ₀, Δψ₁) [-, deg].
+
+        Consecutive feasible scales whose changes differ by at most :data:`GAP_DEG`; a larger
+        step is a jump of the landing (another body lands first) that no scale in between is
+        trusted to fill.
+        """
+        a = self.arrays
+        sc, ch, ok = a["scales"], a["change"][i], a["feasible"][i] > 0
+        return [
+            (float(sc[k]), float(sc[k + 1]), float(ch[k]), float(ch[k + 1]))
+            for k in range(len(sc) - 1)
+            if ok[k] and ok[k + 1] and abs(ch[k + 1] - ch[k]) <= GAP_DEG
+        ]
+
+    def scale_for(self, i: int, change_deg: float) -> float | None:
+        """The smallest |s| whose tabulated change at library state i is the request (or None)."""
+        best: float | None = None
+        for s0, s1, c0, c1 in self.segments(i):
+            if min(c0, c1) <= change_deg <= max(c0, c1):
+                w = 0.5 if c1 == c0 else (change_deg - c0) / (c1 - c0)
+                s = s0 + w * (s1 - s0)
+                if best is None or abs(s) < abs(best):
+                    best = s
+        return best
+
     @property
     def range_deg(self) -> tuple[float, float]:
-        """The changes every library state reaches within the limits [deg] (inner range)."""
-        ch = np.where(self.arrays["feasible"] > 0, self.arrays["change"], np.nan)
-        return float(np.nanmax(np.nanmin(ch, axis=1))), float(np.nanmin(np.nanmax(ch, axis=1)))
+        """The measured range [deg]: the changes at least :data:`COVERAGE` of the states serve.
+
+        The interval around 0 on a 0.1° grid; (NaN, NaN) when too few states serve 0.
+        """
+        grid = np.round(np.arange(-180.0, 180.0001, 0.1), 1)
+        count = np.zeros(len(grid))
+        n = len(self.arrays["q"])
+        for i in range(n):
+            ok = np.zeros(len(grid), bool)
+            for _s0, _s1, c0, c1 in self.segments(i):
+                ok |= (grid >= min(c0, c1) - 1e-9) & (grid <= max(c0, c1) + 1e-9)
+            count += ok
+        served = count >= COVERAGE * n
+        zero = int(np.argmin(np.abs(grid)))
+        if not served[zero]:
+            return math.nan, math.nan
+        lo = hi = zero
+        while lo > 0 and served[lo - 1]:
+            lo -= 1
+        while hi + 1 < len(grid) and served[hi + 1]:
+            hi += 1
+        return float(grid[lo]), float(grid[hi])
 
     def _key(self, q: FloatArray, v: FloatArray) -> FloatArray:
         return np.concatenate([np.asarray(q, float), VELOCITY_WEIGHT * np.asarray(v, float)])
 
-    def nearest(self, q: FloatArray, v: FloatArray) -> int:
-        """Index of the nearest library state (scaled distance)."""
+    def distances(self, q: FloatArray, v: FloatArray) -> FloatArray:
+        """Scaled squared distances of (q, v) to every library state."""
         keys = np.hstack([self.arrays["q"], VELOCITY_WEIGHT * self.arrays["v"]])
-        return int(np.argmin(np.sum((keys - self._key(q, v)) ** 2, axis=1)))
+        return np.asarray(np.sum((keys - self._key(q, v)) ** 2, axis=1), float)
 
     def profile(self, i: int, s: float) -> FloatArray:
         """Knots of the family of library state i at scale s."""
         a = self.arrays
-        return s * a["u_plus"][i] if s >= 0 else -s * a["u_minus"][i]
-
-    def scale_for(self, i: int, change_deg: float) -> tuple[float, float]:
-        """(s, tabulated change [deg]) of library state i for a requested change.
-
-        Raises:
-            UnreachableTargetError: The request is outside what state i reaches (range printed).
-        """
-        a = self.arrays
-        ok = a["feasible"][i] > 0
-        s, ch = a["scales"][ok], a["change"][i][ok]
-        zero = int(np.argmin(np.abs(s)))
-        # the monotone branch through s = 0 on each side
-        hi = zero
-        while hi + 1 < len(s) and ch[hi + 1] > ch[hi]:
-            hi += 1
-        lo = zero
-        while lo - 1 >= 0 and ch[lo - 1] < ch[lo]:
-            lo -= 1
-        lo_deg, hi_deg = float(ch[lo]), float(ch[hi])
-        lib_lo, lib_hi = self.range_deg
-        if not (lo_deg <= change_deg <= hi_deg):
-            raise UnreachableTargetError(
-                f"a change of {change_deg:.2f} deg is outside the floor library's measured range "
-                f"[{lib_lo:.2f}, {lib_hi:.2f}] deg (nearest state: [{lo_deg:.2f}, {hi_deg:.2f}])",
-                closest=min(max(change_deg, lo_deg), hi_deg),
-                range_deg=(lib_lo, lib_hi),
-            )
-        sc = float(np.interp(change_deg, ch[lo : hi + 1], s[lo : hi + 1]))
-        return sc, change_deg
+        return np.asarray(s * a["u_plus"][i] if s >= 0 else -s * a["u_minus"][i], float)
 
     def decide(self, q: FloatArray, v: FloatArray, change_deg: float) -> FloorDecision:
-        """The online decision: nearest state, then the scale for the request (no rollout)."""
-        import time
+        """The online decision: the nearest library state that serves the request, its scale.
 
+        Raises:
+            UnreachableTargetError: No library state serves the request (range in the message).
+        """
         t0 = time.perf_counter()
-        i = self.nearest(q, v)
-        s, pred = self.scale_for(i, change_deg)
-        knots = self.profile(i, s)
-        return FloorDecision(i, s, knots, pred, time.perf_counter() - t0)
+        for i in np.argsort(self.distances(q, v)):
+            s = self.scale_for(int(i), change_deg)
+            if s is not None:
+                knots = self.profile(int(i), s)
+                return FloorDecision(int(i), s, knots, change_deg, time.perf_counter() - t0)
+        lo, hi = self.range_deg
+        raise UnreachableTargetError(
+            f"a change of {change_deg:.2f} deg is outside the floor library's measured range "
+            f"[{lo:.2f}, {hi:.2f}] deg (no library state reaches it within the limits)",
+            range_deg=(lo, hi),
+        )
 
     def refine(
         self, fr: FloorRollouts, decision: FloorDecision, change_deg: float, steps: int = 2
@@ -153,14 +186,15 @@ class FloorLibrary:
             (decision, achieved change [deg], rollouts).
         """
         i, s = decision.index, decision.scale
-        target = fr.psi_default + math.radians(change_deg)
+        target = fr.psi_reference + math.radians(change_deg)
 
         def err(sc: float) -> float:
             b = fr.run(self.profile(i, sc)[None])
             return math.degrees(float(np.angle(np.exp(1j * (b.psi[0] - target)))))
 
         e, n = err(s), 1
-        s_prev, e_prev = 0.0, -change_deg  # the default fall: s = 0, change 0
+        s_prev, e_prev = 0.0, float(np.interp(0.0, self.arrays["scales"], self.arrays["change"][i]))
+        e_prev -= change_deg  # the library's s = 0 (brakes only), as a second secant point
         for _ in range(steps):
             if abs(e) < 0.05 or e == e_prev:
                 break
@@ -219,12 +253,12 @@ def build_floor_library(
     for i in range(states):
         fr = FloorRollouts(cm, Q[i], V[i], knots=knots, nthread=nthread)
         ext = [cem_search(fr, ("extreme", side), population=population, iterations=iterations,
-                          sigma=0.3, rng_seed=rng_seed + 7 * i + side)  # fmt: skip
+                          sigma=0.3, rng_seed=rng_seed + 7 * i + (side > 0))  # fmt: skip
                for side in (1, -1)]  # fmt: skip
         fam = np.array([s * ext[0].knots if s >= 0 else -s * ext[1].knots for s in SCALES])
         b = fr.run(fam)
         rollouts += sum(e.rollouts for e in ext) + len(SCALES) + 2
-        change = np.degrees(np.angle(np.exp(1j * (b.psi - fr.psi_default))))
+        change = np.degrees(np.angle(np.exp(1j * (b.psi - fr.psi_reference))))
         out["q"].append(Q[i])
         out["v"].append(V[i])
         out["u_plus"].append(ext[0].knots.reshape(na, knots))
@@ -232,6 +266,7 @@ def build_floor_library(
         out["change"].append(np.nan_to_num(change))
         out["feasible"].append(((b.violation == 0) & np.isfinite(b.psi)).astype(float))
         out["psi_default"].append(fr.psi_default)
+        out["psi_reference"].append(fr.psi_reference)
         out["t_default"].append(fr.t_default)
         out["torque_scale"].append(fr.torque_scale)
     arrays = {k: np.asarray(v, float) for k, v in out.items()}

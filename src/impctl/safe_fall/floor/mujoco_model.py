@@ -25,6 +25,8 @@ through its collision geometry:
   primitives or a thin box fitted to the bottom of its mesh, a second foot at the sole's height
   in the neutral pose stands too (double support), and sensors record each non-foot geom's
   floor contact, the centre of mass and the pivot for the landing measure (:mod:`.landing`);
+  each active joint has, after its motor, a brake: a damper −τ̄ q̇ / :data:`BRAKE_SPEED`
+  saturated at the effort τ̄, switched by its control in [0, 1];
 * each active joint has a motor (torque, limited to the URDF effort) and a joint equality,
   inactive until the active joints are locked after the braking set;
 * a site at the contact point (the planner's pivot) measures φ and ψ exactly as Eq. (5.4):
@@ -64,6 +66,10 @@ FloatArray = NDArray[np.float64]
 CONTACT_SOLREF = (0.004, 1.0)
 #: Time constant of the joint locks and of the pivot pin (``pinned``) [s].
 PIN_SOLREF = 2e-3
+#: Joint speed at which a brake (``every_body_pushes``) reaches the effort limit [rad/s]: below
+#: it the brake is a damper of gain τ̄ / BRAKE_SPEED, above it a saturated torque (the seed's
+#: braking set as a torque the motor can give).
+BRAKE_SPEED = 0.5
 #: Step of the contact simulation [s].
 TIMESTEP = 2e-4
 
@@ -414,6 +420,17 @@ def build_contact_model(
         eq.active = False
         eq.solref = [float(pin_time_constant), 1.0]
 
+    for jn in active_names if every_body_pushes else ():  # brakes: τ = −k_v q̇ · ctrl, ctrl ∈ [0, 1]
+        jid = m.getJointId(jn)
+        lim = float(m.effortLimit[m.joints[jid].idx_v])
+        brake = spec.add_actuator(name=f"brake_{jn}", target=jn)
+        brake.trntype = mujoco.mjtTrn.mjTRN_JOINT
+        brake.gaintype = mujoco.mjtGain.mjGAIN_AFFINE
+        brake.gainprm[2] = -lim / BRAKE_SPEED
+        brake.ctrllimited = True
+        brake.ctrlrange = [0.0, 1.0]
+        brake.forcelimited = True
+        brake.forcerange = [-lim, lim]
     for gname, _link in body_names:  # the landing measure's floor-contact sensors
         sens = spec.add_sensor(
             name=f"floor_{gname}",

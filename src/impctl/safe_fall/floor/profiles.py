@@ -1,19 +1,20 @@
 """Torque-knot profiles and their rollouts in the contact engine (``mujoco.rollout``).
 
 A profile gives each active joint K torque knots u_jk ∈ [−1, 1] at the instants
-t_k = k T / (K − 1), k = 0 … K − 1, linear in between and zero after T (the robot goes limp
-before it lands); the torque is τ_j = u_j · τ_s,j with the joint's scale
+t_k = k T / (K − 1), k = 0 … K − 1, linear in between; from T on the joints' brakes are on
+(:mod:`.mujoco_model`: a damper saturated at the effort limit — the seed's braking set and
+locked joints, Sec. 5.4, as torques a motor can give) until the landing. T is
+:data:`ACTIVE_FRACTION` of the default fall's landing time at the detection state, so the same
+knots mean the same phase of the fall for every state. The torque is τ_j = u_j · τ_s,j with
 τ_s,j = min(τ̄_j, M_jj(q₀) v̄_j / T): the URDF effort limit τ̄_j, or, where that is larger, the
 torque that takes the joint (inertia M_jj at the detection state) from rest to its velocity
 limit v̄_j within T (humanoid7_foot's 100 N·m would spin its light arms past 8 rad/s in a few
-tens of ms, so a search in effort fractions finds nothing feasible). T is the default fall's
-landing time at the detection state, so the same knots mean the same phase of the fall for
-every state. Position and velocity limits are the URDF's: a rollout whose active joints exceed a
-position or velocity limit before the landing by more than the default (limp) fall does is
-infeasible, with that excess reported
-(rad, rad/s; humanoid7_foot's limp hip folds to −3.08 rad against a −3.0 rad limit before its
-torso lands); a diverged rollout is infeasible. The engine does not clip positions (no joint
-stops): a stop would be a contact the URDF does not describe.
+tens of ms, so a search in effort fractions finds nothing feasible).
+
+Position and velocity limits are the URDF's: a rollout whose active joints exceed a position or
+velocity limit before the landing by more than the default (limp, unbraked) fall does is
+infeasible, with that excess reported (rad, rad/s); a diverged rollout is infeasible. The engine
+does not clip positions (no joint stops): a stop would be a contact the URDF does not describe.
 
 :class:`FloorRollouts` holds the contact model, the MjData of its threads and the start state,
 and turns a batch of knot arrays into landing directions (the planners' cost) or whole landing
@@ -45,6 +46,8 @@ __all__ = ["FloorRollouts", "RolloutBatch", "knot_controls"]
 
 FloatArray = NDArray[np.float64]
 
+#: Share of the default fall's landing time during which the knots act (then the brakes).
+ACTIVE_FRACTION = 0.5
 #: Horizon of a rollout as a multiple of the default fall's landing time.
 HORIZON_FACTOR = 1.6
 #: Longest rollout [s] (a fall that has not landed by then is refused as a plan).
@@ -102,7 +105,8 @@ class FloorRollouts:
         q0, v0: Detection state in robot coordinates [rad, rad/s].
         knots: Knots per active joint (K ≥ 2).
         nthread: Threads of ``mujoco.rollout``.
-        duration: Profile duration T [s] (default: the default fall's landing time).
+        duration: Profile duration T [s] (default: :data:`ACTIVE_FRACTION` of the default
+            fall's landing time).
 
     Raises:
         ContactModelError: K < 2, or the default fall does not land within the longest horizon.
@@ -132,30 +136,41 @@ class FloorRollouts:
         d = placed_on_floor(cm, np.asarray(q0, float), np.asarray(v0, float))
         self.start = state_of(cm, d)
         self.pivot = np.array(d.site_xpos[cm.pivot_site], float)
+        lean = d.subtree_com[0] - self.pivot
+        self.psi_reference = math.atan2(float(lean[1]), float(lean[0]))  # ψ₀ (Eq. 5.4) [rad]
         self.dt = float(cm.model.opt.timestep)
         self.nstep = round(MAX_HORIZON / self.dt)
         zero = np.zeros((1, len(a), self.knots))
-        first = self._run(zero, duration=1.0)
+        first = self._run(zero, duration=1.0, brake=False)
         if np.isnan(first.psi[0]):
             raise ContactModelError(
                 f"{r.name}: the default fall does not land within {MAX_HORIZON} s on this floor"
             )
         k = int(np.flatnonzero(np.any(first.sensordata[0][:, cm.body_sensors] > 0, axis=1))[0])
         self.t_default = k * self.dt  # [s]
-        self.duration = float(duration) if duration is not None else self.t_default
+        self.duration = (
+            float(duration) if duration is not None else ACTIVE_FRACTION * self.t_default
+        )
         M = np.asarray(r.mass_matrix(np.asarray(q0, float)), float)
         self.torque_scale = np.minimum(
             self.effort, np.diag(M)[a] * self.vmax / self.duration
         )  # [N·m]
         self.nstep = min(self.nstep, math.ceil(HORIZON_FACTOR * self.t_default / self.dt))
-        self.default = self.run(zero)
+        self.default = self._run(zero, brake=False)
         self.default_excess = self.default.violation.copy()  # the limp fall's own excess
+        if np.isnan(self.run(zero).psi[0]):  # the braked fall may land later than the limp one
+            self.nstep = round(MAX_HORIZON / self.dt)
 
-    def _run(self, knots: FloatArray, duration: float | None = None) -> RolloutBatch:
+    def _run(
+        self, knots: FloatArray, duration: float | None = None, brake: bool = True
+    ) -> RolloutBatch:
         m = self.cm.model
         T = self.duration if duration is None else duration
         scale = self.effort if duration is not None else self.torque_scale
-        ctrl = knot_controls(knots, scale, T, self.dt, self.nstep)
+        motor = knot_controls(knots, scale, T, self.dt, self.nstep)
+        on = (np.arange(self.nstep) * self.dt >= T) if brake else np.zeros(self.nstep, bool)
+        brakes = np.broadcast_to(on[None, :, None].astype(float), motor.shape)
+        ctrl = np.ascontiguousarray(np.concatenate([motor, brakes], axis=2))
         start = np.tile(self.start, (len(knots), 1))
         states, sens = mj_rollout.rollout(m, self.datas, start, ctrl)
         psi, k = landing_directions(self.cm, sens, self.pivot)
@@ -176,17 +191,20 @@ class FloorRollouts:
         return np.maximum(worst - self.default_excess, 0.0)
 
     def run(self, knots: FloatArray) -> RolloutBatch:
-        """Roll out a batch of profiles, knots shape (B, n_a, K) in units of the torque scale."""
+        """Roll out a batch of profiles (then brakes), knots (B, n_a, K) in torque-scale units."""
         return self._run(np.asarray(knots, float))
 
-    def landing(self, knots: FloatArray, phi_E: float) -> Landing:
-        """The whole landing record of one profile (knots shape (n_a, K))."""
-        b = self.run(np.asarray(knots, float)[None])
+    def landing(self, knots: FloatArray | None, phi_E: float) -> Landing:
+        """The whole landing record of one profile (knots (n_a, K); None: the default fall)."""
+        if knots is None:
+            b = self.default
+        else:
+            b = self.run(np.asarray(knots, float)[None])
         return landing_of(self.cm, self.start, b.states[0], b.sensordata[0], phi_E)
 
     @property
     def psi_default(self) -> float:
-        """Landing direction of the default (zero-torque) fall [rad]."""
+        """Landing direction of the default (zero-torque, unbraked) fall [rad]."""
         return float(self.default.psi[0])
 
     @property
