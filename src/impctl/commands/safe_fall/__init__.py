@@ -1,4 +1,4 @@
-"""``impctl safe-fall``: the argument parsers of ``plan``, ``run``, ``validate`` and ``ocp``.
+"""``impctl safe-fall``: the parsers of ``plan``, ``run``, ``validate``, ``ocp`` and ``floor``.
 
 The handlers live in one module per subcommand (``plan_cli``, ``run_cli``, ``validate_cli``,
 ``ocp_cli``), their shared argument types in ``common_cli``.
@@ -11,6 +11,7 @@ from pathlib import Path
 
 from impctl._cli_types import add_rng_seed, bounded_int
 from impctl.commands.safe_fall.common import _change, _gain, _number, _samples
+from impctl.commands.safe_fall.floor import _add_floor
 from impctl.commands.safe_fall.ocp import _add_ocp
 from impctl.commands.safe_fall.plan import _plan
 from impctl.commands.safe_fall.run import _run
@@ -191,3 +192,4 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     rn.set_defaults(func=_run)
     _add_validate(ss)
     _add_ocp(ss)
+    _add_floor(ss)
