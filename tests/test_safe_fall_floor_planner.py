@@ -1,0 +1,150 @@
+"""The floor planner: knot profiles, their rollouts, the CEM, the library, the CLI's bad input."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+mujoco = pytest.importorskip("mujoco")
+pytest.importorskip("mujoco.rollout")
+
+from conftest import cached_robot  # noqa: E402
+from impctl.cli import main  # noqa: E402
+from impctl.errors import LibraryError, UnreachableTargetError  # noqa: E402
+from impctl.safe_fall.floor.cem import cem_search, random_search  # noqa: E402
+from impctl.safe_fall.floor.floor_library import (  # noqa: E402
+    MEMBERS,
+    SCALES,
+    FloorLibrary,
+    read_floor_library,
+    write_floor_library,
+)
+from impctl.safe_fall.floor.mujoco_model import build_contact_model  # noqa: E402
+from impctl.safe_fall.floor.profiles import FloorRollouts, knot_controls  # noqa: E402
+from impctl.safe_fall.floor.robustness import VARIANTS, variant_model  # noqa: E402
+from impctl.safe_fall.run import initial_state  # noqa: E402
+
+
+def test_knot_controls_interpolate_the_knots_and_stop_at_T():
+    knots = np.array([[[0.0, 1.0, -1.0]], [[0.5, 0.5, 0.5]]])  # (B=2, n_a=1, K=3)
+    u = knot_controls(knots, np.array([10.0]), T=0.2, dt=0.01, nstep=30)
+    assert u.shape == (2, 30, 1)
+    assert u[0, 0, 0] == 0.0 and u[0, 10, 0] == pytest.approx(10.0)  # t = T/2: knot 1
+    assert u[0, 5, 0] == pytest.approx(5.0)  # linear between knots
+    assert np.all(u[:, 20:, 0] == 0.0)  # from T on: no motor torque (the brakes act)
+    assert np.allclose(u[1, :20, 0], 5.0)
+
+
+@pytest.fixture(scope="module")
+def rollouts():
+    robot = cached_robot("humanoid7_foot")
+    cm = build_contact_model(robot, every_body_pushes=True, timestep=1e-3)
+    q, v = initial_state(robot)
+    return FloorRollouts(cm, q, v)
+
+
+def test_rollouts_torque_scale_and_default_fall(rollouts):
+    fr = rollouts
+    assert np.all(fr.torque_scale <= fr.effort + 1e-12) and np.all(fr.torque_scale > 0)
+    assert fr.duration == pytest.approx(0.5 * fr.t_default)
+    # the limp fall's hip passes its limit (-3.0 rad) before the torso lands: that excess is
+    # the reference the plans are held to
+    assert fr.default_excess[0] == fr.default.violation[0] == pytest.approx(0.081, abs=0.005)
+    zero = np.zeros((1, len(fr.effort), fr.knots))
+    assert fr._run(zero, brake=False).violation[0] == 0.0
+    assert math.degrees(fr.psi_default) == pytest.approx(math.degrees(fr.psi_reference), abs=0.05)
+    # the same profile twice: the engine is deterministic
+    k = np.full((2, len(fr.effort), fr.knots), 0.2)
+    b = fr.run(k)
+    assert b.psi[0] == b.psi[1]
+
+
+def test_cem_returns_the_best_profile_it_saw(rollouts):
+    res = cem_search(rollouts, ("extreme", 1), population=8, elites=3, iterations=2, sigma=0.3)
+    assert res.rollouts == 16 and list(res.history) == sorted(res.history, reverse=True)
+    again = rollouts.run(res.knots[None])
+    assert again.psi[0] == pytest.approx(res.psi)
+    rnd = random_search(rollouts, ("extreme", 1), rollouts=8, batch=8)
+    assert rnd.rollouts == 8 and np.all(np.abs(rnd.knots) <= 0.3)
+
+
+def _synthetic_library() -> FloorLibrary:
+    """Two states whose change is 10 s [deg] (state 0) and 10 s with a jump at s > 0.5 (state 1)."""
+    n, na, K = 2, 3, 4
+    change = np.vstack([10.0 * SCALES, np.where(SCALES > 0.5, 10.0 * SCALES + 30.0, 10.0 * SCALES)])
+    arrays = {
+        "q": np.array([[0.0] * 6, [0.1] * 6]),
+        "v": np.zeros((n, 6)),
+        "u_plus": np.ones((n, na, K)),
+        "u_minus": -np.ones((n, na, K)),
+        "scales": SCALES.copy(),
+        "change": change,
+        "feasible": np.ones((n, len(SCALES))),
+        "psi_default": np.zeros(n),
+        "t_default": np.ones(n),
+        "psi_reference": np.zeros(n),
+        "torque_scale": np.ones((n, na)),
+    }
+    return FloorLibrary(arrays, {"robot": "synthetic", "friction": 0.8})
+
+
+def test_library_look_up_interpolates_and_respects_jumps():
+    lib = _synthetic_library()
+    assert set(lib.arrays) == set(MEMBERS)
+    assert lib.range_deg == (-10.0, 10.0)
+    d = lib.decide(np.zeros(6), np.zeros(6), 4.0)
+    assert d.index == 0 and d.scale == pytest.approx(0.4) and np.allclose(d.knots, 0.4)
+    assert lib.scale_for(1, 7.0) is None  # inside state 1's jump: not interpolated
+    d = lib.decide(np.full(6, 0.1), np.zeros(6), 7.0)  # nearest is 1; it cannot: state 0 serves
+    assert d.index == 0 and d.scale == pytest.approx(0.7)
+    with pytest.raises(UnreachableTargetError, match=r"\[-10.00, 10.00\]"):
+        lib.decide(np.zeros(6), np.zeros(6), 12.0)
+
+
+def test_library_file_round_trip_and_tampering(tmp_path):
+    lib = _synthetic_library()
+    path = tmp_path / "floor.npz"
+    write_floor_library(path, lib)
+    back = read_floor_library(path)
+    assert all(np.array_equal(back.arrays[k], lib.arrays[k]) for k in MEMBERS)
+    edited = FloorLibrary(dict(lib.arrays, change=lib.arrays["change"] + 1.0), lib.meta)
+    write_floor_library(path, edited)
+    raw = dict(np.load(path, allow_pickle=False))
+    raw["change"] = lib.arrays["change"]  # an edit after writing: the hash no longer matches
+    np.savez(path, **raw)
+    with pytest.raises(LibraryError, match="hash"):
+        read_floor_library(path)
+    (tmp_path / "junk.npz").write_bytes(b"not a zip")
+    with pytest.raises(LibraryError):
+        read_floor_library(tmp_path / "junk.npz")
+
+
+def test_variants_change_one_engine_setting_each():
+    robot = cached_robot("humanoid7_foot")
+    cm = build_contact_model(robot, every_body_pushes=True, timestep=1e-3)
+    m = {name: variant_model(cm, name).model for name in VARIANTS}
+    assert m["pyramidal"].opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
+    assert m["half step"].opt.timestep == pytest.approx(5e-4)
+    assert np.allclose(m["mu -20%"].geom_friction[:, 0], 0.8 * cm.model.geom_friction[:, 0])
+    assert np.allclose(m["soft contact"].geom_solref[:, 0], 2 * cm.model.geom_solref[:, 0])
+    assert cm.model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC  # the nominal model untouched
+
+
+def test_floor_cli_bad_input_is_one_line_exit_2(tmp_path, capsys):
+    assert (
+        main(["safe-fall", "floor", "run", "humanoid7_foot", "--change", "2", "--friction", "0"])
+        == 2
+    )
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "friction" in err[0]
+    assert main(["safe-fall", "floor", "run", "humanoid7", "--change", "2"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no <collision> geometry" in err[0]
+    path = tmp_path / "lib.npz"
+    write_floor_library(path, _synthetic_library())
+    args = ["safe-fall", "floor", "run", "humanoid7_foot", "--change", "30", "--library", str(path)]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "outside the floor library's measured range [-10.00, 10.00]" in err[0]
