@@ -21,9 +21,9 @@ from impctl._io import atomic_write
 __all__ = ["animate_floor_fall", "landing_figure"]
 
 
-def _path(fr: Any, knots: Any) -> np.ndarray:
+def _path(fr: Any, knots: Any, brake: float) -> np.ndarray:
     """COM path (x, y) until the landing of one profile (None: the default fall)."""
-    b = fr.default if knots is None else fr.run(np.asarray(knots, float)[None])
+    b = fr.default if knots is None else fr.run(np.asarray(knots, float)[None], brake=brake)
     c = fr.cm.com_sensor
     sens = b.sensordata[0]
     hit = np.any(sens[:, fr.cm.body_sensors] > 0, axis=1)
@@ -31,7 +31,9 @@ def _path(fr: Any, knots: Any) -> np.ndarray:
     return np.asarray(sens[: k + 1, c : c + 2])
 
 
-def landing_figure(fr: Any, knots: Any, planned: Any, default: Any, path: str | Path) -> Path:
+def landing_figure(
+    fr: Any, knots: Any, planned: Any, default: Any, path: str | Path, brake: float = 1.0
+) -> Path:
     """Top view of the landing measure of a planned and the default fall (PNG).
 
     Args:
@@ -40,6 +42,7 @@ def landing_figure(fr: Any, knots: Any, planned: Any, default: Any, path: str | 
         planned: Its :class:`~impctl.safe_fall.floor.landing.Landing`.
         default: The default fall's landing.
         path: Output PNG.
+        brake: The planned profile's brake level.
 
     Returns:
         The written file.
@@ -58,7 +61,7 @@ def landing_figure(fr: Any, knots: Any, planned: Any, default: Any, path: str | 
         (planned, knots, "tab:green", "planned"),
         (default, None, "tab:grey", "default"),
     ):
-        xy = _path(fr, knot)
+        xy = _path(fr, knot, brake)
         ax.plot(xy[:, 0], xy[:, 1], color=color, lw=1.5, label=f"{name}: COM path")
         ax.plot(*land.com[:2], "o", color=color)
         ax.plot(*land.impact_point[:2], "x", color=color, ms=9, mew=2)
@@ -99,7 +102,9 @@ def landing_figure(fr: Any, knots: Any, planned: Any, default: Any, path: str | 
     return out
 
 
-def animate_floor_fall(fr: Any, knots: Any, planned: Any, default: Any, path: str | Path) -> Path:
+def animate_floor_fall(
+    fr: Any, knots: Any, planned: Any, default: Any, path: str | Path, brake: float = 1.0
+) -> Path:
     """Browser animation of the planned MuJoCo fall, the impact flashed, both directions drawn.
 
     Args:
@@ -108,6 +113,7 @@ def animate_floor_fall(fr: Any, knots: Any, planned: Any, default: Any, path: st
         planned: Its landing.
         default: The default fall's landing.
         path: Output HTML.
+        brake: The planned profile's brake level.
 
     Returns:
         The written file.
@@ -118,7 +124,7 @@ def animate_floor_fall(fr: Any, knots: Any, planned: Any, default: Any, path: st
     from impctl.viz.animation import Markers, animate_frames
 
     cm = fr.cm
-    b = fr.run(np.asarray(knots, float)[None])
+    b = fr.run(np.asarray(knots, float)[None], brake=brake)
     k_end = min(len(b.states[0]), round((planned.t_impact + 0.3) / fr.dt))
     every = max(1, round((1 / 60) / fr.dt))
     d = mujoco.MjData(cm.model)

@@ -174,9 +174,9 @@ def _run(args: Any) -> int:
             t1 = time.perf_counter()
             dec, _, n = lib.refine(fr, dec, args.change)
             info.update(refine_s=time.perf_counter() - t1, refine_rollouts=n)
-        knots = dec.knots
+        knots, brake = dec.knots, abs(dec.scale)
     else:
-        target = fr.psi_reference + math.radians(args.change)
+        target = fr.psi_default + math.radians(args.change)
         iters = max(1, args.budget // 48)
         res = cem_search(
             fr,
@@ -187,17 +187,18 @@ def _run(args: Any) -> int:
             tolerance=math.radians(0.1),
         )
         info.update(planner="cem", rollouts=res.rollouts, feasible=res.feasible)
-        knots = res.knots
+        knots, brake = res.knots, 1.0
     info["plan_s"] = time.perf_counter() - t0
-    planned = fr.landing(knots, phi_E)
+    planned = fr.landing(knots, phi_E, brake)
     default = fr.landing(None, phi_E)
-    target_deg = math.degrees(fr.psi_reference) + args.change
+    target_deg = math.degrees(fr.psi_default) + args.change
     err = (planned.com_azimuth_deg - target_deg + 180.0) % 360.0 - 180.0
     info.update(
         lean_direction_deg=math.degrees(fr.psi_reference),
         target_deg=target_deg,
         error_deg=err,
         knots=knots.tolist(),
+        brake_level=brake,
         torque_scale=fr.torque_scale.tolist(),
         profile_s=fr.duration,
         planned=planned.to_dict(),
@@ -217,12 +218,12 @@ def _run(args: Any) -> int:
     if args.plot:
         from impctl.runners.floor_figure import landing_figure
 
-        landing_figure(fr, knots, planned, default, args.plot)
+        landing_figure(fr, knots, planned, default, args.plot, brake=brake)
         print(f"wrote {args.plot}")
     if args.animate:
         from impctl.runners.floor_figure import animate_floor_fall
 
-        animate_floor_fall(fr, knots, planned, default, args.animate)
+        animate_floor_fall(fr, knots, planned, default, args.animate, brake=brake)
         print(f"wrote {args.animate}")
     return 0
 

@@ -4,10 +4,10 @@ Offline (:func:`build_floor_library`), like Step A but in the contact engine: de
 sampled around the robot's ``[safe_fall]`` initial state (uniform in a box of
 :data:`STATE_BOX` half-widths on the passive angles and velocities, ``rng_seed``); at each, the
 CEM (:mod:`.cem`) finds the profiles u₊ and u₋ that turn the landing direction (:mod:`.landing`)
-furthest to either side within the URDF's limits, and the family u(s) = s·u₊ (s ≥ 0),
-|s|·u₋ (s < 0) is rolled out at :data:`SCALES` scales: the achieved change Δψ_L(s) of the
-landing direction from the state's lean direction ψ₀ (Eq. 5.4 at detection; the default fall's
-own landing direction, which a limp robot reaches erratically, is stored beside), and whether
+furthest to either side within the URDF's limits (brakes fully on after the knots), and the
+family u(s) = s·u₊ (s ≥ 0), |s|·u₋ (s < 0) with brake level |s| — s = 0 is the default fall,
+s = ±1 the extremes — is rolled out at :data:`SCALES` scales: the achieved change Δψ_L(s) of
+the landing direction from the state's default fall (the seed's change, Sec. 5.4), and whether
 each stays within the limits.
 
 Online (:meth:`FloorLibrary.decide`): the nearest library state (angles [rad] and velocities
@@ -186,15 +186,15 @@ class FloorLibrary:
             (decision, achieved change [deg], rollouts).
         """
         i, s = decision.index, decision.scale
-        target = fr.psi_reference + math.radians(change_deg)
+        target = fr.psi_default + math.radians(change_deg)
 
         def err(sc: float) -> float:
-            b = fr.run(self.profile(i, sc)[None])
+            b = fr.run(self.profile(i, sc)[None], brake=abs(sc))
             return math.degrees(float(np.angle(np.exp(1j * (b.psi[0] - target)))))
 
         e, n = err(s), 1
         s_prev, e_prev = 0.0, float(np.interp(0.0, self.arrays["scales"], self.arrays["change"][i]))
-        e_prev -= change_deg  # the library's s = 0 (brakes only), as a second secant point
+        e_prev -= change_deg  # s = 0, the default fall, as the second secant point
         for _ in range(steps):
             if abs(e) < 0.05 or e == e_prev:
                 break
@@ -256,9 +256,9 @@ def build_floor_library(
                           sigma=0.3, rng_seed=rng_seed + 7 * i + (side > 0))  # fmt: skip
                for side in (1, -1)]  # fmt: skip
         fam = np.array([s * ext[0].knots if s >= 0 else -s * ext[1].knots for s in SCALES])
-        b = fr.run(fam)
+        b = fr.run(fam, brake=np.abs(SCALES))
         rollouts += sum(e.rollouts for e in ext) + len(SCALES) + 2
-        change = np.degrees(np.angle(np.exp(1j * (b.psi - fr.psi_reference))))
+        change = np.degrees(np.angle(np.exp(1j * (b.psi - fr.psi_default))))
         out["q"].append(Q[i])
         out["v"].append(V[i])
         out["u_plus"].append(ext[0].knots.reshape(na, knots))

@@ -1,9 +1,10 @@
 """Torque-knot profiles and their rollouts in the contact engine (``mujoco.rollout``).
 
 A profile gives each active joint K torque knots u_jk ∈ [−1, 1] at the instants
-t_k = k T / (K − 1), k = 0 … K − 1, linear in between; from T on the joints' brakes are on
-(:mod:`.mujoco_model`: a damper saturated at the effort limit — the seed's braking set and
-locked joints, Sec. 5.4, as torques a motor can give) until the landing. T is
+t_k = k T / (K − 1), k = 0 … K − 1, linear in between; from T on the joints' brakes are on at a
+level b ∈ [0, 1] (:mod:`.mujoco_model`: a damper saturated at the effort limit — the seed's
+braking set and locked joints, Sec. 5.4, as torques a motor can give) until the landing. Zero
+knots with b = 0 are the default (zero-torque) fall. T is
 :data:`ACTIVE_FRACTION` of the default fall's landing time at the detection state, so the same
 knots mean the same phase of the fall for every state. The torque is τ_j = u_j · τ_s,j with
 τ_s,j = min(τ̄_j, M_jj(q₀) v̄_j / T): the URDF effort limit τ̄_j, or, where that is larger, the
@@ -141,7 +142,7 @@ class FloorRollouts:
         self.dt = float(cm.model.opt.timestep)
         self.nstep = round(MAX_HORIZON / self.dt)
         zero = np.zeros((1, len(a), self.knots))
-        first = self._run(zero, duration=1.0, brake=False)
+        first = self._run(zero, duration=1.0, brake=0.0)
         if np.isnan(first.psi[0]):
             raise ContactModelError(
                 f"{r.name}: the default fall does not land within {MAX_HORIZON} s on this floor"
@@ -156,20 +157,21 @@ class FloorRollouts:
             self.effort, np.diag(M)[a] * self.vmax / self.duration
         )  # [N·m]
         self.nstep = min(self.nstep, math.ceil(HORIZON_FACTOR * self.t_default / self.dt))
-        self.default = self._run(zero, brake=False)
+        self.default = self._run(zero, brake=0.0)
         self.default_excess = self.default.violation.copy()  # the limp fall's own excess
         if np.isnan(self.run(zero).psi[0]):  # the braked fall may land later than the limp one
             self.nstep = round(MAX_HORIZON / self.dt)
 
     def _run(
-        self, knots: FloatArray, duration: float | None = None, brake: bool = True
+        self, knots: FloatArray, duration: float | None = None, brake: Any = 1.0
     ) -> RolloutBatch:
         m = self.cm.model
         T = self.duration if duration is None else duration
         scale = self.effort if duration is not None else self.torque_scale
         motor = knot_controls(knots, scale, T, self.dt, self.nstep)
-        on = (np.arange(self.nstep) * self.dt >= T) if brake else np.zeros(self.nstep, bool)
-        brakes = np.broadcast_to(on[None, :, None].astype(float), motor.shape)
+        on = (np.arange(self.nstep) * self.dt >= T).astype(float)
+        level = np.broadcast_to(np.clip(np.asarray(brake, float), 0.0, 1.0), (len(knots),))
+        brakes = np.broadcast_to(level[:, None, None] * on[None, :, None], motor.shape)
         ctrl = np.ascontiguousarray(np.concatenate([motor, brakes], axis=2))
         start = np.tile(self.start, (len(knots), 1))
         states, sens = mj_rollout.rollout(m, self.datas, start, ctrl)
@@ -190,16 +192,16 @@ class FloorRollouts:
         worst = np.where(np.isfinite(states).all(axis=(1, 2)), worst, np.inf)  # diverged
         return np.maximum(worst - self.default_excess, 0.0)
 
-    def run(self, knots: FloatArray) -> RolloutBatch:
-        """Roll out a batch of profiles (then brakes), knots (B, n_a, K) in torque-scale units."""
-        return self._run(np.asarray(knots, float))
+    def run(self, knots: FloatArray, brake: Any = 1.0) -> RolloutBatch:
+        """Roll out profiles: knots (B, n_a, K) in torque-scale units, brake level(s) b (B,)."""
+        return self._run(np.asarray(knots, float), brake=brake)
 
-    def landing(self, knots: FloatArray | None, phi_E: float) -> Landing:
+    def landing(self, knots: FloatArray | None, phi_E: float, brake: float = 1.0) -> Landing:
         """The whole landing record of one profile (knots (n_a, K); None: the default fall)."""
         if knots is None:
             b = self.default
         else:
-            b = self.run(np.asarray(knots, float)[None])
+            b = self.run(np.asarray(knots, float)[None], brake=brake)
         return landing_of(self.cm, self.start, b.states[0], b.sensordata[0], phi_E)
 
     @property

@@ -12,8 +12,9 @@ decides (look-up, optionally refined), and rolls the plan out
   μ − 20 % and μ + 20 %, and initial-state noise (the plan made for the measured state, the fall
   from a state off by up to :data:`NOISE` on every passive coordinate).
 
-The error of a fall is the achieved landing direction minus the requested one (the lean
-direction ψ₀ of the measured detection state plus the change), wrapped [deg].
+The error of a fall is the achieved landing direction minus the requested one (the default
+fall's landing direction from the measured detection state on the nominal model, plus the
+change), wrapped [deg].
 """
 
 from __future__ import annotations
@@ -112,8 +113,9 @@ def evaluate_floor_library(
         if refine:
             dec, _, n_ref = lib.refine(fr, dec, change)
         t_ref = time.perf_counter() - t0
-        target = math.degrees(fr.psi_reference) + change
-        land = fr.landing(dec.knots, phi_E)
+        target = math.degrees(fr.psi_default) + change
+        brake = abs(dec.scale)
+        land = fr.landing(dec.knots, phi_E, brake)
         default = fr.landing(None, phi_E)
         row: dict[str, Any] = {
             "change_deg": change,
@@ -121,7 +123,7 @@ def evaluate_floor_library(
             "decide_s": dec.decide_s,
             "refine_s": t_ref,
             "refine_rollouts": n_ref,
-            "feasible": bool(fr.run(dec.knots[None]).violation[0] == 0),
+            "feasible": bool(fr.run(dec.knots[None], brake).violation[0] == 0),
             "landing": land.to_dict(),
             "default": default.to_dict(),
             "variants": {},
@@ -135,7 +137,7 @@ def evaluate_floor_library(
             else:
                 fv = FloorRollouts(models[name], q, v, knots=fr.knots, duration=fr.duration)
             fv.torque_scale = fr.torque_scale  # the plan's torques, not rescaled
-            psi = float(fv.run(dec.knots[None]).psi[0])
+            psi = float(fv.run(dec.knots[None], brake).psi[0])
             row["variants"][name] = _wrap_deg(math.degrees(psi) - target)
         rows.append(row)
     return {"range_deg": [lo, hi], "falls": rows, "summary": summarise(rows, variants)}
