@@ -78,9 +78,10 @@ def _add_floor(ss: Any) -> None:
         parents=[common],
         help="plan one fall on the floor (CEM, or a look-up in --library) and simulate it",
         description="Plan a fall for a change of the landing direction from the lean "
-        "direction at detection: a CEM for this state, or with --library the look-up (and a "
-        "short refinement unless --no-refine). Prints the landing of the planned and the "
-        "default fall; --json writes the measures, --plot a top view of both landings.",
+        "direction at detection (Eq. 5.4): a CEM for this state, or with --library the "
+        "look-up (and a short refinement unless --no-refine). Prints the landing of the "
+        "planned and the default fall; --json writes the measures, --plot a top view of "
+        "both landings, --animate the MuJoCo fall.",
     )
     rn.add_argument("--change", type=_change, required=True, help="requested change [deg]")
     rn.add_argument("--library", type=Path, help="floor library from 'safe-fall floor plan'")
@@ -174,9 +175,9 @@ def _run(args: Any) -> int:
             t1 = time.perf_counter()
             dec, _, n = lib.refine(fr, dec, args.change)
             info.update(refine_s=time.perf_counter() - t1, refine_rollouts=n)
-        knots, brake = dec.knots, abs(dec.scale)
+        knots, brake = dec.knots, 1.0
     else:
-        target = fr.psi_default + math.radians(args.change)
+        target = fr.psi_reference + math.radians(args.change)
         iters = max(1, args.budget // 48)
         res = cem_search(
             fr,
@@ -191,7 +192,7 @@ def _run(args: Any) -> int:
     info["plan_s"] = time.perf_counter() - t0
     planned = fr.landing(knots, phi_E, brake)
     default = fr.landing(None, phi_E)
-    target_deg = math.degrees(fr.psi_default) + args.change
+    target_deg = math.degrees(fr.psi_reference) + args.change
     err = (planned.com_azimuth_deg - target_deg + 180.0) % 360.0 - 180.0
     info.update(
         lean_direction_deg=math.degrees(fr.psi_reference),

@@ -3,8 +3,8 @@
 The cost of a profile u (knots as effort fractions, :mod:`.profiles`) for a goal is
 
 * **a direction** ψ*: |wrap(ψ_L(u) − ψ*)| [rad];
-* **an extreme** (the reachable range's edge on side s = ±1): −s · wrap(ψ_L(u) − ψ_L,0), with
-  ψ_L,0 the default fall's landing direction (the seed's change of direction, Sec. 5.4),
+* **an extreme** (the reachable range's edge on side s = ±1): −s · wrap(ψ_L(u) − ψ₀), with ψ₀
+  the lean direction at detection (Eq. 5.4),
 
 plus :data:`VIOLATION_WEIGHT` times the worst excess over the URDF's position [rad] and velocity
 [rad/s] limits before the landing, and :data:`NO_LANDING_COST` if the fall does not land within
@@ -41,7 +41,7 @@ class SearchResult:
 
     Attributes:
         knots: Best knots (effort fractions), shape (n_a, K).
-        psi: Its landing direction [rad]; change: ψ_L − ψ_L,0 wrapped [rad].
+        psi: Its landing direction [rad]; change: ψ_L − ψ₀ wrapped [rad].
         feasible: Within the position and velocity limits before the landing.
         cost: Its cost; rollouts: profiles rolled out; history: best cost per iteration.
     """
@@ -64,7 +64,7 @@ def costs(
 ) -> FloatArray:
     """Cost of each rollout for ``goal`` = ("direction", ψ*) or ("extreme", ±1)."""
     kind, value = goal
-    change = _wrap(psi - fr.psi_default)
+    change = _wrap(psi - fr.psi_reference)
     c = np.abs(_wrap(psi - value)) if kind == "direction" else -value * change
     c = c + VIOLATION_WEIGHT * violation
     return np.where(np.isfinite(c), c, NO_LANDING_COST)
@@ -80,7 +80,7 @@ def _best(fr: FloorRollouts, X: FloatArray, psi: FloatArray, viol: FloatArray, c
 
 def _result(fr: FloorRollouts, best, n: int, history: list[float]) -> SearchResult:
     cost, knots, psi, viol = best
-    change = float(_wrap(psi - fr.psi_default)) if math.isfinite(psi) else math.nan
+    change = float(_wrap(psi - fr.psi_reference)) if math.isfinite(psi) else math.nan
     return SearchResult(knots, psi, change, viol == 0.0, cost, n, tuple(history))
 
 

@@ -4,11 +4,13 @@ Offline (:func:`build_floor_library`), like Step A but in the contact engine: de
 sampled around the robot's ``[safe_fall]`` initial state (uniform in a box of
 :data:`STATE_BOX` half-widths on the passive angles and velocities, ``rng_seed``); at each, the
 CEM (:mod:`.cem`) finds the profiles u₊ and u₋ that turn the landing direction (:mod:`.landing`)
-furthest to either side within the URDF's limits (brakes fully on after the knots), and the
-family u(s) = s·u₊ (s ≥ 0), |s|·u₋ (s < 0) with brake level |s| — s = 0 is the default fall,
-s = ±1 the extremes — is rolled out at :data:`SCALES` scales: the achieved change Δψ_L(s) of
-the landing direction from the state's default fall (the seed's change, Sec. 5.4), and whether
-each stays within the limits.
+furthest to either side within the URDF's limits (brakes on after the knots), and the family
+u(s) = s·u₊ (s ≥ 0), |s|·u₋ (s < 0), brakes on — s = 0 brakes only, s = ±1 the extremes — is
+rolled out at :data:`SCALES` scales: the achieved change Δψ_L(s) of the landing direction from
+the state's lean direction ψ₀ (Eq. 5.4 at detection), and whether each stays within the limits.
+The default (zero-torque, unbraked) fall's landing is stored beside: a limp humanoid7_foot
+jack-knifes at the hip and lands up to ±20° off ψ₀ from states 0.5° apart, so it is reported,
+not used as the reference of a request.
 
 Online (:meth:`FloorLibrary.decide`): the nearest library state (angles [rad] and velocities
 times :data:`VELOCITY_WEIGHT` [s]) whose curve serves the request, and the scale whose tabulated
@@ -53,14 +55,17 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 
 #: Half-widths of the sampled detection states around the initial state: passive angles [rad]
-#: (α: heading of the lean, β: lean, γ) and passive velocities [rad/s].
-STATE_BOX = {"angle": math.radians(2.0), "alpha": math.radians(10.0), "rate": math.radians(5.0)}
+#: (α, the heading of the lean, which a level floor does not see; β, γ) and passive velocities
+#: [rad/s] — the point-foot planner's region convention (``--region-deg 0.5``, velocities
+#: 2.5 × that in deg/s).
+STATE_BOX = {"angle": math.radians(0.5), "alpha": math.radians(10.0), "rate": math.radians(1.25)}
 #: Scales of the family u(s) tabulated per library state.
 SCALES = np.linspace(-1.0, 1.0, 81)
 #: Largest change between neighbouring tabulated scales that is interpolated [deg].
 GAP_DEG = 2.0
-#: Share of the library states that must serve a change for it to be in the measured range.
-COVERAGE = 0.5
+#: Share of the library states that must serve a change for it to be in the measured range
+#: (0: one state suffices — what the look-up serves; the held-out falls measure how well).
+COVERAGE = 0.0
 #: Weight of velocities in the look-up distance [s].
 VELOCITY_WEIGHT = 0.1
 #: Members of a floor library file.
@@ -122,9 +127,9 @@ class FloorLibrary:
 
     @property
     def range_deg(self) -> tuple[float, float]:
-        """The measured range [deg]: the changes at least :data:`COVERAGE` of the states serve.
+        """The measured range [deg]: the changes some library state serves (the look-up's).
 
-        The interval around 0 on a 0.1° grid; (NaN, NaN) when too few states serve 0.
+        The interval around 0 on a 0.1° grid; (NaN, NaN) when no state serves 0.
         """
         grid = np.round(np.arange(-180.0, 180.0001, 0.1), 1)
         count = np.zeros(len(grid))
@@ -134,7 +139,7 @@ class FloorLibrary:
             for _s0, _s1, c0, c1 in self.segments(i):
                 ok |= (grid >= min(c0, c1) - 1e-9) & (grid <= max(c0, c1) + 1e-9)
             count += ok
-        served = count >= COVERAGE * n
+        served = count >= max(1.0, COVERAGE * n)
         zero = int(np.argmin(np.abs(grid)))
         if not served[zero]:
             return math.nan, math.nan
@@ -186,10 +191,10 @@ class FloorLibrary:
             (decision, achieved change [deg], rollouts).
         """
         i, s = decision.index, decision.scale
-        target = fr.psi_default + math.radians(change_deg)
+        target = fr.psi_reference + math.radians(change_deg)
 
         def err(sc: float) -> float:
-            b = fr.run(self.profile(i, sc)[None], brake=abs(sc))
+            b = fr.run(self.profile(i, sc)[None], brake=1.0)
             return math.degrees(float(np.angle(np.exp(1j * (b.psi[0] - target)))))
 
         e, n = err(s), 1
@@ -256,9 +261,9 @@ def build_floor_library(
                           sigma=0.3, rng_seed=rng_seed + 7 * i + (side > 0))  # fmt: skip
                for side in (1, -1)]  # fmt: skip
         fam = np.array([s * ext[0].knots if s >= 0 else -s * ext[1].knots for s in SCALES])
-        b = fr.run(fam, brake=np.abs(SCALES))
+        b = fr.run(fam, brake=1.0)
         rollouts += sum(e.rollouts for e in ext) + len(SCALES) + 2
-        change = np.degrees(np.angle(np.exp(1j * (b.psi - fr.psi_default))))
+        change = np.degrees(np.angle(np.exp(1j * (b.psi - fr.psi_reference))))
         out["q"].append(Q[i])
         out["v"].append(V[i])
         out["u_plus"].append(ext[0].knots.reshape(na, knots))

@@ -12,9 +12,8 @@ decides (look-up, optionally refined), and rolls the plan out
   μ − 20 % and μ + 20 %, and initial-state noise (the plan made for the measured state, the fall
   from a state off by up to :data:`NOISE` on every passive coordinate).
 
-The error of a fall is the achieved landing direction minus the requested one (the default
-fall's landing direction from the measured detection state on the nominal model, plus the
-change), wrapped [deg].
+The error of a fall is the achieved landing direction minus the requested one (the lean
+direction ψ₀ at the measured detection state plus the change), wrapped [deg].
 """
 
 from __future__ import annotations
@@ -113,8 +112,8 @@ def evaluate_floor_library(
         if refine:
             dec, _, n_ref = lib.refine(fr, dec, change)
         t_ref = time.perf_counter() - t0
-        target = math.degrees(fr.psi_default) + change
-        brake = abs(dec.scale)
+        target = math.degrees(fr.psi_reference) + change
+        brake = 1.0
         land = fr.landing(dec.knots, phi_E, brake)
         default = fr.landing(None, phi_E)
         row: dict[str, Any] = {
