@@ -11,7 +11,8 @@ The package is five rooms, each a sub-package, and one module on top of them:
 * :mod:`~impctl.safe_fall.limits` — the first impulse set within the URDF's velocity and effort
   limits (a bounded SQP), and the point-foot reaction's friction-cone check;
 * :mod:`~impctl.safe_fall.floor` — the contact engine (MuJoCo): the floor model, the validation
-  of a plan on it, contact-feasible plans on a real foot;
+  of a plan on it, contact-feasible plans on a real foot, the landing measure at the first
+  non-foot impact and the floor planner (CEM over ``mujoco.rollout``, its library);
 * :mod:`~impctl.safe_fall.ocp` — the optimal-control baseline (SciPy's SLSQP, Crocoddyl's
   box-FDDP);
 * :mod:`~impctl.safe_fall.run` — a whole safe fall: the library, the online decision and the
