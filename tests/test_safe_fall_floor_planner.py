@@ -93,14 +93,18 @@ def _synthetic_library() -> FloorLibrary:
 def test_library_look_up_interpolates_and_respects_jumps():
     lib = _synthetic_library()
     assert set(lib.arrays) == set(MEMBERS)
-    assert lib.range_deg == (-10.0, 10.0)
+    assert lib.range_deg == (-10.0, 25.0)  # medians of the curves' ends: (-10, 10), (-10, 40)
     d = lib.decide(np.zeros(6), np.zeros(6), 4.0)
     assert d.index == 0 and d.scale == pytest.approx(0.4) and np.allclose(d.knots, 0.4)
     assert lib.scale_for(1, 7.0) is None  # inside state 1's jump: not interpolated
     d = lib.decide(np.full(6, 0.1), np.zeros(6), 7.0)  # nearest is 1; it cannot: state 0 serves
     assert d.index == 0 and d.scale == pytest.approx(0.7)
-    with pytest.raises(UnreachableTargetError, match=r"\[-10.00, 10.00\]"):
-        lib.decide(np.zeros(6), np.zeros(6), 12.0)
+    assert lib.decide(np.zeros(6), np.zeros(6), 38.0).index == 1  # past state 1's jump
+    with pytest.raises(UnreachableTargetError, match=r"in a hole of .* \[-10.00, 25.00\]"):
+        lib.decide(np.zeros(6), np.zeros(6), 12.0)  # in both curves' holes
+    with pytest.raises(UnreachableTargetError, match=r"outside .* \[-10.00, 25.00\]"):
+        lib.decide(np.zeros(6), np.zeros(6), 45.0)
+    assert lib.served(4.0) and not lib.served(12.0)
 
 
 def test_library_file_round_trip_and_tampering(tmp_path):
@@ -144,7 +148,7 @@ def test_floor_cli_bad_input_is_one_line_exit_2(tmp_path, capsys):
     assert len(err) == 1 and "no <collision> geometry" in err[0]
     path = tmp_path / "lib.npz"
     write_floor_library(path, _synthetic_library())
-    args = ["safe-fall", "floor", "run", "humanoid7_foot", "--change", "30", "--library", str(path)]
+    args = ["safe-fall", "floor", "run", "humanoid7_foot", "--change", "60", "--library", str(path)]
     assert main(args) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "outside the floor library's measured range [-10.00, 10.00]" in err[0]
+    assert len(err) == 1 and "outside the floor library's measured range [-10.00, 25.00]" in err[0]

@@ -63,9 +63,6 @@ STATE_BOX = {"angle": math.radians(0.5), "alpha": math.radians(10.0), "rate": ma
 SCALES = np.linspace(-1.0, 1.0, 81)
 #: Largest change between neighbouring tabulated scales that is interpolated [deg].
 GAP_DEG = 2.0
-#: Share of the library states that must serve a change for it to be in the measured range
-#: (0: one state suffices — what the look-up serves; the held-out falls measure how well).
-COVERAGE = 0.0
 #: Weight of velocities in the look-up distance [s].
 VELOCITY_WEIGHT = 0.1
 #: Members of a floor library file.
@@ -125,30 +122,27 @@ class FloorLibrary:
                     best = s
         return best
 
+    def served(self, change_deg: float) -> bool:
+        """Whether some library state's curve serves the request (what the look-up answers)."""
+        return any(self.scale_for(i, change_deg) is not None for i in range(len(self.arrays["q"])))
+
     @property
     def range_deg(self) -> tuple[float, float]:
-        """The measured range [deg]: the changes some library state serves (the look-up's).
+        """The measured range [deg]: medians over states of each curve's lowest and highest change.
 
-        The interval around 0 on a 0.1° grid; (NaN, NaN) when no state serves 0.
+        Hole-free pieces only (:meth:`segments`). Inside the range, a request in a hole of every
+        curve (the landing jumps there: another body or another corner of the sole lands first)
+        is refused by :meth:`decide`; the held-out falls report how many were.
         """
-        grid = np.round(np.arange(-180.0, 180.0001, 0.1), 1)
-        count = np.zeros(len(grid))
-        n = len(self.arrays["q"])
-        for i in range(n):
-            ok = np.zeros(len(grid), bool)
-            for _s0, _s1, c0, c1 in self.segments(i):
-                ok |= (grid >= min(c0, c1) - 1e-9) & (grid <= max(c0, c1) + 1e-9)
-            count += ok
-        served = count >= max(1.0, COVERAGE * n)
-        zero = int(np.argmin(np.abs(grid)))
-        if not served[zero]:
+        lows, highs = [], []
+        for i in range(len(self.arrays["q"])):
+            seg = self.segments(i)
+            if seg:
+                lows.append(min(min(c0, c1) for _s0, _s1, c0, c1 in seg))
+                highs.append(max(max(c0, c1) for _s0, _s1, c0, c1 in seg))
+        if not lows:
             return math.nan, math.nan
-        lo = hi = zero
-        while lo > 0 and served[lo - 1]:
-            lo -= 1
-        while hi + 1 < len(grid) and served[hi + 1]:
-            hi += 1
-        return float(grid[lo]), float(grid[hi])
+        return float(np.median(lows)), float(np.median(highs))
 
     def _key(self, q: FloatArray, v: FloatArray) -> FloatArray:
         return np.concatenate([np.asarray(q, float), VELOCITY_WEIGHT * np.asarray(v, float)])
@@ -176,9 +170,10 @@ class FloorLibrary:
                 knots = self.profile(int(i), s)
                 return FloorDecision(int(i), s, knots, change_deg, time.perf_counter() - t0)
         lo, hi = self.range_deg
+        where = "outside" if not lo <= change_deg <= hi else "in a hole of"
         raise UnreachableTargetError(
-            f"a change of {change_deg:.2f} deg is outside the floor library's measured range "
-            f"[{lo:.2f}, {hi:.2f}] deg (no library state reaches it within the limits)",
+            f"a change of {change_deg:.2f} deg is {where} the floor library's measured range "
+            f"[{lo:.2f}, {hi:.2f}] deg (no library state lands there within the limits)",
             range_deg=(lo, hi),
         )
 

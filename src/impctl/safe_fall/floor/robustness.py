@@ -3,7 +3,8 @@
 A claim of accuracy is a distribution over falls the library never saw and over engine settings
 it was not planned with. :func:`evaluate_floor_library` samples held-out detection states (the
 library's box, another seed), requests changes uniformly inside the library's measured range,
-decides (look-up, optionally refined), and rolls the plan out
+decides (look-up, optionally refined; a request no library state serves is refused, counted
+and redrawn), and rolls the plan out
 
 * on the nominal model (the one the library was built on), with the landing record of the
   planned and of the default fall (impact time, body, normal speed, peak force);
@@ -102,9 +103,13 @@ def evaluate_floor_library(
         raise UnreachableTargetError("the floor library serves no measured range of changes")
     models = {name: variant_model(cm, name) for name in variants if name != "state noise"}
     rows = []
+    unserved = 0
     for i in range(1, falls + 1):
         q, v = Q[i], V[i]
         change = float(rng.uniform(lo, hi))
+        while not lib.served(change):  # a hole of every curve: refused, counted
+            unserved += 1
+            change = float(rng.uniform(lo, hi))
         fr = FloorRollouts(cm, q, v, knots=int(lib.arrays["u_plus"].shape[2]))
         dec = lib.decide(q, v, change)
         t0 = time.perf_counter()
@@ -139,7 +144,9 @@ def evaluate_floor_library(
             psi = float(fv.run(dec.knots[None], brake).psi[0])
             row["variants"][name] = _wrap_deg(math.degrees(psi) - target)
         rows.append(row)
-    return {"range_deg": [lo, hi], "falls": rows, "summary": summarise(rows, variants)}
+    summary = summarise(rows, variants)
+    summary["requests_in_holes_refused"] = unserved
+    return {"range_deg": [lo, hi], "falls": rows, "summary": summary}
 
 
 def summarise(rows: list[dict[str, Any]], variants: tuple[str, ...]) -> dict[str, Any]:
