@@ -196,12 +196,15 @@ class FloorLibrary:
         s_prev, e_prev = 0.0, float(np.interp(0.0, self.arrays["scales"], self.arrays["change"][i]))
         e_prev -= change_deg  # s = 0, the default fall, as the second secant point
         for _ in range(steps):
-            if abs(e) < 0.05 or e == e_prev:
+            if not math.isfinite(e) or abs(e) < 0.05 or e == e_prev:
                 break
             s_new = float(np.clip(s - e * (s - s_prev) / (e - e_prev), -1.0, 1.0))
-            s_prev, e_prev = s, e
-            s, e = s_new, err(s_new)
+            e_new = err(s_new)
             n += 1
+            if not (math.isfinite(e_new) and abs(e_new) < abs(e)):
+                break  # no landing, or no better: keep the look-up's (or the last) scale
+            s_prev, e_prev = s, e
+            s, e = s_new, e_new
         out = FloorDecision(i, s, self.profile(i, s), decision.predicted_change_deg,
                             decision.decide_s)  # fmt: skip
         return out, change_deg + e, n

@@ -151,8 +151,10 @@ def evaluate_floor_library(
 
 def summarise(rows: list[dict[str, Any]], variants: tuple[str, ...]) -> dict[str, Any]:
     """Shares within 1° (nominal) and 3° (every variant), and the impact measures."""
-    nominal = np.array([abs(r["error_deg"]) for r in rows])
+    # a fall that does not land within the horizon (NaN) counts as a miss
+    nominal = np.nan_to_num(np.array([abs(r["error_deg"]) for r in rows]), nan=np.inf)
     var = np.array([[abs(r["variants"][v]) for v in variants] for r in rows]).reshape(len(rows), -1)
+    var = np.nan_to_num(var, nan=np.inf)
     out: dict[str, Any] = {
         "falls": len(rows),
         "within_1deg_nominal": float(np.mean(nominal <= 1.0)),
@@ -167,7 +169,10 @@ def summarise(rows: list[dict[str, Any]], variants: tuple[str, ...]) -> dict[str
         "decide_s": [r["decide_s"] for r in rows],
         "refine_s_median": float(np.median([r["refine_s"] for r in rows])),
     }
+    out["not_landed_nominal"] = int(sum(not r["landing"]["landed"] for r in rows))
     for key in ("peak_force", "normal_speed", "t_impact"):
-        out[f"{key}_planned_median"] = float(np.median([r["landing"][key] for r in rows]))
-        out[f"{key}_default_median"] = float(np.median([r["default"][key] for r in rows]))
+        for which in ("landing", "default"):
+            vals = [r[which][key] for r in rows if r[which]["landed"]]
+            name = "planned" if which == "landing" else "default"
+            out[f"{key}_{name}_median"] = float(np.median(vals)) if vals else None
     return out
