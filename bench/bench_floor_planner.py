@@ -72,10 +72,13 @@ def online(lib_path: Path, robot, cm, q0, v0, queries: int, rng: np.random.Gener
     lo, hi = lib.range_deg
     Q, V = sample_states(q0, v0, robot.passive_idx, queries + 1, 4242)
     req = rng.uniform(lo, hi, queries)
-    floor_us = []
+    floor_us, floor_cpu = [], []
     for i in range(queries):
         try:
-            floor_us.append(1e6 * lib.decide(Q[i + 1], V[i + 1], float(req[i])).decide_s)
+            c0 = time.thread_time_ns()
+            d = lib.decide(Q[i + 1], V[i + 1], float(req[i]))
+            floor_cpu.append((time.thread_time_ns() - c0) / 1e3)
+            floor_us.append(1e6 * d.decide_s)
         except ImpctlError:
             continue
     point = load_robot("humanoid7")
@@ -83,10 +86,13 @@ def online(lib_path: Path, robot, cm, q0, v0, queries: int, rng: np.random.Gener
     base = default_library(point, pq, pv, 20.0, workers=2)
     planner = SafeFallPlanner(point, base)
     _, qA, vA = default_fall_direction(point, pq, pv)
-    pf_us = []
+    pf_us, pf_cpu = [], []
     for i in range(queries):
         s = 0.02 if i % 10 else 0.5
-        d = planner.decide(qA + s * rng.standard_normal(6), vA + 10 * s * rng.standard_normal(6))
+        q, v = qA + s * rng.standard_normal(6), vA + 10 * s * rng.standard_normal(6)
+        c0 = time.thread_time_ns()
+        d = planner.decide(q, v)
+        pf_cpu.append((time.thread_time_ns() - c0) / 1e3)
         pf_us.append(d.decision_us)
     f50, f99 = np.percentile(floor_us, [50, 99])
     p50, p99 = np.percentile(pf_us, [50, 99])
@@ -95,6 +101,12 @@ def online(lib_path: Path, robot, cm, q0, v0, queries: int, rng: np.random.Gener
         f"states) / {queries} point-foot queries ({len(base)} states): floor look-up p50 "
         f"{f50:.1f} µs p99 {f99:.1f} µs; point-foot decide p50 {p50:.1f} µs p99 {p99:.1f} µs; "
         f"p99 ratio floor/point-foot {f99 / p99:.2f}"
+    )
+    f50, f99 = np.percentile(floor_cpu, [50, 99])
+    p50, p99 = np.percentile(pf_cpu, [50, 99])
+    print(
+        f"  thread CPU time (what descheduling does not inflate): floor p50 {f50:.1f} µs p99 "
+        f"{f99:.1f} µs; point-foot p50 {p50:.1f} µs p99 {p99:.1f} µs; p99 ratio {f99 / p99:.2f}"
     )
 
 

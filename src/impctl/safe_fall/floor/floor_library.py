@@ -96,6 +96,18 @@ class FloorLibrary:
     arrays: dict[str, np.ndarray]
     meta: dict[str, Any] = field(default_factory=dict)
 
+    def __post_init__(self) -> None:
+        """Precompute the look-up's keys and every curve's hole-free pieces (arrays)."""
+        a = self.arrays
+        self._keys = np.hstack([a["q"], VELOCITY_WEIGHT * a["v"]])
+        sc, ch, ok = a["scales"], a["change"], a["feasible"] > 0
+        keep = ok[:, :-1] & ok[:, 1:] & (np.abs(np.diff(ch, axis=1)) <= GAP_DEG)
+        self._pieces = []
+        for i in range(len(ch)):
+            k = np.flatnonzero(keep[i])
+            c0, c1 = ch[i, k], ch[i, k + 1]
+            self._pieces.append((sc[k], sc[k + 1], c0, c1, np.minimum(c0, c1), np.maximum(c0, c1)))
+
     def segments(self, i: int) -> list[tuple[float, float, float, float]]:
         """Hole-free pieces of library state i's curve: (s₀, s₁, Δψ₀, Δψ₁) [-, deg].
 
@@ -113,14 +125,14 @@ class FloorLibrary:
 
     def scale_for(self, i: int, change_deg: float) -> float | None:
         """The smallest |s| whose tabulated change at library state i is the request (or None)."""
-        best: float | None = None
-        for s0, s1, c0, c1 in self.segments(i):
-            if min(c0, c1) <= change_deg <= max(c0, c1):
-                w = 0.5 if c1 == c0 else (change_deg - c0) / (c1 - c0)
-                s = s0 + w * (s1 - s0)
-                if best is None or abs(s) < abs(best):
-                    best = s
-        return best
+        s0, s1, c0, c1, lo, hi = self._pieces[i]
+        hit = np.flatnonzero((lo <= change_deg) & (change_deg <= hi))
+        if len(hit) == 0:
+            return None
+        d = c1[hit] - c0[hit]
+        w = np.where(d == 0.0, 0.5, (change_deg - c0[hit]) / np.where(d == 0.0, 1.0, d))
+        s = s0[hit] + w * (s1[hit] - s0[hit])
+        return float(s[int(np.argmin(np.abs(s)))])
 
     def served(self, change_deg: float) -> bool:
         """Whether some library state's curve serves the request (what the look-up answers)."""
@@ -149,8 +161,7 @@ class FloorLibrary:
 
     def distances(self, q: FloatArray, v: FloatArray) -> FloatArray:
         """Scaled squared distances of (q, v) to every library state."""
-        keys = np.hstack([self.arrays["q"], VELOCITY_WEIGHT * self.arrays["v"]])
-        return np.asarray(np.sum((keys - self._key(q, v)) ** 2, axis=1), float)
+        return np.asarray(np.sum((self._keys - self._key(q, v)) ** 2, axis=1), float)
 
     def profile(self, i: int, s: float) -> FloatArray:
         """Knots of the family of library state i at scale s."""
