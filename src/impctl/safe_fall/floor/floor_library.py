@@ -16,8 +16,9 @@ Online (:meth:`FloorLibrary.decide`): the nearest library state (angles [rad] an
 times :data:`VELOCITY_WEIGHT` [s]) whose curve serves the request, and the scale whose tabulated
 change is the request (linear interpolation between neighbouring feasible scales no more than
 :data:`GAP_DEG` apart: the landing jumps where another body lands first) — a look-up, no
-rollout. :meth:`FloorLibrary.refine` optionally corrects the scale by secant steps on rollouts
-from the actual state (its time is reported).
+rollout. :meth:`FloorLibrary.refine` optionally rolls out, from the actual state and in one
+batch, the answers of the nearest states that serve the request, keeps the best and corrects
+its scale by secant steps (its time is reported).
 
 The file (:func:`write_floor_library`, :func:`read_floor_library`) is an ``.npz`` read as
 distrustfully as Step A's (:mod:`~impctl.safe_fall.library.libfile`): exactly the expected
@@ -63,6 +64,8 @@ STATE_BOX = {"angle": math.radians(0.5), "alpha": math.radians(10.0), "rate": ma
 SCALES = np.linspace(-1.0, 1.0, 81)
 #: Largest change between neighbouring tabulated scales that is interpolated [deg].
 GAP_DEG = 2.0
+#: Library answers rolled out in one batch by :meth:`FloorLibrary.refine`.
+CANDIDATES = 8
 #: Weight of velocities in the look-up distance [s].
 VELOCITY_WEIGHT = 0.1
 #: Members of a floor library file.
@@ -189,23 +192,47 @@ class FloorLibrary:
         )
 
     def refine(
-        self, fr: FloorRollouts, decision: FloorDecision, change_deg: float, steps: int = 2
+        self,
+        fr: FloorRollouts,
+        decision: FloorDecision,
+        change_deg: float,
+        steps: int = 2,
+        candidates: int = CANDIDATES,
     ) -> tuple[FloorDecision, float, int]:
-        """Secant steps on the scale with rollouts from the actual state.
+        """Refine a decision by rollouts from the actual detection state.
+
+        First one batch (one ``mujoco.rollout`` call) of the answers of the ``candidates``
+        nearest library states that serve the request, the best kept; then secant steps on that
+        state's scale, each kept only if it lands closer.
 
         Returns:
             (decision, achieved change [deg], rollouts).
         """
-        i, s = decision.index, decision.scale
         target = fr.psi_reference + math.radians(change_deg)
 
-        def err(sc: float) -> float:
-            b = fr.run(self.profile(i, sc)[None], brake=1.0)
-            return math.degrees(float(np.angle(np.exp(1j * (b.psi[0] - target)))))
+        def errs(b_psi: FloatArray) -> FloatArray:
+            return np.degrees(np.angle(np.exp(1j * (b_psi - target))))
 
-        e, n = err(s), 1
+        picks: list[tuple[int, float]] = [(decision.index, decision.scale)]
+        for k in np.argsort(self.distances(fr.q0, fr.v0)):
+            if len(picks) >= candidates:
+                break
+            sk = self.scale_for(int(k), change_deg)
+            if sk is not None and int(k) != decision.index:
+                picks.append((int(k), sk))
+        b = fr.run(np.array([self.profile(k, sk) for k, sk in picks]), brake=1.0)
+        e_all = np.where(np.isfinite(b.psi) & (b.violation == 0), errs(b.psi), np.inf)
+        best = int(np.argmin(np.abs(e_all)))
+        i, s = picks[best]
+        e, n = float(e_all[best]), len(picks)
+
+        def err(sc: float) -> float:
+            bb = fr.run(self.profile(i, sc)[None], brake=1.0)
+            ok = np.isfinite(bb.psi[0]) and bb.violation[0] == 0
+            return float(errs(bb.psi)[0]) if ok else math.inf
+
         s_prev, e_prev = 0.0, float(np.interp(0.0, self.arrays["scales"], self.arrays["change"][i]))
-        e_prev -= change_deg  # s = 0, the default fall, as the second secant point
+        e_prev -= change_deg  # s = 0 (brakes only) as the second secant point
         for _ in range(steps):
             if not math.isfinite(e) or abs(e) < 0.05 or e == e_prev:
                 break
@@ -213,7 +240,7 @@ class FloorLibrary:
             e_new = err(s_new)
             n += 1
             if not (math.isfinite(e_new) and abs(e_new) < abs(e)):
-                break  # no landing, or no better: keep the look-up's (or the last) scale
+                break  # no landing, out of limits or no better: keep the last scale
             s_prev, e_prev = s, e
             s, e = s_new, e_new
         out = FloorDecision(i, s, self.profile(i, s), decision.predicted_change_deg,

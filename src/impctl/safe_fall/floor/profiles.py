@@ -134,7 +134,8 @@ class FloorRollouts:
         self.vmax = np.asarray(r.velocity_limit[a], float)
         self.default_excess = np.zeros(1)
         self.datas = [mujoco.MjData(cm.model) for _ in range(max(1, int(nthread)))]
-        d = placed_on_floor(cm, np.asarray(q0, float), np.asarray(v0, float))
+        self.q0, self.v0 = np.asarray(q0, float).copy(), np.asarray(v0, float).copy()
+        d = placed_on_floor(cm, self.q0, self.v0)
         self.start = state_of(cm, d)
         self.pivot = np.array(d.site_xpos[cm.pivot_site], float)
         lean = d.subtree_com[0] - self.pivot
