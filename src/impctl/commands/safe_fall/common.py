@@ -98,3 +98,41 @@ def _workers(args, scheduler: str | None = None) -> int:
     if note:
         print(f"impctl: {note}", file=sys.stderr)
     return workers
+
+
+def _positive_number(flag: str, what: str):
+    """An argparse type: a finite number > 0, else one line naming ``flag`` and ``what``."""
+
+    def parse(text: str) -> float:
+        try:
+            x = float(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(f"{flag} {text!r} is not a number") from exc
+        if not math.isfinite(x) or x <= 0.0:
+            raise argparse.ArgumentTypeError(f"{flag} {text}: {what}")
+        return x
+
+    return parse
+
+
+def add_torque_budget(parser: argparse.ArgumentParser) -> None:
+    """``--torque-factor`` and ``--impulse-duration``: the budget |I| <= c x effort x dt.
+
+    The within-limits planner's refusals advise raising them, so every command that plans
+    within the limits accepts them (defaults: ``TORQUE_FACTOR``, ``IMPULSE_DURATION`` of
+    :mod:`impctl.safe_fall.limits.within_limits`).
+    """
+    parser.add_argument(
+        "--torque-factor",
+        type=_positive_number("--torque-factor", "the torque factor c must be a number > 0"),
+        default=10.0,
+        metavar="C",
+        help="c of the impulse sets' torque budget |impulse| <= c x effort x dt (default 10)",
+    )
+    parser.add_argument(
+        "--impulse-duration",
+        type=_positive_number("--impulse-duration", "the impulse duration must be > 0 s"),
+        default=0.02,
+        metavar="S",
+        help="dt [s] of the impulse sets' torque budget (default 0.02)",
+    )

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from impctl._io import check_output_path, write_json
-from impctl.commands.safe_fall.common import _change, _load
+from impctl.commands.safe_fall.common import _change, _load, add_torque_budget
 from impctl.errors import UnreachableTargetError
 
 if TYPE_CHECKING:
@@ -51,6 +51,7 @@ def _add_ocp(ss) -> None:
         help="OCP solver: Crocoddyl's box-FDDP, SciPy's SLSQP, or auto (Crocoddyl if it is "
         "installed; default)",
     )
+    add_torque_budget(oc)
     oc.add_argument("--state", type=Path, help="initial state file (JSON/TOML: q_deg, v_deg_s)")
     oc.add_argument("--json", type=Path, dest="json_out", help="write the measurements here")
     oc.set_defaults(func=_ocp)
@@ -88,9 +89,21 @@ def _outside(want: float, rng: tuple[float, float], whose: str) -> None:
 
 
 def ocp_comparison(
-    robot: Robot, q0, v0, *, change: float | None, ranges_only: bool, solver: str
+    robot: Robot,
+    q0,
+    v0,
+    *,
+    change: float | None,
+    ranges_only: bool,
+    solver: str,
+    torque_factor: float = 10.0,
+    impulse_duration: float = 0.02,
 ) -> dict[str, Any]:
     """The measurements of ``impctl safe-fall ocp`` (module docstring) as a JSON-able dict.
+
+    ``torque_factor`` and ``impulse_duration`` set the impulse sets' torque budget
+    |I| <= c x effort x dt (``--torque-factor``, ``--impulse-duration``); the OCP keeps
+    |tau| <= effort.
 
     Raises:
         UnreachableTargetError: The request is outside the OCP's or the impulse sets' range.
@@ -104,7 +117,8 @@ def ocp_comparison(
 
     psi_def, qA, vA = default_fall_direction(robot, q0, v0)
     planner = SafeFallPlanner(robot)
-    rr, t_rr = _timed(reachable_range_detail, planner, qA, vA)
+    budget = {"torque_factor": torque_factor, "impulse_duration": impulse_duration}
+    rr, t_rr = _timed(reachable_range_detail, planner, qA, vA, **budget)
     if change is not None and not rr.min_change_deg <= change <= rr.max_change_deg:
         _outside(change, (rr.min_change_deg, rr.max_change_deg), "two impulse sets'")
     ocp = FallOCP(robot, qA, vA, solver=solver)
@@ -131,7 +145,7 @@ def ocp_comparison(
     if not lo.change_deg <= want <= hi.change_deg:
         _outside(want, (lo.change_deg, hi.change_deg), "OCP's")
     target = wrap_angle(psi_def + math.radians(want))
-    wl, t_wl = _timed(plan_within_limits, planner, qA, vA, target)
+    wl, t_wl = _timed(plan_within_limits, planner, qA, vA, target, **budget)
     tr, t_tr = _timed(ocp.solve, target_change_deg=want)
     m["request_deg"] = want
     m["impulse_sets"]["tracked"] = {
@@ -178,7 +192,14 @@ def _ocp(args) -> int:
         check_output_path(args.json_out, "--json")
     robot, q0, v0 = _load(args)
     m = ocp_comparison(
-        robot, q0, v0, change=args.change, ranges_only=args.range, solver=args.solver
+        robot,
+        q0,
+        v0,
+        change=args.change,
+        ranges_only=args.range,
+        solver=args.solver,
+        torque_factor=args.torque_factor,
+        impulse_duration=args.impulse_duration,
     )
     print(_summary(m))
     if args.json_out:

@@ -9,7 +9,7 @@ from typing import Any
 
 from impctl._io import write_json
 from impctl._optional import require
-from impctl.commands.safe_fall.common import _change, _load
+from impctl.commands.safe_fall.common import _change, _load, _samples, add_torque_budget
 from impctl.errors import ContactEngineMissingError
 
 
@@ -109,6 +109,13 @@ def _add_validate(ss) -> None:
         "to MuJoCo), rigid (the floor's impulse solved as a rigid frictional impact), "
         "high-gain (torque pulses); both = ideal and high-gain; default all",
     )
+    add_torque_budget(va)
+    va.add_argument(
+        "--samples",
+        type=_samples,
+        default=(128, 16),
+        help="size of the default library (with --change; not with --contact-feasible)",
+    )
     va.add_argument("--state", type=Path, help="initial state file (JSON/TOML: q_deg, v_deg_s)")
     va.add_argument("--json", type=Path, dest="json_out", help="write the measurements here")
     va.add_argument("--animate", type=Path, help="write the MuJoCo and planned falls (HTML)")
@@ -200,7 +207,13 @@ def _validate(args) -> int:
         contact_pivot=args.contact_pivot,
         contact_sole_lift=args.sole_lift * 1e-3,
         pin_time_constant=args.pin_ms * 1e-3,
-        **({} if args.contact_feasible else {"workers": args.workers, "progress": True}),
+        torque_factor=args.torque_factor,
+        impulse_duration=args.impulse_duration,
+        **(
+            {}
+            if args.contact_feasible
+            else {"workers": args.workers, "progress": True, "samples": args.samples}
+        ),
     )
     print(_validate_summary(val.metrics))
     if args.json_out:

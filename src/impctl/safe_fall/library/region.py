@@ -86,14 +86,28 @@ class InitialRegion:
     box_scale: float = 0.5
 
     def __post_init__(self) -> None:
-        q = _finite_positive("--region-deg", self.q_halfwidth_deg, MAX_Q_HALFWIDTH_DEG)
-        v = _finite_positive("--region-deg-s", self.v_halfwidth_deg_s, MAX_V_HALFWIDTH_DEG_S)
+        # named with the option of the command that sets them ('safe-fall plan'), also when a
+        # library file's region is read back under 'safe-fall run'
+        q = _finite_positive(
+            "the region's half-width on the angles ('impctl safe-fall plan --region-deg')",
+            self.q_halfwidth_deg,
+            MAX_Q_HALFWIDTH_DEG,
+        )
+        v = _finite_positive(
+            "the region's half-width on the velocities ('impctl safe-fall plan --region-deg-s')",
+            self.v_halfwidth_deg_s,
+            MAX_V_HALFWIDTH_DEG_S,
+        )
         b = _finite_positive("region box scale", self.box_scale, 1.0)
         if isinstance(self.n_states, bool) or not isinstance(self.n_states, (int, np.integer)):
-            raise RegionError(f"--region-states = {self.n_states!r} is not an integer")
+            raise RegionError(
+                f"the region's initial states ('impctl safe-fall plan --region-states') = "
+                f"{self.n_states!r} is not an integer"
+            )
         if not 1 <= int(self.n_states) <= MAX_STATES:
             raise RegionError(
-                f"--region-states = {self.n_states}: need 1 to {MAX_STATES} initial states"
+                f"the region's initial states ('impctl safe-fall plan --region-states') = "
+                f"{self.n_states}: need 1 to {MAX_STATES} initial states"
             )
         object.__setattr__(self, "q_halfwidth_deg", q)
         object.__setattr__(self, "v_halfwidth_deg_s", v)

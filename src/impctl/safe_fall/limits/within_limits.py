@@ -281,7 +281,7 @@ class _Problem:
                     f"{r.name}: at phi_A the default fall already moves {', '.join(bad)} faster "
                     "than twice the URDF velocity limit, so no first impulse set of one limit's "
                     "jump brings it within the limit; make other joints active (impctl robot init "
-                    "URDF --stance LINK --active J1,J2,...) or run without --within-limits",
+                    "URDF --stance LINK --active J1,J2,...) or plan without the URDF limits",
                     closest=None,
                 )
         # Ī(x) = A_imp (x − x_A): Eq. (5.13) with v⁺ from Eq. (5.11), linear in x
