@@ -20,30 +20,80 @@ __all__ = [
 ]
 
 
-def _resolve(spec: str | Path) -> tuple[Path, Path | None]:
-    """Return (urdf path, sidecar path or None) for a bundled name, an e-r-d name or a path."""
-    s = str(spec)
-    if len(s) > 4096 or any(len(c.encode()) > 255 for c in s.split("/")) or "\0" in s:
-        raise RobotNotFoundError(
-            f"robot {s[:40]!r}...: name or path too long (at most 255 bytes per file name)"
-        )
-    p = Path(s)
-    if p.suffix.lower() == ".urdf" or p.exists():
-        if not p.is_file():
-            raise RobotNotFoundError(f"URDF file not found: {s}")
-        side = p.with_suffix(".toml")
-        return p, side if side.is_file() else None
+def _is_path_spelling(s: str) -> bool:
+    """``robot.urdf``, ``dir/robot``, ``./romeo``, ``~/x``: spelt as a path, never a name."""
+    return (
+        Path(s).suffix.lower() == ".urdf"
+        or "/" in s
+        or (os.sep != "/" and os.sep in s)
+        or s.startswith((".", "~"))
+    )
+
+
+def _urdf_at(p: Path, s: str) -> tuple[Path, Path | None]:
+    if not p.is_file():
+        if p.is_dir():
+            inside = sorted(x.name for x in p.glob("*.urdf"))
+            hint = (
+                "; its URDFs: " + ", ".join(f"{p / n}" for n in inside)
+                if inside
+                else "; it holds no .urdf file"
+            )
+            raise RobotNotFoundError(f"{s} is a folder, not a URDF file{hint}")
+        raise RobotNotFoundError(f"URDF file not found: {s}")
+    side = p.with_suffix(".toml")
+    return p, side if side.is_file() else None
+
+
+def _by_name(s: str) -> tuple[Path, Path | None, str] | None:
+    """(URDF, sidecar or None, where it comes from) of a bundled or example-robot-data name."""
     bundled = urdf_dir() / f"{s}.urdf"
     if bundled.is_file():
         side = bundled.with_suffix(".toml")
-        return bundled, side if side.is_file() else None
+        return bundled, side if side.is_file() else None, "the bundled robot"
     if s in EXAMPLE_ROBOT_DATA and example_robot_data_dir() is None:
         raise RobotNotFoundError(f"robot {s!r} needs example-robot-data, which is not installed")
     erd = example_robot_data_urdfs()
     if s in erd:
         # a bundled sidecar re-roots it at the contact it names ([contact] link)
         side = urdf_dir() / "example_robot_data" / f"{s}.toml"
-        return erd[s], side if side.is_file() else None
+        return erd[s], side if side.is_file() else None, "the example-robot-data robot"
+    return None
+
+
+def _resolve(spec: str | Path) -> tuple[Path, Path | None]:
+    """Return (urdf path, sidecar path or None) for a bundled name, an e-r-d name or a path.
+
+    One rule, so that a folder never shadows a name: a spec spelt as a path (ending in
+    ``.urdf``, or with a ``/``, or starting with ``.`` or ``~``) is a path; a bare word is a
+    robot name (bundled first, then example-robot-data) and only otherwise a file of that name
+    in the current folder. When a bare word is both a name and a file or folder here, the name
+    is used and a warning says so and how to spell the other.
+    """
+    s = str(spec)
+    if len(s) > 4096 or any(len(c.encode()) > 255 for c in s.split("/")) or "\0" in s:
+        raise RobotNotFoundError(
+            f"robot {s[:40]!r}...: name or path too long (at most 255 bytes per file name)"
+        )
+    if isinstance(spec, Path) or _is_path_spelling(s):
+        return _urdf_at(Path(s).expanduser(), s)
+    p = Path(s)
+    named = _by_name(s)
+    if named is not None:
+        urdf, side, where = named
+        if p.exists():
+            from impctl._urdf_checks import warn
+
+            kind = "folder" if p.is_dir() else "file"
+            local = p / f"{s}.urdf" if p.is_dir() else p
+            warn(
+                f"{s!r} is {where} {s} and also a {kind} here; using {where} (give "
+                f"./{local.as_posix()} for the local one)"
+            )
+        return urdf, side
+    if p.exists():
+        return _urdf_at(p, s)
+    erd = example_robot_data_urdfs()
     valid = ", ".join(bundled_robots() + sorted(EXAMPLE_ROBOT_DATA))
     more = (
         f"; or any of the {len(erd)} URDFs of example-robot-data by file stem (e.g. romeo)"
