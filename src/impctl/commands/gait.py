@@ -4,6 +4,11 @@ With no options the seed's choices are used: Eq. (7.45) for ``biped5`` (one-step
 Eq. (7.57) for ``biped5_dissimilar`` (two-step gait), Sec. 7.3.1.4 for ``swb_ch7``. The command
 prints the gait parameters and the residuals of the sufficient conditions (7.2)–(7.4) and
 writes them as JSON (atomically) with ``--json``.
+
+To watch a gait walk in a browser: ``impctl run biped5_gait_one_step --animate gait.html`` (the
+designed gait, four steps) and ``impctl run biped5_walking_closed_loop --animate walk.html``
+(ten steps in closed loop; ``swb_walking_closed_loop`` for the wheel biped); ``impctl run
+--list`` says what each scenario animates.
 """
 
 from __future__ import annotations
@@ -86,7 +91,16 @@ def _run(args: argparse.Namespace) -> int:
 
 def add_commands(subparsers: Any) -> None:
     """Add ``gait design`` to the impctl command line."""
-    gait = subparsers.add_parser("gait", help="energy-conserving gaits (Chapter 7)")
+    gait = subparsers.add_parser(
+        "gait",
+        help="energy-conserving gaits (Chapter 7)",
+        description="Energy-conserving gaits (Chapter 7): 'impctl gait design' prints a gait's "
+        "parameters. Walking animations (browser, HTML) come from the scenarios: 'impctl run "
+        "biped5_gait_one_step --animate gait.html' (the designed gait, four steps), 'impctl run "
+        "biped5_walking_closed_loop --animate walk.html' (ten steps in closed loop; "
+        "swb_walking_closed_loop for the wheel biped); 'impctl run --list' says what each "
+        "scenario animates.",
+    )
     sub = gait.add_subparsers(dest="gait_command", metavar="COMMAND", parser_class=type(gait))
     p = sub.add_parser(
         "design",

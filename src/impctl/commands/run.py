@@ -29,9 +29,10 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         help="run one scenario of the seed and compare with the seed's numbers",
         description="Run a scenario (bundled name or .toml path), print a seed-vs-impctl table; "
         "--json writes {scenario, metrics, checks}, --plot a PNG figure, --animate an HTML "
-        "animation. Exit 0 when every check holds or misses as a finding recorded in the "
-        "scenario file, 1 when a check misses without one or the scenario cannot run, 2 for bad "
-        "input.",
+        "animation (which scenarios have one, and of what: --list; e.g. the closed-loop walks "
+        "biped5_walking_closed_loop and swb_walking_closed_loop). Exit 0 when every check holds, "
+        "misses as a finding recorded in the scenario file or does not apply (--set), 1 when a "
+        "check misses without one or the scenario cannot run, 2 for bad input.",
     )
     p.add_argument("scenario", nargs="?", help="scenario name or .toml path")
     p.add_argument(
@@ -39,7 +40,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="override a [params] key (TOML value), e.g. --set 'q0=[0.1, 0]'",
+        help="override a [params] key (TOML value), e.g. --set 'q0=[0.1, 0]'; the checks whose "
+        "seed values depend on it are then reported as not applicable (n/a) and do not fail",
     )
     p.add_argument(
         "--variant",
@@ -49,7 +51,11 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", type=output_path, dest="json_out")
     p.add_argument("--plot", type=output_path)
     p.add_argument("--animate", type=output_path)
-    p.add_argument("--list", action="store_true", help="list the bundled scenarios and exit")
+    p.add_argument(
+        "--list",
+        action="store_true",
+        help="list the bundled scenarios, each with its title and what --animate draws, and exit",
+    )
     p.add_argument(
         "--help-params",
         action="store_true",
@@ -125,7 +131,9 @@ def _run(args: argparse.Namespace) -> int:
     from impctl.runners.scenario import list_scenarios
 
     if args.list:
-        print("\n".join(list_scenarios()))
+        from impctl.runners.catalogue import scenario_lines
+
+        print("\n".join(scenario_lines()))
         return 0
     from impctl.runners.scenario import (
         RunResult,
@@ -191,7 +199,16 @@ def _run(args: argparse.Namespace) -> int:
     else:
         print(f"{sc.title}")
     print(format_checks(sc.name, checks))
+    na = [c for c in checks if not c.applicable]
+    if na:
+        print(
+            f"  not applicable (n/a): {len(na)} of {len(checks)} check(s) — the seed's numbers "
+            f"are for its own {', '.join(sc.overridden)}, overridden with --set; computed, "
+            "shown, not gated"
+        )
     for c in checks:
+        if not c.applicable:
+            continue
         if c.finding is not None and not c.passed:
             ev = c.finding["evidence"]
             print(f"  finding {c.metric}: {c.finding['reason']} (evidence: {ev})")

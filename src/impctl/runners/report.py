@@ -33,7 +33,7 @@ def format_checks(name: str, checks: list[Check]) -> str:
 
         lines.append(
             f"  {c.metric:<34} {fmt(c.seed):>14} {fmt(c.value):>14}  {c.rule:<22} "
-            f"{_mark(c.passed, c.finding is not None)}   {c.source}"
+            f"{_mark(c.passed, c.finding is not None) if c.applicable else 'n/a'}   {c.source}"
         )
     return "\n".join(lines)
 
@@ -51,7 +51,7 @@ def record_status(rec: Mapping[str, Any]) -> str:
     """
     if "error" in rec or not rec.get("checks"):
         return "error"
-    checks = rec["checks"]
+    checks = [c for c in rec["checks"] if c.get("applicable", True)]
     if any(not c["passed"] and not c.get("finding") for c in checks):
         return "fail"
     if any(not c["passed"] for c in checks):

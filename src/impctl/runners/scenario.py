@@ -33,6 +33,11 @@ A finding must name a metric of ``[expected]``; the check of that metric then ca
 finding's reason. A failing check without a finding is a failure of impctl (``impctl run``
 exits 1); a finding whose check passes is *stale* (the tests require it to be removed).
 
+Under ``--set`` the seed's numbers no longer describe the run: a check whose expectation depends
+on an overridden key is *not applicable* -- computed and shown as ``n/a``, never failing the run.
+An expectation depends on every ``[params]`` key unless it narrows them with ``depends_on =
+["q0", "v0"]`` (keys of ``[params]`` or of the runner's declaration).
+
 A *variant* overrides keys of ``[params]`` (``impctl run NAME --variant V``); ``impctl reproduce``
 runs every variant beside the default and reports its checks next to the default's. A variant is
 an alternative reading where the seed is silent: its misses are shown, they do not fail the run.
@@ -108,11 +113,18 @@ class Check:
     rule: str
     source: str
     finding: dict[str, str] | None = None
+    #: The overridden ``[params]`` keys the seed's value depends on (empty: the check applies).
+    overridden: tuple[str, ...] = ()
+
+    @property
+    def applicable(self) -> bool:
+        """False when an override changed a parameter the seed's value was stated for."""
+        return not self.overridden
 
     @property
     def explained(self) -> bool:
-        """True if the check holds, or fails as a finding recorded in the scenario file."""
-        return self.passed or self.finding is not None
+        """True if the check holds, fails as a recorded finding, or does not apply."""
+        return self.passed or self.finding is not None or not self.applicable
 
     def as_dict(self) -> dict[str, Any]:
         """Return the check as a JSON-able dictionary (``finding`` is null or its table)."""
@@ -124,6 +136,14 @@ class Check:
             "rule": self.rule,
             "source": self.source,
             "finding": None if self.finding is None else dict(self.finding),
+            "applicable": self.applicable,
+            "not_applicable_because": (
+                None
+                if self.applicable
+                else "the seed's value is for its own "
+                + ", ".join(self.overridden)
+                + " (overridden with --set)"
+            ),
         }
 
 
@@ -142,6 +162,8 @@ class Scenario:
     findings: dict[str, dict[str, str]] = field(default_factory=dict)
     variants: dict[str, dict[str, Any]] = field(default_factory=dict)
     variant: str | None = None
+    #: Top-level ``[params]`` keys changed by ``--set`` (:func:`apply_overrides`).
+    overridden: tuple[str, ...] = ()
 
     def resolve_runner(self) -> Callable[[Mapping[str, Any], Scenario], RunResult]:
         """Import the runner function named by ``runner``.
@@ -361,6 +383,10 @@ def _check_expectation(p: Path, metric: str, spec: Mapping[str, Any]) -> None:
                 or not (math.isfinite(x) and x >= 0)
             ):
                 raise ScenarioError(f"{where}: {key} = {x!r} must be a finite number >= 0")
+    if "depends_on" in spec and not (
+        isinstance(spec["depends_on"], list) and all(isinstance(k, str) for k in spec["depends_on"])
+    ):
+        raise ScenarioError(f"{where}: depends_on must be a list of [params] key names")
     if "op" in spec and spec["op"] not in ("<=", ">=", "=="):
         raise ScenarioError(f"{where}: op = {spec['op']!r}; valid: '<=', '>=', '=='")
     seed = spec["seed"]
@@ -408,6 +434,8 @@ def apply_overrides(scenario: Scenario, overrides: list[str]) -> Scenario:
                 + ", ".join(sorted(set(table) | declared))
             )
         table[parts[-1]] = _parse_value(text.strip())
+        if parts[0] not in sc.overridden:
+            sc.overridden = (*sc.overridden, parts[0])
     validate_params(sc)
     return sc
 
@@ -466,10 +494,16 @@ def _isclose(value: Any, seed: Any, spec: Mapping[str, Any]) -> tuple[bool, str]
 
 
 def check(scenario: Scenario, metrics: Mapping[str, Any]) -> list[Check]:
-    """Compare computed metrics with the scenario's ``[expected]`` table."""
+    """Compare computed metrics with the scenario's ``[expected]`` table.
+
+    A check whose expectation depends on a key overridden with ``--set`` (every key, unless it
+    lists ``depends_on``) is not applicable: its comparison is kept, it never fails the run.
+    """
     out = []
     for metric, spec in scenario.expected.items():
         finding = scenario.findings.get(metric)
+        deps = spec.get("depends_on")
+        over = tuple(k for k in scenario.overridden if deps is None or k in deps)
         if metric not in metrics:
             out.append(
                 Check(
@@ -480,12 +514,15 @@ def check(scenario: Scenario, metrics: Mapping[str, Any]) -> list[Check]:
                     "metric not computed",
                     spec["source"],
                     finding,
+                    over,
                 )
             )
             continue
         ok, rule = _isclose(metrics[metric], spec["seed"], spec)
         out.append(
-            Check(metric, spec["seed"], metrics[metric], bool(ok), rule, spec["source"], finding)
+            Check(
+                metric, spec["seed"], metrics[metric], bool(ok), rule, spec["source"], finding, over
+            )
         )
     return out
 
@@ -497,7 +534,7 @@ def unexplained_failures(checks: list[Check]) -> list[Check]:
 
 def stale_findings(checks: list[Check]) -> list[Check]:
     """The checks recorded as findings that hold now (the finding should be removed)."""
-    return [c for c in checks if c.passed and c.finding is not None]
+    return [c for c in checks if c.applicable and c.passed and c.finding is not None]
 
 
 def run_scenario(scenario: Scenario) -> tuple[RunResult, list[Check]]:
