@@ -147,6 +147,21 @@ class SafeFallRun:
     notes: list[str] = field(default_factory=list)
 
 
+def _tolerance_deg(within_limits: bool, refine: bool) -> float | None:
+    """The landing tolerance [deg] of the planner that chose the first set (None: no correction).
+
+    Read from the defaults of :meth:`SafeFallPlanner.refine` and :func:`plan_within_limits`
+    (``tol_deg``), the values :func:`run_safe_fall` runs them with.
+    """
+    import inspect
+
+    if within_limits:
+        return float(inspect.signature(plan_within_limits).parameters["tol_deg"].default)
+    if refine:
+        return float(inspect.signature(SafeFallPlanner.refine).parameters["tol_deg"].default)
+    return None
+
+
 def run_safe_fall(
     robot: Robot,
     q0: FloatArray,
@@ -344,6 +359,9 @@ def run_safe_fall(
         "realisation": realisation,
         "refined": refine,
         "within_limits": within_limits,
+        # how close the plan lands by construction [deg]: the shooting correction's or the
+        # within-limits SQP's tolerance on |psi_E - psi*| (None: the library's answer alone)
+        "tolerance_deg": _tolerance_deg(within_limits, refine),
         "torque_factor": torque_factor if within_limits else None,
         "impulse_duration_s": impulse_duration if within_limits else None,
         "limit_ratios": info.get("limit_ratios"),

@@ -123,7 +123,11 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         help="simulate the default, baseline and controlled falls",
         description="Simulate the default fall, the one-brake baseline and the two-impulse-set "
         "fall from the seed's initial state (or --state). Prints a summary; --json writes the "
-        "metrics, --plot Figs. 5.4–5.6, --animate a self-contained meshcat HTML.",
+        "metrics, --plot Figs. 5.4–5.6, --animate a self-contained meshcat HTML. The summary "
+        "gives the landing tolerance of the plan (of the shooting correction, or of "
+        "--within-limits); a fall that misses the request beyond it exits 1 (outputs written). "
+        "An impulse set marked as exceeding the URDF velocity limits names what does: the "
+        "velocities after it, or its jumps.",
     )
     rn.add_argument("robot", help="bundled robot name or URDF path")
     rn.add_argument("--library", type=Path, help="library built by 'impctl safe-fall plan'")

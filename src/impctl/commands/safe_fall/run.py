@@ -15,6 +15,47 @@ def _deg(x: float | None) -> str:
     return "no landing" if x is None else f"{x:+.2f} deg"
 
 
+def missed_by(m: dict[str, Any]) -> float | None:
+    """|error| [deg] when the simulated fall misses the request beyond the plan's tolerance.
+
+    None when it lands within it, or when no tolerance applies (``--no-refine``: the library's
+    answer alone; ``--realisation high-gain``: the plan is for ideal impulses).
+    """
+    tol = m.get("tolerance_deg")
+    if tol is None or m.get("realisation") != "ideal":
+        return None
+    err = abs(float(m["error_deg"]))
+    return err if err > tol else None
+
+
+def _landing(m: dict[str, Any]) -> str:
+    tol = m.get("tolerance_deg")
+    by = "--within-limits" if m.get("within_limits") else "the shooting correction"
+    if tol is None:
+        return "no correction, no tolerance"
+    if missed_by(m) is not None:
+        return f"MISSED: beyond the {tol:g} deg tolerance of {by}"
+    if m.get("realisation") != "ideal":
+        return f"{m['realisation']} impulses; the {tol:g} deg tolerance of {by} is for ideal ones"
+    return f"within the {tol:g} deg tolerance of {by}"
+
+
+def _limit_note(e: dict[str, Any], limits: list[float]) -> str:
+    """What ``exceeds URDF velocity limits`` refers to: the velocity after the set, or its jump."""
+    if not e["exceeds_velocity_limits"]:
+        return ""
+    after, jump = e["active_velocity_after_rad_s"], e["active_velocity_jump_rad_s"]
+    what = []
+    if any(abs(a) > lim for a, lim in zip(after, limits)):
+        what.append(
+            "velocities after it " + ", ".join(f"{math.degrees(a):+.0f}" for a in after) + " deg/s"
+        )
+    if any(abs(j) > lim for j, lim in zip(jump, limits)):
+        what.append("its jumps")
+    bounds = ", ".join(f"{math.degrees(lim):.0f}" for lim in limits)
+    return f"  [exceeds the URDF velocity limits +-({bounds}) deg/s: {' and '.join(what)}]"
+
+
 def _summary(m: dict[str, Any]) -> str:
     lines = [
         f"robot {m['robot']}: default fall lands at psi = {m['psi_default_deg']:.2f} deg",
@@ -22,7 +63,7 @@ def _summary(m: dict[str, Any]) -> str:
         f"(change {m['baseline_change_deg']:+.2f} deg)",
         f"  two impulse sets: psi = {m['psi_final_deg']:.2f} deg, change "
         f"{m['change_deg']:+.3f} deg (desired {m['desired_change_deg']:+.1f}, error "
-        f"{m['error_deg']:+.3f} deg)",
+        f"{m['error_deg']:+.3f} deg; {_landing(m)})",
     ]
     if m.get("library_only_change_deg") is not None:
         lines.append(
@@ -38,7 +79,7 @@ def _summary(m: dict[str, Any]) -> str:
             + " N·m·s; active velocity jumps "
             + ", ".join(f"{math.degrees(x):+.0f}" for x in e["active_velocity_jump_rad_s"])
             + " deg/s"
-            + ("  [exceeds URDF velocity limits]" if e["exceeds_velocity_limits"] else "")
+            + _limit_note(e, m["velocity_limits_rad_s"])
         )
     if m.get("decision_in_region") is False:
         lines.append(
@@ -112,4 +153,12 @@ def _run(args) -> int:
 
         atomic_write(args.animate, lambda p: animate_safe_fall(run, p), "--animate")
         print(f"wrote {args.animate}")
+    miss = missed_by(m)
+    if miss is not None:  # the outputs are written; the run still reports the miss
+        print(
+            f"impctl: the fall misses the requested change {m['desired_change_deg']:+.2f} deg by "
+            f"{miss:.2f} deg, beyond the plan's {m['tolerance_deg']:g} deg tolerance",
+            file=sys.stderr,
+        )
+        return 1
     return 0

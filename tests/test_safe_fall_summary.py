@@ -1,0 +1,90 @@
+"""``impctl safe-fall run``'s summary: what a limit flag refers to, and a miss reported as one."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+from impctl.cli import main
+from impctl.commands.safe_fall.run import _summary, missed_by
+
+R = math.radians
+
+
+def _metrics(**over):
+    m = {
+        "robot": "g1",
+        "psi_default_deg": -80.0,
+        "psi_baseline_deg": -78.0,
+        "baseline_change_deg": 2.0,
+        "psi_final_deg": -75.45,
+        "desired_change_deg": 5.0,
+        "change_deg": 4.55,
+        "error_deg": -0.45,
+        "within_limits": True,
+        "tolerance_deg": 0.5,
+        "realisation": "ideal",
+        "velocity_limits_rad_s": [R(100.0), R(100.0)],
+        "impulses": [
+            {  # the jump is within the limits, the velocity after it is not
+                "label": "first set",
+                "phi_deg": 30.0,
+                "impulse_Nms": [0.1, -0.2],
+                "active_velocity_jump_rad_s": [R(60.0), R(-20.0)],
+                "active_velocity_after_rad_s": [R(130.0), R(-20.0)],
+                "exceeds_velocity_limits": True,
+            },
+            {
+                "label": "braking set",
+                "phi_deg": 70.0,
+                "impulse_Nms": [0.1, 0.1],
+                "active_velocity_jump_rad_s": [R(-50.0), R(10.0)],
+                "active_velocity_after_rad_s": [R(10.0), R(5.0)],
+                "exceeds_velocity_limits": False,
+            },
+        ],
+        "online_decision_us": 30.0,
+        "online_decision_warm_us": 20.0,
+        "refine_ms": 10.0,
+        "library_size": 100,
+    }
+    m.update(over)
+    return m
+
+
+def test_the_limit_mark_says_it_is_the_velocity_after_the_set():
+    text = _summary(_metrics())
+    first = next(line for line in text.splitlines() if "first set" in line)
+    assert "exceeds the URDF velocity limits +-(100, 100) deg/s: velocities after it +130" in first
+    assert "its jumps" not in first  # the printed jumps are within the limits
+    braking = next(line for line in text.splitlines() if "braking set" in line)
+    assert "exceeds" not in braking
+
+
+def test_a_landing_within_the_tolerance_says_so():
+    m = _metrics()
+    assert missed_by(m) is None
+    assert "within the 0.5 deg tolerance of --within-limits" in _summary(m)
+
+
+def test_a_landing_beyond_the_tolerance_is_a_miss():
+    m = _metrics(change_deg=4.3, error_deg=-0.7)
+    assert missed_by(m) == 0.7
+    assert "MISSED: beyond the 0.5 deg tolerance of --within-limits" in _summary(m)
+    assert missed_by(_metrics(error_deg=-0.7, realisation="high-gain")) is None
+    assert missed_by(_metrics(error_deg=-9.0, tolerance_deg=None)) is None  # --no-refine
+
+
+def test_the_command_exits_1_on_a_miss_after_writing_its_outputs(tmp_path, monkeypatch, capsys):
+    import impctl.safe_fall.run as sf_run
+
+    m = _metrics(change_deg=4.3, error_deg=-0.7)
+    monkeypatch.setattr(sf_run, "run_safe_fall", lambda *a, **k: SimpleNamespace(metrics=m))
+    out = tmp_path / "fall.json"
+    rc = main(["safe-fall", "run", "humanoid7", "--change", "5", "--json", str(out)])
+    assert rc == 1 and out.is_file()
+    err = capsys.readouterr().err.strip()
+    assert err == (
+        "impctl: the fall misses the requested change +5.00 deg by 0.70 deg, beyond the plan's "
+        "0.5 deg tolerance"
+    )
