@@ -88,3 +88,35 @@ def test_the_command_exits_1_on_a_miss_after_writing_its_outputs(tmp_path, monke
         "impctl: the fall misses the requested change +5.00 deg by 0.70 deg, beyond the plan's "
         "0.5 deg tolerance"
     )
+
+
+def test_an_unreached_direction_is_said_as_changes_with_what_to_try():
+    """As on a quadruped stance: absolute directions only, before; now the change and a hint."""
+    from impctl.errors import UnreachableTargetError
+    from impctl.safe_fall.point_foot.nominal import change_not_reached
+
+    exc = UnreachableTargetError("fall direction -47.62 deg not reached", closest=-47.87)
+    out = change_not_reached("go2", R(-52.62), 5.0, exc)
+    text = str(out)
+    assert "requested change of fall direction +5.00 deg is not reached" in text
+    assert "the closest found is a change of +4.75 deg, 0.25 deg short" in text
+    assert "try --change +4.8" in text and "--state FILE" in text
+    assert out.closest == -47.87 and abs(out.closest_change - 4.75) < 1e-9
+
+
+def test_an_unreachable_change_of_humanoid7_names_the_closest_change():
+    import pytest
+
+    from impctl.errors import UnreachableTargetError
+    from impctl.robot.loading import load_robot
+    from impctl.safe_fall.point_foot.nominal import nominal_fall
+    from impctl.safe_fall.run import initial_state
+
+    robot = load_robot("humanoid7")
+    q0, v0 = initial_state(robot)
+    with pytest.raises(
+        UnreachableTargetError, match=r"change of fall direction \+170\.00 deg"
+    ) as ei:
+        nominal_fall(robot, q0, v0, 170.0)
+    assert ei.value.closest_change is not None and ei.value.closest_change < 170.0
+    assert f"try --change {ei.value.closest_change:+.1f}" in str(ei.value)

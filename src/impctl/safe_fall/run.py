@@ -27,7 +27,7 @@ from impctl.safe_fall.library.region import (
     region_from_meta,
 )
 from impctl.safe_fall.limits.within_limits import plan_within_limits
-from impctl.safe_fall.point_foot.nominal import default_fall_direction
+from impctl.safe_fall.point_foot.nominal import change_not_reached, default_fall_direction
 from impctl.safe_fall.point_foot.online import SafeFallPlanner, wrap_angle
 from impctl.safe_fall.point_foot.planner import SafeFallController, fall_metrics
 from impctl.safe_fall.point_foot.settings import settings_for
@@ -309,7 +309,11 @@ def run_safe_fall(
             )
         elif refine:
             t0 = time.perf_counter()
-            vp, shot, it, hist = planner.refine_best(q, v, target, vp)
+            try:
+                vp, shot, it, hist = planner.refine_best(q, v, target, vp)
+            except UnreachableTargetError as exc:
+                asked = math.degrees(wrap_angle(target - psi_def))
+                raise change_not_reached(robot.name, psi_def, asked, exc) from exc
             info.update(
                 refine_ms=(time.perf_counter() - t0) * 1e3,
                 refine_iterations=it,

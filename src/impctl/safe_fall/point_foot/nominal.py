@@ -55,12 +55,57 @@ def default_fall_direction(
     return planner.flow.psi(e.q), a.q, a.v
 
 
+def change_not_reached(
+    robot_name: str, psi_default: float, change_deg: float, exc: UnreachableTargetError
+) -> UnreachableTargetError:
+    """The shooting correction's refusal said as changes of the fall direction, with what to try.
+
+    Args:
+        robot_name: The robot's name.
+        psi_default: ψ of the default fall [rad].
+        change_deg: The requested change [deg].
+        exc: The refusal of :meth:`SafeFallPlanner.refine` (``closest``: ψ_E reached [deg]).
+
+    Returns:
+        An :class:`UnreachableTargetError` with ``closest`` (ψ_E [deg]) and ``closest_change``.
+    """
+    tol_deg = (SafeFallPlanner.refine.__kwdefaults__ or {}).get("tol_deg")
+    head = (
+        f"{robot_name}: the requested change of fall direction {change_deg:+.2f} deg is not reached"
+    )
+    if exc.closest is None:
+        return UnreachableTargetError(
+            f"{head}: no first impulse set found lands on the floor; try a smaller --change, "
+            "or another initial state (--state FILE, q_deg and v_deg_s)",
+            closest=None,
+        )
+    reached = math.degrees(wrap_angle(math.radians(exc.closest) - psi_default))
+    miss = reached - change_deg
+    return UnreachableTargetError(
+        f"{head}: the closest found is a change of {reached:+.2f} deg, {abs(miss):.2f} deg "
+        f"{'short' if abs(reached) < abs(change_deg) else 'off'}"
+        + (f" (tolerance {tol_deg:g} deg)" if tol_deg is not None else "")
+        + f"; try --change {reached:+.1f} or one nearer 0 (the default fall, psi = "
+        f"{math.degrees(psi_default) + 0.0:+.2f} deg), or another initial state (--state FILE)",
+        closest=exc.closest,
+        closest_change=reached,
+    )
+
+
 def nominal_fall(robot: Robot, q0: FloatArray, v0: FloatArray, change_deg: float) -> NominalFall:
-    """Solve the nominal fall for a change of direction (shooting from the state at A)."""
+    """Solve the nominal fall for a change of direction (shooting from the state at A).
+
+    Raises:
+        UnreachableTargetError: No fall from A lands on the requested direction (said as
+            changes from the default fall, the closest attached).
+    """
     planner = SafeFallPlanner(robot)
     psi_def, qA, vA = default_fall_direction(robot, q0, v0)
     target = wrap_angle(psi_def + math.radians(change_deg))
-    vp, shot, _, _ = planner.refine(qA, vA, target)
+    try:
+        vp, shot, _, _ = planner.refine(qA, vA, target)
+    except UnreachableTargetError as exc:
+        raise change_not_reached(robot.name, psi_def, change_deg, exc) from exc
     if shot.q_E is None or shot.v_E is None or shot.v_C is None:
         raise UnreachableTargetError(f"{robot.name}: the nominal fall does not reach the floor")
     return NominalFall(qA, vA, psi_def, target, shot.q_E, shot.v_E, shot.v_C[robot.active_idx], vp)
