@@ -302,14 +302,32 @@ def sidecar_text(
             "# relative mesh paths of the URDF start here",
             f"mesh_dir = {str(mesh_dir)!r}".replace("'", '"'),
         ]
+    parents = {str(j.find("parent").get("link")) for j in joints.values()}  # type: ignore[union-attr]
     summary: dict[str, object] = {
         "active": active,
         "locked": locked,
         "offset": offset,
         "offset_source": source,
         "nq": n,
+        # the moving joints between the root and the stance link (none: no leg to stand on)
+        "stance_leg": sorted(stance_path & set(moving)),
+        "chain_ends": [lk for lk in links if lk not in parents][:12],
     }
     return "\n".join(lines) + "\n", summary
+
+
+def _default_fall_problem(robot) -> str | None:  # noqa: ANN001 - a Robot
+    """Why the sidecar's push gives no fall to control (None: it falls from phi_A to phi_E)."""
+    from impctl.errors import ImpctlError
+    from impctl.safe_fall.point_foot.nominal import default_fall_direction
+    from impctl.safe_fall.run import initial_state
+
+    try:
+        q0, v0 = initial_state(robot)
+        default_fall_direction(robot, q0, v0)
+    except ImpctlError as exc:
+        return str(exc)
+    return None
 
 
 def _has_relative_meshes(urdf: Path) -> bool:
@@ -386,14 +404,35 @@ def init_robot(
         robot = Robot(t_urdf, load_sidecar(t_side), name=stem)  # must load as written
         phi, _ = robot.lean_line_angles(robot.neutral())
         summary["lean_deg"] = math.degrees(phi)
-        if math.degrees(phi) > STANDING_LEAN_DEG:
-            from impctl._urdf_checks import warn
+        from impctl._urdf_checks import warn
 
+        how = (
+            f"set [safe_fall] q0_deg and v0_deg_s in {side_out} (q = alpha, beta, gamma, "
+            f"{', '.join(summary['active'])}; degrees), or give a state file to "  # type: ignore[arg-type]
+            f"'impctl safe-fall run {urdf_out} --state FILE' (q_deg, v_deg_s)"
+        )
+        if not summary["stance_leg"]:
+            warn(
+                f"{src}: no moving joint lies between the root and --stance {stance}: the robot "
+                f"stands on its {stance} (a torso or pelvis, not a leg), and its fall is that of "
+                "a rigid block; name a foot with --stance (links that end a chain: "
+                + ", ".join(summary["chain_ends"])  # type: ignore[arg-type]
+                + ")"
+            )
+        if math.degrees(phi) > STANDING_LEAN_DEG:
             warn(
                 f"{src}: in the URDF's zero pose the robot does not stand on {stance}: its lean "
                 f"line is {math.degrees(phi):.1f} deg from the vertical (+z taken as up), so the "
-                "default push does not start a fall; set [safe_fall] q0_deg to a standing pose"
+                f"default push does not start a usable fall; {how}"
             )
+        else:
+            problem = _default_fall_problem(robot)
+            summary["default_fall"] = problem
+            if problem is not None:
+                warn(
+                    f"{src}: the default push (10 deg over the contact edge, 5 deg/s) gives no "
+                    f"usable fall: {problem.split(': ', 1)[0]}; {how}"
+                )
         if not same:
             os.replace(t_urdf, urdf_out)
         os.replace(t_side, side_out)

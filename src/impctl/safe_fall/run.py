@@ -72,8 +72,9 @@ def initial_state(robot: Robot, q_deg=None, v_deg_s=None) -> tuple[FloatArray, F
     vd = s.v0_deg_s if v_deg_s is None else v_deg_s
     if qd is None or vd is None:
         raise StateError(
-            f"no initial state for {robot.name}: give --state FILE (q_deg, v_deg_s) or set "
-            "[safe_fall] q0_deg and v0_deg_s in its sidecar"
+            f"no initial state for {robot.name}: set [safe_fall] q0_deg and v0_deg_s in its "
+            "sidecar, or give a state file ('impctl safe-fall run ROBOT --state FILE', with "
+            "q_deg and v_deg_s)"
         )
     qs = np.radians(np.asarray(qd, float))
     vs = np.radians(np.asarray(vd, float))

@@ -47,7 +47,10 @@ def default_fall_direction(
     if a is None:
         raise UnreachableTargetError(
             f"{robot.name} does not fall to phi_A = {planner.settings.phi_A_deg} deg from this "
-            "state within t_detect; no fall to control"
+            f"state within t_detect = {planner.settings.t_detect:g} s; no fall to control: "
+            "start it leaning further or faster ([safe_fall] q0_deg and v0_deg_s in its "
+            "sidecar, or a state file: 'impctl safe-fall run ROBOT --state FILE' with q_deg, "
+            "v_deg_s)"
         )
     e = planner.flow.to_phi(a.q, a.v, planner.phi_E, t_max=planner.settings.t_max)
     if e is None:
