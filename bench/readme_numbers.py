@@ -1,0 +1,282 @@
+"""The numbers README.md and docs/ quote, computed by impctl: ``docs/numbers.toml``.
+
+Each number has a key, a function computing it with impctl, the text it is quoted as and a
+cost. The README and docs quote a number as that text followed by its tag, an HTML comment that
+renders as nothing: ``G1 reaches −6.8°…+8.2°<!--#g1_within_limits_range-->``.
+``tests/test_readme_numbers.py`` checks every tag against ``docs/numbers.toml`` and recomputes
+the cheap numbers (seconds); the expensive ones (whole walks, reachable ranges of the
+example-robot-data humanoids) are recomputed here, on demand.
+
+Run (from the repository root)::
+
+    PYTHONPATH=src python bench/readme_numbers.py            # compute, print, compare with the file
+    PYTHONPATH=src python bench/readme_numbers.py --write    # ... and rewrite docs/numbers.toml
+    PYTHONPATH=src python bench/readme_numbers.py --cheap    # only the cheap ones
+
+``--write`` keeps the stored value of a number it did not compute (``--cheap``, ``--only``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import math
+import subprocess
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+ROOT = Path(__file__).resolve().parents[1]
+NUMBERS = ROOT / "docs" / "numbers.toml"
+#: The files whose tags are checked.
+DOCS = ("README.md", "docs/architecture.md", "docs/validation.md", "docs/policies.md")
+
+
+def _signed(x: float, digits: int = 1) -> str:
+    """``+8.2`` / ``−6.8`` (a minus sign, as the README writes it)."""
+    s = f"{x:+.{digits}f}"
+    return s.replace("-", "−")
+
+
+def _sci(x: float) -> str:
+    """``6.4e-9`` / ``−3.5e-14``: two significant digits, the README's style."""
+    mant, exp = f"{x:.1e}".split("e")
+    return f"{mant}e{int(exp)}".replace("-", "−", 1) if x < 0 else f"{mant}e{int(exp)}"
+
+
+# ---------------------------------------------------------------------------- computations
+
+
+def _within_limits_range(name: str) -> list[float]:
+    """The change of fall direction reachable within the URDF limits [deg] (``--within-limits``)."""
+    from impctl.robot import load_robot
+    from impctl.safe_fall.limits.within_limits import reachable_range_detail
+    from impctl.safe_fall.point_foot.nominal import default_fall_direction
+    from impctl.safe_fall.point_foot.online import SafeFallPlanner
+    from impctl.safe_fall.run import initial_state
+
+    robot = load_robot(name)
+    q0, v0 = initial_state(robot)
+    _, qA, vA = default_fall_direction(robot, q0, v0)
+    rr = reachable_range_detail(SafeFallPlanner(robot), qA, vA)
+    return [round(rr.min_change_deg, 4), round(rr.max_change_deg, 4)]
+
+
+@functools.cache
+def _scenario_metrics(scenario: str) -> dict[str, Any]:
+    from impctl.runners.scenario import load_scenario, run_scenario
+
+    result, _ = run_scenario(load_scenario(scenario))
+    return result.metrics
+
+
+def _walk_cost_of_transport(scenario: str, key: str = "cost_of_transport") -> float:
+    """Net C_mt (Eq. 1.1) of a closed-loop walk of a scenario (10 steps; ``key``: which walk)."""
+    return float(f"{_scenario_metrics(scenario)[key]:.4g}")
+
+
+def _lean_at_q0(name: str) -> float:
+    """The lean-line angle φ at the sidecar's initial state [deg] (Eqs. 5.3–5.4)."""
+    from impctl.robot import load_robot
+    from impctl.safe_fall.run import initial_state
+
+    robot = load_robot(name)
+    q0, _ = initial_state(robot)
+    phi, _ = robot.lean_line_angles(q0)
+    return round(math.degrees(phi), 4)
+
+
+def _gait_745() -> list[float]:
+    """Eq. (7.45)'s gait of the five-dof biped: a5, 𝒢, 𝒜, ℰ."""
+    from impctl.gait.design import design_for_robot
+    from impctl.robot import load_robot
+
+    p = design_for_robot(load_robot("biped5"))["parameters"]
+    return [round(float(p[k]), 6) for k in ("a5", "G", "A", "E")]
+
+
+def _reproduce_tally() -> list[int]:
+    """``viz/reproduce/report.json``: scenarios, checks within tolerance, checks, variant runs,
+    misses without a recorded finding."""
+    rep = json.loads((ROOT / "viz" / "reproduce" / "report.json").read_text(encoding="utf-8"))
+    records = rep["scenarios"]
+    n_var = sum(len(r.get("variant_runs", [])) for r in records)
+    return [
+        len(records),
+        int(rep["checks_passed"]),
+        int(rep["checks_total"]),
+        n_var,
+        int(rep["checks_unexplained"]),
+    ]
+
+
+def _tally_text(v: list[int]) -> str:
+    misses = "every miss a recorded finding" if v[4] == 0 else f"{v[4]} misses without a finding"
+    return f"{v[0]} scenarios, {v[1]}/{v[2]} checks within tolerance, {misses}; {v[3]} variant runs"
+
+
+def _tracked_reports() -> list[str]:
+    """The generated files under viz/ that git tracks (reports; figures and pages are not)."""
+    out = subprocess.run(
+        ["git", "ls-files", "viz"], cwd=ROOT, capture_output=True, text=True, check=True
+    ).stdout.split()
+    return sorted(p for p in out if not p.endswith(".py"))
+
+
+@dataclass(frozen=True)
+class Number:
+    """One quoted number: how it is computed, how it is written, what it costs."""
+
+    compute: Callable[[], Any]
+    text: Callable[[Any], str]
+    cheap: bool
+    how: str
+
+
+def _range_text(v: list[float]) -> str:
+    return f"{_signed(v[0])}°…{_signed(v[1])}°"
+
+
+REGISTRY: dict[str, Number] = {
+    "g1_within_limits_range": Number(
+        lambda: _within_limits_range("g1_29dof_rev_1_0"),
+        _range_text,
+        cheap=False,
+        how="reachable_range_detail from the sidecar's push, budget 10 x effort x 0.02 s",
+    ),
+    "talos_within_limits_range": Number(
+        lambda: _within_limits_range("talos_reduced"),
+        _range_text,
+        cheap=False,
+        how="reachable_range_detail from the sidecar's push, budget 10 x effort x 0.02 s",
+    ),
+    "biped5_walking_cmt": Number(
+        lambda: _walk_cost_of_transport("biped5_walking_closed_loop"),
+        _sci,
+        cheap=False,
+        how="metric cost_of_transport of impctl run biped5_walking_closed_loop",
+    ),
+    "biped5_walking_cmt_mass_error": Number(
+        lambda: _walk_cost_of_transport(
+            "biped5_walking_closed_loop", "cost_of_transport_mass_error"
+        ),
+        _sci,
+        cheap=False,
+        how="metric cost_of_transport_mass_error of impctl run biped5_walking_closed_loop",
+    ),
+    "swb_walking_cmt": Number(
+        lambda: _walk_cost_of_transport("swb_walking_closed_loop"),
+        _sci,
+        cheap=False,
+        how="metric cost_of_transport of impctl run swb_walking_closed_loop",
+    ),
+    "humanoid7_lean_at_q0": Number(
+        lambda: _lean_at_q0("humanoid7"),
+        lambda v: f"φ = {v:.1f}°",
+        cheap=True,
+        how="Robot.lean_line_angles at Eq. (5.18)'s q0",
+    ),
+    "gait_7_45": Number(
+        _gait_745,
+        lambda v: (
+            f"a5 = {_signed(v[0], 3)}, 𝒢 = {_signed(v[1], 3)}, 𝒜 = {v[2]:.3f}, ℰ = {v[3]:.3f}"
+        ),
+        cheap=True,
+        how="impctl gait design biped5 (design_for_robot)",
+    ),
+    "reproduce_tally": Number(
+        _reproduce_tally,
+        _tally_text,
+        cheap=True,
+        how="viz/reproduce/report.json (written by impctl reproduce --all)",
+    ),
+    "viz_tracked_reports": Number(
+        _tracked_reports,
+        lambda v: ", ".join(f"`{p}`" for p in v),
+        cheap=True,
+        how="git ls-files viz, without the scripts",
+    ),
+}
+
+
+# ---------------------------------------------------------------------------- the file
+
+
+def load_numbers(path: Path = NUMBERS) -> dict[str, dict[str, Any]]:
+    """The stored numbers: key -> {value, text, cheap, how}."""
+    return tomllib.loads(path.read_text(encoding="utf-8"))
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, str):
+        return json.dumps(v, ensure_ascii=False)
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    return repr(v)
+
+
+def render(values: dict[str, Any]) -> str:
+    """The text of docs/numbers.toml for ``values`` (key -> value), in the registry's order."""
+    lines = [
+        "# The numbers README.md and docs/ quote, each computed by impctl.",
+        "# Generated by `PYTHONPATH=src python bench/readme_numbers.py --write`: do not edit.",
+        "# Quoted as `text` followed by the tag <!--#KEY--> (checked by",
+        "# tests/test_readme_numbers.py, which also recomputes the cheap ones).",
+    ]
+    for key, num in REGISTRY.items():
+        v = values[key]
+        lines += [
+            "",
+            f"[{key}]",
+            f"value = {_toml_value(v)}",
+            f"text = {_toml_value(num.text(v))}",
+            f"cheap = {_toml_value(num.cheap)}",
+            f"how = {_toml_value(num.how)}",
+        ]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Compute the numbers, print them beside the stored ones; ``--write`` stores them."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--write", action="store_true", help="rewrite docs/numbers.toml")
+    ap.add_argument("--cheap", action="store_true", help="only the cheap numbers")
+    ap.add_argument("--only", nargs="+", metavar="KEY", choices=sorted(REGISTRY))
+    args = ap.parse_args(argv)
+    stored = load_numbers() if NUMBERS.is_file() else {}
+    values = {k: v["value"] for k, v in stored.items() if k in REGISTRY}
+    changed = []
+    for key, num in REGISTRY.items():
+        if (args.cheap and not num.cheap) or (args.only and key not in args.only):
+            continue
+        v = num.compute()
+        old = stored.get(key, {}).get("text")
+        mark = "" if old == num.text(v) else f"   (stored: {old})"
+        print(f"{key}: {num.text(v)}{mark}", flush=True)
+        if mark:
+            changed.append(key)
+        values[key] = v
+    missing = sorted(set(REGISTRY) - set(values))
+    if args.write:
+        if missing:
+            print(f"cannot write: not computed and not stored: {', '.join(missing)}")
+            return 1
+        NUMBERS.write_text(render(values), encoding="utf-8")
+        print(f"wrote {NUMBERS.relative_to(ROOT)}")
+    elif changed:
+        print(f"differ from docs/numbers.toml: {', '.join(changed)} (--write to store)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
