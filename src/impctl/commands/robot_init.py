@@ -30,6 +30,8 @@ if TYPE_CHECKING:  # pragma: no cover
     import numpy as np
     from numpy.typing import NDArray
 
+    from impctl.robot import Robot
+
     FloatArray = NDArray[np.float64]
 
 from impctl.errors import RobotNotFoundError, SidecarError
@@ -316,7 +318,7 @@ def sidecar_text(
     return "\n".join(lines) + "\n", summary
 
 
-def _default_fall_problem(robot) -> str | None:  # noqa: ANN001 - a Robot
+def _default_fall_problem(robot: Robot) -> str | None:
     """Why the sidecar's push gives no fall to control (None: it falls from phi_A to phi_E)."""
     from impctl.errors import ImpctlError
     from impctl.safe_fall.point_foot.nominal import default_fall_direction
