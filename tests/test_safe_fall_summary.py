@@ -100,7 +100,7 @@ def test_an_unreached_direction_is_said_as_changes_with_what_to_try():
     text = str(out)
     assert "requested change of fall direction +5.00 deg is not reached" in text
     assert "the closest found is a change of +4.75 deg, 0.25 deg short" in text
-    assert "try --change +4.8" in text and "--state FILE" in text
+    assert "try --change +4.7" in text and "--state FILE" in text  # towards 0, not past +4.75
     assert out.closest == -47.87 and abs(out.closest_change - 4.75) < 1e-9
 
 
@@ -119,4 +119,5 @@ def test_an_unreachable_change_of_humanoid7_names_the_closest_change():
     ) as ei:
         nominal_fall(robot, q0, v0, 170.0)
     assert ei.value.closest_change is not None and ei.value.closest_change < 170.0
-    assert f"try --change {ei.value.closest_change:+.1f}" in str(ei.value)
+    inside = math.trunc(ei.value.closest_change * 10) / 10
+    assert f"try --change {inside:+.1f}" in str(ei.value)

@@ -84,11 +84,12 @@ def change_not_reached(
         )
     reached = math.degrees(wrap_angle(math.radians(exc.closest) - psi_default))
     miss = reached - change_deg
+    inside = math.trunc(reached * 10.0) / 10.0  # rounded towards the default fall, not past it
     return UnreachableTargetError(
         f"{head}: the closest found is a change of {reached:+.2f} deg, {abs(miss):.2f} deg "
         f"{'short' if abs(reached) < abs(change_deg) else 'off'}"
         + (f" (tolerance {tol_deg:g} deg)" if tol_deg is not None else "")
-        + f"; try --change {reached:+.1f} or one nearer 0 (the default fall, psi = "
+        + f"; try --change {inside:+.1f} or one nearer 0 (the default fall, psi = "
         f"{math.degrees(psi_default) + 0.0:+.2f} deg), or another initial state (--state FILE)",
         closest=exc.closest,
         closest_change=reached,
