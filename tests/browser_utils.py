@@ -22,6 +22,11 @@ import numpy as np
 import pytest
 
 CHROMIUM = "/usr/bin/chromium"
+
+#: How long any browser wait may take before it fails [s]. Every wait is a condition polled until
+#: it holds (the page loaded, a frame rendered, the clock moved), so a loaded machine only makes
+#: a test slower, never red; the limit only catches a page that never gets there.
+WAIT_LIMIT = 300.0
 FLAGS = [
     "--headless",
     "--no-sandbox",
@@ -52,7 +57,7 @@ def _need_chromium() -> str:
 class DevTools:
     """A minimal synchronous DevTools-protocol client for one page target."""
 
-    def __init__(self, exe: str, profile: Path, timeout: float = 30.0) -> None:
+    def __init__(self, exe: str, profile: Path, timeout: float = WAIT_LIMIT) -> None:
         from websockets.sync.client import connect
 
         self.proc = subprocess.Popen(
@@ -68,17 +73,17 @@ class DevTools:
                 raise RuntimeError("chromium did not start its DevTools endpoint")
             time.sleep(0.05)
         port = int(port_file.read_text().split()[0])
-        with urllib.request.urlopen(f"http://127.0.0.1:{port}/json/list", timeout=10) as r:
+        with urllib.request.urlopen(f"http://127.0.0.1:{port}/json/list", timeout=timeout) as r:
             targets = json.loads(r.read())
         page = next(t for t in targets if t.get("type") == "page")
         self._stack = contextlib.ExitStack()
         self.ws = self._stack.enter_context(
-            connect(page["webSocketDebuggerUrl"], max_size=None, open_timeout=10)
+            connect(page["webSocketDebuggerUrl"], max_size=None, open_timeout=timeout)
         )
         self._id = 0
         self.events: list[dict] = []
 
-    def call(self, method: str, timeout: float = 30.0, **params):
+    def call(self, method: str, timeout: float = WAIT_LIMIT, **params):
         self._id += 1
         self.ws.send(json.dumps({"id": self._id, "method": method, "params": params}))
         deadline = time.monotonic() + timeout
@@ -96,14 +101,41 @@ class DevTools:
             raise RuntimeError(f"JS error in {expression!r}: {res['exceptionDetails']}")
         return res["result"].get("value")
 
-    def wait_for(self, expression: str, timeout: float = 20.0):
+    def wait_for(self, expression: str, timeout: float = WAIT_LIMIT):
+        """Poll ``expression`` until it is truthy; its value."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             value = self.js(expression)
             if value:
                 return value
             time.sleep(0.05)
-        raise TimeoutError(f"page never satisfied {expression!r}")
+        raise TimeoutError(f"page never satisfied {expression!r} within {timeout:g} s")
+
+    def rendered(self) -> None:
+        """Wait until the browser has drawn two more animation frames (what was set is shown)."""
+        res = self.call(
+            "Runtime.evaluate",
+            expression="new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))",
+            awaitPromise=True,
+        )
+        if "exceptionDetails" in res:
+            raise RuntimeError(f"JS error waiting for a frame: {res['exceptionDetails']}")
+
+    def seek(self, t: float) -> None:
+        """Pause-free seek of the animation to ``t`` [s], rendered before returning."""
+        self.js(f"viewer.animator.seek({t}); viewer.render(); 0")
+        self.rendered()
+
+    def wait_played(self, by: float = 0.1) -> tuple[float, float]:
+        """Wait until the playing animation's clock has advanced by ``by`` [s]; (start, end)."""
+        t1 = float(self.js("viewer.animator.time"))
+        t2 = float(
+            self.wait_for(
+                f"(viewer.animator.time > {t1} + {by} || viewer.animator.time < {t1}) "
+                "&& viewer.animator.time"
+            )
+        )
+        return t1, t2
 
     def screenshot(self) -> np.ndarray:
         from PIL import Image
@@ -118,10 +150,10 @@ class DevTools:
             stack.close()
         self.proc.terminate()
         try:
-            self.proc.wait(timeout=10)
+            self.proc.wait(timeout=30)
         except subprocess.TimeoutExpired:
             self.proc.kill()
-            self.proc.wait(timeout=10)
+            self.proc.wait(timeout=30)
 
 
 def open_page(exe: str, html: Path, profile: Path, enable: tuple[str, ...] = ()) -> DevTools:

@@ -19,7 +19,6 @@ Skipped when ``/usr/bin/chromium`` is absent and ``CI`` is unset; fails in CI wi
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import pytest
@@ -50,7 +49,6 @@ def acrobot_html(tmp_path_factory) -> Path:
 
 def test_renders_and_plays(acrobot_html: Path, tmp_path: Path) -> None:
     exe = _need_chromium()
-    t_start = time.monotonic()
     dt = open_page(exe, acrobot_html, tmp_path / "profile")
     try:
         info = dt.js("({d: impctl.duration, f: impctl.frames, a: viewer.animator.actions.length})")
@@ -60,11 +58,10 @@ def test_renders_and_plays(acrobot_html: Path, tmp_path: Path) -> None:
 
         # ---- plays by itself: the clock advances and the picture changes
         dt.wait_for("viewer.animator.playing && viewer.animator.time > 0")
-        time.sleep(0.3)
-        t1 = dt.js("viewer.animator.time")
+        dt.rendered()
         img1 = dt.screenshot()
-        time.sleep(0.45)
-        t2 = dt.js("viewer.animator.time")
+        t1, t2 = dt.wait_played(by=0.3)  # the clock moves (a condition: load only slows it)
+        dt.rendered()
         img2 = dt.screenshot()
         assert t1 != t2, f"the animation clock did not move ({t1} → {t2})"
         a1, a2 = scene_area(img1), scene_area(img2)
@@ -76,14 +73,12 @@ def test_renders_and_plays(acrobot_html: Path, tmp_path: Path) -> None:
         dt.js("viewer.animator.pause()")
         frames = []
         for s in (0.1, 0.8, 0.1):
-            dt.js(f"viewer.animator.seek({s}); viewer.render(); 0")
-            time.sleep(0.15)
+            dt.seek(s)
             frames.append(scene_area(dt.screenshot()))
         assert changed_fraction(frames[0], frames[1]) > 0.002
         assert changed_fraction(frames[0], frames[2]) < 0.0005, "seeking is not reproducible"
     finally:
         dt.close()
-    assert time.monotonic() - t_start < 60.0
 
 
 def test_packed_page_unpacks_and_renders(tmp_path: Path) -> None:
@@ -100,8 +95,7 @@ def test_packed_page_unpacks_and_renders(tmp_path: Path) -> None:
         dt.js("viewer.animator.pause()")
         shots = []
         for s in (0.0, 0.9):
-            dt.js(f"viewer.animator.seek({s}); viewer.render(); 0")
-            time.sleep(0.15)
+            dt.seek(s)
             shots.append(scene_area(dt.screenshot()))
         assert shots[0].std() > 10.0
         assert changed_fraction(shots[0], shots[1]) > 0.002

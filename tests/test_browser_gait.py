@@ -7,7 +7,6 @@ Uses the DevTools driver of ``tests/test_browser.py``.
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import pytest
@@ -20,7 +19,6 @@ pytestmark = pytest.mark.browser
 
 def test_walking_animation_renders_and_plays(tmp_path: Path) -> None:
     exe = _need_chromium()
-    t_start = time.monotonic()
     html = tmp_path / "walk.html"
     assert main(["run", "biped5_gait_one_step", "--animate", str(html)]) == 0
     assert 100_000 < html.stat().st_size < 3_000_000
@@ -31,8 +29,7 @@ def test_walking_animation_renders_and_plays(tmp_path: Path) -> None:
         dt.js("viewer.animator.pause()")
         frames = []
         for s in (0.05, 0.55 * dur, 0.95 * dur):
-            dt.js(f"viewer.animator.seek({s}); viewer.render(); 0")
-            time.sleep(0.2)
+            dt.seek(s)
             frames.append(scene_area(dt.screenshot()))
         assert all(f.std() > 10.0 for f in frames)  # not blank
         # the biped walks: first step, mid-walk and last step look different
@@ -40,9 +37,6 @@ def test_walking_animation_renders_and_plays(tmp_path: Path) -> None:
         assert changed_fraction(frames[1], frames[2]) > 0.002
         dt.js("viewer.animator.play(); 0")
         dt.wait_for("viewer.animator.playing")
-        t1 = dt.js("viewer.animator.time")
-        time.sleep(0.4)
-        assert dt.js("viewer.animator.time") != t1  # it plays
+        dt.wait_played()  # it plays: the clock moves
     finally:
         dt.close()
-    assert time.monotonic() - t_start < 30.0

@@ -7,7 +7,6 @@ impulse flashes, lean line, ground, direction arrows).
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import pytest
@@ -45,15 +44,12 @@ def test_safe_fall_animation_renders_and_plays(tmp_path: Path) -> None:
         dt.js("viewer.animator.pause()")
         frames = []
         for s in (0.05, 0.8 * dur):
-            dt.js(f"viewer.animator.seek({s}); viewer.render(); 0")
-            time.sleep(0.2)
+            dt.seek(s)
             frames.append(scene_area(dt.screenshot()))
         assert frames[0].std() > 10.0 and frames[1].std() > 10.0  # not blank
         assert changed_fraction(frames[0], frames[1]) > 0.002  # standing vs. falling
         dt.js("viewer.animator.play(); 0")
         dt.wait_for("viewer.animator.playing")
-        t1 = dt.js("viewer.animator.time")
-        time.sleep(0.4)
-        assert dt.js("viewer.animator.time") != t1  # it plays
+        dt.wait_played()  # it plays: the clock moves
     finally:
         dt.close()

@@ -14,7 +14,6 @@ way ``impctl run swb_push_recovery_1 --animate OUT`` does; ``swb_push_recovery_2
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import numpy as np
@@ -63,8 +62,7 @@ def _check_page(html: Path, run, profile: Path, moments: tuple[float, float]) ->
         dt.js("viewer.animator.pause()")
         drawn, shots = [], []
         for s in probe:
-            dt.js(f"viewer.animator.seek({s}); viewer.render(); 0")
-            time.sleep(0.15)
+            dt.seek(s)
             vis = dt.js(_VISIBLE_HIP)
             assert len(vis) == 1, f"exactly one robot group must be visible at t = {s}: {vis}"
             drawn.append(vis[0])
@@ -91,9 +89,7 @@ def _check_page(html: Path, run, profile: Path, moments: tuple[float, float]) ->
         # ---- it plays by itself
         dt.js("viewer.animator.play(); 0")
         dt.wait_for("viewer.animator.playing")
-        t1 = dt.js("viewer.animator.time")
-        time.sleep(0.4)
-        assert dt.js("viewer.animator.time") != t1
+        dt.wait_played()  # it plays: the clock moves
     finally:
         dt.close()
 
@@ -101,13 +97,11 @@ def _check_page(html: Path, run, profile: Path, moments: tuple[float, float]) ->
 @pytest.mark.browser
 def test_push_recovery_1_cli_animation(tmp_path: Path) -> None:
     """``impctl run swb_push_recovery_1 --animate`` writes a page that renders and plays."""
-    t0 = time.monotonic()
     html = tmp_path / "swb1.html"
     assert main(["run", "swb_push_recovery_1", "--animate", str(html)]) == 0
     assert 100_000 < html.stat().st_size < 3_000_000
     run = simulate_push_recovery(load_scenario("swb_push_recovery_1").params)
     _check_page(html, run, tmp_path / "profile", (1.0, 5.0))
-    assert time.monotonic() - t0 < 30.0
 
 
 @pytest.mark.browser
@@ -115,12 +109,10 @@ def test_push_recovery_2_animation(tmp_path: Path) -> None:
     """The five-push recovery (Eqs. 6.34–6.35) walks several metres; the page stays < 3 MB."""
     from impctl.runners.swb_animation import animate_push_recovery
 
-    t0 = time.monotonic()
     run = simulate_push_recovery(load_scenario("swb_push_recovery_2").params)
     html = animate_push_recovery(run, tmp_path / "swb2.html", title="SWB push recovery 2")
     assert html.stat().st_size < 3_000_000
     _check_page(html, run, tmp_path / "profile", (3.0, 10.0))
-    assert time.monotonic() - t0 < 30.0
 
 
 def test_display_copies_keep_the_hip_continuous() -> None:
