@@ -104,6 +104,7 @@ def test_push_recovery_1_cli_animation(tmp_path: Path) -> None:
     _check_page(html, run, tmp_path / "profile", (1.0, 5.0))
 
 
+@pytest.mark.slow
 @pytest.mark.browser
 def test_push_recovery_2_animation(tmp_path: Path) -> None:
     """The five-push recovery (Eqs. 6.34–6.35) walks several metres; the page stays < 3 MB."""

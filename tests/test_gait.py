@@ -261,6 +261,7 @@ def test_swb_whatif_torso_com_reproduces_fig_7_3():
     assert res == {0.10: False, 0.08: False, 0.06: True, 0.0: True}
 
 
+@pytest.mark.slow
 def test_swb_gait_variant_torso_com_at_d_t():
     """The scenario's variant (COM 0.307 m from the hip) reproduces every check of Fig. 7.3; the
     default (Appendix B as printed) misses exactly the threshold checks (its findings)."""

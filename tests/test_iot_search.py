@@ -28,6 +28,7 @@ def stable_search():
     )
 
 
+@pytest.mark.slow
 def test_search_finds_the_seed_point_and_every_reported_point_is_demp(stable_search):
     a, b, c, res = stable_search
     assert res.is_feasible(0.75, 0.75, a, b, c)

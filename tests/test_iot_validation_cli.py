@@ -174,7 +174,12 @@ def test_cli_search_unstable_without_stabilise_exit_2(capsys):
     assert "not Hurwitz" in capsys.readouterr().err
 
 
-SCENARIOS = ["iot_example_8_2_1", "iot_table_8_1", "iot_nmp_stable", "iot_nmp_unstable"]
+SCENARIOS = [
+    "iot_example_8_2_1",
+    "iot_table_8_1",
+    pytest.param("iot_nmp_stable", marks=pytest.mark.slow),
+    "iot_nmp_unstable",
+]
 
 
 @pytest.mark.parametrize("name", SCENARIOS)

@@ -301,6 +301,7 @@ def test_contact_model_refuses_a_non_positive_time_constant_or_step():
         build_contact_model(robot, detectors=False, timestep=math.nan)
 
 
+@pytest.mark.slow
 def test_contact_feasible_request_outside_its_range_is_one_line_exit_2(capsys):
     """+30 deg on humanoid7_foot cannot stay in the mu = 0.8 cone up to phi = 31 deg."""
     argv = ["safe-fall", "validate", "humanoid7_foot", "--change", "30", "--contact-feasible",

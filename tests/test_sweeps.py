@@ -123,6 +123,7 @@ def test_bad_saturation_arguments():
         tune_impulsive_pumping(0, workers=1)
 
 
+@pytest.mark.slow
 def test_peak_torque_sweep_one_scenario():
     rows = peak_torque_sweep(["pendubot_p2_swingup"], (10.0,), workers=1)
     assert [r["mode"] for r in rows] == ["ideal", "high-gain", "saturated", "saturated"]

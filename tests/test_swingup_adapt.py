@@ -179,6 +179,7 @@ def _plant_apex_deficits(mode: str, seed: int, t_end: float) -> list[float]:
     return [e_up - plant.energy(res.q[i], res.v[i]) for i in idx if res.t[i] > 3.0]
 
 
+@pytest.mark.slow
 def test_apex_rule_brings_the_real_orbit_to_the_upright_where_the_fixed_target_stalls():
     """Plant seed 2 (E_up = 46.37 J, model 49.05 J), 1 ms ZOH, σ = 0.002 rad, capture off.
 

@@ -75,6 +75,7 @@ def test_held_joint_stays_put_on_a_perturbed_plant_where_eq_3_6_lets_it_drift(ac
     assert drift[False] < 0.005  # held by feedback: it stays within 0.3°
 
 
+@pytest.mark.slow
 def test_deficit_strokes_finish_a_one_joule_regulation_the_seeds_strokes_do_not(acrobot):
     """On the model itself (1 ms, 125 N·m pulses), from θ1 = 0 swinging with E = E_des − 1 J:
     deficit strokes finish the regulation (|E − E_des| < δ, elbow within 1.5 α of 0) within
@@ -166,6 +167,7 @@ def test_default_scenarios_keep_the_seeds_laws():
     assert not sf.stages["storage"].stall_exit and len(sf.staged.stages) == 2
 
 
+@pytest.mark.slow
 def test_acrobot_b_lever_rescues_a_perturbed_run_that_fails_without_it():
     """Seed 0 of the robustness table (1 ms, σ = 0.002 rad, 125 N·m): with identification
     and the apex rule alone still regulating at 8 s (and at the scenario's t_end = 16 s);
@@ -178,6 +180,7 @@ def test_acrobot_b_lever_rescues_a_perturbed_run_that_fails_without_it():
     assert on["peak_torque_Nm"] <= 125.0 + 1e-9
 
 
+@pytest.mark.slow
 def test_xin_kaneda_lever_rescues_a_perturbed_run_that_fails_without_it():
     """Seed 3 (1 ms, σ = 0.002 rad, 200 N·m): with the identified energy alone the storage
     law is still stalled at 12 s (and at the scenario's t_end = 20 s); with the stall exit to
@@ -191,6 +194,7 @@ def test_xin_kaneda_lever_rescues_a_perturbed_run_that_fails_without_it():
     assert on["peak_torque_Nm"] <= 200.0 + 1e-9
 
 
+@pytest.mark.slow
 def test_pendubot_deficit_strokes_rescue_a_run_the_held_joint_alone_does_not():
     """Seed 4 (1 ms, σ = 0.002 rad, 30 N·m, identification + apex rule, link 1 held by
     feedback, settled pulses): the seed's α = 0.175 rad maneuvers are still regulating at

@@ -41,6 +41,7 @@ def heavy(biped5, design) -> WalkResult:
     return walk(design, SDOT, n_steps=10, plants=[perturbed_masses(biped5, 1.01)], omega=120.0)
 
 
+@pytest.mark.slow
 def test_nominal_walk_completes_ten_steps_on_the_gait(nominal: WalkResult, design) -> None:
     assert nominal.steps_completed == 10 and nominal.stop_reason == "steps done"
     s_f = design.steps[0].s_f
@@ -57,6 +58,7 @@ def test_nominal_walk_completes_ten_steps_on_the_gait(nominal: WalkResult, desig
     assert nominal.steps[-1].sdot_minus == pytest.approx(SDOT, abs=1e-5)
 
 
+@pytest.mark.slow
 def test_mass_error_slows_the_walk_down(heavy: WalkResult) -> None:
     assert heavy.steps_completed == 10
     losses = heavy.impact_losses()
@@ -183,6 +185,7 @@ def swb():
     return load_robot("swb_ch7")
 
 
+@pytest.mark.slow
 def test_swb_walk_completes_ten_steps_without_impacts(swb) -> None:
     step = swb_step(math.radians(22.5), 0.0)  # Eqs. (7.26)-(7.27), A = 0 (Figs. 7.4-7.5)
     res = walk(GaitDesign("swb", [step], [swb]), math.radians(45.0), n_steps=10, omega=120.0)

@@ -71,6 +71,7 @@ def _check_limits(robot, planner, qA, vA, v_plus) -> None:
     assert np.all(np.abs(impulse_vector(pc, shot.v_C, shot.v_D)) <= budget * (1 + tol))
 
 
+@pytest.mark.slow
 def test_range_brackets_no_impulse_and_is_nontrivial(g1, g1_range) -> None:
     robot, planner, psi_def, qA, vA = g1
     rr = g1_range
@@ -110,6 +111,7 @@ def test_target_inside_the_range_is_reached_within_limits(g1, g1_range) -> None:
     assert math.degrees(planner.shoot(qA, res.v_plus).psi_E) == pytest.approx(res.psi_deg, abs=1e-9)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("side", [+1, -1])
 def test_target_outside_the_range_raises_with_the_edge(g1, g1_range, side) -> None:
     robot, planner, psi_def, qA, vA = g1
@@ -284,6 +286,7 @@ def h7():
     return robot, SafeFallPlanner(robot), psi_def, qA, vA, q0, v0
 
 
+@pytest.mark.slow
 def test_contact_feasible_plan_keeps_the_pivot_in_the_cone_and_the_plain_one_does_not(h7) -> None:
     """humanoid7_foot, +10 deg, mu = 0.8 up to phi = 40 deg, checked on the simulated fall."""
     from impctl.safe_fall.limits.contact_check import (
