@@ -55,6 +55,13 @@ def _blocked_env(tmp_path: Path) -> tuple[dict[str, str], Path]:
     return env, log
 
 
+def _run(args: list[str], env: dict[str, str], cwd: Path) -> subprocess.CompletedProcess[str]:
+    """``python ARGS`` under the blocker, in ``cwd``."""
+    return subprocess.run(
+        [sys.executable, *args], env=env, capture_output=True, text=True, timeout=300, cwd=cwd
+    )
+
+
 def _attempts(log: Path) -> list[str]:
     return sorted(set(log.read_text().split())) if log.exists() else []
 
@@ -66,13 +73,7 @@ def test_every_blocked_name_is_a_declared_extra():
 def test_the_blocker_catches_a_real_import(tmp_path):
     """The check can fail: a module that does import MuJoCo is caught."""
     env, log = _blocked_env(tmp_path)
-    r = subprocess.run(
-        [sys.executable, "-c", "import impctl.safe_fall.floor.mujoco_model"],
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    r = _run(["-c", "import impctl.safe_fall.floor.mujoco_model"], env, tmp_path)
     assert r.returncode != 0
     assert "mujoco" in _attempts(log)
 
@@ -102,14 +103,7 @@ json.dump(codes, sys.stderr)
 
 def test_import_and_every_help_import_no_extra(tmp_path):
     env, log = _blocked_env(tmp_path)
-    r = subprocess.run(
-        [sys.executable, "-c", _WALK],
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=300,
-        cwd=tmp_path,
-    )
+    r = _run(["-c", _WALK], env, tmp_path)
     assert r.returncode == 0, r.stderr[-2000:]
     codes = json.loads(r.stderr.strip().splitlines()[-1])
     assert len(codes) > 15, codes  # the walk reached the subcommands
@@ -132,14 +126,7 @@ def test_readme_main_job_on_a_core_install(tmp_path):
     assert "pip install -e ." in install and job.strip().startswith("impctl safe-fall run")
     argv = shlex.split(job)[1:]
     env, log = _blocked_env(tmp_path)
-    r = subprocess.run(
-        [sys.executable, "-m", "impctl", *argv],
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=300,
-        cwd=tmp_path,
-    )
+    r = _run(["-m", "impctl", *argv], env, tmp_path)
     assert r.returncode == 0, r.stderr[-2000:]
     page = tmp_path / argv[argv.index("--animate") + 1]
     assert page.stat().st_size > 100_000 and b"</html>" in page.read_bytes()[-2000:]
@@ -175,14 +162,7 @@ def test_a_missing_extra_is_one_line_exit_2_nothing_written(tmp_path, argv, need
     out = tmp_path / "out"
     out.mkdir()
     extra = ["--json", "r.json"] if argv[1] != "plan" else ["--out", "lib.npz"]
-    r = subprocess.run(
-        [sys.executable, "-m", "impctl", *argv, *extra],
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=300,
-        cwd=out,
-    )
+    r = _run(["-m", "impctl", *argv, *extra], env, out)
     assert r.returncode == 2, r.stderr[-2000:]
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("impctl: "), r.stderr
