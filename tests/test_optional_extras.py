@@ -119,12 +119,23 @@ def _readme_main_command() -> str:
     return r.stdout.strip()
 
 
-def test_readme_main_job_on_a_core_install(tmp_path):
-    """The README's main command (after its install step) runs with every extra missing."""
+def _readme_main_job() -> list[str]:
     line = _readme_main_command()
     install, _, job = line.partition("&&")
     assert "pip install -e ." in install and job.strip().startswith("impctl safe-fall run")
-    argv = shlex.split(job)[1:]
+    return shlex.split(job)[1:]
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        pytest.param(_readme_main_job(), id="readme-main-job"),
+        pytest.param(["run", "safe_fall_humanoid7", "--animate", "run.html"], id="run-animate"),
+    ],
+)
+def test_the_main_job_runs_on_a_core_install(tmp_path, argv):
+    """The README's main command (after its install step), and the safe-fall scenario's
+    animation, run with every optional extra missing."""
     env, log = _blocked_env(tmp_path)
     r = _run(["-m", "impctl", *argv], env, tmp_path)
     assert r.returncode == 0, r.stderr[-2000:]
