@@ -61,3 +61,13 @@ def test_depends_on_must_list_key_names(tmp_path):
     p.write_text(text.replace("depends_on = []", "depends_on = 3"), encoding="utf-8")
     with pytest.raises(ScenarioError, match="depends_on must be a list"):
         load_scenario(p)
+
+
+def test_depends_on_must_name_parameters(tmp_path):
+    text = (SCENARIOS / "iot_example_8_2_1.toml").read_text(encoding="utf-8")
+    p = tmp_path / "bad.toml"
+    p.write_text(text.replace("depends_on = []", 'depends_on = ["delat"]'), encoding="utf-8")
+    with pytest.raises(
+        ScenarioError, match=r"depends_on names unknown keys delat; keys are: .*delta"
+    ):
+        load_scenario(p)

@@ -279,6 +279,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         _check_expectation(p, str(metric), spec)
     findings = _parse_findings(p, raw.get("findings", {}), expected)
     params = dict(raw.get("params", {}))
+    _check_depends_on(p, expected, params, str(raw["runner"]))
     variants = _parse_variants(p, raw.get("variants", {}), params)
     return Scenario(
         name=str(raw.get("name", p.stem)),
@@ -369,6 +370,28 @@ def _parse_findings(
             )
         out[metric] = {str(k): str(v) for k, v in spec.items()}
     return out
+
+
+def _check_depends_on(
+    p: Path, expected: Mapping[str, Any], params: Mapping[str, Any], runner: str
+) -> None:
+    """``depends_on`` names keys of ``[params]`` or of the runner's declaration."""
+    named = {k for spec in expected.values() for k in spec.get("depends_on", ())}
+    if not named - set(params):
+        return
+    from impctl.runners.params import declaration_for
+
+    decl = declaration_for(runner)
+    known = set(params) | ({d.name for d in decl} if decl else set())
+    for metric, spec in expected.items():
+        unknown = sorted(set(spec.get("depends_on", ())) - known)
+        if unknown:
+            raise ScenarioError(
+                f"scenario file {p}: [expected.{metric}] depends_on names unknown keys "
+                + ", ".join(unknown)
+                + "; keys are: "
+                + ", ".join(sorted(known))
+            )
 
 
 def _check_expectation(p: Path, metric: str, spec: Mapping[str, Any]) -> None:
