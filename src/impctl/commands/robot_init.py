@@ -92,21 +92,17 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
 
 
 def _resolve_urdf(spec: str) -> Path:
-    from impctl.robot.sources import example_robot_data_urdfs
+    """The URDF of a path or a robot name, by :func:`impctl.robot.loading.resolve_urdf`'s rule."""
+    from impctl.robot.loading import resolve_urdf
 
-    p = Path(spec)
     try:
-        if p.is_file():
-            return p
+        return resolve_urdf(spec)
+    except RobotNotFoundError:
+        raise
     except OSError as exc:  # e.g. a name too long for the file system
         raise RobotNotFoundError(
             f"URDF {spec[:60]!r}...: not a usable path ({exc.strerror})"
         ) from exc
-    urdfs = example_robot_data_urdfs()
-    if spec in urdfs:
-        return urdfs[spec]
-    hint = f"; example-robot-data names: {', '.join(sorted(urdfs))}" if urdfs else ""
-    raise RobotNotFoundError(f"URDF {spec!r} not found: give a URDF path{hint}")
 
 
 def _floats(text: str, what: str) -> FloatArray:

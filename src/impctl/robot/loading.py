@@ -15,6 +15,7 @@ from impctl.robot.sources import EXAMPLE_ROBOT_DATA, bundled_robots, example_rob
 
 __all__ = [
     "load_robot",
+    "resolve_urdf",
     "rerooted_urdf_path",
     "load_rerooted",
 ]
@@ -103,6 +104,19 @@ def _resolve(spec: str | Path) -> tuple[Path, Path | None]:
     raise RobotNotFoundError(
         f"unknown robot {s!r}: not a URDF path; known robots are: {valid}{more}"
     )
+
+
+def resolve_urdf(spec: str | Path) -> Path:
+    """The URDF file a robot spec names: a path, a bundled or an example-robot-data name.
+
+    A spec spelt as a path (a ``/``, a leading ``.`` or ``~``, a ``.urdf`` suffix) is a path; a
+    bare word is a robot name, and only otherwise a file of that name here; a name that is also
+    a file or folder here is used as the name, with a warning naming both.
+
+    Raises:
+        RobotNotFoundError: Neither (the message lists the known robots).
+    """
+    return _resolve(spec)[0]
 
 
 def load_robot(
