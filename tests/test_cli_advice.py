@@ -1,16 +1,17 @@
 """What a message advises must be accepted by the command it is raised under.
 
 Every one-line message impctl can print under a command -- an exception raised, a
-``parser.error``, a warning, an ``impctl: ...`` line on stderr -- that names a ``--flag``
-must name a flag of that command's parser, or of the command it names itself
+``parser.error`` or ``ArgumentTypeError``, a warning, an ``impctl: ...`` line on stderr -- that
+names a ``--flag`` must name a flag of that command's parser, or of the command it names itself
 (``'impctl safe-fall plan ... --range LO HI'``). The test finds the messages in the source
 (``src/impctl/commands/`` and ``src/impctl/safe_fall/``, plus the shared command-line helpers)
-and the commands they can be raised under from a name-based call graph: a command's roots
-are its handler (``func``) and its arguments' types; a function reaches every impctl
-function or class it names. That over-approximates (a common method name reaches every
-method of that name), which errs on the side of checking a message under more commands.
+and the commands they can be raised under from a call graph of impctl's functions: a command's
+roots are its handler (``func``) and its arguments' types; a name resolves through the module's
+imports, ``self.m`` to the class's method, any other ``obj.m`` to every method ``m`` of a module
+the command has loaded. That over-approximates (a branch taken only for one command's data is
+reached for all of them), which errs on the side of checking a message under more commands;
+the few such branches are listed, with the reason, in ``ONLY_UNDER``.
 """
-
 from __future__ import annotations
 
 import argparse
