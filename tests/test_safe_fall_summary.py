@@ -121,3 +121,12 @@ def test_an_unreachable_change_of_humanoid7_names_the_closest_change():
     assert ei.value.closest_change is not None and ei.value.closest_change < 170.0
     inside = math.trunc(ei.value.closest_change * 10) / 10
     assert f"try --change {inside:+.1f}" in str(ei.value)
+
+
+def test_the_command_refuses_an_unreachable_change_in_one_line_naming_the_change(tmp_path, capsys):
+    out = tmp_path / "fall.json"
+    rc = main(["safe-fall", "run", "humanoid7", "--change", "170", "--json", str(out)])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and not out.exists()
+    assert err.startswith("impctl: humanoid7: the requested change of fall direction +170.00")
+    assert "\n" not in err and "try --change" in err
