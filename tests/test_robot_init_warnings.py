@@ -51,7 +51,7 @@ def test_standing_on_the_pelvis_is_warned_with_the_feet_to_choose(tmp_path, caps
     err = capsys.readouterr().err
     assert rc == 0, err
     assert "no moving joint lies between the root and --stance pelvis" in err
-    assert "links that end a chain: l_leg, r_leg" in err
+    assert "the lowest links ending a chain: l_leg, r_leg" in err
     capsys.readouterr()
     rc = main(["robot", "init", str(urdf), "--stance", "l_leg", "--out", str(tmp_path / "o2")])
     assert rc == 0 and "no moving joint" not in capsys.readouterr().err

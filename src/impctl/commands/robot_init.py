@@ -309,7 +309,11 @@ def sidecar_text(
         "nq": n,
         # the moving joints between the root and the stance link (none: no leg to stand on)
         "stance_leg": sorted(stance_path & set(moving)),
-        "chain_ends": [lk for lk in links if lk not in parents][:12],
+        # the links ending a chain, lowest first in the zero pose (feet before hands and sensors)
+        "chain_ends": sorted(
+            (lk for lk in links if lk not in parents and model.existFrame(lk)),
+            key=lambda lk: float(data.oMf[model.getFrameId(lk)].translation[2]),
+        )[:4],
     }
     return "\n".join(lines) + "\n", summary
 
@@ -413,7 +417,7 @@ def init_robot(
             warn(
                 f"{src}: no moving joint lies between the root and --stance {stance}: the robot "
                 f"stands on its {stance} (a torso or pelvis, not a leg), and its fall is that of "
-                "a rigid block; name a foot with --stance (links that end a chain: "
+                "a rigid block; name a foot with --stance (the lowest links ending a chain: "
                 + ", ".join(summary["chain_ends"])  # type: ignore[arg-type]
                 + ")"
             )
