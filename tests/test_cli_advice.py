@@ -12,6 +12,7 @@ the command has loaded. That over-approximates (a branch taken only for one comm
 reached for all of them), which errs on the side of checking a message under more commands;
 the few such branches are listed, with the reason, in ``ONLY_UNDER``.
 """
+
 from __future__ import annotations
 
 import argparse
