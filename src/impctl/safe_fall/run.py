@@ -27,7 +27,7 @@ from impctl.safe_fall.library.region import (
     region_from_meta,
 )
 from impctl.safe_fall.limits.within_limits import plan_within_limits
-from impctl.safe_fall.point_foot.nominal import default_fall_direction
+from impctl.safe_fall.point_foot.nominal import change_not_reached, default_fall_direction
 from impctl.safe_fall.point_foot.online import SafeFallPlanner, wrap_angle
 from impctl.safe_fall.point_foot.planner import SafeFallController, fall_metrics
 from impctl.safe_fall.point_foot.settings import settings_for
@@ -72,8 +72,9 @@ def initial_state(robot: Robot, q_deg=None, v_deg_s=None) -> tuple[FloatArray, F
     vd = s.v0_deg_s if v_deg_s is None else v_deg_s
     if qd is None or vd is None:
         raise StateError(
-            f"no initial state for {robot.name}: give --state FILE (q_deg, v_deg_s) or set "
-            "[safe_fall] q0_deg and v0_deg_s in its sidecar"
+            f"no initial state for {robot.name}: set [safe_fall] q0_deg and v0_deg_s in its "
+            "sidecar, or give a state file ('impctl safe-fall run ROBOT --state FILE', with "
+            "q_deg and v_deg_s)"
         )
     qs = np.radians(np.asarray(qd, float))
     vs = np.radians(np.asarray(vd, float))
@@ -145,6 +146,21 @@ class SafeFallRun:
     metrics: dict[str, Any]
     library: Library | None = None
     notes: list[str] = field(default_factory=list)
+
+
+def _tolerance_deg(within_limits: bool, refine: bool) -> float | None:
+    """The landing tolerance [deg] of the planner that chose the first set (None: no correction).
+
+    Read from the defaults of :meth:`SafeFallPlanner.refine` and :func:`plan_within_limits`
+    (``tol_deg``), the values :func:`run_safe_fall` runs them with.
+    """
+    import inspect
+
+    if within_limits:
+        return float(inspect.signature(plan_within_limits).parameters["tol_deg"].default)
+    if refine:
+        return float(inspect.signature(SafeFallPlanner.refine).parameters["tol_deg"].default)
+    return None
 
 
 def run_safe_fall(
@@ -294,7 +310,11 @@ def run_safe_fall(
             )
         elif refine:
             t0 = time.perf_counter()
-            vp, shot, it, hist = planner.refine_best(q, v, target, vp)
+            try:
+                vp, shot, it, hist = planner.refine_best(q, v, target, vp)
+            except UnreachableTargetError as exc:
+                asked = math.degrees(wrap_angle(target - psi_def))
+                raise change_not_reached(robot.name, psi_def, asked, exc) from exc
             info.update(
                 refine_ms=(time.perf_counter() - t0) * 1e3,
                 refine_iterations=it,
@@ -344,6 +364,9 @@ def run_safe_fall(
         "realisation": realisation,
         "refined": refine,
         "within_limits": within_limits,
+        # how close the plan lands by construction [deg]: the shooting correction's or the
+        # within-limits SQP's tolerance on |psi_E - psi*| (None: the library's answer alone)
+        "tolerance_deg": _tolerance_deg(within_limits, refine),
         "torque_factor": torque_factor if within_limits else None,
         "impulse_duration_s": impulse_duration if within_limits else None,
         "limit_ratios": info.get("limit_ratios"),
