@@ -181,13 +181,20 @@ def test_a_utf16_scenario_file_gives_one_line(tmp_path, capsys):
         "impctl.runners.scenario:list_scenarios",
         "impctl.cli:main",
         "impctl.commands.run:run_one",  # noqa: E501
-        "impctl.runners.iot:_get",
         "impctl._io:atomic_write",
     ],
 )
-def test_a_function_that_is_not_a_runner_is_refused(tmp_path, runner, capsys):
+def test_a_module_that_holds_no_runners_is_refused(tmp_path, runner, capsys):
     p = tmp_path / "x.toml"
     p.write_text(f'runner = "{runner}"\n', encoding="utf-8")
+    assert main(["run", str(p)]) == 2  # refused when the file is read, before any import
+    assert "not a runner module" in _one_line(capsys)
+    assert os.listdir(tmp_path) == ["x.toml"]
+
+
+def test_a_function_of_a_runner_module_that_is_not_a_runner_is_refused(tmp_path, capsys):
+    p = tmp_path / "x.toml"
+    p.write_text('runner = "impctl.runners.iot:_get"\n', encoding="utf-8")
     assert main(["run", str(p)]) == 1  # a scenario that cannot run: one line, exit 1
     assert "not a scenario runner" in _one_line(capsys)
     assert os.listdir(tmp_path) == ["x.toml"]

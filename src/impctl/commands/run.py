@@ -199,6 +199,11 @@ def _run(args: argparse.Namespace) -> int:
             print(f"  stale finding {c.metric}: the check holds now; remove the finding")
     for n in result.notes:
         print(f"  note: {n}")
+    # every output is checked before the first is written: an exit 2 leaves no file
+    if args.plot and result.plot is None:
+        raise ScenarioError(f"scenario {sc.name} has no figure; leave out --plot")
+    if args.animate and result.animate is None:
+        raise ScenarioError(f"scenario {sc.name} has no animation; leave out --animate")
     if args.json_out:
         write_json(
             args.json_out,
@@ -211,13 +216,9 @@ def _run(args: argparse.Namespace) -> int:
         )
         print(f"wrote {args.json_out}")
     if args.plot:
-        if result.plot is None:
-            raise ScenarioError(f"scenario {sc.name} has no figure")
         atomic_write(args.plot, result.plot, "--plot")
         print(f"wrote {args.plot}")
     if args.animate:
-        if result.animate is None:
-            raise ScenarioError(f"scenario {sc.name} has no animation")
         atomic_write(args.animate, result.animate, "--animate")
         print(f"wrote {args.animate}")
     failed = unexplained_failures(checks)

@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import importlib
 import math
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -47,6 +48,8 @@ __all__ = [
     "Param",
     "validate",
     "declaration_for",
+    "runner_module",
+    "RUNNER_MODULES",
     "format_params",
     "markdown",
 ]
@@ -288,15 +291,54 @@ def validate(params: Mapping[str, Any], decl: Sequence[Param], scenario: str) ->
             )
 
 
+#: The modules that hold scenario runners (each with its ``SCENARIO_PARAMS``). A scenario file's
+#: ``runner`` is checked against this list *before* anything is imported: importing a module
+#: runs it (``impctl.__main__`` would re-enter the command line).
+RUNNER_MODULES = (
+    "impctl.runners.gait",
+    "impctl.runners.iot",
+    "impctl.runners.roa",
+    "impctl.runners.safe_fall",
+    "impctl.runners.swb",
+    "impctl.runners.swingup",
+    "impctl.runners.walking",
+)
+
+#: Other runner modules: ``impctl[.package...].<name>scenarios`` (``run*`` functions).
+_SCENARIOS_MODULE = re.compile(r"^impctl(\.[a-z][a-z0-9_]*)*\.[a-z][a-z0-9_]*scenarios$")
+
+
+def runner_module(runner: str, where: str = "scenario") -> tuple[str, str]:
+    """Split ``"impctl.<module>:<function>"`` and check it names a runner module, importing nothing.
+
+    Returns:
+        ``(module name, function name)``.
+
+    Raises:
+        ScenarioError: Not of that form, or the module is not one of :data:`RUNNER_MODULES`
+            (nor an ``impctl.*scenarios`` module).
+    """
+    mod_name, _, func_name = str(runner).partition(":")
+    if not mod_name.startswith("impctl.") or not func_name.isidentifier():
+        raise ScenarioError(
+            f"{where}: runner {str(runner)[:120]!r} must be 'impctl.<module>:<function>'"
+        )
+    if mod_name not in RUNNER_MODULES and not _SCENARIOS_MODULE.match(mod_name):
+        raise ScenarioError(
+            f"{where}: runner module {mod_name[:120]!r} is not a runner module; runner modules "
+            "are: " + ", ".join(RUNNER_MODULES)
+        )
+    return mod_name, func_name
+
+
 def declaration_for(runner: str) -> tuple[Param, ...] | None:
     """The declaration of a runner ``"impctl.<module>:<function>"`` (None if it declares none).
 
     Raises:
-        ScenarioError: If the runner's module cannot be imported.
+        ScenarioError: If the runner names no runner module (:func:`runner_module`, checked
+            before any import) or its module cannot be imported.
     """
-    mod_name, _, func_name = runner.partition(":")
-    if not mod_name.startswith("impctl."):
-        return None
+    mod_name, func_name = runner_module(runner)
     try:
         module = importlib.import_module(mod_name)
     except ModuleNotFoundError as exc:

@@ -155,12 +155,9 @@ class Scenario:
             ScenarioError: If the runner is not ``impctl.<module>:<function>``, does not exist,
                 or is not a scenario runner.
         """
-        mod_name, _, func_name = self.runner.partition(":")
-        if not mod_name.startswith("impctl.") or not func_name:
-            raise ScenarioError(
-                f"scenario {self.name!r}: runner {self.runner!r} must be "
-                "'impctl.<module>:<function>'"
-            )
+        from impctl.runners.params import runner_module
+
+        mod_name, func_name = runner_module(self.runner, f"scenario {self.name!r}")
         try:
             module = importlib.import_module(mod_name)
         except ModuleNotFoundError as exc:
@@ -241,6 +238,9 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
             raise ScenarioError(
                 f"scenario file {p}: {key!r} must be a string, got {type(raw[key]).__name__}"
             )
+    from impctl.runners.params import runner_module
+
+    runner_module(raw["runner"], f"scenario file {p}")  # before anything imports it
     if "params" in raw and not isinstance(raw["params"], dict):
         raise ScenarioError(
             f"scenario file {p}: [params] must be a table, got {type(raw['params']).__name__}"
