@@ -11,6 +11,7 @@ from __future__ import annotations
 __all__ = [
     "ImpctlError",
     "RobotDescriptionError",
+    "MeshRefusedError",
     "RobotNotFoundError",
     "SidecarError",
     "StateError",
@@ -54,6 +55,14 @@ class ImpctlError(Exception):
 
 class RobotDescriptionError(ImpctlError, ValueError):
     """A URDF is malformed, physically invalid (e.g. inertia not positive definite) or unusable."""
+
+
+class MeshRefusedError(RobotDescriptionError):
+    """A URDF mesh comes from outside the places a mesh may come from, or is not a mesh file.
+
+    The places are the URDF's own package tree and the explicitly named package roots (see
+    :mod:`impctl.robot._urdf_visuals`). An animation leaves such a mesh out and lists it.
+    """
 
 
 class RobotNotFoundError(ImpctlError, FileNotFoundError):

@@ -3,20 +3,28 @@
 Only what a browser view needs: the shape (box, cylinder, sphere, or a mesh file with its scale),
 its placement in the link frame, and its colour.
 
-**Which mesh files are read** (their bytes end up inside an HTML page a user may share, so a
-URDF must not be able to name any file of the machine):
+**Where a mesh may come from** (its bytes end up inside an HTML page a user may share, so a
+URDF or its sidecar must not be able to name any other file of the machine). One rule, applied
+to every route (``package://``, relative paths, the sidecar's ``[viz] mesh_dir``):
 
-* ``package://PKG/rest`` is looked up in example-robot-data's install (``share/PKG``,
-  ``robots/PKG``, see :func:`impctl._paths.example_robot_data_dir`) and in the folders named
-  ``PKG`` above the URDF's folder; the file must lie inside that ``PKG`` folder.
-* A relative path starts from the *mesh folder* (the URDF's folder, or the sidecar's
-  ``[viz] mesh_dir``) and must stay inside the *package tree*: the mesh folder, or its parent
-  when the mesh folder is named ``urdf`` or ``robots`` (the usual ``PKG/urdf`` + ``PKG/meshes``).
-* Absolute paths and ``file://`` URIs are refused.
-* "Inside" is decided on the real path, after ``..`` and symlinks are resolved: ``../meshes/x.stl``
+* a mesh file lies inside the URDF's *package tree* — the URDF's folder, or its parent when that
+  folder is named ``urdf`` or ``robots`` (the usual ``PKG/urdf`` + ``PKG/meshes``) — or inside an
+  *explicitly named package root*: ``share/PKG``, ``robots/PKG`` of the installed
+  example-robot-data (:func:`impctl._paths.example_robot_data_dir`);
+* ``package://PKG/rest`` names a package by a plain name (letters, digits, ``_ . -``, not
+  starting with a dot: ``.`` and ``..`` are not names) and resolves only to those roots: the
+  example-robot-data package ``PKG``, the package tree itself when it is named ``PKG``, or a
+  folder ``PKG`` inside it — never a folder of that name further up;
+* a relative path starts from the *mesh folder* (the URDF's folder, or the sidecar's
+  ``[viz] mesh_dir``) and must stay inside the mesh folder's package tree;
+* ``[viz] mesh_dir`` itself must lie inside the URDF's package tree, unless it is the folder a
+  URDF was copied from (it holds a byte-identical copy of the URDF, which is what
+  ``impctl robot init`` writes); ``"/"``, another absolute folder or ``"../.."`` are refused;
+* absolute paths and ``file://`` URIs are refused;
+* "inside" is decided on the real path, after ``..`` and symlinks are resolved: ``../meshes/x.stl``
   from ``PKG/urdf`` is inside ``PKG``; a ``..`` or a symlink that leads out of the tree is
-  refused.
-* The file must parse as its format (binary or ASCII STL, COLLADA XML, Wavefront OBJ) and be at
+  refused;
+* the file must parse as its format (binary or ASCII STL, COLLADA XML, Wavefront OBJ) and be at
   most :data:`MAX_MESH_BYTES`.
 
 A refused mesh is not drawn: :func:`read_visuals_checked` returns it with the reason, and the
@@ -25,6 +33,7 @@ animation page lists every embedded file and every refused one.
 
 from __future__ import annotations
 
+import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,7 +43,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from impctl._paths import example_robot_data_dir
-from impctl.errors import RobotDescriptionError
+from impctl.errors import MeshRefusedError, RobotDescriptionError
 
 __all__ = [
     "Visual",
@@ -43,6 +52,8 @@ __all__ = [
     "read_visuals",
     "read_visuals_checked",
     "resolve_mesh",
+    "package_tree",
+    "check_mesh_dir",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -114,16 +125,71 @@ def _rgba(material: ET.Element | None, named: dict[str, tuple[float, ...]], wher
     return DEFAULT_RGBA
 
 
-class MeshRefused(Exception):
-    """A mesh URI breaks the package-tree rule or its file is not a mesh (not drawn)."""
+#: The error of a refused mesh (kept under its older name).
+MeshRefused = MeshRefusedError
+
+#: A ``package://`` package name: a plain folder name, not ``.`` or ``..``.
+_PACKAGE_NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.+-]*$")
 
 
 def _inside(path: Path, root: Path) -> bool:
     try:
         path.resolve().relative_to(root.resolve())
-    except ValueError:
+    except (ValueError, OSError, RuntimeError):  # RuntimeError: a symlink loop (Python < 3.13)
         return False
     return True
+
+
+def package_tree(folder: Path) -> Path:
+    """The package tree of a folder: itself, or its parent when it is named urdf or robots."""
+    folder = folder.resolve()
+    return folder.parent if folder.name in ("urdf", "robots") else folder
+
+
+def _package_roots(pkg: str) -> list[Path]:
+    """The explicitly named package roots of ``pkg`` (example-robot-data's install)."""
+    erd = example_robot_data_dir()
+    if erd is None:
+        return []
+    return [erd.parent.parent / pkg, erd / pkg, erd.parent / pkg]
+
+
+def _holds_copy_of(folder: Path, urdf_path: Path) -> bool:
+    """Whether ``folder`` holds a byte-identical copy of the URDF (the folder it came from)."""
+    try:
+        data = urdf_path.read_bytes()
+        for i, f in enumerate(sorted(folder.glob("*.urdf"))):
+            if i >= 256:
+                break
+            if f.is_file() and f.stat().st_size == len(data) and f.read_bytes() == data:
+                return True
+    except OSError:
+        return False
+    return False
+
+
+def check_mesh_dir(mesh_dir: Path, urdf_path: Path) -> Path:
+    """Check the sidecar's ``[viz] mesh_dir`` against the rule of the module docstring.
+
+    Returns:
+        The resolved folder.
+
+    Raises:
+        MeshRefusedError: It lies outside the URDF's package tree and is not the folder the URDF
+            was copied from.
+    """
+    try:
+        folder = mesh_dir.resolve()
+    except (OSError, RuntimeError) as exc:
+        raise MeshRefusedError(f"[viz] mesh_dir {str(mesh_dir)!r} cannot be resolved ({exc})") from exc
+    tree = package_tree(urdf_path.parent)
+    if _inside(folder, tree) or (folder.is_dir() and _holds_copy_of(folder, urdf_path)):
+        return folder
+    raise MeshRefusedError(
+        f"[viz] mesh_dir {str(mesh_dir)!r} lies outside the URDF's package tree {tree} and is "
+        "not the folder the URDF was copied from (it holds no copy of it); give a folder inside "
+        "the package tree"
+    )
 
 
 def _check_mesh_file(path: Path, uri: str) -> None:
@@ -172,36 +238,42 @@ def resolve_mesh(uri: str, urdf_path: Path, mesh_dir: Path | None = None) -> Pat
         The existing file (not yet checked to be a mesh: see :func:`read_visuals_checked`).
 
     Raises:
-        MeshRefused: An absolute path, ``file://``, or a file outside its tree (after ``..`` and
-            symlinks are resolved).
+        MeshRefusedError: An absolute path, ``file://``, a package name that is not a name, a
+            ``mesh_dir`` outside the rule, or a file outside its root (after ``..`` and symlinks
+            are resolved).
         RobotDescriptionError: No candidate exists (the message lists where it looked).
     """
-    base = (mesh_dir or urdf_path.parent).resolve()
-    candidates: list[tuple[Path, Path]] = []  # (file, the tree it must lie in)
+    base = check_mesh_dir(mesh_dir, urdf_path) if mesh_dir is not None else urdf_path.parent
+    base = base.resolve()
+    tree = package_tree(base)
+    candidates: list[tuple[Path, Path]] = []  # (file, the root it must lie in)
     if uri.startswith("file://") or Path(uri).is_absolute():
         raise MeshRefused(f"mesh {uri!r}: absolute paths and file:// URIs are not embedded")
     if uri.startswith("package://"):
         rest = uri[len("package://") :]
         pkg, _, sub = rest.partition("/")
-        if not pkg or pkg == "..":
-            raise MeshRefused(f"mesh {uri!r}: package:// needs a package name")
-        erd = example_robot_data_dir()
-        if erd is not None:
-            for root in (erd.parent.parent / pkg, erd / pkg, erd.parent / pkg):
-                candidates.append((root / sub, root))
-        for up in [base, *base.parents]:
-            if up.name == pkg:
-                candidates.append((up / sub, up))
-            candidates.append((up / rest, up / pkg))
+        if not _PACKAGE_NAME.match(pkg):
+            raise MeshRefused(
+                f"mesh {uri!r}: package:// needs a package name (letters, digits, _ . + -, "
+                "not starting with a dot)"
+            )
+        for root in _package_roots(pkg):
+            candidates.append((root / sub, root))
+        if tree.name == pkg:
+            candidates.append((tree / sub, tree))
+        candidates.append((tree / pkg / sub, tree / pkg))
     else:
-        tree = base.parent if base.name in ("urdf", "robots") else base
         candidates.append((base / uri, tree))
         if tree != base:
             candidates.append((tree / uri, tree))
-    for c, tree in candidates:
-        if c.is_file():
-            if not _inside(c, tree):
-                raise MeshRefused(f"mesh {uri!r}: {c} leads outside its package tree {tree}")
+    for c, root in candidates:
+        try:
+            found = c.is_file()
+        except OSError:  # e.g. a name longer than the file system allows
+            found = False
+        if found:
+            if not _inside(c, root):
+                raise MeshRefused(f"mesh {uri!r}: {c} leads outside its package tree {root}")
             return c.resolve()
     tried = ", ".join(str(c) for c, _ in candidates[:4])
     raise RobotDescriptionError(f"{urdf_path}: mesh {uri!r} not found (looked at {tried})")
@@ -269,6 +341,9 @@ def read_visuals_checked(
                     _check_mesh_file(mesh, uri)
                 except MeshRefused as exc:
                     refused.append((uri, str(exc)))
+                    continue
+                except OSError as exc:  # found but unreadable (permissions, a device...)
+                    refused.append((uri, f"mesh {uri!r}: cannot read ({exc.strerror or exc})"))
                     continue
             else:
                 raise RobotDescriptionError(
