@@ -6,9 +6,12 @@ and checks the one ``impctl:`` line, the exit status, and that nothing was writt
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
+from typing import Any
 
+import numpy as np
 import pytest
 
 from impctl.cli import main
@@ -63,3 +66,103 @@ def test_json_is_not_written_when_animate_is_refused(
     assert code == 2
     assert "has no animation" in _one_line(err)
     assert list(out.iterdir()) == []
+
+
+# --- library files: the loader refuses every forged header or metadata in one line ----------
+
+
+def _library_members(n: int = 3, nv: int = 6, na: int = 3, big: float = 0.0) -> dict[str, Any]:
+    rng = np.random.default_rng(0)
+    arrays = {k: rng.normal(size=(n, nv)) for k in ("qB", "vB", "qE", "vE")}
+    arrays["vC"] = rng.normal(size=(n, na))
+    arrays["index"] = np.arange(n)
+    arrays["tBE"] = rng.uniform(0.1, 0.4, n)
+    arrays["psiE"] = np.full(n, 5.0)
+    if big:
+        arrays["qB"][0, 0] = big
+    return arrays
+
+
+def _write_library(path: Path, arrays: dict[str, Any], meta_bytes: bytes | None = None) -> None:
+    """A library zip; ``meta_bytes`` replaces the metadata written by the library writer."""
+    import io
+    import zipfile
+
+    from impctl.safe_fall.libfile import write_library_file
+
+    buf = io.BytesIO()
+    write_library_file(buf, arrays, {"robot": "x"})
+    if meta_bytes is None:
+        path.write_bytes(buf.getvalue())
+        return
+    src = zipfile.ZipFile(io.BytesIO(buf.getvalue()))
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
+        for info in src.infolist():
+            data = src.read(info)
+            if info.filename == "meta.npy":
+                out = io.BytesIO()
+                np.save(out, np.frombuffer(meta_bytes, dtype=np.uint8))
+                data = out.getvalue()
+            z.writestr(info.filename, data)
+
+
+def _encrypted_flag(path: Path) -> None:
+    data = bytearray(path.read_bytes())
+    # set bit 0 of the general-purpose flags in every local and central header
+    for sig, off in ((b"PK\x03\x04", 6), (b"PK\x01\x02", 8)):
+        i = data.find(sig)
+        while i >= 0:
+            data[i + off] |= 0x1
+            i = data.find(sig, i + 4)
+    path.write_bytes(bytes(data))
+
+
+def _meta_of(arrays: dict[str, Any]) -> dict[str, Any]:
+    import io
+    import zipfile
+
+    from impctl.safe_fall.libfile import write_library_file
+
+    buf = io.BytesIO()
+    write_library_file(buf, arrays, {"robot": "x"})
+    raw = np.load(io.BytesIO(zipfile.ZipFile(buf).read("meta.npy")))
+    return json.loads(raw.tobytes())
+
+
+@pytest.mark.parametrize(
+    "forgery",
+    ["encrypted", "deep", "nan-size", "inf-size", "huge-size", "bool-size", "huge-values"],
+)
+def test_forged_library_files_are_one_line_library_errors(forgery: str, tmp_path: Path) -> None:
+    from impctl.errors import LibraryError
+    from impctl.safe_fall.libfile import digest, read_library_file
+
+    p = tmp_path / "lib.npz"
+    arrays = _library_members(big=1e300 if forgery == "huge-values" else 0.0)
+    meta = _meta_of(arrays)
+    raw: bytes | None = None
+    if forgery == "deep":
+        raw = json.dumps(meta)[:-1].encode() + b', "x": ' + b"[" * 100_000 + b"]" * 100_000 + b"}"
+    elif forgery in ("nan-size", "inf-size", "huge-size", "bool-size"):
+        value = (
+            {"nan-size": "NaN", "inf-size": "Infinity", "huge-size": "1" + "0" * 30}[forgery]
+            if forgery != "bool-size"
+            else "true"
+        )
+        text = json.dumps(meta).replace(f'"nv": {meta["nv"]}', f'"nv": {value}')
+        raw = text.encode()
+    elif forgery == "huge-values":  # the hash recomputed by the forger
+        meta["sha256"] = digest(
+            {
+                k: np.ascontiguousarray(v, dtype="<i8" if k == "index" else "<f8")
+                for k, v in arrays.items()
+            },
+            meta,
+        )
+        raw = json.dumps(meta, sort_keys=True).encode()
+    _write_library(p, arrays, raw)
+    if forgery == "encrypted":
+        _encrypted_flag(p)
+    with pytest.raises(LibraryError) as info:
+        read_library_file(p)
+    assert "\n" not in str(info.value)

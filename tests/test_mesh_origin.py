@@ -12,11 +12,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_robot_hostile import MESHED, _write
 
 from impctl.errors import MeshRefusedError, RobotDescriptionError
 from impctl.robot import load_robot
 from impctl.robot._urdf_visuals import read_visuals_checked, resolve_mesh
+from test_robot_hostile import MESHED, _write
 
 MARKER = b"TOP-SECRET-MARKER-0123456789"
 
@@ -59,7 +59,7 @@ SIDE = '[contact]\nlink = "lfoot"\n'
 
 
 def _routes(tmp: Path) -> dict[str, tuple[Path, str]]:
-    """Route name → (URDF folder, mesh URI, extra sidecar text); the secret is ``tmp/secret.stl``."""
+    """Route → (URDF folder, mesh URI, extra sidecar text); the secret is ``tmp/secret.stl``."""
     secret = tmp / "secret.stl"
     return {
         "package-dot": (tmp / "a" / "b", "package://./secret.stl", ""),
@@ -141,9 +141,8 @@ def test_a_collision_mesh_outside_the_package_is_one_line_in_validate(
 ) -> None:
     """A refused collision mesh is an ImpctlError (exit 2, one line), not a traceback."""
     pytest.importorskip("mujoco")
-    from test_robot_hostile import BIPED
-
     from impctl.cli import main
+    from test_robot_hostile import BIPED
 
     text = BIPED.replace(
         '<geometry><box size="0.2 0.1 0.04"/></geometry>',

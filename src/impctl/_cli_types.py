@@ -13,7 +13,22 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-__all__ = ["bounded_float", "bounded_int", "output_path", "add_rng_seed"]
+__all__ = [
+    "bounded_float",
+    "bounded_int",
+    "output_path",
+    "add_rng_seed",
+    "add_scheduler",
+    "scheduler_address",
+    "SCHEDULER_WARNING",
+]
+
+#: What ``--scheduler`` means for security (in every ``--help`` that offers it, and the docs).
+SCHEDULER_WARNING = (
+    "Dask exchanges pickled functions and results with the scheduler and its workers: whoever "
+    "runs or can reach that scheduler can run any code in this process and on the workers. "
+    "Give only a scheduler you run yourself on a network you trust (tls:// to encrypt)."
+)
 
 
 def _range(lo: float | None, hi: float | None, lo_open: bool) -> str:
@@ -104,4 +119,31 @@ def add_rng_seed(
         metavar="N",
         action=_DeprecatedAlias,
         new="--rng-seed",
+    )
+
+
+def scheduler_address(text: str) -> str:
+    """A Dask scheduler address, checked by :func:`impctl._parallel.parse_scheduler`."""
+    from impctl._parallel import parse_scheduler
+    from impctl.errors import ParallelError
+
+    try:
+        parse_scheduler(text)
+    except ParallelError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("--scheduler ")) from exc
+    return text.strip()
+
+
+def add_scheduler(
+    parser: argparse.ArgumentParser, what: str = "instead of local processes"
+) -> None:
+    """Add ``--scheduler ADDR`` with its address check and the security warning in its help."""
+    parser.add_argument(
+        "--scheduler",
+        type=scheduler_address,
+        default=None,
+        metavar="ADDR",
+        help=f"Dask scheduler address tcp://HOST:PORT or tls://HOST:PORT, {what} (start one "
+        "with 'dask scheduler' and workers with 'dask worker ADDR'). "
+        + SCHEDULER_WARNING.replace("%", "%%"),
     )

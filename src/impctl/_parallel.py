@@ -20,6 +20,7 @@ from __future__ import annotations
 import contextlib
 import os
 import re
+import signal
 import socket
 import threading
 import time
@@ -33,6 +34,7 @@ __all__ = [
     "machine_cores",
     "resolve_workers",
     "process_pool",
+    "WatchedPool",
     "exit_with_parent",
     "parse_scheduler",
     "dask_client",
@@ -85,7 +87,14 @@ def exit_with_parent(parent: int, interval: float = 0.2) -> None:
     A daemon thread compares ``os.getppid()`` with ``parent`` every ``interval`` seconds; when
     the parent dies (even by SIGKILL, which no handler can catch) the worker is re-parented and
     exits with status 1 without running any more work.
+
+    The worker also ignores SIGINT: a Ctrl-C at the terminal reaches the whole process group,
+    and a worker that took it would report the interrupt as the result of its current task and
+    go on with the next one; the parent handles it instead and stops the workers
+    (:class:`WatchedPool`).
     """
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     def watch() -> None:
         while True:
@@ -96,11 +105,47 @@ def exit_with_parent(parent: int, interval: float = 0.2) -> None:
     threading.Thread(target=watch, name="impctl-parent-watch", daemon=True).start()
 
 
-def process_pool(workers: int) -> ProcessPoolExecutor:
-    """A process pool of ``workers`` processes that die with this process."""
-    return ProcessPoolExecutor(
-        max_workers=workers, initializer=exit_with_parent, initargs=(os.getpid(),)
-    )
+class WatchedPool(ProcessPoolExecutor):
+    """A process pool whose workers die with this process and stop at once on an error.
+
+    Leaving its ``with`` block by an exception (a Ctrl-C, a failed task, a refused result)
+    cancels the queued tasks and terminates the workers (SIGTERM, then SIGKILL after
+    ``grace`` seconds) instead of waiting for the running tasks, so an interrupt ends a run in
+    about a second whatever the length of a task.
+    """
+
+    grace = 1.0  # [s] from SIGTERM to SIGKILL
+
+    def terminate(self) -> None:
+        """Cancel what has not started and end every worker process now."""
+        procs = list((getattr(self, "_processes", None) or {}).values())
+        self.shutdown(wait=False, cancel_futures=True)
+        for p in procs:
+            with contextlib.suppress(Exception):
+                p.terminate()
+        deadline = time.monotonic() + self.grace
+        for p in procs:
+            with contextlib.suppress(Exception):
+                p.join(max(0.0, deadline - time.monotonic()))
+                if p.is_alive():
+                    p.kill()
+                    p.join(1.0)
+
+    def __exit__(self, exc_type, exc_val, exc_tb):  # type: ignore[no-untyped-def]
+        if exc_type is not None:
+            self.terminate()
+            return False
+        return super().__exit__(exc_type, exc_val, exc_tb)
+
+
+def process_pool(workers: int) -> WatchedPool:
+    """A process pool of ``workers`` processes that die with this process (every local pool).
+
+    Workers exit by themselves when this process dies, even by ``kill -9``
+    (:func:`exit_with_parent`), ignore SIGINT, and are terminated when the ``with`` block is
+    left by an exception (:class:`WatchedPool`).
+    """
+    return WatchedPool(max_workers=workers, initializer=exit_with_parent, initargs=(os.getpid(),))
 
 
 def parse_scheduler(address: Any) -> tuple[str, str, int]:

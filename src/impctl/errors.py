@@ -46,6 +46,7 @@ __all__ = [
     "OcpSolverError",
     "OcpSolverMissingError",
     "RobotModelWarning",
+    "StudyInterrupted",
 ]
 
 
@@ -231,3 +232,22 @@ class OcpSolverError(ImpctlError, ValueError):
 
 class OcpSolverMissingError(OcpSolverError, ImportError):
     """The Crocoddyl OCP solver was asked for but ``import crocoddyl`` fails (install named)."""
+
+
+class StudyInterrupted(KeyboardInterrupt):
+    """A long study was interrupted (Ctrl-C); it carries what it had finished.
+
+    Not an :class:`ImpctlError` (nothing was wrong with the input): the command line writes the
+    finished part and exits with status 130, as for any interrupt.
+
+    Attributes:
+        rows: The study's result over the runs that finished (same form as a full result).
+        done: Runs finished.
+        total: Runs asked for.
+    """
+
+    def __init__(self, rows: list[dict[str, object]], done: int, total: int) -> None:
+        super().__init__(f"interrupted after {done}/{total} runs")
+        self.rows = rows
+        self.done = done
+        self.total = total

@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from impctl.errors import RobotDescriptionError, RobustnessError
+from impctl.errors import RobotDescriptionError, RobustnessError, StudyInterrupted
 from impctl.robustness_cases import CASES, Case
 
 __all__ = [
@@ -264,29 +264,39 @@ def robustness_table(
         if progress:
             progress(done, total)
 
-    if scheduler is not None:
-        if not str(scheduler).startswith(("tcp://", "inproc://", "tls://")):
-            raise RobustnessError(
-                f"scheduler must be an address like tcp://127.0.0.1:8786, got {scheduler!r}"
-            )
-        from dask.distributed import Client, as_completed
+    try:
+        if scheduler is not None:
+            from impctl._parallel import dask_client
 
-        with Client(scheduler) as client:
-            futs = client.map(_runs, [b for _, b in batches], pure=False)
-            index = {f.key: i for f, (i, _) in zip(futs, batches)}
-            for fut in as_completed(futs):
-                collect(index[fut.key], fut.result())
-    elif workers <= 1:
-        for i, b in batches:
-            collect(i, _runs(b))
-    else:
-        from concurrent.futures import ProcessPoolExecutor
-        from concurrent.futures import as_completed as cf_completed
+            with dask_client(scheduler) as client:  # checked and probed like every --scheduler
+                from dask.distributed import as_completed
 
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            futmap = {pool.submit(_runs, b): i for i, b in batches}
-            for f in cf_completed(futmap):
-                collect(futmap[f], f.result())
+                futs = client.map(_runs, [b for _, b in batches], pure=False)
+                index = {f.key: i for f, (i, _) in zip(futs, batches)}
+                for fut in as_completed(futs):
+                    collect(index[fut.key], fut.result())
+        elif workers <= 1:
+            for i, b in batches:
+                collect(i, _runs(b))
+        else:
+            from concurrent.futures import as_completed as cf_completed
+
+            from impctl._parallel import process_pool
+
+            with process_pool(workers) as pool:  # dies with us; a Ctrl-C stops it at once
+                futmap = {pool.submit(_runs, b): i for i, b in batches}
+                for f in cf_completed(futmap):
+                    collect(futmap[f], f.result())
+    except KeyboardInterrupt:
+        # keep what finished: the rows of the runs done so far
+        for i in parts:
+            results[i] = sorted(parts[i], key=lambda r: r["rng_seed"])
+        rows = [
+            _row(s, p, res or [], handover, adapt, opts)
+            for (s, p), res in zip(cells, results)
+            if res
+        ]
+        raise StudyInterrupted(rows, done, total) from None
     for i in parts:
         results[i] = sorted(parts[i], key=lambda r: r["rng_seed"])
     rows = []

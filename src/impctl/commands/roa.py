@@ -20,7 +20,7 @@ from typing import Any
 
 import tomllib
 
-from impctl._cli_types import add_rng_seed, bounded_float, bounded_int
+from impctl._cli_types import add_rng_seed, add_scheduler, bounded_float, bounded_int
 from impctl._io import atomic_write, check_output_path, write_json
 from impctl.errors import RoaCliError
 
@@ -87,12 +87,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         default=min(2, os.cpu_count() or 1),
         help="local processes (0: in this process; at most the machine's cores are started)",
     )
-    p.add_argument(
-        "--scheduler",
-        default=None,
-        metavar="ADDR",
-        help="Dask scheduler address (tcp://host:port) instead of local processes",
-    )
+    add_scheduler(p)
     p.add_argument("--json", type=Path, dest="json_out")
     p.add_argument("--plot", type=Path)
     p.set_defaults(func=_cmd)

@@ -15,7 +15,7 @@ import os
 import sys
 from pathlib import Path
 
-from impctl._cli_types import add_rng_seed
+from impctl._cli_types import add_rng_seed, add_scheduler
 from impctl.errors import RobustnessCliError
 
 __all__ = [
@@ -73,24 +73,24 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         default=str(min(2, os.cpu_count() or 1)),
         help="local processes (default min(2, cores); 1: in this process)",
     )
-    p.add_argument(
-        "--scheduler",
-        default=None,
-        metavar="ADDR",
-        help="Dask scheduler address (tcp://host:port) instead of local processes",
-    )
+    add_scheduler(p)
     p.add_argument("--json", type=Path, dest="json_out", help="write the rows and every run")
     p.add_argument("--markdown", type=Path, dest="md_out", help="write the Markdown table")
     p.set_defaults(func=_run)
 
 
-def _int(text: str, what: str, lo: int) -> int:
+#: Most runs per cell: a bound on one study's length (100 000 runs take hours, not years).
+MAX_RUNS = 100_000
+
+
+def _int(text: str, what: str, lo: int, hi: int | None = None) -> int:
+    valid = f"an integer ≥ {lo}" + (f" and ≤ {hi}" if hi is not None else "")
     try:
-        val = int(text)
+        val = int(str(text), 10)
     except ValueError:
-        raise RobustnessCliError(f"{what} must be an integer ≥ {lo}, got {text!r}") from None
-    if val < lo:
-        raise RobustnessCliError(f"{what} must be an integer ≥ {lo}, got {text!r}")
+        raise RobustnessCliError(f"{what} must be {valid}, got {str(text)[:40]!r}") from None
+    if val < lo or (hi is not None and val > hi):
+        raise RobustnessCliError(f"{what} must be {valid}, got {str(text)[:40]!r}")
     return val
 
 
@@ -113,17 +113,21 @@ def _options(items: list[str]) -> dict[str, object]:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from impctl._io import write_json
-    from impctl.robustness import CASES, format_table, robustness_table
+    from impctl.robustness import CASES, robustness_table
 
     names = list(CASES) if args.scenarios == ["all"] else list(args.scenarios)
     bad = [n for n in names if n not in CASES]
     if bad:
         raise RobustnessCliError(f"unknown swing-up {bad[0]!r}; valid: {', '.join(CASES)} or 'all'")
-    runs = _int(args.runs, "--runs", 1)
+    from impctl._io import check_output_path
+    from impctl._parallel import resolve_workers
+
+    runs = _int(args.runs, "--runs", 1, MAX_RUNS)
     options = _options(list(args.options))
-    seed = _int(args.seed, "--rng-seed", 0)
-    workers = _int(args.workers, "--workers", 1)
+    seed = _int(args.seed, "--rng-seed", 0, 2**32 - 1 - MAX_RUNS)
+    workers, note = resolve_workers(
+        _int(args.workers, "--workers", 1, 4096), scheduler=args.scheduler
+    )
     try:
         periods = [float(x) * 1e-3 for x in str(args.periods).split(",") if x.strip()]
     except ValueError:
@@ -134,39 +138,72 @@ def _run(args: argparse.Namespace) -> int:
         raise RobustnessCliError(
             f"--periods must be comma-separated milliseconds > 0, got {args.periods!r}"
         )
-    for out in (args.json_out, args.md_out):
-        if out is not None and not Path(out).parent.is_dir():
-            raise RobustnessCliError(f"output directory does not exist: {Path(out).parent}")
-    rows = robustness_table(
-        names,
-        runs=runs,
-        periods=periods,
-        handover=args.handover,
-        adapt=args.adapt,
-        rng_seed=seed,
-        workers=workers,
-        scheduler=args.scheduler,
-        progress=_progress,
-        options=options,
-    )
+    if len(periods) > 64 or any(p > 10.0 for p in periods):
+        raise RobustnessCliError(
+            f"--periods: give at most 64 control periods of at most 10000 ms, got {args.periods!r}"
+        )
+    for out, flag in ((args.json_out, "--json"), (args.md_out, "--markdown")):
+        if out is not None:
+            check_output_path(out, flag)  # before any run: an exit 2 writes nothing
+    if note:
+        print(f"impctl: {note}", file=sys.stderr)
+    from impctl.errors import StudyInterrupted
+
+    try:
+        rows = robustness_table(
+            names,
+            runs=runs,
+            periods=periods,
+            handover=args.handover,
+            adapt=args.adapt,
+            rng_seed=seed,
+            workers=workers,
+            scheduler=args.scheduler,
+            progress=_progress,
+            options=options,
+        )
+    except StudyInterrupted as exc:  # keep what finished, then exit as interrupted
+        sys.stderr.write("\n")
+        if exc.rows:
+            _write_outputs(args, exc.rows, runs, options, interrupted=True)
+        written = [str(p) for p in (args.json_out, args.md_out) if p is not None and exc.rows]
+        print(
+            f"impctl: interrupted after {exc.done}/{exc.total} runs"
+            + (f"; the finished runs are in {', '.join(written)}" if written else ""),
+            file=sys.stderr,
+        )
+        return 130
+    _write_outputs(args, rows, runs, options, interrupted=False)
+    return 0
+
+
+def _write_outputs(
+    args: argparse.Namespace,
+    rows: list[dict[str, object]],
+    runs: int,
+    options: dict[str, object],
+    *,
+    interrupted: bool,
+) -> None:
+    from impctl._io import atomic_write, write_json
+    from impctl.robustness import format_table
+
     table = format_table(rows)
     print(table)
     if args.json_out is not None:
-        write_json(
-            args.json_out,
-            {
-                "rows": rows,
-                "runs": runs,
-                "handover": args.handover,
-                "adapt": args.adapt,
-                "options": options,
-            },
-        )
+        data: dict[str, object] = {
+            "rows": rows,
+            "runs": runs,
+            "handover": args.handover,
+            "adapt": args.adapt,
+            "options": options,
+        }
+        if interrupted:
+            data["interrupted"] = True  # the rows hold only the runs that finished
+        write_json(args.json_out, data, "--json")
     if args.md_out is not None:
-        from impctl._io import atomic_write
 
         def _write(p: Path) -> None:
             p.write_text(table + "\n", encoding="utf-8")
 
-        atomic_write(Path(args.md_out), _write)
-    return 0
+        atomic_write(Path(args.md_out), _write, "--markdown")

@@ -10,7 +10,7 @@ import argparse
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from pathlib import Path
 from typing import Any
 
@@ -200,9 +200,10 @@ def _run(args: argparse.Namespace) -> int:
     for n in result.notes:
         print(f"  note: {n}")
     # every output is checked before the first is written: an exit 2 leaves no file
-    if args.plot and result.plot is None:
+    plot, animate = result.plot, result.animate
+    if args.plot and plot is None:
         raise ScenarioError(f"scenario {sc.name} has no figure; leave out --plot")
-    if args.animate and result.animate is None:
+    if args.animate and animate is None:
         raise ScenarioError(f"scenario {sc.name} has no animation; leave out --animate")
     if args.json_out:
         write_json(
@@ -215,11 +216,11 @@ def _run(args: argparse.Namespace) -> int:
             "--json",
         )
         print(f"wrote {args.json_out}")
-    if args.plot:
-        atomic_write(args.plot, result.plot, "--plot")
+    if args.plot and plot is not None:
+        atomic_write(args.plot, plot, "--plot")
         print(f"wrote {args.plot}")
-    if args.animate:
-        atomic_write(args.animate, result.animate, "--animate")
+    if args.animate and animate is not None:
+        atomic_write(args.animate, animate, "--animate")
         print(f"wrote {args.animate}")
     failed = unexplained_failures(checks)
     if sc.variant is not None:
@@ -282,13 +283,15 @@ def _reproduce(args: argparse.Namespace) -> int:
         load_scenario(n)
     if args.workers < 1:
         raise ScenarioError(f"--workers {args.workers}: give 1 or more worker processes")
-    workers = min(args.workers, os.cpu_count() or 1, len(names))
+    from impctl._parallel import machine_cores, process_pool
+
+    workers = min(args.workers, machine_cores(), len(names))
     _output_dir(args.out)
     t0 = time.perf_counter()
     records: dict[tuple[str, str | None], dict[str, Any]] = {}
     jobs: list[tuple[str, str | None]] = [(n, None) for n in names]
     jobs += [(n, v) for n in names for v in _variants_of(n)]
-    with ProcessPoolExecutor(max_workers=workers) as ex:
+    with process_pool(workers) as ex:  # workers die with us; Ctrl-C stops them at once
         futs = {
             ex.submit(_worker, n, str(args.out), not args.no_figures, v): (n, v) for n, v in jobs
         }

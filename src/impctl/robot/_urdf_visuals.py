@@ -181,7 +181,9 @@ def check_mesh_dir(mesh_dir: Path, urdf_path: Path) -> Path:
     try:
         folder = mesh_dir.resolve()
     except (OSError, RuntimeError) as exc:
-        raise MeshRefusedError(f"[viz] mesh_dir {str(mesh_dir)!r} cannot be resolved ({exc})") from exc
+        raise MeshRefusedError(
+            f"[viz] mesh_dir {str(mesh_dir)!r} cannot be resolved ({exc})"
+        ) from exc
     tree = package_tree(urdf_path.parent)
     if _inside(folder, tree) or (folder.is_dir() and _holds_copy_of(folder, urdf_path)):
         return folder

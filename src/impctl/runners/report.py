@@ -47,9 +47,10 @@ def _mark(passed: bool, finding: bool) -> str:
 def record_status(rec: Mapping[str, Any]) -> str:
     """``"error"`` (could not run), ``"fail"`` (a miss without a finding), ``"findings"``, ``"ok"``.
 
-    A scenario without any check counts as ``"error"``: "0/0 checks" proves nothing.
+    A scenario without any check counts as ``"error"``: "0/0 checks" proves nothing; so does one
+    whose figure could not be written (a full disk): a figure that cannot be written fails the run.
     """
-    if "error" in rec or not rec.get("checks"):
+    if "error" in rec or "figure_error" in rec or not rec.get("checks"):
         return "error"
     checks = rec["checks"]
     if any(not c["passed"] and not c.get("finding") for c in checks):

@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from impctl._cli_types import add_rng_seed, bounded_int
+from impctl._cli_types import add_rng_seed, add_scheduler, bounded_int
 from impctl.safe_fall.common_cli import _change, _gain, _number, _samples
 from impctl.safe_fall.ocp_cli import _add_ocp
 from impctl.safe_fall.plan_cli import _plan
@@ -108,12 +108,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="local worker processes (default: 2; at most the machine's cores)",
     )
-    pl.add_argument(
-        "--scheduler",
-        default=None,
-        help="Dask scheduler address tcp://HOST:PORT (start one with 'dask scheduler' and "
-        "'dask worker ADDRESS'); the library is the same as a local build",
-    )
+    add_scheduler(pl, "instead of local processes; the library is the same as a local build")
     pl.add_argument("--state", type=Path, help="initial state file (JSON/TOML: q_deg, v_deg_s)")
     add_rng_seed(pl, type=int, help="seed of the scrambled Sobol samples (default 0)", dest="seed")
     pl.set_defaults(func=_plan)

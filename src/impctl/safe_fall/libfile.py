@@ -63,6 +63,16 @@ MAX_META_BYTES = 1 << 20
 #: Largest deflate ratio of a member above 1 MiB (float data compresses 1–3×; zeros ~1000×).
 MAX_RATIO = 200.0
 
+#: Largest |value| of any float array of a library. Library states are angles [rad], rates
+#: [rad/s], times [s] and plane coefficients; a finite but huge value (a forged 1e308) would
+#: overflow the look-up's squared distances to infinity, where a KD-tree finds no neighbour.
+MAX_ABS_VALUE = 1e9
+#: Largest state dimension nv and state count N a metadata may declare (before any allocation).
+MAX_NV = 4096
+MAX_STATES = 1 << 40
+#: Deepest JSON nesting of the metadata (a library's metadata is at most 4 levels deep).
+MAX_META_DEPTH = 32
+
 _DTYPES = {"index": "<i8"}
 #: Members exempt from the deflate-ratio check: ``psiE`` holds one value per built direction
 #: (a region library of 220,000 states has 14; it deflates over 600×). Each is one column of
@@ -200,14 +210,45 @@ def read_library_file(
         raise LibraryError(
             f"{path} is not an impctl safe-fall library or is damaged ({exc})"
         ) from exc
-    except (OSError, EOFError, ValueError, NotImplementedError) as exc:
+    except (OSError, EOFError, ValueError, NotImplementedError, RuntimeError) as exc:
+        # RuntimeError: zipfile's answer to an encrypted member
         raise LibraryError(f"{path} is not an impctl safe-fall library ({exc})") from exc
+    except (OverflowError, RecursionError, MemoryError) as exc:
+        raise LibraryError(f"{path}: metadata or array sizes out of range ({exc})") from exc
+
+
+def _refuse_constant(name: str) -> Any:
+    raise ValueError(f"non-finite number {name} in the metadata")
+
+
+def _depth(x: Any, limit: int) -> int:
+    """Nesting depth of a JSON value (stops counting past ``limit``)."""
+    stack = [(x, 1)]
+    deepest = 0
+    while stack:
+        v, d = stack.pop()
+        deepest = max(deepest, d)
+        if deepest > limit:
+            return deepest
+        if isinstance(v, dict):
+            stack.extend((w, d + 1) for w in v.values())
+        elif isinstance(v, list):
+            stack.extend((w, d + 1) for w in v)
+    return deepest
 
 
 def _read_zip(
     z: zipfile.ZipFile, path: Path, max_bytes: int
 ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     infos = {i.filename: i for i in z.infolist()}
+    for i in infos.values():
+        if i.flag_bits & 0x1:
+            raise LibraryError(f"{path}: member {i.filename} is encrypted; libraries are not")
+        if i.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED):
+            raise LibraryError(
+                f"{path}: member {i.filename} uses zip compression method {i.compress_type}; "
+                "libraries are stored or deflated"
+            )
     want = {f"{k}.npy" for k in (*ARRAYS, "meta")}
     with_planes = want | {f"{k}.npy" for k in PLANE_ARRAYS}
     if set(infos) == with_planes:
@@ -252,24 +293,38 @@ def _read_zip(
             f"{path}: metadata is {dtype.str} {shape}, expected bytes (format {FORMAT_VERSION})"
         )
     raw = _read_member(z, mi, shape, dtype.str, f"{path} meta")
+    text = raw.tobytes()
+    # nesting is bounded before parsing: json's recursion would otherwise end in RecursionError
+    if max(text.count(b"["), text.count(b"{")) > MAX_META_DEPTH and _nesting(text) > MAX_META_DEPTH:
+        raise LibraryError(f"{path}: corrupt metadata (nested deeper than {MAX_META_DEPTH})")
     try:
-        meta = json.loads(raw.tobytes().decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise LibraryError(f"{path}: corrupt metadata ({exc})") from exc
+        meta = json.loads(text.decode("utf-8"), parse_constant=_refuse_constant)
+    except (UnicodeDecodeError, ValueError, RecursionError) as exc:
+        raise LibraryError(f"{path}: corrupt metadata ({str(exc)[:120]})") from exc
     if not isinstance(meta, dict):
         raise LibraryError(f"{path}: corrupt metadata (not a JSON object)")
+    if _depth(meta, MAX_META_DEPTH) > MAX_META_DEPTH:
+        raise LibraryError(f"{path}: corrupt metadata (nested deeper than {MAX_META_DEPTH})")
     if meta.get("format") != FORMAT_VERSION:
         raise LibraryError(
             f"{path}: library format {meta.get('format')}, this impctl reads {FORMAT_VERSION}: "
             "rebuild it with 'impctl safe-fall plan'"
         )
-    try:
-        n, nv, na = (int(meta[k]) for k in ("n_solutions", "nv", "na"))
-        spec = meta["arrays"]
-    except (KeyError, TypeError, ValueError) as exc:
-        raise LibraryError(f"{path}: metadata lacks the array sizes ({exc})") from exc
-    if n < 0 or nv < 1 or na < 0 or na > nv:
-        raise LibraryError(f"{path}: metadata sizes N={n}, nv={nv}, na={na} are invalid")
+    sizes = [meta.get(k) for k in ("n_solutions", "nv", "na")]
+    if (
+        not all(isinstance(v, int) and not isinstance(v, bool) for v in sizes)
+        or "arrays" not in meta
+    ):
+        raise LibraryError(
+            f"{path}: metadata lacks the array sizes (n_solutions, nv, na as integers, arrays)"
+        )
+    n, nv, na = (int(v) for v in sizes)  # type: ignore[arg-type]
+    spec = meta["arrays"]
+    if not (0 <= n <= MAX_STATES and 1 <= nv <= MAX_NV and 0 <= na <= nv):
+        raise LibraryError(
+            f"{path}: metadata sizes N={n}, nv={nv}, na={na} are invalid (0 ≤ N ≤ {MAX_STATES}, "
+            f"1 ≤ nv ≤ {MAX_NV}, 0 ≤ na ≤ nv)"
+        )
     names = ARRAYS + (PLANE_ARRAYS if want == with_planes else ())
     planes = meta.get("planes")
     if (planes is not None) != (want == with_planes) or (
@@ -305,4 +360,23 @@ def _read_zip(
     for name in names:
         if name != "index" and not np.all(np.isfinite(arrays[name])):
             raise LibraryError(f"{path}: {name} contains NaN or infinity")
+        if name != "index" and arrays[name].size and np.max(np.abs(arrays[name])) > MAX_ABS_VALUE:
+            raise LibraryError(
+                f"{path}: {name} holds values of magnitude {np.max(np.abs(arrays[name])):.3g}, "
+                f"above {MAX_ABS_VALUE:g}: not a library of states"
+            )
+    if n and (arrays["index"].min() < 0):
+        raise LibraryError(f"{path}: index holds negative sample numbers")
     return arrays, meta
+
+
+def _nesting(text: bytes) -> int:
+    """Deepest bracket nesting of JSON text (brackets in strings count too: an upper bound)."""
+    depth = deepest = 0
+    for ch in text:
+        if ch in (0x5B, 0x7B):  # [ {
+            depth += 1
+            deepest = max(deepest, depth)
+        elif ch in (0x5D, 0x7D):  # ] }
+            depth -= 1
+    return deepest

@@ -252,6 +252,11 @@ class _Sheet:
                 return float(d), int(self.rows[self._coarse_rows[int(i)]]), False
         else:
             d, i = self.tree.query(key, eps=eps)
+        if not 0 <= int(i) < len(self.rows):  # a KD-tree's "no neighbour": distances overflowed
+            raise LibraryError(
+                f"no library state of direction {self.psi:g} is at a finite distance from the "
+                "state (values too large for the look-up); check the state and the library"
+            )
         return float(d), int(self.rows[int(i)]), True
 
 

@@ -1,0 +1,176 @@
+"""Faults: a killed parent leaves no worker behind, Ctrl-C ends a parallel study in seconds and
+keeps what it finished. Subprocess tests (a real process group, real signals)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+SRC = str(Path(__file__).resolve().parents[1] / "src")
+
+
+def _impctl(args: list[str], cwd: Path) -> subprocess.Popen[str]:
+    env = dict(os.environ, PYTHONPATH=SRC, PYTHONFAULTHANDLER="1")
+    return subprocess.Popen(
+        [sys.executable, "-m", "impctl", *args],
+        cwd=cwd,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,  # its own process group, as a shell gives a job
+    )
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                fields = (d / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                out.append(int(d.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def _wait_for_workers(proc: subprocess.Popen[str], n: int, timeout: float = 90.0) -> list[int]:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        kids = [k for k in _children(proc.pid) if _alive(k)]
+        # the pool's workers (a resource tracker may be a child too)
+        if len(kids) >= n:
+            time.sleep(1.0)  # let them import and start their first task
+            return [k for k in _children(proc.pid) if _alive(k)]
+        if proc.poll() is not None:
+            pytest.fail(
+                f"exited early: {proc.returncode} {proc.stderr.read() if proc.stderr else ''}"
+            )
+        time.sleep(0.2)
+    pytest.fail("the workers did not start")
+
+
+STUDIES = {
+    "reproduce": lambda out: [
+        "reproduce",
+        "acrobot_swingup_rest_to_rest",
+        "pendubot_p2_swingup",
+        "--out",
+        str(out / "rep"),
+        "--workers",
+        "2",
+        "--no-figures",
+    ],
+    "robustness": lambda out: [
+        "robustness",
+        "acrobot_xin_kaneda",
+        "--runs",
+        "40",
+        "--periods",
+        "5",
+        "--workers",
+        "2",
+    ],
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("study", sorted(STUDIES))
+def test_kill_9_of_the_parent_leaves_no_worker(study: str, tmp_path: Path) -> None:
+    proc = _impctl(STUDIES[study](tmp_path), tmp_path)
+    try:
+        kids = _wait_for_workers(proc, 2)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(10)
+        t0 = time.monotonic()
+        while any(_alive(k) for k in kids) and time.monotonic() - t0 < 5.0:
+            time.sleep(0.1)
+        assert not [k for k in kids if _alive(k)], f"orphaned workers of {study}"
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("study", sorted(STUDIES))
+def test_ctrl_c_ends_a_parallel_study_within_seconds(study: str, tmp_path: Path) -> None:
+    proc = _impctl(STUDIES[study](tmp_path), tmp_path)
+    try:
+        kids = _wait_for_workers(proc, 2)
+        t0 = time.monotonic()
+        os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C at a terminal does
+        _out, err = proc.communicate(timeout=30)
+        took = time.monotonic() - t0
+        assert proc.returncode == 130, err
+        assert took < 6.0, f"{study} took {took:.1f} s to stop"
+        assert "Traceback" not in err and "Fatal Python error" not in err, err
+        assert "interrupted" in err
+        time.sleep(0.5)
+        assert not [k for k in kids if _alive(k)]
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+
+
+def test_an_interrupted_study_keeps_its_finished_runs(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Ctrl-C after the first batch: the rows of the finished runs come with the interrupt."""
+    import impctl.robustness as rb
+    from impctl.errors import StudyInterrupted
+
+    def fake_run(s, p, k, **kw):  # noqa: ANN001, ANN003, ANN202 - stands in for a 8 s run
+        return {"rng_seed": k, "success": True, "swingup_time_s": 1.0, "peak_torque_Nm": 2.0}
+
+    monkeypatch.setattr(rb, "robustness_run", fake_run)
+    calls = []
+
+    def progress(done: int, total: int) -> None:
+        calls.append(done)
+        if done >= 20:
+            raise KeyboardInterrupt
+
+    with pytest.raises(StudyInterrupted) as info:
+        rb.robustness_table(["acrobot_xin_kaneda"], runs=50, periods=[5e-3], progress=progress)
+    assert info.value.done == 20 and info.value.total == 50
+    (row,) = info.value.rows
+    assert row["runs"] == 20 and [r["rng_seed"] for r in row["results"]] == list(range(20))
+
+
+def test_the_robustness_cli_writes_the_finished_runs_when_interrupted(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import impctl.robustness as rb
+    from impctl.cli import main
+
+    n = {"runs": 0}
+
+    def fake_run(s, p, k, **kw):  # noqa: ANN001, ANN003, ANN202
+        n["runs"] += 1
+        if n["runs"] > 10:
+            raise KeyboardInterrupt
+        return {"rng_seed": k, "success": False, "swingup_time_s": None, "peak_torque_Nm": 2.0}
+
+    monkeypatch.setattr(rb, "robustness_run", fake_run)
+    out = tmp_path / "r.json"
+    code = main(
+        ["robustness", "acrobot_xin_kaneda", "--runs", "30", "--workers", "1", "--json", str(out)]
+    )
+    err = capsys.readouterr().err
+    assert code == 130 and "interrupted after 10/90 runs" in err, err
+    data = json.loads(out.read_text())
+    assert data["interrupted"] is True and sum(r["runs"] for r in data["rows"]) == 10
