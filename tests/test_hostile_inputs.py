@@ -166,3 +166,86 @@ def test_forged_library_files_are_one_line_library_errors(forgery: str, tmp_path
     with pytest.raises(LibraryError) as info:
         read_library_file(p)
     assert "\n" not in str(info.value)
+
+
+# --- sidecars and URDFs: one decoder, numbers checked once, urdfdom's lines captured --------
+
+
+def _toy(tmp: Path, urdf_edit: tuple[str, str] | None = None, side: str | bytes | None = None):
+    from test_robot_hostile import BIPED
+
+    text = BIPED if urdf_edit is None else BIPED.replace(*urdf_edit)
+    assert urdf_edit is None or text != BIPED
+    p = tmp / "toy.urdf"
+    p.write_text(text, encoding="utf-8")
+    if side is not None:
+        s = tmp / "toy.toml"
+        s.write_bytes(side if isinstance(side, bytes) else side.encode())
+    return p
+
+
+@pytest.mark.parametrize(
+    ("side", "match"),
+    [
+        (b'[contact]\nlink = "lfoot\xff\xfe"\n', "not UTF-8"),
+        ("x = " + "[" * 50_000 + "]" * 50_000 + "\n", "nested too deeply"),
+        ('[contact]\nlink = "lfoot"\n[safe_fall]\nq0_deg = [1e308, 0, 0, 0, 0, 0, 0]\n', "±"),
+        ('[contact]\nlink = "lfoot"\n[safe_fall]\nq0_deg = ["a", 0]\n', "list of numbers"),
+        ('[contact]\nlink = "lfoot"\n[safe_fall]\nt_max = "x"\n', "t_max must be a number"),
+        ('[contact]\nlink = "lfoot"\n[safe_fall]\nt_detect = 1e300\n', "t_detect must be"),
+    ],
+)
+def test_hostile_sidecars_are_one_line(
+    side: str | bytes, match: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    urdf = _toy(tmp_path, side=side)
+    code, _out, err = _run(["safe-fall", "run", str(urdf), "--change", "5"], capsys)
+    line = _one_line(err)
+    assert code == 2 and match in line, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["toy.toml", "toy.urdf"]
+
+
+@pytest.mark.parametrize(
+    ("edit", "match"),
+    [
+        (('<box size="0.2 0.1 0.04"/>', '<cylinder radius="abc" length="1"/>'), "radius='abc'"),
+        (('<box size="0.2 0.1 0.04"/>', '<sphere radius="-1"/>'), "≥ 0"),
+        (('<box size="0.2 0.1 0.04"/>', '<box size="1 2"/>'), "three finite numbers"),
+        (('<axis xyz="1 0 0"/>', '<axis xyz="1 0 nan"/>'), "axis"),
+        (('effort="100" velocity="10"/></joint>', 'effort="x" velocity="10"/></joint>'), "effort"),
+        (('<mass value="5"/>', '<mass value="1e12"/>'), "at most"),
+    ],
+)
+def test_non_numbers_in_a_urdf_are_one_line_everywhere(
+    edit: tuple[str, str], match: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    urdf = _toy(tmp_path, edit, side='[contact]\nlink = "lfoot"\n')
+    for argv in (
+        ["inspect", str(urdf)],
+        ["robot", "init", str(urdf), "--stance", "lfoot", "--out", str(tmp_path / "out")],
+    ):
+        code, _out, err = _run(argv, capsys)
+        assert code == 2, (argv, err)
+        assert match in _one_line(err), err
+    assert not (tmp_path / "out").exists()
+
+
+def test_urdfdom_error_lines_are_captured_into_the_one_line(
+    tmp_path: Path, capfd: pytest.CaptureFixture[str]
+) -> None:
+    """urdfdom prints ``Error:`` on the C++ stderr; impctl's one line quotes it instead."""
+    p = tmp_path / "nolimit.urdf"
+    p.write_text(
+        '<robot name="x"><link name="a"/><link name="b"/><joint name="j" type="revolute">'
+        '<parent link="a"/><child link="b"/><axis xyz="0 1 0"/></joint></robot>',
+        encoding="utf-8",
+    )
+    for argv in (
+        ["inspect", str(p)],
+        ["robot", "init", str(p), "--stance", "b", "--active", "j", "--out", str(tmp_path / "o")],
+    ):
+        code = main(argv)
+        err = capfd.readouterr().err
+        lines = [ln for ln in err.splitlines() if ln.strip()]
+        assert code == 2 and len(lines) == 1 and lines[0].startswith("impctl: "), err
+        assert "does not specify limits" in lines[0] or "cannot build" in lines[0], err

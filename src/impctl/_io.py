@@ -264,14 +264,9 @@ def read_state_file(path: str | Path) -> tuple[list[float], list[float]]:
         raise StateError(f"state file not found: {p}")
     if p.stat().st_size > 1 << 20:
         raise StateError(f"state file {p}: larger than 1 MiB; a state file holds two short lists")
-    try:
-        text = p.read_bytes().decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise StateError(
-            f"state file {p}: not UTF-8 text (byte {exc.start}); save it as UTF-8"
-        ) from exc
-    except OSError as exc:
-        raise StateError(f"state file {p}: cannot read ({exc.strerror})") from exc
+    from impctl._inputs import read_text_input
+
+    text = read_text_input(p, "state file", StateError)
     try:
         data = tomllib.loads(text) if p.suffix == ".toml" else json.loads(text)
     except (ValueError, RecursionError, tomllib.TOMLDecodeError) as exc:

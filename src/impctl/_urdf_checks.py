@@ -14,6 +14,12 @@
   :data:`POINT_MASS_RADIUS` = 1 cm (2/5 m r²) and a warning names each such link. A tiny but
   positive-definite inertia is kept as written (e.g. a ball modelled as a point, 1e-13 kg·m²);
   any other inertia that is not positive definite is an error.
+* **Numbers.** Every numeric attribute a reader of impctl or urdfdom takes (``<origin xyz rpy>``,
+  ``<axis xyz>``, geometry sizes, ``<mesh scale>``, ``<limit>``, ``<mimic>``, ``<dynamics>``,
+  ``<color rgba>``) must be the right count of finite numbers, sizes ≥ 0
+  (:func:`check_numbers`); ``radius="abc"`` is one line, not a crash in whichever reader
+  meets it first. Masses are at most :data:`MAX_MASS` and inertia entries at most
+  :data:`MAX_INERTIA`: a 1e12 kg link makes the dynamics so stiff that simulations crawl.
 * **Floating roots.** A tree whose root body (the root link and what is welded to it) has mass
   and carries two or more moving subtrees (legs) is a floating-base robot; loaded without a
   contact it is modelled as bolted to the world, and a warning names the sidecar key that fixes
@@ -37,6 +43,9 @@ __all__ = [
     "POINT_MASS_RADIUS",
     "decode_urdf",
     "check_inertials",
+    "check_numbers",
+    "MAX_MASS",
+    "MAX_INERTIA",
     "check_model_mass",
     "floating_root",
     "warn",
@@ -46,6 +55,30 @@ __all__ = [
 POINT_MASS_INERTIA = 1e-12
 #: Radius of the solid sphere whose inertia a point mass receives [m].
 POINT_MASS_RADIUS = 0.01
+
+#: Heaviest link accepted [kg] (heavier than any robot; 1e12 kg made simulations crawl).
+MAX_MASS = 1e5
+#: Largest inertia entry accepted [kg·m²].
+MAX_INERTIA = 1e5
+
+#: Numeric attributes: element tag → {attribute: (count, non-negative, required)}.
+_NUMERIC: dict[str, dict[str, tuple[int, bool, bool]]] = {
+    "origin": {"xyz": (3, False, False), "rpy": (3, False, False)},
+    "axis": {"xyz": (3, False, False)},
+    "box": {"size": (3, True, True)},
+    "cylinder": {"radius": (1, True, True), "length": (1, True, True)},
+    "sphere": {"radius": (1, True, True)},
+    "mesh": {"scale": (3, False, False)},
+    "limit": {
+        "lower": (1, False, False),
+        "upper": (1, False, False),
+        "effort": (1, True, False),
+        "velocity": (1, True, False),
+    },
+    "mimic": {"multiplier": (1, False, False), "offset": (1, False, False)},
+    "dynamics": {"damping": (1, True, False), "friction": (1, True, False)},
+    "color": {"rgba": (4, True, False)},
+}
 
 _KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
 _DECL = re.compile(rb"^\s*<\?xml[^>]*encoding\s*=\s*[\"']([A-Za-z0-9._-]+)[\"']")
@@ -117,6 +150,44 @@ def _number(el: ET.Element, attr: str, default: str | None, where: str) -> float
     return x
 
 
+def check_numbers(root: ET.Element, where: str) -> None:
+    """Refuse a numeric attribute that is not the right count of finite numbers (module doc).
+
+    Raises:
+        RobotDescriptionError: Names the element, its link or joint, the attribute and value.
+    """
+    for owner in root:
+        name = owner.get("name")
+        for el in owner.iter():
+            spec = _NUMERIC.get(el.tag)
+            if spec is None:
+                continue
+            for attr, (count, non_negative, required) in spec.items():
+                text = el.get(attr)
+                if text is None:
+                    if required:
+                        raise RobotDescriptionError(
+                            f"{where}: {owner.tag} {name!r} <{el.tag}> has no {attr!r}; "
+                            f"give {'one number' if count == 1 else f'{count} numbers'}"
+                        )
+                    continue
+                parts = text.split()
+                try:
+                    vals = [float(t) for t in parts]
+                except ValueError:
+                    vals = []
+                ok = len(vals) == count and all(math.isfinite(v) for v in vals)
+                if ok and non_negative:
+                    ok = all(v >= 0 for v in vals)
+                if not ok:
+                    word = {1: "one", 3: "three", 4: "four"}.get(count, str(count))
+                    what = f"{word} finite number" + ("s" if count > 1 else "")
+                    raise RobotDescriptionError(
+                        f"{where}: {owner.tag} {name!r} <{el.tag} {attr}={text[:60]!r}> is not "
+                        f"{what}" + (" ≥ 0" if non_negative else "")
+                    )
+
+
 def check_inertials(root: ET.Element, where: str) -> list[str]:
     """Validate every ``<inertial>``; give point masses a sphere's inertia (in place).
 
@@ -141,8 +212,10 @@ def check_inertials(root: ET.Element, where: str) -> list[str]:
         if mass_el is None:
             raise RobotDescriptionError(f"{w} has no <mass value=...>; give one (kg, ≥ 0)")
         mass = _number(mass_el, "value", None, w)
-        if mass < 0:
-            raise RobotDescriptionError(f"{w}: mass {mass} kg; a mass must be ≥ 0")
+        if mass < 0 or mass > MAX_MASS:
+            raise RobotDescriptionError(
+                f"{w}: mass {mass} kg; a mass must be ≥ 0 and at most {MAX_MASS:g} kg"
+            )
         origin = inertial.find("origin")
         if origin is not None:
             for attr in ("xyz", "rpy"):
@@ -157,6 +230,10 @@ def check_inertials(root: ET.Element, where: str) -> list[str]:
                     )
         el = inertial.find("inertia")
         g = {k: 0.0 for k in _KEYS} if el is None else {k: _number(el, k, "0", w) for k in _KEYS}
+        if max(abs(x) for x in g.values()) > MAX_INERTIA:
+            raise RobotDescriptionError(
+                f"{w}: an inertia entry is above {MAX_INERTIA:g} kg·m² in magnitude"
+            )
         inertia = np.array(
             [
                 [g["ixx"], g["ixy"], g["ixz"]],

@@ -179,6 +179,7 @@ def sidecar_text(
     import pinocchio as pin
 
     from impctl import _urdf_checks
+    from impctl.robot._build import build_model
     from impctl.robot.urdf_xml import check_tree, mimic_table, parse_urdf
 
     where = str(urdf)
@@ -235,7 +236,7 @@ def sidecar_text(
                 value = min(max(0.0, lo), hi)
                 clamped.append(jn)
         locked[jn] = value
-    model = pin.buildModelFromXML(text, mimic=False)
+    model = build_model(text, where)
     data = model.createData()
     pin.framesForwardKinematics(model, data, pin.neutral(model))
     R_foot = np.array(data.oMf[model.getFrameId(stance)].rotation)

@@ -85,10 +85,15 @@ def load_robot(
             urdf = base / EXAMPLE_ROBOT_DATA[s]
         else:
             urdf, _ = _resolve(spec)
+        from impctl import _urdf_checks
         from impctl.robot.reroot import regularise_point_masses
 
-        text = regularise_point_masses(urdf.read_text(encoding="utf-8"))
-        if text != urdf.read_text(encoding="utf-8"):
+        try:
+            original = _urdf_checks.decode_urdf(urdf.read_bytes(), str(urdf))
+        except OSError as exc:
+            raise RobotNotFoundError(f"cannot read URDF {urdf}: {exc.strerror}") from exc
+        text = regularise_point_masses(original)
+        if text != original:
             from impctl._paths import cache_dir
 
             out = cache_dir() / "free_flyer" / hashlib.sha256(text.encode()).hexdigest()[:16]

@@ -27,8 +27,9 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from impctl import _urdf_checks
-from impctl.errors import RobotDescriptionError, SidecarError, StateError
+from impctl.errors import SidecarError, StateError
 from impctl.robot import structure, urdf_xml
+from impctl.robot._build import build_model
 from impctl.robot.seed_coordinates import SeedCoordinates
 from impctl.robot.sidecar import Sidecar
 from impctl.robot.urdf_xml import MimicCoupling
@@ -93,15 +94,8 @@ class Robot:
         mimics_of = urdf_xml.mimic_table(xml, where)
         self.name = name or self.urdf_path.stem
         self._xml = xml
-        try:
-            if self.sidecar.root == "free_flyer":
-                full = pin.buildModelFromXML(self.urdf_text, pin.JointModelFreeFlyer(), mimic=False)
-            else:
-                full = pin.buildModelFromXML(self.urdf_text, mimic=False)
-        except (RuntimeError, ValueError) as exc:
-            raise RobotDescriptionError(
-                f"{where}: Pinocchio cannot build the model ({exc})"
-            ) from exc
+        root = pin.JointModelFreeFlyer() if self.sidecar.root == "free_flyer" else None
+        full = build_model(self.urdf_text, where, root)
         _urdf_checks.check_model_mass(
             xml, float(sum(inertia.mass for inertia in full.inertias)), where
         )

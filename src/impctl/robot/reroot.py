@@ -198,7 +198,9 @@ def reroot_urdf(
         link = str(_sub(j, "parent").get("link"))
 
     # neutral-pose orientation of the foot (the tree's zero configuration, root at identity)
-    model = pin.buildModelFromXML(text, mimic=False)
+    from impctl.robot._build import build_model
+
+    model = build_model(text, "the URDF")
     data = model.createData()
     pin.framesForwardKinematics(model, data, pin.neutral(model))
     oMfoot = data.oMf[model.getFrameId(foot_link)].copy()

@@ -76,11 +76,14 @@ def load_sidecar(path: Path | None) -> Sidecar:
     """
     if path is None or not path.is_file():
         return Sidecar()
-    text = path.read_text(encoding="utf-8")
+    from impctl._inputs import read_text_input
+
+    text = read_text_input(path, "sidecar", SidecarError)
     try:
         raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SidecarError(f"sidecar {path}: malformed TOML ({exc})") from exc
+    except (tomllib.TOMLDecodeError, RecursionError) as exc:
+        reason = "nested too deeply" if isinstance(exc, RecursionError) else str(exc)[:160]
+        raise SidecarError(f"sidecar {path}: malformed TOML ({reason})") from exc
     unknown = set(raw) - _KNOWN_TABLES
     if unknown:
         raise SidecarError(

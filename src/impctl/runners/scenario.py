@@ -218,18 +218,9 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
                 + ", ".join(names)
             )
         p = cand
-    try:
-        if p.stat().st_size > 1 << 20:
-            raise ScenarioError(f"scenario file {p}: larger than 1 MiB")
-        raw = tomllib.loads(p.read_bytes().decode("utf-8-sig"))
-    except UnicodeDecodeError as exc:
-        raise ScenarioError(
-            f"scenario file {p}: not UTF-8 text (byte {exc.start}); save it as UTF-8"
-        ) from exc
-    except OSError as exc:
-        raise ScenarioError(f"scenario file {p}: cannot read ({exc.strerror})") from exc
-    except (tomllib.TOMLDecodeError, RecursionError) as exc:
-        raise ScenarioError(f"scenario file {p}: malformed TOML ({exc})") from exc
+    from impctl._inputs import read_toml_input
+
+    raw = read_toml_input(p, "scenario file", ScenarioError)
     for key in ("runner",):
         if key not in raw:
             raise ScenarioError(f"scenario file {p}: missing required key {key!r}")
@@ -380,6 +371,8 @@ def _parse_value(text: str) -> Any:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         return text  # a bare string
+    except RecursionError as exc:
+        raise ScenarioError(f"--set value {text[:40]!r}...: nested too deeply") from exc
 
 
 def apply_overrides(scenario: Scenario, overrides: list[str]) -> Scenario:

@@ -58,6 +58,24 @@ class SafeFallSettings:
         return asdict(self)
 
 
+#: Valid ranges ``(lo, hi]`` of the numeric keys (lean angles are checked together below).
+_RANGES = {
+    "phi_A_deg": (0.0, 90.0),
+    "phi_C_deg": (0.0, 90.0),
+    "phi_E_deg": (0.0, 90.0),
+    "active_angle_halfwidth_deg": (0.0, 180.0),
+    "free_passive_halfwidth_deg": (0.0, 180.0),
+    "passive_velocity_halfwidth_deg_s": (0.0, 1e4),
+    "active_velocity_C_halfwidth_deg_s": (0.0, 1e4),
+    "t_max": (0.0, 60.0),  # [s]
+    "t_detect": (0.0, 600.0),  # [s]
+}
+
+
+def _is_number(x: object) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
 def settings_for(robot: Robot) -> SafeFallSettings:
     """The robot's safe-fall settings from its sidecar.
 
@@ -77,9 +95,29 @@ def settings_for(robot: Robot) -> SafeFallSettings:
             f"[safe_fall] of {robot.name}: unknown key(s) {sorted(unknown)}; valid keys are: "
             + ", ".join(sorted(valid))
         )
+    from impctl._io import MAX_STATE_DEG
+
+    where = f"[safe_fall] of {robot.name}"
     for k in ("q0_deg", "v0_deg_s"):
         if k in raw:
-            raw[k] = tuple(float(x) for x in raw[k])
+            vals = raw[k]
+            if not isinstance(vals, list) or not all(_is_number(x) for x in vals):
+                raise SidecarError(f"{where}: {k} must be a list of numbers, got {str(vals)[:60]}")
+            if not all(abs(float(x)) <= MAX_STATE_DEG for x in vals):  # NaN fails too
+                raise SidecarError(
+                    f"{where}: {k} needs finite values within ±{MAX_STATE_DEG:g} (deg, deg/s), "
+                    "as a state file"
+                )
+            raw[k] = tuple(float(x) for x in vals)
+    for k, (lo, hi) in _RANGES.items():
+        if k in raw:
+            x = raw[k]
+            if not _is_number(x) or not lo < float(x) <= hi:
+                raise SidecarError(f"{where}: {k} must be a number in ({lo:g}, {hi:g}], got {x!r}")
+            raw[k] = float(x)
+    for k in ("yaw_joint", "tilt_joint"):
+        if k in raw and not isinstance(raw[k], str):
+            raise SidecarError(f"{where}: {k} must be a joint name (a string)")
     s = SafeFallSettings(**raw)
     if not 0.0 < s.phi_A_deg < s.phi_C_deg < s.phi_E_deg <= 90.0:
         raise SidecarError(
