@@ -249,3 +249,101 @@ def test_urdfdom_error_lines_are_captured_into_the_one_line(
         lines = [ln for ln in err.splitlines() if ln.strip()]
         assert code == 2 and len(lines) == 1 and lines[0].startswith("impctl: "), err
         assert "does not specify limits" in lines[0] or "cannot build" in lines[0], err
+
+
+# --- numbers at the edges: every numeric option bounded; overflow refused in one line --------
+
+
+@pytest.mark.parametrize(
+    ("argv", "match"),
+    [
+        (["inspect", "acrobot", "--v", "1e308", "0"], "finite number"),
+        (["inspect", "acrobot", "--q", "nan", "0"], "finite number"),
+        (
+            ["iot", "de", "--num", "1", "--den", "1", "2", "--delta", "1e300", "--p", "0.5"],
+            "--delta",
+        ),
+        (
+            ["iot", "de", "--num", "1", "--den", "1", "-50", "--delta", "900", "--p", "0.5"],
+            "overflows",
+        ),
+        (
+            [
+                "safe-fall",
+                "run",
+                "humanoid7",
+                "--change",
+                "5",
+                "--within-limits",
+                "--torque-factor",
+                "1e308",
+            ],
+            "--torque-factor",
+        ),
+        (
+            [
+                "safe-fall",
+                "run",
+                "humanoid7",
+                "--change",
+                "5",
+                "--realisation",
+                "high-gain",
+                "--gain",
+                "1e-300",
+            ],
+            "high-gain k must be in",
+        ),
+        (["safe-fall", "plan", "humanoid7", "--change", "5", "--samples", "0"], "at least 16"),
+        (
+            ["safe-fall", "plan", "humanoid7", "--range", "-5", "5", "--step", "1e-308"],
+            "more than 360 built directions",
+        ),
+        (
+            [
+                "safe-fall",
+                "plan",
+                "humanoid7",
+                "--range",
+                "-5",
+                "5",
+                "--step",
+                "1e-308",
+                "--region-deg",
+                "1",
+            ],
+            "more than 360 built directions",
+        ),
+        (["gait", "design", "biped5", "--beta-deg", "1e308"], "finite number"),
+    ],
+)
+def test_numbers_at_the_edges_are_one_line(
+    argv: list[str], match: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    if argv[:2] == ["safe-fall", "plan"]:
+        argv = [*argv, "--out", str(tmp_path / "lib.npz"), "--workers", "1"]
+    code, _out, err = _run(argv, capsys)
+    assert code == 2 and match in _one_line(err), err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_sidecar_seed_map_of_strings_is_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    urdf = _toy(tmp_path, side='[contact]\nlink = "lfoot"\n[seed]\nT = [[1e308, "x"]]\n')
+    code, _out, err = _run(["inspect", str(urdf)], capsys)
+    assert code == 2 and "[seed] T must be" in _one_line(err)
+
+
+def test_no_refine_outside_its_tolerance_is_a_failed_check(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    lib = tmp_path / "lib.npz"
+    plan = ["safe-fall", "plan", "humanoid7", "--change", "5", "--samples", "4x2"]
+    assert main([*plan, "--workers", "1", "--out", str(lib)]) == 0
+    capsys.readouterr()
+    run = ["safe-fall", "run", "humanoid7", "--library", str(lib), "--no-refine"]
+    code, out, err = _run([*run, "--tolerance", "0.001"], capsys)
+    assert code == 1, err
+    assert "beyond --tolerance 0.001 deg" in _one_line(err)
+    assert "two impulse sets" in out  # the answer is still reported

@@ -360,13 +360,13 @@ def test_a_low_high_gain_is_warned_about(capsys, monkeypatch):
                 "--realisation",
                 "high-gain",
                 "--gain",
-                "1",
+                "100",
             ]
         )
         == 130
     )
     err = capsys.readouterr().err
-    assert "warning: --gain 1 1/s" in err and "14 s" in err
+    assert "warning: --gain 100 1/s" in err and "0.14 s" in err
 
 
 # ------------------------------------------------------------------- roa-map coverage

@@ -44,6 +44,7 @@ __all__ = [
     "decode_urdf",
     "check_inertials",
     "check_numbers",
+    "check_depth",
     "MAX_MASS",
     "MAX_INERTIA",
     "check_model_mass",
@@ -148,6 +149,27 @@ def _number(el: ET.Element, attr: str, default: str | None, where: str) -> float
     if not math.isfinite(x):
         raise RobotDescriptionError(f"{where}: <{el.tag} {attr}={text!r}> is not finite")
     return x
+
+
+#: Deepest element nesting accepted (a URDF is about four levels deep; the standard library's
+#: serialiser recurses once per level).
+MAX_DEPTH = 100
+
+
+def check_depth(root: ET.Element, where: str) -> None:
+    """Refuse elements nested deeper than :data:`MAX_DEPTH`.
+
+    Raises:
+        RobotDescriptionError: Names the depth limit.
+    """
+    stack = [(root, 1)]
+    while stack:
+        el, d = stack.pop()
+        if d > MAX_DEPTH:
+            raise RobotDescriptionError(
+                f"{where}: elements nested deeper than {MAX_DEPTH} levels; a URDF needs about 4"
+            )
+        stack.extend((c, d + 1) for c in el)
 
 
 def check_numbers(root: ET.Element, where: str) -> None:

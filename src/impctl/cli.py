@@ -34,10 +34,26 @@ _COMMAND_MODULES = (
 _NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.I)
 
 
+#: What a numeric option declared with a plain ``type=float`` / ``type=int`` accepts: finite
+#: numbers of magnitude at most this (options with a physical range declare their own
+#: :func:`~impctl._cli_types.bounded_float`). 1e308 squared is infinity: no option needs it.
+PLAIN_NUMBER_MAX = 1e9
+
+
 class _Parser(argparse.ArgumentParser):
     def __init__(self, *args, **kwargs) -> None:  # type: ignore[no-untyped-def]
         super().__init__(*args, **kwargs)
         self._negative_number_matcher = _NEGATIVE_NUMBER  # `--change -1e-9` is a value
+
+    def add_argument(self, *args, **kwargs):  # type: ignore[no-untyped-def, override]
+        """Every numeric option is bounded: a plain ``float``/``int`` type becomes a finite one."""
+        from impctl._cli_types import bounded_float, bounded_int
+
+        if kwargs.get("type") is float:
+            kwargs["type"] = bounded_float(-PLAIN_NUMBER_MAX, PLAIN_NUMBER_MAX)
+        elif kwargs.get("type") is int:
+            kwargs["type"] = bounded_int(-int(PLAIN_NUMBER_MAX), int(PLAIN_NUMBER_MAX))
+        return super().add_argument(*args, **kwargs)
 
     def error(self, message: str) -> None:  # type: ignore[override]
         self.exit(2, f"impctl: {message} (see '{self.prog} --help')\n")

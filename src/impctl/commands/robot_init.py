@@ -367,8 +367,9 @@ def init_robot(
         mesh_dir = None
         if not same and src.resolve().parent != out.resolve() and _has_relative_meshes(src):
             mesh_dir = src.resolve().parent
-    except OSError as exc:  # e.g. a name too long, a path under a file
-        raise SidecarError(f"--out {str(out)[:80]}: not a usable folder ({exc.strerror})") from exc
+    except (OSError, RuntimeError) as exc:  # a name too long, a path under a file, a loop
+        reason = getattr(exc, "strerror", None) or "a symbolic link loop"
+        raise SidecarError(f"--out {str(out)[:80]}: not a usable folder ({reason})") from exc
     text, summary = sidecar_text(src, stance, active, offset, mesh_dir=mesh_dir)
     created = not out.exists()
     try:

@@ -14,6 +14,10 @@ FloatArray = npt.NDArray[np.float64]
 ComplexArray = npt.NDArray[np.complex128]
 
 
+#: Longest switching period accepted [s] (the seed's are below 2 s; δ enters exponentials).
+MAX_DELTA = 1e3
+
+
 def check_switching(delta: float, p: float) -> tuple[float, float]:
     """Validate the switching parameters of Eq. (8.2).
 
@@ -29,9 +33,10 @@ def check_switching(delta: float, p: float) -> tuple[float, float]:
     """
     delta = float(delta)
     p = float(p)
-    if not math.isfinite(delta) or delta <= 0.0:
+    if not math.isfinite(delta) or not 0.0 < delta <= MAX_DELTA:
         raise SystemDescriptionError(
-            f"switching period delta = {delta:g} is invalid; it must be a finite number > 0"
+            f"switching period delta = {delta:g} is invalid; it must be a finite number in "
+            f"(0, {MAX_DELTA:g}] s"
         )
     if not math.isfinite(p) or not 0.0 < p < 1.0:
         raise SystemDescriptionError(

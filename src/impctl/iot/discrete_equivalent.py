@@ -223,7 +223,14 @@ def discrete_equivalent(
     """
     a, b, c = as_siso_state_space(A, B, C)
     delta, p = check_switching(delta, p)
-    b_bar = de_input_matrix(a, b, delta, p)
+    with np.errstate(over="ignore", invalid="ignore"):
+        b_bar = de_input_matrix(a, b, delta, p)
+    if not np.all(np.isfinite(b_bar)):
+        lam = float(np.max(np.abs(np.linalg.eigvals(a)))) if a.size else 0.0
+        raise SystemDescriptionError(
+            f"switching period delta = {delta:g} s overflows the discrete equivalent "
+            f"(e^(λδ) with |λ| up to {lam:.3g} 1/s); give delta ≤ {700.0 / max(lam, 1e-300):.3g} s"
+        )
     num, den = transfer_function(a, b_bar, c)
     zeros = _sorted(np.roots(num)) if num.size > 1 else np.zeros(0, dtype=complex)
     return DiscreteEquivalent(

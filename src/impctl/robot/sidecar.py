@@ -68,6 +68,28 @@ class Sidecar:
     text: str = ""
 
 
+#: Largest magnitude of a number in a sidecar's [contact], [energy], [seed], [joints] tables.
+_MAX_SIDECAR_NUMBER = 1e6
+
+
+def _check_numbers(path: Path, what: str, value: Any, shape: tuple[int, ...] | None) -> None:
+    """``value`` absent, or a list of finite numbers (of length ``shape[0]`` if given)."""
+    if value is None:
+        return
+    ok = isinstance(value, list) and all(
+        isinstance(x, (int, float)) and not isinstance(x, bool) and abs(x) <= _MAX_SIDECAR_NUMBER
+        for x in value
+    )
+    if ok and shape is not None:
+        ok = len(value) == shape[0]
+    if not ok:
+        n = "" if shape is None else {3: "three "}.get(shape[0], f"{shape[0]} ")
+        raise SidecarError(
+            f"sidecar {path}: {what} must be {n}finite numbers (a list, within "
+            f"±{_MAX_SIDECAR_NUMBER:g}), got {str(value)[:60]}"
+        )
+
+
 def load_sidecar(path: Path | None) -> Sidecar:
     """Read and validate the structure of a sidecar file; ``None`` gives the defaults.
 
@@ -120,6 +142,28 @@ def load_sidecar(path: Path | None) -> Sidecar:
         locked_f = {str(k): float(v) for k, v in locked.items()}
     except (TypeError, ValueError) as exc:
         raise SidecarError(f"sidecar {path}: [joints] locked values must be numbers") from exc
+    if not all(abs(v) <= _MAX_SIDECAR_NUMBER for v in locked_f.values()):  # NaN fails too
+        raise SidecarError(
+            f"sidecar {path}: [joints] locked values must be finite, within "
+            f"±{_MAX_SIDECAR_NUMBER:g}"
+        )
+    energy = raw.get("energy", {})
+    if not isinstance(seed, dict) or not isinstance(energy, dict):
+        raise SidecarError(f"sidecar {path}: [seed] and [energy] must be tables")
+    _check_numbers(path, "[contact] offset", contact.get("offset"), (3,))
+    _check_numbers(path, "[energy] reference_q", energy.get("reference_q"), None)
+    _check_numbers(path, "[seed] c", seed.get("c"), None)
+    T = seed.get("T")
+    if T is not None:
+        if not isinstance(T, list) or not T or not all(isinstance(r, list) for r in T):
+            raise SidecarError(f"sidecar {path}: [seed] T must be a square matrix (list of rows)")
+        for row in T:
+            _check_numbers(path, "[seed] T", row, (len(T),))
+    names = seed.get("coordinates")
+    if names is not None and not (
+        isinstance(names, list) and all(isinstance(x, str) and x for x in names)
+    ):
+        raise SidecarError(f"sidecar {path}: [seed] coordinates must be a list of names")
     return Sidecar(
         source=str(raw.get("robot", {}).get("source", "")),
         description=str(raw.get("robot", {}).get("description", "")),

@@ -56,6 +56,7 @@ def parse_urdf(text: str, where: str) -> ET.Element:
         raise RobotDescriptionError(f"{where}: malformed XML ({exc})") from exc
     if root.tag != "robot":
         raise RobotDescriptionError(f"{where}: root element is <{root.tag}>, expected <robot>")
+    _urdf_checks.check_depth(root, where)
     _urdf_checks.check_numbers(root, where)
     return root
 

@@ -156,6 +156,24 @@ def default_library(
     return lib
 
 
+#: Most built directions of one range or region library.
+MAX_DIRECTIONS = 360
+
+
+def _direction_count(span_deg: float, step_deg: float, what: str) -> int:
+    """Built directions spanning ``span_deg`` at spacing ≤ ``step_deg`` (refused above 360)."""
+    if not (math.isfinite(step_deg) and step_deg > 0.0 and math.isfinite(span_deg)):
+        raise LibraryError(f"{what}: the step must be a finite number of degrees > 0")
+    ratio = span_deg / step_deg  # may overflow to inf for a tiny step: compared, never rounded
+    if not ratio <= MAX_DIRECTIONS + 1e-9:
+        raise LibraryError(
+            f"{what} with step {step_deg:g} deg needs more than {MAX_DIRECTIONS} built directions "
+            f"({span_deg:g} deg / {step_deg:g} deg); give a step of at least "
+            f"{span_deg / MAX_DIRECTIONS:.3g} deg"
+        )
+    return max(1, int(math.ceil(ratio - 1e-9)))
+
+
 def range_library(
     robot: Robot,
     q0: FloatArray,
@@ -195,9 +213,7 @@ def range_library(
             f"range of changes [{change_lo_deg}, {change_hi_deg}] deg (step {step_deg}): need "
             "-180 < LO < HI <= 180 and a positive step"
         )
-    n_steps = int(math.ceil((change_hi_deg - change_lo_deg) / step_deg - 1e-9))
-    if n_steps > 360:
-        raise LibraryError(f"--range with step {step_deg} deg makes {n_steps} libraries (max 360)")
+    n_steps = _direction_count(change_hi_deg - change_lo_deg, step_deg, "--range")
     w = workers if workers is not None else min(2, os.cpu_count() or 1)
     if region is not None:
         lib = region_library(
@@ -302,6 +318,7 @@ def region_library(
     Raises:
         LibraryError: The centre does not fall, or no direction could be built.
     """
+    _direction_count(change_hi_deg - change_lo_deg, step_deg, "--range")  # before any work
     t0 = time.perf_counter()
     planner = SafeFallPlanner(robot)
     starts = region.sample(q0, v0, rng_seed)
@@ -323,9 +340,7 @@ def region_library(
     rel_lo, rel_hi = (float(x) for x in linear_extent(rel, offsets))
     abs_lo = psi_c + rel_lo + math.radians(change_lo_deg)
     abs_hi = psi_c + rel_hi + math.radians(change_hi_deg)
-    n_t = int(math.ceil(math.degrees(abs_hi - abs_lo) / step_deg - 1e-9))
-    if n_t > 360:
-        raise LibraryError(f"the region needs {n_t} built directions (max 360): a larger --step")
+    n_t = _direction_count(math.degrees(abs_hi - abs_lo), step_deg, "the region")
     targets = [abs_lo + (abs_hi - abs_lo) * j / n_t for j in range(n_t + 1)]
     s = settings_for(robot)
     box = tuple(region.box_scale * x for x in _halfwidths(s, None))

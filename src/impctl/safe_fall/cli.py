@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from impctl._cli_types import add_rng_seed, add_scheduler, bounded_int
+from impctl._cli_types import add_rng_seed, add_scheduler, bounded_float, bounded_int
 from impctl.safe_fall.common_cli import _change, _gain, _number, _samples
 from impctl.safe_fall.ocp_cli import _add_ocp
 from impctl.safe_fall.plan_cli import _plan
@@ -148,7 +148,16 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     rn.add_argument(
         "--no-refine",
         action="store_true",
-        help="the library's answer only (no shooting correction)",
+        help="the library's answer only (no shooting correction); exit 1 if it misses the "
+        "request by more than --tolerance",
+    )
+    rn.add_argument(
+        "--tolerance",
+        type=bounded_float(0.0, 180.0, lo_open=True, unit="deg"),
+        default=10.0,
+        metavar="DEG",
+        help="with --no-refine: the largest miss of the requested change that passes "
+        "(default 10 deg; the correction, without --no-refine, lands within 0.05 deg)",
     )
     rn.add_argument(
         "--lookup",
@@ -166,13 +175,13 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     )
     rn.add_argument(
         "--torque-factor",
-        type=float,
+        type=bounded_float(0.0, 1e3, lo_open=True),
         default=10.0,
         help="c of the torque budget of --within-limits (default 10)",
     )
     rn.add_argument(
         "--impulse-duration",
-        type=float,
+        type=bounded_float(0.0, 1.0, lo_open=True, unit="s"),
         default=0.02,
         help="dt [s] of the torque budget of --within-limits (default 0.02)",
     )

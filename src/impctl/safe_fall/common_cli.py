@@ -17,7 +17,11 @@ def _samples(text: str) -> tuple[int, int]:
             out = (int(a), int(b))
         else:
             n = int(text)
-            out = (max(1, n // 16), 16)
+            if n < 16:
+                raise argparse.ArgumentTypeError(
+                    f"--samples {text}: give at least 16 solutions (one floor state × 16 brakes)"
+                )
+            out = (n // 16, 16)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(
             f"--samples {text!r}: give a number of solutions (e.g. 2048) or FLOORxBRAKE (128x16)"
@@ -39,6 +43,12 @@ MAX_SAMPLES = 1 << 20
 LOW_GAIN = 1000.0
 
 
+#: Smallest high-gain k [1/s] accepted: an impulse then lasts about ln 1e6 / k ≈ 1.4 s, longer
+#: than the whole fall; below it the simulation ran for minutes (k = 1e-300: an impulse that
+#: never ends).
+MIN_GAIN = 10.0
+
+
 #: Largest high-gain k [1/s] accepted (the integrator's step shrinks as 1/k).
 MAX_GAIN = 1e7
 
@@ -48,9 +58,9 @@ def _gain(text: str) -> float:
         k = float(text)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(f"--gain {text!r} is not a number [1/s]") from exc
-    if not math.isfinite(k) or not 0.0 < k <= MAX_GAIN:
+    if not math.isfinite(k) or not MIN_GAIN <= k <= MAX_GAIN:
         raise argparse.ArgumentTypeError(
-            f"{text}: the high-gain k must be in (0, {MAX_GAIN:g}] [1/s]"
+            f"{text}: the high-gain k must be in [{MIN_GAIN:g}, {MAX_GAIN:g}] [1/s]"
         )
     return k
 

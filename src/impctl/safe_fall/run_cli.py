@@ -112,4 +112,15 @@ def _run(args) -> int:
 
         atomic_write(args.animate, lambda p: animate_safe_fall(run, p), "--animate")
         print(f"wrote {args.animate}")
+    err = m.get("error_deg")
+    if args.no_refine and (err is None or not abs(err) <= args.tolerance):
+        # a result outside its stated tolerance is a failed check, not a success
+        print(
+            f"impctl: the library's answer misses the requested change by "
+            f"{'an undefined amount' if err is None else f'{err:+.2f} deg'}, beyond --tolerance "
+            f"{args.tolerance:g} deg (a library of another robot or state?); rebuild it or drop "
+            "--no-refine",
+            file=sys.stderr,
+        )
+        return 1
     return 0

@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from impctl._cli_types import bounded_float
 from impctl._io import write_json
 from impctl.errors import ContactEngineMissingError
 from impctl.safe_fall.common_cli import _change, _load
@@ -72,7 +73,7 @@ def _add_validate(ss) -> None:
     )
     va.add_argument(
         "--sole-lift",
-        type=float,
+        type=bounded_float(0.0, 100.0, unit="mm"),
         default=0.0,
         metavar="MM",
         help="with --contact-feasible: height [mm] the sole away from the pivot must keep from "
@@ -80,7 +81,7 @@ def _add_validate(ss) -> None:
     )
     va.add_argument(
         "--contact-until",
-        type=float,
+        type=bounded_float(0.0, 90.0, lo_open=True, unit="deg"),
         default=None,
         metavar="DEG",
         help="lean angle [deg] up to which --contact-feasible keeps the fall in the cone "
