@@ -619,8 +619,8 @@ def argv_for(rng: random.Random, tmp: Path, base_lib: bytes) -> tuple[str, list[
         for _ in range(rng.randint(0, 2)):
             key = rng.choice(["t_end", "q0", "delta", "p", "num", "beta_deg", "x", ""])
             argv += ["--set", f"{key}={rng.choice(EDGE_NUMBERS + ['[' * 3000])}"]
-        if fam == "run" and rng.random() < 0.5:
-            argv += ["--set", "t_end=" + rng.choice(["-1", "1e9", "0"])]  # keep runs short
+        if fam == "run":  # a bundled scenario's full run is legitimately long: keep one bad
+            argv += ["--set", "t_end=" + rng.choice(["-1", "1e9", "0", "nan", "1e-300"])]
         for flag, suf in (("--json", ".json"), ("--plot", ".png"), ("--animate", ".html")):
             if rng.random() < 0.3:
                 argv += [flag, out_path(rng, o, suf)]
@@ -628,9 +628,11 @@ def argv_for(rng: random.Random, tmp: Path, base_lib: bytes) -> tuple[str, list[
             argv += ["--variant", rng.choice(["nope", "", "x" * 300])]
         return fam, argv
     if fam == "reproduce":
-        names = [rng.choice(SCENARIOS + [str(hostile_scenario(rng, tmp / "s")), "nope"])]
+        cheap = ["iot_table_8_1", "iot_example_8_2_1", "biped3_no_gait"]
+        names = [rng.choice(cheap + [str(hostile_scenario(rng, tmp / "s")), "nope"])]
         argv = ["reproduce", *names, "--out", out_path(rng, o, "")]
-        argv += ["--workers", rng.choice(["0", "-1", "1e3", "x", "99999999999"])]
+        argv += ["--workers", rng.choice(["0", "-1", "1e3", "x", "99999999999", "1", "1"])]
+        argv.append("--no-figures")
         return fam, argv
     if fam == "roa-map":
         argv = ["roa-map", rng.choice(["roa_pendubot_1", "roa_ball_beam_1", "acrobot", "nope"])]
@@ -664,8 +666,9 @@ def argv_for(rng: random.Random, tmp: Path, base_lib: bytes) -> tuple[str, list[
             argv += ["--change", num(rng)]
         if rng.random() < 0.3:
             argv += ["--region-deg", num(rng), "--region-states", num(rng)]
-        argv += ["--samples", rng.choice(["0", "x", "9999999x9999999", "1x0", "0x16", "99999999"])]
-        argv += ["--out", out_path(rng, o, ".npz")]
+        bad_samples = ["0", "x", "9999999x9999999", "1x0", "0x16", "99999999", "15"]
+        argv += ["--samples", rng.choice(bad_samples if rng.random() < 0.4 else ["4x2", "16"])]
+        argv += ["--out", out_path(rng, o, ".npz"), "--workers", "1"]
         if rng.random() < 0.3:
             argv += ["--state", str(hostile_state(rng, tmp / "st"))]
         if rng.random() < 0.2:
@@ -729,7 +732,7 @@ def argv_for(rng: random.Random, tmp: Path, base_lib: bytes) -> tuple[str, list[
             argv += ["--delta", num(rng, ["0.1", "1", "50", "900"], 0.5)]
             argv += ["--p", num(rng, ["0.5", "0.1", "0.9"], 0.4)]
         else:
-            argv += ["--delta-n", rng.choice(["0", "2", "-1", "1e3", "99999999999", "3"])]
+            argv += ["--delta-n", rng.choice(["0", "2", "-1", "1e3", "99999999999", "3", "2"])]
             argv += ["--p-n", rng.choice(["0", "2", "x", "3"])]
             argv += ["--delta-min", num(rng), "--delta-max", num(rng)]
         if rng.random() < 0.2:

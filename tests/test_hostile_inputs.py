@@ -347,3 +347,91 @@ def test_no_refine_outside_its_tolerance_is_a_failed_check(
     assert code == 1, err
     assert "beyond --tolerance 0.001 deg" in _one_line(err)
     assert "two impulse sets" in out  # the answer is still reported
+
+
+# --- several outputs: all or nothing ---------------------------------------------------------
+
+
+def test_outputs_are_written_all_or_nothing(tmp_path: Path) -> None:
+    import errno
+
+    from impctl._output_batch import write_outputs
+    from impctl.errors import OutputPathError
+
+    def ok(p: Path) -> None:
+        p.write_text("{}")
+
+    def full(p: Path) -> None:
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    outs = [(tmp_path / "a.json", ok, "--json"), (tmp_path / "new" / "b.html", full, "--animate")]
+    with pytest.raises(OutputPathError, match="No space left"):
+        write_outputs(outs)
+    assert list(tmp_path.iterdir()) == []  # no JSON, no temporary, no created folder
+    with pytest.raises(OutputPathError, match="No space left"):
+        write_outputs([(tmp_path / "a.json", ok, "--json"), ("/dev/full", ok, "--animate")])
+    assert list(tmp_path.iterdir()) == []
+    assert write_outputs([(tmp_path / "a.json", ok, "--json"), (None, full, "--plot")]) == [
+        tmp_path / "a.json"
+    ]
+    assert (tmp_path / "a.json").read_text() == "{}"
+
+
+@pytest.mark.parametrize("bad", ["loop", "long"])
+def test_outputs_refused_before_the_run(
+    bad: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A self-referencing symlink or a name over 255 bytes as --animate/--markdown: one line."""
+    if bad == "loop":
+        target = tmp_path / "loop.html"
+        target.symlink_to("loop.html")
+    else:
+        target = tmp_path / ("n" * 300 + ".html")
+    for argv in (
+        ["run", "iot_table_8_1", "--json", str(tmp_path / "a.json"), "--animate", str(target)],
+        [
+            "robustness",
+            "acrobot_xin_kaneda",
+            "--runs",
+            "1",
+            "--periods",
+            "5",
+            "--markdown",
+            str(target),
+        ],
+    ):
+        code, _out, err = _run(argv, capsys)
+        assert code == 2, err
+        _one_line(err)
+    assert sorted(p.name for p in tmp_path.iterdir()) == (["loop.html"] if bad == "loop" else [])
+
+
+@pytest.mark.parametrize(
+    "text", ["", "not xml", "<robot>" + "<x>" * 5000 + "</x>" * 5000 + "</robot>"]
+)
+def test_free_flyer_urdfs_get_the_checks_of_every_urdf(
+    text: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    p = tmp_path / "r.urdf"
+    p.write_text(text, encoding="utf-8")
+    code, _out, err = _run(["inspect", str(p), "--free-flyer"], capsys)
+    assert code == 2
+    _one_line(err)
+
+
+def test_a_report_folder_longer_than_the_file_system_allows_is_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "/".join(["D" * 200] * 25)
+    code, _out, err = _run(["reproduce", "iot_table_8_1", "--out", str(out)], capsys)
+    assert code == 2 and "too long" in _one_line(err)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_validate_refuses_a_friction_that_makes_mujoco_diverge(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv = ["safe-fall", "validate", "humanoid7_foot", "--change", "5", "--friction", "1e300"]
+    code, _out, err = _run([*argv, "--json", str(tmp_path / "a.json")], capsys)
+    assert code == 2 and "(0, 10]" in _one_line(err)
+    assert list(tmp_path.iterdir()) == []

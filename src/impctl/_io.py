@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 import json
 import math
 import os
@@ -78,6 +79,16 @@ def check_output_path(path: str | Path, what: str = "output") -> Path:
     p = Path(text)
     try:
         if p.is_symlink():
+            try:
+                os.path.realpath(p, strict=True)
+            except FileNotFoundError:
+                pass  # a dangling link: its target is created
+            except OSError as exc:
+                if exc.errno == errno.ELOOP:
+                    raise OutputPathError(
+                        f"{what} {text}: a symbolic link loop (it resolves to itself)"
+                    ) from exc
+                raise
             p = Path(os.path.realpath(p))
         if p.exists():
             mode = p.stat().st_mode

@@ -185,25 +185,28 @@ def _write_outputs(
     *,
     interrupted: bool,
 ) -> None:
-    from impctl._io import atomic_write, write_json
+    from impctl._io import write_json
+    from impctl._output_batch import write_outputs
     from impctl.robustness import format_table
 
     table = format_table(rows)
     print(table)
-    if args.json_out is not None:
-        data: dict[str, object] = {
-            "rows": rows,
-            "runs": runs,
-            "handover": args.handover,
-            "adapt": args.adapt,
-            "options": options,
-        }
-        if interrupted:
-            data["interrupted"] = True  # the rows hold only the runs that finished
-        write_json(args.json_out, data, "--json")
-    if args.md_out is not None:
+    data: dict[str, object] = {
+        "rows": rows,
+        "runs": runs,
+        "handover": args.handover,
+        "adapt": args.adapt,
+        "options": options,
+    }
+    if interrupted:
+        data["interrupted"] = True  # the rows hold only the runs that finished
 
-        def _write(p: Path) -> None:
-            p.write_text(table + "\n", encoding="utf-8")
+    def _md(p: Path) -> None:
+        p.write_text(table + "\n", encoding="utf-8")
 
-        atomic_write(Path(args.md_out), _write, "--markdown")
+    write_outputs(  # all or nothing
+        [
+            (args.json_out, lambda p: write_json(p, data, "--json"), "--json"),
+            (args.md_out, _md, "--markdown"),
+        ]
+    )

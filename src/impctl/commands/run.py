@@ -205,23 +205,20 @@ def _run(args: argparse.Namespace) -> int:
         raise ScenarioError(f"scenario {sc.name} has no figure; leave out --plot")
     if args.animate and animate is None:
         raise ScenarioError(f"scenario {sc.name} has no animation; leave out --animate")
-    if args.json_out:
-        write_json(
-            args.json_out,
-            {
-                "scenario": sc.name,
-                "metrics": result.metrics,
-                "checks": [c.as_dict() for c in checks],
-            },
-            "--json",
-        )
-        print(f"wrote {args.json_out}")
-    if args.plot and plot is not None:
-        atomic_write(args.plot, plot, "--plot")
-        print(f"wrote {args.plot}")
-    if args.animate and animate is not None:
-        atomic_write(args.animate, animate, "--animate")
-        print(f"wrote {args.animate}")
+    from impctl._output_batch import Output, write_outputs
+
+    record = {
+        "scenario": sc.name,
+        "metrics": result.metrics,
+        "checks": [c.as_dict() for c in checks],
+    }
+    outputs: list[Output] = [(args.json_out, lambda p: write_json(p, record, "--json"), "--json")]
+    if plot is not None:
+        outputs.append((args.plot, plot, "--plot"))
+    if animate is not None:
+        outputs.append((args.animate, animate, "--animate"))
+    for p in write_outputs(outputs):  # all or nothing: a refused animation leaves no JSON
+        print(f"wrote {p}")
     failed = unexplained_failures(checks)
     if sc.variant is not None:
         if failed:
@@ -341,14 +338,12 @@ def _output_dir(out: Path) -> None:
     text = str(out)
     if not text.strip():
         raise OutputPathError("--out: empty path; give a directory")
-    if out.is_dir():
-        probe = out / "report.json"
-        check_output_path(probe, "--out")
-        return
-    if out.exists() or out.is_symlink():
-        raise OutputPathError(f"--out {text}: exists and is not a directory")
-    check_output_path(out, "--out")  # parent chain, length, permissions
+    check_output_path(out / "report.json", "--out")  # length, NUL bytes, parent chain first
     try:
+        if out.is_dir():
+            return
+        if out.exists() or out.is_symlink():
+            raise OutputPathError(f"--out {text}: exists and is not a directory")
         out.mkdir(parents=True)
-    except OSError as exc:
-        raise OutputPathError(f"--out {text}: cannot create ({exc.strerror})") from exc
+    except OSError as exc:  # a name too long for this file system, a symlink loop...
+        raise OutputPathError(f"--out {text[:120]}: cannot create ({exc.strerror or exc})") from exc

@@ -92,6 +92,9 @@ def load_robot(
             original = _urdf_checks.decode_urdf(urdf.read_bytes(), str(urdf))
         except OSError as exc:
             raise RobotNotFoundError(f"cannot read URDF {urdf}: {exc.strerror}") from exc
+        from impctl.robot.urdf_xml import check_tree, parse_urdf
+
+        check_tree(parse_urdf(original, str(urdf)), str(urdf))  # the checks of every URDF
         text = regularise_point_masses(original)
         if text != original:
             from impctl._paths import cache_dir

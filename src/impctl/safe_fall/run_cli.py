@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import math
 import sys
+from pathlib import Path
 from typing import Any
 
-from impctl._io import atomic_write, check_output_path, write_json
+from impctl._io import check_output_path, write_json
 from impctl.errors import LibraryError
 from impctl.safe_fall.common_cli import LOW_GAIN, _load, _workers
 
@@ -99,19 +100,26 @@ def _run(args) -> int:
     )
     m = run.metrics
     print(_summary(m))
-    if args.json_out:
-        write_json(args.json_out, m)
-        print(f"wrote {args.json_out}")
-    if args.plot:
+    from impctl._output_batch import write_outputs
+
+    def _plot(p: Path) -> None:
         from impctl.safe_fall.figures import plot_safe_fall
 
-        plot_safe_fall(run, args.plot)
-        print(f"wrote {args.plot}")
-    if args.animate:
+        plot_safe_fall(run, p)
+
+    def _animate(p: Path) -> None:
         from impctl.runners.safe_fall_animation import animate_safe_fall
 
-        atomic_write(args.animate, lambda p: animate_safe_fall(run, p), "--animate")
-        print(f"wrote {args.animate}")
+        animate_safe_fall(run, p)
+
+    for p in write_outputs(  # all or nothing
+        [
+            (args.json_out, lambda p: write_json(p, m, "--json"), "--json"),
+            (args.plot, _plot, "--plot"),
+            (args.animate, _animate, "--animate"),
+        ]
+    ):
+        print(f"wrote {p}")
     err = m.get("error_deg")
     if args.no_refine and (err is None or not abs(err) <= args.tolerance):
         # a result outside its stated tolerance is a failed check, not a success

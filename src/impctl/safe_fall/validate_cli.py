@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
+import sys
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 from impctl._cli_types import bounded_float
-from impctl._io import write_json
+from impctl._io import check_output_path, write_json
 from impctl.errors import ContactEngineMissingError
 from impctl.safe_fall.common_cli import _change, _load
 
@@ -28,8 +31,34 @@ def _positive(flag: str, what: str):
     return parse
 
 
-_friction = _positive("--friction", "the friction coefficient must be a finite number > 0")
 _positive_ms = _positive("--pin-ms", "the time constant must be > 0 ms")
+_friction_positive = _positive("--friction", "the friction coefficient must be a finite number > 0")
+
+#: Largest friction coefficient accepted (rubber on concrete is about 1; MuJoCo's contact
+#: solver diverges at 1e300: NaN positions, and its warnings written to MUJOCO_LOG.TXT).
+MAX_FRICTION = 10.0
+
+
+def _friction(text: str) -> float:
+    x = _friction_positive(text)
+    if x > MAX_FRICTION:
+        raise argparse.ArgumentTypeError(
+            f"--friction {text}: the friction coefficient must be in (0, {MAX_FRICTION:g}]"
+        )
+    return x
+
+
+@contextlib.contextmanager
+def _mujoco_warnings(into: list[str]) -> Iterator[None]:
+    """Collect MuJoCo's warnings (printed and appended to ./MUJOCO_LOG.TXT otherwise)."""
+    import mujoco
+
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda msg: into.append(str(msg).strip()))
+    try:
+        yield
+    finally:
+        mujoco.set_mju_user_warning(previous)
 
 
 def _add_validate(ss) -> None:
@@ -173,24 +202,8 @@ def _validate_summary(m: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def _validate(args) -> int:
-    try:
-        import mujoco  # noqa: F401
-    except ImportError as exc:
-        raise ContactEngineMissingError(
-            "safe-fall validate needs MuJoCo: pip install 'impctl[validate]'"
-        ) from exc
-    from impctl.runners.safe_fall_animation import animate_validation
-    from impctl.safe_fall.library import load_library
-    from impctl.safe_fall.validate import validate_safe_fall
-
-    robot, q0, v0 = _load(args)
-    lib = load_library(args.library, robot) if args.library else None
-    rz = {
-        "all": ("ideal", "rigid", "high-gain"),
-        "both": ("ideal", "high-gain"),
-    }.get(args.realisation, (args.realisation,))
-    val = validate_safe_fall(
+def _replay(args, robot, q0, v0, lib, rz, validate_fn):  # noqa: ANN001, ANN202
+    return validate_fn(
         robot,
         q0,
         v0,
@@ -207,11 +220,41 @@ def _validate(args) -> int:
         pin_time_constant=args.pin_ms * 1e-3,
         **({} if args.contact_feasible else {"workers": args.workers, "progress": True}),
     )
+
+
+def _validate(args) -> int:
+    try:
+        import mujoco  # noqa: F401
+    except ImportError as exc:
+        raise ContactEngineMissingError(
+            "safe-fall validate needs MuJoCo: pip install 'impctl[validate]'"
+        ) from exc
+    from impctl.runners.safe_fall_animation import animate_validation
+    from impctl.safe_fall.library import load_library
+    from impctl.safe_fall.validate import validate_safe_fall
+
+    for flag, path in (("--json", args.json_out), ("--animate", args.animate)):
+        if path is not None:
+            check_output_path(path, flag)  # before the run: a bad path is refused at once
+    robot, q0, v0 = _load(args)
+    lib = load_library(args.library, robot) if args.library else None
+    rz = {
+        "all": ("ideal", "rigid", "high-gain"),
+        "both": ("ideal", "high-gain"),
+    }.get(args.realisation, (args.realisation,))
+    said: list[str] = []
+    with _mujoco_warnings(said):
+        val = _replay(args, robot, q0, v0, lib, rz, validate_safe_fall)
+    if said:
+        print(f"impctl: warning: MuJoCo: {said[0][:200]} ({len(said)} warnings)", file=sys.stderr)
     print(_validate_summary(val.metrics))
-    if args.json_out:
-        write_json(args.json_out, val.metrics)
-        print(f"wrote {args.json_out}")
-    if args.animate:
-        animate_validation(val, args.animate)
-        print(f"wrote {args.animate}")
+    from impctl._output_batch import write_outputs
+
+    for p in write_outputs(  # all or nothing: a full disk under --animate leaves no JSON
+        [
+            (args.json_out, lambda p: write_json(p, val.metrics, "--json"), "--json"),
+            (args.animate, lambda p: animate_validation(val, p), "--animate"),
+        ]
+    ):
+        print(f"wrote {p}")
     return 0
