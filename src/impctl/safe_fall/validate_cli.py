@@ -8,12 +8,15 @@ import math
 import sys
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from impctl._cli_types import bounded_float
 from impctl._io import check_output_path, write_json
 from impctl.errors import ContactEngineMissingError
 from impctl.safe_fall.common_cli import _change, _load
+
+if TYPE_CHECKING:
+    from impctl.robot import Robot
 
 
 def _positive(flag: str, what: str):
@@ -202,7 +205,7 @@ def _validate_summary(m: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def _replay(args, robot, q0, v0, lib, rz, validate_fn):  # noqa: ANN001, ANN202
+def _replay(args, robot: Robot, q0, v0, lib, rz, validate_fn):  # noqa: ANN001, ANN202
     return validate_fn(
         robot,
         q0,
