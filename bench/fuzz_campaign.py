@@ -1053,6 +1053,11 @@ def main() -> int:
     ap.add_argument("--faults", type=int, default=0, help="fault runs (real processes)")
     ap.add_argument("--bound", type=float, default=60.0, help="time bound per invocation [s]")
     ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument(
+        "--fault-kind",
+        default=None,
+        help="run only this fault (e.g. sigint-plan: the SIGSEGV hunt) instead of the cycle",
+    )
     ap.add_argument("--log", type=Path, help="one JSON record per line")
     args = ap.parse_args()
     root = Path(tempfile.mkdtemp(prefix="impctl-campaign-"))
@@ -1102,7 +1107,7 @@ def main() -> int:
         kinds = [f"{a}-{s}" for a in ("kill9", "sigint") for s in PARALLEL]
         faults = []
         for j in range(args.faults):
-            kind = "sigint-plan" if j % 3 == 2 else kinds[j % len(kinds)]
+            kind = args.fault_kind or ("sigint-plan" if j % 3 == 2 else kinds[j % len(kinds)])
             case = root / "fault"
             shutil.rmtree(case, ignore_errors=True)
             case.mkdir()

@@ -125,7 +125,22 @@ def de_input_matrix(A: npt.ArrayLike, B: npt.ArrayLike, delta: float, p: float) 
             f"delta = {delta:g} is resonant with a mode of A (eigenvalues {np.round(eig, 4)}): "
             "lambda*delta = 2*pi*i*k makes exp(A*delta) - I singular; choose another delta"
         )
-    return np.linalg.solve(phi_full, rhs)
+    try:
+        with np.errstate(over="ignore", invalid="ignore"):
+            out = np.linalg.solve(phi_full, rhs)
+    except np.linalg.LinAlgError as exc:
+        out = np.full_like(rhs, np.nan)
+        cause: Exception | None = exc
+    else:
+        cause = None
+    if not np.all(np.isfinite(out)):
+        lam = float(np.max(np.abs(eig))) if eig.size else 0.0
+        raise SystemDescriptionError(
+            f"switching period delta = {delta:g} s is beyond what the discrete equivalent can be "
+            f"computed for (e^(λδ) with |λ| up to {lam:.3g} 1/s is singular or overflows); give "
+            f"delta ≤ {700.0 / max(lam, 1e-300):.3g} s"
+        ) from cause
+    return out
 
 
 def transfer_function(
@@ -224,13 +239,7 @@ def discrete_equivalent(
     a, b, c = as_siso_state_space(A, B, C)
     delta, p = check_switching(delta, p)
     with np.errstate(over="ignore", invalid="ignore"):
-        b_bar = de_input_matrix(a, b, delta, p)
-    if not np.all(np.isfinite(b_bar)):
-        lam = float(np.max(np.abs(np.linalg.eigvals(a)))) if a.size else 0.0
-        raise SystemDescriptionError(
-            f"switching period delta = {delta:g} s overflows the discrete equivalent "
-            f"(e^(λδ) with |λ| up to {lam:.3g} 1/s); give delta ≤ {700.0 / max(lam, 1e-300):.3g} s"
-        )
+        b_bar = de_input_matrix(a, b, delta, p)  # refuses a delta that overflows it
     num, den = transfer_function(a, b_bar, c)
     zeros = _sorted(np.roots(num)) if num.size > 1 else np.zeros(0, dtype=complex)
     return DiscreteEquivalent(
