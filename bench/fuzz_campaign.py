@@ -711,7 +711,8 @@ def argv_for(rng: random.Random, tmp: Path, base_lib: bytes) -> tuple[str, list[
         return fam, argv
     if fam == "sf-ocp":
         argv = ["safe-fall", "ocp", rng.choice(["humanoid7", "nope"]), "--change", num(rng)]
-        argv += ["--solver", rng.choice(["nope", "", "slsqp", "crocoddyl"])]
+        # a valid OCP solve is minutes of honest work, not an edge value: one bad element
+        argv += ["--solver", rng.choice(["nope", "", "SLSQP", "crocoddyl"])]
         if rng.random() < 0.3:
             argv += ["--state", str(hostile_state(rng, tmp / "st"))]
         return fam, argv
