@@ -465,7 +465,7 @@ def hostile_library(rng: random.Random, d: Path, base: bytes) -> Path:
 
 
 def _forge(rng: random.Random, base: bytes, kind: str) -> bytes:
-    from impctl.safe_fall.libfile import digest
+    from impctl.safe_fall.library.libfile import digest
 
     z = zipfile.ZipFile(io.BytesIO(base))
     members = {i.filename: z.read(i) for i in z.infolist()}

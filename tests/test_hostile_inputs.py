@@ -88,7 +88,7 @@ def _write_library(path: Path, arrays: dict[str, Any], meta_bytes: bytes | None 
     import io
     import zipfile
 
-    from impctl.safe_fall.libfile import write_library_file
+    from impctl.safe_fall.library.libfile import write_library_file
 
     buf = io.BytesIO()
     write_library_file(buf, arrays, {"robot": "x"})
@@ -121,7 +121,7 @@ def _meta_of(arrays: dict[str, Any]) -> dict[str, Any]:
     import io
     import zipfile
 
-    from impctl.safe_fall.libfile import write_library_file
+    from impctl.safe_fall.library.libfile import write_library_file
 
     buf = io.BytesIO()
     write_library_file(buf, arrays, {"robot": "x"})
@@ -135,7 +135,7 @@ def _meta_of(arrays: dict[str, Any]) -> dict[str, Any]:
 )
 def test_forged_library_files_are_one_line_library_errors(forgery: str, tmp_path: Path) -> None:
     from impctl.errors import LibraryError
-    from impctl.safe_fall.libfile import digest, read_library_file
+    from impctl.safe_fall.library.libfile import digest, read_library_file
 
     p = tmp_path / "lib.npz"
     arrays = _library_members(big=1e300 if forgery == "huge-values" else 0.0)
