@@ -649,7 +649,8 @@ def argv_for(rng: random.Random, tmp: Path, base_lib: bytes) -> tuple[str, list[
         return fam, argv
     if fam == "sweep":
         if rng.random() < 0.5:
-            argv = ["sweep", "peak-torque", "--factors", ",".join(num(rng) for _ in range(3))]
+            factors = [rng.choice(EDGE_NUMBERS)] + [num(rng) for _ in range(2)]  # never a full run
+            argv = ["sweep", "peak-torque", "--factors", ",".join(factors)]
             argv += ["--gain", rng.choice(EDGE_NUMBERS)]
         else:
             argv = ["sweep", "tune", "--trials", rng.choice(["0", "x", "1e9", "99999999999"])]
