@@ -77,6 +77,19 @@ STUDIES = {
         "2",
         "--no-figures",
     ],
+    "plan": lambda out: [
+        "safe-fall",
+        "plan",
+        "humanoid7",
+        "--change",
+        "5",
+        "--samples",
+        "512x16",
+        "--workers",
+        "2",
+        "--out",
+        str(out / "lib.npz"),
+    ],
     "robustness": lambda out: [
         "robustness",
         "acrobot_xin_kaneda",
@@ -126,6 +139,31 @@ def test_ctrl_c_ends_a_parallel_study_within_seconds(study: str, tmp_path: Path)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
+
+
+@pytest.mark.slow
+def test_repeated_ctrl_c_of_a_parallel_plan_never_crashes(tmp_path: Path) -> None:
+    """Ctrl-C at random moments of ``safe-fall plan --workers 2``, faulthandler on: always exit
+    130 within seconds, never a fatal signal (a SIGSEGV was seen once in 8 before the workers
+    ignored SIGINT and were terminated by the pool)."""
+    import random
+
+    rng = random.Random(3)
+    for k in range(5):
+        d = tmp_path / str(k)
+        d.mkdir()
+        proc = _impctl(STUDIES["plan"](d), d)
+        try:
+            _wait_for_workers(proc, 2)
+            time.sleep(rng.uniform(0.0, 3.0))
+            os.killpg(proc.pid, signal.SIGINT)
+            _out, err = proc.communicate(timeout=30)
+            assert proc.returncode == 130, err
+            assert "Fatal Python error" not in err and "Traceback" not in err, err
+            assert not (d / "lib.npz").exists()
+        finally:
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGKILL)
 
 
 def test_an_interrupted_study_keeps_its_finished_runs(monkeypatch: pytest.MonkeyPatch) -> None:
