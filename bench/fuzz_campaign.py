@@ -955,15 +955,19 @@ PARALLEL = {
 def fault_one(rng: random.Random, kind: str, tmp: Path) -> dict:
     """One fault run: ``kill9-<study>`` or ``sigint-<study>``."""
     action, study = kind.split("-", 1)
+    early = action == "sigintearly"  # at any moment from the start (imports included)
     proc = _spawn(PARALLEL[study](tmp), tmp)
     t_start = time.monotonic()
     kids: list[int] = []
-    while time.monotonic() - t_start < 120:
+    if early:
+        time.sleep(rng.uniform(0.0, 8.0))
+    while not early and time.monotonic() - t_start < 120:
         kids = _children(proc.pid)
         if len(kids) >= 2 or proc.poll() is not None:
             break
         time.sleep(0.1)
-    time.sleep(rng.uniform(0.0, 4.0))
+    if not early:
+        time.sleep(rng.uniform(0.0, 4.0))
     kids = sorted(set(kids) | set(_children(proc.pid)))
     rec: dict = {"fault": kind, "workers_seen": len(kids)}
     if proc.poll() is not None:

@@ -239,18 +239,34 @@ def _cmd(args: argparse.Namespace) -> int:
     box = _floats(args.box, "--box")
     shw_ = _floats(args.slice_half_width, "--slice-half-width", 2)
     shw = None if shw_ is None else (shw_[0], shw_[1])  # two numbers, checked by _floats
-    res = roa_map(
-        args.case,
-        grid=args.grid,
-        samples=args.samples,
-        box=box,
-        slice_half_width=shw,
-        t_end=args.t_end,
-        rng_seed=args.rng_seed,  # type: ignore[arg-type]
-        workers=args.workers,
-        scheduler=args.scheduler,
-        plot=args.plot,
+    from impctl._output_batch import write_outputs
+
+    done: dict[str, dict] = {}
+
+    def compute(plot: Path | None) -> None:
+        done["res"] = roa_map(
+            args.case,
+            grid=args.grid,
+            samples=args.samples,
+            box=box,
+            slice_half_width=shw,
+            t_end=args.t_end,
+            rng_seed=args.rng_seed,  # type: ignore[arg-type]
+            workers=args.workers,
+            scheduler=args.scheduler,
+            plot=plot,
+        )
+
+    if args.plot is None:
+        compute(None)
+    # all or nothing: the map is computed while --plot is staged, --json then written with it
+    write_outputs(
+        [
+            (args.plot, compute, "--plot"),
+            (args.json_out, lambda p: write_json(p, done["res"], "--json"), "--json"),
+        ]
     )
+    res = done["res"]
     print(f"{res['scenario']} ({res['robot']})")
     if "slice" in res:
         s = res["slice"]
@@ -275,8 +291,6 @@ def _cmd(args: argparse.Namespace) -> int:
                 f"{_ci(v['enlargement_ci95_delta'])} (delta), "
                 f"{_ci(v['enlargement_ci95_bootstrap'])} (bootstrap)  ({v['elapsed_s']:.1f} s)"
             )
-    if args.json_out:
-        write_json(args.json_out, res)
     return 0
 
 
