@@ -767,7 +767,7 @@ def argv_for(rng: random.Random, tmp: Path, base_lib: bytes) -> tuple[str, list[
 
 # ------------------------------------------------------------------ running one invocation
 #: Progress lines a run writes to stderr before it fails (``library [###...] 8/8 ...``).
-PROGRESS = re.compile(r"^(\r?\S+ \[[#. -]*\]|robustness: \d+/\d+ runs)")
+PROGRESS = re.compile(r"^(\r?\S+ \[[#. -]*\]|robustness: \d+/\d+ runs|ROA map: \d+/\d+)")
 TEMP_NAMES = re.compile(r"^\..*\.tmp$|^\.robot-init-|^impctl-")
 
 

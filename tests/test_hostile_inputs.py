@@ -7,6 +7,7 @@ and checks the one ``impctl:`` line, the exit status, and that nothing was writt
 from __future__ import annotations
 
 import json
+import re
 import sys
 from pathlib import Path
 from typing import Any
@@ -23,8 +24,16 @@ def _run(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str,
     return code, out, err
 
 
+#: Progress lines a run writes to stderr before it fails (not messages).
+_PROGRESS = re.compile(r"^(\S+ \[[#. -]*\]|robustness: \d+/\d+ runs|ROA map: \d+/\d+)")
+
+
 def _one_line(err: str) -> str:
-    lines = [ln for ln in err.splitlines() if ln.strip() and not ln.startswith("impctl: warning:")]
+    lines = [
+        ln
+        for ln in err.replace("\r", "\n").splitlines()
+        if ln.strip() and not ln.startswith("impctl: warning:") and not _PROGRESS.match(ln)
+    ]
     assert len(lines) == 1, err
     assert lines[0].startswith("impctl: "), err
     assert "Traceback" not in err
@@ -434,4 +443,14 @@ def test_validate_refuses_a_friction_that_makes_mujoco_diverge(
     argv = ["safe-fall", "validate", "humanoid7_foot", "--change", "5", "--friction", "1e300"]
     code, _out, err = _run([*argv, "--json", str(tmp_path / "a.json")], capsys)
     assert code == 2 and "(0, 10]" in _one_line(err)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_roa_map_plot_is_not_left_when_json_cannot_be_written(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv = ["roa-map", "roa_pendubot_1", "--grid", "2", "--samples", "0", "--t-end", "0.5"]
+    argv += ["--workers", "0", "--plot", str(tmp_path / "m.png"), "--json", "/dev/full"]
+    code, _out, err = _run(argv, capsys)
+    assert code == 2 and "No space left" in _one_line(err), err
     assert list(tmp_path.iterdir()) == []
