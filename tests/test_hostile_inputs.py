@@ -454,3 +454,12 @@ def test_roa_map_plot_is_not_left_when_json_cannot_be_written(
     code, _out, err = _run(argv, capsys)
     assert code == 2 and "No space left" in _one_line(err), err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_iot_search_skips_grid_points_whose_de_gain_underflows(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    argv = ["iot", "search", "--num", "1", "--den", "1", "1", "--delta-n", "2", "--p-n", "3"]
+    code, out, err = _run([*argv, "--delta-min", "5", "--delta-max", "45"], capsys)
+    assert code == 0 and "Traceback" not in err, err
+    assert "5 of 6 grid points feasible" in out

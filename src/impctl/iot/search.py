@@ -11,6 +11,7 @@ trade-off of Remark 8.4.3; ``1/δ`` is the switching-frequency side.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -248,6 +249,8 @@ def search_switching_parameters(
         for j, pv in enumerate(p_grid):
             de = _de(a_s, b, c, float(dv), float(pv))
             max_re[i, j] = de.max_zero_real_part()
+            if not (math.isfinite(de.gain) and de.gain != 0.0):
+                max_re[i, j] = np.nan  # the DE gain underflowed to zero: nothing to track with
             if max_re[i, j] < -margin:
                 factor[i, j] = averaging_error_factor(a_s, de.B_bar, c, float(dv)) / abs(de.gain)
                 zeros_at[(i, j)] = [[float(z.real), float(z.imag)] for z in de.zeros]
