@@ -212,3 +212,25 @@ def test_the_robustness_cli_writes_the_finished_runs_when_interrupted(
     assert code == 130 and "interrupted after 10/90 runs" in err, err
     data = json.loads(out.read_text())
     assert data["interrupted"] is True and sum(r["runs"] for r in data["rows"]) == 10
+
+
+def test_a_ctrl_c_inside_a_c_extension_import_is_an_interrupt(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """SIGINT while a C extension initialises surfaces as ``ImportError: initialization
+    failed`` (seen with SciPy's HiGHS under an early Ctrl-C of ``safe-fall plan``): exit 130."""
+    import impctl.commands.robots as robots
+    from impctl.cli import main
+
+    def interrupted_import(args):  # noqa: ANN001, ANN202
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(1.0)  # the handler raises here
+        except KeyboardInterrupt:
+            raise ImportError("initialization failed") from None
+        return 0
+
+    monkeypatch.setattr(robots, "_robots", interrupted_import)
+    code = main(["robots"])
+    assert code == 130 and "impctl: interrupted" in capsys.readouterr().err
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored

@@ -83,24 +83,53 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
     print(f"impctl: warning: {message}", file=file or sys.stderr)
 
 
+class _Interrupts:
+    """Counts SIGINTs while the command runs, raising KeyboardInterrupt as Python's handler does.
+
+    A Ctrl-C that lands while a C extension initialises (an ``import`` of SciPy's HiGHS,
+    Pinocchio, Numba...) surfaces as ``ImportError: initialization failed`` instead of
+    ``KeyboardInterrupt``; with the count the command line still reports an interrupt (exit 130)
+    rather than a traceback.
+    """
+
+    def __init__(self) -> None:
+        self.count = 0
+
+    def __call__(self, signum: int, frame: object) -> None:
+        self.count += 1
+        raise KeyboardInterrupt
+
+
+def _interrupted() -> int:
+    print("impctl: interrupted", file=sys.stderr)
+    return 130
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
     args_list = list(sys.argv[1:] if argv is None else argv)
     if args_list == ["--version"]:  # answered before the subcommands (and their imports) load
         print(f"impctl {__version__}")
         return 0
+    import signal
+    import threading
     import warnings
 
     warnings.showwarning = _show_warning
-    parser = build_parser()
+    interrupts = _Interrupts()
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            previous = signal.signal(signal.SIGINT, interrupts)
     try:
-        args = parser.parse_args(argv)
-    except SystemExit as exc:  # argparse's own one-line errors (exit 2) and --help (exit 0)
-        return int(exc.code or 0)
-    if not getattr(args, "func", None):
-        parser.print_help()
-        return 2
-    try:
+        parser = build_parser()
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit as exc:  # argparse's own one-line errors (exit 2) and --help (exit 0)
+            return int(exc.code or 0)
+        if not getattr(args, "func", None):
+            parser.print_help()
+            return 2
         return int(args.func(args) or 0)
     except ImpctlError as exc:
         print(f"impctl: {exc}", file=sys.stderr)
@@ -112,8 +141,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         os.dup2(devnull, sys.stdout.fileno())
         return 0
     except KeyboardInterrupt:
-        print("impctl: interrupted", file=sys.stderr)
-        return 130
+        return _interrupted()
+    except ImportError:
+        if interrupts.count:  # a Ctrl-C inside a C extension's initialisation
+            return _interrupted()
+        raise
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
 
 
 if __name__ == "__main__":  # pragma: no cover
