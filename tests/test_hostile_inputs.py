@@ -463,3 +463,12 @@ def test_iot_search_skips_grid_points_whose_de_gain_underflows(
     code, out, err = _run([*argv, "--delta-min", "5", "--delta-max", "45"], capsys)
     assert code == 0 and "Traceback" not in err, err
     assert "5 of 6 grid points feasible" in out
+
+
+def test_a_figure_that_cannot_be_written_fails_the_reproduce_run() -> None:
+    """A full disk under ``reproduce``: the figure's error fails the scenario (exit 1), not 0."""
+    from impctl.runners.report import record_status
+
+    ok = {"checks": [{"passed": True}], "metrics": {}}
+    assert record_status(ok) == "ok"
+    assert record_status({**ok, "figure_error": "OSError: No space left on device"}) == "error"
