@@ -472,3 +472,44 @@ def test_a_figure_that_cannot_be_written_fails_the_reproduce_run() -> None:
     ok = {"checks": [{"passed": True}], "metrics": {}}
     assert record_status(ok) == "ok"
     assert record_status({**ok, "figure_error": "OSError: No space left on device"}) == "error"
+
+
+# --- Dask: one address check on every command, and the warning in every --help -------------
+
+
+@pytest.mark.parametrize(
+    "cmd",
+    [
+        ["robustness", "acrobot_xin_kaneda", "--runs", "1"],
+        ["roa-map", "roa_pendubot_1"],
+        ["safe-fall", "plan", "humanoid7", "--change", "5"],
+    ],
+)
+@pytest.mark.parametrize("address", ["", "tcp://", "x://h:1", "tcp://h:99999", "tcp://a b:1"])
+def test_scheduler_addresses_are_checked_alike(
+    cmd: list[str], address: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code, _out, err = _run([*cmd, "--scheduler", address], capsys)
+    assert code == 2 and "is not a Dask scheduler address" in _one_line(err)
+
+
+def test_an_unreachable_scheduler_is_one_line_in_seconds(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    import time
+
+    pytest.importorskip("distributed")
+    t0 = time.monotonic()
+    argv = ["robustness", "acrobot_xin_kaneda", "--runs", "1", "--scheduler", "tcp://127.0.0.1:1"]
+    code, _out, err = _run(argv, capsys)
+    assert code == 2 and "cannot reach the Dask scheduler" in _one_line(err)
+    assert time.monotonic() - t0 < 15.0
+
+
+@pytest.mark.parametrize("cmd", [["robustness"], ["roa-map"], ["safe-fall", "plan"]])
+def test_every_scheduler_help_says_it_exchanges_pickles(
+    cmd: list[str], capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main([*cmd, "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "pickled functions" in text and "run any code" in text
