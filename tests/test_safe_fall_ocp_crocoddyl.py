@@ -67,7 +67,7 @@ def test_an_unknown_solver_and_a_missing_crocoddyl_are_one_line_errors(monkeypat
 @needs_crocoddyl
 def test_the_differential_model_is_pinocchio_aba_with_gravity_and_exact_derivatives():
     robot, qA, vA = _state_at_A("humanoid7_foot")
-    task = FallOCP(robot, qA, vA, solver="crocoddyl")
+    task = FallOCP(robot, qA, vA, solver="crocoddyl", dynamics="python")
     Dyn = ocp_dynamics.solver_types()
     rng = np.random.default_rng(5)
     model, data = robot.model, robot.model.createData()
@@ -105,9 +105,59 @@ def test_the_differential_model_is_pinocchio_aba_with_gravity_and_exact_derivati
             dam.calc(d0, x, u - du)
             fd = (np.asarray(d1.xout) - np.asarray(d0.xout)) / (2 * eps)
             assert np.allclose(np.asarray(dd.Fu)[:, j], fd, rtol=1e-4, atol=1e-6)
-    # at rest the fall accelerates (gravity), which Crocoddyl's compiled dynamics may not show
+    # at rest the fall accelerates (gravity), which a mismatched compiled build does not show
     dam.calc(dd, np.concatenate([qA, np.zeros(robot.nv)]), np.zeros(robot.na))
     assert np.max(np.abs(dd.xout)) > 1.0
+
+
+@needs_crocoddyl
+@pytest.mark.parametrize("name", ["humanoid7_foot", "icub_reduced"])
+def test_the_compiled_running_model_is_the_python_one_term_by_term(name):
+    """Crocoddyl's compiled model (nv controls, passive boxed to 0) vs the Python fallback."""
+    robot, qA, vA = _state_at_A(name)
+    task = FallOCP(robot, qA, vA, solver="crocoddyl")
+    assert task.dynamics == "compiled"
+    kw = {"effort_weight": 0.3, "barrier_weight": 50.0, "margin": 0.01}
+    py = ocp_dynamics.solver_types()(task, terminal=False, **kw)
+    cc = ocp_dynamics.compiled_running_model(task, **kw)
+    dp, dc = py.createData(), cc.createData()
+    a = np.asarray(robot.active_idx)
+    rng = np.random.default_rng(11)
+    for _ in range(3):
+        # fast enough that the velocity barrier is active on some joints
+        x = np.concatenate([qA, vA + rng.normal(0.0, 6.0, robot.nv)])
+        u = rng.uniform(-1, 1, robot.na) * task.effort
+        full = np.zeros(robot.nv)
+        full[a] = u
+        py.calc(dp, x, u)
+        py.calcDiff(dp, x, u)
+        cc.calc(dc, x, full)
+        cc.calcDiff(dc, x, full)
+        assert dc.cost == pytest.approx(dp.cost, rel=1e-12, abs=1e-12) and dp.cost > 0
+        for got, want in [
+            (dc.xout, dp.xout),
+            (dc.Fx, dp.Fx),
+            (np.asarray(dc.Fu)[:, a], dp.Fu),
+            (dc.Lx, dp.Lx),
+            (dc.Lxx, dp.Lxx),
+            (np.asarray(dc.Lu)[a], dp.Lu),
+            (np.asarray(dc.Luu)[np.ix_(a, a)], dp.Luu),
+        ]:
+            assert np.allclose(got, want, rtol=1e-10, atol=1e-10)
+    lo, hi = ocp_dynamics.control_bounds(task, compiled=True)
+    passive = np.setdiff1d(np.arange(robot.nv), a)
+    assert np.all(lo[passive] == 0) and np.all(hi[passive] == 0) and np.all(hi[a] == task.effort)
+
+
+@needs_crocoddyl
+def test_compiled_and_python_dynamics_give_the_same_solve():
+    robot, qA, vA = _state_at_A("humanoid7_foot")
+    task = FallOCP(robot, qA, vA, solver="crocoddyl")
+    c = task.solve(target_change_deg=2.0, dynamics="compiled")
+    p = task.solve(target_change_deg=2.0, dynamics="python")
+    assert "compiled dynamics" in c.message and "python dynamics" in p.message
+    assert c.iterations == p.iterations and c.change_deg == pytest.approx(p.change_deg, abs=1e-6)
+    assert np.allclose(c.torques, p.torques, atol=1e-6 * float(np.max(task.effort)))
 
 
 @needs_crocoddyl

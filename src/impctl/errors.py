@@ -46,6 +46,7 @@ __all__ = [
     "ContactModelError",
     "OcpSolverError",
     "OcpSolverMissingError",
+    "CrocoddylMismatchError",
     "RobotModelWarning",
 ]
 
@@ -232,3 +233,18 @@ class OcpSolverError(ImpctlError, ValueError):
 
 class OcpSolverMissingError(OcpSolverError, MissingExtraError):
     """The Crocoddyl OCP solver was asked for but ``import crocoddyl`` fails (install named)."""
+
+
+class CrocoddylMismatchError(ImpctlError, RuntimeError):
+    """Crocoddyl's compiled dynamics disagree with Pinocchio's: a binary mismatch (pairing named).
+
+    Attributes:
+        aba_error: Relative difference of the free forward dynamics from ``pin.aba``.
+        contact_error: Relative difference of the contact dynamics from a KKT solve (nan if
+            not compared).
+    """
+
+    def __init__(self, message: str, *, aba_error: float, contact_error: float) -> None:
+        super().__init__(message)
+        self.aba_error = aba_error
+        self.contact_error = contact_error

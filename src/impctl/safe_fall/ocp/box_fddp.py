@@ -8,14 +8,15 @@ fall direction ψ at φ̄_E (Eqs. 5.4, 5.17). Transcription (multiple shooting):
   A → E time), one control per node, then a coast of zero-torque nodes (controls boxed to 0)
   up to the replay's event time t_E (a fixed point: re-posed after each solve until the end of
   the coast is within ``coast_tol`` of t_E), so the terminal node *is* the event φ = φ̄_E;
-* dynamics and costs: ``FallDynamics`` (:func:`~impctl.safe_fall.ocp.dynamics.solver_types`),
-  a Python ``DifferentialActionModelAbstract`` on a ``StateVector`` (nq = nv: the point-foot model's
-  joints are all revolute), q̈ = ``pin.aba``(q, v, S u), S selecting ``robot.active_idx``
-  (the three passive Euler joints of the pivot get no torque and have no control), with
-  ``pin.computeABADerivatives``; integrated by Crocoddyl's RK4 (``IntegratedActionModelRK``)
-  or explicit Euler. Crocoddyl's own ``DifferentialActionModelFreeFwdDynamics`` is *not* used:
-  the 3.2.1 wheels beside pin 4.1 compute q̈ without gravity
-  (:func:`~impctl.safe_fall.ocp.dynamics.dynamics_consistent`);
+* dynamics and running costs: Crocoddyl's compiled ``DifferentialActionModelFreeFwdDynamics``
+  (:func:`~impctl.safe_fall.ocp.dynamics.compiled_running_model`: nv controls, the passive
+  ones boxed to zero) where the guard of :mod:`impctl.safe_fall.ocp.pairing` passes — Crocoddyl
+  on the Pinocchio it was built for —, else the Python ``FallDynamics``
+  (:func:`~impctl.safe_fall.ocp.dynamics.solver_types`: a ``DifferentialActionModelAbstract``
+  on a ``StateVector``, q̈ = ``pin.aba``(q, v, S u), S selecting ``robot.active_idx``, with
+  ``pin.computeABADerivatives``), the same model term by term; the terminal node is always
+  ``FallDynamics`` (ψ, φ, once per iteration). Integrated by Crocoddyl's RK4
+  (``IntegratedActionModelRK``) or explicit Euler;
 * control box = ± ``robot.effort_limit`` (box-FDDP's projected Newton step);
 * velocity limits as a soft quadratic barrier ½ w_b Σ ((|v_a| − (1 − margin) v̄)₊ / v̄)² at every
   node, w_b raised ×10 (warm-started) until the replay keeps max |v_a|/v̄ ≤ 1 + ``velocity_tol``;
@@ -48,7 +49,7 @@ from numpy.typing import NDArray
 
 from impctl.errors import OcpSolverError
 from impctl.safe_fall.ocp.common import FallTask, OcpResult, import_crocoddyl
-from impctl.safe_fall.ocp.dynamics import solver_types
+from impctl.safe_fall.ocp.dynamics import compiled_running_model, control_bounds, solver_types
 from impctl.safe_fall.point_foot.online import wrap_angle
 
 __all__ = ["CrocoddylFallOCP"]
@@ -63,10 +64,17 @@ class CrocoddylFallOCP:
         task: The task (robot, state at φ̄_A, horizon, ψ_ref, the replay).
         nodes: Shooting nodes N of the torque horizon (default: one per ~5 ms, at least 8).
         integrator: ``"rk4"`` or ``"euler"``.
+        dynamics: ``"compiled"`` or ``"python"`` running models (default: the task's choice,
+            ``FallOCP.dynamics``, made by its guard).
     """
 
     def __init__(
-        self, task: FallTask, *, nodes: int | None = None, integrator: str = "rk4"
+        self,
+        task: FallTask,
+        *,
+        nodes: int | None = None,
+        integrator: str = "rk4",
+        dynamics: str | None = None,
     ) -> None:
         if integrator not in ("rk4", "euler"):
             raise OcpSolverError(f"unknown integrator {integrator!r}: use rk4 or euler")
@@ -78,6 +86,11 @@ class CrocoddylFallOCP:
                 f"{task.model.nv}: use --solver slsqp"
             )
         self.task = task
+        self.dynamics = task.dynamics if dynamics is None else dynamics
+        if self.dynamics not in ("compiled", "python"):
+            raise OcpSolverError(f"unknown dynamics {self.dynamics!r}: use compiled or python")
+        self.compiled = self.dynamics == "compiled"
+        self.nu = task.model.nv if self.compiled else task.na
         self.T = float(task.horizon)
         n = max(8, round(self.T / 0.005)) if nodes is None else int(nodes)
         if n < 1:
@@ -113,30 +126,21 @@ class CrocoddylFallOCP:
                 return cr.IntegratedActionModelRK(dam, cr.RKType.four, dt)
             return cr.IntegratedActionModelEuler(dam, dt)
 
-        run = integrated(
-            Dynamics(
-                task,
-                terminal=False,
-                effort_weight=w_u,
-                barrier_weight=barrier_weight,
-                margin=margin,
-            ),
-            self.node_dt,
-        )
-        run.u_lb, run.u_ub = -task.effort.copy(), task.effort.copy()
+        def running(w: float) -> Any:
+            if self.compiled:
+                return compiled_running_model(
+                    task, effort_weight=w, barrier_weight=barrier_weight, margin=margin
+                )
+            return Dynamics(
+                task, terminal=False, effort_weight=w, barrier_weight=barrier_weight, margin=margin
+            )
+
+        run = integrated(running(w_u), self.node_dt)
+        run.u_lb, run.u_ub = control_bounds(task, compiled=self.compiled)
         models = [run] * self.N
         if coast[0] > 0:
-            free = integrated(
-                Dynamics(
-                    task,
-                    terminal=False,
-                    effort_weight=0.0,
-                    barrier_weight=barrier_weight,
-                    margin=margin,
-                ),
-                coast[1],
-            )
-            free.u_lb, free.u_ub = np.zeros(task.na), np.zeros(task.na)
+            free = integrated(running(0.0), coast[1])
+            free.u_lb, free.u_ub = control_bounds(task, compiled=self.compiled, coast=True)
             models += [free] * coast[0]
         end = Dynamics(
             task,
@@ -156,6 +160,19 @@ class CrocoddylFallOCP:
             return 0, 0.0
         n_c = max(1, math.ceil((t_end - self.T) / self.node_dt - 1e-9))
         return n_c, (t_end - self.T) / n_c
+
+    def _control(self, tau_active: FloatArray) -> FloatArray:
+        """A node's control from the active torques (the compiled model's nv torques)."""
+        if not self.compiled:
+            return np.asarray(tau_active, float).copy()
+        u = np.zeros(self.nu)
+        u[np.asarray(self.task.a, int)] = tau_active
+        return u
+
+    def _active(self, us: list[FloatArray]) -> FloatArray:
+        """The active torques (N, n_a) of per-node controls."""
+        U = np.array(us, float).reshape(len(us), self.nu)
+        return U[:, np.asarray(self.task.a, int)] if self.compiled else U
 
     def replay(self, us: FloatArray) -> tuple[float, float, FloatArray, FloatArray, float]:
         """:meth:`FallOCP.rollout` of per-node torques ``us`` (N, n_a): the measured fall."""
@@ -217,13 +234,13 @@ class CrocoddylFallOCP:
         n0 = task.rollouts
         cr = self.crocoddyl
         if x0 is None:
-            us = [np.zeros(task.na) for _ in range(self.N)]
+            us = [np.zeros(self.nu) for _ in range(self.N)]
         else:
             knots = np.clip(np.asarray(x0, float), -1, 1).reshape(task.n_knots, task.na)
             node_knot = np.minimum(
                 ((np.arange(self.N) + 0.5) / self.N * task.n_knots).astype(int), task.n_knots - 1
             )
-            us = [knots[k] * task.effort for k in node_knot]
+            us = [self._control(knots[k] * task.effort) for k in node_knot]
         if target_change_deg is None:
             aim = direction * far_deg
             corrections = 0
@@ -243,15 +260,15 @@ class CrocoddylFallOCP:
                 task.psi_ref + math.radians(aim), effort_weight, w_bar, phi_weight, margin, coast
             )
             solver = cr.SolverBoxFDDP(problem)
-            uu = us[: self.N] + [np.zeros(task.na)] * coast[0]
+            uu = us[: self.N] + [np.zeros(self.nu)] * coast[0]
             converged = bool(solver.solve(list(problem.rollout(uu)), uu, max_iter, True, 1e-9))
             total_it += solver.iter
             us = [np.array(u) for u in solver.us][: self.N]
-            psi, tE, vs, imp, work = self.replay(np.array(us))
+            psi, tE, vs, imp, work = self.replay(self._active(us))
             vmax = float(np.max(np.abs(vs) / task.vel)) if len(vs) else 0.0
             qT = np.asarray(solver.xs[-1])[: task.model.nq]
             last = {
-                "us": np.array(us),
+                "us": self._active(us),
                 "replay": (psi, tE, imp, work, vmax),
                 "converged": converged,
                 "stop": float(solver.stop),
@@ -264,7 +281,7 @@ class CrocoddylFallOCP:
                 if w_bar >= barrier_max:
                     break
                 w_bar = min(10.0 * w_bar, barrier_max)
-                us = [np.zeros(task.na) for _ in range(self.N)]
+                us = [np.zeros(self.nu) for _ in range(self.N)]
                 continue
             change = math.degrees(wrap_angle(psi - task.psi_ref))
             if vmax <= 1.0 + velocity_tol:  # every replay is a real fall: keep the best one
@@ -324,7 +341,8 @@ class CrocoddylFallOCP:
                 f"box-FDDP {'converged' if pick['converged'] else 'stopped'} (stop "
                 f"{pick['stop']:.2e}, th_stop {pick['th_stop']:.0e}); barrier weight "
                 f"{pick['w_bar']:.0e}, margin {pick['margin']:.3f}; {self.N} nodes "
-                f"{self.integrator}; CPU {time.process_time() - c0:.2f} s"
+                f"{self.integrator}, {self.dynamics} dynamics; CPU "
+                f"{time.process_time() - c0:.2f} s"
             ),
             iterations=int(total_it),
             kkt_residual=pick["stop"],

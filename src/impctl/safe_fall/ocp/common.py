@@ -1,4 +1,4 @@
-"""What the safe-fall OCP's two solvers share (SLSQP in ``ocp``, box-FDDP in ``ocp_crocoddyl``).
+"""What the safe-fall OCP's two solvers share (SLSQP in ``problem``, box-FDDP in ``box_fddp``).
 
 The result of a solve, the fall angles φ and ψ with their gradients (Eqs. 5.4, 5.17), the task
 a solver works on (:class:`FallTask`, implemented by :class:`~impctl.safe_fall.ocp.problem.FallOCP`)
@@ -113,6 +113,7 @@ class FallTask(Protocol):
     psi_ref: float
     horizon: float
     rollouts: int
+    dynamics: str
 
     def angles(self, q: FloatArray) -> tuple[float, float]:
         """(φ, ψ) of a configuration [rad]."""

@@ -1,7 +1,16 @@
-"""The point-foot fall as a Crocoddyl differential action model (for ``ocp_crocoddyl``).
+"""The point-foot fall as Crocoddyl differential action models (for :mod:`.box_fddp`).
 
-Dynamics and costs are computed by pin 4.1 in Python rather than by Crocoddyl's compiled
-multibody models: :func:`dynamics_consistent` shows why.
+Two implementations of the same running model, q̈ = ABA(q, v, S u) and
+ℓ = ½ w_u Σ (u/τ̄)² + ½ w_b Σ ((|v_a| − b)₊ / v̄)², b = (1 − margin) v̄:
+
+* :func:`compiled_running_model` — Crocoddyl's own ``DifferentialActionModelFreeFwdDynamics``
+  (compiled Pinocchio inside), its control and state residuals; the default where
+  :func:`~impctl.safe_fall.ocp.pairing.require_compiled_dynamics` passes (Crocoddyl runs on the
+  Pinocchio it was built for);
+* ``FallDynamics`` (:func:`solver_types`) — the same model written in Python on ``pin.aba`` and
+  ``pin.computeABADerivatives``: the checked fallback (tests compare it with the compiled one
+  and with M⁻¹(τ − h)), and the terminal model of both (ψ and φ at the event, Eqs. 5.4, 5.17,
+  evaluated once per iteration).
 """
 
 from __future__ import annotations
@@ -17,33 +26,89 @@ from numpy.typing import NDArray
 from impctl.safe_fall.ocp.common import FallTask, fall_angles, import_crocoddyl
 from impctl.safe_fall.point_foot.online import wrap_angle
 
-__all__ = ["dynamics_consistent", "solver_types"]
+__all__ = ["DYNAMICS", "compiled_running_model", "control_bounds", "solver_types"]
 
 FloatArray = NDArray[np.float64]
 
 #: (180/π)²: the terminal residuals in rad, their cost in deg².
 _DEG2 = math.degrees(1.0) ** 2
 
+#: The running dynamics ``FallOCP(dynamics=...)`` accepts: ``"auto"`` (compiled when the guard
+#: passes, else Python with a one-line note), ``"compiled"`` (refused on a mismatch), ``"python"``.
+DYNAMICS = ("auto", "compiled", "python")
 
-def dynamics_consistent(model: pin.Model) -> float:
-    """Largest |q̈| difference of Crocoddyl's compiled forward dynamics against ``pin.aba`` [rad/s²].
 
-    The check that keeps this module off Crocoddyl's compiled multibody code: the 3.2.1 wheels,
-    installed with ``--no-deps`` beside pin 4.1, are built against other Pinocchio headers and
-    read pin 4.1's model without its gravity (q̈ = 0 for a body at rest); ``pin.aba`` agrees
-    with M⁻¹(τ − h) from ``pin.crba`` and ``pin.rnea``.
+def control_bounds(task: FallTask, *, compiled: bool, coast: bool = False) -> tuple:
+    """The control box (lower, upper) of a running node [N·m].
+
+    The Python model's controls are the active torques (± effort); the compiled model's are all
+    nv joint torques (``ActuationModelFull``), the passive ones boxed to zero, which box-FDDP's
+    projection keeps exactly. A coast node's box is zero.
+    """
+    n = task.model.nv if compiled else task.na
+    lo, hi = np.zeros(n), np.zeros(n)
+    if not coast:
+        idx = np.asarray(task.a, int) if compiled else np.arange(task.na)
+        lo[idx], hi[idx] = -task.effort, task.effort
+    return lo, hi
+
+
+def compiled_running_model(
+    task: FallTask, *, effort_weight: float, barrier_weight: float, margin: float
+) -> Any:
+    """Crocoddyl's compiled running model of the fall (module docstring).
+
+    ``DifferentialActionModelFreeFwdDynamics`` on ``StateMultibody(task.model)`` with
+    ``ActuationModelFull`` (τ = u; the passive torques are boxed to zero by
+    :func:`control_bounds`), a control cost ``ResidualModelControl`` with
+    ``ActivationModelWeightedQuad`` (weights w_u/τ̄² on the active joints; on the passive ones
+    w_u / max τ̄², which only regularises their clamped Hessian block) and, per active joint j, a
+    state cost ``ResidualModelState`` (x_ref = 0) with an ``ActivationModelQuadraticBarrier`` on
+    v_j ∈ [−b_j, b_j] and weight w_b / v̄_j². Crocoddyl 3.2.1's
+    ``ActivationModelWeightedQuadraticBarrier`` is not used: its value is ½ Σ (w (r − b))² but
+    its Hessian w, not w² (measured), which would make a wrong Gauss–Newton model.
+
+    Args:
+        task: The fall task (model, active joints, effort and velocity limits).
+        effort_weight: w_u of the running cost.
+        barrier_weight: w_b of the velocity barrier.
+        margin: The barrier starts at (1 − margin) v̄.
+
+    Returns:
+        The differential action model (nu = nv).
     """
     cr = import_crocoddyl()
-    state = cr.StateMultibody(model)
-    dam = cr.DifferentialActionModelFreeFwdDynamics(
-        state, cr.ActuationModelFull(state), cr.CostModelSum(state, model.nv)
-    )
-    dd = dam.createData()
-    data = model.createData()
-    q = pin.neutral(model)
-    dam.calc(dd, np.concatenate([q, np.zeros(model.nv)]), np.zeros(model.nv))
-    a = pin.aba(model, data, q, np.zeros(model.nv), np.zeros(model.nv))
-    return float(np.max(np.abs(np.asarray(dd.xout) - a)))
+    m = task.model
+    state = cr.StateMultibody(m)
+    nu = m.nv
+    costs = cr.CostModelSum(state, nu)
+    a = np.asarray(task.a, int)
+    if effort_weight > 0.0:
+        w = np.full(nu, effort_weight / float(np.max(task.effort)) ** 2)
+        w[a] = effort_weight / task.effort**2
+        costs.addCost(
+            "effort",
+            cr.CostModelResidual(
+                state, cr.ActivationModelWeightedQuad(w), cr.ResidualModelControl(state, nu)
+            ),
+            1.0,
+        )
+    if barrier_weight > 0.0:
+        bound = (1.0 - margin) * task.vel
+        nx = m.nq + m.nv
+        for k, j in enumerate(a):
+            lo, hi = np.full(nx, -np.inf), np.full(nx, np.inf)
+            lo[m.nq + j], hi[m.nq + j] = -bound[k], bound[k]
+            costs.addCost(
+                f"velocity_{j}",
+                cr.CostModelResidual(
+                    state,
+                    cr.ActivationModelQuadraticBarrier(cr.ActivationBounds(lo, hi)),
+                    cr.ResidualModelState(state, np.zeros(nx), nu),
+                ),
+                barrier_weight / float(task.vel[k]) ** 2,
+            )
+    return cr.DifferentialActionModelFreeFwdDynamics(state, cr.ActuationModelFull(state), costs)
 
 
 @functools.lru_cache(maxsize=1)
@@ -53,7 +118,7 @@ def solver_types() -> type:
     base: Any = crocoddyl.DifferentialActionModelAbstract
 
     class FallDynamics(base):
-        """ẍ of the point-foot fall and the OCP's costs, in Python Pinocchio (module docstring).
+        """ẍ of the point-foot fall and the OCP's costs in Python on Pinocchio (module docstring).
 
         Running (``terminal=False``): q̈ = ABA(q, v, S u) with S selecting the active joints
         (the passive pivot joints get no torque and have no control) and

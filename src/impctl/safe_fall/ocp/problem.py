@@ -20,16 +20,20 @@ component of ∇f − Jᵀλ not held by an active torque bound (λ: SLSQP's mul
 differences).
 
 Solvers (``FallOCP(..., solver=)``): ``"crocoddyl"`` poses the task for Crocoddyl's box-FDDP
-(:mod:`impctl.safe_fall.ocp.box_fddp`, an optional extra: ``pip install crocoddyl`` 3.2.1 would
-replace example-robot-data 6 by 5, so it is installed with ``--no-deps``); ``"slsqp"`` is the
-transcription above, with no extra dependency; ``"auto"`` (default) takes Crocoddyl when it
-imports and SLSQP otherwise. Both report the change measured by the same event-based replay,
-:meth:`FallOCP.rollout`.
+(:mod:`impctl.safe_fall.ocp.box_fddp`, the ``ocp`` extra: ``pip install 'impctl[ocp]'``, which
+pairs crocoddyl 3.2.1 with the pin 4.0.0 its compiled libraries were built against);
+``"slsqp"`` is the transcription above, with no extra dependency; ``"auto"`` (default) takes
+Crocoddyl when it imports and SLSQP otherwise. Both report the change measured by the same
+event-based replay, :meth:`FallOCP.rollout`. With Crocoddyl, the running dynamics are its
+compiled ones when the guard of :mod:`impctl.safe_fall.ocp.pairing` passes at start-up (random
+non-singular states of this robot: Crocoddyl vs ``pin.aba`` and a contact model vs a KKT solve),
+else impctl's Python model (``dynamics=``).
 """
 
 from __future__ import annotations
 
 import math
+import sys
 import time
 from typing import TYPE_CHECKING
 
@@ -38,13 +42,15 @@ import pinocchio as pin
 from numpy.typing import NDArray
 from scipy.optimize import minimize
 
-from impctl.errors import UnreachableTargetError
+from impctl.errors import CrocoddylMismatchError, OcpSolverError, UnreachableTargetError
 from impctl.safe_fall.ocp.common import OcpResult, fall_angles, resolve_solver
+from impctl.safe_fall.ocp.dynamics import DYNAMICS
 from impctl.safe_fall.point_foot.online import wrap_angle
 from impctl.safe_fall.point_foot.settings import settings_for
 
 if TYPE_CHECKING:
     from impctl.robot import Robot
+    from impctl.safe_fall.ocp.pairing import DynamicsCheck
 
 __all__ = ["OcpResult", "FallOCP"]
 
@@ -73,9 +79,21 @@ class FallOCP:
         dt: RK4 step [s].
         solver: ``"auto"`` (Crocoddyl's box-FDDP if ``import crocoddyl`` works, else SLSQP with
             a one-line note on stderr), ``"crocoddyl"`` or ``"slsqp"`` (module docstring).
+        dynamics: Crocoddyl's running dynamics: ``"auto"`` (its compiled model when
+            :func:`~impctl.safe_fall.ocp.pairing.require_compiled_dynamics` passes, else the
+            Python model with that check's one line on stderr), ``"compiled"`` (refused on a
+            mismatch) or ``"python"``; ignored by SLSQP.
+
+    Attributes:
+        dynamics: ``"compiled"`` or ``"python"`` (Crocoddyl), ``""`` (SLSQP).
+        dynamics_check: The guard's :class:`~impctl.safe_fall.ocp.pairing.DynamicsCheck`, or
+            None when it did not run.
 
     Raises:
         OcpSolverMissingError: ``solver="crocoddyl"`` and Crocoddyl does not import.
+        OcpSolverError: An unknown ``dynamics``.
+        CrocoddylMismatchError: ``dynamics="compiled"`` and Crocoddyl's compiled dynamics are
+            not Pinocchio's (the installed versions and the pairing named).
         UnreachableTargetError: An active joint has no effort limit, or the zero-torque fall
             does not reach φ̄_E.
     """
@@ -90,7 +108,10 @@ class FallOCP:
         horizon: float | None = None,
         dt: float = 2e-3,
         solver: str = "auto",
+        dynamics: str = "auto",
     ) -> None:
+        if dynamics not in DYNAMICS:
+            raise OcpSolverError(f"unknown dynamics {dynamics!r}: use one of {', '.join(DYNAMICS)}")
         self.solver = resolve_solver(solver)
         self.robot = robot
         self.model = robot.model
@@ -115,6 +136,26 @@ class FallOCP:
             raise UnreachableTargetError(f"{robot.name} does not reach phi_E from this state")
         self.psi_ref = zero[0]
         self.horizon = zero[1] if horizon is None else float(horizon)
+        self.dynamics, self.dynamics_check = self._choose_dynamics(dynamics)
+
+    def _choose_dynamics(self, dynamics: str) -> tuple[str, DynamicsCheck | None]:
+        """Crocoddyl's running dynamics after the guard (class docstring)."""
+        if self.solver != "crocoddyl":
+            return "", None
+        if dynamics == "python":
+            return "python", None
+        from impctl.safe_fall.ocp.pairing import require_compiled_dynamics
+
+        try:
+            check = require_compiled_dynamics(
+                self.model, robot_name=self.robot.name, q_ref=self.q_A
+            )
+        except CrocoddylMismatchError as exc:
+            if dynamics == "compiled":
+                raise
+            sys.stderr.write(f"impctl: note: {exc}; the OCP uses impctl's Python dynamics\n")
+            return "python", None
+        return "compiled", check
 
     def angles(self, q: FloatArray) -> tuple[float, float]:
         """(φ, ψ) of a configuration about the pivot (Eqs. 5.4, 5.17) [rad]."""
@@ -213,7 +254,7 @@ class FallOCP:
         if self.solver == "crocoddyl":
             from impctl.safe_fall.ocp.box_fddp import CrocoddylFallOCP
 
-            ctor = {k: options.pop(k) for k in ("nodes", "integrator") if k in options}
+            ctor = {k: options.pop(k) for k in ("nodes", "integrator", "dynamics") if k in options}
             return CrocoddylFallOCP(self, **ctor).solve(
                 target_change_deg=target_change_deg,
                 direction=direction,
