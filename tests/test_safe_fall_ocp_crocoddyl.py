@@ -218,4 +218,41 @@ def test_safe_fall_ocp_writes_both_ranges_and_refuses_a_request_outside(tmp_path
     capsys.readouterr()
     assert main(["safe-fall", "ocp", "humanoid7_foot", "--change", "30"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "outside the two impulse sets' range" in err
+    assert err.count("\n") == 1 and "outside the range reachable within the joint limits" in err
+
+
+@needs_crocoddyl
+def test_safe_fall_ocp_change_computes_no_range(monkeypatch, tmp_path):
+    """``--change C`` tracks C both ways; neither reachable range is computed."""
+    from impctl.cli import main
+    from impctl.safe_fall.limits import within_limits
+
+    def no_range(*args, **kwargs):
+        pytest.fail("a reachable range was computed for --change")
+
+    monkeypatch.setattr(within_limits, "reachable_range_detail", no_range)
+    monkeypatch.setattr(FallOCP, "reachable_range", no_range)
+    out = tmp_path / "ocp.json"
+    assert main(["safe-fall", "ocp", "humanoid7_foot", "--change", "1", "--json", str(out)]) == 0
+    m = json.loads(out.read_text())
+    assert m["request_deg"] == 1.0 and m["dynamics"] == "compiled"
+    assert "range_deg" not in m["impulse_sets"] and "range_deg" not in m["ocp"]
+    assert m["ocp"]["tracked"]["change_deg"] == pytest.approx(1.0, abs=0.05)
+    assert m["impulse_sets"]["tracked"]["change_deg"] == pytest.approx(1.0, abs=0.5)
+
+
+@needs_crocoddyl
+def test_safe_fall_ocp_refuses_a_request_the_ocp_misses(monkeypatch, capsys):
+    from dataclasses import replace
+
+    from impctl.cli import main
+
+    real = FallOCP.solve
+
+    def short(self, **kw):
+        return replace(real(self, **kw), change_deg=kw["target_change_deg"] - 1.0)
+
+    monkeypatch.setattr(FallOCP, "solve", short)
+    assert main(["safe-fall", "ocp", "humanoid7_foot", "--change", "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "the OCP within the limits lands at 0.00 deg" in err

@@ -13,7 +13,7 @@ The package is five rooms, each a sub-package, and one module on top of them:
 * :mod:`~impctl.safe_fall.floor` — the contact engine (MuJoCo): the floor model, the validation
   of a plan on it, contact-feasible plans on a real foot;
 * :mod:`~impctl.safe_fall.ocp` — the optimal-control baseline (SciPy's SLSQP, Crocoddyl's
-  box-FDDP);
+  box-FDDP on its compiled dynamics behind a guard);
 * :mod:`~impctl.safe_fall.run` — a whole safe fall: the library, the online decision and the
   simulated fall, beside the default fall and the seed's one-brake baseline.
 

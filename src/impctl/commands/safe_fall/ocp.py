@@ -1,10 +1,12 @@
 """``impctl safe-fall ocp``: the torque-limited OCP baseline against two impulse sets within limits.
 
-Per robot, from the default fall's state at φ̄_A: the change of fall direction reachable within
-the URDF limits by the OCP (:class:`~impctl.safe_fall.ocp.problem.FallOCP`) and by two impulse sets
-(:func:`~impctl.safe_fall.limits.within_limits.reachable_range_detail`, the torque budget of
-``--within-limits``), then a tracked request (``--change``, default the middle of the impulse
-range) planned both ways: torque and energy used, and the planning CPU time of each.
+Per robot, from the default fall's state at φ̄_A: a tracked request (``--change``, default the
+middle of the impulse sets' range) planned by the OCP
+(:class:`~impctl.safe_fall.ocp.problem.FallOCP`) and by two impulse sets within the same limits
+(:func:`~impctl.safe_fall.limits.within_limits.plan_within_limits`, the torque budget of
+``--within-limits``): torque and energy used, and the planning CPU time of each; or, with
+``--range``, the change of fall direction reachable within the URDF limits both ways. A range
+is computed only when asked for (``--range``) or needed (the default request's middle).
 """
 
 from __future__ import annotations
@@ -39,10 +41,12 @@ def _add_ocp(ss) -> None:
         "--change",
         type=_change,
         help="the request to track [deg] (default: the middle of the impulse sets' range); "
-        "exit 2 if outside either range",
+        "no range is computed; exit 2 if either planner cannot land it",
     )
     g.add_argument(
-        "--range", action="store_true", help="only the two reachable ranges (no tracked request)"
+        "--range",
+        action="store_true",
+        help="only the two reachable ranges (no tracked request; the OCP's costs minutes)",
     )
     oc.add_argument(
         "--solver",
@@ -78,13 +82,10 @@ def _ocp_entry(r) -> dict[str, Any]:
     }
 
 
-def _outside(want: float, rng: tuple[float, float], whose: str) -> None:
-    raise UnreachableTargetError(
-        f"fall direction change {want:.2f} deg is outside the {whose} range within the limits, "
-        f"[{rng[0]:.2f}, {rng[1]:.2f}] deg: ask for --change in it",
-        closest_change=min(max(want, rng[0]), rng[1]),
-        range_deg=rng,
-    )
+#: The largest |reached − requested| change the OCP's tracked request may miss [deg]: the
+#: tolerance of the impulse sets' planner (``plan_within_limits(tol_deg=0.5)``), so that both
+#: sides of the comparison accept the same landing.
+TRACK_TOL_DEG = 0.5
 
 
 def ocp_comparison(
@@ -92,8 +93,14 @@ def ocp_comparison(
 ) -> dict[str, Any]:
     """The measurements of ``impctl safe-fall ocp`` (module docstring) as a JSON-able dict.
 
+    A reachable range is computed only when it is needed: both with ``ranges_only``; the
+    impulse sets' alone without ``change`` (the default request is its middle); none for a
+    ``change``, which each planner tracks directly (the impulse sets' planner computes its
+    range only to refuse a request it cannot land).
+
     Raises:
-        UnreachableTargetError: The request is outside the OCP's or the impulse sets' range.
+        UnreachableTargetError: The request is outside the impulse sets' range, or the OCP's
+            tracked fall misses it by more than :data:`TRACK_TOL_DEG`.
     """
     import numpy as np
 
@@ -104,36 +111,44 @@ def ocp_comparison(
 
     psi_def, qA, vA = default_fall_direction(robot, q0, v0)
     planner = SafeFallPlanner(robot)
-    rr, t_rr = _timed(reachable_range_detail, planner, qA, vA)
-    if change is not None and not rr.min_change_deg <= change <= rr.max_change_deg:
-        _outside(change, (rr.min_change_deg, rr.max_change_deg), "two impulse sets'")
-    ocp = FallOCP(robot, qA, vA, solver=solver)
-    (lo, hi), t_range = _timed(ocp.reachable_range)
     m: dict[str, Any] = {
         "robot": robot.name,
-        "solver": ocp.solver,
+        "solver": None,
+        "dynamics": None,
         "psi_default_deg": math.degrees(psi_def),
-        "impulse_sets": {
-            "range_deg": [rr.min_change_deg, rr.max_change_deg],
-            "range_cpu_s": t_rr,
-        },
-        "ocp": {
-            "range_deg": [lo.change_deg, hi.change_deg],
-            "range_cpu_s": t_range,
-            "min": _ocp_entry(lo),
-            "max": _ocp_entry(hi),
-        },
+        "impulse_sets": {},
+        "ocp": {},
         "request_deg": None,
     }
+    mid = math.nan
+    if ranges_only or change is None:
+        rr, t_rr = _timed(reachable_range_detail, planner, qA, vA)
+        m["impulse_sets"].update(range_deg=[rr.min_change_deg, rr.max_change_deg], range_cpu_s=t_rr)
+        mid = 0.5 * (rr.min_change_deg + rr.max_change_deg)
     if ranges_only:
+        ocp = FallOCP(robot, qA, vA, solver=solver)
+        (lo, hi), t_range = _timed(ocp.reachable_range)
+        m.update(solver=ocp.solver, dynamics=ocp.dynamics or None)
+        m["ocp"].update(
+            range_deg=[lo.change_deg, hi.change_deg],
+            range_cpu_s=t_range,
+            min=_ocp_entry(lo),
+            max=_ocp_entry(hi),
+        )
         return m
-    want = 0.5 * (rr.min_change_deg + rr.max_change_deg) if change is None else change
-    if not lo.change_deg <= want <= hi.change_deg:
-        _outside(want, (lo.change_deg, hi.change_deg), "OCP's")
+    want = mid if change is None else change
     target = wrap_angle(psi_def + math.radians(want))
     wl, t_wl = _timed(plan_within_limits, planner, qA, vA, target)
+    ocp = FallOCP(robot, qA, vA, solver=solver)
     tr, t_tr = _timed(ocp.solve, target_change_deg=want)
-    m["request_deg"] = want
+    if not abs(tr.change_deg - want) <= TRACK_TOL_DEG:
+        raise UnreachableTargetError(
+            f"fall direction change {want:.2f} deg: the OCP within the limits lands at "
+            f"{tr.change_deg:.2f} deg (accepted miss {TRACK_TOL_DEG:g} deg); ask --range for "
+            "its reachable range, or for a --change nearer",
+            closest_change=tr.change_deg if math.isfinite(tr.change_deg) else None,
+        )
+    m.update(solver=ocp.solver, dynamics=ocp.dynamics or None, request_deg=want)
     m["impulse_sets"]["tracked"] = {
         "change_deg": wl.psi_deg - math.degrees(psi_def),
         "first_set_impulse_Nms": [float(x) for x in np.abs(wl.impulse)],
@@ -147,15 +162,23 @@ def ocp_comparison(
 
 def _summary(m: dict[str, Any]) -> str:
     imp, oc = m["impulse_sets"], m["ocp"]
+    dyn = f" ({m['dynamics']} dynamics)" if m["dynamics"] else ""
     lines = [
         f"robot {m['robot']}: default fall lands at psi = {m['psi_default_deg']:.2f} deg; "
-        f"OCP solver {m['solver']}",
-        f"  reachable change within the limits: two impulse sets [{imp['range_deg'][0]:+.2f}, "
-        f"{imp['range_deg'][1]:+.2f}] deg ({imp['range_cpu_s']:.2f} s CPU), OCP "
-        f"[{oc['range_deg'][0]:+.2f}, {oc['range_deg'][1]:+.2f}] deg "
-        f"({oc['range_cpu_s']:.2f} s CPU; max |v|/limit {oc['min']['max_velocity_ratio']:.3f} / "
-        f"{oc['max']['max_velocity_ratio']:.3f})",
+        f"OCP solver {m['solver']}{dyn}",
     ]
+    if "range_deg" in imp:
+        line = (
+            f"  reachable change within the limits: two impulse sets [{imp['range_deg'][0]:+.2f}"
+            f", {imp['range_deg'][1]:+.2f}] deg ({imp['range_cpu_s']:.2f} s CPU)"
+        )
+        if "range_deg" in oc:
+            line += (
+                f", OCP [{oc['range_deg'][0]:+.2f}, {oc['range_deg'][1]:+.2f}] deg "
+                f"({oc['range_cpu_s']:.2f} s CPU; max |v|/limit "
+                f"{oc['min']['max_velocity_ratio']:.3f} / {oc['max']['max_velocity_ratio']:.3f})"
+            )
+        lines.append(line)
     if m["request_deg"] is not None:
         t, o = imp["tracked"], oc["tracked"]
         lines += [

@@ -3,5 +3,8 @@
 * :mod:`.problem` — :class:`~impctl.safe_fall.ocp.problem.FallOCP`, the task and its SLSQP solve;
 * :mod:`.common` — what both solvers share (the result, the fall angles with gradients, the
   solver choice);
-* :mod:`.box_fddp` and :mod:`.dynamics` — the Crocoddyl solve (box-FDDP; the ``ocp`` extra).
+* :mod:`.box_fddp` and :mod:`.dynamics` — the Crocoddyl solve (box-FDDP on Crocoddyl's compiled
+  dynamics, or impctl's Python model; the ``ocp`` extra);
+* :mod:`.pairing` — the guard: Crocoddyl's compiled dynamics against ``pin.aba`` and a KKT
+  contact solve, refused with the pairing to install when they disagree.
 """
