@@ -5,7 +5,7 @@ with ``dynamics="compiled"`` (Crocoddyl's ``DifferentialActionModelFreeFwdDynami
 control and state residuals) and ``dynamics="python"`` (``FallDynamics`` on ``pin.aba`` and
 ``pin.computeABADerivatives``). The two models are equal term by term
 (``tests/test_safe_fall_ocp_crocoddyl.py``), so box-FDDP takes the same iterations to the same
-torques; the bench checks that and prints, per robot:
+torques up to rounding, which the iterations amplify; the bench prints, per robot:
 
 * ``node``: one RK4 node's ``calc`` + ``calcDiff`` [µs] (the running model only);
 * ``solve``: one box-FDDP solve of one shooting problem (tracking ψ_ref + ``--change``, the
@@ -15,13 +15,14 @@ torques; the bench checks that and prints, per robot:
   correction and the event-based replays in Python, which do not change with the dynamics)
   [CPU s];
 
-each with the ratio python / compiled. ``--integrator euler`` poses the same nodes with explicit
-Euler, whose derivative is the model's alone: the share of RK4's own chain rule (the same C++
-code for both dynamics) in a node's time is what separates the node ratio from the solve ratio.
+each with the ratio python / compiled, and the solve's torque difference relative to its peak.
+``--integrator euler`` poses the same nodes with explicit Euler, whose derivative is the
+model's alone: it shows how much of a node's time is RK4's own chain rule, the same C++ code
+for both dynamics.
 Medians of ``--repeat`` runs, CPU time (``time.process_time``); one process, one thread.
 
 Run: ``PYTHONPATH=src python bench/bench_ocp_dynamics.py [--robots NAME ...] [--change DEG]``
-(needs the ``ocp`` extra; 1–4 min on 2 cores).
+(needs the ``ocp`` extra; 5–10 min on 2 loaded cores, Talos the longest).
 """
 
 from __future__ import annotations
@@ -126,15 +127,17 @@ def main() -> None:
     )
     head = (
         "robot", "nv", "N", "guard aba/contact", "node µs c/py (×)", "solve s c/py (×)",
-        "iters", "FallOCP.solve s c/py (×)", "change c/py [deg]",
+        "iters", "max|ΔU|/max|U|", "FallOCP.solve s c/py (×)", "change c/py [deg]",
     )  # fmt: skip
     print(" | ".join(head))
     ratios = []
     for name in args.robots:
         r = bench_robot(name, args.change, args.repeat, args.max_iter, args.integrator)
         c, p = r["compiled"], r["python"]
-        same = np.allclose(
-            c["torques"], p["torques"], atol=1e-6 * max(1.0, np.max(np.abs(p["torques"])))
+        # the models agree to rounding, which box-FDDP's iterations amplify (iCub: 1e-14 in the
+        # first cost, 2e-6 in the last): the torques' difference relative to their peak
+        diff = float(np.max(np.abs(c["torques"] - p["torques"]))) / max(
+            1e-300, float(np.max(np.abs(p["torques"])))
         )
         g = r["guard"]
         ratios.append((p["solve_s"] / c["solve_s"], p["full_s"] / c["full_s"]))
@@ -142,7 +145,7 @@ def main() -> None:
             f"{name} | {r['nv']} | {c['nodes']} | {g.aba_error:.0e}/{g.contact_error:.0e} | "
             f"{c['node_us']:.0f}/{p['node_us']:.0f} ({p['node_us'] / c['node_us']:.1f}×) | "
             f"{c['solve_s']:.3f}/{p['solve_s']:.3f} ({ratios[-1][0]:.1f}×) | "
-            f"{c['iterations']}/{p['iterations']}{'' if same else ' (torques differ!)'} | "
+            f"{c['iterations']}/{p['iterations']} | {diff:.0e} | "
             f"{c['full_s']:.2f}/{p['full_s']:.2f} ({ratios[-1][1]:.1f}×) | "
             f"{c['full'].change_deg:+.3f}/{p['full'].change_deg:+.3f}"
         )

@@ -161,6 +161,7 @@ def test_compiled_and_python_dynamics_give_the_same_solve():
 
 
 @needs_crocoddyl
+@pytest.mark.slow  # 30-55 s on 2 loaded cores (an SLSQP solve)
 def test_crocoddyl_and_slsqp_track_the_same_change_within_the_box_and_the_replay_is_reported():
     robot, qA, vA = _state_at_A("humanoid7_foot")
     croc = FallOCP(robot, qA, vA, solver="crocoddyl")
@@ -205,6 +206,7 @@ def test_safe_fall_ocp_refuses_conflicting_options_and_unknown_robots(capsys):
 
 
 @needs_crocoddyl
+@pytest.mark.slow  # 20-45 s on 2 loaded cores (both reachable ranges)
 def test_safe_fall_ocp_writes_both_ranges_and_refuses_a_request_outside(tmp_path, capsys):
     from impctl.cli import main
 
