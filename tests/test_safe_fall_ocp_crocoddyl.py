@@ -258,3 +258,33 @@ def test_safe_fall_ocp_refuses_a_request_the_ocp_misses(monkeypatch, capsys):
     assert main(["safe-fall", "ocp", "humanoid7_foot", "--change", "1"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "the OCP within the limits lands at 0.00 deg" in err
+
+
+def test_the_ocp_torque_box_scales_with_effort_factor_and_refuses_a_bad_one():
+    from impctl.errors import OcpSolverError
+
+    robot, qA, vA = _state_at_A("humanoid7_foot")
+    one = FallOCP(robot, qA, vA, solver="slsqp")
+    ten = FallOCP(robot, qA, vA, solver="slsqp", effort_factor=10.0)
+    assert np.allclose(ten.effort, 10.0 * one.effort) and np.allclose(
+        one.effort, robot.effort_limit[robot.active_idx]
+    )
+    for bad in (0.0, -1.0, math.nan, math.inf):
+        with pytest.raises(OcpSolverError, match="effort_factor must be a positive number"):
+            FallOCP(robot, qA, vA, solver="slsqp", effort_factor=bad)
+
+
+@needs_crocoddyl
+def test_safe_fall_ocp_holds_both_to_one_peak_torque(tmp_path, capsys):
+    """``--torque-factor C``: the OCP's box and the impulse sets' budget both at C × effort."""
+    from impctl.cli import main
+
+    out = tmp_path / "ocp.json"
+    args = ["safe-fall", "ocp", "humanoid7_foot", "--change", "0.5"]
+    assert main([*args, "--torque-factor", "10", "--json", str(out)]) == 0
+    m = json.loads(out.read_text())
+    assert m["ocp"]["effort_factor"] == 10.0 and m["impulse_sets"]["torque_factor"] == 10.0
+    assert m["ocp"]["tracked"]["max_torque_ratio"] <= 1.0 + 1e-9  # of the 10 x box
+    assert "peak torque: OCP 10 x effort, impulse sets 10 x effort" in capsys.readouterr().out
+    assert main([*args, "--torque-factor", "-1"]) == 2
+    assert capsys.readouterr().err.count("\n") == 1

@@ -17,8 +17,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from impctl._io import check_output_path, write_json
-from impctl.commands.safe_fall.common import _change, _load
-from impctl.errors import UnreachableTargetError
+from impctl.commands.safe_fall.common import _change, _load, _number
+from impctl.errors import OcpSolverError, UnreachableTargetError
 
 if TYPE_CHECKING:
     from impctl.robot import Robot
@@ -55,6 +55,14 @@ def _add_ocp(ss) -> None:
         help="OCP solver: Crocoddyl's box-FDDP, SciPy's SLSQP, or auto (Crocoddyl if it is "
         "installed; default)",
     )
+    oc.add_argument(
+        "--torque-factor",
+        type=_number,
+        default=None,
+        help="hold both to the same peak torque c x effort: the OCP's torque box and the impulse "
+        "sets' budget c x effort x their impulse duration (default: the OCP at 1 x effort, the "
+        "impulse sets at their default 10 x)",
+    )
     oc.add_argument("--state", type=Path, help="initial state file (JSON/TOML: q_deg, v_deg_s)")
     oc.add_argument("--json", type=Path, dest="json_out", help="write the measurements here")
     oc.set_defaults(func=_ocp)
@@ -89,9 +97,20 @@ TRACK_TOL_DEG = 0.5
 
 
 def ocp_comparison(
-    robot: Robot, q0, v0, *, change: float | None, ranges_only: bool, solver: str
+    robot: Robot,
+    q0,
+    v0,
+    *,
+    change: float | None,
+    ranges_only: bool,
+    solver: str,
+    torque_factor: float | None = None,
 ) -> dict[str, Any]:
     """The measurements of ``impctl safe-fall ocp`` (module docstring) as a JSON-able dict.
+
+    ``torque_factor`` c holds both to the same peak torque: the OCP's box ± c τ̄ and the impulse
+    sets' budget c τ̄ Δt; None keeps each one's default (OCP 1, impulse sets
+    :data:`~impctl.safe_fall.limits.within_limits.TORQUE_FACTOR`).
 
     A reachable range is computed only when it is needed: both with ``ranges_only``; the
     impulse sets' alone without ``change`` (the default request is its middle); none for a
@@ -104,11 +123,20 @@ def ocp_comparison(
     """
     import numpy as np
 
-    from impctl.safe_fall.limits.within_limits import plan_within_limits, reachable_range_detail
+    from impctl.safe_fall.limits.within_limits import (
+        IMPULSE_DURATION,
+        TORQUE_FACTOR,
+        plan_within_limits,
+        reachable_range_detail,
+    )
     from impctl.safe_fall.ocp.problem import FallOCP
     from impctl.safe_fall.point_foot.nominal import default_fall_direction
     from impctl.safe_fall.point_foot.online import SafeFallPlanner, wrap_angle
 
+    if torque_factor is not None and not (math.isfinite(torque_factor) and torque_factor > 0):
+        raise OcpSolverError(f"--torque-factor must be a positive number, got {torque_factor}")
+    c_imp = TORQUE_FACTOR if torque_factor is None else torque_factor
+    c_ocp = 1.0 if torque_factor is None else torque_factor
     psi_def, qA, vA = default_fall_direction(robot, q0, v0)
     planner = SafeFallPlanner(robot)
     m: dict[str, Any] = {
@@ -116,17 +144,17 @@ def ocp_comparison(
         "solver": None,
         "dynamics": None,
         "psi_default_deg": math.degrees(psi_def),
-        "impulse_sets": {},
-        "ocp": {},
+        "impulse_sets": {"torque_factor": c_imp, "impulse_duration_s": IMPULSE_DURATION},
+        "ocp": {"effort_factor": c_ocp},
         "request_deg": None,
     }
     mid = math.nan
     if ranges_only or change is None:
-        rr, t_rr = _timed(reachable_range_detail, planner, qA, vA)
+        rr, t_rr = _timed(reachable_range_detail, planner, qA, vA, torque_factor=c_imp)
         m["impulse_sets"].update(range_deg=[rr.min_change_deg, rr.max_change_deg], range_cpu_s=t_rr)
         mid = 0.5 * (rr.min_change_deg + rr.max_change_deg)
     if ranges_only:
-        ocp = FallOCP(robot, qA, vA, solver=solver)
+        ocp = FallOCP(robot, qA, vA, solver=solver, effort_factor=c_ocp)
         (lo, hi), t_range = _timed(ocp.reachable_range)
         m.update(solver=ocp.solver, dynamics=ocp.dynamics or None)
         m["ocp"].update(
@@ -138,8 +166,8 @@ def ocp_comparison(
         return m
     want = mid if change is None else change
     target = wrap_angle(psi_def + math.radians(want))
-    wl, t_wl = _timed(plan_within_limits, planner, qA, vA, target)
-    ocp = FallOCP(robot, qA, vA, solver=solver)
+    wl, t_wl = _timed(plan_within_limits, planner, qA, vA, target, torque_factor=c_imp)
+    ocp = FallOCP(robot, qA, vA, solver=solver, effort_factor=c_ocp)
     tr, t_tr = _timed(ocp.solve, target_change_deg=want)
     if not abs(tr.change_deg - want) <= TRACK_TOL_DEG:
         raise UnreachableTargetError(
@@ -165,7 +193,8 @@ def _summary(m: dict[str, Any]) -> str:
     dyn = f" ({m['dynamics']} dynamics)" if m["dynamics"] else ""
     lines = [
         f"robot {m['robot']}: default fall lands at psi = {m['psi_default_deg']:.2f} deg; "
-        f"OCP solver {m['solver']}{dyn}",
+        f"OCP solver {m['solver']}{dyn}; peak torque: OCP {oc['effort_factor']:g} x effort, "
+        f"impulse sets {imp['torque_factor']:g} x effort for {imp['impulse_duration_s']:g} s",
     ]
     if "range_deg" in imp:
         line = (
@@ -201,7 +230,13 @@ def _ocp(args) -> int:
         check_output_path(args.json_out, "--json")
     robot, q0, v0 = _load(args)
     m = ocp_comparison(
-        robot, q0, v0, change=args.change, ranges_only=args.range, solver=args.solver
+        robot,
+        q0,
+        v0,
+        change=args.change,
+        ranges_only=args.range,
+        solver=args.solver,
+        torque_factor=args.torque_factor,
     )
     print(_summary(m))
     if args.json_out:

@@ -42,7 +42,8 @@ class OcpResult:
         t_E: Time from φ̄_A to φ̄_E [s].
         impulse_Nms: ∫|τ| dt per joint [N·m·s] (compare with the impulse sets' impulses).
         work_J: Positive mechanical work of the motors ∫ max(τ·v_a, 0) dt [J].
-        max_torque_ratio: max |τ| / effort; max_velocity_ratio: max |v_a| / velocity limit.
+        max_torque_ratio: max |τ| / the torque box (``effort_factor`` × effort);
+            max_velocity_ratio: max |v_a| / velocity limit.
         solve_seconds: Wall time of the solve [s]; rollouts: simulated falls used.
         success: SLSQP's flag; message: its message.
         iterations: Solver iterations; kkt_residual: first-order residual (SLSQP: module

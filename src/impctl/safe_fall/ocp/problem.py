@@ -79,6 +79,9 @@ class FallOCP:
         dt: RK4 step [s].
         solver: ``"auto"`` (Crocoddyl's box-FDDP if ``import crocoddyl`` works, else SLSQP with
             a one-line note on stderr), ``"crocoddyl"`` or ``"slsqp"`` (module docstring).
+        effort_factor: The torque box is ± ``effort_factor`` × the URDF effort limits (1: the
+            rated torque; e.g. the impulse sets' ``torque_factor`` for a comparison within the
+            same peak torque).
         dynamics: Crocoddyl's running dynamics: ``"auto"`` (its compiled model when
             :func:`~impctl.safe_fall.ocp.pairing.require_compiled_dynamics` passes, else the
             Python model with that check's one line on stderr), ``"compiled"`` (refused on a
@@ -91,7 +94,7 @@ class FallOCP:
 
     Raises:
         OcpSolverMissingError: ``solver="crocoddyl"`` and Crocoddyl does not import.
-        OcpSolverError: An unknown ``dynamics``.
+        OcpSolverError: An unknown ``dynamics``, or ``effort_factor`` not a positive number.
         CrocoddylMismatchError: ``dynamics="compiled"`` and Crocoddyl's compiled dynamics are
             not Pinocchio's (the installed versions and the pairing named).
         UnreachableTargetError: An active joint has no effort limit, or the zero-torque fall
@@ -108,8 +111,11 @@ class FallOCP:
         horizon: float | None = None,
         dt: float = 2e-3,
         solver: str = "auto",
+        effort_factor: float = 1.0,
         dynamics: str = "auto",
     ) -> None:
+        if not (math.isfinite(effort_factor) and effort_factor > 0):
+            raise OcpSolverError(f"effort_factor must be a positive number, got {effort_factor}")
         if dynamics not in DYNAMICS:
             raise OcpSolverError(f"unknown dynamics {dynamics!r}: use one of {', '.join(DYNAMICS)}")
         self.solver = resolve_solver(solver)
@@ -120,7 +126,8 @@ class FallOCP:
         self.v_A = np.asarray(v_A, float)
         self.a = np.asarray(robot.active_idx)
         self.na = len(self.a)
-        self.effort = np.asarray(robot.effort_limit[self.a], float)
+        self.effort_factor = float(effort_factor)
+        self.effort = self.effort_factor * np.asarray(robot.effort_limit[self.a], float)  # [N·m]
         self.vel = np.asarray(robot.velocity_limit[self.a], float)
         if np.any(self.effort <= 0):
             raise UnreachableTargetError(f"{robot.name}: an active joint has no effort limit")
