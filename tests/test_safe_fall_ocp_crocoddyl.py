@@ -288,3 +288,20 @@ def test_safe_fall_ocp_holds_both_to_one_peak_torque(tmp_path, capsys):
     assert "peak torque: OCP 10 x effort, impulse sets 10 x effort" in capsys.readouterr().out
     assert main([*args, "--torque-factor", "-1"]) == 2
     assert capsys.readouterr().err.count("\n") == 1
+
+
+@needs_crocoddyl
+@pytest.mark.slow  # 25-30 s on 2 loaded cores (the OCP's range)
+def test_safe_fall_ocp_range_at_the_rated_torque_keeps_the_ocp_range(tmp_path, capsys):
+    """At 1 x effort for both no first impulse set fits humanoid7's budget; the OCP reaches."""
+    from impctl.cli import main
+
+    out = tmp_path / "ocp.json"
+    args = ["safe-fall", "ocp", "humanoid7_foot", "--range", "--torque-factor", "1"]
+    assert main([*args, "--json", str(out)]) == 0
+    m = json.loads(out.read_text())
+    assert m["impulse_sets"]["range_deg"] is None
+    assert "no first impulse set found" in m["impulse_sets"]["unreachable"]
+    lo, hi = m["ocp"]["range_deg"]
+    assert lo < -1.0 and hi > 1.0 and m["ocp"]["effort_factor"] == 1.0
+    assert "two impulse sets none" in capsys.readouterr().out

@@ -117,6 +117,9 @@ def ocp_comparison(
     ``change``, which each planner tracks directly (the impulse sets' planner computes its
     range only to refuse a request it cannot land).
 
+    With ``ranges_only``, impulse sets that find no first set within the budget give the range
+    None (``unreachable``: why) beside the OCP's.
+
     Raises:
         UnreachableTargetError: The request is outside the impulse sets' range, or the OCP's
             tracked fall misses it by more than :data:`TRACK_TOL_DEG`.
@@ -150,9 +153,18 @@ def ocp_comparison(
     }
     mid = math.nan
     if ranges_only or change is None:
-        rr, t_rr = _timed(reachable_range_detail, planner, qA, vA, torque_factor=c_imp)
-        m["impulse_sets"].update(range_deg=[rr.min_change_deg, rr.max_change_deg], range_cpu_s=t_rr)
-        mid = 0.5 * (rr.min_change_deg + rr.max_change_deg)
+        c0 = time.process_time()
+        try:
+            rr = reachable_range_detail(planner, qA, vA, torque_factor=c_imp)
+        except UnreachableTargetError as exc:
+            if not ranges_only:  # the default request is the middle of this range
+                raise
+            # no first set within the budget: an empty range, and the OCP's is still measured
+            m["impulse_sets"].update(range_deg=None, unreachable=str(exc))
+        else:
+            m["impulse_sets"]["range_deg"] = [rr.min_change_deg, rr.max_change_deg]
+            mid = 0.5 * (rr.min_change_deg + rr.max_change_deg)
+        m["impulse_sets"]["range_cpu_s"] = time.process_time() - c0
     if ranges_only:
         ocp = FallOCP(robot, qA, vA, solver=solver, effort_factor=c_ocp)
         (lo, hi), t_range = _timed(ocp.reachable_range)
@@ -197,9 +209,11 @@ def _summary(m: dict[str, Any]) -> str:
         f"impulse sets {imp['torque_factor']:g} x effort for {imp['impulse_duration_s']:g} s",
     ]
     if "range_deg" in imp:
+        rng = imp["range_deg"]
+        reach = "none" if rng is None else f"[{rng[0]:+.2f}, {rng[1]:+.2f}] deg"
         line = (
-            f"  reachable change within the limits: two impulse sets [{imp['range_deg'][0]:+.2f}"
-            f", {imp['range_deg'][1]:+.2f}] deg ({imp['range_cpu_s']:.2f} s CPU)"
+            f"  reachable change within the limits: two impulse sets {reach} "
+            f"({imp['range_cpu_s']:.2f} s CPU)"
         )
         if "range_deg" in oc:
             line += (
