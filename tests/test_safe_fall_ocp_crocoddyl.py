@@ -276,18 +276,16 @@ def test_the_ocp_torque_box_scales_with_effort_factor_and_refuses_a_bad_one():
 
 @needs_crocoddyl
 def test_safe_fall_ocp_holds_both_to_one_peak_torque(tmp_path, capsys):
-    """``--torque-factor C``: the OCP's box and the impulse sets' budget both at C × effort."""
+    """``--same-peak-torque``: the OCP's box and the impulse sets' budget both at C × effort."""
     from impctl.cli import main
 
     out = tmp_path / "ocp.json"
-    args = ["safe-fall", "ocp", "humanoid7_foot", "--change", "0.5"]
+    args = ["safe-fall", "ocp", "humanoid7_foot", "--change", "0.5", "--same-peak-torque"]
     assert main([*args, "--torque-factor", "10", "--json", str(out)]) == 0
     m = json.loads(out.read_text())
     assert m["ocp"]["effort_factor"] == 10.0 and m["impulse_sets"]["torque_factor"] == 10.0
     assert m["ocp"]["tracked"]["max_torque_ratio"] <= 1.0 + 1e-9  # of the 10 x box
     assert "peak torque: OCP 10 x effort, impulse sets 10 x effort" in capsys.readouterr().out
-    assert main([*args, "--torque-factor", "-1"]) == 2
-    assert capsys.readouterr().err.count("\n") == 1
 
 
 @needs_crocoddyl
@@ -298,6 +296,7 @@ def test_safe_fall_ocp_range_at_the_rated_torque_keeps_the_ocp_range(tmp_path, c
 
     out = tmp_path / "ocp.json"
     args = ["safe-fall", "ocp", "humanoid7_foot", "--range", "--torque-factor", "1"]
+    args.append("--same-peak-torque")
     assert main([*args, "--json", str(out)]) == 0
     m = json.loads(out.read_text())
     assert m["impulse_sets"]["range_deg"] is None

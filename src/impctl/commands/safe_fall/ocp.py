@@ -17,8 +17,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from impctl._io import check_output_path, write_json
-from impctl.commands.safe_fall.common import _change, _load, _number
-from impctl.errors import OcpSolverError, UnreachableTargetError
+from impctl.commands.safe_fall.common import _change, _load, add_torque_budget
+from impctl.errors import UnreachableTargetError
 
 if TYPE_CHECKING:
     from impctl.robot import Robot
@@ -55,13 +55,12 @@ def _add_ocp(ss) -> None:
         help="OCP solver: Crocoddyl's box-FDDP, SciPy's SLSQP, or auto (Crocoddyl if it is "
         "installed; default)",
     )
+    add_torque_budget(oc)
     oc.add_argument(
-        "--torque-factor",
-        type=_number,
-        default=None,
-        help="hold both to the same peak torque c x effort: the OCP's torque box and the impulse "
-        "sets' budget c x effort x their impulse duration (default: the OCP at 1 x effort, the "
-        "impulse sets at their default 10 x)",
+        "--same-peak-torque",
+        action="store_true",
+        help="hold the OCP to the impulse sets' peak torque: its torque box is +-c x effort with "
+        "c = --torque-factor (default: the OCP within 1 x effort)",
     )
     oc.add_argument("--state", type=Path, help="initial state file (JSON/TOML: q_deg, v_deg_s)")
     oc.add_argument("--json", type=Path, dest="json_out", help="write the measurements here")
@@ -104,13 +103,15 @@ def ocp_comparison(
     change: float | None,
     ranges_only: bool,
     solver: str,
-    torque_factor: float | None = None,
+    torque_factor: float = 10.0,
+    impulse_duration: float = 0.02,
+    same_peak_torque: bool = False,
 ) -> dict[str, Any]:
     """The measurements of ``impctl safe-fall ocp`` (module docstring) as a JSON-able dict.
 
-    ``torque_factor`` c holds both to the same peak torque: the OCP's box ± c τ̄ and the impulse
-    sets' budget c τ̄ Δt; None keeps each one's default (OCP 1, impulse sets
-    :data:`~impctl.safe_fall.limits.within_limits.TORQUE_FACTOR`).
+    ``torque_factor`` c and ``impulse_duration`` Δt set the impulse sets' torque budget
+    |I| ≤ c τ̄ Δt (``--torque-factor``, ``--impulse-duration``); the OCP keeps |τ| ≤ τ̄, or
+    |τ| ≤ c τ̄ with ``same_peak_torque`` (one peak torque for both).
 
     A reachable range is computed only when it is needed: both with ``ranges_only``; the
     impulse sets' alone without ``change`` (the default request is its middle); none for a
@@ -126,20 +127,13 @@ def ocp_comparison(
     """
     import numpy as np
 
-    from impctl.safe_fall.limits.within_limits import (
-        IMPULSE_DURATION,
-        TORQUE_FACTOR,
-        plan_within_limits,
-        reachable_range_detail,
-    )
+    from impctl.safe_fall.limits.within_limits import plan_within_limits, reachable_range_detail
     from impctl.safe_fall.ocp.problem import FallOCP
     from impctl.safe_fall.point_foot.nominal import default_fall_direction
     from impctl.safe_fall.point_foot.online import SafeFallPlanner, wrap_angle
 
-    if torque_factor is not None and not (math.isfinite(torque_factor) and torque_factor > 0):
-        raise OcpSolverError(f"--torque-factor must be a positive number, got {torque_factor}")
-    c_imp = TORQUE_FACTOR if torque_factor is None else torque_factor
-    c_ocp = 1.0 if torque_factor is None else torque_factor
+    budget = {"torque_factor": torque_factor, "impulse_duration": impulse_duration}
+    c_ocp = torque_factor if same_peak_torque else 1.0
     psi_def, qA, vA = default_fall_direction(robot, q0, v0)
     planner = SafeFallPlanner(robot)
     m: dict[str, Any] = {
@@ -147,7 +141,7 @@ def ocp_comparison(
         "solver": None,
         "dynamics": None,
         "psi_default_deg": math.degrees(psi_def),
-        "impulse_sets": {"torque_factor": c_imp, "impulse_duration_s": IMPULSE_DURATION},
+        "impulse_sets": {"torque_factor": torque_factor, "impulse_duration_s": impulse_duration},
         "ocp": {"effort_factor": c_ocp},
         "request_deg": None,
     }
@@ -155,7 +149,7 @@ def ocp_comparison(
     if ranges_only or change is None:
         c0 = time.process_time()
         try:
-            rr = reachable_range_detail(planner, qA, vA, torque_factor=c_imp)
+            rr = reachable_range_detail(planner, qA, vA, **budget)
         except UnreachableTargetError as exc:
             if not ranges_only:  # the default request is the middle of this range
                 raise
@@ -178,7 +172,7 @@ def ocp_comparison(
         return m
     want = mid if change is None else change
     target = wrap_angle(psi_def + math.radians(want))
-    wl, t_wl = _timed(plan_within_limits, planner, qA, vA, target, torque_factor=c_imp)
+    wl, t_wl = _timed(plan_within_limits, planner, qA, vA, target, **budget)
     ocp = FallOCP(robot, qA, vA, solver=solver, effort_factor=c_ocp)
     tr, t_tr = _timed(ocp.solve, target_change_deg=want)
     if not abs(tr.change_deg - want) <= TRACK_TOL_DEG:
@@ -251,6 +245,8 @@ def _ocp(args) -> int:
         ranges_only=args.range,
         solver=args.solver,
         torque_factor=args.torque_factor,
+        impulse_duration=args.impulse_duration,
+        same_peak_torque=args.same_peak_torque,
     )
     print(_summary(m))
     if args.json_out:
