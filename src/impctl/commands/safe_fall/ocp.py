@@ -149,7 +149,9 @@ def ocp_comparison(
     if ranges_only or change is None:
         c0 = time.process_time()
         try:
-            rr = reachable_range_detail(planner, qA, vA, **budget)
+            rr = reachable_range_detail(
+                planner, qA, vA, torque_factor=torque_factor, impulse_duration=impulse_duration
+            )
         except UnreachableTargetError as exc:
             if not ranges_only:  # the default request is the middle of this range
                 raise
