@@ -318,23 +318,12 @@ class Robot:
         g = pin.computeGeneralizedGravity(self.model, self.data, self.full_q(q))
         return self.J_mimic.T @ g if self._has_mimic else np.array(g)
 
-    def coriolis_matrix(self, q: FloatArray, v: FloatArray) -> FloatArray:
-        """Coriolis/centrifugal matrix N(q, v) with N v = h − G (Christoffel form)."""
-        C = pin.computeCoriolisMatrix(self.model, self.data, self.full_q(q), self.full_v(v))
-        return self.J_mimic.T @ C @ self.J_mimic if self._has_mimic else np.array(C)
-
     def forward_dynamics(self, q: FloatArray, v: FloatArray, tau: FloatArray) -> FloatArray:
         """Accelerations v̇ from M v̇ + h = tau (tau: generalized forces, shape (nv,))."""
         if not self._has_mimic:
             return np.array(pin.aba(self.model, self.data, q, v, tau))
         M = self.mass_matrix(q)
         return np.asarray(np.linalg.solve(M, tau - self.bias(q, v)), dtype=np.float64)
-
-    def inverse_dynamics(self, q: FloatArray, v: FloatArray, a: FloatArray) -> FloatArray:
-        """Generalized forces M a + h."""
-        if not self._has_mimic:
-            return np.array(pin.rnea(self.model, self.data, q, v, a))
-        return self.mass_matrix(q) @ a + self.bias(q, v)
 
     def kinetic_energy(self, q: FloatArray, v: FloatArray) -> float:
         """½ vᵀ M v [J]."""

@@ -499,12 +499,9 @@ class _Problem:
         return y is not None and self.violation(x, y) <= FEAS_TOL
 
     def lin_ineq(
-        self, x: FloatArray, y: FloatArray, J: FloatArray, contact_rows: bool = True
+        self, x: FloatArray, y: FloatArray, J: FloatArray
     ) -> tuple[FloatArray, FloatArray]:
-        """(G, h) with G s + h ≥ 0 the linearised nonlinear + linear constraints at x (step s).
-
-        ``contact_rows=False`` leaves out the friction-cone rows (the joint limits only).
-        """
+        """(G, h) with G s + h ≥ 0 the linearised nonlinear + linear constraints at x (step s)."""
         na = self.na
         rows_G = []
         rows_h = []
@@ -515,7 +512,7 @@ class _Problem:
         for val, jac, lim in groups:
             rows_G += [-jac / lim[:, None], jac / lim[:, None]]
             rows_h += [1.0 - val / lim, 1.0 + val / lim]
-        if self.contact is not None and contact_rows:
+        if self.contact is not None:
             for f, jf, w in self._contact_vectors(x, y, J):
                 rows_G.append(self.cone @ jf / w)
                 rows_h.append(self.cone @ f / w)
@@ -1053,137 +1050,3 @@ def limit_ratios(
     x = np.asarray(v_plus, float)[prob.a]
     _, y = prob.evaluate(x)
     return prob.ratios(x, y)
-
-
-@dataclass
-class FrictionNeed:
-    """The smallest friction for which a first impulse set keeps the fall in the cone.
-
-    Attributes:
-        friction: min over the first sets (within the limits, landing at ψ* if given) of the
-            largest required μ = ‖f_xy‖ / f_z of the pivot's impulses and sampled forces.
-        v_plus: The first set attaining it.
-        psi_deg: Its ψ_E [deg].
-        per_sample: Required μ at each sampled lean angle of that plan, (φ [deg], μ).
-        first_set, braking: Required μ of its first and braking pivot impulses.
-        success: SLSQP's flag; message: its message.
-    """
-
-    friction: float
-    v_plus: FloatArray
-    psi_deg: float
-    per_sample: list[tuple[float, float]]
-    first_set: float
-    braking: float | None
-    success: bool
-    message: str
-
-
-def min_required_friction(
-    planner: SafeFallPlanner,
-    q_A: FloatArray,
-    v_A: FloatArray,
-    psi_target: float | None = None,
-    *,
-    contact: ContactLimits,
-    x0: FloatArray | None = None,
-    torque_factor: float = TORQUE_FACTOR,
-    impulse_duration: float = IMPULSE_DURATION,
-    margin: float = 1e-3,
-    tol_deg: float = 0.5,
-    max_iter: int = 60,
-) -> FrictionNeed:
-    """Smallest μ a first impulse set needs to keep the fall physical up to ``until_deg``.
-
-    Minimises t over (v_a⁺, t) subject to every constrained pivot impulse and sampled force
-    lying in the pyramid of friction t (:class:`ContactLimits`, its ``friction`` only sets the
-    reported ratios), the joint limits and torque budgets of :func:`plan_within_limits`, and,
-    if ``psi_target`` is given, |ψ_E − ψ*| ≤ ``tol_deg``. SLSQP from ``x0`` (default: no
-    impulse), finite-difference gradients: a local minimum, so an upper bound of the need.
-    """
-    prob = _Problem(planner, q_A, v_A, torque_factor, impulse_duration, True, None, margin,
-                    True, contact=contact)  # fmt: skip
-    na = prob.na
-    cphi = math.cos(math.pi / contact.facets)
-    base = cone_rows(0.0, contact.facets)  # the f_xy part of every facet
-    tol = math.radians(tol_deg)
-
-    def parts(z: FloatArray) -> tuple[FloatArray, FloatArray | None]:
-        x = prob.clip(z[:na])
-        return x, prob.evaluate(x)[1]
-
-    def cons(z: FloatArray) -> FloatArray:
-        x, y = parts(z)
-        if y is None:
-            return -np.ones(prob.n_ineq() + (2 if psi_target is not None else 0))
-        prob_rows: list[FloatArray] = []
-        G, h = prob.lin_ineq(x, y, np.zeros((len(y), na)), contact_rows=False)
-        prob_rows.append(h)
-        for f, _, w in prob._contact_vectors(x, y, np.zeros((len(y), na))):
-            prob_rows.append((base @ f + cphi * z[na] * f[2]) / w)
-        h = prob._heights(y, np.zeros((len(y), na)))[0]
-        prob_rows.append((h - prob.sole_target) / prob.w_height if prob.n_sole else h)
-        if psi_target is not None:
-            e = wrap_angle(y[0] - psi_target)
-            prob_rows.append(np.array([tol - e, tol + e]) / tol)
-        return np.concatenate(prob_rows)
-
-    def cons_jac(z: FloatArray) -> FloatArray:
-        x, y = parts(z)
-        if y is None:
-            return np.zeros((len(cons(z)), na + 1))
-        J = prob.jacobian(x, y)
-        G, _ = prob.lin_ineq(x, y, J, contact_rows=False)
-        rows = [np.hstack([G, np.zeros((len(G), 1))])]
-        for f, jf, w in prob._contact_vectors(x, y, J):
-            gx = (base @ jf) / w
-            gx[:, :] += cphi * z[na] * jf[2][None, :] / w
-            rows.append(np.hstack([gx, (cphi * f[2] / w) * np.ones((len(base), 1))]))
-        jh = prob._heights(y, J)[1] / prob.w_height
-        rows.append(np.hstack([jh, np.zeros((len(jh), 1))]))
-        if psi_target is not None:
-            rows.append(np.array([np.r_[-J[0], 0.0], np.r_[J[0], 0.0]]) / tol)
-        return np.vstack(rows)
-
-    xs = prob.clip(prob.xA if x0 is None else np.asarray(x0, float)[prob.a])
-    _, y0 = prob.evaluate(xs)
-    if y0 is None:
-        raise UnreachableTargetError(
-            f"{prob.robot.name}: the fall from this first impulse set does not reach phi_E",
-            closest=None,
-        )
-    t0 = max(
-        min(required_friction(f), 50.0)
-        for f, _, _ in prob._contact_vectors(xs, y0, np.zeros((len(y0), na)))
-    )
-    res = minimize(
-        lambda z: float(z[na]),
-        np.r_[xs, t0],
-        jac=lambda z: np.r_[np.zeros(na), 1.0],
-        method="SLSQP",
-        bounds=prob.box() + [(0.0, 100.0)],
-        constraints=[{"type": "ineq", "fun": cons, "jac": cons_jac}],
-        options={"maxiter": max_iter, "ftol": 1e-8},
-    )
-    x = prob.clip(res.x[:na])
-    shot, y = prob.evaluate(x)
-    if y is None:
-        raise SimulationError("the friction-need optimum does not reach the floor")
-    lam, forces = prob._contact_parts(y)
-    per = [(p, required_friction(f)) for p, f in zip(prob.sample_phi_deg, forces)]
-    first = required_friction(prob.P @ (x - prob.xA))
-    brake = None if lam is None else required_friction(lam)
-    need = max([first] + ([brake] if brake is not None else []) + [m for _, m in per])
-    feasible_ok = res.success and (
-        psi_target is None or abs(wrap_angle(y[0] - psi_target)) <= tol * 1.001
-    )
-    return FrictionNeed(
-        need,
-        prob.v_plus(x),
-        math.degrees(shot.psi_E),
-        per,
-        first,
-        brake,
-        bool(feasible_ok),
-        str(res.message),
-    )

@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -179,9 +179,6 @@ class Decision:
         residual: Seed's step: Eq. (5.12) residual ‖v_p⁺ − v̂_p,B‖; tangent planes: the
             passive-momentum residual ‖M̂₁Δv_p + M̂₂Δv_a‖ (zero up to rounding).
         decision_us: Wall time of look-up + impulse computation [µs].
-        refine_ms: Wall time of the shooting correction [ms] (0 if not refined).
-        iterations: Newton iterations of the correction.
-        history_deg: ψ_E after each iteration [deg].
         in_region: Whether a library state was near (see ``_Sheet``) and, for a library built
             over a region of initial states, whether (q, u_p) is inside the region's envelope
             at A (:mod:`~impctl.safe_fall.library.region`); False: the state is outside the
@@ -196,9 +193,6 @@ class Decision:
     distance: float
     residual: float
     decision_us: float
-    refine_ms: float = 0.0
-    iterations: int = 0
-    history_deg: list[float] = field(default_factory=list)
     in_region: bool = True
     lookup: str = "nearest"
 
