@@ -34,12 +34,13 @@ import time
 
 import numpy as np
 
+from impctl.angles import wrap_angle
 from impctl.errors import ImpctlError
 from impctl.robot import load_robot
 from impctl.safe_fall.library.offline import load_library
 from impctl.safe_fall.library.region import InitialRegion
 from impctl.safe_fall.point_foot.nominal import default_fall_direction
-from impctl.safe_fall.point_foot.online import SafeFallPlanner, wrap_angle
+from impctl.safe_fall.point_foot.online import SafeFallPlanner
 from impctl.safe_fall.run import initial_state, range_library
 
 

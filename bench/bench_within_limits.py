@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import Bounds, NonlinearConstraint, minimize
 
+from impctl.angles import wrap_angle
 from impctl.robot import load_robot
 from impctl.safe_fall.limits.within_limits import (
     IMPULSE_DURATION,
@@ -51,7 +52,7 @@ from impctl.safe_fall.limits.within_limits import (
     reachable_range_detail,
 )
 from impctl.safe_fall.point_foot.nominal import default_fall_direction
-from impctl.safe_fall.point_foot.online import SafeFallPlanner, wrap_angle
+from impctl.safe_fall.point_foot.online import SafeFallPlanner
 from impctl.safe_fall.run import initial_state
 
 ROBOTS = ("humanoid7", "talos_reduced", "g1_29dof_rev_1_0")

@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from impctl.angles import wrap_angle
 from impctl.errors import UnreachableTargetError
 from impctl.robot import load_robot
 from impctl.safe_fall.limits.within_limits import (
@@ -46,7 +47,7 @@ from impctl.safe_fall.limits.within_limits import (
     reachable_range_detail,
 )
 from impctl.safe_fall.point_foot.nominal import default_fall_direction
-from impctl.safe_fall.point_foot.online import SafeFallPlanner, wrap_angle
+from impctl.safe_fall.point_foot.online import SafeFallPlanner
 from impctl.safe_fall.point_foot.planner import SafeFallController, fall_metrics
 from impctl.safe_fall.point_foot.settings import settings_for
 from impctl.safe_fall.run import default_library, initial_state

@@ -36,6 +36,7 @@ from impctl.impulse import (
     impulse_vector,
     jump_from_active_velocities,
     jump_from_passive_velocities,
+    locked_equivalent_velocity,
     partition,
 )
 from impctl.simulate import simulate
@@ -361,3 +362,29 @@ def test_acrobot_braking_energy_3_25(data) -> None:
     assert ev.energy_jump == pytest.approx(dE_325, rel=1e-9, abs=1e-9)
     assert ev.energy_jump <= 1e-12
     assert robot.to_seed(ev.q, ev.v_plus)[1][1] == pytest.approx(0.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("name", ["humanoid7", "acrobot"])
+def test_locked_equivalent_velocity_is_invariant_under_an_active_impulse(name: str) -> None:
+    """u_p = v_p + M̂₁⁻¹M̂₂ v_a (Eqs. 5.8–5.9) is the same before and after any active jump,
+    it is the passive velocity left once an impulse stops the active joints, and it is the
+    plain formula's number bit for bit (LAPACK's dgesv is what ``np.linalg.solve`` calls)."""
+    robot = _load(name)
+    p, a = robot.passive_idx, robot.active_idx
+
+    @SETTINGS
+    @given(st.data())
+    def check(data):
+        q, vm, va_des, M = _draw_state(data, robot)
+        part = partition(M, p, a)
+        vp = jump_from_active_velocities(part, vm, va_des)
+        u_before = locked_equivalent_velocity(part.M1, part.M2, vm[p], vm[a])
+        u_after = locked_equivalent_velocity(part.M1, part.M2, vp[p], vp[a])
+        scale = float(np.abs(u_before).max())
+        assert _close(u_before, u_after, scale, rtol=1e-8)
+        braked = jump_from_active_velocities(part, vm, np.zeros(len(a)))
+        assert _close(u_before, braked[p], scale, rtol=1e-8)
+        plain = vm[p] + np.linalg.solve(part.M1, part.M2 @ vm[a])
+        assert np.array_equal(u_before, plain)
+
+    check()

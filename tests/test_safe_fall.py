@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from impctl.angles import wrap_angle
 from impctl.cli import main
 from impctl.errors import LibraryError, SidecarError, StateError, UnreachableTargetError
 from impctl.hybrid import ZeroTorque
@@ -17,7 +18,7 @@ from impctl.robot import load_robot
 from impctl.safe_fall.library.offline import LibrarySpec, build_library, load_library
 from impctl.safe_fall.point_foot.flow import FallFlow
 from impctl.safe_fall.point_foot.nominal import nominal_fall
-from impctl.safe_fall.point_foot.online import SafeFallPlanner, wrap_angle
+from impctl.safe_fall.point_foot.online import SafeFallPlanner
 from impctl.safe_fall.point_foot.settings import settings_for
 from impctl.safe_fall.run import initial_state, run_safe_fall
 from impctl.simulate import simulate

@@ -17,12 +17,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from impctl.angles import wrap_angle
 from impctl.errors import LibraryError
 from impctl.impulse import jump_from_active_velocities, partition
 from impctl.robot import load_robot
 from impctl.safe_fall.library.offline import Library
 from impctl.safe_fall.point_foot.nominal import default_fall_direction
-from impctl.safe_fall.point_foot.online import SafeFallPlanner, wrap_angle
+from impctl.safe_fall.point_foot.online import SafeFallPlanner
 from impctl.safe_fall.run import initial_state, range_library, run_safe_fall
 
 TAU = 0.05  # [s] velocity weight of the planner's default distance

@@ -16,6 +16,7 @@ import zipfile
 import numpy as np
 import pytest
 
+from impctl.angles import wrap_angle
 from impctl.cli import main
 from impctl.errors import LibraryError, OutsideRegionError, RegionError
 from impctl.robot import load_robot
@@ -23,7 +24,7 @@ from impctl.safe_fall.library.libfile import write_library_file
 from impctl.safe_fall.library.offline import load_library
 from impctl.safe_fall.library.region import ENVELOPE_MARGIN, InitialRegion
 from impctl.safe_fall.point_foot.nominal import default_fall_direction
-from impctl.safe_fall.point_foot.online import SafeFallPlanner, wrap_angle
+from impctl.safe_fall.point_foot.online import SafeFallPlanner
 from impctl.safe_fall.run import initial_state, range_library, run_safe_fall
 
 SPAN = 2.0  # [deg] half-width of the region on the angles (2.5 × on the velocities [deg/s])

@@ -249,8 +249,9 @@ def test_support_pivot_is_the_sole_corner_the_robot_tips_over():
 
 def test_pinned_pivot_replay_reproduces_the_planned_change():
     """With the pivot held bilaterally, MuJoCo's replay of a planned fall lands as planned."""
+    from impctl.angles import wrap_angle
     from impctl.safe_fall.point_foot.nominal import default_fall_direction
-    from impctl.safe_fall.point_foot.online import SafeFallPlanner, wrap_angle
+    from impctl.safe_fall.point_foot.online import SafeFallPlanner
 
     robot = cached_robot("humanoid7_foot")
     q0, v0 = initial_state(robot)
@@ -271,8 +272,9 @@ def test_pinned_replay_converges_at_first_order_in_the_pin_time_constant():
     measured; with the step a tenth of the time constant, the miss falls by a factor 1.5–2.5 per
     halving and is under 1.1 deg at 0.5 ms (0.34 deg at 0.125 ms).
     """
+    from impctl.angles import wrap_angle
     from impctl.safe_fall.point_foot.nominal import default_fall_direction
-    from impctl.safe_fall.point_foot.online import SafeFallPlanner, wrap_angle
+    from impctl.safe_fall.point_foot.online import SafeFallPlanner
 
     robot = cached_robot("humanoid7_foot")
     q0, v0 = initial_state(robot)

@@ -19,12 +19,14 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.linalg import lapack
 
 __all__ = [
     "Partition",
     "partition",
     "jump_from_active_velocities",
     "jump_from_passive_velocities",
+    "locked_equivalent_velocity",
     "impulse_vector",
     "energy_jump",
     "impulse_line",
@@ -66,6 +68,35 @@ def partition(M: ArrayLike, passive: ArrayLike, active: ArrayLike) -> Partition:
     p = np.asarray(passive, dtype=int)
     a = np.asarray(active, dtype=int)
     return Partition(Mm, p, a, Mm[np.ix_(p, p)], Mm[np.ix_(p, a)], Mm[a, :])
+
+
+def locked_equivalent_velocity(
+    M1: FloatArray, M2: FloatArray, v_p: FloatArray, v_a: FloatArray
+) -> FloatArray:
+    """u_p = v_p + M̂₁⁻¹ M̂₂ v_a: the passive velocity with the active joints braked (Eqs. 5.8–5.9).
+
+    An active impulse leaves M̂₁ v_p + M̂₂ v_a unchanged (the passive rows of Eq. 5.6), so u_p
+    is invariant under it: the velocity the passive joints would have if an impulse stopped
+    the active ones. The one implementation of it (the safe-fall look-up's keys, its
+    tangent-plane features and its decision all call it). Solved by LAPACK's LU (``dgesv``,
+    the routine ``np.linalg.solve`` calls, with the same numbers at a fifth of the call cost).
+
+    Args:
+        M1: M̂₁ = M[p, p], shape (n_p, n_p).
+        M2: M̂₂ = M[p, a], shape (n_p, n_a).
+        v_p: Passive velocities, shape (n_p,) [rad/s].
+        v_a: Active velocities, shape (n_a,) [rad/s].
+
+    Returns:
+        u_p, shape (n_p,) [rad/s].
+
+    Raises:
+        numpy.linalg.LinAlgError: M̂₁ is singular.
+    """
+    _, _, x, info = lapack.dgesv(M1, M2 @ v_a)
+    if info != 0:
+        raise np.linalg.LinAlgError("singular matrix")
+    return np.asarray(v_p + x, dtype=np.float64)
 
 
 def jump_from_active_velocities(

@@ -15,6 +15,7 @@ import scipy.linalg
 import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 
+from impctl.angles import wrap_angle
 from impctl.errors import ScenarioError
 
 if TYPE_CHECKING:
@@ -123,7 +124,7 @@ class LinearStateFeedback:
         """State error x − x_eq (angles wrapped where requested)."""
         dq = np.asarray(q, float) - self.q_eq
         for i in self.angle_wrap:
-            dq[i] = (dq[i] + np.pi) % (2 * np.pi) - np.pi
+            dq[i] = wrap_angle(dq[i])
         return np.concatenate([dq, v])
 
     def __call__(self, t: float, q: FloatArray, v: FloatArray) -> FloatArray:

@@ -21,18 +21,13 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from impctl.angles import wrap_angle
 from impctl.errors import GaitError
 from impctl.robot.model import Robot
 
-__all__ = ["ConditionReport", "check_step", "swing_contact_point", "wrap_angle"]
+__all__ = ["ConditionReport", "check_step", "swing_contact_point"]
 
 FloatArray = NDArray[np.float64]
-
-
-def wrap_angle(x: ArrayLike) -> FloatArray:
-    """Wrap angles to (−π, π]."""
-    a = np.asarray(x, dtype=float)
-    return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
 
 
 def _foot_spec(robot: Robot, frame: str | None, radius: float | None) -> tuple[str, float]:
@@ -77,7 +72,7 @@ class ConditionReport:
     """Residuals of the sufficient conditions for one step.
 
     Attributes:
-        potential: θᶠ + θⁱ wrapped to (−π, π] per seed coordinate (Eq. 7.2) [rad].
+        potential: θᶠ + θⁱ wrapped to [−π, π) per seed coordinate (Eq. 7.2) [rad].
         kinetic: θ̇ᶠ − θ̇ⁱ per seed coordinate (Eq. 7.3) [rad/s].
         no_impact: (V_x, V_y) of the swing foot's contact point at the end (Eq. 7.4) [m/s].
         energy_difference: E(end) − E(start) [J].
@@ -156,7 +151,7 @@ def check_step(
     p_f, vel_f = swing_contact_point(robot, qf, vf, frame, radius)
     p_i, _ = swing_contact_point(robot, qi, vi, frame, radius)
     return ConditionReport(
-        potential=wrap_angle(sf + si),
+        potential=np.asarray(wrap_angle(sf + si)),
         kinetic=sdf - sdi,
         no_impact=vel_f,
         energy_difference=robot.energy(qf, vf) - robot.energy(qi, vi),

@@ -30,8 +30,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import simpson
 
+from impctl.angles import wrap_angle
 from impctl.errors import GaitError
-from impctl.gait.conditions import ConditionReport, check_step, swing_contact_point, wrap_angle
+from impctl.gait.conditions import ConditionReport, check_step, swing_contact_point
 from impctl.gait.impact import ImpactResult, touchdown_impact
 from impctl.gait.motion import StepMotion, constrained_motion
 from impctl.gait.solve import GaitDesign, interchange_seed

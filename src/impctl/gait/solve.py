@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import brentq
 
+from impctl.angles import wrap_angle
 from impctl.errors import GaitError
 from impctl.gait.conditions import swing_contact_point
 from impctl.gait.trajectory_family import GaitStep, five_dof_step
@@ -199,8 +200,8 @@ def interchange_seed(qs: FloatArray, vs: FloatArray) -> tuple[FloatArray, FloatA
     perm = [4, 3, 2, 1, 0]
     off = np.array([-math.pi, -math.pi, 0.0, math.pi, math.pi])
     q_new = np.asarray(qs)[perm] + off
-    q_new = np.pi - np.mod(np.pi - q_new, 2 * np.pi)  # wrap to (−π, π] ...
-    q_new[3:] = np.mod(q_new[3:], 2 * np.pi)  # ... but keep the swing links near π
+    q_new = np.asarray(wrap_angle(q_new))  # wrap to [−π, π) ...
+    q_new[3:] = np.mod(q_new[3:], 2 * np.pi)  # ... but keep the swing links near π, in [0, 2π)
     return q_new, np.asarray(vs)[perm].copy()
 
 

@@ -60,8 +60,9 @@ def held_out_accuracy(
     Raises:
         LibraryError: The library has no region, or ``queries`` < 1.
     """
+    from impctl.angles import wrap_angle
     from impctl.safe_fall.point_foot.nominal import default_fall_direction
-    from impctl.safe_fall.point_foot.online import SafeFallPlanner, wrap_angle
+    from impctl.safe_fall.point_foot.online import SafeFallPlanner
 
     env = library.region
     if env is None:

@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 from impctl._parallel import process_pool
 from impctl._paths import cache_dir
 from impctl._version import __version__
+from impctl.angles import wrap_angle
 from impctl.errors import ImpctlError, LibraryError, StateError, UnreachableTargetError
 from impctl.safe_fall.library.offline import (
     FORMAT_VERSION,
@@ -48,7 +49,7 @@ from impctl.safe_fall.library.region import (
 )
 from impctl.safe_fall.point_foot.lookup import invariant_features
 from impctl.safe_fall.point_foot.nominal import default_fall_direction, nominal_fall
-from impctl.safe_fall.point_foot.online import SafeFallPlanner, attach_planes, wrap_angle
+from impctl.safe_fall.point_foot.online import SafeFallPlanner, attach_planes
 from impctl.safe_fall.point_foot.settings import settings_for
 
 if TYPE_CHECKING:

@@ -59,6 +59,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 from scipy.optimize import minimize
 
+from impctl.angles import wrap_angle
 from impctl.errors import SimulationError, StateError, UnreachableTargetError
 from impctl.impulse import impulse_vector, jump_from_active_velocities, partition
 from impctl.safe_fall.limits.contact_check import (
@@ -68,7 +69,8 @@ from impctl.safe_fall.limits.contact_check import (
     required_friction,
     sampled_shot,
 )
-from impctl.safe_fall.point_foot.online import SafeFallPlanner, Shot, wrap_angle
+from impctl.safe_fall.point_foot.online import SafeFallPlanner, Shot
+from impctl.safe_fall.point_foot.shooting import fd_jacobian, newton_step, shooting_iterations
 
 __all__ = [
     "ContactLimits",
@@ -373,22 +375,7 @@ class _Problem:
 
     def jacobian(self, x: FloatArray, y: FloatArray) -> FloatArray:
         """Forward-difference Jacobian of y (ψ_E wrapped around y[0]); as in refine."""
-        J = np.zeros((len(y), self.na))
-        for j in range(self.na):
-            xp = np.array(x, float)
-            xp[j] += self.fd_step
-            _, yp = self.evaluate(xp)
-            sign = 1.0
-            if yp is None:
-                xp[j] -= 2 * self.fd_step
-                _, yp = self.evaluate(xp)
-                sign = -1.0
-            if yp is None:
-                continue
-            d = yp - y
-            d[0] = wrap_angle(yp[0] - y[0])
-            J[:, j] = sign * d / self.fd_step
-        return J
+        return fd_jacobian(lambda xx: self.evaluate(xx)[1], x, y, self.fd_step)
 
     # -------------------------------------------------------------- constraints
     def ratios(self, x: FloatArray, y: FloatArray | None, true: bool = True) -> dict[str, float]:
@@ -543,13 +530,13 @@ def _qp_step(
     surface cannot be reached. Returns None if the QP fails.
     """
     g = J[0]
-    gg = float(g @ g)
-    if gg == 0.0:
+    s_newton = newton_step(g, F)
+    if s_newton is None:
         return None
+    gg = float(g @ g)
     G, h = prob.lin_ineq(x, y, J)
     lo = prob.lo - x
     hi = prob.hi - x
-    s_newton = -F * g / gg
     if (
         np.all(s_newton >= lo - 1e-12)
         and np.all(s_newton <= hi + 1e-12)
@@ -592,46 +579,33 @@ def _qp_step(
 def _sqp(
     prob: _Problem, x0: FloatArray, psi_target: float, tol_deg: float, max_iter: int
 ) -> tuple[FloatArray, FloatArray | None, int, list[float]]:
-    """SQP iterations from x0; returns the best iterate by the merit function."""
+    """SQP iterations from x0: the shooting step with the QP's step.
+
+    Returns the best iterate by the merit |ψ_E − ψ*| [deg] + 100 · violation.
+    """
     x = prob.clip(x0)
     _, y = prob.evaluate(x)
     if y is None:
         return x, None, 0, []
 
-    def merit(xx: FloatArray, yy: FloatArray | None) -> float:
-        if yy is None:
-            return math.inf
+    def merit(xx: FloatArray, yy: FloatArray) -> float:
         return abs(math.degrees(wrap_angle(yy[0] - psi_target))) + _MERIT_WEIGHT * prob.violation(
             xx, yy
         )
 
-    hist = [math.degrees(y[0])]
-    m = merit(x, y)
-    it = 0
-    while it < max_iter:
-        F = wrap_angle(y[0] - psi_target)
-        if abs(math.degrees(F)) < tol_deg and prob.feasible(x, y):
-            break
-        it += 1
-        J = prob.jacobian(x, y)
-        s = _qp_step(prob, x, y, J, F)
-        if s is None:
-            break
-        improved = False
-        lam = 1.0
-        for _ in range(8):
-            xn = prob.clip(x + lam * s)
-            _, yn = prob.evaluate(xn)
-            mn = merit(xn, yn)
-            if yn is not None and mn < m:  # merit(xn, None) is inf, never < m
-                x, y, m = xn, yn, mn
-                improved = True
-                break
-            lam *= 0.5
-        hist.append(math.degrees(y[0]))
-        if not improved:
-            break
-    return x, y, it, hist
+    return shooting_iterations(
+        lambda xx: prob.evaluate(xx)[1],
+        x,
+        y,
+        psi_target,
+        tol_deg=tol_deg,
+        max_iter=max_iter,
+        jacobian=prob.jacobian,
+        step=lambda xx, yy, J, F: _qp_step(prob, xx, yy, J, F),
+        merit=merit,
+        done=prob.feasible,
+        project=prob.clip,
+    )
 
 
 def _result(

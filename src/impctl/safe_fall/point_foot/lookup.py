@@ -32,9 +32,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import lapack
 from scipy.spatial import cKDTree
 
+from impctl.impulse import locked_equivalent_velocity
 from impctl.safe_fall.point_foot.kdtree import CompiledKDTree
 
 if TYPE_CHECKING:
@@ -75,8 +75,7 @@ def invariant_features(robot: Robot, q: FloatArray, v: FloatArray) -> FloatArray
     out = np.empty((len(q), nq + n_p + len(a)))
     out[:, :nq] = q
     out[:, nq + n_p :] = np.asarray(v)[:, a]
-    # the blocks by slices where contiguous and the solve by LAPACK's dgesv (what
-    # np.linalg.solve calls): the same numbers as the plain formula, three times faster
+    # the blocks by slices where contiguous (views, not copies)
     contiguous = np.array_equal(p, np.arange(p[0], p[0] + n_p)) and np.array_equal(
         a, np.arange(a[0], a[0] + len(a))
     )
@@ -87,10 +86,7 @@ def invariant_features(robot: Robot, q: FloatArray, v: FloatArray) -> FloatArray
         pp, pa = (sp, sp), (sp, sa)
     for i, (qi, vi) in enumerate(zip(q, v)):
         M = robot.mass_matrix(qi)
-        _, _, x, info = lapack.dgesv(M[pp], M[pa] @ vi[a])
-        if info != 0:
-            raise np.linalg.LinAlgError("singular matrix")
-        out[i, nq : nq + n_p] = vi[p] + x
+        out[i, nq : nq + n_p] = locked_equivalent_velocity(M[pp], M[pa], vi[p], vi[a])
     return out
 
 

@@ -24,7 +24,8 @@ B.3  free fall to φ̄_C;  B.4  brake the active joints and hold them locked to 
 land exactly on the target. impctl closes the gap by Newton iterations of forward shooting on
 the active velocities after the first impulse set, v_a⁺ ↦ ψ_E(v_a⁺), warm-started by the
 library's answer; each step is the minimum-norm Newton step −F ∇ψ/‖∇ψ‖² (n_a unknowns, one
-equation) with a finite-difference gradient and backtracking on |ψ_E − ψ*|.
+equation) with a finite-difference gradient and backtracking on |ψ_E − ψ*|: the shooting step
+of :mod:`~impctl.safe_fall.point_foot.shooting`, which the within-limits SQP iterates too.
 :meth:`SafeFallPlanner.refine_best` runs it from the library's answer and from "no impulse"
 and keeps the landing solution with the smaller active velocity jump. It either lands within
 ``tol_deg`` or reports the closest direction it reached.
@@ -42,8 +43,14 @@ from numpy.typing import NDArray
 from scipy.linalg import lapack
 from scipy.spatial import cKDTree
 
+from impctl.angles import wrap_angle
 from impctl.errors import LibraryError, StateError, UnreachableTargetError
-from impctl.impulse import jump_from_active_velocities, jump_from_passive_velocities, partition
+from impctl.impulse import (
+    jump_from_active_velocities,
+    jump_from_passive_velocities,
+    locked_equivalent_velocity,
+    partition,
+)
 from impctl.safe_fall.point_foot.flow import FallFlow
 from impctl.safe_fall.point_foot.kdtree import (
     COMPILED_INDEX_MIN_STATES,
@@ -59,11 +66,12 @@ from impctl.safe_fall.point_foot.lookup import (
     invariant_features,
 )
 from impctl.safe_fall.point_foot.settings import SafeFallSettings, settings_for
+from impctl.safe_fall.point_foot.shooting import fd_jacobian, newton_step, shooting_iterations
 
 if TYPE_CHECKING:
     from impctl.robot import Robot
 
-__all__ = ["SafeFallPlanner", "Shot", "Decision", "attach_planes", "wrap_angle"]
+__all__ = ["SafeFallPlanner", "Shot", "Decision", "attach_planes"]
 
 FloatArray = NDArray[np.float64]
 
@@ -134,11 +142,6 @@ def attach_planes(robot: Robot, library, velocity_scale: float = 0.05, neighbour
     k = neighbours or DEFAULT_NEIGHBOURS
     SafeFallPlanner(robot, library, velocity_scale=velocity_scale, neighbours=k)
     return _stored_planes(library, velocity_scale, k, robot.nq + robot.nv) is not None
-
-
-def wrap_angle(x: float) -> float:
-    """Wrap an angle to (−π, π]."""
-    return float((x + math.pi) % (2 * math.pi) - math.pi)
 
 
 @dataclass(frozen=True)
@@ -408,8 +411,8 @@ class SafeFallPlanner:
         return self._u_p(M[self._pp], M[self._pa], v)
 
     def _u_p(self, M1: FloatArray, M2: FloatArray, v: FloatArray) -> FloatArray:
-        """u_p = v_p + M̂₁⁻¹ M̂₂ v_a from the blocks (the one place it is computed)."""
-        return v[self._p] + np.linalg.solve(M1, M2 @ v[self._a])
+        """u_p from the blocks (:func:`~impctl.impulse.locked_equivalent_velocity`)."""
+        return locked_equivalent_velocity(M1, M2, v[self._p], v[self._a])
 
     def key(self, q: FloatArray, v: FloatArray, M=None) -> FloatArray:
         """The scaled point of a state in the look-up space of the chosen metric."""
@@ -540,7 +543,7 @@ class SafeFallPlanner:
         M1 = M[ps, ps] if isinstance(ps, slice) else M[self._pp]
         M2 = M[ps, as_] if isinstance(ps, slice) and isinstance(as_, slice) else M[self._pa]
         vp_, va_ = v[ps], v[as_]
-        u = vp_ + _solve(M1, M2 @ va_)  # u_p, Eqs. (5.8)–(5.9)
+        u = locked_equivalent_velocity(M1, M2, vp_, va_)  # u_p, Eqs. (5.8)–(5.9)
         key = np.concatenate([q, v if self.metric == "seed" else u]) * self.weights
         in_envelope = self._envelope is None or self._envelope.contains_at_A(np.concatenate([q, u]))
         vB = self.library.vB  # type: ignore[union-attr]
@@ -623,56 +626,35 @@ class SafeFallPlanner:
         a = r.active_idx
         part = partition(r.mass_matrix(q_A), r.passive_idx, a)
         x = np.array(v_A[a] if v_plus0 is None else v_plus0[a], dtype=float)
+        shots: dict[bytes, Shot] = {}
 
-        def shot_of(xa: FloatArray) -> Shot:
-            return self.shoot(q_A, jump_from_active_velocities(part, v_A, xa))
+        def evaluate(xa: FloatArray) -> FloatArray | None:
+            shot = self.shoot(q_A, jump_from_active_velocities(part, v_A, xa))
+            shots[np.asarray(xa, float).tobytes()] = shot
+            return np.array([shot.psi_E]) if shot.ok else None
 
-        best = shot_of(x)
-        if not best.ok:
+        y = evaluate(x)
+        if y is None:
             x = np.array(v_A[a], dtype=float)
-            best = shot_of(x)
-        if not best.ok:
+            y = evaluate(x)
+        if y is None:
             raise UnreachableTargetError(
                 f"{r.name} does not reach the floor (phi_E) from this state", closest=None
             )
-        hist = [math.degrees(best.psi_E)]
-        F = wrap_angle(best.psi_E - psi_target)
-        it = 0
-        while abs(math.degrees(F)) >= tol_deg and it < max_iter:
-            it += 1
-            g = np.zeros(len(a))
-            for j in range(len(a)):
-                xp = x.copy()
-                xp[j] += fd_step
-                sp = shot_of(xp)
-                if not sp.ok:
-                    xp[j] -= 2 * fd_step
-                    sp = shot_of(xp)
-                    g[j] = -wrap_angle(sp.psi_E - best.psi_E) / fd_step if sp.ok else 0.0
-                else:
-                    g[j] = wrap_angle(sp.psi_E - best.psi_E) / fd_step
-            gg = float(g @ g)
-            if gg == 0.0:
-                break
-            # minimum-jump Newton step: land on the linearised ψ_E = ψ* surface at the point
-            # closest to "no impulse" (x_ref = v_a,A), so the iteration converges to the
-            # smallest active velocity jump that reaches the target.
-            step = -F * g / gg
-            improved = False
-            lam = 1.0
-            for _ in range(8):
-                xn = x + lam * step
-                sn = shot_of(xn)
-                if sn.ok and abs(wrap_angle(sn.psi_E - psi_target)) < abs(F):
-                    x, best = xn, sn
-                    F = wrap_angle(sn.psi_E - psi_target)
-                    improved = True
-                    break
-                lam *= 0.5
-            hist.append(math.degrees(best.psi_E))
-            if not improved:
-                break
-        if abs(math.degrees(F)) >= tol_deg:
+        # the shooting step without limits: the Newton step, merit |ψ_E − ψ*|
+        x, y, it, hist = shooting_iterations(
+            evaluate,
+            x,
+            y,
+            psi_target,
+            tol_deg=tol_deg,
+            max_iter=max_iter,
+            jacobian=lambda xx, yy: fd_jacobian(evaluate, xx, yy, fd_step),
+            step=lambda xx, yy, J, F: newton_step(J[0], F),
+            merit=lambda xx, yy: abs(wrap_angle(yy[0] - psi_target)),
+        )
+        best = shots[x.tobytes()]
+        if abs(math.degrees(wrap_angle(best.psi_E - psi_target))) >= tol_deg:
             raise UnreachableTargetError(
                 f"fall direction {math.degrees(psi_target):.2f} deg not reached: the closest "
                 f"found is {math.degrees(best.psi_E):.2f} deg after {it} Newton iterations",
