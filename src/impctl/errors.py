@@ -33,6 +33,7 @@ __all__ = [
     "EventLocationError",
     "AnimationError",
     "MeshDecimationError",
+    "MeshRefusedError",
     "RoaCliError",
     "SweepCliError",
     "RobustnessCliError",
@@ -180,6 +181,10 @@ class AnimationError(ImpctlError, ValueError):
 
 class MeshDecimationError(ImpctlError, ImportError):
     """Mesh decimation (``mesh_max_faces=``) was requested but ``fast-simplification`` is absent."""
+
+
+class MeshRefusedError(ImpctlError):
+    """A mesh URI breaks the package-tree rule or its file is not a mesh (it is not drawn)."""
 
 
 class RoaCliError(ImpctlError, ValueError):

@@ -17,10 +17,13 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:
+    from impctl.robot import Robot
 
 __all__ = [
     "Guard",
@@ -92,7 +95,7 @@ class VelocityJump(Reset):
 class SwitchRobot(Reset):
     """Continue with another robot and state (leg interchange, parameter swap, relabelling)."""
 
-    robot: Any
+    robot: Robot
     q: ArrayLike
     v: ArrayLike
     label: str = "switch"

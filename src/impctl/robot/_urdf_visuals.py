@@ -34,7 +34,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from impctl._paths import example_robot_data_dir
-from impctl.errors import RobotDescriptionError
+from impctl.errors import MeshRefusedError, RobotDescriptionError
 
 __all__ = [
     "Visual",
@@ -46,6 +46,9 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
+
+#: The name the viewers and the foot geometry catch (the class lives in impctl.errors).
+MeshRefused = MeshRefusedError
 
 #: Colour of a visual whose URDF gives none (a light steel blue).
 DEFAULT_RGBA = (0.69, 0.77, 0.87, 1.0)
@@ -112,10 +115,6 @@ def _rgba(material: ET.Element | None, named: dict[str, tuple[float, ...]], wher
     if name in named:
         return named[name]
     return DEFAULT_RGBA
-
-
-class MeshRefused(Exception):
-    """A mesh URI breaks the package-tree rule or its file is not a mesh (not drawn)."""
 
 
 def _inside(path: Path, root: Path) -> bool:

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from impctl.angles import wrap_angle
 from impctl.errors import LibraryError, StateError, UnreachableTargetError
 from impctl.safe_fall.library.offline import (
     Library,
@@ -28,7 +29,7 @@ from impctl.safe_fall.library.region import (
 )
 from impctl.safe_fall.limits.within_limits import plan_within_limits
 from impctl.safe_fall.point_foot.nominal import default_fall_direction
-from impctl.safe_fall.point_foot.online import SafeFallPlanner, wrap_angle
+from impctl.safe_fall.point_foot.online import SafeFallPlanner
 from impctl.safe_fall.point_foot.planner import SafeFallController, fall_metrics
 from impctl.safe_fall.point_foot.settings import settings_for
 from impctl.simulate import SimOptions, simulate
@@ -138,7 +139,7 @@ def _change_of(psi_deg: float | None, psi_default_deg: float) -> float | None:
 class SafeFallRun:
     """Trajectories and metrics of the three falls."""
 
-    robot: Any
+    robot: Robot
     default: Any
     baseline: Any
     controlled: Any

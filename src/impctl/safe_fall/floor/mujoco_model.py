@@ -32,7 +32,7 @@ import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -194,7 +194,7 @@ class ContactModel:
             on the floor [m].
     """
 
-    robot: Any
+    robot: Robot
     model: mujoco.MjModel
     friction: float
     root_body: int

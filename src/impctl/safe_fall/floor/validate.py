@@ -474,7 +474,7 @@ def simulate_contact(
 class Validation:
     """A planned fall and its MuJoCo replays."""
 
-    robot: Any
+    robot: Robot
     plan: Any  # SafeFallRun
     contact: ContactModel
     default: ContactRun

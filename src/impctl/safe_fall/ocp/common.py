@@ -10,13 +10,16 @@ from __future__ import annotations
 import math
 import sys
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
 from impctl.errors import OcpSolverError, OcpSolverMissingError
+
+if TYPE_CHECKING:
+    from impctl.robot import Robot
 
 __all__ = [
     "CROCODDYL_INSTALL",
@@ -98,7 +101,7 @@ def fall_angles(
 class FallTask(Protocol):
     """The OCP's task as a solver sees it (:class:`~impctl.safe_fall.ocp.problem.FallOCP`)."""
 
-    robot: Any
+    robot: Robot
     model: pin.Model
     q_A: FloatArray
     v_A: FloatArray
