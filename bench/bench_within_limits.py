@@ -9,7 +9,7 @@ the linearised surface ψ_E = ψ* within the linearised limits, backtracking on 
 
 This bench solves the same problem, from the same start (no impulse, x = v_a⁻ clipped into
 the box), on the same shooting function, finite-difference Jacobian and constraints (one
-``_Problem`` per solver, so no solver reuses another's shots), with
+``WithinLimitsProblem`` per solver, so no solver reuses another's shots), with
 
 * ``sqp``: the hand-written SQP with the planner's tolerance (0.5 deg);
 * ``sqp-tight``: the same SQP asked for 1e-3 deg, the accuracy the SciPy solvers reach (they
@@ -18,10 +18,11 @@ the box), on the same shooting function, finite-difference Jacobian and constrai
   min ½‖x − x₀‖² s.t. ψ_E(x) − ψ* = 0 [deg], the limits h(x) ≥ 0, the box;
 * ``trust-constr``: the same NLP with ``method="trust-constr"``.
 
-The adapter lives here (it imports the module's private ``_Problem`` and ``_sqp``); the planner
-itself is unchanged. Printed per request: CPU time (``time.process_time``), iterations, shots
-(forward simulations to the floor; Jacobians included, ``na`` shots each), the landing error,
-the largest limit ratio, success (every limit holds and |error| < 0.5 deg), the step ‖x − x₀‖
+The adapter lives here (it imports ``WithinLimitsProblem`` and the module's private
+``_sqp``); the planner itself is unchanged. Printed per request: CPU time
+(``time.process_time``), iterations, shots (forward simulations to the floor; Jacobians
+included, ``na`` shots each), the landing error, the largest limit ratio, success (every
+limit holds and |error| < 0.5 deg), the step ‖x − x₀‖
 (the objective: smaller is the better answer to the NLP) and agreement with ``sqp-tight``
 (‖x − x_tight‖ and the ψ_E difference); then per robot and overall the ratio of each solver's
 CPU time and shots to the SQP's in the same run. The problem is underdetermined (n_a unknowns,
@@ -44,10 +45,10 @@ from scipy.optimize import Bounds, NonlinearConstraint, minimize
 
 from impctl.angles import wrap_angle
 from impctl.robot import load_robot
+from impctl.safe_fall.limits.problem import WithinLimitsProblem as _Problem
 from impctl.safe_fall.limits.within_limits import (
     IMPULSE_DURATION,
     TORQUE_FACTOR,
-    _Problem,
     _sqp,
     reachable_range_detail,
 )

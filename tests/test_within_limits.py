@@ -344,16 +344,18 @@ def test_contact_limits_refuse_bad_friction_and_windows(h7) -> None:
 
 
 def test_sole_lift_applies_away_from_the_pivot_from_the_second_sample_on(h7) -> None:
-    from impctl.safe_fall.limits.within_limits import ContactLimits, _Problem
+    from impctl.safe_fall.limits.problem import WithinLimitsProblem
+    from impctl.safe_fall.limits.within_limits import ContactLimits
 
     robot, planner, _, qA, vA, _, _ = h7
     pts = ((0.0, 0.0, 0.0), (0.2, 0.0, 0.0), (0.0, 0.3, 0.0))  # the pivot and two others
     jid = int(robot.model.getJointId("gamma"))
     c = ContactLimits(MU, until_deg=35.0, sole_joint=jid, sole_points=pts, sole_lift=0.002)
-    prob = _Problem(planner, qA, vA, 10.0, 0.02, True, contact=c)
-    target = prob.sole_target.reshape(prob.n_samples, 3)
-    assert prob.n_samples == 3  # right after the set, 32.5 and 35 deg
+    cone = WithinLimitsProblem(planner, qA, vA, 10.0, 0.02, True, contact=c).cone
+    assert cone is not None
+    target = cone.sole_target.reshape(cone.n_samples, 3)
+    assert cone.n_samples == 3  # right after the set, 32.5 and 35 deg
     assert np.all(target[0] == 0.0) and np.all(target[1:, 0] == 0.0)
     assert np.all(target[1:, 1:] == 0.002)
     # the heights at A: the sole as placed (the pivot on the floor)
-    assert prob.sole_heights(qA)[0] == pytest.approx(0.0, abs=1e-12)
+    assert cone.sole_heights(qA)[0] == pytest.approx(0.0, abs=1e-12)
