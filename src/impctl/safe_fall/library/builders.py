@@ -33,11 +33,11 @@ from impctl._paths import cache_dir
 from impctl._version import __version__
 from impctl.angles import wrap_angle
 from impctl.errors import ImpctlError, LibraryError, StateError, UnreachableTargetError
+from impctl.safe_fall.library.backward import sampling_halfwidths
 from impctl.safe_fall.library.offline import (
     FORMAT_VERSION,
     Library,
     LibrarySpec,
-    _halfwidths,
     build_libraries,
     build_library,
     load_library,
@@ -332,7 +332,7 @@ def region_library(
         raise LibraryError(f"the region needs {n_t} built directions (max 360): a larger --step")
     targets = [abs_lo + (abs_hi - abs_lo) * j / n_t for j in range(n_t + 1)]
     s = settings_for(robot)
-    box = tuple(region.box_scale * x for x in _halfwidths(s, None))
+    box = tuple(region.box_scale * x for x in sampling_halfwidths(s, None))
     specs: list[LibrarySpec] = []
     coverage: list[dict[str, Any]] = []
     solved_by: list[list[int]] = []
@@ -476,9 +476,9 @@ def _solve_nominals(
     centre's solution for the target, then from no impulse.
     """
     if robot is None:
-        from impctl.safe_fall.library.offline import _robot_from_job
+        from impctl.safe_fall.library.backward import robot_from_job
 
-        robot = _robot_from_job(job)  # type: ignore[arg-type]
+        robot = robot_from_job(job)  # type: ignore[arg-type]
     planner = SafeFallPlanner(robot)
     a = robot.active_idx
     out = []

@@ -40,18 +40,21 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import brentq
 from scipy.stats import qmc
 
 from impctl._io import atomic_write
 from impctl._parallel import dask_client, process_pool, resolve_workers
 from impctl.errors import LibraryError
-from impctl.impulse import jump_from_active_velocities, partition
+from impctl.safe_fall.library.backward import (
+    ChunkJob,
+    floor_configuration,
+    reference_floor_state,
+    sampling_halfwidths,
+    solve_chunk,
+)
 from impctl.safe_fall.library.libfile import FORMAT_VERSION, MAX_LIBRARY_BYTES, read_library_file
 from impctl.safe_fall.library.region import region_from_meta
-from impctl.safe_fall.point_foot._batch_flow import free_fall_to_phi_batch
-from impctl.safe_fall.point_foot.flow import FallFlow, FlowResult
-from impctl.safe_fall.point_foot.settings import SafeFallSettings, settings_for
+from impctl.safe_fall.point_foot.settings import settings_for
 
 if TYPE_CHECKING:
     from impctl.robot import Robot
@@ -100,178 +103,6 @@ class LibrarySpec:
     rtol: float = 2e-8
     extra: dict[str, Any] = field(default_factory=dict)
     halfwidths: tuple[float, float, float, float] | None = None
-
-
-def floor_configuration(
-    flow: FallFlow,
-    settings: SafeFallSettings,
-    q_guess: FloatArray,
-    psi_target: float,
-) -> FloatArray | None:
-    """Solve the yaw and tilt joints so that φ(q) = φ̄_E and ψ(q) = ψ* (step A.1).
-
-    The tilt joint is found by a bracketed root search of φ = φ̄_E near its guess, then the yaw
-    joint (a rotation about the vertical through the contact) is shifted by ψ* − ψ(q), which
-    rotates the whole robot and leaves φ unchanged. Returns None if no root is bracketed.
-    """
-    robot = flow.robot
-    iy = robot.coordinate_names.index(settings.yaw_joint)
-    it = robot.coordinate_names.index(settings.tilt_joint)
-    phi_E = math.radians(settings.phi_E_deg)
-    q = np.array(q_guess, dtype=float)
-
-    def g(b: float) -> float:
-        q[it] = b
-        return flow.phi(q) - phi_E
-
-    b0 = float(q_guess[it])
-    root = None
-    for width in (0.25, 0.5, 1.0):
-        lo, hi = b0 - width, b0 + width
-        try:
-            if g(lo) * g(hi) < 0:
-                root = brentq(g, lo, hi, xtol=1e-13)
-                break
-        except ValueError:
-            continue
-    if root is None:
-        return None
-    q[it] = root
-    q[iy] += psi_target - flow.psi(q)
-    return q
-
-
-def reference_floor_state(
-    robot: Robot, q0: FloatArray, v0: FloatArray, settings: SafeFallSettings | None = None
-) -> tuple[FloatArray, FloatArray]:
-    """Floor state of the one-brake fall: free fall to φ̄_A, brake, locked to φ̄_E."""
-    s = settings or settings_for(robot)
-    flow = FallFlow(robot)
-    a = flow.to_phi(q0, v0, math.radians(s.phi_A_deg), t_max=s.t_detect)
-    if a is None:
-        raise LibraryError(f"{robot.name} does not reach phi_A = {s.phi_A_deg} deg from q0")
-    part = partition(robot.mass_matrix(a.q), robot.passive_idx, robot.active_idx)
-    vb = jump_from_active_velocities(part, a.v, np.zeros(robot.na))
-    e = flow.to_phi(a.q, vb, math.radians(s.phi_E_deg), locked=True, t_max=s.t_max)
-    if e is None:
-        raise LibraryError(f"{robot.name} does not reach phi_E = {s.phi_E_deg} deg after braking")
-    return e.q, e.v
-
-
-# ------------------------------------------------------------------------------- the work
-@dataclass(frozen=True)
-class _Job:
-    urdf: str
-    sidecar: str | None
-    locked: tuple[tuple[str, float], ...]
-    settings: dict[str, Any]
-    floor_rows: list[list[float]]
-    brake_rows: list[list[float]]
-    psi_target: float
-    centre_q: list[float]
-    centre_v: list[float]
-    centre_vC: list[float]
-    first_index: int
-    rtol: float
-    method: str = "batch"
-    halfwidths: tuple[float, float, float, float] | None = None
-
-
-def _halfwidths(
-    s: SafeFallSettings, override: tuple[float, float, float, float] | None
-) -> tuple[float, float, float, float]:
-    """The sampling box's half-widths [deg, deg, deg/s, deg/s]: the override or the settings'."""
-    if override is not None:
-        return override
-    return (
-        s.active_angle_halfwidth_deg,
-        s.free_passive_halfwidth_deg,
-        s.passive_velocity_halfwidth_deg_s,
-        s.active_velocity_C_halfwidth_deg_s,
-    )
-
-
-def _robot_from_job(job: _Job):
-    from impctl.robot.model import Robot
-    from impctl.robot.sidecar import load_sidecar
-
-    side = load_sidecar(Path(job.sidecar)) if job.sidecar else None
-    return Robot(Path(job.urdf), side, extra_locked=dict(job.locked))
-
-
-def _solve_chunk(job: _Job) -> dict[str, Any]:
-    """Solve A.1–A.3 for a chunk of floor samples; returns arrays (rows of failures dropped)."""
-    robot = _robot_from_job(job)
-    fields: dict[str, Any] = {
-        k: (tuple(v) if isinstance(v, list) else v) for k, v in job.settings.items()
-    }
-    s = SafeFallSettings(**fields)
-    flow = FallFlow(robot, rtol=job.rtol, max_step=0.05)
-    n = robot.nv
-    p, a = robot.passive_idx, robot.active_idx
-    iy = robot.coordinate_names.index(s.yaw_joint)
-    it = robot.coordinate_names.index(s.tilt_joint)
-    free_p = [i for i in p if i not in (iy, it)]
-    phi_A, phi_C = math.radians(s.phi_A_deg), math.radians(s.phi_C_deg)
-    cq = np.array(job.centre_q)
-    cv = np.array(job.centre_v)
-    hw_a, hw_fp, hw_pv, hw_vc = (math.radians(x) for x in _halfwidths(s, job.halfwidths))
-    out: dict[str, list] = {k: [] for k in ("qB", "vB", "qE", "vE", "vC", "index", "tBE")}
-    brake = np.asarray(job.brake_rows, float)
-    vCa_all = np.asarray(job.centre_vC) + hw_vc * (2 * brake - 1)
-    # A.1 and A.2 per floor sample; A.3 for all braked states of the chunk at once
-    starts: list[tuple[int, int, FloatArray, FloatArray, FlowResult]] = []
-    braked: list[FloatArray] = []
-    for k, row in enumerate(job.floor_rows):
-        u = np.asarray(row, float)
-        qE = cq.copy()
-        qE[a] += hw_a * (2 * u[: len(a)] - 1)
-        qE[free_p] += hw_fp * (2 * u[len(a) : len(a) + len(free_p)] - 1)
-        vE = np.zeros(n)
-        vE[p] = cv[p] + hw_pv * (2 * u[len(a) + len(free_p) :] - 1)
-        qE = floor_configuration(flow, s, qE, job.psi_target)
-        if qE is None:
-            continue
-        d = flow.to_phi(qE, vE, phi_C, locked=True, backward=True, t_max=s.t_max)
-        if d is None:
-            continue
-        part = partition(robot.mass_matrix(d.q), p, a)
-        for j in range(len(brake)):
-            starts.append((k, j, qE, vE, d))
-            braked.append(jump_from_active_velocities(part, d.v, vCa_all[j]))
-    ends: list[FlowResult | None]
-    if job.method == "batch":
-        ends = free_fall_to_phi_batch(
-            flow,
-            np.array([d.q for (_, _, _, _, d) in starts], float).reshape(-1, n),
-            np.array(braked, float).reshape(-1, n),
-            phi_A,
-            backward=True,
-            t_max=s.t_max,
-            rtol=job.rtol,
-            max_step=0.05,
-        )
-    else:  # one state at a time through FallFlow.to_phi (the reference)
-        ends = [
-            flow.to_phi(d.q, vC, phi_A, backward=True, t_max=s.t_max)
-            for (_, _, _, _, d), vC in zip(starts, braked)
-        ]
-    for (k, j, qE, vE, d), b in zip(starts, ends):
-        if b is None:
-            continue
-        out["qB"].append(b.q)
-        out["vB"].append(b.v)
-        out["qE"].append(qE)
-        out["vE"].append(vE)
-        out["vC"].append(vCa_all[j])
-        out["index"].append((job.first_index + k) * len(brake) + j)
-        out["tBE"].append(-(b.dt + d.dt))
-    m = len(out["qB"])
-    width = {"qB": n, "vB": n, "qE": n, "vE": n, "vC": len(a)}
-    res: dict[str, Any] = {key: np.array(out[key], float).reshape(m, w) for key, w in width.items()}
-    res["index"] = np.array(out["index"], dtype=int).reshape(m)
-    res["tBE"] = np.array(out["tBE"], dtype=float).reshape(m)
-    return res
 
 
 @dataclass
@@ -549,7 +380,7 @@ def build_libraries(
     t_start = time.perf_counter()
     p, a = robot.passive_idx, robot.active_idx
     d_floor = len(a) + (len(p) - 2) + len(p)
-    jobs: list[_Job] = []
+    jobs: list[ChunkJob] = []
     owner: list[int] = []
     for which, spec in enumerate(specs):
         ch = chunk
@@ -561,7 +392,7 @@ def build_libraries(
         brake_u = qmc.Sobol(len(a), scramble=True, seed=spec.seed + 1).random(spec.n_brake)
         for i in range(0, spec.n_floor, ch):
             jobs.append(
-                _Job(
+                ChunkJob(
                     urdf=str(robot.urdf_path),
                     sidecar=str(robot.sidecar.path) if robot.sidecar.path else None,
                     locked=tuple(sorted(robot.locked.items())),
@@ -590,7 +421,7 @@ def build_libraries(
         with dask_client(scheduler) as client:
             from dask.distributed import as_completed
 
-            futures = client.map(_solve_chunk, jobs, pure=False)
+            futures = client.map(solve_chunk, jobs, pure=False)
             order = {f.key: i for i, f in enumerate(futures)}
             slots: list[dict[str, Any] | None] = [None] * len(jobs)
             for fut in as_completed(futures):
@@ -600,13 +431,13 @@ def build_libraries(
             results = [r for r in slots if r is not None]
     elif workers > 1:
         with process_pool(workers) as ex:
-            for job, res in zip(jobs, ex.map(_solve_chunk, jobs)):
+            for job, res in zip(jobs, ex.map(solve_chunk, jobs)):
                 results.append(res)
                 if update:
                     update(len(job.floor_rows))
     else:
         for job in jobs:
-            results.append(_solve_chunk(job))
+            results.append(solve_chunk(job))
             if update:
                 update(len(job.floor_rows))
     build_s = time.perf_counter() - t_start
@@ -632,7 +463,7 @@ def build_libraries(
             "centre_q": list(spec.centre_q),
             "centre_v": list(spec.centre_v),
             "centre_vC": list(spec.centre_vC) if spec.centre_vC is not None else None,
-            "halfwidths": list(_halfwidths(s, spec.halfwidths)),
+            "halfwidths": list(sampling_halfwidths(s, spec.halfwidths)),
             "n_solutions": int(len(cat["qB"])),
             "build_seconds": build_s * spec.n_floor / max(total_floor, 1),
             "workers": workers,

@@ -23,10 +23,15 @@ Online. Start from the seed's nearest state in (q, u_p[, ψ]) and its v_a; then,
 take the library state nearest to the current x, and move v_a by the minimum-norm step that puts
 x on that state's tangent plane, with q, u_p fixed to the query's and ψ_E to the request. Every
 step is a KD-tree query and two small matrix products: O(log N) and a few µs.
+
+Sheets. A planner splits its library into one :class:`Sheet` per built direction ψ_E (one for
+a single-direction library): its rows, KD-trees (SciPy's or the compiled one) and planes, on
+which the decision's nearest-state queries and plane solves run.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -40,7 +45,15 @@ from impctl.safe_fall.point_foot.kdtree import CompiledKDTree
 if TYPE_CHECKING:
     from impctl.robot import Robot
 
-__all__ = ["LocalPlanes", "fit_local_planes", "invariant_features"]
+__all__ = [
+    "COARSE_STATES",
+    "REGION_NEIGHBOURS",
+    "LocalPlanes",
+    "Sheet",
+    "fit_local_planes",
+    "invariant_features",
+    "stored_planes",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -268,3 +281,79 @@ def fit_local_planes(
     a = normals[:, :, va] * scale[va]  # ∂(N·(x s))/∂v_a, (N, 2, n_a)
     solve_va = np.asarray(np.linalg.pinv(a, rcond=1e-10), dtype=np.float64)  # (N, n_a, 2)
     return LocalPlanes(x, scale, centre_s / scale, normals, solve_va, va, k)
+
+
+# ------------------------------------------------------------------ the sheets of a library
+#: The library's region around a state: the distance to its REGION_NEIGHBOURS-th neighbour.
+REGION_NEIGHBOURS = 64
+#: Size of the coarse subsample that answers queries outside the region.
+COARSE_STATES = 1024
+
+
+def stored_planes(library, velocity_scale: float, neighbours: int, d: int) -> dict | None:
+    """The library's own tangent planes if they were fitted as the planner would fit them."""
+    pl = getattr(library, "planes", None)
+    if pl is None:
+        return None
+    n, na = len(library), library.vC.shape[1]
+    ok = (
+        pl.get("neighbours") == neighbours
+        and pl.get("velocity_scale") == velocity_scale
+        and np.shape(pl.get("centre")) == (n, d)
+        and np.shape(pl.get("normals")) == (n, 2, d)
+        and np.shape(pl.get("solve")) == (n, na, 2)
+    )
+    return pl if ok else None
+
+
+@dataclass
+class Sheet:
+    """The library states of one built direction ψ_E: their rows, trees and tangent planes.
+
+    With an approximate search (eps > 0), for the tangent-plane look-up, a query first looks
+    only within ``radius`` (the
+    distance of the :data:`REGION_NEIGHBOURS`-th neighbour of a typical library state): a
+    query with no state that close is outside the library's region, and rather than the slow
+    full search of a far point (what sets the p99 latency) it takes the nearest of a coarse
+    subsample (``coarse``, at most :data:`COARSE_STATES` states).
+    """
+
+    psi: float
+    rows: NDArray[np.int_]
+    keys: FloatArray
+    tree: Any
+    planes: LocalPlanes | None = None
+
+    def __post_init__(self) -> None:
+        n = len(self.rows)
+        step = max(1, n // COARSE_STATES)
+        self._coarse_rows = np.arange(0, n, step)
+        self.coarse = cKDTree(self.keys[self._coarse_rows])
+        probe = self.keys[np.arange(0, n, max(1, n // 256))]
+        k = min(REGION_NEIGHBOURS, n)
+        d, _ = self.tree.query(probe, k=k)
+        self.radius = float(np.median(np.asarray(d).reshape(len(probe), k)[:, -1]))
+        #: Position of each library row in this sheet (−1: another sheet's row).
+        self.local = np.full(int(self.rows.max()) + 1 if n else 0, -1, dtype=np.intp)
+        self.local[self.rows] = np.arange(n)
+
+    def compile_trees(self) -> None:
+        """Answer the decision's queries (look-up, coarse, planes) with compiled KD-trees."""
+        self.tree = CompiledKDTree(self.keys)
+        self.coarse = CompiledKDTree(self.keys[self._coarse_rows])
+        if self.planes is not None:
+            self.planes.tree = CompiledKDTree(self.planes.x * self.planes.scale)
+
+    def nearest(self, key: FloatArray, eps: float, bounded: bool = True) -> tuple[float, int, bool]:
+        """(distance, library row, inside the region) of the nearest state of this sheet.
+
+        ``bounded=False``: the plain (approximate) nearest state, wherever it is.
+        """
+        if eps > 0.0 and bounded:
+            d, i = self.tree.query(key, eps=eps, distance_upper_bound=self.radius)
+            if not math.isfinite(d):
+                d, i = self.coarse.query(key)
+                return float(d), int(self.rows[self._coarse_rows[int(i)]]), False
+        else:
+            d, i = self.tree.query(key, eps=eps)
+        return float(d), int(self.rows[int(i)]), True

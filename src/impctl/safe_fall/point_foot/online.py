@@ -1,7 +1,9 @@
 """Step B of the safe-fall algorithm (Sec. 5.4) and impctl's shooting correction.
 
-Over 400 lines: the online step (Step B: look-up, Eq. 5.16, shooting correction) and its
-`Decision`/`Shot` records share the planner's precomputed state.
+Over 400 lines: the planner's construction (the library's sheets, trees and planes) and its
+answers (the look-up with Eq. 5.16, the shot, the shooting correction) share its precomputed
+state; its records are :mod:`~impctl.safe_fall.point_foot.records`, its sheets in
+:mod:`~impctl.safe_fall.point_foot.lookup`.
 
 B.1  nearest library state Q̂_B to the current Q_A. Two metrics:
 
@@ -35,8 +37,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -52,19 +53,18 @@ from impctl.impulse import (
     partition,
 )
 from impctl.safe_fall.point_foot.flow import FallFlow
-from impctl.safe_fall.point_foot.kdtree import (
-    COMPILED_INDEX_MIN_STATES,
-    CompiledKDTree,
-    compiled_index_available,
-)
+from impctl.safe_fall.point_foot.kdtree import COMPILED_INDEX_MIN_STATES, compiled_index_available
 from impctl.safe_fall.point_foot.lookup import (
     DEFAULT_NEIGHBOURS,
     MEDIAN_PLANES,
     PROJECTIONS,
     LocalPlanes,
+    Sheet,
     fit_local_planes,
     invariant_features,
+    stored_planes,
 )
+from impctl.safe_fall.point_foot.records import Decision, Shot
 from impctl.safe_fall.point_foot.settings import SafeFallSettings, settings_for
 from impctl.safe_fall.point_foot.shooting import fd_jacobian, newton_step, shooting_iterations
 
@@ -74,11 +74,6 @@ if TYPE_CHECKING:
 __all__ = ["SafeFallPlanner", "Shot", "Decision", "attach_planes"]
 
 FloatArray = NDArray[np.float64]
-
-#: The library's region around a state: the distance to its REGION_NEIGHBOURS-th neighbour.
-REGION_NEIGHBOURS = 64
-#: Size of the coarse subsample that answers queries outside the region.
-COARSE_STATES = 1024
 
 
 def _as_slice(idx: NDArray[np.int_]) -> slice | NDArray[np.int_]:
@@ -107,22 +102,6 @@ def _use_compiled(index: str, n: int) -> bool:
     return index == "auto" and n >= COMPILED_INDEX_MIN_STATES and compiled_index_available()
 
 
-def _stored_planes(library, velocity_scale: float, neighbours: int, d: int) -> dict | None:
-    """The library's own tangent planes if they were fitted as the planner would fit them."""
-    pl = getattr(library, "planes", None)
-    if pl is None:
-        return None
-    n, na = len(library), library.vC.shape[1]
-    ok = (
-        pl.get("neighbours") == neighbours
-        and pl.get("velocity_scale") == velocity_scale
-        and np.shape(pl.get("centre")) == (n, d)
-        and np.shape(pl.get("normals")) == (n, 2, d)
-        and np.shape(pl.get("solve")) == (n, na, 2)
-    )
-    return pl if ok else None
-
-
 def attach_planes(robot: Robot, library, velocity_scale: float = 0.05, neighbours: int = 0) -> bool:
     """Fit the look-up's tangent planes of ``library`` and keep them in it (saved with it).
 
@@ -141,116 +120,7 @@ def attach_planes(robot: Robot, library, velocity_scale: float = 0.05, neighbour
     """
     k = neighbours or DEFAULT_NEIGHBOURS
     SafeFallPlanner(robot, library, velocity_scale=velocity_scale, neighbours=k)
-    return _stored_planes(library, velocity_scale, k, robot.nq + robot.nv) is not None
-
-
-@dataclass(frozen=True)
-class Shot:
-    """One forward shot of the second half of the algorithm from the post-impulse state at A.
-
-    Attributes:
-        psi_E: Fall direction when φ reaches φ̄_E [rad] (nan if the fall never gets there).
-        q_C, v_C: State at φ̄_C before braking.
-        v_D: Velocity after braking.
-        q_E, v_E: State on the floor.
-        t_C, t_E: Times from A to C and from A to E [s].
-    """
-
-    psi_E: float
-    q_C: FloatArray | None = None
-    v_C: FloatArray | None = None
-    v_D: FloatArray | None = None
-    q_E: FloatArray | None = None
-    v_E: FloatArray | None = None
-    t_C: float = float("nan")
-    t_E: float = float("nan")
-
-    @property
-    def ok(self) -> bool:
-        """Whether the shot reached the floor."""
-        return math.isfinite(self.psi_E)
-
-
-@dataclass
-class Decision:
-    """The online decision at A.
-
-    Attributes:
-        v_plus: Velocity after the first impulse set.
-        library_index: Row of the nearest library state (−1 without a library).
-        distance: Its Eq. (5.15) distance.
-        residual: Seed's step: Eq. (5.12) residual ‖v_p⁺ − v̂_p,B‖; tangent planes: the
-            passive-momentum residual ‖M̂₁Δv_p + M̂₂Δv_a‖ (zero up to rounding).
-        decision_us: Wall time of look-up + impulse computation [µs].
-        in_region: Whether a library state was near (see ``_Sheet``) and, for a library built
-            over a region of initial states, whether (q, u_p) is inside the region's envelope
-            at A (:mod:`~impctl.safe_fall.library.region`); False: the state is outside the
-            library's
-            region and the answer may be far off.
-        lookup: The look-up that answered: "planes" or "nearest" (the seed's step; also the
-            answer of "planes" on a library with too few states per direction for a fit).
-    """
-
-    v_plus: FloatArray
-    library_index: int
-    distance: float
-    residual: float
-    decision_us: float
-    in_region: bool = True
-    lookup: str = "nearest"
-
-
-@dataclass
-class _Sheet:
-    """The library states of one built direction ψ_E: their rows, trees and tangent planes.
-
-    With an approximate search (eps > 0), for the tangent-plane look-up, a query first looks
-    only within ``radius`` (the
-    distance of the :data:`REGION_NEIGHBOURS`-th neighbour of a typical library state): a
-    query with no state that close is outside the library's region, and rather than the slow
-    full search of a far point (what sets the p99 latency) it takes the nearest of a coarse
-    subsample (``coarse``, at most :data:`COARSE_STATES` states).
-    """
-
-    psi: float
-    rows: NDArray[np.int_]
-    keys: FloatArray
-    tree: Any
-    planes: LocalPlanes | None = None
-
-    def __post_init__(self) -> None:
-        n = len(self.rows)
-        step = max(1, n // COARSE_STATES)
-        self._coarse_rows = np.arange(0, n, step)
-        self.coarse = cKDTree(self.keys[self._coarse_rows])
-        probe = self.keys[np.arange(0, n, max(1, n // 256))]
-        k = min(REGION_NEIGHBOURS, n)
-        d, _ = self.tree.query(probe, k=k)
-        self.radius = float(np.median(np.asarray(d).reshape(len(probe), k)[:, -1]))
-        #: Position of each library row in this sheet (−1: another sheet's row).
-        self.local = np.full(int(self.rows.max()) + 1 if n else 0, -1, dtype=np.intp)
-        self.local[self.rows] = np.arange(n)
-
-    def compile_trees(self) -> None:
-        """Answer the decision's queries (look-up, coarse, planes) with compiled KD-trees."""
-        self.tree = CompiledKDTree(self.keys)
-        self.coarse = CompiledKDTree(self.keys[self._coarse_rows])
-        if self.planes is not None:
-            self.planes.tree = CompiledKDTree(self.planes.x * self.planes.scale)
-
-    def nearest(self, key: FloatArray, eps: float, bounded: bool = True) -> tuple[float, int, bool]:
-        """(distance, library row, inside the region) of the nearest state of this sheet.
-
-        ``bounded=False``: the plain (approximate) nearest state, wherever it is.
-        """
-        if eps > 0.0 and bounded:
-            d, i = self.tree.query(key, eps=eps, distance_upper_bound=self.radius)
-            if not math.isfinite(d):
-                d, i = self.coarse.query(key)
-                return float(d), int(self.rows[self._coarse_rows[int(i)]]), False
-        else:
-            d, i = self.tree.query(key, eps=eps)
-        return float(d), int(self.rows[int(i)]), True
+    return stored_planes(library, velocity_scale, k, robot.nq + robot.nv) is not None
 
 
 class SafeFallPlanner:
@@ -335,7 +205,7 @@ class SafeFallPlanner:
         nk = n if metric == "seed" else len(self._p)
         self.weights = np.concatenate([np.ones(robot.nq), velocity_scale * np.ones(nk)])
         self.tree = None
-        self._sheets: list[_Sheet] = []
+        self._sheets: list[Sheet] = []
         self.psi_range: tuple[float, float] | None = None
         self._envelope = library.region if library is not None else None
         if library is not None:
@@ -354,12 +224,12 @@ class SafeFallPlanner:
             targets, which = np.unique(np.round(psi, 9), return_inverse=True)
             if len(targets) > 1:
                 self.psi_range = (float(targets[0]), float(targets[-1]))
-            stored = _stored_planes(library, velocity_scale, neighbours, robot.nq + n)
+            stored = stored_planes(library, velocity_scale, neighbours, robot.nq + n)
             fitted: dict[str, FloatArray] = {}
             for j, t in enumerate(targets):
                 rows = np.flatnonzero(which == j)
                 tree = cKDTree(keys[rows]) if len(targets) > 1 else self.tree
-                sheet = _Sheet(float(t), rows, keys[rows], tree)
+                sheet = Sheet(float(t), rows, keys[rows], tree)
                 # a sheet with too few states for a plane fit (fewer than the dimension)
                 # answers with the seed's nearest-state step
                 if lookup == "planes" and z is not None and len(rows) > z.shape[1] + 1:
@@ -449,7 +319,7 @@ class SafeFallPlanner:
             )
         return x
 
-    def _bracket(self, psi_req: float | None) -> list[tuple[_Sheet, float]]:
+    def _bracket(self, psi_req: float | None) -> list[tuple[Sheet, float]]:
         """The sheets (one per built direction) around the request, with blending weights."""
         sh = self._sheets
         if len(sh) == 1 or psi_req is None:
