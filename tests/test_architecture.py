@@ -9,9 +9,9 @@ The graph is built with :mod:`ast` from every ``import`` and ``from ... import``
 from __future__ import annotations
 
 import ast
+import builtins
+import re
 from pathlib import Path
-
-import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 
@@ -19,8 +19,20 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 RUNNER_PREFIXES = ("impctl.runners", "impctl.commands")
 RUNNER_MODULES = {"impctl.cli", "impctl.__main__"}
 
-#: Modules allowed over SIZE_LIMIT lines; each states the reason in its docstring's first
-#: paragraph ("Over 400 lines: ...").
+#: The hard budget: no module is longer than this, except the known debts below.
+HARD_LIMIT = 600
+#: Modules still over HARD_LIMIT, with their length when the budget was set: each may only
+#: shrink (a longer module fails, one at or under HARD_LIMIT must leave the list). They are
+#: the remaining debts of their owners' work, not exceptions to the budget.
+SIZE_DEBTS = {
+    "impctl.viz.animation": 1055,
+    "impctl.runners.swingup": 1020,
+    "impctl.gait.walking": 654,
+    "impctl.safe_fall.floor.validate": 698,
+}
+#: Modules allowed over SIZE_LIMIT (and within HARD_LIMIT) lines, each with the reason, read in
+#: review; each also states it at the top of its docstring ("Over 400 lines: ..."). The list
+#: may only shrink: a module listed here that is no longer over SIZE_LIMIT must leave it.
 SIZE_LIMIT = 400
 BIG_MODULES = {
     "impctl.runners.iot": "one runner per Chapter 8 simulation, sharing the example plant",
@@ -48,7 +60,7 @@ BIG_MODULES = {
         "the URDF-to-MuJoCo translation is one builder with its geometry helpers"
     ),
     "impctl.safe_fall.point_foot.online": (
-        "the online step and its records share the planner's precomputed state"
+        "the planner's construction (sheets, trees, planes) and its answers share its state"
     ),
     "impctl.safe_fall.library.builders": (
         "the three library builders share the cache key, the spec and the worker pool"
@@ -57,8 +69,8 @@ BIG_MODULES = {
         "one contact-engine replay and the validation that drives it share the contact model"
     ),
     "impctl.safe_fall.limits.within_limits": (
-        "the within-limits problem and its hand-written SQP (measured faster than SciPy's "
-        "SLSQP) share one cached shooting state"
+        "the solve of one request (SQP starts, range fallback, bisection, polish) and the "
+        "messages of each way it fails"
     ),
     "impctl.simulate": (
         "the hybrid simulator's event loop (flows, guards, resets, both time directions) is "
@@ -73,13 +85,25 @@ BIG_MODULES = {
     ),
 }
 
-#: Library modules allowed to import the runner floor, with the reason.
+#: Library modules allowed to reach the runner floor (directly or through other modules), with
+#: the reason. Known exceptions the swing-up work removes (``impctl.policy`` moves to the runner
+#: floor); each fails as stale once its module no longer reaches the runner floor.
 UPWARD_EXCEPTIONS = {
     "impctl.policies": (
         "policy(scenario_name) builds that scenario's swing-up controller through the "
         "scenario runner (a function-level import; a controller object needs none)"
     ),
+    "impctl.robustness": (
+        "through impctl.policies.policy: the robustness cases build their controllers by "
+        "scenario name"
+    ),
+    "impctl": "the package's lazy table names impctl.policy (impctl.policies.policy)",
 }
+
+#: The safe-fall rooms in their one-way order: a room imports only rooms before it.
+SAFE_FALL_ROOMS = ("point_foot", "library", "limits", "run", "floor")
+#: Rooms beside the order, with the only rooms each may import.
+SAFE_FALL_SIDE_ROOMS = {"ocp": ("point_foot",)}
 
 
 def _modules() -> dict[str, tuple[Path, bool]]:
@@ -94,6 +118,7 @@ def _modules() -> dict[str, tuple[Path, bool]]:
 
 
 MODULES = _modules()
+PACKAGES = {m for m, (_, is_pkg) in MODULES.items() if is_pkg}
 
 
 def _resolve(name: str) -> str | None:
@@ -201,42 +226,263 @@ def test_sccs_finds_a_planted_cycle():
     ]
 
 
-@pytest.mark.parametrize("mod", sorted(m for m in MODULES if not _is_runner(m)))
-def test_library_floor_imports_neither_runners_nor_viz(mod):
-    bad = sorted(d for d in GRAPH[mod] if _is_runner(d) and mod not in UPWARD_EXCEPTIONS)
-    if not mod.startswith("impctl.viz") and mod != "impctl":
-        bad += sorted(d for d in GRAPH[mod] if d == "impctl.viz" or d.startswith("impctl.viz."))
-    assert not bad, f"{mod} (library floor) imports {bad}"
+def _paths_from(graph: dict[str, set[str]], start: str) -> dict[str, list[str]]:
+    """The first-found import path from ``start`` to every module it reaches (breadth first)."""
+    paths = {start: [start]}
+    todo = [start]
+    while todo:
+        nxt = []
+        for m in todo:
+            for d in sorted(graph.get(m, ())):
+                if d not in paths:
+                    paths[d] = [*paths[m], d]
+                    nxt.append(d)
+        todo = nxt
+    del paths[start]
+    return paths
+
+
+def _is_viz(mod: str) -> bool:
+    return mod == "impctl.viz" or mod.startswith("impctl.viz.")
+
+
+def _floor_violations(
+    graph: dict[str, set[str]], exceptions: dict[str, str] | None = None
+) -> dict[str, str]:
+    """Library modules that reach the runner floor, or viz, through any chain of imports."""
+    exceptions = UPWARD_EXCEPTIONS if exceptions is None else exceptions
+    out = {}
+    for mod in sorted(graph):
+        if _is_runner(mod) or _is_viz(mod):
+            continue
+        paths = _paths_from(graph, mod)
+        up = [p for d, p in sorted(paths.items()) if _is_runner(d)]
+        # viz reached through the runner floor is reported as the runner floor
+        below = {m: deps for m, deps in graph.items() if not _is_runner(m)}
+        viz = [p for d, p in sorted(_paths_from(below, mod).items()) if _is_viz(d)]
+        if mod == "impctl":  # the package's lazy table names viz's public functions
+            viz = []
+        if up and mod not in exceptions:
+            out[mod] = " -> ".join(min(up, key=len))
+        elif viz:
+            out[mod] = " -> ".join(min(viz, key=len))
+    return out
+
+
+def test_the_floor_check_follows_imports_through_other_modules():
+    planted = {
+        "impctl.a": {"impctl.b"},
+        "impctl.b": {"impctl.c"},
+        "impctl.c": {"impctl.runners.x"},
+        "impctl.d": {"impctl.e"},
+        "impctl.e": {"impctl.viz.figures"},
+        "impctl.ok": {"impctl.c2"},
+        "impctl.c2": set(),
+        "impctl.runners.x": {"impctl.viz.figures"},
+        "impctl.viz.figures": {"impctl.c2"},
+    }
+    assert _floor_violations(planted, {}) == {
+        "impctl.a": "impctl.a -> impctl.b -> impctl.c -> impctl.runners.x",
+        "impctl.b": "impctl.b -> impctl.c -> impctl.runners.x",
+        "impctl.c": "impctl.c -> impctl.runners.x",
+        "impctl.d": "impctl.d -> impctl.e -> impctl.viz.figures",
+        "impctl.e": "impctl.e -> impctl.viz.figures",
+    }
+    # an exception excuses its own module only, not the ones that import it
+    assert set(_floor_violations(planted, {"impctl.c": "why"})) == {
+        "impctl.a",
+        "impctl.b",
+        "impctl.d",
+        "impctl.e",
+    }
+
+
+def test_library_floor_reaches_neither_runners_nor_viz():
+    bad = _floor_violations(GRAPH)
+    assert not bad, "library floor reaching the runner floor or viz: " + "; ".join(bad.values())
+    stale = [m for m in UPWARD_EXCEPTIONS if not any(_is_runner(d) for d in _paths_from(GRAPH, m))]
+    assert not stale, f"no longer reach the runner floor, drop from UPWARD_EXCEPTIONS: {stale}"
+
+
+def _room(mod: str) -> str | None:
+    parts = mod.split(".")
+    return parts[2] if len(parts) > 2 and parts[:2] == ["impctl", "safe_fall"] else None
+
+
+def _room_violations(graph: dict[str, set[str]]) -> list[str]:
+    """Imports between safe-fall rooms that run against their order (back up)."""
+    out = []
+    for mod, deps in sorted(graph.items()):
+        here = _room(mod)
+        if here is None:
+            continue
+        for d in sorted(deps):
+            there = _room(d)
+            if there is None or there == here:
+                continue
+            if here in SAFE_FALL_SIDE_ROOMS:
+                ok = there in SAFE_FALL_SIDE_ROOMS[here]
+            elif there in SAFE_FALL_SIDE_ROOMS or there not in SAFE_FALL_ROOMS:
+                ok = False
+            else:
+                ok = SAFE_FALL_ROOMS.index(there) < SAFE_FALL_ROOMS.index(here)
+            if not ok:
+                out.append(f"{mod} -> {d}")
+    return out
+
+
+def test_the_room_check_fails_on_planted_arrows():
+    planted = {
+        "impctl.safe_fall.limits.a": {"impctl.safe_fall.point_foot.b", "impctl.safe_fall.run"},
+        "impctl.safe_fall.point_foot.b": {"impctl.safe_fall.point_foot.c", "impctl.impulse"},
+        "impctl.safe_fall.ocp.d": {"impctl.safe_fall.library.e"},
+        "impctl.safe_fall.library.e": {"impctl.safe_fall.ocp.d"},
+    }
+    assert _room_violations(planted) == [
+        "impctl.safe_fall.library.e -> impctl.safe_fall.ocp.d",
+        "impctl.safe_fall.limits.a -> impctl.safe_fall.run",
+        "impctl.safe_fall.ocp.d -> impctl.safe_fall.library.e",
+    ]
+
+
+#: Modules a folder of safe_fall/ may hold besides its ``__init__``.
+FOLDER_LIMIT = 12
+
+
+def _crowded_folders(modules: list[str], limit: int = FOLDER_LIMIT) -> dict[str, int]:
+    """Packages holding more than ``limit`` modules (their own ``__init__`` aside)."""
+    count: dict[str, int] = {}
+    for m in modules:
+        pkg = m.rpartition(".")[0]
+        if m not in PACKAGES:
+            count[pkg] = count.get(pkg, 0) + 1
+    return {p: n for p, n in sorted(count.items()) if n > limit}
+
+
+def test_the_folder_check_fails_on_a_planted_crowd():
+    planted = [f"impctl.safe_fall.room.m{i}" for i in range(13)] + ["impctl.safe_fall.run"]
+    assert _crowded_folders(planted) == {"impctl.safe_fall.room": 13}
+    assert _crowded_folders(planted[1:]) == {}
+
+
+def test_safe_fall_folders_stay_small():
+    mods = [m for m in MODULES if m.startswith("impctl.safe_fall.")]
+    assert not _crowded_folders(mods), f"safe_fall folders over {FOLDER_LIMIT} modules"
+
+
+def test_safe_fall_rooms_import_one_way():
+    rooms = {r for m in MODULES if (r := _room(m)) is not None}
+    assert rooms == set(SAFE_FALL_ROOMS) | set(SAFE_FALL_SIDE_ROOMS)
+    bad = _room_violations(GRAPH)
+    assert not bad, f"arrows running back up between safe-fall rooms: {bad}"
+
+
+def _line_counts() -> dict[str, int]:
+    return {m: len(p.read_text(encoding="utf-8").splitlines()) for m, (p, _) in MODULES.items()}
+
+
+def _size_violations(
+    sizes: dict[str, int],
+    debts: dict[str, int] | None = None,
+    big: dict[str, str] | None = None,
+) -> list[str]:
+    """What breaks the line budget: a module over HARD_LIMIT (a debt longer than it was),
+    one over SIZE_LIMIT without a reason, and stale entries of either list."""
+    debts = SIZE_DEBTS if debts is None else debts
+    big = BIG_MODULES if big is None else big
+    out = []
+    for mod, n in sorted(sizes.items()):
+        if n > HARD_LIMIT and mod not in debts:
+            out.append(f"{mod}: {n} lines, over the hard budget of {HARD_LIMIT}")
+        elif n > HARD_LIMIT and n > debts[mod]:
+            out.append(f"{mod}: {n} lines, a known debt that may only shrink (was {debts[mod]})")
+        elif SIZE_LIMIT < n <= HARD_LIMIT and mod not in big:
+            out.append(f"{mod}: {n} lines, over {SIZE_LIMIT} without a reason in BIG_MODULES")
+    out += [
+        f"{m}: {sizes.get(m, 0)} lines now, drop it from SIZE_DEBTS (lower the bar)"
+        for m in debts
+        if sizes.get(m, 0) <= HARD_LIMIT
+    ]
+    out += [
+        f"{m}: no longer over {SIZE_LIMIT}, drop it from BIG_MODULES"
+        for m in big
+        if sizes.get(m, 0) <= SIZE_LIMIT
+    ]
+    return out
+
+
+def test_the_size_check_fails_on_planted_modules():
+    debts, big = {"impctl.old": 900}, {"impctl.mid": "a reason"}
+    ok = {"impctl.old": 900, "impctl.mid": 450, "impctl.small": 120}
+    assert _size_violations(ok, debts, big) == []
+    assert _size_violations({**ok, "impctl.new": 601}, debts, big) == [
+        "impctl.new: 601 lines, over the hard budget of 600"
+    ]
+    assert _size_violations({**ok, "impctl.old": 901}, debts, big) == [
+        "impctl.old: 901 lines, a known debt that may only shrink (was 900)"
+    ]
+    assert _size_violations({**ok, "impctl.small": 401}, debts, big) == [
+        "impctl.small: 401 lines, over 400 without a reason in BIG_MODULES"
+    ]
+    assert _size_violations({**ok, "impctl.old": 580, "impctl.mid": 300}, debts, big) == [
+        "impctl.old: 580 lines, over 400 without a reason in BIG_MODULES",
+        "impctl.old: 580 lines now, drop it from SIZE_DEBTS (lower the bar)",
+        "impctl.mid: no longer over 400, drop it from BIG_MODULES",
+    ]
 
 
 def test_module_sizes():
-    over = {}
-    for mod, (path, _) in MODULES.items():
-        n = len(path.read_text(encoding="utf-8").splitlines())
-        if n > SIZE_LIMIT:
-            over[mod] = n
-    unlisted = sorted(m for m in over if m not in BIG_MODULES)
-    assert not unlisted, f"over {SIZE_LIMIT} lines without a stated reason: {unlisted}"
-    for mod in over:
+    sizes = _line_counts()
+    bad = _size_violations(sizes)
+    assert not bad, "line budget: " + "; ".join(bad)
+    for mod, n in sizes.items():
+        if n <= SIZE_LIMIT:
+            continue
         doc = ast.get_docstring(ast.parse(MODULES[mod][0].read_text(encoding="utf-8"))) or ""
         head = "\n\n".join(doc.split("\n\n")[:2])  # the summary line and the paragraph after it
         assert "Over 400 lines" in head, f"{mod}: reason not at the top of its docstring"
 
 
-def test_every_impctl_error_lives_in_errors():
+_BUILTIN_EXCEPTIONS = {
+    n for n, v in vars(builtins).items() if isinstance(v, type) and issubclass(v, BaseException)
+}
+
+
+def _exception_classes(tree: ast.Module, error_names: set[str]) -> list[str]:
+    """Classes of a module that derive from a built-in exception or an impctl error."""
+    return [
+        node.name
+        for node in ast.walk(tree)
+        if isinstance(node, ast.ClassDef)
+        and any(
+            (getattr(b, "id", None) or getattr(b, "attr", None))
+            in error_names | _BUILTIN_EXCEPTIONS
+            for b in node.bases
+        )
+    ]
+
+
+def test_the_exception_check_fails_on_planted_classes():
+    planted = ast.parse(
+        "class Refused(Exception):\n    pass\n"
+        "class BadOption(errors.StateError):\n    pass\n"
+        "def f():\n    class Local(ValueError):\n        pass\n"
+        "class Plain:\n    pass\n"
+    )
+    assert _exception_classes(planted, {"StateError"}) == ["Refused", "BadOption", "Local"]
+
+
+def test_every_exception_lives_in_errors():
     trees = {m: ast.parse(p.read_text(encoding="utf-8")) for m, (p, _) in MODULES.items()}
     names = {n.name for n in trees["impctl.errors"].body if isinstance(n, ast.ClassDef)}
     assert "ImpctlError" in names
-    found = []
-    for mod, tree in trees.items():
-        if mod == "impctl.errors":
-            continue
-        for node in tree.body:
-            if isinstance(node, ast.ClassDef) and any(
-                (getattr(b, "id", None) or getattr(b, "attr", None)) in names for b in node.bases
-            ):
-                found.append(f"{mod}.{node.name}")
-    assert not found, f"ImpctlError classes outside impctl.errors: {found}"
+    found = [
+        f"{mod}.{name}"
+        for mod, tree in trees.items()
+        if mod != "impctl.errors"
+        for name in _exception_classes(tree, names)
+    ]
+    assert not found, f"exception classes outside impctl.errors: {found}"
 
 
 def test_lazy_public_names_survive_their_same_named_submodules():
@@ -394,13 +640,43 @@ def test_errors_carry_their_data_as_declared_fields():
 
 
 # ------------------------------------------------------------------ typed robot parameters
-#: Modules whose ``robot`` parameters are not annotated yet, with the reason. Annotating them
-#: (``robot: Robot`` under ``TYPE_CHECKING``) makes mypy check their bodies against Robot.
-#: Modules allowed to leave a ``robot`` parameter unannotated, with the reason (none now).
-UNTYPED_ROBOT_MODULES: dict[str, str] = {}
+#: Modules allowed a ``robot`` parameter or field that is unannotated or ``Any``, with the
+#: reason; each fails as stale once the module is typed. Annotating them (``robot: Robot``
+#: under ``TYPE_CHECKING``) makes mypy check their bodies against Robot.
+UNTYPED_ROBOT_MODULES: dict[str, str] = {
+    m: "the swing-up work (controllers, ROA, policies) types these"
+    for m in (
+        "impctl.loop",
+        "impctl.policies",
+        "impctl.robustness",
+        "impctl.roa.build",
+        "impctl.roa.controlled_lagrangian",
+        "impctl.roa.figures",
+        "impctl.roa.ida_pbc",
+        "impctl.roa.lyapunov_linear",
+        "impctl.roa.maps",
+        "impctl.roa.supervisor",
+        "impctl.runners.sweeps",
+        "impctl.runners.swingup",
+        "impctl.swingup.adapt",
+        "impctl.swingup.handover",
+        "impctl.swingup.identify",
+    )
+}
+
+
+def _is_any(annotation: ast.expr | None) -> bool:
+    if annotation is None:
+        return True
+    if isinstance(annotation, ast.Constant):  # a string annotation
+        return str(annotation.value).strip() in ("Any", "typing.Any")
+    return (isinstance(annotation, ast.Name) and annotation.id == "Any") or (
+        isinstance(annotation, ast.Attribute) and annotation.attr == "Any"
+    )
 
 
 def _untyped_robot_params(source: str) -> list[str]:
+    """``robot`` parameters and fields left unannotated or annotated ``Any``."""
     out = []
     for n in ast.walk(ast.parse(source)):
         if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef)):
@@ -408,23 +684,100 @@ def _untyped_robot_params(source: str) -> list[str]:
             out += [
                 f"{n.name}:{n.lineno}"
                 for arg in a.posonlyargs + a.args + a.kwonlyargs
-                if arg.arg == "robot" and arg.annotation is None
+                if arg.arg == "robot" and _is_any(arg.annotation)
+            ]
+        elif isinstance(n, ast.ClassDef):
+            out += [
+                f"{n.name}.robot:{f.lineno}"
+                for f in n.body
+                if isinstance(f, ast.AnnAssign)
+                and isinstance(f.target, ast.Name)
+                and f.target.id == "robot"
+                and _is_any(f.annotation)
             ]
     return out
 
 
+def test_the_robot_annotation_check_fails_on_planted_cases():
+    planted = (
+        "def f(robot, q): pass\n"
+        "def g(robot: Robot): pass\n"
+        "def h(robot: Any = None): pass\n"
+        "def k(*, robot: 'Any'): pass\n"
+        "class C:\n    robot: typing.Any\n    other: Any\n"
+        "class D:\n    robot: Robot\n"
+    )
+    assert _untyped_robot_params(planted) == ["f:1", "h:3", "k:4", "C.robot:6"]
+
+
 def test_robot_parameters_are_annotated():
-    assert _untyped_robot_params("def f(robot, q): pass\ndef g(robot: Robot): pass") == ["f:1"]
     found = {
         mod: hits
         for mod, (path, _) in MODULES.items()
         if mod not in UNTYPED_ROBOT_MODULES
         and (hits := _untyped_robot_params(path.read_text(encoding="utf-8")))
     }
-    assert not found, f"unannotated robot parameters: {found}"
+    assert not found, f"robot parameters unannotated or Any (annotate them Robot): {found}"
     done = [
         m
         for m in UNTYPED_ROBOT_MODULES
         if not _untyped_robot_params(MODULES[m][0].read_text(encoding="utf-8"))
     ]
     assert not done, f"annotated now, drop from UNTYPED_ROBOT_MODULES: {done}"
+
+
+# ------------------------------------------------------------------ one angle wrap
+#: Hand-written angle wraps, ``(x + π) % (2π) − π`` or ``np.mod(x, 2π)``, allowed outside
+#: :mod:`impctl.angles`, with the reason; each fails as stale once the module has none.
+ANGLE_WRAP_EXCEPTIONS = {
+    "impctl.gait.solve": "the swing links kept near π, in [0, 2π) (not the [−π, π) wrap)",
+    "impctl.robustness": "the swing-up work moves it to impctl.angles.wrap_angle",
+    "impctl.swingup.adapt": "the swing-up work moves it to impctl.angles.wrap_angle",
+    "impctl.swingup.staged": "the swing-up work moves it to impctl.angles.wrap_angle",
+    "impctl.swingup.xin_kaneda": "the swing-up work moves it to impctl.angles.wrap_angle",
+}
+_WRAP = re.compile(
+    r"%\s*\(?\s*2(\.0)?\s*\*\s*(np|math)\.pi|%\s*(math\.tau|_?TWO_PI)"
+    r"|np\.(mod|remainder|fmod)\([^)]*(2(\.0)?\s*\*\s*(np|math)\.pi|math\.tau)"
+)
+
+
+def _angle_wraps(source: str) -> list[int]:
+    """Lines of ``source`` that wrap an angle by hand (comments and docstrings aside)."""
+    lines = source.splitlines()
+    strings = {
+        i
+        for node in ast.walk(ast.parse(source))
+        if isinstance(node, ast.Constant) and isinstance(node.value, str)
+        for i in range(node.lineno, (node.end_lineno or node.lineno) + 1)
+    }
+    return [
+        i
+        for i, line in enumerate(lines, 1)
+        if i not in strings and _WRAP.search(line.split("#")[0])
+    ]
+
+
+def test_the_angle_wrap_check_fails_on_planted_wraps():
+    planted = (
+        "d = (x + np.pi) % (2 * np.pi) - np.pi\n"
+        "e = np.mod(q, 2.0 * math.pi)\n"
+        "f = (x + math.pi) % math.tau - math.pi\n"
+        "g = wrap_angle(x)  # not (x + np.pi) % (2 * np.pi)\n"
+        '"""(x + np.pi) % (2 * np.pi) in a docstring"""\n'
+        "h = np.mod(t - t0, delta)\n"
+    )
+    assert _angle_wraps(planted) == [1, 2, 3]
+
+
+def test_angles_are_wrapped_in_one_place():
+    found = {
+        mod: hits
+        for mod, (path, _) in MODULES.items()
+        if mod not in ANGLE_WRAP_EXCEPTIONS
+        and mod != "impctl.angles"
+        and (hits := _angle_wraps(path.read_text(encoding="utf-8")))
+    }
+    assert not found, f"angles wrapped by hand (use impctl.angles.wrap_angle): {found}"
+    stale = [m for m in ANGLE_WRAP_EXCEPTIONS if not _angle_wraps(MODULES[m][0].read_text("utf-8"))]
+    assert not stale, f"no hand-written wrap left, drop from ANGLE_WRAP_EXCEPTIONS: {stale}"
