@@ -39,6 +39,7 @@ if TYPE_CHECKING:
 from impctl.safe_fall.library.builders import (
     DEFAULT_SAMPLES,
     default_library,
+    default_library_and_planner,
     range_library,
     region_library,
 )
@@ -207,7 +208,11 @@ def run_safe_fall(
     if change_deg is None and library is None:
         raise LibraryError("give a change of direction or a library")
     opts = SimOptions(impulses=realisation, gain=gain, rtol=1e-10, atol=1e-10)
-    psi_def, qA, vA = default_fall_direction(robot, q0, v0)
+    # one planner without a library (the default fall, the nominal fall, the limits' check)
+    # and one on the library: each built once, the default fall computed once
+    shooter = SafeFallPlanner(robot)
+    fall = default_fall_direction(robot, q0, v0, shooter)
+    psi_def, qA, vA = fall
     wl_opts: dict[str, Any] = {
         "torque_factor": torque_factor,
         "impulse_duration": impulse_duration,
@@ -217,14 +222,15 @@ def run_safe_fall(
         # refuse a target outside the range reachable within the limits before building a
         # library (whose nominal fall uses the unconstrained Newton correction)
         plan_within_limits(
-            SafeFallPlanner(robot),
+            shooter,
             qA,
             vA,
             wrap_angle(psi_def + math.radians(change_deg)),
             **wl_opts,
         )
+    planner: SafeFallPlanner | None = None
     if library is None:
-        library = default_library(
+        library, planner = default_library_and_planner(
             robot,
             q0,
             v0,
@@ -233,6 +239,9 @@ def run_safe_fall(
             workers=workers,
             progress=progress,
             cache=cache,
+            lookup=lookup,
+            planner=shooter,
+            default_fall=fall,
         )
     _check_initial_state(library, q0, v0)
     if library.is_range:
@@ -256,7 +265,8 @@ def run_safe_fall(
         )
     else:
         target = library.target_psi
-    planner = SafeFallPlanner(robot, library, lookup=lookup)
+    if planner is None:
+        planner = SafeFallPlanner(robot, library, lookup=lookup)
     planner.request(target)  # a request the library does not serve: one line, before anything
     info: dict[str, Any] = {}
 

@@ -108,6 +108,61 @@ def default_library(
     The sampling boxes are centred on the nominal fall solved by shooting
     (:func:`~impctl.safe_fall.point_foot.nominal.nominal_fall`).
     """
+    lib, _ = default_library_and_planner(
+        robot,
+        q0,
+        v0,
+        change_deg,
+        samples=samples,
+        workers=workers,
+        scheduler=scheduler,
+        progress=progress,
+        cache=cache,
+        rng_seed=rng_seed,
+    )
+    return lib
+
+
+def default_library_and_planner(
+    robot: Robot,
+    q0: FloatArray,
+    v0: FloatArray,
+    change_deg: float,
+    *,
+    samples: tuple[int, int] = DEFAULT_SAMPLES,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: bool = False,
+    cache: bool = True,
+    rng_seed: int = 0,
+    lookup: str = "planes",
+    planner: SafeFallPlanner | None = None,
+    default_fall: tuple[float, FloatArray, FloatArray] | None = None,
+) -> tuple[Library, SafeFallPlanner]:
+    """:func:`default_library` and the planner on it, each built once.
+
+    The planner on the library (``lookup``) is the one that fits its tangent planes before it
+    is cached, so a run does not build a second one to fit them.
+
+    Args:
+        robot: The robot.
+        q0: Initial configuration [rad].
+        v0: Initial velocity [rad/s].
+        change_deg: The change of direction from the default fall [deg].
+        samples: Floor states and braking velocities of the library.
+        workers: Worker processes (default: up to 2).
+        scheduler: A Dask scheduler address, if any.
+        progress: A progress bar on stderr.
+        cache: Reuse / store the library in the user's cache directory.
+        rng_seed: Seed of the Sobol scramble.
+        lookup: The look-up of the planner on the library.
+        planner: A planner without a library for the nominal fall (default: a new one).
+        default_fall: The default fall from (q0, v0), if already computed
+            (:func:`~impctl.safe_fall.point_foot.nominal.default_fall_direction`).
+
+    Raises:
+        LibraryError: The library came out empty.
+    """
     path = (
         cache_dir()
         / "safe_fall"
@@ -119,14 +174,15 @@ def default_library(
         cached = False
     if cached:
         try:
-            return load_library(path, robot)
+            lib = load_library(path, robot)
+            return lib, SafeFallPlanner(robot, lib, lookup=lookup)
         except LibraryError as exc:  # damaged or stale entry: heal it (rebuild, replace)
             warnings.warn(
                 f"ignoring the cached library {path} ({exc}); rebuilding it",
                 RuntimeWarning,
                 stacklevel=2,
             )
-    nf = nominal_fall(robot, q0, v0, change_deg)
+    nf = nominal_fall(robot, q0, v0, change_deg, planner=planner, default_fall=default_fall)
     spec = _spec_around(
         nf,
         samples,
@@ -145,7 +201,10 @@ def default_library(
             f"the library for {robot.name} came out empty: no sampled floor state falls back to "
             "phi_A; widen the [safe_fall] sampling ranges or raise --samples"
         )
-    attach_planes(robot, lib)  # the look-up's tangent planes travel with the library
+    # the look-up's tangent planes travel with the library: the planner fits them into it
+    on_library = SafeFallPlanner(robot, lib, lookup=lookup)
+    if lookup != "planes":
+        attach_planes(robot, lib)
     if cache:
         try:
             lib.save(path)
@@ -156,7 +215,7 @@ def default_library(
                 RuntimeWarning,
                 stacklevel=2,
             )
-    return lib
+    return lib, on_library
 
 
 def range_library(

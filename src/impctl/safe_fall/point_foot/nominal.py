@@ -40,10 +40,20 @@ class NominalFall:
 
 
 def default_fall_direction(
-    robot: Robot, q0: FloatArray, v0: FloatArray
+    robot: Robot, q0: FloatArray, v0: FloatArray, planner: SafeFallPlanner | None = None
 ) -> tuple[float, FloatArray, FloatArray]:
-    """ψ at the floor for the uncontrolled (zero-torque) fall, and the state at φ̄_A."""
-    planner = SafeFallPlanner(robot)
+    """ψ at the floor for the uncontrolled (zero-torque) fall, and the state at φ̄_A.
+
+    Args:
+        robot: The robot.
+        q0: Initial configuration [rad].
+        v0: Initial velocity [rad/s].
+        planner: A planner of ``robot`` whose flows to use (default: a new one).
+
+    Raises:
+        UnreachableTargetError: The fall does not reach φ̄_A within t_detect, or φ̄_E.
+    """
+    planner = SafeFallPlanner(robot) if planner is None else planner
     a = planner.flow.to_phi(q0, v0, planner.phi_A, t_max=planner.settings.t_detect)
     if a is None:
         raise UnreachableTargetError(
@@ -56,10 +66,29 @@ def default_fall_direction(
     return planner.flow.psi(e.q), a.q, a.v
 
 
-def nominal_fall(robot: Robot, q0: FloatArray, v0: FloatArray, change_deg: float) -> NominalFall:
-    """Solve the nominal fall for a change of direction (shooting from the state at A)."""
-    planner = SafeFallPlanner(robot)
-    psi_def, qA, vA = default_fall_direction(robot, q0, v0)
+def nominal_fall(
+    robot: Robot,
+    q0: FloatArray,
+    v0: FloatArray,
+    change_deg: float,
+    *,
+    planner: SafeFallPlanner | None = None,
+    default_fall: tuple[float, FloatArray, FloatArray] | None = None,
+) -> NominalFall:
+    """Solve the nominal fall for a change of direction (shooting from the state at A).
+
+    Args:
+        robot: The robot.
+        q0: Initial configuration [rad].
+        v0: Initial velocity [rad/s].
+        change_deg: The change of direction from the default fall [deg].
+        planner: A planner of ``robot`` to shoot with (default: a new one).
+        default_fall: :func:`default_fall_direction` of (q0, v0), if already computed.
+    """
+    planner = SafeFallPlanner(robot) if planner is None else planner
+    if default_fall is None:
+        default_fall = default_fall_direction(robot, q0, v0, planner)
+    psi_def, qA, vA = default_fall
     target = wrap_angle(psi_def + math.radians(change_deg))
     vp, shot, _, _ = planner.refine(qA, vA, target)
     if shot.q_E is None or shot.v_E is None or shot.v_C is None:
