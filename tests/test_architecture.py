@@ -781,3 +781,69 @@ def test_angles_are_wrapped_in_one_place():
     assert not found, f"angles wrapped by hand (use impctl.angles.wrap_angle): {found}"
     stale = [m for m in ANGLE_WRAP_EXCEPTIONS if not _angle_wraps(MODULES[m][0].read_text("utf-8"))]
     assert not stale, f"no hand-written wrap left, drop from ANGLE_WRAP_EXCEPTIONS: {stale}"
+
+
+# ------------------------------------------------------------------ one default per parameter
+#: Runner modules that still read parameters as ``params.get(key, literal)`` (a default stated
+#: beside its declaration), with the reason; each fails as stale once it has none.
+PARAM_DEFAULT_DEBTS = {
+    "impctl.runners.swingup": "the swing-up work moves it to ParamValues",
+    "impctl.runners.sweeps": "the swing-up work moves it to ParamValues",
+}
+
+
+def _literal_defaults(source: str) -> list[str]:
+    """``X.get("key", default)`` calls with a default other than None (``key:line``)."""
+    return [
+        f"{node.args[0].value}:{node.lineno}"
+        for node in ast.walk(ast.parse(source))
+        if isinstance(node, ast.Call)
+        and isinstance(node.func, ast.Attribute)
+        and node.func.attr == "get"
+        and len(node.args) == 2
+        and isinstance(node.args[0], ast.Constant)
+        and isinstance(node.args[0].value, str)
+        and not (isinstance(node.args[1], ast.Constant) and node.args[1].value is None)
+    ]
+
+
+def test_the_default_check_fails_on_planted_reads():
+    planted = (
+        "t = float(params.get('t_end', 20.0))\n"
+        "m = metrics.get('x')\n"
+        "w = params.get('window', None)\n"
+        "n = srch.get('delta_n', N)\n"
+        "v = values.number('t_end')\n"
+    )
+    assert sorted(_literal_defaults(planted)) == ["delta_n:4", "t_end:1"]
+
+
+def _declares_params(path: Path) -> bool:
+    """Whether a module declares its runners' parameters (``SCENARIO_PARAMS = ...``)."""
+    return any(
+        isinstance(n, (ast.Assign, ast.AnnAssign))
+        and any(
+            getattr(t, "id", None) == "SCENARIO_PARAMS"
+            for t in (n.targets if isinstance(n, ast.Assign) else [n.target])
+        )
+        for n in ast.parse(path.read_text(encoding="utf-8")).body
+    )
+
+
+def test_runners_read_each_default_from_its_declaration():
+    runners = [
+        m for m in MODULES if m.startswith("impctl.runners.") and m != "impctl.runners.params"
+    ]
+    reading = [m for m in runners if _declares_params(MODULES[m][0]) or m.endswith("roa_map")]
+    assert {"impctl.runners.roa", "impctl.runners.safe_fall", "impctl.runners.iot"} <= set(reading)
+    found = {
+        m: hits
+        for m in reading
+        if m not in PARAM_DEFAULT_DEBTS
+        and (hits := _literal_defaults(MODULES[m][0].read_text(encoding="utf-8")))
+    }
+    assert not found, f"defaults stated beside their declarations (use ParamValues): {found}"
+    stale = [
+        m for m in PARAM_DEFAULT_DEBTS if not _literal_defaults(MODULES[m][0].read_text("utf-8"))
+    ]
+    assert not stale, f"no literal defaults left, drop from PARAM_DEFAULT_DEBTS: {stale}"

@@ -25,17 +25,16 @@ from impctl.gait.swb_gait import (
 )
 from impctl.gait.three_link import no_gait_evidence
 from impctl.robot.loading import load_robot
+from impctl.runners.params import ParamValues
 from impctl.runners.scenario import RunResult, Scenario
 
 __all__ = ["run_swb_gait", "run_biped3_no_gait", "run_five_dof_gait"]
 
 
-def _get(params: Mapping[str, Any], key: str, default: Any = None) -> Any:
+def _get(params: Mapping[str, Any], key: str) -> Any:
     if key in params:
         return params[key]
-    if default is None:
-        raise ScenarioError(f"scenario parameter {key!r} is missing")
-    return default
+    raise ScenarioError(f"scenario parameter {key!r} is missing")
 
 
 def _tag(A: float) -> str:
@@ -47,7 +46,7 @@ def run_swb_gait(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
     robot = load_robot(scenario.robot or "swb_ch7")
     # Torso COM: "appendix_b" = the URDF (Appendix B with Table 7.1: l_t - d_t from the hip), or
     # a distance from the hip [m] (d_t = 0.307 m is the reading that reproduces Fig. 7.3).
-    com = params.get("torso_com_from_hip", "appendix_b")
+    com = ParamValues(params, SCENARIO_PARAMS["run_swb_gait"]).value("torso_com_from_hip")
     if com != "appendix_b":
         if isinstance(com, bool) or not isinstance(com, (int, float)) or not 0.0 < com < 1.0:
             raise ScenarioError(
@@ -158,7 +157,9 @@ def run_five_dof_gait(params: Mapping[str, Any], scenario: Scenario) -> RunResul
     elif kind == "two_step":
         robot2 = (
             interchanged_robot(robot)
-            if bool(_get(params, "interchange_parameters", False))
+            if ParamValues(params, SCENARIO_PARAMS["run_five_dof_gait"]).flag(
+                "interchange_parameters"
+            )
             else robot
         )
         design = design_two_step(

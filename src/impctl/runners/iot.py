@@ -25,6 +25,7 @@ from impctl.iot.stabilise import pole_placement_gain
 from impctl.iot.switched_input import piecewise_constant_response
 from impctl.iot.tracking import IOTSimulation, design_iot, interval_map, simulate_iot
 from impctl.iot.zero_shift import de_transfer_function_repeated
+from impctl.runners.params import ParamValues
 from impctl.runners.scenario import RunResult, Scenario
 
 __all__ = ["run_example_8_2_1", "run_table_8_1", "run_iot"]
@@ -83,9 +84,10 @@ def run_example_8_2_1(params: Mapping[str, Any], scenario: Scenario) -> RunResul
     de_tf = discrete_equivalent_tf(_get(params, "num"), _get(params, "den"), delta, p)
     # the common factor (s+1) of Eq. (8.8) stays a DE zero at -1 (zero residue); report the other
     moved = [z for z in de_tf.zeros if abs(z + 1.0) > 1e-6]
-    periods = int(params.get("periods", 10))
-    sps = int(params.get("samples_per_segment", 20))
-    x0 = np.asarray(params.get("x0", [0.0] * a.shape[0]), dtype=float)
+    pv = ParamValues(params, SCENARIO_PARAMS["run_example_8_2_1"])
+    periods = pv.integer("periods")
+    sps = pv.integer("samples_per_segment")
+    x0 = np.asarray(pv.value("x0") if pv.given("x0") else np.zeros(a.shape[0]), dtype=float)
     breaks = np.sort(
         np.concatenate([np.arange(periods + 1) * delta, np.arange(periods) * delta + p * delta])
     )
@@ -252,34 +254,33 @@ def run_iot(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
     delta, p = float(_get(params, "delta")), float(_get(params, "p"))
     k = None
     notes: list[str] = []
-    if params.get("stabilise", False):
-        sp = params.get("stabilising_poles")
+    pv = ParamValues(params, SCENARIO_PARAMS["run_iot"])
+    if pv.flag("stabilise"):
+        sp = pv.value("stabilising_poles")
         k = pole_placement_gain(a, b, None if sp is None else _complex_list(sp))
     design = design_iot(a, b, c, delta, p, _complex_list(_get(params, "tracking_poles")), K=k)
     de = design.de
     real, quad = _factors(de.zeros)
     reference = make_reference(dict(_get(params, "reference")))
     sim = simulate_iot(design, reference, float(_get(params, "t_final")))
-    t_tr = float(params.get("t_transient", 0.0))
+    t_tr = pv.number("t_transient")
     sel = sim.t_switch >= t_tr - 1e-12
     err = np.abs(sim.switch_error[sel])
     eta_norm = np.linalg.norm(sim.eta, axis=1)
     half = sim.t >= 0.5 * sim.t[-1]
     rho_psi = float(np.max(np.abs(np.linalg.eigvals(interval_map(design)))))
     identity = np.abs(sim.switch_error[1:] - (sim.e_mp - sim.e_avg))
-    srch = dict(params.get("search", {}))
+    srch = pv.table("search")
     search = search_switching_parameters(
         a,
         b,
         c,
         deltas=np.linspace(
-            float(srch.get("delta_min", 0.05)),
-            float(srch.get("delta_max", 2.0)),
-            int(srch.get("delta_n", 40)),
+            srch.number("delta_min"),
+            srch.number("delta_max"),
+            srch.integer("delta_n"),
         ),
-        ps=np.linspace(
-            float(srch.get("p_min", 0.05)), float(srch.get("p_max", 0.95)), int(srch.get("p_n", 19))
-        ),
+        ps=np.linspace(srch.number("p_min"), srch.number("p_max"), srch.integer("p_n")),
         K=design.K,
     )
     zoh = compare_zoh_de(a - b @ design.K, b, c, delta, p)
@@ -316,7 +317,7 @@ def run_iot(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
         "zoh_minimum_phase": zoh.zoh_minimum_phase,
     }
     notes.append("Theorem 8.4.1(b) holds as e_o = ē_o − ē_ya with ē_ya = ȳ − ȳ_a of Lemma 8.4.1")
-    title = str(params.get("title", scenario.title))
+    title = str(pv.text("title") if pv.given("title") else scenario.title)
     return RunResult(metrics=metrics, plot=_iot_plot(sim, title), notes=notes + search.notes)
 
 

@@ -27,8 +27,11 @@ unbounded.
 
 The TOML ``[params]`` table and every ``--set`` override are checked with :func:`validate`:
 unknown keys, wrong types, wrong lengths and values out of range are refused with one line
-naming the key, the value and what is valid. The declaration's ``default`` documents the value
-the runner uses when the scenario file does not give the key; ``required`` keys must be given.
+naming the key, the value and what is valid. The declaration's ``default`` is the value the
+runner uses when the scenario file does not give the key, and the only place it is stated: a
+runner reads its parameters through :class:`ParamValues`, typed by their declared kind
+(``values.number("t_end")``), never as ``params.get(key, literal)``; ``required`` keys must be
+given.
 ``impctl run SCENARIO --help-params`` prints the table (:func:`format_params`), and
 ``docs/scenario-parameters.md`` is generated from the same declarations (:func:`markdown`).
 """
@@ -45,6 +48,7 @@ from impctl.errors import ScenarioError
 
 __all__ = [
     "Param",
+    "ParamValues",
     "validate",
     "declaration_for",
     "format_params",
@@ -77,7 +81,8 @@ class Param:
             tables`` (``any``: free text/notes the runner only copies into the report).
         unit: Physical unit (documentation; e.g. ``"s"``, ``"rad"``, ``"deg/s"``).
         doc: One-line description with the seed's equation where one applies.
-        default: Value the runner uses when the key is absent (documentation only).
+        default: Value the runner uses when the key is absent: the one place it is stated
+            (a runner reads it through :class:`ParamValues`).
         required: The scenario file must give the key.
         lo: Smallest allowed value of every number in the value (None: unbounded below).
         hi: Largest allowed value of every number (None: unbounded above).
@@ -286,6 +291,61 @@ def validate(params: Mapping[str, Any], decl: Sequence[Param], scenario: str) ->
                 f"scenario {scenario!r}: required parameter {p.name!r} is "
                 "missing (see --help-params)"
             )
+
+
+class ParamValues:
+    """A runner's ``[params]`` read through its declaration: the given value or the default.
+
+    Each accessor returns the value of a declared key, typed by its kind; a key the scenario
+    does not give has its declaration's ``default``. Reading an undeclared key, or a key
+    through the accessor of another kind, is a runner's bug and raises.
+
+    Args:
+        params: The scenario's ``[params]`` (validated by :func:`validate`).
+        decl: The runner's declaration.
+    """
+
+    def __init__(self, params: Mapping[str, Any], decl: Sequence[Param]) -> None:
+        self._params = params
+        self._decl = {p.name: p for p in decl}
+
+    def _value(self, key: str, kinds: tuple[str, ...]) -> Any:
+        p = self._decl.get(key)
+        if p is None:
+            raise ScenarioError(f"parameter {key!r} is not declared by this runner")
+        if p.kind not in kinds:
+            raise ScenarioError(f"parameter {key!r} is declared {p.kind}, read as {kinds[0]}")
+        return self._params[key] if key in self._params else p.default
+
+    def given(self, key: str) -> bool:
+        """Whether the scenario gives ``key`` (rather than its default)."""
+        return key in self._params
+
+    def number(self, key: str) -> float:
+        """A ``float`` parameter."""
+        return float(self._value(key, ("float", "int")))
+
+    def integer(self, key: str) -> int:
+        """An ``int`` parameter."""
+        return int(self._value(key, ("int",)))
+
+    def flag(self, key: str) -> bool:
+        """A ``bool`` parameter."""
+        return bool(self._value(key, ("bool",)))
+
+    def text(self, key: str) -> str | None:
+        """A ``str`` parameter (None where its default is None)."""
+        v = self._value(key, ("str",))
+        return None if v is None else str(v)
+
+    def value(self, key: str) -> Any:
+        """A parameter of any other kind (a list, a table), or None where its default is."""
+        return self._value(key, tuple(_KINDS))
+
+    def table(self, key: str) -> ParamValues:
+        """A ``table`` parameter, read through the declaration of its fields."""
+        given = self._value(key, ("table",))
+        return ParamValues(given or {}, self._decl[key].fields)
 
 
 def declaration_for(runner: str) -> tuple[Param, ...] | None:

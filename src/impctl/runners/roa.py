@@ -29,6 +29,7 @@ from impctl.errors import ScenarioError, SimulationError
 from impctl.roa.build import build_constraints, build_stabilizer
 from impctl.roa.supervisor import RoaSupervisor, SearchOptions
 from impctl.robot.loading import load_robot
+from impctl.runners.params import ParamValues
 from impctl.runners.scenario import RunResult, Scenario
 from impctl.simulate import simulate
 from impctl.trajectory import Trajectory
@@ -65,27 +66,28 @@ def _max_h(cons, tr: Trajectory | None) -> float:
 
 def run_roa(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
     """Run one Chapter 4 case: baseline and supervised (module docstring lists the metrics)."""
-    robot_name = params.get("robot", scenario.robot)
+    p = ParamValues(params, SCENARIO_PARAMS["run_roa"])
+    robot_name = p.text("robot") if p.given("robot") else scenario.robot
     if not robot_name:
         raise ScenarioError(f"scenario {scenario.name!r} names no robot")
     robot = load_robot(str(robot_name))
     st = build_stabilizer(robot, params)
     cons = build_constraints(robot, params)
     q0, v0 = robot.check_state(params["q0"], params["v0"])
-    t_end = float(params.get("t_end", 20.0))
-    search = SearchOptions(**params.get("search", {}))
+    t_end = p.number("t_end")
+    search = SearchOptions(**(p.value("search") or {}))
     common: dict[str, Any] = dict(
         constraints=cons,
         options=search,
-        divergence_level=float(params.get("divergence_level", 1e4)),
-        vdot_trigger=float(params.get("vdot_trigger", 0.0)),
-        retry_interval=float(params.get("retry_interval", 0.05)),  # [s], Remark 4.3.1
+        divergence_level=p.number("divergence_level"),
+        vdot_trigger=p.number("vdot_trigger"),
+        retry_interval=p.number("retry_interval"),  # [s], Remark 4.3.1
     )
     base_sup = RoaSupervisor(robot, st, impulses=False, **common)
     base, base_status = _simulate(robot, base_sup, q0, v0, t_end)
     sup = RoaSupervisor(robot, st, impulses=True, **common)
     traj, status = _simulate(robot, sup, q0, v0, t_end)
-    tol_v = float(params.get("stabilized_V_tol", 1e-6))
+    tol_v = p.number("stabilized_V_tol")
     h_tol = 1e-6
     base_h = _max_h(cons, base)
     sup_h = _max_h(cons, traj)
@@ -118,16 +120,16 @@ def run_roa(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
             st.V(e.q, e.v_plus) < st.V(e.q, e.v_minus) and st.Vdot(e.q, e.v_plus) < 0
             for e in events
         )
-    window = params.get("seed_window_s")
+    window = p.value("seed_window_s")
     if window is not None:
         lo, hi = float(window[0]), float(window[1])
-        r = float(params.get("window_rtol", 0.10))
+        r = p.number("window_rtol")
         later = [e.t for e in events if e.t > 1e-3]
         metrics["later_impulses_in_window"] = bool(later) and all(
             lo * (1 - r) <= t <= hi * (1 + r) for t in later
         )
-    notes = list(params.get("notes", []))
-    plane = bool(params.get("velocity_plane", False))
+    notes = list(p.value("notes") or [])
+    plane = p.flag("velocity_plane")
 
     def plot(path: Path) -> None:
         from impctl.roa.figures import plot_run, plot_velocity_plane

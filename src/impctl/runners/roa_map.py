@@ -37,15 +37,20 @@ def spec_from_scenario(name_or_path: str, **overrides: Any) -> dict[str, Any]:
             f"scenario {sc.name!r} is not a region-of-attraction case (runner {sc.runner}); "
             "use a roa_* scenario"
         )
+    from impctl.runners.params import ParamValues
+    from impctl.runners.roa import SCENARIO_PARAMS
+
     p = dict(sc.params)
+    pv = ParamValues(p, SCENARIO_PARAMS["run_roa"])
+    robot = str(pv.text("robot") if pv.given("robot") else sc.robot)
     if "q_eq" not in p:  # Sec. 4.5 stabilisers: the equilibrium is the seed's origin
-        p["q_eq"] = (seed_origin(str(p.get("robot", sc.robot))) + 0.0).tolist()
+        p["q_eq"] = (seed_origin(robot) + 0.0).tolist()
     spec: dict[str, Any] = {
-        "robot": str(p.get("robot", sc.robot)),
+        "robot": robot,
         "params": p,
-        "t_end": float(p.get("t_end", 20.0)),
-        "divergence_level": float(p.get("divergence_level", 1e4)),
-        "stabilized_V_tol": float(p.get("stabilized_V_tol", 1e-6)),
+        "t_end": pv.number("t_end"),
+        "divergence_level": pv.number("divergence_level"),
+        "stabilized_V_tol": pv.number("stabilized_V_tol"),
         "scenario": sc.name,
     }
     if "search" in p:

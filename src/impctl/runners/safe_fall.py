@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from impctl.robot.loading import load_robot
+from impctl.runners.params import ParamValues
 from impctl.runners.scenario import RunResult, Scenario
 from impctl.safe_fall.run import run_safe_fall
 
@@ -20,17 +21,18 @@ def _round(x: float | None) -> float | None:
 
 def run_safe_fall_scenario(params: Mapping[str, Any], scenario: Scenario) -> RunResult:
     """The three falls of Sec. 5.5 from ``q0``/``v0`` (radians, URDF order)."""
-    robot = load_robot(scenario.robot or params.get("robot", "humanoid7"))
+    p = ParamValues(params, SCENARIO_PARAMS["run_safe_fall_scenario"])
+    robot = load_robot(scenario.robot or str(p.text("robot")))
     q0 = np.asarray(params["q0"], float)
     v0 = np.asarray(params["v0"], float)
-    samples = tuple(int(x) for x in params.get("samples", (128, 16)))
+    samples = tuple(int(x) for x in p.value("samples"))
     run = run_safe_fall(
         robot,
         q0,
         v0,
         change_deg=float(params["change_deg"]),
-        refine=bool(params.get("refine", True)),
-        realisation=str(params.get("realisation", "ideal")),
+        refine=p.flag("refine"),
+        realisation=str(p.text("realisation")),
         samples=samples,  # type: ignore[arg-type]
     )
     m = dict(run.metrics)
