@@ -68,10 +68,6 @@ BIG_MODULES = {
     "impctl.safe_fall.floor.validate": (
         "one contact-engine replay and the validation that drives it share the contact model"
     ),
-    "impctl.safe_fall.limits.within_limits": (
-        "the solve of one request (SQP starts, range fallback, bisection, polish) and the "
-        "messages of each way it fails"
-    ),
     "impctl.simulate": (
         "the hybrid simulator's event loop (flows, guards, resets, both time directions) is "
         "one unit"
@@ -431,10 +427,16 @@ def test_the_size_check_fails_on_planted_modules():
     ]
 
 
+#: The length of BIG_MODULES when the budget was set: the list may only shrink (lower this
+#: number with it; raising it is a decision for review, not a way around the check).
+BIG_MODULES_MAX = 20
+
+
 def test_module_sizes():
     sizes = _line_counts()
     bad = _size_violations(sizes)
     assert not bad, "line budget: " + "; ".join(bad)
+    assert len(BIG_MODULES) <= BIG_MODULES_MAX, "the list of modules over 400 lines grew"
     for mod, n in sizes.items():
         if n <= SIZE_LIMIT:
             continue

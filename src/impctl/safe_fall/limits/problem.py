@@ -11,10 +11,13 @@ the boxes on x give the bounds, the others their rows, and the problem stacks th
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from impctl.angles import wrap_angle
 from impctl.errors import SimulationError, StateError, UnreachableTargetError
 from impctl.impulse import impulse_vector, jump_from_active_velocities, partition
 from impctl.safe_fall.limits.friction_cone import ContactLimits, FrictionCone
@@ -29,7 +32,7 @@ from impctl.safe_fall.limits.joint_limits import (
 from impctl.safe_fall.point_foot.online import SafeFallPlanner, Shot
 from impctl.safe_fall.point_foot.shooting import fd_jacobian
 
-__all__ = ["FEAS_TOL", "WithinLimitsProblem"]
+__all__ = ["FEAS_TOL", "WithinLimitsProblem", "WithinLimitsResult", "result_at"]
 
 FloatArray = NDArray[np.float64]
 
@@ -254,3 +257,91 @@ class WithinLimitsProblem:
     def until_deg(self) -> float:
         """The lean angle up to which the fall must stay in the friction cone [deg]."""
         return math.degrees(self.cone.until) if self.cone is not None else math.nan
+
+
+@dataclass
+class WithinLimitsResult:
+    """The first impulse set chosen within the limits.
+
+    Attributes:
+        v_plus: Velocity after the first impulse set, shape (n,).
+        shot: The forward shot from it (ψ_E, state at C, after braking, on the floor).
+        psi_deg: Achieved fall direction ψ_E [deg].
+        error_deg: ψ_E − ψ* [deg] (wrapped).
+        ratios: Largest |value| / limit of each constraint group: ``post_impulse`` (|v_a⁺|/v̄),
+            ``first_jump`` (|v_a⁺ − v_a⁻|/v̄),
+            ``at_C`` (|v_a,C|/v̄ = braking jump / v̄), ``impulse`` (|Ī|/budget of the first set),
+            ``braking_impulse`` (|Ī| at C / budget).
+        iterations: SQP iterations (plus bisection steps, if used).
+        feasible: Every limit holds (ratios ≤ 1 + 1e-6) and |error| < tol.
+        method: "sqp" or "sqp+bisection".
+        impulse: Active impulses of the first set Ī [N·m·s].
+        impulse_budget: c · τ̄ · Δt [N·m·s].
+        range_deg: The reachable range of ψ_E − ψ_ref [deg], if it was computed.
+        history_deg: ψ_E after each SQP iteration [deg].
+        contact_info: With :class:`ContactLimits`: the required friction of the first and
+            braking pivot impulses and the largest along the sampled fall (``path``), the
+            sampled lean angles [deg] and the sole's lowest height above the floor [m].
+    """
+
+    v_plus: FloatArray
+    shot: Shot
+    psi_deg: float
+    error_deg: float
+    ratios: dict[str, float]
+    iterations: int
+    feasible: bool
+    method: str = "sqp"
+    impulse: FloatArray | None = None
+    impulse_budget: FloatArray | None = None
+    range_deg: tuple[float, float] | None = None
+    history_deg: list[float] = field(default_factory=list)
+    contact_info: dict[str, Any] | None = None
+
+    @property
+    def max_ratio(self) -> float:
+        """Largest limit ratio over all groups."""
+        return max(self.ratios.values())
+
+
+def result_at(
+    prob: WithinLimitsProblem,
+    x: FloatArray,
+    psi_target: float,
+    tol_deg: float,
+    it: int,
+    method: str,
+    hist: list[float],
+    rng: tuple[float, float] | None = None,
+) -> WithinLimitsResult:
+    """The result at x: its shot, ratios, impulses and, with a friction cone, its contact info."""
+    shot, y = prob.evaluate(x)
+    psi = math.degrees(shot.psi_E) if shot.ok else math.nan
+    err = math.degrees(wrap_angle(shot.psi_E - psi_target)) if shot.ok else math.nan
+    ok = prob.feasible(x, y) and abs(err) < tol_deg
+    info = None
+    if prob.contact is not None and prob.cone is not None and y is not None:
+        mu = prob.contact.friction
+        r = prob.ratios(x, y)
+        info = {
+            "required_friction": {
+                k.removeprefix("contact_"): v * mu for k, v in r.items() if k.startswith("contact_")
+            },
+            "sample_phi_deg": list(prob.cone.sample_phi_deg),
+            "sole_clearance_m": prob.cone.sole_clearance(y) if prob.cone.n_sole else None,
+        }
+    return WithinLimitsResult(
+        prob.v_plus(x),
+        shot,
+        psi,
+        err,
+        prob.ratios(x, y),
+        it,
+        bool(ok),
+        method,
+        prob.A_imp @ (x - prob.xA),
+        prob.budget.copy(),
+        rng,
+        hist,
+        info,
+    )

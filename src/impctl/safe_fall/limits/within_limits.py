@@ -1,14 +1,15 @@
 """The first impulse set chosen within the robot's joint velocity limits and a torque budget.
 
-Over 400 lines: the solve of one request (the SQP from its starts, the reachable-range
-fallback, the bisection and the polish) with the messages of each way it can fail. The SQP is
-kept because it is measured faster than SciPy's SLSQP (3.9x less CPU) and trust-constr (15x)
-on the same problems, all solving every request (bench/bench_within_limits.py).
+The solve of one request: the SQP from its starts, the reachable-range fallback, the
+bisection and the polish, with the messages of each way it can fail. The SQP is kept because
+it is measured faster than SciPy's SLSQP (3.9x less CPU) and trust-constr (15x) on the same
+problems, all solving every request (bench/bench_within_limits.py).
 
 The problem is composed of limit objects that each give their constraint rows
 (:mod:`~impctl.safe_fall.limits.joint_limits`: the velocity boxes, the impulse budgets, the
 velocity at C; :mod:`~impctl.safe_fall.limits.friction_cone`: the friction cone and the sole),
-stacked on one cached shot by :class:`~impctl.safe_fall.limits.problem.WithinLimitsProblem`;
+stacked on one cached shot by :class:`~impctl.safe_fall.limits.problem.WithinLimitsProblem`
+(which also builds the :class:`WithinLimitsResult`);
 the reachable range is :mod:`~impctl.safe_fall.limits.reachable`.
 
 Eq. (5.12) picks the first impulse set by a plain pseudo-inverse, and the shooting correction
@@ -57,8 +58,6 @@ tolerances, stays within them. Methods:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -67,7 +66,7 @@ from scipy.optimize import minimize
 from impctl.angles import wrap_angle
 from impctl.errors import UnreachableTargetError
 from impctl.safe_fall.limits.friction_cone import ContactLimits
-from impctl.safe_fall.limits.problem import WithinLimitsProblem
+from impctl.safe_fall.limits.problem import WithinLimitsProblem, WithinLimitsResult, result_at
 from impctl.safe_fall.limits.reachable import (
     IMPULSE_DURATION,
     TORQUE_FACTOR,
@@ -77,7 +76,7 @@ from impctl.safe_fall.limits.reachable import (
     reachable_range_detail,
     search_range,
 )
-from impctl.safe_fall.point_foot.online import SafeFallPlanner, Shot
+from impctl.safe_fall.point_foot.online import SafeFallPlanner
 from impctl.safe_fall.point_foot.shooting import newton_step, shooting_iterations
 
 __all__ = [
@@ -93,51 +92,6 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 
 _MERIT_WEIGHT = 100.0  # deg of direction error per unit of limit-ratio excess
-
-
-@dataclass
-class WithinLimitsResult:
-    """The first impulse set chosen within the limits.
-
-    Attributes:
-        v_plus: Velocity after the first impulse set, shape (n,).
-        shot: The forward shot from it (ψ_E, state at C, after braking, on the floor).
-        psi_deg: Achieved fall direction ψ_E [deg].
-        error_deg: ψ_E − ψ* [deg] (wrapped).
-        ratios: Largest |value| / limit of each constraint group: ``post_impulse`` (|v_a⁺|/v̄),
-            ``first_jump`` (|v_a⁺ − v_a⁻|/v̄),
-            ``at_C`` (|v_a,C|/v̄ = braking jump / v̄), ``impulse`` (|Ī|/budget of the first set),
-            ``braking_impulse`` (|Ī| at C / budget).
-        iterations: SQP iterations (plus bisection steps, if used).
-        feasible: Every limit holds (ratios ≤ 1 + 1e-6) and |error| < tol.
-        method: "sqp" or "sqp+bisection".
-        impulse: Active impulses of the first set Ī [N·m·s].
-        impulse_budget: c · τ̄ · Δt [N·m·s].
-        range_deg: The reachable range of ψ_E − ψ_ref [deg], if it was computed.
-        history_deg: ψ_E after each SQP iteration [deg].
-        contact_info: With :class:`ContactLimits`: the required friction of the first and
-            braking pivot impulses and the largest along the sampled fall (``path``), the
-            sampled lean angles [deg] and the sole's lowest height above the floor [m].
-    """
-
-    v_plus: FloatArray
-    shot: Shot
-    psi_deg: float
-    error_deg: float
-    ratios: dict[str, float]
-    iterations: int
-    feasible: bool
-    method: str = "sqp"
-    impulse: FloatArray | None = None
-    impulse_budget: FloatArray | None = None
-    range_deg: tuple[float, float] | None = None
-    history_deg: list[float] = field(default_factory=list)
-    contact_info: dict[str, Any] | None = None
-
-    @property
-    def max_ratio(self) -> float:
-        """Largest limit ratio over all groups."""
-        return max(self.ratios.values())
 
 
 def _qp_step(
@@ -224,48 +178,6 @@ def _sqp(
         merit=merit,
         done=prob.feasible,
         project=prob.clip,
-    )
-
-
-def _result(
-    prob: WithinLimitsProblem,
-    x: FloatArray,
-    psi_target: float,
-    tol_deg: float,
-    it: int,
-    method: str,
-    hist: list[float],
-    rng: tuple[float, float] | None = None,
-) -> WithinLimitsResult:
-    shot, y = prob.evaluate(x)
-    psi = math.degrees(shot.psi_E) if shot.ok else math.nan
-    err = math.degrees(wrap_angle(shot.psi_E - psi_target)) if shot.ok else math.nan
-    ok = prob.feasible(x, y) and abs(err) < tol_deg
-    info = None
-    if prob.contact is not None and prob.cone is not None and y is not None:
-        mu = prob.contact.friction
-        r = prob.ratios(x, y)
-        info = {
-            "required_friction": {
-                k.removeprefix("contact_"): v * mu for k, v in r.items() if k.startswith("contact_")
-            },
-            "sample_phi_deg": list(prob.cone.sample_phi_deg),
-            "sole_clearance_m": prob.cone.sole_clearance(y) if prob.cone.n_sole else None,
-        }
-    return WithinLimitsResult(
-        prob.v_plus(x),
-        shot,
-        psi,
-        err,
-        prob.ratios(x, y),
-        it,
-        bool(ok),
-        method,
-        prob.A_imp @ (x - prob.xA),
-        prob.budget.copy(),
-        rng,
-        hist,
-        info,
     )
 
 
@@ -361,7 +273,7 @@ def plan_within_limits(
         total_it += it
         if y is None:
             continue
-        res = _result(prob, x, psi_target, tol_deg, total_it, "sqp", hist)
+        res = result_at(prob, x, psi_target, tol_deg, total_it, "sqp", hist)
         if res.feasible:
             return res
         if best is None or (prob.feasible(x, y) and abs(res.error_deg) < abs(best.error_deg)):
@@ -423,12 +335,14 @@ def plan_within_limits(
             a_, fa = t, fc
         else:
             b_, fb = t, fc
-    res = _result(prob, x_mid, psi_target, tol_deg, total_it + n_bis, "sqp+bisection", [], (lo, hi))
+    res = result_at(
+        prob, x_mid, psi_target, tol_deg, total_it + n_bis, "sqp+bisection", [], (lo, hi)
+    )
     if res.feasible:
         return res
     # the segment left the nonlinear limits at C: polish with the SQP from the bisection point
     x, y, it, hist = _sqp(prob, x_mid, psi_target, tol_deg, max_iter)
-    res = _result(
+    res = result_at(
         prob, x, psi_target, tol_deg, total_it + n_bis + it, "sqp+bisection", hist, (lo, hi)
     )
     if res.feasible:
