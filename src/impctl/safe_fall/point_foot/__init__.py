@@ -9,7 +9,10 @@ direction ψ at φ̄_E.
 * :mod:`.planner` — the hybrid controllers of the three runs (default fall, one-brake baseline,
   two impulse sets);
 * :mod:`.online` — Step B: the first impulse set (5.16) from the looked-up library state, the
-  braking set at φ̄_C, the shooting correction; :mod:`.nominal` the default fall;
+  braking set at φ̄_C, the shooting correction; its records (:class:`Shot`, :class:`Decision`)
+  in :mod:`.records`; :mod:`.nominal` the default fall;
+* :mod:`.shooting` — the shooting step (finite-difference Jacobian, step, backtracking) that the
+  correction and the within-limits SQP both iterate;
 * :mod:`.lookup`, :mod:`.kdtree` (+ the Numba kernels :mod:`._kernels`) — the nearest-state
   look-up (5.15) and impctl's tangent-plane look-up on a compiled KD-tree;
 * :mod:`.figures` — the fall's plots.
