@@ -1,4 +1,6 @@
-"""The import graph of impctl: two floors, no circles, modules of a readable size.
+"""The architecture of impctl, checked: two floors (transitively), no circles, safe-fall rooms
+one way, modules of a readable size, exceptions in one module, typed robots, one angle wrap and
+one default per runner parameter. Every check is proven by a planted violation next to it.
 
 The graph is built with :mod:`ast` from every ``import`` and ``from ... import`` in
 ``src/impctl`` (module level and inside functions, ``TYPE_CHECKING`` blocks included) and every
