@@ -30,6 +30,8 @@ if TYPE_CHECKING:  # pragma: no cover
     import numpy as np
     from numpy.typing import NDArray
 
+    from impctl.robot import Robot
+
     FloatArray = NDArray[np.float64]
 
 from impctl.errors import RobotNotFoundError, SidecarError
@@ -90,21 +92,17 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
 
 
 def _resolve_urdf(spec: str) -> Path:
-    from impctl.robot.sources import example_robot_data_urdfs
+    """The URDF of a path or a robot name, by :func:`impctl.robot.loading.resolve_urdf`'s rule."""
+    from impctl.robot.loading import resolve_urdf
 
-    p = Path(spec)
     try:
-        if p.is_file():
-            return p
+        return resolve_urdf(spec)
+    except RobotNotFoundError:
+        raise
     except OSError as exc:  # e.g. a name too long for the file system
         raise RobotNotFoundError(
             f"URDF {spec[:60]!r}...: not a usable path ({exc.strerror})"
         ) from exc
-    urdfs = example_robot_data_urdfs()
-    if spec in urdfs:
-        return urdfs[spec]
-    hint = f"; example-robot-data names: {', '.join(sorted(urdfs))}" if urdfs else ""
-    raise RobotNotFoundError(f"URDF {spec!r} not found: give a URDF path{hint}")
 
 
 def _floats(text: str, what: str) -> FloatArray:
@@ -302,14 +300,36 @@ def sidecar_text(
             "# relative mesh paths of the URDF start here",
             f"mesh_dir = {str(mesh_dir)!r}".replace("'", '"'),
         ]
+    parents = {str(j.find("parent").get("link")) for j in joints.values()}  # type: ignore[union-attr]
     summary: dict[str, object] = {
         "active": active,
         "locked": locked,
         "offset": offset,
         "offset_source": source,
         "nq": n,
+        # the moving joints between the root and the stance link (none: no leg to stand on)
+        "stance_leg": sorted(stance_path & set(moving)),
+        # the links ending a chain, lowest first in the zero pose (feet before hands and sensors)
+        "chain_ends": sorted(
+            (lk for lk in links if lk not in parents and model.existFrame(lk)),
+            key=lambda lk: float(data.oMf[model.getFrameId(lk)].translation[2]),
+        )[:4],
     }
     return "\n".join(lines) + "\n", summary
+
+
+def _default_fall_problem(robot: Robot) -> str | None:
+    """Why the sidecar's push gives no fall to control (None: it falls from phi_A to phi_E)."""
+    from impctl.errors import ImpctlError
+    from impctl.safe_fall.point_foot.nominal import default_fall_direction
+    from impctl.safe_fall.run import initial_state
+
+    try:
+        q0, v0 = initial_state(robot)
+        default_fall_direction(robot, q0, v0)
+    except ImpctlError as exc:
+        return str(exc)
+    return None
 
 
 def _has_relative_meshes(urdf: Path) -> bool:
@@ -386,14 +406,35 @@ def init_robot(
         robot = Robot(t_urdf, load_sidecar(t_side), name=stem)  # must load as written
         phi, _ = robot.lean_line_angles(robot.neutral())
         summary["lean_deg"] = math.degrees(phi)
-        if math.degrees(phi) > STANDING_LEAN_DEG:
-            from impctl._urdf_checks import warn
+        from impctl._urdf_checks import warn
 
+        how = (
+            f"set [safe_fall] q0_deg and v0_deg_s in {side_out} (q = alpha, beta, gamma, "
+            f"{', '.join(summary['active'])}; degrees), or give a state file to "  # type: ignore[arg-type]
+            f"'impctl safe-fall run {urdf_out} --state FILE' (q_deg, v_deg_s)"
+        )
+        if not summary["stance_leg"]:
+            warn(
+                f"{src}: no moving joint lies between the root and --stance {stance}: the robot "
+                f"stands on its {stance} (a torso or pelvis, not a leg), and its fall is that of "
+                "a rigid block; name a foot with --stance (the lowest links ending a chain: "
+                + ", ".join(summary["chain_ends"])  # type: ignore[arg-type]
+                + ")"
+            )
+        if math.degrees(phi) > STANDING_LEAN_DEG:
             warn(
                 f"{src}: in the URDF's zero pose the robot does not stand on {stance}: its lean "
                 f"line is {math.degrees(phi):.1f} deg from the vertical (+z taken as up), so the "
-                "default push does not start a fall; set [safe_fall] q0_deg to a standing pose"
+                f"default push does not start a usable fall; {how}"
             )
+        else:
+            problem = _default_fall_problem(robot)
+            summary["default_fall"] = problem
+            if problem is not None:
+                warn(
+                    f"{src}: the default push (10 deg over the contact edge, 5 deg/s) gives no "
+                    f"usable fall: {problem.split(': ', 1)[0]}; {how}"
+                )
         if not same:
             os.replace(t_urdf, urdf_out)
         os.replace(t_side, side_out)
