@@ -418,16 +418,16 @@ ONLY_UNDER: dict[tuple[str, str], tuple[tuple[str, ...], str]] = {
         ("safe-fall plan", "roa-map", "robustness", "sweep peak-torque", "sweep tune"),
         "an address reaches it only from a --scheduler option; the other commands pass None",
     ),
-    ("impctl.safe_fall.limits.within_limits:_Problem.__init__", "--contact-until"): (
+    ("impctl.safe_fall.limits.friction_cone:FrictionCone.__init__", "--contact-until"): (
         ("safe-fall validate",),
         "the friction-cone branch runs only with a contact, which only validate's "
         "--contact-feasible passes",
     ),
-    ("impctl.safe_fall.limits.within_limits:_range", "--contact-until"): (
+    ("impctl.safe_fall.limits.reachable:search_range", "--contact-until"): (
         ("safe-fall validate",),
         "the friction-cone branch (prob.contact set) runs only under --contact-feasible",
     ),
-    ("impctl.safe_fall.limits.within_limits:_range", "--friction"): (
+    ("impctl.safe_fall.limits.reachable:search_range", "--friction"): (
         ("safe-fall validate",),
         "the friction-cone branch (prob.contact set) runs only under --contact-feasible",
     ),
@@ -509,17 +509,17 @@ def test_the_walk_reaches_library_messages_from_their_commands():
     assert "impctl.safe_fall.limits.within_limits:plan_within_limits" in reached
     assert "impctl.safe_fall.floor.validate:validate_safe_fall" in reached
     funcs = {m.function for m in msgs}
-    assert any(f.startswith("impctl.safe_fall.limits.within_limits:") for f in funcs)
+    assert any(f.startswith("impctl.safe_fall.limits.reachable:") for f in funcs)
 
 
 def test_a_planted_wrong_flag_fails():
     """A real refusal of the within-limits planner, rewritten to advise a flag nobody has."""
     sources, _ = _all_messages()
-    mod = "impctl.safe_fall.limits.within_limits"
+    mod = "impctl.safe_fall.limits.reachable"
     right = "raise --torque-factor or --impulse-duration"
     assert right in sources[mod]
     planted = sources[mod].replace(right, "raise --torque-budget or --impulse-duration")
-    msgs = messages_in(planted, mod, "within_limits.py")
+    msgs = messages_in(planted, mod, "reachable.py")
     errors = advice_errors(dict(sources, **{mod: planted}), msgs, _commands())
     for cmd in ("safe-fall run", "safe-fall validate", "safe-fall ocp"):
         assert any("--torque-budget" in e and f"'impctl {cmd}'" in e for e in errors), errors

@@ -13,8 +13,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from impctl.angles import wrap_angle
 from impctl.errors import UnreachableTargetError
-from impctl.safe_fall.point_foot.online import SafeFallPlanner, wrap_angle
+from impctl.safe_fall.point_foot.online import SafeFallPlanner
 
 if TYPE_CHECKING:
     from impctl.robot import Robot
@@ -39,10 +40,20 @@ class NominalFall:
 
 
 def default_fall_direction(
-    robot: Robot, q0: FloatArray, v0: FloatArray
+    robot: Robot, q0: FloatArray, v0: FloatArray, planner: SafeFallPlanner | None = None
 ) -> tuple[float, FloatArray, FloatArray]:
-    """ψ at the floor for the uncontrolled (zero-torque) fall, and the state at φ̄_A."""
-    planner = SafeFallPlanner(robot)
+    """ψ at the floor for the uncontrolled (zero-torque) fall, and the state at φ̄_A.
+
+    Args:
+        robot: The robot.
+        q0: Initial configuration [rad].
+        v0: Initial velocity [rad/s].
+        planner: A planner of ``robot`` whose flows to use (default: a new one).
+
+    Raises:
+        UnreachableTargetError: The fall does not reach φ̄_A within t_detect, or φ̄_E.
+    """
+    planner = SafeFallPlanner(robot) if planner is None else planner
     a = planner.flow.to_phi(q0, v0, planner.phi_A, t_max=planner.settings.t_detect)
     if a is None:
         raise UnreachableTargetError(
@@ -96,15 +107,33 @@ def change_not_reached(
     )
 
 
-def nominal_fall(robot: Robot, q0: FloatArray, v0: FloatArray, change_deg: float) -> NominalFall:
+def nominal_fall(
+    robot: Robot,
+    q0: FloatArray,
+    v0: FloatArray,
+    change_deg: float,
+    *,
+    planner: SafeFallPlanner | None = None,
+    default_fall: tuple[float, FloatArray, FloatArray] | None = None,
+) -> NominalFall:
     """Solve the nominal fall for a change of direction (shooting from the state at A).
+
+    Args:
+        robot: The robot.
+        q0: Initial configuration [rad].
+        v0: Initial velocity [rad/s].
+        change_deg: The change of direction from the default fall [deg].
+        planner: A planner of ``robot`` to shoot with (default: a new one).
+        default_fall: :func:`default_fall_direction` of (q0, v0), if already computed.
 
     Raises:
         UnreachableTargetError: No fall from A lands on the requested direction (said as
             changes from the default fall, the closest attached).
     """
-    planner = SafeFallPlanner(robot)
-    psi_def, qA, vA = default_fall_direction(robot, q0, v0)
+    planner = SafeFallPlanner(robot) if planner is None else planner
+    if default_fall is None:
+        default_fall = default_fall_direction(robot, q0, v0, planner)
+    psi_def, qA, vA = default_fall
     target = wrap_angle(psi_def + math.radians(change_deg))
     try:
         vp, shot, _, _ = planner.refine(qA, vA, target)
