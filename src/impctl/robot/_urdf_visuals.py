@@ -58,6 +58,9 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
+#: The name the viewers and the foot geometry catch (the class lives in impctl.errors).
+MeshRefused = MeshRefusedError
+
 #: Colour of a visual whose URDF gives none (a light steel blue).
 DEFAULT_RGBA = (0.69, 0.77, 0.87, 1.0)
 
@@ -124,9 +127,6 @@ def _rgba(material: ET.Element | None, named: dict[str, tuple[float, ...]], wher
         return named[name]
     return DEFAULT_RGBA
 
-
-#: The error of a refused mesh (kept under its older name).
-MeshRefused = MeshRefusedError
 
 #: A ``package://`` package name: a plain folder name, not ``.`` or ``..``.
 _PACKAGE_NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.+-]*$")

@@ -1,4 +1,4 @@
-"""What the safe-fall OCP's two solvers share (SLSQP in ``ocp``, box-FDDP in ``ocp_crocoddyl``).
+"""What the safe-fall OCP's two solvers share (SLSQP in ``problem``, box-FDDP in ``box_fddp``).
 
 The result of a solve, the fall angles φ and ψ with their gradients (Eqs. 5.4, 5.17), the task
 a solver works on (:class:`FallTask`, implemented by :class:`~impctl.safe_fall.ocp.problem.FallOCP`)
@@ -10,13 +10,16 @@ from __future__ import annotations
 import math
 import sys
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
 from impctl.errors import OcpSolverError, OcpSolverMissingError
+
+if TYPE_CHECKING:
+    from impctl.robot import Robot
 
 __all__ = [
     "CROCODDYL_INSTALL",
@@ -42,7 +45,8 @@ class OcpResult:
         t_E: Time from φ̄_A to φ̄_E [s].
         impulse_Nms: ∫|τ| dt per joint [N·m·s] (compare with the impulse sets' impulses).
         work_J: Positive mechanical work of the motors ∫ max(τ·v_a, 0) dt [J].
-        max_torque_ratio: max |τ| / effort; max_velocity_ratio: max |v_a| / velocity limit.
+        max_torque_ratio: max |τ| / the torque box (``effort_factor`` × effort);
+            max_velocity_ratio: max |v_a| / velocity limit.
         solve_seconds: Wall time of the solve [s]; rollouts: simulated falls used.
         success: SLSQP's flag; message: its message.
         iterations: Solver iterations; kkt_residual: first-order residual (SLSQP: module
@@ -98,7 +102,7 @@ def fall_angles(
 class FallTask(Protocol):
     """The OCP's task as a solver sees it (:class:`~impctl.safe_fall.ocp.problem.FallOCP`)."""
 
-    robot: Any
+    robot: Robot
     model: pin.Model
     q_A: FloatArray
     v_A: FloatArray
@@ -113,6 +117,7 @@ class FallTask(Protocol):
     psi_ref: float
     horizon: float
     rollouts: int
+    dynamics: str
 
     def angles(self, q: FloatArray) -> tuple[float, float]:
         """(φ, ψ) of a configuration [rad]."""
