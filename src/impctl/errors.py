@@ -11,6 +11,7 @@ from __future__ import annotations
 __all__ = [
     "ImpctlError",
     "RobotDescriptionError",
+    "MeshRefusedError",
     "RobotNotFoundError",
     "SidecarError",
     "StateError",
@@ -46,7 +47,9 @@ __all__ = [
     "ContactModelError",
     "OcpSolverError",
     "OcpSolverMissingError",
+    "CrocoddylMismatchError",
     "RobotModelWarning",
+    "StudyInterrupted",
 ]
 
 
@@ -56,6 +59,14 @@ class ImpctlError(Exception):
 
 class RobotDescriptionError(ImpctlError, ValueError):
     """A URDF is malformed, physically invalid (e.g. inertia not positive definite) or unusable."""
+
+
+class MeshRefusedError(RobotDescriptionError):
+    """A URDF mesh comes from outside the places a mesh may come from, or is not a mesh file.
+
+    The places are the URDF's own package tree and the explicitly named package roots (see
+    :mod:`impctl.robot._urdf_visuals`). An animation leaves such a mesh out and lists it.
+    """
 
 
 class RobotNotFoundError(ImpctlError, FileNotFoundError):
@@ -232,3 +243,37 @@ class OcpSolverError(ImpctlError, ValueError):
 
 class OcpSolverMissingError(OcpSolverError, MissingExtraError):
     """The Crocoddyl OCP solver was asked for but ``import crocoddyl`` fails (install named)."""
+
+
+class CrocoddylMismatchError(ImpctlError, RuntimeError):
+    """Crocoddyl's compiled dynamics disagree with Pinocchio's: a binary mismatch (pairing named).
+
+    Attributes:
+        aba_error: Relative difference of the free forward dynamics from ``pin.aba``.
+        contact_error: Relative difference of the contact dynamics from a KKT solve (nan if
+            not compared).
+    """
+
+    def __init__(self, message: str, *, aba_error: float, contact_error: float) -> None:
+        super().__init__(message)
+        self.aba_error = aba_error
+        self.contact_error = contact_error
+
+
+class StudyInterrupted(KeyboardInterrupt):
+    """A long study was interrupted (Ctrl-C); it carries what it had finished.
+
+    Not an :class:`ImpctlError` (nothing was wrong with the input): the command line writes the
+    finished part and exits with status 130, as for any interrupt.
+
+    Attributes:
+        rows: The study's result over the runs that finished (same form as a full result).
+        done: Runs finished.
+        total: Runs asked for.
+    """
+
+    def __init__(self, rows: list[dict[str, object]], done: int, total: int) -> None:
+        super().__init__(f"interrupted after {done}/{total} runs")
+        self.rows = rows
+        self.done = done
+        self.total = total

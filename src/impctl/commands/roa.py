@@ -20,7 +20,7 @@ from typing import Any
 
 import tomllib
 
-from impctl._cli_types import add_rng_seed, bounded_float, bounded_int
+from impctl._cli_types import add_rng_seed, add_scheduler, bounded_float, bounded_int
 from impctl._io import atomic_write, check_output_path, write_json
 from impctl.errors import RoaCliError
 
@@ -87,12 +87,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         default=min(2, os.cpu_count() or 1),
         help="local processes (0: in this process; at most the machine's cores are started)",
     )
-    p.add_argument(
-        "--scheduler",
-        default=None,
-        metavar="ADDR",
-        help="Dask scheduler address (tcp://host:port) instead of local processes",
-    )
+    add_scheduler(p)
     p.add_argument("--json", type=Path, dest="json_out")
     p.add_argument("--plot", type=Path)
     p.set_defaults(func=_cmd)
@@ -244,18 +239,34 @@ def _cmd(args: argparse.Namespace) -> int:
     box = _floats(args.box, "--box")
     shw_ = _floats(args.slice_half_width, "--slice-half-width", 2)
     shw = None if shw_ is None else (shw_[0], shw_[1])  # two numbers, checked by _floats
-    res = roa_map(
-        args.case,
-        grid=args.grid,
-        samples=args.samples,
-        box=box,
-        slice_half_width=shw,
-        t_end=args.t_end,
-        rng_seed=args.rng_seed,  # type: ignore[arg-type]
-        workers=args.workers,
-        scheduler=args.scheduler,
-        plot=args.plot,
+    from impctl._output_batch import write_outputs
+
+    done: dict[str, dict] = {}
+
+    def compute(plot: Path | None) -> None:
+        done["res"] = roa_map(
+            args.case,
+            grid=args.grid,
+            samples=args.samples,
+            box=box,
+            slice_half_width=shw,
+            t_end=args.t_end,
+            rng_seed=args.rng_seed,  # type: ignore[arg-type]
+            workers=args.workers,
+            scheduler=args.scheduler,
+            plot=plot,
+        )
+
+    if args.plot is None:
+        compute(None)
+    # all or nothing: the map is computed while --plot is staged, --json then written with it
+    write_outputs(
+        [
+            (args.plot, compute, "--plot"),
+            (args.json_out, lambda p: write_json(p, done["res"], "--json"), "--json"),
+        ]
     )
+    res = done["res"]
     print(f"{res['scenario']} ({res['robot']})")
     if "slice" in res:
         s = res["slice"]
@@ -280,8 +291,6 @@ def _cmd(args: argparse.Namespace) -> int:
                 f"{_ci(v['enlargement_ci95_delta'])} (delta), "
                 f"{_ci(v['enlargement_ci95_bootstrap'])} (bootstrap)  ({v['elapsed_s']:.1f} s)"
             )
-    if args.json_out:
-        write_json(args.json_out, res)
     return 0
 
 

@@ -177,6 +177,7 @@ def sidecar_text(
     import pinocchio as pin
 
     from impctl import _urdf_checks
+    from impctl.robot._build import build_model
     from impctl.robot.urdf_xml import check_tree, mimic_table, parse_urdf
 
     where = str(urdf)
@@ -233,7 +234,7 @@ def sidecar_text(
                 value = min(max(0.0, lo), hi)
                 clamped.append(jn)
         locked[jn] = value
-    model = pin.buildModelFromXML(text, mimic=False)
+    model = build_model(text, where)
     data = model.createData()
     pin.framesForwardKinematics(model, data, pin.neutral(model))
     R_foot = np.array(data.oMf[model.getFrameId(stance)].rotation)
@@ -386,8 +387,9 @@ def init_robot(
         mesh_dir = None
         if not same and src.resolve().parent != out.resolve() and _has_relative_meshes(src):
             mesh_dir = src.resolve().parent
-    except OSError as exc:  # e.g. a name too long, a path under a file
-        raise SidecarError(f"--out {str(out)[:80]}: not a usable folder ({exc.strerror})") from exc
+    except (OSError, RuntimeError) as exc:  # a name too long, a path under a file, a loop
+        reason = getattr(exc, "strerror", None) or "a symbolic link loop"
+        raise SidecarError(f"--out {str(out)[:80]}: not a usable folder ({reason})") from exc
     text, summary = sidecar_text(src, stance, active, offset, mesh_dir=mesh_dir)
     created = not out.exists()
     try:

@@ -10,7 +10,7 @@ import argparse
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from pathlib import Path
 from typing import Any
 
@@ -216,27 +216,26 @@ def _run(args: argparse.Namespace) -> int:
             print(f"  stale finding {c.metric}: the check holds now; remove the finding")
     for n in result.notes:
         print(f"  note: {n}")
-    if args.json_out:
-        write_json(
-            args.json_out,
-            {
-                "scenario": sc.name,
-                "metrics": result.metrics,
-                "checks": [c.as_dict() for c in checks],
-            },
-            "--json",
-        )
-        print(f"wrote {args.json_out}")
-    if args.plot:
-        if result.plot is None:
-            raise ScenarioError(f"scenario {sc.name} has no figure")
-        atomic_write(args.plot, result.plot, "--plot")
-        print(f"wrote {args.plot}")
-    if args.animate:
-        if result.animate is None:
-            raise ScenarioError(f"scenario {sc.name} has no animation")
-        atomic_write(args.animate, result.animate, "--animate")
-        print(f"wrote {args.animate}")
+    # every output is checked before the first is written: an exit 2 leaves no file
+    plot, animate = result.plot, result.animate
+    if args.plot and plot is None:
+        raise ScenarioError(f"scenario {sc.name} has no figure; leave out --plot")
+    if args.animate and animate is None:
+        raise ScenarioError(f"scenario {sc.name} has no animation; leave out --animate")
+    from impctl._output_batch import Output, write_outputs
+
+    record = {
+        "scenario": sc.name,
+        "metrics": result.metrics,
+        "checks": [c.as_dict() for c in checks],
+    }
+    outputs: list[Output] = [(args.json_out, lambda p: write_json(p, record, "--json"), "--json")]
+    if plot is not None:
+        outputs.append((args.plot, plot, "--plot"))
+    if animate is not None:
+        outputs.append((args.animate, animate, "--animate"))
+    for p in write_outputs(outputs):  # all or nothing: a refused animation leaves no JSON
+        print(f"wrote {p}")
     failed = unexplained_failures(checks)
     if sc.variant is not None:
         if failed:
@@ -298,13 +297,15 @@ def _reproduce(args: argparse.Namespace) -> int:
         load_scenario(n)
     if args.workers < 1:
         raise ScenarioError(f"--workers {args.workers}: give 1 or more worker processes")
-    workers = min(args.workers, os.cpu_count() or 1, len(names))
+    from impctl._parallel import machine_cores, process_pool
+
+    workers = min(args.workers, machine_cores(), len(names))
     _output_dir(args.out)
     t0 = time.perf_counter()
     records: dict[tuple[str, str | None], dict[str, Any]] = {}
     jobs: list[tuple[str, str | None]] = [(n, None) for n in names]
     jobs += [(n, v) for n in names for v in _variants_of(n)]
-    with ProcessPoolExecutor(max_workers=workers) as ex:
+    with process_pool(workers) as ex:  # workers die with us; Ctrl-C stops them at once
         futs = {
             ex.submit(_worker, n, str(args.out), not args.no_figures, v): (n, v) for n, v in jobs
         }
@@ -354,14 +355,12 @@ def _output_dir(out: Path) -> None:
     text = str(out)
     if not text.strip():
         raise OutputPathError("--out: empty path; give a directory")
-    if out.is_dir():
-        probe = out / "report.json"
-        check_output_path(probe, "--out")
-        return
-    if out.exists() or out.is_symlink():
-        raise OutputPathError(f"--out {text}: exists and is not a directory")
-    check_output_path(out, "--out")  # parent chain, length, permissions
+    check_output_path(out / "report.json", "--out")  # length, NUL bytes, parent chain first
     try:
+        if out.is_dir():
+            return
+        if out.exists() or out.is_symlink():
+            raise OutputPathError(f"--out {text}: exists and is not a directory")
         out.mkdir(parents=True)
-    except OSError as exc:
-        raise OutputPathError(f"--out {text}: cannot create ({exc.strerror})") from exc
+    except OSError as exc:  # a name too long for this file system, a symlink loop...
+        raise OutputPathError(f"--out {text[:120]}: cannot create ({exc.strerror or exc})") from exc

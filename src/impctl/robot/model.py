@@ -27,8 +27,9 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from impctl import _urdf_checks
-from impctl.errors import RobotDescriptionError, SidecarError, StateError
+from impctl.errors import SidecarError, StateError
 from impctl.robot import structure, urdf_xml
+from impctl.robot._build import build_model
 from impctl.robot.seed_coordinates import SeedCoordinates
 from impctl.robot.sidecar import Sidecar
 from impctl.robot.urdf_xml import MimicCoupling
@@ -93,15 +94,8 @@ class Robot:
         mimics_of = urdf_xml.mimic_table(xml, where)
         self.name = name or self.urdf_path.stem
         self._xml = xml
-        try:
-            if self.sidecar.root == "free_flyer":
-                full = pin.buildModelFromXML(self.urdf_text, pin.JointModelFreeFlyer(), mimic=False)
-            else:
-                full = pin.buildModelFromXML(self.urdf_text, mimic=False)
-        except (RuntimeError, ValueError) as exc:
-            raise RobotDescriptionError(
-                f"{where}: Pinocchio cannot build the model ({exc})"
-            ) from exc
+        root = pin.JointModelFreeFlyer() if self.sidecar.root == "free_flyer" else None
+        full = build_model(self.urdf_text, where, root)
         _urdf_checks.check_model_mass(
             xml, float(sum(inertia.mass for inertia in full.inertias)), where
         )
@@ -318,23 +312,12 @@ class Robot:
         g = pin.computeGeneralizedGravity(self.model, self.data, self.full_q(q))
         return self.J_mimic.T @ g if self._has_mimic else np.array(g)
 
-    def coriolis_matrix(self, q: FloatArray, v: FloatArray) -> FloatArray:
-        """Coriolis/centrifugal matrix N(q, v) with N v = h − G (Christoffel form)."""
-        C = pin.computeCoriolisMatrix(self.model, self.data, self.full_q(q), self.full_v(v))
-        return self.J_mimic.T @ C @ self.J_mimic if self._has_mimic else np.array(C)
-
     def forward_dynamics(self, q: FloatArray, v: FloatArray, tau: FloatArray) -> FloatArray:
         """Accelerations v̇ from M v̇ + h = tau (tau: generalized forces, shape (nv,))."""
         if not self._has_mimic:
             return np.array(pin.aba(self.model, self.data, q, v, tau))
         M = self.mass_matrix(q)
         return np.asarray(np.linalg.solve(M, tau - self.bias(q, v)), dtype=np.float64)
-
-    def inverse_dynamics(self, q: FloatArray, v: FloatArray, a: FloatArray) -> FloatArray:
-        """Generalized forces M a + h."""
-        if not self._has_mimic:
-            return np.array(pin.rnea(self.model, self.data, q, v, a))
-        return self.mass_matrix(q) @ a + self.bias(q, v)
 
     def kinetic_energy(self, q: FloatArray, v: FloatArray) -> float:
         """½ vᵀ M v [J]."""

@@ -177,12 +177,9 @@ class Scenario:
             ScenarioError: If the runner is not ``impctl.<module>:<function>``, does not exist,
                 or is not a scenario runner.
         """
-        mod_name, _, func_name = self.runner.partition(":")
-        if not mod_name.startswith("impctl.") or not func_name:
-            raise ScenarioError(
-                f"scenario {self.name!r}: runner {self.runner!r} must be "
-                "'impctl.<module>:<function>'"
-            )
+        from impctl.runners.params import runner_module
+
+        mod_name, func_name = runner_module(self.runner, f"scenario {self.name!r}")
         try:
             module = importlib.import_module(mod_name)
         except ModuleNotFoundError as exc:
@@ -243,18 +240,9 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
                 + ", ".join(names)
             )
         p = cand
-    try:
-        if p.stat().st_size > 1 << 20:
-            raise ScenarioError(f"scenario file {p}: larger than 1 MiB")
-        raw = tomllib.loads(p.read_bytes().decode("utf-8-sig"))
-    except UnicodeDecodeError as exc:
-        raise ScenarioError(
-            f"scenario file {p}: not UTF-8 text (byte {exc.start}); save it as UTF-8"
-        ) from exc
-    except OSError as exc:
-        raise ScenarioError(f"scenario file {p}: cannot read ({exc.strerror})") from exc
-    except (tomllib.TOMLDecodeError, RecursionError) as exc:
-        raise ScenarioError(f"scenario file {p}: malformed TOML ({exc})") from exc
+    from impctl._inputs import read_toml_input
+
+    raw = read_toml_input(p, "scenario file", ScenarioError)
     for key in ("runner",):
         if key not in raw:
             raise ScenarioError(f"scenario file {p}: missing required key {key!r}")
@@ -263,6 +251,9 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
             raise ScenarioError(
                 f"scenario file {p}: {key!r} must be a string, got {type(raw[key]).__name__}"
             )
+    from impctl.runners.params import runner_module
+
+    runner_module(raw["runner"], f"scenario file {p}")  # before anything imports it
     if "params" in raw and not isinstance(raw["params"], dict):
         raise ScenarioError(
             f"scenario file {p}: [params] must be a table, got {type(raw['params']).__name__}"
@@ -429,6 +420,8 @@ def _parse_value(text: str) -> Any:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         return text  # a bare string
+    except RecursionError as exc:
+        raise ScenarioError(f"--set value {text[:40]!r}...: nested too deeply") from exc
 
 
 def apply_overrides(scenario: Scenario, overrides: list[str]) -> Scenario:

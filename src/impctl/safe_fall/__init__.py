@@ -14,7 +14,7 @@ The package is five rooms, each a sub-package, and one module on top of them:
   of a plan on it, contact-feasible plans on a real foot, the landing measure at the first
   non-foot impact and the floor planner (CEM over ``mujoco.rollout``, its library);
 * :mod:`~impctl.safe_fall.ocp` — the optimal-control baseline (SciPy's SLSQP, Crocoddyl's
-  box-FDDP);
+  box-FDDP on its compiled dynamics behind a guard);
 * :mod:`~impctl.safe_fall.run` — a whole safe fall: the library, the online decision and the
   simulated fall, beside the default fall and the seed's one-brake baseline.
 

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import math
 import sys
+from pathlib import Path
 from typing import Any
 
-from impctl._io import atomic_write, check_output_path, write_json
+from impctl._io import check_output_path, write_json
 from impctl.commands.safe_fall.common import LOW_GAIN, _load, _workers
 from impctl.errors import LibraryError
 
@@ -32,6 +33,10 @@ def _landing(m: dict[str, Any]) -> str:
     tol = m.get("tolerance_deg")
     by = "--within-limits" if m.get("within_limits") else "the shooting correction"
     if tol is None:
+        nr = m.get("no_refine_tolerance_deg")
+        if nr is not None:  # --no-refine: the library's answer, checked against --tolerance
+            ok = abs(float(m["error_deg"])) <= nr
+            return f"no correction; {'within' if ok else 'MISSED: beyond'} --tolerance {nr:g} deg"
         return "no correction, no tolerance"
     if missed_by(m) is not None:
         return f"MISSED: beyond the {tol:g} deg tolerance of {by}"
@@ -139,25 +144,45 @@ def _run(args) -> int:
         lookup=args.lookup,
     )
     m = run.metrics
+    if args.no_refine:
+        m["no_refine_tolerance_deg"] = args.tolerance
     print(_summary(m))
-    if args.json_out:
-        write_json(args.json_out, m)
-        print(f"wrote {args.json_out}")
-    if args.plot:
+    from impctl._output_batch import write_outputs
+
+    def _plot(p: Path) -> None:
         from impctl.safe_fall.point_foot.figures import plot_safe_fall
 
-        plot_safe_fall(run, args.plot)
-        print(f"wrote {args.plot}")
-    if args.animate:
+        plot_safe_fall(run, p)
+
+    def _animate(p: Path) -> None:
         from impctl.runners.safe_fall_animation import animate_safe_fall
 
-        atomic_write(args.animate, lambda p: animate_safe_fall(run, p), "--animate")
-        print(f"wrote {args.animate}")
+        animate_safe_fall(run, p)
+
+    for p in write_outputs(  # all or nothing
+        [
+            (args.json_out, lambda p: write_json(p, m, "--json"), "--json"),
+            (args.plot, _plot, "--plot"),
+            (args.animate, _animate, "--animate"),
+        ]
+    ):
+        print(f"wrote {p}")
     miss = missed_by(m)
     if miss is not None:  # the outputs are written; the run still reports the miss
         print(
             f"impctl: the fall misses the requested change {m['desired_change_deg']:+.2f} deg by "
             f"{miss:.2f} deg, beyond the plan's {m['tolerance_deg']:g} deg tolerance",
+            file=sys.stderr,
+        )
+        return 1
+    err = m.get("error_deg")
+    if args.no_refine and (err is None or not abs(err) <= args.tolerance):
+        # a result outside its stated tolerance is a failed check, not a success
+        print(
+            f"impctl: the library's answer misses the requested change by "
+            f"{'an undefined amount' if err is None else f'{err:+.2f} deg'}, beyond --tolerance "
+            f"{args.tolerance:g} deg (a library of another robot or state?); rebuild it or drop "
+            "--no-refine",
             file=sys.stderr,
         )
         return 1

@@ -3,14 +3,21 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
+import sys
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from impctl._io import write_json
+from impctl._cli_types import bounded_float
+from impctl._io import check_output_path, write_json
 from impctl._optional import require
 from impctl.commands.safe_fall.common import _change, _load, _samples, add_torque_budget
 from impctl.errors import ContactEngineMissingError
+
+if TYPE_CHECKING:
+    from impctl.robot import Robot
 
 
 def _positive(flag: str, what: str):
@@ -28,8 +35,34 @@ def _positive(flag: str, what: str):
     return parse
 
 
-_friction = _positive("--friction", "the friction coefficient must be a finite number > 0")
 _positive_ms = _positive("--pin-ms", "the time constant must be > 0 ms")
+_friction_positive = _positive("--friction", "the friction coefficient must be a finite number > 0")
+
+#: Largest friction coefficient accepted (rubber on concrete is about 1; MuJoCo's contact
+#: solver diverges at 1e300: NaN positions, and its warnings written to MUJOCO_LOG.TXT).
+MAX_FRICTION = 10.0
+
+
+def _friction(text: str) -> float:
+    x = _friction_positive(text)
+    if x > MAX_FRICTION:
+        raise argparse.ArgumentTypeError(
+            f"--friction {text}: the friction coefficient must be in (0, {MAX_FRICTION:g}]"
+        )
+    return x
+
+
+@contextlib.contextmanager
+def _mujoco_warnings(into: list[str]) -> Iterator[None]:
+    """Collect MuJoCo's warnings (printed and appended to ./MUJOCO_LOG.TXT otherwise)."""
+    import mujoco
+
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda msg: into.append(str(msg).strip()))
+    try:
+        yield
+    finally:
+        mujoco.set_mju_user_warning(previous)
 
 
 def _add_validate(ss) -> None:
@@ -73,7 +106,7 @@ def _add_validate(ss) -> None:
     )
     va.add_argument(
         "--sole-lift",
-        type=float,
+        type=bounded_float(0.0, 100.0, unit="mm"),
         default=0.0,
         metavar="MM",
         help="with --contact-feasible: height [mm] the sole away from the pivot must keep from "
@@ -81,7 +114,7 @@ def _add_validate(ss) -> None:
     )
     va.add_argument(
         "--contact-until",
-        type=float,
+        type=bounded_float(0.0, 90.0, lo_open=True, unit="deg"),
         default=None,
         metavar="DEG",
         help="lean angle [deg] up to which --contact-feasible keeps the fall in the cone "
@@ -180,19 +213,8 @@ def _validate_summary(m: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def _validate(args) -> int:
-    require("mujoco", "safe-fall validate", error=ContactEngineMissingError)
-    from impctl.runners.safe_fall_animation import animate_validation
-    from impctl.safe_fall.floor.validate import validate_safe_fall
-    from impctl.safe_fall.library.offline import load_library
-
-    robot, q0, v0 = _load(args)
-    lib = load_library(args.library, robot) if args.library else None
-    rz = {
-        "all": ("ideal", "rigid", "high-gain"),
-        "both": ("ideal", "high-gain"),
-    }.get(args.realisation, (args.realisation,))
-    val = validate_safe_fall(
+def _replay(args, robot: Robot, q0, v0, lib, rz, validate_fn):  # noqa: ANN001, ANN202
+    return validate_fn(
         robot,
         q0,
         v0,
@@ -215,11 +237,36 @@ def _validate(args) -> int:
             else {"workers": args.workers, "progress": True, "samples": args.samples}
         ),
     )
+
+
+def _validate(args) -> int:
+    require("mujoco", "safe-fall validate", error=ContactEngineMissingError)
+    from impctl.runners.safe_fall_animation import animate_validation
+    from impctl.safe_fall.floor.validate import validate_safe_fall
+    from impctl.safe_fall.library.offline import load_library
+
+    for flag, path in (("--json", args.json_out), ("--animate", args.animate)):
+        if path is not None:
+            check_output_path(path, flag)  # before the run: a bad path is refused at once
+    robot, q0, v0 = _load(args)
+    lib = load_library(args.library, robot) if args.library else None
+    rz = {
+        "all": ("ideal", "rigid", "high-gain"),
+        "both": ("ideal", "high-gain"),
+    }.get(args.realisation, (args.realisation,))
+    said: list[str] = []
+    with _mujoco_warnings(said):
+        val = _replay(args, robot, q0, v0, lib, rz, validate_safe_fall)
+    if said:
+        print(f"impctl: warning: MuJoCo: {said[0][:200]} ({len(said)} warnings)", file=sys.stderr)
     print(_validate_summary(val.metrics))
-    if args.json_out:
-        write_json(args.json_out, val.metrics)
-        print(f"wrote {args.json_out}")
-    if args.animate:
-        animate_validation(val, args.animate)
-        print(f"wrote {args.animate}")
+    from impctl._output_batch import write_outputs
+
+    for p in write_outputs(  # all or nothing: a full disk under --animate leaves no JSON
+        [
+            (args.json_out, lambda p: write_json(p, val.metrics, "--json"), "--json"),
+            (args.animate, lambda p: animate_validation(val, p), "--animate"),
+        ]
+    ):
+        print(f"wrote {p}")
     return 0

@@ -120,7 +120,7 @@ class ContactModel:
             on the floor [m].
     """
 
-    robot: Any
+    robot: Robot
     model: mujoco.MjModel
     friction: float
     root_body: int

@@ -31,12 +31,13 @@ from numpy.typing import NDArray
 from impctl._parallel import process_pool
 from impctl._paths import cache_dir
 from impctl._version import __version__
+from impctl.angles import wrap_angle
 from impctl.errors import ImpctlError, LibraryError, StateError, UnreachableTargetError
+from impctl.safe_fall.library.backward import sampling_halfwidths
 from impctl.safe_fall.library.offline import (
     FORMAT_VERSION,
     Library,
     LibrarySpec,
-    _halfwidths,
     build_libraries,
     build_library,
     load_library,
@@ -48,7 +49,7 @@ from impctl.safe_fall.library.region import (
 )
 from impctl.safe_fall.point_foot.lookup import invariant_features
 from impctl.safe_fall.point_foot.nominal import default_fall_direction, nominal_fall
-from impctl.safe_fall.point_foot.online import SafeFallPlanner, attach_planes, wrap_angle
+from impctl.safe_fall.point_foot.online import SafeFallPlanner, attach_planes
 from impctl.safe_fall.point_foot.settings import settings_for
 
 if TYPE_CHECKING:
@@ -107,6 +108,61 @@ def default_library(
     The sampling boxes are centred on the nominal fall solved by shooting
     (:func:`~impctl.safe_fall.point_foot.nominal.nominal_fall`).
     """
+    lib, _ = default_library_and_planner(
+        robot,
+        q0,
+        v0,
+        change_deg,
+        samples=samples,
+        workers=workers,
+        scheduler=scheduler,
+        progress=progress,
+        cache=cache,
+        rng_seed=rng_seed,
+    )
+    return lib
+
+
+def default_library_and_planner(
+    robot: Robot,
+    q0: FloatArray,
+    v0: FloatArray,
+    change_deg: float,
+    *,
+    samples: tuple[int, int] = DEFAULT_SAMPLES,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: bool = False,
+    cache: bool = True,
+    rng_seed: int = 0,
+    lookup: str = "planes",
+    planner: SafeFallPlanner | None = None,
+    default_fall: tuple[float, FloatArray, FloatArray] | None = None,
+) -> tuple[Library, SafeFallPlanner]:
+    """:func:`default_library` and the planner on it, each built once.
+
+    The planner on the library (``lookup``) is the one that fits its tangent planes before it
+    is cached, so a run does not build a second one to fit them.
+
+    Args:
+        robot: The robot.
+        q0: Initial configuration [rad].
+        v0: Initial velocity [rad/s].
+        change_deg: The change of direction from the default fall [deg].
+        samples: Floor states and braking velocities of the library.
+        workers: Worker processes (default: up to 2).
+        scheduler: A Dask scheduler address, if any.
+        progress: A progress bar on stderr.
+        cache: Reuse / store the library in the user's cache directory.
+        rng_seed: Seed of the Sobol scramble.
+        lookup: The look-up of the planner on the library.
+        planner: A planner without a library for the nominal fall (default: a new one).
+        default_fall: The default fall from (q0, v0), if already computed
+            (:func:`~impctl.safe_fall.point_foot.nominal.default_fall_direction`).
+
+    Raises:
+        LibraryError: The library came out empty.
+    """
     path = (
         cache_dir()
         / "safe_fall"
@@ -118,14 +174,15 @@ def default_library(
         cached = False
     if cached:
         try:
-            return load_library(path, robot)
+            lib = load_library(path, robot)
+            return lib, SafeFallPlanner(robot, lib, lookup=lookup)
         except LibraryError as exc:  # damaged or stale entry: heal it (rebuild, replace)
             warnings.warn(
                 f"ignoring the cached library {path} ({exc}); rebuilding it",
                 RuntimeWarning,
                 stacklevel=2,
             )
-    nf = nominal_fall(robot, q0, v0, change_deg)
+    nf = nominal_fall(robot, q0, v0, change_deg, planner=planner, default_fall=default_fall)
     spec = _spec_around(
         nf,
         samples,
@@ -144,7 +201,10 @@ def default_library(
             f"the library for {robot.name} came out empty: no sampled floor state falls back to "
             "phi_A; widen the [safe_fall] sampling ranges or raise --samples"
         )
-    attach_planes(robot, lib)  # the look-up's tangent planes travel with the library
+    # the look-up's tangent planes travel with the library: the planner fits them into it
+    on_library = SafeFallPlanner(robot, lib, lookup=lookup)
+    if lookup != "planes":
+        attach_planes(robot, lib)
     if cache:
         try:
             lib.save(path)
@@ -155,7 +215,25 @@ def default_library(
                 RuntimeWarning,
                 stacklevel=2,
             )
-    return lib
+    return lib, on_library
+
+
+#: Most built directions of one range or region library.
+MAX_DIRECTIONS = 360
+
+
+def _direction_count(span_deg: float, step_deg: float, what: str) -> int:
+    """Built directions spanning ``span_deg`` at spacing ≤ ``step_deg`` (refused above 360)."""
+    if not (math.isfinite(step_deg) and step_deg > 0.0 and math.isfinite(span_deg)):
+        raise LibraryError(f"{what}: the step must be a finite number of degrees > 0")
+    ratio = span_deg / step_deg  # may overflow to inf for a tiny step: compared, never rounded
+    if not ratio <= MAX_DIRECTIONS + 1e-9:
+        raise LibraryError(
+            f"{what} with step {step_deg:g} deg needs more than {MAX_DIRECTIONS} built directions "
+            f"({span_deg:g} deg / {step_deg:g} deg); give a step of at least "
+            f"{span_deg / MAX_DIRECTIONS:.3g} deg"
+        )
+    return max(1, int(math.ceil(ratio - 1e-9)))
 
 
 def range_library(
@@ -198,9 +276,7 @@ def range_library(
             f"range of changes [{change_lo_deg}, {change_hi_deg}] deg (step {step_deg}): need "
             "-180 < LO < HI <= 180 and a positive step"
         )
-    n_steps = int(math.ceil((change_hi_deg - change_lo_deg) / step_deg - 1e-9))
-    if n_steps > 360:
-        raise LibraryError(f"--range with step {step_deg} deg makes {n_steps} libraries (max 360)")
+    n_steps = _direction_count(change_hi_deg - change_lo_deg, step_deg, "--range")
     w = workers if workers is not None else min(2, os.cpu_count() or 1)
     if region is not None:
         lib = region_library(
@@ -305,6 +381,7 @@ def region_library(
     Raises:
         LibraryError: The centre does not fall, or no direction could be built.
     """
+    _direction_count(change_hi_deg - change_lo_deg, step_deg, "--range")  # before any work
     t0 = time.perf_counter()
     planner = SafeFallPlanner(robot)
     starts = region.sample(q0, v0, rng_seed)
@@ -326,12 +403,10 @@ def region_library(
     rel_lo, rel_hi = (float(x) for x in linear_extent(rel, offsets))
     abs_lo = psi_c + rel_lo + math.radians(change_lo_deg)
     abs_hi = psi_c + rel_hi + math.radians(change_hi_deg)
-    n_t = int(math.ceil(math.degrees(abs_hi - abs_lo) / step_deg - 1e-9))
-    if n_t > 360:
-        raise LibraryError(f"the region needs {n_t} built directions (max 360): a larger --step")
+    n_t = _direction_count(math.degrees(abs_hi - abs_lo), step_deg, "the region")
     targets = [abs_lo + (abs_hi - abs_lo) * j / n_t for j in range(n_t + 1)]
     s = settings_for(robot)
-    box = tuple(region.box_scale * x for x in _halfwidths(s, None))
+    box = tuple(region.box_scale * x for x in sampling_halfwidths(s, None))
     specs: list[LibrarySpec] = []
     coverage: list[dict[str, Any]] = []
     solved_by: list[list[int]] = []
@@ -475,9 +550,9 @@ def _solve_nominals(
     centre's solution for the target, then from no impulse.
     """
     if robot is None:
-        from impctl.safe_fall.library.offline import _robot_from_job
+        from impctl.safe_fall.library.backward import robot_from_job
 
-        robot = _robot_from_job(job)  # type: ignore[arg-type]
+        robot = robot_from_job(job)  # type: ignore[arg-type]
     planner = SafeFallPlanner(robot)
     a = robot.active_idx
     out = []
