@@ -16,6 +16,7 @@ from typing import Any
 from impctl._cli_types import add_rng_seed, bounded_int
 from impctl._io import write_json
 from impctl._optional import require
+from impctl.angles import wrap_angle
 from impctl.commands.safe_fall.common import _change
 from impctl.commands.safe_fall.validate import _friction
 from impctl.errors import ContactEngineMissingError
@@ -193,7 +194,7 @@ def _run(args: Any) -> int:
     planned = fr.landing(knots, phi_E, brake)
     default = fr.landing(None, phi_E)
     target_deg = math.degrees(fr.psi_reference) + args.change
-    err = (planned.com_azimuth_deg - target_deg + 180.0) % 360.0 - 180.0
+    err = math.degrees(float(wrap_angle(math.radians(planned.com_azimuth_deg - target_deg))))
     info.update(
         lean_direction_deg=math.degrees(fr.psi_reference),
         target_deg=target_deg,

@@ -18,11 +18,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from impctl.robot import Robot
 
 FloatArray = NDArray[np.float64]
 
@@ -112,7 +115,7 @@ def fit_sole(verts: FloatArray, X: pin.SE3, up_link: FloatArray) -> FittedSole:
 
 
 def foot_links(
-    robot: Any, cols: list[Any], points: list[FloatArray], stance_component: set[str]
+    robot: Robot, cols: list[Any], points: list[FloatArray], stance_component: set[str]
 ) -> tuple[set[str], set[str]]:
     """The stance sole's links and the support feet's links (see the module docstring).
 
@@ -146,7 +149,7 @@ def foot_links(
     return sole, support
 
 
-def up_in_link(robot: Any, link: str) -> FloatArray:
+def up_in_link(robot: Robot, link: str) -> FloatArray:
     """The world vertical of the neutral pose in a link's frame, shape (3,)."""
     m = robot.model
     d = m.createData()

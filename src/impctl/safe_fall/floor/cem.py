@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from impctl.angles import wrap_angle
 from impctl.safe_fall.floor.profiles import FloorRollouts
 
 __all__ = ["SearchResult", "cem_search", "random_search"]
@@ -56,7 +57,7 @@ class SearchResult:
 
 
 def _wrap(x: FloatArray) -> FloatArray:
-    return (np.asarray(x) + np.pi) % (2 * np.pi) - np.pi
+    return np.asarray(wrap_angle(x), float)
 
 
 def costs(

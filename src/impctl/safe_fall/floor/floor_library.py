@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from impctl.angles import wrap_angle
 from impctl.errors import LibraryError, UnreachableTargetError
 from impctl.safe_fall.floor.cem import cem_search
 from impctl.safe_fall.floor.mujoco_model import ContactModel
@@ -211,7 +212,7 @@ class FloorLibrary:
         target = fr.psi_reference + math.radians(change_deg)
 
         def errs(b_psi: FloatArray) -> FloatArray:
-            return np.degrees(np.angle(np.exp(1j * (b_psi - target))))
+            return np.degrees(wrap_angle(b_psi - target))
 
         picks: list[tuple[int, float]] = [(decision.index, decision.scale)]
         for k in np.argsort(self.distances(fr.q0, fr.v0)):
@@ -299,7 +300,7 @@ def build_floor_library(
         fam = np.array([s * ext[0].knots if s >= 0 else -s * ext[1].knots for s in SCALES])
         b = fr.run(fam, brake=1.0)
         rollouts += sum(e.rollouts for e in ext) + len(SCALES) + 2
-        change = np.degrees(np.angle(np.exp(1j * (b.psi - fr.psi_reference))))
+        change = np.degrees(wrap_angle(b.psi - fr.psi_reference))
         out["q"].append(Q[i])
         out["v"].append(V[i])
         out["u_plus"].append(ext[0].knots.reshape(na, knots))

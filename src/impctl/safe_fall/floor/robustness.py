@@ -29,6 +29,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from impctl.angles import wrap_angle
 from impctl.errors import UnreachableTargetError
 from impctl.safe_fall.floor.floor_library import FloorLibrary, sample_states
 from impctl.safe_fall.floor.mujoco_model import ContactModel
@@ -64,7 +65,7 @@ def variant_model(cm: ContactModel, name: str) -> ContactModel:
 
 
 def _wrap_deg(x: float) -> float:
-    return (x + 180.0) % 360.0 - 180.0
+    return math.degrees(float(wrap_angle(math.radians(x))))
 
 
 def evaluate_floor_library(
