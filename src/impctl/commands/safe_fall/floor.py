@@ -16,7 +16,6 @@ from typing import Any
 from impctl._cli_types import add_rng_seed, bounded_int
 from impctl._io import write_json
 from impctl._optional import require
-from impctl.angles import wrap_angle
 from impctl.commands.safe_fall.common import _change
 from impctl.commands.safe_fall.validate import _friction
 from impctl.errors import ContactEngineMissingError
@@ -194,6 +193,8 @@ def _run(args: Any) -> int:
     planned = fr.landing(knots, phi_E, brake)
     default = fr.landing(None, phi_E)
     target_deg = math.degrees(fr.psi_reference) + args.change
+    from impctl.angles import wrap_angle
+
     err = math.degrees(float(wrap_angle(math.radians(planned.com_azimuth_deg - target_deg))))
     info.update(
         lean_direction_deg=math.degrees(fr.psi_reference),
