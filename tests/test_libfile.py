@@ -132,7 +132,7 @@ def test_edited_metadata_fails_the_hash(tmp_path) -> None:
     _refused(_with_meta(path, meta), "do not match the library's hash")
 
 
-def test_non_finite_values_are_refused_but_not_in_the_index(tmp_path) -> None:
+def test_non_finite_values_and_negative_sample_numbers_are_refused(tmp_path) -> None:
     a = _arrays()
     a["tBE"][5] = np.nan
     _refused(_write(tmp_path / "nan.npz", a), "tBE contains NaN or infinity")
@@ -142,8 +142,8 @@ def test_non_finite_values_are_refused_but_not_in_the_index(tmp_path) -> None:
     a["planes_normals"] = np.zeros((40, 2, 2 * NV))
     _refused(_write(tmp_path / "inf.npz", a, planes=True), "planes_solve contains NaN")
     a = _arrays()
-    a["index"] = np.full(40, -1, dtype=np.int64)  # any integer is finite
-    read_library_file(_write(tmp_path / "idx.npz", a))
+    a["index"] = np.full(40, -1, dtype=np.int64)  # finite, but no sample has a negative number
+    _refused(_write(tmp_path / "idx.npz", a), "negative sample numbers")
 
 
 @pytest.mark.parametrize(
@@ -215,9 +215,9 @@ def test_plane_metadata_must_describe_the_plane_arrays(tmp_path) -> None:
     _refused(_with_meta(path, {k: v for k, v in meta.items() if k != "planes"}), "planes = None")
     for bad in ({"neighbours": 8.0, "velocity_scale": 0.05}, {"neighbours": 8}, [8, 0.05]):
         _refused(_with_meta(path, {**meta, "planes": bad}), "does not describe the plane arrays")
-    _refused(
+    _refused(  # a non-finite number is refused while the metadata is parsed, before the planes
         _with_meta(path, {**meta, "planes": {"neighbours": 8, "velocity_scale": float("inf")}}),
-        "does not describe",
+        "non-finite number Infinity in the metadata",
     )
     plain = _write(tmp_path / "plain.npz")
     meta = _meta(plain)

@@ -157,8 +157,8 @@ def load_sidecar(path: Path | None) -> Sidecar:
     if T is not None:
         if not isinstance(T, list) or not T or not all(isinstance(r, list) for r in T):
             raise SidecarError(f"sidecar {path}: [seed] T must be a square matrix (list of rows)")
-        for row in T:
-            _check_numbers(path, "[seed] T", row, (len(T),))
+        for row in T:  # its shape is checked against the robot's coordinates by SeedCoordinates
+            _check_numbers(path, "[seed] T", row, None)
     names = seed.get("coordinates")
     if names is not None and not (
         isinstance(names, list) and all(isinstance(x, str) and x for x in names)
