@@ -178,7 +178,7 @@ SCENARIOS = [
     "iot_example_8_2_1",
     "iot_table_8_1",
     pytest.param("iot_nmp_stable", marks=pytest.mark.slow),
-    "iot_nmp_unstable",
+    pytest.param("iot_nmp_unstable", marks=pytest.mark.slow),
 ]
 
 

@@ -164,6 +164,7 @@ def test_cost_of_transport_recomputed_from_the_trajectory(heavy: WalkResult) -> 
     assert cot == pytest.approx(heavy.cost_of_transport(), rel=0.02)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["biped5_walking_closed_loop", "swb_walking_closed_loop"])
 def test_scenario_checks_pass(name: str) -> None:
     result, checks = bundled_scenario_run(name)
