@@ -26,6 +26,9 @@ def _impctl(args: list[str], cwd: Path) -> subprocess.Popen[str]:
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,  # its own process group, as a shell gives a job
+        # SIGINT at its default, as under a terminal: a runner started in the background
+        # inherits it ignored, and Python then installs no KeyboardInterrupt handler
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
 
 
@@ -231,6 +234,12 @@ def test_a_ctrl_c_inside_a_c_extension_import_is_an_interrupt(
         return 0
 
     monkeypatch.setattr(robots, "_robots", interrupted_import)
-    code = main(["robots"])
-    assert code == 130 and "impctl: interrupted" in capsys.readouterr().err
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+    # Python's own handler, as under a terminal: a job started in the background (a CI runner
+    # may be one) inherits SIGINT ignored, and then no Ctrl-C reaches any command.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        code = main(["robots"])
+        assert code == 130 and "impctl: interrupted" in capsys.readouterr().err
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+    finally:
+        signal.signal(signal.SIGINT, previous)
