@@ -74,12 +74,7 @@ BIG_MODULES = {
 }
 
 #: Library modules allowed to import the runner floor, with the reason.
-UPWARD_EXCEPTIONS = {
-    "impctl.policies": (
-        "policy(scenario_name) builds that scenario's swing-up controller through the "
-        "scenario runner (a function-level import; a controller object needs none)"
-    ),
-}
+UPWARD_EXCEPTIONS: dict[str, str] = {}
 
 
 def _modules() -> dict[str, tuple[Path, bool]]:

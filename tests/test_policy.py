@@ -202,7 +202,7 @@ def test_loop_bad_input(acrobot):
 @settings(max_examples=20, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1))
 def test_perturbed_urdf_stays_within_five_percent(seed):
-    from impctl.robustness import perturbed_urdf
+    from impctl.runners.robustness import perturbed_urdf
 
     robot = load_robot("acrobot")
     text = perturbed_urdf(robot.urdf_text, np.random.default_rng(seed), 0.05)
@@ -296,7 +296,7 @@ def test_roa_handover_rescues_high_gain_impulses():
 
 @pytest.mark.slow
 def test_robustness_table_small():
-    from impctl.robustness import format_table, robustness_table
+    from impctl.runners.robustness import format_table, robustness_table
 
     rows = robustness_table(["acrobot_swingup_impulsive"], runs=2, periods=[2e-3])
     (row,) = rows
@@ -320,7 +320,7 @@ def test_robustness_cli_bad_input(capsys):
 def test_robustness_table_on_a_dask_local_cluster_matches_local_runs():
     """``scheduler=`` sends the same runs to a real Dask scheduler on 127.0.0.1 (TCP)."""
     distributed = pytest.importorskip("dask.distributed")
-    from impctl.robustness import robustness_table
+    from impctl.runners.robustness import robustness_table
 
     kw = {"runs": 2, "periods": [5e-3]}
     local = robustness_table(["acrobot_swingup_impulsive"], **kw)
@@ -345,7 +345,7 @@ def test_robustness_table_on_a_dask_local_cluster_matches_local_runs():
 def test_perturbed_urdf_refuses_entities_and_bad_xml():
     """The perturbation parses through the robot loader's guard: no entity expansion."""
     from impctl.errors import RobustnessError
-    from impctl.robustness import perturbed_urdf
+    from impctl.runners.robustness import perturbed_urdf
 
     rng = np.random.default_rng(0)
     bomb = '<!DOCTYPE r [<!ENTITY a "aaaa">]><robot name="x">&a;</robot>'

@@ -12,7 +12,7 @@ import impctl
 from impctl.errors import AdaptationError, ScenarioError
 from impctl.loop import run_loop
 from impctl.robot import load_robot
-from impctl.robustness import _plant
+from impctl.runners.robustness import _plant
 from impctl.runners.swingup import build_swingup
 from impctl.swingup.adapt import EnergyAdaptation
 from impctl.swingup.identify import EnergyIdentifier, IdentifiedModel, nominal_energy_parameters

@@ -16,7 +16,7 @@ from impctl.errors import PolicyError, RobustnessError, ScenarioError
 from impctl.hybrid import ActiveVelocityTarget, Guard
 from impctl.loop import run_loop
 from impctl.robot import load_robot
-from impctl.robustness import _plant, robustness_run
+from impctl.runners.robustness import _plant, robustness_run
 from impctl.runners.swingup import build_swingup
 from impctl.swingup.holding import held_torque
 from impctl.swingup.rest_to_rest import RestToRest

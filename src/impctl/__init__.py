@@ -41,8 +41,9 @@ _LAZY = {
     "ImpulseEvent": "impctl.trajectory",
     "Trajectory": "impctl.trajectory",
     "Policy": "impctl.policies",
-    "policy": "impctl.policies",
-    "scenario_controller": "impctl.policies",
+    # built from a scenario on the runner floor, re-exported lazily (no library import of it)
+    "policy": "impctl.runners.policy",
+    "scenario_controller": "impctl.runners.policy",
 }
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -66,7 +67,7 @@ if TYPE_CHECKING:  # pragma: no cover
         jump_from_passive_velocities,
         partition,
     )
-    from impctl.policies import Policy, policy, scenario_controller
+    from impctl.policies import Policy
     from impctl.robot.loading import load_robot
     from impctl.robot.model import Robot
     from impctl.robot.sources import bundled_robots

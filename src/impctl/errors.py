@@ -38,6 +38,7 @@ __all__ = [
     "RobustnessCliError",
     "LoopError",
     "PolicyError",
+    "UnknownOptionError",
     "AdaptationError",
     "RobustnessError",
     "ContactEngineMissingError",
@@ -198,6 +199,21 @@ class LoopError(ImpctlError, ValueError):
 
 class PolicyError(ImpctlError, ValueError):
     """A policy option is out of range, or the controller asks for a reset no torque realises."""
+
+
+class UnknownOptionError(PolicyError, TypeError):
+    """A policy was given an option (or scenario parameter) it does not know.
+
+    Args:
+        message: The one-line message (names the unknown options and the valid ones).
+        unknown: The unknown names, sorted.
+        valid: Every valid name, sorted.
+    """
+
+    def __init__(self, message: str, unknown: tuple[str, ...], valid: tuple[str, ...]) -> None:
+        super().__init__(message)
+        self.unknown = unknown
+        self.valid = valid
 
 
 class AdaptationError(ImpctlError, ValueError):

@@ -1,8 +1,8 @@
 """Controllers as policies for any simulator or hardware loop: ``get_control_output(x, t)``.
 
 Over 400 lines: the Policy's event tracking, impulse realisation (high-gain and saturated
-pulses) and angle unwrapping share one per-call state machine; `scenario_controller`/`policy`
-are thin constructors around it.
+pulses) and angle unwrapping share one per-call state machine; :func:`controller_policy` is a
+thin constructor around it.
 
 impctl's controllers are hybrid: their switches (pumping → rest-to-rest → linear) and impulse
 requests happen in guard callbacks that :func:`impctl.simulate` locates exactly. A
@@ -33,20 +33,21 @@ of RealAIGym's controllers):
   unwrapping) with the torque held since the previous one, before its guards are evaluated —
   the hook of the adaptive swing-ups (``adapt=``, :mod:`impctl.swingup.adapt`).
 
-:func:`policy` builds one from a swing-up scenario name (``impctl.policy("acrobot_xin_kaneda",
-impulse_gain=1e4)``) or wraps a controller object. The policy never calls impctl's simulator.
+A Policy wraps a (robot, controller) pair (:func:`controller_policy`); building one from a
+swing-up scenario name is the runner floor's :func:`impctl.runners.policy.policy`, re-exported as
+``impctl.policy("acrobot_xin_kaneda")``. The policy never calls impctl's simulator.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from impctl.errors import PolicyError, StateError
+from impctl.errors import PolicyError, StateError, UnknownOptionError
 from impctl.hybrid import (
     ActiveVelocityTarget,
     PassiveVelocityTarget,
@@ -58,8 +59,9 @@ from impctl.trajectory import RealisedImpulse
 __all__ = [
     "PolicyImpulse",
     "Policy",
-    "policy",
-    "scenario_controller",
+    "POLICY_OPTIONS",
+    "CONVENTIONS",
+    "controller_policy",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -72,7 +74,14 @@ POLICY_OPTIONS = (
     "impulse_timeout",
     "impulse_end",
     "unwrap_angles",
+    "convention",
+    "control_period",
+    "deadbeat_fraction",
 )
+#: State conventions: ``"impctl"`` (the URDF's joint angles as they are) or ``"realaigym"``
+#: (angles measured from the hanging configuration, the robot's energy reference: RealAIGym's
+#: double pendulum has q = 0 hanging and q1 = π upright).
+CONVENTIONS = ("impctl", "realaigym")
 #: When a pulse ends: ``"tol"`` (|v_a − v_a,des| < tol, or the timeout) or ``"settled"``
 #: (also as soon as the unsaturated law stops halving the error: its floor on this plant).
 IMPULSE_ENDS = ("tol", "settled")
@@ -89,8 +98,9 @@ class Policy:
         robot: The :class:`~impctl.robot.model.Robot` the controller is designed on.
         factory: Builds a fresh controller (called now and by :meth:`reset`).
         impulse_gain: k of the pulse law [1/s] (Eqs. 3.11, 4.3).
-        torque_limit: Symmetric effort limit of every actuator [N·m]; pulses and continuous
-            torques are clipped to it (∞: none).
+        torque_limit: Symmetric effort limit [N·m], one number for every actuator or one per
+            actuator; pulses and continuous torques are clipped to it. Default: the URDF's
+            ``<limit effort>`` of each actuated joint (``math.inf`` for none).
         impulse_tol: End of a pulse when max |v_a − v_a,des| < tol [rad/s].
         impulse_timeout: Longest pulse [s].
         impulse_end: ``"tol"``: a pulse ends at ``impulse_tol`` or the timeout. ``"settled"``:
@@ -101,6 +111,17 @@ class Policy:
             held there until the timeout the pulse keeps v_a constant against the dynamics
             and does work (−33 J in 0.07 s on one perturbed Acrobot).
         unwrap_angles: Unwrap revolute coordinates between calls.
+        convention: ``"impctl"``: ``x`` holds the URDF's angles. ``"realaigym"``: the angles of
+            ``x`` are measured from the hanging configuration (the robot's energy reference,
+            e.g. (−π/2, 0) for ``urdf/acrobot``), as in RealAIGym's double pendulum; velocities
+            and torques are the same in both.
+        control_period: Sample period [s] assumed when ``get_control_output`` is called
+            without a time (``t=None``); None: ``t`` must be given.
+        deadbeat_fraction: β of the pulse gain k_eff = min(k, β/Δt), 0 < β ≤ 1. β = 1 is the
+            dead-beat gain. With one sample of delay the sampled law e⁺ = e − β e₋₁ has the
+            poles z² − z + β = 0, on the unit circle at β = 1 (the pulse oscillates forever)
+            and of modulus √β inside it: β = 0.5 damps them (|z| = 0.71) at the cost of a
+            pulse that halves its error per sample instead of ending in one.
 
     Attributes:
         impulses: The realised pulses, in order.
@@ -110,7 +131,8 @@ class Policy:
             policy then outputs zero torque.
 
     Raises:
-        PolicyError: A non-positive gain, limit, tolerance or timeout.
+        PolicyError: A non-positive gain, limit, tolerance, timeout or period, a
+            ``deadbeat_fraction`` outside (0, 1], or an unknown convention.
     """
 
     def __init__(
@@ -119,20 +141,33 @@ class Policy:
         factory: Callable[[], Any],
         *,
         impulse_gain: float = 1e4,
-        torque_limit: float = math.inf,
+        torque_limit: float | ArrayLike | None = None,
         impulse_tol: float = 1e-3,
         impulse_timeout: float = 0.2,
         impulse_end: str = "tol",
         unwrap_angles: bool = True,
+        convention: str = "impctl",
+        control_period: float | None = None,
+        deadbeat_fraction: float = 1.0,
     ) -> None:
+        if convention not in CONVENTIONS:
+            raise PolicyError(
+                f"convention must be one of {', '.join(CONVENTIONS)}, got {convention!r}"
+            )
+        if not (isinstance(deadbeat_fraction, (int, float)) and 0.0 < deadbeat_fraction <= 1.0):
+            raise PolicyError(f"deadbeat_fraction must be in (0, 1], got {deadbeat_fraction!r}")
+        if control_period is not None and not (
+            isinstance(control_period, (int, float)) and 0.0 < control_period < math.inf
+        ):
+            raise PolicyError(f"control_period must be a number > 0 s, got {control_period!r}")
         if impulse_end not in IMPULSE_ENDS:
             raise PolicyError(
                 f"impulse_end must be one of {', '.join(IMPULSE_ENDS)}, got {impulse_end!r}"
             )
         self.impulse_end = impulse_end
+        self.torque_limit = _torque_limits(robot, torque_limit)
         for name, val in (
             ("impulse_gain", impulse_gain),
-            ("torque_limit", torque_limit),
             ("impulse_tol", impulse_tol),
             ("impulse_timeout", impulse_timeout),
         ):
@@ -141,7 +176,14 @@ class Policy:
         self.robot = robot
         self.factory = factory
         self.gain = float(impulse_gain)
-        self.torque_limit = float(torque_limit)
+        self.convention = convention
+        self.control_period = None if control_period is None else float(control_period)
+        self.deadbeat_fraction = float(deadbeat_fraction)
+        self._offset = (
+            np.asarray(robot.energy_reference_q, float).copy()
+            if convention == "realaigym"
+            else np.zeros(robot.nq)
+        )
         self.tol = float(impulse_tol)
         self.timeout = float(impulse_timeout)
         self.unwrap_angles = bool(unwrap_angles)
@@ -150,6 +192,10 @@ class Policy:
         self.reset()
 
     # ---------------------------------------------------------------- public
+    def init(self) -> None:
+        """Start afresh before a run (RealAIGym's ``AbstractController.init``): :meth:`reset`."""
+        self.reset()
+
     def reset(self) -> None:
         """Forget every event and build a fresh controller (next call starts it)."""
         self.controller = self.factory()
@@ -179,21 +225,33 @@ class Policy:
             return "terminated"
         return "impulse" if self._target is not None else str(self.controller.phase)
 
-    def get_control_output(self, x: ArrayLike, t: float) -> FloatArray:
+    def get_control_output(self, x: ArrayLike, t: float | None = None) -> FloatArray:
         """Joint torques for the sampled state ``x = [q, v]`` at time ``t``.
 
         Args:
-            x: State, shape (nq + nv,), URDF joint order [rad, rad/s].
-            t: Time [s], non-decreasing between calls.
+            x: State, shape (nq + nv,), URDF joint order [rad, rad/s]; angles in the policy's
+                ``convention``.
+            t: Time [s], non-decreasing between calls. None: the previous call's time plus
+                ``control_period`` (0 at the first call).
 
         Returns:
             Generalized torques, shape (nv,) [N·m] (S τ: zero on passive joints).
 
         Raises:
             StateError: Wrong length or non-finite entries.
-            PolicyError: Time ran backward, or the controller requested a reset that a torque
-                cannot realise (a velocity disturbance, a robot switch, locking joints).
+            PolicyError: Time ran backward, ``t`` omitted without a ``control_period``, or the
+                controller requested a reset that a torque cannot realise (a velocity
+                disturbance, a robot switch, locking joints).
         """
+        if t is None:
+            if self._t_prev is None:
+                t = 0.0
+            elif self.control_period is None:
+                raise PolicyError(
+                    "get_control_output(x) without t needs the policy option control_period [s]"
+                )
+            else:
+                t = self._t_prev + self.control_period
         q, v = self._split(x)
         t = float(t)
         if self._t_prev is not None:
@@ -242,7 +300,7 @@ class Policy:
             )
         if not np.all(np.isfinite(arr)):
             raise StateError("x contains NaN or infinity")
-        q, v = arr[: self.robot.nq].copy(), arr[self.robot.nq :].copy()
+        q, v = arr[: self.robot.nq] + self._offset, arr[self.robot.nq :].copy()
         if self.unwrap_angles and self._q_prev is not None and self._angles.size:
             i = self._angles
             q[i] = q[i] - 2 * np.pi * np.round((q[i] - self._q_prev[i]) / (2 * np.pi))
@@ -323,7 +381,16 @@ class Policy:
         prev, self._err_prev = self._err_prev, err
         if err < self.tol or t - self._t_start >= self.timeout:
             return True
-        return self.impulse_end == "settled" and not self._saturated and err >= 0.5 * prev
+        # the unsaturated law contracts the error by 1 − β per sample on the model: it has
+        # settled when a sample does not get halfway there (½ for the dead-beat β = 1)
+        ratio = 1.0 - 0.5 * min(self.deadbeat_fraction, self._k_dt())
+        return self.impulse_end == "settled" and not self._saturated and err >= ratio * prev
+
+    def _k_dt(self) -> float:
+        """k_eff Δt of the pulse law (1 for the dead-beat gain)."""
+        if self._dt is None:
+            return self.deadbeat_fraction
+        return min(self.gain * self._dt, self.deadbeat_fraction)
 
     def _finish_pulse(self, t: float, q: FloatArray, v: FloatArray) -> None:
         assert self._target is not None
@@ -347,7 +414,7 @@ class Policy:
         from impctl.swingup.holding import torque_for_active_acceleration
 
         assert self._target is not None
-        k = self.gain if self._dt is None else min(self.gain, 1.0 / self._dt)
+        k = self.gain if self._dt is None else min(self.gain, self.deadbeat_fraction / self._dt)
         va = v[self.robot.active_idx]
         return torque_for_active_acceleration(self.robot, q, v, -k * (va - self._target))
 
@@ -368,6 +435,27 @@ class Policy:
         return np.asarray(self.robot.S @ tau, float)
 
 
+def _torque_limits(robot: Any, torque_limit: float | ArrayLike | None) -> FloatArray:
+    """Per-actuator effort limits [N·m], shape (na,): given, or the URDF's ``effort``.
+
+    Raises:
+        PolicyError: A limit that is not > 0, or the wrong number of them.
+    """
+    na = len(robot.active_idx)
+    if torque_limit is None:
+        eff = np.asarray(robot.effort_limit, float)[robot.active_idx]
+        return np.where(eff > 0.0, eff, math.inf)
+    arr = np.asarray(torque_limit, dtype=float).reshape(-1)
+    if arr.size == 1:
+        arr = np.full(na, float(arr[0]))
+    if arr.size != na or not np.all(arr > 0.0):
+        raise PolicyError(
+            f"torque_limit must be a number > 0 or {na} of them (one per actuator), "
+            f"got {torque_limit!r}"
+        )
+    return arr
+
+
 def _revolute_indices(robot: Any) -> list[int]:
     """Configuration indices of revolute (angle) coordinates, one per revolute joint."""
     model = robot.model
@@ -380,84 +468,38 @@ def _revolute_indices(robot: Any) -> list[int]:
     ]
 
 
-def scenario_controller(scenario: Any, **overrides: Any) -> Any:
-    """The controller of a swing-up scenario (:class:`~impctl.runners.swingup.SwingUp`).
+def controller_policy(obj: Any, **options: Any) -> Policy:
+    """A :class:`Policy` for a ``(robot, controller)`` pair or a controller with ``robot``.
 
     Args:
-        scenario: Scenario name, path or :class:`~impctl.runners.scenario.Scenario`.
-        **overrides: Scenario parameters (e.g. ``handover="roa"``, ``torque_limit=125``).
+        obj: A ``(robot, controller)`` pair, or a controller with a ``robot`` attribute — any
+            :mod:`impctl.hybrid` controller (with ``start(t, q, v)`` if it has one);
+            :meth:`Policy.reset` then cannot rebuild it, so pass a zero-argument factory in
+            place of the controller to make ``reset`` start afresh.
+        **options: The :class:`Policy` options (``POLICY_OPTIONS``).
 
     Raises:
-        ScenarioError: Not a swing-up scenario, or bad parameters.
+        UnknownOptionError: An option that is not a policy option (lists the valid ones).
+        PolicyError: An object that is neither a controller nor a factory, or a bad option.
     """
-    from impctl.runners.swingup import build_swingup
-
-    return build_swingup(scenario, **overrides)
-
-
-def policy(scenario_or_controller: Any, **overrides: Any) -> Policy:
-    """A :class:`Policy` for a swing-up scenario or for a controller.
-
-    Args:
-        scenario_or_controller: A swing-up scenario (name, path or
-            :class:`~impctl.runners.scenario.Scenario`); or a ``(robot, controller)`` pair / a
-            controller with a ``robot`` attribute — any :mod:`impctl.hybrid` controller
-            (with ``start(t, q, v)`` if it has one); :meth:`Policy.reset` then cannot rebuild
-            it, so pass a zero-argument factory in place of the controller to make
-            ``reset`` start afresh.
-        **overrides: The policy options ``impulse_gain``, ``torque_limit``, ``impulse_tol``,
-            ``impulse_timeout``, ``impulse_end``, ``unwrap_angles``; for a scenario, every
-            other keyword is a scenario parameter (``handover="roa"``, ``alpha_deg=4`` ...).
-            ``torque_limit`` is also passed to the scenario (it bounds the linear torque in
-            the ROA check).
-
-    Raises:
-        PolicyError: Bad policy option, or an object that is neither a scenario nor a
-            controller.
-        ScenarioError: Bad scenario or scenario parameter.
-    """
-    opts = {k: overrides.pop(k) for k in list(overrides) if k in POLICY_OPTIONS}
-    from impctl.runners.scenario import Scenario
-
-    if isinstance(scenario_or_controller, (str, Scenario)) or hasattr(
-        scenario_or_controller, "__fspath__"
-    ):
-        sc = scenario_or_controller
-        params: Mapping[str, Any] = dict(overrides)
-        if "torque_limit" in opts:
-            params = {**params, "torque_limit": opts["torque_limit"]}
-        first = scenario_controller(sc, **params)
-
-        def factory() -> Any:
-            nonlocal first
-            if first is not None:
-                ctrl, first = first.controller, None
-                return ctrl
-            return scenario_controller(sc, **params).controller
-
-        robot, sc_params = first.robot, dict(first.params)
-        pol = Policy(robot, factory, **opts)
-        pol.params = sc_params
-        return pol
-    if overrides:
-        raise PolicyError(
-            f"unknown policy options {', '.join(sorted(overrides))}; options are: "
-            f"{', '.join(POLICY_OPTIONS)}"
+    unknown = tuple(sorted(k for k in options if k not in POLICY_OPTIONS))
+    if unknown:
+        raise UnknownOptionError(
+            f"unknown policy options {', '.join(unknown)}; options are: "
+            f"{', '.join(POLICY_OPTIONS)}",
+            unknown,
+            tuple(sorted(POLICY_OPTIONS)),
         )
-    obj = scenario_or_controller
     if isinstance(obj, tuple) and len(obj) == 2:
         robot, ctrl = obj
     else:
         robot, ctrl = getattr(obj, "robot", None), obj
-    if (
-        robot is None
-        or not all(hasattr(ctrl, a) for a in ("torque", "guards", "on_guard"))
-        and not callable(ctrl)
-    ):
+    protocol = all(hasattr(ctrl, a) for a in ("torque", "guards", "on_guard"))
+    if robot is None or not (protocol or callable(ctrl)):
         raise PolicyError(
-            "policy() needs a swing-up scenario name, a Scenario, (robot, controller) or a "
+            "a policy needs a swing-up scenario name, a Scenario, (robot, controller) or a "
             "controller with a robot attribute (torque, guards, on_guard)"
         )
-    if all(hasattr(ctrl, a) for a in ("torque", "guards", "on_guard")):
-        return Policy(robot, lambda: ctrl, **opts)
-    return Policy(robot, ctrl, **opts)  # a factory
+    if protocol:
+        return Policy(robot, lambda: ctrl, **options)
+    return Policy(robot, ctrl, **options)  # a factory

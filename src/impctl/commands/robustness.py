@@ -2,8 +2,8 @@
 
 * ``impctl robustness SCENARIO [SCENARIO ...] [--runs N] [--periods 1,2,5] [--handover roa]
   [--adapt MODE] [--set KEY=VALUE ...] [--workers N | --scheduler ADDR] [--json OUT]
-  [--markdown OUT]`` prints the table of
-  :func:`impctl.robustness.robustness_table` (``all`` = every swing-up of Chs. 2–3) and writes
+  [--markdown OUT]`` prints the table of :func:`impctl.runners.robustness.robustness_table`
+  (``all`` = every swing-up of Chs. 2–3) and writes
   it, with every run, as JSON and/or Markdown.
 """
 
@@ -114,7 +114,7 @@ def _options(items: list[str]) -> dict[str, object]:
 
 def _run(args: argparse.Namespace) -> int:
     from impctl._io import write_json
-    from impctl.robustness import CASES, format_table, robustness_table
+    from impctl.runners.robustness import CASES, format_table, robustness_table
 
     names = list(CASES) if args.scenarios == ["all"] else list(args.scenarios)
     bad = [n for n in names if n not in CASES]

@@ -57,7 +57,7 @@ from impctl.robot.loading import load_robot
 from impctl.runners.scenario import RunResult, Scenario
 from impctl.simulate import simulate
 from impctl.swingup.alternate import alternate_torque
-from impctl.swingup.energy_pumping import ImpulsivePumping, Release
+from impctl.swingup.energy_pumping import ImpulsivePumping, KickFromHanging, Release
 from impctl.swingup.rest_to_rest import RestToRest
 from impctl.swingup.staged import (
     Q_UP,
@@ -345,9 +345,11 @@ def _rr_options(p: Mapping[str, Any], alpha: float, alpha_max: float | None) -> 
     }
 
 
-def _build_pendubot_p2(params: Mapping[str, Any], scenario: Scenario) -> SwingUp:
+def _build_pendubot_p2(
+    params: Mapping[str, Any], scenario: Scenario, robot: Robot | None = None
+) -> SwingUp:
     _need(params, "q0", "v0", "t_end", "alpha", "delta", "transfer_duration")
-    robot = load_robot(scenario.robot or "pendubot_p2")
+    robot = robot or load_robot(scenario.robot or "pendubot_p2")
     E_des = robot.energy(Q_UP, np.zeros(2))
     center = float(Q_UP[robot.active_idx[0]])
     stages: list[Any] = [
@@ -378,9 +380,11 @@ def _build_pendubot_p2(params: Mapping[str, Any], scenario: Scenario) -> SwingUp
     )
 
 
-def _build_acrobot_rest_to_rest(params: Mapping[str, Any], scenario: Scenario) -> SwingUp:
+def _build_acrobot_rest_to_rest(
+    params: Mapping[str, Any], scenario: Scenario, robot: Robot | None = None
+) -> SwingUp:
     _need(params, "q0", "v0", "t_end", "alpha", "delta")
-    robot = load_robot(scenario.robot or "acrobot")
+    robot = robot or load_robot(scenario.robot or "acrobot")
     E_des = robot.energy(Q_UP, np.zeros(2))
     rr = RestToRest(
         robot,
@@ -405,9 +409,11 @@ def _build_acrobot_rest_to_rest(params: Mapping[str, Any], scenario: Scenario) -
     )
 
 
-def _build_acrobot_impulsive(params: Mapping[str, Any], scenario: Scenario) -> SwingUp:
+def _build_acrobot_impulsive(
+    params: Mapping[str, Any], scenario: Scenario, robot: Robot | None = None
+) -> SwingUp:
     _need(params, "q0", "v0", "t_end", "lam", "gamma_deg", "alpha_deg", "delta", "v_first")
-    robot = load_robot(scenario.robot or "acrobot")
+    robot = robot or load_robot(scenario.robot or "acrobot")
     E_des = robot.energy(Q_UP, np.zeros(2))
     pump = ImpulsivePumping(
         robot,
@@ -416,6 +422,11 @@ def _build_acrobot_impulsive(params: Mapping[str, Any], scenario: Scenario) -> S
         math.radians(float(params["gamma_deg"])),
         float(params["v_first"]),
         between=str(params.get("pumping_torque", "hold")),
+        kick_below=(
+            abs(float(params["v_first"]))
+            if str(params.get("first_kick", "rest")) == "slow"
+            else 1e-12
+        ),
     )
     rr = RestToRest(
         robot,
@@ -453,9 +464,11 @@ def _storage_parts(params: Mapping[str, Any]) -> tuple[StorageGains, Any]:
     return g, (alternate_torque if law_name == "alternate" else None)
 
 
-def _build_storage_function(params: Mapping[str, Any], scenario: Scenario) -> SwingUp:
+def _build_storage_function(
+    params: Mapping[str, Any], scenario: Scenario, robot: Robot | None = None
+) -> SwingUp:
     _need(params, "q0", "v0", "t_end", "kp", "kd", "ke", "kc", "law", "impulsive", "capture_eps")
-    robot = load_robot(scenario.robot or "acrobot")
+    robot = robot or load_robot(scenario.robot or "acrobot")
     E_des = robot.energy(Q_UP, np.zeros(2))
     g, law = _storage_parts(params)
     finish = str(params.get("finish", "storage"))
@@ -471,11 +484,16 @@ def _build_storage_function(params: Mapping[str, Any], scenario: Scenario) -> Sw
         stall_exit=finish == "rest_to_rest",
         stall_band=float(params.get("finish_band", 0.2)),
     )
+    # first_kick = "slow": one impulse first if the robot starts at rest near hanging
+    kick: list[Any] = []
+    if str(params.get("first_kick", "none")) == "slow":
+        kick = [KickFromHanging(robot, float(params.get("v_first", 3.0)))]
+    n = len(kick)
     if finish == "storage":
-        staged = StagedController([sf, LinearStage(upright_lqr(robot))])
+        staged = StagedController([*kick, sf, LinearStage(upright_lqr(robot))])
         return SwingUp(
             robot,
-            _handover(robot, staged, params, 0),
+            _handover(robot, staged, params, n),
             staged,
             {"storage": sf},
             dict(params),
@@ -495,11 +513,17 @@ def _build_storage_function(params: Mapping[str, Any], scenario: Scenario) -> Sw
         alpha_max=math.radians(float(params.get("finish_alpha_max_deg", 30.0))),
         torque_limit=float(params.get("torque_limit", math.inf)),
     )
-    stages = [sf, rr, HoldUntilPotentialMax(robot, HOLD_GAINS), LinearStage(upright_lqr(robot))]
+    stages = [
+        *kick,
+        sf,
+        rr,
+        HoldUntilPotentialMax(robot, HOLD_GAINS),
+        LinearStage(upright_lqr(robot)),
+    ]
     staged = StagedController(stages)
     return SwingUp(
         robot,
-        _handover(robot, staged, params, 1, restart_from=0),
+        _handover(robot, staged, params, n + 1, restart_from=n),
         staged,
         {"storage": sf, "rest_to_rest": rr},
         dict(params),
@@ -515,14 +539,19 @@ _BUILDERS = {
 }
 
 
-def build_swingup(scenario: Scenario | str, **overrides: Any) -> SwingUp:
+def build_swingup(
+    scenario: Scenario | str, *, robot: Robot | None = None, **overrides: Any
+) -> SwingUp:
     """The controller of a swing-up scenario, not started and not simulated.
 
     Args:
         scenario: A :class:`~impctl.runners.scenario.Scenario` or a scenario name/path (one of the
             swing-ups of Chs. 2–3, runner ``impctl.runners.swingup:run_*``).
-        **overrides: Scenario parameters to replace, plus ``handover="seed"|"roa"``,
-            ``torque_limit`` [N·m] (used to verify the ROA) and ``enter_fraction``.
+        robot: Design on this robot instead of the scenario's (same coordinates: hanging
+            (−π/2, 0), upright (π/2, 0)); E_des is its upright energy.
+        **overrides: Declared scenario parameters to replace (``handover="seed"|"roa"``,
+            ``torque_limit`` [N·m] used to verify the ROA, ``enter_fraction`` ...), checked
+            against the runner's declaration.
 
     Raises:
         ScenarioError: Not a swing-up scenario, or bad parameters.
@@ -537,7 +566,10 @@ def build_swingup(scenario: Scenario | str, **overrides: Any) -> SwingUp:
             f"are {', '.join(f'{__name__}:{k}' for k in _BUILDERS)}"
         )
     params = {**sc.params, **overrides}
-    return _BUILDERS[fn](params, sc)
+    from impctl.runners.params import validate
+
+    validate(params, SCENARIO_PARAMS[fn], sc.name)
+    return _BUILDERS[fn](params, sc, robot)
 
 
 # ----------------------------------------------------------------------- runners
@@ -1011,8 +1043,36 @@ def _declared() -> dict[str, tuple[Any, ...]]:
                 default="hold",
                 doc="torque between pumping impulses",
             ),
+            Param(
+                "first_kick",
+                "str",
+                choices=("rest", "slow"),
+                default="rest",
+                doc="first impulse when the elbow starts exactly at rest (seed) or slower than "
+                "v_first (noise-proof in a sampled loop)",
+            ),
         ),
-        "run_storage_function": common + storage,
+        "run_storage_function": common
+        + storage
+        + (
+            Param(
+                "first_kick",
+                "str",
+                choices=("none", "slow"),
+                default="none",
+                doc="at rest within 0.05 rad of hanging (where the law gives τ = 0), first an "
+                "impulse to v_a = v_first ('slow'), or the law as printed ('none')",
+            ),
+            Param(
+                "v_first",
+                "float",
+                unit="rad/s",
+                lo=-100.0,
+                hi=100.0,
+                default=3.0,
+                doc="first_kick = 'slow': active velocity after the kick",
+            ),
+        ),
     }
 
 

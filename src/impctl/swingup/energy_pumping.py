@@ -7,6 +7,8 @@ Stages (see :mod:`impctl.runners.swingup` for how stages are chained):
   active coordinate reaches a bound of [c − γ, c + γ] from inside, an impulse sets
   v_a⁺ = −λ v_a⁻ (λ > 1, Eq. 3.33), raising E by ½ m (λ² − 1) v_a⁻² (3.23). Done as soon as
   E ≥ E_des after an impulse.
+* :class:`KickFromHanging` — a first impulse for laws that never leave the hanging
+  equilibrium (the storage-function laws give τ = 0 there), as the pumping's first impulse;
 * :class:`Release` — τ = 0 (E constant) until the potential energy P reaches a local maximum
   (Ṗ = G(q)·v falls through 0, P̈ < 0), then an impulsive brake v_a⁺ = 0 (3.12, loss 3.25).
 
@@ -29,7 +31,7 @@ from impctl.swingup.holding import holding_torque
 if TYPE_CHECKING:
     from impctl.robot import Robot
 
-__all__ = ["ImpulsivePumping", "Release", "potential_rate"]
+__all__ = ["ImpulsivePumping", "KickFromHanging", "Release", "potential_rate"]
 
 FloatArray = NDArray[np.float64]
 
@@ -49,6 +51,12 @@ class ImpulsivePumping:
         gamma: γ [rad].
         v_first: Active velocity after the first impulse when the joint starts at rest [rad/s].
         center: Middle of the interval [rad] (0 for the Acrobot's θ2).
+        kick_below: The first impulse fires when |v_a| < kick_below at the start [rad/s].
+            The seed's "at rest" is exact (1e-12, the default); in a sampled loop the
+            measured velocity carries noise, so a threshold relative to it is needed:
+            ``kick_below = |v_first|`` (the scenarios' ``first_kick = "slow"``) kicks a joint
+            slower than the first impulse would make it, which is noise-proof for any
+            velocity noise well below v_first (ΔE > 0 by Eq. 3.24 whatever v_a⁻ was).
         between: Torque between impulses — the seed does not state it. ``"zero"`` (τ = 0):
             from hanging with v_first = 3 rad/s the free elbow turns back at |θ2| = 28.6° and
             never reaches γ = 60°, so pumping stalls after the first impulse. ``"hold"``
@@ -67,7 +75,11 @@ class ImpulsivePumping:
         v_first: float,
         center: float = 0.0,
         between: str = "hold",
+        kick_below: float = 1e-12,
     ) -> None:
+        if not kick_below > 0.0:
+            raise ImpctlError(f"kick_below must be > 0 rad/s, got {kick_below}")
+        self.kick_below = float(kick_below)
         if between not in ("zero", "hold"):
             raise ImpctlError(f"between must be 'zero' or 'hold', got {between!r}")
         self.between = between
@@ -84,8 +96,8 @@ class ImpulsivePumping:
         self.n_impulses = 0
 
     def enter(self, t: float, q: FloatArray, v: FloatArray) -> None:
-        """Schedule the first impulse (immediately) if the active joint is at rest."""
-        self._kick_at = t + 1e-9 if abs(v[self.k]) < 1e-12 else None
+        """Schedule the first impulse (immediately) if |v_a| < ``kick_below`` (at rest)."""
+        self._kick_at = t + 1e-9 if abs(v[self.k]) < self.kick_below else None
         if self.robot.energy(q, v) >= self.E_des:
             self.done = True
 
@@ -151,3 +163,51 @@ class Release:
     def on_reset_done(self, t: float, q: FloatArray, v: FloatArray) -> None:
         """Done after the brake."""
         self.done = self._braked
+
+
+class KickFromHanging:
+    """Stage: at rest near hanging, one impulse v_a⁺ = v_kick (Eq. 3.11; ΔE > 0 by Eq. 3.24).
+
+    At the hanging equilibrium at rest the storage-function laws (Eqs. 3.38, 3.69) give τ = 0
+    (a = 0, θ2 = c, v = 0), so the robot never moves. Placed before such a law, this stage
+    fires one impulse if the start is within ``radius`` of hanging (the robot's energy
+    reference) with ‖v‖∞ < |v_kick| — thresholds far above sensor noise — and is otherwise
+    done on entry.
+
+    Args:
+        robot: One-actuator robot.
+        v_kick: Active velocity after the impulse [rad/s], ≠ 0.
+        radius: ‖q − q_hang‖∞ below which the start counts as hanging [rad].
+    """
+
+    phase = "kick"
+
+    def __init__(self, robot: Robot, v_kick: float, radius: float = 0.05) -> None:
+        if v_kick == 0.0 or not radius > 0.0:
+            raise ImpctlError(f"kick needs v_kick ≠ 0 and radius > 0, got {v_kick}, {radius}")
+        self.robot, self.v_kick, self.radius = robot, float(v_kick), float(radius)
+        self.done = False
+        self._kick_at = 0.0
+
+    def enter(self, t: float, q: FloatArray, v: FloatArray) -> None:
+        """Schedule the impulse (immediately) near hanging at rest; else done at once."""
+        dq = float(np.max(np.abs(np.asarray(q, float) - self.robot.energy_reference_q)))
+        self.done = not (dq < self.radius and float(np.max(np.abs(v))) < abs(self.v_kick))
+        self._kick_at = t + 1e-9
+
+    def torque(self, t: float, q: FloatArray, v: FloatArray) -> FloatArray:
+        """τ = 0 until the impulse."""
+        return np.zeros(1)
+
+    def guards(self) -> Sequence[Guard]:
+        """The impulse's time."""
+        t_k = self._kick_at
+        return [Guard("kick", lambda t, q, v: t - t_k, +1)]
+
+    def on_guard(self, name: str, t: float, q: FloatArray, v: FloatArray) -> list[Reset]:
+        """The impulse to v_kick."""
+        return [ActiveVelocityTarget([self.v_kick], "kick")]
+
+    def on_reset_done(self, t: float, q: FloatArray, v: FloatArray) -> None:
+        """Done after the impulse."""
+        self.done = True

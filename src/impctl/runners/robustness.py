@@ -137,7 +137,7 @@ def robustness_run(
         RobustnessError: Unknown scenario or bad option.
     """
     from impctl.loop import run_loop
-    from impctl.policies import policy
+    from impctl.runners.policy import policy
 
     if scenario not in CASES:
         raise RobustnessError(f"unknown case {scenario!r}; cases are: {', '.join(CASES)}")
