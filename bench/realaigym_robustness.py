@@ -201,9 +201,12 @@ def _grids(mpar: Any, stride: int) -> dict[str, Any]:
     }
 
 
-def _criterion(job: tuple[str, str, str, str, int, int, int, int, str]) -> dict[str, Any]:
-    """One criterion of one controller (a process of its own)."""
-    name, robot, crit, rag_s, stride, reps, n_pert, rng_seed, ov = job
+def _criterion(job: tuple[str, str, str, str, int, int, int, int, str, str]) -> dict[str, Any]:
+    """One criterion of one controller (a process of its own), saved to ``cache`` as JSON."""
+    name, robot, crit, rag_s, stride, reps, n_pert, rng_seed, ov, cache = job
+    path = Path(cache) / f"{robot}-{name}-{crit}.json"
+    if path.is_file():
+        return dict(json.loads(path.read_text()))
     from double_pendulum.analysis.benchmark import benchmarker
 
     np.random.seed(rng_seed)  # the benchmarker's noise and perturbations use NumPy's global RNG
@@ -253,7 +256,16 @@ def _criterion(job: tuple[str, str, str, str, int, int, int, int, str]) -> dict[
         perturbation_sigma_minmax=[0.05, 0.1],
         perturbation_amp_minmax=[0.5, 5.0],
     )
-    return {"name": name, "criterion": crit, "res": res, "cpu_s": time.process_time() - t0}
+    out = {
+        "name": name,
+        "criterion": crit,
+        "score": _score(crit, res),
+        "detail": _detail(crit, res),
+        "cpu_s": round(time.process_time() - t0, 1),
+    }
+    path.write_text(json.dumps(out))
+    print(f"done {name} {crit}: {out['score']:.3f}", flush=True)
+    return out
 
 
 def _score(crit: str, res: dict[str, Any]) -> float:
@@ -311,6 +323,12 @@ def main(argv: list[str] | None = None) -> int:
         help="extra impctl policy option / scenario parameter",
     )
     ap.add_argument("--out", type=Path, default=None, help="write the scores as JSON here")
+    ap.add_argument(
+        "--cache",
+        type=Path,
+        default=Path("realaigym_runs"),
+        help="directory of finished criteria (a rerun skips them; one per grid)",
+    )
     a = ap.parse_args(argv)
     names = []
     for n in a.controllers.split(","):
@@ -322,21 +340,18 @@ def main(argv: list[str] | None = None) -> int:
             ap.error(f"controller {n!r} is not one for the {a.robot}")
     crits = a.criteria.split(",")
     ov = json.dumps({k: json.loads(v) for k, v in (s.split("=", 1) for s in a.set)})
+    a.cache.mkdir(parents=True, exist_ok=True)
     jobs = [
-        (n, a.robot, c, str(a.rag), a.stride, a.reps, a.perturbations, a.rng_seed, ov)
-        for n in names
+        (n, a.robot, c, str(a.rag), a.stride, a.reps, a.perturbations, a.rng_seed, ov, str(a.cache))
         for c in crits
+        for n in names
     ]
     t0 = time.time()
     with ProcessPoolExecutor(max_workers=a.workers) as ex:
         done = list(ex.map(_criterion, jobs))
     table: dict[str, dict[str, Any]] = {n: {} for n in names}
     for d in done:
-        table[d["name"]][d["criterion"]] = {
-            "score": _score(d["criterion"], d["res"]),
-            "detail": _detail(d["criterion"], d["res"]),
-            "cpu_s": round(d["cpu_s"], 1),
-        }
+        table[d["name"]][d["criterion"]] = {k: d[k] for k in ("score", "detail", "cpu_s")}
     print(
         f"# RealAIGym robustness, {a.robot}, stride {a.stride}, reps {a.reps}, "
         f"perturbations {a.perturbations}; wall {time.time() - t0:.0f} s"

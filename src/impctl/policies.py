@@ -48,12 +48,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from impctl.errors import PolicyError, StateError, UnknownOptionError
+from impctl.events import crossed
 from impctl.hybrid import (
     ActiveVelocityTarget,
     PassiveVelocityTarget,
     Reset,
     Terminate,
 )
+from impctl.torque_pulse import TorquePulse
 from impctl.trajectory import RealisedImpulse
 
 __all__ = [
@@ -208,10 +210,7 @@ class Policy:
         self._q_prev: FloatArray | None = None
         self._memory: dict[str, float] = {}
         self._memory_phase = ""
-        self._target: FloatArray | None = None
-        self._label = ""
-        self._t_start = 0.0
-        self._peak = 0.0
+        self._pulse: TorquePulse | None = None
         self._queued: list[Reset] = []
         self._tau_prev: FloatArray | None = None
         self._err_prev = math.inf
@@ -223,7 +222,7 @@ class Policy:
         """``"impulse"`` during a pulse, ``"terminated"``, or the controller's phase."""
         if self.terminated:
             return "terminated"
-        return "impulse" if self._target is not None else str(self.controller.phase)
+        return "impulse" if self._pulse is not None else str(self.controller.phase)
 
     def get_control_output(self, x: ArrayLike, t: float | None = None) -> FloatArray:
         """Joint torques for the sampled state ``x = [q, v]`` at time ``t``.
@@ -275,7 +274,7 @@ class Policy:
             return self._output(t, q, v)
         if self.terminated:
             return np.zeros(self.robot.nv)
-        if self._target is not None:
+        if self._pulse is not None:
             if self._pulse_over(t, v):
                 self._finish_pulse(t, q, v)
             return self._output(t, q, v)
@@ -325,9 +324,7 @@ class Policy:
             prev = self._memory.get(name)
             if prev is None or not math.isfinite(prev) or not math.isfinite(val):
                 continue
-            up = prev < 0.0 <= val
-            down = prev > 0.0 >= val
-            if (d > 0 and up) or (d < 0 and down) or (d == 0 and (up or down)):
+            if crossed(prev, val, d):  # the simulator's detection rule (impctl.events)
                 frac = prev / (prev - val) if prev != val else 0.0
                 if frac < first:
                     best, first = name, frac
@@ -341,13 +338,10 @@ class Policy:
                 self.terminated = True
                 return
             if isinstance(r, (ActiveVelocityTarget, PassiveVelocityTarget)):
-                target = self._active_target(r, q, v)
-                if np.max(np.abs(v[self.robot.active_idx] - target)) < self.tol:
+                pulse = TorquePulse.start(self.robot, r, t, q, v)
+                if pulse.error(v) < self.tol:
                     continue  # already there
-                self._target = target
-                self._label = r.label
-                self._t_start = t
-                self._peak = 0.0
+                self._pulse = pulse
                 self._err_prev = math.inf
                 self._saturated = True
                 self._queued = resets[i + 1 :]
@@ -360,26 +354,13 @@ class Policy:
             self.controller.on_reset_done(t, q, v)
         self._remember(t, q, v)
 
-    def _active_target(self, r: Reset, q: FloatArray, v: FloatArray) -> FloatArray:
-        if isinstance(r, ActiveVelocityTarget):
-            return np.asarray(r.v_active, float).reshape(-1)
-        from impctl.impulse import jump_from_passive_velocities, partition
-
-        assert isinstance(r, PassiveVelocityTarget)
-        part = partition(self.robot.mass_matrix(q), self.robot.passive_idx, self.robot.active_idx)
-        pj = jump_from_passive_velocities(part, v, r.v_passive)
-        return np.asarray(pj.v_plus, float)[self.robot.active_idx]
-
     # ---------------------------------------------------------------- pulses
-    def _pulse_error(self, v: FloatArray) -> float:
-        if self._target is None:
-            return 0.0
-        return float(np.max(np.abs(v[self.robot.active_idx] - self._target)))
-
     def _pulse_over(self, t: float, v: FloatArray) -> bool:
-        err = self._pulse_error(v)
+        if self._pulse is None:
+            return True
+        err = self._pulse.error(v)
         prev, self._err_prev = self._err_prev, err
-        if err < self.tol or t - self._t_start >= self.timeout:
+        if err < self.tol or t - self._pulse.t_start >= self.timeout:
             return True
         # the unsaturated law contracts the error by 1 − β per sample on the model: it has
         # settled when a sample does not get halfway there (½ for the dead-beat β = 1)
@@ -393,39 +374,18 @@ class Policy:
         return min(self.gain * self._dt, self.deadbeat_fraction)
 
     def _finish_pulse(self, t: float, q: FloatArray, v: FloatArray) -> None:
-        assert self._target is not None
-        err = self._pulse_error(v)
-        self.impulses.append(
-            PolicyImpulse(
-                self._t_start,
-                self._label,
-                t - self._t_start,
-                self._peak,
-                tuple(self._target.tolist()),
-                err,
-                err >= self.tol,
-            )
-        )
-        self._target = None
+        if self._pulse is not None:
+            self.impulses.append(self._pulse.record(t, v, self._pulse.error(v) >= self.tol))
+        self._pulse = None
         queued, self._queued = self._queued, []
         self._apply(queued, t, q, v)
-
-    def _pulse_torque(self, q: FloatArray, v: FloatArray) -> FloatArray:
-        from impctl.swingup.holding import torque_for_active_acceleration
-
-        assert self._target is not None
-        k = self.gain if self._dt is None else min(self.gain, self.deadbeat_fraction / self._dt)
-        va = v[self.robot.active_idx]
-        return torque_for_active_acceleration(self.robot, q, v, -k * (va - self._target))
 
     def _output(self, t: float, q: FloatArray, v: FloatArray) -> FloatArray:
         if self.terminated:
             return np.zeros(self.robot.nv)
-        if self._target is not None:
-            raw = self._pulse_torque(q, v)
-            tau = np.clip(raw, -self.torque_limit, self.torque_limit)
-            self._saturated = bool(np.any(tau != raw))
-            self._peak = max(self._peak, float(np.max(np.abs(tau))))
+        if self._pulse is not None:
+            k = self.gain if self._dt is None else min(self.gain, self.deadbeat_fraction / self._dt)
+            tau, self._saturated = self._pulse.torque(q, v, k, self.torque_limit)
         else:
             tau = np.clip(
                 np.asarray(self.controller.torque(t, q, v), float).reshape(-1),

@@ -165,5 +165,9 @@ def double_pendulum_robot(
     path, side = out / "double_pendulum.urdf", out / "double_pendulum.toml"
     for target, text in ((path, urdf), (side, sidecar)):
         if not target.is_file() or target.read_text(encoding="utf-8") != text:
-            atomic_write(target, lambda tmp, text=text: tmp.write_text(text, encoding="utf-8"))
+
+            def write(tmp: Path, text: str = text) -> None:
+                tmp.write_text(text, encoding="utf-8")
+
+            atomic_write(target, write)
     return load_robot(path, sidecar=side)

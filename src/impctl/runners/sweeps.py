@@ -34,6 +34,7 @@ from numpy.typing import NDArray
 
 from impctl.errors import SweepError
 from impctl.hybrid import ActiveVelocityTarget, Guard, PassiveVelocityTarget, Reset
+from impctl.torque_pulse import TorquePulse
 from impctl.trajectory import RealisedImpulse
 
 __all__ = [
@@ -96,10 +97,7 @@ class SaturatedImpulses:
             float(timeout),
         )
         self.records: list[RealisedImpulse] = []
-        self._target: FloatArray | None = None
-        self._label = ""
-        self._t_start = 0.0
-        self._peak = 0.0
+        self._pulse: TorquePulse | None = None
         self._defer = False
         self._queued: list[Reset] = []
 
@@ -107,30 +105,22 @@ class SaturatedImpulses:
     @property
     def phase(self) -> str:
         """``"impulse"`` while an impulse is being realised, else the wrapped phase."""
-        return "impulse" if self._target is not None else str(self.inner.phase)
+        return "impulse" if self._pulse is not None else str(self.inner.phase)
 
     def _error(self, v: FloatArray) -> float:
-        if self._target is None:
-            return 0.0
-        return float(np.max(np.abs(np.asarray(v)[self.robot.active_idx] - self._target)))
+        return 0.0 if self._pulse is None else self._pulse.error(v)
 
     def torque(self, t: float, q: FloatArray, v: FloatArray) -> FloatArray:
         """clip(high-gain torque (3.11)/(4.3), ±cap) in the impulse phase, else the inner one."""
-        if self._target is None:
+        if self._pulse is None:
             return self.inner.torque(t, q, v)
-        from impctl.swingup.holding import torque_for_active_acceleration
-
-        va = np.asarray(v, float)[self.robot.active_idx]
-        tau = torque_for_active_acceleration(self.robot, q, v, -self.gain * (va - self._target))
-        tau = np.clip(tau, -self.cap, self.cap)
-        self._peak = max(self._peak, float(np.max(np.abs(tau))))
-        return tau
+        return self._pulse.torque(q, v, self.gain, self.cap)[0]
 
     def guards(self) -> Sequence[Guard]:
         """Impulse phase: error below tol, or timeout; otherwise the inner guards."""
-        if self._target is None:
+        if self._pulse is None:
             return self.inner.guards()
-        tol, ts, to = self.tol, self._t_start, self.timeout
+        tol, ts, to = self.tol, self._pulse.t_start, self.timeout
         return [
             Guard("impulse_done", lambda t, q, v: self._error(v) - tol, -1),
             Guard("impulse_timeout", lambda t, q, v: t - (ts + to), +1),
@@ -138,19 +128,9 @@ class SaturatedImpulses:
 
     def on_guard(self, name: str, t: float, q: FloatArray, v: FloatArray) -> Sequence[Reset]:
         """End a running impulse, or start one for the inner controller's velocity target."""
-        if self._target is not None:
-            self.records.append(
-                RealisedImpulse(
-                    self._t_start,
-                    self._label,
-                    t - self._t_start,
-                    self._peak,
-                    tuple(self._target.tolist()),
-                    self._error(v),
-                    name == "impulse_timeout",
-                )
-            )
-            self._target = None
+        if self._pulse is not None:
+            self.records.append(self._pulse.record(t, v, name == "impulse_timeout"))
+            self._pulse = None
             queued, self._queued = self._queued, []
             return self._pass(queued, t, q, v)
         return self._pass(list(self.inner.on_guard(name, t, q, v)), t, q, v)
@@ -160,36 +140,22 @@ class SaturatedImpulses:
         out: list[Reset] = []
         for i, r in enumerate(resets):
             if isinstance(r, (ActiveVelocityTarget, PassiveVelocityTarget)):
-                target = self._active_target(r, q, v)
-                if float(np.max(np.abs(np.asarray(v)[self.robot.active_idx] - target))) < self.tol:
+                pulse = TorquePulse.start(self.robot, r, t, q, v)
+                if pulse.error(v) < self.tol:
                     continue  # already there: nothing to realise
-                self._target = target
-                self._label = r.label
-                self._t_start = float(t)
-                self._peak = 0.0
+                self._pulse = pulse
                 self._queued = resets[i + 1 :]
                 self._defer = True
                 return out
             out.append(r)
         return out
 
-    def _active_target(
-        self, r: ActiveVelocityTarget | PassiveVelocityTarget, q: FloatArray, v: FloatArray
-    ) -> FloatArray:
-        if isinstance(r, ActiveVelocityTarget):
-            return np.asarray(r.v_active, float).reshape(-1)
-        from impctl.impulse import jump_from_passive_velocities, partition
-
-        part = partition(self.robot.mass_matrix(q), self.robot.passive_idx, self.robot.active_idx)
-        pj = jump_from_passive_velocities(part, np.asarray(v, float), r.v_passive)
-        return np.asarray(pj.v_plus, float)[self.robot.active_idx]
-
     def on_reset_done(self, t: float, q: FloatArray, v: FloatArray) -> None:
         """Forward to the inner controller, except right after an impulse phase started."""
         if self._defer:
             self._defer = False
             return
-        if self._target is None and hasattr(self.inner, "on_reset_done"):
+        if self._pulse is None and hasattr(self.inner, "on_reset_done"):
             self.inner.on_reset_done(t, q, v)
 
 
