@@ -174,11 +174,11 @@ def _controller(name: str, robot: str, rag: Path, overrides: dict[str, Any] | No
     return _impctl(name, robot, mpar, overrides)
 
 
-def _grids(mpar: Any, stride: int) -> dict[str, Any]:
+def _grids(mpar: Any, stride: int, offset: int = 0) -> dict[str, Any]:
     from double_pendulum.analysis.utils import get_par_list
 
     def sub(x: Any) -> list[float]:
-        return [float(v) for v in np.asarray(x)[::stride]]
+        return [float(v) for v in np.asarray(x)[offset::stride]]
 
     n = N_VAR
     return {
@@ -201,9 +201,11 @@ def _grids(mpar: Any, stride: int) -> dict[str, Any]:
     }
 
 
-def _criterion(job: tuple[str, str, str, str, int, int, int, int, str, str]) -> dict[str, Any]:
+def _criterion(
+    job: tuple[str, str, str, str, tuple[int, int], int, int, int, str, str],
+) -> dict[str, Any]:
     """One criterion of one controller (a process of its own), saved to ``cache`` as JSON."""
-    name, robot, crit, rag_s, stride, reps, n_pert, rng_seed, ov, cache = job
+    name, robot, crit, rag_s, (stride, offset), reps, n_pert, rng_seed, ov, cache = job
     path = Path(cache) / f"{robot}-{name}-{crit}.json"
     if path.is_file():
         return dict(json.loads(path.read_text()))
@@ -213,7 +215,7 @@ def _criterion(job: tuple[str, str, str, str, int, int, int, int, str, str]) -> 
     rag = Path(rag_s)
     mpar = _mpar(rag, robot)
     ctrl = _controller(name, robot, rag, json.loads(ov))
-    g = _grids(mpar, stride)
+    g = _grids(mpar, stride, offset)
     ben = benchmarker(
         controller=ctrl,
         x0=[0.0, 0.0, 0.0, 0.0],
@@ -311,6 +313,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--criteria", default=",".join(CRITERIA))
     ap.add_argument("--stride", type=int, default=1, help="keep every K-th grid value (1: full)")
+    ap.add_argument("--offset", type=int, default=0, help="first grid index kept (with --stride)")
     ap.add_argument("--reps", type=int, default=10, help="noise repetitions (full: 10)")
     ap.add_argument("--perturbations", type=int, default=50, help="perturbed runs (full: 50)")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
@@ -342,8 +345,19 @@ def main(argv: list[str] | None = None) -> int:
     ov = json.dumps({k: json.loads(v) for k, v in (s.split("=", 1) for s in a.set)})
     a.cache.mkdir(parents=True, exist_ok=True)
     jobs = [
-        (n, a.robot, c, str(a.rag), a.stride, a.reps, a.perturbations, a.rng_seed, ov, str(a.cache))
-        for c in crits
+        (
+            n,
+            a.robot,
+            c,
+            str(a.rag),
+            (a.stride, a.offset),
+            a.reps,
+            a.perturbations,
+            a.rng_seed,
+            ov,
+            str(a.cache),
+        )
+        for c in sorted(crits, key=lambda c: c == "model")  # the model grid (10 parameters) last
         for n in names
     ]
     t0 = time.time()
@@ -353,7 +367,7 @@ def main(argv: list[str] | None = None) -> int:
     for d in done:
         table[d["name"]][d["criterion"]] = {k: d[k] for k in ("score", "detail", "cpu_s")}
     print(
-        f"# RealAIGym robustness, {a.robot}, stride {a.stride}, reps {a.reps}, "
+        f"# RealAIGym robustness, {a.robot}, stride {a.stride} offset {a.offset}, reps {a.reps}, "
         f"perturbations {a.perturbations}; wall {time.time() - t0:.0f} s"
     )
     print("| controller | " + " | ".join(crits) + " | overall |")
