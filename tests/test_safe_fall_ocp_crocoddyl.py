@@ -1,4 +1,4 @@
-"""The OCP baseline on Crocoddyl's box-FDDP (impctl.safe_fall.ocp_crocoddyl) and its command."""
+"""The OCP baseline on Crocoddyl's box-FDDP (impctl.safe_fall.ocp.box_fddp) and its command."""
 
 from __future__ import annotations
 
@@ -12,9 +12,11 @@ import pytest
 
 from conftest import cached_robot
 from impctl.errors import OcpSolverError, OcpSolverMissingError
-from impctl.safe_fall import ocp_common, ocp_crocoddyl, ocp_dynamics
-from impctl.safe_fall.ocp import FallOCP
-from impctl.safe_fall.ocp_common import fall_angles
+from impctl.safe_fall.ocp import box_fddp as ocp_crocoddyl
+from impctl.safe_fall.ocp import common as ocp_common
+from impctl.safe_fall.ocp import dynamics as ocp_dynamics
+from impctl.safe_fall.ocp.common import fall_angles
+from impctl.safe_fall.ocp.problem import FallOCP
 
 needs_crocoddyl = pytest.mark.skipif(
     not ocp_common.crocoddyl_available(), reason="crocoddyl is not installed"
@@ -22,7 +24,7 @@ needs_crocoddyl = pytest.mark.skipif(
 
 
 def _state_at_A(name):
-    from impctl.safe_fall.nominal import default_fall_direction
+    from impctl.safe_fall.point_foot.nominal import default_fall_direction
     from impctl.safe_fall.run import initial_state
 
     robot = cached_robot(name)
@@ -65,7 +67,7 @@ def test_an_unknown_solver_and_a_missing_crocoddyl_are_one_line_errors(monkeypat
 @needs_crocoddyl
 def test_the_differential_model_is_pinocchio_aba_with_gravity_and_exact_derivatives():
     robot, qA, vA = _state_at_A("humanoid7_foot")
-    task = FallOCP(robot, qA, vA, solver="crocoddyl")
+    task = FallOCP(robot, qA, vA, solver="crocoddyl", dynamics="python")
     Dyn = ocp_dynamics.solver_types()
     rng = np.random.default_rng(5)
     model, data = robot.model, robot.model.createData()
@@ -103,12 +105,63 @@ def test_the_differential_model_is_pinocchio_aba_with_gravity_and_exact_derivati
             dam.calc(d0, x, u - du)
             fd = (np.asarray(d1.xout) - np.asarray(d0.xout)) / (2 * eps)
             assert np.allclose(np.asarray(dd.Fu)[:, j], fd, rtol=1e-4, atol=1e-6)
-    # at rest the fall accelerates (gravity), which Crocoddyl's compiled dynamics may not show
+    # at rest the fall accelerates (gravity), which a mismatched compiled build does not show
     dam.calc(dd, np.concatenate([qA, np.zeros(robot.nv)]), np.zeros(robot.na))
     assert np.max(np.abs(dd.xout)) > 1.0
 
 
 @needs_crocoddyl
+@pytest.mark.parametrize("name", ["humanoid7_foot", "icub_reduced"])
+def test_the_compiled_running_model_is_the_python_one_term_by_term(name):
+    """Crocoddyl's compiled model (nv controls, passive boxed to 0) vs the Python fallback."""
+    robot, qA, vA = _state_at_A(name)
+    task = FallOCP(robot, qA, vA, solver="crocoddyl")
+    assert task.dynamics == "compiled"
+    kw = {"effort_weight": 0.3, "barrier_weight": 50.0, "margin": 0.01}
+    py = ocp_dynamics.solver_types()(task, terminal=False, **kw)
+    cc = ocp_dynamics.compiled_running_model(task, **kw)
+    dp, dc = py.createData(), cc.createData()
+    a = np.asarray(robot.active_idx)
+    rng = np.random.default_rng(11)
+    for _ in range(3):
+        # fast enough that the velocity barrier is active on some joints
+        x = np.concatenate([qA, vA + rng.normal(0.0, 6.0, robot.nv)])
+        u = rng.uniform(-1, 1, robot.na) * task.effort
+        full = np.zeros(robot.nv)
+        full[a] = u
+        py.calc(dp, x, u)
+        py.calcDiff(dp, x, u)
+        cc.calc(dc, x, full)
+        cc.calcDiff(dc, x, full)
+        assert dc.cost == pytest.approx(dp.cost, rel=1e-12, abs=1e-12) and dp.cost > 0
+        for got, want in [
+            (dc.xout, dp.xout),
+            (dc.Fx, dp.Fx),
+            (np.asarray(dc.Fu)[:, a], dp.Fu),
+            (dc.Lx, dp.Lx),
+            (dc.Lxx, dp.Lxx),
+            (np.asarray(dc.Lu)[a], dp.Lu),
+            (np.asarray(dc.Luu)[np.ix_(a, a)], dp.Luu),
+        ]:
+            assert np.allclose(got, want, rtol=1e-10, atol=1e-10)
+    lo, hi = ocp_dynamics.control_bounds(task, compiled=True)
+    passive = np.setdiff1d(np.arange(robot.nv), a)
+    assert np.all(lo[passive] == 0) and np.all(hi[passive] == 0) and np.all(hi[a] == task.effort)
+
+
+@needs_crocoddyl
+def test_compiled_and_python_dynamics_give_the_same_solve():
+    robot, qA, vA = _state_at_A("humanoid7_foot")
+    task = FallOCP(robot, qA, vA, solver="crocoddyl")
+    c = task.solve(target_change_deg=2.0, dynamics="compiled")
+    p = task.solve(target_change_deg=2.0, dynamics="python")
+    assert "compiled dynamics" in c.message and "python dynamics" in p.message
+    assert c.iterations == p.iterations and c.change_deg == pytest.approx(p.change_deg, abs=1e-6)
+    assert np.allclose(c.torques, p.torques, atol=1e-6 * float(np.max(task.effort)))
+
+
+@needs_crocoddyl
+@pytest.mark.slow  # 30-55 s on 2 loaded cores (an SLSQP solve)
 def test_crocoddyl_and_slsqp_track_the_same_change_within_the_box_and_the_replay_is_reported():
     robot, qA, vA = _state_at_A("humanoid7_foot")
     croc = FallOCP(robot, qA, vA, solver="crocoddyl")
@@ -153,6 +206,7 @@ def test_safe_fall_ocp_refuses_conflicting_options_and_unknown_robots(capsys):
 
 
 @needs_crocoddyl
+@pytest.mark.slow  # 20-45 s on 2 loaded cores (both reachable ranges)
 def test_safe_fall_ocp_writes_both_ranges_and_refuses_a_request_outside(tmp_path, capsys):
     from impctl.cli import main
 
@@ -166,4 +220,87 @@ def test_safe_fall_ocp_writes_both_ranges_and_refuses_a_request_outside(tmp_path
     capsys.readouterr()
     assert main(["safe-fall", "ocp", "humanoid7_foot", "--change", "30"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "outside the two impulse sets' range" in err
+    assert err.count("\n") == 1 and "outside the range reachable within the joint limits" in err
+
+
+@needs_crocoddyl
+def test_safe_fall_ocp_change_computes_no_range(monkeypatch, tmp_path):
+    """``--change C`` tracks C both ways; neither reachable range is computed."""
+    from impctl.cli import main
+    from impctl.safe_fall.limits import within_limits
+
+    def no_range(*args, **kwargs):
+        pytest.fail("a reachable range was computed for --change")
+
+    monkeypatch.setattr(within_limits, "reachable_range_detail", no_range)
+    monkeypatch.setattr(FallOCP, "reachable_range", no_range)
+    out = tmp_path / "ocp.json"
+    assert main(["safe-fall", "ocp", "humanoid7_foot", "--change", "1", "--json", str(out)]) == 0
+    m = json.loads(out.read_text())
+    assert m["request_deg"] == 1.0 and m["dynamics"] == "compiled"
+    assert "range_deg" not in m["impulse_sets"] and "range_deg" not in m["ocp"]
+    assert m["ocp"]["tracked"]["change_deg"] == pytest.approx(1.0, abs=0.05)
+    assert m["impulse_sets"]["tracked"]["change_deg"] == pytest.approx(1.0, abs=0.5)
+
+
+@needs_crocoddyl
+def test_safe_fall_ocp_refuses_a_request_the_ocp_misses(monkeypatch, capsys):
+    from dataclasses import replace
+
+    from impctl.cli import main
+
+    real = FallOCP.solve
+
+    def short(self, **kw):
+        return replace(real(self, **kw), change_deg=kw["target_change_deg"] - 1.0)
+
+    monkeypatch.setattr(FallOCP, "solve", short)
+    assert main(["safe-fall", "ocp", "humanoid7_foot", "--change", "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "the OCP within the limits lands at 0.00 deg" in err
+
+
+def test_the_ocp_torque_box_scales_with_effort_factor_and_refuses_a_bad_one():
+    from impctl.errors import OcpSolverError
+
+    robot, qA, vA = _state_at_A("humanoid7_foot")
+    one = FallOCP(robot, qA, vA, solver="slsqp")
+    ten = FallOCP(robot, qA, vA, solver="slsqp", effort_factor=10.0)
+    assert np.allclose(ten.effort, 10.0 * one.effort) and np.allclose(
+        one.effort, robot.effort_limit[robot.active_idx]
+    )
+    for bad in (0.0, -1.0, math.nan, math.inf):
+        with pytest.raises(OcpSolverError, match="effort_factor must be a positive number"):
+            FallOCP(robot, qA, vA, solver="slsqp", effort_factor=bad)
+
+
+@needs_crocoddyl
+def test_safe_fall_ocp_holds_both_to_one_peak_torque(tmp_path, capsys):
+    """``--same-peak-torque``: the OCP's box and the impulse sets' budget both at C × effort."""
+    from impctl.cli import main
+
+    out = tmp_path / "ocp.json"
+    args = ["safe-fall", "ocp", "humanoid7_foot", "--change", "0.5", "--same-peak-torque"]
+    assert main([*args, "--torque-factor", "10", "--json", str(out)]) == 0
+    m = json.loads(out.read_text())
+    assert m["ocp"]["effort_factor"] == 10.0 and m["impulse_sets"]["torque_factor"] == 10.0
+    assert m["ocp"]["tracked"]["max_torque_ratio"] <= 1.0 + 1e-9  # of the 10 x box
+    assert "peak torque: OCP 10 x effort, impulse sets 10 x effort" in capsys.readouterr().out
+
+
+@needs_crocoddyl
+@pytest.mark.slow  # 25-30 s on 2 loaded cores (the OCP's range)
+def test_safe_fall_ocp_range_at_the_rated_torque_keeps_the_ocp_range(tmp_path, capsys):
+    """At 1 x effort for both no first impulse set fits humanoid7's budget; the OCP reaches."""
+    from impctl.cli import main
+
+    out = tmp_path / "ocp.json"
+    args = ["safe-fall", "ocp", "humanoid7_foot", "--range", "--torque-factor", "1"]
+    args.append("--same-peak-torque")
+    assert main([*args, "--json", str(out)]) == 0
+    m = json.loads(out.read_text())
+    assert m["impulse_sets"]["range_deg"] is None
+    assert "no first impulse set found" in m["impulse_sets"]["unreachable"]
+    lo, hi = m["ocp"]["range_deg"]
+    assert lo < -1.0 and hi > 1.0 and m["ocp"]["effort_factor"] == 1.0
+    assert "two impulse sets none" in capsys.readouterr().out

@@ -33,6 +33,7 @@ __all__ = [
     "EventLocationError",
     "AnimationError",
     "MeshDecimationError",
+    "MeshRefusedError",
     "RoaCliError",
     "SweepCliError",
     "RobustnessCliError",
@@ -41,10 +42,13 @@ __all__ = [
     "UnknownOptionError",
     "AdaptationError",
     "RobustnessError",
+    "MissingExtraError",
+    "DaskMissingError",
     "ContactEngineMissingError",
     "ContactModelError",
     "OcpSolverError",
     "OcpSolverMissingError",
+    "CrocoddylMismatchError",
     "RobotModelWarning",
 ]
 
@@ -181,6 +185,10 @@ class MeshDecimationError(ImpctlError, ImportError):
     """Mesh decimation (``mesh_max_faces=``) was requested but ``fast-simplification`` is absent."""
 
 
+class MeshRefusedError(ImpctlError):
+    """A mesh URI breaks the package-tree rule or its file is not a mesh (it is not drawn)."""
+
+
 class RoaCliError(ImpctlError, ValueError):
     """Bad ``roa-map`` arguments (unknown robot/scenario, malformed box)."""
 
@@ -224,7 +232,15 @@ class RobustnessError(ImpctlError, ValueError):
     """A robustness option is out of range or names an unknown case."""
 
 
-class ContactEngineMissingError(ImpctlError, ImportError):
+class MissingExtraError(ImpctlError, ImportError):
+    """A feature needs an optional extra that is not installed (the install command named)."""
+
+
+class DaskMissingError(ParallelError, MissingExtraError):
+    """``--scheduler`` needs Dask distributed, which is not installed."""
+
+
+class ContactEngineMissingError(MissingExtraError):
     """``impctl safe-fall validate`` needs MuJoCo, which is not installed."""
 
 
@@ -236,5 +252,20 @@ class OcpSolverError(ImpctlError, ValueError):
     """An unknown optimal-control solver was asked for (the valid names are given)."""
 
 
-class OcpSolverMissingError(OcpSolverError, ImportError):
+class OcpSolverMissingError(OcpSolverError, MissingExtraError):
     """The Crocoddyl OCP solver was asked for but ``import crocoddyl`` fails (install named)."""
+
+
+class CrocoddylMismatchError(ImpctlError, RuntimeError):
+    """Crocoddyl's compiled dynamics disagree with Pinocchio's: a binary mismatch (pairing named).
+
+    Attributes:
+        aba_error: Relative difference of the free forward dynamics from ``pin.aba``.
+        contact_error: Relative difference of the contact dynamics from a KKT solve (nan if
+            not compared).
+    """
+
+    def __init__(self, message: str, *, aba_error: float, contact_error: float) -> None:
+        super().__init__(message)
+        self.aba_error = aba_error
+        self.contact_error = contact_error

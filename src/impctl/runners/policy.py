@@ -24,6 +24,7 @@ hand-over's region-of-attraction check.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -48,7 +49,7 @@ def _scenario(scenario: Any) -> Any:
     return scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
 
 
-def _robot(robot: Any, sc: Any) -> Robot:
+def _robot(robot: Robot | str | Path | None, sc: Any) -> Robot:
     from impctl.robot.loading import load_robot
     from impctl.robot.model import Robot
 
@@ -62,7 +63,9 @@ def _robot(robot: Any, sc: Any) -> Robot:
     return load_robot(spec)
 
 
-def scenario_controller(scenario: Any, *, robot: Any = None, **overrides: Any) -> SwingUp:
+def scenario_controller(
+    scenario: Any, *, robot: Robot | str | Path | None = None, **overrides: Any
+) -> SwingUp:
     """The controller of a swing-up scenario (:class:`~impctl.runners.swingup.SwingUp`).
 
     Args:
@@ -88,7 +91,9 @@ def _declared_names(sc: Any) -> tuple[str, ...]:
     return tuple(p.name for p in decl)
 
 
-def policy(scenario_or_controller: Any, *, robot: Any = None, **options: Any) -> Policy:
+def policy(
+    scenario_or_controller: Any, *, robot: Robot | str | Path | None = None, **options: Any
+) -> Policy:
     """A :class:`~impctl.policies.Policy` for a swing-up scenario or for a controller.
 
     Args:

@@ -1,6 +1,6 @@
 """One call that runs the safe-fall experiment of Sec. 5.5 on any robot (CLI, scenario, tests).
 
-The libraries it uses come from :mod:`~impctl.safe_fall.builders` (re-exported here).
+The libraries it uses come from :mod:`~impctl.safe_fall.library.builders` (re-exported here).
 
 It simulates, from the same initial state, the default fall, the one-brake baseline and the
 two-impulse-set algorithm, and returns their trajectories and the metrics the CLI writes
@@ -19,25 +19,27 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from impctl.angles import wrap_angle
 from impctl.errors import LibraryError, StateError, UnreachableTargetError
-from impctl.safe_fall.library import (
+from impctl.safe_fall.library.offline import (
     Library,
 )
-from impctl.safe_fall.nominal import default_fall_direction
-from impctl.safe_fall.online import SafeFallPlanner, wrap_angle
-from impctl.safe_fall.planner import SafeFallController, fall_metrics
-from impctl.safe_fall.region import (
+from impctl.safe_fall.library.region import (
     region_from_meta,
 )
-from impctl.safe_fall.settings import settings_for
-from impctl.safe_fall.within_limits import plan_within_limits
+from impctl.safe_fall.limits.within_limits import plan_within_limits
+from impctl.safe_fall.point_foot.nominal import change_not_reached, default_fall_direction
+from impctl.safe_fall.point_foot.online import SafeFallPlanner
+from impctl.safe_fall.point_foot.planner import SafeFallController, fall_metrics
+from impctl.safe_fall.point_foot.settings import settings_for
 from impctl.simulate import SimOptions, simulate
 
 if TYPE_CHECKING:
     from impctl.robot import Robot
-from impctl.safe_fall.builders import (
+from impctl.safe_fall.library.builders import (
     DEFAULT_SAMPLES,
     default_library,
+    default_library_and_planner,
     range_library,
     region_library,
 )
@@ -72,8 +74,9 @@ def initial_state(robot: Robot, q_deg=None, v_deg_s=None) -> tuple[FloatArray, F
     vd = s.v0_deg_s if v_deg_s is None else v_deg_s
     if qd is None or vd is None:
         raise StateError(
-            f"no initial state for {robot.name}: give --state FILE (q_deg, v_deg_s) or set "
-            "[safe_fall] q0_deg and v0_deg_s in its sidecar"
+            f"no initial state for {robot.name}: set [safe_fall] q0_deg and v0_deg_s in its "
+            "sidecar, or give a state file ('impctl safe-fall run ROBOT --state FILE', with "
+            "q_deg and v_deg_s)"
         )
     qs = np.radians(np.asarray(qd, float))
     vs = np.radians(np.asarray(vd, float))
@@ -138,13 +141,28 @@ def _change_of(psi_deg: float | None, psi_default_deg: float) -> float | None:
 class SafeFallRun:
     """Trajectories and metrics of the three falls."""
 
-    robot: Any
+    robot: Robot
     default: Any
     baseline: Any
     controlled: Any
     metrics: dict[str, Any]
     library: Library | None = None
     notes: list[str] = field(default_factory=list)
+
+
+def _tolerance_deg(within_limits: bool, refine: bool) -> float | None:
+    """The landing tolerance [deg] of the planner that chose the first set (None: no correction).
+
+    Read from the defaults of :meth:`SafeFallPlanner.refine` and :func:`plan_within_limits`
+    (``tol_deg``), the values :func:`run_safe_fall` runs them with.
+    """
+    import inspect
+
+    if within_limits:
+        return float(inspect.signature(plan_within_limits).parameters["tol_deg"].default)
+    if refine:
+        return float(inspect.signature(SafeFallPlanner.refine).parameters["tol_deg"].default)
+    return None
 
 
 def run_safe_fall(
@@ -184,7 +202,7 @@ def run_safe_fall(
         cache: Reuse / store the default library in the user's cache directory.
         within_limits: Choose the first impulse set within the URDF's velocity limits and the
             torque budget |Ī| ≤ torque_factor · effort · impulse_duration
-            (:func:`~impctl.safe_fall.within_limits.plan_within_limits`, warm-started by the
+            (:func:`~impctl.safe_fall.limits.within_limits.plan_within_limits`, warm-started by the
             library's answer) instead of the unconstrained shooting correction.
         torque_factor: c of the torque budget (with ``within_limits``).
         impulse_duration: Δt [s] of the torque budget (with ``within_limits``).
@@ -206,7 +224,11 @@ def run_safe_fall(
     if change_deg is None and library is None:
         raise LibraryError("give a change of direction or a library")
     opts = SimOptions(impulses=realisation, gain=gain, rtol=1e-10, atol=1e-10)
-    psi_def, qA, vA = default_fall_direction(robot, q0, v0)
+    # one planner without a library (the default fall, the nominal fall, the limits' check)
+    # and one on the library: each built once, the default fall computed once
+    shooter = SafeFallPlanner(robot)
+    fall = default_fall_direction(robot, q0, v0, shooter)
+    psi_def, qA, vA = fall
     wl_opts: dict[str, Any] = {
         "torque_factor": torque_factor,
         "impulse_duration": impulse_duration,
@@ -216,14 +238,15 @@ def run_safe_fall(
         # refuse a target outside the range reachable within the limits before building a
         # library (whose nominal fall uses the unconstrained Newton correction)
         plan_within_limits(
-            SafeFallPlanner(robot),
+            shooter,
             qA,
             vA,
             wrap_angle(psi_def + math.radians(change_deg)),
             **wl_opts,
         )
+    planner: SafeFallPlanner | None = None
     if library is None:
-        library = default_library(
+        library, planner = default_library_and_planner(
             robot,
             q0,
             v0,
@@ -232,6 +255,9 @@ def run_safe_fall(
             workers=workers,
             progress=progress,
             cache=cache,
+            lookup=lookup,
+            planner=shooter,
+            default_fall=fall,
         )
     _check_initial_state(library, q0, v0)
     if library.is_range:
@@ -255,7 +281,8 @@ def run_safe_fall(
         )
     else:
         target = library.target_psi
-    planner = SafeFallPlanner(robot, library, lookup=lookup)
+    if planner is None:
+        planner = SafeFallPlanner(robot, library, lookup=lookup)
     planner.request(target)  # a request the library does not serve: one line, before anything
     info: dict[str, Any] = {}
 
@@ -294,7 +321,11 @@ def run_safe_fall(
             )
         elif refine:
             t0 = time.perf_counter()
-            vp, shot, it, hist = planner.refine_best(q, v, target, vp)
+            try:
+                vp, shot, it, hist = planner.refine_best(q, v, target, vp)
+            except UnreachableTargetError as exc:
+                asked = math.degrees(wrap_angle(target - psi_def))
+                raise change_not_reached(robot.name, psi_def, asked, exc) from exc
             info.update(
                 refine_ms=(time.perf_counter() - t0) * 1e3,
                 refine_iterations=it,
@@ -344,6 +375,9 @@ def run_safe_fall(
         "realisation": realisation,
         "refined": refine,
         "within_limits": within_limits,
+        # how close the plan lands by construction [deg]: the shooting correction's or the
+        # within-limits SQP's tolerance on |psi_E - psi*| (None: the library's answer alone)
+        "tolerance_deg": _tolerance_deg(within_limits, refine),
         "torque_factor": torque_factor if within_limits else None,
         "impulse_duration_s": impulse_duration if within_limits else None,
         "limit_ratios": info.get("limit_ratios"),
