@@ -84,19 +84,8 @@ BIG_MODULES = {
 }
 
 #: Library modules allowed to reach the runner floor (directly or through other modules), with
-#: the reason. Known exceptions the swing-up work removes (``impctl.policy`` moves to the runner
-#: floor); each fails as stale once its module no longer reaches the runner floor.
-UPWARD_EXCEPTIONS = {
-    "impctl.policies": (
-        "policy(scenario_name) builds that scenario's swing-up controller through the "
-        "scenario runner (a function-level import; a controller object needs none)"
-    ),
-    "impctl.robustness": (
-        "through impctl.policies.policy: the robustness cases build their controllers by "
-        "scenario name"
-    ),
-    "impctl": "the package's lazy table names impctl.policy (impctl.policies.policy)",
-}
+#: the reason; each fails as stale once its module no longer reaches the runner floor.
+UPWARD_EXCEPTIONS: dict[str, str] = {}
 
 #: The safe-fall rooms in their one-way order: a room imports only rooms before it.
 SAFE_FALL_ROOMS = ("point_foot", "library", "limits", "run", "floor")
@@ -652,7 +641,6 @@ UNTYPED_ROBOT_MODULES: dict[str, str] = {
     for m in (
         "impctl.loop",
         "impctl.policies",
-        "impctl.robustness",
         "impctl.roa.build",
         "impctl.roa.controlled_lagrangian",
         "impctl.roa.figures",
@@ -735,7 +723,6 @@ def test_robot_parameters_are_annotated():
 #: :mod:`impctl.angles`, with the reason; each fails as stale once the module has none.
 ANGLE_WRAP_EXCEPTIONS = {
     "impctl.gait.solve": "the swing links kept near π, in [0, 2π) (not the [−π, π) wrap)",
-    "impctl.robustness": "the swing-up work moves it to impctl.angles.wrap_angle",
     "impctl.swingup.adapt": "the swing-up work moves it to impctl.angles.wrap_angle",
     "impctl.swingup.staged": "the swing-up work moves it to impctl.angles.wrap_angle",
     "impctl.swingup.xin_kaneda": "the swing-up work moves it to impctl.angles.wrap_angle",

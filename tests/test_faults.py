@@ -171,7 +171,7 @@ def test_repeated_ctrl_c_of_a_parallel_plan_never_crashes(tmp_path: Path) -> Non
 
 def test_an_interrupted_study_keeps_its_finished_runs(monkeypatch: pytest.MonkeyPatch) -> None:
     """Ctrl-C after the first batch: the rows of the finished runs come with the interrupt."""
-    import impctl.robustness as rb
+    import impctl.runners.robustness as rb
     from impctl.errors import StudyInterrupted
 
     def fake_run(s, p, k, **kw):  # noqa: ANN001, ANN003, ANN202 - stands in for a 8 s run
@@ -195,7 +195,7 @@ def test_an_interrupted_study_keeps_its_finished_runs(monkeypatch: pytest.Monkey
 def test_the_robustness_cli_writes_the_finished_runs_when_interrupted(
     monkeypatch: pytest.MonkeyPatch, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    import impctl.robustness as rb
+    import impctl.runners.robustness as rb
     from impctl.cli import main
 
     n = {"runs": 0}

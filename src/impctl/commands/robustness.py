@@ -2,8 +2,8 @@
 
 * ``impctl robustness SCENARIO [SCENARIO ...] [--runs N] [--periods 1,2,5] [--handover roa]
   [--adapt MODE] [--set KEY=VALUE ...] [--workers N | --scheduler ADDR] [--json OUT]
-  [--markdown OUT]`` prints the table of
-  :func:`impctl.robustness.robustness_table` (``all`` = every swing-up of Chs. 2–3) and writes
+  [--markdown OUT]`` prints the table of :func:`impctl.runners.robustness.robustness_table`
+  (``all`` = every swing-up of Chs. 2–3) and writes
   it, with every run, as JSON and/or Markdown.
 """
 
@@ -113,7 +113,7 @@ def _options(items: list[str]) -> dict[str, object]:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from impctl.robustness import CASES, robustness_table
+    from impctl.runners.robustness import CASES, robustness_table
 
     names = list(CASES) if args.scenarios == ["all"] else list(args.scenarios)
     bad = [n for n in names if n not in CASES]
@@ -187,7 +187,7 @@ def _write_outputs(
 ) -> None:
     from impctl._io import write_json
     from impctl._output_batch import write_outputs
-    from impctl.robustness import format_table
+    from impctl.runners.robustness import format_table
 
     table = format_table(rows)
     print(table)

@@ -50,14 +50,15 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from impctl.errors import ScenarioError
 from impctl.robot.loading import load_robot
 from impctl.runners.scenario import RunResult, Scenario
+from impctl.runners.swingup_metrics import swingup_metrics
 from impctl.simulate import simulate
 from impctl.swingup.alternate import alternate_torque
-from impctl.swingup.energy_pumping import ImpulsivePumping, Release
+from impctl.swingup.energy_pumping import ImpulsivePumping, KickFromHanging, Release
 from impctl.swingup.rest_to_rest import RestToRest
 from impctl.swingup.staged import (
     Q_UP,
@@ -65,7 +66,6 @@ from impctl.swingup.staged import (
     HoldUntilPotentialMax,
     LinearStage,
     StagedController,
-    _wrap,
     upright_lqr,
 )
 from impctl.swingup.xin_kaneda import (
@@ -91,68 +91,6 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
-
-
-def swingup_metrics(
-    robot: Robot,
-    ctrl: StagedController,
-    traj: Trajectory,
-    q_up: ArrayLike = Q_UP,
-    realised: list[RealisedImpulse] | None = None,
-) -> dict[str, Any]:
-    """Metrics shared by the swing-up scenarios.
-
-    ``realised`` are the impulses realised inside the controller (``impulses = "saturated"``,
-    returned by the simulation); without them the impulses are the Trajectory's events.
-
-    ``swingup_time_s`` is when the linear controller is switched in (the last time, if a
-    robust hand-over left and re-entered it); ``max_continuous_torque_Nm``
-    is max |τ| over the samples before it, excluding high-gain impulse samples (Sec. 3.3.3.2
-    compares continuous torques); ``stabilized`` is |Δq| < 1e-3 rad and |v| < 1e-3 rad/s at the
-    end of the run.
-    """
-    t_lin = ctrl.last_time_entered("linear")
-    pre = np.array(
-        [(t_lin is None or ti < t_lin) and ph != "impulse" for ti, ph in zip(traj.t, traj.phase)]
-    )
-    tau = np.abs(traj.tau[:, 0])
-    lin = np.array([ph == "linear" for ph in traj.phase])
-    qf, vf = traj.final_state
-    err_q = float(np.max(np.abs(_wrap(qf - np.asarray(q_up)))))
-    err_v = float(np.max(np.abs(vf)))
-    impulses = [e for e in traj.events if e.kind != "disturbance"]
-    out: dict[str, Any] = {
-        "swingup_time_s": t_lin if t_lin is not None else float("nan"),
-        "switched_to_linear": t_lin is not None,
-        "stabilized": bool(t_lin is not None and err_q < 1e-3 and err_v < 1e-3),
-        "final_error_q_rad": err_q,
-        "final_error_v_rad_s": err_v,
-        "max_continuous_torque_Nm": float(tau[pre].max()) if pre.any() else float("nan"),
-        "max_linear_torque_Nm": float(tau[lin].max()) if lin.any() else float("nan"),
-        "n_impulses": len(impulses),
-        "impulse_times_s": [round(e.t, 6) for e in impulses],
-        "impulse_labels": [e.label for e in impulses],
-        "impulse_energy_jumps_J": [round(e.energy_jump, 6) for e in impulses],
-        "max_impulse_peak_torque_Nm": (
-            float(max(e.peak_torque for e in impulses)) if impulses else 0.0
-        ),
-        "status": traj.status,
-        "phases": [[round(t, 6), p] for t, p in ctrl.transitions],
-    }
-    if realised is not None:  # impulses = "saturated": realised inside the controller
-        out["n_impulses"] = len(realised)
-        out["impulse_times_s"] = [round(r.t, 6) for r in realised]
-        out["impulse_labels"] = [r.label for r in realised]
-        imp = np.array([ph == "impulse" for ph in traj.phase])
-        out["max_impulse_peak_torque_Nm"] = float(tau[imp].max()) if imp.any() else 0.0
-        out["max_impulse_duration_s"] = max((r.duration for r in realised), default=0.0)
-        out["n_impulse_timeouts"] = sum(r.timed_out for r in realised)
-    if t_lin is not None:
-        i = int(np.argmax(traj.t >= t_lin))
-        out["energy_at_switch_J"] = robot.energy(traj.q[i], traj.v[i])
-        out["potential_at_switch_J"] = robot.potential_energy(traj.q[i])
-        out["state_at_switch"] = [*traj.q[i].tolist(), *traj.v[i].tolist()]
-    return out
 
 
 def _sim(
@@ -345,9 +283,11 @@ def _rr_options(p: Mapping[str, Any], alpha: float, alpha_max: float | None) -> 
     }
 
 
-def _build_pendubot_p2(params: Mapping[str, Any], scenario: Scenario) -> SwingUp:
+def _build_pendubot_p2(
+    params: Mapping[str, Any], scenario: Scenario, robot: Robot | None = None
+) -> SwingUp:
     _need(params, "q0", "v0", "t_end", "alpha", "delta", "transfer_duration")
-    robot = load_robot(scenario.robot or "pendubot_p2")
+    robot = robot or load_robot(scenario.robot or "pendubot_p2")
     E_des = robot.energy(Q_UP, np.zeros(2))
     center = float(Q_UP[robot.active_idx[0]])
     stages: list[Any] = [
@@ -378,9 +318,11 @@ def _build_pendubot_p2(params: Mapping[str, Any], scenario: Scenario) -> SwingUp
     )
 
 
-def _build_acrobot_rest_to_rest(params: Mapping[str, Any], scenario: Scenario) -> SwingUp:
+def _build_acrobot_rest_to_rest(
+    params: Mapping[str, Any], scenario: Scenario, robot: Robot | None = None
+) -> SwingUp:
     _need(params, "q0", "v0", "t_end", "alpha", "delta")
-    robot = load_robot(scenario.robot or "acrobot")
+    robot = robot or load_robot(scenario.robot or "acrobot")
     E_des = robot.energy(Q_UP, np.zeros(2))
     rr = RestToRest(
         robot,
@@ -405,9 +347,11 @@ def _build_acrobot_rest_to_rest(params: Mapping[str, Any], scenario: Scenario) -
     )
 
 
-def _build_acrobot_impulsive(params: Mapping[str, Any], scenario: Scenario) -> SwingUp:
+def _build_acrobot_impulsive(
+    params: Mapping[str, Any], scenario: Scenario, robot: Robot | None = None
+) -> SwingUp:
     _need(params, "q0", "v0", "t_end", "lam", "gamma_deg", "alpha_deg", "delta", "v_first")
-    robot = load_robot(scenario.robot or "acrobot")
+    robot = robot or load_robot(scenario.robot or "acrobot")
     E_des = robot.energy(Q_UP, np.zeros(2))
     pump = ImpulsivePumping(
         robot,
@@ -416,6 +360,11 @@ def _build_acrobot_impulsive(params: Mapping[str, Any], scenario: Scenario) -> S
         math.radians(float(params["gamma_deg"])),
         float(params["v_first"]),
         between=str(params.get("pumping_torque", "hold")),
+        kick_below=(
+            abs(float(params["v_first"]))
+            if str(params.get("first_kick", "rest")) == "slow"
+            else 1e-12
+        ),
     )
     rr = RestToRest(
         robot,
@@ -453,9 +402,11 @@ def _storage_parts(params: Mapping[str, Any]) -> tuple[StorageGains, Any]:
     return g, (alternate_torque if law_name == "alternate" else None)
 
 
-def _build_storage_function(params: Mapping[str, Any], scenario: Scenario) -> SwingUp:
+def _build_storage_function(
+    params: Mapping[str, Any], scenario: Scenario, robot: Robot | None = None
+) -> SwingUp:
     _need(params, "q0", "v0", "t_end", "kp", "kd", "ke", "kc", "law", "impulsive", "capture_eps")
-    robot = load_robot(scenario.robot or "acrobot")
+    robot = robot or load_robot(scenario.robot or "acrobot")
     E_des = robot.energy(Q_UP, np.zeros(2))
     g, law = _storage_parts(params)
     finish = str(params.get("finish", "storage"))
@@ -471,11 +422,16 @@ def _build_storage_function(params: Mapping[str, Any], scenario: Scenario) -> Sw
         stall_exit=finish == "rest_to_rest",
         stall_band=float(params.get("finish_band", 0.2)),
     )
+    # first_kick = "slow": one impulse first if the robot starts at rest near hanging
+    kick: list[Any] = []
+    if str(params.get("first_kick", "none")) == "slow":
+        kick = [KickFromHanging(robot, float(params.get("v_first", 3.0)))]
+    n = len(kick)
     if finish == "storage":
-        staged = StagedController([sf, LinearStage(upright_lqr(robot))])
+        staged = StagedController([*kick, sf, LinearStage(upright_lqr(robot))])
         return SwingUp(
             robot,
-            _handover(robot, staged, params, 0),
+            _handover(robot, staged, params, n),
             staged,
             {"storage": sf},
             dict(params),
@@ -495,11 +451,17 @@ def _build_storage_function(params: Mapping[str, Any], scenario: Scenario) -> Sw
         alpha_max=math.radians(float(params.get("finish_alpha_max_deg", 30.0))),
         torque_limit=float(params.get("torque_limit", math.inf)),
     )
-    stages = [sf, rr, HoldUntilPotentialMax(robot, HOLD_GAINS), LinearStage(upright_lqr(robot))]
+    stages = [
+        *kick,
+        sf,
+        rr,
+        HoldUntilPotentialMax(robot, HOLD_GAINS),
+        LinearStage(upright_lqr(robot)),
+    ]
     staged = StagedController(stages)
     return SwingUp(
         robot,
-        _handover(robot, staged, params, 1, restart_from=0),
+        _handover(robot, staged, params, n + 1, restart_from=n),
         staged,
         {"storage": sf, "rest_to_rest": rr},
         dict(params),
@@ -515,14 +477,19 @@ _BUILDERS = {
 }
 
 
-def build_swingup(scenario: Scenario | str, **overrides: Any) -> SwingUp:
+def build_swingup(
+    scenario: Scenario | str, *, robot: Robot | None = None, **overrides: Any
+) -> SwingUp:
     """The controller of a swing-up scenario, not started and not simulated.
 
     Args:
         scenario: A :class:`~impctl.runners.scenario.Scenario` or a scenario name/path (one of the
             swing-ups of Chs. 2–3, runner ``impctl.runners.swingup:run_*``).
-        **overrides: Scenario parameters to replace, plus ``handover="seed"|"roa"``,
-            ``torque_limit`` [N·m] (used to verify the ROA) and ``enter_fraction``.
+        robot: Design on this robot instead of the scenario's (same coordinates: hanging
+            (−π/2, 0), upright (π/2, 0)); E_des is its upright energy.
+        **overrides: Declared scenario parameters to replace (``handover="seed"|"roa"``,
+            ``torque_limit`` [N·m] used to verify the ROA, ``enter_fraction`` ...), checked
+            against the runner's declaration.
 
     Raises:
         ScenarioError: Not a swing-up scenario, or bad parameters.
@@ -537,7 +504,10 @@ def build_swingup(scenario: Scenario | str, **overrides: Any) -> SwingUp:
             f"are {', '.join(f'{__name__}:{k}' for k in _BUILDERS)}"
         )
     params = {**sc.params, **overrides}
-    return _BUILDERS[fn](params, sc)
+    from impctl.runners.params import validate
+
+    validate(params, SCENARIO_PARAMS[fn], sc.name)
+    return _BUILDERS[fn](params, sc, robot)
 
 
 # ----------------------------------------------------------------------- runners
@@ -1011,8 +981,36 @@ def _declared() -> dict[str, tuple[Any, ...]]:
                 default="hold",
                 doc="torque between pumping impulses",
             ),
+            Param(
+                "first_kick",
+                "str",
+                choices=("rest", "slow"),
+                default="rest",
+                doc="first impulse when the elbow starts exactly at rest (seed) or slower than "
+                "v_first (noise-proof in a sampled loop)",
+            ),
         ),
-        "run_storage_function": common + storage,
+        "run_storage_function": common
+        + storage
+        + (
+            Param(
+                "first_kick",
+                "str",
+                choices=("none", "slow"),
+                default="none",
+                doc="at rest within 0.05 rad of hanging (where the law gives τ = 0), first an "
+                "impulse to v_a = v_first ('slow'), or the law as printed ('none')",
+            ),
+            Param(
+                "v_first",
+                "float",
+                unit="rad/s",
+                lo=-100.0,
+                hi=100.0,
+                default=3.0,
+                doc="first_kick = 'slow': active velocity after the kick",
+            ),
+        ),
     }
 
 

@@ -28,13 +28,17 @@ import tempfile
 import xml.etree.ElementTree as ET
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from impctl.angles import wrap_angle
 from impctl.errors import RobotDescriptionError, RobustnessError, StudyInterrupted
 from impctl.robustness_cases import CASES, Case
+
+if TYPE_CHECKING:
+    from impctl.robot.model import Robot
 
 __all__ = [
     "Case",
@@ -100,7 +104,7 @@ def perturbed_urdf(text: str, rng: np.random.Generator, rel: float = REL_PARAM) 
     return ET.tostring(root, encoding="unicode")
 
 
-def _plant(robot: Any, rng: np.random.Generator, tmp: Path, rel: float) -> Any:
+def _plant(robot: Robot, rng: np.random.Generator, tmp: Path, rel: float) -> Robot:
     from impctl.robot.loading import load_robot
 
     text = perturbed_urdf(robot.urdf_text, rng, rel)
@@ -137,7 +141,7 @@ def robustness_run(
         RobustnessError: Unknown scenario or bad option.
     """
     from impctl.loop import run_loop
-    from impctl.policies import policy
+    from impctl.runners.policy import policy
 
     if scenario not in CASES:
         raise RobustnessError(f"unknown case {scenario!r}; cases are: {', '.join(CASES)}")
@@ -166,7 +170,7 @@ def robustness_run(
     ok_since: list[float | None] = [None]
 
     def settled(t: float, q: FloatArray, v: FloatArray) -> bool:
-        dq = (q - Q_UP + np.pi) % (2 * np.pi) - np.pi
+        dq = wrap_angle(q - Q_UP)
         near = pol.phase == "linear" and np.max(np.abs(dq)) < 0.05 and np.max(np.abs(v)) < 0.5
         if not near:
             ok_since[0] = None
