@@ -210,7 +210,7 @@ def test_pendubot_deficit_strokes_rescue_a_run_the_held_joint_alone_does_not():
 
 
 def test_rollout_model_identified_gives_the_hand_over_the_identified_plant():
-    from impctl.errors import AdaptationError
+    from impctl.errors import ScenarioError
     from impctl.swingup.identify import IdentifiedModel
 
     kw = {"handover": "roa", "torque_limit": 125.0, "adapt": "identify+apex"}
@@ -219,7 +219,8 @@ def test_rollout_model_identified_gives_the_hand_over_the_identified_plant():
     assert not isinstance(nominal.inner.robot, IdentifiedModel)
     assert ident.controller.inner.robot is ident.controller.model  # updated as p̂ is
     assert isinstance(ident.controller.model, IdentifiedModel)
-    with pytest.raises(AdaptationError, match="rollout_model"):
+    # refused by the parameter's declaration, naming the valid choices, before anything is built
+    with pytest.raises(ScenarioError, match="rollout_model.*'nominal', 'identified'"):
         build_swingup("acrobot_swingup_impulsive", rollout_model="plant", **kw)
 
 
