@@ -167,7 +167,8 @@ def test_xin_kaneda_adaptive_policy_is_independent_of_angle_wrapping():
 def _plant_apex_deficits(mode: str, seed: int, t_end: float) -> list[float]:
     """E_up − E at the passive apexes after 3 s, both the perturbed plant's (capture off)."""
     rng = np.random.default_rng(seed)
-    pol = impctl.policy("acrobot_xin_kaneda", adapt=mode, capture_eps=1e-9)
+    # capture off: the seed's switch (the sampled-loop default, the ROA hand-over, would capture)
+    pol = impctl.policy("acrobot_xin_kaneda", adapt=mode, capture_eps=1e-9, handover="seed")
     with tempfile.TemporaryDirectory() as tmp:
         plant = _plant(pol.robot, rng, Path(tmp), 0.05)
     res = run_loop(
