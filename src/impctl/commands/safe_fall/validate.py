@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import math
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -13,30 +12,23 @@ from typing import TYPE_CHECKING, Any
 from impctl._cli_types import bounded_float
 from impctl._io import check_output_path, write_json
 from impctl._optional import require
-from impctl.commands.safe_fall.common import _change, _load, _samples, add_torque_budget
+from impctl.commands.safe_fall.common import (
+    _change,
+    _load,
+    _positive_number,
+    _samples,
+    add_torque_budget,
+)
 from impctl.errors import ContactEngineMissingError
 
 if TYPE_CHECKING:
     from impctl.robot import Robot
 
 
-def _positive(flag: str, what: str):
-    """An argparse type: a finite number > 0, else one line naming ``flag`` and ``what``."""
-
-    def parse(text: str) -> float:
-        try:
-            x = float(text)
-        except ValueError as exc:
-            raise argparse.ArgumentTypeError(f"{flag} {text!r} is not a number") from exc
-        if not math.isfinite(x) or x <= 0.0:
-            raise argparse.ArgumentTypeError(f"{flag} {text}: {what}")
-        return x
-
-    return parse
-
-
-_positive_ms = _positive("--pin-ms", "the time constant must be > 0 ms")
-_friction_positive = _positive("--friction", "the friction coefficient must be a finite number > 0")
+_positive_ms = _positive_number("--pin-ms", "the time constant must be > 0 ms")
+_friction_positive = _positive_number(
+    "--friction", "the friction coefficient must be a finite number > 0"
+)
 
 #: Largest friction coefficient accepted (rubber on concrete is about 1; MuJoCo's contact
 #: solver diverges at 1e300: NaN positions, and its warnings written to MUJOCO_LOG.TXT).
