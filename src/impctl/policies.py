@@ -32,6 +32,9 @@ of RealAIGym's controllers):
 * **observations**: a controller with ``observe(t, q, v, tau)`` is given every sample (after
   unwrapping) with the torque held since the previous one, before its guards are evaluated —
   the hook of the adaptive swing-ups (``adapt=``, :mod:`impctl.swingup.adapt`).
+* **noise and delay** (``observer="model"``, ``delay=``): the controller, its guards and the
+  pulses act on the model-based estimate of :mod:`impctl.state_observer` instead of the bare
+  sample (after unwrapping).
 
 A Policy wraps a (robot, controller) pair (:func:`controller_policy`); building one from a
 swing-up scenario name is the runner floor's :func:`impctl.runners.policy.policy`, re-exported as
@@ -55,6 +58,7 @@ from impctl.hybrid import (
     Reset,
     Terminate,
 )
+from impctl.state_observer import DEFAULT_NOISE, StateObserver
 from impctl.torque_pulse import TorquePulse
 from impctl.trajectory import RealisedImpulse
 
@@ -79,6 +83,9 @@ POLICY_OPTIONS = (
     "convention",
     "control_period",
     "deadbeat_fraction",
+    "observer",
+    "observer_noise",
+    "delay",
 )
 #: State conventions: ``"impctl"`` (the URDF's joint angles as they are) or ``"realaigym"``
 #: (angles measured from the hanging configuration, the robot's energy reference: RealAIGym's
@@ -87,6 +94,9 @@ CONVENTIONS = ("impctl", "realaigym")
 #: When a pulse ends: ``"tol"`` (|v_a − v_a,des| < tol, or the timeout) or ``"settled"``
 #: (also as soon as the unsaturated law stops halving the error: its floor on this plant).
 IMPULSE_ENDS = ("tol", "settled")
+#: What the controller sees: ``"none"`` (each sample as it is) or ``"model"`` (the
+#: predict-correct estimate of :class:`~impctl.state_observer.StateObserver`).
+OBSERVERS = ("none", "model")
 
 
 #: One impulse realised by a :class:`Policy` (kept as a name of this module).
@@ -124,6 +134,16 @@ class Policy:
             poles z² − z + β = 0, on the unit circle at β = 1 (the pulse oscillates forever)
             and of modulus √β inside it: β = 0.5 damps them (|z| = 0.71) at the cost of a
             pulse that halves its error per sample instead of ending in one.
+        observer: ``"none"``: the controller acts on each sample. ``"model"``: on the
+            estimate of :class:`~impctl.state_observer.StateObserver` (one RK4 step of the
+            model with the torque held since the previous sample, corrected by a steady-state
+            Kalman gain), which smooths noisy velocities without lag on the model.
+        observer_noise: (σ_q [rad], σ_v [rad/s], σ_a [rad/s²]) of the observer: sensor noise
+            and the model's acceleration error (default
+            :data:`~impctl.state_observer.DEFAULT_NOISE`).
+        delay: Known measurement delay d [s]: each sample is of the state d ago, and the
+            state now is predicted over d on the model with the torques sent since (with
+            ``observer="none"`` the sample itself is predicted, unfiltered). 0: none.
 
     Attributes:
         impulses: The realised pulses, in order.
@@ -151,6 +171,9 @@ class Policy:
         convention: str = "impctl",
         control_period: float | None = None,
         deadbeat_fraction: float = 1.0,
+        observer: str = "none",
+        observer_noise: tuple[float, float, float] | None = None,
+        delay: float = 0.0,
     ) -> None:
         if convention not in CONVENTIONS:
             raise PolicyError(
@@ -166,7 +189,18 @@ class Policy:
             raise PolicyError(
                 f"impulse_end must be one of {', '.join(IMPULSE_ENDS)}, got {impulse_end!r}"
             )
+        if observer not in OBSERVERS:
+            raise PolicyError(f"observer must be one of {', '.join(OBSERVERS)}, got {observer!r}")
         self.impulse_end = impulse_end
+        self.observer = observer
+        self._observer: StateObserver | None = None
+        if observer != "none" or delay != 0.0 or observer_noise is not None:
+            self._observer = StateObserver(
+                robot,
+                noise=DEFAULT_NOISE if observer_noise is None else observer_noise,
+                delay=delay,
+                filter=observer != "none",
+            )
         self.torque_limit = _torque_limits(robot, torque_limit)
         for name, val in (
             ("impulse_gain", impulse_gain),
@@ -216,6 +250,8 @@ class Policy:
         self._err_prev = math.inf
         self._saturated = True
         self._observe = getattr(self.controller, "observe", None)
+        if self._observer is not None:
+            self._observer.reset()
 
     @property
     def phase(self) -> str:
@@ -259,6 +295,8 @@ class Policy:
             if t > self._t_prev:
                 self._dt = t - self._t_prev
         self._t_prev = t
+        if self._observer is not None:
+            q, v = self._observer.update(t, q, v, self._tau_prev)
         if self._observe is not None:
             self._observe(t, q, v, self._tau_prev)
         tau = self._control(t, q, v)
