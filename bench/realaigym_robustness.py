@@ -76,6 +76,18 @@ IMPCTL = {
         },
     ),
 }
+#: The same swing-ups acting on the model-based state estimate (``observer="model"``,
+#: :mod:`impctl.state_observer`, default noise levels: nothing fitted to the benchmark), and
+#: with the measurement delay identified from the response onset (``delay="onset"``: the
+#: controller is one for every grid value, so the delay cannot be given).
+for _name in ("impctl_b", "impctl_p2"):
+    _robot, _scenario, _opts = IMPCTL[_name]
+    IMPCTL[_name + "_obs"] = (_robot, _scenario, {**_opts, "observer": "model"})
+    IMPCTL[_name + "_onset"] = (
+        _robot,
+        _scenario,
+        {**_opts, "observer": "model", "delay": "onset"},
+    )
 
 
 def _mpar(rag: Path, robot: str) -> Any:
@@ -309,7 +321,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--controllers",
         default="tvlqr,impctl",
-        help="tvlqr, impctl_b, impctl_c, impctl_p2; 'impctl' = the robot's impctl swing-ups",
+        help="tvlqr, impctl_b, impctl_c, impctl_p2 (+ _obs: with the state observer; + _onset: "
+        "and the delay identified); 'impctl' = the robot's impctl swing-ups",
     )
     ap.add_argument("--criteria", default=",".join(CRITERIA))
     ap.add_argument("--stride", type=int, default=1, help="keep every K-th grid value (1: full)")

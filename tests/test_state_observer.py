@@ -32,14 +32,14 @@ def robot(tmp_path_factory):
     return double_pendulum_robot(DESIGN_C1, "elbow", directory=tmp_path_factory.mktemp("c1"))
 
 
-def _truth(robot, n, torque_bias=0.0, substeps=10):
+def _truth(robot, n, torque_bias=0.0, substeps=10, x0=None):
     """A swinging trajectory at the samples, its torques held (ZOH), fine RK4 in between.
 
     ``torque_bias`` [N·m] is added on the elbow in the plant only: a model error the
     observer does not know.
     """
     obs = StateObserver(robot, filter=False)  # its RK4 step, used as the plant's integrator
-    x = np.array([-np.pi / 2 + 1.0, 0.3, 0.0, 0.0])
+    x = np.array([-np.pi / 2 + 1.0, 0.3, 0.0, 0.0]) if x0 is None else np.asarray(x0, float)
     xs, taus = [x.copy()], []
     for k in range(n):
         tau = np.array([0.0, 2.0 * np.sin(3.0 * k * DT)])  # [N·m], generalized
@@ -127,6 +127,21 @@ def test_delayed_samples_are_predicted_to_now(robot):
     assert np.max(lag[:, 2:]) > 100 * np.max(err)
 
 
+@pytest.mark.parametrize("n", [0, 3, 14])
+def test_delay_is_identified_from_the_response_onset(robot, n):
+    # at rest hanging, torque from t = 0; samples n periods late (the start until then)
+    hang = np.concatenate([robot.energy_reference_q, [0.0, 0.0]])
+    xs, taus = _truth(robot, 300, x0=hang)
+    obs = StateObserver(robot, delay="onset")
+    est = []
+    for k in range(len(xs)):
+        z = xs[max(k - n, 0)]
+        q, v = obs.update(k * DT, z[:2], z[2:], taus[k - 1] if k else None)
+        est.append(np.concatenate([q, v]))
+    assert obs.delay == pytest.approx(n * DT)
+    assert np.max(np.abs(np.array(est) - xs)[n + 30 :]) < 1e-5
+
+
 def test_policy_options_are_checked(robot):
     with pytest.raises(PolicyError, match="observer must be one of"):
         impctl.policy("acrobot_swingup_impulsive", robot=robot, observer="kalmann")
@@ -134,6 +149,8 @@ def test_policy_options_are_checked(robot):
         impctl.policy("acrobot_swingup_impulsive", robot=robot, observer_noise=(0.1, 0.0, 1.0))
     with pytest.raises(PolicyError, match="delay"):
         impctl.policy("acrobot_swingup_impulsive", robot=robot, delay=-0.01)
+    with pytest.raises(PolicyError, match="onset"):
+        impctl.policy("acrobot_swingup_impulsive", robot=robot, delay="auto")
 
 
 def test_policy_with_observer_swings_up_through_noisy_velocities(robot):

@@ -144,6 +144,8 @@ class Policy:
         delay: Known measurement delay d [s]: each sample is of the state d ago, and the
             state now is predicted over d on the model with the torques sent since (with
             ``observer="none"`` the sample itself is predicted, unfiltered). 0: none.
+            ``"onset"``: identified from the first response of a robot that starts at rest
+            (:mod:`impctl.state_observer`).
 
     Attributes:
         impulses: The realised pulses, in order.
@@ -173,7 +175,7 @@ class Policy:
         deadbeat_fraction: float = 1.0,
         observer: str = "none",
         observer_noise: tuple[float, float, float] | None = None,
-        delay: float = 0.0,
+        delay: float | str = 0.0,
     ) -> None:
         if convention not in CONVENTIONS:
             raise PolicyError(

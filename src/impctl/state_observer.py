@@ -17,7 +17,14 @@ sample:
   carries no lag; what the correction lags behind is only the model's acceleration error;
 * **delay** (optional): when each sample is d = n Δt old, the estimate above is of x(t − d),
   and the current state is predicted from it by n more RK4 steps with the n torques sent
-  since then (the measurement-delay compensation of a Smith predictor, on the nonlinear model).
+  since then (the measurement-delay compensation of a Smith predictor, on the nonlinear model);
+* **delay identified at the start** (``delay="onset"``): a robot that starts at rest moves
+  when the policy's first torques reach it, and the samples show it n periods after the model
+  does. The model's own response is rolled out from the first sample with the torques sent;
+  the first sample whose angles leave the start by more than 3 σ_q (at least 1e-9 rad) and the
+  first rollout step that does give n = k_measured − k_model ≥ 0, and the samples so far are
+  filtered again with that delay. Until then the delay is taken as 0; a robot that moves
+  before the model says it should (it did not start at rest) keeps 0.
 
 With ``filter=False`` the gain is K = I: the sample is taken as it is and only the delay
 prediction runs.
@@ -27,7 +34,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -79,7 +86,8 @@ class StateObserver:
         robot: The model (:class:`~impctl.robot.model.Robot`).
         noise: (σ_q [rad], σ_v [rad/s], σ_a [rad/s²]), each > 0.
         delay: Measurement delay d [s] (≥ 0): each sample is of the state d ago; the estimate
-            is predicted over it with the torques sent since.
+            is predicted over it with the torques sent since. ``"onset"``: identified from
+            the start (module docstring), for a robot that starts at rest.
         filter: Correct by the Kalman gain (True) or take each sample as it is (False: K = I;
             only the delay prediction then acts).
 
@@ -92,7 +100,7 @@ class StateObserver:
         robot: Robot,
         *,
         noise: tuple[float, float, float] = DEFAULT_NOISE,
-        delay: float = 0.0,
+        delay: float | str = 0.0,
         filter: bool = True,
     ) -> None:
         vals = tuple(noise)
@@ -103,8 +111,11 @@ class StateObserver:
                 "observer_noise must be three numbers > 0 (σ_q [rad], σ_v [rad/s], "
                 f"σ_a [rad/s²]), got {noise!r}"
             )
-        if not (isinstance(delay, (int, float)) and 0.0 <= delay < math.inf):
-            raise PolicyError(f"delay must be a number ≥ 0 s, got {delay!r}")
+        self.identify_delay = delay == "onset"
+        if not self.identify_delay and not (
+            isinstance(delay, (int, float)) and 0.0 <= delay < math.inf
+        ):
+            raise PolicyError(f"delay must be a number ≥ 0 s or 'onset', got {delay!r}")
         if robot.nq != robot.nv:
             raise PolicyError(
                 f"the state observer integrates q̇ = v and needs nq = nv (got nq = {robot.nq}, "
@@ -112,7 +123,8 @@ class StateObserver:
             )
         self.robot = robot
         self.noise = (float(vals[0]), float(vals[1]), float(vals[2]))
-        self.delay = float(delay)
+        self._delay_given = 0.0 if isinstance(delay, str) else float(delay)
+        self.delay = self._delay_given
         self.filter = bool(filter)
         self._gains: dict[float, FloatArray] = {}
         self.reset()
@@ -123,6 +135,12 @@ class StateObserver:
         self._t: float | None = None
         self._taus: deque[FloatArray] = deque()
         self._out: tuple[FloatArray, FloatArray] | None = None
+        self.delay = self._delay_given
+        #: onset identification: the samples so far (t, q, v, τ), the model's rollout, the
+        #: first moving sample of each; None once decided
+        self._onset: dict[str, Any] | None = (
+            {"log": [], "x": None, "k_model": None, "k_meas": None} if self.identify_delay else None
+        )
 
     def gain(self, dt: float) -> FloatArray:
         """K for the period ``dt``, shape (2, 2) (I without ``filter``); cached per period."""
@@ -152,6 +170,51 @@ class StateObserver:
         Returns:
             (q̂, v̂) at ``t``, shapes (nq,), (nv,).
         """
+        if self._onset is not None:
+            return self._update_onset(self._onset, t, q, v, tau_prev)
+        return self._update(t, q, v, tau_prev)
+
+    def _update_onset(
+        self,
+        on: dict[str, Any],
+        t: float,
+        q: FloatArray,
+        v: FloatArray,
+        tau_prev: FloatArray | None,
+    ) -> tuple[FloatArray, FloatArray]:
+        """:meth:`update` while the delay is being identified (module docstring)."""
+        nq = self.robot.nq
+        log = on["log"]
+        log.append((t, q.copy(), v.copy(), None if tau_prev is None else tau_prev.copy()))
+        k = len(log) - 1
+        if on["x"] is None:
+            on["x"] = np.concatenate([q, v]).astype(float)
+        elif t > log[-2][0]:
+            tau = np.zeros(self.robot.nv) if tau_prev is None else tau_prev
+            on["x"] = self._step(on["x"], tau, t - log[-2][0])
+        q0 = log[0][1]
+        thr = max(3.0 * self.noise[0], 1e-9)
+        if on["k_model"] is None and np.max(np.abs(on["x"][:nq] - q0)) > thr:
+            on["k_model"] = k
+        if on["k_meas"] is None and np.max(np.abs(q - q0)) > thr:
+            on["k_meas"] = k
+        if on["k_meas"] is None:
+            return self._update(t, q, v, tau_prev)
+        self._onset = None
+        n = 0 if on["k_model"] is None else max(on["k_meas"] - on["k_model"], 0)
+        if n == 0:
+            return self._update(t, q, v, tau_prev)
+        dt = (log[-1][0] - log[0][0]) / k
+        self.delay = n * dt
+        self._x, self._t, self._out = None, None, None
+        self._taus.clear()
+        for tk, qk, vk, tk_prev in log:  # the samples so far again, with the delay
+            out = self._update(tk, qk, vk, tk_prev)
+        return out
+
+    def _update(
+        self, t: float, q: FloatArray, v: FloatArray, tau_prev: FloatArray | None
+    ) -> tuple[FloatArray, FloatArray]:
         nq = self.robot.nq
         z = np.concatenate([q, v]).astype(float)
         if self._x is None or self._t is None:
