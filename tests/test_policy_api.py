@@ -126,6 +126,7 @@ def _moves_within(name: str, t_end: float, **opts) -> float:
     "name",
     [
         "pendubot_p2_swingup",
+        "acrobot_swingup_rest_to_rest",
         "acrobot_swingup_impulsive",
         "acrobot_xin_kaneda",
         "acrobot_xin_kaneda_impulsive",
@@ -134,6 +135,12 @@ def _moves_within(name: str, t_end: float, **opts) -> float:
 )
 def test_every_swingup_starts_from_exactly_hanging(name):
     assert _moves_within(name, 1.0) > 0.1
+
+
+def test_rest_to_rest_as_printed_leaves_hanging_only_by_round_off():
+    # exactly hanging at rest is an equilibrium of A's law: without the kick nothing moves
+    # within 1 s (it leaves through the growth of round-off, after ≈ 6 s)
+    assert _moves_within("acrobot_swingup_rest_to_rest", 1.0, first_kick="none") < 1e-6
 
 
 def test_xin_kaneda_as_printed_never_leaves_hanging():

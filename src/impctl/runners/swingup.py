@@ -334,12 +334,19 @@ def _build_acrobot_rest_to_rest(
         float(params.get("k2_ratio_down", 0.5)),
         **_rr_options(params, float(params["alpha"]), _opt(params, "alpha_max")),
     )
+    # first_kick = "slow": exactly hanging at rest is an equilibrium of the rest-to-rest law
+    kick = [KickFromHanging(robot, 3.0)] if params.get("first_kick", "none") == "slow" else []
     staged = StagedController(
-        [rr, HoldUntilPotentialMax(robot, _hold_gains(params)), LinearStage(upright_lqr(robot))]
+        [
+            *kick,
+            rr,
+            HoldUntilPotentialMax(robot, _hold_gains(params)),
+            LinearStage(upright_lqr(robot)),
+        ]
     )
     return SwingUp(
         robot,
-        _handover(robot, staged, params, 0),
+        _handover(robot, staged, params, len(kick)),
         staged,
         {"rest_to_rest": rr},
         dict(params),
@@ -932,6 +939,14 @@ def _declared() -> dict[str, tuple[Any, ...]]:
             ),
             alpha_max,
             delta,
+            Param(
+                "first_kick",
+                "str",
+                choices=("none", "slow"),
+                default="none",
+                doc="at rest within 0.05 rad of hanging (an equilibrium of the law), first an "
+                "impulse to v_a = 3 rad/s ('slow'), or the law as printed ('none')",
+            ),
         ),
         "run_acrobot_impulsive": common
         + ratios
