@@ -21,6 +21,10 @@ seconds, processes of its group still alive after it exited (orphans), files lef
 2 (bad input writes nothing), temporaries left after any exit, and an exit 2 whose stderr is not
 exactly one ``impctl:`` line (warnings aside).
 
+The time bound is ``--bound`` for every invocation but the legitimately long ones, whose work
+grows with what was asked and is bounded by it (:data:`LONG_RUNS`): a ``sweep peak-torque``
+that accepts its factors simulates every Chapter 2-3 swing-up (3 + factors) times.
+
 The fault part runs real processes: ``kill -9`` of a parallel run (its workers must exit),
 SIGINT at a random moment of ``safe-fall plan --workers 2`` with faulthandler on (exit 130 in a
 few seconds, no ``Fatal Python error``), Ctrl-C of ``robustness``.
@@ -793,6 +797,21 @@ def _group_alive(pgid: int) -> list[int]:
     return alive
 
 
+#: Invocations whose accepted form is a long, bounded run, with their time bound [s] per unit
+#: of work: ``sweep peak-torque`` runs the five swing-ups of Chs. 2-3 (20 s each) once
+#: ideal, once high-gain, once uncapped and once per factor (about 5 s each on a busy core).
+LONG_RUNS = {("sweep", "peak-torque"): 5.0 * 5}
+
+
+def bound_for(argv: list[str], bound: float) -> float:
+    """The time bound of one invocation: ``bound``, or a long run's bound for its work."""
+    per_unit = LONG_RUNS.get(tuple(argv[:2]))
+    if per_unit is None:
+        return bound
+    factors = argv[argv.index("--factors") + 1].count(",") + 1 if "--factors" in argv else 4
+    return max(bound, per_unit * (3 + factors))
+
+
 def run_one(argv: list[str], tmp: Path, bound: float) -> dict:
     before = _snapshot(tmp)
     out, err = tmp.parent / f"{tmp.name}.stdout", tmp.parent / f"{tmp.name}.stderr"
@@ -1084,7 +1103,7 @@ def main() -> int:
             shutil.rmtree(case, ignore_errors=True)
             case.mkdir()
             fam, argv = argv_for(rng, case, base)
-            rec = run_one(argv, case, args.bound)
+            rec = run_one(argv, case, bound_for(argv, args.bound))
             rec["family"] = fam
             key = "over-bound" if rec["over_bound"] else str(rec["code"])
             codes[key] += 1

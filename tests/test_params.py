@@ -60,6 +60,8 @@ def test_docs_page_is_generated_from_the_declarations():
         ("roa_pendubot_1", "t_end=nan", "finite"),
         ("roa_pendubot_1", "t_end=1e308", "out of range"),
         ("roa_pendubot_1", "t_end=-1", "out of range"),
+        ("roa_pendubot_1", "t_end=1e-300", "out of range"),  # shorter than any control period
+        ("acrobot_swingup_impulsive", "t_end=0.0005", "out of range"),
         ("roa_pendubot_1", "v0=[1e6, 1e6]", "out of range"),
         ("iot_nmp_stable", "search.delta_n=100000000", "out of range"),
         ("iot_nmp_stable", "den=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14]", "entries"),
@@ -213,3 +215,11 @@ def test_step_budget_stops_a_long_run_with_a_clear_message():
     robot = load_robot("acrobot")
     with pytest.raises(SimulationError, match="step budget exceeded: 500 steps"):
         simulate(robot, ZeroTorque(1), [0.1, 0.0], [0.0, 0.0], 100.0, max_samples=500)
+
+
+def test_a_duration_flag_has_the_scenario_durations_range(capsys):
+    """``roa-map --t-end`` takes what a scenario's ``t_end`` takes: a run too short for one
+    control period is refused, not run to an empty report."""
+    assert main(["roa-map", "roa_pendubot_1", "--t-end", "1e-300"]) == 2
+    err = _one_line(capsys)
+    assert "0.001" in err and "1000" in err, err

@@ -23,6 +23,7 @@ import tomllib
 from impctl._cli_types import add_rng_seed, add_scheduler, bounded_float, bounded_int
 from impctl._io import atomic_write, check_output_path, write_json
 from impctl.errors import RoaCliError
+from impctl.runners.params import MAX_DURATION_S, MIN_DURATION_S
 
 #: Largest slice grid (N×N states) and Monte-Carlo sample count of ``roa-map``.
 MAX_GRID = 201
@@ -76,9 +77,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--t-end",
-        type=bounded_float(0.0, 1000.0, lo_open=True, unit="s"),
+        type=bounded_float(MIN_DURATION_S, MAX_DURATION_S, unit="s"),
         default=None,
-        help="simulated time per state, (0, 1000] [s]",
+        help=f"simulated time per state, {MIN_DURATION_S:g} to {MAX_DURATION_S:g} [s]",
     )
     add_rng_seed(p, type=bounded_int(0, 2**32 - 1), help="seed of the Monte-Carlo samples")
     p.add_argument(

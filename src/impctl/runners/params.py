@@ -484,6 +484,9 @@ def markdown(runners: Mapping[str, Sequence[Param]], used_by: Mapping[str, list[
 # ------------------------------------------------------------- parameters many runners share
 #: Largest simulated duration any runner accepts [s] (a bound on the run's work).
 MAX_DURATION_S = 1000.0
+#: Shortest simulated duration any runner accepts [s]: one millisecond, the finest control
+#: period a runner uses; a shorter run computes no step, so its report would be empty.
+MIN_DURATION_S = 1e-3
 #: Largest |initial velocity| accepted [rad/s or m/s].
 MAX_SPEED = 100.0
 
@@ -501,8 +504,8 @@ def v0_param(doc: str = "initial velocity, URDF joint order", **kw: Any) -> Para
 
 
 def duration_param(name: str = "t_end", doc: str = "simulated time", **kw: Any) -> Param:
-    """A simulated duration [s] in (0, :data:`MAX_DURATION_S`]."""
-    return Param(name, "float", unit="s", lo=0.0, lo_open=True, hi=MAX_DURATION_S, doc=doc, **kw)
+    """A simulated duration [s] in [:data:`MIN_DURATION_S`, :data:`MAX_DURATION_S`]."""
+    return Param(name, "float", unit="s", lo=MIN_DURATION_S, hi=MAX_DURATION_S, doc=doc, **kw)
 
 
 def gain_param(**kw: Any) -> Param:
