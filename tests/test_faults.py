@@ -164,10 +164,13 @@ def test_repeated_ctrl_c_of_a_parallel_plan_never_crashes(tmp_path: Path) -> Non
             assert "Fatal Python error" not in err and "Traceback" not in err, err
             if proc.returncode == 0:  # the plan had finished when the Ctrl-C came: a whole file
                 assert (d / "lib.npz").stat().st_size > 0 and "interrupted" not in err
-            else:  # interrupted: nothing written. The status is 130, or (a known gap, seen
-                # when the Ctrl-C lands just after the library is built) a death by SIGINT itself
-                assert proc.returncode in (130, -signal.SIGINT), err
-                assert not (d / "lib.npz").exists()
+            else:  # interrupted: exit 130, and nothing written unless the message names it
+                assert proc.returncode == 130, (proc.returncode, err)
+                last = err.strip().splitlines()[-1]
+                if (d / "lib.npz").exists():
+                    assert "already written" in last and "lib.npz" in last, last
+                else:
+                    assert last == "impctl: interrupted", last
         finally:
             if proc.poll() is None:
                 os.killpg(proc.pid, signal.SIGKILL)
@@ -247,3 +250,66 @@ def test_a_ctrl_c_inside_a_c_extension_import_is_an_interrupt(
         assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
     finally:
         signal.signal(signal.SIGINT, previous)
+
+
+def test_a_ctrl_c_after_an_output_is_in_place_names_it(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A Ctrl-C that lands after a file was renamed into place (before the command returns)
+    exits 130 and says which output is already there, whole, rather than "interrupted" alone."""
+    import impctl._io as io
+    from impctl.cli import main
+
+    out = tmp_path / "t.json"
+    replace = os.replace
+
+    def interrupted_replace(src, dst, *a, **kw):  # noqa: ANN001, ANN002, ANN003, ANN202
+        replace(src, dst, *a, **kw)
+        if Path(dst) == out:  # the output is in place; the command has not returned yet
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(io.os, "replace", interrupted_replace)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        code = main(["run", "iot_table_8_1", "--json", str(out)])
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 130 and err[-1].startswith("impctl: interrupted (already written"), err
+    assert str(out) in err[-1]
+    assert json.loads(out.read_text())["scenario"] == "iot_table_8_1"  # whole
+    assert [p.name for p in tmp_path.iterdir()] == ["t.json"]  # no temporary left
+
+
+_TEARDOWN_CTRL_C = """
+import os, signal, sys
+import impctl.cli
+
+
+class _AtTeardown:  # collected while the interpreter finalises, after main has returned
+    def __del__(self):
+        os.kill(os.getpid(), signal.SIGINT)
+
+
+sys.modules["builtins"]._impctl_test_ctrl_c = _AtTeardown()
+sys.argv = ["impctl", "robots"]
+raise SystemExit(impctl.cli.main())
+"""
+
+
+def test_a_ctrl_c_while_the_interpreter_finalises_keeps_the_commands_status(
+    tmp_path: Path,
+) -> None:
+    """The command has returned 0; a Ctrl-C during the interpreter's teardown (when Python has
+    put SIGINT back to its default action) must not turn that into a death by SIGINT."""
+    proc = subprocess.run(
+        [sys.executable, "-c", _TEARDOWN_CTRL_C],
+        cwd=tmp_path,
+        env=dict(os.environ, PYTHONPATH=SRC),
+        capture_output=True,
+        text=True,
+        timeout=120,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+    assert proc.returncode == 0, (proc.returncode, proc.stderr[-2000:])
+    assert "Traceback" not in proc.stderr

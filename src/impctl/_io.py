@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import json
 import math
@@ -11,7 +12,7 @@ import shutil
 import stat
 import sys
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +25,7 @@ from impctl.errors import ImpctlError, OutputPathError, StateError
 
 __all__ = [
     "atomic_write",
+    "recording_outputs",
     "check_output_path",
     "safe_name",
     "write_json",
@@ -148,6 +150,42 @@ def _write_through(target: Path, writer: Callable[[Path], object], what: str) ->
         os.close(fd)
 
 
+#: Files :func:`atomic_write` put in place while :func:`recording_outputs` is active.
+_committed: list[Path] | None = None
+
+
+@contextlib.contextmanager
+def recording_outputs() -> Iterator[list[Path]]:
+    """Record the files :func:`atomic_write` puts in place inside the ``with`` block.
+
+    The command line uses it to say, when a Ctrl-C ends a command, which of its outputs were
+    already complete (each whole: a write is all or nothing).
+    """
+    global _committed
+    previous, _committed = _committed, []
+    try:
+        yield _committed
+    finally:
+        _committed = previous
+
+
+def put_in_place(temporary: Path, target: Path) -> None:
+    """Rename a finished temporary onto its target (recorded by :func:`recording_outputs`).
+
+    The target is recorded before the rename, so a Ctrl-C that lands just after it still
+    finds it; the record is dropped again if the rename did not happen (the temporary is
+    still there).
+    """
+    if _committed is not None:
+        _committed.append(target)
+    try:
+        os.replace(temporary, target)
+    except BaseException:
+        if _committed is not None and os.path.lexists(temporary):
+            _committed.remove(target)
+        raise
+
+
 def atomic_write(path: str | Path, writer: Callable[[Path], object], what: str = "output") -> Path:
     """Call ``writer(tmp)`` on a temporary file beside ``path`` and rename it into place.
 
@@ -196,7 +234,7 @@ def atomic_write(path: str | Path, writer: Callable[[Path], object], what: str =
         for f in sorted(Path(tmpdir).iterdir(), key=lambda f: f.name == target.name):
             if f.is_file():
                 os.chmod(f, 0o666 & ~umask)
-                os.replace(f, target.parent / f.name)  # the target itself last
+                put_in_place(f, target.parent / f.name)  # the target itself last
         os.rmdir(tmpdir)
     except BaseException as exc:
         if tmpdir is not None:

@@ -22,6 +22,7 @@ from impctl._io import (
     _make_parents,
     atomic_write,
     check_output_path,
+    put_in_place,
     remove_stale_temporaries,
 )
 from impctl.errors import OutputPathError
@@ -84,7 +85,7 @@ def write_outputs(outputs: Sequence[Output]) -> list[Path]:
             for f in sorted(Path(d).iterdir(), key=lambda f: f.name == target.name):
                 if f.is_file():
                     os.chmod(f, 0o666 & ~umask)
-                    os.replace(f, target.parent / f.name)  # companions first, the target last
+                    put_in_place(f, target.parent / f.name)  # companions first, the target last
     except BaseException:
         for d, _fd, _target in staged:
             shutil.rmtree(d, ignore_errors=True)

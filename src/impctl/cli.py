@@ -13,9 +13,13 @@ import importlib
 import re
 import sys
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 from impctl._version import __version__
 from impctl.errors import ImpctlError
+
+if TYPE_CHECKING:
+    from pathlib import Path
 
 _COMMAND_MODULES = (
     "impctl.commands.robots",
@@ -100,13 +104,27 @@ class _Interrupts:
         raise KeyboardInterrupt
 
 
-def _interrupted() -> int:
-    print("impctl: interrupted", file=sys.stderr)
+def _interrupted(written: Sequence[Path] = ()) -> int:
+    """Report a Ctrl-C (exit 130), naming the outputs that were already complete.
+
+    ``written`` may hold files of a nested write (a staging folder) that were moved on or
+    removed since; only those still in place are named.
+    """
+    there = list(dict.fromkeys(str(p) for p in written if p.is_file()))
+    done = f" (already written, each whole: {', '.join(there)})" if there else ""
+    print(f"impctl: interrupted{done}", file=sys.stderr)
     return 130
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the console script; returns the exit status."""
+    """Entry point of the console script; returns the exit status.
+
+    With ``argv`` None (the process's own command line: the console script, ``python -m
+    impctl``), SIGINT is ignored once the command has returned: its status is decided, and a
+    Ctrl-C during the interpreter's teardown would otherwise end the process by the signal
+    itself (Python restores the default action while it finalises), reporting an interrupt
+    the command never had.
+    """
     args_list = list(sys.argv[1:] if argv is None else argv)
     if args_list == ["--version"]:  # answered before the subcommands (and their imports) load
         print(f"impctl {__version__}")
@@ -115,40 +133,43 @@ def main(argv: Sequence[str] | None = None) -> int:
     import threading
     import warnings
 
+    from impctl._io import recording_outputs
+
     warnings.showwarning = _show_warning
     interrupts = _Interrupts()
     previous = None
-    if threading.current_thread() is threading.main_thread():
-        if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
-            previous = signal.signal(signal.SIGINT, interrupts)
-    try:
-        parser = build_parser()
+    main_thread = threading.current_thread() is threading.main_thread()
+    if main_thread and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        previous = signal.signal(signal.SIGINT, interrupts)
+    with recording_outputs() as written:
         try:
-            args = parser.parse_args(argv)
-        except SystemExit as exc:  # argparse's own one-line errors (exit 2) and --help (exit 0)
-            return int(exc.code or 0)
-        if not getattr(args, "func", None):
-            parser.print_help()
+            parser = build_parser()
+            try:
+                args = parser.parse_args(argv)
+            except SystemExit as exc:  # argparse's one-line errors (exit 2) and --help (exit 0)
+                return int(exc.code or 0)
+            if not getattr(args, "func", None):
+                parser.print_help()
+                return 2
+            return int(args.func(args) or 0)
+        except ImpctlError as exc:
+            print(f"impctl: {exc}", file=sys.stderr)
             return 2
-        return int(args.func(args) or 0)
-    except ImpctlError as exc:
-        print(f"impctl: {exc}", file=sys.stderr)
-        return 2
-    except BrokenPipeError:  # e.g. `impctl inspect ... | head`
-        import os
+        except BrokenPipeError:  # e.g. `impctl inspect ... | head`
+            import os
 
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        return 0
-    except KeyboardInterrupt:
-        return _interrupted()
-    except ImportError:
-        if interrupts.count:  # a Ctrl-C inside a C extension's initialisation
-            return _interrupted()
-        raise
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGINT, previous)
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+            return 0
+        except KeyboardInterrupt:
+            return _interrupted(written)
+        except ImportError:
+            if interrupts.count:  # a Ctrl-C inside a C extension's initialisation
+                return _interrupted(written)
+            raise
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGINT, signal.SIG_IGN if argv is None else previous)
 
 
 if __name__ == "__main__":  # pragma: no cover

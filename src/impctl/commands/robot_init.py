@@ -34,6 +34,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
     FloatArray = NDArray[np.float64]
 
+from impctl._io import put_in_place
 from impctl.errors import RobotNotFoundError, SidecarError
 
 __all__ = ["add_commands", "init_robot", "sidecar_text"]
@@ -438,8 +439,8 @@ def init_robot(
                     f"usable fall: {problem.split(': ', 1)[0]}; {how}"
                 )
         if not same:
-            os.replace(t_urdf, urdf_out)
-        os.replace(t_side, side_out)
+            put_in_place(t_urdf, urdf_out)
+        put_in_place(t_side, side_out)
         done = True
     except OSError as exc:
         raise SidecarError(f"--out {out}: cannot write there ({exc.strerror})") from exc

@@ -26,6 +26,8 @@ import numpy as np
 import umsgpack
 from numpy.typing import NDArray
 
+from impctl._io import put_in_place
+
 with warnings.catch_warnings():
     # meshcat's package __init__ imports its ZMQ server module, which imports a deprecated
     # pyzmq event loop; nothing of it is used here (no server is started).
@@ -75,7 +77,7 @@ def write_atomic(path: Path, text: str) -> Path:
             f.flush()
             os.fsync(f.fileno())
         os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
+        put_in_place(Path(tmp), path)
     except BaseException:
         try:
             os.unlink(tmp)
