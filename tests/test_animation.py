@@ -16,11 +16,12 @@ import umsgpack
 
 from conftest import cached_robot
 from impctl._paths import example_robot_data_dir
-from impctl.errors import AnimationError, RobotDescriptionError, StateError
+from impctl.errors import AnimationError, MeshDecimationError, RobotDescriptionError, StateError
 from impctl.hybrid import ActiveVelocityTarget, Guard, ZeroTorque
 from impctl.robot import EXAMPLE_ROBOT_DATA, Robot, load_robot
 from impctl.simulate import simulate
 from impctl.trajectory import Trajectory
+from impctl.viz import _frames as frames_grid
 from impctl.viz import animation as anim
 from impctl.viz._meshcat_scene import viewer_js_path
 from impctl.viz.animation import (
@@ -168,12 +169,12 @@ def test_resample_takes_post_reset_sample_and_reverses_backward_runs() -> None:
     q = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [3.0, 0.0]])
     names = [robot.name] * 4
     times = np.array([0.25, 0.5, 0.75])
-    qi, _, _ = anim._resample({robot.name: robot}, t, q, names, times, robot.name)
+    qi, _, _ = frames_grid.resample({robot.name: robot}, t, q, names, times, robot.name)
     assert np.allclose([x[0] for x in qi], [0.5, 2.0, 2.5])
     back = Trajectory(
         t[::-1].copy(), q, q * 0, np.zeros((4, 1)), [""] * 4, [], [], names, ["a", "b"]
     )
-    tb, qb, _ = anim._ordered(back)
+    tb, qb, _ = frames_grid.ordered(back)
     assert np.all(np.diff(tb) >= 0) and qb[0, 0] == 3.0
 
 
@@ -319,6 +320,6 @@ def test_mesh_decimation_options(acrobot_run, tmp_path: Path, monkeypatch) -> No
     with pytest.raises(AnimationError, match="mesh_max_faces"):
         animate_trajectory(robot, traj, tmp_path / "x.html", mesh_max_faces=0)
     monkeypatch.setitem(__import__("sys").modules, "fast_simplification", None)
-    with pytest.raises(anim.MeshDecimationError, match=r'pip install "impctl\[viz\]"'):
+    with pytest.raises(MeshDecimationError, match=r'pip install "impctl\[viz\]"'):
         animate_trajectory(robot, traj, tmp_path / "x.html", mesh_max_faces=500)
     assert not (tmp_path / "x.html").exists()

@@ -27,7 +27,6 @@ HARD_LIMIT = 600
 #: shrink (a longer module fails, one at or under HARD_LIMIT must leave the list). They are
 #: the remaining debts of their owners' work, not exceptions to the budget.
 SIZE_DEBTS = {
-    "impctl.viz.animation": 1055,
     "impctl.runners.swingup": 1020,
     "impctl.gait.walking": 654,
     "impctl.safe_fall.floor.validate": 698,
@@ -77,9 +76,6 @@ BIG_MODULES = {
     "impctl.swb.controller": ("the push-recovery controller's phase machine is one unit"),
     "impctl.swingup.handover": (
         "the ROA-verified hand-over (levels, rollouts, switching) is one rule"
-    ),
-    "impctl.viz.animation": (
-        "the meshcat scene, its animation tracks and the HTML export: one pipeline, one frame grid"
     ),
 }
 
@@ -420,7 +416,7 @@ def test_the_size_check_fails_on_planted_modules():
 
 #: The length of BIG_MODULES when the budget was set: the list may only shrink (lower this
 #: number with it; raising it is a decision for review, not a way around the check).
-BIG_MODULES_MAX = 20
+BIG_MODULES_MAX = 19
 
 
 def test_module_sizes():

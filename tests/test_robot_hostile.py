@@ -362,7 +362,7 @@ def test_xml_entity_expansion_is_refused(tmp_path) -> None:
 
 
 def test_robot_init_away_from_the_meshes_keeps_them_resolvable(tmp_path, capsys) -> None:
-    from impctl.viz.animation import _checked_visuals, _mesh_dir
+    from impctl.viz._robot_drawing import checked_visuals, sidecar_mesh_dir
 
     pkg = tmp_path / "pkg"
     (pkg / "urdf").mkdir(parents=True)
@@ -374,7 +374,9 @@ def test_robot_init_away_from_the_meshes_keeps_them_resolvable(tmp_path, capsys)
     side = load_sidecar(out / "meshy.toml")
     assert side.tables["viz"]["mesh_dir"] == str((pkg / "urdf").resolve())
     robot = load_robot(out / "meshy.urdf")
-    visuals, refused, files = _checked_visuals(robot.urdf_path, robot.urdf_text, _mesh_dir(robot))
+    visuals, refused, files = checked_visuals(
+        robot.urdf_path, robot.urdf_text, sidecar_mesh_dir(robot)
+    )
     assert refused == () and [f.name for f, _ in files] == ["arm.stl"]
     assert [v.mesh.name for v in visuals if v.mesh is not None] == ["arm.stl"]
 
