@@ -28,7 +28,6 @@ HARD_LIMIT = 600
 #: the remaining debts of their owners' work, not exceptions to the budget.
 SIZE_DEBTS = {
     "impctl.runners.swingup": 1020,
-    "impctl.gait.walking": 654,
     "impctl.safe_fall.floor.validate": 698,
 }
 #: Modules allowed over SIZE_LIMIT (and within HARD_LIMIT) lines, each with the reason, read in
@@ -40,9 +39,6 @@ BIG_MODULES = {
     "impctl.runners.params": "parameter declarations, their validation and lookup: one schema",
     "impctl.commands.robot_init": (
         "robot init: foot geometry, joint choice and a checked sidecar written atomically"
-    ),
-    "impctl.gait.walking": (
-        "the closed-loop walking controller of Sec. 7.6 with its phase machine is one unit"
     ),
     "impctl.policies": (
         "the Policy's per-call state machine (events, pulses, unwrapping) is one unit"
@@ -416,7 +412,7 @@ def test_the_size_check_fails_on_planted_modules():
 
 #: The length of BIG_MODULES when the budget was set: the list may only shrink (lower this
 #: number with it; raising it is a decision for review, not a way around the check).
-BIG_MODULES_MAX = 19
+BIG_MODULES_MAX = 18
 
 
 def test_module_sizes():

@@ -5,6 +5,8 @@
 * :mod:`~impctl.gait.conditions` — the sufficient conditions (7.2)–(7.4);
 * :mod:`~impctl.gait.solve` — free parameters from the boundary conditions (7.36, 7.41–7.54);
 * :mod:`~impctl.gait.impact` — the touchdown contact impulse;
+* :mod:`~impctl.gait.walking` — closed-loop walking (beyond the seed): virtual constraints,
+  touchdown models, the hybrid walker and its result;
 * :mod:`~impctl.gait.five_dof`, :mod:`~impctl.gait.swb_gait`, :mod:`~impctl.gait.three_link` —
   the case studies of Secs. 7.3–7.5; :mod:`~impctl.runners.gait` — scenario runners.
 """
