@@ -150,12 +150,12 @@ def draw_lean_line(
 
 
 def draw_impulses(
-    scene,
-    events,
-    table,
-    qnames,
-    rq,
-    w_frames,
+    scene: Scene,
+    events: Sequence[float],
+    table: Mapping[str, Robot],
+    qnames: Sequence[str],
+    rq: Sequence[FloatArray],
+    w_frames: Sequence[FloatArray] | None,
     t_start: float,
     duration: float,
     fps: float,
@@ -187,7 +187,9 @@ def draw_impulses(
     return (css(IMPULSE_COLOR), f"impulse ({len(events)})")
 
 
-def draw_directions(scene, markers, robot0, q0, radius: float) -> list[tuple[str, str]]:
+def draw_directions(
+    scene: Scene, markers: Markers, robot0: Robot, q0: FloatArray, radius: float
+) -> list[tuple[str, str]]:
     """The desired and reference fall directions as arrows on the ground; their legend rows."""
     rows: list[tuple[str, str]] = []
     if markers.arrow_origin is not None:
@@ -210,7 +212,13 @@ def draw_directions(scene, markers, robot0, q0, radius: float) -> list[tuple[str
     return rows
 
 
-def frame_scene(scene, all_pts, origins, radius: float, ground: float | None) -> None:
+def frame_scene(
+    scene: Scene,
+    all_pts: FloatArray,
+    origins: Sequence[FloatArray],
+    radius: float,
+    ground: float | None,
+) -> None:
     """Centre the scene at the world origin (the orbit target), the ground; place the camera."""
     lo, hi = all_pts.min(axis=0), all_pts.max(axis=0)
     centre = (lo + hi) / 2
