@@ -628,25 +628,7 @@ def test_errors_carry_their_data_as_declared_fields():
 #: Modules allowed a ``robot`` parameter or field that is unannotated or ``Any``, with the
 #: reason; each fails as stale once the module is typed. Annotating them (``robot: Robot``
 #: under ``TYPE_CHECKING``) makes mypy check their bodies against Robot.
-UNTYPED_ROBOT_MODULES: dict[str, str] = {
-    m: "the swing-up work (controllers, ROA, policies) types these"
-    for m in (
-        "impctl.loop",
-        "impctl.policies",
-        "impctl.roa.build",
-        "impctl.roa.controlled_lagrangian",
-        "impctl.roa.figures",
-        "impctl.roa.ida_pbc",
-        "impctl.roa.lyapunov_linear",
-        "impctl.roa.maps",
-        "impctl.roa.supervisor",
-        "impctl.runners.sweeps",
-        "impctl.runners.swingup",
-        "impctl.swingup.adapt",
-        "impctl.swingup.handover",
-        "impctl.swingup.identify",
-    )
-}
+UNTYPED_ROBOT_MODULES: dict[str, str] = {}
 
 
 def _is_any(annotation: ast.expr | None) -> bool:

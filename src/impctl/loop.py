@@ -14,12 +14,15 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from impctl.errors import LoopError
+
+if TYPE_CHECKING:
+    from impctl.robot.model import Robot
 
 __all__ = [
     "LoopResult",
@@ -59,7 +62,7 @@ class LoopResult:
 
 
 def run_loop(
-    robot: Any,
+    robot: Robot,
     policy: Any,
     q0: ArrayLike,
     v0: ArrayLike,

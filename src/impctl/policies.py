@@ -42,7 +42,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -57,6 +57,9 @@ from impctl.hybrid import (
 )
 from impctl.torque_pulse import TorquePulse
 from impctl.trajectory import RealisedImpulse
+
+if TYPE_CHECKING:
+    from impctl.robot.model import Robot
 
 __all__ = [
     "PolicyImpulse",
@@ -139,7 +142,7 @@ class Policy:
 
     def __init__(
         self,
-        robot: Any,
+        robot: Robot,
         factory: Callable[[], Any],
         *,
         impulse_gain: float = 1e4,
@@ -395,7 +398,7 @@ class Policy:
         return np.asarray(self.robot.S @ tau, float)
 
 
-def _torque_limits(robot: Any, torque_limit: float | ArrayLike | None) -> FloatArray:
+def _torque_limits(robot: Robot, torque_limit: float | ArrayLike | None) -> FloatArray:
     """Per-actuator effort limits [N·m], shape (na,): given, or the URDF's ``effort``.
 
     Raises:
@@ -416,7 +419,7 @@ def _torque_limits(robot: Any, torque_limit: float | ArrayLike | None) -> FloatA
     return arr
 
 
-def _revolute_indices(robot: Any) -> list[int]:
+def _revolute_indices(robot: Robot) -> list[int]:
     """Configuration indices of revolute (angle) coordinates, one per revolute joint."""
     model = robot.model
     if model.nq != robot.nq:  # projected coordinates (mimic joints): no 1-to-1 joint map

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -12,13 +12,16 @@ from numpy.typing import NDArray
 from impctl.errors import ScenarioError
 from impctl.roa.supervisor import StateConstraint
 
+if TYPE_CHECKING:
+    from impctl.robot.model import Robot
+
 __all__ = [
     "build_stabilizer",
     "build_constraints",
 ]
 
 
-def build_stabilizer(robot: Any, params: Mapping[str, Any]) -> Any:
+def build_stabilizer(robot: Robot, params: Mapping[str, Any]) -> Any:
     """The stabiliser named by ``params["stabilizer"]`` (see the module docstring).
 
     Raises:
@@ -61,7 +64,7 @@ def _abs_coordinate_hdot(i: int) -> _ConstraintFn:
     return lambda q, v: math.copysign(1.0, float(q[i])) * float(v[i])
 
 
-def build_constraints(robot: Any, params: Mapping[str, Any]) -> list[StateConstraint]:
+def build_constraints(robot: Robot, params: Mapping[str, Any]) -> list[StateConstraint]:
     """|q[coordinate]| − bound ≤ 0 constraints from ``params["constraints"]`` (Eq. 4.31).
 
     Each entry: ``{name, coordinate, bound, kick_back}`` with ``coordinate`` a joint name of

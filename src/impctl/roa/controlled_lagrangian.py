@@ -24,12 +24,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from impctl.roa.supervisor import SeedCoordinateStabilizer
+
+if TYPE_CHECKING:
+    from impctl.robot.model import Robot
 
 __all__ = ["CartSlopeParameters", "CartSlopeControlledLagrangian"]
 
@@ -73,7 +76,7 @@ class CartSlopeControlledLagrangian(SeedCoordinateStabilizer):
         params: Constants (defaults: Eqs. 4.41–4.42).
     """
 
-    def __init__(self, robot: Any, params: CartSlopeParameters | None = None) -> None:
+    def __init__(self, robot: Robot, params: CartSlopeParameters | None = None) -> None:
         self.robot = robot
         self.p = params or CartSlopeParameters()
         p = self.p

@@ -4,12 +4,15 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from impctl.errors import RoaMapError
 from impctl.roa.maps import RoaSlice, RoaVolume, VelocityPlane, _case
+
+if TYPE_CHECKING:
+    from impctl.robot.model import Robot
 
 __all__ = [
     "plot_velocity_plane",
@@ -52,7 +55,7 @@ def plot_velocity_plane(vp: VelocityPlane, path: Path) -> None:
 
 
 def plot_run(
-    path: Path, robot: Any, st: Any, traj: Any, base: Any, *, title: str = "", constraints=()
+    path: Path, robot: Robot, st: Any, traj: Any, base: Any, *, title: str = "", constraints=()
 ) -> None:
     """Figs. 4.3, 4.5–4.7, 4.9–4.12, 4.14–4.15, 4.17–4.18: q, q̇, V, V̇, τ and impulses."""
     from matplotlib.figure import Figure

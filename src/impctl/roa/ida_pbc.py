@@ -23,13 +23,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from impctl.errors import RoaConfigError
 from impctl.roa.supervisor import SeedCoordinateStabilizer
+
+if TYPE_CHECKING:
+    from impctl.robot.model import Robot
 
 __all__ = ["BallBeamParameters", "BallBeamIdaPbc"]
 
@@ -58,7 +61,7 @@ class BallBeamParameters:
 class BallBeamIdaPbc(SeedCoordinateStabilizer):
     """Eqs. (4.46)–(4.51) as a :class:`~impctl.roa.supervisor.LyapunovStabilizer`."""
 
-    def __init__(self, robot: Any, params: BallBeamParameters | None = None) -> None:
+    def __init__(self, robot: Robot, params: BallBeamParameters | None = None) -> None:
         self.robot = robot
         self.p = params or BallBeamParameters()
         self._u_seed = np.array([0.0, 1.0])  # τ acts on θ (Eq. 4.43)

@@ -11,7 +11,7 @@ X = (θ1, θ̇1, θ2, θ̇2) and impctl's (q, q̇) give the same V.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -23,6 +23,9 @@ from impctl.linear import (
     lyapunov_matrix,
     place,
 )
+
+if TYPE_CHECKING:
+    from impctl.robot.model import Robot
 
 __all__ = ["LinearLyapunovStabilizer"]
 
@@ -46,7 +49,7 @@ class LinearLyapunovStabilizer:
 
     def __init__(
         self,
-        robot: Any,
+        robot: Robot,
         q_eq: ArrayLike,
         poles: ArrayLike,
         Q: ArrayLike | None = None,  # noqa: N803

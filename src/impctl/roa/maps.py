@@ -31,7 +31,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -43,6 +43,9 @@ from impctl.roa.statistics import (
     enlargement_ratio,
     wilson_interval,
 )
+
+if TYPE_CHECKING:
+    from impctl.robot.model import Robot
 
 __all__ = [
     "VelocityPlane",
@@ -87,7 +90,7 @@ class VelocityPlane:
 
 
 def velocity_plane(
-    robot: Any,
+    robot: Robot,
     stabilizer: Any,
     q: FloatArray,
     v_minus: FloatArray,

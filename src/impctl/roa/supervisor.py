@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -38,6 +38,9 @@ from numpy.typing import NDArray
 from impctl.errors import RoaConfigError
 from impctl.hybrid import ActiveVelocityTarget, Guard, Reset, Terminate
 from impctl.impulse import impulse_line, partition
+
+if TYPE_CHECKING:
+    from impctl.robot.model import Robot
 
 __all__ = [
     "LyapunovStabilizer",
@@ -70,7 +73,7 @@ class LyapunovStabilizer(Protocol):
 
 
 def vdot_numeric(
-    robot: Any,
+    robot: Robot,
     V: Callable[[FloatArray, FloatArray], float],  # noqa: N803
     torque: Callable[[float, FloatArray, FloatArray], FloatArray],
     q: FloatArray,
@@ -106,7 +109,7 @@ class SeedCoordinateStabilizer:
     :class:`LyapunovStabilizer` protocol in the robot's coordinates.
     """
 
-    robot: Any
+    robot: Robot
     _u_seed: FloatArray
 
     def _seed(self, q: FloatArray, v: FloatArray) -> tuple[float, float, float, float]:
@@ -218,7 +221,7 @@ class ImpulseChoice:
 
 
 def search_impulse(
-    robot: Any,
+    robot: Robot,
     stabilizer: LyapunovStabilizer,
     q: FloatArray,
     v_minus: FloatArray,
@@ -347,7 +350,7 @@ class RoaSupervisor:
 
     def __init__(
         self,
-        robot: Any,
+        robot: Robot,
         stabilizer: LyapunovStabilizer,
         *,
         constraints: Sequence[StateConstraint] = (),

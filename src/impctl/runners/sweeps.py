@@ -27,7 +27,7 @@ import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import as_completed
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -36,6 +36,9 @@ from impctl.errors import SweepError
 from impctl.hybrid import ActiveVelocityTarget, Guard, PassiveVelocityTarget, Reset
 from impctl.torque_pulse import TorquePulse
 from impctl.trajectory import RealisedImpulse
+
+if TYPE_CHECKING:
+    from impctl.robot.model import Robot
 
 __all__ = [
     "RealisedImpulse",
@@ -75,7 +78,7 @@ class SaturatedImpulses:
 
     def __init__(
         self,
-        robot: Any,
+        robot: Robot,
         inner: Any,
         *,
         cap: float = math.inf,

@@ -163,7 +163,7 @@ class SwingUp:
         E_des: Desired energy [J].
     """
 
-    robot: Any
+    robot: Robot
     controller: Any
     staged: StagedController
     stages: dict[str, Any]

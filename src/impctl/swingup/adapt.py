@@ -48,7 +48,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -56,6 +56,9 @@ from numpy.typing import ArrayLike, NDArray
 from impctl.errors import AdaptationError
 from impctl.hybrid import Guard, Reset
 from impctl.swingup.identify import EnergyIdentifier, IdentifiedModel, nominal_energy_parameters
+
+if TYPE_CHECKING:
+    from impctl.robot.model import Robot
 
 __all__ = [
     "EnergyAdaptation",
@@ -101,7 +104,7 @@ class EnergyAdaptation:
         self,
         inner: Any,
         staged: Any,
-        robot: Any,
+        robot: Robot,
         *,
         mode: str = "identify",
         q_up: ArrayLike = (np.pi / 2, 0.0),

@@ -34,7 +34,7 @@ import math
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -42,6 +42,9 @@ from numpy.typing import NDArray
 from impctl.errors import HandoverError
 from impctl.hybrid import Guard, Reset
 from impctl.linear import LinearStateFeedback, linearize, lyapunov_matrix
+
+if TYPE_CHECKING:
+    from impctl.robot.model import Robot
 
 __all__ = [
     "UprightRoa",
@@ -83,7 +86,9 @@ class UprightRoa:
         return self.enter_fraction * self.level
 
 
-def _vdot(robot: Any, fb: LinearStateFeedback, P: FloatArray, x: FloatArray, limit: float) -> float:
+def _vdot(
+    robot: Robot, fb: LinearStateFeedback, P: FloatArray, x: FloatArray, limit: float
+) -> float:
     n = robot.nv
     q, v = fb.q_eq + x[:n], x[n:]
     tau = np.clip(fb(0.0, q, v), -limit, limit)
@@ -92,7 +97,7 @@ def _vdot(robot: Any, fb: LinearStateFeedback, P: FloatArray, x: FloatArray, lim
 
 
 def verified_level(
-    robot: Any,
+    robot: Robot,
     feedback: LinearStateFeedback,
     P: FloatArray,
     *,
@@ -169,7 +174,7 @@ def verified_level(
 
 
 def _converges(
-    robot: Any,
+    robot: Robot,
     fb: LinearStateFeedback,
     P: FloatArray,
     x0: FloatArray,
@@ -201,7 +206,7 @@ def _converges(
 
 
 def simulated_level(
-    robot: Any,
+    robot: Robot,
     feedback: LinearStateFeedback,
     P: FloatArray,
     *,
@@ -273,7 +278,7 @@ _LEVELS: dict[tuple[Any, ...], float] = {}  # verified levels already computed i
 
 
 def upright_roa(
-    robot: Any,
+    robot: Robot,
     feedback: LinearStateFeedback,
     *,
     torque_limit: float = math.inf,
@@ -351,7 +356,7 @@ class RoaHandover:
         roa: UprightRoa,
         regulate_from: int,
         *,
-        robot: Any = None,
+        robot: Robot | None = None,
         rollout: bool = True,
         rollout_horizon: float = 3.0,
         probe_factor: float = 10.0,
@@ -483,7 +488,7 @@ class RoaHandover:
         """
         if self.roa.V(q, v) <= self.roa.level:
             return True
-        if not self.rollout:
+        if not self.rollout or self.robot is None:  # a rollout needs the robot
             return False
         fb = self.roa.feedback
         return _converges(

@@ -10,12 +10,15 @@ the derivation.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from impctl.errors import AdaptationError
+
+if TYPE_CHECKING:
+    from impctl.robot.model import Robot
 
 __all__ = [
     "N_FEATURES",
@@ -50,7 +53,7 @@ def planar_energy_features(q: FloatArray, v: FloatArray) -> FloatArray:
 
 
 def nominal_energy_parameters(
-    robot: Any, n: int = 64, rng_seed: int = 0
+    robot: Robot, n: int = 64, rng_seed: int = 0
 ) -> tuple[FloatArray, float]:
     """p_n with φᵀ p_n + const = robot.energy, fitted on random states; (p_n, max residual [J]).
 
@@ -170,7 +173,7 @@ class IdentifiedModel:
     M, h, G and energy of the nominal robot (``tests/test_swingup_adapt.py``).
     """
 
-    def __init__(self, robot: Any, p: ArrayLike) -> None:
+    def __init__(self, robot: Robot, p: ArrayLike) -> None:
         self._robot = robot
         self.p = np.asarray(p, float)
         self._q_ref = np.asarray(robot.energy_reference_q, float)
