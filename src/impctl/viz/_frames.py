@@ -8,7 +8,8 @@ across a robot switch (a ``SwitchRobot`` reset).
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
@@ -19,6 +20,31 @@ from impctl.robot.model import Robot
 from impctl.trajectory import Trajectory
 
 FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class MotionFrames:
+    """A motion at the animation's frames: per frame, its robot and its configuration.
+
+    Attributes:
+        robots: The robots by name.
+        names: The robot of each frame, by name.
+        q: The configuration of each frame, shape (nq,) in that robot's coordinates.
+        world: The 4×4 world placement of the model's root at each frame (``None``: the
+            identity throughout).
+    """
+
+    robots: Mapping[str, Robot]
+    names: Sequence[str]
+    q: Sequence[FloatArray]
+    world: Sequence[FloatArray] | None = None
+
+    def to_world(self, i: int, p: FloatArray) -> FloatArray:
+        """A point of frame ``i``'s model (shape (3,) [m]) in the world."""
+        if self.world is None:
+            return p
+        W = self.world[i]
+        return W[:3, :3] @ p + W[:3, 3]
 
 
 def frame_times(duration: float, fps: float) -> FloatArray:

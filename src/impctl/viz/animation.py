@@ -32,7 +32,14 @@ from impctl.errors import AnimationError
 from impctl.robot.model import Robot
 from impctl.trajectory import Trajectory
 from impctl.viz._colors import GHOST_COLOR, css
-from impctl.viz._frames import check_fps, frame_times, ordered, resample, robot_table
+from impctl.viz._frames import (
+    MotionFrames,
+    check_fps,
+    frame_times,
+    ordered,
+    resample,
+    robot_table,
+)
 from impctl.viz._meshcat_scene import Scene, write_atomic
 from impctl.viz._meshes import check_mesh_max_faces
 from impctl.viz._robot_drawing import draw_motion, main_color, scene_radius
@@ -202,11 +209,12 @@ def animate_frames(
         legend.append((css(g.color, max(g.opacity, 0.6)), g.label))
 
     # ---- markers (main motion) ----------------------------------------------------------
+    motion = MotionFrames(table, qnames, rq, w_frames)
     lean = markers.lean_line
     if lean is None:
         lean = all(has_contact(table[nm]) for nm in set(qnames))
     if lean:
-        row, com = draw_lean_line(scene, table, qnames, rq, w_frames, frames, scene_radius(points))
+        row, com = draw_lean_line(scene, motion, frames, scene_radius(points))
         legend.append(row)
         points.append(com)
 
@@ -216,10 +224,7 @@ def animate_frames(
             draw_impulses(
                 scene,
                 events,
-                table,
-                qnames,
-                rq,
-                w_frames,
+                motion,
                 float(t_sorted[0]),
                 duration,
                 fps,

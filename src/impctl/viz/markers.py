@@ -11,7 +11,7 @@ to draw; the camera is placed to fit the bounding sphere of everything drawn.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,6 +28,7 @@ from impctl.viz._colors import (
     css,
     material,
 )
+from impctl.viz._frames import MotionFrames
 from impctl.viz._meshcat_scene import Scene, mc_geom, to_local_camera
 from impctl.viz._robot_drawing import pose
 
@@ -112,26 +113,20 @@ def _event_frames(t_event: float, flash: float, fps: float, n: int) -> tuple[lis
 
 
 def draw_lean_line(
-    scene: Scene,
-    table: Mapping[str, Robot],
-    qnames: Sequence[str],
-    rq: Sequence[FloatArray],
-    w_frames: Sequence[FloatArray] | None,
-    frames: FloatArray,
-    radius: float,
+    scene: Scene, motion: MotionFrames, frames: FloatArray, radius: float
 ) -> tuple[tuple[str, str], FloatArray]:
     """The lean line contact point → COM (Eq. 5.3) and the COM, animated; legend row and COM.
 
-    ``qnames[i]`` and ``rq[i]`` are frame i's robot and configuration, ``w_frames[i]`` the
-    root's world placement (4×4) or ``None``; ``radius`` [m] sizes the line. Returns the
+    ``motion`` is the main motion at the ``frames``; ``radius`` [m] sizes the line. Returns the
     legend row and the COM per frame, shape (n, 3) [m] (world).
     """
     n = len(frames)
-    com = np.array([table[nm].com(x) for nm, x in zip(qnames, rq)])
-    cp = np.array([table[nm].contact_point(x) for nm, x in zip(qnames, rq)])
-    if w_frames is not None:
-        com = np.array([W[:3, :3] @ c + W[:3, 3] for W, c in zip(w_frames, com)])
-        cp = np.array([W[:3, :3] @ c + W[:3, 3] for W, c in zip(w_frames, cp)])
+    robots = [motion.robots[nm] for nm in motion.names]
+    com = np.array([r.com(x) for r, x in zip(robots, motion.q)])
+    cp = np.array([r.contact_point(x) for r, x in zip(robots, motion.q)])
+    if motion.world is not None:
+        com = np.array([motion.to_world(i, c) for i, c in enumerate(com)])
+        cp = np.array([motion.to_world(i, c) for i, c in enumerate(cp)])
     poses = [_segment_pose(a, b) for a, b in zip(cp, com)]
     r = 0.01 * radius
     lean_mat = material(LEAN_COLOR, 1.0)
@@ -152,10 +147,7 @@ def draw_lean_line(
 def draw_impulses(
     scene: Scene,
     events: Sequence[float],
-    table: Mapping[str, Robot],
-    qnames: Sequence[str],
-    rq: Sequence[FloatArray],
-    w_frames: Sequence[FloatArray] | None,
+    motion: MotionFrames,
     t_start: float,
     duration: float,
     fps: float,
@@ -165,18 +157,15 @@ def draw_impulses(
 ) -> tuple[str, str]:
     """A sphere at the contact point (or COM) that flashes at each impulse instant; its legend.
 
-    ``n`` frames at ``fps``; ``qnames[i]`` and ``rq[i]`` are frame i's robot and configuration.
+    ``motion`` is the main motion at its ``n`` frames at ``fps``.
     """
     for k, te in enumerate(sorted(events)):
         rel = float(te) - t_start
         if not (0.0 <= rel <= duration + 1e-9):
             continue
         i = min(int(round(rel * fps)), n - 1)
-        nm = qnames[i]
-        p = _contact_or_com(table[nm], rq[i])
-        if w_frames is not None:  # the root's world placement applies to markers too
-            W = w_frames[i]
-            p = W[:3, :3] @ p + W[:3, 3]
+        # the root's world placement applies to markers too
+        p = motion.to_world(i, _contact_or_com(motion.robots[motion.names[i]], motion.q[i]))
         path_k = f"/meshcat/markers/impulse{k}"
         scene.set_object(path_k, mc_geom.Sphere(0.06 * radius), material(IMPULSE_COLOR, 0.85))
         M = np.eye(4)
