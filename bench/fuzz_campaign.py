@@ -919,6 +919,9 @@ def _spawn(argv: list[str], cwd: Path) -> subprocess.Popen:
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,
+        # SIGINT at its default, as under a terminal: a campaign started in the background
+        # inherits it ignored, and its Ctrl-C faults would then test nothing
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
 
 

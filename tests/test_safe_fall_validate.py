@@ -399,6 +399,17 @@ def test_validate_pin_ms_sets_the_reference_pin_and_refuses_zero(tmp_path, capsy
     assert pinned["pin_time_constant_s"] == pytest.approx(5e-4)
     assert abs(pinned["difference_to_plan_deg"]) < 0.1  # 0.037 deg measured at 0.5 ms
     capsys.readouterr()
-    assert main(argv[:-4] + ["--pin-ms", "0"]) == 2
-    err = capsys.readouterr().err.strip()
-    assert err.count("\n") == 0 and "--pin-ms" in err and "> 0 ms" in err
+    for tiny in ("0", "2.2250738585072014e-308"):  # the second overflowed the step count
+        assert main(argv[:-4] + ["--pin-ms", tiny]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.count("\n") == 0 and "--pin-ms" in err and "0.01 ≤ x ≤ 1000 [ms]" in err, err
+
+
+def test_the_pin_time_constant_bound_is_the_contact_models():
+    """The command line states the contact model's bound without importing MuJoCo."""
+    from impctl.commands.safe_fall import validate as cli
+    from impctl.safe_fall.floor import mujoco_model
+
+    assert cli.MIN_PIN_TIME_CONSTANT == mujoco_model.MIN_PIN_TIME_CONSTANT
+    with pytest.raises(ContactModelError, match="pin time constant must be"):
+        mujoco_model.build_contact_model(cached_robot("humanoid7_foot"), pin_time_constant=1e-308)

@@ -25,10 +25,13 @@ if TYPE_CHECKING:
     from impctl.robot import Robot
 
 
-_positive_ms = _positive_number("--pin-ms", "the time constant must be > 0 ms")
 _friction_positive = _positive_number(
     "--friction", "the friction coefficient must be a finite number > 0"
 )
+
+#: Shortest pin time constant accepted [s] (= ``floor.mujoco_model.MIN_PIN_TIME_CONSTANT``,
+#: stated here so that ``--help`` needs no MuJoCo; a test keeps the two equal).
+MIN_PIN_TIME_CONSTANT = 1e-5
 
 #: Largest friction coefficient accepted (rubber on concrete is about 1; MuJoCo's contact
 #: solver diverges at 1e300: NaN positions, and its warnings written to MUJOCO_LOG.TXT).
@@ -114,11 +117,12 @@ def _add_validate(ss) -> None:
     )
     va.add_argument(
         "--pin-ms",
-        type=_positive_ms,
+        type=bounded_float(MIN_PIN_TIME_CONSTANT * 1e3, 1000.0, unit="ms"),
         default=2.0,
         metavar="MS",
-        help="time constant [ms] of the pinned-pivot reference's pin (and joint locks); its "
-        "miss converges at first order in it (default 2)",
+        help="time constant [ms] of the pinned-pivot reference's pin (and joint locks), "
+        f"{MIN_PIN_TIME_CONSTANT * 1e3:g} to 1000; its miss converges at first order in it "
+        "(default 2)",
     )
     va.add_argument(
         "--pivot",

@@ -72,6 +72,11 @@ PIN_SOLREF = 2e-3
 BRAKE_SPEED = 0.5
 #: Step of the contact simulation [s].
 TIMESTEP = 2e-4
+#: Shortest pin time constant and time step accepted [s]: the validation steps at a tenth of
+#: the pin's time constant, so a shorter one makes a fall of unbounded length (1e-308 s
+#: overflowed the step count).
+MIN_PIN_TIME_CONSTANT = 1e-5
+MIN_TIMESTEP = 1e-6
 
 
 def euler_zxz(R: FloatArray) -> tuple[float, float, float]:
@@ -226,9 +231,12 @@ def build_contact_model(
     """
     if not (isinstance(friction, (int, float)) and math.isfinite(friction) and friction > 0):
         raise ContactModelError(f"friction must be a finite number > 0, got {friction}")
-    for what, value in (("pin time constant", pin_time_constant), ("timestep", timestep)):
-        if not (math.isfinite(value) and value > 0):
-            raise ContactModelError(f"the {what} must be a finite number > 0 [s], got {value}")
+    for what, value, lo in (
+        ("pin time constant", pin_time_constant, MIN_PIN_TIME_CONSTANT),
+        ("timestep", timestep, MIN_TIMESTEP),
+    ):
+        if not (math.isfinite(value) and value >= lo):
+            raise ContactModelError(f"the {what} must be a finite number >= {lo:g} s, got {value}")
     m = robot.model
     names = [str(n) for n in m.names]
     for j in ("alpha", "beta", "gamma"):
