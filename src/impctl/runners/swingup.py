@@ -334,16 +334,10 @@ def _build_acrobot_rest_to_rest(
         float(params.get("k2_ratio_down", 0.5)),
         **_rr_options(params, float(params["alpha"]), _opt(params, "alpha_max")),
     )
-    # first_kick = "slow": exactly hanging at rest is an equilibrium of the rest-to-rest law
-    kick = [KickFromHanging(robot, 3.0)] if params.get("first_kick", "none") == "slow" else []
-    staged = StagedController(
-        [
-            *kick,
-            rr,
-            HoldUntilPotentialMax(robot, _hold_gains(params)),
-            LinearStage(upright_lqr(robot)),
-        ]
-    )
+    slow = params.get("first_kick", "none") == "slow"  # hanging at rest is an equilibrium
+    kick = [KickFromHanging(robot, float(params.get("v_first", 3.0)))] if slow else []
+    hold = HoldUntilPotentialMax(robot, _hold_gains(params))
+    staged = StagedController([*kick, rr, hold, LinearStage(upright_lqr(robot))])
     return SwingUp(
         robot,
         _handover(robot, staged, params, len(kick)),
@@ -824,6 +818,25 @@ def _declared() -> dict[str, tuple[Any, ...]]:
         hi=1.5,
         doc="stroke = 'deficit': half-width of the range the maneuvers may use (default alpha)",
     )
+    kick = (  # at rest near hanging: an equilibrium of A's and the storage-function laws
+        Param(
+            "first_kick",
+            "str",
+            choices=("none", "slow"),
+            default="none",
+            doc="at rest within 0.05 rad of hanging (where the law gives τ = 0), first an "
+            "impulse to v_a = v_first ('slow'), or the law as printed ('none')",
+        ),
+        Param(
+            "v_first",
+            "float",
+            unit="rad/s",
+            lo=-100.0,
+            hi=100.0,
+            default=3.0,
+            doc="first_kick = 'slow': active velocity after the kick",
+        ),
+    )
     storage = (
         Param("kp", "float", **pos, hi=1e4, required=True, doc="k_p of Eq. (3.38)"),
         Param("kd", "float", **pos, hi=1e4, required=True, doc="k_d of Eq. (3.38)"),
@@ -939,15 +952,8 @@ def _declared() -> dict[str, tuple[Any, ...]]:
             ),
             alpha_max,
             delta,
-            Param(
-                "first_kick",
-                "str",
-                choices=("none", "slow"),
-                default="none",
-                doc="at rest within 0.05 rad of hanging (an equilibrium of the law), first an "
-                "impulse to v_a = 3 rad/s ('slow'), or the law as printed ('none')",
-            ),
-        ),
+        )
+        + kick,
         "run_acrobot_impulsive": common
         + ratios
         + (
@@ -1005,27 +1011,7 @@ def _declared() -> dict[str, tuple[Any, ...]]:
                 "v_first (noise-proof in a sampled loop)",
             ),
         ),
-        "run_storage_function": common
-        + storage
-        + (
-            Param(
-                "first_kick",
-                "str",
-                choices=("none", "slow"),
-                default="none",
-                doc="at rest within 0.05 rad of hanging (where the law gives τ = 0), first an "
-                "impulse to v_a = v_first ('slow'), or the law as printed ('none')",
-            ),
-            Param(
-                "v_first",
-                "float",
-                unit="rad/s",
-                lo=-100.0,
-                hi=100.0,
-                default=3.0,
-                doc="first_kick = 'slow': active velocity after the kick",
-            ),
-        ),
+        "run_storage_function": common + storage + kick,
     }
 
 
