@@ -9,21 +9,8 @@ import impctl
 from impctl.errors import PolicyError
 from impctl.robot.double_pendulum import double_pendulum_robot
 from impctl.state_observer import StateObserver, steady_state_gain
+from test_policy_api import DESIGN_C1  # RealAIGym's design C.1 / model 1.0
 
-#: RealAIGym's design C.1 / model 1.0 (the leaderboard's robot), elbow actuated.
-DESIGN_C1 = {
-    "m1": 0.5234602302310271,
-    "m2": 0.6255677234174437,
-    "l1": 0.2,
-    "l2": 0.3,
-    "r1": 0.2,
-    "r2": 0.25569305436052964,
-    "I1": 0.031887199591513114,
-    "I2": 0.05086984812807257,
-    "g": 9.81,
-    "tl1": 6.0,
-    "tl2": 6.0,
-}
 DT = 2e-3  # [s], RealAIGym's leaderboard period
 
 
