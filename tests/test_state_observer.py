@@ -114,19 +114,22 @@ def test_delayed_samples_are_predicted_to_now(robot):
     assert np.max(lag[:, 2:]) > 100 * np.max(err)
 
 
-@pytest.mark.parametrize("n", [0, 3, 14])
-def test_delay_is_identified_from_the_response_onset(robot, n):
-    # at rest hanging, torque from t = 0; samples n periods late (the start until then)
+@pytest.mark.parametrize(("n", "sigma_v"), [(0, 0.0), (3, 0.0), (14, 0.0), (0, 0.5), (7, 0.5)])
+def test_delay_is_identified_from_the_response_onset(robot, n, sigma_v):
+    # at rest hanging, torque from t = 0; samples n periods late (the start until then),
+    # exact angles, velocities with noise σ_v (which must not move the model's rollout)
+    rng = np.random.default_rng(n)
     hang = np.concatenate([robot.energy_reference_q, [0.0, 0.0]])
     xs, taus = _truth(robot, 300, x0=hang)
     obs = StateObserver(robot, delay="onset")
     est = []
     for k in range(len(xs)):
-        z = xs[max(k - n, 0)]
+        z = xs[max(k - n, 0)] + [0.0, 0.0, *rng.normal(0.0, 1.0, 2) * sigma_v]
         q, v = obs.update(k * DT, z[:2], z[2:], taus[k - 1] if k else None)
         est.append(np.concatenate([q, v]))
     assert obs.delay == pytest.approx(n * DT)
-    assert np.max(np.abs(np.array(est) - xs)[n + 30 :]) < 1e-5
+    if sigma_v == 0.0:
+        assert np.max(np.abs(np.array(est) - xs)[n + 30 :]) < 1e-5
 
 
 def test_policy_options_are_checked(robot):

@@ -20,7 +20,8 @@ sample:
   since then (the measurement-delay compensation of a Smith predictor, on the nonlinear model);
 * **delay identified at the start** (``delay="onset"``): a robot that starts at rest moves
   when the policy's first torques reach it, and the samples show it n periods after the model
-  does. The model's own response is rolled out from the first sample with the torques sent;
+  does. The model's own response is rolled out from the first sample's angles at rest with
+  the torques sent;
   the first sample whose angles leave the start by more than 3 σ_q (at least 1e-9 rad) and the
   first rollout step that does give n = k_measured − k_model ≥ 0, and the samples so far are
   filtered again with that delay. Until then the delay is taken as 0; a robot that moves
@@ -187,8 +188,8 @@ class StateObserver:
         log = on["log"]
         log.append((t, q.copy(), v.copy(), None if tau_prev is None else tau_prev.copy()))
         k = len(log) - 1
-        if on["x"] is None:
-            on["x"] = np.concatenate([q, v]).astype(float)
+        if on["x"] is None:  # the premise: at rest (a noisy velocity would move the rollout)
+            on["x"] = np.concatenate([q, np.zeros(self.robot.nv)]).astype(float)
         elif t > log[-2][0]:
             tau = np.zeros(self.robot.nv) if tau_prev is None else tau_prev
             on["x"] = self._step(on["x"], tau, t - log[-2][0])
