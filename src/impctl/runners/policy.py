@@ -104,7 +104,8 @@ def policy(
             :func:`scenario_controller`).
         **options: Policy options (``impulse_gain``, ``torque_limit``, ``impulse_tol``,
             ``impulse_timeout``, ``impulse_end``, ``unwrap_angles``, ``convention``,
-            ``control_period``, ``deadbeat_fraction``) and, for a scenario, the parameters its
+            ``control_period``, ``deadbeat_fraction``, ``observer``, ``observer_noise``,
+            ``delay``) and, for a scenario, the parameters its
             runner declares (``handover``, ``adapt``, ``alpha_deg`` ...). ``torque_limit``
             (default: the URDF's effort limit of the actuated joint) is also the scenario's
             limit for the region-of-attraction check.
