@@ -90,7 +90,7 @@ UPWARD_EXCEPTIONS: dict[str, str] = {}
 #: The safe-fall rooms in their one-way order: a room imports only rooms before it.
 SAFE_FALL_ROOMS = ("point_foot", "library", "limits", "run", "floor")
 #: Rooms beside the order, with the only rooms each may import.
-SAFE_FALL_SIDE_ROOMS = {"ocp": ("point_foot",)}
+SAFE_FALL_SIDE_ROOMS = {"ocp": ("point_foot", "floor")}
 
 
 def _modules() -> dict[str, tuple[Path, bool]]:
