@@ -93,9 +93,7 @@ def test_free_flyer_pinned_at_its_origin_has_the_pivot_models_dynamics(name):
         pin.computeJointJacobians(model, data, qf)
         pin.forwardKinematics(model, data, qf, vf, np.zeros(model.nv))
         J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
-        gamma = pin.getFrameClassicalAcceleration(
-            model, data, fid, pin.LOCAL_WORLD_ALIGNED
-        ).linear
+        gamma = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear
         tf = np.zeros(model.nv)
         tf[6 + np.asarray(active)] = tau[a]
         K = np.block([[M, J.T], [J, np.zeros((3, 3))]])
@@ -190,3 +188,25 @@ def test_on_its_edge_humanoid7_foot_cannot_turn_its_landing():
     r = ocp.solve(target_change_deg=10.0, stances=(None,), max_iter=60)
     assert r.phases == ((0, "edge"),)
     assert abs(r.predicted_change_deg) < 0.5
+
+
+@needs_crocoddyl
+def test_a_flat_sole_is_one_6d_contact_with_a_wrench_cone():
+    """Talos's default fall ends with its soles flat on the floor: those nodes hold one
+    ContactModel6D at the sole's centre, with the wrench cone of the sole's rectangle, and the
+    zero-torque contact rollout stays finite through them."""
+    from impctl.safe_fall.ocp.floor_ocp import FloorOCP
+    from impctl.safe_fall.ocp.floor_problem import shooting_problem
+
+    robot, cm, q0, v0 = _floor("talos_reduced")
+    ocp = FloorOCP(cm, q0, v0)
+    flat = [k for k, s in enumerate(ocp.fm.schedule) if len(s) >= 3]
+    assert flat and ocp.fm.phases()[0] == (0, "edge")
+    problem, _ = shooting_problem(ocp, ocp.psi_ref, 1e4, 1e-3)
+    dam = problem.runningModels[flat[0]].differential
+    contacts = dam.contacts.contacts.todict()
+    assert list(contacts) == ["sole"] and contacts["sole"].contact.nc == 6
+    costs = dam.costs.costs.todict()
+    assert "cone_sole" in costs and costs["cone_sole"].cost.residual.nr == 17  # 4 facets + CoP
+    xs = problem.rollout([np.zeros(m.nu) for m in problem.runningModels])
+    assert np.all(np.isfinite(np.asarray(xs)))
