@@ -15,7 +15,11 @@ torques up to rounding, which the iterations amplify; the bench prints, per robo
   correction and the event-based replays in Python, which do not change with the dynamics)
   [CPU s];
 
-each with the ratio python / compiled, and the solve's torque difference relative to its peak.
+each with the ratio python / compiled, and the solve's torque difference relative to its peak;
+``terminal``: the share of the compiled solve's CPU time spent inside the terminal node's
+Python ``calc`` / ``calcDiff`` bodies (ψ and φ at the event, the same code in both variants;
+the crossing from C++ into Python and back is not counted, so this is a lower bound of what a
+compiled terminal would save).
 ``--integrator euler`` poses the same nodes with explicit Euler, whose derivative is the
 model's alone: it shows how much of a node's time is RK4's own chain rule, the same C++ code
 for both dynamics.
@@ -38,6 +42,7 @@ import numpy as np
 from impctl.robot import load_robot
 from impctl.safe_fall.ocp.box_fddp import CrocoddylFallOCP
 from impctl.safe_fall.ocp.common import import_crocoddyl
+from impctl.safe_fall.ocp.dynamics import solver_types
 from impctl.safe_fall.ocp.pairing import installed_versions
 from impctl.safe_fall.ocp.problem import FallOCP
 from impctl.safe_fall.point_foot.nominal import default_fall_direction
@@ -67,6 +72,33 @@ def _node_us(c: CrocoddylFallOCP, problem: Any, n: int) -> float:
     return 1e6 * (time.process_time() - c0) / n
 
 
+def _terminal_share(c: CrocoddylFallOCP, problem: Any, max_iter: int) -> float:
+    """Share of one compiled solve's CPU time in the Python terminal node (module docstring)."""
+    cr = import_crocoddyl()
+    cls = solver_types()
+    spent = [0.0]
+    calc, calc_diff = cls.calc, cls.calcDiff
+
+    def timed(f: Any) -> Any:
+        def g(self: Any, data: Any, x: Any, u: Any = None) -> None:
+            c0 = time.process_time()
+            f(self, data, x, u)
+            spent[0] += time.process_time() - c0
+
+        return g
+
+    cls.calc, cls.calcDiff = timed(calc), timed(calc_diff)
+    try:
+        solver = cr.SolverBoxFDDP(problem)
+        us = [np.zeros(c.nu)] * c.N
+        c0 = time.process_time()
+        solver.solve(list(problem.rollout(us)), us, max_iter, True, 1e-9)
+        total = time.process_time() - c0
+    finally:
+        cls.calc, cls.calcDiff = calc, calc_diff
+    return spent[0] / total
+
+
 def bench_robot(
     name: str, change: float, repeat: int, max_iter: int, integrator: str
 ) -> dict[str, Any]:
@@ -94,6 +126,7 @@ def bench_robot(
             repeat,
         )
         out[dyn] = {
+            "terminal_share": _terminal_share(c, problem, max_iter),
             "node_us": _node_us(c, problem, 200),
             "solve_s": t_solve,
             "iterations": it,
@@ -128,6 +161,7 @@ def main() -> None:
     head = (
         "robot", "nv", "N", "guard aba/contact", "node µs c/py (×)", "solve s c/py (×)",
         "iters", "max|ΔU|/max|U|", "FallOCP.solve s c/py (×)", "change c/py [deg]",
+        "terminal % of the compiled solve",
     )  # fmt: skip
     print(" | ".join(head))
     ratios = []
@@ -147,7 +181,8 @@ def main() -> None:
             f"{c['solve_s']:.3f}/{p['solve_s']:.3f} ({ratios[-1][0]:.1f}×) | "
             f"{c['iterations']}/{p['iterations']} | {diff:.0e} | "
             f"{c['full_s']:.2f}/{p['full_s']:.2f} ({ratios[-1][1]:.1f}×) | "
-            f"{c['full'].change_deg:+.3f}/{p['full'].change_deg:+.3f}"
+            f"{c['full'].change_deg:+.3f}/{p['full'].change_deg:+.3f} | "
+            f"{100 * c['terminal_share']:.0f} %"
         )
     geo = [
         math.exp(statistics.fmean(math.log(x) for x in col)) for col in zip(*ratios, strict=True)
