@@ -19,7 +19,10 @@ each with the ratio python / compiled, and the solve's torque difference relativ
 ``terminal``: the share of the compiled solve's CPU time spent inside the terminal node's
 Python ``calc`` / ``calcDiff`` bodies (ψ and φ at the event, the same code in both variants;
 the crossing from C++ into Python and back is not counted, so this is a lower bound of what a
-compiled terminal would save).
+compiled terminal would save);
+``compiled terminal``: the same solve and ``FallOCP.solve`` with ``terminal="compiled"``
+(:func:`~impctl.safe_fall.ocp.dynamics.compiled_terminal_model`: nothing in Python per
+iteration), its ratio to the Python model, and the replayed change.
 ``--integrator euler`` poses the same nodes with explicit Euler, whose derivative is the
 model's alone: it shows how much of a node's time is RK4's own chain rule, the same C++ code
 for both dynamics.
@@ -108,8 +111,10 @@ def bench_robot(
     _, qA, vA = default_fall_direction(robot, *initial_state(robot))
     task = FallOCP(robot, qA, vA, solver="crocoddyl")
     out: dict[str, Any] = {"robot": name, "nv": robot.nv, "guard": task.dynamics_check}
-    for dyn in ("compiled", "python"):
-        c = CrocoddylFallOCP(task, dynamics=dyn, integrator=integrator)
+    for variant in ("compiled", "python", "compiled_terminal"):
+        dyn = "python" if variant == "python" else "compiled"
+        term = "compiled" if variant == "compiled_terminal" else "python"
+        c = CrocoddylFallOCP(task, dynamics=dyn, integrator=integrator, terminal=term)
         problem = c._problem(task.psi_ref + math.radians(change), 1e-4, 1e3, 1.0, 0.005, (0, 0.0))
 
         def solve(c: CrocoddylFallOCP = c, problem: Any = problem) -> tuple[int, np.ndarray]:
@@ -120,12 +125,12 @@ def bench_robot(
 
         t_solve, (it, U) = _cpu(solve, repeat)
         t_full, res = _cpu(
-            lambda dyn=dyn: task.solve(
-                target_change_deg=change, dynamics=dyn, integrator=integrator
+            lambda dyn=dyn, term=term: task.solve(
+                target_change_deg=change, dynamics=dyn, integrator=integrator, terminal=term
             ),
             repeat,
         )
-        out[dyn] = {
+        out[variant] = {
             "terminal_share": _terminal_share(c, problem, max_iter),
             "node_us": _node_us(c, problem, 200),
             "solve_s": t_solve,
@@ -162,12 +167,13 @@ def main() -> None:
         "robot", "nv", "N", "guard aba/contact", "node µs c/py (×)", "solve s c/py (×)",
         "iters", "max|ΔU|/max|U|", "FallOCP.solve s c/py (×)", "change c/py [deg]",
         "terminal % of the compiled solve",
+        "compiled terminal: solve s (× py), FallOCP.solve s (× py), change",
     )  # fmt: skip
     print(" | ".join(head))
-    ratios = []
+    ratios, ratios_t = [], []
     for name in args.robots:
         r = bench_robot(name, args.change, args.repeat, args.max_iter, args.integrator)
-        c, p = r["compiled"], r["python"]
+        c, p, t = r["compiled"], r["python"], r["compiled_terminal"]
         # the models agree to rounding, which box-FDDP's iterations amplify (iCub: 1e-14 in the
         # first cost, 2e-6 in the last): the torques' difference relative to their peak
         diff = float(np.max(np.abs(c["torques"] - p["torques"]))) / max(
@@ -182,12 +188,22 @@ def main() -> None:
             f"{c['iterations']}/{p['iterations']} | {diff:.0e} | "
             f"{c['full_s']:.2f}/{p['full_s']:.2f} ({ratios[-1][1]:.1f}×) | "
             f"{c['full'].change_deg:+.3f}/{p['full'].change_deg:+.3f} | "
-            f"{100 * c['terminal_share']:.0f} %"
+            f"{100 * c['terminal_share']:.0f} % | "
+            f"{t['solve_s']:.3f} ({p['solve_s'] / t['solve_s']:.1f}×), "
+            f"{t['full_s']:.2f} ({p['full_s'] / t['full_s']:.1f}×), {t['full'].change_deg:+.3f}"
         )
+        ratios_t.append((p["solve_s"] / t["solve_s"], p["full_s"] / t["full_s"]))
     geo = [
         math.exp(statistics.fmean(math.log(x) for x in col)) for col in zip(*ratios, strict=True)
     ]
     print(f"geometric mean ratio: solve {geo[0]:.1f}×, FallOCP.solve {geo[1]:.1f}×")
+    geo = [
+        math.exp(statistics.fmean(math.log(x) for x in col)) for col in zip(*ratios_t, strict=True)
+    ]
+    print(
+        f"with the compiled terminal: solve {geo[0]:.1f}×, FallOCP.solve {geo[1]:.1f}× "
+        "(python / compiled terminal)"
+    )
 
 
 if __name__ == "__main__":

@@ -160,6 +160,32 @@ def test_compiled_and_python_dynamics_give_the_same_solve():
     assert np.allclose(c.torques, p.torques, atol=1e-6 * float(np.max(task.effort)))
 
 
+def test_turning_the_pivot_turns_the_fall_direction_by_the_same_angle():
+    robot, qA, vA = _state_at_A("g1_29dof_rev_1_0")
+    task = FallOCP(robot, qA, vA, solver="slsqp")
+    x = ocp_dynamics.turned_state(task, math.radians(25.0))
+    phi, psi = task.angles(x[: robot.nq])
+    phi0, psi0 = task.angles(qA)
+    assert math.degrees(psi - psi0) == pytest.approx(25.0, abs=1e-9)
+    assert phi == pytest.approx(phi0, abs=1e-12) and np.array_equal(x[robot.nq :], vA)
+
+
+@needs_crocoddyl
+def test_the_compiled_terminal_tracks_like_the_python_one():
+    """The CoM-position terminal in the turned world replays the request as the angle
+    terminal does (humanoid7_foot +2°: +2.000° both; fewer iterations, no Python node)."""
+    robot, qA, vA = _state_at_A("humanoid7_foot")
+    task = FallOCP(robot, qA, vA, solver="crocoddyl", dynamics="compiled")
+    py = task.solve(target_change_deg=2.0)
+    comp = task.solve(target_change_deg=2.0, terminal="compiled")
+    assert comp.change_deg == pytest.approx(2.0, abs=0.02)
+    assert comp.change_deg == pytest.approx(py.change_deg, abs=0.02)
+    assert comp.predicted_change_deg == pytest.approx(comp.change_deg, abs=0.05)
+    assert comp.max_velocity_ratio <= 1.01 and comp.max_torque_ratio <= 1.0 + 1e-9
+    with pytest.raises(OcpSolverError, match="compiled with compiled dynamics"):
+        ocp_crocoddyl.CrocoddylFallOCP(task, dynamics="python", terminal="compiled")
+
+
 @needs_crocoddyl
 @pytest.mark.slow  # 30-55 s on 2 loaded cores (an SLSQP solve)
 def test_crocoddyl_and_slsqp_track_the_same_change_within_the_box_and_the_replay_is_reported():

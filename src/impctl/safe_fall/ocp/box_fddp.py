@@ -14,9 +14,11 @@ fall direction ψ at φ̄_E (Eqs. 5.4, 5.17). Transcription (multiple shooting):
   on the Pinocchio it was built for —, else the Python ``FallDynamics``
   (:func:`~impctl.safe_fall.ocp.dynamics.solver_types`: a ``DifferentialActionModelAbstract``
   on a ``StateVector``, q̈ = ``pin.aba``(q, v, S u), S selecting ``robot.active_idx``, with
-  ``pin.computeABADerivatives``), the same model term by term; the terminal node is always
-  ``FallDynamics`` (ψ, φ, once per iteration). Integrated by Crocoddyl's RK4
-  (``IntegratedActionModelRK``) or explicit Euler;
+  ``pin.computeABADerivatives``), the same model term by term; the terminal node is
+  ``FallDynamics`` (ψ, φ, once per iteration), or with ``terminal="compiled"`` Crocoddyl's
+  CoM-position residual in the world turned by −ψ*
+  (:func:`~impctl.safe_fall.ocp.dynamics.compiled_terminal_model`, its first-order model).
+  Integrated by Crocoddyl's RK4 (``IntegratedActionModelRK``) or explicit Euler;
 * control box = ± ``robot.effort_limit`` (box-FDDP's projected Newton step);
 * velocity limits as a soft quadratic barrier ½ w_b Σ ((|v_a| − (1 − margin) v̄)₊ / v̄)² at every
   node, w_b raised ×10 (warm-started) until the replay keeps max |v_a|/v̄ ≤ 1 + ``velocity_tol``;
@@ -45,11 +47,18 @@ import time
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 from numpy.typing import NDArray
 
 from impctl.errors import OcpSolverError
 from impctl.safe_fall.ocp.common import FallTask, OcpResult, import_crocoddyl
-from impctl.safe_fall.ocp.dynamics import compiled_running_model, control_bounds, solver_types
+from impctl.safe_fall.ocp.dynamics import (
+    compiled_running_model,
+    compiled_terminal_model,
+    control_bounds,
+    solver_types,
+    turned_state,
+)
 from impctl.safe_fall.point_foot.online import wrap_angle
 
 __all__ = ["CrocoddylFallOCP"]
@@ -66,6 +75,9 @@ class CrocoddylFallOCP:
         integrator: ``"rk4"`` or ``"euler"``.
         dynamics: ``"compiled"`` or ``"python"`` running models (default: the task's choice,
             ``FallOCP.dynamics``, made by its guard).
+        terminal: ``"python"`` (``FallDynamics``: ψ and φ exactly, the default) or
+            ``"compiled"`` (:func:`~impctl.safe_fall.ocp.dynamics.compiled_terminal_model`: a
+            CoM-position residual in the world turned by −ψ*; compiled dynamics only).
     """
 
     def __init__(
@@ -75,6 +87,7 @@ class CrocoddylFallOCP:
         nodes: int | None = None,
         integrator: str = "rk4",
         dynamics: str | None = None,
+        terminal: str = "python",
     ) -> None:
         if integrator not in ("rk4", "euler"):
             raise OcpSolverError(f"unknown integrator {integrator!r}: use rk4 or euler")
@@ -90,6 +103,12 @@ class CrocoddylFallOCP:
         if self.dynamics not in ("compiled", "python"):
             raise OcpSolverError(f"unknown dynamics {self.dynamics!r}: use compiled or python")
         self.compiled = self.dynamics == "compiled"
+        if terminal not in ("python", "compiled") or (terminal == "compiled" and not self.compiled):
+            raise OcpSolverError(
+                f"terminal {terminal!r}: use python, or compiled with compiled dynamics"
+            )
+        self.terminal = terminal
+        self.turn = 0.0  # [rad] the world's turn of the last problem (compiled terminal)
         self.nu = task.model.nv if self.compiled else task.na
         self.T = float(task.horizon)
         n = max(8, round(self.T / 0.005)) if nodes is None else int(nodes)
@@ -142,6 +161,17 @@ class CrocoddylFallOCP:
             free = integrated(running(0.0), coast[1])
             free.u_lb, free.u_ub = control_bounds(task, compiled=self.compiled, coast=True)
             models += [free] * coast[0]
+        if self.terminal == "compiled":
+            self.turn = -psi_target
+            c = pin.centerOfMass(task.model, task.model.createData(), task.q_A)
+            end = compiled_terminal_model(
+                task,
+                barrier_weight=barrier_weight * self.node_dt,
+                margin=margin,
+                phi_weight=phi_weight,
+                rho=float(np.linalg.norm(c - np.asarray(task.c0))),
+            )
+            return cr.ShootingProblem(turned_state(task, self.turn), models, integrated(end, 0.0))
         end = Dynamics(
             task,
             terminal=True,
@@ -275,7 +305,9 @@ class CrocoddylFallOCP:
                 "th_stop": float(solver.th_stop),
                 "w_bar": w_bar,
                 "margin": margin,
-                "predicted": math.degrees(wrap_angle(task.angles(qT)[1] - task.psi_ref)),
+                "predicted": math.degrees(
+                    wrap_angle(task.angles(qT)[1] - self.turn - task.psi_ref)
+                ),
             }
             if not math.isfinite(psi):  # the replay never reaches φ̄_E: too violent a fall
                 if w_bar >= barrier_max:

@@ -26,7 +26,14 @@ from numpy.typing import NDArray
 from impctl.safe_fall.ocp.common import FallTask, fall_angles, import_crocoddyl
 from impctl.safe_fall.point_foot.online import wrap_angle
 
-__all__ = ["DYNAMICS", "compiled_running_model", "control_bounds", "solver_types"]
+__all__ = [
+    "DYNAMICS",
+    "compiled_running_model",
+    "compiled_terminal_model",
+    "control_bounds",
+    "solver_types",
+    "turned_state",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -109,6 +116,57 @@ def compiled_running_model(
                 barrier_weight / float(task.vel[k]) ** 2,
             )
     return cr.DifferentialActionModelFreeFwdDynamics(state, cr.ActuationModelFull(state), costs)
+
+
+def turned_state(task: FallTask, angle: float) -> FloatArray:
+    """The state at φ̄_A turned by ``angle`` [rad] about the vertical through the pivot.
+
+    The pivot's first Euler angle α is that rotation (Eq. 5.2): α += angle turns every body, so
+    ψ(q) shifts by ``angle`` and the dynamics are unchanged (gravity is vertical).
+    """
+    q = np.array(task.q_A, float)
+    q[int(task.model.joints[task.model.getJointId("alpha")].idx_q)] += angle
+    return np.concatenate([q, task.v_A])
+
+
+def compiled_terminal_model(
+    task: FallTask, *, barrier_weight: float, margin: float, phi_weight: float, rho: float
+) -> Any:
+    """A compiled terminal node for ψ* in the world turned by −ψ* (:func:`turned_state`).
+
+    There ψ − ψ* and φ − φ̄_E at the event are, to first order, the CoM's lateral offset r_y
+    and height r_z from the pivot over the horizontal lean ρ (φ = φ̄_E = 90°), so
+    ½ (180/π)² [(r_y/ρ)² + w_φ (r_z/ρ)²] — Crocoddyl's ``ResidualModelCoMPosition`` with a
+    diagonal ``ActivationModelWeightedQuad`` — is the Python terminal's Gauss–Newton model at
+    the target, and nothing of the iteration runs in Python. Away from the target it is a
+    different cost (a lateral distance, not an angle); what is reported is the replay.
+
+    Args:
+        task: The fall task (``c0``: the pivot).
+        barrier_weight: w_b of the velocity barrier at the node.
+        margin: The barrier starts at (1 − margin) v̄.
+        phi_weight: w_φ.
+        rho: The horizontal lean ρ [m].
+
+    Returns:
+        The differential action model (nu = nv).
+    """
+    cr = import_crocoddyl()
+    dam = compiled_running_model(
+        task, effort_weight=0.0, barrier_weight=barrier_weight, margin=margin
+    )
+    state = dam.state
+    w = _DEG2 / rho**2 * np.array([0.0, 1.0, float(phi_weight)])
+    dam.costs.addCost(
+        "direction",
+        cr.CostModelResidual(
+            state,
+            cr.ActivationModelWeightedQuad(w),
+            cr.ResidualModelCoMPosition(state, np.asarray(task.c0, float), dam.nu),
+        ),
+        1.0,
+    )
+    return dam
 
 
 @functools.lru_cache(maxsize=1)

@@ -261,7 +261,8 @@ class FallOCP:
         if self.solver == "crocoddyl":
             from impctl.safe_fall.ocp.box_fddp import CrocoddylFallOCP
 
-            ctor = {k: options.pop(k) for k in ("nodes", "integrator", "dynamics") if k in options}
+            keys = ("nodes", "integrator", "dynamics", "terminal")
+            ctor = {k: options.pop(k) for k in keys if k in options}
             return CrocoddylFallOCP(self, **ctor).solve(
                 target_change_deg=target_change_deg,
                 direction=direction,
