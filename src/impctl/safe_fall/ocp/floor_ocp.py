@@ -32,10 +32,12 @@ that ray, weights (``radial_weight``, 1, 0): nothing of the cost runs in Python,
 term keeps the solver from pulling the CoM back towards p₀ (where every azimuth is near). A
 range end is a far target ψ_ref ± ``far_deg`` (the house's convention, :mod:`.box_fddp`).
 
-**Validation.** Every solution is replayed open loop in MuJoCo (its per-node torques held, no
-brakes, :func:`~impctl.safe_fall.floor.landing.landing_of`): the landing measured there is the
-result, the OCP's terminal azimuth is its prediction. The OCP's floor is rigid, non-slipping
-and only under the foot; MuJoCo's is soft, may slip and carries every body, so the two differ.
+**Validation** (:mod:`.floor_replay`). Every solution is replayed in MuJoCo (its per-node
+torques held, no brakes), open loop and with the solution's own Riccati feedback, and the
+landing is measured by :func:`~impctl.safe_fall.floor.landing.landing_of`: the landing measured
+there is the result, the OCP's terminal azimuth its prediction. The OCP's floor is rigid,
+non-slipping and only under the foot; MuJoCo's is soft, may slip and carries every body, so the
+two differ (measured: ``docs/validation.md``).
 """
 
 from __future__ import annotations
