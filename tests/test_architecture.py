@@ -30,7 +30,6 @@ SIZE_DEBTS = {
     "impctl.viz.animation": 1055,
     "impctl.runners.swingup": 1020,
     "impctl.gait.walking": 654,
-    "impctl.safe_fall.floor.validate": 698,
 }
 #: Modules allowed over SIZE_LIMIT (and within HARD_LIMIT) lines, each with the reason, read in
 #: review; each also states it at the top of its docstring ("Over 400 lines: ..."). The list
@@ -66,9 +65,6 @@ BIG_MODULES = {
     ),
     "impctl.safe_fall.library.builders": (
         "the three library builders share the cache key, the spec and the worker pool"
-    ),
-    "impctl.safe_fall.floor.validate": (
-        "one contact-engine replay and the validation that drives it share the contact model"
     ),
     "impctl.simulate": (
         "the hybrid simulator's event loop (flows, guards, resets, both time directions) is "

@@ -18,12 +18,13 @@ from impctl.errors import (  # noqa: E402
     ImpctlError,  # noqa: E402
 )
 from impctl.robot import load_robot  # noqa: E402
+from impctl.safe_fall.floor.jumps import ideal_jump  # noqa: E402
 from impctl.safe_fall.floor.mujoco_model import (  # noqa: E402
     build_contact_model,
     euler_zxz,
     stance_lowest_point,
 )
-from impctl.safe_fall.floor.validate import _ideal_jump, simulate_contact  # noqa: E402
+from impctl.safe_fall.floor.replay import simulate_contact  # noqa: E402
 from impctl.safe_fall.limits.contact_check import ground_reaction, impulse_reactions  # noqa: E402
 from impctl.safe_fall.point_foot.flow import FallFlow  # noqa: E402
 from impctl.safe_fall.point_foot.planner import SafeFallController  # noqa: E402
@@ -76,7 +77,7 @@ def test_ideal_jump_is_an_actuator_impulse_on_the_floating_base():
     mujoco.mj_fullM(cm.model, d, M)
     before = d.qvel.copy()
     target = np.array([-3.0, 2.0, 1.5])
-    impulse = _ideal_jump(cm, d, target)
+    impulse = ideal_jump(cm, d, target)
     dp = M @ (d.qvel - before)
     assert np.allclose(dp[:6], 0.0, atol=1e-10)
     assert np.allclose(dp[cm.active_dof], impulse, atol=1e-10)

@@ -1,8 +1,9 @@
 """The safe fall on a floor: the contact engine (MuJoCo, the ``validate`` extra).
 
 * :mod:`.mujoco_model` — the robot as a floating base on a frictional, push-only floor;
-* :mod:`.validate` — a plan's impulse sets replayed on that floor (ideal jumps, a rigid impact,
-  saturated torque pulses) beside a pinned reference;
+* :mod:`.replay` — a plan's impulse sets replayed on that floor, realised by :mod:`.jumps`
+  (ideal jumps, a rigid impact, saturated torque pulses); :mod:`.validate` — the validation
+  that plans a fall and replays it beside a pinned reference;
 * :mod:`.contact_plan` — plans whose every set a floor can carry, on a real foot's edges and
   corners (:mod:`.foot_pivot`);
 * :mod:`.landing` — where a fall ends: the landing direction at the first impact of a non-foot

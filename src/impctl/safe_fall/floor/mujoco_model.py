@@ -45,9 +45,15 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from impctl.errors import ContactModelError
-from impctl.safe_fall.floor._soles import fit_sole, shape_points, up_in_link
-from impctl.safe_fall.floor._soles import foot_links as foot_links_of
-from impctl.safe_fall.floor._urdf_shapes import _collisions, _fixed_component, _mesh_vertices
+from impctl.safe_fall.floor._geometry import (
+    _collisions,
+    _fixed_component,
+    _mesh_vertices,
+    fit_sole,
+    shape_points,
+    up_in_link,
+)
+from impctl.safe_fall.floor._geometry import foot_links as foot_links_of
 
 if TYPE_CHECKING:
     from impctl.robot import Robot
@@ -207,7 +213,7 @@ def build_contact_model(
             meshes' convex hulls dominate the build time).
         every_body_pushes: Give every collision geom contact forces (the floor planner's
             model): the soles are the stance foot's collision primitives or a box fitted to the
-            bottom of its mesh (:mod:`._soles`), a second foot standing at the same height in
+            bottom of its mesh (:mod:`._geometry`), a second foot standing at the same height in
             the neutral pose stands on the floor too (double support), links fixed to the foot
             that do not reach the floor push as ordinary bodies, and each non-foot geom gets a
             floor-contact sensor for the landing measure (:mod:`.landing`). Overrides
