@@ -13,7 +13,7 @@ pytest.importorskip("mujoco.rollout")
 from conftest import cached_robot  # noqa: E402
 from impctl.cli import main  # noqa: E402
 from impctl.errors import LibraryError, UnreachableTargetError  # noqa: E402
-from impctl.safe_fall.floor.cem import cem_search, random_search  # noqa: E402
+from impctl.safe_fall.floor.cem import cem_search, random_search, scale_search  # noqa: E402
 from impctl.safe_fall.floor.floor_library import (  # noqa: E402
     MEMBERS,
     SCALES,
@@ -70,6 +70,28 @@ def test_cem_returns_the_best_profile_it_saw(rollouts):
     assert rnd.rollouts == 8 and np.all(np.abs(rnd.knots) <= 0.3)
 
 
+def test_scale_search_brackets_a_root_and_steps_over_a_jump():
+    calls = []
+
+    def errors(s):
+        calls.append(len(s))
+        # e(s) = 20 s - 7 [deg], with a jump of -30 deg for s > 0.6 (another body lands first)
+        return np.where(s > 0.6, 20.0 * s - 37.0, 20.0 * s - 7.0)
+
+    # from s = 0.2 (e = -3), Newton's step on a wrong slope (10 deg) lands at 0.5 (e = +3):
+    # a bracket [0.2, 0.5] or tighter, then regula falsi on the line hits the root 0.35
+    s, e, n = scale_search(errors, 0.2, -3.0, slope=10.0, rounds=3, batch=4)
+    assert s == pytest.approx(0.35, abs=1e-9) and abs(e) < 1e-6
+    assert n == sum(calls) and all(c <= 4 for c in calls)
+    # the sign change across the jump (e(0.6) = +5, e(0.61) = -24.8) is not taken for a root:
+    # the bracket with the smaller errors is filled
+    s, e, _ = scale_search(errors, 0.58, 4.6, slope=20.0, rounds=3, batch=4, width=0.3)
+    assert s == pytest.approx(0.35, abs=1e-6)
+    # an infeasible scale (inf) is never best; the start is kept if nothing is better
+    s, e, n = scale_search(lambda s: np.full(len(s), np.inf), 0.1, 2.0, rounds=2, batch=3)
+    assert (s, e) == (0.1, 2.0) and n == 4  # scales already measured are not rolled out again
+
+
 def _synthetic_library() -> FloorLibrary:
     """Two states whose change is 10 s [deg] (state 0) and 10 s with a jump at s > 0.5 (state 1)."""
     n, na, K = 2, 3, 4
@@ -105,6 +127,18 @@ def test_library_look_up_interpolates_and_respects_jumps():
     with pytest.raises(UnreachableTargetError, match=r"outside .* \[-10.00, 25.00\]"):
         lib.decide(np.zeros(6), np.zeros(6), 45.0)
     assert lib.served(4.0) and not lib.served(12.0)
+
+
+def test_piece_through_zero_names_what_ends_it():
+    lib = _synthetic_library()
+    assert lib.piece_through_zero(0) == pytest.approx((-10.0, 10.0, "extreme", "extreme"))
+    lo, hi, c_lo, c_hi = lib.piece_through_zero(1)  # 10 s up to the jump after s = 0.5
+    assert (lo, hi, c_lo, c_hi) == (pytest.approx(-10.0), pytest.approx(5.0), "extreme", "jump")
+    lib.arrays["feasible"][0, SCALES < -0.3] = 0.0  # out of the limits below s = -0.3
+    assert (
+        lib.piece_through_zero(0)[0] == pytest.approx(-3.0)
+        and lib.piece_through_zero(0)[2] == "limits"
+    )
 
 
 def test_library_file_round_trip_and_tampering(tmp_path):

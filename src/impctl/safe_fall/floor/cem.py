@@ -12,12 +12,14 @@ the horizon (or the engine diverged). The CEM samples a population from a Gaussi
 knots (clipped to the effort limits), keeps the elite fraction, and refits mean and standard
 deviation (smoothed); the best feasible profile seen is returned. :func:`random_search` draws the
 same number of profiles uniformly in a box of the same initial spread: the baseline the CEM is
-measured against (``bench/bench_floor_planner.py``).
+measured against (``bench/bench_floor_planner.py``). :func:`scale_search` is the online
+refinement's search: a batched bracketing of the landing error's zero along one family's scale.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,7 +28,7 @@ from numpy.typing import NDArray
 from impctl.angles import wrap_angle
 from impctl.safe_fall.floor.profiles import FloorRollouts
 
-__all__ = ["SearchResult", "cem_search", "random_search"]
+__all__ = ["SearchResult", "cem_search", "random_search", "scale_search"]
 
 FloatArray = NDArray[np.float64]
 
@@ -161,3 +163,73 @@ def random_search(
         best = _best(fr, X, b.psi, b.violation, c, best)
         history.append(best[0])
     return _result(fr, best, n, history)
+
+
+def scale_search(
+    errors: Callable[[FloatArray], FloatArray],
+    s0: float,
+    e0: float,
+    *,
+    slope: float | None = None,
+    width: float = 0.1,
+    rounds: int = 3,
+    batch: int = 4,
+    tolerance: float = 0.05,
+) -> tuple[float, float, int]:
+    """A batched bracketing search for the zero of a 1-D landing error e(s) on s ∈ [−1, 1].
+
+    The online refinement's search along a profile family's scale s (:mod:`.floor_library`).
+    Each round rolls out one batch of ``batch`` scales (one ``errors`` call):
+
+    * if two neighbouring measured scales have errors of opposite signs, the batch fills that
+      bracket — its regula-falsi point first, the rest evenly inside; of several brackets, the
+      one whose two errors are smallest (a sign change across a jump of the landing has a large
+      error on at least one side, a root has small ones on both);
+    * otherwise the batch spans [s − w, s + w] around the best scale s, its first point the
+      Newton step s − e / slope (the library curve's slope, the first round only), and w halves.
+
+    The best measured scale is returned; an infinite error (no landing, outside the limits) is
+    never best. The search stops early once |e| ≤ ``tolerance``.
+
+    Args:
+        errors: e(s) for a batch of scales, shape (n,) → (n,) [deg]; ∞ for an infeasible scale.
+        s0: Starting scale (measured).
+        e0: Its error [deg].
+        slope: de/ds at s0 from the library's tabulated curve [deg] (None: no Newton step).
+        width: Half-width of the first round's span [-].
+        rounds: Batches rolled out at most.
+        batch: Scales per batch.
+        tolerance: |e| at which the search stops [deg].
+
+    Returns:
+        (best scale, its error [deg], scales rolled out).
+    """
+    pts: dict[float, float] = {float(s0): float(e0)}
+    n = 0
+    w = float(width)
+    for r in range(rounds):
+        s_best = min(pts, key=lambda s: abs(pts[s]))
+        if abs(pts[s_best]) <= tolerance:
+            break
+        ss = sorted(p for p in pts if math.isfinite(pts[p]))
+        pairs = [(a, b) for a, b in zip(ss, ss[1:], strict=False) if pts[a] * pts[b] < 0]
+        if pairs:
+            a, b = min(pairs, key=lambda ab: max(abs(pts[ab[0]]), abs(pts[ab[1]])))
+            ea, eb = pts[a], pts[b]
+            rf = a - ea * (b - a) / (eb - ea)
+            new = [rf, *np.linspace(a, b, batch + 1)[1:-1][: batch - 1]]
+        else:
+            new = list(np.linspace(s_best - w, s_best + w, batch))
+            if r == 0 and slope is not None and slope != 0.0 and math.isfinite(pts[s_best]):
+                new[0] = s_best - pts[s_best] / slope
+            w /= 2.0
+        cand = np.unique(np.clip(np.asarray(new, float), -1.0, 1.0))
+        cand = np.array([s for s in cand if float(s) not in pts])
+        if len(cand) == 0:
+            break
+        e = np.asarray(errors(cand), float)
+        n += len(cand)
+        for s, es in zip(cand, e, strict=True):
+            pts[float(s)] = float(es) if math.isfinite(es) else math.inf
+    s_best = min(pts, key=lambda s: abs(pts[s]))
+    return s_best, pts[s_best], n

@@ -17,8 +17,9 @@ times :data:`VELOCITY_WEIGHT` [s]) whose curve serves the request, and the scale
 change is the request (linear interpolation between neighbouring feasible scales no more than
 :data:`GAP_DEG` apart: the landing jumps where another body lands first) — a look-up, no
 rollout. :meth:`FloorLibrary.refine` optionally rolls out, from the actual state and in one
-batch, the answers of the nearest states that serve the request, keeps the best and corrects
-its scale by secant steps (its time is reported).
+batch, the answers of the nearest states that serve the request, keeps the best and brackets
+the zero of its landing error along that family's scale in a few more batches (its time and
+rollouts are reported).
 
 The file (:func:`write_floor_library`, :func:`read_floor_library`) is an ``.npz`` read as
 distrustfully as Step A's (:mod:`~impctl.safe_fall.library.libfile`): exactly the expected
@@ -42,7 +43,7 @@ from numpy.typing import NDArray
 
 from impctl.angles import wrap_angle
 from impctl.errors import LibraryError, UnreachableTargetError
-from impctl.safe_fall.floor.cem import cem_search
+from impctl.safe_fall.floor.cem import cem_search, scale_search
 from impctl.safe_fall.floor.mujoco_model import ContactModel
 from impctl.safe_fall.floor.profiles import FloorRollouts
 
@@ -160,6 +161,33 @@ class FloorLibrary:
             return math.nan, math.nan
         return float(np.median(lows)), float(np.median(highs))
 
+    def piece_through_zero(self, i: int) -> tuple[float, float, str, str]:
+        """The hole-free stretch of state i's curve through s = 0 (brakes only).
+
+        The changes reachable by turning the scale continuously from the brakes-only fall
+        without a jump of the landing. Each end's cause: ``"extreme"`` (s = ±1, the CEM's
+        extreme profile), ``"limits"`` (the next scale leaves the URDF limits or does not
+        land) or ``"jump"`` (the next scale lands more than :data:`GAP_DEG` away).
+
+        Returns:
+            (lowest, highest change [deg], cause at the low end, cause at the high end).
+        """
+        sc, ch, ok = self.arrays["scales"], self.arrays["change"][i], self.arrays["feasible"][i]
+        k0, n = int(np.argmin(np.abs(sc))), len(sc)
+        if ok[k0] == 0:
+            return math.nan, math.nan, "limits", "limits"
+        ends = []
+        for step in (-1, 1):
+            k = k0
+            while 0 <= k + step < n and ok[k + step] > 0 and abs(ch[k + step] - ch[k]) <= GAP_DEG:
+                k += step
+            cause = (
+                "extreme" if not 0 <= k + step < n else "limits" if ok[k + step] == 0 else "jump"
+            )
+            ends.append((k, cause))
+        piece = ch[ends[0][0] : ends[1][0] + 1]
+        return float(piece.min()), float(piece.max()), ends[0][1], ends[1][1]
+
     def _key(self, q: FloatArray, v: FloatArray) -> FloatArray:
         return np.concatenate([np.asarray(q, float), VELOCITY_WEIGHT * np.asarray(v, float)])
 
@@ -197,22 +225,26 @@ class FloorLibrary:
         fr: FloorRollouts,
         decision: FloorDecision,
         change_deg: float,
-        steps: int = 2,
+        steps: int = 3,
         candidates: int = CANDIDATES,
+        batch: int = 4,
     ) -> tuple[FloorDecision, float, int]:
-        """Refine a decision by rollouts from the actual detection state.
+        """Refine a decision by rollouts from the actual detection state (nominal model).
 
         First one batch (one ``mujoco.rollout`` call) of the answers of the ``candidates``
-        nearest library states that serve the request, the best kept; then secant steps on that
-        state's scale, each kept only if it lands closer.
+        nearest library states that serve the request, the best kept; then ``steps`` batches of
+        ``batch`` scales on that state's family, bracketing the zero of the landing error
+        (:func:`~impctl.safe_fall.floor.cem.scale_search`, its first step Newton's on the
+        library curve's slope). A scale out of the limits or without a landing is never kept.
 
         Returns:
             (decision, achieved change [deg], rollouts).
         """
         target = fr.psi_reference + math.radians(change_deg)
 
-        def errs(b_psi: FloatArray) -> FloatArray:
-            return np.degrees(wrap_angle(b_psi - target))
+        def errs(b_psi: FloatArray, violation: FloatArray) -> FloatArray:
+            e = np.degrees(np.asarray(wrap_angle(b_psi - target), float))
+            return np.where(np.isfinite(b_psi) & (violation == 0), e, np.inf)
 
         picks: list[tuple[int, float]] = [(decision.index, decision.scale)]
         for k in np.argsort(self.distances(fr.q0, fr.v0)):
@@ -222,28 +254,21 @@ class FloorLibrary:
             if sk is not None and int(k) != decision.index:
                 picks.append((int(k), sk))
         b = fr.run(np.array([self.profile(k, sk) for k, sk in picks]), brake=1.0)
-        e_all = np.where(np.isfinite(b.psi) & (b.violation == 0), errs(b.psi), np.inf)
+        e_all = errs(b.psi, b.violation)
         best = int(np.argmin(np.abs(e_all)))
         i, s = picks[best]
         e, n = float(e_all[best]), len(picks)
+        if math.isfinite(e) and steps > 0:
+            sc, ch = self.arrays["scales"], self.arrays["change"][i]
+            j = int(np.clip(np.searchsorted(sc, s), 1, len(sc) - 1))
+            slope = float((ch[j] - ch[j - 1]) / (sc[j] - sc[j - 1]))
 
-        def err(sc: float) -> float:
-            bb = fr.run(self.profile(i, sc)[None], brake=1.0)
-            ok = np.isfinite(bb.psi[0]) and bb.violation[0] == 0
-            return float(errs(bb.psi)[0]) if ok else math.inf
+            def along(scales: FloatArray) -> FloatArray:
+                bb = fr.run(np.array([self.profile(i, float(x)) for x in scales]), brake=1.0)
+                return errs(bb.psi, bb.violation)
 
-        s_prev, e_prev = 0.0, float(np.interp(0.0, self.arrays["scales"], self.arrays["change"][i]))
-        e_prev -= change_deg  # s = 0 (brakes only) as the second secant point
-        for _ in range(steps):
-            if not math.isfinite(e) or abs(e) < 0.05 or e == e_prev:
-                break
-            s_new = float(np.clip(s - e * (s - s_prev) / (e - e_prev), -1.0, 1.0))
-            e_new = err(s_new)
-            n += 1
-            if not (math.isfinite(e_new) and abs(e_new) < abs(e)):
-                break  # no landing, out of limits or no better: keep the last scale
-            s_prev, e_prev = s, e
-            s, e = s_new, e_new
+            s, e, m = scale_search(along, s, e, slope=slope, rounds=steps, batch=batch)
+            n += m
         out = FloorDecision(i, s, self.profile(i, s), decision.predicted_change_deg,
                             decision.decide_s)  # fmt: skip
         return out, change_deg + e, n

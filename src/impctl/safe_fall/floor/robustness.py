@@ -3,8 +3,9 @@
 A claim of accuracy is a distribution over falls the library never saw and over engine settings
 it was not planned with. :func:`evaluate_floor_library` samples held-out detection states (the
 library's box, another seed), requests changes uniformly inside the library's measured range,
-decides (look-up, optionally refined; a request no library state serves is refused, counted
-and redrawn), and rolls the plan out
+decides (the look-up and, optionally, the look-up refined by rollouts from the actual state on
+the nominal model; a request no library state serves is refused, counted and redrawn), and
+rolls both plans out
 
 * on the nominal model (the one the library was built on), with the landing record of the
   planned and of the default fall (impact time, body, normal speed, peak force);
@@ -88,13 +89,16 @@ def evaluate_floor_library(
         q0: Centre of the held-out states (the library's), configuration [rad].
         v0: Its velocity [rad/s].
         falls: Held-out falls.
-        refine: Refine each decision by secant rollouts from the actual state.
+        refine: Also refine each decision by rollouts from the actual state (nominal model)
+            and replay both plans.
         variants: Variants to re-simulate each plan under.
         rng_seed: Seed of the held-out states, requests and noise (not the library's).
         phi_E: The seed's end angle, for ψ(φ̄_E) in the landing records [rad].
 
     Returns:
-        JSON-ready record: per fall the request, errors and landing records; summaries.
+        JSON-ready record: per fall the request, errors and landing records (of the refined
+        plan if ``refine``, else of the look-up's) and both plans' errors (``plans``);
+        summaries, per plan the distributions of |error| (median, p90, max, share within).
     """
     r = cm.robot
     rng = np.random.default_rng(rng_seed)
@@ -112,50 +116,92 @@ def evaluate_floor_library(
             unserved += 1
             change = float(rng.uniform(lo, hi))
         fr = FloorRollouts(cm, q, v, knots=int(lib.arrays["u_plus"].shape[2]))
-        dec = lib.decide(q, v, change)
-        t0 = time.perf_counter()
-        n_ref = 0
+        lookup = lib.decide(q, v, change)
+        dec, t_ref, n_ref = lookup, 0.0, 0
         if refine:
-            dec, _, n_ref = lib.refine(fr, dec, change)
-        t_ref = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            dec, _, n_ref = lib.refine(fr, lookup, change)
+            t_ref = time.perf_counter() - t0
         target = math.degrees(fr.psi_reference) + change
-        brake = 1.0
-        land = fr.landing(dec.knots, phi_E, brake)
-        default = fr.landing(None, phi_E)
-        row: dict[str, Any] = {
-            "change_deg": change,
-            "error_deg": _wrap_deg(land.com_azimuth_deg - target),
-            "decide_s": dec.decide_s,
-            "refine_s": t_ref,
-            "refine_rollouts": n_ref,
-            "feasible": bool(fr.run(dec.knots[None], brake).violation[0] == 0),
-            "landing": land.to_dict(),
-            "default": default.to_dict(),
-            "variants": {},
+        qn, vn = q.copy(), v.copy()  # the noisy state, one draw per fall for both plans
+        qn[r.passive_idx] += rng.uniform(-NOISE[0], NOISE[0], len(r.passive_idx))
+        vn[r.passive_idx] += rng.uniform(-NOISE[1], NOISE[1], len(r.passive_idx))
+        plans = {"lookup": lookup, "refined": dec} if refine else {"lookup": lookup}
+        per_plan = {
+            which: _replayed(fr, d.knots, target, models, variants, (qn, vn), phi_E)
+            for which, d in plans.items()
         }
-        for name in variants:
-            if name == "state noise":
-                qn, vn = q.copy(), v.copy()
-                qn[r.passive_idx] += rng.uniform(-NOISE[0], NOISE[0], len(r.passive_idx))
-                vn[r.passive_idx] += rng.uniform(-NOISE[1], NOISE[1], len(r.passive_idx))
-                fv = FloorRollouts(cm, qn, vn, knots=fr.knots, duration=fr.duration)
-            else:
-                fv = FloorRollouts(models[name], q, v, knots=fr.knots, duration=fr.duration)
-            fv.torque_scale = fr.torque_scale  # the plan's torques, not rescaled
-            psi = float(fv.run(dec.knots[None], brake).psi[0])
-            row["variants"][name] = _wrap_deg(math.degrees(psi) - target)
-        rows.append(row)
+        final = per_plan["refined" if refine else "lookup"]
+        rows.append(
+            {
+                "change_deg": change,
+                "error_deg": final["error_deg"],
+                "decide_s": lookup.decide_s,
+                "refine_s": t_ref,
+                "refine_rollouts": n_ref,
+                "feasible": final["feasible"],
+                "landing": final["landing"],
+                "default": fr.landing(None, phi_E).to_dict(),
+                "variants": final["variants"],
+                "plans": {
+                    k: {kk: vv for kk, vv in p.items() if kk != "landing"}
+                    for k, p in per_plan.items()
+                },  # fmt: skip
+            }
+        )
     summary = summarise(rows, variants)
     summary["requests_in_holes_refused"] = unserved
     return {"range_deg": [lo, hi], "falls": rows, "summary": summary}
 
 
+def _replayed(
+    fr: FloorRollouts,
+    knots: FloatArray,
+    target: float,
+    models: dict[str, ContactModel],
+    variants: tuple[str, ...],
+    noisy: tuple[FloatArray, FloatArray],
+    phi_E: float,
+) -> dict[str, Any]:
+    """One plan's landing on the nominal model and its errors under every variant [deg]."""
+    brake = 1.0
+    land = fr.landing(knots, phi_E, brake)
+    out: dict[str, Any] = {
+        "error_deg": _wrap_deg(land.com_azimuth_deg - target),
+        "feasible": bool(fr.run(knots[None], brake).violation[0] == 0),
+        "landing": land.to_dict(),
+        "variants": {},
+    }
+    for name in variants:
+        if name == "state noise":
+            fv = FloorRollouts(fr.cm, *noisy, knots=fr.knots, duration=fr.duration)
+        else:
+            fv = FloorRollouts(models[name], fr.q0, fr.v0, knots=fr.knots, duration=fr.duration)
+        fv.torque_scale = fr.torque_scale  # the plan's torques, not rescaled
+        psi = float(fv.run(knots[None], brake).psi[0])
+        out["variants"][name] = _wrap_deg(math.degrees(psi) - target)
+    return out
+
+
+def _distribution(err: FloatArray, within: float) -> dict[str, float]:
+    """Median, p90 and max of |error| [deg] and the share within ``within`` [deg]."""
+    if err.size == 0:
+        return {}
+    return {
+        "median": float(np.median(err)),
+        "p90": float(np.percentile(err, 90)),
+        "max": float(err.max()),
+        f"within_{within:g}deg": float(np.mean(err <= within)),
+    }
+
+
 def summarise(rows: list[dict[str, Any]], variants: tuple[str, ...]) -> dict[str, Any]:
-    """Shares within 1° (nominal) and 3° (every variant), and the impact measures."""
+    """Shares within 1° (nominal) and 3° (every variant), per plan, and the impact measures."""
     # a fall that does not land within the horizon (NaN) counts as a miss
     nominal = np.nan_to_num(np.array([abs(r["error_deg"]) for r in rows]), nan=np.inf)
     var = np.array([[abs(r["variants"][v]) for v in variants] for r in rows]).reshape(len(rows), -1)
     var = np.nan_to_num(var, nan=np.inf)
+    refine_s = np.array([r["refine_s"] for r in rows])
     out: dict[str, Any] = {
         "falls": len(rows),
         "within_1deg_nominal": float(np.mean(nominal <= 1.0)),
@@ -168,8 +214,25 @@ def summarise(rows: list[dict[str, Any]], variants: tuple[str, ...]) -> dict[str
             v: float(np.median(var[:, j])) for j, v in enumerate(variants)
         },
         "decide_s": [r["decide_s"] for r in rows],
-        "refine_s_median": float(np.median([r["refine_s"] for r in rows])),
+        "refine_s_median": float(np.median(refine_s)),
+        "refine_s_p99": float(np.percentile(refine_s, 99)),
+        "refine_rollouts": {
+            "median": float(np.median([r["refine_rollouts"] for r in rows])),
+            "max": int(max(r["refine_rollouts"] for r in rows)),
+        },
+        "plans": {},
     }
+    for which in rows[0].get("plans", {}):
+        e = np.array([abs(r["plans"][which]["error_deg"]) for r in rows])
+        ev = np.array([[abs(r["plans"][which]["variants"][v]) for v in variants] for r in rows])
+        out["plans"][which] = {
+            "nominal_abs_error_deg": _distribution(np.nan_to_num(e, nan=np.inf), 1.0),
+            "variants_abs_error_deg": _distribution(np.nan_to_num(ev, nan=np.inf).ravel(), 3.0),
+            "per_variant_within_3deg": {
+                v: float(np.mean(np.nan_to_num(ev[:, j], nan=np.inf) <= 3.0))
+                for j, v in enumerate(variants)
+            },
+        }
     out["not_landed_nominal"] = int(sum(not r["landing"]["landed"] for r in rows))
     for key in ("peak_force", "normal_speed", "t_impact"):
         for which in ("landing", "default"):
