@@ -246,7 +246,16 @@ def _validate(args: Any) -> int:
         f"{robot.name}: {s['falls']} held-out falls in [{lo:.2f}, {hi:.2f}] deg: "
         f"{100 * s['within_1deg_nominal']:.0f} % within 1 deg nominal, "
         f"{100 * s['within_3deg_under_variants']:.0f} % within 3 deg under the variants"
+        + ("" if args.no_refine else " (refined)")
     )
+    if not args.no_refine:
+        p = s["plans"]["lookup"]
+        print(
+            f"  look-up only: {100 * p['nominal_abs_error_deg']['within_1deg']:.0f} % / "
+            f"{100 * p['variants_abs_error_deg']['within_3deg']:.0f} %; refinement median "
+            f"{1e3 * s['refine_s_median']:.0f} ms, p99 {1e3 * s['refine_s_p99']:.0f} ms, "
+            f"{s['refine_rollouts']['median']:.0f} rollouts (median)"
+        )
     if args.json_out:
         write_json(args.json_out, ev)
         print(f"wrote {args.json_out}")
