@@ -27,9 +27,7 @@ HARD_LIMIT = 600
 #: shrink (a longer module fails, one at or under HARD_LIMIT must leave the list). They are
 #: the remaining debts of their owners' work, not exceptions to the budget.
 SIZE_DEBTS = {
-    "impctl.viz.animation": 1055,
     "impctl.runners.swingup": 1020,
-    "impctl.gait.walking": 654,
 }
 #: Modules allowed over SIZE_LIMIT (and within HARD_LIMIT) lines, each with the reason, read in
 #: review; each also states it at the top of its docstring ("Over 400 lines: ..."). The list
@@ -40,9 +38,6 @@ BIG_MODULES = {
     "impctl.runners.params": "parameter declarations, their validation and lookup: one schema",
     "impctl.commands.robot_init": (
         "robot init: foot geometry, joint choice and a checked sidecar written atomically"
-    ),
-    "impctl.gait.walking": (
-        "the closed-loop walking controller of Sec. 7.6 with its phase machine is one unit"
     ),
     "impctl.policies": (
         "the Policy's per-call state machine (events, pulses, unwrapping) is one unit"
@@ -73,9 +68,6 @@ BIG_MODULES = {
     "impctl.swb.controller": ("the push-recovery controller's phase machine is one unit"),
     "impctl.swingup.handover": (
         "the ROA-verified hand-over (levels, rollouts, switching) is one rule"
-    ),
-    "impctl.viz.animation": (
-        "the meshcat scene, its animation tracks and the HTML export: one pipeline, one frame grid"
     ),
 }
 
@@ -416,7 +408,7 @@ def test_the_size_check_fails_on_planted_modules():
 
 #: The length of BIG_MODULES when the budget was set: the list may only shrink (lower this
 #: number with it; raising it is a decision for review, not a way around the check).
-BIG_MODULES_MAX = 20
+BIG_MODULES_MAX = 18
 
 
 def test_module_sizes():
@@ -632,25 +624,7 @@ def test_errors_carry_their_data_as_declared_fields():
 #: Modules allowed a ``robot`` parameter or field that is unannotated or ``Any``, with the
 #: reason; each fails as stale once the module is typed. Annotating them (``robot: Robot``
 #: under ``TYPE_CHECKING``) makes mypy check their bodies against Robot.
-UNTYPED_ROBOT_MODULES: dict[str, str] = {
-    m: "the swing-up work (controllers, ROA, policies) types these"
-    for m in (
-        "impctl.loop",
-        "impctl.policies",
-        "impctl.roa.build",
-        "impctl.roa.controlled_lagrangian",
-        "impctl.roa.figures",
-        "impctl.roa.ida_pbc",
-        "impctl.roa.lyapunov_linear",
-        "impctl.roa.maps",
-        "impctl.roa.supervisor",
-        "impctl.runners.sweeps",
-        "impctl.runners.swingup",
-        "impctl.swingup.adapt",
-        "impctl.swingup.handover",
-        "impctl.swingup.identify",
-    )
-}
+UNTYPED_ROBOT_MODULES: dict[str, str] = {}
 
 
 def _is_any(annotation: ast.expr | None) -> bool:
