@@ -28,10 +28,9 @@ import mujoco
 import numpy as np
 from mujoco import rollout as mj_rollout
 
-from impctl.errors import ImpctlError
 from impctl.robot import load_robot
 from impctl.safe_fall.floor.cem import cem_search, random_search
-from impctl.safe_fall.floor.floor_library import read_floor_library, sample_states
+from impctl.safe_fall.floor.floor_library import read_floor_library
 from impctl.safe_fall.floor.mujoco_model import build_contact_model
 from impctl.safe_fall.floor.profiles import FloorRollouts, knot_controls
 from impctl.safe_fall.point_foot.nominal import default_fall_direction
@@ -68,19 +67,10 @@ def rollout_rate(fr: FloorRollouts, batches: int, rng: np.random.Generator) -> N
 
 def online(lib_path: Path, robot, cm, q0, v0, queries: int, rng: np.random.Generator) -> None:
     """p50/p99 of the floor look-up beside the point-foot decision, same run."""
+    from floor_study import lookup_times  # this folder's script (run from here)
+
     lib = read_floor_library(lib_path)
-    lo, hi = lib.range_deg
-    Q, V = sample_states(q0, v0, robot.passive_idx, queries + 1, 4242)
-    req = rng.uniform(lo, hi, queries)
-    floor_us, floor_cpu = [], []
-    for i in range(queries):
-        try:
-            c0 = time.thread_time_ns()
-            d = lib.decide(Q[i + 1], V[i + 1], float(req[i]))
-            floor_cpu.append((time.thread_time_ns() - c0) / 1e3)
-            floor_us.append(1e6 * d.decide_s)
-        except ImpctlError:
-            continue
+    lk = lookup_times(lib, robot, q0, v0, queries)
     point = load_robot("humanoid7")
     pq, pv = initial_state(point)
     base = default_library(point, pq, pv, 20.0, workers=2)
@@ -94,19 +84,19 @@ def online(lib_path: Path, robot, cm, q0, v0, queries: int, rng: np.random.Gener
         d = planner.decide(q, v)
         pf_cpu.append((time.thread_time_ns() - c0) / 1e3)
         pf_us.append(d.decision_us)
-    f50, f99 = np.percentile(floor_us, [50, 99])
     p50, p99 = np.percentile(pf_us, [50, 99])
+    f99 = lk["p99_us"]
     print(
-        f"online decision, {len(floor_us)} held-out floor queries ({len(lib.arrays['q'])} "
+        f"online decision, {lk['queries_timed']} held-out floor queries ({len(lib.arrays['q'])} "
         f"states) / {queries} point-foot queries ({len(base)} states): floor look-up p50 "
-        f"{f50:.1f} µs p99 {f99:.1f} µs; point-foot decide p50 {p50:.1f} µs p99 {p99:.1f} µs; "
-        f"p99 ratio floor/point-foot {f99 / p99:.2f}"
+        f"{lk['p50_us']:.1f} µs p99 {f99:.1f} µs; point-foot decide p50 {p50:.1f} µs p99 "
+        f"{p99:.1f} µs; p99 ratio floor/point-foot {f99 / p99:.2f}"
     )
-    f50, f99 = np.percentile(floor_cpu, [50, 99])
-    p50, p99 = np.percentile(pf_cpu, [50, 99])
+    c99 = np.percentile(pf_cpu, 99)
     print(
-        f"  thread CPU time (what descheduling does not inflate): floor p50 {f50:.1f} µs p99 "
-        f"{f99:.1f} µs; point-foot p50 {p50:.1f} µs p99 {p99:.1f} µs; p99 ratio {f99 / p99:.2f}"
+        f"  thread CPU time (what descheduling does not inflate): floor p99 "
+        f"{lk['thread_cpu_p99_us']:.1f} µs; point-foot p99 {c99:.1f} µs; p99 ratio "
+        f"{lk['thread_cpu_p99_us'] / c99:.2f}"
     )
 
 

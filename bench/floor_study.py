@@ -15,7 +15,8 @@ In one run, on one machine:
   of the hole-free stretch through s = 0, the brakes-only fall: what turning the profile's scale
   continuously reaches without a jump of the landing), with what ends that stretch at each side
   (``extreme``: s = ±1, the CEM's extreme; ``limits``; ``jump``: another body or corner lands
-  first), counted over the states;
+  first), counted over the states; the same stretches as turns from each state's brakes-only
+  landing (medians over states of its low and high end minus the change at s = 0);
 * **held-out accuracy** (:func:`~impctl.safe_fall.floor.robustness.evaluate_floor_library`):
   ``--falls`` detection states drawn from the library's box with another seed (1000; the library
   uses 0), requests uniform in the measured range (a request in a hole of every curve refused
@@ -52,7 +53,8 @@ HELD_OUT_SEED = 1000
 QUERY_SEED = 4242
 
 
-def _lookup_times(lib: Any, robot: Any, q0: Any, v0: Any, queries: int) -> dict[str, float]:
+def lookup_times(lib: Any, robot: Any, q0: Any, v0: Any, queries: int) -> dict[str, float]:
+    """Wall p50/p99 and thread CPU p99 of ``lib.decide`` on held-out queries [µs]."""
     from impctl.errors import ImpctlError
     from impctl.safe_fall.floor.floor_library import sample_states
 
@@ -119,6 +121,12 @@ def floor_study(
         "high": dict(collections.Counter(p[3] for p in pieces)),
     }
     out["connected_pieces_deg"] = [[p[0], p[1]] for p in pieces]
+    # the same stretches as turns from the brakes-only fall of each state (s = 0)
+    c0 = lib.arrays["change"][:, int(np.argmin(np.abs(lib.arrays["scales"])))]
+    out["connected_turn_deg"] = [
+        float(np.nanmedian([p[0] - c for p, c in zip(pieces, c0, strict=True)])),
+        float(np.nanmedian([p[1] - c for p, c in zip(pieces, c0, strict=True)])),
+    ]
     # state 0 is the sidecar's initial state; s = ∓1 are the CEM's extremes from it
     out["nominal_extremes_deg"] = [float(lib.arrays["change"][0, 0]),
                                    float(lib.arrays["change"][0, -1])]  # fmt: skip
@@ -126,13 +134,15 @@ def floor_study(
         f"{robot.name}: library {len(pieces)} states ({out['library']['rollouts']} rollouts"
         + (f", {out['build_s']:.0f} s" if "build_s" in out else "")
         + f"); range [{lo:+.2f}, {hi:+.2f}] deg; connected range through s = 0 "
-        f"[{out['connected_range_deg'][0]:+.2f}, {out['connected_range_deg'][1]:+.2f}] deg, "
+        f"[{out['connected_range_deg'][0]:+.2f}, {out['connected_range_deg'][1]:+.2f}] deg "
+        f"(turns from the brakes-only fall {out['connected_turn_deg'][0]:+.2f} / "
+        f"{out['connected_turn_deg'][1]:+.2f} deg), "
         f"ends low {out['connected_range_ends']['low']} high {out['connected_range_ends']['high']}"
         f"; nominal state's extremes {out['nominal_extremes_deg'][0]:+.2f} / "
         f"{out['nominal_extremes_deg'][1]:+.2f} deg",
         flush=True,
     )
-    out["lookup"] = _lookup_times(lib, robot, q0, v0, queries)
+    out["lookup"] = lookup_times(lib, robot, q0, v0, queries)
     print(f"  look-up: {out['lookup']}", flush=True)
     if validate:
         t0 = time.perf_counter()

@@ -37,7 +37,13 @@ else:  # pragma: no cover
 ROOT = Path(__file__).resolve().parents[1]
 NUMBERS = ROOT / "docs" / "numbers.toml"
 #: The files whose tags are checked.
-DOCS = ("README.md", "docs/architecture.md", "docs/validation.md", "docs/policies.md")
+DOCS = (
+    "README.md",
+    "docs/architecture.md",
+    "docs/validation.md",
+    "docs/policies.md",
+    "docs/floor.md",
+)
 
 
 def _signed(x: float, digits: int = 1) -> str:
@@ -131,6 +137,94 @@ def _tracked_reports() -> list[str]:
     return sorted(p for p in out if not p.endswith(".py"))
 
 
+#: Held-out falls of the floor planner's study per robot (``bench/floor_study.py``).
+FLOOR_FALLS = {"humanoid7_foot": 40, "g1_29dof_rev_1_0": 20, "talos_reduced": 20}
+
+
+@functools.cache
+def _floor(name: str, validate: bool = True) -> dict[str, Any]:
+    """``bench/floor_study.py`` for one robot: library built (and held-out falls replayed)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("floor_study", ROOT / "bench" / "floor_study.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.floor_study(name, falls=FLOOR_FALLS[name], validate=validate)
+
+
+def _floor_accuracy(name: str) -> list[float]:
+    """Shares within 1° nominal and 3° under the variants: look-up, refined; held-out falls."""
+    h = _floor(name)["held_out"]
+    p = h["plans"]
+    return [
+        round(p["lookup"]["nominal_abs_error_deg"]["within_1deg"], 4),
+        round(p["lookup"]["variants_abs_error_deg"]["within_3deg"], 4),
+        round(p["refined"]["nominal_abs_error_deg"]["within_1deg"], 4),
+        round(p["refined"]["variants_abs_error_deg"]["within_3deg"], 4),
+        h["falls"],
+    ]
+
+
+def _floor_accuracy_text(v: list[float]) -> str:
+    pc = [f"{100 * x:.0f} %" for x in v[:4]]
+    return (
+        f"{pc[2]} within 1° nominal, {pc[3]} within 3° under the variants refined "
+        f"(look-up only {pc[0]} / {pc[1]}; {v[4]:.0f} held-out falls)"
+    )
+
+
+def _floor_errors(name: str) -> list[float]:
+    """Median and p90 of |error| [deg], nominal and under the variants, refined plans."""
+    p = _floor(name)["held_out"]["plans"]["refined"]
+    n, va = p["nominal_abs_error_deg"], p["variants_abs_error_deg"]
+    return [round(n["median"], 3), round(n["p90"], 3), round(va["median"], 3), round(va["p90"], 3)]
+
+
+def _floor_timing(name: str) -> list[float]:
+    """Refinement median and p99 [ms], its median rollouts; look-up p99 wall, thread CPU [µs]."""
+    f = _floor(name)
+    h, lk = f["held_out"], f["lookup"]
+    return [
+        round(1e3 * h["refine_s_median"]),
+        round(1e3 * h["refine_s_p99"]),
+        h["refine_rollouts"]["median"],
+        round(lk["p99_us"]),
+        round(lk["thread_cpu_p99_us"]),
+    ]
+
+
+def _floor_timing_text(v: list[float]) -> str:
+    return (
+        f"refinement median {v[0]:.0f} ms, p99 {v[1]:.0f} ms ({v[2]:.0f} rollouts); look-up p99 "
+        f"{v[3]:.0f} µs wall, {v[4]:.0f} µs thread CPU"
+    )
+
+
+def _floor_ranges(name: str) -> list[float]:
+    """Nominal state's extremes; turns from the brakes-only fall without a jump of the landing
+    (medians over states); library range [deg]; states whose connected stretch a jump ends
+    below, above; states."""
+    f = _floor(name, validate=False)
+    e, c, r = f["nominal_extremes_deg"], f["connected_turn_deg"], f["range_deg"]
+    ends = f["connected_range_ends"]
+    return [
+        *(round(x, 2) for x in (*e, *c, *r)),
+        ends["low"].get("jump", 0),
+        ends["high"].get("jump", 0),
+        f["library"]["states"],
+    ]
+
+
+def _floor_ranges_text(v: list[float]) -> str:
+    return (
+        f"extremes from the nominal state {_signed(v[0])}° / {_signed(v[1])}°; from the "
+        f"brakes-only fall, turns without a jump of the landing {_signed(v[2])}° / "
+        f"{_signed(v[3])}° (medians over {v[8]:.0f} states; a jump ends them in {v[6]:.0f} / "
+        f"{v[7]:.0f}); library range {_signed(v[4])}°…{_signed(v[5])}° with holes"
+    )
+
+
 @dataclass(frozen=True)
 class Number:
     """One quoted number: how it is computed, how it is written, what it costs."""
@@ -143,6 +237,32 @@ class Number:
 
 def _range_text(v: list[float]) -> str:
     return f"{_signed(v[0])}°…{_signed(v[1])}°"
+
+
+def _floor_errors_text(v: list[float]) -> str:
+    return (
+        f"median {v[0]:.2f}°, p90 {v[1]:.1f}° nominal; median {v[2]:.2f}°, "
+        f"p90 {v[3]:.1f}° under the variants"
+    )
+
+
+def _floor_numbers(prefix: str, name: str) -> dict[str, Number]:
+    """The floor planner's numbers of one robot, all from one ``bench/floor_study.py`` run."""
+    how = f"bench/floor_study.py --robot {name}"
+    table = {
+        "ranges": (_floor_ranges, _floor_ranges_text, "its library (plan defaults)"),
+        "accuracy": (
+            _floor_accuracy,
+            _floor_accuracy_text,
+            "held-out falls (seed 1000), 8 variants",
+        ),
+        "errors": (_floor_errors, _floor_errors_text, "|error| of the refined plans"),
+        "timing": (_floor_timing, _floor_timing_text, "time.perf_counter, 2 rollout threads"),
+    }
+    return {
+        f"{prefix}_{key}": Number(functools.partial(f, name), text, cheap=False, how=f"{how}: {h}")
+        for key, (f, text, h) in table.items()
+    }
 
 
 REGISTRY: dict[str, Number] = {
@@ -178,6 +298,9 @@ REGISTRY: dict[str, Number] = {
         cheap=False,
         how="metric cost_of_transport of impctl run swb_walking_closed_loop",
     ),
+    **_floor_numbers("floor_h7", "humanoid7_foot"),
+    **_floor_numbers("floor_g1", "g1_29dof_rev_1_0"),
+    **_floor_numbers("floor_talos", "talos_reduced"),
     "humanoid7_lean_at_q0": Number(
         lambda: _lean_at_q0("humanoid7"),
         lambda v: f"φ = {v:.1f}°",
