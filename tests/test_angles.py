@@ -8,7 +8,7 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from impctl.angles import wrap_angle
+from impctl.angles import wrap_angle, wrap_angle_positive
 
 angles = st.floats(min_value=-1e4, max_value=1e4, allow_nan=False, allow_infinity=False)
 
@@ -56,3 +56,21 @@ def test_numpy_scalars_and_zero_d_arrays_give_floats():
     for x in (np.float64(4.0), np.array(4.0), 4, np.float32(4.0)):
         assert isinstance(wrap_angle(x), float)
         assert math.isclose(wrap_angle(x), 4.0 - 2 * math.pi, rel_tol=1e-6)
+
+
+@given(st.lists(angles, min_size=1, max_size=20))
+def test_the_positive_wrap_lies_in_zero_to_two_pi_and_keeps_the_turns(xs):
+    x = np.array(xs)
+    w = wrap_angle_positive(x)
+    assert w.shape == x.shape
+    assert np.all((w >= 0.0) & (w < 2 * math.pi))
+    turns = (x - w) / (2 * math.pi)
+    assert np.all(np.abs(turns - np.round(turns)) < 1e-9 * np.maximum(1.0, np.abs(x)))
+
+
+def test_the_ends_of_the_positive_interval():
+    w = wrap_angle_positive([0.0, 2 * math.pi, -0.5, math.pi, -math.pi, 4 * math.pi + 0.25])
+    assert w[0] == 0.0 and w[1] == 0.0  # open on the right: 2π maps to 0
+    assert math.isclose(w[2], 2 * math.pi - 0.5, abs_tol=1e-12)
+    assert w[3] == math.pi and w[4] == math.pi  # π stays: near π the wrap does not cut
+    assert math.isclose(w[5], 0.25, abs_tol=1e-12)

@@ -721,12 +721,7 @@ def test_robot_parameters_are_annotated():
 # ------------------------------------------------------------------ one angle wrap
 #: Hand-written angle wraps, ``(x + π) % (2π) − π`` or ``np.mod(x, 2π)``, allowed outside
 #: :mod:`impctl.angles`, with the reason; each fails as stale once the module has none.
-ANGLE_WRAP_EXCEPTIONS = {
-    "impctl.gait.solve": "the swing links kept near π, in [0, 2π) (not the [−π, π) wrap)",
-    "impctl.swingup.adapt": "the swing-up work moves it to impctl.angles.wrap_angle",
-    "impctl.swingup.staged": "the swing-up work moves it to impctl.angles.wrap_angle",
-    "impctl.swingup.xin_kaneda": "the swing-up work moves it to impctl.angles.wrap_angle",
-}
+ANGLE_WRAP_EXCEPTIONS: dict[str, str] = {}
 _WRAP = re.compile(
     r"%\s*\(?\s*2(\.0)?\s*\*\s*(np|math)\.pi|%\s*(math\.tau|_?TWO_PI)"
     r"|np\.(mod|remainder|fmod)\([^)]*(2(\.0)?\s*\*\s*(np|math)\.pi|math\.tau)"

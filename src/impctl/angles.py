@@ -2,7 +2,8 @@
 
 Every difference of angles in impctl (a fall direction's miss ψ_E − ψ*, a state error from an
 equilibrium, the gait's condition residuals) is wrapped here, so all of them share one
-interval.
+interval. An angle that must stay near π rather than near 0 (the swing links of the biped
+after a leg interchange) is wrapped to [0, 2π) by :func:`wrap_angle_positive`.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from typing import overload
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["wrap_angle"]
+__all__ = ["wrap_angle", "wrap_angle_positive"]
 
 FloatArray = NDArray[np.float64]
 
@@ -47,3 +48,20 @@ def wrap_angle(x: ArrayLike) -> float | FloatArray:
     if a.ndim == 0:
         return float((float(a) + math.pi) % _TWO_PI - math.pi)
     return np.asarray((a + math.pi) % _TWO_PI - math.pi, dtype=np.float64)
+
+
+def wrap_angle_positive(x: ArrayLike) -> FloatArray:
+    """Wrap each angle of an array to [0, 2π): ``x mod 2π``.
+
+    For angles that live near π (where :func:`wrap_angle` would cut them in two). The
+    interval is half-open on the right: 2π itself maps to 0, and so does a negative angle
+    too small for ``x + 2π`` to differ from 2π in floating point.
+
+    Args:
+        x: Angles [rad].
+
+    Returns:
+        An array of ``x``'s shape.
+    """
+    w = np.mod(np.asarray(x, dtype=float), _TWO_PI)
+    return np.asarray(np.where(w < _TWO_PI, w, 0.0), dtype=np.float64)

@@ -111,7 +111,7 @@ class LinearStateFeedback:
         q_eq: Equilibrium configuration.
         tau_eq: Equilibrium torque.
         tau_max: Symmetric saturation [N·m] (None: none).
-        angle_wrap: Indices of q wrapped to (−π, π] around q_eq before feedback.
+        angle_wrap: Indices of q wrapped to [−π, π) around q_eq before feedback.
     """
 
     K: FloatArray

@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import brentq
 
-from impctl.angles import wrap_angle
+from impctl.angles import wrap_angle, wrap_angle_positive
 from impctl.errors import GaitError
 from impctl.gait.conditions import swing_contact_point
 from impctl.gait.trajectory_family import GaitStep, five_dof_step
@@ -201,7 +201,7 @@ def interchange_seed(qs: FloatArray, vs: FloatArray) -> tuple[FloatArray, FloatA
     off = np.array([-math.pi, -math.pi, 0.0, math.pi, math.pi])
     q_new = np.asarray(qs)[perm] + off
     q_new = np.asarray(wrap_angle(q_new))  # wrap to [−π, π) ...
-    q_new[3:] = np.mod(q_new[3:], 2 * np.pi)  # ... but keep the swing links near π, in [0, 2π)
+    q_new[3:] = wrap_angle_positive(q_new[3:])  # ... but keep the swing links near π, in [0, 2π)
     return q_new, np.asarray(vs)[perm].copy()
 
 

@@ -53,6 +53,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from impctl.angles import wrap_angle
 from impctl.errors import AdaptationError
 from impctl.hybrid import Guard, Reset
 from impctl.swingup.identify import EnergyIdentifier, IdentifiedModel, nominal_energy_parameters
@@ -227,7 +228,7 @@ class EnergyAdaptation:
         its upright angle.
         """
         vp = float(v[self.p_passive])
-        up = float((self._chain @ q - self._abs_up + np.pi) % (2 * np.pi) - np.pi)
+        up = wrap_angle(float(self._chain @ q - self._abs_up))
         vprev, uprev = self._vp_prev, self._up_prev
         self._vp_prev, self._up_prev = vp, up
         if vprev is None or uprev is None:

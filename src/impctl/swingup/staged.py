@@ -290,8 +290,3 @@ class LinearStage:
 
     def on_reset_done(self, t: float, q: FloatArray, v: FloatArray) -> None:
         """Never called."""
-
-
-# ----------------------------------------------------------------------- metrics
-def _wrap(x: FloatArray) -> FloatArray:
-    return (np.asarray(x, float) + np.pi) % (2 * np.pi) - np.pi

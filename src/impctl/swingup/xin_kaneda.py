@@ -41,6 +41,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import brentq, fsolve
 
+from impctl.angles import wrap_angle
 from impctl.errors import ImpctlError
 from impctl.hybrid import ActiveVelocityTarget, Guard, Reset
 from impctl.swingup.holding import active_acceleration_affine
@@ -144,9 +145,9 @@ def singularity_margin(
 
 
 def capture_measure(q: FloatArray, v: FloatArray, q_up: ArrayLike) -> float:
-    """|Δθ1| + |Δθ2| + 0.1(|θ̇1| + |θ̇2|), angles wrapped to (−π, π] (switching function)."""
+    """|Δθ1| + |Δθ2| + 0.1(|θ̇1| + |θ̇2|), angles wrapped to [−π, π) (switching function)."""
     dq = np.asarray(q, float) - np.asarray(q_up, float)
-    dq = (dq + np.pi) % (2 * np.pi) - np.pi
+    dq = wrap_angle(dq)
     return float(np.sum(np.abs(dq)) + 0.1 * np.sum(np.abs(v)))
 
 
@@ -267,7 +268,7 @@ def omega_equilibria(
 
     At rest, q̄ is an equilibrium iff the passive gravity vanishes, G_p(q̄) = 0, and
     k_p (q̄_a − c) + k_e (P(q̄) − E_des) G_a(q̄) = 0 (A.2 with τ_h = G_a, k_e kept); the same set
-    for Eqs. (3.38) and (3.69). Solved from a grid of starts; angles wrapped to (−π, π].
+    for Eqs. (3.38) and (3.69). Solved from a grid of starts; angles wrapped to [−π, π).
     """
     p, a = int(robot.passive_idx[0]), int(robot.active_idx[0])
 
@@ -282,7 +283,7 @@ def omega_equilibria(
             x, _, ier, _ = fsolve(F, np.array([s1, s2]), full_output=True, xtol=1e-13)
             if ier != 1 or np.max(np.abs(F(x))) > 1e-8:
                 continue
-            x = (x + np.pi) % (2 * np.pi) - np.pi
+            x = wrap_angle(x)
             if not any(np.allclose(x, s, atol=1e-6) for s in sols):
                 sols.append(x)
     z = np.zeros(robot.nv)
