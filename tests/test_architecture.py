@@ -28,7 +28,6 @@ HARD_LIMIT = 600
 #: the remaining debts of their owners' work, not exceptions to the budget.
 SIZE_DEBTS = {
     "impctl.viz.animation": 1055,
-    "impctl.runners.swingup": 1020,
     "impctl.gait.walking": 654,
     "impctl.safe_fall.floor.validate": 698,
 }
@@ -52,7 +51,6 @@ BIG_MODULES = {
     "impctl.roa.supervisor": ("the supervisor's impulse search and its options are one unit"),
     "impctl.runners.scenario": ("the scenario file format is one schema and its validation"),
     "impctl.runners.sweeps": ("the sweep runners share their grid and cap handling"),
-    "impctl.runners.swingup": ("the Chapter 2-3 scenario runners share their set-up helpers"),
     "impctl.swingup.rest_to_rest": (
         "the rest-to-rest stage: the seed's and the deficit stroke rule share one hold/brake "
         "state machine"
@@ -420,7 +418,7 @@ def test_the_size_check_fails_on_planted_modules():
 
 #: The length of BIG_MODULES when the budget was set: the list may only shrink (lower this
 #: number with it; raising it is a decision for review, not a way around the check).
-BIG_MODULES_MAX = 20
+BIG_MODULES_MAX = 19
 
 
 def test_module_sizes():
@@ -649,7 +647,6 @@ UNTYPED_ROBOT_MODULES: dict[str, str] = {
         "impctl.roa.maps",
         "impctl.roa.supervisor",
         "impctl.runners.sweeps",
-        "impctl.runners.swingup",
         "impctl.swingup.adapt",
         "impctl.swingup.handover",
         "impctl.swingup.identify",
@@ -772,10 +769,7 @@ def test_angles_are_wrapped_in_one_place():
 # ------------------------------------------------------------------ one default per parameter
 #: Runner modules that still read parameters as ``params.get(key, literal)`` (a default stated
 #: beside its declaration), with the reason; each fails as stale once it has none.
-PARAM_DEFAULT_DEBTS = {
-    "impctl.runners.swingup": "the swing-up work moves it to ParamValues",
-    "impctl.runners.sweeps": "the swing-up work moves it to ParamValues",
-}
+PARAM_DEFAULT_DEBTS: dict[str, str] = {}
 
 
 def _literal_defaults(source: str) -> list[str]:
@@ -816,12 +810,31 @@ def _declares_params(path: Path) -> bool:
     )
 
 
+def _reads_param_values(path: Path) -> bool:
+    """Whether a module reads parameters through :class:`ParamValues` (imports it)."""
+    return any(
+        isinstance(n, ast.ImportFrom) and any(a.name == "ParamValues" for a in n.names)
+        for n in ast.walk(ast.parse(path.read_text(encoding="utf-8")))
+    )
+
+
 def test_runners_read_each_default_from_its_declaration():
     runners = [
         m for m in MODULES if m.startswith("impctl.runners.") and m != "impctl.runners.params"
     ]
-    reading = [m for m in runners if _declares_params(MODULES[m][0]) or m.endswith("roa_map")]
-    assert {"impctl.runners.roa", "impctl.runners.safe_fall", "impctl.runners.iot"} <= set(reading)
+    reading = [
+        m
+        for m in runners
+        if _declares_params(MODULES[m][0])
+        or _reads_param_values(MODULES[m][0])
+        or m.endswith("roa_map")
+    ]
+    assert {
+        "impctl.runners.roa",
+        "impctl.runners.safe_fall",
+        "impctl.runners.iot",
+        "impctl.runners.swingup_build",
+    } <= set(reading)
     found = {
         m: hits
         for m in reading

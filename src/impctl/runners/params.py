@@ -377,8 +377,16 @@ class ParamValues:
         return bool(self._value(key, ("bool",)))
 
     def text(self, key: str) -> str | None:
-        """A ``str`` parameter (None where its default is None)."""
+        """A ``str`` parameter (None where its default is None).
+
+        Raises:
+            ScenarioError: The value is not one of the declared ``choices`` (params that did
+                not pass :func:`validate`).
+        """
         v = self._value(key, ("str",))
+        choices = self._decl[key].choices
+        if v is not None and choices and v not in choices:
+            raise ScenarioError(f"{key} must be one of {', '.join(choices)}, got {v!r}")
         return None if v is None else str(v)
 
     def value(self, key: str) -> Any:

@@ -48,6 +48,13 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
+#: Defaults of the saturated realisation, here and in the swing-up runners' ``[params]``
+#: (``gain``, ``impulse_tol``, ``impulse_timeout_s``): k [1/s] of Eqs. (3.11)/(4.3), the
+#: velocity tolerance ending an impulse [rad/s], and the longest impulse [s].
+IMPULSE_GAIN = 1e4
+IMPULSE_TOL = 1e-3
+IMPULSE_TIMEOUT_S = 1.0
+
 SWINGUP_SCENARIOS: tuple[str, ...] = (
     "pendubot_p2_swingup",
     "acrobot_swingup_rest_to_rest",
@@ -79,9 +86,9 @@ class SaturatedImpulses:
         inner: Any,
         *,
         cap: float = math.inf,
-        gain: float = 1e4,
-        tol: float = 1e-3,
-        timeout: float = 1.0,
+        gain: float = IMPULSE_GAIN,
+        tol: float = IMPULSE_TOL,
+        timeout: float = IMPULSE_TIMEOUT_S,
     ) -> None:
         if not (cap > 0 and gain > 0 and tol > 0 and timeout > 0):
             raise SweepError(
@@ -233,9 +240,9 @@ def peak_torque_sweep(
     names: Sequence[str] = SWINGUP_SCENARIOS,
     factors: Sequence[float] = (1000.0, 100.0, 30.0, 10.0),
     *,
-    gain: float = 1e4,
-    tol: float = 1e-3,
-    timeout: float = 1.0,
+    gain: float = IMPULSE_GAIN,
+    tol: float = IMPULSE_TOL,
+    timeout: float = IMPULSE_TIMEOUT_S,
     workers: int = 2,
     progress: Callable[[int, int], None] | None = None,
 ) -> list[dict[str, Any]]:

@@ -1,0 +1,396 @@
+"""The swing-up controllers of the Chapter 2–3 scenarios, built without simulating.
+
+:func:`build_swingup` turns a scenario of :mod:`impctl.runners.swingup` into its
+:class:`SwingUp`: the stages of its :class:`~impctl.swingup.staged.StagedController`, wrapped,
+where the parameters ask, in the region-of-attraction hand-over
+(:class:`~impctl.swingup.handover.RoaHandover`, ``handover = "roa"``) and the energy adaptation
+(:class:`~impctl.swingup.adapt.EnergyAdaptation`, ``adapt``). Every parameter is read through
+its one declaration (:mod:`impctl.runners.swingup_params`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from impctl.errors import ScenarioError
+from impctl.robot.loading import load_robot
+from impctl.runners.params import ParamValues
+from impctl.runners.scenario import Scenario
+from impctl.runners.swingup_params import SWINGUP_PARAMS
+from impctl.swingup.alternate import alternate_torque
+from impctl.swingup.energy_pumping import ImpulsivePumping, KickFromHanging, Release
+from impctl.swingup.rest_to_rest import RestToRest
+from impctl.swingup.staged import (
+    Q_UP,
+    ActiveJointTransfer,
+    HoldUntilPotentialMax,
+    LinearStage,
+    StagedController,
+    upright_lqr,
+)
+from impctl.swingup.xin_kaneda import StorageFunctionSwingUp, StorageGains
+
+if TYPE_CHECKING:
+    from impctl.robot.model import Robot
+
+__all__ = ["SwingUp", "build_swingup", "swingup_values", "storage_parts", "HOLD_GAINS"]
+
+FloatArray = NDArray[np.float64]
+
+#: The module whose runners these builders serve (scenario files name it).
+RUNNER_MODULE = "impctl.runners.swingup"
+
+#: (k_p, k_d) of ``hold="feedback"`` [1/s², 1/s]: ω_n = 20 rad/s, critically damped (the gains
+#: of :class:`~impctl.swingup.staged.ActiveJointTransfer`).
+HOLD_GAINS = (400.0, 40.0)
+
+
+def swingup_values(params: Mapping[str, Any], runner: str) -> ParamValues:
+    """``params`` read through the declaration of the swing-up runner ``runner``.
+
+    Raises:
+        ScenarioError: A parameter the runner's declaration requires is missing.
+    """
+    decl = SWINGUP_PARAMS[runner]
+    missing = [p.name for p in decl if p.required and p.name not in params]
+    if missing:
+        raise ScenarioError(f"scenario params lack {', '.join(missing)}")
+    return ParamValues(params, decl)
+
+
+@dataclass
+class SwingUp:
+    """A scenario's swing-up controller, built without simulating (see :func:`build_swingup`).
+
+    Attributes:
+        robot: The :class:`~impctl.robot.model.Robot` the controller is designed on.
+        controller: The hybrid controller (a :class:`StagedController`, or a
+            :class:`~impctl.swingup.handover.RoaHandover` around one).
+        staged: The :class:`StagedController` itself.
+        stages: The stages by role (``"pump"``, ``"rest_to_rest"``, ``"storage"`` ...).
+        params: The scenario parameters used.
+        E_des: Desired energy [J].
+    """
+
+    robot: Robot
+    controller: Any
+    staged: StagedController
+    stages: dict[str, Any]
+    params: dict[str, Any]
+    E_des: float
+
+    @property
+    def q0(self) -> FloatArray:
+        """Initial configuration of the scenario."""
+        return np.asarray(self.params["q0"], float)
+
+    @property
+    def v0(self) -> FloatArray:
+        """Initial velocity of the scenario."""
+        return np.asarray(self.params["v0"], float)
+
+
+def _handover(
+    robot: Robot,
+    staged: StagedController,
+    pv: ParamValues,
+    regulate_from: int,
+    restart_from: int | None = None,
+):
+    ctrl = _roa_handover(robot, staged, pv, regulate_from, restart_from)
+    from impctl.swingup.adapt import EnergyAdaptation
+
+    adapt = str(pv.text("adapt"))
+    if adapt == "none":
+        return ctrl
+    return EnergyAdaptation(
+        ctrl,
+        staged,
+        robot,
+        mode=adapt,
+        gain=pv.number("apex_gain"),
+        rollout_model=str(pv.text("rollout_model")),
+    )
+
+
+def _roa_handover(
+    robot: Robot,
+    staged: StagedController,
+    pv: ParamValues,
+    regulate_from: int,
+    restart_from: int | None = None,
+):
+    if str(pv.text("handover")) == "seed":
+        return staged
+    from impctl.swingup.handover import RoaHandover, upright_roa
+
+    roa = upright_roa(
+        robot,
+        staged.stages[-1].feedback,
+        torque_limit=pv.number("torque_limit"),
+        enter_fraction=pv.number("enter_fraction"),
+        method=str(pv.text("roa_method")),
+    )
+    return RoaHandover(
+        staged,
+        roa,
+        regulate_from,
+        robot=robot,
+        rollout=pv.flag("rollout"),
+        restart_from=restart_from,
+    )
+
+
+def _hold_gains(pv: ParamValues) -> tuple[float, float] | None:
+    return HOLD_GAINS if str(pv.text("hold")) == "feedback" else None
+
+
+def _optional(pv: ParamValues, key: str) -> float | None:
+    """A ``float`` parameter whose declared default is None (then None)."""
+    x = pv.value(key)
+    return None if x is None else float(x)
+
+
+def _rr_options(pv: ParamValues, alpha: float, alpha_max: float | None) -> dict[str, Any]:
+    """Keyword arguments of :class:`RestToRest` beyond the seed's (hold, stroke)."""
+    stroke = str(pv.text("stroke"))
+    if alpha_max is not None and not alpha_max >= alpha:
+        raise ScenarioError(f"alpha_max must be ≥ alpha, got {alpha_max} < {alpha}")
+    return {
+        "hold_gains": _hold_gains(pv),
+        "stroke": stroke,
+        "alpha_max": alpha_max if stroke == "deficit" else None,
+        "torque_limit": pv.number("torque_limit"),
+    }
+
+
+def _rest_to_rest(
+    robot: Robot,
+    pv: ParamValues,
+    center: float,
+    alpha: float,
+    alpha_max: float | None,
+    E_des: float,
+    **kw: Any,
+) -> RestToRest:
+    """The rest-to-rest regulation of Secs. 2.2 step 3 and 3.3.2 (k2 ratios of Eq. 3.31)."""
+    return RestToRest(
+        robot,
+        center,
+        alpha,
+        E_des,
+        pv.number("delta"),
+        pv.number("k2_ratio_up"),
+        pv.number("k2_ratio_down"),
+        **kw,
+        **_rr_options(pv, alpha, alpha_max),
+    )
+
+
+def _build_pendubot_p2(
+    params: Mapping[str, Any], scenario: Scenario, robot: Robot | None = None
+) -> SwingUp:
+    pv = swingup_values(params, "run_pendubot_p2")
+    robot = robot or load_robot(scenario.robot or "pendubot_p2")
+    E_des = robot.energy(Q_UP, np.zeros(2))
+    center = float(Q_UP[robot.active_idx[0]])
+    stages: list[Any] = [
+        ActiveJointTransfer(robot, center, pv.number("transfer_duration")),
+        _rest_to_rest(
+            robot,
+            pv,
+            center,
+            pv.number("alpha"),
+            _optional(pv, "alpha_max"),
+            E_des,
+            name="pumping",
+            held_target=pv.flag("held_target"),
+        ),
+        HoldUntilPotentialMax(robot, _hold_gains(pv)),
+        LinearStage(upright_lqr(robot)),
+    ]
+    staged = StagedController(stages)
+    return SwingUp(
+        robot,
+        _handover(robot, staged, pv, 1),
+        staged,
+        {"transfer": stages[0], "rest_to_rest": stages[1]},
+        dict(params),
+        E_des,
+    )
+
+
+def _build_acrobot_rest_to_rest(
+    params: Mapping[str, Any], scenario: Scenario, robot: Robot | None = None
+) -> SwingUp:
+    pv = swingup_values(params, "run_acrobot_rest_to_rest")
+    robot = robot or load_robot(scenario.robot or "acrobot")
+    E_des = robot.energy(Q_UP, np.zeros(2))
+    rr = _rest_to_rest(robot, pv, 0.0, pv.number("alpha"), _optional(pv, "alpha_max"), E_des)
+    staged = StagedController(
+        [rr, HoldUntilPotentialMax(robot, _hold_gains(pv)), LinearStage(upright_lqr(robot))]
+    )
+    return SwingUp(
+        robot,
+        _handover(robot, staged, pv, 0),
+        staged,
+        {"rest_to_rest": rr},
+        dict(params),
+        E_des,
+    )
+
+
+def _build_acrobot_impulsive(
+    params: Mapping[str, Any], scenario: Scenario, robot: Robot | None = None
+) -> SwingUp:
+    pv = swingup_values(params, "run_acrobot_impulsive")
+    robot = robot or load_robot(scenario.robot or "acrobot")
+    E_des = robot.energy(Q_UP, np.zeros(2))
+    v_first = pv.number("v_first")
+    pump = ImpulsivePumping(
+        robot,
+        E_des,
+        pv.number("lam"),
+        math.radians(pv.number("gamma_deg")),
+        v_first,
+        between=str(pv.text("pumping_torque")),
+        kick_below=abs(v_first) if pv.text("first_kick") == "slow" else 1e-12,
+    )
+    alpha_max = _optional(pv, "alpha_max_deg")
+    rr = _rest_to_rest(
+        robot,
+        pv,
+        0.0,
+        math.radians(pv.number("alpha_deg")),
+        None if alpha_max is None else math.radians(alpha_max),
+        E_des,
+    )
+    hold = HoldUntilPotentialMax(robot, _hold_gains(pv))
+    staged = StagedController([pump, Release(robot), rr, hold, LinearStage(upright_lqr(robot))])
+    return SwingUp(
+        robot,
+        _handover(robot, staged, pv, 2),
+        staged,
+        {"pump": pump, "rest_to_rest": rr},
+        dict(params),
+        E_des,
+    )
+
+
+def storage_parts(pv: ParamValues) -> tuple[StorageGains, Any]:
+    """The gains of Eq. (3.38) (k_c of Eq. 3.65) and the law: None for (3.38), else (3.69)."""
+    g = StorageGains(
+        pv.number("kp"), pv.number("kd"), pv.number("ke"), pv.number("kc"), pv.number("kc_V")
+    )
+    return g, (alternate_torque if pv.text("law") == "alternate" else None)
+
+
+def _build_storage_function(
+    params: Mapping[str, Any], scenario: Scenario, robot: Robot | None = None
+) -> SwingUp:
+    pv = swingup_values(params, "run_storage_function")
+    robot = robot or load_robot(scenario.robot or "acrobot")
+    E_des = robot.energy(Q_UP, np.zeros(2))
+    g, law = storage_parts(pv)
+    finish = str(pv.text("finish"))
+    sf = StorageFunctionSwingUp(
+        robot,
+        g,
+        E_des,
+        law=law,
+        impulsive=pv.flag("impulsive"),
+        capture_eps=pv.number("capture_eps"),
+        stall_exit=finish == "rest_to_rest",
+        stall_band=pv.number("finish_band"),
+    )
+    # first_kick = "slow": one impulse first if the robot starts at rest near hanging
+    kick: list[Any] = []
+    if pv.text("first_kick") == "slow":
+        kick = [KickFromHanging(robot, pv.number("v_first"))]
+    n = len(kick)
+    if finish == "storage":
+        staged = StagedController([*kick, sf, LinearStage(upright_lqr(robot))])
+        return SwingUp(
+            robot,
+            _handover(robot, staged, pv, n),
+            staged,
+            {"storage": sf},
+            dict(params),
+            E_des,
+        )
+    # the storage law until it stalls, then Sec. 3.3.3's regulation (deficit strokes, held
+    # joint) and the potential maximum; a refused hand-over returns to the regulation
+    rr = RestToRest(
+        robot,
+        0.0,
+        math.radians(pv.number("finish_alpha_deg")),
+        E_des,
+        pv.number("finish_delta"),
+        hold_gains=HOLD_GAINS,
+        stroke="deficit",
+        alpha_max=math.radians(pv.number("finish_alpha_max_deg")),
+        torque_limit=pv.number("torque_limit"),
+    )
+    stages = [
+        *kick,
+        sf,
+        rr,
+        HoldUntilPotentialMax(robot, HOLD_GAINS),
+        LinearStage(upright_lqr(robot)),
+    ]
+    staged = StagedController(stages)
+    return SwingUp(
+        robot,
+        _handover(robot, staged, pv, n + 1, restart_from=n),
+        staged,
+        {"storage": sf, "rest_to_rest": rr},
+        dict(params),
+        E_des,
+    )
+
+
+BUILDERS = {
+    "run_pendubot_p2": _build_pendubot_p2,
+    "run_acrobot_rest_to_rest": _build_acrobot_rest_to_rest,
+    "run_acrobot_impulsive": _build_acrobot_impulsive,
+    "run_storage_function": _build_storage_function,
+}
+
+
+def build_swingup(
+    scenario: Scenario | str, *, robot: Robot | None = None, **overrides: Any
+) -> SwingUp:
+    """The controller of a swing-up scenario, not started and not simulated.
+
+    Args:
+        scenario: A :class:`~impctl.runners.scenario.Scenario` or a scenario name/path (one of the
+            swing-ups of Chs. 2–3, runner ``impctl.runners.swingup:run_*``).
+        robot: Design on this robot instead of the scenario's (same coordinates: hanging
+            (−π/2, 0), upright (π/2, 0)); E_des is its upright energy.
+        **overrides: Declared scenario parameters to replace (``handover="seed"|"roa"``,
+            ``torque_limit`` [N·m] used to verify the ROA, ``enter_fraction`` ...), checked
+            against the runner's declaration.
+
+    Raises:
+        ScenarioError: Not a swing-up scenario, or bad parameters.
+    """
+    from impctl.runners.scenario import load_scenario
+
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    mod, _, fn = sc.runner.partition(":")
+    if mod != RUNNER_MODULE or fn not in BUILDERS:
+        raise ScenarioError(
+            f"scenario {sc.name!r} is not a swing-up (runner {sc.runner!r}); swing-up runners "
+            f"are {', '.join(f'{RUNNER_MODULE}:{k}' for k in BUILDERS)}"
+        )
+    params = {**sc.params, **overrides}
+    from impctl.runners.params import validate
+
+    validate(params, SWINGUP_PARAMS[fn], sc.name)
+    return BUILDERS[fn](params, sc, robot)
