@@ -15,7 +15,17 @@ from impctl.roa.supervisor import StateConstraint
 __all__ = [
     "build_stabilizer",
     "build_constraints",
+    "STABILIZERS",
+    "DEFAULT_STABILIZER",
+    "DEFAULT_KICK_BACK",
 ]
+
+#: The stabilisers of Secs. 4.3-4.5 a parameter table may name.
+STABILIZERS = ("pole_placement", "controlled_lagrangian", "ida_pbc")
+#: The stabiliser of a table that names none (the scenario runner declares this default).
+DEFAULT_STABILIZER = "pole_placement"
+#: Whether a constraint kicks the state back when its entry does not say (Eq. 4.31).
+DEFAULT_KICK_BACK = True
 
 
 def build_stabilizer(robot: Any, params: Mapping[str, Any]) -> Any:
@@ -24,7 +34,7 @@ def build_stabilizer(robot: Any, params: Mapping[str, Any]) -> Any:
     Raises:
         ScenarioError: Unknown stabiliser name or missing parameter.
     """
-    kind = params.get("stabilizer", "pole_placement")
+    kind = params.get("stabilizer", DEFAULT_STABILIZER)
     if kind == "pole_placement":
         from impctl.roa.lyapunov_linear import LinearLyapunovStabilizer
 
@@ -43,9 +53,7 @@ def build_stabilizer(robot: Any, params: Mapping[str, Any]) -> Any:
         from impctl.roa.ida_pbc import BallBeamIdaPbc, BallBeamParameters
 
         return BallBeamIdaPbc(robot, BallBeamParameters(**params.get("gains", {})))
-    raise ScenarioError(
-        f"unknown stabilizer {kind!r}; valid: pole_placement, controlled_lagrangian, ida_pbc"
-    )
+    raise ScenarioError(f"unknown stabilizer {kind!r}; valid: {', '.join(STABILIZERS)}")
 
 
 _ConstraintFn = Callable[[NDArray[np.float64], NDArray[np.float64]], float]
@@ -85,7 +93,7 @@ def build_constraints(robot: Any, params: Mapping[str, Any]) -> list[StateConstr
                 str(spec.get("name", coord)),
                 _abs_coordinate_h(i, bound),
                 hdot=_abs_coordinate_hdot(i),
-                kick_back=bool(spec.get("kick_back", True)),
+                kick_back=bool(spec.get("kick_back", DEFAULT_KICK_BACK)),
             )
         )
     return out

@@ -26,7 +26,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from impctl.errors import ScenarioError, SimulationError
-from impctl.roa.build import build_constraints, build_stabilizer
+from impctl.roa.build import (
+    DEFAULT_KICK_BACK,
+    DEFAULT_STABILIZER,
+    STABILIZERS,
+    build_constraints,
+    build_stabilizer,
+)
 from impctl.roa.supervisor import RoaSupervisor, SearchOptions
 from impctl.robot.loading import load_robot
 from impctl.runners.params import ParamValues
@@ -159,8 +165,8 @@ def _roa_params() -> tuple[Any, ...]:
         Param(
             "stabilizer",
             "str",
-            default="pole_placement",
-            choices=("pole_placement", "controlled_lagrangian", "ida_pbc"),
+            default=DEFAULT_STABILIZER,
+            choices=STABILIZERS,
             doc="stabilising controller with a Lyapunov function (Secs. 4.3-4.5)",
         ),
         q0_param(required=True),
@@ -299,7 +305,7 @@ def _roa_params() -> tuple[Any, ...]:
                 Param("name", "str"),
                 Param("coordinate", "str", required=True, doc="joint name"),
                 Param("bound", "float", unit="rad or m", required=True, **pos, hi=100.0),
-                Param("kick_back", "bool", default=True),
+                Param("kick_back", "bool", default=DEFAULT_KICK_BACK),
             ),
         ),
         NOTES,

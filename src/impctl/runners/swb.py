@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from impctl.runners.scenario import RunResult, Scenario
-from impctl.swb.push_recovery import DEG, PushRecoveryRun, simulate_push_recovery
+from impctl.swb.push_recovery import DEFAULTS, DEG, PushRecoveryRun, simulate_push_recovery
 from impctl.swb.symmetric_gait import torso_angle
 
 __all__ = [
@@ -199,7 +199,12 @@ def _declared() -> dict[str, tuple[Any, ...]]:
     pos: dict[str, Any] = {"lo": 0.0, "lo_open": True}
     return {
         "run_swb_push_recovery": (
-            Param("start_robot", "str", default="swb_ch6", doc="robot in stance at t = 0"),
+            Param(
+                "start_robot",
+                "str",
+                default=DEFAULTS["start_robot"],
+                doc="robot in stance at t = 0",
+            ),
             Param("compare_start_robot", "str", doc="repeat the run with this robot first"),
             q0_param(length=3, required=True),
             v0_param(length=3, required=True),
@@ -207,7 +212,7 @@ def _declared() -> dict[str, tuple[Any, ...]]:
                 "disturbance_mode",
                 "str",
                 choices=("v_plus", "dv"),
-                default="v_plus",
+                default=DEFAULTS["disturbance_mode"],
                 doc="disturbances set (v_plus) or add to (dv) the velocities",
             ),
             Param(
@@ -268,12 +273,16 @@ def _declared() -> dict[str, tuple[Any, ...]]:
                 "float",
                 lo=-1.0,
                 hi=1.0,
-                default=-1.0,
+                default=DEFAULTS["v0_alpha_des_sign"],
                 doc="sign of α_des in X0",
             ),
             duration_param(required=True),
-            Param("rtol", "float", lo=1e-13, hi=1e-3, default=1e-9, doc="integrator rtol"),
-            Param("atol", "float", lo=1e-13, hi=1e-3, default=1e-9, doc="integrator atol"),
+            Param(
+                "rtol", "float", lo=1e-13, hi=1e-3, default=DEFAULTS["rtol"], doc="integrator rtol"
+            ),
+            Param(
+                "atol", "float", lo=1e-13, hi=1e-3, default=DEFAULTS["atol"], doc="integrator atol"
+            ),
         ),
     }
 

@@ -23,7 +23,18 @@ from impctl.trajectory import Trajectory
 __all__ = [
     "PushRecoveryRun",
     "simulate_push_recovery",
+    "DEFAULTS",
 ]
+
+#: The value of each optional parameter :func:`simulate_push_recovery` reads when the table
+#: does not give it (the scenario runner declares these defaults).
+DEFAULTS: dict[str, Any] = {
+    "start_robot": "swb_ch6",
+    "v0_alpha_des_sign": -1.0,  # sign of α_des in X0
+    "disturbance_mode": "v_plus",
+    "rtol": 1e-9,
+    "atol": 1e-9,
+}
 
 
 DEG = math.pi / 180.0
@@ -77,9 +88,11 @@ class PushRecoveryRun:
 
 
 def _get(params: Mapping[str, Any], key: str) -> Any:
-    if key not in params:
-        raise ScenarioError(f"SWB push-recovery scenario needs params.{key}")
-    return params[key]
+    if key in params:
+        return params[key]
+    if key in DEFAULTS:
+        return DEFAULTS[key]
+    raise ScenarioError(f"SWB push-recovery scenario needs params.{key}")
 
 
 def simulate_push_recovery(
@@ -90,7 +103,7 @@ def simulate_push_recovery(
     Raises:
         ScenarioError: Missing or malformed parameters.
     """
-    start = str(start_robot or params.get("start_robot", "swb_ch6"))
+    start = str(start_robot or _get(params, "start_robot"))
     first = load_robot(start)
     other_name = first.sidecar.tables.get("gait", {}).get("interchange_robot")
     if other_name is None:
@@ -107,9 +120,9 @@ def simulate_push_recovery(
     gains = SymmetricGaitGains(kp=tuple(_get(params, "kp")), kd=tuple(_get(params, "kd")))
     Q = np.diag(np.asarray(_get(params, "lqr_q_diag"), float))
     R = np.diag(np.asarray(_get(params, "lqr_r_diag"), float))
-    sign_v0 = float(params.get("v0_alpha_des_sign", -1.0))
+    sign_v0 = float(_get(params, "v0_alpha_des_sign"))
     lqr = {n: design_upright_lqr(r, Q, R, eta, sign_v0 * alpha_mag) for n, r in robots.items()}
-    mode = str(params.get("disturbance_mode", "v_plus"))
+    mode = str(_get(params, "disturbance_mode"))
     dist = [
         Disturbance(float(d["t"]), tuple(float(x) for x in d["velocity"]), mode)  # type: ignore[arg-type]
         for d in params.get("disturbances", [])
@@ -133,7 +146,7 @@ def simulate_push_recovery(
         q0,
         v0,
         float(_get(params, "t_end")),
-        rtol=float(params.get("rtol", 1e-9)),
-        atol=float(params.get("atol", 1e-9)),
+        rtol=float(_get(params, "rtol")),
+        atol=float(_get(params, "atol")),
     )
     return PushRecoveryRun(traj, ctrl, robots, lqr, params, beta, gamma)
