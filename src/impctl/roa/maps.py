@@ -497,26 +497,31 @@ def sublevel_check(spec: Mapping[str, Any], level: float, n: int = 2000, rng_see
     """Whether V̇ < 0 on the level set V = ``level`` (justifies stopping once V ≤ level).
 
     Samples ``n`` random directions X of the state error about (q_eq, 0), scales each so that
-    V = level (V is quadratic near the equilibrium; refined by two secant steps), and
-    evaluates V̇ there along the closed loop without impulses.
+    V = level (:func:`impctl.roa.level_set.scale_to_level`: V is quadratic near the
+    equilibrium; refined by two secant steps), and evaluates V̇ there along the closed loop
+    without impulses (:func:`impctl.roa.level_set.vdot_check`).
 
     Returns:
         {"level", "n", "fraction_Vdot_negative", "max_Vdot_over_V"}.
     """
+    from impctl.roa.level_set import scale_to_level, vdot_check
+
     robot, st, _ = _case(dict(spec))
     q_eq = np.asarray(spec["params"]["q_eq"], float)
     nq = q_eq.size
     rng = np.random.default_rng(rng_seed)
-    worst, neg = -math.inf, 0
-    for d in rng.normal(size=(n, 2 * nq)):
-        s = 1e-3
-        for _ in range(3):
-            x = s * d
-            val = st.V(q_eq + x[:nq], x[nq:])
-            s *= math.sqrt(level / val) if val > 0 else 1.0
-        x = s * d
-        q, v = q_eq + x[:nq], x[nq:]
-        r = st.Vdot(q, v) / st.V(q, v)
-        worst = max(worst, r)
-        neg += r < 0
-    return {"level": level, "n": n, "fraction_Vdot_negative": neg / n, "max_Vdot_over_V": worst}
+
+    def V(x: FloatArray) -> float:  # noqa: N802 - the seed's symbol
+        return float(st.V(q_eq + x[:nq], x[nq:]))
+
+    def Vdot(x: FloatArray) -> float:  # noqa: N802 - the seed's symbol
+        return float(st.Vdot(q_eq + x[:nq], x[nq:]))
+
+    states = scale_to_level(V, rng.normal(size=(n, 2 * nq)), level)
+    chk = vdot_check(Vdot, states, V=V)
+    return {
+        "level": level,
+        "n": n,
+        "fraction_Vdot_negative": chk.fraction_negative,
+        "max_Vdot_over_V": chk.worst,
+    }

@@ -154,7 +154,7 @@ class EnergyAdaptation:
         self._push_target()
 
     # -------------------------------------------------------------- forwarding
-    def __getattr__(self, name: str) -> Any:  # transitions, time_entered, n_refused, …
+    def __getattr__(self, name: str) -> Any:  # transitions, time_entered, …
         if name == "inner":
             raise AttributeError(name)
         return getattr(self.inner, name)

@@ -93,7 +93,6 @@ class ImpulsivePumping:
         self.v_first, self.center = float(v_first), float(center)
         self.done = False
         self._kick_at: float | None = None
-        self.n_impulses = 0
 
     def enter(self, t: float, q: FloatArray, v: FloatArray) -> None:
         """Schedule the first impulse (immediately) if |v_a| < ``kick_below`` (at rest)."""
@@ -120,7 +119,6 @@ class ImpulsivePumping:
 
     def on_guard(self, name: str, t: float, q: FloatArray, v: FloatArray) -> list[Reset]:
         """Impulse to v_first (first) or to −λ v_a⁻ (Eq. 3.33)."""
-        self.n_impulses += 1
         if name == "first":
             self._kick_at = None
             return [ActiveVelocityTarget([self.v_first], "pump_first")]

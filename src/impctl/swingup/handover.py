@@ -26,14 +26,17 @@ diverges. Chapter 4's tool decides the switch instead:
   outside Ω_c is also accepted (``rollout``) when a simulation of the nominal linear loop from
   it converges — tested at the swing-up's own switch and, every ``probe_interval`` s, while
   V < ``probe_factor`` · c.
+
+The sampling of Ω_c, the check of V̇ on it and the rollout test are those of the ROA maps
+(:mod:`impctl.roa.level_set`); this module adds the searches for the level c.
 """
 
 from __future__ import annotations
 
 import math
-import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -42,6 +45,7 @@ from numpy.typing import NDArray
 from impctl.errors import HandoverError
 from impctl.hybrid import Guard, Reset
 from impctl.linear import LinearStateFeedback, linearize, lyapunov_matrix
+from impctl.roa.level_set import ellipsoid_states, rollout_converges, vdot_check
 
 __all__ = [
     "UprightRoa",
@@ -157,47 +161,13 @@ def verified_level(
     if not math.isfinite(c):
         c = float(levels[-1])
     for _ in range(60):
-        z = rng.normal(size=(n_check, dim))
-        z /= np.linalg.norm(z, axis=1, keepdims=True)
-        r = rng.uniform(size=(n_check, 1)) ** (1.0 / dim)
-        r[: n_check // 2] = 1.0  # half on the boundary V = c, where V̇ ≥ 0 first appears
-        pts = (math.sqrt(c) * r * z) @ Linv_t.T
-        if all(_vdot(robot, feedback, P, x, torque_limit) < 0.0 for x in pts):
+        # half on the boundary V = c, where V̇ ≥ 0 first appears
+        pts = ellipsoid_states(P, c, n_check, rng, n_boundary=n_check // 2)
+        vdot = partial(_vdot, robot, feedback, P, limit=torque_limit)
+        if vdot_check(vdot, pts, stop_at_violation=True).holds:
             return float(0.8 * c)  # margin for directions no sample hit
         c *= 0.9
     raise HandoverError("no level of V passes the sampled check V̇ < 0")
-
-
-def _converges(
-    robot: Any,
-    fb: LinearStateFeedback,
-    P: FloatArray,
-    x0: FloatArray,
-    limit: float,
-    horizon: float,
-    drop: float = 1e-4,
-) -> bool:
-    """Whether the closed loop from x̃0 reaches V < drop · V(x̃0) within ``horizon`` s."""
-    from scipy.integrate import odeint
-
-    n = robot.nv
-    V0 = float(x0 @ P @ x0)
-
-    def f(x: FloatArray, t: float) -> FloatArray:
-        q, v = fb.q_eq + x[:n], x[n:]
-        tau = np.clip(fb(t, q, v), -limit, limit)
-        return np.concatenate([v, robot.forward_dynamics(q, v, robot.S @ tau)])
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # a diverging loop makes odeint complain: not converged
-        xs, info = odeint(
-            f, x0, np.linspace(0.0, horizon, 9), rtol=1e-6, atol=1e-8, mxstep=5000, full_output=True
-        )
-    if info.get("message") != "Integration successful." or not np.all(np.isfinite(xs)):
-        return False
-    err = np.array([fb.error(fb.q_eq + x[:n], x[n:]) for x in xs])
-    Vs = np.einsum("ij,jk,ik->i", err, P, err)
-    return bool(Vs[-1] < drop * V0 and np.max(Vs) < 1e3 * max(V0, 1.0))
 
 
 def simulated_level(
@@ -242,11 +212,13 @@ def simulated_level(
         for lv in levels:
             if lv >= c:
                 break
-            if not _converges(robot, feedback, P, math.sqrt(lv) * d, torque_limit, horizon):
+            if not rollout_converges(robot, feedback, P, math.sqrt(lv) * d, torque_limit, horizon):
                 lo, hi = prev, lv
                 for _ in range(6):
                     mid = math.sqrt(lo * hi) if lo > 0 else 0.5 * hi
-                    if _converges(robot, feedback, P, math.sqrt(mid) * d, torque_limit, horizon):
+                    if rollout_converges(
+                        robot, feedback, P, math.sqrt(mid) * d, torque_limit, horizon
+                    ):
                         lo = mid
                     else:
                         hi = mid
@@ -258,11 +230,8 @@ def simulated_level(
     for _ in range(30):
         if c <= 0.0:
             break
-        z = rng.normal(size=(n_check, dim))
-        z /= np.linalg.norm(z, axis=1, keepdims=True)
-        r = rng.uniform(size=(n_check, 1)) ** (1.0 / dim)
-        pts = (math.sqrt(c) * r * z) @ Linv_t.T
-        if all(_converges(robot, feedback, P, x, torque_limit, horizon) for x in pts):
+        pts = ellipsoid_states(P, c, n_check, rng)
+        if all(rollout_converges(robot, feedback, P, x, torque_limit, horizon) for x in pts):
             return float(c)
         c *= 0.8
     raise HandoverError("no level of V passes the simulated region-of-attraction check")
@@ -338,11 +307,6 @@ class RoaHandover:
             target: a regulation meant for small deficits (rest-to-rest) hands a large one
             back to the swing-up law (None: always ``regulate_from``).
         restart_deficit: See ``restart_from``.
-
-    Attributes:
-        n_refused: Switches of the swing-up itself refused because V > c.
-        n_exits: Times the state left Ω_c under the linear controller.
-        n_probe_accepts: Hand-overs decided by a probe.
     """
 
     def __init__(
@@ -361,7 +325,6 @@ class RoaHandover:
     ) -> None:
         self.restart_from = restart_from
         self.restart_deficit = float(restart_deficit)
-        self.n_restarts = 0
         if not 0 <= regulate_from < len(staged.stages) - 1:
             raise HandoverError(
                 f"regulate_from must name a stage before the linear one (0..."
@@ -380,11 +343,8 @@ class RoaHandover:
             )
         self.probe_factor = float(probe_factor)
         self.probe_interval = float(probe_interval)
-        self.n_probe_accepts = 0
         self._exit_level = roa.level
         self._t_probe = -1e9  # [s] first probe as soon as V < probe_factor · c
-        self.n_refused = 0
-        self.n_exits = 0
         self._pending = ""
         self._last = len(staged.stages) - 1
 
@@ -446,7 +406,6 @@ class RoaHandover:
         if name == "roa_probe":
             self._t_probe = t + self.probe_interval
             if self.accepts(q, v):
-                self.n_probe_accepts += 1
                 self._pending = "roa_enter"
             return []
         return self.staged.on_guard(name, t, q, v)
@@ -459,7 +418,6 @@ class RoaHandover:
             self.staged.goto(self._last, t, q, v)
             return
         if pending == "roa_exit":
-            self.n_exits += 1
             self._fall_back(t, q, v)
             return
         was_linear = self.in_linear
@@ -486,7 +444,7 @@ class RoaHandover:
         if not self.rollout:
             return False
         fb = self.roa.feedback
-        return _converges(
+        return rollout_converges(
             self.robot,
             fb,
             self.roa.P,
@@ -498,7 +456,6 @@ class RoaHandover:
 
     def _check_switch(self, t: float, q: FloatArray, v: FloatArray) -> None:
         if self.in_linear and not self.accepts(q, v):
-            self.n_refused += 1
             self._fall_back(t, q, v)
 
     def _fall_back(self, t: float, q: FloatArray, v: FloatArray) -> None:
@@ -510,5 +467,4 @@ class RoaHandover:
             energy = st.energy if hasattr(st, "energy") else st.robot.energy
             if abs(target - float(energy(q, v))) > self.restart_deficit * abs(target):
                 index = self.restart_from
-                self.n_restarts += 1
         self.staged.goto(index, t, q, v)
