@@ -164,11 +164,11 @@ def rollout_converges(
 
     The loop is ``feedback`` about its equilibrium, torque clipped at ±``torque_limit``,
     integrated by :func:`scipy.integrate.odeint` (LSODA) and read at 9 times. This driver stays
-    rather than :func:`impctl.simulate.simulate` because the loop is one smooth vector field:
-    no guards, resets or phases for the hybrid simulator to handle, and its answer is read
-    thousands of times while a level is verified, where the event loop's overhead would
-    dominate (and another integrator would shift the verified levels that scenarios report).
-    A loop that blows up (odeint fails, or V grows 1e3-fold) does not converge.
+    beside :func:`impctl.simulate.simulate` (which the ROA maps use for supervised runs)
+    because the loop is one smooth vector field with no guards, resets or phases for the hybrid
+    simulator's event loop to handle, asked thousands of times while one level is verified;
+    and another integrator would move the verified levels the swing-up scenarios report. A
+    loop that blows up (odeint fails, or V grows 1e3-fold) does not converge.
 
     Args:
         robot: The model (:class:`~impctl.robot.model.Robot`) the controller is designed on.
