@@ -193,12 +193,33 @@ def _rest_to_rest(
     )
 
 
+def _design(scenario: Scenario, robot: Robot | None, default: str) -> tuple[Robot, float]:
+    """The robot to design on (given, the scenario's, or ``default``) and its E_des [J]."""
+    robot = robot or load_robot(scenario.robot or default)
+    return robot, robot.energy(Q_UP, np.zeros(2))
+
+
+def _swingup(
+    robot: Robot,
+    stages: list[Any],
+    pv: ParamValues,
+    params: Mapping[str, Any],
+    E_des: float,
+    roles: dict[str, Any],
+    regulate_from: int,
+    restart_from: int | None = None,
+) -> SwingUp:
+    """The stages chained, wrapped as the parameters ask (hand-over, adaptation)."""
+    staged = StagedController(stages)
+    ctrl = _handover(robot, staged, pv, regulate_from, restart_from)
+    return SwingUp(robot, ctrl, staged, roles, dict(params), E_des)
+
+
 def _build_pendubot_p2(
     params: Mapping[str, Any], scenario: Scenario, robot: Robot | None = None
 ) -> SwingUp:
     pv = swingup_values(params, "run_pendubot_p2")
-    robot = robot or load_robot(scenario.robot or "pendubot_p2")
-    E_des = robot.energy(Q_UP, np.zeros(2))
+    robot, E_des = _design(scenario, robot, "pendubot_p2")
     center = float(Q_UP[robot.active_idx[0]])
     stages: list[Any] = [
         ActiveJointTransfer(robot, center, pv.number("transfer_duration")),
@@ -215,43 +236,25 @@ def _build_pendubot_p2(
         HoldUntilPotentialMax(robot, _hold_gains(pv)),
         LinearStage(upright_lqr(robot)),
     ]
-    staged = StagedController(stages)
-    return SwingUp(
-        robot,
-        _handover(robot, staged, pv, 1),
-        staged,
-        {"transfer": stages[0], "rest_to_rest": stages[1]},
-        dict(params),
-        E_des,
-    )
+    roles = {"transfer": stages[0], "rest_to_rest": stages[1]}
+    return _swingup(robot, stages, pv, params, E_des, roles, 1)
 
 
 def _build_acrobot_rest_to_rest(
     params: Mapping[str, Any], scenario: Scenario, robot: Robot | None = None
 ) -> SwingUp:
     pv = swingup_values(params, "run_acrobot_rest_to_rest")
-    robot = robot or load_robot(scenario.robot or "acrobot")
-    E_des = robot.energy(Q_UP, np.zeros(2))
+    robot, E_des = _design(scenario, robot, "acrobot")
     rr = _rest_to_rest(robot, pv, 0.0, pv.number("alpha"), _optional(pv, "alpha_max"), E_des)
-    staged = StagedController(
-        [rr, HoldUntilPotentialMax(robot, _hold_gains(pv)), LinearStage(upright_lqr(robot))]
-    )
-    return SwingUp(
-        robot,
-        _handover(robot, staged, pv, 0),
-        staged,
-        {"rest_to_rest": rr},
-        dict(params),
-        E_des,
-    )
+    stages = [rr, HoldUntilPotentialMax(robot, _hold_gains(pv)), LinearStage(upright_lqr(robot))]
+    return _swingup(robot, stages, pv, params, E_des, {"rest_to_rest": rr}, 0)
 
 
 def _build_acrobot_impulsive(
     params: Mapping[str, Any], scenario: Scenario, robot: Robot | None = None
 ) -> SwingUp:
     pv = swingup_values(params, "run_acrobot_impulsive")
-    robot = robot or load_robot(scenario.robot or "acrobot")
-    E_des = robot.energy(Q_UP, np.zeros(2))
+    robot, E_des = _design(scenario, robot, "acrobot")
     v_first = pv.number("v_first")
     pump = ImpulsivePumping(
         robot,
@@ -272,15 +275,8 @@ def _build_acrobot_impulsive(
         E_des,
     )
     hold = HoldUntilPotentialMax(robot, _hold_gains(pv))
-    staged = StagedController([pump, Release(robot), rr, hold, LinearStage(upright_lqr(robot))])
-    return SwingUp(
-        robot,
-        _handover(robot, staged, pv, 2),
-        staged,
-        {"pump": pump, "rest_to_rest": rr},
-        dict(params),
-        E_des,
-    )
+    stages = [pump, Release(robot), rr, hold, LinearStage(upright_lqr(robot))]
+    return _swingup(robot, stages, pv, params, E_des, {"pump": pump, "rest_to_rest": rr}, 2)
 
 
 def storage_parts(pv: ParamValues) -> tuple[StorageGains, Any]:
@@ -295,8 +291,7 @@ def _build_storage_function(
     params: Mapping[str, Any], scenario: Scenario, robot: Robot | None = None
 ) -> SwingUp:
     pv = swingup_values(params, "run_storage_function")
-    robot = robot or load_robot(scenario.robot or "acrobot")
-    E_des = robot.energy(Q_UP, np.zeros(2))
+    robot, E_des = _design(scenario, robot, "acrobot")
     g, law = storage_parts(pv)
     finish = str(pv.text("finish"))
     sf = StorageFunctionSwingUp(
@@ -315,15 +310,8 @@ def _build_storage_function(
         kick = [KickFromHanging(robot, pv.number("v_first"))]
     n = len(kick)
     if finish == "storage":
-        staged = StagedController([*kick, sf, LinearStage(upright_lqr(robot))])
-        return SwingUp(
-            robot,
-            _handover(robot, staged, pv, n),
-            staged,
-            {"storage": sf},
-            dict(params),
-            E_des,
-        )
+        stages = [*kick, sf, LinearStage(upright_lqr(robot))]
+        return _swingup(robot, stages, pv, params, E_des, {"storage": sf}, n)
     # the storage law until it stalls, then Sec. 3.3.3's regulation (deficit strokes, held
     # joint) and the potential maximum; a refused hand-over returns to the regulation
     rr = RestToRest(
@@ -344,15 +332,8 @@ def _build_storage_function(
         HoldUntilPotentialMax(robot, HOLD_GAINS),
         LinearStage(upright_lqr(robot)),
     ]
-    staged = StagedController(stages)
-    return SwingUp(
-        robot,
-        _handover(robot, staged, pv, n + 1, restart_from=n),
-        staged,
-        {"storage": sf, "rest_to_rest": rr},
-        dict(params),
-        E_des,
-    )
+    roles = {"storage": sf, "rest_to_rest": rr}
+    return _swingup(robot, stages, pv, params, E_des, roles, n + 1, restart_from=n)
 
 
 BUILDERS = {

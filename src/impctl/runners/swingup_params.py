@@ -45,6 +45,12 @@ FINISHES = ("storage", "rest_to_rest")
 
 def _declared() -> dict[str, tuple[Param, ...]]:
     pos: dict[str, Any] = {"lo": 0.0, "lo_open": True}
+
+    def torque_cap(name: str, doc: str) -> Param:  # [N·m], inf: none
+        return Param(
+            name, "float", unit="N·m", **pos, hi=1e6, inf_ok=True, default=math.inf, doc=doc
+        )
+
     common = (
         q0_param(length=2, required=True),
         v0_param(length=2, required=True),
@@ -66,16 +72,7 @@ def _declared() -> dict[str, tuple[Param, ...]]:
             doc="impulse realisation: ideal jumps, high-gain torques, capped torques",
         ),
         gain_param(default=IMPULSE_GAIN),
-        Param(
-            "impulse_cap_Nm",
-            "float",
-            unit="N·m",
-            **pos,
-            hi=1e6,
-            inf_ok=True,
-            default=math.inf,
-            doc="peak-torque cap of impulses = 'saturated' (inf: no cap)",
-        ),
+        torque_cap("impulse_cap_Nm", "peak-torque cap of impulses = 'saturated' (inf: no cap)"),
         Param(
             "impulse_tol",
             "float",
@@ -102,15 +99,9 @@ def _declared() -> dict[str, tuple[Param, ...]]:
             doc="switch to the linear controller by the seed's rule or only inside its "
             "verified region of attraction (Ch. 4)",
         ),
-        Param(
+        torque_cap(
             "torque_limit",
-            "float",
-            unit="N·m",
-            **pos,
-            hi=1e6,
-            inf_ok=True,
-            default=math.inf,
-            doc="effort limit used to verify the linear controller's region of attraction",
+            "effort limit used to verify the linear controller's region of attraction",
         ),
         Param(
             "enter_fraction",
