@@ -27,8 +27,6 @@ HARD_LIMIT = 600
 #: shrink (a longer module fails, one at or under HARD_LIMIT must leave the list). They are
 #: the remaining debts of their owners' work, not exceptions to the budget.
 SIZE_DEBTS = {
-    "impctl.viz.animation": 1055,
-    "impctl.gait.walking": 654,
     "impctl.safe_fall.floor.validate": 698,
 }
 #: Modules allowed over SIZE_LIMIT (and within HARD_LIMIT) lines, each with the reason, read in
@@ -40,9 +38,6 @@ BIG_MODULES = {
     "impctl.runners.params": "parameter declarations, their validation and lookup: one schema",
     "impctl.commands.robot_init": (
         "robot init: foot geometry, joint choice and a checked sidecar written atomically"
-    ),
-    "impctl.gait.walking": (
-        "the closed-loop walking controller of Sec. 7.6 with its phase machine is one unit"
     ),
     "impctl.policies": (
         "the Policy's per-call state machine (events, pulses, unwrapping) is one unit"
@@ -75,9 +70,6 @@ BIG_MODULES = {
     "impctl.swb.controller": ("the push-recovery controller's phase machine is one unit"),
     "impctl.swingup.handover": (
         "the ROA-verified hand-over (levels, rollouts, switching) is one rule"
-    ),
-    "impctl.viz.animation": (
-        "the meshcat scene, its animation tracks and the HTML export: one pipeline, one frame grid"
     ),
 }
 
@@ -418,7 +410,7 @@ def test_the_size_check_fails_on_planted_modules():
 
 #: The length of BIG_MODULES when the budget was set: the list may only shrink (lower this
 #: number with it; raising it is a decision for review, not a way around the check).
-BIG_MODULES_MAX = 19
+BIG_MODULES_MAX = 17
 
 
 def test_module_sizes():
@@ -634,24 +626,7 @@ def test_errors_carry_their_data_as_declared_fields():
 #: Modules allowed a ``robot`` parameter or field that is unannotated or ``Any``, with the
 #: reason; each fails as stale once the module is typed. Annotating them (``robot: Robot``
 #: under ``TYPE_CHECKING``) makes mypy check their bodies against Robot.
-UNTYPED_ROBOT_MODULES: dict[str, str] = {
-    m: "the swing-up work (controllers, ROA, policies) types these"
-    for m in (
-        "impctl.loop",
-        "impctl.policies",
-        "impctl.roa.build",
-        "impctl.roa.controlled_lagrangian",
-        "impctl.roa.figures",
-        "impctl.roa.ida_pbc",
-        "impctl.roa.lyapunov_linear",
-        "impctl.roa.maps",
-        "impctl.roa.supervisor",
-        "impctl.runners.sweeps",
-        "impctl.swingup.adapt",
-        "impctl.swingup.handover",
-        "impctl.swingup.identify",
-    )
-}
+UNTYPED_ROBOT_MODULES: dict[str, str] = {}
 
 
 def _is_any(annotation: ast.expr | None) -> bool:

@@ -37,7 +37,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import partial
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -46,6 +46,9 @@ from impctl.errors import HandoverError
 from impctl.hybrid import Guard, Reset
 from impctl.linear import LinearStateFeedback, linearize, lyapunov_matrix
 from impctl.roa.level_set import ellipsoid_states, rollout_converges, vdot_check
+
+if TYPE_CHECKING:
+    from impctl.robot.model import Robot
 
 __all__ = [
     "UprightRoa",
@@ -87,7 +90,9 @@ class UprightRoa:
         return self.enter_fraction * self.level
 
 
-def _vdot(robot: Any, fb: LinearStateFeedback, P: FloatArray, x: FloatArray, limit: float) -> float:
+def _vdot(
+    robot: Robot, fb: LinearStateFeedback, P: FloatArray, x: FloatArray, limit: float
+) -> float:
     n = robot.nv
     q, v = fb.q_eq + x[:n], x[n:]
     tau = np.clip(fb(0.0, q, v), -limit, limit)
@@ -96,7 +101,7 @@ def _vdot(robot: Any, fb: LinearStateFeedback, P: FloatArray, x: FloatArray, lim
 
 
 def verified_level(
-    robot: Any,
+    robot: Robot,
     feedback: LinearStateFeedback,
     P: FloatArray,
     *,
@@ -171,7 +176,7 @@ def verified_level(
 
 
 def simulated_level(
-    robot: Any,
+    robot: Robot,
     feedback: LinearStateFeedback,
     P: FloatArray,
     *,
@@ -242,7 +247,7 @@ _LEVELS: dict[tuple[Any, ...], float] = {}  # verified levels already computed i
 
 
 def upright_roa(
-    robot: Any,
+    robot: Robot,
     feedback: LinearStateFeedback,
     *,
     torque_limit: float = math.inf,
@@ -315,7 +320,7 @@ class RoaHandover:
         roa: UprightRoa,
         regulate_from: int,
         *,
-        robot: Any = None,
+        robot: Robot | None = None,
         rollout: bool = True,
         rollout_horizon: float = 3.0,
         probe_factor: float = 10.0,
@@ -441,7 +446,7 @@ class RoaHandover:
         """
         if self.roa.V(q, v) <= self.roa.level:
             return True
-        if not self.rollout:
+        if not self.rollout or self.robot is None:  # a rollout needs the robot
             return False
         fb = self.roa.feedback
         return rollout_converges(
