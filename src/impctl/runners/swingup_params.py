@@ -196,6 +196,9 @@ def _declared() -> dict[str, tuple[Param, ...]]:
         doc="energy band of the rest-to-rest maneuvers (Sec. 3.3.2)",
     )
 
+    def v_first(**kw: Any) -> Param:  # the active velocity after the first impulse
+        return Param("v_first", "float", unit="rad/s", lo=-100.0, hi=100.0, **kw)
+
     def alpha(section: str) -> Param:
         doc = f"half-width of the rest-to-rest range (Sec. {section})"
         return Param("alpha", "float", unit="rad", **pos, hi=1.5, required=True, doc=doc)
@@ -334,15 +337,7 @@ def _declared() -> dict[str, tuple[Param, ...]]:
                 doc="stroke = 'deficit': half-width of the range the maneuvers may use "
                 "(default alpha_deg)",
             ),
-            Param(
-                "v_first",
-                "float",
-                unit="rad/s",
-                lo=-100.0,
-                hi=100.0,
-                required=True,
-                doc="elbow velocity after the first impulse (Sec. 3.3.3.2)",
-            ),
+            v_first(required=True, doc="elbow velocity after the first impulse (Sec. 3.3.3.2)"),
             Param(
                 "pumping_torque",
                 "str",
@@ -370,15 +365,7 @@ def _declared() -> dict[str, tuple[Param, ...]]:
                 doc="at rest within 0.05 rad of hanging (where the law gives τ = 0), first an "
                 "impulse to v_a = v_first ('slow'), or the law as printed ('none')",
             ),
-            Param(
-                "v_first",
-                "float",
-                unit="rad/s",
-                lo=-100.0,
-                hi=100.0,
-                default=3.0,
-                doc="first_kick = 'slow': active velocity after the kick",
-            ),
+            v_first(default=3.0, doc="first_kick = 'slow': active velocity after the kick"),
         ),
     }
 
