@@ -141,7 +141,9 @@ def robustness_run(
         RobustnessError: Unknown scenario or bad option.
     """
     from impctl.loop import run_loop
+    from impctl.runners.params import ParamValues, declaration_for
     from impctl.runners.policy import policy
+    from impctl.runners.scenario import load_scenario
 
     if scenario not in CASES:
         raise RobustnessError(f"unknown case {scenario!r}; cases are: {', '.join(CASES)}")
@@ -163,8 +165,9 @@ def robustness_run(
         **extra,
     )
     params = pol.params
-    t0 = float(params.get("t0", 0.0))
-    t_stop = float(params["t_end"]) if t_end is None else float(t_end)
+    pv = ParamValues(params, declaration_for(load_scenario(scenario).runner) or ())
+    t0 = pv.number("t0")
+    t_stop = pv.number("t_end") if t_end is None else float(t_end)
     with tempfile.TemporaryDirectory(prefix="impctl-robust-") as tmp:
         plant = _plant(pol.robot, rng, Path(tmp), rel)
     ok_since: list[float | None] = [None]
