@@ -26,9 +26,7 @@ HARD_LIMIT = 600
 #: Modules still over HARD_LIMIT, with their length when the budget was set: each may only
 #: shrink (a longer module fails, one at or under HARD_LIMIT must leave the list). They are
 #: the remaining debts of their owners' work, not exceptions to the budget.
-SIZE_DEBTS = {
-    "impctl.runners.swingup": 1020,
-}
+SIZE_DEBTS: dict[str, int] = {}
 #: Modules allowed over SIZE_LIMIT (and within HARD_LIMIT) lines, each with the reason, read in
 #: review; each also states it at the top of its docstring ("Over 400 lines: ..."). The list
 #: may only shrink: a module listed here that is no longer over SIZE_LIMIT must leave it.
@@ -46,7 +44,6 @@ BIG_MODULES = {
     "impctl.roa.supervisor": ("the supervisor's impulse search and its options are one unit"),
     "impctl.runners.scenario": ("the scenario file format is one schema and its validation"),
     "impctl.runners.sweeps": ("the sweep runners share their grid and cap handling"),
-    "impctl.runners.swingup": ("the Chapter 2-3 scenario runners share their set-up helpers"),
     "impctl.swingup.rest_to_rest": (
         "the rest-to-rest stage: the seed's and the deficit stroke rule share one hold/brake "
         "state machine"
@@ -408,7 +405,7 @@ def test_the_size_check_fails_on_planted_modules():
 
 #: The length of BIG_MODULES when the budget was set: the list may only shrink (lower this
 #: number with it; raising it is a decision for review, not a way around the check).
-BIG_MODULES_MAX = 18
+BIG_MODULES_MAX = 17
 
 
 def test_module_sizes():
@@ -691,12 +688,7 @@ def test_robot_parameters_are_annotated():
 # ------------------------------------------------------------------ one angle wrap
 #: Hand-written angle wraps, ``(x + π) % (2π) − π`` or ``np.mod(x, 2π)``, allowed outside
 #: :mod:`impctl.angles`, with the reason; each fails as stale once the module has none.
-ANGLE_WRAP_EXCEPTIONS = {
-    "impctl.gait.solve": "the swing links kept near π, in [0, 2π) (not the [−π, π) wrap)",
-    "impctl.swingup.adapt": "the swing-up work moves it to impctl.angles.wrap_angle",
-    "impctl.swingup.staged": "the swing-up work moves it to impctl.angles.wrap_angle",
-    "impctl.swingup.xin_kaneda": "the swing-up work moves it to impctl.angles.wrap_angle",
-}
+ANGLE_WRAP_EXCEPTIONS: dict[str, str] = {}
 _WRAP = re.compile(
     r"%\s*\(?\s*2(\.0)?\s*\*\s*(np|math)\.pi|%\s*(math\.tau|_?TWO_PI)"
     r"|np\.(mod|remainder|fmod)\([^)]*(2(\.0)?\s*\*\s*(np|math)\.pi|math\.tau)"
@@ -747,10 +739,7 @@ def test_angles_are_wrapped_in_one_place():
 # ------------------------------------------------------------------ one default per parameter
 #: Runner modules that still read parameters as ``params.get(key, literal)`` (a default stated
 #: beside its declaration), with the reason; each fails as stale once it has none.
-PARAM_DEFAULT_DEBTS = {
-    "impctl.runners.swingup": "the swing-up work moves it to ParamValues",
-    "impctl.runners.sweeps": "the swing-up work moves it to ParamValues",
-}
+PARAM_DEFAULT_DEBTS: dict[str, str] = {}
 
 
 def _literal_defaults(source: str) -> list[str]:
@@ -791,12 +780,31 @@ def _declares_params(path: Path) -> bool:
     )
 
 
+def _reads_param_values(path: Path) -> bool:
+    """Whether a module reads parameters through :class:`ParamValues` (imports it)."""
+    return any(
+        isinstance(n, ast.ImportFrom) and any(a.name == "ParamValues" for a in n.names)
+        for n in ast.walk(ast.parse(path.read_text(encoding="utf-8")))
+    )
+
+
 def test_runners_read_each_default_from_its_declaration():
     runners = [
         m for m in MODULES if m.startswith("impctl.runners.") and m != "impctl.runners.params"
     ]
-    reading = [m for m in runners if _declares_params(MODULES[m][0]) or m.endswith("roa_map")]
-    assert {"impctl.runners.roa", "impctl.runners.safe_fall", "impctl.runners.iot"} <= set(reading)
+    reading = [
+        m
+        for m in runners
+        if _declares_params(MODULES[m][0])
+        or _reads_param_values(MODULES[m][0])
+        or m.endswith("roa_map")
+    ]
+    assert {
+        "impctl.runners.roa",
+        "impctl.runners.safe_fall",
+        "impctl.runners.iot",
+        "impctl.runners.swingup_build",
+    } <= set(reading)
     found = {
         m: hits
         for m in reading
