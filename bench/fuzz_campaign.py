@@ -1008,9 +1008,14 @@ def fault_one(rng: random.Random, kind: str, tmp: Path) -> dict:
         try:
             _, err = proc.communicate(timeout=30)
         except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            _, err = proc.communicate()
+            os.kill(proc.pid, signal.SIGABRT)  # faulthandler dumps every thread's stack
+            try:
+                _, err = proc.communicate(timeout=5)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                _, err = proc.communicate()
             rec["over_bound"] = True
+            rec["stacks"] = err[-6000:]
         rec["seconds_to_exit"] = round(time.monotonic() - t0, 2)
         rec["code"] = proc.returncode
         rec["fatal"] = "Fatal Python error" in err or proc.returncode == -signal.SIGSEGV

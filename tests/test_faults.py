@@ -313,3 +313,30 @@ def test_a_ctrl_c_while_the_interpreter_finalises_keeps_the_commands_status(
     )
     assert proc.returncode == 0, (proc.returncode, proc.stderr[-2000:])
     assert "Traceback" not in proc.stderr
+
+
+def _sleep_long(x: float, payload: bytes = b"") -> float:
+    time.sleep(x)
+    return x
+
+
+def test_a_terminated_pool_leaves_no_thread_for_the_interpreter_to_wait_on() -> None:
+    """After ``terminate`` (what an interrupted run does) the pool's manager thread has ended
+    and its wake-up pipe is closed, so the interpreter's exit hook neither waits on the thread
+    nor writes to a pipe being closed. A property of the end state: the two races behind it
+    (a hang and an ``OSError: Bad file descriptor`` at exit, each seen once in about 60
+    random Ctrl-Cs) depend on timing and are exercised by the fault campaign, not here."""
+    from impctl._parallel import process_pool
+
+    pool = process_pool(2)
+    # more tasks than workers, each bigger than a pipe's buffer: the thread feeding the queue
+    # is blocked writing the next one while the workers sleep
+    futures = [pool.submit(_sleep_long, 30.0, bytes(8 << 20)) for _ in range(6)]
+    time.sleep(1.0)
+    manager, wakeup = pool._executor_manager_thread, pool._executor_manager_thread_wakeup
+    t0 = time.monotonic()
+    pool.terminate()
+    assert time.monotonic() - t0 < 4.0
+    assert not manager.is_alive()
+    assert wakeup._closed
+    assert all(f.done() for f in futures)

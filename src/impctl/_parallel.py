@@ -118,8 +118,21 @@ class WatchedPool(ProcessPoolExecutor):
     grace = 1.0  # [s] from SIGTERM to SIGKILL
 
     def terminate(self) -> None:
-        """Cancel what has not started and end every worker process now."""
+        """Cancel what has not started and end every worker process now.
+
+        Two races of the standard pool's shutdown are closed here (seen under Ctrl-C at random
+        moments): the thread feeding the task queue can be blocked writing to workers that are
+        being killed, and then the pool's manager thread waits for it forever (the interpreter,
+        which joins that thread at exit, hangs); and the interpreter's exit hook wakes the
+        manager through a pipe the manager may be closing at that moment (``OSError: Bad file
+        descriptor`` printed at exit). So the feeder is not waited for, and the manager thread
+        is given ``grace`` seconds to finish before this returns.
+        """
         procs = list((getattr(self, "_processes", None) or {}).values())
+        manager = getattr(self, "_executor_manager_thread", None)  # shutdown() drops these
+        call_queue = getattr(self, "_call_queue", None)
+        if call_queue is not None:
+            call_queue.cancel_join_thread()  # its feeder may be stuck on a killed worker
         self.shutdown(wait=False, cancel_futures=True)
         for p in procs:
             with contextlib.suppress(Exception):
@@ -131,6 +144,8 @@ class WatchedPool(ProcessPoolExecutor):
                 if p.is_alive():
                     p.kill()
                     p.join(1.0)
+        if manager is not None:
+            manager.join(self.grace)
 
     def __exit__(self, exc_type, exc_val, exc_tb):  # type: ignore[no-untyped-def]
         if exc_type is not None:
