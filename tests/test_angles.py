@@ -8,7 +8,7 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from impctl.angles import wrap_angle, wrap_angle_positive
+from impctl.angles import unwrap_near, wrap_angle, wrap_angle_positive
 
 angles = st.floats(min_value=-1e4, max_value=1e4, allow_nan=False, allow_infinity=False)
 
@@ -74,3 +74,23 @@ def test_the_ends_of_the_positive_interval():
     assert math.isclose(w[2], 2 * math.pi - 0.5, abs_tol=1e-12)
     assert w[3] == math.pi and w[4] == math.pi  # π stays: near π the wrap does not cut
     assert math.isclose(w[5], 0.25, abs_tol=1e-12)
+
+
+@given(
+    st.floats(-1e3, 1e3, allow_nan=False),
+    st.floats(-1e3, 1e3, allow_nan=False),
+)
+def test_unwrap_near_moves_by_whole_turns_to_within_half_a_turn(x, ref):
+    u = float(unwrap_near(x, ref))
+    turns = (u - x) / (2 * math.pi)
+    assert abs(turns - round(turns)) < 1e-9  # a whole number of turns
+    assert abs(u - ref) <= math.pi * (1 + 1e-12)
+
+
+def test_unwrap_near_makes_a_wrapped_sensor_continuous():
+    true = np.linspace(0.0, 20.0, 400)  # several turns
+    sensed = wrap_angle(true)
+    out = [float(sensed[0])]
+    for s in sensed[1:]:
+        out.append(float(unwrap_near(s, out[-1])))
+    assert np.allclose(out, true, atol=1e-9)

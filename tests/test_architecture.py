@@ -692,6 +692,7 @@ ANGLE_WRAP_EXCEPTIONS: dict[str, str] = {}
 _WRAP = re.compile(
     r"%\s*\(?\s*2(\.0)?\s*\*\s*(np|math)\.pi|%\s*(math\.tau|_?TWO_PI)"
     r"|np\.(mod|remainder|fmod)\([^)]*(2(\.0)?\s*\*\s*(np|math)\.pi|math\.tau)"
+    r"|(2(\.0)?\s*\*\s*(np|math)\.pi|math\.tau|_?TWO_PI)\s*\*\s*(np\.)?round\("
 )
 
 
@@ -719,8 +720,9 @@ def test_the_angle_wrap_check_fails_on_planted_wraps():
         "g = wrap_angle(x)  # not (x + np.pi) % (2 * np.pi)\n"
         '"""(x + np.pi) % (2 * np.pi) in a docstring"""\n'
         "h = np.mod(t - t0, delta)\n"
+        "q = q - 2 * np.pi * np.round((q - p) / (2 * np.pi))\n"
     )
-    assert _angle_wraps(planted) == [1, 2, 3]
+    assert _angle_wraps(planted) == [1, 2, 3, 7]
 
 
 def test_angles_are_wrapped_in_one_place():

@@ -3,7 +3,8 @@
 Every difference of angles in impctl (a fall direction's miss ψ_E − ψ*, a state error from an
 equilibrium, the gait's condition residuals) is wrapped here, so all of them share one
 interval. An angle that must stay near π rather than near 0 (the swing links of the biped
-after a leg interchange) is wrapped to [0, 2π) by :func:`wrap_angle_positive`.
+after a leg interchange) is wrapped to [0, 2π) by :func:`wrap_angle_positive`; a sampled
+angle is unwrapped next to the previous sample by :func:`unwrap_near`.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from typing import overload
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["wrap_angle", "wrap_angle_positive"]
+__all__ = ["wrap_angle", "wrap_angle_positive", "unwrap_near"]
 
 FloatArray = NDArray[np.float64]
 
@@ -65,3 +66,22 @@ def wrap_angle_positive(x: ArrayLike) -> FloatArray:
     """
     w = np.mod(np.asarray(x, dtype=float), _TWO_PI)
     return np.asarray(np.where(w < _TWO_PI, w, 0.0), dtype=np.float64)
+
+
+def unwrap_near(x: ArrayLike, reference: ArrayLike) -> FloatArray:
+    """Move each angle by the multiple of 2π that brings it nearest ``reference``.
+
+    ``x − 2π·round((x − reference) / 2π)``: the result lies in [reference − π, reference + π]
+    (a difference of exactly ±π, a tie, rounds to the even multiple). This is how a sampled
+    revolute coordinate is made continuous between samples (a sensor that reports angles in
+    [−π, π) jumps by 2π when the link passes ±π).
+
+    Args:
+        x: Angles [rad].
+        reference: The angles to stay near (e.g. the previous sample), broadcast against ``x``.
+
+    Returns:
+        An array of the broadcast shape.
+    """
+    a = np.asarray(x, dtype=float)
+    return np.asarray(a - _TWO_PI * np.round((a - np.asarray(reference, float)) / _TWO_PI))

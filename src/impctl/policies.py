@@ -50,6 +50,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from impctl.angles import unwrap_near
 from impctl.errors import PolicyError, StateError, UnknownOptionError
 from impctl.events import crossed
 from impctl.hybrid import (
@@ -345,7 +346,7 @@ class Policy:
         q, v = arr[: self.robot.nq] + self._offset, arr[self.robot.nq :].copy()
         if self.unwrap_angles and self._q_prev is not None and self._angles.size:
             i = self._angles
-            q[i] = q[i] - 2 * np.pi * np.round((q[i] - self._q_prev[i]) / (2 * np.pi))
+            q[i] = unwrap_near(q[i], self._q_prev[i])
         self._q_prev = q
         return q, v
 
