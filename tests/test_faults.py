@@ -340,3 +340,31 @@ def test_a_terminated_pool_leaves_no_thread_for_the_interpreter_to_wait_on() -> 
     assert not manager.is_alive()
     assert wakeup._closed
     assert all(f.done() for f in futures)
+
+
+def _half_a_result() -> None:
+    """In a pool worker: write the start of a result message, then hang (a worker killed
+    while it sends its result)."""
+    import struct
+
+    frame = sys._getframe()
+    while frame is not None and "result_queue" not in frame.f_locals:
+        frame = frame.f_back
+    assert frame is not None, "not in a process-pool worker"
+    writer = frame.f_locals["result_queue"]._writer
+    writer._send(struct.pack("!i", 1000) + b"x" * 10)  # a length of 1000, then 10 bytes
+    time.sleep(60.0)
+
+
+def test_a_worker_killed_while_it_sends_its_result_does_not_hang_the_pool() -> None:
+    """The manager thread is reading a half-written result when ``terminate`` kills the
+    worker: it must not wait for the rest forever (the interpreter joins it at exit)."""
+    from impctl._parallel import process_pool
+
+    pool = process_pool(1)
+    future = pool.submit(_half_a_result)
+    manager = pool._executor_manager_thread
+    time.sleep(1.0)  # the half message is in the pipe, the manager is reading it
+    pool.terminate()
+    assert not manager.is_alive(), "the pool's manager thread still waits for the result"
+    assert future.done()

@@ -120,17 +120,20 @@ class WatchedPool(ProcessPoolExecutor):
     def terminate(self) -> None:
         """Cancel what has not started and end every worker process now.
 
-        Two races of the standard pool's shutdown are closed here (seen under Ctrl-C at random
-        moments): the thread feeding the task queue can be blocked writing to workers that are
-        being killed, and then the pool's manager thread waits for it forever (the interpreter,
-        which joins that thread at exit, hangs); and the interpreter's exit hook wakes the
-        manager through a pipe the manager may be closing at that moment (``OSError: Bad file
-        descriptor`` printed at exit). So the feeder is not waited for, and the manager thread
-        is given ``grace`` seconds to finish before this returns.
+        Races of the standard pool's shutdown are closed here (seen under Ctrl-C at random
+        moments). A worker killed while it writes a result leaves half a message in the result
+        pipe, and the pool's manager thread waits for the rest forever (the interpreter, which
+        joins that thread at exit, hangs): this process's copy of the pipe's write end is closed
+        once the workers are gone, so the read ends. The thread feeding the task queue may be
+        blocked writing to killed workers: it is not waited for. And the interpreter's exit
+        hook wakes the manager through a pipe the manager may be closing at that moment
+        (``OSError: Bad file descriptor`` printed at exit): the manager is given ``grace``
+        seconds to finish before this returns.
         """
         procs = list((getattr(self, "_processes", None) or {}).values())
         manager = getattr(self, "_executor_manager_thread", None)  # shutdown() drops these
         call_queue = getattr(self, "_call_queue", None)
+        result_queue = getattr(self, "_result_queue", None)
         if call_queue is not None:
             call_queue.cancel_join_thread()  # its feeder may be stuck on a killed worker
         self.shutdown(wait=False, cancel_futures=True)
@@ -144,6 +147,9 @@ class WatchedPool(ProcessPoolExecutor):
                 if p.is_alive():
                     p.kill()
                     p.join(1.0)
+        if result_queue is not None and not any(p.is_alive() for p in procs):
+            with contextlib.suppress(Exception):
+                result_queue._writer.close()  # a half-written result now reads as an end
         if manager is not None:
             manager.join(self.grace)
 
