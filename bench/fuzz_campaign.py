@@ -578,8 +578,11 @@ def out_path(rng: random.Random, d: Path, suffix: str) -> str:
 
 
 # ------------------------------------------------------------------ command lines
-def argv_for(rng: random.Random, tmp: Path, base_lib: bytes) -> tuple[str, list[str]]:
-    """(family, argv) of one invocation; ``tmp`` is its scratch folder."""
+def argv_for(
+    rng: random.Random, tmp: Path, base_lib: bytes, families: list[str] | None = None
+) -> tuple[str, list[str]]:
+    """(family, argv) of one invocation; ``tmp`` is its scratch folder; ``families``
+    restricts the draw (default: every family)."""
     fam = rng.choice(
         [
             "robots",
@@ -599,7 +602,10 @@ def argv_for(rng: random.Random, tmp: Path, base_lib: bytes) -> tuple[str, list[
             "iot-search",
             "robot-init",
             "robustness",
+            "sf-floor",
         ]
+        if families is None
+        else families
     )
     o = tmp / "o"
     if fam == "robots":
@@ -713,6 +719,39 @@ def argv_for(rng: random.Random, tmp: Path, base_lib: bytes) -> tuple[str, list[
         for flag, suf in (("--json", ".json"), ("--animate", ".html")):
             if rng.random() < 0.3:
                 argv += [flag, out_path(rng, o, suf)]
+        return fam, argv
+    if fam == "sf-floor":
+        robot = rng.choice(["humanoid7_foot", "humanoid7", str(hostile_urdf(rng, tmp / "r"))])
+        action = rng.choice(["plan", "run", "validate"])
+        argv = ["safe-fall", "floor", action, robot]
+        if rng.random() < 0.5:
+            argv += ["--friction", num(rng, ["0.8", "0.5"], 0.6)]
+        if rng.random() < 0.3:
+            argv += ["--state", str(hostile_state(rng, tmp / "st"))]
+        if action == "plan":  # a valid build is tiny: one state, a short CEM
+            argv += ["--out", out_path(rng, o, ".npz"), "--states", num(rng, ["1"], 0.4)]
+            argv += ["--population", num(rng, ["4"], 0.4), "--iterations", num(rng, ["1"], 0.4)]
+            argv += ["--knots", num(rng, ["2"], 0.4)]
+        else:
+            lib = rng.random()
+            if lib < 0.6:
+                argv += ["--library", str(hostile_library(rng, tmp / "l", _base_floor_library()))]
+            elif lib < 0.8:  # a library of the other planner
+                argv += ["--library", str(hostile_library(rng, tmp / "l", base_lib))]
+            if action == "run":
+                argv += ["--change", num(rng, ["0.5", "-0.5"], 0.5)]
+                argv += ["--budget", num(rng, ["32"], 0.4)]
+                if rng.random() < 0.3:
+                    argv += ["--no-refine"]
+                for flag, suf in (("--json", ".json"), ("--plot", ".png"), ("--animate", ".html")):
+                    if rng.random() < 0.25:
+                        argv += [flag, out_path(rng, o, suf)]
+            else:
+                argv += ["--falls", num(rng, ["1"], 0.5)]
+                if rng.random() < 0.3:
+                    argv += ["--json", out_path(rng, o, ".json")]
+        if rng.random() < 0.2:
+            argv += ["--rng-seed", num(rng, ["0"], 0.6)]
         return fam, argv
     if fam == "sf-ocp":
         argv = ["safe-fall", "ocp", rng.choice(["humanoid7", "nope"]), "--change", num(rng)]
@@ -1063,6 +1102,26 @@ def _base_library(root: Path) -> bytes:
     return p.read_bytes()
 
 
+_BASE_FLOOR: dict[str, bytes] = {}
+
+
+def _base_floor_library() -> bytes:
+    """A real (tiny) floor library's bytes, built on first use in the campaign's root."""
+    if "lib" not in _BASE_FLOOR:
+        p = Path(os.environ["XDG_CACHE_HOME"]).parent / "base_floor.npz"
+        argv = ["safe-fall", "floor", "plan", "humanoid7_foot", "--states", "1"]
+        argv += ["--population", "4", "--iterations", "1", "--knots", "2", "--out", str(p)]
+        code = subprocess.call(
+            [sys.executable, "-m", "impctl", *argv],
+            env=dict(os.environ, PYTHONPATH=str(SRC)),
+            stdout=subprocess.DEVNULL,
+        )
+        if code != 0:
+            raise SystemExit(f"cannot build the base floor library (exit {code})")
+        _BASE_FLOOR["lib"] = p.read_bytes()
+    return _BASE_FLOOR["lib"]
+
+
 def _preload() -> None:
     """Import every impctl module (and what they import) once, so a forked run starts warm."""
     import importlib
@@ -1084,6 +1143,11 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=500, help="in-process invocations")
     ap.add_argument("--faults", type=int, default=0, help="fault runs (real processes)")
+    ap.add_argument(
+        "--family",
+        action="append",
+        help="draw only from this family of invocations (repeatable; e.g. sf-floor)",
+    )
     ap.add_argument("--bound", type=float, default=60.0, help="time bound per invocation [s]")
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument(
@@ -1110,7 +1174,7 @@ def main() -> int:
             case = root / f"case{i % 2}"
             shutil.rmtree(case, ignore_errors=True)
             case.mkdir()
-            fam, argv = argv_for(rng, case, base)
+            fam, argv = argv_for(rng, case, base, args.family)
             rec = run_one(argv, case, bound_for(argv, args.bound))
             rec["family"] = fam
             key = "over-bound" if rec["over_bound"] else str(rec["code"])
