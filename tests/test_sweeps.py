@@ -136,6 +136,25 @@ def test_peak_torque_sweep_one_scenario():
     assert len(table.splitlines()) == len(rows) + 2
 
 
+def test_the_cap_table_shows_a_run_that_never_swung_up_as_no_time():
+    """A run that never swings up has no swing-up time (NaN in the row): the table says so
+    with a dash, as for a missing value, not with the word "nan"."""
+    row = {
+        "scenario": "pendubot_p2_swingup",
+        "mode": "saturated",
+        "factor": 5.0,
+        "cap_Nm": 15.3,
+        "swingup_time_s": math.nan,
+        "stabilized": False,
+        "max_impulse_peak_torque_Nm": 4.5,
+        "max_continuous_torque_Nm": math.nan,
+        "n_impulse_timeouts": 2,
+    }
+    line = format_cap_table([row]).splitlines()[-1]
+    assert "nan" not in line.lower()
+    assert line.split("|")[4].strip() == "—" and "False" in line
+
+
 def test_tuning_includes_seed_point():
     res = tune_impulsive_pumping(1, rng_seed=0, workers=1, n_refine=0)
     assert len(res["trials"]) == 2

@@ -295,10 +295,8 @@ def format_cap_table(rows: Sequence[Mapping[str, Any]]) -> str:
     ]
 
     def f(x: Any, fmt: str = "{:.3f}") -> str:
-        if x is None:
+        if x is None or (isinstance(x, float) and math.isnan(x)):  # e.g. never swung up
             return "—"
-        if isinstance(x, float) and math.isnan(x):
-            return "nan"
         if isinstance(x, float) and math.isinf(x):
             return "∞"
         return fmt.format(x) if isinstance(x, (int, float)) else str(x)
