@@ -475,11 +475,20 @@ def _forge(rng: random.Random, base: bytes, kind: str) -> bytes:
     members = {i.filename: z.read(i) for i in z.infolist()}
     arrays = {n[:-4]: np.load(io.BytesIO(b)) for n, b in members.items() if n != "meta.npy"}
     meta = json.loads(np.load(io.BytesIO(members["meta.npy"])).tobytes())
+    floor = meta.get("format") == "impctl-floor-library-1"
+    if floor:  # the floor planner's library: its own members and hash
+        from impctl.safe_fall.floor.floor_library import _digest as digest  # noqa: F811
     if kind == "forge":
         what = rng.choice(["huge", "nan-meta", "deep-meta", "shape", "index", "planes", "sizes"])
         if what == "huge":
-            arrays["qB"] = arrays["qB"].copy()
-            arrays["qB"][0, 0] = rng.choice([1e300, 1e200, -1e308])
+            name = rng.choice(sorted(arrays)) if floor else "qB"
+            arrays[name] = np.array(arrays[name], dtype=float)
+            arrays[name].flat[0] = rng.choice([1e300, 1e200, -1e308])
+        elif floor and what in ("index", "planes", "shape", "sizes"):
+            meta[rng.choice(["states", "knots", "rollouts", "timestep"])] = rng.choice(
+                [10**30, -1, 1.5, True, 1e-300, "x"]
+            )
+            meta["sha256"] = digest(arrays, meta)
         elif what == "index":
             arrays["index"] = arrays["index"].copy()
             arrays["index"][0] = rng.choice([-1, 2**62])

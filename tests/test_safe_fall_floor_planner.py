@@ -181,8 +181,76 @@ def test_floor_cli_bad_input_is_one_line_exit_2(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no <collision> geometry" in err[0]
     path = tmp_path / "lib.npz"
-    write_floor_library(path, _synthetic_library())
+    synthetic = _synthetic_library()  # states of humanoid7_foot's size, labelled as its
+    write_floor_library(path, FloorLibrary(synthetic.arrays, {"robot": "humanoid7_foot"}))
     args = ["safe-fall", "floor", "run", "humanoid7_foot", "--change", "60", "--library", str(path)]
     assert main(args) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "outside the floor library's measured range [-10.00, 25.00]" in err[0]
+
+
+def _rewrite(path, arrays, meta_text: str, *, encrypt: bool = False) -> None:
+    """Write a floor library's members as given (a forger who recomputes nothing)."""
+    import io
+    import zipfile
+
+    members = {f"{k}.npy": v for k, v in arrays.items()}
+    members["meta.npy"] = np.frombuffer(meta_text.encode(), np.uint8)
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
+        for name, a in members.items():
+            b = io.BytesIO()
+            np.save(b, a)
+            z.writestr(name, b.getvalue())
+    path.write_bytes(buf.getvalue())
+    if encrypt:
+        from test_hostile_inputs import _encrypted_flag
+
+        _encrypted_flag(path)
+
+
+def test_hostile_floor_libraries_are_refused_in_one_line(tmp_path):
+    """Files a forger makes: encrypted members, metadata nested 50,000 deep or with NaN,
+    numbers of 1e300 under a recomputed hash, arrays that do not fit together."""
+    import json
+
+    from impctl.safe_fall.floor.floor_library import _digest
+
+    lib = _synthetic_library()
+    meta = dict(lib.meta, format="impctl-floor-library-1")
+    path = tmp_path / "f.npz"
+
+    def signed(arrays, m):
+        m = dict(m)
+        m["sha256"] = _digest(arrays, m)
+        return json.dumps(m)
+
+    cases = {
+        "encrypted": (lib.arrays, signed(lib.arrays, meta), True),
+        "deep": (lib.arrays, '{"x": ' + "[" * 50_000 + "]" * 50_000 + "}", False),
+        "nan": (lib.arrays, signed(lib.arrays, meta)[:-1] + ', "x": NaN}', False),
+        "huge": (
+            (a := dict(lib.arrays, u_plus=np.full_like(lib.arrays["u_plus"], 1e300))),
+            signed(a, meta),
+            False,
+        ),
+        "shapes": (
+            (b := dict(lib.arrays, torque_scale=np.ones((2, 7)))),
+            signed(b, meta),
+            False,
+        ),
+    }
+    for name, (arrays, text, encrypt) in cases.items():
+        _rewrite(path, arrays, text, encrypt=encrypt)
+        with pytest.raises(LibraryError) as info:
+            read_floor_library(path)
+        assert "\n" not in str(info.value), name
+
+
+def test_a_floor_library_of_another_robot_is_refused(tmp_path, capsys):
+    path = tmp_path / "lib.npz"
+    write_floor_library(path, _synthetic_library())  # robot "synthetic"
+    args = ["safe-fall", "floor", "run", "humanoid7_foot", "--change", "1", "--library", str(path)]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "built for 'synthetic'" in err[0], err

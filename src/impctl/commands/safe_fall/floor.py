@@ -150,6 +150,24 @@ def _plan(args: Any) -> int:
     return 0
 
 
+def _check_fits(lib: Any, robot_name: str, nq: int, nv: int) -> None:
+    """Refuse a floor library built for another robot (its name or its state's size).
+
+    Raises:
+        LibraryError: The library's robot or state dimensions are not this robot's.
+    """
+    from impctl.errors import LibraryError
+
+    built = lib.meta.get("robot")
+    q, v = lib.arrays["q"], lib.arrays["v"]
+    if built != robot_name or q.shape[1] != nq or v.shape[1] != nv:
+        raise LibraryError(
+            f"the floor library was built for {built!r} (states of {q.shape[1]} + {v.shape[1]}), "
+            f"not for {robot_name!r} ({nq} + {nv}): build one with 'safe-fall floor plan "
+            f"{robot_name}'"
+        )
+
+
 def _run(args: Any) -> int:
     robot, cm, q0, v0 = _model(args)
     from impctl.safe_fall.floor.cem import cem_search
@@ -166,6 +184,7 @@ def _run(args: Any) -> int:
     t0 = time.perf_counter()
     if args.library is not None:
         lib = read_floor_library(args.library)
+        _check_fits(lib, robot.name, len(q0), len(v0))
         fr = FloorRollouts(cm, q0, v0, knots=int(lib.arrays["u_plus"].shape[2]))
         dec = lib.decide(q0, v0, args.change)
         info.update(
@@ -237,6 +256,7 @@ def _validate(args: Any) -> int:
     from impctl.safe_fall.floor.robustness import evaluate_floor_library
 
     lib = read_floor_library(args.library)
+    _check_fits(lib, robot.name, len(q0), len(v0))
     ev = evaluate_floor_library(
         lib, cm, q0, v0, falls=args.falls, refine=not args.no_refine, rng_seed=args.rng_seed
     )

@@ -21,10 +21,8 @@ batch, the answers of the nearest states that serve the request, keeps the best 
 the zero of its landing error along that family's scale in a few more batches (its time and
 rollouts are reported).
 
-The file (:func:`write_floor_library`, :func:`read_floor_library`) is an ``.npz`` read as
-distrustfully as Step A's (:mod:`~impctl.safe_fall.library.libfile`): exactly the expected
-members, sizes from the headers checked against a cap before reading, no pickle, a SHA-256 of
-metadata and arrays, finite values, the robot's name and friction in the metadata.
+The file (:func:`write_floor_library`, :func:`read_floor_library`): an ``.npz`` read as
+distrustfully as Step A's (:mod:`~impctl.safe_fall.library.archive`), with a SHA-256.
 """
 
 from __future__ import annotations
@@ -33,7 +31,6 @@ import hashlib
 import json
 import math
 import time
-import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -73,6 +70,11 @@ VELOCITY_WEIGHT = 0.1
 #: Members of a floor library file.
 MEMBERS = ("q", "v", "u_plus", "u_minus", "scales", "change", "feasible", "psi_default",
            "t_default", "psi_reference", "torque_scale")  # fmt: skip
+#: The arrays' dimensions: n states, S scales, na active joints, K knots.
+SHAPES = {"q": ("n", "nq"), "v": ("n", "nv"), "u_plus": ("n", "na", "K"),
+          "u_minus": ("n", "na", "K"), "scales": ("S",), "change": ("n", "S"),
+          "feasible": ("n", "S"), "psi_default": ("n",), "t_default": ("n",),
+          "psi_reference": ("n",), "torque_scale": ("n", "na")}  # fmt: skip
 #: Largest uncompressed floor library accepted [bytes].
 MAX_BYTES = 1 << 28
 
@@ -356,39 +358,41 @@ def _digest(arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> str:
 
 def write_floor_library(path: Path, lib: FloorLibrary) -> None:
     """Write a floor library file atomically (arrays, metadata with its SHA-256)."""
+    from impctl._io import atomic_write
+
     meta = dict(lib.meta, format="impctl-floor-library-1")
     meta["sha256"] = _digest(lib.arrays, meta)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as fh:
-        np.savez_compressed(fh, meta=np.frombuffer(json.dumps(meta).encode(), np.uint8),
-                            **{k: np.asarray(lib.arrays[k], "<f8") for k in MEMBERS})  # type: ignore[arg-type]  # fmt: skip
-    tmp.replace(path)
+
+    def write(tmp: Path) -> None:
+        with open(tmp, "wb") as fh:
+            np.savez_compressed(fh, meta=np.frombuffer(json.dumps(meta).encode(), np.uint8),
+                                **{k: np.asarray(lib.arrays[k], "<f8") for k in MEMBERS})  # type: ignore[arg-type]  # fmt: skip
+
+    atomic_write(path, write, "--out")  # no temporary left, even on Ctrl-C
 
 
 def read_floor_library(path: Path, *, max_bytes: int = MAX_BYTES) -> FloorLibrary:
-    """Read and verify a floor library file.
+    """Read and verify a floor library file, distrusting it as Step A's reader does.
+
+    The archive's checks (:func:`~impctl.safe_fall.library.archive.read_npz_archive`), then
+    the hash, the shapes the arrays share (:data:`SHAPES`), and finite, bounded values.
 
     Raises:
         LibraryError: Not a floor library, damaged, edited, oversized or non-finite.
     """
-    try:
-        with zipfile.ZipFile(path) as z:
-            names = {i.filename: i for i in z.infolist()}
-            want = {f"{k}.npy" for k in (*MEMBERS, "meta")}
-            if set(names) != want:
-                raise LibraryError(f"{path} is not an impctl floor library (members differ)")
-            if sum(i.file_size for i in names.values()) > max_bytes:
-                raise LibraryError(f"{path}: larger than the cap of {max_bytes} bytes")
-        with np.load(path, allow_pickle=False) as f:
-            arrays = {k: np.asarray(f[k]) for k in MEMBERS}
-            meta = json.loads(bytes(f["meta"]).decode())
-    except LibraryError:
-        raise
-    except (OSError, ValueError, zipfile.BadZipFile, UnicodeDecodeError) as exc:
-        raise LibraryError(f"{path} is not a readable impctl floor library ({exc})") from exc
+    from impctl.safe_fall.library.archive import check_shapes, read_npz_archive
+
+    arrays, meta = read_npz_archive(Path(path), MEMBERS, max_bytes=max_bytes, what="floor library")
     fmt_ok = meta.get("format") == "impctl-floor-library-1"
     if not fmt_ok or meta.get("sha256") != _digest(arrays, meta):
         raise LibraryError(f"{path}: the floor library's hash does not match (damaged or edited)")
+    check_shapes(arrays, SHAPES, Path(path))
     if not all(np.all(np.isfinite(a)) for a in arrays.values()):
         raise LibraryError(f"{path}: the floor library holds non-finite numbers")
+    if max(float(np.max(np.abs(a), initial=0.0)) for a in arrays.values()) > MAX_ABS_VALUE:
+        raise LibraryError(f"{path}: the floor library holds numbers above {MAX_ABS_VALUE:g}")
     return FloorLibrary(arrays, meta)
+
+
+#: Largest magnitude of any number in a floor library (angles, speeds, torque knots).
+MAX_ABS_VALUE = 1e9
