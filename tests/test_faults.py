@@ -368,3 +368,29 @@ def test_a_worker_killed_while_it_sends_its_result_does_not_hang_the_pool() -> N
     pool.terminate()
     assert not manager.is_alive(), "the pool's manager thread still waits for the result"
     assert future.done()
+
+
+def test_a_broken_pool_leaves_a_cancelled_future_alone(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A future cancelled while queued (``Executor.map`` does it when interrupted), then a
+    worker killed: the pool's thread must not fail setting an exception on the cancelled one
+    (``InvalidStateError: CANCELLED`` printed at a Ctrl-C under Python 3.11)."""
+    import threading
+
+    from impctl._parallel import process_pool
+
+    errors: list[BaseException] = []
+    monkeypatch.setattr(threading, "excepthook", lambda a: errors.append(a.exc_value))
+    pool = process_pool(1)
+    busy = pool.submit(_sleep_long, 30.0)
+    queued = [pool.submit(_sleep_long, 30.0) for _ in range(4)]
+    time.sleep(0.5)
+    cancelled = [f for f in queued if f.cancel()]
+    assert cancelled, "no queued future could be cancelled"
+    manager = pool._executor_manager_thread
+    for p in list(pool._processes.values()):
+        p.kill()  # the pool breaks
+    manager.join(10.0)
+    assert not manager.is_alive()
+    assert not errors, errors
+    assert busy.done() and all(f.cancelled() for f in cancelled)
+    pool.terminate()

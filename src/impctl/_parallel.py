@@ -25,7 +25,7 @@ import socket
 import threading
 import time
 from collections.abc import Iterator
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Future, InvalidStateError, ProcessPoolExecutor
 from typing import Any
 
 from impctl._optional import require
@@ -106,6 +106,30 @@ def exit_with_parent(parent: int, interval: float = 0.2) -> None:
     threading.Thread(target=watch, name="impctl-parent-watch", daemon=True).start()
 
 
+class _CancelTolerantFuture(Future):  # type: ignore[type-arg]
+    """A pool future that takes no result or exception once it was cancelled.
+
+    Python 3.11's pool, when it breaks (a worker killed), sets an exception on every pending
+    future, also on one cancelled meanwhile (``Executor.map`` cancels the rest when its
+    consumer is interrupted): ``InvalidStateError`` in the pool's thread, printed at a Ctrl-C.
+    Python 3.12 ignores it the same way.
+    """
+
+    def set_exception(self, exception: BaseException | None) -> None:
+        try:
+            super().set_exception(exception)
+        except InvalidStateError:
+            if not self.cancelled():
+                raise
+
+    def set_result(self, result: Any) -> None:
+        try:
+            super().set_result(result)
+        except InvalidStateError:
+            if not self.cancelled():
+                raise
+
+
 class WatchedPool(ProcessPoolExecutor):
     """A process pool whose workers die with this process and stop at once on an error.
 
@@ -116,6 +140,12 @@ class WatchedPool(ProcessPoolExecutor):
     """
 
     grace = 1.0  # [s] from SIGTERM to SIGKILL
+
+    def submit(self, fn, /, *args, **kwargs):  # type: ignore[no-untyped-def]
+        """Submit as the standard pool does; the future tolerates a cancel (see above)."""
+        future = super().submit(fn, *args, **kwargs)
+        future.__class__ = _CancelTolerantFuture
+        return future
 
     def terminate(self) -> None:
         """Cancel what has not started and end every worker process now.
