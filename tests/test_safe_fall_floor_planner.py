@@ -240,6 +240,14 @@ def test_hostile_floor_libraries_are_refused_in_one_line(tmp_path):
             False,
         ),
     }
+    import os
+
+    fifo, zero = tmp_path / "fifo.npz", tmp_path / "zero.npz"
+    os.mkfifo(fifo)  # reading it would block forever
+    zero.symlink_to("/dev/zero")  # reading it would never end
+    for special in (fifo, zero):
+        with pytest.raises(LibraryError, match="not a regular file"):
+            read_floor_library(special)
     for name, (arrays, text, encrypt) in cases.items():
         _rewrite(path, arrays, text, encrypt=encrypt)
         with pytest.raises(LibraryError) as info:

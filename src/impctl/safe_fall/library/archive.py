@@ -1,10 +1,11 @@
 """A distrustful reader of the libraries' ``.npz`` archives (arrays plus JSON metadata).
 
 Every library file impctl reads is an archive it did not necessarily write. Before any array
-is read: the exact members, a size cap, no encrypted member and no compression but stored or
-deflated, a compression-ratio cap (no zip bomb), and each ``.npy`` header (its dtype, no
-objects, the size it declares). The metadata is bounded in size and depth and may not hold
-NaN or Infinity. Shapes that must share dimensions are checked by :func:`check_shapes`.
+is read: a regular file (not a FIFO or a device), the exact members, a size cap, no encrypted
+member and no compression but stored or deflated, a compression-ratio cap (no zip bomb), and
+each ``.npy`` header (its dtype, no objects, the size it declares). The metadata is bounded in
+size and depth and may not hold NaN or Infinity. Shapes that must share dimensions are
+checked by :func:`check_shapes`.
 Every refusal is one :class:`~impctl.errors.LibraryError` line.
 """
 
@@ -39,7 +40,11 @@ def read_npz_archive(
         LibraryError: Not such an archive, or a check of the module docstring fails; the
             message names ``what`` (e.g. ``"floor library"``).
     """
+    if not path.is_file():  # a FIFO would block the read forever, a device never end
+        raise LibraryError(f"{what} file not found (or not a regular file): {path}")
     try:
+        if path.stat().st_size > max_bytes:
+            raise LibraryError(f"{path}: larger than the cap of {max_bytes} bytes")
         with zipfile.ZipFile(path) as z:
             arrays, raw = _members(z, path, names, max_bytes, what)
         if len(raw) > MAX_META_BYTES:
