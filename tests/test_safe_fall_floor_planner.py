@@ -262,3 +262,19 @@ def test_a_floor_library_of_another_robot_is_refused(tmp_path, capsys):
     assert main(args) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "built for 'synthetic'" in err[0], err
+
+
+def test_floor_run_writes_all_its_outputs_or_none(tmp_path, capsys):
+    """A figure that cannot be written fails the run and leaves the JSON unwritten too."""
+    lib = tmp_path / "lib.npz"
+    argv = ["safe-fall", "floor", "plan", "humanoid7_foot", "--states", "1", "--population", "4"]
+    assert main([*argv, "--iterations", "1", "--knots", "2", "--out", str(lib)]) == 0
+    out = tmp_path / "o"
+    (tmp_path / "afile").write_text("x")
+    bad = tmp_path / "afile" / "b.png"  # a path under a file: cannot be made
+    args = ["safe-fall", "floor", "run", "humanoid7_foot", "--change", "0.1", "--library", str(lib)]
+    capsys.readouterr()
+    assert main([*args, "--no-refine", "--json", str(out / "a.json"), "--plot", str(bad)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--plot" in err[0], err
+    assert not (out / "a.json").exists() and not bad.exists()

@@ -14,8 +14,9 @@ from pathlib import Path
 from typing import Any
 
 from impctl._cli_types import add_rng_seed, bounded_int
-from impctl._io import write_json
+from impctl._io import check_output_path, write_json
 from impctl._optional import require
+from impctl._output_batch import write_outputs
 from impctl.commands.safe_fall.common import _change
 from impctl.commands.safe_fall.validate import _friction
 from impctl.errors import ContactEngineMissingError
@@ -121,7 +122,16 @@ def _model(args: Any):
     return robot, cm, q0, v0
 
 
+def _outputs_checked(args: Any, *flags: str) -> None:
+    """Every output path given passes the output-path rule before any work is done."""
+    for flag in flags:
+        path = getattr(args, {"--json": "json_out"}.get(flag, flag.lstrip("-")), None)
+        if path is not None:
+            check_output_path(path, flag)
+
+
 def _plan(args: Any) -> int:
+    _outputs_checked(args, "--out", "--json")
     robot, cm, q0, v0 = _model(args)
     from impctl.safe_fall.floor.floor_library import build_floor_library, write_floor_library
 
@@ -137,16 +147,18 @@ def _plan(args: Any) -> int:
         rng_seed=args.rng_seed,
     )
     wall = time.perf_counter() - t0
-    write_floor_library(args.out, lib)
     lo, hi = lib.range_deg
+    record = {"robot": robot.name, "range_deg": [lo, hi], "wall_s": wall, **lib.meta}
+    write_outputs(  # all or nothing
+        [
+            (args.out, lambda p: write_floor_library(p, lib), "--out"),
+            (args.json_out, lambda p: write_json(p, record, "--json"), "--json"),
+        ]
+    )
     print(
         f"{robot.name}: floor library of {args.states} states, {lib.meta['rollouts']} "
         f"rollouts in {wall:.1f} s; measured range [{lo:.2f}, {hi:.2f}] deg; wrote {args.out}"
     )
-    if args.json_out:
-        write_json(
-            args.json_out, {"robot": robot.name, "range_deg": [lo, hi], "wall_s": wall, **lib.meta}
-        )
     return 0
 
 
@@ -169,6 +181,7 @@ def _check_fits(lib: Any, robot_name: str, nq: int, nv: int) -> None:
 
 
 def _run(args: Any) -> int:
+    _outputs_checked(args, "--json", "--plot", "--animate")
     robot, cm, q0, v0 = _model(args)
     from impctl.safe_fall.floor.cem import cem_search
     from impctl.safe_fall.floor.floor_library import read_floor_library
@@ -234,23 +247,25 @@ def _run(args: Any) -> int:
         f"{default.com_azimuth_deg:+.2f} deg on {default.body} at {default.t_impact:.3f} s, "
         f"{default.normal_speed:.2f} m/s, peak {default.peak_force:.0f} N"
     )
-    if args.json_out:
-        write_json(args.json_out, info)
-        print(f"wrote {args.json_out}")
-    if args.plot:
-        from impctl.runners.floor_figure import landing_figure
+    from impctl.runners.floor_figure import animate_floor_fall, landing_figure
 
-        landing_figure(fr, knots, planned, default, args.plot, brake=brake)
-        print(f"wrote {args.plot}")
-    if args.animate:
-        from impctl.runners.floor_figure import animate_floor_fall
-
-        animate_floor_fall(fr, knots, planned, default, args.animate, brake=brake)
-        print(f"wrote {args.animate}")
+    written = write_outputs(  # all or nothing
+        [
+            (args.json_out, lambda p: write_json(p, info, "--json"), "--json"),
+            (args.plot, lambda p: landing_figure(fr, knots, planned, default, p, brake=brake),
+             "--plot"),
+            (args.animate,
+             lambda p: animate_floor_fall(fr, knots, planned, default, p, brake=brake),
+             "--animate"),
+        ]
+    )  # fmt: skip
+    for path in written:
+        print(f"wrote {path}")
     return 0
 
 
 def _validate(args: Any) -> int:
+    _outputs_checked(args, "--json")
     robot, cm, q0, v0 = _model(args)
     from impctl.safe_fall.floor.floor_library import read_floor_library
     from impctl.safe_fall.floor.robustness import evaluate_floor_library
