@@ -187,3 +187,13 @@ def test_cli_sweep_parser(tmp_path, capsys):
     assert args.func(args) == 0
     assert "seed point" in capsys.readouterr().out
     assert len(json.loads(out.read_text())["trials"]) == 2
+
+
+def test_the_sweep_refuses_a_gain_too_low_to_be_impulsive(capsys):
+    """k = 1 1/s was accepted and made a sweep of minutes whose "impulses" last seconds; the
+    sweep takes the safe fall's range of k."""
+    from impctl.cli import main
+
+    assert main(["sweep", "peak-torque", "--gain", "7"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "10 ≤ x ≤ 1e+06" in err[0], err

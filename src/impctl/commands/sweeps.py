@@ -16,6 +16,7 @@ from pathlib import Path
 
 from impctl._cli_types import add_rng_seed, bounded_float, bounded_int
 from impctl._io import check_output_path, write_json
+from impctl.commands.safe_fall.common import MIN_GAIN
 from impctl.errors import SweepCliError
 
 #: Largest number of random trials of ``sweep tune`` (each is one swing-up simulation).
@@ -54,9 +55,10 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     )
     pk.add_argument(
         "--gain",
-        type=bounded_float(1.0, 1e6, unit="1/s"),
+        type=bounded_float(MIN_GAIN, 1e6, unit="1/s"),
         default=1e4,
-        help="high-gain k [1/s], 1 to 1e6",
+        help=f"high-gain k [1/s], {MIN_GAIN:g} to 1e6 (below, an impulse is no longer short: "
+        "the high-gain runs take minutes and realise nothing impulsive)",
     )
     pk.add_argument("--workers", type=bounded_int(1, 1024), default=min(2, os.cpu_count() or 1))
     pk.add_argument("--json", type=Path, dest="json_out")

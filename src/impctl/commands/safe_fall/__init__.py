@@ -147,7 +147,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         "--gain",
         type=_gain,
         default=1e4,
-        help="high-gain k [1/s] in (0, 1e7] (default 1e4; below 1000 the impulse is not short "
+        help="high-gain k [1/s] in [10, 1e7] (default 1e4; below 1000 the impulse is not short "
         "against the fall and a warning is printed)",
     )
     rn.add_argument(
