@@ -12,8 +12,10 @@ every swing-up of Chs. 2–3 can be designed on it (``impctl.policy(name, robot=
 The mass matrix is that of Eq. (3.3) with q1 = I1 + m2 l1², q2 = I2, q3 = m2 l1 r2
 (tested against the closed form).
 
-Damping and Coulomb friction are written as URDF ``<dynamics damping friction>``; Pinocchio's
-forward dynamics ignores them (the swing-up laws assume none).
+Damping and Coulomb friction are written as URDF ``<dynamics damping friction>``: RealAIGym's
+joint friction b v + cf atan(100 v) is the law of :mod:`impctl.swingup.friction` with
+damping = b and friction (the torque at speed) = (π/2) cf. Pinocchio's forward dynamics ignores
+them; the swing-up laws use them with ``friction="urdf"`` (or identify them, ``"identify"``).
 """
 
 from __future__ import annotations
@@ -58,7 +60,8 @@ def double_pendulum_urdf(
         params: ``m1, m2`` [kg], ``l1, l2`` [m], ``r1, r2`` (COM distance from the joint) [m],
             ``I1, I2`` (link inertia about its joint) [kg·m²], ``g`` [m/s²] (must be 9.81:
             impctl's gravity); optional ``b1, b2`` [N·m·s], ``cf1, cf2`` [N·m] and ``tl1,
-            tl2`` [N·m] (RealAIGym's keys).
+            tl2`` [N·m] (RealAIGym's keys; the URDF's friction is (π/2)·|cf|, see the module
+            docstring).
         actuated: ``"elbow"`` (Acrobot) or ``"shoulder"`` (Pendubot).
         torque_limit: Effort limit of the actuated joint [N·m] (default: ``tl1``/``tl2``).
 
@@ -90,7 +93,8 @@ def double_pendulum_urdf(
         raise RobotDescriptionError(f"torque limit must be > 0 N·m, got {effort}")
     eff1, eff2 = (0.0, effort) if elbow_active else (effort, 0.0)
     b1, b2 = _get(params, "b1", 0.0), _get(params, "b2", 0.0)
-    cf1, cf2 = _get(params, "cf1", 0.0), _get(params, "cf2", 0.0)
+    # RealAIGym's cf atan(100 v) saturates at (π/2) cf: the URDF's friction is that torque
+    cf1, cf2 = (0.5 * math.pi * _get(params, k, 0.0) for k in ("cf1", "cf2"))
 
     def joint(name: str, parent: str, child: str, x: float, eff: float, b: float, cf: float) -> str:
         return (

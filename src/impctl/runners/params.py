@@ -360,6 +360,10 @@ class ParamValues:
             raise ScenarioError(f"parameter {key!r} is declared {p.kind}, read as {kinds[0]}")
         return self._params[key] if key in self._params else p.default
 
+    def declares(self, key: str) -> bool:
+        """Whether the runner declares ``key``."""
+        return key in self._decl
+
     def given(self, key: str) -> bool:
         """Whether the scenario gives ``key`` (rather than its default)."""
         return key in self._params

@@ -25,6 +25,7 @@ from impctl.runners.scenario import Scenario
 from impctl.runners.swingup_params import SWINGUP_PARAMS
 from impctl.swingup.alternate import alternate_torque
 from impctl.swingup.energy_pumping import ImpulsivePumping, KickFromHanging, Release
+from impctl.swingup.friction import with_friction
 from impctl.swingup.rest_to_rest import RestToRest
 from impctl.swingup.staged import (
     Q_UP,
@@ -104,18 +105,20 @@ def _handover(
     restart_from: int | None = None,
 ):
     ctrl = _roa_handover(robot, staged, pv, regulate_from, restart_from)
-    from impctl.swingup.adapt import EnergyAdaptation
+    from impctl.swingup.adapt import EnergyAdaptation, adaptation_plan
 
-    adapt = str(pv.text("adapt"))
-    if adapt == "none":
+    plan = adaptation_plan(str(pv.text("adapt")), _friction(pv), robot)
+    if plan is None:
         return ctrl
+    mode, kw = plan
     return EnergyAdaptation(
         ctrl,
         staged,
         robot,
-        mode=adapt,
+        mode=mode,
         gain=pv.number("apex_gain"),
         rollout_model=str(pv.text("rollout_model")),
+        **kw,
     )
 
 
@@ -145,6 +148,16 @@ def _roa_handover(
         rollout=pv.flag("rollout"),
         restart_from=restart_from,
     )
+
+
+def _friction(pv: ParamValues) -> str:
+    """The ``friction`` parameter ("none" for a runner that does not declare it)."""
+    return str(pv.text("friction")) if pv.declares("friction") else "none"
+
+
+def _stage_robot(robot: Robot, pv: ParamValues) -> Any:
+    """The model the swing-up stages use: with the URDF's joint friction (``friction``)."""
+    return with_friction(robot) if _friction(pv) != "none" else robot
 
 
 def _hold_gains(pv: ParamValues) -> tuple[float, float] | None:
@@ -221,10 +234,11 @@ def _build_pendubot_p2(
     pv = swingup_values(params, "run_pendubot_p2")
     robot, E_des = _design(scenario, robot, "pendubot_p2")
     center = float(Q_UP[robot.active_idx[0]])
+    sr = _stage_robot(robot, pv)
     stages: list[Any] = [
-        ActiveJointTransfer(robot, center, pv.number("transfer_duration")),
+        ActiveJointTransfer(sr, center, pv.number("transfer_duration")),
         _rest_to_rest(
-            robot,
+            sr,
             pv,
             center,
             pv.number("alpha"),
@@ -233,7 +247,7 @@ def _build_pendubot_p2(
             name="pumping",
             held_target=pv.flag("held_target"),
         ),
-        HoldUntilPotentialMax(robot, _hold_gains(pv)),
+        HoldUntilPotentialMax(sr, _hold_gains(pv)),
         LinearStage(upright_lqr(robot)),
     ]
     roles = {"transfer": stages[0], "rest_to_rest": stages[1]}
@@ -245,11 +259,12 @@ def _build_acrobot_rest_to_rest(
 ) -> SwingUp:
     pv = swingup_values(params, "run_acrobot_rest_to_rest")
     robot, E_des = _design(scenario, robot, "acrobot")
-    rr = _rest_to_rest(robot, pv, 0.0, pv.number("alpha"), _optional(pv, "alpha_max"), E_des)
+    sr = _stage_robot(robot, pv)
+    rr = _rest_to_rest(sr, pv, 0.0, pv.number("alpha"), _optional(pv, "alpha_max"), E_des)
     # first_kick = "slow": hanging at rest is an equilibrium of the rest-to-rest law too
     slow = pv.text("first_kick") == "slow"
-    kick = [KickFromHanging(robot, pv.number("v_first"))] if slow else []
-    hold = HoldUntilPotentialMax(robot, _hold_gains(pv))
+    kick = [KickFromHanging(sr, pv.number("v_first"))] if slow else []
+    hold = HoldUntilPotentialMax(sr, _hold_gains(pv))
     stages = [*kick, rr, hold, LinearStage(upright_lqr(robot))]
     return _swingup(robot, stages, pv, params, E_des, {"rest_to_rest": rr}, len(kick))
 
@@ -259,27 +274,29 @@ def _build_acrobot_impulsive(
 ) -> SwingUp:
     pv = swingup_values(params, "run_acrobot_impulsive")
     robot, E_des = _design(scenario, robot, "acrobot")
+    sr = _stage_robot(robot, pv)
     v_first = pv.number("v_first")
     pump = ImpulsivePumping(
-        robot,
+        sr,
         E_des,
         pv.number("lam"),
         math.radians(pv.number("gamma_deg")),
         v_first,
         between=str(pv.text("pumping_torque")),
         kick_below=abs(v_first) if pv.text("first_kick") == "slow" else 1e-12,
+        size=str(pv.text("pump_size")),
     )
     alpha_max = _optional(pv, "alpha_max_deg")
     rr = _rest_to_rest(
-        robot,
+        sr,
         pv,
         0.0,
         math.radians(pv.number("alpha_deg")),
         None if alpha_max is None else math.radians(alpha_max),
         E_des,
     )
-    hold = HoldUntilPotentialMax(robot, _hold_gains(pv))
-    stages = [pump, Release(robot), rr, hold, LinearStage(upright_lqr(robot))]
+    hold = HoldUntilPotentialMax(sr, _hold_gains(pv))
+    stages = [pump, Release(sr), rr, hold, LinearStage(upright_lqr(robot))]
     return _swingup(robot, stages, pv, params, E_des, {"pump": pump, "rest_to_rest": rr}, 2)
 
 

@@ -15,6 +15,7 @@ from typing import Any
 from impctl.runners.params import Param, duration_param, gain_param, q0_param, v0_param
 from impctl.runners.sweeps import IMPULSE_GAIN, IMPULSE_TIMEOUT_S, IMPULSE_TOL
 from impctl.swingup.adapt import ADAPT_MODES
+from impctl.swingup.energy_pumping import PUMP_SIZES, PUMPING_TORQUES
 from impctl.swingup.handover import ROA_METHODS
 from impctl.swingup.rest_to_rest import STROKES
 
@@ -26,6 +27,7 @@ __all__ = [
     "HOLDS",
     "LAWS",
     "FINISHES",
+    "FRICTIONS",
 ]
 
 #: Impulse realisations: ideal jumps, high-gain torques, capped torques inside the controller.
@@ -36,6 +38,9 @@ HANDOVERS = ("seed", "roa")
 ROLLOUT_MODELS = ("nominal", "identified")
 #: Holds of the active joint: Eq. (3.6) as printed, or with feedback about where it rests.
 HOLDS = ("seed", "feedback")
+#: Joint friction in the swing-up laws: none (the seed's frictionless chain), the URDF's
+#: ``<dynamics damping friction>``, or those identified online from the samples (a policy).
+FRICTIONS = ("none", "urdf", "identify")
 #: The storage-function laws: Eq. (3.38), Eq. (3.69).
 LAWS = ("xin_kaneda", "alternate")
 #: Ends of the storage-function swing-ups: the seed's capture, or (once the law stalls short of
@@ -166,6 +171,15 @@ def _declared() -> dict[str, tuple[Param, ...]]:
             choices=STROKES,
             doc="rest-to-rest maneuvers to the far bound (seed), or started where the torque "
             "moves the joint now and ended where the predicted energy meets the target",
+        ),
+        Param(
+            "friction",
+            "str",
+            default="none",
+            choices=FRICTIONS,
+            doc="joint friction in the laws: none (seed), the URDF's <dynamics damping "
+            "friction> (active joint compensated, passive dissipation in the predictions), or "
+            "identified online from the samples with the URDF's as the prior (a policy)",
         ),
     )
     ratios = regulation + (
@@ -353,9 +367,19 @@ def _declared() -> dict[str, tuple[Param, ...]]:
             Param(
                 "pumping_torque",
                 "str",
-                choices=("hold", "zero"),
+                choices=PUMPING_TORQUES,
                 default="hold",
-                doc="torque between pumping impulses",
+                doc="torque between pumping impulses: v̇_a = 0 by the model ('hold'), none "
+                "('zero'), or v̇_a = -40 (v_a - v_a+) about the velocity the impulse set "
+                "('feedback': reaches the bound on a plant with friction on the active joint)",
+            ),
+            Param(
+                "pump_size",
+                "str",
+                choices=PUMP_SIZES,
+                default="lambda",
+                doc="pumping impulses v_a+ = -lam v_a- (seed), or never past E_des ('deficit': "
+                "the last impulse ends at the target energy by Eq. 3.23)",
             ),
             Param(
                 "first_kick",

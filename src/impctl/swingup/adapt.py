@@ -56,6 +56,7 @@ from numpy.typing import ArrayLike, NDArray
 from impctl.angles import wrap_angle
 from impctl.errors import AdaptationError
 from impctl.hybrid import Guard, Reset
+from impctl.swingup.friction import JointFriction, urdf_friction
 from impctl.swingup.identify import EnergyIdentifier, IdentifiedModel, nominal_energy_parameters
 
 if TYPE_CHECKING:
@@ -63,6 +64,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "EnergyAdaptation",
+    "adaptation_plan",
     "ADAPT_MODES",
     "APEX_PHASES",
 ]
@@ -90,6 +92,14 @@ class EnergyAdaptation:
         d_max: Largest |deficit| the apex rule acts on [J] (default 0.1 E_des: ±5 % links).
         rollout_model: ``"identified"`` (with identification): the ROA hand-over's rollout
             test simulates the identified model instead of the nominal one.
+        friction: Identify joint friction too (``mode="identify..."``): the prior mean of the
+            damping and Coulomb coefficients (:class:`~impctl.swingup.friction.JointFriction`,
+            e.g. the URDF's); the identified model's bias then includes it. None: a
+            frictionless chain.
+        friction_prior: Prior standard deviations (σ_b, σ_c) of the friction
+            (:class:`~impctl.swingup.identify.EnergyIdentifier`); tiny: the given values fixed.
+        identify_links: Identify the link parameters (False: they keep the nominal values,
+            only the friction is identified).
 
     Attributes:
         offset: Current correction of the energy target [J].
@@ -114,6 +124,9 @@ class EnergyAdaptation:
         stall: float = 0.5,
         min_interval: float = 0.25,
         rollout_model: str = "nominal",
+        friction: JointFriction | None = None,
+        friction_prior: tuple[float, float] = (0.5, 0.5),
+        identify_links: bool = True,
     ) -> None:
         if mode not in ADAPT_MODES[1:]:
             raise AdaptationError(
@@ -138,8 +151,13 @@ class EnergyAdaptation:
         self.use_apex = mode in ("apex", "identify+apex")
         if mode in ("identify", "identify+apex"):
             p_n, _ = nominal_energy_parameters(robot)
-            self.identifier = EnergyIdentifier(p_n)
-            self.model = IdentifiedModel(robot, p_n)
+            self.identifier = EnergyIdentifier(
+                p_n,
+                prior_rel=0.05 if identify_links else 1e-6,
+                friction=friction,
+                friction_prior=friction_prior,
+            )
+            self.model = IdentifiedModel(robot, p_n, friction)
             self._install_model()
             if rollout_model == "identified" and hasattr(inner, "roa"):
                 inner.robot = self.model  # the hand-over's rollouts run on the identified plant
@@ -203,6 +221,7 @@ class EnergyAdaptation:
         changed = False
         if self.identifier is not None and self.identifier.update(t, q, v, tau):
             self.model.p = self.identifier.p
+            self.model.friction = self.identifier.friction
             changed = True
         event = self._passive_event(q, v)
         if event and t - self._t_event < self.min_interval:
@@ -256,3 +275,25 @@ class EnergyAdaptation:
                 st.target_offset = self.offset
             elif hasattr(st, "E_des"):
                 st.E_des = self.E_target
+
+
+def adaptation_plan(adapt: str, friction: str, robot: Robot) -> tuple[str, dict[str, Any]] | None:
+    """The :class:`EnergyAdaptation` mode and options for a swing-up's ``adapt`` and ``friction``.
+
+    ``friction="identify"`` identifies b and c from the samples with the URDF's as the prior
+    (the link parameters only if ``adapt`` identifies them too); ``friction="urdf"`` with an
+    identifying ``adapt`` keeps the URDF's friction in the identified model, fixed. None: no
+    adaptation (``adapt="none"`` and no friction identification).
+    """
+    identify = adapt.startswith("identify")
+    if adapt == "none" and friction != "identify":
+        return None
+    kw: dict[str, Any] = {}
+    if friction != "none" and (identify or friction == "identify"):
+        kw = {"friction": urdf_friction(robot), "identify_links": identify}
+        if friction == "urdf":
+            kw["friction_prior"] = (1e-9, 1e-9)
+    mode = adapt
+    if friction == "identify" and not identify:
+        mode = "identify+apex" if adapt == "apex" else "identify"
+    return mode, kw

@@ -26,12 +26,33 @@ from numpy.typing import NDArray
 
 from impctl.errors import ImpctlError
 from impctl.hybrid import ActiveVelocityTarget, Guard, Reset
-from impctl.swingup.holding import holding_torque
+from impctl.swingup.holding import (
+    effective_inertia,
+    holding_torque,
+    torque_for_active_acceleration,
+)
 
 if TYPE_CHECKING:
     from impctl.robot import Robot
 
-__all__ = ["ImpulsivePumping", "KickFromHanging", "Release", "potential_rate"]
+__all__ = [
+    "ImpulsivePumping",
+    "KickFromHanging",
+    "Release",
+    "potential_rate",
+    "PUMPING_TORQUES",
+    "PUMP_SIZES",
+    "COAST_GAIN",
+]
+
+#: How large a pumping impulse is (:class:`ImpulsivePumping` ``size``).
+PUMP_SIZES = ("lambda", "deficit")
+
+#: Torques between pumping impulses (:class:`ImpulsivePumping` ``between``).
+PUMPING_TORQUES = ("hold", "zero", "feedback")
+#: k_d of ``between="feedback"`` [1/s]: the velocity loop of the held joint's k_d (the
+#: critically damped ω_n = 20 rad/s of ``hold="feedback"``).
+COAST_GAIN = 40.0
 
 FloatArray = NDArray[np.float64]
 
@@ -62,6 +83,22 @@ class ImpulsivePumping:
             never reaches γ = 60°, so pumping stalls after the first impulse. ``"hold"``
             (impctl's default): v̇_a = 0 (Eq. 3.5's holding condition, the torque of 3.6
             generalised to v_a ≠ 0), so the joint coasts to the bound at constant velocity.
+            ``"feedback"``: v̇_a = −k_d (v_a − v_a⁺) with v_a⁺ the velocity the last impulse
+            set (k_d = ``coast_gain``): the same torque as ``"hold"`` while the joint keeps
+            v_a⁺, and on a plant that differs from the model (friction on the active joint,
+            motor inertia, a torque offset) it still reaches the bound. Under ``"hold"`` an
+            unmodelled torque τ_e decelerates the joint by b τ_e (b of Eq. 3.39): Coulomb
+            friction of 0.06 N·m stops the elbow of RealAIGym's design C.1 from 3 rad/s before
+            it reaches γ = 60°, and pumping stalls after the first impulse.
+        coast_gain: k_d of ``between="feedback"`` [1/s].
+        size: ``"lambda"`` (the seed): every impulse v_a⁺ = −λ v_a⁻. ``"deficit"``: the same,
+            but never past the energy target: |v_a⁺| = min(λ |v_a⁻|, √(v_a⁻² + 2 (E_des −
+            E)/m)) (Eq. 3.23 solved for the jump that ends at E_des, m the effective inertia).
+            λ multiplies the kinetic energy of the active joint by λ² per impulse, so on a robot
+            other than the seed's the last impulse overshoots: on RealAIGym's design C.1
+            (E_des = 7.65 J) the third impulse of λ = 2.5 ends at 23 J, the joint spins
+            through full turns and the brake at the potential maximum leaves 4.8 J for the
+            rest-to-rest regulation to make up at a few tenths of a joule per maneuver.
     """
 
     phase = "pumping"
@@ -76,13 +113,25 @@ class ImpulsivePumping:
         center: float = 0.0,
         between: str = "hold",
         kick_below: float = 1e-12,
+        coast_gain: float = COAST_GAIN,
+        size: str = "lambda",
     ) -> None:
+        if size not in PUMP_SIZES:
+            raise ImpctlError(f"size must be one of {', '.join(PUMP_SIZES)}, got {size!r}")
+        self.size = size
         if not kick_below > 0.0:
             raise ImpctlError(f"kick_below must be > 0 rad/s, got {kick_below}")
         self.kick_below = float(kick_below)
-        if between not in ("zero", "hold"):
-            raise ImpctlError(f"between must be 'zero' or 'hold', got {between!r}")
+        if between not in PUMPING_TORQUES:
+            raise ImpctlError(
+                f"between must be one of {', '.join(PUMPING_TORQUES)}, got {between!r}"
+            )
+        if not coast_gain > 0.0:
+            raise ImpctlError(f"coast_gain must be > 0 1/s, got {coast_gain}")
         self.between = between
+        self.coast_gain = float(coast_gain)
+        self._v_set: float | None = None  # v_a after the last impulse (between = "feedback")
+        self._capped = False  # the last impulse was sized to end at E_des (size = "deficit")
         if not lam > 1.0:
             raise ImpctlError(f"λ must be > 1 (Eq. 3.33), got {lam}")
         if not gamma > 0.0:
@@ -97,12 +146,16 @@ class ImpulsivePumping:
     def enter(self, t: float, q: FloatArray, v: FloatArray) -> None:
         """Schedule the first impulse (immediately) if |v_a| < ``kick_below`` (at rest)."""
         self._kick_at = t + 1e-9 if abs(v[self.k]) < self.kick_below else None
+        self._capped = False
         if self.robot.energy(q, v) >= self.E_des:
             self.done = True
 
     def torque(self, t: float, q: FloatArray, v: FloatArray) -> FloatArray:
-        """Torque between impulses: zero or v̇_a = 0 (see ``between``)."""
-        if self.between == "hold":
+        """Torque between impulses: v̇_a = 0, zero, or v̇_a = −k_d (v_a − v_a⁺) (``between``)."""
+        if self.between == "feedback" and self._v_set is not None:
+            acc = -self.coast_gain * (float(v[self.k]) - self._v_set)
+            return torque_for_active_acceleration(self.robot, q, v, [acc])
+        if self.between in ("hold", "feedback"):
             return holding_torque(self.robot, q, v)
         return np.zeros(1)
 
@@ -121,12 +174,21 @@ class ImpulsivePumping:
         """Impulse to v_first (first) or to −λ v_a⁻ (Eq. 3.33)."""
         if name == "first":
             self._kick_at = None
+            self._v_set = self.v_first
             return [ActiveVelocityTarget([self.v_first], "pump_first")]
-        return [ActiveVelocityTarget([-self.lam * float(v[self.k])], "pump")]
+        self._v_set = -self.lam * float(v[self.k])
+        if self.size == "deficit":
+            va = float(v[self.k])
+            gap = self.E_des - float(self.robot.energy(q, v))
+            m = effective_inertia(self.robot, q)
+            cap = float(np.sqrt(max(va * va + 2.0 * gap / m, 0.0)))
+            self._capped = cap <= abs(self._v_set)
+            self._v_set = float(np.sign(self._v_set)) * min(abs(self._v_set), cap)
+        return [ActiveVelocityTarget([self._v_set], "pump")]
 
     def on_reset_done(self, t: float, q: FloatArray, v: FloatArray) -> None:
-        """Done once E ≥ E_des."""
-        if self.robot.energy(q, v) >= self.E_des:
+        """Done once E ≥ E_des, or after an impulse sized to end there (``size="deficit"``)."""
+        if self._capped or self.robot.energy(q, v) >= self.E_des:
             self.done = True
 
 

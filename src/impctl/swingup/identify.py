@@ -5,6 +5,11 @@ E = φ(q, v)ᵀ p (see :func:`planar_energy_features`); the energy balance Ė = 
 to a linear least-squares problem (:class:`EnergyIdentifier`), and p fixes the Lagrangian, hence
 M, h, G (:class:`IdentifiedModel`). Used by :mod:`impctl.swingup.adapt`, whose docstring gives
 the derivation.
+
+Joint friction F_i = b_i v_i + c_i s(v_i) (:mod:`impctl.swingup.friction`) dissipates vᵀF, so the
+balance becomes φ(x_k)ᵀ p + Σ_i (b_i D_i,k + c_i C_i,k) + c = W_k with the integrated
+dissipation features D_i,k = ∫ v_i² dt and C_i,k = ∫ v_i s(v_i) dt (trapezoidal like W_k):
+still linear, in (p, b, c) (``EnergyIdentifier(friction=...)``).
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from impctl.errors import AdaptationError
+from impctl.swingup.friction import JointFriction, smooth_sign
 
 if TYPE_CHECKING:
     from impctl.robot.model import Robot
@@ -94,9 +100,14 @@ class EnergyIdentifier:
         noise_J: Standard deviation of one sample's energy residual [J] (angle noise σ times
             |∂E/∂q|: 0.002 rad × ~25 J/rad ≈ 0.05 J for the Acrobot).
         refit_every: Solve the normal equations every this many samples.
+        friction: Also identify each joint's damping b and Coulomb friction c: None (no),
+            or their prior mean (e.g. :func:`~impctl.swingup.friction.urdf_friction`).
+        friction_prior: Prior standard deviations (σ_b [N·m·s], σ_c [N·m]) of b and c: wide
+            (the data decide), finite so that a joint that has not moved keeps its prior.
 
     Attributes:
         p: The current estimate p̂.
+        friction: The current estimate of b, c (None without ``friction``).
         n: Samples used.
     """
 
@@ -107,20 +118,35 @@ class EnergyIdentifier:
         prior_rel: float = 0.05,
         noise_J: float = 0.05,
         refit_every: int = 20,
+        friction: JointFriction | None = None,
+        friction_prior: tuple[float, float] = (0.5, 0.5),
     ) -> None:
         if not (prior_rel > 0 and noise_J > 0 and refit_every >= 1):
             raise AdaptationError(
                 f"prior_rel and noise_J must be > 0 and refit_every ≥ 1, got {prior_rel}, "
                 f"{noise_J}, {refit_every}"
             )
+        if not all(s > 0 and math.isfinite(s) for s in friction_prior):
+            raise AdaptationError(f"friction_prior must be two numbers > 0, got {friction_prior}")
         self.p_nominal = np.asarray(p_nominal, float).reshape(-1)
         scale = np.maximum(np.abs(self.p_nominal), 0.05 * np.max(np.abs(self.p_nominal)))
         lam = (noise_J / (prior_rel * scale)) ** 2  # ridge weights (data rows have unit weight)
-        m = N_FEATURES + 1
+        self.friction_nominal = friction
+        nf = 0 if friction is None else 2 * friction.damping.size
+        prior = np.asarray(lam, float)
+        mean = self.p_nominal
+        if friction is not None:
+            sb, sc = friction_prior
+            n2 = friction.damping.size
+            prior = np.concatenate([prior, np.full(n2, (noise_J / sb) ** 2)])
+            prior = np.concatenate([prior, np.full(n2, (noise_J / sc) ** 2)])
+            mean = np.concatenate([mean, friction.damping, friction.coulomb])
+        self._nf = nf
+        m = N_FEATURES + nf + 1
         self._A0 = np.zeros((m, m))
-        self._A0[:N_FEATURES, :N_FEATURES] = np.diag(lam)
+        self._A0[: m - 1, : m - 1] = np.diag(prior)
         self._b0 = np.zeros(m)
-        self._b0[:N_FEATURES] = lam * self.p_nominal
+        self._b0[: m - 1] = prior * mean
         self.refit_every = int(refit_every)
         self.reset()
 
@@ -129,8 +155,10 @@ class EnergyIdentifier:
         self._A = self._A0.copy()
         self._b = self._b0.copy()
         self.p = self.p_nominal.copy()
+        self.friction = self.friction_nominal
         self.n = 0
         self._W = 0.0
+        self._D = np.zeros(self._nf)  # ∫ v_i² dt, then ∫ v_i s(v_i) dt
         self._prev: tuple[float, FloatArray, FloatArray] | None = None
 
     def update(self, t: float, q: FloatArray, v: FloatArray, tau_prev: FloatArray | None) -> bool:
@@ -142,16 +170,31 @@ class EnergyIdentifier:
         if self._prev is not None and tau_prev is not None:
             t0, _, v0 = self._prev
             self._W += float(np.dot(tau_prev, 0.5 * (v0 + v))) * (t - t0)
+        if self._nf and self._prev is not None:
+            t0, _, v0 = self._prev
+            va, vb = np.asarray(v0, float), np.asarray(v, float)
+            dt = t - t0
+            self._D += (
+                0.5
+                * dt
+                * np.concatenate([va * va + vb * vb, va * smooth_sign(va) + vb * smooth_sign(vb)])
+            )
         self._prev = (float(t), q, v)
-        r = np.empty(N_FEATURES + 1)
+        r = np.empty(N_FEATURES + self._nf + 1)
         r[:N_FEATURES] = planar_energy_features(q, v)
-        r[N_FEATURES] = 1.0
+        r[N_FEATURES : N_FEATURES + self._nf] = self._D
+        r[-1] = 1.0
         self._A += np.outer(r, r)
         self._b += r * self._W
         self.n += 1
         if self.n % self.refit_every:
             return False
-        self.p = np.linalg.solve(self._A, self._b)[:N_FEATURES]
+        sol = np.linalg.solve(self._A, self._b)
+        self.p = sol[:N_FEATURES]
+        if self._nf:
+            n2 = self._nf // 2
+            f = sol[N_FEATURES : N_FEATURES + self._nf]
+            self.friction = JointFriction(f[:n2], f[n2:])
         return True
 
 
@@ -173,9 +216,11 @@ class IdentifiedModel:
     M, h, G and energy of the nominal robot (``tests/test_swingup_adapt.py``).
     """
 
-    def __init__(self, robot: Robot, p: ArrayLike) -> None:
+    def __init__(self, robot: Robot, p: ArrayLike, friction: JointFriction | None = None) -> None:
         self._robot = robot
         self.p = np.asarray(p, float)
+        #: Joint friction added to the bias (None: a frictionless chain).
+        self.friction = friction
         self._q_ref = np.asarray(robot.energy_reference_q, float)
         self._z = np.zeros(robot.nv)
 
@@ -199,12 +244,13 @@ class IdentifiedModel:
         return np.array([p[4] * math.cos(q1) - p[5] * math.sin(q1) + g2, g2])
 
     def bias(self, q: FloatArray, v: FloatArray) -> FloatArray:
-        """ĥ(q, v) = Ĉ(q, v) v + Ĝ(q), shape (2,)."""
+        """ĥ(q, v) = Ĉ(q, v) v + Ĝ(q) (+ F̂(v) with friction), shape (2,)."""
         p = self.p
         c2, s2 = math.cos(float(q[1])), math.sin(float(q[1]))
         beta = -p[2] * s2 + p[3] * c2
         w1, w2 = float(v[0]), float(v[1])
-        return np.array([beta * (2.0 * w1 * w2 + w2 * w2), -beta * w1 * w1]) + self.gravity(q)
+        h = np.array([beta * (2.0 * w1 * w2 + w2 * w2), -beta * w1 * w1]) + self.gravity(q)
+        return h if self.friction is None else h + self.friction.torque(v)
 
     def forward_dynamics(self, q: FloatArray, v: FloatArray, tau: FloatArray) -> FloatArray:
         """v̇ = M̂⁻¹ (τ − ĥ)."""
