@@ -17,19 +17,25 @@ In one run, on one machine:
   (``extreme``: s = ±1, the CEM's extreme; ``limits``; ``jump``: another body or corner lands
   first), counted over the states; the same stretches as turns from each state's brakes-only
   landing (medians over states of its low and high end minus the change at s = 0);
+* **the promise** (:meth:`~impctl.safe_fall.floor.floor_library.FloorLibrary.promised`) of the
+  initial state and, over the held-out states, its median total width, lowest and highest end;
 * **held-out accuracy** (:func:`~impctl.safe_fall.floor.robustness.evaluate_floor_library`):
   ``--falls`` detection states drawn from the library's box with another seed (1000; the library
-  uses 0), requests uniform in the measured range (a request in a hole of every curve refused
-  and redrawn, counted), each decided by the look-up alone and by the look-up refined on the
-  nominal model from the actual state (one batch of the 8 nearest answers, then 3 batches of 4
-  scales bracketing the error's zero), both replayed nominally and under the 8 contact-model
-  variants; |error| distributions (median, p90, max) and the shares within 1° (nominal) and 3°
-  (variants), the refinement's time (median, p99) and rollouts;
+  uses 0), per state two requests: one drawn uniformly from that state's promise (the measure
+  of the claims) and one uniform in the library's measured range (the old measure: a request
+  in a hole of every curve redrawn, counted; the share the promise would refuse counted; one
+  it would refuse planned by the old look-up), each decided by the look-up alone and by the
+  look-up refined on the nominal model from the actual state (one batch of the 8 nearest
+  answers, then 3 batches of 4 scales bracketing the error's zero), all replayed nominally and
+  under the 8 contact-model variants; |error| distributions (median, p90, max) and the shares
+  within 1° (nominal) and 3° (variants), the refinement's time (median, p99) and rollouts; the
+  peak impact force, impact speed and time of the planned and the default falls (p10, median,
+  p90, median per-fall ratio);
   The **nominal state's extremes**: the tabulated changes at s = −1 and +1 of the library's
   first state (the sidecar's initial state), the CEM's extreme profiles (32 × 6 rollouts each);
-* **online look-up**: p50/p99 of :meth:`FloorLibrary.decide` on 2000 held-out queries (states
-  of the library's box, seed 4242; requests uniform in the range; refused ones not timed), wall
-  and thread CPU time.
+* **online decision**: p50/p99 of :meth:`FloorLibrary.decide` on 2000 held-out queries (states
+  of the library's box, seed 4242; each request drawn from its state's promise), wall and
+  thread CPU time, and the p99 of the promise itself.
 """
 
 from __future__ import annotations
@@ -54,25 +60,31 @@ QUERY_SEED = 4242
 
 
 def lookup_times(lib: Any, robot: Any, q0: Any, v0: Any, queries: int) -> dict[str, float]:
-    """Wall p50/p99 and thread CPU p99 of ``lib.decide`` on held-out queries [µs]."""
-    from impctl.errors import ImpctlError
-    from impctl.safe_fall.floor.floor_library import sample_states
+    """Wall p50/p99 and thread CPU p99 of ``lib.decide`` on held-out queries [µs].
 
-    lo, hi = lib.range_deg
+    Each query state's request is drawn from its promise (what the decision answers; the
+    promise itself, computed before any rollout, is timed beside it).
+    """
+    from impctl.safe_fall.floor.floor_library import sample_states
+    from impctl.safe_fall.floor.robustness import draw_from
+
     Q, V = sample_states(q0, v0, robot.passive_idx, queries + 1, QUERY_SEED)
-    req = np.random.default_rng(QUERY_SEED).uniform(lo, hi, queries)
-    us, cpu = [], []
+    rng = np.random.default_rng(QUERY_SEED)
+    us, cpu, promise_us = [], [], []
     for i in range(queries):
-        try:
-            c0 = time.thread_time_ns()
-            d = lib.decide(Q[i + 1], V[i + 1], float(req[i]))
-            cpu.append((time.thread_time_ns() - c0) / 1e3)
-            us.append(1e6 * d.decide_s)
-        except ImpctlError:
+        t0 = time.perf_counter()
+        promise = lib.promised(Q[i + 1], V[i + 1])
+        promise_us.append(1e6 * (time.perf_counter() - t0))
+        if not promise:
             continue
-    p50, p99 = np.percentile(us, [50, 99])
+        c0 = time.thread_time_ns()
+        d = lib.decide(Q[i + 1], V[i + 1], draw_from(promise, rng))
+        cpu.append((time.thread_time_ns() - c0) / 1e3)
+        us.append(1e6 * d.decide_s)
+    p50, p99 = np.percentile(us, [50, 99]) if us else (math.nan, math.nan)
     return {"queries_timed": len(us), "p50_us": float(p50), "p99_us": float(p99),
-            "thread_cpu_p99_us": float(np.percentile(cpu, 99))}  # fmt: skip
+            "thread_cpu_p99_us": float(np.percentile(cpu, 99)) if cpu else math.nan,
+            "promise_p99_us": float(np.percentile(promise_us, 99))}  # fmt: skip
 
 
 def floor_study(
@@ -101,7 +113,9 @@ def floor_study(
     out: dict[str, Any] = {"robot": robot.name}
     t0 = time.perf_counter()
     if library is not None:
-        lib = read_floor_library(library)
+        from impctl.commands.safe_fall.floor import _check_fits
+
+        lib = _check_fits(read_floor_library(library), robot, len(q0), len(v0))
     else:
         lib = build_floor_library(cm, q0, v0, nthread=2, **LIBRARY)
         out["build_s"] = time.perf_counter() - t0
@@ -142,6 +156,8 @@ def floor_study(
         f"{out['nominal_extremes_deg'][1]:+.2f} deg",
         flush=True,
     )
+    out["promised_at_initial_state_deg"] = lib.promised(q0, v0)
+    print(f"  promised from the initial state: {out['promised_at_initial_state_deg']}", flush=True)
     out["lookup"] = lookup_times(lib, robot, q0, v0, queries)
     print(f"  look-up: {out['lookup']}", flush=True)
     if validate:
@@ -149,25 +165,43 @@ def floor_study(
         ev = evaluate_floor_library(lib, cm, q0, v0, falls=falls, refine=True,
                                     rng_seed=HELD_OUT_SEED)  # fmt: skip
         out["held_out_s"] = time.perf_counter() - t0
-        s = ev["summary"]
-        out["held_out"] = {k: v for k, v in s.items() if k != "decide_s"}
+        out["held_out"] = {m: {k: v for k, v in s.items() if k != "decide_s"}
+                           for m, s in ev["summaries"].items()}  # fmt: skip
         out["held_out_falls"] = ev["falls"]
-        for which, p in s["plans"].items():
-            n, va = p["nominal_abs_error_deg"], p["variants_abs_error_deg"]
+        widths = [sum(b - a for a, b in f["promised_deg"]) for f in ev["falls"]]
+        ends = [(f["promised_deg"][0][0], f["promised_deg"][-1][1]) for f in ev["falls"]
+                if f["promised_deg"]]  # fmt: skip
+        out["held_out_promise"] = {
+            "total_width_deg_median": float(np.median(widths)),
+            "lowest_deg_median": float(np.median([e[0] for e in ends])) if ends else None,
+            "highest_deg_median": float(np.median([e[1] for e in ends])) if ends else None,
+            "intervals_median": float(np.median([len(f["promised_deg"]) for f in ev["falls"]])),
+        }
+        print(f"  held-out promises: {out['held_out_promise']}", flush=True)
+        for measure, s in ev["summaries"].items():
+            if not s.get("falls"):
+                print(f"  {measure}: no held-out state is promised anything", flush=True)
+                continue
+            for which, p in s["plans"].items():
+                n, va = p["nominal_abs_error_deg"], p["variants_abs_error_deg"]
+                print(
+                    f"  {measure:<8} {which:<8} {s['falls']} held-out falls: nominal |error| "
+                    f"median {n['median']:.2f} p90 {n['p90']:.2f} deg, within 1 deg "
+                    f"{100 * n['within_1deg']:.0f} %"
+                    f"; variants median {va['median']:.2f} p90 {va['p90']:.2f} deg, within 3 deg "
+                    f"{100 * va['within_3deg']:.0f} %",
+                    flush=True,
+                )
             print(
-                f"  {which:<8} {s['falls']} held-out falls: nominal |error| median "
-                f"{n['median']:.2f} p90 {n['p90']:.2f} deg, within 1 deg "
-                f"{100 * n['within_1deg']:.0f} %"
-                f"; variants median {va['median']:.2f} p90 {va['p90']:.2f} deg, within 3 deg "
-                f"{100 * va['within_3deg']:.0f} %",
+                f"  {measure}: refinement median {1e3 * s['refine_s_median']:.0f} ms, p99 "
+                f"{1e3 * s['refine_s_p99']:.0f} ms, rollouts {s['refine_rollouts']}; per "
+                f"variant within 3 deg {s['per_variant_within_3deg']}; not promised "
+                f"{s.get('share_not_promised')}, in holes {s.get('requests_in_holes_refused')}, "
+                f"states promised nothing {s.get('states_promised_nothing')}",
                 flush=True,
             )
-        print(
-            f"  refinement: median {1e3 * s['refine_s_median']:.0f} ms, p99 "
-            f"{1e3 * s['refine_s_p99']:.0f} ms, rollouts {s['refine_rollouts']}; requests in "
-            f"holes refused {s['requests_in_holes_refused']}; {out['held_out_s']:.0f} s",
-            flush=True,
-        )
+            print(f"  {measure}: impact {s['impact']}", flush=True)
+        print(f"  held-out: {out['held_out_s']:.0f} s", flush=True)
     return out
 
 

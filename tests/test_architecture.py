@@ -49,6 +49,9 @@ BIG_MODULES = {
         "state machine"
     ),
     "impctl.safe_fall.library.offline": ("building, hashing and loading a library belong together"),
+    "impctl.safe_fall.floor.floor_library": (
+        "the floor library's build, look-up with its promise, refinement and file are one format"
+    ),
     "impctl.safe_fall.floor.mujoco_model": (
         "the URDF-to-MuJoCo translation is one builder with its geometry helpers"
     ),

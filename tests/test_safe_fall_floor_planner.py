@@ -12,7 +12,11 @@ pytest.importorskip("mujoco.rollout")
 
 from conftest import cached_robot  # noqa: E402
 from impctl.cli import main  # noqa: E402
-from impctl.errors import LibraryError, UnreachableTargetError  # noqa: E402
+from impctl.errors import (  # noqa: E402
+    LibraryError,
+    UnpromisedLandingError,
+    UnreachableTargetError,
+)
 from impctl.safe_fall.floor.cem import cem_search, random_search, scale_search  # noqa: E402
 from impctl.safe_fall.floor.floor_library import (  # noqa: E402
     MEMBERS,
@@ -21,6 +25,7 @@ from impctl.safe_fall.floor.floor_library import (  # noqa: E402
     read_floor_library,
     write_floor_library,
 )
+from impctl.safe_fall.floor.landing import crossings, curve_pieces, piece_reach  # noqa: E402
 from impctl.safe_fall.floor.mujoco_model import build_contact_model  # noqa: E402
 from impctl.safe_fall.floor.profiles import FloorRollouts, knot_controls  # noqa: E402
 from impctl.safe_fall.floor.robustness import VARIANTS, variant_model  # noqa: E402
@@ -113,20 +118,83 @@ def _synthetic_library() -> FloorLibrary:
 
 
 def test_library_look_up_interpolates_and_respects_jumps():
+    """The old look-up (``promise=False``): the nearest state that serves, its smallest |s|."""
     lib = _synthetic_library()
     assert set(lib.arrays) == set(MEMBERS)
     assert lib.range_deg == (-10.0, 25.0)  # medians of the curves' ends: (-10, 10), (-10, 40)
-    d = lib.decide(np.zeros(6), np.zeros(6), 4.0)
+    d = lib.decide(np.zeros(6), np.zeros(6), 4.0, promise=False)
     assert d.index == 0 and d.scale == pytest.approx(0.4) and np.allclose(d.knots, 0.4)
     assert lib.scale_for(1, 7.0) is None  # inside state 1's jump: not interpolated
-    d = lib.decide(np.full(6, 0.1), np.zeros(6), 7.0)  # nearest is 1; it cannot: state 0 serves
+    d = lib.decide(np.full(6, 0.1), np.zeros(6), 7.0, promise=False)  # 1 cannot: state 0 serves
     assert d.index == 0 and d.scale == pytest.approx(0.7)
-    assert lib.decide(np.zeros(6), np.zeros(6), 38.0).index == 1  # past state 1's jump
+    assert lib.decide(np.full(6, 0.1), np.zeros(6), 4.0, promise=False).index == 1  # nearest
+    assert lib.decide(np.zeros(6), np.zeros(6), 38.0, promise=False).index == 1  # past the jump
     with pytest.raises(UnreachableTargetError, match=r"in a hole of .* \[-10.00, 25.00\]"):
-        lib.decide(np.zeros(6), np.zeros(6), 12.0)  # in both curves' holes
+        lib.decide(np.zeros(6), np.zeros(6), 12.0, promise=False)  # in both curves' holes
     with pytest.raises(UnreachableTargetError, match=r"outside .* \[-10.00, 25.00\]"):
-        lib.decide(np.zeros(6), np.zeros(6), 45.0)
+        lib.decide(np.zeros(6), np.zeros(6), 45.0, promise=False)
     assert lib.served(4.0) and not lib.served(12.0)
+
+
+def test_curve_pieces_crossings_and_margins_in_closed_form():
+    """|10 s| up to a jump after s = 0.5: a V-shaped piece; the margin is the way to the jump."""
+    change = np.where(SCALES > 0.5, 10.0 * SCALES + 30.0, np.abs(10.0 * SCALES))
+    ok = np.ones(len(SCALES))
+    ok[-1] = 0.0  # s = 1 outside the limits
+    (a, b) = curve_pieces(change, ok)
+    assert (a.low, a.high, b.low, b.high) == ("extreme", "jump", "jump", "limits")
+    assert SCALES[a.k1] == pytest.approx(0.5) and SCALES[b.k0] == pytest.approx(0.525)
+    hits = crossings(SCALES, change, a, 3.0)  # at s = -0.3 and s = 0.3
+    assert [h[0] for h in hits] == pytest.approx([-0.3, 0.3])
+    assert [h[1] for h in hits] == pytest.approx([8.0, 2.0])  # 3 down to 0 and up to 5; 5 - 3
+    assert crossings(SCALES, change, b, 36.0) == [(pytest.approx(0.6), pytest.approx(0.75))]
+    assert piece_reach(change, a, 1.0) == pytest.approx((0.0, 10.0))  # the jump end trimmed
+    assert piece_reach(change, b, 1.0) == pytest.approx((36.25, 39.75))  # limits end: kept
+    assert piece_reach(change, b, 10.0) is None
+
+
+def test_the_promise_and_the_margin_to_the_nearest_jump():
+    lib = _synthetic_library()
+    promised = lib.promised(np.zeros(6), np.zeros(6))
+    assert promised == [pytest.approx((-10.0, 10.0)), pytest.approx((36.25, 40.0))]
+    # state 1 is nearest, but 4 deg lies 1 deg from its jump: state 0 (no jump) is chosen
+    d = lib.decide(np.full(6, 0.1), np.zeros(6), 4.0)
+    assert d.index == 0 and d.scale == pytest.approx(0.4) and d.margin_deg == math.inf
+    assert lib.best_crossing(1, 4.0) == (pytest.approx(0.4), pytest.approx(1.0))
+    assert lib.best_crossing(1, 4.5, 1.0) is None  # 0.5 deg from the jump: not promised by 1
+    with pytest.raises(
+        UnpromisedLandingError, match=r"promises \[-10.00, 10.00\], \[36.25, 40.00\]"
+    ) as e:
+        lib.decide(np.zeros(6), np.zeros(6), 12.0)
+    assert e.value.intervals == promised and e.value.range_deg == pytest.approx((-10.0, 40.0))
+    with pytest.raises(UnpromisedLandingError):
+        lib.decide(np.zeros(6), np.zeros(6), 36.0)  # 0.75 deg past the jump
+    assert lib.decide(np.zeros(6), np.zeros(6), 36.0, promise=False).index == 1
+    assert lib.decide(np.zeros(6), np.zeros(6), 38.0).margin_deg == pytest.approx(2.75)
+    # the heading alpha of the lean (a level floor does not see it) is not in the distance
+    lib2 = FloorLibrary(lib.arrays, {**lib.meta, "heading_index": 0})
+    q = np.zeros(6)
+    q[0] = 5.0
+    assert lib2.distances(q, np.zeros(6))[0] == 0.0 < lib.distances(q, np.zeros(6))[0]
+
+
+def test_a_level_floor_does_not_see_the_heading_of_the_lean(rollouts):
+    """The landing change from the lean direction is the same for a detection state turned by
+    any heading alpha about the vertical through the pivot (what the look-up's distance drops)."""
+    fr = rollouts
+    X = np.random.default_rng(3).uniform(-0.3, 0.3, (3, len(fr.effort), fr.knots))
+    q = fr.q0.copy()
+    q[fr.cm.robot.passive_idx[0]] += math.radians(10.0)
+    turned = FloorRollouts(fr.cm, q, fr.v0, knots=fr.knots)
+    a, b = fr.run(X), turned.run(X)
+    assert turned.psi_reference - fr.psi_reference == pytest.approx(math.radians(10.0))
+    assert np.allclose(a.psi - fr.psi_reference, b.psi - turned.psi_reference, atol=1e-6,
+                       equal_nan=True)  # fmt: skip
+    # a replay from the same start on the same model is the plan's own rollout
+    same = fr.moved()
+    assert np.array_equal(same.run(X).psi, a.psi, equal_nan=True) and same.datas is not fr.datas
+    half = fr.moved(variant_model(fr.cm, "half step"))
+    assert half.nstep == 2 * fr.nstep and half.duration == fr.duration
 
 
 def test_piece_through_zero_names_what_ends_it():
@@ -186,7 +254,7 @@ def test_floor_cli_bad_input_is_one_line_exit_2(tmp_path, capsys):
     args = ["safe-fall", "floor", "run", "humanoid7_foot", "--change", "60", "--library", str(path)]
     assert main(args) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "outside the floor library's measured range [-10.00, 25.00]" in err[0]
+    assert len(err) == 1 and "the floor promises [-10.00, 10.00], [36.25, 40.00] deg" in err[0]
 
 
 def _rewrite(path, arrays, meta_text: str, *, encrypt: bool = False) -> None:

@@ -21,6 +21,7 @@ __all__ = [
     "RegionError",
     "OutsideRegionError",
     "UnreachableTargetError",
+    "UnpromisedLandingError",
     "SystemDescriptionError",
     "OutputPathError",
     "ParallelError",
@@ -132,6 +133,21 @@ class UnreachableTargetError(ImpctlError, ValueError):
         self.closest = closest
         self.closest_change = closest_change
         self.range_deg = range_deg
+
+
+class UnpromisedLandingError(UnreachableTargetError):
+    """A landing direction the floor planner does not promise from this detection state.
+
+    Attributes:
+        intervals: The promised changes as disjoint intervals ``[(low, high), ...]`` [deg].
+    """
+
+    def __init__(self, message: str, intervals: list[tuple[float, float]]) -> None:
+        lo = min((a for a, _ in intervals), default=None)
+        hi = max((b for _, b in intervals), default=None)
+        rng = None if lo is None or hi is None else (lo, hi)
+        super().__init__(message, range_deg=rng)
+        self.intervals = list(intervals)
 
 
 class SystemDescriptionError(ImpctlError, ValueError):

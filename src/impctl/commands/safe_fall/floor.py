@@ -11,7 +11,7 @@ import argparse
 import math
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from impctl._cli_types import add_rng_seed, bounded_int
 from impctl._io import check_output_path, write_json
@@ -20,6 +20,9 @@ from impctl._output_batch import write_outputs
 from impctl.commands.safe_fall.common import _change
 from impctl.commands.safe_fall.validate import _friction
 from impctl.errors import ContactEngineMissingError
+
+if TYPE_CHECKING:
+    from impctl.robot import Robot
 
 __all__ = ["_add_floor"]
 
@@ -80,13 +83,21 @@ def _add_floor(ss: Any) -> None:
         help="plan one fall on the floor (CEM, or a look-up in --library) and simulate it",
         description="Plan a fall for a change of the landing direction from the lean "
         "direction at detection (Eq. 5.4): a CEM for this state, or with --library the "
-        "look-up (and a short refinement unless --no-refine). Prints the landing of the "
+        "look-up (and a short refinement unless --no-refine), which refuses a change outside "
+        "what the floor promises from this state and prints the promised intervals. Prints "
+        "the landing of the "
         "planned and the default fall; --json writes the measures, --plot a top view of "
         "both landings, --animate the MuJoCo fall.",
     )
     rn.add_argument("--change", type=_change, required=True, help="requested change [deg]")
     rn.add_argument("--library", type=Path, help="floor library from 'safe-fall floor plan'")
     rn.add_argument("--no-refine", action="store_true", help="the library's answer only")
+    rn.add_argument(
+        "--no-promise",
+        action="store_true",
+        help="the old look-up: plan any change some library state serves, the nearest such "
+        "state (default: refuse a change outside what the floor promises from this state)",
+    )
     rn.add_argument(
         "--budget",
         type=bounded_int(32, 100_000),
@@ -101,8 +112,10 @@ def _add_floor(ss: Any) -> None:
         "validate",
         parents=[common],
         help="held-out falls of a floor library under contact-model variants",
-        description="Sample held-out detection states, request changes inside the library's "
-        "range, and re-simulate each plan nominally and under the cone, step, solref, "
+        description="Sample held-out detection states, request a change from each state's "
+        "promise (and, the old measure, one in the library's whole range, counting the share "
+        "the promise refuses), and re-simulate each plan nominally and under the cone, step, "
+        "solref, "
         "solimp, friction and state-noise variants; prints the shares within 1 deg / 3 deg.",
     )
     va.add_argument("--library", type=Path, required=True, help="floor library")
@@ -155,22 +168,29 @@ def _plan(args: Any) -> int:
             (args.json_out, lambda p: write_json(p, record, "--json"), "--json"),
         ]
     )
+    shown = ", ".join(f"[{a:.2f}, {b:.2f}]" for a, b in lib.promised(q0, v0)) or "nothing"
     print(
         f"{robot.name}: floor library of {args.states} states, {lib.meta['rollouts']} "
-        f"rollouts in {wall:.1f} s; measured range [{lo:.2f}, {hi:.2f}] deg; wrote {args.out}"
+        f"rollouts in {wall:.1f} s; measured range [{lo:.2f}, {hi:.2f}] deg, promised from "
+        f"the initial state {shown} deg; wrote {args.out}"
     )
     return 0
 
 
-def _check_fits(lib: Any, robot_name: str, nq: int, nv: int) -> None:
+def _check_fits(lib: Any, robot: Robot, nq: int, nv: int) -> Any:
     """Refuse a floor library built for another robot (its name or its state's size).
+
+    Returns:
+        The library, told which coordinate is the robot's heading α if its file predates that
+        record (the look-up's distance leaves α aside: a level floor does not see it).
 
     Raises:
         LibraryError: The library's robot or state dimensions are not this robot's.
     """
     from impctl.errors import LibraryError
+    from impctl.safe_fall.floor.floor_library import FloorLibrary
 
-    built = lib.meta.get("robot")
+    built, robot_name = lib.meta.get("robot"), robot.name
     q, v = lib.arrays["q"], lib.arrays["v"]
     if built != robot_name or q.shape[1] != nq or v.shape[1] != nv:
         raise LibraryError(
@@ -178,6 +198,9 @@ def _check_fits(lib: Any, robot_name: str, nq: int, nv: int) -> None:
             f"not for {robot_name!r} ({nq} + {nv}): build one with 'safe-fall floor plan "
             f"{robot_name}'"
         )
+    if "heading_index" not in lib.meta:
+        return FloorLibrary(lib.arrays, {**lib.meta, "heading_index": int(robot.passive_idx[0])})
+    return lib
 
 
 def _run(args: Any) -> int:
@@ -197,11 +220,16 @@ def _run(args: Any) -> int:
     t0 = time.perf_counter()
     if args.library is not None:
         lib = read_floor_library(args.library)
-        _check_fits(lib, robot.name, len(q0), len(v0))
+        lib = _check_fits(lib, robot, len(q0), len(v0))
         fr = FloorRollouts(cm, q0, v0, knots=int(lib.arrays["u_plus"].shape[2]))
-        dec = lib.decide(q0, v0, args.change)
+        dec = lib.decide(q0, v0, args.change, promise=not args.no_promise)
         info.update(
-            planner="library", decide_s=dec.decide_s, library_state=dec.index, scale=dec.scale
+            planner="library",
+            decide_s=dec.decide_s,
+            library_state=dec.index,
+            scale=dec.scale,
+            promised_deg=lib.promised(q0, v0),
+            margin_deg=dec.margin_deg,
         )
         if not args.no_refine:
             t1 = time.perf_counter()
@@ -271,26 +299,33 @@ def _validate(args: Any) -> int:
     from impctl.safe_fall.floor.robustness import evaluate_floor_library
 
     lib = read_floor_library(args.library)
-    _check_fits(lib, robot.name, len(q0), len(v0))
+    lib = _check_fits(lib, robot, len(q0), len(v0))
     ev = evaluate_floor_library(
         lib, cm, q0, v0, falls=args.falls, refine=not args.no_refine, rng_seed=args.rng_seed
     )
-    s = ev["summary"]
     lo, hi = ev["range_deg"]
-    print(
-        f"{robot.name}: {s['falls']} held-out falls in [{lo:.2f}, {hi:.2f}] deg: "
-        f"{100 * s['within_1deg_nominal']:.0f} % within 1 deg nominal, "
-        f"{100 * s['within_3deg_under_variants']:.0f} % within 3 deg under the variants"
-        + ("" if args.no_refine else " (refined)")
-    )
-    if not args.no_refine:
-        p = s["plans"]["lookup"]
+    old = f"the old measure, requests in [{lo:.2f}, {hi:.2f}]"
+    for measure, what in (("promised", "requests from each state's promise"), ("range", old)):
+        s = ev["summaries"][measure]
+        if not s.get("falls"):
+            print(f"{robot.name}: no held-out state is promised a landing direction")
+            continue
+        refused = s.get("share_not_promised")
         print(
-            f"  look-up only: {100 * p['nominal_abs_error_deg']['within_1deg']:.0f} % / "
-            f"{100 * p['variants_abs_error_deg']['within_3deg']:.0f} %; refinement median "
-            f"{1e3 * s['refine_s_median']:.0f} ms, p99 {1e3 * s['refine_s_p99']:.0f} ms, "
-            f"{s['refine_rollouts']['median']:.0f} rollouts (median)"
+            f"{robot.name}: {s['falls']} held-out falls, {what}: "
+            f"{100 * s['within_1deg_nominal']:.0f} % within 1 deg nominal, "
+            f"{100 * s['within_3deg_under_variants']:.0f} % within 3 deg under the variants"
+            + ("" if args.no_refine else " (refined)")
+            + ("" if refused is None else f"; {100 * refused:.0f} % not promised")
         )
+        if not args.no_refine:
+            p = s["plans"]["lookup"]
+            print(
+                f"  look-up only: {100 * p['nominal_abs_error_deg']['within_1deg']:.0f} % / "
+                f"{100 * p['variants_abs_error_deg']['within_3deg']:.0f} %; refinement median "
+                f"{1e3 * s['refine_s_median']:.0f} ms, p99 {1e3 * s['refine_s_p99']:.0f} ms, "
+                f"{s['refine_rollouts']['median']:.0f} rollouts (median)"
+            )
     if args.json_out:
         write_json(args.json_out, ev)
         print(f"wrote {args.json_out}")

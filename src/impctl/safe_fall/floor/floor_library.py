@@ -1,5 +1,8 @@
 """The floor planner's library: detection states → torque profiles → achieved landing directions.
 
+Over 400 lines: the build, the look-up with its promise, the refinement and the file share one
+format (the arrays of :data:`SHAPES`).
+
 Offline (:func:`build_floor_library`), like Step A but in the contact engine: detection states are
 sampled around the robot's ``[safe_fall]`` initial state (uniform in a box of
 :data:`STATE_BOX` half-widths on the passive angles and velocities, ``rng_seed``); at each, the
@@ -12,12 +15,18 @@ The default (zero-torque, unbraked) fall's landing is stored beside: a limp huma
 jack-knifes at the hip and lands up to ±20° off ψ₀ from states 0.5° apart, so it is reported,
 not used as the reference of a request.
 
-Online (:meth:`FloorLibrary.decide`): the nearest library state (angles [rad] and velocities
-times :data:`VELOCITY_WEIGHT` [s]) whose curve serves the request, and the scale whose tabulated
-change is the request (linear interpolation between neighbouring feasible scales no more than
-:data:`GAP_DEG` apart: the landing jumps where another body lands first) — a look-up, no
-rollout. :meth:`FloorLibrary.refine` optionally rolls out, from the actual state and in one
-batch, the answers of the nearest states that serve the request, keeps the best and brackets
+Online (:meth:`FloorLibrary.decide`), before any rollout: the **promise** of the detection state
+(:meth:`FloorLibrary.promised`) — the changes that the landing curves of its
+:data:`PROMISE_NEIGHBOURS` nearest library states (angles [rad], the heading α aside: a level
+floor does not see it, and velocities times :data:`VELOCITY_WEIGHT` [s]) reach at least
+:data:`PROMISE_MARGIN_DEG` from a jump of the landing (another body lands first; the curves
+split at the jumps by :func:`~.landing.curve_pieces`), a union of intervals. A request outside
+it is refused with those intervals (:class:`~impctl.errors.UnpromisedLandingError`); inside, the
+crossing with the largest margin to the nearer jump (up to :data:`MARGIN_CAP_DEG`) is chosen,
+its scale interpolated linearly between tabulated scales. ``promise=False`` is the old look-up
+(the nearest state that serves the request at all). :meth:`FloorLibrary.refine` optionally rolls
+out, from the actual state and in one batch, the answers of the nearest states that reach the
+request, keeps the one of least |error| plus a cost of margin short of the cap, and brackets
 the zero of its landing error along that family's scale in a few more batches (its time and
 rollouts are reported).
 
@@ -39,8 +48,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from impctl.angles import wrap_angle
-from impctl.errors import LibraryError, UnreachableTargetError
+from impctl.errors import LibraryError, UnpromisedLandingError, UnreachableTargetError
 from impctl.safe_fall.floor.cem import cem_search, scale_search
+from impctl.safe_fall.floor.landing import (
+    crossings_in,
+    curve_pieces,
+    pair_table,
+    piece_reach,
+    union,
+)
 from impctl.safe_fall.floor.mujoco_model import ContactModel
 from impctl.safe_fall.floor.profiles import FloorRollouts
 
@@ -61,8 +77,15 @@ FloatArray = NDArray[np.float64]
 STATE_BOX = {"angle": math.radians(0.5), "alpha": math.radians(10.0), "rate": math.radians(1.25)}
 #: Scales of the family u(s) tabulated per library state.
 SCALES = np.linspace(-1.0, 1.0, 81)
-#: Largest change between neighbouring tabulated scales that is interpolated [deg].
-GAP_DEG = 2.0
+#: Library states whose landing curves make a detection state's promise (the nearest).
+PROMISE_NEIGHBOURS = 3
+#: Least margin [deg] to a jump of the landing of what is promised (the nominal tolerance).
+PROMISE_MARGIN_DEG = 1.0
+#: Margin [deg] beyond which a larger one is not preferred (the tolerance under the variants).
+MARGIN_CAP_DEG = 3.0
+#: Cost of a degree of margin short of :data:`MARGIN_CAP_DEG` in the refinement's choice
+#: [deg of landing error per deg].
+MARGIN_WEIGHT = 1.0
 #: Library answers rolled out in one batch by :meth:`FloorLibrary.refine`.
 CANDIDATES = 8
 #: Weight of velocities in the look-up distance [s].
@@ -87,6 +110,8 @@ class FloorDecision:
         index: Library state used; scale: s of the family; knots: the profile (n_a, K).
         predicted_change_deg: The library's change at s for its state [deg].
         decide_s: Time of the look-up [s].
+        margin_deg: The way the landing has to go along that state's curve to its nearer
+            jump [deg] (∞: no jump on that piece; :func:`~.landing.crossings`).
     """
 
     index: int
@@ -94,6 +119,7 @@ class FloorDecision:
     knots: FloatArray
     predicted_change_deg: float
     decide_s: float
+    margin_deg: float = math.inf
 
 
 @dataclass
@@ -104,42 +130,54 @@ class FloorLibrary:
     meta: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        """Precompute the look-up's keys and every curve's hole-free pieces (arrays)."""
+        """Precompute the look-up's keys and every curve's pieces between jumps."""
         a = self.arrays
-        self._keys = np.hstack([a["q"], VELOCITY_WEIGHT * a["v"]])
-        sc, ch, ok = a["scales"], a["change"], a["feasible"] > 0
-        keep = ok[:, :-1] & ok[:, 1:] & (np.abs(np.diff(ch, axis=1)) <= GAP_DEG)
-        self._pieces = []
-        for i in range(len(ch)):
-            k = np.flatnonzero(keep[i])
-            c0, c1 = ch[i, k], ch[i, k + 1]
-            self._pieces.append((sc[k], sc[k + 1], c0, c1, np.minimum(c0, c1), np.maximum(c0, c1)))
+        q = np.array(a["q"], float)
+        heading = self.meta.get("heading_index")
+        if heading is not None:  # a level floor does not see the heading α of the lean
+            q[:, int(heading)] = 0.0
+        self._keys = np.hstack([q, VELOCITY_WEIGHT * a["v"]])
+        self._pieces = [curve_pieces(ch, ok) for ch, ok in zip(a["change"], a["feasible"],
+                                                                strict=True)]  # fmt: skip
+        self._pairs = [pair_table(a["scales"], ch, p)
+                       for ch, p in zip(a["change"], self._pieces, strict=True)]  # fmt: skip
+        self._reach = [[r for p in pieces if (r := piece_reach(ch, p, PROMISE_MARGIN_DEG))]
+                       for ch, pieces in zip(a["change"], self._pieces, strict=True)]  # fmt: skip
 
     def segments(self, i: int) -> list[tuple[float, float, float, float]]:
-        """Hole-free pieces of library state i's curve: (s₀, s₁, Δψ₀, Δψ₁) [-, deg].
+        """Pieces of library state i's curve between jumps: (s₀, s₁, Δψ₀, Δψ₁) [-, deg].
 
         Consecutive feasible scales whose changes differ by at most :data:`GAP_DEG`; a larger
         step is a jump of the landing (another body lands first) that no scale in between is
         trusted to fill.
         """
-        a = self.arrays
-        sc, ch, ok = a["scales"], a["change"][i], a["feasible"][i] > 0
-        return [
-            (float(sc[k]), float(sc[k + 1]), float(ch[k]), float(ch[k + 1]))
-            for k in range(len(sc) - 1)
-            if ok[k] and ok[k + 1] and abs(ch[k + 1] - ch[k]) <= GAP_DEG
-        ]
+        sc, ch = self.arrays["scales"], self.arrays["change"][i]
+        return [(float(sc[k]), float(sc[k + 1]), float(ch[k]), float(ch[k + 1]))
+                for p in self._pieces[i] for k in range(p.k0, p.k1)]  # fmt: skip
+
+    def best_crossing(self, i: int, change_deg: float, least_margin: float = 0.0,
+                      margin: bool = True) -> tuple[float, float] | None:  # fmt: skip
+        """Library state i's scale for a change: (s, margin [deg]), or None.
+
+        With ``margin``, of the crossings at least ``least_margin`` from a jump, the one with
+        the largest margin up to :data:`MARGIN_CAP_DEG` (then the smallest |s|); without, the
+        smallest |s| (the look-up's old rule).
+        """
+        s, m = crossings_in(self._pairs[i], change_deg)
+        s, m = s[m >= least_margin], m[m >= least_margin]
+        if len(s) == 0:
+            return None
+        key = (
+            np.lexsort((np.abs(s), -np.minimum(m, MARGIN_CAP_DEG)))
+            if margin
+            else np.argsort(np.abs(s), kind="stable")
+        )
+        return float(s[key[0]]), float(m[key[0]])
 
     def scale_for(self, i: int, change_deg: float) -> float | None:
         """The smallest |s| whose tabulated change at library state i is the request (or None)."""
-        s0, s1, c0, c1, lo, hi = self._pieces[i]
-        hit = np.flatnonzero((lo <= change_deg) & (change_deg <= hi))
-        if len(hit) == 0:
-            return None
-        d = c1[hit] - c0[hit]
-        w = np.where(d == 0.0, 0.5, (change_deg - c0[hit]) / np.where(d == 0.0, 1.0, d))
-        s = s0[hit] + w * (s1[hit] - s0[hit])
-        return float(s[int(np.argmin(np.abs(s)))])
+        hit = self.best_crossing(i, change_deg, margin=False)
+        return None if hit is None else hit[0]
 
     def served(self, change_deg: float) -> bool:
         """Whether some library state's curve serves the request (what the look-up answers)."""
@@ -149,22 +187,22 @@ class FloorLibrary:
     def range_deg(self) -> tuple[float, float]:
         """The measured range [deg]: medians over states of each curve's lowest and highest change.
 
-        Hole-free pieces only (:meth:`segments`). Inside the range, a request in a hole of every
-        curve (the landing jumps there: another body or another corner of the sole lands first)
-        is refused by :meth:`decide`; the held-out falls report how many were.
+        Pieces between jumps only (:meth:`segments`). Inside the range, a request in a hole of
+        every curve (the landing jumps there: another body or another corner of the sole lands
+        first) cannot be served; :meth:`promised` says what a detection state is promised.
         """
         lows, highs = [], []
-        for i in range(len(self.arrays["q"])):
-            seg = self.segments(i)
-            if seg:
-                lows.append(min(min(c0, c1) for _s0, _s1, c0, c1 in seg))
-                highs.append(max(max(c0, c1) for _s0, _s1, c0, c1 in seg))
+        for i, pieces in enumerate(self._pieces):
+            if pieces:
+                ch = self.arrays["change"][i]
+                lows.append(min(float(ch[p.k0 : p.k1 + 1].min()) for p in pieces))
+                highs.append(max(float(ch[p.k0 : p.k1 + 1].max()) for p in pieces))
         if not lows:
             return math.nan, math.nan
         return float(np.median(lows)), float(np.median(highs))
 
     def piece_through_zero(self, i: int) -> tuple[float, float, str, str]:
-        """The hole-free stretch of state i's curve through s = 0 (brakes only).
+        """The stretch of state i's curve through s = 0 (brakes only) without a jump.
 
         The changes reachable by turning the scale continuously from the brakes-only fall
         without a jump of the landing. Each end's cause: ``"extreme"`` (s = ±1, the CEM's
@@ -175,45 +213,88 @@ class FloorLibrary:
             (lowest, highest change [deg], cause at the low end, cause at the high end).
         """
         sc, ch, ok = self.arrays["scales"], self.arrays["change"][i], self.arrays["feasible"][i]
-        k0, n = int(np.argmin(np.abs(sc))), len(sc)
+        k0 = int(np.argmin(np.abs(sc)))
         if ok[k0] == 0:
             return math.nan, math.nan, "limits", "limits"
-        ends = []
-        for step in (-1, 1):
-            k = k0
-            while 0 <= k + step < n and ok[k + step] > 0 and abs(ch[k + step] - ch[k]) <= GAP_DEG:
-                k += step
-            cause = (
-                "extreme" if not 0 <= k + step < n else "limits" if ok[k + step] == 0 else "jump"
-            )
-            ends.append((k, cause))
-        piece = ch[ends[0][0] : ends[1][0] + 1]
-        return float(piece.min()), float(piece.max()), ends[0][1], ends[1][1]
+        for p in curve_pieces(ch, ok):
+            if p.k0 <= k0 <= p.k1:
+                piece = ch[p.k0 : p.k1 + 1]
+                return float(piece.min()), float(piece.max()), p.low, p.high
+        n = len(sc)  # s = 0 alone: both neighbours jump or leave the limits
+        side = ["extreme" if not 0 <= k < n else "limits" if ok[k] == 0 else "jump"
+                for k in (k0 - 1, k0 + 1)]  # fmt: skip
+        return float(ch[k0]), float(ch[k0]), side[0], side[1]
 
     def _key(self, q: FloatArray, v: FloatArray) -> FloatArray:
-        return np.concatenate([np.asarray(q, float), VELOCITY_WEIGHT * np.asarray(v, float)])
+        q = np.array(q, float)
+        heading = self.meta.get("heading_index")
+        if heading is not None:
+            q[int(heading)] = 0.0
+        return np.concatenate([q, VELOCITY_WEIGHT * np.asarray(v, float)])
 
     def distances(self, q: FloatArray, v: FloatArray) -> FloatArray:
-        """Scaled squared distances of (q, v) to every library state."""
+        """Scaled squared distances of (q, v) to every library state (the heading α aside)."""
         return np.asarray(np.sum((self._keys - self._key(q, v)) ** 2, axis=1), float)
+
+    def neighbours(self, q: FloatArray, v: FloatArray, n: int = PROMISE_NEIGHBOURS) -> list[int]:
+        """The n library states nearest to (q, v), nearest first."""
+        return [int(i) for i in np.argsort(self.distances(q, v), kind="stable")[:n]]
+
+    def promised(self, q: FloatArray, v: FloatArray) -> list[tuple[float, float]]:
+        """The changes the floor promises from detection state (q, v), before any rollout [deg].
+
+        The union, as disjoint intervals, of the changes the :data:`PROMISE_NEIGHBOURS`
+        nearest library states' curves reach at least :data:`PROMISE_MARGIN_DEG` from a jump
+        of the landing (:func:`~.landing.piece_reach`).
+        """
+        return union([r for i in self.neighbours(q, v) for r in self._reach[i]])
 
     def profile(self, i: int, s: float) -> FloatArray:
         """Knots of the family of library state i at scale s."""
         a = self.arrays
         return np.asarray(s * a["u_plus"][i] if s >= 0 else -s * a["u_minus"][i], float)
 
-    def decide(self, q: FloatArray, v: FloatArray, change_deg: float) -> FloorDecision:
-        """The online decision: the nearest library state that serves the request, its scale.
+    def decide(self, q: FloatArray, v: FloatArray, change_deg: float, *,
+               promise: bool = True) -> FloorDecision:  # fmt: skip
+        """The online decision: a library state whose curve reaches the request, and its scale.
+
+        With ``promise`` (the default), of the :data:`PROMISE_NEIGHBOURS` nearest states'
+        crossings at least :data:`PROMISE_MARGIN_DEG` from a jump, the one with the largest
+        margin up to :data:`MARGIN_CAP_DEG` (then the nearest state, the smallest |s|); a
+        request outside :meth:`promised` is refused. Without, the old look-up: the nearest
+        state whose curve serves the request at all, its smallest |s|.
 
         Raises:
+            UnpromisedLandingError: ``promise`` and the request is not promised (the promised
+                intervals in the message and the exception).
             UnreachableTargetError: No library state serves the request (range in the message).
         """
         t0 = time.perf_counter()
+        if promise:
+            best: tuple[float, int, float, float] | None = None
+            for rank, i in enumerate(self.neighbours(q, v)):
+                hit = self.best_crossing(i, change_deg, PROMISE_MARGIN_DEG - 1e-9)
+                if hit is not None:
+                    key = (-min(hit[1], MARGIN_CAP_DEG), rank, abs(hit[0]))
+                    if best is None or key < best[0]:
+                        best = (key, i, hit[0], hit[1])  # type: ignore[assignment]
+            if best is not None:
+                _, i, s, m = best
+                return FloorDecision(i, s, self.profile(i, s), change_deg,
+                                     time.perf_counter() - t0, m)  # fmt: skip
+            shown = ", ".join(f"[{a:.2f}, {b:.2f}]" for a, b in self.promised(q, v)) or "none"
+            raise UnpromisedLandingError(
+                f"a change of {change_deg:.2f} deg is not promised from this detection state; "
+                f"the floor promises {shown} deg (the {PROMISE_NEIGHBOURS} nearest library "
+                f"states' landing curves, {PROMISE_MARGIN_DEG:g} deg clear of their jumps)",
+                self.promised(q, v),
+            )
         for i in np.argsort(self.distances(q, v)):
-            s = self.scale_for(int(i), change_deg)
-            if s is not None:
-                knots = self.profile(int(i), s)
-                return FloorDecision(int(i), s, knots, change_deg, time.perf_counter() - t0)
+            hit = self.best_crossing(int(i), change_deg, margin=False)
+            if hit is not None:
+                s = hit[0]
+                return FloorDecision(int(i), s, self.profile(int(i), s), change_deg,
+                                     time.perf_counter() - t0, hit[1])  # fmt: skip
         lo, hi = self.range_deg
         where = "outside" if not lo <= change_deg <= hi else "in a hole of"
         raise UnreachableTargetError(
@@ -230,14 +311,18 @@ class FloorLibrary:
         steps: int = 3,
         candidates: int = CANDIDATES,
         batch: int = 4,
+        margin: bool = True,
     ) -> tuple[FloorDecision, float, int]:
         """Refine a decision by rollouts from the actual detection state (nominal model).
 
         First one batch (one ``mujoco.rollout`` call) of the answers of the ``candidates``
-        nearest library states that serve the request, the best kept; then ``steps`` batches of
-        ``batch`` scales on that state's family, bracketing the zero of the landing error
-        (:func:`~impctl.safe_fall.floor.cem.scale_search`, its first step Newton's on the
-        library curve's slope). A scale out of the limits or without a landing is never kept.
+        nearest library states that reach the request; the one kept has the least cost
+        |error| + :data:`MARGIN_WEIGHT` · max(0, :data:`MARGIN_CAP_DEG` − margin) (with
+        ``margin``; else |error|), the margin its library curve's to the nearer jump. Then
+        ``steps`` batches of ``batch`` scales on that state's family, bracketing the zero of the
+        landing error (:func:`~impctl.safe_fall.floor.cem.scale_search`, its first step
+        Newton's on the library curve's slope). A scale out of the limits or without a landing
+        is never kept.
 
         Returns:
             (decision, achieved change [deg], rollouts).
@@ -248,17 +333,18 @@ class FloorLibrary:
             e = np.degrees(np.asarray(wrap_angle(b_psi - target), float))
             return np.where(np.isfinite(b_psi) & (violation == 0), e, np.inf)
 
-        picks: list[tuple[int, float]] = [(decision.index, decision.scale)]
+        picks = [(decision.index, decision.scale, decision.margin_deg)]
         for k in np.argsort(self.distances(fr.q0, fr.v0)):
             if len(picks) >= candidates:
                 break
-            sk = self.scale_for(int(k), change_deg)
-            if sk is not None and int(k) != decision.index:
-                picks.append((int(k), sk))
-        b = fr.run(np.array([self.profile(k, sk) for k, sk in picks]), brake=1.0)
+            hit = self.best_crossing(int(k), change_deg, margin=margin)
+            if hit is not None and int(k) != decision.index:
+                picks.append((int(k), *hit))
+        b = fr.run(np.array([self.profile(k, sk) for k, sk, _ in picks]), brake=1.0)
         e_all = errs(b.psi, b.violation)
-        best = int(np.argmin(np.abs(e_all)))
-        i, s = picks[best]
+        short = np.array([max(0.0, MARGIN_CAP_DEG - m) for _, _, m in picks]) if margin else 0.0
+        best = int(np.argmin(np.abs(e_all) + MARGIN_WEIGHT * short))
+        i, s, m = picks[best]
         e, n = float(e_all[best]), len(picks)
         if math.isfinite(e) and steps > 0:
             sc, ch = self.arrays["scales"], self.arrays["change"][i]
@@ -269,10 +355,10 @@ class FloorLibrary:
                 bb = fr.run(np.array([self.profile(i, float(x)) for x in scales]), brake=1.0)
                 return errs(bb.psi, bb.violation)
 
-            s, e, m = scale_search(along, s, e, slope=slope, rounds=steps, batch=batch)
-            n += m
+            s, e, k = scale_search(along, s, e, slope=slope, rounds=steps, batch=batch)
+            n += k
         out = FloorDecision(i, s, self.profile(i, s), decision.predicted_change_deg,
-                            decision.decide_s)  # fmt: skip
+                            decision.decide_s, m)  # fmt: skip
         return out, change_deg + e, n
 
 
@@ -342,7 +428,8 @@ def build_floor_library(
     arrays["scales"] = SCALES.copy()
     meta = {"robot": r.name, "friction": cm.friction, "timestep": float(cm.model.opt.timestep),
             "knots": knots, "states": states, "population": population,
-            "iterations": iterations, "rng_seed": rng_seed, "rollouts": rollouts}  # fmt: skip
+            "iterations": iterations, "rng_seed": rng_seed, "rollouts": rollouts,
+            "heading_index": int(r.passive_idx[0])}  # fmt: skip
     return FloorLibrary(arrays, meta)
 
 

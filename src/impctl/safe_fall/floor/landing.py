@@ -20,6 +20,12 @@ Everything is read from MuJoCo's sensors (:func:`build_contact_model` with
 ``every_body_pushes=True``): one floor-contact sensor per non-foot geom, the centre of mass and
 the pivot site. :func:`landing_directions` reads only the landing direction of many rollouts at
 once (the planners' cost); :func:`landing_of` the whole record of one.
+
+A **landing curve** is the change of the landing direction along a family of profiles scaled by
+s (:mod:`.floor_library`), tabulated at a few scales. It jumps where another body lands first:
+:func:`curve_pieces` splits it there (and where it leaves the URDF limits), :func:`crossings`
+gives where a piece reaches a change and its margin to the nearer jump, :func:`piece_reach`
+the changes a piece reaches at a given margin from its jumps.
 """
 
 from __future__ import annotations
@@ -36,11 +42,19 @@ from impctl.errors import ContactModelError
 from impctl.safe_fall.floor.mujoco_model import ContactModel
 
 __all__ = [
+    "GAP_DEG",
     "IMPACT_WINDOW",
+    "CurvePiece",
     "Landing",
+    "crossings",
+    "crossings_in",
+    "curve_pieces",
+    "pair_table",
     "landing_directions",
     "landing_of",
+    "piece_reach",
     "state_of",
+    "union",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -225,3 +239,133 @@ def landing_of(
         psi_E_deg=psi_E,
         pivot=p0.copy(),
     )
+
+
+# ------------------------------------------------------------------ landing curves and jumps
+
+
+@dataclass(frozen=True)
+class CurvePiece:
+    """A stretch of a tabulated landing curve Δψ_L(s) without a jump of the landing.
+
+    Attributes:
+        k0, k1: First and last tabulated scale of the stretch (indices, k0 < k1).
+        low, high: What ends it below k0 and above k1: ``"extreme"`` (the table's end, s = ±1),
+            ``"limits"`` (the next scale leaves the URDF limits or does not land) or ``"jump"``
+            (the next scale lands more than :data:`GAP_DEG` away: another body lands first).
+    """
+
+    k0: int
+    k1: int
+    low: str
+    high: str
+
+
+#: Largest change between neighbouring tabulated scales that one piece of a curve spans [deg].
+GAP_DEG = 2.0
+
+
+def curve_pieces(
+    change: FloatArray, feasible: FloatArray, gap: float = GAP_DEG
+) -> list[CurvePiece]:
+    """The landing curve split at its jumps and where it leaves the limits (:class:`CurvePiece`).
+
+    Args:
+        change: Tabulated change of the landing direction at each scale, shape (S,) [deg].
+        feasible: 1 where the scale lands within the limits, shape (S,).
+        gap: Largest change between neighbouring scales of one piece [deg].
+    """
+    ch, ok, n = np.asarray(change, float), np.asarray(feasible) > 0, len(change)
+
+    def cause(k: int) -> str:
+        return "extreme" if not 0 <= k < n else "limits" if not ok[k] else "jump"
+
+    out, k = [], 0
+    while k < n:
+        k0 = k
+        while ok[k] and k + 1 < n and ok[k + 1] and abs(ch[k + 1] - ch[k]) <= gap:
+            k += 1
+        if k > k0:
+            out.append(CurvePiece(k0, k, cause(k0 - 1), cause(k + 1)))
+        k += 1
+    return out
+
+
+def _arc(ch: FloatArray, p: CurvePiece) -> FloatArray:
+    """Distance along piece p's curve from its start, in degrees of change, at k0 … k1."""
+    return np.concatenate([[0.0], np.cumsum(np.abs(np.diff(ch[p.k0 : p.k1 + 1])))])
+
+
+def pair_table(scales: FloatArray, change: FloatArray, pieces: list[CurvePiece]) -> FloatArray:
+    """The neighbouring tabulated scales of the pieces, one row each, for :func:`crossings_in`.
+
+    Columns: s₀, s₁, Δψ₀, Δψ₁, the way along the piece to Δψ₀, the piece's whole way [deg],
+    whether its low end and its high end are jumps, whether the row is the piece's last.
+    """
+    rows = []
+    ch, sc = np.asarray(change, float), np.asarray(scales, float)
+    for p in pieces:
+        arc = _arc(ch, p)
+        j = np.arange(p.k0, p.k1)
+        rows.append(np.column_stack([
+            sc[j], sc[j + 1], ch[j], ch[j + 1], arc[:-1], np.full(len(j), arc[-1]),
+            np.full(len(j), p.low == "jump"), np.full(len(j), p.high == "jump"), j + 1 == p.k1,
+        ]))  # fmt: skip
+    return np.vstack(rows) if rows else np.zeros((0, 9))
+
+
+def crossings_in(table: FloatArray, target: float) -> tuple[FloatArray, FloatArray]:
+    """Every crossing of a change by the pieces of a :func:`pair_table`: (scales, margins [deg]).
+
+    Linear between tabulated scales; a tabulated change is one crossing (counted on the row it
+    starts). The margin of a crossing is the way the landing has to go along its piece, in
+    degrees of change, to the nearer end of the piece that is a jump (∞ if neither is): how
+    much the landing may shift before another body lands first.
+    """
+    s0, s1, c0, c1, a0, way, low, high, last = table.T
+    hit = (np.minimum(c0, c1) <= target) & (target <= np.maximum(c0, c1))
+    hit &= ~((target == c1) & (c1 != c0) & (last == 0))
+    s0, s1, c0, c1, a0, way, low, high = (x[hit] for x in (s0, s1, c0, c1, a0, way, low, high))
+    flat = c1 == c0
+    w = np.where(flat, 0.5, (target - c0) / np.where(flat, 1.0, c1 - c0))
+    a = a0 + np.abs(target - c0)
+    margin = np.minimum(np.where(low > 0, a, np.inf), np.where(high > 0, way - a, np.inf))
+    return s0 + w * (s1 - s0), margin
+
+
+def crossings(
+    scales: FloatArray, change: FloatArray, p: CurvePiece, target: float
+) -> list[tuple[float, float]]:
+    """Where piece p reaches a change [deg], its margin to the nearer jump (:func:`crossings_in`).
+
+    Returns:
+        (scale, margin [deg]) of every crossing of ``target``.
+    """
+    s, m = crossings_in(pair_table(scales, change, [p]), target)
+    return [(float(x), float(y)) for x, y in zip(s, m, strict=True)]
+
+
+def piece_reach(change: FloatArray, p: CurvePiece, margin: float) -> tuple[float, float] | None:
+    """The changes piece p reaches at scales at least ``margin`` [deg] from its jumps (or None)."""
+    ch = np.asarray(change, float)
+    arc = _arc(ch, p)
+    a0 = margin if p.low == "jump" else 0.0
+    a1 = arc[-1] - (margin if p.high == "jump" else 0.0)
+    if a0 > a1:
+        return None
+    seg = ch[p.k0 : p.k1 + 1]
+    inner = seg[(arc > a0) & (arc < a1)]
+    ends = np.interp([a0, a1], arc, seg)
+    vals = np.concatenate([ends, inner])
+    return float(vals.min()), float(vals.max())
+
+
+def union(intervals: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """The union of closed intervals as disjoint sorted intervals."""
+    out: list[list[float]] = []
+    for lo, hi in sorted(intervals):
+        if out and lo <= out[-1][1]:
+            out[-1][1] = max(out[-1][1], hi)
+        else:
+            out.append([lo, hi])
+    return [(a, b) for a, b in out]

@@ -24,6 +24,7 @@ records (:mod:`.landing`).
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -162,6 +163,30 @@ class FloorRollouts:
         self.default_excess = self.default.violation.copy()  # the limp fall's own excess
         if np.isnan(self.run(zero).psi[0]):  # the braked fall may land later than the limp one
             self.nstep = round(MAX_HORIZON / self.dt)
+
+    def moved(
+        self, cm: ContactModel | None = None, q0: FloatArray | None = None,
+        v0: FloatArray | None = None,
+    ) -> FloorRollouts:  # fmt: skip
+        """The same profiles on another contact model or from another start (replays).
+
+        Duration, torque scale, horizon (in seconds) and the limp fall's excess are this
+        object's; the start is placed on the floor of ``cm`` (default: this model and start).
+        The default fall is not rolled out again: a plan is replayed as it was planned.
+        """
+        out = copy.copy(self)
+        out.cm = self.cm if cm is None else cm
+        out.q0 = self.q0.copy() if q0 is None else np.asarray(q0, float).copy()
+        out.v0 = self.v0.copy() if v0 is None else np.asarray(v0, float).copy()
+        out.datas = [mujoco.MjData(out.cm.model) for _ in self.datas]
+        d = placed_on_floor(out.cm, out.q0, out.v0)
+        out.start = state_of(out.cm, d)
+        out.pivot = np.array(d.site_xpos[out.cm.pivot_site], float)
+        lean = d.subtree_com[0] - out.pivot
+        out.psi_reference = math.atan2(float(lean[1]), float(lean[0]))
+        out.dt = float(out.cm.model.opt.timestep)
+        out.nstep = math.ceil(self.nstep * self.dt / out.dt - 1e-9)
+        return out
 
     def _run(
         self, knots: FloatArray, duration: float | None = None, brake: Any = 1.0

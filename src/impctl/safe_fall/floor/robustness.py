@@ -2,10 +2,11 @@
 
 A claim of accuracy is a distribution over falls the library never saw and over engine settings
 it was not planned with. :func:`evaluate_floor_library` samples held-out detection states (the
-library's box, another seed), requests changes uniformly inside the library's measured range,
-decides (the look-up and, optionally, the look-up refined by rollouts from the actual state on
-the nominal model; a request no library state serves is refused, counted and redrawn), and
-rolls both plans out
+library's box, another seed), draws a request per state — from what the floor promises from
+that state (:meth:`~.floor_library.FloorLibrary.promised`, the measure of the accuracy claims)
+and, as the old measure beside it, uniformly in the library's whole measured range (counting
+the share the promise refuses) — decides (the look-up and, optionally, the look-up refined by
+rollouts from the actual state on the nominal model), and rolls the plans out
 
 * on the nominal model (the one the library was built on), with the landing record of the
   planned and of the default fall (impact time, body, normal speed, peak force);
@@ -33,10 +34,11 @@ from numpy.typing import NDArray
 from impctl.angles import wrap_angle
 from impctl.errors import UnreachableTargetError
 from impctl.safe_fall.floor.floor_library import FloorLibrary, sample_states
+from impctl.safe_fall.floor.landing import landing_of
 from impctl.safe_fall.floor.mujoco_model import ContactModel
 from impctl.safe_fall.floor.profiles import FloorRollouts
 
-__all__ = ["NOISE", "VARIANTS", "evaluate_floor_library", "variant_model"]
+__all__ = ["NOISE", "VARIANTS", "draw_from", "evaluate_floor_library", "variant_model"]
 
 FloatArray = NDArray[np.float64]
 
@@ -69,6 +71,16 @@ def _wrap_deg(x: float) -> float:
     return math.degrees(float(wrap_angle(math.radians(x))))
 
 
+def draw_from(intervals: list[tuple[float, float]], rng: np.random.Generator) -> float:
+    """A change drawn uniformly from a union of disjoint intervals [deg] (points: uniformly)."""
+    widths = np.array([b - a for a, b in intervals], float)
+    if widths.sum() <= 0.0:
+        return float(intervals[int(rng.integers(len(intervals)))][0])
+    u = float(rng.uniform(0.0, widths.sum()))
+    k = int(np.searchsorted(np.cumsum(widths), u, side="right").clip(0, len(widths) - 1))
+    return float(intervals[k][0] + u - (np.cumsum(widths)[k] - widths[k]))
+
+
 def evaluate_floor_library(
     lib: FloorLibrary,
     cm: ContactModel,
@@ -80,8 +92,16 @@ def evaluate_floor_library(
     variants: tuple[str, ...] = VARIANTS,
     rng_seed: int = 1000,
     phi_E: float = math.radians(90.0),
+    measures: tuple[str, ...] = ("promised", "range"),
 ) -> dict[str, Any]:
     """Errors of held-out falls, nominal and under variants (see the module docstring).
+
+    Each held-out detection state gets one request per measure: ``"promised"``, drawn
+    uniformly from what the floor promises from that state (:meth:`FloorLibrary.promised`; a
+    state promised nothing is counted and has no request); ``"range"``, the old measure, drawn
+    uniformly in the library's measured range (a request in a hole of every curve redrawn and
+    counted), decided with the promise if it is promised and else by the old look-up
+    (``promise=False``), the share it would have refused counted.
 
     Args:
         lib: The floor library.
@@ -94,11 +114,13 @@ def evaluate_floor_library(
         variants: Variants to re-simulate each plan under.
         rng_seed: Seed of the held-out states, requests and noise (not the library's).
         phi_E: The seed's end angle, for ψ(φ̄_E) in the landing records [rad].
+        measures: Which requests to draw per state (see above).
 
     Returns:
-        JSON-ready record: per fall the request, errors and landing records (of the refined
-        plan if ``refine``, else of the look-up's) and both plans' errors (``plans``);
-        summaries, per plan the distributions of |error| (median, p90, max, share within).
+        JSON-ready record: ``falls`` (per state, per measure the request, the plans' errors and
+        the landing record of the final plan; the default fall's landing), ``summary`` (the
+        first measure's) and ``summaries`` (per measure: |error| distributions per plan, the
+        shares within 1° nominal and 3° under the variants, impact measures, refusals).
     """
     r = cm.robot
     rng = np.random.default_rng(rng_seed)
@@ -108,85 +130,112 @@ def evaluate_floor_library(
         raise UnreachableTargetError("the floor library serves no measured range of changes")
     models = {name: variant_model(cm, name) for name in variants if name != "state noise"}
     rows = []
-    unserved = 0
+    unserved, unpromised = 0, 0
     for i in range(1, falls + 1):
         q, v = Q[i], V[i]
-        change = float(rng.uniform(lo, hi))
-        while not lib.served(change):  # a hole of every curve: refused, counted
-            unserved += 1
-            change = float(rng.uniform(lo, hi))
         fr = FloorRollouts(cm, q, v, knots=int(lib.arrays["u_plus"].shape[2]))
-        lookup = lib.decide(q, v, change)
-        dec, t_ref, n_ref = lookup, 0.0, 0
-        if refine:
-            t0 = time.perf_counter()
-            dec, _, n_ref = lib.refine(fr, lookup, change)
-            t_ref = time.perf_counter() - t0
-        target = math.degrees(fr.psi_reference) + change
-        qn, vn = q.copy(), v.copy()  # the noisy state, one draw per fall for both plans
+        promise = lib.promised(q, v)
+        row: dict[str, Any] = {
+            "promised_deg": promise,
+            "default": fr.landing(None, phi_E).to_dict(),
+        }
+        plans: dict[tuple[str, str], FloatArray] = {}
+        for measure in measures:
+            if measure == "promised":
+                if not promise:
+                    unpromised += 1
+                    continue
+                change = draw_from(promise, rng)
+            else:
+                change = float(rng.uniform(lo, hi))
+                while not lib.served(change):  # a hole of every curve: redrawn, counted
+                    unserved += 1
+                    change = float(rng.uniform(lo, hi))
+            inside = any(a <= change <= b for a, b in promise)
+            lookup = lib.decide(q, v, change, promise=inside)
+            dec, t_ref, n_ref = lookup, 0.0, 0
+            if refine:
+                t0 = time.perf_counter()
+                dec, _, n_ref = lib.refine(fr, lookup, change)
+                t_ref = time.perf_counter() - t0
+            row[measure] = {"change_deg": change, "promised": inside, "decide_s": lookup.decide_s,
+                            "refine_s": t_ref, "refine_rollouts": n_ref,
+                            "margin_deg": dec.margin_deg, "plans": {}}  # fmt: skip
+            plans[(measure, "lookup")] = lookup.knots
+            if refine:
+                plans[(measure, "refined")] = dec.knots
+        qn, vn = q.copy(), v.copy()  # the noisy state, one draw per fall for every plan
         qn[r.passive_idx] += rng.uniform(-NOISE[0], NOISE[0], len(r.passive_idx))
         vn[r.passive_idx] += rng.uniform(-NOISE[1], NOISE[1], len(r.passive_idx))
-        plans = {"lookup": lookup, "refined": dec} if refine else {"lookup": lookup}
-        per_plan = {
-            which: _replayed(fr, d.knots, target, models, variants, (qn, vn), phi_E)
-            for which, d in plans.items()
-        }
-        final = per_plan["refined" if refine else "lookup"]
-        rows.append(
-            {
-                "change_deg": change,
-                "error_deg": final["error_deg"],
-                "decide_s": lookup.decide_s,
-                "refine_s": t_ref,
-                "refine_rollouts": n_ref,
-                "feasible": final["feasible"],
-                "landing": final["landing"],
-                "default": fr.landing(None, phi_E).to_dict(),
-                "variants": final["variants"],
-                "plans": {
-                    k: {kk: vv for kk, vv in p.items() if kk != "landing"}
-                    for k, p in per_plan.items()
-                },  # fmt: skip
-            }
+        if plans:
+            _replay(fr, plans, row, models, variants, (qn, vn), phi_E)
+        rows.append(row)
+    summaries = {m: summarise([r_[m] | {"default": r_["default"]} for r_ in rows if m in r_],
+                              variants) for m in measures}  # fmt: skip
+    if "range" in summaries:
+        ranged = [r_["range"] for r_ in rows if "range" in r_]
+        summaries["range"]["requests_in_holes_refused"] = unserved
+        summaries["range"]["share_not_promised"] = float(
+            np.mean([not x["promised"] for x in ranged])
         )
-    summary = summarise(rows, variants)
-    summary["requests_in_holes_refused"] = unserved
-    return {"range_deg": [lo, hi], "falls": rows, "summary": summary}
+    if "promised" in summaries:
+        summaries["promised"]["states_promised_nothing"] = unpromised
+    return {"range_deg": [lo, hi], "falls": rows, "summary": summaries[measures[0]],
+            "summaries": summaries}  # fmt: skip
 
 
-def _replayed(
+def _replay(
     fr: FloorRollouts,
-    knots: FloatArray,
-    target: float,
+    plans: dict[tuple[str, str], FloatArray],
+    row: dict[str, Any],
     models: dict[str, ContactModel],
     variants: tuple[str, ...],
     noisy: tuple[FloatArray, FloatArray],
     phi_E: float,
-) -> dict[str, Any]:
-    """One plan's landing on the nominal model and its errors under every variant [deg]."""
+) -> None:
+    """Every plan's landing on the nominal model and its errors under every variant [deg].
+
+    The plans of one fall share each variant's model and start, so they are rolled out in one
+    batch per variant; the errors and records are written into ``row[measure]``.
+    """
     brake = 1.0
-    land = fr.landing(knots, phi_E, brake)
-    out: dict[str, Any] = {
-        "error_deg": _wrap_deg(land.com_azimuth_deg - target),
-        "feasible": bool(fr.run(knots[None], brake).violation[0] == 0),
-        "landing": land.to_dict(),
-        "variants": {},
-    }
+    keys = list(plans)
+    X = np.array([plans[k] for k in keys])
+    nominal = fr.run(X, brake)
+    for j, (measure, which) in enumerate(keys):
+        target = math.degrees(fr.psi_reference) + row[measure]["change_deg"]
+        rec = {"error_deg": _wrap_deg(math.degrees(float(nominal.psi[j])) - target),
+               "feasible": bool(nominal.violation[j] == 0), "variants": {}}  # fmt: skip
+        row[measure]["plans"][which] = rec
+        final = which == "refined" or "refined" not in {w for m, w in keys if m == measure}
+        if final:
+            land = landing_of(fr.cm, fr.start, nominal.states[j], nominal.sensordata[j], phi_E)
+            row[measure].update(error_deg=rec["error_deg"], feasible=rec["feasible"],
+                                landing=land.to_dict())  # fmt: skip
     for name in variants:
-        if name == "state noise":
-            fv = FloorRollouts(fr.cm, *noisy, knots=fr.knots, duration=fr.duration)
-        else:
-            fv = FloorRollouts(models[name], fr.q0, fr.v0, knots=fr.knots, duration=fr.duration)
-        fv.torque_scale = fr.torque_scale  # the plan's torques, not rescaled
-        psi = float(fv.run(knots[None], brake).psi[0])
-        out["variants"][name] = _wrap_deg(math.degrees(psi) - target)
-    return out
+        # the plans' torques, timing and horizon, not rescaled to the variant's default fall
+        fv = fr.moved(q0=noisy[0], v0=noisy[1]) if name == "state noise" else fr.moved(models[name])
+        psi = fv.run(X, brake).psi
+        for j, (measure, which) in enumerate(keys):
+            target = math.degrees(fr.psi_reference) + row[measure]["change_deg"]
+            err = _wrap_deg(math.degrees(float(psi[j])) - target)
+            row[measure]["plans"][which]["variants"][name] = err
+    for measure in {m for m, _ in keys}:
+        plans_m = row[measure]["plans"]
+        row[measure]["variants"] = plans_m["refined" if "refined" in plans_m else "lookup"][
+            "variants"
+        ]
+
+
+#: |error| [deg] a fall that does not land within the horizon counts as (the largest there is).
+NOT_LANDED_DEG = 180.0
 
 
 def _distribution(err: FloatArray, within: float) -> dict[str, float]:
     """Median, p90 and max of |error| [deg] and the share within ``within`` [deg]."""
     if err.size == 0:
         return {}
+    err = np.minimum(err, NOT_LANDED_DEG)  # a fall that does not land: a miss of 180°
     return {
         "median": float(np.median(err)),
         "p90": float(np.percentile(err, 90)),
@@ -197,6 +246,8 @@ def _distribution(err: FloatArray, within: float) -> dict[str, float]:
 
 def summarise(rows: list[dict[str, Any]], variants: tuple[str, ...]) -> dict[str, Any]:
     """Shares within 1° (nominal) and 3° (every variant), per plan, and the impact measures."""
+    if not rows:
+        return {"falls": 0}
     # a fall that does not land within the horizon (NaN) counts as a miss
     nominal = np.nan_to_num(np.array([abs(r["error_deg"]) for r in rows]), nan=np.inf)
     var = np.array([[abs(r["variants"][v]) for v in variants] for r in rows]).reshape(len(rows), -1)
@@ -234,9 +285,28 @@ def summarise(rows: list[dict[str, Any]], variants: tuple[str, ...]) -> dict[str
             },
         }
     out["not_landed_nominal"] = int(sum(not r["landing"]["landed"] for r in rows))
+    out["impact"] = impact_measures(rows)
     for key in ("peak_force", "normal_speed", "t_impact"):
-        for which in ("landing", "default"):
-            vals = [r[which][key] for r in rows if r[which]["landed"]]
-            name = "planned" if which == "landing" else "default"
-            out[f"{key}_{name}_median"] = float(np.median(vals)) if vals else None
+        for name in ("planned", "default"):
+            out[f"{key}_{name}_median"] = out["impact"][key][name].get("median")
+    return out
+
+
+def impact_measures(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Peak impact force [N], impact speed [m/s], time [s]: planned and default falls.
+
+    p10, median and p90 over the falls that land, and the median of the per-fall ratio.
+    """
+    out: dict[str, Any] = {}
+    both = [r for r in rows if r["landing"]["landed"] and r["default"]["landed"]]
+    for key in ("peak_force", "normal_speed", "t_impact"):
+        out[key] = {}
+        for which, name in (("landing", "planned"), ("default", "default")):
+            vals = np.array([r[which][key] for r in rows if r[which]["landed"]], float)
+            out[key][name] = (
+                dict(zip(("p10", "median", "p90"), map(float, np.percentile(vals, [10, 50, 90])),
+                         strict=True)) if vals.size else {}
+            )  # fmt: skip
+        ratio = [r["landing"][key] / r["default"][key] for r in both if r["default"][key] > 0]
+        out[key]["median_ratio_planned_to_default"] = float(np.median(ratio)) if ratio else None
     return out
