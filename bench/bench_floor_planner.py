@@ -69,8 +69,10 @@ def online(lib_path: Path, robot, cm, q0, v0, queries: int, rng: np.random.Gener
     """p50/p99 of the floor look-up beside the point-foot decision, same run."""
     from floor_study import lookup_times  # this folder's script (run from here)
 
-    lib = read_floor_library(lib_path)
-    lk = lookup_times(lib, robot, q0, v0, queries)
+    from impctl.commands.safe_fall.floor import _check_fits
+
+    lib = _check_fits(read_floor_library(lib_path), robot, len(q0), len(v0))
+    lk = lookup_times(lib, robot, q0, v0, queries)  # requests from each state's promise
     point = load_robot("humanoid7")
     pq, pv = initial_state(point)
     base = default_library(point, pq, pv, 20.0, workers=2)

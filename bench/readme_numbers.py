@@ -12,6 +12,8 @@ Run (from the repository root)::
     PYTHONPATH=src python bench/readme_numbers.py            # compute, print, compare with the file
     PYTHONPATH=src python bench/readme_numbers.py --write    # ... and rewrite docs/numbers.toml
     PYTHONPATH=src python bench/readme_numbers.py --cheap    # only the cheap ones
+    PYTHONPATH=src python bench/readme_numbers.py --write --only floor_h7_accuracy ... \
+        --floor-records DIR   # the floor numbers from bench/floor_study.py --json DIR/<robot>.json
 
 ``--write`` keeps the stored value of a number it did not compute (``--cheap``, ``--only``).
 """
@@ -138,66 +140,97 @@ def _tracked_reports() -> list[str]:
 
 
 #: Held-out falls of the floor planner's study per robot (``bench/floor_study.py``).
-FLOOR_FALLS = {"humanoid7_foot": 40, "g1_29dof_rev_1_0": 20, "talos_reduced": 20}
+FLOOR_FALLS = {"humanoid7_foot": 40, "g1_29dof_rev_1_0": 20, "talos_reduced": 20, "romeo": 20}
+#: A directory of ``bench/floor_study.py --json`` records, ``<robot>.json``, to read the floor
+#: numbers from instead of running the study again (``--floor-records``).
+FLOOR_RECORDS: Path | None = None
 
 
 @functools.cache
-def _floor(name: str, validate: bool = True) -> dict[str, Any]:
-    """``bench/floor_study.py`` for one robot: library built (and held-out falls replayed)."""
+def _floor(name: str) -> dict[str, Any]:
+    """``bench/floor_study.py`` for one robot: its library built once, held-out falls replayed."""
+    if FLOOR_RECORDS is not None:
+        return dict(json.loads((FLOOR_RECORDS / f"{name}.json").read_text(encoding="utf-8")))
     import importlib.util
 
     spec = importlib.util.spec_from_file_location("floor_study", ROOT / "bench" / "floor_study.py")
     assert spec is not None and spec.loader is not None
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    return mod.floor_study(name, falls=FLOOR_FALLS[name], validate=validate)
+    return dict(mod.floor_study(name, falls=FLOOR_FALLS[name]))
+
+
+def _held_out(name: str, measure: str = "promised") -> dict[str, Any]:
+    return dict(_floor(name)["held_out"][measure])
 
 
 def _floor_accuracy(name: str) -> list[float]:
-    """Shares within 1° nominal and 3° under the variants: look-up, refined; held-out falls."""
-    h = _floor(name)["held_out"]
-    p = h["plans"]
+    """Shares within 1° nominal and 3° under the variants of held-out falls, requests from each
+    state's promise: look-up, refined, falls; the old measure (requests anywhere in the range):
+    refined, the share not promised, falls."""
+    h, old = _held_out(name), _held_out(name, "range")
+    p = h.get("plans", {})
+    shares = [
+        p[w][k][f"within_{d}deg"] if p else 0.0
+        for w in ("lookup", "refined")
+        for k, d in (("nominal_abs_error_deg", 1), ("variants_abs_error_deg", 3))
+    ]
+    r = old["plans"]["refined"]
     return [
-        round(p["lookup"]["nominal_abs_error_deg"]["within_1deg"], 4),
-        round(p["lookup"]["variants_abs_error_deg"]["within_3deg"], 4),
-        round(p["refined"]["nominal_abs_error_deg"]["within_1deg"], 4),
-        round(p["refined"]["variants_abs_error_deg"]["within_3deg"], 4),
+        *(round(x, 4) for x in shares),
         h["falls"],
+        round(r["nominal_abs_error_deg"]["within_1deg"], 4),
+        round(r["variants_abs_error_deg"]["within_3deg"], 4),
+        round(old["share_not_promised"], 4),
+        old["falls"],
     ]
 
 
 def _floor_accuracy_text(v: list[float]) -> str:
-    pc = [f"{100 * x:.0f} %" for x in v[:4]]
+    pc = [f"{100 * x:.0f} %" for x in (*v[:4], *v[5:8])]
+    old = (
+        f"requests anywhere in the library's range: {pc[4]} / {pc[5]}, {pc[6]} of them not "
+        f"promised ({v[8]:.0f} falls)"
+    )
+    if v[4] == 0:
+        return f"no held-out state is promised a landing direction; {old}"
     return (
-        f"{pc[2]} within 1° nominal, {pc[3]} within 3° under the variants refined "
-        f"(look-up only {pc[0]} / {pc[1]}; {v[4]:.0f} held-out falls)"
+        f"{pc[2]} within 1° nominal, {pc[3]} within 3° under the variants refined, requests "
+        f"from each state's promise (look-up only {pc[0]} / {pc[1]}; {v[4]:.0f} held-out "
+        f"falls); {old}"
     )
 
 
 def _floor_errors(name: str) -> list[float]:
-    """Median and p90 of |error| [deg], nominal and under the variants, refined plans."""
-    p = _floor(name)["held_out"]["plans"]["refined"]
+    """Median and p90 of |error| [deg], nominal and under the variants, refined plans, requests
+    from each state's promise."""
+    p = _held_out(name).get("plans", {}).get("refined")
+    if p is None:
+        return [0.0, 0.0, 0.0, 0.0]
     n, va = p["nominal_abs_error_deg"], p["variants_abs_error_deg"]
     return [round(n["median"], 3), round(n["p90"], 3), round(va["median"], 3), round(va["p90"], 3)]
 
 
 def _floor_timing(name: str) -> list[float]:
-    """Refinement median and p99 [ms], its median rollouts; look-up p99 wall, thread CPU [µs]."""
+    """Refinement median and p99 [ms], its median rollouts; decision p99 wall, thread CPU [µs]."""
     f = _floor(name)
-    h, lk = f["held_out"], f["lookup"]
+    h, lk = _held_out(name), f["lookup"]
+    if not h.get("falls"):  # no state promised anything: the old measure's refinements
+        h = _held_out(name, "range")
     return [
         round(1e3 * h["refine_s_median"]),
         round(1e3 * h["refine_s_p99"]),
         h["refine_rollouts"]["median"],
-        round(lk["p99_us"]),
-        round(lk["thread_cpu_p99_us"]),
+        round(lk["p99_us"]) if lk["queries_timed"] else 0,
+        round(lk["thread_cpu_p99_us"]) if lk["queries_timed"] else 0,
+        round(lk["promise_p99_us"]),
     ]
 
 
 def _floor_timing_text(v: list[float]) -> str:
     return (
-        f"refinement median {v[0]:.0f} ms, p99 {v[1]:.0f} ms ({v[2]:.0f} rollouts); look-up p99 "
-        f"{v[3]:.0f} µs wall, {v[4]:.0f} µs thread CPU"
+        f"refinement median {v[0]:.0f} ms, p99 {v[1]:.0f} ms ({v[2]:.0f} rollouts); decision p99 "
+        f"{v[3]:.0f} µs wall, {v[4]:.0f} µs thread CPU; the promise alone {v[5]:.0f} µs p99"
     )
 
 
@@ -205,7 +238,7 @@ def _floor_ranges(name: str) -> list[float]:
     """Nominal state's extremes; turns from the brakes-only fall without a jump of the landing
     (medians over states); library range [deg]; states whose connected stretch a jump ends
     below, above; states."""
-    f = _floor(name, validate=False)
+    f = _floor(name)
     e, c, r = f["nominal_extremes_deg"], f["connected_turn_deg"], f["range_deg"]
     ends = f["connected_range_ends"]
     return [
@@ -222,6 +255,58 @@ def _floor_ranges_text(v: list[float]) -> str:
         f"brakes-only fall, turns without a jump of the landing {_signed(v[2])}° / "
         f"{_signed(v[3])}° (medians over {v[8]:.0f} states; a jump ends them in {v[6]:.0f} / "
         f"{v[7]:.0f}); library range {_signed(v[4])}°…{_signed(v[5])}° with holes"
+    )
+
+
+def _floor_promise(name: str) -> list[float]:
+    """The promise of the held-out states: medians of its total width, lowest and highest
+    change [deg] and number of intervals; the share of states promised nothing."""
+    f = _floor(name)
+    p, falls = f["held_out_promise"], len(f["held_out_falls"])
+    none = sum(not x["promised_deg"] for x in f["held_out_falls"])
+    lo, hi = p["lowest_deg_median"], p["highest_deg_median"]
+    return [
+        round(p["total_width_deg_median"], 2),
+        round(lo if lo is not None else 0.0, 2),
+        round(hi if hi is not None else 0.0, 2),
+        p["intervals_median"],
+        round(none / falls, 4),
+    ]
+
+
+def _floor_promise_text(v: list[float]) -> str:
+    return (
+        f"promised per held-out state (medians): {v[0]:.1f}° in all, in {v[3]:.0f} intervals "
+        f"from {_signed(v[1])}° to {_signed(v[2])}°; {100 * v[4]:.0f} % of the states promised "
+        "nothing"
+    )
+
+
+def _floor_impact(name: str) -> list[float]:
+    """Peak impact force [N] and impact speed [m/s] of the planned and the default falls of the
+    held-out states (requests from the promise): p10, median, p90 each, median per-fall ratio."""
+    im = _held_out(name).get("impact")
+    if im is None:
+        return [0.0] * 14
+    out: list[float] = []
+    for key, digits in (("peak_force", 0), ("normal_speed", 3)):
+        for who in ("planned", "default"):
+            out += [round(im[key][who][q], digits) for q in ("p10", "median", "p90")]
+        out.append(round(im[key]["median_ratio_planned_to_default"], 3))
+    return out
+
+
+def _floor_impact_text(v: list[float]) -> str:
+    def kn(a: float, b: float, c: float) -> str:
+        return f"{b / 1e3:.1f} kN (p10–p90 {a / 1e3:.1f}–{c / 1e3:.1f})"
+
+    def ms(a: float, b: float, c: float) -> str:
+        return f"{b:.2f} m/s ({a:.2f}–{c:.2f})"
+
+    return (
+        f"peak impact force {kn(*v[0:3])} planned, {kn(*v[3:6])} default, per-fall ratio "
+        f"{v[6]:.2f}; impact speed {ms(*v[7:10])} planned, {ms(*v[10:13])} default, ratio "
+        f"{v[13]:.2f}"
     )
 
 
@@ -251,12 +336,14 @@ def _floor_numbers(prefix: str, name: str) -> dict[str, Number]:
     how = f"bench/floor_study.py --robot {name}"
     table = {
         "ranges": (_floor_ranges, _floor_ranges_text, "its library (plan defaults)"),
+        "promise": (_floor_promise, _floor_promise_text, "held-out states (seed 1000)"),
         "accuracy": (
             _floor_accuracy,
             _floor_accuracy_text,
             "held-out falls (seed 1000), 8 variants",
         ),
         "errors": (_floor_errors, _floor_errors_text, "|error| of the refined plans"),
+        "impact": (_floor_impact, _floor_impact_text, "landing records of the held-out falls"),
         "timing": (_floor_timing, _floor_timing_text, "time.perf_counter, 2 rollout threads"),
     }
     return {
@@ -301,6 +388,7 @@ REGISTRY: dict[str, Number] = {
     **_floor_numbers("floor_h7", "humanoid7_foot"),
     **_floor_numbers("floor_g1", "g1_29dof_rev_1_0"),
     **_floor_numbers("floor_talos", "talos_reduced"),
+    **_floor_numbers("floor_romeo", "romeo"),
     "humanoid7_lean_at_q0": Number(
         lambda: _lean_at_q0("humanoid7"),
         lambda v: f"φ = {v:.1f}°",
@@ -375,7 +463,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--write", action="store_true", help="rewrite docs/numbers.toml")
     ap.add_argument("--cheap", action="store_true", help="only the cheap numbers")
     ap.add_argument("--only", nargs="+", metavar="KEY", choices=sorted(REGISTRY))
+    ap.add_argument(
+        "--floor-records",
+        type=Path,
+        metavar="DIR",
+        help="read the floor numbers from DIR/<robot>.json (bench/floor_study.py --json) "
+        "instead of running the study again",
+    )
     args = ap.parse_args(argv)
+    global FLOOR_RECORDS
+    FLOOR_RECORDS = args.floor_records
     stored = load_numbers() if NUMBERS.is_file() else {}
     values = {k: v["value"] for k, v in stored.items() if k in REGISTRY}
     changed = []

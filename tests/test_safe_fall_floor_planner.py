@@ -178,6 +178,27 @@ def test_the_promise_and_the_margin_to_the_nearest_jump():
     assert lib2.distances(q, np.zeros(6))[0] == 0.0 < lib.distances(q, np.zeros(6))[0]
 
 
+class _LinearFloor:
+    """Stand-in rollouts whose landing changes by 10° per unit mean knot (no engine)."""
+
+    q0, v0, psi_reference = np.full(6, 0.1), np.zeros(6), 0.0
+
+    def run(self, X, brake=1.0):
+        X = np.asarray(X, float)
+        psi = np.radians(10.0 * X.reshape(len(X), -1).mean(axis=1))
+        return type("B", (), {"psi": psi, "violation": np.zeros(len(X))})()
+
+
+def test_the_refinement_prefers_a_margin_to_the_jump():
+    """Both states land 4° exactly; state 1 (nearest) is 1° from its jump, state 0 has none."""
+    lib = _synthetic_library()
+    old = lib.decide(np.full(6, 0.1), np.zeros(6), 4.0, promise=False)
+    assert old.index == 1
+    dec, achieved, n = lib.refine(_LinearFloor(), old, 4.0)
+    assert dec.index == 0 and dec.margin_deg == math.inf and achieved == pytest.approx(4.0)
+    assert lib.refine(_LinearFloor(), old, 4.0, margin=False)[0].index == 1
+
+
 def test_a_level_floor_does_not_see_the_heading_of_the_lean(rollouts):
     """The landing change from the lean direction is the same for a detection state turned by
     any heading alpha about the vertical through the pivot (what the look-up's distance drops)."""
@@ -255,6 +276,9 @@ def test_floor_cli_bad_input_is_one_line_exit_2(tmp_path, capsys):
     assert main(args) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "the floor promises [-10.00, 10.00], [36.25, 40.00] deg" in err[0]
+    assert main([*args, "--no-promise"]) == 2  # the old look-up: the library's range
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "outside the floor library's measured range [-10.00, 25.00]" in err[0]
 
 
 def _rewrite(path, arrays, meta_text: str, *, encrypt: bool = False) -> None:
