@@ -214,3 +214,25 @@ def test_pulse_with_one_sample_of_delay_is_stable_below_dead_beat(beta, settles)
     # z² − z + β = 0: |z| = 1 at dead-beat (the error keeps oscillating), √β = 0.71 at 0.5
     assert bool(late < 1e-3) is settles
     assert bool(late > 0.1) is not settles
+
+
+@pytest.mark.parametrize(
+    ("option", "match"),
+    [
+        ({"observer": "kalmann"}, "observer must be one of"),
+        ({"deadbeat_fraction": 2.0}, "deadbeat_fraction"),
+        ({"torque_limit": -1.0}, "torque_limit"),
+        ({"convention": "rag"}, "convention"),
+    ],
+)
+def test_a_bad_policy_option_is_refused_before_the_controller_is_built(monkeypatch, option, match):
+    # designing a swing-up on a new robot verifies its region of attraction (seconds): a
+    # wrong policy option must be refused before that work, not after it
+    import impctl.runners.policy as runner
+
+    def no_build(*args, **kwargs):
+        raise AssertionError("the controller was built before the policy options were checked")
+
+    monkeypatch.setattr(runner, "scenario_controller", no_build)
+    with pytest.raises(PolicyError, match=match):
+        impctl.policy("pendubot_p2_swingup", **option)

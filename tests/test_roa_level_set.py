@@ -56,3 +56,30 @@ def test_vdot_check_counts_the_negative_states_and_reports_the_largest():
     ratio = vdot_check(Vdot, states[:1], V=_V)
     assert ratio.holds and ratio.worst == pytest.approx(Vdot(states[0]) / _V(states[0]))
     assert math.isnan(vdot_check(Vdot, []).fraction_negative)
+
+
+@pytest.mark.parametrize(
+    ("name", "tau_max", "limit"), [("acrobot", None, math.inf), ("pendubot", 2.0, 1.5)]
+)
+def test_closed_loop_rhs_is_the_feedback_and_the_dynamics_to_the_last_bit(name, tau_max, limit):
+    # the level checks' fast right-hand side must not move a verified level by a rounding:
+    # bit for bit the controller's own call and the robot's forward dynamics, with angles
+    # wrapped (states several turns away) and both saturations active on some states
+    from impctl.linear import LinearStateFeedback
+    from impctl.roa.level_set import closed_loop_rhs
+    from impctl.robot.loading import load_robot
+
+    robot = load_robot(name)
+    rng = np.random.default_rng(7)
+    K = rng.normal(0.0, 20.0, (robot.na, 2 * robot.nv))
+    q_eq = np.array([math.pi / 2, 0.0])
+    fb = LinearStateFeedback(K, q_eq, rng.normal(0.0, 0.1, robot.na), tau_max, (0, 1))
+    f = closed_loop_rhs(robot, fb, limit)
+    clipped = 0
+    for x in rng.normal(0.0, 1.0, (200, 2 * robot.nv)) * [8.0, 8.0, 3.0, 3.0]:
+        q, v = fb.q_eq + x[:2], x[2:]
+        tau = np.clip(fb(0.0, q, v), -limit, limit)
+        want = np.concatenate([v, robot.forward_dynamics(q, v, robot.S @ tau)])
+        np.testing.assert_array_equal(f(x, 0.0), want)
+        clipped += bool(np.any(np.abs(tau) >= min(limit, tau_max or math.inf)))
+    assert clipped > 0 or tau_max is None

@@ -10,6 +10,7 @@ and the swing-up's verified hand-over (:mod:`impctl.swingup.handover`):
 * :func:`ellipsoid_states` — states of Ω_c of a quadratic V = x̃ᵀ P x̃, uniform in its volume,
   optionally some on its boundary;
 * :func:`vdot_check` — V̇ (or V̇/V) at such states: how many are negative, and the largest;
+* :func:`closed_loop_rhs` — the saturated closed loop of a linear controller as ẋ = f(x̃, t);
 * :func:`rollout_converges` — Sec. 4.4's test for one state: does the closed loop of a linear
   state feedback, torque saturated, converge from it?
 """
@@ -30,6 +31,7 @@ if TYPE_CHECKING:
     from impctl.robot.model import Robot
 
 __all__ = [
+    "closed_loop_rhs",
     "LevelSetCheck",
     "scale_to_level",
     "ellipsoid_states",
@@ -151,6 +153,41 @@ def vdot_check(
     return LevelSetCheck(n, int(neg), float(worst))
 
 
+def closed_loop_rhs(
+    robot: Robot, feedback: LinearStateFeedback, torque_limit: float
+) -> Callable[[FloatArray, float], FloatArray]:
+    """ẋ = (v, v̇) of ``feedback`` about its equilibrium, torque clipped at ±``torque_limit``.
+
+    x is the state error x̃ = (q − q_eq, v). The same arithmetic as ``feedback(t, q, v)`` and
+    :meth:`~impctl.robot.model.Robot.forward_dynamics`, step for step (so the verified levels
+    do not move by a rounding), with the controller's attributes read once: the level checks
+    evaluate it hundreds of thousands of times, where attribute look-ups and ``np.clip``'s
+    wrapper cost more than the dynamics.
+    """
+    n = robot.nv
+    q_eq = np.asarray(feedback.q_eq, float)
+    tau_eq = np.asarray(feedback.tau_eq, float)
+    K = np.asarray(feedback.K, float)
+    wrap = np.asarray(feedback.angle_wrap, dtype=int)
+    inner = math.inf if feedback.tau_max is None else float(feedback.tau_max)
+    lim = float(torque_limit)
+    S = robot.S
+    dynamics = robot.forward_dynamics
+    two_pi = 2.0 * math.pi
+
+    def f(x: FloatArray, t: float) -> FloatArray:
+        q, v = q_eq + x[:n], x[n:]
+        dq = q - q_eq
+        if wrap.size:
+            dq[wrap] = (dq[wrap] + math.pi) % two_pi - math.pi
+        u = tau_eq - K @ np.concatenate([dq, v])
+        u = np.minimum(np.maximum(u, -inner), inner)
+        u = np.minimum(np.maximum(u, -lim), lim)
+        return np.concatenate([v, dynamics(q, v, S @ u)])
+
+    return f
+
+
 def rollout_converges(
     robot: Robot,
     feedback: LinearStateFeedback,
@@ -184,11 +221,7 @@ def rollout_converges(
     n = robot.nv
     V0 = float(x0 @ P @ x0)
     fb = feedback
-
-    def f(x: FloatArray, t: float) -> FloatArray:
-        q, v = fb.q_eq + x[:n], x[n:]
-        tau = np.clip(fb(t, q, v), -torque_limit, torque_limit)
-        return np.concatenate([v, robot.forward_dynamics(q, v, robot.S @ tau)])
+    f = closed_loop_rhs(robot, fb, torque_limit)
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # a diverging loop makes odeint complain: not converged

@@ -153,16 +153,16 @@ def policy(
         limit = float(np.max(eff)) if np.all(eff > 0) else math.inf
     if "torque_limit" in declared:
         params.setdefault("torque_limit", limit)
-    built = scenario_controller(sc, robot=rob, **params)
-    first: SwingUp | None = built
+    built: list[SwingUp] = []
 
     def factory() -> Any:
-        nonlocal first
-        if first is not None:
-            ctrl, first = first.controller, None
-            return ctrl
-        return scenario_controller(sc, robot=rob, **params).controller
+        swingup = scenario_controller(sc, robot=rob, **params)
+        if not built:
+            built.append(swingup)
+        return swingup.controller
 
+    # the Policy checks its own options before its first reset builds the controller (the
+    # region-of-attraction check of a new robot takes seconds: a bad option is refused first)
     pol = Policy(rob, factory, **opts)
-    pol.params = dict(built.params)
+    pol.params = dict(built[0].params)
     return pol
