@@ -271,13 +271,13 @@ class FloorLibrary:
         """
         t0 = time.perf_counter()
         if promise:
-            best: tuple[float, int, float, float] | None = None
+            best: tuple[tuple[float, int, float], int, float, float] | None = None
             for rank, i in enumerate(self.neighbours(q, v)):
                 hit = self.best_crossing(i, change_deg, PROMISE_MARGIN_DEG - 1e-9)
                 if hit is not None:
                     key = (-min(hit[1], MARGIN_CAP_DEG), rank, abs(hit[0]))
                     if best is None or key < best[0]:
-                        best = (key, i, hit[0], hit[1])  # type: ignore[assignment]
+                        best = (key, i, hit[0], hit[1])
             if best is not None:
                 _, i, s, m = best
                 return FloorDecision(i, s, self.profile(i, s), change_deg,
