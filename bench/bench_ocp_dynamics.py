@@ -3,39 +3,44 @@
 The same problem both ways, in the same run: :class:`impctl.safe_fall.ocp.box_fddp.CrocoddylFallOCP`
 with ``dynamics="compiled"`` (Crocoddyl's ``DifferentialActionModelFreeFwdDynamics``, its
 control and state residuals) and ``dynamics="python"`` (``FallDynamics`` on ``pin.aba`` and
-``pin.computeABADerivatives``). The two models are equal term by term
-(``tests/test_safe_fall_ocp_crocoddyl.py``), so box-FDDP takes the same iterations to the same
-torques up to rounding, which the iterations amplify; the bench prints, per robot:
+``pin.computeABADerivatives``). The running models are equal term by term
+(``tests/test_safe_fall_ocp_crocoddyl.py``), so box-FDDP takes the same iterations (printed for
+both) to the same torques up to rounding. One solve is one box-FDDP solve of the tracked request's
+first problem (ψ_ref + ``--change``, barrier weight 1e3, no coast) from zero torques.
 
-* ``node``: one RK4 node's ``calc`` + ``calcDiff`` [µs] (the running model only);
-* ``solve``: one box-FDDP solve of one shooting problem (tracking ψ_ref + ``--change``, the
-  continuation's first problem: barrier weight 1e3, no coast), from zero torques, same
-  iterations both ways [CPU s];
-* ``FallOCP.solve``: the whole tracked request (barrier continuation, coast, target
-  correction and the event-based replays in Python, which do not change with the dynamics)
-  [CPU s];
+**Single-threaded** (``ShootingProblem.nthreads = 1``; CPU time, ``time.process_time``), per
+robot, two problems, each posed with both dynamics:
 
-each with the ratio python / compiled, and the solve's torque difference relative to its peak;
-``terminal``: the share of the compiled solve's CPU time spent inside the terminal node's
-Python ``calc`` / ``calcDiff`` bodies (ψ and φ at the event, the same code in both variants;
-the crossing from C++ into Python and back is not counted, so this is a lower bound of what a
-compiled terminal would save);
-``compiled terminal``: the same solve and ``FallOCP.solve`` with ``terminal="compiled"``
-(:func:`~impctl.safe_fall.ocp.dynamics.compiled_terminal_model`: nothing in Python per
-iteration), its ratio to the Python model, and the replayed change.
-``--integrator euler`` poses the same nodes with explicit Euler, whose derivative is the
-model's alone: it shows how much of a node's time is RK4's own chain rule, the same C++ code
-for both dynamics.
-Medians of ``--repeat`` runs, CPU time (``time.process_time``); one process, one thread.
+* ``angle terminal``: the default problem, its terminal node ψ and φ in Python (``FallDynamics``)
+  for both;
+* ``CoM terminal``: ``terminal="compiled"``
+  (:func:`~impctl.safe_fall.ocp.dynamics.compiled_terminal_model`) for both, so that with the
+  compiled dynamics nothing of an iteration runs in Python;
 
-Run: ``PYTHONPATH=src python bench/bench_ocp_dynamics.py [--robots NAME ...] [--change DEG]``
-(needs the ``ocp`` extra; 5–10 min on 2 loaded cores, Talos the longest).
+and **Amdahl's bound** of each: with T_c, T_p the two solve times, c, p one differential model's
+``calc`` + ``calcDiff`` (µs, at the solve's start state), the solve makes
+k = (T_p − T_c) / (p − c) model evaluations, so T_c − k c of the compiled solve is not the
+dynamics (the integrator's chain rule, the backward pass, the line search, the terminal) and
+T_p / (T_c − k c) is the ratio a free dynamics would reach. ``node``: one integrated node's
+``calc`` + ``calcDiff`` (µs) both ways.
+
+**Threads** (measured first, wall time, ``time.perf_counter``): the CoM-terminal problem on the
+compiled dynamics with ``nthreads`` = 1 and = the machine's cores, against the single-threaded
+Python model. The wheel parallelises ``calc`` / ``calcDiff`` over the nodes with OpenMP, but
+only until a problem holding a Python model exists in the process (from then on every problem
+runs on one thread), so this part runs before any other; the threads actually granted are
+printed. The angle terminal (a Python node) and the Python model run on one thread only (GIL).
+
+Medians of ``--repeat`` runs. Run: ``PYTHONPATH=src python bench/bench_ocp_dynamics.py
+[--robots NAME ...] [--change DEG] [--integrator euler]`` (needs the ``ocp`` extra; 5–10 min on
+2 loaded cores, Talos the longest).
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import statistics
 import time
 from typing import Any
@@ -45,7 +50,6 @@ import numpy as np
 from impctl.robot import load_robot
 from impctl.safe_fall.ocp.box_fddp import CrocoddylFallOCP
 from impctl.safe_fall.ocp.common import import_crocoddyl
-from impctl.safe_fall.ocp.dynamics import solver_types
 from impctl.safe_fall.ocp.pairing import installed_versions
 from impctl.safe_fall.ocp.problem import FallOCP
 from impctl.safe_fall.point_foot.nominal import default_fall_direction
@@ -54,97 +58,114 @@ from impctl.safe_fall.run import initial_state
 ROBOTS = ("humanoid7_foot", "g1_29dof_rev_1_0", "talos_reduced", "icub_reduced")
 
 
-def _cpu(f: Any, repeat: int) -> tuple[float, Any]:
-    times, out = [], None
+def _median(f: Any, repeat: int) -> tuple[float, float, Any]:
+    """Median CPU and wall time of ``repeat`` calls [s], and the last answer."""
+    cpu, wall, out = [], [], None
     for _ in range(repeat):
-        c0 = time.process_time()
+        c0, w0 = time.process_time(), time.perf_counter()
         out = f()
-        times.append(time.process_time() - c0)
-    return statistics.median(times), out
+        cpu.append(time.process_time() - c0)
+        wall.append(time.perf_counter() - w0)
+    return statistics.median(cpu), statistics.median(wall), out
 
 
-def _node_us(c: CrocoddylFallOCP, problem: Any, n: int) -> float:
+def _task(name: str) -> FallOCP:
+    robot = load_robot(name)
+    _, qA, vA = default_fall_direction(robot, *initial_state(robot))
+    return FallOCP(robot, qA, vA, solver="crocoddyl")
+
+
+def _posed(task: FallOCP, dyn: str, term: str, integrator: str, change: float, threads: int):
+    c = CrocoddylFallOCP(task, dynamics=dyn, integrator=integrator, terminal=term, threads=threads)
+    problem = c._problem(task.psi_ref + math.radians(change), 1e-4, 1e3, 1.0, 0.005, (0, 0.0))
+    return c, problem
+
+
+def _solver(c: CrocoddylFallOCP, problem: Any, max_iter: int) -> Any:
+    cr = import_crocoddyl()
+    solver = cr.SolverBoxFDDP(problem)
+    us = [np.zeros(c.nu)] * c.N
+    solver.solve(list(problem.rollout(us)), us, max_iter, True, 1e-9)
+    return solver
+
+
+def _per_call_us(f: Any, n: int) -> float:
+    best = math.inf
+    for _ in range(3):
+        c0 = time.process_time()
+        for _ in range(n):
+            f()
+        best = min(best, (time.process_time() - c0) / n)
+    return 1e6 * best
+
+
+def _node_us(problem: Any, differential: bool, n: int = 200) -> float:
+    """One node's (or its differential model's) calc + calcDiff at the start state [µs]."""
     model = problem.runningModels[0]
+    if differential:
+        model = model.differential
     data = model.createData()
     x = np.asarray(problem.x0)
-    u = np.zeros(c.nu)
-    c0 = time.process_time()
-    for _ in range(n):
+    u = np.zeros(model.nu)
+
+    def f() -> None:
         model.calc(data, x, u)
         model.calcDiff(data, x, u)
-    return 1e6 * (time.process_time() - c0) / n
+
+    return _per_call_us(f, n)
 
 
-def _terminal_share(c: CrocoddylFallOCP, problem: Any, max_iter: int) -> float:
-    """Share of one compiled solve's CPU time in the Python terminal node (module docstring)."""
-    cr = import_crocoddyl()
-    cls = solver_types()
-    spent = [0.0]
-    calc, calc_diff = cls.calc, cls.calcDiff
-
-    def timed(f: Any) -> Any:
-        def g(self: Any, data: Any, x: Any, u: Any = None) -> None:
-            c0 = time.process_time()
-            f(self, data, x, u)
-            spent[0] += time.process_time() - c0
-
-        return g
-
-    cls.calc, cls.calcDiff = timed(calc), timed(calc_diff)
-    try:
-        solver = cr.SolverBoxFDDP(problem)
-        us = [np.zeros(c.nu)] * c.N
-        c0 = time.process_time()
-        solver.solve(list(problem.rollout(us)), us, max_iter, True, 1e-9)
-        total = time.process_time() - c0
-    finally:
-        cls.calc, cls.calcDiff = calc, calc_diff
-    return spent[0] / total
+def bench_threads(
+    name: str, change: float, repeat: int, max_iter: int, integrator: str, cores: int
+) -> dict[str, Any]:
+    """Wall time of the CoM-terminal solve on the compiled dynamics, 1 and ``cores`` threads."""
+    task = _task(name)
+    out: dict[str, Any] = {}
+    for threads in (cores, 1):
+        c, problem = _posed(task, "compiled", "compiled", integrator, change, threads)
+        granted = int(problem.nthreads)
+        cpu, wall, solver = _median(lambda c=c, p=problem: _solver(c, p, max_iter), repeat)
+        out[threads] = {"granted": granted, "wall_s": wall, "cpu_s": cpu, "iterations": solver.iter}
+    return out
 
 
 def bench_robot(
     name: str, change: float, repeat: int, max_iter: int, integrator: str
 ) -> dict[str, Any]:
-    """Both dynamics on one robot's tracked request (module docstring)."""
-    cr = import_crocoddyl()
-    robot = load_robot(name)
-    _, qA, vA = default_fall_direction(robot, *initial_state(robot))
-    task = FallOCP(robot, qA, vA, solver="crocoddyl")
-    out: dict[str, Any] = {"robot": name, "nv": robot.nv, "guard": task.dynamics_check}
-    for variant in ("compiled", "python", "compiled_terminal"):
-        dyn = "python" if variant == "python" else "compiled"
-        term = "compiled" if variant == "compiled_terminal" else "python"
-        c = CrocoddylFallOCP(task, dynamics=dyn, integrator=integrator, terminal=term)
-        problem = c._problem(task.psi_ref + math.radians(change), 1e-4, 1e3, 1.0, 0.005, (0, 0.0))
-
-        def solve(c: CrocoddylFallOCP = c, problem: Any = problem) -> tuple[int, np.ndarray]:
-            solver = cr.SolverBoxFDDP(problem)
-            us = [np.zeros(c.nu)] * c.N
-            solver.solve(list(problem.rollout(us)), us, max_iter, True, 1e-9)
-            return solver.iter, c._active([np.array(u) for u in solver.us])
-
-        t_solve, (it, U) = _cpu(solve, repeat)
-        t_full, res = _cpu(
-            lambda dyn=dyn, term=term: task.solve(
-                target_change_deg=change, dynamics=dyn, integrator=integrator, terminal=term
-            ),
-            repeat,
-        )
-        out[variant] = {
-            "terminal_share": _terminal_share(c, problem, max_iter),
-            "node_us": _node_us(c, problem, 200),
-            "solve_s": t_solve,
-            "iterations": it,
-            "torques": U,
-            "full_s": t_full,
-            "full": res,
-            "nodes": c.N,
-        }
+    """Both dynamics on the two problems of one robot, one thread (module docstring)."""
+    task = _task(name)
+    out: dict[str, Any] = {"robot": name, "nv": task.robot.nv, "guard": task.dynamics_check}
+    for term in ("python", "compiled"):
+        row: dict[str, Any] = {}
+        for dyn in ("compiled", "python"):
+            c, problem = _posed(task, dyn, term, integrator, change, 1)
+            t, wall, solver = _median(lambda c=c, p=problem: _solver(c, p, max_iter), repeat)
+            row[dyn] = {
+                "solve_s": t,
+                "wall_s": wall,
+                "iterations": solver.iter,
+                "torques": c._active([np.array(u) for u in solver.us]),
+                "node_us": _node_us(problem, False),
+                "model_us": _node_us(problem, True),
+                "threads": int(problem.nthreads),
+                "nodes": c.N,
+            }
+        cc, pp = row["compiled"], row["python"]
+        k = (pp["solve_s"] - cc["solve_s"]) / max(1e-12, 1e-6 * (pp["model_us"] - cc["model_us"]))
+        rest = cc["solve_s"] - k * 1e-6 * cc["model_us"]
+        row["evaluations"] = k
+        row["rest_s"] = rest
+        row["bound"] = pp["solve_s"] / rest if rest > 0 else math.inf
+        out[term] = row
     return out
 
 
+def _geo(xs: list[float]) -> float:
+    return math.exp(statistics.fmean(math.log(x) for x in xs))
+
+
 def main() -> None:
-    """Run the bench and print the table (module docstring)."""
+    """Run the bench and print the tables (module docstring)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--robots", nargs="+", default=list(ROBOTS))
     ap.add_argument("--change", type=float, default=2.0, help="tracked change [deg]")
@@ -158,52 +179,65 @@ def main() -> None:
     )
     args = ap.parse_args()
     v = installed_versions()
+    cores = os.cpu_count() or 1
     print(
         f"crocoddyl {v['crocoddyl']} / libcrocoddyl {v['libcrocoddyl']}, pin {v['pin']} / "
-        f"libpinocchio {v['libpinocchio']}; {args.integrator} nodes; CPU s, median of "
-        f"{args.repeat}"
+        f"libpinocchio {v['libpinocchio']}; {args.integrator} nodes; median of {args.repeat}; "
+        f"{cores} cores, load average {os.getloadavg()[0]:.1f} at the start"
     )
-    head = (
-        "robot", "nv", "N", "guard aba/contact", "node µs c/py (×)", "solve s c/py (×)",
-        "iters", "max|ΔU|/max|U|", "FallOCP.solve s c/py (×)", "change c/py [deg]",
-        "terminal % of the compiled solve",
-        "compiled terminal: solve s (× py), FallOCP.solve s (× py), change",
-    )  # fmt: skip
-    print(" | ".join(head))
-    ratios, ratios_t = [], []
-    for name in args.robots:
-        r = bench_robot(name, args.change, args.repeat, args.max_iter, args.integrator)
-        c, p, t = r["compiled"], r["python"], r["compiled_terminal"]
-        # the models agree to rounding, which box-FDDP's iterations amplify (iCub: 1e-14 in the
-        # first cost, 2e-6 in the last): the torques' difference relative to their peak
-        diff = float(np.max(np.abs(c["torques"] - p["torques"]))) / max(
-            1e-300, float(np.max(np.abs(p["torques"])))
-        )
-        g = r["guard"]
-        ratios.append((p["solve_s"] / c["solve_s"], p["full_s"] / c["full_s"]))
-        print(
-            f"{name} | {r['nv']} | {c['nodes']} | {g.aba_error:.0e}/{g.contact_error:.0e} | "
-            f"{c['node_us']:.0f}/{p['node_us']:.0f} ({p['node_us'] / c['node_us']:.1f}×) | "
-            f"{c['solve_s']:.3f}/{p['solve_s']:.3f} ({ratios[-1][0]:.1f}×) | "
-            f"{c['iterations']}/{p['iterations']} | {diff:.0e} | "
-            f"{c['full_s']:.2f}/{p['full_s']:.2f} ({ratios[-1][1]:.1f}×) | "
-            f"{c['full'].change_deg:+.3f}/{p['full'].change_deg:+.3f} | "
-            f"{100 * c['terminal_share']:.0f} % | "
-            f"{t['solve_s']:.3f} ({p['solve_s'] / t['solve_s']:.1f}×), "
-            f"{t['full_s']:.2f} ({p['full_s'] / t['full_s']:.1f}×), {t['full'].change_deg:+.3f}"
-        )
-        ratios_t.append((p["solve_s"] / t["solve_s"], p["full_s"] / t["full_s"]))
-    geo = [
-        math.exp(statistics.fmean(math.log(x) for x in col)) for col in zip(*ratios, strict=True)
-    ]
-    print(f"geometric mean ratio: solve {geo[0]:.1f}×, FallOCP.solve {geo[1]:.1f}×")
-    geo = [
-        math.exp(statistics.fmean(math.log(x) for x in col)) for col in zip(*ratios_t, strict=True)
-    ]
+    threaded = {
+        n: bench_threads(n, args.change, args.repeat, args.max_iter, args.integrator, cores)
+        for n in args.robots
+    }
+    rows = {n: bench_robot(n, args.change, args.repeat, args.max_iter, args.integrator)
+            for n in args.robots}  # fmt: skip
+    print("\nsingle-threaded, CPU s per solve (compiled / Python, same problem, same run)")
     print(
-        f"with the compiled terminal: solve {geo[0]:.1f}×, FallOCP.solve {geo[1]:.1f}× "
-        "(python / compiled terminal)"
+        "robot | nv | N | guard aba/contact | terminal | iterations c/py | solve s c/py (×) | "
+        "node µs c/py (×) | model µs c/py (×) | max|ΔU|/max|U| | model evaluations | "
+        "compiled solve outside the dynamics | Amdahl bound"
     )
+    ratios: dict[str, list[float]] = {"python": [], "compiled": []}
+    for name, r in rows.items():
+        g = r["guard"]
+        for term in ("python", "compiled"):
+            row = r[term]
+            c, p = row["compiled"], row["python"]
+            diff = float(np.max(np.abs(c["torques"] - p["torques"]))) / max(
+                1e-300, float(np.max(np.abs(p["torques"])))
+            )
+            ratio = p["solve_s"] / c["solve_s"]
+            ratios[term].append(ratio)
+            print(
+                f"{name} | {r['nv']} | {c['nodes']} | {g.aba_error:.0e}/{g.contact_error:.0e} | "
+                f"{'angle (Python)' if term == 'python' else 'CoM (compiled)'} | "
+                f"{c['iterations']}/{p['iterations']} | "
+                f"{c['solve_s']:.3f}/{p['solve_s']:.3f} ({ratio:.1f}×) | "
+                f"{c['node_us']:.0f}/{p['node_us']:.0f} ({p['node_us'] / c['node_us']:.1f}×) | "
+                f"{c['model_us']:.0f}/{p['model_us']:.0f} ({p['model_us'] / c['model_us']:.1f}×) | "
+                f"{diff:.0e} | {row['evaluations']:.0f} | "
+                f"{100 * row['rest_s'] / c['solve_s']:.0f} % | {row['bound']:.1f}×"
+            )
+    print(
+        f"geometric mean per solve: angle terminal {_geo(ratios['python']):.1f}×, "
+        f"CoM terminal {_geo(ratios['compiled']):.1f}×"
+    )
+    print(
+        f"\nthreads: CoM terminal, compiled dynamics with nthreads = 1 and {cores} (granted), "
+        "wall s per solve, vs the Python model's wall s (one thread)"
+    )
+    wall_ratios = []
+    for name, t in threaded.items():
+        one, many = t[1], t[cores]
+        p = rows[name]["compiled"]["python"]
+        wall_ratios.append(p["wall_s"] / many["wall_s"])
+        print(
+            f"{name} | granted {one['granted']}/{many['granted']} | wall {one['wall_s']:.3f} / "
+            f"{many['wall_s']:.3f} s (CPU {one['cpu_s']:.3f} / {many['cpu_s']:.3f} s) | "
+            f"iterations {one['iterations']}/{many['iterations']} | Python {p['wall_s']:.3f} s: "
+            f"{p['wall_s'] / one['wall_s']:.1f}× / {wall_ratios[-1]:.1f}×"
+        )
+    print(f"geometric mean, {cores} threads vs the Python model: {_geo(wall_ratios):.1f}×")
 
 
 if __name__ == "__main__":

@@ -51,7 +51,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from impctl.errors import OcpSolverError
-from impctl.safe_fall.ocp.common import FallTask, OcpResult, import_crocoddyl
+from impctl.safe_fall.ocp.common import FallTask, OcpResult, import_crocoddyl, set_threads
 from impctl.safe_fall.ocp.dynamics import (
     compiled_running_model,
     compiled_terminal_model,
@@ -77,7 +77,11 @@ class CrocoddylFallOCP:
             ``FallOCP.dynamics``, made by its guard).
         terminal: ``"python"`` (``FallDynamics``: ψ and φ exactly, the default) or
             ``"compiled"`` (:func:`~impctl.safe_fall.ocp.dynamics.compiled_terminal_model`: a
-            CoM-position residual in the world turned by −ψ*; compiled dynamics only).
+            CoM-position residual in the world turned by −ψ*; only where the task's guard
+            passed, ``task.dynamics == "compiled"``; with ``dynamics="python"`` it poses the
+            same problem as the compiled dynamics with it, for the bench's comparison).
+        threads: OpenMP threads over the nodes (:func:`.common.set_threads`); default 1:
+            the wheel's default 2 made the solve slower on 2 shared cores (bench).
     """
 
     def __init__(
@@ -88,7 +92,11 @@ class CrocoddylFallOCP:
         integrator: str = "rk4",
         dynamics: str | None = None,
         terminal: str = "python",
+        threads: int = 1,
     ) -> None:
+        if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+            raise OcpSolverError(f"threads must be a whole number >= 1, got {threads!r}")
+        self.threads = threads
         if integrator not in ("rk4", "euler"):
             raise OcpSolverError(f"unknown integrator {integrator!r}: use rk4 or euler")
         self.crocoddyl = import_crocoddyl()
@@ -103,9 +111,12 @@ class CrocoddylFallOCP:
         if self.dynamics not in ("compiled", "python"):
             raise OcpSolverError(f"unknown dynamics {self.dynamics!r}: use compiled or python")
         self.compiled = self.dynamics == "compiled"
-        if terminal not in ("python", "compiled") or (terminal == "compiled" and not self.compiled):
+        if terminal not in ("python", "compiled") or (
+            terminal == "compiled" and task.dynamics != "compiled"
+        ):
             raise OcpSolverError(
-                f"terminal {terminal!r}: use python, or compiled with compiled dynamics"
+                f"terminal {terminal!r}: use python, or compiled where the task's guard passed "
+                "(FallOCP.dynamics == 'compiled')"
             )
         self.terminal = terminal
         self.turn = 0.0  # [rad] the world's turn of the last problem (compiled terminal)
@@ -171,7 +182,10 @@ class CrocoddylFallOCP:
                 phi_weight=phi_weight,
                 rho=float(np.linalg.norm(c - np.asarray(task.c0))),
             )
-            return cr.ShootingProblem(turned_state(task, self.turn), models, integrated(end, 0.0))
+            x0 = turned_state(task, self.turn)
+            problem = cr.ShootingProblem(x0, models, integrated(end, 0.0))
+            set_threads(problem, self.threads)
+            return problem
         end = Dynamics(
             task,
             terminal=True,
@@ -182,7 +196,9 @@ class CrocoddylFallOCP:
             phi_weight=phi_weight,
         )
         x0 = np.concatenate([task.q_A, task.v_A])
-        return cr.ShootingProblem(x0, models, integrated(end, 0.0))
+        problem = cr.ShootingProblem(x0, models, integrated(end, 0.0))
+        set_threads(problem, self.threads)
+        return problem
 
     def _coast(self, t_end: float) -> tuple[int, float]:
         """(nodes, step) of the zero-torque coast from the horizon T to ``t_end``."""

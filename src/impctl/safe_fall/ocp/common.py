@@ -30,6 +30,7 @@ __all__ = [
     "fall_angles",
     "import_crocoddyl",
     "resolve_solver",
+    "set_threads",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -182,3 +183,16 @@ def resolve_solver(name: str) -> str:
         )
         return "slsqp"
     return name
+
+
+def set_threads(problem: Any, threads: int) -> int:
+    """Ask a ``ShootingProblem`` for ``threads`` OpenMP threads; the number it runs with.
+
+    Crocoddyl 3.2.1's wheel is built with OpenMP over the nodes (default: 2 threads here), but
+    once a problem holding a Python-derived model exists in the process it runs every problem on
+    one thread (the GIL) and refuses more with a warning on stderr: a request that cannot be
+    granted is not made (the answer is then 1), so nothing is printed.
+    """
+    if problem.nthreads != threads and (threads == 1 or problem.nthreads > 1):
+        problem.nthreads = threads
+    return int(problem.nthreads)

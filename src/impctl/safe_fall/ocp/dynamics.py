@@ -69,9 +69,10 @@ def compiled_running_model(
     ``ActuationModelFull`` (τ = u; the passive torques are boxed to zero by
     :func:`control_bounds`), a control cost ``ResidualModelControl`` with
     ``ActivationModelWeightedQuad`` (weights w_u/τ̄² on the active joints; on the passive ones
-    w_u / max τ̄², which only regularises their clamped Hessian block) and, per active joint j, a
-    state cost ``ResidualModelState`` (x_ref = 0) with an ``ActivationModelQuadraticBarrier`` on
-    v_j ∈ [−b_j, b_j] and weight w_b / v̄_j². Crocoddyl 3.2.1's
+    w_u / max τ̄², which only regularises their clamped Hessian block) and, per distinct velocity
+    limit v̄, a state cost ``ResidualModelState`` (x_ref = 0) with an
+    ``ActivationModelQuadraticBarrier`` on v_j ∈ [−b_j, b_j] for the active joints j of that
+    limit and weight w_b / v̄² (the same sum as one term per joint). Crocoddyl 3.2.1's
     ``ActivationModelWeightedQuadraticBarrier`` is not used: its value is ½ Σ (w (r − b))² but
     its Hessian w, not w² (measured), which would make a wrong Gauss–Newton model.
 
@@ -103,17 +104,21 @@ def compiled_running_model(
     if barrier_weight > 0.0:
         bound = (1.0 - margin) * task.vel
         nx = m.nq + m.nv
-        for k, j in enumerate(a):
+        # one barrier per distinct velocity limit (the same sum as one per joint: each cost term
+        # is a whole nx state residual and its Hessian)
+        for g, vbar in enumerate(sorted(set(float(x) for x in task.vel))):
             lo, hi = np.full(nx, -np.inf), np.full(nx, np.inf)
-            lo[m.nq + j], hi[m.nq + j] = -bound[k], bound[k]
+            for k, j in enumerate(a):
+                if float(task.vel[k]) == vbar:
+                    lo[m.nq + j], hi[m.nq + j] = -bound[k], bound[k]
             costs.addCost(
-                f"velocity_{j}",
+                f"velocity_{g}",
                 cr.CostModelResidual(
                     state,
                     cr.ActivationModelQuadraticBarrier(cr.ActivationBounds(lo, hi)),
                     cr.ResidualModelState(state, np.zeros(nx), nu),
                 ),
-                barrier_weight / float(task.vel[k]) ** 2,
+                barrier_weight / vbar**2,
             )
     return cr.DifferentialActionModelFreeFwdDynamics(state, cr.ActuationModelFull(state), costs)
 

@@ -261,7 +261,7 @@ class FallOCP:
         if self.solver == "crocoddyl":
             from impctl.safe_fall.ocp.box_fddp import CrocoddylFallOCP
 
-            keys = ("nodes", "integrator", "dynamics", "terminal")
+            keys = ("nodes", "integrator", "dynamics", "terminal", "threads")
             ctor = {k: options.pop(k) for k in keys if k in options}
             return CrocoddylFallOCP(self, **ctor).solve(
                 target_change_deg=target_change_deg,
