@@ -7,6 +7,7 @@ middle of the impulse sets' range) planned by the OCP
 ``--within-limits``): torque and energy used, and the planning CPU time of each; or, with
 ``--range``, the change of fall direction reachable within the URDF limits both ways. A range
 is computed only when asked for (``--range``) or needed (the default request's middle).
+``--floor`` solves the floor contact OCP instead (:mod:`.ocp_floor`).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 
 from impctl._io import check_output_path, write_json
 from impctl.commands.safe_fall.common import _change, _load, add_torque_budget
+from impctl.commands.safe_fall.validate import _friction
 from impctl.errors import UnreachableTargetError
 
 if TYPE_CHECKING:
@@ -61,6 +63,20 @@ def _add_ocp(ss) -> None:
         action="store_true",
         help="hold the OCP to the impulse sets' peak torque: its torque box is +-c x effort with "
         "c = --torque-factor (default: the OCP within 1 x effort)",
+    )
+    oc.add_argument(
+        "--floor",
+        action="store_true",
+        help="the floor contact OCP instead (Crocoddyl's contact and friction-cone models, "
+        "box-FDDP, within the URDF limits) for --change (or --range), each solution replayed "
+        "in MuJoCo open loop and with its feedback, the landing measured at the first "
+        "non-foot impact beside the zero-torque fall",
+    )
+    oc.add_argument(
+        "--friction",
+        type=_friction,
+        default=0.8,
+        help="floor friction mu of --floor (default 0.8)",
     )
     oc.add_argument("--state", type=Path, help="initial state file (JSON/TOML: q_deg, v_deg_s)")
     oc.add_argument("--json", type=Path, dest="json_out", help="write the measurements here")
@@ -238,6 +254,10 @@ def _summary(m: dict[str, Any]) -> str:
 def _ocp(args) -> int:
     if args.json_out is not None:
         check_output_path(args.json_out, "--json")
+    if args.floor:
+        from impctl.commands.safe_fall.ocp_floor import floor_ocp_command
+
+        return floor_ocp_command(args)
     robot, q0, v0 = _load(args)
     m = ocp_comparison(
         robot,

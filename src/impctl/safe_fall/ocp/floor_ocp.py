@@ -162,9 +162,14 @@ class FloorOCP:
         node_dt: Node interval [s].
         margin: The velocity and position barriers start at (1 − margin) of the limits.
         radial_weight: Weight of the CoM's distance along the target ray (module docstring).
+        impulses: An impact node where a contact begins mid-fall
+            (:func:`~impctl.safe_fall.ocp.floor_problem.impulse_model`; default off).
 
     Raises:
         OcpSolverMissingError: Crocoddyl does not import.
+        CrocoddylMismatchError: Crocoddyl's compiled dynamics are not Pinocchio's on this
+            model (:func:`~impctl.safe_fall.ocp.pairing.require_compiled_dynamics`: the
+            installed versions and the pairing to install named).
         OcpSolverError: The robot cannot be posed (no pivot joints, a foot off the stance
             body), or ``node_dt`` is not positive.
         ContactModelError: The default fall does not land (from :class:`FloorRollouts`).
@@ -179,6 +184,7 @@ class FloorOCP:
         node_dt: float = 0.01,
         margin: float = 0.02,
         radial_weight: float = 0.1,
+        impulses: bool = False,
     ) -> None:
         if not (math.isfinite(node_dt) and node_dt > 0):
             raise OcpSolverError(f"node_dt must be a positive number, got {node_dt}")
@@ -194,6 +200,7 @@ class FloorOCP:
         self.mu = float(cm.friction)
         self.margin = float(margin)
         self.radial_weight = float(radial_weight)
+        self.impulses = bool(impulses)
         self.fr = FloorRollouts(cm, q0, v0)
         self.pivot = self.fr.pivot.copy()  # p₀ [m]
         self.psi_ref = math.degrees(self.fr.psi_reference)  # lean direction at detection [deg]
@@ -205,6 +212,10 @@ class FloorOCP:
         self.node_dt = self.t_landing / self.N
         times = (np.arange(self.N) + 0.5) * self.node_dt
         self.fm = FloorModel(cm, self.fr, times)
+        from impctl.safe_fall.ocp.pairing import require_compiled_dynamics
+
+        # every node is Crocoddyl's compiled contact dynamics: refused on a mismatched install
+        self.dynamics_check = require_compiled_dynamics(self.fm.model, robot_name=self.robot.name)
         self.weight = float(pin.computeTotalMass(self.fm.model)) * 9.81  # m g [N]
         self.na = len(self.fm.active)
         a = np.asarray(self.robot.active_idx)
@@ -300,7 +311,10 @@ class FloorOCP:
         w = limit_weight
         margin0, tightened = self.margin, 0
         while True:  # the barriers are soft: stiffen them while the replay breaks the limits
-            problem, _ = shooting_problem(self, psi_t, w, effort_weight, end)
+            problem, _ = shooting_problem(
+                self, psi_t, w, effort_weight, end, impulses=self.impulses
+            )
+            timed = [i for i, m in enumerate(problem.runningModels) if m.nu > 0]
             solver = self.cr.SolverBoxFDDP(problem)
             if us0 is None:
                 us0 = [np.zeros(m.nu) for m in problem.runningModels]
@@ -310,7 +324,7 @@ class FloorOCP:
             wall += time.perf_counter() - t0
             iters += int(solver.iter)
             ia = np.asarray(self.fm.active)
-            U = np.array(solver.us)[:, ia]
+            U = np.array([solver.us[i] for i in timed])[:, ia]  # the impact nodes have none
             X = np.array(solver.xs)
             ocp_v = float(np.max(np.abs(X[:, self.fm.model.nq + 6 + ia]) / self.vmax))
             landing, vratio, pexcess = self.replay(U)
@@ -328,6 +342,8 @@ class FloorOCP:
         self.margin = margin0
         cone = 0.0
         for m, d in zip(problem.runningModels, problem.runningDatas):
+            if m.nu == 0:  # an impact node: no cone
+                continue
             specs = m.differential.costs.costs.todict()
             for name, c in d.differential.costs.costs.todict().items():
                 if name.startswith("cone_"):
@@ -336,7 +352,8 @@ class FloorOCP:
                     cone = max(cone, float(np.max(np.maximum(b.lb - r, r - b.ub))))
         measured = self._change(landing)
         turn = -math.radians(psi_t)
-        fb = self.replay(U, (problem.runningModels[0].state, list(solver.xs), list(solver.K), turn))
+        xs, K = [solver.xs[i] for i in timed], [solver.K[i] for i in timed]
+        fb = self.replay(U, (problem.runningModels[0].state, xs, K, turn))
         return FloorOcpResult(
             change_deg=measured,
             predicted_change_deg=self.predicted_change(solver.xs[-1], psi_t),
