@@ -16,7 +16,10 @@ step), from the detection state of ``safe-fall floor``:
 * **floor planner**: the CEM's two extremes on the same state (``cem_search``, 6 × 48
   rollouts each), its planning time beside the OCP's solve time.
 
-Prints one line per solve and a Markdown table row per robot.
+``--impulses`` runs each robot twice in the same run, without and with the impact nodes of
+:func:`~impctl.safe_fall.ocp.floor_problem.impulse_model` (where a contact begins mid-fall in
+the default schedule; the header line counts them). Prints one line per solve and a Markdown
+table row per robot.
 """
 
 from __future__ import annotations
@@ -50,17 +53,20 @@ def _fmt(r, ok: bool, fb_ok: bool) -> str:
     )
 
 
-def bench(name: str, requests: list[float]) -> None:
+def bench(name: str, requests: list[float], impulses: bool = False, cem: bool = True) -> None:
     robot = load_robot(name)
     q0, v0 = initial_state(robot)
     cm = build_contact_model(robot, 0.8, every_body_pushes=True, timestep=PLAN_TIMESTEP)
     t0 = time.perf_counter()
-    ocp = FloorOCP(cm, q0, v0)
+    ocp = FloorOCP(cm, q0, v0, impulses=impulses)
+    sched = ocp.fm.schedule
+    begins = sum(1 for j in range(1, len(sched)) if set(sched[j]) - set(sched[j - 1]))
     print(
         f"{name}: {ocp.N} nodes of {1e3 * ocp.node_dt:.1f} ms to the default landing at "
         f"{ocp.t_landing:.3f} s; default contact phases {ocp.fm.phases()}; set-up "
         f"{time.perf_counter() - t0:.1f} s; default fall's position excess "
-        f"{ocp.default_excess:.3f} rad"
+        f"{ocp.default_excess:.3f} rad; impact nodes {'on' if impulses else 'off'} "
+        f"({begins} contact(s) begin mid-fall in the default schedule)"
     )
     rows = []
     goals = [dict(direction=-1), dict(direction=+1)]
@@ -83,11 +89,11 @@ def bench(name: str, requests: list[float]) -> None:
     fb_miss = sorted(abs(r.feedback_change_deg - r.predicted_change_deg) for r, _, _ in rows)
     t_ocp = sorted(r.solve_seconds for r, _, _ in rows)
     fr = FloorRollouts(cm, q0, v0)
-    ends = []
+    ends = [(math.nan, False), (math.nan, False)]
     t1 = time.perf_counter()
-    for d in (-1, 1):
+    for i, d in enumerate((-1, 1) if cem else ()):
         res = cem_search(fr, ("extreme", d), iterations=6, population=48)
-        ends.append((math.degrees(res.change), res.feasible))
+        ends[i] = (math.degrees(res.change), res.feasible)
     t_cem = (time.perf_counter() - t1) / 2
     print(f"  floor planner (CEM) extremes: {ends}, {t_cem:.1f} s each")
     n = len(rows)
@@ -105,9 +111,16 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("robots", nargs="*", default=["humanoid7_foot"])
     ap.add_argument("--requests", type=float, nargs="*", default=[10.0, -10.0])
+    ap.add_argument(
+        "--impulses",
+        action="store_true",
+        help="each robot twice, without and with the impact nodes where a contact begins",
+    )
+    ap.add_argument("--no-cem", action="store_true", help="skip the floor planner's extremes")
     args = ap.parse_args()
     for name in args.robots:
-        bench(name, args.requests)
+        for imp in (False, True) if args.impulses else (False,):
+            bench(name, args.requests, impulses=imp, cem=not args.no_cem)
 
 
 if __name__ == "__main__":

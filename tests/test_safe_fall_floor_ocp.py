@@ -210,3 +210,55 @@ def test_a_flat_sole_is_one_6d_contact_with_a_wrench_cone():
     assert "cone_sole" in costs and costs["cone_sole"].cost.residual.nr == 17  # 4 facets + CoP
     xs = problem.rollout([np.zeros(m.nu) for m in problem.runningModels])
     assert np.all(np.isfinite(np.asarray(xs)))
+
+
+@needs_crocoddyl
+def test_the_impact_node_is_a_plastic_impact_solved_by_kkt():
+    """Crocoddyl's impulse dynamics on the sole points equal the KKT impact
+    [M Jᵀ; J 0] [v⁺; −Λ] = [M v⁻; 0]: q kept, the points at rest after, momentum changed by JᵀΛ
+    only, kinetic energy lost, not gained; inserted only where a contact set gains a point."""
+    from impctl.safe_fall.ocp.floor_ocp import FloorOCP
+    from impctl.safe_fall.ocp.floor_problem import CONTACT_DAMPING, impulse_model, shooting_problem
+
+    robot, cm, q0, v0 = _floor()
+    ocp = FloorOCP(cm, q0, v0)
+    fm = ocp.fm
+    model = fm.model
+    state = ocp.cr.StateMultibody(model)
+    q = fm.x0[: model.nq]
+    v = fm.x0[model.nq :] + np.random.default_rng(0).normal(0.0, 0.5, model.nv)
+    x = np.concatenate([q, v])
+    data = model.createData()
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    pin.computeJointJacobians(model, data, q)
+    pin.framesForwardKinematics(model, data, q)
+    for sched in [(0,), tuple(fm.schedule[0])]:  # a corner, the toe edge (rank 5 of 6)
+        imp = impulse_model(ocp, state, sched, fm.x0)
+        d = imp.createData()
+        imp.calc(d, x)
+        q_after, v_after = np.asarray(d.xnext)[: model.nq], np.asarray(d.xnext)[model.nq :]
+        J = np.vstack(
+            [
+                pin.getFrameJacobian(model, data, fm.point_frames[i], pin.LOCAL_WORLD_ALIGNED)[:3]
+                for i in sched
+            ]
+        )
+        Minv_Jt = np.linalg.solve(M, J.T)
+        lam = np.linalg.solve(J @ Minv_Jt + CONTACT_DAMPING * np.eye(len(J)), -J @ v)
+        v_kkt = v + Minv_Jt @ lam
+        assert q_after == pytest.approx(q, abs=1e-12)
+        assert v_after == pytest.approx(v_kkt, rel=1e-7, abs=1e-7)
+        assert np.max(np.abs(J @ v_after)) < 1e-6 * max(1.0, np.max(np.abs(J @ v)))
+        assert M @ (v_after - v) == pytest.approx(J.T @ lam, rel=1e-6, abs=1e-6)
+        assert 0.5 * v_after @ M @ v_after < 0.5 * v @ M @ v
+    # humanoid7_foot stays on its edge: no contact begins, no impact node
+    problem, _ = shooting_problem(ocp, ocp.psi_ref, 1e4, 1e-3, impulses=True)
+    assert all(m.nu > 0 for m in problem.runningModels)
+    # a schedule that rolls from a corner onto the edge gains the edge's other end: one impact
+    edge = fm.schedule[0]
+    fm.schedule = [(edge[0],)] * (ocp.N // 2) + [edge] * (ocp.N - ocp.N // 2)
+    problem, _ = shooting_problem(ocp, ocp.psi_ref, 1e4, 1e-3, impulses=True)
+    kinds = [m.nu == 0 for m in problem.runningModels]
+    assert sum(kinds) == 1 and kinds.index(True) == ocp.N // 2
+    assert len(problem.runningModels) == ocp.N + 1

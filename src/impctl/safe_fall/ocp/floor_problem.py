@@ -15,6 +15,13 @@ facets (4 facets, inner approximation; a facet violated by :data:`FORCE_SCALE` �
 one unit beyond a limit) and on the height of every sole point out of contact (z ≥ 0;
 :data:`DEPTH_SCALE` below costs as much), Σ (τ/τ̄)²; terminal: ``ResidualModelCoMPosition``
 in the world turned by −ψ* (:mod:`.floor_ocp`).
+
+**Impacts** (``impulses=True``): where a node's contact set holds a point the node before it
+did not (a contact that begins mid-fall: the foot rolling onto its edge, its sole or a corner),
+an ``ActionModelImpulseFwdDynamics`` node comes first — Crocoddyl's plastic impact
+(restitution 0) on the new set, ``ImpulseModel6D`` for a sole and ``ImpulseModel3D`` per point:
+v⁺ = v⁻ + M⁻¹Jᵀ Λ with J v⁺ = 0, q unchanged (:func:`impulse_model`). Without it the contact
+dynamics absorb the approach velocity through the Baumgarte term over a node.
 """
 
 from __future__ import annotations
@@ -26,7 +33,14 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-__all__ = ["BAUMGARTE", "CONTACT_DAMPING", "DEPTH_SCALE", "FORCE_SCALE", "shooting_problem"]
+__all__ = [
+    "BAUMGARTE",
+    "CONTACT_DAMPING",
+    "DEPTH_SCALE",
+    "FORCE_SCALE",
+    "impulse_model",
+    "shooting_problem",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -42,7 +56,13 @@ DEPTH_SCALE = 0.01
 
 
 def shooting_problem(
-    self: Any, psi_target_deg: float, w_limits: float, w_u: float, end: int | None = None
+    self: Any,
+    psi_target_deg: float,
+    w_limits: float,
+    w_u: float,
+    end: int | None = None,
+    *,
+    impulses: bool = False,
 ) -> tuple[Any, FloatArray]:
     """The box-FDDP problem of a floor OCP for the landing direction ψ* (module docstring).
 
@@ -52,6 +72,8 @@ def shooting_problem(
         w_limits: Weight of the velocity, position, cone and non-penetration barriers.
         w_u: Weight of Σ (τ/τ̄)².
         end: The stance (:meth:`~impctl.safe_fall.ocp.floor_model.FloorModel.schedule_on`).
+        impulses: An impact node before each node whose contact set gains a point (module
+            docstring); those nodes have no control (``nu == 0``).
 
     Returns:
         (the shooting problem, its start state in the turned world).
@@ -91,7 +113,9 @@ def shooting_problem(
     models = []
     cache: dict[tuple[int, ...], Any] = {}
     schedule = fm.schedule_on(end)
-    for sched in schedule:
+    for j, sched in enumerate(schedule):
+        if impulses and j > 0 and set(sched) - set(schedule[j - 1]):
+            models.append(impulse_model(self, state, sched, x0))
         if sched not in cache:
             cache[sched] = _node(self, state, actuation, sched, x0, limits, effort, w_limits, w_u)
         models.append(cache[sched])
@@ -193,3 +217,31 @@ def _node(self: Any, state, actuation, sched, x0, limits, effort, w_limits, w_u)
     lim[np.asarray(self.fm.active)] = self.effort
     run.u_lb, run.u_ub = -lim, lim
     return run
+
+
+def impulse_model(self: Any, state: Any, sched: tuple[int, ...], x0: FloatArray) -> Any:
+    """The plastic impact of the contact set ``sched`` as it begins (module docstring).
+
+    Args:
+        self: The floor OCP (its model and sole frames).
+        state: The problem's ``StateMultibody``.
+        sched: The contact set (point indices; three or more: a flat sole, one 6D impulse).
+        x0: A state the sole frame is placed from (as :func:`_contacts`).
+
+    Returns:
+        Crocoddyl's ``ActionModelImpulseFwdDynamics`` (no control, no cost).
+    """
+    cr = self.cr
+    fm = self.fm
+    impulses = cr.ImpulseModelMultiple(state)
+    if len(sched) >= 3:
+        fid, _, _ = fm.sole_frame(sched, x0)
+        impulses.addImpulse("sole", cr.ImpulseModel6D(state, fid, pin.LOCAL))
+    else:
+        for i in sched:
+            impulses.addImpulse(
+                f"point_{i}",
+                cr.ImpulseModel3D(state, fm.point_frames[i], pin.LOCAL_WORLD_ALIGNED),
+            )
+    costs = cr.CostModelSum(state, 0)
+    return cr.ActionModelImpulseFwdDynamics(state, impulses, costs, 0.0, CONTACT_DAMPING, True)
