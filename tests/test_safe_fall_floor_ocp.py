@@ -222,6 +222,9 @@ def test_the_impact_node_is_a_plastic_impact_solved_by_kkt():
 
     robot, cm, q0, v0 = _floor()
     ocp = FloorOCP(cm, q0, v0)
+    # the start-up guard compared a contact as the nodes pose it (3D at a stance point)
+    chk = ocp.dynamics_check
+    assert chk.contact_states > 0 and chk.contact_error <= 1e-9 and chk.contact.startswith("3D")
     fm = ocp.fm
     model = fm.model
     state = ocp.cr.StateMultibody(model)

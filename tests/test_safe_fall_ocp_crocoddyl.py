@@ -182,8 +182,30 @@ def test_the_compiled_terminal_tracks_like_the_python_one():
     assert comp.change_deg == pytest.approx(py.change_deg, abs=0.02)
     assert comp.predicted_change_deg == pytest.approx(comp.change_deg, abs=0.05)
     assert comp.max_velocity_ratio <= 1.01 and comp.max_torque_ratio <= 1.0 + 1e-9
-    with pytest.raises(OcpSolverError, match="compiled with compiled dynamics"):
-        ocp_crocoddyl.CrocoddylFallOCP(task, dynamics="python", terminal="compiled")
+    # the same problem on the Python dynamics (the bench's comparison): the same solve
+    same = task.solve(target_change_deg=2.0, terminal="compiled", dynamics="python")
+    assert same.iterations == comp.iterations
+    assert same.change_deg == pytest.approx(comp.change_deg, abs=1e-6)
+    assert np.allclose(same.torques, comp.torques, atol=1e-6 * float(np.max(task.effort)))
+    # without the guard's pass (Python dynamics chosen) the compiled terminal is refused
+    unguarded = FallOCP(robot, qA, vA, solver="crocoddyl", dynamics="python")
+    with pytest.raises(OcpSolverError, match="where the task's guard passed"):
+        ocp_crocoddyl.CrocoddylFallOCP(unguarded, terminal="compiled")
+
+
+@needs_crocoddyl
+def test_the_shooting_problem_runs_the_threads_asked_for():
+    """``threads=1`` (default) sets ``ShootingProblem.nthreads`` to 1 whatever the wheel's
+    default; a count that is not a whole number >= 1 is refused."""
+    robot, qA, vA = _state_at_A("humanoid7_foot")
+    task = FallOCP(robot, qA, vA, solver="crocoddyl", dynamics="compiled")
+    c = ocp_crocoddyl.CrocoddylFallOCP(task, terminal="compiled")
+    problem = c._problem(task.psi_ref, 1e-4, 1e3, 1.0, 0.005, (0, 0.0))
+    assert problem.nthreads == 1
+    assert ocp_common.set_threads(problem, 1) == 1
+    for bad in (0, -2, 1.5, True):
+        with pytest.raises(OcpSolverError, match="threads must be a whole number"):
+            ocp_crocoddyl.CrocoddylFallOCP(task, threads=bad)
 
 
 @needs_crocoddyl

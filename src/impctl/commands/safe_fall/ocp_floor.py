@@ -11,6 +11,7 @@ impact of a non-foot body), each beside the zero-torque fall.
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING, Any
 
 from impctl._io import write_json
@@ -157,12 +158,17 @@ def _solve_lines(name: str, s: dict[str, Any]) -> list[str]:
 
 def floor_summary(rec: dict[str, Any]) -> str:
     """The printed summary of :func:`floor_ocp_record`."""
+    chk = rec["dynamics_check"]
+    contact = (
+        f"{chk['contact_error']:.0e}"
+        if math.isfinite(chk["contact_error"])
+        else "not checked (no well-conditioned contact state)"
+    )
     lines = [
         f"robot {rec['robot']} on the floor, mu = {rec['friction']:g}: lean direction at "
         f"detection {rec['lean_direction_deg']:+.2f} deg; {rec['nodes']} nodes of "
         f"{1e3 * rec['node_dt_s']:.1f} ms; the guard: Crocoddyl vs pin.aba "
-        f"{rec['dynamics_check']['aba_error']:.0e}, contact vs KKT "
-        f"{rec['dynamics_check']['contact_error']:.0e}",
+        f"{chk['aba_error']:.0e}, contact vs KKT {contact}",
         _landing_line("zero-torque fall", 0.0, rec["default"]),
     ]
     if "tracked" in rec:

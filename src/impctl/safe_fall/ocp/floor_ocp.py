@@ -59,6 +59,7 @@ from impctl.safe_fall.ocp.common import import_crocoddyl
 from impctl.safe_fall.ocp.floor_model import FloorModel
 from impctl.safe_fall.ocp.floor_problem import shooting_problem
 from impctl.safe_fall.ocp.floor_replay import replay
+from impctl.safe_fall.point_foot.settings import settings_for
 
 __all__ = ["BARRIER_MAX", "POSITION_TOL", "VELOCITY_TOL", "FloorOCP", "FloorOcpResult"]
 
@@ -204,7 +205,9 @@ class FloorOCP:
         self.fr = FloorRollouts(cm, q0, v0)
         self.pivot = self.fr.pivot.copy()  # p₀ [m]
         self.psi_ref = math.degrees(self.fr.psi_reference)  # lean direction at detection [deg]
-        self.default = self.fr.landing(None, 0.5 * math.pi)
+        # φ̄_E of the seed (Sec. 5.4): only the landings' ψ(φ̄_E), the seed's number, uses it
+        self.phi_E = math.radians(settings_for(self.robot).phi_E_deg)
+        self.default = self.fr.landing(None, self.phi_E)
         self.t_landing = float(self.default.t_impact)  # [s]
         rel = self.default.com[:2] - self.pivot[:2]
         self.rho = float(np.hypot(*rel))  # [m]
@@ -214,8 +217,14 @@ class FloorOCP:
         self.fm = FloorModel(cm, self.fr, times)
         from impctl.safe_fall.ocp.pairing import require_compiled_dynamics
 
-        # every node is Crocoddyl's compiled contact dynamics: refused on a mismatched install
-        self.dynamics_check = require_compiled_dynamics(self.fm.model, robot_name=self.robot.name)
+        # compiled contact dynamics at every node: the guard, with a 3D contact at a stance point
+        point = next((s[0] for s in self.fm.schedule if s), 0)
+        self.dynamics_check = require_compiled_dynamics(
+            self.fm.model,
+            robot_name=self.robot.name,
+            q_ref=self.fm.x0[: self.fm.model.nq],
+            contact_frame=(self.fm.point_frames[point], 3),
+        )
         self.weight = float(pin.computeTotalMass(self.fm.model)) * 9.81  # m g [N]
         self.na = len(self.fm.active)
         a = np.asarray(self.robot.active_idx)

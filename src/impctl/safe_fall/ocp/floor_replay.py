@@ -8,7 +8,6 @@ position excess of the active joints before it.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import mujoco
@@ -53,7 +52,7 @@ def replay(
         states, sens = states[0], sens[0]
     else:
         states, sens = _tracked(self, motor, k, tracking)
-    landing = landing_of(cm, fr.start, states, sens, 0.5 * math.pi)
+    landing = landing_of(cm, fr.start, states, sens, self.phi_E)
     end = int(round(landing.t_impact / fr.dt)) if landing.landed else steps
     qa = states[:end][:, 1 + cm.active_qpos]
     va = states[:end][:, 1 + cm.model.nq + cm.active_dof]

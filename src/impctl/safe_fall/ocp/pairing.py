@@ -311,6 +311,7 @@ def check_compiled_dynamics(
     samples: int = 6,
     q_ref: FloatArray | None = None,
     crocoddyl_model: pin.Model | None = None,
+    contact_frame: tuple[int, int] | None = None,
 ) -> DynamicsCheck:
     """Compare Crocoddyl's compiled dynamics with Pinocchio's at random states (module docstring).
 
@@ -321,6 +322,9 @@ def check_compiled_dynamics(
         q_ref: Centre of the random configurations (default ``pin.neutral``).
         crocoddyl_model: The model handed to Crocoddyl (default ``model``); a test hands it a
             deliberately wrong one to show that the guard fires.
+        contact_frame: (frame id, dimension 6, 3 or 2) of the contact compared (default: a
+            rigid contact on the deepest body, :func:`_contact_frame`), e.g. the floor OCP's own
+            sole point.
 
     Returns:
         The errors (:class:`DynamicsCheck`); the contact is compared only when the free
@@ -333,7 +337,9 @@ def check_compiled_dynamics(
     croc = model if crocoddyl_model is None else crocoddyl_model
     states = random_states(model, np.random.default_rng(rng_seed), samples, q_ref=q_ref)
     aba = _free_dynamics_error(cr, model, croc, states)
-    frame = _contact_frame(model, states[0][0]) if states else None
+    frame = contact_frame
+    if frame is None:
+        frame = _contact_frame(model, states[0][0]) if states else None
     if not aba <= TOLERANCE or frame is None:
         return DynamicsCheck(aba, float("nan"), "", len(states))
     fid, dim = frame
@@ -348,6 +354,7 @@ def require_compiled_dynamics(
     robot_name: str = "",
     q_ref: FloatArray | None = None,
     crocoddyl_model: pin.Model | None = None,
+    contact_frame: tuple[int, int] | None = None,
 ) -> DynamicsCheck:
     """:func:`check_compiled_dynamics`, raising when Crocoddyl's dynamics are not Pinocchio's.
 
@@ -356,6 +363,7 @@ def require_compiled_dynamics(
         robot_name: Named in the message.
         q_ref: Centre of the random configurations (e.g. the state at hand).
         crocoddyl_model: As in :func:`check_compiled_dynamics` (tests).
+        contact_frame: As in :func:`check_compiled_dynamics`.
 
     Returns:
         The passing check.
@@ -364,7 +372,9 @@ def require_compiled_dynamics(
         CrocoddylMismatchError: An error above :data:`TOLERANCE`, in one line naming the
             installed versions and the pairing to install.
     """
-    chk = check_compiled_dynamics(model, q_ref=q_ref, crocoddyl_model=crocoddyl_model)
+    chk = check_compiled_dynamics(
+        model, q_ref=q_ref, crocoddyl_model=crocoddyl_model, contact_frame=contact_frame
+    )
     if chk.ok:
         return chk
     what = (
