@@ -92,9 +92,14 @@ def test_floor_ocp_solves_replays_and_writes_the_landing_beside_the_default(tmp_
         assert key in default and key in tracked["landing"]
         assert key in tracked["feedback"]["landing"]
     assert "seed" in rec["seed_psi_E_note"]
+    side = tracked["beside_default"]["com_azimuth_deg"]
+    assert side["open_loop"] == tracked["landing"]["com_azimuth_deg"]
+    assert side["zero_torque"] == default["com_azimuth_deg"]
+    assert side["feedback"] == tracked["feedback"]["landing"]["com_azimuth_deg"]
     # the replay's change is the landing's CoM azimuth from the lean direction at detection
     change = tracked["landing"]["com_azimuth_deg"] - rec["lean_direction_deg"]
     assert math.isclose((change + 180) % 360 - 180, tracked["change_deg"], abs_tol=1e-9)
     # the request turned the landing away from the zero-torque fall's, the way it was asked
     default_change = (default["com_azimuth_deg"] - rec["lean_direction_deg"] + 180) % 360 - 180
+    assert rec["default_change_deg"] == pytest.approx(default_change, abs=1e-9)
     assert tracked["change_deg"] < default_change - 5.0

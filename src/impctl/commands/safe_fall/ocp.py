@@ -48,7 +48,8 @@ def _add_ocp(ss) -> None:
     g.add_argument(
         "--range",
         action="store_true",
-        help="only the two reachable ranges (no tracked request; the OCP's costs minutes)",
+        help="only the two reachable ranges (no tracked request; the OCP's costs minutes); "
+        "with --floor: the floor OCP's two range ends",
     )
     oc.add_argument(
         "--solver",

@@ -68,6 +68,12 @@ def _solve_entry(ocp: Any, r: Any) -> dict[str, Any]:
     out = r.to_dict()
     out["within_limits"] = ocp.within_limits(r)
     out["feedback_within_limits"] = ocp.within_limits(r, feedback=True)
+    fb = out["feedback"]["landing"] if out["feedback"] is not None else {}
+    default = ocp.default.to_dict()
+    out["beside_default"] = {  # each landing measure: open loop, with the feedback, zero torque
+        k: {"open_loop": out["landing"][k], "feedback": fb.get(k), "zero_torque": default[k]}
+        for k in MEASURES
+    }
     return out
 
 
@@ -105,7 +111,7 @@ def floor_ocp_record(
             "contact_error": ocp.dynamics_check.contact_error,
         },
         "default": ocp.default.to_dict(),
-        "default_change_deg": 0.0,
+        "default_change_deg": ocp._change(ocp.default),
         "seed_psi_E_note": SEED_NOTE,
         "request_deg": change,
     }
@@ -169,7 +175,7 @@ def floor_summary(rec: dict[str, Any]) -> str:
         f"detection {rec['lean_direction_deg']:+.2f} deg; {rec['nodes']} nodes of "
         f"{1e3 * rec['node_dt_s']:.1f} ms; the guard: Crocoddyl vs pin.aba "
         f"{chk['aba_error']:.0e}, contact vs KKT {contact}",
-        _landing_line("zero-torque fall", 0.0, rec["default"]),
+        _landing_line("zero-torque fall", rec["default_change_deg"], rec["default"]),
     ]
     if "tracked" in rec:
         lines += _solve_lines("tracked", rec["tracked"])
