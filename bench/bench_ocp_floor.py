@@ -19,7 +19,8 @@ step), from the detection state of ``safe-fall floor``:
 ``--impulses`` runs each robot twice in the same run, without and with the impact nodes of
 :func:`~impctl.safe_fall.ocp.floor_problem.impulse_model` (where a contact begins mid-fall in
 the default schedule; the header line counts them). Prints one line per solve and a Markdown
-table row per robot.
+table row per robot. ``--threads-probe`` only times the default problem's ``calc`` +
+``calcDiff`` over its nodes with 1 and 2 OpenMP threads (wall and CPU time).
 """
 
 from __future__ import annotations
@@ -27,6 +28,8 @@ from __future__ import annotations
 import argparse
 import math
 import time
+
+import numpy as np
 
 from impctl.robot import load_robot
 from impctl.safe_fall.floor.cem import cem_search
@@ -51,6 +54,35 @@ def _fmt(r, ok: bool, fb_ok: bool) -> str:
         f"open loop {'within limits' if ok else 'LIMITS BROKEN'}; lands on {r.landing.body} at "
         f"{r.landing.t_impact:.3f} s"
     )
+
+
+def threads_probe(name: str, repeat: int = 20) -> None:
+    """Wall and CPU time of the floor problem's calc + calcDiff over its nodes, 1 and 2 threads.
+
+    The wheel's OpenMP loop over the nodes (``ShootingProblem.nthreads``): nothing of this
+    problem runs in Python, so both counts are granted in a fresh process.
+    """
+    from impctl.safe_fall.ocp.common import set_threads
+    from impctl.safe_fall.ocp.floor_problem import shooting_problem
+
+    robot = load_robot(name)
+    q0, v0 = initial_state(robot)
+    cm = build_contact_model(robot, 0.8, every_body_pushes=True, timestep=PLAN_TIMESTEP)
+    ocp = FloorOCP(cm, q0, v0)
+    problem, _ = shooting_problem(ocp, ocp.psi_ref, 1e4, 1e-3)
+    us = [np.zeros(m.nu) for m in problem.runningModels]
+    xs = list(problem.rollout(us))
+    out = []
+    for threads in (1, 2, 1, 2):
+        granted = set_threads(problem, threads)
+        c0, w0 = time.process_time(), time.perf_counter()
+        for _ in range(repeat):
+            problem.calc(xs, us)
+            problem.calcDiff(xs, us)
+        cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+        out.append(f"{granted} thread(s): {1e3 * wall / repeat:.1f} ms wall, "
+                   f"{1e3 * cpu / repeat:.1f} ms CPU")  # fmt: skip
+    print(f"{name}: {ocp.N} nodes, calc + calcDiff per pass: " + "; ".join(out))
 
 
 def bench(name: str, requests: list[float], impulses: bool = False, cem: bool = True) -> None:
@@ -85,8 +117,15 @@ def bench(name: str, requests: list[float], impulses: bool = False, cem: bool = 
     fb_good = [
         r.feedback_change_deg for r, _, ok in rows if ok and math.isfinite(r.feedback_change_deg)
     ]
-    miss = sorted(abs(r.change_deg - r.predicted_change_deg) for r, _, _ in rows)
-    fb_miss = sorted(abs(r.feedback_change_deg - r.predicted_change_deg) for r, _, _ in rows)
+    # a replay that never lands has no miss (NaN would make the sort, and the median, arbitrary)
+    miss = sorted(
+        x for r, _, _ in rows if math.isfinite(x := abs(r.change_deg - r.predicted_change_deg))
+    ) or [math.nan]
+    fb_miss = sorted(
+        x
+        for r, _, _ in rows
+        if math.isfinite(x := abs(r.feedback_change_deg - r.predicted_change_deg))
+    ) or [math.nan]
     t_ocp = sorted(r.solve_seconds for r, _, _ in rows)
     fr = FloorRollouts(cm, q0, v0)
     ends = [(math.nan, False), (math.nan, False)]
@@ -100,7 +139,8 @@ def bench(name: str, requests: list[float], impulses: bool = False, cem: bool = 
     print(
         f"| {name} | open loop {span(good)} ({len(good)} of {n} within limits), with the "
         f"feedback {span(fb_good)} ({len(fb_good)} of {n}) | median |MuJoCo − OCP| open loop "
-        f"{miss[n // 2]:.2f}°, with the feedback {fb_miss[n // 2]:.2f}° | CEM "
+        f"{miss[len(miss) // 2]:.2f}° (of {len(miss)} landed), with the feedback "
+        f"{fb_miss[len(fb_miss) // 2]:.2f}° (of {len(fb_miss)}) | CEM "
         f"[{ends[0][0]:+.2f}°, {ends[1][0]:+.2f}°] (feasible {ends[0][1]}/{ends[1][1]}) | OCP "
         f"solve median {t_ocp[n // 2]:.1f} s (max {t_ocp[-1]:.1f} s); CEM {t_cem:.1f} s per "
         "extreme |"
@@ -117,7 +157,16 @@ def main() -> None:
         help="each robot twice, without and with the impact nodes where a contact begins",
     )
     ap.add_argument("--no-cem", action="store_true", help="skip the floor planner's extremes")
+    ap.add_argument(
+        "--threads-probe",
+        action="store_true",
+        help="only time the problem's calc + calcDiff with 1 and 2 OpenMP threads",
+    )
     args = ap.parse_args()
+    if args.threads_probe:
+        for name in args.robots:
+            threads_probe(name)
+        return
     for name in args.robots:
         for imp in (False, True) if args.impulses else (False,):
             bench(name, args.requests, impulses=imp, cem=not args.no_cem)
