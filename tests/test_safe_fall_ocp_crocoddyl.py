@@ -203,6 +203,11 @@ def test_the_shooting_problem_runs_the_threads_asked_for():
     problem = c._problem(task.psi_ref, 1e-4, 1e3, 1.0, 0.005, (0, 0.0))
     assert problem.nthreads == 1
     assert ocp_common.set_threads(problem, 1) == 1
+    # more threads only where the process still grants them (no Python model's problem yet),
+    # and never a warning; back to one on request
+    granted = ocp_common.set_threads(problem, 2)
+    assert granted in (1, 2) and problem.nthreads == granted
+    assert ocp_common.set_threads(problem, 1) == 1 and problem.nthreads == 1
     for bad in (0, -2, 1.5, True):
         with pytest.raises(OcpSolverError, match="threads must be a whole number"):
             ocp_crocoddyl.CrocoddylFallOCP(task, threads=bad)

@@ -188,11 +188,17 @@ def resolve_solver(name: str) -> str:
 def set_threads(problem: Any, threads: int) -> int:
     """Ask a ``ShootingProblem`` for ``threads`` OpenMP threads; the number it runs with.
 
-    Crocoddyl 3.2.1's wheel is built with OpenMP over the nodes (default: 2 threads here), but
-    once a problem holding a Python-derived model exists in the process it runs every problem on
-    one thread (the GIL) and refuses more with a warning on stderr: a request that cannot be
-    granted is not made (the answer is then 1), so nothing is printed.
+    Crocoddyl 3.2.1's wheel is built with OpenMP over the nodes (a new problem's default: 2
+    threads here), but once a problem holding a Python-derived model exists in the process it
+    runs every problem on one thread (the GIL) and refuses more with a warning on stderr. More
+    than one thread is asked for only where a new problem of the same models still gets more
+    than one by default, so a request that cannot be granted is not made and nothing is printed.
     """
-    if problem.nthreads != threads and (threads == 1 or problem.nthreads > 1):
+    if threads > 1:
+        cr = import_crocoddyl()
+        fresh = cr.ShootingProblem(problem.x0, [problem.runningModels[0]], problem.terminalModel)
+        if fresh.nthreads <= 1:
+            return int(problem.nthreads)
+    if problem.nthreads != threads:
         problem.nthreads = threads
     return int(problem.nthreads)

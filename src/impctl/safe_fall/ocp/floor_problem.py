@@ -33,6 +33,8 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from impctl.safe_fall.ocp.common import set_threads
+
 __all__ = [
     "BAUMGARTE",
     "CONTACT_DAMPING",
@@ -135,7 +137,11 @@ def shooting_problem(
     last = schedule[-1]
     dam = _dam(self, state, actuation, last, x0, terminal_costs, w_limits)
     terminal = cr.IntegratedActionModelEuler(dam, 0.0)
-    return cr.ShootingProblem(x0, models, terminal), x0
+    problem = cr.ShootingProblem(x0, models, terminal)
+    # one OpenMP thread: the wheel's default 2 took twice the time on 2 shared cores
+    # (``bench_ocp_floor.py --threads-probe``)
+    set_threads(problem, 1)
+    return problem, x0
 
 
 def _contacts(self: Any, state: Any, actuation: Any, sched: tuple[int, ...], x0: FloatArray):
