@@ -32,7 +32,7 @@ runs on one thread), so this part runs before any other; the threads actually gr
 printed. The angle terminal (a Python node) and the Python model run on one thread only (GIL).
 
 Medians of ``--repeat`` runs. Run: ``PYTHONPATH=src python bench/bench_ocp_dynamics.py
-[--robots NAME ...] [--change DEG] [--integrator euler]`` (needs the ``ocp`` extra; 5–10 min on
+[--robots NAME ...] [--change DEG] [--integrator euler]`` (needs the ``ocp`` extra; 10–45 min on
 2 loaded cores, Talos the longest).
 """
 
