@@ -40,7 +40,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.stats import qmc
 
 from impctl._io import atomic_write
 from impctl._parallel import dask_client, process_pool, resolve_workers
@@ -388,6 +387,8 @@ def build_libraries(
             ch = min(64, spec.n_floor)  # enough tasks already: the larger batches
         elif ch is None:
             ch = 16 if scheduler else max(16, min(64, -(-spec.n_floor // (2 * workers))))
+        from scipy.stats import qmc  # seconds to import: only where a library is built
+
         floor_u = qmc.Sobol(d_floor, scramble=True, seed=spec.seed).random(spec.n_floor)
         brake_u = qmc.Sobol(len(a), scramble=True, seed=spec.seed + 1).random(spec.n_brake)
         for i in range(0, spec.n_floor, ch):
