@@ -62,3 +62,36 @@ CASES: dict[str, Case] = {
         "10 × 15 N·m (Sec. 3.4.3.2)",
     ),
 }
+
+
+#: The best measured option set per swing-up in the robustness table (``docs/policies.md``,
+#: "Levers"): ``(adapt, options)``, as ``impctl robustness CASE --adapt ADAPT --set K=V …``.
+#: The scenarios' defaults stay the seed's laws; these are options.
+LEVER_SETS: dict[str, tuple[str, dict[str, object]]] = {
+    "pendubot_p2_swingup": (
+        "identify+apex",
+        {"hold": "feedback", "impulse_end": "settled", "stroke": "deficit", "alpha_max": 0.35},
+    ),
+    "acrobot_swingup_rest_to_rest": ("identify+apex", {}),
+    "acrobot_swingup_impulsive": (
+        "identify+apex",
+        {
+            "hold": "feedback",
+            "stroke": "deficit",
+            "alpha_max_deg": 30.0,
+            "impulse_end": "settled",
+            "rollout_model": "identified",
+        },
+    ),
+    "acrobot_xin_kaneda": (
+        "identify",
+        {
+            "finish": "rest_to_rest",
+            "impulse_end": "settled",
+            "roa_exit": "rollout",
+            "rollout_model": "identified",
+        },
+    ),
+    "acrobot_xin_kaneda_impulsive": ("identify+apex", {}),
+    "acrobot_alternate_impulsive": ("identify+apex", {}),
+}

@@ -57,6 +57,8 @@ PERIODS_S: tuple[float, ...] = (1e-3, 2e-3, 5e-3)
 REL_PARAM = 0.05  # ±5 % link parameters
 ANGLE_NOISE = 0.002  # [rad]
 IMPULSE_GAIN = 1e4  # [1/s]
+#: Phase changes kept per run (the end of its story).
+PHASE_TAIL = 12
 
 
 def perturbed_urdf(text: str, rng: np.random.Generator, rel: float = REL_PARAM) -> str:
@@ -135,7 +137,8 @@ def robustness_run(
 
     Returns:
         ``{"scenario", "period_s", "rng_seed", "success", "swingup_time_s", "peak_torque_Nm",
-        "n_impulses", "status", "phase"}``.
+        "n_impulses", "status", "phase", "phases"}``; ``phases`` is the last
+        :data:`PHASE_TAIL` ``[time, phase entered]`` of the swing-up (where a failed run ended).
 
     Raises:
         RobustnessError: Unknown scenario or bad option.
@@ -197,6 +200,7 @@ def robustness_run(
     )
     ctrl = pol.controller
     t_lin = ctrl.last_time_entered("linear") if hasattr(ctrl, "last_time_entered") else None
+    trans = list(getattr(ctrl, "transitions", None) or [])[-PHASE_TAIL:]
     success = res.status == "stopped"
     return {
         "scenario": scenario,
@@ -208,6 +212,7 @@ def robustness_run(
         "n_impulses": len(pol.impulses),
         "status": res.status,
         "phase": pol.phase,
+        "phases": [[round(float(t), 3), str(ph)] for t, ph in trans],
     }
 
 

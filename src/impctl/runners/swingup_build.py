@@ -144,6 +144,7 @@ def _roa_handover(
         robot=robot,
         rollout=pv.flag("rollout"),
         restart_from=restart_from,
+        exit=str(pv.text("roa_exit")),
     )
 
 

@@ -15,7 +15,7 @@ from typing import Any
 from impctl.runners.params import Param, duration_param, gain_param, q0_param, v0_param
 from impctl.runners.sweeps import IMPULSE_GAIN, IMPULSE_TIMEOUT_S, IMPULSE_TOL
 from impctl.swingup.adapt import ADAPT_MODES
-from impctl.swingup.handover import ROA_METHODS
+from impctl.swingup.handover import ROA_EXITS, ROA_METHODS
 from impctl.swingup.rest_to_rest import STROKES
 
 __all__ = [
@@ -123,6 +123,14 @@ def _declared() -> dict[str, tuple[Param, ...]]:
             "bool",
             default=True,
             doc="also enter when a rollout of the nominal linear loop converges",
+        ),
+        Param(
+            "roa_exit",
+            "str",
+            default="level",
+            choices=ROA_EXITS,
+            doc="leave the linear controller when V rises above max(c, 2 V(entry)) ('level'), "
+            "or only if, there, the rollout test fails too ('rollout')",
         ),
         Param(
             "adapt",

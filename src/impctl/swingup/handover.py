@@ -243,6 +243,9 @@ def simulated_level(
 
 
 ROA_METHODS = ("simulation", "vdot")
+#: When the linear stage is left: V above the exit level (the seed's hysteresis), or that and
+#: the rollout test failing from the state there.
+ROA_EXITS = ("level", "rollout")
 _LEVELS: dict[tuple[Any, ...], float] = {}  # verified levels already computed in this process
 
 
@@ -312,6 +315,11 @@ class RoaHandover:
             target: a regulation meant for small deficits (rest-to-rest) hands a large one
             back to the swing-up law (None: always ``regulate_from``).
         restart_deficit: See ``restart_from``.
+        exit: ``"level"``: leave the linear stage when V rises above max(c, 2 V(entry)).
+            ``"rollout"``: there, leave only if the rollout test (``accepts``) fails from the
+            current state; if it passes, stay and double the exit level. A state accepted by
+            a rollout outside Ω_c is not monotone in V: along the nominal loop V can rise
+            above twice its entry value and still converge.
     """
 
     def __init__(
@@ -327,7 +335,11 @@ class RoaHandover:
         probe_interval: float = 0.25,
         restart_from: int | None = None,
         restart_deficit: float = 0.1,
+        exit: str = "level",
     ) -> None:
+        if exit not in ROA_EXITS:
+            raise HandoverError(f"exit must be one of {', '.join(ROA_EXITS)}, got {exit!r}")
+        self.exit = exit
         self.restart_from = restart_from
         self.restart_deficit = float(restart_deficit)
         if not 0 <= regulate_from < len(staged.stages) - 1:
@@ -423,6 +435,9 @@ class RoaHandover:
             self.staged.goto(self._last, t, q, v)
             return
         if pending == "roa_exit":
+            if self.exit == "rollout" and self.accepts(q, v):
+                self._exit_level = max(self._exit_level, 2.0 * self.roa.V(q, v))
+                return
             self._fall_back(t, q, v)
             return
         was_linear = self.in_linear
