@@ -50,3 +50,28 @@ def test_roa_exit_values_are_checked():
     assert pol.controller.exit == "level"  # the default keeps the hysteresis rule
     with pytest.raises(HandoverError, match="exit must be one of level, rollout"):
         RoaHandover(pol.controller.staged, pol.controller.roa, 0, exit="late")
+
+
+def test_identified_linear_model_restores_the_designed_decay_on_a_perturbed_plant(tmp_path):
+    """Seed 43's ±5 % plant: under the nominal LQR gain its slowest closed-loop mode is at
+    ≈ −0.98 s⁻¹ (designed: −2.20 s⁻¹), so the elbow settles in seconds, not tenths; the gain
+    redesigned on the identified model (here p̂ = the plant's energy parameters) puts it back."""
+    from impctl.linear import linearize
+    from impctl.runners.robustness import _plant
+    from impctl.swingup.identify import nominal_energy_parameters
+
+    pol = impctl.policy("acrobot_xin_kaneda", adapt="identify", linear_model="identified")
+    ctrl = pol.controller
+    fb = ctrl.staged.stages[-1].feedback
+    plant = _plant(pol.robot, np.random.default_rng(43), tmp_path, 0.05)
+    A, B = linearize(plant, fb.q_eq, fb.tau_eq)
+
+    def slowest() -> float:
+        return float(np.max(np.linalg.eigvals(A - B @ fb.K).real))
+
+    assert slowest() > -1.2  # nominal gain on this plant
+    ctrl.model.p = nominal_energy_parameters(plant)[0]
+    ctrl._redesign_linear()
+    assert slowest() < -2.0
+    with pytest.raises(ScenarioError, match="linear_model.*'nominal', 'identified'"):
+        impctl.policy("acrobot_xin_kaneda", adapt="identify", linear_model="plant")

@@ -116,6 +116,7 @@ def _handover(
         mode=adapt,
         gain=pv.number("apex_gain"),
         rollout_model=str(pv.text("rollout_model")),
+        linear_model=str(pv.text("linear_model")),
     )
 
 

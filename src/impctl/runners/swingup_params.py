@@ -149,6 +149,14 @@ def _declared() -> dict[str, tuple[Param, ...]]:
             "or the identified model",
         ),
         Param(
+            "linear_model",
+            "str",
+            default="nominal",
+            choices=ROLLOUT_MODELS,
+            doc="with adapt = 'identify...': the linear controller's LQR gain (Q = I, R = 1) "
+            "designed on the nominal or the identified model",
+        ),
+        Param(
             "apex_gain",
             "float",
             **pos,

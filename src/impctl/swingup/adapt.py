@@ -90,6 +90,11 @@ class EnergyAdaptation:
         d_max: Largest |deficit| the apex rule acts on [J] (default 0.1 E_des: ±5 % links).
         rollout_model: ``"identified"`` (with identification): the ROA hand-over's rollout
             test simulates the identified model instead of the nominal one.
+        linear_model: ``"identified"`` (with identification): the linear stage's LQR gain
+            (Q = I, R = 1, as designed) is recomputed on the identified model's linearisation
+            whenever p̂ changes outside the linear stage. A ±5 % plant under the nominal
+            gain can have its slowest closed-loop mode at ≈ −1 s⁻¹ against −2.2 s⁻¹ designed.
+            The ROA's P and level stay nominal.
 
     Attributes:
         offset: Current correction of the energy target [J].
@@ -114,6 +119,7 @@ class EnergyAdaptation:
         stall: float = 0.5,
         min_interval: float = 0.25,
         rollout_model: str = "nominal",
+        linear_model: str = "nominal",
     ) -> None:
         if mode not in ADAPT_MODES[1:]:
             raise AdaptationError(
@@ -125,6 +131,11 @@ class EnergyAdaptation:
             raise AdaptationError(
                 f"rollout_model must be 'nominal' or 'identified', got {rollout_model!r}"
             )
+        if linear_model not in ("nominal", "identified"):
+            raise AdaptationError(
+                f"linear_model must be 'nominal' or 'identified', got {linear_model!r}"
+            )
+        self.linear_model = linear_model
         self.inner, self.staged, self.robot, self.mode = inner, staged, robot, mode
         self.q_up = np.asarray(q_up, float)
         self.gain = float(gain)
@@ -204,6 +215,8 @@ class EnergyAdaptation:
         if self.identifier is not None and self.identifier.update(t, q, v, tau):
             self.model.p = self.identifier.p
             changed = True
+            if self.linear_model == "identified" and self.phase != "linear":
+                self._redesign_linear()
         event = self._passive_event(q, v)
         if event and t - self._t_event < self.min_interval:
             event = ""  # chatter (e.g. at rest near the upright under a hand-over): not a swing
@@ -241,6 +254,16 @@ class EnergyAdaptation:
         if abs(up) < 0.5 and abs(uprev) < 0.5 and (uprev < 0.0 <= up or uprev > 0.0 >= up):
             return "passage"
         return ""
+
+    def _redesign_linear(self) -> None:
+        """The linear stage's gain from the identified model's linearisation (same Q, R)."""
+        from impctl.linear import linearize, lqr
+
+        fb = getattr(self.staged.stages[-1], "feedback", None)
+        if fb is None:
+            return
+        A, B = linearize(self.model, fb.q_eq, fb.tau_eq)
+        fb.K[...] = lqr(A, B, np.eye(A.shape[0]), np.eye(B.shape[1]))
 
     def _install_model(self) -> None:
         for st in self.staged.stages:
