@@ -90,6 +90,7 @@ LEVER_SETS: dict[str, tuple[str, dict[str, object]]] = {
             "impulse_end": "settled",
             "roa_exit": "rollout",
             "rollout_model": "identified",
+            "linear_model": "identified",
         },
     ),
     "acrobot_xin_kaneda_impulsive": ("identify+apex", {}),
