@@ -59,6 +59,7 @@ from impctl.safe_fall.ocp.common import import_crocoddyl
 from impctl.safe_fall.ocp.floor_model import FloorModel
 from impctl.safe_fall.ocp.floor_problem import shooting_problem
 from impctl.safe_fall.ocp.floor_replay import replay
+from impctl.safe_fall.point_foot.settings import settings_for
 
 __all__ = ["BARRIER_MAX", "POSITION_TOL", "VELOCITY_TOL", "FloorOCP", "FloorOcpResult"]
 
@@ -162,9 +163,14 @@ class FloorOCP:
         node_dt: Node interval [s].
         margin: The velocity and position barriers start at (1 − margin) of the limits.
         radial_weight: Weight of the CoM's distance along the target ray (module docstring).
+        impulses: An impact node where a contact begins mid-fall
+            (:func:`~impctl.safe_fall.ocp.floor_problem.impulse_model`; default off).
 
     Raises:
         OcpSolverMissingError: Crocoddyl does not import.
+        CrocoddylMismatchError: Crocoddyl's compiled dynamics are not Pinocchio's on this
+            model (:func:`~impctl.safe_fall.ocp.pairing.require_compiled_dynamics`: the
+            installed versions and the pairing to install named).
         OcpSolverError: The robot cannot be posed (no pivot joints, a foot off the stance
             body), or ``node_dt`` is not positive.
         ContactModelError: The default fall does not land (from :class:`FloorRollouts`).
@@ -179,6 +185,7 @@ class FloorOCP:
         node_dt: float = 0.01,
         margin: float = 0.02,
         radial_weight: float = 0.1,
+        impulses: bool = False,
     ) -> None:
         if not (math.isfinite(node_dt) and node_dt > 0):
             raise OcpSolverError(f"node_dt must be a positive number, got {node_dt}")
@@ -194,10 +201,13 @@ class FloorOCP:
         self.mu = float(cm.friction)
         self.margin = float(margin)
         self.radial_weight = float(radial_weight)
+        self.impulses = bool(impulses)
         self.fr = FloorRollouts(cm, q0, v0)
         self.pivot = self.fr.pivot.copy()  # p₀ [m]
         self.psi_ref = math.degrees(self.fr.psi_reference)  # lean direction at detection [deg]
-        self.default = self.fr.landing(None, 0.5 * math.pi)
+        # φ̄_E of the seed (Sec. 5.4): only the landings' ψ(φ̄_E), the seed's number, uses it
+        self.phi_E = math.radians(settings_for(self.robot).phi_E_deg)
+        self.default = self.fr.landing(None, self.phi_E)
         self.t_landing = float(self.default.t_impact)  # [s]
         rel = self.default.com[:2] - self.pivot[:2]
         self.rho = float(np.hypot(*rel))  # [m]
@@ -205,6 +215,16 @@ class FloorOCP:
         self.node_dt = self.t_landing / self.N
         times = (np.arange(self.N) + 0.5) * self.node_dt
         self.fm = FloorModel(cm, self.fr, times)
+        from impctl.safe_fall.ocp.pairing import require_compiled_dynamics
+
+        # compiled contact dynamics at every node: the guard, with a 3D contact at a stance point
+        point = next((s[0] for s in self.fm.schedule if s), 0)
+        self.dynamics_check = require_compiled_dynamics(
+            self.fm.model,
+            robot_name=self.robot.name,
+            q_ref=self.fm.x0[: self.fm.model.nq],
+            contact_frame=(self.fm.point_frames[point], 3),
+        )
         self.weight = float(pin.computeTotalMass(self.fm.model)) * 9.81  # m g [N]
         self.na = len(self.fm.active)
         a = np.asarray(self.robot.active_idx)
@@ -300,7 +320,10 @@ class FloorOCP:
         w = limit_weight
         margin0, tightened = self.margin, 0
         while True:  # the barriers are soft: stiffen them while the replay breaks the limits
-            problem, _ = shooting_problem(self, psi_t, w, effort_weight, end)
+            problem, _ = shooting_problem(
+                self, psi_t, w, effort_weight, end, impulses=self.impulses
+            )
+            timed = [i for i, m in enumerate(problem.runningModels) if m.nu > 0]
             solver = self.cr.SolverBoxFDDP(problem)
             if us0 is None:
                 us0 = [np.zeros(m.nu) for m in problem.runningModels]
@@ -310,7 +333,7 @@ class FloorOCP:
             wall += time.perf_counter() - t0
             iters += int(solver.iter)
             ia = np.asarray(self.fm.active)
-            U = np.array(solver.us)[:, ia]
+            U = np.array([solver.us[i] for i in timed])[:, ia]  # the impact nodes have none
             X = np.array(solver.xs)
             ocp_v = float(np.max(np.abs(X[:, self.fm.model.nq + 6 + ia]) / self.vmax))
             landing, vratio, pexcess = self.replay(U)
@@ -328,6 +351,8 @@ class FloorOCP:
         self.margin = margin0
         cone = 0.0
         for m, d in zip(problem.runningModels, problem.runningDatas):
+            if m.nu == 0:  # an impact node: no cone
+                continue
             specs = m.differential.costs.costs.todict()
             for name, c in d.differential.costs.costs.todict().items():
                 if name.startswith("cone_"):
@@ -336,7 +361,8 @@ class FloorOCP:
                     cone = max(cone, float(np.max(np.maximum(b.lb - r, r - b.ub))))
         measured = self._change(landing)
         turn = -math.radians(psi_t)
-        fb = self.replay(U, (problem.runningModels[0].state, list(solver.xs), list(solver.K), turn))
+        xs, K = [solver.xs[i] for i in timed], [solver.K[i] for i in timed]
+        fb = self.replay(U, (problem.runningModels[0].state, xs, K, turn))
         return FloorOcpResult(
             change_deg=measured,
             predicted_change_deg=self.predicted_change(solver.xs[-1], psi_t),
