@@ -119,6 +119,7 @@ def _handover(
         gain=pv.number("apex_gain"),
         rollout_model=str(pv.text("rollout_model")),
         **kw,
+        linear_model=str(pv.text("linear_model")),
     )
 
 
@@ -147,6 +148,7 @@ def _roa_handover(
         robot=robot,
         rollout=pv.flag("rollout"),
         restart_from=restart_from,
+        exit=str(pv.text("roa_exit")),
     )
 
 

@@ -16,7 +16,7 @@ from impctl.runners.params import Param, duration_param, gain_param, q0_param, v
 from impctl.runners.sweeps import IMPULSE_GAIN, IMPULSE_TIMEOUT_S, IMPULSE_TOL
 from impctl.swingup.adapt import ADAPT_MODES
 from impctl.swingup.energy_pumping import PUMP_SIZES, PUMPING_TORQUES
-from impctl.swingup.handover import ROA_METHODS
+from impctl.swingup.handover import ROA_EXITS, ROA_METHODS
 from impctl.swingup.rest_to_rest import STROKES
 
 __all__ = [
@@ -130,6 +130,14 @@ def _declared() -> dict[str, tuple[Param, ...]]:
             doc="also enter when a rollout of the nominal linear loop converges",
         ),
         Param(
+            "roa_exit",
+            "str",
+            default="level",
+            choices=ROA_EXITS,
+            doc="leave the linear controller when V rises above max(c, 2 V(entry)) ('level'), "
+            "or only if, there, the rollout test fails too ('rollout')",
+        ),
+        Param(
             "adapt",
             "str",
             default="none",
@@ -144,6 +152,14 @@ def _declared() -> dict[str, tuple[Param, ...]]:
             choices=ROLLOUT_MODELS,
             doc="with adapt = 'identify...': run the hand-over's rollout test on the nominal "
             "or the identified model",
+        ),
+        Param(
+            "linear_model",
+            "str",
+            default="nominal",
+            choices=ROLLOUT_MODELS,
+            doc="with adapt = 'identify...': the linear controller's LQR gain (Q = I, R = 1) "
+            "designed on the nominal or the identified model",
         ),
         Param(
             "apex_gain",

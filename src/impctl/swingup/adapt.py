@@ -100,6 +100,11 @@ class EnergyAdaptation:
             (:class:`~impctl.swingup.identify.EnergyIdentifier`); tiny: the given values fixed.
         identify_links: Identify the link parameters (False: they keep the nominal values,
             only the friction is identified).
+        linear_model: ``"identified"`` (with identification): the linear stage's LQR gain
+            (Q = I, R = 1, as designed) is recomputed on the identified model's linearisation
+            whenever p̂ changes outside the linear stage. A ±5 % plant under the nominal
+            gain can have its slowest closed-loop mode at ≈ −1 s⁻¹ against −2.2 s⁻¹ designed.
+            The ROA's P and level stay nominal.
 
     Attributes:
         offset: Current correction of the energy target [J].
@@ -127,6 +132,7 @@ class EnergyAdaptation:
         friction: JointFriction | None = None,
         friction_prior: tuple[float, float] = (0.5, 0.5),
         identify_links: bool = True,
+        linear_model: str = "nominal",
     ) -> None:
         if mode not in ADAPT_MODES[1:]:
             raise AdaptationError(
@@ -138,6 +144,11 @@ class EnergyAdaptation:
             raise AdaptationError(
                 f"rollout_model must be 'nominal' or 'identified', got {rollout_model!r}"
             )
+        if linear_model not in ("nominal", "identified"):
+            raise AdaptationError(
+                f"linear_model must be 'nominal' or 'identified', got {linear_model!r}"
+            )
+        self.linear_model = linear_model
         self.inner, self.staged, self.robot, self.mode = inner, staged, robot, mode
         self.q_up = np.asarray(q_up, float)
         self.gain = float(gain)
@@ -223,6 +234,8 @@ class EnergyAdaptation:
             self.model.p = self.identifier.p
             self.model.friction = self.identifier.friction
             changed = True
+            if self.linear_model == "identified" and self.phase != "linear":
+                self._redesign_linear()
         event = self._passive_event(q, v)
         if event and t - self._t_event < self.min_interval:
             event = ""  # chatter (e.g. at rest near the upright under a hand-over): not a swing
@@ -260,6 +273,16 @@ class EnergyAdaptation:
         if abs(up) < 0.5 and abs(uprev) < 0.5 and (uprev < 0.0 <= up or uprev > 0.0 >= up):
             return "passage"
         return ""
+
+    def _redesign_linear(self) -> None:
+        """The linear stage's gain from the identified model's linearisation (same Q, R)."""
+        from impctl.linear import linearize, lqr
+
+        fb = getattr(self.staged.stages[-1], "feedback", None)
+        if fb is None:
+            return
+        A, B = linearize(self.model, fb.q_eq, fb.tau_eq)
+        fb.K[...] = lqr(A, B, np.eye(A.shape[0]), np.eye(B.shape[1]))
 
     def _install_model(self) -> None:
         for st in self.staged.stages:
