@@ -3,8 +3,8 @@
 Each parameter's type, range, unit and default is stated here once
 (:class:`~impctl.runners.params.Param`); :mod:`impctl.runners.swingup` reads every value
 through it (:class:`~impctl.runners.params.ParamValues`). The choices of a string parameter are
-the library's own tuple where the library checks it (``ADAPT_MODES``, ``STROKES``,
-``ROA_METHODS``).
+the library's own tuple where the library checks it (``ADAPT_MODES``, ``MODELS``,
+``FRICTION_MODES``, ``STROKES``, ``ROA_METHODS``).
 """
 
 from __future__ import annotations
@@ -14,8 +14,9 @@ from typing import Any
 
 from impctl.runners.params import Param, duration_param, gain_param, q0_param, v0_param
 from impctl.runners.sweeps import IMPULSE_GAIN, IMPULSE_TIMEOUT_S, IMPULSE_TOL
-from impctl.swingup.adapt import ADAPT_MODES
+from impctl.swingup.adapt import ADAPT_MODES, MODELS
 from impctl.swingup.energy_pumping import PUMP_SIZES, PUMPING_TORQUES
+from impctl.swingup.friction import FRICTION_MODES
 from impctl.swingup.handover import ROA_EXITS, ROA_METHODS
 from impctl.swingup.rest_to_rest import STROKES
 
@@ -23,24 +24,17 @@ __all__ = [
     "SWINGUP_PARAMS",
     "IMPULSE_MODES",
     "HANDOVERS",
-    "ROLLOUT_MODELS",
     "HOLDS",
     "LAWS",
     "FINISHES",
-    "FRICTIONS",
 ]
 
 #: Impulse realisations: ideal jumps, high-gain torques, capped torques inside the controller.
 IMPULSE_MODES = ("ideal", "high-gain", "saturated")
 #: Switches into the linear controller: the seed's rule, the verified region of attraction.
 HANDOVERS = ("seed", "roa")
-#: Models the adaptation's hand-over rollout runs on.
-ROLLOUT_MODELS = ("nominal", "identified")
 #: Holds of the active joint: Eq. (3.6) as printed, or with feedback about where it rests.
 HOLDS = ("seed", "feedback")
-#: Joint friction in the swing-up laws: none (the seed's frictionless chain), the URDF's
-#: ``<dynamics damping friction>``, or those identified online from the samples (a policy).
-FRICTIONS = ("none", "urdf", "identify")
 #: The storage-function laws: Eq. (3.38), Eq. (3.69).
 LAWS = ("xin_kaneda", "alternate")
 #: Ends of the storage-function swing-ups: the seed's capture, or (once the law stalls short of
@@ -56,6 +50,9 @@ def _declared() -> dict[str, tuple[Param, ...]]:
             name, "float", unit="N·m", **pos, hi=1e6, inf_ok=True, default=math.inf, doc=doc
         )
 
+    def choice(name: str, choices: tuple[str, ...], default: str, doc: str) -> Param:
+        return Param(name, "str", choices=choices, default=default, doc=doc)
+
     common = (
         q0_param(length=2, required=True),
         v0_param(length=2, required=True),
@@ -69,12 +66,11 @@ def _declared() -> dict[str, tuple[Param, ...]]:
             default=0.0,
             doc="time origin of the run",
         ),
-        Param(
+        choice(
             "impulses",
-            "str",
-            default="ideal",
-            choices=IMPULSE_MODES,
-            doc="impulse realisation: ideal jumps, high-gain torques, capped torques",
+            IMPULSE_MODES,
+            "ideal",
+            "impulse realisation: ideal jumps, high-gain torques, capped torques",
         ),
         gain_param(default=IMPULSE_GAIN),
         torque_cap("impulse_cap_Nm", "peak-torque cap of impulses = 'saturated' (inf: no cap)"),
@@ -96,12 +92,11 @@ def _declared() -> dict[str, tuple[Param, ...]]:
             default=IMPULSE_TIMEOUT_S,
             doc="longest 'saturated' impulse",
         ),
-        Param(
+        choice(
             "handover",
-            "str",
-            default="seed",
-            choices=HANDOVERS,
-            doc="switch to the linear controller by the seed's rule or only inside its "
+            HANDOVERS,
+            "seed",
+            "switch to the linear controller by the seed's rule or only inside its "
             "verified region of attraction (Ch. 4)",
         ),
         torque_cap(
@@ -116,12 +111,11 @@ def _declared() -> dict[str, tuple[Param, ...]]:
             default=0.5,
             doc="enter the linear controller when V < enter_fraction·c",
         ),
-        Param(
+        choice(
             "roa_method",
-            "str",
-            default="simulation",
-            choices=ROA_METHODS,
-            doc="how the level c of the region of attraction is estimated",
+            ROA_METHODS,
+            "simulation",
+            "how the level c of the region of attraction is estimated",
         ),
         Param(
             "rollout",
@@ -129,36 +123,32 @@ def _declared() -> dict[str, tuple[Param, ...]]:
             default=True,
             doc="also enter when a rollout of the nominal linear loop converges",
         ),
-        Param(
+        choice(
             "roa_exit",
-            "str",
-            default="level",
-            choices=ROA_EXITS,
-            doc="leave the linear controller when V rises above max(c, 2 V(entry)) ('level'), "
+            ROA_EXITS,
+            "level",
+            "leave the linear controller when V rises above max(c, 2 V(entry)) ('level'), "
             "or only if, there, the rollout test fails too ('rollout')",
         ),
-        Param(
+        choice(
             "adapt",
-            "str",
-            default="none",
-            choices=ADAPT_MODES,
-            doc="as a policy: correct the energy target at passive apexes ('apex'), after "
+            ADAPT_MODES,
+            "none",
+            "as a policy: correct the energy target at passive apexes ('apex'), after "
             "identifying the energy from the samples ('identify')",
         ),
-        Param(
+        choice(
             "rollout_model",
-            "str",
-            default="nominal",
-            choices=ROLLOUT_MODELS,
-            doc="with adapt = 'identify...': run the hand-over's rollout test on the nominal "
+            MODELS,
+            "nominal",
+            "with adapt = 'identify...': run the hand-over's rollout test on the nominal "
             "or the identified model",
         ),
-        Param(
+        choice(
             "linear_model",
-            "str",
-            default="nominal",
-            choices=ROLLOUT_MODELS,
-            doc="with adapt = 'identify...': the linear controller's LQR gain (Q = I, R = 1) "
+            MODELS,
+            "nominal",
+            "with adapt = 'identify...': the linear controller's LQR gain (Q = I, R = 1) "
             "designed on the nominal or the identified model",
         ),
         Param(
@@ -171,29 +161,26 @@ def _declared() -> dict[str, tuple[Param, ...]]:
         ),
     )
     regulation = (
-        Param(
+        choice(
             "hold",
-            "str",
-            default="seed",
-            choices=HOLDS,
-            doc="hold the active joint by Eq. (3.6) as printed, or by Eq. (3.6) plus feedback "
+            HOLDS,
+            "seed",
+            "hold the active joint by Eq. (3.6) as printed, or by Eq. (3.6) plus feedback "
             "about where it rests (k_p = 400, k_d = 40), which holds it on a plant that "
             "differs from the model",
         ),
-        Param(
+        choice(
             "stroke",
-            "str",
-            default="fixed",
-            choices=STROKES,
-            doc="rest-to-rest maneuvers to the far bound (seed), or started where the torque "
+            STROKES,
+            "fixed",
+            "rest-to-rest maneuvers to the far bound (seed), or started where the torque "
             "moves the joint now and ended where the predicted energy meets the target",
         ),
-        Param(
+        choice(
             "friction",
-            "str",
-            default="none",
-            choices=FRICTIONS,
-            doc="joint friction in the laws: none (seed), the URDF's <dynamics damping "
+            FRICTION_MODES,
+            "none",
+            "joint friction in the laws: none (seed), the URDF's <dynamics damping "
             "friction> (active joint compensated, passive dissipation in the predictions), or "
             "identified online from the samples with the URDF's as the prior (a policy)",
         ),
@@ -252,12 +239,11 @@ def _declared() -> dict[str, tuple[Param, ...]]:
         Param("law", "str", choices=LAWS, required=True, doc="Eq. (3.38) or Eq. (3.69)"),
         Param("impulsive", "bool", required=True, doc="add impulsive braking (Sec. 3.4)"),
         Param("theorem_check", "bool", default=False, doc="evaluate Theorem 3.4.1's sets"),
-        Param(
+        choice(
             "finish",
-            "str",
-            choices=FINISHES,
-            default="storage",
-            doc="end by the storage law's capture (seed), or, once the law stalls short of "
+            FINISHES,
+            "storage",
+            "end by the storage law's capture (seed), or, once the law stalls short of "
             "E_des, by rest-to-rest regulation with deficit strokes and a held joint",
         ),
         Param(
@@ -306,12 +292,11 @@ def _declared() -> dict[str, tuple[Param, ...]]:
         ),
     )
     kick = (  # at rest near hanging: an equilibrium of A's and the storage-function laws
-        Param(
+        choice(
             "first_kick",
-            "str",
-            choices=("none", "slow"),
-            default="none",
-            doc="at rest within 0.05 rad of hanging (where the law gives τ = 0), first an "
+            ("none", "slow"),
+            "none",
+            "at rest within 0.05 rad of hanging (where the law gives τ = 0), first an "
             "impulse to v_a = v_first ('slow'), or the law as printed ('none')",
         ),
         v_first(default=3.0, doc="first_kick = 'slow': active velocity after the kick"),
@@ -380,29 +365,26 @@ def _declared() -> dict[str, tuple[Param, ...]]:
                 "(default alpha_deg)",
             ),
             v_first(required=True, doc="elbow velocity after the first impulse (Sec. 3.3.3.2)"),
-            Param(
+            choice(
                 "pumping_torque",
-                "str",
-                choices=PUMPING_TORQUES,
-                default="hold",
-                doc="torque between pumping impulses: v̇_a = 0 by the model ('hold'), none "
+                PUMPING_TORQUES,
+                "hold",
+                "torque between pumping impulses: v̇_a = 0 by the model ('hold'), none "
                 "('zero'), or v̇_a = -40 (v_a - v_a+) about the velocity the impulse set "
                 "('feedback': reaches the bound on a plant with friction on the active joint)",
             ),
-            Param(
+            choice(
                 "pump_size",
-                "str",
-                choices=PUMP_SIZES,
-                default="lambda",
-                doc="pumping impulses v_a+ = -lam v_a- (seed), or never past E_des ('deficit': "
+                PUMP_SIZES,
+                "lambda",
+                "pumping impulses v_a+ = -lam v_a- (seed), or never past E_des ('deficit': "
                 "the last impulse ends at the target energy by Eq. 3.23)",
             ),
-            Param(
+            choice(
                 "first_kick",
-                "str",
-                choices=("rest", "slow"),
-                default="rest",
-                doc="first impulse when the elbow starts exactly at rest (seed) or slower than "
+                ("rest", "slow"),
+                "rest",
+                "first impulse when the elbow starts exactly at rest (seed) or slower than "
                 "v_first (noise-proof in a sampled loop)",
             ),
         ),

@@ -67,12 +67,16 @@ __all__ = [
     "adaptation_plan",
     "ADAPT_MODES",
     "APEX_PHASES",
+    "MODELS",
 ]
 
 FloatArray = NDArray[np.float64]
 
 #: ``adapt`` options: none, the apex rule on the model's energy, identification + apex rule.
 ADAPT_MODES = ("none", "apex", "identify", "identify+apex")
+#: Models the hand-over's rollout test and the linear stage's gain are computed on
+#: (``rollout_model``, ``linear_model``).
+MODELS = ("nominal", "identified")
 #: Phases in which the apex rule updates the energy target (the swing coasts or is regulated
 #: by the storage function; pumping and rest-to-rest maneuvers change E on purpose).
 APEX_PHASES = ("storage", "storage_impulsive", "hold")
@@ -140,13 +144,13 @@ class EnergyAdaptation:
             )
         if not 0.0 < gain < 2.0:
             raise AdaptationError(f"apex gain κ must be in (0, 2), got {gain}")
-        if rollout_model not in ("nominal", "identified"):
+        if rollout_model not in MODELS:
             raise AdaptationError(
-                f"rollout_model must be 'nominal' or 'identified', got {rollout_model!r}"
+                f"rollout_model must be one of {', '.join(MODELS)}, got {rollout_model!r}"
             )
-        if linear_model not in ("nominal", "identified"):
+        if linear_model not in MODELS:
             raise AdaptationError(
-                f"linear_model must be 'nominal' or 'identified', got {linear_model!r}"
+                f"linear_model must be one of {', '.join(MODELS)}, got {linear_model!r}"
             )
         self.linear_model = linear_model
         self.inner, self.staged, self.robot, self.mode = inner, staged, robot, mode

@@ -44,6 +44,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "COULOMB_VELOCITY",
+    "FRICTION_MODES",
     "JointFriction",
     "smooth_sign",
     "urdf_friction",
@@ -53,6 +54,9 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
+#: Friction in the swing-up laws: none (the seed's frictionless chain), the URDF's
+#: ``<dynamics damping friction>``, or those identified online from the samples (a policy).
+FRICTION_MODES = ("none", "urdf", "identify")
 #: v_s of the smooth sign s(v) = (2/π) atan(v / v_s) [rad/s] (RealAIGym's atan(100 v)).
 COULOMB_VELOCITY = 0.01
 
