@@ -235,14 +235,13 @@ def test_vdot_level_is_verified_and_nearly_largest(acrobot):
     rng = np.random.default_rng(123)
     L = np.linalg.cholesky(roa.P)
     inv_t = np.linalg.inv(L).T
+    vdot = _vdot(acrobot, fb, roa.P, math.inf)
     worst_inside, found_outside = -math.inf, False
     for z in rng.normal(size=(400, 4)):
         d = inv_t @ (z / np.linalg.norm(z))
-        worst_inside = max(
-            worst_inside, _vdot(acrobot, fb, roa.P, math.sqrt(roa.level) * d, math.inf)
-        )
+        worst_inside = max(worst_inside, vdot(math.sqrt(roa.level) * d))
         for s in (1.2, 1.5, 2.0):
-            if _vdot(acrobot, fb, roa.P, math.sqrt(s * roa.level) * d, math.inf) >= 0.0:
+            if vdot(math.sqrt(s * roa.level) * d) >= 0.0:
                 found_outside = True
     assert worst_inside < 0.0
     assert found_outside

@@ -34,9 +34,8 @@ The sampling of Ω_c, the check of V̇ on it and the rollout test are those of t
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from functools import partial
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -45,7 +44,7 @@ from numpy.typing import NDArray
 from impctl.errors import HandoverError
 from impctl.hybrid import Guard, Reset
 from impctl.linear import LinearStateFeedback, linearize, lyapunov_matrix
-from impctl.roa.level_set import ellipsoid_states, rollout_converges, vdot_check
+from impctl.roa.level_set import closed_loop_rhs, ellipsoid_states, rollout_converges, vdot_check
 
 if TYPE_CHECKING:
     from impctl.robot.model import Robot
@@ -91,13 +90,11 @@ class UprightRoa:
 
 
 def _vdot(
-    robot: Robot, fb: LinearStateFeedback, P: FloatArray, x: FloatArray, limit: float
-) -> float:
-    n = robot.nv
-    q, v = fb.q_eq + x[:n], x[n:]
-    tau = np.clip(fb(0.0, q, v), -limit, limit)
-    acc = robot.forward_dynamics(q, v, robot.S @ tau)
-    return float(2.0 * x @ P @ np.concatenate([v, acc]))
+    robot: Robot, fb: LinearStateFeedback, P: FloatArray, limit: float
+) -> Callable[[FloatArray], float]:
+    """V̇(x̃) = 2 x̃ᵀ P ẋ of the saturated closed loop (:func:`closed_loop_rhs`)."""
+    f = closed_loop_rhs(robot, fb, limit)
+    return lambda x: float(2.0 * x @ P @ f(x, 0.0))
 
 
 def verified_level(
@@ -145,6 +142,7 @@ def verified_level(
     dim = P.shape[0]
     Linv_t = np.linalg.inv(L).T  # x = L⁻ᵀ z has V = |z|²
     levels = np.geomspace(1e-4, 1e4, 160)
+    vdot = _vdot(robot, feedback, P, torque_limit)
     c = math.inf
     for z in rng.normal(size=(n_rays, dim)):
         d = Linv_t @ (z / np.linalg.norm(z))  # V(d) = 1
@@ -152,11 +150,11 @@ def verified_level(
         for lv in levels:
             if lv >= c:
                 break
-            if _vdot(robot, feedback, P, math.sqrt(lv) * d, torque_limit) >= 0.0:
+            if vdot(math.sqrt(lv) * d) >= 0.0:
                 lo, hi = prev, lv
                 for _ in range(20):
                     mid = 0.5 * (lo + hi)
-                    if _vdot(robot, feedback, P, math.sqrt(mid) * d, torque_limit) >= 0.0:
+                    if vdot(math.sqrt(mid) * d) >= 0.0:
                         hi = mid
                     else:
                         lo = mid
@@ -168,7 +166,6 @@ def verified_level(
     for _ in range(60):
         # half on the boundary V = c, where V̇ ≥ 0 first appears
         pts = ellipsoid_states(P, c, n_check, rng, n_boundary=n_check // 2)
-        vdot = partial(_vdot, robot, feedback, P, limit=torque_limit)
         if vdot_check(vdot, pts, stop_at_violation=True).holds:
             return float(0.8 * c)  # margin for directions no sample hit
         c *= 0.9
