@@ -168,8 +168,7 @@ def _hold_gains(pv: ParamValues) -> tuple[float, float] | None:
 
 def _optional(pv: ParamValues, key: str) -> float | None:
     """A ``float`` parameter whose declared default is None (then None)."""
-    x = pv.value(key)
-    return None if x is None else float(x)
+    return None if (x := pv.value(key)) is None else float(x)
 
 
 def _rr_options(pv: ParamValues, alpha: float, alpha_max: float | None) -> dict[str, Any]:
@@ -182,6 +181,7 @@ def _rr_options(pv: ParamValues, alpha: float, alpha_max: float | None) -> dict[
         "stroke": stroke,
         "alpha_max": alpha_max if stroke == "deficit" else None,
         "torque_limit": pv.number("torque_limit"),
+        "wrong_way": str(pv.text("wrong_way")),
     }
 
 

@@ -18,7 +18,7 @@ from impctl.swingup.adapt import ADAPT_MODES, MODELS
 from impctl.swingup.energy_pumping import PUMP_SIZES, PUMPING_TORQUES
 from impctl.swingup.friction import FRICTION_MODES
 from impctl.swingup.handover import ROA_EXITS, ROA_METHODS
-from impctl.swingup.rest_to_rest import STROKES
+from impctl.swingup.rest_to_rest import STROKES, WRONG_WAY_DOC, WRONG_WAYS
 
 __all__ = [
     "SWINGUP_PARAMS",
@@ -176,6 +176,7 @@ def _declared() -> dict[str, tuple[Param, ...]]:
             "rest-to-rest maneuvers to the far bound (seed), or started where the torque "
             "moves the joint now and ended where the predicted energy meets the target",
         ),
+        choice("wrong_way", WRONG_WAYS, "start", WRONG_WAY_DOC),
         choice(
             "friction",
             FRICTION_MODES,

@@ -60,6 +60,18 @@ __all__ = [
 #: (``"deficit"``, within [c − α_max, c + α_max]).
 STROKES = ("fixed", "deficit")
 
+#: When a maneuver may start and when it is braked, for the joint's velocity v_a against the
+#: maneuver's direction d (:class:`RestToRest` ``wrong_way``).
+WRONG_WAYS = ("start", "wait")
+#: The declared scenario parameter's text (:mod:`impctl.runners.swingup_params`).
+WRONG_WAY_DOC = (
+    "rest-to-rest maneuvers start whatever the active joint's velocity (seed: 'start'), or "
+    "only once it runs against the stroke slower than WRONG_WAY_TOL, and are braked when "
+    "it runs against it faster ('wait')"
+)
+#: |d·v_a| [rad/s] against the stroke a maneuver tolerates with ``wrong_way="wait"``.
+WRONG_WAY_TOL = 1.0
+
 FloatArray = NDArray[np.float64]
 
 
@@ -198,6 +210,14 @@ class RestToRest:
             at least ``0.2 α`` long and before |τ_c| would exceed ``torque_limit``.
         alpha_max: α_max of ``stroke="deficit"`` [rad] (default α).
         torque_limit: Effort limit the ``"deficit"`` prediction respects [N·m].
+        wrong_way: ``"start"`` (the seed): a maneuver starts as soon as τ_c moves the joint
+            the chosen way d, whatever its velocity, and is braked when d·v_a falls through
+            zero. A brake that does not stop the joint (saturated torque, a push from outside)
+            then starts the next maneuver with the joint running against d; "reversed" can
+            no longer fire, the bound is never reached, and τ_c (1 − k2 b < 0 when adding
+            energy) drives the joint round for good. ``"wait"``: the hold waits until
+            d·v_a > −``WRONG_WAY_TOL`` (its feedback slows the joint) and a maneuver is
+            braked when d·v_a falls below −``WRONG_WAY_TOL``.
     """
 
     def __init__(
@@ -216,7 +236,14 @@ class RestToRest:
         stroke: str = "fixed",
         alpha_max: float | None = None,
         torque_limit: float = float("inf"),
+        wrong_way: str = "start",
     ) -> None:
+        if wrong_way not in WRONG_WAYS:
+            raise ImpctlError(
+                f"wrong_way must be one of {', '.join(WRONG_WAYS)}, got {wrong_way!r}"
+            )
+        self._v_wrong = 0.0 if wrong_way == "start" else WRONG_WAY_TOL
+        self._wait = wrong_way == "wait"
         if stroke not in STROKES:
             raise ImpctlError(f"stroke must be one of {', '.join(STROKES)}, got {stroke!r}")
         self.stroke = stroke
@@ -401,7 +428,7 @@ class RestToRest:
         if self.stroke == "deficit":
             self._plan_deficit(q, v)
             self.sub = "hold"
-            if self.direction * self._acc_c(q, v) > 0.0:
+            if self._start_value(q, v) > 0.0:
                 self._start_maneuver(t, q, v)
             return
         lo, hi = self.center - self.alpha, self.center + self.alpha
@@ -418,8 +445,19 @@ class RestToRest:
         else:
             self._plan(q, v)
         self.sub = "hold"
-        if self.direction * self._acc_c(q, v) > 0.0:
+        if self._start_value(q, v) > 0.0:
             self._start_maneuver(t, q, v)
+
+    def _start_value(self, q: FloatArray, v: FloatArray) -> float:
+        """> 0 when a maneuver may start: τ_c moves the joint its way d.
+
+        With ``wrong_way="wait"`` also: the joint does not run against d faster than
+        ``WRONG_WAY_TOL``.
+        """
+        go = self.direction * self._acc_c(q, v)
+        if not self._wait:
+            return go
+        return min(go, self.direction * float(v[self.k]) + self._v_wrong)
 
     # ---------------------------------------------------------------- stage protocol
     def enter(self, t: float, q: FloatArray, v: FloatArray) -> None:
@@ -446,13 +484,13 @@ class RestToRest:
 
     def guards(self) -> Sequence[Guard]:
         """Start of a maneuver (hold) or bound reached / velocity reversed (maneuver)."""
-        d, k = self.direction, self.k
+        d, k, vw = self.direction, self.k, self._v_wrong
         if self.sub == "hold":
-            return [Guard("start", lambda t, q, v: d * self._acc_c(q, v), +1)]
+            return [Guard("start", lambda t, q, v: self._start_value(q, v), +1)]
         tgt = self.target
         return [
             Guard("bound", lambda t, q, v: d * (q[k] - tgt), +1),
-            Guard("reversed", lambda t, q, v: d * v[k], -1),
+            Guard("reversed", lambda t, q, v: d * v[k] + vw, -1),
         ]
 
     def on_guard(self, name: str, t: float, q: FloatArray, v: FloatArray) -> list[Reset]:
