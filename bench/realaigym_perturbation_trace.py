@@ -116,6 +116,40 @@ def classify(run: dict[str, Any]) -> str:
     return "left_late"
 
 
+def cause(run: dict[str, Any], e_des: float, active: int) -> str:
+    """Why a run failed, from its stage history and its 50 ms samples (``trace``).
+
+    ``caught_late``: in the linear controller at 10 s, outside the success box.
+    ``left_at_entry``: the linear controller was left within 0.1 s of entering it.
+    ``runaway``: in the rest-to-rest regulation (its ``:hold``/``:maneuver`` sub-phases) the
+    active joint ran faster than 30 rad/s (the regulation's own strokes stay below ≈ 20).
+    ``knocked_down``: never caught, energy over the last 2 s more than 30 % of E_des short.
+    ``regulating``: never caught otherwise. ``left_late``: caught once, left, not caught again.
+    """
+    if run["success"]:
+        return "ok"
+    if run["terminated"]:
+        return "terminated"
+    trans = run["transitions"]
+    stays = [
+        t1 - t0 for (t0, p), (t1, _) in zip(trans[:-1], trans[1:], strict=False) if p == "linear"
+    ]
+    if run["phase_end"] == "linear":
+        return "caught_late"
+    if any(d <= 0.1 for d in stays):
+        return "left_at_entry"
+    tr = run.get("trace") or []
+    reg = [abs(row[5 + active]) for row in tr if ":" in row[2]]
+    if reg and max(reg) > 30.0:
+        return "runaway"
+    if not any(p == "linear" for _, p in trans):
+        late = [row[1] for row in tr if row[0] > 8.0]
+        if late and float(np.mean(late)) < 0.7 * e_des:
+            return "knocked_down"
+        return "regulating"
+    return "left_late"
+
+
 def summarize(run: dict[str, Any]) -> dict[str, Any]:
     """Per-run facts used by the classification."""
     trans = run["transitions"]
@@ -146,7 +180,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rng-seed", type=int, default=0)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=JSON")
     ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument(
+        "--reclassify", action="store_true", help="only re-read --out and count the causes"
+    )
     a = ap.parse_args(argv)
+    if a.reclassify:
+        d = json.loads(a.out.read_text())
+        return _report(d["runs"], float(d["score"]), a, d["e_des"], d["active"])
     if a.controller not in rr.IMPCTL or rr.IMPCTL[a.controller][0] != a.robot:
         ap.error(f"controller {a.controller!r} is not an impctl controller for the {a.robot}")
     from double_pendulum.analysis.benchmark import benchmarker
@@ -179,16 +219,30 @@ def main(argv: list[str] | None = None) -> int:
         run["success"] = bool(res["successes"][i])
         run["pulses"] = _pulses(res["mu_list"][i], res["sigma_list"][i], res["amplitudes_list"][i])
         run["summary"] = summarize(run)
-    counts = Counter(r["summary"]["class"] for r in runs)
+    pol = rec.ctrl.pol
+    e_des = float(pol.robot.energy(np.array([np.pi / 2, 0.0]), np.zeros(2)))
+    active = int(pol.robot.active_idx[0])
     score = float(np.mean(res["successes"]))
-    a.out.write_text(json.dumps({"score": score, "counts": counts, "runs": runs}, indent=1))
+    a.out.write_text(
+        json.dumps({"score": score, "e_des": e_des, "active": active, "runs": runs}, indent=1)
+    )
+    return _report(runs, score, a, e_des, active)
+
+
+def _report(
+    runs: list[dict[str, Any]], score: float, a: argparse.Namespace, e_des: float, active: int
+) -> int:
+    counts = Counter(r["summary"]["class"] for r in runs)
+    causes = Counter(cause(r, e_des, active) for r in runs)
     print(f"{a.controller} seed {a.rng_seed}: {100 * score:.0f} %  {dict(counts)}")
+    print(f"causes: {dict(causes)}")
     for i, r in enumerate(runs):
         s = r["summary"]
         if s["class"] != "ok":
             print(
-                f"run {i}: {s['class']} first_linear {s['t_first_linear']} left {s['t_left']} "
-                f"last_pulse {s['t_last_pulse']} end {s['phase_end']} x {s['x_end']}"
+                f"run {i}: {cause(r, e_des, active)} ({s['class']}) first_linear "
+                f"{s['t_first_linear']} left {s['t_left']} last_pulse {s['t_last_pulse']} "
+                f"end {s['phase_end']} x {s['x_end']}"
             )
     return 0
 
