@@ -88,6 +88,10 @@ for _name in ("impctl_b", "impctl_p2"):
         _scenario,
         {**_opts, "observer": "model", "delay": "onset"},
     )
+#: The perturbed-run study's options (bench/README.md, "Perturbed runs traced"): each won the
+#: perturbation criterion on held-out draws and lost none of the other criteria measured.
+IMPCTL["impctl_b_onset"][2]["wrong_way"] = "wait"
+IMPCTL["impctl_p2_onset"][2]["roa_exit"] = "rollout"
 
 
 def _mpar(rag: Path, robot: str) -> Any:
