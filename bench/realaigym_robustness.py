@@ -91,7 +91,7 @@ for _name in ("impctl_b", "impctl_p2"):
 #: The perturbed-run study's options (bench/README.md, "Perturbed runs traced"): each won the
 #: perturbation criterion on held-out draws and lost none of the other criteria measured.
 IMPCTL["impctl_b_onset"][2]["wrong_way"] = "wait"
-IMPCTL["impctl_p2_onset"][2]["roa_exit"] = "rollout"
+IMPCTL["impctl_p2_onset"][2].update(roa_exit="rollout", wrong_way="wait")
 
 
 def _mpar(rag: Path, robot: str) -> Any:
