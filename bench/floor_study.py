@@ -25,8 +25,11 @@ In one run, on one machine:
   of the claims) and one uniform in the library's measured range (the old measure: a request
   in a hole of every curve redrawn, counted; the share the promise would refuse counted; one
   it would refuse planned by the old look-up), each decided by the look-up alone and by the
-  look-up refined on the nominal model from the actual state (one batch of the 8 nearest
-  answers, then 3 batches of 4 scales bracketing the error's zero), all replayed nominally and
+  look-up refined on the nominal model from the actual state (``--selection robust``, the
+  default: the 4 best of the 8 nearest answers each refined, a CEM from the actual state if
+  none lands within 1°, the one of smallest worst miss over 8 seeded contact-model draws;
+  ``nominal``, the old rule: one batch of the 8 nearest answers, then 3 batches of 4 scales
+  bracketing the error's zero), all replayed nominally and
   under the 8 contact-model variants; |error| distributions (median, p90, max) and the shares
   within 1° (nominal) and 3° (variants), the refinement's time (median, p99) and rollouts; the
   peak impact force, impact speed and time of the planned and the default falls (p10, median,
@@ -95,6 +98,8 @@ def floor_study(
     save: Path | None = None,
     validate: bool = True,
     queries: int = 2000,
+    held_out_seed: int = HELD_OUT_SEED,
+    selection: str = "robust",
 ) -> dict[str, Any]:
     """Run the study (see the module docstring); returns its JSON-ready record."""
     from impctl.robot import load_robot
@@ -163,7 +168,8 @@ def floor_study(
     if validate:
         t0 = time.perf_counter()
         ev = evaluate_floor_library(lib, cm, q0, v0, falls=falls, refine=True,
-                                    rng_seed=HELD_OUT_SEED)  # fmt: skip
+                                    rng_seed=held_out_seed, selection=selection)  # fmt: skip
+        out["held_out_seed"], out["selection"] = held_out_seed, selection
         out["held_out_s"] = time.perf_counter() - t0
         out["held_out"] = {m: {k: v for k, v in s.items() if k != "decide_s"}
                            for m, s in ev["summaries"].items()}  # fmt: skip
@@ -214,9 +220,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--save", type=Path, help="write the built library here")
     ap.add_argument("--no-validate", action="store_true", help="ranges and look-up only")
     ap.add_argument("--json", type=Path, help="write the record here")
+    ap.add_argument(
+        "--held-out-seed",
+        type=int,
+        default=HELD_OUT_SEED,
+        help=f"seed of the held-out falls (default {HELD_OUT_SEED})",
+    )
+    ap.add_argument(
+        "--selection",
+        choices=("robust", "nominal"),
+        default="robust",
+        help="the refinement: robust (ensemble, CEM rescue; default) or nominal (old)",
+    )
     args = ap.parse_args(argv)
     rec = floor_study(args.robot, falls=args.falls, library=args.library, save=args.save,
-                      validate=not args.no_validate)  # fmt: skip
+                      validate=not args.no_validate, held_out_seed=args.held_out_seed,
+                      selection=args.selection)  # fmt: skip
     if args.json is not None:
         args.json.write_text(json.dumps(rec, indent=1, default=float), encoding="utf-8")
     return 0 if all(math.isfinite(x) for x in rec["range_deg"]) else 1

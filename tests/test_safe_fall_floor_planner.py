@@ -199,6 +199,46 @@ def test_the_refinement_prefers_a_margin_to_the_jump():
     assert lib.refine(_LinearFloor(), old, 4.0, margin=False)[0].index == 1
 
 
+class _SensitiveFloor(_LinearFloor):
+    """The linear floor; a draw adds 20° per unit of the first joint's knots minus the mean.
+
+    A plan of equal knots lands where it does on every draw; an uneven one moves.
+    """
+
+    def __init__(self, shift: float = 0.0) -> None:
+        self.shift = shift
+
+    def moved(self, cm=None, q0=None, v0=None):
+        return _SensitiveFloor(1.0 if cm is not None else 0.0)
+
+    def run(self, X, brake=1.0):
+        X = np.asarray(X, float)
+        b = super().run(X, brake)
+        uneven = X[:, 0, :].mean(axis=1) - X.reshape(len(X), -1).mean(axis=1)
+        b.psi = b.psi + np.radians(20.0 * self.shift * uneven)
+        return b
+
+
+def test_the_robust_selection_picks_the_plan_the_draws_move_least():
+    """Both states land 4° nominally; state 0 (no jump: the nominal rule's pick) moves 4° on
+    every draw, state 1 (1° from its jump) does not move: the robust selection picks 1."""
+    lib = _synthetic_library()
+    uneven = np.ones((3, 4))
+    uneven[0] = 2.0  # the first joint pushes harder; the mean knot stays 4/3
+    lib.arrays["u_plus"][0] = uneven * 0.75  # mean knot 1: 10° per unit scale, as the table
+    lib = FloorLibrary(lib.arrays, lib.meta)
+    floor = _SensitiveFloor()
+    old = lib.decide(np.full(6, 0.1), np.zeros(6), 4.0, promise=False)
+    assert lib.refine(floor, old, 4.0)[0].index == 0  # the margin rule alone
+    draws = [(object(), np.zeros(6), np.zeros(6))] * 3
+    misses = lib.ensemble_misses(floor, np.array([lib.profile(0, 0.4), lib.profile(1, 0.4)]),
+                                 4.0, draws)  # fmt: skip
+    assert misses == pytest.approx([20.0 * 0.4 * (1.5 - 1.0), 0.0])
+    dec, achieved, n = lib.robust_refine(floor, old, 4.0, draws)
+    assert dec.index == 1 and achieved == pytest.approx(4.0)
+    assert lib.robust_refine(floor, old, 4.0, [])[0].index == 0  # no draws: the margin rule
+
+
 def test_a_level_floor_does_not_see_the_heading_of_the_lean(rollouts):
     """The landing change from the lean direction is the same for a detection state turned by
     any heading alpha about the vertical through the pivot (what the look-up's distance drops)."""

@@ -92,6 +92,7 @@ def _add_floor(ss: Any) -> None:
     rn.add_argument("--change", type=_change, required=True, help="requested change [deg]")
     rn.add_argument("--library", type=Path, help="floor library from 'safe-fall floor plan'")
     rn.add_argument("--no-refine", action="store_true", help="the library's answer only")
+    _add_selection(rn)
     rn.add_argument(
         "--no-promise",
         action="store_true",
@@ -121,8 +122,20 @@ def _add_floor(ss: Any) -> None:
     va.add_argument("--library", type=Path, required=True, help="floor library")
     va.add_argument("--falls", type=bounded_int(1, 100_000), default=20, help="held-out falls")
     va.add_argument("--no-refine", action="store_true", help="the library's answer only")
+    _add_selection(va)
     add_rng_seed(va, type=int, default=1000, help="seed of the held-out falls (default 1000)")
     va.set_defaults(func=_validate)
+
+
+def _add_selection(p: Any) -> None:
+    p.add_argument(
+        "--selection",
+        choices=("robust", "nominal"),
+        default="robust",
+        help="the refinement: robust (the best of several refined answers over seeded "
+        "contact-model draws, a CEM from the actual state if none lands within 1 deg; "
+        "default) or nominal (the old: one answer refined on the nominal model)",
+    )
 
 
 def _model(args: Any):
@@ -233,7 +246,12 @@ def _run(args: Any) -> int:
         )
         if not args.no_refine:
             t1 = time.perf_counter()
-            dec, _, n = lib.refine(fr, dec, args.change)
+            if args.selection == "robust":
+                from impctl.safe_fall.floor.robustness import ensemble_draws
+
+                dec, _, n = lib.robust_refine(fr, dec, args.change, ensemble_draws(cm))
+            else:
+                dec, _, n = lib.refine(fr, dec, args.change)
             info.update(refine_s=time.perf_counter() - t1, refine_rollouts=n)
         knots, brake = dec.knots, 1.0
     else:
@@ -301,7 +319,14 @@ def _validate(args: Any) -> int:
     lib = read_floor_library(args.library)
     lib = _check_fits(lib, robot, len(q0), len(v0))
     ev = evaluate_floor_library(
-        lib, cm, q0, v0, falls=args.falls, refine=not args.no_refine, rng_seed=args.rng_seed
+        lib,
+        cm,
+        q0,
+        v0,
+        falls=args.falls,
+        refine=not args.no_refine,
+        rng_seed=args.rng_seed,
+        selection=args.selection,
     )
     lo, hi = ev["range_deg"]
     old = f"the old measure, requests in [{lo:.2f}, {hi:.2f}]"

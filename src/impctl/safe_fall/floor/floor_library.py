@@ -88,6 +88,12 @@ MARGIN_CAP_DEG = 3.0
 MARGIN_WEIGHT = 1.0
 #: Library answers rolled out in one batch by :meth:`FloorLibrary.refine`.
 CANDIDATES = 8
+#: Refined candidate plans :meth:`FloorLibrary.robust_refine` compares.
+ROBUST_CANDIDATES = 8
+#: CEM iterations (of 32 rollouts) of :meth:`FloorLibrary.robust_refine`'s rescue (0: none).
+RESCUE_ITERATIONS = 8
+#: |error| [deg] a fall that does not land within the horizon counts as (the largest there is).
+NOT_LANDED_DEG = 180.0
 #: Weight of velocities in the look-up distance [s].
 VELOCITY_WEIGHT = 0.1
 #: Members of a floor library file.
@@ -303,6 +309,28 @@ class FloorLibrary:
             range_deg=(lo, hi),
         )
 
+    def candidates(self, fr: FloorRollouts, decision: FloorDecision, change_deg: float,
+                   candidates: int = CANDIDATES, margin: bool = True
+                   ) -> tuple[list[tuple[int, float, float]], FloatArray, FloatArray]:  # fmt: skip
+        """The answers of the nearest states that reach the request, rolled out in one batch.
+
+        The decision first, then the best crossing of each next-nearest state, ``candidates``
+        in all: (state, scale, margin) each, their landing errors [deg] (∞ outside the limits
+        or without a landing) and costs |error| + :data:`MARGIN_WEIGHT` · max(0,
+        :data:`MARGIN_CAP_DEG` − margin) (with ``margin``; else |error|).
+        """
+        picks = [(decision.index, decision.scale, decision.margin_deg)]
+        for k in np.argsort(self.distances(fr.q0, fr.v0)):
+            if len(picks) >= candidates:
+                break
+            hit = self.best_crossing(int(k), change_deg, margin=margin)
+            if hit is not None and int(k) != decision.index:
+                picks.append((int(k), *hit))
+        b = fr.run(np.array([self.profile(k, sk) for k, sk, _ in picks]), brake=1.0)
+        e_all = _errors(fr, change_deg, b.psi, b.violation)
+        short = np.array([max(0.0, MARGIN_CAP_DEG - m) for _, _, m in picks]) if margin else 0.0
+        return picks, e_all, np.abs(e_all) + MARGIN_WEIGHT * short
+
     def refine(
         self,
         fr: FloorRollouts,
@@ -327,23 +355,8 @@ class FloorLibrary:
         Returns:
             (decision, achieved change [deg], rollouts).
         """
-        target = fr.psi_reference + math.radians(change_deg)
-
-        def errs(b_psi: FloatArray, violation: FloatArray) -> FloatArray:
-            e = np.degrees(np.asarray(wrap_angle(b_psi - target), float))
-            return np.where(np.isfinite(b_psi) & (violation == 0), e, np.inf)
-
-        picks = [(decision.index, decision.scale, decision.margin_deg)]
-        for k in np.argsort(self.distances(fr.q0, fr.v0)):
-            if len(picks) >= candidates:
-                break
-            hit = self.best_crossing(int(k), change_deg, margin=margin)
-            if hit is not None and int(k) != decision.index:
-                picks.append((int(k), *hit))
-        b = fr.run(np.array([self.profile(k, sk) for k, sk, _ in picks]), brake=1.0)
-        e_all = errs(b.psi, b.violation)
-        short = np.array([max(0.0, MARGIN_CAP_DEG - m) for _, _, m in picks]) if margin else 0.0
-        best = int(np.argmin(np.abs(e_all) + MARGIN_WEIGHT * short))
+        picks, e_all, cost = self.candidates(fr, decision, change_deg, candidates, margin)
+        best = int(np.argmin(cost))
         i, s, m = picks[best]
         e, n = float(e_all[best]), len(picks)
         if math.isfinite(e) and steps > 0:
@@ -353,13 +366,96 @@ class FloorLibrary:
 
             def along(scales: FloatArray) -> FloatArray:
                 bb = fr.run(np.array([self.profile(i, float(x)) for x in scales]), brake=1.0)
-                return errs(bb.psi, bb.violation)
+                return _errors(fr, change_deg, bb.psi, bb.violation)
 
             s, e, k = scale_search(along, s, e, slope=slope, rounds=steps, batch=batch)
             n += k
         out = FloorDecision(i, s, self.profile(i, s), decision.predicted_change_deg,
                             decision.decide_s, m)  # fmt: skip
         return out, change_deg + e, n
+
+    def robust_refine(
+        self,
+        fr: FloorRollouts,
+        decision: FloorDecision,
+        change_deg: float,
+        draws: list[tuple[Any, FloatArray, FloatArray]],
+        *,
+        candidates: int = ROBUST_CANDIDATES,
+        tolerance: float = 1.0,
+        rescue: int = RESCUE_ITERATIONS,
+    ) -> tuple[FloorDecision, float, int]:
+        """The refined plan whose worst miss over contact-model draws is smallest.
+
+        One batch of the library's answers (:meth:`FloorLibrary.candidates`); the ``candidates``
+        of least |error| + margin cost are each refined along their family
+        (:meth:`FloorLibrary.refine`); of those within ``tolerance`` of the request nominally
+        (else the nearest), the one whose largest |error| over ``draws``
+        (:func:`~.robustness.ensemble_draws`; a fall that does not land: 180°) is smallest,
+        then the smallest nominal |error|. If none is within ``tolerance`` (the library's
+        families do not reach the request from the actual state), a CEM over the knots from
+        the actual state (:func:`~.cem.cem_search`, 32 × ``rescue`` rollouts at most, from the
+        nearest plan, stopping at 0.25°) is kept if it lands nearer (its scale NaN: not on a
+        family).
+
+        Returns:
+            (decision, achieved change [deg], rollouts), as :meth:`FloorLibrary.refine`.
+        """
+        picks, _, cost = self.candidates(fr, decision, change_deg)
+        n = len(picks)
+        plans = []
+        for j in np.argsort(cost, kind="stable")[:candidates]:
+            if not math.isfinite(cost[j]):
+                continue
+            i, s, m = picks[j]
+            start = FloorDecision(i, s, self.profile(i, s), decision.predicted_change_deg,
+                                  decision.decide_s, m)  # fmt: skip
+            dec, achieved, k = self.refine(fr, start, change_deg, candidates=1)
+            plans.append((dec, achieved, abs(achieved - change_deg)))
+            n += k
+        if not plans:
+            return self.refine(fr, decision, change_deg)
+        near = [p for p in plans if p[2] <= tolerance]
+        if not near and rescue > 0:  # no family reaches the request from here: search the knots
+            dec = min(plans, key=lambda p: p[2])[0]
+            target = fr.psi_reference + math.radians(change_deg)
+            res = cem_search(fr, ("direction", target), population=32, iterations=rescue,
+                             sigma=0.15, mean=dec.knots, tolerance=math.radians(0.25))  # fmt: skip
+            n += res.rollouts
+            e = float(_errors(fr, change_deg, np.array([res.psi]),
+                              np.array([0.0 if res.feasible else 1.0]))[0])  # fmt: skip
+            if abs(e) < min(p[2] for p in plans):
+                plans.append((FloorDecision(dec.index, math.nan, res.knots,
+                                            decision.predicted_change_deg, decision.decide_s,
+                                            dec.margin_deg), change_deg + e, abs(e)))  # fmt: skip
+        near = near or [min(plans, key=lambda p: p[2])]
+        if len(near) == 1:
+            return near[0][0], near[0][1], n
+        worst = self.ensemble_misses(fr, np.array([p[0].knots for p in near]), change_deg, draws)
+        n += len(near) * len(draws)
+        best = min(range(len(near)), key=lambda j: (worst[j], near[j][2]))
+        return near[best][0], near[best][1], n
+
+    @staticmethod
+    def ensemble_misses(fr: FloorRollouts, knots: FloatArray, change_deg: float,
+                        draws: list[tuple[Any, FloatArray, FloatArray]]) -> FloatArray:  # fmt: skip
+        """Largest |landing error| [deg] of plans (B, n_a, K) over the draws (no landing: 180°)."""
+        target = fr.psi_reference + math.radians(change_deg)
+        worst = np.zeros(len(knots))
+        for cm_d, dq, dv in draws:
+            psi = fr.moved(cm_d, q0=fr.q0 + dq, v0=fr.v0 + dv).run(knots, 1.0).psi
+            err = np.array([abs(math.degrees(float(wrap_angle(p - target)))) if math.isfinite(p)
+                            else NOT_LANDED_DEG for p in psi])  # fmt: skip
+            worst = np.maximum(worst, err)
+        return worst
+
+
+def _errors(fr: FloorRollouts, change_deg: float, psi: FloatArray, violation: FloatArray
+            ) -> FloatArray:  # fmt: skip
+    """Landing errors from the request [deg]; ∞ outside the limits or without a landing."""
+    target = fr.psi_reference + math.radians(change_deg)
+    e = np.degrees(np.asarray(wrap_angle(psi - target), float))
+    return np.where(np.isfinite(psi) & (violation == 0), e, np.inf)
 
 
 def sample_states(q0: FloatArray, v0: FloatArray, passive: NDArray[np.int_], n: int,

@@ -32,13 +32,22 @@ import numpy as np
 from numpy.typing import NDArray
 
 from impctl.angles import wrap_angle
-from impctl.errors import UnreachableTargetError
-from impctl.safe_fall.floor.floor_library import FloorLibrary, sample_states
+from impctl.errors import LibraryError, UnreachableTargetError
+from impctl.safe_fall.floor.floor_library import NOT_LANDED_DEG, FloorLibrary, sample_states
 from impctl.safe_fall.floor.landing import landing_of
 from impctl.safe_fall.floor.mujoco_model import ContactModel
 from impctl.safe_fall.floor.profiles import FloorRollouts
 
-__all__ = ["NOISE", "VARIANTS", "draw_from", "evaluate_floor_library", "variant_model"]
+__all__ = [
+    "ENSEMBLE",
+    "NOISE",
+    "SELECTIONS",
+    "VARIANTS",
+    "draw_from",
+    "ensemble_draws",
+    "evaluate_floor_library",
+    "variant_model",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -67,6 +76,37 @@ def variant_model(cm: ContactModel, name: str) -> ContactModel:
     return dataclasses.replace(cm, model=m)
 
 
+#: Contact-model draws the robust selection scores plans on, and their seed (not the held-out
+#: falls' nor the library's).
+ENSEMBLE = (8, 7)
+#: How :func:`evaluate_floor_library` and the CLI refine a decision: ``robust``
+#: (:meth:`~.floor_library.FloorLibrary.robust_refine`) or ``nominal``
+#: (:meth:`~.floor_library.FloorLibrary.refine` alone, the old rule).
+SELECTIONS = ("robust", "nominal")
+
+
+def ensemble_draws(cm: ContactModel, n: int = ENSEMBLE[0], rng_seed: int = ENSEMBLE[1]
+                   ) -> list[tuple[ContactModel, FloatArray, FloatArray]]:  # fmt: skip
+    """Seeded contact-model draws for the robust selection, independent of :data:`VARIANTS`.
+
+    Each draw changes every setting at once: solref time constant × 2^U(−1, 1), solimp d₀
+    U(0.9, 0.99), μ × U(0.75, 1.25), and a start offset U(±:data:`NOISE`) on each passive
+    angle and rate. Returns (model, Δq, Δv) per draw.
+    """
+    rng = np.random.default_rng(rng_seed)
+    r, out = cm.robot, []
+    for _ in range(n):
+        m = copy.copy(cm.model)
+        m.geom_solref[:, 0] = cm.model.geom_solref[:, 0] * 2.0 ** rng.uniform(-1.0, 1.0)
+        m.geom_solimp[:, 0] = rng.uniform(0.9, 0.99)
+        m.geom_friction[:, 0] = cm.model.geom_friction[:, 0] * rng.uniform(0.75, 1.25)
+        dq, dv = np.zeros(cm.robot.nq), np.zeros(cm.robot.nv)
+        dq[r.passive_idx] = rng.uniform(-NOISE[0], NOISE[0], len(r.passive_idx))
+        dv[r.passive_idx] = rng.uniform(-NOISE[1], NOISE[1], len(r.passive_idx))
+        out.append((dataclasses.replace(cm, model=m), dq, dv))
+    return out
+
+
 def _wrap_deg(x: float) -> float:
     return math.degrees(float(wrap_angle(math.radians(x))))
 
@@ -93,6 +133,7 @@ def evaluate_floor_library(
     rng_seed: int = 1000,
     phi_E: float = math.radians(90.0),
     measures: tuple[str, ...] = ("promised", "range"),
+    selection: str = "robust",
 ) -> dict[str, Any]:
     """Errors of held-out falls, nominal and under variants (see the module docstring).
 
@@ -115,6 +156,9 @@ def evaluate_floor_library(
         rng_seed: Seed of the held-out states, requests and noise (not the library's).
         phi_E: The seed's end angle, for ψ(φ̄_E) in the landing records [rad].
         measures: Which requests to draw per state (see above).
+        selection: How to refine (:data:`SELECTIONS`): ``robust``
+            (:meth:`FloorLibrary.robust_refine` on :func:`ensemble_draws`) or ``nominal``
+            (:meth:`FloorLibrary.refine`).
 
     Returns:
         JSON-ready record: ``falls`` (per state, per measure the request, the plans' errors and
@@ -129,6 +173,11 @@ def evaluate_floor_library(
     if not (math.isfinite(lo) and math.isfinite(hi)):
         raise UnreachableTargetError("the floor library serves no measured range of changes")
     models = {name: variant_model(cm, name) for name in variants if name != "state noise"}
+    if selection not in SELECTIONS:
+        raise LibraryError(
+            f"the floor library's refinement {selection!r} is not one of {', '.join(SELECTIONS)}"
+        )
+    draws = ensemble_draws(cm) if selection == "robust" else []
     rows = []
     unserved, unpromised = 0, 0
     for i in range(1, falls + 1):
@@ -156,11 +205,14 @@ def evaluate_floor_library(
             dec, t_ref, n_ref = lookup, 0.0, 0
             if refine:
                 t0 = time.perf_counter()
-                dec, _, n_ref = lib.refine(fr, lookup, change)
+                dec, _, n_ref = (lib.robust_refine(fr, lookup, change, draws) if draws
+                                 else lib.refine(fr, lookup, change))  # fmt: skip
                 t_ref = time.perf_counter() - t0
             row[measure] = {"change_deg": change, "promised": inside, "decide_s": lookup.decide_s,
                             "refine_s": t_ref, "refine_rollouts": n_ref,
-                            "margin_deg": dec.margin_deg, "plans": {}}  # fmt: skip
+                            "margin_deg": dec.margin_deg, "index": dec.index,
+                            "scale": dec.scale, "knots": dec.knots.tolist(),
+                            "plans": {}}  # fmt: skip
             plans[(measure, "lookup")] = lookup.knots
             if refine:
                 plans[(measure, "refined")] = dec.knots
@@ -225,10 +277,6 @@ def _replay(
         row[measure]["variants"] = plans_m["refined" if "refined" in plans_m else "lookup"][
             "variants"
         ]
-
-
-#: |error| [deg] a fall that does not land within the horizon counts as (the largest there is).
-NOT_LANDED_DEG = 180.0
 
 
 def _distribution(err: FloatArray, within: float) -> dict[str, float]:
