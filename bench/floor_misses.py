@@ -20,8 +20,8 @@ nominal miss (|error| > 1°), on the variant's model (or noisy start) for a vari
 
 A variant miss (of a plan within 1° nominally; else ``nominal missed``) is ``not landed
 within the horizon`` (the variant's fall does not land within the planned horizon in
-seconds, a miss of 180°), ``jump near the plan`` if the variant's scan has a step larger than GAP_DEG within 3 steps (± 6 %) of the
-plan, else ``smooth shift``.
+seconds, a miss of 180°), ``jump near the plan`` if the variant's scan has a step larger
+than GAP_DEG within 3 steps (± 6 %) of the plan, else ``smooth shift``.
 """
 
 from __future__ import annotations
@@ -62,12 +62,12 @@ def misses(robot_name: str, library: Path, falls: int, seed: int, selection: str
            record: Path | None = None) -> dict[str, Any]:  # fmt: skip
     """Run the held-out falls (or read them from a ``floor_study.py --json`` record) and
     classify every miss."""
+    from floor_study import study_model
+
     from impctl.angles import wrap_angle
     from impctl.commands.safe_fall.floor import _check_fits
-    from impctl.robot import load_robot
     from impctl.safe_fall.floor.floor_library import read_floor_library, sample_states
     from impctl.safe_fall.floor.landing import GAP_DEG
-    from impctl.safe_fall.floor.mujoco_model import build_contact_model
     from impctl.safe_fall.floor.profiles import FloorRollouts
     from impctl.safe_fall.floor.robustness import (
         NOISE,
@@ -75,11 +75,8 @@ def misses(robot_name: str, library: Path, falls: int, seed: int, selection: str
         evaluate_floor_library,
         variant_model,
     )
-    from impctl.safe_fall.run import initial_state
 
-    robot = load_robot(robot_name)
-    cm = build_contact_model(robot, 0.8, every_body_pushes=True, timestep=1e-3)
-    q0, v0 = initial_state(robot)
+    robot, cm, q0, v0 = study_model(robot_name)
     lib = _check_fits(read_floor_library(library), robot, len(q0), len(v0))
     if record is not None:
         rec = json.loads(record.read_text(encoding="utf-8"))

@@ -62,6 +62,18 @@ HELD_OUT_SEED = 1000
 QUERY_SEED = 4242
 
 
+def study_model(robot_name: str) -> tuple[Any, Any, Any, Any]:
+    """The study's robot, its contact model (every body pushes, μ = 0.8, 1 ms) and initial state."""
+    from impctl.robot import load_robot
+    from impctl.safe_fall.floor.mujoco_model import build_contact_model
+    from impctl.safe_fall.run import initial_state
+
+    robot = load_robot(robot_name)
+    cm = build_contact_model(robot, 0.8, every_body_pushes=True, timestep=1e-3)
+    q0, v0 = initial_state(robot)
+    return robot, cm, q0, v0
+
+
 def lookup_times(lib: Any, robot: Any, q0: Any, v0: Any, queries: int) -> dict[str, float]:
     """Wall p50/p99 and thread CPU p99 of ``lib.decide`` on held-out queries [µs].
 
@@ -102,19 +114,14 @@ def floor_study(
     selection: str = "robust",
 ) -> dict[str, Any]:
     """Run the study (see the module docstring); returns its JSON-ready record."""
-    from impctl.robot import load_robot
     from impctl.safe_fall.floor.floor_library import (
         build_floor_library,
         read_floor_library,
         write_floor_library,
     )
-    from impctl.safe_fall.floor.mujoco_model import build_contact_model
     from impctl.safe_fall.floor.robustness import evaluate_floor_library
-    from impctl.safe_fall.run import initial_state
 
-    robot = load_robot(robot_name)
-    cm = build_contact_model(robot, 0.8, every_body_pushes=True, timestep=1e-3)
-    q0, v0 = initial_state(robot)
+    robot, cm, q0, v0 = study_model(robot_name)
     out: dict[str, Any] = {"robot": robot.name}
     t0 = time.perf_counter()
     if library is not None:
