@@ -28,7 +28,13 @@ from impctl.safe_fall.floor.floor_library import (  # noqa: E402
 from impctl.safe_fall.floor.landing import crossings, curve_pieces, piece_reach  # noqa: E402
 from impctl.safe_fall.floor.mujoco_model import build_contact_model  # noqa: E402
 from impctl.safe_fall.floor.profiles import FloorRollouts, knot_controls  # noqa: E402
-from impctl.safe_fall.floor.robustness import VARIANTS, variant_model  # noqa: E402
+from impctl.safe_fall.floor.robustness import (  # noqa: E402
+    NOISE,
+    VARIANTS,
+    ensemble_draws,
+    evaluate_floor_library,
+    variant_model,
+)
 from impctl.safe_fall.run import initial_state  # noqa: E402
 
 
@@ -297,6 +303,28 @@ def test_variants_change_one_engine_setting_each():
     assert np.allclose(m["mu -20%"].geom_friction[:, 0], 0.8 * cm.model.geom_friction[:, 0])
     assert np.allclose(m["soft contact"].geom_solref[:, 0], 2 * cm.model.geom_solref[:, 0])
     assert cm.model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC  # the nominal model untouched
+
+
+def test_the_ensemble_draws_are_seeded_and_none_is_a_validation_variant():
+    """Every draw changes solref, solimp, μ and the start at once, within its ranges; the same
+    seed gives the same draws; no draw is one of the one-setting validation variants."""
+    robot = cached_robot("humanoid7_foot")
+    cm = build_contact_model(robot, every_body_pushes=True, timestep=1e-3)
+    draws, again = ensemble_draws(cm), ensemble_draws(cm)
+    base = cm.model
+    for (m, dq, dv), (m2, dq2, _) in zip(draws, again, strict=True):
+        ref = m.model.geom_solref[:, 0] / base.geom_solref[:, 0]
+        mu = m.model.geom_friction[:, 0] / base.geom_friction[:, 0]
+        assert np.allclose(ref, ref[0]) and 0.5 <= ref[0] <= 2.0 and ref[0] != 1.0
+        assert 0.75 <= mu[0] <= 1.25 and mu[0] != 1.0  # two settings changed: not a variant
+        assert np.all((0.9 <= m.model.geom_solimp[:, 0]) & (m.model.geom_solimp[:, 0] <= 0.99))
+        assert np.all(np.abs(dq[robot.passive_idx]) <= NOISE[0]) and np.any(dq != 0)
+        assert np.all(np.abs(dv[robot.passive_idx]) <= NOISE[1])
+        assert np.array_equal(m.model.geom_solref, m2.model.geom_solref)
+        assert np.array_equal(dq, dq2)
+    with pytest.raises(LibraryError, match="not one of robust, nominal"):
+        evaluate_floor_library(_synthetic_library(), cm, np.zeros(6), np.zeros(6),
+                               selection="best")  # fmt: skip
 
 
 def test_floor_cli_bad_input_is_one_line_exit_2(tmp_path, capsys):
