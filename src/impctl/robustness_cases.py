@@ -64,6 +64,16 @@ CASES: dict[str, Case] = {
 }
 
 
+#: The levers of the storage-function swing-ups (C, D, E): the stall exit to rest-to-rest
+#: regulation, pulses ended at their floor and the hand-over options of ``docs/policies.md``.
+_STORAGE_LEVERS: dict[str, object] = {
+    "finish": "rest_to_rest",
+    "impulse_end": "settled",
+    "roa_exit": "rollout",
+    "rollout_model": "identified",
+    "linear_model": "identified",
+}
+
 #: The best measured option set per swing-up in the robustness table (``docs/policies.md``,
 #: "Levers"): ``(adapt, options)``, as ``impctl robustness CASE --adapt ADAPT --set K=V …``.
 #: The scenarios' defaults stay the seed's laws; these are options.
@@ -83,16 +93,9 @@ LEVER_SETS: dict[str, tuple[str, dict[str, object]]] = {
             "rollout_model": "identified",
         },
     ),
-    "acrobot_xin_kaneda": (
-        "identify",
-        {
-            "finish": "rest_to_rest",
-            "impulse_end": "settled",
-            "roa_exit": "rollout",
-            "rollout_model": "identified",
-            "linear_model": "identified",
-        },
-    ),
-    "acrobot_xin_kaneda_impulsive": ("identify+apex", {}),
-    "acrobot_alternate_impulsive": ("identify+apex", {}),
+    "acrobot_xin_kaneda": ("identify", dict(_STORAGE_LEVERS)),
+    # D and E share C's storage function and its stall: C's levers (docs/policies.md, "D and E
+    # with the storage-function levers")
+    "acrobot_xin_kaneda_impulsive": ("identify", dict(_STORAGE_LEVERS)),
+    "acrobot_alternate_impulsive": ("identify", dict(_STORAGE_LEVERS)),
 }
