@@ -3,7 +3,8 @@
 Closed-form and invariant checks on RealAIGym's design C.1 (the Acrobot of its leaderboards):
 the energy balance of a plant with friction, friction compensation of the holding and
 rest-to-rest laws, identification of b and c from the integrated energy balance, the pumping's
-velocity feedback between impulses and the deficit-sized last impulse.
+velocity feedback between impulses, the deficit-sized last impulse, and the held coast's
+friction loss added to the energy target.
 """
 
 from __future__ import annotations
@@ -21,13 +22,14 @@ from impctl.swingup.energy_pumping import ImpulsivePumping
 from impctl.swingup.friction import (
     FrictionModel,
     JointFriction,
+    coast_dissipation,
     smooth_sign,
     urdf_friction,
     with_friction,
 )
 from impctl.swingup.holding import active_acceleration, effective_inertia, holding_torque
 from impctl.swingup.identify import EnergyIdentifier, nominal_energy_parameters
-from impctl.swingup.rest_to_rest import rest_to_rest_torque
+from impctl.swingup.rest_to_rest import RestToRest, rest_to_rest_torque
 from test_policy_api import DESIGN_C1
 
 DT = 2e-3  # [s]
@@ -180,3 +182,64 @@ def test_friction_options_build_policies(robot):
     with pytest.raises(impctl.errors.ScenarioError, match="friction"):
         impctl.policy("acrobot_swingup_impulsive", robot=robot, friction="coulomb")
     assert smooth_sign(np.array([0.0]))[0] == 0.0
+
+
+def _held_coast(robot, plant, q0, E0, direction, dt=5e-4):
+    """The passive link coasting with the active joint locked (v_a = 0) on ``plant``, from q0
+    with energy E0 towards its potential maximum: E − P_max where it stalls (< 0) or reaches
+    the top (≥ 0) [J]. Passive row: M_pp v̇_p + h_p(q, v) + F_p(v_p) = 0."""
+    p = int(robot.passive_idx[0])
+    q = np.array(q0, float)
+    grid = q[p] + np.linspace(-np.pi, np.pi, 1441)
+    pots = [robot.energy(np.where(np.arange(2) == p, x, q), np.zeros(2)) for x in grid]
+    top, p_max = float(grid[int(np.argmax(pots))]), float(max(pots))
+    to_top = (direction * (top - q[p])) % (2 * np.pi)
+    v = np.zeros(2)
+    v[p] = direction * math.sqrt(2 * (E0 - robot.energy(q, v)) / robot.mass_matrix(q)[p, p])
+
+    def f(q, v):
+        a = np.zeros(2)
+        a[p] = -plant.bias(q, v)[p] / robot.mass_matrix(q)[p, p]
+        return v.copy(), a
+
+    start = q[p]
+    while True:
+        k1 = f(q, v)
+        k2 = f(q + dt / 2 * k1[0], v + dt / 2 * k1[1])
+        k3 = f(q + dt / 2 * k2[0], v + dt / 2 * k2[1])
+        k4 = f(q + dt * k3[0], v + dt * k3[1])
+        q = q + dt / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+        v = v + dt / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+        if direction * v[p] <= 0.0 or direction * (q[p] - start) >= to_top:
+            return float(robot.energy(q, v)) - p_max
+
+
+@pytest.mark.parametrize("direction", [1, -1])
+def test_target_with_the_coast_loss_reaches_the_top_where_the_upright_target_stalls(
+    robot, direction
+):
+    """Held coast of the passive shoulder (b 0.02 N·m·s, c 0.05 N·m) from below the top: started
+    with P_max + D (D of :func:`coast_dissipation`) it ends within 3 % of D of the top (first
+    order: 1.3 % computed); started with P_max it stalls short by most of D (≈ 0.89 D: at the
+    lower speed the damping takes less)."""
+    plant = FrictionModel(robot, FRICTION)
+    q0 = np.array([-np.pi / 2 - 0.3, 0.4])
+    v0 = np.array([direction * 1.0, 0.0])  # only the direction of the passive velocity counts
+    D = coast_dissipation(plant, FRICTION, q0, v0)
+    assert 0.3 < D < 1.0  # b ∫|v| dθ + c · path over about half a turn
+    grid = q0[0] + np.linspace(-np.pi, np.pi, 1441)
+    p_max = max(robot.energy(np.array([x, q0[1]]), np.zeros(2)) for x in grid)
+    corrected = _held_coast(robot, plant, q0, p_max + D, direction)
+    seed = _held_coast(robot, plant, q0, p_max, direction)
+    assert abs(corrected) < 0.03 * D
+    assert seed < -0.8 * D
+    # in the regulation's target, only with coast_loss and a robot that carries friction
+    rr = RestToRest(plant, 0.0, 0.3, p_max, 0.015, coast_loss=True)
+    assert rr._target_energy(q0, v0) == pytest.approx(p_max + D, rel=1e-12)
+    assert rr._target_energy(q0) == p_max  # no velocity (the hand-over's fall-back check)
+    assert RestToRest(plant, 0.0, 0.3, p_max, 0.015)._target_energy(q0, v0) == p_max
+    assert RestToRest(robot, 0.0, 0.3, p_max, 0.015, coast_loss=True)._target_energy(
+        q0, v0
+    ) == pytest.approx(p_max)
+    free = JointFriction(np.zeros(2), np.zeros(2))
+    assert coast_dissipation(robot, free, q0, v0) == 0.0

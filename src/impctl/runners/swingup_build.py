@@ -4,8 +4,7 @@
 :class:`SwingUp`: the stages of its :class:`~impctl.swingup.staged.StagedController`, wrapped,
 where the parameters ask, in the region-of-attraction hand-over
 (:class:`~impctl.swingup.handover.RoaHandover`, ``handover = "roa"``) and the energy adaptation
-(:class:`~impctl.swingup.adapt.EnergyAdaptation`, ``adapt``). Every parameter is read through
-its one declaration (:mod:`impctl.runners.swingup_params`).
+(:class:`~impctl.swingup.adapt.EnergyAdaptation`, ``adapt``); declarations: :mod:`~.swingup_params`.
 """
 
 from __future__ import annotations
@@ -182,6 +181,7 @@ def _rr_options(pv: ParamValues, alpha: float, alpha_max: float | None) -> dict[
         "stroke": stroke,
         "alpha_max": alpha_max if stroke == "deficit" else None,
         "torque_limit": pv.number("torque_limit"),
+        "coast_loss": pv.text("coast_loss") == "friction",
     }
 
 

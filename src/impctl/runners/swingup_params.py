@@ -16,7 +16,7 @@ from impctl.runners.params import Param, duration_param, gain_param, q0_param, v
 from impctl.runners.sweeps import IMPULSE_GAIN, IMPULSE_TIMEOUT_S, IMPULSE_TOL
 from impctl.swingup.adapt import ADAPT_MODES, MODELS
 from impctl.swingup.energy_pumping import PUMP_SIZES, PUMPING_TORQUES
-from impctl.swingup.friction import FRICTION_MODES
+from impctl.swingup.friction import COAST_LOSSES, FRICTION_MODES
 from impctl.swingup.handover import ROA_EXITS, ROA_METHODS
 from impctl.swingup.rest_to_rest import STROKES
 
@@ -183,6 +183,9 @@ def _declared() -> dict[str, tuple[Param, ...]]:
             "joint friction in the laws: none (seed), the URDF's <dynamics damping "
             "friction> (active joint compensated, passive dissipation in the predictions), or "
             "identified online from the samples with the URDF's as the prior (a policy)",
+        ),
+        choice(
+            "coast_loss", COAST_LOSSES, "none", "target + the passive friction's loss on the coast"
         ),
     )
     ratios = regulation + (

@@ -50,6 +50,8 @@ __all__ = [
     "urdf_friction",
     "FrictionModel",
     "with_friction",
+    "COAST_LOSSES",
+    "coast_dissipation",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -57,6 +59,9 @@ FloatArray = NDArray[np.float64]
 #: Friction in the swing-up laws: none (the seed's frictionless chain), the URDF's
 #: ``<dynamics damping friction>``, or those identified online from the samples (a policy).
 FRICTION_MODES = ("none", "urdf", "identify")
+#: Energy targets of the rest-to-rest regulation: the upright's (seed), or the upright's plus
+#: what the passive joint's friction dissipates on the coast to it (:func:`coast_dissipation`).
+COAST_LOSSES = ("none", "friction")
 #: v_s of the smooth sign s(v) = (2/π) atan(v / v_s) [rad/s] (RealAIGym's atan(100 v)).
 COULOMB_VELOCITY = 0.01
 
@@ -139,3 +144,57 @@ def with_friction(robot: Robot, friction: JointFriction | None = None) -> Any:
     """``robot`` with the friction given (default: its URDF's); the robot itself when none."""
     fr = urdf_friction(robot) if friction is None else friction
     return FrictionModel(robot, fr) if fr.any else robot
+
+
+def coast_dissipation(
+    robot: Any, friction: JointFriction, q: ArrayLike, v: ArrayLike, n: int = 97
+) -> float:
+    """Energy the passive joint's friction dissipates on the held coast to its potential maximum.
+
+    With the active joint held (v_a = 0, as the holds of the swing-ups do) the passive link is a
+    pendulum: E = ½ M_pp v_p² + P(q) with M_pp constant along the coast (the active angle is
+    fixed). From the passive angle in ``q`` to the angle of the highest potential, in the
+    direction of the passive velocity in ``v`` (the shorter way at rest), the friction
+    dissipates ∫ (b v_p² + c |v_p|) dt = ∫ (b |v_p(θ)| + c) |dθ|, evaluated to first order
+    along the frictionless orbit that just reaches the top, ½ M_pp v_p(θ)² = P_max − P(θ)
+    (the error is of order D²/P_max). The held joint does no work and its friction is
+    compensated by the hold, so only the passive joint's F contributes. A negative b or c (a
+    joint that feeds energy in) gives a negative dissipation.
+
+    Args:
+        robot: One-actuator robot (``mass_matrix``, ``energy``, ``active_idx``, ``passive_idx``).
+        friction: Its joint friction (the passive entries are used).
+        q: Configuration, shape (nq,) [rad].
+        v: Velocity, shape (nv,) [rad/s].
+        n: Quadrature points over the path.
+
+    Returns:
+        D [J] (0 when the passive joint has no friction).
+    """
+    p = int(robot.passive_idx[0])
+    b, c = float(friction.damping[p]), float(friction.coulomb[p])
+    if b == 0.0 and c == 0.0:
+        return 0.0
+    qq = np.array(q, float)
+    zero = np.zeros(len(np.asarray(v, float).reshape(-1)))
+
+    def potential(x: float) -> float:
+        qq[p] = x
+        return float(robot.energy(qq, zero))
+
+    x0 = float(np.asarray(q, float)[p])
+    grid = x0 + np.linspace(-math.pi, math.pi, 721)
+    pot = np.array([potential(x) for x in grid])
+    top = float(grid[int(np.argmax(pot))])
+    vp = float(np.asarray(v, float).reshape(-1)[p])
+    ahead = (top - x0) % (2.0 * math.pi)  # distance going in +θ to the top (mod 2π)
+    if vp > 0.0 or (vp == 0.0 and ahead <= math.pi):
+        length, sgn = ahead, 1.0
+    else:
+        length, sgn = 2.0 * math.pi - ahead, -1.0
+    xs = x0 + sgn * np.linspace(0.0, length, n)
+    p_max = potential(top)
+    m_pp = float(np.asarray(robot.mass_matrix(qq))[p, p])
+    speed = np.sqrt(np.maximum(2.0 * (p_max - np.array([potential(x) for x in xs])), 0.0) / m_pp)
+    h = length / (n - 1)
+    return float(b * h * (speed.sum() - 0.5 * (speed[0] + speed[-1])) + c * length)

@@ -34,6 +34,7 @@ from numpy.typing import NDArray
 
 from impctl.errors import ImpctlError
 from impctl.hybrid import ActiveVelocityTarget, Guard, Reset
+from impctl.swingup.friction import coast_dissipation
 from impctl.swingup.holding import (
     active_acceleration_affine,
     effective_inertia,
@@ -198,6 +199,9 @@ class RestToRest:
             at least ``0.2 α`` long and before |τ_c| would exceed ``torque_limit``.
         alpha_max: α_max of ``stroke="deficit"`` [rad] (default α).
         torque_limit: Effort limit the ``"deficit"`` prediction respects [N·m].
+        coast_loss: Add to the target what the passive joint's friction (``robot.friction``,
+            e.g. identified) dissipates on the held coast to the top from the current state
+            (:func:`~impctl.swingup.friction.coast_dissipation`); False: the seed's target.
     """
 
     def __init__(
@@ -216,6 +220,7 @@ class RestToRest:
         stroke: str = "fixed",
         alpha_max: float | None = None,
         torque_limit: float = float("inf"),
+        coast_loss: bool = False,
     ) -> None:
         if stroke not in STROKES:
             raise ImpctlError(f"stroke must be one of {', '.join(STROKES)}, got {stroke!r}")
@@ -224,6 +229,7 @@ class RestToRest:
         if not self.alpha_max >= float(alpha) > 0.0:
             raise ImpctlError(f"need α_max ≥ α > 0, got α = {alpha}, α_max = {self.alpha_max}")
         self.torque_limit = float(torque_limit)
+        self.coast_loss = bool(coast_loss)
         self.min_stroke = 0.2 * float(alpha)
         self.hold_gains = (
             None if hold_gains is None else (float(hold_gains[0]), float(hold_gains[1]))
@@ -267,7 +273,7 @@ class RestToRest:
         value and the target and the passive coordinates over a full turn, so 1 − k2 b keeps its
         sign during the maneuver and Eq. (3.31) is never singular.
         """
-        up = self.energy(q, v) < self._target_energy(q)
+        up = self.energy(q, v) < self._target_energy(q, v)
         ms = []
         qq = np.array(q, float)
         a0, a1 = float(q[self.k]), self.target
@@ -304,7 +310,7 @@ class RestToRest:
                 # at rest v̇_a = a/(1 − k2 b): against a when adding energy (k2 b > 1), with a
                 # when removing it; start at once in the direction τ_c moves the joint
                 a, _ = active_acceleration_affine(self.robot, q, v)
-                up = self.energy(q, v) < self._target_energy(q)
+                up = self.energy(q, v) < self._target_energy(q, v)
                 d = 1 if (a >= 0.0) != up else -1
             else:
                 d = self.direction
@@ -312,10 +318,15 @@ class RestToRest:
             self.target = hi if d > 0 else lo
         self.k2 = self._k2(q, v)
 
-    def _target_energy(self, q: FloatArray) -> float:
-        """E_des, or with ``held_target`` the highest potential with the active joint held."""
+    def _target_energy(self, q: FloatArray, v: FloatArray | None = None) -> float:
+        """E_des, or with ``held_target`` the highest potential with the active joint held.
+
+        With ``coast_loss`` (and ``v``), plus the held coast's friction dissipation from (q, v).
+        """
+        fr = getattr(self.robot, "friction", None) if self.coast_loss and v is not None else None
+        loss = 0.0 if fr is None else coast_dissipation(self.robot, fr, q, v)
         if not self.held_target:
-            return self.E_des + self.target_offset
+            return self.E_des + self.target_offset + loss
         from scipy.optimize import minimize_scalar
 
         p = int(self.robot.passive_idx[0])
@@ -330,10 +341,10 @@ class RestToRest:
         res = minimize_scalar(
             neg_p, bounds=(x0 - 0.1, x0 + 0.1), method="bounded", options={"xatol": 1e-10}
         )
-        return float(-res.fun) + self.target_offset
+        return float(-res.fun) + self.target_offset + loss
 
     def _within(self, q: FloatArray, v: FloatArray) -> bool:
-        if abs(self.energy(q, v) - self._target_energy(q)) >= self.delta:
+        if abs(self.energy(q, v) - self._target_energy(q, v)) >= self.delta:
             return False
         # stroke="deficit" may rest up to α_max off c: done only back in [c − α, c + α]
         # (with a margin of α/2 for the brake's overshoot of a bound)
@@ -348,7 +359,7 @@ class RestToRest:
         want = 1 if self._acc_c(q, v) > 0.0 else -1
         room = hi - x if want > 0 else x - lo
         d = want if room >= self.min_stroke else -want
-        if abs(self.energy(q, v) - self._target_energy(q)) < self.delta:
+        if abs(self.energy(q, v) - self._target_energy(q, v)) < self.delta:
             d = 1 if x < self.center else -1  # energy right, joint off c (_within): go back
         if x < lo:
             d = 1
@@ -364,7 +375,7 @@ class RestToRest:
         lo, hi = self.center - self.alpha_max, self.center + self.alpha_max
         d = self.direction
         far = hi if d > 0 else lo
-        e_t = self._target_energy(q)
+        e_t = self._target_energy(q, v)
         xs, es = predict_maneuver(
             self.robot, self.energy, q, v, self.k2, d, far, torque_limit=self.torque_limit
         )
