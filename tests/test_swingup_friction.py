@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 import impctl
+from impctl.angles import wrap_angle_positive
 from impctl.errors import ImpctlError
 from impctl.robot.double_pendulum import double_pendulum_robot
 from impctl.state_observer import StateObserver
@@ -193,7 +194,7 @@ def _held_coast(robot, plant, q0, E0, direction, dt=5e-4):
     grid = q[p] + np.linspace(-np.pi, np.pi, 1441)
     pots = [robot.energy(np.where(np.arange(2) == p, x, q), np.zeros(2)) for x in grid]
     top, p_max = float(grid[int(np.argmax(pots))]), float(max(pots))
-    to_top = (direction * (top - q[p])) % (2 * np.pi)
+    to_top = float(wrap_angle_positive(direction * (top - q[p])))
     v = np.zeros(2)
     v[p] = direction * math.sqrt(2 * (E0 - robot.energy(q, v)) / robot.mass_matrix(q)[p, p])
 
@@ -214,18 +215,17 @@ def _held_coast(robot, plant, q0, E0, direction, dt=5e-4):
             return float(robot.energy(q, v)) - p_max
 
 
-@pytest.mark.parametrize("direction", [1, -1])
-def test_target_with_the_coast_loss_reaches_the_top_where_the_upright_target_stalls(
-    robot, direction
-):
+def test_target_with_the_coast_loss_reaches_the_top_where_the_upright_target_stalls(robot):
     """Held coast of the passive shoulder (b 0.02 N·m·s, c 0.05 N·m) from below the top: started
     with P_max + D (D of :func:`coast_dissipation`) it ends within 3 % of D of the top (first
-    order: 1.3 % computed); started with P_max it stalls short by most of D (≈ 0.89 D: at the
+    order: 1.2 % computed); started with P_max it stalls short by most of D (≈ 0.89 D: at the
     lower speed the damping takes less)."""
     plant = FrictionModel(robot, FRICTION)
     q0 = np.array([-np.pi / 2 - 0.3, 0.4])
-    v0 = np.array([direction * 1.0, 0.0])  # only the direction of the passive velocity counts
+    direction = -1  # from 0.3 rad past hanging the top is nearer going back (the shorter way)
+    v0 = np.array([direction * 1.0, 0.0])
     D = coast_dissipation(plant, FRICTION, q0, v0)
+    assert coast_dissipation(plant, FRICTION, q0, -v0) == D  # the path: the shorter way
     assert 0.3 < D < 1.0  # b ∫|v| dθ + c · path over about half a turn
     grid = q0[0] + np.linspace(-np.pi, np.pi, 1441)
     p_max = max(robot.energy(np.array([x, q0[1]]), np.zeros(2)) for x in grid)

@@ -37,6 +37,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from impctl.angles import wrap_angle
 from impctl.errors import ImpctlError
 
 if TYPE_CHECKING:
@@ -147,16 +148,17 @@ def with_friction(robot: Robot, friction: JointFriction | None = None) -> Any:
 
 
 def coast_dissipation(
-    robot: Any, friction: JointFriction, q: ArrayLike, v: ArrayLike, n: int = 97
+    robot: Robot, friction: JointFriction, q: ArrayLike, v: ArrayLike, n: int = 97
 ) -> float:
     """Energy the passive joint's friction dissipates on the held coast to its potential maximum.
 
     With the active joint held (v_a = 0, as the holds of the swing-ups do) the passive link is a
     pendulum: E = ½ M_pp v_p² + P(q) with M_pp constant along the coast (the active angle is
-    fixed). From the passive angle in ``q`` to the angle of the highest potential, in the
-    direction of the passive velocity in ``v`` (the shorter way at rest), the friction
-    dissipates ∫ (b v_p² + c |v_p|) dt = ∫ (b |v_p(θ)| + c) |dθ|, evaluated to first order
-    along the frictionless orbit that just reaches the top, ½ M_pp v_p(θ)² = P_max − P(θ)
+    fixed). From the passive angle in ``q`` to the angle of the highest potential, the shorter
+    way (the final approach: a link heading away from the top first swings through more
+    maneuvers, whose own targets count its last approach), the friction dissipates
+    ∫ (b v_p² + c |v_p|) dt = ∫ (b |v_p(θ)| + c) |dθ|, evaluated to first order along the
+    frictionless orbit that just reaches the top, ½ M_pp v_p(θ)² = P_max − P(θ)
     (the error is of order D²/P_max). The held joint does no work and its friction is
     compensated by the hold, so only the passive joint's F contributes. A negative b or c (a
     joint that feeds energy in) gives a negative dissipation.
@@ -165,7 +167,7 @@ def coast_dissipation(
         robot: One-actuator robot (``mass_matrix``, ``energy``, ``active_idx``, ``passive_idx``).
         friction: Its joint friction (the passive entries are used).
         q: Configuration, shape (nq,) [rad].
-        v: Velocity, shape (nv,) [rad/s].
+        v: Velocity, shape (nv,) [rad/s] (its length only: the coast starts at rest in v_a).
         n: Quadrature points over the path.
 
     Returns:
@@ -186,12 +188,8 @@ def coast_dissipation(
     grid = x0 + np.linspace(-math.pi, math.pi, 721)
     pot = np.array([potential(x) for x in grid])
     top = float(grid[int(np.argmax(pot))])
-    vp = float(np.asarray(v, float).reshape(-1)[p])
-    ahead = (top - x0) % (2.0 * math.pi)  # distance going in +θ to the top (mod 2π)
-    if vp > 0.0 or (vp == 0.0 and ahead <= math.pi):
-        length, sgn = ahead, 1.0
-    else:
-        length, sgn = 2.0 * math.pi - ahead, -1.0
+    to_top = float(wrap_angle(top - x0))  # the shorter way, signed
+    length, sgn = abs(to_top), (1.0 if to_top >= 0.0 else -1.0)
     xs = x0 + sgn * np.linspace(0.0, length, n)
     p_max = potential(top)
     m_pp = float(np.asarray(robot.mass_matrix(qq))[p, p])
