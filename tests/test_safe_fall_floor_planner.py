@@ -28,7 +28,13 @@ from impctl.safe_fall.floor.floor_library import (  # noqa: E402
 from impctl.safe_fall.floor.landing import crossings, curve_pieces, piece_reach  # noqa: E402
 from impctl.safe_fall.floor.mujoco_model import build_contact_model  # noqa: E402
 from impctl.safe_fall.floor.profiles import FloorRollouts, knot_controls  # noqa: E402
-from impctl.safe_fall.floor.robustness import VARIANTS, variant_model  # noqa: E402
+from impctl.safe_fall.floor.robustness import (  # noqa: E402
+    NOISE,
+    VARIANTS,
+    ensemble_draws,
+    evaluate_floor_library,
+    variant_model,
+)
 from impctl.safe_fall.run import initial_state  # noqa: E402
 
 
@@ -199,6 +205,46 @@ def test_the_refinement_prefers_a_margin_to_the_jump():
     assert lib.refine(_LinearFloor(), old, 4.0, margin=False)[0].index == 1
 
 
+class _SensitiveFloor(_LinearFloor):
+    """The linear floor; a draw adds 20° per unit of the first joint's knots minus the mean.
+
+    A plan of equal knots lands where it does on every draw; an uneven one moves.
+    """
+
+    def __init__(self, shift: float = 0.0) -> None:
+        self.shift = shift
+
+    def moved(self, cm=None, q0=None, v0=None):
+        return _SensitiveFloor(1.0 if cm is not None else 0.0)
+
+    def run(self, X, brake=1.0):
+        X = np.asarray(X, float)
+        b = super().run(X, brake)
+        uneven = X[:, 0, :].mean(axis=1) - X.reshape(len(X), -1).mean(axis=1)
+        b.psi = b.psi + np.radians(20.0 * self.shift * uneven)
+        return b
+
+
+def test_the_robust_selection_picks_the_plan_the_draws_move_least():
+    """Both states land 4° nominally; state 0 (no jump: the nominal rule's pick) moves 4° on
+    every draw, state 1 (1° from its jump) does not move: the robust selection picks 1."""
+    lib = _synthetic_library()
+    uneven = np.ones((3, 4))
+    uneven[0] = 2.0  # the first joint pushes harder; the mean knot stays 4/3
+    lib.arrays["u_plus"][0] = uneven * 0.75  # mean knot 1: 10° per unit scale, as the table
+    lib = FloorLibrary(lib.arrays, lib.meta)
+    floor = _SensitiveFloor()
+    old = lib.decide(np.full(6, 0.1), np.zeros(6), 4.0, promise=False)
+    assert lib.refine(floor, old, 4.0)[0].index == 0  # the margin rule alone
+    draws = [(object(), np.zeros(6), np.zeros(6))] * 3
+    misses = lib.ensemble_misses(floor, np.array([lib.profile(0, 0.4), lib.profile(1, 0.4)]),
+                                 4.0, draws)  # fmt: skip
+    assert misses == pytest.approx([20.0 * 0.4 * (1.5 - 1.0), 0.0])
+    dec, achieved, n = lib.robust_refine(floor, old, 4.0, draws)
+    assert dec.index == 1 and achieved == pytest.approx(4.0)
+    assert lib.robust_refine(floor, old, 4.0, [])[0].index == 0  # no draws: the margin rule
+
+
 def test_a_level_floor_does_not_see_the_heading_of_the_lean(rollouts):
     """The landing change from the lean direction is the same for a detection state turned by
     any heading alpha about the vertical through the pivot (what the look-up's distance drops)."""
@@ -257,6 +303,28 @@ def test_variants_change_one_engine_setting_each():
     assert np.allclose(m["mu -20%"].geom_friction[:, 0], 0.8 * cm.model.geom_friction[:, 0])
     assert np.allclose(m["soft contact"].geom_solref[:, 0], 2 * cm.model.geom_solref[:, 0])
     assert cm.model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC  # the nominal model untouched
+
+
+def test_the_ensemble_draws_are_seeded_and_none_is_a_validation_variant():
+    """Every draw changes solref, solimp, μ and the start at once, within its ranges; the same
+    seed gives the same draws; no draw is one of the one-setting validation variants."""
+    robot = cached_robot("humanoid7_foot")
+    cm = build_contact_model(robot, every_body_pushes=True, timestep=1e-3)
+    draws, again = ensemble_draws(cm), ensemble_draws(cm)
+    base = cm.model
+    for (m, dq, dv), (m2, dq2, _) in zip(draws, again, strict=True):
+        ref = m.model.geom_solref[:, 0] / base.geom_solref[:, 0]
+        mu = m.model.geom_friction[:, 0] / base.geom_friction[:, 0]
+        assert np.allclose(ref, ref[0]) and 0.5 <= ref[0] <= 2.0 and ref[0] != 1.0
+        assert 0.75 <= mu[0] <= 1.25 and mu[0] != 1.0  # two settings changed: not a variant
+        assert np.all((0.9 <= m.model.geom_solimp[:, 0]) & (m.model.geom_solimp[:, 0] <= 0.99))
+        assert np.all(np.abs(dq[robot.passive_idx]) <= NOISE[0]) and np.any(dq != 0)
+        assert np.all(np.abs(dv[robot.passive_idx]) <= NOISE[1])
+        assert np.array_equal(m.model.geom_solref, m2.model.geom_solref)
+        assert np.array_equal(dq, dq2)
+    with pytest.raises(LibraryError, match="not one of robust, nominal"):
+        evaluate_floor_library(_synthetic_library(), cm, np.zeros(6), np.zeros(6),
+                               selection="best")  # fmt: skip
 
 
 def test_floor_cli_bad_input_is_one_line_exit_2(tmp_path, capsys):
