@@ -149,3 +149,20 @@ def test_printed_eq_3_40_fails_but_law_is_never_singular(acrobot):
     assert sm["kd_min_b"] == pytest.approx(30.71, abs=0.01)
     assert not sm["printed_holds"]
     assert sm["exact_holds"]
+
+
+def test_pumping_pumps_again_when_entered_again_below_its_target(acrobot):
+    """A stage that finished (E ≥ E_des) and is entered again below the target is not done."""
+    pump = ImpulsivePumping(acrobot, 5.0, 2.5, math.radians(60), 3.0, between="feedback")
+    hanging, rest = np.array([-math.pi / 2, 0.0]), np.zeros(2)
+    up = np.array([math.pi / 2, 0.0])
+    assert acrobot.energy(up, rest) >= 5.0 > acrobot.energy(hanging, rest)
+    pump.enter(0.0, up, rest)
+    assert pump.done
+    pump.enter(1.0, hanging, rest)
+    assert not pump.done
+    assert [g.name for g in pump.guards()] == ["first"]  # kicks again from rest
+    # between impulses it holds (no stale velocity set-point from the earlier entry)
+    np.testing.assert_allclose(
+        pump.torque(1.0, hanging, rest), holding_torque(acrobot, hanging, rest)
+    )

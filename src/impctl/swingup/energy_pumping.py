@@ -144,11 +144,15 @@ class ImpulsivePumping:
         self._kick_at: float | None = None
 
     def enter(self, t: float, q: FloatArray, v: FloatArray) -> None:
-        """Schedule the first impulse (immediately) if |v_a| < ``kick_below`` (at rest)."""
+        """Schedule the first impulse (immediately) if |v_a| < ``kick_below`` (at rest).
+
+        Entering resets the stage: a staged controller that comes back to it (a fall-back
+        below the energy target) pumps again, from no impulse yet.
+        """
         self._kick_at = t + 1e-9 if abs(v[self.k]) < self.kick_below else None
         self._capped = False
-        if self.robot.energy(q, v) >= self.E_des:
-            self.done = True
+        self._v_set = None
+        self.done = bool(self.robot.energy(q, v) >= self.E_des)
 
     def torque(self, t: float, q: FloatArray, v: FloatArray) -> FloatArray:
         """Torque between impulses: v̇_a = 0, zero, or v̇_a = −k_d (v_a − v_a⁺) (``between``)."""
