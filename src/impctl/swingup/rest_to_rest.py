@@ -351,7 +351,7 @@ class RestToRest:
         With ``coast_loss`` (and ``v``), plus the held coast's friction dissipation from (q, v).
         """
         fr = getattr(self.robot, "friction", None) if self.coast_loss and v is not None else None
-        loss = 0.0 if fr is None else coast_dissipation(self.robot, fr, q, v)
+        loss = 0.0 if fr is None or v is None else coast_dissipation(self.robot, fr, q, v)
         if not self.held_target:
             return self.E_des + self.target_offset + loss
         from scipy.optimize import minimize_scalar
