@@ -189,23 +189,11 @@ def main(argv: list[str] | None = None) -> int:
         return _report(d["runs"], float(d["score"]), a, d["e_des"], d["active"])
     if a.controller not in rr.IMPCTL or rr.IMPCTL[a.controller][0] != a.robot:
         ap.error(f"controller {a.controller!r} is not an impctl controller for the {a.robot}")
-    from double_pendulum.analysis.benchmark import benchmarker
-
     ov = {k: json.loads(v) for k, v in (s.split("=", 1) for s in a.set)}
     np.random.seed(a.rng_seed)
     mpar = rr._mpar(a.rag, a.robot)
     rec = _Recorder(rr._impctl(a.controller, a.robot, mpar, ov))
-    ben = benchmarker(
-        controller=rec,
-        x0=[0.0, 0.0, 0.0, 0.0],
-        dt=0.002,
-        t_final=10.0,
-        goal=[np.pi, 0.0, 0.0, 0.0],
-        epsilon=[0.35, 0.35, 1.0, 1.0],
-        check_only_final_state=True,
-        integrator="runge_kutta",
-    )
-    ben.set_model_parameter(model_pars=mpar)
+    ben = rr.leaderboard_benchmarker(rec, mpar)
     res = ben.check_perturbation_robustness(
         repetitions=a.perturbations,
         n_pert_per_joint=3,

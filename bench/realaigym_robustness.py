@@ -217,23 +217,13 @@ def _grids(mpar: Any, stride: int, offset: int = 0) -> dict[str, Any]:
     }
 
 
-def _criterion(
-    job: tuple[str, str, str, str, tuple[int, int], int, int, int, str, str],
-) -> dict[str, Any]:
-    """One criterion of one controller (a process of its own), saved to ``cache`` as JSON."""
-    name, robot, crit, rag_s, (stride, offset), reps, n_pert, rng_seed, ov, cache = job
-    path = Path(cache) / f"{robot}-{name}-{crit}.json"
-    if path.is_file():
-        return dict(json.loads(path.read_text()))
+def leaderboard_benchmarker(controller: Any, mpar: Any) -> Any:
+    """RealAIGym's benchmarker with the leaderboard's settings: from hanging, RK4 at 2 ms for
+    10 s, judged on the final state only, within (0.35, 0.35, 1, 1) of the upright."""
     from double_pendulum.analysis.benchmark import benchmarker
 
-    np.random.seed(rng_seed)  # the benchmarker's noise and perturbations use NumPy's global RNG
-    rag = Path(rag_s)
-    mpar = _mpar(rag, robot)
-    ctrl = _controller(name, robot, rag, json.loads(ov))
-    g = _grids(mpar, stride, offset)
     ben = benchmarker(
-        controller=ctrl,
+        controller=controller,
         x0=[0.0, 0.0, 0.0, 0.0],
         dt=0.002,
         t_final=10.0,
@@ -243,6 +233,23 @@ def _criterion(
         integrator="runge_kutta",
     )
     ben.set_model_parameter(model_pars=mpar)
+    return ben
+
+
+def _criterion(
+    job: tuple[str, str, str, str, tuple[int, int], int, int, int, str, str],
+) -> dict[str, Any]:
+    """One criterion of one controller (a process of its own), saved to ``cache`` as JSON."""
+    name, robot, crit, rag_s, (stride, offset), reps, n_pert, rng_seed, ov, cache = job
+    path = Path(cache) / f"{robot}-{name}-{crit}.json"
+    if path.is_file():
+        return dict(json.loads(path.read_text()))
+    np.random.seed(rng_seed)  # the benchmarker's noise and perturbations use NumPy's global RNG
+    rag = Path(rag_s)
+    mpar = _mpar(rag, robot)
+    ctrl = _controller(name, robot, rag, json.loads(ov))
+    g = _grids(mpar, stride, offset)
+    ben = leaderboard_benchmarker(ctrl, mpar)
     flags = {
         f"compute_{k}_robustness": False
         for k in ("model", "noise", "unoise", "uresponsiveness", "delay", "perturbation")
