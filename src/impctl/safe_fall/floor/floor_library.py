@@ -440,13 +440,11 @@ class FloorLibrary:
     def ensemble_misses(fr: FloorRollouts, knots: FloatArray, change_deg: float,
                         draws: list[tuple[Any, FloatArray, FloatArray]]) -> FloatArray:  # fmt: skip
         """Largest |landing error| [deg] of plans (B, n_a, K) over the draws (no landing: 180°)."""
-        target = fr.psi_reference + math.radians(change_deg)
         worst = np.zeros(len(knots))
         for cm_d, dq, dv in draws:
             psi = fr.moved(cm_d, q0=fr.q0 + dq, v0=fr.v0 + dv).run(knots, 1.0).psi
-            err = np.array([abs(math.degrees(float(wrap_angle(p - target)))) if math.isfinite(p)
-                            else NOT_LANDED_DEG for p in psi])  # fmt: skip
-            worst = np.maximum(worst, err)
+            err = np.abs(_errors(fr, change_deg, psi, np.zeros(len(psi))))
+            worst = np.maximum(worst, np.where(np.isfinite(err), err, NOT_LANDED_DEG))
         return worst
 
 
